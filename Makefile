@@ -1,0 +1,38 @@
+# hqp_dmp: setup, run, test, bench. Everything installs into .venv from PyPI.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+SCENARIO ?= config/scenarios/avoid_vortex.yaml
+# The ROS message definitions and the ament index live under the venv prefix.
+export AMENT_PREFIX_PATH := $(abspath $(VENV))
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export PYTHONDONTWRITEBYTECODE := 1
+
+.PHONY: setup run test bench experiments lint clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt requirements-test.txt setup.py
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip setuptools wheel
+	$(PY) -m pip install --quiet -r requirements-test.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) -m pip check
+	touch $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/hqp-dmp run $(SCENARIO)
+
+test: $(STAMP)
+	$(PY) -m pytest test
+
+bench: $(STAMP)
+	$(PY) -m pip install --quiet -r bench/requirements.txt
+	for b in bench/*.py; do $(PY) $$b || exit 1; done
+
+experiments: $(STAMP)
+	$(VENV)/bin/hqp-dmp experiments
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -1,0 +1,1 @@
+"""Dynamic Movement Primitive trajectory generation (thesis ch. 5)."""

@@ -1,0 +1,1 @@
+"""Stack of tasks solved by hierarchical quadratic programming (thesis ch. 2-4)."""

@@ -1,0 +1,1 @@
+"""Application layer: run the graph, record and replay MCAP, report."""

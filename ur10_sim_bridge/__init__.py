@@ -1,0 +1,1 @@
+"""MuJoCo stand-in for the UR10 joint-velocity interface."""
