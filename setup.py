@@ -26,6 +26,11 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
+            'controller = hqp_controller.node:main',
+            'dmp_generator = dmp_generator.node:main',
+            'sim_bridge = ur10_sim_bridge.node:main',
+            'record = hqp_dmp.recorder:main',
+            'hqp-dmp = hqp_dmp.cli:main',
         ],
     },
 )
