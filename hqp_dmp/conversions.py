@@ -1,0 +1,399 @@
+"""Conversions between ROS messages and the arrays and obstacles the cores use.
+
+Everything here is pure: no node, no clock. Times are float seconds (sim time or wall time,
+whichever clock the calling node uses); positions are metres in base_link; joint values are
+radians and rad/s in the UR driver's joint order unless a function says otherwise.
+"""
+
+from dataclasses import dataclass, field, replace
+import math
+from typing import Sequence
+
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Point, PointStamped, PoseStamped, Quaternion, Transform, Twist
+from hqp_controller.obstacles import Ellipsoid
+import numpy as np
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+END_EFFECTOR_JOINT = 'tool0'
+
+
+def stamp_to_seconds(stamp: Time) -> float:
+    """Seconds of a ``builtin_interfaces/Time``."""
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def seconds_to_stamp(seconds: float) -> Time:
+    """``builtin_interfaces/Time`` of non-negative ``seconds``, rounded to the nanosecond."""
+    nanoseconds = int(round(seconds * 1e9))
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def quaternion_to_matrix(quaternion: Quaternion) -> np.ndarray:
+    """Rotation matrix (3, 3) of a quaternion, normalised first.
+
+    A zero quaternion (an unset ``Pose.orientation``, as RViz users often leave it) is read as
+    the identity, which is what RViz does too.
+    """
+    q = np.array([quaternion.w, quaternion.x, quaternion.y, quaternion.z], dtype=float)
+    norm = np.linalg.norm(q)
+    if not np.isfinite(norm):
+        raise ValueError(f'quaternion is not finite: {q}')
+    if norm < 1e-9:
+        return np.eye(3)
+    w, x, y, z = q / norm
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def matrix_to_quaternion(rotation: np.ndarray) -> Quaternion:
+    """Convert a rotation matrix (3, 3) to a unit quaternion with w >= 0."""
+    m = np.asarray(rotation, dtype=float)
+    trace = np.trace(m)
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        w, x, y, z = 0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, \
+            (m[1, 0] - m[0, 1]) / s
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        w, x, y, z = (m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, \
+            (m[0, 2] + m[2, 0]) / s
+    elif m[1, 1] > m[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, \
+            (m[1, 2] + m[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, \
+            (m[1, 2] + m[2, 1]) / s, 0.25 * s
+    sign = -1.0 if w < 0.0 else 1.0
+    return Quaternion(w=sign * w, x=sign * x, y=sign * y, z=sign * z)
+
+
+def _finite3(values: Sequence[float], what: str) -> np.ndarray:
+    array = np.array(values, dtype=float)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'{what} is not finite: {array}')
+    return array
+
+
+def check_frame(frame_id: str, expected: str, what: str) -> None:
+    """Refuse a header frame other than ``expected`` (an empty frame means ``expected``).
+
+    Raises:
+        ValueError: naming ``what`` and both frames.
+    """
+    if frame_id not in ('', expected):
+        raise ValueError(f'{what} is in frame {frame_id!r}, expected {expected!r}')
+
+
+# --- /joint_states -------------------------------------------------------------------------------
+
+def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]
+                          ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Positions and velocities of ``joint_names`` read from ``msg`` by name.
+
+    The UR driver does not guarantee its joint order, so indices are never trusted; extra joints
+    (a gripper, say) are ignored.
+
+    Args:
+        msg: a joint state.
+        joint_names: the joints wanted, in the order wanted (UR driver order).
+
+    Returns:
+        ``(q, qdot)``: q (n,) rad; qdot (n,) rad/s, or ``None`` when the message carries no
+        velocities.
+
+    Raises:
+        ValueError: a wanted joint missing or repeated, lengths that disagree with ``name``, or
+            non-finite values.
+    """
+    names = list(msg.name)
+    if len(msg.position) != len(names):
+        raise ValueError(f'joint state has {len(names)} names but {len(msg.position)} positions')
+    has_velocity = len(msg.velocity) > 0
+    if has_velocity and len(msg.velocity) != len(names):
+        raise ValueError(f'joint state has {len(names)} names but {len(msg.velocity)} velocities')
+    if len(set(names)) != len(names):
+        raise ValueError(f'joint state repeats joint names: {names}')
+    index = {name: i for i, name in enumerate(names)}
+    missing = [name for name in joint_names if name not in index]
+    if missing:
+        raise ValueError(f'joint state lacks joints {missing}')
+    order = [index[name] for name in joint_names]
+    q = np.asarray(msg.position, dtype=float)[order]
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f'joint state positions are not finite: {q}')
+    if not has_velocity:
+        return q, None
+    qdot = np.asarray(msg.velocity, dtype=float)[order]
+    if not np.all(np.isfinite(qdot)):
+        raise ValueError(f'joint state velocities are not finite: {qdot}')
+    return q, qdot
+
+
+def arrays_to_joint_state(joint_names: Sequence[str], q: np.ndarray, qdot: np.ndarray,
+                          stamp: Time) -> JointState:
+    """Build a JointState of positions q (n,) rad and velocities qdot (n,) rad/s at ``stamp``."""
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(joint_names)
+    msg.position = [float(v) for v in q]
+    msg.velocity = [float(v) for v in qdot]
+    return msg
+
+
+# --- /dmp/target ---------------------------------------------------------------------------------
+
+def target_to_msg(position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                  stamp: Time, frame_id: str = 'base_link') -> MultiDOFJointTrajectory:
+    """One-point MultiDOFJointTrajectory of an end-effector target.
+
+    Args:
+        position: (3,) m in ``frame_id``.
+        velocity: (3,) m/s.
+        acceleration: (3,) m/s².
+        stamp: header stamp (the time the target is for).
+        frame_id: frame of the vectors.
+
+    Returns:
+        The message: joint ``tool0``, one point with a translation, a linear velocity and a
+        linear acceleration; time_from_start zero because the point is for ``stamp``.
+    """
+    msg = MultiDOFJointTrajectory()
+    msg.header = Header(stamp=stamp, frame_id=frame_id)
+    msg.joint_names = [END_EFFECTOR_JOINT]
+    point = MultiDOFJointTrajectoryPoint()
+    transform = Transform()
+    transform.translation.x, transform.translation.y, transform.translation.z = (
+        float(v) for v in position)
+    transform.rotation.w = 1.0
+    twist = Twist()
+    twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in velocity)
+    accel = Twist()
+    accel.linear.x, accel.linear.y, accel.linear.z = (float(v) for v in acceleration)
+    point.transforms = [transform]
+    point.velocities = [twist]
+    point.accelerations = [accel]
+    point.time_from_start = Duration(sec=0, nanosec=0)
+    msg.points = [point]
+    return msg
+
+
+def msg_to_target(msg: MultiDOFJointTrajectory, frame_id: str = 'base_link'
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration of the first point of a target message.
+
+    Missing velocities or accelerations read as zero (a bare pose is a valid target).
+
+    Args:
+        msg: the target.
+        frame_id: the frame the controller works in.
+
+    Returns:
+        ``(position (3,) m, velocity (3,) m/s, acceleration (3,) m/s²)``.
+
+    Raises:
+        ValueError: no point, no transform, another frame, or non-finite values.
+    """
+    check_frame(msg.header.frame_id, frame_id, 'target')
+    if not msg.points or not msg.points[0].transforms:
+        raise ValueError('target has no point with a transform')
+    point = msg.points[0]
+    t = point.transforms[0].translation
+    position = _finite3((t.x, t.y, t.z), 'target position')
+    velocity = np.zeros(3)
+    if point.velocities:
+        v = point.velocities[0].linear
+        velocity = _finite3((v.x, v.y, v.z), 'target velocity')
+    acceleration = np.zeros(3)
+    if point.accelerations:
+        a = point.accelerations[0].linear
+        acceleration = _finite3((a.x, a.y, a.z), 'target acceleration')
+    return position, velocity, acceleration
+
+
+# --- /goal, /hqp/end_effector --------------------------------------------------------------------
+
+def point_to_array(msg: PointStamped, frame_id: str = 'base_link') -> np.ndarray:
+    """Position (3,) m of a PointStamped in ``frame_id``.
+
+    Raises:
+        ValueError: another frame or non-finite coordinates.
+    """
+    check_frame(msg.header.frame_id, frame_id, 'point')
+    return _finite3((msg.point.x, msg.point.y, msg.point.z), 'point')
+
+
+def array_to_point(position: np.ndarray, stamp: Time, frame_id: str = 'base_link'
+                   ) -> PointStamped:
+    """Build a PointStamped of a position (3,) m."""
+    msg = PointStamped()
+    msg.header = Header(stamp=stamp, frame_id=frame_id)
+    msg.point = Point(x=float(position[0]), y=float(position[1]), z=float(position[2]))
+    return msg
+
+
+def pose_to_arrays(msg: PoseStamped, frame_id: str = 'base_link'
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Position (3,) m and rotation (3, 3) of a PoseStamped in ``frame_id``.
+
+    Raises:
+        ValueError: another frame or non-finite values.
+    """
+    check_frame(msg.header.frame_id, frame_id, 'pose')
+    p = msg.pose.position
+    return _finite3((p.x, p.y, p.z), 'pose position'), quaternion_to_matrix(msg.pose.orientation)
+
+
+def arrays_to_pose(position: np.ndarray, rotation: np.ndarray | None, stamp: Time,
+                   frame_id: str = 'base_link') -> PoseStamped:
+    """Build a PoseStamped of a position (3,) m and a rotation (3, 3) (identity if ``None``)."""
+    msg = PoseStamped()
+    msg.header = Header(stamp=stamp, frame_id=frame_id)
+    msg.pose.position = Point(x=float(position[0]), y=float(position[1]),
+                              z=float(position[2]))
+    msg.pose.orientation = matrix_to_quaternion(np.eye(3) if rotation is None else rotation)
+    return msg
+
+
+# --- /obstacles ----------------------------------------------------------------------------------
+
+def ellipsoid_to_marker(obstacle: Ellipsoid, marker_id: int, stamp: Time, ns: str = 'obstacles',
+                        frame_id: str = 'base_link') -> Marker:
+    """SPHERE marker (ADD) drawing ``obstacle``: pose = centre, scale = diameters."""
+    marker = Marker()
+    marker.header = Header(stamp=stamp, frame_id=frame_id)
+    marker.ns = ns
+    marker.id = int(marker_id)
+    marker.type = Marker.SPHERE
+    marker.action = Marker.ADD
+    marker.pose.position = Point(x=float(obstacle.center[0]), y=float(obstacle.center[1]),
+                                 z=float(obstacle.center[2]))
+    marker.pose.orientation = matrix_to_quaternion(obstacle.rotation)
+    marker.scale.x, marker.scale.y, marker.scale.z = (float(2.0 * a) for a in obstacle.semi_axes)
+    marker.color.r, marker.color.g, marker.color.b, marker.color.a = 0.9, 0.2, 0.2, 0.6
+    return marker
+
+
+def delete_marker(ns: str, marker_id: int, stamp: Time, frame_id: str = 'base_link') -> Marker:
+    """DELETE marker for ``ns``/``marker_id``."""
+    marker = Marker()
+    marker.header = Header(stamp=stamp, frame_id=frame_id)
+    marker.ns = ns
+    marker.id = int(marker_id)
+    marker.action = Marker.DELETE
+    return marker
+
+
+@dataclass
+class _Tracked:
+    obstacle: Ellipsoid
+    time: float
+    expires: float | None
+
+
+@dataclass
+class ObstacleTracker:
+    """The current set of ellipsoid obstacles, kept from a stream of MarkerArray messages.
+
+    Markers are keyed by ``ns/id`` as RViz keys them: ADD (= MODIFY) inserts or replaces, DELETE
+    removes one, DELETEALL removes every marker (only those of its ``ns`` when one is given; an
+    empty ns clears all). Only SPHERE markers describe obstacles (centre = pose, scale = diameters,
+    so semi-axes = scale / 2, orientation = the ellipsoid's axes). A marker moved between two
+    messages gets the finite-difference velocity of its centre (Eq. 3.12's obstacle-velocity
+    term); a gap longer than ``velocity_window`` restarts the estimate at zero, because a marker
+    reappearing somewhere else has not moved at that speed, and a marker not refreshed within it
+    is taken to have stopped (publishers of static obstacles often publish only on change). A
+    marker with a non-zero ``lifetime`` vanishes when it has not been refreshed within it.
+
+    Attributes:
+        frame_id: the frame obstacles must be given in (an empty frame means this one).
+        velocity_window: longest gap, s, over which a velocity is estimated.
+        rejected: counts of refused markers by reason (shown in ``/hqp/status``).
+    """
+
+    frame_id: str = 'base_link'
+    velocity_window: float = 1.0
+    rejected: dict[str, int] = field(default_factory=dict)
+    _tracked: dict[str, _Tracked] = field(default_factory=dict)
+
+    def _reject(self, reason: str) -> str:
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        return reason
+
+    def apply(self, msg: MarkerArray, now: float) -> list[str]:
+        """Update the obstacle set from one MarkerArray received at ``now``.
+
+        Args:
+            msg: the markers, applied in order.
+            now: receive time, s, on the caller's clock; it times the velocity estimate and the
+                lifetimes, so that sim time and wall time both work whatever the publisher stamps.
+
+        Returns:
+            One reason per refused marker (empty when all were applied).
+        """
+        problems: list[str] = []
+        for marker in msg.markers:
+            key = f'{marker.ns}/{marker.id}'
+            if marker.action == Marker.DELETEALL:
+                self._tracked = {k: v for k, v in self._tracked.items()
+                                 if marker.ns and not k.startswith(marker.ns + '/')}
+                continue
+            if marker.action == Marker.DELETE:
+                self._tracked.pop(key, None)
+                continue
+            if marker.action != Marker.ADD:
+                problems.append(self._reject(f'marker {key}: unknown action {marker.action}'))
+                continue
+            if marker.type != Marker.SPHERE:
+                problems.append(self._reject(
+                    f'marker {key}: type {marker.type} is not SPHERE ({Marker.SPHERE})'))
+                continue
+            try:
+                check_frame(marker.header.frame_id, self.frame_id, f'marker {key}')
+                obstacle = self._ellipsoid(marker, key, now)
+            except ValueError as error:
+                problems.append(self._reject(str(error)))
+                continue
+            lifetime = stamp_to_seconds(marker.lifetime)
+            expires = now + lifetime if lifetime > 0.0 else None
+            self._tracked[key] = _Tracked(obstacle, now, expires)
+        return problems
+
+    def _ellipsoid(self, marker: Marker, key: str, now: float) -> Ellipsoid:
+        p = marker.pose.position
+        center = _finite3((p.x, p.y, p.z), f'marker {key} position')
+        scale = _finite3((marker.scale.x, marker.scale.y, marker.scale.z), f'marker {key} scale')
+        if np.any(scale <= 0.0):
+            raise ValueError(f'marker {key}: scale must be > 0, got {scale}')
+        rotation = quaternion_to_matrix(marker.pose.orientation)
+        velocity = np.zeros(3)
+        previous = self._tracked.get(key)
+        if previous is not None:
+            dt = now - previous.time
+            if 0.0 < dt <= self.velocity_window:
+                velocity = (center - previous.obstacle.center) / dt
+            elif dt == 0.0:
+                velocity = previous.obstacle.velocity
+        return Ellipsoid(center=center, semi_axes=scale / 2.0, rotation=rotation,
+                         velocity=velocity, name=key)
+
+    def obstacles(self, now: float) -> list[Ellipsoid]:
+        """Return the obstacles in effect at ``now`` (expired lifetimes dropped), by name."""
+        self._tracked = {k: v for k, v in self._tracked.items()
+                         if v.expires is None or v.expires >= now}
+        for entry in self._tracked.values():
+            if now - entry.time > self.velocity_window and np.any(entry.obstacle.velocity):
+                entry.obstacle = replace(entry.obstacle, velocity=np.zeros(3))
+        return [self._tracked[k].obstacle for k in sorted(self._tracked)]
+
+    def __len__(self) -> int:
+        """Count the obstacles held (including ones whose lifetime may have run out)."""
+        return len(self._tracked)

@@ -1,0 +1,188 @@
+"""Parameter declaration and validation shared by the controller, DMP and sim-bridge nodes.
+
+Each node lists its parameters once as :class:`Param` specs. :func:`declare` declares them with
+a ``ParameterDescriptor`` (description, range, read-only flag) and installs one
+``add_on_set_parameters_callback`` that refuses out-of-range, non-finite, wrong-type or
+not-allowed values at run time, so the old value is kept, as in the ros2/demos nodes.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Callable, Sequence
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+ParamValue = bool | int | float | str | list
+
+
+@dataclass(frozen=True)
+class Param:
+    """One node parameter: its default, meaning and admissible values.
+
+    Attributes:
+        name: parameter name.
+        default: default value; its Python type fixes the ROS parameter type (write ``5.0`` for a
+            double, a list of floats for a double array).
+        description: what it means, with units.
+        low: inclusive lower bound for int/float values (and for each element of a float list).
+        high: inclusive upper bound, likewise.
+        choices: allowed values of a string parameter.
+        read_only: whether it may only be set at start (from a params file or overrides).
+        length: required length of a list parameter, ``None`` for any length.
+    """
+
+    name: str
+    default: ParamValue
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] | None = None
+    read_only: bool = False
+    length: int | None = None
+
+    def descriptor(self) -> ParameterDescriptor:
+        """Build the ROS descriptor shown by ``ros2 param describe``."""
+        text = self.description
+        if self.choices:
+            text += ' One of: ' + ', '.join(self.choices) + '.'
+        if self.length is not None:
+            text += f' {self.length} elements.'
+        descriptor = ParameterDescriptor(description=text, read_only=self.read_only)
+        if self.low is not None and self.high is not None:
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                descriptor.integer_range = [IntegerRange(
+                    from_value=int(self.low), to_value=int(self.high), step=1)]
+            elif isinstance(self.default, float):
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float(self.low), to_value=float(self.high), step=0.0)]
+        return descriptor
+
+    def check(self, value: object) -> str | None:
+        """Explain why ``value`` is not admissible, or return ``None`` when it is.
+
+        Args:
+            value: a candidate value as rclpy delivers it (lists may arrive as arrays).
+
+        Returns:
+            A reason naming the parameter, or ``None``.
+        """
+        expected = type(self.default)
+        if isinstance(self.default, list):
+            if isinstance(value, (str, bytes)) or not hasattr(value, '__len__'):
+                return f'{self.name} must be a list, got {value!r}'
+            items = list(value)
+            if self.length is not None and len(items) != self.length:
+                return f'{self.name} needs {self.length} elements, got {len(items)}'
+            for item in items:
+                reason = self._check_number(item)
+                if reason:
+                    return reason
+            return None
+        if isinstance(value, bool) != isinstance(self.default, bool) or not isinstance(
+                value, expected):
+            return f'{self.name} must be of type {expected.__name__}, got {value!r}'
+        if self.choices is not None and value not in self.choices:
+            return f'{self.name} must be one of {", ".join(self.choices)}, got {value!r}'
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return self._check_number(value)
+        return None
+
+    def _check_number(self, value: object) -> str | None:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            return f'{self.name} must be numeric, got {value!r}'
+        if not math.isfinite(number):
+            return f'{self.name} must be finite, got {value!r}'
+        if self.low is not None and number < self.low:
+            return f'{self.name} must be >= {self.low}, got {value!r}'
+        if self.high is not None and number > self.high:
+            return f'{self.name} must be <= {self.high}, got {value!r}'
+        return None
+
+
+def declare(node: Node, specs: Sequence[Param],
+            extra_check: Callable[[dict[str, object]], str | None] | None = None
+            ) -> dict[str, object]:
+    """Declare ``specs`` on ``node`` and refuse inadmissible values set later.
+
+    Args:
+        node: the node to declare on.
+        specs: the node's parameters.
+        extra_check: optional cross-parameter check given the would-be values of all
+            parameters; returns a reason to refuse, or ``None``.
+
+    Returns:
+        The values in effect after declaration (defaults or overrides), by name.
+
+    Raises:
+        ValueError: when an override given at start is not admissible.
+    """
+    by_name = {spec.name: spec for spec in specs}
+    values: dict[str, object] = {}
+    for spec in specs:
+        value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+        reason = spec.check(value)
+        if reason:
+            raise ValueError(f'{node.get_name()}: {reason}')
+        values[spec.name] = value
+    if extra_check is not None:
+        reason = extra_check(dict(values))
+        if reason:
+            raise ValueError(f'{node.get_name()}: {reason}')
+
+    def on_set(parameters: list[Parameter]) -> SetParametersResult:
+        proposed = {name: node.get_parameter(name).value for name in by_name}
+        for parameter in parameters:
+            spec = by_name.get(parameter.name)
+            if spec is None:
+                continue
+            reason = spec.check(parameter.value)
+            if reason is None:
+                proposed[parameter.name] = parameter.value
+                continue
+            node.get_logger().warning(f'refused parameter change: {reason}')
+            return SetParametersResult(successful=False, reason=reason)
+        if extra_check is not None:
+            reason = extra_check(proposed)
+            if reason:
+                node.get_logger().warning(f'refused parameter change: {reason}')
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values
+
+
+def values(node: Node, specs: Sequence[Param]) -> dict[str, object]:
+    """Read the current values of ``specs`` from ``node``.
+
+    Args:
+        node: a node on which ``specs`` were declared.
+        specs: the parameters to read.
+
+    Returns:
+        Current values by name (arrays as lists).
+    """
+    result: dict[str, object] = {}
+    for spec in specs:
+        value = node.get_parameter(spec.name).value
+        result[spec.name] = list(value) if isinstance(spec.default, list) else value
+    return result
+
+
+def override_list(overrides: dict[str, object] | None) -> list[Parameter]:
+    """Turn a plain mapping into ``parameter_overrides`` for a Node constructor.
+
+    Args:
+        overrides: name → value; ints given for doubles stay ints, so write floats.
+
+    Returns:
+        rclpy parameters.
+    """
+    return [Parameter(name, value=value) for name, value in (overrides or {}).items()]
