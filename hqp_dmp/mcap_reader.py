@@ -1,0 +1,134 @@
+"""Reading recorded runs back: raw messages, channels and metadata, also from cut-off files.
+
+A complete file (with summary) is read through its index in log-time order. A file whose writer
+was killed has no summary; it is then read from the start, record by record, up to the last
+complete record before the cut, so every chunk that was fully written is recovered.
+"""
+
+from dataclasses import dataclass
+import struct
+from typing import Iterable, Iterator
+
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel
+from mcap.records import Message
+from mcap.records import Metadata
+from mcap.records import Schema
+from mcap.stream_reader import StreamReader
+import zstandard
+
+_TRUNCATION = (EOFError, McapError, struct.error, zstandard.ZstdError, ValueError, RuntimeError)
+
+
+@dataclass(frozen=True)
+class ChannelInfo:
+    """One recorded topic."""
+
+    id: int
+    topic: str
+    type_name: str
+    metadata: dict
+    schema_text: str
+
+
+@dataclass(frozen=True)
+class RawMessage:
+    """One recorded message, still serialized."""
+
+    topic: str
+    type_name: str
+    log_time: int
+    publish_time: int
+    data: bytes
+
+
+def _channel_info(schema: Schema | None, channel: Channel) -> ChannelInfo:
+    return ChannelInfo(
+        id=channel.id, topic=channel.topic, type_name=schema.name if schema else '',
+        metadata=dict(channel.metadata),
+        schema_text=schema.data.decode('utf-8') if schema else '')
+
+
+def has_summary(path: str) -> bool:
+    """Return whether the file ends with a valid footer that points at a summary."""
+    with open(path, 'rb') as stream:
+        try:
+            summary = make_reader(stream).get_summary()
+        except _TRUNCATION:
+            return False
+    return summary is not None
+
+
+def _stream_records(path: str) -> Iterator[object]:
+    with open(path, 'rb') as stream:
+        records = StreamReader(stream).records
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                return
+            except _TRUNCATION:
+                return
+            yield record
+
+
+def channels(path: str) -> list[ChannelInfo]:
+    """Return the channels of a recording, in id order."""
+    if has_summary(path):
+        with open(path, 'rb') as stream:
+            summary = make_reader(stream).get_summary()
+        return [_channel_info(summary.schemas.get(c.schema_id), c)
+                for _, c in sorted(summary.channels.items())]
+    schemas: dict[int, Schema] = {}
+    found = []
+    for record in _stream_records(path):
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            found.append(_channel_info(schemas.get(record.schema_id), record))
+    return found
+
+
+def iter_messages(path: str, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
+    """Yield the recorded messages, in log-time order if the file is complete.
+
+    Args:
+        path: The MCAP file.
+        topics: Only these topics; all if ``None``.
+    """
+    wanted = None if topics is None else set(topics)
+    if has_summary(path):
+        with open(path, 'rb') as stream:
+            for schema, channel, message in make_reader(stream).iter_messages(
+                    topics=None if wanted is None else sorted(wanted), log_time_order=True):
+                yield RawMessage(channel.topic, schema.name if schema else '', message.log_time,
+                                 message.publish_time, bytes(message.data))
+        return
+    schemas: dict[int, Schema] = {}
+    known: dict[int, Channel] = {}
+    for record in _stream_records(path):
+        if isinstance(record, Schema):
+            schemas[record.id] = record
+        elif isinstance(record, Channel):
+            known[record.id] = record
+        elif isinstance(record, Message):
+            channel = known[record.channel_id]
+            if wanted is None or channel.topic in wanted:
+                schema = schemas.get(channel.schema_id)
+                yield RawMessage(channel.topic, schema.name if schema else '', record.log_time,
+                                 record.publish_time, bytes(record.data))
+
+
+def metadata(path: str) -> dict[str, dict[str, str]]:
+    """Return the file's metadata records, by name (the last of a name wins)."""
+    found: dict[str, dict[str, str]] = {}
+    if has_summary(path):
+        with open(path, 'rb') as stream:
+            for record in make_reader(stream).iter_metadata():
+                found[record.name] = dict(record.metadata)
+        return found
+    for record in _stream_records(path):
+        if isinstance(record, Metadata):
+            found[record.name] = dict(record.metadata)
+    return found
