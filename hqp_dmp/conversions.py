@@ -28,8 +28,13 @@ def stamp_to_seconds(stamp: Time) -> float:
 
 def seconds_to_stamp(seconds: float) -> Time:
     """``builtin_interfaces/Time`` of non-negative ``seconds``, rounded to the nanosecond."""
-    nanoseconds = int(round(seconds * 1e9))
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+    return nanoseconds_to_stamp(int(round(seconds * 1e9)))
+
+
+def nanoseconds_to_stamp(nanoseconds: int) -> Time:
+    """``builtin_interfaces/Time`` of a non-negative integer count of nanoseconds."""
+    sec, nanosec = divmod(int(nanoseconds), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
 
 
 def quaternion_to_matrix(quaternion: Quaternion) -> np.ndarray:
