@@ -25,7 +25,7 @@ _TRUNCATION = (EOFError, McapError, struct.error, zstandard.ZstdError, ValueErro
 class ChannelInfo:
     """One recorded topic."""
 
-    id: int
+    channel_id: int
     topic: str
     type_name: str
     metadata: dict
@@ -45,7 +45,7 @@ class RawMessage:
 
 def _channel_info(schema: Schema | None, channel: Channel) -> ChannelInfo:
     return ChannelInfo(
-        id=channel.id, topic=channel.topic, type_name=schema.name if schema else '',
+        channel_id=channel.id, topic=channel.topic, type_name=schema.name if schema else '',
         metadata=dict(channel.metadata),
         schema_text=schema.data.decode('utf-8') if schema else '')
 

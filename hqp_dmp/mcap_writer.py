@@ -95,8 +95,7 @@ class RosMcapWriter:
         """
         type_name = msgdefs.canonical_type_name(type_name)
         qos_yaml = offered_qos if isinstance(offered_qos, str) else bag_qos.to_yaml(offered_qos)
-        if type_hash is None:
-            type_hash = msgdefs.type_hash(type_name)
+        type_hash = msgdefs.type_hash(type_name) if type_hash is None else str(type_hash)
         with self._lock:
             self._check_open()
             if topic in self._channels:

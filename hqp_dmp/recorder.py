@@ -1,0 +1,300 @@
+"""The ``record`` node: topics of the running graph to an MCAP file that ``ros2 bag`` can play.
+
+Like ``ros2 bag record``, the node subscribes to each configured topic once a publisher of it
+appears (polling the graph every ``discovery_period``), with a QoS adapted to what the
+publishers offer (so transient-local ``/robot_description`` is received even when published
+before the recorder started, and best-effort publishers are heard), and stores the serialized
+messages untouched. Log time is the receive time on the node clock (sim time with
+``use_sim_time``); publish time is the publisher's source timestamp (wall clock), which is what
+lets the report compute the real-time factor. Each ``/joint_states`` message also yields a
+``/tf`` message (:mod:`hqp_dmp.tf_from_joints`) at the same times, so Foxglove can move the
+robot of ``/robot_description``.
+
+Closing (``close()``, ``destroy_node()``, SIGINT or SIGTERM in ``main``) writes the summary and
+a metadata record ``hqp_dmp`` with the wall and log time spans (``wall_start_ns``,
+``wall_end_ns``, ``log_start_ns``, ``log_end_ns``) and ``use_sim_time``. A chunk is written out
+at least every ``flush_period`` seconds, so a killed recorder loses at most that much.
+"""
+
+import argparse
+from datetime import datetime
+from datetime import timezone
+import importlib
+import os
+import sys
+import threading
+import time
+from typing import Any
+
+from hqp_dmp import bag_qos
+from hqp_dmp.mcap_writer import COMPRESSIONS
+from hqp_dmp.mcap_writer import RosMcapWriter
+from hqp_dmp.msgdefs import canonical_type_name
+from hqp_dmp.msgdefs import TF_MESSAGE
+from hqp_dmp.tf_from_joints import TfFromJoints
+from rcl_interfaces.msg import FloatingPointRange
+from rcl_interfaces.msg import IntegerRange
+from rcl_interfaces.msg import ParameterDescriptor
+import rclpy
+from rclpy.clock import Clock
+from rclpy.clock import ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+
+# Every topic of the graph (docs/ARCHITECTURE.md), with its type.
+GRAPH_TOPICS = {
+    '/joint_states': 'sensor_msgs/msg/JointState',
+    '/forward_velocity_controller/commands': 'std_msgs/msg/Float64MultiArray',
+    '/hqp/end_effector': 'geometry_msgs/msg/PoseStamped',
+    '/dmp/target': 'trajectory_msgs/msg/MultiDOFJointTrajectory',
+    '/goal': 'geometry_msgs/msg/PointStamped',
+    '/obstacles': 'visualization_msgs/msg/MarkerArray',
+    '/hqp/status': 'diagnostic_msgs/msg/DiagnosticArray',
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/robot_description': 'std_msgs/msg/String',
+    '/sim/clearance': 'std_msgs/msg/Float64',
+    '/sim/contacts': 'std_msgs/msg/UInt32',
+}
+TF_TOPIC = '/tf'
+JOINT_STATES = '/joint_states'
+# What tf2's TransformBroadcaster offers; stored as the /tf channel's offered QoS.
+TF_QOS = QoSProfile(depth=100)
+
+
+def import_message(type_name: str) -> type:
+    """Return the Python class of ``pkg/msg/Type``.
+
+    Raises:
+        ImportError: The message package is not installed.
+    """
+    package, namespace, name = canonical_type_name(type_name).split('/')
+    module = importlib.import_module(f'{package}.{namespace}')
+    try:
+        return getattr(module, name)
+    except AttributeError:
+        raise ImportError(f'{package}.{namespace} has no message {name}') from None
+
+
+def default_output() -> str:
+    """Return ``run_<UTC date>_<time>.mcap`` in the working directory."""
+    return os.path.abspath(datetime.now(timezone.utc).strftime('run_%Y%m%d_%H%M%S.mcap'))
+
+
+def _descriptor(description: str, read_only: bool = True, low: float | None = None,
+                high: float | None = None, integer: bool = False) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(description=description, read_only=read_only)
+    if low is not None and integer:
+        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    elif low is not None:
+        descriptor.floating_point_range = [
+            FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    return descriptor
+
+
+class Recorder(Node):
+    """Records topics to MCAP; add it to any executor, call :meth:`close` when done.
+
+    Args:
+        node_name: Node name.
+        **kwargs: Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``...).
+    """
+
+    def __init__(self, node_name: str = 'recorder', **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        output = self.declare_parameter('output', '', _descriptor(
+            'MCAP file to write; empty for run_<UTC time>.mcap in the working directory.')).value
+        topics = self.declare_parameter('topics', list(GRAPH_TOPICS), _descriptor(
+            'Topics to record (types come from the graph). Default: every topic of the graph.'
+        )).value
+        compression = self.declare_parameter('compression', 'zstd', _descriptor(
+            'Chunk compression: zstd, lz4 or none.')).value
+        chunk_size = self.declare_parameter('chunk_size', 1 << 20, _descriptor(
+            'Uncompressed bytes per chunk.', low=1, high=1 << 30, integer=True)).value
+        flush_period = self.declare_parameter('flush_period', 1.0, _descriptor(
+            'Wall-clock seconds after which the chunk in progress is written out at the latest '
+            '(bounds what a killed recorder loses).', low=0.01, high=3600.0)).value
+        discovery_period = self.declare_parameter('discovery_period', 0.1, _descriptor(
+            'Wall-clock seconds between looks at the graph for new publishers.',
+            low=0.01, high=60.0)).value
+        self._depth = self.declare_parameter('queue_depth', 1000, _descriptor(
+            'Keep-last depth of each subscription.', low=1, high=100000, integer=True)).value
+        write_tf = self.declare_parameter('tf', True, _descriptor(
+            'Write /tf (tf2_msgs/TFMessage of the UR10 links) computed from /joint_states.'
+        )).value
+        if compression not in COMPRESSIONS:
+            raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, '
+                             f'got {compression!r}')
+        if not topics or any(not t.startswith('/') for t in topics):
+            raise ValueError(f'topics must be absolute topic names, got {list(topics)}')
+        self._wanted = list(dict.fromkeys(topics))
+        self.output = os.path.abspath(output) if output else default_output()
+        self._writer = RosMcapWriter(self.output, compression=compression, chunk_size=chunk_size)
+        self._tf = TfFromJoints() if write_tf and JOINT_STATES in self._wanted else None
+        self._tf_channel: int | None = None
+        self._record_lock = threading.Lock()
+        self._record_subs: dict[str, Any] = {}
+        self._warned: set[str] = set()
+        self._wall_start = time.time_ns()
+        self._log_span: list[int] = []
+        self.counts: dict[str, int] = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._discovery_timer = self.create_timer(discovery_period, self.discover, clock=steady)
+        self._flush_timer = self.create_timer(flush_period, self._writer.flush, clock=steady)
+        self.discover()
+        self.get_logger().info(f'recording {len(self._wanted)} topics to {self.output}')
+
+    @property
+    def subscribed_topics(self) -> list[str]:
+        """Topics subscribed so far."""
+        return list(self._record_subs)
+
+    def discover(self) -> None:
+        """Subscribe to every wanted topic that now has a publisher."""
+        if self._writer.closed:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        for topic in self._wanted:
+            if topic in self._record_subs or topic not in graph:
+                continue
+            offers = self.get_publishers_info_by_topic(topic)
+            if not offers:
+                continue
+            self._subscribe(topic, graph[topic], offers)
+
+    def _warn_once(self, key: str, text: str) -> None:
+        if key not in self._warned:
+            self._warned.add(key)
+            self.get_logger().warning(text)
+
+    def _subscribe(self, topic: str, types: list[str], offers: list) -> None:
+        expected = GRAPH_TOPICS.get(topic)
+        if len(types) != 1 or (expected and types[0] != expected):
+            self._warn_once(topic, f'not recording {topic}: its type is {types}, '
+                                   f'expected {expected or "a single type"}')
+            return
+        try:
+            msg_type = import_message(types[0])
+        except ImportError as error:
+            self._warn_once(topic, f'not recording {topic}: {error}')
+            return
+        profiles = [info.qos_profile for info in offers]
+        channel = self._writer.add_channel(topic, types[0], profiles)
+        qos = bag_qos.adapt_request_to_offers(profiles, depth=self._depth)
+        self.counts.setdefault(topic, 0)
+
+        def on_message(data: bytes, info: dict) -> None:
+            self._record(topic, channel, data, info)
+
+        self._record_subs[topic] = self.create_subscription(
+            msg_type, topic, on_message, qos, raw=True)
+        self.get_logger().debug(f'recording {topic} [{types[0]}]')
+
+    def _record(self, topic: str, channel: int, data: bytes, info: dict) -> None:
+        log_time = self.get_clock().now().nanoseconds
+        publish_time = int(info.get('source_timestamp') or 0) or time.time_ns()
+        with self._record_lock:
+            if self._writer.closed:
+                return
+            self._writer.write(channel, data, log_time, publish_time)
+            self.counts[topic] += 1
+            self._log_span = [min(self._log_span[0], log_time), max(self._log_span[1], log_time)
+                              ] if self._log_span else [log_time, log_time]
+            if topic == JOINT_STATES and self._tf is not None:
+                self._record_tf(data, log_time, publish_time)
+
+    def _record_tf(self, data: bytes, log_time: int, publish_time: int) -> None:
+        try:
+            tf = self._tf.tf_from_joint_state(data)
+        except (ValueError, TypeError) as error:
+            self._warn_once('tf', f'no /tf for a joint state: {error}')
+            return
+        if tf is None:
+            return
+        if self._tf_channel is None:
+            self._tf_channel = self._writer.add_channel(TF_TOPIC, TF_MESSAGE, [TF_QOS],
+                                                        type_hash='')
+            self.counts[TF_TOPIC] = 0
+        self._writer.write(self._tf_channel, tf, log_time, publish_time)
+        self.counts[TF_TOPIC] += 1
+
+    def close(self) -> str:
+        """Stop recording and finish the file (summary, metadata); idempotent.
+
+        Returns:
+            The path of the file.
+        """
+        with self._record_lock:
+            if self._writer.closed:
+                return self.output
+            log_start, log_end = self._log_span or (0, 0)
+            self._writer.close({'hqp_dmp': {
+                'wall_start_ns': self._wall_start, 'wall_end_ns': time.time_ns(),
+                'log_start_ns': log_start, 'log_end_ns': log_end,
+                'use_sim_time': self.get_parameter('use_sim_time').value,
+                'topics': ','.join(self._wanted)}})
+        for timer in (self._discovery_timer, self._flush_timer):
+            self.destroy_timer(timer)
+        for subscription in self._record_subs.values():
+            self.destroy_subscription(subscription)
+        self._record_subs.clear()
+        return self.output
+
+    def destroy_node(self) -> None:
+        """Finish the file, then destroy the node."""
+        self.close()
+        super().destroy_node()
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='hqp-dmp record', description='Record topics of a running graph to MCAP '
+        '(ROS parameters after --ros-args work too: -p output:=run.mcap).')
+    parser.add_argument('-o', '--output', help='MCAP file (default run_<UTC time>.mcap)')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC',
+                        help='topics to record (default: every topic of the graph)')
+    parser.add_argument('--compression', choices=sorted(COMPRESSIONS))
+    parser.add_argument('--chunk-size', type=int, metavar='BYTES')
+    parser.add_argument('--flush-period', type=float, metavar='SECONDS')
+    parser.add_argument('--no-tf', action='store_true', help='do not write /tf')
+    parser.add_argument('--use-sim-time', action='store_true', help='log times on /clock')
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Record until SIGINT or SIGTERM, then finish the file; returns the exit code."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    options = _parser().parse_args(rclpy.utilities.remove_ros_args(['record'] + args)[1:])
+    overrides = []
+    for name, value in (('output', options.output), ('topics', options.topics),
+                        ('compression', options.compression),
+                        ('chunk_size', options.chunk_size),
+                        ('flush_period', options.flush_period)):
+        if value is not None:
+            overrides.append(Parameter(name, value=value))
+    if options.no_tf:
+        overrides.append(Parameter('tf', value=False))
+    if options.use_sim_time:
+        overrides.append(Parameter('use_sim_time', value=True))
+    rclpy.init(args=['record'] + args)
+    try:
+        recorder = Recorder(parameter_overrides=overrides)
+    except ValueError as error:
+        print(f'hqp-dmp record: {error}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(recorder)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        path = recorder.close()
+        recorder.destroy_node()
+        rclpy.try_shutdown()
+    print(f'recorded {sum(recorder.counts.values())} messages to {path}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
