@@ -1,0 +1,207 @@
+"""Exact distance from a point to the surface of an ellipsoid obstacle (Eq. 4.6 with m = 1).
+
+The closest surface point is found in the ellipsoid's own axes with Eberly's reduction ("Distance
+from a point to an ellipse, an ellipsoid, or a hyperellipsoid", Geometric Tools 2013): the point
+is reflected into the first octant, the axes are sorted in decreasing order and the closest point
+is x_i = a_i^2 y_i / (t + a_i^2), where t is the unique root of a monotone convex function, found
+here by a monotone Newton iteration. Zero coordinates (the medial planes, where the closest point
+may jump) are handled case by case, so the result is defined for every point, inside or outside,
+including the centre.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Tuple
+
+from hqp_controller.obstacles import Ellipsoid
+import numpy as np
+
+_NEWTON_ITERATIONS = 60
+
+
+@dataclass(frozen=True)
+class EllipsoidDistance:
+    """Where a point is with respect to an ellipsoid's surface.
+
+    Attributes:
+        distance: signed distance to the surface, m: > 0 outside, 0 on it, < 0 inside.
+        closest_point: (3,) closest point on the surface, m, base frame.
+        normal: (3,) outward unit normal of the surface at ``closest_point``. It is the gradient
+            of ``distance`` with respect to the point wherever that gradient exists.
+    """
+
+    distance: float
+    closest_point: np.ndarray
+    normal: np.ndarray
+
+
+def _root_3d(r0: float, r1: float, z0: float, z1: float, z2: float, g: float) -> float:
+    """Root s of G(s) = sum_i (r_i z_i / (s + r_i))^2 - 1 with r2 = 1, all z_i > 0.
+
+    G is decreasing and convex on s > -1, so Newton's method started left of the root stays
+    left of it and increases monotonically to it.
+    """
+    n0 = r0 * z0
+    n1 = r1 * z1
+    s = z2 - 1.0
+    upper = 0.0 if g < 0.0 else math.sqrt(n0 * n0 + n1 * n1 + z2 * z2) - 1.0
+    for _ in range(_NEWTON_ITERATIONS):
+        q0 = n0 / (s + r0)
+        q1 = n1 / (s + r1)
+        q2 = z2 / (s + 1.0)
+        value = q0 * q0 + q1 * q1 + q2 * q2 - 1.0
+        slope = -2.0 * (q0 * q0 / (s + r0) + q1 * q1 / (s + r1) + q2 * q2 / (s + 1.0))
+        step = -value / slope
+        s_next = min(s + step, upper)
+        if s_next <= s:
+            break
+        s = s_next
+    return s
+
+
+def _root_2d(r0: float, z0: float, z1: float, g: float) -> float:
+    """Root s of G(s) = (r0 z0 / (s + r0))^2 + (z1 / (s + 1))^2 - 1, z0, z1 > 0."""
+    n0 = r0 * z0
+    s = z1 - 1.0
+    upper = 0.0 if g < 0.0 else math.hypot(n0, z1) - 1.0
+    for _ in range(_NEWTON_ITERATIONS):
+        q0 = n0 / (s + r0)
+        q1 = z1 / (s + 1.0)
+        value = q0 * q0 + q1 * q1 - 1.0
+        slope = -2.0 * (q0 * q0 / (s + r0) + q1 * q1 / (s + 1.0))
+        s_next = min(s - value / slope, upper)
+        if s_next <= s:
+            break
+        s = s_next
+    return s
+
+
+def _closest_2d(e0: float, e1: float, y0: float, y1: float) -> Tuple[float, float]:
+    """Closest point of the ellipse with semi-axes e0 >= e1 > 0 to (y0, y1) >= 0."""
+    if y1 > 0.0:
+        if y0 > 0.0:
+            z0 = y0 / e0
+            z1 = y1 / e1
+            g = z0 * z0 + z1 * z1 - 1.0
+            if g == 0.0:
+                return y0, y1
+            r0 = (e0 / e1) ** 2
+            s = _root_2d(r0, z0, z1, g)
+            return r0 * y0 / (s + r0), y1 / (s + 1.0)
+        return 0.0, e1
+    denominator = e0 * e0 - e1 * e1
+    numerator = e0 * y0
+    if numerator < denominator:
+        ratio = numerator / denominator
+        return e0 * ratio, e1 * math.sqrt(max(0.0, 1.0 - ratio * ratio))
+    return e0, 0.0
+
+
+def _closest_sorted(e: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Closest point of the axis-aligned ellipsoid, semi-axes e0 >= e1 >= e2, to y >= 0."""
+    e0, e1, e2 = (float(v) for v in e)
+    y0, y1, y2 = (float(v) for v in y)
+    if y2 > 0.0:
+        if y1 > 0.0:
+            if y0 > 0.0:
+                z0, z1, z2 = y0 / e0, y1 / e1, y2 / e2
+                g = z0 * z0 + z1 * z1 + z2 * z2 - 1.0
+                if g == 0.0:
+                    return np.array([y0, y1, y2])
+                r0 = (e0 / e2) ** 2
+                r1 = (e1 / e2) ** 2
+                s = _root_3d(r0, r1, z0, z1, z2, g)
+                return np.array([r0 * y0 / (s + r0), r1 * y1 / (s + r1), y2 / (s + 1.0)])
+            x1, x2 = _closest_2d(e1, e2, y1, y2)
+            return np.array([0.0, x1, x2])
+        if y0 > 0.0:
+            x0, x2 = _closest_2d(e0, e2, y0, y2)
+            return np.array([x0, 0.0, x2])
+        return np.array([0.0, 0.0, e2])
+    denominator0 = e0 * e0 - e2 * e2
+    denominator1 = e1 * e1 - e2 * e2
+    numerator0 = e0 * y0
+    numerator1 = e1 * y1
+    if numerator0 < denominator0 and numerator1 < denominator1:
+        ratio0 = numerator0 / denominator0
+        ratio1 = numerator1 / denominator1
+        discriminant = 1.0 - ratio0 * ratio0 - ratio1 * ratio1
+        if discriminant > 0.0:
+            return np.array([e0 * ratio0, e1 * ratio1, e2 * math.sqrt(discriminant)])
+    x0, x1 = _closest_2d(e0, e1, y0, y1)
+    return np.array([x0, x1, 0.0])
+
+
+def _sphere_distance(point: np.ndarray, center: np.ndarray, radius: float) -> EllipsoidDistance:
+    offset = point - center
+    norm = float(np.linalg.norm(offset))
+    # At the centre every surface point is closest: any fixed direction is a valid answer.
+    normal = offset / norm if norm > 0.0 else np.array([0.0, 0.0, 1.0])
+    return EllipsoidDistance(norm - radius, center + radius * normal, normal)
+
+
+def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDistance:
+    """Signed distance, closest surface point and outward normal of ``ellipsoid`` from ``point``.
+
+    Implements the shortest distance to the surface of Eq. 4.6 (m = 1) used by all avoidance
+    fields of §4.2. Spheres take a closed form; general ellipsoids the exact reduction described
+    in the module docstring (accurate to round-off, about 20 µs).
+
+    Args:
+        point: (3,) query point, m, base frame.
+        ellipsoid: the obstacle.
+
+    Returns:
+        The signed distance (m), the closest surface point (3,) m and the outward unit normal
+        (3,) there.
+
+    Raises:
+        ValueError: if ``point`` is not a finite 3-vector.
+    """
+    p = np.asarray(point, dtype=float).reshape(-1)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise ValueError(f'point must be a finite 3-vector, got {point!r}')
+    if ellipsoid.is_sphere:
+        return _sphere_distance(p, ellipsoid.center, float(ellipsoid.semi_axes[0]))
+    local = ellipsoid.rotation.T @ (p - ellipsoid.center)
+    order = np.argsort(-ellipsoid.semi_axes, kind='stable')
+    signs = np.where(local < 0.0, -1.0, 1.0)
+    sorted_closest = _closest_sorted(ellipsoid.semi_axes[order], np.abs(local)[order])
+    closest_local = np.empty(3)
+    closest_local[order] = sorted_closest
+    closest_local *= signs
+    gradient = closest_local / ellipsoid.semi_axes ** 2
+    normal_local = gradient / np.linalg.norm(gradient)
+    inside = float(np.sum((local / ellipsoid.semi_axes) ** 2)) < 1.0
+    magnitude = float(np.linalg.norm(local - closest_local))
+    closest = ellipsoid.center + ellipsoid.rotation @ closest_local
+    return EllipsoidDistance(-magnitude if inside else magnitude, closest,
+                             ellipsoid.rotation @ normal_local)
+
+
+def implicit_value(point: np.ndarray, ellipsoid: Ellipsoid) -> float:
+    """f(p) = h(p)^(1/2m) of Eq. 4.6 with m = 1: 1 on the surface, < 1 inside, 0 at the centre.
+
+    Args:
+        point: (3,) query point, m.
+        ellipsoid: the obstacle.
+
+    Returns:
+        The dimensionless value ||R^T (p - c) / a||.
+    """
+    local = ellipsoid.rotation.T @ (np.asarray(point, dtype=float) - ellipsoid.center)
+    return float(np.linalg.norm(local / ellipsoid.semi_axes))
+
+
+def implicit_gradient(point: np.ndarray, ellipsoid: Ellipsoid) -> np.ndarray:
+    """Gradient n_h(p) of h(p) of Eq. 4.6 (m = 1) at ``point``: 2 R diag(a)^-2 R^T (p - c).
+
+    Args:
+        point: (3,) query point, m.
+        ellipsoid: the obstacle.
+
+    Returns:
+        (3,) gradient, 1/m; zero at the centre.
+    """
+    local = ellipsoid.rotation.T @ (np.asarray(point, dtype=float) - ellipsoid.center)
+    return ellipsoid.rotation @ (2.0 * local / ellipsoid.semi_axes ** 2)

@@ -1,0 +1,429 @@
+"""The adaptive stream of thesis §4.3: a free vortex in a plane that follows the controlled point.
+
+The stream frame (Eqs. 4.21-4.22) has its origin at the obstacle p_ob, x_str pointing from the
+controlled point p_e to p_ob and z_str normal to the plane through p_e, p_ob and the goal p_g. In
+that frame the stream force of Eq. 4.23 is rotated by a quarter turn (Eq. 4.24), which for
+p_e|str = (-d, 0, 0) gives f = (K_s / d) y_str: a free vortex (ψ = -K_s ln r, Eq. 4.20) whose
+velocity is tangent to the circle about p_ob and turns towards the goal's side.
+
+:class:`AdaptiveStream` adds what the thesis describes in words:
+
+- activation once the point is within ``danger_distance`` of an obstacle's surface (Figs. 4.16,
+  4.17) and release once the angle p_e p_ob p_g falls below ``release_angle`` = π/4 (Figs. 4.18,
+  4.19), or once the point has left ``release_distance``;
+- the aligned-points singularity: when p_e, p_ob, p_g are (nearly) collinear, any plane containing
+  p_ob - p_e is valid; the previous plane normal, projected to stay orthogonal to x_str, is kept,
+  so the plane changes continuously;
+- synchronisation of overlapping obstacles (Fig. 4.20): obstacles whose surfaces are closer than
+  ``merge_gap`` form one cluster with one plane normal, and the sense of rotation chosen when the
+  cluster activates is kept while it stays active. With a common normal z, the vortices about two
+  centres c_1, c_2 have identical components along c_2 - c_1 (since
+  (z × (p - c_1)) · u = (z × (p - c_2)) · u for u ∥ c_2 - c_1), so they never act against each
+  other across the cluster's concavity;
+- the variant of §4.3.3: ``anchor='surface'`` uses the closest surface point instead of the
+  centre, with the plane normal frozen at activation.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
+
+from hqp_controller.ellipsoid_distance import ellipsoid_distance, EllipsoidDistance
+from hqp_controller.obstacles import Ellipsoid
+import numpy as np
+
+_TINY = 1e-12
+ANCHORS = ('center', 'surface')
+
+
+def _point(value: object, what: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float).reshape(-1)
+    if array.shape != (3,) or not np.all(np.isfinite(array)):
+        raise ValueError(f'{what} must be a finite 3-vector, got {value!r}')
+    return array
+
+
+def _unit(vector: np.ndarray) -> Optional[np.ndarray]:
+    norm = float(np.linalg.norm(vector))
+    return vector / norm if norm > _TINY else None
+
+
+def any_perpendicular(x: np.ndarray) -> np.ndarray:
+    """Return a unit vector orthogonal to unit ``x``, from the world axis least aligned with it.
+
+    Args:
+        x: (3,) unit vector.
+
+    Returns:
+        (3,) unit vector orthogonal to ``x``.
+    """
+    axis = np.zeros(3)
+    axis[int(np.argmin(np.abs(x)))] = 1.0
+    z = axis - float(axis @ x) * x
+    return z / np.linalg.norm(z)
+
+
+def frame_from_normal(p_e: np.ndarray, p_ob: np.ndarray, normal: np.ndarray,
+                      fallback_x: Optional[np.ndarray] = None) -> np.ndarray:
+    """Stream frame R_0^str = [x_str y_str z_str] (Eq. 4.22) for a given plane normal.
+
+    x_str = (p_ob - p_e) / ||p_ob - p_e||; z_str is ``normal`` made orthogonal to x_str (so the
+    plane always contains p_ob - p_e); y_str = z_str × x_str (Eq. 4.21).
+
+    Args:
+        p_e: (3,) controlled point, m.
+        p_ob: (3,) stream centre (obstacle centre or surface point), m.
+        normal: (3,) desired plane normal (need not be unit or orthogonal to x_str).
+        fallback_x: (3,) unit x_str used when p_e == p_ob; the world x axis if None.
+
+    Returns:
+        (3, 3) rotation matrix whose columns are x_str, y_str, z_str.
+    """
+    x = _unit(p_ob - p_e)
+    if x is None:
+        x = _unit(fallback_x) if fallback_x is not None else None
+        x = np.array([1.0, 0.0, 0.0]) if x is None else x
+    z = _unit(normal - float(normal @ x) * x)
+    if z is None:
+        z = any_perpendicular(x)
+    return np.column_stack((x, np.cross(z, x), z))
+
+
+def plane_normal(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
+                 singular_sine: float = 1e-3) -> Optional[np.ndarray]:
+    """z_str = x_str × p_og / ||x_str × p_og|| of Eq. 4.21, or None near the singularity.
+
+    Args:
+        p_e: (3,) controlled point, m.
+        p_ob: (3,) stream centre, m.
+        p_g: (3,) goal, m.
+        singular_sine: the points count as aligned when the sine of the angle between
+            p_ob - p_e and p_g - p_ob is below this.
+
+    Returns:
+        (3,) unit normal of the plane through the three points, or None when they are aligned
+        (or coincide) and the plane is not defined.
+    """
+    x = _unit(p_ob - p_e)
+    p_og = p_g - p_ob
+    og_norm = float(np.linalg.norm(p_og))
+    if x is None or og_norm <= _TINY:
+        return None
+    z = np.cross(x, p_og)
+    z_norm = float(np.linalg.norm(z))
+    if z_norm < singular_sine * og_norm:
+        return None
+    return z / z_norm
+
+
+def stream_frame(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
+                 previous_normal: Optional[np.ndarray] = None,
+                 singular_sine: float = 1e-3) -> np.ndarray:
+    """Stream frame of Eqs. 4.21-4.22, with the aligned-points singularity resolved.
+
+    Args:
+        p_e: (3,) controlled point, m.
+        p_ob: (3,) stream centre, m.
+        p_g: (3,) goal, m.
+        previous_normal: (3,) plane normal of the previous tick, used when the points are
+            aligned (any plane containing p_ob - p_e is then valid; keeping the previous one
+            keeps the plane continuous). Without it a fixed perpendicular is chosen.
+        singular_sine: see :func:`plane_normal`.
+
+    Returns:
+        (3, 3) rotation matrix [x_str y_str z_str], orthonormal, det = +1, never NaN.
+    """
+    p_e = _point(p_e, 'p_e')
+    p_ob = _point(p_ob, 'p_ob')
+    p_g = _point(p_g, 'p_g')
+    normal = plane_normal(p_e, p_ob, p_g, singular_sine)
+    if normal is None:
+        normal = np.zeros(3) if previous_normal is None else _point(previous_normal,
+                                                                    'previous_normal')
+    return frame_from_normal(p_e, p_ob, normal, fallback_x=p_g - p_ob)
+
+
+def stream_velocity(p_e: np.ndarray, p_ob: np.ndarray, frame: np.ndarray,
+                    gain: float) -> np.ndarray:
+    """Stream force of Eqs. 4.23-4.24 in the base frame.
+
+    p_e|str = R^T (p_e - p_ob) (inverse of Eq. 4.22); f_str = K_s p_e|str / ||p_e|str||² in the
+    stream plane (Eq. 4.23); f = R [f_y, -f_x, 0] (Eq. 4.24). Its norm is K_s / ||p_e - p_ob||
+    and it is orthogonal to p_e - p_ob.
+
+    Args:
+        p_e: (3,) controlled point, m.
+        p_ob: (3,) stream centre, m.
+        frame: (3, 3) stream frame from :func:`stream_frame`.
+        gain: K_s, m²/s.
+
+    Returns:
+        (3,) velocity, m/s; zero when p_e == p_ob (the vortex centre, where it is undefined).
+    """
+    local = frame.T @ (p_e - p_ob)
+    planar = float(local[0] ** 2 + local[1] ** 2)
+    if planar <= _TINY ** 2:
+        return np.zeros(3)
+    f_x = gain * local[0] / planar
+    f_y = gain * local[1] / planar
+    return frame @ np.array([f_y, -f_x, 0.0])
+
+
+def angle_at_obstacle(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> float:
+    """Return the angle p_e p_ob p_g (vertex p_ob) that decides the release (Figs. 4.18-4.19).
+
+    Args:
+        p_e: (3,) controlled point, m.
+        p_ob: (3,) stream centre, m.
+        p_g: (3,) goal, m.
+
+    Returns:
+        The angle in [0, π], rad; π when p_e or p_g coincides with p_ob (undefined, treated as
+        blocked so that the stream is not released there).
+    """
+    a = p_e - p_ob
+    b = p_g - p_ob
+    if float(np.linalg.norm(a)) <= _TINY or float(np.linalg.norm(b)) <= _TINY:
+        return math.pi
+    return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b))
+
+
+@dataclass(frozen=True)
+class StreamConfig:
+    """Parameters of the adaptive stream.
+
+    Attributes:
+        gain: K_s, m²/s: the stream speed is K_s / d at distance d from its centre.
+        danger_distance: surface distance below which an obstacle activates the stream, m.
+        release_distance: surface distance beyond which an active stream is released even if
+            the angle is still large, m; ``None`` means 2 × ``danger_distance``.
+        release_angle: the stream is released once p_e p_ob p_g < this, rad (π/4).
+        anchor: ``'center'`` (the obstacle centre, §4.3.2) or ``'surface'`` (the closest surface
+            point, §4.3.3, for sensors that only see distances; the plane is then fixed).
+        merge_gap: obstacles whose surfaces are closer than this form one synchronised cluster,
+            m. Overlap of ellipsoids is tested conservatively (the other's bounding sphere
+            against the exact ellipsoid), so near-touching ellipsoids may be merged too: that
+            only synchronises them, which is harmless.
+        max_speed: saturation of the total stream velocity, m/s.
+        singular_sine: see :func:`plane_normal`.
+    """
+
+    gain: float = 0.1
+    danger_distance: float = 0.1
+    release_distance: Optional[float] = None
+    release_angle: float = math.pi / 4.0
+    anchor: str = 'center'
+    merge_gap: float = 0.0
+    max_speed: float = 0.5
+    singular_sine: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in ('gain', 'danger_distance', 'max_speed', 'singular_sine'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value > 0.0 and math.isfinite(value)):
+                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+        if self.release_distance is not None and not (
+                self.release_distance >= self.danger_distance):
+            raise ValueError('release_distance must be >= danger_distance, got '
+                             f'{self.release_distance!r}')
+        if not 0.0 < self.release_angle < math.pi:
+            raise ValueError(f'release_angle must be in (0, pi), got {self.release_angle!r}')
+        if self.anchor not in ANCHORS:
+            raise ValueError(f'anchor must be one of {ANCHORS}, got {self.anchor!r}')
+        if not self.merge_gap >= 0.0:
+            raise ValueError(f'merge_gap must be >= 0, got {self.merge_gap!r}')
+
+    @property
+    def effective_release_distance(self) -> float:
+        """``release_distance``, or its default 2 × ``danger_distance``, m."""
+        if self.release_distance is None:
+            return 2.0 * self.danger_distance
+        return float(self.release_distance)
+
+
+class StreamOutput(NamedTuple):
+    """What the stream asks for at one tick.
+
+    Attributes:
+        velocity: (3,) stream velocity, m/s, finite, norm <= ``max_speed``; zero when inactive.
+        active: whether any stream acts (the task should be in the stack this tick).
+        active_obstacles: names (or ``#index`` when unnamed) of the obstacles whose vortex
+            contributes.
+        frames: (3, 3) stream frame of each contributing obstacle, same order.
+    """
+
+    velocity: np.ndarray
+    active: bool
+    active_obstacles: Tuple[str, ...]
+    frames: Tuple[np.ndarray, ...]
+
+
+def obstacle_key(obstacle: Ellipsoid, index: int) -> str:
+    """Return the key of an obstacle's stream state: its name, else ``#index``."""
+    return obstacle.name if obstacle.name else f'#{index}'
+
+
+def _overlap(a: Ellipsoid, b: Ellipsoid, gap: float) -> bool:
+    if a.is_sphere and b.is_sphere:
+        spacing = float(np.linalg.norm(a.center - b.center))
+        return spacing <= float(a.semi_axes[0] + b.semi_axes[0]) + gap
+    return (ellipsoid_distance(b.center, a).distance <= b.bounding_radius + gap
+            or ellipsoid_distance(a.center, b).distance <= a.bounding_radius + gap)
+
+
+def overlap_clusters(obstacles: Sequence[Ellipsoid], gap: float = 0.0) -> List[List[int]]:
+    """Group obstacles into clusters of (transitively) overlapping ones.
+
+    Args:
+        obstacles: the obstacles.
+        gap: surfaces closer than this count as overlapping, m.
+
+    Returns:
+        Lists of obstacle indices, each sorted, ordered by their first index.
+    """
+    parent = list(range(len(obstacles)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i in range(len(obstacles)):
+        for j in range(i + 1, len(obstacles)):
+            if _overlap(obstacles[i], obstacles[j], gap):
+                parent[root(j)] = root(i)
+    groups: Dict[int, List[int]] = {}
+    for i in range(len(obstacles)):
+        groups.setdefault(root(i), []).append(i)
+    return sorted(groups.values(), key=lambda members: members[0])
+
+
+class AdaptiveStream:
+    """Stateful adaptive stream for one controlled point (§4.3, Eqs. 4.21-4.24).
+
+    Call :meth:`update` once per control tick with the current point, goal and obstacles; call
+    :meth:`reset` when the motion restarts. Per obstacle it remembers whether its cluster's
+    stream is active and the plane normal last used.
+    """
+
+    def __init__(self, config: Optional[StreamConfig] = None) -> None:
+        """Create an inactive stream.
+
+        Args:
+            config: parameters; defaults of :class:`StreamConfig` if None.
+        """
+        self.config = config if config is not None else StreamConfig()
+        self._normals: Dict[str, np.ndarray] = {}
+        self._active: Dict[str, bool] = {}
+
+    def reset(self) -> None:
+        """Forget all state: every stream inactive, no remembered plane."""
+        self._normals.clear()
+        self._active.clear()
+
+    def update(self, p_e: np.ndarray, p_g: np.ndarray,
+               obstacles: Sequence[Ellipsoid]) -> StreamOutput:
+        """Advance the stream by one tick.
+
+        Args:
+            p_e: (3,) controlled point, m.
+            p_g: (3,) goal, m.
+            obstacles: current obstacles.
+
+        Returns:
+            The stream velocity and activity.
+
+        Raises:
+            ValueError: on non-finite or malformed points, or non-Ellipsoid obstacles.
+        """
+        p_e = _point(p_e, 'p_e')
+        p_g = _point(p_g, 'p_g')
+        obstacles = list(obstacles)
+        for obstacle in obstacles:
+            if not isinstance(obstacle, Ellipsoid):
+                raise ValueError(f'obstacles must be Ellipsoid instances, got {obstacle!r}')
+        keys = [obstacle_key(obstacle, i) for i, obstacle in enumerate(obstacles)]
+        where = [ellipsoid_distance(p_e, obstacle) for obstacle in obstacles]
+        anchors = [self._anchor(obstacle, distance)
+                   for obstacle, distance in zip(obstacles, where)]
+        total = np.zeros(3)
+        names: List[str] = []
+        frames: List[np.ndarray] = []
+        seen = set()
+        for members in overlap_clusters(obstacles, self.config.merge_gap):
+            member_keys = [keys[i] for i in members]
+            seen.update(member_keys)
+            normal = self._cluster_step(p_e, p_g, members, member_keys, where, anchors)
+            if normal is None:
+                continue
+            for i in members:
+                frame = frame_from_normal(p_e, anchors[i], normal, fallback_x=p_g - anchors[i])
+                velocity = stream_velocity(p_e, anchors[i], frame, self.config.gain)
+                total += _cap(velocity, 1e3 * self.config.max_speed)
+                names.append(keys[i])
+                frames.append(frame)
+        for key in list(self._active):
+            if key not in seen:
+                del self._active[key]
+                self._normals.pop(key, None)
+        speed = float(np.linalg.norm(total))
+        if speed > self.config.max_speed:
+            total *= self.config.max_speed / speed
+        return StreamOutput(total, bool(names), tuple(names), tuple(frames))
+
+    def _anchor(self, obstacle: Ellipsoid, where: EllipsoidDistance) -> np.ndarray:
+        if self.config.anchor == 'surface':
+            return where.closest_point
+        return obstacle.center
+
+    def _cluster_step(self, p_e: np.ndarray, p_g: np.ndarray, members: List[int],
+                      member_keys: List[str], where: List[EllipsoidDistance],
+                      anchors: List[np.ndarray]) -> Optional[np.ndarray]:
+        """Update one cluster's activity; return its plane normal if active, else None."""
+        config = self.config
+        distances = [where[i].distance for i in members]
+        nearest = members[int(np.argmin(distances))]
+        closest = min(distances)
+        threatening = [i for i in members if where[i].distance < config.danger_distance]
+        angle = max(angle_at_obstacle(p_e, anchors[i], p_g) for i in (threatening or [nearest]))
+        was_active = any(self._active.get(key, False) for key in member_keys)
+        previous = self._previous_normal(member_keys)
+        if was_active:
+            active = (angle >= config.release_angle
+                      and closest < config.effective_release_distance)
+        else:
+            active = closest < config.danger_distance and angle >= config.release_angle
+        if not active:
+            for key in member_keys:
+                self._active[key] = False
+            return None
+        normal = self._choose_normal(p_e, p_g, anchors[nearest], previous, was_active)
+        for key in member_keys:
+            self._active[key] = True
+            self._normals[key] = normal
+        return normal
+
+    def _previous_normal(self, member_keys: List[str]) -> Optional[np.ndarray]:
+        active_first = sorted(member_keys, key=lambda key: not self._active.get(key, False))
+        for key in active_first:
+            if key in self._normals:
+                return self._normals[key]
+        return None
+
+    def _choose_normal(self, p_e: np.ndarray, p_g: np.ndarray, p_ob: np.ndarray,
+                       previous: Optional[np.ndarray], was_active: bool) -> np.ndarray:
+        frozen = self.config.anchor == 'surface' and was_active and previous is not None
+        candidate = None if frozen else plane_normal(p_e, p_ob, p_g, self.config.singular_sine)
+        if candidate is None:
+            reference = previous if previous is not None else np.zeros(3)
+            return frame_from_normal(p_e, p_ob, reference, fallback_x=p_g - p_ob)[:, 2]
+        if was_active and previous is not None and float(candidate @ previous) < 0.0:
+            # Keep the sense of rotation chosen at activation (synchronisation, no chattering).
+            candidate = -candidate
+        return candidate
+
+
+def _cap(vector: np.ndarray, limit: float) -> np.ndarray:
+    norm = float(np.linalg.norm(vector))
+    return vector * (limit / norm) if norm > limit else vector
