@@ -1,0 +1,19 @@
+# Goal attractor (Section 6.1, Fig. 3.13): safety bounds / collision avoidance / attraction to the
+# goal with the combined paraboloidal-conical field (Eqs. 4.2-4.5). With concave obstacles this
+# stack gets stuck: the lexicographic order never trades avoidance for attraction.
+name: goal_attractor
+levels:
+  - name: safety_bounds
+    tasks:
+      - {type: safety_bounds}
+  - name: collision_avoidance
+    tasks:
+      - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
+         activation: 0.15}
+  - name: attractor
+    tasks:
+      - {type: reference, mode: attractor, attractor_gain: 1.0, attractor_shape: combined,
+         attractor_radius: 0.3}
+  - name: posture
+    tasks:
+      - {type: posture, gain: 0.0}

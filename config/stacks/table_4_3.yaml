@@ -1,0 +1,18 @@
+# Table 4.3: safety bounds (with the acceleration bounds of Sec. 4.4 against oscillations) /
+# an obstacle avoidance field as an equality task (here Panagou's vortex, Eqs. 4.9-4.11; kind may
+# be repulsive, vortex, dynamic or log_barrier) / trajectory tracking.
+name: table_4_3
+levels:
+  - name: safety_bounds
+    tasks:
+      - {type: safety_bounds}
+  - name: obstacle_avoidance
+    tasks:
+      - {type: field, kind: vortex, speed: 0.2, influence: 0.15, safety: 0.03}
+  - name: tracking
+    tasks:
+      - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
+         attractor_radius: 0.3}
+  - name: posture
+    tasks:
+      - {type: posture, gain: 0.0}

@@ -1,0 +1,22 @@
+# Table 4.4 with the acceleration bounds of Fig. 4.30: safety bounds / collision avoidance of
+# tool0 and the link segments (Eqs. 3.11-3.12) / the adaptive stream (Eqs. 4.21-4.24) as an
+# equality task / trajectory tracking or goal attraction / damping.
+name: table_4_4
+levels:
+  - name: safety_bounds
+    tasks:
+      - {type: safety_bounds}
+  - name: collision_avoidance
+    tasks:
+      - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
+         activation: 0.15}
+  - name: obstacle_avoidance
+    tasks:
+      - {type: field, kind: stream, gain: 0.05, danger_distance: 0.1, max_speed: 0.5}
+  - name: tracking
+    tasks:
+      - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
+         attractor_radius: 0.3}
+  - name: posture
+    tasks:
+      - {type: posture, gain: 0.0}

@@ -1,0 +1,296 @@
+"""The 100 Hz kinematic controller: state in, joint velocities out (thesis Fig. 6.1, Alg. 3).
+
+``Controller.step`` runs one tick: kinematics of the measured q, the stack's rows, the HQP solve,
+the safe exit when the active search does not converge, and a last guard that keeps the command
+finite, within the velocity bounds (Eq. 3.6) and within the acceleration bounds (Eq. 3.7) of the
+previous command, whatever happened before it.
+"""
+
+from dataclasses import dataclass, field, fields as dataclass_fields
+import math
+import time
+from typing import Any, Dict, Mapping, Optional, Sequence, Union
+
+from hqp_controller.hqp import HQPSolver
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import UR10Model
+from hqp_controller.stack import Stack, TickState
+from hqp_controller.targets import Goal, Target
+import numpy as np
+
+SAFE_EXITS = ('zero', 'predict', 'hold')
+
+
+@dataclass
+class ControllerConfig:
+    """Parameters of the controller.
+
+    Attributes:
+        stack: a preset name of ``config/stacks`` (``table_4_3``, ``table_4_4``,
+            ``collision_avoidance``, ``goal_attractor``), a YAML path or a stack mapping.
+        rate: control rate, Hz (dt = 1 / rate).
+        kappa: default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11), in (0, 1].
+        safe_exit: policy when the solver does not converge: ``zero`` (Alg. 3's first variant),
+            ``predict`` (qd_{t-1} + (qd_{t-1} - qd_{t-2}) bounded by Eq. 3.7) or ``hold``.
+        max_iterations: active-search iterations before the safe exit.
+        q_min: (6,) joint position limits override, rad (None: the URDF's).
+        q_max: (6,) joint position limits override, rad.
+        qd_max: (6,) joint speed limits override, rad/s.
+        qdd_max: (6,) joint acceleration limits override, rad/s^2 (None: 5 rad/s^2).
+        task_parameters: per task type or field kind, parameters replacing the preset's, e.g.
+            ``{'stream': {'danger_distance': 0.2}, 'reference': {'tracking_gain': 5.0}}``.
+    """
+
+    stack: Union[str, Mapping[str, Any]] = 'table_4_4'
+    rate: float = 100.0
+    kappa: float = 0.2
+    safe_exit: str = 'predict'
+    max_iterations: int = 100
+    q_min: Optional[Sequence[float]] = None
+    q_max: Optional[Sequence[float]] = None
+    qd_max: Optional[Sequence[float]] = None
+    qdd_max: Optional[Sequence[float]] = None
+    task_parameters: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.rate) and self.rate > 0.0):
+            raise ValueError(f'rate must be > 0 Hz, got {self.rate}')
+        if not 0.0 < self.kappa <= 1.0:
+            raise ValueError(f'kappa must be in (0, 1], got {self.kappa}')
+        if self.safe_exit not in SAFE_EXITS:
+            raise ValueError(f'safe_exit must be one of {SAFE_EXITS}, got {self.safe_exit!r}')
+        if int(self.max_iterations) < 1:
+            raise ValueError(f'max_iterations must be >= 1, got {self.max_iterations}')
+
+    @property
+    def dt(self) -> float:
+        """Control period, s."""
+        return 1.0 / self.rate
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> 'ControllerConfig':
+        """Build from a plain mapping (e.g. node parameters), rejecting unknown keys."""
+        known = {f.name for f in dataclass_fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f'unknown controller parameter(s) {unknown}; known: {sorted(known)}')
+        return cls(**dict(values))
+
+
+@dataclass(frozen=True)
+class EndEffector:
+    """tool0 pose at the measured q.
+
+    Attributes:
+        position: (3,) in base_link, m.
+        orientation: (4,) unit quaternion x, y, z, w.
+    """
+
+    position: np.ndarray
+    orientation: np.ndarray
+
+
+@dataclass
+class ControlOutput:
+    """One tick's result.
+
+    Attributes:
+        command: (6,) joint velocities, rad/s, UR driver order.
+        diagnostics: plain dict of numbers and strings (see ``Controller.step``).
+        end_effector: tool0 pose at the measured q.
+    """
+
+    command: np.ndarray
+    diagnostics: Dict[str, Any]
+    end_effector: EndEffector
+
+
+class Controller:
+    """The HQP stack-of-tasks controller of the UR10.
+
+    Args:
+        config: a ``ControllerConfig``, a mapping of its fields, or a stack preset name / path.
+        **overrides: fields of ``ControllerConfig`` replacing those of ``config``.
+    """
+
+    def __init__(self, config: Union[ControllerConfig, Mapping[str, Any], str, None] = None,
+                 **overrides: Any) -> None:
+        if config is None:
+            config = ControllerConfig()
+        elif isinstance(config, str):
+            config = ControllerConfig(stack=config)
+        elif isinstance(config, Mapping):
+            config = ControllerConfig.from_mapping(config)
+        elif not isinstance(config, ControllerConfig):
+            raise ValueError(f'config must be a ControllerConfig, mapping or preset, got '
+                             f'{config!r}')
+        if overrides:
+            values = {f.name: getattr(config, f.name) for f in dataclass_fields(ControllerConfig)}
+            values.update(overrides)
+            config = ControllerConfig.from_mapping(values)
+        self.config = config
+        self.dt = config.dt
+        self.robot = UR10Model(q_min=config.q_min, q_max=config.q_max, qd_max=config.qd_max,
+                               qdd_max=config.qdd_max)
+        if isinstance(config.stack, str):
+            self.stack = Stack.load(config.stack, config.task_parameters)
+        else:
+            self.stack = Stack.from_config(config.stack, config.task_parameters)
+        self.solver = HQPSolver(6, max_iterations=int(config.max_iterations))
+        self._step_limit = self.robot.qdd_max * self.dt
+        self.safe_exit_count = 0
+        self.clamp_count = 0
+        self.ticks = 0
+        self.reset()
+
+    @property
+    def previous_command(self) -> np.ndarray:
+        """The last command sent, (6,) rad/s."""
+        return self._qd_previous.copy()
+
+    def reset(self, q: Optional[Sequence[float]] = None,
+              qd: Optional[Sequence[float]] = None) -> None:
+        """Start over: forget previous commands, the solver's active set and the fields' state.
+
+        Args:
+            q: (6,) current joint positions, rad (checked only).
+            qd: (6,) current joint velocities, rad/s, the baseline of the acceleration bound
+                (default 0: the robot is at rest); clipped to the velocity bounds.
+        """
+        if q is not None:
+            self._check_vector(q, 'q')
+        start = np.zeros(6) if qd is None else self._check_vector(qd, 'qd')
+        self._qd_previous = np.clip(start, -self.robot.qd_max, self.robot.qd_max)
+        self._qd_before = self._qd_previous.copy()
+        self.solver.reset()
+        self.stack.reset()
+
+    @staticmethod
+    def _check_vector(value: Sequence[float], what: str) -> np.ndarray:
+        array = np.asarray(value, dtype=float).reshape(-1)
+        if array.shape != (6,) or not np.all(np.isfinite(array)):
+            raise ValueError(f'{what} must be 6 finite numbers, got {value!r}')
+        return array
+
+    def step(self, q: Sequence[float], target: Optional[Union[Target, Goal]],
+             obstacles: Sequence[Ellipsoid] = (), t: float = 0.0) -> ControlOutput:
+        """Run one control tick.
+
+        Args:
+            q: (6,) measured joint positions, rad, UR driver order (may be outside the limits).
+            target: a ``Target`` (tracking, Eq. 3.4), a ``Goal`` (attractor, Eqs. 4.2-4.5) or
+                None (hold still within the bounds).
+            obstacles: ellipsoids in base_link.
+            t: time, s.
+
+        Returns:
+            The command, the end-effector pose and diagnostics: ``solve_time_us``,
+            ``tick_time_us``, ``iterations``, ``converged``, ``rows_<level>`` and
+            ``active_<level>`` (active rows), ``slack_<level>`` (norm of the level's violation),
+            ``active_fields`` (comma-separated), ``safe_exit`` (the policy used, '' if none),
+            ``clamped`` and ``scale`` (the last-resort scaling), and running counts.
+
+        Raises:
+            ValueError: q not 6 finite numbers, or a target or obstacle of the wrong type.
+        """
+        started = time.perf_counter()
+        q = self._check_vector(q, 'q')
+        if target is not None and not isinstance(target, (Target, Goal)):
+            raise ValueError(f'target must be a Target, a Goal or None, got {target!r}')
+        obstacles = list(obstacles)
+        for obstacle in obstacles:
+            if not isinstance(obstacle, Ellipsoid):
+                raise ValueError(f'obstacles must be Ellipsoid instances, got {obstacle!r}')
+        kinematics = self.robot.forward(q)
+        state = TickState(self.robot, kinematics, self._qd_previous, target, obstacles, float(t),
+                          self.dt, self.config.kappa)
+        diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
+        solution, converged, iterations, solve_time = None, False, 0, 0.0
+        try:
+            outputs = self.stack.build(state)
+            levels = [output.level for output in outputs]
+            solve_started = time.perf_counter()
+            result = self.solver.solve(levels)
+            solve_time = time.perf_counter() - solve_started
+            solution, converged, iterations = result.x, result.converged, result.iterations
+            for level, active, slack in zip(levels, result.active, result.slack):
+                diagnostics[f'rows_{level.name}'] = int(level.m)
+                diagnostics[f'active_{level.name}'] = int(np.count_nonzero(active))
+                diagnostics[f'slack_{level.name}'] = float(np.linalg.norm(slack))
+            fields_on = [name for output in outputs for name in output.active_fields]
+            diagnostics['active_fields'] = ','.join(fields_on)
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as error:
+            # A degenerate tick must not stop a moving robot abruptly: fall back to the safe exit.
+            diagnostics['error'] = f'{type(error).__name__}: {error}'
+            diagnostics['active_fields'] = ''
+        safe_exit = ''
+        if solution is None or not converged or not np.all(np.isfinite(solution)):
+            safe_exit = self.config.safe_exit
+            solution = self._safe_exit(safe_exit)
+            self.safe_exit_count += 1
+        command, scale = self._enforce_bounds(solution)
+        clamped = scale < 1.0
+        self.clamp_count += int(clamped)
+        self.ticks += 1
+        self._qd_before = self._qd_previous
+        self._qd_previous = command
+        diagnostics.update({
+            'solve_time_us': solve_time * 1e6, 'iterations': int(iterations),
+            'converged': bool(converged), 'safe_exit': safe_exit, 'clamped': bool(clamped),
+            'scale': float(scale), 'safe_exit_count': self.safe_exit_count,
+            'clamp_count': self.clamp_count, 'ticks': self.ticks,
+            'tick_time_us': (time.perf_counter() - started) * 1e6,
+        })
+        end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
+        return ControlOutput(command.copy(), diagnostics, end_effector)
+
+    def _safe_exit(self, policy: str) -> np.ndarray:
+        """Algorithm 3's safe exit value x* for ``policy``."""
+        if policy == 'zero':
+            return np.zeros(6)
+        if policy == 'hold':
+            return self._qd_previous.copy()
+        change = np.clip(self._qd_previous - self._qd_before, -self._step_limit, self._step_limit)
+        return self._qd_previous + change
+
+    def _bounds(self) -> tuple:
+        """Return the box the command must lie in: Eq. 3.6 intersected with Eq. 3.7."""
+        lower = np.maximum(-self.robot.qd_max, self._qd_previous - self._step_limit)
+        upper = np.minimum(self.robot.qd_max, self._qd_previous + self._step_limit)
+        return lower, upper
+
+    def _enforce_bounds(self, command: np.ndarray) -> tuple:
+        """Scale the change from the previous command uniformly until it fits the bounds.
+
+        The previous command is inside the box (it passed here), so the segment from it to the
+        new command leaves the box at most once; the largest scale keeping it inside preserves
+        the direction of the change. Violations within solver round-off (1e-9 rad/s) are clipped
+        without counting.
+
+        Returns:
+            The command (6,) rad/s and the scale applied (1.0 when none was needed).
+        """
+        lower, upper = self._bounds()
+        command = np.where(np.isfinite(command), command, self._qd_previous)
+        tolerance = 1e-9
+        if np.all(command >= lower - tolerance) and np.all(command <= upper + tolerance):
+            return np.clip(command, lower, upper), 1.0
+        change = command - self._qd_previous
+        room = np.where(change > 0.0, upper - self._qd_previous, lower - self._qd_previous)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            ratios = np.where(np.abs(change) > 0.0, room / change, np.inf)
+        scale = float(min(1.0, max(0.0, np.min(ratios))))
+        return np.clip(self._qd_previous + scale * change, lower, upper), scale
+
+    def stop_command(self) -> np.ndarray:
+        """Decelerate towards zero as fast as the acceleration bound allows (for a watchdog).
+
+        Returns:
+            (6,) the next command, rad/s; repeated calls reach zero within
+            max(|qd|) / (qdd_max dt) ticks.
+        """
+        command = self._qd_previous - np.clip(self._qd_previous, -self._step_limit,
+                                              self._step_limit)
+        self._qd_before = self._qd_previous
+        self._qd_previous = command
+        return command.copy()

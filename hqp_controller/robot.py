@@ -1,0 +1,282 @@
+"""Pinocchio model of the UR10: forward kinematics, point and segment Jacobians (thesis ch. 3).
+
+All positions are in ``base_link`` (the URDF's root after the identity ``world_joint``), which is
+the frame the obstacles and targets are given in. Joint order is the UR driver's.
+"""
+
+from dataclasses import dataclass
+import os
+from typing import Optional, Sequence
+
+from example_robot_data.robots_loader import getModelPath
+import numpy as np
+import pinocchio as pin
+
+URDF_SUBPATH = os.path.join('ur_description', 'urdf', 'ur10_robot.urdf')
+JOINT_NAMES = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+               'wrist_2_joint', 'wrist_3_joint')
+TOOL_FRAME = 'tool0'
+# No acceleration limits are published for the UR10; MoveIt's UR configuration uses 5 rad/s^2.
+DEFAULT_ACCELERATION_LIMIT = 5.0
+
+
+@dataclass(frozen=True)
+class LinkSegment:
+    """A capsule rigidly attached to a link: the segment p1-p2 inflated by ``radius``.
+
+    Attributes:
+        name: what part of the arm it covers.
+        frame: the URDF link the end points are fixed in.
+        start: (3,) end point p1 in the link frame, m.
+        end: (3,) end point p2 in the link frame, m.
+        radius: girth of the link about the segment, m (the link's part of d_0 in Eq. 3.12).
+    """
+
+    name: str
+    frame: str
+    start: tuple
+    end: tuple
+    radius: float
+
+
+# The radii bound every vertex of the link's collision mesh (meshes/ur10/collision/*.stl of
+# example-robot-data, in the link frame): each is the largest vertex distance to the segment,
+# rounded up to the millimetre (test_robot.py recomputes them from the meshes). The segments join
+# the joint origins (shoulder, elbow, wrist 1-3, tool0) except for the upper arm: its tube runs
+# 5 cm off the line shoulder-elbow, and the joint-origin segment would need a 0.19 m girth, so its
+# segment follows the tube axis instead (0.113 m). The elbow housing belongs to the forearm mesh.
+LINK_SEGMENTS = (
+    LinkSegment('upper_arm', 'upper_arm_link', (0.0, -0.05, -0.02), (0.0, -0.05, 0.58), 0.113),
+    LinkSegment('forearm', 'forearm_link', (0.0, 0.0, 0.0), (0.0, 0.0, 0.5723), 0.089),
+    LinkSegment('wrist_1', 'wrist_1_link', (0.0, 0.0, 0.0), (0.0, 0.1149, 0.0), 0.077),
+    LinkSegment('wrist_2', 'wrist_2_link', (0.0, 0.0, 0.0), (0.0, 0.0, 0.1157), 0.077),
+    LinkSegment('wrist_3', 'wrist_3_link', (0.0, 0.0, 0.0), (0.0, 0.0922, 0.0), 0.047),
+)
+
+
+def urdf_path() -> str:
+    """Return the path of example-robot-data's ``ur10_robot.urdf``."""
+    return os.path.join(getModelPath(URDF_SUBPATH), URDF_SUBPATH)
+
+
+def _limit(value: Optional[Sequence[float]], default: np.ndarray, what: str) -> np.ndarray:
+    if value is None:
+        return default.copy()
+    array = np.asarray(value, dtype=float).reshape(-1)
+    if array.shape == (1,):
+        array = np.full(6, array[0])
+    if array.shape != (6,) or not np.all(np.isfinite(array)):
+        raise ValueError(f'{what} must be 6 finite numbers, got {value}')
+    return array
+
+
+@dataclass
+class Kinematics:
+    """Everything the tasks need about one configuration, computed once per tick.
+
+    Attributes:
+        q: (6,) joint positions, rad.
+        tool_position: (3,) tool0 position in base_link, m.
+        tool_rotation: (3, 3) tool0 orientation in base_link.
+        tool_jacobian: (3, 6) linear Jacobian of tool0, m/rad (J_v of Eq. 3.4).
+        segment_starts: (S, 3) segment end points p1 in base_link, m.
+        segment_ends: (S, 3) segment end points p2 in base_link, m.
+        start_jacobians: (S, 3, 6) linear Jacobians of the p1, m/rad.
+        end_jacobians: (S, 3, 6) linear Jacobians of the p2, m/rad.
+        segment_radii: (S,) link girths, m.
+    """
+
+    q: np.ndarray
+    tool_position: np.ndarray
+    tool_rotation: np.ndarray
+    tool_jacobian: np.ndarray
+    segment_starts: np.ndarray
+    segment_ends: np.ndarray
+    start_jacobians: np.ndarray
+    end_jacobians: np.ndarray
+    segment_radii: np.ndarray
+
+    @property
+    def tool_quaternion(self) -> np.ndarray:
+        """Return the tool0 orientation as a unit quaternion (4,) ordered x, y, z, w."""
+        return np.array(pin.Quaternion(self.tool_rotation).coeffs())
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """Return the (..., 3, 3) cross-product matrices of the (..., 3) vectors ``v``."""
+    s = np.zeros(v.shape[:-1] + (3, 3))
+    s[..., 0, 1], s[..., 0, 2], s[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    s[..., 1, 0], s[..., 2, 0], s[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return s
+
+
+class UR10Model:
+    """The UR10 of example-robot-data with limits from its URDF, each overridable.
+
+    Args:
+        q_min: (6,) lower joint position limits, rad; default from the URDF.
+        q_max: (6,) upper joint position limits, rad; default from the URDF.
+        qd_max: (6,) joint speed limits, rad/s (symmetric); default from the URDF.
+        qdd_max: (6,) joint acceleration limits, rad/s^2 (symmetric); default 5.
+        segments: capsules covering the arm; default ``LINK_SEGMENTS``.
+    """
+
+    def __init__(self, q_min: Optional[Sequence[float]] = None,
+                 q_max: Optional[Sequence[float]] = None,
+                 qd_max: Optional[Sequence[float]] = None,
+                 qdd_max: Optional[Sequence[float]] = None,
+                 segments: Sequence[LinkSegment] = LINK_SEGMENTS) -> None:
+        self.model = pin.buildModelFromUrdf(urdf_path())
+        self.data = self.model.createData()
+        names = tuple(self.model.names[1:])
+        if names != JOINT_NAMES:
+            raise ValueError(f'unexpected joint order in the URDF: {names}')
+        self.joint_names = JOINT_NAMES
+        self.q_min = _limit(q_min, np.array(self.model.lowerPositionLimit), 'q_min')
+        self.q_max = _limit(q_max, np.array(self.model.upperPositionLimit), 'q_max')
+        self.qd_max = _limit(qd_max, np.array(self.model.velocityLimit), 'qd_max')
+        self.qdd_max = _limit(qdd_max, np.full(6, DEFAULT_ACCELERATION_LIMIT), 'qdd_max')
+        if np.any(self.q_min >= self.q_max):
+            raise ValueError(f'q_min must be below q_max, got {self.q_min} and {self.q_max}')
+        if np.any(self.qd_max <= 0.0) or np.any(self.qdd_max <= 0.0):
+            raise ValueError('qd_max and qdd_max must be > 0')
+        self.segments = tuple(segments)
+        self.segment_names = tuple(s.name for s in self.segments)
+        self.segment_radii = np.array([s.radius for s in self.segments])
+        self._tool_frame = self.model.getFrameId(TOOL_FRAME)
+        self._segment_frames = [self.model.getFrameId(s.frame) for s in self.segments]
+        for segment, frame in zip(self.segments, self._segment_frames):
+            if frame >= self.model.nframes:
+                raise ValueError(f'no frame {segment.frame!r} in the UR10 model')
+        self._local = np.array([[s.start, s.end] for s in self.segments], dtype=float)
+
+    @property
+    def nv(self) -> int:
+        """Number of joints (6)."""
+        return 6
+
+    def _check_q(self, q: Sequence[float]) -> np.ndarray:
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise ValueError(f'q must be 6 finite joint positions (rad), got {q}')
+        return q
+
+    def forward(self, q: Sequence[float]) -> Kinematics:
+        """Compute tool0 and segment positions and Jacobians at ``q`` (6,) rad."""
+        q = self._check_q(q)
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        tool = data.oMf[self._tool_frame]
+        tool_jacobian = pin.getFrameJacobian(model, data, self._tool_frame, world)[:3].copy()
+        count = len(self.segments)
+        points = np.empty((count, 2, 3))
+        jacobians = np.empty((count, 2, 3, 6))
+        for i, frame in enumerate(self._segment_frames):
+            placement = data.oMf[frame]
+            jacobian = pin.getFrameJacobian(model, data, frame, world)
+            offsets = self._local[i] @ placement.rotation.T
+            points[i] = placement.translation + offsets
+            # A point r away from the frame origin moves with v + w x r = v - [r]x w.
+            jacobians[i] = jacobian[:3] - _skew(offsets) @ jacobian[3:]
+        return Kinematics(
+            q=q.copy(), tool_position=tool.translation.copy(), tool_rotation=tool.rotation.copy(),
+            tool_jacobian=tool_jacobian, segment_starts=points[:, 0], segment_ends=points[:, 1],
+            start_jacobians=jacobians[:, 0], end_jacobians=jacobians[:, 1],
+            segment_radii=self.segment_radii.copy())
+
+    def tool_position(self, q: Sequence[float]) -> np.ndarray:
+        """Return the tool0 position (3,) m in base_link at ``q`` (6,) rad."""
+        q = self._check_q(q)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self._tool_frame].translation.copy()
+
+    def tool_jacobian(self, q: Sequence[float]) -> np.ndarray:
+        """Return the (3, 6) linear Jacobian of tool0, m/rad, at ``q`` (6,) rad."""
+        q = self._check_q(q)
+        jacobian = pin.computeFrameJacobian(self.model, self.data, q, self._tool_frame,
+                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return jacobian[:3].copy()
+
+    def inverse_position(self, position: Sequence[float], q0: Sequence[float],
+                         iterations: int = 200, tolerance: float = 1e-6) -> np.ndarray:
+        """Find joint positions placing tool0 at ``position`` (3,) m, starting from ``q0`` (6,).
+
+        Damped least squares; used to pick start configurations for scenarios and tests.
+
+        Returns:
+            (6,) joint positions, rad.
+
+        Raises:
+            ValueError: when the point is not reached within ``tolerance`` m.
+        """
+        target = np.asarray(position, dtype=float).reshape(3)
+        q = self._check_q(q0).copy()
+        for _ in range(iterations):
+            error = target - self.tool_position(q)
+            if np.linalg.norm(error) < tolerance:
+                return q
+            jacobian = self.tool_jacobian(q)
+            step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + 1e-4 * np.eye(3), error)
+            q = np.clip(q + step, self.q_min, self.q_max)
+        raise ValueError(f'tool0 cannot reach {target} from {q0}')
+
+
+@dataclass(frozen=True)
+class ClosestPoint:
+    """The point of a segment closest to a point p_0, with its velocity map.
+
+    Attributes:
+        t: position along the segment in [0, 1] (t_line of Algorithm 2, clamped).
+        case: ``'inside'`` (t_line in [0, 1]), ``'before'`` (< 0) or ``'after'`` (> 1).
+        point: (3,) p_cl in base_link, m.
+        jacobian: (3, 6) dp_cl/dq, m/rad.
+        point_jacobian: (3, 3) dp_cl/dp_0, how p_cl moves with the point p_0 (unitless).
+    """
+
+    t: float
+    case: str
+    point: np.ndarray
+    jacobian: np.ndarray
+    point_jacobian: np.ndarray
+
+
+def segment_closest_point(p1: np.ndarray, p2: np.ndarray, j1: np.ndarray, j2: np.ndarray,
+                          p0: np.ndarray) -> ClosestPoint:
+    """Closest point of the segment p1-p2 to p0 and its Jacobian (Algorithm 2, Eq. 3.13).
+
+    p_cl = p1 + t d12 with t = d12^T d10 / |d12|^2 (d12 = p2 - p1, d10 = p0 - p1). Inside the
+    segment, differentiating gives
+
+        dp_cl = J1 dq + t (J2 - J1) dq + d12 dt,
+        dt = [d10^T (J2 - J1) dq - d12^T J1 dq + d12^T dp0 - 2 t d12^T (J2 - J1) dq] / |d12|^2,
+
+    which is Eq. 3.13 with its printed typos corrected (the printed version repeats the
+    d12 d10^T term and drops t (J2 - J1)); test_robot.py checks it by finite differences. Beyond
+    the ends the closest point is p1 (t < 0) or p2 (t > 1) and moves with J1 or J2.
+
+    Args:
+        p1: (3,) segment start, m.
+        p2: (3,) segment end, m.
+        j1: (3, 6) linear Jacobian of p1, m/rad.
+        j2: (3, 6) linear Jacobian of p2, m/rad.
+        p0: (3,) the point, m (an obstacle centre or closest surface point).
+
+    Returns:
+        The closest point, its case and its Jacobians.
+    """
+    d12 = p2 - p1
+    length2 = float(d12 @ d12)
+    if length2 <= 1e-18:
+        return ClosestPoint(0.0, 'before', p1.copy(), j1.copy(), np.zeros((3, 3)))
+    t_line = float(d12 @ (p0 - p1)) / length2
+    if t_line < 0.0:
+        return ClosestPoint(0.0, 'before', p1.copy(), j1.copy(), np.zeros((3, 3)))
+    if t_line > 1.0:
+        return ClosestPoint(1.0, 'after', p2.copy(), j2.copy(), np.zeros((3, 3)))
+    dj = j2 - j1
+    dt_dq = ((p0 - p1) @ dj - d12 @ j1 - 2.0 * t_line * (d12 @ dj)) / length2
+    jacobian = j1 + t_line * dj + np.outer(d12, dt_dq)
+    point_jacobian = np.outer(d12, d12) / length2
+    return ClosestPoint(t_line, 'inside', p1 + t_line * d12, jacobian, point_jacobian)

@@ -1,0 +1,406 @@
+"""A stack of tasks built from configuration and evaluated once per tick (Tables 4.3 and 4.4).
+
+A stack is plain data: an ordered list of levels, each a list of named tasks with parameters,
+usually loaded from ``config/stacks/<preset>.yaml``::
+
+    name: table_4_4
+    levels:
+      - name: safety_bounds
+        tasks: [{type: safety_bounds}]
+      - name: collision_avoidance
+        tasks: [{type: collision_avoidance, segments: true}]
+      - name: obstacle_avoidance
+        tasks: [{type: field, kind: stream, danger_distance: 0.15}]
+      - name: tracking
+        tasks: [{type: reference}]
+      - name: posture
+        tasks: [{type: posture}]
+
+Each task type is a small builder: it validates its parameters once, then turns a ``TickState``
+into ``Rows`` every tick; the rows of one level are concatenated into one solver ``Level``.
+"""
+
+from dataclasses import dataclass, field
+import inspect
+import os
+import sys
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+
+from hqp_controller import tasks
+from hqp_controller.hqp import Level
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import Kinematics, UR10Model
+from hqp_controller.targets import Goal, Target
+import numpy as np
+import yaml
+
+# The source tree's presets (editable installs, tests), then the installed share directory.
+PRESET_DIRECTORIES = (
+    os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config', 'stacks'),
+    os.path.join(sys.prefix, 'share', 'hqp_dmp', 'config', 'stacks'),
+)
+
+
+@dataclass
+class TickState:
+    """What the tasks see of one tick.
+
+    Attributes:
+        robot: the model (limits).
+        kinematics: positions and Jacobians at the measured q.
+        qd_previous: (6,) previous command, rad/s.
+        target: the reference (tracking target or goal), or None.
+        obstacles: ellipsoids in base_link.
+        t: time, s.
+        dt: control period, s.
+        kappa: default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11), in (0, 1].
+    """
+
+    robot: UR10Model
+    kinematics: Kinematics
+    qd_previous: np.ndarray
+    target: Optional[Union[Target, Goal]]
+    obstacles: Sequence[Ellipsoid]
+    t: float
+    dt: float
+    kappa: float
+
+
+@dataclass
+class LevelOutput:
+    """The rows of one level this tick, and which of its fields are active."""
+
+    level: Level
+    active_fields: List[str] = field(default_factory=list)
+
+
+class Task:
+    """Base of the task builders: validated parameters in, ``Rows`` per tick out."""
+
+    type_name = ''
+    defaults: Dict[str, Any] = {}
+
+    def __init__(self, **params: Any) -> None:
+        unknown = sorted(set(params) - set(self.defaults))
+        if unknown:
+            raise ValueError(f'task {self.type_name!r}: unknown parameter(s) {unknown}; '
+                             f'known: {sorted(self.defaults)}')
+        self.params = {**self.defaults, **params}
+        self.name = str(self.params.get('name') or self.type_name)
+        self.active = False
+
+    def rows(self, state: TickState) -> tasks.Rows:
+        """Return this tick's rows."""
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget any state kept between ticks."""
+
+    def _kappa(self, state: TickState) -> float:
+        kappa = self.params.get('kappa')
+        return state.kappa if kappa is None else float(kappa)
+
+
+class SafetyBoundsTask(Task):
+    """Joint acceleration, velocity and position bounds intersected (Eqs. 3.5-3.7)."""
+
+    type_name = 'safety_bounds'
+    defaults = {'name': None, 'position': True, 'velocity': True, 'acceleration': True,
+                'kappa': None}
+
+    def rows(self, state: TickState) -> tasks.Rows:
+        """Intersect the enabled bounds, the acceleration ones hardest."""
+        robot, p = state.robot, self.params
+        parts = []
+        if p['acceleration']:
+            parts.append(tasks.joint_acceleration_bounds(state.qd_previous, robot.qdd_max,
+                                                         state.dt))
+        if p['velocity']:
+            parts.append(tasks.joint_velocity_bounds(robot.qd_max))
+        if p['position']:
+            parts.append(tasks.joint_position_bounds(state.kinematics.q, robot.q_min,
+                                                     robot.q_max, self._kappa(state), state.dt))
+        if not parts:
+            raise ValueError('safety_bounds: enable position, velocity or acceleration')
+        rows = tasks.safety_bounds(parts)
+        rows.name = self.name
+        return rows
+
+
+class WorkspaceTask(Task):
+    """Keep tool0 in a box (Eq. 3.9)."""
+
+    type_name = 'workspace'
+    defaults = {'name': None, 'p_min': None, 'p_max': None, 'kappa': None}
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
+        if self.params['p_min'] is None or self.params['p_max'] is None:
+            raise ValueError('workspace: p_min and p_max (3 numbers each, m) are required')
+        self.p_min = np.asarray(self.params['p_min'], dtype=float)
+        self.p_max = np.asarray(self.params['p_max'], dtype=float)
+
+    def rows(self, state: TickState) -> tasks.Rows:
+        """Return the box rows of tool0."""
+        kin = state.kinematics
+        return tasks.workspace_box(kin.tool_position, kin.tool_jacobian, self.p_min, self.p_max,
+                                   self._kappa(state), state.dt)
+
+
+class CollisionAvoidanceTask(Task):
+    """Tool0 (Eq. 3.11) and link-segment (Eq. 3.12, Algorithm 2) avoidance rows."""
+
+    type_name = 'collision_avoidance'
+    defaults = {'name': None, 'segments': True, 'tool': True, 'tool_radius': 0.0,
+                'safety_distance': 0.02, 'activation': 0.15, 'kappa': None}
+
+    def rows(self, state: TickState) -> tasks.Rows:
+        """Return one row per (control point or segment, obstacle) pair."""
+        p = self.params
+        rows = tasks.collision_avoidance(
+            state.kinematics, state.obstacles, self._kappa(state), state.dt,
+            safety_distance=float(p['safety_distance']), activation=float(p['activation']),
+            segments=bool(p['segments']), tool=bool(p['tool']),
+            tool_radius=float(p['tool_radius']))
+        self.active = bool(np.any(np.isfinite(rows.lower)))
+        return rows
+
+
+class ReferenceTask(Task):
+    """The last task: tracking of a ``Target`` (Eq. 3.4) or attraction to a ``Goal`` (4.2-4.5).
+
+    ``mode`` ``auto`` follows the reference's type; ``tracking`` or ``attractor`` force one law
+    (a ``Goal`` is tracked as a still target; a ``Target`` attracts to its position).
+    """
+
+    type_name = 'reference'
+    defaults = {'name': None, 'mode': 'auto', 'tracking_gain': 10.0, 'attractor_gain': 1.0,
+                'attractor_shape': 'combined', 'attractor_radius': 0.3}
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
+        if self.params['mode'] not in ('auto', 'tracking', 'attractor'):
+            mode = self.params['mode']
+            raise ValueError(f'reference mode must be auto, tracking or attractor, got {mode!r}')
+        if self.params['attractor_shape'] not in tasks.ATTRACTOR_SHAPES:
+            raise ValueError(f'attractor_shape must be one of {tasks.ATTRACTOR_SHAPES}')
+
+    def rows(self, state: TickState) -> tasks.Rows:
+        """Return the three tool0 rows, or none without a reference."""
+        kin, p, target = state.kinematics, self.params, state.target
+        if target is None:
+            return tasks.Rows.empty(6, self.name)
+        attract = p['mode'] == 'attractor' or (p['mode'] == 'auto' and isinstance(target, Goal))
+        if attract:
+            rows = tasks.goal_attractor(kin.tool_position, kin.tool_jacobian, target.position,
+                                        float(p['attractor_gain']), p['attractor_shape'],
+                                        float(p['attractor_radius']))
+        else:
+            velocity = getattr(target, 'velocity', np.zeros(3))
+            rows = tasks.trajectory_tracking(kin.tool_position, kin.tool_jacobian,
+                                             target.position, velocity, float(p['tracking_gain']))
+        rows.name = self.name
+        return rows
+
+
+class PostureTask(Task):
+    """Last-level regularisation towards a rest posture (gain 0: plain damping)."""
+
+    type_name = 'posture'
+    defaults = {'name': None, 'gain': 0.0, 'q_rest': None}
+
+    def rows(self, state: TickState) -> tasks.Rows:
+        """Return qd = gain (q_rest - q) over all joints."""
+        q = state.kinematics.q
+        q_rest = q if self.params['q_rest'] is None else np.asarray(self.params['q_rest'], float)
+        return tasks.posture(q, q_rest, float(self.params['gain']))
+
+
+def _field_functions() -> Dict[str, Callable[..., Any]]:
+    """Return the field functions of :mod:`hqp_controller.fields` as f(p, v, goal, obstacles)."""
+    from hqp_controller import fields
+
+    kinds = {
+        'repulsive': lambda p, v, g, obstacles, **kw: fields.repulsive_field(p, obstacles, **kw),
+        'vortex': lambda p, v, g, obstacles, **kw: fields.vortex_field(p, g, obstacles, **kw),
+        'dynamic': lambda p, v, g, obstacles, **kw: fields.dynamic_potential_field(
+            p, v, obstacles, **kw),
+        'log_barrier': lambda p, v, g, obstacles, **kw: fields.log_barrier_field(
+            p, g, obstacles, **kw),
+    }
+    return kinds
+
+
+_FIELD_ARGUMENTS = {
+    'repulsive': 'repulsive_field', 'vortex': 'vortex_field',
+    'dynamic': 'dynamic_potential_field', 'log_barrier': 'log_barrier_field',
+}
+
+
+class FieldTask(Task):
+    """A force field of chapter 4 on tool0 as an equality task J_v qd = f (Eq. 4.1).
+
+    While the field is inactive its rows are kept with infinite bounds so they constrain nothing
+    (an equality J_v qd = 0 would freeze the end-effector) and the level keeps its size.
+    ``kind`` is ``repulsive`` (4.7-4.8), ``vortex`` (4.9-4.11), ``dynamic`` (4.13-4.15),
+    ``log_barrier`` (4.17-4.18) or ``stream`` (4.21-4.24); the other parameters are passed to the
+    field function of :mod:`hqp_controller.fields` (or the stream's constructor).
+    """
+
+    type_name = 'field'
+
+    def __init__(self, kind: str = '', name: Optional[str] = None, **params: Any) -> None:
+        self.type_name = 'field'
+        self.kind = kind
+        self.params = dict(params)
+        self.name = str(name or kind)
+        self.active = False
+        self._stream = None
+        if kind == 'stream':
+            self._stream = _make_stream(params)
+            self._function = None
+            return
+        functions = _field_functions()
+        if kind not in functions:
+            raise ValueError(f"field kind must be one of {sorted(functions) + ['stream']}, "
+                             f'got {kind!r}')
+        self._function = functions[kind]
+        from hqp_controller import fields
+
+        signature = inspect.signature(getattr(fields, _FIELD_ARGUMENTS[kind]))
+        accepted = set(signature.parameters) - {'p', 'goal', 'obstacles', 'velocity'}
+        unknown = sorted(set(params) - accepted)
+        if unknown:
+            raise ValueError(f'field {kind!r}: unknown parameter(s) {unknown}; '
+                             f'known: {sorted(accepted)}')
+
+    def reset(self) -> None:
+        """Forget the stream's state."""
+        if self._stream is not None and hasattr(self._stream, 'reset'):
+            self._stream.reset()
+
+    def rows(self, state: TickState) -> tasks.Rows:
+        """Return the three field rows, unbounded while the field is inactive."""
+        kin = state.kinematics
+        goal = None if state.target is None else state.target.position
+        if goal is None or not state.obstacles:
+            self.active = False
+        elif self._stream is not None:
+            output = self._stream.update(kin.tool_position, goal, state.obstacles)
+            self.active, velocity = bool(output.active), output.velocity
+        else:
+            velocity_now = kin.tool_jacobian @ state.qd_previous
+            output = self._function(kin.tool_position, velocity_now, goal, state.obstacles,
+                                    **self.params)
+            self.active, velocity = bool(output.active), output.velocity
+        if not self.active:
+            infinite = np.full(3, np.inf)
+            return tasks.Rows(kin.tool_jacobian.copy(), -infinite, infinite, self.name)
+        return tasks.field_task(kin.tool_jacobian, velocity, self.name)
+
+
+def _make_stream(params: Dict[str, Any]) -> Any:
+    """Build the adaptive stream of Sec. 4.3 (:mod:`hqp_controller.stream`) from ``params``."""
+    from hqp_controller import stream
+
+    return stream.AdaptiveStream(stream.StreamConfig(**params))
+
+
+TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,
+                                             CollisionAvoidanceTask, ReferenceTask,
+                                             PostureTask, FieldTask)}
+
+
+@dataclass
+class LevelSpec:
+    """One level of a stack: a name and its tasks."""
+
+    name: str
+    tasks: List[Task]
+
+
+class Stack:
+    """An ordered list of levels, highest priority first.
+
+    Args:
+        levels: the levels.
+        name: the stack's name (e.g. the preset).
+    """
+
+    def __init__(self, levels: Sequence[LevelSpec], name: str = '') -> None:
+        if not levels:
+            raise ValueError('a stack needs at least one level')
+        names = [level.name for level in levels]
+        if len(set(names)) != len(names):
+            raise ValueError(f'level names must be unique, got {names}')
+        self.levels = list(levels)
+        self.name = name
+
+    @classmethod
+    def from_config(cls, config: Mapping[str, Any],
+                    overrides: Optional[Mapping[str, Mapping[str, Any]]] = None) -> 'Stack':
+        """Build a stack from a mapping ``{name, levels: [{name, tasks: [{type, ...}]}]}``.
+
+        Args:
+            config: the stack description.
+            overrides: per task type (or ``field`` kind), parameters that replace the preset's,
+                e.g. ``{'stream': {'danger_distance': 0.2}}``.
+
+        Raises:
+            ValueError: on an unknown task type, parameter or malformed description.
+        """
+        overrides = overrides or {}
+        if not isinstance(config, Mapping) or 'levels' not in config:
+            raise ValueError('a stack configuration needs a "levels" list')
+        levels = []
+        for index, level in enumerate(config['levels']):
+            if not isinstance(level, Mapping) or not level.get('tasks'):
+                raise ValueError(f'level {index} needs a non-empty "tasks" list')
+            built = []
+            for spec in level['tasks']:
+                spec = dict(spec)
+                type_name = spec.pop('type', None)
+                if type_name not in TASK_TYPES:
+                    raise ValueError(f'unknown task type {type_name!r} in level {index}; '
+                                     f'known: {sorted(TASK_TYPES)}')
+                key = spec.get('kind', type_name)
+                spec.update(overrides.get(key, {}))
+                built.append(TASK_TYPES[type_name](**spec))
+            levels.append(LevelSpec(str(level.get('name', f'level_{index}')), built))
+        return cls(levels, str(config.get('name', '')))
+
+    @classmethod
+    def load(cls, preset: str,
+             overrides: Optional[Mapping[str, Mapping[str, Any]]] = None) -> 'Stack':
+        """Load a preset name (``config/stacks/<name>.yaml``) or a YAML file path."""
+        candidates = [preset] + [os.path.join(d, f'{preset}.yaml') for d in PRESET_DIRECTORIES]
+        for path in candidates:
+            if os.path.isfile(path):
+                with open(path) as stream:
+                    return cls.from_config(yaml.safe_load(stream), overrides)
+        raise ValueError(f'no stack preset or file {preset!r}; presets: {presets()}')
+
+    def reset(self) -> None:
+        """Reset every task's state."""
+        for level in self.levels:
+            for task in level.tasks:
+                task.reset()
+
+    def build(self, state: TickState) -> List[LevelOutput]:
+        """Evaluate every task and return one solver level per stack level."""
+        outputs = []
+        for level in self.levels:
+            rows = tasks.Rows.concatenate([task.rows(state) for task in level.tasks], level.name)
+            active = [task.name for task in level.tasks
+                      if isinstance(task, FieldTask) and task.active]
+            outputs.append(LevelOutput(Level(rows.A, rows.lower, rows.upper, level.name), active))
+        return outputs
+
+
+def presets() -> List[str]:
+    """Names of the stack presets in ``config/stacks``."""
+    names = set()
+    for directory in PRESET_DIRECTORIES:
+        if os.path.isdir(directory):
+            names.update(n[:-5] for n in os.listdir(directory) if n.endswith('.yaml'))
+    return sorted(names)

@@ -1,0 +1,344 @@
+"""Task functions of thesis chapter 3: each returns the rows lower <= A qd <= upper of a level.
+
+A task is plain data (``Rows``): the stack concatenates the rows of the tasks of one level and
+hands them to the solver. The decision variable is the joint velocity qd (6,) rad/s; rows with
+lower == upper are equalities (J qd = e', Eq. 3.1).
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Iterable, Optional, Sequence
+
+from hqp_controller.distance import point_distance, segment_distance
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import Kinematics
+import numpy as np
+
+ATTRACTOR_SHAPES = ('paraboloidal', 'conical', 'combined')
+
+
+@dataclass
+class Rows:
+    """Rows lower <= A qd <= upper of one task.
+
+    Attributes:
+        A: (m, n) task Jacobian.
+        lower: (m,) lower bounds (-inf for none), in the units of A qd (m/s or rad/s).
+        upper: (m,) upper bounds (+inf for none).
+        name: task name, used in diagnostics.
+    """
+
+    A: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    name: str = ''
+
+    @property
+    def size(self) -> int:
+        """Number of rows."""
+        return int(self.A.shape[0])
+
+    @classmethod
+    def equality(cls, A: np.ndarray, b: np.ndarray, name: str = '') -> 'Rows':
+        """Rows A qd = b."""
+        b = np.asarray(b, dtype=float)
+        return cls(np.asarray(A, dtype=float), b.copy(), b.copy(), name)
+
+    @classmethod
+    def empty(cls, n: int = 6, name: str = '') -> 'Rows':
+        """No rows (a task that is not active this tick)."""
+        return cls(np.zeros((0, n)), np.zeros(0), np.zeros(0), name)
+
+    @classmethod
+    def concatenate(cls, parts: Iterable['Rows'], name: str = '', n: int = 6) -> 'Rows':
+        """Stack the rows of ``parts`` into one block."""
+        parts = [p for p in parts if p is not None and p.size > 0]
+        if not parts:
+            return cls.empty(n, name)
+        return cls(np.vstack([p.A for p in parts]), np.concatenate([p.lower for p in parts]),
+                   np.concatenate([p.upper for p in parts]), name)
+
+
+def _positive(value: float, what: str) -> float:
+    value = float(value)
+    if not value > 0.0 or not math.isfinite(value):
+        raise ValueError(f'{what} must be a finite number > 0, got {value}')
+    return value
+
+
+def joint_position_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, kappa: float,
+                          dt: float) -> Rows:
+    """Joint position bounds at the velocity level (Eq. 3.5).
+
+    kappa / dt (q_min - q) <= qd <= kappa / dt (q_max - q), from q_t = q_{t-1} + qd dt; kappa in
+    (0, 1] is the fraction of the remaining range allowed per tick.
+
+    Args:
+        q: (n,) joint positions, rad.
+        q_min: (n,) lower limits, rad.
+        q_max: (n,) upper limits, rad.
+        kappa: gain in (0, 1].
+        dt: control period, s.
+    """
+    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    n = len(q)
+    return Rows(np.eye(n), gain * (q_min - q), gain * (q_max - q), 'joint_position')
+
+
+def joint_velocity_bounds(qd_max: np.ndarray, qd_min: Optional[np.ndarray] = None) -> Rows:
+    """Joint velocity bounds qd_min <= qd <= qd_max (Eq. 3.6), rad/s; qd_min = -qd_max."""
+    qd_max = np.asarray(qd_max, dtype=float)
+    qd_min = -qd_max if qd_min is None else np.asarray(qd_min, dtype=float)
+    return Rows(np.eye(len(qd_max)), qd_min.copy(), qd_max.copy(), 'joint_velocity')
+
+
+def joint_acceleration_bounds(qd_previous: np.ndarray, qdd_max: np.ndarray, dt: float) -> Rows:
+    """Joint acceleration bounds by backward difference (Eq. 3.7).
+
+    -qdd_max dt + qd_{t-1} <= qd_t <= qdd_max dt + qd_{t-1}.
+
+    Args:
+        qd_previous: (n,) previous command qd_{t-1}, rad/s.
+        qdd_max: (n,) acceleration limits, rad/s^2.
+        dt: control period, s.
+    """
+    step = np.asarray(qdd_max, dtype=float) * _positive(dt, 'dt')
+    n = len(qd_previous)
+    return Rows(np.eye(n), qd_previous - step, qd_previous + step, 'joint_acceleration')
+
+
+def safety_bounds(parts: Sequence[Rows]) -> Rows:
+    """Intersect identity-row bounds (Eqs. 3.5-3.7) into one "safety bounds" level.
+
+    ``parts`` are ordered hardest first: typically acceleration, velocity, position. Each part
+    narrows the interval left by the previous ones; where a softer part does not meet it (e.g. q
+    outside its limits asks for a return faster than the acceleration bound allows) the softer
+    interval is clipped into it, i.e. the hardest bounds win and the softer one is approached as
+    quickly as they allow. The result is never empty.
+
+    Args:
+        parts: identity-row ``Rows`` of the same size.
+    """
+    if not parts:
+        raise ValueError('safety_bounds needs at least one part')
+    lower = np.array(parts[0].lower, dtype=float)
+    upper = np.array(parts[0].upper, dtype=float)
+    if np.any(lower > upper):
+        raise ValueError(f'{parts[0].name} bounds are empty: {lower} > {upper}')
+    for part in parts[1:]:
+        new_lower = np.clip(part.lower, lower, upper)
+        new_upper = np.clip(part.upper, lower, upper)
+        lower, upper = new_lower, new_upper
+    return Rows(np.eye(len(lower)), lower, upper, 'safety_bounds')
+
+
+def workspace_box(position: np.ndarray, jacobian: np.ndarray, p_min: np.ndarray,
+                  p_max: np.ndarray, kappa: float, dt: float) -> Rows:
+    """Keep the controlled point in a box (Eq. 3.9).
+
+    kappa / dt (p_min - p_e) <= J_v qd <= kappa / dt (p_max - p_e).
+
+    Args:
+        position: (3,) controlled point p_e, m.
+        jacobian: (3, n) its linear Jacobian J_v, m/rad.
+        p_min: (3,) lower corner of the box, m.
+        p_max: (3,) upper corner of the box, m.
+        kappa: gain in (0, 1].
+        dt: control period, s.
+    """
+    p_min, p_max = np.asarray(p_min, dtype=float), np.asarray(p_max, dtype=float)
+    if p_min.shape != (3,) or p_max.shape != (3,) or np.any(p_min >= p_max):
+        raise ValueError(f'workspace box needs p_min < p_max (3,), got {p_min}, {p_max}')
+    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    return Rows(jacobian.copy(), gain * (p_min - position), gain * (p_max - position), 'workspace')
+
+
+def trajectory_tracking(position: np.ndarray, jacobian: np.ndarray, target: np.ndarray,
+                        target_velocity: np.ndarray, gain: float) -> Rows:
+    """Track a moving target (Eq. 3.4): J_v qd = p_t' + K_t / 2 (p_t - p_e).
+
+    The 1/2 comes from differentiating the squared error of Eq. 3.3 as the thesis does.
+
+    Args:
+        position: (3,) controlled point p_e, m.
+        jacobian: (3, n) its linear Jacobian J_v, m/rad.
+        target: (3,) target position p_t, m.
+        target_velocity: (3,) target velocity p_t', m/s.
+        gain: K_t, 1/s.
+    """
+    gain = _positive(gain, 'tracking gain')
+    desired = np.asarray(target_velocity, dtype=float) + 0.5 * gain * (target - position)
+    return Rows.equality(jacobian, desired, 'tracking')
+
+
+def attractive_field(error: np.ndarray, gain: float, shape: str = 'combined',
+                     radius: float = 1.0) -> np.ndarray:
+    """Attractive force field towards a goal, m/s (Eqs. 4.2-4.5).
+
+    ``paraboloidal``: f = k_a e (4.4); ``conical``: f = k_a e / |e| (4.5); ``combined``:
+    paraboloidal within ``radius`` of the goal and conical beyond it, scaled by ``radius`` so the
+    two meet continuously at |e| = radius (the thesis's switch at |e| = 1, in metres here).
+
+    Args:
+        error: (3,) e = p_goal - p_e, m.
+        gain: k_a, 1/s (paraboloidal) or m/s (conical).
+        shape: one of ``ATTRACTOR_SHAPES``.
+        radius: switching distance of the combined field, m.
+
+    Returns:
+        (3,) the force f, used as a desired end-effector velocity, m/s.
+    """
+    gain = _positive(gain, 'attractor gain')
+    error = np.asarray(error, dtype=float)
+    norm = float(np.linalg.norm(error))
+    if shape == 'paraboloidal':
+        return gain * error
+    if shape == 'conical':
+        return gain * error / norm if norm > 1e-12 else np.zeros(3)
+    if shape == 'combined':
+        radius = _positive(radius, 'attractor radius')
+        return gain * error if norm <= radius else gain * radius * error / norm
+    raise ValueError(f'attractor shape must be one of {ATTRACTOR_SHAPES}, got {shape!r}')
+
+
+def goal_attractor(position: np.ndarray, jacobian: np.ndarray, goal: np.ndarray, gain: float,
+                   shape: str = 'combined', radius: float = 1.0) -> Rows:
+    """Goal attraction as an equality task J_v qd = f_a (Eqs. 4.1, 4.4, 4.5)."""
+    force = attractive_field(np.asarray(goal, dtype=float) - position, gain, shape, radius)
+    return Rows.equality(jacobian, force, 'attractor')
+
+
+def _avoidance_row(normal: np.ndarray, point_jacobian: np.ndarray, distance: float,
+                   margin: float, obstacle: Ellipsoid, gain: float, activation: float,
+                   name: str) -> Rows:
+    """One row n^T J qd >= gain (d_0 - d) + n^T v_o (Eqs. 3.11-3.12).
+
+    Beyond ``activation`` the row is kept with a -inf bound: it constrains nothing, and the
+    level keeps its size from tick to tick, which keeps the solver's warm start.
+    """
+    row = normal @ point_jacobian
+    if distance - margin > activation:
+        lower = -np.inf
+    else:
+        lower = gain * (margin - distance) + float(normal @ obstacle.velocity)
+    return Rows(row[None, :], np.array([lower]), np.array([np.inf]), name)
+
+
+def point_avoidance(position: np.ndarray, jacobian: np.ndarray, obstacle: Ellipsoid,
+                    margin: float, kappa: float, dt: float, activation: float,
+                    name: str = 'point_avoidance') -> Rows:
+    """Keep a control point ``margin`` away from an obstacle surface (Eqs. 3.10-3.11).
+
+    kappa / dt (d_0 - d) + n^T v_o <= n^T J_v qd, with d the signed distance to the ellipsoid
+    surface and n its gradient (for a sphere, d = |p_e - p_o| - R and n = (p_e - p_o) / |..|,
+    which is Eq. 3.11 with d_0 = R + margin). The n^T v_o term is Eq. 3.12's moving obstacle.
+
+    Args:
+        position: (3,) control point, m.
+        jacobian: (3, n) its linear Jacobian, m/rad.
+        obstacle: the ellipsoid, with its velocity (m/s).
+        margin: clearance kept from the surface, m (the link girth plus a safety distance).
+        kappa: gain in (0, 1].
+        dt: control period, s.
+        activation: the row is unbounded (-inf) when the clearance d - margin exceeds this, m
+            (it could not bind within the velocity bounds anyway).
+        name: task name.
+    """
+    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    result = point_distance(position, obstacle)
+    return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
+                          activation, name)
+
+
+def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.ndarray,
+                      end_jacobian: np.ndarray, obstacle: Ellipsoid, margin: float,
+                      kappa: float, dt: float, activation: float,
+                      name: str = 'segment_avoidance') -> Rows:
+    """Keep a link segment ``margin`` away from an obstacle (Algorithm 2, Eqs. 3.11-3.13).
+
+    The closest point p_cl = p1 + t (p2 - p1) gives one row. For t in (0, 1), Eq. 3.12 with
+    J_cl of Eq. 3.13: because p_cl - p_o is orthogonal to the segment there, the dt terms of
+    J_cl and the d12 d12^T p_o' term of Eq. 3.12 vanish from the row, which leaves
+    n^T (J1 + t (J2 - J1)) qd >= kappa / dt (d_0 - d) + n^T p_o'. For t = 0 or 1, Eq. 3.11 with
+    p_e = p1 or p2.
+
+    Args:
+        start: (3,) segment end point p1, m.
+        end: (3,) segment end point p2, m.
+        start_jacobian: (3, n) linear Jacobian of p1, m/rad.
+        end_jacobian: (3, n) linear Jacobian of p2, m/rad.
+        obstacle: the ellipsoid, with its velocity (m/s).
+        margin: link girth plus safety distance, m.
+        kappa: gain in (0, 1].
+        dt: control period, s.
+        activation: the row is unbounded (-inf) when the clearance d - margin exceeds this, m.
+        name: task name.
+    """
+    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    result = segment_distance(start, end, obstacle)
+    jacobian = start_jacobian + result.t * (end_jacobian - start_jacobian)
+    return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
+                          activation, name)
+
+
+def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], kappa: float,
+                        dt: float, safety_distance: float = 0.02, activation: float = 0.15,
+                        segments: bool = True, tool: bool = True,
+                        tool_radius: float = 0.0) -> Rows:
+    """All avoidance rows of the arm: tool0 (Eq. 3.11) and every link segment (Eq. 3.12).
+
+    Args:
+        kinematics: the robot's kinematics this tick.
+        obstacles: ellipsoids in base_link.
+        kappa: gain in (0, 1].
+        dt: control period, s.
+        safety_distance: clearance kept between surfaces, m.
+        activation: rows bind only for pairs closer than this beyond their margin, m.
+        segments: include the link segments (n_links n_obstacles rows at most).
+        tool: include tool0 as a control point.
+        tool_radius: girth around tool0 (e.g. a tool), m.
+    """
+    parts = []
+    for k, obstacle in enumerate(obstacles):
+        if tool:
+            parts.append(point_avoidance(kinematics.tool_position, kinematics.tool_jacobian,
+                                         obstacle, tool_radius + safety_distance, kappa, dt,
+                                         activation))
+        if segments:
+            for i in range(len(kinematics.segment_radii)):
+                parts.append(segment_avoidance(
+                    kinematics.segment_starts[i], kinematics.segment_ends[i],
+                    kinematics.start_jacobians[i], kinematics.end_jacobians[i], obstacle,
+                    kinematics.segment_radii[i] + safety_distance, kappa, dt, activation))
+    return Rows.concatenate(parts, 'collision_avoidance', kinematics.tool_jacobian.shape[1])
+
+
+def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:
+    """Last-level regularisation: qd = gain (q_ref - q) (gain 0: damping, qd = 0).
+
+    A full-rank identity level makes the solution unique and well conditioned whatever the
+    rank of the levels above.
+
+    Args:
+        q: (n,) joint positions, rad.
+        q_reference: (n,) preferred posture, rad.
+        gain: 1/s, >= 0.
+    """
+    gain = float(gain)
+    if not gain >= 0.0 or not math.isfinite(gain):
+        raise ValueError(f'posture gain must be >= 0, got {gain}')
+    return Rows.equality(np.eye(len(q)), gain * (np.asarray(q_reference) - q), 'posture')
+
+
+def field_task(jacobian: np.ndarray, force: np.ndarray, name: str) -> Rows:
+    """Use a force field as an equality task J_v qd = f (Eq. 4.1).
+
+    Args:
+        jacobian: (3, n) linear Jacobian of the point the field acts on, m/rad.
+        force: (3,) field value, used as the desired velocity of that point, m/s.
+        name: the field's name.
+    """
+    force = np.asarray(force, dtype=float).reshape(-1)
+    if force.shape != (3,) or not np.all(np.isfinite(force)):
+        raise ValueError(f'field {name!r} must be 3 finite numbers, got {force}')
+    return Rows.equality(jacobian, force, name)
