@@ -1,0 +1,347 @@
+"""MuJoCo model of the UR10 on a pedestal, built with MjSpec from example-robot-data's URDF.
+
+The URDF's kinematic tree, joint ranges, efforts and inertias are read with ElementTree and
+turned into MuJoCo bodies; collision meshes are the ``collision/*.stl`` files (MuJoCo cannot read
+the ``.dae`` visual meshes). Fixed joints (``ee_link``, ``tool0``, ``base``) become sites and
+geoms of their parent body, so the ``tool0`` site is exactly Pinocchio's ``tool0`` frame.
+
+The world is: a floor at world z = 0, a thin column of height ``PEDESTAL_HEIGHT`` under
+``base_link``, and a fixed pool of ``OBSTACLE_SLOTS`` mocap bodies with one ellipsoid geom each.
+``base_link`` sits on top of the column, so every point with z < 0 in base_link (down to
+``-PEDESTAL_HEIGHT``) outside the column is free space, as the thesis's points need.
+
+Collision filtering (contype/conaffinity bits): robot geoms collide with the floor and the column
+but not with each other; obstacle geoms collide with nothing, so they never push the robot.
+Their contacts with the robot are a safety violation to report, measured with
+``mj_geomDistance`` by ``ur10_sim_bridge.sim``, not a physical event.
+
+Actuation: one torque motor per joint, its control range the URDF effort (N m). The velocity
+servo that drives them (a model-based law, as on the UR's own controller) is in
+``ur10_sim_bridge.sim``: MuJoCo's built-in velocity actuators are not used because the implicit
+integration that keeps stiff velocity gains stable ignores torque saturation and then chatters.
+"""
+
+from dataclasses import dataclass
+import os
+from typing import Dict, List, Optional, Tuple
+import xml.etree.ElementTree as ElementTree
+
+import example_robot_data
+import mujoco
+import numpy as np
+
+#: Height of base_link above the floor, m: base_link is at world (0, 0, PEDESTAL_HEIGHT).
+PEDESTAL_HEIGHT = 1.2
+#: Radius of the pedestal column, m; the UR10 base is ~0.075 m in radius.
+PEDESTAL_RADIUS = 0.08
+#: Physics timestep, s.
+TIMESTEP = 0.002
+#: Number of obstacle mocap slots compiled into the model.
+OBSTACLE_SLOTS = 16
+#: Joint names in the UR driver's order (the order of qpos, qvel and ctrl in the model).
+JOINT_NAMES = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+               'wrist_2_joint', 'wrist_3_joint')
+#: Where disabled obstacle slots are parked, m in world: far below the floor.
+PARKED_POSITION = (0.0, 0.0, -100.0)
+
+ROBOT_CONTYPE, ROBOT_CONAFFINITY = 1, 0
+ENVIRONMENT_CONTYPE, ENVIRONMENT_CONAFFINITY = 0, 1
+OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 0, 0
+
+_PACKAGE_PREFIX = 'package://example-robot-data/robots/ur_description/'
+
+
+def ur_description_dir() -> str:
+    """Return the directory of example-robot-data's ``ur_description``."""
+    return os.path.join(example_robot_data.getModelPath('ur_description/urdf/ur10_robot.urdf'),
+                        'ur_description')
+
+
+def urdf_path() -> str:
+    """Return the path of ``ur10_robot.urdf``."""
+    return os.path.join(ur_description_dir(), 'urdf', 'ur10_robot.urdf')
+
+
+def urdf_text(resolve_packages: bool = False) -> str:
+    """Return the UR10 URDF, e.g. for ``/robot_description``.
+
+    Args:
+        resolve_packages: replace ``package://example-robot-data/...`` mesh URIs by ``file://``
+            absolute paths, for viewers that do not know the package.
+
+    Returns:
+        The URDF XML text.
+    """
+    with open(urdf_path(), encoding='utf-8') as stream:
+        text = stream.read()
+    if resolve_packages:
+        text = text.replace(_PACKAGE_PREFIX, 'file://' + ur_description_dir() + '/')
+    return text
+
+
+def _rpy_quaternion(rpy: np.ndarray) -> np.ndarray:
+    """Return the (4,) w-x-y-z quaternion of URDF roll-pitch-yaw (rad): Rz(y) Ry(p) Rx(r)."""
+    half = 0.5 * np.asarray(rpy, dtype=float)
+    cr, cp, cy = np.cos(half)
+    sr, sp, sy = np.sin(half)
+    return np.array([cr * cp * cy + sr * sp * sy,
+                     sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy])
+
+
+def _pose_matrix(xyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
+    """Return the (4, 4) homogeneous transform of a URDF origin (xyz m, rpy rad)."""
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, _rpy_quaternion(rpy))
+    pose = np.eye(4)
+    pose[:3, :3] = rotation.reshape(3, 3)
+    pose[:3, 3] = xyz
+    return pose
+
+
+def _matrix_quaternion(pose: np.ndarray) -> np.ndarray:
+    """Return the (4,) w-x-y-z quaternion of the rotation part of a (4, 4) transform."""
+    quaternion = np.zeros(4)
+    mujoco.mju_mat2Quat(quaternion, np.ascontiguousarray(pose[:3, :3]).reshape(-1))
+    return quaternion
+
+
+def _origin(element: Optional[ElementTree.Element]) -> np.ndarray:
+    """Return the (4, 4) transform of a URDF ``<origin>`` element (identity if absent)."""
+    if element is None:
+        return np.eye(4)
+    xyz = np.array([float(v) for v in element.get('xyz', '0 0 0').split()])
+    rpy = np.array([float(v) for v in element.get('rpy', '0 0 0').split()])
+    return _pose_matrix(xyz, rpy)
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """One URDF joint.
+
+    Attributes:
+        name: joint name.
+        kind: URDF type, e.g. ``revolute`` or ``fixed``.
+        parent: parent link name.
+        child: child link name.
+        origin: (4, 4) pose of the child frame in the parent frame, m.
+        axis: (3,) joint axis in the child frame.
+        lower: lower position limit, rad.
+        upper: upper position limit, rad.
+        effort: torque limit, N m.
+        velocity: velocity limit, rad/s.
+    """
+
+    name: str
+    kind: str
+    parent: str
+    child: str
+    origin: np.ndarray
+    axis: np.ndarray
+    lower: float
+    upper: float
+    effort: float
+    velocity: float
+
+
+def parse_joints(text: str) -> List[UrdfJoint]:
+    """Parse the joints of a URDF.
+
+    Args:
+        text: URDF XML.
+
+    Returns:
+        The joints in document order.
+    """
+    joints = []
+    for element in ElementTree.fromstring(text).findall('joint'):
+        limit = element.find('limit')
+        limit_attributes = limit.attrib if limit is not None else {}
+        axis = element.find('axis')
+        joints.append(UrdfJoint(
+            name=element.get('name'), kind=element.get('type'),
+            parent=element.find('parent').get('link'), child=element.find('child').get('link'),
+            origin=_origin(element.find('origin')),
+            axis=np.array([float(v) for v in (axis.get('xyz') if axis is not None
+                                              else '1 0 0').split()]),
+            lower=float(limit_attributes.get('lower', 0.0)),
+            upper=float(limit_attributes.get('upper', 0.0)),
+            effort=float(limit_attributes.get('effort', 0.0)),
+            velocity=float(limit_attributes.get('velocity', 0.0))))
+    return joints
+
+
+def _mesh_file(uri: str) -> str:
+    """Resolve a URDF mesh URI to a collision STL path."""
+    if not uri.startswith(_PACKAGE_PREFIX):
+        raise ValueError(f'unsupported mesh URI {uri!r}')
+    return os.path.join(ur_description_dir(), uri[len(_PACKAGE_PREFIX):])
+
+
+def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Element,
+              pose: np.ndarray) -> None:
+    """Add a link's inertia (if it has mass), collision geoms and a site to ``body``.
+
+    Args:
+        spec: the spec, for meshes.
+        body: the MuJoCo body the link is rigidly attached to.
+        link: the URDF ``<link>`` element.
+        pose: (4, 4) pose of the link frame in ``body``'s frame, m.
+    """
+    name = link.get('name')
+    body.add_site(name=name, pos=pose[:3, 3], quat=_matrix_quaternion(pose), size=[0.005],
+                  group=4)
+    inertial = link.find('inertial')
+    if inertial is not None and float(inertial.find('mass').get('value')) > 0.0:
+        if not np.allclose(pose, np.eye(4)):
+            raise ValueError(f'link {name}: mass on a fixed joint is not supported')
+        frame = _origin(inertial.find('origin'))
+        inertia = inertial.find('inertia').attrib
+        body.mass = float(inertial.find('mass').get('value'))
+        body.ipos = frame[:3, 3]
+        body.iquat = _matrix_quaternion(frame)
+        body.fullinertia = [float(inertia[key]) for key in
+                            ('ixx', 'iyy', 'izz', 'ixy', 'ixz', 'iyz')]
+        body.explicitinertial = True
+    for index, collision in enumerate(link.findall('collision')):
+        geom_pose = pose @ _origin(collision.find('origin'))
+        geometry = collision.find('geometry')
+        geom = body.add_geom(name=f'{name}_collision_{index}', pos=geom_pose[:3, 3],
+                             quat=_matrix_quaternion(geom_pose), contype=ROBOT_CONTYPE,
+                             conaffinity=ROBOT_CONAFFINITY, group=2,
+                             rgba=[0.7, 0.7, 0.75, 1.0], density=0.0)
+        mesh, box = geometry.find('mesh'), geometry.find('box')
+        if mesh is not None:
+            mesh_name = f'{name}_mesh_{index}'
+            spec.add_mesh(name=mesh_name, file=_mesh_file(mesh.get('filename')))
+            geom.type = mujoco.mjtGeom.mjGEOM_MESH
+            geom.meshname = mesh_name
+        elif box is not None:
+            geom.type = mujoco.mjtGeom.mjGEOM_BOX
+            geom.size = 0.5 * np.array([float(v) for v in box.get('size').split()])
+        else:
+            raise ValueError(f'link {name}: unsupported collision geometry')
+
+
+def _add_environment(spec: mujoco.MjSpec) -> None:
+    """Add the floor, the pedestal column, lights and the obstacle slots to the world."""
+    world = spec.worldbody
+    world.add_light(name='sun', pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0])
+    world.add_geom(name='floor', type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3.0, 3.0, 0.05],
+                   contype=ENVIRONMENT_CONTYPE, conaffinity=ENVIRONMENT_CONAFFINITY,
+                   rgba=[0.45, 0.5, 0.55, 1.0])
+    world.add_geom(name='pedestal', type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                   size=[PEDESTAL_RADIUS, 0.5 * PEDESTAL_HEIGHT, 0.0],
+                   pos=[0.0, 0.0, 0.5 * PEDESTAL_HEIGHT], contype=ENVIRONMENT_CONTYPE,
+                   conaffinity=ENVIRONMENT_CONAFFINITY, rgba=[0.3, 0.3, 0.3, 1.0])
+    for slot in range(OBSTACLE_SLOTS):
+        body = world.add_body(name=f'obstacle_{slot}', mocap=True, pos=PARKED_POSITION)
+        body.add_geom(name=f'obstacle_{slot}', type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+                      size=[0.1, 0.1, 0.1], contype=OBSTACLE_CONTYPE,
+                      conaffinity=OBSTACLE_CONAFFINITY, group=1, rgba=[0.9, 0.2, 0.2, 0.4],
+                      density=0.0)
+
+
+def build_spec() -> mujoco.MjSpec:
+    """Build the MjSpec of the UR10 on its pedestal with floor, servos and obstacle slots.
+
+    Returns:
+        An uncompiled spec; ``build_spec().compile()`` gives the model.
+    """
+    text = urdf_text()
+    links = {link.get('name'): link for link in ElementTree.fromstring(text).findall('link')}
+    joints = parse_joints(text)
+    by_parent: Dict[str, List[UrdfJoint]] = {}
+    for joint in joints:
+        by_parent.setdefault(joint.parent, []).append(joint)
+
+    spec = mujoco.MjSpec()
+    spec.modelname = 'ur10_on_pedestal'
+    spec.option.timestep = TIMESTEP
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    spec.compiler.degree = False
+    _add_environment(spec)
+    base = spec.worldbody.add_body(name='base_link', pos=[0.0, 0.0, PEDESTAL_HEIGHT])
+
+    # Depth-first walk: (body, pose of the link in that body, link name).
+    pending: List[Tuple[mujoco.MjsBody, np.ndarray, str]] = [(base, np.eye(4), 'base_link')]
+    while pending:
+        body, pose, link_name = pending.pop(0)
+        _add_link(spec, body, links[link_name], pose)
+        for joint in by_parent.get(link_name, []):
+            child_pose = pose @ joint.origin
+            if joint.kind == 'fixed':
+                pending.append((body, child_pose, joint.child))
+                continue
+            if joint.kind != 'revolute':
+                raise ValueError(f'joint {joint.name}: unsupported type {joint.kind}')
+            child = body.add_body(name=joint.child, pos=child_pose[:3, 3],
+                                  quat=_matrix_quaternion(child_pose))
+            child.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=joint.axis,
+                            range=[joint.lower, joint.upper],
+                            limited=mujoco.mjtLimited.mjLIMITED_TRUE)
+            actuator = spec.add_actuator(name=joint.name, target=joint.name,
+                                         trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                                         ctrlrange=[-joint.effort, joint.effort],
+                                         ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
+            actuator.set_to_motor()
+            pending.insert(0, (child, np.eye(4), joint.child))
+    return spec
+
+
+def build_model() -> mujoco.MjModel:
+    """Compile the model of ``build_spec``.
+
+    Returns:
+        The compiled model: joints, actuators, qpos and qvel in the order of ``JOINT_NAMES``.
+    """
+    model = build_spec().compile()
+    names = tuple(model.joint(index).name for index in range(model.njnt))
+    if names != JOINT_NAMES:
+        raise ValueError(f'unexpected joint order {names}')
+    return model
+
+
+@dataclass(frozen=True)
+class ModelIndex:
+    """Ids of the parts of the compiled model that the simulation addresses.
+
+    Attributes:
+        robot_geoms: (n,) ids of the robot's collision geoms (base included).
+        obstacle_geoms: (OBSTACLE_SLOTS,) ids of the obstacle geoms, by slot.
+        obstacle_mocap: (OBSTACLE_SLOTS,) mocap ids of the obstacle bodies, by slot.
+        tool0_site: id of the ``tool0`` site.
+        base_site: id of the ``base_link`` site (its frame is the base_link frame).
+        q_min: (6,) lower joint limits, rad.
+        q_max: (6,) upper joint limits, rad.
+        effort: (6,) torque limits, N m.
+        qd_max: (6,) URDF velocity limits, rad/s.
+    """
+
+    robot_geoms: np.ndarray
+    obstacle_geoms: np.ndarray
+    obstacle_mocap: np.ndarray
+    tool0_site: int
+    base_site: int
+    q_min: np.ndarray
+    q_max: np.ndarray
+    effort: np.ndarray
+    qd_max: np.ndarray
+
+    @classmethod
+    def of(cls, model: mujoco.MjModel) -> 'ModelIndex':
+        """Look the ids up in a model compiled by ``build_model``."""
+        robot_bodies = {model.body(name).id for name in ('base_link',) + tuple(
+            model.body(model.jnt_bodyid[j]).name for j in range(model.njnt))}
+        robot_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in robot_bodies]
+        obstacle_geoms = [model.geom(f'obstacle_{slot}').id for slot in range(OBSTACLE_SLOTS)]
+        obstacle_mocap = [model.body_mocapid[model.body(f'obstacle_{slot}').id]
+                          for slot in range(OBSTACLE_SLOTS)]
+        joints = {joint.name: joint for joint in parse_joints(urdf_text())}
+        return cls(robot_geoms=np.array(robot_geoms), obstacle_geoms=np.array(obstacle_geoms),
+                   obstacle_mocap=np.array(obstacle_mocap),
+                   tool0_site=model.site('tool0').id, base_site=model.site('base_link').id,
+                   q_min=model.jnt_range[:, 0].copy(), q_max=model.jnt_range[:, 1].copy(),
+                   effort=np.array([joints[name].effort for name in JOINT_NAMES]),
+                   qd_max=np.array([joints[name].velocity for name in JOINT_NAMES]))

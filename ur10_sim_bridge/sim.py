@@ -1,0 +1,416 @@
+"""The simulated UR10 behind a joint-velocity interface, with ground-truth clearance and contacts.
+
+``UR10Sim`` mimics the UR driver's forward velocity controller
+(``/forward_velocity_controller/commands``): a command is six joint velocities in the driver's
+joint order, the last command is held until a new one arrives, and a malformed command is refused
+(``ValueError``) with the previous command kept. The real controller has no command timeout; here
+``command_timeout`` is off by default too, and when set the held command ramps to zero at
+``timeout_deceleration`` once no command has arrived for that long.
+
+Two modes:
+
+* ``servo``: MuJoCo dynamics (2 ms steps, gravity on). A model-based velocity servo, torque
+  tau = M(q) (u - qdot) / SERVO_TIME_CONSTANT + gravity and Coriolis terms, clipped to the URDF
+  efforts, makes every joint follow its command as a first-order lag of SERVO_TIME_CONSTANT
+  (8 ms: settled to 2 % in < 30 ms) as long as no torque saturates; the robot collides with the
+  floor and its pedestal.
+* ``kinematic``: exact integration q(t + dt) = q(t) + u dt and qdot = u; no dynamics, no contact
+  forces, for fast tests.
+
+Joint position limits are enforced in both modes: the arm stops at a limit, it does not pass it.
+All positions (tool0, obstacles) are in the UR10's base_link frame; base_link sits on a pedestal
+``PEDESTAL_HEIGHT`` above the floor, so z < 0 in base_link is free space.
+"""
+
+import copy
+import functools
+import math
+from typing import List, Optional, Sequence, Tuple
+
+from hqp_controller.obstacles import Ellipsoid
+import mujoco
+import numpy as np
+from ur10_sim_bridge.model import (build_model, JOINT_NAMES, ModelIndex, OBSTACLE_SLOTS,
+                                   PARKED_POSITION, PEDESTAL_HEIGHT, TIMESTEP, urdf_text)
+
+#: Time constant of the velocity servo's first-order lag, s (2 % settling in ~ 4 of them).
+SERVO_TIME_CONSTANT = 0.008
+#: In servo mode a joint near a limit is commanded at most (distance to the limit) / this, s:
+#: it brakes like a first-order lag instead of running into the limit at full speed.
+LIMIT_APPROACH_TIME = 0.01
+#: Default deceleration after a command timeout, rad/s^2 (what MoveIt assumes for the UR10).
+DEFAULT_TIMEOUT_DECELERATION = 5.0
+
+_BASE_IN_WORLD = np.array([0.0, 0.0, PEDESTAL_HEIGHT])
+_SERVO_GAIN = 1.0 / SERVO_TIME_CONSTANT
+_LIMIT_GAIN = 1.0 / LIMIT_APPROACH_TIME
+_MODES = ('servo', 'kinematic')
+# mj_geomDistance reports at most distmax: far enough for any clearance in a UR10's workspace, m.
+_FAR = 100.0
+# Below this distance (m) every pair is evaluated exactly, so that no contact is missed.
+_CONTACT_DISTANCE = 1e-6
+
+
+@functools.lru_cache(maxsize=1)
+def _compiled_model() -> mujoco.MjModel:
+    """Compile the model once per process; every simulation works on its own copy."""
+    return build_model()
+
+
+def _joint_vector(value: object, what: str) -> np.ndarray:
+    """Return ``value`` as a finite (6,) float array or raise ValueError."""
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f'{what} must be 6 numbers, got {value!r}') from error
+    if array.shape != (len(JOINT_NAMES),):
+        raise ValueError(f'{what} must have shape (6,) in the order {JOINT_NAMES}, '
+                         f'got shape {array.shape}')
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f'{what} must be finite, got {array}')
+    return array
+
+
+class UR10Sim:
+    """A UR10 on a pedestal in MuJoCo, commanded in joint velocities.
+
+    Args:
+        mode: ``'servo'`` (dynamics with velocity servos) or ``'kinematic'`` (exact integration).
+        q0: (6,) initial joint positions, rad, UR driver order; zeros if None.
+        command_timeout: s without a new command after which the held command ramps to zero;
+            None (the default, like the real UR driver) holds the last command forever.
+        timeout_deceleration: rate of that ramp, rad/s^2.
+
+    Raises:
+        ValueError: unknown mode, q0 malformed or outside the joint limits, non-positive timeout
+            or deceleration.
+    """
+
+    def __init__(self, mode: str = 'servo', q0: Optional[Sequence[float]] = None,
+                 command_timeout: Optional[float] = None,
+                 timeout_deceleration: float = DEFAULT_TIMEOUT_DECELERATION) -> None:
+        if mode not in _MODES:
+            raise ValueError(f'mode must be one of {_MODES}, got {mode!r}')
+        if command_timeout is not None and not command_timeout > 0.0:
+            raise ValueError(f'command_timeout must be > 0 s or None, got {command_timeout}')
+        if not timeout_deceleration > 0.0:
+            raise ValueError(f'timeout_deceleration must be > 0, got {timeout_deceleration}')
+        self._mode = mode
+        self._timeout = None if command_timeout is None else float(command_timeout)
+        self._deceleration = float(timeout_deceleration)
+        self._model = copy.deepcopy(_compiled_model())
+        self._data = mujoco.MjData(self._model)
+        self._index = ModelIndex.of(self._model)
+        self._obstacles: List[Ellipsoid] = []
+        self._obstacle_time = 0.0
+        self._centers = np.zeros((0, 3))
+        self._velocities = np.zeros((0, 3))
+        self._moving = False
+        self._torque = np.zeros(len(JOINT_NAMES))
+        self._lower = self._index.q_min * _LIMIT_GAIN
+        self._upper = self._index.q_max * _LIMIT_GAIN
+        self._evaluated: Optional[Tuple[float, int]] = None
+        # (robot geom, obstacle geom) pairs, obstacle slot by slot, and the last closest one.
+        self._pairs = [(int(robot), int(obstacle)) for obstacle in self._index.obstacle_geoms
+                       for robot in self._index.robot_geoms]
+        self._closest = 0
+        self._viewer = None
+        self.reset(q0)
+
+    @property
+    def mode(self) -> str:
+        """``'servo'`` or ``'kinematic'``."""
+        return self._mode
+
+    @property
+    def joint_names(self) -> Tuple[str, ...]:
+        """Joint names in the UR driver's order, the order of commands and states."""
+        return JOINT_NAMES
+
+    @property
+    def timestep(self) -> float:
+        """Physics timestep, s; ``step`` takes multiples of it."""
+        return TIMESTEP
+
+    @property
+    def q_min(self) -> np.ndarray:
+        """(6,) lower joint limits, rad."""
+        return self._index.q_min.copy()
+
+    @property
+    def q_max(self) -> np.ndarray:
+        """(6,) upper joint limits, rad."""
+        return self._index.q_max.copy()
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The MuJoCo model of this simulation (its own copy), e.g. for a viewer."""
+        return self._model
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The MuJoCo data of this simulation."""
+        return self._data
+
+    def reset(self, q: Optional[Sequence[float]] = None) -> None:
+        """Restart at time 0 at rest at ``q``, with a zero command; obstacles are kept.
+
+        Args:
+            q: (6,) joint positions, rad; zeros if None.
+
+        Raises:
+            ValueError: ``q`` malformed or outside the joint limits.
+        """
+        q = np.zeros(len(JOINT_NAMES)) if q is None else _joint_vector(q, 'q')
+        if np.any(q < self._index.q_min) or np.any(q > self._index.q_max):
+            raise ValueError(f'q {q} outside the joint limits [{self._index.q_min}, '
+                             f'{self._index.q_max}]')
+        mujoco.mj_resetData(self._model, self._data)
+        self._data.qpos[:] = q
+        self._effective = np.zeros(len(JOINT_NAMES))
+        self._command_time = 0.0
+        self._obstacle_time = 0.0
+        self._closest = 0
+        self._refresh()
+
+    def set_command(self, qdot: Sequence[float]) -> None:
+        """Command joint velocities, held until the next command (or the command timeout).
+
+        The arm is not stopped on a stale command unless ``command_timeout`` was given, like the
+        real UR forward velocity controller; no velocity clamping is applied either.
+
+        Args:
+            qdot: (6,) joint velocities, rad/s, in the UR driver's joint order.
+
+        Raises:
+            ValueError: wrong length or a non-finite entry; the previous command stays in force.
+        """
+        self._effective = _joint_vector(qdot, 'command')
+        self._command_time = float(self._data.time)
+
+    @property
+    def command(self) -> np.ndarray:
+        """(6,) command in force, rad/s, after any timeout ramp."""
+        return self._effective.copy()
+
+    def step(self, dt: float = TIMESTEP) -> None:
+        """Advance the simulation by ``dt``.
+
+        Args:
+            dt: duration, s, a positive multiple of ``timestep`` (2 ms).
+
+        Raises:
+            ValueError: ``dt`` is not a positive multiple of the timestep.
+        """
+        ratio = dt / TIMESTEP if math.isfinite(dt) else math.nan
+        steps = round(ratio) if math.isfinite(ratio) else 0
+        if steps < 1 or abs(ratio - steps) > 1e-6:
+            raise ValueError(f'dt must be a positive multiple of {TIMESTEP} s, got {dt}')
+        data = self._data
+        for _ in range(steps):
+            if self._timeout is not None and data.time - self._command_time >= self._timeout:
+                self._effective = np.sign(self._effective) * np.maximum(
+                    np.abs(self._effective) - self._deceleration * TIMESTEP, 0.0)
+            if self._mode == 'servo':
+                self._servo_step()
+            else:
+                self._kinematic_step()
+        if self._mode == 'kinematic':
+            self._move_obstacles()
+            mujoco.mj_kinematics(self._model, data)
+        self._evaluated = None
+        if self._viewer is not None and self._viewer.is_running():
+            self._viewer.sync()
+
+    def _servo_step(self) -> None:
+        """One physics step of the velocity servo.
+
+        The servo is a model-based law, tau = M(q) (u - qdot) / SERVO_TIME_CONSTANT + bias(q, qdot)
+        (gravity, Coriolis), clipped to the URDF efforts: without saturation or contact each joint
+        follows u as a first-order lag of time constant SERVO_TIME_CONSTANT, decoupled from the
+        others and from the configuration. Near a limit, u is reduced so that the joint brakes
+        onto it. Expects ``mj_step1`` to be current, and leaves it current for the new state.
+        """
+        model, data = self._model, self._data
+        scaled = data.qpos * _LIMIT_GAIN
+        velocity = np.minimum(np.maximum(self._effective, self._lower - scaled),
+                              self._upper - scaled)
+        mujoco.mj_mulM(model, data, self._torque, velocity - data.qvel)
+        # MuJoCo clips ctrl to the actuators' ctrlrange, the URDF efforts.
+        data.ctrl[:] = self._torque * _SERVO_GAIN + data.qfrc_bias
+        mujoco.mj_step2(model, data)
+        if self._moving:
+            self._move_obstacles()
+        mujoco.mj_step1(model, data)
+
+    def _kinematic_step(self) -> None:
+        """One step of exact integration, stopping at the joint limits."""
+        data, index = self._data, self._index
+        q = data.qpos.copy()
+        data.qpos[:] = np.minimum(np.maximum(q + self._effective * TIMESTEP, index.q_min),
+                                  index.q_max)
+        data.qvel[:] = (data.qpos - q) / TIMESTEP
+        data.time += TIMESTEP
+
+    def state(self) -> Tuple[float, np.ndarray, np.ndarray]:
+        """Return the current state.
+
+        Returns:
+            (t, q, qdot): time, s; (6,) joint positions, rad; (6,) joint velocities, rad/s; in
+            the UR driver's joint order.
+        """
+        return float(self._data.time), self._data.qpos.copy(), self._data.qvel.copy()
+
+    def tool0_pose(self) -> Tuple[np.ndarray, np.ndarray]:
+        """Return the pose of the ``tool0`` frame in base_link.
+
+        Returns:
+            (position (3,) m, rotation (3, 3)) of tool0 in base_link.
+        """
+        site = self._index.tool0_site
+        return (self._data.site_xpos[site] - _BASE_IN_WORLD,
+                self._data.site_xmat[site].reshape(3, 3).copy())
+
+    def set_obstacles(self, obstacles: Sequence[Ellipsoid]) -> None:
+        """Replace the obstacles; each moves at its own constant velocity from now on.
+
+        Obstacles exert no force on the robot; they only count for ``clearance`` and
+        ``contacts``.
+
+        Args:
+            obstacles: ellipsoids in base_link, at most ``OBSTACLE_SLOTS`` of them.
+
+        Raises:
+            ValueError: more obstacles than slots, or an entry that is not an Ellipsoid; the
+                previous obstacles are kept.
+        """
+        obstacles = list(obstacles)
+        if len(obstacles) > OBSTACLE_SLOTS:
+            raise ValueError(f'at most {OBSTACLE_SLOTS} obstacles are supported, '
+                             f'got {len(obstacles)}')
+        for obstacle in obstacles:
+            if not isinstance(obstacle, Ellipsoid):
+                raise ValueError(f'obstacles must be Ellipsoid, got {type(obstacle).__name__}')
+        model, data, index = self._model, self._data, self._index
+        self._obstacles = obstacles
+        self._obstacle_time = float(data.time)
+        count = len(obstacles)
+        self._centers = np.array([o.center for o in obstacles]).reshape(count, 3) + _BASE_IN_WORLD
+        self._velocities = np.array([o.velocity for o in obstacles]).reshape(count, 3)
+        self._moving = bool(np.any(self._velocities != 0.0))
+        quaternion = np.zeros(4)
+        for slot, geom in enumerate(index.obstacle_geoms):
+            mocap = index.obstacle_mocap[slot]
+            if slot < count:
+                model.geom_size[geom] = obstacles[slot].semi_axes
+                model.geom_rbound[geom] = obstacles[slot].bounding_radius
+                mujoco.mju_mat2Quat(quaternion, obstacles[slot].rotation.reshape(-1))
+                data.mocap_quat[mocap] = quaternion
+            else:
+                data.mocap_pos[mocap] = PARKED_POSITION
+        self._refresh()
+
+    def obstacles(self) -> List[Ellipsoid]:
+        """Return the obstacles with their centres at the current time, in base_link."""
+        elapsed = float(self._data.time) - self._obstacle_time
+        return [Ellipsoid(center=o.center + o.velocity * elapsed, semi_axes=o.semi_axes,
+                          rotation=o.rotation, velocity=o.velocity, name=o.name)
+                for o in self._obstacles]
+
+    def clearance(self) -> float:
+        """Return the ground-truth clearance between the robot and the obstacles.
+
+        The minimum over every robot collision geom (mesh convex hulls, base included) and every
+        obstacle of ``mj_geomDistance``; negative when they penetrate.
+
+        Returns:
+            Signed distance, m; ``inf`` without obstacles.
+        """
+        if self._evaluated is None:
+            self._evaluated = self._evaluate()
+        return self._evaluated[0]
+
+    def contacts(self) -> int:
+        """Return the number of (robot geom, obstacle) pairs in contact at the current state.
+
+        Obstacles exert no force: a contact is a safety violation, not a physical event.
+
+        Returns:
+            Number of pairs with signed distance <= 0.
+        """
+        if self._evaluated is None:
+            self._evaluated = self._evaluate()
+        return self._evaluated[1]
+
+    def robot_description(self, resolve_packages: bool = False) -> str:
+        """Return the URDF, for ``/robot_description``.
+
+        Args:
+            resolve_packages: mesh URIs as ``file://`` paths instead of ``package://``.
+
+        Returns:
+            The URDF XML text.
+        """
+        return urdf_text(resolve_packages)
+
+    def launch_viewer(self) -> object:
+        """Open MuJoCo's passive viewer on this simulation; ``step`` then keeps it in sync.
+
+        Needs a display; nothing else in this class does.
+
+        Returns:
+            The viewer handle (``mujoco.viewer.Handle``).
+        """
+        import mujoco.viewer
+        self._viewer = mujoco.viewer.launch_passive(self._model, self._data)
+        return self._viewer
+
+    def close(self) -> None:
+        """Close the viewer, if one is open."""
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None
+
+    def _refresh(self) -> None:
+        """Recompute everything derived from the state after a reset or new obstacles."""
+        self._move_obstacles()
+        if self._mode == 'servo':
+            mujoco.mj_step1(self._model, self._data)
+        else:
+            mujoco.mj_kinematics(self._model, self._data)
+        self._evaluated = None
+
+    def _move_obstacles(self) -> None:
+        """Put the mocap bodies of the obstacles where they are at the current time."""
+        count = len(self._obstacles)
+        if count:
+            elapsed = self._data.time - self._obstacle_time
+            self._data.mocap_pos[self._index.obstacle_mocap[:count]] = (
+                self._centers + self._velocities * elapsed)
+
+    def _evaluate(self) -> Tuple[float, int]:
+        """Compute (clearance, contacts) with one mj_geomDistance per (robot, obstacle) pair.
+
+        The pair closest at the last evaluation goes first, and every other pair is asked only
+        whether it is closer than the best so far (``distmax``): mj_geomDistance then returns
+        after a bounding-sphere test for most pairs, which is what keeps this cheap.
+        """
+        count = len(self._obstacles) * len(self._index.robot_geoms)
+        if count == 0:
+            return math.inf, 0
+        model, data, pairs = self._model, self._data, self._pairs
+        first = self._closest if self._closest < count else 0
+        best = mujoco.mj_geomDistance(model, data, *pairs[first], _FAR, None)
+        closest = first
+        contacts = int(best <= 0.0)
+        for number in range(count):
+            if number == first:
+                continue
+            distance = mujoco.mj_geomDistance(model, data, *pairs[number],
+                                              max(best, _CONTACT_DISTANCE), None)
+            if distance <= 0.0:
+                contacts += 1
+            if distance < best:
+                best, closest = distance, number
+        self._closest = closest
+        return best, contacts
