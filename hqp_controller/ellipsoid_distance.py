@@ -14,6 +14,7 @@ import math
 from typing import Tuple
 
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.vector3 import as_point, norm
 import numpy as np
 
 _NEWTON_ITERATIONS = 60
@@ -134,10 +135,10 @@ def _closest_sorted(e: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def _sphere_distance(point: np.ndarray, center: np.ndarray, radius: float) -> EllipsoidDistance:
     offset = point - center
-    norm = float(np.linalg.norm(offset))
+    length = norm(offset)
     # At the centre every surface point is closest: any fixed direction is a valid answer.
-    normal = offset / norm if norm > 0.0 else np.array([0.0, 0.0, 1.0])
-    return EllipsoidDistance(norm - radius, center + radius * normal, normal)
+    normal = offset / length if length > 0.0 else np.array([0.0, 0.0, 1.0])
+    return EllipsoidDistance(length - radius, center + radius * normal, normal)
 
 
 def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDistance:
@@ -158,11 +159,10 @@ def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDist
     Raises:
         ValueError: if ``point`` is not a finite 3-vector.
     """
-    p = np.asarray(point, dtype=float).reshape(-1)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ValueError(f'point must be a finite 3-vector, got {point!r}')
-    if ellipsoid.is_sphere:
-        return _sphere_distance(p, ellipsoid.center, float(ellipsoid.semi_axes[0]))
+    p = as_point(point, 'point')
+    axes = ellipsoid.semi_axes
+    if axes[0] == axes[1] == axes[2]:
+        return _sphere_distance(p, ellipsoid.center, float(axes[0]))
     local = ellipsoid.rotation.T @ (p - ellipsoid.center)
     order = np.argsort(-ellipsoid.semi_axes, kind='stable')
     signs = np.where(local < 0.0, -1.0, 1.0)

@@ -18,6 +18,7 @@ from typing import NamedTuple, Sequence
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, implicit_gradient
 from hqp_controller.ellipsoid_distance import implicit_value
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.vector3 import as_point, dot, norm
 import numpy as np
 
 DEFAULT_MAX_SPEED = 0.5
@@ -36,13 +37,6 @@ class FieldOutput(NamedTuple):
 
     velocity: np.ndarray
     active: bool
-
-
-def _point(value: object, what: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float).reshape(-1)
-    if array.shape != (3,) or not np.all(np.isfinite(array)):
-        raise ValueError(f'{what} must be a finite 3-vector, got {value!r}')
-    return array
 
 
 def _positive(value: float, what: str) -> float:
@@ -69,8 +63,13 @@ def saturate(velocity: np.ndarray, max_speed: float) -> np.ndarray:
 
     Returns:
         (3,) the saturated velocity, m/s.
+
+    Raises:
+        ValueError: if ``max_speed`` is not > 0.
     """
-    speed = float(np.linalg.norm(velocity))
+    if not max_speed > 0.0:
+        raise ValueError(f'max_speed must be > 0, got {max_speed!r}')
+    speed = norm(velocity)
     if speed > max_speed:
         return velocity * (max_speed / speed)
     return velocity
@@ -89,7 +88,7 @@ def paraboloidal_attraction(p: np.ndarray, goal: np.ndarray, gain: float,
     Returns:
         The attraction (always active).
     """
-    error = _point(goal, 'goal') - _point(p, 'p')
+    error = as_point(goal, 'goal') - as_point(p, 'p')
     return FieldOutput(saturate(_positive(gain, 'gain') * error, max_speed), True)
 
 
@@ -106,10 +105,10 @@ def conical_attraction(p: np.ndarray, goal: np.ndarray, gain: float,
     Returns:
         The attraction (always active).
     """
-    error = _point(goal, 'goal') - _point(p, 'p')
+    error = as_point(goal, 'goal') - as_point(p, 'p')
     gain = _positive(gain, 'gain')
-    norm = float(np.linalg.norm(error))
-    velocity = gain * error / norm if norm > _TINY else np.zeros(3)
+    length = norm(error)
+    velocity = gain * error / length if length > _TINY else np.zeros(3)
     return FieldOutput(saturate(velocity, max_speed), True)
 
 
@@ -133,11 +132,11 @@ def combined_attraction(p: np.ndarray, goal: np.ndarray, gain: float,
     Returns:
         The attraction (always active); its norm never exceeds k_a ρ.
     """
-    error = _point(goal, 'goal') - _point(p, 'p')
+    error = as_point(goal, 'goal') - as_point(p, 'p')
     gain = _positive(gain, 'gain')
     rho = _positive(switch_distance, 'switch_distance')
-    norm = float(np.linalg.norm(error))
-    velocity = gain * error if norm <= rho else gain * rho * error / norm
+    length = norm(error)
+    velocity = gain * error if length <= rho else gain * rho * error / length
     return FieldOutput(saturate(velocity, max_speed), True)
 
 
@@ -161,7 +160,7 @@ def repulsive_field(p: np.ndarray, obstacles: Sequence[Ellipsoid], gain: float,
     Returns:
         The repulsion and whether any obstacle is within its range of influence.
     """
-    p = _point(p, 'p')
+    p = as_point(p, 'p')
     gain = _positive(gain, 'gain')
     influence = _positive(influence, 'influence')
     if not gamma >= 1.0:
@@ -201,9 +200,9 @@ def dipole_field(r: np.ndarray, direction: np.ndarray, lam: float) -> np.ndarray
     Returns:
         (3,) the raw field, m² (direction information; not a velocity yet).
     """
-    r = _point(r, 'r')
-    direction = _point(direction, 'direction')
-    return lam * float(direction @ r) * r - direction * float(r @ r)
+    r = as_point(r, 'r')
+    direction = as_point(direction, 'direction')
+    return lam * dot(direction, r) * r - direction * dot(r, r)
 
 
 def smooth_step(value: float, start: float, end: float) -> float:
@@ -254,12 +253,12 @@ def vortex_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellipsoid]
     Returns:
         The blended field and whether any obstacle is within its influence.
     """
-    p = _point(p, 'p')
-    goal = _point(goal, 'goal')
+    p = as_point(p, 'p')
+    goal = as_point(goal, 'goal')
     speed = _positive(speed, 'speed')
     if not 0.0 <= safety < influence:
         raise ValueError(f'need 0 <= safety < influence, got {safety!r}, {influence!r}')
-    f_a = np.zeros(3) if attraction is None else _point(attraction, 'attraction')
+    f_a = np.zeros(3) if attraction is None else as_point(attraction, 'attraction')
     weight = 1.0
     avoidance = np.zeros(3)
     active = False
@@ -271,11 +270,11 @@ def vortex_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellipsoid]
         active = True
         weight *= sigma
         away_from_goal = obstacle.center - goal
-        norm = float(np.linalg.norm(away_from_goal))
-        if norm <= _TINY:
+        length = norm(away_from_goal)
+        if length <= _TINY:
             continue
-        raw = dipole_field(p - obstacle.center, away_from_goal / norm, 1.0)
-        raw_norm = float(np.linalg.norm(raw))
+        raw = dipole_field(p - obstacle.center, away_from_goal / length, 1.0)
+        raw_norm = norm(raw)
         if raw_norm > _TINY:
             avoidance += (1.0 - sigma) * speed * raw / raw_norm
     return FieldOutput(saturate(weight * f_a + avoidance, max_speed), active)
@@ -304,8 +303,8 @@ def dynamic_potential_field(p: np.ndarray, velocity: np.ndarray,
     Returns:
         The field and whether any obstacle is approached (π/2 < θ).
     """
-    p = _point(p, 'p')
-    velocity = _point(velocity, 'velocity')
+    p = as_point(p, 'p')
+    velocity = as_point(velocity, 'velocity')
     gain = _positive(gain, 'gain')
     if not beta > 1.0:
         raise ValueError(f'beta must be > 1, got {beta!r}')
@@ -313,13 +312,13 @@ def dynamic_potential_field(p: np.ndarray, velocity: np.ndarray,
     active = False
     for obstacle in _obstacle_list(obstacles):
         relative = velocity - obstacle.velocity
-        speed = float(np.linalg.norm(relative))
+        speed = norm(relative)
         where = ellipsoid_distance(p, obstacle)
         distance = max(where.distance, _TINY)
         x_hat = where.normal
         if speed <= _TINY:
             continue
-        cos_theta = float(relative @ x_hat) / speed
+        cos_theta = dot(relative, x_hat) / speed
         if cos_theta >= 0.0:
             continue
         active = True
@@ -360,8 +359,8 @@ def log_barrier_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellip
     Raises:
         ValueError: if the goal is inside an obstacle.
     """
-    p = _point(p, 'p')
-    goal = _point(goal, 'goal')
+    p = as_point(p, 'p')
+    goal = as_point(goal, 'goal')
     gain = _positive(gain, 'gain')
     d_max = _positive(d_max, 'd_max')
     total = np.zeros(3)
@@ -370,8 +369,8 @@ def log_barrier_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellip
         if implicit_value(goal, obstacle) <= 1.0:
             raise ValueError(f'goal {goal} is inside obstacle {obstacle.name!r}')
         offset = p - obstacle.center
-        d = float(np.linalg.norm(offset))
-        d_m = float(np.linalg.norm(goal - obstacle.center))
+        d = norm(offset)
+        d_m = norm(goal - obstacle.center)
         f_value = implicit_value(p, obstacle)
         if d <= _TINY or f_value <= 1.0:
             away = offset / d if d > _TINY else _unit_or_default(obstacle.center - goal)
@@ -388,9 +387,9 @@ def log_barrier_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellip
         t_value = math.log((1.0 + sigma / d_min) / (1.0 - sigma / d_max))
         dt_dsigma = 1.0 / (d_min + sigma) + 1.0 / (d_max - sigma)
         normal = implicit_gradient(p, obstacle)
-        normal_hat = normal / np.linalg.norm(normal)
+        normal_hat = normal / norm(normal)
         radial = offset / d
-        cos_phi = float(radial @ normal_hat)
+        cos_phi = dot(radial, normal_hat)
         xi = (1.0 - f_value) * radial + f_value / cos_phi * normal_hat
         contribution = -gain * dt_dsigma * t_value * xi
         total += saturate(contribution, _huge(max_speed))
@@ -399,5 +398,5 @@ def log_barrier_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellip
 
 
 def _unit_or_default(vector: np.ndarray) -> np.ndarray:
-    norm = float(np.linalg.norm(vector))
-    return vector / norm if norm > _TINY else np.array([0.0, 0.0, 1.0])
+    length = norm(vector)
+    return vector / length if length > _TINY else np.array([0.0, 0.0, 1.0])

@@ -30,22 +30,16 @@ from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, EllipsoidDistance
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.vector3 import as_point, cross, dot, norm
 import numpy as np
 
 _TINY = 1e-12
 ANCHORS = ('center', 'surface')
 
 
-def _point(value: object, what: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float).reshape(-1)
-    if array.shape != (3,) or not np.all(np.isfinite(array)):
-        raise ValueError(f'{what} must be a finite 3-vector, got {value!r}')
-    return array
-
-
 def _unit(vector: np.ndarray) -> Optional[np.ndarray]:
-    norm = float(np.linalg.norm(vector))
-    return vector / norm if norm > _TINY else None
+    length = norm(vector)
+    return vector / length if length > _TINY else None
 
 
 def any_perpendicular(x: np.ndarray) -> np.ndarray:
@@ -59,8 +53,8 @@ def any_perpendicular(x: np.ndarray) -> np.ndarray:
     """
     axis = np.zeros(3)
     axis[int(np.argmin(np.abs(x)))] = 1.0
-    z = axis - float(axis @ x) * x
-    return z / np.linalg.norm(z)
+    z = axis - dot(axis, x) * x
+    return z / norm(z)
 
 
 def frame_from_normal(p_e: np.ndarray, p_ob: np.ndarray, normal: np.ndarray,
@@ -83,10 +77,14 @@ def frame_from_normal(p_e: np.ndarray, p_ob: np.ndarray, normal: np.ndarray,
     if x is None:
         x = _unit(fallback_x) if fallback_x is not None else None
         x = np.array([1.0, 0.0, 0.0]) if x is None else x
-    z = _unit(normal - float(normal @ x) * x)
+    z = _unit(normal - dot(normal, x) * x)
     if z is None:
         z = any_perpendicular(x)
-    return np.column_stack((x, np.cross(z, x), z))
+    frame = np.empty((3, 3))
+    frame[:, 0] = x
+    frame[:, 1] = cross(z, x)
+    frame[:, 2] = z
+    return frame
 
 
 def plane_normal(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
@@ -106,11 +104,11 @@ def plane_normal(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
     """
     x = _unit(p_ob - p_e)
     p_og = p_g - p_ob
-    og_norm = float(np.linalg.norm(p_og))
+    og_norm = norm(p_og)
     if x is None or og_norm <= _TINY:
         return None
-    z = np.cross(x, p_og)
-    z_norm = float(np.linalg.norm(z))
+    z = cross(x, p_og)
+    z_norm = norm(z)
     if z_norm < singular_sine * og_norm:
         return None
     return z / z_norm
@@ -133,12 +131,12 @@ def stream_frame(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
     Returns:
         (3, 3) rotation matrix [x_str y_str z_str], orthonormal, det = +1, never NaN.
     """
-    p_e = _point(p_e, 'p_e')
-    p_ob = _point(p_ob, 'p_ob')
-    p_g = _point(p_g, 'p_g')
+    p_e = as_point(p_e, 'p_e')
+    p_ob = as_point(p_ob, 'p_ob')
+    p_g = as_point(p_g, 'p_g')
     normal = plane_normal(p_e, p_ob, p_g, singular_sine)
     if normal is None:
-        normal = np.zeros(3) if previous_normal is None else _point(previous_normal,
+        normal = np.zeros(3) if previous_normal is None else as_point(previous_normal,
                                                                     'previous_normal')
     return frame_from_normal(p_e, p_ob, normal, fallback_x=p_g - p_ob)
 
@@ -183,9 +181,9 @@ def angle_at_obstacle(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> flo
     """
     a = p_e - p_ob
     b = p_g - p_ob
-    if float(np.linalg.norm(a)) <= _TINY or float(np.linalg.norm(b)) <= _TINY:
+    if norm(a) <= _TINY or norm(b) <= _TINY:
         return math.pi
-    return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b))
+    return math.atan2(norm(cross(a, b)), dot(a, b))
 
 
 @dataclass(frozen=True)
@@ -206,6 +204,8 @@ class StreamConfig:
             only synchronises them, which is harmless.
         max_speed: saturation of the total stream velocity, m/s.
         singular_sine: see :func:`plane_normal`.
+        blend_distance: within a cluster the members' vortices are blended with softmin
+            weights exp(-(η_i - η_min) / blend_distance) of their surface distances η_i, m.
     """
 
     gain: float = 0.1
@@ -216,9 +216,10 @@ class StreamConfig:
     merge_gap: float = 0.0
     max_speed: float = 0.5
     singular_sine: float = 1e-3
+    blend_distance: float = 0.02
 
     def __post_init__(self) -> None:
-        for name in ('gain', 'danger_distance', 'max_speed', 'singular_sine'):
+        for name in ('gain', 'danger_distance', 'max_speed', 'singular_sine', 'blend_distance'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0.0 and math.isfinite(value)):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
@@ -264,11 +265,16 @@ def obstacle_key(obstacle: Ellipsoid, index: int) -> str:
 
 
 def _overlap(a: Ellipsoid, b: Ellipsoid, gap: float) -> bool:
-    if a.is_sphere and b.is_sphere:
-        spacing = float(np.linalg.norm(a.center - b.center))
+    if _is_sphere(a) and _is_sphere(b):
+        spacing = norm(a.center - b.center)
         return spacing <= float(a.semi_axes[0] + b.semi_axes[0]) + gap
     return (ellipsoid_distance(b.center, a).distance <= b.bounding_radius + gap
             or ellipsoid_distance(a.center, b).distance <= a.bounding_radius + gap)
+
+
+def _is_sphere(obstacle: Ellipsoid) -> bool:
+    axes = obstacle.semi_axes
+    return bool(axes[0] == axes[1] == axes[2])
 
 
 def overlap_clusters(obstacles: Sequence[Ellipsoid], gap: float = 0.0) -> List[List[int]]:
@@ -337,8 +343,8 @@ class AdaptiveStream:
         Raises:
             ValueError: on non-finite or malformed points, or non-Ellipsoid obstacles.
         """
-        p_e = _point(p_e, 'p_e')
-        p_g = _point(p_g, 'p_g')
+        p_e = as_point(p_e, 'p_e')
+        p_g = as_point(p_g, 'p_g')
         obstacles = list(obstacles)
         for obstacle in obstacles:
             if not isinstance(obstacle, Ellipsoid):
@@ -357,20 +363,33 @@ class AdaptiveStream:
             normal = self._cluster_step(p_e, p_g, members, member_keys, where, anchors)
             if normal is None:
                 continue
-            for i in members:
+            weights = self._member_weights([where[i].distance for i in members])
+            for i, weight in zip(members, weights):
                 frame = frame_from_normal(p_e, anchors[i], normal, fallback_x=p_g - anchors[i])
                 velocity = stream_velocity(p_e, anchors[i], frame, self.config.gain)
-                total += _cap(velocity, 1e3 * self.config.max_speed)
+                total += weight * _cap(velocity, 1e3 * self.config.max_speed)
                 names.append(keys[i])
                 frames.append(frame)
         for key in list(self._active):
             if key not in seen:
                 del self._active[key]
                 self._normals.pop(key, None)
-        speed = float(np.linalg.norm(total))
+        speed = norm(total)
         if speed > self.config.max_speed:
             total *= self.config.max_speed / speed
         return StreamOutput(total, bool(names), tuple(names), tuple(frames))
+
+    def _member_weights(self, distances: List[float]) -> np.ndarray:
+        """Softmin weights of a cluster's members over their surface distances (sum to one).
+
+        The vortex of the member nearest to the point dominates: the cluster's stream then
+        follows the boundary of the union (Fig. 4.20) instead of superposing vortices whose
+        sum, at a concave crease, would point into one of the members.
+        """
+        eta = np.asarray(distances, dtype=float)
+        logits = -(eta - float(eta.min())) / self.config.blend_distance
+        weights = np.exp(logits)
+        return weights / float(weights.sum())
 
     def _anchor(self, obstacle: Ellipsoid, where: EllipsoidDistance) -> np.ndarray:
         if self.config.anchor == 'surface':
@@ -418,12 +437,12 @@ class AdaptiveStream:
         if candidate is None:
             reference = previous if previous is not None else np.zeros(3)
             return frame_from_normal(p_e, p_ob, reference, fallback_x=p_g - p_ob)[:, 2]
-        if was_active and previous is not None and float(candidate @ previous) < 0.0:
+        if was_active and previous is not None and dot(candidate, previous) < 0.0:
             # Keep the sense of rotation chosen at activation (synchronisation, no chattering).
             candidate = -candidate
         return candidate
 
 
 def _cap(vector: np.ndarray, limit: float) -> np.ndarray:
-    norm = float(np.linalg.norm(vector))
-    return vector * (limit / norm) if norm > limit else vector
+    length = norm(vector)
+    return vector * (limit / length) if length > limit else vector
