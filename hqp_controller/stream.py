@@ -135,9 +135,10 @@ def stream_frame(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
     p_ob = as_point(p_ob, 'p_ob')
     p_g = as_point(p_g, 'p_g')
     normal = plane_normal(p_e, p_ob, p_g, singular_sine)
+    if normal is None and previous_normal is not None:
+        normal = as_point(previous_normal, 'previous_normal')
     if normal is None:
-        normal = np.zeros(3) if previous_normal is None else as_point(previous_normal,
-                                                                    'previous_normal')
+        normal = np.zeros(3)
     return frame_from_normal(p_e, p_ob, normal, fallback_x=p_g - p_ob)
 
 
