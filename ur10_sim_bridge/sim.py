@@ -36,8 +36,9 @@ from ur10_sim_bridge.model import (build_model, JOINT_NAMES, ModelIndex, OBSTACL
 #: Time constant of the velocity servo's first-order lag, s (2 % settling in ~ 4 of them).
 SERVO_TIME_CONSTANT = 0.008
 #: In servo mode a joint near a limit is commanded at most (distance to the limit) / this, s:
-#: it brakes like a first-order lag instead of running into the limit at full speed.
-LIMIT_APPROACH_TIME = 0.01
+#: it brakes onto the limit instead of running into it. Four servo time constants make the
+#: braking critically damped, so the joint does not overshoot the limit.
+LIMIT_APPROACH_TIME = 4.0 * SERVO_TIME_CONSTANT
 #: Default deceleration after a command timeout, rad/s^2 (what MoveIt assumes for the UR10).
 DEFAULT_TIMEOUT_DECELERATION = 5.0
 
