@@ -1,0 +1,17 @@
+# HQP controller node (hqp_controller/node.py). `ros2 param describe` gives each parameter's
+# meaning and range; values here are the defaults a UR10 run uses.
+controller:
+  ros__parameters:
+    rate: 100.0                 # Hz, on the node clock (sim time with use_sim_time)
+    mode: tracking              # tracking (/dmp/target) | attractor (/goal)
+    stack: table_4_4            # config/stacks/<preset>.yaml
+    safe_exit: predict          # zero | predict | hold (Alg. 3)
+    max_iterations: 100         # active-search cap
+    kappa: 0.2                  # inequality task gain (Eqs. 3.5, 3.9, 3.11)
+    acceleration_limit: 5.0     # rad/s^2 (Eq. 3.7; MoveIt's UR10 value); watchdog deceleration
+    velocity_scale: 1.0         # fraction of the URDF joint speed limits
+    state_timeout: 0.05         # s: older joint states stop the arm (CB3 publishes at 125 Hz)
+    target_timeout: 0.1         # s: older /dmp/target -> hold position
+    frame_id: base_link
+    joint_prefix: ''
+    status_every: 1             # /hqp/status every tick: the report's solver p50/p99 need them

@@ -1,0 +1,15 @@
+# MuJoCo UR10 sim bridge node (ur10_sim_bridge/node.py).
+sim_bridge:
+  ros__parameters:
+    mode: servo                 # servo (dynamics) | kinematic (exact integration)
+    lockstep: false             # true: sim time advances control_period per command
+    control_period: 0.01        # s, = 1 / controller rate
+    publish_rate: 125.0         # Hz, free-running /joint_states rate (a CB3's)
+    real_time_factor: 1.0
+    initial_q: [0.0, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966, -1.5707963267948966, 0.0]
+    command_timeout: 0.0        # s; 0 = hold the last command forever, like the real driver
+    timeout_deceleration: 5.0   # rad/s^2
+    publish_clock: true
+    frame_id: base_link
+    lockstep_kick: 0.5          # wall s
+    viewer: false               # MuJoCo viewer, only if a display is present
