@@ -1,0 +1,52 @@
+"""Launch the hqp_dmp graph on a full ROS 2 install: sim bridge, controller, DMP generator.
+
+``ros2 launch hqp_dmp sim.launch.py [lockstep:=true] [record:=true] [stack:=table_4_3]``
+
+Each node reads its ``config/<node>.yaml`` from the package's share directory. The sim bridge
+publishes ``/clock``; every other node runs on it (``use_sim_time``). This environment has no
+``launch`` package: ``test/test_launch.py`` checks that this file names only executables and
+configuration files the package installs.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+
+def generate_launch_description() -> LaunchDescription:
+    """Describe the graph of Fig. 6.1 with the MuJoCo UR10 in place of the robot."""
+    config = os.path.join(get_package_share_directory('hqp_dmp'), 'config')
+    sim_time = {'use_sim_time': True}
+    lockstep = ParameterValue(LaunchConfiguration('lockstep'), value_type=bool)
+    viewer = ParameterValue(LaunchConfiguration('viewer'), value_type=bool)
+    stack = ParameterValue(LaunchConfiguration('stack'), value_type=str)
+    mode = ParameterValue(LaunchConfiguration('mode'), value_type=str)
+    return LaunchDescription([
+        DeclareLaunchArgument('lockstep', default_value='false',
+                              description='advance sim time one control period per command'),
+        DeclareLaunchArgument('viewer', default_value='false',
+                              description='open the MuJoCo viewer (needs a display)'),
+        DeclareLaunchArgument('stack', default_value='table_4_4',
+                              description='controller stack preset (config/stacks)'),
+        DeclareLaunchArgument('mode', default_value='tracking',
+                              description='tracking (/dmp/target) or attractor (/goal)'),
+        DeclareLaunchArgument('record', default_value='false',
+                              description='record the graph to MCAP'),
+        Node(package='hqp_dmp', executable='sim_bridge', name='sim_bridge', output='screen',
+             parameters=[os.path.join(config, 'sim_bridge.yaml'),
+                         {'lockstep': lockstep, 'viewer': viewer}]),
+        Node(package='hqp_dmp', executable='controller', name='controller', output='screen',
+             parameters=[os.path.join(config, 'controller.yaml'), sim_time,
+                         {'stack': stack, 'mode': mode}]),
+        Node(package='hqp_dmp', executable='dmp_generator', name='dmp_generator',
+             output='screen',
+             parameters=[os.path.join(config, 'dmp_generator.yaml'), sim_time]),
+        Node(package='hqp_dmp', executable='record', name='recorder', output='screen',
+             parameters=[sim_time], condition=IfCondition(LaunchConfiguration('record'))),
+    ])
