@@ -1,0 +1,361 @@
+"""Generator: the DMP trajectory generator's behaviour, free of ROS (thesis Fig. 6.1, §6.3).
+
+Each ``step(feedback, t)`` at 100 Hz returns the end-effector target (position, velocity,
+acceleration). The DMP is learned once from the configured demonstration; ``set_goal`` plans a
+motion from the current end-effector, or re-targets the running one: mid-motion the phase and
+state carry on and the goal itself travels to the new one at no more than
+``goal_velocity_limit``, so the target's velocity stays continuous. Obstacles enter as coupling
+terms (Eq. 5.18 / 5.20). Closed loop, the DMP restarts every step from the measured position,
+as the thesis does (§6.3.3); open loop it integrates its own state and uses the feedback only
+for phase stopping (Eq. 5.8).
+"""
+
+from dataclasses import dataclass, fields
+import math
+
+from dmp_generator.avoidance import CouplingParameters, ObstacleCoupling
+from dmp_generator.demos import Demonstration, ellipsoid_arc, load_csv, load_mcap, \
+    minimum_jerk, TABLE_5_2, TABLE_6_1
+from dmp_generator.dmp import DmpParameters, Rollout
+from dmp_generator.learning import FITS, learn
+import numpy as np
+
+DEMOS = ('ellipsoid_arc', 'minimum_jerk', 'csv', 'mcap')
+ARC_TABLES = {'5.2': TABLE_5_2, '6.1': TABLE_6_1}
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """Configuration of a ``Generator``; every field is a plain ROS parameter type.
+
+    Attributes:
+        demo: demonstration, one of ``DEMOS``.
+        demo_path: CSV or MCAP file for ``csv`` / ``mcap``.
+        demo_topic: PoseStamped or PointStamped topic for ``mcap``.
+        arc_table: ``5.2`` or ``6.1``, parameters of the ellipsoid arc (Eq. 5.17).
+        demo_start: (3,) start of the minimum-jerk demonstration (Eq. 5.16), m.
+        demo_goal: (3,) goal of the minimum-jerk demonstration, m.
+        demo_duration: duration of the synthetic demonstrations, s.
+        demo_samples: sample count of the synthetic demonstrations.
+        fit: ``trajectory`` or ``forcing`` (see ``dmp_generator.learning``).
+        formulation: ``schaal`` | ``goal_separated`` | ``modified`` | ``prada`` (5.1/5.5/5.7/5.9).
+        tau: timescale of the executed motions, s.
+        n_basis: number of basis functions (Eq. 5.13).
+        alpha_x: canonical system gain (Eq. 5.2).
+        alpha_z: damping D = alpha_z; 0 takes Table 5.1's value for the formulation.
+        beta_z: K = alpha_z beta_z; 0 takes alpha_z / 4.
+        alpha_c: phase-stopping gain (Eq. 5.8), 1/m^2; 0 disables it.
+        coupling: ``none`` | ``steering`` (Eq. 5.19) | ``dynamic_potential`` (Eq. 4.14).
+        steering_gamma: gamma of Eq. 5.19.
+        steering_beta: beta of Eq. 5.19, 1/rad.
+        steering_decay: reach of the steering term, 1/m (factor exp(-k d)).
+        potential_strength: lambda of Eq. 4.13.
+        potential_beta: beta of Eq. 4.13.
+        closed_loop: restart each step from the measured position (§6.3.3).
+        goal_velocity_limit: speed at which the goal may move to a new goal mid-motion, m/s.
+        goal_tolerance: distance to the goal under which a motion past tau is finished, m.
+        substeps: integration sub-steps per call (for stiff coupling terms).
+        max_dt: longest step integrated per call, s; longer gaps (a paused clock) are clamped.
+    """
+
+    demo: str = 'ellipsoid_arc'
+    demo_path: str = ''
+    demo_topic: str = '/hqp/end_effector'
+    arc_table: str = '6.1'
+    demo_start: tuple = (0.0, 0.0, 0.0)
+    demo_goal: tuple = (0.3, 0.3, 0.3)
+    demo_duration: float = 10.0
+    demo_samples: int = 1001
+    fit: str = 'trajectory'
+    formulation: str = 'modified'
+    tau: float = 10.0
+    n_basis: int = 100
+    alpha_x: float = DmpParameters.alpha_x
+    alpha_z: float = 0.0
+    beta_z: float = 0.0
+    alpha_c: float = 0.0
+    coupling: str = 'none'
+    steering_gamma: float = CouplingParameters.gamma
+    steering_beta: float = CouplingParameters.beta
+    steering_decay: float = CouplingParameters.distance_decay
+    potential_strength: float = CouplingParameters.strength
+    potential_beta: float = CouplingParameters.potential_beta
+    closed_loop: bool = False
+    goal_velocity_limit: float = 0.25
+    goal_tolerance: float = 0.005
+    substeps: int = 1
+    max_dt: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.demo not in DEMOS:
+            raise ValueError(f'demo must be one of {DEMOS}, got {self.demo!r}')
+        if self.demo in ('csv', 'mcap') and not self.demo_path:
+            raise ValueError(f'demo {self.demo!r} needs demo_path')
+        if self.arc_table not in ARC_TABLES:
+            raise ValueError(f'arc_table must be one of {sorted(ARC_TABLES)}, '
+                             f'got {self.arc_table!r}')
+        if self.fit not in FITS:
+            raise ValueError(f'fit must be one of {FITS}, got {self.fit!r}')
+        for name in ('demo_start', 'demo_goal'):
+            value = tuple(float(v) for v in getattr(self, name))
+            if len(value) != 3 or not all(math.isfinite(v) for v in value):
+                raise ValueError(f'{name} must be 3 finite numbers, got {value}')
+            object.__setattr__(self, name, value)
+        for name in ('tau', 'demo_duration', 'goal_velocity_limit', 'goal_tolerance', 'max_dt'):
+            value = getattr(self, name)
+            if not value > 0.0:
+                raise ValueError(f'{name} must be > 0, got {value}')
+        if int(self.substeps) != self.substeps or self.substeps < 1:
+            raise ValueError(f'substeps must be an integer >= 1, got {self.substeps}')
+        # Construct the parts once so that bad gains fail here, with their own messages.
+        self.dmp_parameters()
+        self.coupling_parameters()
+
+    @classmethod
+    def from_dict(cls, values: dict) -> 'GeneratorConfig':
+        """Build from ROS parameters (or YAML), converting each value to its field's type.
+
+        Args:
+            values: field name -> value; missing fields keep their defaults.
+
+        Returns:
+            The configuration.
+
+        Raises:
+            ValueError: on an unknown name or a value of the wrong kind.
+        """
+        known = {field.name: field for field in fields(cls)}
+        unknown = sorted(set(values) - set(known))
+        if unknown:
+            raise ValueError(f'unknown generator parameters: {unknown}')
+        converted = {}
+        for name, value in values.items():
+            default = known[name].default
+            try:
+                if isinstance(default, bool):
+                    if not isinstance(value, (bool, np.bool_)):
+                        raise TypeError('expected a bool')
+                    converted[name] = bool(value)
+                elif isinstance(default, tuple):
+                    converted[name] = tuple(float(v) for v in value)
+                elif isinstance(default, (int, float, str)):
+                    converted[name] = type(default)(value)
+                else:
+                    converted[name] = value
+            except (TypeError, ValueError) as error:
+                raise ValueError(f'parameter {name}: {value!r}: {error}') from None
+        return cls(**converted)
+
+    def dmp_parameters(self) -> DmpParameters:
+        """Build the DMP's formulation and gains."""
+        return DmpParameters(formulation=self.formulation, n_basis=self.n_basis,
+                             alpha_x=self.alpha_x, alpha_z=self.alpha_z or None,
+                             beta_z=self.beta_z or None, alpha_c=self.alpha_c)
+
+    def coupling_parameters(self) -> CouplingParameters:
+        """Build the coupling term's kind and gains."""
+        return CouplingParameters(kind=self.coupling, gamma=self.steering_gamma,
+                                  beta=self.steering_beta, distance_decay=self.steering_decay,
+                                  strength=self.potential_strength,
+                                  potential_beta=self.potential_beta)
+
+
+def load_demonstration(config: GeneratorConfig) -> Demonstration:
+    """Build or load the configured demonstration.
+
+    Args:
+        config: the generator configuration.
+
+    Returns:
+        The (P, 3) demonstration.
+
+    Raises:
+        ValueError: when the demonstration is not 3-D or cannot be read.
+    """
+    if config.demo == 'ellipsoid_arc':
+        demo = ellipsoid_arc(**ARC_TABLES[config.arc_table], duration=config.demo_duration,
+                             n_samples=config.demo_samples)
+    elif config.demo == 'minimum_jerk':
+        demo = minimum_jerk(config.demo_start, config.demo_goal, config.demo_duration,
+                            config.demo_samples)
+    elif config.demo == 'csv':
+        demo = load_csv(config.demo_path)
+    else:
+        demo = load_mcap(config.demo_path, config.demo_topic)
+    if demo.n_dims != 3:
+        raise ValueError(f'the generator needs a 3-D demonstration, got {demo.n_dims}-D')
+    return demo
+
+
+def _point(value: object, what: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float).reshape(-1)
+    if array.shape != (3,) or not np.all(np.isfinite(array)):
+        raise ValueError(f'{what} must be a finite 3-vector, got {value}')
+    return array
+
+
+class Generator:
+    """The DMP trajectory generator stepped at the controller's rate."""
+
+    def __init__(self, config: GeneratorConfig = GeneratorConfig()) -> None:
+        """Learn the DMP from the configured demonstration.
+
+        Args:
+            config: demonstration, formulation, gains and couplings.
+        """
+        self.config = config
+        self.demonstration = load_demonstration(config)
+        self.dmp = learn(self.demonstration, config.dmp_parameters(), fit=config.fit)
+        self._coupling = ObstacleCoupling(config.coupling_parameters())
+        self._end_phase = math.exp(-config.alpha_x)
+        self._tau = config.tau
+        self._state = None
+        self._goal = None
+        self._last_time = None
+        self._finished = False
+
+    @property
+    def active(self) -> bool:
+        """Whether a goal has been set."""
+        return self._state is not None
+
+    @property
+    def finished(self) -> bool:
+        """Whether the motion is past tau and within ``goal_tolerance`` of its goal."""
+        return self._finished
+
+    @property
+    def goal(self) -> np.ndarray | None:
+        """(3,) the goal last set, m, or None."""
+        return None if self._goal is None else np.array(self._goal)
+
+    @property
+    def phase(self) -> float | None:
+        """The phase x of the running motion, or None before a goal."""
+        return None if self._state is None else self._state.phase
+
+    def set_goal(self, goal: object, start: object | None = None) -> None:
+        """Plan towards ``goal``, or re-target the running motion.
+
+        With no motion or a finished one, a new motion starts at ``start`` (the current
+        end-effector) or, without it, at the last target, from the last target's velocity.
+        Mid-motion ``start`` is ignored: the state and phase carry on and the goal moves to the
+        new one at ``goal_velocity_limit``.
+
+        Args:
+            goal: (3,) m.
+            start: (3,) m, or None.
+
+        Raises:
+            ValueError: on vectors that are not finite 3-vectors, or no start at all.
+        """
+        goal = _point(goal, 'goal').tolist()
+        if start is not None:
+            start = _point(start, 'start')
+        if self._state is not None and not self._finished:
+            self._goal = goal
+            return
+        if start is None:
+            if self._state is None:
+                raise ValueError('the first goal needs a start position')
+            start = np.array(self._state.position)
+        velocity = None if self._state is None else self._state.velocity
+        self._state = self.dmp.start(start, goal, self._tau, velocity)
+        self._goal = goal
+        self._finished = False
+
+    def set_obstacles(self, obstacles: list) -> None:
+        """Replace the obstacles the coupling term avoids.
+
+        Args:
+            obstacles: list of ``hqp_controller.obstacles.Ellipsoid``.
+        """
+        self._coupling.set_obstacles(list(obstacles))
+
+    def set_tau(self, tau: float) -> None:
+        """Change the timescale of the running motion and of the next ones.
+
+        Args:
+            tau: s, > 0.
+        """
+        if not (math.isfinite(tau) and tau > 0.0):
+            raise ValueError(f'tau must be finite and > 0, got {tau}')
+        self._tau = float(tau)
+        if self._state is not None:
+            self._state.retime(float(tau))
+
+    def nominal_path(self, dt: float = 0.01, duration: float | None = None) -> Rollout:
+        """Roll out the current motion without obstacles and without feedback (for plots).
+
+        Args:
+            dt: sample period, s.
+            duration: length, s; ``None`` runs for tau.
+
+        Returns:
+            The rollout from the motion's start to its goal.
+
+        Raises:
+            ValueError: before a goal has been set.
+        """
+        if self._state is None:
+            raise ValueError('no motion planned yet')
+        return self.dmp.rollout(self._state.start, self._goal, self._state.tau, dt, duration)
+
+    def step(self, feedback_position: object | None, t: float) -> tuple:
+        """Advance to time ``t`` and return the target.
+
+        The step is t minus the previous call's t: 0 on the first call after construction,
+        when t does not advance or when it runs backwards (a restarted clock); at most
+        ``max_dt``.
+
+        Args:
+            feedback_position: (3,) measured end-effector position, m, or None.
+            t: time, s.
+
+        Returns:
+            (position, velocity, acceleration), each (3,), m, m/s, m/s^2.
+
+        Raises:
+            ValueError: before any goal, or on a bad feedback or time.
+        """
+        if not math.isfinite(t):
+            raise ValueError(f't must be finite, got {t}')
+        if self._state is None:
+            raise ValueError('step before set_goal: no motion to generate')
+        feedback = None if feedback_position is None else \
+            _point(feedback_position, 'feedback_position').tolist()
+        dt = 0.0 if self._last_time is None else min(max(t - self._last_time, 0.0),
+                                                     self.config.max_dt)
+        self._last_time = t
+        state = self._state
+        if dt > 0.0:
+            error_sq = 0.0
+            if feedback is not None:
+                error_sq = sum((f - y) ** 2 for f, y in zip(feedback, state.position))
+                if self.config.closed_loop:
+                    state.position = list(feedback)
+            self._move_goal(dt)
+            h = dt / self.config.substeps
+            for _ in range(self.config.substeps):
+                coupling = self._coupling(state.position, state.scaled_velocity, state.tau) \
+                    if self._coupling.active else None
+                self.dmp.step(state, h, coupling, error_sq)
+            self._update_finished()
+        return np.array(state.position), state.velocity, np.array(state.acceleration)
+
+    def _move_goal(self, dt: float) -> None:
+        """Move the DMP's goal towards the goal set, by at most goal_velocity_limit dt."""
+        current, target = self._state.goal, self._goal
+        gap = math.sqrt(sum((b - a) ** 2 for a, b in zip(current, target)))
+        if gap == 0.0:
+            return
+        fraction = min(1.0, self.config.goal_velocity_limit * dt / gap)
+        self._state.goal = [a + fraction * (b - a) for a, b in zip(current, target)]
+
+    def _update_finished(self) -> None:
+        state = self._state
+        if state.phase > self._end_phase or state.goal != self._goal:
+            self._finished = False
+            return
+        distance = math.sqrt(sum((y - g) ** 2 for y, g in zip(state.position, self._goal)))
+        self._finished = distance <= self.config.goal_tolerance
