@@ -101,13 +101,18 @@ class UR10Sim:
         self._deceleration = float(timeout_deceleration)
         self._model = copy.deepcopy(_compiled_model())
         self._data = mujoco.MjData(self._model)
+        # Views into the MjData buffers, which live as long as the MjData.
+        self._qpos, self._qvel = self._data.qpos, self._data.qvel
+        self._ctrl, self._bias = self._data.ctrl, self._data.qfrc_bias
         self._index = ModelIndex.of(self._model)
         self._obstacles: List[Ellipsoid] = []
         self._obstacle_time = 0.0
         self._centers = np.zeros((0, 3))
         self._velocities = np.zeros((0, 3))
         self._moving = False
-        self._torque = np.zeros(len(JOINT_NAMES))
+        self._velocity = np.zeros(len(JOINT_NAMES))
+        self._lower_bound = np.zeros(len(JOINT_NAMES))
+        self._upper_bound = np.zeros(len(JOINT_NAMES))
         self._lower = self._index.q_min * _LIMIT_GAIN
         self._upper = self._index.q_max * _LIMIT_GAIN
         self._evaluated: Optional[Tuple[float, int]] = None
@@ -232,13 +237,18 @@ class UR10Sim:
         others and from the configuration. Near a limit, u is reduced so that the joint brakes
         onto it. Expects ``mj_step1`` to be current, and leaves it current for the new state.
         """
-        model, data = self._model, self._data
-        scaled = data.qpos * _LIMIT_GAIN
-        velocity = np.minimum(np.maximum(self._effective, self._lower - scaled),
-                              self._upper - scaled)
-        mujoco.mj_mulM(model, data, self._torque, velocity - data.qvel)
+        model, data, velocity = self._model, self._data, self._velocity
+        # In place on cached views of MjData: numpy call overhead dominates at this size.
+        np.multiply(self._qpos, -_LIMIT_GAIN, out=self._lower_bound)
+        np.add(self._upper, self._lower_bound, out=self._upper_bound)
+        np.add(self._lower, self._lower_bound, out=self._lower_bound)
+        np.maximum(self._effective, self._lower_bound, out=velocity)
+        np.minimum(velocity, self._upper_bound, out=velocity)
+        np.subtract(velocity, self._qvel, out=velocity)
+        np.multiply(velocity, _SERVO_GAIN, out=velocity)
+        mujoco.mj_mulM(model, data, self._ctrl, velocity)
         # MuJoCo clips ctrl to the actuators' ctrlrange, the URDF efforts.
-        data.ctrl[:] = self._torque * _SERVO_GAIN + data.qfrc_bias
+        np.add(self._ctrl, self._bias, out=self._ctrl)
         mujoco.mj_step2(model, data)
         if self._moving:
             self._move_obstacles()
@@ -400,18 +410,21 @@ class UR10Sim:
         if count == 0:
             return math.inf, 0
         model, data, pairs = self._model, self._data, self._pairs
+        geom_distance = mujoco.mj_geomDistance
         first = self._closest if self._closest < count else 0
-        best = mujoco.mj_geomDistance(model, data, *pairs[first], _FAR, None)
+        best = geom_distance(model, data, *pairs[first], _FAR, None)
         closest = first
         contacts = int(best <= 0.0)
         for number in range(count):
             if number == first:
                 continue
-            distance = mujoco.mj_geomDistance(model, data, *pairs[number],
-                                              max(best, _CONTACT_DISTANCE), None)
-            if distance <= 0.0:
-                contacts += 1
+            robot, obstacle = pairs[number]
+            distance = geom_distance(model, data, robot, obstacle,
+                                     best if best > _CONTACT_DISTANCE else _CONTACT_DISTANCE,
+                                     None)
             if distance < best:
                 best, closest = distance, number
+            if distance <= 0.0:
+                contacts += 1
         self._closest = closest
         return best, contacts
