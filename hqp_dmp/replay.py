@@ -92,8 +92,9 @@ class Player(Node):
             offers = bag_qos.from_yaml(channel.metadata.get('offered_qos_profiles', ''))
             qos = bag_qos.adapt_offer_to_recorded_offers(offers)
             self.publishers_by_topic[topic] = self.create_publisher(msg_type, topic, qos)
-        self._clock_publisher = (self.create_publisher(Clock, CLOCK_TOPIC, 10)
-                       if self.options.clock_hz else None)
+        self._clock_publisher = None
+        if self.options.clock_hz:
+            self._clock_publisher = self.create_publisher(Clock, CLOCK_TOPIC, 10)
         self.published = 0
 
     def wait_for_subscribers(self, timeout: float) -> bool:
@@ -109,8 +110,8 @@ class Player(Node):
         return all(p.get_subscription_count() > 0 for p in publishers)
 
     def _publish_clock(self, log_time: int) -> None:
-        self._clock_publisher.publish(Clock(clock=Time(sec=log_time // 1_000_000_000,
-                                             nanosec=log_time % 1_000_000_000)))
+        stamp = Time(sec=log_time // 1_000_000_000, nanosec=log_time % 1_000_000_000)
+        self._clock_publisher.publish(Clock(clock=stamp))
 
     def _sleep_until(self, wall: float, start_log: int, start_wall: float) -> None:
         period = 1.0 / self.options.clock_hz if self._clock_publisher is not None else None

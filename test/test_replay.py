@@ -38,7 +38,7 @@ def _recorder(ros: SpinningContext, path: str) -> Recorder:
 
 @pytest.fixture(scope='module')
 def recording(tmp_path_factory):
-    """A recording of every graph topic, messages GAP apart."""
+    """Record every graph topic once per module, messages GAP apart."""
     path = str(tmp_path_factory.mktemp('replay') / 'first.mcap')
     ros = SpinningContext()
     try:
