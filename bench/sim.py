@@ -139,9 +139,10 @@ def main() -> None:
     target = results['**servo, 2 obstacles, clearance + contacts every 2 ms step** (target)']
     factor = TIMESTEP * 1e6 / target['median_us']
     verdict = 'met' if factor >= 50.0 else 'NOT met'
-    lines += ['', f"Target >= 50x real time (servo, two obstacles, clearance every 2 ms step): "
-              f"{factor:.0f}x from the median step, {target['realtime']:.0f}x over the whole "
-              f"run: {verdict} (on the median).", '']
+    overall = target['realtime']
+    lines += ['', 'Target >= 50x real time (servo, two obstacles, clearance every 2 ms step): '
+              f'{factor:.0f}x from the median step, {overall:.0f}x over the whole run: '
+              f'{verdict} (on the median).', '']
     text = '\n'.join(lines)
     print(text)
     os.makedirs(os.path.dirname(arguments.output), exist_ok=True)
