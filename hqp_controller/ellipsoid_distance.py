@@ -18,6 +18,7 @@ from hqp_controller.vector3 import as_point, norm
 import numpy as np
 
 _NEWTON_ITERATIONS = 60
+_SNAP = 1e-12
 
 
 @dataclass(frozen=True)
@@ -36,45 +37,32 @@ class EllipsoidDistance:
     normal: np.ndarray
 
 
-def _root_3d(r0: float, r1: float, z0: float, z1: float, z2: float, g: float) -> float:
-    """Root s of G(s) = sum_i (r_i z_i / (s + r_i))^2 - 1 with r2 = 1, all z_i > 0.
+def _root(numerators: Tuple[float, ...], offsets: Tuple[float, ...], u: float,
+          upper: float) -> float:
+    """Root u > 0 of G(u) = sum_i (n_i / (u + c_i))^2 - 1, with c_i >= 0 and the last c_i = 0.
 
-    G is decreasing and convex on s > -1, so Newton's method started left of the root stays
-    left of it and increases monotonically to it.
+    u = s + 1 in Eberly's notation: working with u instead of s keeps full precision when the
+    root is close to the pole s = -1 (points near the centre of a flat ellipsoid). G is
+    decreasing and convex on u > 0, so Newton's method started left of the root (at ``u``,
+    where G >= 0) increases monotonically to it; ``upper`` bounds it from the right.
     """
-    n0 = r0 * z0
-    n1 = r1 * z1
-    s = z2 - 1.0
-    upper = 0.0 if g < 0.0 else math.sqrt(n0 * n0 + n1 * n1 + z2 * z2) - 1.0
     for _ in range(_NEWTON_ITERATIONS):
-        q0 = n0 / (s + r0)
-        q1 = n1 / (s + r1)
-        q2 = z2 / (s + 1.0)
-        value = q0 * q0 + q1 * q1 + q2 * q2 - 1.0
-        slope = -2.0 * (q0 * q0 / (s + r0) + q1 * q1 / (s + r1) + q2 * q2 / (s + 1.0))
-        step = -value / slope
-        s_next = min(s + step, upper)
-        if s_next <= s:
+        value = -1.0
+        slope = 0.0
+        for n, c in zip(numerators, offsets):
+            q = n / (u + c)
+            value += q * q
+            slope -= 2.0 * q * q / (u + c)
+        u_next = min(u - value / slope, upper)
+        if u_next <= u:
             break
-        s = s_next
-    return s
+        u = u_next
+    return u
 
 
-def _root_2d(r0: float, z0: float, z1: float, g: float) -> float:
-    """Root s of G(s) = (r0 z0 / (s + r0))^2 + (z1 / (s + 1))^2 - 1, z0, z1 > 0."""
-    n0 = r0 * z0
-    s = z1 - 1.0
-    upper = 0.0 if g < 0.0 else math.hypot(n0, z1) - 1.0
-    for _ in range(_NEWTON_ITERATIONS):
-        q0 = n0 / (s + r0)
-        q1 = z1 / (s + 1.0)
-        value = q0 * q0 + q1 * q1 - 1.0
-        slope = -2.0 * (q0 * q0 / (s + r0) + q1 * q1 / (s + 1.0))
-        s_next = min(s - value / slope, upper)
-        if s_next <= s:
-            break
-        s = s_next
-    return s
+def _offset(e: float, e_min: float) -> float:
+    """Return r - 1 = (e / e_min)^2 - 1, computed without cancellation."""
+    return (e - e_min) * (e + e_min) / (e_min * e_min)
 
 
 def _closest_2d(e0: float, e1: float, y0: float, y1: float) -> Tuple[float, float]:
@@ -87,8 +75,10 @@ def _closest_2d(e0: float, e1: float, y0: float, y1: float) -> Tuple[float, floa
             if g == 0.0:
                 return y0, y1
             r0 = (e0 / e1) ** 2
-            s = _root_2d(r0, z0, z1, g)
-            return r0 * y0 / (s + r0), y1 / (s + 1.0)
+            c0 = _offset(e0, e1)
+            upper = 1.0 if g < 0.0 else math.hypot(r0 * z0, z1)
+            u = _root((r0 * z0, z1), (c0, 0.0), z1, upper)
+            return r0 * y0 / (u + c0), y1 / u
         return 0.0, e1
     denominator = e0 * e0 - e1 * e1
     numerator = e0 * y0
@@ -111,8 +101,12 @@ def _closest_sorted(e: np.ndarray, y: np.ndarray) -> np.ndarray:
                     return np.array([y0, y1, y2])
                 r0 = (e0 / e2) ** 2
                 r1 = (e1 / e2) ** 2
-                s = _root_3d(r0, r1, z0, z1, z2, g)
-                return np.array([r0 * y0 / (s + r0), r1 * y1 / (s + r1), y2 / (s + 1.0)])
+                c0 = _offset(e0, e2)
+                c1 = _offset(e1, e2)
+                n = (r0 * z0, r1 * z1, z2)
+                upper = 1.0 if g < 0.0 else math.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2)
+                u = _root(n, (c0, c1, 0.0), z2, upper)
+                return np.array([r0 * y0 / (u + c0), r1 * y1 / (u + c1), y2 / u])
             x1, x2 = _closest_2d(e1, e2, y1, y2)
             return np.array([0.0, x1, x2])
         if y0 > 0.0:
@@ -166,7 +160,11 @@ def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDist
     local = ellipsoid.rotation.T @ (p - ellipsoid.center)
     order = np.argsort(-ellipsoid.semi_axes, kind='stable')
     signs = np.where(local < 0.0, -1.0, 1.0)
-    sorted_closest = _closest_sorted(ellipsoid.semi_axes[order], np.abs(local)[order])
+    magnitudes = np.abs(local)
+    # Coordinates this small are zero to round-off; the zero branches are the exact limit and
+    # avoid a root bracket that collapses onto the pole s = -1.
+    magnitudes[magnitudes < _SNAP * float(ellipsoid.semi_axes.max())] = 0.0
+    sorted_closest = _closest_sorted(ellipsoid.semi_axes[order], magnitudes[order])
     closest_local = np.empty(3)
     closest_local[order] = sorted_closest
     closest_local *= signs
