@@ -295,3 +295,20 @@ def test_robot_description_is_the_urdf() -> None:
     assert all(f'name="{name}"' in text for name in JOINT_NAMES)
     assert 'package://' in text
     assert 'package://' not in UR10Sim(mode='kinematic').robot_description(True)
+
+
+@pytest.mark.parametrize('mode', ['servo', 'kinematic'])
+def test_environment_contacts_report_the_pedestal(mode: str) -> None:
+    sim = UR10Sim(mode=mode, q0=Q_WORK)
+    assert sim.environment_contacts() == 0
+    # Arm hanging straight down along the column.
+    sim.reset([0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0])
+    assert sim.environment_contacts() > 0
+    names = {sim.model.geom(int(g)).name for g in sim.data.contact.geom[:sim.data.ncon].ravel()}
+    assert 'pedestal' in names and 'floor' not in names
+
+
+def test_set_obstacles_refuses_a_non_list() -> None:
+    sim = UR10Sim(mode='kinematic')
+    with pytest.raises(ValueError, match='list of Ellipsoid'):
+        sim.set_obstacles(Ellipsoid.sphere((0.0, 0.0, 0.0), 0.1))

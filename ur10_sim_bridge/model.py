@@ -7,11 +7,13 @@ geoms of their parent body, so the ``tool0`` site is exactly Pinocchio's ``tool0
 
 The world is: a floor at world z = 0, a thin column of height ``PEDESTAL_HEIGHT`` under
 ``base_link``, and a fixed pool of ``OBSTACLE_SLOTS`` mocap bodies with one ellipsoid geom each.
-``base_link`` sits on top of the column, so every point with z < 0 in base_link (down to
-``-PEDESTAL_HEIGHT``) outside the column is free space, as the thesis's points need.
+``base_link`` sits on top of the column, unrotated (world = base_link + (0, 0, PEDESTAL_HEIGHT)),
+so every point with z < 0 in base_link (down to ``-PEDESTAL_HEIGHT``) outside the column is free
+space, as the thesis's points need.
 
 Collision filtering (contype/conaffinity bits): robot geoms collide with the floor and the column
-but not with each other; obstacle geoms collide with nothing, so they never push the robot.
+but not with each other (adjacent links' convex hulls overlap; the UR has no self-collision
+model either); obstacle geoms collide with nothing, so they never push the robot.
 Their contacts with the robot are a safety violation to report, measured with
 ``mj_geomDistance`` by ``ur10_sim_bridge.sim``, not a physical event.
 

@@ -295,7 +295,10 @@ class UR10Sim:
             ValueError: more obstacles than slots, or an entry that is not an Ellipsoid; the
                 previous obstacles are kept.
         """
-        obstacles = list(obstacles)
+        try:
+            obstacles = list(obstacles)
+        except TypeError as error:
+            raise ValueError(f'obstacles must be a list of Ellipsoid, got {obstacles!r}') from error
         if len(obstacles) > OBSTACLE_SLOTS:
             raise ValueError(f'at most {OBSTACLE_SLOTS} obstacles are supported, '
                              f'got {len(obstacles)}')
@@ -332,7 +335,9 @@ class UR10Sim:
         """Return the ground-truth clearance between the robot and the obstacles.
 
         The minimum over every robot collision geom (mesh convex hulls, base included) and every
-        obstacle of ``mj_geomDistance``; negative when they penetrate.
+        obstacle of ``mj_geomDistance``; negative when they penetrate. Evaluated at the current
+        state, i.e. after the last physics step of the last ``step`` call: step in 2 ms
+        increments to see every physics step.
 
         Returns:
             Signed distance, m; ``inf`` without obstacles.
@@ -352,6 +357,19 @@ class UR10Sim:
         if self._evaluated is None:
             self._evaluated = self._evaluate()
         return self._evaluated[1]
+
+    def environment_contacts(self) -> int:
+        """Return the number of contacts of the robot with the floor or its pedestal.
+
+        In servo mode these are physical contacts that push back; in kinematic mode the robot
+        passes through, and this reports where it would have touched.
+
+        Returns:
+            Number of contacts at the current state.
+        """
+        if self._mode == 'kinematic':
+            mujoco.mj_collision(self._model, self._data)
+        return int(self._data.ncon)
 
     def robot_description(self, resolve_packages: bool = False) -> str:
         """Return the URDF, for ``/robot_description``.
