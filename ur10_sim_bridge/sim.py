@@ -298,7 +298,8 @@ class UR10Sim:
         try:
             obstacles = list(obstacles)
         except TypeError as error:
-            raise ValueError(f'obstacles must be a list of Ellipsoid, got {obstacles!r}') from error
+            raise ValueError(
+                f'obstacles must be a list of Ellipsoid, got {obstacles!r}') from error
         if len(obstacles) > OBSTACLE_SLOTS:
             raise ValueError(f'at most {OBSTACLE_SLOTS} obstacles are supported, '
                              f'got {len(obstacles)}')
