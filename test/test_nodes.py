@@ -1,0 +1,341 @@
+"""The ROS 2 graph over real rclpy and Fast DDS: sim bridge, controller, DMP generator.
+
+Each test brings up real nodes in a context of its own (the test process has its own ROS domain,
+see conftest.py), drives them on the topics as a user would, and measures on the topics.
+"""
+
+import math
+import time
+from typing import Any, Callable
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from hqp_controller.node import COMMAND_TOPIC, ControllerNode
+from hqp_controller.obstacles import Ellipsoid
+from hqp_dmp import conversions as cv
+from hqp_dmp.executor import OrderedExecutor
+from hqp_dmp.params import override_list
+from hqp_dmp.scenario import config_parameters
+import numpy as np
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray, String, UInt32
+from ur10_sim_bridge.node import SimBridgeNode
+
+pytestmark = pytest.mark.ros
+
+# tool0 at (0.53, 0.57, -0.47) m: the start of the thesis's arc (config/scenarios/avoid_vortex).
+Q0 = [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]
+START = np.array([0.53, 0.57, -0.47])
+SIM_TIME = [Parameter('use_sim_time', value=True)]
+
+
+class Graph:
+    """Nodes of one test in their own context, spun by one ordered executor."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(args=[], context=self.context)
+        self.executor = OrderedExecutor(context=self.context)
+        self.nodes: list[Node] = []
+
+    def add(self, node: Node) -> Any:
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def sim(self, **params: Any) -> SimBridgeNode:
+        merged = config_parameters('sim_bridge')
+        merged.update({'initial_q': Q0, 'mode': 'kinematic'})
+        merged.update(params)
+        return self.add(SimBridgeNode(context=self.context,
+                                      parameter_overrides=override_list(merged)))
+
+    def controller(self, sim_time: bool = True, cli_args: list[str] | None = None,
+                   **params: Any) -> ControllerNode:
+        merged = config_parameters('controller')
+        merged.update(params)
+        overrides = override_list(merged) + (SIM_TIME if sim_time else [])
+        return self.add(ControllerNode(context=self.context, parameter_overrides=overrides,
+                                       cli_args=cli_args))
+
+    def user(self, sim_time: bool = True) -> 'User':
+        return self.add(User(self.context, sim_time))
+
+    def spin_until(self, done: Callable[[], bool], wall_timeout: float) -> bool:
+        deadline = time.monotonic() + wall_timeout
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+            if done():
+                return True
+        return False
+
+    def remove(self, node: Node) -> None:
+        self.executor.remove_node(node)
+        self.nodes.remove(node)
+        node.destroy_node()
+
+    def close(self) -> None:
+        for node in self.nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+class User(Node):
+    """A separate node, as a user's: publishes goals and obstacles, listens to the graph."""
+
+    def __init__(self, context: Context, sim_time: bool) -> None:
+        super().__init__('test_user', context=context,
+                         parameter_overrides=SIM_TIME if sim_time else [])
+        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', 10)
+        self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
+        self.commands: list[tuple[float, np.ndarray]] = []
+        self.joint_times: list[float] = []
+        self.clearance: list[float] = []
+        self.contacts: list[int] = []
+        self.status: list[DiagnosticStatus] = []
+        self.description: list[str] = []
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 100)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, 100)
+        self.create_subscription(Float64, '/sim/clearance',
+                                 lambda m: self.clearance.append(m.data), 100)
+        self.create_subscription(UInt32, '/sim/contacts',
+                                 lambda m: self.contacts.append(m.data), 100)
+        self.create_subscription(DiagnosticArray, '/hqp/status',
+                                 lambda m: self.status.extend(m.status), 100)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, '/robot_description',
+                                 lambda m: self.description.append(m.data), latched)
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        self.commands.append((self.now(), np.array(msg.data)))
+
+    def _on_joints(self, msg: JointState) -> None:
+        self.joint_times.append(self.now())
+
+    def send_goal(self, position: Any) -> None:
+        self.goal_pub.publish(cv.array_to_point(np.asarray(position, dtype=float),
+                                                self.get_clock().now().to_msg()))
+
+    def send_obstacle(self, obstacle: Ellipsoid, marker_id: int = 0) -> None:
+        self.obstacle_pub.publish(cv.MarkerArray(markers=[cv.ellipsoid_to_marker(
+            obstacle, marker_id, self.get_clock().now().to_msg(), ns='test')]))
+
+
+class ShufflingDriver(Node):
+    """Republishes the sim's joint states in a new random joint order each time, then /clock.
+
+    It stands where a real UR driver would, which does not promise any joint order.
+    """
+
+    def __init__(self, context: Context) -> None:
+        super().__init__('shuffling_driver', context=context)
+        self._rng = np.random.default_rng(7)
+        self._joints = self.create_publisher(JointState, '/joint_states', 10)
+        self._clock = self.create_publisher(ClockMsg, '/clock', 10)
+        self.shuffled = 0
+        self.create_subscription(JointState, '/sim/raw_joint_states', self._on_joints, 10)
+
+    def _on_joints(self, msg: JointState) -> None:
+        order = self._rng.permutation(len(msg.name))
+        self.shuffled += int(np.any(order != np.arange(len(order))))
+        out = JointState(header=msg.header, name=[msg.name[i] for i in order],
+                         position=[msg.position[i] for i in order],
+                         velocity=[msg.velocity[i] for i in order])
+        self._joints.publish(out)
+        self._clock.publish(ClockMsg(clock=msg.header.stamp))
+
+
+@pytest.fixture
+def graph() -> Graph:
+    built = Graph()
+    yield built
+    built.close()
+
+
+def _tool(sim: SimBridgeNode) -> np.ndarray:
+    return sim.sim.tool0_pose()[0]
+
+
+def _run_attractor_to(graph: Graph, sim: SimBridgeNode, user: User, goal: np.ndarray,
+                      sim_seconds: float, obstacle: Ellipsoid | None = None) -> None:
+    assert graph.spin_until(lambda: sim.sim_time >= 0.1, 20.0), 'lockstep did not start'
+    if obstacle is not None:
+        user.send_obstacle(obstacle)
+        assert graph.spin_until(lambda: sim.sim.obstacles(), 5.0), 'sim never got the obstacle'
+    user.send_goal(goal)
+    assert graph.spin_until(lambda: sim.sim_time >= sim_seconds, 30.0 + 10.0 * sim_seconds)
+
+
+def test_goal_reached_in_sim_time_with_commands_on_every_period(graph: Graph) -> None:
+    sim = graph.sim(lockstep=True)
+    controller = graph.controller(mode='attractor')
+    user = graph.user()
+    goal = START + np.array([-0.2, 0.2, 0.1])
+    _run_attractor_to(graph, sim, user, goal, 4.0)
+    assert np.linalg.norm(_tool(sim) - goal) < 0.01
+    assert user.description and '<robot' in user.description[0]
+    # One command per control period of sim time, and every command within the bounds.
+    times = np.array([t for t, _ in user.commands])
+    window = (times >= 1.0) & (times < 3.0)
+    assert abs(np.count_nonzero(window) / 2.0 - 100.0) <= 2.0
+    commands = np.array([c for _, c in user.commands])
+    qd_max = controller.controller.robot.qd_max
+    assert np.all(np.isfinite(commands)) and np.all(np.abs(commands) <= qd_max + 1e-9)
+    moved = np.max(np.abs(commands), axis=0)
+    assert np.max(moved) > 0.1, 'the arm did not move: the test would prove nothing'
+
+
+def test_free_running_rates_in_sim_time(graph: Graph) -> None:
+    # Half real time: this machine is shared, and a graph spun by one thread that cannot keep
+    # up with the sim's wall timer merges /clock jumps (the controller's timer then skips a
+    # period, as any ROS timer does when its clock jumps by two periods).
+    sim = graph.sim(lockstep=False, publish_rate=125.0, real_time_factor=0.5)
+    graph.controller(mode='attractor')
+    user = graph.user()
+    assert graph.spin_until(lambda: sim.sim_time >= 0.2, 20.0)
+    user.send_goal(START + np.array([0.0, 0.1, 0.1]))
+    assert graph.spin_until(lambda: user.now() >= 2.3, 30.0)
+    times = np.array([t for t, _ in user.commands])
+    count = np.count_nonzero((times >= 0.3) & (times < 2.3))
+    assert abs(count / 2.0 - 100.0) <= 2.0, f'{count / 2.0} Hz of sim time'
+    joints = np.array(user.joint_times)
+    count = np.count_nonzero((joints >= 0.3) & (joints < 2.3))
+    assert abs(count / 2.0 - 125.0) <= 2.5, f'{count / 2.0} Hz of joint states'
+
+
+def test_obstacle_on_the_path_no_contact_and_positive_clearance(graph: Graph) -> None:
+    sim = graph.sim(lockstep=True)
+    graph.controller(mode='attractor', stack='table_4_4')
+    user = graph.user()
+    goal = START + np.array([-0.5, 0.2, 0.3])
+    sphere = Ellipsoid.sphere((START + goal) / 2.0, 0.1)
+    _run_attractor_to(graph, sim, user, goal, 5.0, obstacle=sphere)
+    clearance = np.array(user.clearance)
+    clearance = clearance[np.isfinite(clearance)]
+    assert len(clearance) > 300
+    assert np.all(clearance > 0.0), f'min clearance {clearance.min()}'
+    assert sum(user.contacts) == 0
+    # The sphere was in the way and the arm went past it, so avoiding it was necessary.
+    assert clearance.min() < 0.15
+    assert np.linalg.norm(_tool(sim) - goal) < 0.5 * np.linalg.norm(START - goal)
+
+
+def test_shuffled_joint_states_give_the_same_commands(graph: Graph) -> None:
+    def run(shuffle: bool) -> list[np.ndarray]:
+        run_graph = Graph()
+        try:
+            remap = ['--ros-args', '-r', '/joint_states:=/sim/raw_joint_states']
+            sim = SimBridgeNode(context=run_graph.context, cli_args=remap if shuffle else None,
+                                parameter_overrides=override_list({
+                                    'initial_q': Q0, 'mode': 'kinematic', 'lockstep': True,
+                                    'publish_clock': not shuffle}))
+            run_graph.add(sim)
+            if shuffle:
+                driver = run_graph.add(ShufflingDriver(run_graph.context))
+            controller = run_graph.controller(mode='attractor')
+            user = run_graph.user()
+            _run_attractor_to(run_graph, sim, user, START + np.array([-0.2, 0.2, 0.1]), 1.5)
+            assert controller._counters['rejected_joint_states'] == 0
+            if shuffle:
+                assert driver.shuffled > 100
+            return [c for _, c in user.commands]
+        finally:
+            run_graph.close()
+
+    direct, shuffled = run(False), run(True)
+    assert len(direct) > 100
+    n = min(len(direct), len(shuffled))
+    assert n > 100
+    np.testing.assert_array_equal(np.array(shuffled[:n]), np.array(direct[:n]))
+
+
+def test_sim_bridge_silent_controller_decelerates_within_bound_and_reports(graph: Graph) -> None:
+    sim = graph.sim(lockstep=False, publish_clock=False)
+    controller = graph.controller(sim_time=False, mode='attractor', state_timeout=0.05)
+    user = graph.user(sim_time=False)
+    assert graph.spin_until(lambda: len(user.commands) > 10, 20.0)
+    user.send_goal(START + np.array([-0.6, 0.3, 0.4]))
+    qd_max = controller.controller.robot.qd_max
+    assert graph.spin_until(
+        lambda: user.commands and np.max(np.abs(user.commands[-1][1]) / qd_max) > 0.1, 20.0)
+    killed_at = user.now()
+    graph.remove(sim)
+    a_max = controller.controller.robot.qdd_max
+    stop_time = float(np.max(qd_max / a_max))
+    assert graph.spin_until(lambda: user.now() > killed_at + stop_time + 0.5, 20.0)
+    commands = np.array([c for _, c in user.commands])
+    steps = np.abs(np.diff(commands, axis=0))
+    dt = 1.0 / controller.get_parameter('rate').value
+    assert np.all(steps <= a_max * dt + 1e-9), f'max step {steps.max()}'
+    times = np.array([t for t, _ in user.commands])
+    assert np.count_nonzero(times > killed_at) > 10, 'the controller stopped publishing'
+    moving = np.any(commands != 0.0, axis=1)
+    assert not moving[-1], 'the arm was not brought to rest'
+    rest = int(np.flatnonzero(moving)[-1]) + 1
+    # Walk back over the ramp: each command is the previous one shrunk by a_max dt per joint.
+    start = rest
+    while start > 0 and np.allclose(
+            commands[start], np.sign(commands[start - 1]) * np.maximum(
+                np.abs(commands[start - 1]) - a_max * dt, 0.0), atol=1e-12):
+        start -= 1
+    ramp_ticks = rest - start
+    assert ramp_ticks == int(np.ceil(np.max(np.abs(commands[start]) / (a_max * dt)) - 1e-9))
+    assert np.max(np.abs(commands[start])) > 0.05, 'nothing to decelerate from'
+    # Wall clock on a shared machine: the watchdog trips soon after the timeout, not exactly.
+    assert killed_at <= times[start] <= killed_at + 0.05 + 0.3
+    reports = [s for s in user.status if s.level == DiagnosticStatus.ERROR]
+    assert reports and 'joint states' in reports[-1].message
+    values = {kv.key: kv.value for kv in reports[-1].values}
+    assert values['watchdog'].startswith('joint states') and int(values['watchdog_stops']) >= 1
+
+
+def test_parameters_refuse_bad_values_and_keep_the_old_one(graph: Graph) -> None:
+    controller = graph.controller()
+    sim = graph.sim()
+    for node, name, bad in ((controller, 'state_timeout', -1.0),
+                            (controller, 'state_timeout', 'soon'),
+                            (controller, 'state_timeout', math.nan),
+                            (controller, 'mode', 'teleport'),
+                            (controller, 'rate', 50.0),
+                            (sim, 'lockstep_kick', 0.0)):
+        before = node.get_parameter(name).value
+        (result,) = node.set_parameters([Parameter(name, value=bad)])
+        assert not result.successful, (name, bad)
+        assert node.get_parameter(name).value == before
+    (result,) = controller.set_parameters([Parameter('state_timeout', value=0.2)])
+    assert result.successful and controller.get_parameter('state_timeout').value == 0.2
+    (result,) = controller.set_parameters([Parameter('mode', value='attractor')])
+    assert result.successful
+
+
+def test_every_config_parameter_is_declared_with_a_description(graph: Graph) -> None:
+    for name, node in (('controller', graph.controller()), ('sim_bridge', graph.sim())):
+        config = config_parameters(name)
+        for key, value in config.items():
+            assert node.has_parameter(key), f'{name}.yaml sets undeclared {key}'
+            declared = node.get_parameter(key).value
+            assert type(declared) is type(value) or isinstance(value, list), (key, value)
+            (descriptor,) = node.describe_parameters([key])
+            assert descriptor.description
+
+
+def test_sim_bridge_ground_truth_sees_an_obstacle_at_the_tool(graph: Graph) -> None:
+    sim = graph.sim(lockstep=False)
+    user = graph.user(sim_time=False)
+    assert graph.spin_until(lambda: len(user.clearance) > 3, 20.0)
+    assert math.isinf(user.clearance[-1])
+    user.send_obstacle(Ellipsoid.sphere(_tool(sim) + np.array([0.0, 0.0, 0.0]), 0.05))
+    assert graph.spin_until(lambda: user.contacts and user.contacts[-1] > 0, 10.0)
+    assert user.clearance[-1] <= 0.0
+    user.obstacle_pub.publish(cv.MarkerArray(markers=[
+        cv.delete_marker('test', 0, user.get_clock().now().to_msg())]))
+    assert graph.spin_until(lambda: math.isinf(user.clearance[-1]), 10.0)
