@@ -102,12 +102,21 @@ class Kinematics:
         return np.array(pin.Quaternion(self.tool_rotation).coeffs())
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    """Return the (..., 3, 3) cross-product matrices of the (..., 3) vectors ``v``."""
-    s = np.zeros(v.shape[:-1] + (3, 3))
-    s[..., 0, 1], s[..., 0, 2], s[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    s[..., 1, 0], s[..., 2, 0], s[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return s
+# _CROSS[k] is the cross-product matrix of the k-th unit vector: [p]x = sum_k p_k _CROSS[k].
+_CROSS = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
+                   [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
+                   [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]]).reshape(3, 9)
+
+
+def _point_jacobians(linear: np.ndarray, angular: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Linear Jacobians (N, 3, n) of ``points`` (N, 3) m from a world-frame Jacobian (6, n).
+
+    Column j of a point p is v_j + w_j x p = v_j - [p]x w_j (the twist's linear part is the
+    velocity of the body point at the world origin); all points in two small matmuls, since
+    numpy's per-call overhead dominates at these sizes.
+    """
+    skews = (points @ _CROSS).reshape(-1, 3)
+    return (np.tile(linear, (len(points), 1)) - skews @ angular).reshape(len(points), 3, -1)
 
 
 class UR10Model:
@@ -144,11 +153,26 @@ class UR10Model:
         self.segment_names = tuple(s.name for s in self.segments)
         self.segment_radii = np.array([s.radius for s in self.segments])
         self._tool_frame = self.model.getFrameId(TOOL_FRAME)
-        self._segment_frames = [self.model.getFrameId(s.frame) for s in self.segments]
-        for segment, frame in zip(self.segments, self._segment_frames):
-            if frame >= self.model.nframes:
+        # Each point is fixed in the frame of one joint: keep its joint and its coordinates there,
+        # so one world Jacobian of the chain serves every point.
+        joints, local = [], []
+        for segment in self.segments:
+            frame_id = self.model.getFrameId(segment.frame)
+            if frame_id >= self.model.nframes:
                 raise ValueError(f'no frame {segment.frame!r} in the UR10 model')
-        self._local = np.array([[s.start, s.end] for s in self.segments], dtype=float)
+            frame = self.model.frames[frame_id]
+            joints.append(frame.parentJoint)
+            local.append([frame.placement.act(np.array(p, dtype=float))
+                          for p in (segment.start, segment.end)])
+        tool = self.model.frames[self._tool_frame]
+        self._tool_joint = tool.parentJoint
+        self._tool_placement = tool.placement
+        self._segment_joints = joints
+        self._local = np.array(local)
+        # Joint j of the serial chain moves the points of joints >= j only.
+        point_joints = np.repeat(joints, 2)
+        self._column_mask = (np.arange(1, 7)[None, :] <= point_joints[:, None]).astype(float)
+        self._tool_mask = (np.arange(1, 7) <= self._tool_joint).astype(float)
 
     @property
     def nv(self) -> int:
@@ -164,24 +188,23 @@ class UR10Model:
     def forward(self, q: Sequence[float]) -> Kinematics:
         """Compute tool0 and segment positions and Jacobians at ``q`` (6,) rad."""
         q = self._check_q(q)
-        model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        tool = data.oMf[self._tool_frame]
-        tool_jacobian = pin.getFrameJacobian(model, data, self._tool_frame, world)[:3].copy()
-        count = len(self.segments)
-        points = np.empty((count, 2, 3))
-        jacobians = np.empty((count, 2, 3, 6))
-        for i, frame in enumerate(self._segment_frames):
-            placement = data.oMf[frame]
-            jacobian = pin.getFrameJacobian(model, data, frame, world)
-            offsets = self._local[i] @ placement.rotation.T
-            points[i] = placement.translation + offsets
-            # A point r away from the frame origin moves with v + w x r = v - [r]x w.
-            jacobians[i] = jacobian[:3] - _skew(offsets) @ jacobian[3:]
+        data = self.data
+        pin.computeJointJacobians(self.model, data, q)
+        # data.J is the chain's Jacobian in the world frame: the twist (v, w) of the body
+        # passing through the world origin. A point p moves with v + w x p = v - [p]x w.
+        linear, angular = data.J[:3], data.J[3:]
+        rotations = np.array([data.oMi[j].rotation for j in self._segment_joints])
+        origins = np.array([data.oMi[j].translation for j in self._segment_joints])
+        points = origins[:, None, :] + np.einsum('sij,skj->ski', rotations, self._local)
+        tool = data.oMi[self._tool_joint] * self._tool_placement
+        tool_position = np.array(tool.translation)
+        every = np.vstack([points.reshape(-1, 3), tool_position])
+        jacobians = _point_jacobians(linear, angular, every)
+        jacobians[:-1] *= self._column_mask[:, None, :]
+        tool_jacobian = jacobians[-1] * self._tool_mask
+        jacobians = jacobians[:-1].reshape(len(self.segments), 2, 3, 6)
         return Kinematics(
-            q=q.copy(), tool_position=tool.translation.copy(), tool_rotation=tool.rotation.copy(),
+            q=q.copy(), tool_position=tool_position, tool_rotation=np.array(tool.rotation),
             tool_jacobian=tool_jacobian, segment_starts=points[:, 0], segment_ends=points[:, 1],
             start_jacobians=jacobians[:, 0], end_jacobians=jacobians[:, 1],
             segment_radii=self.segment_radii.copy())

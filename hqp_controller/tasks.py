@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import math
 from typing import Iterable, Optional, Sequence
 
-from hqp_controller.distance import point_distance, segment_distance
+from hqp_controller.distance import segment_distance
+from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import Kinematics
 import numpy as np
@@ -245,7 +246,7 @@ def point_avoidance(position: np.ndarray, jacobian: np.ndarray, obstacle: Ellips
         name: task name.
     """
     gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
-    result = point_distance(position, obstacle)
+    result = ellipsoid_distance(position, obstacle)
     return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
                           activation, name)
 
@@ -287,6 +288,10 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
                         tool_radius: float = 0.0) -> Rows:
     """All avoidance rows of the arm: tool0 (Eq. 3.11) and every link segment (Eq. 3.12).
 
+    One row per (control point or segment, obstacle) pair, obstacle by obstacle, tool0 first.
+    Spheres are handled for all pairs at once (the rows equal those of ``point_avoidance`` and
+    ``segment_avoidance``); other ellipsoids pair by pair.
+
     Args:
         kinematics: the robot's kinematics this tick.
         obstacles: ellipsoids in base_link.
@@ -298,19 +303,69 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
         tool: include tool0 as a control point.
         tool_radius: girth around tool0 (e.g. a tool), m.
     """
-    parts = []
-    for k, obstacle in enumerate(obstacles):
-        if tool:
-            parts.append(point_avoidance(kinematics.tool_position, kinematics.tool_jacobian,
-                                         obstacle, tool_radius + safety_distance, kappa, dt,
-                                         activation))
-        if segments:
-            for i in range(len(kinematics.segment_radii)):
-                parts.append(segment_avoidance(
-                    kinematics.segment_starts[i], kinematics.segment_ends[i],
-                    kinematics.start_jacobians[i], kinematics.end_jacobians[i], obstacle,
-                    kinematics.segment_radii[i] + safety_distance, kappa, dt, activation))
-    return Rows.concatenate(parts, 'collision_avoidance', kinematics.tool_jacobian.shape[1])
+    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    kin = kinematics
+    n = kin.tool_jacobian.shape[1]
+    # tool0 is a segment of length zero: p1 = p2, J1 = J2.
+    starts, ends, start_j, end_j, margins = [], [], [], [], []
+    if tool:
+        starts.append(kin.tool_position[None])
+        ends.append(kin.tool_position[None])
+        start_j.append(kin.tool_jacobian[None])
+        end_j.append(kin.tool_jacobian[None])
+        margins.append(np.array([tool_radius + safety_distance]))
+    if segments:
+        starts.append(kin.segment_starts)
+        ends.append(kin.segment_ends)
+        start_j.append(kin.start_jacobians)
+        end_j.append(kin.end_jacobians)
+        margins.append(kin.segment_radii + safety_distance)
+    if not starts or not obstacles:
+        return Rows.empty(n, 'collision_avoidance')
+    starts, ends = np.concatenate(starts), np.concatenate(ends)
+    start_j, end_j = np.concatenate(start_j), np.concatenate(end_j)
+    margins = np.concatenate(margins)
+    blocks = []
+    spheres = [o for o in obstacles if o.is_sphere]
+    if spheres:
+        blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins, spheres, gain,
+                                   activation))
+    for obstacle in obstacles:
+        if obstacle.is_sphere:
+            continue
+        for i in range(len(starts)):
+            blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i], obstacle,
+                                            margins[i], kappa, dt, activation))
+    return Rows.concatenate(blocks, 'collision_avoidance', n)
+
+
+def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
+                 margins: np.ndarray, spheres: Sequence[Ellipsoid], gain: float,
+                 activation: float) -> Rows:
+    """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows."""
+    centers = np.array([o.center for o in spheres])
+    radii = np.array([o.semi_axes[0] for o in spheres])
+    velocities = np.array([o.velocity for o in spheres])
+    d12 = ends - starts
+    length2 = np.einsum('sk,sk->s', d12, d12)
+    rel = centers[:, None, :] - starts[None]
+    safe_length2 = np.where(length2 > 1e-18, length2, 1.0)
+    t = np.clip(np.einsum('osk,sk->os', rel, d12) / safe_length2, 0.0, 1.0)
+    t[:, length2 <= 1e-18] = 0.0
+    offsets = starts[None] + t[..., None] * d12[None] - centers[:, None, :]
+    norms = np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
+    # At a sphere's centre every direction is a shortest way out; +z is as good as any.
+    degenerate = norms < 1e-12
+    normals = np.where(degenerate[..., None], np.array([0.0, 0.0, 1.0]),
+                       offsets / np.where(degenerate, 1.0, norms)[..., None])
+    distances = norms - radii[:, None]
+    rows = (np.einsum('osk,skj->osj', normals, start_j)
+            + t[..., None] * np.einsum('osk,skj->osj', normals, end_j - start_j))
+    lower = gain * (margins[None] - distances) + np.einsum('osk,ok->os', normals, velocities)
+    lower = np.where(distances - margins[None] > activation, -np.inf, lower)
+    count = rows.shape[0] * rows.shape[1]
+    return Rows(rows.reshape(count, -1), lower.reshape(count), np.full(count, np.inf),
+                'collision_avoidance')
 
 
 def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:
