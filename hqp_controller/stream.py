@@ -114,6 +114,24 @@ def plane_normal(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
     return z / z_norm
 
 
+def alignment_sine(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> float:
+    """Return sin of the angle between p_ob - p_e and p_g - p_ob: 0 when the points are aligned.
+
+    Args:
+        p_e: (3,) controlled point, m.
+        p_ob: (3,) stream centre, m.
+        p_g: (3,) goal, m.
+
+    Returns:
+        The sine in [0, 1]; 0 when two of the points coincide.
+    """
+    x = _unit(p_ob - p_e)
+    g = _unit(p_g - p_ob)
+    if x is None or g is None:
+        return 0.0
+    return min(1.0, norm(cross(x, g)))
+
+
 def stream_frame(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
                  previous_normal: Optional[np.ndarray] = None,
                  singular_sine: float = 1e-3) -> np.ndarray:
@@ -205,6 +223,9 @@ class StreamConfig:
             only synchronises them, which is harmless.
         max_speed: saturation of the total stream velocity, m/s.
         singular_sine: see :func:`plane_normal`.
+        blend_sine: while active, the plane normal of Eq. 4.21 is blended with the previous
+            one with weight min(1, sin / blend_sine), sin = :func:`alignment_sine`: full
+            Eq. 4.21 away from alignment, continuity near it.
         blend_distance: within a cluster the members' vortices are blended with softmin
             weights exp(-(η_i - η_min) / blend_distance) of their surface distances η_i, m.
     """
@@ -217,10 +238,12 @@ class StreamConfig:
     merge_gap: float = 0.0
     max_speed: float = 0.5
     singular_sine: float = 1e-3
+    blend_sine: float = 0.1
     blend_distance: float = 0.02
 
     def __post_init__(self) -> None:
-        for name in ('gain', 'danger_distance', 'max_speed', 'singular_sine', 'blend_distance'):
+        for name in ('gain', 'danger_distance', 'max_speed', 'singular_sine', 'blend_sine',
+                     'blend_distance'):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0.0 and math.isfinite(value)):
                 raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
@@ -433,15 +456,28 @@ class AdaptiveStream:
 
     def _choose_normal(self, p_e: np.ndarray, p_g: np.ndarray, p_ob: np.ndarray,
                        previous: Optional[np.ndarray], was_active: bool) -> np.ndarray:
-        frozen = self.config.anchor == 'surface' and was_active and previous is not None
-        candidate = None if frozen else plane_normal(p_e, p_ob, p_g, self.config.singular_sine)
+        """Plane normal of a cluster this tick: Eq. 4.21, made continuous by the state.
+
+        While active, the geometric normal is sign-aligned with the previous one (the sense of
+        rotation chosen at activation is kept) and, as the points approach alignment, blended
+        with it: the plane of three nearly aligned points turns arbitrarily fast, while any
+        plane containing p_ob - p_e is valid there.
+        """
+        config = self.config
+        fallback_x = p_g - p_ob
+        if config.anchor == 'surface' and was_active and previous is not None:
+            return frame_from_normal(p_e, p_ob, previous, fallback_x)[:, 2]
+        candidate = plane_normal(p_e, p_ob, p_g, config.singular_sine)
         if candidate is None:
             reference = previous if previous is not None else np.zeros(3)
-            return frame_from_normal(p_e, p_ob, reference, fallback_x=p_g - p_ob)[:, 2]
-        if was_active and previous is not None and dot(candidate, previous) < 0.0:
-            # Keep the sense of rotation chosen at activation (synchronisation, no chattering).
+            return frame_from_normal(p_e, p_ob, reference, fallback_x)[:, 2]
+        if not was_active or previous is None:
+            return candidate
+        if dot(candidate, previous) < 0.0:
             candidate = -candidate
-        return candidate
+        weight = min(1.0, alignment_sine(p_e, p_ob, p_g) / config.blend_sine)
+        blended = weight * candidate + (1.0 - weight) * previous
+        return frame_from_normal(p_e, p_ob, blended, fallback_x)[:, 2]
 
 
 def _cap(vector: np.ndarray, limit: float) -> np.ndarray:
