@@ -24,9 +24,10 @@ equalities; later calls start from the active set of the previous call (warm sta
 
 Anti-cycling: a row is only considered violated beyond ``feasibility_tol`` and a multiplier only
 wrong beyond ``dual_tol``, so rounding cannot re-activate a row just released; ties go to the
-highest-priority level, then the lowest row index (Bland's rule), and if an active set ever
-repeats within a call the outer loop switches to releasing the lowest-indexed candidate instead
-of the most wrong one. ``max_iterations`` is a last resort reported by ``converged=False``.
+highest-priority level, then the row the optimum violates most, then the lowest row index
+(Bland's rule); if an active set ever repeats within a call, the outer loop switches to
+releasing the lowest-indexed candidate instead of the most wrong one. ``max_iterations`` is a
+last resort reported by ``converged=False``.
 """
 
 from dataclasses import dataclass, field
@@ -259,8 +260,11 @@ class HQPSolver:
         Returns:
             (x (n,), final status (M,), iterations, converged).
         """
-        x = None
-        Ax = None
+        # x^(0) = 0 (Sec. 2.3): rows the start violates block at once, the others only when
+        # the step reaches them, which activates far fewer rows than starting at the first
+        # eHQP optimum would.
+        x = np.zeros(self.n)
+        Ax = np.zeros(A.shape[0])
         seen = set()
         bland = False
         ftol = self.feasibility_tol
@@ -270,8 +274,6 @@ class HQPSolver:
             sol = solve_ehqp(A, target, groups, self.rank_tol)
             x_star = sol.x
             Ax_star = A @ x_star
-            if x is None:
-                x, Ax = x_star, Ax_star
             inactive = status == _INACTIVE
             over = inactive & (Ax_star > up + ftol)
             under = inactive & (Ax_star < lo - ftol)
@@ -285,7 +287,9 @@ class HQPSolver:
                 tau = np.zeros(blocking.size)
                 np.divide(bound - start, travel, out=tau, where=inside)
                 np.clip(tau, 0.0, 1.0, out=tau)
-                order = np.lexsort((blocking, level_of[blocking], tau))
+                excess = np.where(over[blocking], Ax_star[blocking] - up[blocking],
+                                  lo[blocking] - Ax_star[blocking])
+                order = np.lexsort((blocking, -excess, level_of[blocking], tau))
                 pick = order[0]
                 row = blocking[pick]
                 step = tau[pick]

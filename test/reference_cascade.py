@@ -14,14 +14,18 @@ import numpy as np
 
 _BIG = 1e30
 _EQUALITY = 5
-# DAQP needs a positive-definite Hessian: a small weight on x keeps the level QPs strictly
-# convex (1e-12 makes them too ill-conditioned for DAQP's tolerances) while moving their slack
-# by far less than the tests' tolerances.
-_X_WEIGHT = 1e-8
+# DAQP needs a positive-definite Hessian, the level QPs are only semi-definite in x: they are
+# solved by proximal-point passes ``min 1/2 ||v||^2 + eps/2 ||x - x_prev||^2``, each removing
+# most of the bias the regularisation left in the one before, until x settles. A small eps
+# needs few passes but DAQP sometimes misjudges such problems infeasible; larger ones follow.
+_PROX_SCHEDULE = ((1e-8, 6), (1e-6, 40), (1e-4, 200))
+_PROX_SETTLED = 1e-11
 # Levels above are held at their optimal slack within this margin, so that the rounding of one
-# QP's solution cannot make the next one infeasible.
-_HOLD_MARGIN = 1e-9
-_SETTINGS = ({'primal_tol': 1e-10, 'dual_tol': 1e-12}, {'primal_tol': 1e-10}, {})
+# QP's solution cannot make the next one infeasible, and so that duplicated or dependent
+# equality rows of a level above never reach DAQP as (singular) equality constraints. Larger
+# margins are tried only when DAQP reports the tighter one infeasible.
+_HOLD_MARGINS = (1e-10, 1e-9, 1e-8)
+_SETTINGS = ({'primal_tol': 1e-11, 'dual_tol': 1e-12}, {'primal_tol': 1e-10}, {})
 
 
 class ReferenceFailed(RuntimeError):
@@ -45,6 +49,38 @@ def _solve(H: np.ndarray, f: np.ndarray, C: np.ndarray, lower: np.ndarray,
     raise ReferenceFailed(f'daqp exit flag {flag}')
 
 
+def _level(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, fixed: List[np.ndarray],
+           x_start: np.ndarray) -> Tuple[np.ndarray, int]:
+    """Minimise one level's violation with the levels above held (``fixed`` = C, lo, up)."""
+    n = A.shape[1]
+    m = A.shape[0]
+    C = np.vstack([np.hstack([A, -np.eye(m)]),
+                   np.hstack([fixed[0], np.zeros((fixed[0].shape[0], m))])])
+    lo = np.concatenate([lower, fixed[1]])
+    up = np.concatenate([upper, fixed[2]])
+    for eps, passes in _PROX_SCHEDULE:
+        try:
+            return _proximal(C, lo, up, n, m, eps, passes, x_start)
+        except ReferenceFailed:
+            continue
+    raise ReferenceFailed('daqp failed for every proximal weight')
+
+
+def _proximal(C: np.ndarray, lo: np.ndarray, up: np.ndarray, n: int, m: int, eps: float,
+              passes: int, x: np.ndarray) -> Tuple[np.ndarray, int]:
+    H = np.diag(np.concatenate([np.full(n, eps), np.ones(m)]))
+    iterations = 0
+    for _ in range(passes):
+        f = np.concatenate([-eps * x, np.zeros(m)])
+        z, its = _solve(H, f, C, lo, up)
+        iterations += its
+        settled = np.max(np.abs(z[:n] - x)) < _PROX_SETTLED * (1.0 + np.max(np.abs(x)))
+        x = z[:n]
+        if settled:
+            break
+    return x, iterations
+
+
 def kanoun_cascade(levels: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]],
                    n: int) -> Tuple[np.ndarray, List[np.ndarray], int]:
     """Solve a stack by the cascade of QPs.
@@ -55,40 +91,41 @@ def kanoun_cascade(levels: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]],
 
     Returns:
         (x (n,), per-level optimal slacks (m_k,), total DAQP iterations).
+
+    Raises:
+        ReferenceFailed: DAQP failed even with the widest holding margin.
     """
-    fixed_rows: List[np.ndarray] = []
-    fixed_lower: List[np.ndarray] = []
-    fixed_upper: List[np.ndarray] = []
+    for margin in _HOLD_MARGINS:
+        try:
+            return _cascade(levels, n, margin)
+        except ReferenceFailed:
+            continue
+    raise ReferenceFailed(f'daqp failed with every holding margin {_HOLD_MARGINS}')
+
+
+def _cascade(levels: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]], n: int,
+             margin: float) -> Tuple[np.ndarray, List[np.ndarray], int]:
+    fixed = [np.zeros((0, n)), np.zeros(0), np.zeros(0)]
     slacks: List[np.ndarray] = []
     iterations = 0
+    x = np.zeros(n)
     for A, lower, upper in levels:
-        m = A.shape[0]
-        if m == 0:
+        if A.shape[0] == 0:
             slacks.append(np.zeros(0))
             continue
-        C = [np.hstack([A, -np.eye(m)])]
-        lo = [lower]
-        up = [upper]
-        for R, rl, ru in zip(fixed_rows, fixed_lower, fixed_upper):
-            C.append(np.hstack([R, np.zeros((R.shape[0], m))]))
-            lo.append(rl)
-            up.append(ru)
-        H = np.diag(np.concatenate([np.full(n, _X_WEIGHT), np.ones(m)]))
-        z, its = _solve(H, np.zeros(n + m), np.vstack(C), np.concatenate(lo), np.concatenate(up))
+        x, its = _level(A, lower, upper, fixed, x)
         iterations += its
-        v = z[n:]
+        # The slack actually reached at x, so the held set contains x whatever DAQP's rounding.
+        v = violation(A, lower, upper, x)
         slacks.append(v)
-        fixed_rows.append(A)
-        equal = lower == upper
-        fixed_lower.append(np.where(equal, lower + v, lower + v - _HOLD_MARGIN))
-        fixed_upper.append(np.where(equal, upper + v, upper + v + _HOLD_MARGIN))
-    if fixed_rows:
-        C = np.vstack(fixed_rows)
-        x, its = _solve(np.eye(n), np.zeros(n), C, np.concatenate(fixed_lower),
-                        np.concatenate(fixed_upper))
+        # Rows the level meets keep their own bounds; only violated rows are held at
+        # (bound + slack), widened by the margin.
+        widen = np.where(v == 0.0, 0.0, margin)
+        fixed = [np.vstack([fixed[0], A]), np.concatenate([fixed[1], lower + v - widen]),
+                 np.concatenate([fixed[2], upper + v + widen])]
+    if fixed[0].shape[0]:
+        x, its = _solve(np.eye(n), np.zeros(n), fixed[0], fixed[1], fixed[2])
         iterations += its
-    else:
-        x = np.zeros(n)
     return x, slacks, iterations
 
 
