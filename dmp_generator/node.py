@@ -11,7 +11,10 @@ terms. All behaviour is in ``dmp_generator.generator.Generator``.
 
 from typing import Any
 
-from dmp_generator.generator import Generator
+from dmp_generator.avoidance import COUPLINGS
+from dmp_generator.dmp import FORMULATIONS
+from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfig
+from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_dmp import conversions as cv
 from hqp_dmp.params import declare, Param
@@ -22,40 +25,64 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
+_CORE = GeneratorConfig()
+
 PARAMETERS = (
     Param('rate', 100.0, 'Target rate on the node clock, Hz (the controller rate).', low=1.0,
           high=1000.0, read_only=True),
-    Param('demo', 'ellipsoid_arc', 'Demonstration learned at start: ellipsoid_arc (Eq. 5.17), '
+    Param('demo', _CORE.demo, 'Demonstration learned at start: ellipsoid_arc (Eq. 5.17), '
           'minimum_jerk (Eq. 5.16), csv (t,x,y,z file) or mcap (a PointStamped/PoseStamped '
-          'topic of a recording).', choices=('ellipsoid_arc', 'minimum_jerk', 'csv', 'mcap'),
+          'topic of a recording).', choices=DEMOS, read_only=True),
+    Param('arc_table', _CORE.arc_table, 'Parameters of the ellipsoid arc: Table 6.1 (the UR10 '
+          'of chapter 6) or Table 5.2.', choices=tuple(ARC_TABLES), read_only=True),
+    Param('demo_path', _CORE.demo_path, 'CSV or MCAP file of the demonstration (demo csv, mcap).',
           read_only=True),
-    Param('arc_table', 'table_6_1', 'Parameters of the ellipsoid arc: Table 6.1 (UR10) or 5.2.',
-          choices=('table_6_1', 'table_5_2'), read_only=True),
-    Param('demo_file', '', 'CSV or MCAP file of the demonstration (demo csv or mcap).',
+    Param('demo_topic', _CORE.demo_topic, 'Topic of the demonstration in the MCAP file.',
           read_only=True),
-    Param('demo_topic', '/hqp/end_effector', 'Topic of the demonstration in the MCAP file.',
-          read_only=True),
-    Param('demo_start', [0.0, 0.0, 0.0], 'Minimum-jerk demonstration start, m.', low=-10.0,
+    Param('demo_start', list(_CORE.demo_start), 'Minimum-jerk demonstration start, m.',
+          low=-10.0, high=10.0, length=3, read_only=True),
+    Param('demo_goal', list(_CORE.demo_goal), 'Minimum-jerk demonstration goal, m.', low=-10.0,
           high=10.0, length=3, read_only=True),
-    Param('demo_goal', [0.3, 0.3, 0.3], 'Minimum-jerk demonstration goal, m.', low=-10.0,
-          high=10.0, length=3, read_only=True),
-    Param('formulation', 'modified', 'Transformation system: schaal (Eq. 5.1), goal_separated '
-          '(5.5), modified (5.7, Pastor/Hoffmann) or prada (5.9).',
-          choices=('schaal', 'goal_separated', 'modified', 'prada'), read_only=True),
-    Param('tau', 10.0, 'Time scale = duration of a movement, s.', low=0.1, high=1000.0,
+    Param('demo_duration', _CORE.demo_duration, 'Duration of the synthetic demonstrations, s.',
+          low=0.1, high=1000.0, read_only=True),
+    Param('fit', _CORE.fit, 'Learning target: trajectory or forcing (dmp_generator.learning).',
+          choices=FITS, read_only=True),
+    Param('formulation', _CORE.formulation, 'Transformation system: schaal (Eq. 5.1), '
+          'goal_separated (5.5), modified (5.7, Pastor/Hoffmann) or prada (5.9).',
+          choices=FORMULATIONS, read_only=True),
+    Param('tau', _CORE.tau, 'Time scale = duration of a movement, s.', low=0.1, high=1000.0,
           read_only=True),
-    Param('n_basis', 50, 'Gaussian basis functions per degree of freedom.', low=2, high=1000,
+    Param('n_basis', _CORE.n_basis, 'Gaussian basis functions per degree of freedom.', low=2,
+          high=1000, read_only=True),
+    Param('alpha_c', _CORE.alpha_c, 'Phase stopping gain (Eq. 5.8), 1/m^2; 0 disables it.',
+          low=0.0, high=1e6, read_only=True),
+    Param('coupling', _CORE.coupling, 'Obstacle coupling term: none, steering (Eq. 5.19) or '
+          'dynamic_potential (Eq. 4.14).', choices=COUPLINGS, read_only=True),
+    Param('steering_gamma', _CORE.steering_gamma, 'gamma of Eq. 5.19.', low=0.0, high=1e7,
           read_only=True),
-    Param('alpha_phase_stop', 0.0, 'Phase stopping gain alpha_c (Eq. 5.8); 0 disables it.',
-          low=0.0, high=1000.0, read_only=True),
-    Param('coupling', 'none', 'Obstacle coupling term: none, steering (Eq. 5.19) or '
-          'potential (Eq. 4.14).', choices=('none', 'steering', 'potential'), read_only=True),
-    Param('closed_loop', True, 'Feed the measured end-effector back (§6.3.3).'),
+    Param('steering_beta', _CORE.steering_beta, 'beta of Eq. 5.19, 1/rad.', low=0.0, high=1e4,
+          read_only=True),
+    Param('steering_decay', _CORE.steering_decay, 'Reach of the steering term, 1/m.', low=0.0,
+          high=1e4, read_only=True),
+    Param('potential_strength', _CORE.potential_strength, 'lambda of Eq. 4.13, m^2.', low=0.0,
+          high=1e4, read_only=True),
+    Param('potential_beta', _CORE.potential_beta, 'beta of Eq. 4.13.', low=1.0, high=100.0,
+          read_only=True),
+    Param('closed_loop', True, 'Restart the DMP every step from the measured end-effector, '
+          'as §6.3.3 does; open loop uses the feedback only for phase stopping.',
+          read_only=True),
+    Param('goal_velocity_limit', _CORE.goal_velocity_limit, 'Speed at which the goal moves to '
+          'a new goal given mid-motion, m/s.', low=1e-3, high=100.0, read_only=True),
+    Param('goal_tolerance', _CORE.goal_tolerance, 'Distance to the goal under which a movement '
+          'past tau is finished, m.', low=1e-5, high=1.0, read_only=True),
+    Param('substeps', _CORE.substeps, 'Integration sub-steps per tick.', low=1, high=1000,
+          read_only=True),
     Param('feedback_timeout', 0.2, 'End-effector feedback older than this (s) is not used.',
           low=0.001, high=60.0),
     Param('frame_id', 'base_link', 'Frame of goals, targets, feedback and obstacles.',
           read_only=True),
 )
+_NODE_ONLY = ('rate', 'feedback_timeout', 'frame_id')
 
 
 class DmpNode(Node):
@@ -82,8 +109,8 @@ class DmpNode(Node):
         self.create_timer(1.0 / float(p['rate']), self._on_tick)
         self.get_logger().info(
             f'DMP generator: demonstration {p["demo"]!r}, formulation {p["formulation"]!r}, '
-            f'tau {p["tau"]:g} s, {p["n_basis"]} basis functions, coupling {p["coupling"]!r}; '
-            f'waiting for /goal')
+            f'tau {p["tau"]:g} s, {p["n_basis"]} basis functions, coupling {p["coupling"]!r}, '
+            f'{"closed" if p["closed_loop"] else "open"} loop; waiting for /goal')
 
     @property
     def generator(self) -> Generator:
@@ -129,13 +156,12 @@ class DmpNode(Node):
             return
         goal, self._pending_goal = self._pending_goal, None
         if self._active and not self._generator.finished:
-            self._generator.set_goal(goal)
             self.get_logger().info(f're-targeting the running movement to '
                                    f'{np.round(goal, 3).tolist()}')
         else:
-            self._generator.set_goal(goal, self._feedback)
             self.get_logger().info(f'planning from {np.round(self._feedback, 3).tolist()} to '
                                    f'{np.round(goal, 3).tolist()}')
+        self._generator.set_goal(goal, self._feedback)
         self._active = True
         self._finished_logged = False
 
@@ -143,11 +169,9 @@ class DmpNode(Node):
         if not self._active:
             return
         now = self._now()
-        feedback = None
         fresh = (self._feedback_time is not None
                  and now - self._feedback_time <= self.get_parameter('feedback_timeout').value)
-        if self.get_parameter('closed_loop').value and fresh:
-            feedback = self._feedback
+        feedback = self._feedback if fresh else None
         self._generator.set_obstacles(self._tracker.obstacles(now))
         position, velocity, acceleration = self._generator.step(feedback, now)
         self._target_pub.publish(cv.target_to_msg(position, velocity, acceleration,
@@ -160,8 +184,9 @@ class DmpNode(Node):
 
 
 def _make_generator(p: dict[str, Any]) -> Generator:
-    """Build and train the generator core from the node's parameters."""
-    raise NotImplementedError
+    """Build the generator core from the node's parameters; it learns its demonstration."""
+    return Generator(GeneratorConfig.from_dict(
+        {name: value for name, value in p.items() if name not in _NODE_ONLY}))
 
 
 def main(args: list[str] | None = None) -> None:

@@ -4,17 +4,21 @@ Each test brings up real nodes in a context of its own (the test process has its
 see conftest.py), drives them on the topics as a user would, and measures on the topics.
 """
 
+import json
 import math
+import os
 import time
 from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hqp_controller.node import COMMAND_TOPIC, ControllerNode
 from hqp_controller.obstacles import Ellipsoid
+from dmp_generator.node import DmpNode
 from hqp_dmp import conversions as cv
 from hqp_dmp.executor import OrderedExecutor
 from hqp_dmp.params import override_list
-from hqp_dmp.scenario import config_parameters
+from hqp_dmp.run import main as run_main, run
+from hqp_dmp.scenario import config_parameters, Scenario
 import numpy as np
 import pytest
 import rclpy
@@ -63,6 +67,12 @@ class Graph:
         overrides = override_list(merged) + (SIM_TIME if sim_time else [])
         return self.add(ControllerNode(context=self.context, parameter_overrides=overrides,
                                        cli_args=cli_args))
+
+    def dmp(self, **params: Any) -> DmpNode:
+        merged = config_parameters('dmp_generator')
+        merged.update(params)
+        return self.add(DmpNode(context=self.context,
+                                parameter_overrides=override_list(merged) + SIM_TIME))
 
     def user(self, sim_time: bool = True) -> 'User':
         return self.add(User(self.context, sim_time))
@@ -192,6 +202,25 @@ def test_goal_reached_in_sim_time_with_commands_on_every_period(graph: Graph) ->
     assert np.all(np.isfinite(commands)) and np.all(np.abs(commands) <= qd_max + 1e-9)
     moved = np.max(np.abs(commands), axis=0)
     assert np.max(moved) > 0.1, 'the arm did not move: the test would prove nothing'
+
+
+def test_dmp_graph_reaches_a_user_goal_in_sim_time(graph: Graph) -> None:
+    sim = graph.sim(lockstep=True)
+    graph.controller(mode='tracking')
+    dmp = graph.dmp(demo='minimum_jerk', demo_duration=2.0, tau=2.0)
+    user = graph.user()
+    targets: list[np.ndarray] = []
+    user.create_subscription(cv.MultiDOFJointTrajectory, '/dmp/target',
+                             lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
+    goal = START + np.array([-0.25, 0.15, 0.2])
+    _run_attractor_to(graph, sim, user, goal, 3.5)
+    assert dmp.generator.finished
+    assert len(targets) > 250, 'the DMP did not stream targets at the control rate'
+    assert np.linalg.norm(targets[-1] - goal) < 0.005
+    assert np.linalg.norm(_tool(sim) - goal) < 0.01
+    # Tracking, not jumping: the targets moved smoothly from the start to the goal.
+    steps = np.linalg.norm(np.diff(np.array(targets), axis=0), axis=1)
+    assert steps.max() < 0.01 and np.linalg.norm(targets[0] - START) < 0.01
 
 
 def test_free_running_rates_in_sim_time(graph: Graph) -> None:
@@ -339,3 +368,51 @@ def test_sim_bridge_ground_truth_sees_an_obstacle_at_the_tool(graph: Graph) -> N
     user.obstacle_pub.publish(cv.MarkerArray(markers=[
         cv.delete_marker('test', 0, user.get_clock().now().to_msg())]))
     assert graph.spin_until(lambda: math.isinf(user.clearance[-1]), 10.0)
+
+
+SHORT = {
+    'duration': 2.0, 'initial_q': Q0, 'stack': 'table_4_4', 'mode': 'tracking',
+    'dmp': {'demo': 'minimum_jerk', 'demo_duration': 1.5, 'tau': 1.5},
+    'sim': {'mode': 'servo'},
+    'goals': [{'t': 0.2, 'position': (START + [-0.2, 0.2, 0.2]).tolist()}],
+    'obstacles': [{'center': (START + [-0.1, 0.3, 0.0]).tolist(), 'radius': 0.08,
+                   'appear': 0.3, 'velocity': [0.05, 0.0, 0.0]}],
+}
+
+
+def test_two_lockstep_runs_of_a_scenario_send_identical_commands() -> None:
+    scenario = Scenario.from_dict(SHORT)
+    first = run(scenario, record=False)
+    second = run(scenario, record=False)
+    assert not first['stalled'] and not second['stalled']
+    assert abs(first['command_count'] - 200) <= 2
+    assert first['command_count'] == second['command_count']
+    assert [t for t, _ in first['commands']] == [t for t, _ in second['commands']]
+    a = np.array([c for _, c in first['commands']])
+    b = np.array([c for _, c in second['commands']])
+    assert np.max(np.abs(a)) > 0.05, 'nothing moved: identical zeros would prove nothing'
+    np.testing.assert_array_equal(a, b)
+    assert first['contact_steps'] == 0 and first['min_clearance_m'] > 0.0
+
+
+def test_hqp_dmp_run_records_and_prints_a_summary(tmp_path: Any, capsys: Any) -> None:
+    path = os.path.join(str(tmp_path), 'short.yaml')
+    with open(path, 'w', encoding='utf-8') as stream:
+        json.dump(SHORT, stream)
+    out = os.path.join(str(tmp_path), 'out')
+    assert run_main([path, '--out', out, '--duration', '1.0']) == 0
+    printed = capsys.readouterr().out
+    for label in ('goal error', 'min clearance', 'contacts', 'max |qd|/limit', 'safe exits',
+                  'solver time', 'real-time factor'):
+        assert label in printed
+    with open(os.path.join(out, 'summary.json'), encoding='utf-8') as stream:
+        summary = json.load(stream)
+    assert summary['scenario'] == 'short' and abs(summary['sim_time_s'] - 1.0) < 1e-9
+    assert summary['solve_us_p50'] > 0.0 and summary['contact_steps'] == 0
+    recording = os.path.join(out, 'short.mcap')
+    assert os.path.getsize(recording) > 1000
+    from mcap.reader import make_reader
+    with open(recording, 'rb') as stream:
+        channels = {c.topic for c in make_reader(stream).get_summary().channels.values()}
+    assert {'/joint_states', COMMAND_TOPIC, '/dmp/target', '/goal', '/obstacles'} <= channels
+    assert run_main([os.path.join(str(tmp_path), 'missing.yaml')]) == 2

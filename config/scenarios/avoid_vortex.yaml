@@ -21,10 +21,10 @@ stack: table_4_4
 mode: tracking
 dmp:
   demo: ellipsoid_arc
-  arc_table: table_6_1
+  arc_table: '6.1'
   formulation: modified
   tau: 10.0
-  n_basis: 50
+  n_basis: 100
   coupling: none
   closed_loop: true
 sim:
