@@ -11,9 +11,9 @@ import time
 from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from dmp_generator.node import DmpNode
 from hqp_controller.node import COMMAND_TOPIC, ControllerNode
 from hqp_controller.obstacles import Ellipsoid
-from dmp_generator.node import DmpNode
 from hqp_dmp import conversions as cv
 from hqp_dmp.executor import OrderedExecutor
 from hqp_dmp.params import override_list
