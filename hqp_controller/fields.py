@@ -69,6 +69,7 @@ def saturate(velocity: np.ndarray, max_speed: float) -> np.ndarray:
     """
     if not max_speed > 0.0:
         raise ValueError(f'max_speed must be > 0, got {max_speed!r}')
+    velocity = np.asarray(velocity, dtype=float)
     speed = norm(velocity)
     if speed > max_speed:
         return velocity * (max_speed / speed)

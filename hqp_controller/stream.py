@@ -51,6 +51,7 @@ def any_perpendicular(x: np.ndarray) -> np.ndarray:
     Returns:
         (3,) unit vector orthogonal to ``x``.
     """
+    x = np.asarray(x, dtype=float)
     axis = np.zeros(3)
     axis[int(np.argmin(np.abs(x)))] = 1.0
     z = axis - dot(axis, x) * x
@@ -73,9 +74,12 @@ def frame_from_normal(p_e: np.ndarray, p_ob: np.ndarray, normal: np.ndarray,
     Returns:
         (3, 3) rotation matrix whose columns are x_str, y_str, z_str.
     """
+    p_e = np.asarray(p_e, dtype=float)
+    p_ob = np.asarray(p_ob, dtype=float)
+    normal = np.asarray(normal, dtype=float)
     x = _unit(p_ob - p_e)
     if x is None:
-        x = _unit(fallback_x) if fallback_x is not None else None
+        x = _unit(np.asarray(fallback_x, dtype=float)) if fallback_x is not None else None
         x = np.array([1.0, 0.0, 0.0]) if x is None else x
     z = _unit(normal - dot(normal, x) * x)
     if z is None:
@@ -102,6 +106,9 @@ def plane_normal(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
         (3,) unit normal of the plane through the three points, or None when they are aligned
         (or coincide) and the plane is not defined.
     """
+    p_e = np.asarray(p_e, dtype=float)
+    p_ob = np.asarray(p_ob, dtype=float)
+    p_g = np.asarray(p_g, dtype=float)
     x = _unit(p_ob - p_e)
     p_og = p_g - p_ob
     og_norm = norm(p_og)
@@ -125,6 +132,9 @@ def alignment_sine(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> float:
     Returns:
         The sine in [0, 1]; 0 when two of the points coincide.
     """
+    p_e = np.asarray(p_e, dtype=float)
+    p_ob = np.asarray(p_ob, dtype=float)
+    p_g = np.asarray(p_g, dtype=float)
     x = _unit(p_ob - p_e)
     g = _unit(p_g - p_ob)
     if x is None or g is None:
@@ -177,6 +187,9 @@ def stream_velocity(p_e: np.ndarray, p_ob: np.ndarray, frame: np.ndarray,
     Returns:
         (3,) velocity, m/s; zero when p_e == p_ob (the vortex centre, where it is undefined).
     """
+    p_e = np.asarray(p_e, dtype=float)
+    p_ob = np.asarray(p_ob, dtype=float)
+    frame = np.asarray(frame, dtype=float)
     local = frame.T @ (p_e - p_ob)
     planar = float(local[0] ** 2 + local[1] ** 2)
     if planar <= _TINY ** 2:
@@ -198,6 +211,9 @@ def angle_at_obstacle(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> flo
         The angle in [0, π], rad; π when p_e or p_g coincides with p_ob (undefined, treated as
         blocked so that the stream is not released there).
     """
+    p_e = np.asarray(p_e, dtype=float)
+    p_ob = np.asarray(p_ob, dtype=float)
+    p_g = np.asarray(p_g, dtype=float)
     a = p_e - p_ob
     b = p_g - p_ob
     if norm(a) <= _TINY or norm(b) <= _TINY:

@@ -1,7 +1,8 @@
 """Small, fast operations on 3-vectors for the per-tick field computations.
 
 ``numpy.cross`` and ``numpy.linalg.norm`` cost several microseconds each on a 3-vector (axis
-handling and dispatch); a field is evaluated for every obstacle and control point at 100 Hz, so
+handling and dispatch), element indexing about 0.2 µs per element; unpacking ``tolist()`` into
+Python floats is the cheapest route. The arguments must be numpy (3,) arrays. A field is evaluated for every obstacle and control point at 100 Hz, so
 these plain versions keep a stream update in the tens of microseconds.
 """
 
@@ -31,16 +32,19 @@ def as_point(value: object, what: str) -> np.ndarray:
 
 def norm(v: np.ndarray) -> float:
     """Return the Euclidean norm of the (3,) vector ``v``."""
-    return math.sqrt(float(v[0]) ** 2 + float(v[1]) ** 2 + float(v[2]) ** 2)
+    x, y, z = v.tolist()
+    return math.sqrt(x * x + y * y + z * z)
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> float:
     """Return the dot product of two (3,) vectors."""
-    return float(a[0]) * float(b[0]) + float(a[1]) * float(b[1]) + float(a[2]) * float(b[2])
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return a0 * b0 + a1 * b1 + a2 * b2
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Return the cross product a × b of two (3,) vectors as a (3,) array."""
-    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
-    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
