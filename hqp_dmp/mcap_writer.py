@@ -200,7 +200,7 @@ class RosMcapWriter:
             'relative_file_paths': [name],
             'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
                        'duration': {'nanoseconds': duration}, 'message_count': self._count}],
-            'custom_data': None,
+            'custom_data': {},
             'ros_distro': ROS_DISTRO,
         }
         return yaml.safe_dump(info, sort_keys=False, default_flow_style=False).strip()

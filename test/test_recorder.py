@@ -18,6 +18,7 @@ from graph_samples import SpinningContext
 from graph_samples import wait_for
 from hqp_dmp import mcap_reader
 from hqp_dmp import msgdefs
+from hqp_dmp.mcap_writer import RosMcapWriter
 from hqp_dmp.recorder import GRAPH_TOPICS
 from hqp_dmp.recorder import Recorder
 from hqp_dmp.tf_from_joints import ur10_urdf_path
@@ -32,10 +33,12 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
+from rclpy.serialization import serialize_message
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 from std_msgs.msg import UInt32
+import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REPEATS = 3
@@ -300,3 +303,37 @@ def test_cut_file_reads_every_complete_chunk(ros, tmp_path):
     with open(path, 'rb') as stream:
         assert all(r.compression == 'zstd' for r in StreamReader(stream, emit_chunks=True).records
                    if isinstance(r, Chunk))
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4', 'none'])
+def test_writer_compressions_and_misuse(tmp_path, compression):
+    path = str(tmp_path / f'{compression}.mcap')
+    writer = RosMcapWriter(path, compression=compression, chunk_size=64)
+    channel = writer.add_channel('/sim/contacts', 'std_msgs/UInt32')
+    assert writer.add_channel('/sim/contacts', 'std_msgs/msg/UInt32') == channel
+    with pytest.raises(ValueError, match='recorded as'):
+        writer.add_channel('/sim/contacts', 'std_msgs/msg/Float64')
+    for k in range(10):
+        # rclpy pads serialize_message() to its size estimate; the CDR of a UInt32 is 8 bytes.
+        writer.write(channel, bytes(serialize_message(UInt32(data=k)))[:8], 10 + k, 5 + k)
+    with pytest.raises(KeyError):
+        writer.write(channel + 7, b'\x00\x01\x00\x00', 1, 1)
+    writer.close()
+    writer.close()
+    with pytest.raises(ValueError, match='closed'):
+        writer.write(channel, b'\x00\x01\x00\x00\x01\x00\x00\x00', 99, 99)
+    with open(path, 'rb') as stream:
+        chunks = [r for r in StreamReader(stream, emit_chunks=True).records
+                  if isinstance(r, Chunk)]
+    assert len(chunks) >= 5
+    assert {c.compression for c in chunks} == {'' if compression == 'none' else compression}
+    with AnyReader([Path(path)]) as reader:
+        values = [(t, reader.deserialize(raw, c.msgtype).data) for c, t, raw in reader.messages()]
+    assert values == [(10 + k, k) for k in range(10)]
+    info = mcap_reader.metadata(path)['rosbag2']
+    bag = yaml.safe_load(info['serialized_metadata'])
+    assert bag['version'] == 9 and bag['message_count'] == 10
+    assert bag['topics_with_message_count'][0]['message_count'] == 10
+    assert bag['topics_with_message_count'][0]['topic_metadata']['type'] == 'std_msgs/msg/UInt32'
+    with pytest.raises(ValueError, match='compression'):
+        RosMcapWriter(str(tmp_path / 'x.mcap'), compression='gzip')
