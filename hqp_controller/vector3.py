@@ -2,8 +2,9 @@
 
 ``numpy.cross`` and ``numpy.linalg.norm`` cost several microseconds each on a 3-vector (axis
 handling and dispatch), element indexing about 0.2 µs per element; unpacking ``tolist()`` into
-Python floats is the cheapest route. The arguments must be numpy (3,) arrays. A field is evaluated for every obstacle and control point at 100 Hz, so
-these plain versions keep a stream update in the tens of microseconds.
+Python floats is the cheapest route. The arguments must be numpy (3,) arrays. A field is
+evaluated for every obstacle and control point at 100 Hz, so these plain versions keep a stream
+update in the tens of microseconds.
 """
 
 import math
