@@ -200,9 +200,12 @@ class ControllerNode(Node):
 
     def _on_tick(self) -> None:
         now = self._now()
-        if self._q is None:
-            return
         self._ticks += 1
+        if self._q is None:
+            # Nothing to command from; say so, so /hqp/status explains the silence.
+            if self._ticks % self.get_parameter('status_every').value == 0:
+                self._status_pub.publish(self._status(self.get_clock().now().to_msg(), now))
+            return
         age = now - self._state_time
         timeout = self.get_parameter('state_timeout').value
         if age > timeout:
@@ -259,7 +262,9 @@ class ControllerNode(Node):
             _flatten(values, key, value)
         level = DiagnosticStatus.OK
         message = self._reference
-        if self._watchdog != 'ok':
+        if self._q is None:
+            level, message = DiagnosticStatus.WARN, self._watchdog
+        elif self._watchdog != 'ok':
             level, message = DiagnosticStatus.ERROR, self._watchdog
         elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
                 self._diagnostics.get('error'):

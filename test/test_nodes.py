@@ -223,6 +223,58 @@ def test_dmp_graph_reaches_a_user_goal_in_sim_time(graph: Graph) -> None:
     assert steps.max() < 0.01 and np.linalg.norm(targets[0] - START) < 0.01
 
 
+def test_no_target_or_stale_target_holds_position(graph: Graph) -> None:
+    sim = graph.sim(lockstep=True)
+    controller = graph.controller(mode='tracking', target_timeout=0.1)
+    user = graph.user()
+    target_pub = user.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 10)
+    speed = np.array([0.0, 0.1, 0.0])
+
+    def stream_targets() -> None:
+        t = user.now()
+        if 0.5 <= t < 1.0:
+            target_pub.publish(cv.target_to_msg(START + speed * (t - 0.5), speed, np.zeros(3),
+                                                user.get_clock().now().to_msg()))
+
+    user.create_timer(0.01, stream_targets)
+    assert graph.spin_until(lambda: sim.sim_time >= 0.45, 20.0)
+    np.testing.assert_allclose(_tool(sim), START, atol=1e-3)
+    assert user.status[-1].message == 'holding position (no target yet)'
+    assert graph.spin_until(lambda: sim.sim_time >= 1.05, 20.0)
+    moved_to = _tool(sim)
+    assert moved_to[1] - START[1] > 0.03, 'the target stream was not tracked'
+    assert graph.spin_until(lambda: sim.sim_time >= 2.0, 20.0)
+    assert user.status[-1].message == 'holding position (target stale)'
+    held = _tool(sim)
+    assert np.linalg.norm(held - moved_to) < 0.02
+    assert graph.spin_until(lambda: sim.sim_time >= 2.5, 20.0)
+    np.testing.assert_allclose(_tool(sim), held, atol=1e-3)
+    assert controller._counters['rejected_targets'] == 0
+
+
+def test_status_explains_silence_before_joint_states(graph: Graph) -> None:
+    graph.controller(sim_time=False)
+    user = graph.user(sim_time=False)
+    assert graph.spin_until(lambda: len(user.status) >= 3, 20.0)
+    assert user.status[-1].level == DiagnosticStatus.WARN
+    assert 'waiting for /joint_states' in user.status[-1].message
+    assert not user.commands
+
+
+def test_bad_start_parameters_are_refused_with_the_reason() -> None:
+    context = Context()
+    rclpy.init(args=[], context=context)
+    try:
+        with pytest.raises(ValueError, match='initial_q needs 6 elements'):
+            SimBridgeNode(context=context, parameter_overrides=override_list(
+                {'initial_q': [0.0] * 5}))
+        with pytest.raises(ValueError, match='not a multiple'):
+            SimBridgeNode(context=context, parameter_overrides=override_list(
+                {'control_period': 0.005}))
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
 def test_free_running_rates_in_sim_time(graph: Graph) -> None:
     # Half real time: this machine is shared, and a graph spun by one thread that cannot keep
     # up with the sim's wall timer merges /clock jumps (the controller's timer then skips a
