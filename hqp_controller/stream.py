@@ -419,17 +419,18 @@ class AdaptiveStream:
             total *= self.config.max_speed / speed
         return StreamOutput(total, bool(names), tuple(names), tuple(frames))
 
-    def _member_weights(self, distances: List[float]) -> np.ndarray:
+    def _member_weights(self, distances: List[float]) -> List[float]:
         """Softmin weights of a cluster's members over their surface distances (sum to one).
 
         The vortex of the member nearest to the point dominates: the cluster's stream then
         follows the boundary of the union (Fig. 4.20) instead of superposing vortices whose
         sum, at a concave crease, would point into one of the members.
         """
-        eta = np.asarray(distances, dtype=float)
-        logits = -(eta - float(eta.min())) / self.config.blend_distance
-        weights = np.exp(logits)
-        return weights / float(weights.sum())
+        nearest = min(distances)
+        scale = self.config.blend_distance
+        weights = [math.exp((nearest - eta) / scale) for eta in distances]
+        total = sum(weights)
+        return [weight / total for weight in weights]
 
     def _anchor(self, obstacle: Ellipsoid, where: EllipsoidDistance) -> np.ndarray:
         if self.config.anchor == 'surface':

@@ -26,7 +26,11 @@ def as_point(value: object, what: str) -> np.ndarray:
         ValueError: if ``value`` does not have exactly three finite elements.
     """
     array = np.asarray(value, dtype=float).reshape(-1)
-    if array.shape != (3,) or not np.isfinite(array).all():
+    if array.shape != (3,):
+        raise ValueError(f'{what} must be a finite 3-vector, got {value!r}')
+    x, y, z = array.tolist()
+    # x - x is 0 for every finite x and NaN for inf and NaN: one cheap test for all three.
+    if (x - x) + (y - y) + (z - z) != 0.0:
         raise ValueError(f'{what} must be a finite 3-vector, got {value!r}')
     return array
 
