@@ -4,7 +4,9 @@ Like ``ros2 bag record``, the node subscribes to each configured topic once a pu
 appears (polling the graph every ``discovery_period``), with a QoS adapted to what the
 publishers offer (so transient-local ``/robot_description`` is received even when published
 before the recorder started, and best-effort publishers are heard), and stores the serialized
-messages untouched. Log time is the receive time on the node clock (sim time with
+messages untouched. Inside a process that runs the graph itself, ``wait_for_publishers: false``
+subscribes to the graph's topics at once instead (with the QoS the graph documents), so nothing
+published after the start is missed; the channel is then created at its first message. Log time is the receive time on the node clock (sim time with
 ``use_sim_time``); publish time is the publisher's source timestamp (wall clock), which is what
 lets the report compute the real-time factor. Each ``/joint_states`` message also yields a
 ``/tf`` message (:mod:`hqp_dmp.tf_from_joints`) at the same times, so Foxglove can move the
@@ -41,7 +43,9 @@ from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy
 from rclpy.qos import QoSProfile
+from rclpy.qos import ReliabilityPolicy
 
 # Every topic of the graph (docs/ARCHITECTURE.md), with its type.
 GRAPH_TOPICS = {
@@ -61,6 +65,11 @@ TF_TOPIC = '/tf'
 JOINT_STATES = '/joint_states'
 # What tf2's TransformBroadcaster offers; stored as the /tf channel's offered QoS.
 TF_QOS = QoSProfile(depth=100)
+# Subscriptions made before any publisher exists (wait_for_publishers false): the graph's QoS.
+EARLY_QOS = {
+    '/robot_description': QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+    '/clock': QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT),
+}
 
 
 def import_message(type_name: str) -> type:
@@ -96,6 +105,15 @@ def _descriptor(description: str, read_only: bool = True, low: float | None = No
 class Recorder(Node):
     """Records topics to MCAP; add it to any executor, call :meth:`close` when done.
 
+    In another process's executor, for example::
+
+        recorder = Recorder(context=context, parameter_overrides=[
+            Parameter('output', value='run.mcap'), Parameter('use_sim_time', value=True),
+            Parameter('wait_for_publishers', value=False)])
+        executor.add_node(recorder)
+        ...
+        recorder.close()
+
     Args:
         node_name: Node name.
         **kwargs: Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``...).
@@ -120,6 +138,11 @@ class Recorder(Node):
             low=0.01, high=60.0)).value
         self._depth = self.declare_parameter('queue_depth', 1000, _descriptor(
             'Keep-last depth of each subscription.', low=1, high=100000, integer=True)).value
+        wait = self.declare_parameter('wait_for_publishers', True, _descriptor(
+            'Subscribe to a topic once it has a publisher, with a QoS adapted to its offers (as '
+            'ros2 bag record). False: subscribe to the graph topics at once with their '
+            'documented QoS, so that nothing published after the start is missed (in-process use).'
+        )).value
         write_tf = self.declare_parameter('tf', True, _descriptor(
             'Write /tf (tf2_msgs/TFMessage of the UR10 links) computed from /joint_states.'
         )).value
@@ -135,6 +158,7 @@ class Recorder(Node):
         self._tf_channel: int | None = None
         self._record_lock = threading.Lock()
         self._record_subs: dict[str, Any] = {}
+        self._channels: dict[str, int | None] = {}
         self._warned: set[str] = set()
         self._wall_start = time.time_ns()
         self._log_span: list[int] = []
@@ -142,6 +166,10 @@ class Recorder(Node):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self.create_timer(discovery_period, self.discover, clock=steady)
         self._flush_timer = self.create_timer(flush_period, self._writer.flush, clock=steady)
+        if not wait:
+            for topic in self._wanted:
+                if topic in GRAPH_TOPICS:
+                    self._subscribe(topic, [GRAPH_TOPICS[topic]], None)
         self.discover()
         self.get_logger().info(f'recording {len(self._wanted)} topics to {self.output}')
 
@@ -168,7 +196,7 @@ class Recorder(Node):
             self._warned.add(key)
             self.get_logger().warning(text)
 
-    def _subscribe(self, topic: str, types: list[str], offers: list) -> None:
+    def _subscribe(self, topic: str, types: list[str], offers: list | None) -> None:
         expected = GRAPH_TOPICS.get(topic)
         if len(types) != 1 or (expected and types[0] != expected):
             self._warn_once(topic, f'not recording {topic}: its type is {types}, '
@@ -179,25 +207,34 @@ class Recorder(Node):
         except ImportError as error:
             self._warn_once(topic, f'not recording {topic}: {error}')
             return
-        profiles = [info.qos_profile for info in offers]
-        channel = self._writer.add_channel(topic, types[0], profiles)
-        qos = bag_qos.adapt_request_to_offers(profiles, depth=self._depth)
+        if offers is None:
+            qos = EARLY_QOS.get(topic, QoSProfile(depth=self._depth))
+            channel = None
+        else:
+            profiles = [info.qos_profile for info in offers]
+            channel = self._writer.add_channel(topic, types[0], profiles)
+            qos = bag_qos.adapt_request_to_offers(profiles, depth=self._depth)
         self.counts.setdefault(topic, 0)
+        self._channels[topic] = channel
 
         def on_message(data: bytes, info: dict) -> None:
-            self._record(topic, channel, data, info)
+            self._record(topic, types[0], data, info)
 
         self._record_subs[topic] = self.create_subscription(
             msg_type, topic, on_message, qos, raw=True)
         self.get_logger().debug(f'recording {topic} [{types[0]}]')
 
-    def _record(self, topic: str, channel: int, data: bytes, info: dict) -> None:
+    def _record(self, topic: str, type_name: str, data: bytes, info: dict) -> None:
         log_time = self.get_clock().now().nanoseconds
         publish_time = int(info.get('source_timestamp') or 0) or time.time_ns()
         with self._record_lock:
             if self._writer.closed:
                 return
-            self._writer.write(channel, data, log_time, publish_time)
+            if self._channels[topic] is None:
+                # Subscribed before any publisher existed: the offers are known only now.
+                profiles = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
+                self._channels[topic] = self._writer.add_channel(topic, type_name, profiles)
+            self._writer.write(self._channels[topic], data, log_time, publish_time)
             self.counts[topic] += 1
             self._log_span = [min(self._log_span[0], log_time), max(self._log_span[1], log_time)
                               ] if self._log_span else [log_time, log_time]

@@ -337,3 +337,27 @@ def test_writer_compressions_and_misuse(tmp_path, compression):
     assert bag['topics_with_message_count'][0]['topic_metadata']['type'] == 'std_msgs/msg/UInt32'
     with pytest.raises(ValueError, match='compression'):
         RosMcapWriter(str(tmp_path / 'x.mcap'), compression='gzip')
+
+
+def test_early_subscriptions_need_no_discovery(ros, tmp_path):
+    path = str(tmp_path / 'early.mcap')
+    recorder = _recorder(ros, path, wait_for_publishers=False, discovery_period=60.0,
+                         topics=['/robot_description', '/sim/contacts', '/goal'])
+    assert sorted(recorder.subscribed_topics) == ['/goal', '/robot_description',
+                                                  '/sim/contacts']
+    node = ros.node('late')
+    latched = node.create_publisher(message_type('/robot_description'), '/robot_description',
+                                    qos_for('/robot_description'))
+    contacts = node.create_publisher(UInt32, '/sim/contacts', 10)
+    assert wait_for(lambda: latched.get_subscription_count() > 0
+                    and contacts.get_subscription_count() > 0)
+    latched.publish(sample('/robot_description', 4))
+    for k in range(5):
+        contacts.publish(UInt32(data=k))
+    assert wait_for(lambda: recorder.counts['/sim/contacts'] == 5
+                    and recorder.counts['/robot_description'] == 1)
+    recorder.close()
+    channels = {c.topic: c for c in mcap_reader.channels(path)}
+    assert sorted(channels) == ['/robot_description', '/sim/contacts']  # /goal had no message
+    assert 'transient_local' in channels['/robot_description'].metadata['offered_qos_profiles']
+    assert _decoded(path, '/sim/contacts', UInt32) == list(range(5))
