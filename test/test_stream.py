@@ -237,11 +237,16 @@ def test_attractor_and_repulsion_get_stuck_in_the_concave_trap(start):
     assert clearance > 0.0
 
 
+@pytest.mark.parametrize('anchor, gain', [('center', 0.1), ('surface', 0.05)])
 @pytest.mark.parametrize('start', [(-0.5, 0.01, 0.0), (-0.5, -0.04, 0.0), (-0.45, 0.06, 0.0),
                                    (-0.45, 0.0, -0.06)])
-def test_attractor_and_stream_escape_the_concave_trap(start):
-    """Fig. 4.27: from the same starts, the stream takes the point around the union."""
-    stream = AdaptiveStream(StreamConfig(gain=0.1, danger_distance=0.15))
+def test_attractor_and_stream_escape_the_concave_trap(start, anchor, gain):
+    """Fig. 4.27: from the same starts, the stream takes the point around the union.
+
+    The stream is summed with the attractor rather than stacked above it, so it must dominate
+    the attractor (0.1 m/s) near the obstacles: K_s / d is 0.3-0.5 m/s there.
+    """
+    stream = AdaptiveStream(StreamConfig(gain=gain, danger_distance=0.15, anchor=anchor))
     used = []
 
     def field(p):
