@@ -1,5 +1,6 @@
 # Section 6.3.1: safety bounds / collision avoidance (Eq. 3.11 for tool0, Eq. 3.12 for the link
-# segments) / trajectory tracking (Eq. 3.4), with a damping level for a unique solution.
+# segments) / trajectory tracking (Eq. 3.4). The solver returns the least-norm
+# solution among the optima, which is the damping a last posture level would add.
 name: collision_avoidance
 levels:
   - name: safety_bounds
@@ -13,6 +14,3 @@ levels:
     tasks:
       - {type: reference, mode: auto, tracking_gain: 10.0, attractor_gain: 1.0,
          attractor_shape: combined, attractor_radius: 0.3}
-  - name: posture
-    tasks:
-      - {type: posture, gain: 0.0}

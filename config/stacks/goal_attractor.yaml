@@ -14,6 +14,3 @@ levels:
     tasks:
       - {type: reference, mode: attractor, attractor_gain: 1.0, attractor_shape: combined,
          attractor_radius: 0.3}
-  - name: posture
-    tasks:
-      - {type: posture, gain: 0.0}

@@ -13,6 +13,3 @@ levels:
     tasks:
       - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
          attractor_radius: 0.3}
-  - name: posture
-    tasks:
-      - {type: posture, gain: 0.0}

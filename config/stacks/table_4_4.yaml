@@ -1,6 +1,6 @@
 # Table 4.4 with the acceleration bounds of Fig. 4.30: safety bounds / collision avoidance of
 # tool0 and the link segments (Eqs. 3.11-3.12) / the adaptive stream (Eqs. 4.21-4.24) as an
-# equality task / trajectory tracking or goal attraction / damping.
+# equality task / trajectory tracking or goal attraction.
 name: table_4_4
 levels:
   - name: safety_bounds
@@ -17,6 +17,3 @@ levels:
     tasks:
       - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
          attractor_radius: 0.3}
-  - name: posture
-    tasks:
-      - {type: posture, gain: 0.0}

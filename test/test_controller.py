@@ -1,0 +1,331 @@
+"""The controller in closed loop on kinematic integration q += qd dt of the UR10 (no MuJoCo).
+
+Every run checks the command invariants at every tick: finite, within the velocity bounds
+(Eq. 3.6) and within the acceleration bound (Eq. 3.7) of the previous command.
+"""
+
+import copy
+
+from hqp_controller.controller import Controller, ControllerConfig
+from hqp_controller.distance import segment_distance
+from hqp_controller.ellipsoid_distance import ellipsoid_distance
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.stack import PRESET_DIRECTORIES
+from hqp_controller.targets import Goal, Target
+import numpy as np
+import pytest
+import yaml
+
+DT = 0.01
+SEED = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])  # elbow up, tool pointing down
+TOLERANCE = 1e-9
+
+
+def preset(name: str) -> dict:
+    with open(f'{PRESET_DIRECTORIES[0]}/{name}.yaml') as stream:
+        return yaml.safe_load(stream)
+
+
+def check_command(controller: Controller, command: np.ndarray, previous: np.ndarray) -> None:
+    robot = controller.robot
+    assert command.shape == (6,) and np.all(np.isfinite(command))
+    assert np.all(np.abs(command) <= robot.qd_max + TOLERANCE)
+    assert np.all(np.abs(command - previous) <= robot.qdd_max * controller.dt + TOLERANCE)
+
+
+def run(controller: Controller, q: np.ndarray, reference, obstacles, seconds: float,
+        reference_at=None) -> dict:
+    """Integrate the closed loop; return the tool positions, commands, q and diagnostics."""
+    q = np.array(q, dtype=float)
+    previous = controller.previous_command
+    history = {'tool': [], 'command': [], 'q': [], 'diagnostics': [], 'clearance': []}
+    for k in range(int(round(seconds / controller.dt))):
+        t = k * controller.dt
+        current = reference_at(t) if reference_at is not None else reference
+        output = controller.step(q, current, obstacles, t)
+        check_command(controller, output.command, previous)
+        previous = output.command
+        history['tool'].append(output.end_effector.position)
+        history['command'].append(output.command)
+        history['q'].append(q.copy())
+        history['diagnostics'].append(output.diagnostics)
+        history['clearance'].append(clearance(controller, q, obstacles))
+        q = q + output.command * controller.dt
+    history['final_q'] = q
+    history['final_tool'] = controller.robot.tool_position(q)
+    return {key: np.array(value) if key not in ('diagnostics',) else value
+            for key, value in history.items()}
+
+
+def clearance(controller: Controller, q: np.ndarray, obstacles) -> float:
+    """Smallest surface distance of tool0 and of the link capsules to the obstacles, m."""
+    if not obstacles:
+        return np.inf
+    kin = controller.robot.forward(q)
+    gaps = [ellipsoid_distance(kin.tool_position, o).distance for o in obstacles]
+    for i, radius in enumerate(kin.segment_radii):
+        gaps += [segment_distance(kin.segment_starts[i], kin.segment_ends[i], o).distance - radius
+                 for o in obstacles]
+    return float(min(gaps))
+
+
+def start_at(controller: Controller, point) -> np.ndarray:
+    return controller.robot.inverse_position(point, SEED)
+
+
+def test_tracks_a_still_target():
+    controller = Controller('collision_avoidance')
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    target = Target((0.5, 0.4, 0.2))
+    history = run(controller, q, target, [], 3.0)
+    assert np.linalg.norm(history['final_tool'] - target.position) < 1e-3
+    assert all(d['converged'] and not d['safe_exit'] for d in history['diagnostics'])
+
+
+def test_workspace_limit_stops_tracking_at_the_border():
+    """Fig. 3.4: a circle half outside the box is followed inside it and stops at its border."""
+    border = 0.65
+    config = {'name': 'workspace', 'levels': [
+        {'name': 'bounds', 'tasks': [
+            {'type': 'safety_bounds'},
+            {'type': 'workspace', 'p_min': [-2.0, -2.0, -2.0], 'p_max': [border, 2.0, 2.0]}]},
+        {'name': 'tracking', 'tasks': [{'type': 'reference'}]}]}
+    controller = Controller(stack=config)
+    centre, radius, period = np.array([0.6, 0.2, 0.3]), 0.15, 5.0
+    q = start_at(controller, centre + [-radius, 0.0, 0.0])
+
+    def circle(t: float) -> Target:
+        angle = np.pi + 2.0 * np.pi * t / period
+        offset = radius * np.array([np.cos(angle), np.sin(angle), 0.0])
+        velocity = radius * 2.0 * np.pi / period * np.array([-np.sin(angle), np.cos(angle), 0.0])
+        return Target(centre + offset, velocity)
+
+    history = run(controller, q, None, [], period, reference_at=circle)
+    tool = history['tool']
+    targets = np.array([circle(k * DT).position for k in range(len(tool))])
+    assert np.max(tool[:, 0]) <= border + 1e-3
+    outside = targets[:, 0] > border + 0.03
+    assert outside.sum() > 50
+    np.testing.assert_allclose(tool[outside, 0], border, atol=5e-3)
+    # The other directions are still tracked at the border, and everything well inside.
+    np.testing.assert_allclose(tool[outside, 1:], targets[outside, 1:], atol=0.02)
+    inside = targets[:, 0] < border - 0.05
+    inside[:50] = False  # the first half second accelerates from rest
+    assert np.max(np.linalg.norm(tool[inside] - targets[inside], axis=1)) < 0.02
+
+
+def test_target_inside_an_obstacle_leaves_the_end_effector_at_its_surface():
+    """Sec. 6.1: the goal is in a sphere; tool0 stops at the surface and keeps trying."""
+    controller = Controller('goal_attractor')
+    goal = np.array([-0.5, 0.5, 0.5])
+    sphere = Ellipsoid.sphere(goal, 0.15)
+    q = start_at(controller, (0.5, 0.5, -0.5))
+    history = run(controller, q, Goal(goal), [sphere], 10.0)
+    assert history['clearance'].min() > -1e-3
+    surface_gap = np.linalg.norm(history['final_tool'] - goal) - 0.15
+    # The wrist 3 capsule (0.047 m) ends at tool0; with the 0.02 m safety distance tool0 stays
+    # 0.067 m from the surface.
+    assert surface_gap == pytest.approx(0.067, abs=0.005)
+    last = history['diagnostics'][-1]
+    assert last['slack_attractor'] > 0.01
+    assert last['active_collision_avoidance'] >= 1
+    assert np.max(np.abs(history['command'][-50:])) < 1e-2
+
+
+def _planar(name: str, height: float) -> dict:
+    """Return a preset with tool0 confined to the plane z = height (the workspace task, Eq. 3.9)."""
+    config = copy.deepcopy(preset(name))
+    config['levels'][0]['tasks'].append(
+        {'type': 'workspace', 'p_min': [-2.0, -2.0, height - 0.005],
+         'p_max': [2.0, 2.0, height + 0.005]})
+    return config
+
+
+CONCAVE_START = np.array([0.8, -0.3, 0.2])
+CONCAVE_GOAL = np.array([0.8, 0.5, 0.2])
+CONCAVE_SPHERES = [Ellipsoid.sphere((0.9, 0.1, 0.2), 0.15, name='outer'),
+                   Ellipsoid.sphere((0.7, 0.1, 0.2), 0.15, name='inner')]
+
+
+@pytest.mark.parametrize('stack, escapes', [('goal_attractor', False), ('table_4_4', True)])
+def test_concave_trap(stack, escapes):
+    """Fig. 3.13 and Fig. 4.27: two overlapping spheres between start and goal.
+
+    The thesis's trap is planar. In 3D the notch of two spheres is a saddle (tool0 can slide
+    along the groove where they meet), so both stacks confine tool0 to the plane of the start,
+    goal and centres with a workspace task in their first level, as in the 2D figures.
+    """
+    controller = Controller(stack=_planar(stack, CONCAVE_START[2]))
+    q = start_at(controller, CONCAVE_START)
+    history = run(controller, q, Goal(CONCAVE_GOAL), CONCAVE_SPHERES, 12.0)
+    assert history['clearance'].min() > -1e-3
+    remaining = np.linalg.norm(history['final_tool'] - CONCAVE_GOAL)
+    streamed = any('stream' in d['active_fields'] for d in history['diagnostics'])
+    if escapes:
+        assert remaining < 0.01
+        assert streamed
+    else:
+        assert remaining > 0.5
+        # Stuck: the last two seconds do not move tool0.
+        assert np.ptp(history['tool'][-200:], axis=0).max() < 1e-3
+        assert not streamed
+
+
+def test_start_inside_an_obstacle_moves_out():
+    controller = Controller('table_4_4')
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    sphere = Ellipsoid.sphere((0.62, 0.2, 0.3), 0.1)
+    assert clearance(controller, q, [sphere]) < -0.05
+    history = run(controller, q, Target((0.6, 0.2, 0.3)), [sphere], 4.0)
+    assert ellipsoid_distance(history['final_tool'], sphere).distance > 0.0
+    assert history['clearance'][-1] > history['clearance'][0] + 0.05
+
+
+def test_joint_outside_its_limits_comes_back():
+    controller = Controller('table_4_4')
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    q[2] = np.pi + 0.1  # the elbow is limited to +-pi
+    history = run(controller, q, Target(controller.robot.tool_position(q)), [], 3.0)
+    elbow = history['q'][:, 2]
+    back = int(np.argmax(elbow <= np.pi))
+    assert 0 < back < 100
+    assert np.all(np.diff(elbow[:back]) < 0.0)
+    assert np.all(elbow[back:] <= np.pi + 1e-9)
+
+
+@pytest.mark.parametrize('policy', ['zero', 'predict', 'hold'])
+def test_safe_exits(policy):
+    """Algorithm 3 with one active-search iteration: the safe exit is taken, bounded."""
+    controller = Controller('collision_avoidance', max_iterations=1, safe_exit=policy)
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    sphere = Ellipsoid.sphere((0.6, 0.42, 0.3), 0.1)
+    commands = [np.zeros(6), np.zeros(6)]
+    used = 0
+    for k in range(150):
+        output = controller.step(q, Target((0.6, 0.6, 0.3)), [sphere], k * DT)
+        check_command(controller, output.command, commands[-1])
+        if output.diagnostics['safe_exit']:
+            assert output.diagnostics['safe_exit'] == policy
+            previous, before = commands[-1], commands[-2]
+            step = controller.robot.qdd_max * DT
+            if policy == 'hold':
+                expected = previous
+            elif policy == 'predict':
+                expected = previous + np.clip(previous - before, -step, step)
+            else:
+                expected = previous - np.clip(previous, -step, step)
+            if not output.diagnostics['clamped']:
+                np.testing.assert_allclose(output.command, expected, atol=1e-12)
+            used += int(np.linalg.norm(previous) > 0.0)
+        commands.append(output.command)
+        q = q + output.command * DT
+    assert used > 0
+    assert output.diagnostics['safe_exit_count'] >= used
+
+
+def test_stop_command_decelerates_within_the_acceleration_bound():
+    controller = Controller('collision_avoidance')
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    history = run(controller, q, Target((0.2, 0.6, 0.5)), [], 0.5)
+    previous = history['command'][-1]
+    assert np.linalg.norm(previous) > 0.1
+    ticks = int(np.ceil(np.max(np.abs(previous) / (controller.robot.qdd_max * DT)))) + 1
+    for _ in range(ticks):
+        command = controller.stop_command()
+        check_command(controller, command, previous)
+        assert np.all(np.abs(command) <= np.abs(previous) + TOLERANCE)
+        previous = command
+    np.testing.assert_array_equal(previous, np.zeros(6))
+
+
+def test_last_resort_scaling_keeps_the_direction_and_is_counted():
+    """Without a bounds level the solution breaks Eqs. 3.6-3.7: the guard scales it down."""
+    config = {'name': 'tracking_only', 'levels': [
+        {'name': 'tracking', 'tasks': [{'type': 'reference', 'tracking_gain': 50.0}]}]}
+    controller = Controller(stack=config)
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    output = controller.step(q, Target((0.0, 0.8, 0.6)), [], 0.0)
+    assert output.diagnostics['clamped'] and output.diagnostics['clamp_count'] == 1
+    assert 0.0 < output.diagnostics['scale'] < 1.0
+    check_command(controller, output.command, np.zeros(6))
+    unclamped = controller.solver.solve([
+        level.level for level in controller.stack.build(_state(controller, q))]).x
+    np.testing.assert_allclose(output.command, output.diagnostics['scale'] * unclamped,
+                               rtol=1e-6, atol=1e-9)
+
+
+def _state(controller: Controller, q: np.ndarray):
+    from hqp_controller.stack import TickState
+
+    return TickState(controller.robot, controller.robot.forward(q), np.zeros(6),
+                     Target((0.0, 0.8, 0.6)), [], 0.0, DT, controller.config.kappa)
+
+
+def test_end_effector_pose_and_plain_diagnostics():
+    controller = Controller('table_4_4')
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    output = controller.step(q, Goal((0.5, 0.3, 0.3)),
+                             [Ellipsoid.sphere((0.6, 0.35, 0.3), 0.1)], 0.0)
+    np.testing.assert_allclose(output.end_effector.position, (0.6, 0.2, 0.3), atol=1e-6)
+    assert np.linalg.norm(output.end_effector.orientation) == pytest.approx(1.0)
+    for key in ('solve_time_us', 'tick_time_us', 'iterations', 'converged', 'safe_exit',
+                'clamped', 'active_fields', 'active_collision_avoidance', 'rows_tracking'):
+        assert key in output.diagnostics
+    assert all(isinstance(v, (bool, int, float, str)) for v in output.diagnostics.values())
+
+
+def test_bad_input_raises():
+    controller = Controller('table_4_4')
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    with pytest.raises(ValueError):
+        controller.step(q[:5], Goal((0.5, 0.3, 0.3)))
+    with pytest.raises(ValueError):
+        controller.step(np.full(6, np.nan), Goal((0.5, 0.3, 0.3)))
+    with pytest.raises(ValueError):
+        controller.step(q, (0.5, 0.3, 0.3))
+    with pytest.raises(ValueError):
+        controller.step(q, Goal((0.5, 0.3, 0.3)), [(0.0, 0.0, 0.0)])
+    with pytest.raises(ValueError):
+        Controller({'stack': 'table_4_4', 'rat': 100.0})
+    with pytest.raises(ValueError):
+        ControllerConfig(safe_exit='panic')
+    with pytest.raises(ValueError):
+        Controller('no_such_stack')
+
+
+def test_invariants_over_random_ticks():
+    """10^4 ticks of random states, references, obstacles and stacks (fixed seed)."""
+    rng = np.random.default_rng(2026)
+    stacks = ['table_4_4', 'table_4_3', 'collision_avoidance', 'goal_attractor']
+    controllers = {(name, policy, iterations): Controller(name, safe_exit=policy,
+                                                          max_iterations=iterations)
+                   for name in stacks for policy in ('zero', 'predict', 'hold')
+                   for iterations in (1, 100)}
+    keys = list(controllers)
+    ticks = 0
+    while ticks < 10_000:
+        controller = controllers[keys[rng.integers(len(keys))]]
+        robot = controller.robot
+        q = rng.uniform(robot.q_min - 0.3, robot.q_max + 0.3)
+        tool = robot.tool_position(q)
+        controller.reset(q, rng.uniform(-robot.qd_max, robot.qd_max))
+        obstacles = []
+        for _ in range(rng.integers(0, 4)):
+            center = tool + rng.normal(scale=0.25, size=3)
+            if rng.random() < 0.5:
+                obstacles.append(Ellipsoid.sphere(center, rng.uniform(0.05, 0.3),
+                                                  velocity=rng.normal(scale=0.2, size=3)))
+            else:
+                rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+                obstacles.append(Ellipsoid(center, rng.uniform(0.05, 0.3, 3),
+                                           rotation * np.sign(np.linalg.det(rotation))))
+        goal = tool + rng.normal(scale=0.5, size=3)
+        reference = (Goal(goal) if rng.random() < 0.5
+                     else Target(goal, rng.normal(scale=0.3, size=3)))
+        previous = controller.previous_command
+        for k in range(50):
+            output = controller.step(q, reference, obstacles, k * DT)
+            check_command(controller, output.command, previous)
+            previous = output.command
+            q = q + output.command * DT
+            ticks += 1

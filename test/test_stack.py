@@ -1,0 +1,119 @@
+"""Stacks built from configuration: presets, validation, levels per tick, fields as equalities."""
+
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import UR10Model
+from hqp_controller.stack import presets, Stack, TickState
+from hqp_controller.targets import Goal, Target
+import numpy as np
+import pytest
+
+Q = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
+
+
+@pytest.fixture(scope='module')
+def robot() -> UR10Model:
+    return UR10Model()
+
+
+def tick(robot: UR10Model, target=None, obstacles=(), q: np.ndarray = Q) -> TickState:
+    return TickState(robot, robot.forward(q), np.zeros(6), target, list(obstacles), 0.0, 0.01,
+                     0.2)
+
+
+def test_presets_exist_and_load():
+    assert {'table_4_3', 'table_4_4', 'collision_avoidance', 'goal_attractor'} <= set(presets())
+    names = [level.name for level in Stack.load('table_4_4').levels]
+    assert names == ['safety_bounds', 'collision_avoidance', 'obstacle_avoidance', 'tracking']
+    for preset in presets():
+        assert Stack.load(preset).levels[0].name == 'safety_bounds'
+
+
+def test_table_4_4_levels_have_the_table_dimensions(robot):
+    """Table 4.4: n_dof bounds, n_links n_obstacles avoidance rows, 3 stream rows, 3 tracking."""
+    stack = Stack.load('table_4_4')
+    tool = robot.tool_position(Q)
+    obstacles = [Ellipsoid.sphere(tool + [0.5, 0.0, 0.0], 0.1),
+                 Ellipsoid.sphere(tool + [0.5, 0.2, 0.0], 0.1)]
+    levels = [out.level for out in stack.build(tick(robot, Target(tool), obstacles))]
+    segments = len(robot.segments) + 1  # the link segments and tool0
+    assert [level.m for level in levels] == [6, segments * len(obstacles), 3, 3]
+    bounds = levels[0]
+    assert np.all(bounds.lower <= bounds.upper)
+    # Far obstacles and an inactive stream constrain nothing.
+    assert np.all(levels[1].lower == -np.inf)
+    assert np.all(levels[2].lower == -np.inf) and np.all(levels[2].upper == np.inf)
+    np.testing.assert_array_equal(levels[3].lower, levels[3].upper)
+
+
+def test_stream_becomes_an_equality_near_an_obstacle(robot):
+    stack = Stack.load('table_4_4')
+    tool = robot.tool_position(Q)
+    goal = Goal(tool + [0.6, 0.0, 0.0])
+    obstacle = Ellipsoid.sphere(tool + [0.2, 0.01, 0.0], 0.15, name='ball')
+    outputs = stack.build(tick(robot, goal, [obstacle]))
+    stream = outputs[2]
+    assert stream.active_fields == ['stream']
+    np.testing.assert_array_equal(stream.level.lower, stream.level.upper)
+    # The stream's velocity is tangent to the circle about the obstacle (Eq. 4.24).
+    desired = stream.level.lower
+    radial = tool - obstacle.center
+    assert abs(desired @ radial) < 1e-9 * np.linalg.norm(radial) + 1e-12
+    assert np.linalg.norm(desired) > 0.0
+
+
+def test_tracking_and_attractor_rows_follow_the_reference_type(robot):
+    stack = Stack.load('table_4_4')
+    tool = robot.tool_position(Q)
+    target = Target(tool + [0.1, 0.0, 0.0], velocity=[0.0, 0.2, 0.0])
+    tracking = stack.build(tick(robot, target))[3].level
+    np.testing.assert_allclose(tracking.lower, [0.5 * 10.0 * 0.1, 0.2, 0.0], atol=1e-12)
+    attractor = stack.build(tick(robot, Goal(tool + [0.1, 0.0, 0.0])))[3].level
+    np.testing.assert_allclose(attractor.lower, [0.1, 0.0, 0.0], atol=1e-12)
+    assert stack.build(tick(robot, None))[3].level.m == 0
+
+
+def test_field_kinds_of_table_4_3(robot):
+    tool = robot.tool_position(Q)
+    obstacle = Ellipsoid.sphere(tool + [0.12, 0.0, 0.0], 0.1)
+    goal = Goal(tool + [0.5, 0.0, 0.0])
+    kinds = {
+        'repulsive': {'gain': 0.01, 'influence': 0.1},
+        'vortex': {'speed': 0.2, 'influence': 0.15},
+        'dynamic': {'gain': 0.05},
+        'log_barrier': {'gain': 0.1, 'd_max': 0.5},
+    }
+    for kind, params in kinds.items():
+        config = {'levels': [{'name': 'field', 'tasks': [{'type': 'field', 'kind': kind,
+                                                          **params}]}]}
+        level = Stack.from_config(config).build(tick(robot, goal, [obstacle]))[0].level
+        assert level.m == 3
+        assert np.all(np.isfinite(level.A))
+
+
+def test_overrides_replace_preset_parameters(robot):
+    stack = Stack.load('collision_avoidance', {'reference': {'tracking_gain': 2.0}})
+    tool = robot.tool_position(Q)
+    level = stack.build(tick(robot, Target(tool + [1.0, 0.0, 0.0])))[2].level
+    np.testing.assert_allclose(level.lower, [1.0, 0.0, 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize('config', [
+    {},
+    {'levels': []},
+    {'levels': [{'name': 'a', 'tasks': [{'type': 'no_such_task'}]}]},
+    {'levels': [{'name': 'a', 'tasks': [{'type': 'safety_bounds', 'kapa': 0.1}]}]},
+    {'levels': [{'name': 'a', 'tasks': [{'type': 'field', 'kind': 'whirlpool'}]}]},
+    {'levels': [{'name': 'a', 'tasks': [{'type': 'field', 'kind': 'vortex', 'sped': 1.0}]}]},
+    {'levels': [{'name': 'a', 'tasks': [{'type': 'reference', 'mode': 'sideways'}]}]},
+    {'levels': [{'name': 'a', 'tasks': [{'type': 'workspace'}]}]},
+    {'levels': [{'name': 'a', 'tasks': [{'type': 'posture'}]},
+                {'name': 'a', 'tasks': [{'type': 'posture'}]}]},
+])
+def test_bad_configuration_raises(config):
+    with pytest.raises(ValueError):
+        Stack.from_config(config)
+
+
+def test_unknown_preset_raises():
+    with pytest.raises(ValueError, match='presets'):
+        Stack.load('table_9_9')
