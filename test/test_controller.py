@@ -133,7 +133,7 @@ def test_target_inside_an_obstacle_leaves_the_end_effector_at_its_surface():
 
 
 def _planar(name: str, height: float) -> dict:
-    """Return a preset with tool0 confined to the plane z = height (the workspace task, Eq. 3.9)."""
+    """Return a preset with tool0 held in the plane z = height (workspace task, Eq. 3.9)."""
     config = copy.deepcopy(preset(name))
     config['levels'][0]['tasks'].append(
         {'type': 'workspace', 'p_min': [-2.0, -2.0, height - 0.005],
