@@ -6,8 +6,9 @@ publishers offer (so transient-local ``/robot_description`` is received even whe
 before the recorder started, and best-effort publishers are heard), and stores the serialized
 messages untouched. Inside a process that runs the graph itself, ``wait_for_publishers: false``
 subscribes to the graph's topics at once instead (with the QoS the graph documents), so nothing
-published after the start is missed; the channel is then created at its first message. Log time is the receive time on the node clock (sim time with
-``use_sim_time``); publish time is the publisher's source timestamp (wall clock), which is what
+published after the start is missed; the channel is then created at its first message.
+
+Log time is the receive time on the node clock (sim time with ``use_sim_time``); publish time is the publisher's source timestamp (wall clock), which is what
 lets the report compute the real-time factor. Each ``/joint_states`` message also yields a
 ``/tf`` message (:mod:`hqp_dmp.tf_from_joints`) at the same times, so Foxglove can move the
 robot of ``/robot_description``.
