@@ -405,8 +405,7 @@ class AdaptiveStream:
                 continue
             weights = self._member_weights([where[i].distance for i in members])
             for i, weight in zip(members, weights):
-                frame = frame_from_normal(p_e, anchors[i], normal, fallback_x=p_g - anchors[i])
-                velocity = stream_velocity(p_e, anchors[i], frame, self.config.gain)
+                frame, velocity = self._member_stream(p_e, anchors[i], normal, p_g)
                 total += weight * _cap(velocity, 1e3 * self.config.max_speed)
                 names.append(keys[i])
                 frames.append(frame)
@@ -431,6 +430,27 @@ class AdaptiveStream:
         weights = [math.exp((nearest - eta) / scale) for eta in distances]
         total = sum(weights)
         return [weight / total for weight in weights]
+
+    def _member_stream(self, p_e: np.ndarray, p_ob: np.ndarray, normal: np.ndarray,
+                       p_g: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        """Frame and Eq. 4.24 velocity of one member's vortex for the cluster normal.
+
+        With z_str = normal made orthogonal to x_str, y_str = z_str × x_str is the unit vector
+        along normal × x_str, and for p_e|str = (-d, 0, 0) Eq. 4.24 is (K_s / d) y_str: the
+        same as :func:`frame_from_normal` and :func:`stream_velocity`, without their overhead.
+        """
+        offset = p_ob - p_e
+        d = norm(offset)
+        if d > _TINY:
+            x = offset / d
+            y = cross(normal, x)
+            y_norm = norm(y)
+            if y_norm > 1e-9:
+                y = y / y_norm
+                frame = np.array([x, y, cross(x, y)]).T
+                return frame, (self.config.gain / d) * y
+        frame = frame_from_normal(p_e, p_ob, normal, fallback_x=p_g - p_ob)
+        return frame, stream_velocity(p_e, p_ob, frame, self.config.gain)
 
     def _anchor(self, obstacle: Ellipsoid, where: EllipsoidDistance) -> np.ndarray:
         if self.config.anchor == 'surface':
