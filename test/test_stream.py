@@ -93,6 +93,21 @@ def test_no_nan_at_singularities(p_e, p_g):
             assert_rotation(member_frame)
 
 
+@settings(max_examples=100, deadline=None)
+@given(points)
+def test_update_of_one_sphere_is_the_eq_4_24_vortex(direction):
+    assume(np.linalg.norm(direction) > 1e-2)
+    goal = np.array([1.0, 0.2, -0.1])
+    p = 0.25 * direction / np.linalg.norm(direction)
+    assume(angle_at_obstacle(p, ORIGIN, goal) >= math.pi / 4.0)
+    out = AdaptiveStream(StreamConfig(gain=0.02, danger_distance=0.1)).update(p, goal, [BALL])
+    assert out.active
+    (frame,) = out.frames
+    assert_rotation(frame)
+    np.testing.assert_allclose(out.velocity, stream_velocity(p, ORIGIN, frame, 0.02), atol=1e-12)
+    np.testing.assert_allclose(frame, stream_frame(p, ORIGIN, goal), atol=1e-9)
+
+
 def test_aligned_points_keep_the_previous_plane():
     previous = np.array([0.0, 0.6, 0.8])
     frame = stream_frame((-1.0, 0.0, 0.0), ORIGIN, (1.0, 0.0, 0.0), previous_normal=previous)
