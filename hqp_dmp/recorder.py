@@ -10,8 +10,9 @@ published after the start is missed; the channel is then created at its first me
 
 Log time is the receive time on the node clock (sim time with ``use_sim_time``); publish time
 is the publisher's source timestamp (wall clock), which is what lets the report compute the
-real-time factor. Each ``/joint_states`` message also yields a ``/tf`` message (:mod:`hqp_dmp.tf_from_joints`) at the same times, so Foxglove can move the
-robot of ``/robot_description``.
+real-time factor. Each ``/joint_states`` message also yields a ``/tf`` message
+(:mod:`hqp_dmp.tf_from_joints`) at the same times, so Foxglove can move the robot of
+``/robot_description``.
 
 Closing (``close()``, ``destroy_node()``, SIGINT or SIGTERM in ``main``) writes the summary and
 a metadata record ``hqp_dmp`` with the wall and log time spans (``wall_start_ns``,
