@@ -36,6 +36,7 @@ import math
 
 from dmp_generator.basis import GaussianBasis
 import numpy as np
+from scipy.special import erf
 
 FORMULATIONS = ('schaal', 'goal_separated', 'modified', 'prada')
 EQUATIONS = {'schaal': '5.1', 'goal_separated': '5.5', 'modified': '5.7', 'prada': '5.9'}
@@ -235,31 +236,35 @@ def shape_scale(parameters: DmpParameters, goal: np.ndarray, start: np.ndarray) 
     return np.ones(np.shape(goal))
 
 
-def input_terms(parameters: DmpParameters, phase: float, goal: np.ndarray,
+def input_terms(parameters: DmpParameters, phase: np.ndarray, goal: np.ndarray,
                 start: np.ndarray) -> tuple:
-    """Split the input u of the module docstring into u = a + gain c shape, at one phase.
+    """Split the input u of the module docstring into u = a + gain c shape, at P phases.
 
     ``shape`` is sum(w Phi) / sum(Phi) per degree of freedom and c is ``shape_scale``;
-    ``Dmp.step`` inlines the same expressions for speed.
+    ``Dmp.step`` inlines the same expressions for one phase, for speed.
 
     Args:
         parameters: formulation and gains.
-        phase: phase x.
+        phase: (P,) phases x.
         goal: (D,) g, m.
         start: (D,) y0, m.
 
     Returns:
-        (stiffness K_e, a (D,), gain): the shape's phase gain is x for Eq. 5.1 / 5.5,
-        K x for Eq. 5.7 and 1 - w_g for Eq. 5.9.
+        (stiffness K_e (P,), a (P, D), gain (P,)): the shape's phase gain is x for Eq. 5.1 /
+        5.5, K x for Eq. 5.7 and 1 - w_g for Eq. 5.9.
     """
-    stiffness = parameters.stiffness
+    x = np.asarray(phase, dtype=float).reshape(-1)
+    stiffness = np.full(x.shape, parameters.stiffness)
     if parameters.formulation == 'modified':
-        return stiffness, stiffness * (goal - (goal - start) * phase), stiffness * phase
+        a = parameters.stiffness * (goal - (goal - start) * x[:, None])
+        return stiffness, a, parameters.stiffness * x
     if parameters.formulation == 'prada':
-        w_g = goal_weight(phase, parameters.alpha_x, parameters.prada_mu, parameters.prada_sigma)
-        return (1.0 - w_g) + w_g * stiffness, (1.0 - w_g) * start + w_g * stiffness * goal, \
-            1.0 - w_g
-    return stiffness, stiffness * goal, phase
+        elapsed = -np.log(x) / parameters.alpha_x
+        w_g = 0.5 * (1.0 + erf((elapsed - parameters.prada_mu)
+                               / (parameters.prada_sigma * math.sqrt(2.0))))
+        a = (1.0 - w_g)[:, None] * start + (w_g * parameters.stiffness)[:, None] * goal
+        return (1.0 - w_g) + w_g * parameters.stiffness, a, 1.0 - w_g
+    return stiffness, np.tile(parameters.stiffness * goal, (x.size, 1)), x
 
 
 class Dmp:

@@ -264,6 +264,13 @@ class Generator:
         self._goal = goal
         self._finished = False
 
+    def reset(self) -> None:
+        """Drop the motion (no goal, not active); the learned DMP and the obstacles stay."""
+        self._state = None
+        self._goal = None
+        self._last_time = None
+        self._finished = False
+
     def set_obstacles(self, obstacles: list) -> None:
         """Replace the obstacles the coupling term avoids.
 

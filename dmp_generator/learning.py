@@ -93,10 +93,8 @@ def _forcing_problem(demo: Demonstration, parameters: DmpParameters) -> tuple:
     features = GaussianBasis(parameters.n_basis, parameters.alpha_x).normalised(phase)
     # tau v' + D v with v = tau y': what the spring-damper and the input must balance.
     target = tau * tau * accelerations + parameters.damping * tau * velocities
-    gains = np.empty(phase.size)
-    for k, x in enumerate(phase):
-        stiffness, a, gains[k] = input_terms(parameters, float(x), g, y0)
-        target[k] += stiffness * y[k] - a
+    stiffness, a, gains = input_terms(parameters, phase, g, y0)
+    target += stiffness[:, None] * y - a
     return features * gains[:, None], target
 
 
@@ -117,12 +115,8 @@ def _trajectory_problem(demo: Demonstration, parameters: DmpParameters,
     steps = np.diff(times)
     mid_phase = np.exp(-parameters.alpha_x * (times[:-1] + 0.5 * steps) / tau)
     features = GaussianBasis(parameters.n_basis, parameters.alpha_x).normalised(mid_phase)
-    stiffness = np.empty(steps.size)
-    drives = np.empty((steps.size, y0.size))
-    gains = np.empty(steps.size)
-    for j, x in enumerate(mid_phase):
-        stiffness[j], a, gains[j] = input_terms(parameters, float(x), g, y0)
-        drives[j] = a - stiffness[j] * y0
+    stiffness, a, gains = input_terms(parameters, mid_phase, g, y0)
+    drives = a - stiffness[:, None] * y0
     inputs = np.hstack((drives, features * gains[:, None]))
     response = _zero_state_positions(inputs, steps, stiffness, tau, parameters.damping)
     free, sensitivity = response[:, :y0.size], response[:, y0.size:]

@@ -1,4 +1,4 @@
-"""Obstacle coupling terms: Hoffmann's steering angle (Eq. 5.19), Park's dynamic potential (4.14)."""
+"""Obstacle coupling terms: Hoffmann's steering (Eq. 5.19), Park's dynamic potential (4.14)."""
 
 import math
 
@@ -158,8 +158,8 @@ def test_several_obstacles_add_up():
     y, v = np.zeros(3), np.array([1.0, 0.0, 0.0])
     for kind in ('steering', 'dynamic_potential'):
         both = _evaluate(_coupling(kind, [first, second]), y, v)
-        apart = _evaluate(_coupling(kind, [first]), y, v) + _evaluate(_coupling(kind, [second]),
-                                                                     y, v)
+        apart = _evaluate(_coupling(kind, [first]), y, v) + \
+            _evaluate(_coupling(kind, [second]), y, v)
         np.testing.assert_allclose(both, apart)
 
 

@@ -4,7 +4,7 @@ import math
 
 from dmp_generator.basis import GaussianBasis
 from dmp_generator.demos import ellipsoid_arc, minimum_jerk
-from dmp_generator.dmp import Dmp, DmpParameters, DEFAULT_ALPHA_X, FORMULATIONS, \
+from dmp_generator.dmp import DEFAULT_ALPHA_X, Dmp, DmpParameters, FORMULATIONS, \
     shape_scale, spring_damper_transition
 from dmp_generator.learning import _trajectory_problem, learn
 from hypothesis import given, settings, strategies as st
@@ -23,7 +23,7 @@ def min_jerk():
 
 @pytest.fixture(scope='module')
 def table_5_1(min_jerk):
-    """The DMPs of Table 5.1, learned with the thesis's fit (Eq. 5.10 - 5.15)."""
+    """Learn the DMPs of Table 5.1 with the thesis's fit (Eq. 5.10 - 5.15)."""
     return {name: learn(min_jerk, DmpParameters(formulation=name))
             for name in ('schaal', 'modified')}
 
@@ -168,7 +168,7 @@ def test_trajectory_fit_models_the_integrated_rollout(name):
     targets = np.vstack((demo.positions[1:], np.tile(demo.end, (250, 1))))
     predicted = targets - residual + sensitivity @ (weights * scale)
     rollout = Dmp(parameters, weights, TAU).rollout(demo.start, demo.end, TAU, dt=0.02,
-                                                     duration=1.5 * TAU)
+                                                    duration=1.5 * TAU)
     np.testing.assert_allclose(predicted, rollout.positions[1:], atol=1e-9)
 
 
@@ -199,7 +199,7 @@ def test_arc_stays_at_its_goal_after_tau(arc, arc_dmp):
 
 
 def test_arc_goal_shift_along_an_axis_with_start_equal_to_end(arc, arc_dmp):
-    """y of the arc ends where it starts: 5.7 adapts to a shifted goal, 5.1 explodes."""
+    """Shift the goal along y, where the arc ends where it starts: 5.7 adapts, 5.1 explodes."""
     assert arc.end[1] == pytest.approx(arc.start[1])
     goal = arc.end + np.array([0.0, 0.3, 0.0])
     rollout = arc_dmp.rollout(arc.start, goal, TAU, duration=1.5 * TAU)
