@@ -8,20 +8,27 @@ velocity is tangent to the circle about p_ob and turns towards the goal's side.
 
 :class:`AdaptiveStream` adds what the thesis describes in words:
 
-- activation once the point is within ``danger_distance`` of an obstacle's surface (Figs. 4.16,
-  4.17) and release once the angle p_e p_ob p_g falls below ``release_angle`` = π/4 (Figs. 4.18,
-  4.19), or once the point has left ``release_distance``;
+- activation once the point is within ``danger_distance`` of an obstacle's surface while the
+  angle p_e p_ob p_g is at least ``release_angle`` = π/4 (Figs. 4.16, 4.17); the stream then
+  stays on, also outside the danger distance (Fig. 4.18), until that angle falls below π/4
+  (Fig. 4.19) or the point is farther than ``release_distance``;
 - the aligned-points singularity: when p_e, p_ob, p_g are (nearly) collinear, any plane containing
-  p_ob - p_e is valid; the previous plane normal, projected to stay orthogonal to x_str, is kept,
-  so the plane changes continuously;
+  p_ob - p_e is valid; the previous plane normal, projected to stay orthogonal to x_str, is kept
+  (and blended with Eq. 4.21's near alignment), so the plane changes continuously;
 - synchronisation of overlapping obstacles (Fig. 4.20): obstacles whose surfaces are closer than
-  ``merge_gap`` form one cluster with one plane normal, and the sense of rotation chosen when the
-  cluster activates is kept while it stays active. With a common normal z, the vortices about two
-  centres c_1, c_2 have identical components along c_2 - c_1 (since
-  (z × (p - c_1)) · u = (z × (p - c_2)) · u for u ∥ c_2 - c_1), so they never act against each
-  other across the cluster's concavity;
+  ``merge_gap`` form one cluster with one plane normal n, and the sense of rotation chosen when
+  the cluster activates is kept while it stays active. Member i's vortex is then along
+  n × (c_i - p_e); for u ∥ c_2 - c_1, n · ((c_1 - p_e) × u) = n · ((c_2 - p_e) × u), so the
+  vortices about c_1 and c_2 always agree in sign along the line of centres and never act
+  against each other across the concavity. They are blended with softmin weights of the surface
+  distances, so the nearest member leads and the stream follows the union's boundary;
 - the variant of §4.3.3: ``anchor='surface'`` uses the closest surface point instead of the
   centre, with the plane normal frozen at activation.
+
+In the thesis the stream is an equality level above the attractor (Table 4.4), so while it is
+active it sets the point's velocity. Summed with an attractor instead (ṗ = f_a + f_stream), the
+stream, which is purely tangential, must dominate the attractor near the obstacles (K_s / d a few
+times the attractor's speed), or the attractor's inward component drifts the point into them.
 """
 
 from dataclasses import dataclass
