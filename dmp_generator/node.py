@@ -192,11 +192,13 @@ def _make_generator(p: dict[str, Any]) -> Generator:
 def main(args: list[str] | None = None) -> None:
     """Run the DMP generator until SIGINT (``ros2 run hqp_dmp dmp_generator``)."""
     rclpy.init(args=args)
-    node = DmpNode()
+    node = None
     try:
+        node = DmpNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()

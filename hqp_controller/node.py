@@ -311,11 +311,13 @@ def _make_controller(p: dict[str, Any]) -> Controller:
 def main(args: list[str] | None = None) -> None:
     """Run the controller until SIGINT (``ros2 run hqp_dmp controller``)."""
     rclpy.init(args=args)
-    node = ControllerNode()
+    node = None
     try:
+        node = ControllerNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()

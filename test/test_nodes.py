@@ -276,12 +276,14 @@ def test_bad_start_parameters_are_refused_with_the_reason() -> None:
 
 
 def test_free_running_rates_in_sim_time(graph: Graph) -> None:
-    # Half real time: this machine is shared, and a graph spun by one thread that cannot keep
-    # up with the sim's wall timer merges /clock jumps (the controller's timer then skips a
-    # period, as any ROS timer does when its clock jumps by two periods).
-    sim = graph.sim(lockstep=False, publish_rate=125.0, real_time_factor=0.5)
+    # One thread spins the whole graph on a shared machine: when a tick is slow, a sim served
+    # first in the executor would publish the next /clock before the controller took the
+    # previous one, and the controller's timer would see one jump of two periods and skip one,
+    # as any ROS timer does. Served last and at half real time, the sim lets every /clock
+    # through, as it would from a process of its own.
     graph.controller(mode='attractor')
     user = graph.user()
+    sim = graph.sim(lockstep=False, publish_rate=125.0, real_time_factor=0.5)
     assert graph.spin_until(lambda: sim.sim_time >= 0.2, 20.0)
     user.send_goal(START + np.array([0.0, 0.1, 0.1]))
     assert graph.spin_until(lambda: user.now() >= 2.3, 30.0)
@@ -468,3 +470,33 @@ def test_hqp_dmp_run_records_and_prints_a_summary(tmp_path: Any, capsys: Any) ->
         channels = {c.topic for c in make_reader(stream).get_summary().channels.values()}
     assert {'/joint_states', COMMAND_TOPIC, '/dmp/target', '/goal', '/obstacles'} <= channels
     assert run_main([os.path.join(str(tmp_path), 'missing.yaml')]) == 2
+
+
+@pytest.mark.parametrize('executable', ['controller', 'dmp_generator', 'sim_bridge'])
+def test_console_script_starts_with_its_config_and_exits_cleanly_on_sigint(
+        executable: str) -> None:
+    import signal
+    import subprocess
+    import sys
+    from conftest import ROOT
+    script = os.path.join(os.path.dirname(sys.executable), executable)
+    config = os.path.join(ROOT, 'config', f'{executable}.yaml')
+    process = subprocess.Popen([script, '--ros-args', '--params-file', config],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        lines = []
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            line = process.stdout.readline()
+            lines.append(line)
+            if 'waiting for' in line or 'started' in line or not line:
+                break
+        assert any(executable.split('_')[0] in line for line in lines), lines
+        time.sleep(1.0)
+        assert process.poll() is None, 'the node exited by itself'
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=30.0) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()

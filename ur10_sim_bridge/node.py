@@ -223,11 +223,13 @@ class SimBridgeNode(Node):
 def main(args: list[str] | None = None) -> None:
     """Run the sim bridge until SIGINT (``ros2 run hqp_dmp sim_bridge``)."""
     rclpy.init(args=args)
-    node = SimBridgeNode()
+    node = None
     try:
+        node = SimBridgeNode()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
