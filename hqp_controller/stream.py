@@ -241,7 +241,8 @@ class StreamConfig:
         anchor: ``'center'`` (the obstacle centre, §4.3.2) or ``'surface'`` (the closest surface
             point, §4.3.3, for sensors that only see distances; the plane is then fixed).
         merge_gap: obstacles whose surfaces are closer than this form one synchronised cluster,
-            m. Overlap of ellipsoids is tested conservatively (the other's bounding sphere
+            m. A gap the controlled body cannot pass through traps it like an overlap, so set
+            this to about the body's diameter. Overlap of ellipsoids is tested conservatively (the other's bounding sphere
             against the exact ellipsoid), so near-touching ellipsoids may be merged too: that
             only synchronises them, which is harmless.
         max_speed: saturation of the total stream velocity, m/s.

@@ -108,6 +108,21 @@ def test_update_of_one_sphere_is_the_eq_4_24_vortex(direction):
     np.testing.assert_allclose(frame, stream_frame(p, ORIGIN, goal), atol=1e-9)
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(points, min_size=1, max_size=30), points, st.sampled_from(['center', 'surface']))
+def test_stream_is_finite_and_bounded_along_any_path(path, goal, anchor):
+    egg = Ellipsoid(center=(0.3, 0.2, 0.0), semi_axes=(0.3, 0.1, 0.15), name='egg')
+    config = StreamConfig(gain=0.05, danger_distance=0.3, anchor=anchor, max_speed=0.4)
+    stream = AdaptiveStream(config)
+    for p in path:
+        out = stream.update(p, goal, TWIN + [egg])
+        assert np.all(np.isfinite(out.velocity))
+        assert np.linalg.norm(out.velocity) <= config.max_speed * (1 + 1e-12)
+        assert out.active == bool(out.active_obstacles)
+        for frame in out.frames:
+            assert_rotation(frame)
+
+
 def test_aligned_points_keep_the_previous_plane():
     previous = np.array([0.0, 0.6, 0.8])
     frame = stream_frame((-1.0, 0.0, 0.0), ORIGIN, (1.0, 0.0, 0.0), previous_normal=previous)
