@@ -472,31 +472,36 @@ def test_hqp_dmp_run_records_and_prints_a_summary(tmp_path: Any, capsys: Any) ->
     assert run_main([os.path.join(str(tmp_path), 'missing.yaml')]) == 2
 
 
-@pytest.mark.parametrize('executable', ['controller', 'dmp_generator', 'sim_bridge'])
-def test_console_script_starts_with_its_config_and_exits_cleanly_on_sigint(
-        executable: str) -> None:
+def test_console_scripts_start_with_their_config_and_exit_cleanly_on_sigint() -> None:
     import signal
     import subprocess
     import sys
     from conftest import ROOT
-    script = os.path.join(os.path.dirname(sys.executable), executable)
-    config = os.path.join(ROOT, 'config', f'{executable}.yaml')
-    process = subprocess.Popen([script, '--ros-args', '--params-file', config],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    processes = {}
     try:
-        lines = []
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
-            line = process.stdout.readline()
-            lines.append(line)
-            if 'waiting for' in line or 'started' in line or not line:
-                break
-        assert any(executable.split('_')[0] in line for line in lines), lines
+        for executable in ('controller', 'dmp_generator', 'sim_bridge'):
+            script = os.path.join(os.path.dirname(sys.executable), executable)
+            config = os.path.join(ROOT, 'config', f'{executable}.yaml')
+            processes[executable] = subprocess.Popen(
+                [script, '--ros-args', '--params-file', config],
+                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        for executable, process in processes.items():
+            lines = []
+            deadline = time.monotonic() + 60.0
+            while time.monotonic() < deadline:
+                line = process.stdout.readline()
+                lines.append(line)
+                if 'waiting for' in line or 'started' in line or not line:
+                    break
+            assert any(f'[{executable}]' in line for line in lines), lines
         time.sleep(1.0)
-        assert process.poll() is None, 'the node exited by itself'
-        process.send_signal(signal.SIGINT)
-        assert process.wait(timeout=30.0) == 0
+        for executable, process in processes.items():
+            assert process.poll() is None, f'{executable} exited by itself'
+            process.send_signal(signal.SIGINT)
+        for executable, process in processes.items():
+            assert process.wait(timeout=30.0) == 0, executable
     finally:
-        if process.poll() is None:
-            process.kill()
-            process.wait()
+        for process in processes.values():
+            if process.poll() is None:
+                process.kill()
+                process.wait()
