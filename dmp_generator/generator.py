@@ -7,7 +7,9 @@ state carry on and the goal itself travels to the new one at no more than
 ``goal_velocity_limit``, so the target's velocity stays continuous. Obstacles enter as coupling
 terms (Eq. 5.18 / 5.20). Closed loop, the DMP restarts every step from the measured position,
 as the thesis does (§6.3.3); open loop it integrates its own state and uses the feedback only
-for phase stopping (Eq. 5.8).
+for phase stopping (Eq. 5.8). The phase-stopping error is the distance between the feedback and
+the previous target; closed loop that is one step of motion plus the controller's lag, so phase
+stopping is meant for the open-loop mode.
 """
 
 from dataclasses import dataclass, fields
@@ -240,7 +242,9 @@ class Generator:
         With no motion or a finished one, a new motion starts at ``start`` (the current
         end-effector) or, without it, at the last target, from the last target's velocity.
         Mid-motion ``start`` is ignored: the state and phase carry on and the goal moves to the
-        new one at ``goal_velocity_limit``.
+        new one at ``goal_velocity_limit``. The goal a finished motion has reached (within
+        ``goal_tolerance``) is not planned again: with y0 == g, Eq. 5.7 would replay the
+        learned shape as an excursion, which is not what a re-sent goal asks for.
 
         Args:
             goal: (3,) m.
@@ -254,6 +258,8 @@ class Generator:
             start = _point(start, 'start')
         if self._state is not None and not self._finished:
             self._goal = goal
+            return
+        if self._finished and math.dist(goal, self._goal) <= self.config.goal_tolerance:
             return
         if start is None:
             if self._state is None:

@@ -200,6 +200,29 @@ def test_new_goal_after_finishing_plans_from_the_given_start(arc):
     assert np.linalg.norm(positions[-1] - goal) < 1e-2
 
 
+def test_resending_a_reached_goal_keeps_still(arc):
+    generator = _arc_generator(tau=5.0)
+    generator.set_goal(arc.end, arc.start)
+    positions, _, _ = _run(generator, 800)
+    assert generator.finished
+    generator.set_goal(arc.end + 1e-3, positions[-1])
+    later, _, _ = _run(generator, 300, t0=8.0)
+    assert generator.finished
+    assert np.linalg.norm(later - arc.end, axis=1).max() < generator.config.goal_tolerance
+
+
+def test_demonstration_from_csv(tmp_path, arc):
+    path = tmp_path / 'demo.csv'
+    np.savetxt(path, np.column_stack((arc.times, arc.positions)), delimiter=',',
+               header='t,x,y,z', comments='')
+    generator = Generator(GeneratorConfig.from_dict({'demo': 'csv', 'demo_path': str(path)}))
+    np.testing.assert_allclose(generator.demonstration.positions, arc.positions)
+    generator.set_goal(arc.end, arc.start)
+    positions, _, _ = _run(generator, 1001)
+    error = np.linalg.norm(positions - arc.positions, axis=1)
+    assert np.sqrt(np.mean(error ** 2)) < 2e-3
+
+
 def test_closed_loop_restarts_from_the_feedback(arc):
     generator = _arc_generator(closed_loop=True)
     generator.set_goal(arc.end, arc.start)
