@@ -242,9 +242,9 @@ class StreamConfig:
             point, §4.3.3, for sensors that only see distances; the plane is then fixed).
         merge_gap: obstacles whose surfaces are closer than this form one synchronised cluster,
             m. A gap the controlled body cannot pass through traps it like an overlap, so set
-            this to about the body's diameter. Overlap of ellipsoids is tested conservatively (the other's bounding sphere
-            against the exact ellipsoid), so near-touching ellipsoids may be merged too: that
-            only synchronises them, which is harmless.
+            this to about the body's diameter. Overlap of ellipsoids is tested conservatively
+            (the other's bounding sphere against the exact ellipsoid), so near-touching
+            ellipsoids may be merged too: that only synchronises them, which is harmless.
         max_speed: saturation of the total stream velocity, m/s.
         singular_sine: see :func:`plane_normal`.
         blend_sine: while active, the plane normal of Eq. 4.21 is blended with the previous
