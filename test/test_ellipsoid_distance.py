@@ -61,7 +61,7 @@ def test_rotation_is_applied():
     assert ellipsoid_distance((1.5, 0.0, 0.0), turned).distance == pytest.approx(0.3)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 @given(st.integers(min_value=0, max_value=2 ** 31 - 1))
 def test_optimality_conditions_on_random_ellipsoids(seed):
     rng = np.random.default_rng(seed)

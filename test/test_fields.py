@@ -94,7 +94,7 @@ def test_dipole_family_shapes():
     np.testing.assert_allclose(attractive, 2.0 * float(p @ r) * r - p * float(r @ r))
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(points, points)
 def test_vortex_is_orthogonal_to_radial(r, direction):
     length = np.linalg.norm(direction)
@@ -222,7 +222,7 @@ def test_log_barrier_branches_and_bad_goal():
         fields.log_barrier_field(beyond, (0.1, 0.0, 0.0), [BALL], 0.01, 1.0)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=150, deadline=None, derandomize=True)
 @given(points, points)
 def test_every_field_is_finite_and_bounded_everywhere(p, v):
     goal = np.array([0.9, 0.1, 0.0])

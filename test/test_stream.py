@@ -36,7 +36,7 @@ def test_frame_hand_case_eq_4_21():
     np.testing.assert_allclose(flipped[:, 2], [0.0, 0.0, -1.0], atol=1e-15)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True)
 @given(points, points, points, st.booleans())
 def test_frame_is_orthonormal_and_contains_the_points(p_e, p_ob, p_g, aligned):
     if aligned:
@@ -61,7 +61,7 @@ def test_stream_force_eqs_4_23_4_24_hand_case():
     np.testing.assert_allclose(stream_velocity(p_e, ORIGIN, frame, gain), [0.0, 0.2, 0.0])
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(points, points, points)
 def test_stream_force_is_a_free_vortex(p_e, p_ob, p_g):
     distance = np.linalg.norm(p_e - p_ob)
@@ -93,7 +93,7 @@ def test_no_nan_at_singularities(p_e, p_g):
             assert_rotation(member_frame)
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=100, deadline=None, derandomize=True)
 @given(points)
 def test_update_of_one_sphere_is_the_eq_4_24_vortex(direction):
     assume(np.linalg.norm(direction) > 1e-2)
@@ -108,7 +108,7 @@ def test_update_of_one_sphere_is_the_eq_4_24_vortex(direction):
     np.testing.assert_allclose(frame, stream_frame(p, ORIGIN, goal), atol=1e-9)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(st.lists(points, min_size=1, max_size=30), points, st.sampled_from(['center', 'surface']))
 def test_stream_is_finite_and_bounded_along_any_path(path, goal, anchor):
     egg = Ellipsoid(center=(0.3, 0.2, 0.0), semi_axes=(0.3, 0.1, 0.15), name='egg')
