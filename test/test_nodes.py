@@ -309,7 +309,7 @@ def test_obstacle_on_the_path_no_contact_and_positive_clearance(graph: Graph) ->
     assert sum(user.contacts) == 0
     # The sphere was in the way and the arm went past it, so avoiding it was necessary.
     assert clearance.min() < 0.15
-    assert np.linalg.norm(_tool(sim) - goal) < 0.5 * np.linalg.norm(START - goal)
+    assert np.linalg.norm(_tool(sim) - goal) < 0.05, 'the arm did not get past the sphere'
 
 
 def test_shuffled_joint_states_give_the_same_commands(graph: Graph) -> None:
