@@ -215,8 +215,8 @@ class Controller:
             solution, converged, iterations = result.x, result.converged, result.iterations
             for level, active, slack in zip(levels, result.active, result.slack):
                 diagnostics[f'rows_{level.name}'] = int(level.m)
-                diagnostics[f'active_{level.name}'] = int(np.count_nonzero(active))
-                diagnostics[f'slack_{level.name}'] = float(np.linalg.norm(slack))
+                diagnostics[f'active_{level.name}'] = int(active.sum())
+                diagnostics[f'slack_{level.name}'] = float(np.sqrt(slack @ slack))
             fields_on = [name for output in outputs for name in output.active_fields]
             diagnostics['active_fields'] = ','.join(fields_on)
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as error:
@@ -272,9 +272,9 @@ class Controller:
         """
         lower, upper = self._bounds()
         command = np.where(np.isfinite(command), command, self._qd_previous)
-        tolerance = 1e-9
-        if np.all(command >= lower - tolerance) and np.all(command <= upper + tolerance):
-            return np.clip(command, lower, upper), 1.0
+        clipped = np.minimum(np.maximum(command, lower), upper)
+        if np.abs(clipped - command).max() <= 1e-9:
+            return clipped, 1.0
         change = command - self._qd_previous
         room = np.where(change > 0.0, upper - self._qd_previous, lower - self._qd_previous)
         with np.errstate(divide='ignore', invalid='ignore'):

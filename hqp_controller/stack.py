@@ -111,18 +111,10 @@ class SafetyBoundsTask(Task):
     def rows(self, state: TickState) -> tasks.Rows:
         """Intersect the enabled bounds, the acceleration ones hardest."""
         robot, p = state.robot, self.params
-        parts = []
-        if p['acceleration']:
-            parts.append(tasks.joint_acceleration_bounds(state.qd_previous, robot.qdd_max,
-                                                         state.dt))
-        if p['velocity']:
-            parts.append(tasks.joint_velocity_bounds(robot.qd_max))
-        if p['position']:
-            parts.append(tasks.joint_position_bounds(state.kinematics.q, robot.q_min,
-                                                     robot.q_max, self._kappa(state), state.dt))
-        if not parts:
-            raise ValueError('safety_bounds: enable position, velocity or acceleration')
-        rows = tasks.safety_bounds(parts)
+        rows = tasks.joint_bounds(state.kinematics.q, state.qd_previous, robot.q_min,
+                                  robot.q_max, robot.qd_max, robot.qdd_max, self._kappa(state),
+                                  state.dt, bool(p['position']), bool(p['velocity']),
+                                  bool(p['acceleration']))
         rows.name = self.name
         return rows
 

@@ -56,6 +56,8 @@ class Rows:
         parts = [p for p in parts if p is not None and p.size > 0]
         if not parts:
             return cls.empty(n, name)
+        if len(parts) == 1:
+            return cls(parts[0].A, parts[0].lower, parts[0].upper, name)
         return cls(np.vstack([p.A for p in parts]), np.concatenate([p.lower for p in parts]),
                    np.concatenate([p.upper for p in parts]), name)
 
@@ -131,6 +133,45 @@ def safety_bounds(parts: Sequence[Rows]) -> Rows:
         new_upper = np.clip(part.upper, lower, upper)
         lower, upper = new_lower, new_upper
     return Rows(np.eye(len(lower)), lower, upper, 'safety_bounds')
+
+
+def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
+                 qd_max: np.ndarray, qdd_max: np.ndarray, kappa: float, dt: float,
+                 position: bool = True, velocity: bool = True,
+                 acceleration: bool = True) -> Rows:
+    """Build the safety bounds level of Eqs. 3.5-3.7 in one pass (as ``safety_bounds`` does).
+
+    Acceleration bounds are the hardest, then velocity, then position, as in
+    ``safety_bounds([acceleration, velocity, position])``; this is its per-tick fast path.
+
+    Args:
+        q: (n,) joint positions, rad.
+        qd_previous: (n,) previous command, rad/s.
+        q_min: (n,) lower position limits, rad.
+        q_max: (n,) upper position limits, rad.
+        qd_max: (n,) speed limits, rad/s.
+        qdd_max: (n,) acceleration limits, rad/s^2.
+        kappa: gain of Eq. 3.5 in (0, 1].
+        dt: control period, s.
+        position: include Eq. 3.5.
+        velocity: include Eq. 3.6.
+        acceleration: include Eq. 3.7.
+    """
+    if not (position or velocity or acceleration):
+        raise ValueError('joint_bounds: enable position, velocity or acceleration')
+    dt = _positive(dt, 'dt')
+    lower, upper = np.full(len(q), -np.inf), np.full(len(q), np.inf)
+    if acceleration:
+        step = qdd_max * dt
+        lower, upper = qd_previous - step, qd_previous + step
+    if velocity:
+        lower, upper = (np.minimum(np.maximum(-qd_max, lower), upper),
+                        np.minimum(np.maximum(qd_max, lower), upper))
+    if position:
+        gain = _positive(kappa, 'kappa') / dt
+        lower, upper = (np.minimum(np.maximum(gain * (q_min - q), lower), upper),
+                        np.minimum(np.maximum(gain * (q_max - q), lower), upper))
+    return Rows(np.eye(len(q)), lower, upper, 'safety_bounds')
 
 
 def workspace_box(position: np.ndarray, jacobian: np.ndarray, p_min: np.ndarray,
@@ -326,12 +367,13 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     start_j, end_j = np.concatenate(start_j), np.concatenate(end_j)
     margins = np.concatenate(margins)
     blocks = []
-    spheres = [o for o in obstacles if o.is_sphere]
+    shapes = [o.is_sphere for o in obstacles]
+    spheres = [o for o, sphere in zip(obstacles, shapes) if sphere]
     if spheres:
         blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins, spheres, gain,
                                    activation))
-    for obstacle in obstacles:
-        if obstacle.is_sphere:
+    for obstacle, sphere in zip(obstacles, shapes):
+        if sphere:
             continue
         for i in range(len(starts)):
             blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i], obstacle,
@@ -347,23 +389,23 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
     radii = np.array([o.semi_axes[0] for o in spheres])
     velocities = np.array([o.velocity for o in spheres])
     d12 = ends - starts
-    length2 = np.einsum('sk,sk->s', d12, d12)
-    rel = centers[:, None, :] - starts[None]
-    safe_length2 = np.where(length2 > 1e-18, length2, 1.0)
-    t = np.clip(np.einsum('osk,sk->os', rel, d12) / safe_length2, 0.0, 1.0)
-    t[:, length2 <= 1e-18] = 0.0
-    offsets = starts[None] + t[..., None] * d12[None] - centers[:, None, :]
-    norms = np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
-    # At a sphere's centre every direction is a shortest way out; +z is as good as any.
-    degenerate = norms < 1e-12
-    normals = np.where(degenerate[..., None], np.array([0.0, 0.0, 1.0]),
-                       offsets / np.where(degenerate, 1.0, norms)[..., None])
+    length2 = (d12 * d12).sum(axis=1)
+    # A zero-length segment (tool0) has t = 0: its inverse length is taken as 0.
+    inverse = np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 1e-18)
+    t = np.clip((centers @ d12.T - (starts * d12).sum(axis=1)) * inverse, 0.0, 1.0)
+    offsets = starts + t[..., None] * d12 - centers[:, None, :]
+    norms = np.sqrt((offsets * offsets).sum(axis=2))
+    if norms.min() < 1e-12:
+        # At a sphere's centre every direction is a shortest way out; +z is as good as any.
+        offsets[norms < 1e-12] = (0.0, 0.0, 1e-12)
+        norms = np.maximum(norms, 1e-12)
+    normals = offsets / norms[..., None]
     distances = norms - radii[:, None]
-    rows = (np.einsum('osk,skj->osj', normals, start_j)
-            + t[..., None] * np.einsum('osk,skj->osj', normals, end_j - start_j))
-    lower = gain * (margins[None] - distances) + np.einsum('osk,ok->os', normals, velocities)
-    lower = np.where(distances - margins[None] > activation, -np.inf, lower)
-    count = rows.shape[0] * rows.shape[1]
+    jacobians = start_j + t[..., None, None] * (end_j - start_j)
+    rows = (normals[..., None, :] @ jacobians)[..., 0, :]
+    lower = gain * (margins - distances) + (normals * velocities[:, None, :]).sum(axis=2)
+    lower[distances - margins > activation] = -np.inf
+    count = t.size
     return Rows(rows.reshape(count, -1), lower.reshape(count), np.full(count, np.inf),
                 'collision_avoidance')
 

@@ -53,6 +53,32 @@ def test_safety_bounds_intersect_and_never_empty():
     np.testing.assert_allclose(rows.upper, 0.005)
 
 
+def test_joint_bounds_is_safety_bounds_in_one_pass():
+    rng = np.random.default_rng(5)
+    q_min, q_max = -np.ones(6), np.ones(6)
+    qd_max, qdd_max, dt = np.full(6, 2.0), np.full(6, 5.0), 0.01
+    for _ in range(50):
+        q = rng.uniform(-1.5, 1.5, 6)
+        previous = rng.uniform(-2.0, 2.0, 6)
+        for flags in [(True, True, True), (True, False, True), (False, True, False)]:
+            parts = []
+            if flags[2]:
+                parts.append(tasks.joint_acceleration_bounds(previous, qdd_max, dt))
+            if flags[1]:
+                parts.append(tasks.joint_velocity_bounds(qd_max))
+            if flags[0]:
+                parts.append(tasks.joint_position_bounds(q, q_min, q_max, 0.3, dt))
+            expected = tasks.safety_bounds(parts)
+            fast = tasks.joint_bounds(q, previous, q_min, q_max, qd_max, qdd_max, 0.3, dt,
+                                      *flags)
+            np.testing.assert_allclose(fast.lower, expected.lower)
+            np.testing.assert_allclose(fast.upper, expected.upper)
+            assert np.all(fast.lower <= fast.upper)
+    with pytest.raises(ValueError):
+        tasks.joint_bounds(q, previous, q_min, q_max, qd_max, qdd_max, 0.3, dt, False, False,
+                           False)
+
+
 def test_workspace_box_eq_3_9():
     rows = tasks.workspace_box(np.array([0.1, 0.0, 0.0]), J_XYZ, -np.ones(3), np.ones(3), 0.1,
                                0.01)

@@ -1,0 +1,214 @@
+"""Benchmark one ``Controller.step`` against a weighted differential-IK step of mink, same run.
+
+Run from the repository root:
+
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py [--ticks 3000] [--warmup 200]
+                                                          [--output bench/results/tick.md]
+
+Scene: the UR10, the Table 4.4 stack (bounds / collision avoidance of tool0 and the link
+segments / adaptive stream / tracking) and two overlapping spheres that a target moving at
+100 Hz passes through, so that avoidance rows and the stream switch on and off. The closed loop
+is integrated kinematically (q += qd dt).
+
+At every tick, at the same q and target, the reference a user would pick instead is timed right
+after ours: one mink step (``Configuration.update`` + ``solve_ik`` with DAQP) with a position
+``FrameTask`` on tool0, a ``PostureTask``, ``ConfigurationLimit``, ``VelocityLimit`` and mink's
+``CollisionAvoidanceLimit`` between the robot's collision meshes and the two spheres (the
+MuJoCo model of ``ur10_sim_bridge.model``). It has no strict priorities and no acceleration
+bound. The garbage collector is paused while timing; BLAS is pinned to one thread because
+OpenBLAS's thread start-up costs milliseconds on calls this small on a loaded machine.
+"""
+
+import argparse
+import datetime
+import gc
+import os
+import platform
+import sys
+import time
+from typing import Dict, List
+
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from hqp_controller.controller import Controller  # noqa: E402
+from hqp_controller.obstacles import Ellipsoid  # noqa: E402
+from hqp_controller.targets import Target  # noqa: E402
+import mink  # noqa: E402
+import numpy as np  # noqa: E402
+from ur10_sim_bridge.model import build_model, ModelIndex, PEDESTAL_HEIGHT  # noqa: E402
+
+SPHERES = [Ellipsoid.sphere((0.9, 0.1, 0.2), 0.15, name='outer'),
+           Ellipsoid.sphere((0.7, 0.1, 0.2), 0.15, name='inner')]
+START = np.array([0.8, -0.3, 0.3])
+SEED = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
+PERIOD = 8.0
+TARGETS = {'median_us': 250.0, 'p99_us': 1000.0, 'ratio': 2.5}
+
+
+def target_at(t: float) -> Target:
+    """Target sweeping y between -0.3 and 0.5 m through the spheres, period 8 s."""
+    phase = 2.0 * np.pi * t / PERIOD
+    position = START + np.array([0.0, 0.4 * (1.0 - np.cos(phase)), 0.0])
+    velocity = np.array([0.0, 0.4 * np.sin(phase) * 2.0 * np.pi / PERIOD, 0.0])
+    return Target(position, velocity)
+
+
+class MinkStep:
+    """One weighted differential-IK step of mink on the same robot and spheres."""
+
+    def __init__(self, qd_max: np.ndarray) -> None:
+        self.model = build_model()
+        index = ModelIndex.of(self.model)
+        self.configuration = mink.Configuration(self.model)
+        for geom, mocap, sphere in zip(index.obstacle_geoms, index.obstacle_mocap, SPHERES):
+            self.model.geom_size[geom] = sphere.semi_axes
+            self.configuration.data.mocap_pos[mocap] = sphere.center + [0.0, 0.0, PEDESTAL_HEIGHT]
+        self.task = mink.FrameTask('tool0', 'site', position_cost=1.0, orientation_cost=0.0)
+        self.posture = mink.PostureTask(self.model, cost=1e-3)
+        names = [self.model.joint(j).name for j in range(self.model.njnt)]
+        pairs = [(index.robot_geoms.tolist(), index.obstacle_geoms[:len(SPHERES)].tolist())]
+        self.limits = [
+            mink.ConfigurationLimit(self.model),
+            mink.VelocityLimit(self.model, dict(zip(names, qd_max))),
+            mink.CollisionAvoidanceLimit(self.model, pairs, minimum_distance_from_collisions=0.02,
+                                         collision_detection_distance=0.15),
+        ]
+
+    def set_posture(self, q: np.ndarray) -> None:
+        """Use ``q`` (6,) rad as the posture task's target."""
+        self.configuration.update(q)
+        self.posture.set_target_from_configuration(self.configuration)
+
+    def step(self, q: np.ndarray, target: Target, dt: float) -> np.ndarray:
+        """Return mink's joint velocities (6,) rad/s towards ``target`` from ``q``."""
+        self.configuration.update(q)
+        self.task.set_target(mink.SE3.from_translation(
+            target.position + np.array([0.0, 0.0, PEDESTAL_HEIGHT])))
+        return mink.solve_ik(self.configuration, [self.task, self.posture], dt, 'daqp',
+                             limits=self.limits)
+
+
+def _stats(samples: List[float]) -> Dict[str, float]:
+    values = np.asarray(samples, dtype=float)
+    return {'median': float(np.median(values)), 'p99': float(np.percentile(values, 99)),
+            'mean': float(np.mean(values))}
+
+
+def run(ticks: int, warmup: int) -> Dict[str, object]:
+    """Run the closed loop and time both steps at every tick after ``warmup``."""
+    controller = Controller('table_4_4')
+    dt = controller.dt
+    q = controller.robot.inverse_position(START, SEED)
+    baseline = MinkStep(controller.robot.qd_max)
+    baseline.set_posture(q)
+    ours, solver, theirs, ratios = [], [], [], []
+    active_ticks, iterations, safe_exits, clamps = 0, [], 0, 0
+    gc.disable()
+    try:
+        for k in range(warmup + ticks):
+            t = k * dt
+            target = target_at(t)
+            started = time.perf_counter_ns()
+            output = controller.step(q, target, SPHERES, t)
+            middle = time.perf_counter_ns()
+            baseline.step(q, target, dt)
+            ended = time.perf_counter_ns()
+            if k >= warmup:
+                ours.append((middle - started) / 1e3)
+                theirs.append((ended - middle) / 1e3)
+                solver.append(output.diagnostics['solve_time_us'])
+                ratios.append(solver[-1] / ours[-1])
+                diagnostics = output.diagnostics
+                active_ticks += int(bool(diagnostics['active_fields'])
+                                    or diagnostics['active_collision_avoidance'] > 0)
+                iterations.append(diagnostics['iterations'])
+                safe_exits += int(bool(diagnostics['safe_exit']))
+                clamps += int(diagnostics['clamped'])
+            q = q + output.command * dt
+    finally:
+        gc.enable()
+    return {
+        'ours': _stats(ours), 'solver': _stats(solver), 'mink': _stats(theirs),
+        'solver_share': float(np.sum(solver) / np.sum(ours)),
+        'solver_share_median': float(np.median(ratios)),
+        'active_fraction': active_ticks / ticks, 'iterations_max': int(max(iterations)),
+        'iterations_mean': float(np.mean(iterations)), 'safe_exits': safe_exits,
+        'clamps': clamps, 'ticks': ticks,
+    }
+
+
+def report(result: Dict[str, object], command: str) -> str:
+    """Format the result as the markdown of ``bench/results/tick.md``."""
+    ours, mink_step, solver = result['ours'], result['mink'], result['solver']
+    ratio = ours['median'] / mink_step['median']
+    checks = [
+        ('tick median <= 250 us', ours['median'] <= TARGETS['median_us']),
+        ('tick p99 <= 1 ms', ours['p99'] <= TARGETS['p99_us']),
+        ('median <= 2.5x mink step', ratio <= TARGETS['ratio']),
+    ]
+    lines = [
+        '# Controller tick vs weighted differential IK (mink)',
+        '',
+        f'Command: `{command}`',
+        '',
+        f'Date (UTC): {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M}; '
+        f'Python {platform.python_version()}, numpy {np.__version__}, '
+        f'{platform.machine()}, {os.cpu_count()} cores (shared with other jobs); '
+        f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS")}; GC paused.',
+        '',
+        'Scene: UR10, Table 4.4 stack (safety bounds / collision avoidance of tool0 and 5 link '
+        'segments / adaptive stream / tracking), two overlapping spheres r = 0.15 m at '
+        '(0.9, 0.1, 0.2) and (0.7, 0.1, 0.2), a 100 Hz target sweeping y in [-0.3, 0.5] m at '
+        'x = 0.8, z = 0.3 (8 s period), kinematic closed loop. Baseline at the same q and '
+        'target, timed right after each tick: mink FrameTask (position) + PostureTask + '
+        'Configuration/Velocity limits + CollisionAvoidanceLimit (robot meshes vs the spheres), '
+        'DAQP.',
+        '',
+        f"{result['ticks']} timed ticks; avoidance rows or stream active in "
+        f"{100.0 * result['active_fraction']:.0f} % of them; active-search iterations mean "
+        f"{result['iterations_mean']:.2f}, max {result['iterations_max']}; safe exits "
+        f"{result['safe_exits']}, last-resort scalings {result['clamps']}.",
+        '',
+        '| step | median (us) | p99 (us) | mean (us) |',
+        '|---|---|---|---|',
+        f"| Controller.step (ours) | {ours['median']:.0f} | {ours['p99']:.0f} | "
+        f"{ours['mean']:.0f} |",
+        f"| of which HQPSolver.solve | {solver['median']:.0f} | {solver['p99']:.0f} | "
+        f"{solver['mean']:.0f} |",
+        f"| mink step (baseline) | {mink_step['median']:.0f} | {mink_step['p99']:.0f} | "
+        f"{mink_step['mean']:.0f} |",
+        '',
+        f"Solver share of the tick: {100.0 * result['solver_share']:.0f} % of the total time "
+        f"(median per tick {100.0 * result['solver_share_median']:.0f} %). Ratio of medians "
+        f'ours / mink: {ratio:.2f}.',
+        '',
+        '| target | met |',
+        '|---|---|',
+    ]
+    lines += [f"| {name} | {'yes' if ok else 'no'} |" for name, ok in checks]
+    return '\n'.join(lines) + '\n'
+
+
+def main() -> None:
+    """Parse arguments, run, print and write the report."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--ticks', type=int, default=3000)
+    parser.add_argument('--warmup', type=int, default=200)
+    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'tick.md'))
+    args = parser.parse_args()
+    if args.ticks < 1 or args.warmup < 0:
+        raise ValueError('--ticks must be >= 1 and --warmup >= 0')
+    command = 'OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py ' + ' '.join(sys.argv[1:])
+    text = report(run(args.ticks, args.warmup), command.strip())
+    print(text)
+    os.makedirs(os.path.dirname(args.output), exist_ok=True)
+    with open(args.output, 'w') as stream:
+        stream.write(text)
+
+
+if __name__ == '__main__':
+    main()
