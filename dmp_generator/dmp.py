@@ -39,7 +39,6 @@ import numpy as np
 from scipy.special import erf
 
 FORMULATIONS = ('schaal', 'goal_separated', 'modified', 'prada')
-EQUATIONS = {'schaal': '5.1', 'goal_separated': '5.5', 'modified': '5.7', 'prada': '5.9'}
 # Table 5.1: x has decayed to 0.1 % of its initial value at t = tau.
 DEFAULT_ALPHA_X = -math.log(0.001)
 # Table 5.1: alpha_z = 25 for Eq. 5.1 and K = 200, D = 2 sqrt(K) for Eq. 5.7, i.e. alpha_z =
@@ -361,10 +360,12 @@ class Dmp:
              tracking_error_sq: float = 0.0) -> None:
         """Advance ``state`` by ``dt`` in place (scheme in the module docstring).
 
+        ``dt = 0`` leaves position, velocity and phase alone and evaluates the acceleration.
+
         Args:
             state: the state to advance.
             dt: step, s, >= 0.
-            coupling: D coupling terms p(y, y') added to tau v' (Eq. 5.18 / 5.20), or None.
+            coupling: D coupling terms p(y, v) added to tau v' (Eq. 5.18 / 5.20), or None.
             tracking_error_sq: |y_actual - y|^2 for phase stopping (Eq. 5.8), m^2.
         """
         p = self.parameters
@@ -425,11 +426,11 @@ class Dmp:
         velocities = np.empty_like(positions)
         accelerations = np.empty_like(positions)
         phases = np.empty(n_steps + 1)
+        self.step(state, 0.0)
         positions[0], velocities[0], phases[0] = state.position, state.velocity, state.phase
-        accelerations[0] = np.nan
+        accelerations[0] = state.acceleration
         for k in range(1, n_steps + 1):
             self.step(state, dt)
             positions[k], velocities[k] = state.position, state.velocity
             accelerations[k], phases[k] = state.acceleration, state.phase
-        accelerations[0] = accelerations[1]
         return Rollout(np.arange(n_steps + 1) * dt, positions, velocities, accelerations, phases)

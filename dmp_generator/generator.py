@@ -267,6 +267,7 @@ class Generator:
             start = np.array(self._state.position)
         velocity = None if self._state is None else self._state.velocity
         self._state = self.dmp.start(start, goal, self._tau, velocity)
+        self.dmp.step(self._state, 0.0)
         self._goal = goal
         self._finished = False
 

@@ -246,3 +246,13 @@ def test_bad_parameters_raise():
         Dmp(DmpParameters(n_basis=5), np.zeros((4, 3)), TAU)
     with pytest.raises(ValueError, match='fit'):
         learn(minimum_jerk(0.0, 1.0, 1.0), fit='locally_weighted')
+
+
+def test_output_acceleration_is_the_derivative_of_the_velocity(arc_dmp, arc, table_5_1):
+    # Under each step's held input the acceleration varies only slowly within the step, so its
+    # value at the end of the step matches the step's mean, (v_k - v_k-1) / h.
+    for dmp, start, goal in ((arc_dmp, arc.start, arc.end), (table_5_1['schaal'], [Y0], [G])):
+        rollout = dmp.rollout(start, goal, TAU)
+        mean = np.diff(rollout.velocities, axis=0) / np.diff(rollout.times)[:, None]
+        scale = np.abs(rollout.accelerations).max()
+        np.testing.assert_allclose(rollout.accelerations[1:], mean, atol=0.02 * scale)
