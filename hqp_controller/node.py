@@ -15,6 +15,10 @@ node converts messages and time and runs the watchdog:
 * a core output that is not finite or exceeds the velocity bounds is never sent (the core
   guarantees it; this is the last line of defence): the watchdog ramp is sent instead and counted.
 
+The watchdog runs on the node clock. With ``use_sim_time`` that clock is the sim bridge's
+``/clock``: if the bridge dies, sim time stops with it and so does the (simulated) world; the case
+that matters on a real UR10, where the node runs on wall time, is covered by the ramp above.
+
 The ramp is ``Controller.stop_command``, so the core's acceleration baseline stays the command
 actually sent and the first command after recovery is bounded relative to it.
 """
