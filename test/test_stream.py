@@ -290,6 +290,21 @@ def test_attractor_and_stream_escape_the_concave_trap(start, anchor, gain):
     assert any(used)
 
 
+@pytest.mark.parametrize('anchor, gain', [('center', 0.05), ('surface', 0.02)])
+@pytest.mark.parametrize('start', [(-0.5, 0.01, 0.0), (-0.45, 0.0, -0.06)])
+def test_stream_stacked_above_the_attractor_escapes_the_trap(start, anchor, gain):
+    """Table 4.4 for a point (J = I): while the stream level is active it sets ṗ alone."""
+    stream = AdaptiveStream(StreamConfig(gain=gain, danger_distance=0.1, anchor=anchor))
+
+    def field(p):
+        out = stream.update(p, TRAP_GOAL, TWIN)
+        return out.velocity if out.active else attractor(p)
+
+    end, clearance = integrate(field, start, TRAP_GOAL, steps=2500)
+    assert np.linalg.norm(end - TRAP_GOAL) < 1e-3
+    assert clearance > 0.05
+
+
 def test_surface_anchor_variant_of_4_3_3():
     stream = AdaptiveStream(StreamConfig(gain=0.01, danger_distance=0.1, anchor='surface'))
     goal = np.array([1.0, 0.0, 0.0])
