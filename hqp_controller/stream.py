@@ -325,6 +325,14 @@ def _is_sphere(obstacle: Ellipsoid) -> bool:
     return bool(axes[0] == axes[1] == axes[2])
 
 
+def _contains(obstacle: Ellipsoid, point: np.ndarray) -> bool:
+    """Whether ``point`` is inside or on the surface of ``obstacle``."""
+    if _is_sphere(obstacle):
+        return norm(point - obstacle.center) <= float(obstacle.semi_axes[0])
+    local = obstacle.rotation.T @ (point - obstacle.center)
+    return norm(local / obstacle.semi_axes) <= 1.0
+
+
 def overlap_clusters(obstacles: Sequence[Ellipsoid], gap: float = 0.0) -> List[List[int]]:
     """Group obstacles into clusters of (transitively) overlapping ones.
 
@@ -408,7 +416,9 @@ class AdaptiveStream:
         for members in overlap_clusters(obstacles, self.config.merge_gap):
             member_keys = [keys[i] for i in members]
             seen.update(member_keys)
-            normal = self._cluster_step(p_e, p_g, members, member_keys, where, anchors)
+            goal_inside = any(_contains(obstacles[i], p_g) for i in members)
+            normal = self._cluster_step(p_e, p_g, members, member_keys, where, anchors,
+                                        goal_inside)
             if normal is None:
                 continue
             weights = self._member_weights([where[i].distance for i in members])
@@ -467,8 +477,12 @@ class AdaptiveStream:
 
     def _cluster_step(self, p_e: np.ndarray, p_g: np.ndarray, members: List[int],
                       member_keys: List[str], where: List[EllipsoidDistance],
-                      anchors: List[np.ndarray]) -> Optional[np.ndarray]:
-        """Update one cluster's activity; return its plane normal if active, else None."""
+                      anchors: List[np.ndarray], goal_inside: bool) -> Optional[np.ndarray]:
+        """Update one cluster's activity; return its plane normal if active, else None.
+
+        A cluster containing the goal never streams: going round it cannot reach the goal, and
+        circling forever is worse than resting at the surface, held by collision avoidance.
+        """
         config = self.config
         distances = [where[i].distance for i in members]
         nearest = members[int(np.argmin(distances))]
@@ -477,7 +491,9 @@ class AdaptiveStream:
         angle = max(angle_at_obstacle(p_e, anchors[i], p_g) for i in (threatening or [nearest]))
         was_active = any(self._active.get(key, False) for key in member_keys)
         previous = self._previous_normal(member_keys)
-        if was_active:
+        if goal_inside:
+            active = False
+        elif was_active:
             active = (angle >= config.release_angle
                       and closest < config.effective_release_distance)
         else:

@@ -187,6 +187,17 @@ def test_release_distance_ends_a_stream():
     assert not stream.update(circle(math.radians(150), 0.45), goal, [BALL]).active
 
 
+def test_no_stream_round_an_obstacle_that_contains_the_goal():
+    stream = AdaptiveStream(StreamConfig(gain=0.05, danger_distance=0.1))
+    assert stream.update(circle(math.radians(150)), (1.0, 0.0, 0.0), [BALL]).active
+    inside = stream.update(circle(math.radians(150)), (0.1, 0.05, 0.0), [BALL])
+    assert not inside.active
+    np.testing.assert_array_equal(inside.velocity, np.zeros(3))
+    egg = Ellipsoid(center=(0.0, 0.0, 0.0), semi_axes=(0.4, 0.1, 0.1), name='egg')
+    assert not stream.update((-0.45, 0.05, 0.0), (0.35, 0.0, 0.0), [egg]).active
+    assert stream.update((-0.45, 0.05, 0.0), (0.45, 0.0, 0.0), [egg]).active
+
+
 def test_reset_forgets_the_state():
     goal = np.array([1.0, 0.0, 0.0])
     stream = AdaptiveStream(StreamConfig(gain=0.05, danger_distance=0.1))
