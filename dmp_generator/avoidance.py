@@ -38,7 +38,7 @@ class CouplingParameters:
 
     Attributes:
         kind: one of ``COUPLINGS``.
-        gamma: steering gain gamma of Eq. 5.19, 1/s-free (p has the units of K (g - y), m).
+        gamma: steering gain gamma of Eq. 5.19, dimensionless (p has the units of K (g - y), m).
         beta: steering decay beta of Eq. 5.19, 1/rad.
         distance_decay: steering reach k, 1/m (factor exp(-k d)); 0 disables it.
         strength: lambda of Eq. 4.13, m^2 (p has the units of K (g - y), m).

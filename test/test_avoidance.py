@@ -64,7 +64,7 @@ def test_steering_matches_eq_5_19_for_a_sphere():
         np.testing.assert_allclose(_evaluate(coupling, y, v), expected, rtol=1e-9, atol=1e-9)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(y=vectors, v=vectors)
 def test_steering_turns_away_from_the_obstacle(y, v):
     centre = np.array([0.1, -0.2, 0.3])

@@ -46,7 +46,7 @@ def test_table_5_1_gains():
     assert DEFAULT_ALPHA_X == pytest.approx(-math.log(0.001))
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=30, deadline=None, derandomize=True)
 @given(h=st.floats(1e-4, 0.1), tau=st.floats(0.2, 20.0), stiffness=st.floats(1.0, 1e4),
        damping_ratio=st.floats(0.0, 3.0))
 def test_transition_is_the_exact_matrix_exponential(h, tau, stiffness, damping_ratio):

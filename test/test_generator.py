@@ -263,3 +263,14 @@ def test_goal_shift_along_the_constant_axis(arc):
     positions, _, _ = _run(generator, 1501)
     assert np.abs(positions).max() < 3.0
     assert np.linalg.norm(positions[1000:] - goal, axis=1).max() < 1e-2
+
+
+def test_substeps_converge_to_the_same_motion(arc):
+    """The linear part is exact and the input second order: sub-stepping changes little."""
+    results = []
+    for substeps in (1, 4):
+        generator = _arc_generator(substeps=substeps, coupling='dynamic_potential')
+        generator.set_goal(arc.end, arc.start)
+        generator.set_obstacles([Ellipsoid.sphere(OBSTACLE_CENTRE, OBSTACLE_RADIUS)])
+        results.append(_run(generator, 1001)[0])
+    assert np.abs(results[0] - results[1]).max() < 2e-3
