@@ -261,7 +261,7 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'stalled': stalled,
         'commands': monitor.commands,
         'command_count': len(monitor.commands),
-        'command_rate_hz': len(monitor.commands) / sim_s if sim_s > 0 else 0.0,
+        'command_rate_hz': _rate([t for t, _ in monitor.commands]),
         'end_effector': [float(v) for v in position],
         'goal': None if goal is None else [float(v) for v in goal],
         'goal_error_m': None if goal is None else float(np.linalg.norm(position - goal)),
@@ -276,6 +276,13 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'solve_us_p99': float(np.percentile(solve, 99)),
         'control_period_s': period,
     }
+
+
+def _rate(times: list[float]) -> float:
+    """Messages per second over the span of their receive times (s), 0 for fewer than two."""
+    if len(times) < 2 or times[-1] <= times[0]:
+        return 0.0
+    return (len(times) - 1) / (times[-1] - times[0])
 
 
 def format_summary(summary: dict[str, Any]) -> str:
