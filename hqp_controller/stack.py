@@ -26,7 +26,7 @@ import os
 import sys
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
-from hqp_controller import tasks
+from hqp_controller import fields, stream, tasks
 from hqp_controller.hqp import Level
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import Kinematics, UR10Model
@@ -208,24 +208,19 @@ class PostureTask(Task):
         return tasks.posture(q, q_rest, float(self.params['gain']))
 
 
-def _field_functions() -> Dict[str, Callable[..., Any]]:
-    """Return the field functions of :mod:`hqp_controller.fields` as f(p, v, goal, obstacles)."""
-    from hqp_controller import fields
-
-    kinds = {
-        'repulsive': lambda p, v, g, obstacles, **kw: fields.repulsive_field(p, obstacles, **kw),
-        'vortex': lambda p, v, g, obstacles, **kw: fields.vortex_field(p, g, obstacles, **kw),
-        'dynamic': lambda p, v, g, obstacles, **kw: fields.dynamic_potential_field(
-            p, v, obstacles, **kw),
-        'log_barrier': lambda p, v, g, obstacles, **kw: fields.log_barrier_field(
-            p, g, obstacles, **kw),
-    }
-    return kinds
-
-
-_FIELD_ARGUMENTS = {
-    'repulsive': 'repulsive_field', 'vortex': 'vortex_field',
-    'dynamic': 'dynamic_potential_field', 'log_barrier': 'log_barrier_field',
+# Each field as f(p, v, goal, obstacles, **parameters): tool0's position p and velocity v (m,
+# m/s), the reference position, the obstacles.
+FIELD_FUNCTIONS: Dict[str, Callable[..., fields.FieldOutput]] = {
+    'repulsive': lambda p, v, g, obstacles, **kw: fields.repulsive_field(p, obstacles, **kw),
+    'vortex': lambda p, v, g, obstacles, **kw: fields.vortex_field(p, g, obstacles, **kw),
+    'dynamic': lambda p, v, g, obstacles, **kw: fields.dynamic_potential_field(
+        p, v, obstacles, **kw),
+    'log_barrier': lambda p, v, g, obstacles, **kw: fields.log_barrier_field(
+        p, g, obstacles, **kw),
+}
+_FIELD_SIGNATURES = {
+    'repulsive': fields.repulsive_field, 'vortex': fields.vortex_field,
+    'dynamic': fields.dynamic_potential_field, 'log_barrier': fields.log_barrier_field,
 }
 
 
@@ -236,39 +231,45 @@ class FieldTask(Task):
     (an equality J_v qd = 0 would freeze the end-effector) and the level keeps its size.
     ``kind`` is ``repulsive`` (4.7-4.8), ``vortex`` (4.9-4.11), ``dynamic`` (4.13-4.15),
     ``log_barrier`` (4.17-4.18) or ``stream`` (4.21-4.24); the other parameters are passed to the
-    field function of :mod:`hqp_controller.fields` (or the stream's constructor).
+    field function of :mod:`hqp_controller.fields` (or to ``stream.StreamConfig``). For the
+    vortex, ``attraction_gain`` (1/s) and ``attraction_radius`` (m) add the combined attractive
+    field towards the reference as the f_a that Eq. 4.11 blends with the vortices.
     """
 
     type_name = 'field'
 
-    def __init__(self, kind: str = '', name: Optional[str] = None, **params: Any) -> None:
-        self.type_name = 'field'
+    def __init__(self, kind: str = '', name: Optional[str] = None,
+                 attraction_gain: Optional[float] = None, attraction_radius: float = 0.3,
+                 **params: Any) -> None:
         self.kind = kind
         self.params = dict(params)
         self.name = str(name or kind)
         self.active = False
         self._stream = None
+        self._attraction = None
         if kind == 'stream':
-            self._stream = _make_stream(params)
-            self._function = None
+            if attraction_gain is not None:
+                raise ValueError('attraction_gain applies to the vortex field only')
+            self._stream = stream.AdaptiveStream(stream.StreamConfig(**params))
             return
-        functions = _field_functions()
-        if kind not in functions:
-            raise ValueError(f"field kind must be one of {sorted(functions) + ['stream']}, "
+        if kind not in FIELD_FUNCTIONS:
+            raise ValueError(f"field kind must be one of {sorted(FIELD_FUNCTIONS) + ['stream']}, "
                              f'got {kind!r}')
-        self._function = functions[kind]
-        from hqp_controller import fields
-
-        signature = inspect.signature(getattr(fields, _FIELD_ARGUMENTS[kind]))
-        accepted = set(signature.parameters) - {'p', 'goal', 'obstacles', 'velocity'}
+        signature = inspect.signature(_FIELD_SIGNATURES[kind])
+        accepted = set(signature.parameters) - {'p', 'goal', 'obstacles', 'velocity',
+                                                'attraction'}
         unknown = sorted(set(params) - accepted)
         if unknown:
             raise ValueError(f'field {kind!r}: unknown parameter(s) {unknown}; '
                              f'known: {sorted(accepted)}')
+        if attraction_gain is not None:
+            if kind != 'vortex':
+                raise ValueError('attraction_gain applies to the vortex field only')
+            self._attraction = (float(attraction_gain), float(attraction_radius))
 
     def reset(self) -> None:
         """Forget the stream's state."""
-        if self._stream is not None and hasattr(self._stream, 'reset'):
+        if self._stream is not None:
             self._stream.reset()
 
     def rows(self, state: TickState) -> tasks.Rows:
@@ -281,21 +282,20 @@ class FieldTask(Task):
             output = self._stream.update(kin.tool_position, goal, state.obstacles)
             self.active, velocity = bool(output.active), output.velocity
         else:
+            params = self.params
+            if self._attraction is not None:
+                gain, radius = self._attraction
+                attraction = tasks.attractive_field(goal - kin.tool_position, gain, 'combined',
+                                                    radius)
+                params = {**params, 'attraction': attraction}
             velocity_now = kin.tool_jacobian @ state.qd_previous
-            output = self._function(kin.tool_position, velocity_now, goal, state.obstacles,
-                                    **self.params)
+            output = FIELD_FUNCTIONS[self.kind](kin.tool_position, velocity_now, goal,
+                                                state.obstacles, **params)
             self.active, velocity = bool(output.active), output.velocity
         if not self.active:
             infinite = np.full(3, np.inf)
             return tasks.Rows(kin.tool_jacobian.copy(), -infinite, infinite, self.name)
         return tasks.field_task(kin.tool_jacobian, velocity, self.name)
-
-
-def _make_stream(params: Dict[str, Any]) -> Any:
-    """Build the adaptive stream of Sec. 4.3 (:mod:`hqp_controller.stream`) from ``params``."""
-    from hqp_controller import stream
-
-    return stream.AdaptiveStream(stream.StreamConfig(**params))
 
 
 TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,

@@ -90,6 +90,26 @@ def test_field_kinds_of_table_4_3(robot):
         assert np.all(np.isfinite(level.A))
 
 
+def test_vortex_blends_the_attraction_of_eq_4_11(robot):
+    tool = robot.tool_position(Q)
+    goal = Goal(tool + [0.5, 0.0, 0.0])
+    obstacle = Ellipsoid.sphere(tool + [0.2, 0.05, 0.0], 0.1)
+    plain = {'type': 'field', 'kind': 'vortex', 'speed': 0.2, 'influence': 0.3, 'safety': 0.0}
+    blended = dict(plain, attraction_gain=1.0, attraction_radius=0.3)
+    values = []
+    for spec in (plain, blended):
+        stack = Stack.from_config({'levels': [{'name': 'field', 'tasks': [spec]}]})
+        values.append(stack.build(tick(robot, goal, [obstacle]))[0].level.lower)
+    # Between safety and influence, sigma in (0, 1): the blend adds sigma f_a, along the goal.
+    difference = values[1] - values[0]
+    assert difference[0] > 0.0
+    np.testing.assert_allclose(difference[1:], 0.0, atol=1e-12)
+    with pytest.raises(ValueError):
+        Stack.from_config({'levels': [{'name': 'f', 'tasks': [
+            {'type': 'field', 'kind': 'repulsive', 'gain': 0.01, 'influence': 0.1,
+             'attraction_gain': 1.0}]}]})
+
+
 def test_overrides_replace_preset_parameters(robot):
     stack = Stack.load('collision_avoidance', {'reference': {'tracking_gain': 2.0}})
     tool = robot.tool_position(Q)

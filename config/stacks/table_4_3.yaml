@@ -1,6 +1,7 @@
 # Table 4.3: safety bounds (with the acceleration bounds of Sec. 4.4 against oscillations) /
 # an obstacle avoidance field as an equality task (here Panagou's vortex, Eqs. 4.9-4.11; kind may
-# be repulsive, vortex, dynamic or log_barrier) / trajectory tracking.
+# be repulsive, vortex, dynamic or log_barrier), blended with the attraction to the reference as in
+# Eq. 4.11 / trajectory tracking.
 name: table_4_3
 levels:
   - name: safety_bounds
@@ -8,7 +9,8 @@ levels:
       - {type: safety_bounds}
   - name: obstacle_avoidance
     tasks:
-      - {type: field, kind: vortex, speed: 0.2, influence: 0.15, safety: 0.03}
+      - {type: field, kind: vortex, speed: 0.2, influence: 0.15, safety: 0.03,
+         attraction_gain: 1.0, attraction_radius: 0.3}
   - name: tracking
     tasks:
       - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
