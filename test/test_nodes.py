@@ -17,7 +17,7 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp import conversions as cv
 from hqp_dmp.executor import OrderedExecutor
 from hqp_dmp.params import override_list
-from hqp_dmp.run import main as run_main, run
+from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import config_parameters, Scenario
 import numpy as np
 import pytest
@@ -447,6 +447,24 @@ def test_two_lockstep_runs_of_a_scenario_send_identical_commands() -> None:
     assert np.max(np.abs(a)) > 0.05, 'nothing moved: identical zeros would prove nothing'
     np.testing.assert_array_equal(a, b)
     assert first['contact_steps'] == 0 and first['min_clearance_m'] > 0.0
+
+
+def test_scenario_user_publishes_obstacles_that_appear_move_and_vanish(graph: Graph) -> None:
+    scenario = Scenario.from_dict({'duration': 1.0, 'obstacles': [
+        {'center': [0.0, 1.0, 0.5], 'radius': 0.1, 'appear': 0.2, 'vanish': 0.6,
+         'velocity': [0.5, 0.0, 0.0]}], 'goals': [{'t': 0.3, 'position': START.tolist()}]})
+    sim = graph.sim(lockstep=True)
+    controller = graph.controller(mode='attractor')
+    graph.add(ScenarioUser(scenario, 0.01, context=graph.context))
+    assert graph.spin_until(lambda: sim.sim_time >= 0.15, 20.0)
+    assert sim.sim.obstacles() == [] and controller._goal is None
+    assert graph.spin_until(lambda: sim.sim_time >= 0.4, 20.0)
+    (obstacle,) = sim.sim.obstacles()
+    np.testing.assert_allclose(obstacle.center, [0.5 * (0.4 - 0.2), 1.0, 0.5], atol=0.011)
+    np.testing.assert_allclose(obstacle.velocity, [0.5, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(controller._goal.position, START)
+    assert graph.spin_until(lambda: sim.sim_time >= 0.7, 20.0)
+    assert sim.sim.obstacles() == []
 
 
 def test_hqp_dmp_run_records_and_prints_a_summary(tmp_path: Any, capsys: Any) -> None:
