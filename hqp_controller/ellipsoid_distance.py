@@ -140,7 +140,7 @@ def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDist
 
     Implements the shortest distance to the surface of Eq. 4.6 (m = 1) used by all avoidance
     fields of §4.2. Spheres take a closed form; general ellipsoids the exact reduction described
-    in the module docstring (accurate to round-off, about 20 µs).
+    in the module docstring (accurate to round-off, some tens of µs).
 
     Args:
         point: (3,) query point, m, base frame.

@@ -13,7 +13,7 @@ their intent while keeping the command finite.
 """
 
 import math
-from typing import NamedTuple, Sequence
+from typing import NamedTuple, Optional, Sequence
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, implicit_gradient
 from hqp_controller.ellipsoid_distance import implicit_value
@@ -226,7 +226,7 @@ def smooth_step(value: float, start: float, end: float) -> float:
 
 
 def vortex_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellipsoid],
-                 speed: float, influence: float, attraction: np.ndarray | None = None,
+                 speed: float, influence: float, attraction: Optional[np.ndarray] = None,
                  safety: float = 0.0, max_speed: float = DEFAULT_MAX_SPEED) -> FieldOutput:
     """Panagou vortex fields blended with an attraction: f = Π σ_i f_a + Σ (1 - σ_i) f_o,i.
 
