@@ -9,9 +9,11 @@ Two fits, both linear least squares in the weights w, one factorisation shared b
 * ``trajectory``: the DMP rollout from y0 *at rest* is affine in w, so the weights can minimise
   the position error of the integrated rollout itself against the demonstration, followed by a
   rest at the goal for ``settle`` tau. The ellipsoid arc (Eq. 5.17) starts and ends moving
-  (0.16 m/s); a DMP released from rest lags it by centimetres and, learned by the forcing fit,
-  overshoots its goal after tau. This fit trades those errors off in the least-squares sense
-  and uses the very integration scheme of ``Dmp.step``.
+  (0.16 m/s); a DMP released from rest lags it by centimetres (19 mm RMS) and, learned by the
+  forcing fit, overshoots its goal by 17 cm after tau. This fit trades those errors off in the
+  least-squares sense (1.2 mm RMS, within 7.3 mm of the goal after tau). Its model of the
+  rollout is the integration scheme of ``Dmp.step`` at the demonstration's sample period
+  (0.01 s, the controller's); at other rates the difference is the scheme's, second order in h.
 """
 
 import math
