@@ -223,6 +223,24 @@ def test_dmp_graph_reaches_a_user_goal_in_sim_time(graph: Graph) -> None:
     assert steps.max() < 0.01 and np.linalg.norm(targets[0] - START) < 0.01
 
 
+def test_new_goal_mid_motion_retargets_without_a_jump(graph: Graph) -> None:
+    sim = graph.sim(lockstep=True)
+    graph.controller(mode='tracking')
+    graph.dmp(demo='minimum_jerk', demo_duration=2.0, tau=2.0)
+    user = graph.user()
+    targets: list[np.ndarray] = []
+    user.create_subscription(cv.MultiDOFJointTrajectory, '/dmp/target',
+                             lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
+    first, second = START + np.array([-0.3, 0.1, 0.2]), START + np.array([-0.1, 0.3, 0.2])
+    _run_attractor_to(graph, sim, user, first, 1.0)
+    assert np.linalg.norm(_tool(sim) - first) > 0.05, 'already there: no mid-motion change'
+    user.send_goal(second)
+    assert graph.spin_until(lambda: sim.sim_time >= 4.0, 60.0)
+    assert np.linalg.norm(_tool(sim) - second) < 0.01
+    steps = np.linalg.norm(np.diff(np.array(targets), axis=0), axis=1)
+    assert steps.max() < 0.01, 'the target jumped when the goal changed'
+
+
 def test_no_target_or_stale_target_holds_position(graph: Graph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='tracking', target_timeout=0.1)
