@@ -24,6 +24,8 @@ import numpy as np
 
 DEMOS = ('ellipsoid_arc', 'minimum_jerk', 'csv', 'mcap')
 ARC_TABLES = {'5.2': TABLE_5_2, '6.1': TABLE_6_1}
+# Largest factor by which Eq. 5.1 / 5.5 may scale the demonstrated shape along an axis.
+MAX_SHAPE_GAIN = 100.0
 
 
 @dataclass(frozen=True)
@@ -251,12 +253,15 @@ class Generator:
             start: (3,) m, or None.
 
         Raises:
-            ValueError: on vectors that are not finite 3-vectors, or no start at all.
+            ValueError: on vectors that are not finite 3-vectors, no start at all, or (Eq. 5.1 /
+                5.5) a goal that would scale the learned shape by more than
+                ``MAX_SHAPE_GAIN`` along some axis.
         """
         goal = _point(goal, 'goal').tolist()
         if start is not None:
             start = _point(start, 'start')
         if self._state is not None and not self._finished:
+            self._check_shape_gain(goal, self._state.start)
             self._goal = goal
             return
         if self._finished and math.dist(goal, self._goal) <= self.config.goal_tolerance:
@@ -265,11 +270,31 @@ class Generator:
             if self._state is None:
                 raise ValueError('the first goal needs a start position')
             start = np.array(self._state.position)
+        self._check_shape_gain(goal, start)
         velocity = None if self._state is None else self._state.velocity
         self._state = self.dmp.start(start, goal, self._tau, velocity)
         self.dmp.step(self._state, 0.0)
         self._goal = goal
         self._finished = False
+
+    def _check_shape_gain(self, goal: list, start: object) -> None:
+        """Refuse goals that Eq. 5.1 / 5.5 would turn into a blown-up shape (§5.1).
+
+        Their forcing term is (g - y0) times weights learned as 1 / (g_demo - y0_demo): along
+        an axis the demonstration hardly moves (y of the arc), any other g - y0 multiplies the
+        shape by orders of magnitude. Eq. 5.7 has no such factor.
+        """
+        if self.config.formulation not in ('schaal', 'goal_separated'):
+            return
+        span = np.asarray(goal) - np.asarray(start, dtype=float)
+        demo_span = self.demonstration.end - self.demonstration.start
+        shaped = np.any(self.dmp.weights != 0.0, axis=0)
+        gain = np.abs(span[shaped]) / np.abs(demo_span[shaped])
+        if np.any(gain > MAX_SHAPE_GAIN):
+            raise ValueError(f'formulation {self.config.formulation!r} would scale the learned '
+                             f'shape by {gain.max():.3g} (g - y0 = {span.tolist()} against '
+                             f'{demo_span.tolist()} demonstrated); use formulation '
+                             f"'modified' (Eq. 5.7)")
 
     def reset(self) -> None:
         """Drop the motion (no goal, not active); the learned DMP and the obstacles stay."""

@@ -274,3 +274,18 @@ def test_substeps_converge_to_the_same_motion(arc):
         generator.set_obstacles([Ellipsoid.sphere(OBSTACLE_CENTRE, OBSTACLE_RADIUS)])
         results.append(_run(generator, 1001)[0])
     assert np.abs(results[0] - results[1]).max() < 2e-3
+
+
+def test_schaal_refuses_goals_that_blow_up_its_shape(arc):
+    """§5.1: along y the arc ends where it starts, so Eq. 5.1 learned 1 / (g - y0) weights."""
+    shifted = arc.end + np.array([0.0, 0.3, 0.0])
+    schaal = _arc_generator(formulation='schaal')
+    with pytest.raises(ValueError, match='modified'):
+        schaal.set_goal(shifted, arc.start)
+    schaal.set_goal(arc.end + np.array([0.1, 0.0, 0.0]), arc.start)
+    _run(schaal, 100)
+    with pytest.raises(ValueError, match='scale the learned shape'):
+        schaal.set_goal(shifted)
+    modified = _arc_generator()
+    modified.set_goal(shifted, arc.start)
+    assert modified.active
