@@ -126,6 +126,11 @@ class ControllerNode(Node):
         """The controller core."""
         return self._controller
 
+    @property
+    def counters(self) -> dict[str, int]:
+        """Counts of rejected inputs, watchdog stops and unsafe outputs (as in /hqp/status)."""
+        return dict(self._counters)
+
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 

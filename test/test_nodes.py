@@ -267,7 +267,7 @@ def test_no_target_or_stale_target_holds_position(graph: Graph) -> None:
     assert np.linalg.norm(held - moved_to) < 0.02
     assert graph.spin_until(lambda: sim.sim_time >= 2.5, 20.0)
     np.testing.assert_allclose(_tool(sim), held, atol=1e-3)
-    assert controller._counters['rejected_targets'] == 0
+    assert controller.counters['rejected_targets'] == 0
 
 
 def test_status_explains_silence_before_joint_states(graph: Graph) -> None:
@@ -345,7 +345,7 @@ def test_shuffled_joint_states_give_the_same_commands(graph: Graph) -> None:
             controller = run_graph.controller(mode='attractor')
             user = run_graph.user()
             _run_attractor_to(run_graph, sim, user, START + np.array([-0.2, 0.2, 0.1]), 1.5)
-            assert controller._counters['rejected_joint_states'] == 0
+            assert controller.counters['rejected_joint_states'] == 0
             if shuffle:
                 assert driver.shuffled > 100
             return [c for _, c in user.commands]
@@ -472,15 +472,21 @@ def test_scenario_user_publishes_obstacles_that_appear_move_and_vanish(graph: Gr
         {'center': [0.0, 1.0, 0.5], 'radius': 0.1, 'appear': 0.2, 'vanish': 0.6,
          'velocity': [0.5, 0.0, 0.0]}], 'goals': [{'t': 0.3, 'position': START.tolist()}]})
     sim = graph.sim(lockstep=True)
-    controller = graph.controller(mode='attractor')
+    graph.controller(mode='attractor')
     graph.add(ScenarioUser(scenario, 0.01, context=graph.context))
+    listener = graph.user()
+    goals: list[tuple[float, np.ndarray]] = []
+    listener.create_subscription(cv.PointStamped, '/goal', lambda m: goals.append(
+        (listener.now(), cv.point_to_array(m))), 10)
     assert graph.spin_until(lambda: sim.sim_time >= 0.15, 20.0)
-    assert sim.sim.obstacles() == [] and controller._goal is None
+    assert sim.sim.obstacles() == [] and goals == []
     assert graph.spin_until(lambda: sim.sim_time >= 0.4, 20.0)
     (obstacle,) = sim.sim.obstacles()
     np.testing.assert_allclose(obstacle.center, [0.5 * (0.4 - 0.2), 1.0, 0.5], atol=0.011)
     np.testing.assert_allclose(obstacle.velocity, [0.5, 0.0, 0.0], atol=1e-6)
-    np.testing.assert_allclose(controller._goal.position, START)
+    ((when, where),) = goals
+    assert when == pytest.approx(0.3, abs=0.011)
+    np.testing.assert_allclose(where, START)
     assert graph.spin_until(lambda: sim.sim_time >= 0.7, 20.0)
     assert sim.sim.obstacles() == []
 
