@@ -12,4 +12,5 @@ sim_bridge:
     publish_clock: true
     frame_id: base_link
     lockstep_kick: 0.5          # wall s
+    description_uris: package   # package:// | file:// mesh URIs in /robot_description
     viewer: false               # MuJoCo viewer, only if a display is present

@@ -67,6 +67,9 @@ PARAMETERS = (
           read_only=True),
     Param('lockstep_kick', 0.5, 'Lockstep: wall seconds without a command after which the last '
           'state and clock are published again.', low=0.05, high=60.0),
+    Param('description_uris', 'package', 'Mesh URIs in /robot_description: package:// (ROS '
+          'installs with example-robot-data) or file:// paths of this machine.',
+          choices=('package', 'file'), read_only=True),
     Param('viewer', False, 'Open the MuJoCo viewer (only when a display is present).',
           read_only=True),
 )
@@ -111,7 +114,8 @@ class SimBridgeNode(Node):
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
         self._description_pub = self.create_publisher(String, '/robot_description', latched)
-        self._description_pub.publish(String(data=self._sim.robot_description()))
+        self._description_pub.publish(String(data=self._sim.robot_description(
+            resolve_packages=p['description_uris'] == 'file')))
 
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 10)
         self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, 10)
