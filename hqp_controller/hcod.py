@@ -1,9 +1,11 @@
 """Hierarchical complete orthogonal decomposition and the equality-only HQP (eHQP).
 
-Given, per level, the rows currently held as equalities (the active set) and their targets,
-:func:`solve_ehqp` returns the lexicographic least-squares optimum of Eq. 2.16 restricted to
-those rows (Eq. 2.29-2.32) and the factors needed for the Lagrange multipliers of
-Eq. 2.35-2.37 (:func:`level_multipliers`).
+Given the rows currently held as equalities (the active set, stacked level after level) and
+their targets, :func:`solve_pivoted` returns the lexicographic least-squares optimum of
+Eq. 2.16 restricted to those rows (Eq. 2.29-2.32); its :meth:`PivotedSolution.multipliers`
+gives the Lagrange multipliers of Eq. 2.35-2.37. This is the general path, exact for any
+rank-deficient or duplicated rows; :mod:`hqp_controller.stacked_qr` is the fast path for the
+common case where every level is full row rank in the space the levels above leave it.
 
 The decomposition is the one of Eq. 2.25-2.28 / 2.40-2.42, built level by level: the
 projection ``A_k Z_{k-1}`` of a level onto the null space left by the levels above is
@@ -14,204 +16,183 @@ Sec. 2.4), which yields ``[Y_k Z_k] = Z_{k-1} Q`` (Eq. 2.42) and the lower-trape
 the least-norm multipliers stay orthogonal.
 
 Rank tolerance: a pivot ``|R_ii|`` of the projected level counts as rank when it exceeds
-``rank_tol * max(1, largest row norm of the level's active rows)``; with the default
-``rank_tol = 1e-9`` a direction is treated as already spent by higher levels once less than a
-billionth of the level's scale of it remains. Only raw LAPACK wrappers are used because at
-these sizes (n <= 50, a few dozen rows) call overhead, not arithmetic, dominates.
+``level_tol[k] = rank_tol * max(1, largest row norm of level k)`` (computed by the solver);
+with the default ``rank_tol = 1e-9`` a direction is treated as already spent by higher levels
+once less than a billionth of the level's scale of it remains. Only raw LAPACK/BLAS wrappers
+are used because at these sizes (n <= 50, a few dozen rows) call overhead dominates.
 """
 
-from dataclasses import dataclass
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 _dgeqp3 = lapack.dgeqp3
 _dgeqrf = lapack.dgeqrf
 _dormqr = lapack.dormqr
-_dtrtrs = lapack.dtrtrs
+# Triangular solves go through BLAS dtrsm: LAPACK's dtrtrs on a few right-hand sides sometimes
+# wakes OpenBLAS's thread pool, which on a loaded machine costs milliseconds instead of 1 us.
+_dtrsm = blas.dtrsm
 
 
-@dataclass
-class LevelFactor:
-    """The HCOD block of one level for its active rows.
+class _LevelBlock:
+    """The HCOD block of one level (Eq. 2.27) for its m active rows, rank r >= 1."""
 
-    Attributes:
-        rows: (m,) indices of the active rows into the stacked row arrays.
-        rank: r, rank of ``A_k Z_{k-1}`` (the level's contribution to the decomposition).
-        perm: (m,) pivoting: position i of ``L`` belongs to active row ``perm[i]``.
-        Y: (n, r) orthonormal directions ``Y_k`` spent by this level.
-        R: (r, r) upper-triangular leading block of ``L^T`` (used when m == r).
-        qr2: (m, r) Householder factors of ``L = U T`` when m > r, else None.
-        tau2: (r,) Householder scalars of ``qr2``, else None.
-    """
+    __slots__ = ('start', 'm', 'rank', 'perm', 'Y', 'R', 'qr2', 'tau2')
 
-    rows: np.ndarray
-    rank: int
-    perm: np.ndarray
-    Y: np.ndarray
-    R: Optional[np.ndarray]
-    qr2: Optional[np.ndarray]
-    tau2: Optional[np.ndarray]
+    def __init__(self, start: int, m: int, rank: int, perm: np.ndarray, Y: np.ndarray,
+                 R: Optional[np.ndarray], qr2: Optional[np.ndarray],
+                 tau2: Optional[np.ndarray]) -> None:
+        self.start = start          # position of the level's first row in the active rows
+        self.m = m
+        self.rank = rank
+        self.perm = perm            # (m,) row i of L belongs to active row perm[i]
+        self.Y = Y                  # (n, r) directions Y_k spent by the level
+        self.R = R                  # (r, r) upper-triangular L^T block when m == r
+        self.qr2 = qr2              # (m, r) Householder factors of L = U T when m > r
+        self.tau2 = tau2
 
-
-@dataclass
-class EHQPSolution:
-    """Lexicographic least-squares optimum of the active rows (Eq. 2.29-2.32).
-
-    Attributes:
-        x: (n,) the least-norm lexicographic optimum (``z_{p+1} = 0`` in Eq. 2.29).
-        factors: one :class:`LevelFactor` per level, or None for a level without active rows.
-        Z: (n, n - sum of ranks) basis of the directions left free by the whole stack.
-    """
-
-    x: np.ndarray
-    factors: List[Optional[LevelFactor]]
-    Z: np.ndarray
+    def solve_transposed(self, rho: np.ndarray) -> np.ndarray:
+        """Least-norm ``lam`` with ``(A_k Y_k)^T lam = -rho`` (Eq. 2.37), (m, K) for rho (r, K)."""
+        if self.qr2 is None:
+            lam_p = _dtrsm(1.0, self.R, rho)
+        else:
+            r = self.rank
+            z = _dtrsm(1.0, self.qr2[:r, :r], rho, trans_a=1)
+            padded = np.zeros((self.m, rho.shape[1]), order='F')
+            padded[:r] = z
+            lam_p, _, _ = _dormqr('L', 'N', self.qr2, self.tau2, padded, max(1, rho.shape[1]))
+        lam = np.empty((self.m, rho.shape[1]))
+        lam[self.perm] = -lam_p
+        return lam
 
 
-def _decompose_level(A_act: np.ndarray, e: np.ndarray, Z: np.ndarray, rank_tol: float):
+def _decompose(A_act: np.ndarray, e: np.ndarray, Z: np.ndarray,
+               tol: float) -> Tuple[Optional[_LevelBlock], np.ndarray, np.ndarray]:
     """Factor one level in the null space ``Z`` of the levels above (Eq. 2.40-2.42).
 
     Args:
         A_act: (m, n) active rows of the level.
         e: (m,) residual target ``b_k - A_k x_{k-1}``.
-        Z: (n, nz) orthonormal null-space basis ``Z_{k-1}``.
-        rank_tol: relative rank tolerance (see the module docstring).
+        Z: (n, nz) orthonormal null-space basis ``Z_{k-1}``, nz >= 1.
+        tol: absolute rank threshold for the pivots of this level.
 
     Returns:
-        (factor fields, dx, Z_k): perm, rank, Y, R, qr2, tau2; the primal step
-        ``Y_k L^+ e`` (n,); and the new null-space basis (n, nz - r).
+        (block or None when the level adds no rank, primal step ``Y_k L^+ e`` (n,), Z_k).
     """
     m = A_act.shape[0]
-    nz = Z.shape[1]
-    perm = np.arange(m)
-    if nz == 0:
-        return perm, 0, Z[:, :0], None, None, None, None, Z
     # (A Z)^T as a Fortran array: the transpose of a C-contiguous product is free.
-    MT = (A_act @ Z).T
-    qr, jpvt, tau, _, _ = _dgeqp3(MT)
-    perm = jpvt - 1
-    kk = min(nz, m)
-    scale = max(1.0, float(np.sqrt(np.max(np.einsum('ij,ij->i', A_act, A_act)))))
-    rank = int(np.count_nonzero(np.abs(np.diagonal(qr)[:kk]) > rank_tol * scale))
+    qr, jpvt, tau, _, _ = _dgeqp3((A_act @ Z).T)
+    diag = np.abs(qr.diagonal())
+    rank = int(np.count_nonzero(diag > tol))
     if rank == 0:
-        return perm, 0, Z[:, :0], None, None, None, None, Z
+        return None, np.zeros(Z.shape[0]), Z
+    perm = jpvt - 1
     ZQ, _, _ = _dormqr('R', 'N', qr[:, :rank], tau[:rank], Z, max(1, Z.shape[0]))
     Y = ZQ[:, :rank]
-    Z_next = ZQ[:, rank:]
     e_p = e[perm]
     if m == rank:
         R = qr[:rank, :rank]
-        y, _ = _dtrtrs(R, e_p, lower=0, trans=1)
-        return perm, rank, Y, R, None, None, Y @ y, Z_next
+        y = _dtrsm(1.0, R, e_p[:, None], trans_a=1)[:, 0]
+        return _LevelBlock(0, m, rank, perm, Y, R, None, None), Y @ y, ZQ[:, rank:]
     # More rows than rank: L = R1^T = U T, least squares through U (Eq. 2.26, 2.33).
-    L = np.triu(qr[:rank, :]).T
-    qr2, tau2, _, _ = _dgeqrf(L)
+    qr2, tau2, _, _ = _dgeqrf(np.triu(qr[:rank, :]).T)
     c, _, _ = _dormqr('L', 'T', qr2, tau2, e_p[:, None], 1)
-    y, _ = _dtrtrs(qr2[:rank, :rank], c[:rank, 0], lower=0, trans=0)
-    return perm, rank, Y, None, qr2, tau2, Y @ y, Z_next
+    y = _dtrsm(1.0, qr2[:rank, :rank], c[:rank])[:, 0]
+    block = _LevelBlock(0, m, rank, perm, Y, None, qr2, tau2)
+    return block, Y @ y, ZQ[:, rank:]
 
 
-def solve_ehqp(A: np.ndarray, b: np.ndarray, groups: Sequence[np.ndarray],
-               rank_tol: float) -> EHQPSolution:
-    """Solve the equality-only hierarchy of the active rows (Eq. 2.29-2.32).
+class PivotedSolution:
+    """Lexicographic least-squares optimum of the active rows and its HCOD (Eq. 2.29-2.32).
+
+    Attributes:
+        x: (n,) the least-norm lexicographic optimum (``z_{p+1} = 0`` in Eq. 2.29).
+        rows: (Ma,) the active rows, level after level.
+        counts: active rows per level.
+    """
+
+    def __init__(self, x: np.ndarray, rows: np.ndarray, counts: Sequence[int],
+                 blocks: List[Optional[_LevelBlock]]) -> None:
+        """Store the optimum and the per-level blocks (None: no active row or no rank)."""
+        self.pivoted = True
+        self.x = x
+        self.rows = rows
+        self.counts = counts
+        self._blocks = blocks
+
+    def multipliers(self, A: np.ndarray, residual: np.ndarray,
+                    level_of_active: np.ndarray) -> np.ndarray:
+        """Multipliers of the active rows in every problem of the cascade (Eq. 2.35-2.37).
+
+        Problem k (0-based) minimises level k's residual with the levels above held at their
+        optimum; problem p is the least-norm tie-break ``min ||x||``. Its gradient
+        ``g_k = A_k^T w_k`` (Eq. 2.23: ``lambda_k = w_k``) is explained level by level upwards,
+        each level taking the part along its own directions ``Y_j`` (Eq. 2.36) and passing the
+        rest on. All problems are processed together as the columns of one matrix.
+
+        Args:
+            A: (M, n) all rows of the stack.
+            residual: (Ma,) ``A x - b`` of the active rows (their slacks ``w``), in ``rows``
+                order.
+            level_of_active: (Ma,) the level of each active row; levels above the first one
+                holding an active inequality row are left at zero.
+
+        Returns:
+            (Ma, p + 1): column k holds the multipliers of the active rows in problem k
+            (column k of level k's rows is ``w_k``; columns before a row's level are zero).
+        """
+        p = len(self.counts)
+        first_level = int(level_of_active[0]) if level_of_active.size else p
+        lam = np.zeros((self.rows.size, p + 1))
+        G = np.zeros((A.shape[1], p + 1), order='F')
+        G[:, p] = self.x
+        starts = np.concatenate(([0], np.cumsum(self.counts))).astype(int)
+        for k in range(first_level, p):
+            a, b = starts[k], starts[k + 1]
+            if b > a:
+                lam[a:b, k] = residual[a:b]
+                G[:, k] = A[self.rows[a:b]].T @ residual[a:b]
+        for j in range(p - 1, first_level - 1, -1):
+            block = self._blocks[j]
+            if block is None:
+                continue
+            a, b = starts[j], starts[j + 1]
+            # (G^T Y)^T is Fortran-ordered, which the BLAS wrapper takes without a copy.
+            lam_j = block.solve_transposed((G[:, j + 1:].T @ block.Y).T)
+            lam[a:b, j + 1:] = lam_j
+            G[:, j + 1:] += A[self.rows[a:b]].T @ lam_j
+        return lam
+
+
+def solve_pivoted(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: Sequence[int],
+                  level_tol: Sequence[float]) -> PivotedSolution:
+    """Solve the equality-only hierarchy of the active rows with the pivoted HCOD.
 
     Args:
-        A: (M, n) all rows of the stack, stacked level after level.
-        b: (M,) the target of each row (the bound it is held at when active).
-        groups: per level, the (m_k,) indices of its active rows into ``A``.
-        rank_tol: relative rank tolerance (see the module docstring).
+        A: (M, n) all rows of the stack, level after level.
+        target: (M,) the value each row is held at when active.
+        rows: (Ma,) active rows, level after level.
+        counts: number of active rows of each level.
+        level_tol: per level, the absolute rank threshold (see the module docstring).
 
     Returns:
-        The optimum, the per-level factors and the final null-space basis.
+        The optimum with its decomposition.
     """
     n = A.shape[1]
     x = np.zeros(n)
     Z = np.eye(n)
-    factors: List[Optional[LevelFactor]] = []
-    for rows in groups:
-        if rows.size == 0 or Z.shape[1] == 0:
-            factors.append(None if rows.size == 0 else LevelFactor(
-                rows, 0, np.arange(rows.size), Z[:, :0], None, None, None))
-            continue
-        A_act = A[rows]
-        e = b[rows] - A_act @ x
-        perm, rank, Y, R, qr2, tau2, dx, Z_next = _decompose_level(A_act, e, Z, rank_tol)
-        factors.append(LevelFactor(rows, rank, perm, Y, R, qr2, tau2))
-        if rank:
-            x = x + dx
-            Z = Z_next
-    return EHQPSolution(x, factors, Z)
-
-
-def level_multipliers(factor: LevelFactor, rho: np.ndarray) -> np.ndarray:
-    """Least-norm multipliers of a level's active rows for given Y-components (Eq. 2.37).
-
-    Solves ``(A_j Y_j)^T lam = -rho`` with the smallest ``lam``: ``lam = -U_j L_j^{-T} rho``.
-
-    Args:
-        factor: the level's HCOD block (rank r >= 1).
-        rho: (r, K) components ``Y_j^T g`` of K gradients.
-
-    Returns:
-        (m, K) multipliers, one row per active row of the level in ``factor.rows`` order.
-    """
-    m = factor.rows.size
-    r = factor.rank
-    if factor.qr2 is None:
-        lam_p, _ = _dtrtrs(factor.R, rho, lower=0, trans=0)
-    else:
-        z, _ = _dtrtrs(factor.qr2[:r, :r], rho, lower=0, trans=1)
-        padded = np.zeros((m, rho.shape[1]))
-        padded[:r] = z
-        lam_p, _, _ = _dormqr('L', 'N', factor.qr2, factor.tau2, padded, max(1, rho.shape[1]))
-    lam = np.empty((m, rho.shape[1]))
-    lam[factor.perm] = -lam_p
-    return lam
-
-
-def stack_multipliers(A: np.ndarray, solution: EHQPSolution, residual: np.ndarray,
-                      first_level: int) -> List[Optional[np.ndarray]]:
-    """Lagrange multipliers of every active row in every problem of the cascade (Eq. 2.35-2.37).
-
-    Problem k (0-based) minimises level k's residual with the levels above held at their
-    optimum; problem p is the least-norm tie-break ``min ||x||``. Its gradient
-    ``g_k = A_k^T w_k`` (Eq. 2.23: ``lambda_k = w_k``) is explained level by level upwards,
-    each level taking the part along its own directions ``Y_j`` (Eq. 2.36) and passing the rest
-    on. All problems are processed together as columns of one matrix.
-
-    Args:
-        A: (M, n) all rows of the stack.
-        solution: the eHQP optimum and factors.
-        residual: (M,) ``A x - b`` at the optimum (the active rows' slacks ``w``).
-        first_level: levels above it get no multipliers (they hold no active inequality).
-
-    Returns:
-        Per level, an (m_k, p + 1) array: column k is the multiplier of the level's active rows
-        in problem k (column k of level k is ``w_k``, columns before k are zero); None for
-        levels without active rows or above ``first_level``.
-    """
-    factors = solution.factors
-    p = len(factors)
-    n = A.shape[1]
-    G = np.zeros((n, p + 1))
-    G[:, p] = solution.x
-    for k in range(first_level, p):
-        f = factors[k]
-        if f is not None:
-            G[:, k] = A[f.rows].T @ residual[f.rows]
-    out: List[Optional[np.ndarray]] = [None] * p
-    for j in range(p - 1, first_level - 1, -1):
-        f = factors[j]
-        if f is None:
-            continue
-        lam = np.zeros((f.rows.size, p + 1))
-        lam[:, j] = residual[f.rows]
-        if f.rank:
-            rho = f.Y.T @ G[:, j + 1:]
-            lam_j = level_multipliers(f, rho)
-            lam[:, j + 1:] = lam_j
-            G[:, j + 1:] += A[f.rows].T @ lam_j
-        out[j] = lam
-    return out
+    blocks: List[Optional[_LevelBlock]] = []
+    start = 0
+    for k, m in enumerate(counts):
+        block = None
+        if m and Z.shape[1]:
+            level_rows = rows[start:start + m]
+            A_act = A[level_rows]
+            block, dx, Z = _decompose(A_act, target[level_rows] - A_act @ x, Z, level_tol[k])
+            if block is not None:
+                block.start = start
+                x = x + dx
+        blocks.append(block)
+        start += m
+    return PivotedSolution(x, rows, counts, blocks)

@@ -8,7 +8,8 @@ least-squares violation and the levels below respect it.
 
 Method (Algorithm 1, Escande et al. 2014): an active search over the rows of the whole stack.
 Each iteration solves the equality-only HQP of the rows currently held at a bound
-(:mod:`hqp_controller.hcod`, Eq. 2.25-2.32), then
+(Eq. 2.25-2.32: one stacked QR, :mod:`hqp_controller.stacked_qr`, when no level is
+rank-deficient, else the pivoted HCOD of :mod:`hqp_controller.hcod`), then
 
 * inner loop: if that optimum violates an inactive row, take the step of Eq. 2.38 with the
   step length of Eq. 2.39 up to the first row that blocks and activate it at the bound it hits
@@ -33,7 +34,8 @@ last resort reported by ``converged=False``.
 from dataclasses import dataclass, field
 from typing import Dict, List, Sequence, Tuple
 
-from hqp_controller.hcod import solve_ehqp, stack_multipliers
+from hqp_controller.hcod import solve_pivoted
+from hqp_controller.stacked_qr import solve_stacked
 import numpy as np
 
 _INACTIVE = 0
@@ -53,6 +55,8 @@ class Level:
         lower: (m,) lower bounds.
         upper: (m,) upper bounds.
         name: identifier used in error messages and as the warm-start key.
+        is_equality: (m,) bool, ``lower == upper``.
+        scale: ``max(1, largest row norm)``, the scale of the rank tolerance.
     """
 
     def __init__(self, A: np.ndarray, lower: np.ndarray, upper: np.ndarray,
@@ -100,6 +104,9 @@ class Level:
         self.A = np.ascontiguousarray(A)
         self.lower = lower
         self.upper = upper
+        # Precomputed once per level, so that solve() does no per-level numpy work for them.
+        self.is_equality = lower == upper
+        self.scale = max(1.0, float(np.sqrt(np.max(np.einsum('ij,ij->i', A, A), initial=0.0))))
 
     @classmethod
     def equality(cls, A: np.ndarray, b: np.ndarray, name: str = 'level') -> 'Level':
@@ -159,7 +166,7 @@ class HQPSolver:
 
     Args:
         n: number of variables.
-        max_iterations: cap on active-search iterations per call.
+        max_iterations: cap on active-search iterations (eHQP solves) per call.
         rank_tol: relative rank tolerance of the decomposition (see :mod:`hcod`).
         feasibility_tol: a row counts as violated beyond this distance to its bound.
         dual_tol: a multiplier counts as non-zero beyond this magnitude.
@@ -177,28 +184,43 @@ class HQPSolver:
         self.rank_tol = float(rank_tol)
         self.feasibility_tol = float(feasibility_tol)
         self.dual_tol = float(dual_tol)
-        self._memory: Dict[Tuple[str, int, int], np.ndarray] = {}
+        self.reset()
 
     def reset(self) -> None:
         """Forget the stored active set: the next call starts cold (equalities only)."""
-        self._memory = {}
+        self._memory: Dict[Tuple[str, int, int], np.ndarray] = {}
+        self._last_keys: Tuple = ()
+        self._last_status = np.zeros(0, dtype=np.int8)
 
-    def _check(self, levels: Sequence[Level]) -> None:
+    def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[str, int, int], ...]:
+        seen: Dict[Tuple[str, int], int] = {}
+        keys = []
         for index, level in enumerate(levels):
             if not isinstance(level, Level):
                 raise ValueError(f'level {index} is a {type(level).__name__}, not a Level')
-            if level.n != self.n:
-                raise ValueError(f"level '{level.name}' (index {index}): A has {level.n} "
-                                 f'columns, the solver has n={self.n}')
+            if level.A.shape[1] != self.n:
+                raise ValueError(f"level '{level.name}' (index {index}): A has "
+                                 f'{level.A.shape[1]} columns, the solver has n={self.n}')
+            base = (level.name, level.A.shape[0])
+            count = seen.get(base, 0)
+            seen[base] = count + 1
+            keys.append((level.name, base[1], count))
+        return tuple(keys)
 
-    def _keys(self, levels: Sequence[Level]) -> List[Tuple[str, int, int]]:
-        seen: Dict[Tuple[str, int], int] = {}
-        keys = []
-        for level in levels:
-            base = (level.name, level.m)
-            seen[base] = seen.get(base, -1) + 1
-            keys.append((level.name, level.m, seen[base]))
-        return keys
+    def _remembered(self, keys: Tuple, sizes: List[int]) -> np.ndarray:
+        """Return the stored active set for this stack; levels whose key changed start cold."""
+        if keys == self._last_keys:
+            return self._last_status.copy()
+        if self._last_keys:
+            start = 0
+            for key, m in zip(self._last_keys, self._last_sizes):
+                self._memory[key] = self._last_status[start:start + m]
+                start += m
+        zeros = np.zeros
+        parts = [self._memory.get(key, None) for key in keys]
+        parts = [zeros(m, dtype=np.int8) if part is None else part
+                 for part, m in zip(parts, sizes)]
+        return np.concatenate(parts) if parts else zeros(0, dtype=np.int8)
 
     def solve(self, levels: Sequence[Level]) -> HQPResult:
         """Solve the stack ``levels`` (highest priority first).
@@ -212,133 +234,170 @@ class HQPSolver:
         Raises:
             ValueError: a level is not a :class:`Level` or has the wrong number of columns.
         """
-        levels = list(levels)
-        self._check(levels)
+        levels = tuple(levels)
         keys = self._keys(levels)
-        sizes = [lv.m for lv in levels]
-        offsets = np.concatenate(([0], np.cumsum(sizes))).astype(int)
-        total = int(offsets[-1])
-        A = (np.concatenate([lv.A for lv in levels]) if total else np.zeros((0, self.n)))
-        lo = np.concatenate([lv.lower for lv in levels]) if total else np.zeros(0)
-        up = np.concatenate([lv.upper for lv in levels]) if total else np.zeros(0)
-        level_of = np.repeat(np.arange(len(levels)), sizes)
-        status = self._initial_status(keys, offsets, lo, up)
-        x, status, iterations, converged = self._search(A, lo, up, level_of, status,
-                                                        len(levels))
-        for k, key in enumerate(keys):
-            self._memory[key] = status[offsets[k]:offsets[k + 1]].copy()
-        Ax = A @ x
-        w = Ax - np.clip(Ax, lo, up)
+        sizes = [lv.A.shape[0] for lv in levels]
+        if sum(sizes):
+            stack = _Stack(levels, sizes, self.rank_tol)
+        else:
+            stack = _Stack.empty(self.n, len(levels))
+        status = self._remembered(keys, sizes)
+        # A remembered bound may have become infinite, an equality may have opened up.
+        stale = np.flatnonzero(status)
+        if stale.size:
+            held = status[stale]
+            bound = np.where(held == _LOWER, stack.lo[stale], stack.up[stale])
+            status[stale[(held == _EQUALITY) | ~np.isfinite(bound)]] = _INACTIVE
+        status[stack.eq] = _EQUALITY
+        x, Ax, iterations, converged = self._search(stack, status)
+        self._last_keys = keys
+        self._last_sizes = sizes
+        self._last_status = status
+        w = Ax - np.minimum(np.maximum(Ax, stack.lo), stack.up)
         active = status != _INACTIVE
-        return HQPResult(
-            x=x,
-            slack=[w[offsets[k]:offsets[k + 1]] for k in range(len(levels))],
-            active=[active[offsets[k]:offsets[k + 1]] for k in range(len(levels))],
-            iterations=iterations,
-            converged=converged,
-            names=[lv.name for lv in levels],
-        )
+        slack = []
+        held_rows = []
+        start = 0
+        for m in sizes:
+            slack.append(w[start:start + m])
+            held_rows.append(active[start:start + m])
+            start += m
+        return HQPResult(x=x, slack=slack, active=held_rows, iterations=iterations,
+                         converged=converged, names=[lv.name for lv in levels])
 
-    def _initial_status(self, keys: List[Tuple[str, int, int]], offsets: np.ndarray,
-                        lo: np.ndarray, up: np.ndarray) -> np.ndarray:
-        status = np.zeros(lo.size, dtype=np.int8)
-        for k, key in enumerate(keys):
-            stored = self._memory.get(key)
-            if stored is not None:
-                status[offsets[k]:offsets[k + 1]] = stored
-        # A remembered bound may have become infinite, or an equality may have opened up.
-        status[(status == _UPPER) & ~np.isfinite(up)] = _INACTIVE
-        status[(status == _LOWER) & ~np.isfinite(lo)] = _INACTIVE
-        status[status == _EQUALITY] = _INACTIVE
-        status[lo == up] = _EQUALITY
-        return status
-
-    def _search(self, A: np.ndarray, lo: np.ndarray, up: np.ndarray, level_of: np.ndarray,
-                status: np.ndarray, p: int):
-        """Run the active search of Algorithm 1 from ``status``.
+    def _search(self, stack: '_Stack', status: np.ndarray):
+        """Run the active search of Algorithm 1 from ``status`` (updated in place).
 
         Returns:
-            (x (n,), final status (M,), iterations, converged).
+            (x (n,), A x (M,), iterations, converged).
         """
+        n = self.n
+        A, lo, up = stack.A, stack.lo, stack.up
         # x^(0) = 0 (Sec. 2.3): rows the start violates block at once, the others only when
         # the step reaches them, which activates far fewer rows than starting at the first
         # eHQP optimum would.
-        x = np.zeros(self.n)
+        x = np.zeros(n)
         Ax = np.zeros(A.shape[0])
+        up_tol = up + self.feasibility_tol
+        lo_tol = lo - self.feasibility_tol
+        target = np.where(status == _LOWER, lo, up)
         seen = set()
         bland = False
-        ftol = self.feasibility_tol
         for iteration in range(1, self.max_iterations + 1):
-            target = np.where(status == _LOWER, lo, up)
-            groups = [np.flatnonzero((status != _INACTIVE) & (level_of == k)) for k in range(p)]
-            sol = solve_ehqp(A, target, groups, self.rank_tol)
-            x_star = sol.x
+            rows = np.flatnonzero(status)
+            solution = stack.ehqp(target, rows) if rows.size else None
+            x_star = np.zeros(n) if solution is None else solution.x
             Ax_star = A @ x_star
-            inactive = status == _INACTIVE
-            over = inactive & (Ax_star > up + ftol)
-            under = inactive & (Ax_star < lo - ftol)
-            blocking = np.flatnonzero(over | under)
-            if blocking.size:
-                bound = np.where(over[blocking], up[blocking], lo[blocking])
-                start = Ax[blocking]
-                travel = Ax_star[blocking] - start
-                # Eq. 2.39; a row already beyond its bound at the current point blocks at once.
-                inside = np.where(over[blocking], start <= bound, start >= bound)
-                tau = np.zeros(blocking.size)
-                np.divide(bound - start, travel, out=tau, where=inside)
-                np.clip(tau, 0.0, 1.0, out=tau)
-                excess = np.where(over[blocking], Ax_star[blocking] - up[blocking],
-                                  lo[blocking] - Ax_star[blocking])
-                order = np.lexsort((blocking, -excess, level_of[blocking], tau))
-                pick = order[0]
-                row = blocking[pick]
-                step = tau[pick]
+            over = Ax_star > up_tol
+            violated = over | (Ax_star < lo_tol)
+            violated &= status == _INACTIVE
+            if violated.any():
+                row, step = self._blocking(np.flatnonzero(violated), over, Ax, Ax_star, stack)
                 x = x + step * (x_star - x)
                 Ax = Ax + step * (Ax_star - Ax)
-                status[row] = _UPPER if over[row] else _LOWER
+                if over[row]:
+                    status[row] = _UPPER
+                    target[row] = up[row]
+                else:
+                    status[row] = _LOWER
+                    target[row] = lo[row]
                 continue
             x, Ax = x_star, Ax_star
-            row = self._release_candidate(A, sol, Ax_star - target, status, level_of, p, bland)
+            if solution is None:
+                return x, Ax, iteration, True
+            row = self._release_candidate(stack, solution, Ax_star[rows] - target[rows], status,
+                                          rows, bland)
             if row < 0:
-                return x, status, iteration, True
+                return x, Ax, iteration, True
             status[row] = _INACTIVE
             signature = status.tobytes()
             if signature in seen:
                 bland = True
             seen.add(signature)
-        return x, status, self.max_iterations, False
+        return x, Ax, self.max_iterations, False
 
-    def _release_candidate(self, A: np.ndarray, sol, residual: np.ndarray, status: np.ndarray,
-                           level_of: np.ndarray, p: int, bland: bool) -> int:
+    @staticmethod
+    def _blocking(candidates: np.ndarray, over: np.ndarray, Ax: np.ndarray,
+                  Ax_star: np.ndarray, stack: '_Stack'):
+        """Step length (Eq. 2.39) and the first row to block the step (Eq. 2.38).
+
+        Returns:
+            (row index, step length in [0, 1]).
+        """
+        upper = over[candidates]
+        bound = np.where(upper, stack.up[candidates], stack.lo[candidates])
+        start = Ax[candidates]
+        target = Ax_star[candidates]
+        # A row already beyond its bound at the current point blocks at once.
+        inside = np.where(upper, start <= bound, start >= bound)
+        tau = np.zeros(candidates.size)
+        np.divide(bound - start, target - start, out=tau, where=inside)
+        np.clip(tau, 0.0, 1.0, out=tau)
+        if candidates.size == 1:
+            return int(candidates[0]), float(tau[0])
+        excess = np.abs(target - bound)
+        pick = np.lexsort((candidates, -excess, stack.level_of[candidates], tau))[0]
+        return int(candidates[pick]), float(tau[pick])
+
+    def _release_candidate(self, stack: '_Stack', solution, residual: np.ndarray,
+                           status: np.ndarray, rows: np.ndarray, bland: bool) -> int:
         """Pick the active inequality row whose deciding multiplier has the wrong sign.
 
         Returns:
             Its index into the stacked rows, or -1 when every multiplier is right.
         """
-        ineq = (status == _UPPER) | (status == _LOWER)
+        held = status[rows]
+        ineq = np.abs(held) == 1
         if not ineq.any():
             return -1
-        first_level = int(level_of[ineq].min())
-        lams = stack_multipliers(A, sol, residual, first_level)
-        rows, lam = [], []
-        for k in range(first_level, p):
-            if lams[k] is not None:
-                rows.append(sol.factors[k].rows)
-                lam.append(lams[k])
-        rows = np.concatenate(rows)
-        lam = np.concatenate(lam)
-        keep = status[rows] != _EQUALITY
-        rows, lam = rows[keep], lam[keep]
-        sign = status[rows].astype(float)[:, None]
+        lam = solution.multipliers(stack.A, residual, stack.level_of[rows])[ineq]
         nonzero = np.abs(lam) > self.dual_tol
-        decides = nonzero.any(axis=1)
-        first = np.argmax(nonzero, axis=1)
-        deciding = sign[:, 0] * lam[np.arange(rows.size), first]
-        wrong = decides & (deciding < 0.0)
-        if not wrong.any():
+        first = nonzero.argmax(axis=1)
+        deciding = held[ineq] * lam[np.arange(first.size), first]
+        wrong = np.flatnonzero(deciding < -self.dual_tol)
+        if wrong.size == 0:
             return -1
-        cand = np.flatnonzero(wrong)
+        candidates = rows[ineq][wrong]
         if bland:
-            return int(rows[cand].min())
-        order = np.lexsort((deciding[cand], first[cand]))
-        return int(rows[cand[order[0]]])
+            return int(candidates.min())
+        pick = np.lexsort((deciding[wrong], first[wrong]))[0]
+        return int(candidates[pick])
+
+
+class _Stack:
+    """The rows of all levels stacked for one solve, and the eHQP of an active set."""
+
+    __slots__ = ('A', 'lo', 'up', 'eq', 'ends', 'level_of', 'level_tol', 'row_tol')
+
+    def __init__(self, levels: Sequence[Level], sizes: List[int], rank_tol: float) -> None:
+        self.A = np.concatenate([lv.A for lv in levels])
+        self.lo = np.concatenate([lv.lower for lv in levels])
+        self.up = np.concatenate([lv.upper for lv in levels])
+        self.eq = np.concatenate([lv.is_equality for lv in levels])
+        self.ends = np.cumsum(sizes)
+        self.level_of = np.repeat(np.arange(len(sizes)), sizes)
+        self.level_tol = [rank_tol * lv.scale for lv in levels]
+        self.row_tol = np.repeat(self.level_tol, sizes)
+
+    @classmethod
+    def empty(cls, n: int, p: int) -> '_Stack':
+        stack = cls.__new__(cls)
+        stack.A = np.zeros((0, n))
+        stack.lo = stack.up = stack.row_tol = np.zeros(0)
+        stack.eq = np.zeros(0, dtype=bool)
+        stack.ends = np.zeros(p, dtype=int)
+        stack.level_of = np.zeros(0, dtype=int)
+        stack.level_tol = [0.0] * p
+        return stack
+
+    def ehqp(self, target: np.ndarray, rows: np.ndarray):
+        """Solve the eHQP of the active ``rows`` (stacked QR, else the pivoted HCOD)."""
+        counts = []
+        start = 0
+        for end in np.searchsorted(rows, self.ends).tolist():
+            counts.append(end - start)
+            start = end
+        solution = solve_stacked(self.A, target, rows, counts, self.row_tol)
+        if solution is None:
+            solution = solve_pivoted(self.A, target, rows, counts, self.level_tol)
+        return solution

@@ -129,6 +129,42 @@ def _cascade(levels: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]], n: int
     return x, slacks, iterations
 
 
+def plain_cascade(levels: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]],
+                  n: int) -> np.ndarray:
+    """Run the cascade as Python HQP packages do: one DAQP QP per level, no refinement.
+
+    Each level QP carries the small weight ``1e-6 ||x||^2`` that makes it strictly convex;
+    the levels above are held at their slacks as in :func:`kanoun_cascade`. This is the
+    benchmark baseline, not the test reference.
+
+    Args:
+        levels: per level ``(A (m, n), lower (m,), upper (m,))``, highest priority first.
+        n: number of variables.
+
+    Returns:
+        (n,) the last level's solution.
+
+    Raises:
+        ReferenceFailed: DAQP did not solve one of the level QPs.
+    """
+    eps = _PROX_SCHEDULE[1][0]
+    margin = _HOLD_MARGINS[1]
+    fixed = [np.zeros((0, n)), np.zeros(0), np.zeros(0)]
+    x = np.zeros(n)
+    for A, lower, upper in levels:
+        m = A.shape[0]
+        C = np.vstack([np.hstack([A, -np.eye(m)]),
+                       np.hstack([fixed[0], np.zeros((fixed[0].shape[0], m))])])
+        H = np.diag(np.concatenate([np.full(n, eps), np.ones(m)]))
+        z, _ = _solve(H, np.zeros(n + m), C, np.concatenate([lower, fixed[1]]),
+                      np.concatenate([upper, fixed[2]]))
+        x = z[:n]
+        v = z[n:]
+        fixed = [np.vstack([fixed[0], A]), np.concatenate([fixed[1], lower + v - margin]),
+                 np.concatenate([fixed[2], upper + v + margin])]
+    return x
+
+
 def violation(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Slack ``A x - clip(A x, lower, upper)`` of one level at ``x``, (m,)."""
     Ax = A @ x

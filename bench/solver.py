@@ -1,0 +1,202 @@
+"""Benchmark HQPSolver against the cascade of QPs solved with DAQP, in the same run.
+
+Run from the repository root:
+
+    .venv/bin/python bench/solver.py [--trajectories 40] [--steps 100]
+                                     [--output bench/results/solver.md]
+
+Shapes (issue 2), random and well conditioned, each trajectory a slowly varying problem as in a
+100 Hz loop (``test/random_stacks.py``: SlowlyVaryingStack):
+
+(a) n=6: 6 box + 6 one-sided avoidance rows + 3 tracking + 6 posture;
+(b) n=6: 18 box rows (three stacked boxes) + 14 avoidance rows + 3 tracking + 6 posture;
+(c) n=30: 30 box + 20 inequality + 12 equality + 30 posture.
+
+Per step and in this order: the warm-started solver (one solver per trajectory, kept across its
+steps), a cold solve (``reset()`` first) and the baseline, the Kanoun cascade with one DAQP QP
+per level (``test/reference_cascade.py``: plain_cascade). Only the solve call is timed: the
+``Level`` objects (and the baseline's level tuples) are built beforehand. The garbage
+collector is paused while timing.
+"""
+
+import argparse
+import datetime
+import gc
+import os
+import platform
+import sys
+import time
+from typing import Dict, List
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+for path in (ROOT, os.path.join(ROOT, 'test')):
+    if path not in sys.path:
+        sys.path.insert(0, path)
+
+import daqp  # noqa: E402, F401
+from hqp_controller.hqp import HQPSolver  # noqa: E402
+import numpy as np  # noqa: E402
+from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
+from reference_cascade import plain_cascade, ReferenceFailed  # noqa: E402
+import scipy  # noqa: E402
+
+DESCRIPTIONS = {
+    'a': 'n=6: 6 box + 6 avoidance + 3 tracking + 6 posture',
+    'b': 'n=6: 18 box (3 stacked) + 14 avoidance + 3 tracking + 6 posture',
+    'c': 'n=30: 30 box + 20 inequality + 12 equality + 30 posture',
+}
+TARGETS_US = {'a': 40.0, 'b': 50.0}
+SPEEDUP_TARGET = 3.0
+
+
+def _us(samples: List[int]) -> Dict[str, float]:
+    values = np.asarray(samples, dtype=float) / 1000.0
+    return {'median': float(np.median(values)), 'p99': float(np.percentile(values, 99))}
+
+
+def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
+    """Time warm, cold and baseline solves over the trajectories of one shape.
+
+    Returns:
+        Timings (µs), iteration counts, convergence failures and the largest deviation of the
+        solver's x from the cold solve and from the baseline.
+    """
+    spec = dict(BENCH_SHAPES[shape])
+    n = spec.pop('n')
+    warm_ns: List[int] = []
+    cold_ns: List[int] = []
+    base_ns: List[int] = []
+    warm_its: List[int] = []
+    cold_its: List[int] = []
+    not_converged = 0
+    base_failed = 0
+    dev_cold = 0.0
+    dev_base = 0.0
+    cold = HQPSolver(n)
+    for trajectory in range(trajectories):
+        stack = SlowlyVaryingStack(np.random.default_rng([trajectory, 2026]), n, **spec)
+        problems = [stack.at(step) for step in range(steps)]
+        tuples = [[(lv.A, lv.lower, lv.upper) for lv in levels] for levels in problems]
+        warm = HQPSolver(n)
+        gc.collect()
+        gc.disable()
+        for step, levels in enumerate(problems):
+            t0 = time.perf_counter_ns()
+            w = warm.solve(levels)
+            t1 = time.perf_counter_ns()
+            cold.reset()
+            t2 = time.perf_counter_ns()
+            c = cold.solve(levels)
+            t3 = time.perf_counter_ns()
+            try:
+                x_base = plain_cascade(tuples[step], n)
+            except ReferenceFailed:
+                x_base = None
+            t4 = time.perf_counter_ns()
+            if step:
+                warm_ns.append(t1 - t0)
+                warm_its.append(w.iterations)
+            cold_ns.append(t3 - t2)
+            cold_its.append(c.iterations)
+            base_ns.append(t4 - t3)
+            not_converged += (not w.converged) + (not c.converged)
+            dev_cold = max(dev_cold, float(np.max(np.abs(w.x - c.x))))
+            if x_base is None:
+                base_failed += 1
+            else:
+                dev_base = max(dev_base, float(np.max(np.abs(w.x - x_base))))
+        gc.enable()
+    return {
+        'warm': _us(warm_ns), 'cold': _us(cold_ns), 'base': _us(base_ns),
+        'warm_its': (float(np.mean(warm_its)), int(np.max(warm_its))),
+        'cold_its': (float(np.mean(cold_its)), int(np.max(cold_its))),
+        'not_converged': not_converged, 'dev_cold': dev_cold, 'dev_base': dev_base,
+        'solves': len(cold_ns), 'base_failed': base_failed,
+    }
+
+
+def report(results: Dict[str, Dict[str, object]], command: str, trajectories: int,
+           steps: int) -> str:
+    """Render the results as the markdown of ``bench/results/solver.md``."""
+    now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
+    load = os.getloadavg()[0]
+    lines = [
+        '# HQP solver benchmark',
+        '',
+        f'Command: `{command}` ({now}, {platform.machine()}, {os.cpu_count()} cores, load '
+        f'average {load:.2f} at the end, Python {platform.python_version()}, numpy '
+        f'{np.__version__}, scipy {scipy.__version__}).',
+        '',
+        f'{trajectories} trajectories x {steps} slowly varying steps (100 Hz) per shape. '
+        'Wall time of one `solve()` call in µs. "warm": one solver kept along each trajectory '
+        '(its first step, a cold start, is left out); "cold": `reset()` before every solve; '
+        'baseline: the Kanoun et al. 2011 cascade, one DAQP QP per level, measured in the same '
+        'run on the same problems. Iterations = eHQP solves per call. "x speed-up" = baseline '
+        'median / HQP median.',
+        '',
+        '| shape | HQP warm median / p99 µs | warm iterations mean / max | '
+        'HQP cold median / p99 µs | cold iterations mean / max | DAQP cascade median / p99 µs '
+        '| x speed-up warm | x speed-up cold | HQP not converged | cascade failed | max abs x '
+        'diff vs cold / vs cascade |',
+        '|---|---|---|---|---|---|---|---|---|---|---|',
+    ]
+    verdicts = []
+    for shape, r in results.items():
+        w, c, b = r['warm'], r['cold'], r['base']
+        speed_warm = b['median'] / w['median']
+        speed_cold = b['median'] / c['median']
+        lines.append(
+            f"| ({shape}) {DESCRIPTIONS[shape]} | {w['median']:.1f} / {w['p99']:.1f} | "
+            f"{r['warm_its'][0]:.3f} / {r['warm_its'][1]} | {c['median']:.1f} / "
+            f"{c['p99']:.1f} | {r['cold_its'][0]:.2f} / {r['cold_its'][1]} | "
+            f"{b['median']:.1f} / {b['p99']:.1f} | {speed_warm:.1f} | {speed_cold:.1f} | "
+            f"{r['not_converged']} of {2 * r['solves']} | {r['base_failed']} of {r['solves']} | "
+            f"{r['dev_cold']:.1e} / "
+            f"{r['dev_base']:.1e} |")
+        checks = []
+        if shape in TARGETS_US:
+            met = w['median'] <= TARGETS_US[shape]
+            checks.append(f"warm median {w['median']:.1f} µs <= {TARGETS_US[shape]:.0f} µs: "
+                          f"{'met' if met else 'NOT met'}")
+        met = speed_warm >= SPEEDUP_TARGET
+        checks.append(f'>= {SPEEDUP_TARGET:.0f}x faster than the DAQP cascade (warm): '
+                      f"{speed_warm:.1f}x, {'met' if met else 'NOT met'}")
+        verdicts.append(f'- ({shape}) ' + '; '.join(checks))
+    lines += ['', 'Targets (issue 2):', ''] + verdicts + [
+        '',
+        'The "vs cascade" column is the largest difference between the solver and the '
+        'baseline cascade over all steps; the baseline is regularised (1e-6 ||x||^2 per level) '
+        "and its tolerances are DAQP's, so it is not exact: exactness is checked in "
+        '`test/test_hqp.py` against the refined reference `kanoun_cascade`. "cascade failed" '
+        'counts steps where DAQP reported a level QP infeasible (timed all the same).',
+        '',
+    ]
+    return '\n'.join(lines)
+
+
+def main() -> None:
+    """Parse arguments, run the three shapes and write the markdown report."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--trajectories', type=int, default=40)
+    parser.add_argument('--steps', type=int, default=100)
+    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'solver.md'))
+    args = parser.parse_args()
+    command = '.venv/bin/python bench/solver.py' + ''.join(
+        f' {arg}' for arg in sys.argv[1:])
+    results = {}
+    for shape in sorted(BENCH_SHAPES):
+        results[shape] = run_shape(shape, args.trajectories, args.steps)
+        r = results[shape]
+        print(f"({shape}) warm {r['warm']['median']:.1f}/{r['warm']['p99']:.1f} us, "
+              f"cold {r['cold']['median']:.1f}/{r['cold']['p99']:.1f} us, "
+              f"daqp {r['base']['median']:.1f}/{r['base']['p99']:.1f} us, "
+              f"its warm {r['warm_its']} cold {r['cold_its']}", flush=True)
+    text = report(results, command, args.trajectories, args.steps)
+    os.makedirs(os.path.dirname(args.output), exist_ok=True)
+    with open(args.output, 'w') as handle:
+        handle.write(text)
+    print(text)
+
+
+if __name__ == '__main__':
+    main()
