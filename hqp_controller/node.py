@@ -27,7 +27,7 @@ import math
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, Quaternion
 from hqp_controller.controller import Controller, ControllerConfig
 from hqp_controller.robot import UR10Model
 from hqp_controller.targets import Goal, Target
@@ -110,7 +110,7 @@ class ControllerNode(Node):
 
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
         self._end_effector_pub = self.create_publisher(
-            cv.PoseStamped, '/hqp/end_effector', 10)
+            PoseStamped, '/hqp/end_effector', 10)
         self._status_pub = self.create_publisher(DiagnosticArray, '/hqp/status', 10)
         self.create_subscription(JointState, '/joint_states', self._on_joint_state, 10)
         self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._on_target, 10)
@@ -256,7 +256,7 @@ class ControllerNode(Node):
             pose = cv.arrays_to_pose(self._end_effector, None, stamp, self._frame_id)
             if self._orientation is not None:
                 x, y, z, w = (float(v) for v in self._orientation)
-                pose.pose.orientation = cv.Quaternion(x=x, y=y, z=z, w=w)
+                pose.pose.orientation = Quaternion(x=x, y=y, z=z, w=w)
             self._end_effector_pub.publish(pose)
         if self._ticks % self.get_parameter('status_every').value == 0:
             self._status_pub.publish(self._status(stamp, now))
