@@ -208,14 +208,18 @@ class Controller:
         solution, converged, iterations, solve_time = None, False, 0, 0.0
         try:
             outputs = self.stack.build(state)
-            levels = [output.level for output in outputs]
+            levels = [output.level for output in outputs if output.level is not None]
             solve_started = time.perf_counter()
             result = self.solver.solve(levels)
             solve_time = time.perf_counter() - solve_started
             solution, converged, iterations = result.x, result.converged, result.iterations
+            for output in outputs:
+                diagnostics[f'rows_{output.name}'] = 0
+                diagnostics[f'active_{output.name}'] = 0
+                diagnostics[f'slack_{output.name}'] = 0.0
             for level, active, slack in zip(levels, result.active, result.slack):
-                diagnostics[f'rows_{level.name}'] = int(level.m)
-                diagnostics[f'active_{level.name}'] = int(active.sum())
+                diagnostics[f'rows_{level.name}'] = level.m
+                diagnostics[f'active_{level.name}'] = int(np.count_nonzero(active))
                 diagnostics[f'slack_{level.name}'] = float(np.sqrt(slack @ slack))
             fields_on = [name for output in outputs for name in output.active_fields]
             diagnostics['active_fields'] = ','.join(fields_on)

@@ -165,14 +165,12 @@ class UR10Model:
             local.append([frame.placement.act(np.array(p, dtype=float))
                           for p in (segment.start, segment.end)])
         tool = self.model.frames[self._tool_frame]
-        self._tool_joint = tool.parentJoint
-        self._tool_placement = tool.placement
-        self._segment_joints = joints
+        self._tool_homogeneous = tool.placement.homogeneous
+        self._pose_joints = joints + [tool.parentJoint]
         self._local = np.array(local)
         # Joint j of the serial chain moves the points of joints >= j only.
-        point_joints = np.repeat(joints, 2)
-        self._column_mask = (np.arange(1, 7)[None, :] <= point_joints[:, None]).astype(float)
-        self._tool_mask = (np.arange(1, 7) <= self._tool_joint).astype(float)
+        point_joints = np.append(np.repeat(joints, 2), tool.parentJoint)
+        self._masks = (np.arange(1, 7)[None, :] <= point_joints[:, None]).astype(float)
 
     @property
     def nv(self) -> int:
@@ -192,19 +190,19 @@ class UR10Model:
         pin.computeJointJacobians(self.model, data, q)
         # data.J is the chain's Jacobian in the world frame: the twist (v, w) of the body
         # passing through the world origin. A point p moves with v + w x p = v - [p]x w.
-        linear, angular = data.J[:3], data.J[3:]
-        rotations = np.array([data.oMi[j].rotation for j in self._segment_joints])
-        origins = np.array([data.oMi[j].translation for j in self._segment_joints])
-        points = origins[:, None, :] + np.einsum('sij,skj->ski', rotations, self._local)
-        tool = data.oMi[self._tool_joint] * self._tool_placement
-        tool_position = np.array(tool.translation)
-        every = np.vstack([points.reshape(-1, 3), tool_position])
-        jacobians = _point_jacobians(linear, angular, every)
-        jacobians[:-1] *= self._column_mask[:, None, :]
-        tool_jacobian = jacobians[-1] * self._tool_mask
+        jacobian = data.J
+        placements = data.oMi  # bound once: each attribute access builds a new wrapper
+        poses = np.array([placements[j].homogeneous for j in self._pose_joints])
+        tool = poses[-1] @ self._tool_homogeneous
+        points = poses[:-1, None, :3, 3] + np.einsum('sij,skj->ski', poses[:-1, :3, :3],
+                                                     self._local)
+        every = np.vstack([points.reshape(-1, 3), tool[:3, 3]])
+        jacobians = _point_jacobians(jacobian[:3], jacobian[3:], every) * self._masks[:, None, :]
+        tool_position = every[-1]
+        tool_jacobian = jacobians[-1]
         jacobians = jacobians[:-1].reshape(len(self.segments), 2, 3, 6)
         return Kinematics(
-            q=q.copy(), tool_position=tool_position, tool_rotation=np.array(tool.rotation),
+            q=q.copy(), tool_position=tool_position, tool_rotation=tool[:3, :3],
             tool_jacobian=tool_jacobian, segment_starts=points[:, 0], segment_ends=points[:, 1],
             start_jacobians=jacobians[:, 0], end_jacobians=jacobians[:, 1],
             segment_radii=self.segment_radii.copy())

@@ -68,9 +68,17 @@ class TickState:
 
 @dataclass
 class LevelOutput:
-    """The rows of one level this tick, and which of its fields are active."""
+    """The rows of one level this tick, and which of its fields are active.
 
-    level: Level
+    Attributes:
+        name: the stack level's name.
+        level: the solver level, or None when it constrains nothing this tick (no rows, or
+            every bound infinite) and is left out of the solve.
+        active_fields: names of the field tasks acting this tick.
+    """
+
+    name: str
+    level: Optional[Level]
     active_fields: List[str] = field(default_factory=list)
 
 
@@ -272,6 +280,16 @@ class FieldTask(Task):
         if self._stream is not None:
             self._stream.reset()
 
+    def _beyond_release(self, point: np.ndarray, obstacles: Sequence[Ellipsoid]) -> bool:
+        """Whether ``point`` is farther than the release distance from every obstacle surface.
+
+        |p - c| minus the bounding radius is a lower bound of the distance to the surface.
+        """
+        centers = np.array([o.center for o in obstacles])
+        radii = np.array([o.bounding_radius for o in obstacles])
+        gaps = np.sqrt(((centers - point) ** 2).sum(axis=1)) - radii
+        return bool(gaps.min() > self._stream.config.effective_release_distance)
+
     def rows(self, state: TickState) -> tasks.Rows:
         """Return the three field rows, unbounded while the field is inactive."""
         kin = state.kinematics
@@ -279,8 +297,13 @@ class FieldTask(Task):
         if goal is None or not state.obstacles:
             self.active = False
         elif self._stream is not None:
-            output = self._stream.update(kin.tool_position, goal, state.obstacles)
-            self.active, velocity = bool(output.active), output.velocity
+            if self._beyond_release(kin.tool_position, state.obstacles):
+                # Every stream would be released here (StreamConfig): skip the geometry.
+                self._stream.reset()
+                self.active = False
+            else:
+                output = self._stream.update(kin.tool_position, goal, state.obstacles)
+                self.active, velocity = bool(output.active), output.velocity
         else:
             params = self.params
             if self._attraction is not None:
@@ -378,14 +401,27 @@ class Stack:
             for task in level.tasks:
                 task.reset()
 
-    def build(self, state: TickState) -> List[LevelOutput]:
-        """Evaluate every task and return one solver level per stack level."""
+    def build(self, state: TickState, skip_unconstrained: bool = True) -> List[LevelOutput]:
+        """Evaluate every task and return one solver level per stack level.
+
+        Args:
+            state: this tick.
+            skip_unconstrained: leave out (``level=None``) the levels whose rows all have
+                infinite bounds, e.g. avoidance with every obstacle far: they cannot change the
+                solution, and the solver's warm start is keyed by level name and size, so the
+                level's active set restarts cold only when it had none.
+        """
         outputs = []
         for level in self.levels:
             rows = tasks.Rows.concatenate([task.rows(state) for task in level.tasks], level.name)
             active = [task.name for task in level.tasks
                       if isinstance(task, FieldTask) and task.active]
-            outputs.append(LevelOutput(Level(rows.A, rows.lower, rows.upper, level.name), active))
+            unconstrained = (rows.lower == -np.inf).all() and (rows.upper == np.inf).all()
+            if skip_unconstrained and unconstrained:
+                outputs.append(LevelOutput(level.name, None, active))
+            else:
+                outputs.append(LevelOutput(
+                    level.name, Level(rows.A, rows.lower, rows.upper, level.name), active))
         return outputs
 
 

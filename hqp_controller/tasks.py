@@ -367,7 +367,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     start_j, end_j = np.concatenate(start_j), np.concatenate(end_j)
     margins = np.concatenate(margins)
     blocks = []
-    shapes = [o.is_sphere for o in obstacles]
+    shapes = [_is_sphere(o) for o in obstacles]
     spheres = [o for o, sphere in zip(obstacles, shapes) if sphere]
     if spheres:
         blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins, spheres, gain,
@@ -381,6 +381,12 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     return Rows.concatenate(blocks, 'collision_avoidance', n)
 
 
+def _is_sphere(obstacle: Ellipsoid) -> bool:
+    """Whether all semi-axes are equal (``Ellipsoid.is_sphere`` without its numpy overhead)."""
+    a, b, c = obstacle.semi_axes.tolist()
+    return a == b == c
+
+
 def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
                  margins: np.ndarray, spheres: Sequence[Ellipsoid], gain: float,
                  activation: float) -> Rows:
@@ -392,7 +398,8 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
     length2 = (d12 * d12).sum(axis=1)
     # A zero-length segment (tool0) has t = 0: its inverse length is taken as 0.
     inverse = np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 1e-18)
-    t = np.clip((centers @ d12.T - (starts * d12).sum(axis=1)) * inverse, 0.0, 1.0)
+    t = np.minimum(np.maximum((centers @ d12.T - (starts * d12).sum(axis=1)) * inverse, 0.0),
+                   1.0)
     offsets = starts + t[..., None] * d12 - centers[:, None, :]
     norms = np.sqrt((offsets * offsets).sum(axis=2))
     if norms.min() < 1e-12:

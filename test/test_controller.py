@@ -249,7 +249,7 @@ def test_last_resort_scaling_keeps_the_direction_and_is_counted():
     assert 0.0 < output.diagnostics['scale'] < 1.0
     check_command(controller, output.command, np.zeros(6))
     unclamped = controller.solver.solve([
-        level.level for level in controller.stack.build(_state(controller, q))]).x
+        out.level for out in controller.stack.build(_state(controller, q))]).x
     np.testing.assert_allclose(output.command, output.diagnostics['scale'] * unclamped,
                                rtol=1e-6, atol=1e-9)
 

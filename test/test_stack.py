@@ -34,9 +34,12 @@ def test_table_4_4_levels_have_the_table_dimensions(robot):
     tool = robot.tool_position(Q)
     obstacles = [Ellipsoid.sphere(tool + [0.5, 0.0, 0.0], 0.1),
                  Ellipsoid.sphere(tool + [0.5, 0.2, 0.0], 0.1)]
-    levels = [out.level for out in stack.build(tick(robot, Target(tool), obstacles))]
+    state = tick(robot, Target(tool), obstacles)
+    levels = [out.level for out in stack.build(state, skip_unconstrained=False)]
     segments = len(robot.segments) + 1  # the link segments and tool0
     assert [level.m for level in levels] == [6, segments * len(obstacles), 3, 3]
+    skipped = [out.name for out in stack.build(state) if out.level is None]
+    assert skipped == ['collision_avoidance', 'obstacle_avoidance']
     bounds = levels[0]
     assert np.all(bounds.lower <= bounds.upper)
     # Far obstacles and an inactive stream constrain nothing.
@@ -69,7 +72,7 @@ def test_tracking_and_attractor_rows_follow_the_reference_type(robot):
     np.testing.assert_allclose(tracking.lower, [0.5 * 10.0 * 0.1, 0.2, 0.0], atol=1e-12)
     attractor = stack.build(tick(robot, Goal(tool + [0.1, 0.0, 0.0])))[3].level
     np.testing.assert_allclose(attractor.lower, [0.1, 0.0, 0.0], atol=1e-12)
-    assert stack.build(tick(robot, None))[3].level.m == 0
+    assert stack.build(tick(robot, None))[3].level is None
 
 
 def test_field_kinds_of_table_4_3(robot):
@@ -85,7 +88,8 @@ def test_field_kinds_of_table_4_3(robot):
     for kind, params in kinds.items():
         config = {'levels': [{'name': 'field', 'tasks': [{'type': 'field', 'kind': kind,
                                                           **params}]}]}
-        level = Stack.from_config(config).build(tick(robot, goal, [obstacle]))[0].level
+        state = tick(robot, goal, [obstacle])
+        level = Stack.from_config(config).build(state, skip_unconstrained=False)[0].level
         assert level.m == 3
         assert np.all(np.isfinite(level.A))
 
