@@ -90,18 +90,23 @@ def channels(path: str) -> list[ChannelInfo]:
     return found
 
 
-def iter_messages(path: str, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
-    """Yield the recorded messages, in log-time order if the file is complete.
+def iter_messages(path: str, topics: Iterable[str] | None = None,
+                  log_time_order: bool = True) -> Iterator[RawMessage]:
+    """Yield the recorded messages.
 
     Args:
         path: The MCAP file.
         topics: Only these topics; all if ``None``.
+        log_time_order: By log time (complete files only; messages with equal log times come
+            in no defined order); else in file order, which for the recorder is the order of
+            reception.
     """
     wanted = None if topics is None else set(topics)
     if has_summary(path):
         with open(path, 'rb') as stream:
             for schema, channel, message in make_reader(stream).iter_messages(
-                    topics=None if wanted is None else sorted(wanted), log_time_order=True):
+                    topics=None if wanted is None else sorted(wanted),
+                    log_time_order=log_time_order):
                 yield RawMessage(channel.topic, schema.name if schema else '', message.log_time,
                                  message.publish_time, bytes(message.data))
         return

@@ -79,8 +79,10 @@ def test_record_replay_record_gives_the_same_messages(recording, tmp_path):
     finally:
         player_ros.shutdown()
         ros.shutdown()
-    first = list(mcap_reader.iter_messages(recording))
-    again = list(mcap_reader.iter_messages(second))
+    # File order is reception order; log-time order leaves /joint_states and its /tf (equal
+    # log times) in no defined order.
+    first = list(mcap_reader.iter_messages(recording, log_time_order=False))
+    again = list(mcap_reader.iter_messages(second, log_time_order=False))
     assert [(m.topic, m.data) for m in again] == [(m.topic, m.data) for m in first]
     first_span = first[-1].log_time - first[0].log_time
     again_span = again[-1].log_time - again[0].log_time
