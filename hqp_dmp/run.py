@@ -234,7 +234,8 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     if out_dir:
         os.makedirs(out_dir, exist_ok=True)
         with open(os.path.join(out_dir, 'summary.json'), 'w', encoding='utf-8') as stream:
-            json.dump({k: v for k, v in summary.items() if k != 'commands'}, stream, indent=2)
+            json.dump({k: _json_value(v) for k, v in summary.items() if k != 'commands'},
+                      stream, indent=2)
     return summary
 
 
@@ -277,6 +278,15 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'solve_us_p99': float(np.percentile(solve, 99)),
         'control_period_s': period,
     }
+
+
+def _json_value(value: Any) -> Any:
+    """Replace non-finite floats (no obstacle: infinite clearance) by null, as JSON has none."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, list):
+        return [_json_value(v) for v in value]
+    return value
 
 
 def _rate(times: list[float]) -> float:
