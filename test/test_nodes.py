@@ -270,11 +270,26 @@ def test_no_target_or_stale_target_holds_position(graph: Graph) -> None:
     assert controller.counters['rejected_targets'] == 0
 
 
-def test_status_explains_silence_before_joint_states(graph: Graph) -> None:
+def test_status_explains_silence_and_counts_rejected_inputs(graph: Graph) -> None:
     graph.controller(sim_time=False)
     user = graph.user(sim_time=False)
     assert graph.spin_until(lambda: len(user.status) >= 3, 20.0)
     assert user.status[-1].level == DiagnosticStatus.WARN
+    assert 'waiting for /joint_states' in user.status[-1].message
+    cube = cv.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 1,
+                                  user.get_clock().now().to_msg())
+    cube.type = cv.Marker.CUBE
+    user.obstacle_pub.publish(cv.MarkerArray(markers=[cube]))
+    user.send_goal([math.nan, 0.0, 0.0])
+    joints = user.create_publisher(JointState, '/joint_states', 10)
+    joints.publish(JointState(name=['shoulder_pan_joint'], position=[0.0]))
+
+    def counted() -> bool:
+        values = {kv.key: kv.value for kv in user.status[-1].values}
+        return all(values[k] == '1' for k in (
+            'rejected_obstacles', 'rejected_goals', 'rejected_joint_states'))
+
+    assert graph.spin_until(counted, 20.0)
     assert 'waiting for /joint_states' in user.status[-1].message
     assert not user.commands
 
