@@ -285,10 +285,14 @@ class FieldTask(Task):
 
         |p - c| minus the bounding radius is a lower bound of the distance to the surface.
         """
-        centers = np.array([o.center for o in obstacles])
-        radii = np.array([o.bounding_radius for o in obstacles])
-        gaps = np.sqrt(((centers - point) ** 2).sum(axis=1)) - radii
-        return bool(gaps.min() > self._stream.config.effective_release_distance)
+        release = self._stream.config.effective_release_distance
+        x, y, z = point.tolist()
+        for obstacle in obstacles:
+            cx, cy, cz = obstacle.center.tolist()
+            reach = max(obstacle.semi_axes.tolist()) + release
+            if (x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2 <= reach * reach:
+                return False
+        return True
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return the three field rows, unbounded while the field is inactive."""

@@ -402,17 +402,22 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
                    1.0)
     offsets = starts + t[..., None] * d12 - centers[:, None, :]
     norms = np.sqrt((offsets * offsets).sum(axis=2))
+    distances = norms - radii[:, None]
+    count = t.size
+    far = distances - margins > activation
+    if far.all():
+        # No pair can bind: the rows' directions do not matter, only their -inf bounds.
+        return Rows(np.zeros((count, start_j.shape[2])), np.full(count, -np.inf),
+                    np.full(count, np.inf), 'collision_avoidance')
     if norms.min() < 1e-12:
         # At a sphere's centre every direction is a shortest way out; +z is as good as any.
         offsets[norms < 1e-12] = (0.0, 0.0, 1e-12)
         norms = np.maximum(norms, 1e-12)
     normals = offsets / norms[..., None]
-    distances = norms - radii[:, None]
     jacobians = start_j + t[..., None, None] * (end_j - start_j)
     rows = (normals[..., None, :] @ jacobians)[..., 0, :]
     lower = gain * (margins - distances) + (normals * velocities[:, None, :]).sum(axis=2)
-    lower[distances - margins > activation] = -np.inf
-    count = t.size
+    lower[far] = -np.inf
     return Rows(rows.reshape(count, -1), lower.reshape(count), np.full(count, np.inf),
                 'collision_avoidance')
 
