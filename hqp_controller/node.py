@@ -142,10 +142,15 @@ class ControllerNode(Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
-            q, _ = cv.joint_state_to_arrays(msg, self._joint_names)
+            q, qdot = cv.joint_state_to_arrays(msg, self._joint_names)
         except ValueError as error:
             self._reject('rejected_joint_states', error)
             return
+        if self._q is None:
+            # The arm may already be moving (another controller, a restart): bound the first
+            # command's acceleration relative to what the joints do, not to rest.
+            self._controller.reset(q, qdot)
+            self._command = self._controller.previous_command
         self._q = q
         self._state_time = self._now()
 

@@ -294,6 +294,27 @@ def test_status_explains_silence_and_counts_rejected_inputs(graph: Graph) -> Non
     assert not user.commands
 
 
+def test_first_command_continues_the_measured_joint_velocity(graph: Graph) -> None:
+    controller = graph.controller(sim_time=False, mode='attractor')
+    user = graph.user(sim_time=False)
+    joints = user.create_publisher(JointState, '/joint_states', 10)
+    names = list(controller.controller.robot.joint_names)
+    velocity = np.array([0.5, -0.4, 0.3, 0.0, 0.2, -0.6])
+    started = user.now()
+
+    def publish_state() -> None:
+        t = user.now() - started
+        joints.publish(cv.arrays_to_joint_state(names, np.array(Q0) + velocity * t, velocity,
+                                                user.get_clock().now().to_msg()))
+
+    user.create_timer(0.008, publish_state)
+    assert graph.spin_until(lambda: len(user.commands) >= 3, 20.0)
+    first = user.commands[0][1]
+    step = controller.controller.robot.qdd_max / controller.get_parameter('rate').value
+    # Bounded relative to the joints' motion, not to rest: no jump from 0.6 rad/s to 0.05.
+    assert np.all(np.abs(first - velocity) <= step + 1e-9), first
+
+
 def test_bad_start_parameters_are_refused_with_the_reason() -> None:
     context = Context()
     rclpy.init(args=[], context=context)
