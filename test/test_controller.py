@@ -114,20 +114,21 @@ def test_workspace_limit_stops_tracking_at_the_border():
     assert np.max(np.linalg.norm(tool[inside] - targets[inside], axis=1)) < 0.02
 
 
-def test_target_inside_an_obstacle_leaves_the_end_effector_at_its_surface():
+@pytest.mark.parametrize('stack, reference', [('goal_attractor', Goal), ('table_4_4', Target)])
+def test_target_inside_an_obstacle_leaves_the_end_effector_at_its_surface(stack, reference):
     """Sec. 6.1: the goal is in a sphere; tool0 stops at the surface and keeps trying."""
-    controller = Controller('goal_attractor')
+    controller = Controller(stack)
     goal = np.array([-0.5, 0.5, 0.5])
     sphere = Ellipsoid.sphere(goal, 0.15)
     q = start_at(controller, (0.5, 0.5, -0.5))
-    history = run(controller, q, Goal(goal), [sphere], 10.0)
+    history = run(controller, q, reference(goal), [sphere], 10.0)
     assert history['clearance'].min() > -1e-3
     surface_gap = np.linalg.norm(history['final_tool'] - goal) - 0.15
     # The wrist 3 capsule (0.047 m) ends at tool0; with the 0.02 m safety distance tool0 stays
     # 0.067 m from the surface.
     assert surface_gap == pytest.approx(0.067, abs=0.005)
     last = history['diagnostics'][-1]
-    assert last['slack_attractor'] > 0.01
+    assert last[f'slack_{controller.stack.levels[-1].name}'] > 0.01
     assert last['active_collision_avoidance'] >= 1
     assert np.max(np.abs(history['command'][-50:])) < 1e-2
 
