@@ -327,6 +327,11 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.spin(recorder)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        # A signal shuts the context down under a running callback (a graph query, say),
+        # which then fails: that is the requested stop, not an error.
+        if recorder.context.ok():
+            raise
     finally:
         path = recorder.close()
         recorder.destroy_node()

@@ -201,6 +201,11 @@ def main(argv: list[str] | None = None) -> int:
         count = player.play()
     except (KeyboardInterrupt, ExternalShutdownException):
         count = player.published
+    except Exception:
+        # A signal shuts the context down under a publish, which then fails: a requested stop.
+        if player.context.ok():
+            raise
+        count = player.published
     finally:
         player.destroy_node()
         rclpy.try_shutdown()
