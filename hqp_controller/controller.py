@@ -30,8 +30,10 @@ class ControllerConfig:
             ``collision_avoidance``, ``goal_attractor``), a YAML path or a stack mapping.
         rate: control rate, Hz (dt = 1 / rate).
         kappa: default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11), in (0, 1].
-        safe_exit: policy when the solver does not converge: ``zero`` (Alg. 3's first variant),
-            ``predict`` (qd_{t-1} + (qd_{t-1} - qd_{t-2}) bounded by Eq. 3.7) or ``hold``.
+        safe_exit: policy when the solver does not converge: ``zero`` (Alg. 3's first variant;
+            the guard turns the jump to zero into the fastest deceleration Eq. 3.7 allows),
+            ``predict`` (qd_{t-1} + (qd_{t-1} - qd_{t-2}) bounded by Eq. 3.7) or ``hold``
+            (qd_{t-1}).
         max_iterations: active-search iterations before the safe exit.
         q_min: (6,) joint position limits override, rad (None: the URDF's).
         q_max: (6,) joint position limits override, rad.

@@ -239,6 +239,17 @@ def test_stop_command_decelerates_within_the_acceleration_bound():
     np.testing.assert_array_equal(previous, np.zeros(6))
 
 
+def test_no_reference_brings_the_arm_to_rest_within_the_bounds():
+    controller = Controller('table_4_4')
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    moving = run(controller, q, Target((0.2, 0.6, 0.5)), [], 0.5)
+    resting = run(controller, moving['final_q'], None, [], 1.0)
+    speeds = np.abs(resting['command']).max(axis=1)
+    assert speeds[0] > 0.05
+    assert np.all(np.diff(speeds) <= 1e-12)
+    np.testing.assert_allclose(resting['command'][-1], 0.0, atol=1e-9)
+
+
 def test_last_resort_scaling_keeps_the_direction_and_is_counted():
     """Without a bounds level the solution breaks Eqs. 3.6-3.7: the guard scales it down."""
     config = {'name': 'tracking_only', 'levels': [
