@@ -10,13 +10,14 @@ usually loaded from ``config/stacks/<preset>.yaml``::
       - name: collision_avoidance
         tasks: [{type: collision_avoidance, segments: true}]
       - name: obstacle_avoidance
-        tasks: [{type: field, kind: stream, danger_distance: 0.15}]
+        tasks: [{type: field, kind: stream, danger_distance: 0.1}]
       - name: tracking
         tasks: [{type: reference}]
-      - name: posture
-        tasks: [{type: posture}]
 
-Each task type is a small builder: it validates its parameters once, then turns a ``TickState``
+Task types: ``safety_bounds``, ``workspace``, ``collision_avoidance``, ``field`` (``kind``:
+``repulsive``, ``vortex``, ``dynamic``, ``log_barrier``, ``stream``), ``reference`` (tracking or
+attractor) and ``posture``. The solver returns the least-norm solution among the optima, so no
+damping level is needed for a unique command. Each task type is a small builder: it validates its parameters once, then turns a ``TickState``
 into ``Rows`` every tick; the rows of one level are concatenated into one solver ``Level``.
 """
 
@@ -95,7 +96,6 @@ class Task:
                              f'known: {sorted(self.defaults)}')
         self.params = {**self.defaults, **params}
         self.name = str(self.params.get('name') or self.type_name)
-        self.active = False
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return this tick's rows."""
@@ -157,13 +157,11 @@ class CollisionAvoidanceTask(Task):
     def rows(self, state: TickState) -> tasks.Rows:
         """Return one row per (control point or segment, obstacle) pair."""
         p = self.params
-        rows = tasks.collision_avoidance(
+        return tasks.collision_avoidance(
             state.kinematics, state.obstacles, self._kappa(state), state.dt,
             safety_distance=float(p['safety_distance']), activation=float(p['activation']),
             segments=bool(p['segments']), tool=bool(p['tool']),
             tool_radius=float(p['tool_radius']))
-        self.active = bool(np.any(np.isfinite(rows.lower)))
-        return rows
 
 
 class ReferenceTask(Task):
