@@ -21,9 +21,9 @@ What is read, and how:
 - ``/hqp/status`` (DiagnosticArray; every status, its key/values, tolerant of missing or
   non-numeric values): ``solve_time_us`` (or ``solve_time_ms``, ``solve_time_s``) gives
   ``solve_time_us_p50`` / ``_p99`` / ``_max``; ``iterations`` gives ``iterations_max``;
-  ``safe_exits_total`` (a running count: last minus first, plus the first sample's own exit)
-  or else the number of samples whose ``safe_exit`` is set (``true``, ``1``, or a non-empty
-  name other than ``false``/``none``/``0``) gives ``safe_exits``.
+  ``safe_exits_total`` or ``safe_exit_count`` (a running count: last minus first, plus the
+  first sample's own exit) or else the number of samples whose ``safe_exit`` is set (``true``,
+  ``1``, or a policy name, not ``''``/``false``/``none``/``0``) gives ``safe_exits``.
 - ``real_time_factor``: span of log times over span of publish times (the publishers' wall
   clock) of the graph's topics (``/robot_description`` and ``/tf`` left out): the sim seconds
   run per wall second; 1 when recorded without sim time.
@@ -55,6 +55,7 @@ UR10_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wris
 VELOCITY_LIMITS = (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
 ACCELERATION_LIMIT = 5.0
 SOLVE_TIME_KEYS = {'solve_time_us': 1.0, 'solve_time_ms': 1e3, 'solve_time_s': 1e6}
+TOTAL_KEYS = ('safe_exits_total', 'safe_exit_count')
 _FALSE = {'', 'false', '0', 'no', 'none', 'off', '0.0'}
 _NOT_GRAPH = {'/robot_description', '/tf', '/tf_static'}
 READ_TOPICS = {
@@ -209,8 +210,11 @@ def _status_metrics(status: list[dict[str, str]]) -> dict[str, Any]:
                 solve.append(number * scale)
                 break
     iterations = [n for n in (_number(v.get('iterations')) for v in status) if n is not None]
-    totals = [(n, v) for v in status
-              if (n := _number(v.get('safe_exits_total'))) is not None]
+    totals = []
+    for key in TOTAL_KEYS:
+        totals = [(n, v) for v in status if (n := _number(v.get(key))) is not None]
+        if totals:
+            break
     if totals:
         first_total, first_values = totals[0]
         own = 1 if _is_set(first_values.get('safe_exit', '')) and first_total > 0 else 0

@@ -193,3 +193,22 @@ def test_plots_and_cli(synthetic, tmp_path, capsys):
     assert 'real_time_factor' in capsys.readouterr().out
     assert report.main([str(tmp_path / 'missing.mcap')]) == 2
     assert 'no recording' in capsys.readouterr().err
+
+
+def test_status_keys_as_the_controller_publishes_them():
+    run = report.Run(path='status_only.mcap', status=[
+        {'solve_time_us': '12.5', 'safe_exit': '', 'safe_exit_count': '0', 'iterations': '4'},
+        {'solve_time_us': 'nan', 'safe_exit': 'predict', 'safe_exit_count': '1'},
+        {'solve_time_ms': '0.02', 'safe_exit': 'zero', 'safe_exit_count': '3',
+         'iterations': 'many'},
+    ])
+    metrics = report.compute_metrics(run)
+    assert metrics['safe_exits'] == 3
+    assert metrics['solve_time_us_p50'] == pytest.approx(16.25)
+    assert metrics['solve_time_us_max'] == pytest.approx(20.0)
+    assert metrics['iterations_max'] == 4.0
+    assert metrics['status_keys'] == ['iterations', 'safe_exit', 'safe_exit_count',
+                                      'solve_time_ms', 'solve_time_us']
+    values = ('', 'False', 'predict', '1', 'none', 'True')
+    flags = report.Run(path='flags.mcap', status=[{'safe_exit': v} for v in values])
+    assert report.compute_metrics(flags)['safe_exits'] == 3
