@@ -17,7 +17,9 @@ usually loaded from ``config/stacks/<preset>.yaml``::
 Task types: ``safety_bounds``, ``workspace``, ``collision_avoidance``, ``field`` (``kind``:
 ``repulsive``, ``vortex``, ``dynamic``, ``log_barrier``, ``stream``), ``reference`` (tracking or
 attractor) and ``posture``. The solver returns the least-norm solution among the optima, so no
-damping level is needed for a unique command. Each task type is a small builder: it validates its parameters once, then turns a ``TickState``
+damping level is needed for a unique command.
+
+Each task type is a small builder: it validates its parameters once, then turns a ``TickState``
 into ``Rows`` every tick; the rows of one level are concatenated into one solver ``Level``.
 """
 
