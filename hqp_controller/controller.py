@@ -139,6 +139,9 @@ class Controller:
         else:
             self.stack = Stack.from_config(config.stack, config.task_parameters)
         self.solver = HQPSolver(6, max_iterations=int(config.max_iterations))
+        self._diagnostic_keys = {level.name: (f'rows_{level.name}', f'active_{level.name}',
+                                              f'slack_{level.name}')
+                                 for level in self.stack.levels}
         self._step_limit = self.robot.qdd_max * self.dt
         self.safe_exit_count = 0
         self.clamp_count = 0
@@ -215,14 +218,15 @@ class Controller:
             result = self.solver.solve(levels)
             solve_time = time.perf_counter() - solve_started
             solution, converged, iterations = result.x, result.converged, result.iterations
+            keys = self._diagnostic_keys
             for output in outputs:
-                diagnostics[f'rows_{output.name}'] = 0
-                diagnostics[f'active_{output.name}'] = 0
-                diagnostics[f'slack_{output.name}'] = 0.0
+                rows, active, slack = keys[output.name]
+                diagnostics[rows], diagnostics[active], diagnostics[slack] = 0, 0, 0.0
             for level, active, slack in zip(levels, result.active, result.slack):
-                diagnostics[f'rows_{level.name}'] = level.m
-                diagnostics[f'active_{level.name}'] = int(np.count_nonzero(active))
-                diagnostics[f'slack_{level.name}'] = float(np.sqrt(slack @ slack))
+                names = keys[level.name]
+                diagnostics[names[0]] = level.m
+                diagnostics[names[1]] = int(np.count_nonzero(active))
+                diagnostics[names[2]] = float(np.sqrt(slack @ slack))
             fields_on = [name for output in outputs for name in output.active_fields]
             diagnostics['active_fields'] = ','.join(fields_on)
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as error:
@@ -230,7 +234,7 @@ class Controller:
             diagnostics['error'] = f'{type(error).__name__}: {error}'
             diagnostics['active_fields'] = ''
         safe_exit = ''
-        if solution is None or not converged or not np.all(np.isfinite(solution)):
+        if solution is None or not converged or not np.isfinite(solution).all():
             safe_exit = self.config.safe_exit
             solution = self._safe_exit(safe_exit)
             self.safe_exit_count += 1
@@ -277,10 +281,10 @@ class Controller:
             The command (6,) rad/s and the scale applied (1.0 when none was needed).
         """
         lower, upper = self._bounds()
-        command = np.where(np.isfinite(command), command, self._qd_previous)
         clipped = np.minimum(np.maximum(command, lower), upper)
-        if np.abs(clipped - command).max() <= 1e-9:
+        if np.abs(clipped - command).max() <= 1e-9:  # False with a NaN
             return clipped, 1.0
+        command = np.where(np.isfinite(command), command, self._qd_previous)
         change = command - self._qd_previous
         room = np.where(change > 0.0, upper - self._qd_previous, lower - self._qd_previous)
         with np.errstate(divide='ignore', invalid='ignore'):
