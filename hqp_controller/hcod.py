@@ -15,10 +15,10 @@ Sec. 2.4), which yields ``[Y_k Z_k] = Z_{k-1} Q`` (Eq. 2.42) and the lower-trape
 ``L`` supplies the left basis ``[V_k U_k]`` of Eq. 2.27 so that both the primal least-squares and
 the least-norm multipliers stay orthogonal.
 
-Rank tolerance: a pivot ``|R_ii|`` of the projected level counts as rank when it exceeds
-``level_tol[k] = rank_tol * max(1, largest row norm of level k)`` (computed by the solver);
-with the default ``rank_tol = 1e-9`` a direction is treated as already spent by higher levels
-once less than a billionth of the level's scale of it remains. Only raw LAPACK/BLAS wrappers
+Rank tolerance: a pivot ``|R_ii|`` of a projected level counts as rank when it exceeds
+``tol = rank_tol * max(1, largest row norm in the stack)`` (computed by the solver); with the
+default ``rank_tol = 1e-9`` a direction is treated as already spent by higher levels once less
+than a billionth of the stack's scale of it remains. Only raw LAPACK/BLAS wrappers
 are used because at these sizes (n <= 50, a few dozen rows) call overhead dominates.
 """
 
@@ -110,13 +110,15 @@ class PivotedSolution:
         x: (n,) the least-norm lexicographic optimum (``z_{p+1} = 0`` in Eq. 2.29).
         rows: (Ma,) the active rows, level after level.
         counts: active rows per level.
+        b: (Ma,) their targets.
     """
 
-    def __init__(self, x: np.ndarray, rows: np.ndarray, counts: Sequence[int],
+    def __init__(self, x: np.ndarray, rows: np.ndarray, counts: Sequence[int], b: np.ndarray,
                  blocks: List[Optional[_LevelBlock]]) -> None:
         """Store the optimum and the per-level blocks (None: no active row or no rank)."""
         self.pivoted = True
         self.x = x
+        self.b = b
         self.rows = rows
         self.counts = counts
         self._blocks = blocks
@@ -166,7 +168,7 @@ class PivotedSolution:
 
 
 def solve_pivoted(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: Sequence[int],
-                  level_tol: Sequence[float]) -> PivotedSolution:
+                  tol: float) -> PivotedSolution:
     """Solve the equality-only hierarchy of the active rows with the pivoted HCOD.
 
     Args:
@@ -174,7 +176,7 @@ def solve_pivoted(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: S
         target: (M,) the value each row is held at when active.
         rows: (Ma,) active rows, level after level.
         counts: number of active rows of each level.
-        level_tol: per level, the absolute rank threshold (see the module docstring).
+        tol: absolute rank threshold (see the module docstring).
 
     Returns:
         The optimum with its decomposition.
@@ -184,15 +186,15 @@ def solve_pivoted(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: S
     Z = np.eye(n)
     blocks: List[Optional[_LevelBlock]] = []
     start = 0
-    for k, m in enumerate(counts):
+    for m in counts:
         block = None
         if m and Z.shape[1]:
             level_rows = rows[start:start + m]
             A_act = A[level_rows]
-            block, dx, Z = _decompose(A_act, target[level_rows] - A_act @ x, Z, level_tol[k])
+            block, dx, Z = _decompose(A_act, target[level_rows] - A_act @ x, Z, tol)
             if block is not None:
                 block.start = start
                 x = x + dx
         blocks.append(block)
         start += m
-    return PivotedSolution(x, rows, counts, blocks)
+    return PivotedSolution(x, rows, counts, target[rows], blocks)

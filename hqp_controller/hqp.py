@@ -32,6 +32,7 @@ last resort reported by ``converged=False``.
 """
 
 from dataclasses import dataclass, field
+from itertools import accumulate
 from typing import Dict, List, Sequence, Tuple
 
 from hqp_controller.hcod import solve_pivoted
@@ -55,7 +56,6 @@ class Level:
         lower: (m,) lower bounds.
         upper: (m,) upper bounds.
         name: identifier used in error messages and as the warm-start key.
-        is_equality: (m,) bool, ``lower == upper``.
         scale: ``max(1, largest row norm)``, the scale of the rank tolerance.
     """
 
@@ -104,8 +104,7 @@ class Level:
         self.A = np.ascontiguousarray(A)
         self.lower = lower
         self.upper = upper
-        # Precomputed once per level, so that solve() does no per-level numpy work for them.
-        self.is_equality = lower == upper
+        # Precomputed once per level, so that solve() does no per-level numpy work for it.
         self.scale = max(1.0, float(np.sqrt(np.max(np.einsum('ij,ij->i', A, A), initial=0.0))))
 
     @classmethod
@@ -192,20 +191,26 @@ class HQPSolver:
         self._last_keys: Tuple = ()
         self._last_status = np.zeros(0, dtype=np.int8)
 
-    def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[str, int, int], ...]:
-        seen: Dict[Tuple[str, int], int] = {}
+    def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[Tuple, ...], List[int]]:
+        """Validate the levels; return their warm-start keys and row counts."""
         keys = []
+        sizes = []
         for index, level in enumerate(levels):
             if not isinstance(level, Level):
                 raise ValueError(f'level {index} is a {type(level).__name__}, not a Level')
-            if level.A.shape[1] != self.n:
-                raise ValueError(f"level '{level.name}' (index {index}): A has "
-                                 f'{level.A.shape[1]} columns, the solver has n={self.n}')
-            base = (level.name, level.A.shape[0])
-            count = seen.get(base, 0)
-            seen[base] = count + 1
-            keys.append((level.name, base[1], count))
-        return tuple(keys)
+            m, columns = level.A.shape
+            if columns != self.n:
+                raise ValueError(f"level '{level.name}' (index {index}): A has {columns} "
+                                 f'columns, the solver has n={self.n}')
+            keys.append((level.name, m))
+            sizes.append(m)
+        if len(set(keys)) < len(keys):
+            # Same name and size twice: tell them apart by their order of appearance.
+            seen: Dict[Tuple, int] = {}
+            for i, key in enumerate(keys):
+                seen[key] = seen.get(key, -1) + 1
+                keys[i] = key + (seen[key],)
+        return tuple(keys), sizes
 
     def _remembered(self, keys: Tuple, sizes: List[int]) -> np.ndarray:
         """Return the stored active set for this stack; levels whose key changed start cold."""
@@ -235,20 +240,12 @@ class HQPSolver:
             ValueError: a level is not a :class:`Level` or has the wrong number of columns.
         """
         levels = tuple(levels)
-        keys = self._keys(levels)
-        sizes = [lv.A.shape[0] for lv in levels]
-        if sum(sizes):
-            stack = _Stack(levels, sizes, self.rank_tol)
-        else:
-            stack = _Stack.empty(self.n, len(levels))
+        keys, sizes = self._keys(levels)
+        stack = _Stack(levels, sizes, self.n, self.rank_tol)
         status = self._remembered(keys, sizes)
-        # A remembered bound may have become infinite, an equality may have opened up.
-        stale = np.flatnonzero(status)
-        if stale.size:
-            held = status[stale]
-            bound = np.where(held == _LOWER, stack.lo[stale], stack.up[stale])
-            status[stale[(held == _EQUALITY) | ~np.isfinite(bound)]] = _INACTIVE
-        status[stack.eq] = _EQUALITY
+        # Equalities are taken from the current bounds, not from memory.
+        status[status == _EQUALITY] = _INACTIVE
+        status[stack.lo == stack.up] = _EQUALITY
         x, Ax, iterations, converged = self._search(stack, status)
         self._last_keys = keys
         self._last_sizes = sizes
@@ -278,38 +275,45 @@ class HQPSolver:
         # eHQP optimum would.
         x = np.zeros(n)
         Ax = np.zeros(A.shape[0])
-        up_tol = up + self.feasibility_tol
-        lo_tol = lo - self.feasibility_tol
         target = np.where(status == _LOWER, lo, up)
+        inactive = status == _INACTIVE
+        # A remembered bound may have become infinite: that row starts inactive.
+        stale = np.isinf(target)
+        stale &= ~inactive
+        if np.count_nonzero(stale):
+            status[stale] = _INACTIVE
+            inactive |= stale
+        # Bounds of the inactive rows, with the tolerance; active rows never block.
+        ub = np.where(inactive, up + self.feasibility_tol, np.inf)
+        lb = np.where(inactive, lo - self.feasibility_tol, -np.inf)
         seen = set()
         bland = False
         for iteration in range(1, self.max_iterations + 1):
-            rows = np.flatnonzero(status)
+            rows = status.nonzero()[0]
             solution = stack.ehqp(target, rows) if rows.size else None
             x_star = np.zeros(n) if solution is None else solution.x
             Ax_star = A @ x_star
-            over = Ax_star > up_tol
-            violated = over | (Ax_star < lo_tol)
-            violated &= status == _INACTIVE
-            if violated.any():
-                row, step = self._blocking(np.flatnonzero(violated), over, Ax, Ax_star, stack)
+            violated = Ax_star > ub
+            violated |= Ax_star < lb
+            if np.count_nonzero(violated):
+                row, step, upper = self._blocking(violated.nonzero()[0], Ax, Ax_star, stack)
                 x = x + step * (x_star - x)
                 Ax = Ax + step * (Ax_star - Ax)
-                if over[row]:
-                    status[row] = _UPPER
-                    target[row] = up[row]
-                else:
-                    status[row] = _LOWER
-                    target[row] = lo[row]
+                status[row] = _UPPER if upper else _LOWER
+                target[row] = up[row] if upper else lo[row]
+                ub[row] = np.inf
+                lb[row] = -np.inf
                 continue
             x, Ax = x_star, Ax_star
             if solution is None:
                 return x, Ax, iteration, True
-            row = self._release_candidate(stack, solution, Ax_star[rows] - target[rows], status,
+            row = self._release_candidate(stack, solution, Ax_star[rows] - solution.b, status,
                                           rows, bland)
             if row < 0:
                 return x, Ax, iteration, True
             status[row] = _INACTIVE
+            ub[row] = up[row] + self.feasibility_tol
+            lb[row] = lo[row] - self.feasibility_tol
             signature = status.tobytes()
             if signature in seen:
                 bland = True
@@ -317,27 +321,29 @@ class HQPSolver:
         return x, Ax, self.max_iterations, False
 
     @staticmethod
-    def _blocking(candidates: np.ndarray, over: np.ndarray, Ax: np.ndarray,
-                  Ax_star: np.ndarray, stack: '_Stack'):
+    def _blocking(candidates: np.ndarray, Ax: np.ndarray, Ax_star: np.ndarray,
+                  stack: '_Stack'):
         """Step length (Eq. 2.39) and the first row to block the step (Eq. 2.38).
 
         Returns:
-            (row index, step length in [0, 1]).
+            (row index, step length in [0, 1], whether it blocks at its upper bound).
         """
-        upper = over[candidates]
-        bound = np.where(upper, stack.up[candidates], stack.lo[candidates])
-        start = Ax[candidates]
         target = Ax_star[candidates]
+        up = stack.up[candidates]
+        upper = target > up
+        bound = np.where(upper, up, stack.lo[candidates])
+        start = Ax[candidates]
         # A row already beyond its bound at the current point blocks at once.
         inside = np.where(upper, start <= bound, start >= bound)
         tau = np.zeros(candidates.size)
         np.divide(bound - start, target - start, out=tau, where=inside)
-        np.clip(tau, 0.0, 1.0, out=tau)
+        np.minimum(tau, 1.0, out=tau)
+        np.maximum(tau, 0.0, out=tau)
         if candidates.size == 1:
-            return int(candidates[0]), float(tau[0])
+            return int(candidates[0]), float(tau[0]), bool(upper[0])
         excess = np.abs(target - bound)
-        pick = np.lexsort((candidates, -excess, stack.level_of[candidates], tau))[0]
-        return int(candidates[pick]), float(tau[pick])
+        pick = np.lexsort((candidates, -excess, stack.level_of(candidates), tau))[0]
+        return int(candidates[pick]), float(tau[pick]), bool(upper[pick])
 
     def _release_candidate(self, stack: '_Stack', solution, residual: np.ndarray,
                            status: np.ndarray, rows: np.ndarray, bland: bool) -> int:
@@ -347,17 +353,21 @@ class HQPSolver:
             Its index into the stacked rows, or -1 when every multiplier is right.
         """
         held = status[rows]
-        ineq = np.abs(held) == 1
-        if not ineq.any():
+        ineq = held * held == 1
+        if not np.count_nonzero(ineq):
             return -1
-        lam = solution.multipliers(stack.A, residual, stack.level_of[rows])[ineq]
-        nonzero = np.abs(lam) > self.dual_tol
-        first = nonzero.argmax(axis=1)
-        deciding = held[ineq] * lam[np.arange(first.size), first]
-        wrong = np.flatnonzero(deciding < -self.dual_tol)
+        lam = solution.multipliers(stack.A, residual, stack.level_of(rows))
+        # The first problem with a non-zero multiplier decides (columns before a row's own
+        # level are exactly zero); equality rows are masked out at the end.
+        first = (np.abs(lam) > self.dual_tol).argmax(axis=1)
+        deciding = lam[np.arange(first.size), first]
+        deciding *= held
+        wrong = deciding < -self.dual_tol
+        wrong &= ineq
+        wrong = wrong.nonzero()[0]
         if wrong.size == 0:
             return -1
-        candidates = rows[ineq][wrong]
+        candidates = rows[wrong]
         if bland:
             return int(candidates.min())
         pick = np.lexsort((deciding[wrong], first[wrong]))[0]
@@ -365,39 +375,38 @@ class HQPSolver:
 
 
 class _Stack:
-    """The rows of all levels stacked for one solve, and the eHQP of an active set."""
+    """The rows of all levels stacked for one solve, and the eHQP of an active set.
 
-    __slots__ = ('A', 'lo', 'up', 'eq', 'ends', 'level_of', 'level_tol', 'row_tol')
+    The rank threshold is ``rank_tol * max(1, largest row norm in the stack)``.
+    """
 
-    def __init__(self, levels: Sequence[Level], sizes: List[int], rank_tol: float) -> None:
-        self.A = np.concatenate([lv.A for lv in levels])
-        self.lo = np.concatenate([lv.lower for lv in levels])
-        self.up = np.concatenate([lv.upper for lv in levels])
-        self.eq = np.concatenate([lv.is_equality for lv in levels])
-        self.ends = np.cumsum(sizes)
-        self.level_of = np.repeat(np.arange(len(sizes)), sizes)
-        self.level_tol = [rank_tol * lv.scale for lv in levels]
-        self.row_tol = np.repeat(self.level_tol, sizes)
+    __slots__ = ('A', 'lo', 'up', 'ends', 'tol')
 
-    @classmethod
-    def empty(cls, n: int, p: int) -> '_Stack':
-        stack = cls.__new__(cls)
-        stack.A = np.zeros((0, n))
-        stack.lo = stack.up = stack.row_tol = np.zeros(0)
-        stack.eq = np.zeros(0, dtype=bool)
-        stack.ends = np.zeros(p, dtype=int)
-        stack.level_of = np.zeros(0, dtype=int)
-        stack.level_tol = [0.0] * p
-        return stack
+    def __init__(self, levels: Sequence[Level], sizes: List[int], n: int,
+                 rank_tol: float) -> None:
+        if sum(sizes):
+            self.A = np.concatenate([lv.A for lv in levels])
+            self.lo = np.concatenate([lv.lower for lv in levels])
+            self.up = np.concatenate([lv.upper for lv in levels])
+            self.tol = rank_tol * max(lv.scale for lv in levels)
+        else:
+            self.A = np.zeros((0, n))
+            self.lo = self.up = np.zeros(0)
+            self.tol = rank_tol
+        self.ends = np.array(list(accumulate(sizes)), dtype=int)
+
+    def level_of(self, rows: np.ndarray) -> np.ndarray:
+        """Return the level of each of the stacked ``rows``."""
+        return self.ends.searchsorted(rows, side='right')
 
     def ehqp(self, target: np.ndarray, rows: np.ndarray):
         """Solve the eHQP of the active ``rows`` (stacked QR, else the pivoted HCOD)."""
         counts = []
         start = 0
-        for end in np.searchsorted(rows, self.ends).tolist():
+        for end in rows.searchsorted(self.ends).tolist():
             counts.append(end - start)
             start = end
-        solution = solve_stacked(self.A, target, rows, counts, self.row_tol)
+        solution = solve_stacked(self.A, target, rows, counts, self.tol)
         if solution is None:
-            solution = solve_pivoted(self.A, target, rows, counts, self.level_tol)
+            solution = solve_pivoted(self.A, target, rows, counts, self.tol)
         return solution

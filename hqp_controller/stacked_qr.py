@@ -24,6 +24,7 @@ import numpy as np
 from scipy.linalg import blas, lapack
 
 _dgeqrf = lapack.dgeqrf
+_dorgqr = lapack.dorgqr
 _dormqr = lapack.dormqr
 # BLAS dtrsm rather than LAPACK dtrtrs: see hcod.py (thread-pool wake-ups on a loaded machine).
 _dtrsm = blas.dtrsm
@@ -46,13 +47,15 @@ class StackedSolution:
         x: (n,) the least-norm lexicographic optimum of the active rows.
         rows: (Ma,) the active rows, level after level.
         counts: active rows per level.
+        b: (Ma,) their targets.
     """
 
-    def __init__(self, x: np.ndarray, rows: np.ndarray, counts: Sequence[int], qr: np.ndarray,
-                 y: np.ndarray, lead: int, saturated: Optional[tuple]) -> None:
+    def __init__(self, x: np.ndarray, rows: np.ndarray, counts: Sequence[int], b: np.ndarray,
+                 qr: np.ndarray, y: np.ndarray, lead: int, saturated: Optional[tuple]) -> None:
         """Store the optimum and the factors."""
         self.pivoted = False
         self.x = x
+        self.b = b
         self.rows = rows
         self.counts = counts
         self._qr = qr
@@ -89,12 +92,9 @@ class StackedSolution:
         G[:, p] = self._y
         lead = self._lead
         if self._saturated is not None:
-            level, qr2, tau2 = self._saturated
-            m, r = qr2.shape
-            rho = np.asfortranarray(G[lead:lead + r, level + 1:])
-            padded = np.zeros((m, rho.shape[1]), order='F')
-            padded[:r] = _dtrsm(1.0, qr2[:r, :r], rho, trans_a=1)
-            lam_s, _, _ = _dormqr('L', 'N', qr2, tau2, padded, max(1, rho.shape[1]))
+            level, P = self._saturated
+            m = P.shape[0]
+            lam_s = P @ G[lead:, level + 1:]
             lam[lead:lead + m, level + 1:] -= lam_s
             G[:, level + 1:] -= R[:, lead:lead + m] @ lam_s
         if lead:
@@ -103,7 +103,7 @@ class StackedSolution:
 
 
 def solve_stacked(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: Sequence[int],
-                  row_tol: np.ndarray) -> Optional[StackedSolution]:
+                  tol: float) -> Optional[StackedSolution]:
     """Solve the equality-only hierarchy of the active rows by one stacked QR.
 
     Args:
@@ -111,8 +111,7 @@ def solve_stacked(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: S
         target: (M,) the value each row is held at when active.
         rows: (Ma,) active rows, level after level (at least one).
         counts: number of active rows of each level.
-        row_tol: (M,) absolute rank threshold of each row: its level's threshold (see
-            :mod:`hqp_controller.hcod`).
+        tol: absolute rank threshold (see :mod:`hqp_controller.hcod`).
 
     Returns:
         The optimum, or None when a level is rank-deficient before the space is used up.
@@ -121,7 +120,7 @@ def solve_stacked(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: S
     # A[rows] is a fresh C-contiguous array: its transpose is the Fortran (n, Ma) input.
     qr, tau, _, _ = _dgeqrf(A[rows].T, overwrite_a=1)
     diag = np.abs(qr.diagonal())
-    if not (diag > row_tol[rows[:diag.size]]).all():
+    if np.count_nonzero(diag > tol) < diag.size:
         return None
     lead = 0
     level = -1
@@ -142,9 +141,12 @@ def solve_stacked(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: S
         rhs = b[lead:lead + m]
         if lead:
             rhs = rhs - qr[:lead, lead:lead + m].T @ y[:lead]
+        # P = (L^T)^+ = U T^{-T} from L = U T serves the primal (y = P^T rhs) and the
+        # multipliers (lam = -P rho) alike.
         qr2, tau2, _, _ = _dgeqrf((qr[lead:, lead:lead + m] * _upper(r, m)).T)
-        c, _, _ = _dormqr('L', 'T', qr2, tau2, rhs[:, None], 1)
-        y[lead:] = _dtrsm(1.0, qr2[:r, :r], c[:r])[:, 0]
-        saturated = (level, qr2, tau2)
+        U, _, _ = _dorgqr(qr2, tau2)
+        P = _dtrsm(1.0, qr2[:r, :r], U, side=1, trans_a=1)
+        y[lead:] = P.T @ rhs
+        saturated = (level, P)
     x, _, _ = _dormqr('L', 'N', qr[:, :diag.size], tau, y[:, None], 1)
-    return StackedSolution(x[:, 0], rows, counts, qr, y, lead, saturated)
+    return StackedSolution(x[:, 0], rows, counts, b, qr, y, lead, saturated)

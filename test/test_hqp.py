@@ -2,7 +2,9 @@
 
 from typing import List, Sequence
 
+from hqp_controller.hcod import solve_pivoted
 from hqp_controller.hqp import HQPSolver, Level
+from hqp_controller.stacked_qr import solve_stacked
 import numpy as np
 import pytest
 from random_stacks import BENCH_SHAPES, FAMILIES, SlowlyVaryingStack
@@ -106,6 +108,31 @@ def test_equality_only_matches_closed_form(seed: int) -> None:
     expected = _closed_form(levels, n)
     assert result.converged and result.iterations == 1
     np.testing.assert_allclose(result.x, expected, atol=1e-8 * (1 + np.abs(expected).max()))
+
+
+@pytest.mark.parametrize('seed', range(30))
+def test_stacked_qr_fast_path_equals_pivoted_hcod(seed: int) -> None:
+    """The one-QR eHQP gives the pivoted HCOD's optimum and multipliers, or declines."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.choice([3, 6, 7, 12]))
+    counts = [int(c) for c in rng.integers(0, n, size=int(rng.integers(1, 5)))]
+    A = rng.normal(size=(sum(counts), n))
+    duplicated = seed % 5 == 0 and sum(counts) > 1
+    if duplicated:
+        A[-1] = A[0]
+    target = rng.normal(size=A.shape[0])
+    rows = np.arange(A.shape[0])
+    fast = solve_stacked(A, target, rows, counts, 1e-9)
+    exact = solve_pivoted(A, target, rows, counts, 1e-9)
+    if duplicated and A.shape[0] <= n:
+        assert fast is None
+        return
+    assert fast is not None
+    np.testing.assert_allclose(fast.x, exact.x, atol=1e-9)
+    residual = A @ exact.x - target
+    level = np.repeat(np.arange(len(counts)), counts)
+    np.testing.assert_allclose(fast.multipliers(A, residual, level),
+                               exact.multipliers(A, residual, level), atol=1e-8)
 
 
 @pytest.mark.parametrize('shape', sorted(BENCH_SHAPES))
