@@ -154,7 +154,7 @@ class CollisionAvoidanceTask(Task):
 
     type_name = 'collision_avoidance'
     defaults = {'name': None, 'segments': True, 'tool': True, 'tool_radius': 0.0,
-                'safety_distance': 0.02, 'activation': 0.15, 'kappa': None}
+                'safety_distance': 0.02, 'activation': 0.1, 'kappa': None}
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return one row per (control point or segment, obstacle) pair."""

@@ -282,8 +282,9 @@ def point_avoidance(position: np.ndarray, jacobian: np.ndarray, obstacle: Ellips
         margin: clearance kept from the surface, m (the link girth plus a safety distance).
         kappa: gain in (0, 1].
         dt: control period, s.
-        activation: the row is unbounded (-inf) when the clearance d - margin exceeds this, m
-            (it could not bind within the velocity bounds anyway).
+        activation: the row is unbounded (-inf) when the clearance d - margin exceeds this, m.
+            The row engages before the gap can close: crossing it in one tick takes a speed
+            of activation / dt (10 m/s for 0.1 m at 100 Hz).
         name: task name.
     """
     gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
@@ -324,7 +325,7 @@ def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.nda
 
 
 def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], kappa: float,
-                        dt: float, safety_distance: float = 0.02, activation: float = 0.15,
+                        dt: float, safety_distance: float = 0.02, activation: float = 0.1,
                         segments: bool = True, tool: bool = True,
                         tool_radius: float = 0.0) -> Rows:
     """All avoidance rows of the arm: tool0 (Eq. 3.11) and every link segment (Eq. 3.12).

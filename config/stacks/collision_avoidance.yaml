@@ -9,7 +9,7 @@ levels:
   - name: collision_avoidance
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
-         activation: 0.15}
+         activation: 0.1}
   - name: tracking
     tasks:
       - {type: reference, mode: auto, tracking_gain: 10.0, attractor_gain: 1.0,

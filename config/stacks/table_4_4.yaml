@@ -9,7 +9,7 @@ levels:
   - name: collision_avoidance
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
-         activation: 0.15}
+         activation: 0.1}
   - name: obstacle_avoidance
     tasks:
       - {type: field, kind: stream, gain: 0.05, danger_distance: 0.1, max_speed: 0.5}
