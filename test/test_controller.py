@@ -148,15 +148,18 @@ CONCAVE_SPHERES = [Ellipsoid.sphere((0.9, 0.1, 0.2), 0.15, name='outer'),
                    Ellipsoid.sphere((0.7, 0.1, 0.2), 0.15, name='inner')]
 
 
-@pytest.mark.parametrize('stack, escapes', [('goal_attractor', False), ('table_4_4', True)])
-def test_concave_trap(stack, escapes):
+@pytest.mark.parametrize('stack, planar, escapes', [
+    ('goal_attractor', True, False), ('table_4_4', True, True), ('table_4_4', False, True)])
+def test_concave_trap(stack, planar, escapes):
     """Fig. 3.13 and Fig. 4.27: two overlapping spheres between start and goal.
 
     The thesis's trap is planar. In 3D the notch of two spheres is a saddle (tool0 can slide
-    along the groove where they meet), so both stacks confine tool0 to the plane of the start,
-    goal and centres with a workspace task in their first level, as in the 2D figures.
+    along the groove where they meet), so the comparison confines tool0 to the plane of the
+    start, goal and centres with a workspace task in the first level, as in the 2D figures; the
+    stream also escapes without that plane.
     """
-    controller = Controller(stack=_planar(stack, CONCAVE_START[2]))
+    config = _planar(stack, CONCAVE_START[2]) if planar else preset(stack)
+    controller = Controller(stack=config)
     q = start_at(controller, CONCAVE_START)
     history = run(controller, q, Goal(CONCAVE_GOAL), CONCAVE_SPHERES, 12.0)
     assert history['clearance'].min() > -1e-3
