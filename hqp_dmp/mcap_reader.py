@@ -18,6 +18,7 @@ from mcap.records import Schema
 from mcap.stream_reader import StreamReader
 import zstandard
 
+MAGIC = b'\x89MCAP0\r\n'
 _TRUNCATION = (EOFError, McapError, struct.error, zstandard.ZstdError, ValueError, RuntimeError)
 
 
@@ -50,8 +51,22 @@ def _channel_info(schema: Schema | None, channel: Channel) -> ChannelInfo:
         schema_text=schema.data.decode('utf-8') if schema else '')
 
 
+def check_mcap(path: str) -> None:
+    """Refuse a file that does not start like an MCAP file (a cut-off magic is accepted).
+
+    Raises:
+        FileNotFoundError: No such file.
+        ValueError: Not an MCAP file.
+    """
+    with open(path, 'rb') as stream:
+        start = stream.read(len(MAGIC))
+    if not MAGIC.startswith(start):
+        raise ValueError(f'{path} is not an MCAP file')
+
+
 def has_summary(path: str) -> bool:
     """Return whether the file ends with a valid footer that points at a summary."""
+    check_mcap(path)
     with open(path, 'rb') as stream:
         try:
             summary = make_reader(stream).get_summary()

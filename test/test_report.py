@@ -193,6 +193,10 @@ def test_plots_and_cli(synthetic, tmp_path, capsys):
     assert 'real_time_factor' in capsys.readouterr().out
     assert report.main([str(tmp_path / 'missing.mcap')]) == 2
     assert 'no recording' in capsys.readouterr().err
+    text = tmp_path / 'notes.mcap'
+    text.write_text('not a recording\n')
+    assert report.main([str(text)]) == 2
+    assert 'not an MCAP file' in capsys.readouterr().err
 
 
 def test_status_keys_as_the_controller_publishes_them():
