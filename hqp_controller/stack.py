@@ -280,16 +280,16 @@ class FieldTask(Task):
         if self._stream is not None:
             self._stream.reset()
 
-    def _beyond_release(self, point: np.ndarray, obstacles: Sequence[Ellipsoid]) -> bool:
-        """Whether ``point`` is farther than the release distance from every obstacle surface.
+    @staticmethod
+    def _beyond(point: np.ndarray, obstacles: Sequence[Ellipsoid], distance: float) -> bool:
+        """Whether ``point`` is farther than ``distance`` (m) from every obstacle surface.
 
         |p - c| minus the bounding radius is a lower bound of the distance to the surface.
         """
-        release = self._stream.config.effective_release_distance
         x, y, z = point.tolist()
         for obstacle in obstacles:
             cx, cy, cz = obstacle.center.tolist()
-            reach = max(obstacle.semi_axes.tolist()) + release
+            reach = max(obstacle.semi_axes.tolist()) + distance
             if (x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2 <= reach * reach:
                 return False
         return True
@@ -301,9 +301,13 @@ class FieldTask(Task):
         if goal is None or not state.obstacles:
             self.active = False
         elif self._stream is not None:
-            if self._beyond_release(kin.tool_position, state.obstacles):
-                # Every stream would be released here (StreamConfig): skip the geometry.
-                self._stream.reset()
+            # An inactive stream activates within danger_distance only; an active one is
+            # released beyond release_distance (StreamConfig): outside, skip the geometry.
+            config = self._stream.config
+            reach = config.effective_release_distance if self.active else config.danger_distance
+            if self._beyond(kin.tool_position, state.obstacles, reach):
+                if self.active:
+                    self._stream.reset()
                 self.active = False
             else:
                 output = self._stream.update(kin.tool_position, goal, state.obstacles)

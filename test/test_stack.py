@@ -3,6 +3,7 @@
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import presets, Stack, TickState
+from hqp_controller.stream import AdaptiveStream, StreamConfig
 from hqp_controller.targets import Goal, Target
 import numpy as np
 import pytest
@@ -62,6 +63,28 @@ def test_stream_becomes_an_equality_near_an_obstacle(robot):
     radial = tool - obstacle.center
     assert abs(desired @ radial) < 1e-9 * np.linalg.norm(radial) + 1e-12
     assert np.linalg.norm(desired) > 0.0
+
+
+def test_stream_task_matches_the_adaptive_stream_along_a_path(robot):
+    """Skipping the stream far from the obstacles changes nothing (same activity, same f)."""
+    parameters = {'gain': 0.05, 'danger_distance': 0.1}
+    stack = Stack.from_config({'levels': [{'name': 'stream', 'tasks': [
+        dict(type='field', kind='stream', **parameters)]}]})
+    reference = AdaptiveStream(StreamConfig(**parameters))
+    path = np.linspace(Q, Q + np.array([1.2, 0.0, 0.0, 0.0, 0.0, 0.0]), 120)
+    middle = robot.tool_position(path[60])
+    obstacle = Ellipsoid.sphere(middle + [0.0, 0.0, -0.12], 0.08)
+    goal = Goal(robot.tool_position(path[-1]))
+    activity = []
+    for q in path:
+        output = stack.build(tick(robot, goal, [obstacle], q), skip_unconstrained=False)[0]
+        expected = reference.update(robot.tool_position(q), goal.position, [obstacle])
+        active = output.active_fields == ['stream']
+        assert active == expected.active
+        if active:
+            np.testing.assert_allclose(output.level.lower, expected.velocity, atol=1e-12)
+        activity.append(active)
+    assert any(activity) and not all(activity)
 
 
 def test_tracking_and_attractor_rows_follow_the_reference_type(robot):
