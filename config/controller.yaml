@@ -9,7 +9,8 @@ controller:
     max_iterations: 100         # active-search cap
     kappa: 0.2                  # inequality task gain (Eqs. 3.5, 3.9, 3.11)
     acceleration_limit: 5.0     # rad/s^2 (Eq. 3.7; MoveIt's UR10 value); watchdog deceleration
-    velocity_scale: 1.0         # fraction of the URDF joint speed limits
+    velocity_limits: [2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416]  # rad/s, UR10 CB3
+    velocity_scale: 1.0         # fraction of velocity_limits used as bounds (Eq. 3.6)
     state_timeout: 0.05         # s: older joint states stop the arm (CB3 publishes at 125 Hz)
     target_timeout: 0.1         # s: older /dmp/target -> hold position
     frame_id: base_link

@@ -29,7 +29,6 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, Quaternion
 from hqp_controller.controller import Controller, ControllerConfig
-from hqp_controller.robot import UR10Model
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
 from hqp_dmp.params import declare, Param
@@ -43,6 +42,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
+#: UR10 CB3 joint speed limits of ur_description, rad/s: 2.094 shoulders, 3.1416 elbow, wrists.
+CB3_VELOCITY_LIMITS = (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
 
 PARAMETERS = (
     Param('rate', 100.0, 'Control rate on the node clock (sim time with use_sim_time), Hz.',
@@ -61,7 +62,11 @@ PARAMETERS = (
           low=0.001, high=1.0, read_only=True),
     Param('acceleration_limit', 5.0, 'Joint acceleration bound (Eq. 3.7), rad/s^2; also the '
           'watchdog deceleration.', low=0.1, high=100.0, read_only=True),
-    Param('velocity_scale', 1.0, 'Fraction of the URDF joint velocity limits used as bounds.',
+    Param('velocity_limits', list(CB3_VELOCITY_LIMITS), 'Joint speed limits, rad/s, UR driver '
+          "order; default the UR10 CB3's of ur_description (example-robot-data's URDF allows "
+          '2.16-3.2 rad/s, more than the real arm).', low=0.01, high=10.0, length=6,
+          read_only=True),
+    Param('velocity_scale', 1.0, 'Fraction of velocity_limits used as the bounds (Eq. 3.6).',
           low=0.01, high=1.0, read_only=True),
     Param('state_timeout', 0.05, 'Joint states older than this (s, node clock) stop the arm.',
           low=0.001, high=10.0),
@@ -313,12 +318,11 @@ def _text(value: Any) -> str:
 
 def _make_controller(p: dict[str, Any]) -> Controller:
     """Build the controller core from the node's parameters."""
-    urdf_speeds = UR10Model().qd_max
+    limits = [float(v) * float(p['velocity_scale']) for v in p['velocity_limits']]
     config = ControllerConfig(
         stack=str(p['stack']), rate=float(p['rate']), kappa=float(p['kappa']),
         safe_exit=str(p['safe_exit']), max_iterations=int(p['max_iterations']),
-        qd_max=[float(v) * float(p['velocity_scale']) for v in urdf_speeds],
-        qdd_max=[float(p['acceleration_limit'])] * len(urdf_speeds))
+        qd_max=limits, qdd_max=[float(p['acceleration_limit'])] * len(limits))
     return Controller(config)
 
 

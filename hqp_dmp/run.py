@@ -9,7 +9,7 @@ but the sim bridge runs on ``/clock``. The run ends when sim time reaches the du
 The summary is measured on the topics, with the sim's ground truth where there is one: goal error
 (tool0 of the simulation against the last goal), minimum clearance and contacts
 (``/sim/clearance``, ``/sim/contacts``), max |q̇|/limit per joint (``/joint_states`` against
-the controller's velocity bounds: the URDF limits times ``velocity_scale``), safe exits and
+the controller's velocity bounds: ``velocity_limits`` times ``velocity_scale``), safe exits and
 solver time percentiles (``/hqp/status``), and the real-time factor (sim seconds per wall
 second).
 """
