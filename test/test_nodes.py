@@ -315,6 +315,13 @@ def test_first_command_continues_the_measured_joint_velocity(graph: Graph) -> No
     assert np.all(np.abs(first - velocity) <= step + 1e-9), first
 
 
+def test_viewer_without_a_display_is_skipped(graph: Graph, monkeypatch: Any) -> None:
+    monkeypatch.delenv('DISPLAY', raising=False)
+    monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
+    sim = graph.sim(viewer=True, lockstep=True)
+    assert sim.sim._viewer is None
+
+
 def test_bad_start_parameters_are_refused_with_the_reason() -> None:
     context = Context()
     rclpy.init(args=[], context=context)
