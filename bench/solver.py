@@ -12,11 +12,12 @@ Shapes (issue 2), random and well conditioned, each trajectory a slowly varying 
 (b) n=6: 18 box rows (three stacked boxes) + 14 avoidance rows + 3 tracking + 6 posture;
 (c) n=30: 30 box + 20 inequality + 12 equality + 30 posture.
 
-Per step and in this order: the warm-started solver (one solver per trajectory, kept across its
-steps), a cold solve (``reset()`` first) and the baseline, the Kanoun cascade with one DAQP QP
-per level (``test/reference_cascade.py``: plain_cascade). Only the solve call is timed: the
-``Level`` objects (and the baseline's level tuples) are built beforehand. The garbage
-collector is paused while timing.
+Per trajectory, three passes over its steps, each like its own control loop: the warm-started
+solver (one solver per trajectory, kept across its steps), cold solves (``reset()`` before each)
+and the baseline, the Kanoun cascade with one DAQP QP per level
+(``test/reference_cascade.py``: plain_cascade). Only the solve call is timed: the ``Level``
+objects (and the baseline's level tuples) are built beforehand. The garbage collector is paused
+while timing.
 """
 
 import argparse
@@ -78,33 +79,39 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
         problems = [stack.at(step) for step in range(steps)]
         tuples = [[(lv.A, lv.lower, lv.upper) for lv in levels] for levels in problems]
         warm = HQPSolver(n)
+        warm_x = []
         gc.collect()
         gc.disable()
+        # Each solver runs its own pass over the trajectory, as it would in its control loop.
         for step, levels in enumerate(problems):
             t0 = time.perf_counter_ns()
             w = warm.solve(levels)
             t1 = time.perf_counter_ns()
-            cold.reset()
-            t2 = time.perf_counter_ns()
-            c = cold.solve(levels)
-            t3 = time.perf_counter_ns()
-            try:
-                x_base = plain_cascade(tuples[step], n)
-            except ReferenceFailed:
-                x_base = None
-            t4 = time.perf_counter_ns()
             if step:
                 warm_ns.append(t1 - t0)
                 warm_its.append(w.iterations)
-            cold_ns.append(t3 - t2)
+            not_converged += not w.converged
+            warm_x.append(w.x)
+        for step, levels in enumerate(problems):
+            cold.reset()
+            t0 = time.perf_counter_ns()
+            c = cold.solve(levels)
+            t1 = time.perf_counter_ns()
+            cold_ns.append(t1 - t0)
             cold_its.append(c.iterations)
-            base_ns.append(t4 - t3)
-            not_converged += (not w.converged) + (not c.converged)
-            dev_cold = max(dev_cold, float(np.max(np.abs(w.x - c.x))))
+            not_converged += not c.converged
+            dev_cold = max(dev_cold, float(np.max(np.abs(warm_x[step] - c.x))))
+        for step, rows in enumerate(tuples):
+            t0 = time.perf_counter_ns()
+            try:
+                x_base = plain_cascade(rows, n)
+            except ReferenceFailed:
+                x_base = None
+            base_ns.append(time.perf_counter_ns() - t0)
             if x_base is None:
                 base_failed += 1
             else:
-                dev_base = max(dev_base, float(np.max(np.abs(w.x - x_base))))
+                dev_base = max(dev_base, float(np.max(np.abs(warm_x[step] - x_base))))
         gc.enable()
     return {
         'warm': _us(warm_ns), 'cold': _us(cold_ns), 'base': _us(base_ns),

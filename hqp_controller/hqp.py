@@ -13,7 +13,8 @@ rank-deficient, else the pivoted HCOD of :mod:`hqp_controller.hcod`), then
 
 * inner loop: if that optimum violates an inactive row, take the step of Eq. 2.38 with the
   step length of Eq. 2.39 up to the first row that blocks and activate it at the bound it hits
-  (rows already violated at the current point block at once, as in Escande's slack form);
+  (rows already violated at the current point block at once, as in Escande's slack form, and
+  those of one level are activated together);
 * outer loop: otherwise compute the Lagrange multipliers of every active inequality row in every
   problem of the cascade (Eq. 2.35-2.37); the first problem in which a row's multiplier is
   non-zero decides (a strictly violated row's own multiplier is its slack, Eq. 2.23), and a
@@ -299,8 +300,8 @@ class HQPSolver:
                 row, step, upper = self._blocking(violated.nonzero()[0], Ax, Ax_star, stack)
                 x = x + step * (x_star - x)
                 Ax = Ax + step * (Ax_star - Ax)
-                status[row] = _UPPER if upper else _LOWER
-                target[row] = up[row] if upper else lo[row]
+                status[row] = np.where(upper, _UPPER, _LOWER)
+                target[row] = np.where(upper, up[row], lo[row])
                 ub[row] = np.inf
                 lb[row] = -np.inf
                 continue
@@ -323,10 +324,11 @@ class HQPSolver:
     @staticmethod
     def _blocking(candidates: np.ndarray, Ax: np.ndarray, Ax_star: np.ndarray,
                   stack: '_Stack'):
-        """Step length (Eq. 2.39) and the first row to block the step (Eq. 2.38).
+        """Step length (Eq. 2.39) and the first row(s) to block the step (Eq. 2.38).
 
         Returns:
-            (row index, step length in [0, 1], whether it blocks at its upper bound).
+            (row index or indices, step length in [0, 1], whether each blocks at its upper
+            bound).
         """
         target = Ax_star[candidates]
         up = stack.up[candidates]
@@ -342,7 +344,13 @@ class HQPSolver:
         if candidates.size == 1:
             return int(candidates[0]), float(tau[0]), bool(upper[0])
         excess = np.abs(target - bound)
-        pick = np.lexsort((candidates, -excess, stack.level_of(candidates), tau))[0]
+        level = stack.level_of(candidates)
+        pick = np.lexsort((candidates, -excess, level, tau))[0]
+        if tau[pick] == 0.0:
+            # Rows of that level violated at the current point and at the optimum all block
+            # at once: activating them together saves one iteration each.
+            same = (tau == 0.0) & (level == level[pick])
+            return candidates[same], 0.0, upper[same]
         return int(candidates[pick]), float(tau[pick]), bool(upper[pick])
 
     def _release_candidate(self, stack: '_Stack', solution, residual: np.ndarray,
