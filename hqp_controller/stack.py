@@ -336,10 +336,14 @@ TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,
 
 @dataclass
 class LevelSpec:
-    """One level of a stack: a name and its tasks."""
+    """One level of a stack: a name, its tasks and (derived) those of them that are fields."""
 
     name: str
     tasks: List[Task]
+    field_tasks: List['FieldTask'] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.field_tasks = [task for task in self.tasks if isinstance(task, FieldTask)]
 
 
 class Stack:
@@ -421,15 +425,20 @@ class Stack:
         """
         outputs = []
         for level in self.levels:
-            rows = tasks.Rows.concatenate([task.rows(state) for task in level.tasks], level.name)
-            active = [task.name for task in level.tasks
-                      if isinstance(task, FieldTask) and task.active]
-            unconstrained = (rows.lower == -np.inf).all() and (rows.upper == np.inf).all()
+            if len(level.tasks) == 1:
+                rows = level.tasks[0].rows(state)
+            else:
+                rows = tasks.Rows.concatenate([task.rows(state) for task in level.tasks],
+                                              level.name)
+            active = [task.name for task in level.field_tasks if task.active]
+            lower, upper = rows.lower, rows.upper
+            unconstrained = lower.size == 0 or (lower.max() == -np.inf
+                                                and upper.min() == np.inf)
             if skip_unconstrained and unconstrained:
                 outputs.append(LevelOutput(level.name, None, active))
             else:
-                outputs.append(LevelOutput(
-                    level.name, Level(rows.A, rows.lower, rows.upper, level.name), active))
+                outputs.append(LevelOutput(level.name, Level(rows.A, lower, upper, level.name),
+                                           active))
         return outputs
 
 
