@@ -35,6 +35,10 @@ class ControllerConfig:
             ``predict`` (qd_{t-1} + (qd_{t-1} - qd_{t-2}) bounded by Eq. 3.7) or ``hold``
             (qd_{t-1}).
         max_iterations: active-search iterations before the safe exit.
+        safe_exit_ticks: consecutive safe exits after which the ``zero`` exit is used whatever
+            ``safe_exit`` says, until the solver converges again. Alg. 3's ``predict`` and
+            ``hold`` bridge a tick or two; repeated for seconds they would keep the arm moving
+            blind, with the bounds of the stack (joint limits, obstacles) no longer enforced.
         q_min: (6,) joint position limits override, rad (None: the URDF's).
         q_max: (6,) joint position limits override, rad.
         qd_max: (6,) joint speed limits override, rad/s.
@@ -48,6 +52,7 @@ class ControllerConfig:
     kappa: float = 0.2
     safe_exit: str = 'predict'
     max_iterations: int = 100
+    safe_exit_ticks: int = 10
     q_min: Optional[Sequence[float]] = None
     q_max: Optional[Sequence[float]] = None
     qd_max: Optional[Sequence[float]] = None
@@ -63,6 +68,8 @@ class ControllerConfig:
             raise ValueError(f'safe_exit must be one of {SAFE_EXITS}, got {self.safe_exit!r}')
         if int(self.max_iterations) < 1:
             raise ValueError(f'max_iterations must be >= 1, got {self.max_iterations}')
+        if int(self.safe_exit_ticks) < 1:
+            raise ValueError(f'safe_exit_ticks must be >= 1, got {self.safe_exit_ticks}')
 
     @property
     def dt(self) -> float:
@@ -144,6 +151,7 @@ class Controller:
                                  for level in self.stack.levels}
         self._step_limit = self.robot.qdd_max * self.dt
         self.safe_exit_count = 0
+        self.safe_exit_streak = 0
         self.clamp_count = 0
         self.ticks = 0
         self.reset()
@@ -167,6 +175,7 @@ class Controller:
         start = np.zeros(6) if qd is None else self._check_vector(qd, 'qd')
         self._qd_previous = np.clip(start, -self.robot.qd_max, self.robot.qd_max)
         self._qd_before = self._qd_previous.copy()
+        self.safe_exit_streak = 0
         self.solver.reset()
         self.stack.reset()
 
@@ -178,7 +187,8 @@ class Controller:
         return array
 
     def step(self, q: Sequence[float], target: Optional[Union[Target, Goal]],
-             obstacles: Sequence[Ellipsoid] = (), t: float = 0.0) -> ControlOutput:
+             obstacles: Sequence[Ellipsoid] = (), t: float = 0.0,
+             goal: Optional[Sequence[float]] = None) -> ControlOutput:
         """Run one control tick.
 
         Args:
@@ -187,12 +197,15 @@ class Controller:
                 None (hold still within the bounds).
             obstacles: ellipsoids in base_link.
             t: time, s.
+            goal: (3,) the goal of the movement being tracked, m, or None; only fields
+                configured with ``goal: movement`` use it.
 
         Returns:
             The command, the end-effector pose and diagnostics: ``solve_time_us``,
             ``tick_time_us``, ``iterations``, ``converged``, ``rows_<level>`` and
             ``active_<level>`` (active rows), ``slack_<level>`` (norm of the level's violation),
-            ``active_fields`` (comma-separated), ``safe_exit`` (the policy used, '' if none),
+            ``active_fields`` (comma-separated), ``safe_exit`` (the policy used, '' if none;
+            ``zero`` after ``safe_exit_ticks`` consecutive ones), ``safe_exit_streak``,
             ``clamped`` and ``scale`` (the last-resort scaling), and running counts.
 
         Raises:
@@ -206,9 +219,13 @@ class Controller:
         for obstacle in obstacles:
             if not isinstance(obstacle, Ellipsoid):
                 raise ValueError(f'obstacles must be Ellipsoid instances, got {obstacle!r}')
+        if goal is not None:
+            goal = np.asarray(goal, dtype=float).reshape(-1)
+            if goal.shape != (3,) or not np.all(np.isfinite(goal)):
+                raise ValueError(f'goal must be 3 finite numbers, got {goal!r}')
         kinematics = self.robot.forward(q)
         state = TickState(self.robot, kinematics, self._qd_previous, target, obstacles, float(t),
-                          self.dt, self.config.kappa)
+                          self.dt, self.config.kappa, goal)
         diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
         solution, converged, iterations, solve_time = None, False, 0, 0.0
         try:
@@ -235,9 +252,13 @@ class Controller:
             diagnostics['active_fields'] = ''
         safe_exit = ''
         if solution is None or not converged or not np.isfinite(solution).all():
-            safe_exit = self.config.safe_exit
+            self.safe_exit_streak += 1
+            safe_exit = (self.config.safe_exit
+                         if self.safe_exit_streak <= self.config.safe_exit_ticks else 'zero')
             solution = self._safe_exit(safe_exit)
             self.safe_exit_count += 1
+        else:
+            self.safe_exit_streak = 0
         command, scale = self._enforce_bounds(solution)
         clamped = scale < 1.0
         self.clamp_count += int(clamped)
@@ -248,6 +269,7 @@ class Controller:
             'solve_time_us': solve_time * 1e6, 'iterations': int(iterations),
             'converged': bool(converged), 'safe_exit': safe_exit, 'clamped': bool(clamped),
             'scale': float(scale), 'safe_exit_count': self.safe_exit_count,
+            'safe_exit_streak': self.safe_exit_streak,
             'clamp_count': self.clamp_count, 'ticks': self.ticks,
             'tick_time_us': (time.perf_counter() - started) * 1e6,
         })

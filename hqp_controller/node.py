@@ -239,7 +239,10 @@ class ControllerNode(Node):
         if self._end_effector is None:
             self._end_effector = np.asarray(self._controller.robot.tool_position(self._q))
         reference = self._reference_for(now)
-        output = self._controller.step(self._q, reference, self._tracker.obstacles(now), now)
+        # The movement's goal lets fields configured with ``goal: movement`` see past the target.
+        goal = None if self._goal is None else self._goal.position
+        output = self._controller.step(self._q, reference, self._tracker.obstacles(now), now,
+                                       goal=goal)
         command = np.asarray(output.command, dtype=float)
         self._diagnostics = dict(output.diagnostics)
         self._end_effector = np.asarray(output.end_effector.position, dtype=float)

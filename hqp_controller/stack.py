@@ -57,6 +57,8 @@ class TickState:
         t: time, s.
         dt: control period, s.
         kappa: default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11), in (0, 1].
+        goal: (3,) the movement's goal (``/goal``) while tracking a trajectory towards it, m,
+            or None; fields with ``goal: movement`` steer around obstacles towards it.
     """
 
     robot: UR10Model
@@ -67,6 +69,7 @@ class TickState:
     t: float
     dt: float
     kappa: float
+    goal: Optional[np.ndarray] = None
 
 
 @dataclass
@@ -242,13 +245,31 @@ class FieldTask(Task):
     field function of :mod:`hqp_controller.fields` (or to ``stream.StreamConfig``). For the
     vortex, ``attraction_gain`` (1/s) and ``attraction_radius`` (m) add the combined attractive
     field towards the reference as the f_a that Eq. 4.11 blends with the vortices.
+
+    Two options (both off by default) make a field usable under a tracked DMP trajectory:
+    ``goal: movement`` takes the movement's goal (``TickState.goal``) as the field's goal instead
+    of the reference, which while tracking is a point just ahead of the end-effector, so the
+    stream's angle test (Fig. 4.18) never fires; ``onset`` (s) blends the field's velocity in
+    and out over that time with the reference task's law (Eq. 3.4 for a target, the current
+    velocity for a goal), so that switching the equality on or off is no velocity step (the
+    jerk the acceleration bounds of Fig. 4.26 only cap).
     """
 
     type_name = 'field'
 
     def __init__(self, kind: str = '', name: Optional[str] = None,
                  attraction_gain: Optional[float] = None, attraction_radius: float = 0.3,
+                 goal: str = 'reference', onset: float = 0.0, tracking_gain: float = 10.0,
                  **params: Any) -> None:
+        if goal not in ('reference', 'movement'):
+            raise ValueError(f'field goal must be reference or movement, got {goal!r}')
+        if not (onset >= 0.0 and np.isfinite(onset)):
+            raise ValueError(f'field onset must be a finite number of s >= 0, got {onset!r}')
+        self.goal_source = goal
+        self.onset = float(onset)
+        self.tracking_gain = float(tracking_gain)
+        self._weight = 0.0
+        self._last: Optional[np.ndarray] = None
         self.kind = kind
         self.params = dict(params)
         self.name = str(name or kind)
@@ -276,7 +297,9 @@ class FieldTask(Task):
             self._attraction = (float(attraction_gain), float(attraction_radius))
 
     def reset(self) -> None:
-        """Forget the stream's state."""
+        """Forget the stream's state and any blending in progress."""
+        self._weight = 0.0
+        self._last = None
         if self._stream is not None:
             self._stream.reset()
 
@@ -298,6 +321,9 @@ class FieldTask(Task):
         """Return the three field rows, unbounded while the field is inactive."""
         kin = state.kinematics
         goal = None if state.target is None else state.target.position
+        if goal is not None and self.goal_source == 'movement' and state.goal is not None:
+            goal = np.asarray(state.goal, dtype=float)
+        velocity = None
         if goal is None or not state.obstacles:
             self.active = False
         elif self._stream is not None:
@@ -323,10 +349,36 @@ class FieldTask(Task):
             output = FIELD_FUNCTIONS[self.kind](kin.tool_position, velocity_now, goal,
                                                 state.obstacles, **params)
             self.active, velocity = bool(output.active), output.velocity
-        if not self.active:
+        if self.onset > 0.0:
+            velocity = self._blend(state, velocity if self.active else None)
+        elif not self.active:
+            velocity = None
+        if velocity is None:
             infinite = np.full(3, np.inf)
             return tasks.Rows(kin.tool_jacobian.copy(), -infinite, infinite, self.name)
         return tasks.field_task(kin.tool_jacobian, velocity, self.name)
+
+    def _blend(self, state: TickState, velocity: Optional[np.ndarray]) -> Optional[np.ndarray]:
+        """Move the field's weight towards 1 (active) or 0 over ``onset``; the blended velocity.
+
+        While released and fading out, the last active field velocity is blended out.
+        """
+        step = state.dt / self.onset
+        if velocity is not None:
+            self._last = np.asarray(velocity, dtype=float)
+            self._weight = min(1.0, self._weight + step)
+        else:
+            self._weight = max(0.0, self._weight - step)
+        if self._weight <= 0.0 or self._last is None:
+            return None
+        kin, target = state.kinematics, state.target
+        if isinstance(target, Target):
+            reference = tasks.trajectory_tracking(kin.tool_position, kin.tool_jacobian,
+                                                  target.position, target.velocity,
+                                                  self.tracking_gain).lower
+        else:
+            reference = kin.tool_jacobian @ state.qd_previous
+        return self._weight * self._last + (1.0 - self._weight) * reference
 
 
 TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,

@@ -1,0 +1,18 @@
+# Safety bounds / collision avoidance of the link segments only (Eq. 3.12, Algorithm 2; tool0 has
+# no row of its own) / trajectory tracking. For Section 6.3.2, where the DMP (Eq. 5.18 with the
+# term of Eq. 4.14) steers tool0 around the obstacle: the DMP knows tool0's path only, so the
+# arm's links, which sweep through the sphere of Section 6.3 with a plain stack, are kept out
+# by the controller.
+name: link_avoidance
+levels:
+  - name: safety_bounds
+    tasks:
+      - {type: safety_bounds}
+  - name: collision_avoidance
+    tasks:
+      - {type: collision_avoidance, tool: false, segments: true, safety_distance: 0.02,
+         activation: 0.15}
+  - name: tracking
+    tasks:
+      - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
+         attractor_radius: 0.3}

@@ -1,0 +1,23 @@
+# Table 4.4 for tracking a DMP trajectory (Section 6.3.3), with two options of the field task:
+# the stream steers towards the movement's goal (/goal), not towards the tracked target, which
+# sits just ahead of the end-effector and so never opens the angle of Fig. 4.18; and it is
+# blended in and out over 0.5 s with the tracking law (Eq. 3.4), so that the equality switching
+# on or off is no velocity step. It starts 0.3 m from the surface, early enough to keep the links
+# clear of the avoidance constraints (no rebounds).
+name: table_4_4_smooth
+levels:
+  - name: safety_bounds
+    tasks:
+      - {type: safety_bounds}
+  - name: collision_avoidance
+    tasks:
+      - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
+         activation: 0.15}
+  - name: obstacle_avoidance
+    tasks:
+      - {type: field, kind: stream, gain: 0.1, danger_distance: 0.3, max_speed: 0.5,
+         goal: movement, onset: 0.5}
+  - name: tracking
+    tasks:
+      - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
+         attractor_radius: 0.3}
