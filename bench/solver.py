@@ -35,7 +35,7 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
         sys.path.insert(0, path)
 
 import daqp  # noqa: E402, F401
-from hqp_controller.hqp import HQPSolver  # noqa: E402
+from hqp_controller.hqp import HQPSolver, Level  # noqa: E402
 import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
 from reference_cascade import plain_cascade, ReferenceFailed  # noqa: E402
@@ -65,6 +65,7 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
     spec = dict(BENCH_SHAPES[shape])
     n = spec.pop('n')
     warm_ns: List[int] = []
+    build_ns: List[int] = []
     cold_ns: List[int] = []
     base_ns: List[int] = []
     warm_its: List[int] = []
@@ -92,6 +93,13 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
                 warm_its.append(w.iterations)
             not_converged += not w.converged
             warm_x.append(w.x)
+        rebuild = HQPSolver(n)
+        for levels in problems:
+            # Warm again, this time building the Level objects (validation) inside the timing.
+            t0 = time.perf_counter_ns()
+            rebuilt = [Level(lv.A, lv.lower, lv.upper, lv.name) for lv in levels]
+            rebuild.solve(rebuilt)
+            build_ns.append(time.perf_counter_ns() - t0)
         for step, levels in enumerate(problems):
             cold.reset()
             t0 = time.perf_counter_ns()
@@ -114,7 +122,7 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
                 dev_base = max(dev_base, float(np.max(np.abs(warm_x[step] - x_base))))
         gc.enable()
     return {
-        'warm': _us(warm_ns), 'cold': _us(cold_ns), 'base': _us(base_ns),
+        'warm': _us(warm_ns), 'build': _us(build_ns[1:]), 'cold': _us(cold_ns), 'base': _us(base_ns),
         'warm_its': (float(np.mean(warm_its)), int(np.max(warm_its))),
         'cold_its': (float(np.mean(cold_its)), int(np.max(cold_its))),
         'not_converged': not_converged, 'dev_cold': dev_cold, 'dev_base': dev_base,
@@ -136,16 +144,19 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         '',
         f'{trajectories} trajectories x {steps} slowly varying steps (100 Hz) per shape. '
         'Wall time of one `solve()` call in µs. "warm": one solver kept along each trajectory '
-        '(its first step, a cold start, is left out); "cold": `reset()` before every solve; '
+        '(its first step, a cold start, is left out); "incl. building the Levels": the same with '
+        'the `Level` objects (copy + validation) built inside the timing, as a controller does '
+        'every tick; "cold": `reset()` before every solve; '
         'baseline: the Kanoun et al. 2011 cascade, one DAQP QP per level, measured in the same '
         'run on the same problems. Iterations = eHQP solves per call. "x speed-up" = baseline '
         'median / HQP median.',
         '',
-        '| shape | HQP warm median / p99 µs | warm iterations mean / max | '
+        '| shape | HQP warm median / p99 µs | warm incl. building the Levels median / p99 µs | '
+        'warm iterations mean / max | '
         'HQP cold median / p99 µs | cold iterations mean / max | DAQP cascade median / p99 µs '
         '| x speed-up warm | x speed-up cold | HQP not converged | cascade failed | max abs x '
         'diff vs cold / vs cascade |',
-        '|---|---|---|---|---|---|---|---|---|---|---|',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|',
     ]
     verdicts = []
     for shape, r in results.items():
@@ -154,6 +165,7 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         speed_cold = b['median'] / c['median']
         lines.append(
             f"| ({shape}) {DESCRIPTIONS[shape]} | {w['median']:.1f} / {w['p99']:.1f} | "
+            f"{r['build']['median']:.1f} / {r['build']['p99']:.1f} | "
             f"{r['warm_its'][0]:.3f} / {r['warm_its'][1]} | {c['median']:.1f} / "
             f"{c['p99']:.1f} | {r['cold_its'][0]:.2f} / {r['cold_its'][1]} | "
             f"{b['median']:.1f} / {b['p99']:.1f} | {speed_warm:.1f} | {speed_cold:.1f} | "

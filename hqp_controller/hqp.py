@@ -34,6 +34,7 @@ last resort reported by ``converged=False``.
 
 from dataclasses import dataclass, field
 from itertools import accumulate
+import math
 from typing import Dict, List, Sequence, Tuple
 
 from hqp_controller.hcod import solve_pivoted
@@ -50,7 +51,8 @@ class Level:
     """One priority level: ``lower <= A x <= upper`` row-wise.
 
     ``lower[i] == upper[i]`` marks an equality row; ``-inf`` / ``+inf`` bounds are allowed and a
-    row with both bounds infinite constrains nothing.
+    row with both bounds infinite constrains nothing. The arrays are copied and validated once;
+    treat a Level as immutable (build a new one per control tick).
 
     Attributes:
         A: (m, n) row matrix.
@@ -58,6 +60,7 @@ class Level:
         upper: (m,) upper bounds.
         name: identifier used in error messages and as the warm-start key.
         scale: ``max(1, largest row norm)``, the scale of the rank tolerance.
+        rows_and_bounds: (m, n + 2) ``[A, lower, upper]``.
     """
 
     def __init__(self, A: np.ndarray, lower: np.ndarray, upper: np.ndarray,
@@ -75,21 +78,43 @@ class Level:
                 NaN bounds, an infinite equality target or ``lower > upper``.
         """
         self.name = str(name)
-        A = np.array(A, dtype=float)
+        A = np.asarray(A, dtype=float)
         if A.ndim != 2:
             raise ValueError(f"level '{self.name}': A must be 2-D (m, n), got shape {A.shape}")
-        m = A.shape[0]
-        lower = np.array(lower, dtype=float).reshape(-1)
-        upper = np.array(upper, dtype=float).reshape(-1)
+        m, n = A.shape
+        lower = np.asarray(lower, dtype=float).reshape(-1)
+        upper = np.asarray(upper, dtype=float).reshape(-1)
         for what, vec in (('lower', lower), ('upper', upper)):
             if vec.shape != (m,):
                 raise ValueError(f"level '{self.name}': {what} must have shape ({m},) to match "
                                  f'A {A.shape}, got {vec.shape}')
-        bad = ~np.isfinite(A)
-        if bad.any():
-            row, col = np.argwhere(bad)[0]
+        # One copy holds rows and bounds side by side, so that a solve stacks all levels with
+        # a single concatenation; A, lower and upper are views of it.
+        block = np.empty((m, n + 2))
+        block[:, :n] = A
+        block[:, n] = lower
+        block[:, n + 1] = upper
+        self.rows_and_bounds = block
+        self.A = block[:, :n]
+        self.lower = block[:, n]
+        self.upper = block[:, n + 1]
+        # Cheap checks first (NaN compares False); the detailed ones only to name the culprit.
+        finite = np.isfinite(self.A)
+        ordered = self.lower <= self.upper
+        ordered &= self.lower < np.inf
+        ordered &= self.upper > -np.inf
+        if np.count_nonzero(finite) < finite.size or np.count_nonzero(ordered) < m:
+            self._raise_invalid(finite)
+        squares = np.add.reduce(self.A * self.A, axis=1)
+        self.scale = max(1.0, math.sqrt(float(np.maximum.reduce(squares))) if m else 1.0)
+
+    def _raise_invalid(self, finite: np.ndarray) -> None:
+        """Raise the ValueError naming the first bad row of this level."""
+        if not finite.all():
+            row, col = np.argwhere(~finite)[0]
             raise ValueError(f"level '{self.name}' row {row}: A[{row}, {col}] = "
-                             f'{A[row, col]} is not finite')
+                             f'{self.A[row, col]} is not finite')
+        lower, upper = self.lower, self.upper
         checks = (
             (np.isnan(lower), 'lower bound is NaN'),
             (np.isnan(upper), 'upper bound is NaN'),
@@ -102,11 +127,6 @@ class Level:
                 row = int(np.flatnonzero(mask)[0])
                 raise ValueError(f"level '{self.name}' row {row}: {message} "
                                  f'(lower={lower[row]}, upper={upper[row]})')
-        self.A = np.ascontiguousarray(A)
-        self.lower = lower
-        self.upper = upper
-        # Precomputed once per level, so that solve() does no per-level numpy work for it.
-        self.scale = max(1.0, float(np.sqrt(np.max(np.einsum('ij,ij->i', A, A), initial=0.0))))
 
     @classmethod
     def equality(cls, A: np.ndarray, b: np.ndarray, name: str = 'level') -> 'Level':
@@ -393,10 +413,11 @@ class _Stack:
     def __init__(self, levels: Sequence[Level], sizes: List[int], n: int,
                  rank_tol: float) -> None:
         if sum(sizes):
-            self.A = np.concatenate([lv.A for lv in levels])
-            self.lo = np.concatenate([lv.lower for lv in levels])
-            self.up = np.concatenate([lv.upper for lv in levels])
-            self.tol = rank_tol * max(lv.scale for lv in levels)
+            stacked = np.concatenate([lv.rows_and_bounds for lv in levels])
+            self.A = stacked[:, :n]
+            self.lo = stacked[:, n]
+            self.up = stacked[:, n + 1]
+            self.tol = rank_tol * max([lv.scale for lv in levels])
         else:
             self.A = np.zeros((0, n))
             self.lo = self.up = np.zeros(0)
