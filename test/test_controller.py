@@ -200,7 +200,9 @@ def test_joint_outside_its_limits_comes_back():
 @pytest.mark.parametrize('policy', ['zero', 'predict', 'hold'])
 def test_safe_exits(policy):
     """Algorithm 3 with one active-search iteration: the safe exit is taken, bounded."""
-    controller = Controller('collision_avoidance', max_iterations=1, safe_exit=policy)
+    # Each policy on its own: no switch to the zero exit after a run of safe exits.
+    controller = Controller('collision_avoidance', max_iterations=1, safe_exit=policy,
+                            safe_exit_ticks=1000)
     q = start_at(controller, (0.6, 0.2, 0.3))
     sphere = Ellipsoid.sphere((0.6, 0.42, 0.3), 0.1)
     commands = [np.zeros(6), np.zeros(6)]
