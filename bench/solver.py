@@ -94,12 +94,13 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
             not_converged += not w.converged
             warm_x.append(w.x)
         rebuild = HQPSolver(n)
-        for levels in problems:
+        for step, levels in enumerate(problems):
             # Warm again, this time building the Level objects (validation) inside the timing.
             t0 = time.perf_counter_ns()
             rebuilt = [Level(lv.A, lv.lower, lv.upper, lv.name) for lv in levels]
             rebuild.solve(rebuilt)
-            build_ns.append(time.perf_counter_ns() - t0)
+            if step:
+                build_ns.append(time.perf_counter_ns() - t0)
         for step, levels in enumerate(problems):
             cold.reset()
             t0 = time.perf_counter_ns()
@@ -122,7 +123,8 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
                 dev_base = max(dev_base, float(np.max(np.abs(warm_x[step] - x_base))))
         gc.enable()
     return {
-        'warm': _us(warm_ns), 'build': _us(build_ns[1:]), 'cold': _us(cold_ns), 'base': _us(base_ns),
+        'warm': _us(warm_ns), 'build': _us(build_ns), 'cold': _us(cold_ns),
+        'base': _us(base_ns),
         'warm_its': (float(np.mean(warm_its)), int(np.max(warm_its))),
         'cold_its': (float(np.mean(cold_its)), int(np.max(cold_its))),
         'not_converged': not_converged, 'dev_cold': dev_cold, 'dev_base': dev_base,
