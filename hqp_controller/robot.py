@@ -116,7 +116,7 @@ def _point_jacobians(linear: np.ndarray, angular: np.ndarray, points: np.ndarray
     numpy's per-call overhead dominates at these sizes.
     """
     skews = (points @ _CROSS).reshape(-1, 3)
-    return (np.tile(linear, (len(points), 1)) - skews @ angular).reshape(len(points), 3, -1)
+    return linear - (skews @ angular).reshape(len(points), 3, -1)
 
 
 class UR10Model:
@@ -168,14 +168,9 @@ class UR10Model:
         self._tool_homogeneous = tool.placement.homogeneous
         self._pose_joints = joints + [tool.parentJoint]
         self._local = np.array(local)
-        # Joint j of the serial chain moves the points of joints >= j only.
+        # A point fixed to joint k of the serial chain moves with joints 1..k only.
         point_joints = np.append(np.repeat(joints, 2), tool.parentJoint)
         self._masks = (np.arange(1, 7)[None, :] <= point_joints[:, None]).astype(float)
-
-    @property
-    def nv(self) -> int:
-        """Number of joints (6)."""
-        return 6
 
     def _check_q(self, q: Sequence[float]) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1)
