@@ -4,7 +4,7 @@ from hqp_controller import tasks
 from hqp_controller.distance import segment_distance
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.robot import UR10Model
+from hqp_controller.robot import segment_closest_point, UR10Model
 import numpy as np
 import pytest
 
@@ -187,6 +187,30 @@ def test_avoidance_rows_are_the_distance_gradient(robot, seed):
             numeric = np.array([(clearance(q + h) - clearance(q - h)) / 2e-6
                                 for h in 1e-6 * np.eye(6)])
             np.testing.assert_allclose(row, numeric, atol=2e-4)
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_segment_row_is_the_normal_times_the_eq_3_13_jacobian(robot, seed):
+    """Inside the segment, n^T J_cl (Eq. 3.13, full) is the row used: the dt terms vanish."""
+    rng = np.random.default_rng(100 + seed)
+    q = rng.uniform(-np.pi, np.pi, 6)
+    kin = robot.forward(q)
+    index = int(rng.integers(len(kin.segment_radii)))
+    p1, p2 = kin.segment_starts[index], kin.segment_ends[index]
+    normal_offset = np.cross(p2 - p1, rng.normal(size=3))
+    center = 0.5 * (p1 + p2) + 0.3 * normal_offset / np.linalg.norm(normal_offset)
+    sphere = Ellipsoid.sphere(center, 0.1, velocity=rng.normal(size=3))
+    closest = segment_closest_point(p1, p2, kin.start_jacobians[index],
+                                    kin.end_jacobians[index], center)
+    assert closest.case == 'inside'
+    rows = tasks.segment_avoidance(p1, p2, kin.start_jacobians[index], kin.end_jacobians[index],
+                                   sphere, 0.05, 0.2, 0.01, np.inf)
+    normal = (closest.point - center) / np.linalg.norm(closest.point - center)
+    np.testing.assert_allclose(rows.A[0], normal @ closest.jacobian, atol=1e-9)
+    # Eq. 3.12's obstacle term: n^T (I - d12 d12^T / |d12|^2) p_o' = n^T p_o' here.
+    moving = normal @ (np.eye(3) - closest.point_jacobian) @ sphere.velocity
+    distance = np.linalg.norm(closest.point - center) - 0.1
+    assert rows.lower[0] == pytest.approx(20.0 * (0.05 - distance) + moving)
 
 
 @pytest.mark.parametrize('seed', range(6))
