@@ -38,7 +38,8 @@ import daqp  # noqa: E402, F401
 from hqp_controller.hqp import HQPSolver, Level  # noqa: E402
 import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
-from reference_cascade import plain_cascade, ReferenceFailed  # noqa: E402
+from reference_cascade import (compare_to_reference, kanoun_cascade,  # noqa: E402
+                               plain_cascade, ReferenceFailed)
 import scipy  # noqa: E402
 
 DESCRIPTIONS = {
@@ -48,6 +49,8 @@ DESCRIPTIONS = {
 }
 TARGETS_US = {'a': 40.0, 'b': 50.0}
 SPEEDUP_TARGET = 3.0
+# Every so many steps the warm solution is also checked against the refined reference.
+REFERENCE_EVERY = 10
 
 
 def _us(samples: List[int]) -> Dict[str, float]:
@@ -74,6 +77,8 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
     base_failed = 0
     dev_cold = 0.0
     dev_base = 0.0
+    checked = 0
+    disagreements = 0
     cold = HQPSolver(n)
     for trajectory in range(trajectories):
         stack = SlowlyVaryingStack(np.random.default_rng([trajectory, 2026]), n, **spec)
@@ -122,6 +127,13 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
             else:
                 dev_base = max(dev_base, float(np.max(np.abs(warm_x[step] - x_base))))
         gc.enable()
+        for step in range(0, steps, REFERENCE_EVERY):
+            try:
+                x_ref, _, _ = kanoun_cascade(tuples[step], n)
+            except ReferenceFailed:
+                continue
+            checked += 1
+            disagreements += bool(compare_to_reference(problems[step], warm_x[step], x_ref))
     return {
         'warm': _us(warm_ns), 'build': _us(build_ns), 'cold': _us(cold_ns),
         'base': _us(base_ns),
@@ -129,6 +141,7 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
         'cold_its': (float(np.mean(cold_its)), int(np.max(cold_its))),
         'not_converged': not_converged, 'dev_cold': dev_cold, 'dev_base': dev_base,
         'solves': len(cold_ns), 'base_failed': base_failed,
+        'checked': checked, 'disagreements': disagreements,
     }
 
 
@@ -157,8 +170,8 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         'warm iterations mean / max | '
         'HQP cold median / p99 µs | cold iterations mean / max | DAQP cascade median / p99 µs '
         '| x speed-up warm | x speed-up cold | HQP not converged | cascade failed | max abs x '
-        'diff vs cold / vs cascade |',
-        '|---|---|---|---|---|---|---|---|---|---|---|---|',
+        'diff vs cold / vs cascade | disagreements with the refined reference |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|',
     ]
     verdicts = []
     for shape, r in results.items():
@@ -173,7 +186,7 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
             f"{b['median']:.1f} / {b['p99']:.1f} | {speed_warm:.1f} | {speed_cold:.1f} | "
             f"{r['not_converged']} of {2 * r['solves']} | {r['base_failed']} of {r['solves']} | "
             f"{r['dev_cold']:.1e} / "
-            f"{r['dev_base']:.1e} |")
+            f"{r['dev_base']:.1e} | {r['disagreements']} of {r['checked']} |")
         checks = []
         if shape in TARGETS_US:
             met = w['median'] <= TARGETS_US[shape]
@@ -187,9 +200,11 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         '',
         'The "vs cascade" column is the largest difference between the solver and the '
         'baseline cascade over all steps; the baseline is regularised (1e-6 ||x||^2 per level) '
-        "and its tolerances are DAQP's, so it is not exact: exactness is checked in "
-        '`test/test_hqp.py` against the refined reference `kanoun_cascade`. "cascade failed" '
-        'counts steps where DAQP reported a level QP infeasible (timed all the same).',
+        "and its tolerances are DAQP's, so it is not exact. Exactness is checked against the "
+        'refined reference `kanoun_cascade` (proximal passes, `test/reference_cascade.py`) on '
+        f'every {REFERENCE_EVERY}th step here and on the 320 random stacks of '
+        '`test/test_hqp.py`. "cascade failed" counts steps where DAQP reported a level QP '
+        'infeasible (timed all the same).',
         '',
     ]
     return '\n'.join(lines)

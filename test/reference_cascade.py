@@ -28,6 +28,11 @@ _HOLD_MARGINS = (1e-10, 1e-9, 1e-8)
 _SETTINGS = ({'primal_tol': 1e-11, 'dual_tol': 1e-12}, {'primal_tol': 1e-10}, {})
 
 
+X_TOL = 1e-6
+SLACK_TOL = 1e-7
+STRICTLY_BETTER = 1e-9
+
+
 class ReferenceFailed(RuntimeError):
     """DAQP did not report an optimal solution."""
 
@@ -163,6 +168,38 @@ def plain_cascade(levels: Sequence[Tuple[np.ndarray, np.ndarray, np.ndarray]],
         fixed = [np.vstack([fixed[0], A]), np.concatenate([fixed[1], lower + v - margin]),
                  np.concatenate([fixed[2], upper + v + margin])]
     return x
+
+
+def compare_to_reference(levels: Sequence, x: np.ndarray, x_ref: np.ndarray) -> str:
+    """Say how x is worse than the reference, '' when it agrees or is lexicographically no worse.
+
+    Agreement: x to ``X_TOL`` and every level's ``||w_k||`` to ``SLACK_TOL``. Otherwise x must
+    be lexicographically no worse: at the first level where the norms differ by more than
+    ``SLACK_TOL`` x is the smaller, or x is smaller by ``STRICTLY_BETTER`` (relative) at some
+    level before any level where it is larger (that proves the reference inexact there: x's
+    slacks are evaluated exactly at x), or all norms agree and x has no larger norm.
+
+    Args:
+        levels: objects with ``A`` (m, n), ``lower``, ``upper`` (m,) and ``name``.
+        x: (n,) the solution under test.
+        x_ref: (n,) the reference solution.
+
+    Returns:
+        '' or a description of the disagreement.
+    """
+    mine = [np.linalg.norm(violation(lv.A, lv.lower, lv.upper, x)) for lv in levels]
+    ref = [np.linalg.norm(violation(lv.A, lv.lower, lv.upper, x_ref)) for lv in levels]
+    for k, (a, b) in enumerate(zip(mine, ref)):
+        if a < b - STRICTLY_BETTER * (1.0 + b):
+            return ''
+        if a > b + SLACK_TOL:
+            return f'level {k} ({levels[k].name}): ||w|| {a:.10g} > reference {b:.10g}'
+    if np.max(np.abs(x - x_ref), initial=0.0) <= X_TOL:
+        return ''
+    if np.linalg.norm(x) <= np.linalg.norm(x_ref) + SLACK_TOL:
+        return ''
+    return (f'x differs by {np.max(np.abs(x - x_ref)):.3g} with a larger norm '
+            f'{np.linalg.norm(x):.10g} > {np.linalg.norm(x_ref):.10g}')
 
 
 def violation(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray) -> np.ndarray:

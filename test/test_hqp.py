@@ -8,37 +8,14 @@ from hqp_controller.stacked_qr import solve_stacked
 import numpy as np
 import pytest
 from random_stacks import BENCH_SHAPES, FAMILIES, SlowlyVaryingStack
-from reference_cascade import kanoun_cascade, ReferenceFailed, violation
+from reference_cascade import compare_to_reference, kanoun_cascade, ReferenceFailed
 
 SIZES = (6, 7, 12, 30)
 SEEDS_PER_CASE = 16
-X_TOL = 1e-6
-SLACK_TOL = 1e-7
-# A level on which the solver is smaller than the reference by more than rounding proves the
-# reference inexact there (the solver's slacks are evaluated exactly at its x), so the levels
-# below may legitimately differ.
-STRICTLY_BETTER = 1e-9
 
 
 def _as_tuples(levels: Sequence[Level]):
     return [(lv.A, lv.lower, lv.upper) for lv in levels]
-
-
-def compare_to_reference(levels: List[Level], x: np.ndarray, x_ref: np.ndarray) -> str:
-    """Return '' when x agrees with the reference or is lexicographically no worse."""
-    mine = [np.linalg.norm(violation(lv.A, lv.lower, lv.upper, x)) for lv in levels]
-    ref = [np.linalg.norm(violation(lv.A, lv.lower, lv.upper, x_ref)) for lv in levels]
-    for k, (a, b) in enumerate(zip(mine, ref)):
-        if a < b - STRICTLY_BETTER * (1.0 + b):
-            return ''
-        if a > b + SLACK_TOL:
-            return f'level {k} ({levels[k].name}): ||w|| {a:.10g} > reference {b:.10g}'
-    if np.max(np.abs(x - x_ref), initial=0.0) <= X_TOL:
-        return ''
-    if np.linalg.norm(x) <= np.linalg.norm(x_ref) + SLACK_TOL:
-        return ''
-    return (f'x differs by {np.max(np.abs(x - x_ref)):.3g} with a larger norm '
-            f'{np.linalg.norm(x):.10g} > {np.linalg.norm(x_ref):.10g}')
 
 
 @pytest.mark.parametrize('n', SIZES)
