@@ -368,7 +368,10 @@ class FieldTask(Task):
             self._last = np.asarray(velocity, dtype=float)
             self._weight = min(1.0, self._weight + step)
         else:
+            # Round-off of repeated steps must not leave a sliver of weight: snap it to zero.
             self._weight = max(0.0, self._weight - step)
+            if self._weight < 1e-9:
+                self._weight = 0.0
         if self._weight <= 0.0 or self._last is None:
             return None
         kin, target = state.kinematics, state.target
