@@ -12,6 +12,8 @@
 from dataclasses import fields
 
 from dmp_generator.generator import Generator, GeneratorConfig
+from hqp_controller.ellipsoid_distance import ellipsoid_distance
+from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp.report import Run
 import numpy as np
 
@@ -111,3 +113,8 @@ def dmp_nominal_path(dmp_parameters: dict, start: np.ndarray, goal: np.ndarray,
     generator = Generator(config)
     generator.set_goal(goal, start)
     return np.asarray(generator.nominal_path(dt).positions)
+
+
+def ellipsoid_clearance(points: np.ndarray, obstacle: Ellipsoid) -> float:
+    """Return the least distance (m) from ``points`` (N, 3) to an ellipsoid's surface."""
+    return float(min(ellipsoid_distance(p, obstacle).distance for p in np.asarray(points)))

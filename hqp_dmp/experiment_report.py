@@ -94,9 +94,10 @@ def comparison_text(outcomes: dict[str, Any]) -> str:
         '(centre (0.0, 1.0, -0.1) m, R = 0.3 m), same start, three places for the avoidance:',
         '',
         f'- **§6.3.1, avoidance in the stack** (Eqs. 3.11-3.12 as inequalities above tracking): '
-        f'the constraint level became active {_fmt(stack.get("constraint_activations"), digits=0)}'
-        f' times: each time it binds the DMP, restarted from the deviated end-effector, '
-        f'aims into the sphere again, the "rebounds" of §6.3.1. {numbers(stack)}.',
+        f'the collision-avoidance rows bound in '
+        f'{_fmt(stack.get("constraint_activations"), digits=0)} episode(s) (the thesis saw '
+        'several, "rebounds": the DMP, restarted from the deviated end-effector, aims into the '
+        f'sphere again). {numbers(stack)}.',
         f'- **§6.3.2, avoidance in the DMP** (Eq. 5.18 with the potential of Eq. 4.14, plain '
         f'stack): the controller never sees the obstacle; the target itself bends around it. '
         f'{numbers(dmp)}.',
@@ -106,7 +107,40 @@ def comparison_text(outcomes: dict[str, Any]) -> str:
         f'{numbers(vortex)}.',
         '',
         'Smoothest to roughest by jerk RMS: ' + ' < '.join(f'`{n}`' for n in order) + '.',
-    ])
+    ] + _as_printed(outcomes))
+
+
+def _as_printed(outcomes: dict[str, Any]) -> list[str]:
+    lines = []
+    plain = outcomes.get('avoid_in_dmp_plain')
+    if plain is not None:
+        lines += ['', f'As printed, §6.3.2 has a plain stack (6p): tool0 clears the sphere by '
+                  f'{_fmt(_tool_clearance(plain), 100.0)} cm but nothing protects the links and '
+                  f'the forearm goes through it (min clearance '
+                  f'{_fmt(plain.metrics.get("min_clearance_m"), 100.0)} cm, '
+                  f'{plain.metrics.get("contact_samples")} contact samples); scenario 6 therefore '
+                  'keeps the link-segment rows of Eq. 3.12 in the stack.']
+    printed = outcomes.get('avoid_vortex_table_4_4')
+    if printed is not None:
+        m = printed.metrics
+        lines += ['', f'As printed, Table 4.4 (7p) gives its stream the tracked target as goal: '
+                  f'the target is a point just ahead of tool0, so the angle test of Fig. 4.18 '
+                  'hardly passes: the stream switched on '
+                  f'{_fmt(m.get("field_activations"), digits=0)} times; the avoidance is the '
+                  'collision constraint of §6.3.1 (jerk RMS '
+                  f'{_fmt(m.get("jerk_rms_overall"))} rad/s³, rebounds '
+                  f'{_fmt(m.get("constraint_activations"), digits=0)}). Scenario 7 steers the '
+                  'stream towards the goal of the movement (`goal: movement`), starts it 0.3 m '
+                  'from the surface and blends it in and out over 0.5 s with the tracking law '
+                  '(`onset: 0.5`): `config/stacks/table_4_4_smooth.yaml`.']
+    return lines
+
+
+def _tool_clearance(outcome: Any) -> float | None:
+    run = outcome.run
+    if not len(run.ee) or not outcome.scenario.obstacles:
+        return None
+    return min(em.ellipsoid_clearance(run.ee, o.at(0.0)) for o in outcome.scenario.obstacles)
 
 
 def write_results(outcomes: list[Any], claims: list[Any], path: str,

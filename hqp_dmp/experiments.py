@@ -12,6 +12,8 @@ check fails, so ``make experiments`` fails too.
 
 - ``contacts: 0``: no robot-obstacle contact in the sim's ground truth (the clearance must also
   stay > 0 whenever an obstacle exists).
+- ``contacts_expected: true``: the thesis's set-up cannot avoid a contact (shown for the
+  record): the sim must see one, and the clearance rule is waived.
 - ``goal_error: e``: tool0 (sim ground truth) ends within ``e`` m of the last goal.
 - ``stop_distance: [lo, hi]``: the goal is unreachable; tool0 ends between lo and hi m from it.
 - ``final_clearance: [lo, hi]``: the arm ends between lo and hi m from the obstacles (it
@@ -58,7 +60,9 @@ SCENARIOS = (
     Entry('safety_bounds', '4', '§6.2 reduced bounds (Fig. 6.6)'),
     Entry('avoid_in_stack', '5', '§6.3.1 avoidance in the stack (Fig. 6.7)'),
     Entry('avoid_in_dmp', '6', '§6.3.2 avoidance in the DMP, Eqs. 5.18 + 4.14 (Fig. 6.11)'),
+    Entry('avoid_in_dmp_plain', '6p', '§6.3.2 as printed: plain stack, links unprotected'),
     Entry('avoid_vortex', '7', '§6.3.3 Table 4.4 adaptive stream (Fig. 6.13)'),
+    Entry('avoid_vortex_table_4_4', '7p', '§6.3.3 with Table 4.4 as printed'),
     Entry('concave', '8a', '§3.2.6 concave obstacle, avoidance stack (Fig. 3.13)', True),
     Entry('concave_stream', '8b', '§4.5 concave obstacle, Table 4.4 stack (Fig. 4.27)', True),
     Entry('moving_obstacle', '9', 'beyond: sphere at 0.3 m/s, goal changed at 5 s', True),
@@ -138,12 +142,14 @@ def check(outcome: Outcome) -> list[str]:
     if s.get('stalled'):
         failures.append('the run stalled')
     has_obstacles = bool(outcome.scenario.obstacles)
-    if 'contacts' in expect:
-        contacts = max(m.get('contact_samples') or 0, s.get('contact_steps') or 0)
-        if contacts > int(expect['contacts']):
-            failures.append(f'{contacts} samples with contacts')
+    contacts = max(m.get('contact_samples') or 0, s.get('contact_steps') or 0)
+    if 'contacts' in expect and contacts > int(expect['contacts']):
+        failures.append(f'{contacts} samples with contacts')
+    expected_contact = bool(expect.get('contacts_expected', False))
+    if expected_contact and contacts == 0:
+        failures.append('no contact, although this set-up cannot avoid one')
     clearance = m.get('min_clearance_m')
-    if has_obstacles and (clearance is None or not clearance > 0.0):
+    if has_obstacles and not expected_contact and (clearance is None or not clearance > 0.0):
         failures.append(f'min clearance {clearance} m is not > 0')
     velocity = _max(m.get('max_velocity_ratio'))
     if velocity is None or velocity > VELOCITY_TOLERANCE:
@@ -211,8 +217,8 @@ def compare(outcomes: dict[str, Outcome]) -> list[Claim]:
             stuck.passed and stream.passed))
     vortex, in_stack = outcomes.get('avoid_vortex'), outcomes.get('avoid_in_stack')
     if vortex and in_stack:
-        claims.append(Claim('§6.3.3 has fewer avoidance (de)activations than §6.3.1',
-                            activations(vortex) < activations(in_stack)))
+        claims.append(Claim('§6.3.3 has fewer rebounds (binding collision-avoidance episodes) '
+                            'than §6.3.1', rebounds(vortex) < rebounds(in_stack)))
         jerk_vortex = vortex.metrics.get('jerk_rms_overall')
         jerk_stack = in_stack.metrics.get('jerk_rms_overall')
         claims.append(Claim('§6.3.3 has a lower jerk RMS than §6.3.1',
@@ -221,10 +227,13 @@ def compare(outcomes: dict[str, Outcome]) -> list[Claim]:
     return claims
 
 
-def activations(outcome: Outcome) -> int:
-    """Total avoidance activations: binding constraint episodes plus field switch-ons."""
-    m = outcome.metrics
-    return (m.get('constraint_activations') or 0) + (m.get('field_activations') or 0)
+def rebounds(outcome: Outcome) -> int:
+    """Return the rebounds of §6.3.1: episodes in which the collision-avoidance rows bind.
+
+    A field switching on (the stream of §6.3.3) is the intended avoidance, not a rebound; it is
+    reported separately.
+    """
+    return outcome.metrics.get('constraint_activations') or 0
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -1,12 +1,16 @@
 # Thesis §6.3.2, Figs. 6.9-6.11: the obstacle is avoided by the trajectory generator, the DMP of
-# Eq. 5.18 (Eq. 5.7 plus the coupling term p(x, v)) with the dynamic potential of Eq. 4.14; the
-# stack is plain (safety bounds / tracking). Same arc and sphere as avoid_in_stack and avoid_vortex.
+# Eq. 5.18 (Eq. 5.7 plus the coupling term p(x, v)) with the dynamic potential of Eq. 4.14. The
+# DMP knows tool0's path only: with the thesis's plain stack (safety bounds / tracking,
+# config/stacks/bounds_tracking.yaml) tool0 clears the sphere but the forearm sweeps through it
+# (about -10 cm of clearance here), so the stack keeps avoidance for the link segments
+# (config/stacks/link_avoidance.yaml), none for tool0. Same arc and sphere as avoid_in_stack and
+# avoid_vortex.
 name: avoid_in_dmp
 description: >
   Track the closed-loop DMP of Eq. 5.18 (the Table 6.1 arc learned with Eq. 5.7, coupling term
-  Eq. 4.14) with the plain stack safety bounds / tracking (config/stacks/bounds_tracking.yaml).
-  The sphere of §6.3 (centre (0.0, 1.0, -0.1) m, R = 0.3 m) is known to the DMP node only
-  through /obstacles; the controller has no avoidance task.
+  Eq. 4.14 with lambda = 3 m^2, beta = 2) with the stack safety bounds / link-segment avoidance
+  (Eq. 3.12) / tracking. The sphere of §6.3 (centre (0.0, 1.0, -0.1) m, R = 0.3 m) bends the
+  DMP's own path; the controller has no avoidance row for tool0.
 frame: >
   Thesis coordinates are the UR10 base frame and are used unchanged as base_link coordinates
   (x, y, z in m; the identity map). The simulated UR10 stands on a 1.2 m pedestal, so the points
@@ -14,7 +18,7 @@ frame: >
 duration: 14.0
 # tool0 at the arc start (0.53, 0.57, -0.47) m (UR10Model.inverse_position, as avoid_vortex).
 initial_q: [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]
-stack: bounds_tracking
+stack: link_avoidance
 mode: tracking
 dmp:
   demo: ellipsoid_arc
@@ -23,6 +27,7 @@ dmp:
   tau: 10.0
   n_basis: 100
   coupling: dynamic_potential
+  potential_strength: 3.0
   closed_loop: true
 sim:
   mode: servo

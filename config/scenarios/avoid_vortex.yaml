@@ -17,7 +17,10 @@ duration: 14.0
 # tool0 at the arc's start (0.53, 0.57, -0.47) m, elbow up, wrist down (inverse kinematics of
 # UR10Model from a nearby guess).
 initial_q: [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]
-stack: table_4_4
+# Table 4.4 with the stream steering towards the movement's goal and blended in over 0.5 s
+# (config/stacks/table_4_4_smooth.yaml): Table 4.4 as printed steers towards the tracked target,
+# just ahead of tool0, so its stream never switches on under a DMP (avoid_vortex_table_4_4).
+stack: table_4_4_smooth
 mode: tracking
 dmp:
   demo: ellipsoid_arc

@@ -10,7 +10,7 @@ frame: >
   Thesis coordinates are the UR10 base frame and are used unchanged as base_link coordinates
   (x, y, z in m; the identity map). The simulated UR10 stands on a 1.2 m pedestal, so the points
   with z < 0 that the thesis uses (start z = -0.47 or -0.5) are free space below the base.
-duration: 12.0
+duration: 11.0
 # tool0 at the thesis start (0.5, 0.5, -0.5) m (UR10Model.inverse_position from the arc start).
 initial_q: [0.5539, -0.1407, 1.5553, -2.0419, -1.589, 0.0]
 stack: table_4_4

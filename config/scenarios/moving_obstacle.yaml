@@ -3,9 +3,11 @@
 # goal travels to the new one, Eq. 5.7 with a moving goal).
 name: moving_obstacle
 description: >
-  Track the closed-loop DMP (Eq. 5.7) of the Table 6.1 arc with the Table 4.4 stack. A sphere of
-  radius 0.15 m starts at (0.6, 1.05, 0.0) m and moves at 0.3 m/s along -x through the arc's
-  middle; at t = 5 s the goal changes from the arc's end to (-0.55, 0.75, 0.35) m.
+  Track the closed-loop DMP (Eq. 5.7) of the Table 6.1 arc with the Table 4.4 stack as in
+  avoid_vortex (config/stacks/table_4_4_smooth.yaml). A sphere of radius 0.15 m comes head-on:
+  it starts at (-0.54, 0.915, -0.24) m and moves at 0.3 m/s along +x, through the point where
+  tool0 is at t = 3 s without it (0.36, 0.915, -0.24), and vanishes at 6 s; at t = 5 s the goal
+  changes from the arc's end to (-0.55, 0.75, 0.35) m.
 frame: >
   Thesis coordinates are the UR10 base frame and are used unchanged as base_link coordinates
   (x, y, z in m; the identity map). The simulated UR10 stands on a 1.2 m pedestal, so the points
@@ -13,7 +15,7 @@ frame: >
 duration: 16.0
 # tool0 at the arc start (0.53, 0.57, -0.47) m (UR10Model.inverse_position, as avoid_vortex).
 initial_q: [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]
-stack: table_4_4
+stack: table_4_4_smooth
 mode: tracking
 dmp:
   demo: ellipsoid_arc
@@ -31,10 +33,10 @@ goals:
 obstacles:
   - name: crossing_sphere
     appear: 0.0
-    center: [0.6, 1.05, 0.0]
+    center: [-0.54, 0.915, -0.24]
     radius: 0.15
-    velocity: [-0.3, 0.0, 0.0]
-    vanish: 8.0
+    velocity: [0.3, 0.0, 0.0]
+    vanish: 6.0
 expect:
   contacts: 0
   goal_error: 0.01
