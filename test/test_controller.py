@@ -229,6 +229,26 @@ def test_safe_exits(policy):
     assert output.diagnostics['safe_exit_count'] >= used
 
 
+def test_a_run_of_safe_exits_falls_back_to_the_zero_exit():
+    controller = Controller('collision_avoidance', max_iterations=1, safe_exit='hold',
+                            safe_exit_ticks=3)
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    sphere = Ellipsoid.sphere((0.6, 0.42, 0.3), 0.1)
+    streak, zeros = 0, 0
+    for k in range(150):
+        diagnostics = controller.step(q, Target((0.6, 0.6, 0.3)), [sphere], k * DT).diagnostics
+        q = q + controller.previous_command * DT
+        if not diagnostics['safe_exit']:
+            assert diagnostics['converged'] and diagnostics['safe_exit_streak'] == 0
+            streak = 0
+            continue
+        streak += 1
+        assert diagnostics['safe_exit_streak'] == streak
+        assert diagnostics['safe_exit'] == ('hold' if streak <= 3 else 'zero')
+        zeros += int(streak > 3)
+    assert zeros > 0
+
+
 def test_stop_command_decelerates_within_the_acceleration_bound():
     controller = Controller('collision_avoidance')
     q = start_at(controller, (0.6, 0.2, 0.3))
