@@ -124,9 +124,10 @@ def test_target_inside_an_obstacle_leaves_the_end_effector_at_its_surface(stack,
     history = run(controller, q, reference(goal), [sphere], 10.0)
     assert history['clearance'].min() > -1e-3
     surface_gap = np.linalg.norm(history['final_tool'] - goal) - 0.15
-    # The wrist 3 capsule (0.047 m) ends at tool0; with the 0.02 m safety distance tool0 stays
-    # 0.067 m from the surface.
-    assert surface_gap == pytest.approx(0.067, abs=0.005)
+    # The wrist 3 capsule ends at tool0: tool0 stops its girth plus the safety distance away.
+    avoidance = controller.stack.levels[1].tasks[0].params
+    expected = controller.robot.segment_radii[-1] + avoidance['safety_distance']
+    assert surface_gap == pytest.approx(expected, abs=0.005)
     last = history['diagnostics'][-1]
     assert last[f'slack_{controller.stack.levels[-1].name}'] > 0.01
     assert last['active_collision_avoidance'] >= 1
