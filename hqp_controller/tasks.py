@@ -160,10 +160,11 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
     if not (position or velocity or acceleration):
         raise ValueError('joint_bounds: enable position, velocity or acceleration')
     dt = _positive(dt, 'dt')
-    lower, upper = np.full(len(q), -np.inf), np.full(len(q), np.inf)
     if acceleration:
         step = qdd_max * dt
         lower, upper = qd_previous - step, qd_previous + step
+    else:
+        lower, upper = np.full(len(q), -np.inf), np.full(len(q), np.inf)
     if velocity:
         lower, upper = (np.minimum(np.maximum(-qd_max, lower), upper),
                         np.minimum(np.maximum(qd_max, lower), upper))
