@@ -17,6 +17,7 @@ from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfi
 from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_dmp import conversions as cv
+from hqp_dmp.input_checks import check_reachable
 from hqp_dmp.params import declare, Param
 import numpy as np
 import rclpy
@@ -128,6 +129,7 @@ class DmpNode(Node):
     def _on_goal(self, msg: PointStamped) -> None:
         try:
             goal = cv.point_to_array(msg, self._frame_id)
+            check_reachable(goal, 'goal')
         except ValueError as error:
             self._reject('goals', error)
             return

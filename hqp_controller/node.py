@@ -31,6 +31,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped, Quaternion
 from hqp_controller.controller import Controller, ControllerConfig
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
+from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard
 from hqp_dmp.params import declare, Param
 import numpy as np
 import rclpy
@@ -77,6 +78,8 @@ PARAMETERS = (
     Param('joint_prefix', '', "Prefix of the joint names (the UR driver's tf_prefix).",
           read_only=True),
     Param('status_every', 1, 'Publish /hqp/status every this many ticks.', low=1, high=1000),
+    Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
+          '(m) are refused as jumps.', low=0.01, high=10.0),
 )
 
 
@@ -86,7 +89,8 @@ class ControllerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
         super().__init__('controller', **kwargs)
-        p = declare(self, PARAMETERS)
+        p = declare(self, PARAMETERS, on_refused=lambda reason: self._guard.parameter_refused(
+            reason))
         self._dt = 1.0 / float(p['rate'])
         self._frame_id = str(p['frame_id'])
         self._controller = _make_controller(p)
@@ -106,7 +110,8 @@ class ControllerNode(Node):
         self._command = np.zeros(len(self._joint_names))
         self._watchdog = 'waiting for /joint_states'
         self._reference = 'none'
-        self._tracker = cv.ObstacleTracker(frame_id=self._frame_id)
+        self._tracker = CappedTracker(frame_id=self._frame_id)
+        self._guard = InputGuard(self._joint_names, self.get_logger())
         self._ticks = 0
         self._counters = {'unsafe_outputs': 0, 'stale_ticks': 0, 'watchdog_stops': 0,
                           'rejected_joint_states': 0, 'rejected_targets': 0,
@@ -134,7 +139,7 @@ class ControllerNode(Node):
     @property
     def counters(self) -> dict[str, int]:
         """Counts of rejected inputs, watchdog stops and unsafe outputs (as in /hqp/status)."""
-        return dict(self._counters)
+        return {**self._counters, **self._guard.counters}
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -151,6 +156,10 @@ class ControllerNode(Node):
         except ValueError as error:
             self._reject('rejected_joint_states', error)
             return
+        try:
+            self._guard.joint_state(msg, self._now())
+        except ValueError:
+            return
         if self._q is None:
             # The arm may already be moving (another controller, a restart): bound the first
             # command's acceleration relative to what the joints do, not to rest.
@@ -162,6 +171,8 @@ class ControllerNode(Node):
     def _on_target(self, msg: MultiDOFJointTrajectory) -> None:
         try:
             position, velocity, _ = cv.msg_to_target(msg, self._frame_id)
+            self._guard.target(position, self._end_effector,
+                               self.get_parameter('max_target_offset').value)
         except ValueError as error:
             self._reject('rejected_targets', error)
             return
@@ -170,7 +181,9 @@ class ControllerNode(Node):
 
     def _on_goal(self, msg: PointStamped) -> None:
         try:
-            self._goal = Goal(cv.point_to_array(msg, self._frame_id))
+            position = cv.point_to_array(msg, self._frame_id)
+            self._guard.goal(position)
+            self._goal = Goal(position)
         except ValueError as error:
             self._reject('rejected_goals', error)
             return
@@ -179,6 +192,7 @@ class ControllerNode(Node):
     def _on_obstacles(self, msg: MarkerArray) -> None:
         for problem in self._tracker.apply(msg, self._now()):
             self._reject('rejected_obstacles', ValueError(problem))
+        self._guard.markers_capped(self._tracker)
 
     def _reference_for(self, now: float) -> Target | Goal:
         mode = self.get_parameter('mode').value
@@ -220,6 +234,8 @@ class ControllerNode(Node):
     def _on_tick(self) -> None:
         now = self._now()
         self._ticks += 1
+        if self._ticks % max(1, round(1.0 / self._dt)) == 1:
+            self._guard.command_publishers(self, COMMAND_TOPIC)
         if self._q is None:
             # Nothing to command from; say so, so /hqp/status explains the silence.
             if self._ticks % self.get_parameter('status_every').value == 0:
@@ -230,6 +246,7 @@ class ControllerNode(Node):
         if age > timeout:
             if self._watchdog == 'ok':
                 self._counters['watchdog_stops'] += 1
+                self._guard.states_lost()
             self._set_watchdog(f'joint states {age:.3f} s old (> {timeout:g} s): decelerating '
                                f'to zero at {self._acceleration:g} rad/s^2')
             self._counters['stale_ticks'] += 1
@@ -241,8 +258,10 @@ class ControllerNode(Node):
         reference = self._reference_for(now)
         # The movement's goal lets fields configured with ``goal: movement`` see past the target.
         goal = None if self._goal is None else self._goal.position
-        output = self._controller.step(self._q, reference, self._tracker.obstacles(now), now,
-                                       goal=goal)
+        self._guard.tick()
+        obstacles = self._guard.obstacles(self._tracker.obstacles(now),
+                                          lambda: arm_points(self._controller.robot, self._q))
+        output = self._controller.step(self._q, reference, obstacles, now, goal=goal)
         command = np.asarray(output.command, dtype=float)
         self._diagnostics = dict(output.diagnostics)
         self._end_effector = np.asarray(output.end_effector.position, dtype=float)
@@ -279,7 +298,7 @@ class ControllerNode(Node):
         values = {'watchdog': self._watchdog, 'reference': self._reference,
                   'mode': self.get_parameter('mode').value, 'node_ticks': self._ticks,
                   'obstacles': len(self._tracker), 'state_age': state_age}
-        values.update(self._counters)
+        values.update(self.counters)
         for key, value in self._diagnostics.items():
             _flatten(values, key, value)
         level = DiagnosticStatus.OK
@@ -288,6 +307,10 @@ class ControllerNode(Node):
             level, message = DiagnosticStatus.WARN, self._watchdog
         elif self._watchdog != 'ok':
             level, message = DiagnosticStatus.ERROR, self._watchdog
+        elif self._guard.counters['other_command_publishers']:
+            level = DiagnosticStatus.ERROR
+            message = (f'{self._guard.counters["other_command_publishers"]} other publisher(s) '
+                       f'on {COMMAND_TOPIC}')
         elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
                 self._diagnostics.get('error'):
             level = DiagnosticStatus.WARN

@@ -107,8 +107,8 @@ class Param:
 
 
 def declare(node: Node, specs: Sequence[Param],
-            extra_check: Callable[[dict[str, object]], str | None] | None = None
-            ) -> dict[str, object]:
+            extra_check: Callable[[dict[str, object]], str | None] | None = None,
+            on_refused: Callable[[str], None] | None = None) -> dict[str, object]:
     """Declare ``specs`` on ``node`` and refuse inadmissible values set later.
 
     Args:
@@ -116,6 +116,9 @@ def declare(node: Node, specs: Sequence[Param],
         specs: the node's parameters.
         extra_check: optional cross-parameter check given the would-be values of all
             parameters; returns a reason to refuse, or ``None``.
+        on_refused: optional callback given the reason of every refused change at run time
+            (e.g. to count them in a status topic), including those rclpy refuses itself from
+            the descriptor (read-only, out of range) before ``on_set`` would see them.
 
     Returns:
         The values in effect after declaration (defaults or overrides), by name.
@@ -136,6 +139,21 @@ def declare(node: Node, specs: Sequence[Param],
         if reason:
             raise ValueError(f'{node.get_name()}: {reason}')
 
+    def refuse(reason: str) -> SetParametersResult:
+        node.get_logger().warning(f'refused parameter change: {reason}')
+        return SetParametersResult(successful=False, reason=reason)
+
+    def count_refusals(parameters: list[Parameter]) -> list[Parameter]:
+        for parameter in parameters:
+            spec = by_name.get(parameter.name)
+            if spec is None:
+                continue
+            reason = f'{spec.name} is read-only' if spec.read_only else spec.check(
+                parameter.value)
+            if reason:
+                on_refused(reason)
+        return parameters
+
     def on_set(parameters: list[Parameter]) -> SetParametersResult:
         proposed = {name: node.get_parameter(name).value for name in by_name}
         for parameter in parameters:
@@ -146,16 +164,18 @@ def declare(node: Node, specs: Sequence[Param],
             if reason is None:
                 proposed[parameter.name] = parameter.value
                 continue
-            node.get_logger().warning(f'refused parameter change: {reason}')
-            return SetParametersResult(successful=False, reason=reason)
+            return refuse(reason)
         if extra_check is not None:
             reason = extra_check(proposed)
             if reason:
-                node.get_logger().warning(f'refused parameter change: {reason}')
-                return SetParametersResult(successful=False, reason=reason)
+                if on_refused is not None:
+                    on_refused(reason)
+                return refuse(reason)
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
+    if on_refused is not None:
+        node.add_pre_set_parameters_callback(count_refusals)
     return values
 
 
