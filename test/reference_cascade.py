@@ -177,7 +177,9 @@ def compare_to_reference(levels: Sequence, x: np.ndarray, x_ref: np.ndarray) -> 
     be lexicographically no worse: at the first level where the norms differ by more than
     ``SLACK_TOL`` x is the smaller, or x is smaller by ``STRICTLY_BETTER`` (relative) at some
     level before any level where it is larger (that proves the reference inexact there: x's
-    slacks are evaluated exactly at x), or all norms agree and x has no larger norm.
+    slacks are evaluated exactly at x), or all norms agree and x has no larger norm. When none
+    of these holds, :func:`certify` decides: the cascade's own holding margins can let it gain
+    more than ``SLACK_TOL`` below a level on very sensitive stacks.
 
     Args:
         levels: objects with ``A`` (m, n), ``lower``, ``upper`` (m,) and ``name``.
@@ -189,17 +191,60 @@ def compare_to_reference(levels: Sequence, x: np.ndarray, x_ref: np.ndarray) -> 
     """
     mine = [np.linalg.norm(violation(lv.A, lv.lower, lv.upper, x)) for lv in levels]
     ref = [np.linalg.norm(violation(lv.A, lv.lower, lv.upper, x_ref)) for lv in levels]
+    problem = ''
     for k, (a, b) in enumerate(zip(mine, ref)):
         if a < b - STRICTLY_BETTER * (1.0 + b):
             return ''
         if a > b + SLACK_TOL:
-            return f'level {k} ({levels[k].name}): ||w|| {a:.10g} > reference {b:.10g}'
-    if np.max(np.abs(x - x_ref), initial=0.0) <= X_TOL:
-        return ''
-    if np.linalg.norm(x) <= np.linalg.norm(x_ref) + SLACK_TOL:
-        return ''
-    return (f'x differs by {np.max(np.abs(x - x_ref)):.3g} with a larger norm '
-            f'{np.linalg.norm(x):.10g} > {np.linalg.norm(x_ref):.10g}')
+            problem = f'level {k} ({levels[k].name}): ||w|| {a:.10g} > reference {b:.10g}'
+            break
+    if not problem:
+        if np.max(np.abs(x - x_ref), initial=0.0) <= X_TOL:
+            return ''
+        if np.linalg.norm(x) <= np.linalg.norm(x_ref) + SLACK_TOL:
+            return ''
+        problem = (f'x differs by {np.max(np.abs(x - x_ref)):.3g} with a larger norm '
+                   f'{np.linalg.norm(x):.10g} > {np.linalg.norm(x_ref):.10g}')
+    failure = certify(levels, x)
+    return f'{problem}; {failure}' if failure else ''
+
+
+def certify(levels: Sequence, x: np.ndarray) -> str:
+    """Check the lexicographic optimality of x level by level with DAQP.
+
+    For each level k, the reference QP minimises level k's violation with every level above
+    held exactly at the slack x has there; x is certified when no level can be improved by
+    more than ``SLACK_TOL`` and no smaller x keeps every level at x's slacks.
+
+    Args:
+        levels: objects with ``A`` (m, n), ``lower``, ``upper`` (m,) and ``name``.
+        x: (n,) the solution under test.
+
+    Returns:
+        '' when certified, else what could be improved.
+    """
+    n = x.size
+    fixed = [np.zeros((0, n)), np.zeros(0), np.zeros(0)]
+    for k, lv in enumerate(levels):
+        mine = violation(lv.A, lv.lower, lv.upper, x)
+        if lv.A.shape[0]:
+            try:
+                better, _ = _level(lv.A, lv.lower, lv.upper, fixed, x)
+            except ReferenceFailed:
+                return f'certificate: DAQP failed on level {k}'
+            reached = violation(lv.A, lv.lower, lv.upper, better)
+            gain = np.linalg.norm(mine) - np.linalg.norm(reached)
+            if gain > SLACK_TOL:
+                return f'certificate: level {k} ({lv.name}) can be lowered by {gain:.3g}'
+        fixed = [np.vstack([fixed[0], lv.A]), np.concatenate([fixed[1], lv.lower + mine]),
+                 np.concatenate([fixed[2], lv.upper + mine])]
+    try:
+        smallest, _ = _solve(np.eye(n), np.zeros(n), fixed[0], fixed[1], fixed[2])
+    except ReferenceFailed:
+        return 'certificate: DAQP failed on the least-norm problem'
+    if np.linalg.norm(x) > np.linalg.norm(smallest) + SLACK_TOL:
+        return f'certificate: a smaller x exists ({np.linalg.norm(smallest):.10g})'
+    return ''
 
 
 def violation(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray) -> np.ndarray:

@@ -41,6 +41,20 @@ def test_matches_kanoun_cascade(family: str, n: int) -> None:
     assert compared >= SEEDS_PER_CASE - 2
 
 
+@pytest.mark.parametrize('seed', range(4))
+def test_reference_comparison_rejects_wrong_solutions(seed: int) -> None:
+    """The comparator (and its certificate) flags solutions that are lexicographically worse."""
+    n = 7
+    levels = FAMILIES['thesis'](np.random.default_rng([seed, 77]), n)
+    x_ref, _, _ = kanoun_cascade(_as_tuples(levels), n)
+    # Optimal for the stack without its box: violates the box, which the optimum does not.
+    no_box = HQPSolver(n).solve(levels[1:]).x
+    assert compare_to_reference(levels, no_box, x_ref) != ''
+    # Lower priorities first: optimal for the reversed stack, not for this one.
+    reversed_order = HQPSolver(n).solve(levels[::-1]).x
+    assert compare_to_reference(levels, reversed_order, x_ref) != ''
+
+
 def test_reference_suite_size() -> None:
     """The reference comparison covers at least 300 stacks."""
     assert len(FAMILIES) * len(SIZES) * SEEDS_PER_CASE >= 300
