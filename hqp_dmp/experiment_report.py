@@ -192,15 +192,16 @@ def write_results(outcomes: list[Any], claims: list[Any], path: str,
         files = plots.get(outcome.entry.name, [])
         if files:
             lines.append(f'{outcome.entry.number} `{outcome.entry.name}`: ' + ' '.join(
-                f'[{os.path.basename(f)}](../../{_relative(f)})' for f in files))
+                f'[{os.path.basename(f)}]({_relative(f, path)})' for f in files))
             lines.append('')
     os.makedirs(os.path.dirname(path) or '.', exist_ok=True)
     with open(path, 'w', encoding='utf-8') as stream:
         stream.write('\n'.join(lines).rstrip() + '\n')
 
 
-def _relative(path: str) -> str:
-    return os.path.relpath(path).replace(os.sep, '/')
+def _relative(path: str, document: str) -> str:
+    start = os.path.dirname(os.path.abspath(document))
+    return os.path.relpath(os.path.abspath(path), start).replace(os.sep, '/')
 
 
 def outcome_line(outcome: Any) -> str:

@@ -107,7 +107,12 @@ def test_workspace_limit_stops_at_the_border(runs):
     # The arc climbs to z = 0.47 m; tool0 rides the border z = 0 instead of following it.
     assert z.max() <= 0.005
     assert z[-1] > -0.01
-    assert len(outcome.run.target) and outcome.run.target[:, 2].max() > 0.05
+    # Without the box tool0 would follow the DMP's path, which leaves it by over 0.4 m; the DMP,
+    # restarted from the measured tool0, keeps pulling it up against the border.
+    nominal = em.dmp_nominal_path(node_parameters(outcome.scenario, 'dmp_generator'),
+                                  outcome.run.ee[0], outcome.scenario.goals[0].position)
+    assert nominal[:, 2].max() > 0.4
+    assert outcome.run.target[-1, 2] > z[-1]
 
 
 def test_goal_on_obstacle_stops_at_the_surface_within_the_bounds(runs):
