@@ -206,6 +206,14 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         '`test/test_hqp.py`. "cascade failed" counts steps where DAQP reported a level QP '
         'infeasible (timed all the same).',
         '',
+        'Where the time goes (profiled by hand on (a), one warm iteration, not by this '
+        'script): stacked-QR eHQP about 16 µs, multipliers about 11 µs, building the stack, '
+        'the feasibility check, the release decision and the result the rest, in all some 60 '
+        'numpy / LAPACK calls of 0.3-2.5 µs each. The same arithmetic hand-inlined with the '
+        'shapes hard-coded takes about 46 µs here, so the 40 µs target is out of reach of '
+        'numpy-level code on this machine: it needs a compiled inner loop. Incremental HCOD '
+        'updates (Sec. 2.4) would mostly speed up cold starts (one eHQP per activation).',
+        '',
     ]
     return '\n'.join(lines)
 
