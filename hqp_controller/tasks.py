@@ -9,10 +9,10 @@ from dataclasses import dataclass
 import math
 from typing import Iterable, Optional, Sequence
 
-from hqp_controller.distance import segment_distance
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import Kinematics
+from hqp_controller.segment_distance import segment_distance
 import numpy as np
 
 ATTRACTOR_SHAPES = ('paraboloidal', 'conical', 'combined')

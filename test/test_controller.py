@@ -7,9 +7,9 @@ Every run checks the command invariants at every tick: finite, within the veloci
 import copy
 
 from hqp_controller.controller import Controller, ControllerConfig
-from hqp_controller.distance import segment_distance
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.segment_distance import segment_distance
 from hqp_controller.stack import PRESET_DIRECTORIES
 from hqp_controller.targets import Goal, Target
 import numpy as np

@@ -1,10 +1,10 @@
 """Task rows (thesis ch. 3) on hand-computed cases and against finite differences on the UR10."""
 
 from hqp_controller import tasks
-from hqp_controller.distance import segment_distance
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import segment_closest_point, UR10Model
+from hqp_controller.segment_distance import segment_distance
 import numpy as np
 import pytest
 
