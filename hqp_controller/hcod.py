@@ -38,12 +38,11 @@ _dtrsm = blas.dtrsm
 class _LevelBlock:
     """The HCOD block of one level (Eq. 2.27) for its m active rows, rank r >= 1."""
 
-    __slots__ = ('start', 'm', 'rank', 'perm', 'Y', 'R', 'qr2', 'tau2')
+    __slots__ = ('m', 'rank', 'perm', 'Y', 'R', 'qr2', 'tau2')
 
-    def __init__(self, start: int, m: int, rank: int, perm: np.ndarray, Y: np.ndarray,
+    def __init__(self, m: int, rank: int, perm: np.ndarray, Y: np.ndarray,
                  R: Optional[np.ndarray], qr2: Optional[np.ndarray],
                  tau2: Optional[np.ndarray]) -> None:
-        self.start = start          # position of the level's first row in the active rows
         self.m = m
         self.rank = rank
         self.perm = perm            # (m,) row i of L belongs to active row perm[i]
@@ -94,12 +93,12 @@ def _decompose(A_act: np.ndarray, e: np.ndarray, Z: np.ndarray,
     if m == rank:
         R = qr[:rank, :rank]
         y = _dtrsm(1.0, R, e_p[:, None], trans_a=1)[:, 0]
-        return _LevelBlock(0, m, rank, perm, Y, R, None, None), Y @ y, ZQ[:, rank:]
+        return _LevelBlock(m, rank, perm, Y, R, None, None), Y @ y, ZQ[:, rank:]
     # More rows than rank: L = R1^T = U T, least squares through U (Eq. 2.26, 2.33).
     qr2, tau2, _, _ = _dgeqrf(np.triu(qr[:rank, :]).T)
     c, _, _ = _dormqr('L', 'T', qr2, tau2, e_p[:, None], 1)
     y = _dtrsm(1.0, qr2[:rank, :rank], c[:rank])[:, 0]
-    block = _LevelBlock(0, m, rank, perm, Y, None, qr2, tau2)
+    block = _LevelBlock(m, rank, perm, Y, None, qr2, tau2)
     return block, Y @ y, ZQ[:, rank:]
 
 
@@ -116,7 +115,6 @@ class PivotedSolution:
     def __init__(self, x: np.ndarray, rows: np.ndarray, counts: Sequence[int], b: np.ndarray,
                  blocks: List[Optional[_LevelBlock]]) -> None:
         """Store the optimum and the per-level blocks (None: no active row or no rank)."""
-        self.pivoted = True
         self.x = x
         self.b = b
         self.rows = rows
@@ -193,7 +191,6 @@ def solve_pivoted(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: S
             A_act = A[level_rows]
             block, dx, Z = _decompose(A_act, target[level_rows] - A_act @ x, Z, tol)
             if block is not None:
-                block.start = start
                 x = x + dx
         blocks.append(block)
         start += m

@@ -53,7 +53,6 @@ class StackedSolution:
     def __init__(self, x: np.ndarray, rows: np.ndarray, counts: Sequence[int], b: np.ndarray,
                  qr: np.ndarray, y: np.ndarray, lead: int, saturated: Optional[tuple]) -> None:
         """Store the optimum and the factors."""
-        self.pivoted = False
         self.x = x
         self.b = b
         self.rows = rows
