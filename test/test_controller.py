@@ -312,6 +312,25 @@ def test_end_effector_pose_and_plain_diagnostics():
     assert all(isinstance(v, (bool, int, float, str)) for v in output.diagnostics.values())
 
 
+def test_configuration_from_a_mapping_with_task_parameters():
+    controller = Controller({'stack': 'table_4_4', 'rate': 125.0, 'kappa': 0.5,
+                             'qd_max': [1.0] * 6,
+                             'task_parameters': {'stream': {'danger_distance': 0.25},
+                                                 'collision_avoidance': {'safety_distance': 0.05}}})
+    assert controller.dt == pytest.approx(0.008)
+    np.testing.assert_array_equal(controller.robot.qd_max, np.ones(6))
+    assert controller.stack.levels[1].tasks[0].params['safety_distance'] == 0.05
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    # tool0 0.2 m from the surface, the goal behind the sphere: only the wider danger distance
+    # switches the stream on.
+    sphere, goal = Ellipsoid.sphere((0.6, 0.5, 0.3), 0.1), Goal((0.6, 0.8, 0.3))
+    output = controller.step(q, goal, [sphere], 0.0)
+    check_command(controller, output.command, np.zeros(6))
+    assert output.diagnostics['active_fields'] == 'stream'
+    default = Controller('table_4_4').step(q, goal, [sphere], 0.0)
+    assert default.diagnostics['active_fields'] == ''
+
+
 def test_bad_input_raises():
     controller = Controller('table_4_4')
     q = start_at(controller, (0.6, 0.2, 0.3))
