@@ -164,7 +164,8 @@ class HQPResult:
         slack: per level, (m_k,) ``w_k = A_k x - clip(A_k x, lower_k, upper_k)``.
         active: per level, (m_k,) bool, rows held as equality at the solution.
         iterations: active-search iterations (eHQP solves) used.
-        converged: False when ``max_iterations`` was hit before optimality.
+        converged: False when ``max_iterations`` was hit before optimality; ``x`` is then the
+            last active-search iterate (the safe exit is the caller's policy).
         names: the level names, in priority order.
     """
 
@@ -208,7 +209,7 @@ class HQPSolver:
 
     def reset(self) -> None:
         """Forget the stored active set: the next call starts cold (equalities only)."""
-        self._memory: Dict[Tuple[str, int, int], np.ndarray] = {}
+        self._memory: Dict[Tuple, np.ndarray] = {}
         self._last_keys: Tuple = ()
         self._last_status = np.zeros(0, dtype=np.int8)
 
