@@ -313,10 +313,10 @@ def test_end_effector_pose_and_plain_diagnostics():
 
 
 def test_configuration_from_a_mapping_with_task_parameters():
+    overrides = {'stream': {'danger_distance': 0.25},
+                 'collision_avoidance': {'safety_distance': 0.05}}
     controller = Controller({'stack': 'table_4_4', 'rate': 125.0, 'kappa': 0.5,
-                             'qd_max': [1.0] * 6,
-                             'task_parameters': {'stream': {'danger_distance': 0.25},
-                                                 'collision_avoidance': {'safety_distance': 0.05}}})
+                             'qd_max': [1.0] * 6, 'task_parameters': overrides})
     assert controller.dt == pytest.approx(0.008)
     np.testing.assert_array_equal(controller.robot.qd_max, np.ones(6))
     assert controller.stack.levels[1].tasks[0].params['safety_distance'] == 0.05
