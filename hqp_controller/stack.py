@@ -23,7 +23,7 @@ Each task type is a small builder: it validates its parameters once, then turns 
 into ``Rows`` every tick; the rows of one level are concatenated into one solver ``Level``.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields as dataclass_fields
 import inspect
 import os
 import sys
@@ -279,6 +279,11 @@ class FieldTask(Task):
         if kind == 'stream':
             if attraction_gain is not None:
                 raise ValueError('attraction_gain applies to the vortex field only')
+            accepted = {f.name for f in dataclass_fields(stream.StreamConfig)}
+            unknown = sorted(set(params) - accepted)
+            if unknown:
+                raise ValueError(f'field stream: unknown parameter(s) {unknown}; '
+                                 f'known: {sorted(accepted)}')
             self._stream = stream.AdaptiveStream(stream.StreamConfig(**params))
             return
         if kind not in FIELD_FUNCTIONS:
@@ -425,13 +430,19 @@ class Stack:
 
         Args:
             config: the stack description.
-            overrides: per task type (or ``field`` kind), parameters that replace the preset's,
-                e.g. ``{'stream': {'danger_distance': 0.2}}``.
+            overrides: per task type and per field kind (applied in that order), parameters
+                that replace the preset's, e.g. ``{'stream': {'danger_distance': 0.2}}``; types
+                or kinds absent from this stack are ignored.
 
         Raises:
             ValueError: on an unknown task type, parameter or malformed description.
         """
         overrides = overrides or {}
+        known = set(TASK_TYPES) | set(FIELD_FUNCTIONS) | {'stream'}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise ValueError(f'overrides for unknown task types or field kinds {unknown}; '
+                             f'known: {sorted(known)}')
         if not isinstance(config, Mapping) or 'levels' not in config:
             raise ValueError('a stack configuration needs a "levels" list')
         levels = []
@@ -445,8 +456,9 @@ class Stack:
                 if type_name not in TASK_TYPES:
                     raise ValueError(f'unknown task type {type_name!r} in level {index}; '
                                      f'known: {sorted(TASK_TYPES)}')
-                key = spec.get('kind', type_name)
-                spec.update(overrides.get(key, {}))
+                spec.update(overrides.get(type_name, {}))
+                if 'kind' in spec:
+                    spec.update(overrides.get(spec['kind'], {}))
                 built.append(TASK_TYPES[type_name](**spec))
             levels.append(LevelSpec(str(level.get('name', f'level_{index}')), built))
         return cls(levels, str(config.get('name', '')))

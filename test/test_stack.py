@@ -161,6 +161,16 @@ def test_bad_configuration_raises(config):
         Stack.from_config(config)
 
 
+def test_overrides_by_kind_and_unknown_override_keys():
+    stack = Stack.load('table_4_4', {'stream': {'danger_distance': 0.3},
+                                     'vortex': {'speed': 1.0}})
+    assert stack.levels[2].tasks[0].kind == 'stream'
+    with pytest.raises(ValueError, match='strem'):
+        Stack.load('table_4_4', {'strem': {'danger_distance': 0.3}})
+    with pytest.raises(ValueError):
+        Stack.load('table_4_4', {'stream': {'danger_distanse': 0.3}})
+
+
 def test_unknown_preset_raises():
     with pytest.raises(ValueError, match='presets'):
         Stack.load('table_9_9')
