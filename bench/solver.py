@@ -202,7 +202,7 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         'baseline cascade over all steps; the baseline is regularised (1e-6 ||x||^2 per level) '
         "and its tolerances are DAQP's, so it is not exact. Exactness is checked against the "
         'refined reference `kanoun_cascade` (proximal passes, `test/reference_cascade.py`) on '
-        f'every {REFERENCE_EVERY}th step here and on the 320 random stacks of '
+        f'every {REFERENCE_EVERY}th step here and on the 384 random stacks of '
         '`test/test_hqp.py`. "cascade failed" counts steps where DAQP reported a level QP '
         'infeasible (timed all the same).',
         '',

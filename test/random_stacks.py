@@ -108,12 +108,33 @@ def two_sided(rng: np.random.Generator, n: int) -> List[Level]:
     return levels
 
 
+def degenerate_inequalities(rng: np.random.Generator, n: int) -> List[Level]:
+    """Low-rank and duplicated two-sided rows, some equalities: the pivoted HCOD's ground."""
+    levels = []
+    for k in range(int(rng.integers(1, 4))):
+        m = int(rng.integers(1, 8))
+        if rng.random() < 0.5:
+            A = rng.normal(size=(m, 2)) @ rng.normal(size=(2, n))
+        else:
+            A = rng.normal(size=(m, n))
+        A = np.vstack([A, A[:1]])
+        lower = rng.normal(size=m + 1) - 0.5
+        upper = lower + rng.uniform(0.0, 1.0, m + 1)
+        lower[rng.random(m + 1) < 0.2] = -INF
+        upper[rng.random(m + 1) < 0.2] = INF
+        equal = (rng.random(m + 1) < 0.2) & np.isfinite(lower)
+        upper[equal] = lower[equal]
+        levels.append(Level(A, lower, upper, name=f'degenerate{k}'))
+    return levels
+
+
 FAMILIES: Dict[str, Callable[[np.random.Generator, int], List[Level]]] = {
     'thesis': thesis,
     'stacked_boxes': stacked_boxes,
     'rank_deficient': rank_deficient,
     'conflicting': conflicting,
     'two_sided': two_sided,
+    'degenerate_inequalities': degenerate_inequalities,
 }
 
 
