@@ -16,9 +16,9 @@ Sec. 2.4), which yields ``[Y_k Z_k] = Z_{k-1} Q`` (Eq. 2.42) and the lower-trape
 the least-norm multipliers stay orthogonal.
 
 Rank tolerance: a pivot ``|R_ii|`` of a projected level counts as rank when it exceeds
-``tol = rank_tol * max(1, largest row norm in the stack)`` (computed by the solver); with the
-default ``rank_tol = 1e-9`` a direction is treated as already spent by higher levels once less
-than a billionth of the stack's scale of it remains. Only raw LAPACK/BLAS wrappers
+``tol = rank_tol * max(1, largest |entry| of the stack's rows)`` (computed by the solver);
+with the default ``rank_tol = 1e-9`` a direction is treated as already spent by higher levels
+once less than a billionth of the stack's scale of it remains. Only raw LAPACK/BLAS wrappers
 are used because at these sizes (n <= 50, a few dozen rows) call overhead dominates.
 """
 

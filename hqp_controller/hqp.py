@@ -34,7 +34,6 @@ last resort reported by ``converged=False``.
 
 from dataclasses import dataclass, field
 from itertools import accumulate
-import math
 from typing import Dict, List, Sequence, Tuple
 
 from hqp_controller.hcod import solve_pivoted
@@ -59,7 +58,6 @@ class Level:
         lower: (m,) lower bounds.
         upper: (m,) upper bounds.
         name: identifier used in error messages and as the warm-start key.
-        scale: ``max(1, largest row norm)``, the scale of the rank tolerance.
         rows_and_bounds: (m, n + 2) ``[A, lower, upper]``.
     """
 
@@ -105,8 +103,6 @@ class Level:
         ordered &= self.upper > -np.inf
         if np.count_nonzero(finite) < finite.size or np.count_nonzero(ordered) < m:
             self._raise_invalid(finite)
-        squares = np.add.reduce(self.A * self.A, axis=1)
-        self.scale = max(1.0, math.sqrt(float(np.maximum.reduce(squares))) if m else 1.0)
 
     def _raise_invalid(self, finite: np.ndarray) -> None:
         """Raise the ValueError naming the first bad row of this level."""
@@ -406,7 +402,7 @@ class HQPSolver:
 class _Stack:
     """The rows of all levels stacked for one solve, and the eHQP of an active set.
 
-    The rank threshold is ``rank_tol * max(1, largest row norm in the stack)``.
+    The rank threshold is ``rank_tol * max(1, largest |entry| of the stacked rows)``.
     """
 
     __slots__ = ('A', 'lo', 'up', 'ends', 'tol')
@@ -418,7 +414,8 @@ class _Stack:
             self.A = stacked[:, :n]
             self.lo = stacked[:, n]
             self.up = stacked[:, n + 1]
-            self.tol = rank_tol * max([lv.scale for lv in levels])
+            magnitude = np.maximum.reduce(np.abs(stacked[:, :n]), axis=None)
+            self.tol = rank_tol * max(1.0, float(magnitude))
         else:
             self.A = np.zeros((0, n))
             self.lo = self.up = np.zeros(0)
