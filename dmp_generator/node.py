@@ -17,7 +17,7 @@ from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfi
 from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_dmp import conversions as cv
-from hqp_dmp.input_checks import check_reachable
+from hqp_dmp.input_checks import CappedTracker, check_reachable
 from hqp_dmp.params import declare, Param
 import numpy as np
 import rclpy
@@ -95,7 +95,8 @@ class DmpNode(Node):
         p = declare(self, PARAMETERS)
         self._frame_id = str(p['frame_id'])
         self._generator = _make_generator(p)
-        self._tracker = cv.ObstacleTracker(frame_id=self._frame_id)
+        # Capped: thousands of markers in one message would stall this node's timers.
+        self._tracker = CappedTracker(frame_id=self._frame_id)
         self._feedback: np.ndarray | None = None
         self._feedback_time: float | None = None
         self._pending_goal: np.ndarray | None = None

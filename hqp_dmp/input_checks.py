@@ -188,8 +188,14 @@ class InputGuard:
         if now - self._logged.get(counter, -math.inf) < LOG_PERIOD:
             return
         self._logged[counter] = now
-        getattr(self._logger, level)(f'{text} ({counter.replace("_", " ")}: '
-                                     f'{self.counters[counter]})')
+        line = f'{text} ({counter.replace("_", " ")}: {self.counters[counter]})'
+        # rclpy fixes a call site's severity at its first call: one call per severity.
+        if level == 'error':
+            self._logger.error(line)
+        elif level == 'info':
+            self._logger.info(line)
+        else:
+            self._logger.warning(line)
 
     def _count(self, counter: str, text: str, level: str = 'warning', by: int = 1) -> None:
         self.counters[counter] += by

@@ -23,6 +23,7 @@ import math
 import os
 
 from hqp_dmp import conversions as cv
+from hqp_dmp.input_checks import CappedTracker
 from hqp_dmp.params import declare, Param
 import numpy as np
 import rclpy
@@ -100,7 +101,8 @@ class SimBridgeNode(Node):
         self._publish_ns = int(round(1e9 / float(p['publish_rate'])))
         self._time_ns = 0
         self._frame_id = str(p['frame_id'])
-        self._tracker = cv.ObstacleTracker(frame_id=self._frame_id)
+        # Capped: thousands of markers in one message would stall this node's timers.
+        self._tracker = CappedTracker(frame_id=self._frame_id)
         self._applied: tuple = ()
         self.commands_received = 0
         self.commands_rejected = 0
