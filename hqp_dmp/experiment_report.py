@@ -56,9 +56,17 @@ def table_row(outcome: Any) -> str:
         _fmt(m.get('jerk_rms_overall'), digits=1), _rebounds(m), str(s.get('safe_exits', '—')),
         _fmt(m.get('solve_time_us_p50'), digits=0) + ' / '
         + _fmt(m.get('solve_time_us_p99'), digits=0),
-        'pass' if outcome.passed else 'FAIL: ' + '; '.join(outcome.failures),
+        _verdict(outcome),
     ]
     return '| ' + ' | '.join(cells) + ' |'
+
+
+def _verdict(outcome: Any) -> str:
+    if not outcome.passed:
+        return 'FAIL: ' + '; '.join(outcome.failures)
+    if outcome.scenario.expect.get('contacts_expected'):
+        return 'pass (the contact this set-up cannot avoid)'
+    return 'pass'
 
 
 HEADER = (
@@ -98,9 +106,10 @@ def comparison_text(outcomes: dict[str, Any]) -> str:
         f'{_fmt(stack.get("constraint_activations"), digits=0)} episode(s) (the thesis saw '
         'several, "rebounds": the DMP, restarted from the deviated end-effector, aims into the '
         f'sphere again). {numbers(stack)}.',
-        f'- **§6.3.2, avoidance in the DMP** (Eq. 5.18 with the potential of Eq. 4.14, plain '
-        f'stack): the controller never sees the obstacle; the target itself bends around it. '
-        f'{numbers(dmp)}.',
+        f'- **§6.3.2, avoidance in the DMP** (Eq. 5.18 with the potential of Eq. 4.14): the '
+        f'target itself bends around the sphere; the stack has no row for tool0, only the '
+        f'link segments of Eq. 3.12 (see 6p below), which bound in '
+        f'{_fmt(dmp.get("constraint_activations"), digits=0)} episode(s). {numbers(dmp)}.',
         f'- **§6.3.3, adaptive stream in the stack** (Table 4.4): the stream switched on '
         f'{_fmt(vortex.get("field_activations"), digits=0)} time(s) and the hard constraint '
         f'bound {_fmt(vortex.get("constraint_activations"), digits=0)} time(s). '
@@ -178,8 +187,7 @@ def write_results(outcomes: list[Any], claims: list[Any], path: str,
         '',
     ]
     for outcome in outcomes:
-        verdict = 'pass' if outcome.passed else 'FAIL (' + '; '.join(outcome.failures) + ')'
-        lines.append(f'- {outcome.entry.number} `{outcome.entry.name}`: {verdict}')
+        lines.append(f'- {outcome.entry.number} `{outcome.entry.name}`: {_verdict(outcome)}')
     for claim in claims:
         lines.append(f'- {claim.text}: {"holds" if claim.holds else "DOES NOT HOLD"}')
     safe = [o for o in outcomes if (o.summary.get('safe_exits') or 0) > 0]
@@ -225,7 +233,9 @@ def write_plots(outcomes: Iterable[Any], docs_dir: str) -> dict[str, list[str]]:
             for made in make_plots(outcome.run, scratch,
                                    velocity_limits=tuple(v * scale for v in VELOCITY_LIMITS)):
                 base = os.path.basename(made)
-                if base in ('joint_velocities.png', 'clearance.png'):
+                wanted = ('joint_velocities.png', 'clearance.png') if outcome.scenario.obstacles \
+                    else ('joint_velocities.png',)
+                if base in wanted:
                     files.append(os.path.join(docs_dir, f'{name}_{base}'))
                     shutil.move(made, files[-1])
         path = path_plot(outcome, os.path.join(docs_dir, f'{name}_path.png'))

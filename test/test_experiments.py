@@ -3,9 +3,10 @@
 The fast subset runs in ``make test``: the measurement helpers on hand-made series, every
 scenario file's frame and start, and four scenarios end to end through ``hqp-dmp run``'s code
 path (``workspace_limit`` shortened to the border ride, ``goal_on_obstacle``, ``concave`` stuck
-and ``concave_stream`` escaped). The long ones (scenarios 3-7 and 9, ~1-2 min each on a loaded
-machine) run under ``make experiments`` (``hqp-dmp experiments`` checks the same acceptance
-rules and exits non-zero on a failure), or here when selected with ``HQP_DMP_EXPERIMENTS=1``.
+and ``concave_stream`` escaped), about a minute in all. The long ones (scenarios 3-7, 6p, 7p
+and 9, 12-16 s of sim time each) run under ``make experiments`` (``hqp-dmp experiments`` checks
+the same acceptance rules, and the §6.3.3-vs-§6.3.1 comparison, and exits non-zero on a
+failure), or here when selected with ``HQP_DMP_EXPERIMENTS=1 pytest test/test_experiments.py``.
 """
 
 import glob
@@ -84,6 +85,22 @@ def test_every_scenario_file_is_an_experiment_with_a_frame_and_a_clear_start():
         sim = UR10Sim(mode='kinematic', q0=node_parameters(scenario, 'sim_bridge')['initial_q'])
         sim.set_obstacles(scenario.obstacles_at(0.0))
         assert sim.clearance() > 0.05, entry.name
+
+
+def test_acceptance_rules_on_measured_numbers():
+    def outcome(name: str, contacts: int, clearance: float, error: float) -> ex.Outcome:
+        metrics = {'contact_samples': contacts, 'min_clearance_m': clearance,
+                   'max_velocity_ratio': [0.5] * 6, 'sim_goal_error_m': error}
+        summary = {'stalled': False, 'contact_steps': contacts, 'safe_exits': 0,
+                   'max_command_ratio': [0.5] * 6}
+        return ex.Outcome(ex.BY_NAME[name], Scenario.load(resolve(name)), summary, metrics,
+                          _run([[0.0, 0.0, 0.0]]))
+
+    assert ex.check(outcome('avoid_in_stack', 0, 0.03, 0.001)) == []
+    assert len(ex.check(outcome('avoid_in_stack', 3, -0.01, 0.02))) == 3
+    # The printed §6.3.2 set-up must show its contact; without one the run is not what it claims.
+    assert ex.check(outcome('avoid_in_dmp_plain', 5, -0.09, 0.001)) == []
+    assert ex.check(outcome('avoid_in_dmp_plain', 0, 0.05, 0.001)) != []
 
 
 def test_unknown_scenario_is_refused(capsys):
