@@ -74,15 +74,18 @@ def _limit(value: Optional[Sequence[float]], default: np.ndarray, what: str) -> 
 class Kinematics:
     """Everything the tasks need about one configuration, computed once per tick.
 
+    The control capsules are tool0 (index 0: a segment of length zero) followed by the link
+    segments; ``segment_*`` are views of the latter.
+
     Attributes:
         q: (6,) joint positions, rad.
         tool_position: (3,) tool0 position in base_link, m.
         tool_rotation: (3, 3) tool0 orientation in base_link.
         tool_jacobian: (3, 6) linear Jacobian of tool0, m/rad (J_v of Eq. 3.4).
-        segment_starts: (S, 3) segment end points p1 in base_link, m.
-        segment_ends: (S, 3) segment end points p2 in base_link, m.
-        start_jacobians: (S, 3, 6) linear Jacobians of the p1, m/rad.
-        end_jacobians: (S, 3, 6) linear Jacobians of the p2, m/rad.
+        capsule_starts: (S + 1, 3) end points p1 of tool0 and the segments in base_link, m.
+        capsule_ends: (S + 1, 3) end points p2, m.
+        capsule_start_jacobians: (S + 1, 3, 6) linear Jacobians of the p1, m/rad.
+        capsule_end_jacobians: (S + 1, 3, 6) linear Jacobians of the p2, m/rad.
         segment_radii: (S,) link girths, m.
     """
 
@@ -90,11 +93,31 @@ class Kinematics:
     tool_position: np.ndarray
     tool_rotation: np.ndarray
     tool_jacobian: np.ndarray
-    segment_starts: np.ndarray
-    segment_ends: np.ndarray
-    start_jacobians: np.ndarray
-    end_jacobians: np.ndarray
+    capsule_starts: np.ndarray
+    capsule_ends: np.ndarray
+    capsule_start_jacobians: np.ndarray
+    capsule_end_jacobians: np.ndarray
     segment_radii: np.ndarray
+
+    @property
+    def segment_starts(self) -> np.ndarray:
+        """Return the (S, 3) segment end points p1 in base_link, m."""
+        return self.capsule_starts[1:]
+
+    @property
+    def segment_ends(self) -> np.ndarray:
+        """Return the (S, 3) segment end points p2 in base_link, m."""
+        return self.capsule_ends[1:]
+
+    @property
+    def start_jacobians(self) -> np.ndarray:
+        """Return the (S, 3, 6) linear Jacobians of the p1, m/rad."""
+        return self.capsule_start_jacobians[1:]
+
+    @property
+    def end_jacobians(self) -> np.ndarray:
+        """Return the (S, 3, 6) linear Jacobians of the p2, m/rad."""
+        return self.capsule_end_jacobians[1:]
 
     @property
     def tool_quaternion(self) -> np.ndarray:
@@ -165,12 +188,19 @@ class UR10Model:
             local.append([frame.placement.act(np.array(p, dtype=float))
                           for p in (segment.start, segment.end)])
         tool = self.model.frames[self._tool_frame]
-        self._tool_homogeneous = tool.placement.homogeneous
-        self._pose_joints = joints + [tool.parentJoint]
-        self._local = np.array(local)
+        self._tool_rotation = np.array(tool.placement.rotation)
+        # Points: tool0, then the segments' p1, then their p2. Each is fixed to one joint; one
+        # pose per point (fancy-indexed from the joints' poses) places them all at once.
+        point_joints = [tool.parentJoint] + joints + joints
+        self._pose_joints = sorted(set(point_joints))
+        self._point_pose = np.array([self._pose_joints.index(j) for j in point_joints])
+        self._local = np.array([np.array(tool.placement.translation)]
+                               + [pair[0] for pair in local] + [pair[1] for pair in local])
+        count = len(self.segments)
+        self._capsule_ends = np.array([0] + list(range(count + 1, 2 * count + 1)))
+        self._capsules = count + 1
         # A point fixed to joint k of the serial chain moves with joints 1..k only.
-        point_joints = np.append(np.repeat(joints, 2), tool.parentJoint)
-        self._masks = (np.arange(1, 7)[None, :] <= point_joints[:, None]).astype(float)
+        self._masks = (np.arange(1, 7)[None, :] <= np.array(point_joints)[:, None]).astype(float)
 
     def _check_q(self, q: Sequence[float]) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1)
@@ -187,20 +217,16 @@ class UR10Model:
         # passing through the world origin. A point p moves with v + w x p = v - [p]x w.
         jacobian = data.J
         placements = data.oMi  # bound once: each attribute access builds a new wrapper
-        poses = np.array([placements[j].homogeneous for j in self._pose_joints])
-        tool = poses[-1] @ self._tool_homogeneous
-        points = poses[:-1, None, :3, 3] + np.einsum('sij,skj->ski', poses[:-1, :3, :3],
-                                                     self._local)
-        every = np.vstack([points.reshape(-1, 3), tool[:3, 3]])
-        jacobians = _point_jacobians(jacobian[:3], jacobian[3:], every) * self._masks[:, None, :]
-        tool_position = every[-1]
-        tool_jacobian = jacobians[-1]
-        jacobians = jacobians[:-1].reshape(len(self.segments), 2, 3, 6)
+        poses = np.array([placements[j].homogeneous for j in self._pose_joints])[self._point_pose]
+        points = poses[:, :3, 3] + np.einsum('pij,pj->pi', poses[:, :3, :3], self._local)
+        jacobians = _point_jacobians(jacobian[:3], jacobian[3:], points) * self._masks[:, None, :]
+        ends, capsules = self._capsule_ends, self._capsules
+        rotation = poses[0, :3, :3] @ self._tool_rotation
         return Kinematics(
-            q=q.copy(), tool_position=tool_position, tool_rotation=tool[:3, :3],
-            tool_jacobian=tool_jacobian, segment_starts=points[:, 0], segment_ends=points[:, 1],
-            start_jacobians=jacobians[:, 0], end_jacobians=jacobians[:, 1],
-            segment_radii=self.segment_radii.copy())
+            q=q.copy(), tool_position=points[0], tool_rotation=rotation,
+            tool_jacobian=jacobians[0], capsule_starts=points[:capsules],
+            capsule_ends=points[ends], capsule_start_jacobians=jacobians[:capsules],
+            capsule_end_jacobians=jacobians[ends], segment_radii=self.segment_radii.copy())
 
     def tool_position(self, q: Sequence[float]) -> np.ndarray:
         """Return the tool0 position (3,) m in base_link at ``q`` (6,) rad."""

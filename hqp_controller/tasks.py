@@ -349,25 +349,14 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
     kin = kinematics
     n = kin.tool_jacobian.shape[1]
-    # tool0 is a segment of length zero: p1 = p2, J1 = J2.
-    starts, ends, start_j, end_j, margins = [], [], [], [], []
-    if tool:
-        starts.append(kin.tool_position[None])
-        ends.append(kin.tool_position[None])
-        start_j.append(kin.tool_jacobian[None])
-        end_j.append(kin.tool_jacobian[None])
-        margins.append(np.array([tool_radius + safety_distance]))
-    if segments:
-        starts.append(kin.segment_starts)
-        ends.append(kin.segment_ends)
-        start_j.append(kin.start_jacobians)
-        end_j.append(kin.end_jacobians)
-        margins.append(kin.segment_radii + safety_distance)
-    if not starts or not obstacles:
+    # Capsule 0 is tool0, a segment of length zero (p1 = p2, J1 = J2); then the link segments.
+    first, last = (0 if tool else 1), (len(kin.capsule_starts) if segments else 1)
+    if first >= last or not obstacles:
         return Rows.empty(n, 'collision_avoidance')
-    starts, ends = np.concatenate(starts), np.concatenate(ends)
-    start_j, end_j = np.concatenate(start_j), np.concatenate(end_j)
-    margins = np.concatenate(margins)
+    starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
+    start_j = kin.capsule_start_jacobians[first:last]
+    end_j = kin.capsule_end_jacobians[first:last]
+    margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
     blocks = []
     shapes = [_is_sphere(o) for o in obstacles]
     spheres = [o for o, sphere in zip(obstacles, shapes) if sphere]
@@ -395,15 +384,14 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
     """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows."""
     centers = np.array([o.center for o in spheres])
     radii = np.array([o.semi_axes[0] for o in spheres])
-    velocities = np.array([o.velocity for o in spheres])
     d12 = ends - starts
-    length2 = (d12 * d12).sum(axis=1)
+    length2 = np.einsum('sk,sk->s', d12, d12)
     # A zero-length segment (tool0) has t = 0: its inverse length is taken as 0.
     inverse = np.divide(1.0, length2, out=np.zeros_like(length2), where=length2 > 1e-18)
-    t = np.minimum(np.maximum((centers @ d12.T - (starts * d12).sum(axis=1)) * inverse, 0.0),
-                   1.0)
+    t = (centers @ d12.T - np.einsum('sk,sk->s', starts, d12)) * inverse
+    t = np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
     offsets = starts + t[..., None] * d12 - centers[:, None, :]
-    norms = np.sqrt((offsets * offsets).sum(axis=2))
+    norms = np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
     distances = norms - radii[:, None]
     count = t.size
     far = distances - margins > activation
@@ -417,8 +405,11 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
         norms = np.maximum(norms, 1e-12)
     normals = offsets / norms[..., None]
     jacobians = start_j + t[..., None, None] * (end_j - start_j)
-    rows = (normals[..., None, :] @ jacobians)[..., 0, :]
-    lower = gain * (margins - distances) + (normals * velocities[:, None, :]).sum(axis=2)
+    rows = np.einsum('osk,oskj->osj', normals, jacobians)
+    lower = gain * (margins - distances)
+    if any(o.velocity.any() for o in spheres):
+        velocities = np.array([o.velocity for o in spheres])
+        lower += np.einsum('osk,ok->os', normals, velocities)
     lower[far] = -np.inf
     return Rows(rows.reshape(count, -1), lower.reshape(count), np.full(count, np.inf),
                 'collision_avoidance')
