@@ -212,7 +212,6 @@ class Controller:
             ValueError: q not 6 finite numbers, or a target or obstacle of the wrong type.
         """
         started = time.perf_counter()
-        q = self._check_vector(q, 'q')
         if target is not None and not isinstance(target, (Target, Goal)):
             raise ValueError(f'target must be a Target, a Goal or None, got {target!r}')
         obstacles = list(obstacles)
@@ -223,7 +222,7 @@ class Controller:
             goal = np.asarray(goal, dtype=float).reshape(-1)
             if goal.shape != (3,) or not np.all(np.isfinite(goal)):
                 raise ValueError(f'goal must be 3 finite numbers, got {goal!r}')
-        kinematics = self.robot.forward(q)
+        kinematics = self.robot.forward(q)  # raises ValueError unless q is 6 finite numbers
         state = TickState(self.robot, kinematics, self._qd_previous, target, obstacles, float(t),
                           self.dt, self.config.kappa, goal)
         diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
@@ -243,7 +242,7 @@ class Controller:
                 names = keys[level.name]
                 diagnostics[names[0]] = level.m
                 diagnostics[names[1]] = int(np.count_nonzero(active))
-                diagnostics[names[2]] = float(np.sqrt(slack @ slack))
+                diagnostics[names[2]] = math.sqrt(slack @ slack)
             fields_on = [name for output in outputs for name in output.active_fields]
             diagnostics['active_fields'] = ','.join(fields_on)
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as error:
