@@ -366,9 +366,17 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     for obstacle, sphere in zip(obstacles, shapes):
         if sphere:
             continue
+        # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules
+        # it brings within activation need the exact (iterative) segment distance.
+        bound = Ellipsoid.sphere(obstacle.center, obstacle.bounding_radius)
+        near = np.isfinite(_sphere_rows(starts, ends, start_j, end_j, margins, [bound], gain,
+                                        activation).lower)
         for i in range(len(starts)):
-            blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i], obstacle,
-                                            margins[i], kappa, dt, activation))
+            if near[i]:
+                blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i],
+                                                obstacle, margins[i], kappa, dt, activation))
+            else:
+                blocks.append(Rows(np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])))
     return Rows.concatenate(blocks, 'collision_avoidance', n)
 
 

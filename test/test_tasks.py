@@ -251,6 +251,28 @@ def test_collision_avoidance_batch_equals_pairwise_rows(robot):
     assert far.size == 6 and np.all(far.lower == -np.inf)
 
 
+def test_collision_avoidance_with_ellipsoids_equals_pairwise_rows(robot):
+    """Far pairs skipped by the bounding-sphere test are exactly the -inf rows of the pairs."""
+    rng = np.random.default_rng(12)
+    kin = robot.forward(rng.uniform(-np.pi, np.pi, 6))
+    rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    rotation *= np.sign(np.linalg.det(rotation))
+    near = Ellipsoid(kin.segment_ends[1] + [0.0, 0.0, 0.25], (0.3, 0.1, 0.15), rotation)
+    far = Ellipsoid(kin.tool_position + [1.0, 1.0, 1.0], (0.3, 0.1, 0.15))
+    batch = tasks.collision_avoidance(kin, [near, far], 0.2, 0.01, activation=0.1)
+    pairwise = []
+    for obstacle in (near, far):
+        for i, margin in enumerate(np.concatenate(([0.0], kin.segment_radii)) + 0.02):
+            pairwise.append(tasks.segment_avoidance(
+                kin.capsule_starts[i], kin.capsule_ends[i], kin.capsule_start_jacobians[i],
+                kin.capsule_end_jacobians[i], obstacle, margin, 0.2, 0.01, 0.1))
+    expected = tasks.Rows.concatenate(pairwise)
+    np.testing.assert_array_equal(batch.lower, expected.lower)
+    bound = np.isfinite(expected.lower)
+    assert 0 < bound.sum() < bound.size
+    np.testing.assert_allclose(batch.A[bound], expected.A[bound], atol=1e-12)
+
+
 def test_posture_and_field_task():
     rows = tasks.posture(np.zeros(6), np.ones(6), 2.0)
     np.testing.assert_allclose(rows.lower, 2.0)
