@@ -331,9 +331,11 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
                         tool_radius: float = 0.0) -> Rows:
     """All avoidance rows of the arm: tool0 (Eq. 3.11) and every link segment (Eq. 3.12).
 
-    One row per (control point or segment, obstacle) pair, obstacle by obstacle, tool0 first.
-    Spheres are handled for all pairs at once (the rows equal those of ``point_avoidance`` and
-    ``segment_avoidance``); other ellipsoids pair by pair.
+    One row per (capsule, obstacle) pair, obstacle by obstacle (the spheres first, in their
+    order, then the other ellipsoids), tool0 first among the capsules. Spheres are handled for
+    all pairs at once (the rows equal those of ``point_avoidance`` and ``segment_avoidance``);
+    other ellipsoids pair by pair, with the exact distance only where their bounding sphere is
+    within activation.
 
     Args:
         kinematics: the robot's kinematics this tick.
