@@ -8,6 +8,8 @@ SCENARIO ?= config/scenarios/avoid_vortex.yaml
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
+# The controller's matrices are tiny: a threaded OpenBLAS spends milliseconds waking its pool.
+export OPENBLAS_NUM_THREADS := 1
 
 .PHONY: setup run test bench experiments lint clean
 

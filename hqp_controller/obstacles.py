@@ -44,6 +44,9 @@ class Ellipsoid:
         object.__setattr__(self, 'rotation', rotation)
         if np.any(self.semi_axes <= 0.0):
             raise ValueError(f'semi_axes must be > 0, got {self.semi_axes}')
+        # Read on every tick by the distance and stream code: computed once here.
+        object.__setattr__(self, '_is_sphere', bool(np.ptp(self.semi_axes) == 0.0))
+        object.__setattr__(self, '_bounding_radius', float(np.max(self.semi_axes)))
 
     @classmethod
     def sphere(cls, center: object, radius: float, velocity: object = (0.0, 0.0, 0.0),
@@ -55,9 +58,9 @@ class Ellipsoid:
     @property
     def is_sphere(self) -> bool:
         """Whether all semi-axes are equal."""
-        return bool(np.ptp(self.semi_axes) == 0.0)
+        return self._is_sphere
 
     @property
     def bounding_radius(self) -> float:
         """Radius of the smallest sphere about ``center`` containing the ellipsoid, m."""
-        return float(np.max(self.semi_axes))
+        return self._bounding_radius

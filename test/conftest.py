@@ -13,6 +13,8 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 os.environ.setdefault('MPLBACKEND', 'Agg')
+# Tiny matrices: a threaded OpenBLAS costs more waking its pool than it computes (see Makefile).
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 # Our own sources only: the linters must not walk into .venv.
 LINTED_PATHS = [
