@@ -279,7 +279,8 @@ def path_plot(outcome: Any, path: str) -> str | None:
     extent = [run.ee]
     nominal = nominal_path(outcome)
     if nominal is not None:
-        label = 'DMP without obstacle' if _mode(outcome) == 'tracking' else 'straight line'
+        label = 'DMP alone (no obstacle, no box)' if _mode(outcome) == 'tracking' \
+            else 'straight line to the goal'
         axis.plot(*nominal.T, color='g', lw=1.5, label=label)
         extent.append(nominal)
     if _mode(outcome) == 'tracking' and len(run.target):
