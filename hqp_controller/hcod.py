@@ -1,197 +1,315 @@
 """Hierarchical complete orthogonal decomposition and the equality-only HQP (eHQP).
 
 Given the rows currently held as equalities (the active set, stacked level after level) and
-their targets, :func:`solve_pivoted` returns the lexicographic least-squares optimum of
-Eq. 2.16 restricted to those rows (Eq. 2.29-2.32); its :meth:`PivotedSolution.multipliers`
-gives the Lagrange multipliers of Eq. 2.35-2.37. This is the general path, exact for any
-rank-deficient or duplicated rows; :mod:`hqp_controller.stacked_qr` is the fast path for the
-common case where every level is full row rank in the space the levels above leave it.
+their targets, :func:`decompose` factors them (Eq. 2.25-2.28), :func:`primal` returns the
+lexicographic least-squares optimum of Eq. 2.16 restricted to those rows (Eq. 2.29-2.32) and
+:func:`multipliers` the Lagrange multipliers of every problem of the cascade (Eq. 2.35-2.37).
 
-The decomposition is the one of Eq. 2.25-2.28 / 2.40-2.42, built level by level: the
-projection ``A_k Z_{k-1}`` of a level onto the null space left by the levels above is
-factored by a column-pivoted QR of its transpose (``dgeqp3``, the rank-revealing LQ of
-Sec. 2.4), which yields ``[Y_k Z_k] = Z_{k-1} Q`` (Eq. 2.42) and the lower-trapezoidal block
-``L`` (``A_k Y_k`` up to a row permutation). When a level has more rows than rank, a second QR of
-``L`` supplies the left basis ``[V_k U_k]`` of Eq. 2.27 so that both the primal least-squares and
-the least-norm multipliers stay orthogonal.
+The decomposition is one Householder QR of the stacked transposed active rows,
+``[A_1; ...; A_p]^T``, highest priority first, with the column pivoting restricted to one level
+at a time (Sec. 2.4, Eq. 2.40-2.42). After levels 1..k-1 have used ``r`` reflectors,
+``Q = H_1 ... H_r`` and rows ``r:`` of the transformed columns of level k are the coordinates of
+``A_k Z_{k-1}`` (``Z_{k-1}`` = the last ``n - r`` columns of Q): pivoting on the largest
+remaining column norm inside level k until it drops to the rank threshold is the rank-revealing
+QR of ``(A_k Z_{k-1})^T`` (``dgeqp3``'s choice), giving ``Y_k`` = the next ``r_k`` columns of Q
+and ``L_k = A_k Y_k`` read off the transformed rows (lower trapezoidal in pivot order). The parts
+of a rank-deficient level's dependent rows left in ``Z_k`` (at most the threshold) are dropped,
+as the HCOD does. A level with more rows than rank is solved in least squares through a second
+QR ``L_k = U_k T_k`` (Eq. 2.26-2.27, 2.33), which also gives its least-norm multipliers.
 
-Rank tolerance: a pivot ``|R_ii|`` of a projected level counts as rank when it exceeds
+Rank tolerance: a pivot ``|R_ii|`` counts as rank when it exceeds
 ``tol = rank_tol * max(1, largest |entry| of the stack's rows)`` (computed by the solver);
 with the default ``rank_tol = 1e-9`` a direction is treated as already spent by higher levels
-once less than a billionth of the stack's scale of it remains. Only raw LAPACK/BLAS wrappers
-are used because at these sizes (n <= 50, a few dozen rows) call overhead dominates.
+once less than a billionth of the stack's scale of it remains.
+
+Everything is compiled with numba (``cache=True``) and written as plain loops on small
+contiguous float64 arrays: at these sizes (n <= 50, a few dozen rows) a numpy or LAPACK call
+costs more than the arithmetic, and one eHQP with its multipliers is some 60 such calls.
 """
 
-from typing import List, Optional, Sequence, Tuple
-
+import numba
 import numpy as np
-from scipy.linalg import blas, lapack
-
-_dgeqp3 = lapack.dgeqp3
-_dgeqrf = lapack.dgeqrf
-_dormqr = lapack.dormqr
-# Triangular solves go through BLAS dtrsm: LAPACK's dtrtrs on a few right-hand sides sometimes
-# wakes OpenBLAS's thread pool, which on a loaded machine costs milliseconds instead of 1 us.
-_dtrsm = blas.dtrsm
 
 
-class _LevelBlock:
-    """The HCOD block of one level (Eq. 2.27) for its m active rows, rank r >= 1."""
-
-    __slots__ = ('m', 'rank', 'perm', 'Y', 'R', 'qr2', 'tau2')
-
-    def __init__(self, m: int, rank: int, perm: np.ndarray, Y: np.ndarray,
-                 R: Optional[np.ndarray], qr2: Optional[np.ndarray],
-                 tau2: Optional[np.ndarray]) -> None:
-        self.m = m
-        self.rank = rank
-        self.perm = perm            # (m,) row i of L belongs to active row perm[i]
-        self.Y = Y                  # (n, r) directions Y_k spent by the level
-        self.R = R                  # (r, r) upper-triangular L^T block when m == r
-        self.qr2 = qr2              # (m, r) Householder factors of L = U T when m > r
-        self.tau2 = tau2
-
-    def solve_transposed(self, rho: np.ndarray) -> np.ndarray:
-        """Least-norm ``lam`` with ``(A_k Y_k)^T lam = -rho`` (Eq. 2.37), (m, K) for rho (r, K)."""
-        if self.qr2 is None:
-            lam_p = _dtrsm(1.0, self.R, rho)
-        else:
-            r = self.rank
-            z = _dtrsm(1.0, self.qr2[:r, :r], rho, trans_a=1)
-            padded = np.zeros((self.m, rho.shape[1]), order='F')
-            padded[:r] = z
-            lam_p, _, _ = _dormqr('L', 'N', self.qr2, self.tau2, padded, max(1, rho.shape[1]))
-        lam = np.empty((self.m, rho.shape[1]))
-        lam[self.perm] = -lam_p
-        return lam
-
-
-def _decompose(A_act: np.ndarray, e: np.ndarray, Z: np.ndarray,
-               tol: float) -> Tuple[Optional[_LevelBlock], np.ndarray, np.ndarray]:
-    """Factor one level in the null space ``Z`` of the levels above (Eq. 2.40-2.42).
-
-    Args:
-        A_act: (m, n) active rows of the level.
-        e: (m,) residual target ``b_k - A_k x_{k-1}``.
-        Z: (n, nz) orthonormal null-space basis ``Z_{k-1}``, nz >= 1.
-        tol: absolute rank threshold for the pivots of this level.
-
-    Returns:
-        (block or None when the level adds no rank, primal step ``Y_k L^+ e`` (n,), Z_k).
-    """
-    m = A_act.shape[0]
-    # (A Z)^T as a Fortran array: the transpose of a C-contiguous product is free.
-    qr, jpvt, tau, _, _ = _dgeqp3((A_act @ Z).T)
-    diag = np.abs(qr.diagonal())
-    rank = int(np.count_nonzero(diag > tol))
-    if rank == 0:
-        return None, np.zeros(Z.shape[0]), Z
-    perm = jpvt - 1
-    ZQ, _, _ = _dormqr('R', 'N', qr[:, :rank], tau[:rank], Z, max(1, Z.shape[0]))
-    Y = ZQ[:, :rank]
-    e_p = e[perm]
-    if m == rank:
-        R = qr[:rank, :rank]
-        y = _dtrsm(1.0, R, e_p[:, None], trans_a=1)[:, 0]
-        return _LevelBlock(m, rank, perm, Y, R, None, None), Y @ y, ZQ[:, rank:]
-    # More rows than rank: L = R1^T = U T, least squares through U (Eq. 2.26, 2.33).
-    qr2, tau2, _, _ = _dgeqrf(np.triu(qr[:rank, :]).T)
-    c, _, _ = _dormqr('L', 'T', qr2, tau2, e_p[:, None], 1)
-    y = _dtrsm(1.0, qr2[:rank, :rank], c[:rank])[:, 0]
-    block = _LevelBlock(m, rank, perm, Y, None, qr2, tau2)
-    return block, Y @ y, ZQ[:, rank:]
-
-
-class PivotedSolution:
-    """Lexicographic least-squares optimum of the active rows and its HCOD (Eq. 2.29-2.32).
-
-    Attributes:
-        x: (n,) the least-norm lexicographic optimum (``z_{p+1} = 0`` in Eq. 2.29).
-        rows: (Ma,) the active rows, level after level.
-        counts: active rows per level.
-        b: (Ma,) their targets.
-    """
-
-    def __init__(self, x: np.ndarray, rows: np.ndarray, counts: Sequence[int], b: np.ndarray,
-                 blocks: List[Optional[_LevelBlock]]) -> None:
-        """Store the optimum and the per-level blocks (None: no active row or no rank)."""
-        self.x = x
-        self.b = b
-        self.rows = rows
-        self.counts = counts
-        self._blocks = blocks
-
-    def multipliers(self, A: np.ndarray, residual: np.ndarray,
-                    level_of_active: np.ndarray) -> np.ndarray:
-        """Multipliers of the active rows in every problem of the cascade (Eq. 2.35-2.37).
-
-        Problem k (0-based) minimises level k's residual with the levels above held at their
-        optimum; problem p is the least-norm tie-break ``min ||x||``. Its gradient
-        ``g_k = A_k^T w_k`` (Eq. 2.23: ``lambda_k = w_k``) is explained level by level upwards,
-        each level taking the part along its own directions ``Y_j`` (Eq. 2.36) and passing the
-        rest on. All problems are processed together as the columns of one matrix.
-
-        Args:
-            A: (M, n) all rows of the stack.
-            residual: (Ma,) ``A x - b`` of the active rows (their slacks ``w``), in ``rows``
-                order.
-            level_of_active: (Ma,) the level of each active row; levels above the first one
-                holding an active inequality row are left at zero.
-
-        Returns:
-            (Ma, p + 1): column k holds the multipliers of the active rows in problem k
-            (column k of level k's rows is ``w_k``; columns before a row's level are zero).
-        """
-        p = len(self.counts)
-        first_level = int(level_of_active[0]) if level_of_active.size else p
-        lam = np.zeros((self.rows.size, p + 1))
-        G = np.zeros((A.shape[1], p + 1), order='F')
-        G[:, p] = self.x
-        starts = np.concatenate(([0], np.cumsum(self.counts))).astype(int)
-        for k in range(first_level, p):
-            a, b = starts[k], starts[k + 1]
-            if b > a:
-                lam[a:b, k] = residual[a:b]
-                G[:, k] = A[self.rows[a:b]].T @ residual[a:b]
-        for j in range(p - 1, first_level - 1, -1):
-            block = self._blocks[j]
-            if block is None:
-                continue
-            a, b = starts[j], starts[j + 1]
-            # (G^T Y)^T is Fortran-ordered, which the BLAS wrapper takes without a copy.
-            lam_j = block.solve_transposed((G[:, j + 1:].T @ block.Y).T)
-            lam[a:b, j + 1:] = lam_j
-            G[:, j + 1:] += A[self.rows[a:b]].T @ lam_j
-        return lam
-
-
-def solve_pivoted(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: Sequence[int],
-                  tol: float) -> PivotedSolution:
-    """Solve the equality-only hierarchy of the active rows with the pivoted HCOD.
+@numba.njit(cache=True)
+def decompose(A, target, rows, counts, tol):
+    """Factor the active rows level by level (Eq. 2.25-2.28, 2.40-2.42).
 
     Args:
         A: (M, n) all rows of the stack, level after level.
         target: (M,) the value each row is held at when active.
-        rows: (Ma,) active rows, level after level.
-        counts: number of active rows of each level.
+        rows: (Ma,) int64 active rows, level after level.
+        counts: (p,) int64 active rows of each level.
         tol: absolute rank threshold (see the module docstring).
 
     Returns:
-        The optimum with its decomposition.
+        ``(W, b, order, V, beta, first, rank)``: W (n, Ma) the transformed columns
+        ``Q^T A_act^T`` (zero below each level's rank), b (Ma,) their targets, order (Ma,) the
+        index into ``rows`` of each column of W (pivoting permutes within a level), V (n, n)
+        and beta (n,) the Householder reflectors of Q, first (p,) the index of the first
+        direction of each level and rank (p,) its rank ``r_k``.
     """
     n = A.shape[1]
-    x = np.zeros(n)
-    Z = np.eye(n)
-    blocks: List[Optional[_LevelBlock]] = []
-    start = 0
-    for m in counts:
-        block = None
-        if m and Z.shape[1]:
-            level_rows = rows[start:start + m]
-            A_act = A[level_rows]
-            block, dx, Z = _decompose(A_act, target[level_rows] - A_act @ x, Z, tol)
-            if block is not None:
-                x = x + dx
-        blocks.append(block)
-        start += m
-    return PivotedSolution(x, rows, counts, target[rows], blocks)
+    ma = rows.size
+    p = counts.size
+    W = np.empty((n, ma))
+    b = np.empty(ma)
+    order = np.arange(ma)
+    for j in range(ma):
+        b[j] = target[rows[j]]
+        for i in range(n):
+            W[i, j] = A[rows[j], i]
+    V = np.zeros((n, n))
+    beta = np.zeros(n)
+    first = np.zeros(p, dtype=np.int64)
+    rank = np.zeros(p, dtype=np.int64)
+    used = 0
+    c = 0
+    for k in range(p):
+        m = counts[k]
+        first[k] = used
+        i = 0
+        while i < m and used < n:
+            # Column pivoting inside the level: the largest remaining norm in Z_{k-1}.
+            best = -1.0
+            pivot = c + i
+            for j in range(c + i, c + m):
+                s = 0.0
+                for t in range(used, n):
+                    s += W[t, j] * W[t, j]
+                if s > best:
+                    best = s
+                    pivot = j
+            norm = np.sqrt(best)
+            if norm <= tol:
+                break
+            col = c + i
+            if pivot != col:
+                for t in range(n):
+                    W[t, col], W[t, pivot] = W[t, pivot], W[t, col]
+                b[col], b[pivot] = b[pivot], b[col]
+                order[col], order[pivot] = order[pivot], order[col]
+            alpha = -norm if W[used, col] >= 0.0 else norm
+            vv = 0.0
+            for t in range(used, n):
+                V[t, used] = W[t, col]
+            V[used, used] -= alpha
+            for t in range(used, n):
+                vv += V[t, used] * V[t, used]
+            bt = 2.0 / vv
+            beta[used] = bt
+            W[used, col] = alpha
+            for t in range(used + 1, n):
+                W[t, col] = 0.0
+            for j in range(col + 1, ma):
+                s = 0.0
+                for t in range(used, n):
+                    s += V[t, used] * W[t, j]
+                s *= bt
+                for t in range(used, n):
+                    W[t, j] -= s * V[t, used]
+            used += 1
+            i += 1
+        rank[k] = i
+        # The dependent rows' parts left in Z_k are below the threshold: dropped (Eq. 2.27).
+        for j in range(c + i, c + m):
+            for t in range(used, n):
+                W[t, j] = 0.0
+        c += m
+    return W, b, order, V, beta, first, rank
+
+
+@numba.njit(cache=True)
+def _level_qr(W, counts, first, rank):
+    """QR ``L_k = U_k T_k`` of every level with more rows than rank (Eq. 2.26-2.27).
+
+    Returns:
+        ``(T, U, tau)``: for the level whose columns of W start at c, T[c:c+r_k, :r_k] is
+        upper triangular, U[c:c+m_k, t] the Householder vector t (zero above row c + t) and
+        tau[c + t] its factor; other levels leave zeros.
+    """
+    ma = W.shape[1]
+    n = W.shape[0]
+    T = np.zeros((ma, n))
+    U = np.zeros((ma, n))
+    tau = np.zeros(ma)
+    c = 0
+    for k in range(counts.size):
+        m = counts[k]
+        q = rank[k]
+        r = first[k]
+        if 0 < q < m:
+            for a in range(m):
+                for t in range(q):
+                    T[c + a, t] = W[r + t, c + a]
+            for t in range(q):
+                s = 0.0
+                for a in range(t, m):
+                    s += T[c + a, t] * T[c + a, t]
+                norm = np.sqrt(s)
+                alpha = -norm if T[c + t, t] >= 0.0 else norm
+                for a in range(t, m):
+                    U[c + a, t] = T[c + a, t]
+                U[c + t, t] -= alpha
+                vv = 0.0
+                for a in range(t, m):
+                    vv += U[c + a, t] * U[c + a, t]
+                bt = 2.0 / vv if vv > 0.0 else 0.0
+                tau[c + t] = bt
+                T[c + t, t] = alpha
+                for a in range(t + 1, m):
+                    T[c + a, t] = 0.0
+                for j in range(t + 1, q):
+                    s = 0.0
+                    for a in range(t, m):
+                        s += U[c + a, t] * T[c + a, j]
+                    s *= bt
+                    for a in range(t, m):
+                        T[c + a, j] -= s * U[c + a, t]
+        c += m
+    return T, U, tau
+
+
+@numba.njit(cache=True)
+def primal(W, b, V, beta, counts, first, rank):
+    """Lexicographic least-squares optimum of the active rows (Eq. 2.29-2.33).
+
+    Level by level in Q coordinates ``y = Q^T x``: the level's residual target
+    ``e_k = b_k - (rows above) y`` is met by a forward substitution with ``L_k`` (full row rank)
+    or in least squares through ``L_k = U_k T_k``; ``y`` is zero beyond the last direction
+    (``z_{p+1} = 0`` in Eq. 2.29: the least-norm optimum).
+
+    Args:
+        W, b, V, beta, first, rank: from :func:`decompose`.
+        counts: (p,) active rows of each level.
+
+    Returns:
+        ``(x, y, T, U, tau)``: x (n,) the optimum, y (n,) its Q coordinates, and the level QRs
+        of :func:`_level_qr` for :func:`multipliers`.
+    """
+    n = W.shape[0]
+    T, U, tau = _level_qr(W, counts, first, rank)
+    y = np.zeros(n)
+    e = np.empty(W.shape[1])
+    c = 0
+    for k in range(counts.size):
+        m = counts[k]
+        q = rank[k]
+        r = first[k]
+        for j in range(c, c + m):
+            s = b[j]
+            for t in range(r):
+                s -= W[t, j] * y[t]
+            e[j] = s
+        if q == m:
+            # L_k = W[r:r+q, c:c+q]^T is lower triangular.
+            for a in range(q):
+                s = e[c + a]
+                for t in range(a):
+                    s -= W[r + t, c + a] * y[r + t]
+                y[r + a] = s / W[r + a, c + a]
+        elif q > 0:
+            for t in range(q):
+                s = 0.0
+                for a in range(t, m):
+                    s += U[c + a, t] * e[c + a]
+                s *= tau[c + t]
+                for a in range(t, m):
+                    e[c + a] -= s * U[c + a, t]
+            for a in range(q - 1, -1, -1):
+                s = e[c + a]
+                for t in range(a + 1, q):
+                    s -= T[c + a, t] * y[r + t]
+                y[r + a] = s / T[c + a, a]
+        c += m
+    x = y.copy()
+    for t in range(n - 1, -1, -1):
+        if beta[t] == 0.0:
+            continue
+        s = 0.0
+        for i in range(t, n):
+            s += V[i, t] * x[i]
+        s *= beta[t]
+        for i in range(t, n):
+            x[i] -= s * V[i, t]
+    return x, y, T, U, tau
+
+
+@numba.njit(cache=True)
+def multipliers(W, order, counts, first, rank, y, T, U, tau, residual):
+    """Multipliers of the active rows in every problem of the cascade (Eq. 2.35-2.37).
+
+    Problem k (0-based) minimises level k's residual with the levels above held at their
+    optimum; problem p is the least-norm tie-break ``min ||x||``. Its gradient, in Q
+    coordinates ``W_k w_k`` (Eq. 2.23: ``lambda_k = w_k``), or ``y`` for problem p, is explained
+    level by level upwards (Eq. 2.36-2.37): level j takes the least-norm ``lambda`` with
+    ``(A_j Y_j)^T lambda = -rho`` for the part ``rho`` along its own directions and passes
+    ``W_j lambda`` on to the levels above. All problems are processed together.
+
+    Args:
+        W, order, first, rank: from :func:`decompose`.
+        counts: (p,) active rows of each level.
+        y, T, U, tau: from :func:`primal`.
+        residual: (Ma,) ``A x - b`` of the active rows (their slacks ``w``), in ``rows`` order.
+
+    Returns:
+        (Ma, p + 1) in ``rows`` order: column k holds the multipliers in problem k (column k of
+        level k's rows is ``w_k``; columns before a row's level are zero).
+    """
+    n = W.shape[0]
+    ma = W.shape[1]
+    p = counts.size
+    lam = np.zeros((ma, p + 1))
+    G = np.zeros((n, p + 1))
+    z = np.empty(n)
+    u = np.empty(ma)
+    c = 0
+    for k in range(p):
+        height = first[k] + rank[k]
+        for j in range(c, c + counts[k]):
+            lam[j, k] = residual[order[j]]
+            for t in range(height):
+                G[t, k] += W[t, j] * lam[j, k]
+        c += counts[k]
+    for t in range(n):
+        G[t, p] = y[t]
+    for j in range(p - 1, -1, -1):
+        m = counts[j]
+        q = rank[j]
+        r = first[j]
+        c -= m
+        if q == 0:
+            continue
+        for col in range(j + 1, p + 1):
+            if q == m:
+                # (A_j Y_j)^T = W[r:r+q, c:c+q] is upper triangular.
+                for a in range(q - 1, -1, -1):
+                    s = -G[r + a, col]
+                    for t in range(a + 1, q):
+                        s -= W[r + a, c + t] * lam[c + t, col]
+                    lam[c + a, col] = s / W[r + a, c + a]
+            else:
+                # (A_j Y_j)^T = T^T U^T: lambda = U [T^-T (-rho); 0].
+                for a in range(q):
+                    s = -G[r + a, col]
+                    for t in range(a):
+                        s -= T[c + t, a] * z[t]
+                    z[a] = s / T[c + a, a]
+                for a in range(m):
+                    u[a] = z[a] if a < q else 0.0
+                for t in range(q - 1, -1, -1):
+                    s = 0.0
+                    for a in range(t, m):
+                        s += U[c + a, t] * u[a]
+                    s *= tau[c + t]
+                    for a in range(t, m):
+                        u[a] -= s * U[c + a, t]
+                for a in range(m):
+                    lam[c + a, col] = u[a]
+            for jj in range(c, c + m):
+                for t in range(r + q):
+                    G[t, col] += W[t, jj] * lam[jj, col]
+    out = np.empty((ma, p + 1))
+    for j in range(ma):
+        out[order[j]] = lam[j]
+    return out

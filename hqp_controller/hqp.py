@@ -8,8 +8,7 @@ least-squares violation and the levels below respect it.
 
 Method (Algorithm 1, Escande et al. 2014): an active search over the rows of the whole stack.
 Each iteration solves the equality-only HQP of the rows currently held at a bound
-(Eq. 2.25-2.32: one stacked QR, :mod:`hqp_controller.stacked_qr`, when no level is
-rank-deficient, else the pivoted HCOD of :mod:`hqp_controller.hcod`), then
+(Eq. 2.25-2.32, the HCOD of :mod:`hqp_controller.hcod`), then
 
 * inner loop: if that optimum violates an inactive row, take the step of Eq. 2.38 with the
   step length of Eq. 2.39 up to the first row that blocks and activate it at the bound it hits
@@ -30,14 +29,20 @@ highest-priority level, then the row the optimum violates most, then the lowest 
 (Bland's rule); if an active set ever repeats within a call, the outer loop switches to
 releasing the lowest-indexed candidate instead of the most wrong one. ``max_iterations`` is a
 last resort reported by ``converged=False``.
+
+The whole search of one call is a single numba-compiled function (``cache=True``, so a fresh
+process loads it from ``__pycache__`` or numba's per-user cache instead of compiling it):
+each warm iteration is otherwise some 60 numpy / LAPACK calls on matrices of a few dozen
+entries, whose call overhead, not their arithmetic, is the cost. Python keeps the input
+validation, the warm-start memory and the result.
 """
 
 from dataclasses import dataclass, field
 from itertools import accumulate
 from typing import Dict, List, Sequence, Tuple
 
-from hqp_controller.hcod import solve_pivoted
-from hqp_controller.stacked_qr import solve_stacked
+from hqp_controller.hcod import decompose, multipliers, primal
+import numba
 import numpy as np
 
 _INACTIVE = 0
@@ -259,16 +264,18 @@ class HQPSolver:
         """
         levels = tuple(levels)
         keys, sizes = self._keys(levels)
-        stack = _Stack(levels, sizes, self.n, self.rank_tol)
         status = self._remembered(keys, sizes)
-        # Equalities are taken from the current bounds, not from memory.
-        status[status == _EQUALITY] = _INACTIVE
-        status[stack.lo == stack.up] = _EQUALITY
-        x, Ax, iterations, converged = self._search(stack, status)
+        if levels:
+            block = np.concatenate([lv.rows_and_bounds for lv in levels])
+        else:
+            block = np.zeros((0, self.n + 2))
+        ends = np.array(list(accumulate(sizes)), dtype=np.int64)
+        x, w, iterations, converged = _search(block, ends, status, self.max_iterations,
+                                              self.rank_tol, self.feasibility_tol,
+                                              self.dual_tol)
         self._last_keys = keys
         self._last_sizes = sizes
         self._last_status = status
-        w = Ax - np.minimum(np.maximum(Ax, stack.lo), stack.up)
         active = status != _INACTIVE
         slack = []
         held_rows = []
@@ -280,160 +287,217 @@ class HQPSolver:
         return HQPResult(x=x, slack=slack, active=held_rows, iterations=iterations,
                          converged=converged, names=[lv.name for lv in levels])
 
-    def _search(self, stack: '_Stack', status: np.ndarray):
-        """Run the active search of Algorithm 1 from ``status`` (updated in place).
 
-        Returns:
-            (x (n,), A x (M,), iterations, converged).
-        """
-        n = self.n
-        A, lo, up = stack.A, stack.lo, stack.up
-        # x^(0) = 0 (Sec. 2.3): rows the start violates block at once, the others only when
-        # the step reaches them, which activates far fewer rows than starting at the first
-        # eHQP optimum would.
-        x = np.zeros(n)
-        Ax = np.zeros(A.shape[0])
-        target = np.where(status == _LOWER, lo, up)
-        inactive = status == _INACTIVE
-        # A remembered bound may have become infinite: that row starts inactive.
-        stale = np.isinf(target)
-        stale &= ~inactive
-        if np.count_nonzero(stale):
-            status[stale] = _INACTIVE
-            inactive |= stale
-        # Bounds of the inactive rows, with the tolerance; active rows never block.
-        ub = np.where(inactive, up + self.feasibility_tol, np.inf)
-        lb = np.where(inactive, lo - self.feasibility_tol, -np.inf)
-        seen = set()
-        bland = False
-        for iteration in range(1, self.max_iterations + 1):
-            rows = status.nonzero()[0]
-            solution = stack.ehqp(target, rows) if rows.size else None
-            x_star = np.zeros(n) if solution is None else solution.x
-            Ax_star = A @ x_star
-            violated = Ax_star > ub
-            violated |= Ax_star < lb
-            if np.count_nonzero(violated):
-                row, step, upper = self._blocking(violated.nonzero()[0], Ax, Ax_star, stack)
-                x = x + step * (x_star - x)
-                Ax = Ax + step * (Ax_star - Ax)
-                status[row] = np.where(upper, _UPPER, _LOWER)
-                target[row] = np.where(upper, up[row], lo[row])
-                ub[row] = np.inf
-                lb[row] = -np.inf
-                continue
-            x, Ax = x_star, Ax_star
-            if solution is None:
-                return x, Ax, iteration, True
-            row = self._release_candidate(stack, solution, Ax_star[rows] - solution.b, status,
-                                          rows, bland)
-            if row < 0:
-                return x, Ax, iteration, True
-            status[row] = _INACTIVE
-            ub[row] = up[row] + self.feasibility_tol
-            lb[row] = lo[row] - self.feasibility_tol
-            signature = status.tobytes()
-            if signature in seen:
-                bland = True
-            seen.add(signature)
-        return x, Ax, self.max_iterations, False
+@numba.njit(cache=True)
+def _search(block, ends, status, max_iterations, rank_tol, feasibility_tol, dual_tol):
+    """Run the active search of Algorithm 1 on the stacked rows (``status`` updated in place).
 
-    @staticmethod
-    def _blocking(candidates: np.ndarray, Ax: np.ndarray, Ax_star: np.ndarray,
-                  stack: '_Stack'):
-        """Step length (Eq. 2.39) and the first row(s) to block the step (Eq. 2.38).
+    Args:
+        block: (M, n + 2) the levels' ``[A, lower, upper]`` stacked.
+        ends: (p,) int64 cumulative row counts of the levels.
+        status: (M,) int8 remembered active set (``_INACTIVE``, ``_UPPER``, ``_LOWER``); on
+            return the final one, equalities marked ``_EQUALITY``.
+        max_iterations: cap on eHQP solves.
+        rank_tol, feasibility_tol, dual_tol: the tolerances of :class:`HQPSolver`.
 
-        Returns:
-            (row index or indices, step length in [0, 1], whether each blocks at its upper
-            bound).
-        """
-        target = Ax_star[candidates]
-        up = stack.up[candidates]
-        upper = target > up
-        bound = np.where(upper, up, stack.lo[candidates])
-        start = Ax[candidates]
-        # A row already beyond its bound at the current point blocks at once.
-        inside = np.where(upper, start <= bound, start >= bound)
-        tau = np.zeros(candidates.size)
-        np.divide(bound - start, target - start, out=tau, where=inside)
-        np.minimum(tau, 1.0, out=tau)
-        np.maximum(tau, 0.0, out=tau)
-        if candidates.size == 1:
-            return int(candidates[0]), float(tau[0]), bool(upper[0])
-        excess = np.abs(target - bound)
-        level = stack.level_of(candidates)
-        pick = np.lexsort((candidates, -excess, level, tau))[0]
-        if tau[pick] == 0.0:
-            # Rows of that level violated at the current point and at the optimum all block
-            # at once: activating them together saves one iteration each.
-            same = (tau == 0.0) & (level == level[pick])
-            return candidates[same], 0.0, upper[same]
-        return int(candidates[pick]), float(tau[pick]), bool(upper[pick])
-
-    def _release_candidate(self, stack: '_Stack', solution, residual: np.ndarray,
-                           status: np.ndarray, rows: np.ndarray, bland: bool) -> int:
-        """Pick the active inequality row whose deciding multiplier has the wrong sign.
-
-        Returns:
-            Its index into the stacked rows, or -1 when every multiplier is right.
-        """
-        held = status[rows]
-        ineq = held * held == 1
-        if not np.count_nonzero(ineq):
-            return -1
-        lam = solution.multipliers(stack.A, residual, stack.level_of(rows))
-        # The first problem with a non-zero multiplier decides (columns before a row's own
-        # level are exactly zero); equality rows are masked out at the end.
-        first = (np.abs(lam) > self.dual_tol).argmax(axis=1)
-        deciding = lam[np.arange(first.size), first]
-        deciding *= held
-        wrong = deciding < -self.dual_tol
-        wrong &= ineq
-        wrong = wrong.nonzero()[0]
-        if wrong.size == 0:
-            return -1
-        candidates = rows[wrong]
-        if bland:
-            return int(candidates.min())
-        pick = np.lexsort((deciding[wrong], first[wrong]))[0]
-        return int(candidates[pick])
-
-
-class _Stack:
-    """The rows of all levels stacked for one solve, and the eHQP of an active set.
-
-    The rank threshold is ``rank_tol * max(1, largest |entry| of the stacked rows)``.
+    Returns:
+        ``(x, w, iterations, converged)``: x (n,), w (M,) the slacks ``A x - clip(A x, lo, up)``.
     """
-
-    __slots__ = ('A', 'lo', 'up', 'ends', 'tol')
-
-    def __init__(self, levels: Sequence[Level], sizes: List[int], n: int,
-                 rank_tol: float) -> None:
-        if sum(sizes):
-            stacked = np.concatenate([lv.rows_and_bounds for lv in levels])
-            self.A = stacked[:, :n]
-            self.lo = stacked[:, n]
-            self.up = stacked[:, n + 1]
-            magnitude = np.maximum.reduce(np.abs(stacked[:, :n]), axis=None)
-            self.tol = rank_tol * max(1.0, float(magnitude))
+    total = block.shape[0]
+    n = block.shape[1] - 2
+    p = ends.size
+    A = np.ascontiguousarray(block[:, :n])
+    lo = block[:, n].copy()
+    up = block[:, n + 1].copy()
+    level = np.empty(total, dtype=np.int64)
+    start = 0
+    for k in range(p):
+        for i in range(start, ends[k]):
+            level[i] = k
+        start = ends[k]
+    magnitude = 1.0
+    for i in range(total):
+        for j in range(n):
+            magnitude = max(magnitude, abs(A[i, j]))
+    tol = rank_tol * magnitude
+    # Equalities come from the current bounds, not from memory; a remembered bound that has
+    # become infinite starts inactive. x^(0) = 0 (Sec. 2.3): rows the start violates block at
+    # once, the others only when the step reaches them, which activates far fewer rows than
+    # starting at the first eHQP optimum would.
+    target = np.empty(total)
+    ub = np.empty(total)
+    lb = np.empty(total)
+    for i in range(total):
+        if lo[i] == up[i]:
+            status[i] = _EQUALITY
+        elif status[i] == _EQUALITY:
+            status[i] = _INACTIVE
+        target[i] = lo[i] if status[i] == _LOWER else up[i]
+        if np.isinf(target[i]):
+            status[i] = _INACTIVE
+        # Bounds of the inactive rows, with the tolerance; active rows never block.
+        if status[i] == _INACTIVE:
+            ub[i] = up[i] + feasibility_tol
+            lb[i] = lo[i] - feasibility_tol
         else:
-            self.A = np.zeros((0, n))
-            self.lo = self.up = np.zeros(0)
-            self.tol = rank_tol
-        self.ends = np.array(list(accumulate(sizes)), dtype=int)
+            ub[i] = np.inf
+            lb[i] = -np.inf
+    x = np.zeros(n)
+    Ax = np.zeros(total)
+    seen = np.empty((max_iterations, total), dtype=np.int8)
+    n_seen = 0
+    bland = False
+    counts = np.zeros(p, dtype=np.int64)
+    for iteration in range(1, max_iterations + 1):
+        rows = np.nonzero(status)[0]
+        counts[:] = 0
+        for i in rows:
+            counts[level[i]] += 1
+        if rows.size == 0:
+            # Nothing held: the optimum is x = 0 unless that violates a row.
+            x_star = np.zeros(n)
+            Ax_star = np.zeros(total)
+            if _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
+                continue
+            return x_star, _slack(Ax_star, lo, up), iteration, True
+        W, b, order, V, beta, first, rank = decompose(A, target, rows, counts, tol)
+        x_star, y, T, U, tau = primal(W, b, V, beta, counts, first, rank)
+        Ax_star = np.zeros(total)
+        for i in range(total):
+            for j in range(n):
+                Ax_star[i] += A[i, j] * x_star[j]
+        if _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
+            continue
+        x = x_star
+        Ax = Ax_star
+        residual = np.empty(rows.size)
+        for a in range(rows.size):
+            residual[a] = Ax[rows[a]] - target[rows[a]]
+        row = _release(W, order, counts, first, rank, y, T, U, tau, residual, rows, status,
+                       bland, dual_tol)
+        if row < 0:
+            return x, _slack(Ax, lo, up), iteration, True
+        status[row] = _INACTIVE
+        ub[row] = up[row] + feasibility_tol
+        lb[row] = lo[row] - feasibility_tol
+        for s in range(n_seen):
+            if np.all(seen[s] == status):
+                bland = True
+                break
+        seen[n_seen] = status
+        n_seen += 1
+    return x, _slack(Ax, lo, up), max_iterations, False
 
-    def level_of(self, rows: np.ndarray) -> np.ndarray:
-        """Return the level of each of the stacked ``rows``."""
-        return self.ends.searchsorted(rows, side='right')
 
-    def ehqp(self, target: np.ndarray, rows: np.ndarray):
-        """Solve the eHQP of the active ``rows`` (stacked QR, else the pivoted HCOD)."""
-        counts = []
-        start = 0
-        for end in rows.searchsorted(self.ends).tolist():
-            counts.append(end - start)
-            start = end
-        solution = solve_stacked(self.A, target, rows, counts, self.tol)
-        if solution is None:
-            solution = solve_pivoted(self.A, target, rows, counts, self.tol)
-        return solution
+@numba.njit(cache=True)
+def _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
+    """Inner loop: step towards ``x_star`` up to the first blocking row (Eq. 2.38-2.39).
+
+    ``x``, ``Ax``, ``status``, ``target``, ``ub`` and ``lb`` are updated in place: the row that
+    blocks first is activated at the bound it hits. A row already beyond its bound at the
+    current point blocks at once (step 0, as in Escande's slack form); all such rows of the
+    deciding level are activated together, which saves one iteration each. Ties go to the
+    highest-priority level, then the row the optimum violates most, then the lowest index.
+
+    Returns:
+        True when a row blocked (``x_star`` violates an inactive row), False otherwise.
+    """
+    total = Ax.size
+    taus = np.empty(total)
+    pick = -1
+    best_tau = 0.0
+    best_level = 0
+    best_excess = 0.0
+    for i in range(total):
+        if not (Ax_star[i] > ub[i] or Ax_star[i] < lb[i]):
+            continue
+        upper = Ax_star[i] > up[i]
+        bound = up[i] if upper else lo[i]
+        start = Ax[i]
+        tau = 0.0
+        if (start <= bound) if upper else (start >= bound):
+            tau = min(max((bound - start) / (Ax_star[i] - start), 0.0), 1.0)
+        taus[i] = tau
+        excess = abs(Ax_star[i] - bound)
+        if (pick < 0 or tau < best_tau or (tau == best_tau and (
+                level[i] < best_level or (level[i] == best_level and excess > best_excess)))):
+            pick = i
+            best_tau = tau
+            best_level = level[i]
+            best_excess = excess
+    if pick < 0:
+        return False
+    if best_tau == 0.0:
+        for i in range(total):
+            if level[i] == best_level and (Ax_star[i] > ub[i] or Ax_star[i] < lb[i]) \
+                    and taus[i] == 0.0:
+                _activate(i, Ax_star[i] > up[i], lo, up, ub, lb, status, target)
+        return True
+    for j in range(x.size):
+        x[j] += best_tau * (x_star[j] - x[j])
+    for i in range(total):
+        Ax[i] += best_tau * (Ax_star[i] - Ax[i])
+    _activate(pick, Ax_star[pick] > up[pick], lo, up, ub, lb, status, target)
+    return True
+
+
+@numba.njit(cache=True)
+def _activate(row, upper, lo, up, ub, lb, status, target):
+    """Hold ``row`` at its upper (or lower) bound."""
+    status[row] = _UPPER if upper else _LOWER
+    target[row] = up[row] if upper else lo[row]
+    ub[row] = np.inf
+    lb[row] = -np.inf
+
+
+@numba.njit(cache=True)
+def _release(W, order, counts, first, rank, y, T, U, tau, residual, rows, status, bland,
+             dual_tol):
+    """Outer loop: the active inequality row whose deciding multiplier has the wrong sign.
+
+    The first problem of the cascade in which a row's multiplier is non-zero decides (a
+    strictly violated row's own multiplier is its slack, Eq. 2.23); among the wrong rows the
+    one decided earliest, then the most wrong, is released, or the lowest-indexed once the
+    search has revisited an active set (``bland``).
+
+    Returns:
+        Its index into the stacked rows, or -1 when every multiplier is right.
+    """
+    inequalities = 0
+    for a in range(rows.size):
+        inequalities += status[rows[a]] * status[rows[a]] == 1
+    if inequalities == 0:
+        return -1
+    lam = multipliers(W, order, counts, first, rank, y, T, U, tau, residual)
+    pick = -1
+    best_first = 0
+    best_deciding = 0.0
+    for a in range(rows.size):
+        held = status[rows[a]]
+        if held * held != 1:
+            continue
+        deciding_problem = 0
+        for k in range(lam.shape[1]):
+            if abs(lam[a, k]) > dual_tol:
+                deciding_problem = k
+                break
+        deciding = lam[a, deciding_problem] * held
+        if deciding >= -dual_tol:
+            continue
+        if bland:
+            return rows[a]
+        if pick < 0 or deciding_problem < best_first or (
+                deciding_problem == best_first and deciding < best_deciding):
+            pick = rows[a]
+            best_first = deciding_problem
+            best_deciding = deciding
+    return pick
+
+
+@numba.njit(cache=True)
+def _slack(Ax, lo, up):
+    """``w = A x - clip(A x, lo, up)`` (M,)."""
+    w = np.empty(Ax.size)
+    for i in range(Ax.size):
+        w[i] = Ax[i] - min(max(Ax[i], lo[i]), up[i])
+    return w

@@ -2,9 +2,8 @@
 
 from typing import List, Sequence
 
-from hqp_controller.hcod import solve_pivoted
+from hqp_controller.hcod import decompose, multipliers, primal
 from hqp_controller.hqp import HQPSolver, Level
-from hqp_controller.stacked_qr import solve_stacked
 import numpy as np
 import pytest
 from random_stacks import BENCH_SHAPES, FAMILIES, SlowlyVaryingStack
@@ -98,28 +97,42 @@ def test_equality_only_matches_closed_form(seed: int) -> None:
 
 
 @pytest.mark.parametrize('seed', range(30))
-def test_stacked_qr_fast_path_equals_pivoted_hcod(seed: int) -> None:
-    """The one-QR eHQP gives the pivoted HCOD's optimum and multipliers, or declines."""
+def test_ehqp_optimum_and_multipliers(seed: int) -> None:
+    """The HCOD eHQP gives Eq. 2.12 and multipliers that cancel every problem's gradient.
+
+    Stationarity of problem k of the cascade (Eq. 2.35-2.37): ``A_k^T w_k`` (``x`` for the
+    least-norm problem p) plus ``A_j^T lambda_j`` of the levels above is zero, with
+    ``lambda_k = w_k`` and no multiplier on the levels below; levels are full rank,
+    rank-deficient, duplicated, over-determined or empty.
+    """
     rng = np.random.default_rng(seed)
     n = int(rng.choice([3, 6, 7, 12]))
-    counts = [int(c) for c in rng.integers(0, n, size=int(rng.integers(1, 5)))]
-    A = rng.normal(size=(sum(counts), n))
-    duplicated = seed % 5 == 0 and sum(counts) > 1
-    if duplicated:
+    counts = rng.integers(0, n + 3, size=int(rng.integers(1, 5)))
+    blocks = []
+    for m in counts:
+        rank = int(rng.integers(1, n + 1)) if seed % 3 == 0 else n
+        blocks.append(rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n)))
+    A = np.vstack(blocks)
+    if seed % 5 == 0 and A.shape[0] > 1:
         A[-1] = A[0]
     target = rng.normal(size=A.shape[0])
     rows = np.arange(A.shape[0])
-    fast = solve_stacked(A, target, rows, counts, 1e-9)
-    exact = solve_pivoted(A, target, rows, counts, 1e-9)
-    if duplicated and A.shape[0] <= n:
-        assert fast is None
-        return
-    assert fast is not None
-    np.testing.assert_allclose(fast.x, exact.x, atol=1e-9)
-    residual = A @ exact.x - target
-    level = np.repeat(np.arange(len(counts)), counts)
-    np.testing.assert_allclose(fast.multipliers(A, residual, level),
-                               exact.multipliers(A, residual, level), atol=1e-8)
+    W, b, order, V, beta, first, rank = decompose(A, target, rows, counts, 1e-9)
+    x, y, T, U, tau = primal(W, b, V, beta, counts, first, rank)
+    level = np.repeat(np.arange(counts.size), counts)
+    levels = [Level.equality(A[level == k], target[level == k], name=f'eq{k}')
+              for k in range(counts.size) if counts[k]]
+    np.testing.assert_allclose(x, _closed_form(levels, n), atol=1e-8)
+    residual = A @ x - target
+    lam = multipliers(W, order, counts, first, rank, y, T, U, tau, residual)
+    assert lam.shape == (A.shape[0], counts.size + 1)
+    for k in range(counts.size + 1):
+        held = level <= k
+        gradient = A[held].T @ lam[held, k] + (x if k == counts.size else 0.0)
+        np.testing.assert_allclose(gradient, 0.0, atol=1e-8)
+        assert not lam[~held, k].any()
+        if k < counts.size:
+            np.testing.assert_array_equal(lam[level == k, k], residual[level == k])
 
 
 @pytest.mark.parametrize('shape', sorted(BENCH_SHAPES))
