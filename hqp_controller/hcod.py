@@ -22,16 +22,33 @@ Rank tolerance: a pivot ``|R_ii|`` counts as rank when it exceeds
 with the default ``rank_tol = 1e-9`` a direction is treated as already spent by higher levels
 once less than a billionth of the stack's scale of it remains.
 
-Everything is compiled with numba (``cache=True``) and written as plain loops on small
-contiguous float64 arrays: at these sizes (n <= 50, a few dozen rows) a numpy or LAPACK call
+Everything is compiled with numba (see :func:`compiled`) and written as plain loops over
+contiguous float64 rows: at these sizes (n <= 50, a few dozen rows) a numpy or LAPACK call
 costs more than the arithmetic, and one eHQP with its multipliers is some 60 such calls.
+Array expressions and fancy indexing are avoided too: they cost compile time, not run time.
 """
+
+from typing import Callable
 
 import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+def compiled(function: Callable) -> Callable:
+    """Compile ``function`` with numba, cached on disk when a cache directory is writable.
+
+    numba keeps the machine code in ``__pycache__`` next to the source or, when that is
+    read-only (an installed package), in its per-user cache; a fresh process then loads it in
+    a fraction of a second instead of compiling (some seconds). With neither writable numba
+    refuses ``cache=True``: the function is then compiled in memory by each process.
+    """
+    try:
+        return numba.njit(cache=True)(function)
+    except RuntimeError:
+        return numba.njit(function)
+
+
+@compiled
 def decompose(A, target, rows, counts, tol):
     """Factor the active rows level by level (Eq. 2.25-2.28, 2.40-2.42).
 
@@ -43,22 +60,23 @@ def decompose(A, target, rows, counts, tol):
         tol: absolute rank threshold (see the module docstring).
 
     Returns:
-        ``(W, b, order, V, beta, first, rank)``: W (n, Ma) the transformed columns
-        ``Q^T A_act^T`` (zero below each level's rank), b (Ma,) their targets, order (Ma,) the
-        index into ``rows`` of each column of W (pivoting permutes within a level), V (n, n)
-        and beta (n,) the Householder reflectors of Q, first (p,) the index of the first
-        direction of each level and rank (p,) its rank ``r_k``.
+        ``(W, b, order, V, beta, first, rank)``: W (Ma, n) the active rows in Q coordinates,
+        ``A_act Q`` (zero beyond each level's rank), b (Ma,) their targets, order (Ma,) the
+        index into ``rows`` of each row of W (pivoting permutes within a level), V (n, n) and
+        beta (n,) the Householder reflectors of Q (row t: vector t, zero before entry t),
+        first (p,) the index of the first direction of each level and rank (p,) its rank.
     """
     n = A.shape[1]
     ma = rows.size
     p = counts.size
-    W = np.empty((n, ma))
+    W = np.empty((ma, n))
     b = np.empty(ma)
-    order = np.arange(ma)
+    order = np.empty(ma, dtype=np.int64)
     for j in range(ma):
         b[j] = target[rows[j]]
+        order[j] = j
         for i in range(n):
-            W[i, j] = A[rows[j], i]
+            W[j, i] = A[rows[j], i]
     V = np.zeros((n, n))
     beta = np.zeros(n)
     first = np.zeros(p, dtype=np.int64)
@@ -76,60 +94,60 @@ def decompose(A, target, rows, counts, tol):
             for j in range(c + i, c + m):
                 s = 0.0
                 for t in range(used, n):
-                    s += W[t, j] * W[t, j]
+                    s += W[j, t] * W[j, t]
                 if s > best:
                     best = s
                     pivot = j
             norm = np.sqrt(best)
             if norm <= tol:
                 break
-            col = c + i
-            if pivot != col:
+            row = c + i
+            if pivot != row:
                 for t in range(n):
-                    W[t, col], W[t, pivot] = W[t, pivot], W[t, col]
-                b[col], b[pivot] = b[pivot], b[col]
-                order[col], order[pivot] = order[pivot], order[col]
-            alpha = -norm if W[used, col] >= 0.0 else norm
+                    W[row, t], W[pivot, t] = W[pivot, t], W[row, t]
+                b[row], b[pivot] = b[pivot], b[row]
+                order[row], order[pivot] = order[pivot], order[row]
+            alpha = -norm if W[row, used] >= 0.0 else norm
+            for t in range(used, n):
+                V[used, t] = W[row, t]
+            V[used, used] -= alpha
             vv = 0.0
             for t in range(used, n):
-                V[t, used] = W[t, col]
-            V[used, used] -= alpha
-            for t in range(used, n):
-                vv += V[t, used] * V[t, used]
+                vv += V[used, t] * V[used, t]
             bt = 2.0 / vv
             beta[used] = bt
-            W[used, col] = alpha
+            W[row, used] = alpha
             for t in range(used + 1, n):
-                W[t, col] = 0.0
-            for j in range(col + 1, ma):
+                W[row, t] = 0.0
+            for j in range(row + 1, ma):
                 s = 0.0
                 for t in range(used, n):
-                    s += V[t, used] * W[t, j]
+                    s += V[used, t] * W[j, t]
                 s *= bt
                 for t in range(used, n):
-                    W[t, j] -= s * V[t, used]
+                    W[j, t] -= s * V[used, t]
             used += 1
             i += 1
         rank[k] = i
         # The dependent rows' parts left in Z_k are below the threshold: dropped (Eq. 2.27).
         for j in range(c + i, c + m):
             for t in range(used, n):
-                W[t, j] = 0.0
+                W[j, t] = 0.0
         c += m
     return W, b, order, V, beta, first, rank
 
 
-@numba.njit(cache=True)
+@compiled
 def _level_qr(W, counts, first, rank):
     """QR ``L_k = U_k T_k`` of every level with more rows than rank (Eq. 2.26-2.27).
 
     Returns:
-        ``(T, U, tau)``: for the level whose columns of W start at c, T[c:c+r_k, :r_k] is
-        upper triangular, U[c:c+m_k, t] the Householder vector t (zero above row c + t) and
-        tau[c + t] its factor; other levels leave zeros.
+        ``(T, U, tau)``: for the level whose rows of W start at c, ``T[c:c+r_k, :r_k]`` is
+        upper triangular, ``U[c:c+m_k, t]`` the Householder vector t (zero before row c + t)
+        and ``tau[c + t]`` its factor; the other levels leave zeros.
     """
-    ma = W.shape[1]
-    n = W.shape[0]
+    ma = W.shape[0]
+    n = W.shape[1]
     T = np.zeros((ma, n))
     U = np.zeros((ma, n))
     tau = np.zeros(ma)
@@ -141,7 +159,7 @@ def _level_qr(W, counts, first, rank):
         if 0 < q < m:
             for a in range(m):
                 for t in range(q):
-                    T[c + a, t] = W[r + t, c + a]
+                    T[c + a, t] = W[c + a, r + t]
             for t in range(q):
                 s = 0.0
                 for a in range(t, m):
@@ -170,7 +188,7 @@ def _level_qr(W, counts, first, rank):
     return T, U, tau
 
 
-@numba.njit(cache=True)
+@compiled
 def primal(W, b, V, beta, counts, first, rank):
     """Lexicographic least-squares optimum of the active rows (Eq. 2.29-2.33).
 
@@ -187,10 +205,10 @@ def primal(W, b, V, beta, counts, first, rank):
         ``(x, y, T, U, tau)``: x (n,) the optimum, y (n,) its Q coordinates, and the level QRs
         of :func:`_level_qr` for :func:`multipliers`.
     """
-    n = W.shape[0]
+    n = W.shape[1]
     T, U, tau = _level_qr(W, counts, first, rank)
     y = np.zeros(n)
-    e = np.empty(W.shape[1])
+    e = np.empty(W.shape[0])
     c = 0
     for k in range(counts.size):
         m = counts[k]
@@ -199,15 +217,15 @@ def primal(W, b, V, beta, counts, first, rank):
         for j in range(c, c + m):
             s = b[j]
             for t in range(r):
-                s -= W[t, j] * y[t]
+                s -= W[j, t] * y[t]
             e[j] = s
         if q == m:
-            # L_k = W[r:r+q, c:c+q]^T is lower triangular.
+            # L_k = W[c:c+q, r:r+q] is lower triangular.
             for a in range(q):
                 s = e[c + a]
                 for t in range(a):
-                    s -= W[r + t, c + a] * y[r + t]
-                y[r + a] = s / W[r + a, c + a]
+                    s -= W[c + a, r + t] * y[r + t]
+                y[r + a] = s / W[c + a, r + a]
         elif q > 0:
             for t in range(q):
                 s = 0.0
@@ -222,29 +240,31 @@ def primal(W, b, V, beta, counts, first, rank):
                     s -= T[c + a, t] * y[r + t]
                 y[r + a] = s / T[c + a, a]
         c += m
-    x = y.copy()
+    x = np.empty(n)
+    for i in range(n):
+        x[i] = y[i]
     for t in range(n - 1, -1, -1):
         if beta[t] == 0.0:
             continue
         s = 0.0
         for i in range(t, n):
-            s += V[i, t] * x[i]
+            s += V[t, i] * x[i]
         s *= beta[t]
         for i in range(t, n):
-            x[i] -= s * V[i, t]
+            x[i] -= s * V[t, i]
     return x, y, T, U, tau
 
 
-@numba.njit(cache=True)
+@compiled
 def multipliers(W, order, counts, first, rank, y, T, U, tau, residual):
     """Multipliers of the active rows in every problem of the cascade (Eq. 2.35-2.37).
 
     Problem k (0-based) minimises level k's residual with the levels above held at their
     optimum; problem p is the least-norm tie-break ``min ||x||``. Its gradient, in Q
-    coordinates ``W_k w_k`` (Eq. 2.23: ``lambda_k = w_k``), or ``y`` for problem p, is explained
-    level by level upwards (Eq. 2.36-2.37): level j takes the least-norm ``lambda`` with
-    ``(A_j Y_j)^T lambda = -rho`` for the part ``rho`` along its own directions and passes
-    ``W_j lambda`` on to the levels above. All problems are processed together.
+    coordinates ``W_k^T w_k`` (Eq. 2.23: ``lambda_k = w_k``), or ``y`` for problem p, is
+    explained level by level upwards (Eq. 2.36-2.37): level j takes the least-norm ``lambda``
+    with ``(A_j Y_j)^T lambda = -rho`` for the part ``rho`` along its own directions and
+    passes ``W_j^T lambda`` on to the levels above. All problems are processed together.
 
     Args:
         W, order, first, rank: from :func:`decompose`.
@@ -256,23 +276,25 @@ def multipliers(W, order, counts, first, rank, y, T, U, tau, residual):
         (Ma, p + 1) in ``rows`` order: column k holds the multipliers in problem k (column k of
         level k's rows is ``w_k``; columns before a row's level are zero).
     """
-    n = W.shape[0]
-    ma = W.shape[1]
+    ma = W.shape[0]
+    n = W.shape[1]
     p = counts.size
-    lam = np.zeros((ma, p + 1))
-    G = np.zeros((n, p + 1))
+    # Problem-major: lam[k] and G[k] are the multipliers and gradient of problem k.
+    lam = np.zeros((p + 1, ma))
+    G = np.zeros((p + 1, n))
     z = np.empty(n)
     u = np.empty(ma)
     c = 0
     for k in range(p):
         height = first[k] + rank[k]
         for j in range(c, c + counts[k]):
-            lam[j, k] = residual[order[j]]
+            w = residual[order[j]]
+            lam[k, j] = w
             for t in range(height):
-                G[t, k] += W[t, j] * lam[j, k]
+                G[k, t] += W[j, t] * w
         c += counts[k]
     for t in range(n):
-        G[t, p] = y[t]
+        G[p, t] = y[t]
     for j in range(p - 1, -1, -1):
         m = counts[j]
         q = rank[j]
@@ -282,16 +304,16 @@ def multipliers(W, order, counts, first, rank, y, T, U, tau, residual):
             continue
         for col in range(j + 1, p + 1):
             if q == m:
-                # (A_j Y_j)^T = W[r:r+q, c:c+q] is upper triangular.
+                # (A_j Y_j)^T = W[c:c+q, r:r+q]^T is upper triangular.
                 for a in range(q - 1, -1, -1):
-                    s = -G[r + a, col]
+                    s = -G[col, r + a]
                     for t in range(a + 1, q):
-                        s -= W[r + a, c + t] * lam[c + t, col]
-                    lam[c + a, col] = s / W[r + a, c + a]
+                        s -= W[c + t, r + a] * lam[col, c + t]
+                    lam[col, c + a] = s / W[c + a, r + a]
             else:
                 # (A_j Y_j)^T = T^T U^T: lambda = U [T^-T (-rho); 0].
                 for a in range(q):
-                    s = -G[r + a, col]
+                    s = -G[col, r + a]
                     for t in range(a):
                         s -= T[c + t, a] * z[t]
                     z[a] = s / T[c + a, a]
@@ -305,11 +327,13 @@ def multipliers(W, order, counts, first, rank, y, T, U, tau, residual):
                     for a in range(t, m):
                         u[a] -= s * U[c + a, t]
                 for a in range(m):
-                    lam[c + a, col] = u[a]
+                    lam[col, c + a] = u[a]
             for jj in range(c, c + m):
+                s = lam[col, jj]
                 for t in range(r + q):
-                    G[t, col] += W[t, jj] * lam[jj, col]
+                    G[col, t] += W[jj, t] * s
     out = np.empty((ma, p + 1))
     for j in range(ma):
-        out[order[j]] = lam[j]
+        for k in range(p + 1):
+            out[order[j], k] = lam[k, j]
     return out

@@ -41,8 +41,7 @@ from dataclasses import dataclass, field
 from itertools import accumulate
 from typing import Dict, List, Sequence, Tuple
 
-from hqp_controller.hcod import decompose, multipliers, primal
-import numba
+from hqp_controller.hcod import compiled, decompose, multipliers, primal
 import numpy as np
 
 _INACTIVE = 0
@@ -288,7 +287,7 @@ class HQPSolver:
                          converged=converged, names=[lv.name for lv in levels])
 
 
-@numba.njit(cache=True)
+@compiled
 def _search(block, ends, status, max_iterations, rank_tol, feasibility_tol, dual_tol):
     """Run the active search of Algorithm 1 on the stacked rows (``status`` updated in place).
 
@@ -306,19 +305,21 @@ def _search(block, ends, status, max_iterations, rank_tol, feasibility_tol, dual
     total = block.shape[0]
     n = block.shape[1] - 2
     p = ends.size
-    A = np.ascontiguousarray(block[:, :n])
-    lo = block[:, n].copy()
-    up = block[:, n + 1].copy()
+    A = np.empty((total, n))
+    lo = np.empty(total)
+    up = np.empty(total)
     level = np.empty(total, dtype=np.int64)
-    start = 0
-    for k in range(p):
-        for i in range(start, ends[k]):
-            level[i] = k
-        start = ends[k]
     magnitude = 1.0
+    k = 0
     for i in range(total):
+        while ends[k] <= i:
+            k += 1
+        level[i] = k
+        lo[i] = block[i, n]
+        up[i] = block[i, n + 1]
         for j in range(n):
-            magnitude = max(magnitude, abs(A[i, j]))
+            A[i, j] = block[i, j]
+            magnitude = max(magnitude, abs(block[i, j]))
     tol = rank_tol * magnitude
     # Equalities come from the current bounds, not from memory; a remembered bound that has
     # become infinite starts inactive. x^(0) = 0 (Sec. 2.3): rows the start violates block at
@@ -336,60 +337,73 @@ def _search(block, ends, status, max_iterations, rank_tol, feasibility_tol, dual
         if np.isinf(target[i]):
             status[i] = _INACTIVE
         # Bounds of the inactive rows, with the tolerance; active rows never block.
-        if status[i] == _INACTIVE:
-            ub[i] = up[i] + feasibility_tol
-            lb[i] = lo[i] - feasibility_tol
-        else:
-            ub[i] = np.inf
-            lb[i] = -np.inf
+        ub[i] = up[i] + feasibility_tol if status[i] == _INACTIVE else np.inf
+        lb[i] = lo[i] - feasibility_tol if status[i] == _INACTIVE else -np.inf
     x = np.zeros(n)
     Ax = np.zeros(total)
+    Ax_star = np.zeros(total)
+    counts = np.zeros(p, dtype=np.int64)
+    rows = np.empty(total, dtype=np.int64)
     seen = np.empty((max_iterations, total), dtype=np.int8)
     n_seen = 0
-    bland = False
-    counts = np.zeros(p, dtype=np.int64)
+    bland = 0
     for iteration in range(1, max_iterations + 1):
-        rows = np.nonzero(status)[0]
-        counts[:] = 0
-        for i in rows:
-            counts[level[i]] += 1
-        if rows.size == 0:
-            # Nothing held: the optimum is x = 0 unless that violates a row.
-            x_star = np.zeros(n)
-            Ax_star = np.zeros(total)
-            if _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
-                continue
-            return x_star, _slack(Ax_star, lo, up), iteration, True
-        W, b, order, V, beta, first, rank = decompose(A, target, rows, counts, tol)
-        x_star, y, T, U, tau = primal(W, b, V, beta, counts, first, rank)
-        Ax_star = np.zeros(total)
+        held = 0
+        for k in range(p):
+            counts[k] = 0
         for i in range(total):
+            if status[i] != _INACTIVE:
+                rows[held] = i
+                held += 1
+                counts[level[i]] += 1
+        active = rows[:held].copy()
+        if held == 0:
+            # Nothing held: the optimum is x = 0 unless that violates a row.
+            for i in range(total):
+                Ax_star[i] = 0.0
+            if _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, np.zeros(n)):
+                continue
+            return np.zeros(n), _slack(Ax_star, lo, up), iteration, True
+        W, b, order, V, beta, first, rank = decompose(A, target, active, counts, tol)
+        x_star, y, T, U, tau = primal(W, b, V, beta, counts, first, rank)
+        for i in range(total):
+            s = 0.0
             for j in range(n):
-                Ax_star[i] += A[i, j] * x_star[j]
+                s += A[i, j] * x_star[j]
+            Ax_star[i] = s
         if _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
             continue
-        x = x_star
-        Ax = Ax_star
-        residual = np.empty(rows.size)
-        for a in range(rows.size):
-            residual[a] = Ax[rows[a]] - target[rows[a]]
-        row = _release(W, order, counts, first, rank, y, T, U, tau, residual, rows, status,
-                       bland, dual_tol)
+        for j in range(n):
+            x[j] = x_star[j]
+        for i in range(total):
+            Ax[i] = Ax_star[i]
+        residual = np.empty(held)
+        for a in range(held):
+            residual[a] = Ax[active[a]] - target[active[a]]
+        lowest, best = _release(W, order, counts, first, rank, y, T, U, tau, residual, active,
+                                status, dual_tol)
+        row = lowest if bland else best
         if row < 0:
             return x, _slack(Ax, lo, up), iteration, True
         status[row] = _INACTIVE
         ub[row] = up[row] + feasibility_tol
         lb[row] = lo[row] - feasibility_tol
-        for s in range(n_seen):
-            if np.all(seen[s] == status):
-                bland = True
+        for past in range(n_seen):
+            same = True
+            for i in range(total):
+                if seen[past, i] != status[i]:
+                    same = False
+                    break
+            if same:
+                bland = 1
                 break
-        seen[n_seen] = status
+        for i in range(total):
+            seen[n_seen, i] = status[i]
         n_seen += 1
     return x, _slack(Ax, lo, up), max_iterations, False
 
 
-@numba.njit(cache=True)
+@compiled
 def _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
     """Inner loop: step towards ``x_star`` up to the first blocking row (Eq. 2.38-2.39).
 
@@ -403,7 +417,7 @@ def _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
         True when a row blocked (``x_star`` violates an inactive row), False otherwise.
     """
     total = Ax.size
-    taus = np.empty(total)
+    taus = np.full(total, np.inf)
     pick = -1
     best_tau = 0.0
     best_level = 0
@@ -427,49 +441,42 @@ def _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
             best_excess = excess
     if pick < 0:
         return False
-    if best_tau == 0.0:
+    if best_tau > 0.0:
+        for j in range(x.size):
+            x[j] += best_tau * (x_star[j] - x[j])
         for i in range(total):
-            if level[i] == best_level and (Ax_star[i] > ub[i] or Ax_star[i] < lb[i]) \
-                    and taus[i] == 0.0:
-                _activate(i, Ax_star[i] > up[i], lo, up, ub, lb, status, target)
-        return True
-    for j in range(x.size):
-        x[j] += best_tau * (x_star[j] - x[j])
+            Ax[i] += best_tau * (Ax_star[i] - Ax[i])
     for i in range(total):
-        Ax[i] += best_tau * (Ax_star[i] - Ax[i])
-    _activate(pick, Ax_star[pick] > up[pick], lo, up, ub, lb, status, target)
+        # At step 0 every row of that level already violated at x blocks with the pick.
+        if i == pick or (best_tau == 0.0 and taus[i] == 0.0 and level[i] == best_level):
+            upper = Ax_star[i] > up[i]
+            status[i] = _UPPER if upper else _LOWER
+            target[i] = up[i] if upper else lo[i]
+            ub[i] = np.inf
+            lb[i] = -np.inf
     return True
 
 
-@numba.njit(cache=True)
-def _activate(row, upper, lo, up, ub, lb, status, target):
-    """Hold ``row`` at its upper (or lower) bound."""
-    status[row] = _UPPER if upper else _LOWER
-    target[row] = up[row] if upper else lo[row]
-    ub[row] = np.inf
-    lb[row] = -np.inf
-
-
-@numba.njit(cache=True)
-def _release(W, order, counts, first, rank, y, T, U, tau, residual, rows, status, bland,
-             dual_tol):
-    """Outer loop: the active inequality row whose deciding multiplier has the wrong sign.
+@compiled
+def _release(W, order, counts, first, rank, y, T, U, tau, residual, rows, status, dual_tol):
+    """Outer loop: the active inequality rows whose deciding multiplier has the wrong sign.
 
     The first problem of the cascade in which a row's multiplier is non-zero decides (a
-    strictly violated row's own multiplier is its slack, Eq. 2.23); among the wrong rows the
-    one decided earliest, then the most wrong, is released, or the lowest-indexed once the
-    search has revisited an active set (``bland``).
+    strictly violated row's own multiplier is its slack, Eq. 2.23).
 
     Returns:
-        Its index into the stacked rows, or -1 when every multiplier is right.
+        ``(lowest, best)``: indices into the stacked rows of the lowest-indexed wrong row (the
+        Bland choice) and of the one decided earliest, then most wrong; -1 when every
+        multiplier is right.
     """
     inequalities = 0
     for a in range(rows.size):
         inequalities += status[rows[a]] * status[rows[a]] == 1
     if inequalities == 0:
-        return -1
+        return -1, -1
     lam = multipliers(W, order, counts, first, rank, y, T, U, tau, residual)
-    pick = -1
+    lowest = -1
+    best = -1
     best_first = 0
     best_deciding = 0.0
     for a in range(rows.size):
@@ -484,17 +491,17 @@ def _release(W, order, counts, first, rank, y, T, U, tau, residual, rows, status
         deciding = lam[a, deciding_problem] * held
         if deciding >= -dual_tol:
             continue
-        if bland:
-            return rows[a]
-        if pick < 0 or deciding_problem < best_first or (
+        if lowest < 0:
+            lowest = rows[a]
+        if best < 0 or deciding_problem < best_first or (
                 deciding_problem == best_first and deciding < best_deciding):
-            pick = rows[a]
+            best = rows[a]
             best_first = deciding_problem
             best_deciding = deciding
-    return pick
+    return lowest, best
 
 
-@numba.njit(cache=True)
+@compiled
 def _slack(Ax, lo, up):
     """``w = A x - clip(A x, lo, up)`` (M,)."""
     w = np.empty(Ax.size)
