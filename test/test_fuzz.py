@@ -28,6 +28,7 @@ from std_msgs.msg import Float64MultiArray
 
 CORE_TICKS = 12_000
 NODE_TICKS = 1_200
+RADII = [0.1, 0.0, -0.1, math.nan, 0.3]  # marker radii, m: valid, zero, negative, NaN
 
 
 def _random_obstacle(rng: np.random.Generator, near: np.ndarray) -> Ellipsoid:
@@ -157,10 +158,9 @@ class Fuzzer(Node):
         rng = self.rng
         count = int(rng.choice([1, 5, 20, 500], p=[0.5, 0.3, 0.15, 0.05]))
         markers = []
-        for k in range(count):
+        for _ in range(count):
             center = self.point()
-            radius = float(rng.choice([0.1, 0.0, -0.1, math.nan, 0.3], p=[0.6, 0.1, 0.1, 0.1,
-                                                                             0.1]))
+            radius = float(rng.choice(RADII, p=[0.6, 0.1, 0.1, 0.1, 0.1]))
             marker = cv.ellipsoid_to_marker(Ellipsoid.sphere((0.0, 0.0, 0.0), 0.1),
                                             int(rng.integers(50)), stamp, ns='fuzz',
                                             frame_id=self.frame())
