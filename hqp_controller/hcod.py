@@ -61,7 +61,10 @@ def decompose(A, target, rows, counts, tol):
 
     Returns:
         ``(W, b, order, V, beta, first, rank)``: W (Ma, n) the active rows in Q coordinates,
-        ``A_act Q`` (zero beyond each level's rank), b (Ma,) their targets, order (Ma,) the
+        ``A_act Q`` (zero beyond each level's rank), except those of the levels that start
+        with no direction left (``first == n``: pure slack), which are kept as ``A_act``
+        (transforming them costs most of the work on a full stack and only their gradient is
+        needed, see :func:`multipliers`); b (Ma,) their targets, order (Ma,) the
         index into ``rows`` of each row of W (pivoting permutes within a level), V (n, n) and
         beta (n,) the Householder reflectors of Q (row t: vector t, zero before entry t),
         first (p,) the index of the first direction of each level and rank (p,) its rank.
@@ -86,6 +89,17 @@ def decompose(A, target, rows, counts, tol):
     for k in range(p):
         m = counts[k]
         first[k] = used
+        if used < n:
+            # Bring the level's rows into Q coordinates: their entries from ``used`` on are
+            # A_k Z_{k-1} (Eq. 2.41). Levels after the space is used up are left as they are.
+            for j in range(c, c + m):
+                for t in range(used):
+                    s = 0.0
+                    for i in range(t, n):
+                        s += V[t, i] * W[j, i]
+                    s *= beta[t]
+                    for i in range(t, n):
+                        W[j, i] -= s * V[t, i]
         i = 0
         while i < m and used < n:
             # Column pivoting inside the level: the largest remaining norm in Z_{k-1}.
@@ -119,7 +133,7 @@ def decompose(A, target, rows, counts, tol):
             W[row, used] = alpha
             for t in range(used + 1, n):
                 W[row, t] = 0.0
-            for j in range(row + 1, ma):
+            for j in range(row + 1, c + m):
                 s = 0.0
                 for t in range(used, n):
                     s += V[used, t] * W[j, t]
@@ -214,6 +228,10 @@ def primal(W, b, V, beta, counts, first, rank):
         m = counts[k]
         q = rank[k]
         r = first[k]
+        if q == 0:
+            # No direction: pure slack (and its rows may not be in Q coordinates).
+            c += m
+            continue
         for j in range(c, c + m):
             s = b[j]
             for t in range(r):
@@ -226,7 +244,7 @@ def primal(W, b, V, beta, counts, first, rank):
                 for t in range(a):
                     s -= W[c + a, r + t] * y[r + t]
                 y[r + a] = s / W[c + a, r + a]
-        elif q > 0:
+        else:
             for t in range(q):
                 s = 0.0
                 for a in range(t, m):
@@ -256,7 +274,7 @@ def primal(W, b, V, beta, counts, first, rank):
 
 
 @compiled
-def multipliers(W, order, counts, first, rank, y, T, U, tau, residual):
+def multipliers(W, order, V, beta, counts, first, rank, y, T, U, tau, residual):
     """Multipliers of the active rows in every problem of the cascade (Eq. 2.35-2.37).
 
     Problem k (0-based) minimises level k's residual with the levels above held at their
@@ -267,7 +285,7 @@ def multipliers(W, order, counts, first, rank, y, T, U, tau, residual):
     passes ``W_j^T lambda`` on to the levels above. All problems are processed together.
 
     Args:
-        W, order, first, rank: from :func:`decompose`.
+        W, order, V, beta, first, rank: from :func:`decompose`.
         counts: (p,) active rows of each level.
         y, T, U, tau: from :func:`primal`.
         residual: (Ma,) ``A x - b`` of the active rows (their slacks ``w``), in ``rows`` order.
@@ -292,6 +310,15 @@ def multipliers(W, order, counts, first, rank, y, T, U, tau, residual):
             lam[k, j] = w
             for t in range(height):
                 G[k, t] += W[j, t] * w
+        if first[k] == n:
+            # Rows kept in x coordinates (see decompose): G[k] = Q^T A_k^T w_k.
+            for t in range(n):
+                s = 0.0
+                for i in range(t, n):
+                    s += V[t, i] * G[k, i]
+                s *= beta[t]
+                for i in range(t, n):
+                    G[k, i] -= s * V[t, i]
         c += counts[k]
     for t in range(n):
         G[p, t] = y[t]

@@ -86,10 +86,10 @@ class Level:
         m, n = A.shape
         lower = np.asarray(lower, dtype=float).reshape(-1)
         upper = np.asarray(upper, dtype=float).reshape(-1)
-        for what, vec in (('lower', lower), ('upper', upper)):
-            if vec.shape != (m,):
-                raise ValueError(f"level '{self.name}': {what} must have shape ({m},) to match "
-                                 f'A {A.shape}, got {vec.shape}')
+        if lower.shape != (m,) or upper.shape != (m,):
+            what, vec = ('lower', lower) if lower.shape != (m,) else ('upper', upper)
+            raise ValueError(f"level '{self.name}': {what} must have shape ({m},) to match "
+                             f'A {A.shape}, got {vec.shape}')
         # One copy holds rows and bounds side by side, so that a solve stacks all levels with
         # a single concatenation; A, lower and upper are views of it.
         block = np.empty((m, n + 2))
@@ -100,13 +100,10 @@ class Level:
         self.A = block[:, :n]
         self.lower = block[:, n]
         self.upper = block[:, n + 1]
-        # Cheap checks first (NaN compares False); the detailed ones only to name the culprit.
-        finite = np.isfinite(self.A)
-        ordered = self.lower <= self.upper
-        ordered &= self.lower < np.inf
-        ordered &= self.upper > -np.inf
-        if np.count_nonzero(finite) < finite.size or np.count_nonzero(ordered) < m:
-            self._raise_invalid(finite)
+        # One compiled pass finds whether any row is bad (NaN compares False); the numpy
+        # checks of _raise_invalid only run then, to name the culprit.
+        if _first_bad_row(block) >= 0:
+            self._raise_invalid(np.isfinite(self.A))
 
     def _raise_invalid(self, finite: np.ndarray) -> None:
         """Raise the ValueError naming the first bad row of this level."""
@@ -131,8 +128,9 @@ class Level:
     @classmethod
     def equality(cls, A: np.ndarray, b: np.ndarray, name: str = 'level') -> 'Level':
         """Build ``A x = b`` (A (m, n), b (m,))."""
-        b = np.array(b, dtype=float)
-        return cls(A, b, b.copy(), name=name)
+        # No copy here: the constructor copies both bounds into its own block.
+        b = np.asarray(b, dtype=float)
+        return cls(A, b, b, name=name)
 
     @classmethod
     def inequality(cls, A: np.ndarray, lower: np.ndarray, upper: np.ndarray,
@@ -153,6 +151,25 @@ class Level:
     def __repr__(self) -> str:
         """Short description: name and shape."""
         return f"Level('{self.name}', m={self.m}, n={self.n})"
+
+
+@compiled
+def _first_bad_row(block):
+    """Index of the first row of ``[A, lower, upper]`` (m, n + 2) that Level rejects, or -1.
+
+    A row is bad when A has a NaN or an infinite entry, or unless ``lower <= upper``,
+    ``lower < +inf`` and ``upper > -inf`` (false for NaN bounds).
+    """
+    n = block.shape[1] - 2
+    for i in range(block.shape[0]):
+        for j in range(n):
+            if not np.isfinite(block[i, j]):
+                return i
+        lower = block[i, n]
+        upper = block[i, n + 1]
+        if not (lower <= upper and lower < np.inf and upper > -np.inf):
+            return i
+    return -1
 
 
 @dataclass
@@ -380,8 +397,8 @@ def _search(block, ends, status, max_iterations, rank_tol, feasibility_tol, dual
         residual = np.empty(held)
         for a in range(held):
             residual[a] = Ax[active[a]] - target[active[a]]
-        lowest, best = _release(W, order, counts, first, rank, y, T, U, tau, residual, active,
-                                status, dual_tol)
+        lowest, best = _release(W, order, V, beta, counts, first, rank, y, T, U, tau, residual,
+                                active, status, dual_tol)
         row = lowest if bland else best
         if row < 0:
             return x, _slack(Ax, lo, up), iteration, True
@@ -458,7 +475,8 @@ def _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
 
 
 @compiled
-def _release(W, order, counts, first, rank, y, T, U, tau, residual, rows, status, dual_tol):
+def _release(W, order, V, beta, counts, first, rank, y, T, U, tau, residual, rows, status,
+             dual_tol):
     """Outer loop: the active inequality rows whose deciding multiplier has the wrong sign.
 
     The first problem of the cascade in which a row's multiplier is non-zero decides (a
@@ -474,7 +492,7 @@ def _release(W, order, counts, first, rank, y, T, U, tau, residual, rows, status
         inequalities += status[rows[a]] * status[rows[a]] == 1
     if inequalities == 0:
         return -1, -1
-    lam = multipliers(W, order, counts, first, rank, y, T, U, tau, residual)
+    lam = multipliers(W, order, V, beta, counts, first, rank, y, T, U, tau, residual)
     lowest = -1
     best = -1
     best_first = 0

@@ -1,14 +1,18 @@
 """Tests of the HQP solver against independent references (issue 2)."""
 
+import os
+import subprocess
+import sys
 from typing import List, Sequence
 
-from hqp_controller.hcod import decompose, multipliers, primal
+from hqp_controller.hcod import compiled, decompose, multipliers, primal
 from hqp_controller.hqp import HQPSolver, Level
 import numpy as np
 import pytest
 from random_stacks import BENCH_SHAPES, FAMILIES, SlowlyVaryingStack
 from reference_cascade import compare_to_reference, kanoun_cascade, ReferenceFailed
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SIZES = (6, 7, 12, 30)
 # 6 families x 4 sizes x 16 seeds = 384 random stacks against the reference.
 SEEDS_PER_CASE = 16
@@ -124,7 +128,7 @@ def test_ehqp_optimum_and_multipliers(seed: int) -> None:
               for k in range(counts.size) if counts[k]]
     np.testing.assert_allclose(x, _closed_form(levels, n), atol=1e-8)
     residual = A @ x - target
-    lam = multipliers(W, order, counts, first, rank, y, T, U, tau, residual)
+    lam = multipliers(W, order, V, beta, counts, first, rank, y, T, U, tau, residual)
     assert lam.shape == (A.shape[0], counts.size + 1)
     for k in range(counts.size + 1):
         held = level <= k
@@ -336,3 +340,25 @@ def test_bad_input_raises_value_error_naming_level_and_row(make, message: str) -
     """Bad input raises a ValueError that names the level (and row)."""
     with pytest.raises(ValueError, match=message.replace('(', r'\(').replace(')', r'\)')):
         make()
+
+
+def test_fresh_process_imports_and_solves() -> None:
+    """A new interpreter imports the solver and solves (compiled kernels load or compile)."""
+    code = ('import numpy as np\n'
+            'from hqp_controller.hqp import HQPSolver, Level\n'
+            'box = Level.inequality(np.eye(2), [-1.0, -1.0], [1.0, 1.0], name="box")\n'
+            'goal = Level.equality(np.eye(2), [3.0, 0.5], name="goal")\n'
+            'print(HQPSolver(2).solve([box, goal]).x.tolist())\n')
+    env = {key: value for key, value in os.environ.items() if not key.startswith('NUMBA_')}
+    env['PYTHONPATH'] = ROOT
+    done = subprocess.run([sys.executable, '-c', code], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == '[1.0, 0.5]'
+
+
+def test_kernels_compile_where_numba_cannot_cache() -> None:
+    """Without a cache location (here: source from a string) compiled() still compiles."""
+    namespace: dict = {}
+    exec('def double(v):\n    return 2.0 * v\n', namespace)
+    assert compiled(namespace['double'])(1.5) == 3.0
