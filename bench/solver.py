@@ -17,7 +17,9 @@ solver (one solver per trajectory, kept across its steps), cold solves (``reset(
 and the baseline, the Kanoun cascade with one DAQP QP per level
 (``test/reference_cascade.py``: plain_cascade). Only the solve call is timed: the ``Level``
 objects (and the baseline's level tuples) are built beforehand. The garbage collector is paused
-while timing.
+while timing. Before that, the first call in a fresh process (import + first solve) is timed in
+two subprocesses sharing an empty numba cache directory: the first compiles the solver's
+kernels, the second loads them from the cache.
 """
 
 import argparse
@@ -25,7 +27,9 @@ import datetime
 import gc
 import os
 import platform
+import subprocess
 import sys
+import tempfile
 import time
 from typing import Dict, List
 
@@ -36,6 +40,7 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
 
 import daqp  # noqa: E402, F401
 from hqp_controller.hqp import HQPSolver, Level  # noqa: E402
+import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
 from reference_cascade import (compare_to_reference, kanoun_cascade,  # noqa: E402
@@ -56,6 +61,30 @@ REFERENCE_EVERY = 10
 def _us(samples: List[int]) -> Dict[str, float]:
     values = np.asarray(samples, dtype=float) / 1000.0
     return {'median': float(np.median(values)), 'p99': float(np.percentile(values, 99))}
+
+
+FIRST_CALL = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+from hqp_controller.hqp import HQPSolver
+from random_stacks import BENCH_SHAPES, SlowlyVaryingStack
+spec = dict(BENCH_SHAPES['a'])
+n = spec.pop('n')
+levels = SlowlyVaryingStack(np.random.default_rng(0), n, **spec).at(0)
+HQPSolver(n).solve(levels)
+print(time.perf_counter() - t0)
+"""
+
+
+def first_call_seconds(cache_dir: str) -> float:
+    """Import + first solve (shape (a)) in a fresh interpreter using ``cache_dir`` for numba."""
+    env = {key: value for key, value in os.environ.items() if not key.startswith('NUMBA_')}
+    env['NUMBA_CACHE_DIR'] = cache_dir
+    env['PYTHONPATH'] = os.pathsep.join((ROOT, os.path.join(ROOT, 'test')))
+    done = subprocess.run([sys.executable, '-c', FIRST_CALL], cwd=cache_dir, env=env,
+                          capture_output=True, text=True, check=True)
+    return float(done.stdout.strip())
 
 
 def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
@@ -146,7 +175,7 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
 
 
 def report(results: Dict[str, Dict[str, object]], command: str, trajectories: int,
-           steps: int) -> str:
+           steps: int, first_call: Dict[str, float]) -> str:
     """Render the results as the markdown of ``bench/results/solver.md``."""
     now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
     load = os.getloadavg()[0]
@@ -155,7 +184,17 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         '',
         f'Command: `{command}` ({now}, {platform.machine()}, {os.cpu_count()} cores, load '
         f'average {load:.2f} at the end, Python {platform.python_version()}, numpy '
-        f'{np.__version__}, scipy {scipy.__version__}).',
+        f'{np.__version__}, scipy {scipy.__version__}, numba {numba.__version__}).',
+        '',
+        *([f'`OPENBLAS_NUM_THREADS={os.environ["OPENBLAS_NUM_THREADS"]}`: the solver calls no '
+           'BLAS; it keeps the numpy / scipy calls of the baseline and of the reference check '
+           'from waking a thread pool on this shared machine.', '']
+          if os.environ.get('OPENBLAS_NUM_THREADS') else []),
+        'First call in a fresh process (import + first solve of a shape (a) stack): '
+        f"{first_call['compile']:.1f} s with an empty numba cache (compiling the kernels, once "
+        f"per checkout and Python version), {first_call['cached']:.2f} s once the cache holds "
+        "them (`__pycache__` next to the sources, or numba's per-user cache when that is "
+        'read-only).',
         '',
         f'{trajectories} trajectories x {steps} slowly varying steps (100 Hz) per shape. '
         'Wall time of one `solve()` call in µs. "warm": one solver kept along each trajectory '
@@ -206,13 +245,14 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         '`test/test_hqp.py`. "cascade failed" counts steps where DAQP reported a level QP '
         'infeasible (timed all the same).',
         '',
-        'Where the time goes (profiled by hand on (a), one warm iteration, not by this '
-        'script): stacked-QR eHQP about 16 µs, multipliers about 11 µs, building the stack, '
-        'the feasibility check, the release decision and the result the rest, in all some 60 '
-        'numpy / LAPACK calls of 0.3-2.5 µs each. The same arithmetic hand-inlined with the '
-        'shapes hard-coded takes about 46 µs here, so the 40 µs target is out of reach of '
-        'numpy-level code on this machine: it needs a compiled inner loop. Incremental HCOD '
-        'updates (Sec. 2.4) would mostly speed up cold starts (one eHQP per activation).',
+        "Where the time goes: Python checks the levels' types and widths, looks up the "
+        'warm-start memory, '
+        'stacks the levels (one concatenation) and splits the result, some 7 µs per call on '
+        '(a); the whole active search (HCOD, eHQP, multipliers, step and release decisions) is '
+        'one numba-compiled call, about 4 µs for a warm (a) solve. Before it was compiled it '
+        'was some 60 numpy / LAPACK calls of 0.3-2.5 µs each per iteration (67.7 / 69.7 / '
+        '106 µs warm medians for (a) / (b) / (c), 2026-12-12 08:07 UTC). On (c) the '
+        'Householder QR of the active rows dominates.',
         '',
     ]
     return '\n'.join(lines)
@@ -225,8 +265,14 @@ def main() -> None:
     parser.add_argument('--steps', type=int, default=100)
     parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'solver.md'))
     args = parser.parse_args()
-    command = '.venv/bin/python bench/solver.py' + ''.join(
-        f' {arg}' for arg in sys.argv[1:])
+    threads = os.environ.get('OPENBLAS_NUM_THREADS')
+    command = (f'OPENBLAS_NUM_THREADS={threads} ' if threads else '') + (
+        '.venv/bin/python bench/solver.py') + ''.join(f' {arg}' for arg in sys.argv[1:])
+    with tempfile.TemporaryDirectory() as cache_dir:
+        first_call = {'compile': first_call_seconds(cache_dir),
+                      'cached': first_call_seconds(cache_dir)}
+    print(f"first call: {first_call['compile']:.1f} s compiling, "
+          f"{first_call['cached']:.2f} s cached", flush=True)
     results = {}
     for shape in sorted(BENCH_SHAPES):
         results[shape] = run_shape(shape, args.trajectories, args.steps)
@@ -235,7 +281,7 @@ def main() -> None:
               f"cold {r['cold']['median']:.1f}/{r['cold']['p99']:.1f} us, "
               f"daqp {r['base']['median']:.1f}/{r['base']['p99']:.1f} us, "
               f"its warm {r['warm_its']} cold {r['cold_its']}", flush=True)
-    text = report(results, command, args.trajectories, args.steps)
+    text = report(results, command, args.trajectories, args.steps, first_call)
     os.makedirs(os.path.dirname(args.output), exist_ok=True)
     with open(args.output, 'w') as handle:
         handle.write(text)
