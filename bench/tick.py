@@ -4,6 +4,13 @@ Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py [--ticks 3000] [--warmup 200]
                                                           [--output bench/results/tick.md]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py --load [--ticks 3000]
+                                                          [--output bench/results/tick_load.md]
+
+``--load`` (issue 9): the same loop with ten spheres, five by the link segments and five on the
+target's path, so that the collision-avoidance level checks 10 obstacles x (tool0 + 5 segments)
+at every tick; the same-run baseline is a second controller stepped at the same q and target
+with the two spheres above. Target: tick p99 under 5 ms.
 
 Scene: the UR10, the Table 4.4 stack (bounds / collision avoidance of tool0 and the link
 segments / adaptive stream / tracking) and two overlapping spheres that a target moving at
@@ -141,6 +148,103 @@ def run(ticks: int, warmup: int) -> Dict[str, object]:
     }
 
 
+def load_spheres(controller: Controller, q: np.ndarray) -> List[Ellipsoid]:
+    """Ten spheres: five 0.17 m off the link segments at ``q``, five on the target's path."""
+    kinematics = controller.robot.forward(q)
+    spheres = []
+    for k, (a, b) in enumerate(zip(kinematics.segment_starts, kinematics.segment_ends)):
+        offset = np.array([0.0, 0.0, 0.17]) if k % 2 == 0 else np.array([0.0, -0.17, 0.0])
+        spheres.append(Ellipsoid.sphere((a + b) / 2.0 + offset, 0.05, name=f'link_{k}'))
+    for k, y in enumerate(np.linspace(-0.2, 0.4, 5)):
+        z = 0.3 + (0.16 if k % 2 == 0 else -0.16)
+        spheres.append(Ellipsoid.sphere((0.8, y, z), 0.07, name=f'path_{k}'))
+    return spheres
+
+
+def run_load(ticks: int, warmup: int) -> Dict[str, object]:
+    """Run the closed loop with ten spheres; time a two-sphere controller at the same states."""
+    controller = Controller('table_4_4')
+    baseline = Controller('table_4_4')
+    dt = controller.dt
+    q = controller.robot.inverse_position(START, SEED)
+    spheres = load_spheres(controller, q)
+    ours, theirs, solver, rows, active = [], [], [], [], []
+    safe_exits = clamps = 0
+    gc.disable()
+    try:
+        for k in range(warmup + ticks):
+            t = k * dt
+            target = target_at(t)
+            started = time.perf_counter_ns()
+            output = controller.step(q, target, spheres, t)
+            middle = time.perf_counter_ns()
+            baseline.step(q, target, SPHERES, t)
+            ended = time.perf_counter_ns()
+            if k >= warmup:
+                diagnostics = output.diagnostics
+                ours.append((middle - started) / 1e3)
+                theirs.append((ended - middle) / 1e3)
+                solver.append(diagnostics['solve_time_us'])
+                rows.append(diagnostics['rows_collision_avoidance'])
+                active.append(diagnostics['active_collision_avoidance'])
+                safe_exits += int(bool(diagnostics['safe_exit']))
+                clamps += int(diagnostics['clamped'])
+            q = q + output.command * dt
+    finally:
+        gc.enable()
+    return {'ours': _stats(ours), 'baseline': _stats(theirs), 'solver': _stats(solver),
+            'rows_mean': float(np.mean(rows)), 'active_mean': float(np.mean(active)),
+            'active_max': int(max(active)),
+            'active_fraction': float(np.mean(np.array(active) > 0)), 'safe_exits': safe_exits,
+            'clamps': clamps, 'ticks': ticks, 'pairs': len(spheres) * 6}
+
+
+def report_load(result: Dict[str, object], command: str) -> str:
+    """Format the ``--load`` result as the markdown of ``bench/results/tick_load.md``."""
+    ours, base, solver = result['ours'], result['baseline'], result['solver']
+    met = ours['p99'] < 5000.0
+    lines = [
+        '# Controller tick under load: 10 obstacles x all link segments at 100 Hz',
+        '',
+        f'Command: `{command}`',
+        '',
+        f'Date (UTC): {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M}; '
+        f'Python {platform.python_version()}, numpy {np.__version__}, '
+        f'{platform.machine()}, {os.cpu_count()} cores (shared with other jobs); '
+        f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS")}; GC paused.',
+        '',
+        'Scene: the loop of `bench/tick.py` (UR10, Table 4.4 stack, 100 Hz target sweeping y in '
+        '[-0.3, 0.5] m at x = 0.8, z = 0.3, kinematic closed loop) with ten spheres: five of '
+        'r = 0.05 m 0.17 m off the midpoints of the five link segments at the start, five of '
+        f"r = 0.07 m above and below the target's path: {result['pairs']} obstacle-part pairs "
+        '(tool0 and 5 segments) per tick. Baseline, same run, same q and target at every tick: '
+        'the same controller with the two spheres of `tick.md`.',
+        '',
+        f"{result['ticks']} timed ticks; collision-avoidance level: {result['rows_mean']:.0f} "
+        'rows per tick on average, of which active (held at their bound) mean '
+        f"{result['active_mean']:.2f}, max {result['active_max']}, some active in "
+        f"{100.0 * result['active_fraction']:.0f} % of ticks; safe exits "
+        f"{result['safe_exits']}, last-resort scalings {result['clamps']}.",
+        '',
+        '| step | median (us) | p99 (us) | mean (us) |',
+        '|---|---|---|---|',
+        f"| Controller.step, 10 spheres | {ours['median']:.0f} | {ours['p99']:.0f} | "
+        f"{ours['mean']:.0f} |",
+        f"| of which HQPSolver.solve | {solver['median']:.0f} | {solver['p99']:.0f} | "
+        f"{solver['mean']:.0f} |",
+        f"| Controller.step, 2 spheres (baseline) | {base['median']:.0f} | {base['p99']:.0f} | "
+        f"{base['mean']:.0f} |",
+        '',
+        f"Ratio 10 / 2 spheres: median {ours['median'] / base['median']:.2f}, p99 "
+        f"{ours['p99'] / base['p99']:.2f}.",
+        '',
+        '| target | met |',
+        '|---|---|',
+        f"| tick p99 < 5 ms with 10 obstacles | {'yes' if met else 'no'} |",
+    ]
+    return '\n'.join(lines) + '\n'
+
+
 def report(result: Dict[str, object], command: str) -> str:
     """Format the result as the markdown of ``bench/results/tick.md``."""
     ours, mink_step, solver = result['ours'], result['mink'], result['solver']
@@ -198,12 +302,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--ticks', type=int, default=3000)
     parser.add_argument('--warmup', type=int, default=200)
-    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'tick.md'))
+    parser.add_argument('--output', default=None,
+                        help='default bench/results/tick.md (tick_load.md with --load)')
+    parser.add_argument('--load', action='store_true',
+                        help='ten obstacles x all link segments (issue 9)')
     args = parser.parse_args()
     if args.ticks < 1 or args.warmup < 0:
         raise ValueError('--ticks must be >= 1 and --warmup >= 0')
+    if args.output is None:
+        name = 'tick_load.md' if args.load else 'tick.md'
+        args.output = os.path.join(ROOT, 'bench', 'results', name)
     command = 'OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py ' + ' '.join(sys.argv[1:])
-    text = report(run(args.ticks, args.warmup), command.strip())
+    if args.load:
+        text = report_load(run_load(args.ticks, args.warmup), command.strip())
+    else:
+        text = report(run(args.ticks, args.warmup), command.strip())
     print(text)
     os.makedirs(os.path.dirname(args.output), exist_ok=True)
     with open(args.output, 'w') as stream:

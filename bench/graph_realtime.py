@@ -1,0 +1,254 @@
+"""Measure whether the graph keeps 100 Hz in real time for 60 s with the recorder on.
+
+Run from the repository root:
+
+    .venv/bin/python bench/graph_realtime.py [--seconds 60] [--baseline-seconds 30]
+                                             [--output bench/results/graph_realtime.md]
+
+Each node runs in a process of its own, as on a robot PC: ``sim_bridge`` (servo mode,
+free-running at 125 Hz on the wall clock), ``controller`` (100 Hz wall timer, Table 4.4 stack,
+tracking), ``dmp_generator`` (ellipsoid arc of Table 6.1) and, in the measured phase only, the
+recorder (``python -m hqp_dmp.recorder``, every graph topic). This process is the user: it sends
+a new goal every 4 s (so the arm keeps moving), keeps one sphere obstacle near the path, and
+timestamps every command on arrival. The baseline is the same graph without the recorder, run
+first in the same invocation. Reported: command count against the expected one, inter-arrival
+median, p99 and max, the share of intervals over 1.5 periods (a missed tick), the controller's
+own tick time from /hqp/status, and the recorder's message count.
+"""
+
+import argparse
+import datetime
+import os
+import platform
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Any, Dict, List
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from hqp_controller.obstacles import Ellipsoid  # noqa: E402
+from hqp_dmp import conversions as cv  # noqa: E402
+from hqp_dmp import mcap_reader  # noqa: E402
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+
+COMMAND_TOPIC = '/forward_velocity_controller/commands'
+Q0 = [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]
+START = np.array([0.53, 0.57, -0.47])
+OFFSETS = ([-0.3, 0.1, 0.25], [0.0, -0.2, 0.15], [-0.15, 0.25, 0.3], [0.05, 0.05, 0.0])
+GOALS = [START + np.array(offset) for offset in OFFSETS]
+PERIOD = 0.01
+TARGET_P99_S = 0.015
+
+
+class Listener(Node):
+    """The user: goals, an obstacle, and the arrival time of every command."""
+
+    def __init__(self) -> None:
+        super().__init__('bench_user')
+        self.arrivals: List[float] = []
+        self.ticks_us: List[float] = []
+        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', 10)
+        self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
+        self.create_subscription(DiagnosticArray, '/hqp/status', self._on_status, 1000)
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        self.arrivals.append(time.monotonic())
+
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            for kv in status.values:
+                if kv.key == 'tick_time_us':
+                    self.ticks_us.append(float(kv.value))
+
+    def send(self, goal: np.ndarray) -> None:
+        stamp = self.get_clock().now().to_msg()
+        self.goal_pub.publish(cv.array_to_point(goal, stamp))
+        sphere = Ellipsoid.sphere(START + [-0.15, 0.25, 0.05], 0.08)
+        self.obstacle_pub.publish(cv.MarkerArray(markers=[cv.ellipsoid_to_marker(
+            sphere, 0, stamp, ns='bench')]))
+
+
+def _start(command: List[str], log: str) -> subprocess.Popen:
+    stream = open(log, 'w')
+    return subprocess.Popen(command, cwd=ROOT, stdout=stream, stderr=subprocess.STDOUT,
+                            env=dict(os.environ))
+
+
+def _nodes(logs: str) -> List[subprocess.Popen]:
+    bin_dir = os.path.dirname(sys.executable)
+    config = os.path.join(ROOT, 'config')
+    q0 = '[' + ', '.join(repr(v) for v in Q0) + ']'
+    return [
+        _start([os.path.join(bin_dir, 'sim_bridge'), '--ros-args', '--params-file',
+                os.path.join(config, 'sim_bridge.yaml'), '-p', f'initial_q:={q0}', '-p',
+                'publish_clock:=false'], os.path.join(logs, 'sim_bridge.log')),
+        _start([os.path.join(bin_dir, 'controller'), '--ros-args', '--params-file',
+                os.path.join(config, 'controller.yaml')], os.path.join(logs, 'controller.log')),
+        _start([os.path.join(bin_dir, 'dmp_generator'), '--ros-args', '--params-file',
+                os.path.join(config, 'dmp_generator.yaml')],
+               os.path.join(logs, 'dmp_generator.log')),
+    ]
+
+
+def _stop(processes: List[subprocess.Popen]) -> None:
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for process in processes:
+        try:
+            process.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
+           ) -> Dict[str, Any]:
+    """Spin ``seconds`` after the first command, a new goal every 4 s; return the statistics."""
+    deadline = time.monotonic() + 120.0
+    while not listener.arrivals and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
+    if not listener.arrivals:
+        raise RuntimeError('no command from the controller within 120 s')
+    # Skip the start-up (first solves, discovery): measure a steady window.
+    settle = time.monotonic() + 2.0
+    while time.monotonic() < settle:
+        executor.spin_once(timeout_sec=0.05)
+    first_arrival, first_tick = len(listener.arrivals), len(listener.ticks_us)
+    started = time.monotonic()
+    goal = 0
+    listener.send(GOALS[goal])
+    next_goal = started + 4.0
+    while time.monotonic() < started + seconds:
+        executor.spin_once(timeout_sec=0.01)
+        if time.monotonic() >= next_goal:
+            goal = (goal + 1) % len(GOALS)
+            listener.send(GOALS[goal])
+            next_goal += 4.0
+    ended = time.monotonic()
+    arrivals = np.array([t for t in listener.arrivals[first_arrival:] if t <= ended])
+    gaps = np.diff(arrivals)
+    ticks = np.array(listener.ticks_us[first_tick:])
+    return {
+        'seconds': ended - started, 'commands': len(arrivals),
+        'expected': int(round((ended - started) / PERIOD)),
+        'gap_median': float(np.median(gaps)), 'gap_p99': float(np.percentile(gaps, 99)),
+        'gap_max': float(np.max(gaps)), 'missed': float(np.mean(gaps > 1.5 * PERIOD)),
+        'tick_median_us': float(np.median(ticks)) if len(ticks) else float('nan'),
+        'tick_p99_us': float(np.percentile(ticks, 99)) if len(ticks) else float('nan'),
+    }
+
+
+def run(seconds: float, baseline_seconds: float, workdir: str) -> Dict[str, Any]:
+    """Bring the graph up, measure without and then with the recorder."""
+    processes = _nodes(workdir)
+    rclpy.init()
+    listener = Listener()
+    executor = SingleThreadedExecutor()
+    executor.add_node(listener)
+    recorder = None
+    try:
+        baseline = _phase(listener, executor, baseline_seconds)
+        recording = os.path.join(workdir, 'graph_realtime.mcap')
+        recorder = _start([sys.executable, '-m', 'hqp_dmp.recorder', '-o', recording],
+                          os.path.join(workdir, 'recorder.log'))
+        time.sleep(3.0)  # discovery and first subscriptions, outside the measured window
+        measured = _phase(listener, executor, seconds)
+        _stop([recorder])
+        recorded = sum(1 for _ in mcap_reader.iter_messages(recording))
+        return {'baseline': baseline, 'recorded': measured, 'messages': recorded,
+                'recorder_exit': recorder.returncode}
+    finally:
+        if recorder is not None:
+            _stop([recorder])
+        _stop(processes)
+        executor.shutdown()
+        listener.destroy_node()
+        rclpy.try_shutdown()
+
+
+def report(result: Dict[str, Any], command: str) -> str:
+    """Format ``result`` as the markdown of ``bench/results/graph_realtime.md``."""
+    base, rec = result['baseline'], result['recorded']
+
+    def row(name: str, r: Dict[str, Any]) -> str:
+        return (f"| {name} | {r['seconds']:.1f} | {r['commands']} / {r['expected']} | "
+                f"{r['gap_median'] * 1e3:.2f} | {r['gap_p99'] * 1e3:.2f} | "
+                f"{r['gap_max'] * 1e3:.1f} | {100.0 * r['missed']:.2f} | "
+                f"{r['tick_median_us']:.0f} | {r['tick_p99_us']:.0f} |")
+
+    rate = rec['commands'] / rec['seconds']
+    ok = (abs(rate - 100.0) <= 2.0 and rec['gap_p99'] <= TARGET_P99_S)
+    try:
+        load = ', '.join(f'{v:.2f}' for v in os.getloadavg())
+    except OSError:
+        load = 'n/a'
+    lines = [
+        '# The graph in real time with the recorder on',
+        '',
+        f'Command: `{command}`',
+        '',
+        f'Date (UTC): {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M}; '
+        f'Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cores '
+        f'shared with other jobs (load average at the end {load}).',
+        '',
+        'One process per node (sim bridge servo 125 Hz wall clock, controller 100 Hz wall '
+        'timer with the Table 4.4 stack in tracking mode, DMP generator), plus the recorder '
+        'of every graph topic in the measured phase; a user process sends a new goal every '
+        '4 s and keeps one sphere near the path, and timestamps each command on arrival. '
+        'Baseline: the same graph without the recorder, first, in the same run.',
+        '',
+        '| phase | s | commands / expected | interval median (ms) | p99 (ms) | max (ms) | '
+        'intervals > 15 ms (%) | tick median (us) | tick p99 (us) |',
+        '|---|---|---|---|---|---|---|---|---|',
+        row('baseline (no recorder)', base),
+        row('recorder on', rec),
+        '',
+        f'Rate with the recorder: {rate:.2f} Hz; interval p99 ratio recorder / baseline '
+        f"{rec['gap_p99'] / base['gap_p99']:.2f}. The recorder wrote {result['messages']} "
+        f"messages and exited with {result['recorder_exit']}.",
+        '',
+        '| target | met |',
+        '|---|---|',
+        f'| 100 Hz ± 2 % and interval p99 <= {TARGET_P99_S * 1e3:g} ms with the recorder | '
+        f"{'yes' if ok else 'no'} |",
+    ]
+    return '\n'.join(lines) + '\n'
+
+
+def main() -> None:
+    """Parse arguments, run, print and write the report."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--seconds', type=float, default=60.0)
+    parser.add_argument('--baseline-seconds', type=float, default=30.0)
+    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results',
+                                                         'graph_realtime.md'))
+    args = parser.parse_args()
+    if args.seconds <= 0.0 or args.baseline_seconds <= 0.0:
+        raise ValueError('--seconds and --baseline-seconds must be > 0')
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+    os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    command = '.venv/bin/python bench/graph_realtime.py ' + ' '.join(sys.argv[1:])
+    with tempfile.TemporaryDirectory() as workdir:
+        result = run(args.seconds, args.baseline_seconds, workdir)
+    text = report(result, command.strip())
+    print(text)
+    os.makedirs(os.path.dirname(args.output), exist_ok=True)
+    with open(args.output, 'w') as stream:
+        stream.write(text)
+
+
+if __name__ == '__main__':
+    main()
