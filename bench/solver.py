@@ -249,7 +249,8 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         'warm-start memory, '
         'stacks the levels (one concatenation) and splits the result, some 7 µs per call on '
         '(a); the whole active search (HCOD, eHQP, multipliers, step and release decisions) is '
-        'one numba-compiled call, about 4 µs for a warm (a) solve. Before it was compiled it '
+        'one numba-compiled call, about 4 µs for a warm (a) solve (both timed with timeit on '
+        'one warm (a) stack, not by this script). Before it was compiled it '
         'was some 60 numpy / LAPACK calls of 0.3-2.5 µs each per iteration (67.7 / 69.7 / '
         '106 µs warm medians for (a) / (b) / (c), 2026-12-12 08:07 UTC). On (c) the '
         'Householder QR of the active rows dominates.',
