@@ -28,7 +28,7 @@ costs more than the arithmetic, and one eHQP with its multipliers is some 60 suc
 Array expressions and fancy indexing are avoided too: they cost compile time, not run time.
 """
 
-from typing import Callable
+from typing import Callable, Tuple
 
 import numba
 import numpy as np
@@ -49,7 +49,8 @@ def compiled(function: Callable) -> Callable:
 
 
 @compiled
-def decompose(A, target, rows, counts, tol):
+def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.ndarray,
+              tol: float) -> Tuple[np.ndarray, ...]:
     """Factor the active rows level by level (Eq. 2.25-2.28, 2.40-2.42).
 
     Args:
@@ -152,7 +153,8 @@ def decompose(A, target, rows, counts, tol):
 
 
 @compiled
-def _level_qr(W, counts, first, rank):
+def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray,
+              rank: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """QR ``L_k = U_k T_k`` of every level with more rows than rank (Eq. 2.26-2.27).
 
     Returns:
@@ -203,7 +205,8 @@ def _level_qr(W, counts, first, rank):
 
 
 @compiled
-def primal(W, b, V, beta, counts, first, rank):
+def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts: np.ndarray,
+           first: np.ndarray, rank: np.ndarray) -> Tuple[np.ndarray, ...]:
     """Lexicographic least-squares optimum of the active rows (Eq. 2.29-2.33).
 
     Level by level in Q coordinates ``y = Q^T x``: the level's residual target
@@ -274,7 +277,10 @@ def primal(W, b, V, beta, counts, first, rank):
 
 
 @compiled
-def multipliers(W, order, V, beta, counts, first, rank, y, T, U, tau, residual):
+def multipliers(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
+                counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
+                T: np.ndarray, U: np.ndarray, tau: np.ndarray,
+                residual: np.ndarray) -> np.ndarray:
     """Multipliers of the active rows in every problem of the cascade (Eq. 2.35-2.37).
 
     Problem k (0-based) minimises level k's residual with the levels above held at their

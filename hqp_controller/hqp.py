@@ -154,7 +154,7 @@ class Level:
 
 
 @compiled
-def _first_bad_row(block):
+def _first_bad_row(block: np.ndarray) -> int:
     """Index of the first row of ``[A, lower, upper]`` (m, n + 2) that Level rejects, or -1.
 
     A row is bad when A has a NaN or an infinite entry, or unless ``lower <= upper``,
@@ -305,7 +305,9 @@ class HQPSolver:
 
 
 @compiled
-def _search(block, ends, status, max_iterations, rank_tol, feasibility_tol, dual_tol):
+def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterations: int,
+            rank_tol: float, feasibility_tol: float,
+            dual_tol: float) -> Tuple[np.ndarray, np.ndarray, int, bool]:
     """Run the active search of Algorithm 1 on the stacked rows (``status`` updated in place).
 
     Args:
@@ -421,7 +423,9 @@ def _search(block, ends, status, max_iterations, rank_tol, feasibility_tol, dual
 
 
 @compiled
-def _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
+def _block(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray, ub: np.ndarray,
+           lb: np.ndarray, level: np.ndarray, status: np.ndarray, target: np.ndarray,
+           x: np.ndarray, x_star: np.ndarray) -> bool:
     """Inner loop: step towards ``x_star`` up to the first blocking row (Eq. 2.38-2.39).
 
     ``x``, ``Ax``, ``status``, ``target``, ``ub`` and ``lb`` are updated in place: the row that
@@ -475,8 +479,10 @@ def _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
 
 
 @compiled
-def _release(W, order, V, beta, counts, first, rank, y, T, U, tau, residual, rows, status,
-             dual_tol):
+def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
+             counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
+             T: np.ndarray, U: np.ndarray, tau: np.ndarray, residual: np.ndarray,
+             rows: np.ndarray, status: np.ndarray, dual_tol: float) -> Tuple[int, int]:
     """Outer loop: the active inequality rows whose deciding multiplier has the wrong sign.
 
     The first problem of the cascade in which a row's multiplier is non-zero decides (a
@@ -520,7 +526,7 @@ def _release(W, order, V, beta, counts, first, rank, y, T, U, tau, residual, row
 
 
 @compiled
-def _slack(Ax, lo, up):
+def _slack(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray) -> np.ndarray:
     """``w = A x - clip(A x, lo, up)`` (M,)."""
     w = np.empty(Ax.size)
     for i in range(Ax.size):
