@@ -7,15 +7,16 @@ lexicographic least-squares optimum of Eq. 2.16 restricted to those rows (Eq. 2.
 
 The decomposition is one Householder QR of the stacked transposed active rows,
 ``[A_1; ...; A_p]^T``, highest priority first, with the column pivoting restricted to one level
-at a time (Sec. 2.4, Eq. 2.40-2.42). After levels 1..k-1 have used ``r`` reflectors,
-``Q = H_1 ... H_r`` and rows ``r:`` of the transformed columns of level k are the coordinates of
-``A_k Z_{k-1}`` (``Z_{k-1}`` = the last ``n - r`` columns of Q): pivoting on the largest
-remaining column norm inside level k until it drops to the rank threshold is the rank-revealing
-QR of ``(A_k Z_{k-1})^T`` (``dgeqp3``'s choice), giving ``Y_k`` = the next ``r_k`` columns of Q
-and ``L_k = A_k Y_k`` read off the transformed rows (lower trapezoidal in pivot order). The parts
-of a rank-deficient level's dependent rows left in ``Z_k`` (at most the threshold) are dropped,
-as the HCOD does. A level with more rows than rank is solved in least squares through a second
-QR ``L_k = U_k T_k`` (Eq. 2.26-2.27, 2.33), which also gives its least-norm multipliers.
+at a time (Sec. 2.4, Eq. 2.40-2.42), kept row-wise as ``W = A_act Q``. After levels 1..k-1 have
+used ``r`` reflectors, ``Q = H_1 ... H_r`` and entries ``r:`` of level k's rows of W are the
+coordinates of ``A_k Z_{k-1}`` (``Z_{k-1}`` = the last ``n - r`` columns of Q): pivoting on the
+largest remaining norm inside level k until it drops to the rank threshold is the
+rank-revealing QR of ``(A_k Z_{k-1})^T`` (``dgeqp3``'s choice), giving ``Y_k`` = the next
+``r_k`` columns of Q and ``L_k = A_k Y_k`` read off W (lower trapezoidal in pivot order). The
+parts of a rank-deficient level's dependent rows left in ``Z_k`` (at most the threshold) are
+dropped, as the HCOD does. A level with more rows than rank is solved in least squares through
+a second QR ``L_k = U_k T_k`` (Eq. 2.26-2.27, 2.33), which also gives its least-norm
+multipliers. Levels that come after the n directions are used up are pure slack.
 
 Rank tolerance: a pivot ``|R_ii|`` counts as rank when it exceeds
 ``tol = rank_tol * max(1, largest |entry| of the stack's rows)`` (computed by the solver);
@@ -34,21 +35,38 @@ import numba
 import numpy as np
 
 
-def compiled(function: Callable) -> Callable:
-    """Compile ``function`` with numba, cached on disk when a cache directory is writable.
+# Argument type codes of :func:`compiled` (``::1``: C-contiguous).
+_TYPES = {'M': 'float64[:, ::1]', 'V': 'float64[::1]', 'I': 'int64[::1]', 'S': 'int8[::1]',
+          'i': 'int64', 'f': 'float64'}
 
-    numba keeps the machine code in ``__pycache__`` next to the source or, when that is
-    read-only (an installed package), in its per-user cache; a fresh process then loads it in
-    a fraction of a second instead of compiling (some seconds). With neither writable numba
-    refuses ``cache=True``: the function is then compiled in memory by each process.
+
+def compiled(arguments: str) -> Callable[[Callable], Callable]:
+    """Compile a function with numba for the given argument types at import, cached on disk.
+
+    Compiling eagerly keeps the compilation (or the cache load) out of the first solve, i.e.
+    out of a controller's first tick, and makes a call with other array types or layouts an
+    error instead of a silent re-compilation. numba keeps the machine code in ``__pycache__``
+    next to the source or, when that is read-only (an installed package), in its per-user
+    cache, so a fresh process loads it in a fraction of a second instead of compiling for some
+    seconds. With neither writable numba refuses ``cache=True``: the function is then compiled
+    in memory by each process.
+
+    Args:
+        arguments: one code per argument: ``M`` (m, n) float64 matrix, ``V`` float64 vector,
+            ``I`` int64 vector, ``S`` int8 vector, ``i`` int64, ``f`` float64; all arrays
+            C-contiguous. The return type is inferred.
     """
-    try:
-        return numba.njit(cache=True)(function)
-    except RuntimeError:
-        return numba.njit(function)
+    signature = '(' + ', '.join(_TYPES[code] for code in arguments) + ',)'
+
+    def decorate(function: Callable) -> Callable:
+        try:
+            return numba.njit(signature, cache=True)(function)
+        except RuntimeError:
+            return numba.njit(signature)(function)
+    return decorate
 
 
-@compiled
+@compiled('MVIIf')
 def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.ndarray,
               tol: float) -> Tuple[np.ndarray, ...]:
     """Factor the active rows level by level (Eq. 2.25-2.28, 2.40-2.42).
@@ -152,7 +170,7 @@ def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.nd
     return W, b, order, V, beta, first, rank
 
 
-@compiled
+@compiled('MIII')
 def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray,
               rank: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """QR ``L_k = U_k T_k`` of every level with more rows than rank (Eq. 2.26-2.27).
@@ -204,7 +222,7 @@ def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray,
     return T, U, tau
 
 
-@compiled
+@compiled('MVMVIII')
 def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts: np.ndarray,
            first: np.ndarray, rank: np.ndarray) -> Tuple[np.ndarray, ...]:
     """Lexicographic least-squares optimum of the active rows (Eq. 2.29-2.33).
@@ -276,7 +294,7 @@ def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts
     return x, y, T, U, tau
 
 
-@compiled
+@compiled('MIMVIIIVMMVV')
 def multipliers(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
                 counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
                 T: np.ndarray, U: np.ndarray, tau: np.ndarray,

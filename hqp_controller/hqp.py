@@ -153,7 +153,7 @@ class Level:
         return f"Level('{self.name}', m={self.m}, n={self.n})"
 
 
-@compiled
+@compiled('M')
 def _first_bad_row(block: np.ndarray) -> int:
     """Index of the first row of ``[A, lower, upper]`` (m, n + 2) that Level rejects, or -1.
 
@@ -304,7 +304,119 @@ class HQPSolver:
                          converged=converged, names=[lv.name for lv in levels])
 
 
-@compiled
+@compiled('VVVVVVISVVV')
+def _block(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray, ub: np.ndarray,
+           lb: np.ndarray, level: np.ndarray, status: np.ndarray, target: np.ndarray,
+           x: np.ndarray, x_star: np.ndarray) -> bool:
+    """Inner loop: step towards ``x_star`` up to the first blocking row (Eq. 2.38-2.39).
+
+    ``x``, ``Ax``, ``status``, ``target``, ``ub`` and ``lb`` are updated in place: the row that
+    blocks first is activated at the bound it hits. A row already beyond its bound at the
+    current point blocks at once (step 0, as in Escande's slack form); all such rows of the
+    deciding level are activated together, which saves one iteration each. Ties go to the
+    highest-priority level, then the row the optimum violates most, then the lowest index.
+
+    Returns:
+        True when a row blocked (``x_star`` violates an inactive row), False otherwise.
+    """
+    total = Ax.size
+    taus = np.full(total, np.inf)
+    pick = -1
+    best_tau = 0.0
+    best_level = 0
+    best_excess = 0.0
+    for i in range(total):
+        if not (Ax_star[i] > ub[i] or Ax_star[i] < lb[i]):
+            continue
+        upper = Ax_star[i] > up[i]
+        bound = up[i] if upper else lo[i]
+        start = Ax[i]
+        tau = 0.0
+        if (start <= bound) if upper else (start >= bound):
+            tau = min(max((bound - start) / (Ax_star[i] - start), 0.0), 1.0)
+        taus[i] = tau
+        excess = abs(Ax_star[i] - bound)
+        if (pick < 0 or tau < best_tau or (tau == best_tau and (
+                level[i] < best_level or (level[i] == best_level and excess > best_excess)))):
+            pick = i
+            best_tau = tau
+            best_level = level[i]
+            best_excess = excess
+    if pick < 0:
+        return False
+    if best_tau > 0.0:
+        for j in range(x.size):
+            x[j] += best_tau * (x_star[j] - x[j])
+        for i in range(total):
+            Ax[i] += best_tau * (Ax_star[i] - Ax[i])
+    for i in range(total):
+        # At step 0 every row of that level already violated at x blocks with the pick.
+        if i == pick or (best_tau == 0.0 and taus[i] == 0.0 and level[i] == best_level):
+            upper = Ax_star[i] > up[i]
+            status[i] = _UPPER if upper else _LOWER
+            target[i] = up[i] if upper else lo[i]
+            ub[i] = np.inf
+            lb[i] = -np.inf
+    return True
+
+
+@compiled('MIMVIIIVMMVVISf')
+def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
+             counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
+             T: np.ndarray, U: np.ndarray, tau: np.ndarray, residual: np.ndarray,
+             rows: np.ndarray, status: np.ndarray, dual_tol: float) -> Tuple[int, int]:
+    """Outer loop: the active inequality rows whose deciding multiplier has the wrong sign.
+
+    The first problem of the cascade in which a row's multiplier is non-zero decides (a
+    strictly violated row's own multiplier is its slack, Eq. 2.23).
+
+    Returns:
+        ``(lowest, best)``: indices into the stacked rows of the lowest-indexed wrong row (the
+        Bland choice) and of the one decided earliest, then most wrong; -1 when every
+        multiplier is right.
+    """
+    inequalities = 0
+    for a in range(rows.size):
+        inequalities += status[rows[a]] * status[rows[a]] == 1
+    if inequalities == 0:
+        return -1, -1
+    lam = multipliers(W, order, V, beta, counts, first, rank, y, T, U, tau, residual)
+    lowest = -1
+    best = -1
+    best_first = 0
+    best_deciding = 0.0
+    for a in range(rows.size):
+        held = status[rows[a]]
+        if held * held != 1:
+            continue
+        deciding_problem = 0
+        for k in range(lam.shape[1]):
+            if abs(lam[a, k]) > dual_tol:
+                deciding_problem = k
+                break
+        deciding = lam[a, deciding_problem] * held
+        if deciding >= -dual_tol:
+            continue
+        if lowest < 0:
+            lowest = rows[a]
+        if best < 0 or deciding_problem < best_first or (
+                deciding_problem == best_first and deciding < best_deciding):
+            best = rows[a]
+            best_first = deciding_problem
+            best_deciding = deciding
+    return lowest, best
+
+
+@compiled('VVV')
+def _slack(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """``w = A x - clip(A x, lo, up)`` (M,)."""
+    w = np.empty(Ax.size)
+    for i in range(Ax.size):
+        w[i] = Ax[i] - min(max(Ax[i], lo[i]), up[i])
+    return w
+
+
+@compiled('MISifff')
 def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterations: int,
             rank_tol: float, feasibility_tol: float,
             dual_tol: float) -> Tuple[np.ndarray, np.ndarray, int, bool]:
@@ -420,115 +532,3 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
             seen[n_seen, i] = status[i]
         n_seen += 1
     return x, _slack(Ax, lo, up), max_iterations, False
-
-
-@compiled
-def _block(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray, ub: np.ndarray,
-           lb: np.ndarray, level: np.ndarray, status: np.ndarray, target: np.ndarray,
-           x: np.ndarray, x_star: np.ndarray) -> bool:
-    """Inner loop: step towards ``x_star`` up to the first blocking row (Eq. 2.38-2.39).
-
-    ``x``, ``Ax``, ``status``, ``target``, ``ub`` and ``lb`` are updated in place: the row that
-    blocks first is activated at the bound it hits. A row already beyond its bound at the
-    current point blocks at once (step 0, as in Escande's slack form); all such rows of the
-    deciding level are activated together, which saves one iteration each. Ties go to the
-    highest-priority level, then the row the optimum violates most, then the lowest index.
-
-    Returns:
-        True when a row blocked (``x_star`` violates an inactive row), False otherwise.
-    """
-    total = Ax.size
-    taus = np.full(total, np.inf)
-    pick = -1
-    best_tau = 0.0
-    best_level = 0
-    best_excess = 0.0
-    for i in range(total):
-        if not (Ax_star[i] > ub[i] or Ax_star[i] < lb[i]):
-            continue
-        upper = Ax_star[i] > up[i]
-        bound = up[i] if upper else lo[i]
-        start = Ax[i]
-        tau = 0.0
-        if (start <= bound) if upper else (start >= bound):
-            tau = min(max((bound - start) / (Ax_star[i] - start), 0.0), 1.0)
-        taus[i] = tau
-        excess = abs(Ax_star[i] - bound)
-        if (pick < 0 or tau < best_tau or (tau == best_tau and (
-                level[i] < best_level or (level[i] == best_level and excess > best_excess)))):
-            pick = i
-            best_tau = tau
-            best_level = level[i]
-            best_excess = excess
-    if pick < 0:
-        return False
-    if best_tau > 0.0:
-        for j in range(x.size):
-            x[j] += best_tau * (x_star[j] - x[j])
-        for i in range(total):
-            Ax[i] += best_tau * (Ax_star[i] - Ax[i])
-    for i in range(total):
-        # At step 0 every row of that level already violated at x blocks with the pick.
-        if i == pick or (best_tau == 0.0 and taus[i] == 0.0 and level[i] == best_level):
-            upper = Ax_star[i] > up[i]
-            status[i] = _UPPER if upper else _LOWER
-            target[i] = up[i] if upper else lo[i]
-            ub[i] = np.inf
-            lb[i] = -np.inf
-    return True
-
-
-@compiled
-def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
-             counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
-             T: np.ndarray, U: np.ndarray, tau: np.ndarray, residual: np.ndarray,
-             rows: np.ndarray, status: np.ndarray, dual_tol: float) -> Tuple[int, int]:
-    """Outer loop: the active inequality rows whose deciding multiplier has the wrong sign.
-
-    The first problem of the cascade in which a row's multiplier is non-zero decides (a
-    strictly violated row's own multiplier is its slack, Eq. 2.23).
-
-    Returns:
-        ``(lowest, best)``: indices into the stacked rows of the lowest-indexed wrong row (the
-        Bland choice) and of the one decided earliest, then most wrong; -1 when every
-        multiplier is right.
-    """
-    inequalities = 0
-    for a in range(rows.size):
-        inequalities += status[rows[a]] * status[rows[a]] == 1
-    if inequalities == 0:
-        return -1, -1
-    lam = multipliers(W, order, V, beta, counts, first, rank, y, T, U, tau, residual)
-    lowest = -1
-    best = -1
-    best_first = 0
-    best_deciding = 0.0
-    for a in range(rows.size):
-        held = status[rows[a]]
-        if held * held != 1:
-            continue
-        deciding_problem = 0
-        for k in range(lam.shape[1]):
-            if abs(lam[a, k]) > dual_tol:
-                deciding_problem = k
-                break
-        deciding = lam[a, deciding_problem] * held
-        if deciding >= -dual_tol:
-            continue
-        if lowest < 0:
-            lowest = rows[a]
-        if best < 0 or deciding_problem < best_first or (
-                deciding_problem == best_first and deciding < best_deciding):
-            best = rows[a]
-            best_first = deciding_problem
-            best_deciding = deciding
-    return lowest, best
-
-
-@compiled
-def _slack(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """``w = A x - clip(A x, lo, up)`` (M,)."""
-    w = np.empty(Ax.size)
-    for i in range(Ax.size):
-        w[i] = Ax[i] - min(max(Ax[i], lo[i]), up[i])
-    return w

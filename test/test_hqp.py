@@ -361,4 +361,4 @@ def test_kernels_compile_where_numba_cannot_cache() -> None:
     """Without a cache location (here: source from a string) compiled() still compiles."""
     namespace: dict = {}
     exec('def double(v):\n    return 2.0 * v\n', namespace)
-    assert compiled(namespace['double'])(1.5) == 3.0
+    assert compiled('f')(namespace['double'])(1.5) == 3.0
