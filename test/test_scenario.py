@@ -8,6 +8,7 @@ from hqp_dmp.scenario import config_parameters, node_parameters, resolve, Scenar
 from hqp_dmp.scenario import ScenarioError
 import numpy as np
 import pytest
+import yaml
 
 MINIMAL = {'duration': 2.0}
 
@@ -29,7 +30,11 @@ def test_every_shipped_scenario_loads() -> None:
 
 def test_avoid_vortex_is_the_thesis_case() -> None:
     scenario = Scenario.load(resolve('avoid_vortex'))
-    assert scenario.parameters['controller']['stack'] == 'table_4_4'
+    # Table 4.4's levels, with the stream steering towards the movement's goal (§6.3.3).
+    assert scenario.parameters['controller']['stack'] == 'table_4_4_smooth'
+    with open(os.path.join(ROOT, 'config', 'stacks', 'table_4_4_smooth.yaml')) as stream:
+        levels = [level['name'] for level in yaml.safe_load(stream)['levels']]
+    assert levels == ['safety_bounds', 'collision_avoidance', 'obstacle_avoidance', 'tracking']
     assert scenario.parameters['dmp_generator']['formulation'] == 'modified'
     assert 'base_link' in scenario.frame
     (sphere,) = scenario.obstacles_at(1.0)
