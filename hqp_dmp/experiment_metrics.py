@@ -118,22 +118,3 @@ def dmp_nominal_path(dmp_parameters: dict, start: np.ndarray, goal: np.ndarray,
 def ellipsoid_clearance(points: np.ndarray, obstacle: Ellipsoid) -> float:
     """Return the least distance (m) from ``points`` (N, 3) to an ellipsoid's surface."""
     return float(min(ellipsoid_distance(p, obstacle).distance for p in np.asarray(points)))
-
-
-def drop_repeated_joint_samples(run: Run) -> int:
-    """Keep only joint states later than the previous kept one, in place; return how many went.
-
-    A lockstep start can publish the first state twice at one time stamp; a zero time step
-    would make the finite-difference accelerations and jerks of ``report`` NaN.
-    """
-    if len(run.joint_t) < 2:
-        return 0
-    keep = np.ones(len(run.joint_t), dtype=bool)
-    latest = run.joint_t[0]
-    for i in range(1, len(run.joint_t)):
-        keep[i] = run.joint_t[i] > latest
-        latest = max(latest, run.joint_t[i])
-    run.joint_t, run.q = run.joint_t[keep], run.q[keep]
-    if run.qd is not None:
-        run.qd = run.qd[keep]
-    return int(np.count_nonzero(~keep))

@@ -97,7 +97,6 @@ def _limits(scenario: Scenario) -> tuple[tuple[float, ...], float]:
 def measure(entry: Entry, scenario: Scenario, summary: dict[str, Any], path: str) -> Outcome:
     """Measure a recorded run of ``scenario`` and check it; see the module docstring."""
     run = load_run(path)
-    em.drop_repeated_joint_samples(run)
     velocity_limits, accel_limit = _limits(scenario)
     metrics = compute_metrics(run, accel_limit=accel_limit, velocity_limits=velocity_limits)
     constraint, fields_on = em.avoidance_activations(run.status)

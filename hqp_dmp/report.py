@@ -160,6 +160,7 @@ def load_run(path: str) -> Run:
         stamp_t = np.array(stamps) - stamps[0]
         run.joint_t = stamp_t if np.all(np.diff(stamp_t) > 0) and stamps[0] > 0 else log_t
         run.qd = None if np.isnan(qd).any() else qd
+        drop_repeated_joint_samples(run)
     run.ee, run.ee_t = np.array(ee).reshape(-1, 3), np.array(ee_t)
     run.target, run.target_t = np.array(target).reshape(-1, 3), np.array(target_t)
     run.clearance, run.clearance_t = np.array(clearance), np.array(clearance_t)
@@ -170,6 +171,25 @@ def load_run(path: str) -> Run:
         run.log_span = (min(log_times), max(log_times))
         run.publish_span = (min(publish_times), max(publish_times))
     return run
+
+
+def drop_repeated_joint_samples(run: Run) -> int:
+    """Keep only joint states later than the previous kept one, in place; return how many went.
+
+    A lockstep start can publish the first state twice at one time stamp; a zero time step
+    would make the finite-difference accelerations and jerks of ``report`` NaN.
+    """
+    if len(run.joint_t) < 2:
+        return 0
+    keep = np.ones(len(run.joint_t), dtype=bool)
+    latest = run.joint_t[0]
+    for i in range(1, len(run.joint_t)):
+        keep[i] = run.joint_t[i] > latest
+        latest = max(latest, run.joint_t[i])
+    run.joint_t, run.q = run.joint_t[keep], run.q[keep]
+    if run.qd is not None:
+        run.qd = run.qd[keep]
+    return int(np.count_nonzero(~keep))
 
 
 def joint_velocities(run: Run) -> np.ndarray:

@@ -64,15 +64,6 @@ def test_final_displacement_and_box():
         pytest.approx(0.05)
 
 
-def test_repeated_joint_time_stamps_are_dropped():
-    run = Run(path='', joint_t=np.array([0.0, 0.01, 0.01, 0.02, 0.015, 0.03]),
-              q=np.arange(36.0).reshape(6, 6), qd=np.ones((6, 6)))
-    assert em.drop_repeated_joint_samples(run) == 2
-    np.testing.assert_array_equal(run.joint_t, [0.0, 0.01, 0.02, 0.03])
-    np.testing.assert_array_equal(run.q[:, 0], [0.0, 6.0, 18.0, 30.0])
-    assert run.qd.shape == (4, 6)
-
-
 def test_dmp_path_without_obstacle_goes_from_start_to_goal():
     scenario = Scenario.load(resolve('avoid_vortex'))
     start, goal = np.array([0.53, 0.57, -0.47]), scenario.goals[0].position

@@ -216,3 +216,12 @@ def test_status_keys_as_the_controller_publishes_them():
     values = ('', 'False', 'predict', '1', 'none', 'True')
     flags = report.Run(path='flags.mcap', status=[{'safe_exit': v} for v in values])
     assert report.compute_metrics(flags)['safe_exits'] == 3
+
+
+def test_repeated_joint_time_stamps_are_dropped():
+    run = report.Run(path='', joint_t=np.array([0.0, 0.01, 0.01, 0.02, 0.015, 0.03]),
+                     q=np.arange(36.0).reshape(6, 6), qd=np.ones((6, 6)))
+    assert report.drop_repeated_joint_samples(run) == 2
+    np.testing.assert_array_equal(run.joint_t, [0.0, 0.01, 0.02, 0.03])
+    np.testing.assert_array_equal(run.q[:, 0], [0.0, 6.0, 18.0, 30.0])
+    assert run.qd.shape == (4, 6)
