@@ -146,9 +146,9 @@ class ControllerNode(Node):
 
     def _reject(self, counter: str, error: Exception) -> None:
         self._counters[counter] += 1
-        self.get_logger().warning(f'{counter.replace("_", " ")[:-1]}: {error} '
-                                  f'({self._counters[counter]} so far)',
-                                  throttle_duration_sec=1.0)
+        # Throttled per kind, so that a flood of one kind does not hide another.
+        self._guard.log(counter, f'{counter.replace("_", " ")[:-1]}: {error}',
+                        count=self._counters[counter])
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:

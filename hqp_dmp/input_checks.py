@@ -182,13 +182,22 @@ class InputGuard:
         self._window_count = 0
         self._goal: np.ndarray | None = None
 
-    def log(self, counter: str, text: str, level: str = 'warning') -> None:
-        """Log ``text`` with the running count of ``counter``, at most once per second per kind."""
+    def log(self, counter: str, text: str, level: str = 'warning', count: int | None = None
+            ) -> None:
+        """Log ``text`` with the running count of ``counter``, at most once per second per kind.
+
+        Args:
+            counter: the kind; one of ``COUNTERS`` unless ``count`` is given.
+            text: what happened.
+            level: ``warning``, ``error`` or ``info``.
+            count: the running count, for counters kept elsewhere (the node's own).
+        """
         now = self._clock()
         if now - self._logged.get(counter, -math.inf) < LOG_PERIOD:
             return
         self._logged[counter] = now
-        line = f'{text} ({counter.replace("_", " ")}: {self.counters[counter]})'
+        count = self.counters[counter] if count is None else count
+        line = f'{text} ({counter.replace("_", " ")}: {count})'
         # rclpy fixes a call site's severity at its first call: one call per severity.
         if level == 'error':
             self._logger.error(line)

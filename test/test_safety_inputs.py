@@ -7,6 +7,7 @@ command sequence bit for bit unchanged, and their counters in /hqp/status must c
 """
 
 import math
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -38,7 +39,9 @@ FAR = np.array([3.0, 0.0, 0.5])  # 3 m from the shoulder: beyond any configurati
 # The relay publishes /clock after each state, so the controller ticks on the relayed one.
 TARGET_SPEED = np.array([-0.05, 0.1, 0.05])  # m/s, the good target's line from START
 CROWD = 100  # the relay's period when 5000 far-away markers come in one message
-SIM = {'initial_q': Q0, 'mode': 'kinematic', 'lockstep': True, 'publish_clock': False}
+# No lockstep kick: a state published again would shift the relay's schedule of bad inputs.
+SIM = {'initial_q': Q0, 'mode': 'kinematic', 'lockstep': True, 'publish_clock': False,
+       'lockstep_kick': 60.0}
 
 
 @pytest.fixture
@@ -131,6 +134,8 @@ class Relay:
         self.sent: dict[str, int] = {}
         self.k = 0
         self._previous: JointState | None = None
+        # Built before the run: building it takes long enough for the sim's lockstep kick.
+        self._crowd = _far_markers(cv.Time(), 5000)
         self._rng = np.random.default_rng(11)
         node = self.node
         self._joints = node.create_publisher(JointState, '/joint_states', 100)
@@ -164,6 +169,9 @@ class Relay:
             self._previous = good
             if counting:
                 self._count('unknown_joint_names')
+        if not self.targets and self.k == 5:
+            # From here, not from the test: then it reaches the same tick in every run.
+            self._goals.publish(cv.array_to_point(GOAL, stamp))
         # The clean run sends nothing instead: even the same goal again is a new goal.
         if counting and self.k % 10 == 3 and self.bad:
             for counter, bad in _bad_goals(stamp):
@@ -178,7 +186,7 @@ class Relay:
             key = 'capped_markers' if crowded else 'bad_markers'
             self.sent[key] = self.sent.get(key, 0) + len(markers)
         if self.k == CROWD:
-            self._markers.publish(_far_markers(stamp, 5000))
+            self._markers.publish(self._crowd)
         self.k += 1
         # DDS delivers each topic on its own: only once every input of this period is in the
         # readers' queues may the clock make the controller tick, or runs would race.
@@ -229,8 +237,6 @@ def _relayed_run(bad: bool, targets: bool = False) -> dict[str, Any]:
         controller = graph.controller(mode='tracking' if targets else 'attractor')
         user = graph.user()
         assert graph.spin_until(lambda: sim.sim_time >= 0.05, 30.0), 'lockstep did not start'
-        if not targets:
-            user.send_goal(GOAL)
         assert graph.spin_until(lambda: sim.sim_time >= 1.5, 90.0)
         return {'commands': [c for _, c in user.commands], 'counters': controller.counters,
                 'sent': dict(relay.sent), 'values': user.values(), 'controller': controller,
@@ -452,3 +458,33 @@ def test_reach_bounds_every_configuration() -> None:
     check_reachable(center + [radius - 0.01, 0.0, 0.0], 'point')
     with pytest.raises(ValueError, match='beyond the UR10 reach'):
         check_reachable(center + [0.0, radius + 0.01, 0.0], 'point')
+
+
+def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
+        graph: Graph, capfd: Any) -> None:
+    controller = graph.controller(sim_time=False, mode='attractor')
+    user = graph.user(sim_time=False)
+    names = list(controller.controller.robot.joint_names)
+    assert graph.spin_until(lambda: user.joint_pub.get_subscription_count() > 1
+                            and user.goal_pub.get_subscription_count() > 0, 10.0)
+    capfd.readouterr()
+    started = time.monotonic()
+    for k in range(600):
+        bad = cv.arrays_to_joint_state(names, np.array(Q0), np.zeros(6), user.stamp())
+        bad.position[k % 6] = math.nan
+        user.joint_pub.publish(bad)
+        if k % 100 == 50:
+            user.send_goal(FAR)
+        graph.executor.spin_once(timeout_sec=0.0)
+    # The subscription keeps the last 10: a flood this fast loses some on the way, not all.
+    assert graph.spin_until(lambda: controller.counters['unreachable_goals'] >= 6, 10.0)
+    graph.spin_until(lambda: False, 0.5)
+    assert controller.counters['rejected_joint_states'] >= 100
+    seconds = time.monotonic() - started
+    lines = capfd.readouterr().err.splitlines()
+    state_lines = [line for line in lines if 'rejected joint state' in line]
+    goal_lines = [line for line in lines if 'rejected goal' in line]
+    assert 1 <= len(state_lines) <= math.ceil(seconds) + 1, (len(state_lines), seconds)
+    assert goal_lines, 'the joint-state flood hid the rejected goals'
+    assert 'beyond the UR10 reach' in goal_lines[0]
+    assert len(goal_lines) <= math.ceil(seconds) + 1
