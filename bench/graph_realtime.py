@@ -2,7 +2,7 @@
 
 Run from the repository root:
 
-    .venv/bin/python bench/graph_realtime.py [--seconds 60] [--baseline-seconds 30]
+    .venv/bin/python bench/graph_realtime.py [--seconds 60] [--baseline-seconds 30] [--nice N]
                                              [--output bench/results/graph_realtime.md]
 
 Each node runs in a process of its own, as on a robot PC: ``sim_bridge`` (servo mode,
@@ -85,15 +85,18 @@ def _start(command: List[str], log: str) -> subprocess.Popen:
                             env=dict(os.environ))
 
 
-def _nodes(logs: str) -> List[subprocess.Popen]:
+def _nodes(logs: str, nice: int) -> List[subprocess.Popen]:
     bin_dir = os.path.dirname(sys.executable)
+    # On a robot PC the control loop gets CPU priority; nice (not SCHED_FIFO) cannot starve
+    # the other jobs of a shared machine.
+    first = ['nice', '-n', str(nice)] if nice else []
     config = os.path.join(ROOT, 'config')
     q0 = '[' + ', '.join(repr(v) for v in Q0) + ']'
     return [
-        _start([os.path.join(bin_dir, 'sim_bridge'), '--ros-args', '--params-file',
+        _start(first + [os.path.join(bin_dir, 'sim_bridge'), '--ros-args', '--params-file',
                 os.path.join(config, 'sim_bridge.yaml'), '-p', f'initial_q:={q0}', '-p',
                 'publish_clock:=false'], os.path.join(logs, 'sim_bridge.log')),
-        _start([os.path.join(bin_dir, 'controller'), '--ros-args', '--params-file',
+        _start(first + [os.path.join(bin_dir, 'controller'), '--ros-args', '--params-file',
                 os.path.join(config, 'controller.yaml')], os.path.join(logs, 'controller.log')),
         _start([os.path.join(bin_dir, 'dmp_generator'), '--ros-args', '--params-file',
                 os.path.join(config, 'dmp_generator.yaml')],
@@ -150,9 +153,10 @@ def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
     }
 
 
-def run(seconds: float, baseline_seconds: float, workdir: str) -> Dict[str, Any]:
+def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0
+        ) -> Dict[str, Any]:
     """Bring the graph up, measure without and then with the recorder."""
-    processes = _nodes(workdir)
+    processes = _nodes(workdir, nice)
     rclpy.init()
     listener = Listener()
     executor = SingleThreadedExecutor()
@@ -168,7 +172,7 @@ def run(seconds: float, baseline_seconds: float, workdir: str) -> Dict[str, Any]
         _stop([recorder])
         recorded = sum(1 for _ in mcap_reader.iter_messages(recording))
         return {'baseline': baseline, 'recorded': measured, 'messages': recorded,
-                'recorder_exit': recorder.returncode}
+                'recorder_exit': recorder.returncode, 'nice': nice}
     finally:
         if recorder is not None:
             _stop([recorder])
@@ -207,7 +211,8 @@ def report(result: Dict[str, Any], command: str) -> str:
         'timer with the Table 4.4 stack in tracking mode, DMP generator), plus the recorder '
         'of every graph topic in the measured phase; a user process sends a new goal every '
         '4 s and keeps one sphere near the path, and timestamps each command on arrival. '
-        'Baseline: the same graph without the recorder, first, in the same run.',
+        'Baseline: the same graph without the recorder, first, in the same run. Controller '
+        f"and sim bridge niceness: {result['nice']} (0: the default priority).",
         '',
         '| phase | s | commands / expected | interval median (ms) | p99 (ms) | max (ms) | '
         'intervals > 15 ms (%) | tick median (us) | tick p99 (us) |',
@@ -232,6 +237,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--seconds', type=float, default=60.0)
     parser.add_argument('--baseline-seconds', type=float, default=30.0)
+    parser.add_argument('--nice', type=int, default=0,
+                        help='niceness of the controller and sim bridge (negative: priority)')
     parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results',
                                                          'graph_realtime.md'))
     args = parser.parse_args()
@@ -242,7 +249,7 @@ def main() -> None:
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     command = '.venv/bin/python bench/graph_realtime.py ' + ' '.join(sys.argv[1:])
     with tempfile.TemporaryDirectory() as workdir:
-        result = run(args.seconds, args.baseline_seconds, workdir)
+        result = run(args.seconds, args.baseline_seconds, workdir, args.nice)
     text = report(result, command.strip())
     print(text)
     os.makedirs(os.path.dirname(args.output), exist_ok=True)
