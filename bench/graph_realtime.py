@@ -92,16 +92,16 @@ def _nodes(logs: str, nice: int) -> List[subprocess.Popen]:
     first = ['nice', '-n', str(nice)] if nice else []
     config = os.path.join(ROOT, 'config')
     q0 = '[' + ', '.join(repr(v) for v in Q0) + ']'
-    return [
-        _start(first + [os.path.join(bin_dir, 'sim_bridge'), '--ros-args', '--params-file',
-                os.path.join(config, 'sim_bridge.yaml'), '-p', f'initial_q:={q0}', '-p',
-                'publish_clock:=false'], os.path.join(logs, 'sim_bridge.log')),
-        _start(first + [os.path.join(bin_dir, 'controller'), '--ros-args', '--params-file',
-                os.path.join(config, 'controller.yaml')], os.path.join(logs, 'controller.log')),
-        _start([os.path.join(bin_dir, 'dmp_generator'), '--ros-args', '--params-file',
-                os.path.join(config, 'dmp_generator.yaml')],
-               os.path.join(logs, 'dmp_generator.log')),
-    ]
+    sim = [os.path.join(bin_dir, 'sim_bridge'), '--ros-args', '--params-file',
+           os.path.join(config, 'sim_bridge.yaml'), '-p', f'initial_q:={q0}', '-p',
+           'publish_clock:=false']
+    controller = [os.path.join(bin_dir, 'controller'), '--ros-args', '--params-file',
+                  os.path.join(config, 'controller.yaml')]
+    dmp = [os.path.join(bin_dir, 'dmp_generator'), '--ros-args', '--params-file',
+           os.path.join(config, 'dmp_generator.yaml')]
+    return [_start(first + sim, os.path.join(logs, 'sim_bridge.log')),
+            _start(first + controller, os.path.join(logs, 'controller.log')),
+            _start(dmp, os.path.join(logs, 'dmp_generator.log'))]
 
 
 def _stop(processes: List[subprocess.Popen]) -> None:
