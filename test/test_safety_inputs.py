@@ -488,3 +488,26 @@ def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
     assert goal_lines, 'the joint-state flood hid the rejected goals'
     assert 'beyond the UR10 reach' in goal_lines[0]
     assert len(goal_lines) <= math.ceil(seconds) + 1
+
+
+def test_the_dmp_node_refuses_an_unreachable_goal(graph: Graph) -> None:
+    from dmp_generator.node import DmpNode
+    from hqp_dmp.scenario import config_parameters
+    params = config_parameters('dmp_generator')
+    params.update({'demo': 'minimum_jerk', 'demo_duration': 1.0, 'tau': 1.0})
+    dmp = graph.add(DmpNode(context=graph.context, parameter_overrides=override_list(params)))
+    user = graph.user(sim_time=False)
+    feedback = user.create_publisher(cv.PoseStamped, '/hqp/end_effector', 10)
+    targets: list[np.ndarray] = []
+    user.create_subscription(cv.MultiDOFJointTrajectory, '/dmp/target',
+                             lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
+    assert graph.spin_until(lambda: user.goal_pub.get_subscription_count() > 0
+                            and feedback.get_subscription_count() > 0, 10.0)
+    user.send_goal(FAR)
+    for _ in range(20):
+        feedback.publish(cv.arrays_to_pose(START, None, user.stamp()))
+        graph.spin_until(lambda: False, 0.02)
+    assert dmp.rejected['goals'] == 1 and not targets, 'planned towards an unreachable goal'
+    user.send_goal(GOAL)
+    assert graph.spin_until(lambda: len(targets) > 5, 10.0)
+    assert dmp.rejected['goals'] == 1
