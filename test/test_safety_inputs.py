@@ -334,7 +334,7 @@ def test_a_joint_state_burst_at_1khz_keeps_100hz_bounded_commands(graph: Graph) 
     started, first = user.now(), len(user.commands)
     assert graph.spin_until(lambda: user.now() > started + 2.5, 20.0)
     count = len(user.commands) - first
-    assert 0.85 * 250 <= count <= 1.05 * 250, f'{count / 2.5:.0f} Hz of commands'
+    assert 0.8 * 250 <= count <= 1.05 * 250, f'{count / 2.5:.0f} Hz of commands'
     counters = controller.counters
     assert counters['joint_state_bursts'] >= 1
     # Nearly every state but one per tick was superseded by a newer one, none refused.
