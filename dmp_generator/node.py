@@ -19,9 +19,8 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import CappedTracker, check_reachable
 from hqp_dmp.params import declare, Param
+from hqp_dmp.spin import spin_node
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
@@ -194,14 +193,4 @@ def _make_generator(p: dict[str, Any]) -> Generator:
 
 def main(args: list[str] | None = None) -> None:
     """Run the DMP generator until SIGINT (``ros2 run hqp_dmp dmp_generator``)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = DmpNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(DmpNode, args)

@@ -33,9 +33,8 @@ from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard
 from hqp_dmp.params import declare, Param
+from hqp_dmp.spin import spin_node
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -354,14 +353,4 @@ def _make_controller(p: dict[str, Any]) -> Controller:
 
 def main(args: list[str] | None = None) -> None:
     """Run the controller until SIGINT (``ros2 run hqp_dmp controller``)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ControllerNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(ControllerNode, args)

@@ -25,10 +25,9 @@ import os
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import CappedTracker
 from hqp_dmp.params import declare, Param
+from hqp_dmp.spin import spin_node
 import numpy as np
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -228,14 +227,4 @@ class SimBridgeNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the sim bridge until SIGINT (``ros2 run hqp_dmp sim_bridge``)."""
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimBridgeNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(SimBridgeNode, args)
