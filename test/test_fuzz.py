@@ -21,8 +21,9 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_graph import Q0
 from rosgraph_msgs.msg import Clock as ClockMsg
-from safety_graph import check_commands, Graph, Q0
+from safety_graph import check_commands, Graph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 

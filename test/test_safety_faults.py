@@ -24,7 +24,8 @@ from mcap.stream_reader import breakup_chunk, StreamReader
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
-from safety_graph import check_commands, Graph, Q0, START
+from ros_graph import Q0, START
+from safety_graph import check_commands, Graph
 from std_msgs.msg import Float64
 
 pytestmark = pytest.mark.ros

@@ -25,8 +25,9 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_graph import Q0, START
 from rosgraph_msgs.msg import Clock as ClockMsg
-from safety_graph import check_commands, Graph, Q0, START
+from safety_graph import check_commands, Graph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from ur10_sim_bridge.node import SimBridgeNode
