@@ -31,7 +31,12 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m pip install --quiet -r bench/requirements.txt
-	for b in bench/*.py; do $(PY) $$b || exit 1; done
+	$(PY) bench/solver.py
+	$(PY) bench/tick.py
+	$(PY) bench/tick.py --load
+	$(PY) bench/dmp.py
+	$(PY) bench/sim.py
+	$(PY) bench/graph_realtime.py
 
 experiments: $(STAMP)
 	$(VENV)/bin/hqp-dmp experiments
