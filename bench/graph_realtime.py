@@ -141,8 +141,12 @@ def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
             next_goal += 4.0
     ended = time.monotonic()
     arrivals = np.array([t for t in listener.arrivals[first_arrival:] if t <= ended])
+    return _statistics(arrivals, started, ended, np.array(listener.ticks_us[first_tick:]))
+
+
+def _statistics(arrivals: np.ndarray, started: float, ended: float, ticks: np.ndarray
+                ) -> Dict[str, Any]:
     gaps = np.diff(arrivals)
-    ticks = np.array(listener.ticks_us[first_tick:])
     return {
         'seconds': ended - started, 'commands': len(arrivals),
         'expected': int(round((ended - started) / PERIOD)),
@@ -153,9 +157,21 @@ def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
     }
 
 
+def _bare_loop(seconds: float) -> Dict[str, Any]:
+    """Wake every period with nothing else to do: how well this machine keeps 100 Hz at all."""
+    started = time.monotonic()
+    wake, arrivals = started, []
+    while wake < started + seconds:
+        wake += PERIOD
+        time.sleep(max(0.0, wake - time.monotonic()))
+        arrivals.append(time.monotonic())
+    return _statistics(np.array(arrivals), started, arrivals[-1], np.zeros(0))
+
+
 def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0
         ) -> Dict[str, Any]:
     """Bring the graph up, measure without and then with the recorder."""
+    machine = _bare_loop(baseline_seconds)
     processes = _nodes(workdir, nice)
     rclpy.init()
     listener = Listener()
@@ -171,7 +187,8 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0
         measured = _phase(listener, executor, seconds)
         _stop([recorder])
         recorded = sum(1 for _ in mcap_reader.iter_messages(recording))
-        return {'baseline': baseline, 'recorded': measured, 'messages': recorded,
+        return {'machine': machine, 'baseline': baseline, 'recorded': measured,
+                'messages': recorded,
                 'recorder_exit': recorder.returncode, 'nice': nice}
     finally:
         if recorder is not None:
@@ -211,12 +228,15 @@ def report(result: Dict[str, Any], command: str) -> str:
         'timer with the Table 4.4 stack in tracking mode, DMP generator), plus the recorder '
         'of every graph topic in the measured phase; a user process sends a new goal every '
         '4 s and keeps one sphere near the path, and timestamps each command on arrival. '
-        'Baseline: the same graph without the recorder, first, in the same run. Controller '
+        'Baselines, in the same run: a bare 100 Hz sleep loop in one process before the graph '
+        'starts (what this machine allows at all), then the same graph without the '
+        'recorder. Controller '
         f"and sim bridge niceness: {result['nice']} (0: the default priority).",
         '',
         '| phase | s | commands / expected | interval median (ms) | p99 (ms) | max (ms) | '
         'intervals > 15 ms (%) | tick median (us) | tick p99 (us) |',
         '|---|---|---|---|---|---|---|---|---|',
+        row('bare 100 Hz sleep loop (this machine)', result['machine']),
         row('baseline (no recorder)', base),
         row('recorder on', rec),
         '',
