@@ -29,6 +29,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, Quaternion
 from hqp_controller.controller import Controller, ControllerConfig
+from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard
@@ -42,8 +43,6 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
-#: UR10 CB3 joint speed limits of ur_description, rad/s: 2.094 shoulders, 3.1416 elbow, wrists.
-CB3_VELOCITY_LIMITS = (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
 
 PARAMETERS = (
     Param('rate', 100.0, 'Control rate on the node clock (sim time with use_sim_time), Hz.',

@@ -18,6 +18,10 @@ JOINT_NAMES = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wris
 TOOL_FRAME = 'tool0'
 # No acceleration limits are published for the UR10; MoveIt's UR configuration uses 5 rad/s^2.
 DEFAULT_ACCELERATION_LIMIT = 5.0
+# The real UR10 CB3's joint speed limits (ur_description), rad/s: shoulders 2.094, elbow and
+# wrists 3.1416. example-robot-data's URDF says 2.16 / 3.15 / 3.2, faster than the arm allows,
+# so the URDF's values are not the default.
+CB3_VELOCITY_LIMITS = (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
 
 
 @dataclass(frozen=True)
@@ -143,12 +147,13 @@ def _point_jacobians(linear: np.ndarray, angular: np.ndarray, points: np.ndarray
 
 
 class UR10Model:
-    """The UR10 of example-robot-data with limits from its URDF, each overridable.
+    """The UR10 of example-robot-data, its limits from the URDF and the real arm, each overridable.
 
     Args:
         q_min: (6,) lower joint position limits, rad; default from the URDF.
         q_max: (6,) upper joint position limits, rad; default from the URDF.
-        qd_max: (6,) joint speed limits, rad/s (symmetric); default from the URDF.
+        qd_max: (6,) joint speed limits, rad/s (symmetric); default the real UR10's
+            (``CB3_VELOCITY_LIMITS``).
         qdd_max: (6,) joint acceleration limits, rad/s^2 (symmetric); default 5.
         segments: capsules covering the arm; default ``LINK_SEGMENTS``.
     """
@@ -166,7 +171,7 @@ class UR10Model:
         self.joint_names = JOINT_NAMES
         self.q_min = _limit(q_min, np.array(self.model.lowerPositionLimit), 'q_min')
         self.q_max = _limit(q_max, np.array(self.model.upperPositionLimit), 'q_max')
-        self.qd_max = _limit(qd_max, np.array(self.model.velocityLimit), 'qd_max')
+        self.qd_max = _limit(qd_max, np.array(CB3_VELOCITY_LIMITS), 'qd_max')
         self.qdd_max = _limit(qdd_max, np.full(6, DEFAULT_ACCELERATION_LIMIT), 'qdd_max')
         if np.any(self.q_min >= self.q_max):
             raise ValueError(f'q_min must be below q_max, got {self.q_min} and {self.q_max}')

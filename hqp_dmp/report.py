@@ -44,6 +44,7 @@ import os
 import sys
 from typing import Any
 
+from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_dmp import mcap_reader
 from hqp_dmp.conversions import ObstacleTracker
 from hqp_dmp.recorder import import_message
@@ -52,7 +53,7 @@ from rclpy.serialization import deserialize_message
 
 UR10_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
                'wrist_2_joint', 'wrist_3_joint')
-VELOCITY_LIMITS = (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
+VELOCITY_LIMITS = CB3_VELOCITY_LIMITS
 ACCELERATION_LIMIT = 5.0
 SOLVE_TIME_KEYS = {'solve_time_us': 1.0, 'solve_time_ms': 1e3, 'solve_time_s': 1e6}
 TOTAL_KEYS = ('safe_exits_total', 'safe_exit_count')

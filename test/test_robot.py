@@ -35,7 +35,9 @@ def test_joint_order_and_limits(robot):
     np.testing.assert_allclose(robot.q_max[[0, 1, 3, 4, 5]], 2.0 * np.pi, rtol=1e-9)
     assert robot.q_max[2] == pytest.approx(np.pi)
     np.testing.assert_allclose(robot.q_min, -robot.q_max)
-    assert np.all(robot.qd_max > 2.0) and np.all(robot.qd_max < 3.3)
+    # The real UR10 CB3's speed limits, not the faster ones of example-robot-data's URDF.
+    np.testing.assert_array_equal(robot.qd_max, [2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416])
+    assert np.all(robot.qd_max <= np.array(robot.model.velocityLimit))
 
 
 def test_limits_are_overridable_and_validated():
