@@ -33,7 +33,7 @@ import os
 import platform
 import sys
 import time
-from typing import Dict, List
+from typing import Callable, Dict, Iterator, List, Tuple
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
@@ -105,39 +105,53 @@ def _stats(samples: List[float]) -> Dict[str, float]:
             'mean': float(np.mean(values))}
 
 
-def run(ticks: int, warmup: int) -> Dict[str, object]:
-    """Run the closed loop and time both steps at every tick after ``warmup``."""
-    controller = Controller('table_4_4')
+def _paired_ticks(controller: Controller, obstacles: List[Ellipsoid],
+                  baseline: Callable[[np.ndarray, object, float], object], ticks: int,
+                  warmup: int) -> Iterator[Tuple[object, float, float]]:
+    """Run the closed loop, timing ``controller`` and then ``baseline`` at the same state.
+
+    Yields, for each tick after ``warmup``: the controller's output and both times, µs.
+    """
     dt = controller.dt
     q = controller.robot.inverse_position(START, SEED)
-    baseline = MinkStep(controller.robot.qd_max)
-    baseline.set_posture(q)
-    ours, solver, theirs, ratios = [], [], [], []
-    active_ticks, iterations, safe_exits, clamps = 0, [], 0, 0
     gc.disable()
     try:
         for k in range(warmup + ticks):
             t = k * dt
             target = target_at(t)
             started = time.perf_counter_ns()
-            output = controller.step(q, target, SPHERES, t)
+            output = controller.step(q, target, obstacles, t)
             middle = time.perf_counter_ns()
-            baseline.step(q, target, dt)
+            baseline(q, target, t)
             ended = time.perf_counter_ns()
             if k >= warmup:
-                ours.append((middle - started) / 1e3)
-                theirs.append((ended - middle) / 1e3)
-                solver.append(output.diagnostics['solve_time_us'])
-                ratios.append(solver[-1] / ours[-1])
-                diagnostics = output.diagnostics
-                active_ticks += int(bool(diagnostics['active_fields'])
-                                    or diagnostics['active_collision_avoidance'] > 0)
-                iterations.append(diagnostics['iterations'])
-                safe_exits += int(bool(diagnostics['safe_exit']))
-                clamps += int(diagnostics['clamped'])
+                yield output, (middle - started) / 1e3, (ended - middle) / 1e3
             q = q + output.command * dt
     finally:
         gc.enable()
+
+
+def run(ticks: int, warmup: int) -> Dict[str, object]:
+    """Run the closed loop and time both steps at every tick after ``warmup``."""
+    controller = Controller('table_4_4')
+    dt = controller.dt
+    baseline = MinkStep(controller.robot.qd_max)
+    baseline.set_posture(controller.robot.inverse_position(START, SEED))
+    ours, solver, theirs, ratios = [], [], [], []
+    active_ticks, iterations, safe_exits, clamps = 0, [], 0, 0
+    for output, ours_us, theirs_us in _paired_ticks(
+            controller, SPHERES, lambda q, target, t: baseline.step(q, target, dt), ticks,
+            warmup):
+        ours.append(ours_us)
+        theirs.append(theirs_us)
+        diagnostics = output.diagnostics
+        solver.append(diagnostics['solve_time_us'])
+        ratios.append(solver[-1] / ours[-1])
+        active_ticks += int(bool(diagnostics['active_fields'])
+                            or diagnostics['active_collision_avoidance'] > 0)
+        iterations.append(diagnostics['iterations'])
+        safe_exits += int(bool(diagnostics['safe_exit']))
+        clamps += int(diagnostics['clamped'])
     return {
         'ours': _stats(ours), 'solver': _stats(solver), 'mink': _stats(theirs),
         'solver_share': float(np.sum(solver) / np.sum(ours)),
@@ -165,33 +179,20 @@ def run_load(ticks: int, warmup: int) -> Dict[str, object]:
     """Run the closed loop with ten spheres; time a two-sphere controller at the same states."""
     controller = Controller('table_4_4')
     baseline = Controller('table_4_4')
-    dt = controller.dt
-    q = controller.robot.inverse_position(START, SEED)
-    spheres = load_spheres(controller, q)
+    spheres = load_spheres(controller, controller.robot.inverse_position(START, SEED))
     ours, theirs, solver, rows, active = [], [], [], [], []
     safe_exits = clamps = 0
-    gc.disable()
-    try:
-        for k in range(warmup + ticks):
-            t = k * dt
-            target = target_at(t)
-            started = time.perf_counter_ns()
-            output = controller.step(q, target, spheres, t)
-            middle = time.perf_counter_ns()
-            baseline.step(q, target, SPHERES, t)
-            ended = time.perf_counter_ns()
-            if k >= warmup:
-                diagnostics = output.diagnostics
-                ours.append((middle - started) / 1e3)
-                theirs.append((ended - middle) / 1e3)
-                solver.append(diagnostics['solve_time_us'])
-                rows.append(diagnostics['rows_collision_avoidance'])
-                active.append(diagnostics['active_collision_avoidance'])
-                safe_exits += int(bool(diagnostics['safe_exit']))
-                clamps += int(diagnostics['clamped'])
-            q = q + output.command * dt
-    finally:
-        gc.enable()
+    for output, ours_us, theirs_us in _paired_ticks(
+            controller, spheres, lambda q, target, t: baseline.step(q, target, SPHERES, t),
+            ticks, warmup):
+        diagnostics = output.diagnostics
+        ours.append(ours_us)
+        theirs.append(theirs_us)
+        solver.append(diagnostics['solve_time_us'])
+        rows.append(diagnostics['rows_collision_avoidance'])
+        active.append(diagnostics['active_collision_avoidance'])
+        safe_exits += int(bool(diagnostics['safe_exit']))
+        clamps += int(diagnostics['clamped'])
     return {'ours': _stats(ours), 'baseline': _stats(theirs), 'solver': _stats(solver),
             'rows_mean': float(np.mean(rows)), 'active_mean': float(np.mean(active)),
             'active_max': int(max(active)),
