@@ -66,6 +66,26 @@ def compiled(arguments: str) -> Callable[[Callable], Callable]:
     return decorate
 
 
+@compiled('MVVi')
+def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int) -> None:
+    """Apply the first ``count`` Householder reflections of Q^T to ``x``, in place.
+
+    Args:
+        V: (n, n) reflection vectors, row t nonzero from column t on.
+        beta: (n,) their scale factors (H_t = I - beta_t v_t v_t^T).
+        x: (n,) the vector, e.g. a row of A_k, in x coordinates on entry.
+        count: reflections to apply, in order t = 0 .. count - 1.
+    """
+    n = x.shape[0]
+    for t in range(count):
+        s = 0.0
+        for i in range(t, n):
+            s += V[t, i] * x[i]
+        s *= beta[t]
+        for i in range(t, n):
+            x[i] -= s * V[t, i]
+
+
 @compiled('MVIIf')
 def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.ndarray,
               tol: float) -> Tuple[np.ndarray, ...]:
@@ -112,13 +132,7 @@ def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.nd
             # Bring the level's rows into Q coordinates: their entries from ``used`` on are
             # A_k Z_{k-1} (Eq. 2.41). Levels after the space is used up are left as they are.
             for j in range(c, c + m):
-                for t in range(used):
-                    s = 0.0
-                    for i in range(t, n):
-                        s += V[t, i] * W[j, i]
-                    s *= beta[t]
-                    for i in range(t, n):
-                        W[j, i] -= s * V[t, i]
+                apply_reflectors(V, beta, W[j], used)
         i = 0
         while i < m and used < n:
             # Column pivoting inside the level: the largest remaining norm in Z_{k-1}.
@@ -336,13 +350,7 @@ def multipliers(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarra
                 G[k, t] += W[j, t] * w
         if first[k] == n:
             # Rows kept in x coordinates (see decompose): G[k] = Q^T A_k^T w_k.
-            for t in range(n):
-                s = 0.0
-                for i in range(t, n):
-                    s += V[t, i] * G[k, i]
-                s *= beta[t]
-                for i in range(t, n):
-                    G[k, i] -= s * V[t, i]
+            apply_reflectors(V, beta, G[k], n)
         c += counts[k]
     for t in range(n):
         G[p, t] = y[t]
