@@ -2,7 +2,8 @@
 # meaning and range; values here are the defaults a UR10 run uses.
 controller:
   ros__parameters:
-    rate: 100.0                 # Hz, on the node clock (sim time with use_sim_time)
+    rate: 100.0                 # Hz, steady clock (sim time with use_sim_time)
+    max_catch_up: 5             # wall time: missed cycles run at once after a stall (0: drop)
     mode: tracking              # tracking (/dmp/target) | attractor (/goal)
     stack: table_4_4            # config/stacks/<preset>.yaml
     safe_exit: predict          # zero | predict | hold (Alg. 3)

@@ -1,4 +1,9 @@
-"""ROS 2 shell of the HQP controller: a timer at ``rate`` on the node clock (Fig. 6.1's centre).
+"""ROS 2 shell of the HQP controller: a loop at ``rate`` (Fig. 6.1's centre).
+
+With ``use_sim_time`` the loop is an rclpy timer on the node clock: one cycle per period of
+``/clock``. On wall time the timer is on the steady clock and ``hqp_dmp.cycle_schedule`` keeps the
+deadlines: after a late wake-up the missed cycles (at most ``max_catch_up``) run at once, so the
+command rate and the acceleration ramps keep wall time where a plain timer would drop periods.
 
 Subscribes ``/joint_states`` (read by joint name), ``/dmp/target`` (tracking mode), ``/goal``
 (attractor mode) and ``/obstacles`` (SPHERE markers = ellipsoids); publishes
@@ -24,6 +29,7 @@ actually sent and the first command after recovery is bounded relative to it.
 """
 
 import math
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -32,10 +38,12 @@ from hqp_controller.controller import Controller, ControllerConfig
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
+from hqp_dmp.cycle_schedule import CycleSchedule
 from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard
 from hqp_dmp.params import declare, Param
 from hqp_dmp.spin import spin_node
 import numpy as np
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -45,7 +53,8 @@ from visualization_msgs.msg import MarkerArray
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
 
 PARAMETERS = (
-    Param('rate', 100.0, 'Control rate on the node clock (sim time with use_sim_time), Hz.',
+    Param('rate', 100.0, 'Control rate, Hz: on the steady clock, or on sim time with '
+          'use_sim_time.',
           low=1.0, high=1000.0, read_only=True),
     Param('mode', 'tracking', 'Reference: tracking follows /dmp/target (Eq. 3.4); attractor '
           'goes to /goal with the attractive field (Eqs. 4.2-4.5).',
@@ -76,6 +85,10 @@ PARAMETERS = (
     Param('joint_prefix', '', "Prefix of the joint names (the UR driver's tf_prefix).",
           read_only=True),
     Param('status_every', 1, 'Publish /hqp/status every this many ticks.', low=1, high=1000),
+    Param('max_catch_up', 5, 'Wall time: after a late wake-up, at most this many missed cycles '
+          'run at once (so the rate and the acceleration ramps keep wall time); more are '
+          'skipped and counted. 0 drops them all, like a plain timer. Unused with use_sim_time.',
+          low=0, high=100, read_only=True),
     Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
           '(m) are refused as jumps.', low=0.01, high=10.0),
 )
@@ -124,10 +137,19 @@ class ControllerNode(Node):
         self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._on_target, 10)
         self.create_subscription(PointStamped, '/goal', self._on_goal, 10)
         self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, 10)
-        self._timer = self.create_timer(self._dt, self._on_tick)
+        self._schedule: CycleSchedule | None = None
+        self._reported_stalls = 0
+        if self.get_parameter('use_sim_time').value:
+            self.create_timer(self._dt, self._on_tick)
+            loop = 'sim time'
+        else:
+            self._schedule = CycleSchedule(self._dt, int(p['max_catch_up']))
+            self.create_timer(self._dt, self._on_wall_timer,
+                              clock=Clock(clock_type=ClockType.STEADY_TIME))
+            loop = f'steady clock, catch-up <= {p["max_catch_up"]} cycles'
         self.get_logger().info(
-            f'HQP controller at {p["rate"]:g} Hz, stack {p["stack"]!r}, mode {p["mode"]!r}, '
-            f'safe exit {p["safe_exit"]!r}; waiting for /joint_states')
+            f'HQP controller at {p["rate"]:g} Hz ({loop}), stack {p["stack"]!r}, '
+            f'mode {p["mode"]!r}, safe exit {p["safe_exit"]!r}; waiting for /joint_states')
 
     @property
     def controller(self) -> Controller:
@@ -229,6 +251,17 @@ class ControllerNode(Node):
                 log('first joint states received; controlling')
             self._watchdog = what
 
+    def _on_wall_timer(self) -> None:
+        for _ in range(self._schedule.due(time.monotonic())):
+            self._on_tick()
+        stats = self._schedule.stats
+        if stats.stalls > self._reported_stalls:
+            self._reported_stalls = stats.stalls
+            self.get_logger().warning(
+                f'control loop woke up late {stats.stalls} time(s) so far (worst '
+                f'{stats.worst_lateness * 1e3:.1f} ms): {stats.caught_up} missed cycle(s) run at '
+                f'once, {stats.skipped} skipped', throttle_duration_sec=10.0)
+
     def _on_tick(self) -> None:
         now = self._now()
         self._ticks += 1
@@ -297,6 +330,11 @@ class ControllerNode(Node):
                   'mode': self.get_parameter('mode').value, 'node_ticks': self._ticks,
                   'obstacles': len(self._tracker), 'state_age': state_age}
         values.update(self.counters)
+        if self._schedule is not None:
+            stats = self._schedule.stats
+            values.update({'loop_stalls': stats.stalls, 'loop_caught_up': stats.caught_up,
+                           'loop_skipped': stats.skipped,
+                           'loop_worst_lateness_ms': stats.worst_lateness * 1e3})
         for key, value in self._diagnostics.items():
             _flatten(values, key, value)
         level = DiagnosticStatus.OK
