@@ -62,6 +62,7 @@ class Listener(Node):
         super().__init__('bench_user')
         self.arrivals: List[float] = []
         self.ticks_us: List[float] = []
+        self.ticks_cpu_us: List[float] = []
         self.loop: Dict[str, str] = {}
         self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', 10)
         self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
@@ -76,6 +77,8 @@ class Listener(Node):
             for kv in status.values:
                 if kv.key == 'tick_time_us':
                     self.ticks_us.append(float(kv.value))
+                elif kv.key == 'tick_cpu_us':
+                    self.ticks_cpu_us.append(float(kv.value))
                 elif kv.key.startswith('loop_'):
                     self.loop[kv.key] = kv.value
 
@@ -142,6 +145,7 @@ def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
     while time.monotonic() < settle:
         executor.spin_once(timeout_sec=0.05)
     first_arrival, first_tick = len(listener.arrivals), len(listener.ticks_us)
+    first_cpu = len(listener.ticks_cpu_us)
     loop_before = dict(listener.loop)
     started = time.monotonic()
     goal = 0
@@ -156,6 +160,8 @@ def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
     ended = time.monotonic()
     arrivals = np.array([t for t in listener.arrivals[first_arrival:] if t <= ended])
     result = _statistics(arrivals, started, ended, np.array(listener.ticks_us[first_tick:]))
+    cpu = np.array(listener.ticks_cpu_us[first_cpu:])
+    result['tick_cpu_p99_us'] = float(np.percentile(cpu, 99)) if len(cpu) else float('nan')
     for key in ('loop_caught_up', 'loop_skipped', 'loop_stalls'):
         if key in listener.loop:
             result[key] = int(listener.loop[key]) - int(loop_before.get(key, 0))
@@ -205,6 +211,10 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
         time.sleep(3.0)  # discovery and first subscriptions, outside the measured window
         measured = _phase(listener, executor, seconds)
         _stop([controller])
+        # Take in the stopped controller's last messages: they must not count as the new one's.
+        drain = time.monotonic() + 1.0
+        while time.monotonic() < drain:
+            executor.spin_once(timeout_sec=0.05)
         listener.arrivals.clear()
         listener.loop.clear()
         controller = _controller(workdir, nice, 0)
@@ -235,7 +245,8 @@ def report(result: Dict[str, Any], command: str) -> str:
                 f"{r['commands'] / r['seconds']:.2f} | "
                 f"{r['gap_median'] * 1e3:.2f} | {r['gap_p99'] * 1e3:.2f} | "
                 f"{r['gap_max'] * 1e3:.1f} | {100.0 * r['missed']:.2f} | {loop} | "
-                f"{r['tick_median_us']:.0f} | {r['tick_p99_us']:.0f} |")
+                f"{r['tick_median_us']:.0f} | {r['tick_p99_us']:.0f} | "
+                f"{r.get('tick_cpu_p99_us', float('nan')):.0f} |")
 
     rate = rec['commands'] / rec['seconds']
     ok = abs(rate - 100.0) <= 2.0
@@ -264,8 +275,8 @@ def report(result: Dict[str, Any], command: str) -> str:
         '',
         '| phase | s | commands / expected | Hz | interval median (ms) | p99 (ms) | max (ms) | '
         'intervals > 15 ms (%) | stalls / caught up / skipped | tick median (us) | '
-        'tick p99 (us) |',
-        '|---|---|---|---|---|---|---|---|---|---|---|',
+        'tick p99 (us) | tick CPU p99 (us) |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|',
         row('bare 100 Hz sleep loop (this machine)', result['machine']),
         row('controller, no recorder', base),
         row('controller, recorder on', rec),
@@ -275,7 +286,9 @@ def report(result: Dict[str, Any], command: str) -> str:
         'cycles it ran at once afterwards (a plain timer drops them). Skipped: cycles given '
         'up after stalls over `max_catch_up` periods. Intervals over 15 ms come from stalls '
         'of the whole machine, which also show in the bare loop. No loop can publish while the '
-        'machine is stopped, so the interval p99 is reported here but not used as a target.',
+        'machine is stopped, so the interval p99 is reported here but not used as a target. '
+        'Tick times are wall time; tick CPU time leaves out preemption by the other processes '
+        '(a machine stop still counts in both, since the guest cannot see it).',
         '',
         f'Rate with the recorder: {rate:.2f} Hz; without catch-up '
         f"{timer['commands'] / timer['seconds']:.2f} Hz. The recorder wrote "

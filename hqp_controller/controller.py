@@ -202,16 +202,18 @@ class Controller:
 
         Returns:
             The command, the end-effector pose and diagnostics: ``solve_time_us``,
-            ``tick_time_us``, ``iterations``, ``converged``, ``rows_<level>`` and
-            ``active_<level>`` (active rows), ``slack_<level>`` (norm of the level's violation),
-            ``active_fields`` (comma-separated), ``safe_exit`` (the policy used, '' if none;
-            ``zero`` after ``safe_exit_ticks`` consecutive ones), ``safe_exit_streak``,
-            ``clamped`` and ``scale`` (the last-resort scaling), and running counts.
+            ``tick_time_us`` (wall time), ``tick_cpu_us`` (this thread's CPU time: the wall
+            time less any preemption by other processes), ``iterations``, ``converged``,
+            ``rows_<level>`` and ``active_<level>`` (active rows), ``slack_<level>`` (norm of the
+            level's violation), ``active_fields`` (comma-separated), ``safe_exit`` (the policy
+            used, '' if none; ``zero`` after ``safe_exit_ticks`` consecutive ones),
+            ``safe_exit_streak``, ``clamped`` and ``scale`` (the last-resort scaling), and
+            running counts.
 
         Raises:
             ValueError: q not 6 finite numbers, or a target or obstacle of the wrong type.
         """
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.thread_time()
         if target is not None and not isinstance(target, (Target, Goal)):
             raise ValueError(f'target must be a Target, a Goal or None, got {target!r}')
         obstacles = list(obstacles)
@@ -271,6 +273,7 @@ class Controller:
             'safe_exit_streak': self.safe_exit_streak,
             'clamp_count': self.clamp_count, 'ticks': self.ticks,
             'tick_time_us': (time.perf_counter() - started) * 1e6,
+            'tick_cpu_us': (time.thread_time() - cpu_started) * 1e6,
         })
         end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
         return ControlOutput(command.copy(), diagnostics, end_effector)

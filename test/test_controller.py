@@ -306,8 +306,9 @@ def test_end_effector_pose_and_plain_diagnostics():
                              [Ellipsoid.sphere((0.6, 0.35, 0.3), 0.1)], 0.0)
     np.testing.assert_allclose(output.end_effector.position, (0.6, 0.2, 0.3), atol=1e-6)
     assert np.linalg.norm(output.end_effector.orientation) == pytest.approx(1.0)
-    for key in ('solve_time_us', 'tick_time_us', 'iterations', 'converged', 'safe_exit',
-                'clamped', 'active_fields', 'active_collision_avoidance', 'rows_tracking'):
+    for key in ('solve_time_us', 'tick_time_us', 'tick_cpu_us', 'iterations', 'converged',
+                'safe_exit', 'clamped', 'active_fields', 'active_collision_avoidance',
+                'rows_tracking'):
         assert key in output.diagnostics
     assert all(isinstance(v, (bool, int, float, str)) for v in output.diagnostics.values())
 
