@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import math
 from typing import Tuple
 
+from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.vector3 import as_point, norm
 import numpy as np
@@ -37,22 +38,23 @@ class EllipsoidDistance:
     normal: np.ndarray
 
 
-def _root(numerators: Tuple[float, ...], offsets: Tuple[float, ...], u: float,
+@compiled('ffffffff')
+def _root(n0: float, n1: float, n2: float, c0: float, c1: float, c2: float, u: float,
           upper: float) -> float:
-    """Root u > 0 of G(u) = sum_i (n_i / (u + c_i))^2 - 1, with c_i >= 0 and the last c_i = 0.
+    """Root u > 0 of G(u) = sum_i (n_i / (u + c_i))^2 - 1, with c_i >= 0 and c_2 = 0 or n_2 = 0.
 
     u = s + 1 in Eberly's notation: working with u instead of s keeps full precision when the
     root is close to the pole s = -1 (points near the centre of a flat ellipsoid). G is
     decreasing and convex on u > 0, so Newton's method started left of the root (at ``u``,
-    where G >= 0) increases monotonically to it; ``upper`` bounds it from the right.
+    where G >= 0) increases monotonically to it; ``upper`` bounds it from the right. A term with
+    n_i = 0 is absent (the 2-D case).
     """
     for _ in range(_NEWTON_ITERATIONS):
-        value = -1.0
-        slope = 0.0
-        for n, c in zip(numerators, offsets):
-            q = n / (u + c)
-            value += q * q
-            slope -= 2.0 * q * q / (u + c)
+        q0 = n0 / (u + c0)
+        q1 = n1 / (u + c1)
+        q2 = n2 / (u + c2)
+        value = q0 * q0 + q1 * q1 + q2 * q2 - 1.0
+        slope = -2.0 * (q0 * q0 / (u + c0) + q1 * q1 / (u + c1) + q2 * q2 / (u + c2))
         u_next = min(u - value / slope, upper)
         if u_next <= u:
             break
@@ -60,11 +62,13 @@ def _root(numerators: Tuple[float, ...], offsets: Tuple[float, ...], u: float,
     return u
 
 
+@compiled('ff')
 def _offset(e: float, e_min: float) -> float:
     """Return r - 1 = (e / e_min)^2 - 1, computed without cancellation."""
     return (e - e_min) * (e + e_min) / (e_min * e_min)
 
 
+@compiled('ffff')
 def _closest_2d(e0: float, e1: float, y0: float, y1: float) -> Tuple[float, float]:
     """Closest point of the ellipse with semi-axes e0 >= e1 > 0 to (y0, y1) >= 0."""
     if y1 > 0.0:
@@ -77,7 +81,7 @@ def _closest_2d(e0: float, e1: float, y0: float, y1: float) -> Tuple[float, floa
             r0 = (e0 / e1) ** 2
             c0 = _offset(e0, e1)
             upper = 1.0 if g < 0.0 else math.hypot(r0 * z0, z1)
-            u = _root((r0 * z0, z1), (c0, 0.0), z1, upper)
+            u = _root(r0 * z0, z1, 0.0, c0, 0.0, 1.0, z1, upper)
             return r0 * y0 / (u + c0), y1 / u
         return 0.0, e1
     denominator = e0 * e0 - e1 * e1
@@ -88,31 +92,31 @@ def _closest_2d(e0: float, e1: float, y0: float, y1: float) -> Tuple[float, floa
     return e0, 0.0
 
 
-def _closest_sorted(e: np.ndarray, y: np.ndarray) -> np.ndarray:
+@compiled('ffffff')
+def _closest_sorted(e0: float, e1: float, e2: float, y0: float, y1: float, y2: float
+                    ) -> Tuple[float, float, float]:
     """Closest point of the axis-aligned ellipsoid, semi-axes e0 >= e1 >= e2, to y >= 0."""
-    e0, e1, e2 = (float(v) for v in e)
-    y0, y1, y2 = (float(v) for v in y)
     if y2 > 0.0:
         if y1 > 0.0:
             if y0 > 0.0:
                 z0, z1, z2 = y0 / e0, y1 / e1, y2 / e2
                 g = z0 * z0 + z1 * z1 + z2 * z2 - 1.0
                 if g == 0.0:
-                    return np.array([y0, y1, y2])
+                    return y0, y1, y2
                 r0 = (e0 / e2) ** 2
                 r1 = (e1 / e2) ** 2
                 c0 = _offset(e0, e2)
                 c1 = _offset(e1, e2)
-                n = (r0 * z0, r1 * z1, z2)
-                upper = 1.0 if g < 0.0 else math.sqrt(n[0] ** 2 + n[1] ** 2 + n[2] ** 2)
-                u = _root(n, (c0, c1, 0.0), z2, upper)
-                return np.array([r0 * y0 / (u + c0), r1 * y1 / (u + c1), y2 / u])
+                n0, n1 = r0 * z0, r1 * z1
+                upper = 1.0 if g < 0.0 else math.sqrt(n0 * n0 + n1 * n1 + z2 * z2)
+                u = _root(n0, n1, z2, c0, c1, 0.0, z2, upper)
+                return r0 * y0 / (u + c0), r1 * y1 / (u + c1), y2 / u
             x1, x2 = _closest_2d(e1, e2, y1, y2)
-            return np.array([0.0, x1, x2])
+            return 0.0, x1, x2
         if y0 > 0.0:
             x0, x2 = _closest_2d(e0, e2, y0, y2)
-            return np.array([x0, 0.0, x2])
-        return np.array([0.0, 0.0, e2])
+            return x0, 0.0, x2
+        return 0.0, 0.0, e2
     denominator0 = e0 * e0 - e2 * e2
     denominator1 = e1 * e1 - e2 * e2
     numerator0 = e0 * y0
@@ -122,9 +126,66 @@ def _closest_sorted(e: np.ndarray, y: np.ndarray) -> np.ndarray:
         ratio1 = numerator1 / denominator1
         discriminant = 1.0 - ratio0 * ratio0 - ratio1 * ratio1
         if discriminant > 0.0:
-            return np.array([e0 * ratio0, e1 * ratio1, e2 * math.sqrt(discriminant)])
+            return e0 * ratio0, e1 * ratio1, e2 * math.sqrt(discriminant)
     x0, x1 = _closest_2d(e0, e1, y0, y1)
-    return np.array([x0, x1, 0.0])
+    return x0, x1, 0.0
+
+
+@compiled('VVMV')
+def surface_kernel(point: np.ndarray, center: np.ndarray, rotation: np.ndarray,
+                   axes: np.ndarray) -> Tuple[float, np.ndarray, np.ndarray]:
+    """Compiled core of :func:`ellipsoid_distance` for any ellipsoid, spheres included.
+
+    Args:
+        point: (3,) query point, m, base frame.
+        center: (3,) ellipsoid centre, m.
+        rotation: (3, 3) its axes in the base frame.
+        axes: (3,) its semi-axes, m, all > 0.
+
+    Returns:
+        The signed distance (m), the closest surface point (3,) m and the outward normal (3,).
+    """
+    local = np.zeros(3)
+    for i in range(3):
+        for j in range(3):
+            local[i] += rotation[j, i] * (point[j] - center[j])
+    # Axes in decreasing order, ties in index order (a stable sort of three).
+    order = np.array([0, 1, 2])
+    for i in range(1, 3):
+        k = i
+        while k > 0 and axes[order[k]] > axes[order[k - 1]]:
+            order[k], order[k - 1] = order[k - 1], order[k]
+            k -= 1
+    # Coordinates this small are zero to round-off; the zero branches are the exact limit and
+    # avoid a root bracket that collapses onto the pole s = -1.
+    snap = _SNAP * axes[order[0]]
+    y = np.zeros(3)
+    for i in range(3):
+        magnitude = abs(local[order[i]])
+        y[i] = magnitude if magnitude >= snap else 0.0
+    x0, x1, x2 = _closest_sorted(axes[order[0]], axes[order[1]], axes[order[2]],
+                                 y[0], y[1], y[2])
+    closest_local = np.zeros(3)
+    closest_local[order[0]], closest_local[order[1]], closest_local[order[2]] = x0, x1, x2
+    implicit = 0.0
+    gradient_norm = 0.0
+    magnitude = 0.0
+    for i in range(3):
+        if local[i] < 0.0:
+            closest_local[i] = -closest_local[i]
+        implicit += (local[i] / axes[i]) ** 2
+        gradient_norm += (closest_local[i] / axes[i] ** 2) ** 2
+        magnitude += (local[i] - closest_local[i]) ** 2
+    gradient_norm = math.sqrt(gradient_norm)
+    magnitude = math.sqrt(magnitude)
+    closest = np.zeros(3)
+    normal = np.zeros(3)
+    for i in range(3):
+        closest[i] = center[i]
+        for j in range(3):
+            closest[i] += rotation[i, j] * closest_local[j]
+            normal[i] += rotation[i, j] * closest_local[j] / axes[j] ** 2 / gradient_norm
+    return (-magnitude if implicit < 1.0 else magnitude), closest, normal
 
 
 def _sphere_distance(point: np.ndarray, center: np.ndarray, radius: float) -> EllipsoidDistance:
@@ -140,7 +201,7 @@ def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDist
 
     Implements the shortest distance to the surface of Eq. 4.6 (m = 1) used by all avoidance
     fields of §4.2. Spheres take a closed form; general ellipsoids the exact reduction described
-    in the module docstring (accurate to round-off, some tens of µs).
+    in the module docstring (accurate to round-off; compiled, about a microsecond).
 
     Args:
         point: (3,) query point, m, base frame.
@@ -157,24 +218,8 @@ def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDist
     axes = ellipsoid.semi_axes
     if axes[0] == axes[1] == axes[2]:
         return _sphere_distance(p, ellipsoid.center, float(axes[0]))
-    local = ellipsoid.rotation.T @ (p - ellipsoid.center)
-    order = np.argsort(-ellipsoid.semi_axes, kind='stable')
-    signs = np.where(local < 0.0, -1.0, 1.0)
-    magnitudes = np.abs(local)
-    # Coordinates this small are zero to round-off; the zero branches are the exact limit and
-    # avoid a root bracket that collapses onto the pole s = -1.
-    magnitudes[magnitudes < _SNAP * float(ellipsoid.semi_axes.max())] = 0.0
-    sorted_closest = _closest_sorted(ellipsoid.semi_axes[order], magnitudes[order])
-    closest_local = np.empty(3)
-    closest_local[order] = sorted_closest
-    closest_local *= signs
-    gradient = closest_local / ellipsoid.semi_axes ** 2
-    normal_local = gradient / np.linalg.norm(gradient)
-    inside = float(np.sum((local / ellipsoid.semi_axes) ** 2)) < 1.0
-    magnitude = float(np.linalg.norm(local - closest_local))
-    closest = ellipsoid.center + ellipsoid.rotation @ closest_local
-    return EllipsoidDistance(-magnitude if inside else magnitude, closest,
-                             ellipsoid.rotation @ normal_local)
+    distance, closest, normal = surface_kernel(p, ellipsoid.center, ellipsoid.rotation, axes)
+    return EllipsoidDistance(distance, closest, normal)
 
 
 def implicit_value(point: np.ndarray, ellipsoid: Ellipsoid) -> float:

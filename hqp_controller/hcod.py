@@ -23,47 +23,17 @@ Rank tolerance: a pivot ``|R_ii|`` counts as rank when it exceeds
 with the default ``rank_tol = 1e-9`` a direction is treated as already spent by higher levels
 once less than a billionth of the stack's scale of it remains.
 
-Everything is compiled with numba (see :func:`compiled`) and written as plain loops over
-contiguous float64 rows: at these sizes (n <= 50, a few dozen rows) a numpy or LAPACK call
-costs more than the arithmetic, and one eHQP with its multipliers is some 60 such calls.
+Everything is compiled with numba (see :func:`hqp_controller.jit.compiled`) and written as
+plain loops over contiguous float64 rows: at these sizes (n <= 50, a few dozen rows) a numpy or
+LAPACK call costs more than the arithmetic, and one eHQP with its multipliers is some 60 such
+calls.
 Array expressions and fancy indexing are avoided too: they cost compile time, not run time.
 """
 
-from typing import Callable, Tuple
+from typing import Tuple
 
-import numba
+from hqp_controller.jit import compiled
 import numpy as np
-
-
-# Argument type codes of :func:`compiled` (``::1``: C-contiguous).
-_TYPES = {'M': 'float64[:, ::1]', 'V': 'float64[::1]', 'I': 'int64[::1]', 'S': 'int8[::1]',
-          'i': 'int64', 'f': 'float64'}
-
-
-def compiled(arguments: str) -> Callable[[Callable], Callable]:
-    """Compile a function with numba for the given argument types at import, cached on disk.
-
-    Compiling eagerly keeps the compilation (or the cache load) out of the first solve, i.e.
-    out of a controller's first tick, and makes a call with other array types or layouts an
-    error instead of a silent re-compilation. numba keeps the machine code in ``__pycache__``
-    next to the source or, when that is read-only (an installed package), in its per-user
-    cache, so a fresh process loads it in a fraction of a second instead of compiling for some
-    seconds. With neither writable numba refuses ``cache=True``: the function is then compiled
-    in memory by each process.
-
-    Args:
-        arguments: one code per argument: ``M`` (m, n) float64 matrix, ``V`` float64 vector,
-            ``I`` int64 vector, ``S`` int8 vector, ``i`` int64, ``f`` float64; all arrays
-            C-contiguous. The return type is inferred.
-    """
-    signature = '(' + ', '.join(_TYPES[code] for code in arguments) + ',)'
-
-    def decorate(function: Callable) -> Callable:
-        try:
-            return numba.njit(signature, cache=True)(function)
-        except RuntimeError:
-            return numba.njit(signature)(function)
-    return decorate
 
 
 @compiled('MVVi')

@@ -41,7 +41,8 @@ from dataclasses import dataclass, field
 from itertools import accumulate
 from typing import Dict, List, Sequence, Tuple
 
-from hqp_controller.hcod import compiled, decompose, multipliers, primal
+from hqp_controller.hcod import decompose, multipliers, primal
+from hqp_controller.jit import compiled
 import numpy as np
 
 _INACTIVE = 0

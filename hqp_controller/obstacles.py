@@ -11,7 +11,7 @@ def _vector3(value: object, what: str) -> np.ndarray:
         raise ValueError(f'{what} must have 3 elements, got shape {np.shape(value)}')
     if not np.all(np.isfinite(array)):
         raise ValueError(f'{what} must be finite, got {array}')
-    return array
+    return np.ascontiguousarray(array)
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class Ellipsoid:
                        and np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6))
         if not orthonormal:
             raise ValueError(f'rotation must be a 3x3 rotation matrix, got {rotation}')
-        object.__setattr__(self, 'rotation', rotation)
+        object.__setattr__(self, 'rotation', np.ascontiguousarray(rotation))
         if np.any(self.semi_axes <= 0.0):
             raise ValueError(f'semi_axes must be > 0, got {self.semi_axes}')
         # Read on every tick by the distance and stream code: computed once here.

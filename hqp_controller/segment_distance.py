@@ -9,7 +9,8 @@ which Eq. 3.10's bounding sphere would overestimate by up to the difference of t
 
 from dataclasses import dataclass
 
-from hqp_controller.ellipsoid_distance import ellipsoid_distance
+from hqp_controller.ellipsoid_distance import ellipsoid_distance, surface_kernel
+from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
 import numpy as np
 
@@ -48,17 +49,25 @@ def segment_distance(p1: np.ndarray, p2: np.ndarray, ellipsoid: Ellipsoid) -> Se
         t = 0.0 if length2 <= 1e-18 else float(d12 @ (ellipsoid.center - p1)) / length2
         t = min(max(t, 0.0), 1.0)
     else:
-        t = _minimise_along(p1, d12, ellipsoid)
+        t = _minimise_along(np.ascontiguousarray(p1, dtype=float), np.ascontiguousarray(d12),
+                            ellipsoid.center, ellipsoid.rotation, ellipsoid.semi_axes)
     case = 'before' if t <= 0.0 else ('after' if t >= 1.0 else 'inside')
     point = p1 + t * d12
     result = ellipsoid_distance(point, ellipsoid)
     return SegmentDistance(result.distance, t, case, point, result.normal, result.closest_point)
 
 
-def _minimise_along(p1: np.ndarray, d12: np.ndarray, ellipsoid: Ellipsoid) -> float:
-    """Return the t in [0, 1] minimising the signed distance of p1 + t d12 to ``ellipsoid``."""
+@compiled('VVVMV')
+def _minimise_along(p1: np.ndarray, d12: np.ndarray, center: np.ndarray, rotation: np.ndarray,
+                    axes: np.ndarray) -> float:
+    """Return the t in [0, 1] minimising the signed distance of p1 + t d12 to the ellipsoid."""
+    point = np.empty(3)
+
     def slope(t: float) -> float:
-        return float(ellipsoid_distance(p1 + t * d12, ellipsoid).normal @ d12)
+        for i in range(3):
+            point[i] = p1[i] + t * d12[i]
+        normal = surface_kernel(point, center, rotation, axes)[2]
+        return normal[0] * d12[0] + normal[1] * d12[1] + normal[2] * d12[2]
 
     low, high = 0.0, 1.0
     slope_low, slope_high = slope(low), slope(high)

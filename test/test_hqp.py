@@ -5,8 +5,9 @@ import subprocess
 import sys
 from typing import List, Sequence
 
-from hqp_controller.hcod import compiled, decompose, multipliers, primal
+from hqp_controller.hcod import decompose, multipliers, primal
 from hqp_controller.hqp import HQPSolver, Level
+from hqp_controller.jit import compiled
 import numpy as np
 import pytest
 from random_stacks import BENCH_SHAPES, FAMILIES, SlowlyVaryingStack
