@@ -34,6 +34,7 @@ bench: $(STAMP)
 	$(PY) bench/solver.py
 	$(PY) bench/tick.py
 	$(PY) bench/tick.py --load
+	$(PY) bench/tick.py --load --ellipsoids
 	$(PY) bench/dmp.py
 	$(PY) bench/sim.py
 	$(PY) bench/graph_realtime.py

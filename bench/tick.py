@@ -4,13 +4,16 @@ Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py [--ticks 3000] [--warmup 200]
                                                           [--output bench/results/tick.md]
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py --load [--ticks 3000]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py --load [--ellipsoids] [--ticks 3000]
                                                           [--output bench/results/tick_load.md]
 
 ``--load`` (issue 9): the same loop with ten spheres, five by the link segments and five on the
 target's path, so that the collision-avoidance level checks 10 obstacles x (tool0 + 5 segments)
 at every tick; the same-run baseline is a second controller stepped at the same q and target
-with the two spheres above. Target: tick p99 under 5 ms.
+with the two spheres above. Target: tick p99 under 5 ms. ``--ellipsoids`` makes the ten obstacles
+ellipsoids (semi-axes 1.6, 1 and 0.6 times the radius, seeded random orientations), whose
+distances take the exact segment-ellipsoid search instead of the sphere's closed form; its
+default output is ``bench/results/tick_load_ellipsoids.md``.
 
 Scene: the UR10, the Table 4.4 stack (bounds / collision avoidance of tool0 and the link
 segments / adaptive stream / tracking) and two overlapping spheres that a target moving at
@@ -162,24 +165,42 @@ def run(ticks: int, warmup: int) -> Dict[str, object]:
     }
 
 
-def load_spheres(controller: Controller, q: np.ndarray) -> List[Ellipsoid]:
-    """Ten spheres: five 0.17 m off the link segments at ``q``, five on the target's path."""
+def load_obstacles(controller: Controller, q: np.ndarray, ellipsoids: bool = False
+                   ) -> List[Ellipsoid]:
+    """Ten obstacles: five 0.17 m off the link segments at ``q``, five on the target's path.
+
+    Spheres, or with ``ellipsoids`` ellipsoids of the same centres with semi-axes 1.6, 1 and 0.6
+    times the sphere's radius, turned by seeded random rotations.
+    """
     kinematics = controller.robot.forward(q)
-    spheres = []
+    centres, radii, names = [], [], []
     for k, (a, b) in enumerate(zip(kinematics.segment_starts, kinematics.segment_ends)):
         offset = np.array([0.0, 0.0, 0.17]) if k % 2 == 0 else np.array([0.0, -0.17, 0.0])
-        spheres.append(Ellipsoid.sphere((a + b) / 2.0 + offset, 0.05, name=f'link_{k}'))
+        centres.append((a + b) / 2.0 + offset)
+        radii.append(0.05)
+        names.append(f'link_{k}')
     for k, y in enumerate(np.linspace(-0.2, 0.4, 5)):
-        z = 0.3 + (0.16 if k % 2 == 0 else -0.16)
-        spheres.append(Ellipsoid.sphere((0.8, y, z), 0.07, name=f'path_{k}'))
-    return spheres
+        centres.append(np.array([0.8, y, 0.3 + (0.16 if k % 2 == 0 else -0.16)]))
+        radii.append(0.07)
+        names.append(f'path_{k}')
+    if not ellipsoids:
+        return [Ellipsoid.sphere(c, r, name=n) for c, r, n in zip(centres, radii, names)]
+    rng = np.random.default_rng(9)
+    obstacles = []
+    for centre, radius, name in zip(centres, radii, names):
+        rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        rotation *= np.sign(np.linalg.det(rotation))
+        obstacles.append(Ellipsoid(center=centre, semi_axes=radius * np.array([1.6, 1.0, 0.6]),
+                                   rotation=rotation, name=name))
+    return obstacles
 
 
-def run_load(ticks: int, warmup: int) -> Dict[str, object]:
-    """Run the closed loop with ten spheres; time a two-sphere controller at the same states."""
+def run_load(ticks: int, warmup: int, ellipsoids: bool = False) -> Dict[str, object]:
+    """Run the closed loop with ten obstacles; time a two-sphere controller at the same states."""
     controller = Controller('table_4_4')
     baseline = Controller('table_4_4')
-    spheres = load_spheres(controller, controller.robot.inverse_position(START, SEED))
+    spheres = load_obstacles(controller, controller.robot.inverse_position(START, SEED),
+                             ellipsoids)
     ours, theirs, solver, rows, active = [], [], [], [], []
     safe_exits = clamps = 0
     for output, ours_us, theirs_us in _paired_ticks(
@@ -197,13 +218,17 @@ def run_load(ticks: int, warmup: int) -> Dict[str, object]:
             'rows_mean': float(np.mean(rows)), 'active_mean': float(np.mean(active)),
             'active_max': int(max(active)),
             'active_fraction': float(np.mean(np.array(active) > 0)), 'safe_exits': safe_exits,
-            'clamps': clamps, 'ticks': ticks, 'pairs': len(spheres) * 6}
+            'clamps': clamps, 'ticks': ticks, 'pairs': len(spheres) * 6,
+            'ellipsoids': ellipsoids}
 
 
 def report_load(result: Dict[str, object], command: str) -> str:
     """Format the ``--load`` result as the markdown of ``bench/results/tick_load.md``."""
     ours, base, solver = result['ours'], result['baseline'], result['solver']
     met = ours['p99'] < 5000.0
+    kind = 'ellipsoids' if result['ellipsoids'] else 'spheres'
+    shape = ('ellipsoids with the centres of these spheres, semi-axes 1.6, 1 and 0.6 times the '
+             'radius, seeded random orientations: ' if result['ellipsoids'] else '')
     lines = [
         '# Controller tick under load: 10 obstacles x all link segments at 100 Hz',
         '',
@@ -215,8 +240,8 @@ def report_load(result: Dict[str, object], command: str) -> str:
         f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS")}; GC paused.',
         '',
         'Scene: the loop of `bench/tick.py` (UR10, Table 4.4 stack, 100 Hz target sweeping y in '
-        '[-0.3, 0.5] m at x = 0.8, z = 0.3, kinematic closed loop) with ten spheres: five of '
-        'r = 0.05 m 0.17 m off the midpoints of the five link segments at the start, five of '
+        f'[-0.3, 0.5] m at x = 0.8, z = 0.3, kinematic closed loop) with ten {kind}: {shape}five '
+        'of r = 0.05 m 0.17 m off the midpoints of the five link segments at the start, five of '
         f"r = 0.07 m above and below the target's path: {result['pairs']} obstacle-part pairs "
         '(tool0 and 5 segments) per tick. Baseline, same run, same q and target at every tick: '
         'the same controller with the two spheres of `tick.md`.',
@@ -229,14 +254,14 @@ def report_load(result: Dict[str, object], command: str) -> str:
         '',
         '| step | median (us) | p99 (us) | mean (us) |',
         '|---|---|---|---|',
-        f"| Controller.step, 10 spheres | {ours['median']:.0f} | {ours['p99']:.0f} | "
+        f"| Controller.step, 10 {kind} | {ours['median']:.0f} | {ours['p99']:.0f} | "
         f"{ours['mean']:.0f} |",
         f"| of which HQPSolver.solve | {solver['median']:.0f} | {solver['p99']:.0f} | "
         f"{solver['mean']:.0f} |",
         f"| Controller.step, 2 spheres (baseline) | {base['median']:.0f} | {base['p99']:.0f} | "
         f"{base['mean']:.0f} |",
         '',
-        f"Ratio 10 / 2 spheres: median {ours['median'] / base['median']:.2f}, p99 "
+        f"Ratio 10 {kind} / 2 spheres: median {ours['median'] / base['median']:.2f}, p99 "
         f"{ours['p99'] / base['p99']:.2f}.",
         '',
         '| target | met |',
@@ -307,15 +332,20 @@ def main() -> None:
                         help='default bench/results/tick.md (tick_load.md with --load)')
     parser.add_argument('--load', action='store_true',
                         help='ten obstacles x all link segments (issue 9)')
+    parser.add_argument('--ellipsoids', action='store_true',
+                        help='with --load: ellipsoids instead of spheres')
     args = parser.parse_args()
     if args.ticks < 1 or args.warmup < 0:
         raise ValueError('--ticks must be >= 1 and --warmup >= 0')
+    if args.ellipsoids and not args.load:
+        parser.error('--ellipsoids needs --load')
     if args.output is None:
-        name = 'tick_load.md' if args.load else 'tick.md'
+        name = ('tick_load_ellipsoids.md' if args.ellipsoids else 'tick_load.md') \
+            if args.load else 'tick.md'
         args.output = os.path.join(ROOT, 'bench', 'results', name)
     command = 'OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick.py ' + ' '.join(sys.argv[1:])
     if args.load:
-        text = report_load(run_load(args.ticks, args.warmup), command.strip())
+        text = report_load(run_load(args.ticks, args.warmup, args.ellipsoids), command.strip())
     else:
         text = report(run(args.ticks, args.warmup), command.strip())
     print(text)

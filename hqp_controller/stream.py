@@ -313,9 +313,12 @@ def obstacle_key(obstacle: Ellipsoid, index: int) -> str:
 
 
 def _overlap(a: Ellipsoid, b: Ellipsoid, gap: float) -> bool:
+    spacing = norm(a.center - b.center)
     if _is_sphere(a) and _is_sphere(b):
-        spacing = norm(a.center - b.center)
         return spacing <= float(a.semi_axes[0] + b.semi_axes[0]) + gap
+    # A surface lies within its bounding radius of its centre: farther apart, neither test holds.
+    if spacing > a.bounding_radius + b.bounding_radius + gap:
+        return False
     return (ellipsoid_distance(b.center, a).distance <= b.bounding_radius + gap
             or ellipsoid_distance(a.center, b).distance <= a.bounding_radius + gap)
 

@@ -7,7 +7,7 @@ lower == upper are equalities (J qd = e', Eq. 3.1).
 
 from dataclasses import dataclass
 import math
-from typing import Iterable, Optional, Sequence
+from typing import Iterable, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
@@ -365,14 +365,15 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     if spheres:
         blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins, spheres, gain,
                                    activation))
-    for obstacle, sphere in zip(obstacles, shapes):
-        if sphere:
-            continue
+    others = [o for o, sphere in zip(obstacles, shapes) if not sphere]
+    near_all = np.zeros((0, len(starts)), dtype=bool)
+    if others:
         # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules
         # it brings within activation need the exact (iterative) segment distance.
-        bound = Ellipsoid.sphere(obstacle.center, obstacle.bounding_radius)
-        near = np.isfinite(_sphere_rows(starts, ends, start_j, end_j, margins, [bound], gain,
-                                        activation).lower)
+        _, _, norms = _closest_to_centers(starts, ends, np.array([o.center for o in others]))
+        bounds = np.array([o.bounding_radius for o in others])
+        near_all = norms - bounds[:, None] - margins <= activation
+    for obstacle, near in zip(others, near_all):
         for i in range(len(starts)):
             if near[i]:
                 blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i],
@@ -388,12 +389,19 @@ def _is_sphere(obstacle: Ellipsoid) -> bool:
     return a == b == c
 
 
-def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
-                 margins: np.ndarray, spheres: Sequence[Ellipsoid], gain: float,
-                 activation: float) -> Rows:
-    """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows."""
-    centers = np.array([o.center for o in spheres])
-    radii = np.array([o.semi_axes[0] for o in spheres])
+def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray
+                        ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closest points of S segments to O centres (Algorithm 2's t_line clamped to [0, 1]).
+
+    Args:
+        starts: (S, 3) segment starts, m.
+        ends: (S, 3) segment ends, m.
+        centers: (O, 3) points, m.
+
+    Returns:
+        t (O, S) along each segment, offsets (O, S, 3) from each centre to the closest point, m,
+        and their norms (O, S), m.
+    """
     d12 = ends - starts
     length2 = np.einsum('sk,sk->s', d12, d12)
     # A zero-length segment (tool0) has t = 0: its inverse length is taken as 0.
@@ -401,7 +409,16 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
     t = (centers @ d12.T - np.einsum('sk,sk->s', starts, d12)) * inverse
     t = np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
     offsets = starts + t[..., None] * d12 - centers[:, None, :]
-    norms = np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
+    return t, offsets, np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
+
+
+def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
+                 margins: np.ndarray, spheres: Sequence[Ellipsoid], gain: float,
+                 activation: float) -> Rows:
+    """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows."""
+    radii = np.array([o.semi_axes[0] for o in spheres])
+    t, offsets, norms = _closest_to_centers(starts, ends,
+                                            np.array([o.center for o in spheres]))
     distances = norms - radii[:, None]
     count = t.size
     far = distances - margins > activation
