@@ -325,6 +325,8 @@ class Controller:
         """
         command = self._qd_previous - np.clip(self._qd_previous, -self._step_limit,
                                               self._step_limit)
+        # Round-off of the repeated subtraction would leave ~1e-17 rad/s for one more tick.
+        command[np.abs(command) <= 1e-9 * self._step_limit] = 0.0
         self._qd_before = self._qd_previous
         self._qd_previous = command
         return command.copy()

@@ -265,6 +265,25 @@ def test_stop_command_decelerates_within_the_acceleration_bound():
     np.testing.assert_array_equal(previous, np.zeros(6))
 
 
+@pytest.mark.parametrize('steps', [1, 3, 5, 7, 10, 13])
+def test_stop_command_reaches_zero_in_the_promised_number_of_ticks(steps):
+    controller = Controller('table_4_4')
+    q = start_at(controller, (0.6, 0.2, 0.3))
+    step = controller.robot.qdd_max * DT
+    # Speeds reached by ramping up one step per tick carry the round-off of the sums.
+    speed = np.zeros(6)
+    for _ in range(steps):
+        speed = speed + step
+    controller.reset(q, speed * np.array([1, -1, 1, -1, 1, -1]))
+    expected = int(np.ceil(np.max(np.abs(speed) / step) - 1e-9))
+    ticks = 0
+    while np.any(controller.previous_command != 0.0):
+        controller.stop_command()
+        ticks += 1
+        assert ticks <= expected
+    assert ticks == expected == steps
+
+
 def test_no_reference_brings_the_arm_to_rest_within_the_bounds():
     controller = Controller('table_4_4')
     q = start_at(controller, (0.6, 0.2, 0.3))
