@@ -144,6 +144,8 @@ class ControllerNode(Node):
             loop = 'sim time'
         else:
             self._schedule = CycleSchedule(self._dt, int(p['max_catch_up']))
+            self._pending = 0
+            self._catch_up = self.create_guard_condition(self._on_catch_up)
             self.create_timer(self._dt, self._on_wall_timer,
                               clock=Clock(clock_type=ClockType.STEADY_TIME))
             loop = f'steady clock, catch-up <= {p["max_catch_up"]} cycles'
@@ -252,8 +254,14 @@ class ControllerNode(Node):
             self._watchdog = what
 
     def _on_wall_timer(self) -> None:
-        for _ in range(self._schedule.due(time.monotonic())):
+        due = self._schedule.due(time.monotonic())
+        if due == 1:
             self._on_tick()
+        elif due > 1:
+            # The executor serves timers before subscriptions: the joint states that came in
+            # during the stall are taken in first, then the guard condition runs the batch.
+            self._pending += due
+            self._catch_up.trigger()
         stats = self._schedule.stats
         if stats.stalls > self._reported_stalls:
             self._reported_stalls = stats.stalls
@@ -261,6 +269,11 @@ class ControllerNode(Node):
                 f'control loop woke up late {stats.stalls} time(s) so far (worst '
                 f'{stats.worst_lateness * 1e3:.1f} ms): {stats.caught_up} missed cycle(s) run at '
                 f'once, {stats.skipped} skipped', throttle_duration_sec=10.0)
+
+    def _on_catch_up(self) -> None:
+        pending, self._pending = self._pending, 0
+        for _ in range(pending):
+            self._on_tick()
 
     def _on_tick(self) -> None:
         now = self._now()

@@ -443,8 +443,10 @@ def test_a_second_publisher_on_the_command_topic_is_detected_and_reported(
     assert COMMAND_TOPIC in user.status[-1].message
     assert controller.counters['other_publisher_detections'] == 1
     graph.remove(rogue)
-    assert graph.spin_until(lambda: user.count('other_command_publishers') == 0, 10.0)
-    assert user.status[-1].level == DiagnosticStatus.OK
+    # On wall time a stall of this shared machine can trip the state watchdog (also ERROR) for a
+    # few ticks: wait for a status that is clear of both.
+    assert graph.spin_until(lambda: user.count('other_command_publishers') == 0
+                            and user.status[-1].level == DiagnosticStatus.OK, 10.0)
     assert controller.counters['other_publisher_detections'] == 1
 
 
