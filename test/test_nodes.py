@@ -379,7 +379,9 @@ def test_sim_bridge_silent_controller_decelerates_within_bound_and_reports(graph
     assert ramp_ticks == int(np.ceil(np.max(np.abs(commands[start]) / (a_max * dt)) - 1e-9))
     assert np.max(np.abs(commands[start])) > 0.05, 'nothing to decelerate from'
     # Wall clock on a shared machine: the watchdog trips soon after the timeout, not exactly.
-    assert killed_at <= times[start] <= killed_at + 0.05 + 0.3
+    # commands[start] is the last command before the ramp; when removing the sim stalls this
+    # thread's executor past the timeout (40 ms seen), it is the one sent just before the kill.
+    assert killed_at - 0.1 <= times[start] <= killed_at + 0.05 + 0.3
     reports = [s for s in user.status if s.level == DiagnosticStatus.ERROR]
     assert reports and 'joint states' in reports[-1].message
     values = {kv.key: kv.value for kv in reports[-1].values}
