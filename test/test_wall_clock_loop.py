@@ -52,7 +52,9 @@ def _run_with_stalls(graph: Graph, max_catch_up: int) -> tuple[object, object, i
 
 
 def test_stalls_are_caught_up_and_every_command_is_bounded(graph: Graph) -> None:
-    controller, user, count, elapsed = _run_with_stalls(graph, max_catch_up=10)
+    # A cap well above the stalls made here, so that the machine's own (up to 230 ms seen)
+    # are caught up too and cannot make the count fall short.
+    controller, user, count, elapsed = _run_with_stalls(graph, max_catch_up=30)
     dt = controller.controller.dt
     expected = elapsed / dt
     assert count >= 0.97 * expected - 3, f'{count} commands in {elapsed:.2f} s'
