@@ -20,12 +20,14 @@ def as_point(value: object, what: str) -> np.ndarray:
         what: name used in the error message.
 
     Returns:
-        (3,) float array (a copy when a conversion was needed).
+        (3,) C-contiguous float array (a copy when a conversion was needed).
 
     Raises:
         ValueError: if ``value`` does not have exactly three finite elements.
     """
-    array = np.asarray(value, dtype=float).reshape(-1)
+    # Contiguous: the compiled distance kernels take C-contiguous arrays only (a column of a
+    # matrix is a strided view).
+    array = np.ascontiguousarray(np.asarray(value, dtype=float).reshape(-1))
     if array.shape != (3,):
         raise ValueError(f'{what} must be a finite 3-vector, got {value!r}')
     x, y, z = array.tolist()

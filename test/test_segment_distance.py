@@ -55,3 +55,16 @@ def test_segment_distance_is_the_minimum_along_the_segment(shape: str) -> None:
         # Never above the sampled minimum; below it by at most what the sampling misses.
         assert result.distance <= sampled + 1e-9
         assert result.distance >= sampled - np.linalg.norm(p2 - p1) / 2000.0
+
+
+def test_any_array_like_point_is_accepted() -> None:
+    ellipsoid = Ellipsoid(center=[0.1, 0.0, 0.0], semi_axes=[0.3, 0.2, 0.1])
+    points = np.arange(9.0).reshape(3, 3) / 10.0
+    expected = ellipsoid_distance(points[:, 0].copy(), ellipsoid).distance
+    # A strided column, a list, float32 and ints give the same answer as a plain copy.
+    for point in (points[:, 0], points[:, 0].tolist(), points[:, 0].astype(np.float32)):
+        assert ellipsoid_distance(point, ellipsoid).distance == pytest.approx(expected)
+    assert ellipsoid_distance([1, 2, 3], ellipsoid).distance > 0.0
+    strided = segment_distance(points[:, 0], points[:, 1], ellipsoid)
+    copied = segment_distance(points[:, 0].copy(), points[:, 1].copy(), ellipsoid)
+    assert strided.distance == copied.distance and strided.t == copied.t
