@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(PY) bench/tick.py
 	$(PY) bench/tick.py --load
 	$(PY) bench/tick.py --load --ellipsoids
+	$(PY) bench/fuzz_ticks.py
 	$(PY) bench/dmp.py
 	$(PY) bench/sim.py
 	$(PY) bench/graph_realtime.py
