@@ -1,9 +1,9 @@
-"""Time ``Controller.step`` on the random scenes of the fuzz test (issue 9), against a same-run twin.
+"""Time ``Controller.step`` on the fuzz test's random scenes (issue 9), against a same-run twin.
 
 Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/fuzz_ticks.py [--ticks 6000]
-                                                               [--output bench/results/fuzz_ticks.md]
+        [--output bench/results/fuzz_ticks.md]
 
 The scenes are those of ``test/test_fuzz.py`` (its obstacle and reference generators, seeded):
 up to 12 ellipsoids around the tool of every shape the fuzz test makes, needle-thin (1-10 mm)
@@ -96,7 +96,7 @@ def report(result: Dict[str, List[float]], command: str) -> str:
                 f'{100.0 * np.mean(values > 5000.0):.2f} |')
 
     lines = [
-        '# Controller ticks on the fuzz test\'s random scenes',
+        "# Controller ticks on the fuzz test's random scenes",
         '',
         f'Command: `{command}`',
         '',
