@@ -80,10 +80,15 @@ def test_record_replay_record_gives_the_same_messages(recording, tmp_path):
         player_ros.shutdown()
         ros.shutdown()
     # File order is reception order; log-time order leaves /joint_states and its /tf (equal
-    # log times) in no defined order.
+    # log times) in no defined order. Across topics, reception order is not defined either:
+    # messages of two topics that wait in the same executor pass (a stall of the machine longer
+    # than their 10 ms spacing) are taken in subscription order. Within a topic it is.
     first = list(mcap_reader.iter_messages(recording, log_time_order=False))
     again = list(mcap_reader.iter_messages(second, log_time_order=False))
-    assert [(m.topic, m.data) for m in again] == [(m.topic, m.data) for m in first]
+    assert len(again) == len(first)
+    for topic in sorted({m.topic for m in first} | {m.topic for m in again}):
+        assert [m.data for m in again if m.topic == topic] == \
+            [m.data for m in first if m.topic == topic], topic
     first_span = first[-1].log_time - first[0].log_time
     again_span = again[-1].log_time - again[0].log_time
     assert 0.4 < again_span / first_span < 0.75
