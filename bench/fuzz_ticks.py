@@ -32,7 +32,7 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
 
 from hqp_controller.controller import Controller  # noqa: E402
 import numpy as np  # noqa: E402
-from test_fuzz import _random_obstacle, _random_reference  # noqa: E402
+from test_fuzz import _random_obstacle, _random_reference, random_events  # noqa: E402
 
 CONFIGURATIONS = [('table_4_4', 'predict'), ('table_4_4', 'zero'), ('table_4_3', 'hold'),
                   ('collision_avoidance', 'predict'), ('goal_attractor', 'zero')]
@@ -61,17 +61,8 @@ def run(ticks: int, seed: int = 20261212) -> Dict[str, List[float]]:
             reference = _random_reference(rng, tool)
             t = 0.0
             for _ in range(min(400, ticks - len(ours))):
-                event = rng.random()
-                if event < 0.05:
-                    q = q + rng.normal(scale=0.5, size=6)
-                elif event < 0.08:
-                    q = rng.uniform(robot.q_min - 0.5, robot.q_max + 0.5)
-                if rng.random() < 0.05:
-                    reference = _random_reference(rng, robot.tool_position(q))
-                if rng.random() < 0.05:
-                    obstacles = [_random_obstacle(rng, robot.tool_position(q))
-                                 for _ in range(rng.integers(0, 13))]
-                t += dt if rng.random() > 0.02 else rng.uniform(-1.0, 1.0)
+                q, reference, obstacles, t = random_events(rng, robot, q, reference, obstacles,
+                                                           t, dt)
                 started = time.perf_counter()
                 output = controller.step(q, reference, obstacles, t)
                 middle = time.perf_counter()

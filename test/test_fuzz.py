@@ -57,6 +57,24 @@ def _random_reference(rng: np.random.Generator, tool: np.ndarray) -> Target | Go
     return Target(position, rng.normal(scale=(0.1, 1.0, 10.0)[rng.integers(3)], size=3))
 
 
+def random_events(rng: np.random.Generator, robot: Any, q: np.ndarray,
+                  reference: Target | Goal | None, obstacles: list[Ellipsoid], t: float,
+                  dt: float) -> tuple[np.ndarray, Target | Goal | None, list[Ellipsoid], float]:
+    """One tick's random events: state jumps, new references and obstacles, time jumps."""
+    event = rng.random()
+    if event < 0.05:
+        q = q + rng.normal(scale=0.5, size=6)  # a jump in the measured state
+    elif event < 0.08:
+        q = rng.uniform(robot.q_min - 0.5, robot.q_max + 0.5)
+    if rng.random() < 0.05:
+        reference = _random_reference(rng, robot.tool_position(q))
+    if rng.random() < 0.05:
+        obstacles = [_random_obstacle(rng, robot.tool_position(q))
+                     for _ in range(rng.integers(0, 13))]
+    t += dt if rng.random() > 0.02 else rng.uniform(-1.0, 1.0)
+    return q, reference, obstacles, t
+
+
 def test_controller_step_invariants_over_random_inputs() -> None:
     rng = np.random.default_rng(20261212)
     configurations = [('table_4_4', 'predict'), ('table_4_4', 'zero'), ('table_4_3', 'hold'),
@@ -75,17 +93,8 @@ def test_controller_step_invariants_over_random_inputs() -> None:
         reference = _random_reference(rng, tool)
         t = 0.0
         for _ in range(400):
-            event = rng.random()
-            if event < 0.05:
-                q = q + rng.normal(scale=0.5, size=6)  # a jump in the measured state
-            elif event < 0.08:
-                q = rng.uniform(robot.q_min - 0.5, robot.q_max + 0.5)
-            if rng.random() < 0.05:
-                reference = _random_reference(rng, robot.tool_position(q))
-            if rng.random() < 0.05:
-                obstacles = [_random_obstacle(rng, robot.tool_position(q))
-                             for _ in range(rng.integers(0, 13))]
-            t += dt if rng.random() > 0.02 else rng.uniform(-1.0, 1.0)
+            q, reference, obstacles, t = random_events(rng, robot, q, reference, obstacles, t,
+                                                       dt)
             output = controller.step(q, reference, obstacles, t)
             check_commands(output.command[None, :], robot.qd_max, robot.qdd_max[0] * dt,
                            previous)
