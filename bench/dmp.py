@@ -48,6 +48,7 @@ from dmp_generator.learning import learn  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 import movement_primitives  # noqa: E402
 import numpy as np  # noqa: E402
+from results_file import publish  # noqa: E402
 
 TAU = 10.0
 DT = 0.01
@@ -287,10 +288,7 @@ def main(argv: list | None = None) -> int:
     steps = bench_steps(args.steps)
     rows = quality()
     report = _report(learning, steps, rows, command)
-    print(report)
-    os.makedirs(os.path.dirname(args.output), exist_ok=True)
-    with open(args.output, 'w') as stream:
-        stream.write(report)
+    publish(report, args.output)
     return 0
 
 

@@ -15,10 +15,8 @@ while timing.
 """
 
 import argparse
-import datetime
 import gc
 import os
-import platform
 import sys
 import time
 from typing import Dict, List
@@ -32,6 +30,7 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
 
 from hqp_controller.controller import Controller  # noqa: E402
 import numpy as np  # noqa: E402
+from results_file import machine_line, publish  # noqa: E402
 from test_fuzz import _random_obstacle, _random_reference, random_events  # noqa: E402
 
 CONFIGURATIONS = [('table_4_4', 'predict'), ('table_4_4', 'zero'), ('table_4_3', 'hold'),
@@ -91,10 +90,7 @@ def report(result: Dict[str, List[float]], command: str) -> str:
         '',
         f'Command: `{command}`',
         '',
-        f'Date (UTC): {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M}; '
-        f'Python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}, '
-        f'{os.cpu_count()} cores (shared with other jobs); '
-        f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS")}; GC paused.',
+        machine_line(),
         '',
         f'{len(ours)} ticks; obstacles per tick: mean {np.mean(result["obstacles"]):.1f}, '
         f'max {max(result["obstacles"])}. Twin: the same controller configuration at the same '
@@ -123,10 +119,7 @@ def main() -> None:
     command = ('OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/fuzz_ticks.py '
                + ' '.join(sys.argv[1:])).strip()
     text = report(run(args.ticks), command)
-    print(text)
-    os.makedirs(os.path.dirname(args.output), exist_ok=True)
-    with open(args.output, 'w') as stream:
-        stream.write(text)
+    publish(text, args.output)
 
 
 if __name__ == '__main__':

@@ -45,6 +45,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+from results_file import publish  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
@@ -324,10 +325,7 @@ def main() -> None:
         result = run(args.seconds, args.baseline_seconds, workdir, args.nice,
                      args.max_catch_up)
     text = report(result, command.strip())
-    print(text)
-    os.makedirs(os.path.dirname(args.output), exist_ok=True)
-    with open(args.output, 'w') as stream:
-        stream.write(text)
+    publish(text, args.output)
 
 
 if __name__ == '__main__':

@@ -26,6 +26,7 @@ if ROOT not in sys.path:
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from results_file import publish  # noqa: E402
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim  # noqa: E402
 
 Q0 = np.array([0.3, -1.2, 1.4, -0.7, -1.5, 0.4])
@@ -144,10 +145,7 @@ def main() -> None:
               f'{factor:.0f}x from the median step, {overall:.0f}x over the whole run: '
               f'{verdict} (on the median).', '']
     text = '\n'.join(lines)
-    print(text)
-    os.makedirs(os.path.dirname(arguments.output), exist_ok=True)
-    with open(arguments.output, 'w', encoding='utf-8') as stream:
-        stream.write(text)
+    publish(text, arguments.output)
 
 
 if __name__ == '__main__':

@@ -45,6 +45,7 @@ import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
 from reference_cascade import (compare_to_reference, kanoun_cascade,  # noqa: E402
                                plain_cascade, ReferenceFailed)
+from results_file import publish  # noqa: E402
 import scipy  # noqa: E402
 
 DESCRIPTIONS = {
@@ -283,10 +284,7 @@ def main() -> None:
               f"daqp {r['base']['median']:.1f}/{r['base']['p99']:.1f} us, "
               f"its warm {r['warm_its']} cold {r['cold_its']}", flush=True)
     text = report(results, command, args.trajectories, args.steps, first_call)
-    os.makedirs(os.path.dirname(args.output), exist_ok=True)
-    with open(args.output, 'w') as handle:
-        handle.write(text)
-    print(text)
+    publish(text, args.output)
 
 
 if __name__ == '__main__':

@@ -30,10 +30,8 @@ OpenBLAS's thread start-up costs milliseconds on calls this small on a loaded ma
 """
 
 import argparse
-import datetime
 import gc
 import os
-import platform
 import sys
 import time
 from typing import Callable, Dict, Iterator, List, Tuple
@@ -49,6 +47,7 @@ from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 from hqp_controller.targets import Target  # noqa: E402
 import mink  # noqa: E402
 import numpy as np  # noqa: E402
+from results_file import machine_line, publish  # noqa: E402
 from ur10_sim_bridge.model import build_model, ModelIndex, PEDESTAL_HEIGHT  # noqa: E402
 
 SPHERES = [Ellipsoid.sphere((0.9, 0.1, 0.2), 0.15, name='outer'),
@@ -234,10 +233,7 @@ def report_load(result: Dict[str, object], command: str) -> str:
         '',
         f'Command: `{command}`',
         '',
-        f'Date (UTC): {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M}; '
-        f'Python {platform.python_version()}, numpy {np.__version__}, '
-        f'{platform.machine()}, {os.cpu_count()} cores (shared with other jobs); '
-        f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS")}; GC paused.',
+        machine_line(),
         '',
         'Scene: the loop of `bench/tick.py` (UR10, Table 4.4 stack, 100 Hz target sweeping y in '
         f'[-0.3, 0.5] m at x = 0.8, z = 0.3, kinematic closed loop) with ten {kind}: {shape}five '
@@ -285,10 +281,7 @@ def report(result: Dict[str, object], command: str) -> str:
         '',
         f'Command: `{command}`',
         '',
-        f'Date (UTC): {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M}; '
-        f'Python {platform.python_version()}, numpy {np.__version__}, '
-        f'{platform.machine()}, {os.cpu_count()} cores (shared with other jobs); '
-        f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS")}; GC paused.',
+        machine_line(),
         '',
         'Scene: UR10, Table 4.4 stack (safety bounds / collision avoidance of tool0 and 5 link '
         'segments / adaptive stream / tracking), two overlapping spheres r = 0.15 m at '
@@ -348,10 +341,7 @@ def main() -> None:
         text = report_load(run_load(args.ticks, args.warmup, args.ellipsoids), command.strip())
     else:
         text = report(run(args.ticks, args.warmup), command.strip())
-    print(text)
-    os.makedirs(os.path.dirname(args.output), exist_ok=True)
-    with open(args.output, 'w') as stream:
-        stream.write(text)
+    publish(text, args.output)
 
 
 if __name__ == '__main__':

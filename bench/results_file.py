@@ -1,0 +1,23 @@
+"""What every benchmark script does with its Markdown report: the machine line, print, write."""
+
+import datetime
+import os
+import platform
+
+import numpy as np
+
+
+def machine_line() -> str:
+    """Describe when and on what a timing was taken (date, Python, numpy, cores, BLAS, GC)."""
+    return (f'Date (UTC): {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M}; '
+            f'Python {platform.python_version()}, numpy {np.__version__}, '
+            f'{platform.machine()}, {os.cpu_count()} cores (shared with other jobs); '
+            f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS")}; GC paused.')
+
+
+def publish(text: str, path: str) -> None:
+    """Print ``text`` and write it to ``path``, creating its directory."""
+    print(text)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write(text)
