@@ -1,10 +1,18 @@
 """``hqp-dmp run SCENARIO``: the whole graph in one process, in lockstep, recorded, summarised.
 
-One executor spins, in this order, the sim bridge (lockstep: sim time advances one control period
-per command), the controller, the DMP generator, a scenario *user* node that publishes the
-scenario's goals and obstacles on ``/goal`` and ``/obstacles`` at their sim times as a user
-would, a monitor that listens to the topics for the summary, and the MCAP recorder. Every node
-but the sim bridge runs on ``/clock``. The run ends when sim time reaches the duration.
+One executor (``hqp_dmp.executor.LockstepExecutor``) spins, in this order, the sim bridge
+(lockstep: sim time advances one control period per command), the controller, the DMP generator,
+a scenario *user* node that publishes the scenario's goals and obstacles on ``/goal`` and
+``/obstacles`` at their sim times as a user would, a monitor that listens to the topics for the
+summary, and the MCAP recorder. Every node but the sim bridge runs on ``/clock``. The run ends
+when sim time reaches the duration. The messages already published when the graph is built (the
+sim bridge's initial state) are served before its first period, so the start does not depend on
+how long the graph took to build.
+
+``direct=True`` (``hqp-dmp run --direct``) runs the same nodes in the same order without DDS:
+messages are handed over in memory and one loop serves the callbacks (``hqp_dmp.direct``); it
+gives the same commands, several times faster, for campaigns. The recording then goes through the
+same recorder node and MCAP writer, fed in memory.
 
 The summary is measured on the topics, with the sim's ground truth where there is one: goal error
 (tool0 of the simulation against the last goal), minimum clearance and contacts
@@ -21,14 +29,15 @@ import math
 import os
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from dmp_generator.node import DmpNode
 from geometry_msgs.msg import PointStamped
 from hqp_controller.node import COMMAND_TOPIC, ControllerNode
 from hqp_dmp import conversions as cv
-from hqp_dmp.executor import OrderedExecutor
+from hqp_dmp.direct import Bus, direct_class, DirectLoop
+from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
 from hqp_dmp.params import override_list
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError
 import numpy as np
@@ -102,6 +111,7 @@ class RunMonitor:
 
     Attributes:
         commands: (sim time s, command (6,) rad/s) per received command.
+        command_wall: steady-clock time (s, ``time.perf_counter``) of each received command.
         clearance: min ground-truth clearance seen, m.
         contact_steps: published states with at least one robot-obstacle contact.
         max_contacts: most contacts at once.
@@ -112,6 +122,7 @@ class RunMonitor:
     """
 
     commands: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
+    command_wall: list[float] = field(default_factory=list)
     clearance: float = math.inf
     contact_steps: int = 0
     max_contacts: int = 0
@@ -125,6 +136,7 @@ class RunMonitor:
         def on_command(msg: Float64MultiArray) -> None:
             t = node.get_clock().now().nanoseconds * 1e-9
             self.commands.append((t, tuple(msg.data)))
+            self.command_wall.append(time.perf_counter())
 
         def on_clearance(msg: Float64) -> None:
             self.clearance = min(self.clearance, msg.data)
@@ -154,17 +166,18 @@ class RunMonitor:
         node.create_subscription(DiagnosticArray, '/hqp/status', on_status, 100)
 
 
-def _make_recorder(path: str, context: Context) -> Node | None:
+def _make_recorder(path: str, make: Callable[..., Node]) -> Node | None:
     try:
         from hqp_dmp.recorder import Recorder
     except ImportError:
         return None
-    return Recorder(context=context, parameter_overrides=list(_SIM_TIME) + [
+    return make(Recorder, parameter_overrides=list(_SIM_TIME) + [
         Parameter('output', value=path)])
 
 
 def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
-        duration: float | None = None, wall_timeout: float | None = None) -> dict[str, Any]:
+        duration: float | None = None, wall_timeout: float | None = None,
+        direct: bool = False, rclpy_executor: bool = False) -> dict[str, Any]:
     """Run ``scenario`` in lockstep and return its summary (see the module docstring).
 
     Args:
@@ -173,6 +186,10 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         record: record the run to ``<out_dir>/<name>.mcap`` (needs ``out_dir``).
         duration: sim seconds to run instead of the scenario's duration.
         wall_timeout: give up after this many wall seconds (default: 20 s + 20 × duration).
+        direct: run in DIRECT mode (in memory, one loop; ``hqp_dmp.direct``) instead of over
+            DDS.
+        rclpy_executor: over DDS, serve the graph with rclpy's own executor
+            (``OrderedExecutor``, the path before ``LockstepExecutor``), for benchmarks.
 
     Returns:
         The summary as plain data; ``commands`` holds every command with its sim time.
@@ -184,45 +201,54 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     params['sim_bridge']['lockstep'] = True
     period = 1.0 / float(params['controller'].get('rate', 100.0))
     params['sim_bridge']['control_period'] = period
+    if direct and rclpy_executor:
+        raise ValueError('rclpy_executor applies to the DDS lockstep, not to direct mode')
     context = Context()
     rclpy.init(args=[], context=context)
+    bus = Bus() if direct else None
+
+    def make(cls: type, *args: Any, **kwargs: Any) -> Node:
+        if bus is None:
+            return cls(*args, context=context, **kwargs)
+        return direct_class(cls)(*args, bus=bus, context=context, **kwargs)
+
     nodes: list[Node] = []
     recorder = None
     try:
-        controller = ControllerNode(context=context, parameter_overrides=override_list(
+        controller = make(ControllerNode, parameter_overrides=override_list(
             params['controller']) + _SIM_TIME)
         nodes.append(controller)
-        dmp = DmpNode(context=context, parameter_overrides=override_list(
+        dmp = make(DmpNode, parameter_overrides=override_list(
             params['dmp_generator']) + _SIM_TIME)
         nodes.append(dmp)
-        nodes.append(ScenarioUser(scenario, period, context=context))
-        listener = Node('run_monitor', context=context, parameter_overrides=list(_SIM_TIME))
+        nodes.append(make(ScenarioUser, scenario, period))
+        listener = make(Node, 'run_monitor', parameter_overrides=list(_SIM_TIME))
         nodes.append(listener)
         monitor = RunMonitor()
         robot = controller.controller.robot
         monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))
         if record and out_dir:
             os.makedirs(out_dir, exist_ok=True)
-            recorder = _make_recorder(os.path.join(out_dir, f'{scenario.name}.mcap'), context)
+            recorder = _make_recorder(os.path.join(out_dir, f'{scenario.name}.mcap'), make)
             if recorder is not None:
                 nodes.append(recorder)
-        sim = SimBridgeNode(context=context, parameter_overrides=override_list(
-            params['sim_bridge']))
+        sim = make(SimBridgeNode, parameter_overrides=override_list(params['sim_bridge']))
         nodes.insert(0, sim)
         if recorder is not None:
             _wait_for_recorder(recorder)
-        executor = OrderedExecutor(context=context)
-        for node in nodes:
-            executor.add_node(node)
+        end_ns = int(round(duration * 1e9))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         started = wall.now()
-        end_ns = int(round(duration * 1e9))
-        stalled = False
-        while sim.sim_time * 1e9 < end_ns - 1:
-            executor.spin_once(timeout_sec=0.1)
-            if (wall.now() - started).nanoseconds * 1e-9 > wall_timeout:
-                stalled = True
-                break
+        if rclpy_executor:
+            stalled = _spin_rclpy(context, nodes, sim, end_ns, wall_timeout)
+        else:
+            loop = DirectLoop(bus, nodes) if bus is not None else LockstepExecutor(
+                context=context)
+            if bus is None:
+                for node in nodes:
+                    loop.add_node(node)
+            loop.drain()
+            stalled = loop.spin_until(lambda: sim.sim_time * 1e9 >= end_ns - 1, wall_timeout)
         wall_s = (wall.now() - started).nanoseconds * 1e-9
         summary = _summary(scenario, sim, monitor, wall_s, stalled, period)
         if recorder is not None:
@@ -237,6 +263,21 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
             json.dump({k: _json_value(v) for k, v in summary.items() if k != 'commands'},
                       stream, indent=2)
     return summary
+
+
+def _spin_rclpy(context: Context, nodes: list[Node], sim: SimBridgeNode, end_ns: int,
+                wall_timeout: float) -> bool:
+    """Spin ``nodes`` with rclpy's executor until sim time reaches ``end_ns``; True: stalled."""
+    executor = OrderedExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    wall = Clock(clock_type=ClockType.STEADY_TIME)
+    started = wall.now()
+    while sim.sim_time * 1e9 < end_ns - 1:
+        executor.spin_once(timeout_sec=0.1)
+        if (wall.now() - started).nanoseconds * 1e-9 > wall_timeout:
+            return True
+    return False
 
 
 def _wait_for_recorder(recorder: Node, timeout: float = 3.0) -> None:
@@ -254,6 +295,8 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
     position, _ = sim.sim.tool0_pose()
     goal = scenario.goals[-1].position if scenario.goals else None
     solve = np.asarray(monitor.solve_us) if monitor.solve_us else np.full(1, math.nan)
+    cycles = np.diff(monitor.command_wall) * 1e3 if len(monitor.command_wall) > 1 else \
+        np.full(1, math.nan)
     sim_s = sim.sim_time
     return {
         'scenario': scenario.name,
@@ -276,6 +319,8 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'watchdog_events': monitor.watchdog_events,
         'solve_us_p50': float(np.percentile(solve, 50)),
         'solve_us_p99': float(np.percentile(solve, 99)),
+        'cycle_wall_ms_p50': float(np.percentile(cycles, 50)),
+        'cycle_wall_ms_p99': float(np.percentile(cycles, 99)),
         'control_period_s': period,
     }
 
@@ -332,6 +377,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--no-record', action='store_true', help='do not record to MCAP')
     parser.add_argument('--duration', type=float, metavar='S',
                         help="sim seconds to run instead of the scenario's duration")
+    parser.add_argument('--direct', action='store_true',
+                        help='direct mode: the same nodes stepped by one loop, messages in '
+                        'memory instead of DDS (same commands, faster; for campaigns)')
     return parser
 
 
@@ -348,7 +396,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out_dir = options.out or os.path.join('runs', scenario.name)
     summary = run(scenario, out_dir=out_dir, record=not options.no_record,
-                  duration=options.duration)
+                  duration=options.duration, direct=options.direct)
     print(format_summary(summary))
     return 1 if summary['stalled'] else 0
 

@@ -1,0 +1,303 @@
+"""DIRECT mode: the lockstep graph in one process, stepped by one loop, messages in memory.
+
+``hqp-dmp run --direct`` (``run(..., direct=True)``) builds the same node classes as the DDS
+lockstep (the sim bridge, the controller, the DMP generator, the scenario user, the run monitor
+and the recorder) but hands their messages over in memory and serves their callbacks from one
+loop, without an executor and without a DDS round trip. It is meant for campaigns: the DDS
+lockstep (``hqp_dmp.executor.LockstepExecutor``) stays the reference, and ``test_direct_mode``
+shows that both give bit-identical commands.
+
+How the nodes are wired, with no change to their classes: each one is built as a subclass
+(:func:`direct_class`) whose ``create_publisher`` and ``create_subscription`` (rclpy's public
+``Node`` API, which every node, its ``TimeSource`` included, goes through) still create the real
+rclpy entities (so graph queries such as ``count_publishers`` answer as in the DDS graph) and
+also register them with a :class:`Bus`. A publisher's ``publish`` is replaced by the bus's: the
+message is queued at once, as Fast DDS does within a process, for every subscription of the topic
+whose QoS matches (keep-last depth, reliability and durability as DDS applies them; a
+transient-local publisher's last messages go to a transient-local subscription made later). The
+same message object goes to every subscriber (no copy): subscribers must not change what they
+receive. Raw subscriptions (the recorder's) get the CDR bytes, serialized once per message, and the
+message info with the publish time as source timestamp, so the recorder writes the same MCAP as
+in the DDS graph, through the same writer.
+
+Sim time: the sim bridge publishes ``/clock`` on the bus like any topic; the ``TimeSource`` of each
+node with ``use_sim_time`` receives it and sets the ROS time override of the node's clocks, so
+their rcl timers on sim time become ready exactly as they do in the DDS graph.
+
+The loop (:class:`DirectLoop`) reproduces what ``rclpy``'s single-threaded executor does with the
+nodes in a fixed order: one *pass* takes a snapshot of what is ready (timers whose rcl timer is
+ready, subscriptions with a queued message), then serves the nodes in order, for each its ready
+timers, then its ready subscriptions one message each, in creation order. A message published
+during a pass is served in the next one, as a message that arrives after ``rcl_wait`` is. When
+nothing is ready (before the sim bridge's first period, which its steady-clock timer starts), the
+loop sleeps until the next wall-clock timer is due. Guard conditions, services, clients and QoS
+events are not served (no node of the lockstep graph on sim time uses the first three; the last
+only report incompatible QoS, which the bus does not model beyond refusing to deliver).
+
+Every run makes its own ``Bus`` and loop; nothing is kept between runs.
+"""
+
+from collections import deque
+import functools
+import inspect
+import time
+from typing import Any, Callable
+
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.subscription import Subscription
+
+#: Longest sleep when nothing is ready, s: bounds the reaction to a wall-clock timer.
+IDLE_SLEEP = 0.01
+
+
+class Inbox:
+    """The queue of one subscription: what the bus delivered and the callback has not taken.
+
+    Attributes:
+        subscription: the rclpy subscription (its callback, type, QoS, ``raw`` flag).
+        queue: messages (or CDR bytes when raw) with their message info, oldest first; keeps the
+            subscription's keep-last depth like the DDS history.
+        with_info: the callback takes ``(message, info)``.
+    """
+
+    __slots__ = ('subscription', 'queue', 'with_info', 'raw', 'callback', 'msg_type')
+
+    def __init__(self, subscription: Subscription) -> None:
+        """Make an empty queue for ``subscription``."""
+        self.subscription = subscription
+        depth = subscription.qos_profile.depth
+        self.queue: deque = deque(maxlen=depth if depth > 0 else None)
+        self.with_info = _takes_info(subscription.callback)
+        self.raw = bool(subscription.raw)
+        self.callback = subscription.callback
+        self.msg_type = subscription.msg_type
+
+    def take(self) -> None:
+        """Run the callback on the oldest queued message (there must be one)."""
+        message, info = self.queue.popleft()
+        if self.raw:
+            if not isinstance(message, bytes):
+                message = serialize_message(message)
+        elif isinstance(message, bytes):
+            message = deserialize_message(message, self.msg_type)
+        if self.with_info:
+            self.callback(message, info)
+        else:
+            self.callback(message)
+
+
+def _takes_info(callback: Callable) -> bool:
+    """Whether ``callback`` wants the message info too (rclpy's rule: one argument or two)."""
+    try:
+        inspect.signature(callback).bind(object())
+    except TypeError:
+        return True
+    return False
+
+
+def _matches(offered: QoSProfile, requested: QoSProfile) -> bool:
+    """Whether DDS would match a publisher offering ``offered`` with a reader ``requested``."""
+    if (requested.reliability == ReliabilityPolicy.RELIABLE
+            and offered.reliability == ReliabilityPolicy.BEST_EFFORT):
+        return False
+    return not (requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                and offered.durability != DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class Bus:
+    """Topics in memory: routes each publication to the inboxes of its topic's subscriptions."""
+
+    def __init__(self) -> None:
+        """Make a bus with no topics."""
+        self._inboxes: dict[str, list[tuple[Inbox, QoSProfile]]] = {}
+        self._latched: dict[str, list[tuple[Publisher, deque]]] = {}
+        self._by_node: dict[int, list[Inbox]] = {}
+        self.published = 0
+
+    def inboxes(self, node: Node) -> list[Inbox]:
+        """The inboxes of ``node``'s subscriptions, in creation order (the executor's order)."""
+        return self._by_node.get(id(node), [])
+
+    def add_publisher(self, publisher: Publisher) -> None:
+        """Send what ``publisher`` publishes through the bus instead of DDS."""
+        topic = publisher.topic_name
+        qos = publisher.qos_profile
+        history = None
+        if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+            history = deque(maxlen=max(1, qos.depth))
+            self._latched.setdefault(topic, []).append((publisher, history))
+        routes = self._inboxes.setdefault(topic, [])
+
+        def publish(msg: Any) -> None:
+            if not isinstance(msg, (publisher.msg_type, bytes)):
+                raise TypeError(f'Expected {publisher.msg_type}, got {type(msg)}')
+            now = time.time_ns()
+            info = {'source_timestamp': now, 'received_timestamp': now,
+                    'publication_sequence_number': self.published,
+                    'reception_sequence_number': self.published}
+            self.published += 1
+            if history is not None:
+                history.append((msg, info))
+            data = None
+            for inbox, requested in routes:
+                if not _matches(qos, requested):
+                    continue
+                if inbox.raw and not isinstance(msg, bytes):
+                    # Serialized once, at publish time, as DDS does.
+                    data = serialize_message(msg) if data is None else data
+                    inbox.queue.append((data, info))
+                else:
+                    inbox.queue.append((msg, info))
+
+        publisher.publish = publish
+
+    def add_subscription(self, node: Node, subscription: Subscription) -> None:
+        """Queue the topic's publications for ``subscription`` (``node``'s) from now on."""
+        topic = subscription.topic_name
+        inbox = Inbox(subscription)
+        requested = subscription.qos_profile
+        self._inboxes.setdefault(topic, []).append((inbox, requested))
+        self._by_node.setdefault(id(node), []).append(inbox)
+        if requested.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+            for publisher, history in self._latched.get(topic, []):
+                if _matches(publisher.qos_profile, requested):
+                    inbox.queue.extend(history)
+
+    def remove_subscription(self, node: Node, subscription: Subscription) -> None:
+        """Stop queueing for ``subscription``."""
+        for routes in self._inboxes.values():
+            routes[:] = [r for r in routes if r[0].subscription is not subscription]
+        inboxes = self._by_node.get(id(node), [])
+        inboxes[:] = [i for i in inboxes if i.subscription is not subscription]
+
+
+class InMemory:
+    """Mixin for a ``Node`` class: its publishers and subscriptions go through a :class:`Bus`.
+
+    Use :func:`direct_class` rather than this class directly. The bus is given as the keyword
+    ``bus`` and is set before ``Node.__init__``, since a node publishes and subscribes (its
+    ``TimeSource``'s ``/clock``) while it is being built.
+    """
+
+    def __init__(self, *args: Any, bus: Bus, **kwargs: Any) -> None:
+        """Build the node on ``bus``; the other arguments go to the node class."""
+        self._direct_bus = bus
+        super().__init__(*args, **kwargs)
+
+    def create_publisher(self, *args: Any, **kwargs: Any) -> Publisher:
+        """Create the rclpy publisher and have it publish on the bus."""
+        publisher = super().create_publisher(*args, **kwargs)
+        self._direct_bus.add_publisher(publisher)
+        return publisher
+
+    def create_subscription(self, *args: Any, **kwargs: Any) -> Subscription:
+        """Create the rclpy subscription and register it with the bus."""
+        subscription = super().create_subscription(*args, **kwargs)
+        self._direct_bus.add_subscription(self, subscription)
+        return subscription
+
+    def destroy_subscription(self, subscription: Subscription) -> bool:
+        """Unregister ``subscription`` from the bus and destroy it."""
+        self._direct_bus.remove_subscription(self, subscription)
+        return super().destroy_subscription(subscription)
+
+
+@functools.cache
+def direct_class(cls: type) -> type:
+    """Return ``cls`` (a ``Node`` subclass) with :class:`InMemory` mixed in (built once)."""
+    if not issubclass(cls, Node):
+        raise TypeError(f'{cls.__name__} is not an rclpy Node class')
+    return type(f'Direct{cls.__name__}', (InMemory, cls), {
+        '__doc__': f'{cls.__name__} on an in-memory bus (hqp_dmp.direct).'})
+
+
+class DirectLoop:
+    """Serves the callbacks of nodes on one :class:`Bus` in a fixed node order (module doc)."""
+
+    def __init__(self, bus: Bus, nodes: list[Node]) -> None:
+        """Serve ``nodes`` (in this order) whose entities are on ``bus``.
+
+        Raises:
+            ValueError: a node has a guard condition, which this loop does not serve.
+        """
+        for node in nodes:
+            if any(True for _ in node.guards):
+                raise ValueError(f'direct mode does not serve guard conditions (node '
+                                 f'{node.get_name()!r} has one)')
+        self._bus = bus
+        self._nodes = list(nodes)
+        self.passes = 0
+        self.callbacks = 0
+
+    def spin_until(self, done: Callable[[], bool], wall_timeout: float) -> bool:
+        """Serve callbacks until ``done()`` (checked after each one) or the wall timeout.
+
+        Returns:
+            True when ``wall_timeout`` wall seconds passed first.
+        """
+        deadline = time.monotonic() + wall_timeout
+        while not done():
+            if not self._pass(done):
+                if time.monotonic() > deadline:
+                    return True
+                self._sleep_until_timer()
+            elif time.monotonic() > deadline:
+                return True
+        return False
+
+    def drain(self) -> int:
+        """Serve the messages already queued, and those their callbacks publish; no timers.
+
+        As ``LockstepExecutor.drain``: the initial state is taken before the first period.
+
+        Returns:
+            The number of messages served.
+        """
+        before = self.callbacks
+        while self._pass(lambda: False, with_timers=False):
+            pass
+        return self.callbacks - before
+
+    def _pass(self, done: Callable[[], bool], with_timers: bool = True) -> bool:
+        """One executor wait and its dispatch; returns whether anything was ready."""
+        bus = self._bus
+        snapshot = []
+        for node in self._nodes:
+            timers = [t for t in node.timers if t.handle.is_timer_ready()] if with_timers else []
+            inboxes = [i for i in bus.inboxes(node) if i.queue]
+            if timers or inboxes:
+                snapshot.append((timers, inboxes))
+        if not snapshot:
+            return False
+        self.passes += 1
+        for timers, inboxes in snapshot:
+            for timer in timers:
+                handle = timer.handle
+                # Checked again, as the executor does: a callback may have cancelled it.
+                if handle.is_timer_ready():
+                    handle.call_timer()
+                    timer.callback()
+                    self.callbacks += 1
+                    if done():
+                        return True
+            for inbox in inboxes:
+                inbox.take()
+                self.callbacks += 1
+                if done():
+                    return True
+        return True
+
+    def _sleep_until_timer(self) -> None:
+        """Sleep until the next wall-clock timer is due (at most ``IDLE_SLEEP``)."""
+        wait = IDLE_SLEEP
+        for node in self._nodes:
+            for timer in node.timers:
+                if timer.clock.clock_type != ClockType.ROS_TIME and not timer.is_canceled():
+                    left = timer.time_until_next_call()
+                    if left is not None:
+                        wait = min(wait, max(0.0, left * 1e-9))
+        time.sleep(wait)
