@@ -232,6 +232,9 @@ class DirectLoop:
         self._nodes = list(nodes)
         self.passes = 0
         self.callbacks = 0
+        self._names = [node.get_name() for node in nodes]
+        #: Wall seconds spent in each node's callbacks (its code and its publishing), by name.
+        self.node_time = dict.fromkeys(self._names, 0.0)
 
     def spin_until(self, done: Callable[[], bool], wall_timeout: float) -> bool:
         """Serve callbacks until ``done()`` (checked after each one) or the wall timeout.
@@ -266,26 +269,32 @@ class DirectLoop:
         """One executor wait and its dispatch; returns whether anything was ready."""
         bus = self._bus
         snapshot = []
-        for node in self._nodes:
+        for node, name in zip(self._nodes, self._names):
             timers = [t for t in node.timers if t.handle.is_timer_ready()] if with_timers else []
             inboxes = [i for i in bus.inboxes(node) if i.queue]
             if timers or inboxes:
-                snapshot.append((timers, inboxes))
+                snapshot.append((name, timers, inboxes))
         if not snapshot:
             return False
         self.passes += 1
-        for timers, inboxes in snapshot:
+        clock = time.perf_counter
+        node_time = self.node_time
+        for name, timers, inboxes in snapshot:
             for timer in timers:
                 handle = timer.handle
                 # Checked again, as the executor does: a callback may have cancelled it.
                 if handle.is_timer_ready():
+                    started = clock()
                     handle.call_timer()
                     timer.callback()
+                    node_time[name] += clock() - started
                     self.callbacks += 1
                     if done():
                         return True
             for inbox in inboxes:
+                started = clock()
                 inbox.take()
+                node_time[name] += clock() - started
                 self.callbacks += 1
                 if done():
                     return True

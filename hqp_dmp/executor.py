@@ -71,7 +71,9 @@ class LockstepExecutor:
         self._context = context
         self._nodes: list[Node] = []
         self._wait_set: Any = None
-        self._sizes: tuple[int, int, int, int] | None = None
+        self._lists: list | None = None
+        self._table: list = []
+        self._handles: list = [[], [], [], []]
         self._work: Any = None
         self.waits = 0
         self.callbacks = 0
@@ -137,99 +139,101 @@ class LockstepExecutor:
         served = 0
         while True:
             ready = self._wait(0.0, messages_only=True)
-            if not ready[0]:
+            if not ready[1]:
                 return served
             for _ in self._serve(ready):
                 served += 1
 
-    def _entities(self) -> tuple[list, list, list, list]:
-        subscriptions, timers, guards, services = [], [], [], []
-        for node in self._nodes:
-            subscriptions.extend(node.subscriptions)
-            timers.extend(node.timers)
-            guards.extend(node.guards)
-            services.extend(node.services)
-        return subscriptions, timers, guards, services
+    def _refresh(self) -> None:
+        """Rebuild the table of entities and handles, and the wait set, if the nodes' changed."""
+        lists = [(list(n.timers), list(n.subscriptions), list(n.guards), list(n.services))
+                 for n in self._nodes]
+        if lists == self._lists:
+            return
+        self._lists = lists
+        self._table = [tuple([(entity, entity.handle, entity.handle.pointer) for entity in group]
+                             for group in groups) for groups in lists]
+        self._handles = [[handle for groups in self._table for _, handle, _ in groups[kind]]
+                         for kind in range(4)]
+        timers, subscriptions, guards, services = (len(h) for h in self._handles)
+        self._wait_set = _rclpy.WaitSet(subscriptions, guards, timers, 0, services, 0,
+                                        self._context.handle)
 
     def _wait(self, timeout_sec: float | None,
               messages_only: bool = False) -> tuple[set, set, set, set]:
-        """Wait for work; returns the pointers of the ready subscriptions, timers, guards, services.
+        """Wait for work; returns the pointers of the ready timers, subscriptions, guards, services.
 
         With ``messages_only`` the wait set holds the subscriptions alone.
         """
-        subscriptions, timers, guards, services = self._entities()
-        sizes = (len(subscriptions), len(guards), len(timers), len(services))
-        if sizes != self._sizes:
-            self._wait_set = _rclpy.WaitSet(sizes[0], sizes[1], sizes[2], 0, sizes[3], 0,
-                                            self._context.handle)
-            self._sizes = sizes
+        self._refresh()
+        timers, subscriptions, guards, services = self._handles
         wait_set = self._wait_set
         wait_set.clear_entities()
-        for entity in subscriptions:
-            wait_set.add_subscription(entity.handle)
-        if messages_only:
-            guards = timers = services = []
-        for entity in guards:
-            wait_set.add_guard_condition(entity.handle)
-        for entity in timers:
-            wait_set.add_timer(entity.handle)
-        for entity in services:
-            wait_set.add_service(entity.handle)
+        for handle in subscriptions:
+            wait_set.add_subscription(handle)
+        if not messages_only:
+            for handle in guards:
+                wait_set.add_guard_condition(handle)
+            for handle in timers:
+                wait_set.add_timer(handle)
+            for handle in services:
+                wait_set.add_service(handle)
         timeout_ns = -1 if timeout_sec is None else max(0, int(timeout_sec * 1e9))
         wait_set.wait(timeout_ns)
         self.waits += 1
         if not self._context.ok():
             raise ExternalShutdownException()
-        return (set(wait_set.get_ready_entities('subscription')),
-                set(wait_set.get_ready_entities('timer')),
+        return (set(wait_set.get_ready_entities('timer')),
+                set(wait_set.get_ready_entities('subscription')),
                 set(wait_set.get_ready_entities('guard_condition')),
                 set(wait_set.get_ready_entities('service')))
 
     def _serve(self, ready: tuple[set, set, set, set]) -> Any:
         """Run the ready callbacks node by node, yielding True after each."""
-        subs_ready, timers_ready, guards_ready, services_ready = ready
+        timers_ready, subs_ready, guards_ready, services_ready = ready
         if not (subs_ready or timers_ready or guards_ready or services_ready):
             return
-        for node in list(self._nodes):
-            for timer in (list(node.timers) if timers_ready else ()):
-                handle = _handle(timer, timers_ready)
-                if handle is not None and handle.is_timer_ready():
-                    handle.call_timer()
-                    timer.callback()
+        for timers, subscriptions, guards, services in self._table:
+            for timer, handle, pointer in timers:
+                # Checked again, as rclpy does: a callback before may have cancelled it.
+                if pointer in timers_ready and _call(handle.is_timer_ready) is True:
+                    if _call(handle.call_timer) is not _GONE:
+                        timer.callback()
                     self.callbacks += 1
                     yield True
-            for subscription in (list(node.subscriptions) if subs_ready else ()):
-                handle = _handle(subscription, subs_ready)
-                if handle is not None:
-                    taken = handle.take_message(subscription.msg_type, subscription.raw)
-                    if taken is not None:
+            for subscription, handle, pointer in subscriptions:
+                if pointer in subs_ready:
+                    taken = _call(handle.take_message, subscription.msg_type, subscription.raw)
+                    if taken is not None and taken is not _GONE:
                         if subscription._callback_type is Subscription.CallbackType.MessageOnly:
                             subscription.callback(taken[0])
                         else:
                             subscription.callback(*taken)
                     self.callbacks += 1
                     yield True
-            for guard in (list(node.guards) if guards_ready else ()):
-                if _handle(guard, guards_ready) is not None:
+            for guard, _, pointer in guards:
+                if pointer in guards_ready:
                     if guard.callback is not None:
                         guard.callback()
                     self.callbacks += 1
                     yield True
-            for service in (list(node.services) if services_ready else ()):
-                handle = _handle(service, services_ready)
-                if handle is not None:
-                    request, header = handle.service_take_request(service.srv_type.Request)
-                    if header is not None:
-                        response = service.callback(request, service.srv_type.Response())
-                        service.send_response(response, header)
+            for service, handle, pointer in services:
+                if pointer in services_ready:
+                    taken = _call(handle.service_take_request, service.srv_type.Request)
+                    if taken is not _GONE and taken[1] is not None:
+                        response = service.callback(taken[0], service.srv_type.Response())
+                        service.send_response(response, taken[1])
                     self.callbacks += 1
                     yield True
 
 
-def _handle(entity: Any, ready: set) -> Any:
-    """The entity's rcl handle if it is in ``ready``; None if not, or destroyed since the wait."""
+#: What :func:`_call` returns for an entity destroyed since the wait.
+_GONE = object()
+
+
+def _call(function: Callable, *args: Any) -> Any:
+    """``function(*args)`` on an rcl handle; ``_GONE`` if its entity was destroyed since the wait."""
     try:
-        handle = entity.handle
-        return handle if handle.pointer in ready else None
+        return function(*args)
     except _rclpy.InvalidHandle:
-        return None
+        return _GONE

@@ -208,9 +208,12 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     bus = Bus() if direct else None
 
     def make(cls: type, *args: Any, **kwargs: Any) -> Node:
+        # Nobody sets parameters of this in-process graph from outside: without the six
+        # parameter services per node, each wait has 36 fewer entities.
+        kwargs.update(context=context, start_parameter_services=rclpy_executor)
         if bus is None:
-            return cls(*args, context=context, **kwargs)
-        return direct_class(cls)(*args, bus=bus, context=context, **kwargs)
+            return cls(*args, **kwargs)
+        return direct_class(cls)(*args, bus=bus, **kwargs)
 
     nodes: list[Node] = []
     recorder = None
@@ -239,6 +242,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         end_ns = int(round(duration * 1e9))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         started = wall.now()
+        cpu_started = time.process_time()
         if rclpy_executor:
             stalled = _spin_rclpy(context, nodes, sim, end_ns, wall_timeout)
         else:
@@ -251,6 +255,9 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
             stalled = loop.spin_until(lambda: sim.sim_time * 1e9 >= end_ns - 1, wall_timeout)
         wall_s = (wall.now() - started).nanoseconds * 1e-9
         summary = _summary(scenario, sim, monitor, wall_s, stalled, period)
+        summary['cpu_time_s'] = time.process_time() - cpu_started
+        if bus is not None:
+            summary['node_time_s'] = dict(loop.node_time)
         if recorder is not None:
             summary['recording'] = recorder.close()
     finally:

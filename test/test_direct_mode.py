@@ -6,7 +6,6 @@ runs are real: rclpy over Fast DDS, Pinocchio, MuJoCo, MCAP.
 """
 
 import os
-import threading
 from typing import Any
 
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
@@ -25,7 +24,8 @@ from std_msgs.msg import Float64, String
 
 # Timings differ from run to run; everything else in a summary must not.
 TIMING = ('wall_time_s', 'real_time_factor', 'solve_us_p50', 'solve_us_p99',
-          'cycle_wall_ms_p50', 'cycle_wall_ms_p99', 'recording', 'commands')
+          'cycle_wall_ms_p50', 'cycle_wall_ms_p99', 'cpu_time_s', 'node_time_s', 'recording',
+          'commands')
 # Topics whose recorded messages hold no wall-clock measurement (/hqp/status has solver times).
 DETERMINISTIC_TOPICS = ('/joint_states', '/forward_velocity_controller/commands',
                         '/hqp/end_effector', '/dmp/target', '/goal', '/obstacles', '/clock',
@@ -94,7 +94,8 @@ def _decoded(topic: str, data: bytes) -> Any:
 
 def test_repeated_direct_runs_leave_no_threads_or_files_behind(scenario: Scenario) -> None:
     def resources() -> tuple[int, int]:
-        return threading.active_count(), len(os.listdir('/proc/self/fd'))
+        # OS threads (Fast DDS's among them) and open files.
+        return len(os.listdir('/proc/self/task')), len(os.listdir('/proc/self/fd'))
 
     run(scenario, record=False, duration=0.2, direct=True)
     before = resources()

@@ -1,0 +1,178 @@
+"""Real-time factor of ``hqp_dmp.run.run`` on avoid_vortex: direct mode, DDS lockstep, rclpy's executor.
+
+Run from the repository root:
+
+    .venv/bin/python bench/lockstep.py [--duration 4] [--repeats 3] [--leak-runs 20]
+        [--output bench/results/lockstep.md]
+
+Six ways of running the same scenario, interleaved, ``--repeats`` times each in one process:
+
+* direct mode (``run(direct=True)``), without and with recording;
+* the DDS lockstep graph served by ``LockstepExecutor`` (the default), without and with
+  recording;
+* the baseline: the same graph served by rclpy's executor (``rclpy_executor=True``, the path
+  before ``LockstepExecutor``), without and with recording.
+
+Reported per way (medians over the repeats): the real-time factor (sim seconds per wall second of
+the run loop), the same per CPU second of the process (less sensitive to the other jobs on this
+machine), the ratio of the wall real-time factor to the baseline's of the same repeat, and the
+median and p99 of the wall time per control cycle (between successive commands). Every way must
+send the baseline's commands bit for bit; the report says whether they did. For direct mode the
+wall time is also split by node (callbacks, their publishing included) and the loop's own rest.
+
+Then ``--leak-runs`` direct runs of 1 s of sim time in a row in the same process: wall time of
+the first and last five, resident memory, threads and open files before and after.
+"""
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from typing import Any
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+# Before rclpy and numpy load: as the Makefile exports them.
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
+os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+
+from hqp_dmp.run import run  # noqa: E402
+from hqp_dmp.scenario import resolve, Scenario  # noqa: E402
+import numpy as np  # noqa: E402
+from results_file import publish  # noqa: E402
+
+#: (label, run keywords, recorded); the first is the baseline.
+MODES = (
+    ('rclpy executor (before), no recording', {'rclpy_executor': True}, False),
+    ('rclpy executor (before), recording', {'rclpy_executor': True}, True),
+    ('DDS lockstep, no recording', {}, False),
+    ('DDS lockstep, recording', {}, True),
+    ('direct, no recording', {'direct': True}, False),
+    ('direct, recording', {'direct': True}, True),
+)
+TARGETS = {'direct, no recording': 20.0, 'DDS lockstep, recording': 3.0}
+
+
+def _rss_mb() -> float:
+    with open('/proc/self/status', encoding='utf-8') as stream:
+        for line in stream:
+            if line.startswith('VmRSS:'):
+                return int(line.split()[1]) / 1024.0
+    return float('nan')
+
+
+def _resources() -> tuple[float, int, int]:
+    return _rss_mb(), len(os.listdir('/proc/self/task')), len(os.listdir('/proc/self/fd'))
+
+
+def _measure(scenario: Scenario, duration: float, repeats: int, out: str) -> dict[str, Any]:
+    results: dict[str, list[dict[str, Any]]] = {label: [] for label, _, _ in MODES}
+    for repeat in range(repeats):
+        for label, keywords, recorded in MODES:
+            summary = run(scenario, out_dir=os.path.join(out, str(repeat)) if recorded else None,
+                          record=recorded, duration=duration, **keywords)
+            results[label].append(summary)
+            print(f'{label}: real-time factor {summary["real_time_factor"]:.2f}', flush=True)
+    return results
+
+
+def _leaks(scenario: Scenario, runs: int) -> dict[str, Any]:
+    run(scenario, record=False, duration=1.0, direct=True)
+    before = _resources()
+    walls = []
+    for _ in range(runs):
+        started = time.perf_counter()
+        run(scenario, record=False, duration=1.0, direct=True)
+        walls.append(time.perf_counter() - started)
+    return {'before': before, 'after': _resources(), 'walls': walls}
+
+
+def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
+            leaks: dict[str, Any], loads: tuple[tuple, tuple]) -> str:
+    base_label = MODES[0][0]
+    base = results[base_label]
+    reference = base[0]['commands']
+    lines = [
+        '# Lockstep runner: direct mode, DDS lockstep and rclpy\'s executor', '',
+        f'Command: `.venv/bin/python bench/lockstep.py --duration {args.duration:g} '
+        f'--repeats {args.repeats} --leak-runs {args.leak_runs}`', '',
+        f'Date (UTC): {time.strftime("%Y-%m-%d %H:%M", time.gmtime())}; Python '
+        f'{sys.version.split()[0]}, numpy {np.__version__}, {os.cpu_count()} cores shared with '
+        f'other jobs; load average before {loads[0][0]:.2f}, after {loads[1][0]:.2f}; '
+        f'OPENBLAS_NUM_THREADS={os.environ.get("OPENBLAS_NUM_THREADS")}; GC on.', '',
+        f'`run()` on avoid_vortex, {args.duration:g} s of sim time (goal at 0.5 s, tracking the '
+        f'DMP around the sphere), the six ways interleaved, {args.repeats} repeats in one '
+        'process (medians). Real-time factor: sim seconds per wall second of the run loop '
+        '(start-up excluded); per CPU second: per second of this process\'s CPU time. Ratio: '
+        'wall real-time factor over the baseline\'s (rclpy\'s executor, same recording '
+        'setting) in the same repeat. Cycle: wall time between successive commands.', '',
+        '| way | real-time factor | per CPU second | ratio to baseline | cycle median (ms) '
+        '| cycle p99 (ms) | same commands as baseline |',
+        '|---|---|---|---|---|---|---|',
+    ]
+    medians = {}
+    for label, _, recorded in MODES:
+        runs = results[label]
+        baseline = results[MODES[1][0] if recorded else base_label]
+        rtf = float(np.median([r['real_time_factor'] for r in runs]))
+        medians[label] = rtf
+        cpu = float(np.median([r['sim_time_s'] / r['cpu_time_s'] for r in runs]))
+        ratio = float(np.median([r['real_time_factor'] / b['real_time_factor']
+                                 for r, b in zip(runs, baseline)]))
+        p50 = float(np.median([r['cycle_wall_ms_p50'] for r in runs]))
+        p99 = float(np.median([r['cycle_wall_ms_p99'] for r in runs]))
+        same = all(r['commands'] == reference for r in runs)
+        lines.append(f'| {label} | {rtf:.2f} | {cpu:.2f} | {ratio:.2f} | {p50:.2f} | {p99:.2f} '
+                     f'| {"yes" if same else "NO"} |')
+    direct = results['direct, no recording']
+    total = float(np.median([r['wall_time_s'] for r in direct]))
+    cycles = float(np.median([r['command_count'] for r in direct]))
+    split = {name: float(np.median([r['node_time_s'][name] for r in direct]))
+             for name in direct[0]['node_time_s']}
+    lines += ['', 'Direct mode without recording, wall time per cycle by node (callbacks with '
+              'their publishing; the rest is the loop itself):', '',
+              '| part | us per cycle | share (%) |', '|---|---|---|']
+    for name, seconds in [*split.items(), ('loop (snapshot, dispatch)',
+                                           total - sum(split.values()))]:
+        lines.append(f'| {name} | {seconds / cycles * 1e6:.0f} | {100 * seconds / total:.1f} |')
+    walls = leaks['walls']
+    (rss0, threads0, fds0), (rss1, threads1, fds1) = leaks['before'], leaks['after']
+    lines += ['', f'{len(walls)} direct runs of 1 s of sim time in a row, in one process:', '',
+              '| | first 5 | last 5 |', '|---|---|---|',
+              f'| wall per run, median (s) | {np.median(walls[:5]):.3f} | '
+              f'{np.median(walls[-5:]):.3f} |', '',
+              f'Resident memory {rss0:.0f} MB before, {rss1:.0f} MB after; threads {threads0} '
+              f'before, {threads1} after; open files {fds0} before, {fds1} after.', '',
+              '| target | measured | met |', '|---|---|---|']
+    for label, target in TARGETS.items():
+        met = 'yes' if medians[label] >= target else 'no'
+        lines.append(f'| {label} >= {target:g}x real time | {medians[label]:.2f}x | {met} |')
+    return '\n'.join(lines) + '\n'
+
+
+def main() -> None:
+    """Measure and write the report."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
+    parser.add_argument('--duration', type=float, default=4.0, help='sim seconds per run')
+    parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--leak-runs', type=int, default=20)
+    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results',
+                                                         'lockstep.md'))
+    args = parser.parse_args()
+    scenario = Scenario.load(resolve('avoid_vortex'))
+    loads = [os.getloadavg()]
+    with tempfile.TemporaryDirectory() as out:
+        # The first run in a process compiles the numba kernels: not part of any measurement.
+        run(scenario, record=False, duration=0.2, direct=True)
+        results = _measure(scenario, args.duration, args.repeats, out)
+    leaks = _leaks(scenario, args.leak_runs)
+    loads.append(os.getloadavg())
+    publish(_report(args, results, leaks, tuple(loads)), args.output)
+
+
+if __name__ == '__main__':
+    main()
