@@ -1,4 +1,4 @@
-"""Real-time factor of ``hqp_dmp.run.run`` on avoid_vortex: direct mode, DDS lockstep, rclpy's executor.
+"""Real-time factor of ``hqp_dmp.run.run`` (avoid_vortex): direct, DDS lockstep, rclpy executor.
 
 Run from the repository root:
 
@@ -97,7 +97,7 @@ def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
     base = results[base_label]
     reference = base[0]['commands']
     lines = [
-        '# Lockstep runner: direct mode, DDS lockstep and rclpy\'s executor', '',
+        "# Lockstep runner: direct mode, DDS lockstep and rclpy's executor", '',
         f'Command: `.venv/bin/python bench/lockstep.py --duration {args.duration:g} '
         f'--repeats {args.repeats} --leak-runs {args.leak_runs}`', '',
         f'Date (UTC): {time.strftime("%Y-%m-%d %H:%M", time.gmtime())}; Python '
@@ -107,8 +107,8 @@ def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
         f'`run()` on avoid_vortex, {args.duration:g} s of sim time (goal at 0.5 s, tracking the '
         f'DMP around the sphere), the six ways interleaved, {args.repeats} repeats in one '
         'process (medians). Real-time factor: sim seconds per wall second of the run loop '
-        '(start-up excluded); per CPU second: per second of this process\'s CPU time. Ratio: '
-        'wall real-time factor over the baseline\'s (rclpy\'s executor, same recording '
+        "(start-up excluded); per CPU second: per second of this process's CPU time. Ratio: "
+        "wall real-time factor over the baseline's (rclpy's executor, same recording "
         'setting) in the same repeat. Cycle: wall time between successive commands.', '',
         '| way | real-time factor | per CPU second | ratio to baseline | cycle median (ms) '
         '| cycle p99 (ms) | same commands as baseline |',

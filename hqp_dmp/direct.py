@@ -119,7 +119,7 @@ class Bus:
         self.published = 0
 
     def inboxes(self, node: Node) -> list[Inbox]:
-        """The inboxes of ``node``'s subscriptions, in creation order (the executor's order)."""
+        """Return the inboxes of ``node``'s subscriptions, in creation order (the executor's)."""
         return self._by_node.get(id(node), [])
 
     def add_publisher(self, publisher: Publisher) -> None:

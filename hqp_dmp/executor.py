@@ -161,7 +161,7 @@ class LockstepExecutor:
 
     def _wait(self, timeout_sec: float | None,
               messages_only: bool = False) -> tuple[set, set, set, set]:
-        """Wait for work; returns the pointers of the ready timers, subscriptions, guards, services.
+        """Wait for work; return the pointers of the ready timers, subscriptions, guards, services.
 
         With ``messages_only`` the wait set holds the subscriptions alone.
         """
@@ -232,7 +232,7 @@ _GONE = object()
 
 
 def _call(function: Callable, *args: Any) -> Any:
-    """``function(*args)`` on an rcl handle; ``_GONE`` if its entity was destroyed since the wait."""
+    """Call ``function(*args)`` on an rcl handle; ``_GONE`` if its entity is destroyed."""
     try:
         return function(*args)
     except _rclpy.InvalidHandle:

@@ -1,4 +1,4 @@
-"""Direct mode and the lockstep executor give the commands of rclpy's executor over DDS, bit for bit.
+"""Direct mode and the lockstep executor send the commands of rclpy's executor, bit for bit.
 
 The reference is the DDS lockstep graph; direct mode (``hqp_dmp.direct``) runs the same node
 classes on an in-memory bus, and ``LockstepExecutor`` serves the DDS graph from one wait set. The
@@ -34,7 +34,7 @@ DETERMINISTIC_TOPICS = ('/joint_states', '/forward_velocity_controller/commands'
 
 @pytest.fixture(scope='module')
 def scenario() -> Scenario:
-    """The default scenario: DMP tracking around the §6.3 sphere (goal at 0.5 s)."""
+    """Load the default scenario: DMP tracking around the §6.3 sphere (goal at 0.5 s)."""
     return Scenario.load(resolve('avoid_vortex'))
 
 
@@ -82,7 +82,7 @@ def test_direct_recording_holds_the_messages_of_the_dds_recording(
 
 
 def _decoded(topic: str, data: bytes) -> Any:
-    """The message of a recorded CDR buffer; /tf (no tf2_msgs here) as its bytes.
+    """Decode a recorded CDR buffer; /tf (no tf2_msgs here) stays bytes.
 
     rmw_serialize (direct mode's serializer) sizes a buffer by its estimate, which can leave a few
     trailing bytes after the CDR data that a DDS take does not have; readers ignore them.
@@ -115,7 +115,7 @@ def test_hqp_dmp_run_direct_prints_a_summary(tmp_path: Any, capsys: Any) -> None
 
 @pytest.fixture
 def context() -> Any:
-    """An rclpy context of the test's own, shut down afterwards."""
+    """Make an rclpy context of the test's own, shut down afterwards."""
     ctx = Context()
     rclpy.init(args=[], context=ctx)
     yield ctx
