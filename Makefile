@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(PY) bench/dmp.py
 	$(PY) bench/sim.py
 	$(PY) bench/graph_realtime.py
+	$(PY) bench/lockstep.py
 
 experiments: $(STAMP)
 	$(VENV)/bin/hqp-dmp experiments

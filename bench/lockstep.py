@@ -10,14 +10,17 @@ Six ways of running the same scenario, interleaved, ``--repeats`` times each in 
 * direct mode (``run(direct=True)``), without and with recording;
 * the DDS lockstep graph served by ``LockstepExecutor`` (the default), without and with
   recording;
-* the baseline: the same graph served by rclpy's executor (``rclpy_executor=True``, the path
-  before ``LockstepExecutor``), without and with recording.
+* the baseline: the same graph served by rclpy's executor (``executor='rclpy'``, the path
+  before ``LockstepExecutor``), without and with recording;
+* the same graph served by ``rclpy.experimental.EventsExecutor`` (``executor='events'``),
+  which serves callbacks in arrival order rather than node order.
 
 Reported per way (medians over the repeats): the real-time factor (sim seconds per wall second of
 the run loop), the same per CPU second of the process (less sensitive to the other jobs on this
 machine), the ratio of the wall real-time factor to the baseline's of the same repeat, and the
-median and p99 of the wall time per control cycle (between successive commands). Every way must
-send the baseline's commands bit for bit; the report says whether they did. For direct mode the
+median and p99 of the wall time per control cycle (between successive commands). Each way should
+send the baseline's commands bit for bit; the report says whether it did (the EventsExecutor
+serves the monitor, which counts the commands, in another order, so it may see one more). For direct mode the
 wall time is also split by node (callbacks, their publishing included) and the loop's own rest.
 
 Then ``--leak-runs`` direct runs of 1 s of sim time in a row in the same process: wall time of
@@ -47,12 +50,14 @@ from results_file import publish  # noqa: E402
 
 #: (label, run keywords, recorded); the first is the baseline.
 MODES = (
-    ('rclpy executor (before), no recording', {'rclpy_executor': True}, False),
-    ('rclpy executor (before), recording', {'rclpy_executor': True}, True),
+    ('rclpy executor (before), no recording', {'executor': 'rclpy'}, False),
+    ('rclpy executor (before), recording', {'executor': 'rclpy'}, True),
     ('DDS lockstep, no recording', {}, False),
     ('DDS lockstep, recording', {}, True),
     ('direct, no recording', {'direct': True}, False),
     ('direct, recording', {'direct': True}, True),
+    ('rclpy EventsExecutor, no recording', {'executor': 'events'}, False),
+    ('rclpy EventsExecutor, recording', {'executor': 'events'}, True),
 )
 TARGETS = {'direct, no recording': 20.0, 'DDS lockstep, recording': 3.0}
 
@@ -91,6 +96,16 @@ def _leaks(scenario: Scenario, runs: int) -> dict[str, Any]:
     return {'before': before, 'after': _resources(), 'walls': walls}
 
 
+def _same(reference: list, runs: list[list]) -> str:
+    """Say whether every run sent the reference commands (times and values, bit for bit)."""
+    if all(commands == reference for commands in runs):
+        return 'yes'
+    if all(commands[:len(reference)] == reference[:len(commands)] for commands in runs):
+        counts = sorted({len(commands) for commands in runs})
+        return f'same sequence, {counts} commands seen instead of {len(reference)}'
+    return 'NO'
+
+
 def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
             leaks: dict[str, Any], loads: tuple[tuple, tuple]) -> str:
     base_label = MODES[0][0]
@@ -125,9 +140,8 @@ def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
                                  for r, b in zip(runs, baseline)]))
         p50 = float(np.median([r['cycle_wall_ms_p50'] for r in runs]))
         p99 = float(np.median([r['cycle_wall_ms_p99'] for r in runs]))
-        same = all(r['commands'] == reference for r in runs)
         lines.append(f'| {label} | {rtf:.2f} | {cpu:.2f} | {ratio:.2f} | {p50:.2f} | {p99:.2f} '
-                     f'| {"yes" if same else "NO"} |')
+                     f'| {_same(reference, [r["commands"] for r in runs])} |')
     direct = results['direct, no recording']
     total = float(np.median([r['wall_time_s'] for r in direct]))
     cycles = float(np.median([r['command_count'] for r in direct]))

@@ -44,6 +44,7 @@ import time
 from typing import Any, Callable
 
 from rclpy.clock import ClockType
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -230,6 +231,7 @@ class DirectLoop:
                                  f'{node.get_name()!r} has one)')
         self._bus = bus
         self._nodes = list(nodes)
+        self._contexts = {id(node.context): node.context for node in nodes}.values()
         self.passes = 0
         self.callbacks = 0
         self._names = [node.get_name() for node in nodes]
@@ -241,9 +243,15 @@ class DirectLoop:
 
         Returns:
             True when ``wall_timeout`` wall seconds passed first.
+
+        Raises:
+            ExternalShutdownException: a node's context was shut down (SIGINT), as rclpy's
+                executors do.
         """
         deadline = time.monotonic() + wall_timeout
         while not done():
+            if not all(context.ok() for context in self._contexts):
+                raise ExternalShutdownException()
             if not self._pass(done):
                 if time.monotonic() > deadline:
                     return True

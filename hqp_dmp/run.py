@@ -44,6 +44,8 @@ import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
+from rclpy.executors import Executor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -55,6 +57,8 @@ from visualization_msgs.msg import MarkerArray
 #: would, so that a node started late still learns of it.
 STATIC_REPUBLISH = 1.0
 _SIM_TIME = [Parameter('use_sim_time', value=True)]
+#: The executors ``run`` can serve the DDS graph with (``lockstep`` is not an rclpy one).
+EXECUTORS = {'lockstep': LockstepExecutor, 'rclpy': OrderedExecutor, 'events': EventsExecutor}
 
 
 class ScenarioUser(Node):
@@ -177,7 +181,7 @@ def _make_recorder(path: str, make: Callable[..., Node]) -> Node | None:
 
 def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         duration: float | None = None, wall_timeout: float | None = None,
-        direct: bool = False, rclpy_executor: bool = False) -> dict[str, Any]:
+        direct: bool = False, executor: str = 'lockstep') -> dict[str, Any]:
     """Run ``scenario`` in lockstep and return its summary (see the module docstring).
 
     Args:
@@ -188,8 +192,11 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         wall_timeout: give up after this many wall seconds (default: 20 s + 20 × duration).
         direct: run in DIRECT mode (in memory, one loop; ``hqp_dmp.direct``) instead of over
             DDS.
-        rclpy_executor: over DDS, serve the graph with rclpy's own executor
-            (``OrderedExecutor``, the path before ``LockstepExecutor``), for benchmarks.
+        executor: what serves the DDS graph: ``lockstep`` (``LockstepExecutor``), ``rclpy``
+            (rclpy's own executor in a fixed node order, ``OrderedExecutor``: the path before
+            ``LockstepExecutor``) or ``events`` (``rclpy.experimental.EventsExecutor``: the same
+            commands here, but served in arrival order, not node order); the last two for
+            benchmarks. Unused in direct mode.
 
     Returns:
         The summary as plain data; ``commands`` holds every command with its sim time.
@@ -201,8 +208,9 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     params['sim_bridge']['lockstep'] = True
     period = 1.0 / float(params['controller'].get('rate', 100.0))
     params['sim_bridge']['control_period'] = period
-    if direct and rclpy_executor:
-        raise ValueError('rclpy_executor applies to the DDS lockstep, not to direct mode')
+    if executor not in EXECUTORS:
+        raise ValueError(f'executor must be one of {sorted(EXECUTORS)}, got {executor!r}')
+    rclpy_executor = executor != 'lockstep' and not direct
     context = Context()
     rclpy.init(args=[], context=context)
     bus = Bus() if direct else None
@@ -244,7 +252,8 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         started = wall.now()
         cpu_started = time.process_time()
         if rclpy_executor:
-            stalled = _spin_rclpy(context, nodes, sim, end_ns, wall_timeout)
+            stalled = _spin_rclpy(EXECUTORS[executor](context=context), nodes, sim, end_ns,
+                                  wall_timeout)
         else:
             loop = DirectLoop(bus, nodes) if bus is not None else LockstepExecutor(
                 context=context)
@@ -272,10 +281,9 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     return summary
 
 
-def _spin_rclpy(context: Context, nodes: list[Node], sim: SimBridgeNode, end_ns: int,
+def _spin_rclpy(executor: Executor, nodes: list[Node], sim: SimBridgeNode, end_ns: int,
                 wall_timeout: float) -> bool:
-    """Spin ``nodes`` with rclpy's executor until sim time reaches ``end_ns``; True: stalled."""
-    executor = OrderedExecutor(context=context)
+    """Spin ``nodes`` with an rclpy executor until sim time reaches ``end_ns``; True: stalled."""
     for node in nodes:
         executor.add_node(node)
     wall = Clock(clock_type=ClockType.STEADY_TIME)

@@ -60,7 +60,7 @@ def test_direct_mode_sends_the_commands_of_the_dds_lockstep(scenario: Scenario) 
 
 
 def test_lockstep_executor_sends_the_commands_of_rclpys_executor(scenario: Scenario) -> None:
-    reference = run(scenario, record=False, duration=1.5, rclpy_executor=True)
+    reference = run(scenario, record=False, duration=1.5, executor='rclpy')
     lean = run(scenario, record=False, duration=1.5)
     _assert_same_run(reference, lean)
 
