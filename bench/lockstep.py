@@ -20,8 +20,9 @@ the run loop), the same per CPU second of the process (less sensitive to the oth
 machine), the ratio of the wall real-time factor to the baseline's of the same repeat, and the
 median and p99 of the wall time per control cycle (between successive commands). Each way should
 send the baseline's commands bit for bit; the report says whether it did (the EventsExecutor
-serves the monitor, which counts the commands, in another order, so it may see one more). For direct mode the
-wall time is also split by node (callbacks, their publishing included) and the loop's own rest.
+serves the monitor, which counts the commands, in another order, so it may see one more). For
+direct mode the wall time is also split by node (callbacks, their publishing included) and the
+loop's own rest.
 
 Then ``--leak-runs`` direct runs of 1 s of sim time in a row in the same process: wall time of
 the first and last five, resident memory, threads and open files before and after.

@@ -16,9 +16,18 @@ message is queued at once, as Fast DDS does within a process, for every subscrip
 whose QoS matches (keep-last depth, reliability and durability as DDS applies them; a
 transient-local publisher's last messages go to a transient-local subscription made later). The
 same message object goes to every subscriber (no copy): subscribers must not change what they
-receive. Raw subscriptions (the recorder's) get the CDR bytes, serialized once per message, and the
-message info with the publish time as source timestamp, so the recorder writes the same MCAP as
-in the DDS graph, through the same writer.
+receive, and a publisher must not change a message it published before the next control cycle
+(every message of the lockstep graph is taken within its cycle). Raw subscriptions (the
+recorder's) get the CDR bytes, serialized once per message by ``rmw_serialize``, and the message
+info with the publish time as source timestamp, so the recorder writes the messages of the DDS
+graph through the same MCAP writer (``rmw_serialize`` sizes its buffer by an estimate, which can
+leave up to a few bytes after the CDR data that a DDS take does not have; CDR readers ignore
+them).
+
+The real entities stay discoverable: a direct run in another process on the same
+``ROS_DOMAIN_ID`` shows up in this one's graph queries (the controller then reports other
+publishers on its command topic in ``/hqp/status``), though no message crosses. Give parallel
+campaign processes a domain each.
 
 Sim time: the sim bridge publishes ``/clock`` on the bus like any topic; the ``TimeSource`` of each
 node with ``use_sim_time`` receives it and sets the ROS time override of the node's clocks, so
@@ -32,7 +41,8 @@ during a pass is served in the next one, as a message that arrives after ``rcl_w
 nothing is ready (before the sim bridge's first period, which its steady-clock timer starts), the
 loop sleeps until the next wall-clock timer is due. Guard conditions, services, clients and QoS
 events are not served (no node of the lockstep graph on sim time uses the first three; the last
-only report incompatible QoS, which the bus does not model beyond refusing to deliver).
+only report incompatible QoS, which the bus does not model beyond refusing to deliver); a node
+with a guard condition is refused with a clear error rather than run differently.
 
 Every run makes its own ``Bus`` and loop; nothing is kept between runs.
 """
@@ -47,7 +57,7 @@ from rclpy.clock import ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.publisher import Publisher
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.subscription import Subscription
 
@@ -63,6 +73,9 @@ class Inbox:
         queue: messages (or CDR bytes when raw) with their message info, oldest first; keeps the
             subscription's keep-last depth like the DDS history.
         with_info: the callback takes ``(message, info)``.
+        raw: the callback takes CDR bytes (``create_subscription(..., raw=True)``).
+        callback: the subscription's callback.
+        msg_type: the message class.
     """
 
     __slots__ = ('subscription', 'queue', 'with_info', 'raw', 'callback', 'msg_type')
@@ -70,8 +83,9 @@ class Inbox:
     def __init__(self, subscription: Subscription) -> None:
         """Make an empty queue for ``subscription``."""
         self.subscription = subscription
-        depth = subscription.qos_profile.depth
-        self.queue: deque = deque(maxlen=depth if depth > 0 else None)
+        qos = subscription.qos_profile
+        keep_all = qos.history == HistoryPolicy.KEEP_ALL or qos.depth <= 0
+        self.queue: deque = deque(maxlen=None if keep_all else qos.depth)
         self.with_info = _takes_info(subscription.callback)
         self.raw = bool(subscription.raw)
         self.callback = subscription.callback
