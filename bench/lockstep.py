@@ -13,7 +13,8 @@ Six ways of running the same scenario, interleaved, ``--repeats`` times each in 
 * the baseline: the same graph served by rclpy's executor (``executor='rclpy'``, the path
   before ``LockstepExecutor``), without and with recording;
 * the same graph served by ``rclpy.experimental.EventsExecutor`` (``executor='events'``),
-  which serves callbacks in arrival order rather than node order.
+  which serves callbacks in arrival order rather than node order; without recording only, as
+  rclpy 7.1.6's EventsExecutor fails with ``SystemError`` on the recorder.
 
 Reported per way (medians over the repeats): the real-time factor (sim seconds per wall second of
 the run loop), the same per CPU second of the process (less sensitive to the other jobs on this
@@ -58,7 +59,6 @@ MODES = (
     ('direct, no recording', {'direct': True}, False),
     ('direct, recording', {'direct': True}, True),
     ('rclpy EventsExecutor, no recording', {'executor': 'events'}, False),
-    ('rclpy EventsExecutor, recording', {'executor': 'events'}, True),
 )
 TARGETS = {'direct, no recording': 20.0, 'DDS lockstep, recording': 3.0}
 

@@ -195,7 +195,8 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         executor: what serves the DDS graph: ``lockstep`` (``LockstepExecutor``), ``rclpy``
             (rclpy's own executor in a fixed node order, ``OrderedExecutor``: the path before
             ``LockstepExecutor``) or ``events`` (``rclpy.experimental.EventsExecutor``: the same
-            commands here, but served in arrival order, not node order); the last two for
+            commands here, but served in arrival order, not node order; without recording, as
+            rclpy 7.1.6's fails with ``SystemError`` on the recorder); the last two for
             benchmarks. Unused in direct mode.
 
     Returns:
@@ -211,6 +212,9 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     if executor not in EXECUTORS:
         raise ValueError(f'executor must be one of {sorted(EXECUTORS)}, got {executor!r}')
     rclpy_executor = executor != 'lockstep' and not direct
+    if rclpy_executor and executor == 'events' and record and out_dir:
+        raise ValueError("executor 'events' cannot record: rclpy 7.1.6's EventsExecutor fails "
+                         'with SystemError on the recorder')
     context = Context()
     rclpy.init(args=[], context=context)
     bus = Bus() if direct else None
