@@ -151,9 +151,14 @@ def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
     lines += ['', 'Direct mode without recording, wall time per cycle by node (callbacks with '
               'their publishing; the rest is the loop itself):', '',
               '| part | us per cycle | share (%) |', '|---|---|---|']
-    for name, seconds in [*split.items(), ('loop (snapshot, dispatch)',
-                                           total - sum(split.values()))]:
+    loop = total - sum(split.values())
+    for name, seconds in [*split.items(), ('loop (snapshot, dispatch)', loop)]:
         lines.append(f'| {name} | {seconds / cycles * 1e6:.0f} | {100 * seconds / total:.1f} |')
+    lines += ['', f'The loop itself takes {100 * loop / total:.0f} % of a direct run; the rest is '
+              "the nodes' own code (the controller's tick, the simulation step, the DMP step, "
+              'building and converting their messages), which bounds what any runner can reach: '
+              f'with no loop at all, this run would reach '
+              f'{medians["direct, no recording"] * total / (total - loop):.2f}x real time.']
     walls = leaks['walls']
     (rss0, threads0, fds0), (rss1, threads1, fds1) = leaks['before'], leaks['after']
     lines += ['', f'{len(walls)} direct runs of 1 s of sim time in a row, in one process:', '',

@@ -57,6 +57,8 @@ from visualization_msgs.msg import MarkerArray
 #: would, so that a node started late still learns of it.
 STATIC_REPUBLISH = 1.0
 _SIM_TIME = [Parameter('use_sim_time', value=True)]
+#: The sim bridge's ``lockstep_kick`` in a run (s): its maximum (see ``run``).
+LOCKSTEP_KICK = 60.0
 #: The executors ``run`` can serve the DDS graph with (``lockstep`` is not an rclpy one).
 EXECUTORS = {'lockstep': LockstepExecutor, 'rclpy': OrderedExecutor, 'events': EventsExecutor}
 
@@ -207,6 +209,11 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     params = {name: node_parameters(scenario, name)
               for name in ('controller', 'dmp_generator', 'sim_bridge')}
     params['sim_bridge']['lockstep'] = True
+    # All subscribers are here from the start, so the bridge's republish of the last state after
+    # lockstep_kick wall seconds without a command (for late joiners) is not needed; it is put
+    # out of reach because a machine stall that long would insert a state between a command
+    # and the next tick, and change the run.
+    params['sim_bridge']['lockstep_kick'] = LOCKSTEP_KICK
     period = 1.0 / float(params['controller'].get('rate', 100.0))
     params['sim_bridge']['control_period'] = period
     if executor not in EXECUTORS:

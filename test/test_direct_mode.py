@@ -6,12 +6,13 @@ runs are real: rclpy over Fast DDS, Pinocchio, MuJoCo, MCAP.
 """
 
 import os
+import time
 from typing import Any
 
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
 from hqp_dmp.mcap_reader import iter_messages
 from hqp_dmp.recorder import GRAPH_TOPICS, import_message, TF_TOPIC
-from hqp_dmp.run import main as run_main, run
+from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import resolve, Scenario
 import numpy as np
 import pytest
@@ -63,6 +64,27 @@ def test_lockstep_executor_sends_the_commands_of_rclpys_executor(scenario: Scena
     reference = run(scenario, record=False, duration=1.5, executor='rclpy')
     lean = run(scenario, record=False, duration=1.5)
     _assert_same_run(reference, lean)
+
+
+def test_a_machine_stall_does_not_change_the_run(scenario: Scenario, monkeypatch: Any) -> None:
+    reference = run(scenario, record=False, duration=1.0, direct=True)
+    on_tick = ScenarioUser._on_tick
+    stalls = []
+
+    def stalling(self: Any) -> None:
+        on_tick(self)
+        if len(stalls) < len(modes) and self.get_clock().now().nanoseconds > 600_000_000 \
+                and self not in stalls:
+            stalls.append(self)
+            # This VM stops for that long at times: longer than the bridge's default 0.5 s
+            # lockstep_kick, whose republished state would come between a command and a tick.
+            time.sleep(0.7)
+
+    modes = (True, False)
+    monkeypatch.setattr(ScenarioUser, '_on_tick', stalling)
+    for direct in modes:
+        _assert_same_run(reference, run(scenario, record=False, duration=1.0, direct=direct))
+    assert len(stalls) == len(modes)
 
 
 def test_direct_recording_holds_the_messages_of_the_dds_recording(
