@@ -125,7 +125,10 @@ def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
         'process (medians). Real-time factor: sim seconds per wall second of the run loop '
         "(start-up excluded); per CPU second: per second of this process's CPU time. Ratio: "
         "wall real-time factor over the baseline's (rclpy's executor, same recording "
-        'setting) in the same repeat. Cycle: wall time between successive commands.', '',
+        'setting) in the same repeat. Cycle: wall time between successive commands. '
+        f'With a load average near {loads[0][0]:.0f} on {os.cpu_count()} cores this process '
+        'gets a small share of the machine, so the absolute factors are low and vary; the '
+        'ratios to the baseline of the same repeat are what compares the ways.', '',
         '| way | real-time factor | per CPU second | ratio to baseline | cycle median (ms) '
         '| cycle p99 (ms) | same commands as baseline |',
         '|---|---|---|---|---|---|---|',

@@ -5,9 +5,12 @@ One executor (``hqp_dmp.executor.LockstepExecutor``) spins, in this order, the s
 a scenario *user* node that publishes the scenario's goals and obstacles on ``/goal`` and
 ``/obstacles`` at their sim times as a user would, a monitor that listens to the topics for the
 summary, and the MCAP recorder. Every node but the sim bridge runs on ``/clock``. The run ends
-when sim time reaches the duration. The messages already published when the graph is built (the
-sim bridge's initial state) are served before its first period, so the start does not depend on
-how long the graph took to build.
+when sim time reaches the duration. Nothing in a run depends on wall time: the messages already
+published when the graph is built (the sim bridge's initial state) are served before its first
+period, whatever the time the graph took to build; the bridge's republish of its state for late
+joiners (``lockstep_kick``) is put out of reach, as a machine stall would otherwise insert one;
+and the nodes have no parameter services (nobody outside sets them; each wait has fewer
+entities).
 
 ``direct=True`` (``hqp-dmp run --direct``) runs the same nodes in the same order without DDS:
 messages are handed over in memory and one loop serves the callbacks (``hqp_dmp.direct``); it
@@ -18,8 +21,10 @@ The summary is measured on the topics, with the sim's ground truth where there i
 (tool0 of the simulation against the last goal), minimum clearance and contacts
 (``/sim/clearance``, ``/sim/contacts``), max |q̇|/limit per joint (``/joint_states`` against
 the controller's velocity bounds: ``velocity_limits`` times ``velocity_scale``), safe exits and
-solver time percentiles (``/hqp/status``), and the real-time factor (sim seconds per wall
-second).
+solver time percentiles (``/hqp/status``), the real-time factor (sim seconds per wall second),
+the CPU time of the loop (``cpu_time_s``), the median and p99 wall time between successive
+commands (``cycle_wall_ms_p50``, ``cycle_wall_ms_p99``) and, in direct mode, the wall time in
+each node's callbacks (``node_time_s``).
 """
 
 import argparse
