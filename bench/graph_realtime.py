@@ -41,6 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 from hqp_dmp import conversions as cv  # noqa: E402
 from hqp_dmp import mcap_reader  # noqa: E402
+from hqp_dmp.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -65,7 +66,7 @@ class Listener(Node):
         self.ticks_us: List[float] = []
         self.ticks_cpu_us: List[float] = []
         self.loop: Dict[str, str] = {}
-        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', 10)
+        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
         self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
         self.create_subscription(DiagnosticArray, '/hqp/status', self._on_status, 1000)

@@ -16,4 +16,4 @@ controller:
     target_timeout: 0.1         # s: older /dmp/target -> hold position
     frame_id: base_link
     joint_prefix: ''
-    status_every: 1             # /hqp/status every tick: the report's solver p50/p99 need them
+    status_rate: 10.0           # Hz of /hqp/status (p50/p99 of the ticks in between); 0: every tick

@@ -7,9 +7,17 @@ from the current end-effector position (``/hqp/end_effector``) and streams
 acceleration) at ``rate`` on the node clock, closed on the measured end-effector as §6.3.3 does.
 A new goal mid-motion re-targets the running movement. ``/obstacles`` markers feed the coupling
 terms. All behaviour is in ``dmp_generator.generator.Generator``.
+
+``/goal`` is transient local, keep last 1 (``hqp_dmp.qos``): a DMP node started or restarted
+after the goal was given plans to it as soon as it has feedback. An exception in a callback is
+logged once per kind and counted in ``rejected['faults']``; the node keeps running (the
+controller holds its position when targets stop). Parameter requests rclpy cannot parse are
+refused (``hqp_dmp.params.GuardedParameterService``).
 """
 
-from typing import Any
+import functools
+import traceback
+from typing import Any, Callable
 
 from dmp_generator.avoidance import COUPLINGS
 from dmp_generator.dmp import FORMULATIONS
@@ -18,7 +26,8 @@ from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import CappedTracker, check_reachable
-from hqp_dmp.params import declare, Param
+from hqp_dmp.params import declare, GuardedParameterService, Param
+from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.spin import spin_node
 import numpy as np
 from rclpy.node import Node
@@ -90,8 +99,10 @@ class DmpNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
+        kwargs.setdefault('start_parameter_services', False)
         super().__init__('dmp_generator', **kwargs)
         p = declare(self, PARAMETERS)
+        self._parameter_service = GuardedParameterService(self)
         self._frame_id = str(p['frame_id'])
         self._generator = _make_generator(p)
         # Capped: thousands of markers in one message would stall this node's timers.
@@ -101,13 +112,15 @@ class DmpNode(Node):
         self._pending_goal: np.ndarray | None = None
         self._active = False
         self._finished_logged = False
-        self.rejected = {'goals': 0, 'feedback': 0, 'obstacles': 0}
+        self.rejected = {'goals': 0, 'feedback': 0, 'obstacles': 0, 'faults': 0}
+        self._faults_logged: set[tuple[str, str]] = set()
 
         self._target_pub = self.create_publisher(MultiDOFJointTrajectory, '/dmp/target', 10)
-        self.create_subscription(PointStamped, '/goal', self._on_goal, 10)
-        self.create_subscription(PoseStamped, '/hqp/end_effector', self._on_feedback, 10)
-        self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, 10)
-        self.create_timer(1.0 / float(p['rate']), self._on_tick)
+        self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS)
+        self.create_subscription(PoseStamped, '/hqp/end_effector',
+                                 self._guarded(self._on_feedback), 10)
+        self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles), 10)
+        self.create_timer(1.0 / float(p['rate']), self._guarded(self._on_tick))
         self.get_logger().info(
             f'DMP generator: demonstration {p["demo"]!r}, formulation {p["formulation"]!r}, '
             f'tau {p["tau"]:g} s, {p["n_basis"]} basis functions, coupling {p["coupling"]!r}, '
@@ -125,6 +138,21 @@ class DmpNode(Node):
         self.rejected[what] += 1
         self.get_logger().warning(f'ignored {what[:-1]}: {error} ({self.rejected[what]} so far)',
                                   throttle_duration_sec=1.0)
+
+    def _guarded(self, callback: Callable[..., None]) -> Callable[..., None]:
+        """Wrap a callback so that an exception is counted and logged, never a crash."""
+        @functools.wraps(callback)
+        def guarded(*args: Any) -> None:
+            try:
+                callback(*args)
+            except Exception as error:  # noqa: B902 - the node keeps running whatever it is
+                self.rejected['faults'] += 1
+                kind = (callback.__name__, type(error).__name__)
+                if kind not in self._faults_logged:
+                    self._faults_logged.add(kind)
+                    self.get_logger().error(f'{kind[0]} raised {kind[1]}: {error}\n'
+                                            + ''.join(traceback.format_exception(error)))
+        return guarded
 
     def _on_goal(self, msg: PointStamped) -> None:
         try:

@@ -1,36 +1,50 @@
 """ROS 2 shell of the HQP controller: a loop at ``rate`` (Fig. 6.1's centre).
 
 With ``use_sim_time`` the loop is an rclpy timer on the node clock: one cycle per period of
-``/clock``. On wall time the timer is on the steady clock and ``hqp_dmp.cycle_schedule`` keeps the
-deadlines: after a late wake-up the missed cycles (at most ``max_catch_up``) run at once, so the
-command rate and the acceleration ramps keep wall time where a plain timer would drop periods.
+``/clock``, in the executor that spins the node (the lockstep runner's, so a run is
+reproducible). On wall time the loop is a thread of its own that sleeps until the deadlines of
+``hqp_dmp.cycle_schedule``: the executor thread that takes the inputs (thousands of joint states
+a second, obstacle maps) cannot delay it, and after a late wake-up the missed cycles (at most
+``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
 
-Subscribes ``/joint_states`` (read by joint name), ``/dmp/target`` (tracking mode), ``/goal``
-(attractor mode) and ``/obstacles`` (SPHERE markers = ellipsoids); publishes
+Subscribes ``/joint_states`` (read by joint name, keep last 1), ``/dmp/target`` (tracking mode),
+``/goal`` (attractor mode; transient local, keep last 1) and ``/obstacles`` (SPHERE markers =
+ellipsoids; read serialized and cut to the first markers before deserialising); publishes
 ``/forward_velocity_controller/commands`` (UR driver joint order), ``/hqp/end_effector`` and
-``/hqp/status``. Every behaviour of the stack is in ``hqp_controller.controller.Controller``; this
-node converts messages and time and runs the watchdog:
+``/hqp/status`` (at ``status_rate``, with p50/p99 of the tick times of the window). Every
+behaviour of the stack is in ``hqp_controller.controller.Controller``; this node converts
+messages and time and runs the watchdog:
 
-* joint states older than ``state_timeout`` (receive time, node clock): the command ramps to zero
-  at the acceleration bound, then zeros are sent until states come back; the reason is logged and
-  shown in ``/hqp/status``. A command computed from a state that old would act on where the arm
-  was, not where it is.
+* each joint state is aged from its stamp (or, when the stamp is zero or from another clock, from
+  its DDS arrival time), never from when its callback ran. Older than ``state_timeout``: the
+  command ramps to zero at the acceleration bound, then zeros are sent until states come back;
+  the reason is logged and shown in ``/hqp/status``. A command computed from a state that old
+  would act on where the arm was, not where it is. The age is checked again just before a
+  command is published.
+* after start the controller does not know what the driver holds. It sends zeros while the
+  measured joints are at rest, nothing while they move, and controls (the first command bounded
+  relative to the measured velocity) only once a state's velocities agree with the finite
+  difference of the positions (``docs/safety.md``: what a driver must provide).
 * no fresh target for ``target_timeout`` (tracking) or no goal yet (attractor): the end-effector
   holds the position it had when the reference went missing, with the whole stack still active.
 * a core output that is not finite or exceeds the velocity bounds is never sent (the core
   guarantees it; this is the last line of defence): the watchdog ramp is sent instead and counted.
-
-The watchdog runs on the node clock. With ``use_sim_time`` that clock is the sim bridge's
-``/clock``: if the bridge dies, sim time stops with it and so does the (simulated) world; the case
-that matters on a real UR10, where the node runs on wall time, is covered by the ramp above.
+* an exception in a callback or a tick is caught, counted (``callback_exceptions``,
+  ``tick_exceptions``) and logged with its traceback once per kind; the arm ramps to rest, then
+  control resumes.
+* :meth:`ControllerNode.stop` (SIGINT, SIGTERM through ``hqp_dmp.spin``) ramps the arm to zero
+  at the acceleration bound before the node is destroyed.
 
 The ramp is ``Controller.stop_command``, so the core's acceleration baseline stays the command
 actually sent and the first command after recovery is bounded relative to it.
 """
 
+import functools
 import math
+import threading
 import time
-from typing import Any
+import traceback
+from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped, Quaternion
@@ -39,18 +53,24 @@ from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
 from hqp_dmp.cycle_schedule import CycleSchedule
-from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard
-from hqp_dmp.params import declare, Param
+from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard, marker_array_head
+from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
+from hqp_dmp.params import declare, GuardedParameterService, Param
+from hqp_dmp.qos import GOAL_QOS, JOINT_STATE_QOS
 from hqp_dmp.spin import spin_node
 import numpy as np
-from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
+#: s: two states farther apart than this give no finite-difference velocity.
+MAX_DIFFERENCE_GAP = 0.1
 
 PARAMETERS = (
     Param('rate', 100.0, 'Control rate, Hz: on the steady clock, or on sim time with '
@@ -84,7 +104,8 @@ PARAMETERS = (
           read_only=True),
     Param('joint_prefix', '', "Prefix of the joint names (the UR driver's tf_prefix).",
           read_only=True),
-    Param('status_every', 1, 'Publish /hqp/status every this many ticks.', low=1, high=1000),
+    Param('status_rate', 10.0, 'Rate of /hqp/status on the node clock, Hz, with p50/p99 of the '
+          'tick times since the last one; 0 publishes it every tick.', low=0.0, high=1000.0),
     Param('max_catch_up', 5, 'Wall time: after a late wake-up, at most this many missed cycles '
           'run at once (so the rate and the acceleration ramps keep wall time); more are '
           'skipped and counted. 0 drops them all, like a plain timer. Unused with use_sim_time.',
@@ -99,59 +120,98 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs: Any) -> None:
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
+        kwargs.setdefault('start_parameter_services', False)
         super().__init__('controller', **kwargs)
-        p = declare(self, PARAMETERS, on_refused=lambda reason: self._guard.parameter_refused(
-            reason))
+        # The state shared by the input callbacks and the tick (another thread on wall time).
+        self._lock = threading.RLock()
+        self._tracker_lock = threading.Lock()
+        self._guard: InputGuard | None = None
+        self._refused_early = 0
+        p = declare(self, PARAMETERS, on_refused=self._parameter_refused)
+        self._parameter_service = GuardedParameterService(self, self._parameter_request_refused)
         self._dt = 1.0 / float(p['rate'])
         self._frame_id = str(p['frame_id'])
         self._controller = _make_controller(p)
-        self._joint_names = [str(p['joint_prefix']) + n
-                             for n in self._controller.robot.joint_names]
-        self._qd_max = np.asarray(self._controller.robot.qd_max, dtype=float)
+        robot = self._controller.robot
+        self._joint_names = [str(p['joint_prefix']) + n for n in robot.joint_names]
+        self._qd_max = np.asarray(robot.qd_max, dtype=float)
         self._acceleration = float(p['acceleration_limit'])
+        self._step = self._acceleration * self._dt
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        self._guard = InputGuard(self._joint_names, self.get_logger(),
+                                 q_limits=(robot.q_min, robot.q_max),
+                                 qd_limit=np.asarray(p['velocity_limits'], dtype=float))
+        self._guard.counters['refused_parameters'] += self._refused_early
 
         self._q: np.ndarray | None = None
         self._state_time: float | None = None
+        self._previous_state: tuple[np.ndarray, float] | None = None
+        self._previous_difference: np.ndarray | None = None
+        self._at_rest = False
+        self._velocities_known = False
+        self._commanded = False
+        self._faulted = False
+        self._stopping = False
         self._target: Target | None = None
         self._target_time: float | None = None
         self._goal: Goal | None = None
         self._hold: np.ndarray | None = None
         self._end_effector: np.ndarray | None = None
         self._orientation: np.ndarray | None = None
+        self._obstacles: list = []
         self._command = np.zeros(len(self._joint_names))
         self._watchdog = 'waiting for /joint_states'
         self._reference = 'none'
         self._tracker = CappedTracker(frame_id=self._frame_id)
-        self._guard = InputGuard(self._joint_names, self.get_logger())
         self._ticks = 0
         self._counters = {'unsafe_outputs': 0, 'stale_ticks': 0, 'watchdog_stops': 0,
                           'rejected_joint_states': 0, 'rejected_targets': 0,
-                          'rejected_goals': 0, 'rejected_obstacles': 0}
+                          'rejected_goals': 0, 'rejected_obstacles': 0,
+                          'joint_states_received': 0, 'obstacle_messages_received': 0}
         self._diagnostics: dict[str, Any] = {}
+        self._faults_logged: set[tuple[str, str]] = set()
+        self._window: dict[str, list[float]] = {k: [] for k in WINDOW_KEYS}
+        self._status_msg = DiagnosticArray(status=[DiagnosticStatus(name='hqp_controller',
+                                                                    hardware_id='ur10')])
+        self._status_values: dict[str, KeyValue] = {}
+        self._status_period = (1.0 / float(p['status_rate']) if p['status_rate'] > 0.0
+                               else 0.0)
+        self._last_status: float | None = None
 
-        self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
-        self._end_effector_pub = self.create_publisher(
-            PoseStamped, '/hqp/end_effector', 10)
-        self._status_pub = self.create_publisher(DiagnosticArray, '/hqp/status', 10)
-        self.create_subscription(JointState, '/joint_states', self._on_joint_state, 10)
-        self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._on_target, 10)
-        self.create_subscription(PointStamped, '/goal', self._on_goal, 10)
-        self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, 10)
+        quiet_pub = PublisherEventCallbacks(use_default_callbacks=False)
+        quiet_sub = SubscriptionEventCallbacks(use_default_callbacks=False)
+        self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10,
+                                                  event_callbacks=quiet_pub)
+        self._end_effector_pub = self.create_publisher(PoseStamped, '/hqp/end_effector', 10,
+                                                       event_callbacks=quiet_pub)
+        self._status_pub = self.create_publisher(DiagnosticArray, '/hqp/status', 10,
+                                                 event_callbacks=quiet_pub)
+        self.create_subscription(JointState, '/joint_states', self._guarded(
+            self._on_joint_state), JOINT_STATE_QOS, event_callbacks=quiet_sub)
+        self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._guarded(
+            self._on_target), 10, event_callbacks=quiet_sub)
+        self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS,
+                                 event_callbacks=quiet_sub)
+        self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles),
+                                 10, raw=True, event_callbacks=quiet_sub)
         self._schedule: CycleSchedule | None = None
         self._reported_stalls = 0
-        if self.get_parameter('use_sim_time').value:
-            self.create_timer(self._dt, self._on_tick)
+        self._halt = threading.Event()
+        self._stopped = threading.Event()
+        self._thread: threading.Thread | None = None
+        if self._sim_time:
+            self.create_timer(self._dt, self._tick)
             loop = 'sim time'
         else:
             self._schedule = CycleSchedule(self._dt, int(p['max_catch_up']))
-            self._pending = 0
-            self._catch_up = self.create_guard_condition(self._on_catch_up)
-            self.create_timer(self._dt, self._on_wall_timer,
-                              clock=Clock(clock_type=ClockType.STEADY_TIME))
-            loop = f'steady clock, catch-up <= {p["max_catch_up"]} cycles'
+            self._thread = threading.Thread(target=self._loop, name='hqp_control_loop',
+                                            daemon=True)
+            loop = f'steady clock, own thread, catch-up <= {p["max_catch_up"]} cycles'
         self.get_logger().info(
             f'HQP controller at {p["rate"]:g} Hz ({loop}), stack {p["stack"]!r}, '
             f'mode {p["mode"]!r}, safe exit {p["safe_exit"]!r}; waiting for /joint_states')
+        if self._thread is not None:
+            self._thread.start()
 
     @property
     def controller(self) -> Controller:
@@ -160,11 +220,22 @@ class ControllerNode(Node):
 
     @property
     def counters(self) -> dict[str, int]:
-        """Counts of rejected inputs, watchdog stops and unsafe outputs (as in /hqp/status)."""
+        """Counts of rejected inputs, watchdog stops, faults and unsafe outputs (/hqp/status)."""
         return {**self._counters, **self._guard.counters}
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _parameter_refused(self, reason: str) -> None:
+        if self._guard is None:
+            self._refused_early += 1
+        else:
+            self._guard.parameter_refused(reason)
+
+    def _parameter_request_refused(self, counter: str, reason: str) -> None:
+        with self._lock:
+            self._guard.counters[counter] += 1
+            self._guard.counters['refused_parameters'] += 1
 
     def _reject(self, counter: str, error: Exception) -> None:
         self._counters[counter] += 1
@@ -172,49 +243,131 @@ class ControllerNode(Node):
         self._guard.log(counter, f'{counter.replace("_", " ")[:-1]}: {error}',
                         count=self._counters[counter])
 
-    def _on_joint_state(self, msg: JointState) -> None:
-        try:
-            q, qdot = cv.joint_state_to_arrays(msg, self._joint_names)
-        except ValueError as error:
-            self._reject('rejected_joint_states', error)
+    def _guarded(self, callback: Callable[..., None]) -> Callable[..., None]:
+        """Wrap an input callback so that an exception is a counted fault, never a crash."""
+        @functools.wraps(callback)
+        def guarded(*args: Any) -> None:
+            try:
+                callback(*args)
+            except Exception as error:  # noqa: B902 - whatever it is, the node keeps running
+                self._fault('callback_exceptions', callback.__name__, error)
+        return guarded
+
+    def _fault(self, counter: str, where: str, error: Exception) -> None:
+        with self._lock:
+            self._guard.counters[counter] += 1
+            self._faulted = True
+            kind = (where, type(error).__name__)
+            if kind not in self._faults_logged:
+                self._faults_logged.add(kind)
+                self.get_logger().error(
+                    f'{where} raised {type(error).__name__}: {error}; bringing the arm to rest '
+                    f'({counter.replace("_", " ")}: {self._guard.counters[counter]})\n'
+                    + ''.join(traceback.format_exception(error)))
+            else:
+                self._guard.log(counter, f'{where} raised {type(error).__name__}: {error}',
+                                level='error')
+
+    def _arrival(self, info: dict | None) -> float:
+        if not self._sim_time and info:
+            received = info.get('received_timestamp') or 0
+            if received > 0:
+                return received * 1e-9
+        return self._now()
+
+    def _on_joint_state(self, msg: JointState, info: dict | None = None) -> None:
+        arrival = self._arrival(info)
+        with self._lock:
+            self._counters['joint_states_received'] += 1
+            try:
+                q, qdot = cv.joint_state_to_arrays(msg, self._joint_names)
+            except ValueError as error:
+                self._reject('rejected_joint_states', error)
+                return
+            try:
+                state_time = self._guard.joint_state(msg, q, qdot, self._now(), arrival)
+            except ValueError:
+                return
+            if not self._velocities_known:
+                self._learn_velocities(q, qdot, state_time)
+            self._q = q
+            self._state_time = state_time
+
+    def _learn_velocities(self, q: np.ndarray, qdot: np.ndarray | None, t: float) -> None:
+        """Start controlling once a state's velocities agree with the positions' motion."""
+        self._at_rest = qdot is not None and bool(np.all(np.abs(qdot) <= self._step))
+        previous, self._previous_state = self._previous_state, (q, t)
+        if previous is None or not 0.0 < t - previous[1] <= MAX_DIFFERENCE_GAP:
+            self._previous_difference = None
             return
-        try:
-            self._guard.joint_state(msg, self._now())
-        except ValueError:
+        difference = (q - previous[0]) / (t - previous[1])
+        reference = qdot if qdot is not None else self._previous_difference
+        self._previous_difference = difference
+        if reference is None:
             return
-        if self._q is None:
-            # The arm may already be moving (another controller, a restart): bound the first
-            # command's acceleration relative to what the joints do, not to rest.
-            self._controller.reset(q, qdot)
-            self._command = self._controller.previous_command
-        self._q = q
-        self._state_time = self._now()
+        absolute, relative = VELOCITY_AGREEMENT
+        if np.any(np.abs(reference - difference) > absolute + relative * np.abs(difference)):
+            self._guard.counters['inconsistent_joint_velocities'] += 1
+            self._guard.log('inconsistent_joint_velocities', f'joint velocities '
+                            f'{np.round(reference, 3).tolist()} disagree with the motion of the '
+                            f'positions {np.round(difference, 3).tolist()}: not controlling yet')
+            return
+        self._velocities_known = True
+        # What the driver holds: the zeros sent so far, or the velocity measured.
+        baseline = self._command if self._commanded else reference
+        self._controller.reset(q, baseline)
+        self._command = self._controller.previous_command
 
     def _on_target(self, msg: MultiDOFJointTrajectory) -> None:
-        try:
-            position, velocity, _ = cv.msg_to_target(msg, self._frame_id)
-            self._guard.target(position, self._end_effector,
-                               self.get_parameter('max_target_offset').value)
-        except ValueError as error:
-            self._reject('rejected_targets', error)
-            return
-        self._target = Target(position, velocity)
-        self._target_time = self._now()
+        with self._lock:
+            try:
+                position, velocity, _ = cv.msg_to_target(msg, self._frame_id)
+                self._guard.target(position, self._end_effector,
+                                   self.get_parameter('max_target_offset').value)
+            except ValueError as error:
+                self._reject('rejected_targets', error)
+                return
+            self._target = Target(position, velocity)
+            self._target_time = self._now()
 
     def _on_goal(self, msg: PointStamped) -> None:
-        try:
-            position = cv.point_to_array(msg, self._frame_id)
-            self._guard.goal(position)
-            self._goal = Goal(position)
-        except ValueError as error:
-            self._reject('rejected_goals', error)
-            return
-        self.get_logger().info(f'goal {np.round(self._goal.position, 3).tolist()}')
+        with self._lock:
+            try:
+                position = cv.point_to_array(msg, self._frame_id)
+                self._guard.goal(position)
+                self._goal = Goal(position)
+            except ValueError as error:
+                self._reject('rejected_goals', error)
+                return
+        self.get_logger().info(f'goal {np.round(position, 3).tolist()}')
 
-    def _on_obstacles(self, msg: MarkerArray) -> None:
-        for problem in self._tracker.apply(msg, self._now()):
-            self._reject('rejected_obstacles', ValueError(problem))
-        self._guard.markers_capped(self._tracker)
+    def _on_obstacles(self, data: bytes) -> None:
+        with self._lock:
+            self._counters['obstacle_messages_received'] += 1
+        try:
+            head, total = marker_array_head(data, MAX_MARKERS_PER_MESSAGE)
+        except ValueError as error:
+            with self._lock:
+                self._reject('rejected_obstacles', error)
+            return
+        msg = deserialize_message(head, MarkerArray)
+        with self._tracker_lock:
+            problems = self._tracker.apply(msg, self._now())
+        with self._lock:
+            if total > len(msg.markers):
+                self._guard.oversize_array(total, len(msg.markers))
+            for problem in problems:
+                self._reject('rejected_obstacles', ValueError(problem))
+            self._guard.markers_capped(self._tracker)
+
+    def _current_obstacles(self, now: float) -> list:
+        # Never wait for a message being applied: the obstacles of the last tick are as recent.
+        if self._tracker_lock.acquire(blocking=False):
+            try:
+                self._obstacles = self._tracker.obstacles(now)
+            finally:
+                self._tracker_lock.release()
+        return self._obstacles
 
     def _reference_for(self, now: float) -> Target | Goal:
         mode = self.get_parameter('mode').value
@@ -244,56 +397,89 @@ class ControllerNode(Node):
 
     def _set_watchdog(self, what: str) -> None:
         if what != self._watchdog:
-            log = self.get_logger().warning if what != 'ok' else self.get_logger().info
-            if what != 'ok':
-                log(f'watchdog: {what}')
+            if what.startswith('waiting'):
+                self.get_logger().info(f'watchdog: {what}')
+            elif what != 'ok':
+                self.get_logger().warning(f'watchdog: {what}')
             elif self._counters['watchdog_stops']:
-                log(f'watchdog: joint states are back after {self._watchdog!r}; resuming')
+                self.get_logger().info(f'watchdog: joint states are back after '
+                                       f'{self._watchdog!r}; resuming')
             else:
-                log('first joint states received; controlling')
+                self.get_logger().info('joint states with consistent velocities received; '
+                                       'controlling')
             self._watchdog = what
 
-    def _on_wall_timer(self) -> None:
-        due = self._schedule.due(time.monotonic())
-        if due == 1:
-            self._on_tick()
-        elif due > 1:
-            # The executor serves timers before subscriptions: the joint states that came in
-            # during the stall are taken in first, then the guard condition runs the batch.
-            self._pending += due
-            self._catch_up.trigger()
-        stats = self._schedule.stats
-        if stats.stalls > self._reported_stalls:
-            self._reported_stalls = stats.stalls
-            self.get_logger().warning(
-                f'control loop woke up late {stats.stalls} time(s) so far (worst '
-                f'{stats.worst_lateness * 1e3:.1f} ms): {stats.caught_up} missed cycle(s) run at '
-                f'once, {stats.skipped} skipped', throttle_duration_sec=10.0)
+    def _loop(self) -> None:
+        """Wall time: run the cycles due by the steady-clock deadlines until halted."""
+        schedule = self._schedule
+        while not self._halt.is_set():
+            due = schedule.due(time.monotonic())
+            for _ in range(due):
+                self._tick()
+            stats = schedule.stats
+            if stats.stalls > self._reported_stalls:
+                self._reported_stalls = stats.stalls
+                self.get_logger().warning(
+                    f'control loop woke up late {stats.stalls} time(s) so far (worst '
+                    f'{stats.worst_lateness * 1e3:.1f} ms): {stats.caught_up} missed cycle(s) '
+                    f'run at once, {stats.skipped} skipped', throttle_duration_sec=10.0)
+            if self._stopped.is_set():
+                return
+            self._halt.wait(max(0.0, schedule.next_deadline - time.monotonic()))
 
-    def _on_catch_up(self) -> None:
-        pending, self._pending = self._pending, 0
-        for _ in range(pending):
-            self._on_tick()
+    def _tick(self) -> None:
+        cpu, wall = time.thread_time(), time.perf_counter()
+        try:
+            with self._lock:
+                self._tick_locked()
+        except Exception as error:  # noqa: B902 - a crash would leave the arm at full speed
+            self._fault('tick_exceptions', 'the control tick', error)
+            self._ramp_after_fault()
+        with self._lock:
+            window = self._window
+            window['node_tick_cpu_us'].append((time.thread_time() - cpu) * 1e6)
+            window['node_tick_time_us'].append((time.perf_counter() - wall) * 1e6)
 
-    def _on_tick(self) -> None:
+    def _ramp_after_fault(self) -> None:
+        with self._lock:
+            if not self._commanded:
+                return
+            command = self._command - np.clip(self._command, -self._step, self._step)
+            try:
+                self._controller.reset(None, command)
+            finally:
+                self._publish_command(command)
+
+    def _tick_locked(self) -> None:
         now = self._now()
         self._ticks += 1
         if self._ticks % max(1, round(1.0 / self._dt)) == 1:
             self._guard.command_publishers(self, COMMAND_TOPIC)
-        if self._q is None:
-            # Nothing to command from; say so, so /hqp/status explains the silence.
-            if self._ticks % self.get_parameter('status_every').value == 0:
-                self._status_pub.publish(self._status(self.get_clock().now().to_msg(), now))
+            self._guard.joint_state_publishers(self)
+        if self._stopping or self._faulted:
+            if self._commanded:
+                self._send(self._controller.stop_command(), now)
+            if not np.any(self._command):
+                if self._stopping:
+                    self._stopped.set()
+                elif self._faulted:
+                    self._faulted = False
+                    self._controller.reset(None, self._command)
+            return
+        if self._q is None or (not self._velocities_known and not self._at_rest):
+            # Nothing to command from (or no knowing what the driver holds): say so.
+            if self._q is not None:
+                self._set_watchdog('waiting for joint velocities that agree with the positions')
+            self._maybe_status(now)
             return
         age = now - self._state_time
         timeout = self.get_parameter('state_timeout').value
         if age > timeout:
-            if self._watchdog == 'ok':
-                self._counters['watchdog_stops'] += 1
-                self._guard.states_lost()
-            self._set_watchdog(f'joint states {age:.3f} s old (> {timeout:g} s): decelerating '
-                               f'to zero at {self._acceleration:g} rad/s^2')
-            self._counters['stale_ticks'] += 1
+            self._stop_stale(age, timeout, now)
+            return
+        if not self._velocities_known:
+            # At rest but not yet confirmed by a second state: zero is what the arm does.
+            self._set_watchdog('waiting for a second joint state to confirm the arm is at rest')
             self._send(self._controller.stop_command(), now)
             return
         self._set_watchdog('ok')
@@ -303,14 +489,15 @@ class ControllerNode(Node):
         # The movement's goal lets fields configured with ``goal: movement`` see past the target.
         goal = None if self._goal is None else self._goal.position
         self._guard.tick()
-        obstacles = self._guard.obstacles(self._tracker.obstacles(now),
+        obstacles = self._guard.obstacles(self._current_obstacles(now),
                                           lambda: arm_points(self._controller.robot, self._q))
         output = self._controller.step(self._q, reference, obstacles, now, goal=goal)
         command = np.asarray(output.command, dtype=float)
         self._diagnostics = dict(output.diagnostics)
+        self._window['solve_time_us'].append(float(self._diagnostics.get('solve_time_us', 0.0)))
         self._end_effector = np.asarray(output.end_effector.position, dtype=float)
         self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
-        bound = self._acceleration * self._dt * (1.0 + 1e-9) + 1e-12
+        bound = self._step * (1.0 + 1e-9) + 1e-12
         safe = (command.shape == self._command.shape and np.all(np.isfinite(command))
                 and np.all(np.abs(command) <= self._qd_max * (1.0 + 1e-9))
                 and np.all(np.abs(command - self._command) <= bound))
@@ -320,22 +507,83 @@ class ControllerNode(Node):
                                     f'the velocity or acceleration bounds: decelerating instead')
             self._controller.reset(self._q, self._command)
             command = self._controller.stop_command()
+        elif self._now() - self._state_time > timeout:
+            # The tick itself outlasted the state (a stall of this process): too old to act on.
+            self._controller.reset(self._q, self._command)
+            self._stop_stale(self._now() - self._state_time, timeout, now)
+            return
         self._send(command, now)
 
-    def _send(self, command: np.ndarray, now: float) -> None:
+    def _stop_stale(self, age: float, timeout: float, now: float) -> None:
+        if self._watchdog == 'ok':
+            self._counters['watchdog_stops'] += 1
+            self._guard.states_lost()
+        self._set_watchdog(f'joint states {age:.3f} s old (> {timeout:g} s): decelerating '
+                           f'to zero at {self._acceleration:g} rad/s^2')
+        self._counters['stale_ticks'] += 1
+        self._send(self._controller.stop_command(), now)
+
+    def _publish_command(self, command: np.ndarray) -> None:
         self._command = command
+        self._commanded = True
         msg = Float64MultiArray(data=[float(v) for v in command])
         msg.layout.dim = [MultiArrayDimension(label='joints', size=len(command), stride=1)]
         self._command_pub.publish(msg)
-        stamp = self.get_clock().now().to_msg()
+
+    def _send(self, command: np.ndarray, now: float) -> None:
+        self._publish_command(command)
         if self._end_effector is not None:
+            stamp = self.get_clock().now().to_msg()
             pose = cv.arrays_to_pose(self._end_effector, None, stamp, self._frame_id)
             if self._orientation is not None:
                 x, y, z, w = (float(v) for v in self._orientation)
                 pose.pose.orientation = Quaternion(x=x, y=y, z=z, w=w)
             self._end_effector_pub.publish(pose)
-        if self._ticks % self.get_parameter('status_every').value == 0:
-            self._status_pub.publish(self._status(stamp, now))
+        self._maybe_status(now)
+
+    def _maybe_status(self, now: float) -> None:
+        last = self._last_status
+        if last is not None and last <= now < last + self._status_period - 1e-9:
+            return
+        self._last_status = now
+        self._status_pub.publish(self._status(self.get_clock().now().to_msg(), now))
+
+    def stop(self, timeout: float | None = None) -> bool:
+        """Ramp the arm to zero at the acceleration bound, then stop ticking (before exiting).
+
+        Args:
+            timeout: wall seconds to wait for the ramp; default the longest ramp plus 1 s.
+
+        Returns:
+            Whether a zero command was sent (and acknowledged by the subscribers) in time.
+        """
+        if timeout is None:
+            timeout = float(np.max(self._qd_max)) / self._acceleration + 1.0
+        with self._lock:
+            self._stopping = True
+            self.get_logger().info('stopping: ramping the arm to zero before exiting')
+        if self._thread is not None and self._thread.is_alive():
+            done = self._stopped.wait(timeout)
+        else:
+            deadline = time.monotonic() + timeout
+            while not self._stopped.is_set() and time.monotonic() < deadline:
+                with self._lock:
+                    self._tick_locked()
+                    if not self._commanded:
+                        self._stopped.set()
+                time.sleep(self._dt)
+            done = self._stopped.is_set()
+        self._halt.set()
+        if self._commanded:
+            done = self._command_pub.wait_for_all_acked(Duration(seconds=1.0)) and done
+        return done
+
+    def destroy_node(self) -> None:
+        """Stop the loop thread, then destroy the node."""
+        self._halt.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=5.0)
+        super().destroy_node()
 
     def _status(self, stamp: Any, now: float) -> DiagnosticArray:
         state_age = now - self._state_time if self._state_time is not None else math.inf
@@ -348,11 +596,16 @@ class ControllerNode(Node):
             values.update({'loop_stalls': stats.stalls, 'loop_caught_up': stats.caught_up,
                            'loop_skipped': stats.skipped,
                            'loop_worst_lateness_ms': stats.worst_lateness * 1e3})
+        values['window_ticks'] = len(self._window['node_tick_cpu_us'])
+        for key, samples in self._window.items():
+            values[f'{key}_p50'] = _percentile(samples, 50.0)
+            values[f'{key}_p99'] = _percentile(samples, 99.0)
+            samples.clear()
         for key, value in self._diagnostics.items():
             _flatten(values, key, value)
         level = DiagnosticStatus.OK
         message = self._reference
-        if self._q is None:
+        if self._q is None or not self._velocities_known:
             level, message = DiagnosticStatus.WARN, self._watchdog
         elif self._watchdog != 'ok':
             level, message = DiagnosticStatus.ERROR, self._watchdog
@@ -360,19 +613,38 @@ class ControllerNode(Node):
             level = DiagnosticStatus.ERROR
             message = (f'{self._guard.counters["other_command_publishers"]} other publisher(s) '
                        f'on {COMMAND_TOPIC}')
+        elif self._faulted:
+            level, message = DiagnosticStatus.ERROR, 'fault: bringing the arm to rest'
+        elif self._guard.counters['other_joint_state_publishers']:
+            level = DiagnosticStatus.WARN
+            message = (f'{self._guard.counters["other_joint_state_publishers"] + 1} publishers '
+                       f'on /joint_states')
         elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
                 self._diagnostics.get('error'):
             level = DiagnosticStatus.WARN
             message = (f'{self._reference}; safe exit {self._diagnostics.get("safe_exit")!r}, '
                        f'clamped {self._diagnostics.get("clamped")}, '
                        f'error {self._diagnostics.get("error")!r}')
-        status = DiagnosticStatus(level=level, name='hqp_controller', message=message,
-                                  hardware_id='ur10',
-                                  values=[KeyValue(key=k, value=_text(v))
-                                          for k, v in values.items()])
-        array = DiagnosticArray(status=[status])
+        array = self._status_msg
+        status = array.status[0]
+        status.level, status.message = level, message
+        # Built once, updated in place: new keys (a level's rows appearing) are appended.
+        kept = self._status_values
+        for key, value in values.items():
+            entry = kept.get(key)
+            if entry is None:
+                entry = kept[key] = KeyValue(key=key)
+                status.values.append(entry)
+            entry.value = _text(value)
         array.header.stamp = stamp
         return array
+
+
+WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'solve_time_us')
+
+
+def _percentile(samples: list[float], q: float) -> float:
+    return float(np.percentile(samples, q)) if samples else math.nan
 
 
 def _flatten(into: dict[str, Any], key: str, value: Any) -> None:

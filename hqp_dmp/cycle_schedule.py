@@ -60,6 +60,11 @@ class CycleSchedule:
         self.stats = ScheduleStats()
         self._next: float | None = None
 
+    @property
+    def next_deadline(self) -> float | None:
+        """The next deadline, s on the steady clock (None before the first call)."""
+        return self._next
+
     def due(self, now: float) -> int:
         """Count the cycles to run at ``now`` and move the next deadline past them.
 

@@ -15,8 +15,18 @@ input neither floods the log nor hides another kind:
   off at full speed);
 * goals that jump more than ``GOAL_JUMP`` at once (accepted: the attractive field saturates its
   speed, but it is worth saying);
+* joint states stamped more than ``STAMP_TOLERANCE`` in the future (refused without becoming the
+  "last stamp", so a single one cannot make the real driver's next states look backwards);
+  positions beyond the joint limits plus ``POSITION_MARGIN``; velocities beyond
+  ``VELOCITY_FACTOR`` times the velocity limits; an effort list whose length is neither 0 nor
+  that of the names;
+* obstacle markers whose centre lies beyond ``WORKSPACE_BOUND`` or whose size exceeds
+  ``MAX_OBSTACLE_DIAMETER`` (a SPHERE at x = 1e300 overflows the distance arithmetic);
 * obstacle markers beyond ``MAX_MARKERS_PER_MESSAGE`` in one message or ``MAX_TRACKED`` in all:
-  reading a marker costs about 80 us, so 5000 of them would stall the 100 Hz timer for 0.4 s;
+  reading a marker costs 0.1-1 ms, so 1000 of them would stall the 100 Hz loop for 0.1-1 s.
+  The controller subscribes to the serialized message and reads only the first
+  ``MAX_MARKERS_PER_MESSAGE`` (:func:`marker_array_head`), so the cost is capped before
+  deserialisation, not after;
 * more obstacles than ``MAX_CONTROLLER_OBSTACLES``: the controller gets the nearest ones;
 * another publisher on the command topic (two controllers driving one arm);
 * parameter changes refused by ``hqp_dmp.params``.
@@ -24,6 +34,7 @@ input neither floods the log nor hides another kind:
 
 from functools import lru_cache
 import math
+import struct
 import time
 from typing import Any, Callable, Sequence
 
@@ -42,11 +53,30 @@ MAX_MARKERS_PER_MESSAGE = 100
 MAX_TRACKED = 100
 MAX_CONTROLLER_OBSTACLES = 20
 LOG_PERIOD = 1.0
+#: rad beyond the joint limits that a measured position may lie (encoder noise, a limit overrun).
+POSITION_MARGIN = 0.2
+#: Measured speeds above this multiple of the velocity limits are not a UR10's.
+VELOCITY_FACTOR = 1.5
+#: s a joint-state stamp may lie ahead of the node clock (one lockstep period, transport skew).
+STAMP_TOLERANCE = 0.1
+#: s a stamp may lie behind its arrival and still age the state; older ones are from another
+#: clock (a sim's time on a wall-clock controller) and the arrival time ages the state instead.
+STAMP_TRUST = 1.0
+#: m: obstacle centres beyond this in any coordinate, and diameters above it, are refused.
+WORKSPACE_BOUND = 20.0
+MAX_OBSTACLE_DIAMETER = 20.0
+#: Reported and finite-difference velocities agree within this many rad/s plus this fraction.
+VELOCITY_AGREEMENT = (0.1, 0.5)
 
 COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts',
             'superseded_joint_states', 'unreachable_targets', 'far_targets', 'unreachable_goals',
             'goal_jumps', 'obstacle_markers_capped', 'obstacles_not_controlled',
-            'other_command_publishers', 'other_publisher_detections', 'refused_parameters')
+            'other_command_publishers', 'other_publisher_detections', 'refused_parameters',
+            'future_joint_states', 'implausible_joint_positions', 'implausible_joint_velocities',
+            'joint_effort_mismatches', 'inconsistent_joint_velocities', 'implausible_obstacles',
+            'oversize_marker_arrays', 'other_joint_state_publishers',
+            'other_joint_state_publisher_detections', 'malformed_parameter_requests',
+            'unknown_parameters', 'callback_exceptions', 'tick_exceptions')
 
 
 @lru_cache(maxsize=1)
@@ -103,9 +133,28 @@ class CappedTracker(cv.ObstacleTracker):
         self.per_message = int(per_message)
         self.total = int(total)
         self.capped = 0
+        self.implausible = 0
 
     def apply(self, msg: MarkerArray, now: float) -> list[str]:
-        """Apply ``msg`` like ``ObstacleTracker.apply``, within the caps; see the class."""
+        """Apply ``msg`` like ``ObstacleTracker.apply``, within the caps; see the class.
+
+        ADD markers outside the workspace bound are refused first (counted in
+        ``implausible``), so no later arithmetic sees a centre of 1e300 m.
+        """
+        problems: list[str] = []
+        markers = []
+        for marker in msg.markers:
+            reason = implausible_marker(marker)
+            if reason is None:
+                markers.append(marker)
+            else:
+                self.implausible += 1
+                problems.append(reason)
+        if len(markers) != len(msg.markers):
+            msg = MarkerArray(markers=markers)
+        return problems + self._apply_capped(msg, now)
+
+    def _apply_capped(self, msg: MarkerArray, now: float) -> list[str]:
         if len(msg.markers) <= self.per_message and len(self) + len(msg.markers) <= self.total:
             return super().apply(msg, now)
         held = set(self._tracked)
@@ -131,6 +180,112 @@ class CappedTracker(cv.ObstacleTracker):
                             f'{self.per_message} read per message and {self.total} obstacles '
                             f'held')
         return problems
+
+
+def implausible_marker(marker: Marker) -> str | None:
+    """Explain why an ADD marker cannot be a real obstacle near a UR10, or return ``None``.
+
+    Only finite values are judged here (``conversions`` refuses NaN and Inf with its own
+    reason): a centre beyond ``WORKSPACE_BOUND`` m in any coordinate, or a diameter above
+    ``MAX_OBSTACLE_DIAMETER`` m.
+    """
+    if marker.action != Marker.ADD:
+        return None
+    p, s = marker.pose.position, marker.scale
+    center = (p.x, p.y, p.z)
+    if any(math.isfinite(v) and abs(v) > WORKSPACE_BOUND for v in center):
+        return (f'marker {marker.ns}/{marker.id}: centre {center} is beyond the workspace bound '
+                f'of {WORKSPACE_BOUND:g} m')
+    if any(math.isfinite(v) and v > MAX_OBSTACLE_DIAMETER for v in (s.x, s.y, s.z)):
+        return (f'marker {marker.ns}/{marker.id}: scale {(s.x, s.y, s.z)} exceeds '
+                f'{MAX_OBSTACLE_DIAMETER:g} m')
+    return None
+
+
+class _Cdr:
+    """A read cursor over a classic-CDR buffer (alignment relative to the 4-byte header)."""
+
+    def __init__(self, data: bytes) -> None:
+        if len(data) < 8 or data[0] != 0 or data[1] not in (0, 1):
+            raise ValueError('not a classic CDR buffer')
+        self.data = data
+        self.little = data[1] == 1
+        self.pos = 4
+
+    def align(self, size: int) -> None:
+        self.pos += (-(self.pos - 4)) % size
+
+    def count(self) -> int:
+        self.align(4)
+        (value,) = struct.unpack_from('<I' if self.little else '>I', self.data, self.pos)
+        self.pos += 4
+        return value
+
+    def skip(self, size: int, align: int = 1) -> None:
+        self.align(align)
+        self.pos += size
+        if self.pos > len(self.data):
+            raise ValueError('CDR buffer ends inside a marker')
+
+    def string(self) -> None:
+        self.skip(self.count())
+
+    def sequence(self, element: int, align: int) -> None:
+        n = self.count()
+        if n:
+            self.skip(n * element, align)
+
+
+def _skip_marker(cdr: _Cdr) -> None:
+    """Move ``cdr`` past one visualization_msgs/Marker (Jazzy's field list)."""
+    cdr.skip(8, 4)  # header.stamp
+    cdr.string()  # header.frame_id
+    cdr.string()  # ns
+    cdr.skip(12, 4)  # id, type, action
+    cdr.skip(80, 8)  # pose (7 float64), scale (3 float64)
+    cdr.skip(16, 4)  # color
+    cdr.skip(8, 4)  # lifetime
+    cdr.skip(1)  # frame_locked
+    cdr.sequence(24, 8)  # points
+    cdr.sequence(16, 4)  # colors
+    cdr.string()  # texture_resource
+    cdr.skip(8, 4)  # texture.header.stamp
+    cdr.string()  # texture.header.frame_id
+    cdr.string()  # texture.format
+    cdr.sequence(1, 1)  # texture.data
+    cdr.sequence(8, 4)  # uv_coordinates
+    cdr.string()  # text
+    cdr.string()  # mesh_resource
+    cdr.string()  # mesh_file.filename
+    cdr.sequence(1, 1)  # mesh_file.data
+    cdr.skip(1)  # mesh_use_embedded_materials
+
+
+def marker_array_head(data: bytes, keep: int) -> tuple[bytes, int]:
+    """Cut a serialized MarkerArray to its first ``keep`` markers without deserialising it.
+
+    Deserialising costs 0.1-1 ms per marker in rclpy, all of it holding the GIL, so a 1000-marker
+    message would stall every thread of the process; walking the CDR to the end of marker
+    ``keep`` costs a few microseconds per marker.
+
+    Args:
+        data: the serialized message (classic CDR, as Fast DDS sends ROS types).
+        keep: most markers to keep.
+
+    Returns:
+        ``(serialized MarkerArray of at most keep markers, markers in data)``.
+
+    Raises:
+        ValueError: not classic CDR, or the buffer ends inside a marker.
+    """
+    cdr = _Cdr(data)
+    total = cdr.count()
+    if total <= keep:
+        return data, total
+    for _ in range(keep):
+        _skip_marker(cdr)
+    count = struct.pack('<I' if cdr.little else '>I', keep)
+    return data[:4] + count + data[8:cdr.pos], total
 
 
 def arm_points(robot: UR10Model, q: np.ndarray) -> np.ndarray:
@@ -167,11 +322,18 @@ class InputGuard:
         joint_names: the joints the controller reads.
         logger: an rclpy logger (``warning``, ``error``, ``info``).
         clock: monotonic seconds for the log throttle (wall time whatever the node clock).
+        q_limits: (q_min (n,), q_max (n,)) joint limits, rad; None: positions not judged.
+        qd_limit: (n,) velocity limits, rad/s; None: velocities not judged.
     """
 
     def __init__(self, joint_names: Sequence[str], logger: Any,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 q_limits: tuple[np.ndarray, np.ndarray] | None = None,
+                 qd_limit: np.ndarray | None = None) -> None:
         self.joint_names = frozenset(joint_names)
+        self.q_min, self.q_max = (None, None) if q_limits is None else (
+            np.asarray(q_limits[0], dtype=float), np.asarray(q_limits[1], dtype=float))
+        self.qd_limit = None if qd_limit is None else np.asarray(qd_limit, dtype=float)
         self.counters = dict.fromkeys(COUNTERS, 0)
         self._logger = logger
         self._clock = clock
@@ -181,6 +343,7 @@ class InputGuard:
         self._window_start: float | None = None
         self._window_count = 0
         self._goal: np.ndarray | None = None
+        self._unread_markers = 0
 
     def log(self, counter: str, text: str, level: str = 'warning', count: int | None = None
             ) -> None:
@@ -210,23 +373,48 @@ class InputGuard:
         self.counters[counter] += by
         self.log(counter, text, level)
 
-    def joint_state(self, msg: JointState, now: float) -> None:
+    def joint_state(self, msg: JointState, q: np.ndarray, qdot: np.ndarray | None, now: float,
+                    arrival: float) -> float:
         """Check a joint state already read by ``conversions.joint_state_to_arrays``.
 
         Args:
             msg: the message.
-            now: receive time, s, node clock.
+            q: (n,) its positions, rad, in the controller's joint order.
+            qdot: (n,) its velocities, rad/s, or None.
+            now: node clock, s.
+            arrival: when it arrived, s, node clock (the DDS reception time on wall time).
+
+        Returns:
+            The time the state ages from, s: its stamp when trusted (not zero, not more than
+            ``STAMP_TRUST`` before its arrival), its arrival otherwise.
 
         Raises:
-            ValueError: its stamp is earlier than the last accepted one.
+            ValueError: implausible (see the module), or stamped in the future or earlier than
+                the last accepted one.
         """
+        if len(msg.effort) not in (0, len(msg.name)):
+            self._refuse('joint_effort_mismatches', f'joint state has {len(msg.name)} names '
+                         f'but {len(msg.effort)} efforts')
+        if self.q_min is not None:
+            beyond = np.maximum(self.q_min - POSITION_MARGIN - q, q - self.q_max - POSITION_MARGIN)
+            if np.any(beyond > 0.0):
+                self._refuse('implausible_joint_positions', f'joint positions {q.tolist()} lie '
+                             f'up to {beyond.max():.3g} rad beyond the limits plus '
+                             f'{POSITION_MARGIN:g} rad')
+        if qdot is not None and self.qd_limit is not None:
+            if np.any(np.abs(qdot) > VELOCITY_FACTOR * self.qd_limit):
+                self._refuse('implausible_joint_velocities', f'joint velocities {qdot.tolist()} '
+                             f'exceed {VELOCITY_FACTOR:g} x the velocity limits')
         stamp = cv.stamp_to_seconds(msg.header.stamp)
+        if stamp > now + STAMP_TOLERANCE:
+            self._refuse('future_joint_states', f'refused a joint state stamped {stamp:.6f} s, '
+                         f'{stamp - now:.3g} s ahead of the node clock (> {STAMP_TOLERANCE:g} s)')
         if stamp > 0.0:
             if self._last_stamp is not None and stamp < self._last_stamp:
-                self._count('backwards_joint_states', f'refused a joint state stamped '
-                            f'{stamp:.6f} s, before the last one at {self._last_stamp:.6f} s')
-                raise ValueError('timestamp went backwards')
+                self._refuse('backwards_joint_states', f'refused a joint state stamped '
+                             f'{stamp:.6f} s, before the last one at {self._last_stamp:.6f} s')
             self._last_stamp = stamp
+        trusted = 0.0 < stamp and arrival - stamp <= STAMP_TRUST
         unknown = [name for name in msg.name if name not in self.joint_names]
         if unknown:
             self._count('unknown_joint_names', f'joint state carries joints {unknown} the '
@@ -242,6 +430,11 @@ class InputGuard:
                 self._count('joint_state_bursts', f'joint states arrive at {rate:.0f} Hz (> '
                             f'{JOINT_STATE_RATE_LIMIT:g} Hz): only the newest is used per tick')
             self._window_start, self._window_count = now, 0
+        return stamp if trusted else arrival
+
+    def _refuse(self, counter: str, text: str) -> None:
+        self._count(counter, text)
+        raise ValueError(text)
 
     def tick(self) -> None:
         """Note that a control tick used the newest joint state."""
@@ -302,8 +495,32 @@ class InputGuard:
         return nearest_obstacles(obstacles, points(), MAX_CONTROLLER_OBSTACLES)
 
     def markers_capped(self, tracker: CappedTracker) -> None:
-        """Copy the tracker's count of dropped markers (it logs through the rejections)."""
-        self.counters['obstacle_markers_capped'] = tracker.capped
+        """Copy the tracker's counts of dropped markers (it logs through the rejections)."""
+        self.counters['implausible_obstacles'] = tracker.implausible
+        self.counters['obstacle_markers_capped'] = tracker.capped + self._unread_markers
+
+    def oversize_array(self, total: int, kept: int) -> None:
+        """Count a MarkerArray of ``total`` markers of which only ``kept`` were read."""
+        self._unread_markers += total - kept
+        self._count('oversize_marker_arrays', f'a MarkerArray of {total} markers: only the '
+                    f'first {kept} were read')
+
+    def joint_state_publishers(self, node: Node, topic: str = '/joint_states') -> int:
+        """Count the publishers on ``topic`` beyond the first (one driver per arm), WARN once.
+
+        Returns:
+            How many extra publishers there are now.
+        """
+        others = max(0, node.count_publishers(topic) - 1)
+        if others and not self.counters['other_joint_state_publishers']:
+            self.counters['other_joint_state_publisher_detections'] += 1
+        self.counters['other_joint_state_publishers'] = others
+        if others:
+            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                           for i in node.get_publishers_info_by_topic(topic))
+            self.log('other_joint_state_publishers', f'{others + 1} publishers on {topic}: '
+                     f'{names}; states of two sources interleave')
+        return others
 
     def command_publishers(self, node: Node, topic: str) -> int:
         """Count the publishers on ``topic`` other than ``node``'s own one, and report them.

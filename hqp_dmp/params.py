@@ -4,6 +4,13 @@ Each node lists its parameters once as :class:`Param` specs. :func:`declare` dec
 a ``ParameterDescriptor`` (description, range, read-only flag) and installs one
 ``add_on_set_parameters_callback`` that refuses out-of-range, non-finite, wrong-type or
 not-allowed values at run time, so the old value is kept, as in the ros2/demos nodes.
+``use_sim_time`` is read-only after start too: switched at run time on a machine without
+``/clock`` the node clock would stop, and the watchdog with it.
+
+:class:`GuardedParameterService` replaces rclpy's parameter services (create the node with
+``start_parameter_services=False``): a request rclpy cannot parse (a ``value.type`` of 10 or 200
+raises ``ValueError`` inside rclpy's service and ends the node) and a request for an undeclared
+name are refused with a reason and counted.
 """
 
 from dataclasses import dataclass
@@ -12,10 +19,14 @@ from typing import Callable, Sequence
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import ParameterNotDeclaredException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.parameter_service import ParameterService
 
 ParamValue = bool | int | float | str | list
+#: Parameters rclpy declares itself that may only be set at start.
+FIXED_AT_START = ('use_sim_time',)
 
 
 @dataclass(frozen=True)
@@ -145,6 +156,9 @@ def declare(node: Node, specs: Sequence[Param],
 
     def count_refusals(parameters: list[Parameter]) -> list[Parameter]:
         for parameter in parameters:
+            if parameter.name in FIXED_AT_START:
+                on_refused(f'{parameter.name} is read-only after start')
+                continue
             spec = by_name.get(parameter.name)
             if spec is None:
                 continue
@@ -157,6 +171,8 @@ def declare(node: Node, specs: Sequence[Param],
     def on_set(parameters: list[Parameter]) -> SetParametersResult:
         proposed = {name: node.get_parameter(name).value for name in by_name}
         for parameter in parameters:
+            if parameter.name in FIXED_AT_START:
+                return refuse(f'{parameter.name} is read-only after start')
             spec = by_name.get(parameter.name)
             if spec is None:
                 continue
@@ -177,6 +193,53 @@ def declare(node: Node, specs: Sequence[Param],
     if on_refused is not None:
         node.add_pre_set_parameters_callback(count_refusals)
     return values
+
+
+class GuardedParameterService(ParameterService):
+    """rclpy's six parameter services, refusing what rclpy's would die on (see the module).
+
+    Args:
+        node: a node created with ``start_parameter_services=False``.
+        on_refused: optional callback given ``(counter, reason)`` for each refused parameter of
+            a request: ``malformed_parameter_requests`` (cannot be read as a parameter) or
+            ``unknown_parameters`` (not declared).
+    """
+
+    def __init__(self, node: Node, on_refused: Callable[[str, str], None] | None = None
+                 ) -> None:
+        self._on_refused = on_refused
+        super().__init__(node)
+
+    def _refused(self, counter: str, reason: str) -> SetParametersResult:
+        node = self._get_node()
+        node.get_logger().warning(f'refused parameter request: {reason}',
+                                  throttle_duration_sec=1.0)
+        if self._on_refused is not None:
+            self._on_refused(counter, reason)
+        return SetParametersResult(successful=False, reason=reason)
+
+    def _set(self, messages: Sequence) -> SetParametersResult:
+        try:
+            parameters = [Parameter.from_parameter_msg(m) for m in messages]
+        except (ValueError, TypeError, AttributeError) as error:
+            return self._refused('malformed_parameter_requests',
+                                 f'unreadable parameter: {type(error).__name__}: {error}')
+        try:
+            return self._get_node().set_parameters_atomically(parameters)
+        except ParameterNotDeclaredException as error:
+            return self._refused('unknown_parameters', f'not declared: {error}')
+        except (ValueError, TypeError) as error:
+            return self._refused('malformed_parameter_requests',
+                                 f'{type(error).__name__}: {error}')
+
+    def _set_parameters_callback(self, request: object, response: object) -> object:
+        for message in request.parameters:
+            response.results.append(self._set([message]))
+        return response
+
+    def _set_parameters_atomically_callback(self, request: object, response: object) -> object:
+        response.result = self._set(request.parameters)
+        return response
 
 
 def values(node: Node, specs: Sequence[Param]) -> dict[str, object]:

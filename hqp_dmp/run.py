@@ -30,6 +30,7 @@ from hqp_controller.node import COMMAND_TOPIC, ControllerNode
 from hqp_dmp import conversions as cv
 from hqp_dmp.executor import OrderedExecutor
 from hqp_dmp.params import override_list
+from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError
 import numpy as np
 import rclpy
@@ -60,7 +61,7 @@ class ScenarioUser(Node):
         """Create the node; ``period`` is the publishing period (s of sim time)."""
         super().__init__('scenario_user', parameter_overrides=list(_SIM_TIME), **kwargs)
         self._scenario = scenario
-        self._goal_pub = self.create_publisher(PointStamped, '/goal', 10)
+        self._goal_pub = self.create_publisher(PointStamped, '/goal', GOAL_QOS)
         self._obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
         self._goals_sent = 0
         self._published: dict[int, float] = {}

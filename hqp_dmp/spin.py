@@ -1,27 +1,48 @@
-"""The ``main()`` of a node executable: init, spin until SIGINT, shut down cleanly."""
+"""The ``main()`` of a node executable: init, spin until SIGINT or SIGTERM, stop, shut down.
 
+rclpy's own SIGINT handler shuts the context down at once: a node can then publish nothing more
+(``RCLError: publisher's context is invalid``), and an arm commanded in velocity keeps its last
+command. Here the signals only ask to stop: spinning ends, the node's ``stop()`` runs while the
+context is still valid (the controller ramps the arm to zero at its acceleration bound and waits
+until the zero is acknowledged), and only then is the node destroyed and rclpy shut down.
+"""
+
+import signal
+import threading
 from typing import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
-    """Create the node after ``rclpy.init(args)``, spin it until SIGINT, then clean up.
+    """Create the node after ``rclpy.init(args)``, spin it until a signal, then clean up.
 
     Args:
         make_node: builds the node (its constructor), once rclpy is initialised.
         args: command-line arguments (``--ros-args ...``); None: ``sys.argv``.
     """
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set())
+                for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
         node = make_node()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if node is not None:
+            stop_node = getattr(node, 'stop', None)
+            if stop_node is not None and rclpy.ok():
+                stop_node()
             node.destroy_node()
         rclpy.try_shutdown()
+        for number, handler in previous.items():
+            signal.signal(number, handler)

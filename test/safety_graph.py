@@ -8,6 +8,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hqp_controller.node import COMMAND_TOPIC
 from hqp_dmp import conversions as cv
+from hqp_dmp.qos import GOAL_QOS
 import numpy as np
 from rclpy.context import Context
 from rclpy.node import Node
@@ -29,7 +30,7 @@ class User(Node):
     def __init__(self, context: Context, sim_time: bool, name: str) -> None:
         super().__init__(name, context=context,
                          parameter_overrides=SIM_TIME if sim_time else [])
-        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', 10)
+        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
         self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
         self.target_pub = self.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 10)
         self.joint_pub = self.create_publisher(JointState, '/joint_states', 10)

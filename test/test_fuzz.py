@@ -17,6 +17,7 @@ from hqp_controller.node import COMMAND_TOPIC
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
+from hqp_dmp.qos import GOAL_QOS
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -116,7 +117,7 @@ class Fuzzer(Node):
         self.clock = self.create_publisher(ClockMsg, '/clock', 10)
         self.joints = self.create_publisher(JointState, '/joint_states', 100)
         self.targets = self.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 100)
-        self.goals = self.create_publisher(cv.PointStamped, '/goal', 100)
+        self.goals = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
         self.markers = self.create_publisher(cv.MarkerArray, '/obstacles', 100)
         self.commands: list[np.ndarray] = []
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC,

@@ -15,6 +15,7 @@ from hqp_controller.node import COMMAND_TOPIC
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp import conversions as cv
 from hqp_dmp.params import override_list
+from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import config_parameters, Scenario
 import numpy as np
@@ -46,7 +47,7 @@ class User(Node):
     def __init__(self, context: Context, sim_time: bool) -> None:
         super().__init__('test_user', context=context,
                          parameter_overrides=SIM_TIME if sim_time else [])
-        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', 10)
+        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
         self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
         self.commands: list[tuple[float, np.ndarray]] = []
         self.joint_times: list[float] = []

@@ -19,6 +19,7 @@ from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import check_reachable, JOINT_STATE_RATE_LIMIT
 from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE, ur10_reach
 from hqp_dmp.params import override_list
+from hqp_dmp.qos import GOAL_QOS
 import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParameters
@@ -141,7 +142,7 @@ class Relay:
         node = self.node
         self._joints = node.create_publisher(JointState, '/joint_states', 100)
         self._clock = node.create_publisher(ClockMsg, '/clock', 10)
-        self._goals = node.create_publisher(cv.PointStamped, '/goal', 100)
+        self._goals = node.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
         self._markers = node.create_publisher(cv.MarkerArray, '/obstacles', 10)
         self._targets = node.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 100)
         node.create_subscription(JointState, '/sim/raw_joint_states', self._on_joints, 10)
@@ -401,7 +402,7 @@ def test_run_time_parameters_out_of_range_or_of_the_wrong_type_are_refused_and_c
     bad = [('state_timeout', -1.0), ('state_timeout', 'soon'), ('state_timeout', math.nan),
            ('state_timeout', 5), ('target_timeout', 1e6), ('mode', 'teleport'),
            ('max_target_offset', 0.0), ('rate', 50.0), ('stack', 'table_4_3'),
-           ('status_every', 1.5)]
+           ('status_rate', -1.0)]
     before = {name: controller.get_parameter(name).value for name, _ in bad}
     for name, value in bad:
         (result,) = controller.set_parameters([Parameter(name, value=value)])
