@@ -167,7 +167,8 @@ class ControllerNode(Node):
         self._counters = {'unsafe_outputs': 0, 'stale_ticks': 0, 'watchdog_stops': 0,
                           'rejected_joint_states': 0, 'rejected_targets': 0,
                           'rejected_goals': 0, 'rejected_obstacles': 0,
-                          'joint_states_received': 0, 'obstacle_messages_received': 0}
+                          'joint_states_received': 0, 'obstacle_messages_received': 0,
+                          'targets_received': 0, 'goals_received': 0}
         self._diagnostics: dict[str, Any] = {}
         self._faults_logged: set[tuple[str, str]] = set()
         self._window: dict[str, list[float]] = {k: [] for k in WINDOW_KEYS}
@@ -285,7 +286,8 @@ class ControllerNode(Node):
                 self._reject('rejected_joint_states', error)
                 return
             try:
-                state_time = self._guard.joint_state(msg, q, qdot, self._now(), arrival)
+                state_time = self._guard.joint_state(msg, q, qdot, self._now(), arrival,
+                                                     _sent(info))
             except ValueError:
                 return
             if not self._velocities_known:
@@ -320,6 +322,7 @@ class ControllerNode(Node):
 
     def _on_target(self, msg: MultiDOFJointTrajectory) -> None:
         with self._lock:
+            self._counters['targets_received'] += 1
             try:
                 position, velocity, _ = cv.msg_to_target(msg, self._frame_id)
                 self._guard.target(position, self._end_effector,
@@ -332,6 +335,7 @@ class ControllerNode(Node):
 
     def _on_goal(self, msg: PointStamped) -> None:
         with self._lock:
+            self._counters['goals_received'] += 1
             try:
                 position = cv.point_to_array(msg, self._frame_id)
                 self._guard.goal(position)
@@ -615,16 +619,16 @@ class ControllerNode(Node):
                        f'on {COMMAND_TOPIC}')
         elif self._faulted:
             level, message = DiagnosticStatus.ERROR, 'fault: bringing the arm to rest'
-        elif self._guard.counters['other_joint_state_publishers']:
-            level = DiagnosticStatus.WARN
-            message = (f'{self._guard.counters["other_joint_state_publishers"] + 1} publishers '
-                       f'on /joint_states')
         elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
                 self._diagnostics.get('error'):
             level = DiagnosticStatus.WARN
             message = (f'{self._reference}; safe exit {self._diagnostics.get("safe_exit")!r}, '
                        f'clamped {self._diagnostics.get("clamped")}, '
                        f'error {self._diagnostics.get("error")!r}')
+        elif self._guard.counters['other_joint_state_publishers']:
+            level = DiagnosticStatus.WARN
+            message = (f'{self._guard.counters["other_joint_state_publishers"] + 1} publishers '
+                       f'on /joint_states')
         array = self._status_msg
         status = array.status[0]
         status.level, status.message = level, message
@@ -638,6 +642,14 @@ class ControllerNode(Node):
             entry.value = _text(value)
         array.header.stamp = stamp
         return array
+
+
+def _sent(info: dict | None) -> tuple[int, float] | None:
+    """(publication sequence number, source time s) of a sample, when the middleware gives them."""
+    if not info or not info.get('publication_sequence_number') or not info.get(
+            'source_timestamp'):
+        return None
+    return int(info['publication_sequence_number']), info['source_timestamp'] * 1e-9
 
 
 WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'solve_time_us')

@@ -8,8 +8,8 @@ input neither floods the log nor hides another kind:
 * joint states stamped earlier than the last accepted one (a replayed or restarted driver);
   unstamped states (stamp 0) are not ordered;
 * joint states carrying joints the controller does not know (logged, the known ones are used);
-* joint states faster than ``JOINT_STATE_RATE_LIMIT`` (the newest is used, the count of states
-  never used is kept);
+* joint states sent faster than ``JOINT_STATE_RATE_LIMIT`` (measured on the sender's sequence
+  numbers and source timestamps; the newest is used, the count of states never used is kept);
 * targets and goals beyond the UR10's reach, and targets farther than the controller's
   ``max_target_offset`` from the measured end-effector (a jump: tracking it would send the arm
   off at full speed);
@@ -48,6 +48,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 # The UR e-series publishes joint states at 500 Hz; anything much faster is a fault upstream.
 JOINT_STATE_RATE_LIMIT = 600.0
+#: Joint states per rate measurement (or one second, whichever comes first).
+RATE_WINDOW = 100
 GOAL_JUMP = 0.5
 MAX_MARKERS_PER_MESSAGE = 100
 MAX_TRACKED = 100
@@ -340,8 +342,9 @@ class InputGuard:
         self._logged: dict[str, float] = {}
         self._last_stamp: float | None = None
         self._unused = 0
-        self._window_start: float | None = None
-        self._window_count = 0
+        self._received = 0
+        self._last_number: int | None = None
+        self._window: tuple[int, float] | None = None
         self._goal: np.ndarray | None = None
         self._unread_markers = 0
 
@@ -374,7 +377,7 @@ class InputGuard:
         self.log(counter, text, level)
 
     def joint_state(self, msg: JointState, q: np.ndarray, qdot: np.ndarray | None, now: float,
-                    arrival: float) -> float:
+                    arrival: float, sent: tuple[int, float] | None = None) -> float:
         """Check a joint state already read by ``conversions.joint_state_to_arrays``.
 
         Args:
@@ -383,6 +386,8 @@ class InputGuard:
             qdot: (n,) its velocities, rad/s, or None.
             now: node clock, s.
             arrival: when it arrived, s, node clock (the DDS reception time on wall time).
+            sent: (publication sequence number, source time s) from the DDS sample info, which
+                time the sender's rate whatever this process's load; None: counts and ``now``.
 
         Returns:
             The time the state ages from, s: its stamp when trusted (not zero, not more than
@@ -419,17 +424,21 @@ class InputGuard:
         if unknown:
             self._count('unknown_joint_names', f'joint state carries joints {unknown} the '
                         f'controller does not know: ignored, the known ones are used', 'info')
-        self._unused += 1
-        if self._window_start is None or now < self._window_start:
-            self._window_start, self._window_count = now, 0
-        self._window_count += 1
-        elapsed = now - self._window_start
-        if elapsed >= 1.0:
-            rate = self._window_count / elapsed
+        number, sent_at = sent if sent is not None else (self._received + 1, now)
+        self._received += 1
+        last = self._last_number
+        # Keep-last-1: states overwritten in the queue are seen as gaps in the sequence numbers.
+        self._unused += 1 + (number - last - 1 if last is not None and number > last else 0)
+        self._last_number = number
+        if self._window is None or number <= self._window[0] or sent_at < self._window[1]:
+            self._window = (number, sent_at)
+        states, elapsed = number - self._window[0], sent_at - self._window[1]
+        if states >= RATE_WINDOW or elapsed >= 1.0:
+            rate = states / elapsed if elapsed > 0.0 else math.inf
             if rate > JOINT_STATE_RATE_LIMIT:
-                self._count('joint_state_bursts', f'joint states arrive at {rate:.0f} Hz (> '
+                self._count('joint_state_bursts', f'joint states sent at {rate:.0f} Hz (> '
                             f'{JOINT_STATE_RATE_LIMIT:g} Hz): only the newest is used per tick')
-            self._window_start, self._window_count = now, 0
+            self._window = (number, sent_at)
         return stamp if trusted else arrival
 
     def _refuse(self, counter: str, text: str) -> None:

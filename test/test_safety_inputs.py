@@ -176,9 +176,10 @@ class Relay:
             self._goals.publish(cv.array_to_point(GOAL, stamp))
         # The clean run sends nothing instead: even the same goal again is a new goal.
         if counting and self.k % 10 == 3 and self.bad:
-            for counter, bad in _bad_goals(stamp):
-                self._goals.publish(bad)
-                self._count(counter)
+            # One at a time: /goal keeps the last one only (it is the current goal).
+            counter, bad = _bad_goals(stamp)[(self.k // 10) % 4]
+            self._goals.publish(bad)
+            self._count(counter)
         if counting and self.k % 25 == 7 and self.bad:
             markers = _bad_markers(stamp)
             self._markers.publish(cv.MarkerArray(markers=markers))
@@ -264,10 +265,11 @@ def test_bad_joint_states_goals_and_markers_are_refused_and_change_nothing() -> 
     assert sent['unknown_joint_names'] <= counters['unknown_joint_names'] <= (
         sent['unknown_joint_names'] + 10)
     assert counters['rejected_goals'] == sent['rejected_goals'] + sent['unreachable_goals']
-    # One problem per bad marker, one per message cut by the cap (the crowd's and later ones).
+    # One problem per bad marker, one per later message cut by the full tracker; the crowd is
+    # cut to its first markers before it is even deserialised.
     assert sent['bad_markers'] >= 21 and sent['capped_markers'] >= 7
-    assert counters['rejected_obstacles'] == (sent['bad_markers'] + 1
-                                              + sent['capped_messages'])
+    assert counters['rejected_obstacles'] == sent['bad_markers'] + sent['capped_messages']
+    assert counters['oversize_marker_arrays'] == 1
     assert counters['obstacle_markers_capped'] == (5000 - MAX_MARKERS_PER_MESSAGE
                                                    + sent['capped_markers'])
     assert clean['counters']['rejected_obstacles'] == 1
@@ -317,35 +319,44 @@ def test_a_far_goal_jump_is_counted_and_followed_within_the_bounds(graph: Graph)
     assert np.linalg.norm(sim.sim.tool0_pose()[0] - jumped) < 0.1 * away
 
 
-def test_a_joint_state_burst_at_1khz_keeps_100hz_bounded_commands(graph: Graph) -> None:
+def test_joint_state_bursts_are_counted_and_commands_stay_bounded(graph: Graph) -> None:
+    # Rates and latencies under bursts are measured by bench/stall.py; here only what must hold
+    # whatever the load: bursts are seen (on the sender's sequence numbers and timestamps),
+    # the states never used are counted, none is refused, and every command is bounded.
     controller = graph.controller(sim_time=False, mode='attractor')
     user = graph.user(sim_time=False)
     names = list(controller.controller.robot.joint_names)
     published = [0]
 
-    def burst() -> None:
-        # Ten states per 10 ms: 1 kHz, in bursts as a misconfigured driver would send them.
-        for _ in range(10):
+    def burst(count: int) -> None:
+        for _ in range(count):
             user.joint_pub.publish(cv.arrays_to_joint_state(names, np.array(Q0), np.zeros(6),
                                                             user.stamp()))
             published[0] += 1
 
-    user.create_timer(0.01, burst)
-    assert graph.spin_until(lambda: len(user.commands) > 5, 20.0)
+    def fed(done: Any) -> Any:
+        def check() -> bool:
+            burst(1)
+            return done()
+        return check
+
+    assert graph.spin_until(fed(lambda: len(user.commands) > 5), 30.0)
     user.send_goal(GOAL)
-    started, first = user.now(), len(user.commands)
-    assert graph.spin_until(lambda: user.now() > started + 2.5, 20.0)
-    count = len(user.commands) - first
-    assert 0.8 * 250 <= count <= 1.05 * 250, f'{count / 2.5:.0f} Hz of commands'
-    counters = controller.counters
-    assert counters['joint_state_bursts'] >= 1
+    assert graph.spin_until(fed(lambda: max(np.max(np.abs(c)) for _, c in user.commands)
+                                > 0.05), 30.0)
+
+    def bursts_seen() -> bool:
+        burst(1000)
+        return controller.counters['joint_state_bursts'] >= 1
+
+    assert graph.spin_until(bursts_seen, 60.0), 'no burst counted'
     # Nearly every state but one per tick was superseded by a newer one, none refused.
-    assert counters['superseded_joint_states'] >= 0.7 * published[0]
-    assert counters['rejected_joint_states'] == 0
+    assert graph.spin_until(fed(lambda: controller.counters['superseded_joint_states']
+                                >= 0.7 * published[0]), 30.0)
+    assert controller.counters['rejected_joint_states'] == 0
     robot = controller.controller.robot
     check_commands(np.array([c for _, c in user.commands]), robot.qd_max,
                    robot.qdd_max[0] * controller.controller.dt)
-    assert max(np.max(np.abs(c)) for _, c in user.commands) > 0.05
     assert JOINT_STATE_RATE_LIMIT < 1000.0
 
 

@@ -1,0 +1,427 @@
+"""The controller node cannot be crashed, blinded or fooled; shutdown stops the arm (issue 14).
+
+Real nodes over Fast DDS. Most tests drive the controller's clock themselves
+(``safety_graph.ClockDriver``): every input is waited for until the controller has taken it,
+then one period of /clock makes it tick once, so counts and commands are exact, whatever the
+load of the machine.
+"""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from hqp_controller.hqp import HQPSolver
+from hqp_controller.obstacles import Ellipsoid
+from hqp_dmp import conversions as cv
+from hqp_dmp.input_checks import marker_array_head, MAX_MARKERS_PER_MESSAGE
+from hqp_dmp.params import override_list
+from hqp_dmp.qos import GOAL_QOS
+from hqp_dmp.scenario import config_parameters
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
+from ros_graph import Q0, START
+from safety_graph import check_commands, ClockDriver, Graph
+from sensor_msgs.msg import JointState
+
+pytestmark = pytest.mark.ros
+
+GOAL = START + np.array([-0.3, 0.2, 0.2])
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+@pytest.fixture
+def graph() -> Graph:
+    built = Graph()
+    yield built
+    built.close()
+
+
+def _moving_driver(graph: Graph, ticks: int = 40, **params: Any) -> ClockDriver:
+    """Start a controller on the driver's clock, attracted to GOAL, moving after ``ticks``."""
+    controller = graph.controller(mode='attractor', **params)
+    driver = graph.add(ClockDriver(graph, controller, Q0))
+    driver.send(driver.goals, cv.array_to_point(GOAL, cv.seconds_to_stamp(driver.t)),
+                'goals_received')
+    for _ in range(ticks):
+        driver.send(driver.joints, driver.state(), 'joint_states_received')
+        driver.cycle()
+    assert np.max(np.abs(driver.held)) > 0.1, 'not moving: the test would prove nothing'
+    return driver
+
+
+def _step(driver: ClockDriver) -> float:
+    robot = driver.controller.controller.robot
+    return float(robot.qdd_max[0] * driver.dt)
+
+
+def test_implausible_joint_states_are_refused_counted_and_do_not_poison_later_ones(
+        graph: Graph) -> None:
+    driver = _moving_driver(graph)
+    controller = driver.controller
+    robot = controller.controller.robot
+    before = controller.counters
+
+    def bad(kind: str) -> JointState:
+        msg = driver.state()
+        if kind == 'implausible_joint_positions':
+            msg.position[2] = float(robot.q_max[2] + 0.5)
+        elif kind == 'implausible_joint_velocities':
+            msg.velocity[0] = 50.0
+        elif kind == 'joint_effort_mismatches':
+            msg.effort = [0.0, 1.0]
+        elif kind == 'future_joint_states':
+            msg.header.stamp = cv.seconds_to_stamp(driver.t + 1e6)
+        elif kind == 'backwards_joint_states':
+            msg.header.stamp = cv.seconds_to_stamp(driver.t - 0.5 * driver.dt)
+        return msg
+
+    kinds = ('implausible_joint_positions', 'implausible_joint_velocities',
+             'joint_effort_mismatches', 'future_joint_states', 'backwards_joint_states')
+    for k in range(50):
+        driver.send(driver.joints, driver.state(), 'joint_states_received')
+        driver.send(driver.joints, bad(kinds[k % len(kinds)]), 'joint_states_received')
+        driver.cycle()
+    counters = controller.counters
+    for kind in kinds:
+        assert counters[kind] - before[kind] == 10, kind
+    assert counters['rejected_joint_states'] == 0 and counters['watchdog_stops'] == 0
+    # Refused, they changed nothing: the good states after each +1e6 s stamp were taken.
+    check_commands(np.array(driver.commands), robot.qd_max, _step(driver), np.zeros(6))
+    assert np.max(np.abs(driver.held)) > 0.1
+
+
+def test_a_state_is_aged_by_its_stamp_not_by_when_it_arrives(graph: Graph) -> None:
+    driver = _moving_driver(graph)
+    controller = driver.controller
+    moving = driver.held.copy()
+    # States that waited 0.2 s somewhere (a queue, a stalled driver) arrive now.
+    for _ in range(5):
+        old = driver.state()
+        old.header.stamp = cv.seconds_to_stamp(driver.t - 0.2)
+        controller._guard.states_lost()  # not refused as backwards: only their age matters
+        driver.send(driver.joints, old, 'joint_states_received')
+        driver.cycle()
+    assert controller.counters['watchdog_stops'] == 1
+    ramp = np.array(driver.commands[-6:])
+    expected = [moving]
+    for _ in range(5):
+        previous = expected[-1]
+        expected.append(previous - np.clip(previous, -_step(driver), _step(driver)))
+    np.testing.assert_allclose(ramp, np.array(expected), atol=1e-12)
+
+
+def test_a_marker_at_1e300_is_refused_and_the_node_keeps_controlling(graph: Graph) -> None:
+    driver = _moving_driver(graph)
+    controller = driver.controller
+    markers = []
+    for k, (x, diameter) in enumerate(((1e300, 0.2), (1e155, 0.2), (-1e308, 0.2),
+                                       (0.5, 1e300), (25.0, 0.2))):
+        marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), k,
+                                        cv.seconds_to_stamp(driver.t), ns='huge')
+        marker.pose.position.x = x
+        marker.scale.x = marker.scale.y = marker.scale.z = diameter
+        markers.append(marker)
+    driver.send(driver.markers, cv.MarkerArray(markers=markers), 'obstacle_messages_received')
+    for _ in range(20):
+        driver.send(driver.joints, driver.state(), 'joint_states_received')
+        driver.cycle()
+    counters = controller.counters
+    assert counters['implausible_obstacles'] == 5
+    assert counters['tick_exceptions'] == 0 and counters['callback_exceptions'] == 0
+    assert len(controller._tracker) == 0
+    robot = controller.controller.robot
+    check_commands(np.array(driver.commands), robot.qd_max, _step(driver), np.zeros(6))
+
+
+class RaisingSolver(HQPSolver):
+    """The real solver, made to raise on the next ``failures`` calls (fault injection)."""
+
+    failures = 0
+
+    def solve(self, levels: list) -> Any:
+        if self.failures > 0:
+            self.failures -= 1
+            raise RuntimeError('injected fault')
+        return super().solve(levels)
+
+
+def test_an_exception_in_a_tick_is_counted_the_arm_ramps_to_rest_and_control_resumes(
+        graph: Graph) -> None:
+    driver = _moving_driver(graph)
+    controller = driver.controller
+    solver = RaisingSolver(6, max_iterations=100)
+    controller.controller.solver = solver
+    solver.failures = 3
+    moving = driver.held.copy()
+    for _ in range(80):
+        driver.send(driver.joints, driver.state(), 'joint_states_received')
+        driver.cycle()
+    counters = controller.counters
+    assert counters['tick_exceptions'] == 3 and counters['unsafe_outputs'] == 0
+    commands = np.array(driver.commands)
+    robot = controller.controller.robot
+    check_commands(commands, robot.qd_max, _step(driver), np.zeros(6))
+    after = commands[-80:]
+    rest = int(np.ceil(np.max(np.abs(moving)) / _step(driver)))
+    # Ramped to rest at the bound (one command per period), then control resumed.
+    np.testing.assert_array_equal(after[rest - 1], np.zeros(6))
+    assert np.all(np.abs(after[:rest - 1]).max(axis=1) > 0.0)
+    assert np.max(np.abs(after[-1])) > 0.05, 'control did not resume'
+
+
+def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
+        graph: Graph) -> None:
+    driver = _moving_driver(graph)
+    controller = driver.controller
+
+    class RaisingTracker(type(controller._tracker)):
+        def apply(self, msg: Any, now: float) -> list[str]:
+            raise KeyError('injected fault')
+
+    controller._tracker.__class__ = RaisingTracker
+    marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(START + 0.5, 0.1), 0,
+                                    cv.seconds_to_stamp(driver.t))
+    driver.send(driver.markers, cv.MarkerArray(markers=[marker]), 'obstacle_messages_received')
+    for _ in range(80):
+        driver.send(driver.joints, driver.state(), 'joint_states_received')
+        driver.cycle()
+    assert controller.counters['callback_exceptions'] == 1
+    robot = controller.controller.robot
+    commands = np.array(driver.commands)
+    check_commands(commands, robot.qd_max, _step(driver), np.zeros(6))
+    assert np.any(np.all(commands[-80:] == 0.0, axis=1)), 'the arm was not brought to rest'
+    assert np.max(np.abs(commands[-1])) > 0.05, 'control did not resume'
+
+
+def _parameter_msg(name: str, type_id: int) -> ParameterMsg:
+    msg = ParameterMsg(name=name)
+    msg.value.type = type_id
+    return msg
+
+
+def test_malformed_unknown_and_fixed_parameter_requests_are_refused_and_counted(
+        graph: Graph) -> None:
+    controller = graph.controller(sim_time=False)
+    user = graph.user(sim_time=False)
+    client = user.create_client(SetParameters, '/controller/set_parameters')
+    assert client.wait_for_service(timeout_sec=10.0)
+    requests = [
+        [_parameter_msg('state_timeout', 10)],
+        [_parameter_msg('state_timeout', 200)],
+        [Parameter('no_such_parameter', value=1.0).to_parameter_msg()],
+        [Parameter('use_sim_time', value=True).to_parameter_msg()],
+        [Parameter('state_timeout', value=-1.0).to_parameter_msg()],
+    ]
+    for parameters in requests:
+        future = client.call_async(SetParameters.Request(parameters=parameters))
+        assert graph.spin_until(future.done, 10.0), 'the parameter service did not answer'
+        (result,) = future.result().results
+        assert not result.successful and result.reason
+    counters = controller.counters
+    assert counters['malformed_parameter_requests'] == 2
+    assert counters['unknown_parameters'] == 1
+    assert counters['refused_parameters'] == 5
+    assert controller.get_parameter('use_sim_time').value is False
+    # In process too: use_sim_time is read-only after start.
+    (result,) = controller.set_parameters([Parameter('use_sim_time', value=True)])
+    assert not result.successful and controller.counters['refused_parameters'] == 6
+    # Still serving: a good request is taken.
+    future = client.call_async(SetParameters.Request(parameters=[
+        Parameter('state_timeout', value=0.08).to_parameter_msg()]))
+    assert graph.spin_until(future.done, 10.0) and future.result().results[0].successful
+    assert controller.get_parameter('state_timeout').value == 0.08
+    assert graph.spin_until(lambda: user.count('malformed_parameter_requests') == 2, 10.0)
+
+
+def test_a_second_joint_state_publisher_is_warned(graph: Graph) -> None:
+    driver = _moving_driver(graph, ticks=5)
+    controller = driver.controller
+    user = graph.user()
+    assert controller.counters['other_joint_state_publishers'] == 0
+    second = user.create_publisher(JointState, '/joint_states', 10)
+    assert graph.spin_until(lambda: controller.count_publishers('/joint_states') == 2, 10.0)
+    for _ in range(110):  # the graph is looked at once a second (of the node clock)
+        driver.send(driver.joints, driver.state(), 'joint_states_received')
+        driver.cycle()
+    assert controller.counters['other_joint_state_publishers'] == 1
+    assert controller.counters['other_joint_state_publisher_detections'] == 1
+    assert graph.spin_until(lambda: user.status and user.status[-1].level == DiagnosticStatus.WARN
+                            and '/joint_states' in user.status[-1].message, 10.0)
+    user.destroy_publisher(second)
+
+
+@pytest.mark.parametrize('report', ['no velocities', 'true velocities'])
+def test_after_start_the_first_command_continues_what_the_arm_does(graph: Graph,
+                                                                   report: str) -> None:
+    controller = graph.controller(mode='attractor')
+    driver = graph.add(ClockDriver(graph, controller, Q0))
+    # The driver still holds the command of a controller that died.
+    driver.held = np.array([0.4, -0.3, 0.2, 0.0, 0.1, -0.4])
+    velocity = [] if report == 'no velocities' else None
+    waited = 0
+    while not controller._velocities_known:
+        assert waited < 5, 'never controlled'
+        msg = driver.state(velocity)
+        driver.send(driver.joints, msg, 'joint_states_received')
+        driver.cycle(expect_command=False)
+        driver.q = driver.q + driver.held * driver.dt
+        waited += 1
+    driver.send(driver.joints, driver.state(velocity), 'joint_states_received')
+    first = driver.cycle()
+    held = np.array([0.4, -0.3, 0.2, 0.0, 0.1, -0.4])
+    assert np.all(np.abs(first - held) <= _step(driver) + 1e-6), first
+    assert controller.counters['inconsistent_joint_velocities'] == 0
+
+
+def test_spoofed_velocities_are_refused_or_never_controlled_from(graph: Graph) -> None:
+    controller = graph.controller(mode='attractor')
+    driver = graph.add(ClockDriver(graph, controller, Q0))
+    driver.held = np.array([0.4, -0.3, 0.2, 0.0, 0.1, -0.4])
+    for k in range(10):
+        lie = np.full(6, 50.0) if k % 2 else np.array([2.0, 2.0, -2.0, 2.0, -2.0, 2.0])
+        driver.send(driver.joints, driver.state(lie), 'joint_states_received')
+        driver.cycle(expect_command=False)
+        driver.q = driver.q + driver.held * driver.dt
+    counters = controller.counters
+    assert counters['implausible_joint_velocities'] == 5
+    assert counters['inconsistent_joint_velocities'] >= 3
+    assert not driver.commands and not controller._velocities_known
+
+
+def test_at_rest_after_start_the_controller_commands_zero(graph: Graph) -> None:
+    controller = graph.controller(mode='attractor')
+    driver = graph.add(ClockDriver(graph, controller, Q0))
+    driver.send(driver.joints, driver.state(), 'joint_states_received')
+    assert np.all(driver.cycle() == 0.0)
+    driver.send(driver.joints, driver.state(), 'joint_states_received')
+    driver.cycle()
+    assert controller._velocities_known
+
+
+def test_an_oversize_marker_array_is_cut_before_it_is_deserialised(graph: Graph) -> None:
+    driver = _moving_driver(graph)
+    controller = driver.controller
+    stamp = cv.seconds_to_stamp(driver.t)
+    far = [cv.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k, stamp,
+                                  ns='crowd') for k in range(1000)]
+    driver.send(driver.markers, cv.MarkerArray(markers=far), 'obstacle_messages_received')
+    counters = controller.counters
+    assert counters['oversize_marker_arrays'] == 1
+    assert counters['obstacle_markers_capped'] == 1000 - MAX_MARKERS_PER_MESSAGE
+    assert len(controller._tracker) == MAX_MARKERS_PER_MESSAGE
+
+
+def test_marker_array_head_keeps_exactly_the_first_markers() -> None:
+    rng = np.random.default_rng(4)
+    markers = []
+    for k in range(40):
+        marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(rng.normal(size=3), 0.1), k,
+                                        cv.Time(sec=k), ns='n' * int(rng.integers(0, 6)))
+        marker.points = [cv.Point(x=float(i)) for i in range(int(rng.integers(0, 3)))]
+        marker.text = 't' * int(rng.integers(0, 9))
+        marker.texture.data = bytes(int(rng.integers(0, 5)))
+        marker.mesh_file.data = bytes(int(rng.integers(0, 7)))
+        marker.frame_locked = bool(rng.integers(2))
+        markers.append(marker)
+    data = serialize_message(cv.MarkerArray(markers=markers))
+    for keep in (0, 1, 13, 39, 40, 100):
+        head, total = marker_array_head(data, keep)
+        assert total == 40
+        # Compared serialized: the colours are float32 on the wire.
+        assert serialize_message(deserialize_message(head, cv.MarkerArray)) == serialize_message(
+            cv.MarkerArray(markers=markers[:keep]))
+    with pytest.raises(ValueError):
+        marker_array_head(data[:200], 5)
+
+
+def test_a_restarted_dmp_node_resumes_the_current_goal(graph: Graph) -> None:
+    user = graph.user(sim_time=False)
+    params = config_parameters('dmp_generator')
+    params.update({'demo': 'minimum_jerk', 'demo_duration': 1.0, 'tau': 1.0})
+    feedback = user.create_publisher(cv.PoseStamped, '/hqp/end_effector', 10)
+    targets: list[np.ndarray] = []
+    user.create_subscription(cv.MultiDOFJointTrajectory, '/dmp/target',
+                             lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
+    # The goal is given before the DMP node exists (or while it restarts).
+    user.send_goal(GOAL)
+    from dmp_generator.node import DmpNode
+    dmp = graph.add(DmpNode(context=graph.context, parameter_overrides=override_list(params)))
+
+    def fed() -> bool:
+        feedback.publish(cv.arrays_to_pose(START, None, user.stamp()))
+        return len(targets) > 5
+
+    assert graph.spin_until(fed, 20.0), 'the DMP node did not pick up the current goal'
+    np.testing.assert_allclose(dmp.generator.goal, GOAL, atol=1e-9)
+    assert user.goal_pub.qos_profile == GOAL_QOS
+
+
+Run = tuple[list[tuple[float, np.ndarray]], float, str, int]
+
+
+def _driver_process_run(signal_number: int) -> Run:
+    """Run the controller executable against a driver here; signal it once the arm moves."""
+    graph = Graph()
+    config = os.path.join(ROOT, 'config', 'controller.yaml')
+    script = os.path.join(os.path.dirname(sys.executable), 'controller')
+    process = subprocess.Popen(
+        [script, '--ros-args', '--params-file', config, '-p', 'mode:=attractor',
+         '-p', 'state_timeout:=0.5'],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=dict(os.environ))
+    try:
+        user = graph.user(sim_time=False)
+        names = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+                 'wrist_2_joint', 'wrist_3_joint']
+        state = {'q': np.array(Q0), 'held': np.zeros(6), 't': time.monotonic()}
+
+        def drive() -> None:
+            now = time.monotonic()
+            if user.commands:
+                state['held'] = user.commands[-1][1]
+            state['q'] = state['q'] + state['held'] * (now - state['t'])
+            state['t'] = now
+            user.joint_pub.publish(cv.arrays_to_joint_state(names, state['q'], state['held'],
+                                                            user.stamp()))
+
+        user.create_timer(0.008, drive)
+        assert graph.spin_until(lambda: len(user.commands) > 3, 90.0), 'the controller is mute'
+        assert graph.spin_until(lambda: user.goal_pub.get_subscription_count() > 0, 10.0)
+        user.send_goal(GOAL)
+        assert graph.spin_until(lambda: np.max(np.abs(user.commands[-1][1])) > 0.3, 30.0)
+        signalled = user.now()
+        process.send_signal(signal_number)
+        assert graph.spin_until(lambda: process.poll() is not None, 30.0), 'did not exit'
+        graph.spin_until(lambda: False, 0.2)
+        output = process.stdout.read()
+        return list(user.commands), signalled, output, process.returncode
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+        graph.close()
+
+
+@pytest.mark.parametrize('signal_number', [signal.SIGTERM, signal.SIGINT])
+def test_sigterm_and_sigint_ramp_the_arm_to_zero_before_the_controller_exits(
+        signal_number: int) -> None:
+    commands, signalled, output, code = _driver_process_run(signal_number)
+    assert code == 0, output
+    assert 'context is invalid' not in output and 'Traceback' not in output, output
+    values = np.array([c for _, c in commands])
+    step = 5.0 / 100.0
+    check_commands(values, np.array([2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416]), step)
+    times = np.array([t for t, _ in commands])
+    after = values[times >= signalled]
+    assert np.all(values[-1] == 0.0), 'the last command is not zero'
+    assert np.max(np.abs(after[0])) > 0.2, 'nothing was moving when the signal came'
+    assert 'ramping the arm to zero' in output
+    assert math.isfinite(float(np.max(np.abs(after))))
