@@ -219,6 +219,8 @@ class _Cdr:
 
     def count(self) -> int:
         self.align(4)
+        if self.pos + 4 > len(self.data):
+            raise ValueError('CDR buffer ends inside a marker')
         (value,) = struct.unpack_from('<I' if self.little else '>I', self.data, self.pos)
         self.pos += 4
         return value
