@@ -276,7 +276,7 @@ class ControllerNode(Node):
                 return received * 1e-9
         return self._now()
 
-    def _on_joint_state(self, msg: JointState, info: dict | None = None) -> None:
+    def _on_joint_state(self, msg: JointState, info: dict | None) -> None:
         arrival = self._arrival(info)
         with self._lock:
             self._counters['joint_states_received'] += 1

@@ -3,9 +3,12 @@
 * ``Controller.step``: 12 000 ticks of states that jump and leave the joint limits, references
   that jump, run away or vanish, and up to a dozen obstacles of any shape and speed, some
   swallowing the arm; several stacks and safe exits.
-* The running controller node over real rclpy: 1 200 ticks of a /clock this test drives, and
-  between ticks random joint states, targets, goals, markers and parameter changes, valid and
-  not, about 2 500 messages in all. Each tick must produce exactly one command before the next.
+* The running controller node over real rclpy (issue 14): 20 000 inputs of every family the
+  node refuses or contains, with the good ones between them, on a /clock this test drives
+  (``safety_graph.ClockDriver``). Each input is waited for until the controller has taken it,
+  and each period must give exactly one command: no node death, every command finite, within
+  the velocity bounds and within the acceleration bound of the one before, and every counter
+  in the controller equal to the refusals of its kind that were sent.
 """
 
 import math
@@ -13,23 +16,21 @@ import time
 from typing import Any
 
 from hqp_controller.controller import Controller
-from hqp_controller.node import COMMAND_TOPIC
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
-from hqp_dmp.qos import GOAL_QOS
+from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE
 import numpy as np
 import pytest
-from rclpy.node import Node
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from ros_graph import Q0
-from rosgraph_msgs.msg import Clock as ClockMsg
-from safety_graph import check_commands, Graph
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from ros_graph import Q0, START
+from safety_graph import check_commands, ClockDriver, Graph
 
 CORE_TICKS = 12_000
-NODE_TICKS = 1_200
+NODE_INPUTS = 20_000
+INPUTS_PER_TICK = 20
 RADII = [0.1, 0.0, -0.1, math.nan, 0.3]  # marker radii, m: valid, zero, negative, NaN
 
 
@@ -106,142 +107,216 @@ def test_controller_step_invariants_over_random_inputs() -> None:
     print(f'{ticks} random ticks through Controller.step: all finite and within the bounds')
 
 
-class Fuzzer(Node):
-    """Drives the controller's clock and sends it random inputs between ticks."""
+class NodeFuzzer:
+    """Random inputs of every family for the running controller, and the counts they must give.
 
-    def __init__(self, graph: Graph, joint_names: list[str]) -> None:
-        super().__init__('fuzzer', context=graph.context)
-        self.rng = np.random.default_rng(99)
-        self.names = list(joint_names)
+    Each family has one defect per message (or per marker), so the counter it must raise is
+    known: ``expected`` counts them.
+    """
+
+    JOINT_STATE_FAMILIES = {
+        'nan': 'rejected_joint_states', 'short': 'rejected_joint_states',
+        'missing': 'rejected_joint_states', 'effort': 'joint_effort_mismatches',
+        'beyond_limits': 'implausible_joint_positions',
+        'too_fast': 'implausible_joint_velocities', 'future': 'future_joint_states',
+        'backwards': 'backwards_joint_states', 'gripper': 'unknown_joint_names'}
+    MARKER_DEFECTS = {
+        'good': None, 'nan_scale': 'rejected_obstacles', 'zero_scale': 'rejected_obstacles',
+        'cube': 'rejected_obstacles', 'action': 'rejected_obstacles',
+        'frame': 'rejected_obstacles', 'huge_centre': 'implausible_obstacles',
+        'huge_scale': 'implausible_obstacles'}
+
+    def __init__(self, driver: ClockDriver, client: Any, seed: int) -> None:
+        self.driver = driver
+        self.client = client
+        self.rng = np.random.default_rng(seed)
+        self.robot = driver.controller.controller.robot
+        self.expected: dict[str, int] = {}
         self.inputs = 0
-        self.clock = self.create_publisher(ClockMsg, '/clock', 10)
-        self.joints = self.create_publisher(JointState, '/joint_states', 100)
-        self.targets = self.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 100)
-        self.goals = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
-        self.markers = self.create_publisher(cv.MarkerArray, '/obstacles', 100)
-        self.commands: list[np.ndarray] = []
-        self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
-                                 lambda m: self.commands.append(np.array(m.data)), 1000)
-        self.q = np.array(Q0)
 
-    def joint_state(self, t: float, valid: bool = True) -> JointState:
-        rng = self.rng
-        order = rng.permutation(6) if rng.random() < 0.5 else np.arange(6)
-        if rng.random() < 0.3:
-            self.q = self.q + rng.normal(scale=0.05, size=6)
-        msg = JointState(name=[self.names[i] for i in order],
-                         position=[float(self.q[i]) for i in order],
-                         velocity=[float(v) for v in rng.normal(scale=0.5, size=6)])
-        stamp = t if rng.random() > 0.05 else max(0.0, t - rng.uniform(0.0, 1.0))
-        msg.header.stamp = cv.seconds_to_stamp(stamp)
-        if not valid:
-            broken = rng.integers(4)
-            if broken == 0:
-                msg.position[rng.integers(6)] = float(rng.choice([math.nan, math.inf]))
-            elif broken == 1:
-                msg.position = msg.position[:rng.integers(6)]
-            elif broken == 2:
-                msg.name = msg.name[1:] + ['gripper']
-            else:
-                msg.velocity = msg.velocity[:3]
-        return msg
+    def _expect(self, counter: str, by: int = 1) -> None:
+        self.expected[counter] = self.expected.get(counter, 0) + by
 
-    def point(self) -> np.ndarray:
+    def joint_state(self) -> None:
+        d, rng = self.driver, self.rng
+        family = str(rng.choice(list(self.JOINT_STATE_FAMILIES)))
+        msg = d.state()
+        order = rng.permutation(6)
+        msg.name = [msg.name[i] for i in order]
+        msg.position = [msg.position[i] for i in order]
+        msg.velocity = [msg.velocity[i] for i in order]
+        j = int(rng.integers(6))
+        if family == 'nan':
+            msg.position[j] = float(rng.choice([math.nan, math.inf, -math.inf]))
+        elif family == 'short':
+            msg.position = msg.position[:int(rng.integers(6))]
+        elif family == 'missing':
+            msg.name[j] = 'joint_x'
+        elif family == 'effort':
+            msg.effort = [0.0] * int(rng.choice([1, 3, 5, 7]))
+        elif family == 'beyond_limits':
+            msg.position[j] = float(self.robot.q_max[order[j]]
+                                    + rng.choice([0.3, 1.0, 100.0, 1e300]))
+        elif family == 'too_fast':
+            msg.velocity[j] = float(rng.choice([-1.0, 1.0]) * rng.choice([10.0, 50.0, 1e6]))
+        elif family == 'future':
+            msg.header.stamp = cv.seconds_to_stamp(d.t + float(rng.choice([0.2, 5.0, 1e6])))
+        elif family == 'backwards':
+            msg.header.stamp = cv.seconds_to_stamp(d.t - float(rng.uniform(1e-6, 0.5)))
+        else:
+            msg.name.append('gripper')
+            msg.position.append(0.01)
+            msg.velocity.append(0.0)
+        self._expect(self.JOINT_STATE_FAMILIES[family])
+        d.send(d.joints, msg, 'joint_states_received')
+
+    def _marker(self, k: int, defect: str) -> cv.Marker:
         rng = self.rng
-        values = rng.normal(loc=(0.5, 0.5, -0.3), scale=rng.choice([0.05, 0.5, 3.0]), size=3)
+        center = START + rng.normal(scale=0.4, size=3)
+        marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(center, float(rng.uniform(0.02, 0.1))),
+                                        k, cv.seconds_to_stamp(self.driver.t), ns='fuzz')
+        if defect == 'nan_scale':
+            marker.scale.y = math.nan
+        elif defect == 'zero_scale':
+            marker.scale.z = float(rng.choice([0.0, -0.1]))
+        elif defect == 'cube':
+            marker.type = cv.Marker.CUBE
+        elif defect == 'action':
+            marker.action = 5
+        elif defect == 'frame':
+            marker.header.frame_id = 'world'
+        elif defect == 'huge_centre':
+            marker.pose.position.x = float(rng.choice([1e300, -1e308, 1e155, 21.0]))
+        elif defect == 'huge_scale':
+            marker.scale.x = float(rng.choice([1e300, 25.0]))
+        return marker
+
+    def markers(self) -> None:
+        d, rng = self.driver, self.rng
+        clear = cv.Marker(action=cv.Marker.DELETEALL)
         if rng.random() < 0.1:
-            values[rng.integers(3)] = float(rng.choice([math.nan, math.inf, -math.inf]))
-        return values
+            count = MAX_MARKERS_PER_MESSAGE + 49
+            far = [cv.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k,
+                                          cv.seconds_to_stamp(d.t), ns='crowd')
+                   for k in range(count - 1)]
+            self._expect('oversize_marker_arrays')
+            self._expect('obstacle_markers_capped', count - MAX_MARKERS_PER_MESSAGE)
+            d.send(d.markers, cv.MarkerArray(markers=[clear] + far),
+                   'obstacle_messages_received')
+            return
+        markers = [clear]
+        for k in range(int(rng.integers(1, 6))):
+            defect = str(rng.choice(list(self.MARKER_DEFECTS)))
+            if self.MARKER_DEFECTS[defect]:
+                self._expect(self.MARKER_DEFECTS[defect])
+            markers.append(self._marker(k, defect))
+        d.send(d.markers, cv.MarkerArray(markers=markers), 'obstacle_messages_received')
 
-    def frame(self) -> str:
-        return 'base_link' if self.rng.random() > 0.1 else str(self.rng.choice(['', 'world']))
+    def goal(self) -> None:
+        d, rng = self.driver, self.rng
+        kind = int(rng.integers(4))
+        position = START + rng.normal(scale=0.15, size=3)
+        frame = 'base_link'
+        if kind == 0:
+            position[int(rng.integers(3))] = math.nan
+            self._expect('rejected_goals')
+        elif kind == 1:
+            frame = 'world'
+            self._expect('rejected_goals')
+        elif kind == 2:
+            position = np.array([3.0, 0.0, 0.5]) * rng.choice([1.0, 1e6])
+            self._expect('rejected_goals')
+            self._expect('unreachable_goals')
+        d.send(d.goals, cv.array_to_point(position, cv.seconds_to_stamp(d.t), frame),
+               'goals_received')
 
-    def markers_msg(self, stamp: Any) -> cv.MarkerArray:
+    def target(self) -> None:
+        d, rng = self.driver, self.rng
+        kind = int(rng.integers(4))
+        stamp = cv.seconds_to_stamp(d.t)
+        msg = cv.target_to_msg(START, np.zeros(3), np.zeros(3), stamp)
+        if kind == 0:
+            msg.points[0].transforms[0].translation.y = math.inf
+        elif kind == 1:
+            msg.header.frame_id = 'tool0'
+        elif kind == 2:
+            msg.points = []
+        else:
+            msg.points[0].transforms[0].translation.x = 3.0
+            self._expect('unreachable_targets')
+        self._expect('rejected_targets')
+        d.send(d.targets, msg, 'targets_received')
+
+    def parameters(self) -> None:
         rng = self.rng
-        count = int(rng.choice([1, 5, 20, 500], p=[0.5, 0.3, 0.15, 0.05]))
-        markers = []
-        for _ in range(count):
-            center = self.point()
-            radius = float(rng.choice(RADII, p=[0.6, 0.1, 0.1, 0.1, 0.1]))
-            marker = cv.ellipsoid_to_marker(Ellipsoid.sphere((0.0, 0.0, 0.0), 0.1),
-                                            int(rng.integers(50)), stamp, ns='fuzz',
-                                            frame_id=self.frame())
-            marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = (
-                float(v) for v in center)
-            marker.scale.x = marker.scale.y = marker.scale.z = 2.0 * radius
-            marker.type = int(rng.choice([cv.Marker.SPHERE, cv.Marker.CUBE], p=[0.9, 0.1]))
-            marker.action = int(rng.choice([cv.Marker.ADD, cv.Marker.DELETE,
-                                            cv.Marker.DELETEALL, 5], p=[0.8, 0.1, 0.05, 0.05]))
-            markers.append(marker)
-        return cv.MarkerArray(markers=markers)
+        kind = int(rng.integers(6))
+        if kind < 2:
+            msg = ParameterMsg(name='state_timeout')
+            msg.value.type = int(rng.choice([10, 200, 255]))
+            self._expect('malformed_parameter_requests')
+        elif kind == 2:
+            msg = Parameter(f'no_such_{rng.integers(99)}', value=1.0).to_parameter_msg()
+            self._expect('unknown_parameters')
+        elif kind == 3:
+            msg = Parameter('use_sim_time', value=bool(rng.integers(2))).to_parameter_msg()
+        elif kind == 4:
+            msg = Parameter(str(rng.choice(['state_timeout', 'rate'])),
+                            value=float(rng.choice([-1.0, 1e9, math.nan]))).to_parameter_msg()
+        else:
+            msg = Parameter('state_timeout', value=float(rng.choice([0.05, 0.06]))
+                            ).to_parameter_msg()
+        future = self.client.call_async(SetParameters.Request(parameters=[msg]))
+        assert self.driver.graph.spin_until(future.done, 10.0), 'the parameter service died'
+        (result,) = future.result().results
+        assert result.successful == (kind == 5), (kind, result.reason)
+        if kind < 5:
+            self._expect('refused_parameters')
 
-    def send_random(self, t: float, controller: Node) -> None:
-        rng = self.rng
-        stamp = cv.seconds_to_stamp(t)
-        for _ in range(int(rng.integers(1, 4))):
-            kind = rng.random()
-            if kind < 0.45:
-                self.joints.publish(self.joint_state(t, valid=rng.random() > 0.3))
-            elif kind < 0.7:
-                self.targets.publish(cv.target_to_msg(self.point(), self.point() - 0.5,
-                                                      np.zeros(3), stamp, self.frame()))
-            elif kind < 0.8:
-                self.goals.publish(cv.array_to_point(self.point(), stamp, self.frame()))
-            elif kind < 0.95:
-                self.markers.publish(self.markers_msg(stamp))
-            else:
-                name, value = [('mode', 'attractor'), ('mode', 'tracking'), ('mode', 'warp'),
-                               ('state_timeout', float(rng.uniform(-1.0, 1.0))),
-                               ('target_timeout', 'never'),
-                               ('max_target_offset', float(rng.uniform(0.0, 2.0)))][
-                    rng.integers(6)]
-                controller.set_parameters([Parameter(name, value=value)])
-            self.inputs += 1
+    def random_input(self) -> None:
+        family = self.rng.choice(5, p=[0.45, 0.2, 0.12, 0.13, 0.1])
+        (self.joint_state, self.markers, self.goal, self.target, self.parameters)[family]()
+        self.inputs += 1
 
 
 @pytest.mark.ros
-def test_controller_node_invariants_over_random_inputs() -> None:
+def test_controller_node_invariants_over_20000_random_inputs() -> None:
     graph = Graph()
     try:
         controller = graph.controller(mode='attractor', state_timeout=0.05)
-        robot = controller.controller.robot
-        fuzzer = graph.add(Fuzzer(graph, list(robot.joint_names)))
-        dt = controller.controller.dt
-        assert graph.spin_until(lambda: fuzzer.joints.get_subscription_count() > 0
-                                and fuzzer.clock.get_subscription_count() > 0, 20.0)
-        start = 1.0
-        fuzzer.clock.publish(ClockMsg(clock=cv.seconds_to_stamp(start)))
-        first = fuzzer.joint_state(start)
-        first.velocity = [0.0] * 6
-        first.header.stamp = cv.seconds_to_stamp(start)
-        fuzzer.joints.publish(first)
-        assert graph.spin_until(lambda: controller.counters['rejected_joint_states'] == 0
-                                and controller._q is not None, 10.0)
-        late = []
+        driver = graph.add(ClockDriver(graph, controller, Q0))
+        user = graph.user()
+        client = user.create_client(SetParameters, '/controller/set_parameters')
+        assert client.wait_for_service(timeout_sec=10.0)
+        fuzzer = NodeFuzzer(driver, client, seed=20261217)
+        driver.send(driver.goals, cv.array_to_point(START + [-0.2, 0.2, 0.1],
+                                                    cv.seconds_to_stamp(driver.t)),
+                    'goals_received')
+        before = controller.counters
         started = time.monotonic()
-        for k in range(1, NODE_TICKS + 1):
-            t = start + k * dt
-            fuzzer.send_random(t - dt / 2.0, controller)
-            fuzzer.clock.publish(ClockMsg(clock=cv.seconds_to_stamp(t)))
-            if not graph.spin_until(lambda: len(fuzzer.commands) >= k, 5.0):
-                late.append(k)
-                break
-            # Exactly one command per period: none skipped, none doubled.
-            assert len(fuzzer.commands) == k, (k, len(fuzzer.commands))
+        ticks = 0
+        while fuzzer.inputs < NODE_INPUTS:
+            driver.send(driver.joints, driver.state(), 'joint_states_received')
+            for _ in range(INPUTS_PER_TICK - 1):
+                fuzzer.random_input()
+            driver.cycle()
+            ticks += 1
         wall = time.monotonic() - started
-        assert not late, f'no command for tick {late}'
-        commands = np.array(fuzzer.commands)
-        check_commands(commands, robot.qd_max, robot.qdd_max[0] * dt, np.zeros(6))
+        robot = controller.controller.robot
+        commands = np.array(driver.commands)
+        check_commands(commands, robot.qd_max, robot.qdd_max[0] * driver.dt, np.zeros(6))
         counters = controller.counters
-        print(f'{fuzzer.inputs} random inputs and {NODE_TICKS} ticks through the controller '
-              f'node in {wall:.1f} s: {len(commands)} commands, all finite, within the bounds, '
-              f'one per period; counters {counters}')
-        assert fuzzer.inputs >= 1000
-        assert counters['unsafe_outputs'] == 0
-        # The inputs were really mixed: some of each refused, and the arm was commanded.
-        for key in ('rejected_joint_states', 'rejected_targets', 'rejected_goals',
-                    'rejected_obstacles', 'refused_parameters', 'backwards_joint_states'):
-            assert counters[key] > 0, key
-        assert np.max(np.abs(commands)) > 0.1
+        print(f'{fuzzer.inputs} random inputs and {ticks} ticks through the controller node in '
+              f'{wall:.1f} s: {len(commands)} commands, all finite and within the bounds; '
+              f'refusals {fuzzer.expected}')
+        assert len(commands) == ticks
+        for counter in ('unsafe_outputs', 'tick_exceptions', 'callback_exceptions',
+                        'watchdog_stops'):
+            assert counters[counter] == 0, counter
+        for counter, sent in sorted(fuzzer.expected.items()):
+            assert counters[counter] - before[counter] == sent, (counter, counters[counter],
+                                                                 sent)
+        assert len(fuzzer.expected) >= 20, sorted(fuzzer.expected)
+        assert np.max(np.abs(commands)) > 0.1, 'the arm never moved: a weak test'
+        assert user.count('refused_parameters') > 0
     finally:
         graph.close()

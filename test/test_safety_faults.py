@@ -93,14 +93,18 @@ def test_controller_dies_and_the_bridge_command_timeout_brings_the_arm_to_rest(
     assert graph.spin_until(lambda: _moving(user, qd_max, 0.15), 20.0)
     held = sim.sim.command
     graph.remove(controller)
-    died = len(user.joint_states)
+    # The controller's loop thread may have sent its last commands just before it was removed:
+    # they reach the sim within the next states.
+    graph.spin_until(lambda: False, 0.05)
+    died = len(user.joint_states) + 2
     assert graph.spin_until(lambda: len(user.joint_states) > died + 250, 20.0)
     states = [msg for _, msg in user.joint_states[died:]]
     velocities = np.array([list(msg.velocity) for msg in states])
     positions = np.array([list(msg.position) for msg in states])
     if timeout == 0.0:
-        # The real UR forward velocity controller: the last command holds forever.
-        np.testing.assert_allclose(velocities[-1], held, atol=1e-12)
+        # The real UR forward velocity controller: the last command holds forever (the
+        # controller's loop thread may have sent one more after ``held`` was read).
+        np.testing.assert_allclose(velocities[-1], user.commands[-1][1], atol=1e-12)
         assert np.max(np.abs(positions[-1] - positions[-50])) > 0.01
         return
     # Kinematic sim: the joint velocity is the command in force, ramped at the deceleration.

@@ -272,7 +272,8 @@ def test_bad_joint_states_goals_and_markers_are_refused_and_change_nothing() -> 
     assert counters['oversize_marker_arrays'] == 1
     assert counters['obstacle_markers_capped'] == (5000 - MAX_MARKERS_PER_MESSAGE
                                                    + sent['capped_markers'])
-    assert clean['counters']['rejected_obstacles'] == 1
+    assert clean['counters']['rejected_obstacles'] == 0
+    assert clean['counters']['oversize_marker_arrays'] == 1
     # The far crowd is held (up to the cap) but the controller is given the nearest only.
     assert counters['obstacles_not_controlled'] > 0
     for counter in ('rejected_joint_states', 'backwards_joint_states', 'rejected_goals'):
