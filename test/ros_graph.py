@@ -3,6 +3,7 @@
 The test process has its own ROS domain (conftest.py); every node is a real one over Fast DDS.
 """
 
+import threading
 import time
 from typing import Any, Callable
 
@@ -32,6 +33,16 @@ class RosGraph:
         rclpy.init(args=[], context=self.context)
         self.executor = OrderedExecutor(context=self.context)
         self.nodes: list[Node] = []
+        self._background: threading.Thread | None = None
+        self._stop = threading.Event()
+
+    def spin_in_background(self) -> None:
+        """Spin the executor in a thread of its own; ``spin_until`` then only waits."""
+        def spin() -> None:
+            while not self._stop.is_set():
+                self.executor.spin_once(timeout_sec=0.01)
+        self._background = threading.Thread(target=spin, daemon=True)
+        self._background.start()
 
     def add(self, node: Node) -> Any:
         self.nodes.append(node)
@@ -62,7 +73,10 @@ class RosGraph:
     def spin_until(self, done: Callable[[], bool], wall_timeout: float) -> bool:
         deadline = time.monotonic() + wall_timeout
         while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.05)
+            if self._background is None:
+                self.executor.spin_once(timeout_sec=0.05)
+            else:
+                time.sleep(0.0002)
             if done():
                 return True
         return False
@@ -73,6 +87,9 @@ class RosGraph:
         node.destroy_node()
 
     def close(self) -> None:
+        self._stop.set()
+        if self._background is not None:
+            self._background.join(timeout=5.0)
         for node in self.nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=self.context)

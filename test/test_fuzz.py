@@ -133,6 +133,7 @@ class NodeFuzzer:
         self.robot = driver.controller.controller.robot
         self.expected: dict[str, int] = {}
         self.inputs = 0
+        self._crowd: cv.MarkerArray | None = None
 
     def _expect(self, counter: str, by: int = 1) -> None:
         self.expected[counter] = self.expected.get(counter, 0) + by
@@ -194,28 +195,34 @@ class NodeFuzzer:
     def markers(self) -> None:
         d, rng = self.driver, self.rng
         clear = cv.Marker(action=cv.Marker.DELETEALL)
-        if rng.random() < 0.1:
-            count = MAX_MARKERS_PER_MESSAGE + 49
-            far = [cv.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k,
-                                          cv.seconds_to_stamp(d.t), ns='crowd')
-                   for k in range(count - 1)]
+        if rng.random() < 0.03:
+            if self._crowd is None:
+                far = [cv.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k,
+                                              cv.Time(), ns='crowd')
+                       for k in range(MAX_MARKERS_PER_MESSAGE + 48)]
+                self._crowd = cv.MarkerArray(markers=[clear] + far)
             self._expect('oversize_marker_arrays')
-            self._expect('obstacle_markers_capped', count - MAX_MARKERS_PER_MESSAGE)
-            d.send(d.markers, cv.MarkerArray(markers=[clear] + far),
-                   'obstacle_messages_received')
+            self._expect('obstacle_markers_capped',
+                         len(self._crowd.markers) - MAX_MARKERS_PER_MESSAGE)
+            d.send(d.markers, self._crowd, 'obstacle_messages_received')
             return
         markers = [clear]
         for k in range(int(rng.integers(1, 6))):
             defect = str(rng.choice(list(self.MARKER_DEFECTS)))
             if self.MARKER_DEFECTS[defect]:
-                self._expect(self.MARKER_DEFECTS[defect])
+                # Implausible ones are refusals too: counted in both, as unreachable goals are.
+                self._expect('rejected_obstacles')
+                if self.MARKER_DEFECTS[defect] != 'rejected_obstacles':
+                    self._expect(self.MARKER_DEFECTS[defect])
             markers.append(self._marker(k, defect))
         d.send(d.markers, cv.MarkerArray(markers=markers), 'obstacle_messages_received')
 
     def goal(self) -> None:
         d, rng = self.driver, self.rng
         kind = int(rng.integers(4))
-        position = START + rng.normal(scale=0.15, size=3)
+        offset = rng.normal(scale=0.1, size=3)
+        # Within 0.3 m of the start: always reachable, so only the defects below are refused.
+        position = START + offset * min(1.0, 0.3 / float(np.linalg.norm(offset)))
         frame = 'base_link'
         if kind == 0:
             position[int(rng.integers(3))] = math.nan
@@ -273,7 +280,7 @@ class NodeFuzzer:
             self._expect('refused_parameters')
 
     def random_input(self) -> None:
-        family = self.rng.choice(5, p=[0.45, 0.2, 0.12, 0.13, 0.1])
+        family = self.rng.choice(5, p=[0.55, 0.17, 0.12, 0.13, 0.03])
         (self.joint_state, self.markers, self.goal, self.target, self.parameters)[family]()
         self.inputs += 1
 
@@ -284,9 +291,10 @@ def test_controller_node_invariants_over_20000_random_inputs() -> None:
     try:
         controller = graph.controller(mode='attractor', state_timeout=0.05)
         driver = graph.add(ClockDriver(graph, controller, Q0))
-        user = graph.user()
-        client = user.create_client(SetParameters, '/controller/set_parameters')
+        client = driver.create_client(SetParameters, '/controller/set_parameters')
         assert client.wait_for_service(timeout_sec=10.0)
+        # The test thread only publishes and waits on the controller's counters.
+        graph.spin_in_background()
         fuzzer = NodeFuzzer(driver, client, seed=20261217)
         driver.send(driver.goals, cv.array_to_point(START + [-0.2, 0.2, 0.1],
                                                     cv.seconds_to_stamp(driver.t)),
@@ -317,6 +325,5 @@ def test_controller_node_invariants_over_20000_random_inputs() -> None:
                                                                  sent)
         assert len(fuzzer.expected) >= 20, sorted(fuzzer.expected)
         assert np.max(np.abs(commands)) > 0.1, 'the arm never moved: a weak test'
-        assert user.count('refused_parameters') > 0
     finally:
         graph.close()

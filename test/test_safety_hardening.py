@@ -135,7 +135,7 @@ def test_a_marker_at_1e300_is_refused_and_the_node_keeps_controlling(graph: Grap
         driver.send(driver.joints, driver.state(), 'joint_states_received')
         driver.cycle()
     counters = controller.counters
-    assert counters['implausible_obstacles'] == 5
+    assert counters['implausible_obstacles'] == 5 and counters['rejected_obstacles'] == 5
     assert counters['tick_exceptions'] == 0 and counters['callback_exceptions'] == 0
     assert len(controller._tracker) == 0
     robot = controller.controller.robot
