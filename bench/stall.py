@@ -209,13 +209,17 @@ def main(argv: list[str] | None = None) -> int:
     """Run the scenarios against the controller executable and write the report."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=20.0)
+    parser.add_argument('--nice', type=int, default=0,
+                        help='run the controller under nice -n NICE (a robot PC gives the '
+                        'control process priority; negative values need root)')
     parser.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'stall.md'))
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', '13')
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    first = ['nice', '-n', str(args.nice)] if args.nice else []
     controller = subprocess.Popen(
-        [os.path.join(os.path.dirname(sys.executable), 'controller'), '--ros-args',
+        first + [os.path.join(os.path.dirname(sys.executable), 'controller'), '--ros-args',
          '--params-file', os.path.join(ROOT, 'config', 'controller.yaml'),
          '-p', 'mode:=attractor', '-p', f'state_timeout:={STATE_TIMEOUT}'],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ))
@@ -246,10 +250,11 @@ def main(argv: list[str] | None = None) -> int:
                                      burst))
     finally:
         driver.running = False
+        feeder.join(timeout=5.0)
         controller.terminate()
         controller.wait(timeout=30)
-        executor.shutdown()
         rclpy.try_shutdown()
+        spinner.join(timeout=5.0)
     publish(_report(results, args), args.out)
     return 0
 
@@ -257,7 +262,8 @@ def main(argv: list[str] | None = None) -> int:
 def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
     lines = ['# Driver silences and input floods against the controller executable', '',
              machine_line(), '',
-             f'Command: `.venv/bin/python bench/stall.py --seconds {args.seconds:g}` '
+             f'Command: `.venv/bin/python bench/stall.py --seconds {args.seconds:g}'
+             + (f' --nice {args.nice}' if args.nice else '') + '` '
              f'({args.seconds:g} s per scenario, one run; controller {RATE:g} Hz, '
              f'state_timeout {STATE_TIMEOUT * 1e3:g} ms, wall time, its own process).', '',
              '| scenario | commands kept | gap p50 / p99 / max (ms) | CPU per tick p50 (us) '

@@ -191,8 +191,9 @@ class ControllerNode(Node):
             self._on_joint_state), JOINT_STATE_QOS, event_callbacks=quiet_sub)
         self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._guarded(
             self._on_target), 10, event_callbacks=quiet_sub)
-        self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS,
-                                 event_callbacks=quiet_sub)
+        # rclpy's default QoS event handler stays here: it warns of a volatile /goal publisher,
+        # which a transient-local subscription does not match.
+        self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS)
         self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles),
                                  10, raw=True, event_callbacks=quiet_sub)
         self._schedule: CycleSchedule | None = None
@@ -400,6 +401,9 @@ class ControllerNode(Node):
             self._reference = what
 
     def _set_watchdog(self, what: str) -> None:
+        if what.startswith('joint states') and self._watchdog.startswith('joint states'):
+            self._watchdog = what  # the age in the text grows every tick: logged once
+            return
         if what != self._watchdog:
             if what.startswith('waiting'):
                 self.get_logger().info(f'watchdog: {what}')
