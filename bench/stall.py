@@ -16,7 +16,8 @@ Scenarios (each ``--seconds`` long, in one run, so their numbers compare):
 * ``steady`` (the baseline), ``1000 markers at 10 Hz``, ``5 kHz joint-state bursts`` (40 states
   back to back every 8 ms): the commands published per second of wall time against the rate
   (kept %), gaps between commands (median, p99, max), and the controller's CPU per tick
-  (``node_tick_cpu_us``, ``time.thread_time`` in its loop thread) from ``/hqp/status``.
+  (``node_tick_cpu_us``, ``time.thread_time`` in its loop thread, and the part of it spent in
+  ``Controller.step``, ``step_cpu_us``) from ``/hqp/status``; medians of the windowed p50s.
 
 Run: ``.venv/bin/python bench/stall.py [--seconds 20]``; writes ``bench/results/stall.md``.
 """
@@ -164,13 +165,10 @@ def _rates(commands: list[tuple[float, np.ndarray]], start: float, end: float
             'gap_max': float(np.max(gaps))}
 
 
-def _cpu(status: list[dict[str, str]]) -> tuple[float, float]:
-    p50 = [float(s['node_tick_cpu_us_p50']) for s in status
-           if s.get('watchdog') == 'ok' and s.get('node_tick_cpu_us_p50', 'nan') != 'nan']
-    p99 = [float(s['node_tick_time_us_p99']) for s in status
-           if s.get('watchdog') == 'ok' and s.get('node_tick_time_us_p99', 'nan') != 'nan']
-    return (float(np.median(p50)) if p50 else float('nan'),
-            float(np.median(p99)) if p99 else float('nan'))
+def _median_of(status: list[dict[str, str]], key: str) -> float:
+    values = [float(s[key]) for s in status
+              if s.get('watchdog') == 'ok' and s.get(key, 'nan') != 'nan']
+    return float(np.median(values)) if values else float('nan')
 
 
 def _scenario(driver: Driver, name: str, seconds: float, silences: bool,
@@ -198,7 +196,10 @@ def _scenario(driver: Driver, name: str, seconds: float, silences: bool,
         time.sleep(0.002)
     commands = driver.commands[first_command:]
     result = {'name': name, **_rates(commands, start + 0.5, end)}
-    result['cpu_p50'], result['tick_p99'] = _cpu(driver.status[first_status:])
+    status = driver.status[first_status:]
+    result['cpu_p50'] = _median_of(status, 'node_tick_cpu_us_p50')
+    result['step_p50'] = _median_of(status, 'step_cpu_us_p50')
+    result['tick_p99'] = _median_of(status, 'node_tick_time_us_p99')
     if silences:
         result['silences'] = _judge_silences(driver.commands,
                                              driver.last_fresh[first_silence:])
@@ -255,21 +256,23 @@ def main(argv: list[str] | None = None) -> int:
         controller.wait(timeout=30)
         rclpy.try_shutdown()
         spinner.join(timeout=5.0)
+    args.load = os.getloadavg()
     publish(_report(results, args), args.out)
     return 0
 
 
 def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
     lines = ['# Driver silences and input floods against the controller executable', '',
-             machine_line(), '',
+             machine_line() + ' Load average at the end (1, 5, 15 min): '
+             + ', '.join(f'{v:.1f}' for v in args.load) + '.', '',
              f'Command: `.venv/bin/python bench/stall.py --seconds {args.seconds:g}'
              + (f' --nice {args.nice}' if args.nice else '') + '` '
              f'({args.seconds:g} s per scenario, one run; controller {RATE:g} Hz, '
              f'state_timeout {STATE_TIMEOUT * 1e3:g} ms, wall time, its own process).', '',
              '| scenario | commands kept | gap p50 / p99 / max (ms) | CPU per tick p50 (us) '
-             '| tick time p99 (us) | silences within timeout + period | last fresh command '
-             'after the last state, median / max (ms) |',
-             '|---|---|---|---|---|---|---|']
+             '| of which Controller.step (us) | tick time p99 (us) | silences within timeout + '
+             'period | last fresh command after the last state, median / max (ms) |',
+             '|---|---|---|---|---|---|---|---|']
     for r in results:
         silence, late = '', ''
         if 'silences' in r:
@@ -279,7 +282,7 @@ def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
                     else 'n/a')
         lines.append(f'| {r["name"]} | {r["kept"]:.1f} % | {r["gap_p50"]:.1f} / '
                      f'{r["gap_p99"]:.1f} / {r["gap_max"]:.1f} | {r["cpu_p50"]:.0f} | '
-                     f'{r["tick_p99"]:.0f} | {silence} | {late} |')
+                     f'{r["step_p50"]:.0f} | {r["tick_p99"]:.0f} | {silence} | {late} |')
     lines += ['', f'A silence passes when the last command that is not a watchdog ramp step '
               f'was published at most state_timeout + one period '
               f'({(STATE_TIMEOUT + 1.0 / RATE) * 1e3:g} ms) after the stamp of the last state '

@@ -503,6 +503,7 @@ class ControllerNode(Node):
         command = np.asarray(output.command, dtype=float)
         self._diagnostics = dict(output.diagnostics)
         self._window['solve_time_us'].append(float(self._diagnostics.get('solve_time_us', 0.0)))
+        self._window['step_cpu_us'].append(float(self._diagnostics.get('tick_cpu_us', 0.0)))
         self._end_effector = np.asarray(output.end_effector.position, dtype=float)
         self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
         bound = self._step * (1.0 + 1e-9) + 1e-12
@@ -656,7 +657,7 @@ def _sent(info: dict | None) -> tuple[int, float] | None:
     return int(info['publication_sequence_number']), info['source_timestamp'] * 1e-9
 
 
-WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'solve_time_us')
+WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'step_cpu_us', 'solve_time_us')
 
 
 def _percentile(samples: list[float], q: float) -> float:
