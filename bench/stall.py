@@ -186,7 +186,7 @@ def _scenario(driver: Driver, name: str, seconds: float, silences: bool,
             driver.goals.publish(cv.array_to_point(GOALS[goal % 2], cv.seconds_to_stamp(
                 time.time())))
             goal += 1
-            next_goal = now + 2.0
+            next_goal = now + 1.0
         if markers is not None and now >= next_marker:
             driver.markers.publish(markers)
             next_marker += 1.0 / marker_rate

@@ -41,13 +41,14 @@ actually sent and the first command after recovery is bounded relative to it.
 
 import functools
 import math
+import sys
 import threading
 import time
 import traceback
 from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, PoseStamped, Quaternion
+from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_controller.controller import Controller, ControllerConfig
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
@@ -71,6 +72,8 @@ from visualization_msgs.msg import MarkerArray
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
 #: s: two states farther apart than this give no finite-difference velocity.
 MAX_DIFFERENCE_GAP = 0.1
+#: s: the interpreter's thread switch interval once the wall-time loop thread runs.
+SWITCH_INTERVAL = 0.0005
 
 PARAMETERS = (
     Param('rate', 100.0, 'Control rate, Hz: on the steady clock, or on sim time with '
@@ -178,6 +181,10 @@ class ControllerNode(Node):
         self._status_period = (1.0 / float(p['status_rate']) if p['status_rate'] > 0.0
                                else 0.0)
         self._last_status: float | None = None
+        self._pose_msg = cv.arrays_to_pose(np.zeros(3), None, cv.Time(), self._frame_id)
+        # Run-time parameters, read once per change rather than through rclpy every tick.
+        self._live = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
+        self.add_post_set_parameters_callback(self._parameters_set)
 
         quiet_pub = PublisherEventCallbacks(use_default_callbacks=False)
         quiet_sub = SubscriptionEventCallbacks(use_default_callbacks=False)
@@ -213,6 +220,9 @@ class ControllerNode(Node):
             f'HQP controller at {p["rate"]:g} Hz ({loop}), stack {p["stack"]!r}, '
             f'mode {p["mode"]!r}, safe exit {p["safe_exit"]!r}; waiting for /joint_states')
         if self._thread is not None:
+            # The executor thread runs Python for every input; by default it would keep the GIL
+            # for up to 5 ms whenever the loop thread wants it back (after each C call).
+            sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
             self._thread.start()
 
     @property
@@ -227,6 +237,12 @@ class ControllerNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _parameters_set(self, parameters: list) -> None:
+        with self._lock:
+            for parameter in parameters:
+                if parameter.name in self._live:
+                    self._live[parameter.name] = parameter.value
 
     def _parameter_refused(self, reason: str) -> None:
         if self._guard is None:
@@ -327,7 +343,7 @@ class ControllerNode(Node):
             try:
                 position, velocity, _ = cv.msg_to_target(msg, self._frame_id)
                 self._guard.target(position, self._end_effector,
-                                   self.get_parameter('max_target_offset').value)
+                                   self._live['max_target_offset'])
             except ValueError as error:
                 self._reject('rejected_targets', error)
                 return
@@ -375,10 +391,10 @@ class ControllerNode(Node):
         return self._obstacles
 
     def _reference_for(self, now: float) -> Target | Goal:
-        mode = self.get_parameter('mode').value
+        mode = self._live['mode']
         if mode == 'tracking':
             fresh = (self._target_time is not None
-                     and now - self._target_time <= self.get_parameter('target_timeout').value)
+                     and now - self._target_time <= self._live['target_timeout'])
             if fresh:
                 self._set_reference('tracking /dmp/target')
                 self._hold = None
@@ -481,7 +497,7 @@ class ControllerNode(Node):
             self._maybe_status(now)
             return
         age = now - self._state_time
-        timeout = self.get_parameter('state_timeout').value
+        timeout = self._live['state_timeout']
         if age > timeout:
             self._stop_stale(age, timeout, now)
             return
@@ -516,7 +532,7 @@ class ControllerNode(Node):
                                     f'the velocity or acceleration bounds: decelerating instead')
             self._controller.reset(self._q, self._command)
             command = self._controller.stop_command()
-        elif self._now() - self._state_time > timeout:
+        elif not self._sim_time and self._now() - self._state_time > timeout:
             # The tick itself outlasted the state (a stall of this process): too old to act on.
             self._controller.reset(self._q, self._command)
             self._stop_stale(self._now() - self._state_time, timeout, now)
@@ -542,11 +558,13 @@ class ControllerNode(Node):
     def _send(self, command: np.ndarray, now: float) -> None:
         self._publish_command(command)
         if self._end_effector is not None:
-            stamp = self.get_clock().now().to_msg()
-            pose = cv.arrays_to_pose(self._end_effector, None, stamp, self._frame_id)
+            pose = self._pose_msg
+            pose.header.stamp = self.get_clock().now().to_msg()
+            p = pose.pose.position
+            p.x, p.y, p.z = (float(v) for v in self._end_effector)
             if self._orientation is not None:
-                x, y, z, w = (float(v) for v in self._orientation)
-                pose.pose.orientation = Quaternion(x=x, y=y, z=z, w=w)
+                o = pose.pose.orientation
+                o.x, o.y, o.z, o.w = (float(v) for v in self._orientation)
             self._end_effector_pub.publish(pose)
         self._maybe_status(now)
 
@@ -597,7 +615,7 @@ class ControllerNode(Node):
     def _status(self, stamp: Any, now: float) -> DiagnosticArray:
         state_age = now - self._state_time if self._state_time is not None else math.inf
         values = {'watchdog': self._watchdog, 'reference': self._reference,
-                  'mode': self.get_parameter('mode').value, 'node_ticks': self._ticks,
+                  'mode': self._live['mode'], 'node_ticks': self._ticks,
                   'obstacles': len(self._tracker), 'state_age': state_age}
         values.update(self.counters)
         if self._schedule is not None:
@@ -657,6 +675,7 @@ def _sent(info: dict | None) -> tuple[int, float] | None:
     return int(info['publication_sequence_number']), info['source_timestamp'] * 1e-9
 
 
+LIVE_PARAMETERS = ('mode', 'state_timeout', 'target_timeout', 'max_target_offset')
 WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'step_cpu_us', 'solve_time_us')
 
 

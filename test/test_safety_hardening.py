@@ -239,6 +239,7 @@ def test_malformed_unknown_and_fixed_parameter_requests_are_refused_and_counted(
         Parameter('state_timeout', value=0.08).to_parameter_msg()]))
     assert graph.spin_until(future.done, 10.0) and future.result().results[0].successful
     assert controller.get_parameter('state_timeout').value == 0.08
+    assert controller._live['state_timeout'] == 0.08, 'the tick would not see the change'
     assert graph.spin_until(lambda: user.count('malformed_parameter_requests') == 2, 10.0)
 
 
