@@ -14,6 +14,7 @@ controller:
     velocity_scale: 1.0         # fraction of velocity_limits used as bounds (Eq. 3.6)
     state_timeout: 0.05         # s: older joint states stop the arm (CB3 publishes at 125 Hz)
     target_timeout: 0.1         # s: older /dmp/target -> hold position
+    max_obstacle_speed: 1.0     # m/s: faster /obstacles estimates are untrusted (held + margin)
     frame_id: base_link
     joint_prefix: ''
     status_every: 1             # /hqp/status every tick: the report's solver p50/p99 need them

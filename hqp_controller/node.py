@@ -89,6 +89,10 @@ PARAMETERS = (
           'run at once (so the rate and the acceleration ramps keep wall time); more are '
           'skipped and counted. 0 drops them all, like a plain timer. Unused with use_sim_time.',
           low=0, high=100, read_only=True),
+    Param('max_obstacle_speed', 1.0, 'Fastest obstacle believed, m/s: a faster velocity '
+          'estimate from /obstacles stamps is untrusted, and the obstacle is held static with a '
+          'larger margin (hqp_dmp.conversions.ObstacleTracker).', low=0.01, high=10.0,
+          read_only=True),
     Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
           '(m) are refused as jumps.', low=0.01, high=10.0),
 )
@@ -121,7 +125,8 @@ class ControllerNode(Node):
         self._command = np.zeros(len(self._joint_names))
         self._watchdog = 'waiting for /joint_states'
         self._reference = 'none'
-        self._tracker = CappedTracker(frame_id=self._frame_id)
+        self._tracker = CappedTracker(frame_id=self._frame_id,
+                                      max_obstacle_speed=float(p['max_obstacle_speed']))
         self._guard = InputGuard(self._joint_names, self.get_logger())
         self._ticks = 0
         self._counters = {'unsafe_outputs': 0, 'stale_ticks': 0, 'watchdog_stops': 0,

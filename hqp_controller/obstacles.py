@@ -24,6 +24,9 @@ class Ellipsoid:
         rotation: (3, 3) orientation R of the ellipsoid's axes in base_link.
         velocity: (3,) velocity of the centre in base_link, m/s (Eq. 3.12's obstacle term).
         name: identifier, e.g. ``ns/id`` of the marker it came from.
+        margin: extra clearance, m, that the collision avoidance keeps from this obstacle's
+            surface: how far it may have moved since it was observed
+            (``hqp_dmp.conversions.ObstacleTracker``); 0 for an exactly known obstacle.
     """
 
     center: np.ndarray
@@ -31,6 +34,7 @@ class Ellipsoid:
     rotation: np.ndarray = field(default_factory=lambda: np.eye(3))
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     name: str = ''
+    margin: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'center', _vector3(self.center, 'center'))
@@ -44,6 +48,10 @@ class Ellipsoid:
         object.__setattr__(self, 'rotation', np.ascontiguousarray(rotation))
         if np.any(self.semi_axes <= 0.0):
             raise ValueError(f'semi_axes must be > 0, got {self.semi_axes}')
+        margin = float(self.margin)
+        if not (margin >= 0.0 and np.isfinite(margin)):
+            raise ValueError(f'margin must be a finite number of m >= 0, got {self.margin!r}')
+        object.__setattr__(self, 'margin', margin)
         # Read on every tick by the distance and stream code: computed once here.
         object.__setattr__(self, '_is_sphere', bool(np.ptp(self.semi_axes) == 0.0))
         object.__setattr__(self, '_bounding_radius', float(np.max(self.semi_axes)))

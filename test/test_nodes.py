@@ -471,8 +471,9 @@ def test_scenario_user_publishes_obstacles_that_appear_move_and_vanish(graph: Gr
     assert sim.sim.obstacles() == [] and goals == []
     assert graph.spin_until(lambda: sim.sim_time >= 0.4, 20.0)
     (obstacle,) = sim.sim.obstacles()
+    # The ground truth is where the last marker put it, held: no motion invented from markers.
     np.testing.assert_allclose(obstacle.center, [0.5 * (0.4 - 0.2), 1.0, 0.5], atol=0.011)
-    np.testing.assert_allclose(obstacle.velocity, [0.5, 0.0, 0.0], atol=1e-6)
+    assert not obstacle.velocity.any()
     ((when, where),) = goals
     assert when == pytest.approx(0.3, abs=0.011)
     np.testing.assert_allclose(where, START)

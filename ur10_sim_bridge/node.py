@@ -15,13 +15,21 @@ Two ways to run:
   a command publisher is matched; if no command comes for ``lockstep_kick`` wall seconds the last
   state and clock are published again, for subscribers that joined late.
 
+Obstacles (``obstacle_source``): with ``markers`` (default) each simulated obstacle is where its
+last ``/obstacles`` marker put it, held until the next one: the ground truth follows what a
+perception system reports and never invents motion from it. With ``scripted`` markers are
+ignored and a scenario runner gives the exact obstacles, moving at their velocities, with
+``set_scripted_obstacles``.
+
 Sim time is kept as an integer count of nanoseconds, so control periods line up exactly with the
 controller's timer on the same clock.
 """
 
 import math
 import os
+from typing import Sequence
 
+from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import CappedTracker
 from hqp_dmp.params import declare, Param
@@ -72,6 +80,10 @@ PARAMETERS = (
           choices=('package', 'file'), read_only=True),
     Param('viewer', False, 'Open the MuJoCo viewer (only when a display is present).',
           read_only=True),
+    Param('obstacle_source', 'markers', 'Simulated obstacles: markers (each where its last '
+          '/obstacles marker put it, held until the next one, velocity 0) or scripted '
+          '(SimBridgeNode.set_scripted_obstacles, moving exactly; markers ignored).',
+          choices=('markers', 'scripted'), read_only=True),
 )
 
 
@@ -100,8 +112,10 @@ class SimBridgeNode(Node):
         self._publish_ns = int(round(1e9 / float(p['publish_rate'])))
         self._time_ns = 0
         self._frame_id = str(p['frame_id'])
-        # Capped: thousands of markers in one message would stall this node's timers.
-        self._tracker = CappedTracker(frame_id=self._frame_id)
+        # Ground truth never invents motion: poses only, no velocity estimate. Capped: thousands
+        # of markers in one message would stall this node's timers.
+        self._tracker = CappedTracker(frame_id=self._frame_id, estimate_velocity=False)
+        self._scripted = p['obstacle_source'] == 'scripted'
         self._applied: tuple = ()
         self.commands_received = 0
         self.commands_rejected = 0
@@ -166,7 +180,30 @@ class SimBridgeNode(Node):
             self._last_command_wall = self._wall.now()
             self._advance(self._period_ns)
 
+    def set_scripted_obstacles(self, obstacles: Sequence[Ellipsoid]) -> None:
+        """Replace the simulated obstacles by ``obstacles``, exactly (``obstacle_source`` scripted).
+
+        Each moves at its own constant ``velocity`` from the current sim time until the next call
+        (``UR10Sim.set_obstacles``): a scenario runner calls this whenever its obstacles appear,
+        vanish or change course, and the simulation needs no marker stream to know where they are.
+
+        Args:
+            obstacles: ellipsoids in base_link, at most ``OBSTACLE_SLOTS`` of them.
+
+        Raises:
+            ValueError: ``obstacle_source`` is not scripted, or the obstacles are malformed or
+                too many (the previous ones are kept).
+        """
+        if not self._scripted:
+            raise ValueError('set_scripted_obstacles needs the parameter obstacle_source = '
+                             'scripted; with markers the simulation follows /obstacles')
+        self._sim.set_obstacles(list(obstacles))
+
     def _on_obstacles(self, msg: MarkerArray) -> None:
+        if self._scripted:
+            self.get_logger().info('obstacle_source is scripted: /obstacles markers do not move '
+                                   'the simulated obstacles', once=True)
+            return
         for problem in self._tracker.apply(msg, self.sim_time):
             self.get_logger().warning(f'ignored obstacle marker: {problem}',
                                       throttle_duration_sec=1.0)
@@ -188,7 +225,8 @@ class SimBridgeNode(Node):
     def _advance(self, duration_ns: int) -> None:
         self._sim.step(duration_ns * 1e-9)
         self._time_ns += duration_ns
-        self._sync_obstacles()
+        if not self._scripted:
+            self._sync_obstacles()
         self._publish_state()
 
     def _on_free_run(self) -> None:
