@@ -5,7 +5,7 @@ controller:
     rate: 100.0                 # Hz, steady clock (sim time with use_sim_time)
     max_catch_up: 5             # wall time: missed cycles run at once after a stall (0: drop)
     mode: tracking              # tracking (/dmp/target) | attractor (/goal)
-    stack: table_4_4            # config/stacks/<preset>.yaml
+    stack: table_4_4_smooth     # config/stacks/<preset>.yaml: the default, tool0 + links + posture
     safe_exit: predict          # zero | predict | hold (Alg. 3)
     max_iterations: 100         # active-search cap
     kappa: 0.2                  # inequality task gain (Eqs. 3.5, 3.9, 3.11)

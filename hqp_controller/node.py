@@ -59,7 +59,8 @@ PARAMETERS = (
     Param('mode', 'tracking', 'Reference: tracking follows /dmp/target (Eq. 3.4); attractor '
           'goes to /goal with the attractive field (Eqs. 4.2-4.5).',
           choices=('tracking', 'attractor')),
-    Param('stack', 'table_4_4', 'Stack preset (config/stacks/<name>.yaml) or YAML path.',
+    Param('stack', 'table_4_4_smooth', 'Stack preset (config/stacks/<name>.yaml) or YAML path; '
+          'the default protects tool0 and every link (docs/latency_budget.md).',
           read_only=True),
     Param('safe_exit', 'predict', 'Command when the active search hits its iteration cap '
           '(Alg. 3): zero, predict or hold.', choices=('zero', 'predict', 'hold'),

@@ -44,6 +44,12 @@ PRESET_DIRECTORIES = (
 )
 
 
+#: Default latency of the avoidance rows, s: the oldest joint state the controller node acts on
+#: (``state_timeout``, 50 ms) plus one control period until the command reaches the joints
+#: (docs/latency_budget.md).
+LATENCY = 0.06
+
+
 @dataclass
 class TickState:
     """What the tasks see of one tick.
@@ -153,20 +159,42 @@ class WorkspaceTask(Task):
 
 
 class CollisionAvoidanceTask(Task):
-    """Tool0 (Eq. 3.11) and link-segment (Eq. 3.12, Algorithm 2) avoidance rows."""
+    """Tool0 (Eq. 3.11) and link-segment (Eq. 3.12, Algorithm 2) avoidance rows.
+
+    With ``braking`` (the default) the margins are derived rather than tuned
+    (``tasks.Braking``): a row also bounds the closing speed to what the acceleration bounds of
+    the level above can stop within the clearance after ``latency`` s, and it turns on at
+    max(``activation``, v^2 / (2 a) + v ``latency``) + ``safety_distance`` for the closing speed
+    v, so a link never reaches an obstacle because braking started too late. Each obstacle's
+    ``margin`` (the distance it may have moved since it was seen, from the obstacle tracker) is
+    added to its clearance. ``braking: false`` gives the thesis's rows alone.
+    """
 
     type_name = 'collision_avoidance'
     defaults = {'name': None, 'segments': True, 'tool': True, 'tool_radius': 0.0,
-                'safety_distance': 0.02, 'activation': 0.1, 'kappa': None}
+                'safety_distance': 0.02, 'activation': 0.1, 'kappa': None, 'braking': True,
+                'latency': LATENCY}
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
+        latency = self.params['latency']
+        if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
+            raise ValueError(f'collision_avoidance: latency must be a number of s in [0, 1), '
+                             f'got {latency!r}')
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return one row per (control point or segment, obstacle) pair."""
         p = self.params
+        safety = float(p['safety_distance'])
+        braking = None
+        if p['braking']:
+            braking = tasks.Braking(state.qd_previous, state.robot.qdd_max, state.dt,
+                                    float(p['latency']), safety)
         return tasks.collision_avoidance(
             state.kinematics, state.obstacles, self._kappa(state), state.dt,
-            safety_distance=float(p['safety_distance']), activation=float(p['activation']),
+            safety_distance=safety, activation=float(p['activation']),
             segments=bool(p['segments']), tool=bool(p['tool']),
-            tool_radius=float(p['tool_radius']))
+            tool_radius=float(p['tool_radius']), braking=braking)
 
 
 class ReferenceTask(Task):
@@ -207,16 +235,35 @@ class ReferenceTask(Task):
 
 
 class PostureTask(Task):
-    """Last-level regularisation towards a rest posture (gain 0: plain damping)."""
+    """Last-level regularisation towards a rest posture (gain 0: plain damping).
+
+    qd = gain (q_rest - q) over all joints; with a ``tolerance`` (rad, a number or one per joint)
+    a joint within it of ``q_rest`` is only damped (qd = 0, the least-norm solution the level
+    would give anyway) and one beyond it is pulled back to its edge: the arm is left alone in
+    mid-range and kept from winding up towards its +-2 pi limits, where a pinned joint blocks
+    tracking.
+    """
 
     type_name = 'posture'
-    defaults = {'name': None, 'gain': 0.0, 'q_rest': None}
+    defaults = {'name': None, 'gain': 0.0, 'q_rest': None, 'tolerance': 0.0}
+
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
+        tolerance = np.asarray(self.params['tolerance'], dtype=float)
+        if tolerance.shape not in ((), (6,)) or not np.all(tolerance >= 0.0) or \
+                not np.all(np.isfinite(tolerance)):
+            raise ValueError(f'posture: tolerance must be a number of rad >= 0 or 6 of them, '
+                             f'got {self.params["tolerance"]!r}')
+        self.tolerance = tolerance
 
     def rows(self, state: TickState) -> tasks.Rows:
-        """Return qd = gain (q_rest - q) over all joints."""
+        """Return qd = gain (q_rest - q) over all joints, beyond the tolerance only."""
         q = state.kinematics.q
-        q_rest = q if self.params['q_rest'] is None else np.asarray(self.params['q_rest'], float)
-        return tasks.posture(q, q_rest, float(self.params['gain']))
+        if self.params['q_rest'] is None:
+            return tasks.posture(q, q, float(self.params['gain']))
+        error = np.asarray(self.params['q_rest'], dtype=float) - q
+        excess = np.sign(error) * np.maximum(np.abs(error) - self.tolerance, 0.0)
+        return tasks.posture(q, q + excess, float(self.params['gain']))
 
 
 # Each field as f(p, v, goal, obstacles, **parameters): tool0's position p and velocity v (m,

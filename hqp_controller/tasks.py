@@ -251,25 +251,95 @@ def goal_attractor(position: np.ndarray, jacobian: np.ndarray, goal: np.ndarray,
     return Rows.equality(jacobian, force, 'attractor')
 
 
+#: Share of a row's best-case deceleration (all joints at their acceleration bound, Eq. 3.7)
+#: that the braking bound plans with: half of it is the peak the linear part of the bound may
+#: ask, and half of that is left to the other rows binding at the same time.
+BRAKING_SHARE = 0.25
+#: Floor of the planned deceleration, m/s^2, for rows that barely move their point.
+MIN_DECELERATION = 0.5
+
+
+@dataclass(frozen=True)
+class Braking:
+    """What keeps avoidance rows meetable under the acceleration bounds of the top level.
+
+    The thesis's row (Eqs. 3.11-3.12) lets the clearance x = d - d_0 close at kappa / dt x, a
+    speed that can need more deceleration than Eq. 3.7 allows, and it acts on a state that is
+    ``latency`` old. With braking, the closing speed allowed is also at most the speed v from
+    which a deceleration a stops within x after the latency: v L + v^2 / (2 a) <= x, i.e.
+    v = sqrt((a L)^2 + 2 a x) - a L, with a = ``BRAKING_SHARE`` times the row's best-case
+    deceleration sum_i |(n^T J)_i| qdd_max_i. A row turns on (finite bound) once
+    x <= max(activation, v_r L + v_r^2 / (2 a)) + safety_distance, v_r being the fastest closing
+    speed reachable next tick, so that braking never starts too late.
+
+    Attributes:
+        qd_previous: (n,) previous command, rad/s (today's closing speeds).
+        qdd_max: (n,) joint acceleration bounds, rad/s^2.
+        dt: control period, s.
+        latency: worst age of the joint state the command is computed from plus the command's
+            delay to the joints, s.
+        safety_distance: clearance kept between surfaces, m.
+    """
+
+    qd_previous: np.ndarray
+    qdd_max: np.ndarray
+    dt: float
+    latency: float
+    safety_distance: float
+
+    def reach(self, activation: float, speed: float) -> float:
+        """Largest clearance, m, at which a row closing at most at ``speed`` m/s can turn on."""
+        stopping = speed * self.latency + speed * speed / (2.0 * MIN_DECELERATION)
+        return max(activation, stopping) + self.safety_distance
+
+
+def _avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray,
+                     gain: float, activation: float, braking: Optional[Braking]) -> np.ndarray:
+    """Lower bounds (m,) of avoidance rows n^T J qd >= ... (Eqs. 3.11-3.12, ``Braking``).
+
+    Args:
+        x: (m,) clearances beyond the margins, d - d_0, m.
+        rows: (m, n) the rows n^T J, m/rad.
+        normal_velocity: (m,) n^T v_o, m/s.
+        gain: kappa / dt, 1/s.
+        activation: clearance, m, beyond which a row of the thesis is unbounded.
+        braking: the braking bound, or None for the thesis's row alone.
+    """
+    if braking is None:
+        lower = normal_velocity - gain * x
+        lower[x > activation] = -np.inf
+        return lower
+    capability = np.abs(rows) @ braking.qdd_max
+    deceleration = np.maximum(BRAKING_SHARE * capability, MIN_DECELERATION)
+    closing = np.maximum(normal_velocity - rows @ braking.qd_previous, 0.0)
+    closing += capability * braking.dt
+    latency = braking.latency
+    on = np.maximum(activation, closing * latency + closing * closing / (2.0 * deceleration))
+    lag = deceleration * latency
+    stopping = np.sqrt(lag * lag + 2.0 * deceleration * np.maximum(x, 0.0)) - lag
+    lower = normal_velocity - np.minimum(gain * x, stopping)
+    lower[x > on + braking.safety_distance] = -np.inf
+    return lower
+
+
 def _avoidance_row(normal: np.ndarray, point_jacobian: np.ndarray, distance: float,
                    margin: float, obstacle: Ellipsoid, gain: float, activation: float,
-                   name: str) -> Rows:
-    """One row n^T J qd >= gain (d_0 - d) + n^T v_o (Eqs. 3.11-3.12).
+                   name: str, braking: Optional[Braking] = None) -> Rows:
+    """One row n^T J qd >= gain (d_0 - d) + n^T v_o (Eqs. 3.11-3.12), with ``braking``.
 
-    Beyond ``activation`` the row is kept with a -inf bound: it constrains nothing, and the
+    Beyond activation the row is kept with a -inf bound: it constrains nothing, and the
     level keeps its size from tick to tick, which keeps the solver's warm start.
     """
-    row = normal @ point_jacobian
-    if distance - margin > activation:
-        lower = -np.inf
-    else:
-        lower = gain * (margin - distance) + float(normal @ obstacle.velocity)
-    return Rows(row[None, :], np.array([lower]), np.array([np.inf]), name)
+    row = (normal @ point_jacobian)[None, :]
+    x = np.array([distance - margin - obstacle.margin])
+    lower = _avoidance_lower(x, row, np.array([float(normal @ obstacle.velocity)]), gain,
+                             activation, braking)
+    return Rows(row, lower, np.array([np.inf]), name)
 
 
 def point_avoidance(position: np.ndarray, jacobian: np.ndarray, obstacle: Ellipsoid,
                     margin: float, kappa: float, dt: float, activation: float,
-                    name: str = 'point_avoidance') -> Rows:
+                    name: str = 'point_avoidance', braking: Optional[Braking] = None) -> Rows:
     """Keep a control point ``margin`` away from an obstacle surface (Eqs. 3.10-3.11).
 
     kappa / dt (d_0 - d) + n^T v_o <= n^T J_v qd, with d the signed distance to the ellipsoid
@@ -287,17 +357,20 @@ def point_avoidance(position: np.ndarray, jacobian: np.ndarray, obstacle: Ellips
             The row engages before the gap can close: crossing it in one tick takes a speed
             of activation / dt (10 m/s for 0.1 m at 100 Hz).
         name: task name.
+        braking: also bound the closing speed so that the acceleration bounds can meet the
+            row, and turn it on early enough (``Braking``); None: the thesis's row.
     """
     gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
     result = ellipsoid_distance(position, obstacle)
     return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
-                          activation, name)
+                          activation, name, braking)
 
 
 def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.ndarray,
                       end_jacobian: np.ndarray, obstacle: Ellipsoid, margin: float,
                       kappa: float, dt: float, activation: float,
-                      name: str = 'segment_avoidance') -> Rows:
+                      name: str = 'segment_avoidance', braking: Optional[Braking] = None
+                      ) -> Rows:
     """Keep a link segment ``margin`` away from an obstacle (Algorithm 2, Eqs. 3.11-3.13).
 
     The closest point p_cl = p1 + t (p2 - p1) gives one row. For t in (0, 1), Eq. 3.12 with
@@ -317,18 +390,19 @@ def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.nda
         dt: control period, s.
         activation: the row is unbounded (-inf) when the clearance d - margin exceeds this, m.
         name: task name.
+        braking: see ``point_avoidance``.
     """
     gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
     result = segment_distance(start, end, obstacle)
     jacobian = start_jacobian + result.t * (end_jacobian - start_jacobian)
     return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
-                          activation, name)
+                          activation, name, braking)
 
 
 def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], kappa: float,
                         dt: float, safety_distance: float = 0.02, activation: float = 0.1,
                         segments: bool = True, tool: bool = True,
-                        tool_radius: float = 0.0) -> Rows:
+                        tool_radius: float = 0.0, braking: Optional[Braking] = None) -> Rows:
     """All avoidance rows of the arm: tool0 (Eq. 3.11) and every link segment (Eq. 3.12).
 
     One row per (capsule, obstacle) pair, obstacle by obstacle (the spheres first, in their
@@ -347,6 +421,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
         segments: include the link segments (n_links n_obstacles rows at most).
         tool: include tool0 as a control point.
         tool_radius: girth around tool0 (e.g. a tool), m.
+        braking: see ``point_avoidance``; each obstacle's own ``margin`` adds to the margins.
     """
     gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
     kin = kinematics
@@ -362,22 +437,26 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     blocks = []
     shapes = [_is_sphere(o) for o in obstacles]
     spheres = [o for o, sphere in zip(obstacles, shapes) if sphere]
+    # Beyond this clearance no row can be on this tick (``Braking.reach``).
+    reach = activation if braking is None else braking.reach(
+        activation, _closing_speed_bound(obstacles, start_j, end_j, braking))
     if spheres:
         blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins, spheres, gain,
-                                   activation))
+                                   activation, reach, braking))
     others = [o for o, sphere in zip(obstacles, shapes) if not sphere]
     near_all = np.zeros((0, len(starts)), dtype=bool)
     if others:
         # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules
         # it brings within activation need the exact (iterative) segment distance.
         _, _, norms = _closest_to_centers(starts, ends, np.array([o.center for o in others]))
-        bounds = np.array([o.bounding_radius for o in others])
-        near_all = norms - bounds[:, None] - margins <= activation
+        bounds = np.array([o.bounding_radius + o.margin for o in others])
+        near_all = norms - bounds[:, None] - margins <= reach
     for obstacle, near in zip(others, near_all):
         for i in range(len(starts)):
             if near[i]:
                 blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i],
-                                                obstacle, margins[i], kappa, dt, activation))
+                                                obstacle, margins[i], kappa, dt, activation,
+                                                braking=braking))
             else:
                 blocks.append(Rows(np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])))
     return Rows.concatenate(blocks, 'collision_avoidance', n)
@@ -412,17 +491,30 @@ def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarra
     return t, offsets, np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
 
 
+def _closing_speed_bound(obstacles: Sequence[Ellipsoid], start_j: np.ndarray,
+                         end_j: np.ndarray, braking: Braking) -> float:
+    """Upper bound, m/s, of any capsule point's closing speed on any obstacle next tick."""
+    jacobians = np.concatenate((start_j, end_j))
+    speed = float(np.max(np.linalg.norm(jacobians @ braking.qd_previous, axis=1)))
+    step = float(np.max(np.linalg.norm(jacobians, axis=1) @ braking.qdd_max)) * braking.dt
+    obstacle = max(float(np.linalg.norm(o.velocity)) for o in obstacles)
+    return speed + step + obstacle
+
+
 def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
                  margins: np.ndarray, spheres: Sequence[Ellipsoid], gain: float,
-                 activation: float) -> Rows:
-    """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows."""
-    radii = np.array([o.semi_axes[0] for o in spheres])
+                 activation: float, reach: float, braking: Optional[Braking]) -> Rows:
+    """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows.
+
+    ``reach`` (m) is the clearance beyond which no row can be on (``activation`` without
+    braking).
+    """
+    radii = np.array([o.semi_axes[0] + o.margin for o in spheres])
     t, offsets, norms = _closest_to_centers(starts, ends,
                                             np.array([o.center for o in spheres]))
-    distances = norms - radii[:, None]
+    clearances = norms - radii[:, None] - margins
     count = t.size
-    far = distances - margins > activation
-    if far.all():
+    if (clearances > reach).all():
         # No pair can bind: the rows' directions do not matter, only their -inf bounds.
         return Rows(np.zeros((count, start_j.shape[2])), np.full(count, -np.inf),
                     np.full(count, np.inf), 'collision_avoidance')
@@ -432,14 +524,15 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
         norms = np.maximum(norms, 1e-12)
     normals = offsets / norms[..., None]
     jacobians = start_j + t[..., None, None] * (end_j - start_j)
-    rows = np.einsum('osk,oskj->osj', normals, jacobians)
-    lower = gain * (margins - distances)
+    rows = np.einsum('osk,oskj->osj', normals, jacobians).reshape(count, -1)
     if any(o.velocity.any() for o in spheres):
         velocities = np.array([o.velocity for o in spheres])
-        lower += np.einsum('osk,ok->os', normals, velocities)
-    lower[far] = -np.inf
-    return Rows(rows.reshape(count, -1), lower.reshape(count), np.full(count, np.inf),
-                'collision_avoidance')
+        normal_velocity = np.einsum('osk,ok->os', normals, velocities).reshape(count)
+    else:
+        normal_velocity = np.zeros(count)
+    lower = _avoidance_lower(clearances.reshape(count), rows, normal_velocity, gain, activation,
+                             braking)
+    return Rows(rows, lower, np.full(count, np.inf), 'collision_avoidance')
 
 
 def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:

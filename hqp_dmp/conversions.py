@@ -340,12 +340,15 @@ class ObstacleTracker:
     ``now`` of ``apply``), for publishers that do not stamp. A marker stamped before the newest
     pose of its key is refused (out of order).
 
-    The model is static: an obstacle is held at its last pose. A velocity is estimated only from
+    The model is static: an obstacle is held where it was seen, at the mean of the poses in its
+    window (detector noise averages out; a displacement too small to be a motion enters over the
+    window, and a jump restarts the window at once). A velocity is estimated only from
     a window of stamped poses (``velocity_window`` s, at least ``MIN_SAMPLES`` poses over
     ``MIN_SPAN`` s) by a least-squares line, with noise rejected twice: a fitted displacement over
     the window below ``deadband`` is no motion, and the estimate changes by at most
     ``max_acceleration`` per second of stamps. The velocity is used in Eq. 3.12's obstacle term,
-    and the pose is never extrapolated: instead each obstacle carries a ``margin`` of its speed
+    and the pose of a moving obstacle is its last one, never extrapolated: instead it carries a
+    ``margin`` of its speed
     times its age (``now`` less its stamp), the distance it may have travelled since it was seen.
     An estimate that cannot be trusted (faster than ``max_obstacle_speed``, or a pose that jumps
     farther from the prediction than ``deadband`` plus ``max_obstacle_speed`` times the stamp
@@ -507,6 +510,12 @@ class ObstacleTracker:
             if now <= entry.untrusted_until:
                 velocity = np.zeros(3)
                 margin = self.deadband + self.max_obstacle_speed * min(age, UNTRUSTED_AGE)
+            elif not entry.velocity.any():
+                # Static: the window's mean pose, so that detector noise averages out.
+                center = np.mean(entry.centers, axis=0) if len(entry.centers) > 1 else None
+                result.append(entry.obstacle if center is None
+                              else replace(entry.obstacle, center=center))
+                continue
             else:
                 velocity = np.zeros(3) if stopped else entry.velocity
                 margin = float(np.linalg.norm(entry.velocity)) * age

@@ -32,7 +32,7 @@ def generate_launch_description() -> LaunchDescription:
                               description='advance sim time one control period per command'),
         DeclareLaunchArgument('viewer', default_value='false',
                               description='open the MuJoCo viewer (needs a display)'),
-        DeclareLaunchArgument('stack', default_value='table_4_4',
+        DeclareLaunchArgument('stack', default_value='table_4_4_smooth',
                               description='controller stack preset (config/stacks)'),
         DeclareLaunchArgument('mode', default_value='tracking',
                               description='tracking (/dmp/target) or attractor (/goal)'),

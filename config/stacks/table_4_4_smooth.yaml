@@ -1,9 +1,16 @@
-# Table 4.4 for tracking a DMP trajectory (Section 6.3.3), with two options of the field task:
-# the stream steers towards the movement's goal (/goal), not towards the tracked target, which
-# sits just ahead of the end-effector and so never opens the angle of Fig. 4.18; and it is
-# blended in and out over 0.5 s with the tracking law (Eq. 3.4), so that the equality switching
-# on or off is no velocity step. It starts 0.3 m from the surface, early enough to keep the links
-# clear of the avoidance constraints (no rebounds).
+# The package's default stack (hqp_controller/node.py, config/controller.yaml, `make run`,
+# launch/sim.launch.py). Table 4.4 for tracking a DMP trajectory (Section 6.3.3), with two options
+# of the field task: the stream steers towards the movement's goal (/goal), not towards the
+# tracked target, which sits just ahead of the end-effector and so never opens the angle of
+# Fig. 4.18; and it is blended in and out over 0.5 s with the tracking law (Eq. 3.4), so that the
+# equality switching on or off is no velocity step. It starts 0.3 m from the surface, early enough
+# to keep the links clear of the avoidance constraints (no rebounds).
+#
+# Protected: tool0 and every link segment against every obstacle (Eqs. 3.11-3.12), with the
+# braking bound and the latency of docs/latency_budget.md, so a link never reaches an obstacle
+# because braking started too late; the joint limits (Eqs. 3.5-3.7). Beyond the thesis, a last
+# posture level keeps the joints from winding up: a joint more than pi from the rest posture is
+# pulled back at 1 /s (inside it the level only damps, as the least-norm solution would).
 name: table_4_4_smooth
 levels:
   - name: safety_bounds
@@ -21,3 +28,7 @@ levels:
     tasks:
       - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
          attractor_radius: 0.3}
+  - name: posture
+    tasks:
+      - {type: posture, gain: 1.0, q_rest: [0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0],
+         tolerance: 3.1416}

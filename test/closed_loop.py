@@ -1,0 +1,109 @@
+"""In-process closed loop for obstacle tests: Controller + UR10Sim, markers through the tracker.
+
+No ROS graph: the obstacles reach the controller the way ``/obstacles`` does, as stamped
+MarkerArray messages sampled at ``marker_rate``, held, delayed by ``latency`` and read by a
+real ``hqp_dmp.conversions.ObstacleTracker``; the simulation is given the true obstacles every
+physics step, so its clearance and contacts are ground truth.
+"""
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+from hqp_controller.controller import Controller
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.targets import Target
+from hqp_dmp import conversions as cv
+import numpy as np
+from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
+from visualization_msgs.msg import MarkerArray
+
+DT = 0.01
+
+#: True obstacles at a time, s: ellipsoids with their true velocities.
+Scene = Callable[[float], Sequence[Ellipsoid]]
+#: Reference at a time, s.
+Reference = Callable[[float], Target]
+
+
+@dataclass
+class LoopResult:
+    """What a closed-loop run measured.
+
+    Attributes:
+        min_clearance: smallest ground-truth clearance over every physics step, m.
+        contact_steps: physics steps with at least one robot-obstacle contact.
+        commands: (ticks, 6) commands sent, rad/s.
+        tool: (ticks, 3) tool0 positions, m.
+        obstacles_seen: the controller's obstacles at the last tick.
+    """
+
+    min_clearance: float = np.inf
+    contact_steps: int = 0
+    commands: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    tool: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    obstacles_seen: list = field(default_factory=list)
+
+
+def still(position: np.ndarray) -> Reference:
+    """Hold tool0 at ``position`` (3,) m."""
+    target = Target(np.asarray(position, dtype=float), np.zeros(3))
+    return lambda t: target
+
+
+def run_loop(controller: Controller, q0: Sequence[float], reference: Reference, scene: Scene,
+             duration: float, marker_rate: float = 20.0, latency: float = 0.05,
+             noise: float = 0.0, seed: int = 0, mode: str = 'servo') -> LoopResult:
+    """Run ``duration`` s of the loop at 100 Hz and return what it measured.
+
+    Args:
+        controller: the controller (reset here).
+        q0: (6,) start, rad.
+        reference: the target per tick.
+        scene: the true obstacles at a time.
+        duration: s.
+        marker_rate: markers per second; each is stamped with the time its poses were sampled.
+        latency: s from sampling a marker to the controller receiving it.
+        noise: standard deviation, m, of the detector noise added to each sampled centre.
+        seed: of the noise.
+        mode: simulation mode.
+    """
+    rng = np.random.default_rng(seed)
+    sim = UR10Sim(mode=mode, q0=q0)
+    controller.reset(q0)
+    tracker = cv.ObstacleTracker()
+    in_flight: list[tuple[float, MarkerArray]] = []
+    result = LoopResult()
+    commands, tools = [], []
+    period = 1.0 / marker_rate
+    next_sample = 0.0
+    substeps = int(round(DT / TIMESTEP))
+    for tick in range(int(round(duration / DT))):
+        now = tick * DT
+        while next_sample <= now + 1e-9:
+            markers = MarkerArray()
+            for i, obstacle in enumerate(scene(next_sample)):
+                sampled = Ellipsoid(center=obstacle.center + rng.normal(0.0, noise, 3)
+                                    if noise else obstacle.center,
+                                    semi_axes=obstacle.semi_axes, rotation=obstacle.rotation)
+                markers.markers.append(cv.ellipsoid_to_marker(
+                    sampled, i, cv.seconds_to_stamp(next_sample + 1.0)))
+            in_flight.append((next_sample + latency, markers))
+            next_sample += period
+        while in_flight and in_flight[0][0] <= now + 1e-9:
+            tracker.apply(in_flight.pop(0)[1], now + 1.0)
+        seen = tracker.obstacles(now + 1.0)
+        _, q, _ = sim.state()
+        output = controller.step(q, reference(now), seen, now)
+        sim.set_command(output.command)
+        commands.append(output.command)
+        tools.append(output.end_effector.position)
+        for k in range(substeps):
+            sim.set_obstacles(list(scene(now + k * TIMESTEP)))
+            sim.step(TIMESTEP)
+            clearance = sim.clearance()
+            result.min_clearance = min(result.min_clearance, clearance)
+            result.contact_steps += int(sim.contacts() > 0)
+        result.obstacles_seen = seen
+    result.commands = np.array(commands)
+    result.tool = np.array(tools)
+    return result

@@ -1,0 +1,226 @@
+"""Obstacle state from marker stamps, not arrival (issue 13, item 1).
+
+``ObstacleTracker`` holds each obstacle at its last stamped pose, estimates a velocity only from a
+window of stamped poses with noise rejection, and covers the age of a pose with a margin; the sim
+bridge's ground truth follows the markers and never invents motion.
+"""
+
+import math
+import os
+import sys
+
+from hqp_controller.controller import Controller
+from hqp_controller.obstacles import Ellipsoid
+from hqp_dmp import conversions as cv
+import numpy as np
+import pytest
+from rclpy.node import Node
+from ur10_sim_bridge.sim import UR10Sim
+from visualization_msgs.msg import MarkerArray
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from closed_loop import run_loop, still  # noqa: E402
+from ros_graph import Q0, RosGraph  # noqa: E402
+
+CENTER = np.array([0.2, 1.0, 0.3])
+
+
+def _send(tracker: cv.ObstacleTracker, center: np.ndarray, stamp: float, now: float,
+          marker_id: int = 0) -> list[str]:
+    marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(center, 0.12), marker_id,
+                                    cv.seconds_to_stamp(stamp))
+    return tracker.apply(MarkerArray(markers=[marker]), now)
+
+
+def _static_history(tracker: cv.ObstacleTracker, until: float, rate: float = 10.0) -> None:
+    for k in range(int(until * rate)):
+        _send(tracker, CENTER, 1.0 + k / rate, 1.0 + k / rate + 0.03)
+
+
+def test_static_sphere_nudged_by_two_close_markers_does_not_become_fast() -> None:
+    tracker = cv.ObstacleTracker()
+    _static_history(tracker, 1.0)
+    nudged = CENTER + [0.01, 0.0, 0.0]
+    # Two markers 10 ms apart, received 1 ms apart: the arrival times would say 10 m/s.
+    _send(tracker, nudged, 2.0, 2.05)
+    _send(tracker, nudged, 2.01, 2.051)
+    (held,) = tracker.obstacles(2.06)
+    assert np.linalg.norm(held.center - nudged) < 0.01
+    assert np.linalg.norm(held.velocity) < 0.02
+    assert held.margin < 0.01
+
+
+def test_arrival_times_do_not_change_the_estimate() -> None:
+    rng = np.random.default_rng(3)
+    prompt, late = cv.ObstacleTracker(), cv.ObstacleTracker()
+    velocity = np.array([0.0, -0.3, 0.1])
+    arrival = 1.0
+    for k in range(30):
+        stamp = 1.0 + k * 0.05
+        center = CENTER + velocity * (stamp - 1.0)
+        _send(prompt, center, stamp, stamp)
+        arrival = max(arrival, stamp + rng.uniform(0.0, 0.04))
+        _send(late, center, stamp, arrival)
+    now = arrival + 0.01
+    (a,), (b,) = prompt.obstacles(now), late.obstacles(now)
+    np.testing.assert_array_equal(a.velocity, b.velocity)
+    np.testing.assert_allclose(a.velocity, velocity, atol=1e-9)
+
+
+def test_detector_noise_on_a_static_sphere_gives_zero_velocity() -> None:
+    rng = np.random.default_rng(0)
+    tracker = cv.ObstacleTracker()
+    speeds, margins = [], []
+    for k in range(300):
+        stamp = 1.0 + k / 30.0
+        _send(tracker, CENTER + rng.normal(0.0, 0.003, 3), stamp, stamp + 0.02)
+        (obstacle,) = tracker.obstacles(stamp + 0.03)
+        speeds.append(np.linalg.norm(obstacle.velocity))
+        margins.append(obstacle.margin)
+    assert max(speeds) < 0.01
+    assert max(margins) < 0.001
+    # The held pose is the window's mean: the noise averages out.
+    assert np.linalg.norm(obstacle.center - CENTER) < 0.003
+
+
+def test_sphere_moving_at_0_3_m_s_stamped_at_20_hz_is_estimated() -> None:
+    rng = np.random.default_rng(1)
+    tracker = cv.ObstacleTracker()
+    velocity = np.array([0.3, 0.0, 0.0])
+    errors = []
+    for k in range(60):
+        stamp = 1.0 + k / 20.0
+        center = CENTER + velocity * (stamp - 1.0)
+        _send(tracker, center + rng.normal(0.0, 0.003, 3), stamp, stamp + 0.05)
+        now = stamp + 0.06
+        (obstacle,) = tracker.obstacles(now)
+        if stamp - 1.0 >= 0.5:
+            errors.append(np.linalg.norm(obstacle.velocity - velocity))
+            # Held at its last pose, never extrapolated; the margin covers its travel since.
+            assert obstacle.margin == pytest.approx(np.linalg.norm(obstacle.velocity) * 0.06)
+            assert np.linalg.norm(obstacle.center - center) < 0.015
+    assert max(errors) < 0.03
+
+
+def test_zero_stamp_is_now_and_out_of_order_markers_are_refused() -> None:
+    tracker = cv.ObstacleTracker()
+    assert _send(tracker, CENTER, 0.0, 5.0) == []
+    (obstacle,) = tracker.obstacles(5.0)
+    assert obstacle.margin == 0.0
+    assert _send(tracker, CENTER, 5.2, 5.3) == []
+    (problem,) = _send(tracker, CENTER + 0.1, 5.1, 5.4)
+    assert 'out of order' in problem
+    np.testing.assert_allclose(tracker.obstacles(5.4)[0].center, CENTER)
+    assert sum(tracker.rejected.values()) == 1
+
+
+def test_a_jump_is_untrusted_static_with_a_larger_margin() -> None:
+    tracker = cv.ObstacleTracker(max_obstacle_speed=1.0)
+    _static_history(tracker, 1.0, rate=20.0)
+    far = CENTER + [0.3, 0.0, 0.0]
+    _send(tracker, far, 2.0, 2.0)
+    (obstacle,) = tracker.obstacles(2.05)
+    np.testing.assert_allclose(obstacle.center, far)
+    assert not obstacle.velocity.any()
+    assert obstacle.margin == pytest.approx(tracker.deadband + 1.0 * 0.05)
+    # Still untrusted while its poses stand still, then static without a margin.
+    for k in range(1, 12):
+        _send(tracker, far, 2.0 + k * 0.05, 2.0 + k * 0.05)
+    (settled,) = tracker.obstacles(2.56)
+    assert settled.margin == 0.0 and not settled.velocity.any()
+
+
+def test_faster_than_max_obstacle_speed_is_untrusted() -> None:
+    tracker = cv.ObstacleTracker(max_obstacle_speed=0.5)
+    velocity = np.array([0.0, 0.0, 0.8])
+    for k in range(20):
+        stamp = 1.0 + k / 20.0
+        _send(tracker, CENTER + velocity * (stamp - 1.0), stamp, stamp)
+    (obstacle,) = tracker.obstacles(stamp + 0.04)
+    assert not obstacle.velocity.any()
+    assert obstacle.margin == pytest.approx(tracker.deadband + 0.5 * 0.04)
+
+
+def test_unrefreshed_moving_obstacle_stops_with_the_margin_it_grew() -> None:
+    tracker = cv.ObstacleTracker(velocity_window=0.5)
+    velocity = np.array([0.2, 0.0, 0.0])
+    for k in range(20):
+        stamp = 1.0 + k / 20.0
+        _send(tracker, CENTER + velocity * (stamp - 1.0), stamp, stamp)
+    (stopped,) = tracker.obstacles(stamp + 2.0)
+    assert not stopped.velocity.any()
+    assert stopped.margin == pytest.approx(0.2 * 0.5)
+
+
+def test_pose_only_tracker_never_invents_motion() -> None:
+    tracker = cv.ObstacleTracker(estimate_velocity=False)
+    for k in range(10):
+        _send(tracker, CENTER + [0.03 * k, 0.0, 0.0], 1.0 + 0.05 * k, 1.0 + 0.05 * k)
+    (obstacle,) = tracker.obstacles(3.0)
+    np.testing.assert_allclose(obstacle.center, CENTER + [0.27, 0.0, 0.0])
+    assert not obstacle.velocity.any() and obstacle.margin == 0.0
+
+
+def _sphere_at_clearance(sim: UR10Sim, direction: np.ndarray, radius: float,
+                         clearance: float) -> Ellipsoid:
+    """A sphere along ``direction`` from tool0 whose ground-truth clearance is ``clearance``."""
+    tool = sim.tool0_pose()[0]
+    low, high = 0.0, 1.0
+    for _ in range(40):
+        middle = 0.5 * (low + high)
+        sim.set_obstacles([Ellipsoid.sphere(tool + direction * middle, radius)])
+        low, high = (middle, high) if sim.clearance() < clearance else (low, middle)
+    sphere = Ellipsoid.sphere(tool + direction * high, radius)
+    sim.set_obstacles([])
+    return sphere
+
+
+@pytest.mark.parametrize('clearance', [0.036, 0.05])
+def test_static_sphere_with_detector_noise_causes_no_motion_in_closed_loop(
+        clearance: float) -> None:
+    sim = UR10Sim(mode='servo', q0=Q0)
+    tool = sim.tool0_pose()[0]
+    sphere = _sphere_at_clearance(sim, np.array([0.0, 0.0, -1.0]), 0.1, clearance)
+    runs = [run_loop(Controller(), Q0, still(tool), lambda t: [sphere], 3.0, marker_rate=30.0,
+                     latency=0.02, noise=noise, seed=5) for noise in (0.0, 0.003)]
+    exact, noisy = (math.sqrt(np.mean(r.commands ** 2)) for r in runs)
+    # At 3.6 cm of mesh clearance the controller's capsules (which bound the meshes) are inside
+    # their safety distance: the arm moves away once, noise or not. At 5 cm it stays still.
+    assert exact < (0.05 if clearance < 0.04 else 1e-9)
+    assert noisy < exact + 1e-3
+    assert runs[1].min_clearance >= runs[0].min_clearance - 1e-3
+    assert runs[1].min_clearance >= clearance - 1e-3 and runs[1].contact_steps == 0
+
+
+def test_sim_bridge_ground_truth_holds_marker_poses_and_scripts_exact_motion() -> None:
+    graph = RosGraph()
+    try:
+        sim = graph.sim(lockstep=False)
+        user = graph.add(Node('marker_user', context=graph.context))
+        user.pub = user.create_publisher(MarkerArray, '/obstacles', 10)
+        stamp = user.get_clock().now().to_msg()
+        for k in range(3):
+            sphere = Ellipsoid.sphere(CENTER + [0.05 * k, 0.0, 0.0], 0.1)
+            user.pub.publish(MarkerArray(markers=[cv.ellipsoid_to_marker(sphere, 0, stamp)]))
+            assert graph.spin_until(lambda: sim.sim.obstacles() and np.allclose(
+                sim.sim.obstacles()[0].center, sphere.center), 10.0)
+        before = sim.sim.obstacles()[0]
+        assert graph.spin_until(lambda: sim.sim_time > 0.2, 10.0)
+        (held,) = sim.sim.obstacles()
+        np.testing.assert_array_equal(held.center, before.center)
+        assert not held.velocity.any()
+        with pytest.raises(ValueError, match='scripted'):
+            sim.set_scripted_obstacles([])
+
+        scripted = graph.sim(lockstep=False, obstacle_source='scripted')
+        moving = Ellipsoid.sphere(CENTER, 0.1, velocity=[0.0, 0.2, 0.0])
+        scripted.set_scripted_obstacles([moving])
+        start = scripted.sim.state()[0]
+        user.pub.publish(MarkerArray(markers=[cv.ellipsoid_to_marker(
+            Ellipsoid.sphere([0.0, 0.0, 2.0], 0.1), 0, stamp)]))
+        assert graph.spin_until(lambda: scripted.sim.state()[0] - start > 0.2, 10.0)
+        (exact,) = scripted.sim.obstacles()
+        elapsed = scripted.sim.state()[0] - start
+        np.testing.assert_allclose(exact.center, CENTER + [0.0, 0.2 * elapsed, 0.0], atol=1e-9)
+    finally:
+        graph.close()
