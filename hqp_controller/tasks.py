@@ -266,11 +266,11 @@ class Braking:
     The thesis's row (Eqs. 3.11-3.12) lets the clearance x = d - d_0 close at kappa / dt x, a
     speed that can need more deceleration than Eq. 3.7 allows, and it acts on a state that is
     ``latency`` old. With braking, the closing speed allowed is also at most the speed v from
-    which a deceleration a stops within x after the latency: v L + v^2 / (2 a) <= x, i.e.
+    which a deceleration a stops within x after a reaction time L: v L + v^2 / (2 a) <= x, i.e.
     v = sqrt((a L)^2 + 2 a x) - a L, with a = ``BRAKING_SHARE`` times the row's best-case
-    deceleration sum_i |(n^T J)_i| qdd_max_i. A row turns on (finite bound) once
-    x <= max(activation, v_r L + v_r^2 / (2 a)) + safety_distance, v_r being the fastest closing
-    speed reachable next tick, so that braking never starts too late.
+    deceleration sum_i |(n^T J)_i| qdd_max_i and L = ``reaction_time``. A row turns on (finite
+    bound) once x <= max(activation, v_r L + v_r^2 / (2 a)) + safety_distance, v_r being the
+    fastest closing speed reachable next tick, so that braking never starts too late.
 
     Attributes:
         qd_previous: (n,) previous command, rad/s (today's closing speeds).
@@ -287,9 +287,19 @@ class Braking:
     latency: float
     safety_distance: float
 
+    @property
+    def reaction_time(self) -> float:
+        """The L of the braking curve, s: e (latency + dt).
+
+        The curve's slope at contact is 1 / L; a loop delayed by latency + dt (the state's age
+        and the tick the command is held) settles onto the margin without overshoot only when
+        that gain times the delay is at most 1 / e.
+        """
+        return math.e * (self.latency + self.dt)
+
     def reach(self, activation: float, speed: float) -> float:
         """Largest clearance, m, at which a row closing at most at ``speed`` m/s can turn on."""
-        stopping = speed * self.latency + speed * speed / (2.0 * MIN_DECELERATION)
+        stopping = speed * self.reaction_time + speed * speed / (2.0 * MIN_DECELERATION)
         return max(activation, stopping) + self.safety_distance
 
 
@@ -313,9 +323,9 @@ def _avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarra
     deceleration = np.maximum(BRAKING_SHARE * capability, MIN_DECELERATION)
     closing = np.maximum(normal_velocity - rows @ braking.qd_previous, 0.0)
     closing += capability * braking.dt
-    latency = braking.latency
-    on = np.maximum(activation, closing * latency + closing * closing / (2.0 * deceleration))
-    lag = deceleration * latency
+    reaction = braking.reaction_time
+    on = np.maximum(activation, closing * reaction + closing * closing / (2.0 * deceleration))
+    lag = deceleration * reaction
     stopping = np.sqrt(lag * lag + 2.0 * deceleration * np.maximum(x, 0.0)) - lag
     lower = normal_velocity - np.minimum(gain * x, stopping)
     lower[x > on + braking.safety_distance] = -np.inf

@@ -3,7 +3,8 @@
 No ROS graph: the obstacles reach the controller the way ``/obstacles`` does, as stamped
 MarkerArray messages sampled at ``marker_rate``, held, delayed by ``latency`` and read by a
 real ``hqp_dmp.conversions.ObstacleTracker``; the simulation is given the true obstacles every
-physics step, so its clearance and contacts are ground truth.
+tick and moves them at their velocities, and its clearance and contacts are read every physics
+step: ground truth.
 """
 
 from dataclasses import dataclass, field
@@ -97,8 +98,10 @@ def run_loop(controller: Controller, q0: Sequence[float], reference: Reference, 
         sim.set_command(output.command)
         commands.append(output.command)
         tools.append(output.end_effector.position)
-        for k in range(substeps):
-            sim.set_obstacles(list(scene(now + k * TIMESTEP)))
+        # The simulation moves each obstacle at its velocity: exact for scenes of constant
+        # velocity within a tick.
+        sim.set_obstacles(list(scene(now)))
+        for _ in range(substeps):
             sim.step(TIMESTEP)
             clearance = sim.clearance()
             result.min_clearance = min(result.min_clearance, clearance)
