@@ -145,7 +145,7 @@ def _random_scene(rng: np.random.Generator):
     if sim.clearance() < 0.05:
         return None
 
-    def reference(t: float) -> Target:
+    def reference(t: float, tool: np.ndarray) -> Target:
         s = min(t / 3.0, 1.0)
         shape = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
         rate = (30 * s ** 2 - 60 * s ** 3 + 30 * s ** 4) / 3.0 if t < 3.0 else 0.0

@@ -1,6 +1,9 @@
 # Section 6.3.1: safety bounds / collision avoidance (Eq. 3.11 for tool0, Eq. 3.12 for the link
 # segments) / trajectory tracking (Eq. 3.4). The solver returns the least-norm
 # solution among the optima, which is the damping a last posture level would add.
+# Protected: tool0 and every link segment (with the braking bound of docs/latency_budget.md).
+# Unprotected: joint wind-up (no posture level); stuck in front of concave obstacles
+# (Fig. 3.13). Thesis-only: the default is table_4_4_smooth.
 name: collision_avoidance
 levels:
   - name: safety_bounds

@@ -1,6 +1,8 @@
 # Goal attractor (Section 6.1, Fig. 3.13): safety bounds / collision avoidance / attraction to the
 # goal with the combined paraboloidal-conical field (Eqs. 4.2-4.5). With concave obstacles this
 # stack gets stuck: the lexicographic order never trades avoidance for attraction.
+# Protected: tool0 and every link segment (with the braking bound of docs/latency_budget.md).
+# Unprotected: joint wind-up (no posture level). Thesis-only: the default is table_4_4_smooth.
 name: goal_attractor
 levels:
   - name: safety_bounds

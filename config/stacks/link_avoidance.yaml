@@ -3,6 +3,9 @@
 # term of Eq. 4.14) steers tool0 around the obstacle: the DMP knows tool0's path only, so the
 # arm's links, which sweep through the sphere of Section 6.3 with a plain stack, are kept out
 # by the controller.
+# Protected: the link segments (tool0 only as the end of the wrist_3 capsule, no row of its
+# own). Unprotected: joint wind-up (no posture level). Thesis-only: the default is
+# table_4_4_smooth.
 name: link_avoidance
 levels:
   - name: safety_bounds

@@ -1,6 +1,10 @@
 # Table 4.4 with the acceleration bounds of Fig. 4.30: safety bounds / collision avoidance of
 # tool0 and the link segments (Eqs. 3.11-3.12) / the adaptive stream (Eqs. 4.21-4.24) as an
 # equality task / trajectory tracking or goal attraction.
+# Protected: tool0 and every link segment (with the braking bound of docs/latency_budget.md).
+# Unprotected: joint wind-up (no posture level); under a tracked DMP its stream never switches
+# on (its goal is the tracked target, just ahead of tool0). Thesis-only: the default is
+# table_4_4_smooth.
 name: table_4_4
 levels:
   - name: safety_bounds

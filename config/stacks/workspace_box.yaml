@@ -2,6 +2,8 @@
 # so tool0 stops at the border of the box when the path leaves it (Fig. 3.4). The box is the
 # half-space z <= 0 of base_link (the table top of a UR10 on a pedestal), bounded far away in the
 # other directions.
+# Unprotected: every obstacle, tool0 and links alike (no avoidance level), and joint wind-up.
+# Thesis-only (Fig. 3.4).
 name: workspace_box
 levels:
   - name: safety_bounds
