@@ -348,12 +348,12 @@ class ObstacleTracker:
     the window below ``deadband`` is no motion, and the estimate changes by at most
     ``max_acceleration`` per second of stamps. The velocity is used in Eq. 3.12's obstacle term,
     and the pose of a moving obstacle is its last one, never extrapolated: instead it carries a
-    ``margin`` of its speed
-    times its age (``now`` less its stamp), the distance it may have travelled since it was seen.
-    An estimate that cannot be trusted (faster than ``max_obstacle_speed``, or a pose that jumps
-    farther from the prediction than ``deadband`` plus ``max_obstacle_speed`` times the stamp
-    step) falls back to static, for ``velocity_window`` after it, with a margin of ``deadband`` plus
-    ``max_obstacle_speed`` times its age (at most ``UNTRUSTED_AGE``). An obstacle not refreshed within ``velocity_window`` is
+    ``margin`` of its speed times its age (``now`` less its stamp), the distance it may have
+    travelled since it was seen. An estimate that cannot be trusted (faster than
+    ``max_obstacle_speed``, or a pose that jumps farther from the prediction than ``deadband``
+    plus ``max_obstacle_speed`` times the stamp step) falls back to static, for
+    ``velocity_window`` after it, with a margin of ``deadband`` plus ``max_obstacle_speed`` times
+    its age (at most ``UNTRUSTED_AGE``). An obstacle not refreshed within ``velocity_window`` is
     taken to have stopped (publishers of static obstacles often publish only on change): its
     velocity is dropped and its margin stays at what it had grown to.
 

@@ -8,8 +8,8 @@ a posture level against joint wind-up. Every other preset says what it leaves un
 import math
 import os
 import re
-import sys
 
+from closed_loop import dmp, run_loop
 from dmp_generator.generator import Generator, GeneratorConfig
 from hqp_controller.controller import Controller
 from hqp_controller.node import PARAMETERS
@@ -17,10 +17,6 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.stack import PostureTask, presets, Stack
 from hqp_dmp.scenario import config_parameters, resolve, Scenario
 import numpy as np
-import yaml
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from closed_loop import dmp, run_loop  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEFAULT = 'table_4_4_smooth'

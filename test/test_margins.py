@@ -7,20 +7,15 @@ priorities written out (acceleration box over the row over the tracking wish), t
 with the real controller and the MuJoCo UR10, obstacles arriving as stamped markers.
 """
 
-import os
-import sys
-
+from closed_loop import run_loop, still
 from hqp_controller import tasks
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Target
 import numpy as np
 import pytest
+from ros_graph import Q0, START
 from ur10_sim_bridge.sim import UR10Sim
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from closed_loop import run_loop, still  # noqa: E402
-from ros_graph import Q0, START  # noqa: E402
 
 DT = 0.01
 ACCELERATION = 5.0
@@ -58,8 +53,8 @@ def _point_mass(speed: float, latency: float, braking: bool, start: float = 1.0)
 
 @pytest.mark.parametrize('latency', [0.0, 0.05, 0.1])
 @pytest.mark.parametrize('speed', [0.2, 0.5, 1.0, 1.5])
-def test_braking_bound_stops_before_the_margin_whatever_the_speed(speed: float,
-                                                                   latency: float) -> None:
+def test_braking_bound_stops_before_the_margin_whatever_the_speed(
+        speed: float, latency: float) -> None:
     assert _point_mass(speed, latency, braking=True) >= -1e-3
 
 
@@ -118,7 +113,7 @@ def test_sphere_flying_at_the_still_tool_at_0_3_m_s_markers_at_20_hz(direction: 
 
 
 def _random_scene(rng: np.random.Generator):
-    """A moving-sphere scene nobody tuned for, or None when it is unavoidable by construction.
+    """Draw a moving-sphere scene nobody tuned for; None when it is unavoidable by construction.
 
     The tool tracks a straight line (3 s, minimum jerk) from START to a goal within 0.3 m; one or
     two spheres of r = 0.08-0.2 m cross that path at 0.1-0.4 m/s. Refused: a start closer than

@@ -6,21 +6,17 @@ bridge's ground truth follows the markers and never invents motion.
 """
 
 import math
-import os
-import sys
 
+from closed_loop import run_loop, still
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp import conversions as cv
 import numpy as np
 import pytest
 from rclpy.node import Node
+from ros_graph import Q0, RosGraph
 from ur10_sim_bridge.sim import UR10Sim
 from visualization_msgs.msg import MarkerArray
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from closed_loop import run_loop, still  # noqa: E402
-from ros_graph import Q0, RosGraph  # noqa: E402
 
 CENTER = np.array([0.2, 1.0, 0.3])
 
@@ -163,7 +159,7 @@ def test_pose_only_tracker_never_invents_motion() -> None:
 
 def _sphere_at_clearance(sim: UR10Sim, direction: np.ndarray, radius: float,
                          clearance: float) -> Ellipsoid:
-    """A sphere along ``direction`` from tool0 whose ground-truth clearance is ``clearance``."""
+    """Place a sphere along ``direction`` from tool0 at ground-truth ``clearance`` (m)."""
     tool = sim.tool0_pose()[0]
     low, high = 0.0, 1.0
     for _ in range(40):

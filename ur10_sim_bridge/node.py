@@ -181,7 +181,7 @@ class SimBridgeNode(Node):
             self._advance(self._period_ns)
 
     def set_scripted_obstacles(self, obstacles: Sequence[Ellipsoid]) -> None:
-        """Replace the simulated obstacles by ``obstacles``, exactly (``obstacle_source`` scripted).
+        """Replace the simulated obstacles by ``obstacles`` exactly (``obstacle_source`` scripted).
 
         Each moves at its own constant ``velocity`` from the current sim time until the next call
         (``UR10Sim.set_obstacles``): a scenario runner calls this whenever its obstacles appear,
