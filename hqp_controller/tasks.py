@@ -324,11 +324,12 @@ def _avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarra
     closing = np.maximum(normal_velocity - rows @ braking.qd_previous, 0.0)
     closing += capability * braking.dt
     reaction = braking.reaction_time
-    on = np.maximum(activation, closing * reaction + closing * closing / (2.0 * deceleration))
+    # Turn-on clearance v_r (L + v_r / (2 a)), then the braking curve's speed at x.
+    on = closing * (reaction + closing / (2.0 * deceleration))
     lag = deceleration * reaction
     stopping = np.sqrt(lag * lag + 2.0 * deceleration * np.maximum(x, 0.0)) - lag
     lower = normal_velocity - np.minimum(gain * x, stopping)
-    lower[x > on + braking.safety_distance] = -np.inf
+    lower[x > np.maximum(on, activation) + braking.safety_distance] = -np.inf
     return lower
 
 
@@ -505,10 +506,12 @@ def _closing_speed_bound(obstacles: Sequence[Ellipsoid], start_j: np.ndarray,
                          end_j: np.ndarray, braking: Braking) -> float:
     """Upper bound, m/s, of any capsule point's closing speed on any obstacle next tick."""
     jacobians = np.concatenate((start_j, end_j))
-    speed = float(np.max(np.linalg.norm(jacobians @ braking.qd_previous, axis=1)))
-    step = float(np.max(np.linalg.norm(jacobians, axis=1) @ braking.qdd_max)) * braking.dt
-    obstacle = max(float(np.linalg.norm(o.velocity)) for o in obstacles)
-    return speed + step + obstacle
+    velocities = jacobians @ braking.qd_previous
+    speed = math.sqrt(float(np.max(np.einsum('sk,sk->s', velocities, velocities))))
+    columns = np.sqrt(np.einsum('skj,skj->sj', jacobians, jacobians))
+    step = float(np.max(columns @ braking.qdd_max)) * braking.dt
+    obstacle = np.array([o.velocity for o in obstacles])
+    return speed + step + math.sqrt(float(np.max(np.einsum('ok,ok->o', obstacle, obstacle))))
 
 
 def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
