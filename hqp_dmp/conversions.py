@@ -6,7 +6,8 @@ radians and rad/s in the UR driver's joint order unless a function says otherwis
 """
 
 import bisect
-from dataclasses import dataclass, field, replace
+import copy
+from dataclasses import dataclass, field
 import math
 from typing import Sequence
 
@@ -306,6 +307,19 @@ MIN_SPAN = 0.1
 UNTRUSTED_AGE = 0.1
 
 
+def _derived(obstacle: Ellipsoid, **values: object) -> Ellipsoid:
+    """Return ``obstacle`` with some of centre (3,) m, velocity (3,) m/s, margin m replaced.
+
+    The values come from poses ``Ellipsoid`` has already validated, so its checks (which cost
+    more than the rest of a tick's obstacle handling) are not run again.
+    """
+    derived = copy.copy(obstacle)
+    for name, value in values.items():
+        object.__setattr__(derived, name, np.ascontiguousarray(value, dtype=float)
+                           if name != 'margin' else float(value))
+    return derived
+
+
 @dataclass
 class _Tracked:
     """One marker's state: its shape, its stamped centres and the velocity estimate."""
@@ -317,6 +331,7 @@ class _Tracked:
     centers: list[np.ndarray] = field(default_factory=list)
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     untrusted_until: float = -math.inf
+    static: Ellipsoid | None = None
 
     @property
     def stamp(self) -> float:
@@ -449,6 +464,7 @@ class ObstacleTracker:
             self._tracked[key] = _Tracked(obstacle, now, expires, [stamp], [obstacle.center])
             return
         entry.obstacle, entry.received, entry.expires = obstacle, now, expires
+        entry.static = None
         if stamp == entry.stamp:
             entry.centers[-1] = obstacle.center
             return
@@ -511,15 +527,17 @@ class ObstacleTracker:
                 velocity = np.zeros(3)
                 margin = self.deadband + self.max_obstacle_speed * min(age, UNTRUSTED_AGE)
             elif not entry.velocity.any():
-                # Static: the window's mean pose, so that detector noise averages out.
-                center = np.mean(entry.centers, axis=0) if len(entry.centers) > 1 else None
-                result.append(entry.obstacle if center is None
-                              else replace(entry.obstacle, center=center))
+                # Static: the window's mean pose, so that detector noise averages out; the same
+                # object until the next pose, as the obstacle does not change in between.
+                if entry.static is None:
+                    entry.static = entry.obstacle if len(entry.centers) == 1 else _derived(
+                        entry.obstacle, center=np.mean(entry.centers, axis=0))
+                result.append(entry.static)
                 continue
             else:
                 velocity = np.zeros(3) if stopped else entry.velocity
                 margin = float(np.linalg.norm(entry.velocity)) * age
-            result.append(replace(entry.obstacle, velocity=velocity, margin=margin))
+            result.append(_derived(entry.obstacle, velocity=velocity, margin=margin))
         return result
 
     def __len__(self) -> int:
