@@ -273,7 +273,7 @@ class Braking:
     fastest closing speed reachable next tick, so that braking never starts too late.
 
     Attributes:
-        qd_previous: (n,) previous command, rad/s (today's closing speeds).
+        qd_previous: (n,) previous command, rad/s (this tick's closing speeds).
         qdd_max: (n,) joint acceleration bounds, rad/s^2.
         dt: control period, s.
         latency: worst age of the joint state the command is computed from plus the command's
