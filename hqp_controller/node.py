@@ -82,7 +82,8 @@ PARAMETERS = (
     Param('mode', 'tracking', 'Reference: tracking follows /dmp/target (Eq. 3.4); attractor '
           'goes to /goal with the attractive field (Eqs. 4.2-4.5).',
           choices=('tracking', 'attractor')),
-    Param('stack', 'table_4_4', 'Stack preset (config/stacks/<name>.yaml) or YAML path.',
+    Param('stack', 'table_4_4_smooth', 'Stack preset (config/stacks/<name>.yaml) or YAML path; '
+          'the default protects tool0 and every link (docs/latency_budget.md).',
           read_only=True),
     Param('safe_exit', 'predict', 'Command when the active search hits its iteration cap '
           '(Alg. 3): zero, predict or hold.', choices=('zero', 'predict', 'hold'),
@@ -113,6 +114,10 @@ PARAMETERS = (
           'run at once (so the rate and the acceleration ramps keep wall time); more are '
           'skipped and counted. 0 drops them all, like a plain timer. Unused with use_sim_time.',
           low=0, high=100, read_only=True),
+    Param('max_obstacle_speed', 1.0, 'Fastest obstacle believed, m/s: a faster velocity '
+          'estimate from /obstacles stamps is untrusted, and the obstacle is held static with a '
+          'larger margin (hqp_dmp.conversions.ObstacleTracker).', low=0.01, high=10.0,
+          read_only=True),
     Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
           '(m) are refused as jumps.', low=0.01, high=10.0),
 )
@@ -165,7 +170,8 @@ class ControllerNode(Node):
         self._command = np.zeros(len(self._joint_names))
         self._watchdog = 'waiting for /joint_states'
         self._reference = 'none'
-        self._tracker = CappedTracker(frame_id=self._frame_id)
+        self._tracker = CappedTracker(frame_id=self._frame_id,
+                                      max_obstacle_speed=float(p['max_obstacle_speed']))
         self._ticks = 0
         self._counters = {'unsafe_outputs': 0, 'stale_ticks': 0, 'watchdog_stops': 0,
                           'rejected_joint_states': 0, 'rejected_targets': 0,
