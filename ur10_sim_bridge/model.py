@@ -7,6 +7,8 @@ geoms of their parent body, so the ``tool0`` site is exactly Pinocchio's ``tool0
 
 The world is: a floor at world z = 0, a thin column of height ``PEDESTAL_HEIGHT`` under
 ``base_link``, and a fixed pool of ``OBSTACLE_SLOTS`` mocap bodies with one ellipsoid geom each.
+The floor and the column come from ``config/environment.yaml`` (``hqp_controller.environment``),
+the description the controller's ``environment_avoidance`` task reads too: one source of truth.
 ``base_link`` sits on top of the column, unrotated (world = base_link + (0, 0, PEDESTAL_HEIGHT)),
 so every point with z < 0 in base_link (down to ``-PEDESTAL_HEIGHT``) outside the column is free
 space, as the thesis's points need.
@@ -17,6 +19,13 @@ model either); obstacle geoms collide with nothing, so they never push the robot
 Their contacts with the robot are a safety violation to report, measured with
 ``mj_geomDistance`` by ``ur10_sim_bridge.sim``, not a physical event.
 
+``build_detector_model`` compiles the same world with other bits, for contact reports only (it
+is never stepped with dynamics): there the robot's links touch the obstacles and each other,
+except adjacent links (their hulls overlap at the joint) and the pairs of
+``SELF_CONTACT_EXCLUDED``; the environment is left out of it, since the physics model's own
+contacts already report it. MuJoCo collides the convex hulls of the meshes, so a self contact is
+a conservative report.
+
 Actuation: one torque motor per joint, its control range the URDF effort (N m). The velocity
 servo that drives them (a model-based law, as on the UR's own controller) is in
 ``ur10_sim_bridge.sim``: MuJoCo's built-in velocity actuators are not used because the implicit
@@ -24,18 +33,22 @@ integration that keeps stiff velocity gains stable ignores torque saturation and
 """
 
 from dataclasses import dataclass
+import itertools
 import os
 from typing import Dict, List, Optional, Tuple
 import xml.etree.ElementTree as ElementTree
 
 import example_robot_data
+from hqp_controller import environment as environment_shapes
 import mujoco
 import numpy as np
 
+#: The static environment (config/environment.yaml) in base_link.
+ENVIRONMENT = environment_shapes.load()
 #: Height of base_link above the floor, m: base_link is at world (0, 0, PEDESTAL_HEIGHT).
-PEDESTAL_HEIGHT = 1.2
+PEDESTAL_HEIGHT = -ENVIRONMENT.floor_height()
 #: Radius of the pedestal column, m; the UR10 base is ~0.075 m in radius.
-PEDESTAL_RADIUS = 0.08
+PEDESTAL_RADIUS = ENVIRONMENT.shape('pedestal').radius
 #: Physics timestep, s.
 TIMESTEP = 0.002
 #: Number of obstacle mocap slots compiled into the model.
@@ -49,6 +62,15 @@ PARKED_POSITION = (0.0, 0.0, -100.0)
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 1, 0
 ENVIRONMENT_CONTYPE, ENVIRONMENT_CONAFFINITY = 0, 1
 OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 0, 0
+# The detector model's bits: robot-robot, robot-environment and robot-obstacle pairs only.
+_DETECT_ROBOT, _DETECT_OBSTACLE = (1, 3), (2, 0)
+#: Robot bodies in chain order.
+ROBOT_BODIES = ('base_link', 'shoulder_link', 'upper_arm_link', 'forearm_link', 'wrist_1_link',
+                'wrist_2_link', 'wrist_3_link')
+#: Non-adjacent pairs not checked for self contact. The upper arm's convex hull covers its
+#: shoulder housing, which turns right above the base: the two hulls overlap (by up to 7 mm) in
+#: 14 % of random postures, at the shoulder joint that keeps the links themselves apart.
+SELF_CONTACT_EXCLUDED = (('base_link', 'upper_arm_link'),)
 
 _PACKAGE_PREFIX = 'package://example-robot-data/robots/ur_description/'
 
@@ -226,17 +248,34 @@ def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Eleme
             raise ValueError(f'link {name}: unsupported collision geometry')
 
 
+def _add_shape(world: mujoco.MjsBody, shape: environment_shapes.Shape) -> None:
+    """Add one environment shape (in base_link) as a world geom (in world coordinates)."""
+    base = np.array([0.0, 0.0, PEDESTAL_HEIGHT])
+    common = {'name': shape.name, 'contype': ENVIRONMENT_CONTYPE,
+              'conaffinity': ENVIRONMENT_CONAFFINITY, 'rgba': [0.3, 0.3, 0.3, 1.0]}
+    if isinstance(shape, environment_shapes.Cylinder):
+        world.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                       size=[shape.radius, 0.5 * (shape.z_max - shape.z_min), 0.0],
+                       pos=base + [*shape.center, 0.5 * (shape.z_min + shape.z_max)], **common)
+    elif isinstance(shape, environment_shapes.Box):
+        lower, upper = np.array(shape.lower), np.array(shape.upper)
+        world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=0.5 * (upper - lower),
+                       pos=base + 0.5 * (lower + upper), **common)
+    else:
+        normal = np.array(shape.normal)
+        quaternion = np.zeros(4)
+        mujoco.mju_quatZ2Vec(quaternion, normal)
+        common['rgba'] = [0.45, 0.5, 0.55, 1.0]
+        world.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3.0, 3.0, 0.05],
+                       pos=base + normal * shape.offset, quat=quaternion, **common)
+
+
 def _add_environment(spec: mujoco.MjSpec) -> None:
-    """Add the floor, the pedestal column, lights and the obstacle slots to the world."""
+    """Add the environment shapes, lights and the obstacle slots to the world."""
     world = spec.worldbody
     world.add_light(name='sun', pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0])
-    world.add_geom(name='floor', type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3.0, 3.0, 0.05],
-                   contype=ENVIRONMENT_CONTYPE, conaffinity=ENVIRONMENT_CONAFFINITY,
-                   rgba=[0.45, 0.5, 0.55, 1.0])
-    world.add_geom(name='pedestal', type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                   size=[PEDESTAL_RADIUS, 0.5 * PEDESTAL_HEIGHT, 0.0],
-                   pos=[0.0, 0.0, 0.5 * PEDESTAL_HEIGHT], contype=ENVIRONMENT_CONTYPE,
-                   conaffinity=ENVIRONMENT_CONAFFINITY, rgba=[0.3, 0.3, 0.3, 1.0])
+    for shape in ENVIRONMENT.shapes:
+        _add_shape(world, shape)
     for slot in range(OBSTACLE_SLOTS):
         body = world.add_body(name=f'obstacle_{slot}', mocap=True, pos=PARKED_POSITION)
         body.add_geom(name=f'obstacle_{slot}', type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
@@ -303,6 +342,33 @@ def build_model() -> mujoco.MjModel:
     if names != JOINT_NAMES:
         raise ValueError(f'unexpected joint order {names}')
     return model
+
+
+def build_detector_model() -> mujoco.MjModel:
+    """Compile the world for contact reports: the robot's obstacle and self contacts.
+
+    The same bodies, geoms and joint order as ``build_model``; robot geoms collide with each
+    other (adjacent bodies are filtered by MuJoCo, ``SELF_CONTACT_EXCLUDED`` explicitly) and
+    with the obstacles, the environment with nothing. MuJoCo never collides two bodies welded to the world,
+    so base_link and the mocap obstacles get explicit pairs. Only ``mj_kinematics`` and
+    ``mj_collision`` are meant to run on it.
+    """
+    spec = build_spec()
+    base_geoms = []
+    for geom in spec.geoms:
+        if geom.name.startswith('obstacle_'):
+            geom.contype, geom.conaffinity = _DETECT_OBSTACLE
+        elif geom.contype == ROBOT_CONTYPE:
+            geom.contype, geom.conaffinity = _DETECT_ROBOT
+            if geom.parent.name == 'base_link':
+                base_geoms.append(geom.name)
+        elif geom.conaffinity == ENVIRONMENT_CONAFFINITY:
+            geom.contype, geom.conaffinity = 0, 0
+    for first, second in SELF_CONTACT_EXCLUDED:
+        spec.add_exclude(bodyname1=first, bodyname2=second)
+    for name, slot in itertools.product(base_geoms, range(OBSTACLE_SLOTS)):
+        spec.add_pair(geomname1=name, geomname2=f'obstacle_{slot}')
+    return spec.compile()
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,10 @@ Two modes:
 * ``kinematic``: exact integration q(t + dt) = q(t) + u dt and qdot = u; no dynamics, no contact
   forces, for fast tests.
 
+Contacts: ``contact_pairs`` names every robot contact (with the environment, an obstacle or
+another of its own links) found at any physics step of the last ``step`` call, checked on a
+second, detect-only model (``ur10_sim_bridge.model.build_detector_model``).
+
 Joint position limits are enforced in both modes: the arm stops at a limit, it does not pass it.
 All positions (tool0, obstacles) are in the UR10's base_link frame; base_link sits on a pedestal
 ``PEDESTAL_HEIGHT`` above the floor, so z < 0 in base_link is free space.
@@ -25,13 +29,14 @@ All positions (tool0, obstacles) are in the UR10's base_link frame; base_link si
 import copy
 import functools
 import math
-from typing import List, Optional, Sequence, Tuple
+from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 from hqp_controller.obstacles import Ellipsoid
 import mujoco
 import numpy as np
-from ur10_sim_bridge.model import (build_model, JOINT_NAMES, ModelIndex, OBSTACLE_SLOTS,
-                                   PARKED_POSITION, PEDESTAL_HEIGHT, TIMESTEP, urdf_text)
+from ur10_sim_bridge.model import (build_detector_model, build_model, ENVIRONMENT, JOINT_NAMES,
+                                   ModelIndex, OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT,
+                                   ROBOT_BODIES, TIMESTEP, urdf_text)
 
 #: Time constant of the velocity servo's first-order lag, s (2 % settling in ~ 4 of them).
 SERVO_TIME_CONSTANT = 0.008
@@ -52,10 +57,35 @@ _FAR = 100.0
 _CONTACT_DISTANCE = 1e-6
 
 
+CONTACT_KINDS = ('environment', 'obstacle', 'self')
+
+
+class Contact(NamedTuple):
+    """A robot body touching something.
+
+    Attributes:
+        robot: the robot body, e.g. ``forearm_link`` (for a self contact, the one nearer the
+            base).
+        other: an environment shape (``pedestal``, ``floor``), an obstacle's name (``ns/id``,
+            or ``obstacle_<slot>`` when unnamed), or the other robot body.
+        kind: one of ``CONTACT_KINDS``.
+    """
+
+    robot: str
+    other: str
+    kind: str
+
+
 @functools.lru_cache(maxsize=1)
 def _compiled_model() -> mujoco.MjModel:
     """Compile the model once per process; every simulation works on its own copy."""
     return build_model()
+
+
+@functools.lru_cache(maxsize=1)
+def _compiled_detector() -> mujoco.MjModel:
+    """Compile the detect-only model once per process; each simulation copies it."""
+    return build_detector_model()
 
 
 def _joint_vector(value: object, what: str) -> np.ndarray:
@@ -120,6 +150,10 @@ class UR10Sim:
         self._pairs = [(int(robot), int(obstacle)) for obstacle in self._index.obstacle_geoms
                        for robot in self._index.robot_geoms]
         self._closest = 0
+        self._detector = copy.deepcopy(_compiled_detector())
+        self._detector_data = mujoco.MjData(self._detector)
+        self._contact_found: set = set()
+        self._geom_labels = self._label_geoms()
         self._viewer = None
         self.reset(q0)
 
@@ -213,17 +247,21 @@ class UR10Sim:
         if steps < 1 or abs(ratio - steps) > 1e-6:
             raise ValueError(f'dt must be a positive multiple of {TIMESTEP} s, got {dt}')
         data = self._data
+        self._contact_found = set()
         for _ in range(steps):
             if self._timeout is not None and data.time - self._command_time >= self._timeout:
                 self._effective = np.sign(self._effective) * np.maximum(
                     np.abs(self._effective) - self._deceleration * TIMESTEP, 0.0)
             if self._mode == 'servo':
                 self._servo_step()
+                self._check_contacts()
             else:
                 self._kinematic_step()
         if self._mode == 'kinematic':
             self._move_obstacles()
             mujoco.mj_kinematics(self._model, data)
+            mujoco.mj_collision(self._model, data)
+            self._check_contacts()
         self._evaluated = None
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
@@ -317,10 +355,12 @@ class UR10Sim:
         for slot, geom in enumerate(index.obstacle_geoms):
             mocap = index.obstacle_mocap[slot]
             if slot < count:
-                model.geom_size[geom] = obstacles[slot].semi_axes
-                model.geom_rbound[geom] = obstacles[slot].bounding_radius
+                for sizes in (model, self._detector):
+                    sizes.geom_size[geom] = obstacles[slot].semi_axes
+                    sizes.geom_rbound[geom] = obstacles[slot].bounding_radius
                 mujoco.mju_mat2Quat(quaternion, obstacles[slot].rotation.reshape(-1))
                 data.mocap_quat[mocap] = quaternion
+                self._detector_data.mocap_quat[mocap] = quaternion
             else:
                 data.mocap_pos[mocap] = PARKED_POSITION
         self._refresh()
@@ -372,6 +412,20 @@ class UR10Sim:
             mujoco.mj_collision(self._model, self._data)
         return int(self._data.ncon)
 
+    def contact_pairs(self) -> List[Contact]:
+        """Return every robot contact of the last ``step`` call, one per pair of bodies.
+
+        Checked at each physics step of that call in servo mode, at its end in kinematic mode
+        (after a ``reset`` or ``set_obstacles``, at the current state): contacts with the
+        environment (``config/environment.yaml``), with the obstacles and between non-adjacent
+        links of the robot, on the convex hulls of the collision meshes. Obstacles and self
+        contacts exert no force; in kinematic mode nothing does.
+
+        Returns:
+            The contacts, sorted.
+        """
+        return sorted(self._contact_found)
+
     def robot_description(self, resolve_packages: bool = False) -> str:
         """Return the URDF, for ``/robot_description``.
 
@@ -408,7 +462,10 @@ class UR10Sim:
             mujoco.mj_step1(self._model, self._data)
         else:
             mujoco.mj_kinematics(self._model, self._data)
+            mujoco.mj_collision(self._model, self._data)
         self._evaluated = None
+        self._contact_found = set()
+        self._check_contacts()
 
     def _move_obstacles(self) -> None:
         """Put the mocap bodies of the obstacles where they are at the current time."""
@@ -447,3 +504,54 @@ class UR10Sim:
                 contacts += 1
         self._closest = closest
         return best, contacts
+
+    def _label_geoms(self) -> List[Optional[Tuple[str, str]]]:
+        """Return, per geom of the detector, (kind, name): robot body, environment or slot."""
+        model, index = self._detector, self._index
+        robot = set(index.robot_geoms.tolist())
+        slots = {int(g): slot for slot, g in enumerate(index.obstacle_geoms)}
+        environment = {shape.name for shape in ENVIRONMENT.shapes}
+        labels: List[Optional[Tuple[str, str]]] = []
+        for geom in range(model.ngeom):
+            if geom in robot:
+                labels.append(('robot', model.body(model.geom_bodyid[geom]).name))
+            elif geom in slots:
+                labels.append(('obstacle', str(slots[geom])))
+            elif model.geom(geom).name in environment:
+                labels.append(('environment', model.geom(geom).name))
+            else:
+                labels.append(None)
+        return labels
+
+    def _check_contacts(self) -> None:
+        """Add the robot's contacts at the current state to those of this ``step`` call.
+
+        Expects the physics model's collisions to be current (``mj_step1`` or ``mj_collision``):
+        its contacts are the environment's; the detector model adds obstacles and self contacts.
+        """
+        labels, found = self._geom_labels, self._contact_found
+        physics = self._data
+        if physics.ncon:
+            for first, second in physics.contact.geom[:physics.ncon].tolist():
+                one, other = labels[first], labels[second]
+                if one is not None and other is not None:
+                    if one[0] != 'robot':
+                        one, other = other, one
+                    found.add(Contact(one[1], other[1], 'environment'))
+        detector, data = self._detector, self._detector_data
+        data.qpos[:] = self._qpos
+        data.mocap_pos[:] = physics.mocap_pos
+        mujoco.mj_kinematics(detector, data)
+        mujoco.mj_collision(detector, data)
+        if not data.ncon:
+            return
+        for first, second in data.contact.geom[:data.ncon].tolist():
+            one, other = labels[first], labels[second]
+            if one[0] != 'robot':
+                one, other = other, one
+            if other[0] == 'robot':
+                bodies = sorted((one[1], other[1]), key=ROBOT_BODIES.index)
+                found.add(Contact(bodies[0], bodies[1], 'self'))
+            else:
+                obstacle = self._obstacles[int(other[1])]
+                found.add(Contact(one[1], obstacle.name or f'obstacle_{other[1]}', 'obstacle'))
