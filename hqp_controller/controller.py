@@ -11,6 +11,7 @@ import math
 import time
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
+from hqp_controller.blocked import BlockedMonitor
 from hqp_controller.hqp import HQPSolver
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
@@ -154,6 +155,7 @@ class Controller:
         self.safe_exit_streak = 0
         self.clamp_count = 0
         self.ticks = 0
+        self._blocked = BlockedMonitor(window=max(2, round(config.rate)))
         self.reset()
 
     @property
@@ -178,6 +180,7 @@ class Controller:
         self.safe_exit_streak = 0
         self.solver.reset()
         self.stack.reset()
+        self._blocked.reset()
 
     @staticmethod
     def _check_vector(value: Sequence[float], what: str) -> np.ndarray:
@@ -207,8 +210,11 @@ class Controller:
             ``rows_<level>`` and ``active_<level>`` (active rows), ``slack_<level>`` (norm of the
             level's violation), ``active_fields`` (comma-separated), ``safe_exit`` (the policy
             used, '' if none; ``zero`` after ``safe_exit_ticks`` consecutive ones),
-            ``safe_exit_streak``, ``clamped`` and ``scale`` (the last-resort scaling), and
-            running counts.
+            ``safe_exit_streak``, ``clamped`` and ``scale`` (the last-resort scaling),
+            ``blocked_by`` (the obstacle ``ns/id`` or ``environment/<shape>`` whose avoidance
+            rows hold the arm short of its goal, '' if none: ``hqp_controller.blocked``),
+            ``goal_distance`` (tool0 to the goal, else to the reference, m; NaN without
+            either) and running counts.
 
         Raises:
             ValueError: q not 6 finite numbers, or a target or obstacle of the wrong type.
@@ -229,9 +235,11 @@ class Controller:
                           self.dt, self.config.kappa, goal)
         diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
         solution, converged, iterations, solve_time = None, False, 0, 0.0
+        binding = []
         try:
             outputs = self.stack.build(state)
-            levels = [output.level for output in outputs if output.level is not None]
+            kept = [output for output in outputs if output.level is not None]
+            levels = [output.level for output in kept]
             solve_started = time.perf_counter()
             result = self.solver.solve(levels)
             solve_time = time.perf_counter() - solve_started
@@ -247,6 +255,10 @@ class Controller:
                 diagnostics[names[2]] = math.sqrt(slack @ slack)
             fields_on = [name for output in outputs for name in output.active_fields]
             diagnostics['active_fields'] = ','.join(fields_on)
+            for output, active in zip(kept, result.active):
+                if any(output.sources):
+                    binding.extend(output.sources[i] for i in np.flatnonzero(active)
+                                   if output.sources[i])
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as error:
             # A degenerate tick must not stop a moving robot abruptly: fall back to the safe exit.
             diagnostics['error'] = f'{type(error).__name__}: {error}'
@@ -275,6 +287,9 @@ class Controller:
             'tick_time_us': (time.perf_counter() - started) * 1e6,
             'tick_cpu_us': (time.thread_time() - cpu_started) * 1e6,
         })
+        aim = goal if goal is not None else (None if target is None else target.position)
+        diagnostics['blocked_by'] = self._blocked.update(kinematics.tool_position, aim, binding)
+        diagnostics['goal_distance'] = self._blocked.distance
         end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
         return ControlOutput(command.copy(), diagnostics, end_effector)
 

@@ -14,7 +14,8 @@ usually loaded from ``config/stacks/<preset>.yaml``::
       - name: tracking
         tasks: [{type: reference}]
 
-Task types: ``safety_bounds``, ``workspace``, ``collision_avoidance``, ``field`` (``kind``:
+Task types: ``safety_bounds``, ``workspace``, ``collision_avoidance``, ``environment_avoidance``
+(the pedestal and floor of ``config/environment.yaml``), ``field`` (``kind``:
 ``repulsive``, ``vortex``, ``dynamic``, ``log_barrier``, ``stream``), ``reference`` (tracking or
 attractor) and ``posture``. The solver returns the least-norm solution among the optima, so no
 damping level is needed for a unique command.
@@ -30,6 +31,7 @@ import sys
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 from hqp_controller import fields, stream, tasks
+from hqp_controller.environment_avoidance import EnvironmentAvoidanceTask
 from hqp_controller.hqp import Level
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import Kinematics, UR10Model
@@ -81,11 +83,14 @@ class LevelOutput:
         level: the solver level, or None when it constrains nothing this tick (no rows, or
             every bound infinite) and is left out of the solve.
         active_fields: names of the field tasks acting this tick.
+        sources: per row of ``level``, the obstacle (``ns/id``) or environment shape
+            (``environment/pedestal``) an avoidance row keeps the arm from, '' for other rows.
     """
 
     name: str
     level: Optional[Level]
     active_fields: List[str] = field(default_factory=list)
+    sources: List[str] = field(default_factory=list)
 
 
 class Task:
@@ -162,6 +167,11 @@ class CollisionAvoidanceTask(Task):
     def rows(self, state: TickState) -> tasks.Rows:
         """Return one row per (control point or segment, obstacle) pair."""
         p = self.params
+        capsules = int(bool(p['tool'])) + (len(state.robot.segments) if p['segments'] else 0)
+        # tasks.collision_avoidance's order: obstacle by obstacle, the spheres first.
+        ordered = ([o for o in state.obstacles if o.is_sphere]
+                   + [o for o in state.obstacles if not o.is_sphere])
+        self.sources = [o.name or 'unnamed' for o in ordered for _ in range(capsules)]
         return tasks.collision_avoidance(
             state.kinematics, state.obstacles, self._kappa(state), state.dt,
             safety_distance=float(p['safety_distance']), activation=float(p['activation']),
@@ -390,8 +400,8 @@ class FieldTask(Task):
 
 
 TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,
-                                             CollisionAvoidanceTask, ReferenceTask,
-                                             PostureTask, FieldTask)}
+                                             CollisionAvoidanceTask, EnvironmentAvoidanceTask,
+                                             ReferenceTask, PostureTask, FieldTask)}
 
 
 @dataclass
@@ -492,21 +502,28 @@ class Stack:
         """
         outputs = []
         for level in self.levels:
-            if len(level.tasks) == 1:
-                rows = level.tasks[0].rows(state)
-            else:
-                rows = tasks.Rows.concatenate([task.rows(state) for task in level.tasks],
-                                              level.name)
+            parts = [task.rows(state) for task in level.tasks]
+            rows = parts[0] if len(parts) == 1 else tasks.Rows.concatenate(parts, level.name)
+            sources = [source for task, part in zip(level.tasks, parts)
+                       for source in _sources(task, part)]
             active = [task.name for task in level.field_tasks if task.active]
             lower, upper = rows.lower, rows.upper
             unconstrained = lower.size == 0 or (lower.max() == -np.inf
                                                 and upper.min() == np.inf)
             if skip_unconstrained and unconstrained:
-                outputs.append(LevelOutput(level.name, None, active))
+                outputs.append(LevelOutput(level.name, None, active, sources))
             else:
                 outputs.append(LevelOutput(level.name, Level(rows.A, lower, upper, level.name),
-                                           active))
+                                           active, sources))
         return outputs
+
+
+def _sources(task: Any, rows: tasks.Rows) -> List[str]:
+    """Per row of ``rows``, what the task's row avoids ('' for tasks that avoid nothing)."""
+    sources = getattr(task, 'sources', None)
+    if sources is not None and len(sources) == rows.size:
+        return list(sources)
+    return [''] * rows.size
 
 
 def presets() -> List[str]:

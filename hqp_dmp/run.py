@@ -38,7 +38,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, UInt32
+from std_msgs.msg import Float64, Float64MultiArray, String, UInt32
 from ur10_sim_bridge.node import SimBridgeNode
 from visualization_msgs.msg import MarkerArray
 
@@ -103,8 +103,14 @@ class RunMonitor:
     Attributes:
         commands: (sim time s, command (6,) rad/s) per received command.
         clearance: min ground-truth clearance seen, m.
-        contact_steps: published states with at least one robot-obstacle contact.
-        max_contacts: most contacts at once.
+        contact_steps: published states with at least one robot contact (``/sim/contacts``:
+            obstacles, environment and self contacts).
+        max_contacts: most contacts (pairs of bodies) at once.
+        contacts_by_pair: ``robot|other`` -> states in which that pair touched
+            (``/sim/contact_pairs``).
+        environment_contact_steps: states with a contact with the pedestal, floor or table.
+        self_contact_steps: states with a contact between two links of the robot.
+        blocked_by: every obstacle ``/hqp/status`` reported the arm blocked by.
         qd_ratio: (6,) max |q̇| / limit per joint over ``/joint_states``.
         solve_us: solver time per tick from ``/hqp/status``, µs.
         status: the last status key/values.
@@ -115,6 +121,10 @@ class RunMonitor:
     clearance: float = math.inf
     contact_steps: int = 0
     max_contacts: int = 0
+    contacts_by_pair: dict[str, int] = field(default_factory=dict)
+    environment_contact_steps: int = 0
+    self_contact_steps: int = 0
+    blocked_by: list[str] = field(default_factory=list)
     qd_ratio: np.ndarray = field(default_factory=lambda: np.zeros(6))
     solve_us: list[float] = field(default_factory=list)
     status: dict[str, str] = field(default_factory=dict)
@@ -133,6 +143,15 @@ class RunMonitor:
             self.contact_steps += msg.data > 0
             self.max_contacts = max(self.max_contacts, msg.data)
 
+        def on_pairs(msg: String) -> None:
+            pairs = json.loads(msg.data)
+            for pair in pairs:
+                key = f'{pair["robot"]}|{pair["other"]}'
+                self.contacts_by_pair[key] = self.contacts_by_pair.get(key, 0) + 1
+            kinds = {pair['kind'] for pair in pairs}
+            self.environment_contact_steps += 'environment' in kinds
+            self.self_contact_steps += 'self' in kinds
+
         def on_joints(msg: JointState) -> None:
             _, qdot = cv.joint_state_to_arrays(msg, joint_names)
             if qdot is not None:
@@ -146,10 +165,14 @@ class RunMonitor:
                     self.solve_us.append(float(values['solve_time_us']))
                 if values.get('watchdog', 'ok') != 'ok':
                     self.watchdog_events += 1
+                blocked = values.get('blocked_by', '')
+                if blocked and blocked not in self.blocked_by:
+                    self.blocked_by.append(blocked)
 
         node.create_subscription(Float64MultiArray, COMMAND_TOPIC, on_command, 100)
         node.create_subscription(Float64, '/sim/clearance', on_clearance, 100)
         node.create_subscription(UInt32, '/sim/contacts', on_contacts, 100)
+        node.create_subscription(String, '/sim/contact_pairs', on_pairs, 100)
         node.create_subscription(JointState, '/joint_states', on_joints, 100)
         node.create_subscription(DiagnosticArray, '/hqp/status', on_status, 100)
 
@@ -270,6 +293,10 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'min_clearance_m': monitor.clearance,
         'contact_steps': monitor.contact_steps,
         'max_contacts': monitor.max_contacts,
+        'contacts_by_pair': dict(monitor.contacts_by_pair),
+        'environment_contact_steps': monitor.environment_contact_steps,
+        'self_contact_steps': monitor.self_contact_steps,
+        'blocked_by': list(monitor.blocked_by),
         'max_qd_ratio': [float(v) for v in monitor.qd_ratio],
         'safe_exits': int(monitor.status.get('safe_exit_count', '0')),
         'clamped_ticks': int(monitor.status.get('clamp_count', '0')),
@@ -310,7 +337,11 @@ def format_summary(summary: dict[str, Any]) -> str:
         f'  goal error        {number(summary["goal_error_m"], " m")}',
         f'  min clearance     {number(summary["min_clearance_m"], " m")} (sim ground truth)',
         f'  contacts          {summary["contact_steps"]} steps, at most '
-        f'{summary["max_contacts"]} at once',
+        f'{summary["max_contacts"]} at once (environment '
+        f'{summary.get("environment_contact_steps", 0)}, self '
+        f'{summary.get("self_contact_steps", 0)} steps)'
+        + ''.join(f'\n    {pair}: {steps} steps'
+                  for pair, steps in sorted(summary.get('contacts_by_pair', {}).items())),
         '  max |qd|/limit    ' + ' '.join(f'{r:.2f}' for r in summary['max_qd_ratio']),
         f'  safe exits        {summary["safe_exits"]}  (clamped ticks '
         f'{summary["clamped_ticks"]}, watchdog events {summary["watchdog_events"]})',

@@ -3,7 +3,11 @@
 Subscribes ``/forward_velocity_controller/commands`` (std_msgs/Float64MultiArray, UR driver joint
 order) and ``/obstacles`` (visualization_msgs/MarkerArray); publishes ``/joint_states``,
 ``/clock``, ``/robot_description`` (transient local), and the simulation's ground truth
-``/sim/clearance`` (std_msgs/Float64, m) and ``/sim/contacts`` (std_msgs/UInt32).
+``/sim/clearance`` (std_msgs/Float64, m, to the obstacles), ``/sim/contacts`` (std_msgs/UInt32:
+how many pairs of bodies touch, the robot with the environment, an obstacle or itself) and
+``/sim/contact_pairs`` (std_msgs/String, JSON ``[{"robot", "other", "kind"}]``, see
+``ur10_sim_bridge.sim.Contact``; sent with each state that has contacts, and once ``[]`` when
+they end).
 
 Two ways to run:
 
@@ -19,6 +23,7 @@ Sim time is kept as an integer count of nanoseconds, so control periods line up 
 controller's timer on the same clock.
 """
 
+import json
 import math
 import os
 
@@ -112,6 +117,8 @@ class SimBridgeNode(Node):
                            if p['publish_clock'] else None)
         self._clearance_pub = self.create_publisher(Float64, '/sim/clearance', 10)
         self._contacts_pub = self.create_publisher(UInt32, '/sim/contacts', 10)
+        self._pairs_pub = self.create_publisher(String, '/sim/contact_pairs', 10)
+        self._touching = False
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
         self._description_pub = self.create_publisher(String, '/robot_description', latched)
@@ -217,7 +224,11 @@ class SimBridgeNode(Node):
         if self._clock_pub is not None:
             self._clock_pub.publish(ClockMsg(clock=stamp))
         self._clearance_pub.publish(Float64(data=float(self._sim.clearance())))
-        self._contacts_pub.publish(UInt32(data=int(self._sim.contacts())))
+        pairs = self._sim.contact_pairs()
+        self._contacts_pub.publish(UInt32(data=len(pairs)))
+        if pairs or self._touching:
+            self._pairs_pub.publish(String(data=json.dumps([p._asdict() for p in pairs])))
+        self._touching = bool(pairs)
 
     def destroy_node(self) -> None:
         """Close the viewer, then destroy the node."""

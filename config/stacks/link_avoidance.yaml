@@ -12,6 +12,11 @@ levels:
     tasks:
       - {type: collision_avoidance, tool: false, segments: true, safety_distance: 0.02,
          activation: 0.15}
+      # The pedestal and the floor of config/environment.yaml. The upper arm turns in a plane
+      # 0.17 m off the pedestal axis and its mesh never comes within 8 mm of the pedestal, but
+      # its capsule (0.113 m girth, for the shoulder housing) would: it has no pedestal row.
+      - {type: environment_avoidance, safety_distance: 0.02, activation: 0.15,
+         exclude: {pedestal: [upper_arm]}}
   - name: tracking
     tasks:
       - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,

@@ -10,6 +10,11 @@ levels:
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
          activation: 0.1}
+      # The pedestal and the floor of config/environment.yaml. The upper arm turns in a plane
+      # 0.17 m off the pedestal axis and its mesh never comes within 8 mm of the pedestal, but
+      # its capsule (0.113 m girth, for the shoulder housing) would: it has no pedestal row.
+      - {type: environment_avoidance, safety_distance: 0.02, activation: 0.1,
+         exclude: {pedestal: [upper_arm]}}
   - name: obstacle_avoidance
     tasks:
       - {type: field, kind: stream, gain: 0.05, danger_distance: 0.1, max_speed: 0.5}

@@ -1,0 +1,97 @@
+"""Is the arm blocked? Stopped short of its goal while an avoidance row binds.
+
+A stack with hard avoidance rows stops the arm safely in front of an obstacle it cannot get
+around (or short of a goal inside one), and the reference task's slack then just stays. This
+monitor turns that into a statement. Over the last ``window`` ticks:
+
+* the goal is still farther than ``tolerance`` and came less than ``min_progress`` closer;
+* tool0 moved less than ``min_progress`` (an arm going around an obstacle, or following a moving
+  target at its tracking lag, is not blocked);
+* avoidance rows were active (held at their bound, Alg. 1's active set) in at least half of the
+  ticks.
+
+The obstacle named is the one whose rows were active in the most ticks of the window.
+"""
+
+from collections import Counter, deque
+import math
+from typing import Deque, Optional, Sequence, Tuple
+
+import numpy as np
+
+#: Ticks looked back over (1 s at 100 Hz).
+DEFAULT_WINDOW = 100
+#: Progress towards the goal, and tool0 motion, over the window below which the arm counts as
+#: stopped short, m.
+DEFAULT_MIN_PROGRESS = 0.01
+#: Distance to the goal within which the arm has arrived and is never blocked, m.
+DEFAULT_TOLERANCE = 0.01
+
+
+class BlockedMonitor:
+    """Tick-by-tick decision "blocked by <source>" (see the module docstring).
+
+    Args:
+        window: ticks looked back over, >= 2.
+        min_progress: m over the window.
+        tolerance: m.
+    """
+
+    def __init__(self, window: int = DEFAULT_WINDOW, min_progress: float = DEFAULT_MIN_PROGRESS,
+                 tolerance: float = DEFAULT_TOLERANCE) -> None:
+        if int(window) < 2:
+            raise ValueError(f'blocked window must be >= 2 ticks, got {window}')
+        if not (min_progress > 0.0 and tolerance >= 0.0):
+            raise ValueError(f'blocked min_progress must be > 0 and tolerance >= 0 m, got '
+                             f'{min_progress}, {tolerance}')
+        self.window = int(window)
+        self.min_progress = float(min_progress)
+        self.tolerance = float(tolerance)
+        self._history: Deque[Tuple[float, np.ndarray, Tuple[str, ...]]] = deque(
+            maxlen=self.window)
+        self._goal: Optional[np.ndarray] = None
+        self.blocked_by = ''
+        self.distance = math.nan
+
+    def reset(self) -> None:
+        """Forget the history (a new goal, a restart)."""
+        self._history.clear()
+        self._goal = None
+        self.blocked_by = ''
+        self.distance = math.nan
+
+    def update(self, tool: np.ndarray, goal: Optional[np.ndarray],
+               active_sources: Sequence[str]) -> str:
+        """Record one tick and return what blocks the arm ('' when nothing does).
+
+        Args:
+            tool: (3,) tool0 position, m.
+            goal: (3,) where the arm is going (the movement's goal, else the reference), m;
+                None without one (never blocked). A goal that moves starts the window over.
+            active_sources: the sources (obstacle ``ns/id``, ``environment/<shape>``) of this
+                tick's active avoidance rows, one entry per active row.
+        """
+        self.blocked_by = ''
+        if goal is None:
+            self.reset()
+            return ''
+        goal = np.array(goal, dtype=float)
+        if self._goal is None or np.abs(goal - self._goal).max() > 1e-3:
+            self._history.clear()
+            self._goal = goal
+        tool = np.array(tool, dtype=float)
+        self.distance = distance = float(np.linalg.norm(goal - tool))
+        self._history.append((distance, tool, tuple(active_sources)))
+        history = self._history
+        if len(history) < self.window or distance <= self.tolerance:
+            return ''
+        if history[0][0] - distance >= self.min_progress:
+            return ''
+        if float(np.linalg.norm(tool - history[0][1])) >= self.min_progress:
+            return ''
+        binding = [sources for _, _, sources in history if sources]
+        if 2 * len(binding) < len(history):
+            return ''
+        counts = Counter(source for sources in binding for source in set(sources))
+        self.blocked_by = counts.most_common(1)[0][0]
+        return self.blocked_by

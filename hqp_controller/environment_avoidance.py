@@ -1,0 +1,136 @@
+"""The ``environment_avoidance`` task: every link kept clear of the static environment.
+
+The pedestal, the floor and any table of ``config/environment.yaml`` (``hqp_controller.
+environment``) are obstacles known in advance. Each control capsule of the arm (tool0 and the
+link segments of ``hqp_controller.robot``, the ones ``collision_avoidance`` uses) gets one row
+per shape, Eqs. 3.11-3.13 with a static obstacle: with d the signed distance from the capsule's
+axis to the shape, n its gradient at the closest point p1 + t (p2 - p1) and
+J = J1 + t (J2 - J1) that point's Jacobian,
+
+    n^T J qd >= kappa / dt (d_0 - d),    d_0 = link girth + safety distance,
+
+i.e. d' >= -kappa / dt (d - d_0): the gap may close at most geometrically, never below d_0. As
+for moving obstacles, a row beyond ``activation`` is kept with a -inf bound so that the level
+keeps its size (and the solver its warm start).
+"""
+
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+
+from hqp_controller import environment as shapes
+from hqp_controller.robot import Kinematics, LINK_SEGMENTS
+from hqp_controller.tasks import Rows
+import numpy as np
+
+#: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
+SOURCE_PREFIX = 'environment/'
+#: tool0, then the link segments: the control capsules in the order of ``Kinematics``.
+CAPSULE_NAMES = ('tool0',) + tuple(segment.name for segment in LINK_SEGMENTS)
+
+
+def environment_avoidance(kinematics: Kinematics, environment: shapes.Environment,
+                          kappa: float, dt: float, safety_distance: float = 0.02,
+                          activation: float = 0.1, segments: bool = True, tool: bool = True,
+                          tool_radius: float = 0.0,
+                          exclude: Optional[Mapping[str, Sequence[str]]] = None,
+                          capsule_names: Sequence[str] = CAPSULE_NAMES,
+                          ) -> Tuple[Rows, List[str]]:
+    """All rows keeping the arm's capsules ``safety_distance`` clear of the environment.
+
+    Args:
+        kinematics: the robot's kinematics this tick.
+        environment: the static shapes, in base_link.
+        kappa: gain in (0, 1].
+        dt: control period, s.
+        safety_distance: clearance kept between the capsule surfaces and the shapes, m.
+        activation: a row binds only when the clearance beyond d_0 is below this, m.
+        segments: include the link segments.
+        tool: include tool0 (a capsule of length zero, girth ``tool_radius``).
+        tool_radius: girth around tool0, m.
+        exclude: per shape name, capsule names (``tool0``, ``upper_arm``, ...) without a row
+            for it: their rows are kept unbounded.
+        capsule_names: names of tool0 and the segments, in the order of ``kinematics``.
+
+    Returns:
+        The rows, shape by shape and capsule by capsule (tool0 first), and per row its source,
+        ``environment/<shape>``.
+    """
+    if not 0.0 < kappa <= 1.0 or not dt > 0.0:
+        raise ValueError(f'environment_avoidance needs kappa in (0, 1] and dt > 0, got {kappa}, '
+                         f'{dt}')
+    kin = kinematics
+    n = kin.tool_jacobian.shape[1]
+    first, last = (0 if tool else 1), (len(kin.capsule_starts) if segments else 1)
+    if first >= last or not environment.shapes:
+        return Rows.empty(n, 'environment_avoidance'), []
+    names = tuple(capsule_names)[first:last]
+    starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
+    start_j = kin.capsule_start_jacobians[first:last]
+    end_j = kin.capsule_end_jacobians[first:last]
+    margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
+    gain = kappa / dt
+    exclude = exclude or {}
+    blocks, sources = [], []
+    for shape in environment.shapes:
+        t, distance, normal = shapes.segment_distances(shape, starts, ends)
+        jacobians = start_j + t[:, None, None] * (end_j - start_j)
+        rows = np.einsum('sk,skj->sj', normal, jacobians)
+        lower = gain * (margins - distance)
+        lower[distance - margins > activation] = -np.inf
+        skipped = set(exclude.get(shape.name, ()))
+        if skipped:
+            lower[[name in skipped for name in names]] = -np.inf
+        blocks.append(Rows(rows, lower, np.full(len(lower), np.inf)))
+        sources.extend([SOURCE_PREFIX + shape.name] * len(lower))
+    return Rows.concatenate(blocks, 'environment_avoidance', n), sources
+
+
+class EnvironmentAvoidanceTask:
+    """Stack task ``environment_avoidance`` (registered in ``hqp_controller.stack``).
+
+    Parameters: ``environment`` (a YAML path; the package's ``config/environment.yaml`` when
+    empty), ``safety_distance``, ``activation``, ``segments``, ``tool``, ``tool_radius``,
+    ``exclude`` and ``kappa`` (the controller's when None), as for ``environment_avoidance``.
+    """
+
+    type_name = 'environment_avoidance'
+    defaults: Dict[str, Any] = {'name': None, 'environment': '', 'safety_distance': 0.02,
+                                'activation': 0.1, 'segments': True, 'tool': True,
+                                'tool_radius': 0.0, 'exclude': None, 'kappa': None}
+
+    def __init__(self, **params: Any) -> None:
+        unknown = sorted(set(params) - set(self.defaults))
+        if unknown:
+            raise ValueError(f'task {self.type_name!r}: unknown parameter(s) {unknown}; '
+                             f'known: {sorted(self.defaults)}')
+        self.params = {**self.defaults, **params}
+        self.name = str(self.params['name'] or self.type_name)
+        path = str(self.params['environment'] or '')
+        self.environment = shapes.load(path or None)
+        exclude = self.params['exclude'] or {}
+        if not isinstance(exclude, Mapping):
+            raise ValueError(f'environment_avoidance exclude must map shape names to capsule '
+                             f'names, got {exclude!r}')
+        for shape in exclude:
+            self.environment.shape(shape)
+        for what in ('safety_distance', 'activation', 'tool_radius'):
+            value = float(self.params[what])
+            if not value >= 0.0:
+                raise ValueError(f'environment_avoidance {what} must be >= 0 m, got {value}')
+        self.exclude = {str(k): tuple(str(v) for v in values) for k, values in exclude.items()}
+        #: Per row of the last ``rows`` call, the shape it keeps the arm from.
+        self.sources: List[str] = []
+
+    def rows(self, state: Any) -> Rows:
+        """Return one row per (shape, capsule) pair for this tick (a ``stack.TickState``)."""
+        p = self.params
+        kappa = state.kappa if p['kappa'] is None else float(p['kappa'])
+        rows, self.sources = environment_avoidance(
+            state.kinematics, self.environment, kappa, state.dt,
+            safety_distance=float(p['safety_distance']), activation=float(p['activation']),
+            segments=bool(p['segments']), tool=bool(p['tool']),
+            tool_radius=float(p['tool_radius']), exclude=self.exclude,
+            capsule_names=('tool0',) + tuple(state.robot.segment_names))
+        return rows
+
+    def reset(self) -> None:
+        """Nothing is kept between ticks."""
