@@ -10,7 +10,9 @@ monitor turns that into a statement. Over the last ``window`` ticks:
 * avoidance rows were active (held at their bound, Alg. 1's active set) in at least half of the
   ticks.
 
-The obstacle named is the one whose rows were active in the most ticks of the window.
+The obstacle named is the one whose rows were active in the most ticks of the window. Once
+blocked, the arm stays blocked until it moves or gets ``min_progress`` closer to the goal, reaches
+it, or gets a new goal: the report does not flicker with the active set.
 """
 
 from collections import Counter, deque
@@ -50,6 +52,7 @@ class BlockedMonitor:
         self._history: Deque[Tuple[float, np.ndarray, Tuple[str, ...]]] = deque(
             maxlen=self.window)
         self._goal: Optional[np.ndarray] = None
+        self._since: Optional[Tuple[float, np.ndarray]] = None
         self.blocked_by = ''
         self.distance = math.nan
 
@@ -57,6 +60,7 @@ class BlockedMonitor:
         """Forget the history (a new goal, a restart)."""
         self._history.clear()
         self._goal = None
+        self._since = None
         self.blocked_by = ''
         self.distance = math.nan
 
@@ -71,27 +75,34 @@ class BlockedMonitor:
             active_sources: the sources (obstacle ``ns/id``, ``environment/<shape>``) of this
                 tick's active avoidance rows, one entry per active row.
         """
-        self.blocked_by = ''
         if goal is None:
             self.reset()
             return ''
         goal = np.array(goal, dtype=float)
         if self._goal is None or np.abs(goal - self._goal).max() > 1e-3:
-            self._history.clear()
+            self.reset()
             self._goal = goal
         tool = np.array(tool, dtype=float)
         self.distance = distance = float(np.linalg.norm(goal - tool))
         self._history.append((distance, tool, tuple(active_sources)))
+        if self._since is not None:
+            if not self._progressed(distance, tool, *self._since):
+                return self.blocked_by
+            self._since = None
+            self.blocked_by = ''
         history = self._history
-        if len(history) < self.window or distance <= self.tolerance:
-            return ''
-        if history[0][0] - distance >= self.min_progress:
-            return ''
-        if float(np.linalg.norm(tool - history[0][1])) >= self.min_progress:
+        if len(history) < self.window or self._progressed(distance, tool, *history[0][:2]):
             return ''
         binding = [sources for _, _, sources in history if sources]
         if 2 * len(binding) < len(history):
             return ''
         counts = Counter(source for sources in binding for source in set(sources))
         self.blocked_by = counts.most_common(1)[0][0]
+        self._since = (distance, tool)
         return self.blocked_by
+
+    def _progressed(self, distance: float, tool: np.ndarray, then_distance: float,
+                    then_tool: np.ndarray) -> bool:
+        """Whether the arm arrived, came closer or moved since ``then`` (distance m, tool (3,))."""
+        return (distance <= self.tolerance or then_distance - distance >= self.min_progress
+                or float(np.linalg.norm(tool - then_tool)) >= self.min_progress)

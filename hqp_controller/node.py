@@ -128,6 +128,7 @@ class ControllerNode(Node):
                           'rejected_joint_states': 0, 'rejected_targets': 0,
                           'rejected_goals': 0, 'rejected_obstacles': 0}
         self._diagnostics: dict[str, Any] = {}
+        self._blocked = ''
 
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
         self._end_effector_pub = self.create_publisher(
@@ -308,6 +309,7 @@ class ControllerNode(Node):
         output = self._controller.step(self._q, reference, obstacles, now, goal=goal)
         command = np.asarray(output.command, dtype=float)
         self._diagnostics = dict(output.diagnostics)
+        self._log_blocked(str(self._diagnostics.get('blocked_by', '')))
         self._end_effector = np.asarray(output.end_effector.position, dtype=float)
         self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
         bound = self._acceleration * self._dt * (1.0 + 1e-9) + 1e-12
@@ -321,6 +323,18 @@ class ControllerNode(Node):
             self._controller.reset(self._q, self._command)
             command = self._controller.stop_command()
         self._send(command, now)
+
+    def _log_blocked(self, blocked: str) -> None:
+        if blocked == self._blocked:
+            return
+        if blocked:
+            self.get_logger().warning(
+                f'blocked by obstacle {blocked}: the goal, '
+                f'{self._diagnostics.get("goal_distance", math.nan):.3f} m away, is not '
+                f'approached while its avoidance rows bind')
+        else:
+            self.get_logger().info(f'no longer blocked by obstacle {self._blocked}')
+        self._blocked = blocked
 
     def _send(self, command: np.ndarray, now: float) -> None:
         self._command = command
@@ -360,6 +374,9 @@ class ControllerNode(Node):
             level = DiagnosticStatus.ERROR
             message = (f'{self._guard.counters["other_command_publishers"]} other publisher(s) '
                        f'on {COMMAND_TOPIC}')
+        elif self._diagnostics.get('blocked_by'):
+            level = DiagnosticStatus.WARN
+            message = f'blocked by obstacle {self._diagnostics["blocked_by"]}; {self._reference}'
         elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
                 self._diagnostics.get('error'):
             level = DiagnosticStatus.WARN

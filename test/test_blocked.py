@@ -1,0 +1,170 @@
+"""Blocked reports: the goal not approached while an avoidance row binds, in the core and the node.
+
+The core (``hqp_controller.blocked`` inside ``Controller.step``) names the obstacle whose rows hold
+the arm; the controller node turns it into a WARN ``blocked by obstacle <ns/id>`` in
+``/hqp/status`` and one log line when it starts.
+"""
+
+import math
+from typing import List
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PointStamped
+from hqp_controller.blocked import BlockedMonitor
+from hqp_controller.controller import Controller
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.targets import Goal
+from hqp_dmp import conversions as cv
+import numpy as np
+import pytest
+from rclpy.node import Node
+from std_msgs.msg import UInt32
+from ur10_sim_bridge.sim import UR10Sim
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ros_graph import RosGraph
+
+# config/scenarios/goal_on_obstacle.yaml: tool0 at (0.5, 0.5, -0.5), the goal inside a sphere.
+Q_START = [0.5539, -0.1407, 1.5553, -2.0419, -1.589, 0.0]
+GOAL = np.array([-0.5, 0.5, 0.5])
+SPHERE = Ellipsoid.sphere(GOAL, 0.15, name='scenario/sphere_on_goal')
+
+
+def run_core(stack: str, obstacles: List[Ellipsoid], seconds: float) -> List[dict]:
+    """Close the loop Controller -> UR10Sim (kinematic) in process; diagnostics per tick."""
+    controller = Controller(stack)
+    sim = UR10Sim(mode='kinematic', q0=Q_START)
+    sim.set_obstacles(obstacles)
+    diagnostics = []
+    for _ in range(int(seconds * 100)):
+        t, q, _ = sim.state()
+        output = controller.step(q, Goal(GOAL), obstacles, t, goal=GOAL)
+        sim.set_command(output.command)
+        sim.step(0.01)
+        diagnostics.append(output.diagnostics)
+    return diagnostics
+
+
+def test_a_goal_inside_an_obstacle_is_reported_blocked_by_it() -> None:
+    diagnostics = run_core('goal_attractor', [SPHERE], 8.0)
+    blocked = [d['blocked_by'] for d in diagnostics]
+    assert blocked[-1] == 'scenario/sphere_on_goal'
+    first = blocked.index('scenario/sphere_on_goal')
+    # Once the arm has stopped it stays reported, without flicker, and never before it moved.
+    assert all(b == 'scenario/sphere_on_goal' for b in blocked[first:])
+    assert first >= 100
+    assert diagnostics[-1]['goal_distance'] > 0.15
+
+
+def test_the_same_motion_without_the_obstacle_is_never_blocked() -> None:
+    diagnostics = run_core('goal_attractor', [], 8.0)
+    assert not any(d['blocked_by'] for d in diagnostics)
+    assert diagnostics[-1]['goal_distance'] < 0.01
+
+
+def test_an_obstacle_passed_on_the_way_is_not_a_block() -> None:
+    # The sphere is beside the straight path: rows bind while the arm goes by, but it moves.
+    beside = Ellipsoid.sphere([0.0, 0.75, 0.0], 0.12, name='scenario/beside')
+    diagnostics = run_core('goal_attractor', [beside], 8.0)
+    assert any(d['active_collision_avoidance'] for d in diagnostics)
+    assert not any(d['blocked_by'] for d in diagnostics)
+
+
+def test_monitor_needs_binding_rows_no_progress_and_no_motion() -> None:
+    monitor = BlockedMonitor(window=10, min_progress=0.01, tolerance=0.01)
+    goal = np.array([1.0, 0.0, 0.0])
+    still = np.zeros(3)
+    # Stopped, far from the goal, but no row binds: not blocked.
+    assert not any(monitor.update(still, goal, []) for _ in range(30))
+    # Rows bind in fewer than half of the ticks: not blocked.
+    assert not any(monitor.update(still, goal, ['a/1'] if k % 3 == 0 else [])
+                   for k in range(30))
+    # Rows bind most of the time: blocked by the most frequent source.
+    monitor.reset()
+    results = [monitor.update(still, goal, ['a/1', 'a/1', 'b/2'] if k % 4 else ['b/2'])
+               for k in range(30)]
+    assert results[-1] == 'b/2'
+    # Moving (going around the obstacle) releases it, without getting closer.
+    assert monitor.update(still + [0.0, 0.02, 0.0], goal, ['b/2']) == ''
+    # A moving arm that binds rows is not blocked either.
+    monitor.reset()
+    assert not any(monitor.update([0.0, 0.002 * k, 0.0], goal, ['a/1']) for k in range(30))
+    # Within the tolerance of the goal nothing blocks.
+    monitor.reset()
+    assert not any(monitor.update(goal - [0.005, 0.0, 0.0], goal, ['a/1']) for _ in range(30))
+    with pytest.raises(ValueError, match='window'):
+        BlockedMonitor(window=1)
+
+
+def test_a_new_goal_starts_the_window_over() -> None:
+    monitor = BlockedMonitor(window=10)
+    for _ in range(20):
+        monitor.update(np.zeros(3), [1.0, 0.0, 0.0], ['a/1'])
+    assert monitor.blocked_by == 'a/1'
+    assert monitor.update(np.zeros(3), [0.0, 1.0, 0.0], ['a/1']) == ''
+    assert not any(monitor.update(np.zeros(3), [0.0, 1.0, 0.0], ['a/1']) for _ in range(8))
+
+
+class _User(Node):
+    """Publishes the goal and the sphere; keeps /hqp/status."""
+
+    def __init__(self, context) -> None:
+        super().__init__('blocked_user', context=context)
+        self.goal_pub = self.create_publisher(PointStamped, '/goal', 10)
+        self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
+        self.status: List[DiagnosticStatus] = []
+        self.contacts: List[int] = []
+        self.create_subscription(DiagnosticArray, '/hqp/status',
+                                 lambda m: self.status.extend(m.status), 100)
+        self.create_subscription(UInt32, '/sim/contacts',
+                                 lambda m: self.contacts.append(m.data), 100)
+
+    def send(self) -> None:
+        marker = Marker(action=Marker.ADD, type=Marker.SPHERE, ns='scenario', id=3)
+        marker.header.frame_id = 'base_link'
+        marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = GOAL.tolist()
+        marker.pose.orientation.w = 1.0
+        marker.scale.x = marker.scale.y = marker.scale.z = 0.3
+        self.obstacle_pub.publish(MarkerArray(markers=[marker]))
+        self.goal_pub.publish(cv.array_to_point(GOAL, self.get_clock().now().to_msg(),
+                                                'base_link'))
+
+
+def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> None:
+    graph = RosGraph()
+    try:
+        sim = graph.sim(initial_q=Q_START, lockstep=True)
+        controller = graph.controller(mode='attractor', stack='goal_attractor')
+        user = graph.add(_User(graph.context))
+        logged: List[str] = []
+        warning = controller.get_logger().warning
+
+        def spy(message: str, **kwargs: object) -> None:
+            logged.append(message)
+            warning(message, **kwargs)
+
+        controller.get_logger().warning = spy
+        assert graph.spin_until(lambda: bool(user.status), 30.0)
+        user.send()
+        assert graph.spin_until(lambda: len(controller._tracker) == 1 and sim.sim_time > 0.0,
+                                30.0)
+        user.send()
+
+        def blocked() -> bool:
+            return bool(user.status) and user.status[-1].message.startswith(
+                'blocked by obstacle scenario/3')
+
+        assert graph.spin_until(lambda: blocked() and sim.sim_time > 6.0, 240.0)
+        last = user.status[-1]
+        assert last.level == DiagnosticStatus.WARN
+        values = {kv.key: kv.value for kv in last.values}
+        assert values['blocked_by'] == 'scenario/3'
+        assert float(values['goal_distance']) > 0.15
+        # It was said once in the log, not every tick.
+        assert sum(m.startswith('blocked by obstacle scenario/3') for m in logged) == 1
+        assert sum(user.contacts) == 0
+        # Earlier, while the arm was on its way, the status was not a block.
+        assert any(s.level == DiagnosticStatus.OK for s in user.status)
+        assert not math.isnan(float(values['goal_distance']))
+    finally:
+        graph.close()
