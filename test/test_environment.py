@@ -1,0 +1,300 @@
+"""The static environment: one description for the controller and the sim; every link avoids it.
+
+config/environment.yaml is read by ``hqp_controller.environment`` (the ``environment_avoidance``
+task) and by the simulation model; the sim names every robot contact, environment included.
+"""
+
+import copy
+import itertools
+import json
+import math
+import os
+from typing import List, Set
+
+from hqp_controller import environment as env
+from hqp_controller.controller import Controller
+from hqp_controller.environment_avoidance import environment_avoidance
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import UR10Model
+from hqp_controller.stack import PRESET_DIRECTORIES, Stack
+from hqp_controller.targets import Goal
+import mujoco
+import numpy as np
+import pytest
+from rclpy.node import Node
+from std_msgs.msg import String, UInt32
+from ur10_sim_bridge.model import PEDESTAL_HEIGHT
+from ur10_sim_bridge.sim import Contact, UR10Sim
+import yaml
+
+from ros_graph import RosGraph
+
+HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
+# A start low in front of the arm and a goal low behind it, both reachable and clear: without the
+# pedestal's rows the forearm sweeps through the column on the way (found by a seeded search of
+# random start-goal pairs; about one in six such pairs crosses it).
+START = np.array([0.71, -0.18, -0.36])
+GOAL = np.array([-0.21, 0.29, -0.45])
+
+
+@pytest.fixture(scope='module')
+def robot() -> UR10Model:
+    return UR10Model()
+
+
+def test_the_default_environment_is_the_pedestal_and_the_floor() -> None:
+    environment = env.load()
+    pedestal = environment.shape('pedestal')
+    assert isinstance(pedestal, env.Cylinder) and pedestal.radius == 0.08
+    assert (pedestal.z_min, pedestal.z_max) == (-1.2, 0.0)
+    assert environment.floor_height() == -1.2
+    assert [s.name for s in environment.shapes] == ['pedestal', 'floor']
+
+
+@pytest.mark.parametrize('config, message', [
+    ({'shapes': [{'name': 'a', 'type': 'sphere'}]}, 'type must be one of'),
+    ({'shapes': [{'name': 'a', 'type': 'box', 'lower': [0, 0, 0]}]}, 'exactly the keys'),
+    ({'shapes': [{'name': 'a', 'type': 'box', 'lower': [0, 0, 0], 'upper': [1, -1, 1]}]},
+     'upper > lower'),
+    ({'shapes': [{'name': 'a', 'type': 'cylinder', 'center': [0, 0], 'radius': -1.0,
+                  'z_min': 0.0, 'z_max': 1.0}]}, 'radius > 0'),
+    ({'shapes': [{'name': 'a', 'type': 'half_space', 'normal': [0, 0, 0], 'offset': 0}]},
+     'must not be zero'),
+    ({'shapes': [{'type': 'half_space', 'normal': [0, 0, 1], 'offset': 0}]}, 'needs a name'),
+    ({'frame': 'world', 'shapes': []}, 'base_link'),
+    ({'shapes': [], 'tables': []}, 'unknown environment key'),
+    ({'shapes': [{'name': 'a', 'type': 'half_space', 'normal': [0, 0, 1], 'offset': 0}] * 2},
+     'unique'),
+])
+def test_bad_environments_are_refused(config: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        env.from_config(config)
+
+
+def test_the_sim_builds_the_same_pedestal_and_floor() -> None:
+    """One source of truth: the MuJoCo geoms are the shapes of config/environment.yaml."""
+    environment = env.load()
+    model = UR10Sim(mode='kinematic').model
+    pedestal = environment.shape('pedestal')
+    geom = model.geom('pedestal')
+    assert geom.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER
+    np.testing.assert_allclose(geom.size[:2], [pedestal.radius,
+                                               0.5 * (pedestal.z_max - pedestal.z_min)])
+    np.testing.assert_allclose(geom.pos - [0.0, 0.0, PEDESTAL_HEIGHT],
+                               [*pedestal.center, 0.5 * (pedestal.z_min + pedestal.z_max)])
+    floor = model.geom('floor')
+    assert floor.type[0] == mujoco.mjtGeom.mjGEOM_PLANE
+    assert floor.pos[2] - PEDESTAL_HEIGHT == pytest.approx(environment.floor_height())
+    assert PEDESTAL_HEIGHT == 1.2
+
+
+@pytest.mark.parametrize('shape', [
+    env.Cylinder('c', (0.1, -0.2), 0.08, -1.2, 0.0),
+    env.Box('b', (0.3, -0.5, -0.8), (1.1, 0.5, -0.75)),
+    env.HalfSpace('h', (0.0, 0.6, 0.8), -0.5),
+], ids=['cylinder', 'box', 'half_space'])
+def test_segment_distances_are_the_minimum_along_the_segment(shape: env.Shape) -> None:
+    rng = np.random.default_rng(7)
+    starts = rng.uniform(-1.5, 1.5, size=(200, 3))
+    ends = starts + rng.uniform(-1.0, 1.0, size=(200, 3))
+    t, distance, normal = env.segment_distances(shape, starts, ends)
+    samples = np.linspace(0.0, 1.0, 2001)
+    for i in range(len(starts)):
+        dense = [env.signed_distance(shape, starts[i] + s * (ends[i] - starts[i]))[0]
+                 for s in samples]
+        assert distance[i] <= min(dense) + 1e-9
+        assert distance[i] >= min(dense) - 1e-3
+        point = starts[i] + t[i] * (ends[i] - starts[i])
+        assert env.signed_distance(shape, point)[0] == pytest.approx(distance[i], abs=1e-12)
+        assert np.linalg.norm(normal[i]) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize('shape', [
+    env.Cylinder('c', (0.0, 0.0), 0.08, -1.2, 0.0),
+    env.Box('b', (-0.2, -0.3, -0.4), (0.2, 0.3, 0.4)),
+], ids=['cylinder', 'box'])
+def test_the_normal_is_the_gradient_of_the_signed_distance(shape: env.Shape) -> None:
+    rng = np.random.default_rng(11)
+    step = 1e-6
+    for point in rng.uniform(-1.0, 1.0, size=(300, 3)):
+        distance, normal = env.signed_distance(shape, point)
+        gradient = [(env.signed_distance(shape, point + step * e)[0]
+                     - env.signed_distance(shape, point - step * e)[0]) / (2 * step)
+                    for e in np.eye(3)]
+        np.testing.assert_allclose(gradient, normal, atol=1e-5)
+
+
+def test_rows_bound_the_rate_of_the_capsule_distance(robot: UR10Model) -> None:
+    """n^T J qd is d' of the capsule axis, and the bound is kappa / dt (d_0 - d) (Eq. 3.11)."""
+    environment = env.load()
+    q = robot.inverse_position([0.2, 0.15, -0.5], HOME)
+    kinematics = robot.forward(q)
+    rows, sources = environment_avoidance(kinematics, environment, 0.2, 0.01,
+                                          activation=10.0)
+    capsules = len(robot.segments) + 1
+    assert rows.size == 2 * capsules
+    assert sources == ['environment/pedestal'] * capsules + ['environment/floor'] * capsules
+    rng = np.random.default_rng(3)
+    qd = rng.normal(size=6) * 0.1
+    dt = 1e-6
+    later = robot.forward(q + qd * dt)
+    for index, shape in enumerate(environment.shapes):
+        _, now, _ = env.segment_distances(shape, kinematics.capsule_starts,
+                                          kinematics.capsule_ends)
+        _, then, _ = env.segment_distances(shape, later.capsule_starts, later.capsule_ends)
+        block = slice(index * capsules, (index + 1) * capsules)
+        np.testing.assert_allclose(rows.A[block] @ qd, (then - now) / dt, atol=1e-4)
+        margins = np.concatenate(([0.0], robot.segment_radii)) + 0.02
+        np.testing.assert_allclose(rows.lower[block], 20.0 * (margins - now))
+    far, _ = environment_avoidance(robot.forward(HOME), environment, 0.2, 0.01,
+                                   exclude={'pedestal': ['upper_arm']})
+    assert np.all(far.lower == -np.inf)
+
+
+def test_the_upper_arm_never_reaches_the_pedestal() -> None:
+    """Why the presets give the upper arm no pedestal row (its capsule would dip into it)."""
+    sim = UR10Sim(mode='kinematic')
+    model, data = sim.model, sim.data
+    pedestal = model.geom('pedestal').id
+    geoms = [g for g in range(model.ngeom) if model.body(model.geom_bodyid[g]).name ==
+             'upper_arm_link']
+    rng = np.random.default_rng(5)
+    closest = math.inf
+    for q in rng.uniform(sim.q_min, sim.q_max, size=(500, 6)):
+        sim.reset(q)
+        closest = min(closest, *(mujoco.mj_geomDistance(model, data, g, pedestal, 1.0, None)
+                                 for g in geoms))
+    assert closest > 0.005
+
+
+def test_the_task_is_in_the_collision_level_of_the_protective_presets() -> None:
+    for preset in ('table_4_4', 'table_4_4_smooth', 'link_avoidance', 'collision_avoidance'):
+        levels = {level.name: [task.type_name for task in level.tasks]
+                  for level in Stack.load(preset).levels}
+        assert 'environment_avoidance' in levels['collision_avoidance'], preset
+    with pytest.raises(ValueError, match='no environment shape'):
+        Stack.from_config({'levels': [{'tasks': [
+            {'type': 'environment_avoidance', 'exclude': {'table': ['tool0']}}]}]})
+    with pytest.raises(ValueError, match='unknown parameter'):
+        Stack.from_config({'levels': [{'tasks': [{'type': 'environment_avoidance',
+                                                  'margin': 0.1}]}]})
+
+
+def _without_environment(preset: str) -> dict:
+    with open(os.path.join(PRESET_DIRECTORIES[0], f'{preset}.yaml')) as stream:
+        config = yaml.safe_load(stream)
+    stripped = copy.deepcopy(config)
+    for level in stripped['levels']:
+        level['tasks'] = [t for t in level['tasks'] if t['type'] != 'environment_avoidance']
+    return stripped
+
+
+def _closed_loop(stack: object, seconds: float = 8.0):
+    """Controller + servo UR10Sim in process: START to GOAL; contacts seen, final error, qd."""
+    robot = UR10Model()
+    q0 = robot.inverse_position(START, HOME)
+    controller = Controller({'stack': stack})
+    sim = UR10Sim(mode='servo', q0=q0)
+    contacts: Set[Contact] = set()
+    contact_ticks = 0
+    speed = 0.0
+    for _ in range(int(seconds * 100)):
+        t, q, qd = sim.state()
+        output = controller.step(q, Goal(GOAL), [], t, goal=GOAL)
+        sim.set_command(output.command)
+        sim.step(0.01)
+        pairs = sim.contact_pairs()
+        contacts.update(pairs)
+        contact_ticks += bool(pairs)
+        speed = max(speed, float(np.max(np.abs(sim.state()[2]) / robot.qd_max)))
+    error = float(np.linalg.norm(sim.tool0_pose()[0] - GOAL))
+    return contacts, contact_ticks, error, speed
+
+
+def test_without_the_task_the_forearm_runs_into_the_pedestal() -> None:
+    contacts, ticks, _, _ = _closed_loop(_without_environment('table_4_4'))
+    assert Contact('forearm_link', 'pedestal', 'environment') in contacts
+    assert ticks > 50
+
+
+def test_with_the_default_stack_no_link_touches_anything_and_the_goal_is_reached() -> None:
+    contacts, ticks, error, speed = _closed_loop('table_4_4')
+    assert contacts == set() and ticks == 0
+    assert error < 0.01
+    assert speed <= 1.0 + 1e-6
+
+
+def test_contact_pairs_name_obstacles_environment_and_self() -> None:
+    sim = UR10Sim(mode='servo', q0=HOME)
+    assert sim.contact_pairs() == []
+    tool, _ = sim.tool0_pose()
+    sim.set_obstacles([Ellipsoid.sphere(tool, 0.05, name='scenario/7'),
+                       Ellipsoid.sphere([2.0, 2.0, 2.0], 0.1)])
+    assert {c.other for c in sim.contact_pairs()} == {'scenario/7'}
+    assert all(c.kind == 'obstacle' and c.robot.startswith('wrist') for c in sim.contact_pairs())
+    sim.set_obstacles([])
+    # Hanging straight down along the column: the forearm is in the pedestal.
+    sim.reset([0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0])
+    assert Contact('forearm_link', 'pedestal', 'environment') in sim.contact_pairs()
+    # Wrist 1 turned to fold wrist 2 back onto the forearm: a self contact, named by both.
+    sim.reset([0.0, -math.pi / 2, math.pi / 2, math.pi / 2, 0.0, 0.0])
+    assert sim.contact_pairs() == [Contact('forearm_link', 'wrist_2_link', 'self')]
+    sim.reset(HOME)
+    assert sim.contact_pairs() == []
+
+
+def test_contacts_during_a_step_are_seen_even_if_gone_at_its_end() -> None:
+    """Checked every physics step: an obstacle swept through within one step is reported."""
+    sim = UR10Sim(mode='servo', q0=HOME)
+    tool, _ = sim.tool0_pose()
+
+    def panned(angle: float) -> np.ndarray:
+        c, s = math.cos(angle), math.sin(angle)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ tool
+
+    # tool0 ~0.17 m off the grain before the step and past it after: the pan sweeps the wrist
+    # through it within the step.
+    sim.set_obstacles([Ellipsoid.sphere(panned(0.25), 0.01, name='grain')])
+    assert sim.contact_pairs() == [] and sim.contacts() == 0
+    sim.set_command([0.5, 0.0, 0.0, 0.0, 0.0, 0.0])
+    sim.step(1.0)
+    assert sim.contacts() == 0 and sim.clearance() > 0.05
+    assert {c.other for c in sim.contact_pairs()} == {'grain'}
+    sim.step(0.01)
+    assert sim.contact_pairs() == []
+
+
+class _Listener(Node):
+    def __init__(self, context) -> None:
+        super().__init__('contact_listener', context=context)
+        self.counts: List[int] = []
+        self.pairs: List[list] = []
+        self.create_subscription(UInt32, '/sim/contacts', lambda m: self.counts.append(m.data),
+                                 100)
+        self.create_subscription(String, '/sim/contact_pairs',
+                                 lambda m: self.pairs.append(json.loads(m.data)), 100)
+
+
+def test_the_bridge_publishes_the_count_and_the_names() -> None:
+    graph = RosGraph()
+    try:
+        # Hanging down along the column: in contact from the first state on.
+        bridge = graph.sim(initial_q=[0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0])
+        listener = graph.add(_Listener(graph.context))
+        assert graph.spin_until(lambda: listener.pairs and listener.counts and
+                                listener.counts[-1] > 0, 30.0)
+        pairs = listener.pairs[-1]
+        assert {'robot': 'forearm_link', 'other': 'pedestal', 'kind': 'environment'} in pairs
+        assert listener.counts[-1] == len(pairs)
+        assert bridge.sim.contact_pairs()
+    finally:
+        graph.close()
+
+
+def test_every_pair_of_non_adjacent_links_is_checked_but_the_shoulder_one() -> None:
+    from ur10_sim_bridge.model import build_detector_model, ROBOT_BODIES, SELF_CONTACT_EXCLUDED
+    model = build_detector_model()
+    assert model.nexclude == len(SELF_CONTACT_EXCLUDED)
+    checked = {(ROBOT_BODIES[i], ROBOT_BODIES[j])
+               for i, j in itertools.combinations(range(len(ROBOT_BODIES)), 2) if j - i >= 2}
+    assert set(SELF_CONTACT_EXCLUDED) < checked
