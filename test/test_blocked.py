@@ -18,11 +18,10 @@ from hqp_dmp import conversions as cv
 import numpy as np
 import pytest
 from rclpy.node import Node
+from ros_graph import RosGraph
 from std_msgs.msg import UInt32
 from ur10_sim_bridge.sim import UR10Sim
 from visualization_msgs.msg import Marker, MarkerArray
-
-from ros_graph import RosGraph
 
 # config/scenarios/goal_on_obstacle.yaml: tool0 at (0.5, 0.5, -0.5), the goal inside a sphere.
 Q_START = [0.5539, -0.1407, 1.5553, -2.0419, -1.589, 0.0]

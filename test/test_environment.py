@@ -22,12 +22,11 @@ import mujoco
 import numpy as np
 import pytest
 from rclpy.node import Node
+from ros_graph import RosGraph
 from std_msgs.msg import String, UInt32
 from ur10_sim_bridge.model import PEDESTAL_HEIGHT
 from ur10_sim_bridge.sim import Contact, UR10Sim
 import yaml
-
-from ros_graph import RosGraph
 
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
 # A start low in front of the arm and a goal low behind it, both reachable and clear: without the
@@ -190,7 +189,11 @@ def _without_environment(preset: str) -> dict:
 
 
 def _closed_loop(stack: object, seconds: float = 8.0):
-    """Controller + servo UR10Sim in process: START to GOAL; contacts seen, final error, qd."""
+    """Run Controller + servo UR10Sim in process from START to GOAL.
+
+    Returns:
+        The contacts seen, the ticks with any, the final error (m), max |qd| / limit.
+    """
     robot = UR10Model()
     q0 = robot.inverse_position(START, HOME)
     controller = Controller({'stack': stack})

@@ -349,9 +349,9 @@ def build_detector_model() -> mujoco.MjModel:
 
     The same bodies, geoms and joint order as ``build_model``; robot geoms collide with each
     other (adjacent bodies are filtered by MuJoCo, ``SELF_CONTACT_EXCLUDED`` explicitly) and
-    with the obstacles, the environment with nothing. MuJoCo never collides two bodies welded to the world,
-    so base_link and the mocap obstacles get explicit pairs. Only ``mj_kinematics`` and
-    ``mj_collision`` are meant to run on it.
+    with the obstacles, the environment with nothing. MuJoCo never collides two bodies welded
+    to the world, so base_link and the mocap obstacles get explicit pairs. Only
+    ``mj_kinematics`` and ``mj_collision`` are meant to run on it.
     """
     spec = build_spec()
     base_geoms = []
