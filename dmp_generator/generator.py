@@ -10,6 +10,14 @@ as the thesis does (§6.3.3); open loop it integrates its own state and uses the
 for phase stopping (Eq. 5.8). The phase-stopping error is the distance between the feedback and
 the previous target; closed loop that is one step of motion plus the controller's lag, so phase
 stopping is meant for the open-loop mode.
+
+The learned shape scales with the start and the goal (Eqs. 5.1, 5.5, 5.7): a reachable goal can
+come with an arc that leaves the arm's reach (1.9 m from the shoulder for Table 6.1's arc and a
+goal 0.2 m from its start, against the UR10's 1.34 m). The controller refuses such targets, and
+the arm would stop there. With ``reach_clip`` (the default) a target beyond the reach sphere
+(``hqp_controller.reach``, less ``reach_margin``) is projected onto it, its outward velocity and
+acceleration removed: the arm follows the sphere until the path comes back inside, and
+``clipped`` says by how much the path left it.
 """
 
 from dataclasses import dataclass, fields
@@ -20,6 +28,7 @@ from dmp_generator.demos import Demonstration, ellipsoid_arc, load_csv, load_mca
     minimum_jerk, TABLE_5_2, TABLE_6_1
 from dmp_generator.dmp import DmpParameters, Rollout
 from dmp_generator.learning import FITS, learn
+from hqp_controller.reach import ur10_farthest
 import numpy as np
 
 DEMOS = ('ellipsoid_arc', 'minimum_jerk', 'csv', 'mcap')
@@ -60,6 +69,9 @@ class GeneratorConfig:
         goal_tolerance: distance to the goal under which a motion past tau is finished, m.
         substeps: integration sub-steps per call (for stiff coupling terms).
         max_dt: longest step integrated per call, s; longer gaps (a paused clock) are clamped.
+        reach_clip: project targets beyond the UR10's reach onto its reach sphere.
+        reach_margin: how far inside the farthest reachable point the sphere is, m (a fully
+            stretched arm is singular).
     """
 
     demo: str = 'ellipsoid_arc'
@@ -89,6 +101,8 @@ class GeneratorConfig:
     goal_tolerance: float = 0.005
     substeps: int = 1
     max_dt: float = 0.1
+    reach_clip: bool = True
+    reach_margin: float = 0.05
 
     def __post_init__(self) -> None:
         if self.demo not in DEMOS:
@@ -109,6 +123,8 @@ class GeneratorConfig:
             value = getattr(self, name)
             if not value > 0.0:
                 raise ValueError(f'{name} must be > 0, got {value}')
+        if not 0.0 <= self.reach_margin < 1.0:
+            raise ValueError(f'reach_margin must be in [0, 1) m, got {self.reach_margin}')
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ValueError(f'substeps must be an integer >= 1, got {self.substeps}')
         # Construct the parts once so that bad gains fail here, with their own messages.
@@ -217,6 +233,17 @@ class Generator:
         self._goal = None
         self._last_time = None
         self._finished = False
+        self._reach = None
+        if config.reach_clip:
+            center, farthest = ur10_farthest()
+            self._reach = (center.tolist(), farthest - config.reach_margin)
+        self.clipped = 0.0
+        self.clip_steps = 0
+
+    @property
+    def reach(self) -> tuple | None:
+        """(centre (3,) m, radius m) of the sphere targets are clipped to, or None."""
+        return None if self._reach is None else (np.array(self._reach[0]), self._reach[1])
 
     @property
     def active(self) -> bool:
@@ -276,6 +303,7 @@ class Generator:
         self.dmp.step(self._state, 0.0)
         self._goal = goal
         self._finished = False
+        self.clip_steps = 0
 
     def _check_shape_gain(self, goal: list, start: object) -> None:
         """Refuse goals that Eq. 5.1 / 5.5 would turn into a blown-up shape (§5.1).
@@ -352,7 +380,9 @@ class Generator:
             t: time, s.
 
         Returns:
-            (position, velocity, acceleration), each (3,), m, m/s, m/s^2.
+            (position, velocity, acceleration), each (3,), m, m/s, m/s^2; clipped to the reach
+            sphere with ``reach_clip`` (``clipped`` is then how far beyond it the DMP was, m,
+            and ``clip_steps`` counts the clipped steps of this motion).
 
         Raises:
             ValueError: before any goal, or on a bad feedback or time.
@@ -380,7 +410,26 @@ class Generator:
                     if self._coupling.active else None
                 self.dmp.step(state, h, coupling, error_sq)
             self._update_finished()
-        return np.array(state.position), state.velocity, np.array(state.acceleration)
+        return self._clip(np.array(state.position), np.array(state.velocity),
+                          np.array(state.acceleration))
+
+    def _clip(self, position: np.ndarray, velocity: np.ndarray,
+              acceleration: np.ndarray) -> tuple:
+        """Project a target beyond the reach sphere onto it, without outward motion."""
+        self.clipped = 0.0
+        if self._reach is None:
+            return position, velocity, acceleration
+        center, radius = self._reach
+        offset = position - center
+        distance = float(np.linalg.norm(offset))
+        if distance <= radius:
+            return position, velocity, acceleration
+        self.clipped = distance - radius
+        self.clip_steps += 1
+        outward = offset / distance
+        velocity = velocity - max(0.0, float(velocity @ outward)) * outward
+        acceleration = acceleration - max(0.0, float(acceleration @ outward)) * outward
+        return center + radius * outward, velocity, acceleration
 
     def _move_goal(self, dt: float) -> None:
         """Move the DMP's goal towards the goal set, by at most goal_velocity_limit dt."""

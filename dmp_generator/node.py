@@ -7,10 +7,15 @@ from the current end-effector position (``/hqp/end_effector``) and streams
 acceleration) at ``rate`` on the node clock, closed on the measured end-effector as §6.3.3 does.
 A new goal mid-motion re-targets the running movement. ``/obstacles`` markers feed the coupling
 terms. All behaviour is in ``dmp_generator.generator.Generator``.
+
+``/dmp/status`` (diagnostic_msgs/DiagnosticArray, every tick of a movement) is WARN while the
+scaled path leaves the UR10's reach and its targets are clipped to the reach sphere
+(``reach_clip``); the first clipped target of a movement is logged once.
 """
 
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from dmp_generator.avoidance import COUPLINGS
 from dmp_generator.dmp import FORMULATIONS
 from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfig
@@ -77,6 +82,10 @@ PARAMETERS = (
           'past tau is finished, m.', low=1e-5, high=1.0, read_only=True),
     Param('substeps', _CORE.substeps, 'Integration sub-steps per tick.', low=1, high=1000,
           read_only=True),
+    Param('reach_clip', _CORE.reach_clip, "Project targets beyond the UR10's reach onto its "
+          'reach sphere (less reach_margin), with a WARN in /dmp/status.', read_only=True),
+    Param('reach_margin', _CORE.reach_margin, 'How far inside the farthest reachable point '
+          'the clipping sphere is, m.', low=0.0, high=0.5, read_only=True),
     Param('feedback_timeout', 0.2, 'End-effector feedback older than this (s) is not used.',
           low=0.001, high=60.0),
     Param('frame_id', 'base_link', 'Frame of goals, targets, feedback and obstacles.',
@@ -101,9 +110,11 @@ class DmpNode(Node):
         self._pending_goal: np.ndarray | None = None
         self._active = False
         self._finished_logged = False
+        self._clip_logged = False
         self.rejected = {'goals': 0, 'feedback': 0, 'obstacles': 0}
 
         self._target_pub = self.create_publisher(MultiDOFJointTrajectory, '/dmp/target', 10)
+        self._status_pub = self.create_publisher(DiagnosticArray, '/dmp/status', 10)
         self.create_subscription(PointStamped, '/goal', self._on_goal, 10)
         self.create_subscription(PoseStamped, '/hqp/end_effector', self._on_feedback, 10)
         self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, 10)
@@ -166,6 +177,7 @@ class DmpNode(Node):
         self._generator.set_goal(goal, self._feedback)
         self._active = True
         self._finished_logged = False
+        self._clip_logged = False
 
     def _on_tick(self) -> None:
         if not self._active:
@@ -176,13 +188,39 @@ class DmpNode(Node):
         feedback = self._feedback if fresh else None
         self._generator.set_obstacles(self._tracker.obstacles(now))
         position, velocity, acceleration = self._generator.step(feedback, now)
-        self._target_pub.publish(cv.target_to_msg(position, velocity, acceleration,
-                                                  self.get_clock().now().to_msg(),
+        stamp = self.get_clock().now().to_msg()
+        self._target_pub.publish(cv.target_to_msg(position, velocity, acceleration, stamp,
                                                   self._frame_id))
+        self._publish_status(stamp, position)
         if self._generator.finished and not self._finished_logged:
             self._finished_logged = True
             self.get_logger().info(f'movement finished at {np.round(position, 3).tolist()}; '
                                    f'holding the goal')
+
+    def _publish_status(self, stamp: Any, position: np.ndarray) -> None:
+        generator = self._generator
+        clipped = generator.clipped
+        if clipped > 0.0 and not self._clip_logged:
+            self._clip_logged = True
+            _, radius = generator.reach
+            self.get_logger().warning(
+                f'the DMP path leaves the UR10 reach by {clipped:.3f} m: targets are clipped to '
+                f'the reach sphere ({radius:.3f} m from the shoulder) from '
+                f'{np.round(position, 3).tolist()} on')
+        status = DiagnosticStatus(name='dmp_generator', hardware_id='ur10')
+        if clipped > 0.0:
+            status.level = DiagnosticStatus.WARN
+            status.message = (f'target clipped to the reach: the DMP path leaves it by '
+                              f'{clipped:.3f} m')
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = 'finished' if generator.finished else 'moving'
+        status.values = [KeyValue(key='clipped_m', value=repr(float(clipped))),
+                         KeyValue(key='clip_steps', value=str(generator.clip_steps)),
+                         KeyValue(key='finished', value=str(generator.finished))]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = stamp
+        self._status_pub.publish(array)
 
 
 def _make_generator(p: dict[str, Any]) -> Generator:

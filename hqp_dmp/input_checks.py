@@ -22,12 +22,12 @@ input neither floods the log nor hides another kind:
 * parameter changes refused by ``hqp_dmp.params``.
 """
 
-from functools import lru_cache
 import math
 import time
 from typing import Any, Callable, Sequence
 
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.reach import ur10_reach
 from hqp_controller.robot import UR10Model
 from hqp_dmp import conversions as cv
 import numpy as np
@@ -47,29 +47,6 @@ COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts
             'superseded_joint_states', 'unreachable_targets', 'far_targets', 'unreachable_goals',
             'goal_jumps', 'obstacle_markers_capped', 'obstacles_not_controlled',
             'other_command_publishers', 'other_publisher_detections', 'refused_parameters')
-
-
-@lru_cache(maxsize=1)
-def ur10_reach() -> tuple[np.ndarray, float]:
-    """Centre (3,) m and radius, m, of a sphere in base_link holding every reachable tool0.
-
-    The centre is the shoulder-pan joint origin (on the base axis, whatever the pan angle). The
-    radius is the largest distance of tool0 from it, found by gradient ascent from a few fixed
-    starts (1.343 m; the UR10 data sheet says 1.3 m from the shoulder) plus a 1 cm margin, so
-    that only points no configuration reaches are refused.
-    """
-    robot = UR10Model()
-    center = np.array(robot.model.jointPlacements[1].translation, dtype=float)
-    rng = np.random.default_rng(0)
-    farthest = 0.0
-    for q in rng.uniform(robot.q_min, robot.q_max, size=(6, 6)):
-        for _ in range(100):
-            offset = robot.tool_position(q) - center
-            direction = offset / np.linalg.norm(offset)
-            q = np.clip(q + robot.tool_jacobian(q).T @ direction, robot.q_min,
-                        robot.q_max)
-        farthest = max(farthest, float(np.linalg.norm(robot.tool_position(q) - center)))
-    return center, farthest + 0.01
 
 
 def check_reachable(position: Sequence[float], what: str) -> None:

@@ -30,7 +30,10 @@ def test_presets_exist_and_load():
 
 
 def test_table_4_4_levels_have_the_table_dimensions(robot):
-    """Table 4.4: n_dof bounds, n_links n_obstacles avoidance rows, 3 stream rows, 3 tracking."""
+    """Table 4.4: n_dof bounds, n_links n_obstacles avoidance rows, 3 stream rows, 3 tracking.
+
+    The avoidance level also has n_links rows per environment shape (the pedestal, the floor).
+    """
     stack = Stack.load('table_4_4')
     tool = robot.tool_position(Q)
     obstacles = [Ellipsoid.sphere(tool + [0.5, 0.0, 0.0], 0.1),
@@ -38,7 +41,11 @@ def test_table_4_4_levels_have_the_table_dimensions(robot):
     state = tick(robot, Target(tool), obstacles)
     levels = [out.level for out in stack.build(state, skip_unconstrained=False)]
     segments = len(robot.segments) + 1  # the link segments and tool0
-    assert [level.m for level in levels] == [6, segments * len(obstacles), 3, 3]
+    shapes = 2
+    assert [level.m for level in levels] == [6, segments * (len(obstacles) + shapes), 3, 3]
+    sources = stack.build(state, skip_unconstrained=False)[1].sources
+    assert sources == (['unnamed'] * segments * len(obstacles)
+                       + ['environment/pedestal'] * segments + ['environment/floor'] * segments)
     skipped = [out.name for out in stack.build(state) if out.level is None]
     assert skipped == ['collision_avoidance', 'obstacle_avoidance']
     bounds = levels[0]
