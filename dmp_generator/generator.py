@@ -14,7 +14,8 @@ stopping is meant for the open-loop mode.
 The learned shape scales with the start and the goal (Eqs. 5.1, 5.5, 5.7): a reachable goal can
 come with an arc that leaves the arm's reach (1.9 m from the shoulder for Table 6.1's arc and a
 goal 0.2 m from its start, against the UR10's 1.34 m). The controller refuses such targets, and
-the arm would stop there. With ``reach_clip`` (the default) a target beyond the reach sphere
+the arm would stop there. With ``reach_clip`` (on in the node and config/dmp_generator.yaml; off
+in the core, which also serves DMPs of other arms and of the thesis's abstract examples) a target beyond the reach sphere
 (``hqp_controller.reach``, less ``reach_margin``) is projected onto it, its outward velocity and
 acceleration removed: the arm follows the sphere until the path comes back inside, and
 ``clipped`` says by how much the path left it.
@@ -69,7 +70,8 @@ class GeneratorConfig:
         goal_tolerance: distance to the goal under which a motion past tau is finished, m.
         substeps: integration sub-steps per call (for stiff coupling terms).
         max_dt: longest step integrated per call, s; longer gaps (a paused clock) are clamped.
-        reach_clip: project targets beyond the UR10's reach onto its reach sphere.
+        reach_clip: project targets beyond the UR10's reach onto its reach sphere (the node
+            turns it on).
         reach_margin: how far inside the farthest reachable point the sphere is, m (a fully
             stretched arm is singular).
     """
@@ -101,7 +103,7 @@ class GeneratorConfig:
     goal_tolerance: float = 0.005
     substeps: int = 1
     max_dt: float = 0.1
-    reach_clip: bool = True
+    reach_clip: bool = False
     reach_margin: float = 0.05
 
     def __post_init__(self) -> None:

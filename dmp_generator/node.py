@@ -82,7 +82,7 @@ PARAMETERS = (
           'past tau is finished, m.', low=1e-5, high=1.0, read_only=True),
     Param('substeps', _CORE.substeps, 'Integration sub-steps per tick.', low=1, high=1000,
           read_only=True),
-    Param('reach_clip', _CORE.reach_clip, "Project targets beyond the UR10's reach onto its "
+    Param('reach_clip', True, "Project targets beyond the UR10's reach onto its "
           'reach sphere (less reach_margin), with a WARN in /dmp/status.', read_only=True),
     Param('reach_margin', _CORE.reach_margin, 'How far inside the farthest reachable point '
           'the clipping sphere is, m.', low=0.0, high=0.5, read_only=True),

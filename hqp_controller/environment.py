@@ -37,8 +37,8 @@ ENVIRONMENT_FILES = (
 SHAPE_TYPES = ('cylinder', 'box', 'half_space')
 
 _CYLINDER, _BOX, _HALF_SPACE = 0, 1, 2
-# Golden-section iterations: the bracket shrinks by 0.618 each, 60 leave < 1e-12 of [0, 1].
-_GOLDEN_ITERATIONS = 60
+# Golden-section iterations: the bracket shrinks by 0.618 each, 45 leave < 1e-9 of [0, 1].
+_GOLDEN_ITERATIONS = 45
 _INVERSE_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -122,6 +122,13 @@ class Environment:
         names = [shape.name for shape in self.shapes]
         if len(set(names)) != len(names):
             raise ValueError(f'environment shape names must be unique, got {names}')
+        kinds = np.array([_KINDS[type(shape)] for shape in self.shapes], dtype=np.int64)
+        params = np.array([_padded(shape) for shape in self.shapes]).reshape(-1, 6)
+        object.__setattr__(self, '_kernel', (kinds, np.ascontiguousarray(params)))
+
+    def kernel_arrays(self) -> Tuple[np.ndarray, np.ndarray]:
+        """Return the shapes for the distance kernel: kinds (K,) int64, parameters (K, 6)."""
+        return self._kernel
 
     def shape(self, name: str) -> Shape:
         """Return the shape called ``name``.
@@ -286,60 +293,117 @@ def _signed_distance(point: np.ndarray, params: np.ndarray,
     return q[axis], normal[0], normal[1], normal[2]
 
 
-@compiled('MMVi')
-def _segments_kernel(starts: np.ndarray, ends: np.ndarray, params: np.ndarray,
-                     kind: int) -> np.ndarray:
-    """Rows [t, distance, nx, ny, nz] (S, 5) of the closest point of each segment to a shape."""
-    out = np.empty((starts.shape[0], 5))
-    point = np.empty(3)
-    for s in range(starts.shape[0]):
-        if kind == _HALF_SPACE:
-            # Linear along the segment: the closest point is an end.
-            first = (starts[s, 0] * params[0] + starts[s, 1] * params[1]
-                     + starts[s, 2] * params[2])
-            last = ends[s, 0] * params[0] + ends[s, 1] * params[1] + ends[s, 2] * params[2]
-            t = 0.0 if first <= last else 1.0
-        else:
-            low, high = 0.0, 1.0
+@compiled('VVViV')
+def _closest_along(p1: np.ndarray, p2: np.ndarray, shape: np.ndarray, kind: int,
+                   point: np.ndarray) -> float:
+    """The t in [0, 1] minimising the signed distance of p1 + t (p2 - p1) (``point``: scratch).
+
+    The distance is convex in t: linear for a half-space (an end is closest), else found by
+    golden-section search, the ends compared too (the search never evaluates them exactly).
+    """
+    if kind == _HALF_SPACE:
+        first = p1[0] * shape[0] + p1[1] * shape[1] + p1[2] * shape[2]
+        last = p2[0] * shape[0] + p2[1] * shape[1] + p2[2] * shape[2]
+        return 0.0 if first <= last else 1.0
+    low, high = 0.0, 1.0
+    a = high - _INVERSE_PHI * (high - low)
+    b = low + _INVERSE_PHI * (high - low)
+    for i in range(3):
+        point[i] = p1[i] + a * (p2[i] - p1[i])
+    fa = _signed_distance(point, shape, kind)[0]
+    for i in range(3):
+        point[i] = p1[i] + b * (p2[i] - p1[i])
+    fb = _signed_distance(point, shape, kind)[0]
+    for _ in range(_GOLDEN_ITERATIONS):
+        if fa <= fb:
+            high, b, fb = b, a, fa
             a = high - _INVERSE_PHI * (high - low)
+            for i in range(3):
+                point[i] = p1[i] + a * (p2[i] - p1[i])
+            fa = _signed_distance(point, shape, kind)[0]
+        else:
+            low, a, fa = a, b, fb
             b = low + _INVERSE_PHI * (high - low)
             for i in range(3):
-                point[i] = starts[s, i] + a * (ends[s, i] - starts[s, i])
-            fa = _signed_distance(point, params, kind)[0]
+                point[i] = p1[i] + b * (p2[i] - p1[i])
+            fb = _signed_distance(point, shape, kind)[0]
+    best = 0.5 * (low + high)
+    for i in range(3):
+        point[i] = p1[i] + best * (p2[i] - p1[i])
+    value = _signed_distance(point, shape, kind)[0]
+    for end in (0.0, 1.0):
+        for i in range(3):
+            point[i] = p1[i] + end * (p2[i] - p1[i])
+        candidate = _signed_distance(point, shape, kind)[0]
+        if candidate < value:
+            best, value = end, candidate
+    return best
+
+
+@compiled('MMIMV')
+def _closest_kernel(starts: np.ndarray, ends: np.ndarray, kinds: np.ndarray,
+                    params: np.ndarray, cutoffs: np.ndarray) -> np.ndarray:
+    """Rows [t, distance, nx, ny, nz] (K S, 5) of each segment's closest point to each shape.
+
+    A segment whose midpoint is farther from the shape than ``cutoff`` plus half its length
+    (the signed distance is 1-Lipschitz) is not searched: its row holds t = 0.5 and that lower
+    bound of the distance, above its cutoff.
+    """
+    count = starts.shape[0]
+    out = np.empty((kinds.shape[0] * count, 5))
+    point = np.empty(3)
+    for k in range(kinds.shape[0]):
+        kind, shape = kinds[k], params[k]
+        for s in range(count):
+            row = k * count + s
+            length = 0.0
             for i in range(3):
-                point[i] = starts[s, i] + b * (ends[s, i] - starts[s, i])
-            fb = _signed_distance(point, params, kind)[0]
-            for _ in range(_GOLDEN_ITERATIONS):
-                if fa <= fb:
-                    high, b, fb = b, a, fa
-                    a = high - _INVERSE_PHI * (high - low)
-                    for i in range(3):
-                        point[i] = starts[s, i] + a * (ends[s, i] - starts[s, i])
-                    fa = _signed_distance(point, params, kind)[0]
-                else:
-                    low, a, fa = a, b, fb
-                    b = low + _INVERSE_PHI * (high - low)
-                    for i in range(3):
-                        point[i] = starts[s, i] + b * (ends[s, i] - starts[s, i])
-                    fb = _signed_distance(point, params, kind)[0]
-            t = 0.5 * (low + high)
-            # The ends are candidates too: golden section never evaluates them exactly.
-            best = t
+                point[i] = 0.5 * (starts[s, i] + ends[s, i])
+                length += (ends[s, i] - starts[s, i]) ** 2
+            bound = _signed_distance(point, shape, kind)[0] - 0.5 * math.sqrt(length)
+            if bound > cutoffs[s]:
+                out[row, 0], out[row, 1] = 0.5, bound
+                out[row, 2], out[row, 3], out[row, 4] = 0.0, 0.0, 1.0
+                continue
+            t = _closest_along(starts[s], ends[s], shape, kind, point)
             for i in range(3):
                 point[i] = starts[s, i] + t * (ends[s, i] - starts[s, i])
-            value = _signed_distance(point, params, kind)[0]
-            for end in (0.0, 1.0):
-                for i in range(3):
-                    point[i] = starts[s, i] + end * (ends[s, i] - starts[s, i])
-                candidate = _signed_distance(point, params, kind)[0]
-                if candidate < value:
-                    best, value = end, candidate
-            t = best
-        for i in range(3):
-            point[i] = starts[s, i] + t * (ends[s, i] - starts[s, i])
-        distance, nx, ny, nz = _signed_distance(point, params, kind)
-        out[s, 0], out[s, 1], out[s, 2], out[s, 3], out[s, 4] = t, distance, nx, ny, nz
+            distance, nx, ny, nz = _signed_distance(point, shape, kind)
+            out[row, 0], out[row, 1], out[row, 2], out[row, 3], out[row, 4] = \
+                t, distance, nx, ny, nz
     return out
+
+
+def _padded(shape: Shape) -> np.ndarray:
+    """Return the shape's kernel parameters padded to (6,)."""
+    padded = np.zeros(6)
+    values = shape.parameters()
+    padded[:len(values)] = values
+    return padded
+
+
+def closest_points(environment: 'Environment', starts: np.ndarray, ends: np.ndarray,
+                   cutoffs: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Closest points of S segments to each of the K shapes of an environment.
+
+    Args:
+        environment: the shapes.
+        starts: (S, 3) segment starts p1, m.
+        ends: (S, 3) segment ends p2, m.
+        cutoffs: (S,) m: where a segment is certainly farther than this from a shape, the
+            search is skipped and the distance returned is a lower bound above the cutoff.
+
+    Returns:
+        t (K, S) in [0, 1] of the closest point p1 + t (p2 - p1), its signed distance (K, S)
+        m and the outward unit normal there (K, S, 3).
+    """
+    kinds, params = environment.kernel_arrays()
+    out = _closest_kernel(np.ascontiguousarray(starts, dtype=float),
+                          np.ascontiguousarray(ends, dtype=float), kinds, params,
+                          np.ascontiguousarray(cutoffs, dtype=float))
+    count = len(starts)
+    out = out.reshape(len(kinds), count, 5)
+    return out[:, :, 0], out[:, :, 1], out[:, :, 2:]
 
 
 def signed_distance(shape: Shape, point: np.ndarray) -> Tuple[float, np.ndarray]:
@@ -367,5 +431,6 @@ def segment_distances(shape: Shape, starts: np.ndarray,
     """
     starts = np.ascontiguousarray(starts, dtype=float).reshape(-1, 3)
     ends = np.ascontiguousarray(ends, dtype=float).reshape(-1, 3)
-    out = _segments_kernel(starts, ends, shape.parameters(), _KINDS[type(shape)])
-    return out[:, 0], out[:, 1], out[:, 2:]
+    t, distance, normal = closest_points(Environment((shape,)), starts, ends,
+                                         np.full(len(starts), np.inf))
+    return t[0], distance[0], normal[0]

@@ -64,24 +64,28 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
         return Rows.empty(n, 'environment_avoidance'), []
     names = tuple(capsule_names)[first:last]
     starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
+    margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
+    count, shape_count = len(starts), len(environment.shapes)
+    sources = [SOURCE_PREFIX + shape.name for shape in environment.shapes for _ in names]
+    t, distance, normal = shapes.closest_points(environment, starts, ends, margins + activation)
+    far = distance - margins > activation
+    for index, shape in enumerate(environment.shapes):
+        skipped = set((exclude or {}).get(shape.name, ()))
+        if skipped:
+            far[index] |= [name in skipped for name in names]
+    size = shape_count * count
+    if far.all():
+        # No row can bind: their directions do not matter, only their -inf bounds.
+        return (Rows(np.zeros((size, n)), np.full(size, -np.inf), np.full(size, np.inf),
+                     'environment_avoidance'), sources)
     start_j = kin.capsule_start_jacobians[first:last]
     end_j = kin.capsule_end_jacobians[first:last]
-    margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
-    gain = kappa / dt
-    exclude = exclude or {}
-    blocks, sources = [], []
-    for shape in environment.shapes:
-        t, distance, normal = shapes.segment_distances(shape, starts, ends)
-        jacobians = start_j + t[:, None, None] * (end_j - start_j)
-        rows = np.einsum('sk,skj->sj', normal, jacobians)
-        lower = gain * (margins - distance)
-        lower[distance - margins > activation] = -np.inf
-        skipped = set(exclude.get(shape.name, ()))
-        if skipped:
-            lower[[name in skipped for name in names]] = -np.inf
-        blocks.append(Rows(rows, lower, np.full(len(lower), np.inf)))
-        sources.extend([SOURCE_PREFIX + shape.name] * len(lower))
-    return Rows.concatenate(blocks, 'environment_avoidance', n), sources
+    jacobians = start_j + t[..., None, None] * (end_j - start_j)
+    rows = np.einsum('ksi,ksij->ksj', normal, jacobians).reshape(size, n)
+    lower = kappa / dt * (margins - distance)
+    lower[far] = -np.inf
+    return (Rows(rows, lower.reshape(size), np.full(size, np.inf), 'environment_avoidance'),
+            sources)
 
 
 class EnvironmentAvoidanceTask:
