@@ -18,6 +18,8 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import PRESET_DIRECTORIES, Stack
 from hqp_controller.targets import Goal
+from hqp_dmp.run import format_summary, run
+from hqp_dmp.scenario import Scenario
 import mujoco
 import numpy as np
 import pytest
@@ -301,3 +303,19 @@ def test_every_pair_of_non_adjacent_links_is_checked_but_the_shoulder_one() -> N
     checked = {(ROBOT_BODIES[i], ROBOT_BODIES[j])
                for i, j in itertools.combinations(range(len(ROBOT_BODIES)), 2) if j - i >= 2}
     assert set(SELF_CONTACT_EXCLUDED) < checked
+
+
+def test_the_run_summary_counts_contacts_by_pair_and_kind() -> None:
+    """``hqp-dmp run``: a start with the forearm in the pedestal and wrist 2 on the forearm."""
+    scenario = Scenario.from_dict({
+        'name': 'in_contact', 'duration': 0.3, 'stack': 'table_4_3', 'mode': 'tracking',
+        'initial_q': [0.0, math.pi / 2, 0.0, math.pi / 2, 0.0, 0.0], 'sim': {'mode': 'kinematic'},
+        'goals': []})
+    summary = run(scenario, record=False)
+    assert summary['contacts_by_pair']['forearm_link|pedestal'] >= 25
+    assert summary['environment_contact_steps'] >= 25
+    assert summary['contacts_by_pair']['forearm_link|wrist_2_link'] >= 25
+    assert summary['self_contact_steps'] >= 25
+    assert summary['contact_steps'] == summary['environment_contact_steps']
+    assert summary['max_contacts'] == len(summary['contacts_by_pair']) == 2
+    assert 'forearm_link|pedestal' in format_summary(summary)
