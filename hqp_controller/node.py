@@ -191,6 +191,7 @@ class ControllerNode(Node):
         # Run-time parameters, read once per change rather than through rclpy every tick.
         self._live = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
         self.add_post_set_parameters_callback(self._parameters_set)
+        self._blocked = ''
 
         quiet_pub = PublisherEventCallbacks(use_default_callbacks=False)
         quiet_sub = SubscriptionEventCallbacks(use_default_callbacks=False)
@@ -526,6 +527,7 @@ class ControllerNode(Node):
         self._diagnostics = dict(output.diagnostics)
         self._window['solve_time_us'].append(float(self._diagnostics.get('solve_time_us', 0.0)))
         self._window['step_cpu_us'].append(float(self._diagnostics.get('tick_cpu_us', 0.0)))
+        self._log_blocked(str(self._diagnostics.get('blocked_by', '')))
         self._end_effector = np.asarray(output.end_effector.position, dtype=float)
         self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
         bound = self._step * (1.0 + 1e-9) + 1e-12
@@ -553,6 +555,18 @@ class ControllerNode(Node):
                            f'to zero at {self._acceleration:g} rad/s^2')
         self._counters['stale_ticks'] += 1
         self._send(self._controller.stop_command(), now)
+
+    def _log_blocked(self, blocked: str) -> None:
+        if blocked == self._blocked:
+            return
+        if blocked:
+            self.get_logger().warning(
+                f'blocked by obstacle {blocked}: the goal, '
+                f'{self._diagnostics.get("goal_distance", math.nan):.3f} m away, is not '
+                f'approached while its avoidance rows bind')
+        else:
+            self.get_logger().info(f'no longer blocked by obstacle {self._blocked}')
+        self._blocked = blocked
 
     def _publish_command(self, command: np.ndarray) -> None:
         self._command = command
@@ -648,6 +662,9 @@ class ControllerNode(Node):
                        f'on {COMMAND_TOPIC}')
         elif self._faulted:
             level, message = DiagnosticStatus.ERROR, 'fault: bringing the arm to rest'
+        elif self._diagnostics.get('blocked_by'):
+            level = DiagnosticStatus.WARN
+            message = f'blocked by obstacle {self._diagnostics["blocked_by"]}; {self._reference}'
         elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
                 self._diagnostics.get('error'):
             level = DiagnosticStatus.WARN
