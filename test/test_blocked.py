@@ -15,6 +15,7 @@ from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal
 from hqp_dmp import conversions as cv
+from hqp_dmp.qos import GOAL_QOS
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -109,7 +110,7 @@ class _User(Node):
 
     def __init__(self, context) -> None:
         super().__init__('blocked_user', context=context)
-        self.goal_pub = self.create_publisher(PointStamped, '/goal', 10)
+        self.goal_pub = self.create_publisher(PointStamped, '/goal', GOAL_QOS)
         self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
         self.status: List[DiagnosticStatus] = []
         self.contacts: List[int] = []

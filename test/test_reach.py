@@ -17,6 +17,7 @@ from hqp_controller.robot import UR10Model
 from hqp_controller.targets import Target
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import check_reachable
+from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.scenario import config_parameters
 import numpy as np
 import pytest
@@ -132,7 +133,7 @@ def test_clipped_the_goal_is_reached() -> None:
 class _User(Node):
     def __init__(self, context) -> None:
         super().__init__('reach_user', context=context)
-        self.goal_pub = self.create_publisher(PointStamped, '/goal', 10)
+        self.goal_pub = self.create_publisher(PointStamped, '/goal', GOAL_QOS)
         self.status: List[DiagnosticStatus] = []
         self.create_subscription(DiagnosticArray, '/dmp/status',
                                  lambda m: self.status.extend(m.status), 100)
