@@ -219,11 +219,11 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault('ROS_DOMAIN_ID', '13')
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     first = ['nice', '-n', str(args.nice)] if args.nice else []
-    controller = subprocess.Popen(
-        first + [os.path.join(os.path.dirname(sys.executable), 'controller'), '--ros-args',
-         '--params-file', os.path.join(ROOT, 'config', 'controller.yaml'),
-         '-p', 'mode:=attractor', '-p', f'state_timeout:={STATE_TIMEOUT}'],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ))
+    command = [os.path.join(os.path.dirname(sys.executable), 'controller'), '--ros-args',
+               '--params-file', os.path.join(ROOT, 'config', 'controller.yaml'),
+               '-p', 'mode:=attractor', '-p', f'state_timeout:={STATE_TIMEOUT}']
+    controller = subprocess.Popen(first + command, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, env=dict(os.environ))
     rclpy.init()
     driver = Driver()
     executor = SingleThreadedExecutor()
