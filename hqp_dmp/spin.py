@@ -41,7 +41,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
         if node is not None:
             stop_node = getattr(node, 'stop', None)
             if stop_node is not None and rclpy.ok():
-                stop_node()
+                try:
+                    stop_node()
+                except Exception as error:  # noqa: B902 - destroy the node whatever happened
+                    node.get_logger().error(f'stop failed: {type(error).__name__}: {error}')
             node.destroy_node()
         rclpy.try_shutdown()
         for number, handler in previous.items():
