@@ -1,10 +1,12 @@
 # Table 4.4 with the acceleration bounds of Fig. 4.30: safety bounds / collision avoidance of
 # tool0 and the link segments (Eqs. 3.11-3.12) / the adaptive stream (Eqs. 4.21-4.24) as an
 # equality task / trajectory tracking or goal attraction.
-# Protected: tool0 and every link segment (with the braking bound of docs/latency_budget.md).
-# Unprotected: joint wind-up (no posture level); under a tracked DMP its stream never switches
-# on (its goal is the tracked target, just ahead of tool0). Thesis-only: the default is
-# table_4_4_smooth.
+# Protected: tool0 and every link segment, with the thesis's rows as printed (braking: false).
+# Unprotected: fast closing speeds (the rows may ask for more deceleration than Eq. 3.7 allows,
+# and they ignore the latency: docs/latency_budget.md), joint wind-up (no posture level); under a
+# tracked DMP its stream never switches on (its goal is the tracked target, just ahead of tool0).
+# Thesis-only: the default is table_4_4_smooth. (With the braking bound, the planar concave trap
+# of test_controller.py stops with two links at their margins instead of escaping as Fig. 4.27.)
 name: table_4_4
 levels:
   - name: safety_bounds
@@ -13,7 +15,7 @@ levels:
   - name: collision_avoidance
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
-         activation: 0.1}
+         activation: 0.1, braking: false}
   - name: obstacle_avoidance
     tasks:
       - {type: field, kind: stream, gain: 0.05, danger_distance: 0.1, max_speed: 0.5}
