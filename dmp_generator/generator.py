@@ -15,7 +15,7 @@ The learned shape scales with the start and the goal (Eqs. 5.1, 5.5, 5.7): a rea
 come with an arc that leaves the arm's reach (1.9 m from the shoulder for Table 6.1's arc and a
 goal 0.2 m from its start, against the UR10's 1.34 m). The controller refuses such targets, and
 the arm would stop there. With ``reach_clip`` (on in the node and config/dmp_generator.yaml; off
-in the core, which also serves DMPs of other arms and of the thesis's abstract examples) a target beyond the reach sphere
+in the core, which also serves the thesis's abstract examples) a target beyond the reach sphere
 (``hqp_controller.reach``, less ``reach_margin``) is projected onto it, its outward velocity and
 acceleration removed: the arm follows the sphere until the path comes back inside, and
 ``clipped`` says by how much the path left it.

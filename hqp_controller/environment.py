@@ -296,7 +296,9 @@ def _signed_distance(point: np.ndarray, params: np.ndarray,
 @compiled('VVViV')
 def _closest_along(p1: np.ndarray, p2: np.ndarray, shape: np.ndarray, kind: int,
                    point: np.ndarray) -> float:
-    """The t in [0, 1] minimising the signed distance of p1 + t (p2 - p1) (``point``: scratch).
+    """Return the t in [0, 1] minimising the signed distance of p1 + t (p2 - p1).
+
+    ``point`` (3,) is scratch space.
 
     The distance is convex in t: linear for a half-space (an end is closest), else found by
     golden-section search, the ends compared too (the search never evaluates them exactly).
