@@ -1,11 +1,15 @@
 """Reading recorded runs back: raw messages, channels and metadata, also from cut-off files.
 
-A complete file (with summary) is read through its index in log-time order. A file whose writer
-was killed has no summary; it is then read from the start, record by record, up to the last
-complete record before the cut, so every chunk that was fully written is recovered.
+A recording is an MCAP file or a rosbag2 bag folder (``metadata.yaml`` and its ``.mcap``
+file): :func:`resolve` turns either into the file to read. A complete file (with summary) is
+read through its index in log-time order. A file whose writer was killed has no summary; it is
+then read from the start, record by record, up to the last complete record before the cut, so
+every chunk that was fully written is recovered. :func:`coverage` says which case a file is and
+what time span it covers; :func:`incomplete_warning` is the one line the commands print then.
 """
 
 from dataclasses import dataclass
+import os
 import struct
 from typing import Iterable, Iterator
 
@@ -16,6 +20,7 @@ from mcap.records import Message
 from mcap.records import Metadata
 from mcap.records import Schema
 from mcap.stream_reader import StreamReader
+import yaml
 import zstandard
 
 MAGIC = b'\x89MCAP0\r\n'
@@ -49,6 +54,89 @@ def _channel_info(schema: Schema | None, channel: Channel) -> ChannelInfo:
         channel_id=channel.id, topic=channel.topic, type_name=schema.name if schema else '',
         metadata=dict(channel.metadata),
         schema_text=schema.data.decode('utf-8') if schema else '')
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """Whether a recording is complete, and the log times it covers.
+
+    Attributes:
+        complete: The file ends with a footer pointing at a summary.
+        start_ns: Earliest log time, ns (``None`` without messages).
+        end_ns: Latest readable log time, ns.
+        messages: Messages readable.
+    """
+
+    complete: bool
+    start_ns: int | None
+    end_ns: int | None
+    messages: int
+
+    @property
+    def duration_s(self) -> float:
+        """Covered span, s (0 without messages)."""
+        if self.start_ns is None:
+            return 0.0
+        return (self.end_ns - self.start_ns) * 1e-9
+
+
+def resolve(path: str) -> str:
+    """Return the MCAP file of a recording given as a file or as a rosbag2 bag folder.
+
+    A folder's file is the first ``relative_file_paths`` entry of its ``metadata.yaml``, or
+    else its first ``.mcap`` file by name: like rosbag2, a recorder writes ``metadata.yaml``
+    when it closes, so a killed one leaves none.
+
+    Raises:
+        FileNotFoundError: No such file or folder, or a folder without an MCAP file.
+    """
+    if os.path.isfile(path):
+        return path
+    if not os.path.isdir(path):
+        raise FileNotFoundError(f'no recording at {path}')
+    metadata_path = os.path.join(path, 'metadata.yaml')
+    if os.path.isfile(metadata_path):
+        with open(metadata_path, encoding='utf-8') as stream:
+            try:
+                info = yaml.safe_load(stream) or {}
+            except yaml.YAMLError:
+                info = {}
+        files = info.get('rosbag2_bagfile_information', {}).get('relative_file_paths') or []
+        for name in files:
+            candidate = os.path.join(path, name)
+            if os.path.isfile(candidate):
+                return candidate
+    found = sorted(name for name in os.listdir(path) if name.endswith('.mcap'))
+    if not found:
+        raise FileNotFoundError(f'no .mcap file in the bag folder {path}')
+    return os.path.join(path, found[0])
+
+
+def coverage(path: str) -> Coverage:
+    """Return whether the file is complete and the log-time span its messages cover."""
+    if has_summary(path):
+        with open(path, 'rb') as stream:
+            statistics = make_reader(stream).get_summary().statistics
+        if statistics is not None:
+            count = statistics.message_count
+            return Coverage(True, statistics.message_start_time if count else None,
+                            statistics.message_end_time if count else None, count)
+        complete = True
+    else:
+        complete = False
+    start = end = None
+    count = 0
+    for message in iter_messages(path, log_time_order=False):
+        start = message.log_time if start is None else min(start, message.log_time)
+        end = message.log_time if end is None else max(end, message.log_time)
+        count += 1
+    return Coverage(complete, start, end, count)
+
+
+def incomplete_warning(covered: Coverage) -> str:
+    """Return the warning for an incomplete recording (times from its first message)."""
+    return (f'recording ends at t = {covered.duration_s:.3f} s (no footer: killed?); '
+            f'`mcap recover` can rebuild its index ({covered.messages} messages readable)')
 
 
 def check_mcap(path: str) -> None:

@@ -35,6 +35,7 @@ from hqp_dmp.mcap_writer import COMPRESSIONS
 from hqp_dmp.mcap_writer import RosMcapWriter
 from hqp_dmp.msgdefs import canonical_type_name
 from hqp_dmp.msgdefs import TF_MESSAGE
+from hqp_dmp.stop_signal import StopSignal
 from hqp_dmp.tf_from_joints import TfFromJoints
 from rcl_interfaces.msg import FloatingPointRange
 from rcl_interfaces.msg import IntegerRange
@@ -42,12 +43,13 @@ from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 # Every topic of the graph (docs/ARCHITECTURE.md), with its type.
 GRAPH_TOPICS = {
@@ -316,24 +318,23 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(Parameter('tf', value=False))
     if options.use_sim_time:
         overrides.append(Parameter('use_sim_time', value=True))
-    rclpy.init(args=['record'] + args)
+    rclpy.init(args=['record'] + args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         recorder = Recorder(parameter_overrides=overrides)
     except ValueError as error:
         print(f'hqp-dmp record: {error}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(recorder)
     try:
-        rclpy.spin(recorder)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception:
-        # A signal shuts the context down under a running callback (a graph query, say),
-        # which then fails: that is the requested stop, not an error.
-        if recorder.context.ok():
-            raise
+        with StopSignal('hqp-dmp record') as stop:
+            # A short wait: a signal's handler runs only once the wait returns.
+            while not stop.requested and recorder.context.ok():
+                executor.spin_once(timeout_sec=0.1)
     finally:
         path = recorder.close()
+        executor.shutdown()
         recorder.destroy_node()
         rclpy.try_shutdown()
     print(f'recorded {sum(recorder.counts.values())} messages to {path}')

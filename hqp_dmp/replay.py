@@ -12,7 +12,6 @@ warning; a recorder in the graph recomputes ``/tf`` from the replayed joint stat
 
 import argparse
 from dataclasses import dataclass
-import os
 import sys
 import threading
 import time
@@ -22,13 +21,16 @@ from builtin_interfaces.msg import Time
 from hqp_dmp import bag_qos
 from hqp_dmp import mcap_reader
 from hqp_dmp.recorder import import_message
+from hqp_dmp.stop_signal import StopSignal
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 CLOCK_TOPIC = '/clock'
+# Longest sleep between two looks at the stop flag, s.
+_STOP_LATENCY = 0.05
 
 
 @dataclass
@@ -65,8 +67,7 @@ class Player(Node):
 
     def __init__(self, path: str, options: PlayOptions | None = None, **kwargs: Any) -> None:
         self.options = options or PlayOptions()
-        if not os.path.isfile(path):
-            raise FileNotFoundError(f'no recording at {path}')
+        path = mcap_reader.resolve(path)
         if not self.options.rate > 0.0:
             raise ValueError(f'rate must be > 0, got {self.options.rate}')
         if self.options.clock_hz < 0.0:
@@ -78,6 +79,9 @@ class Player(Node):
             raise ValueError(f'{unknown} not in {path}; it has {sorted(channels)}')
         super().__init__('replay', **kwargs)
         self.path = path
+        self.coverage = mcap_reader.coverage(path)
+        if not self.coverage.complete:
+            self.get_logger().warning(mcap_reader.incomplete_warning(self.coverage))
         self.publishers_by_topic = {}
         for topic in wanted:
             if self.options.clock_hz and topic == CLOCK_TOPIC:
@@ -113,9 +117,10 @@ class Player(Node):
         stamp = Time(sec=log_time // 1_000_000_000, nanosec=log_time % 1_000_000_000)
         self._clock_publisher.publish(Clock(clock=stamp))
 
-    def _sleep_until(self, wall: float, start_log: int, start_wall: float) -> None:
+    def _sleep_until(self, wall: float, start_log: int, start_wall: float,
+                     stop: threading.Event | None) -> None:
         period = 1.0 / self.options.clock_hz if self._clock_publisher is not None else None
-        while self.context.ok():
+        while self.context.ok() and not (stop is not None and stop.is_set()):
             now = time.monotonic()
             if period is not None and now >= self._next_clock:
                 self._publish_clock(start_log + int((now - start_wall) * self.options.rate * 1e9))
@@ -123,7 +128,8 @@ class Player(Node):
             if now >= wall:
                 return
             wake = wall if period is None else min(wall, self._next_clock)
-            time.sleep(max(0.0, wake - now))
+            # Short slices: a stop request ends a long gap between two messages promptly.
+            time.sleep(min(max(0.0, wake - now), _STOP_LATENCY))
 
     def play_once(self, stop: threading.Event | None = None) -> int:
         """Play the recording once; return the number of messages published."""
@@ -138,12 +144,12 @@ class Player(Node):
             if start_log is None:
                 start_log = message.log_time
             due = start_wall + (message.log_time - start_log) / 1e9 / self.options.rate
-            self._sleep_until(due, start_log, start_wall)
-            if not self.context.ok():
+            self._sleep_until(due, start_log, start_wall, stop)
+            if not self.context.ok() or (stop is not None and stop.is_set()):
                 break
             self.publishers_by_topic[message.topic].publish(message.data)
             count += 1
-        self.published += count
+            self.published += 1
         return count
 
     def play(self, stop: threading.Event | None = None) -> int:
@@ -173,7 +179,7 @@ class Player(Node):
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='hqp-dmp replay',
                                      description='Republish a recorded MCAP run.')
-    parser.add_argument('file', help='MCAP recording')
+    parser.add_argument('file', help='MCAP recording, or a rosbag2 bag folder')
     parser.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
     parser.add_argument('--topics', nargs='+', metavar='TOPIC', help='only these topics')
     parser.add_argument('--loop', action='store_true', help='play again and again')
@@ -190,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     options = _parser().parse_args(rclpy.utilities.remove_ros_args(['replay'] + args)[1:])
     play = PlayOptions(rate=options.rate, topics=options.topics, loop=options.loop,
                        clock_hz=options.clock, wait_for_subscribers=options.wait_for_subscribers)
-    rclpy.init(args=['replay'] + args)
+    rclpy.init(args=['replay'] + args, signal_handler_options=SignalHandlerOptions.NO)
     try:
         player = Player(options.file, play)
     except (FileNotFoundError, ValueError) as error:
@@ -198,15 +204,10 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         return 2
     try:
-        count = player.play()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        count = player.published
-    except Exception:
-        # A signal shuts the context down under a publish, which then fails: a requested stop.
-        if player.context.ok():
-            raise
-        count = player.published
+        with StopSignal('hqp-dmp replay') as stop:
+            player.play(stop.event)
     finally:
+        count = player.published
         player.destroy_node()
         rclpy.try_shutdown()
     print(f'replayed {count} messages from {options.file}')

@@ -87,6 +87,7 @@ class Run:
     obstacles: list = field(default_factory=list)
     log_span: tuple[int, int] | None = None
     publish_span: tuple[int, int] | None = None
+    coverage: mcap_reader.Coverage | None = None
 
 
 def _xyz(point: Any) -> list[float]:
@@ -98,14 +99,13 @@ def _stamp_seconds(stamp: Any) -> float:
 
 
 def load_run(path: str) -> Run:
-    """Read the series of a recording (also a cut-off one).
+    """Read the series of a recording (also a cut-off one); a file or a bag folder.
 
     Raises:
         FileNotFoundError: No such file.
     """
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f'no recording at {path}')
-    run = Run(path=path)
+    path = mcap_reader.resolve(path)
+    run = Run(path=path, coverage=mcap_reader.coverage(path))
     types = {c.topic: c.type_name for c in mcap_reader.channels(path)}
     classes = {}
     for topic in READ_TOPICS & set(types):
@@ -305,6 +305,10 @@ def compute_metrics(path: str | Run, accel_limit: float = ACCELERATION_LIMIT,
     tracking, tracking_samples = _tracking(run)
     metrics: dict[str, Any] = {
         'file': os.path.abspath(run.path),
+        'complete': run.coverage.complete if run.coverage else None,
+        'covered_log_time_ns': ([run.coverage.start_ns, run.coverage.end_ns]
+                                if run.coverage and run.coverage.messages else None),
+        'covered_s': run.coverage.duration_s if run.coverage else None,
         'messages': dict(sorted(run.counts.items())),
         'duration_s': (run.log_span[1] - run.log_span[0]) * 1e-9 if run.log_span else None,
         'min_clearance_m': float(np.min(run.clearance)) if len(run.clearance) else None,
@@ -422,7 +426,7 @@ def main(argv: list[str] | None = None) -> int:
     """Print a run's metrics and write its plots; returns the exit code."""
     parser = argparse.ArgumentParser(prog='hqp-dmp report',
                                      description='Metrics and plots of a recorded run.')
-    parser.add_argument('file', help='MCAP recording')
+    parser.add_argument('file', help='MCAP recording, or a rosbag2 bag folder')
     parser.add_argument('--out', help='directory for the plots (default FILE_report/)')
     parser.add_argument('--json', action='store_true', help='print the metrics as JSON')
     parser.add_argument('--accel-limit', type=float, default=ACCELERATION_LIMIT,
@@ -435,8 +439,11 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError) as error:
         print(f'hqp-dmp report: {error}', file=sys.stderr)
         return 2
+    if run.coverage is not None and not run.coverage.complete:
+        print(f'hqp-dmp report: WARN: {mcap_reader.incomplete_warning(run.coverage)}',
+              file=sys.stderr)
     if not options.no_plots:
-        out = options.out or os.path.splitext(options.file)[0] + '_report'
+        out = options.out or os.path.splitext(options.file.rstrip(os.sep))[0] + '_report'
         metrics['plots'] = make_plots(run, out)
     print(json.dumps(metrics, indent=2) if options.json else _format(metrics))
     return 0

@@ -20,6 +20,7 @@ import json
 import math
 import os
 import sys
+from threading import Event
 import time
 from typing import Any
 
@@ -31,6 +32,7 @@ from hqp_dmp import conversions as cv
 from hqp_dmp.executor import OrderedExecutor
 from hqp_dmp.params import override_list
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError
+from hqp_dmp.stop_signal import StopSignal
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -164,7 +166,8 @@ def _make_recorder(path: str, context: Context) -> Node | None:
 
 
 def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
-        duration: float | None = None, wall_timeout: float | None = None) -> dict[str, Any]:
+        duration: float | None = None, wall_timeout: float | None = None,
+        stop: Event | None = None) -> dict[str, Any]:
     """Run ``scenario`` in lockstep and return its summary (see the module docstring).
 
     Args:
@@ -173,6 +176,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         record: record the run to ``<out_dir>/<name>.mcap`` (needs ``out_dir``).
         duration: sim seconds to run instead of the scenario's duration.
         wall_timeout: give up after this many wall seconds (default: 20 s + 20 × duration).
+        stop: once set, end the run early (a signal), summary and recording still written.
 
     Returns:
         The summary as plain data; ``commands`` holds every command with its sim time.
@@ -218,13 +222,14 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         started = wall.now()
         end_ns = int(round(duration * 1e9))
         stalled = False
-        while sim.sim_time * 1e9 < end_ns - 1:
+        while sim.sim_time * 1e9 < end_ns - 1 and not (stop is not None and stop.is_set()):
             executor.spin_once(timeout_sec=0.1)
             if (wall.now() - started).nanoseconds * 1e-9 > wall_timeout:
                 stalled = True
                 break
         wall_s = (wall.now() - started).nanoseconds * 1e-9
         summary = _summary(scenario, sim, monitor, wall_s, stalled, period)
+        summary['stopped'] = stop is not None and stop.is_set()
         if recorder is not None:
             summary['recording'] = recorder.close()
     finally:
@@ -304,7 +309,8 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines = [
         f'scenario {summary["scenario"]}: {summary["sim_time_s"]:.2f} s of sim time in '
         f'{summary["wall_time_s"]:.2f} s (real-time factor {summary["real_time_factor"]:.2f})'
-        + ('  STALLED' if summary['stalled'] else ''),
+        + ('  STALLED' if summary['stalled'] else '')
+        + ('  STOPPED by a signal' if summary.get('stopped') else ''),
         f'  commands          {summary["command_count"]} '
         f'({summary["command_rate_hz"]:.2f} Hz of sim time)',
         f'  goal error        {number(summary["goal_error_m"], " m")}',
@@ -347,8 +353,9 @@ def main(argv: list[str] | None = None) -> int:
         print('hqp-dmp run: --duration must be > 0', file=sys.stderr)
         return 2
     out_dir = options.out or os.path.join('runs', scenario.name)
-    summary = run(scenario, out_dir=out_dir, record=not options.no_record,
-                  duration=options.duration)
+    with StopSignal('hqp-dmp run') as stop:
+        summary = run(scenario, out_dir=out_dir, record=not options.no_record,
+                      duration=options.duration, stop=stop.event)
     print(format_summary(summary))
     return 1 if summary['stalled'] else 0
 

@@ -221,6 +221,13 @@ def _publish_to(process: subprocess.Popen, ros: SpinningContext, count: int) -> 
     return values
 
 
+def _readable(path: str) -> int:
+    """Messages in the complete chunks of a file being written."""
+    if not os.path.isfile(path) or os.path.getsize(path) < 64:
+        return 0
+    return sum(1 for _ in mcap_reader.iter_messages(path, log_time_order=False))
+
+
 def _decoded(path: str, topic: str, msg_type: type) -> list:
     return [deserialize_message(m.data, msg_type).data
             for m in mcap_reader.iter_messages(path, [topic])]
@@ -232,12 +239,15 @@ def test_signal_closes_the_file_cleanly(ros, tmp_path, signum):
     process = _start_recorder(path)
     try:
         values = _publish_to(process, ros, 20)
-        time.sleep(0.5)
+        # Every message is in a flushed chunk once the file reads them: all were received.
+        assert wait_for(lambda: _readable(path) == 40, timeout=30.0)
         process.send_signal(signum)
         out, err = process.communicate(timeout=20)
     finally:
         process.kill()
     assert process.returncode == 0, err
+    assert 'Traceback' not in err
+    assert f'{signum.name} received, stopping' in err
     assert 'recorded 40 messages' in out
     assert mcap_reader.has_summary(path)
     with open(path, 'rb') as stream:
@@ -251,7 +261,7 @@ def test_sigkill_leaves_the_flushed_chunks_readable(ros, tmp_path):
     process = _start_recorder(path, '--chunk-size', '400')
     try:
         values = _publish_to(process, ros, 30)
-        time.sleep(0.6)  # several flush periods: everything received is in complete chunks
+        assert wait_for(lambda: _readable(path) == 60, timeout=30.0)
         process.send_signal(signal.SIGKILL)
         process.communicate(timeout=20)
     finally:
