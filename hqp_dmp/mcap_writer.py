@@ -6,8 +6,16 @@ Profile ``ros2``; one schema per type, encoding ``ros2msg`` with rosbag2's defin
 in compressed chunks (zstd or lz4) with message indexes, and :meth:`RosMcapWriter.close` writes
 the summary: schemas, channels, Statistics, chunk and metadata indexes.
 
+Like rosbag2's MCAP plugin, the writer starts the file with a metadata record ``rosbag2``
+holding ``ROS_DISTRO``, and ends it with another that adds ``serialized_metadata`` (the bag's
+metadata, version 9); chunks hold 768 KiB (uncompressed) by default, rosbag2's chunk size.
+
+With ``bag_folder=True`` the path is a rosbag2 bag folder: the file is
+``<folder>/<folder name>_0.mcap`` and :meth:`RosMcapWriter.close` writes ``metadata.yaml``
+next to it, so ``ros2 bag info``/``play`` and rosbag2 readers (``rosbags``) open the folder.
+
 A chunk is closed, and written through to the operating system, once it holds ``chunk_size``
-bytes or when :meth:`RosMcapWriter.flush` is called (the recorder does so periodically). A
+bytes or when :meth:`RosMcapWriter.flush` is called (the recorder can do so periodically). A
 process killed without warning therefore leaves a file whose complete chunks are all readable
 (:func:`hqp_dmp.mcap_reader.iter_messages` reads such a file).
 """
@@ -28,46 +36,65 @@ COMPRESSIONS = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE}
 ROS_DISTRO = 'jazzy'
 BAG_VERSION = 9
+#: rosbag2's MCAP chunk size (mcap::McapWriterOptions default), uncompressed bytes.
+DEFAULT_CHUNK_SIZE = 768 * 1024
+METADATA_FILE = 'metadata.yaml'
 # Per-message bytes a chunk holds besides the payload (record header, times, index entry).
 _MESSAGE_OVERHEAD = 47
 
 
-def _library() -> str:
-    versions = []
-    for name in ('hqp_dmp', 'mcap'):
-        try:
-            versions.append(f'{name}/{importlib.metadata.version(name)}')
-        except importlib.metadata.PackageNotFoundError:
-            versions.append(name)
-    return '; '.join(versions)
+def _version(name: str) -> str:
+    try:
+        return importlib.metadata.version(name)
+    except importlib.metadata.PackageNotFoundError:
+        return 'unknown'
+
+
+def library() -> str:
+    """Return the header's library string, ``name version`` as libmcap (rosbag2) writes it."""
+    return f'hqp_dmp {_version("hqp_dmp")} (mcap {_version("mcap")})'
 
 
 class RosMcapWriter:
     """Writes serialized ROS 2 messages to an MCAP file; thread-safe.
 
     Args:
-        path: File to create (parent directories are created).
+        path: File to create (parent directories are created), or the bag folder.
         compression: ``zstd``, ``lz4`` or ``none``.
         chunk_size: Uncompressed bytes after which a chunk is closed and written out.
         definitions: Source of schema texts; default the installed ``.msg`` files.
+        bag_folder: ``path`` is a rosbag2 bag folder (see the module docstring).
     """
 
-    def __init__(self, path: str, compression: str = 'zstd', chunk_size: int = 1 << 20,
-                 definitions: msgdefs.MessageDefinitions | None = None) -> None:
+    def __init__(self, path: str, compression: str = 'zstd',
+                 chunk_size: int = DEFAULT_CHUNK_SIZE,
+                 definitions: msgdefs.MessageDefinitions | None = None,
+                 bag_folder: bool = False) -> None:
         if compression not in COMPRESSIONS:
             raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, '
                              f'not {compression!r}')
         if chunk_size < 1:
             raise ValueError(f'chunk_size must be positive, not {chunk_size}')
-        self.path = os.path.abspath(path)
-        os.makedirs(os.path.dirname(self.path), exist_ok=True)
+        self.folder = os.path.abspath(path) if bag_folder else None
+        if self.folder is not None:
+            name = os.path.basename(self.folder.rstrip(os.sep))
+            self.path = os.path.join(self.folder, f'{name}_0.mcap')
+            os.makedirs(self.folder, exist_ok=True)
+            # A metadata.yaml left by an earlier recording would describe another file.
+            stale = os.path.join(self.folder, METADATA_FILE)
+            if os.path.exists(stale):
+                os.remove(stale)
+        else:
+            self.path = os.path.abspath(path)
+            os.makedirs(os.path.dirname(self.path), exist_ok=True)
         self._definitions = definitions or msgdefs.MessageDefinitions()
         self._stream = open(self.path, 'wb')
         # The writer's own size trigger is disabled: chunks are closed here, so that every closed
         # chunk is also flushed out of Python's buffer.
         self._writer = Writer(self._stream, chunk_size=1 << 62,
                               compression=COMPRESSIONS[compression])
-        self._writer.start(profile='ros2', library=_library())
+        self._writer.start(profile='ros2', library=library())
+        self._writer.add_metadata('rosbag2', {'ROS_DISTRO': ROS_DISTRO})
         self._chunk_size = chunk_size
         self._pending = 0
         self._lock = threading.Lock()
@@ -145,22 +172,29 @@ class RosMcapWriter:
             if not self.closed:
                 self._flush_locked()
 
-    def close(self, metadata: Mapping[str, Mapping[str, str]] | None = None) -> None:
+    def close(self, metadata: Mapping[str, Mapping[str, str]] | None = None,
+              custom_data: Mapping[str, str] | None = None) -> None:
         """Write metadata records, the summary and the footer, and close the file; idempotent.
 
         Args:
             metadata: Extra metadata records, name to string key/values.
+            custom_data: The bag metadata's ``custom_data`` (string key/values).
         """
         with self._lock:
             if self.closed:
                 return
             self._writer.flush()
+            info = self.bag_information(custom_data)
             self._writer.add_metadata('rosbag2', {
-                'serialized_metadata': self._bag_metadata(), 'ROS_DISTRO': ROS_DISTRO})
+                'serialized_metadata': _dump(info), 'ROS_DISTRO': ROS_DISTRO})
             for name, values in (metadata or {}).items():
                 self._writer.add_metadata(name, {str(k): str(v) for k, v in values.items()})
             self._writer.finish()
             self._stream.close()
+            if self.folder is not None:
+                with open(os.path.join(self.folder, METADATA_FILE), 'w',
+                          encoding='utf-8') as stream:
+                    stream.write(_dump({'rosbag2_bagfile_information': info}) + '\n')
             self.closed = True
 
     @property
@@ -176,9 +210,12 @@ class RosMcapWriter:
         if self.closed:
             raise ValueError(f'{self.path} is closed')
 
-    def _bag_metadata(self) -> str:
-        # What rosbag2 itself stores under 'serialized_metadata'; its version (9) tells readers
-        # that the QoS policies in the channel metadata are names, not integers.
+    def bag_information(self, custom_data: Mapping[str, str] | None = None) -> dict:
+        """Return the bag's metadata as rosbag2 (Jazzy, version 9) serializes it.
+
+        Its version tells readers that the QoS policies are names, not integers, and
+        ``offered_qos_profiles`` a YAML sequence, not a string.
+        """
         start = self._start or 0
         duration = (self._end - self._start) if self._count else 0
         name = os.path.basename(self.path)
@@ -200,7 +237,13 @@ class RosMcapWriter:
             'relative_file_paths': [name],
             'files': [{'path': name, 'starting_time': {'nanoseconds_since_epoch': start},
                        'duration': {'nanoseconds': duration}, 'message_count': self._count}],
-            'custom_data': {},
+            # yaml-cpp writes an empty map as null.
+            'custom_data': {str(k): str(v) for k, v in custom_data.items()} if custom_data
+            else None,
             'ros_distro': ROS_DISTRO,
         }
-        return yaml.safe_dump(info, sort_keys=False, default_flow_style=False).strip()
+        return info
+
+
+def _dump(info: dict) -> str:
+    return yaml.safe_dump(info, sort_keys=False, default_flow_style=False).strip()

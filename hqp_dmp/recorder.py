@@ -1,4 +1,8 @@
-"""The ``record`` node: topics of the running graph to an MCAP file that ``ros2 bag`` can play.
+"""The ``record`` node: topics of the running graph to a rosbag2 bag that ``ros2 bag`` can play.
+
+The output is a rosbag2 bag folder (``metadata.yaml`` and ``<folder name>_0.mcap``, see
+:mod:`hqp_dmp.mcap_writer`) unless its name ends in ``.mcap``: then it is that single MCAP
+file, without ``metadata.yaml`` (``ros2 bag`` and Foxglove open such a file too).
 
 Like ``ros2 bag record``, the node subscribes to each configured topic once a publisher of it
 appears (polling the graph every ``discovery_period``), with a QoS adapted to what the
@@ -6,7 +10,9 @@ publishers offer (so transient-local ``/robot_description`` is received even whe
 before the recorder started, and best-effort publishers are heard), and stores the serialized
 messages untouched. Inside a process that runs the graph itself, ``wait_for_publishers: false``
 subscribes to the graph's topics at once instead (with the QoS the graph documents), so nothing
-published after the start is missed; the channel is then created at its first message.
+published after the start is missed. Either way a topic's channel is created when it is
+subscribed (with the offers of its publishers, or else the QoS the graph's nodes offer), so a
+topic that never publishes is still listed in the bag, with zero messages.
 
 Log time is the receive time on the node clock (sim time with ``use_sim_time``); publish time
 is the publisher's source timestamp (wall clock), which is what lets the report compute the
@@ -16,8 +22,9 @@ real-time factor. Each ``/joint_states`` message also yields a ``/tf`` message
 
 Closing (``close()``, ``destroy_node()``, SIGINT or SIGTERM in ``main``) writes the summary and
 a metadata record ``hqp_dmp`` with the wall and log time spans (``wall_start_ns``,
-``wall_end_ns``, ``log_start_ns``, ``log_end_ns``) and ``use_sim_time``. A chunk is written out
-at least every ``flush_period`` seconds, so a killed recorder loses at most that much.
+``wall_end_ns``, ``log_start_ns``, ``log_end_ns``) and ``use_sim_time``. Chunks are closed at
+``chunk_size`` (rosbag2's 768 KiB by default); with ``flush_period`` > 0 also at least that
+often, so a killed recorder loses at most that much.
 """
 
 import argparse
@@ -32,6 +39,7 @@ from typing import Any
 
 from hqp_dmp import bag_qos
 from hqp_dmp.mcap_writer import COMPRESSIONS
+from hqp_dmp.mcap_writer import DEFAULT_CHUNK_SIZE
 from hqp_dmp.mcap_writer import RosMcapWriter
 from hqp_dmp.msgdefs import canonical_type_name
 from hqp_dmp.msgdefs import TF_MESSAGE
@@ -69,6 +77,12 @@ TF_TOPIC = '/tf'
 JOINT_STATES = '/joint_states'
 # What tf2's TransformBroadcaster offers; stored as the /tf channel's offered QoS.
 TF_QOS = QoSProfile(depth=100)
+# What the graph's own nodes offer (depth 10, reliable, volatile; the description latched):
+# the channel's QoS for a topic subscribed before any publisher exists.
+GRAPH_OFFERS = {
+    '/robot_description': QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+}
+DEFAULT_OFFER = QoSProfile(depth=10)
 # Subscriptions made before any publisher exists (wait_for_publishers false): the graph's QoS.
 EARLY_QOS = {
     '/robot_description': QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
@@ -91,8 +105,13 @@ def import_message(type_name: str) -> type:
 
 
 def default_output() -> str:
-    """Return ``run_<UTC date>_<time>.mcap`` in the working directory."""
-    return os.path.abspath(datetime.now(timezone.utc).strftime('run_%Y%m%d_%H%M%S.mcap'))
+    """Return the bag folder ``run_<UTC date>_<time>`` in the working directory."""
+    return os.path.abspath(datetime.now(timezone.utc).strftime('run_%Y%m%d_%H%M%S'))
+
+
+def is_single_file(output: str) -> bool:
+    """Whether an output path names a single MCAP file rather than a bag folder."""
+    return output.endswith('.mcap')
 
 
 def _descriptor(description: str, read_only: bool = True, low: float | None = None,
@@ -126,17 +145,20 @@ class Recorder(Node):
     def __init__(self, node_name: str = 'recorder', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         output = self.declare_parameter('output', '', _descriptor(
-            'MCAP file to write; empty for run_<UTC time>.mcap in the working directory.')).value
+            'Bag folder to write (metadata.yaml and <name>_0.mcap), or a single file if it ends '
+            'in .mcap; empty for the folder run_<UTC time> in the working directory.')).value
         topics = self.declare_parameter('topics', list(GRAPH_TOPICS), _descriptor(
             'Topics to record (types come from the graph). Default: every topic of the graph.'
         )).value
         compression = self.declare_parameter('compression', 'zstd', _descriptor(
             'Chunk compression: zstd, lz4 or none.')).value
-        chunk_size = self.declare_parameter('chunk_size', 1 << 20, _descriptor(
-            'Uncompressed bytes per chunk.', low=1, high=1 << 30, integer=True)).value
-        flush_period = self.declare_parameter('flush_period', 1.0, _descriptor(
+        chunk_size = self.declare_parameter('chunk_size', DEFAULT_CHUNK_SIZE, _descriptor(
+            'Uncompressed bytes per chunk (rosbag2: 768 KiB).', low=1, high=1 << 30,
+            integer=True)).value
+        flush_period = self.declare_parameter('flush_period', 0.0, _descriptor(
             'Wall-clock seconds after which the chunk in progress is written out at the latest '
-            '(bounds what a killed recorder loses).', low=0.01, high=3600.0)).value
+            '(bounds what a killed recorder loses); 0 for chunks of chunk_size only.',
+            low=0.0, high=3600.0)).value
         discovery_period = self.declare_parameter('discovery_period', 0.1, _descriptor(
             'Wall-clock seconds between looks at the graph for new publishers.',
             low=0.01, high=60.0)).value
@@ -156,26 +178,34 @@ class Recorder(Node):
         if not topics or any(not t.startswith('/') for t in topics):
             raise ValueError(f'topics must be absolute topic names, got {list(topics)}')
         self._wanted = list(dict.fromkeys(topics))
-        self.output = os.path.abspath(output) if output else default_output()
-        self._writer = RosMcapWriter(self.output, compression=compression, chunk_size=chunk_size)
+        target = os.path.abspath(output) if output else default_output()
+        self._writer = RosMcapWriter(target, compression=compression, chunk_size=chunk_size,
+                                     bag_folder=not is_single_file(target))
+        self.output = self._writer.path
+        self.bag_folder = self._writer.folder
         self._tf = TfFromJoints() if write_tf and JOINT_STATES in self._wanted else None
         self._tf_channel: int | None = None
+        if self._tf is not None:
+            self._tf_channel = self._writer.add_channel(TF_TOPIC, TF_MESSAGE, [TF_QOS],
+                                                        type_hash='')
         self._record_lock = threading.Lock()
         self._record_subs: dict[str, Any] = {}
         self._channels: dict[str, int | None] = {}
         self._warned: set[str] = set()
         self._wall_start = time.time_ns()
         self._log_span: list[int] = []
-        self.counts: dict[str, int] = {}
+        self.counts: dict[str, int] = {TF_TOPIC: 0} if self._tf is not None else {}
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self.create_timer(discovery_period, self.discover, clock=steady)
-        self._flush_timer = self.create_timer(flush_period, self._writer.flush, clock=steady)
+        self._flush_timer = (self.create_timer(flush_period, self._writer.flush, clock=steady)
+                             if flush_period > 0.0 else None)
         if not wait:
             for topic in self._wanted:
                 if topic in GRAPH_TOPICS:
                     self._subscribe(topic, [GRAPH_TOPICS[topic]], None)
         self.discover()
-        self.get_logger().info(f'recording {len(self._wanted)} topics to {self.output}')
+        self.get_logger().info(
+            f'recording {len(self._wanted)} topics to {self.bag_folder or self.output}')
 
     @property
     def subscribed_topics(self) -> list[str]:
@@ -213,11 +243,13 @@ class Recorder(Node):
             return
         if offers is None:
             qos = EARLY_QOS.get(topic, QoSProfile(depth=self._depth))
-            channel = None
+            offered = self.get_publishers_info_by_topic(topic)
+            profiles = ([info.qos_profile for info in offered] if offered
+                        else [GRAPH_OFFERS.get(topic, DEFAULT_OFFER)])
         else:
             profiles = [info.qos_profile for info in offers]
-            channel = self._writer.add_channel(topic, types[0], profiles)
             qos = bag_qos.adapt_request_to_offers(profiles, depth=self._depth)
+        channel = self._writer.add_channel(topic, types[0], profiles)
         self.counts.setdefault(topic, 0)
         self._channels[topic] = channel
 
@@ -234,10 +266,6 @@ class Recorder(Node):
         with self._record_lock:
             if self._writer.closed:
                 return
-            if self._channels[topic] is None:
-                # Subscribed before any publisher existed: the offers are known only now.
-                profiles = [i.qos_profile for i in self.get_publishers_info_by_topic(topic)]
-                self._channels[topic] = self._writer.add_channel(topic, type_name, profiles)
             self._writer.write(self._channels[topic], data, log_time, publish_time)
             self.counts[topic] += 1
             self._log_span = [min(self._log_span[0], log_time), max(self._log_span[1], log_time)
@@ -253,18 +281,14 @@ class Recorder(Node):
             return
         if tf is None:
             return
-        if self._tf_channel is None:
-            self._tf_channel = self._writer.add_channel(TF_TOPIC, TF_MESSAGE, [TF_QOS],
-                                                        type_hash='')
-            self.counts[TF_TOPIC] = 0
         self._writer.write(self._tf_channel, tf, log_time, publish_time)
         self.counts[TF_TOPIC] += 1
 
     def close(self) -> str:
-        """Stop recording and finish the file (summary, metadata); idempotent.
+        """Stop recording and finish the file (summary, metadata, ``metadata.yaml``); idempotent.
 
         Returns:
-            The path of the file.
+            The path of the MCAP file (in the bag folder, if it is one).
         """
         with self._record_lock:
             if self._writer.closed:
@@ -276,7 +300,8 @@ class Recorder(Node):
                 'use_sim_time': self.get_parameter('use_sim_time').value,
                 'topics': ','.join(self._wanted)}})
         for timer in (self._discovery_timer, self._flush_timer):
-            self.destroy_timer(timer)
+            if timer is not None:
+                self.destroy_timer(timer)
         for subscription in self._record_subs.values():
             self.destroy_subscription(subscription)
         self._record_subs.clear()
@@ -292,7 +317,8 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='hqp-dmp record', description='Record topics of a running graph to MCAP '
         '(ROS parameters after --ros-args work too: -p output:=run.mcap).')
-    parser.add_argument('-o', '--output', help='MCAP file (default run_<UTC time>.mcap)')
+    parser.add_argument('-o', '--output', help='bag folder (default run_<UTC time>), or a '
+                        'single MCAP file if the name ends in .mcap')
     parser.add_argument('--topics', nargs='+', metavar='TOPIC',
                         help='topics to record (default: every topic of the graph)')
     parser.add_argument('--compression', choices=sorted(COMPRESSIONS))
@@ -337,7 +363,7 @@ def main(argv: list[str] | None = None) -> int:
         executor.shutdown()
         recorder.destroy_node()
         rclpy.try_shutdown()
-    print(f'recorded {sum(recorder.counts.values())} messages to {path}')
+    print(f'recorded {sum(recorder.counts.values())} messages to {recorder.bag_folder or path}')
     return 0
 
 

@@ -173,7 +173,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     Args:
         scenario: what to run.
         out_dir: where the recording and ``summary.json`` go; nothing is written when None.
-        record: record the run to ``<out_dir>/<name>.mcap`` (needs ``out_dir``).
+        record: record the run to the bag folder ``out_dir`` (``<out_dir name>_0.mcap``).
         duration: sim seconds to run instead of the scenario's duration.
         wall_timeout: give up after this many wall seconds (default: 20 s + 20 × duration).
         stop: once set, end the run early (a signal), summary and recording still written.
@@ -207,7 +207,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))
         if record and out_dir:
             os.makedirs(out_dir, exist_ok=True)
-            recorder = _make_recorder(os.path.join(out_dir, f'{scenario.name}.mcap'), context)
+            recorder = _make_recorder(out_dir, context)
             if recorder is not None:
                 nodes.append(recorder)
         sim = SimBridgeNode(context=context, parameter_overrides=override_list(

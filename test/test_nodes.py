@@ -494,7 +494,8 @@ def test_hqp_dmp_run_records_and_prints_a_summary(tmp_path: Any, capsys: Any) ->
         summary = json.load(stream)
     assert summary['scenario'] == 'short' and abs(summary['sim_time_s'] - 1.0) < 1e-9
     assert summary['solve_us_p50'] > 0.0 and summary['contact_steps'] == 0
-    recording = os.path.join(out, 'short.mcap')
+    recording = os.path.join(out, 'out_0.mcap')  # the out dir is a rosbag2 bag folder
+    assert summary['recording'] == recording and os.path.isfile(os.path.join(out, 'metadata.yaml'))
     assert os.path.getsize(recording) > 1000
     from mcap.reader import make_reader
     with open(recording, 'rb') as stream:

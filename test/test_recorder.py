@@ -368,6 +368,8 @@ def test_early_subscriptions_need_no_discovery(ros, tmp_path):
                     and recorder.counts['/robot_description'] == 1)
     recorder.close()
     channels = {c.topic: c for c in mcap_reader.channels(path)}
-    assert sorted(channels) == ['/robot_description', '/sim/contacts']  # /goal had no message
+    # Channels come with the subscriptions: /goal, which never published, is in the file too.
+    assert sorted(channels) == ['/goal', '/robot_description', '/sim/contacts']
+    assert recorder.counts['/goal'] == 0
     assert 'transient_local' in channels['/robot_description'].metadata['offered_qos_profiles']
     assert _decoded(path, '/sim/contacts', UInt32) == list(range(5))

@@ -1,0 +1,119 @@
+"""``report`` and ``replay`` on incomplete recordings: a file cut at 60 %, a killed recorder."""
+
+import io
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+
+from graph_samples import SpinningContext
+from graph_samples import wait_for
+from hqp_dmp import mcap_reader
+from hqp_dmp import report
+from mcap.reader import make_reader
+import pytest
+from rclpy.qos import QoSProfile
+from std_msgs.msg import Float64
+from test_report import _synthetic_messages
+from test_report import _write
+from test_report import SIM_START
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+WARNING = re.compile(r'recording ends at t = (\d+\.\d{3}) s \(no footer: killed\?\); '
+                     r'`mcap recover` can rebuild its index')
+
+
+def _cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'hqp_dmp.cli', *args], cwd=ROOT,
+                          env=dict(os.environ), capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope='module')
+def cut(tmp_path_factory):
+    """Write a synthetic run and a copy cut at 60 % of its bytes; return the expected span."""
+    folder = tmp_path_factory.mktemp('damaged')
+    whole = _write(str(folder / 'whole.mcap'), _synthetic_messages())
+    with open(whole, 'rb') as stream:
+        data = stream.read()
+    size = int(0.6 * len(data))
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    # What must survive, from the complete file's own index: the chunks wholly before the cut.
+    kept = [c for c in summary.chunk_indexes if c.chunk_start_offset + c.chunk_length <= size]
+    assert 0 < len(kept) < len(summary.chunk_indexes)
+    path = str(folder / 'cut.mcap')
+    with open(path, 'wb') as stream:
+        stream.write(data[:size])
+    start = min(c.message_start_time for c in summary.chunk_indexes)
+    end = max(c.message_end_time for c in kept)
+    return path, start, end, summary.statistics.message_end_time
+
+
+def test_report_of_a_cut_file_warns_and_says_incomplete(cut):
+    path, start, end, full_end = cut
+    result = _cli('report', path, '--json', '--no-plots')
+    assert result.returncode == 0, result.stderr
+    match = WARNING.search(result.stderr)
+    assert match, result.stderr
+    assert float(match.group(1)) == pytest.approx((end - start) * 1e-9, abs=1e-3)
+    metrics = json.loads(result.stdout)
+    assert metrics['complete'] is False
+    assert metrics['covered_log_time_ns'] == [start, end]
+    assert end < full_end
+    assert metrics['covered_s'] == pytest.approx((end - start) * 1e-9)
+    assert metrics['duration_s'] < (full_end - start) * 1e-9
+
+
+def test_report_of_a_complete_file_does_not_warn(cut, tmp_path):
+    whole = os.path.join(os.path.dirname(cut[0]), 'whole.mcap')
+    metrics = report.compute_metrics(whole)
+    assert metrics['complete'] is True
+    assert metrics['covered_log_time_ns'][0] == int(round((SIM_START - 5.0) * 1e9))
+    result = _cli('report', whole, '--no-plots')
+    assert result.returncode == 0 and 'WARN' not in result.stderr
+
+
+def test_replay_of_a_cut_file_warns_and_counts(cut):
+    path = cut[0]
+    readable = sum(1 for _ in mcap_reader.iter_messages(path, log_time_order=False))
+    result = _cli('replay', path, '--rate', '50')
+    assert result.returncode == 0, result.stderr
+    assert WARNING.search(result.stderr), result.stderr
+    assert f'replayed {readable} messages' in result.stdout
+
+
+def test_killed_recorder(tmp_path):
+    path = str(tmp_path / 'killed.mcap')
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'hqp_dmp.cli', 'record', '-o', path, '--topics',
+         '/sim/clearance', '--flush-period', '0.05'],
+        cwd=ROOT, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True)
+    ros = SpinningContext()
+    try:
+        publisher = ros.node('feed').create_publisher(Float64, '/sim/clearance',
+                                                      QoSProfile(depth=100))
+        assert wait_for(lambda: publisher.get_subscription_count() > 0, timeout=30.0)
+        for k in range(25):
+            publisher.publish(Float64(data=float(k)))
+        assert wait_for(lambda: os.path.getsize(path) > 64 and sum(
+            1 for _ in mcap_reader.iter_messages(path, log_time_order=False)) == 25, timeout=30)
+        process.send_signal(signal.SIGKILL)
+        process.communicate(timeout=20)
+    finally:
+        process.kill()
+        ros.shutdown()
+    assert not mcap_reader.has_summary(path)
+    result = _cli('report', path, '--json', '--no-plots')
+    assert result.returncode == 0, result.stderr
+    assert WARNING.search(result.stderr), result.stderr
+    metrics = json.loads(result.stdout)
+    assert metrics['complete'] is False
+    assert metrics['messages'] == {'/sim/clearance': 25}
+    first, last = metrics['covered_log_time_ns']
+    assert metrics['covered_s'] == pytest.approx((last - first) * 1e-9)
+    replayed = _cli('replay', path, '--rate', '10')
+    assert replayed.returncode == 0, replayed.stderr
+    assert WARNING.search(replayed.stderr), replayed.stderr
+    assert 'replayed 25 messages' in replayed.stdout
