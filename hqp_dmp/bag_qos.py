@@ -26,6 +26,8 @@ _DURATIONS = ('deadline', 'lifespan', 'liveliness_lease_duration')
 _ORDER = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan', 'liveliness',
           'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
 DEFAULT_DEPTH = 10
+# How the rmw reports an offered profile's unset durations ("infinite").
+_INFINITE = Duration(nanoseconds=(1 << 63) - 1)
 
 
 def _duration_fields(duration: Duration) -> tuple[int, int]:
@@ -47,6 +49,19 @@ def profile_to_dict(profile: QoSProfile) -> dict:
         sec, nsec = _duration_fields(getattr(profile, key))
         values[key] = {'sec': sec, 'nsec': nsec}
     return {key: values[key] for key in _ORDER}
+
+
+def discovered_offer(reliability: ReliabilityPolicy = ReliabilityPolicy.RELIABLE,
+                     durability: DurabilityPolicy = DurabilityPolicy.VOLATILE) -> QoSProfile:
+    """Return an offered profile as graph discovery reports it (so as rosbag2 records it).
+
+    Discovery does not carry history and depth (``unknown``, 0); unset deadline, lifespan and
+    lease are infinite, liveliness automatic.
+    """
+    return QoSProfile(history=HistoryPolicy.UNKNOWN, depth=0, reliability=reliability,
+                      durability=durability, deadline=_INFINITE, lifespan=_INFINITE,
+                      liveliness=LivelinessPolicy.AUTOMATIC,
+                      liveliness_lease_duration=_INFINITE)
 
 
 def to_yaml(profiles: Iterable[QoSProfile]) -> str:

@@ -9,9 +9,14 @@ byte for byte, so tools that compare or parse schemas (``ros2 bag``, Foxglove, `
 ``mcap-ros2-support``) see what rosbag2 itself would have written.
 
 ``tf2_msgs/msg/TFMessage`` has no ``.msg`` file here (rclpy's wheels lack tf2_msgs), so its one
-line is written in this module; its dependencies still come from the installed files.
+line is written in this module; its dependencies still come from the installed files. Its type
+hash (``RIHS01_``) is computed as rosidl does (:func:`compute_type_hash`: SHA-256 of the type
+description and its referenced descriptions, as compact JSON without default values), from the
+installed description of ``geometry_msgs/msg/TransformStamped``.
 """
 
+import copy
+import hashlib
 import json
 import os
 import re
@@ -24,6 +29,13 @@ TF_MESSAGE = 'tf2_msgs/msg/TFMessage'
 # The .msg text of types whose package is not installed (identical to the upstream file).
 HAND_WRITTEN = {
     TF_MESSAGE: 'geometry_msgs/TransformStamped[] transforms\n',
+}
+# rosidl's FieldType ids: a nested type, as an unbounded sequence (1 + 144).
+_NESTED_UNBOUNDED_SEQUENCE = 145
+# The type descriptions of HAND_WRITTEN types: (fields, the nested types they refer to).
+HAND_WRITTEN_FIELDS = {
+    TF_MESSAGE: ([('transforms', _NESTED_UNBOUNDED_SEQUENCE,
+                   'geometry_msgs/msg/TransformStamped')], ['geometry_msgs/msg/TransformStamped']),
 }
 
 # rosbag2's field-type pattern: the first word of a line, optionally followed by an array suffix.
@@ -166,19 +178,73 @@ def full_text(type_name: str) -> str:
     return _DEFAULT.full_text(type_name)
 
 
-def type_hash(type_name: str, prefixes: Iterable[str] | None = None) -> str:
-    """Return the ``RIHS01_...`` type hash of an installed type, or ``''`` if unknown.
-
-    rosbag2 (Jazzy) stores it as the channel metadata ``topic_type_hash``; the hash comes from the
-    ``<Type>.json`` that rosidl installs next to the ``.msg`` file.
-    """
+def _description_file(type_name: str, prefixes: Iterable[str] | None) -> dict | None:
     package, namespace, name = split_type_name(type_name)
     for prefix in default_prefixes() if prefixes is None else prefixes:
         path = os.path.join(prefix, 'share', package, namespace, name + '.json')
         if os.path.isfile(path):
             with open(path, encoding='utf-8') as stream:
-                hashes = json.load(stream).get('type_hashes', [])
-            for entry in hashes:
-                if entry.get('type_name') == f'{package}/{namespace}/{name}':
-                    return str(entry.get('hash_string', ''))
+                return json.load(stream)
+    return None
+
+
+def compute_type_hash(description: dict) -> str:
+    """Return the ``RIHS01_`` hash of a type description as rosidl computes it.
+
+    Args:
+        description: ``{'type_description': ..., 'referenced_type_descriptions': [...]}``, the
+            ``type_description_msg`` of a rosidl ``<Type>.json``.
+    """
+    hashable = copy.deepcopy(description)
+    for entry in [hashable['type_description']] + hashable['referenced_type_descriptions']:
+        for field in entry['fields']:
+            field.pop('default_value', None)
+    text = json.dumps(hashable, ensure_ascii=True, allow_nan=False, indent=None,
+                      separators=(', ', ': '), sort_keys=False)
+    return 'RIHS01_' + hashlib.sha256(text.encode('utf-8')).hexdigest()
+
+
+def hand_written_description(type_name: str, prefixes: Iterable[str] | None = None) -> dict:
+    """Return the rosidl type description of a :data:`HAND_WRITTEN` type.
+
+    Raises:
+        DefinitionNotFoundError: A nested type's description is not installed.
+    """
+    fields, nested = HAND_WRITTEN_FIELDS[canonical_type_name(type_name)]
+    referenced: dict[str, dict] = {}
+    for dependency in nested:
+        found = _description_file(dependency, prefixes)
+        if found is None:
+            raise DefinitionNotFoundError(f'no {dependency}.json under share/')
+        own = found['type_description_msg']
+        for entry in [own['type_description']] + own['referenced_type_descriptions']:
+            referenced[entry['type_name']] = entry
+    return {
+        'type_description': {'type_name': canonical_type_name(type_name), 'fields': [
+            {'name': name, 'type': {'type_id': type_id, 'capacity': 0, 'string_capacity': 0,
+                                    'nested_type_name': nested_name}, 'default_value': ''}
+            for name, type_id, nested_name in fields]},
+        'referenced_type_descriptions': [referenced[k] for k in sorted(referenced)],
+    }
+
+
+def type_hash(type_name: str, prefixes: Iterable[str] | None = None) -> str:
+    """Return the ``RIHS01_...`` type hash of a type, or ``''`` if unknown.
+
+    rosbag2 (Jazzy) stores it as the channel metadata ``topic_type_hash``; the hash comes from the
+    ``<Type>.json`` that rosidl installs next to the ``.msg`` file, or for a
+    :data:`HAND_WRITTEN` type is computed from its description.
+    """
+    canonical = canonical_type_name(type_name)
+    found = _description_file(canonical, prefixes)
+    if found is not None:
+        for entry in found.get('type_hashes', []):
+            if entry.get('type_name') == canonical:
+                return str(entry.get('hash_string', ''))
+        return ''
+    if canonical in HAND_WRITTEN_FIELDS:
+        try:
+            return compute_type_hash(hand_written_description(canonical, prefixes))
+        except DefinitionNotFoundError:
+            return ''
     return ''

@@ -16,9 +16,13 @@ topic that never publishes is still listed in the bag, with zero messages.
 
 Log time is the receive time on the node clock (sim time with ``use_sim_time``); publish time
 is the publisher's source timestamp (wall clock), which is what lets the report compute the
-real-time factor. Each ``/joint_states`` message also yields a ``/tf`` message
-(:mod:`hqp_dmp.tf_from_joints`) at the same times, so Foxglove can move the robot of
-``/robot_description``.
+real-time factor. Each ``/joint_states`` message also yields a ``/tf`` message of the movable
+joints (:mod:`hqp_dmp.tf_from_joints`) at the same times, and the first one a ``/tf_static``
+message of the fixed joints, so Foxglove can move the robot of ``/robot_description``; their
+channels carry tf2_msgs' type hash and the QoS rosbag2 records from tf2's broadcasters. The first
+message of a transient-local topic (``/robot_description``) is history the topic held before the
+recording, so it is logged at the recording's start (the node clock when the recorder was made:
+0 in sim time before ``/clock`` runs), whatever the race between it and the first ``/clock``.
 
 Closing (``close()``, ``destroy_node()``, SIGINT or SIGTERM in ``main``) writes the summary and
 a metadata record ``hqp_dmp`` with the wall and log time spans (``wall_start_ns``,
@@ -74,15 +78,17 @@ GRAPH_TOPICS = {
     '/sim/contacts': 'std_msgs/msg/UInt32',
 }
 TF_TOPIC = '/tf'
+TF_STATIC_TOPIC = '/tf_static'
 JOINT_STATES = '/joint_states'
-# What tf2's TransformBroadcaster offers; stored as the /tf channel's offered QoS.
-TF_QOS = QoSProfile(depth=100)
-# What the graph's own nodes offer (depth 10, reliable, volatile; the description latched):
-# the channel's QoS for a topic subscribed before any publisher exists.
+# What rosbag2 records for tf2's broadcasters (reliable; the static one transient local).
+TF_QOS = bag_qos.discovered_offer()
+TF_STATIC_QOS = bag_qos.discovered_offer(durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# What the graph's own nodes offer (reliable, volatile; the description latched), as discovery
+# reports it: the channel's QoS for a topic subscribed before any publisher exists.
 GRAPH_OFFERS = {
-    '/robot_description': QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
+    '/robot_description': bag_qos.discovered_offer(durability=DurabilityPolicy.TRANSIENT_LOCAL),
 }
-DEFAULT_OFFER = QoSProfile(depth=10)
+DEFAULT_OFFER = bag_qos.discovered_offer()
 # Subscriptions made before any publisher exists (wait_for_publishers false): the graph's QoS.
 EARLY_QOS = {
     '/robot_description': QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL),
@@ -170,7 +176,8 @@ class Recorder(Node):
             'documented QoS, so that nothing published after the start is missed (in-process use).'
         )).value
         write_tf = self.declare_parameter('tf', True, _descriptor(
-            'Write /tf (tf2_msgs/TFMessage of the UR10 links) computed from /joint_states.'
+            'Write /tf and /tf_static (tf2_msgs/TFMessage of the UR10 links) computed from '
+            '/joint_states.'
         )).value
         if compression not in COMPRESSIONS:
             raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, '
@@ -185,16 +192,21 @@ class Recorder(Node):
         self.bag_folder = self._writer.folder
         self._tf = TfFromJoints() if write_tf and JOINT_STATES in self._wanted else None
         self._tf_channel: int | None = None
+        self._tf_static_channel: int | None = None
         if self._tf is not None:
-            self._tf_channel = self._writer.add_channel(TF_TOPIC, TF_MESSAGE, [TF_QOS],
-                                                        type_hash='')
+            self._tf_channel = self._writer.add_channel(TF_TOPIC, TF_MESSAGE, [TF_QOS])
+            self._tf_static_channel = self._writer.add_channel(TF_STATIC_TOPIC, TF_MESSAGE,
+                                                               [TF_STATIC_QOS])
+        self._start_log_time = self.get_clock().now().nanoseconds
+        self._latched: set[str] = set()
         self._record_lock = threading.Lock()
         self._record_subs: dict[str, Any] = {}
         self._channels: dict[str, int | None] = {}
         self._warned: set[str] = set()
         self._wall_start = time.time_ns()
         self._log_span: list[int] = []
-        self.counts: dict[str, int] = {TF_TOPIC: 0} if self._tf is not None else {}
+        self.counts: dict[str, int] = ({TF_TOPIC: 0, TF_STATIC_TOPIC: 0} if self._tf is not None
+                                       else {})
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self.create_timer(discovery_period, self.discover, clock=steady)
         self._flush_timer = (self.create_timer(flush_period, self._writer.flush, clock=steady)
@@ -250,6 +262,8 @@ class Recorder(Node):
             profiles = [info.qos_profile for info in offers]
             qos = bag_qos.adapt_request_to_offers(profiles, depth=self._depth)
         channel = self._writer.add_channel(topic, types[0], profiles)
+        if all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles):
+            self._latched.add(topic)
         self.counts.setdefault(topic, 0)
         self._channels[topic] = channel
 
@@ -266,6 +280,8 @@ class Recorder(Node):
         with self._record_lock:
             if self._writer.closed:
                 return
+            if topic in self._latched and self.counts[topic] == 0:
+                log_time = self._start_log_time
             self._writer.write(self._channels[topic], data, log_time, publish_time)
             self.counts[topic] += 1
             self._log_span = [min(self._log_span[0], log_time), max(self._log_span[1], log_time)
@@ -275,12 +291,17 @@ class Recorder(Node):
 
     def _record_tf(self, data: bytes, log_time: int, publish_time: int) -> None:
         try:
-            tf = self._tf.tf_from_joint_state(data)
+            result = self._tf.tf_from_joint_state(data)
         except (ValueError, TypeError) as error:
             self._warn_once('tf', f'no /tf for a joint state: {error}')
             return
-        if tf is None:
+        if result is None:
             return
+        tf, stamp = result
+        if self.counts[TF_STATIC_TOPIC] == 0:
+            self._writer.write(self._tf_static_channel, self._tf.static_tf(stamp), log_time,
+                               publish_time)
+            self.counts[TF_STATIC_TOPIC] += 1
         self._writer.write(self._tf_channel, tf, log_time, publish_time)
         self.counts[TF_TOPIC] += 1
 

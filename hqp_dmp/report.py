@@ -8,8 +8,9 @@ What is read, and how:
 - ``/sim/clearance`` (std_msgs/Float64, m): ``min_clearance_m`` and when it happened.
 - ``/sim/contacts`` (std_msgs/UInt32, contacts at that instant): ``contacts_max`` and
   ``contact_samples`` (samples with at least one contact).
-- ``/hqp/end_effector`` (PoseStamped) and ``/goal`` (PointStamped): ``goal_error_m``, the
-  distance from the last end-effector position to the last goal.
+- ``/joint_states`` and ``/goal`` (PointStamped): ``goal_error_m`` as
+  :mod:`hqp_dmp.metrics` defines it for ``run`` too: tool0 by forward kinematics of the last
+  joint state, to the last goal.
 - ``/dmp/target`` (MultiDOFJointTrajectory, ``points[0].transforms[0].translation``):
   ``tracking_rms_m``, the RMS distance of each end-effector sample to the target linearly
   interpolated at its time (samples outside the target's time span are left out).
@@ -46,6 +47,7 @@ from typing import Any
 
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_dmp import mcap_reader
+from hqp_dmp import metrics as shared
 from hqp_dmp.conversions import ObstacleTracker
 from hqp_dmp.recorder import import_message
 import numpy as np
@@ -311,13 +313,12 @@ def compute_metrics(path: str | Run, accel_limit: float = ACCELERATION_LIMIT,
         'covered_s': run.coverage.duration_s if run.coverage else None,
         'messages': dict(sorted(run.counts.items())),
         'duration_s': (run.log_span[1] - run.log_span[0]) * 1e-9 if run.log_span else None,
-        'min_clearance_m': float(np.min(run.clearance)) if len(run.clearance) else None,
+        'min_clearance_m': shared.min_clearance(run.clearance),
         'min_clearance_time_s': (float(run.clearance_t[np.argmin(run.clearance)])
                                  if len(run.clearance) else None),
         'contacts_max': int(np.max(run.contacts)) if len(run.contacts) else None,
         'contact_samples': int(np.sum(run.contacts > 0)) if len(run.contacts) else None,
-        'goal_error_m': (float(np.linalg.norm(run.ee[-1] - run.goal))
-                         if run.goal is not None and len(run.ee) else None),
+        'goal_error_m': shared.goal_error(run.q[-1] if len(run.q) else None, run.goal),
         'tracking_rms_m': tracking,
         'tracking_samples': tracking_samples,
         'obstacles': len(run.obstacles),
@@ -418,7 +419,8 @@ def _format(metrics: dict[str, Any]) -> str:
             value = f'{value:.6g}'
         elif isinstance(value, list) and value and isinstance(value[0], float):
             value = '[' + ', '.join(f'{v:.4g}' for v in value) + ']'
-        lines.append(f'{key:<24} {value}')
+        definition = f'  ({shared.DEFINITIONS[key]})' if key in shared.DEFINITIONS else ''
+        lines.append(f'{key:<24} {value}{definition}')
     return '\n'.join(lines)
 
 

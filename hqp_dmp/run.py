@@ -29,6 +29,7 @@ from dmp_generator.node import DmpNode
 from geometry_msgs.msg import PointStamped
 from hqp_controller.node import COMMAND_TOPIC, ControllerNode
 from hqp_dmp import conversions as cv
+from hqp_dmp import metrics
 from hqp_dmp.executor import OrderedExecutor
 from hqp_dmp.params import override_list
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError
@@ -111,6 +112,7 @@ class RunMonitor:
         solve_us: solver time per tick from ``/hqp/status``, µs.
         status: the last status key/values.
         watchdog_events: status messages whose watchdog was not ok.
+        last_q: (6,) rad, the last ``/joint_states`` positions (the goal error's tool0).
     """
 
     commands: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
@@ -121,6 +123,7 @@ class RunMonitor:
     solve_us: list[float] = field(default_factory=list)
     status: dict[str, str] = field(default_factory=dict)
     watchdog_events: int = 0
+    last_q: np.ndarray | None = None
 
     def attach(self, node: Node, joint_names: list[str], qd_max: np.ndarray) -> None:
         """Subscribe ``node`` to the topics measured."""
@@ -136,7 +139,7 @@ class RunMonitor:
             self.max_contacts = max(self.max_contacts, msg.data)
 
         def on_joints(msg: JointState) -> None:
-            _, qdot = cv.joint_state_to_arrays(msg, joint_names)
+            self.last_q, qdot = cv.joint_state_to_arrays(msg, joint_names)
             if qdot is not None:
                 self.qd_ratio = np.maximum(self.qd_ratio, np.abs(qdot) / qd_max)
 
@@ -271,7 +274,7 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'command_rate_hz': _rate([t for t, _ in monitor.commands]),
         'end_effector': [float(v) for v in position],
         'goal': None if goal is None else [float(v) for v in goal],
-        'goal_error_m': None if goal is None else float(np.linalg.norm(position - goal)),
+        'goal_error_m': metrics.goal_error(monitor.last_q, goal),
         'min_clearance_m': monitor.clearance,
         'contact_steps': monitor.contact_steps,
         'max_contacts': monitor.max_contacts,
@@ -313,7 +316,8 @@ def format_summary(summary: dict[str, Any]) -> str:
         + ('  STOPPED by a signal' if summary.get('stopped') else ''),
         f'  commands          {summary["command_count"]} '
         f'({summary["command_rate_hz"]:.2f} Hz of sim time)',
-        f'  goal error        {number(summary["goal_error_m"], " m")}',
+        f'  goal error        {number(summary["goal_error_m"], " m")} '
+        f'({metrics.DEFINITIONS["goal_error_m"]})',
         f'  min clearance     {number(summary["min_clearance_m"], " m")} (sim ground truth)',
         f'  contacts          {summary["contact_steps"]} steps, at most '
         f'{summary["max_contacts"]} at once',

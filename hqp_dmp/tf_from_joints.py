@@ -3,8 +3,9 @@
 Foxglove's 3D panel draws ``/robot_description`` only when every link has a transform; a run
 records joint states, not transforms, so the recorder derives them here. The kinematic tree is
 that of example-robot-data's ``ur10_robot.urdf`` (the one the simulation uses), evaluated with
-Pinocchio. One transform per URDF joint, fixed ones included, parent link to child link, stamped
-with the joint state's header stamp.
+Pinocchio. One transform per URDF joint, parent link to child link, stamped with the joint
+state's header stamp: the movable joints' on ``/tf`` for every joint state, the fixed joints'
+(``world_joint``, ``ee_fixed_joint``...) once on ``/tf_static``, as robot_state_publisher does.
 
 tf2_msgs has no Python package here, so the CDR bytes are written in this module (little endian,
 XCDR1 plain alignment relative to the end of the 4-byte encapsulation header).
@@ -21,6 +22,8 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 UR10_URDF = 'ur_description/urdf/ur10_robot.urdf'
+# (parent frame, child frame, translation (3,) m, quaternion x, y, z, w (4,)).
+Transform = tuple[str, str, np.ndarray, np.ndarray]
 
 
 def ur10_urdf_path() -> str:
@@ -85,12 +88,14 @@ class TfFromJoints:
         frames = self.model.frames
         joint_types = (pin.FrameType.JOINT, pin.FrameType.FIXED_JOINT)
         self.edges: list[tuple[int, int]] = []
+        self.fixed: list[bool] = []
         for joint_frame, frame in enumerate(frames):
             if joint_frame == 0 or frame.type not in joint_types:
                 continue
             for child, candidate in enumerate(frames):
                 if candidate.type == pin.FrameType.BODY and candidate.parentFrame == joint_frame:
                     self.edges.append((frame.parentFrame, child))
+                    self.fixed.append(frame.type == pin.FrameType.FIXED_JOINT)
 
     @property
     def joint_names(self) -> list[str]:
@@ -103,23 +108,30 @@ class TfFromJoints:
             if name in self._index:
                 self._q[self._index[name]] = float(value)
 
-    def transforms(self) -> list[tuple[str, str, np.ndarray, np.ndarray]]:
-        """Return ``(parent, child, translation, quaternion xyzw)`` for every URDF joint."""
+    def transforms(self, fixed: bool | None = None) -> list[Transform]:
+        """Return ``(parent, child, translation, quaternion xyzw)`` per URDF joint.
+
+        Args:
+            fixed: Only the fixed joints (``True``), only the movable ones (``False``), or all.
+        """
         pin.forwardKinematics(self.model, self._data, self._q)
         pin.updateFramePlacements(self.model, self._data)
         result = []
-        for parent, child in self.edges:
+        for (parent, child), is_fixed in zip(self.edges, self.fixed):
+            if fixed is not None and is_fixed != fixed:
+                continue
             relative = self._data.oMf[parent].actInv(self._data.oMf[child])
             quaternion = pin.Quaternion(relative.rotation).coeffs()
             result.append((self.model.frames[parent].name, self.model.frames[child].name,
                            np.array(relative.translation), np.array(quaternion)))
         return result
 
-    def tf_from_joint_state(self, data: bytes) -> bytes | None:
-        """Return the serialized TFMessage for a serialized JointState.
+    def tf_from_joint_state(self, data: bytes) -> tuple[bytes, tuple[int, int]] | None:
+        """Return the serialized ``/tf`` TFMessage (movable joints) for a serialized JointState.
 
         Returns:
-            The CDR bytes, or ``None`` if the state names none of the robot's joints.
+            ``(CDR bytes, stamp (sec, nanosec))``, or ``None`` if the state names none of the
+            robot's joints.
         """
         state = deserialize_message(data, JointState)
         if len(state.position) != len(state.name):
@@ -128,4 +140,8 @@ class TfFromJoints:
             return None
         self.set_positions(state.name, state.position)
         stamp = (state.header.stamp.sec, state.header.stamp.nanosec)
-        return serialize_tf_message(stamp, self.transforms())
+        return serialize_tf_message(stamp, self.transforms(fixed=False)), stamp
+
+    def static_tf(self, stamp: tuple[int, int]) -> bytes:
+        """Return the serialized ``/tf_static`` TFMessage (fixed joints), stamped ``stamp``."""
+        return serialize_tf_message(stamp, self.transforms(fixed=True))

@@ -1,5 +1,6 @@
 """Schema texts in rosbag2's ``ros2msg`` format, and QoS profiles in rosbag2's YAML."""
 
+import json
 import os
 import sys
 
@@ -167,3 +168,30 @@ def test_qos_adaptation_follows_rosbag2():
         bag_qos.from_yaml('- history: sometimes\n')
     with pytest.raises(ValueError):
         bag_qos.from_yaml('history: keep_last')
+
+
+def test_type_hash_algorithm_reproduces_every_installed_hash():
+    checked = 0
+    for package in ('geometry_msgs', 'sensor_msgs', 'visualization_msgs', 'std_msgs'):
+        folder = os.path.join(sys.prefix, 'share', package, 'msg')
+        for name in sorted(os.listdir(folder)):
+            if not name.endswith('.json'):
+                continue
+            with open(os.path.join(folder, name), encoding='utf-8') as stream:
+                installed = json.load(stream)
+            own = installed['type_hashes'][0]
+            assert msgdefs.compute_type_hash(installed['type_description_msg']) == \
+                own['hash_string'], own['type_name']
+            checked += 1
+    assert checked > 50
+
+
+def test_tf_message_hash_is_computed_from_its_description():
+    description = msgdefs.hand_written_description(msgdefs.TF_MESSAGE)
+    assert [r['type_name'] for r in description['referenced_type_descriptions']] == [
+        'builtin_interfaces/msg/Time', 'geometry_msgs/msg/Quaternion',
+        'geometry_msgs/msg/Transform', 'geometry_msgs/msg/TransformStamped',
+        'geometry_msgs/msg/Vector3', 'std_msgs/msg/Header']
+    tf_hash = msgdefs.type_hash(msgdefs.TF_MESSAGE)
+    assert tf_hash == msgdefs.compute_type_hash(description)
+    assert tf_hash.startswith('RIHS01_') and len(tf_hash) == 71

@@ -11,6 +11,7 @@ import sys
 import time
 import xml.etree.ElementTree as ElementTree
 
+from builtin_interfaces.msg import Time
 from graph_samples import message_type
 from graph_samples import qos_for
 from graph_samples import sample
@@ -142,11 +143,30 @@ def test_records_the_whole_graph_readably(ros, tmp_path):
             _same(expected, decoded, topic)
     _check_tf(published['/joint_states'], rosbags_topics['/tf'],
               [m.log_time for _, _, m, _ in by_topic['/joint_states']])
+    _check_tf_static(published['/joint_states'][0], rosbags_topics['/tf_static'],
+                     by_topic['/joint_states'][0][2].log_time)
+    hashes = {c.topic: c.metadata['topic_type_hash'] for c in summary.channels.values()}
+    assert hashes['/tf'] == hashes['/tf_static'] == msgdefs.type_hash('tf2_msgs/msg/TFMessage')
+    assert hashes['/tf'].startswith('RIHS01_') and len(hashes['/tf']) == 7 + 64
+    assert 'durability: transient_local' in qos['/tf_static']
+    assert 'durability: volatile' in qos['/tf'] and 'reliability: reliable' in qos['/tf']
+
+
+def _check_tf_static(first_state, tf_static: list, first_log_time: int) -> None:
+    urdf = ElementTree.parse(ur10_urdf_path()).getroot()
+    fixed = [j for j in urdf.findall('joint') if j.get('type') == 'fixed']
+    assert [t for t, _ in tf_static] == [first_log_time]
+    transforms = tf_static[0][1].transforms
+    assert {(t.header.frame_id, t.child_frame_id) for t in transforms} == {
+        (j.find('parent').get('link'), j.find('child').get('link')) for j in fixed}
+    for transform in transforms:
+        assert (transform.header.stamp.sec, transform.header.stamp.nanosec) == (
+            first_state.header.stamp.sec, first_state.header.stamp.nanosec)
 
 
 def _check_tf(joint_states: list, tf_messages: list, joint_log_times: list) -> None:
     urdf = ElementTree.parse(ur10_urdf_path()).getroot()
-    joints = urdf.findall('joint')
+    joints = [j for j in urdf.findall('joint') if j.get('type') != 'fixed']
     pan = next(j for j in joints if j.get('name') == 'shoulder_pan_joint')
     pan_xyz = [float(v) for v in pan.find('origin').get('xyz').split()]
     assert [t for t, _ in tf_messages] == joint_log_times
@@ -373,3 +393,27 @@ def test_early_subscriptions_need_no_discovery(ros, tmp_path):
     assert recorder.counts['/goal'] == 0
     assert 'transient_local' in channels['/robot_description'].metadata['offered_qos_profiles']
     assert _decoded(path, '/sim/contacts', UInt32) == list(range(5))
+
+
+def test_latched_message_is_logged_at_the_recording_start(ros, tmp_path):
+    path = str(tmp_path / 'latched.mcap')
+    recorder = _recorder(ros, path, wait_for_publishers=False, use_sim_time=True,
+                         topics=['/clock', '/robot_description', '/sim/contacts'])
+    node = ros.node('late_description')
+    clock = node.create_publisher(Clock, '/clock', qos_for('/clock'))
+    latched = node.create_publisher(message_type('/robot_description'), '/robot_description',
+                                    qos_for('/robot_description'))
+    contacts = node.create_publisher(UInt32, '/sim/contacts', 10)
+    assert wait_for(lambda: clock.get_subscription_count() >= 2
+                    and contacts.get_subscription_count() > 0)
+    clock.publish(Clock(clock=Time(sec=5)))
+    # The clock runs before the description arrives: its receive time would be 5 s.
+    assert wait_for(lambda: recorder.get_clock().now().nanoseconds == 5 * 10 ** 9)
+    latched.publish(sample('/robot_description', 2))
+    contacts.publish(UInt32(data=1))
+    assert wait_for(lambda: recorder.counts['/robot_description'] == 1
+                    and recorder.counts['/sim/contacts'] == 1)
+    recorder.close()
+    times = {m.topic: m.log_time for m in mcap_reader.iter_messages(path)}
+    assert times['/robot_description'] == 0
+    assert times['/sim/contacts'] == 5 * 10 ** 9

@@ -11,11 +11,13 @@ from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PointStamped
 from geometry_msgs.msg import PoseStamped
 from geometry_msgs.msg import Transform
+from hqp_controller.robot import urdf_path
 from hqp_dmp import report
 from hqp_dmp.mcap_writer import RosMcapWriter
 from hqp_dmp.recorder import GRAPH_TOPICS
 from matplotlib.image import imread
 import numpy as np
+import pinocchio as pin
 import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -136,8 +138,12 @@ def test_metrics_have_their_known_values(synthetic):
     assert metrics['tracking_rms_m'] == pytest.approx(np.linalg.norm(EE_OFFSET), rel=1e-9)
     # The last end-effector sample (t = 2.005 s) lies past the last target (t = 2 s).
     assert metrics['tracking_samples'] == int(DURATION / 0.01)
-    final_ee = _target(DURATION + 0.005) + EE_OFFSET
-    assert metrics['goal_error_m'] == pytest.approx(np.linalg.norm(final_ee - GOAL), rel=1e-9)
+    # The goal error's tool0 is the last joint state's (t = 2 s: q = OFFSETS), not the feedback.
+    model = pin.buildModelFromUrdf(urdf_path())
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, OFFSETS)
+    final_tool0 = data.oMf[model.getFrameId('tool0')].translation
+    assert metrics['goal_error_m'] == pytest.approx(np.linalg.norm(final_tool0 - GOAL), rel=1e-9)
     assert metrics['min_clearance_m'] == pytest.approx(0.1, abs=1e-12)
     assert metrics['min_clearance_time_s'] == pytest.approx(1.0, abs=1e-9)
     assert metrics['contacts_max'] == 2

@@ -1,0 +1,44 @@
+"""``run``'s summary and ``report`` give the same metric, with the same definition, for a run."""
+
+import json
+import os
+
+from hqp_dmp import metrics
+from hqp_dmp import report
+from hqp_dmp.run import format_summary
+from hqp_dmp.run import main as run_main
+import pytest
+
+
+@pytest.fixture(scope='module')
+def short_run(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp('metrics') / 'avoid_vortex')
+    assert run_main(['avoid_vortex', '--out', out, '--duration', '1.5']) == 0
+    with open(os.path.join(out, 'summary.json'), encoding='utf-8') as stream:
+        return out, json.load(stream)
+
+
+def test_goal_error_is_one_number(short_run, capsys):
+    out, summary = short_run
+    measured = report.compute_metrics(out)
+    # After 1.5 s the arm is far from the goal and moving fast: any difference in the state or
+    # the kinematics used would show.
+    assert summary['goal_error_m'] > 0.05
+    assert measured['goal_error_m'] == summary['goal_error_m']
+    assert measured['min_clearance_m'] == summary['min_clearance_m']
+    goal_line = next(line for line in format_summary(summary).splitlines()
+                     if 'goal error' in line)
+    assert metrics.DEFINITIONS['goal_error_m'] in goal_line
+    assert report.main([out, '--no-plots']) == 0
+    text = capsys.readouterr().out
+    line = next(line for line in text.splitlines() if line.startswith('goal_error_m'))
+    assert metrics.DEFINITIONS['goal_error_m'] in line
+
+
+def test_goal_error_needs_a_state_and_a_goal():
+    assert metrics.goal_error(None, [0.0, 0.0, 0.0]) is None
+    assert metrics.goal_error([0.0] * 6, None) is None
+    tool0 = metrics.tool0_position([0.0] * 6)
+    assert metrics.goal_error([0.0] * 6, tool0 + [0.0, 0.3, 0.4]) == pytest.approx(0.5)
+    assert metrics.min_clearance([]) is None
+    assert metrics.min_clearance([0.3, 0.1, 0.2]) == 0.1
