@@ -1,7 +1,7 @@
 """The experiments' results table (Markdown) and plots, from measured outcomes.
 
-Plots per scenario under ``docs/``: ``<name>_joint_velocities.png`` and ``<name>_clearance.png``
-(from :func:`hqp_dmp.report.make_plots`) and ``<name>_path.png``: tool0's path in 3-D with the
+Plots per scenario under ``docs/``: ``<name>_joint_velocities.png``, ``<name>_clearance.png``
+and ``<name>_tracking_error.png`` (from :func:`hqp_dmp.report.make_plots`) and ``<name>_path.png``: tool0's path in 3-D with the
 DMP's targets, the DMP's path without obstacles (Fig. 6.14's green curve; for an attractor the
 straight line to the goal), the goals and the obstacles.
 """
@@ -233,8 +233,9 @@ def write_plots(outcomes: Iterable[Any], docs_dir: str) -> dict[str, list[str]]:
             for made in make_plots(outcome.run, scratch,
                                    velocity_limits=tuple(v * scale for v in VELOCITY_LIMITS)):
                 base = os.path.basename(made)
-                wanted = ('joint_velocities.png', 'clearance.png') if outcome.scenario.obstacles \
-                    else ('joint_velocities.png',)
+                wanted = ('joint_velocities.png', 'tracking_error.png')
+                if outcome.scenario.obstacles:
+                    wanted += ('clearance.png',)
                 if base in wanted:
                     files.append(os.path.join(docs_dir, f'{name}_{base}'))
                     shutil.move(made, files[-1])
@@ -274,7 +275,8 @@ def path_plot(outcome: Any, path: str) -> str | None:
     run, scenario = outcome.run, outcome.scenario
     if not len(run.ee):
         return None
-    figure = plt.figure(figsize=(7, 6))
+    from matplotlib.lines import Line2D
+    figure = plt.figure(figsize=(9, 6.5))
     axis = figure.add_subplot(projection='3d')
     extent = [run.ee]
     nominal = nominal_path(outcome)
@@ -286,8 +288,9 @@ def path_plot(outcome: Any, path: str) -> str | None:
     if _mode(outcome) == 'tracking' and len(run.target):
         axis.plot(*run.target.T, color='tab:orange', ls='--', lw=0.8, label='DMP target')
     axis.plot(*run.ee.T, color='tab:blue', lw=1.5, label='end effector')
-    for goal in scenario.goals:
-        axis.scatter(*goal.position, marker='*', s=80, color='k')
+    for i, goal in enumerate(scenario.goals):
+        axis.scatter(*goal.position, marker='*', s=80, color='k',
+                     label='goal' + ('s' if len(scenario.goals) > 1 else '') if i == 0 else None)
     extent += [np.array([g.position for g in scenario.goals]).reshape(-1, 3)]
     for obstacle in scenario.obstacles:
         shown = [obstacle.appear, obstacle.vanish] if obstacle.moving else [obstacle.appear]
@@ -303,8 +306,17 @@ def path_plot(outcome: Any, path: str) -> str | None:
     axis.set_xlabel('x [m]')
     axis.set_ylabel('y [m]')
     axis.set_zlabel('z [m]')
-    axis.set_title(f'{outcome.entry.number} {outcome.entry.name}', fontsize=9)
-    axis.legend(fontsize=8)
+    axis.set_title(f'{outcome.entry.number} {outcome.entry.name} \u2014 '
+                   f'{os.path.basename(run.path)}', fontsize=9)
+    handles, labels = axis.get_legend_handles_labels()
+    if scenario.obstacles:
+        handles.append(Line2D([], [], color='r', lw=0.8))
+        labels.append('obstacle' + ('s' if len(scenario.obstacles) > 1 else '')
+                      + (' (where it appears and vanishes)' if any(o.moving for o in
+                                                                   scenario.obstacles) else ''))
+    # Outside the axes: inside, the legend hides part of the path.
+    figure.legend(handles, labels, loc='center left', bbox_to_anchor=(0.68, 0.5), fontsize=8)
+    figure.subplots_adjust(left=0.0, right=0.7)
     figure.savefig(path, dpi=90)
     plt.close(figure)
     return path

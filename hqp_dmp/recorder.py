@@ -19,7 +19,9 @@ is the publisher's source timestamp (wall clock), which is what lets the report 
 real-time factor. Each ``/joint_states`` message also yields a ``/tf`` message of the movable
 joints (:mod:`hqp_dmp.tf_from_joints`) at the same times, and the first one a ``/tf_static``
 message of the fixed joints, so Foxglove can move the robot of ``/robot_description``; their
-channels carry tf2_msgs' type hash and the QoS rosbag2 records from tf2's broadcasters. The first
+channels carry tf2_msgs' type hash and the QoS rosbag2 records from tf2's broadcasters. Each
+``/hqp/status`` message is also written on ``/diagnostics`` (parameter ``diagnostics``), where
+Foxglove's diagnostics panels look by default. The first
 message of a transient-local topic (``/robot_description``) is history the topic held before the
 recording, so it is logged at the recording's start (the node clock when the recorder was made:
 0 in sim time before ``/clock`` runs), whatever the race between it and the first ``/clock``.
@@ -78,6 +80,9 @@ GRAPH_TOPICS = {
     '/sim/contacts': 'std_msgs/msg/UInt32',
 }
 TF_TOPIC = '/tf'
+STATUS_TOPIC = '/hqp/status'
+# Where Foxglove's and rqt's diagnostics panels look by default.
+DIAGNOSTICS_TOPIC = '/diagnostics'
 TF_STATIC_TOPIC = '/tf_static'
 JOINT_STATES = '/joint_states'
 # What rosbag2 records for tf2's broadcasters (reliable; the static one transient local).
@@ -175,6 +180,9 @@ class Recorder(Node):
             'ros2 bag record). False: subscribe to the graph topics at once with their '
             'documented QoS, so that nothing published after the start is missed (in-process use).'
         )).value
+        mirror = self.declare_parameter('diagnostics', True, _descriptor(
+            'Write each /hqp/status message also on /diagnostics (same type), where Foxglove\'s '
+            'diagnostics panels look by default.')).value
         write_tf = self.declare_parameter('tf', True, _descriptor(
             'Write /tf and /tf_static (tf2_msgs/TFMessage of the UR10 links) computed from '
             '/joint_states.'
@@ -191,12 +199,19 @@ class Recorder(Node):
         self.output = self._writer.path
         self.bag_folder = self._writer.folder
         self._tf = TfFromJoints() if write_tf and JOINT_STATES in self._wanted else None
+        self.counts: dict[str, int] = ({TF_TOPIC: 0, TF_STATIC_TOPIC: 0} if self._tf is not None
+                                       else {})
         self._tf_channel: int | None = None
         self._tf_static_channel: int | None = None
         if self._tf is not None:
             self._tf_channel = self._writer.add_channel(TF_TOPIC, TF_MESSAGE, [TF_QOS])
             self._tf_static_channel = self._writer.add_channel(TF_STATIC_TOPIC, TF_MESSAGE,
                                                                [TF_STATIC_QOS])
+        self._diagnostics_channel: int | None = None
+        if mirror and STATUS_TOPIC in self._wanted and DIAGNOSTICS_TOPIC not in self._wanted:
+            self._diagnostics_channel = self._writer.add_channel(
+                DIAGNOSTICS_TOPIC, GRAPH_TOPICS[STATUS_TOPIC], [DEFAULT_OFFER])
+            self.counts[DIAGNOSTICS_TOPIC] = 0
         self._start_log_time = self.get_clock().now().nanoseconds
         self._latched: set[str] = set()
         self._record_lock = threading.Lock()
@@ -205,8 +220,6 @@ class Recorder(Node):
         self._warned: set[str] = set()
         self._wall_start = time.time_ns()
         self._log_span: list[int] = []
-        self.counts: dict[str, int] = ({TF_TOPIC: 0, TF_STATIC_TOPIC: 0} if self._tf is not None
-                                       else {})
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discovery_timer = self.create_timer(discovery_period, self.discover, clock=steady)
         self._flush_timer = (self.create_timer(flush_period, self._writer.flush, clock=steady)
@@ -286,6 +299,9 @@ class Recorder(Node):
             self.counts[topic] += 1
             self._log_span = [min(self._log_span[0], log_time), max(self._log_span[1], log_time)
                               ] if self._log_span else [log_time, log_time]
+            if topic == STATUS_TOPIC and self._diagnostics_channel is not None:
+                self._writer.write(self._diagnostics_channel, data, log_time, publish_time)
+                self.counts[DIAGNOSTICS_TOPIC] += 1
             if topic == JOINT_STATES and self._tf is not None:
                 self._record_tf(data, log_time, publish_time)
 

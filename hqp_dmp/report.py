@@ -31,9 +31,10 @@ What is read, and how:
 - ``/obstacles`` (MarkerArray, kept with :class:`hqp_dmp.conversions.ObstacleTracker`): the
   obstacles in effect at the end, drawn in the path plot.
 
-A metric without its data is ``None``. Plots (matplotlib, Agg): ``joint_velocities.png``,
-``end_effector_path.png`` (3-D, with the DMP's path, the goal and the obstacles) and
-``clearance.png``.
+A metric without its data is ``None``. Plots (matplotlib, Agg), titled with the scenario and
+the file: ``joint_velocities.png`` (axes scaled to the motion, ±limits drawn),
+``end_effector_path.png`` (3-D, with the DMP's path, the goal and the obstacles),
+``clearance.png`` (minimum annotated, safety distance shaded) and ``tracking_error.png``.
 """
 
 import argparse
@@ -57,6 +58,8 @@ UR10_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wris
                'wrist_2_joint', 'wrist_3_joint')
 VELOCITY_LIMITS = CB3_VELOCITY_LIMITS
 ACCELERATION_LIMIT = 5.0
+#: The stacks' collision-avoidance safety distance (config/stacks/*.yaml), m.
+SAFETY_DISTANCE = 0.02
 SOLVE_TIME_KEYS = {'solve_time_us': 1.0, 'solve_time_ms': 1e3, 'solve_time_s': 1e6}
 TOTAL_KEYS = ('safe_exits_total', 'safe_exit_count')
 _FALSE = {'', 'false', '0', 'no', 'none', 'off', '0.0'}
@@ -277,15 +280,9 @@ def _joint_metrics(run: Run, accel_limit: float,
 
 
 def _tracking(run: Run) -> tuple[float | None, int]:
-    if len(run.target_t) < 1 or len(run.ee_t) < 1:
+    t, errors = tracking_errors(run)
+    if not len(t):
         return None, 0
-    inside = (run.ee_t >= run.target_t[0]) & (run.ee_t <= run.target_t[-1])
-    if not np.any(inside):
-        return None, 0
-    t = run.ee_t[inside]
-    reference = np.column_stack([np.interp(t, run.target_t, run.target[:, i])
-                                 for i in range(3)])
-    errors = np.linalg.norm(run.ee[inside] - reference, axis=1)
     return float(np.sqrt(np.mean(errors ** 2))), int(len(t))
 
 
@@ -349,9 +346,148 @@ def _equal_axes(axis: Any, points: np.ndarray) -> None:
     axis.set_box_aspect((1, 1, 1))
 
 
+def _scenario_name(run: Run) -> str:
+    """The scenario of a recording: its run metadata, else the file's (or bag's) name."""
+    named = mcap_reader.metadata(run.path).get('hqp_dmp', {}).get('scenario')
+    if named:
+        return named
+    stem = os.path.splitext(os.path.basename(run.path))[0]
+    return stem[:-2] if stem.endswith('_0') else stem
+
+
+def plot_title(run: Run) -> str:
+    """Return ``<scenario> — <file>`` (and a warning for an incomplete file)."""
+    title = f'{_scenario_name(run)} — {os.path.basename(run.path)}'
+    if run.coverage is not None and not run.coverage.complete:
+        title += f' (INCOMPLETE: ends at t = {run.coverage.duration_s:.2f} s)'
+    return title
+
+
+def tracking_errors(run: Run) -> tuple[np.ndarray, np.ndarray]:
+    """Return (times (N,) s, |end effector - DMP target| (N,) m) as ``tracking_rms_m`` uses."""
+    if len(run.target_t) < 1 or len(run.ee_t) < 1:
+        return np.zeros(0), np.zeros(0)
+    inside = (run.ee_t >= run.target_t[0]) & (run.ee_t <= run.target_t[-1])
+    t = run.ee_t[inside]
+    reference = np.column_stack([np.interp(t, run.target_t, run.target[:, i])
+                                 for i in range(3)])
+    return t, np.linalg.norm(run.ee[inside] - reference, axis=1)
+
+
+def _velocity_figure(plt: Any, run: Run, qd: np.ndarray, limits: tuple[float, ...],
+                     title: str) -> Any:
+    figure, axes = plt.subplots(6, 1, sharex=True, figsize=(12, 11))
+    for i, axis in enumerate(axes):
+        axis.plot(run.joint_t, qd[:, i], lw=1.0, color='tab:blue', label='q̇ (/joint_states)')
+        peak = float(np.max(np.abs(qd[:, i]))) if len(qd) else 0.0
+        # Scaled to the motion: a limit far outside it would flatten the curve to a line.
+        span = max(1.15 * peak, 1e-3)
+        axis.set_ylim(-span, span)
+        limit = limits[i]
+        label = f'±limit {limit:.3g} rad/s'
+        if limit <= span:
+            axis.axhline(limit, color='r', ls='--', lw=0.8, label=label)
+            axis.axhline(-limit, color='r', ls='--', lw=0.8)
+        else:
+            # Off scale: drawn at the edge, with its value, so that it is still visible.
+            axis.axhline(span, color='r', ls=':', lw=1.2,
+                         label=f'{label} (off scale: peak {peak / limit:.0%} of it)')
+            axis.axhline(-span, color='r', ls=':', lw=1.2)
+        axis.set_ylabel(f'q̇{i + 1} [rad/s]')
+        axis.set_title(UR10_JOINTS[i], fontsize=8, loc='left')
+        axis.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.0, 1.0))
+        axis.grid(alpha=0.3)
+    axes[-1].set_xlabel('t [s]')
+    figure.suptitle(f'Joint velocities: {title}', fontsize=10)
+    figure.tight_layout()
+    return figure
+
+
+def _path_figure(plt: Any, run: Run, title: str) -> Any:
+    from matplotlib.lines import Line2D
+    figure = plt.figure(figsize=(9, 6.5))
+    axis = figure.add_subplot(projection='3d')
+    if len(run.ee):
+        axis.plot(*run.ee.T, color='tab:blue', label='end effector (/hqp/end_effector)')
+    if len(run.target):
+        axis.plot(*run.target.T, color='tab:orange', ls='--', label='DMP target (/dmp/target)')
+    if run.goal is not None:
+        axis.scatter(*run.goal, marker='*', s=80, color='k', label='goal (last /goal)')
+    extent = [run.ee, run.target] + ([run.goal[None]] if run.goal is not None else [])
+    for obstacle in run.obstacles:
+        mesh = _ellipsoid_mesh(obstacle)
+        axis.plot_wireframe(*mesh, color='r', lw=0.4, alpha=0.6)
+        extent.append(np.stack([m.ravel() for m in mesh], axis=1))
+    handles, labels = axis.get_legend_handles_labels()
+    if run.obstacles:
+        handles.append(Line2D([], [], color='r', lw=0.8))
+        labels.append(f'obstacle{"s" if len(run.obstacles) > 1 else ""} at the end (/obstacles)')
+    _equal_axes(axis, np.concatenate([e.reshape(-1, 3) for e in extent]))
+    axis.set_xlabel('x [m]')
+    axis.set_ylabel('y [m]')
+    axis.set_zlabel('z [m]')
+    axis.set_title(f'End-effector path: {title}', fontsize=10)
+    # Outside the axes: inside, the legend hides part of the path.
+    figure.legend(handles, labels, loc='center left', bbox_to_anchor=(0.68, 0.5), fontsize=8)
+    figure.subplots_adjust(left=0.0, right=0.7)
+    return figure
+
+
+def _clearance_figure(plt: Any, run: Run, safety_distance: float, title: str) -> Any:
+    figure, axis = plt.subplots(figsize=(12, 3.8))
+    axis.plot(run.clearance_t, run.clearance, lw=1.0, color='tab:blue',
+              label='clearance, robot to obstacles (/sim/clearance, MuJoCo ground truth)')
+    axis.axhspan(0.0, safety_distance, color='orange', alpha=0.25,
+                 label=f'safety distance {safety_distance:g} m (collision-avoidance task)')
+    axis.axhline(0.0, color='r', lw=0.8, label='contact')
+    k = int(np.argmin(run.clearance))
+    axis.plot(run.clearance_t[k], run.clearance[k], 'v', color='k', label='minimum')
+    axis.annotate(f'min {run.clearance[k]:.3f} m at t = {run.clearance_t[k]:.2f} s',
+                  (run.clearance_t[k], run.clearance[k]), textcoords='offset points',
+                  xytext=(10, 12), fontsize=8)
+    top = float(np.max(run.clearance[np.isfinite(run.clearance)], initial=safety_distance))
+    axis.set_ylim(min(0.0, float(run.clearance[k])) - 0.02, max(top, safety_distance) * 1.1)
+    axis.set_xlabel('t [s]')
+    axis.set_ylabel('clearance [m]')
+    axis.set_title(f'Clearance: {title}', fontsize=10)
+    # Outside the axes, so that it hides no data.
+    axis.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.0, 1.0))
+    axis.grid(alpha=0.3)
+    figure.tight_layout()
+    return figure
+
+
+def _tracking_figure(plt: Any, t: np.ndarray, errors: np.ndarray, title: str) -> Any:
+    figure, axis = plt.subplots(figsize=(12, 3.5))
+    axis.plot(t, errors * 1000.0, lw=1.0, color='tab:blue',
+              label='|end effector − DMP target| (interpolated at each feedback)')
+    rms = float(np.sqrt(np.mean(errors ** 2)))
+    axis.axhline(rms * 1000.0, color='tab:green', ls='--', lw=0.8,
+                 label=f'RMS {rms * 1000.0:.2f} mm (tracking_rms_m)')
+    axis.set_xlabel('t [s]')
+    axis.set_ylabel('tracking error [mm]')
+    axis.set_ylim(0.0, max(float(np.max(errors)) * 1000.0 * 1.15, 1e-3))
+    axis.set_title(f'Tracking error: {title}', fontsize=10)
+    # Outside the axes, so that it hides no data.
+    axis.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.0, 1.0))
+    axis.grid(alpha=0.3)
+    figure.tight_layout()
+    return figure
+
+
 def make_plots(path: str | Run, out_dir: str,
-               velocity_limits: tuple[float, ...] = VELOCITY_LIMITS) -> list[str]:
+               velocity_limits: tuple[float, ...] = VELOCITY_LIMITS,
+               safety_distance: float = SAFETY_DISTANCE) -> list[str]:
     """Write the PNG plots of a run; plots without data are not written.
+
+    ``joint_velocities.png``, ``end_effector_path.png``, ``clearance.png`` and
+    ``tracking_error.png``, each titled with the scenario and the file.
+
+    Args:
+        path: A recording (file or bag folder), or a :class:`Run` already loaded.
+        out_dir: Where the PNGs go (created).
+        velocity_limits: (6,) rad/s, drawn as the ±limit lines.
+        safety_distance: m, shaded on the clearance plot.
 
     Returns:
         The paths written.
@@ -362,51 +498,22 @@ def make_plots(path: str | Run, out_dir: str,
 
     run = path if isinstance(path, Run) else load_run(path)
     os.makedirs(out_dir, exist_ok=True)
-    written = []
+    title = plot_title(run)
+    figures = []
     qd = joint_velocities(run)
     if len(qd):
-        figure, axes = plt.subplots(6, 1, sharex=True, figsize=(8, 10))
-        for i, axis in enumerate(axes):
-            axis.plot(run.joint_t, qd[:, i], lw=1.0)
-            for sign in (-1, 1):
-                axis.axhline(sign * velocity_limits[i], color='r', ls='--', lw=0.8)
-            axis.set_ylabel(f'q̇{i + 1} [rad/s]')
-            axis.set_title(UR10_JOINTS[i], fontsize=8, loc='left')
-        axes[-1].set_xlabel('t [s]')
-        figure.tight_layout()
-        written.append(os.path.join(out_dir, 'joint_velocities.png'))
-        figure.savefig(written[-1], dpi=100)
-        plt.close(figure)
+        figures.append(('joint_velocities.png',
+                        _velocity_figure(plt, run, qd, velocity_limits, title)))
     if len(run.ee) or len(run.target):
-        figure = plt.figure(figsize=(7, 6))
-        axis = figure.add_subplot(projection='3d')
-        if len(run.ee):
-            axis.plot(*run.ee.T, label='end effector')
-        if len(run.target):
-            axis.plot(*run.target.T, ls='--', label='DMP target')
-        if run.goal is not None:
-            axis.scatter(*run.goal, marker='*', s=80, color='k', label='goal')
-        extent = [run.ee, run.target] + ([run.goal[None]] if run.goal is not None else [])
-        for obstacle in run.obstacles:
-            mesh = _ellipsoid_mesh(obstacle)
-            axis.plot_wireframe(*mesh, color='r', lw=0.4, alpha=0.6)
-            extent.append(np.stack([m.ravel() for m in mesh], axis=1))
-        _equal_axes(axis, np.concatenate([e.reshape(-1, 3) for e in extent]))
-        axis.set_xlabel('x [m]')
-        axis.set_ylabel('y [m]')
-        axis.set_zlabel('z [m]')
-        axis.legend()
-        written.append(os.path.join(out_dir, 'end_effector_path.png'))
-        figure.savefig(written[-1], dpi=100)
-        plt.close(figure)
+        figures.append(('end_effector_path.png', _path_figure(plt, run, title)))
     if len(run.clearance):
-        figure, axis = plt.subplots(figsize=(8, 3))
-        axis.plot(run.clearance_t, run.clearance, lw=1.0)
-        axis.axhline(0.0, color='r', lw=0.8)
-        axis.set_xlabel('t [s]')
-        axis.set_ylabel('clearance [m]')
-        figure.tight_layout()
-        written.append(os.path.join(out_dir, 'clearance.png'))
+        figures.append(('clearance.png', _clearance_figure(plt, run, safety_distance, title)))
+    t, errors = tracking_errors(run)
+    if len(t):
+        figures.append(('tracking_error.png', _tracking_figure(plt, t, errors, title)))
+    written = []
+    for name, figure in figures:
+        written.append(os.path.join(out_dir, name))
         figure.savefig(written[-1], dpi=100)
         plt.close(figure)
     return written
@@ -434,6 +541,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--accel-limit', type=float, default=ACCELERATION_LIMIT,
                         help='joint acceleration limit, rad/s² (default 5)')
     parser.add_argument('--no-plots', action='store_true', help='metrics only')
+    parser.add_argument('--safety-distance', type=float, default=SAFETY_DISTANCE, metavar='M',
+                        help='shaded on the clearance plot (default 0.02 m, the stacks\' own)')
     options = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
     try:
         run = load_run(options.file)
@@ -446,7 +555,7 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
     if not options.no_plots:
         out = options.out or os.path.splitext(options.file.rstrip(os.sep))[0] + '_report'
-        metrics['plots'] = make_plots(run, out)
+        metrics['plots'] = make_plots(run, out, safety_distance=options.safety_distance)
     print(json.dumps(metrics, indent=2) if options.json else _format(metrics))
     return 0
 

@@ -34,6 +34,7 @@ from hqp_dmp.executor import OrderedExecutor
 from hqp_dmp.params import override_list
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError
 from hqp_dmp.stop_signal import StopSignal
+from hqp_dmp.tf_publisher import live_tf_nodes
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -205,6 +206,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         nodes.append(ScenarioUser(scenario, period, context=context))
         listener = Node('run_monitor', context=context, parameter_overrides=list(_SIM_TIME))
         nodes.append(listener)
+        nodes += live_tf_nodes(context=context, parameter_overrides=list(_SIM_TIME))
         monitor = RunMonitor()
         robot = controller.controller.robot
         monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))

@@ -189,7 +189,7 @@ def test_plots_and_cli(synthetic, tmp_path, capsys):
     assert report.main([synthetic, '--out', out, '--json']) == 0
     printed = json.loads(capsys.readouterr().out)
     assert sorted(os.path.basename(p) for p in printed.pop('plots')) == [
-        'clearance.png', 'end_effector_path.png', 'joint_velocities.png']
+        'clearance.png', 'end_effector_path.png', 'joint_velocities.png', 'tracking_error.png']
     assert printed == json.loads(json.dumps(report.compute_metrics(synthetic)))
     for name in os.listdir(out):
         image = imread(os.path.join(out, name))
@@ -231,3 +231,11 @@ def test_repeated_joint_time_stamps_are_dropped():
     np.testing.assert_array_equal(run.joint_t, [0.0, 0.01, 0.02, 0.03])
     np.testing.assert_array_equal(run.q[:, 0], [0.0, 6.0, 18.0, 30.0])
     assert run.qd.shape == (4, 6)
+
+
+def test_plot_title_and_tracking_error_series(synthetic):
+    run = report.load_run(synthetic)
+    assert report.plot_title(run) == 'synthetic \u2014 synthetic.mcap'
+    t, errors = report.tracking_errors(run)
+    assert len(t) == report.compute_metrics(run)['tracking_samples']
+    assert np.sqrt(np.mean(errors ** 2)) == pytest.approx(np.linalg.norm(EE_OFFSET), rel=1e-9)
