@@ -37,6 +37,7 @@ import argparse
 from datetime import datetime
 from datetime import timezone
 import importlib
+import json
 import os
 import sys
 import threading
@@ -180,6 +181,10 @@ class Recorder(Node):
             'ros2 bag record). False: subscribe to the graph topics at once with their '
             'documented QoS, so that nothing published after the start is missed (in-process use).'
         )).value
+        run_metadata = self.declare_parameter('run_metadata', '', _descriptor(
+            'JSON object of strings describing the run (scenario, its YAML, git commit, '
+            'parameters: hqp_dmp.run_metadata), written into the bag\'s custom_data and the '
+            'hqp_dmp metadata record.')).value
         mirror = self.declare_parameter('diagnostics', True, _descriptor(
             'Write each /hqp/status message also on /diagnostics (same type), where Foxglove\'s '
             'diagnostics panels look by default.')).value
@@ -190,6 +195,11 @@ class Recorder(Node):
         if compression not in COMPRESSIONS:
             raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, '
                              f'got {compression!r}')
+        try:
+            self._run_metadata = {str(k): str(v) for k, v in
+                                  (json.loads(run_metadata) if run_metadata else {}).items()}
+        except (ValueError, AttributeError):
+            raise ValueError(f'run_metadata must be a JSON object, got {run_metadata!r}') from None
         if not topics or any(not t.startswith('/') for t in topics):
             raise ValueError(f'topics must be absolute topic names, got {list(topics)}')
         self._wanted = list(dict.fromkeys(topics))
@@ -335,7 +345,8 @@ class Recorder(Node):
                 'wall_start_ns': self._wall_start, 'wall_end_ns': time.time_ns(),
                 'log_start_ns': log_start, 'log_end_ns': log_end,
                 'use_sim_time': self.get_parameter('use_sim_time').value,
-                'topics': ','.join(self._wanted)}})
+                'topics': ','.join(self._wanted)} | self._run_metadata},
+                custom_data=self._run_metadata)
         for timer in (self._discovery_timer, self._flush_timer):
             if timer is not None:
                 self.destroy_timer(timer)

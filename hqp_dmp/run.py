@@ -32,6 +32,7 @@ from hqp_dmp import conversions as cv
 from hqp_dmp import metrics
 from hqp_dmp.executor import OrderedExecutor
 from hqp_dmp.params import override_list
+from hqp_dmp.run_metadata import describe_run
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError
 from hqp_dmp.stop_signal import StopSignal
 from hqp_dmp.tf_publisher import live_tf_nodes
@@ -160,13 +161,13 @@ class RunMonitor:
         node.create_subscription(DiagnosticArray, '/hqp/status', on_status, 100)
 
 
-def _make_recorder(path: str, context: Context) -> Node | None:
+def _make_recorder(path: str, context: Context, described: str = '') -> Node | None:
     try:
         from hqp_dmp.recorder import Recorder
     except ImportError:
         return None
     return Recorder(context=context, parameter_overrides=list(_SIM_TIME) + [
-        Parameter('output', value=path)])
+        Parameter('output', value=path), Parameter('run_metadata', value=described)])
 
 
 def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
@@ -212,7 +213,8 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))
         if record and out_dir:
             os.makedirs(out_dir, exist_ok=True)
-            recorder = _make_recorder(out_dir, context)
+            recorder = _make_recorder(out_dir, context, json.dumps(describe_run(
+                scenario.name, scenario.source, params)))
             if recorder is not None:
                 nodes.append(recorder)
         sim = SimBridgeNode(context=context, parameter_overrides=override_list(

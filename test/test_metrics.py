@@ -3,11 +3,13 @@
 import json
 import os
 
+from hqp_dmp import mcap_reader
 from hqp_dmp import metrics
 from hqp_dmp import report
 from hqp_dmp.run import format_summary
 from hqp_dmp.run import main as run_main
 import pytest
+import yaml
 
 
 @pytest.fixture(scope='module')
@@ -42,3 +44,19 @@ def test_goal_error_needs_a_state_and_a_goal():
     assert metrics.goal_error([0.0] * 6, tool0 + [0.0, 0.3, 0.4]) == pytest.approx(0.5)
     assert metrics.min_clearance([]) is None
     assert metrics.min_clearance([0.3, 0.1, 0.2]) == 0.1
+
+
+def test_the_bag_describes_its_run(short_run):
+    out, _ = short_run
+    with open(os.path.join(out, 'metadata.yaml'), encoding='utf-8') as stream:
+        custom = yaml.safe_load(stream)['rosbag2_bagfile_information']['custom_data']
+    assert custom['scenario'] == 'avoid_vortex'
+    with open(custom['scenario_file'], encoding='utf-8') as stream:
+        assert custom['scenario_yaml'] == stream.read()
+    commit = custom['git_commit'].removesuffix('-dirty')
+    assert len(commit) == 40 and int(commit, 16) >= 0
+    parameters = json.loads(custom['parameters'])
+    assert parameters['sim_bridge']['lockstep'] is True and 'controller' in parameters
+    assert mcap_reader.metadata(out + '/avoid_vortex_0.mcap')['hqp_dmp']['scenario'] == (
+        'avoid_vortex')
+    assert report.plot_title(report.load_run(out)).startswith('avoid_vortex \u2014 ')
