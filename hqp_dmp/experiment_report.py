@@ -1,9 +1,10 @@
 """The experiments' results table (Markdown) and plots, from measured outcomes.
 
 Plots per scenario under ``docs/``: ``<name>_joint_velocities.png``, ``<name>_clearance.png``
-and ``<name>_tracking_error.png`` (from :func:`hqp_dmp.report.make_plots`) and ``<name>_path.png``: tool0's path in 3-D with the
-DMP's targets, the DMP's path without obstacles (Fig. 6.14's green curve; for an attractor the
-straight line to the goal), the goals and the obstacles.
+and ``<name>_tracking_error.png`` (from :func:`hqp_dmp.report.make_plots`) and
+``<name>_path.png``: tool0's path in 3-D with the DMP's targets, the DMP's path without
+obstacles (Fig. 6.14's green curve; for an attractor the straight line to the goal), the goals
+and the obstacles.
 """
 
 import os

@@ -183,11 +183,11 @@ class Recorder(Node):
         )).value
         run_metadata = self.declare_parameter('run_metadata', '', _descriptor(
             'JSON object of strings describing the run (scenario, its YAML, git commit, '
-            'parameters: hqp_dmp.run_metadata), written into the bag\'s custom_data and the '
+            'parameters: hqp_dmp.run_metadata), written into the custom_data of the bag and the '
             'hqp_dmp metadata record.')).value
         mirror = self.declare_parameter('diagnostics', True, _descriptor(
-            'Write each /hqp/status message also on /diagnostics (same type), where Foxglove\'s '
-            'diagnostics panels look by default.')).value
+            'Write each /hqp/status message also on /diagnostics (same type), where the '
+            'diagnostics panels of Foxglove look by default.')).value
         write_tf = self.declare_parameter('tf', True, _descriptor(
             'Write /tf and /tf_static (tf2_msgs/TFMessage of the UR10 links) computed from '
             '/joint_states.'

@@ -347,7 +347,7 @@ def _equal_axes(axis: Any, points: np.ndarray) -> None:
 
 
 def _scenario_name(run: Run) -> str:
-    """The scenario of a recording: its run metadata, else the file's (or bag's) name."""
+    """Return the scenario of a recording: its run metadata, else the file's (or bag's) name."""
     named = mcap_reader.metadata(run.path).get('hqp_dmp', {}).get('scenario')
     if named:
         return named
@@ -542,7 +542,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='joint acceleration limit, rad/s² (default 5)')
     parser.add_argument('--no-plots', action='store_true', help='metrics only')
     parser.add_argument('--safety-distance', type=float, default=SAFETY_DISTANCE, metavar='M',
-                        help='shaded on the clearance plot (default 0.02 m, the stacks\' own)')
+                        help='shaded on the clearance plot (default 0.02 m, as in the stacks)')
     options = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
     try:
         run = load_run(options.file)

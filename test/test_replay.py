@@ -68,10 +68,11 @@ def test_record_replay_record_gives_the_same_messages(recording, tmp_path):
         recorder = _recorder(ros, second)
         player = Player(recording, PlayOptions(rate=2.0, wait_for_subscribers=15.0),
                         context=player_ros.context)
-        # tf2_msgs is not installed: /tf is recomputed by the second recorder, not replayed.
-        assert set(player.publishers_by_topic) == set(GRAPH_TOPICS)
+        # tf2_msgs is not installed: /tf and /tf_static are recomputed by the second recorder,
+        # not replayed. /diagnostics (the recorder's copy of /hqp/status) is replayed.
+        assert set(player.publishers_by_topic) == set(GRAPH_TOPICS) | {'/diagnostics'}
         published = player.play()
-        assert published == REPEATS * len(GRAPH_TOPICS)
+        assert published == REPEATS * (len(GRAPH_TOPICS) + 1)
         assert wait_for(lambda: sum(recorder.counts.values())
                         == len(list(mcap_reader.iter_messages(recording))))
         recorder.close()
