@@ -33,6 +33,7 @@ import json
 import math
 import os
 import sys
+from threading import Event
 import time
 from typing import Any, Callable
 
@@ -41,11 +42,15 @@ from dmp_generator.node import DmpNode
 from geometry_msgs.msg import PointStamped
 from hqp_controller.node import COMMAND_TOPIC, ControllerNode
 from hqp_dmp import conversions as cv
+from hqp_dmp import metrics
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
 from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
 from hqp_dmp.params import override_list
 from hqp_dmp.qos import GOAL_QOS
+from hqp_dmp.run_metadata import describe_run
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError
+from hqp_dmp.stop_signal import StopSignal
+from hqp_dmp.tf_publisher import live_tf_nodes
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -137,6 +142,7 @@ class RunMonitor:
         solve_us: solver time per tick from ``/hqp/status``, µs.
         status: the last status key/values.
         watchdog_events: status messages whose watchdog was not ok.
+        last_q: (6,) rad, the last ``/joint_states`` positions (the goal error's tool0).
     """
 
     commands: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
@@ -152,6 +158,7 @@ class RunMonitor:
     solve_us: list[float] = field(default_factory=list)
     status: dict[str, str] = field(default_factory=dict)
     watchdog_events: int = 0
+    last_q: np.ndarray | None = None
 
     def attach(self, node: Node, joint_names: list[str], qd_max: np.ndarray) -> None:
         """Subscribe ``node`` to the topics measured."""
@@ -177,7 +184,7 @@ class RunMonitor:
             self.self_contact_steps += 'self' in kinds
 
         def on_joints(msg: JointState) -> None:
-            _, qdot = cv.joint_state_to_arrays(msg, joint_names)
+            self.last_q, qdot = cv.joint_state_to_arrays(msg, joint_names)
             if qdot is not None:
                 self.qd_ratio = np.maximum(self.qd_ratio, np.abs(qdot) / qd_max)
 
@@ -201,24 +208,25 @@ class RunMonitor:
         node.create_subscription(DiagnosticArray, '/hqp/status', on_status, 100)
 
 
-def _make_recorder(path: str, make: Callable[..., Node]) -> Node | None:
+def _make_recorder(path: str, make: Callable[..., Node], described: str = '') -> Node | None:
     try:
         from hqp_dmp.recorder import Recorder
     except ImportError:
         return None
     return make(Recorder, parameter_overrides=list(_SIM_TIME) + [
-        Parameter('output', value=path)])
+        Parameter('output', value=path), Parameter('run_metadata', value=described)])
 
 
 def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         duration: float | None = None, wall_timeout: float | None = None,
-        direct: bool = False, executor: str = 'lockstep') -> dict[str, Any]:
+        direct: bool = False, executor: str = 'lockstep', stop: Event | None = None
+        ) -> dict[str, Any]:
     """Run ``scenario`` in lockstep and return its summary (see the module docstring).
 
     Args:
         scenario: what to run.
         out_dir: where the recording and ``summary.json`` go; nothing is written when None.
-        record: record the run to ``<out_dir>/<name>.mcap`` (needs ``out_dir``).
+        record: record the run to the bag folder ``out_dir`` (``<out_dir name>_0.mcap``).
         duration: sim seconds to run instead of the scenario's duration.
         wall_timeout: give up after this many wall seconds (default: 20 s + 20 × duration).
         direct: run in DIRECT mode (in memory, one loop; ``hqp_dmp.direct``) instead of over
@@ -229,6 +237,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
             commands here, but served in arrival order, not node order; without recording, as
             rclpy 7.1.6's fails with ``SystemError`` on the recorder); the last two for
             benchmarks. Unused in direct mode.
+        stop: once set, end the run early (a signal), summary and recording still written.
 
     Returns:
         The summary as plain data; ``commands`` holds every command with its sim time.
@@ -275,12 +284,16 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         nodes.append(make(ScenarioUser, scenario, period))
         listener = make(Node, 'run_monitor', parameter_overrides=list(_SIM_TIME))
         nodes.append(listener)
+        if not direct:
+            # A live /tf where tf2_msgs exists; the in-memory bus carries the run's own topics.
+            nodes += live_tf_nodes(context=context, parameter_overrides=list(_SIM_TIME))
         monitor = RunMonitor()
         robot = controller.controller.robot
         monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))
         if record and out_dir:
             os.makedirs(out_dir, exist_ok=True)
-            recorder = _make_recorder(os.path.join(out_dir, f'{scenario.name}.mcap'), make)
+            recorder = _make_recorder(out_dir, make, json.dumps(describe_run(
+                scenario.name, scenario.source, params)))
             if recorder is not None:
                 nodes.append(recorder)
         sim = make(SimBridgeNode, parameter_overrides=override_list(params['sim_bridge']))
@@ -291,8 +304,12 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         started = wall.now()
         cpu_started = time.process_time()
+
+        def finished() -> bool:
+            return sim.sim_time * 1e9 >= end_ns - 1 or (stop is not None and stop.is_set())
+
         if rclpy_executor:
-            stalled = _spin_rclpy(EXECUTORS[executor](context=context), nodes, sim, end_ns,
+            stalled = _spin_rclpy(EXECUTORS[executor](context=context), nodes, finished,
                                   wall_timeout)
         else:
             loop = DirectLoop(bus, nodes) if bus is not None else LockstepExecutor(
@@ -301,10 +318,11 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
                 for node in nodes:
                     loop.add_node(node)
             loop.drain()
-            stalled = loop.spin_until(lambda: sim.sim_time * 1e9 >= end_ns - 1, wall_timeout)
+            stalled = loop.spin_until(finished, wall_timeout)
         wall_s = (wall.now() - started).nanoseconds * 1e-9
         summary = _summary(scenario, sim, monitor, wall_s, stalled, period)
         summary['cpu_time_s'] = time.process_time() - cpu_started
+        summary['stopped'] = stop is not None and stop.is_set()
         if bus is not None:
             summary['node_time_s'] = dict(loop.node_time)
         if recorder is not None:
@@ -321,14 +339,14 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     return summary
 
 
-def _spin_rclpy(executor: Executor, nodes: list[Node], sim: SimBridgeNode, end_ns: int,
+def _spin_rclpy(executor: Executor, nodes: list[Node], finished: Callable[[], bool],
                 wall_timeout: float) -> bool:
-    """Spin ``nodes`` with an rclpy executor until sim time reaches ``end_ns``; True: stalled."""
+    """Spin ``nodes`` with an rclpy executor until ``finished()``; True: stalled."""
     for node in nodes:
         executor.add_node(node)
     wall = Clock(clock_type=ClockType.STEADY_TIME)
     started = wall.now()
-    while sim.sim_time * 1e9 < end_ns - 1:
+    while not finished():
         executor.spin_once(timeout_sec=0.1)
         if (wall.now() - started).nanoseconds * 1e-9 > wall_timeout:
             return True
@@ -364,7 +382,7 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'command_rate_hz': _rate([t for t, _ in monitor.commands]),
         'end_effector': [float(v) for v in position],
         'goal': None if goal is None else [float(v) for v in goal],
-        'goal_error_m': None if goal is None else float(np.linalg.norm(position - goal)),
+        'goal_error_m': metrics.goal_error(monitor.last_q, goal),
         'min_clearance_m': monitor.clearance,
         'contact_steps': monitor.contact_steps,
         'max_contacts': monitor.max_contacts,
@@ -408,10 +426,12 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines = [
         f'scenario {summary["scenario"]}: {summary["sim_time_s"]:.2f} s of sim time in '
         f'{summary["wall_time_s"]:.2f} s (real-time factor {summary["real_time_factor"]:.2f})'
-        + ('  STALLED' if summary['stalled'] else ''),
+        + ('  STALLED' if summary['stalled'] else '')
+        + ('  STOPPED by a signal' if summary.get('stopped') else ''),
         f'  commands          {summary["command_count"]} '
         f'({summary["command_rate_hz"]:.2f} Hz of sim time)',
-        f'  goal error        {number(summary["goal_error_m"], " m")}',
+        f'  goal error        {number(summary["goal_error_m"], " m")} '
+        f'({metrics.DEFINITIONS["goal_error_m"]})',
         f'  min clearance     {number(summary["min_clearance_m"], " m")} (sim ground truth)',
         f'  contacts          {summary["contact_steps"]} steps, at most '
         f'{summary["max_contacts"]} at once (environment '
@@ -458,8 +478,9 @@ def main(argv: list[str] | None = None) -> int:
         print('hqp-dmp run: --duration must be > 0', file=sys.stderr)
         return 2
     out_dir = options.out or os.path.join('runs', scenario.name)
-    summary = run(scenario, out_dir=out_dir, record=not options.no_record,
-                  duration=options.duration, direct=options.direct)
+    with StopSignal('hqp-dmp run') as stop:
+        summary = run(scenario, out_dir=out_dir, record=not options.no_record,
+                      duration=options.duration, direct=options.direct, stop=stop.event)
     print(format_summary(summary))
     return 1 if summary['stalled'] else 0
 

@@ -11,11 +11,13 @@ from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PointStamped
 from geometry_msgs.msg import PoseStamped
 from geometry_msgs.msg import Transform
+from hqp_controller.robot import urdf_path
 from hqp_dmp import report
 from hqp_dmp.mcap_writer import RosMcapWriter
 from hqp_dmp.recorder import GRAPH_TOPICS
 from matplotlib.image import imread
 import numpy as np
+import pinocchio as pin
 import pytest
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
@@ -136,8 +138,12 @@ def test_metrics_have_their_known_values(synthetic):
     assert metrics['tracking_rms_m'] == pytest.approx(np.linalg.norm(EE_OFFSET), rel=1e-9)
     # The last end-effector sample (t = 2.005 s) lies past the last target (t = 2 s).
     assert metrics['tracking_samples'] == int(DURATION / 0.01)
-    final_ee = _target(DURATION + 0.005) + EE_OFFSET
-    assert metrics['goal_error_m'] == pytest.approx(np.linalg.norm(final_ee - GOAL), rel=1e-9)
+    # The goal error's tool0 is the last joint state's (t = 2 s: q = OFFSETS), not the feedback.
+    model = pin.buildModelFromUrdf(urdf_path())
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, OFFSETS)
+    final_tool0 = data.oMf[model.getFrameId('tool0')].translation
+    assert metrics['goal_error_m'] == pytest.approx(np.linalg.norm(final_tool0 - GOAL), rel=1e-9)
     assert metrics['min_clearance_m'] == pytest.approx(0.1, abs=1e-12)
     assert metrics['min_clearance_time_s'] == pytest.approx(1.0, abs=1e-9)
     assert metrics['contacts_max'] == 2
@@ -183,7 +189,7 @@ def test_plots_and_cli(synthetic, tmp_path, capsys):
     assert report.main([synthetic, '--out', out, '--json']) == 0
     printed = json.loads(capsys.readouterr().out)
     assert sorted(os.path.basename(p) for p in printed.pop('plots')) == [
-        'clearance.png', 'end_effector_path.png', 'joint_velocities.png']
+        'clearance.png', 'end_effector_path.png', 'joint_velocities.png', 'tracking_error.png']
     assert printed == json.loads(json.dumps(report.compute_metrics(synthetic)))
     for name in os.listdir(out):
         image = imread(os.path.join(out, name))
@@ -225,3 +231,11 @@ def test_repeated_joint_time_stamps_are_dropped():
     np.testing.assert_array_equal(run.joint_t, [0.0, 0.01, 0.02, 0.03])
     np.testing.assert_array_equal(run.q[:, 0], [0.0, 6.0, 18.0, 30.0])
     assert run.qd.shape == (4, 6)
+
+
+def test_plot_title_and_tracking_error_series(synthetic):
+    run = report.load_run(synthetic)
+    assert report.plot_title(run) == 'synthetic \u2014 synthetic.mcap'
+    t, errors = report.tracking_errors(run)
+    assert len(t) == report.compute_metrics(run)['tracking_samples']
+    assert np.sqrt(np.mean(errors ** 2)) == pytest.approx(np.linalg.norm(EE_OFFSET), rel=1e-9)
