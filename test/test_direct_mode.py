@@ -100,7 +100,8 @@ def test_direct_recording_holds_the_messages_of_the_dds_recording(
         assert dds, f'nothing recorded on {topic}'
         assert dds == direct, topic
     status = [list(iter_messages(files[d], ['/hqp/status'])) for d in (False, True)]
-    assert len(status[0]) == len(status[1]) > 90
+    # /hqp/status comes at the controller's status_rate, 10 Hz by default.
+    assert len(status[0]) == len(status[1]) >= 9
 
 
 def _decoded(topic: str, data: bytes) -> Any:
