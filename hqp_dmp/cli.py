@@ -10,6 +10,7 @@ SUBCOMMANDS = {
     'replay': ('hqp_dmp.replay', 'republish a recorded MCAP run with its original timing'),
     'report': ('hqp_dmp.report', 'metrics and plots of a recorded run, offline'),
     'experiments': ('hqp_dmp.experiments', "rerun the thesis's experiments and tabulate them"),
+    'sweep': ('hqp_dmp.sweep', 'run seeded random scenes and tabulate contacts and failures'),
 }
 
 

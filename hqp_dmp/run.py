@@ -108,6 +108,10 @@ class RunMonitor:
         qd_ratio: (6,) max |q̇| / limit per joint over ``/joint_states``.
         solve_us: solver time per tick from ``/hqp/status``, µs.
         status: the last status key/values.
+        status_message: the last status message.
+        status_level: the last status level (DiagnosticStatus OK 0, WARN 1, ERROR 2).
+        blocked_ticks: status messages that said the arm is blocked (``blocked`` in the message
+            or a non-empty ``blocked_by`` value).
         watchdog_events: status messages whose watchdog was not ok.
     """
 
@@ -118,7 +122,15 @@ class RunMonitor:
     qd_ratio: np.ndarray = field(default_factory=lambda: np.zeros(6))
     solve_us: list[float] = field(default_factory=list)
     status: dict[str, str] = field(default_factory=dict)
+    status_message: str = ''
+    status_level: int = 0
+    blocked_ticks: int = 0
     watchdog_events: int = 0
+
+    @property
+    def blocked(self) -> bool:
+        """Whether the last status said the arm is blocked."""
+        return _says_blocked(self.status_message, self.status)
 
     def attach(self, node: Node, joint_names: list[str], qd_max: np.ndarray) -> None:
         """Subscribe ``node`` to the topics measured."""
@@ -142,6 +154,9 @@ class RunMonitor:
             for status in msg.status:
                 values = {kv.key: kv.value for kv in status.values}
                 self.status = values
+                self.status_message = status.message
+                self.status_level = ord(status.level)  # a byte field
+                self.blocked_ticks += _says_blocked(status.message, values)
                 if 'solve_time_us' in values and values.get('watchdog') == 'ok':
                     self.solve_us.append(float(values['solve_time_us']))
                 if values.get('watchdog', 'ok') != 'ok':
@@ -152,6 +167,11 @@ class RunMonitor:
         node.create_subscription(UInt32, '/sim/contacts', on_contacts, 100)
         node.create_subscription(JointState, '/joint_states', on_joints, 100)
         node.create_subscription(DiagnosticArray, '/hqp/status', on_status, 100)
+
+
+def _says_blocked(message: str, values: dict[str, str]) -> bool:
+    """Whether a controller status reports the arm blocked by an obstacle."""
+    return 'blocked' in message.lower() or bool(values.get('blocked_by', '').strip())
 
 
 def _make_recorder(path: str, context: Context) -> Node | None:
@@ -274,6 +294,10 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'safe_exits': int(monitor.status.get('safe_exit_count', '0')),
         'clamped_ticks': int(monitor.status.get('clamp_count', '0')),
         'watchdog_events': monitor.watchdog_events,
+        'status_message': monitor.status_message,
+        'status_level': monitor.status_level,
+        'blocked': monitor.blocked,
+        'blocked_ticks': monitor.blocked_ticks,
         'solve_us_p50': float(np.percentile(solve, 50)),
         'solve_us_p99': float(np.percentile(solve, 99)),
         'control_period_s': period,
