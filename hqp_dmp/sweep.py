@@ -162,8 +162,7 @@ def run_ray(tasks: list[tuple], address: str) -> Iterator[dict]:
     """
     import ray
     env_vars = {name: os.environ[name] for name in _RUN_ENVIRONMENT if name in os.environ}
-    ray.init(address=address, runtime_env={'env_vars': env_vars}, log_to_driver=False,
-             include_dashboard=False)
+    ray.init(address=address, runtime_env={'env_vars': env_vars}, log_to_driver=False)
     try:
         remote = ray.remote(num_cpus=1)(sweep_one)
         pending = [remote.remote(*task) for task in tasks]

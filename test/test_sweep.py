@@ -1,0 +1,314 @@
+"""hqp-dmp sweep: seeded scene generation, classification, a 20-scene campaign, Ray on loopback.
+
+The campaign test does not assert zero contacts (that is the safety work's acceptance); it
+asserts that the table counts what the scenes' own results say, and that a written worst scene
+reruns to the same summary through ``hqp-dmp run``'s code path.
+"""
+
+import importlib.util
+import json
+import math
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+from hqp_dmp import scenes
+from hqp_dmp.run import run
+from hqp_dmp.scenario import Scenario
+from hqp_dmp.sweep import CLASSES, main, SUCCESS_DISTANCE, sweep, tabulate
+import numpy as np
+import pytest
+
+SEED = 7
+# tool0 at (0.53, 0.57, -0.47) m, as in config/scenarios/avoid_vortex.yaml.
+Q_ARC_START = (0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0)
+CAMPAIGN_SCENES = 20
+CAMPAIGN_DURATION = 4.0
+
+
+@pytest.fixture(scope='module')
+def workspace() -> scenes.Workspace:
+    return scenes.Workspace()
+
+
+@pytest.fixture(scope='module')
+def drawn(workspace) -> list[scenes.Scene]:
+    return [scenes.generate_scene(SEED, i, 12.0, '', workspace) for i in range(40)]
+
+
+def test_scenes_are_reproducible_and_independent_of_the_count(drawn, workspace) -> None:
+    assert scenes.generate(5, SEED) == drawn[:5]
+    assert scenes.generate_scene(SEED, 17, 12.0, '', workspace) == drawn[17]
+    assert scenes.generate_scene(SEED + 1, 17, 12.0, '', workspace) != drawn[17]
+
+
+def test_scene_parameters_stay_in_their_ranges(drawn) -> None:
+    counts = [len(scene.obstacles) for scene in drawn]
+    assert min(counts) >= scenes.COUNT_RANGE[0] and max(counts) <= scenes.COUNT_RANGE[1]
+    assert len(set(counts)) >= 4
+    obstacles = [o for scene in drawn for o in scene.obstacles]
+    axes = np.array([o.semi_axes for o in obstacles])
+    assert axes.min() >= scenes.RADIUS_RANGE[0] and axes.max() <= scenes.RADIUS_RANGE[1]
+    speeds = [np.linalg.norm(o.velocity) for o in obstacles if o.moving]
+    assert speeds and min(speeds) >= scenes.SPEED_RANGE[0] - 1e-3
+    assert max(speeds) <= scenes.MAX_SPEED + 1e-3
+    assert any(not o.moving for o in obstacles)
+    assert any(o.is_sphere for o in obstacles) and any(not o.is_sphere for o in obstacles)
+    assert {scene.mode for scene in drawn} == {'tracking', 'attractor'}
+    assert any(scene.goal_inside for scene in drawn)
+    assert not all(scene.goal_inside for scene in drawn)
+
+
+def test_starts_and_goals_are_reachable_and_clear(drawn) -> None:
+    # A workspace of its own: the check must not lean on the generator's state.
+    checker = scenes.Workspace()
+    for scene in drawn:
+        for q in (scene.initial_q, scene.goal_q):
+            assert np.all(np.asarray(q) > checker.q_min) and np.all(np.asarray(q) < checker.q_max)
+            tool = checker.set_q(q)
+            reach = np.linalg.norm(tool - scenes.SHOULDER)
+            assert scenes.REACH_RANGE[0] <= reach <= scenes.REACH_RANGE[1]
+            assert checker.environment_distance() >= scenes.CLEARANCE
+            assert checker.self_distance() >= scenes.SELF_CLEARANCE
+        np.testing.assert_allclose(checker.set_q(scene.goal_q), scene.goal, atol=1e-4)
+        checker.set_q(scene.initial_q)
+        start = [o.at(0.0) for o in scene.obstacles]
+        assert checker.obstacle_distance(start) >= scenes.CLEARANCE
+        static = [o for o in scene.obstacles if not o.moving]
+        if static and not scene.goal_inside:
+            checker.set_q(scene.goal_q)
+            assert checker.obstacle_distance([o.at(0.0) for o in static]) >= scenes.CLEARANCE
+        inside = [o for o in static
+                  if np.linalg.norm(np.linalg.solve(
+                      scenes.quaternion_matrix(o.orientation) * np.array(o.semi_axes),
+                      np.asarray(scene.goal) - np.asarray(o.center))) < 1.0]
+        assert bool(inside) == scene.goal_inside
+
+
+def test_generated_classes_match_how_the_scenes_were_drawn(drawn, workspace) -> None:
+    classes = [scenes.classify(scene, workspace) for scene in drawn]
+    for scene, classification in zip(drawn, classes):
+        assert classification.goal_free == (not scene.goal_inside)
+        assert classification.start_clearance >= scenes.CLEARANCE
+        assert 'start_in_contact' not in classification.reasons
+    # Some moving obstacles are kept sweeping the column, most scenes are avoidable.
+    avoidable = sum(c.avoidable for c in classes)
+    assert len(drawn) // 2 < avoidable < len(drawn)
+
+
+def test_scene_becomes_the_same_scenario(drawn) -> None:
+    scene = next(s for s in drawn if s.mode == 'tracking' and any(o.moving for o in s.obstacles))
+    scenario = Scenario.from_dict(scene.to_scenario_dict())
+    assert scenario.parameters['controller']['mode'] == 'tracking'
+    assert scenario.parameters['dmp_generator']['tau'] == scene.tau
+    np.testing.assert_allclose(scenario.parameters['sim_bridge']['initial_q'], scene.initial_q)
+    np.testing.assert_allclose(scenario.goals[-1].position, scene.goal)
+    for t in (0.0, 1.5, 7.0):
+        for ours, theirs in zip(scene.obstacles, scenario.obstacles_at(t)):
+            np.testing.assert_allclose(theirs.center, ours.at(t).center, atol=1e-12)
+            np.testing.assert_allclose(theirs.rotation, ours.at(t).rotation, atol=1e-9)
+            np.testing.assert_allclose(theirs.semi_axes, ours.semi_axes)
+
+
+def _scene(obstacles: tuple, goal=(0.53, 0.57, 0.3), duration: float = 10.0) -> scenes.Scene:
+    return scenes.Scene(name='hand_made', seed=0, index=0, mode='attractor', duration=duration,
+                        initial_q=Q_ARC_START, goal_q=Q_ARC_START, goal=goal,
+                        obstacles=obstacles)
+
+
+def _crossing(offset: float, radius: float = 0.1) -> scenes.SceneObstacle:
+    """A sphere moving along +x at 0.3 m/s, ``offset`` m beside the column's axis (y)."""
+    return scenes.SceneObstacle(center=(-1.5, offset, -0.5), semi_axes=(radius,) * 3,
+                                velocity=(0.3, 0.0, 0.0))
+
+
+def test_sphere_sweeping_the_base_column_is_unavoidable(workspace) -> None:
+    sweeping = scenes.classify(_scene((_crossing(0.0),)), workspace)
+    assert not sweeping.avoidable
+    assert sweeping.reasons == ('sweeps_base_column:obstacle_0',)
+    assert sweeping.label == 'unavoidable, goal free'
+    # The boundary is the sphere's radius plus the column's girth from the axis.
+    just_in = scenes.classify(
+        _scene((_crossing(0.1 + scenes.COLUMN_RADIUS - 0.005),)), workspace)
+    just_out = scenes.classify(
+        _scene((_crossing(0.1 + scenes.COLUMN_RADIUS + 0.005),)), workspace)
+    assert not just_in.avoidable and just_out.avoidable
+    # A sphere that would reach the column only after the run ends does not sweep it.
+    late = scenes.classify(_scene((_crossing(0.0),), duration=4.0), workspace)
+    assert late.avoidable
+
+
+def test_start_in_contact_and_goal_inside_are_told_apart(workspace) -> None:
+    on_tool = scenes.SceneObstacle(center=(0.53, 0.57, -0.47), semi_axes=(0.1, 0.1, 0.1))
+    contact = scenes.classify(_scene((on_tool,)), workspace)
+    assert contact.reasons == ('start_in_contact',) and contact.start_clearance < 0.0
+    on_goal = scenes.SceneObstacle(center=(0.53, 0.57, 0.35), semi_axes=(0.3, 0.05, 0.05),
+                                   orientation=(0.0, 0.0, 0.0, 1.0))
+    blocked_goal = scenes.classify(_scene((on_goal,)), workspace)
+    assert blocked_goal.avoidable and not blocked_goal.goal_free
+    assert blocked_goal.label == 'avoidable, goal not free'
+    # A flat ellipsoid 13 cm above the goal leaves it free.
+    turned = scenes.SceneObstacle(center=(0.53, 0.57, 0.45), semi_axes=(0.05, 0.3, 0.02),
+                                  orientation=(0.0, 0.0, 0.0, 1.0))
+    assert scenes.classify(_scene((turned,)), workspace).goal_free
+    # A moving obstacle that has left the goal by the arrival window leaves it free.
+    passing = scenes.SceneObstacle(center=(0.53, 0.57, 0.3), semi_axes=(0.1, 0.1, 0.1),
+                                   velocity=(0.0, 0.0, 0.5))
+    assert scenes.classify(_scene((passing,)), workspace).goal_free
+
+
+def test_bad_arguments_are_refused(tmp_path) -> None:
+    with pytest.raises(ValueError, match='duration'):
+        scenes.generate_scene(0, 0, duration=0.5)
+    with pytest.raises(ValueError, match='count'):
+        scenes.generate(0, 0)
+    assert main(['--scenes', '0', '--out', str(tmp_path)]) == 2
+    assert main(['--stack', 'no_such_stack', '--out', str(tmp_path)]) == 2
+    assert not os.listdir(tmp_path)
+
+
+@pytest.fixture(scope='module')
+def campaign(tmp_path_factory) -> tuple[str, dict]:
+    out = str(tmp_path_factory.mktemp('sweep'))
+    outcome = sweep(CAMPAIGN_SCENES, SEED, out, jobs=2, duration=CAMPAIGN_DURATION,
+                    worst_count=3)
+    return out, outcome
+
+
+def test_campaign_table_counts_the_scene_results(campaign) -> None:
+    out, outcome = campaign
+    with open(os.path.join(out, 'results.json'), encoding='utf-8') as stream:
+        written = json.load(stream)
+    rows = written['results']
+    assert [row['index'] for row in rows] == list(range(CAMPAIGN_SCENES))
+    assert written['table'] == json.loads(json.dumps(tabulate(rows)))
+    for row in rows:
+        assert row['success'] == (row['goal_error_m'] <= SUCCESS_DISTANCE and not row['stalled'])
+        assert row['contact'] == (row['contact_steps'] > 0)
+        assert row['success'] + row['stuck'] + row['blocked_reported'] == 1
+        if not row['stalled']:
+            assert row['sim_time_s'] == pytest.approx(CAMPAIGN_DURATION, abs=0.011)
+    table = written['table']
+    for label in CLASSES:
+        mine = [row for row in rows if row['label'] == label]
+        assert table[label]['scenes'] == len(mine)
+        assert table[label]['contacts'] == sum(row['contact_steps'] > 0 for row in mine)
+        assert table[label]['success'] == sum(
+            row['goal_error_m'] <= SUCCESS_DISTANCE and not row['stalled'] for row in mine)
+        assert (table[label]['success'] + table[label]['stuck']
+                + table[label]['blocked_reported']) == len(mine)
+        if mine:
+            clearances = sorted(row['min_clearance_m'] for row in mine)
+            assert table[label]['clearance_min'] == clearances[0]
+            assert table[label]['clearance_median'] == pytest.approx(np.median(clearances))
+    for key in ('scenes', 'success', 'contacts', 'stuck', 'blocked_reported'):
+        assert table['all'][key] == sum(table[label][key] for label in CLASSES)
+    with open(os.path.join(out, 'table.md'), encoding='utf-8') as stream:
+        markdown = stream.read()
+    for label in CLASSES + ('all',):
+        assert f'| {label} | {table[label]["scenes"]} | {table[label]["success"]} |' in markdown
+
+
+def test_worst_scene_file_reruns_to_the_same_summary(campaign) -> None:
+    out, outcome = campaign
+    rows = outcome['results']
+    assert outcome['worst'] == [os.path.join(out, f'worst_{k}.yaml') for k in (1, 2, 3)]
+    least = min(rows, key=lambda row: row['min_clearance_m'])
+    scenario = Scenario.load(outcome['worst'][0])
+    assert scenario.name == least['name']
+    summary = run(scenario, out_dir=None, record=False)
+    recorded = least['summary']
+    assert summary['command_count'] == recorded['command_count']
+    assert summary['contact_steps'] == recorded['contact_steps']
+    assert summary['min_clearance_m'] == pytest.approx(recorded['min_clearance_m'], abs=1e-9)
+    assert summary['goal_error_m'] == pytest.approx(recorded['goal_error_m'], abs=1e-9)
+    assert summary['status_message'] == recorded['status_message']
+
+
+def _ray_head_ready(log_path: str, process: subprocess.Popen, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and process.poll() is None:
+        with open(log_path, encoding='utf-8', errors='replace') as stream:
+            if 'Ray runtime started' in stream.read():
+                return True
+        time.sleep(0.5)
+    return False
+
+
+@pytest.fixture
+def ray_head(monkeypatch):
+    """A Ray head of this test's own on 127.0.0.1, with a token of its own; its address."""
+    if importlib.util.find_spec('ray') is None:
+        pytest.skip('ray is not installed (pip install -r requirements-ray.txt)')
+    # Ray turns 127.0.0.1 into the machine's outward address unless clusters are "disabled"
+    # (its single-machine mode); token authentication is on by default since Ray 2.61.
+    environment = {'RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER': '0', 'RAY_AUTH_MODE': 'token',
+                   'RAY_AUTH_TOKEN': secrets.token_hex(16), 'RAY_USAGE_STATS_ENABLED': '0'}
+    for name, value in environment.items():
+        monkeypatch.setenv(name, value)
+    temp = tempfile.mkdtemp(prefix='ray')  # short: Ray's socket paths must fit 107 bytes
+    port = _free_port()
+    log_path = os.path.join(temp, 'head.log')
+    ray = os.path.join(os.path.dirname(sys.executable), 'ray')
+    with open(log_path, 'w', encoding='utf-8') as log:
+        process = subprocess.Popen(
+            [ray, 'start', '--head', '--node-ip-address=127.0.0.1', f'--port={port}',
+             '--num-cpus=2', '--include-dashboard=false', '--disable-usage-stats',
+             f'--temp-dir={temp}', '--block'],
+            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        if not _ray_head_ready(log_path, process, 180.0):
+            with open(log_path, encoding='utf-8', errors='replace') as stream:
+                pytest.fail(f'the Ray head did not start:\n{stream.read()[-3000:]}')
+        yield f'127.0.0.1:{port}'
+    finally:
+        _stop_group(process)
+        shutil.rmtree(temp, ignore_errors=True)
+
+
+def _stop_group(process: subprocess.Popen) -> None:
+    """Stop the Ray head and everything it started (its own process group)."""
+    for sig, grace in ((signal.SIGTERM, 15.0), (signal.SIGKILL, 10.0)):
+        try:
+            os.killpg(process.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            process.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            continue
+        if sig == signal.SIGKILL:
+            return
+    # The head has exited; whatever it started in its group goes too.
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def _free_port() -> int:
+    """A TCP port free on 127.0.0.1 now (released again for the head to take)."""
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        return probe.getsockname()[1]
+
+
+def test_ray_cluster_runs_the_same_scenes(ray_head, campaign, tmp_path) -> None:
+    _, local = campaign
+    outcome = sweep(2, SEED, str(tmp_path), ray_address=ray_head,
+                    duration=CAMPAIGN_DURATION, worst_count=1)
+    assert outcome['meta']['runner'] == f'ray {ray_head}'
+    for row in outcome['results']:
+        twin = local['results'][row['index']]
+        assert row['name'] == twin['name'] and row['label'] == twin['label']
+        assert row['contact_steps'] == twin['contact_steps']
+        assert row['goal_error_m'] == pytest.approx(twin['goal_error_m'], abs=1e-9)
+        assert row['min_clearance_m'] == pytest.approx(twin['min_clearance_m'], abs=1e-9)
+        assert math.isfinite(row['wall_time_s'])
+    assert os.path.exists(os.path.join(tmp_path, 'table.md'))
