@@ -124,12 +124,18 @@ def run_scene(job: dict) -> dict:
 
 
 def sweep_one(seed: int, index: int, duration: float, stack: str) -> dict:
-    """Prepare and run scene ``index`` of ``seed`` (what each worker does)."""
+    """Prepare and run scene ``index`` of ``seed``."""
     return run_scene(prepare_scene(seed, index, duration, stack))
 
 
 def _sweep_star(arguments: tuple) -> dict:
-    return sweep_one(*arguments)
+    """Run ``sweep_one``; a scene that raises becomes an ``error`` row, not a lost campaign."""
+    try:
+        return sweep_one(*arguments)
+    except Exception as error:  # one scene's failure, whatever it is, must not end the campaign
+        seed, index = arguments[:2]
+        return {'name': f'sweep_{seed}_{index:04d}', 'seed': seed, 'index': index,
+                'error': f'{type(error).__name__}: {error}'}
 
 
 def _worker_init(log_dir: str | None) -> None:
@@ -164,8 +170,8 @@ def run_ray(tasks: list[tuple], address: str) -> Iterator[dict]:
     env_vars = {name: os.environ[name] for name in _RUN_ENVIRONMENT if name in os.environ}
     ray.init(address=address, runtime_env={'env_vars': env_vars}, log_to_driver=False)
     try:
-        remote = ray.remote(num_cpus=1)(sweep_one)
-        pending = [remote.remote(*task) for task in tasks]
+        remote = ray.remote(num_cpus=1)(_sweep_star)
+        pending = [remote.remote(task) for task in tasks]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             yield ray.get(done[0])
@@ -277,7 +283,8 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
         progress: called with a line per finished scene.
 
     Returns:
-        ``{'table': ..., 'results': [...], 'worst': [paths], 'wall_time_s': ...}``.
+        ``{'meta': ..., 'table': ..., 'results': [rows], 'worst': [paths], 'errors': [rows]}``;
+        a scene that raised is an error row (``name``, ``index``, ``error``), not in the table.
     """
     if count < 1:
         raise ValueError(f'count must be >= 1, got {count}')
@@ -293,29 +300,38 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
         stream = map(_sweep_star, tasks)
     else:
         stream = run_local(tasks, jobs, os.path.join(out_dir, 'logs'))
-    results = []
+    results, errors = [], []
     for row in stream:
+        if 'error' in row:
+            errors.append(row)
+            if progress:
+                progress(f'[{len(results) + len(errors)}/{count}] {row["name"]}: ERROR '
+                         f'{row["error"]}')
+            continue
         results.append(row)
         if progress:
-            progress(f'[{len(results)}/{count}] {row["name"]} {row["label"]}, {row["mode"]}: '
+            progress(f'[{len(results) + len(errors)}/{count}] {row["name"]} {row["label"]}, '
+                     f'{row["mode"]}: '
                      f'{"success" if row["success"] else "FAIL"}, clearance '
                      f'{_cm(row["min_clearance_m"])} cm, error {_cm(row["goal_error_m"])} cm'
                      + (', CONTACT' if row['contact'] else '')
                      + (', blocked' if row['blocked_reported'] else ''))
     wall = time.monotonic() - started
     results.sort(key=lambda row: row['index'])
+    errors.sort(key=lambda row: row['index'])
     table = tabulate(results)
     worst_rows = worst(results, worst_count)
     worst_paths = write_worst(worst_rows, out_dir)
     meta = {'scenes': count, 'seed': seed, 'stack': stack or 'default', 'duration_s': duration,
             'runner': f'ray {ray_address}' if ray_address else f'{jobs} local process(es)',
-            'wall_time_s': wall, 'wall_time_per_scene_s': wall / count}
+            'wall_time_s': wall, 'wall_time_per_scene_s': wall / count, 'errors': errors}
     with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as stream:
         json.dump(_json_value({'meta': meta, 'table': table, 'worst': worst_paths,
                                'results': results}), stream, indent=1)
     with open(os.path.join(out_dir, 'table.md'), 'w', encoding='utf-8') as stream:
         stream.write(format_report(meta, table, worst_rows, worst_paths) + '\n')
-    return {'meta': meta, 'table': table, 'results': results, 'worst': worst_paths}
+    return {'meta': meta, 'table': table, 'results': results, 'worst': worst_paths,
+            'errors': errors}
 
 
 def format_report(meta: dict, table: dict, worst_rows: list[dict],
@@ -331,7 +347,12 @@ def format_report(meta: dict, table: dict, worst_rows: list[dict],
              'Success: tool0 within 1 cm of the goal at the end. Contacts: scenes with any sim '
              'ground-truth contact. Blocked & reported: failed, and the last /hqp/status says '
              'blocked. Stuck: failed without saying so.', '',
-             format_table(table), '', '## Worst scenes (least clearance)', '']
+             format_table(table), '']
+    if meta['errors']:
+        lines += [f'{len(meta["errors"])} scene(s) did not run (not in the table):', '']
+        lines += [f'- {row["name"]}: {row["error"]}' for row in meta['errors']]
+        lines.append('')
+    lines += ['## Worst scenes (least clearance)', '']
     for path, row in zip(worst_paths, worst_rows):
         lines.append(f'- `{os.path.basename(path)}` ({row["name"]}, {row["label"]}, '
                      f'{row["mode"]}, {row["obstacles"]} obstacles, {row["moving"]} moving): '
@@ -388,6 +409,8 @@ def main(argv: list[str] | None = None) -> int:
                     ray_address=options.ray, stack=options.stack, duration=options.duration,
                     worst_count=options.worst, progress=functools.partial(print, flush=True))
     print(format_table(outcome['table']))
+    for row in outcome['errors']:
+        print(f'{row["name"]} did not run: {row["error"]}', file=sys.stderr)
     print(f'wrote {os.path.join(options.out, "table.md")}, results.json and '
           f'{len(outcome["worst"])} worst scene file(s)')
     return 0

@@ -123,7 +123,7 @@ def _scene(obstacles: tuple, goal=(0.53, 0.57, 0.3), duration: float = 10.0) -> 
 
 
 def _crossing(offset: float, radius: float = 0.1) -> scenes.SceneObstacle:
-    """A sphere moving along +x at 0.3 m/s, ``offset`` m beside the column's axis (y)."""
+    """Return a sphere moving along +x at 0.3 m/s, ``offset`` m beside the column's axis."""
     return scenes.SceneObstacle(center=(-1.5, offset, -0.5), semi_axes=(radius,) * 3,
                                 velocity=(0.3, 0.0, 0.0))
 
@@ -243,7 +243,7 @@ def _ray_head_ready(log_path: str, process: subprocess.Popen, timeout: float) ->
 
 @pytest.fixture
 def ray_head(monkeypatch):
-    """A Ray head of this test's own on 127.0.0.1, with a token of its own; its address."""
+    """Start a Ray head of this test's own on 127.0.0.1 with its own token; yield its address."""
     if importlib.util.find_spec('ray') is None:
         pytest.skip('ray is not installed (pip install -r requirements-ray.txt)')
     # Ray turns 127.0.0.1 into the machine's outward address unless clusters are "disabled"
@@ -293,7 +293,7 @@ def _stop_group(process: subprocess.Popen) -> None:
 
 
 def _free_port() -> int:
-    """A TCP port free on 127.0.0.1 now (released again for the head to take)."""
+    """Return a TCP port free on 127.0.0.1 now (released again for the head to take)."""
     with socket.socket() as probe:
         probe.bind(('127.0.0.1', 0))
         return probe.getsockname()[1]
@@ -312,3 +312,12 @@ def test_ray_cluster_runs_the_same_scenes(ray_head, campaign, tmp_path) -> None:
         assert row['min_clearance_m'] == pytest.approx(twin['min_clearance_m'], abs=1e-9)
         assert math.isfinite(row['wall_time_s'])
     assert os.path.exists(os.path.join(tmp_path, 'table.md'))
+
+
+def test_a_scene_that_fails_is_reported_not_lost(tmp_path) -> None:
+    outcome = sweep(1, SEED, str(tmp_path), jobs=1, stack='no_such_stack', duration=2.0)
+    (error,) = outcome['errors']
+    assert error['index'] == 0 and 'no_such_stack' in error['error']
+    assert outcome['results'] == [] and outcome['table']['all']['scenes'] == 0
+    with open(os.path.join(tmp_path, 'table.md'), encoding='utf-8') as stream:
+        assert '1 scene(s) did not run' in stream.read()
