@@ -31,7 +31,8 @@ import time
 from typing import Any, Callable, Iterable, Iterator
 
 from hqp_dmp import scenes
-from hqp_dmp.scenario import package_path
+from hqp_dmp.run import run
+from hqp_dmp.scenario import package_path, Scenario
 import numpy as np
 import yaml
 
@@ -73,7 +74,7 @@ def prepare_scene(seed: int, index: int, duration: float = 12.0, stack: str = ''
 
 
 @contextlib.contextmanager
-def _isolated_ros() -> Iterator[None]:
+def isolated_ros() -> Iterator[None]:
     """Discovery off for the runs inside: a run's nodes share one context, nothing else."""
     previous = os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE')
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'OFF'
@@ -103,10 +104,8 @@ def run_scene(job: dict) -> dict:
         ``contact_steps``, ``blocked``, ``stuck``, ...) and the run summary without its
         command list.
     """
-    from hqp_dmp.run import run
-    from hqp_dmp.scenario import Scenario
     scenario = Scenario.from_dict(job['scenario'])
-    with _isolated_ros():
+    with isolated_ros():
         summary = run(scenario, out_dir=None, record=False)
     summary.pop('commands', None)
     error = summary['goal_error_m']
