@@ -331,3 +331,60 @@ def test_a_scene_that_fails_is_reported_not_lost(tmp_path) -> None:
     assert outcome['results'] == [] and outcome['table']['all']['scenes'] == 0
     with open(os.path.join(tmp_path, 'table.md'), encoding='utf-8') as stream:
         assert '1 scene(s) did not run' in stream.read()
+
+
+def _spin_until(executor, condition, timeout: float = 20.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    assert condition()
+
+
+def test_run_monitor_keeps_the_last_status_and_counts_blocked_reports() -> None:
+    """The run summary's ``status_message``, ``status_level``, ``blocked`` and ``blocked_ticks``."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from hqp_dmp.run import RunMonitor
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    def status(level: bytes, message: str, blocked_by: str = '') -> DiagnosticArray:
+        values = [KeyValue(key='watchdog', value='ok')]
+        if blocked_by:
+            values.append(KeyValue(key='blocked_by', value=blocked_by))
+        return DiagnosticArray(status=[DiagnosticStatus(level=level, name='hqp_controller',
+                                                        message=message, values=values)])
+
+    with isolated_ros():
+        context = Context()
+        rclpy.init(args=[], context=context)
+        listener = Node('monitor', context=context)
+        talker = Node('controller_status', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        try:
+            monitor = RunMonitor()
+            monitor.attach(listener, ['j'] * 6, np.ones(6))
+            publisher = talker.create_publisher(DiagnosticArray, '/hqp/status', 10)
+            executor.add_node(listener)
+            executor.add_node(talker)
+            _spin_until(executor, lambda: publisher.get_subscription_count() > 0)
+            # The message, or a blocked_by value alone, says blocked.
+            sent = [(status(DiagnosticStatus.OK, 'tracking /dmp/target'), False),
+                    (status(DiagnosticStatus.WARN, 'blocked by obstacle scenario/2',
+                            'scenario/2'), True),
+                    (status(DiagnosticStatus.WARN, 'tracking', 'scenario/1'), True),
+                    (status(DiagnosticStatus.OK, 'tracking /dmp/target'), False)]
+            for message, blocked in sent:
+                before = monitor.status
+                publisher.publish(message)
+                _spin_until(executor, lambda: monitor.status is not before)
+                assert monitor.blocked == blocked
+                assert monitor.status_level == ord(message.status[0].level)
+                assert monitor.status_message == message.status[0].message
+            assert monitor.blocked_ticks == 2
+        finally:
+            executor.shutdown()
+            listener.destroy_node()
+            talker.destroy_node()
+            rclpy.try_shutdown(context=context)
