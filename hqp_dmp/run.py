@@ -48,7 +48,7 @@ from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
 from hqp_dmp.params import override_list
 from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.run_metadata import describe_run
-from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError
+from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError, ScenarioObstacle
 from hqp_dmp.stop_signal import StopSignal
 from hqp_dmp.tf_publisher import live_tf_nodes
 import numpy as np
@@ -78,14 +78,20 @@ class ScenarioUser(Node):
     """Publishes a scenario's goals and obstacles at their sim times, on the user's topics.
 
     Moving obstacles are published every control period (their velocity is what the receivers
-    estimate from successive poses); static ones when they appear and every
-    ``STATIC_REPUBLISH`` s; a vanishing one gets a DELETE.
+    estimate from successive stamped poses); static ones when they appear and every
+    ``STATIC_REPUBLISH`` s; a vanishing one gets a DELETE. ``ground_truth``, when given, is
+    called with the obstacles present whenever that set or one of their velocities changes, so
+    that the simulation moves them exactly instead of following the markers.
     """
 
-    def __init__(self, scenario: Scenario, period: float, **kwargs: Any) -> None:
+    def __init__(self, scenario: Scenario, period: float,
+                 ground_truth: Callable[[list[ScenarioObstacle]], None] | None = None,
+                 **kwargs: Any) -> None:
         """Create the node; ``period`` is the publishing period (s of sim time)."""
         super().__init__('scenario_user', parameter_overrides=list(_SIM_TIME), **kwargs)
         self._scenario = scenario
+        self._ground_truth = ground_truth
+        self._truth: tuple | None = None
         self._goal_pub = self.create_publisher(PointStamped, '/goal', GOAL_QOS)
         self._obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
         self._goals_sent = 0
@@ -120,6 +126,12 @@ class ScenarioUser(Node):
                 self._deleted.add(i)
         if markers.markers:
             self._obstacle_pub.publish(markers)
+        if self._ground_truth is not None:
+            present = [o for o in self._scenario.obstacles if o.present(t + 1e-9)]
+            truth = tuple((o.marker_id, tuple(o.at(t).velocity)) for o in present)
+            if truth != self._truth:
+                self._ground_truth(present)
+                self._truth = truth
 
 
 @dataclass
@@ -141,6 +153,10 @@ class RunMonitor:
         qd_ratio: (6,) max |q̇| / limit per joint over ``/joint_states``.
         solve_us: solver time per tick from ``/hqp/status``, µs.
         status: the last status key/values.
+        status_message: the last status message.
+        status_level: the last status level (DiagnosticStatus OK 0, WARN 1, ERROR 2).
+        blocked_ticks: status messages that said the arm is blocked (``blocked`` in the message
+            or a non-empty ``blocked_by`` value).
         watchdog_events: status messages whose watchdog was not ok.
         last_q: (6,) rad, the last ``/joint_states`` positions (the goal error's tool0).
     """
@@ -157,8 +173,16 @@ class RunMonitor:
     qd_ratio: np.ndarray = field(default_factory=lambda: np.zeros(6))
     solve_us: list[float] = field(default_factory=list)
     status: dict[str, str] = field(default_factory=dict)
+    status_message: str = ''
+    status_level: int = 0
+    blocked_ticks: int = 0
     watchdog_events: int = 0
     last_q: np.ndarray | None = None
+
+    @property
+    def blocked(self) -> bool:
+        """Whether the last status said the arm is blocked."""
+        return _says_blocked(self.status_message, self.status)
 
     def attach(self, node: Node, joint_names: list[str], qd_max: np.ndarray) -> None:
         """Subscribe ``node`` to the topics measured."""
@@ -192,6 +216,9 @@ class RunMonitor:
             for status in msg.status:
                 values = {kv.key: kv.value for kv in status.values}
                 self.status = values
+                self.status_message = status.message
+                self.status_level = ord(status.level)  # a byte field
+                self.blocked_ticks += _says_blocked(status.message, values)
                 if 'solve_time_us' in values and values.get('watchdog') == 'ok':
                     self.solve_us.append(float(values['solve_time_us']))
                 if values.get('watchdog', 'ok') != 'ok':
@@ -206,6 +233,11 @@ class RunMonitor:
         node.create_subscription(String, '/sim/contact_pairs', on_pairs, 100)
         node.create_subscription(JointState, '/joint_states', on_joints, 100)
         node.create_subscription(DiagnosticArray, '/hqp/status', on_status, 100)
+
+
+def _says_blocked(message: str, values: dict[str, str]) -> bool:
+    """Whether a controller status reports the arm blocked by an obstacle."""
+    return 'blocked' in message.lower() or bool(values.get('blocked_by', '').strip())
 
 
 def _make_recorder(path: str, make: Callable[..., Node], described: str = '') -> Node | None:
@@ -247,6 +279,8 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     params = {name: node_parameters(scenario, name)
               for name in ('controller', 'dmp_generator', 'sim_bridge')}
     params['sim_bridge']['lockstep'] = True
+    # The scenario knows how its obstacles move: the ground truth follows that, not the markers.
+    params['sim_bridge']['obstacle_source'] = 'scripted'
     # All subscribers are here from the start, so the bridge's republish of the last state after
     # lockstep_kick wall seconds without a command (for late joiners) is not needed; it is put
     # out of reach because a machine stall that long would insert a state between a command
@@ -281,7 +315,13 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         dmp = make(DmpNode, parameter_overrides=override_list(
             params['dmp_generator']) + _SIM_TIME)
         nodes.append(dmp)
-        nodes.append(make(ScenarioUser, scenario, period))
+        simulated: list[SimBridgeNode] = []
+
+        def ground_truth(present: list[ScenarioObstacle]) -> None:
+            sim_node = simulated[0]
+            sim_node.set_scripted_obstacles([o.at(sim_node.sim_time) for o in present])
+
+        nodes.append(make(ScenarioUser, scenario, period, ground_truth))
         listener = make(Node, 'run_monitor', parameter_overrides=list(_SIM_TIME))
         nodes.append(listener)
         if not direct:
@@ -297,6 +337,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
             if recorder is not None:
                 nodes.append(recorder)
         sim = make(SimBridgeNode, parameter_overrides=override_list(params['sim_bridge']))
+        simulated.append(sim)
         nodes.insert(0, sim)
         if recorder is not None:
             _wait_for_recorder(recorder)
@@ -394,6 +435,10 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'safe_exits': int(monitor.status.get('safe_exit_count', '0')),
         'clamped_ticks': int(monitor.status.get('clamp_count', '0')),
         'watchdog_events': monitor.watchdog_events,
+        'status_message': monitor.status_message,
+        'status_level': monitor.status_level,
+        'blocked': monitor.blocked,
+        'blocked_ticks': monitor.blocked_ticks,
         'solve_us_p50': float(np.percentile(solve, 50)),
         'solve_us_p99': float(np.percentile(solve, 99)),
         'cycle_wall_ms_p50': float(np.percentile(cycles, 50)),
