@@ -341,7 +341,7 @@ def _spin_until(executor, condition, timeout: float = 20.0) -> None:
 
 
 def test_run_monitor_keeps_the_last_status_and_counts_blocked_reports() -> None:
-    """The run summary's ``status_message``, ``status_level``, ``blocked`` and ``blocked_ticks``."""
+    """The run summary's ``status_message``, ``status_level``, ``blocked``, ``blocked_ticks``."""
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
     from hqp_dmp.run import RunMonitor
     import rclpy
