@@ -88,9 +88,12 @@ def isolated_ros() -> Iterator[None]:
 
 
 def contact_steps(summary: dict[str, Any]) -> int:
-    """All ground-truth contact steps of a run summary, of every kind it counts."""
-    return int(sum(value for key, value in summary.items()
-                   if key.endswith('contact_steps') and isinstance(value, (int, float))))
+    """Ground-truth contact steps of a run summary.
+
+    ``/sim/contacts`` counts every kind (obstacle, environment, self): the per-kind counts
+    beside it in the summary are parts of it, not additions.
+    """
+    return int(summary.get('contact_steps', 0))
 
 
 def run_scene(job: dict) -> dict:
