@@ -90,8 +90,11 @@ def test_record_replay_record_gives_the_same_messages(recording, tmp_path):
     for topic in sorted({m.topic for m in first} | {m.topic for m in again}):
         assert [m.data for m in again if m.topic == topic] == \
             [m.data for m in first if m.topic == topic], topic
-    first_span = first[-1].log_time - first[0].log_time
-    again_span = again[-1].log_time - again[0].log_time
+    # The latched description is logged at each recorder's start, not when it was replayed.
+    first_times = [m.log_time for m in first if m.topic != '/robot_description']
+    again_times = [m.log_time for m in again if m.topic != '/robot_description']
+    first_span = max(first_times) - min(first_times)
+    again_span = max(again_times) - min(again_times)
     assert 0.4 < again_span / first_span < 0.75
     qos = {c.topic: c.metadata['offered_qos_profiles'] for c in mcap_reader.channels(second)}
     assert 'durability: transient_local' in qos['/robot_description']
