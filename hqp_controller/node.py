@@ -310,8 +310,10 @@ class ControllerNode(Node):
                 self._reject('rejected_joint_states', error)
                 return
             try:
-                state_time = self._guard.joint_state(msg, q, qdot, self._now(), arrival,
-                                                     _sent(info))
+                # On sim time the sender's wall-clock send times say nothing of the state rate
+                # (a lockstep graph runs faster than real time): the node clock times it.
+                sent = None if self._sim_time else _sent(info)
+                state_time = self._guard.joint_state(msg, q, qdot, self._now(), arrival, sent)
             except ValueError:
                 return
             if not self._velocities_known:
