@@ -12,7 +12,7 @@ import time
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
 from hqp_controller.hqp import HQPSolver
-from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import Stack, TickState
 from hqp_controller.targets import Goal, Target
@@ -154,6 +154,7 @@ class Controller:
         self.safe_exit_streak = 0
         self.clamp_count = 0
         self.ticks = 0
+        self._obstacles = ObstacleSet()
         self.reset()
 
     @property
@@ -187,7 +188,7 @@ class Controller:
         return array
 
     def step(self, q: Sequence[float], target: Optional[Union[Target, Goal]],
-             obstacles: Sequence[Ellipsoid] = (), t: float = 0.0,
+             obstacles: Union[ObstacleSet, Sequence[Ellipsoid]] = (), t: float = 0.0,
              goal: Optional[Sequence[float]] = None) -> ControlOutput:
         """Run one control tick.
 
@@ -195,7 +196,8 @@ class Controller:
             q: (6,) measured joint positions, rad, UR driver order (may be outside the limits).
             target: a ``Target`` (tracking, Eq. 3.4), a ``Goal`` (attractor, Eqs. 4.2-4.5) or
                 None (hold still within the bounds).
-            obstacles: ellipsoids in base_link.
+            obstacles: ellipsoids in base_link, as an ``ObstacleSet`` or a sequence (whose
+                set is rebuilt only when its ellipsoid objects change).
             t: time, s.
             goal: (3,) the goal of the movement being tracked, m, or None; only fields
                 configured with ``goal: movement`` use it.
@@ -216,10 +218,7 @@ class Controller:
         started, cpu_started = time.perf_counter(), time.thread_time()
         if target is not None and not isinstance(target, (Target, Goal)):
             raise ValueError(f'target must be a Target, a Goal or None, got {target!r}')
-        obstacles = list(obstacles)
-        for obstacle in obstacles:
-            if not isinstance(obstacle, Ellipsoid):
-                raise ValueError(f'obstacles must be Ellipsoid instances, got {obstacle!r}')
+        obstacles = self._obstacle_set(obstacles)
         if goal is not None:
             goal = np.asarray(goal, dtype=float).reshape(-1)
             if goal.shape != (3,) or not np.all(np.isfinite(goal)):
@@ -277,6 +276,21 @@ class Controller:
         })
         end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
         return ControlOutput(command.copy(), diagnostics, end_effector)
+
+    def _obstacle_set(self, obstacles: Union[ObstacleSet, Sequence[Ellipsoid]]) -> ObstacleSet:
+        """Return ``obstacles`` as a set, rebuilding its arrays only when the obstacles change.
+
+        A caller passing the same ellipsoid objects tick after tick (a node between two
+        ``/obstacles`` messages) gets the set built at the first of those ticks.
+        """
+        if isinstance(obstacles, ObstacleSet):
+            return obstacles
+        if not isinstance(obstacles, (list, tuple)):
+            obstacles = list(obstacles)
+        cached = self._obstacles
+        if not cached.same_items(obstacles):
+            cached = self._obstacles = ObstacleSet(obstacles)
+        return cached
 
     def _safe_exit(self, policy: str) -> np.ndarray:
         """Algorithm 3's safe exit value x* for ``policy``."""

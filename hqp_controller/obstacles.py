@@ -1,7 +1,10 @@
 """Ellipsoid obstacles shared by the controller, the DMP generator and the simulation."""
 
 from dataclasses import dataclass, field
+from operator import is_
+from typing import Iterable, Iterator, overload, Sequence, Tuple, Union
 
+from hqp_controller.jit import compiled
 import numpy as np
 
 
@@ -45,8 +48,9 @@ class Ellipsoid:
         if np.any(self.semi_axes <= 0.0):
             raise ValueError(f'semi_axes must be > 0, got {self.semi_axes}')
         # Read on every tick by the distance and stream code: computed once here.
-        object.__setattr__(self, '_is_sphere', bool(np.ptp(self.semi_axes) == 0.0))
-        object.__setattr__(self, '_bounding_radius', float(np.max(self.semi_axes)))
+        a, b, c = self.semi_axes.tolist()
+        object.__setattr__(self, '_is_sphere', a == b == c)
+        object.__setattr__(self, '_bounding_radius', max(a, b, c))
 
     @classmethod
     def sphere(cls, center: object, radius: float, velocity: object = (0.0, 0.0, 0.0),
@@ -64,3 +68,108 @@ class Ellipsoid:
     def bounding_radius(self) -> float:
         """Radius of the smallest sphere about ``center`` containing the ellipsoid, m."""
         return self._bounding_radius
+
+
+class ObstacleSet(Sequence[Ellipsoid]):
+    """A fixed sequence of ellipsoids with their data as arrays, built once per change of the set.
+
+    The controller evaluates every obstacle on every tick; building these arrays from the
+    ellipsoids costs a few us per obstacle, so it is done when the set changes (a new
+    ``/obstacles`` message), not per tick. It is a ``Sequence`` of the ellipsoids, so whatever
+    takes a list of them takes a set too. Treat it as immutable, arrays included (they are
+    left writeable only because the compiled kernels take writeable arrays).
+
+    Args:
+        obstacles: the ellipsoids (an ``ObstacleSet`` is returned as it is by :meth:`of`).
+
+    Attributes:
+        centers: (O, 3) centres in base_link, m.
+        semi_axes: (O, 3) semi-axes, m.
+        rotations: (O, 3, 3) orientations of the axes in base_link.
+        velocities: (O, 3) velocities of the centres, m/s.
+        spheres: (O,) bool, whether all semi-axes are equal.
+        bounding_radii: (O,) radius of the smallest sphere about each centre holding it, m.
+
+    Raises:
+        ValueError: an entry is not an ``Ellipsoid``.
+    """
+
+    def __init__(self, obstacles: Iterable[Ellipsoid] = ()) -> None:
+        items = tuple(obstacles)
+        for obstacle in items:
+            if not isinstance(obstacle, Ellipsoid):
+                raise ValueError(f'obstacles must be Ellipsoid instances, got {obstacle!r}')
+        count = len(items)
+        self._items = items
+        self.centers = np.array([o.center for o in items], dtype=float).reshape(count, 3)
+        self.semi_axes = np.array([o.semi_axes for o in items], dtype=float).reshape(count, 3)
+        self.rotations = np.array([o.rotation for o in items], dtype=float).reshape(count, 3, 3)
+        self.velocities = np.array([o.velocity for o in items], dtype=float).reshape(count, 3)
+        self.spheres = np.array([o.is_sphere for o in items], dtype=bool).reshape(count)
+        self.bounding_radii = np.array([o.bounding_radius for o in items],
+                                       dtype=float).reshape(count)
+
+    @classmethod
+    def of(cls, obstacles: Union['ObstacleSet', Iterable[Ellipsoid]]) -> 'ObstacleSet':
+        """Return ``obstacles`` if it is a set already, else a new set of them."""
+        return obstacles if isinstance(obstacles, ObstacleSet) else cls(obstacles)
+
+    def same_items(self, obstacles: Sequence[Ellipsoid]) -> bool:
+        """Whether ``obstacles`` holds exactly these ellipsoid objects, in this order.
+
+        Ellipsoids are immutable, so the same objects mean the same arrays; comparing identities
+        is a few ns per obstacle (comparing contents would be some us).
+        """
+        items = self._items
+        return len(obstacles) == len(items) and all(map(is_, obstacles, items))
+
+    def beyond(self, point: np.ndarray, distance: float) -> bool:
+        """Whether ``point`` (3,) m is farther than ``distance`` (m) from every obstacle.
+
+        |p - c| minus the bounding radius is a lower bound of the distance to the surface: a
+        broad phase that rules out most obstacles with a box test per axis, so that no square
+        of a huge coordinate is ever taken (a marker at x = 1e300 is simply far).
+        """
+        return _beyond(np.ascontiguousarray(point, dtype=float), self.centers,
+                       self.bounding_radii, float(distance))
+
+    def subset(self, mask: np.ndarray) -> Tuple[Ellipsoid, ...]:
+        """Return the ellipsoids where ``mask`` (O,) bool is true, in order."""
+        return tuple(o for o, keep in zip(self._items, mask.tolist()) if keep)
+
+    def __len__(self) -> int:
+        """Number of obstacles."""
+        return len(self._items)
+
+    @overload
+    def __getitem__(self, index: int) -> Ellipsoid: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> Tuple[Ellipsoid, ...]: ...
+
+    def __getitem__(self, index):
+        """The obstacle at ``index`` (a tuple of them for a slice)."""
+        return self._items[index]
+
+    def __iter__(self) -> Iterator[Ellipsoid]:
+        """Iterate over the ellipsoids in order."""
+        return iter(self._items)
+
+    def __repr__(self) -> str:
+        """Short description: the number of obstacles and their names."""
+        return f'ObstacleSet({len(self._items)} obstacles: {[o.name for o in self._items]})'
+
+
+@compiled('VMVf')
+def _beyond(point: np.ndarray, centers: np.ndarray, radii: np.ndarray, distance: float) -> bool:
+    """Whether ``point`` (3,) is beyond ``radii`` (O,) + ``distance`` of every centre (O, 3)."""
+    for o in range(centers.shape[0]):
+        reach = radii[o] + distance
+        dx = abs(point[0] - centers[o, 0])
+        dy = abs(point[1] - centers[o, 1])
+        dz = abs(point[2] - centers[o, 2])
+        if dx > reach or dy > reach or dz > reach:
+            continue
+        if dx * dx + dy * dy + dz * dz <= reach * reach:
+            return False
+    return True

@@ -6,9 +6,10 @@ the frame the obstacles and targets are given in. Joint order is the UR driver's
 
 from dataclasses import dataclass
 import os
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Tuple
 
 from example_robot_data.robots_loader import getModelPath
+from hqp_controller.jit import compiled
 import numpy as np
 import pinocchio as pin
 
@@ -129,21 +130,97 @@ class Kinematics:
         return np.array(pin.Quaternion(self.tool_rotation).coeffs())
 
 
-# _CROSS[k] is the cross-product matrix of the k-th unit vector: [p]x = sum_k p_k _CROSS[k].
-_CROSS = np.array([[[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
-                   [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]],
-                   [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]]).reshape(3, 9)
+# Pinocchio's revolute joint types about a frame axis, by the index of that axis.
+_REVOLUTE_AXES = {'JointModelRX': 0, 'JointModelRY': 1, 'JointModelRZ': 2}
 
 
-def _point_jacobians(linear: np.ndarray, angular: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Linear Jacobians (N, 3, n) of ``points`` (N, 3) m from a world-frame Jacobian (6, n).
+@compiled('VMMMV')
+def _chain(q: np.ndarray, joints: np.ndarray, points: np.ndarray, tool_rotation: np.ndarray,
+           out: np.ndarray) -> bool:
+    """Positions and linear Jacobians of points fixed to a serial chain of revolute joints.
 
-    Column j of a point p is v_j + w_j x p = v_j - [p]x w_j (the twist's linear part is the
-    velocity of the body point at the world origin); all points in two small matmuls, since
-    numpy's per-call overhead dominates at these sizes.
+    Joint i sits at its placement (R, t) in the frame of joint i - 1 (the base for i = 0) and
+    turns about its own axis (0 x, 1 y, 2 z); o_i, R_i and a_i are its world origin, orientation
+    and axis. A point p fixed to joint k moves with column j <= k of its Jacobian
+    a_j x (p - o_j), zero beyond (Eq. 3.4's J_v). One compiled call replaces some 40 numpy and
+    Pinocchio-wrapper calls of a few us each; the results go into ``out`` because returning
+    arrays from compiled code costs more than computing them.
+
+    Args:
+        q: (J,) joint positions, rad.
+        joints: (J, 13) per joint the placement's rotation (row-major), its translation (m)
+            and the axis index.
+        points: (P, 4) per point the index of its joint and its position in that joint's
+            frame, m.
+        tool_rotation: (3, 3) orientation of the tool frame in the frame of point 0's joint.
+        out: (3 P + 3 P J + 9,) filled with the (P, 3) positions, m, the (P, 3, J) linear
+            Jacobians, m/rad, and the (3, 3) tool frame orientation, all row-major.
+
+    Returns:
+        False (``out`` untouched) when q is not finite.
     """
-    skews = (points @ _CROSS).reshape(-1, 3)
-    return linear - (skews @ angular).reshape(len(points), 3, -1)
+    count = q.size
+    for i in range(count):
+        if not np.isfinite(q[i]):
+            return False
+    frames = np.empty((count, 3, 3))
+    origins = np.empty((count, 3))
+    parent = np.eye(3)
+    base = np.zeros(3)
+    placed = np.empty(3)
+    for i in range(count):
+        c = np.cos(q[i])
+        s = np.sin(q[i])
+        a = int(joints[i, 12])
+        b = (a + 1) % 3
+        d = (a + 2) % 3
+        for r in range(3):
+            for k in range(3):
+                placed[k] = (parent[r, 0] * joints[i, k] + parent[r, 1] * joints[i, 3 + k]
+                             + parent[r, 2] * joints[i, 6 + k])
+            origins[i, r] = base[r] + (parent[r, 0] * joints[i, 9] + parent[r, 1] * joints[i, 10]
+                                       + parent[r, 2] * joints[i, 11])
+            # Right-multiplying by the rotation about axis a mixes the other two columns.
+            frames[i, r, a] = placed[a]
+            frames[i, r, b] = c * placed[b] + s * placed[d]
+            frames[i, r, d] = c * placed[d] - s * placed[b]
+        for r in range(3):
+            base[r] = origins[i, r]
+            for k in range(3):
+                parent[r, k] = frames[i, r, k]
+    total = points.shape[0]
+    jacobian_start = 3 * total
+    for p in range(total):
+        k = int(points[p, 0])
+        for r in range(3):
+            out[3 * p + r] = origins[k, r] + (frames[k, r, 0] * points[p, 1]
+                                              + frames[k, r, 1] * points[p, 2]
+                                              + frames[k, r, 2] * points[p, 3])
+        row = jacobian_start + 3 * count * p
+        for j in range(count):
+            if j > k:
+                out[row + j] = 0.0
+                out[row + count + j] = 0.0
+                out[row + 2 * count + j] = 0.0
+                continue
+            a = int(joints[j, 12])
+            ax = frames[j, 0, a]
+            ay = frames[j, 1, a]
+            az = frames[j, 2, a]
+            dx = out[3 * p] - origins[j, 0]
+            dy = out[3 * p + 1] - origins[j, 1]
+            dz = out[3 * p + 2] - origins[j, 2]
+            out[row + j] = ay * dz - az * dy
+            out[row + count + j] = az * dx - ax * dz
+            out[row + 2 * count + j] = ax * dy - ay * dx
+    k = int(points[0, 0])
+    start = jacobian_start + 3 * count * total
+    for r in range(3):
+        for c2 in range(3):
+            out[start + 3 * r + c2] = (frames[k, r, 0] * tool_rotation[0, c2]
+                                       + frames[k, r, 1] * tool_rotation[1, c2]
+                                       + frames[k, r, 2] * tool_rotation[2, c2])
+    return True
 
 
 class UR10Model:
@@ -181,31 +258,40 @@ class UR10Model:
         self.segment_names = tuple(s.name for s in self.segments)
         self.segment_radii = np.array([s.radius for s in self.segments])
         self._tool_frame = self.model.getFrameId(TOOL_FRAME)
-        # Each point is fixed in the frame of one joint: keep its joint and its coordinates there,
-        # so one world Jacobian of the chain serves every point.
-        joints, local = [], []
+        rotations, translations, axes = [], [], []
+        for joint in range(1, self.model.njoints):
+            kind = self.model.joints[joint].shortname()
+            if kind not in _REVOLUTE_AXES or self.model.parents[joint] != joint - 1:
+                raise ValueError(f'joint {joint} ({kind}) is not a revolute joint of a chain')
+            placement = self.model.jointPlacements[joint]
+            rotations.append(np.array(placement.rotation))
+            translations.append(np.array(placement.translation))
+            axes.append(_REVOLUTE_AXES[kind])
+        self._joints = np.ascontiguousarray(
+            [np.concatenate((r.reshape(-1), t, [axis]))
+             for r, t, axis in zip(rotations, translations, axes)], dtype=float)
+        # Each point is fixed in the frame of one joint: its joint and its coordinates there.
+        joints, starts, ends = [], [], []
         for segment in self.segments:
             frame_id = self.model.getFrameId(segment.frame)
             if frame_id >= self.model.nframes:
                 raise ValueError(f'no frame {segment.frame!r} in the UR10 model')
             frame = self.model.frames[frame_id]
             joints.append(frame.parentJoint)
-            local.append([frame.placement.act(np.array(p, dtype=float))
-                          for p in (segment.start, segment.end)])
+            starts.append(frame.placement.act(np.array(segment.start, dtype=float)))
+            ends.append(frame.placement.act(np.array(segment.end, dtype=float)))
         tool = self.model.frames[self._tool_frame]
-        self._tool_rotation = np.array(tool.placement.rotation)
-        # Points: tool0, then the segments' p1, then their p2. Each is fixed to one joint; one
-        # pose per point (fancy-indexed from the joints' poses) places them all at once.
-        point_joints = [tool.parentJoint] + joints + joints
-        self._pose_joints = sorted(set(point_joints))
-        self._point_pose = np.array([self._pose_joints.index(j) for j in point_joints])
-        self._local = np.array([np.array(tool.placement.translation)]
-                               + [pair[0] for pair in local] + [pair[1] for pair in local])
-        count = len(self.segments)
-        self._capsule_ends = np.array([0] + list(range(count + 1, 2 * count + 1)))
-        self._capsules = count + 1
-        # A point fixed to joint k of the serial chain moves with joints 1..k only.
-        self._masks = (np.arange(1, 7)[None, :] <= np.array(point_joints)[:, None]).astype(float)
+        self._tool_rotation = np.ascontiguousarray(tool.placement.rotation, dtype=float)
+        tool_point = np.array(tool.placement.translation)
+        # The capsules' p1 (tool0, then the segments' p1) and then their p2 (tool0 again, then
+        # the segments' p2): both halves of the kernel's output are views, no gather needed.
+        local = [tool_point] + starts + [tool_point] + ends
+        point_joints = [tool.parentJoint] + joints + [tool.parentJoint] + joints
+        self._points = np.ascontiguousarray(
+            [[j - 1.0, *p] for j, p in zip(point_joints, local)], dtype=float)
+        self._capsules = len(self.segments) + 1
+        total = len(local)
+        self._sizes = (3 * total, 3 * total * 6, 9)
 
     def _check_q(self, q: Sequence[float]) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1)
@@ -215,23 +301,20 @@ class UR10Model:
 
     def forward(self, q: Sequence[float]) -> Kinematics:
         """Compute tool0 and segment positions and Jacobians at ``q`` (6,) rad."""
-        q = self._check_q(q)
-        data = self.data
-        pin.computeJointJacobians(self.model, data, q)
-        # data.J is the chain's Jacobian in the world frame: the twist (v, w) of the body
-        # passing through the world origin. A point p moves with v + w x p = v - [p]x w.
-        jacobian = data.J
-        placements = data.oMi  # bound once: each attribute access builds a new wrapper
-        poses = np.array([placements[j].homogeneous for j in self._pose_joints])[self._point_pose]
-        points = poses[:, :3, 3] + np.einsum('pij,pj->pi', poses[:, :3, :3], self._local)
-        jacobians = _point_jacobians(jacobian[:3], jacobian[3:], points) * self._masks[:, None, :]
-        ends, capsules = self._capsule_ends, self._capsules
-        rotation = poses[0, :3, :3] @ self._tool_rotation
+        q = np.array(q, dtype=float).reshape(-1)
+        positions, jacobians, rotation = self._sizes
+        out = np.empty(positions + jacobians + rotation)
+        if q.shape != (6,) or not _chain(q, self._joints, self._points, self._tool_rotation,
+                                         out):
+            raise ValueError(f'q must be 6 finite joint positions (rad), got {q}')
+        points = out[:positions].reshape(-1, 3)
+        jacobian = out[positions:positions + jacobians].reshape(-1, 3, 6)
+        capsules = self._capsules
         return Kinematics(
-            q=q.copy(), tool_position=points[0], tool_rotation=rotation,
-            tool_jacobian=jacobians[0], capsule_starts=points[:capsules],
-            capsule_ends=points[ends], capsule_start_jacobians=jacobians[:capsules],
-            capsule_end_jacobians=jacobians[ends], segment_radii=self.segment_radii.copy())
+            q=q, tool_position=points[0], tool_rotation=out[positions + jacobians:].reshape(3, 3),
+            tool_jacobian=jacobian[0], capsule_starts=points[:capsules],
+            capsule_ends=points[capsules:], capsule_start_jacobians=jacobian[:capsules],
+            capsule_end_jacobians=jacobian[capsules:], segment_radii=self.segment_radii.copy())
 
     def tool_position(self, q: Sequence[float]) -> np.ndarray:
         """Return the tool0 position (3,) m in base_link at ``q`` (6,) rad."""

@@ -31,7 +31,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 from hqp_controller import fields, stream, tasks
 from hqp_controller.hqp import Level
-from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics, UR10Model
 from hqp_controller.targets import Goal, Target
 import numpy as np
@@ -312,15 +312,10 @@ class FieldTask(Task):
     def _beyond(point: np.ndarray, obstacles: Sequence[Ellipsoid], distance: float) -> bool:
         """Whether ``point`` is farther than ``distance`` (m) from every obstacle surface.
 
-        |p - c| minus the bounding radius is a lower bound of the distance to the surface.
+        |p - c| minus the bounding radius is a lower bound of the distance to the surface
+        (``ObstacleSet.beyond``: compiled, safe for huge coordinates).
         """
-        x, y, z = point.tolist()
-        for obstacle in obstacles:
-            cx, cy, cz = obstacle.center.tolist()
-            reach = max(obstacle.semi_axes.tolist()) + distance
-            if (x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2 <= reach * reach:
-                return False
-        return True
+        return ObstacleSet.of(obstacles).beyond(point, distance)
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return the three field rows, unbounded while the field is inactive."""

@@ -314,7 +314,7 @@ def obstacle_key(obstacle: Ellipsoid, index: int) -> str:
 
 def _overlap(a: Ellipsoid, b: Ellipsoid, gap: float) -> bool:
     spacing = norm(a.center - b.center)
-    if _is_sphere(a) and _is_sphere(b):
+    if a.is_sphere and b.is_sphere:
         return spacing <= float(a.semi_axes[0] + b.semi_axes[0]) + gap
     # A surface lies within its bounding radius of its centre: farther apart, neither test holds.
     if spacing > a.bounding_radius + b.bounding_radius + gap:
@@ -323,14 +323,9 @@ def _overlap(a: Ellipsoid, b: Ellipsoid, gap: float) -> bool:
             or ellipsoid_distance(a.center, b).distance <= a.bounding_radius + gap)
 
 
-def _is_sphere(obstacle: Ellipsoid) -> bool:
-    axes = obstacle.semi_axes
-    return bool(axes[0] == axes[1] == axes[2])
-
-
 def _contains(obstacle: Ellipsoid, point: np.ndarray) -> bool:
     """Whether ``point`` is inside or on the surface of ``obstacle``."""
-    if _is_sphere(obstacle):
+    if obstacle.is_sphere:
         return norm(point - obstacle.center) <= float(obstacle.semi_axes[0])
     local = obstacle.rotation.T @ (point - obstacle.center)
     return norm(local / obstacle.semi_axes) <= 1.0

@@ -10,7 +10,8 @@ import math
 from typing import Iterable, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
-from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.jit import compiled
+from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
 from hqp_controller.segment_distance import segment_distance
 import numpy as np
@@ -333,13 +334,13 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
 
     One row per (capsule, obstacle) pair, obstacle by obstacle (the spheres first, in their
     order, then the other ellipsoids), tool0 first among the capsules. Spheres are handled for
-    all pairs at once (the rows equal those of ``point_avoidance`` and ``segment_avoidance``);
-    other ellipsoids pair by pair, with the exact distance only where their bounding sphere is
-    within activation.
+    all pairs at once by one compiled pass (the rows equal those of ``point_avoidance`` and
+    ``segment_avoidance``); other ellipsoids pair by pair, with the exact distance only where
+    their bounding sphere is within activation.
 
     Args:
         kinematics: the robot's kinematics this tick.
-        obstacles: ellipsoids in base_link.
+        obstacles: ellipsoids in base_link; an ``ObstacleSet`` saves building its arrays.
         kappa: gain in (0, 1].
         dt: control period, s.
         safety_distance: clearance kept between surfaces, m.
@@ -353,27 +354,28 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     n = kin.tool_jacobian.shape[1]
     # Capsule 0 is tool0, a segment of length zero (p1 = p2, J1 = J2); then the link segments.
     first, last = (0 if tool else 1), (len(kin.capsule_starts) if segments else 1)
-    if first >= last or not obstacles:
+    if first >= last or not len(obstacles):
         return Rows.empty(n, 'collision_avoidance')
+    obstacles = ObstacleSet.of(obstacles)
     starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
     start_j = kin.capsule_start_jacobians[first:last]
     end_j = kin.capsule_end_jacobians[first:last]
     margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
+    spheres = obstacles.spheres
+    if spheres.all():
+        return _sphere_rows(starts, ends, start_j, end_j, margins, obstacles.centers,
+                            obstacles.semi_axes[:, 0], obstacles.velocities, gain, activation)
     blocks = []
-    shapes = [_is_sphere(o) for o in obstacles]
-    spheres = [o for o, sphere in zip(obstacles, shapes) if sphere]
-    if spheres:
-        blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins, spheres, gain,
-                                   activation))
-    others = [o for o, sphere in zip(obstacles, shapes) if not sphere]
-    near_all = np.zeros((0, len(starts)), dtype=bool)
-    if others:
-        # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules
-        # it brings within activation need the exact (iterative) segment distance.
-        _, _, norms = _closest_to_centers(starts, ends, np.array([o.center for o in others]))
-        bounds = np.array([o.bounding_radius for o in others])
-        near_all = norms - bounds[:, None] - margins <= activation
-    for obstacle, near in zip(others, near_all):
+    if spheres.any():
+        blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins,
+                                   obstacles.centers[spheres], obstacles.semi_axes[spheres, 0],
+                                   obstacles.velocities[spheres], gain, activation))
+    others = ~spheres
+    # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules it
+    # brings within activation need the exact (iterative) segment distance.
+    _, _, norms = _closest_to_centers(starts, ends, obstacles.centers[others])
+    near_all = norms - obstacles.bounding_radii[others][:, None] - margins <= activation
+    for obstacle, near in zip(obstacles.subset(others), near_all):
         for i in range(len(starts)):
             if near[i]:
                 blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i],
@@ -381,12 +383,6 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
             else:
                 blocks.append(Rows(np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])))
     return Rows.concatenate(blocks, 'collision_avoidance', n)
-
-
-def _is_sphere(obstacle: Ellipsoid) -> bool:
-    """Whether all semi-axes are equal (``Ellipsoid.is_sphere`` without its numpy overhead)."""
-    a, b, c = obstacle.semi_axes.tolist()
-    return a == b == c
 
 
 def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray
@@ -413,33 +409,110 @@ def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarra
 
 
 def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
-                 margins: np.ndarray, spheres: Sequence[Ellipsoid], gain: float,
-                 activation: float) -> Rows:
-    """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows."""
-    radii = np.array([o.semi_axes[0] for o in spheres])
-    t, offsets, norms = _closest_to_centers(starts, ends,
-                                            np.array([o.center for o in spheres]))
-    distances = norms - radii[:, None]
-    count = t.size
-    far = distances - margins > activation
-    if far.all():
-        # No pair can bind: the rows' directions do not matter, only their -inf bounds.
-        return Rows(np.zeros((count, start_j.shape[2])), np.full(count, -np.inf),
-                    np.full(count, np.inf), 'collision_avoidance')
-    if norms.min() < 1e-12:
-        # At a sphere's centre every direction is a shortest way out; +z is as good as any.
-        offsets[norms < 1e-12] = (0.0, 0.0, 1e-12)
-        norms = np.maximum(norms, 1e-12)
-    normals = offsets / norms[..., None]
-    jacobians = start_j + t[..., None, None] * (end_j - start_j)
-    rows = np.einsum('osk,oskj->osj', normals, jacobians)
-    lower = gain * (margins - distances)
-    if any(o.velocity.any() for o in spheres):
-        velocities = np.array([o.velocity for o in spheres])
-        lower += np.einsum('osk,ok->os', normals, velocities)
-    lower[far] = -np.inf
-    return Rows(rows.reshape(count, -1), lower.reshape(count), np.full(count, np.inf),
-                'collision_avoidance')
+                 margins: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+                 velocities: np.ndarray, gain: float, activation: float) -> Rows:
+    """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows.
+
+    Args:
+        starts, ends: (S, 3) segment end points, m.
+        start_j, end_j: (S, 3, n) their linear Jacobians, m/rad.
+        margins: (S,) link girth plus safety distance, m.
+        centers: (O, 3) sphere centres, m.
+        radii: (O,) sphere radii, m.
+        velocities: (O, 3) sphere velocities, m/s.
+        gain: kappa / dt, 1/s.
+        activation: rows bind only within this clearance beyond the margin, m.
+    """
+    count = len(centers) * len(starts)
+    A = np.empty((count, start_j.shape[2]))
+    lower = np.empty(count)
+    _sphere_kernel(np.ascontiguousarray(starts), np.ascontiguousarray(ends),
+                   np.ascontiguousarray(start_j), np.ascontiguousarray(end_j),
+                   np.ascontiguousarray(margins), np.ascontiguousarray(centers),
+                   np.ascontiguousarray(radii), np.ascontiguousarray(velocities), float(gain),
+                   float(activation), A, lower)
+    return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
+
+
+@compiled('MMTTVMVMffMV')
+def _sphere_kernel(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
+                   end_j: np.ndarray, margins: np.ndarray, centers: np.ndarray,
+                   radii: np.ndarray, velocities: np.ndarray, gain: float, activation: float,
+                   A: np.ndarray, lower: np.ndarray) -> int:
+    """Fill the rows ``A`` (O S, n) and bounds ``lower`` (O S,) of :func:`_sphere_rows`.
+
+    Row o S + s: the closest point of segment s to centre o (Algorithm 2's t_line clamped to
+    [0, 1]; t = 0 on a zero-length segment), n its unit offset from the centre (+z at the
+    centre), d = |offset| - r; the row is n^T (J1 + t (J2 - J1)) and its bound
+    gain (margin - d) + n^T v, or -inf when d - margin > activation. When no pair is that
+    close, the rows are left zero: only the bounds matter then, and the cost of a far obstacle
+    is one distance.
+
+    Returns:
+        The number of rows with a finite bound.
+    """
+    count_s = starts.shape[0]
+    count_o = centers.shape[0]
+    n = start_j.shape[2]
+    t_all = np.empty((count_o, count_s))
+    norm_all = np.empty((count_o, count_s))
+    offsets = np.empty((count_o, count_s, 3))
+    near = 0
+    for s in range(count_s):
+        d0 = ends[s, 0] - starts[s, 0]
+        d1 = ends[s, 1] - starts[s, 1]
+        d2 = ends[s, 2] - starts[s, 2]
+        length2 = d0 * d0 + d1 * d1 + d2 * d2
+        inverse = 1.0 / length2 if length2 > 1e-18 else 0.0
+        start_dot = starts[s, 0] * d0 + starts[s, 1] * d1 + starts[s, 2] * d2
+        for o in range(count_o):
+            t = ((centers[o, 0] * d0 + centers[o, 1] * d1 + centers[o, 2] * d2) - start_dot) \
+                * inverse
+            t = min(max(t, 0.0), 1.0)
+            x = starts[s, 0] + t * d0 - centers[o, 0]
+            y = starts[s, 1] + t * d1 - centers[o, 1]
+            z = starts[s, 2] + t * d2 - centers[o, 2]
+            norm = np.sqrt(x * x + y * y + z * z)
+            t_all[o, s] = t
+            norm_all[o, s] = norm
+            offsets[o, s, 0] = x
+            offsets[o, s, 1] = y
+            offsets[o, s, 2] = z
+            distance = norm - radii[o]
+            row = o * count_s + s
+            if distance - margins[s] > activation:
+                lower[row] = -np.inf
+            else:
+                lower[row] = gain * (margins[s] - distance)
+                near += 1
+    if near == 0:
+        for row in range(count_o * count_s):
+            for j in range(n):
+                A[row, j] = 0.0
+        return 0
+    for o in range(count_o):
+        for s in range(count_s):
+            row = o * count_s + s
+            norm = norm_all[o, s]
+            x = offsets[o, s, 0]
+            y = offsets[o, s, 1]
+            z = offsets[o, s, 2]
+            if norm < 1e-12:
+                # At a sphere's centre every direction is a shortest way out; +z is as good.
+                x, y, z = 0.0, 0.0, 1e-12
+                norm = 1e-12
+            x /= norm
+            y /= norm
+            z /= norm
+            t = t_all[o, s]
+            for j in range(n):
+                j0 = start_j[s, 0, j] + t * (end_j[s, 0, j] - start_j[s, 0, j])
+                j1 = start_j[s, 1, j] + t * (end_j[s, 1, j] - start_j[s, 1, j])
+                j2 = start_j[s, 2, j] + t * (end_j[s, 2, j] - start_j[s, 2, j])
+                A[row, j] = x * j0 + y * j1 + z * j2
+            if lower[row] > -np.inf:
+                lower[row] += x * velocities[o, 0] + y * velocities[o, 1] + z * velocities[o, 2]
+    return near
 
 
 def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:
