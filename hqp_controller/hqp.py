@@ -92,18 +92,16 @@ class Level:
             raise ValueError(f"level '{self.name}': {what} must have shape ({m},) to match "
                              f'A {A.shape}, got {vec.shape}')
         # One copy holds rows and bounds side by side, so that a solve stacks all levels with
-        # a single concatenation; A, lower and upper are views of it.
+        # a single concatenation; A, lower and upper are views of it. One compiled pass copies
+        # and finds whether any row is bad (NaN compares False); the numpy checks of
+        # _raise_invalid only run then, to name the culprit.
         block = np.empty((m, n + 2))
-        block[:, :n] = A
-        block[:, n] = lower
-        block[:, n + 1] = upper
         self.rows_and_bounds = block
         self.A = block[:, :n]
         self.lower = block[:, n]
         self.upper = block[:, n + 1]
-        # One compiled pass finds whether any row is bad (NaN compares False); the numpy
-        # checks of _raise_invalid only run then, to name the culprit.
-        if _first_bad_row(block) >= 0:
+        if _pack(np.ascontiguousarray(A), np.ascontiguousarray(lower),
+                 np.ascontiguousarray(upper), block) >= 0:
             self._raise_invalid(np.isfinite(self.A))
 
     def _raise_invalid(self, finite: np.ndarray) -> None:
@@ -154,23 +152,40 @@ class Level:
         return f"Level('{self.name}', m={self.m}, n={self.n})"
 
 
-@compiled('M')
-def _first_bad_row(block: np.ndarray) -> int:
-    """Index of the first row of ``[A, lower, upper]`` (m, n + 2) that Level rejects, or -1.
+@compiled('MVVM')
+def _pack(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, block: np.ndarray) -> int:
+    """Copy ``[A, lower, upper]`` into ``block`` (m, n + 2); the first row Level rejects, or -1.
 
     A row is bad when A has a NaN or an infinite entry, or unless ``lower <= upper``,
     ``lower < +inf`` and ``upper > -inf`` (false for NaN bounds).
     """
-    n = block.shape[1] - 2
-    for i in range(block.shape[0]):
+    n = A.shape[1]
+    bad = -1
+    for i in range(A.shape[0]):
         for j in range(n):
-            if not np.isfinite(block[i, j]):
-                return i
-        lower = block[i, n]
-        upper = block[i, n + 1]
-        if not (lower <= upper and lower < np.inf and upper > -np.inf):
-            return i
-    return -1
+            value = A[i, j]
+            block[i, j] = value
+            if bad < 0 and not np.isfinite(value):
+                bad = i
+        low = lower[i]
+        up = upper[i]
+        block[i, n] = low
+        block[i, n + 1] = up
+        if bad < 0 and not (low <= up and low < np.inf and up > -np.inf):
+            bad = i
+    return bad
+
+
+@compiled('VV')
+def unconstrained(lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Whether rows with bounds ``lower`` (m,) and ``upper`` (m,) constrain nothing.
+
+    True without rows or when every bound is infinite (-inf below, +inf above).
+    """
+    for i in range(lower.size):
+        if lower[i] != -np.inf or upper[i] != np.inf:
+            return False
+    return True
 
 
 @dataclass
@@ -229,30 +244,37 @@ class HQPSolver:
         """Forget the stored active set: the next call starts cold (equalities only)."""
         self._memory: Dict[Tuple, np.ndarray] = {}
         self._last_keys: Tuple = ()
+        self._last_sizes: Tuple[int, ...] = ()
         self._last_status = np.zeros(0, dtype=np.int8)
 
-    def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[Tuple, ...], List[int]]:
-        """Validate the levels; return their warm-start keys and row counts."""
-        keys = []
-        sizes = []
-        for index, level in enumerate(levels):
-            if not isinstance(level, Level):
-                raise ValueError(f'level {index} is a {type(level).__name__}, not a Level')
-            m, columns = level.A.shape
-            if columns != self.n:
-                raise ValueError(f"level '{level.name}' (index {index}): A has {columns} "
-                                 f'columns, the solver has n={self.n}')
-            keys.append((level.name, m))
-            sizes.append(m)
-        if len(set(keys)) < len(keys):
-            # Same name and size twice: tell them apart by their order of appearance.
-            seen: Dict[Tuple, int] = {}
-            for i, key in enumerate(keys):
-                seen[key] = seen.get(key, -1) + 1
-                keys[i] = key + (seen[key],)
-        return tuple(keys), sizes
+    def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[Tuple, ...], Tuple[int, ...]]:
+        """Validate the levels; return their warm-start keys and row counts.
 
-    def _remembered(self, keys: Tuple, sizes: List[int]) -> np.ndarray:
+        A level's key is (position, name, rows): two levels at different places of the stack
+        never share warm-start memory, whatever their names.
+        """
+        n = self.n
+        try:
+            shapes = [level.A.shape for level in levels]
+            names = [level.name for level in levels]
+        except AttributeError:
+            shapes = names = None
+        if shapes is None or not all(isinstance(level, Level) for level in levels) \
+                or any(columns != n for _, columns in shapes):
+            for index, level in enumerate(levels):
+                if not isinstance(level, Level):
+                    raise ValueError(f'level {index} is a {type(level).__name__}, not a Level')
+                if level.A.shape[1] != n:
+                    raise ValueError(f"level '{level.name}' (index {index}): A has "
+                                     f'{level.A.shape[1]} columns, the solver has n={n}')
+        sizes = tuple(m for m, _ in shapes)
+        return tuple(zip(range(len(sizes)), names, sizes)), sizes
+
+    def _cap(self, rows: int) -> int:
+        """Return the iteration cap of a call on ``rows`` stacked rows."""
+        return self.max_iterations
+
+    def _remembered(self, keys: Tuple, sizes: Tuple[int, ...]) -> np.ndarray:
         """Return the stored active set for this stack; levels whose key changed start cold."""
         if keys == self._last_keys:
             return self._last_status.copy()
@@ -282,27 +304,25 @@ class HQPSolver:
         levels = tuple(levels)
         keys, sizes = self._keys(levels)
         status = self._remembered(keys, sizes)
-        if levels:
+        if len(levels) > 1:
             block = np.concatenate([lv.rows_and_bounds for lv in levels])
+        elif levels:
+            block = levels[0].rows_and_bounds
         else:
             block = np.zeros((0, self.n + 2))
         ends = np.array(list(accumulate(sizes)), dtype=np.int64)
-        x, w, iterations, converged = _search(block, ends, status, self.max_iterations,
-                                              self.rank_tol, self.feasibility_tol,
-                                              self.dual_tol)
+        x, w, iterations, converged = _search(block, ends, status,
+                                              self._cap(block.shape[0]), self.rank_tol,
+                                              self.feasibility_tol, self.dual_tol)
         self._last_keys = keys
         self._last_sizes = sizes
         self._last_status = status
         active = status != _INACTIVE
-        slack = []
-        held_rows = []
-        start = 0
-        for m in sizes:
-            slack.append(w[start:start + m])
-            held_rows.append(active[start:start + m])
-            start += m
-        return HQPResult(x=x, slack=slack, active=held_rows, iterations=iterations,
-                         converged=converged, names=[lv.name for lv in levels])
+        starts = (0,) + tuple(ends[:-1].tolist()) if len(sizes) else ()
+        return HQPResult(x=x, slack=[w[a:a + m] for a, m in zip(starts, sizes)],
+                         active=[active[a:a + m] for a, m in zip(starts, sizes)],
+                         iterations=iterations, converged=converged,
+                         names=[key[1] for key in keys])
 
 
 @compiled('VVVVVVISVVV')

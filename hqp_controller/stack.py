@@ -30,7 +30,7 @@ import sys
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 from hqp_controller import fields, stream, tasks
-from hqp_controller.hqp import Level
+from hqp_controller.hqp import Level, unconstrained
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics, UR10Model
 from hqp_controller.targets import Goal, Target
@@ -494,9 +494,8 @@ class Stack:
                                               level.name)
             active = [task.name for task in level.field_tasks if task.active]
             lower, upper = rows.lower, rows.upper
-            unconstrained = lower.size == 0 or (lower.max() == -np.inf
-                                                and upper.min() == np.inf)
-            if skip_unconstrained and unconstrained:
+            if skip_unconstrained and unconstrained(np.ascontiguousarray(lower),
+                                                    np.ascontiguousarray(upper)):
                 outputs.append(LevelOutput(level.name, None, active))
             else:
                 outputs.append(LevelOutput(level.name, Level(rows.A, lower, upper, level.name),

@@ -161,19 +161,40 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
     if not (position or velocity or acceleration):
         raise ValueError('joint_bounds: enable position, velocity or acceleration')
     dt = _positive(dt, 'dt')
-    if acceleration:
-        step = qdd_max * dt
-        lower, upper = qd_previous - step, qd_previous + step
-    else:
-        lower, upper = np.full(len(q), -np.inf), np.full(len(q), np.inf)
-    if velocity:
-        lower, upper = (np.minimum(np.maximum(-qd_max, lower), upper),
-                        np.minimum(np.maximum(qd_max, lower), upper))
-    if position:
-        gain = _positive(kappa, 'kappa') / dt
-        lower, upper = (np.minimum(np.maximum(gain * (q_min - q), lower), upper),
-                        np.minimum(np.maximum(gain * (q_max - q), lower), upper))
-    return Rows(np.eye(len(q)), lower, upper, 'safety_bounds')
+    gain = _positive(kappa, 'kappa') / dt if position else 0.0
+    n = len(q)
+    bounds = np.empty((2, n))
+    vectors = [np.ascontiguousarray(v, dtype=float) for v in (q, qd_previous, q_min, q_max,
+                                                              qd_max, qdd_max)]
+    _joint_bounds(*vectors, gain, dt, int(position) + 2 * int(velocity) + 4 * int(acceleration),
+                  bounds)
+    return Rows(np.eye(n), bounds[0], bounds[1], 'safety_bounds')
+
+
+@compiled('VVVVVVffiM')
+def _joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
+                  qd_max: np.ndarray, qdd_max: np.ndarray, gain: float, dt: float, parts: int,
+                  bounds: np.ndarray) -> None:
+    """Fill ``bounds`` (2, n) with the lower and upper rows of :func:`joint_bounds`.
+
+    ``parts``: 1 position (Eq. 3.5, ``gain`` = kappa / dt), 2 velocity (3.6), 4 acceleration
+    (3.7), summed; each enabled part is clipped into the interval left by the harder ones.
+    """
+    for i in range(q.size):
+        if parts & 4:
+            step = qdd_max[i] * dt
+            lower = qd_previous[i] - step
+            upper = qd_previous[i] + step
+        else:
+            lower = -np.inf
+            upper = np.inf
+        if parts & 2:
+            lower, upper = min(max(-qd_max[i], lower), upper), min(max(qd_max[i], lower), upper)
+        if parts & 1:
+            lower, upper = (min(max(gain * (q_min[i] - q[i]), lower), upper),
+                            min(max(gain * (q_max[i] - q[i]), lower), upper))
+        bounds[0, i] = lower
+        bounds[1, i] = upper
 
 
 def workspace_box(position: np.ndarray, jacobian: np.ndarray, p_min: np.ndarray,
