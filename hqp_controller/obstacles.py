@@ -88,6 +88,8 @@ class ObstacleSet(Sequence[Ellipsoid]):
         rotations: (O, 3, 3) orientations of the axes in base_link.
         velocities: (O, 3) velocities of the centres, m/s.
         spheres: (O,) bool, whether all semi-axes are equal.
+        all_spheres: whether every obstacle is a sphere.
+        radii: (O,) the first semi-axis of each, the radius of the spheres, m.
         bounding_radii: (O,) radius of the smallest sphere about each centre holding it, m.
 
     Raises:
@@ -106,6 +108,8 @@ class ObstacleSet(Sequence[Ellipsoid]):
         self.rotations = np.array([o.rotation for o in items], dtype=float).reshape(count, 3, 3)
         self.velocities = np.array([o.velocity for o in items], dtype=float).reshape(count, 3)
         self.spheres = np.array([o.is_sphere for o in items], dtype=bool).reshape(count)
+        self.all_spheres = bool(self.spheres.all())
+        self.radii = np.ascontiguousarray(self.semi_axes[:, 0])
         self.bounding_radii = np.array([o.bounding_radius for o in items],
                                        dtype=float).reshape(count)
 

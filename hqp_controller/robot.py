@@ -92,6 +92,7 @@ class Kinematics:
         capsule_start_jacobians: (S + 1, 3, 6) linear Jacobians of the p1, m/rad.
         capsule_end_jacobians: (S + 1, 3, 6) linear Jacobians of the p2, m/rad.
         segment_radii: (S,) link girths, m.
+        tool_quaternion: (4,) tool0 orientation as a unit quaternion ordered x, y, z, w.
     """
 
     q: np.ndarray
@@ -103,6 +104,7 @@ class Kinematics:
     capsule_start_jacobians: np.ndarray
     capsule_end_jacobians: np.ndarray
     segment_radii: np.ndarray
+    tool_quaternion: np.ndarray
 
     @property
     def segment_starts(self) -> np.ndarray:
@@ -124,10 +126,6 @@ class Kinematics:
         """Return the (S, 3, 6) linear Jacobians of the p2, m/rad."""
         return self.capsule_end_jacobians[1:]
 
-    @property
-    def tool_quaternion(self) -> np.ndarray:
-        """Return the tool0 orientation as a unit quaternion (4,) ordered x, y, z, w."""
-        return np.array(pin.Quaternion(self.tool_rotation).coeffs())
 
 
 # Pinocchio's revolute joint types about a frame axis, by the index of that axis.
@@ -153,8 +151,9 @@ def _chain(q: np.ndarray, joints: np.ndarray, points: np.ndarray, tool_rotation:
         points: (P, 4) per point the index of its joint and its position in that joint's
             frame, m.
         tool_rotation: (3, 3) orientation of the tool frame in the frame of point 0's joint.
-        out: (3 P + 3 P J + 9,) filled with the (P, 3) positions, m, the (P, 3, J) linear
-            Jacobians, m/rad, and the (3, 3) tool frame orientation, all row-major.
+        out: (3 P + 3 P J + 13,) filled with the (P, 3) positions, m, the (P, 3, J) linear
+            Jacobians, m/rad, the (3, 3) tool frame orientation, all row-major, and its
+            quaternion (x, y, z, w).
 
     Returns:
         False (``out`` untouched) when q is not finite.
@@ -215,11 +214,39 @@ def _chain(q: np.ndarray, joints: np.ndarray, points: np.ndarray, tool_rotation:
             out[row + 2 * count + j] = ax * dy - ay * dx
     k = int(points[0, 0])
     start = jacobian_start + 3 * count * total
+    m = np.empty((3, 3))
     for r in range(3):
         for c2 in range(3):
-            out[start + 3 * r + c2] = (frames[k, r, 0] * tool_rotation[0, c2]
-                                       + frames[k, r, 1] * tool_rotation[1, c2]
-                                       + frames[k, r, 2] * tool_rotation[2, c2])
+            m[r, c2] = (frames[k, r, 0] * tool_rotation[0, c2]
+                        + frames[k, r, 1] * tool_rotation[1, c2]
+                        + frames[k, r, 2] * tool_rotation[2, c2])
+            out[start + 3 * r + c2] = m[r, c2]
+    # Its quaternion (x, y, z, w) as Eigen's Quaternion(Matrix3) computes it (Shepperd).
+    quaternion = np.empty(4)
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    if trace > 0.0:
+        t = np.sqrt(trace + 1.0)
+        quaternion[3] = 0.5 * t
+        t = 0.5 / t
+        quaternion[0] = (m[2, 1] - m[1, 2]) * t
+        quaternion[1] = (m[0, 2] - m[2, 0]) * t
+        quaternion[2] = (m[1, 0] - m[0, 1]) * t
+    else:
+        i = 0
+        if m[1, 1] > m[0, 0]:
+            i = 1
+        if m[2, 2] > m[i, i]:
+            i = 2
+        j = (i + 1) % 3
+        k = (j + 1) % 3
+        t = np.sqrt(m[i, i] - m[j, j] - m[k, k] + 1.0)
+        quaternion[i] = 0.5 * t
+        t = 0.5 / t
+        quaternion[3] = (m[k, j] - m[j, k]) * t
+        quaternion[j] = (m[j, i] + m[i, j]) * t
+        quaternion[k] = (m[k, i] + m[i, k]) * t
+    for r in range(4):
+        out[start + 9 + r] = quaternion[r]
     return True
 
 
@@ -291,7 +318,7 @@ class UR10Model:
             [[j - 1.0, *p] for j, p in zip(point_joints, local)], dtype=float)
         self._capsules = len(self.segments) + 1
         total = len(local)
-        self._sizes = (3 * total, 3 * total * 6, 9)
+        self._sizes = (3 * total, 3 * total * 6, 9, 4)
 
     def _check_q(self, q: Sequence[float]) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1)
@@ -301,20 +328,23 @@ class UR10Model:
 
     def forward(self, q: Sequence[float]) -> Kinematics:
         """Compute tool0 and segment positions and Jacobians at ``q`` (6,) rad."""
-        q = np.array(q, dtype=float).reshape(-1)
-        positions, jacobians, rotation = self._sizes
-        out = np.empty(positions + jacobians + rotation)
+        if type(q) is np.ndarray and q.dtype == np.float64 and q.ndim == 1:
+            q = q.copy()  # the common case, without asarray's conversion overhead
+        else:
+            q = np.array(q, dtype=float).reshape(-1)
+        positions, jacobians, rotation, quaternion = self._sizes
+        out = np.empty(positions + jacobians + rotation + quaternion)
         if q.shape != (6,) or not _chain(q, self._joints, self._points, self._tool_rotation,
                                          out):
             raise ValueError(f'q must be 6 finite joint positions (rad), got {q}')
         points = out[:positions].reshape(-1, 3)
         jacobian = out[positions:positions + jacobians].reshape(-1, 3, 6)
+        rotation_start = positions + jacobians
         capsules = self._capsules
         return Kinematics(
-            q=q, tool_position=points[0], tool_rotation=out[positions + jacobians:].reshape(3, 3),
-            tool_jacobian=jacobian[0], capsule_starts=points[:capsules],
-            capsule_ends=points[capsules:], capsule_start_jacobians=jacobian[:capsules],
-            capsule_end_jacobians=jacobian[capsules:], segment_radii=self.segment_radii.copy())
+            q, points[0], out[rotation_start:rotation_start + rotation].reshape(3, 3),
+            jacobian[0], points[:capsules], points[capsules:], jacobian[:capsules],
+            jacobian[capsules:], self.segment_radii.copy(), out[rotation_start + rotation:])
 
     def tool_position(self, q: Sequence[float]) -> np.ndarray:
         """Return the tool0 position (3,) m in base_link at ``q`` (6,) rad."""

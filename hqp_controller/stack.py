@@ -492,7 +492,8 @@ class Stack:
             else:
                 rows = tasks.Rows.concatenate([task.rows(state) for task in level.tasks],
                                               level.name)
-            active = [task.name for task in level.field_tasks if task.active]
+            active = ([task.name for task in level.field_tasks if task.active]
+                      if level.field_tasks else [])
             lower, upper = rows.lower, rows.upper
             if skip_unconstrained and unconstrained(np.ascontiguousarray(lower),
                                                     np.ascontiguousarray(upper)):

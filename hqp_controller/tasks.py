@@ -382,14 +382,14 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     start_j = kin.capsule_start_jacobians[first:last]
     end_j = kin.capsule_end_jacobians[first:last]
     margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
-    spheres = obstacles.spheres
-    if spheres.all():
+    if obstacles.all_spheres:
         return _sphere_rows(starts, ends, start_j, end_j, margins, obstacles.centers,
-                            obstacles.semi_axes[:, 0], obstacles.velocities, gain, activation)
+                            obstacles.radii, obstacles.velocities, gain, activation)
+    spheres = obstacles.spheres
     blocks = []
     if spheres.any():
         blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins,
-                                   obstacles.centers[spheres], obstacles.semi_axes[spheres, 0],
+                                   obstacles.centers[spheres], obstacles.radii[spheres],
                                    obstacles.velocities[spheres], gain, activation))
     others = ~spheres
     # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules it
