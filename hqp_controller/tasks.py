@@ -435,7 +435,7 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
     """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows.
 
     Args:
-        starts, ends: (S, 3) segment end points, m.
+        starts, ends: (S, 3) segment end points, m (all arrays C-contiguous).
         start_j, end_j: (S, 3, n) their linear Jacobians, m/rad.
         margins: (S,) link girth plus safety distance, m.
         centers: (O, 3) sphere centres, m.
@@ -445,60 +445,103 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
         activation: rows bind only within this clearance beyond the margin, m.
     """
     count = len(centers) * len(starts)
-    A = np.empty((count, start_j.shape[2]))
+    n = start_j.shape[2]
     lower = np.empty(count)
-    _sphere_kernel(np.ascontiguousarray(starts), np.ascontiguousarray(ends),
-                   np.ascontiguousarray(start_j), np.ascontiguousarray(end_j),
-                   np.ascontiguousarray(margins), np.ascontiguousarray(centers),
-                   np.ascontiguousarray(radii), np.ascontiguousarray(velocities), float(gain),
-                   float(activation), A, lower)
-    return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
+    # The kinematics' and the obstacle set's arrays are C-contiguous already.
+    gain, activation = float(gain), float(activation)
+    if _sphere_bounds(starts, ends, margins, centers, radii, gain, activation, lower):
+        A = np.empty((count, n))
+        _sphere_jacobians(starts, ends, start_j, end_j, margins, centers, radii, velocities,
+                          activation, A, lower)
+        return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
+    # No pair binds: the rows' directions do not matter, only their -inf bounds; read-only
+    # broadcasts of one row stand for the (O S, n) zeros (what far obstacles cost is this).
+    return Rows(np.broadcast_to(np.zeros(n), (count, n)), lower,
+                np.broadcast_to(np.inf, (count,)), 'collision_avoidance')
 
 
-@compiled('MMTTVMVMffMV')
-def _sphere_kernel(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
-                   end_j: np.ndarray, margins: np.ndarray, centers: np.ndarray,
-                   radii: np.ndarray, velocities: np.ndarray, gain: float, activation: float,
-                   A: np.ndarray, lower: np.ndarray) -> int:
-    """Fill the rows ``A`` (O S, n) and bounds ``lower`` (O S,) of :func:`_sphere_rows`.
+@compiled('MMVf')
+def _arm_bound(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
+               activation: float) -> Tuple[np.ndarray, float]:
+    """Broad phase of the arm: a centre (3,) m and a reach, m, beyond which nothing binds.
 
-    Row o S + s: the closest point of segment s to centre o (Algorithm 2's t_line clamped to
-    [0, 1]; t = 0 on a zero-length segment), n its unit offset from the centre (+z at the
-    centre), d = |offset| - r; the row is n^T (J1 + t (J2 - J1)) and its bound
-    gain (margin - d) + n^T v, or -inf when d - margin > activation. When no pair is that
-    close, the rows are left zero: only the bounds matter then, and the cost of a far obstacle
-    is one distance.
+    Every segment lies in the sphere about the mean of the end points through the farthest of
+    them, so an obstacle whose bounding sphere is farther than activation beyond that sphere
+    and the largest margin binds no segment.
+    """
+    count = starts.shape[0]
+    middle = np.zeros(3)
+    for s in range(count):
+        for k in range(3):
+            middle[k] += (starts[s, k] + ends[s, k]) / (2.0 * count)
+    reach = 0.0
+    widest = 0.0
+    for s in range(count):
+        widest = max(widest, margins[s])
+        for point in (starts[s], ends[s]):
+            dx = point[0] - middle[0]
+            dy = point[1] - middle[1]
+            dz = point[2] - middle[2]
+            reach = max(reach, np.sqrt(dx * dx + dy * dy + dz * dz))
+    return middle, reach + widest + activation
+
+
+@compiled('VfVf')
+def _beyond_arm(middle: np.ndarray, reach: float, center: np.ndarray, radius: float) -> bool:
+    """Whether a sphere (centre (3,) m, radius m) is beyond ``reach`` of ``middle`` (3,) m.
+
+    A box test first, so that huge coordinates cannot overflow.
+    """
+    bound = reach + radius
+    dx = abs(center[0] - middle[0])
+    dy = abs(center[1] - middle[1])
+    dz = abs(center[2] - middle[2])
+    return dx > bound or dy > bound or dz > bound or dx * dx + dy * dy + dz * dz > bound * bound
+
+
+@compiled('MMiV')
+def _closest(starts: np.ndarray, ends: np.ndarray, s: int,
+             center: np.ndarray) -> Tuple[float, float, float, float, float]:
+    """Closest point of segment s to ``center`` (Algorithm 2's t_line clamped to [0, 1]).
 
     Returns:
-        The number of rows with a finite bound.
+        ``(t, x, y, z, norm)``: t (0 on a zero-length segment), the offset from the centre to
+        the closest point, m, and its norm, m.
+    """
+    d0 = ends[s, 0] - starts[s, 0]
+    d1 = ends[s, 1] - starts[s, 1]
+    d2 = ends[s, 2] - starts[s, 2]
+    length2 = d0 * d0 + d1 * d1 + d2 * d2
+    inverse = 1.0 / length2 if length2 > 1e-18 else 0.0
+    start_dot = starts[s, 0] * d0 + starts[s, 1] * d1 + starts[s, 2] * d2
+    t = ((center[0] * d0 + center[1] * d1 + center[2] * d2) - start_dot) * inverse
+    t = min(max(t, 0.0), 1.0)
+    x = starts[s, 0] + t * d0 - center[0]
+    y = starts[s, 1] + t * d1 - center[1]
+    z = starts[s, 2] + t * d2 - center[2]
+    return t, x, y, z, np.sqrt(x * x + y * y + z * z)
+
+
+@compiled('MMVMVffV')
+def _sphere_bounds(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
+                   centers: np.ndarray, radii: np.ndarray, gain: float, activation: float,
+                   lower: np.ndarray) -> int:
+    """Fill the bounds ``lower`` (O S,) of :func:`_sphere_rows`; the number that bind.
+
+    Row o S + s pairs segment s with sphere o: with d = |offset| - r, its bound is
+    gain (margin - d) (the n^T v term is added by :func:`_sphere_jacobians`), or -inf when
+    d - margin > activation. Obstacles beyond :func:`_arm_bound` cost one distance.
     """
     count_s = starts.shape[0]
-    count_o = centers.shape[0]
-    n = start_j.shape[2]
-    t_all = np.empty((count_o, count_s))
-    norm_all = np.empty((count_o, count_s))
-    offsets = np.empty((count_o, count_s, 3))
+    middle, reach = _arm_bound(starts, ends, margins, activation)
     near = 0
-    for s in range(count_s):
-        d0 = ends[s, 0] - starts[s, 0]
-        d1 = ends[s, 1] - starts[s, 1]
-        d2 = ends[s, 2] - starts[s, 2]
-        length2 = d0 * d0 + d1 * d1 + d2 * d2
-        inverse = 1.0 / length2 if length2 > 1e-18 else 0.0
-        start_dot = starts[s, 0] * d0 + starts[s, 1] * d1 + starts[s, 2] * d2
-        for o in range(count_o):
-            t = ((centers[o, 0] * d0 + centers[o, 1] * d1 + centers[o, 2] * d2) - start_dot) \
-                * inverse
-            t = min(max(t, 0.0), 1.0)
-            x = starts[s, 0] + t * d0 - centers[o, 0]
-            y = starts[s, 1] + t * d1 - centers[o, 1]
-            z = starts[s, 2] + t * d2 - centers[o, 2]
-            norm = np.sqrt(x * x + y * y + z * z)
-            t_all[o, s] = t
-            norm_all[o, s] = norm
-            offsets[o, s, 0] = x
-            offsets[o, s, 1] = y
-            offsets[o, s, 2] = z
+    for o in range(centers.shape[0]):
+        if _beyond_arm(middle, reach, centers[o], radii[o]):
+            for s in range(count_s):
+                lower[o * count_s + s] = -np.inf
+            continue
+        for s in range(count_s):
+            norm = _closest(starts, ends, s, centers[o])[4]
             distance = norm - radii[o]
             row = o * count_s + s
             if distance - margins[s] > activation:
@@ -506,18 +549,31 @@ def _sphere_kernel(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
             else:
                 lower[row] = gain * (margins[s] - distance)
                 near += 1
-    if near == 0:
-        for row in range(count_o * count_s):
-            for j in range(n):
-                A[row, j] = 0.0
-        return 0
-    for o in range(count_o):
+    return near
+
+
+@compiled('MMTTVMVMfMV')
+def _sphere_jacobians(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
+                      end_j: np.ndarray, margins: np.ndarray, centers: np.ndarray,
+                      radii: np.ndarray, velocities: np.ndarray, activation: float,
+                      A: np.ndarray, lower: np.ndarray) -> None:
+    """Fill the rows ``A`` (O S, n) of :func:`_sphere_rows` and add n^T v to the finite bounds.
+
+    Row o S + s is n^T (J1 + t (J2 - J1)), n the unit offset from centre o to the closest
+    point of segment s (+z at the centre). Obstacles beyond :func:`_arm_bound` get zero rows.
+    """
+    count_s = starts.shape[0]
+    n = start_j.shape[2]
+    middle, reach = _arm_bound(starts, ends, margins, activation)
+    for o in range(centers.shape[0]):
+        if _beyond_arm(middle, reach, centers[o], radii[o]):
+            for row in range(o * count_s, (o + 1) * count_s):
+                for j in range(n):
+                    A[row, j] = 0.0
+            continue
         for s in range(count_s):
             row = o * count_s + s
-            norm = norm_all[o, s]
-            x = offsets[o, s, 0]
-            y = offsets[o, s, 1]
-            z = offsets[o, s, 2]
+            t, x, y, z, norm = _closest(starts, ends, s, centers[o])
             if norm < 1e-12:
                 # At a sphere's centre every direction is a shortest way out; +z is as good.
                 x, y, z = 0.0, 0.0, 1e-12
@@ -525,7 +581,6 @@ def _sphere_kernel(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
             x /= norm
             y /= norm
             z /= norm
-            t = t_all[o, s]
             for j in range(n):
                 j0 = start_j[s, 0, j] + t * (end_j[s, 0, j] - start_j[s, 0, j])
                 j1 = start_j[s, 1, j] + t * (end_j[s, 1, j] - start_j[s, 1, j])
@@ -533,7 +588,6 @@ def _sphere_kernel(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
                 A[row, j] = x * j0 + y * j1 + z * j2
             if lower[row] > -np.inf:
                 lower[row] += x * velocities[o, 0] + y * velocities[o, 1] + z * velocities[o, 2]
-    return near
 
 
 def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:
