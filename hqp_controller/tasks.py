@@ -7,7 +7,7 @@ lower == upper are equalities (J qd = e', Eq. 3.1).
 
 from dataclasses import dataclass
 import math
-from typing import Iterable, Optional, Sequence, Tuple
+from typing import Dict, Iterable, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.jit import compiled
@@ -454,10 +454,32 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
         _sphere_jacobians(starts, ends, start_j, end_j, margins, centers, radii, velocities,
                           activation, A, lower)
         return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
-    # No pair binds: the rows' directions do not matter, only their -inf bounds; read-only
-    # broadcasts of one row stand for the (O S, n) zeros (what far obstacles cost is this).
-    return Rows(np.broadcast_to(np.zeros(n), (count, n)), lower,
-                np.broadcast_to(np.inf, (count,)), 'collision_avoidance')
+    # No pair binds: the rows' directions do not matter, only their -inf bounds. Read-only
+    # views repeating one value stand for the (O S, n) zeros and the +inf upper bounds, so far
+    # obstacles cost one distance each and no memory.
+    return Rows(_repeated(0.0, count, n), lower, _repeated(np.inf, count),
+                'collision_avoidance')
+
+
+def _repeated(value: float, *shape: int) -> np.ndarray:
+    """A read-only array of ``shape`` with every entry ``value``, without allocating it.
+
+    A strided view on one element, kept per value and shape: being read-only, the same view
+    serves every tick (``np.broadcast_to`` would build one at some 30 times the cost).
+    """
+    key = (value, shape)
+    view = _REPEATED.get(key)
+    if view is None:
+        if len(_REPEATED) >= 64:
+            _REPEATED.clear()
+        view = _REPEATED[key] = np.ndarray(shape, dtype=float, buffer=_ONE_VALUE[value],
+                                           strides=(0,) * len(shape))
+    return view
+
+
+_REPEATED: Dict[Tuple[float, Tuple[int, ...]], np.ndarray] = {}
+# One float64 per value, as immutable bytes (so the views on them are read-only).
+_ONE_VALUE = {0.0: np.zeros(1).tobytes(), np.inf: np.full(1, np.inf).tobytes()}
 
 
 @compiled('MMVf')
