@@ -27,7 +27,7 @@ Anti-cycling: a row is only considered violated beyond ``feasibility_tol`` and a
 wrong beyond ``dual_tol``, so rounding cannot re-activate a row just released; ties go to the
 highest-priority level, then the row the optimum violates most, then the lowest row index
 (Bland's rule); if an active set ever repeats within a call, the outer loop switches to
-releasing the lowest-indexed candidate instead of the most wrong one. ``max_iterations`` is a
+releasing the lowest-indexed candidate instead of the most wrong one. The iteration cap is a
 last resort reported by ``converged=False``.
 
 The whole search of one call is a single numba-compiled function (``cache=True``, so a fresh
@@ -39,12 +39,14 @@ validation, the warm-start memory and the result.
 
 from dataclasses import dataclass, field
 from itertools import accumulate
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from hqp_controller.hcod import decompose, multipliers, primal
 from hqp_controller.jit import compiled
 import numpy as np
 
+#: Iteration cap of a solver without rows to activate; see :class:`HQPSolver`.
+DEFAULT_CAP = 100
 _INACTIVE = 0
 _UPPER = 1
 _LOWER = -1
@@ -220,21 +222,25 @@ class HQPSolver:
 
     Args:
         n: number of variables.
-        max_iterations: cap on active-search iterations (eHQP solves) per call.
+        max_iterations: cap on active-search iterations (eHQP solves) per call; by default
+            ``DEFAULT_CAP`` plus two per inequality row with a finite bound, since a cold
+            search may activate each such row and release it again (measured on random
+            stacks: cold searches take up to 0.75 iterations per stacked row at n = 60, where
+            a fixed cap of 100 stopped 4 of 10).
         rank_tol: relative rank tolerance of the decomposition (see :mod:`hcod`).
         feasibility_tol: a row counts as violated beyond this distance to its bound.
         dual_tol: a multiplier counts as non-zero beyond this magnitude.
     """
 
-    def __init__(self, n: int, max_iterations: int = 100, rank_tol: float = 1e-9,
+    def __init__(self, n: int, max_iterations: Optional[int] = None, rank_tol: float = 1e-9,
                  feasibility_tol: float = 1e-9, dual_tol: float = 1e-9) -> None:
         """Create a solver for ``n`` variables."""
         if int(n) < 1:
             raise ValueError(f'n must be >= 1, got {n}')
-        if int(max_iterations) < 1:
-            raise ValueError(f'max_iterations must be >= 1, got {max_iterations}')
+        if max_iterations is not None and int(max_iterations) < 1:
+            raise ValueError(f'max_iterations must be >= 1 or None, got {max_iterations}')
         self.n = int(n)
-        self.max_iterations = int(max_iterations)
+        self.max_iterations = None if max_iterations is None else int(max_iterations)
         self.rank_tol = float(rank_tol)
         self.feasibility_tol = float(feasibility_tol)
         self.dual_tol = float(dual_tol)
@@ -269,10 +275,6 @@ class HQPSolver:
                                      f'{level.A.shape[1]} columns, the solver has n={n}')
         sizes = tuple(m for m, _ in shapes)
         return tuple(zip(range(len(sizes)), names, sizes)), sizes
-
-    def _cap(self, rows: int) -> int:
-        """Return the iteration cap of a call on ``rows`` stacked rows."""
-        return self.max_iterations
 
     def _remembered(self, keys: Tuple, sizes: Tuple[int, ...]) -> np.ndarray:
         """Return the stored active set for this stack; levels whose key changed start cold."""
@@ -311,8 +313,8 @@ class HQPSolver:
         else:
             block = np.zeros((0, self.n + 2))
         ends = np.array(list(accumulate(sizes)), dtype=np.int64)
-        x, w, iterations, converged = _search(block, ends, status,
-                                              self._cap(block.shape[0]), self.rank_tol,
+        cap = -1 if self.max_iterations is None else self.max_iterations
+        x, w, iterations, converged = _search(block, ends, status, cap, self.rank_tol,
                                               self.feasibility_tol, self.dual_tol)
         self._last_keys = keys
         self._last_sizes = sizes
@@ -448,7 +450,8 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
         ends: (p,) int64 cumulative row counts of the levels.
         status: (M,) int8 remembered active set (``_INACTIVE``, ``_UPPER``, ``_LOWER``); on
             return the final one, equalities marked ``_EQUALITY``.
-        max_iterations: cap on eHQP solves.
+        max_iterations: cap on eHQP solves; -1: ``DEFAULT_CAP`` plus two per inequality row
+            with a finite bound.
         rank_tol, feasibility_tol, dual_tol: the tolerances of :class:`HQPSolver`.
 
     Returns:
@@ -473,6 +476,12 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
             A[i, j] = block[i, j]
             magnitude = max(magnitude, abs(block[i, j]))
     tol = rank_tol * magnitude
+    if max_iterations < 0:
+        bounded = 0
+        for i in range(total):
+            if lo[i] != up[i] and (lo[i] > -np.inf or up[i] < np.inf):
+                bounded += 1
+        max_iterations = DEFAULT_CAP + 2 * bounded
     # Equalities come from the current bounds, not from memory; a remembered bound that has
     # become infinite starts inactive. x^(0) = 0 (Sec. 2.3): rows the start violates block at
     # once, the others only when the step reaches them, which activates far fewer rows than
