@@ -6,7 +6,8 @@ import numba
 
 # Argument type codes of :func:`compiled` (``::1``: C-contiguous).
 _TYPES = {'T': 'float64[:, :, ::1]', 'M': 'float64[:, ::1]', 'V': 'float64[::1]',
-          'I': 'int64[::1]', 'S': 'int8[::1]', 'B': 'bool_[::1]', 'i': 'int64', 'f': 'float64'}
+          'I': 'int64[::1]', 'J': 'int64[:, ::1]', 'S': 'int8[::1]', 'i': 'int64',
+          'f': 'float64'}
 
 
 def compiled(arguments: str) -> Callable[[Callable], Callable]:
@@ -22,8 +23,8 @@ def compiled(arguments: str) -> Callable[[Callable], Callable]:
 
     Args:
         arguments: one code per argument: ``T`` (k, m, n) float64 array, ``M`` (m, n) float64
-            matrix, ``V`` float64 vector, ``I`` int64 vector, ``S`` int8 vector, ``B`` bool
-            vector, ``i`` int64, ``f`` float64; all arrays C-contiguous. The return type is
+            matrix, ``V`` float64 vector, ``I`` int64 vector, ``J`` (m, n) int64 matrix, ``S``
+            int8 vector, ``i`` int64, ``f`` float64; all arrays C-contiguous. The return type is
             inferred.
     """
     signature = '(' + ', '.join(_TYPES[code] for code in arguments) + ',)'

@@ -27,6 +27,7 @@ import functools
 import math
 from typing import List, Optional, Sequence, Tuple
 
+from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
 import mujoco
 import numpy as np
@@ -111,15 +112,18 @@ class UR10Sim:
         self._velocities = np.zeros((0, 3))
         self._moving = False
         self._velocity = np.zeros(len(JOINT_NAMES))
-        self._lower_bound = np.zeros(len(JOINT_NAMES))
-        self._upper_bound = np.zeros(len(JOINT_NAMES))
         self._lower = self._index.q_min * _LIMIT_GAIN
         self._upper = self._index.q_max * _LIMIT_GAIN
-        self._evaluated: Optional[Tuple[float, int]] = None
-        # (robot geom, obstacle geom) pairs, obstacle slot by slot, and the last closest one.
-        self._pairs = [(int(robot), int(obstacle)) for obstacle in self._index.obstacle_geoms
-                       for robot in self._index.robot_geoms]
-        self._closest = 0
+        self._clearance: Optional[float] = None
+        self._contacts = 0
+        self._contact_steps = 0
+        # Bounding spheres of the geoms (views of MjModel / MjData, valid as long as they are):
+        # the broad phase of the contact check and of the clearance.
+        self._geom_xpos, self._geom_rbound = self._data.geom_xpos, self._model.geom_rbound
+        self._robot_geoms = np.ascontiguousarray(self._index.robot_geoms, dtype=np.int64)
+        self._active_geoms = np.zeros(0, dtype=np.int64)
+        self._candidates = np.empty((0, 2), dtype=np.int64)
+        self._pair_bounds = np.empty(0)
         self._viewer = None
         self.reset(q0)
 
@@ -176,7 +180,6 @@ class UR10Sim:
         self._effective = np.zeros(len(JOINT_NAMES))
         self._command_time = 0.0
         self._obstacle_time = 0.0
-        self._closest = 0
         self._refresh()
 
     def set_command(self, qdot: Sequence[float]) -> None:
@@ -213,6 +216,9 @@ class UR10Sim:
         if steps < 1 or abs(ratio - steps) > 1e-6:
             raise ValueError(f'dt must be a positive multiple of {TIMESTEP} s, got {dt}')
         data = self._data
+        # Contacts are checked at every physics step; in kinematic mode that needs the
+        # positions of every step, which are otherwise computed once at the end.
+        watch = len(self._obstacles) > 0
         for _ in range(steps):
             if self._timeout is not None and data.time - self._command_time >= self._timeout:
                 self._effective = np.sign(self._effective) * np.maximum(
@@ -221,10 +227,14 @@ class UR10Sim:
                 self._servo_step()
             else:
                 self._kinematic_step()
-        if self._mode == 'kinematic':
-            self._move_obstacles()
+                if watch:
+                    self._move_obstacles()
+                    mujoco.mj_kinematics(self._model, data)
+            if watch:
+                self._check_contacts()
+        if self._mode == 'kinematic' and not watch:
             mujoco.mj_kinematics(self._model, data)
-        self._evaluated = None
+        self._clearance = None
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
 
@@ -238,14 +248,9 @@ class UR10Sim:
         onto it. Expects ``mj_step1`` to be current, and leaves it current for the new state.
         """
         model, data, velocity = self._model, self._data, self._velocity
-        # In place on cached views of MjData: numpy call overhead dominates at this size.
-        np.multiply(self._qpos, -_LIMIT_GAIN, out=self._lower_bound)
-        np.add(self._upper, self._lower_bound, out=self._upper_bound)
-        np.add(self._lower, self._lower_bound, out=self._lower_bound)
-        np.maximum(self._effective, self._lower_bound, out=velocity)
-        np.minimum(velocity, self._upper_bound, out=velocity)
-        np.subtract(velocity, self._qvel, out=velocity)
-        np.multiply(velocity, _SERVO_GAIN, out=velocity)
+        # One compiled call on cached views of MjData: numpy call overhead dominates here.
+        _servo_velocity(self._qpos, self._qvel, self._effective, self._lower, self._upper,
+                        velocity)
         mujoco.mj_mulM(model, data, self._ctrl, velocity)
         # MuJoCo clips ctrl to the actuators' ctrlrange, the URDF efforts.
         np.add(self._ctrl, self._bias, out=self._ctrl)
@@ -308,6 +313,11 @@ class UR10Sim:
                 raise ValueError(f'obstacles must be Ellipsoid, got {type(obstacle).__name__}')
         model, data, index = self._model, self._data, self._index
         self._obstacles = obstacles
+        self._active_geoms = np.ascontiguousarray(index.obstacle_geoms[:len(obstacles)],
+                                                  dtype=np.int64)
+        count = len(self._robot_geoms) * len(obstacles)
+        self._candidates = np.empty((count, 2), dtype=np.int64)
+        self._pair_bounds = np.empty(count)
         self._obstacle_time = float(data.time)
         count = len(obstacles)
         self._centers = np.array([o.center for o in obstacles]).reshape(count, 3) + _BASE_IN_WORLD
@@ -337,27 +347,35 @@ class UR10Sim:
 
         The minimum over every robot collision geom (mesh convex hulls, base included) and every
         obstacle of ``mj_geomDistance``; negative when they penetrate. Evaluated at the current
-        state, i.e. after the last physics step of the last ``step`` call: step in 2 ms
-        increments to see every physics step.
+        state, i.e. after the last physics step of the last ``step`` call, once per state and
+        only when asked: at the rate it is published, not at every physics step.
 
         Returns:
             Signed distance, m; ``inf`` without obstacles.
         """
-        if self._evaluated is None:
-            self._evaluated = self._evaluate()
-        return self._evaluated[0]
+        if self._clearance is None:
+            self._clearance = self._evaluate_clearance()
+        return self._clearance
 
     def contacts(self) -> int:
         """Return the number of (robot geom, obstacle) pairs in contact at the current state.
 
-        Obstacles exert no force: a contact is a safety violation, not a physical event.
+        Obstacles exert no force: a contact is a safety violation, not a physical event. The
+        check runs at every physics step (see ``contact_steps``).
 
         Returns:
             Number of pairs with signed distance <= 0.
         """
-        if self._evaluated is None:
-            self._evaluated = self._evaluate()
-        return self._evaluated[1]
+        return self._contacts
+
+    @property
+    def contact_steps(self) -> int:
+        """Physics steps since the last reset or obstacle change that ended with a contact.
+
+        Counted at every 2 ms step, so that a contact between two reads of ``contacts`` (a
+        publisher's rate) is not missed.
+        """
+        return self._contact_steps
 
     def environment_contacts(self) -> int:
         """Return the number of contacts of the robot with the floor or its pedestal.
@@ -408,7 +426,10 @@ class UR10Sim:
             mujoco.mj_step1(self._model, self._data)
         else:
             mujoco.mj_kinematics(self._model, self._data)
-        self._evaluated = None
+        self._clearance = None
+        self._contact_steps = 0
+        self._check_contacts()
+        self._contact_steps = 0
 
     def _move_obstacles(self) -> None:
         """Put the mocap bodies of the obstacles where they are at the current time."""
@@ -418,32 +439,93 @@ class UR10Sim:
             self._data.mocap_pos[self._index.obstacle_mocap[:count]] = (
                 self._centers + self._velocities * elapsed)
 
-    def _evaluate(self) -> Tuple[float, int]:
-        """Compute (clearance, contacts) with one mj_geomDistance per (robot, obstacle) pair.
+    def _check_contacts(self) -> None:
+        """Count the (robot geom, obstacle) pairs in contact at the current physics state.
 
-        The pair closest at the last evaluation goes first, and every other pair is asked only
-        whether it is closer than the best so far (``distmax``): mj_geomDistance then returns
-        after a bounding-sphere test for most pairs, which is what keeps this cheap.
+        Broad phase: only pairs whose bounding spheres touch are asked ``mj_geomDistance``
+        (whether they are closer than ``_CONTACT_DISTANCE``, which returns early otherwise).
         """
-        count = len(self._obstacles) * len(self._index.robot_geoms)
-        if count == 0:
-            return math.inf, 0
-        model, data, pairs = self._model, self._data, self._pairs
-        geom_distance = mujoco.mj_geomDistance
-        first = self._closest if self._closest < count else 0
-        best = geom_distance(model, data, *pairs[first], _FAR, None)
-        closest = first
-        contacts = int(best <= 0.0)
-        for number in range(count):
-            if number == first:
-                continue
-            robot, obstacle = pairs[number]
-            distance = geom_distance(model, data, robot, obstacle,
-                                     best if best > _CONTACT_DISTANCE else _CONTACT_DISTANCE,
-                                     None)
-            if distance < best:
-                best, closest = distance, number
-            if distance <= 0.0:
+        count = _sphere_gaps(self._geom_xpos, self._geom_rbound, self._robot_geoms,
+                             self._active_geoms, _CONTACT_DISTANCE, self._candidates,
+                             self._pair_bounds)
+        contacts = 0
+        model, data = self._model, self._data
+        for robot, obstacle in self._candidates[:count].tolist():
+            if mujoco.mj_geomDistance(model, data, robot, obstacle, _CONTACT_DISTANCE,
+                                      None) <= 0.0:
                 contacts += 1
-        self._closest = closest
-        return best, contacts
+        self._contacts = contacts
+        self._contact_steps += contacts > 0
+
+    def _evaluate_clearance(self) -> float:
+        """The smallest ``mj_geomDistance`` over every (robot geom, obstacle) pair.
+
+        Broad phase: the pairs in the order of the gap between their bounding spheres (a lower
+        bound of their distance); each is asked only whether it is closer than the best so far
+        (``distmax``), and the search stops at the first pair whose bound is no closer.
+        """
+        count = _sphere_gaps(self._geom_xpos, self._geom_rbound, self._robot_geoms,
+                             self._active_geoms, math.inf, self._candidates, self._pair_bounds)
+        if count == 0:
+            return math.inf
+        model, data = self._model, self._data
+        order = np.argsort(self._pair_bounds[:count], kind='stable').tolist()
+        bounds = self._pair_bounds[:count].tolist()
+        pairs = self._candidates[:count].tolist()
+        best = _FAR
+        for number in order:
+            if bounds[number] >= best:
+                break
+            robot, obstacle = pairs[number]
+            distance = mujoco.mj_geomDistance(
+                model, data, robot, obstacle,
+                best if best > _CONTACT_DISTANCE else _CONTACT_DISTANCE, None)
+            best = min(best, distance)
+        return best
+
+
+@compiled('VVVVVV')
+def _servo_velocity(qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray,
+                    lower: np.ndarray, upper: np.ndarray, out: np.ndarray) -> None:
+    """The servo's velocity error (6,) 1/s^2 scaled: (clip(u, limits) - qdot) / time constant.
+
+    Near a limit u is clipped to (limit - q) / LIMIT_APPROACH_TIME (``lower`` and ``upper``
+    are the limits over that time), so that the joint brakes onto it.
+    """
+    for i in range(qpos.size):
+        offset = qpos[i] * -_LIMIT_GAIN
+        velocity = min(max(command[i], lower[i] + offset), upper[i] + offset)
+        out[i] = (velocity - qvel[i]) * _SERVO_GAIN
+
+
+@compiled('MVIIfJV')
+def _sphere_gaps(positions: np.ndarray, radii: np.ndarray, robot: np.ndarray,
+                 obstacles: np.ndarray, reach: float, pairs: np.ndarray,
+                 gaps: np.ndarray) -> int:
+    """List the (robot geom, obstacle geom) pairs whose bounding spheres are within ``reach``.
+
+    Args:
+        positions: (ngeom, 3) geom centres, m.
+        radii: (ngeom,) bounding-sphere radii, m.
+        robot: (R,) robot geom ids.
+        obstacles: (O,) obstacle geom ids.
+        reach: largest gap to keep, m (``inf``: all pairs).
+        pairs: (R O, 2) filled with the kept pairs, obstacle by obstacle.
+        gaps: (R O,) filled with their gaps (centre distance minus both radii), m.
+
+    Returns:
+        The number of pairs kept.
+    """
+    count = 0
+    for o in obstacles:
+        for r in robot:
+            dx = positions[o, 0] - positions[r, 0]
+            dy = positions[o, 1] - positions[r, 1]
+            dz = positions[o, 2] - positions[r, 2]
+            gap = np.sqrt(dx * dx + dy * dy + dz * dz) - radii[o] - radii[r]
+            if gap <= reach:
+                pairs[count, 0] = r
+                pairs[count, 1] = o
+                gaps[count] = gap
+                count += 1
+    return count
