@@ -21,6 +21,8 @@ $(STAMP): requirements.txt requirements-test.txt setup.py
 	$(PY) -m pip install --quiet -r requirements-test.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(PY) -m pip check
+	# Compile the numba kernels once, into the cache every later process loads them from.
+	$(PY) -c 'import hqp_controller.controller, ur10_sim_bridge.sim'
 	touch $(STAMP)
 
 run: $(STAMP)

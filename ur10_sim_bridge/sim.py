@@ -449,13 +449,14 @@ class UR10Sim:
                              self._active_geoms, _CONTACT_DISTANCE, self._candidates,
                              self._pair_bounds)
         contacts = 0
-        model, data = self._model, self._data
-        for robot, obstacle in self._candidates[:count].tolist():
-            if mujoco.mj_geomDistance(model, data, robot, obstacle, _CONTACT_DISTANCE,
-                                      None) <= 0.0:
-                contacts += 1
+        if count:
+            model, data = self._model, self._data
+            for robot, obstacle in self._candidates[:count].tolist():
+                if mujoco.mj_geomDistance(model, data, robot, obstacle, _CONTACT_DISTANCE,
+                                          None) <= 0.0:
+                    contacts += 1
+            self._contact_steps += contacts > 0
         self._contacts = contacts
-        self._contact_steps += contacts > 0
 
     def _evaluate_clearance(self) -> float:
         """The smallest ``mj_geomDistance`` over every (robot geom, obstacle) pair.
