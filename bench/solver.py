@@ -15,8 +15,12 @@ Shapes (issue 2), random and well conditioned, each trajectory a slowly varying 
 Per trajectory, three passes over its steps, each like its own control loop: the warm-started
 solver (one solver per trajectory, kept across its steps), cold solves (``reset()`` before each)
 and the baseline, the Kanoun cascade with one DAQP QP per level
-(``test/reference_cascade.py``: plain_cascade). Only the solve call is timed: the ``Level``
-objects (and the baseline's level tuples) are built beforehand. The garbage collector is paused
+(``test/reference_cascade.py``: plain_cascade). What a caller pays per ``solve()`` call is
+timed, the Python around the compiled search included, on ``Level`` objects built freshly right
+before each call as a controller does every tick (their construction is timed separately, in
+the "incl. building" column); the baseline's level tuples are built beforehand. The report
+also gives the distribution of iterations per call and of rows held active at the solution,
+so that a user can tell whether their problems look like these. The garbage collector is paused
 while timing. Before that, the first call in a fresh process (import + first solve) is timed in
 two subprocesses sharing an empty numba cache directory: the first compiles the solver's
 kernels, the second loads them from the cache.
@@ -39,7 +43,7 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
         sys.path.insert(0, path)
 
 import daqp  # noqa: E402, F401
-from hqp_controller.hqp import HQPSolver, Level  # noqa: E402
+from hqp_controller.hqp import _search, HQPSolver, Level  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
@@ -55,6 +59,7 @@ DESCRIPTIONS = {
 }
 TARGETS_US = {'a': 40.0, 'b': 50.0}
 SPEEDUP_TARGET = 3.0
+SOTH_TARGET_US = 11.0
 # Every so many steps the warm solution is also checked against the refined reference.
 REFERENCE_EVERY = 10
 
@@ -88,6 +93,15 @@ def first_call_seconds(cache_dir: str) -> float:
     return float(done.stdout.strip())
 
 
+def _kernel_ns(levels: List[Level], status: np.ndarray, solver: HQPSolver) -> int:
+    """Time the compiled active search alone on ``levels`` from the active set ``status``."""
+    block = np.concatenate([lv.rows_and_bounds for lv in levels])
+    ends = np.cumsum([lv.m for lv in levels]).astype(np.int64)
+    t0 = time.perf_counter_ns()
+    _search(block, ends, status, -1, solver.rank_tol, solver.feasibility_tol, solver.dual_tol)
+    return time.perf_counter_ns() - t0
+
+
 def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
     """Time warm, cold and baseline solves over the trajectories of one shape.
 
@@ -103,6 +117,8 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
     base_ns: List[int] = []
     warm_its: List[int] = []
     cold_its: List[int] = []
+    active_rows: List[int] = []
+    kernel_ns: List[int] = []
     not_converged = 0
     base_failed = 0
     dev_cold = 0.0
@@ -120,12 +136,19 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
         gc.disable()
         # Each solver runs its own pass over the trajectory, as it would in its control loop.
         for step, levels in enumerate(problems):
+            fresh = [Level(lv.A, lv.lower, lv.upper, lv.name) for lv in levels]
+            keys, sizes = warm._keys(fresh)
+            start = warm._remembered(keys, sizes).copy()
             t0 = time.perf_counter_ns()
-            w = warm.solve(levels)
+            w = warm.solve(fresh)
             t1 = time.perf_counter_ns()
+            if step:
+                kernel_ns.append(_kernel_ns(fresh, start, warm))
             if step:
                 warm_ns.append(t1 - t0)
                 warm_its.append(w.iterations)
+                active_rows.append(sum(int(np.count_nonzero(a & (lv.lower != lv.upper)))
+                                       for a, lv in zip(w.active, levels)))
             not_converged += not w.converged
             warm_x.append(w.x)
         rebuild = HQPSolver(n)
@@ -168,6 +191,7 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
         'warm': _us(warm_ns), 'build': _us(build_ns), 'cold': _us(cold_ns),
         'base': _us(base_ns),
         'warm_its': (float(np.mean(warm_its)), int(np.max(warm_its))),
+        'warm_its_all': warm_its, 'active_rows': active_rows, 'kernel': _us(kernel_ns),
         'cold_its': (float(np.mean(cold_its)), int(np.max(cold_its))),
         'not_converged': not_converged, 'dev_cold': dev_cold, 'dev_base': dev_base,
         'solves': len(cold_ns), 'base_failed': base_failed,
@@ -175,8 +199,24 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
     }
 
 
+def cold_large(trajectories: int = 10) -> List[tuple]:
+    """Cold first solves at n = 45 and 60: (n, rows, iterations, not converged) per size."""
+    rows = []
+    for n in (45, 60):
+        iterations, failed = [], 0
+        for trajectory in range(trajectories):
+            stack = SlowlyVaryingStack(np.random.default_rng([trajectory, 7]), n, n, 2 * n // 3,
+                                       2 * n // 5)
+            levels = stack.at(0)
+            result = HQPSolver(n).solve(levels)
+            iterations.append(result.iterations)
+            failed += not result.converged
+        rows.append((n, sum(lv.m for lv in levels), iterations, failed))
+    return rows
+
+
 def report(results: Dict[str, Dict[str, object]], command: str, trajectories: int,
-           steps: int, first_call: Dict[str, float]) -> str:
+           steps: int, first_call: Dict[str, float], cold_large: List[tuple]) -> str:
     """Render the results as the markdown of ``bench/results/solver.md``."""
     now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
     load = os.getloadavg()[0]
@@ -198,10 +238,11 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         'read-only).',
         '',
         f'{trajectories} trajectories x {steps} slowly varying steps (100 Hz) per shape. '
-        'Wall time of one `solve()` call in µs. "warm": one solver kept along each trajectory '
-        '(its first step, a cold start, is left out); "incl. building the Levels": the same with '
-        'the `Level` objects (copy + validation) built inside the timing, as a controller does '
-        'every tick; "cold": `reset()` before every solve; '
+        'Wall time of one `solve()` call in µs, as a caller pays it (Python included), on '
+        '`Level` objects built freshly before each call. "warm": one solver kept along each '
+        'trajectory (its first step, a cold start, is left out); "incl. building the Levels": '
+        'the same with the `Level` objects (copy + validation) built inside the timing, as a '
+        'controller does every tick; "cold": `reset()` before every solve; '
         'baseline: the Kanoun et al. 2011 cascade, one DAQP QP per level, measured in the same '
         'run on the same problems. Iterations = eHQP solves per call. "x speed-up" = baseline '
         'median / HQP median.',
@@ -232,11 +273,31 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
             met = w['median'] <= TARGETS_US[shape]
             checks.append(f"warm median {w['median']:.1f} µs <= {TARGETS_US[shape]:.0f} µs: "
                           f"{'met' if met else 'NOT met'}")
+        if shape == 'a':
+            met = w['median'] <= SOTH_TARGET_US
+            checks.append(f"warm median <= 2x soth's 5.6 µs ({SOTH_TARGET_US:.0f} µs, issue "
+                          f"17): {'met' if met else 'NOT met'}")
         met = speed_warm >= SPEEDUP_TARGET
         checks.append(f'>= {SPEEDUP_TARGET:.0f}x faster than the DAQP cascade (warm): '
                       f"{speed_warm:.1f}x, {'met' if met else 'NOT met'}")
         verdicts.append(f'- ({shape}) ' + '; '.join(checks))
-    lines += ['', 'Targets (issue 2):', ''] + verdicts + [
+    lines += ['', 'What the problems look like (warm calls): iterations per call and inequality '
+              'rows held active at the solution.', '',
+              '| shape | 1 iteration | 2 | 3-5 | > 5 | active inequality rows median / max |',
+              '|---|---|---|---|---|---|']
+    for shape, r in results.items():
+        its = np.asarray(r['warm_its_all'])
+        shares = [np.mean(its == 1), np.mean(its == 2), np.mean((its >= 3) & (its <= 5)),
+                  np.mean(its > 5)]
+        lines.append(f'| ({shape}) | ' + ' | '.join(f'{100.0 * v:.1f} %' for v in shares)
+                     + f" | {np.median(r['active_rows']):.0f} / {max(r['active_rows'])} |")
+    lines += ['', 'Cold first solves of larger stacks (the shape (c) scaled; default cap, which '
+              'grows with the bounded inequality rows):', '',
+              '| n | rows | cold iterations median / max | not converged |', '|---|---|---|---|']
+    for n, rows, its, failed in cold_large:
+        lines.append(f'| {n} | {rows} | {np.median(its):.0f} / {max(its)} | {failed} of '
+                     f'{len(its)} |')
+    lines += ['', 'Targets (issues 2 and 17):', ''] + verdicts + [
         '',
         'The "vs cascade" column is the largest difference between the solver and the '
         'baseline cascade over all steps; the baseline is regularised (1e-6 ||x||^2 per level) '
@@ -246,14 +307,15 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         '`test/test_hqp.py`. "cascade failed" counts steps where DAQP reported a level QP '
         'infeasible (timed all the same).',
         '',
-        "Where the time goes: Python checks the levels' types and widths, looks up the "
-        'warm-start memory, '
-        'stacks the levels (one concatenation) and splits the result, some 7 µs per call on '
-        '(a); the whole active search (HCOD, eHQP, multipliers, step and release decisions) is '
-        'one numba-compiled call, about 4 µs for a warm (a) solve (both timed with timeit on '
-        'one warm (a) stack, not by this script). Before it was compiled it '
-        'was some 60 numpy / LAPACK calls of 0.3-2.5 µs each per iteration (67.7 / 69.7 / '
-        '106 µs warm medians for (a) / (b) / (c), 2026-12-12 08:07 UTC). On (c) the '
+        "Where the time goes, measured here on the same warm calls: the compiled active "
+        'search alone (HCOD, eHQP, multipliers, step and release decisions, one numba call) '
+        'takes a median of ' + ', '.join(f"{r['kernel']['median']:.1f} µs on ({shape})"
+                                         for shape, r in results.items())
+        + '; the rest of a call is Python: checking the levels, the warm-start memory keyed by '
+        '(position, name, rows), one concatenation of the levels and the split of the result. '
+        'Before the search was compiled it was some 60 numpy / LAPACK calls of 0.3-2.5 µs each '
+        'per iteration (67.7 / 69.7 / 106 µs warm medians for (a) / (b) / (c), 2026-12-12 '
+        '08:07 UTC). On (c) the '
         'Householder QR of the active rows dominates.',
         '',
     ]
@@ -283,7 +345,8 @@ def main() -> None:
               f"cold {r['cold']['median']:.1f}/{r['cold']['p99']:.1f} us, "
               f"daqp {r['base']['median']:.1f}/{r['base']['p99']:.1f} us, "
               f"its warm {r['warm_its']} cold {r['cold_its']}", flush=True)
-    text = report(results, command, args.trajectories, args.steps, first_call)
+    cold_rows = cold_large()
+    text = report(results, command, args.trajectories, args.steps, first_call, cold_rows)
     publish(text, args.output)
 
 

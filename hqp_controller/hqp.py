@@ -252,6 +252,8 @@ class HQPSolver:
         self._last_keys: Tuple = ()
         self._last_sizes: Tuple[int, ...] = ()
         self._last_status = np.zeros(0, dtype=np.int8)
+        self._last_ends = np.zeros(0, dtype=np.int64)
+        self._last_starts: List[int] = []
 
     def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[Tuple, ...], Tuple[int, ...]]:
         """Validate the levels; return their warm-start keys and row counts.
@@ -259,22 +261,23 @@ class HQPSolver:
         A level's key is (position, name, rows): two levels at different places of the stack
         never share warm-start memory, whatever their names.
         """
-        n = self.n
+        width = self.n + 2
         try:
-            shapes = [level.A.shape for level in levels]
-            names = [level.name for level in levels]
+            keys = tuple([(index, level.name, level.rows_and_bounds.shape[0])
+                          for index, level in enumerate(levels)
+                          if isinstance(level, Level) and level.rows_and_bounds.shape[1] == width])
         except AttributeError:
-            shapes = names = None
-        if shapes is None or not all(isinstance(level, Level) for level in levels) \
-                or any(columns != n for _, columns in shapes):
+            keys = ()
+        if len(keys) != len(levels):
             for index, level in enumerate(levels):
                 if not isinstance(level, Level):
                     raise ValueError(f'level {index} is a {type(level).__name__}, not a Level')
-                if level.A.shape[1] != n:
+                if level.A.shape[1] != self.n:
                     raise ValueError(f"level '{level.name}' (index {index}): A has "
-                                     f'{level.A.shape[1]} columns, the solver has n={n}')
-        sizes = tuple(m for m, _ in shapes)
-        return tuple(zip(range(len(sizes)), names, sizes)), sizes
+                                     f'{level.A.shape[1]} columns, the solver has n={self.n}')
+        if keys == self._last_keys:
+            return self._last_keys, self._last_sizes
+        return keys, tuple([key[2] for key in keys])
 
     def _remembered(self, keys: Tuple, sizes: Tuple[int, ...]) -> np.ndarray:
         """Return the stored active set for this stack; levels whose key changed start cold."""
@@ -305,26 +308,29 @@ class HQPSolver:
         """
         levels = tuple(levels)
         keys, sizes = self._keys(levels)
-        status = self._remembered(keys, sizes)
+        if keys is self._last_keys:
+            status, ends, starts = self._last_status.copy(), self._last_ends, self._last_starts
+        else:
+            status = self._remembered(keys, sizes)
+            totals = list(accumulate(sizes))
+            ends = np.array(totals, dtype=np.int64)
+            starts = [0] + totals[:-1]
         if len(levels) > 1:
             block = np.concatenate([lv.rows_and_bounds for lv in levels])
         elif levels:
             block = levels[0].rows_and_bounds
         else:
             block = np.zeros((0, self.n + 2))
-        ends = np.array(list(accumulate(sizes)), dtype=np.int64)
         cap = -1 if self.max_iterations is None else self.max_iterations
         x, w, iterations, converged = _search(block, ends, status, cap, self.rank_tol,
                                               self.feasibility_tol, self.dual_tol)
-        self._last_keys = keys
-        self._last_sizes = sizes
-        self._last_status = status
+        self._last_keys, self._last_sizes, self._last_status = keys, sizes, status
+        self._last_ends, self._last_starts = ends, starts
         active = status != _INACTIVE
-        starts = (0,) + tuple(ends[:-1].tolist()) if len(sizes) else ()
         return HQPResult(x=x, slack=[w[a:a + m] for a, m in zip(starts, sizes)],
                          active=[active[a:a + m] for a, m in zip(starts, sizes)],
                          iterations=iterations, converged=converged,
-                         names=[key[1] for key in keys])
+                         names=[level.name for level in levels])
 
 
 @compiled('VVVVVVISVVV')
