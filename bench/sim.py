@@ -160,7 +160,7 @@ def main() -> None:
                      f"{result['mean_us']:.1f} | "
                      f"{result['dt'] * 1e6 / result['median_us']:.0f} | "
                      f"{result['realtime']:.0f} | {per_timestep / baseline:.2f} | "
-                     f"{mean_timestep / baseline_mean:.2f} | "
+                     f'{mean_timestep / baseline_mean:.2f} | '
                      f"{result['min_clearance']:.3f} | {result['contacts']} |")
     target = results[TARGET]
     ratio = target['mean_us'] / baseline_mean

@@ -307,7 +307,7 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         '`test/test_hqp.py`. "cascade failed" counts steps where DAQP reported a level QP '
         'infeasible (timed all the same).',
         '',
-        "Where the time goes, measured here on the same warm calls: the compiled active "
+        'Where the time goes, measured here on the same warm calls: the compiled active '
         'search alone (HCOD, eHQP, multipliers, step and release decisions, one numba call) '
         'takes a median of ' + ', '.join(f"{r['kernel']['median']:.1f} µs on ({shape})"
                                          for shape, r in results.items())

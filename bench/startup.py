@@ -107,7 +107,7 @@ def report(times: Dict[str, List[float]], command: str) -> str:
         '',
         '| target | met |',
         '|---|---|',
-        f"| first command <= 3 s with a warm cache ({warm:.2f} s; {with_node:.2f} s with "
+        f'| first command <= 3 s with a warm cache ({warm:.2f} s; {with_node:.2f} s with '
         f"rclpy's start-up added) | {'yes' if with_node <= 3.0 else 'no'} |",
         '',
         'The kernels are compiled eagerly at import with `cache=True`: numba writes the machine '

@@ -275,7 +275,7 @@ def run_many(ticks: int, warmup: int) -> Dict[str, object]:
     times: Dict[str, List[float]] = {name: [] for name in cases}
     rows: Dict[str, List[int]] = {name: [] for name in cases}
     active: Dict[str, List[int]] = {name: [] for name in cases}
-    safe_exits = {name: 0 for name in cases}
+    safe_exits = dict.fromkeys(cases, 0)
 
     def others(q: np.ndarray, target: Target, t: float) -> None:
         for name, (controller, obstacles) in cases.items():

@@ -142,7 +142,7 @@ class ObstacleSet(Sequence[Ellipsoid]):
         return tuple(o for o, keep in zip(self._items, mask.tolist()) if keep)
 
     def __len__(self) -> int:
-        """Number of obstacles."""
+        """Return the number of obstacles."""
         return len(self._items)
 
     @overload
@@ -152,7 +152,7 @@ class ObstacleSet(Sequence[Ellipsoid]):
     def __getitem__(self, index: slice) -> Tuple[Ellipsoid, ...]: ...
 
     def __getitem__(self, index):
-        """The obstacle at ``index`` (a tuple of them for a slice)."""
+        """Return the obstacle at ``index`` (a tuple of them for a slice)."""
         return self._items[index]
 
     def __iter__(self) -> Iterator[Ellipsoid]:

@@ -6,7 +6,7 @@ the frame the obstacles and targets are given in. Joint order is the UR driver's
 
 from dataclasses import dataclass
 import os
-from typing import Optional, Sequence, Tuple
+from typing import Optional, Sequence
 
 from example_robot_data.robots_loader import getModelPath
 from hqp_controller.jit import compiled
@@ -125,7 +125,6 @@ class Kinematics:
     def end_jacobians(self) -> np.ndarray:
         """Return the (S, 3, 6) linear Jacobians of the p2, m/rad."""
         return self.capsule_end_jacobians[1:]
-
 
 
 # Pinocchio's revolute joint types about a frame axis, by the index of that axis.

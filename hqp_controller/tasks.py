@@ -435,8 +435,10 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
     """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows.
 
     Args:
-        starts, ends: (S, 3) segment end points, m (all arrays C-contiguous).
-        start_j, end_j: (S, 3, n) their linear Jacobians, m/rad.
+        starts: (S, 3) segment end points p1, m (all arrays C-contiguous).
+        ends: (S, 3) segment end points p2, m.
+        start_j: (S, 3, n) linear Jacobians of the p1, m/rad.
+        end_j: (S, 3, n) linear Jacobians of the p2, m/rad.
         margins: (S,) link girth plus safety distance, m.
         centers: (O, 3) sphere centres, m.
         radii: (O,) sphere radii, m.
@@ -462,7 +464,7 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
 
 
 def _repeated(value: float, *shape: int) -> np.ndarray:
-    """A read-only array of ``shape`` with every entry ``value``, without allocating it.
+    """Return a read-only array of ``shape`` with every entry ``value``, not allocating it.
 
     A strided view on one element, kept per value and shape: being read-only, the same view
     serves every tick (``np.broadcast_to`` would build one at some 30 times the cost).

@@ -30,7 +30,7 @@ def _random_scene(rng: np.random.Generator, count: int, tool: np.ndarray):
 
 
 def _pairwise_rows(kinematics, obstacles, kappa, dt, margins, activation):
-    """Reference: one ``point_avoidance`` / ``segment_avoidance`` row per pair, no broad phase.
+    """Return one ``segment_avoidance`` row per pair, no broad phase (the reference).
 
     In the order of ``collision_avoidance``: the spheres first, then the other ellipsoids.
     """

@@ -10,7 +10,7 @@ Q_WORK = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
 
 
 def _crossing_sim(mode: str) -> UR10Sim:
-    """A sim whose tool0 sweeps through a small sphere in a few physics steps."""
+    """Return a sim whose tool0 sweeps through a small sphere in a few physics steps."""
     sim = UR10Sim(mode=mode, q0=Q_WORK)
     position, _ = sim.tool0_pose()
     angle = 0.2

@@ -459,7 +459,7 @@ class UR10Sim:
         self._contacts = contacts
 
     def _evaluate_clearance(self) -> float:
-        """The smallest ``mj_geomDistance`` over every (robot geom, obstacle) pair.
+        """Return the smallest ``mj_geomDistance`` over every (robot geom, obstacle) pair.
 
         Broad phase: the pairs in the order of the gap between their bounding spheres (a lower
         bound of their distance); each is asked only whether it is closer than the best so far
@@ -488,7 +488,7 @@ class UR10Sim:
 @compiled('VVVVVV')
 def _servo_velocity(qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray,
                     lower: np.ndarray, upper: np.ndarray, out: np.ndarray) -> None:
-    """The servo's velocity error (6,) 1/s^2 scaled: (clip(u, limits) - qdot) / time constant.
+    """Fill ``out`` (6,) 1/s^2 with the servo's (clip(u, limits) - qdot) / time constant.
 
     Near a limit u is clipped to (limit - q) / LIMIT_APPROACH_TIME (``lower`` and ``upper``
     are the limits over that time), so that the joint brakes onto it.
