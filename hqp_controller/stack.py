@@ -32,8 +32,8 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 from hqp_controller import fields, stream, tasks
 from hqp_controller.environment_avoidance import EnvironmentAvoidanceTask
-from hqp_controller.hqp import Level
-from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.hqp import Level, unconstrained
+from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics, UR10Model
 from hqp_controller.targets import Goal, Target
 import numpy as np
@@ -196,12 +196,11 @@ class CollisionAvoidanceTask(Task):
             braking = tasks.Braking(state.qd_previous, state.robot.qdd_max, state.dt,
                                     float(p['latency']), safety)
         capsules = int(bool(p['tool'])) + (len(state.robot.segments) if p['segments'] else 0)
+        obstacles = ObstacleSet.of(state.obstacles)
         # tasks.collision_avoidance's order: obstacle by obstacle, the spheres first.
-        ordered = ([o for o in state.obstacles if o.is_sphere]
-                   + [o for o in state.obstacles if not o.is_sphere])
-        self.sources = [o.name or 'unnamed' for o in ordered for _ in range(capsules)]
+        self.sources = [name for name in obstacles.row_names for _ in range(capsules)]
         return tasks.collision_avoidance(
-            state.kinematics, state.obstacles, self._kappa(state), state.dt,
+            state.kinematics, obstacles, self._kappa(state), state.dt,
             safety_distance=safety, activation=float(p['activation']),
             segments=bool(p['segments']), tool=bool(p['tool']),
             tool_radius=float(p['tool_radius']), braking=braking)
@@ -369,15 +368,10 @@ class FieldTask(Task):
     def _beyond(point: np.ndarray, obstacles: Sequence[Ellipsoid], distance: float) -> bool:
         """Whether ``point`` is farther than ``distance`` (m) from every obstacle surface.
 
-        |p - c| minus the bounding radius is a lower bound of the distance to the surface.
+        |p - c| minus the bounding radius is a lower bound of the distance to the surface
+        (``ObstacleSet.beyond``: compiled, safe for huge coordinates).
         """
-        x, y, z = point.tolist()
-        for obstacle in obstacles:
-            cx, cy, cz = obstacle.center.tolist()
-            reach = max(obstacle.semi_axes.tolist()) + distance
-            if (x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2 <= reach * reach:
-                return False
-        return True
+        return ObstacleSet.of(obstacles).beyond(point, distance)
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return the three field rows, unbounded while the field is inactive."""
@@ -553,11 +547,11 @@ class Stack:
             rows = parts[0] if len(parts) == 1 else tasks.Rows.concatenate(parts, level.name)
             sources = [source for task, part in zip(level.tasks, parts)
                        for source in _sources(task, part)]
-            active = [task.name for task in level.field_tasks if task.active]
+            active = ([task.name for task in level.field_tasks if task.active]
+                      if level.field_tasks else [])
             lower, upper = rows.lower, rows.upper
-            unconstrained = lower.size == 0 or (lower.max() == -np.inf
-                                                and upper.min() == np.inf)
-            if skip_unconstrained and unconstrained:
+            if skip_unconstrained and unconstrained(np.ascontiguousarray(lower),
+                                                    np.ascontiguousarray(upper)):
                 outputs.append(LevelOutput(level.name, None, active, sources))
             else:
                 outputs.append(LevelOutput(level.name, Level(rows.A, lower, upper, level.name),

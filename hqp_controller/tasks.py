@@ -7,10 +7,11 @@ lower == upper are equalities (J qd = e', Eq. 3.1).
 
 from dataclasses import dataclass
 import math
-from typing import Iterable, Optional, Sequence, Tuple
+from typing import Dict, Iterable, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
-from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.jit import compiled
+from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
 from hqp_controller.segment_distance import segment_distance
 import numpy as np
@@ -160,19 +161,40 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
     if not (position or velocity or acceleration):
         raise ValueError('joint_bounds: enable position, velocity or acceleration')
     dt = _positive(dt, 'dt')
-    if acceleration:
-        step = qdd_max * dt
-        lower, upper = qd_previous - step, qd_previous + step
-    else:
-        lower, upper = np.full(len(q), -np.inf), np.full(len(q), np.inf)
-    if velocity:
-        lower, upper = (np.minimum(np.maximum(-qd_max, lower), upper),
-                        np.minimum(np.maximum(qd_max, lower), upper))
-    if position:
-        gain = _positive(kappa, 'kappa') / dt
-        lower, upper = (np.minimum(np.maximum(gain * (q_min - q), lower), upper),
-                        np.minimum(np.maximum(gain * (q_max - q), lower), upper))
-    return Rows(np.eye(len(q)), lower, upper, 'safety_bounds')
+    gain = _positive(kappa, 'kappa') / dt if position else 0.0
+    n = len(q)
+    bounds = np.empty((2, n))
+    vectors = [np.ascontiguousarray(v, dtype=float) for v in (q, qd_previous, q_min, q_max,
+                                                              qd_max, qdd_max)]
+    _joint_bounds(*vectors, gain, dt, int(position) + 2 * int(velocity) + 4 * int(acceleration),
+                  bounds)
+    return Rows(np.eye(n), bounds[0], bounds[1], 'safety_bounds')
+
+
+@compiled('VVVVVVffiM')
+def _joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
+                  qd_max: np.ndarray, qdd_max: np.ndarray, gain: float, dt: float, parts: int,
+                  bounds: np.ndarray) -> None:
+    """Fill ``bounds`` (2, n) with the lower and upper rows of :func:`joint_bounds`.
+
+    ``parts``: 1 position (Eq. 3.5, ``gain`` = kappa / dt), 2 velocity (3.6), 4 acceleration
+    (3.7), summed; each enabled part is clipped into the interval left by the harder ones.
+    """
+    for i in range(q.size):
+        if parts & 4:
+            step = qdd_max[i] * dt
+            lower = qd_previous[i] - step
+            upper = qd_previous[i] + step
+        else:
+            lower = -np.inf
+            upper = np.inf
+        if parts & 2:
+            lower, upper = min(max(-qd_max[i], lower), upper), min(max(qd_max[i], lower), upper)
+        if parts & 1:
+            lower, upper = (min(max(gain * (q_min[i] - q[i]), lower), upper),
+                            min(max(gain * (q_max[i] - q[i]), lower), upper))
+        bounds[0, i] = lower
+        bounds[1, i] = upper
 
 
 def workspace_box(position: np.ndarray, jacobian: np.ndarray, p_min: np.ndarray,
@@ -418,13 +440,13 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
 
     One row per (capsule, obstacle) pair, obstacle by obstacle (the spheres first, in their
     order, then the other ellipsoids), tool0 first among the capsules. Spheres are handled for
-    all pairs at once (the rows equal those of ``point_avoidance`` and ``segment_avoidance``);
-    other ellipsoids pair by pair, with the exact distance only where their bounding sphere is
-    within activation.
+    all pairs at once by compiled kernels (the rows equal those of ``point_avoidance`` and
+    ``segment_avoidance``); other ellipsoids pair by pair, with the exact distance only where
+    their bounding sphere is within reach (``activation``, or ``Braking.reach`` with braking).
 
     Args:
         kinematics: the robot's kinematics this tick.
-        obstacles: ellipsoids in base_link.
+        obstacles: ellipsoids in base_link; an ``ObstacleSet`` saves building its arrays.
         kappa: gain in (0, 1].
         dt: control period, s.
         safety_distance: clearance kept between surfaces, m.
@@ -439,30 +461,33 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     n = kin.tool_jacobian.shape[1]
     # Capsule 0 is tool0, a segment of length zero (p1 = p2, J1 = J2); then the link segments.
     first, last = (0 if tool else 1), (len(kin.capsule_starts) if segments else 1)
-    if first >= last or not obstacles:
+    if first >= last or not len(obstacles):
         return Rows.empty(n, 'collision_avoidance')
+    obstacles = ObstacleSet.of(obstacles)
     starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
     start_j = kin.capsule_start_jacobians[first:last]
     end_j = kin.capsule_end_jacobians[first:last]
     margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
-    blocks = []
-    shapes = [_is_sphere(o) for o in obstacles]
-    spheres = [o for o, sphere in zip(obstacles, shapes) if sphere]
     # Beyond this clearance no row can be on this tick (``Braking.reach``).
     reach = activation if braking is None else braking.reach(
-        activation, _closing_speed_bound(obstacles, start_j, end_j, braking))
-    if spheres:
-        blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins, spheres, gain,
-                                   activation, reach, braking))
-    others = [o for o, sphere in zip(obstacles, shapes) if not sphere]
-    near_all = np.zeros((0, len(starts)), dtype=bool)
-    if others:
-        # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules
-        # it brings within activation need the exact (iterative) segment distance.
-        _, _, norms = _closest_to_centers(starts, ends, np.array([o.center for o in others]))
-        bounds = np.array([o.bounding_radius + o.margin for o in others])
-        near_all = norms - bounds[:, None] - margins <= reach
-    for obstacle, near in zip(others, near_all):
+        activation, _closing_speed_bound(obstacles.velocities, start_j, end_j, braking))
+    if obstacles.all_spheres:
+        return _sphere_rows(starts, ends, start_j, end_j, margins, obstacles.centers,
+                            obstacles.padded_radii, obstacles.velocities, gain, activation,
+                            reach, braking)
+    spheres = obstacles.spheres
+    blocks = []
+    if spheres.any():
+        blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins,
+                                   obstacles.centers[spheres], obstacles.padded_radii[spheres],
+                                   obstacles.velocities[spheres], gain, activation, reach,
+                                   braking))
+    others = ~spheres
+    # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules it
+    # brings within reach need the exact (iterative) segment distance.
+    _, _, norms = _closest_to_centers(starts, ends, obstacles.centers[others])
+    near_all = norms - obstacles.padded_bounding_radii[others][:, None] - margins <= reach
+    for obstacle, near in zip(obstacles.subset(others), near_all):
         for i in range(len(starts)):
             if near[i]:
                 blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i],
@@ -471,12 +496,6 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
             else:
                 blocks.append(Rows(np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])))
     return Rows.concatenate(blocks, 'collision_avoidance', n)
-
-
-def _is_sphere(obstacle: Ellipsoid) -> bool:
-    """Whether all semi-axes are equal (``Ellipsoid.is_sphere`` without its numpy overhead)."""
-    a, b, c = obstacle.semi_axes.tolist()
-    return a == b == c
 
 
 def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray
@@ -502,50 +521,213 @@ def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarra
     return t, offsets, np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
 
 
-def _closing_speed_bound(obstacles: Sequence[Ellipsoid], start_j: np.ndarray,
+def _closing_speed_bound(obstacle_velocities: np.ndarray, start_j: np.ndarray,
                          end_j: np.ndarray, braking: Braking) -> float:
-    """Upper bound, m/s, of any capsule point's closing speed on any obstacle next tick."""
+    """Upper bound, m/s, of any capsule point's closing speed on any obstacle next tick.
+
+    Args:
+        obstacle_velocities: (O, 3) obstacle velocities, m/s, O >= 1.
+        start_j: (S, 3, n) linear Jacobians of the capsule starts, m/rad.
+        end_j: (S, 3, n) linear Jacobians of the capsule ends, m/rad.
+        braking: the braking bound (previous command and acceleration bounds).
+    """
     jacobians = np.concatenate((start_j, end_j))
     velocities = jacobians @ braking.qd_previous
     speed = math.sqrt(float(np.max(np.einsum('sk,sk->s', velocities, velocities))))
     columns = np.sqrt(np.einsum('skj,skj->sj', jacobians, jacobians))
     step = float(np.max(columns @ braking.qdd_max)) * braking.dt
-    obstacle = np.array([o.velocity for o in obstacles])
+    obstacle = obstacle_velocities
     return speed + step + math.sqrt(float(np.max(np.einsum('ok,ok->o', obstacle, obstacle))))
 
 
 def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
-                 margins: np.ndarray, spheres: Sequence[Ellipsoid], gain: float,
-                 activation: float, reach: float, braking: Optional[Braking]) -> Rows:
+                 margins: np.ndarray, centers: np.ndarray, radii: np.ndarray,
+                 velocities: np.ndarray, gain: float, activation: float, reach: float,
+                 braking: Optional[Braking]) -> Rows:
     """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows.
 
-    ``reach`` (m) is the clearance beyond which no row can be on (``activation`` without
-    braking).
+    The compiled kernels give the clearances, the rows and n^T v; the bounds are those of
+    :func:`_avoidance_lower`, as for every other avoidance row.
+
+    Args:
+        starts: (S, 3) segment end points p1, m (all arrays C-contiguous).
+        ends: (S, 3) segment end points p2, m.
+        start_j: (S, 3, n) linear Jacobians of the p1, m/rad.
+        end_j: (S, 3, n) linear Jacobians of the p2, m/rad.
+        margins: (S,) link girth plus safety distance, m.
+        centers: (O, 3) sphere centres, m.
+        radii: (O,) sphere radii plus the obstacles' margins, m.
+        velocities: (O, 3) sphere velocities, m/s.
+        gain: kappa / dt, 1/s.
+        activation: clearance, m, beyond which a row of the thesis is unbounded.
+        reach: clearance, m, beyond which no row can be on (``activation`` without braking).
+        braking: the braking bound, or None for the thesis's rows alone.
     """
-    radii = np.array([o.semi_axes[0] + o.margin for o in spheres])
-    t, offsets, norms = _closest_to_centers(starts, ends,
-                                            np.array([o.center for o in spheres]))
-    clearances = norms - radii[:, None] - margins
-    count = t.size
-    if (clearances > reach).all():
-        # No pair can bind: the rows' directions do not matter, only their -inf bounds.
-        return Rows(np.zeros((count, start_j.shape[2])), np.full(count, -np.inf),
-                    np.full(count, np.inf), 'collision_avoidance')
-    if norms.min() < 1e-12:
-        # At a sphere's centre every direction is a shortest way out; +z is as good as any.
-        offsets[norms < 1e-12] = (0.0, 0.0, 1e-12)
-        norms = np.maximum(norms, 1e-12)
-    normals = offsets / norms[..., None]
-    jacobians = start_j + t[..., None, None] * (end_j - start_j)
-    rows = np.einsum('osk,oskj->osj', normals, jacobians).reshape(count, -1)
-    if any(o.velocity.any() for o in spheres):
-        velocities = np.array([o.velocity for o in spheres])
-        normal_velocity = np.einsum('osk,ok->os', normals, velocities).reshape(count)
-    else:
-        normal_velocity = np.zeros(count)
-    lower = _avoidance_lower(clearances.reshape(count), rows, normal_velocity, gain, activation,
-                             braking)
-    return Rows(rows, lower, np.full(count, np.inf), 'collision_avoidance')
+    count = len(centers) * len(starts)
+    n = start_j.shape[2]
+    clearances = np.empty(count)
+    # The kinematics' and the obstacle set's arrays are C-contiguous already.
+    if _sphere_clearances(starts, ends, margins, centers, radii, float(reach), clearances):
+        A = np.empty((count, n))
+        normal_velocity = np.empty(count)
+        _sphere_jacobians(starts, ends, start_j, end_j, margins, centers, radii, velocities,
+                          float(reach), A, normal_velocity)
+        lower = _avoidance_lower(clearances, A, normal_velocity, float(gain), activation,
+                                 braking)
+        return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
+    # No pair binds: the rows' directions do not matter, only their -inf bounds. Read-only
+    # views repeating one value stand for the (O S, n) zeros and the +inf upper bounds, so far
+    # obstacles cost one distance each and no memory.
+    clearances.fill(-np.inf)
+    return Rows(_repeated(0.0, count, n), clearances, _repeated(np.inf, count),
+                'collision_avoidance')
+
+
+def _repeated(value: float, *shape: int) -> np.ndarray:
+    """Return a read-only array of ``shape`` with every entry ``value``, not allocating it.
+
+    A strided view on one element, kept per value and shape: being read-only, the same view
+    serves every tick (``np.broadcast_to`` would build one at some 30 times the cost).
+    """
+    key = (value, shape)
+    view = _REPEATED.get(key)
+    if view is None:
+        if len(_REPEATED) >= 64:
+            _REPEATED.clear()
+        view = _REPEATED[key] = np.ndarray(shape, dtype=float, buffer=_ONE_VALUE[value],
+                                           strides=(0,) * len(shape))
+    return view
+
+
+_REPEATED: Dict[Tuple[float, Tuple[int, ...]], np.ndarray] = {}
+# One float64 per value, as immutable bytes (so the views on them are read-only).
+_ONE_VALUE = {0.0: np.zeros(1).tobytes(), np.inf: np.full(1, np.inf).tobytes()}
+
+
+@compiled('MMVf')
+def _arm_bound(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
+               activation: float) -> Tuple[np.ndarray, float]:
+    """Broad phase of the arm: a centre (3,) m and a reach, m, beyond which nothing binds.
+
+    Every segment lies in the sphere about the mean of the end points through the farthest of
+    them, so an obstacle whose bounding sphere is farther than ``activation`` (the reach of the
+    rows, m) beyond that sphere and the largest margin binds no segment.
+    """
+    count = starts.shape[0]
+    middle = np.zeros(3)
+    for s in range(count):
+        for k in range(3):
+            middle[k] += (starts[s, k] + ends[s, k]) / (2.0 * count)
+    reach = 0.0
+    widest = 0.0
+    for s in range(count):
+        widest = max(widest, margins[s])
+        for point in (starts[s], ends[s]):
+            dx = point[0] - middle[0]
+            dy = point[1] - middle[1]
+            dz = point[2] - middle[2]
+            reach = max(reach, np.sqrt(dx * dx + dy * dy + dz * dz))
+    return middle, reach + widest + activation
+
+
+@compiled('VfVf')
+def _beyond_arm(middle: np.ndarray, reach: float, center: np.ndarray, radius: float) -> bool:
+    """Whether a sphere (centre (3,) m, radius m) is beyond ``reach`` of ``middle`` (3,) m.
+
+    A box test first, so that huge coordinates cannot overflow.
+    """
+    bound = reach + radius
+    dx = abs(center[0] - middle[0])
+    dy = abs(center[1] - middle[1])
+    dz = abs(center[2] - middle[2])
+    return dx > bound or dy > bound or dz > bound or dx * dx + dy * dy + dz * dz > bound * bound
+
+
+@compiled('MMiV')
+def _closest(starts: np.ndarray, ends: np.ndarray, s: int,
+             center: np.ndarray) -> Tuple[float, float, float, float, float]:
+    """Closest point of segment s to ``center`` (Algorithm 2's t_line clamped to [0, 1]).
+
+    Returns:
+        ``(t, x, y, z, norm)``: t (0 on a zero-length segment), the offset from the centre to
+        the closest point, m, and its norm, m.
+    """
+    d0 = ends[s, 0] - starts[s, 0]
+    d1 = ends[s, 1] - starts[s, 1]
+    d2 = ends[s, 2] - starts[s, 2]
+    length2 = d0 * d0 + d1 * d1 + d2 * d2
+    inverse = 1.0 / length2 if length2 > 1e-18 else 0.0
+    start_dot = starts[s, 0] * d0 + starts[s, 1] * d1 + starts[s, 2] * d2
+    t = ((center[0] * d0 + center[1] * d1 + center[2] * d2) - start_dot) * inverse
+    t = min(max(t, 0.0), 1.0)
+    x = starts[s, 0] + t * d0 - center[0]
+    y = starts[s, 1] + t * d1 - center[1]
+    z = starts[s, 2] + t * d2 - center[2]
+    return t, x, y, z, np.sqrt(x * x + y * y + z * z)
+
+
+@compiled('MMVMVfV')
+def _sphere_clearances(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
+                       centers: np.ndarray, radii: np.ndarray, reach: float,
+                       clearances: np.ndarray) -> int:
+    """Fill the clearances ``clearances`` (O S,) m of :func:`_sphere_rows`; the number in reach.
+
+    Row o S + s pairs segment s with sphere o: its clearance is x = |offset| - r - margin.
+    Obstacles beyond :func:`_arm_bound` cost one distance and get x = inf.
+    """
+    count_s = starts.shape[0]
+    middle, arm = _arm_bound(starts, ends, margins, reach)
+    near = 0
+    for o in range(centers.shape[0]):
+        if _beyond_arm(middle, arm, centers[o], radii[o]):
+            for s in range(count_s):
+                clearances[o * count_s + s] = np.inf
+            continue
+        for s in range(count_s):
+            x = _closest(starts, ends, s, centers[o])[4] - radii[o] - margins[s]
+            clearances[o * count_s + s] = x
+            if x <= reach:
+                near += 1
+    return near
+
+
+@compiled('MMTTVMVMfMV')
+def _sphere_jacobians(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
+                      end_j: np.ndarray, margins: np.ndarray, centers: np.ndarray,
+                      radii: np.ndarray, velocities: np.ndarray, reach: float,
+                      A: np.ndarray, normal_velocity: np.ndarray) -> None:
+    """Fill the rows ``A`` (O S, n) of :func:`_sphere_rows` and their n^T v (O S,) m/s.
+
+    Row o S + s is n^T (J1 + t (J2 - J1)), n the unit offset from centre o to the closest
+    point of segment s (+z at the centre). Obstacles beyond :func:`_arm_bound` get zero rows.
+    """
+    count_s = starts.shape[0]
+    n = start_j.shape[2]
+    middle, arm = _arm_bound(starts, ends, margins, reach)
+    for o in range(centers.shape[0]):
+        if _beyond_arm(middle, arm, centers[o], radii[o]):
+            for row in range(o * count_s, (o + 1) * count_s):
+                normal_velocity[row] = 0.0
+                for j in range(n):
+                    A[row, j] = 0.0
+            continue
+        for s in range(count_s):
+            row = o * count_s + s
+            t, x, y, z, norm = _closest(starts, ends, s, centers[o])
+            if norm < 1e-12:
+                # At a sphere's centre every direction is a shortest way out; +z is as good.
+                x, y, z = 0.0, 0.0, 1e-12
+                norm = 1e-12
+            x /= norm
+            y /= norm
+            z /= norm
+            for j in range(n):
+                j0 = start_j[s, 0, j] + t * (end_j[s, 0, j] - start_j[s, 0, j])
+                j1 = start_j[s, 1, j] + t * (end_j[s, 1, j] - start_j[s, 1, j])
+                j2 = start_j[s, 2, j] + t * (end_j[s, 2, j] - start_j[s, 2, j])
+                A[row, j] = x * j0 + y * j1 + z * j2
+            normal_velocity[row] = (x * velocities[o, 0] + y * velocities[o, 1]
+                                    + z * velocities[o, 2])
 
 
 def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:
