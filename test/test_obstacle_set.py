@@ -1,5 +1,7 @@
 """ObstacleSet: the same rows and fields as lists of ellipsoids, exact broad phases (issue 17)."""
 
+import dataclasses
+
 from hqp_controller import tasks
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
@@ -29,7 +31,7 @@ def _random_scene(rng: np.random.Generator, count: int, tool: np.ndarray):
     return obstacles
 
 
-def _pairwise_rows(kinematics, obstacles, kappa, dt, margins, activation):
+def _pairwise_rows(kinematics, obstacles, kappa, dt, margins, activation, braking=None):
     """Return one ``segment_avoidance`` row per pair, no broad phase (the reference).
 
     In the order of ``collision_avoidance``: the spheres first, then the other ellipsoids.
@@ -41,7 +43,7 @@ def _pairwise_rows(kinematics, obstacles, kappa, dt, margins, activation):
             rows.append(tasks.segment_avoidance(
                 kinematics.capsule_starts[i], kinematics.capsule_ends[i],
                 kinematics.capsule_start_jacobians[i], kinematics.capsule_end_jacobians[i],
-                obstacle, margins[i], kappa, dt, activation))
+                obstacle, margins[i], kappa, dt, activation, braking=braking))
     return rows
 
 
@@ -57,6 +59,17 @@ def test_set_holds_the_ellipsoids_and_their_arrays():
     np.testing.assert_array_equal(obstacle_set.spheres, [o.is_sphere for o in obstacles])
     np.testing.assert_array_equal(obstacle_set.bounding_radii,
                                   [max(o.semi_axes) for o in obstacles])
+    assert obstacle_set.names == tuple(o.name for o in obstacles)
+    assert obstacle_set.row_names == tuple(
+        [o.name for o in obstacles if o.is_sphere] + [o.name for o in obstacles
+                                                      if not o.is_sphere])
+    padded = ObstacleSet([dataclasses.replace(o, margin=0.05 * k)
+                          for k, o in enumerate(obstacles)])
+    np.testing.assert_array_equal(padded.margins, 0.05 * np.arange(12))
+    np.testing.assert_array_equal(padded.padded_radii, padded.radii + padded.margins)
+    np.testing.assert_array_equal(padded.padded_bounding_radii,
+                                  padded.bounding_radii + padded.margins)
+    assert ObstacleSet([Ellipsoid.sphere((1.0, 0.0, 0.0), 0.1)]).row_names == ('unnamed',)
     assert ObstacleSet.of(obstacle_set) is obstacle_set
     assert obstacle_set.same_items(list(obstacles))
     assert not obstacle_set.same_items(obstacles[:-1])
@@ -87,6 +100,36 @@ def test_broad_phase_rows_equal_the_pairwise_rows(seed):
     binding = np.isfinite(lower)
     np.testing.assert_allclose(got.A[binding], A[binding], atol=1e-12)
     assert np.all(got.upper == np.inf)
+
+
+@pytest.mark.parametrize('seed', range(12))
+def test_braking_rows_with_obstacle_margins_equal_the_pairwise_rows(seed):
+    """With the braking bound and obstacle margins the kernels' rows equal the exact pairs'."""
+    rng = np.random.default_rng([seed, 19])
+    q = rng.uniform(-np.pi, np.pi, 6)
+    kinematics = ROBOT.forward(q)
+    obstacles = [dataclasses.replace(o, margin=float(rng.choice([0.0, 0.03, 0.2])))
+                 for o in _random_scene(rng, int(rng.integers(1, 40)), kinematics.tool_position)]
+    qd_previous = rng.normal(size=6) * 0.8
+    braking = tasks.Braking(qd_previous, ROBOT.qdd_max, 0.01, 0.06, 0.02)
+    margins = np.concatenate(([0.0], kinematics.segment_radii)) + 0.02
+    got = tasks.collision_avoidance(kinematics, ObstacleSet(obstacles), 0.2, 0.01,
+                                    braking=braking)
+    reference = _pairwise_rows(kinematics, obstacles, 0.2, 0.01, margins, 0.1, braking)
+    lower = np.array([r.lower[0] for r in reference])
+    A = np.vstack([r.A for r in reference])
+    np.testing.assert_array_equal(np.isfinite(got.lower), np.isfinite(lower))
+    binding = np.isfinite(lower)
+    np.testing.assert_allclose(got.lower[binding], lower[binding], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got.A[binding], A[binding], atol=1e-12)
+    assert np.all(got.upper == np.inf)
+    # The margins count: without them some bounded row is lower, or fewer rows are bounded.
+    if binding.any() and any(o.margin for o in obstacles):
+        bare = tasks.collision_avoidance(
+            kinematics, ObstacleSet([dataclasses.replace(o, margin=0.0) for o in obstacles]),
+            0.2, 0.01, braking=braking)
+        assert np.isfinite(bare.lower).sum() < binding.sum() or np.any(
+            bare.lower[binding] < got.lower[binding] - 1e-12)
 
 
 @pytest.mark.parametrize('seed', range(6))
