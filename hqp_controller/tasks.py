@@ -578,9 +578,9 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
     # No pair binds: the rows' directions do not matter, only their -inf bounds. Read-only
     # views repeating one value stand for the (O S, n) zeros and the +inf upper bounds, so far
     # obstacles cost one distance each and no memory.
-    clearances.fill(-np.inf)
-    return Rows(_repeated(0.0, count, n), clearances, _repeated(np.inf, count),
-                'collision_avoidance')
+    lower = clearances
+    lower.fill(-np.inf)
+    return Rows(_repeated(0.0, count, n), lower, _repeated(np.inf, count), 'collision_avoidance')
 
 
 def _repeated(value: float, *shape: int) -> np.ndarray:
