@@ -27,7 +27,7 @@ Anti-cycling: a row is only considered violated beyond ``feasibility_tol`` and a
 wrong beyond ``dual_tol``, so rounding cannot re-activate a row just released; ties go to the
 highest-priority level, then the row the optimum violates most, then the lowest row index
 (Bland's rule); if an active set ever repeats within a call, the outer loop switches to
-releasing the lowest-indexed candidate instead of the most wrong one. ``max_iterations`` is a
+releasing the lowest-indexed candidate instead of the most wrong one. The iteration cap is a
 last resort reported by ``converged=False``.
 
 The whole search of one call is a single numba-compiled function (``cache=True``, so a fresh
@@ -39,12 +39,14 @@ validation, the warm-start memory and the result.
 
 from dataclasses import dataclass, field
 from itertools import accumulate
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 from hqp_controller.hcod import decompose, multipliers, primal
 from hqp_controller.jit import compiled
 import numpy as np
 
+#: Iteration cap of a solver without rows to activate; see :class:`HQPSolver`.
+DEFAULT_CAP = 100
 _INACTIVE = 0
 _UPPER = 1
 _LOWER = -1
@@ -92,18 +94,16 @@ class Level:
             raise ValueError(f"level '{self.name}': {what} must have shape ({m},) to match "
                              f'A {A.shape}, got {vec.shape}')
         # One copy holds rows and bounds side by side, so that a solve stacks all levels with
-        # a single concatenation; A, lower and upper are views of it.
+        # a single concatenation; A, lower and upper are views of it. One compiled pass copies
+        # and finds whether any row is bad (NaN compares False); the numpy checks of
+        # _raise_invalid only run then, to name the culprit.
         block = np.empty((m, n + 2))
-        block[:, :n] = A
-        block[:, n] = lower
-        block[:, n + 1] = upper
         self.rows_and_bounds = block
         self.A = block[:, :n]
         self.lower = block[:, n]
         self.upper = block[:, n + 1]
-        # One compiled pass finds whether any row is bad (NaN compares False); the numpy
-        # checks of _raise_invalid only run then, to name the culprit.
-        if _first_bad_row(block) >= 0:
+        if _pack(np.ascontiguousarray(A), np.ascontiguousarray(lower),
+                 np.ascontiguousarray(upper), block) >= 0:
             self._raise_invalid(np.isfinite(self.A))
 
     def _raise_invalid(self, finite: np.ndarray) -> None:
@@ -154,23 +154,40 @@ class Level:
         return f"Level('{self.name}', m={self.m}, n={self.n})"
 
 
-@compiled('M')
-def _first_bad_row(block: np.ndarray) -> int:
-    """Index of the first row of ``[A, lower, upper]`` (m, n + 2) that Level rejects, or -1.
+@compiled('MVVM')
+def _pack(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, block: np.ndarray) -> int:
+    """Copy ``[A, lower, upper]`` into ``block`` (m, n + 2); the first row Level rejects, or -1.
 
     A row is bad when A has a NaN or an infinite entry, or unless ``lower <= upper``,
     ``lower < +inf`` and ``upper > -inf`` (false for NaN bounds).
     """
-    n = block.shape[1] - 2
-    for i in range(block.shape[0]):
+    n = A.shape[1]
+    bad = -1
+    for i in range(A.shape[0]):
         for j in range(n):
-            if not np.isfinite(block[i, j]):
-                return i
-        lower = block[i, n]
-        upper = block[i, n + 1]
-        if not (lower <= upper and lower < np.inf and upper > -np.inf):
-            return i
-    return -1
+            value = A[i, j]
+            block[i, j] = value
+            if bad < 0 and not np.isfinite(value):
+                bad = i
+        low = lower[i]
+        up = upper[i]
+        block[i, n] = low
+        block[i, n + 1] = up
+        if bad < 0 and not (low <= up and low < np.inf and up > -np.inf):
+            bad = i
+    return bad
+
+
+@compiled('VV')
+def unconstrained(lower: np.ndarray, upper: np.ndarray) -> bool:
+    """Whether rows with bounds ``lower`` (m,) and ``upper`` (m,) constrain nothing.
+
+    True without rows or when every bound is infinite (-inf below, +inf above).
+    """
+    for i in range(lower.size):
+        if lower[i] != -np.inf or upper[i] != np.inf:
+            return False
+    return True
 
 
 @dataclass
@@ -205,21 +222,25 @@ class HQPSolver:
 
     Args:
         n: number of variables.
-        max_iterations: cap on active-search iterations (eHQP solves) per call.
+        max_iterations: cap on active-search iterations (eHQP solves) per call; by default
+            ``DEFAULT_CAP`` plus two per inequality row with a finite bound, since a cold
+            search may activate each such row and release it again (measured on random
+            stacks: cold searches take up to 0.75 iterations per stacked row at n = 60, where
+            a fixed cap of 100 stopped 4 of 10).
         rank_tol: relative rank tolerance of the decomposition (see :mod:`hcod`).
         feasibility_tol: a row counts as violated beyond this distance to its bound.
         dual_tol: a multiplier counts as non-zero beyond this magnitude.
     """
 
-    def __init__(self, n: int, max_iterations: int = 100, rank_tol: float = 1e-9,
+    def __init__(self, n: int, max_iterations: Optional[int] = None, rank_tol: float = 1e-9,
                  feasibility_tol: float = 1e-9, dual_tol: float = 1e-9) -> None:
         """Create a solver for ``n`` variables."""
         if int(n) < 1:
             raise ValueError(f'n must be >= 1, got {n}')
-        if int(max_iterations) < 1:
-            raise ValueError(f'max_iterations must be >= 1, got {max_iterations}')
+        if max_iterations is not None and int(max_iterations) < 1:
+            raise ValueError(f'max_iterations must be >= 1 or None, got {max_iterations}')
         self.n = int(n)
-        self.max_iterations = int(max_iterations)
+        self.max_iterations = None if max_iterations is None else int(max_iterations)
         self.rank_tol = float(rank_tol)
         self.feasibility_tol = float(feasibility_tol)
         self.dual_tol = float(dual_tol)
@@ -229,30 +250,36 @@ class HQPSolver:
         """Forget the stored active set: the next call starts cold (equalities only)."""
         self._memory: Dict[Tuple, np.ndarray] = {}
         self._last_keys: Tuple = ()
+        self._last_sizes: Tuple[int, ...] = ()
         self._last_status = np.zeros(0, dtype=np.int8)
+        self._last_ends = np.zeros(0, dtype=np.int64)
+        self._last_starts: List[int] = []
 
-    def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[Tuple, ...], List[int]]:
-        """Validate the levels; return their warm-start keys and row counts."""
-        keys = []
-        sizes = []
-        for index, level in enumerate(levels):
-            if not isinstance(level, Level):
-                raise ValueError(f'level {index} is a {type(level).__name__}, not a Level')
-            m, columns = level.A.shape
-            if columns != self.n:
-                raise ValueError(f"level '{level.name}' (index {index}): A has {columns} "
-                                 f'columns, the solver has n={self.n}')
-            keys.append((level.name, m))
-            sizes.append(m)
-        if len(set(keys)) < len(keys):
-            # Same name and size twice: tell them apart by their order of appearance.
-            seen: Dict[Tuple, int] = {}
-            for i, key in enumerate(keys):
-                seen[key] = seen.get(key, -1) + 1
-                keys[i] = key + (seen[key],)
-        return tuple(keys), sizes
+    def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[Tuple, ...], Tuple[int, ...]]:
+        """Validate the levels; return their warm-start keys and row counts.
 
-    def _remembered(self, keys: Tuple, sizes: List[int]) -> np.ndarray:
+        A level's key is (position, name, rows): two levels at different places of the stack
+        never share warm-start memory, whatever their names.
+        """
+        width = self.n + 2
+        try:
+            keys = tuple([(index, level.name, level.rows_and_bounds.shape[0])
+                          for index, level in enumerate(levels)
+                          if isinstance(level, Level) and level.rows_and_bounds.shape[1] == width])
+        except AttributeError:
+            keys = ()
+        if len(keys) != len(levels):
+            for index, level in enumerate(levels):
+                if not isinstance(level, Level):
+                    raise ValueError(f'level {index} is a {type(level).__name__}, not a Level')
+                if level.A.shape[1] != self.n:
+                    raise ValueError(f"level '{level.name}' (index {index}): A has "
+                                     f'{level.A.shape[1]} columns, the solver has n={self.n}')
+        if keys == self._last_keys:
+            return self._last_keys, self._last_sizes
+        return keys, tuple([key[2] for key in keys])
+
+    def _remembered(self, keys: Tuple, sizes: Tuple[int, ...]) -> np.ndarray:
         """Return the stored active set for this stack; levels whose key changed start cold."""
         if keys == self._last_keys:
             return self._last_status.copy()
@@ -281,28 +308,29 @@ class HQPSolver:
         """
         levels = tuple(levels)
         keys, sizes = self._keys(levels)
-        status = self._remembered(keys, sizes)
-        if levels:
+        if keys is self._last_keys:
+            status, ends, starts = self._last_status.copy(), self._last_ends, self._last_starts
+        else:
+            status = self._remembered(keys, sizes)
+            totals = list(accumulate(sizes))
+            ends = np.array(totals, dtype=np.int64)
+            starts = [0] + totals[:-1]
+        if len(levels) > 1:
             block = np.concatenate([lv.rows_and_bounds for lv in levels])
+        elif levels:
+            block = levels[0].rows_and_bounds
         else:
             block = np.zeros((0, self.n + 2))
-        ends = np.array(list(accumulate(sizes)), dtype=np.int64)
-        x, w, iterations, converged = _search(block, ends, status, self.max_iterations,
-                                              self.rank_tol, self.feasibility_tol,
-                                              self.dual_tol)
-        self._last_keys = keys
-        self._last_sizes = sizes
-        self._last_status = status
+        cap = -1 if self.max_iterations is None else self.max_iterations
+        x, w, iterations, converged = _search(block, ends, status, cap, self.rank_tol,
+                                              self.feasibility_tol, self.dual_tol)
+        self._last_keys, self._last_sizes, self._last_status = keys, sizes, status
+        self._last_ends, self._last_starts = ends, starts
         active = status != _INACTIVE
-        slack = []
-        held_rows = []
-        start = 0
-        for m in sizes:
-            slack.append(w[start:start + m])
-            held_rows.append(active[start:start + m])
-            start += m
-        return HQPResult(x=x, slack=slack, active=held_rows, iterations=iterations,
-                         converged=converged, names=[lv.name for lv in levels])
+        return HQPResult(x=x, slack=[w[a:a + m] for a, m in zip(starts, sizes)],
+                         active=[active[a:a + m] for a, m in zip(starts, sizes)],
+                         iterations=iterations, converged=converged,
+                         names=[level.name for level in levels])
 
 
 @compiled('VVVVVVISVVV')
@@ -428,7 +456,8 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
         ends: (p,) int64 cumulative row counts of the levels.
         status: (M,) int8 remembered active set (``_INACTIVE``, ``_UPPER``, ``_LOWER``); on
             return the final one, equalities marked ``_EQUALITY``.
-        max_iterations: cap on eHQP solves.
+        max_iterations: cap on eHQP solves; -1: ``DEFAULT_CAP`` plus two per inequality row
+            with a finite bound.
         rank_tol, feasibility_tol, dual_tol: the tolerances of :class:`HQPSolver`.
 
     Returns:
@@ -453,6 +482,12 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
             A[i, j] = block[i, j]
             magnitude = max(magnitude, abs(block[i, j]))
     tol = rank_tol * magnitude
+    if max_iterations < 0:
+        bounded = 0
+        for i in range(total):
+            if lo[i] != up[i] and (lo[i] > -np.inf or up[i] < np.inf):
+                bounded += 1
+        max_iterations = DEFAULT_CAP + 2 * bounded
     # Equalities come from the current bounds, not from memory; a remembered bound that has
     # become infinite starts inactive. x^(0) = 0 (Sec. 2.3): rows the start violates block at
     # once, the others only when the step reaches them, which activates far fewer rows than
