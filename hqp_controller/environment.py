@@ -28,10 +28,14 @@ from hqp_controller.jit import compiled
 import numpy as np
 import yaml
 
-#: The source tree's file (editable installs, tests), then the installed share directory's.
+# An install prefix of its own (colcon's install/hqp_dmp): <prefix>/lib/pythonX.Y/site-packages.
+_INSTALL_PREFIX = os.path.abspath(os.path.join(os.path.dirname(__file__), *[os.pardir] * 4))
+#: The source tree's file (editable installs, tests), then the installed share directory's (the
+#: package's own prefix, then the interpreter's).
 ENVIRONMENT_FILES = (
     os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config',
                  'environment.yaml'),
+    os.path.join(_INSTALL_PREFIX, 'share', 'hqp_dmp', 'config', 'environment.yaml'),
     os.path.join(sys.prefix, 'share', 'hqp_dmp', 'config', 'environment.yaml'),
 )
 SHAPE_TYPES = ('cylinder', 'box', 'half_space')

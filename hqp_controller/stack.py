@@ -39,9 +39,13 @@ from hqp_controller.targets import Goal, Target
 import numpy as np
 import yaml
 
-# The source tree's presets (editable installs, tests), then the installed share directory.
+# An install prefix of its own (colcon's install/hqp_dmp): <prefix>/lib/pythonX.Y/site-packages.
+_INSTALL_PREFIX = os.path.abspath(os.path.join(os.path.dirname(__file__), *[os.pardir] * 4))
+# The source tree's presets (editable installs, tests), then the installed share directory (the
+# package's own prefix, then the interpreter's).
 PRESET_DIRECTORIES = (
     os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config', 'stacks'),
+    os.path.join(_INSTALL_PREFIX, 'share', 'hqp_dmp', 'config', 'stacks'),
     os.path.join(sys.prefix, 'share', 'hqp_dmp', 'config', 'stacks'),
 )
 
