@@ -3,20 +3,44 @@
 ``ros2 launch hqp_dmp sim.launch.py [lockstep:=true] [record:=true] [stack:=table_4_3]``
 
 Each node reads its ``config/<node>.yaml`` from the package's share directory. The sim bridge
-publishes ``/clock``; every other node runs on it (``use_sim_time``). This environment has no
-``launch`` package: ``test/test_launch.py`` checks that this file names only executables and
-configuration files the package installs.
+publishes ``/clock``; every other node runs on it (``use_sim_time``). Where the
+``robot_state_publisher`` package is installed, it is started on the URDF the sim bridge
+publishes on ``/robot_description`` and turns ``/joint_states`` into ``/tf`` and ``/tf_static``.
+``test/test_launch.py`` checks that this file names only executables and configuration files the
+package installs, and runs the description where ``launch`` and ``launch_ros`` import.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
+from ament_index_python.packages import PackageNotFoundError
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
+import yaml
+
+
+def robot_state_publisher(config: str, sim_time: dict[str, bool]) -> list[Node]:
+    """Return robot_state_publisher's node where that package exists, else no node.
+
+    Its ``robot_description`` is the text the sim bridge publishes, with the mesh URIs its
+    ``description_uris`` (``config/sim_bridge.yaml``) selects.
+    """
+    try:
+        get_package_share_directory('robot_state_publisher')
+    except PackageNotFoundError:
+        return []
+    from ur10_sim_bridge.model import urdf_text
+    with open(os.path.join(config, 'sim_bridge.yaml'), encoding='utf-8') as stream:
+        bridge = yaml.safe_load(stream)['sim_bridge']['ros__parameters']
+    urdf = urdf_text(resolve_packages=bridge.get('description_uris', 'package') == 'file')
+    return [Node(package='robot_state_publisher', executable='robot_state_publisher',
+                 name='robot_state_publisher', output='screen',
+                 parameters=[sim_time,
+                             {'robot_description': ParameterValue(urdf, value_type=str)}])]
 
 
 def generate_launch_description() -> LaunchDescription:
@@ -49,4 +73,5 @@ def generate_launch_description() -> LaunchDescription:
              parameters=[os.path.join(config, 'dmp_generator.yaml'), sim_time]),
         Node(package='hqp_dmp', executable='record', name='recorder', output='screen',
              parameters=[sim_time], condition=IfCondition(LaunchConfiguration('record'))),
+        *robot_state_publisher(config, sim_time),
     ])

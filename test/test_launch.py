@@ -1,9 +1,14 @@
 """The launch file names only executables and configuration files the package installs.
 
-There is no ``launch`` package here, so the file is read as Python source, not run.
+The file is read as Python source everywhere. Where ``launch`` and ``launch_ros`` import (a full
+ROS 2 install with hqp_dmp in the ament index), its description is also run to the point of
+node actions: which nodes start, with which executables and parameters. PyPI has no wheels of
+``launch`` or ``launch_ros`` (rclpy's ``ros-jazzy-*`` wheels come without them), so in ``.venv``
+that part is skipped and says why.
 """
 
 import ast
+import importlib.util
 import os
 
 from conftest import ROOT
@@ -11,6 +16,11 @@ import pytest
 import yaml
 
 LAUNCH = os.path.join(ROOT, 'launch', 'sim.launch.py')
+#: Packages other than hqp_dmp whose nodes the launch file may start.
+OPTIONAL_PACKAGES = {'robot_state_publisher': 'robot_state_publisher'}
+NO_LAUNCH = ('launch / launch_ros are not importable: PyPI has no ros-jazzy-launch or '
+             'ros-jazzy-launch-ros wheels, so .venv has only the rclpy wheels; the launch file is '
+             'checked as source by the other tests of this module')
 
 
 def _console_scripts() -> dict[str, str]:
@@ -53,8 +63,11 @@ def test_launched_executables_are_console_scripts_that_import() -> None:
     assert len(nodes) >= 3
     executables = set()
     for node in nodes:
-        assert ast.literal_eval(node['package']) == 'hqp_dmp'
+        package = ast.literal_eval(node['package'])
         executable = ast.literal_eval(node['executable'])
+        if package != 'hqp_dmp':
+            assert OPTIONAL_PACKAGES.get(package) == executable, f'{package} {executable}'
+            continue
         assert executable in scripts, f'{executable} is not a console script of setup.py'
         executables.add(executable)
     assert {'controller', 'dmp_generator', 'sim_bridge'} <= executables
@@ -82,3 +95,147 @@ def test_every_named_config_file_exists() -> None:
     assert names
     for name in names:
         assert os.path.exists(os.path.join(ROOT, 'config', name)), name
+
+
+def test_robot_state_publisher_gets_the_bridge_urdf_only_where_it_exists() -> None:
+    """The node is added behind an ament index look-up, on the URDF of ``urdf_text``."""
+    source = open(LAUNCH, encoding='utf-8').read()
+    tree = ast.parse(source)
+    function = next(n for n in tree.body
+                    if isinstance(n, ast.FunctionDef) and n.name == 'robot_state_publisher')
+    guard = next(n for n in ast.walk(function) if isinstance(n, ast.Try))
+    looked_up = [ast.literal_eval(c.args[0]) for c in ast.walk(guard)
+                 if isinstance(c, ast.Call) and getattr(c.func, 'id', None)
+                 == 'get_package_share_directory']
+    assert looked_up == ['robot_state_publisher']
+    assert [h.type.id for h in guard.handlers] == ['PackageNotFoundError']
+    assert any(isinstance(n, ast.Return) and isinstance(n.value, ast.List) and not n.value.elts
+               for n in ast.walk(guard)), 'no package: no node'
+    imports = [(n.module, a.name) for n in ast.walk(function) if isinstance(n, ast.ImportFrom)
+               for a in n.names]
+    assert ('ur10_sim_bridge.model', 'urdf_text') in imports
+    node = next(n for n in _launched_nodes()
+                if ast.literal_eval(n['package']) == 'robot_state_publisher')
+    keys = [k.value for d in ast.walk(node['parameters']) if isinstance(d, ast.Dict)
+            for k in d.keys if isinstance(k, ast.Constant)]
+    assert 'robot_description' in keys
+    body = next(n for n in tree.body
+                if isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description')
+    starred = [n.value.func.id for n in ast.walk(body)
+               if isinstance(n, ast.Starred) and isinstance(n.value, ast.Call)]
+    assert starred == ['robot_state_publisher']
+
+
+def test_the_bridge_config_selects_a_known_description_uri_style() -> None:
+    """The launch file feeds robot_state_publisher by the bridge's ``description_uris``."""
+    from ur10_sim_bridge.model import urdf_text
+    path = os.path.join(ROOT, 'config', 'sim_bridge.yaml')
+    uris = yaml.safe_load(open(path, encoding='utf-8'))['sim_bridge']['ros__parameters'][
+        'description_uris']
+    assert uris in ('package', 'file')
+    text = urdf_text(resolve_packages=uris == 'file')
+    assert text.lstrip().startswith('<?xml') or '<robot' in text
+    assert ('package://' in text) == (uris == 'package')
+
+
+def _launch_modules() -> tuple:
+    """Import launch and launch_ros, or skip saying why they cannot be."""
+    try:
+        import launch
+        import launch_ros.actions
+        import launch_ros.utilities
+    except ImportError:
+        pytest.skip(NO_LAUNCH)
+    from ament_index_python.packages import get_package_share_directory
+    from ament_index_python.packages import PackageNotFoundError
+    try:
+        get_package_share_directory('hqp_dmp')
+    except (PackageNotFoundError, EnvironmentError):
+        pytest.skip('hqp_dmp is not in the ament index: source a colcon install of it first')
+    return launch, launch_ros
+
+
+def _described_nodes(arguments: dict[str, str]) -> dict[str, dict[str, object]]:
+    """Run the description with ``arguments``; return the started nodes' packages and parameters.
+
+    Returns:
+        node name -> ``{'package', 'executable', 'parameters'}``, the parameters merged over the
+        node's files and dictionaries in order (as the node would see them).
+    """
+    launch, launch_ros = _launch_modules()
+    from launch.actions import DeclareLaunchArgument
+    from launch.utilities import normalize_to_list_of_substitutions
+    from launch.utilities import perform_substitutions
+
+    spec = importlib.util.spec_from_file_location('sim_launch', LAUNCH)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    description = module.generate_launch_description()
+    context = launch.LaunchContext()
+    context.launch_configurations.update(arguments)
+
+    def text(value: object) -> str:
+        return perform_substitutions(context, normalize_to_list_of_substitutions(value))
+
+    nodes = {}
+    for entity in description.entities:
+        if isinstance(entity, DeclareLaunchArgument):
+            entity.execute(context)
+            continue
+        if not isinstance(entity, launch_ros.actions.Node):
+            continue
+        if entity.condition is not None and not entity.condition.evaluate(context):
+            continue
+        merged: dict[str, object] = {}
+        for params in launch_ros.utilities.evaluate_parameters(
+                context, entity._Node__parameters):
+            if isinstance(params, dict):
+                merged.update(params)
+                continue
+            with open(params, encoding='utf-8') as stream:
+                (section,) = yaml.safe_load(stream).values()
+            merged.update(section['ros__parameters'])
+        entity._perform_substitutions(context)
+        nodes[entity.node_name.lstrip('/')] = {
+            'package': text(entity.node_package), 'executable': text(entity.node_executable),
+            'parameters': merged}
+    return nodes
+
+
+def test_description_starts_the_graph_with_its_parameters() -> None:
+    nodes = _described_nodes({})
+    from ament_index_python.packages import get_package_share_directory
+    from ament_index_python.packages import PackageNotFoundError
+    try:
+        get_package_share_directory('robot_state_publisher')
+        optional = {'robot_state_publisher'}
+    except PackageNotFoundError:
+        optional = set()
+    assert set(nodes) == {'sim_bridge', 'controller', 'dmp_generator'} | optional
+    for name in ('sim_bridge', 'controller', 'dmp_generator'):
+        assert nodes[name]['package'] == 'hqp_dmp'
+        assert nodes[name]['executable'] == name
+    bridge = nodes['sim_bridge']['parameters']
+    assert bridge['lockstep'] is False and bridge['viewer'] is False
+    assert bridge['control_period'] == 0.01
+    controller = nodes['controller']['parameters']
+    assert controller['use_sim_time'] is True
+    assert (controller['stack'], controller['mode']) == ('table_4_4_smooth', 'tracking')
+    assert nodes['dmp_generator']['parameters']['use_sim_time'] is True
+    if optional:
+        from ur10_sim_bridge.model import urdf_text
+        publisher = nodes['robot_state_publisher']
+        assert publisher['executable'] == 'robot_state_publisher'
+        assert publisher['parameters']['robot_description'] == urdf_text(
+            resolve_packages=bridge['description_uris'] == 'file')
+        assert publisher['parameters']['use_sim_time'] is True
+
+
+def test_description_arguments_reach_the_nodes() -> None:
+    nodes = _described_nodes({'lockstep': 'true', 'record': 'true', 'stack': 'table_4_3',
+                              'mode': 'attractor'})
+    assert nodes['recorder']['executable'] == 'record'
+    assert nodes['recorder']['parameters']['use_sim_time'] is True
+    assert nodes['sim_bridge']['parameters']['lockstep'] is True
+    controller = nodes['controller']['parameters']
+    assert (controller['stack'], controller['mode']) == ('table_4_3', 'attractor')
