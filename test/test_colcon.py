@@ -11,9 +11,12 @@ import ast
 import glob
 import json
 import os
+import pathlib
 import shutil
+import signal
 import subprocess
 import sys
+import time
 
 from conftest import ROOT
 import pytest
@@ -23,6 +26,11 @@ PACKAGE = 'hqp_dmp'
 PACKAGE_FILES = ('package.xml', 'setup.py', 'setup.cfg', 'resource', 'config', 'launch')
 #: Executables the launch file and the README name (``ros2 run hqp_dmp <name>``).
 NODE_EXECUTABLES = ('controller', 'dmp_generator', 'sim_bridge', 'record')
+#: The ROS node name each executable starts (its log lines read ``[<name>]: ...``).
+NODE_NAMES = {'controller': 'controller', 'dmp_generator': 'dmp_generator',
+              'sim_bridge': 'sim_bridge', 'record': 'recorder'}
+#: Seconds a started executable may take to log its first line (a loaded machine).
+START_TIMEOUT = 90.0
 #: What the repository must not hold after a build.
 BUILD_LEFTOVERS = ('build', 'install', 'log', '*.egg-info')
 
@@ -63,6 +71,21 @@ def _colcon() -> str:
     if not os.access(path, os.X_OK):
         pytest.skip(f'colcon_core imports but {path} is not an executable')
     return path
+
+
+def _site_packages(workspace: dict[str, str]) -> str:
+    """Return the install space's ``site-packages``."""
+    site = glob.glob(os.path.join(workspace['prefix'], 'lib', 'python*', 'site-packages'))
+    assert len(site) == 1, site
+    return site[0]
+
+
+def _install_env(workspace: dict[str, str]) -> dict[str, str]:
+    """Return the environment a sourced install space gives (``local_setup.sh``'s variables)."""
+    # The checks are about what loads from where, not about machine code: the fresh install
+    # space has no numba cache yet, and compiling the kernels there takes tens of seconds.
+    return dict(os.environ, PYTHONPATH=_site_packages(workspace), NUMBA_DISABLE_JIT='1',
+                AMENT_PREFIX_PATH=os.pathsep.join([workspace['prefix'], sys.prefix]))
 
 
 @pytest.fixture(scope='module')
@@ -137,10 +160,9 @@ def test_ament_index_marks_the_package(workspace: dict[str, str]) -> None:
 
 def test_installed_entry_points_load_from_the_install_space(workspace: dict[str, str]) -> None:
     """Each executable's ``module:function`` and the package's config load from the install."""
-    site = glob.glob(os.path.join(workspace['prefix'], 'lib', 'python*', 'site-packages'))
-    assert len(site) == 1, site
+    site = _site_packages(workspace)
     for package in _python_packages():
-        assert os.path.isfile(os.path.join(site[0], package, '__init__.py')), package
+        assert os.path.isfile(os.path.join(site, package, '__init__.py')), package
     script = (
         'import importlib, json, sys\n'
         'from ament_index_python.packages import get_package_share_directory\n'
@@ -155,10 +177,7 @@ def test_installed_entry_points_load_from_the_install_space(workspace: dict[str,
         '.default_path()\n'
         'print(json.dumps(found))\n')
     scripts = {name: _console_scripts()[name] for name in NODE_EXECUTABLES}
-    # The check is where modules load from, not their machine code: the fresh install space has
-    # no numba cache yet, and compiling the kernels there takes tens of seconds.
-    env = dict(os.environ, PYTHONPATH=site[0], AMENT_PREFIX_PATH=workspace['prefix'],
-               NUMBA_DISABLE_JIT='1')
+    env = _install_env(workspace)
     result = subprocess.run([sys.executable, '-c', script, json.dumps(scripts)],
                             cwd=workspace['root'], env=env, capture_output=True, text=True,
                             timeout=120)
@@ -170,4 +189,38 @@ def test_installed_entry_points_load_from_the_install_space(workspace: dict[str,
         'the installed controller must read the installed config/environment.yaml'
     assert set(found) == set(NODE_EXECUTABLES)
     for name, path in found.items():
-        assert path.startswith(site[0] + os.sep), f'{name} loaded {path}, not the install space'
+        assert path.startswith(site + os.sep), f'{name} loaded {path}, not the install space'
+
+
+def test_installed_node_executables_start_and_stop_on_sigint(workspace: dict[str, str],
+                                                             tmp_path: pathlib.Path) -> None:
+    """``ros2 run hqp_dmp <executable>``: each node starts from the install and exits 0."""
+    env = _install_env(workspace)
+    started = {}
+    for executable in NODE_EXECUTABLES:
+        log = tmp_path / f'{executable}.log'
+        stream = open(log, 'w', encoding='utf-8')
+        process = subprocess.Popen(
+            [os.path.join(workspace['prefix'], 'lib', PACKAGE, executable)], cwd=tmp_path,
+            env=env, stdout=stream, stderr=subprocess.STDOUT)
+        started[executable] = (process, log, stream)
+    try:
+        for executable, (process, log, _) in started.items():
+            marker = f'[{NODE_NAMES[executable]}]: '
+            deadline = time.monotonic() + START_TIMEOUT
+            while marker not in log.read_text(encoding='utf-8'):
+                assert process.poll() is None, f'{executable} exited:\n{log.read_text()}'
+                assert time.monotonic() < deadline, f'{executable} logged nothing:\n' + \
+                    log.read_text(encoding='utf-8')
+                time.sleep(0.1)
+        for process, _, _ in started.values():
+            process.send_signal(signal.SIGINT)
+        for executable, (process, log, _) in started.items():
+            assert process.wait(timeout=60) == 0, log.read_text(encoding='utf-8')
+    finally:
+        for process, _, stream in started.values():
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+            stream.close()
+    assert list(tmp_path.glob('run_*')), 'record wrote no bag in its working directory'
