@@ -27,7 +27,9 @@ def robot_state_publisher(config: str, sim_time: dict[str, bool]) -> list[Node]:
     """Return robot_state_publisher's node where that package exists, else no node.
 
     Its ``robot_description`` is the text the sim bridge publishes, with the mesh URIs its
-    ``description_uris`` (``config/sim_bridge.yaml``) selects.
+    ``description_uris`` (``config/sim_bridge.yaml``) selects. Its own copy of the description
+    goes to a topic of its namespace, so the bridge stays the one publisher of
+    ``/robot_description`` (a recording holds the description once).
     """
     try:
         get_package_share_directory('robot_state_publisher')
@@ -40,7 +42,8 @@ def robot_state_publisher(config: str, sim_time: dict[str, bool]) -> list[Node]:
     return [Node(package='robot_state_publisher', executable='robot_state_publisher',
                  name='robot_state_publisher', output='screen',
                  parameters=[sim_time,
-                             {'robot_description': ParameterValue(urdf, value_type=str)}])]
+                             {'robot_description': ParameterValue(urdf, value_type=str)}],
+                 remappings=[('robot_description', '~/robot_description')])]
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -119,6 +119,9 @@ def test_robot_state_publisher_gets_the_bridge_urdf_only_where_it_exists() -> No
     keys = [k.value for d in ast.walk(node['parameters']) if isinstance(d, ast.Dict)
             for k in d.keys if isinstance(k, ast.Constant)]
     assert 'robot_description' in keys
+    remapped = ast.literal_eval(node['remappings'])
+    assert remapped == [('robot_description', '~/robot_description')], \
+        'the sim bridge must stay the one publisher of /robot_description'
     body = next(n for n in tree.body
                 if isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description')
     starred = [n.value.func.id for n in ast.walk(body)
