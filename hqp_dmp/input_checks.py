@@ -499,13 +499,9 @@ class InputGuard:
         Returns:
             How many extra publishers there are now.
         """
-        others = max(0, node.count_publishers(topic) - 1)
-        if others and not self.counters['other_joint_state_publishers']:
-            self.counters['other_joint_state_publisher_detections'] += 1
-        self.counters['other_joint_state_publishers'] = others
+        others, names = self._other_publishers(node, topic, 'other_joint_state_publishers',
+                                               'other_joint_state_publisher_detections')
         if others:
-            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                           for i in node.get_publishers_info_by_topic(topic))
             self.log('other_joint_state_publishers', f'{others + 1} publishers on {topic}: '
                      f'{names}; states of two sources interleave')
         return others
@@ -516,16 +512,28 @@ class InputGuard:
         Returns:
             How many others there are now (0 when the node is the only one).
         """
-        others = max(0, node.count_publishers(topic) - 1)
-        if others and not self.counters['other_command_publishers']:
-            self.counters['other_publisher_detections'] += 1
-        self.counters['other_command_publishers'] = others
+        others, names = self._other_publishers(node, topic, 'other_command_publishers',
+                                               'other_publisher_detections')
         if others:
-            names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                           for i in node.get_publishers_info_by_topic(topic))
             self.log('other_command_publishers', f'{others} other publisher(s) on {topic}: '
                      f'{names}; two controllers must not drive one arm', 'error')
         return others
+
+    def _other_publishers(self, node: Node, topic: str, counter: str,
+                          detections: str) -> tuple[int, list[str]]:
+        """Set ``counter`` to the publishers on ``topic`` beyond one; count a new detection.
+
+        Returns:
+            How many extra publishers there are, and every publisher's node name (empty when
+            there is none extra).
+        """
+        others = max(0, node.count_publishers(topic) - 1)
+        if others and not self.counters[counter]:
+            self.counters[detections] += 1
+        self.counters[counter] = others
+        names = sorted(f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                       for i in node.get_publishers_info_by_topic(topic)) if others else []
+        return others, names
 
     def parameter_refused(self, reason: str) -> None:
         """Count a refused parameter change (``params.declare`` logs the reason)."""

@@ -7,7 +7,6 @@ for: ``lib/hqp_dmp/<executable>`` for every console script, ``share/hqp_dmp`` wi
 ``package.xml``, ``launch/`` and ``config/``, and the ament index marker.
 """
 
-import ast
 import glob
 import json
 import os
@@ -19,6 +18,7 @@ import sys
 import time
 
 from conftest import ROOT
+from console_scripts import console_scripts
 import pytest
 
 PACKAGE = 'hqp_dmp'
@@ -36,18 +36,6 @@ BUILD_LEFTOVERS = ('build', 'install', 'log', '*.egg-info')
 
 colcon_core = pytest.importorskip(
     'colcon_core', reason='colcon is not installed (pip install -r requirements-test.txt)')
-
-
-def _console_scripts() -> dict[str, str]:
-    """Return setup.py's console scripts: name -> ``module:function``."""
-    tree = ast.parse(open(os.path.join(ROOT, 'setup.py'), encoding='utf-8').read())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    entries = ast.literal_eval(value)
-                    return dict(e.replace(' ', '').split('=', 1) for e in entries)
-    raise AssertionError('setup.py declares no console_scripts')
 
 
 def _python_packages() -> list[str]:
@@ -125,7 +113,7 @@ def test_colcon_reports_the_package_finished(workspace: dict[str, str]) -> None:
 
 @pytest.mark.parametrize('executable', NODE_EXECUTABLES)
 def test_every_node_executable_is_in_lib(workspace: dict[str, str], executable: str) -> None:
-    assert executable in _console_scripts(), f'{executable} is not a console script'
+    assert executable in console_scripts(), f'{executable} is not a console script'
     path = os.path.join(workspace['prefix'], 'lib', PACKAGE, executable)
     assert os.path.isfile(path), f'{path} is missing'
     assert os.access(path, os.X_OK), f'{path} is not executable'
@@ -133,7 +121,7 @@ def test_every_node_executable_is_in_lib(workspace: dict[str, str], executable: 
 
 def test_lib_holds_every_console_script_and_nothing_on_bin(workspace: dict[str, str]) -> None:
     installed = set(os.listdir(os.path.join(workspace['prefix'], 'lib', PACKAGE)))
-    assert set(_console_scripts()) <= installed
+    assert set(console_scripts()) <= installed
     assert not os.path.exists(os.path.join(workspace['prefix'], 'bin')), \
         'setup.cfg must send scripts to lib/hqp_dmp, where ros2 run looks'
 
@@ -176,7 +164,7 @@ def test_installed_entry_points_load_from_the_install_space(workspace: dict[str,
         'found["environment"] = importlib.import_module("hqp_controller.environment")'
         '.default_path()\n'
         'print(json.dumps(found))\n')
-    scripts = {name: _console_scripts()[name] for name in NODE_EXECUTABLES}
+    scripts = {name: console_scripts()[name] for name in NODE_EXECUTABLES}
     env = _install_env(workspace)
     result = subprocess.run([sys.executable, '-c', script, json.dumps(scripts)],
                             cwd=workspace['root'], env=env, capture_output=True, text=True,

@@ -12,6 +12,7 @@ import importlib.util
 import os
 
 from conftest import ROOT
+from console_scripts import console_scripts
 import pytest
 import yaml
 
@@ -21,17 +22,6 @@ OPTIONAL_PACKAGES = {'robot_state_publisher': 'robot_state_publisher'}
 NO_LAUNCH = ('launch / launch_ros are not importable: PyPI has no ros-jazzy-launch or '
              'ros-jazzy-launch-ros wheels, so .venv has only the rclpy wheels; the launch file is '
              'checked as source by the other tests of this module')
-
-
-def _console_scripts() -> dict[str, str]:
-    tree = ast.parse(open(os.path.join(ROOT, 'setup.py'), encoding='utf-8').read())
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Dict):
-            for key, value in zip(node.keys, node.values):
-                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
-                    entries = ast.literal_eval(value)
-                    return dict(e.replace(' ', '').split('=', 1) for e in entries)
-    raise AssertionError('setup.py declares no console_scripts')
 
 
 def _launched_nodes() -> list[dict[str, object]]:
@@ -58,7 +48,7 @@ def test_launch_file_parses_and_defines_generate_launch_description() -> None:
 
 
 def test_launched_executables_are_console_scripts_that_import() -> None:
-    scripts = _console_scripts()
+    scripts = console_scripts()
     nodes = _launched_nodes()
     assert len(nodes) >= 3
     executables = set()
