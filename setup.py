@@ -27,10 +27,10 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'controller = hqp_controller.node:main',
-            'dmp_generator = dmp_generator.node:main',
-            'sim_bridge = ur10_sim_bridge.node:main',
-            'record = hqp_dmp.recorder:main',
+            'controller = hqp_dmp_ros.controller_node:main',
+            'dmp_generator = hqp_dmp_ros.dmp_node:main',
+            'sim_bridge = hqp_dmp_ros.sim_bridge_node:main',
+            'record = hqp_dmp_ros.recorder:main',
             'hqp-dmp = hqp_dmp.cli:main',
         ],
     },

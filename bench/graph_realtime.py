@@ -7,11 +7,11 @@ Run from the repository root:
 
 Each node runs in a process of its own, as on a robot PC: ``sim_bridge`` (servo mode,
 free-running at 125 Hz on the wall clock), ``controller`` (100 Hz on the steady clock, Table
-4.4 stack, tracking, missed cycles caught up by ``hqp_dmp.cycle_schedule``),
-``dmp_generator`` (ellipsoid arc of Table 6.1) and the recorder (``python -m hqp_dmp.recorder``,
-every graph topic) from the second phase on. This process is the user: it sends a new goal every
-4 s (so the arm keeps moving), keeps one sphere obstacle near the path, and timestamps every
-command on arrival.
+4.4 stack, tracking, missed cycles caught up by ``hqp_controller.cycle_schedule``),
+``dmp_generator`` (ellipsoid arc of Table 6.1) and the recorder
+(``python -m hqp_dmp_ros.recorder``, every graph topic) from the second phase on. This process
+is the user: it sends a new goal every 4 s (so the arm keeps moving), keeps one sphere obstacle
+near the path, and timestamps every command on arrival.
 
 Phases, in one invocation: a bare 100 Hz sleep loop with nothing else running (how often this
 machine itself stalls); the graph without the recorder; the graph with the recorder (the
@@ -39,9 +39,9 @@ if ROOT not in sys.path:
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
-from hqp_dmp import conversions as cv  # noqa: E402
 from hqp_dmp import mcap_reader  # noqa: E402
-from hqp_dmp.qos import GOAL_QOS  # noqa: E402
+from hqp_dmp_ros import conversions as cv  # noqa: E402
+from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
@@ -208,7 +208,7 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
     try:
         baseline = _phase(listener, executor, baseline_seconds)
         recording = os.path.join(workdir, 'graph_realtime.mcap')
-        recorder = _start([sys.executable, '-m', 'hqp_dmp.recorder', '-o', recording],
+        recorder = _start([sys.executable, '-m', 'hqp_dmp_ros.recorder', '-o', recording],
                           os.path.join(workdir, 'recorder.log'))
         time.sleep(3.0)  # discovery and first subscriptions, outside the measured window
         measured = _phase(listener, executor, seconds)

@@ -35,10 +35,10 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from hqp_controller.node import COMMAND_TOPIC  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
-from hqp_dmp import conversions as cv  # noqa: E402
-from hqp_dmp.qos import GOAL_QOS  # noqa: E402
+from hqp_dmp_ros import conversions as cv  # noqa: E402
+from hqp_dmp_ros.controller_node import COMMAND_TOPIC  # noqa: E402
+from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402

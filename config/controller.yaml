@@ -1,4 +1,4 @@
-# HQP controller node (hqp_controller/node.py). `ros2 param describe` gives each parameter's
+# HQP controller node (hqp_dmp_ros/controller_node.py). `ros2 param describe` gives each parameter's
 # meaning and range; values here are the defaults a UR10 run uses.
 controller:
   ros__parameters:

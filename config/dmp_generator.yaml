@@ -1,4 +1,4 @@
-# DMP trajectory generator node (dmp_generator/node.py); `ros2 param describe` explains each.
+# DMP trajectory generator node (hqp_dmp_ros/dmp_node.py); `ros2 param describe` explains each.
 dmp_generator:
   ros__parameters:
     rate: 100.0                 # Hz, the controller rate

@@ -1,4 +1,4 @@
-# MuJoCo UR10 sim bridge node (ur10_sim_bridge/node.py).
+# MuJoCo UR10 sim bridge node (hqp_dmp_ros/sim_bridge_node.py).
 sim_bridge:
   ros__parameters:
     mode: servo                 # servo (dynamics) | kinematic (exact integration)

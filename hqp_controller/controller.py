@@ -16,6 +16,7 @@ from hqp_controller.hqp import HQPSolver
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import Stack, TickState
+from hqp_controller.stack_presets import load_stack
 from hqp_controller.targets import Goal, Target
 import numpy as np
 
@@ -143,7 +144,7 @@ class Controller:
         self.robot = UR10Model(q_min=config.q_min, q_max=config.q_max, qd_max=config.qd_max,
                                qdd_max=config.qdd_max)
         if isinstance(config.stack, str):
-            self.stack = Stack.load(config.stack, config.task_parameters)
+            self.stack = load_stack(config.stack, config.task_parameters)
         else:
             self.stack = Stack.from_config(config.stack, config.task_parameters)
         self.solver = HQPSolver(6, max_iterations=int(config.max_iterations))

@@ -1,11 +1,11 @@
 """The UR10's reach: a sphere about the shoulder holding every reachable tool0 (pure kinematics).
 
-Used to refuse unreachable goals and targets (``hqp_dmp.input_checks``) and to keep the DMP's
+Used to refuse unreachable goals and targets (``hqp_dmp_ros.input_checks``) and to keep the DMP's
 scaled path inside the arm's workspace (``dmp_generator.generator``).
 """
 
 from functools import lru_cache
-from typing import Tuple
+from typing import Sequence, Tuple
 
 from hqp_controller.robot import UR10Model
 import numpy as np
@@ -44,3 +44,16 @@ def ur10_reach() -> Tuple[np.ndarray, float]:
     """
     center, farthest = ur10_farthest()
     return center.copy(), farthest + REACH_TOLERANCE
+
+
+def check_reachable(position: Sequence[float], what: str) -> None:
+    """Refuse a point (3,) m in base_link that no configuration of the UR10 reaches.
+
+    Raises:
+        ValueError: naming ``what``, the distance and the reach.
+    """
+    center, radius = ur10_reach()
+    distance = float(np.linalg.norm(np.asarray(position, dtype=float) - center))
+    if distance > radius:
+        raise ValueError(f'{what} {np.round(position, 3).tolist()} is {distance:.3f} m from the '
+                         f'shoulder, beyond the UR10 reach of {radius:.3f} m')

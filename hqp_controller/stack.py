@@ -1,7 +1,7 @@
 """A stack of tasks built from configuration and evaluated once per tick (Tables 4.3 and 4.4).
 
 A stack is plain data: an ordered list of levels, each a list of named tasks with parameters,
-usually loaded from ``config/stacks/<preset>.yaml``::
+usually loaded from ``config/stacks/<preset>.yaml`` (``hqp_controller.stack_presets``)::
 
     name: table_4_4
     levels:
@@ -26,8 +26,6 @@ into ``Rows`` every tick; the rows of one level are concatenated into one solver
 
 from dataclasses import dataclass, field, fields as dataclass_fields
 import inspect
-import os
-import sys
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 from hqp_controller import fields, stream, tasks
@@ -37,18 +35,6 @@ from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics, UR10Model
 from hqp_controller.targets import Goal, Target
 import numpy as np
-import yaml
-
-# An install prefix of its own (colcon's install/hqp_dmp): <prefix>/lib/pythonX.Y/site-packages.
-_INSTALL_PREFIX = os.path.abspath(os.path.join(os.path.dirname(__file__), *[os.pardir] * 4))
-# The source tree's presets (editable installs, tests), then the installed share directory (the
-# package's own prefix, then the interpreter's).
-PRESET_DIRECTORIES = (
-    os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config', 'stacks'),
-    os.path.join(_INSTALL_PREFIX, 'share', 'hqp_dmp', 'config', 'stacks'),
-    os.path.join(sys.prefix, 'share', 'hqp_dmp', 'config', 'stacks'),
-)
-
 
 #: Default latency of the avoidance rows, s: the oldest joint state the controller node acts on
 #: (``state_timeout``, 50 ms) plus one control period until the command reaches the joints
@@ -518,17 +504,6 @@ class Stack:
             levels.append(LevelSpec(str(level.get('name', f'level_{index}')), built))
         return cls(levels, str(config.get('name', '')))
 
-    @classmethod
-    def load(cls, preset: str,
-             overrides: Optional[Mapping[str, Mapping[str, Any]]] = None) -> 'Stack':
-        """Load a preset name (``config/stacks/<name>.yaml``) or a YAML file path."""
-        candidates = [preset] + [os.path.join(d, f'{preset}.yaml') for d in PRESET_DIRECTORIES]
-        for path in candidates:
-            if os.path.isfile(path):
-                with open(path) as stream:
-                    return cls.from_config(yaml.safe_load(stream), overrides)
-        raise ValueError(f'no stack preset or file {preset!r}; presets: {presets()}')
-
     def reset(self) -> None:
         """Reset every task's state."""
         for level in self.levels:
@@ -569,12 +544,3 @@ def _sources(task: Any, rows: tasks.Rows) -> List[str]:
     if sources is not None and len(sources) == rows.size:
         return list(sources)
     return [''] * rows.size
-
-
-def presets() -> List[str]:
-    """Names of the stack presets in ``config/stacks``."""
-    names = set()
-    for directory in PRESET_DIRECTORIES:
-        if os.path.isdir(directory):
-            names.update(n[:-5] for n in os.listdir(directory) if n.endswith('.yaml'))
-    return sorted(names)

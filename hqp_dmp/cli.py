@@ -6,7 +6,7 @@ import sys
 # Each module exposes ``main(argv: list[str] | None) -> int`` with its own argparse parser.
 SUBCOMMANDS = {
     'run': ('hqp_dmp.run', 'run a scenario end to end (sim bridge in lockstep) and record it'),
-    'record': ('hqp_dmp.recorder', 'record topics of a running graph to MCAP'),
+    'record': ('hqp_dmp_ros.recorder', 'record topics of a running graph to MCAP'),
     'replay': ('hqp_dmp.replay', 'republish a recorded MCAP run with its original timing'),
     'report': ('hqp_dmp.report', 'metrics and plots of a recorded run, offline'),
     'experiments': ('hqp_dmp.experiments', "rerun the thesis's experiments and tabulate them"),

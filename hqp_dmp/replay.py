@@ -18,10 +18,10 @@ import time
 from typing import Any, Iterable
 
 from builtin_interfaces.msg import Time
-from hqp_dmp import bag_qos
 from hqp_dmp import mcap_reader
-from hqp_dmp.recorder import import_message
-from hqp_dmp.stop_signal import StopSignal
+from hqp_dmp_ros import bag_qos
+from hqp_dmp_ros.recorder import import_message
+from hqp_dmp_ros.stop_signal import StopSignal
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node

@@ -28,7 +28,7 @@ What is read, and how:
 - ``real_time_factor``: span of log times over span of publish times (the publishers' wall
   clock) of the graph's topics (``/robot_description`` and ``/tf`` left out): the sim seconds
   run per wall second; 1 when recorded without sim time.
-- ``/obstacles`` (MarkerArray, kept with :class:`hqp_dmp.conversions.ObstacleTracker`): the
+- ``/obstacles`` (MarkerArray, kept with :class:`hqp_dmp_ros.conversions.ObstacleTracker`): the
   obstacles in effect at the end, drawn in the path plot.
 
 A metric without its data is ``None``. Plots (matplotlib, Agg), titled with the scenario and
@@ -49,8 +49,8 @@ from typing import Any
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_dmp import mcap_reader
 from hqp_dmp import metrics as shared
-from hqp_dmp.conversions import ObstacleTracker
-from hqp_dmp.recorder import import_message
+from hqp_dmp_ros.conversions import ObstacleTracker
+from hqp_dmp_ros.recorder import import_message
 import numpy as np
 from rclpy.serialization import deserialize_message
 

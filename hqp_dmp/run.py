@@ -38,19 +38,20 @@ import time
 from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
-from dmp_generator.node import DmpNode
 from geometry_msgs.msg import PointStamped
-from hqp_controller.node import COMMAND_TOPIC, ControllerNode
-from hqp_dmp import conversions as cv
 from hqp_dmp import metrics
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
 from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
-from hqp_dmp.params import override_list
-from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.run_metadata import describe_run
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError, ScenarioObstacle
-from hqp_dmp.stop_signal import StopSignal
-from hqp_dmp.tf_publisher import live_tf_nodes
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.controller_node import COMMAND_TOPIC, ControllerNode
+from hqp_dmp_ros.dmp_node import DmpNode
+from hqp_dmp_ros.params import override_list
+from hqp_dmp_ros.qos import GOAL_QOS
+from hqp_dmp_ros.sim_bridge_node import SimBridgeNode
+from hqp_dmp_ros.stop_signal import StopSignal
+from hqp_dmp_ros.tf_publisher import live_tf_nodes
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -61,7 +62,6 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String, UInt32
-from ur10_sim_bridge.node import SimBridgeNode
 from visualization_msgs.msg import MarkerArray
 
 #: A static obstacle is published again this often (s of sim time), as a perception system
@@ -242,7 +242,7 @@ def _says_blocked(message: str, values: dict[str, str]) -> bool:
 
 def _make_recorder(path: str, make: Callable[..., Node], described: str = '') -> Node | None:
     try:
-        from hqp_dmp.recorder import Recorder
+        from hqp_dmp_ros.recorder import Recorder
     except ImportError:
         return None
     return make(Recorder, parameter_overrides=list(_SIM_TIME) + [

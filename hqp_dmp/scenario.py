@@ -34,6 +34,7 @@ import os
 from typing import Any
 
 from hqp_controller.obstacles import Ellipsoid
+from hqp_dmp_ros.package_files import package_path
 import numpy as np
 import yaml
 
@@ -310,24 +311,6 @@ def _obstacle(data: object, index: int) -> ScenarioObstacle:
     return ScenarioObstacle(name=name, marker_id=index, appear=appear, vanish=vanish,
                             keyframes=tuple(keyframes), velocity=velocity, semi_axes=semi_axes,
                             rotation=rotation)
-
-
-def package_path(*parts: str) -> str:
-    """Path of a file shipped with the package (``config/...``), source tree or install.
-
-    Looks in the source tree first (the repository root holds ``config/``), then in the ament
-    index's ``share/hqp_dmp``.
-    """
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    candidate = os.path.join(root, *parts)
-    if os.path.exists(candidate):
-        return candidate
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        share = get_package_share_directory('hqp_dmp')
-    except (ImportError, LookupError, KeyError, ValueError):
-        return candidate
-    return os.path.join(share, *parts)
 
 
 def resolve(name_or_path: str) -> str:

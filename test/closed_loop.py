@@ -2,7 +2,7 @@
 
 No ROS graph: the obstacles reach the controller the way ``/obstacles`` does, as stamped
 MarkerArray messages sampled at ``marker_rate``, held, delayed by ``latency`` and read by a
-real ``hqp_dmp.conversions.ObstacleTracker``; the simulation is given the true obstacles every
+real ``hqp_dmp_ros.conversions.ObstacleTracker``; the simulation is given the true obstacles every
 tick and moves them at their velocities, and its clearance and contacts are read every physics
 step: ground truth.
 """
@@ -14,7 +14,7 @@ from dmp_generator.generator import Generator
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Target
-from hqp_dmp import conversions as cv
+from hqp_dmp_ros import conversions as cv
 import numpy as np
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
 from visualization_msgs.msg import MarkerArray

@@ -19,7 +19,7 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 # Our own sources only: the linters must not walk into .venv.
 LINTED_PATHS = [
     os.path.join(ROOT, name)
-    for name in ('hqp_controller', 'dmp_generator', 'ur10_sim_bridge', 'hqp_dmp', 'launch', 'test',
-                 'bench', 'setup.py')
+    for name in ('hqp_controller', 'dmp_generator', 'ur10_sim_bridge', 'hqp_dmp_ros', 'hqp_dmp',
+                 'launch', 'test', 'bench', 'setup.py')
     if os.path.exists(os.path.join(ROOT, name))
 ]

@@ -14,8 +14,8 @@ from geometry_msgs.msg import PointStamped
 from geometry_msgs.msg import PoseStamped
 from geometry_msgs.msg import Transform
 from geometry_msgs.msg import Twist
-from hqp_dmp.recorder import GRAPH_TOPICS
-from hqp_dmp.recorder import import_message
+from hqp_dmp_ros.recorder import GRAPH_TOPICS
+from hqp_dmp_ros.recorder import import_message
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy

@@ -7,17 +7,17 @@ import threading
 import time
 from typing import Any, Callable
 
-from dmp_generator.node import DmpNode
-from hqp_controller.node import ControllerNode
 from hqp_dmp.executor import OrderedExecutor
-from hqp_dmp.params import override_list
 from hqp_dmp.scenario import config_parameters
+from hqp_dmp_ros.controller_node import ControllerNode
+from hqp_dmp_ros.dmp_node import DmpNode
+from hqp_dmp_ros.params import override_list
+from hqp_dmp_ros.sim_bridge_node import SimBridgeNode
 import numpy as np
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from ur10_sim_bridge.node import SimBridgeNode
 
 # tool0 at (0.53, 0.57, -0.47) m: the start of the thesis's arc (config/scenarios/avoid_vortex).
 Q0 = [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]

@@ -6,9 +6,9 @@ The test process has its own ROS domain (conftest.py). Every node is a real one 
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from hqp_controller.node import COMMAND_TOPIC
-from hqp_dmp import conversions as cv
-from hqp_dmp.qos import GOAL_QOS
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.controller_node import COMMAND_TOPIC
+from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
 from rclpy.context import Context
 from rclpy.node import Node

@@ -11,11 +11,11 @@ from pathlib import Path
 from graph_samples import SpinningContext
 from graph_samples import wait_for
 from hqp_dmp import mcap_reader
-from hqp_dmp.mcap_writer import DEFAULT_CHUNK_SIZE
-from hqp_dmp.recorder import Recorder
 from hqp_dmp.replay import Player
 from hqp_dmp.replay import PlayOptions
 from hqp_dmp.report import compute_metrics
+from hqp_dmp_ros.mcap_writer import DEFAULT_CHUNK_SIZE
+from hqp_dmp_ros.recorder import Recorder
 from mcap.reader import make_reader
 from mcap.records import Header
 from mcap.records import Metadata

@@ -14,8 +14,8 @@ from hqp_controller.blocked import BlockedMonitor
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal
-from hqp_dmp import conversions as cv
-from hqp_dmp.qos import GOAL_QOS
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
 import pytest
 from rclpy.node import Node

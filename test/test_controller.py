@@ -10,7 +10,7 @@ from hqp_controller.controller import Controller, ControllerConfig
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.segment_distance import segment_distance
-from hqp_controller.stack import PRESET_DIRECTORIES
+from hqp_controller.stack_presets import PRESET_DIRECTORY
 from hqp_controller.targets import Goal, Target
 import numpy as np
 import pytest
@@ -22,7 +22,7 @@ TOLERANCE = 1e-9
 
 
 def preset(name: str) -> dict:
-    with open(f'{PRESET_DIRECTORIES[0]}/{name}.yaml') as stream:
+    with open(f'{PRESET_DIRECTORY}/{name}.yaml') as stream:
         return yaml.safe_load(stream)
 
 

@@ -2,7 +2,7 @@
 
 from builtin_interfaces.msg import Duration
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp import conversions as cv
+from hqp_dmp_ros import conversions as cv
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState

@@ -2,7 +2,7 @@
 
 import math
 
-from hqp_dmp.cycle_schedule import CycleSchedule
+from hqp_controller.cycle_schedule import CycleSchedule
 import numpy as np
 import pytest
 

@@ -12,10 +12,11 @@ import re
 from closed_loop import dmp, run_loop
 from dmp_generator.generator import Generator, GeneratorConfig
 from hqp_controller.controller import Controller
-from hqp_controller.node import PARAMETERS
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.stack import PostureTask, presets, Stack
+from hqp_controller.stack import PostureTask
+from hqp_controller.stack_presets import load_stack, presets
 from hqp_dmp.scenario import config_parameters, resolve, Scenario
+from hqp_dmp_ros.controller_node import PARAMETERS
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -40,7 +41,7 @@ def test_nodes_config_make_run_and_launch_share_one_default_stack() -> None:
 
 
 def test_default_stack_protects_tool_and_links_and_keeps_a_posture() -> None:
-    stack = Stack.load(DEFAULT)
+    stack = load_stack(DEFAULT)
     avoidance = [task for level in stack.levels for task in level.tasks
                  if task.type_name == 'collision_avoidance']
     assert avoidance and all(t.params['tool'] and t.params['segments'] and t.params['braking']

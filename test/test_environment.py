@@ -16,7 +16,8 @@ from hqp_controller.controller import Controller
 from hqp_controller.environment_avoidance import environment_avoidance
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
-from hqp_controller.stack import PRESET_DIRECTORIES, Stack
+from hqp_controller.stack import Stack
+from hqp_controller.stack_presets import load_stack, PRESET_DIRECTORY
 from hqp_controller.targets import Goal
 from hqp_dmp.run import format_summary, run
 from hqp_dmp.scenario import Scenario
@@ -171,7 +172,7 @@ def test_the_upper_arm_never_reaches_the_pedestal() -> None:
 def test_the_task_is_in_the_collision_level_of_the_protective_presets() -> None:
     for preset in ('table_4_4', 'table_4_4_smooth', 'link_avoidance', 'collision_avoidance'):
         levels = {level.name: [task.type_name for task in level.tasks]
-                  for level in Stack.load(preset).levels}
+                  for level in load_stack(preset).levels}
         assert 'environment_avoidance' in levels['collision_avoidance'], preset
     with pytest.raises(ValueError, match='no environment shape'):
         Stack.from_config({'levels': [{'tasks': [
@@ -182,7 +183,7 @@ def test_the_task_is_in_the_collision_level_of_the_protective_presets() -> None:
 
 
 def _without_environment(preset: str) -> dict:
-    with open(os.path.join(PRESET_DIRECTORIES[0], f'{preset}.yaml')) as stream:
+    with open(os.path.join(PRESET_DIRECTORY, f'{preset}.yaml')) as stream:
         config = yaml.safe_load(stream)
     stripped = copy.deepcopy(config)
     for level in stripped['levels']:

@@ -18,8 +18,8 @@ from typing import Any
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal, Target
-from hqp_dmp import conversions as cv
-from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.input_checks import MAX_MARKERS_PER_MESSAGE
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg

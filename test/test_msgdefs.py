@@ -4,9 +4,9 @@ import json
 import os
 import sys
 
-from hqp_dmp import bag_qos
-from hqp_dmp import msgdefs
-from hqp_dmp.recorder import GRAPH_TOPICS
+from hqp_dmp_ros import bag_qos
+from hqp_dmp_ros import msgdefs
+from hqp_dmp_ros.recorder import GRAPH_TOPICS
 from mcap_ros2._dynamic import generate_dynamic
 import pytest
 from rclpy.duration import Duration

@@ -11,13 +11,14 @@ import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from hqp_controller.node import COMMAND_TOPIC
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp import conversions as cv
-from hqp_dmp.params import override_list
-from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import config_parameters, Scenario
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.controller_node import COMMAND_TOPIC
+from hqp_dmp_ros.params import override_list
+from hqp_dmp_ros.qos import GOAL_QOS
+from hqp_dmp_ros.sim_bridge_node import SimBridgeNode
 import numpy as np
 import pytest
 import rclpy
@@ -29,7 +30,6 @@ from ros_graph import Q0, RosGraph, SIM_TIME, START
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String, UInt32
-from ur10_sim_bridge.node import SimBridgeNode
 
 pytestmark = pytest.mark.ros
 

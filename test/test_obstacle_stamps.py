@@ -10,7 +10,7 @@ import math
 from closed_loop import run_loop, still
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp import conversions as cv
+from hqp_dmp_ros import conversions as cv
 import numpy as np
 import pytest
 from rclpy.node import Node

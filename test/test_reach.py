@@ -12,13 +12,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from dmp_generator.generator import Generator, GeneratorConfig
 from geometry_msgs.msg import PointStamped
 from hqp_controller.controller import Controller
-from hqp_controller.reach import ur10_farthest, ur10_reach
+from hqp_controller.reach import check_reachable, ur10_farthest, ur10_reach
 from hqp_controller.robot import UR10Model
 from hqp_controller.targets import Target
-from hqp_dmp import conversions as cv
-from hqp_dmp.input_checks import check_reachable
-from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.scenario import config_parameters
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
 import pytest
 from rclpy.node import Node

@@ -18,11 +18,11 @@ from graph_samples import sample
 from graph_samples import SpinningContext
 from graph_samples import wait_for
 from hqp_dmp import mcap_reader
-from hqp_dmp import msgdefs
-from hqp_dmp.mcap_writer import RosMcapWriter
-from hqp_dmp.recorder import GRAPH_TOPICS
-from hqp_dmp.recorder import Recorder
-from hqp_dmp.tf_from_joints import ur10_urdf_path
+from hqp_dmp_ros import msgdefs
+from hqp_dmp_ros.mcap_writer import RosMcapWriter
+from hqp_dmp_ros.recorder import GRAPH_TOPICS
+from hqp_dmp_ros.recorder import Recorder
+from hqp_dmp_ros.tf_from_joints import ur10_urdf_path
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
 from mcap.records import Chunk
@@ -220,7 +220,7 @@ def test_bad_parameters_are_refused(ros, tmp_path):
 
 
 def _start_recorder(path: str, *extra: str) -> subprocess.Popen:
-    command = [sys.executable, '-m', 'hqp_dmp.recorder', '-o', path, '--topics',
+    command = [sys.executable, '-m', 'hqp_dmp_ros.recorder', '-o', path, '--topics',
                '/sim/clearance', '/sim/contacts', '--flush-period', '0.1', *extra]
     return subprocess.Popen(command, cwd=ROOT, env=dict(os.environ), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)

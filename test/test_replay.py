@@ -12,11 +12,11 @@ from graph_samples import sample
 from graph_samples import SpinningContext
 from graph_samples import wait_for
 from hqp_dmp import mcap_reader
-from hqp_dmp.recorder import GRAPH_TOPICS
-from hqp_dmp.recorder import Recorder
 from hqp_dmp.replay import main
 from hqp_dmp.replay import Player
 from hqp_dmp.replay import PlayOptions
+from hqp_dmp_ros.recorder import GRAPH_TOPICS
+from hqp_dmp_ros.recorder import Recorder
 import pytest
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock

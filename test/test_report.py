@@ -13,8 +13,8 @@ from geometry_msgs.msg import PoseStamped
 from geometry_msgs.msg import Transform
 from hqp_controller.robot import urdf_path
 from hqp_dmp import report
-from hqp_dmp.mcap_writer import RosMcapWriter
-from hqp_dmp.recorder import GRAPH_TOPICS
+from hqp_dmp_ros.mcap_writer import RosMcapWriter
+from hqp_dmp_ros.recorder import GRAPH_TOPICS
 from matplotlib.image import imread
 import numpy as np
 import pinocchio as pin

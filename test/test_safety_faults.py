@@ -201,7 +201,7 @@ def test_sigkill_while_recording_keeps_every_complete_chunk(tmp_path: object) ->
     from graph_samples import SpinningContext, wait_for
     path = str(tmp_path / 'killed_mid_run.mcap')
     process = subprocess.Popen(
-        [sys.executable, '-m', 'hqp_dmp.recorder', '-o', path, '--topics', '/sim/clearance',
+        [sys.executable, '-m', 'hqp_dmp_ros.recorder', '-o', path, '--topics', '/sim/clearance',
          '--chunk-size', '2000', '--flush-period', '0.2'],
         cwd=ROOT, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     ros = SpinningContext()

@@ -17,11 +17,11 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.hqp import HQPSolver
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp import conversions as cv
-from hqp_dmp.input_checks import marker_array_head, MAX_MARKERS_PER_MESSAGE
-from hqp_dmp.params import override_list
-from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.scenario import config_parameters
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.input_checks import marker_array_head, MAX_MARKERS_PER_MESSAGE
+from hqp_dmp_ros.params import override_list
+from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
@@ -354,7 +354,7 @@ def test_a_restarted_dmp_node_resumes_the_current_goal(graph: Graph) -> None:
                              lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
     # The goal is given before the DMP node exists (or while it restarts).
     user.send_goal(GOAL)
-    from dmp_generator.node import DmpNode
+    from hqp_dmp_ros.dmp_node import DmpNode
     dmp = graph.add(DmpNode(context=graph.context, parameter_overrides=override_list(params)))
 
     def fed() -> bool:

@@ -12,14 +12,15 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.controller import Controller
-from hqp_controller.node import COMMAND_TOPIC
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.reach import check_reachable, ur10_reach
 from hqp_controller.targets import Target
-from hqp_dmp import conversions as cv
-from hqp_dmp.input_checks import check_reachable, JOINT_STATE_RATE_LIMIT
-from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE, ur10_reach
-from hqp_dmp.params import override_list
-from hqp_dmp.qos import GOAL_QOS
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.controller_node import COMMAND_TOPIC
+from hqp_dmp_ros.input_checks import JOINT_STATE_RATE_LIMIT, MAX_MARKERS_PER_MESSAGE
+from hqp_dmp_ros.params import override_list
+from hqp_dmp_ros.qos import GOAL_QOS
+from hqp_dmp_ros.sim_bridge_node import SimBridgeNode
 import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParameters
@@ -31,7 +32,6 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from safety_graph import check_commands, Graph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
-from ur10_sim_bridge.node import SimBridgeNode
 from ur10_sim_bridge.sim import UR10Sim
 
 pytestmark = pytest.mark.ros
@@ -507,7 +507,7 @@ def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
 
 
 def test_the_dmp_node_refuses_an_unreachable_goal(graph: Graph) -> None:
-    from dmp_generator.node import DmpNode
+    from hqp_dmp_ros.dmp_node import DmpNode
     from hqp_dmp.scenario import config_parameters
     params = config_parameters('dmp_generator')
     params.update({'demo': 'minimum_jerk', 'demo_duration': 1.0, 'tau': 1.0})

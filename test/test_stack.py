@@ -2,7 +2,8 @@
 
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
-from hqp_controller.stack import presets, Stack, TickState
+from hqp_controller.stack import Stack, TickState
+from hqp_controller.stack_presets import load_stack, presets
 from hqp_controller.stream import AdaptiveStream, StreamConfig
 from hqp_controller.targets import Goal, Target
 import numpy as np
@@ -23,10 +24,10 @@ def tick(robot: UR10Model, target=None, obstacles=(), q: np.ndarray = Q) -> Tick
 
 def test_presets_exist_and_load():
     assert {'table_4_3', 'table_4_4', 'collision_avoidance', 'goal_attractor'} <= set(presets())
-    names = [level.name for level in Stack.load('table_4_4').levels]
+    names = [level.name for level in load_stack('table_4_4').levels]
     assert names == ['safety_bounds', 'collision_avoidance', 'obstacle_avoidance', 'tracking']
     for preset in presets():
-        assert Stack.load(preset).levels[0].name == 'safety_bounds'
+        assert load_stack(preset).levels[0].name == 'safety_bounds'
 
 
 def test_table_4_4_levels_have_the_table_dimensions(robot):
@@ -34,7 +35,7 @@ def test_table_4_4_levels_have_the_table_dimensions(robot):
 
     The avoidance level also has n_links rows per environment shape (the pedestal, the floor).
     """
-    stack = Stack.load('table_4_4')
+    stack = load_stack('table_4_4')
     tool = robot.tool_position(Q)
     obstacles = [Ellipsoid.sphere(tool + [0.5, 0.0, 0.0], 0.1),
                  Ellipsoid.sphere(tool + [0.5, 0.2, 0.0], 0.1)]
@@ -57,7 +58,7 @@ def test_table_4_4_levels_have_the_table_dimensions(robot):
 
 
 def test_stream_becomes_an_equality_near_an_obstacle(robot):
-    stack = Stack.load('table_4_4')
+    stack = load_stack('table_4_4')
     tool = robot.tool_position(Q)
     goal = Goal(tool + [0.6, 0.0, 0.0])
     obstacle = Ellipsoid.sphere(tool + [0.2, 0.01, 0.0], 0.15, name='ball')
@@ -95,7 +96,7 @@ def test_stream_task_matches_the_adaptive_stream_along_a_path(robot):
 
 
 def test_tracking_and_attractor_rows_follow_the_reference_type(robot):
-    stack = Stack.load('table_4_4')
+    stack = load_stack('table_4_4')
     tool = robot.tool_position(Q)
     target = Target(tool + [0.1, 0.0, 0.0], velocity=[0.0, 0.2, 0.0])
     tracking = stack.build(tick(robot, target))[3].level
@@ -145,7 +146,7 @@ def test_vortex_blends_the_attraction_of_eq_4_11(robot):
 
 
 def test_overrides_replace_preset_parameters(robot):
-    stack = Stack.load('collision_avoidance', {'reference': {'tracking_gain': 2.0}})
+    stack = load_stack('collision_avoidance', {'reference': {'tracking_gain': 2.0}})
     tool = robot.tool_position(Q)
     level = stack.build(tick(robot, Target(tool + [1.0, 0.0, 0.0])))[2].level
     np.testing.assert_allclose(level.lower, [1.0, 0.0, 0.0], atol=1e-12)
@@ -169,15 +170,15 @@ def test_bad_configuration_raises(config):
 
 
 def test_overrides_by_kind_and_unknown_override_keys():
-    stack = Stack.load('table_4_4', {'stream': {'danger_distance': 0.3},
+    stack = load_stack('table_4_4', {'stream': {'danger_distance': 0.3},
                                      'vortex': {'speed': 1.0}})
     assert stack.levels[2].tasks[0].kind == 'stream'
     with pytest.raises(ValueError, match='strem'):
-        Stack.load('table_4_4', {'strem': {'danger_distance': 0.3}})
+        load_stack('table_4_4', {'strem': {'danger_distance': 0.3}})
     with pytest.raises(ValueError):
-        Stack.load('table_4_4', {'stream': {'danger_distanse': 0.3}})
+        load_stack('table_4_4', {'stream': {'danger_distanse': 0.3}})
 
 
 def test_unknown_preset_raises():
     with pytest.raises(ValueError, match='presets'):
-        Stack.load('table_9_9')
+        load_stack('table_9_9')

@@ -10,7 +10,7 @@ import sys
 from graph_samples import SpinningContext
 from graph_samples import wait_for
 from hqp_dmp import mcap_reader
-from hqp_dmp.mcap_writer import RosMcapWriter
+from hqp_dmp_ros.mcap_writer import RosMcapWriter
 import pytest
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message

@@ -1,7 +1,7 @@
 """Live TF only where tf2_msgs exists; otherwise one log line says what is missing."""
 
 from graph_samples import SpinningContext
-from hqp_dmp import tf_publisher
+from hqp_dmp_ros import tf_publisher
 import pytest
 
 

@@ -12,7 +12,7 @@ asserted are the loop's own counts; the command rate on a loaded machine is meas
 import time
 
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp import conversions as cv
+from hqp_dmp_ros import conversions as cv
 import numpy as np
 import pytest
 from ros_graph import Q0, START

@@ -1,4 +1,4 @@
-# The package's default stack (hqp_controller/node.py, config/controller.yaml, `make run`,
+# The package's default stack (hqp_dmp_ros/controller_node.py, config/controller.yaml, `make run`,
 # launch/sim.launch.py). Table 4.4 for tracking a DMP trajectory (Section 6.3.3), with two options
 # of the field task: the stream steers towards the movement's goal (/goal), not towards the
 # tracked target, which sits just ahead of the end-effector and so never opens the angle of

@@ -1,9 +1,9 @@
 """Checks of the controller's inputs beyond their message format: order, rate, reach, load.
 
-``hqp_dmp.conversions`` refuses what cannot be read (NaN, wrong lengths, missing joints, another
-frame). What is readable but still wrong is caught here, each kind with a counter of its own
-(shown in ``/hqp/status``) and a log line throttled per kind, so that a flood of one kind of bad
-input neither floods the log nor hides another kind:
+``hqp_dmp_ros.conversions`` refuses what cannot be read (NaN, wrong lengths, missing joints,
+another frame). What is readable but still wrong is caught here, each kind with a counter of its
+own (shown in ``/hqp/status``) and a log line throttled per kind, so that a flood of one kind of
+bad input neither floods the log nor hides another kind:
 
 * joint states stamped earlier than the last accepted one (a replayed or restarted driver);
   unstamped states (stamp 0) are not ordered;
@@ -29,7 +29,7 @@ input neither floods the log nor hides another kind:
   deserialisation, not after;
 * more obstacles than ``MAX_CONTROLLER_OBSTACLES``: the controller gets the nearest ones;
 * another publisher on the command topic (two controllers driving one arm);
-* parameter changes refused by ``hqp_dmp.params``.
+* parameter changes refused by ``hqp_dmp_ros.params``.
 """
 
 import math
@@ -37,10 +37,10 @@ import struct
 import time
 from typing import Any, Callable, Sequence
 
+from hqp_controller.nearest_obstacles import nearest_obstacles
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.reach import ur10_reach
-from hqp_controller.robot import UR10Model
-from hqp_dmp import conversions as cv
+from hqp_controller.reach import check_reachable
+from hqp_dmp_ros import conversions as cv
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -79,19 +79,6 @@ COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts
             'oversize_marker_arrays', 'other_joint_state_publishers',
             'other_joint_state_publisher_detections', 'malformed_parameter_requests',
             'unknown_parameters', 'callback_exceptions', 'tick_exceptions')
-
-
-def check_reachable(position: Sequence[float], what: str) -> None:
-    """Refuse a point (3,) m in base_link that no configuration of the UR10 reaches.
-
-    Raises:
-        ValueError: naming ``what``, the distance and the reach.
-    """
-    center, radius = ur10_reach()
-    distance = float(np.linalg.norm(np.asarray(position, dtype=float) - center))
-    if distance > radius:
-        raise ValueError(f'{what} {np.round(position, 3).tolist()} is {distance:.3f} m from the '
-                         f'shoulder, beyond the UR10 reach of {radius:.3f} m')
 
 
 class CappedTracker(cv.ObstacleTracker):
@@ -267,33 +254,6 @@ def marker_array_head(data: bytes, keep: int) -> tuple[bytes, int]:
         _skip_marker(cdr)
     count = struct.pack('<I' if cdr.little else '>I', keep)
     return data[:4] + count + data[8:cdr.pos], total
-
-
-def arm_points(robot: UR10Model, q: np.ndarray) -> np.ndarray:
-    """Return the segment end points and tool0 of the arm at ``q`` (6,) rad, (11, 3) m."""
-    kinematics = robot.forward(q)
-    return np.vstack([kinematics.segment_starts, kinematics.segment_ends,
-                      kinematics.tool_position[None, :]])
-
-
-def nearest_obstacles(obstacles: Sequence[Ellipsoid], points: np.ndarray, count: int
-                      ) -> list[Ellipsoid]:
-    """Return the ``count`` obstacles nearest to the robot, in their given order.
-
-    Args:
-        obstacles: the candidates.
-        points: (n, 3) points of the arm (joint origins, tool0), m; the distance of an obstacle
-            is that of its centre to the nearest point less its largest semi-axis, a cheap and
-            conservative order of which obstacles can touch the arm first.
-        count: how many to keep.
-    """
-    if len(obstacles) <= count:
-        return list(obstacles)
-    centers = np.array([o.center for o in obstacles])
-    sizes = np.array([float(np.max(o.semi_axes)) for o in obstacles])
-    gaps = np.min(np.linalg.norm(centers[:, None, :] - points[None, :, :], axis=2), axis=1)
-    keep = np.sort(np.argsort(gaps - sizes, kind='stable')[:count])
-    return [obstacles[i] for i in keep]
 
 
 class InputGuard:

@@ -35,10 +35,10 @@ import os
 from typing import Sequence
 
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp import conversions as cv
-from hqp_dmp.input_checks import CappedTracker
-from hqp_dmp.params import declare, Param
-from hqp_dmp.spin import spin_node
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.input_checks import CappedTracker
+from hqp_dmp_ros.params import declare, Param
+from hqp_dmp_ros.spin import spin_node
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node

@@ -3,9 +3,9 @@
 With ``use_sim_time`` the loop is an rclpy timer on the node clock: one cycle per period of
 ``/clock``, in the executor that spins the node (the lockstep runner's, so a run is
 reproducible). On wall time the loop is a thread of its own that sleeps until the deadlines of
-``hqp_dmp.cycle_schedule``: the executor thread that takes the inputs (thousands of joint states
-a second, obstacle maps) cannot delay it, and after a late wake-up the missed cycles (at most
-``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
+``hqp_controller.cycle_schedule``: the executor thread that takes the inputs (thousands of joint
+states a second, obstacle maps) cannot delay it, and after a late wake-up the missed cycles (at
+most ``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
 
 Subscribes ``/joint_states`` (read by joint name, keep last 1), ``/dmp/target`` (tracking mode),
 ``/goal`` (attractor mode; transient local, keep last 1) and ``/obstacles`` (SPHERE markers =
@@ -32,7 +32,7 @@ messages and time and runs the watchdog:
 * an exception in a callback or a tick is caught, counted (``callback_exceptions``,
   ``tick_exceptions``) and logged with its traceback once per kind; the arm ramps to rest, then
   control resumes.
-* :meth:`ControllerNode.stop` (SIGINT, SIGTERM through ``hqp_dmp.spin``) ramps the arm to zero
+* :meth:`ControllerNode.stop` (SIGINT, SIGTERM through ``hqp_dmp_ros.spin``) ramps the arm to zero
   at the acceleration bound before the node is destroyed.
 
 The ramp is ``Controller.stop_command``, so the core's acceleration baseline stays the command
@@ -50,15 +50,17 @@ from typing import Any, Callable
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_controller.controller import Controller, ControllerConfig
+from hqp_controller.cycle_schedule import CycleSchedule
+from hqp_controller.nearest_obstacles import arm_points
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
-from hqp_dmp import conversions as cv
-from hqp_dmp.cycle_schedule import CycleSchedule
-from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard, marker_array_head
-from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
-from hqp_dmp.params import declare, GuardedParameterService, Param
-from hqp_dmp.qos import GOAL_QOS, JOINT_STATE_QOS
-from hqp_dmp.spin import spin_node
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.input_checks import CappedTracker, InputGuard, marker_array_head
+from hqp_dmp_ros.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
+from hqp_dmp_ros.package_files import stack_file
+from hqp_dmp_ros.params import declare, GuardedParameterService, Param
+from hqp_dmp_ros.qos import GOAL_QOS, JOINT_STATE_QOS
+from hqp_dmp_ros.spin import spin_node
 import numpy as np
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
@@ -116,7 +118,7 @@ PARAMETERS = (
           low=0, high=100, read_only=True),
     Param('max_obstacle_speed', 1.0, 'Fastest obstacle believed, m/s: a faster velocity '
           'estimate from /obstacles stamps is untrusted, and the obstacle is held static with a '
-          'larger margin (hqp_dmp.conversions.ObstacleTracker).', low=0.01, high=10.0,
+          'larger margin (hqp_dmp_ros.conversions.ObstacleTracker).', low=0.01, high=10.0,
           read_only=True),
     Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
           '(m) are refused as jumps.', low=0.01, high=10.0),
@@ -728,7 +730,7 @@ def _make_controller(p: dict[str, Any]) -> Controller:
     """Build the controller core from the node's parameters."""
     limits = [float(v) * float(p['velocity_scale']) for v in p['velocity_limits']]
     config = ControllerConfig(
-        stack=str(p['stack']), rate=float(p['rate']), kappa=float(p['kappa']),
+        stack=stack_file(str(p['stack'])), rate=float(p['rate']), kappa=float(p['kappa']),
         safe_exit=str(p['safe_exit']), max_iterations=int(p['max_iterations']),
         qd_max=limits, qdd_max=[float(p['acceleration_limit'])] * len(limits))
     return Controller(config)

@@ -1,8 +1,8 @@
 """MCAP files in the layout ``ros2 bag`` (Jazzy) and Foxglove expect from a rosbag2 recording.
 
 Profile ``ros2``; one schema per type, encoding ``ros2msg`` with rosbag2's definition text
-(:mod:`hqp_dmp.msgdefs`); one channel per topic, message encoding ``cdr``, metadata
-``offered_qos_profiles`` (:mod:`hqp_dmp.bag_qos`) and ``topic_type_hash``. Messages are grouped
+(:mod:`hqp_dmp_ros.msgdefs`); one channel per topic, message encoding ``cdr``, metadata
+``offered_qos_profiles`` (:mod:`hqp_dmp_ros.bag_qos`) and ``topic_type_hash``. Messages are grouped
 in compressed chunks (zstd or lz4) with message indexes, and :meth:`RosMcapWriter.close` writes
 the summary: schemas, channels, Statistics, chunk and metadata indexes.
 
@@ -25,8 +25,8 @@ import os
 import threading
 from typing import Iterable, Mapping
 
-from hqp_dmp import bag_qos
-from hqp_dmp import msgdefs
+from hqp_dmp_ros import bag_qos
+from hqp_dmp_ros import msgdefs
 from mcap.writer import CompressionType
 from mcap.writer import Writer
 from rclpy.qos import QoSProfile

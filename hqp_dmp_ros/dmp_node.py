@@ -8,11 +8,11 @@ acceleration) at ``rate`` on the node clock, closed on the measured end-effector
 A new goal mid-motion re-targets the running movement. ``/obstacles`` markers feed the coupling
 terms. All behaviour is in ``dmp_generator.generator.Generator``.
 
-``/goal`` is transient local, keep last 1 (``hqp_dmp.qos``): a DMP node started or restarted
+``/goal`` is transient local, keep last 1 (``hqp_dmp_ros.qos``): a DMP node started or restarted
 after the goal was given plans to it as soon as it has feedback. An exception in a callback is
 logged once per kind and counted in ``rejected['faults']``; the node keeps running (the
 controller holds its position when targets stop). Parameter requests rclpy cannot parse are
-refused (``hqp_dmp.params.GuardedParameterService``).
+refused (``hqp_dmp_ros.params.GuardedParameterService``).
 
 ``/dmp/status`` (diagnostic_msgs/DiagnosticArray, every tick of a movement) is WARN while the
 scaled path leaves the UR10's reach and its targets are clipped to the reach sphere
@@ -29,11 +29,12 @@ from dmp_generator.dmp import FORMULATIONS
 from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfig
 from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
-from hqp_dmp import conversions as cv
-from hqp_dmp.input_checks import CappedTracker, check_reachable
-from hqp_dmp.params import declare, GuardedParameterService, Param
-from hqp_dmp.qos import GOAL_QOS
-from hqp_dmp.spin import spin_node
+from hqp_controller.reach import check_reachable
+from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros.input_checks import CappedTracker
+from hqp_dmp_ros.params import declare, GuardedParameterService, Param
+from hqp_dmp_ros.qos import GOAL_QOS
+from hqp_dmp_ros.spin import spin_node
 import numpy as np
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory

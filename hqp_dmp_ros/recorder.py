@@ -1,7 +1,7 @@
 """The ``record`` node: topics of the running graph to a rosbag2 bag that ``ros2 bag`` can play.
 
 The output is a rosbag2 bag folder (``metadata.yaml`` and ``<folder name>_0.mcap``, see
-:mod:`hqp_dmp.mcap_writer`) unless its name ends in ``.mcap``: then it is that single MCAP
+:mod:`hqp_dmp_ros.mcap_writer`) unless its name ends in ``.mcap``: then it is that single MCAP
 file, without ``metadata.yaml`` (``ros2 bag`` and Foxglove open such a file too).
 
 Like ``ros2 bag record``, the node subscribes to each configured topic once a publisher of it
@@ -17,7 +17,7 @@ topic that never publishes is still listed in the bag, with zero messages.
 Log time is the receive time on the node clock (sim time with ``use_sim_time``); publish time
 is the publisher's source timestamp (wall clock), which is what lets the report compute the
 real-time factor. Each ``/joint_states`` message also yields a ``/tf`` message of the movable
-joints (:mod:`hqp_dmp.tf_from_joints`) at the same times, and the first one a ``/tf_static``
+joints (:mod:`hqp_dmp_ros.tf_from_joints`) at the same times, and the first one a ``/tf_static``
 message of the fixed joints, so Foxglove can move the robot of ``/robot_description``; their
 channels carry tf2_msgs' type hash and the QoS rosbag2 records from tf2's broadcasters. Each
 ``/hqp/status`` message is also written on ``/diagnostics`` (parameter ``diagnostics``), where
@@ -44,14 +44,14 @@ import threading
 import time
 from typing import Any
 
-from hqp_dmp import bag_qos
-from hqp_dmp.mcap_writer import COMPRESSIONS
-from hqp_dmp.mcap_writer import DEFAULT_CHUNK_SIZE
-from hqp_dmp.mcap_writer import RosMcapWriter
-from hqp_dmp.msgdefs import canonical_type_name
-from hqp_dmp.msgdefs import TF_MESSAGE
-from hqp_dmp.stop_signal import StopSignal
-from hqp_dmp.tf_from_joints import TfFromJoints
+from hqp_dmp_ros import bag_qos
+from hqp_dmp_ros.mcap_writer import COMPRESSIONS
+from hqp_dmp_ros.mcap_writer import DEFAULT_CHUNK_SIZE
+from hqp_dmp_ros.mcap_writer import RosMcapWriter
+from hqp_dmp_ros.msgdefs import canonical_type_name
+from hqp_dmp_ros.msgdefs import TF_MESSAGE
+from hqp_dmp_ros.stop_signal import StopSignal
+from hqp_dmp_ros.tf_from_joints import TfFromJoints
 from rcl_interfaces.msg import FloatingPointRange
 from rcl_interfaces.msg import IntegerRange
 from rcl_interfaces.msg import ParameterDescriptor

@@ -3,7 +3,7 @@
 What robot_state_publisher does on a full ROS 2 install: the movable joints' transforms on
 ``/tf`` for every joint state (reliable, depth 100, as tf2's TransformBroadcaster), the fixed
 joints' once on ``/tf_static`` (transient local, as tf2's StaticTransformBroadcaster). The bytes
-come from :mod:`hqp_dmp.tf_from_joints`, the same as the recorder writes. rclpy's PyPI wheels
+come from :mod:`hqp_dmp_ros.tf_from_joints`, the same as the recorder writes. rclpy's PyPI wheels
 have no tf2_msgs: :func:`live_tf_nodes` then returns no node and says once, in the log, what is
 missing (the recording still gets ``/tf`` and ``/tf_static``, derived by the recorder).
 """
@@ -11,7 +11,7 @@ missing (the recording still gets ``/tf`` and ``/tf_static``, derived by the rec
 import importlib
 from typing import Any
 
-from hqp_dmp.tf_from_joints import TfFromJoints
+from hqp_dmp_ros.tf_from_joints import TfFromJoints
 import rclpy.logging
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy

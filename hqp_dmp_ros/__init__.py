@@ -1,0 +1,1 @@
+"""The ROS layer: message conversions, input checks, parameters, spinning, the nodes, recording."""
