@@ -38,8 +38,8 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from dmp_generator import mcap_reader  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
-from hqp_dmp import mcap_reader  # noqa: E402
 from hqp_dmp_ros import conversions as cv  # noqa: E402
 from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402

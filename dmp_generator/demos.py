@@ -205,9 +205,10 @@ def _message_point(schema_name: str, message: object) -> tuple:
 def load_mcap(path: str, topic: str) -> Demonstration:
     """Read a demonstration from a PoseStamped or PointStamped topic of an MCAP recording.
 
-    Messages are decoded with mcap-ros2-support. Each sample is timed by its header stamp, or
-    by the log time when the stamps are all zero (publishers that leave them unset). Samples
-    are sorted by time and repeated timestamps keep their first sample.
+    Messages are read and decoded by ``dmp_generator.mcap_reader`` (cut-off files too). Each
+    sample is timed by its header stamp, or by the log time when the stamps are all zero
+    (publishers that leave them unset). Samples are sorted by time and repeated timestamps keep
+    their first sample.
 
     Args:
         path: the .mcap file.
@@ -220,23 +221,18 @@ def load_mcap(path: str, topic: str) -> Demonstration:
         ValueError: on a missing file or topic, a topic of another type, or fewer than 3
             distinct samples.
     """
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    from dmp_generator import mcap_reader
 
     if not os.path.isfile(path):
         raise ValueError(f'no such MCAP file: {path}')
+    topics = {channel.topic for channel in mcap_reader.channels(path)}
+    if topic not in topics:
+        raise ValueError(f'{path}: no topic {topic}; topics are {sorted(topics)}')
     stamps, log_times, points = [], [], []
-    with open(path, 'rb') as stream:
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        summary = reader.get_summary()
-        if summary is not None:
-            topics = {channel.topic for channel in summary.channels.values()}
-            if topic not in topics:
-                raise ValueError(f'{path}: no topic {topic}; topics are {sorted(topics)}')
-        for schema, _, record, message in reader.iter_decoded_messages(topics=[topic]):
-            points.append(_message_point(schema.name if schema else '', message))
-            stamps.append(message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec)
-            log_times.append(1e-9 * record.log_time)
+    for raw, message in mcap_reader.iter_decoded(path, [topic]):
+        points.append(_message_point(raw.type_name, message))
+        stamps.append(message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec)
+        log_times.append(1e-9 * raw.log_time)
     if not points:
         raise ValueError(f'{path}: no messages on {topic}')
     times = np.asarray(stamps if any(stamps) else log_times)

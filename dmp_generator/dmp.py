@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import math
 
 from dmp_generator.basis import GaussianBasis
+from hqp_controller.validation import positive
 import numpy as np
 from scipy.special import erf
 
@@ -45,13 +46,6 @@ DEFAULT_ALPHA_X = -math.log(0.001)
 # D = 2 sqrt(200) with beta_z = alpha_z / 4 (K = alpha_z beta_z).
 TABLE_5_1_ALPHA_Z = {'schaal': 25.0, 'goal_separated': 25.0,
                      'modified': 2.0 * math.sqrt(200.0), 'prada': 2.0 * math.sqrt(200.0)}
-
-
-def _positive(value: float, what: str) -> float:
-    value = float(value)
-    if not (math.isfinite(value) and value > 0.0):
-        raise ValueError(f'{what} must be finite and > 0, got {value}')
-    return value
 
 
 @dataclass(frozen=True)
@@ -84,16 +78,16 @@ class DmpParameters:
                              f'got {self.formulation!r}')
         if int(self.n_basis) != self.n_basis or self.n_basis < 2:
             raise ValueError(f'n_basis must be an integer >= 2, got {self.n_basis}')
-        _positive(self.alpha_x, 'alpha_x')
+        positive(self.alpha_x, 'alpha_x')
         if self.alpha_z is not None:
-            _positive(self.alpha_z, 'alpha_z')
+            positive(self.alpha_z, 'alpha_z')
         if self.beta_z is not None:
-            _positive(self.beta_z, 'beta_z')
+            positive(self.beta_z, 'beta_z')
         if not (math.isfinite(self.alpha_c) and self.alpha_c >= 0.0):
             raise ValueError(f'alpha_c must be finite and >= 0, got {self.alpha_c}')
         if not math.isfinite(self.prada_mu):
             raise ValueError(f'prada_mu must be finite, got {self.prada_mu}')
-        _positive(self.prada_sigma, 'prada_sigma')
+        positive(self.prada_sigma, 'prada_sigma')
 
     @property
     def damping(self) -> float:
@@ -142,7 +136,7 @@ class DmpState:
         Args:
             tau: new timescale, s, > 0.
         """
-        tau = _positive(tau, 'tau')
+        tau = positive(tau, 'tau')
         ratio = tau / self.tau
         self.scaled_velocity = [v * ratio for v in self.scaled_velocity]
         self.tau = tau
@@ -296,7 +290,7 @@ class Dmp:
         self.parameters = parameters
         self.basis = GaussianBasis(parameters.n_basis, parameters.alpha_x)
         self.weights = weights
-        self.demo_duration = _positive(demo_duration, 'demo_duration')
+        self.demo_duration = positive(demo_duration, 'demo_duration')
         self._weights_and_ones = np.column_stack((weights, np.ones(weights.shape[0])))
         self._stiffness = parameters.stiffness
         self._damping = parameters.damping
@@ -335,7 +329,7 @@ class Dmp:
         Raises:
             ValueError: on vectors of the wrong size or not finite, or a bad tau.
         """
-        tau = self.demo_duration if tau is None else _positive(tau, 'tau')
+        tau = self.demo_duration if tau is None else positive(tau, 'tau')
         y0 = self._vector(start, 'start')
         g = self._vector(goal, 'goal')
         ydot = [0.0] * self.n_dims if velocity is None else self._vector(velocity, 'velocity')
@@ -419,8 +413,8 @@ class Dmp:
             The sampled trajectory, including the initial state.
         """
         state = self.start(start, goal, tau, velocity)
-        dt = _positive(dt, 'dt')
-        duration = state.tau if duration is None else _positive(duration, 'duration')
+        dt = positive(dt, 'dt')
+        duration = state.tau if duration is None else positive(duration, 'duration')
         n_steps = int(round(duration / dt))
         positions = np.empty((n_steps + 1, self.n_dims))
         velocities = np.empty_like(positions)

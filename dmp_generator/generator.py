@@ -30,6 +30,7 @@ from dmp_generator.demos import Demonstration, ellipsoid_arc, load_csv, load_mca
 from dmp_generator.dmp import DmpParameters, Rollout
 from dmp_generator.learning import FITS, learn
 from hqp_controller.reach import ur10_farthest
+from hqp_controller.vector3 import as_point
 import numpy as np
 
 DEMOS = ('ellipsoid_arc', 'minimum_jerk', 'csv', 'mcap')
@@ -209,13 +210,6 @@ def load_demonstration(config: GeneratorConfig) -> Demonstration:
     return demo
 
 
-def _point(value: object, what: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float).reshape(-1)
-    if array.shape != (3,) or not np.all(np.isfinite(array)):
-        raise ValueError(f'{what} must be a finite 3-vector, got {value}')
-    return array
-
-
 class Generator:
     """The DMP trajectory generator stepped at the controller's rate."""
 
@@ -286,9 +280,9 @@ class Generator:
                 5.5) a goal that would scale the learned shape by more than
                 ``MAX_SHAPE_GAIN`` along some axis.
         """
-        goal = _point(goal, 'goal').tolist()
+        goal = as_point(goal, 'goal').tolist()
         if start is not None:
-            start = _point(start, 'start')
+            start = as_point(start, 'start')
         if self._state is not None and not self._finished:
             self._check_shape_gain(goal, self._state.start)
             self._goal = goal
@@ -394,7 +388,7 @@ class Generator:
         if self._state is None:
             raise ValueError('step before set_goal: no motion to generate')
         feedback = None if feedback_position is None else \
-            _point(feedback_position, 'feedback_position').tolist()
+            as_point(feedback_position, 'feedback_position').tolist()
         dt = 0.0 if self._last_time is None else min(max(t - self._last_time, 0.0),
                                                      self.config.max_dt)
         self._last_time = t

@@ -18,7 +18,8 @@ from typing import NamedTuple, Optional, Sequence
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, implicit_gradient
 from hqp_controller.ellipsoid_distance import implicit_value
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.vector3 import as_point, dot, norm
+from hqp_controller.validation import positive
+from hqp_controller.vector3 import as_point, dot, norm, saturate
 import numpy as np
 
 DEFAULT_MAX_SPEED = 0.5
@@ -39,12 +40,6 @@ class FieldOutput(NamedTuple):
     active: bool
 
 
-def _positive(value: float, what: str) -> float:
-    if not (value > 0.0):
-        raise ValueError(f'{what} must be > 0, got {value!r}')
-    return float(value)
-
-
 def _obstacle_list(obstacles: Sequence[Ellipsoid]) -> Sequence[Ellipsoid]:
     if isinstance(obstacles, Ellipsoid):
         return [obstacles]
@@ -52,28 +47,6 @@ def _obstacle_list(obstacles: Sequence[Ellipsoid]) -> Sequence[Ellipsoid]:
         if not isinstance(obstacle, Ellipsoid):
             raise ValueError(f'obstacles must be Ellipsoid instances, got {obstacle!r}')
     return obstacles
-
-
-def saturate(velocity: np.ndarray, max_speed: float) -> np.ndarray:
-    """Scale ``velocity`` down to norm ``max_speed`` if it is longer; keep its direction.
-
-    Args:
-        velocity: (3,) velocity, m/s.
-        max_speed: bound on the norm, m/s, > 0 (``math.inf`` disables it).
-
-    Returns:
-        (3,) the saturated velocity, m/s.
-
-    Raises:
-        ValueError: if ``max_speed`` is not > 0.
-    """
-    if not max_speed > 0.0:
-        raise ValueError(f'max_speed must be > 0, got {max_speed!r}')
-    velocity = np.asarray(velocity, dtype=float)
-    speed = norm(velocity)
-    if speed > max_speed:
-        return velocity * (max_speed / speed)
-    return velocity
 
 
 def paraboloidal_attraction(p: np.ndarray, goal: np.ndarray, gain: float,
@@ -90,7 +63,7 @@ def paraboloidal_attraction(p: np.ndarray, goal: np.ndarray, gain: float,
         The attraction (always active).
     """
     error = as_point(goal, 'goal') - as_point(p, 'p')
-    return FieldOutput(saturate(_positive(gain, 'gain') * error, max_speed), True)
+    return FieldOutput(saturate(positive(gain, 'gain') * error, max_speed), True)
 
 
 def conical_attraction(p: np.ndarray, goal: np.ndarray, gain: float,
@@ -107,7 +80,7 @@ def conical_attraction(p: np.ndarray, goal: np.ndarray, gain: float,
         The attraction (always active).
     """
     error = as_point(goal, 'goal') - as_point(p, 'p')
-    gain = _positive(gain, 'gain')
+    gain = positive(gain, 'gain')
     length = norm(error)
     velocity = gain * error / length if length > _TINY else np.zeros(3)
     return FieldOutput(saturate(velocity, max_speed), True)
@@ -134,8 +107,8 @@ def combined_attraction(p: np.ndarray, goal: np.ndarray, gain: float,
         The attraction (always active); its norm never exceeds k_a ρ.
     """
     error = as_point(goal, 'goal') - as_point(p, 'p')
-    gain = _positive(gain, 'gain')
-    rho = _positive(switch_distance, 'switch_distance')
+    gain = positive(gain, 'gain')
+    rho = positive(switch_distance, 'switch_distance')
     length = norm(error)
     velocity = gain * error if length <= rho else gain * rho * error / length
     return FieldOutput(saturate(velocity, max_speed), True)
@@ -162,8 +135,8 @@ def repulsive_field(p: np.ndarray, obstacles: Sequence[Ellipsoid], gain: float,
         The repulsion and whether any obstacle is within its range of influence.
     """
     p = as_point(p, 'p')
-    gain = _positive(gain, 'gain')
-    influence = _positive(influence, 'influence')
+    gain = positive(gain, 'gain')
+    influence = positive(influence, 'influence')
     if not gamma >= 1.0:
         raise ValueError(f'gamma must be >= 1, got {gamma!r}')
     total = np.zeros(3)
@@ -256,7 +229,7 @@ def vortex_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellipsoid]
     """
     p = as_point(p, 'p')
     goal = as_point(goal, 'goal')
-    speed = _positive(speed, 'speed')
+    speed = positive(speed, 'speed')
     if not 0.0 <= safety < influence:
         raise ValueError(f'need 0 <= safety < influence, got {safety!r}, {influence!r}')
     f_a = np.zeros(3) if attraction is None else as_point(attraction, 'attraction')
@@ -306,7 +279,7 @@ def dynamic_potential_field(p: np.ndarray, velocity: np.ndarray,
     """
     p = as_point(p, 'p')
     velocity = as_point(velocity, 'velocity')
-    gain = _positive(gain, 'gain')
+    gain = positive(gain, 'gain')
     if not beta > 1.0:
         raise ValueError(f'beta must be > 1, got {beta!r}')
     total = np.zeros(3)
@@ -362,8 +335,8 @@ def log_barrier_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellip
     """
     p = as_point(p, 'p')
     goal = as_point(goal, 'goal')
-    gain = _positive(gain, 'gain')
-    d_max = _positive(d_max, 'd_max')
+    gain = positive(gain, 'gain')
+    d_max = positive(d_max, 'd_max')
     total = np.zeros(3)
     active = False
     for obstacle in _obstacle_list(obstacles):

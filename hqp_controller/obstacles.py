@@ -5,16 +5,14 @@ from operator import is_
 from typing import Iterable, Iterator, overload, Sequence, Tuple, Union
 
 from hqp_controller.jit import compiled
+from hqp_controller.vector3 import as_point
 import numpy as np
 
 
-def _vector3(value: object, what: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float).reshape(-1)
-    if array.shape != (3,):
-        raise ValueError(f'{what} must have 3 elements, got shape {np.shape(value)}')
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f'{what} must be finite, got {array}')
-    return np.ascontiguousarray(array)
+def equal_semi_axes(semi_axes: Sequence[float]) -> bool:
+    """Whether the three semi-axes (m) are equal, i.e. the ellipsoid is a sphere."""
+    a, b, c = (float(v) for v in semi_axes)
+    return a == b == c
 
 
 @dataclass(frozen=True)
@@ -40,9 +38,9 @@ class Ellipsoid:
     margin: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'center', _vector3(self.center, 'center'))
-        object.__setattr__(self, 'semi_axes', _vector3(self.semi_axes, 'semi_axes'))
-        object.__setattr__(self, 'velocity', _vector3(self.velocity, 'velocity'))
+        object.__setattr__(self, 'center', as_point(self.center, 'center'))
+        object.__setattr__(self, 'semi_axes', as_point(self.semi_axes, 'semi_axes'))
+        object.__setattr__(self, 'velocity', as_point(self.velocity, 'velocity'))
         rotation = np.asarray(self.rotation, dtype=float)
         orthonormal = (rotation.shape == (3, 3)
                        and np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6))
@@ -56,9 +54,8 @@ class Ellipsoid:
             raise ValueError(f'margin must be a finite number of m >= 0, got {self.margin!r}')
         object.__setattr__(self, 'margin', margin)
         # Read on every tick by the distance and stream code: computed once here.
-        a, b, c = self.semi_axes.tolist()
-        object.__setattr__(self, '_is_sphere', a == b == c)
-        object.__setattr__(self, '_bounding_radius', max(a, b, c))
+        object.__setattr__(self, '_is_sphere', equal_semi_axes(self.semi_axes))
+        object.__setattr__(self, '_bounding_radius', float(max(self.semi_axes.tolist())))
 
     @classmethod
     def sphere(cls, center: object, radius: float, velocity: object = (0.0, 0.0, 0.0),

@@ -37,7 +37,7 @@ from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, EllipsoidDistance
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.vector3 import as_point, cross, dot, norm
+from hqp_controller.vector3 import as_point, cross, dot, norm, saturate
 import numpy as np
 
 _TINY = 1e-12
@@ -422,7 +422,7 @@ class AdaptiveStream:
             weights = self._member_weights([where[i].distance for i in members])
             for i, weight in zip(members, weights):
                 frame, velocity = self._member_stream(p_e, anchors[i], normal, p_g)
-                total += weight * _cap(velocity, 1e3 * self.config.max_speed)
+                total += weight * saturate(velocity, 1e3 * self.config.max_speed)
                 names.append(keys[i])
                 frames.append(frame)
         for key in list(self._active):
@@ -537,8 +537,3 @@ class AdaptiveStream:
         weight = min(1.0, alignment_sine(p_e, p_ob, p_g) / config.blend_sine)
         blended = weight * candidate + (1.0 - weight) * previous
         return frame_from_normal(p_e, p_ob, blended, fallback_x)[:, 2]
-
-
-def _cap(vector: np.ndarray, limit: float) -> np.ndarray:
-    length = norm(vector)
-    return vector * (limit / length) if length > limit else vector

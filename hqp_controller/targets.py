@@ -2,14 +2,8 @@
 
 from dataclasses import dataclass, field
 
+from hqp_controller.vector3 import as_point
 import numpy as np
-
-
-def _vector3(value: object, what: str) -> np.ndarray:
-    array = np.asarray(value, dtype=float).reshape(-1)
-    if array.shape != (3,) or not np.all(np.isfinite(array)):
-        raise ValueError(f'{what} must be 3 finite numbers, got {value!r}')
-    return array
 
 
 @dataclass(frozen=True)
@@ -25,8 +19,8 @@ class Target:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'position', _vector3(self.position, 'target position'))
-        object.__setattr__(self, 'velocity', _vector3(self.velocity, 'target velocity'))
+        object.__setattr__(self, 'position', as_point(self.position, 'target position'))
+        object.__setattr__(self, 'velocity', as_point(self.velocity, 'target velocity'))
 
 
 @dataclass(frozen=True)
@@ -40,4 +34,4 @@ class Goal:
     position: np.ndarray
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'position', _vector3(self.position, 'goal position'))
+        object.__setattr__(self, 'position', as_point(self.position, 'goal position'))

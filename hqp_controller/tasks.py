@@ -14,6 +14,7 @@ from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
 from hqp_controller.segment_distance import segment_distance
+from hqp_controller.validation import positive
 import numpy as np
 
 ATTRACTOR_SHAPES = ('paraboloidal', 'conical', 'combined')
@@ -63,13 +64,6 @@ class Rows:
                    np.concatenate([p.upper for p in parts]), name)
 
 
-def _positive(value: float, what: str) -> float:
-    value = float(value)
-    if not value > 0.0 or not math.isfinite(value):
-        raise ValueError(f'{what} must be a finite number > 0, got {value}')
-    return value
-
-
 def joint_position_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, kappa: float,
                           dt: float) -> Rows:
     """Joint position bounds at the velocity level (Eq. 3.5).
@@ -84,7 +78,7 @@ def joint_position_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, k
         kappa: gain in (0, 1].
         dt: control period, s.
     """
-    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
     n = len(q)
     return Rows(np.eye(n), gain * (q_min - q), gain * (q_max - q), 'joint_position')
 
@@ -106,7 +100,7 @@ def joint_acceleration_bounds(qd_previous: np.ndarray, qdd_max: np.ndarray, dt: 
         qdd_max: (n,) acceleration limits, rad/s^2.
         dt: control period, s.
     """
-    step = np.asarray(qdd_max, dtype=float) * _positive(dt, 'dt')
+    step = np.asarray(qdd_max, dtype=float) * positive(dt, 'dt')
     n = len(qd_previous)
     return Rows(np.eye(n), qd_previous - step, qd_previous + step, 'joint_acceleration')
 
@@ -160,8 +154,8 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
     """
     if not (position or velocity or acceleration):
         raise ValueError('joint_bounds: enable position, velocity or acceleration')
-    dt = _positive(dt, 'dt')
-    gain = _positive(kappa, 'kappa') / dt if position else 0.0
+    dt = positive(dt, 'dt')
+    gain = positive(kappa, 'kappa') / dt if position else 0.0
     n = len(q)
     bounds = np.empty((2, n))
     vectors = [np.ascontiguousarray(v, dtype=float) for v in (q, qd_previous, q_min, q_max,
@@ -214,7 +208,7 @@ def workspace_box(position: np.ndarray, jacobian: np.ndarray, p_min: np.ndarray,
     p_min, p_max = np.asarray(p_min, dtype=float), np.asarray(p_max, dtype=float)
     if p_min.shape != (3,) or p_max.shape != (3,) or np.any(p_min >= p_max):
         raise ValueError(f'workspace box needs p_min < p_max (3,), got {p_min}, {p_max}')
-    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
     return Rows(jacobian.copy(), gain * (p_min - position), gain * (p_max - position), 'workspace')
 
 
@@ -231,7 +225,7 @@ def trajectory_tracking(position: np.ndarray, jacobian: np.ndarray, target: np.n
         target_velocity: (3,) target velocity p_t', m/s.
         gain: K_t, 1/s.
     """
-    gain = _positive(gain, 'tracking gain')
+    gain = positive(gain, 'tracking gain')
     desired = np.asarray(target_velocity, dtype=float) + 0.5 * gain * (target - position)
     return Rows.equality(jacobian, desired, 'tracking')
 
@@ -253,7 +247,7 @@ def attractive_field(error: np.ndarray, gain: float, shape: str = 'combined',
     Returns:
         (3,) the force f, used as a desired end-effector velocity, m/s.
     """
-    gain = _positive(gain, 'attractor gain')
+    gain = positive(gain, 'attractor gain')
     error = np.asarray(error, dtype=float)
     norm = float(np.linalg.norm(error))
     if shape == 'paraboloidal':
@@ -261,7 +255,7 @@ def attractive_field(error: np.ndarray, gain: float, shape: str = 'combined',
     if shape == 'conical':
         return gain * error / norm if norm > 1e-12 else np.zeros(3)
     if shape == 'combined':
-        radius = _positive(radius, 'attractor radius')
+        radius = positive(radius, 'attractor radius')
         return gain * error if norm <= radius else gain * radius * error / norm
     raise ValueError(f'attractor shape must be one of {ATTRACTOR_SHAPES}, got {shape!r}')
 
@@ -393,7 +387,7 @@ def point_avoidance(position: np.ndarray, jacobian: np.ndarray, obstacle: Ellips
         braking: also bound the closing speed so that the acceleration bounds can meet the
             row, and turn it on early enough (``Braking``); None: the thesis's row.
     """
-    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
     result = ellipsoid_distance(position, obstacle)
     return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
                           activation, name, braking)
@@ -425,7 +419,7 @@ def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.nda
         name: task name.
         braking: see ``point_avoidance``.
     """
-    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
     result = segment_distance(start, end, obstacle)
     jacobian = start_jacobian + result.t * (end_jacobian - start_jacobian)
     return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
@@ -456,7 +450,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
         tool_radius: girth around tool0 (e.g. a tool), m.
         braking: see ``point_avoidance``; each obstacle's own ``margin`` adds to the margins.
     """
-    gain = _positive(kappa, 'kappa') / _positive(dt, 'dt')
+    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
     kin = kinematics
     n = kin.tool_jacobian.shape[1]
     # Capsule 0 is tool0, a segment of length zero (p1 = p2, J1 = J2); then the link segments.

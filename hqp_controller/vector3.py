@@ -9,6 +9,7 @@ update in the tens of microseconds.
 
 import math
 
+from hqp_controller.validation import positive
 import numpy as np
 
 
@@ -23,17 +24,18 @@ def as_point(value: object, what: str) -> np.ndarray:
         (3,) C-contiguous float array (a copy when a conversion was needed).
 
     Raises:
-        ValueError: if ``value`` does not have exactly three finite elements.
+        ValueError: if ``value`` does not have exactly three finite elements (the one rule for
+            3-vectors of the package: obstacles, targets, goals, messages).
     """
     # Contiguous: the compiled distance kernels take C-contiguous arrays only (a column of a
     # matrix is a strided view).
     array = np.ascontiguousarray(np.asarray(value, dtype=float).reshape(-1))
     if array.shape != (3,):
-        raise ValueError(f'{what} must be a finite 3-vector, got {value!r}')
+        raise ValueError(f'{what} must have 3 elements, got {value!r}')
     x, y, z = array.tolist()
     # x - x is 0 for every finite x and NaN for inf and NaN: one cheap test for all three.
     if (x - x) + (y - y) + (z - z) != 0.0:
-        raise ValueError(f'{what} must be a finite 3-vector, got {value!r}')
+        raise ValueError(f'{what} is not finite: {value!r}')
     return array
 
 
@@ -55,3 +57,24 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a0, a1, a2 = a.tolist()
     b0, b1, b2 = b.tolist()
     return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def saturate(velocity: np.ndarray, max_speed: float) -> np.ndarray:
+    """Scale ``velocity`` down to norm ``max_speed`` if it is longer; keep its direction.
+
+    Args:
+        velocity: (3,) velocity, m/s.
+        max_speed: bound on the norm, m/s, > 0 (``math.inf`` disables it).
+
+    Returns:
+        (3,) the saturated velocity, m/s.
+
+    Raises:
+        ValueError: if ``max_speed`` is not > 0.
+    """
+    positive(max_speed, 'max_speed', infinite=True)
+    velocity = np.asarray(velocity, dtype=float)
+    speed = norm(velocity)
+    if speed > max_speed:
+        return velocity * (max_speed / speed)
+    return velocity

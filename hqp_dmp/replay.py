@@ -18,7 +18,7 @@ import time
 from typing import Any, Iterable
 
 from builtin_interfaces.msg import Time
-from hqp_dmp import mcap_reader
+from dmp_generator import mcap_reader
 from hqp_dmp_ros import bag_qos
 from hqp_dmp_ros.recorder import import_message
 from hqp_dmp_ros.stop_signal import StopSignal

@@ -46,8 +46,8 @@ import os
 import sys
 from typing import Any
 
+from dmp_generator import mcap_reader
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
-from hqp_dmp import mcap_reader
 from hqp_dmp import metrics as shared
 from hqp_dmp_ros.conversions import ObstacleTracker
 from hqp_dmp_ros.recorder import import_message

@@ -25,7 +25,8 @@ import math
 from typing import Any, Sequence
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
-from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.obstacles import Ellipsoid, equal_semi_axes
+from hqp_controller.rotation import quaternion_matrix
 from hqp_controller.segment_distance import segment_distance
 import mujoco
 import numpy as np
@@ -108,7 +109,7 @@ class SceneObstacle:
     @property
     def is_sphere(self) -> bool:
         """Whether all semi-axes are equal."""
-        return len(set(self.semi_axes)) == 1
+        return equal_semi_axes(self.semi_axes)
 
     def at(self, t: float) -> Ellipsoid:
         """Return the obstacle at ``t`` (s) as an Ellipsoid (static: velocity zero)."""
@@ -214,16 +215,6 @@ class Classification:
         """Table row of the scene, e.g. ``avoidable, goal free``."""
         return (('avoidable' if self.avoidable else 'unavoidable') + ', goal '
                 + ('free' if self.goal_free else 'not free'))
-
-
-def quaternion_matrix(quaternion: Sequence[float]) -> np.ndarray:
-    """Return the (3, 3) rotation of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 class Workspace:

@@ -14,6 +14,8 @@ from typing import Sequence
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, PointStamped, PoseStamped, Quaternion, Transform, Twist
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.rotation import quaternion_matrix
+from hqp_controller.vector3 import as_point
 import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
@@ -40,23 +42,8 @@ def nanoseconds_to_stamp(nanoseconds: int) -> Time:
 
 
 def quaternion_to_matrix(quaternion: Quaternion) -> np.ndarray:
-    """Rotation matrix (3, 3) of a quaternion, normalised first.
-
-    A zero quaternion (an unset ``Pose.orientation``, as RViz users often leave it) is read as
-    the identity, which is what RViz does too.
-    """
-    q = np.array([quaternion.w, quaternion.x, quaternion.y, quaternion.z], dtype=float)
-    norm = np.linalg.norm(q)
-    if not np.isfinite(norm):
-        raise ValueError(f'quaternion is not finite: {q}')
-    if norm < 1e-9:
-        return np.eye(3)
-    w, x, y, z = q / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    """Rotation matrix (3, 3) of a quaternion message (``hqp_controller.rotation``)."""
+    return quaternion_matrix((quaternion.x, quaternion.y, quaternion.z, quaternion.w))
 
 
 def matrix_to_quaternion(rotation: np.ndarray) -> Quaternion:
@@ -81,13 +68,6 @@ def matrix_to_quaternion(rotation: np.ndarray) -> Quaternion:
             (m[1, 2] + m[2, 1]) / s, 0.25 * s
     sign = -1.0 if w < 0.0 else 1.0
     return Quaternion(w=sign * w, x=sign * x, y=sign * y, z=sign * z)
-
-
-def _finite3(values: Sequence[float], what: str) -> np.ndarray:
-    array = np.array(values, dtype=float)
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f'{what} is not finite: {array}')
-    return array
 
 
 def check_frame(frame_id: str, expected: str, what: str) -> None:
@@ -214,15 +194,15 @@ def msg_to_target(msg: MultiDOFJointTrajectory, frame_id: str = 'base_link'
         raise ValueError('target has no point with a transform')
     point = msg.points[0]
     t = point.transforms[0].translation
-    position = _finite3((t.x, t.y, t.z), 'target position')
+    position = as_point((t.x, t.y, t.z), 'target position')
     velocity = np.zeros(3)
     if point.velocities:
         v = point.velocities[0].linear
-        velocity = _finite3((v.x, v.y, v.z), 'target velocity')
+        velocity = as_point((v.x, v.y, v.z), 'target velocity')
     acceleration = np.zeros(3)
     if point.accelerations:
         a = point.accelerations[0].linear
-        acceleration = _finite3((a.x, a.y, a.z), 'target acceleration')
+        acceleration = as_point((a.x, a.y, a.z), 'target acceleration')
     return position, velocity, acceleration
 
 
@@ -235,7 +215,7 @@ def point_to_array(msg: PointStamped, frame_id: str = 'base_link') -> np.ndarray
         ValueError: another frame or non-finite coordinates.
     """
     check_frame(msg.header.frame_id, frame_id, 'point')
-    return _finite3((msg.point.x, msg.point.y, msg.point.z), 'point')
+    return as_point((msg.point.x, msg.point.y, msg.point.z), 'point')
 
 
 def array_to_point(position: np.ndarray, stamp: Time, frame_id: str = 'base_link'
@@ -256,7 +236,7 @@ def pose_to_arrays(msg: PoseStamped, frame_id: str = 'base_link'
     """
     check_frame(msg.header.frame_id, frame_id, 'pose')
     p = msg.pose.position
-    return _finite3((p.x, p.y, p.z), 'pose position'), quaternion_to_matrix(msg.pose.orientation)
+    return as_point((p.x, p.y, p.z), 'pose position'), quaternion_to_matrix(msg.pose.orientation)
 
 
 def arrays_to_pose(position: np.ndarray, rotation: np.ndarray | None, stamp: Time,
@@ -444,8 +424,8 @@ class ObstacleTracker:
     @staticmethod
     def _ellipsoid(marker: Marker, key: str) -> Ellipsoid:
         p = marker.pose.position
-        center = _finite3((p.x, p.y, p.z), f'marker {key} position')
-        scale = _finite3((marker.scale.x, marker.scale.y, marker.scale.z), f'marker {key} scale')
+        center = as_point((p.x, p.y, p.z), f'marker {key} position')
+        scale = as_point((marker.scale.x, marker.scale.y, marker.scale.z), f'marker {key} scale')
         if np.any(scale <= 0.0):
             raise ValueError(f'marker {key}: scale must be > 0, got {scale}')
         rotation = quaternion_to_matrix(marker.pose.orientation)

@@ -17,7 +17,7 @@ next to it, so ``ros2 bag info``/``play`` and rosbag2 readers (``rosbags``) open
 A chunk is closed, and written through to the operating system, once it holds ``chunk_size``
 bytes or when :meth:`RosMcapWriter.flush` is called (the recorder can do so periodically). A
 process killed without warning therefore leaves a file whose complete chunks are all readable
-(:func:`hqp_dmp.mcap_reader.iter_messages` reads such a file).
+(:func:`dmp_generator.mcap_reader.iter_messages` reads such a file).
 """
 
 import importlib.metadata

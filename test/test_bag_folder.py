@@ -8,9 +8,9 @@ the yaml-cpp converters of ``rosbag2_storage/yaml.hpp``; Jazzy's ``BagMetadata::
 
 from pathlib import Path
 
+from dmp_generator import mcap_reader
 from graph_samples import SpinningContext
 from graph_samples import wait_for
-from hqp_dmp import mcap_reader
 from hqp_dmp.replay import Player
 from hqp_dmp.replay import PlayOptions
 from hqp_dmp.report import compute_metrics

@@ -8,9 +8,9 @@ import signal
 import subprocess
 import sys
 
+from dmp_generator import mcap_reader
 from graph_samples import SpinningContext
 from graph_samples import wait_for
-from hqp_dmp import mcap_reader
 from hqp_dmp import report
 from mcap.reader import make_reader
 import pytest

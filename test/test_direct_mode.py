@@ -9,8 +9,8 @@ import os
 import time
 from typing import Any
 
+from dmp_generator.mcap_reader import iter_messages
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
-from hqp_dmp.mcap_reader import iter_messages
 from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import resolve, Scenario
 from hqp_dmp_ros.recorder import GRAPH_TOPICS, import_message, TF_TOPIC

@@ -3,7 +3,7 @@
 import json
 import os
 
-from hqp_dmp import mcap_reader
+from dmp_generator import mcap_reader
 from hqp_dmp import metrics
 from hqp_dmp import report
 from hqp_dmp.run import format_summary

@@ -12,12 +12,12 @@ import time
 import xml.etree.ElementTree as ElementTree
 
 from builtin_interfaces.msg import Time
+from dmp_generator import mcap_reader
 from graph_samples import message_type
 from graph_samples import qos_for
 from graph_samples import sample
 from graph_samples import SpinningContext
 from graph_samples import wait_for
-from hqp_dmp import mcap_reader
 from hqp_dmp_ros import msgdefs
 from hqp_dmp_ros.mcap_writer import RosMcapWriter
 from hqp_dmp_ros.recorder import GRAPH_TOPICS

@@ -6,12 +6,12 @@ import sys
 import threading
 import time
 
+from dmp_generator import mcap_reader
 from graph_samples import message_type
 from graph_samples import qos_for
 from graph_samples import sample
 from graph_samples import SpinningContext
 from graph_samples import wait_for
-from hqp_dmp import mcap_reader
 from hqp_dmp.replay import main
 from hqp_dmp.replay import Player
 from hqp_dmp.replay import PlayOptions

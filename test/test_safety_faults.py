@@ -13,11 +13,11 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from dmp_generator import mcap_reader
 from hqp_controller.controller import Controller
 from hqp_controller.hqp import HQPResult, HQPSolver
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Target
-from hqp_dmp import mcap_reader
 from mcap.exceptions import McapError
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk, StreamReader

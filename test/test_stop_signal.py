@@ -7,9 +7,9 @@ import signal
 import subprocess
 import sys
 
+from dmp_generator import mcap_reader
 from graph_samples import SpinningContext
 from graph_samples import wait_for
-from hqp_dmp import mcap_reader
 from hqp_dmp_ros.mcap_writer import RosMcapWriter
 import pytest
 from rclpy.qos import QoSProfile

@@ -1,5 +1,9 @@
 """Reading recorded runs back: raw messages, channels and metadata, also from cut-off files.
 
+The one MCAP reading module of the package: demonstrations (``dmp_generator.demos``), replay and
+report all read through it. It needs no rclpy: :func:`iter_decoded` decodes with the recorded
+schemas (mcap-ros2-support).
+
 A recording is an MCAP file or a rosbag2 bag folder (``metadata.yaml`` and its ``.mcap``
 file): :func:`resolve` turns either into the file to read. A complete file (with summary) is
 read through its index in log-time order. A file whose writer was killed has no summary; it is
@@ -11,7 +15,7 @@ what time span it covers; :func:`incomplete_warning` is the one line the command
 from dataclasses import dataclass
 import os
 import struct
-from typing import Iterable, Iterator
+from typing import Any, Iterable, Iterator
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -20,6 +24,7 @@ from mcap.records import Message
 from mcap.records import Metadata
 from mcap.records import Schema
 from mcap.stream_reader import StreamReader
+from mcap_ros2.decoder import DecoderFactory
 import yaml
 import zstandard
 
@@ -226,6 +231,29 @@ def iter_messages(path: str, topics: Iterable[str] | None = None,
                 schema = schemas.get(channel.schema_id)
                 yield RawMessage(channel.topic, schema.name if schema else '', record.log_time,
                                  record.publish_time, bytes(record.data))
+
+
+def iter_decoded(path: str, topics: Iterable[str] | None = None
+                 ) -> Iterator[tuple[RawMessage, object]]:
+    """Yield the recorded messages in log-time order, each with its decoded form.
+
+    Messages are decoded with the schema recorded in the file (mcap-ros2-support's dynamic
+    types: attribute access as on a ROS message, no rclpy).
+
+    Args:
+        path: The MCAP file.
+        topics: Only these topics; all if ``None``.
+    """
+    schemas = {c.type_name: c.schema_text for c in channels(path)}
+    factory = DecoderFactory()
+    decoders: dict[str, Any] = {}
+    for raw in iter_messages(path, topics):
+        decode = decoders.get(raw.type_name)
+        if decode is None:
+            schema = Schema(id=len(decoders) + 1, name=raw.type_name, encoding='ros2msg',
+                            data=schemas.get(raw.type_name, '').encode('utf-8'))
+            decode = decoders[raw.type_name] = factory.decoder_for('cdr', schema)
+        yield raw, decode(raw.data)
 
 
 def metadata(path: str) -> dict[str, dict[str, str]]:
