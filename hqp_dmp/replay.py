@@ -21,11 +21,10 @@ from builtin_interfaces.msg import Time
 from dmp_generator import mcap_reader
 from hqp_dmp_ros import bag_qos
 from hqp_dmp_ros.recorder import import_message
-from hqp_dmp_ros.stop_signal import StopSignal
+from hqp_dmp_ros.spin import ros_session
 import rclpy
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 CLOCK_TOPIC = '/clock'
@@ -196,20 +195,17 @@ def main(argv: list[str] | None = None) -> int:
     options = _parser().parse_args(rclpy.utilities.remove_ros_args(['replay'] + args)[1:])
     play = PlayOptions(rate=options.rate, topics=options.topics, loop=options.loop,
                        clock_hz=options.clock, wait_for_subscribers=options.wait_for_subscribers)
-    rclpy.init(args=['replay'] + args, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        player = Player(options.file, play)
-    except (FileNotFoundError, ValueError) as error:
-        print(f'hqp-dmp replay: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        with StopSignal('hqp-dmp replay') as stop:
-            player.play(stop.event)
-    finally:
-        count = player.published
-        player.destroy_node()
-        rclpy.try_shutdown()
+    with ros_session(['replay'] + args, 'hqp-dmp replay') as stop:
+        try:
+            player = Player(options.file, play)
+        except (FileNotFoundError, ValueError) as error:
+            print(f'hqp-dmp replay: {error}', file=sys.stderr)
+            return 2
+        try:
+            player.play(stop)
+        finally:
+            count = player.published
+            player.destroy_node()
     print(f'replayed {count} messages from {options.file}')
     return 0
 

@@ -89,6 +89,10 @@ class Param:
             items = list(value)
             if self.length is not None and len(items) != self.length:
                 return f'{self.name} needs {self.length} elements, got {len(items)}'
+            if self.default and isinstance(self.default[0], str):
+                if not all(isinstance(item, str) for item in items):
+                    return f'{self.name} must be a list of strings, got {value!r}'
+                return None
             for item in items:
                 reason = self._check_number(item)
                 if reason:

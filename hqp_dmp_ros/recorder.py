@@ -50,21 +50,17 @@ from hqp_dmp_ros.mcap_writer import DEFAULT_CHUNK_SIZE
 from hqp_dmp_ros.mcap_writer import RosMcapWriter
 from hqp_dmp_ros.msgdefs import canonical_type_name
 from hqp_dmp_ros.msgdefs import TF_MESSAGE
-from hqp_dmp_ros.stop_signal import StopSignal
+from hqp_dmp_ros.params import declare, Param
+from hqp_dmp_ros.spin import spin_node
 from hqp_dmp_ros.tf_from_joints import TfFromJoints
-from rcl_interfaces.msg import FloatingPointRange
-from rcl_interfaces.msg import IntegerRange
-from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy
 from rclpy.qos import QoSProfile
 from rclpy.qos import ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 # Every topic of the graph (docs/ARCHITECTURE.md), with its type.
 GRAPH_TOPICS = {
@@ -126,15 +122,35 @@ def is_single_file(output: str) -> bool:
     return output.endswith('.mcap')
 
 
-def _descriptor(description: str, read_only: bool = True, low: float | None = None,
-                high: float | None = None, integer: bool = False) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=description, read_only=read_only)
-    if low is not None and integer:
-        descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
-    elif low is not None:
-        descriptor.floating_point_range = [
-            FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
-    return descriptor
+PARAMETERS = (
+    Param('output', '', 'Bag folder to write (metadata.yaml and <name>_0.mcap), or a single file '
+          'if it ends in .mcap; empty for the folder run_<UTC time> in the working directory.',
+          read_only=True),
+    Param('topics', list(GRAPH_TOPICS), 'Topics to record (types come from the graph). '
+          'Default: every topic of the graph.', read_only=True),
+    Param('compression', 'zstd', 'Chunk compression.', choices=tuple(sorted(COMPRESSIONS)),
+          read_only=True),
+    Param('chunk_size', DEFAULT_CHUNK_SIZE, 'Uncompressed bytes per chunk (rosbag2: 768 KiB).',
+          low=1, high=1 << 30, read_only=True),
+    Param('flush_period', 0.0, 'Wall-clock seconds after which the chunk in progress is written '
+          'out at the latest (bounds what a killed recorder loses); 0 for chunks of chunk_size '
+          'only.', low=0.0, high=3600.0, read_only=True),
+    Param('discovery_period', 0.1, 'Wall-clock seconds between looks at the graph for new '
+          'publishers.', low=0.01, high=60.0, read_only=True),
+    Param('queue_depth', 1000, 'Keep-last depth of each subscription.', low=1, high=100000,
+          read_only=True),
+    Param('wait_for_publishers', True, 'Subscribe to a topic once it has a publisher, with a QoS '
+          'adapted to its offers (as ros2 bag record). False: subscribe to the graph topics at '
+          'once with their documented QoS, so that nothing published after the start is missed '
+          '(in-process use).', read_only=True),
+    Param('run_metadata', '', 'JSON object of strings describing the run (scenario, its YAML, git '
+          'commit, parameters: hqp_dmp.run_metadata), written into the custom_data of the bag '
+          'and the hqp_dmp metadata record.', read_only=True),
+    Param('diagnostics', True, 'Write each /hqp/status message also on /diagnostics (same type), '
+          'where the diagnostics panels of Foxglove look by default.', read_only=True),
+    Param('tf', True, 'Write /tf and /tf_static (tf2_msgs/TFMessage of the UR10 links) computed '
+          'from /joint_states.', read_only=True),
+)
 
 
 class Recorder(Node):
@@ -156,45 +172,10 @@ class Recorder(Node):
 
     def __init__(self, node_name: str = 'recorder', **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        output = self.declare_parameter('output', '', _descriptor(
-            'Bag folder to write (metadata.yaml and <name>_0.mcap), or a single file if it ends '
-            'in .mcap; empty for the folder run_<UTC time> in the working directory.')).value
-        topics = self.declare_parameter('topics', list(GRAPH_TOPICS), _descriptor(
-            'Topics to record (types come from the graph). Default: every topic of the graph.'
-        )).value
-        compression = self.declare_parameter('compression', 'zstd', _descriptor(
-            'Chunk compression: zstd, lz4 or none.')).value
-        chunk_size = self.declare_parameter('chunk_size', DEFAULT_CHUNK_SIZE, _descriptor(
-            'Uncompressed bytes per chunk (rosbag2: 768 KiB).', low=1, high=1 << 30,
-            integer=True)).value
-        flush_period = self.declare_parameter('flush_period', 0.0, _descriptor(
-            'Wall-clock seconds after which the chunk in progress is written out at the latest '
-            '(bounds what a killed recorder loses); 0 for chunks of chunk_size only.',
-            low=0.0, high=3600.0)).value
-        discovery_period = self.declare_parameter('discovery_period', 0.1, _descriptor(
-            'Wall-clock seconds between looks at the graph for new publishers.',
-            low=0.01, high=60.0)).value
-        self._depth = self.declare_parameter('queue_depth', 1000, _descriptor(
-            'Keep-last depth of each subscription.', low=1, high=100000, integer=True)).value
-        wait = self.declare_parameter('wait_for_publishers', True, _descriptor(
-            'Subscribe to a topic once it has a publisher, with a QoS adapted to its offers (as '
-            'ros2 bag record). False: subscribe to the graph topics at once with their '
-            'documented QoS, so that nothing published after the start is missed (in-process use).'
-        )).value
-        run_metadata = self.declare_parameter('run_metadata', '', _descriptor(
-            'JSON object of strings describing the run (scenario, its YAML, git commit, '
-            'parameters: hqp_dmp.run_metadata), written into the custom_data of the bag and the '
-            'hqp_dmp metadata record.')).value
-        mirror = self.declare_parameter('diagnostics', True, _descriptor(
-            'Write each /hqp/status message also on /diagnostics (same type), where the '
-            'diagnostics panels of Foxglove look by default.')).value
-        write_tf = self.declare_parameter('tf', True, _descriptor(
-            'Write /tf and /tf_static (tf2_msgs/TFMessage of the UR10 links) computed from '
-            '/joint_states.'
-        )).value
-        if compression not in COMPRESSIONS:
-            raise ValueError(f'compression must be one of {sorted(COMPRESSIONS)}, '
-                             f'got {compression!r}')
+        values = declare(self, PARAMETERS)
+        output, topics, compression = values['output'], values['topics'], values['compression']
+        run_metadata, self._depth = values['run_metadata'], values['queue_depth']
+        chunk_size, flush_period = values['chunk_size'], values['flush_period']
         try:
             self._run_metadata = {str(k): str(v) for k, v in
                                   (json.loads(run_metadata) if run_metadata else {}).items()}
@@ -208,7 +189,7 @@ class Recorder(Node):
                                      bag_folder=not is_single_file(target))
         self.output = self._writer.path
         self.bag_folder = self._writer.folder
-        self._tf = TfFromJoints() if write_tf and JOINT_STATES in self._wanted else None
+        self._tf = TfFromJoints() if values['tf'] and JOINT_STATES in self._wanted else None
         self.counts: dict[str, int] = ({TF_TOPIC: 0, TF_STATIC_TOPIC: 0} if self._tf is not None
                                        else {})
         self._tf_channel: int | None = None
@@ -218,6 +199,7 @@ class Recorder(Node):
             self._tf_static_channel = self._writer.add_channel(TF_STATIC_TOPIC, TF_MESSAGE,
                                                                [TF_STATIC_QOS])
         self._diagnostics_channel: int | None = None
+        mirror = values['diagnostics']
         if mirror and STATUS_TOPIC in self._wanted and DIAGNOSTICS_TOPIC not in self._wanted:
             self._diagnostics_channel = self._writer.add_channel(
                 DIAGNOSTICS_TOPIC, GRAPH_TOPICS[STATUS_TOPIC], [DEFAULT_OFFER])
@@ -231,10 +213,11 @@ class Recorder(Node):
         self._wall_start = time.time_ns()
         self._log_span: list[int] = []
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._discovery_timer = self.create_timer(discovery_period, self.discover, clock=steady)
+        self._discovery_timer = self.create_timer(values['discovery_period'],
+                                                  self.discover, clock=steady)
         self._flush_timer = (self.create_timer(flush_period, self._writer.flush, clock=steady)
                              if flush_period > 0.0 else None)
-        if not wait:
+        if not values['wait_for_publishers']:
             for topic in self._wanted:
                 if topic in GRAPH_TOPICS:
                     self._subscribe(topic, [GRAPH_TOPICS[topic]], None)
@@ -392,25 +375,13 @@ def main(argv: list[str] | None = None) -> int:
         overrides.append(Parameter('tf', value=False))
     if options.use_sim_time:
         overrides.append(Parameter('use_sim_time', value=True))
-    rclpy.init(args=['record'] + args, signal_handler_options=SignalHandlerOptions.NO)
     try:
-        recorder = Recorder(parameter_overrides=overrides)
+        recorder = spin_node(lambda: Recorder(parameter_overrides=overrides), ['record'] + args,
+                             program='hqp-dmp record')
     except ValueError as error:
         print(f'hqp-dmp record: {error}', file=sys.stderr)
-        rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(recorder)
-    try:
-        with StopSignal('hqp-dmp record') as stop:
-            # A short wait: a signal's handler runs only once the wait returns.
-            while not stop.requested and recorder.context.ok():
-                executor.spin_once(timeout_sec=0.1)
-    finally:
-        path = recorder.close()
-        executor.shutdown()
-        recorder.destroy_node()
-        rclpy.try_shutdown()
+    path = recorder.output
     print(f'recorded {sum(recorder.counts.values())} messages to {recorder.bag_folder or path}')
     return 0
 

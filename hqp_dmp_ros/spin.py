@@ -7,45 +7,80 @@ context is still valid (the controller ramps the arm to zero at its acceleration
 until the zero is acknowledged), and only then is the node destroyed and rclpy shut down.
 """
 
+import contextlib
 import signal
 import threading
-from typing import Callable
+from typing import Callable, Iterator
 
+from hqp_dmp_ros.stop_signal import StopSignal
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 
-def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> None:
+@contextlib.contextmanager
+def ros_session(args: list[str] | None = None, program: str | None = None
+                ) -> Iterator[threading.Event]:
+    """Initialise rclpy, turn SIGINT and SIGTERM into a stop request, shut down at the end.
+
+    Args:
+        args: command-line arguments (``--ros-args ...``); None: ``sys.argv``.
+        program: a command's name (``hqp-dmp record``): the stop is then
+            ``hqp_dmp_ros.stop_signal``'s (one line on stderr, a second signal ends the process).
+            None (the nodes): a signal only sets the event, however often it comes, so that a
+            node's ``stop()`` (the controller's braking ramp) always runs to its end.
+
+    Yields:
+        The event a signal sets.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        if program is not None:
+            with StopSignal(program) as stop:
+                yield stop.event
+        else:
+            stop = threading.Event()
+            previous = {s: signal.signal(s, lambda *_: stop.set())
+                        for s in (signal.SIGINT, signal.SIGTERM)}
+            try:
+                yield stop
+            finally:
+                for number, handler in previous.items():
+                    signal.signal(number, handler)
+    finally:
+        rclpy.try_shutdown()
+
+
+def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
+              program: str | None = None) -> Node:
     """Create the node after ``rclpy.init(args)``, spin it until a signal, then clean up.
 
     Args:
         make_node: builds the node (its constructor), once rclpy is initialised.
         args: command-line arguments (``--ros-args ...``); None: ``sys.argv``.
+        program: see :func:`ros_session`.
+
+    Returns:
+        The node, destroyed (its counters can still be read).
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    previous = {s: signal.signal(s, lambda *_: stop.set())
-                for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    try:
-        node = make_node()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            stop_node = getattr(node, 'stop', None)
-            if stop_node is not None and rclpy.ok():
-                try:
-                    stop_node()
-                except Exception as error:  # noqa: B902 - destroy the node whatever happened
-                    node.get_logger().error(f'stop failed: {type(error).__name__}: {error}')
-            node.destroy_node()
-        rclpy.try_shutdown()
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+    with ros_session(args, program) as stop:
+        node = None
+        try:
+            node = make_node()
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            while not stop.is_set() and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            if node is not None:
+                stop_node = getattr(node, 'stop', None)
+                if stop_node is not None and rclpy.ok():
+                    try:
+                        stop_node()
+                    except Exception as error:  # noqa: B902 - destroy the node whatever happened
+                        node.get_logger().error(f'stop failed: {type(error).__name__}: {error}')
+                node.destroy_node()
+    return node
