@@ -40,7 +40,7 @@ if ROOT not in sys.path:
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from dmp_generator import mcap_reader  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
-from hqp_dmp_ros import conversions as cv  # noqa: E402
+from hqp_dmp_ros import conversions  # noqa: E402
 from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -66,8 +66,8 @@ class Listener(Node):
         self.ticks_us: List[float] = []
         self.ticks_cpu_us: List[float] = []
         self.loop: Dict[str, str] = {}
-        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
+        self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
+        self.obstacle_pub = self.create_publisher(conversions.MarkerArray, '/obstacles', 10)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
         self.create_subscription(DiagnosticArray, '/hqp/status', self._on_status, 1000)
 
@@ -86,9 +86,9 @@ class Listener(Node):
 
     def send(self, goal: np.ndarray) -> None:
         stamp = self.get_clock().now().to_msg()
-        self.goal_pub.publish(cv.array_to_point(goal, stamp))
+        self.goal_pub.publish(conversions.array_to_point(goal, stamp))
         sphere = Ellipsoid.sphere(START + [-0.15, 0.25, 0.05], 0.08)
-        self.obstacle_pub.publish(cv.MarkerArray(markers=[cv.ellipsoid_to_marker(
+        self.obstacle_pub.publish(conversions.MarkerArray(markers=[conversions.ellipsoid_to_marker(
             sphere, 0, stamp, ns='bench')]))
 
 

@@ -36,7 +36,7 @@ if ROOT not in sys.path:
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
-from hqp_dmp_ros import conversions as cv  # noqa: E402
+from hqp_dmp_ros import conversions  # noqa: E402
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC  # noqa: E402
 from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
@@ -61,8 +61,8 @@ def _markers(count: int, seed: int) -> bytes:
     rng = np.random.default_rng(seed)
     centres = rng.uniform(-1.0, 1.0, size=(count, 3))
     centres = 3.0 * centres / np.linalg.norm(centres, axis=1, keepdims=True)
-    return serialize_message(cv.MarkerArray(markers=[
-        cv.ellipsoid_to_marker(Ellipsoid.sphere(c, 0.05), k, cv.Time(), ns='map')
+    return serialize_message(conversions.MarkerArray(markers=[
+        conversions.ellipsoid_to_marker(Ellipsoid.sphere(c, 0.05), k, conversions.Time(), ns='map')
         for k, c in enumerate(centres)]))
 
 
@@ -72,8 +72,8 @@ class Driver(Node):
     def __init__(self) -> None:
         super().__init__('bench_driver')
         self.joints = self.create_publisher(JointState, '/joint_states', 10)
-        self.goals = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
-        self.markers = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
+        self.goals = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
+        self.markers = self.create_publisher(conversions.MarkerArray, '/obstacles', 10)
         self.commands: list[tuple[float, np.ndarray]] = []
         self.status: list[dict[str, str]] = []
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
@@ -117,8 +117,8 @@ class Driver(Node):
             self._silent = False
             for _ in range(self.burst):
                 stamp = time.time()
-                self.joints.publish(cv.arrays_to_joint_state(NAMES, self.q, held,
-                                                             cv.seconds_to_stamp(stamp)))
+                self.joints.publish(conversions.arrays_to_joint_state(
+                    NAMES, self.q, held, conversions.seconds_to_stamp(stamp)))
             self.fresh = stamp
 
     def silence(self) -> None:
@@ -183,7 +183,8 @@ def _scenario(driver: Driver, name: str, seconds: float, silences: bool,
     while time.time() < end:
         now = time.monotonic()
         if now >= next_goal:
-            driver.goals.publish(cv.array_to_point(GOALS[goal % 2], cv.seconds_to_stamp(
+            driver.goals.publish(conversions.array_to_point(GOALS[goal % 2],
+                                                            conversions.seconds_to_stamp(
                 time.time())))
             goal += 1
             next_goal = now + 1.0

@@ -44,7 +44,7 @@ from hqp_dmp.direct import Bus, direct_class, DirectLoop
 from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
 from hqp_dmp.run_metadata import describe_run
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError, ScenarioObstacle
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC, ControllerNode
 from hqp_dmp_ros.dmp_node import DmpNode
 from hqp_dmp_ros.params import override_list
@@ -106,7 +106,7 @@ class ScenarioUser(Node):
         goals = self._scenario.goals
         while self._goals_sent < len(goals) and goals[self._goals_sent].t <= t + 1e-9:
             goal = goals[self._goals_sent]
-            self._goal_pub.publish(cv.array_to_point(goal.position, stamp))
+            self._goal_pub.publish(conversions.array_to_point(goal.position, stamp))
             self.get_logger().info(f'{t:.2f} s: goal {goal.position.tolist()}')
             self._goals_sent += 1
         markers = MarkerArray()
@@ -117,12 +117,12 @@ class ScenarioUser(Node):
                 if last is None or obstacle.moving or t - last >= STATIC_REPUBLISH - 1e-9:
                     if last is None:
                         self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} appears')
-                    markers.markers.append(cv.ellipsoid_to_marker(
+                    markers.markers.append(conversions.ellipsoid_to_marker(
                         obstacle.at(t), i, stamp, ns='scenario'))
                     self._published[i] = t
             elif i in self._published and i not in self._deleted:
                 self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} vanishes')
-                markers.markers.append(cv.delete_marker('scenario', i, stamp))
+                markers.markers.append(conversions.delete_marker('scenario', i, stamp))
                 self._deleted.add(i)
         if markers.markers:
             self._obstacle_pub.publish(markers)
@@ -208,7 +208,7 @@ class RunMonitor:
             self.self_contact_steps += 'self' in kinds
 
         def on_joints(msg: JointState) -> None:
-            self.last_q, qdot = cv.joint_state_to_arrays(msg, joint_names)
+            self.last_q, qdot = conversions.joint_state_to_arrays(msg, joint_names)
             if qdot is not None:
                 self.qd_ratio = np.maximum(self.qd_ratio, np.abs(qdot) / qd_max)
 

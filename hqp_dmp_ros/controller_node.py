@@ -54,7 +54,7 @@ from hqp_controller.cycle_schedule import CycleSchedule
 from hqp_controller.nearest_obstacles import arm_points
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import CappedTracker, InputGuard, marker_array_head
 from hqp_dmp_ros.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
 from hqp_dmp_ros.package_files import stack_file
@@ -189,7 +189,8 @@ class ControllerNode(Node):
         self._status_period = (1.0 / float(p['status_rate']) if p['status_rate'] > 0.0
                                else 0.0)
         self._last_status: float | None = None
-        self._pose_msg = cv.arrays_to_pose(np.zeros(3), None, cv.Time(), self._frame_id)
+        self._pose_msg = conversions.arrays_to_pose(np.zeros(3), None, conversions.Time(),
+                                                    self._frame_id)
         # Run-time parameters, read once per change rather than through rclpy every tick.
         self._live = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
         self.add_post_set_parameters_callback(self._parameters_set)
@@ -307,7 +308,7 @@ class ControllerNode(Node):
         with self._lock:
             self._counters['joint_states_received'] += 1
             try:
-                q, qdot = cv.joint_state_to_arrays(msg, self._joint_names)
+                q, qdot = conversions.joint_state_to_arrays(msg, self._joint_names)
             except ValueError as error:
                 self._reject('rejected_joint_states', error)
                 return
@@ -352,7 +353,7 @@ class ControllerNode(Node):
         with self._lock:
             self._counters['targets_received'] += 1
             try:
-                position, velocity, _ = cv.msg_to_target(msg, self._frame_id)
+                position, velocity, _ = conversions.msg_to_target(msg, self._frame_id)
                 self._guard.target(position, self._end_effector,
                                    self._live['max_target_offset'])
             except ValueError as error:
@@ -365,7 +366,7 @@ class ControllerNode(Node):
         with self._lock:
             self._counters['goals_received'] += 1
             try:
-                position = cv.point_to_array(msg, self._frame_id)
+                position = conversions.point_to_array(msg, self._frame_id)
                 self._guard.goal(position)
                 self._goal = Goal(position)
             except ValueError as error:

@@ -30,7 +30,7 @@ from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfi
 from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_controller.reach import check_reachable
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import CappedTracker
 from hqp_dmp_ros.params import declare, GuardedParameterService, Param
 from hqp_dmp_ros.qos import GOAL_QOS
@@ -168,7 +168,7 @@ class DmpNode(Node):
 
     def _on_goal(self, msg: PointStamped) -> None:
         try:
-            goal = cv.point_to_array(msg, self._frame_id)
+            goal = conversions.point_to_array(msg, self._frame_id)
             check_reachable(goal, 'goal')
         except ValueError as error:
             self._reject('goals', error)
@@ -178,7 +178,7 @@ class DmpNode(Node):
 
     def _on_feedback(self, msg: PoseStamped) -> None:
         try:
-            self._feedback, _ = cv.pose_to_arrays(msg, self._frame_id)
+            self._feedback, _ = conversions.pose_to_arrays(msg, self._frame_id)
         except ValueError as error:
             self._reject('feedback', error)
             return
@@ -218,8 +218,8 @@ class DmpNode(Node):
         self._generator.set_obstacles(self._tracker.obstacles(now))
         position, velocity, acceleration = self._generator.step(feedback, now)
         stamp = self.get_clock().now().to_msg()
-        self._target_pub.publish(cv.target_to_msg(position, velocity, acceleration, stamp,
-                                                  self._frame_id))
+        self._target_pub.publish(conversions.target_to_msg(position, velocity, acceleration, stamp,
+                                                           self._frame_id))
         self._publish_status(stamp, position)
         if self._generator.finished and not self._finished_logged:
             self._finished_logged = True

@@ -40,7 +40,7 @@ from typing import Any, Callable, Sequence
 from hqp_controller.nearest_obstacles import nearest_obstacles
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import check_reachable
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -81,7 +81,7 @@ COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts
             'unknown_parameters', 'callback_exceptions', 'tick_exceptions')
 
 
-class CappedTracker(cv.ObstacleTracker):
+class CappedTracker(conversions.ObstacleTracker):
     """An ``ObstacleTracker`` that reads at most so many markers per message and holds so many.
 
     Deletions are always applied; additions beyond either cap are dropped and counted in
@@ -349,7 +349,7 @@ class InputGuard:
             if np.any(np.abs(qdot) > VELOCITY_FACTOR * self.qd_limit):
                 self._refuse('implausible_joint_velocities', f'joint velocities {qdot.tolist()} '
                              f'exceed {VELOCITY_FACTOR:g} x the velocity limits')
-        stamp = cv.stamp_to_seconds(msg.header.stamp)
+        stamp = conversions.stamp_to_seconds(msg.header.stamp)
         if stamp > now + STAMP_TOLERANCE:
             self._refuse('future_joint_states', f'refused a joint state stamped {stamp:.6f} s, '
                          f'{stamp - now:.3g} s ahead of the node clock (> {STAMP_TOLERANCE:g} s)')

@@ -35,7 +35,7 @@ import os
 from typing import Sequence
 
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import CappedTracker
 from hqp_dmp_ros.params import declare, Param
 from hqp_dmp_ros.spin import spin_node
@@ -256,9 +256,10 @@ class SimBridgeNode(Node):
             self._publish_state()
 
     def _publish_state(self) -> None:
-        stamp = cv.nanoseconds_to_stamp(self._time_ns)
+        stamp = conversions.nanoseconds_to_stamp(self._time_ns)
         _, q, qdot = self._sim.state()
-        self._joint_pub.publish(cv.arrays_to_joint_state(self._sim.joint_names, q, qdot, stamp))
+        self._joint_pub.publish(conversions.arrays_to_joint_state(self._sim.joint_names, q, qdot,
+                                                                  stamp))
         if self._clock_pub is not None:
             self._clock_pub.publish(ClockMsg(clock=stamp))
         self._clearance_pub.publish(Float64(data=float(self._sim.clearance())))

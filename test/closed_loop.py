@@ -14,7 +14,7 @@ from dmp_generator.generator import Generator
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Target
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 import numpy as np
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
 from visualization_msgs.msg import MarkerArray
@@ -91,7 +91,7 @@ def run_loop(controller: Controller, q0: Sequence[float], reference: Reference, 
     rng = np.random.default_rng(seed)
     sim = UR10Sim(mode=mode, q0=q0)
     controller.reset(q0)
-    tracker = cv.ObstacleTracker()
+    tracker = conversions.ObstacleTracker()
     in_flight: list[tuple[float, MarkerArray]] = []
     result = LoopResult()
     commands, tools, clearances = [], [], []
@@ -104,16 +104,16 @@ def run_loop(controller: Controller, q0: Sequence[float], reference: Reference, 
         while next_sample <= now + 1e-9:
             markers = MarkerArray()
             obstacles = list(scene(next_sample))
-            stamp = cv.seconds_to_stamp(next_sample + 1.0)
+            stamp = conversions.seconds_to_stamp(next_sample + 1.0)
             # An obstacle that left the scene is deleted, as a perception system would.
-            markers.markers.extend(cv.delete_marker('obstacles', i, stamp)
+            markers.markers.extend(conversions.delete_marker('obstacles', i, stamp)
                                    for i in range(len(obstacles), shown))
             shown = len(obstacles)
             for i, obstacle in enumerate(obstacles):
                 sampled = Ellipsoid(center=obstacle.center + rng.normal(0.0, noise, 3)
                                     if noise else obstacle.center,
                                     semi_axes=obstacle.semi_axes, rotation=obstacle.rotation)
-                markers.markers.append(cv.ellipsoid_to_marker(sampled, i, stamp))
+                markers.markers.append(conversions.ellipsoid_to_marker(sampled, i, stamp))
             in_flight.append((next_sample + latency, markers))
             next_sample += period
         while in_flight and in_flight[0][0] <= now + 1e-9:

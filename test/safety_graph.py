@@ -6,7 +6,7 @@ The test process has its own ROS domain (conftest.py). Every node is a real one 
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC
 from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
@@ -31,9 +31,10 @@ class User(Node):
     def __init__(self, context: Context, sim_time: bool, name: str) -> None:
         super().__init__(name, context=context,
                          parameter_overrides=SIM_TIME if sim_time else [])
-        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
-        self.target_pub = self.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 10)
+        self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
+        self.obstacle_pub = self.create_publisher(conversions.MarkerArray, '/obstacles', 10)
+        self.target_pub = self.create_publisher(conversions.MultiDOFJointTrajectory,
+                                                '/dmp/target', 10)
         self._joint_pub = None
         self.commands: list[tuple[float, np.ndarray]] = []
         self.joint_states: list[tuple[float, JointState]] = []
@@ -75,14 +76,14 @@ class User(Node):
         return int(self.values().get(key, '0'))
 
     def send_goal(self, position: Any, frame_id: str = 'base_link') -> None:
-        msg = cv.array_to_point(np.asarray(position, dtype=float), self.stamp(), frame_id)
+        msg = conversions.array_to_point(np.asarray(position, dtype=float), self.stamp(), frame_id)
         self.goal_pub.publish(msg)
 
     def send_target(self, position: Any, velocity: Any = (0.0, 0.0, 0.0),
                     frame_id: str = 'base_link') -> None:
-        self.target_pub.publish(cv.target_to_msg(np.asarray(position, dtype=float),
-                                                 np.asarray(velocity, dtype=float), np.zeros(3),
-                                                 self.stamp(), frame_id))
+        self.target_pub.publish(conversions.target_to_msg(
+            np.asarray(position, dtype=float), np.asarray(velocity, dtype=float), np.zeros(3),
+            self.stamp(), frame_id))
 
 
 def check_commands(commands: np.ndarray, qd_max: np.ndarray, step: float,
@@ -127,20 +128,22 @@ class ClockDriver(Node):
         self.commands: list[np.ndarray] = []
         self.clock = self.create_publisher(ClockMsg, '/clock', 10)
         self.joints = self.create_publisher(JointState, '/joint_states', 10)
-        self.goals = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
-        self.targets = self.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 100)
-        self.markers = self.create_publisher(cv.MarkerArray, '/obstacles', 100)
+        self.goals = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
+        self.targets = self.create_publisher(conversions.MultiDOFJointTrajectory, '/dmp/target',
+                                             100)
+        self.markers = self.create_publisher(conversions.MarkerArray, '/obstacles', 100)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
                                  lambda m: self.commands.append(np.array(m.data)), 1000)
         assert graph.spin_until(lambda: all(p.get_subscription_count() > 0 for p in (
             self.clock, self.joints, self.goals, self.targets, self.markers)), 20.0)
-        self.clock.publish(ClockMsg(clock=cv.seconds_to_stamp(self.t)))
+        self.clock.publish(ClockMsg(clock=conversions.seconds_to_stamp(self.t)))
         assert graph.spin_until(lambda: controller.get_clock().now().nanoseconds > 0, 10.0)
 
     def state(self, velocity: Any = None) -> JointState:
         """Return the arm's state now: positions, the held command as velocities, stamped now."""
         qdot = self.held if velocity is None else velocity
-        return cv.arrays_to_joint_state(self.names, self.q, qdot, cv.seconds_to_stamp(self.t))
+        return conversions.arrays_to_joint_state(self.names, self.q, qdot,
+                                                 conversions.seconds_to_stamp(self.t))
 
     def send(self, publisher: Any, msg: Any, counter: str | None) -> None:
         """Publish ``msg`` and wait until the controller's ``counter`` has counted it."""
@@ -154,7 +157,7 @@ class ClockDriver(Node):
         """Advance /clock one period; return the period's command (the driver then holds it)."""
         count, ticks = len(self.commands), self.controller._ticks
         self.t += self.dt
-        self.clock.publish(ClockMsg(clock=cv.seconds_to_stamp(self.t)))
+        self.clock.publish(ClockMsg(clock=conversions.seconds_to_stamp(self.t)))
         if not expect_command:
             assert self.graph.spin_until(lambda: self.controller._ticks > ticks, 10.0)
             assert len(self.commands) == count, 'a command while none was expected'

@@ -14,7 +14,7 @@ from hqp_controller.blocked import BlockedMonitor
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
 import pytest
@@ -126,8 +126,8 @@ class _User(Node):
         marker.pose.orientation.w = 1.0
         marker.scale.x = marker.scale.y = marker.scale.z = 0.3
         self.obstacle_pub.publish(MarkerArray(markers=[marker]))
-        self.goal_pub.publish(cv.array_to_point(GOAL, self.get_clock().now().to_msg(),
-                                                'base_link'))
+        self.goal_pub.publish(conversions.array_to_point(GOAL, self.get_clock().now().to_msg(),
+                                                         'base_link'))
 
 
 def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> None:

@@ -2,7 +2,7 @@
 
 from builtin_interfaces.msg import Duration
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
@@ -28,14 +28,14 @@ def test_joint_state_is_read_by_name_in_any_order() -> None:
     msg = JointState(name=[NAMES[i] for i in order] + ['gripper_joint'],
                      position=[float(q[i]) for i in order] + [0.5],
                      velocity=[float(qdot[i]) for i in order] + [0.0])
-    got_q, got_qdot = cv.joint_state_to_arrays(msg, NAMES)
+    got_q, got_qdot = conversions.joint_state_to_arrays(msg, NAMES)
     np.testing.assert_array_equal(got_q, q)
     np.testing.assert_array_equal(got_qdot, qdot)
 
 
 def test_joint_state_without_velocities() -> None:
     msg = JointState(name=NAMES, position=[0.1 * i for i in range(6)])
-    q, qdot = cv.joint_state_to_arrays(msg, NAMES)
+    q, qdot = conversions.joint_state_to_arrays(msg, NAMES)
     assert qdot is None
     np.testing.assert_allclose(q, [0.1 * i for i in range(6)])
 
@@ -51,70 +51,71 @@ def test_joint_state_without_velocities() -> None:
 ])
 def test_bad_joint_states_are_refused(msg: JointState, message: str) -> None:
     with pytest.raises(ValueError, match=message):
-        cv.joint_state_to_arrays(msg, NAMES)
+        conversions.joint_state_to_arrays(msg, NAMES)
 
 
 def test_joint_state_round_trip() -> None:
     q = np.linspace(-1, 1, 6)
-    msg = cv.arrays_to_joint_state(NAMES, q, -q, cv.seconds_to_stamp(1.25))
-    assert cv.stamp_to_seconds(msg.header.stamp) == 1.25
-    got_q, got_qdot = cv.joint_state_to_arrays(msg, NAMES)
+    msg = conversions.arrays_to_joint_state(NAMES, q, -q, conversions.seconds_to_stamp(1.25))
+    assert conversions.stamp_to_seconds(msg.header.stamp) == 1.25
+    got_q, got_qdot = conversions.joint_state_to_arrays(msg, NAMES)
     np.testing.assert_array_equal(got_q, q)
     np.testing.assert_array_equal(got_qdot, -q)
 
 
 def test_stamp_conversion_is_exact_on_control_periods() -> None:
     for k in (0, 1, 7, 100, 12345):
-        stamp = cv.seconds_to_stamp(k * 0.01)
+        stamp = conversions.seconds_to_stamp(k * 0.01)
         assert stamp.sec * 1_000_000_000 + stamp.nanosec == k * 10_000_000
 
 
 def test_target_round_trip_and_checks() -> None:
     p, v, a = np.array([0.5, -0.2, 0.3]), np.array([0.1, 0.0, -0.1]), np.array([0.0, 1.0, 2.0])
-    msg = cv.target_to_msg(p, v, a, cv.seconds_to_stamp(2.0))
+    msg = conversions.target_to_msg(p, v, a, conversions.seconds_to_stamp(2.0))
     assert msg.joint_names == ['tool0'] and len(msg.points) == 1
-    got = cv.msg_to_target(msg)
+    got = conversions.msg_to_target(msg)
     for want, have in zip((p, v, a), got):
         np.testing.assert_array_equal(have, want)
     msg.points[0].velocities = []
     msg.points[0].accelerations = []
-    _, v0, a0 = cv.msg_to_target(msg)
+    _, v0, a0 = conversions.msg_to_target(msg)
     assert not v0.any() and not a0.any()
     msg.header.frame_id = 'world'
     with pytest.raises(ValueError, match='frame'):
-        cv.msg_to_target(msg)
+        conversions.msg_to_target(msg)
     msg.header.frame_id = 'base_link'
     msg.points[0].transforms[0].translation.x = float('nan')
     with pytest.raises(ValueError, match='not finite'):
-        cv.msg_to_target(msg)
+        conversions.msg_to_target(msg)
     msg.points = []
     with pytest.raises(ValueError, match='no point'):
-        cv.msg_to_target(msg)
+        conversions.msg_to_target(msg)
 
 
 def test_rotation_quaternion_round_trip() -> None:
     rng = np.random.default_rng(2)
     for _ in range(200):
         rotation = _random_rotation(rng)
-        quaternion = cv.matrix_to_quaternion(rotation)
-        np.testing.assert_allclose(cv.quaternion_to_matrix(quaternion), rotation, atol=1e-12)
-    assert np.array_equal(cv.quaternion_to_matrix(cv.Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)),
-                          np.eye(3))
+        quaternion = conversions.matrix_to_quaternion(rotation)
+        np.testing.assert_allclose(conversions.quaternion_to_matrix(quaternion), rotation,
+                                   atol=1e-12)
+    unset = conversions.Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)
+    assert np.array_equal(conversions.quaternion_to_matrix(unset), np.eye(3))
 
 
 def test_pose_and_point_round_trip() -> None:
     rng = np.random.default_rng(3)
     rotation = _random_rotation(rng)
     position = rng.normal(size=3)
-    pose = cv.arrays_to_pose(position, rotation, cv.seconds_to_stamp(0.5))
-    got_p, got_r = cv.pose_to_arrays(pose)
+    pose = conversions.arrays_to_pose(position, rotation, conversions.seconds_to_stamp(0.5))
+    got_p, got_r = conversions.pose_to_arrays(pose)
     np.testing.assert_array_equal(got_p, position)
     np.testing.assert_allclose(got_r, rotation, atol=1e-12)
-    point = cv.array_to_point(position, cv.seconds_to_stamp(0.5))
-    np.testing.assert_array_equal(cv.point_to_array(point), position)
+    point = conversions.array_to_point(position, conversions.seconds_to_stamp(0.5))
+    np.testing.assert_array_equal(conversions.point_to_array(point), position)
     point.header.frame_id = 'camera'
     with pytest.raises(ValueError, match='camera'):
-        cv.point_to_array(point)
+        conversions.point_to_array(point)
 
 
 def _markers(*markers: Marker) -> MarkerArray:
@@ -125,8 +126,9 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
     rng = np.random.default_rng(4)
     rotation = _random_rotation(rng)
     obstacle = Ellipsoid(center=[0.1, 0.9, -0.1], semi_axes=[0.3, 0.2, 0.1], rotation=rotation)
-    tracker = cv.ObstacleTracker()
-    marker = cv.ellipsoid_to_marker(obstacle, 3, cv.seconds_to_stamp(0.0), ns='user')
+    tracker = conversions.ObstacleTracker()
+    marker = conversions.ellipsoid_to_marker(obstacle, 3, conversions.seconds_to_stamp(0.0),
+                                             ns='user')
     assert (marker.scale.x, marker.scale.y, marker.scale.z) == pytest.approx((0.6, 0.4, 0.2))
     assert tracker.apply(_markers(marker), now=0.0) == []
     (got,) = tracker.obstacles(0.0)
@@ -138,11 +140,11 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
 
 
 def test_marker_velocity_from_successive_poses() -> None:
-    tracker = cv.ObstacleTracker(velocity_window=0.5)
-    stamp = cv.seconds_to_stamp(0.0)
+    tracker = conversions.ObstacleTracker(velocity_window=0.5)
+    stamp = conversions.seconds_to_stamp(0.0)
     for k in range(5):
         sphere = Ellipsoid.sphere([0.3 * 0.1 * k, 1.0, 0.0], 0.2)
-        tracker.apply(_markers(cv.ellipsoid_to_marker(sphere, 0, stamp)), now=0.1 * k)
+        tracker.apply(_markers(conversions.ellipsoid_to_marker(sphere, 0, stamp)), now=0.1 * k)
     (moving,) = tracker.obstacles(0.4)
     np.testing.assert_allclose(moving.velocity, [0.3, 0.0, 0.0], atol=1e-9)
     # Not refreshed for longer than the window: the publisher has stopped moving it.
@@ -150,19 +152,19 @@ def test_marker_velocity_from_successive_poses() -> None:
     assert not stopped.velocity.any()
     # Re-published far away after a long gap: a jump, not a velocity.
     far = Ellipsoid.sphere([5.0, 1.0, 0.0], 0.2)
-    tracker.apply(_markers(cv.ellipsoid_to_marker(far, 0, stamp)), now=3.0)
+    tracker.apply(_markers(conversions.ellipsoid_to_marker(far, 0, stamp)), now=3.0)
     assert not tracker.obstacles(3.0)[0].velocity.any()
 
 
 def test_delete_deleteall_and_namespaces() -> None:
-    tracker = cv.ObstacleTracker()
-    stamp = cv.seconds_to_stamp(0.0)
+    tracker = conversions.ObstacleTracker()
+    stamp = conversions.seconds_to_stamp(0.0)
     sphere = Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2)
-    markers = [cv.ellipsoid_to_marker(sphere, i, stamp, ns=ns)
+    markers = [conversions.ellipsoid_to_marker(sphere, i, stamp, ns=ns)
                for ns in ('a', 'b') for i in range(3)]
     tracker.apply(_markers(*markers), now=0.0)
     assert [o.name for o in tracker.obstacles(0.0)] == ['a/0', 'a/1', 'a/2', 'b/0', 'b/1', 'b/2']
-    tracker.apply(_markers(cv.delete_marker('a', 1, stamp)), now=0.1)
+    tracker.apply(_markers(conversions.delete_marker('a', 1, stamp)), now=0.1)
     assert [o.name for o in tracker.obstacles(0.1)] == ['a/0', 'a/2', 'b/0', 'b/1', 'b/2']
     tracker.apply(_markers(Marker(ns='b', action=Marker.DELETEALL)), now=0.2)
     assert [o.name for o in tracker.obstacles(0.2)] == ['a/0', 'a/2']
@@ -171,9 +173,9 @@ def test_delete_deleteall_and_namespaces() -> None:
 
 
 def test_lifetime_expires_unrefreshed_markers() -> None:
-    tracker = cv.ObstacleTracker()
-    marker = cv.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 0,
-                                    cv.seconds_to_stamp(0.0))
+    tracker = conversions.ObstacleTracker()
+    marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 0,
+                                             conversions.seconds_to_stamp(0.0))
     marker.lifetime = Duration(sec=0, nanosec=500_000_000)
     tracker.apply(_markers(marker), now=1.0)
     assert len(tracker.obstacles(1.4)) == 1
@@ -181,16 +183,16 @@ def test_lifetime_expires_unrefreshed_markers() -> None:
 
 
 def test_bad_markers_are_refused_and_counted() -> None:
-    tracker = cv.ObstacleTracker()
-    stamp = cv.seconds_to_stamp(0.0)
-    good = cv.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 0, stamp)
-    cube = cv.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 1, stamp)
+    tracker = conversions.ObstacleTracker()
+    stamp = conversions.seconds_to_stamp(0.0)
+    good = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 0, stamp)
+    cube = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 1, stamp)
     cube.type = Marker.CUBE
-    flat = cv.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 2, stamp)
+    flat = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 2, stamp)
     flat.scale.z = 0.0
-    nan = cv.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 3, stamp)
+    nan = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 3, stamp)
     nan.pose.position.x = float('nan')
-    elsewhere = cv.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 4, stamp)
+    elsewhere = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 4, stamp)
     elsewhere.header.frame_id = 'map'
     problems = tracker.apply(_markers(good, cube, flat, nan, elsewhere), now=0.0)
     assert len(problems) == 4

@@ -18,7 +18,7 @@ from typing import Any
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal, Target
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import MAX_MARKERS_PER_MESSAGE
 import numpy as np
 import pytest
@@ -133,7 +133,7 @@ class NodeFuzzer:
         self.robot = driver.controller.controller.robot
         self.expected: dict[str, int] = {}
         self.inputs = 0
-        self._crowd: cv.MarkerArray | None = None
+        self._crowd: conversions.MarkerArray | None = None
 
     def _expect(self, counter: str, by: int = 1) -> None:
         self.expected[counter] = self.expected.get(counter, 0) + by
@@ -161,9 +161,10 @@ class NodeFuzzer:
         elif family == 'too_fast':
             msg.velocity[j] = float(rng.choice([-1.0, 1.0]) * rng.choice([10.0, 50.0, 1e6]))
         elif family == 'future':
-            msg.header.stamp = cv.seconds_to_stamp(d.t + float(rng.choice([0.2, 5.0, 1e6])))
+            ahead = float(rng.choice([0.2, 5.0, 1e6]))
+            msg.header.stamp = conversions.seconds_to_stamp(d.t + ahead)
         elif family == 'backwards':
-            msg.header.stamp = cv.seconds_to_stamp(d.t - float(rng.uniform(1e-6, 0.5)))
+            msg.header.stamp = conversions.seconds_to_stamp(d.t - float(rng.uniform(1e-6, 0.5)))
         else:
             msg.name.append('gripper')
             msg.position.append(0.01)
@@ -171,17 +172,18 @@ class NodeFuzzer:
         self._expect(self.JOINT_STATE_FAMILIES[family])
         d.send(d.joints, msg, 'joint_states_received')
 
-    def _marker(self, k: int, defect: str) -> cv.Marker:
+    def _marker(self, k: int, defect: str) -> conversions.Marker:
         rng = self.rng
         center = START + rng.normal(scale=0.4, size=3)
-        marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(center, float(rng.uniform(0.02, 0.1))),
-                                        k, cv.seconds_to_stamp(self.driver.t), ns='fuzz')
+        sphere = Ellipsoid.sphere(center, float(rng.uniform(0.02, 0.1)))
+        marker = conversions.ellipsoid_to_marker(
+            sphere, k, conversions.seconds_to_stamp(self.driver.t), ns='fuzz')
         if defect == 'nan_scale':
             marker.scale.y = math.nan
         elif defect == 'zero_scale':
             marker.scale.z = float(rng.choice([0.0, -0.1]))
         elif defect == 'cube':
-            marker.type = cv.Marker.CUBE
+            marker.type = conversions.Marker.CUBE
         elif defect == 'action':
             marker.action = 5
         elif defect == 'frame':
@@ -194,13 +196,14 @@ class NodeFuzzer:
 
     def markers(self) -> None:
         d, rng = self.driver, self.rng
-        clear = cv.Marker(action=cv.Marker.DELETEALL)
+        clear = conversions.Marker(action=conversions.Marker.DELETEALL)
         if rng.random() < 0.03:
             if self._crowd is None:
-                far = [cv.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k,
-                                              cv.Time(), ns='crowd')
-                       for k in range(MAX_MARKERS_PER_MESSAGE + 48)]
-                self._crowd = cv.MarkerArray(markers=[clear] + far)
+                far = [conversions.ellipsoid_to_marker(
+                    Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k, conversions.Time(),
+                    ns='crowd')
+                    for k in range(MAX_MARKERS_PER_MESSAGE + 48)]
+                self._crowd = conversions.MarkerArray(markers=[clear] + far)
             self._expect('oversize_marker_arrays')
             self._expect('obstacle_markers_capped',
                          len(self._crowd.markers) - MAX_MARKERS_PER_MESSAGE)
@@ -215,7 +218,7 @@ class NodeFuzzer:
                 if self.MARKER_DEFECTS[defect] != 'rejected_obstacles':
                     self._expect(self.MARKER_DEFECTS[defect])
             markers.append(self._marker(k, defect))
-        d.send(d.markers, cv.MarkerArray(markers=markers), 'obstacle_messages_received')
+        d.send(d.markers, conversions.MarkerArray(markers=markers), 'obstacle_messages_received')
 
     def goal(self) -> None:
         d, rng = self.driver, self.rng
@@ -234,14 +237,15 @@ class NodeFuzzer:
             position = np.array([3.0, 0.0, 0.5]) * rng.choice([1.0, 1e6])
             self._expect('rejected_goals')
             self._expect('unreachable_goals')
-        d.send(d.goals, cv.array_to_point(position, cv.seconds_to_stamp(d.t), frame),
+        d.send(d.goals, conversions.array_to_point(position, conversions.seconds_to_stamp(d.t),
+                                                   frame),
                'goals_received')
 
     def target(self) -> None:
         d, rng = self.driver, self.rng
         kind = int(rng.integers(4))
-        stamp = cv.seconds_to_stamp(d.t)
-        msg = cv.target_to_msg(START, np.zeros(3), np.zeros(3), stamp)
+        stamp = conversions.seconds_to_stamp(d.t)
+        msg = conversions.target_to_msg(START, np.zeros(3), np.zeros(3), stamp)
         if kind == 0:
             msg.points[0].transforms[0].translation.y = math.inf
         elif kind == 1:
@@ -296,8 +300,8 @@ def test_controller_node_invariants_over_20000_random_inputs() -> None:
         # The test thread only publishes and waits on the controller's counters.
         graph.spin_in_background()
         fuzzer = NodeFuzzer(driver, client, seed=20261217)
-        driver.send(driver.goals, cv.array_to_point(START + [-0.2, 0.2, 0.1],
-                                                    cv.seconds_to_stamp(driver.t)),
+        driver.send(driver.goals, conversions.array_to_point(
+            START + [-0.2, 0.2, 0.1], conversions.seconds_to_stamp(driver.t)),
                     'goals_received')
         before = controller.counters
         started = time.monotonic()

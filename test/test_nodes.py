@@ -14,7 +14,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import config_parameters, Scenario
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC
 from hqp_dmp_ros.params import override_list
 from hqp_dmp_ros.qos import GOAL_QOS
@@ -47,8 +47,8 @@ class User(Node):
     def __init__(self, context: Context, sim_time: bool) -> None:
         super().__init__('test_user', context=context,
                          parameter_overrides=SIM_TIME if sim_time else [])
-        self.goal_pub = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
+        self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
+        self.obstacle_pub = self.create_publisher(conversions.MarkerArray, '/obstacles', 10)
         self.commands: list[tuple[float, np.ndarray]] = []
         self.joint_times: list[float] = []
         self.clearance: list[float] = []
@@ -77,11 +77,11 @@ class User(Node):
         self.joint_times.append(self.now())
 
     def send_goal(self, position: Any) -> None:
-        self.goal_pub.publish(cv.array_to_point(np.asarray(position, dtype=float),
-                                                self.get_clock().now().to_msg()))
+        self.goal_pub.publish(conversions.array_to_point(np.asarray(position, dtype=float),
+                                                         self.get_clock().now().to_msg()))
 
     def send_obstacle(self, obstacle: Ellipsoid, marker_id: int = 0) -> None:
-        self.obstacle_pub.publish(cv.MarkerArray(markers=[cv.ellipsoid_to_marker(
+        self.obstacle_pub.publish(conversions.MarkerArray(markers=[conversions.ellipsoid_to_marker(
             obstacle, marker_id, self.get_clock().now().to_msg(), ns='test')]))
 
 
@@ -155,8 +155,8 @@ def test_dmp_graph_reaches_a_user_goal_in_sim_time(graph: Graph) -> None:
     dmp = graph.dmp(demo='minimum_jerk', demo_duration=2.0, tau=2.0)
     user = graph.user()
     targets: list[np.ndarray] = []
-    user.create_subscription(cv.MultiDOFJointTrajectory, '/dmp/target',
-                             lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
+    user.create_subscription(conversions.MultiDOFJointTrajectory, '/dmp/target',
+                             lambda m: targets.append(conversions.msg_to_target(m)[0]), 100)
     goal = START + np.array([-0.25, 0.15, 0.2])
     _run_attractor_to(graph, sim, user, goal, 3.5)
     assert dmp.generator.finished
@@ -174,8 +174,8 @@ def test_new_goal_mid_motion_retargets_without_a_jump(graph: Graph) -> None:
     graph.dmp(demo='minimum_jerk', demo_duration=2.0, tau=2.0)
     user = graph.user()
     targets: list[np.ndarray] = []
-    user.create_subscription(cv.MultiDOFJointTrajectory, '/dmp/target',
-                             lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
+    user.create_subscription(conversions.MultiDOFJointTrajectory, '/dmp/target',
+                             lambda m: targets.append(conversions.msg_to_target(m)[0]), 100)
     first, second = START + np.array([-0.3, 0.1, 0.2]), START + np.array([-0.1, 0.3, 0.2])
     _run_attractor_to(graph, sim, user, first, 1.0)
     assert np.linalg.norm(_tool(sim) - first) > 0.05, 'already there: no mid-motion change'
@@ -190,14 +190,15 @@ def test_no_target_or_stale_target_holds_position(graph: Graph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='tracking', target_timeout=0.1)
     user = graph.user()
-    target_pub = user.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 10)
+    target_pub = user.create_publisher(conversions.MultiDOFJointTrajectory, '/dmp/target', 10)
     speed = np.array([0.0, 0.1, 0.0])
 
     def stream_targets() -> None:
         t = user.now()
         if 0.5 <= t < 1.0:
-            target_pub.publish(cv.target_to_msg(START + speed * (t - 0.5), speed, np.zeros(3),
-                                                user.get_clock().now().to_msg()))
+            target_pub.publish(conversions.target_to_msg(START + speed * (t - 0.5), speed,
+                                                         np.zeros(3),
+                                                         user.get_clock().now().to_msg()))
 
     user.create_timer(0.01, stream_targets)
     assert graph.spin_until(lambda: sim.sim_time >= 0.45, 20.0)
@@ -221,10 +222,10 @@ def test_status_explains_silence_and_counts_rejected_inputs(graph: Graph) -> Non
     assert graph.spin_until(lambda: len(user.status) >= 3, 20.0)
     assert user.status[-1].level == DiagnosticStatus.WARN
     assert 'waiting for /joint_states' in user.status[-1].message
-    cube = cv.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 1,
-                                  user.get_clock().now().to_msg())
-    cube.type = cv.Marker.CUBE
-    user.obstacle_pub.publish(cv.MarkerArray(markers=[cube]))
+    cube = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 1,
+                                           user.get_clock().now().to_msg())
+    cube.type = conversions.Marker.CUBE
+    user.obstacle_pub.publish(conversions.MarkerArray(markers=[cube]))
     user.send_goal([math.nan, 0.0, 0.0])
     joints = user.create_publisher(JointState, '/joint_states', 10)
     joints.publish(JointState(name=['shoulder_pan_joint'], position=[0.0]))
@@ -249,8 +250,9 @@ def test_first_command_continues_the_measured_joint_velocity(graph: Graph) -> No
 
     def publish_state() -> None:
         t = user.now() - started
-        joints.publish(cv.arrays_to_joint_state(names, np.array(Q0) + velocity * t, velocity,
-                                                user.get_clock().now().to_msg()))
+        joints.publish(conversions.arrays_to_joint_state(names, np.array(Q0) + velocity * t,
+                                                         velocity,
+                                                         user.get_clock().now().to_msg()))
 
     user.create_timer(0.008, publish_state)
     assert graph.spin_until(lambda: len(user.commands) >= 3, 20.0)
@@ -427,8 +429,8 @@ def test_sim_bridge_ground_truth_sees_an_obstacle_at_the_tool(graph: Graph) -> N
     user.send_obstacle(Ellipsoid.sphere(_tool(sim) + np.array([0.0, 0.0, 0.0]), 0.05))
     assert graph.spin_until(lambda: user.contacts and user.contacts[-1] > 0, 10.0)
     assert user.clearance[-1] <= 0.0
-    user.obstacle_pub.publish(cv.MarkerArray(markers=[
-        cv.delete_marker('test', 0, user.get_clock().now().to_msg())]))
+    user.obstacle_pub.publish(conversions.MarkerArray(markers=[
+        conversions.delete_marker('test', 0, user.get_clock().now().to_msg())]))
     assert graph.spin_until(lambda: math.isinf(user.clearance[-1]), 10.0)
 
 
@@ -466,8 +468,8 @@ def test_scenario_user_publishes_obstacles_that_appear_move_and_vanish(graph: Gr
     graph.add(ScenarioUser(scenario, 0.01, context=graph.context))
     listener = graph.user()
     goals: list[tuple[float, np.ndarray]] = []
-    listener.create_subscription(cv.PointStamped, '/goal', lambda m: goals.append(
-        (listener.now(), cv.point_to_array(m))), 10)
+    listener.create_subscription(conversions.PointStamped, '/goal', lambda m: goals.append(
+        (listener.now(), conversions.point_to_array(m))), 10)
     assert graph.spin_until(lambda: sim.sim_time >= 0.15, 20.0)
     assert sim.sim.obstacles() == [] and goals == []
     assert graph.spin_until(lambda: sim.sim_time >= 0.4, 20.0)

@@ -16,7 +16,7 @@ from hqp_controller.reach import check_reachable, ur10_farthest, ur10_reach
 from hqp_controller.robot import UR10Model
 from hqp_controller.targets import Target
 from hqp_dmp.scenario import config_parameters
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
 import pytest
@@ -157,8 +157,8 @@ def test_the_dmp_node_warns_in_its_status_and_logs_the_clip_once() -> None:
         assert graph.spin_until(lambda: user.goal_pub.get_subscription_count() >= 2, 30.0)
 
         def send() -> bool:
-            user.goal_pub.publish(cv.array_to_point(GOAL, user.get_clock().now().to_msg(),
-                                                    'base_link'))
+            user.goal_pub.publish(conversions.array_to_point(GOAL, user.get_clock().now().to_msg(),
+                                                             'base_link'))
             return dmp.generator.active
 
         assert graph.spin_until(send, 60.0)

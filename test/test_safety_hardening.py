@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.hqp import HQPSolver
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp.scenario import config_parameters
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import marker_array_head, MAX_MARKERS_PER_MESSAGE
 from hqp_dmp_ros.params import override_list
 from hqp_dmp_ros.qos import GOAL_QOS
@@ -49,7 +49,8 @@ def _moving_driver(graph: Graph, ticks: int = 40, **params: Any) -> ClockDriver:
     """Start a controller on the driver's clock, attracted to GOAL, moving after ``ticks``."""
     controller = graph.controller(mode='attractor', **params)
     driver = graph.add(ClockDriver(graph, controller, Q0))
-    driver.send(driver.goals, cv.array_to_point(GOAL, cv.seconds_to_stamp(driver.t)),
+    driver.send(driver.goals, conversions.array_to_point(GOAL,
+                                                         conversions.seconds_to_stamp(driver.t)),
                 'goals_received')
     for _ in range(ticks):
         driver.send(driver.joints, driver.state(), 'joint_states_received')
@@ -79,9 +80,9 @@ def test_implausible_joint_states_are_refused_counted_and_do_not_poison_later_on
         elif kind == 'joint_effort_mismatches':
             msg.effort = [0.0, 1.0]
         elif kind == 'future_joint_states':
-            msg.header.stamp = cv.seconds_to_stamp(driver.t + 1e6)
+            msg.header.stamp = conversions.seconds_to_stamp(driver.t + 1e6)
         elif kind == 'backwards_joint_states':
-            msg.header.stamp = cv.seconds_to_stamp(driver.t - 0.5 * driver.dt)
+            msg.header.stamp = conversions.seconds_to_stamp(driver.t - 0.5 * driver.dt)
         return msg
 
     kinds = ('implausible_joint_positions', 'implausible_joint_velocities',
@@ -106,7 +107,7 @@ def test_a_state_is_aged_by_its_stamp_not_by_when_it_arrives(graph: Graph) -> No
     # States that waited 0.2 s somewhere (a queue, a stalled driver) arrive now.
     for _ in range(5):
         old = driver.state()
-        old.header.stamp = cv.seconds_to_stamp(driver.t - 0.2)
+        old.header.stamp = conversions.seconds_to_stamp(driver.t - 0.2)
         controller._guard.states_lost()  # not refused as backwards: only their age matters
         driver.send(driver.joints, old, 'joint_states_received')
         driver.cycle()
@@ -125,12 +126,13 @@ def test_a_marker_at_1e300_is_refused_and_the_node_keeps_controlling(graph: Grap
     markers = []
     for k, (x, diameter) in enumerate(((1e300, 0.2), (1e155, 0.2), (-1e308, 0.2),
                                        (0.5, 1e300), (25.0, 0.2))):
-        marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), k,
-                                        cv.seconds_to_stamp(driver.t), ns='huge')
+        marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), k,
+                                                 conversions.seconds_to_stamp(driver.t), ns='huge')
         marker.pose.position.x = x
         marker.scale.x = marker.scale.y = marker.scale.z = diameter
         markers.append(marker)
-    driver.send(driver.markers, cv.MarkerArray(markers=markers), 'obstacle_messages_received')
+    driver.send(driver.markers, conversions.MarkerArray(markers=markers),
+                'obstacle_messages_received')
     for _ in range(20):
         driver.send(driver.joints, driver.state(), 'joint_states_received')
         driver.cycle()
@@ -188,9 +190,10 @@ def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
             raise KeyError('injected fault')
 
     controller._tracker.__class__ = RaisingTracker
-    marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(START + 0.5, 0.1), 0,
-                                    cv.seconds_to_stamp(driver.t))
-    driver.send(driver.markers, cv.MarkerArray(markers=[marker]), 'obstacle_messages_received')
+    marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START + 0.5, 0.1), 0,
+                                             conversions.seconds_to_stamp(driver.t))
+    driver.send(driver.markers, conversions.MarkerArray(markers=[marker]),
+                'obstacle_messages_received')
     for _ in range(80):
         driver.send(driver.joints, driver.state(), 'joint_states_received')
         driver.cycle()
@@ -311,10 +314,10 @@ def test_at_rest_after_start_the_controller_commands_zero(graph: Graph) -> None:
 def test_an_oversize_marker_array_is_cut_before_it_is_deserialised(graph: Graph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
-    stamp = cv.seconds_to_stamp(driver.t)
-    far = [cv.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k, stamp,
-                                  ns='crowd') for k in range(1000)]
-    driver.send(driver.markers, cv.MarkerArray(markers=far), 'obstacle_messages_received')
+    stamp = conversions.seconds_to_stamp(driver.t)
+    far = [conversions.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k, stamp,
+                                           ns='crowd') for k in range(1000)]
+    driver.send(driver.markers, conversions.MarkerArray(markers=far), 'obstacle_messages_received')
     counters = controller.counters
     assert counters['oversize_marker_arrays'] == 1
     assert counters['obstacle_markers_capped'] == 1000 - MAX_MARKERS_PER_MESSAGE
@@ -325,21 +328,23 @@ def test_marker_array_head_keeps_exactly_the_first_markers() -> None:
     rng = np.random.default_rng(4)
     markers = []
     for k in range(40):
-        marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(rng.normal(size=3), 0.1), k,
-                                        cv.Time(sec=k), ns='n' * int(rng.integers(0, 6)))
-        marker.points = [cv.Point(x=float(i)) for i in range(int(rng.integers(0, 3)))]
+        marker = conversions.ellipsoid_to_marker(
+            Ellipsoid.sphere(rng.normal(size=3), 0.1), k, conversions.Time(sec=k),
+            ns='n' * int(rng.integers(0, 6)))
+        marker.points = [conversions.Point(x=float(i)) for i in range(int(rng.integers(0, 3)))]
         marker.text = 't' * int(rng.integers(0, 9))
         marker.texture.data = bytes(int(rng.integers(0, 5)))
         marker.mesh_file.data = bytes(int(rng.integers(0, 7)))
         marker.frame_locked = bool(rng.integers(2))
         markers.append(marker)
-    data = serialize_message(cv.MarkerArray(markers=markers))
+    data = serialize_message(conversions.MarkerArray(markers=markers))
     for keep in (0, 1, 13, 39, 40, 100):
         head, total = marker_array_head(data, keep)
         assert total == 40
         # Compared serialized: the colours are float32 on the wire.
-        assert serialize_message(deserialize_message(head, cv.MarkerArray)) == serialize_message(
-            cv.MarkerArray(markers=markers[:keep]))
+        got = deserialize_message(head, conversions.MarkerArray)
+        assert serialize_message(got) == serialize_message(
+            conversions.MarkerArray(markers=markers[:keep]))
     with pytest.raises(ValueError):
         marker_array_head(data[:200], 5)
 
@@ -348,17 +353,17 @@ def test_a_restarted_dmp_node_resumes_the_current_goal(graph: Graph) -> None:
     user = graph.user(sim_time=False)
     params = config_parameters('dmp_generator')
     params.update({'demo': 'minimum_jerk', 'demo_duration': 1.0, 'tau': 1.0})
-    feedback = user.create_publisher(cv.PoseStamped, '/hqp/end_effector', 10)
+    feedback = user.create_publisher(conversions.PoseStamped, '/hqp/end_effector', 10)
     targets: list[np.ndarray] = []
-    user.create_subscription(cv.MultiDOFJointTrajectory, '/dmp/target',
-                             lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
+    user.create_subscription(conversions.MultiDOFJointTrajectory, '/dmp/target',
+                             lambda m: targets.append(conversions.msg_to_target(m)[0]), 100)
     # The goal is given before the DMP node exists (or while it restarts).
     user.send_goal(GOAL)
     from hqp_dmp_ros.dmp_node import DmpNode
     dmp = graph.add(DmpNode(context=graph.context, parameter_overrides=override_list(params)))
 
     def fed() -> bool:
-        feedback.publish(cv.arrays_to_pose(START, None, user.stamp()))
+        feedback.publish(conversions.arrays_to_pose(START, None, user.stamp()))
         return len(targets) > 5
 
     assert graph.spin_until(fed, 20.0), 'the DMP node did not pick up the current goal'
@@ -390,8 +395,9 @@ def _driver_process_run(signal_number: int) -> Run:
                 state['held'] = user.commands[-1][1]
             state['q'] = state['q'] + state['held'] * (now - state['t'])
             state['t'] = now
-            user.joint_pub.publish(cv.arrays_to_joint_state(names, state['q'], state['held'],
-                                                            user.stamp()))
+            user.joint_pub.publish(conversions.arrays_to_joint_state(names, state['q'],
+                                                                     state['held'],
+                                                                     user.stamp()))
 
         user.create_timer(0.008, drive)
         assert graph.spin_until(lambda: len(user.commands) > 3, 90.0), 'the controller is mute'

@@ -15,7 +15,7 @@ from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import check_reachable, ur10_reach
 from hqp_controller.targets import Target
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC
 from hqp_dmp_ros.input_checks import JOINT_STATE_RATE_LIMIT, MAX_MARKERS_PER_MESSAGE
 from hqp_dmp_ros.params import override_list
@@ -74,19 +74,19 @@ def _bad_joint_states(good: JointState, k: int) -> list[tuple[str, JointState]]:
         ('rejected_joint_states', copy(name=[good.name[0]] + list(good.name[:-1]))),
         ('rejected_joint_states', copy(name=[f'joint_{i}' for i in range(len(good.name))])),
     ]
-    stamp = cv.stamp_to_seconds(good.header.stamp)
+    stamp = conversions.stamp_to_seconds(good.header.stamp)
     if stamp > 0.02:
         back = copy()
         # Before the state of the previous period, the last one accepted.
-        back.header = cv.Header(stamp=cv.seconds_to_stamp(stamp - 0.015),
-                                frame_id=good.header.frame_id)
+        back.header = conversions.Header(stamp=conversions.seconds_to_stamp(stamp - 0.015),
+                                         frame_id=good.header.frame_id)
         kinds.append(('backwards_joint_states', back))
     return [kinds[k % len(kinds)]]
 
 
-def _bad_goals(stamp: Any) -> list[tuple[str, cv.PointStamped]]:
-    def goal(position: Any, frame_id: str = 'base_link') -> cv.PointStamped:
-        return cv.array_to_point(np.asarray(position, dtype=float), stamp, frame_id)
+def _bad_goals(stamp: Any) -> list[tuple[str, conversions.PointStamped]]:
+    def goal(position: Any, frame_id: str = 'base_link') -> conversions.PointStamped:
+        return conversions.array_to_point(np.asarray(position, dtype=float), stamp, frame_id)
 
     return [('rejected_goals', goal([math.nan, 0.5, 0.2])),
             ('rejected_goals', goal([0.5, math.inf, 0.2])),
@@ -94,31 +94,32 @@ def _bad_goals(stamp: Any) -> list[tuple[str, cv.PointStamped]]:
             ('rejected_goals', goal(GOAL + 0.3, frame_id='world'))]
 
 
-def _bad_markers(stamp: Any) -> list[cv.Marker]:
+def _bad_markers(stamp: Any) -> list[conversions.Marker]:
     markers = []
     for k, (scale, position) in enumerate((((0.0, 0.2, 0.2), START), ((0.2, -0.1, 0.2), START),
                                            ((math.nan, 0.2, 0.2), START),
                                            ((0.2, 0.2, 0.2), (math.nan, 0.0, 0.0)))):
-        marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), 100 + k, stamp, ns='bad')
+        marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), 100 + k, stamp,
+                                                 ns='bad')
         marker.scale.x, marker.scale.y, marker.scale.z = scale
         marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = position
         markers.append(marker)
-    cube = cv.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), 110, stamp, ns='bad')
-    cube.type = cv.Marker.CUBE
-    arrow = cv.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), 111, stamp, ns='bad')
+    cube = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), 110, stamp, ns='bad')
+    cube.type = conversions.Marker.CUBE
+    arrow = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), 111, stamp, ns='bad')
     arrow.action = 7
-    world = cv.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), 112, stamp, ns='bad',
-                                   frame_id='world')
+    world = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START, 0.1), 112, stamp, ns='bad',
+                                            frame_id='world')
     return markers + [cube, arrow, world]
 
 
-def _far_markers(stamp: Any, count: int) -> cv.MarkerArray:
+def _far_markers(stamp: Any, count: int) -> conversions.MarkerArray:
     rng = np.random.default_rng(3)
     centers = rng.uniform(-1.0, 1.0, size=(count, 3))
     centers = 8.0 * centers / np.linalg.norm(centers, axis=1, keepdims=True)
-    return cv.MarkerArray(markers=[cv.ellipsoid_to_marker(Ellipsoid.sphere(c, 0.05), k, stamp,
-                                                          ns='crowd')
-                                   for k, c in enumerate(centers)])
+    return conversions.MarkerArray(markers=[
+        conversions.ellipsoid_to_marker(Ellipsoid.sphere(c, 0.05), k, stamp, ns='crowd')
+        for k, c in enumerate(centers)])
 
 
 class Relay:
@@ -137,14 +138,15 @@ class Relay:
         self.k = 0
         self._previous: JointState | None = None
         # Built before the run: building it takes long enough for the sim's lockstep kick.
-        self._crowd = _far_markers(cv.Time(), 5000)
+        self._crowd = _far_markers(conversions.Time(), 5000)
         self._rng = np.random.default_rng(11)
         node = self.node
         self._joints = node.create_publisher(JointState, '/joint_states', 100)
         self._clock = node.create_publisher(ClockMsg, '/clock', 10)
-        self._goals = node.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
-        self._markers = node.create_publisher(cv.MarkerArray, '/obstacles', 10)
-        self._targets = node.create_publisher(cv.MultiDOFJointTrajectory, '/dmp/target', 100)
+        self._goals = node.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
+        self._markers = node.create_publisher(conversions.MarkerArray, '/obstacles', 10)
+        self._targets = node.create_publisher(conversions.MultiDOFJointTrajectory, '/dmp/target',
+                                              100)
         node.create_subscription(JointState, '/sim/raw_joint_states', self._on_joints, 10)
 
     def _count(self, counter: str) -> None:
@@ -156,7 +158,7 @@ class Relay:
                           position=[msg.position[i] for i in order] + [0.01],
                           velocity=[msg.velocity[i] for i in order] + [0.0])
         stamp = msg.header.stamp
-        t = cv.stamp_to_seconds(stamp)
+        t = conversions.stamp_to_seconds(stamp)
         # From 0.1 s on the controller has ticked ten times: it is matched and counting.
         counting = t >= 0.1
         if self.targets:
@@ -173,7 +175,7 @@ class Relay:
                 self._count('unknown_joint_names')
         if not self.targets and self.k == 5:
             # From here, not from the test: then it reaches the same tick in every run.
-            self._goals.publish(cv.array_to_point(GOAL, stamp))
+            self._goals.publish(conversions.array_to_point(GOAL, stamp))
         # The clean run sends nothing instead: even the same goal again is a new goal.
         if counting and self.k % 10 == 3 and self.bad:
             # One at a time: /goal keeps the last one only (it is the current goal).
@@ -182,7 +184,7 @@ class Relay:
             self._count(counter)
         if counting and self.k % 25 == 7 and self.bad:
             markers = _bad_markers(stamp)
-            self._markers.publish(cv.MarkerArray(markers=markers))
+            self._markers.publish(conversions.MarkerArray(markers=markers))
             # After the crowd filled the tracker they are dropped by the cap, one problem each.
             crowded = self.k > CROWD
             self._count('capped_messages' if crowded else 'bad_messages')
@@ -202,12 +204,13 @@ class Relay:
         # through controller and sim later); the controller tracks the latest target.
         position = START + TARGET_SPEED * (t + 0.01)
         if not (counting and self.k % 2 == 1):
-            self._targets.publish(cv.target_to_msg(position, TARGET_SPEED, np.zeros(3), stamp))
+            self._targets.publish(
+                conversions.target_to_msg(position, TARGET_SPEED, np.zeros(3), stamp))
             return
         if not self.bad:
             return  # the previous target is still fresh (target_timeout 0.1 s)
         counter, position, velocity, frame_id = _bad_targets(position)[(self.k // 2) % 6]
-        msg = cv.target_to_msg(np.zeros(3), np.zeros(3), np.zeros(3), stamp, frame_id)
+        msg = conversions.target_to_msg(np.zeros(3), np.zeros(3), np.zeros(3), stamp, frame_id)
         if position is None:
             msg.points = []
         else:
@@ -331,8 +334,9 @@ def test_joint_state_bursts_are_counted_and_commands_stay_bounded(graph: Graph) 
 
     def burst(count: int) -> None:
         for _ in range(count):
-            user.joint_pub.publish(cv.arrays_to_joint_state(names, np.array(Q0), np.zeros(6),
-                                                            user.stamp()))
+            user.joint_pub.publish(conversions.arrays_to_joint_state(names, np.array(Q0),
+                                                                     np.zeros(6),
+                                                                     user.stamp()))
             published[0] += 1
 
     def fed(done: Any) -> Any:
@@ -394,7 +398,7 @@ def test_robot_inside_an_obstacle_on_the_graph_moves_out(graph: Graph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='tracking')
     user = graph.user()
-    user.obstacle_pub.publish(cv.MarkerArray(markers=[cv.ellipsoid_to_marker(
+    user.obstacle_pub.publish(conversions.MarkerArray(markers=[conversions.ellipsoid_to_marker(
         Ellipsoid.sphere(START, 0.12), 0, user.stamp(), ns='inside')]))
     assert graph.spin_until(lambda: sim.sim.obstacles() and len(controller._tracker) == 1, 20.0)
     assert sim.sim.contacts() > 0
@@ -444,7 +448,7 @@ def test_a_second_publisher_on_the_command_topic_is_detected_and_reported(
     controller = graph.controller(sim_time=False, mode='attractor')
     user = graph.user(sim_time=False)
     names = list(controller.controller.robot.joint_names)
-    user.create_timer(0.008, lambda: user.joint_pub.publish(cv.arrays_to_joint_state(
+    user.create_timer(0.008, lambda: user.joint_pub.publish(conversions.arrays_to_joint_state(
         names, np.array(Q0), np.zeros(6), user.stamp())))
     assert graph.spin_until(lambda: len(user.commands) > 150, 20.0)
     assert user.status[-1].level == DiagnosticStatus.OK
@@ -486,7 +490,7 @@ def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
     capfd.readouterr()
     started = time.monotonic()
     for k in range(600):
-        bad = cv.arrays_to_joint_state(names, np.array(Q0), np.zeros(6), user.stamp())
+        bad = conversions.arrays_to_joint_state(names, np.array(Q0), np.zeros(6), user.stamp())
         bad.position[k % 6] = math.nan
         user.joint_pub.publish(bad)
         if k % 100 == 50:
@@ -513,15 +517,15 @@ def test_the_dmp_node_refuses_an_unreachable_goal(graph: Graph) -> None:
     params.update({'demo': 'minimum_jerk', 'demo_duration': 1.0, 'tau': 1.0})
     dmp = graph.add(DmpNode(context=graph.context, parameter_overrides=override_list(params)))
     user = graph.user(sim_time=False)
-    feedback = user.create_publisher(cv.PoseStamped, '/hqp/end_effector', 10)
+    feedback = user.create_publisher(conversions.PoseStamped, '/hqp/end_effector', 10)
     targets: list[np.ndarray] = []
-    user.create_subscription(cv.MultiDOFJointTrajectory, '/dmp/target',
-                             lambda m: targets.append(cv.msg_to_target(m)[0]), 100)
+    user.create_subscription(conversions.MultiDOFJointTrajectory, '/dmp/target',
+                             lambda m: targets.append(conversions.msg_to_target(m)[0]), 100)
     assert graph.spin_until(lambda: user.goal_pub.get_subscription_count() > 0
                             and feedback.get_subscription_count() > 0, 10.0)
     user.send_goal(FAR)
     for _ in range(20):
-        feedback.publish(cv.arrays_to_pose(START, None, user.stamp()))
+        feedback.publish(conversions.arrays_to_pose(START, None, user.stamp()))
         graph.spin_until(lambda: False, 0.02)
     assert dmp.rejected['goals'] == 1 and not targets, 'planned towards an unreachable goal'
     user.send_goal(GOAL)

@@ -12,7 +12,7 @@ asserted are the loop's own counts; the command rate on a loaded machine is meas
 import time
 
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp_ros import conversions as cv
+from hqp_dmp_ros import conversions
 import numpy as np
 import pytest
 from ros_graph import Q0, START
@@ -36,11 +36,11 @@ def _run_with_stalls(graph: Graph, max_catch_up: int) -> tuple[object, object]:
                                   max_catch_up=max_catch_up)
     user = graph.user(sim_time=False)
     names = list(controller.controller.robot.joint_names)
-    user.create_timer(0.008, lambda: user.joint_pub.publish(cv.arrays_to_joint_state(
+    user.create_timer(0.008, lambda: user.joint_pub.publish(conversions.arrays_to_joint_state(
         names, np.array(Q0), np.zeros(6), user.stamp())))
     assert graph.spin_until(lambda: len(user.commands) > 5, 20.0)
     user.send_goal(START + np.array([-0.2, 0.1, 0.2]))
-    user.obstacle_pub.publish(cv.MarkerArray(markers=[cv.ellipsoid_to_marker(
+    user.obstacle_pub.publish(conversions.MarkerArray(markers=[conversions.ellipsoid_to_marker(
         Ellipsoid.sphere(START + np.array([-0.1, 0.15, 0.05]), 0.06), 0, user.stamp())]))
     assert graph.spin_until(lambda: np.max(np.abs(user.commands[-1][1])) > 0.01, 20.0)
     for _ in range(STALLS):
