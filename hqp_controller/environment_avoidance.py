@@ -126,13 +126,14 @@ class EnvironmentAvoidanceTask:
 
     def rows(self, state: Any) -> Rows:
         """Return one row per (shape, capsule) pair for this tick (a ``stack.TickState``)."""
-        p = self.params
-        kappa = state.kappa if p['kappa'] is None else float(p['kappa'])
+        params = self.params
+        kappa = state.kappa if params['kappa'] is None else float(params['kappa'])
         rows, self.sources = environment_avoidance(
             state.kinematics, self.environment, kappa, state.dt,
-            safety_distance=float(p['safety_distance']), activation=float(p['activation']),
-            segments=bool(p['segments']), tool=bool(p['tool']),
-            tool_radius=float(p['tool_radius']), exclude=self.exclude,
+            safety_distance=float(params['safety_distance']),
+            activation=float(params['activation']),
+            segments=bool(params['segments']), tool=bool(params['tool']),
+            tool_radius=float(params['tool_radius']), exclude=self.exclude,
             capsule_names=('tool0',) + tuple(state.robot.segment_names))
         return rows
 

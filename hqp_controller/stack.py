@@ -124,11 +124,11 @@ class SafetyBoundsTask(Task):
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Intersect the enabled bounds, the acceleration ones hardest."""
-        robot, p = state.robot, self.params
+        robot, params = state.robot, self.params
         rows = tasks.joint_bounds(state.kinematics.q, state.qd_previous, robot.q_min,
                                   robot.q_max, robot.qd_max, robot.qdd_max, self._kappa(state),
-                                  state.dt, bool(p['position']), bool(p['velocity']),
-                                  bool(p['acceleration']))
+                                  state.dt, bool(params['position']), bool(params['velocity']),
+                                  bool(params['acceleration']))
         rows.name = self.name
         return rows
 
@@ -179,21 +179,22 @@ class CollisionAvoidanceTask(Task):
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return one row per (control point or segment, obstacle) pair."""
-        p = self.params
-        safety = float(p['safety_distance'])
+        params = self.params
+        safety = float(params['safety_distance'])
         braking = None
-        if p['braking']:
+        if params['braking']:
             braking = tasks.Braking(state.qd_previous, state.robot.qdd_max, state.dt,
-                                    float(p['latency']), safety)
-        capsules = int(bool(p['tool'])) + (len(state.robot.segments) if p['segments'] else 0)
+                                    float(params['latency']), safety)
+        capsules = (int(bool(params['tool']))
+                    + (len(state.robot.segments) if params['segments'] else 0))
         obstacles = ObstacleSet.of(state.obstacles)
         # tasks.collision_avoidance's order: obstacle by obstacle, the spheres first.
         self.sources = [name for name in obstacles.row_names for _ in range(capsules)]
         return tasks.collision_avoidance(
             state.kinematics, obstacles, self._kappa(state), state.dt,
-            safety_distance=safety, activation=float(p['activation']),
-            segments=bool(p['segments']), tool=bool(p['tool']),
-            tool_radius=float(p['tool_radius']), braking=braking)
+            safety_distance=safety, activation=float(params['activation']),
+            segments=bool(params['segments']), tool=bool(params['tool']),
+            tool_radius=float(params['tool_radius']), braking=braking)
 
 
 class ReferenceTask(Task):
@@ -217,18 +218,20 @@ class ReferenceTask(Task):
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return the three tool0 rows, or none without a reference."""
-        kin, p, target = state.kinematics, self.params, state.target
+        kin, params, target = state.kinematics, self.params, state.target
         if target is None:
             return tasks.Rows.empty(6, self.name)
-        attract = p['mode'] == 'attractor' or (p['mode'] == 'auto' and isinstance(target, Goal))
+        mode = params['mode']
+        attract = mode == 'attractor' or (mode == 'auto' and isinstance(target, Goal))
         if attract:
             rows = tasks.goal_attractor(kin.tool_position, kin.tool_jacobian, target.position,
-                                        float(p['attractor_gain']), p['attractor_shape'],
-                                        float(p['attractor_radius']))
+                                        float(params['attractor_gain']), params['attractor_shape'],
+                                        float(params['attractor_radius']))
         else:
             velocity = getattr(target, 'velocity', np.zeros(3))
             rows = tasks.trajectory_tracking(kin.tool_position, kin.tool_jacobian,
-                                             target.position, velocity, float(p['tracking_gain']))
+                                             target.position, velocity,
+                                             float(params['tracking_gain']))
         rows.name = self.name
         return rows
 

@@ -137,20 +137,20 @@ class ControllerNode(Node):
         self._tracker_lock = threading.Lock()
         self._guard: InputGuard | None = None
         self._refused_early = 0
-        p = declare(self, PARAMETERS, on_refused=self._parameter_refused)
+        params = declare(self, PARAMETERS, on_refused=self._parameter_refused)
         self._parameter_service = GuardedParameterService(self, self._parameter_request_refused)
-        self._dt = 1.0 / float(p['rate'])
-        self._frame_id = str(p['frame_id'])
-        self._controller = _make_controller(p)
+        self._dt = 1.0 / float(params['rate'])
+        self._frame_id = str(params['frame_id'])
+        self._controller = _make_controller(params)
         robot = self._controller.robot
-        self._joint_names = [str(p['joint_prefix']) + n for n in robot.joint_names]
+        self._joint_names = [str(params['joint_prefix']) + n for n in robot.joint_names]
         self._qd_max = np.asarray(robot.qd_max, dtype=float)
-        self._acceleration = float(p['acceleration_limit'])
+        self._acceleration = float(params['acceleration_limit'])
         self._step = self._acceleration * self._dt
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._guard = InputGuard(self._joint_names, self.get_logger(),
                                  q_limits=(robot.q_min, robot.q_max),
-                                 qd_limit=np.asarray(p['velocity_limits'], dtype=float))
+                                 qd_limit=np.asarray(params['velocity_limits'], dtype=float))
         self._guard.counters['refused_parameters'] += self._refused_early
 
         self._q: np.ndarray | None = None
@@ -173,7 +173,7 @@ class ControllerNode(Node):
         self._watchdog = 'waiting for /joint_states'
         self._reference = 'none'
         self._tracker = CappedTracker(frame_id=self._frame_id,
-                                      max_obstacle_speed=float(p['max_obstacle_speed']))
+                                      max_obstacle_speed=float(params['max_obstacle_speed']))
         self._ticks = 0
         self._counters = {'unsafe_outputs': 0, 'stale_ticks': 0, 'watchdog_stops': 0,
                           'rejected_joint_states': 0, 'rejected_targets': 0,
@@ -186,7 +186,7 @@ class ControllerNode(Node):
         self._status_msg = DiagnosticArray(status=[DiagnosticStatus(name='hqp_controller',
                                                                     hardware_id='ur10')])
         self._status_values: dict[str, KeyValue] = {}
-        self._status_period = (1.0 / float(p['status_rate']) if p['status_rate'] > 0.0
+        self._status_period = (1.0 / float(params['status_rate']) if params['status_rate'] > 0.0
                                else 0.0)
         self._last_status: float | None = None
         self._pose_msg = conversions.arrays_to_pose(np.zeros(3), None, conversions.Time(),
@@ -222,13 +222,14 @@ class ControllerNode(Node):
             self.create_timer(self._dt, self._tick)
             loop = 'sim time'
         else:
-            self._schedule = CycleSchedule(self._dt, int(p['max_catch_up']))
+            self._schedule = CycleSchedule(self._dt, int(params['max_catch_up']))
             self._thread = threading.Thread(target=self._loop, name='hqp_control_loop',
                                             daemon=True)
-            loop = f'steady clock, own thread, catch-up <= {p["max_catch_up"]} cycles'
+            loop = f'steady clock, own thread, catch-up <= {params["max_catch_up"]} cycles'
         self.get_logger().info(
-            f'HQP controller at {p["rate"]:g} Hz ({loop}), stack {p["stack"]!r}, '
-            f'mode {p["mode"]!r}, safe exit {p["safe_exit"]!r}; waiting for /joint_states')
+            f'HQP controller at {params["rate"]:g} Hz ({loop}), stack {params["stack"]!r}, '
+            f'mode {params["mode"]!r}, safe exit {params["safe_exit"]!r}; '
+            'waiting for /joint_states')
         if self._thread is not None:
             # The executor thread runs Python for every input; by default it would keep the GIL
             # for up to 5 ms whenever the loop thread wants it back (after each C call).
@@ -727,13 +728,14 @@ def _text(value: Any) -> str:
     return str(value)
 
 
-def _make_controller(p: dict[str, Any]) -> Controller:
+def _make_controller(params: dict[str, Any]) -> Controller:
     """Build the controller core from the node's parameters."""
-    limits = [float(v) * float(p['velocity_scale']) for v in p['velocity_limits']]
+    limits = [float(v) * float(params['velocity_scale']) for v in params['velocity_limits']]
     config = ControllerConfig(
-        stack=stack_file(str(p['stack'])), rate=float(p['rate']), kappa=float(p['kappa']),
-        safe_exit=str(p['safe_exit']), max_iterations=int(p['max_iterations']),
-        qd_max=limits, qdd_max=[float(p['acceleration_limit'])] * len(limits))
+        stack=stack_file(str(params['stack'])), rate=float(params['rate']),
+        kappa=float(params['kappa']),
+        safe_exit=str(params['safe_exit']), max_iterations=int(params['max_iterations']),
+        qd_max=limits, qdd_max=[float(params['acceleration_limit'])] * len(limits))
     return Controller(config)
 
 

@@ -111,10 +111,10 @@ class DmpNode(Node):
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
         kwargs.setdefault('start_parameter_services', False)
         super().__init__('dmp_generator', **kwargs)
-        p = declare(self, PARAMETERS)
+        params = declare(self, PARAMETERS)
         self._parameter_service = GuardedParameterService(self)
-        self._frame_id = str(p['frame_id'])
-        self._generator = _make_generator(p)
+        self._frame_id = str(params['frame_id'])
+        self._generator = _make_generator(params)
         # Capped: thousands of markers in one message would stall this node's timers.
         self._tracker = CappedTracker(frame_id=self._frame_id)
         self._feedback: np.ndarray | None = None
@@ -132,11 +132,12 @@ class DmpNode(Node):
         self.create_subscription(PoseStamped, '/hqp/end_effector',
                                  self._guarded(self._on_feedback), 10)
         self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles), 10)
-        self.create_timer(1.0 / float(p['rate']), self._guarded(self._on_tick))
+        self.create_timer(1.0 / float(params['rate']), self._guarded(self._on_tick))
         self.get_logger().info(
-            f'DMP generator: demonstration {p["demo"]!r}, formulation {p["formulation"]!r}, '
-            f'tau {p["tau"]:g} s, {p["n_basis"]} basis functions, coupling {p["coupling"]!r}, '
-            f'{"closed" if p["closed_loop"] else "open"} loop; waiting for /goal')
+            f'DMP generator: demonstration {params["demo"]!r}, '
+            f'formulation {params["formulation"]!r}, tau {params["tau"]:g} s, '
+            f'{params["n_basis"]} basis functions, coupling {params["coupling"]!r}, '
+            f'{"closed" if params["closed_loop"] else "open"} loop; waiting for /goal')
 
     @property
     def generator(self) -> Generator:
@@ -252,10 +253,10 @@ class DmpNode(Node):
         self._status_pub.publish(array)
 
 
-def _make_generator(p: dict[str, Any]) -> Generator:
+def _make_generator(params: dict[str, Any]) -> Generator:
     """Build the generator core from the node's parameters; it learns its demonstration."""
     return Generator(GeneratorConfig.from_dict(
-        {name: value for name, value in p.items() if name not in _NODE_ONLY}))
+        {name: value for name, value in params.items() if name not in _NODE_ONLY}))
 
 
 def main(args: list[str] | None = None) -> None:

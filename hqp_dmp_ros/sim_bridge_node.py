@@ -107,20 +107,20 @@ class SimBridgeNode(Node):
     def __init__(self, **kwargs: object) -> None:
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
         super().__init__('sim_bridge', **kwargs)
-        p = declare(self, PARAMETERS, _period_check)
-        timeout = float(p['command_timeout'])
-        self._sim = UR10Sim(mode=str(p['mode']), q0=list(p['initial_q']),
+        params = declare(self, PARAMETERS, _period_check)
+        timeout = float(params['command_timeout'])
+        self._sim = UR10Sim(mode=str(params['mode']), q0=list(params['initial_q']),
                             command_timeout=timeout if timeout > 0.0 else None,
-                            timeout_deceleration=float(p['timeout_deceleration']))
-        self._lockstep = bool(p['lockstep'])
-        self._period_ns = int(round(float(p['control_period']) * 1e9))
-        self._publish_ns = int(round(1e9 / float(p['publish_rate'])))
+                            timeout_deceleration=float(params['timeout_deceleration']))
+        self._lockstep = bool(params['lockstep'])
+        self._period_ns = int(round(float(params['control_period']) * 1e9))
+        self._publish_ns = int(round(1e9 / float(params['publish_rate'])))
         self._time_ns = 0
-        self._frame_id = str(p['frame_id'])
+        self._frame_id = str(params['frame_id'])
         # Ground truth never invents motion: poses only, no velocity estimate. Capped: thousands
         # of markers in one message would stall this node's timers.
         self._tracker = CappedTracker(frame_id=self._frame_id, estimate_velocity=False)
-        self._scripted = p['obstacle_source'] == 'scripted'
+        self._scripted = params['obstacle_source'] == 'scripted'
         self._applied: tuple = ()
         self.commands_received = 0
         self.commands_rejected = 0
@@ -128,7 +128,7 @@ class SimBridgeNode(Node):
 
         self._joint_pub = self.create_publisher(JointState, '/joint_states', 10)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
-                           if p['publish_clock'] else None)
+                           if params['publish_clock'] else None)
         self._clearance_pub = self.create_publisher(Float64, '/sim/clearance', 10)
         self._contacts_pub = self.create_publisher(UInt32, '/sim/contacts', 10)
         self._pairs_pub = self.create_publisher(String, '/sim/contact_pairs', 10)
@@ -137,7 +137,7 @@ class SimBridgeNode(Node):
                              reliability=ReliabilityPolicy.RELIABLE)
         self._description_pub = self.create_publisher(String, '/robot_description', latched)
         self._description_pub.publish(String(data=self._sim.robot_description(
-            resolve_packages=p['description_uris'] == 'file')))
+            resolve_packages=params['description_uris'] == 'file')))
 
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 10)
         self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, 10)
@@ -148,18 +148,18 @@ class SimBridgeNode(Node):
             self.create_timer(0.05, self._on_lockstep_watch, clock=self._wall)
             how = f'lockstep, {self._period_ns * 1e-9:g} s of sim time per command'
         else:
-            period = self._publish_ns * 1e-9 / float(p['real_time_factor'])
+            period = self._publish_ns * 1e-9 / float(params['real_time_factor'])
             self.create_timer(period, self._on_free_run, clock=self._wall)
             how = (f'free-running at {1e9 / self._publish_ns:g} Hz, real-time factor '
-                   f'{p["real_time_factor"]:g}')
-        if p['viewer']:
+                   f'{params["real_time_factor"]:g}')
+        if params['viewer']:
             if os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY'):
                 self._sim.launch_viewer()
             else:
                 self.get_logger().warning('viewer requested but no display is present: '
                                           'running without it')
         self._publish_state()
-        self.get_logger().info(f'UR10 simulation ({p["mode"]}) started {how}, q0 = '
+        self.get_logger().info(f'UR10 simulation ({params["mode"]}) started {how}, q0 = '
                                f'{np.round(self._sim.state()[1], 3).tolist()}')
 
     @property
