@@ -32,11 +32,11 @@ Array expressions and fancy indexing are avoided too: they cost compile time, no
 
 from typing import Tuple
 
-from hqp_controller.jit import compiled
+from hqp_controller.jit import compiled, FLOAT, INDICES, INT, MATRIX, VECTOR
 import numpy as np
 
 
-@compiled('MVVi')
+@compiled(MATRIX, VECTOR, VECTOR, INT)
 def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int) -> None:
     """Apply the first ``count`` Householder reflections of Q^T to ``x``, in place.
 
@@ -56,7 +56,7 @@ def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int)
             x[i] -= s * V[t, i]
 
 
-@compiled('MVIIf')
+@compiled(MATRIX, VECTOR, INDICES, INDICES, FLOAT)
 def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.ndarray,
               tol: float) -> Tuple[np.ndarray, ...]:
     """Factor the active rows level by level (Eq. 2.25-2.28, 2.40-2.42).
@@ -154,7 +154,7 @@ def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.nd
     return W, b, order, V, beta, first, rank
 
 
-@compiled('MIII')
+@compiled(MATRIX, INDICES, INDICES, INDICES)
 def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray,
               rank: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """QR ``L_k = U_k T_k`` of every level with more rows than rank (Eq. 2.26-2.27).
@@ -206,7 +206,7 @@ def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray,
     return T, U, tau
 
 
-@compiled('MVMVIII')
+@compiled(MATRIX, VECTOR, MATRIX, VECTOR, INDICES, INDICES, INDICES)
 def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts: np.ndarray,
            first: np.ndarray, rank: np.ndarray) -> Tuple[np.ndarray, ...]:
     """Lexicographic least-squares optimum of the active rows (Eq. 2.29-2.33).
@@ -278,7 +278,8 @@ def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts
     return x, y, T, U, tau
 
 
-@compiled('MIMVIIIVMMVV')
+@compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
+          VECTOR, VECTOR)
 def multipliers(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
                 counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
                 T: np.ndarray, U: np.ndarray, tau: np.ndarray,

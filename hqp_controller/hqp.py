@@ -42,7 +42,7 @@ from itertools import accumulate
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from hqp_controller.hcod import decompose, multipliers, primal
-from hqp_controller.jit import compiled
+from hqp_controller.jit import compiled, entry_point, FLOAT, INDICES, INT, MATRIX, STATUS, VECTOR
 import numpy as np
 
 #: Iteration cap of a solver without rows to activate; see :class:`HQPSolver`.
@@ -82,14 +82,18 @@ class Level:
             ValueError: naming the level and the row on a shape mismatch, NaN/Inf in ``A``,
                 NaN bounds, an infinite equality target or ``lower > upper``.
         """
-        self.name = str(name)
-        A = np.asarray(A, dtype=float)
-        if A.ndim != 2:
-            raise ValueError(f"level '{self.name}': A must be 2-D (m, n), got shape {A.shape}")
+        self.name = name if type(name) is str else str(name)
+        if not (type(A) is _ARRAY and A.dtype is _FLOAT64 and A.ndim == 2):
+            A = np.asarray(A, dtype=float)
+            if A.ndim != 2:
+                raise ValueError(f"level '{self.name}': A must be 2-D (m, n), got shape "
+                                 f'{A.shape}')
         m, n = A.shape
-        lower = np.asarray(lower, dtype=float).reshape(-1)
-        upper = np.asarray(upper, dtype=float).reshape(-1)
-        if lower.shape != (m,) or upper.shape != (m,):
+        if not (type(lower) is _ARRAY and lower.dtype is _FLOAT64 and lower.ndim == 1):
+            lower = np.asarray(lower, dtype=float).reshape(-1)
+        if not (type(upper) is _ARRAY and upper.dtype is _FLOAT64 and upper.ndim == 1):
+            upper = np.asarray(upper, dtype=float).reshape(-1)
+        if lower.shape[0] != m or upper.shape[0] != m:
             what, vec = ('lower', lower) if lower.shape != (m,) else ('upper', upper)
             raise ValueError(f"level '{self.name}': {what} must have shape ({m},) to match "
                              f'A {A.shape}, got {vec.shape}')
@@ -102,8 +106,11 @@ class Level:
         self.A = block[:, :n]
         self.lower = block[:, n]
         self.upper = block[:, n + 1]
-        if _pack(np.ascontiguousarray(A), np.ascontiguousarray(lower),
-                 np.ascontiguousarray(upper), block) >= 0:
+        # The entry point skips numba's dispatch: the arguments are C-contiguous float64.
+        contiguous = np.ascontiguousarray
+        if _PACK(A if A.flags.c_contiguous else contiguous(A),
+                 lower if lower.flags.c_contiguous else contiguous(lower),
+                 upper if upper.flags.c_contiguous else contiguous(upper), block) >= 0:
             self._raise_invalid(np.isfinite(self.A))
 
     def _raise_invalid(self, finite: np.ndarray) -> None:
@@ -154,7 +161,7 @@ class Level:
         return f"Level('{self.name}', m={self.m}, n={self.n})"
 
 
-@compiled('MVVM')
+@compiled(MATRIX, VECTOR, VECTOR, MATRIX)
 def _pack(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, block: np.ndarray) -> int:
     """Copy ``[A, lower, upper]`` into ``block`` (m, n + 2); the first row Level rejects, or -1.
 
@@ -178,7 +185,7 @@ def _pack(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, block: np.ndarray
     return bad
 
 
-@compiled('VV')
+@compiled(VECTOR, VECTOR)
 def unconstrained(lower: np.ndarray, upper: np.ndarray) -> bool:
     """Whether rows with bounds ``lower`` (m,) and ``upper`` (m,) constrain nothing.
 
@@ -254,6 +261,9 @@ class HQPSolver:
         self._last_status = np.zeros(0, dtype=np.int8)
         self._last_ends = np.zeros(0, dtype=np.int64)
         self._last_starts: List[int] = []
+        self._last_slices: Tuple[slice, ...] = ()
+        self._last_names: List[str] = []
+        self._last_signature: Optional[Tuple] = None
 
     def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[Tuple, ...], Tuple[int, ...]]:
         """Validate the levels; return their warm-start keys and row counts.
@@ -307,33 +317,45 @@ class HQPSolver:
             ValueError: a level is not a :class:`Level` or has the wrong number of columns.
         """
         levels = tuple(levels)
-        keys, sizes = self._keys(levels)
-        if keys is self._last_keys:
-            status, ends, starts = self._last_status.copy(), self._last_ends, self._last_starts
+        # A controller's stack keeps its names and sizes from tick to tick: then the keys, the
+        # level boundaries and the remembered active set of the last call are reused as they
+        # are, and only the levels' own shapes are compared (their widths were checked then).
+        signature = tuple([(level.name, level.rows_and_bounds.shape) for level in levels
+                           if isinstance(level, Level)])
+        if signature == self._last_signature and len(signature) == len(levels):
+            status = self._last_status
         else:
+            keys, sizes = self._keys(levels)
             status = self._remembered(keys, sizes)
             totals = list(accumulate(sizes))
-            ends = np.array(totals, dtype=np.int64)
-            starts = [0] + totals[:-1]
+            self._last_keys, self._last_sizes = keys, sizes
+            self._last_ends = np.array(totals, dtype=np.int64)
+            self._last_starts = [0] + totals[:-1]
+            self._last_slices = tuple([slice(a, a + m)
+                                       for a, m in zip(self._last_starts, sizes)])
+            self._last_names = [level.name for level in levels]
+            self._last_signature = signature
         if len(levels) > 1:
             block = np.concatenate([lv.rows_and_bounds for lv in levels])
         elif levels:
             block = levels[0].rows_and_bounds
         else:
             block = np.zeros((0, self.n + 2))
-        cap = -1 if self.max_iterations is None else self.max_iterations
-        x, w, iterations, converged = _search(block, ends, status, cap, self.rank_tol,
-                                              self.feasibility_tol, self.dual_tol)
-        self._last_keys, self._last_sizes, self._last_status = keys, sizes, status
-        self._last_ends, self._last_starts = ends, starts
+        cap = self.max_iterations
+        # status is updated in place: it becomes the remembered active set of the next call.
+        x, w, iterations, converged = _SEARCH(block, self._last_ends, status,
+                                              -1 if cap is None else int(cap),
+                                              self.rank_tol, self.feasibility_tol,
+                                              self.dual_tol)
+        self._last_status = status
         active = status != _INACTIVE
-        return HQPResult(x=x, slack=[w[a:a + m] for a, m in zip(starts, sizes)],
-                         active=[active[a:a + m] for a, m in zip(starts, sizes)],
-                         iterations=iterations, converged=converged,
-                         names=[level.name for level in levels])
+        slices = self._last_slices
+        return HQPResult(x, [w[part] for part in slices], [active[part] for part in slices],
+                         iterations, converged, self._last_names.copy())
 
 
-@compiled('VVVVVVISVVV')
+@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, STATUS, VECTOR, VECTOR,
+          VECTOR)
 def _block(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray, ub: np.ndarray,
            lb: np.ndarray, level: np.ndarray, status: np.ndarray, target: np.ndarray,
            x: np.ndarray, x_star: np.ndarray) -> bool:
@@ -389,7 +411,8 @@ def _block(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray, 
     return True
 
 
-@compiled('MIMVIIIVMMVVISf')
+@compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
+          VECTOR, VECTOR, INDICES, STATUS, FLOAT)
 def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
              counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
              T: np.ndarray, U: np.ndarray, tau: np.ndarray, residual: np.ndarray,
@@ -436,7 +459,7 @@ def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
     return lowest, best
 
 
-@compiled('VVV')
+@compiled(VECTOR, VECTOR, VECTOR)
 def _slack(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray) -> np.ndarray:
     """``w = A x - clip(A x, lo, up)`` (M,)."""
     w = np.empty(Ax.size)
@@ -445,7 +468,7 @@ def _slack(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray) -> np.ndarray:
     return w
 
 
-@compiled('MISifff')
+@compiled(MATRIX, INDICES, STATUS, INT, FLOAT, FLOAT, FLOAT)
 def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterations: int,
             rank_tol: float, feasibility_tol: float,
             dual_tol: float) -> Tuple[np.ndarray, np.ndarray, int, bool]:
@@ -568,3 +591,11 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
             seen[n_seen, i] = status[i]
         n_seen += 1
     return x, _slack(Ax, lo, up), max_iterations, False
+
+
+_ARRAY = np.ndarray
+_FLOAT64 = np.dtype(np.float64)
+# The hot paths call the kernels' machine code directly (jit.entry_point): their arguments
+# are built here with exactly the compiled types.
+_PACK = entry_point(_pack)
+_SEARCH = entry_point(_search)

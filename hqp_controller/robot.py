@@ -9,7 +9,7 @@ import os
 from typing import Optional, Sequence
 
 from example_robot_data.robots_loader import getModelPath
-from hqp_controller.jit import compiled
+from hqp_controller.jit import compiled, entry_point, MATRIX, VECTOR
 import numpy as np
 import pinocchio as pin
 
@@ -131,7 +131,7 @@ class Kinematics:
 _REVOLUTE_AXES = {'JointModelRX': 0, 'JointModelRY': 1, 'JointModelRZ': 2}
 
 
-@compiled('VMMMV')
+@compiled(VECTOR, MATRIX, MATRIX, MATRIX, VECTOR)
 def _chain(q: np.ndarray, joints: np.ndarray, points: np.ndarray, tool_rotation: np.ndarray,
            out: np.ndarray) -> bool:
     """Positions and linear Jacobians of points fixed to a serial chain of revolute joints.
@@ -249,6 +249,9 @@ def _chain(q: np.ndarray, joints: np.ndarray, points: np.ndarray, tool_rotation:
     return True
 
 
+_CHAIN = entry_point(_chain)
+
+
 class UR10Model:
     """The UR10 of example-robot-data, its limits from the URDF and the real arm, each overridable.
 
@@ -333,7 +336,8 @@ class UR10Model:
             q = np.array(q, dtype=float).reshape(-1)
         positions, jacobians, rotation, quaternion = self._sizes
         out = np.empty(positions + jacobians + rotation + quaternion)
-        if q.shape != (6,) or not _chain(q, self._joints, self._points, self._tool_rotation,
+        # q is a C-contiguous float64 copy: the kernel's machine code is called directly.
+        if q.shape != (6,) or not _CHAIN(q, self._joints, self._points, self._tool_rotation,
                                          out):
             raise ValueError(f'q must be 6 finite joint positions (rad), got {q}')
         points = out[:positions].reshape(-1, 3)
