@@ -83,7 +83,7 @@ class BlockedMonitor:
             self.reset()
             self._goal = goal
         tool = np.array(tool, dtype=float)
-        self.distance = distance = float(np.linalg.norm(goal - tool))
+        self.distance = distance = _norm(goal - tool)
         self._history.append((distance, tool, tuple(active_sources)))
         if self._since is not None:
             if not self._progressed(distance, tool, *self._since):
@@ -105,4 +105,9 @@ class BlockedMonitor:
                     then_tool: np.ndarray) -> bool:
         """Whether the arm arrived, came closer or moved since ``then`` (distance m, tool (3,))."""
         return (distance <= self.tolerance or then_distance - distance >= self.min_progress
-                or float(np.linalg.norm(tool - then_tool)) >= self.min_progress)
+                or _norm(tool - then_tool) >= self.min_progress)
+
+
+def _norm(vector: np.ndarray) -> float:
+    """Euclidean norm of a (3,) vector: ``np.linalg.norm``'s sqrt(x . x), without its overhead."""
+    return math.sqrt(vector.dot(vector))

@@ -13,6 +13,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
 from hqp_controller.blocked import BlockedMonitor
 from hqp_controller.hqp import HQPSolver
+from hqp_controller.jit import compiled, VECTOR
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import Stack, TickState
@@ -263,15 +264,20 @@ class Controller:
             diagnostics['error'] = f'{type(error).__name__}: {error}'
             diagnostics['active_fields'] = ''
         safe_exit = ''
-        if solution is None or not converged or not np.isfinite(solution).all():
+        command = _EMPTY if solution is None else self._clip_command(solution)
+        if command is _EMPTY or not converged or command is _NOT_FINITE:
             self.safe_exit_streak += 1
             safe_exit = (self.config.safe_exit
                          if self.safe_exit_streak <= self.config.safe_exit_ticks else 'zero')
             solution = self._safe_exit(safe_exit)
             self.safe_exit_count += 1
+            command = self._clip_command(solution)
         else:
             self.safe_exit_streak = 0
-        command, scale = self._enforce_bounds(solution)
+        if command is _NOT_FINITE or command is _OUTSIDE:
+            command, scale = self._enforce_bounds(solution)
+        else:
+            scale = 1.0
         clamped = scale < 1.0
         self.clamp_count += int(clamped)
         self.ticks += 1
@@ -322,6 +328,23 @@ class Controller:
         upper = np.minimum(self.robot.qd_max, self._qd_previous + self._step_limit)
         return lower, upper
 
+    def _clip_command(self, command: np.ndarray) -> np.ndarray:
+        """The fast path of :meth:`_enforce_bounds`: ``command`` clipped into the bounds.
+
+        Returns:
+            The clipped command (6,) rad/s when it was within 1e-9 rad/s of the bounds (the
+            result ``_enforce_bounds`` gives at scale 1), else ``_NOT_FINITE`` (some entry is
+            NaN or infinite) or ``_OUTSIDE`` (the change must be scaled: ``_enforce_bounds``).
+        """
+        if type(command) is not np.ndarray or command.dtype != np.float64 or \
+                command.shape != (6,):
+            # Not what the solver returns: the general path decides (or raises).
+            return _OUTSIDE if np.isfinite(command).all() else _NOT_FINITE
+        clipped = np.empty(6)
+        state = _clip(np.ascontiguousarray(command), self._qd_previous, self.robot.qd_max,
+                      self._step_limit, clipped)
+        return clipped if state == 0 else (_NOT_FINITE if state < 0 else _OUTSIDE)
+
     def _enforce_bounds(self, command: np.ndarray) -> tuple:
         """Scale the change from the previous command uniformly until it fits the bounds.
 
@@ -359,3 +382,42 @@ class Controller:
         self._qd_before = self._qd_previous
         self._qd_previous = command
         return command.copy()
+
+
+@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR)
+def _clip(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray, step_limit: np.ndarray,
+          clipped: np.ndarray) -> int:
+    """``command`` (6,) rad/s clipped into Eq. 3.6 and Eq. 3.7 about ``previous``, in ``clipped``.
+
+    The arithmetic of ``Controller._bounds`` and the first test of ``_enforce_bounds`` (numpy's
+    maximum and minimum keep the first operand on ties), in one call instead of some ten numpy
+    calls.
+
+    Returns:
+        -1 when ``command`` has a NaN or infinite entry, 1 when clipping moved some entry by
+        more than 1e-9 rad/s (the change is to be scaled), else 0.
+    """
+    for i in range(command.size):
+        if not np.isfinite(command[i]):
+            return -1
+    state = 0
+    for i in range(command.size):
+        low = -qd_max[i]
+        other = previous[i] - step_limit[i]
+        low = low if low >= other else other
+        up = qd_max[i]
+        other = previous[i] + step_limit[i]
+        up = up if up <= other else other
+        value = command[i]
+        value = value if value >= low else low
+        value = value if value <= up else up
+        clipped[i] = value
+        if abs(value - command[i]) > 1e-9:
+            state = 1
+    return state
+
+
+# What Controller._clip_command returns instead of a command (compared by identity).
+_NOT_FINITE = np.full(6, np.nan)
+_OUTSIDE = np.full(6, np.nan)
+_EMPTY = np.zeros(0)
