@@ -14,6 +14,7 @@ for moving obstacles, a row beyond ``activation`` is kept with a -inf bound so t
 keeps its size (and the solver its warm start).
 """
 
+import functools
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
@@ -66,13 +67,15 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
     margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
     count, shape_count = len(starts), len(environment.shapes)
-    sources = [SOURCE_PREFIX + shape.name for shape in environment.shapes for _ in names]
+    shape_names = tuple([shape.name for shape in environment.shapes])
+    excluded = tuple([(shape, tuple(exclude[shape])) for shape in shape_names
+                      if exclude and exclude.get(shape)])
+    sources, skipped = _sources_and_skipped(shape_names, names, excluded)
+    sources = list(sources)
     t, distance, normal = shapes.closest_points(environment, starts, ends, margins + activation)
     far = distance - margins > activation
-    for index, shape in enumerate(environment.shapes):
-        skipped = set((exclude or {}).get(shape.name, ()))
-        if skipped:
-            far[index] |= [name in skipped for name in names]
+    if skipped is not None:
+        far |= skipped
     size = shape_count * count
     if far.all():
         # No row can bind: their directions do not matter, only their -inf bounds.
@@ -86,6 +89,25 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     lower[far] = -np.inf
     return (Rows(rows, lower.reshape(size), np.full(size, np.inf), 'environment_avoidance'),
             sources)
+
+
+@functools.lru_cache(maxsize=64)
+def _sources_and_skipped(shape_names: Tuple[str, ...], names: Tuple[str, ...],
+                         excluded: Tuple[Tuple[str, Tuple[str, ...]], ...]
+                         ) -> Tuple[Tuple[str, ...], Optional[np.ndarray]]:
+    """Return the rows' sources and the (K, S) mask of excluded (shape, capsule) pairs or None.
+
+    The same for every tick of a stack: computed once per shape names, capsule names and
+    exclusions. The mask is read-only (it is shared between calls).
+    """
+    sources = tuple(SOURCE_PREFIX + shape for shape in shape_names for _ in names)
+    skip = dict(excluded)
+    if not any(skip.get(shape) for shape in shape_names):
+        return sources, None
+    mask = np.array([[name in set(skip.get(shape, ())) for name in names]
+                     for shape in shape_names], dtype=bool).reshape(len(shape_names), len(names))
+    mask.flags.writeable = False
+    return sources, mask
 
 
 class EnvironmentAvoidanceTask:

@@ -190,6 +190,8 @@ class CollisionAvoidanceTask(Task):
         if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
             raise ValueError(f'collision_avoidance: latency must be a number of s in [0, 1), '
                              f'got {latency!r}')
+        self.sources: List[str] = []
+        self._sources_key: Optional[tuple] = None
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return one row per (control point or segment, obstacle) pair."""
@@ -201,8 +203,12 @@ class CollisionAvoidanceTask(Task):
                                     float(p['latency']), safety)
         capsules = int(bool(p['tool'])) + (len(state.robot.segments) if p['segments'] else 0)
         obstacles = ObstacleSet.of(state.obstacles)
-        # tasks.collision_avoidance's order: obstacle by obstacle, the spheres first.
-        self.sources = [name for name in obstacles.row_names for _ in range(capsules)]
+        # tasks.collision_avoidance's order: obstacle by obstacle, the spheres first. Rebuilt
+        # only when the obstacles' names or the capsules change (a new /obstacles message).
+        key = (obstacles.row_names, capsules)
+        if key != self._sources_key:
+            self.sources = [name for name in obstacles.row_names for _ in range(capsules)]
+            self._sources_key = key
         return tasks.collision_avoidance(
             state.kinematics, obstacles, self._kappa(state), state.dt,
             safety_distance=safety, activation=float(p['activation']),
@@ -548,26 +554,34 @@ class Stack:
         outputs = []
         for level in self.levels:
             parts = [task.rows(state) for task in level.tasks]
-            rows = parts[0] if len(parts) == 1 else tasks.Rows.concatenate(parts, level.name)
-            sources = [source for task, part in zip(level.tasks, parts)
-                       for source in _sources(task, part)]
+            sources: List[str] = []
+            for task, part in zip(level.tasks, parts):
+                sources += _sources(task, part)
             active = ([task.name for task in level.field_tasks if task.active]
                       if level.field_tasks else [])
-            lower, upper = rows.lower, rows.upper
-            if skip_unconstrained and unconstrained(np.ascontiguousarray(lower),
-                                                    np.ascontiguousarray(upper)):
+            # A level is unconstrained when each of its parts is: then its rows need no
+            # concatenation (avoidance with every obstacle far, most ticks).
+            if skip_unconstrained and all(_unconstrained(part) for part in parts):
                 outputs.append(LevelOutput(level.name, None, active, sources))
-            else:
-                outputs.append(LevelOutput(level.name, Level(rows.A, lower, upper, level.name),
-                                           active, sources))
+                continue
+            rows = parts[0] if len(parts) == 1 else tasks.Rows.concatenate(parts, level.name)
+            outputs.append(LevelOutput(level.name, Level(rows.A, rows.lower, rows.upper,
+                                                         level.name), active, sources))
         return outputs
 
 
-def _sources(task: Any, rows: tasks.Rows) -> List[str]:
+def _unconstrained(rows: Optional[tasks.Rows]) -> bool:
+    """Whether ``rows`` (None or empty allowed) constrain nothing: every bound is infinite."""
+    if rows is None:
+        return True
+    return unconstrained(np.ascontiguousarray(rows.lower), np.ascontiguousarray(rows.upper))
+
+
+def _sources(task: Any, rows: tasks.Rows) -> Sequence[str]:
     """Per row of ``rows``, what the task's row avoids ('' for tasks that avoid nothing)."""
     sources = getattr(task, 'sources', None)
     if sources is not None and len(sources) == rows.size:
-        return list(sources)
+        return sources  # copied by the caller's list +=
     return [''] * rows.size
 
 

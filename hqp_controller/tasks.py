@@ -63,6 +63,17 @@ class Rows:
                    np.concatenate([p.upper for p in parts]), name)
 
 
+def _identity(n: int) -> np.ndarray:
+    """Return a fresh (n, n) identity matrix: a copy of a kept one (a fraction of np.eye)."""
+    eye = _IDENTITIES.get(n)
+    if eye is None:
+        eye = _IDENTITIES[n] = np.eye(n)
+    return eye.copy()
+
+
+_IDENTITIES: Dict[int, np.ndarray] = {}
+
+
 def _positive(value: float, what: str) -> float:
     value = float(value)
     if not value > 0.0 or not math.isfinite(value):
@@ -168,7 +179,7 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
                                                               qd_max, qdd_max)]
     _joint_bounds(*vectors, gain, dt, int(position) + 2 * int(velocity) + 4 * int(acceleration),
                   bounds)
-    return Rows(np.eye(n), bounds[0], bounds[1], 'safety_bounds')
+    return Rows(_identity(n), bounds[0], bounds[1], 'safety_bounds')
 
 
 @compiled('VVVVVVffiM')
@@ -744,7 +755,7 @@ def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:
     gain = float(gain)
     if not gain >= 0.0 or not math.isfinite(gain):
         raise ValueError(f'posture gain must be >= 0, got {gain}')
-    return Rows.equality(np.eye(len(q)), gain * (np.asarray(q_reference) - q), 'posture')
+    return Rows.equality(_identity(len(q)), gain * (np.asarray(q_reference) - q), 'posture')
 
 
 def field_task(jacobian: np.ndarray, force: np.ndarray, name: str) -> Rows:
