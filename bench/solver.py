@@ -43,7 +43,7 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
         sys.path.insert(0, path)
 
 import daqp  # noqa: E402, F401
-from hqp_controller.hqp import _search, HQPSolver, Level  # noqa: E402
+from hqp_controller.hqp import _SEARCH, HQPSolver, Level  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
@@ -98,7 +98,7 @@ def _kernel_ns(levels: List[Level], status: np.ndarray, solver: HQPSolver) -> in
     block = np.concatenate([lv.rows_and_bounds for lv in levels])
     ends = np.cumsum([lv.m for lv in levels]).astype(np.int64)
     t0 = time.perf_counter_ns()
-    _search(block, ends, status, -1, solver.rank_tol, solver.feasibility_tol, solver.dual_tol)
+    _SEARCH(block, ends, status, -1, solver.rank_tol, solver.feasibility_tol, solver.dual_tol)
     return time.perf_counter_ns() - t0
 
 
@@ -235,7 +235,8 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         f"{first_call['compile']:.1f} s with an empty numba cache (compiling the kernels, once "
         f"per checkout and Python version), {first_call['cached']:.2f} s once the cache holds "
         "them (`__pycache__` next to the sources, or numba's per-user cache when that is "
-        'read-only).',
+        'read-only)' + (' (not measured in this run: `--first-call`, from an earlier one).'
+                        if first_call.get('reused') else '.'),
         '',
         f'{trajectories} trajectories x {steps} slowly varying steps (100 Hz) per shape. '
         'Wall time of one `solve()` call in µs, as a caller pays it (Python included), on '
@@ -276,7 +277,7 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         if shape == 'a':
             met = w['median'] <= SOTH_TARGET_US
             checks.append(f"warm median <= 2x soth's 5.6 µs ({SOTH_TARGET_US:.0f} µs, issue "
-                          f"17): {'met' if met else 'NOT met'}")
+                          f"17): {w['median'] / 5.6:.1f}x soth, {'met' if met else 'NOT met'}")
         met = speed_warm >= SPEEDUP_TARGET
         checks.append(f'>= {SPEEDUP_TARGET:.0f}x faster than the DAQP cascade (warm): '
                       f"{speed_warm:.1f}x, {'met' if met else 'NOT met'}")
@@ -311,8 +312,13 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         'search alone (HCOD, eHQP, multipliers, step and release decisions, one numba call) '
         'takes a median of ' + ', '.join(f"{r['kernel']['median']:.1f} µs on ({shape})"
                                          for shape, r in results.items())
-        + '; the rest of a call is Python: checking the levels, the warm-start memory keyed by '
-        '(position, name, rows), one concatenation of the levels and the split of the result. '
+        + ' (called through its machine-code entry point, as `solve` calls it); the rest of a '
+        'call is Python: comparing the levels\' names and shapes with the last call\'s (when '
+        'they match, its keys, level boundaries and active set are reused as they are), one '
+        'concatenation of the levels and the split of the result into per-level views '
+        '(medians of the Python part: ' + ', '.join(
+            f"{r['warm']['median'] - r['kernel']['median']:.1f} µs on ({shape})"
+            for shape, r in results.items()) + '). '
         'Before the search was compiled it was some 60 numpy / LAPACK calls of 0.3-2.5 µs each '
         'per iteration (67.7 / 69.7 / 106 µs warm medians for (a) / (b) / (c), 2026-12-12 '
         '08:07 UTC). On (c) the '
@@ -328,13 +334,20 @@ def main() -> None:
     parser.add_argument('--trajectories', type=int, default=40)
     parser.add_argument('--steps', type=int, default=100)
     parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'solver.md'))
+    parser.add_argument('--first-call', type=float, nargs=2, metavar=('COMPILE', 'CACHED'),
+                        help='report these first-call times, s (of an earlier run) instead of '
+                             'measuring them again (some minutes on a loaded machine)')
     args = parser.parse_args()
     threads = os.environ.get('OPENBLAS_NUM_THREADS')
     command = (f'OPENBLAS_NUM_THREADS={threads} ' if threads else '') + (
         '.venv/bin/python bench/solver.py') + ''.join(f' {arg}' for arg in sys.argv[1:])
-    with tempfile.TemporaryDirectory() as cache_dir:
-        first_call = {'compile': first_call_seconds(cache_dir),
-                      'cached': first_call_seconds(cache_dir)}
+    if args.first_call:
+        first_call = {'compile': args.first_call[0], 'cached': args.first_call[1],
+                      'reused': True}
+    else:
+        with tempfile.TemporaryDirectory() as cache_dir:
+            first_call = {'compile': first_call_seconds(cache_dir),
+                          'cached': first_call_seconds(cache_dir)}
     print(f"first call: {first_call['compile']:.1f} s compiling, "
           f"{first_call['cached']:.2f} s cached", flush=True)
     results = {}

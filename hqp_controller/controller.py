@@ -329,7 +329,7 @@ class Controller:
         return lower, upper
 
     def _clip_command(self, command: np.ndarray) -> np.ndarray:
-        """The fast path of :meth:`_enforce_bounds`: ``command`` clipped into the bounds.
+        """Clip ``command`` into the bounds: the fast path of :meth:`_enforce_bounds`.
 
         Returns:
             The clipped command (6,) rad/s when it was within 1e-9 rad/s of the bounds (the

@@ -343,12 +343,11 @@ class HQPSolver:
             block = np.zeros((0, self.n + 2))
         cap = self.max_iterations
         # status is updated in place: it becomes the remembered active set of the next call.
-        x, w, iterations, converged = _SEARCH(block, self._last_ends, status,
-                                              -1 if cap is None else int(cap),
-                                              self.rank_tol, self.feasibility_tol,
-                                              self.dual_tol)
+        x, w, active, iterations, converged = _SEARCH(block, self._last_ends, status,
+                                                      -1 if cap is None else int(cap),
+                                                      self.rank_tol, self.feasibility_tol,
+                                                      self.dual_tol)
         self._last_status = status
-        active = status != _INACTIVE
         slices = self._last_slices
         return HQPResult(x, [w[part] for part in slices], [active[part] for part in slices],
                          iterations, converged, self._last_names.copy())
@@ -471,7 +470,7 @@ def _slack(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray) -> np.ndarray:
 @compiled(MATRIX, INDICES, STATUS, INT, FLOAT, FLOAT, FLOAT)
 def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterations: int,
             rank_tol: float, feasibility_tol: float,
-            dual_tol: float) -> Tuple[np.ndarray, np.ndarray, int, bool]:
+            dual_tol: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray, int, bool]:
     """Run the active search of Algorithm 1 on the stacked rows (``status`` updated in place).
 
     Args:
@@ -484,7 +483,8 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
         rank_tol, feasibility_tol, dual_tol: the tolerances of :class:`HQPSolver`.
 
     Returns:
-        ``(x, w, iterations, converged)``: x (n,), w (M,) the slacks ``A x - clip(A x, lo, up)``.
+        ``(x, w, active, iterations, converged)``: x (n,), w (M,) the slacks
+        ``A x - clip(A x, lo, up)``, active (M,) bool the rows held at the solution.
     """
     total = block.shape[0]
     n = block.shape[1] - 2
@@ -553,7 +553,7 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
                 Ax_star[i] = 0.0
             if _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, np.zeros(n)):
                 continue
-            return np.zeros(n), _slack(Ax_star, lo, up), iteration, True
+            return np.zeros(n), _slack(Ax_star, lo, up), status != _INACTIVE, iteration, True
         W, b, order, V, beta, first, rank = decompose(A, target, active, counts, tol)
         x_star, y, T, U, tau = primal(W, b, V, beta, counts, first, rank)
         for i in range(total):
@@ -574,7 +574,7 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
                                 active, status, dual_tol)
         row = lowest if bland else best
         if row < 0:
-            return x, _slack(Ax, lo, up), iteration, True
+            return x, _slack(Ax, lo, up), status != _INACTIVE, iteration, True
         status[row] = _INACTIVE
         ub[row] = up[row] + feasibility_tol
         lb[row] = lo[row] - feasibility_tol
@@ -590,7 +590,7 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
         for i in range(total):
             seen[n_seen, i] = status[i]
         n_seen += 1
-    return x, _slack(Ax, lo, up), max_iterations, False
+    return x, _slack(Ax, lo, up), status != _INACTIVE, max_iterations, False
 
 
 _ARRAY = np.ndarray
