@@ -151,6 +151,9 @@ class Controller:
         self._diagnostic_keys = {level.name: (f'rows_{level.name}', f'active_{level.name}',
                                               f'slack_{level.name}')
                                  for level in self.stack.levels}
+        self._level_zeros: Dict[str, Any] = {}
+        for rows, active, slack in self._diagnostic_keys.values():
+            self._level_zeros.update({rows: 0, active: 0, slack: 0.0})
         self._step_limit = self.robot.qdd_max * self.dt
         self.safe_exit_count = 0
         self.safe_exit_streak = 0
@@ -245,9 +248,8 @@ class Controller:
             solve_time = time.perf_counter() - solve_started
             solution, converged, iterations = result.x, result.converged, result.iterations
             keys = self._diagnostic_keys
-            for output in outputs:
-                rows, active, slack = keys[output.name]
-                diagnostics[rows], diagnostics[active], diagnostics[slack] = 0, 0, 0.0
+            # Every level of the stack has an output, in order: the same zeros every tick.
+            diagnostics.update(self._level_zeros)
             for level, active, slack in zip(levels, result.active, result.slack):
                 names = keys[level.name]
                 diagnostics[names[0]] = level.m

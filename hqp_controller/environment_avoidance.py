@@ -19,7 +19,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
 from hqp_controller.robot import Kinematics, LINK_SEGMENTS
-from hqp_controller.tasks import Rows
+from hqp_controller.tasks import capsule_margins, Rows
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
@@ -65,7 +65,7 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
         return Rows.empty(n, 'environment_avoidance'), []
     names = tuple(capsule_names)[first:last]
     starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
-    margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
+    margins = capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last)
     count, shape_count = len(starts), len(environment.shapes)
     shape_names = tuple([shape.name for shape in environment.shapes])
     excluded = tuple([(shape, tuple(exclude[shape])) for shape in shape_names

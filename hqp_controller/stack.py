@@ -33,6 +33,7 @@ from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 from hqp_controller import fields, stream, tasks
 from hqp_controller.environment_avoidance import EnvironmentAvoidanceTask
 from hqp_controller.hqp import Level, unconstrained
+from hqp_controller.jit import entry_point
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics, UR10Model
 from hqp_controller.targets import Goal, Target
@@ -574,7 +575,15 @@ def _unconstrained(rows: Optional[tasks.Rows]) -> bool:
     """Whether ``rows`` (None or empty allowed) constrain nothing: every bound is infinite."""
     if rows is None:
         return True
-    return unconstrained(np.ascontiguousarray(rows.lower), np.ascontiguousarray(rows.upper))
+    lower, upper = rows.lower, rows.upper
+    if type(lower) is np.ndarray and type(upper) is np.ndarray and lower.dtype == np.float64 \
+            and upper.dtype == np.float64 and lower.ndim == 1 and upper.ndim == 1 \
+            and lower.flags.c_contiguous and upper.flags.c_contiguous:
+        return _UNCONSTRAINED(lower, upper)  # the kernel's types: no dispatch needed
+    return unconstrained(np.ascontiguousarray(lower), np.ascontiguousarray(upper))
+
+
+_UNCONSTRAINED = entry_point(unconstrained)
 
 
 def _sources(task: Any, rows: tasks.Rows) -> Sequence[str]:

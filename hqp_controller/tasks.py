@@ -478,7 +478,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
     start_j = kin.capsule_start_jacobians[first:last]
     end_j = kin.capsule_end_jacobians[first:last]
-    margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
+    margins = capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last)
     # Beyond this clearance no row can be on this tick (``Braking.reach``).
     reach = activation if braking is None else braking.reach(
         activation, _closing_speed_bound(obstacles.velocities, start_j, end_j, braking))
@@ -507,6 +507,27 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
             else:
                 blocks.append(Rows(np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])))
     return Rows.concatenate(blocks, 'collision_avoidance', n)
+
+
+def capsule_margins(tool_radius: float, segment_radii: np.ndarray, safety_distance: float,
+                    first: int, last: int) -> np.ndarray:
+    """Margins (last - first,) m of the capsules tool0 and the segments ``first:last``.
+
+    Each is the capsule's girth (``tool_radius`` for tool0, ``segment_radii`` (S,) m for the
+    segments) plus ``safety_distance``. The same every tick of a stack: kept per inputs, a fresh
+    (writeable) copy returned.
+    """
+    key = (tool_radius, safety_distance, first, last, segment_radii.tobytes())
+    margins = _MARGINS.get(key)
+    if margins is None:
+        if len(_MARGINS) >= 64:
+            _MARGINS.clear()
+        margins = _MARGINS[key] = (np.concatenate(([tool_radius], segment_radii))[first:last]
+                                   + safety_distance)
+    return margins.copy()
+
+
+_MARGINS: Dict[tuple, np.ndarray] = {}
 
 
 def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray
