@@ -313,7 +313,7 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         'takes a median of ' + ', '.join(f"{r['kernel']['median']:.1f} µs on ({shape})"
                                          for shape, r in results.items())
         + ' (called through its machine-code entry point, as `solve` calls it); the rest of a '
-        'call is Python: comparing the levels\' names and shapes with the last call\'s (when '
+        "call is Python: comparing the levels' names and shapes with the last call's (when "
         'they match, its keys, level boundaries and active set are reused as they are), one '
         'concatenation of the levels and the split of the result into per-level views '
         '(medians of the Python part: ' + ', '.join(
