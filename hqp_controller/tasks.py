@@ -64,6 +64,17 @@ class Rows:
                    np.concatenate([p.upper for p in parts]), name)
 
 
+def _identity(n: int) -> np.ndarray:
+    """Return a fresh (n, n) identity matrix: a copy of a kept one (a fraction of np.eye)."""
+    eye = _IDENTITIES.get(n)
+    if eye is None:
+        eye = _IDENTITIES[n] = np.eye(n)
+    return eye.copy()
+
+
+_IDENTITIES: Dict[int, np.ndarray] = {}
+
+
 def joint_position_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, kappa: float,
                           dt: float) -> Rows:
     """Joint position bounds at the velocity level (Eq. 3.5).
@@ -162,7 +173,7 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
                                                               qd_max, qdd_max)]
     _joint_bounds(*vectors, gain, dt, int(position) + 2 * int(velocity) + 4 * int(acceleration),
                   bounds)
-    return Rows(np.eye(n), bounds[0], bounds[1], 'safety_bounds')
+    return Rows(_identity(n), bounds[0], bounds[1], 'safety_bounds')
 
 
 @compiled('VVVVVVffiM')
@@ -461,7 +472,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
     start_j = kin.capsule_start_jacobians[first:last]
     end_j = kin.capsule_end_jacobians[first:last]
-    margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
+    margins = capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last)
     # Beyond this clearance no row can be on this tick (``Braking.reach``).
     reach = activation if braking is None else braking.reach(
         activation, _closing_speed_bound(obstacles.velocities, start_j, end_j, braking))
@@ -490,6 +501,27 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
             else:
                 blocks.append(Rows(np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])))
     return Rows.concatenate(blocks, 'collision_avoidance', n)
+
+
+def capsule_margins(tool_radius: float, segment_radii: np.ndarray, safety_distance: float,
+                    first: int, last: int) -> np.ndarray:
+    """Margins (last - first,) m of the capsules tool0 and the segments ``first:last``.
+
+    Each is the capsule's girth (``tool_radius`` for tool0, ``segment_radii`` (S,) m for the
+    segments) plus ``safety_distance``. The same every tick of a stack: kept per inputs, a fresh
+    (writeable) copy returned.
+    """
+    key = (tool_radius, safety_distance, first, last, segment_radii.tobytes())
+    margins = _MARGINS.get(key)
+    if margins is None:
+        if len(_MARGINS) >= 64:
+            _MARGINS.clear()
+        margins = _MARGINS[key] = (np.concatenate(([tool_radius], segment_radii))[first:last]
+                                   + safety_distance)
+    return margins.copy()
+
+
+_MARGINS: Dict[tuple, np.ndarray] = {}
 
 
 def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray
@@ -738,7 +770,7 @@ def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:
     gain = float(gain)
     if not gain >= 0.0 or not math.isfinite(gain):
         raise ValueError(f'posture gain must be >= 0, got {gain}')
-    return Rows.equality(np.eye(len(q)), gain * (np.asarray(q_reference) - q), 'posture')
+    return Rows.equality(_identity(len(q)), gain * (np.asarray(q_reference) - q), 'posture')
 
 
 def field_task(jacobian: np.ndarray, force: np.ndarray, name: str) -> Rows:
