@@ -1,98 +1,43 @@
-"""Pinocchio model of the UR10: forward kinematics, point and segment Jacobians (thesis ch. 3).
+"""Pinocchio model of an arm: forward kinematics, point and segment Jacobians (thesis ch. 3).
 
-All positions are in ``base_link`` (the URDF's root after the identity ``world_joint``), which is
-the frame the obstacles and targets are given in. Joint order is the UR driver's.
+The arm is a ``RobotDescription`` (``hqp_controller.robot_description``: the UR10 by default).
+All positions are in its base frame (the URDF's root: ``base_link`` for the URs, after the
+identity ``world_joint``), the frame the obstacles and targets are given in. Joint order is the
+description's (the UR driver's for the URs).
 """
 
 from dataclasses import dataclass
-import os
-from typing import Optional, Sequence
+from typing import Optional, Sequence, Union
 
-from example_robot_data.robots_loader import getModelPath
 from hqp_controller.jit import compiled
+from hqp_controller.robot_description import (DEFAULT_ROBOT, LinkSegment, load,
+                                              RobotDescription)
 import numpy as np
 import pinocchio as pin
 
-URDF_SUBPATH = os.path.join('ur_description', 'urdf', 'ur10_robot.urdf')
-JOINT_NAMES = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
-               'wrist_2_joint', 'wrist_3_joint')
-TOOL_FRAME = 'tool0'
-# No acceleration limits are published for the UR10; MoveIt's UR configuration uses 5 rad/s^2.
-DEFAULT_ACCELERATION_LIMIT = 5.0
-# The real UR10 CB3's joint speed limits (ur_description), rad/s: shoulders 2.094, elbow and
-# wrists 3.1416. example-robot-data's URDF says 2.16 / 3.15 / 3.2, faster than the arm allows,
-# so the URDF's values are not the default.
-CB3_VELOCITY_LIMITS = (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
-
-
-@dataclass(frozen=True)
-class LinkSegment:
-    """A capsule rigidly attached to a link: the segment p1-p2 inflated by ``radius``.
-
-    Attributes:
-        name: what part of the arm it covers.
-        frame: the URDF link the end points are fixed in.
-        start: (3,) end point p1 in the link frame, m.
-        end: (3,) end point p2 in the link frame, m.
-        radius: girth of the link about the segment, m (the link's part of d_0 in Eq. 3.12).
-    """
-
-    name: str
-    frame: str
-    start: tuple
-    end: tuple
-    radius: float
-
-
-# The radii bound every vertex of the link's collision mesh (meshes/ur10/collision/*.stl of
-# example-robot-data, in the link frame): each is the largest vertex distance to the segment,
-# rounded up to the millimetre (test_robot.py recomputes them from the meshes). The segments join
-# the joint origins (shoulder, elbow, wrist 1-3, tool0) except for the upper arm: its tube runs
-# 5 cm off the line shoulder-elbow, and the joint-origin segment would need a 0.19 m girth, so its
-# segment follows the tube axis instead (0.113 m). The elbow housing belongs to the forearm mesh.
-LINK_SEGMENTS = (
-    LinkSegment('upper_arm', 'upper_arm_link', (0.0, -0.05, -0.02), (0.0, -0.05, 0.58), 0.113),
-    LinkSegment('forearm', 'forearm_link', (0.0, 0.0, 0.0), (0.0, 0.0, 0.5723), 0.089),
-    LinkSegment('wrist_1', 'wrist_1_link', (0.0, 0.0, 0.0), (0.0, 0.1149, 0.0), 0.077),
-    LinkSegment('wrist_2', 'wrist_2_link', (0.0, 0.0, 0.0), (0.0, 0.0, 0.1157), 0.077),
-    LinkSegment('wrist_3', 'wrist_3_link', (0.0, 0.0, 0.0), (0.0, 0.0922, 0.0), 0.047),
-)
-
-
-def urdf_path() -> str:
-    """Return the path of example-robot-data's ``ur10_robot.urdf``."""
-    return os.path.join(getModelPath(URDF_SUBPATH), URDF_SUBPATH)
-
-
-def _limit(value: Optional[Sequence[float]], default: np.ndarray, what: str) -> np.ndarray:
-    if value is None:
-        return default.copy()
-    array = np.asarray(value, dtype=float).reshape(-1)
-    if array.shape == (1,):
-        array = np.full(6, array[0])
-    if array.shape != (6,) or not np.all(np.isfinite(array)):
-        raise ValueError(f'{what} must be 6 finite numbers, got {value}')
-    return array
+__all__ = ['ClosestPoint', 'Kinematics', 'LinkSegment', 'RobotModel', 'segment_closest_point',
+           'UR10Model']
 
 
 @dataclass
 class Kinematics:
     """Everything the tasks need about one configuration, computed once per tick.
 
-    The control capsules are tool0 (index 0: a segment of length zero) followed by the link
-    segments; ``segment_*`` are views of the latter.
+    The control capsules are the tool frame ("tool0", index 0: a segment of length zero)
+    followed by the link segments; ``segment_*`` are views of the latter. n is the number of
+    joints (6 for the URs, 7 for the Panda).
 
     Attributes:
-        q: (6,) joint positions, rad.
-        tool_position: (3,) tool0 position in base_link, m.
-        tool_rotation: (3, 3) tool0 orientation in base_link.
-        tool_jacobian: (3, 6) linear Jacobian of tool0, m/rad (J_v of Eq. 3.4).
-        capsule_starts: (S + 1, 3) end points p1 of tool0 and the segments in base_link, m.
+        q: (n,) joint positions, rad.
+        tool_position: (3,) tool frame position in the base frame, m.
+        tool_rotation: (3, 3) tool frame orientation in the base frame.
+        tool_jacobian: (3, n) linear Jacobian of the tool frame, m/rad (J_v of Eq. 3.4).
+        capsule_starts: (S + 1, 3) end points p1 of the tool and the segments, m.
         capsule_ends: (S + 1, 3) end points p2, m.
-        capsule_start_jacobians: (S + 1, 3, 6) linear Jacobians of the p1, m/rad.
-        capsule_end_jacobians: (S + 1, 3, 6) linear Jacobians of the p2, m/rad.
+        capsule_start_jacobians: (S + 1, 3, n) linear Jacobians of the p1, m/rad.
+        capsule_end_jacobians: (S + 1, 3, n) linear Jacobians of the p2, m/rad.
         segment_radii: (S,) link girths, m.
-        tool_quaternion: (4,) tool0 orientation as a unit quaternion ordered x, y, z, w.
+        tool_quaternion: (4,) tool orientation as a unit quaternion ordered x, y, z, w.
     """
 
     q: np.ndarray
@@ -118,12 +63,12 @@ class Kinematics:
 
     @property
     def start_jacobians(self) -> np.ndarray:
-        """Return the (S, 3, 6) linear Jacobians of the p1, m/rad."""
+        """Return the (S, 3, n) linear Jacobians of the p1, m/rad."""
         return self.capsule_start_jacobians[1:]
 
     @property
     def end_jacobians(self) -> np.ndarray:
-        """Return the (S, 3, 6) linear Jacobians of the p2, m/rad."""
+        """Return the (S, 3, n) linear Jacobians of the p2, m/rad."""
         return self.capsule_end_jacobians[1:]
 
 
@@ -249,41 +194,62 @@ def _chain(q: np.ndarray, joints: np.ndarray, points: np.ndarray, tool_rotation:
     return True
 
 
-class UR10Model:
-    """The UR10 of example-robot-data, its limits from the URDF and the real arm, each overridable.
+def _reduced_model(description: RobotDescription) -> pin.Model:
+    """Pinocchio's model of the URDF with every joint but the described ones locked at 0."""
+    model = pin.buildModelFromUrdf(description.urdf_path)
+    locked = [model.getJointId(name) for name in model.names[1:]
+              if name not in description.joint_names]
+    if locked:
+        model = pin.buildReducedModel(model, locked, pin.neutral(model))
+    names = tuple(model.names[1:])
+    if names != description.joint_names:
+        raise ValueError(f'unexpected joint order in the URDF: {names}')
+    return model
+
+
+class RobotModel:
+    """An arm's kinematics from its description; the limits of the description, overridable.
 
     Args:
-        q_min: (6,) lower joint position limits, rad; default from the URDF.
-        q_max: (6,) upper joint position limits, rad; default from the URDF.
-        qd_max: (6,) joint speed limits, rad/s (symmetric); default the real UR10's
-            (``CB3_VELOCITY_LIMITS``).
-        qdd_max: (6,) joint acceleration limits, rad/s^2 (symmetric); default 5.
-        segments: capsules covering the arm; default ``LINK_SEGMENTS``.
+        description: the arm, or the name (or URDF path) ``robot_description.load`` takes;
+            default the UR10.
+        q_min: (n,) lower joint position limits, rad; default the description's (the URDF's).
+        q_max: (n,) upper joint position limits, rad; likewise.
+        qd_max: (n,) joint speed limits, rad/s (symmetric); default the description's (the
+            real UR10's for the UR10, the URDF's otherwise).
+        qdd_max: (n,) joint acceleration limits, rad/s^2 (symmetric); default the
+            description's (``DEFAULT_ACCELERATION_LIMIT``).
+        segments: capsules covering the arm; default the description's.
+
+    Raises:
+        ValueError: a limit of the wrong length or inconsistent, or a segment on no frame.
     """
 
-    def __init__(self, q_min: Optional[Sequence[float]] = None,
+    def __init__(self, description: Union[RobotDescription, str, None] = None,
+                 q_min: Optional[Sequence[float]] = None,
                  q_max: Optional[Sequence[float]] = None,
                  qd_max: Optional[Sequence[float]] = None,
                  qdd_max: Optional[Sequence[float]] = None,
-                 segments: Sequence[LinkSegment] = LINK_SEGMENTS) -> None:
-        self.model = pin.buildModelFromUrdf(urdf_path())
+                 segments: Optional[Sequence[LinkSegment]] = None) -> None:
+        if not isinstance(description, RobotDescription):
+            description = load(description or DEFAULT_ROBOT)
+        description = description.with_overrides(q_min=q_min, q_max=q_max, qd_max=qd_max,
+                                                  qdd_max=qdd_max)
+        self.description = description
+        self.model = _reduced_model(description)
         self.data = self.model.createData()
-        names = tuple(self.model.names[1:])
-        if names != JOINT_NAMES:
-            raise ValueError(f'unexpected joint order in the URDF: {names}')
-        self.joint_names = JOINT_NAMES
-        self.q_min = _limit(q_min, np.array(self.model.lowerPositionLimit), 'q_min')
-        self.q_max = _limit(q_max, np.array(self.model.upperPositionLimit), 'q_max')
-        self.qd_max = _limit(qd_max, np.array(CB3_VELOCITY_LIMITS), 'qd_max')
-        self.qdd_max = _limit(qdd_max, np.full(6, DEFAULT_ACCELERATION_LIMIT), 'qdd_max')
-        if np.any(self.q_min >= self.q_max):
-            raise ValueError(f'q_min must be below q_max, got {self.q_min} and {self.q_max}')
-        if np.any(self.qd_max <= 0.0) or np.any(self.qdd_max <= 0.0):
-            raise ValueError('qd_max and qdd_max must be > 0')
+        self.dof = description.dof
+        self.joint_names = description.joint_names
+        self.q_min = np.array(description.q_min)
+        self.q_max = np.array(description.q_max)
+        self.qd_max = np.array(description.qd_max)
+        self.qdd_max = np.array(description.qdd_max)
+        if segments is None:
+            segments = description.segments
         self.segments = tuple(segments)
         self.segment_names = tuple(s.name for s in self.segments)
         self.segment_radii = np.array([s.radius for s in self.segments])
-        self._tool_frame = self.model.getFrameId(TOOL_FRAME)
+        self._tool_frame = self.model.getFrameId(description.tool_frame)
         rotations, translations, axes = [], [], []
         for joint in range(1, self.model.njoints):
             kind = self.model.joints[joint].shortname()
@@ -301,7 +267,7 @@ class UR10Model:
         for segment in self.segments:
             frame_id = self.model.getFrameId(segment.frame)
             if frame_id >= self.model.nframes:
-                raise ValueError(f'no frame {segment.frame!r} in the UR10 model')
+                raise ValueError(f'no frame {segment.frame!r} in the {description.name} model')
             frame = self.model.frames[frame_id]
             joints.append(frame.parentJoint)
             starts.append(frame.placement.act(np.array(segment.start, dtype=float)))
@@ -317,27 +283,27 @@ class UR10Model:
             [[j - 1.0, *p] for j, p in zip(point_joints, local)], dtype=float)
         self._capsules = len(self.segments) + 1
         total = len(local)
-        self._sizes = (3 * total, 3 * total * 6, 9, 4)
+        self._sizes = (3 * total, 3 * total * self.dof, 9, 4)
 
     def _check_q(self, q: Sequence[float]) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1)
-        if q.shape != (6,) or not np.all(np.isfinite(q)):
-            raise ValueError(f'q must be 6 finite joint positions (rad), got {q}')
+        if q.shape != (self.dof,) or not np.all(np.isfinite(q)):
+            raise ValueError(f'q must be {self.dof} finite joint positions (rad), got {q}')
         return q
 
     def forward(self, q: Sequence[float]) -> Kinematics:
-        """Compute tool0 and segment positions and Jacobians at ``q`` (6,) rad."""
+        """Compute tool and segment positions and Jacobians at ``q`` (n,) rad."""
         if type(q) is np.ndarray and q.dtype == np.float64 and q.ndim == 1:
             q = q.copy()  # the common case, without asarray's conversion overhead
         else:
             q = np.array(q, dtype=float).reshape(-1)
         positions, jacobians, rotation, quaternion = self._sizes
         out = np.empty(positions + jacobians + rotation + quaternion)
-        if q.shape != (6,) or not _chain(q, self._joints, self._points, self._tool_rotation,
-                                         out):
-            raise ValueError(f'q must be 6 finite joint positions (rad), got {q}')
+        if q.shape != (self.dof,) or not _chain(q, self._joints, self._points,
+                                                self._tool_rotation, out):
+            raise ValueError(f'q must be {self.dof} finite joint positions (rad), got {q}')
         points = out[:positions].reshape(-1, 3)
-        jacobian = out[positions:positions + jacobians].reshape(-1, 3, 6)
+        jacobian = out[positions:positions + jacobians].reshape(-1, 3, self.dof)
         rotation_start = positions + jacobians
         capsules = self._capsules
         return Kinematics(
@@ -346,13 +312,13 @@ class UR10Model:
             jacobian[capsules:], self.segment_radii.copy(), out[rotation_start + rotation:])
 
     def tool_position(self, q: Sequence[float]) -> np.ndarray:
-        """Return the tool0 position (3,) m in base_link at ``q`` (6,) rad."""
+        """Return the tool frame position (3,) m in the base frame at ``q`` (n,) rad."""
         q = self._check_q(q)
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self._tool_frame].translation.copy()
 
     def tool_jacobian(self, q: Sequence[float]) -> np.ndarray:
-        """Return the (3, 6) linear Jacobian of tool0, m/rad, at ``q`` (6,) rad."""
+        """Return the (3, n) linear Jacobian of the tool frame, m/rad, at ``q`` (n,) rad."""
         q = self._check_q(q)
         jacobian = pin.computeFrameJacobian(self.model, self.data, q, self._tool_frame,
                                             pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
@@ -360,12 +326,12 @@ class UR10Model:
 
     def inverse_position(self, position: Sequence[float], q0: Sequence[float],
                          iterations: int = 200, tolerance: float = 1e-6) -> np.ndarray:
-        """Find joint positions placing tool0 at ``position`` (3,) m, starting from ``q0`` (6,).
+        """Find joint positions placing the tool at ``position`` (3,) m, starting from ``q0`` (n,).
 
         Damped least squares; used to pick start configurations for scenarios and tests.
 
         Returns:
-            (6,) joint positions, rad.
+            (n,) joint positions, rad.
 
         Raises:
             ValueError: when the point is not reached within ``tolerance`` m.
@@ -379,7 +345,11 @@ class UR10Model:
             jacobian = self.tool_jacobian(q)
             step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + 1e-4 * np.eye(3), error)
             q = np.clip(q + step, self.q_min, self.q_max)
-        raise ValueError(f'tool0 cannot reach {target} from {q0}')
+        raise ValueError(f'the tool cannot reach {target} from {q0}')
+
+
+#: The default arm's model: ``UR10Model()`` is ``RobotModel('ur10')``.
+UR10Model = RobotModel
 
 
 @dataclass(frozen=True)

@@ -1,15 +1,18 @@
-"""MuJoCo model of the UR10 on a pedestal, built with MjSpec from example-robot-data's URDF.
+"""MuJoCo model of an arm on a pedestal, built with MjSpec from its URDF (the UR10's by default).
 
-The URDF's kinematic tree, joint ranges, efforts and inertias are read with ElementTree and
+The arm is a ``hqp_controller.robot_description.RobotDescription``, the one the controller
+uses. The URDF's kinematic tree, joint ranges, efforts and inertias are read with ElementTree and
 turned into MuJoCo bodies; collision meshes are the ``collision/*.stl`` files (MuJoCo cannot read
-the ``.dae`` visual meshes). Fixed joints (``ee_link``, ``tool0``, ``base``) become sites and
-geoms of their parent body, so the ``tool0`` site is exactly Pinocchio's ``tool0`` frame.
+the ``.dae`` visual meshes). Fixed joints (``ee_link``, ``tool0``, ``base``), and joints the
+description does not control (the Panda's fingers, held closed), become sites and geoms of their
+parent body, their masses merged into its inertia, so the tool site is exactly Pinocchio's tool
+frame.
 
 The world is: a floor at world z = 0, a thin column of height ``PEDESTAL_HEIGHT`` under
 ``base_link``, and a fixed pool of ``OBSTACLE_SLOTS`` mocap bodies with one ellipsoid geom each.
 The floor and the column come from ``config/environment.yaml`` (``hqp_controller.environment``),
 the description the controller's ``environment_avoidance`` task reads too: one source of truth.
-``base_link`` sits on top of the column, unrotated (world = base_link + (0, 0, PEDESTAL_HEIGHT)),
+The base frame (``base_link``) sits on top of the column, unrotated (world = base_link + (0, 0, PEDESTAL_HEIGHT)),
 so every point with z < 0 in base_link (down to ``-PEDESTAL_HEIGHT``) outside the column is free
 space, as the thesis's points need.
 
@@ -32,14 +35,14 @@ servo that drives them (a model-based law, as on the UR's own controller) is in
 integration that keeps stiff velocity gains stable ignores torque saturation and then chatters.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import itertools
-import os
 from typing import Dict, List, Optional, Tuple
 import xml.etree.ElementTree as ElementTree
 
-import example_robot_data
 from hqp_controller import environment as environment_shapes
+from hqp_controller import robot_description
+from hqp_controller.robot_description import RobotDescription, UrdfJoint
 import mujoco
 import numpy as np
 
@@ -47,15 +50,12 @@ import numpy as np
 ENVIRONMENT = environment_shapes.load()
 #: Height of base_link above the floor, m: base_link is at world (0, 0, PEDESTAL_HEIGHT).
 PEDESTAL_HEIGHT = -ENVIRONMENT.floor_height()
-#: Radius of the pedestal column, m; the UR10 base is ~0.075 m in radius.
+#: Radius of the pedestal column, m; the UR10 base is ~0.075 m in radius, the Panda's ~0.11 m.
 PEDESTAL_RADIUS = ENVIRONMENT.shape('pedestal').radius
 #: Physics timestep, s.
 TIMESTEP = 0.002
 #: Number of obstacle mocap slots compiled into the model.
 OBSTACLE_SLOTS = 16
-#: Joint names in the UR driver's order (the order of qpos, qvel and ctrl in the model).
-JOINT_NAMES = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
-               'wrist_2_joint', 'wrist_3_joint')
 #: Where disabled obstacle slots are parked, m in world: far below the floor.
 PARKED_POSITION = (0.0, 0.0, -100.0)
 
@@ -64,43 +64,17 @@ ENVIRONMENT_CONTYPE, ENVIRONMENT_CONAFFINITY = 0, 1
 OBSTACLE_CONTYPE, OBSTACLE_CONAFFINITY = 0, 0
 # The detector model's bits: robot-robot, robot-environment and robot-obstacle pairs only.
 _DETECT_ROBOT, _DETECT_OBSTACLE = (1, 3), (2, 0)
-#: Robot bodies in chain order.
-ROBOT_BODIES = ('base_link', 'shoulder_link', 'upper_arm_link', 'forearm_link', 'wrist_1_link',
-                'wrist_2_link', 'wrist_3_link')
-#: Non-adjacent pairs not checked for self contact. The upper arm's convex hull covers its
-#: shoulder housing, which turns right above the base: the two hulls overlap (by up to 7 mm) in
-#: 14 % of random postures, at the shoulder joint that keeps the links themselves apart.
-SELF_CONTACT_EXCLUDED = (('base_link', 'upper_arm_link'),)
-
-_PACKAGE_PREFIX = 'package://example-robot-data/robots/ur_description/'
 
 
-def ur_description_dir() -> str:
-    """Return the directory of example-robot-data's ``ur_description``."""
-    return os.path.join(example_robot_data.getModelPath('ur_description/urdf/ur10_robot.urdf'),
-                        'ur_description')
+def _description(description: Optional[RobotDescription]) -> RobotDescription:
+    return description if description is not None else robot_description.load()
 
 
-def urdf_path() -> str:
-    """Return the path of ``ur10_robot.urdf``."""
-    return os.path.join(ur_description_dir(), 'urdf', 'ur10_robot.urdf')
-
-
-def urdf_text(resolve_packages: bool = False) -> str:
-    """Return the UR10 URDF, e.g. for ``/robot_description``.
-
-    Args:
-        resolve_packages: replace ``package://example-robot-data/...`` mesh URIs by ``file://``
-            absolute paths, for viewers that do not know the package.
-
-    Returns:
-        The URDF XML text.
-    """
-    with open(urdf_path(), encoding='utf-8') as stream:
-        text = stream.read()
-    if resolve_packages:
-        text = text.replace(_PACKAGE_PREFIX, 'file://' + ur_description_dir() + '/')
-    return text
+def robot_bodies(description: Optional[RobotDescription] = None) -> Tuple[str, ...]:
+    """Return the robot's bodies in chain order: the base, then each controlled joint's link."""
+    description = _description(description)
+    children = {joint.name: joint.child for joint in parse_joints(description.urdf_text())}
+    return (description.base_frame,) + tuple(children[name] for name in description.joint_names)
 
 
 def _rpy_quaternion(rpy: np.ndarray) -> np.ndarray:
@@ -140,37 +114,8 @@ def _origin(element: Optional[ElementTree.Element]) -> np.ndarray:
     return _pose_matrix(xyz, rpy)
 
 
-@dataclass(frozen=True)
-class UrdfJoint:
-    """One URDF joint.
-
-    Attributes:
-        name: joint name.
-        kind: URDF type, e.g. ``revolute`` or ``fixed``.
-        parent: parent link name.
-        child: child link name.
-        origin: (4, 4) pose of the child frame in the parent frame, m.
-        axis: (3,) joint axis in the child frame.
-        lower: lower position limit, rad.
-        upper: upper position limit, rad.
-        effort: torque limit, N m.
-        velocity: velocity limit, rad/s.
-    """
-
-    name: str
-    kind: str
-    parent: str
-    child: str
-    origin: np.ndarray
-    axis: np.ndarray
-    lower: float
-    upper: float
-    effort: float
-    velocity: float
-
-
 def parse_joints(text: str) -> List[UrdfJoint]:
-    """Parse the joints of a URDF.
+    """Parse the joints of a URDF, their origins computed with MuJoCo's quaternion maths.
 
     Args:
         text: URDF XML.
@@ -178,33 +123,29 @@ def parse_joints(text: str) -> List[UrdfJoint]:
     Returns:
         The joints in document order.
     """
-    joints = []
-    for element in ElementTree.fromstring(text).findall('joint'):
-        limit = element.find('limit')
-        limit_attributes = limit.attrib if limit is not None else {}
-        axis = element.find('axis')
-        joints.append(UrdfJoint(
-            name=element.get('name'), kind=element.get('type'),
-            parent=element.find('parent').get('link'), child=element.find('child').get('link'),
-            origin=_origin(element.find('origin')),
-            axis=np.array([float(v) for v in (axis.get('xyz') if axis is not None
-                                              else '1 0 0').split()]),
-            lower=float(limit_attributes.get('lower', 0.0)),
-            upper=float(limit_attributes.get('upper', 0.0)),
-            effort=float(limit_attributes.get('effort', 0.0)),
-            velocity=float(limit_attributes.get('velocity', 0.0))))
-    return joints
+    return [replace(joint, origin=_origin(element.find('origin')))
+            for joint, element in zip(robot_description.parse_joints(text),
+                                      ElementTree.fromstring(text).findall('joint'))]
 
 
-def _mesh_file(uri: str) -> str:
-    """Resolve a URDF mesh URI to a collision STL path."""
-    if not uri.startswith(_PACKAGE_PREFIX):
-        raise ValueError(f'unsupported mesh URI {uri!r}')
-    return os.path.join(ur_description_dir(), uri[len(_PACKAGE_PREFIX):])
+#: A link's mass (kg), centre of mass (3,) m and inertia about it (3, 3) kg m^2 in its body.
+Inertia = Tuple[float, np.ndarray, np.ndarray]
+
+
+def _merged_inertia(parts: List[Inertia]) -> Inertia:
+    """Combine rigidly joined masses (parallel-axis theorem)."""
+    mass = sum(part[0] for part in parts)
+    center = sum(part[0] * part[1] for part in parts) / mass
+    inertia = np.zeros((3, 3))
+    for part_mass, part_center, part_inertia in parts:
+        offset = part_center - center
+        inertia += part_inertia + part_mass * (offset @ offset * np.eye(3)
+                                               - np.outer(offset, offset))
+    return mass, center, inertia
 
 
 def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Element,
-              pose: np.ndarray) -> None:
+              pose: np.ndarray, description: RobotDescription) -> Optional[Inertia]:
     """Add a link's inertia (if it has mass), collision geoms and a site to ``body``.
 
     Args:
@@ -212,22 +153,35 @@ def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Eleme
         body: the MuJoCo body the link is rigidly attached to.
         link: the URDF ``<link>`` element.
         pose: (4, 4) pose of the link frame in ``body``'s frame, m.
+        description: the robot, to resolve mesh files.
+
+    Returns:
+        The link's inertia in ``body``'s frame when it has mass and is not the body's own
+        link (``pose`` not the identity): the caller merges it into the body's; else None.
     """
     name = link.get('name')
     body.add_site(name=name, pos=pose[:3, 3], quat=_matrix_quaternion(pose), size=[0.005],
                   group=4)
     inertial = link.find('inertial')
+    carried = None
     if inertial is not None and float(inertial.find('mass').get('value')) > 0.0:
-        if not np.allclose(pose, np.eye(4)):
-            raise ValueError(f'link {name}: mass on a fixed joint is not supported')
         frame = _origin(inertial.find('origin'))
         inertia = inertial.find('inertia').attrib
-        body.mass = float(inertial.find('mass').get('value'))
-        body.ipos = frame[:3, 3]
-        body.iquat = _matrix_quaternion(frame)
-        body.fullinertia = [float(inertia[key]) for key in
-                            ('ixx', 'iyy', 'izz', 'ixy', 'ixz', 'iyz')]
-        body.explicitinertial = True
+        moments = [float(inertia[key]) for key in ('ixx', 'iyy', 'izz', 'ixy', 'ixz', 'iyz')]
+        if np.allclose(pose, np.eye(4)):
+            body.mass = float(inertial.find('mass').get('value'))
+            body.ipos = frame[:3, 3]
+            body.iquat = _matrix_quaternion(frame)
+            body.fullinertia = moments
+            body.explicitinertial = True
+        else:
+            local = np.array([[moments[0], moments[3], moments[4]],
+                              [moments[3], moments[1], moments[5]],
+                              [moments[4], moments[5], moments[2]]])
+            in_body = pose @ frame
+            rotation = in_body[:3, :3]
+            carried = (float(inertial.find('mass').get('value')), in_body[:3, 3],
+                       rotation @ local @ rotation.T)
     for index, collision in enumerate(link.findall('collision')):
         geom_pose = pose @ _origin(collision.find('origin'))
         geometry = collision.find('geometry')
@@ -238,7 +192,7 @@ def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Eleme
         mesh, box = geometry.find('mesh'), geometry.find('box')
         if mesh is not None:
             mesh_name = f'{name}_mesh_{index}'
-            spec.add_mesh(name=mesh_name, file=_mesh_file(mesh.get('filename')))
+            spec.add_mesh(name=mesh_name, file=description.mesh_file(mesh.get('filename')))
             geom.type = mujoco.mjtGeom.mjGEOM_MESH
             geom.meshname = mesh_name
         elif box is not None:
@@ -246,6 +200,7 @@ def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Eleme
             geom.size = 0.5 * np.array([float(v) for v in box.get('size').split()])
         else:
             raise ValueError(f'link {name}: unsupported collision geometry')
+    return carried
 
 
 def _add_shape(world: mujoco.MjsBody, shape: environment_shapes.Shape) -> None:
@@ -284,13 +239,29 @@ def _add_environment(spec: mujoco.MjSpec) -> None:
                       density=0.0)
 
 
-def build_spec() -> mujoco.MjSpec:
-    """Build the MjSpec of the UR10 on its pedestal with floor, servos and obstacle slots.
+def _own_inertia(body: mujoco.MjsBody) -> List[Inertia]:
+    """Return the inertia ``_add_link`` set on ``body`` from its own link, if any."""
+    if not body.mass > 0.0:
+        return []
+    rotation = np.zeros(9)
+    mujoco.mju_quat2Mat(rotation, np.array(body.iquat, dtype=float))
+    rotation = rotation.reshape(3, 3)
+    ixx, iyy, izz, ixy, ixz, iyz = body.fullinertia
+    local = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    return [(float(body.mass), np.array(body.ipos, dtype=float), rotation @ local @ rotation.T)]
+
+
+def build_spec(description: Optional[RobotDescription] = None) -> mujoco.MjSpec:
+    """Build the MjSpec of the arm on its pedestal with floor, servos and obstacle slots.
+
+    Args:
+        description: the arm; default the UR10.
 
     Returns:
         An uncompiled spec; ``build_spec().compile()`` gives the model.
     """
-    text = urdf_text()
+    description = _description(description)
+    text = description.urdf_text()
     links = {link.get('name'): link for link in ElementTree.fromstring(text).findall('link')}
     joints = parse_joints(text)
     by_parent: Dict[str, List[UrdfJoint]] = {}
@@ -298,21 +269,25 @@ def build_spec() -> mujoco.MjSpec:
         by_parent.setdefault(joint.parent, []).append(joint)
 
     spec = mujoco.MjSpec()
-    spec.modelname = 'ur10_on_pedestal'
+    spec.modelname = f'{description.name}_on_pedestal'
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.compiler.degree = False
     _add_environment(spec)
-    base = spec.worldbody.add_body(name='base_link', pos=[0.0, 0.0, PEDESTAL_HEIGHT])
+    base = spec.worldbody.add_body(name=description.base_frame, pos=[0.0, 0.0, PEDESTAL_HEIGHT])
 
     # Depth-first walk: (body, pose of the link in that body, link name).
-    pending: List[Tuple[mujoco.MjsBody, np.ndarray, str]] = [(base, np.eye(4), 'base_link')]
+    pending: List[Tuple[mujoco.MjsBody, np.ndarray, str]] = [
+        (base, np.eye(4), description.base_frame)]
+    carried: Dict[str, Tuple[mujoco.MjsBody, List[Inertia]]] = {}
     while pending:
         body, pose, link_name = pending.pop(0)
-        _add_link(spec, body, links[link_name], pose)
+        inertia = _add_link(spec, body, links[link_name], pose, description)
+        if inertia is not None:
+            carried.setdefault(body.name, (body, []))[1].append(inertia)
         for joint in by_parent.get(link_name, []):
             child_pose = pose @ joint.origin
-            if joint.kind == 'fixed':
+            if joint.kind == 'fixed' or joint.name not in description.joint_names:
                 pending.append((body, child_pose, joint.child))
                 continue
             if joint.kind != 'revolute':
@@ -328,43 +303,57 @@ def build_spec() -> mujoco.MjSpec:
                                          ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
             actuator.set_to_motor()
             pending.insert(0, (child, np.eye(4), joint.child))
+    for body, parts in carried.values():
+        mass, center, inertia = _merged_inertia(_own_inertia(body) + parts)
+        body.mass, body.ipos, body.iquat = mass, center, [1.0, 0.0, 0.0, 0.0]
+        body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1],
+                            inertia[0, 2], inertia[1, 2]]
+        body.explicitinertial = True
     return spec
 
 
-def build_model() -> mujoco.MjModel:
+def build_model(description: Optional[RobotDescription] = None) -> mujoco.MjModel:
     """Compile the model of ``build_spec``.
 
+    Args:
+        description: the arm; default the UR10.
+
     Returns:
-        The compiled model: joints, actuators, qpos and qvel in the order of ``JOINT_NAMES``.
+        The compiled model: joints, actuators, qpos and qvel in the description's joint order.
     """
-    model = build_spec().compile()
+    description = _description(description)
+    model = build_spec(description).compile()
     names = tuple(model.joint(index).name for index in range(model.njnt))
-    if names != JOINT_NAMES:
+    if names != description.joint_names:
         raise ValueError(f'unexpected joint order {names}')
     return model
 
 
-def build_detector_model() -> mujoco.MjModel:
+def build_detector_model(description: Optional[RobotDescription] = None) -> mujoco.MjModel:
     """Compile the world for contact reports: the robot's obstacle and self contacts.
 
     The same bodies, geoms and joint order as ``build_model``; robot geoms collide with each
-    other (adjacent bodies are filtered by MuJoCo, ``SELF_CONTACT_EXCLUDED`` explicitly) and
-    with the obstacles, the environment with nothing. MuJoCo never collides two bodies welded
-    to the world, so base_link and the mocap obstacles get explicit pairs. Only
+    other (adjacent bodies are filtered by MuJoCo, the description's ``self_contact_excluded``
+    explicitly) and with the obstacles, the environment with nothing. MuJoCo never collides two
+    bodies welded to the world, so the base and the mocap obstacles get explicit pairs. Only
     ``mj_kinematics`` and ``mj_collision`` are meant to run on it.
+
+    Args:
+        description: the arm; default the UR10.
     """
-    spec = build_spec()
+    description = _description(description)
+    spec = build_spec(description)
     base_geoms = []
     for geom in spec.geoms:
         if geom.name.startswith('obstacle_'):
             geom.contype, geom.conaffinity = _DETECT_OBSTACLE
         elif geom.contype == ROBOT_CONTYPE:
             geom.contype, geom.conaffinity = _DETECT_ROBOT
-            if geom.parent.name == 'base_link':
+            if geom.parent.name == description.base_frame:
                 base_geoms.append(geom.name)
         elif geom.conaffinity == ENVIRONMENT_CONAFFINITY:
             geom.contype, geom.conaffinity = 0, 0
-    for first, second in SELF_CONTACT_EXCLUDED:
+    for first, second in description.self_contact_excluded:
         spec.add_exclude(bodyname1=first, bodyname2=second)
     for name, slot in itertools.product(base_geoms, range(OBSTACLE_SLOTS)):
         spec.add_pair(geomname1=name, geomname2=f'obstacle_{slot}')
@@ -379,12 +368,12 @@ class ModelIndex:
         robot_geoms: (n,) ids of the robot's collision geoms (base included).
         obstacle_geoms: (OBSTACLE_SLOTS,) ids of the obstacle geoms, by slot.
         obstacle_mocap: (OBSTACLE_SLOTS,) mocap ids of the obstacle bodies, by slot.
-        tool0_site: id of the ``tool0`` site.
-        base_site: id of the ``base_link`` site (its frame is the base_link frame).
-        q_min: (6,) lower joint limits, rad.
-        q_max: (6,) upper joint limits, rad.
-        effort: (6,) torque limits, N m.
-        qd_max: (6,) URDF velocity limits, rad/s.
+        tool0_site: id of the tool frame's site (``tool0`` on the URs).
+        base_site: id of the base frame's site (its frame is the base frame).
+        q_min: (n,) lower joint limits, rad.
+        q_max: (n,) upper joint limits, rad.
+        effort: (n,) torque limits, N m.
+        qd_max: (n,) URDF velocity limits, rad/s.
     """
 
     robot_geoms: np.ndarray
@@ -398,18 +387,22 @@ class ModelIndex:
     qd_max: np.ndarray
 
     @classmethod
-    def of(cls, model: mujoco.MjModel) -> 'ModelIndex':
-        """Look the ids up in a model compiled by ``build_model``."""
-        robot_bodies = {model.body(name).id for name in ('base_link',) + tuple(
+    def of(cls, model: mujoco.MjModel,
+           description: Optional[RobotDescription] = None) -> 'ModelIndex':
+        """Look the ids up in a model compiled by ``build_model`` (of ``description``)."""
+        description = _description(description)
+        robot_bodies = {model.body(name).id for name in (description.base_frame,) + tuple(
             model.body(model.jnt_bodyid[j]).name for j in range(model.njnt))}
         robot_geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] in robot_bodies]
         obstacle_geoms = [model.geom(f'obstacle_{slot}').id for slot in range(OBSTACLE_SLOTS)]
         obstacle_mocap = [model.body_mocapid[model.body(f'obstacle_{slot}').id]
                           for slot in range(OBSTACLE_SLOTS)]
-        joints = {joint.name: joint for joint in parse_joints(urdf_text())}
+        joints = {joint.name: joint for joint in parse_joints(description.urdf_text())}
         return cls(robot_geoms=np.array(robot_geoms), obstacle_geoms=np.array(obstacle_geoms),
                    obstacle_mocap=np.array(obstacle_mocap),
-                   tool0_site=model.site('tool0').id, base_site=model.site('base_link').id,
+                   tool0_site=model.site(description.tool_frame).id,
+                   base_site=model.site(description.base_frame).id,
                    q_min=model.jnt_range[:, 0].copy(), q_max=model.jnt_range[:, 1].copy(),
-                   effort=np.array([joints[name].effort for name in JOINT_NAMES]),
-                   qd_max=np.array([joints[name].velocity for name in JOINT_NAMES]))
+                   effort=np.array([joints[name].effort for name in description.joint_names]),
+                   qd_max=np.array([joints[name].velocity
+                                    for name in description.joint_names]))

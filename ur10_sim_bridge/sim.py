@@ -1,8 +1,9 @@
-"""The simulated UR10 behind a joint-velocity interface, with ground-truth clearance and contacts.
+"""The simulated arm behind a joint-velocity interface, with ground-truth clearance and contacts.
 
-``UR10Sim`` mimics the UR driver's forward velocity controller
-(``/forward_velocity_controller/commands``): a command is six joint velocities in the driver's
-joint order, the last command is held until a new one arrives, and a malformed command is refused
+``UR10Sim`` (a UR10 unless given another ``RobotDescription``) mimics the UR driver's forward
+velocity controller (``/forward_velocity_controller/commands``): a command is one velocity per
+joint (six on the URs) in the description's joint order (the UR driver's), the last command
+is held until a new one arrives, and a malformed command is refused
 (``ValueError``) with the previous command kept. The real controller has no command timeout; here
 ``command_timeout`` is off by default too, and when set the held command ramps to zero at
 ``timeout_deceleration`` once no command has arrived for that long.
@@ -22,22 +23,24 @@ another of its own links) found at any physics step of the last ``step`` call, c
 second, detect-only model (``ur10_sim_bridge.model.build_detector_model``).
 
 Joint position limits are enforced in both modes: the arm stops at a limit, it does not pass it.
-All positions (tool0, obstacles) are in the UR10's base_link frame; base_link sits on a pedestal
+All positions (tool0, obstacles) are in the arm's base frame (base_link); base_link sits on a pedestal
 ``PEDESTAL_HEIGHT`` above the floor, so z < 0 in base_link is free space.
 """
 
 import copy
 import functools
 import math
-from typing import List, NamedTuple, Optional, Sequence, Tuple
+from typing import List, NamedTuple, Optional, Sequence, Tuple, Union
 
 from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAULT_ROBOT, load,
+                                              RobotDescription)
 import mujoco
 import numpy as np
-from ur10_sim_bridge.model import (build_detector_model, build_model, ENVIRONMENT, JOINT_NAMES,
-                                   ModelIndex, OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT,
-                                   ROBOT_BODIES, TIMESTEP, urdf_text)
+from ur10_sim_bridge.model import (build_detector_model, build_model, ENVIRONMENT, ModelIndex,
+                                   OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT,
+                                   robot_bodies, TIMESTEP)
 
 #: Time constant of the velocity servo's first-order lag, s (2 % settling in ~ 4 of them).
 SERVO_TIME_CONSTANT = 0.008
@@ -45,8 +48,8 @@ SERVO_TIME_CONSTANT = 0.008
 #: it brakes onto the limit instead of running into it. Four servo time constants make the
 #: braking critically damped, so the joint does not overshoot the limit.
 LIMIT_APPROACH_TIME = 4.0 * SERVO_TIME_CONSTANT
-#: Default deceleration after a command timeout, rad/s^2 (what MoveIt assumes for the UR10).
-DEFAULT_TIMEOUT_DECELERATION = 5.0
+#: Default deceleration after a command timeout, rad/s^2: the arms' default acceleration limit.
+DEFAULT_TIMEOUT_DECELERATION = DEFAULT_ACCELERATION_LIMIT
 
 _BASE_IN_WORLD = np.array([0.0, 0.0, PEDESTAL_HEIGHT])
 _SERVO_GAIN = 1.0 / SERVO_TIME_CONSTANT
@@ -77,26 +80,26 @@ class Contact(NamedTuple):
     kind: str
 
 
-@functools.lru_cache(maxsize=1)
-def _compiled_model() -> mujoco.MjModel:
-    """Compile the model once per process; every simulation works on its own copy."""
-    return build_model()
+@functools.lru_cache(maxsize=None)
+def _compiled_model(description: RobotDescription) -> mujoco.MjModel:
+    """Compile the model once per process and arm; every simulation works on its own copy."""
+    return build_model(description)
 
 
-@functools.lru_cache(maxsize=1)
-def _compiled_detector() -> mujoco.MjModel:
-    """Compile the detect-only model once per process; each simulation copies it."""
-    return build_detector_model()
+@functools.lru_cache(maxsize=None)
+def _compiled_detector(description: RobotDescription) -> mujoco.MjModel:
+    """Compile the detect-only model once per process and arm; each simulation copies it."""
+    return build_detector_model(description)
 
 
-def _joint_vector(value: object, what: str) -> np.ndarray:
-    """Return ``value`` as a finite (6,) float array or raise ValueError."""
+def _joint_vector(value: object, what: str, names: Tuple[str, ...]) -> np.ndarray:
+    """Return ``value`` as a finite (n,) float array, n = len(names), or raise ValueError."""
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as error:
-        raise ValueError(f'{what} must be 6 numbers, got {value!r}') from error
-    if array.shape != (len(JOINT_NAMES),):
-        raise ValueError(f'{what} must have shape (6,) in the order {JOINT_NAMES}, '
+        raise ValueError(f'{what} must be {len(names)} numbers, got {value!r}') from error
+    if array.shape != (len(names),):
+        raise ValueError(f'{what} must have shape ({len(names)},) in the order {names}, '
                          f'got shape {array.shape}')
     if not np.all(np.isfinite(array)):
         raise ValueError(f'{what} must be finite, got {array}')
@@ -104,14 +107,15 @@ def _joint_vector(value: object, what: str) -> np.ndarray:
 
 
 class UR10Sim:
-    """A UR10 on a pedestal in MuJoCo, commanded in joint velocities.
+    """An arm (the UR10 by default) on a pedestal in MuJoCo, commanded in joint velocities.
 
     Args:
         mode: ``'servo'`` (dynamics with velocity servos) or ``'kinematic'`` (exact integration).
-        q0: (6,) initial joint positions, rad, UR driver order; zeros if None.
+        q0: (n,) initial joint positions, rad, the description's order; zeros if None.
         command_timeout: s without a new command after which the held command ramps to zero;
             None (the default, like the real UR driver) holds the last command forever.
         timeout_deceleration: rate of that ramp, rad/s^2.
+        robot: the arm, or a name or URDF path for ``robot_description.load``; default the UR10.
 
     Raises:
         ValueError: unknown mode, q0 malformed or outside the joint limits, non-positive timeout
@@ -120,7 +124,8 @@ class UR10Sim:
 
     def __init__(self, mode: str = 'servo', q0: Optional[Sequence[float]] = None,
                  command_timeout: Optional[float] = None,
-                 timeout_deceleration: float = DEFAULT_TIMEOUT_DECELERATION) -> None:
+                 timeout_deceleration: float = DEFAULT_TIMEOUT_DECELERATION,
+                 robot: Union[RobotDescription, str, None] = None) -> None:
         if mode not in _MODES:
             raise ValueError(f'mode must be one of {_MODES}, got {mode!r}')
         if command_timeout is not None and not command_timeout > 0.0:
@@ -130,18 +135,22 @@ class UR10Sim:
         self._mode = mode
         self._timeout = None if command_timeout is None else float(command_timeout)
         self._deceleration = float(timeout_deceleration)
-        self._model = copy.deepcopy(_compiled_model())
+        self._description = robot if isinstance(robot, RobotDescription) else load(
+            robot or DEFAULT_ROBOT)
+        self._joint_names = self._description.joint_names
+        self._bodies = robot_bodies(self._description)
+        self._model = copy.deepcopy(_compiled_model(self._description))
         self._data = mujoco.MjData(self._model)
         # Views into the MjData buffers, which live as long as the MjData.
         self._qpos, self._qvel = self._data.qpos, self._data.qvel
         self._ctrl, self._bias = self._data.ctrl, self._data.qfrc_bias
-        self._index = ModelIndex.of(self._model)
+        self._index = ModelIndex.of(self._model, self._description)
         self._obstacles: List[Ellipsoid] = []
         self._obstacle_time = 0.0
         self._centers = np.zeros((0, 3))
         self._velocities = np.zeros((0, 3))
         self._moving = False
-        self._velocity = np.zeros(len(JOINT_NAMES))
+        self._velocity = np.zeros(len(self._joint_names))
         self._lower = self._index.q_min * _LIMIT_GAIN
         self._upper = self._index.q_max * _LIMIT_GAIN
         self._clearance: Optional[float] = None
@@ -154,7 +163,7 @@ class UR10Sim:
         self._active_geoms = np.zeros(0, dtype=np.int64)
         self._candidates = np.empty((0, 2), dtype=np.int64)
         self._pair_bounds = np.empty(0)
-        self._detector = copy.deepcopy(_compiled_detector())
+        self._detector = copy.deepcopy(_compiled_detector(self._description))
         self._detector_data = mujoco.MjData(self._detector)
         self._contact_found: set = set()
         self._geom_labels = self._label_geoms()
@@ -168,8 +177,13 @@ class UR10Sim:
 
     @property
     def joint_names(self) -> Tuple[str, ...]:
-        """Joint names in the UR driver's order, the order of commands and states."""
-        return JOINT_NAMES
+        """Joint names in the description's order (the UR driver's), of commands and states."""
+        return self._joint_names
+
+    @property
+    def description(self) -> RobotDescription:
+        """The simulated arm."""
+        return self._description
 
     @property
     def timestep(self) -> float:
@@ -178,12 +192,12 @@ class UR10Sim:
 
     @property
     def q_min(self) -> np.ndarray:
-        """(6,) lower joint limits, rad."""
+        """(n,) lower joint limits, rad."""
         return self._index.q_min.copy()
 
     @property
     def q_max(self) -> np.ndarray:
-        """(6,) upper joint limits, rad."""
+        """(n,) upper joint limits, rad."""
         return self._index.q_max.copy()
 
     @property
@@ -200,18 +214,19 @@ class UR10Sim:
         """Restart at time 0 at rest at ``q``, with a zero command; obstacles are kept.
 
         Args:
-            q: (6,) joint positions, rad; zeros if None.
+            q: (n,) joint positions, rad; zeros if None.
 
         Raises:
             ValueError: ``q`` malformed or outside the joint limits.
         """
-        q = np.zeros(len(JOINT_NAMES)) if q is None else _joint_vector(q, 'q')
+        q = np.zeros(len(self._joint_names)) if q is None else _joint_vector(
+            q, 'q', self._joint_names)
         if np.any(q < self._index.q_min) or np.any(q > self._index.q_max):
             raise ValueError(f'q {q} outside the joint limits [{self._index.q_min}, '
                              f'{self._index.q_max}]')
         mujoco.mj_resetData(self._model, self._data)
         self._data.qpos[:] = q
-        self._effective = np.zeros(len(JOINT_NAMES))
+        self._effective = np.zeros(len(self._joint_names))
         self._command_time = 0.0
         self._obstacle_time = 0.0
         self._refresh()
@@ -223,17 +238,17 @@ class UR10Sim:
         real UR forward velocity controller; no velocity clamping is applied either.
 
         Args:
-            qdot: (6,) joint velocities, rad/s, in the UR driver's joint order.
+            qdot: (n,) joint velocities, rad/s, in the description's joint order.
 
         Raises:
             ValueError: wrong length or a non-finite entry; the previous command stays in force.
         """
-        self._effective = _joint_vector(qdot, 'command')
+        self._effective = _joint_vector(qdot, 'command', self._joint_names)
         self._command_time = float(self._data.time)
 
     @property
     def command(self) -> np.ndarray:
-        """(6,) command in force, rad/s, after any timeout ramp."""
+        """(n,) command in force, rad/s, after any timeout ramp."""
         return self._effective.copy()
 
     def step(self, dt: float = TIMESTEP) -> None:
@@ -311,7 +326,7 @@ class UR10Sim:
         """Return the current state.
 
         Returns:
-            (t, q, qdot): time, s; (6,) joint positions, rad; (6,) joint velocities, rad/s; in
+            (t, q, qdot): time, s; (n,) joint positions, rad; (n,) joint velocities, rad/s; in
             the UR driver's joint order.
         """
         return float(self._data.time), self._data.qpos.copy(), self._data.qvel.copy()
@@ -454,7 +469,7 @@ class UR10Sim:
         Returns:
             The URDF XML text.
         """
-        return urdf_text(resolve_packages)
+        return self._description.urdf_text(resolve_packages)
 
     def launch_viewer(self) -> object:
         """Open MuJoCo's passive viewer on this simulation; ``step`` then keeps it in sync.
@@ -587,7 +602,7 @@ class UR10Sim:
             if one[0] != 'robot':
                 one, other = other, one
             if other[0] == 'robot':
-                bodies = sorted((one[1], other[1]), key=ROBOT_BODIES.index)
+                bodies = sorted((one[1], other[1]), key=self._bodies.index)
                 found.add(Contact(bodies[0], bodies[1], 'self'))
             else:
                 obstacle = self._obstacles[int(other[1])]
@@ -597,7 +612,7 @@ class UR10Sim:
 @compiled('VVVVVV')
 def _servo_velocity(qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray,
                     lower: np.ndarray, upper: np.ndarray, out: np.ndarray) -> None:
-    """Fill ``out`` (6,) 1/s^2 with the servo's (clip(u, limits) - qdot) / time constant.
+    """Fill ``out`` (n,) 1/s^2 with the servo's (clip(u, limits) - qdot) / time constant.
 
     Near a limit u is clipped to (limit - q) / LIMIT_APPROACH_TIME (``lower`` and ``upper``
     are the limits over that time), so that the joint brakes onto it.

@@ -1,0 +1,583 @@
+"""One source for each robot fact: URDF, joints, limits, tool frame, link capsules, acceleration.
+
+A :class:`RobotDescription` is built from a URDF path or the name of a shipped robot
+(``SHIPPED``: UR10, the default, UR5, UR3 and the 7-joint Franka Panda, all from
+``example-robot-data``). The controller's model (``hqp_controller.robot``), the MuJoCo sim
+(``ur10_sim_bridge``), the nodes and the report all take it, so a fact is written once.
+
+- Joint names, their order and their position, speed and effort limits come from the URDF: the
+  revolute joints of the chain from the root to the tool frame. Any of them can be overridden.
+- The link capsules (the segments of Eq. 3.12 with their girths) are fitted to the collision
+  geometry (meshes and boxes) conservatively: every vertex lies inside its capsule, so the
+  convex hull that MuJoCo collides lies inside it too. A link's capsule covers the geometry of
+  the links fixed to it (or to it through a joint that is not controlled, e.g. the Panda's
+  fingers), as the simulation welds them to it.
+- No arm publishes acceleration limits: ``DEFAULT_ACCELERATION_LIMIT`` is the one default.
+
+Nothing here imports rclpy or MuJoCo.
+"""
+
+from dataclasses import dataclass, replace
+import functools
+import math
+import os
+import struct
+from typing import Dict, List, Optional, Sequence, Tuple
+import xml.etree.ElementTree as ElementTree
+
+import example_robot_data
+import numpy as np
+
+#: Joint acceleration limit, rad/s^2, of every arm unless overridden: no arm here publishes
+#: one; MoveIt's UR configuration uses 5 rad/s^2.
+DEFAULT_ACCELERATION_LIMIT = 5.0
+#: The robot the nodes, scenarios and sim use unless told otherwise.
+DEFAULT_ROBOT = 'ur10'
+_ERD_PREFIX = 'package://example-robot-data/robots/'
+
+
+@dataclass(frozen=True)
+class LinkSegment:
+    """A capsule rigidly attached to a link: the segment p1-p2 inflated by ``radius``.
+
+    Attributes:
+        name: what part of the arm it covers.
+        frame: the URDF link the end points are fixed in.
+        start: (3,) end point p1 in the link frame, m.
+        end: (3,) end point p2 in the link frame, m.
+        radius: girth of the link about the segment, m (the link's part of d_0 in Eq. 3.12).
+    """
+
+    name: str
+    frame: str
+    start: tuple
+    end: tuple
+    radius: float
+
+
+# The UR10's capsules, fitted by hand before the automatic fit existed and kept so that the
+# UR10's runs stay as they were; test_robot_description.py checks that they bound every vertex of
+# their meshes, as the fitted ones do. The segments join the joint origins (shoulder, elbow, wrist
+# 1-3, tool0) except for the upper arm: its tube runs 5 cm off the line shoulder-elbow, and the
+# joint-origin segment would need a 0.19 m girth, so its segment follows the tube axis instead
+# (0.113 m). The elbow housing belongs to the forearm mesh.
+UR10_SEGMENTS = (
+    LinkSegment('upper_arm', 'upper_arm_link', (0.0, -0.05, -0.02), (0.0, -0.05, 0.58), 0.113),
+    LinkSegment('forearm', 'forearm_link', (0.0, 0.0, 0.0), (0.0, 0.0, 0.5723), 0.089),
+    LinkSegment('wrist_1', 'wrist_1_link', (0.0, 0.0, 0.0), (0.0, 0.1149, 0.0), 0.077),
+    LinkSegment('wrist_2', 'wrist_2_link', (0.0, 0.0, 0.0), (0.0, 0.0, 0.1157), 0.077),
+    LinkSegment('wrist_3', 'wrist_3_link', (0.0, 0.0, 0.0), (0.0, 0.0922, 0.0), 0.047),
+)
+
+_UR_LINKS = ('upper_arm_link', 'forearm_link', 'wrist_1_link', 'wrist_2_link', 'wrist_3_link')
+_UR_HOME = (0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Shipped:
+    """A robot shipped with the package: where its URDF is and what the URDF does not say.
+
+    Attributes:
+        urdf: path below example-robot-data's ``robots/``.
+        tool_frame: the controlled frame.
+        capsule_links: links that get a capsule, base to tip.
+        home: (n,) a posture away from limits and singularities, rad (posture task default).
+        qd_max: (n,) speed limits replacing the URDF's, rad/s, or None.
+        segments: capsules replacing the fitted ones, or None.
+        self_contact_excluded: non-adjacent link pairs whose hulls overlap by construction.
+    """
+
+    urdf: str
+    tool_frame: str
+    capsule_links: Tuple[str, ...]
+    home: Tuple[float, ...]
+    qd_max: Optional[Tuple[float, ...]] = None
+    segments: Optional[Tuple[LinkSegment, ...]] = None
+    self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
+
+
+#: The robots selectable by name (``robot:=panda``).
+SHIPPED: Dict[str, Shipped] = {
+    # The real UR10 CB3's joint speed limits (ur_description), rad/s: shoulders 2.094, elbow and
+    # wrists 3.1416; example-robot-data's URDF says 2.16 / 3.15 / 3.2, faster than the arm.
+    # The upper arm's convex hull covers its shoulder housing, which turns right above the base:
+    # the two hulls overlap (by up to 7 mm) in 14 % of random postures.
+    'ur10': Shipped('ur_description/urdf/ur10_robot.urdf', 'tool0', _UR_LINKS, _UR_HOME,
+                    qd_max=(2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416),
+                    segments=UR10_SEGMENTS,
+                    self_contact_excluded=(('base_link', 'upper_arm_link'),)),
+    'ur5': Shipped('ur_description/urdf/ur5_robot.urdf', 'tool0', _UR_LINKS, _UR_HOME,
+                   self_contact_excluded=(('base_link', 'upper_arm_link'),)),
+    # The UR3's shoulder hull reaches into its base's; MuJoCo filters no parent-child pair whose
+    # parent is welded to the world, so the pair is named.
+    'ur3': Shipped('ur_description/urdf/ur3_robot.urdf', 'tool0', _UR_LINKS, _UR_HOME,
+                   self_contact_excluded=(('base_link', 'shoulder_link'),
+                                          ('base_link', 'upper_arm_link'))),
+    # Franka's "ready" posture; the fingers are not controlled (held closed).
+    'panda': Shipped('panda_description/urdf/panda.urdf', 'panda_hand_tcp',
+                     ('panda_link2', 'panda_link3', 'panda_link4', 'panda_link5', 'panda_link6',
+                      'panda_link7', 'panda_hand'),
+                     (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)),
+}
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """One joint of a URDF.
+
+    Attributes:
+        name: joint name.
+        kind: URDF type, e.g. ``revolute`` or ``fixed``.
+        parent: parent link.
+        child: child link.
+        origin: (4, 4) pose of the child frame in the parent frame, m.
+        axis: (3,) joint axis in the child frame.
+        lower: lower position limit, rad.
+        upper: upper position limit, rad.
+        effort: torque limit, N m.
+        velocity: speed limit, rad/s.
+    """
+
+    name: str
+    kind: str
+    parent: str
+    child: str
+    origin: np.ndarray
+    axis: np.ndarray
+    lower: float
+    upper: float
+    effort: float
+    velocity: float
+
+
+def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
+    """Return the (3, 3) rotation of URDF roll-pitch-yaw angles (rad): Rz(y) Ry(p) Rx(r)."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), \
+        math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _origin(element: Optional[ElementTree.Element]) -> np.ndarray:
+    """Return the (4, 4) transform of a URDF ``<origin>`` (identity if absent)."""
+    pose = np.eye(4)
+    if element is not None:
+        pose[:3, :3] = rpy_matrix(element.get('rpy', '0 0 0').split())
+        pose[:3, 3] = [float(v) for v in element.get('xyz', '0 0 0').split()]
+    return pose
+
+
+def parse_joints(text: str) -> List[UrdfJoint]:
+    """Return the joints of a URDF (XML text) in document order."""
+    joints = []
+    for element in ElementTree.fromstring(text).findall('joint'):
+        limit = element.find('limit')
+        limits = limit.attrib if limit is not None else {}
+        axis = element.find('axis')
+        joints.append(UrdfJoint(
+            name=element.get('name'), kind=element.get('type'),
+            parent=element.find('parent').get('link'), child=element.find('child').get('link'),
+            origin=_origin(element.find('origin')),
+            axis=np.array([float(v) for v in (axis.get('xyz') if axis is not None
+                                              else '1 0 0').split()]),
+            lower=float(limits.get('lower', 0.0)), upper=float(limits.get('upper', 0.0)),
+            effort=float(limits.get('effort', 0.0)),
+            velocity=float(limits.get('velocity', 0.0))))
+    return joints
+
+
+def read_stl(path: str) -> np.ndarray:
+    """Return the (3 T, 3) vertices of the T triangles of a binary or ASCII STL file, m."""
+    with open(path, 'rb') as stream:
+        data = stream.read()
+    count = struct.unpack('<I', data[80:84])[0] if len(data) >= 84 else -1
+    if 84 + 50 * count == len(data):
+        record = np.dtype([('normal', '<3f4'), ('vertices', '<9f4'), ('attribute', '<u2')])
+        return np.frombuffer(data[84:], dtype=record)['vertices'].reshape(-1, 3).astype(float)
+    lines = data.decode(errors='replace').splitlines()
+    vertices = [[float(v) for v in line.split()[1:4]] for line in lines
+                if line.strip().startswith('vertex')]
+    if not vertices:
+        raise ValueError(f'{path}: no vertices (not an STL file?)')
+    return np.array(vertices)
+
+
+def fit_capsule(vertices: np.ndarray) -> Tuple[np.ndarray, np.ndarray, float]:
+    """Fit a small capsule that holds every vertex.
+
+    The axis is one of the principal axes of the points; about it, the centre line goes through
+    the centre of the smallest circle around the points' projections (Badoiu-Clarkson
+    iterations), which fixes the least radius r0. For a radius r >= r0, a point at axial
+    coordinate s and distance d from the line lies inside when the segment reaches to within
+    h = sqrt(r^2 - d^2) of s, so the shortest segment runs from min(s + h) to max(s - h). The
+    capsule volume pi r^2 L + 4/3 pi r^3 is minimised over r and the three axes.
+
+    Args:
+        vertices: (V, 3) points in the link frame, m.
+
+    Returns:
+        (start (3,) m, end (3,) m, radius m), every vertex within the radius of the segment.
+    """
+    points = np.unique(np.asarray(vertices, dtype=float), axis=0)
+    mean = points.mean(axis=0)
+    _, _, axes = np.linalg.svd(points - mean, full_matrices=False)
+    best = None
+    for axis in axes:
+        axial = (points - mean) @ axis
+        planar = (points - mean) - np.outer(axial, axis)
+        center = 0.5 * (planar.min(axis=0) + planar.max(axis=0))
+        for k in range(1, 150):
+            far = planar[np.argmax(np.linalg.norm(planar - center, axis=1))]
+            center = center + (far - center) / (k + 1)
+        distance = np.linalg.norm(planar - center, axis=1)
+        least = float(distance.max())
+        for radius in least * np.linspace(1.0, 2.0, 41):
+            reach = np.sqrt(np.maximum(radius * radius - distance * distance, 0.0))
+            low, high = float(np.min(axial + reach)), float(np.max(axial - reach))
+            if low > high:
+                low = high = 0.5 * (low + high)
+                radius = float(np.max(np.hypot(axial - low, distance)))
+            volume = math.pi * radius * radius * (high - low) + 4.0 / 3.0 * math.pi * radius ** 3
+            if best is None or volume < best[0]:
+                line = mean + center
+                best = (volume, line + low * axis, line + high * axis, radius)
+    _, start, end, radius = best
+    return start, end, radius
+
+
+def capsule_gap(vertices: np.ndarray, segment: LinkSegment) -> float:
+    """Return the largest distance of the (V, 3) ``vertices`` (m) from ``segment``'s line, m."""
+    start, end = np.array(segment.start, dtype=float), np.array(segment.end, dtype=float)
+    direction = end - start
+    length2 = float(direction @ direction)
+    t = np.zeros(len(vertices)) if length2 <= 0.0 else np.clip(
+        (vertices - start) @ direction / length2, 0.0, 1.0)
+    return float(np.max(np.linalg.norm(vertices - (start + t[:, None] * direction), axis=1)))
+
+
+def _box_corners(size: Sequence[float]) -> np.ndarray:
+    half = 0.5 * np.asarray(size, dtype=float)
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    return signs * half
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """Every fact about one arm that the controller, the sim, the nodes and the report use.
+
+    Attributes:
+        name: the robot's name (``ur10``, ``panda``, or the URDF's robot name).
+        urdf_path: the URDF file.
+        joint_names: the controlled joints, base to tip: the order of q, commands and limits.
+        tool_frame: the controlled frame (a URDF link).
+        base_frame: the URDF's root link below the chain, the frame of targets and obstacles.
+        q_min: (n,) lower joint position limits, rad.
+        q_max: (n,) upper joint position limits, rad.
+        qd_max: (n,) joint speed limits, rad/s.
+        qdd_max: (n,) joint acceleration limits, rad/s^2.
+        effort: (n,) joint torque limits, N m.
+        segments: the link capsules, base to tip.
+        home: (n,) a posture away from limits, rad (e.g. the posture task's default).
+        self_contact_excluded: non-adjacent link pairs the sim's self-contact check skips.
+    """
+
+    name: str
+    urdf_path: str
+    joint_names: Tuple[str, ...]
+    tool_frame: str
+    base_frame: str
+    q_min: Tuple[float, ...]
+    q_max: Tuple[float, ...]
+    qd_max: Tuple[float, ...]
+    qdd_max: Tuple[float, ...]
+    effort: Tuple[float, ...]
+    segments: Tuple[LinkSegment, ...]
+    home: Tuple[float, ...]
+    self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
+
+    @property
+    def dof(self) -> int:
+        """Number of controlled joints."""
+        return len(self.joint_names)
+
+    @property
+    def acceleration_limit(self) -> float:
+        """The largest joint acceleration limit, rad/s^2 (the scalar the nodes default to)."""
+        return float(max(self.qdd_max))
+
+    def urdf_text(self, resolve_packages: bool = False) -> str:
+        """Return the URDF, e.g. for ``/robot_description``.
+
+        Args:
+            resolve_packages: replace ``package://`` mesh URIs by ``file://`` absolute paths,
+                for viewers that do not know the package.
+        """
+        with open(self.urdf_path, encoding='utf-8') as stream:
+            text = stream.read()
+        if resolve_packages and _ERD_PREFIX in text:
+            text = text.replace(_ERD_PREFIX, 'file://' + _erd_robots_dir() + '/')
+        return text
+
+    def mesh_file(self, uri: str) -> str:
+        """Resolve a URDF mesh URI (package://, file:// or relative) to a file path."""
+        return resolve_uri(uri, self.urdf_path)
+
+    def with_overrides(self, **values: object) -> 'RobotDescription':
+        """Return a copy with some facts replaced (limits as n numbers or one for all).
+
+        Raises:
+            ValueError: unknown fact, or limits of the wrong length or not finite.
+        """
+        known = set(self.__dataclass_fields__)
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ValueError(f'unknown robot description field(s) {unknown}')
+        changed = dict(values)
+        for key in ('q_min', 'q_max', 'qd_max', 'qdd_max', 'effort', 'home'):
+            if changed.get(key) is not None:
+                changed[key] = _vector(changed[key], self.dof, key)
+            else:
+                changed.pop(key, None)
+        result = replace(self, **changed)
+        result.validate()
+        return result
+
+    def validate(self) -> None:
+        """Raise ValueError unless the limits are consistent."""
+        q_min, q_max = np.array(self.q_min), np.array(self.q_max)
+        if np.any(q_min >= q_max):
+            raise ValueError(f'q_min must be below q_max, got {self.q_min} and {self.q_max}')
+        if min(self.qd_max) <= 0.0 or min(self.qdd_max) <= 0.0:
+            raise ValueError(f'{self.name}: qd_max and qdd_max must be > 0')
+        for what in ('qd_max', 'qdd_max', 'effort', 'home'):
+            if len(getattr(self, what)) != self.dof:
+                raise ValueError(f'{self.name}: {what} needs {self.dof} values')
+
+
+def _vector(value: object, size: int, what: str) -> Tuple[float, ...]:
+    array = np.asarray(value, dtype=float).reshape(-1)
+    if array.shape == (1,):
+        array = np.full(size, array[0])
+    if array.shape != (size,) or not np.all(np.isfinite(array)):
+        raise ValueError(f'{what} must be {size} finite numbers, got {value}')
+    return tuple(float(v) for v in array)
+
+
+def _erd_robots_dir() -> str:
+    return example_robot_data.getModelPath(SHIPPED[DEFAULT_ROBOT].urdf)
+
+
+def resolve_uri(uri: str, urdf_path: str) -> str:
+    """Resolve a mesh URI of the URDF at ``urdf_path`` to a file path.
+
+    ``package://example-robot-data/robots/...`` resolves into example-robot-data; another
+    ``package://NAME/rest`` to the nearest folder NAME above the URDF; ``file://`` and absolute
+    paths as they are; a relative path from the URDF's folder.
+
+    Raises:
+        ValueError: when the file does not exist.
+    """
+    if uri.startswith(_ERD_PREFIX):
+        path = os.path.join(_erd_robots_dir(), uri[len(_ERD_PREFIX):])
+    elif uri.startswith('package://'):
+        package, _, rest = uri[len('package://'):].partition('/')
+        folder = os.path.dirname(os.path.abspath(urdf_path))
+        path = ''
+        while True:
+            if os.path.basename(folder) == package:
+                path = os.path.join(folder, rest)
+                break
+            parent = os.path.dirname(folder)
+            if parent == folder:
+                break
+            folder = parent
+    elif uri.startswith('file://'):
+        path = uri[len('file://'):]
+    else:
+        path = os.path.join(os.path.dirname(os.path.abspath(urdf_path)), uri)
+    if not path or not os.path.isfile(path):
+        raise ValueError(f'mesh {uri!r} of {urdf_path} not found')
+    return path
+
+
+def _chain(joints: List[UrdfJoint], tool_frame: str) -> List[UrdfJoint]:
+    """Return the joints from the URDF's root to ``tool_frame``, root first."""
+    by_child = {joint.child: joint for joint in joints}
+    chain, link = [], tool_frame
+    while link in by_child:
+        chain.append(by_child[link])
+        link = by_child[link].parent
+    return chain[::-1]
+
+
+def link_vertices(text: str, urdf_path: str, link_name: str,
+                  moving: Sequence[str]) -> np.ndarray:
+    """Collision vertices of a link and of the links carried by it, in the link's frame.
+
+    Args:
+        text: URDF XML.
+        urdf_path: the URDF file, to resolve mesh URIs.
+        link_name: the link.
+        moving: links that are their own bodies (their geometry is not merged into a parent).
+
+    Returns:
+        (V, 3) vertices, m: mesh vertices and box corners.
+    """
+    root = ElementTree.fromstring(text)
+    links = {link.get('name'): link for link in root.findall('link')}
+    by_parent: Dict[str, List[UrdfJoint]] = {}
+    for joint in parse_joints(text):
+        by_parent.setdefault(joint.parent, []).append(joint)
+    pending = [(link_name, np.eye(4))]
+    found = []
+    while pending:
+        name, pose = pending.pop()
+        for collision in links[name].findall('collision'):
+            geom_pose = pose @ _origin(collision.find('origin'))
+            geometry = collision.find('geometry')
+            mesh, box = geometry.find('mesh'), geometry.find('box')
+            if mesh is not None:
+                local = read_stl(resolve_uri(mesh.get('filename'), urdf_path))
+                scale = np.array([float(v) for v in mesh.get('scale', '1 1 1').split()])
+                local = local * scale
+            elif box is not None:
+                local = _box_corners([float(v) for v in box.get('size').split()])
+            else:
+                raise ValueError(f'link {name}: only mesh and box collisions can be fitted')
+            found.append(local @ geom_pose[:3, :3].T + geom_pose[:3, 3])
+        for joint in by_parent.get(name, []):
+            if joint.child not in moving:
+                pending.append((joint.child, pose @ joint.origin))
+    if not found:
+        raise ValueError(f'link {link_name} has no collision geometry to fit a capsule to')
+    return np.concatenate(found)
+
+
+def fitted_segments(text: str, urdf_path: str, capsule_links: Sequence[str],
+                    moving: Sequence[str]) -> Tuple[LinkSegment, ...]:
+    """Fit one capsule per link of ``capsule_links`` (see ``fit_capsule``), radii to the mm up.
+
+    Args:
+        text: URDF XML.
+        urdf_path: the URDF file.
+        capsule_links: the links, base to tip.
+        moving: every link that is a body of its own (child of a controlled joint).
+
+    Returns:
+        The capsules, named after their links (``_link`` and a ``panda_`` prefix dropped).
+    """
+    segments = []
+    for link in capsule_links:
+        vertices = link_vertices(text, urdf_path, link, moving)
+        start, end, radius = fit_capsule(vertices)
+        name = link.removesuffix('_link').removeprefix('panda_')
+        segments.append(LinkSegment(name, link, tuple(float(v) for v in start),
+                                    tuple(float(v) for v in end),
+                                    math.ceil(radius * 1000.0 + 1e-9) / 1000.0))
+    return tuple(segments)
+
+
+def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[str]] = None,
+              home: Optional[Sequence[float]] = None, name: Optional[str] = None,
+              segments: Optional[Sequence[LinkSegment]] = None,
+              qd_max: Optional[Sequence[float]] = None,
+              self_contact_excluded: Sequence[Tuple[str, str]] = ()) -> RobotDescription:
+    """Describe the arm of a URDF: the revolute joints from its root to ``tool_frame``.
+
+    Args:
+        urdf_path: the URDF file.
+        tool_frame: the controlled link.
+        capsule_links: links to fit capsules to; default every link with collision geometry
+            moved by the second joint or later (the first link turns in place over the base).
+        home: (n,) a rest posture, rad; default the middle of the joint ranges.
+        name: the robot's name; default the URDF's.
+        segments: capsules to use instead of fitted ones.
+        qd_max: (n,) speed limits replacing the URDF's, rad/s.
+        self_contact_excluded: link pairs the sim's self-contact check skips.
+
+    Raises:
+        ValueError: no such file or frame, or a joint of the chain that is neither revolute nor
+            fixed.
+    """
+    if not os.path.isfile(urdf_path):
+        raise ValueError(f'no URDF at {urdf_path!r}')
+    with open(urdf_path, encoding='utf-8') as stream:
+        text = stream.read()
+    root = ElementTree.fromstring(text)
+    if tool_frame not in {link.get('name') for link in root.findall('link')}:
+        raise ValueError(f'{urdf_path}: no link {tool_frame!r} for the tool frame')
+    chain = _chain(parse_joints(text), tool_frame)
+    controlled = []
+    for joint in chain:
+        if joint.kind in ('revolute', 'continuous'):
+            controlled.append(joint)
+        elif joint.kind != 'fixed':
+            raise ValueError(f'joint {joint.name}: a {joint.kind} joint on the way to '
+                             f'{tool_frame} is not supported')
+    if not controlled:
+        raise ValueError(f'{urdf_path}: no revolute joint between the root and {tool_frame}')
+    lower = [j.lower if j.kind == 'revolute' else -2.0 * math.pi for j in controlled]
+    upper = [j.upper if j.kind == 'revolute' else 2.0 * math.pi for j in controlled]
+    moving = [j.child for j in controlled]
+    if capsule_links is None:
+        with_geometry = {link.get('name') for link in root.findall('link')
+                         if link.find('collision') is not None}
+        capsule_links = [link for link in moving[1:] if link in with_geometry]
+    if segments is None:
+        segments = fitted_segments(text, urdf_path, capsule_links, moving)
+    dof = len(controlled)
+    description = RobotDescription(
+        name=name or root.get('name', 'robot'), urdf_path=urdf_path,
+        joint_names=tuple(j.name for j in controlled), tool_frame=tool_frame,
+        base_frame=chain[0].parent if chain[0].kind != 'fixed' else chain[0].child,
+        q_min=tuple(lower), q_max=tuple(upper),
+        qd_max=_vector(qd_max if qd_max is not None else [j.velocity for j in controlled], dof,
+                       'qd_max'),
+        qdd_max=(DEFAULT_ACCELERATION_LIMIT,) * dof,
+        effort=tuple(j.effort for j in controlled), segments=tuple(segments),
+        home=_vector(home if home is not None else 0.5 * (np.array(lower) + np.array(upper)),
+                     dof, 'home'),
+        self_contact_excluded=tuple(tuple(pair) for pair in self_contact_excluded))
+    description.validate()
+    return description
+
+
+@functools.lru_cache(maxsize=None)
+def _shipped(name: str) -> RobotDescription:
+    spec = SHIPPED[name]
+    path = os.path.join(example_robot_data.getModelPath(spec.urdf), spec.urdf)
+    return from_urdf(path, spec.tool_frame, spec.capsule_links, spec.home, name, spec.segments,
+                     spec.qd_max, spec.self_contact_excluded)
+
+
+def load(robot: str = DEFAULT_ROBOT, tool_frame: Optional[str] = None,
+         **overrides: object) -> RobotDescription:
+    """Return the description of a shipped robot (by name) or of a URDF file (by path).
+
+    Args:
+        robot: a name of ``SHIPPED`` or a path ending in ``.urdf``.
+        tool_frame: the controlled link; required for a URDF path, a shipped robot's default
+            otherwise.
+        **overrides: facts to replace (``q_min``, ``qd_max``, ``qdd_max``, ``home``, ...);
+            None values are ignored.
+
+    Raises:
+        ValueError: unknown name, a URDF path without ``tool_frame``, or a bad override.
+    """
+    if robot in SHIPPED:
+        description = _shipped(robot)
+        if tool_frame is not None and tool_frame != description.tool_frame:
+            spec = SHIPPED[robot]
+            description = from_urdf(description.urdf_path, tool_frame, spec.capsule_links,
+                                    spec.home, robot, spec.segments, spec.qd_max,
+                                    spec.self_contact_excluded)
+    elif robot.endswith('.urdf'):
+        if tool_frame is None:
+            raise ValueError(f'robot {robot!r}: a URDF path needs a tool_frame')
+        description = from_urdf(robot, tool_frame)
+    else:
+        raise ValueError(f'unknown robot {robot!r}: one of {sorted(SHIPPED)} or a .urdf path')
+    values = {key: value for key, value in overrides.items() if value is not None}
+    return description.with_overrides(**values) if values else description
