@@ -19,7 +19,8 @@ dmp_generator:
     goal_velocity_limit: 0.25   # m/s, goal travel when re-targeted mid-motion
     goal_tolerance: 0.005       # m
     substeps: 1
-    reach_clip: true            # clip targets to the UR10 reach sphere (WARN in /dmp/status)
+    robot: ur10                 # the controller's robot, for its reach
+    reach_clip: true            # clip targets to the robot's reach sphere (WARN in /dmp/status)
     reach_margin: 0.05          # m inside the farthest reachable point
     feedback_timeout: 0.2       # s
     frame_id: base_link

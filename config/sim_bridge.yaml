@@ -6,9 +6,10 @@ sim_bridge:
     control_period: 0.01        # s, = 1 / controller rate
     publish_rate: 125.0         # Hz, free-running /joint_states rate (a CB3's)
     real_time_factor: 1.0
-    initial_q: [0.0, -1.5707963267948966, 1.5707963267948966, -1.5707963267948966, -1.5707963267948966, 0.0]
+    robot: ur10                 # the controller's robot
+    # initial_q (rad) defaults to the robot description's start posture, for the URs
+    # [0, -pi/2, pi/2, -pi/2, -pi/2, 0]; timeout_deceleration to its acceleration limit.
     command_timeout: 0.0        # s; 0 = hold the last command forever, like the real driver
-    timeout_deceleration: 5.0   # rad/s^2
     publish_clock: true
     frame_id: base_link
     lockstep_kick: 0.5          # wall s

@@ -23,6 +23,7 @@ acceleration removed: the arm follows the sphere until the path comes back insid
 
 from dataclasses import dataclass, fields
 import math
+from typing import Union
 
 from dmp_generator.avoidance import CouplingParameters, ObstacleCoupling
 from dmp_generator.demos import Demonstration, ellipsoid_arc, load_csv, load_mcap, \
@@ -30,6 +31,7 @@ from dmp_generator.demos import Demonstration, ellipsoid_arc, load_csv, load_mca
 from dmp_generator.dmp import DmpParameters, Rollout
 from dmp_generator.learning import FITS, learn
 from hqp_controller.reach import ur10_farthest
+from hqp_controller.robot_description import DEFAULT_ROBOT, RobotDescription
 import numpy as np
 
 DEMOS = ('ellipsoid_arc', 'minimum_jerk', 'csv', 'mcap')
@@ -74,6 +76,7 @@ class GeneratorConfig:
             turns it on).
         reach_margin: how far inside the farthest reachable point the sphere is, m (a fully
             stretched arm is singular).
+        robot: the arm whose reach is clipped to: a robot name or description (the UR10).
     """
 
     demo: str = 'ellipsoid_arc'
@@ -105,6 +108,7 @@ class GeneratorConfig:
     max_dt: float = 0.1
     reach_clip: bool = False
     reach_margin: float = 0.05
+    robot: Union[str, RobotDescription] = DEFAULT_ROBOT
 
     def __post_init__(self) -> None:
         if self.demo not in DEMOS:
@@ -237,7 +241,7 @@ class Generator:
         self._finished = False
         self._reach = None
         if config.reach_clip:
-            center, farthest = ur10_farthest()
+            center, farthest = ur10_farthest(self.config.robot)
             self._reach = (center.tolist(), farthest - config.reach_margin)
         self.clipped = 0.0
         self.clip_steps = 0

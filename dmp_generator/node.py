@@ -19,6 +19,7 @@ scaled path leaves the UR10's reach and its targets are clipped to the reach sph
 (``reach_clip``); the first clipped target of a movement is logged once.
 """
 
+from dataclasses import replace
 import functools
 import traceback
 from typing import Any, Callable
@@ -29,9 +30,10 @@ from dmp_generator.dmp import FORMULATIONS
 from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfig
 from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
+from hqp_controller.robot_description import RobotDescription
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import CappedTracker, check_reachable
-from hqp_dmp.params import declare, GuardedParameterService, Param
+from hqp_dmp.params import declare, declare_robot, GuardedParameterService, Param
 from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.spin import spin_node
 import numpy as np
@@ -110,10 +112,11 @@ class DmpNode(Node):
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
         kwargs.setdefault('start_parameter_services', False)
         super().__init__('dmp_generator', **kwargs)
+        self._robot = declare_robot(self)
         p = declare(self, PARAMETERS)
         self._parameter_service = GuardedParameterService(self)
         self._frame_id = str(p['frame_id'])
-        self._generator = _make_generator(p)
+        self._generator = _make_generator(p, self._robot)
         # Capped: thousands of markers in one message would stall this node's timers.
         self._tracker = CappedTracker(frame_id=self._frame_id)
         self._feedback: np.ndarray | None = None
@@ -168,7 +171,7 @@ class DmpNode(Node):
     def _on_goal(self, msg: PointStamped) -> None:
         try:
             goal = cv.point_to_array(msg, self._frame_id)
-            check_reachable(goal, 'goal')
+            check_reachable(goal, 'goal', self._robot)
         except ValueError as error:
             self._reject('goals', error)
             return
@@ -251,10 +254,10 @@ class DmpNode(Node):
         self._status_pub.publish(array)
 
 
-def _make_generator(p: dict[str, Any]) -> Generator:
+def _make_generator(p: dict[str, Any], robot: RobotDescription) -> Generator:
     """Build the generator core from the node's parameters; it learns its demonstration."""
-    return Generator(GeneratorConfig.from_dict(
-        {name: value for name, value in p.items() if name not in _NODE_ONLY}))
+    return Generator(replace(GeneratorConfig.from_dict(
+        {name: value for name, value in p.items() if name not in _NODE_ONLY}), robot=robot))
 
 
 def main(args: list[str] | None = None) -> None:

@@ -14,7 +14,8 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 from hqp_controller.blocked import BlockedMonitor
 from hqp_controller.hqp import HQPSolver
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
-from hqp_controller.robot import UR10Model
+from hqp_controller.robot import RobotModel
+from hqp_controller.robot_description import DEFAULT_ROBOT, load, RobotDescription
 from hqp_controller.stack import Stack, TickState
 from hqp_controller.targets import Goal, Target
 import numpy as np
@@ -40,10 +41,15 @@ class ControllerConfig:
             ``safe_exit`` says, until the solver converges again. Alg. 3's ``predict`` and
             ``hold`` bridge a tick or two; repeated for seconds they would keep the arm moving
             blind, with the bounds of the stack (joint limits, obstacles) no longer enforced.
-        q_min: (6,) joint position limits override, rad (None: the URDF's).
-        q_max: (6,) joint position limits override, rad.
-        qd_max: (6,) joint speed limits override, rad/s.
-        qdd_max: (6,) joint acceleration limits override, rad/s^2 (None: 5 rad/s^2).
+        robot: the arm: a shipped robot's name (``ur10``, ``ur5``, ``ur3``, ``panda``), a
+            URDF path (with ``tool_frame``) or a description; see
+            ``hqp_controller.robot_description``.
+        tool_frame: the controlled frame; None: the robot's default (``tool0`` on the URs).
+        q_min: (n,) joint position limits override, rad (None: the URDF's).
+        q_max: (n,) joint position limits override, rad.
+        qd_max: (n,) joint speed limits override, rad/s (None: the description's).
+        qdd_max: (n,) joint acceleration limits override, rad/s^2 (None: the description's,
+            ``DEFAULT_ACCELERATION_LIMIT``).
         task_parameters: per task type or field kind, parameters replacing the preset's, e.g.
             ``{'stream': {'danger_distance': 0.2}, 'reference': {'tracking_gain': 5.0}}``.
     """
@@ -54,6 +60,8 @@ class ControllerConfig:
     safe_exit: str = 'predict'
     max_iterations: int = 100
     safe_exit_ticks: int = 10
+    robot: Union[str, RobotDescription] = DEFAULT_ROBOT
+    tool_frame: Optional[str] = None
     q_min: Optional[Sequence[float]] = None
     q_max: Optional[Sequence[float]] = None
     qd_max: Optional[Sequence[float]] = None
@@ -105,7 +113,7 @@ class ControlOutput:
     """One tick's result.
 
     Attributes:
-        command: (6,) joint velocities, rad/s, UR driver order.
+        command: (n,) joint velocities, rad/s, UR driver order.
         diagnostics: plain dict of numbers and strings (see ``Controller.step``).
         end_effector: tool0 pose at the measured q.
     """
@@ -116,7 +124,7 @@ class ControlOutput:
 
 
 class Controller:
-    """The HQP stack-of-tasks controller of the UR10.
+    """The HQP stack-of-tasks controller of an arm (the UR10 unless ``config.robot`` says).
 
     Args:
         config: a ``ControllerConfig``, a mapping of its fields, or a stack preset name / path.
@@ -140,13 +148,16 @@ class Controller:
             config = ControllerConfig.from_mapping(values)
         self.config = config
         self.dt = config.dt
-        self.robot = UR10Model(q_min=config.q_min, q_max=config.q_max, qd_max=config.qd_max,
-                               qdd_max=config.qdd_max)
+        description = config.robot if isinstance(config.robot, RobotDescription) else load(
+            config.robot, config.tool_frame)
+        self.robot = RobotModel(description, q_min=config.q_min,
+                                q_max=config.q_max, qd_max=config.qd_max,
+                                qdd_max=config.qdd_max)
         if isinstance(config.stack, str):
             self.stack = Stack.load(config.stack, config.task_parameters)
         else:
             self.stack = Stack.from_config(config.stack, config.task_parameters)
-        self.solver = HQPSolver(6, max_iterations=int(config.max_iterations))
+        self.solver = HQPSolver(self.robot.dof, max_iterations=int(config.max_iterations))
         self._diagnostic_keys = {level.name: (f'rows_{level.name}', f'active_{level.name}',
                                               f'slack_{level.name}')
                                  for level in self.stack.levels}
@@ -161,7 +172,7 @@ class Controller:
 
     @property
     def previous_command(self) -> np.ndarray:
-        """The last command sent, (6,) rad/s."""
+        """The last command sent, (n,) rad/s."""
         return self._qd_previous.copy()
 
     def reset(self, q: Optional[Sequence[float]] = None,
@@ -169,13 +180,13 @@ class Controller:
         """Start over: forget previous commands, the solver's active set and the fields' state.
 
         Args:
-            q: (6,) current joint positions, rad (checked only).
-            qd: (6,) current joint velocities, rad/s, the baseline of the acceleration bound
+            q: (n,) current joint positions, rad (checked only).
+            qd: (n,) current joint velocities, rad/s, the baseline of the acceleration bound
                 (default 0: the robot is at rest); clipped to the velocity bounds.
         """
         if q is not None:
             self._check_vector(q, 'q')
-        start = np.zeros(6) if qd is None else self._check_vector(qd, 'qd')
+        start = np.zeros(self.robot.dof) if qd is None else self._check_vector(qd, 'qd')
         self._qd_previous = np.clip(start, -self.robot.qd_max, self.robot.qd_max)
         self._qd_before = self._qd_previous.copy()
         self.safe_exit_streak = 0
@@ -183,11 +194,10 @@ class Controller:
         self.stack.reset()
         self._blocked.reset()
 
-    @staticmethod
-    def _check_vector(value: Sequence[float], what: str) -> np.ndarray:
+    def _check_vector(self, value: Sequence[float], what: str) -> np.ndarray:
         array = np.asarray(value, dtype=float).reshape(-1)
-        if array.shape != (6,) or not np.all(np.isfinite(array)):
-            raise ValueError(f'{what} must be 6 finite numbers, got {value!r}')
+        if array.shape != (self.robot.dof,) or not np.all(np.isfinite(array)):
+            raise ValueError(f'{what} must be {self.robot.dof} finite numbers, got {value!r}')
         return array
 
     def step(self, q: Sequence[float], target: Optional[Union[Target, Goal]],
@@ -196,7 +206,7 @@ class Controller:
         """Run one control tick.
 
         Args:
-            q: (6,) measured joint positions, rad, UR driver order (may be outside the limits).
+            q: (n,) measured joint positions, rad, UR driver order (may be outside the limits).
             target: a ``Target`` (tracking, Eq. 3.4), a ``Goal`` (attractor, Eqs. 4.2-4.5) or
                 None (hold still within the bounds).
             obstacles: ellipsoids in base_link, as an ``ObstacleSet`` or a sequence (whose
@@ -219,7 +229,7 @@ class Controller:
             either) and running counts.
 
         Raises:
-            ValueError: q not 6 finite numbers, or a target or obstacle of the wrong type.
+            ValueError: q not n finite numbers, or a target or obstacle of the wrong type.
         """
         started, cpu_started = time.perf_counter(), time.thread_time()
         if target is not None and not isinstance(target, (Target, Goal)):
@@ -229,7 +239,7 @@ class Controller:
             goal = np.asarray(goal, dtype=float).reshape(-1)
             if goal.shape != (3,) or not np.all(np.isfinite(goal)):
                 raise ValueError(f'goal must be 3 finite numbers, got {goal!r}')
-        kinematics = self.robot.forward(q)  # raises ValueError unless q is 6 finite numbers
+        kinematics = self.robot.forward(q)  # raises ValueError unless q is n finite numbers
         state = TickState(self.robot, kinematics, self._qd_previous, target, obstacles, float(t),
                           self.dt, self.config.kappa, goal)
         diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
@@ -310,7 +320,7 @@ class Controller:
     def _safe_exit(self, policy: str) -> np.ndarray:
         """Algorithm 3's safe exit value x* for ``policy``."""
         if policy == 'zero':
-            return np.zeros(6)
+            return np.zeros(self.robot.dof)
         if policy == 'hold':
             return self._qd_previous.copy()
         change = np.clip(self._qd_previous - self._qd_before, -self._step_limit, self._step_limit)
@@ -331,7 +341,7 @@ class Controller:
         without counting.
 
         Returns:
-            The command (6,) rad/s and the scale applied (1.0 when none was needed).
+            The command (n,) rad/s and the scale applied (1.0 when none was needed).
         """
         lower, upper = self._bounds()
         clipped = np.minimum(np.maximum(command, lower), upper)
@@ -349,7 +359,7 @@ class Controller:
         """Decelerate towards zero as fast as the acceleration bound allows (for a watchdog).
 
         Returns:
-            (6,) the next command, rad/s; repeated calls reach zero within
+            (n,) the next command, rad/s; repeated calls reach zero within
             max(|qd|) / (qdd_max dt) ticks.
         """
         command = self._qd_previous - np.clip(self._qd_previous, -self._step_limit,

@@ -17,14 +17,16 @@ keeps its size (and the solver its warm start).
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
-from hqp_controller.robot import Kinematics, LINK_SEGMENTS
+from hqp_controller.robot import Kinematics
+from hqp_controller.robot_description import UR10_SEGMENTS
 from hqp_controller.tasks import Rows
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
 SOURCE_PREFIX = 'environment/'
-#: tool0, then the link segments: the control capsules in the order of ``Kinematics``.
-CAPSULE_NAMES = ('tool0',) + tuple(segment.name for segment in LINK_SEGMENTS)
+#: tool0, then the UR10's link segments: the control capsules in the order of ``Kinematics``
+#: (the stack task passes its robot's).
+CAPSULE_NAMES = ('tool0',) + tuple(segment.name for segment in UR10_SEGMENTS)
 
 
 def environment_avoidance(kinematics: Kinematics, environment: shapes.Environment,

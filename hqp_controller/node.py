@@ -50,13 +50,13 @@ from typing import Any, Callable
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_controller.controller import Controller, ControllerConfig
-from hqp_controller.robot import CB3_VELOCITY_LIMITS
+from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load, RobotDescription
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
 from hqp_dmp.cycle_schedule import CycleSchedule
 from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard, marker_array_head
 from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
-from hqp_dmp.params import declare, GuardedParameterService, Param
+from hqp_dmp.params import declare, declare_robot, GuardedParameterService, Param, with_defaults
 from hqp_dmp.qos import GOAL_QOS, JOINT_STATE_QOS
 from hqp_dmp.spin import spin_node
 import numpy as np
@@ -92,11 +92,13 @@ PARAMETERS = (
           high=10000, read_only=True),
     Param('kappa', 0.2, 'Default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11).',
           low=0.001, high=1.0, read_only=True),
-    Param('acceleration_limit', 5.0, 'Joint acceleration bound (Eq. 3.7), rad/s^2; also the '
-          'watchdog deceleration.', low=0.1, high=100.0, read_only=True),
-    Param('velocity_limits', list(CB3_VELOCITY_LIMITS), 'Joint speed limits, rad/s, UR driver '
-          "order; default the UR10 CB3's of ur_description (example-robot-data's URDF allows "
-          '2.16-3.2 rad/s, more than the real arm).', low=0.01, high=10.0, length=6,
+    Param('acceleration_limit', DEFAULT_ACCELERATION_LIMIT, 'Joint acceleration bound (Eq. 3.7), '
+          "rad/s^2; also the watchdog deceleration; default the robot description's.", low=0.1,
+          high=100.0, read_only=True),
+    Param('velocity_limits', list(load().qd_max), 'Joint speed limits, rad/s, in the joint '
+          "order of the robot description; default its own (the UR10's: the CB3's of "
+          "ur_description, as example-robot-data's URDF allows 2.16-3.2 rad/s, more than the "
+          'real arm).', low=0.01, high=10.0, length=load().dof,
           read_only=True),
     Param('velocity_scale', 1.0, 'Fraction of velocity_limits used as the bounds (Eq. 3.6).',
           low=0.01, high=1.0, read_only=True),
@@ -135,11 +137,12 @@ class ControllerNode(Node):
         self._tracker_lock = threading.Lock()
         self._guard: InputGuard | None = None
         self._refused_early = 0
-        p = declare(self, PARAMETERS, on_refused=self._parameter_refused)
+        description = declare_robot(self)
+        p = declare(self, parameters(description), on_refused=self._parameter_refused)
         self._parameter_service = GuardedParameterService(self, self._parameter_request_refused)
         self._dt = 1.0 / float(p['rate'])
         self._frame_id = str(p['frame_id'])
-        self._controller = _make_controller(p)
+        self._controller = _make_controller(p, description)
         robot = self._controller.robot
         self._joint_names = [str(p['joint_prefix']) + n for n in robot.joint_names]
         self._qd_max = np.asarray(robot.qd_max, dtype=float)
@@ -148,7 +151,8 @@ class ControllerNode(Node):
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._guard = InputGuard(self._joint_names, self.get_logger(),
                                  q_limits=(robot.q_min, robot.q_max),
-                                 qd_limit=np.asarray(p['velocity_limits'], dtype=float))
+                                 qd_limit=np.asarray(p['velocity_limits'], dtype=float),
+                                 robot=description)
         self._guard.counters['refused_parameters'] += self._refused_early
 
         self._q: np.ndarray | None = None
@@ -724,12 +728,19 @@ def _text(value: Any) -> str:
     return str(value)
 
 
-def _make_controller(p: dict[str, Any]) -> Controller:
+def parameters(description: RobotDescription) -> tuple[Param, ...]:
+    """Return ``PARAMETERS`` with the defaults of ``description``'s arm (limits, joint count)."""
+    return with_defaults(PARAMETERS, {'acceleration_limit': description.acceleration_limit,
+                                      'velocity_limits': list(description.qd_max)})
+
+
+def _make_controller(p: dict[str, Any], description: RobotDescription) -> Controller:
     """Build the controller core from the node's parameters."""
     limits = [float(v) * float(p['velocity_scale']) for v in p['velocity_limits']]
     config = ControllerConfig(
         stack=str(p['stack']), rate=float(p['rate']), kappa=float(p['kappa']),
         safe_exit=str(p['safe_exit']), max_iterations=int(p['max_iterations']),
+        robot=description,
         qd_max=limits, qdd_max=[float(p['acceleration_limit'])] * len(limits))
     return Controller(config)
 

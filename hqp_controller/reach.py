@@ -1,4 +1,4 @@
-"""The UR10's reach: a sphere about the shoulder holding every reachable tool0 (pure kinematics).
+"""An arm's reach: a sphere about the shoulder holding every reachable tool (pure kinematics).
 
 Used to refuse unreachable goals and targets (``hqp_dmp.input_checks``) and to keep the DMP's
 scaled path inside the arm's workspace (``dmp_generator.generator``).
@@ -7,7 +7,8 @@ scaled path inside the arm's workspace (``dmp_generator.generator``).
 from functools import lru_cache
 from typing import Tuple
 
-from hqp_controller.robot import UR10Model
+from hqp_controller.robot import RobotModel
+from hqp_controller.robot_description import DEFAULT_ROBOT
 import numpy as np
 
 #: Added to the farthest tool0 distance found, m, so that only points no configuration reaches
@@ -15,32 +16,32 @@ import numpy as np
 REACH_TOLERANCE = 0.01
 
 
-@lru_cache(maxsize=1)
-def ur10_farthest() -> Tuple[np.ndarray, float]:
-    """Centre (3,) m and the largest distance of tool0 from it, m.
+@lru_cache(maxsize=None)
+def ur10_farthest(robot: str = DEFAULT_ROBOT) -> Tuple[np.ndarray, float]:
+    """Centre (3,) m and the largest distance of the tool from it, m, of ``robot`` (a name).
 
-    The centre is the shoulder-pan joint origin (on the base axis, whatever the pan angle). The
-    distance is found by gradient ascent from a few fixed starts: 1.343 m (the UR10 data sheet
-    says 1.3 m from the shoulder).
+    The centre is the first joint's origin (on the base axis, whatever its angle). The
+    distance is found by gradient ascent from a few fixed starts: 1.343 m for the UR10 (its
+    data sheet says 1.3 m from the shoulder).
     """
-    robot = UR10Model()
-    center = np.array(robot.model.jointPlacements[1].translation, dtype=float)
+    model = RobotModel(robot)
+    center = np.array(model.model.jointPlacements[1].translation, dtype=float)
     rng = np.random.default_rng(0)
     farthest = 0.0
-    for q in rng.uniform(robot.q_min, robot.q_max, size=(6, 6)):
+    for q in rng.uniform(model.q_min, model.q_max, size=(6, model.dof)):
         for _ in range(100):
-            offset = robot.tool_position(q) - center
+            offset = model.tool_position(q) - center
             direction = offset / np.linalg.norm(offset)
-            q = np.clip(q + robot.tool_jacobian(q).T @ direction, robot.q_min,
-                        robot.q_max)
-        farthest = max(farthest, float(np.linalg.norm(robot.tool_position(q) - center)))
+            q = np.clip(q + model.tool_jacobian(q).T @ direction, model.q_min, model.q_max)
+        farthest = max(farthest, float(np.linalg.norm(model.tool_position(q) - center)))
     return center, farthest
 
 
-def ur10_reach() -> Tuple[np.ndarray, float]:
-    """Centre (3,) m and radius, m, of a sphere in base_link holding every reachable tool0.
+def ur10_reach(robot: str = DEFAULT_ROBOT) -> Tuple[np.ndarray, float]:
+    """Centre (3,) m and radius, m, of a sphere in the base frame holding every reachable tool.
 
-    The radius is ``ur10_farthest`` plus ``REACH_TOLERANCE``.
+    The radius is ``ur10_farthest`` plus ``REACH_TOLERANCE``; ``robot`` is a robot name (the
+    UR10 by default).
     """
-    center, farthest = ur10_farthest()
+    center, farthest = ur10_farthest(robot)
     return center.copy(), farthest + REACH_TOLERANCE

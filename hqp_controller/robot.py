@@ -234,7 +234,7 @@ class RobotModel:
         if not isinstance(description, RobotDescription):
             description = load(description or DEFAULT_ROBOT)
         description = description.with_overrides(q_min=q_min, q_max=q_max, qd_max=qd_max,
-                                                  qdd_max=qdd_max)
+                                                 qdd_max=qdd_max)
         self.description = description
         self.model = _reduced_model(description)
         self.data = self.model.createData()

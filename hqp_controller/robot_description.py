@@ -70,7 +70,12 @@ UR10_SEGMENTS = (
 )
 
 _UR_LINKS = ('upper_arm_link', 'forearm_link', 'wrist_1_link', 'wrist_2_link', 'wrist_3_link')
-_UR_HOME = (0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0)
+# The URs' posture-task rest (elbow straight, wrist up) and their start, elbow bent over the
+# table: the postures the UR10's stacks and scenarios were tuned with.
+_UR_REST = (0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0)
+_UR_INITIAL = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
+# Franka's "ready" posture.
+_PANDA_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,8 @@ class Shipped:
         urdf: path below example-robot-data's ``robots/``.
         tool_frame: the controlled frame.
         capsule_links: links that get a capsule, base to tip.
-        home: (n,) a posture away from limits and singularities, rad (posture task default).
+        rest: (n,) a posture away from limits, rad (the posture task's ``q_rest: default``).
+        initial: (n,) where the simulation starts by default, rad.
         qd_max: (n,) speed limits replacing the URDF's, rad/s, or None.
         segments: capsules replacing the fitted ones, or None.
         self_contact_excluded: non-adjacent link pairs whose hulls overlap by construction.
@@ -90,7 +96,8 @@ class Shipped:
     urdf: str
     tool_frame: str
     capsule_links: Tuple[str, ...]
-    home: Tuple[float, ...]
+    rest: Tuple[float, ...]
+    initial: Tuple[float, ...]
     qd_max: Optional[Tuple[float, ...]] = None
     segments: Optional[Tuple[LinkSegment, ...]] = None
     self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
@@ -102,22 +109,22 @@ SHIPPED: Dict[str, Shipped] = {
     # wrists 3.1416; example-robot-data's URDF says 2.16 / 3.15 / 3.2, faster than the arm.
     # The upper arm's convex hull covers its shoulder housing, which turns right above the base:
     # the two hulls overlap (by up to 7 mm) in 14 % of random postures.
-    'ur10': Shipped('ur_description/urdf/ur10_robot.urdf', 'tool0', _UR_LINKS, _UR_HOME,
+    'ur10': Shipped('ur_description/urdf/ur10_robot.urdf', 'tool0', _UR_LINKS, _UR_REST,
+                    _UR_INITIAL,
                     qd_max=(2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416),
                     segments=UR10_SEGMENTS,
                     self_contact_excluded=(('base_link', 'upper_arm_link'),)),
-    'ur5': Shipped('ur_description/urdf/ur5_robot.urdf', 'tool0', _UR_LINKS, _UR_HOME,
+    'ur5': Shipped('ur_description/urdf/ur5_robot.urdf', 'tool0', _UR_LINKS, _UR_REST, _UR_INITIAL,
                    self_contact_excluded=(('base_link', 'upper_arm_link'),)),
     # The UR3's shoulder hull reaches into its base's; MuJoCo filters no parent-child pair whose
     # parent is welded to the world, so the pair is named.
-    'ur3': Shipped('ur_description/urdf/ur3_robot.urdf', 'tool0', _UR_LINKS, _UR_HOME,
+    'ur3': Shipped('ur_description/urdf/ur3_robot.urdf', 'tool0', _UR_LINKS, _UR_REST, _UR_INITIAL,
                    self_contact_excluded=(('base_link', 'shoulder_link'),
                                           ('base_link', 'upper_arm_link'))),
-    # Franka's "ready" posture; the fingers are not controlled (held closed).
+    # The fingers are not controlled (held closed).
     'panda': Shipped('panda_description/urdf/panda.urdf', 'panda_hand_tcp',
                      ('panda_link2', 'panda_link3', 'panda_link4', 'panda_link5', 'panda_link6',
-                      'panda_link7', 'panda_hand'),
-                     (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)),
+                      'panda_link7', 'panda_hand'), _PANDA_READY, _PANDA_READY),
 }
 
 
@@ -279,7 +286,8 @@ class RobotDescription:
         qdd_max: (n,) joint acceleration limits, rad/s^2.
         effort: (n,) joint torque limits, N m.
         segments: the link capsules, base to tip.
-        home: (n,) a posture away from limits, rad (e.g. the posture task's default).
+        rest: (n,) a posture away from limits, rad (the posture task's ``q_rest: default``).
+        initial: (n,) the simulation's default start, rad.
         self_contact_excluded: non-adjacent link pairs the sim's self-contact check skips.
     """
 
@@ -294,7 +302,8 @@ class RobotDescription:
     qdd_max: Tuple[float, ...]
     effort: Tuple[float, ...]
     segments: Tuple[LinkSegment, ...]
-    home: Tuple[float, ...]
+    rest: Tuple[float, ...]
+    initial: Tuple[float, ...]
     self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
 
     @property
@@ -335,7 +344,7 @@ class RobotDescription:
         if unknown:
             raise ValueError(f'unknown robot description field(s) {unknown}')
         changed = dict(values)
-        for key in ('q_min', 'q_max', 'qd_max', 'qdd_max', 'effort', 'home'):
+        for key in ('q_min', 'q_max', 'qd_max', 'qdd_max', 'effort', 'rest', 'initial'):
             if changed.get(key) is not None:
                 changed[key] = _vector(changed[key], self.dof, key)
             else:
@@ -351,7 +360,7 @@ class RobotDescription:
             raise ValueError(f'q_min must be below q_max, got {self.q_min} and {self.q_max}')
         if min(self.qd_max) <= 0.0 or min(self.qdd_max) <= 0.0:
             raise ValueError(f'{self.name}: qd_max and qdd_max must be > 0')
-        for what in ('qd_max', 'qdd_max', 'effort', 'home'):
+        for what in ('qd_max', 'qdd_max', 'effort', 'rest', 'initial'):
             if len(getattr(self, what)) != self.dof:
                 raise ValueError(f'{self.name}: {what} needs {self.dof} values')
 
@@ -480,7 +489,8 @@ def fitted_segments(text: str, urdf_path: str, capsule_links: Sequence[str],
 
 
 def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[str]] = None,
-              home: Optional[Sequence[float]] = None, name: Optional[str] = None,
+              rest: Optional[Sequence[float]] = None, initial: Optional[Sequence[float]] = None,
+              name: Optional[str] = None,
               segments: Optional[Sequence[LinkSegment]] = None,
               qd_max: Optional[Sequence[float]] = None,
               self_contact_excluded: Sequence[Tuple[str, str]] = ()) -> RobotDescription:
@@ -491,7 +501,8 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
         tool_frame: the controlled link.
         capsule_links: links to fit capsules to; default every link with collision geometry
             moved by the second joint or later (the first link turns in place over the base).
-        home: (n,) a rest posture, rad; default the middle of the joint ranges.
+        rest: (n,) the posture task's rest, rad; default the middle of the joint ranges.
+        initial: (n,) the simulation's start, rad; default ``rest``.
         name: the robot's name; default the URDF's.
         segments: capsules to use instead of fitted ones.
         qd_max: (n,) speed limits replacing the URDF's, rad/s.
@@ -528,6 +539,7 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
     if segments is None:
         segments = fitted_segments(text, urdf_path, capsule_links, moving)
     dof = len(controlled)
+    middle = 0.5 * (np.array(lower) + np.array(upper))
     description = RobotDescription(
         name=name or root.get('name', 'robot'), urdf_path=urdf_path,
         joint_names=tuple(j.name for j in controlled), tool_frame=tool_frame,
@@ -537,8 +549,9 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
                        'qd_max'),
         qdd_max=(DEFAULT_ACCELERATION_LIMIT,) * dof,
         effort=tuple(j.effort for j in controlled), segments=tuple(segments),
-        home=_vector(home if home is not None else 0.5 * (np.array(lower) + np.array(upper)),
-                     dof, 'home'),
+        rest=_vector(middle if rest is None else rest, dof, 'rest'),
+        initial=_vector(middle if initial is None and rest is None else
+                        rest if initial is None else initial, dof, 'initial'),
         self_contact_excluded=tuple(tuple(pair) for pair in self_contact_excluded))
     description.validate()
     return description
@@ -548,8 +561,8 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
 def _shipped(name: str) -> RobotDescription:
     spec = SHIPPED[name]
     path = os.path.join(example_robot_data.getModelPath(spec.urdf), spec.urdf)
-    return from_urdf(path, spec.tool_frame, spec.capsule_links, spec.home, name, spec.segments,
-                     spec.qd_max, spec.self_contact_excluded)
+    return from_urdf(path, spec.tool_frame, spec.capsule_links, spec.rest, spec.initial, name,
+                     spec.segments, spec.qd_max, spec.self_contact_excluded)
 
 
 def load(robot: str = DEFAULT_ROBOT, tool_frame: Optional[str] = None,
@@ -560,7 +573,7 @@ def load(robot: str = DEFAULT_ROBOT, tool_frame: Optional[str] = None,
         robot: a name of ``SHIPPED`` or a path ending in ``.urdf``.
         tool_frame: the controlled link; required for a URDF path, a shipped robot's default
             otherwise.
-        **overrides: facts to replace (``q_min``, ``qd_max``, ``qdd_max``, ``home``, ...);
+        **overrides: facts to replace (``q_min``, ``qd_max``, ``qdd_max``, ``rest``, ...);
             None values are ignored.
 
     Raises:
@@ -571,7 +584,7 @@ def load(robot: str = DEFAULT_ROBOT, tool_frame: Optional[str] = None,
         if tool_frame is not None and tool_frame != description.tool_frame:
             spec = SHIPPED[robot]
             description = from_urdf(description.urdf_path, tool_frame, spec.capsule_links,
-                                    spec.home, robot, spec.segments, spec.qd_max,
+                                    spec.rest, spec.initial, robot, spec.segments, spec.qd_max,
                                     spec.self_contact_excluded)
     elif robot.endswith('.urdf'):
         if tool_frame is None:

@@ -63,7 +63,7 @@ class TickState:
     Attributes:
         robot: the model (limits).
         kinematics: positions and Jacobians at the measured q.
-        qd_previous: (6,) previous command, rad/s.
+        qd_previous: (n,) previous command, rad/s.
         target: the reference (tracking target or goal), or None.
         obstacles: ellipsoids in base_link.
         t: time, s.
@@ -233,7 +233,7 @@ class ReferenceTask(Task):
         """Return the three tool0 rows, or none without a reference."""
         kin, p, target = state.kinematics, self.params, state.target
         if target is None:
-            return tasks.Rows.empty(6, self.name)
+            return tasks.Rows.empty(kin.q.size, self.name)
         attract = p['mode'] == 'attractor' or (p['mode'] == 'auto' and isinstance(target, Goal))
         if attract:
             rows = tasks.goal_attractor(kin.tool_position, kin.tool_jacobian, target.position,
@@ -250,7 +250,8 @@ class ReferenceTask(Task):
 class PostureTask(Task):
     """Last-level regularisation towards a rest posture (gain 0: plain damping).
 
-    qd = gain (q_rest - q) over all joints; with a ``tolerance`` (rad, a number or one per joint)
+    qd = gain (q_rest - q) over all joints, ``q_rest`` one value per joint or ``default``, the
+    robot description's rest posture; with a ``tolerance`` (rad, a number or one per joint)
     a joint within it of ``q_rest`` is only damped (qd = 0, the least-norm solution the level
     would give anyway) and one beyond it is pulled back to its edge: the arm is left alone in
     mid-range and kept from winding up towards its +-2 pi limits, where a pinned joint blocks
@@ -263,18 +264,29 @@ class PostureTask(Task):
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
         tolerance = np.asarray(self.params['tolerance'], dtype=float)
-        if tolerance.shape not in ((), (6,)) or not np.all(tolerance >= 0.0) or \
+        if tolerance.ndim > 1 or not np.all(tolerance >= 0.0) or \
                 not np.all(np.isfinite(tolerance)):
-            raise ValueError(f'posture: tolerance must be a number of rad >= 0 or 6 of them, '
+            raise ValueError(f'posture: tolerance must be a number of rad >= 0 or one per joint, '
                              f'got {self.params["tolerance"]!r}')
         self.tolerance = tolerance
 
     def rows(self, state: TickState) -> tasks.Rows:
         """Return qd = gain (q_rest - q) over all joints, beyond the tolerance only."""
         q = state.kinematics.q
-        if self.params['q_rest'] is None:
+        rest = self.params['q_rest']
+        if rest is None:
             return tasks.posture(q, q, float(self.params['gain']))
-        error = np.asarray(self.params['q_rest'], dtype=float) - q
+        if isinstance(rest, str):
+            if rest != 'default':
+                raise ValueError(f"posture: q_rest must be joint positions or 'default', got "
+                                 f'{rest!r}')
+            rest = state.robot.description.rest
+        rest = np.asarray(rest, dtype=float)
+        if rest.shape != q.shape or self.tolerance.size not in (1, q.size):
+            raise ValueError(f'posture: q_rest and tolerance need one value per joint '
+                             f'({q.size}), got {self.params["q_rest"]!r} and '
+                             f'{self.params["tolerance"]!r}')
+        error = rest - q
         excess = np.sign(error) * np.maximum(np.abs(error) - self.tolerance, 0.0)
         return tasks.posture(q, q + excess, float(self.params['gain']))
 
@@ -548,7 +560,8 @@ class Stack:
         outputs = []
         for level in self.levels:
             parts = [task.rows(state) for task in level.tasks]
-            rows = parts[0] if len(parts) == 1 else tasks.Rows.concatenate(parts, level.name)
+            rows = parts[0] if len(parts) == 1 else tasks.Rows.concatenate(
+                parts, level.name, state.kinematics.q.size)
             sources = [source for task, part in zip(level.tasks, parts)
                        for source in _sources(task, part)]
             active = ([task.name for task in level.field_tasks if task.active]

@@ -40,6 +40,7 @@ from typing import Any, Callable, Sequence
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import ur10_reach
 from hqp_controller.robot import UR10Model
+from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp import conversions as cv
 import numpy as np
 from rclpy.node import Node
@@ -81,17 +82,17 @@ COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts
             'unknown_parameters', 'callback_exceptions', 'tick_exceptions')
 
 
-def check_reachable(position: Sequence[float], what: str) -> None:
-    """Refuse a point (3,) m in base_link that no configuration of the UR10 reaches.
+def check_reachable(position: Sequence[float], what: str, robot: str = DEFAULT_ROBOT) -> None:
+    """Refuse a point (3,) m in base_link that no configuration of ``robot`` (a name) reaches.
 
     Raises:
         ValueError: naming ``what``, the distance and the reach.
     """
-    center, radius = ur10_reach()
+    center, radius = ur10_reach(robot)
     distance = float(np.linalg.norm(np.asarray(position, dtype=float) - center))
     if distance > radius:
         raise ValueError(f'{what} {np.round(position, 3).tolist()} is {distance:.3f} m from the '
-                         f'shoulder, beyond the UR10 reach of {radius:.3f} m')
+                         f'shoulder, beyond the {robot} reach of {radius:.3f} m')
 
 
 class CappedTracker(cv.ObstacleTracker):
@@ -305,13 +306,15 @@ class InputGuard:
         clock: monotonic seconds for the log throttle (wall time whatever the node clock).
         q_limits: (q_min (n,), q_max (n,)) joint limits, rad; None: positions not judged.
         qd_limit: (n,) velocity limits, rad/s; None: velocities not judged.
+        robot: the arm whose reach targets and goals are judged by (a name or description).
     """
 
     def __init__(self, joint_names: Sequence[str], logger: Any,
                  clock: Callable[[], float] = time.monotonic,
                  q_limits: tuple[np.ndarray, np.ndarray] | None = None,
-                 qd_limit: np.ndarray | None = None) -> None:
+                 qd_limit: np.ndarray | None = None, robot: Any = DEFAULT_ROBOT) -> None:
         self.joint_names = frozenset(joint_names)
+        self.robot = robot
         self.q_min, self.q_max = (None, None) if q_limits is None else (
             np.asarray(q_limits[0], dtype=float), np.asarray(q_limits[1], dtype=float))
         self.qd_limit = None if qd_limit is None else np.asarray(qd_limit, dtype=float)
@@ -442,7 +445,7 @@ class InputGuard:
             ValueError: unreachable, or farther than ``max_offset`` m from the end-effector.
         """
         try:
-            check_reachable(position, 'target')
+            check_reachable(position, 'target', self.robot)
         except ValueError:
             self.counters['unreachable_targets'] += 1
             raise
@@ -460,7 +463,7 @@ class InputGuard:
             ValueError: unreachable.
         """
         try:
-            check_reachable(position, 'goal')
+            check_reachable(position, 'goal', self.robot)
         except ValueError:
             self.counters['unreachable_goals'] += 1
             raise

@@ -9,9 +9,11 @@ both hold, with the same forward kinematics: the numbers are equal, and each out
 definition next to the number (:data:`DEFINITIONS`).
 """
 
+from functools import lru_cache
 from typing import Sequence
 
-from hqp_controller.robot import UR10Model
+from hqp_controller.robot import RobotModel
+from hqp_controller.robot_description import DEFAULT_ROBOT, RobotDescription
 import numpy as np
 
 DEFINITIONS = {
@@ -19,31 +21,31 @@ DEFINITIONS = {
     'min_clearance_m': 'least /sim/clearance (MuJoCo ground truth, robot to obstacles)',
 }
 
-_MODEL: list[UR10Model] = []
+
+@lru_cache(maxsize=None)
+def _model(robot: str | RobotDescription) -> RobotModel:
+    # Loading the URDF costs ~10 ms: once per process and robot.
+    return RobotModel(robot)
 
 
-def _model() -> UR10Model:
-    # Loading the URDF costs ~10 ms: once per process.
-    if not _MODEL:
-        _MODEL.append(UR10Model())
-    return _MODEL[0]
+def tool0_position(q: Sequence[float],
+                   robot: str | RobotDescription = DEFAULT_ROBOT) -> np.ndarray:
+    """Return the tool's position (3,) m in base_link at joint positions ``q`` (n,) rad."""
+    return _model(robot).tool_position(np.asarray(q, float))
 
 
-def tool0_position(q: Sequence[float]) -> np.ndarray:
-    """Return tool0's position (3,) m in base_link at joint positions ``q`` (6,) rad."""
-    return _model().tool_position(np.asarray(q, float))
-
-
-def goal_error(last_q: Sequence[float] | None, goal: Sequence[float] | None) -> float | None:
+def goal_error(last_q: Sequence[float] | None, goal: Sequence[float] | None,
+               robot: str | RobotDescription = DEFAULT_ROBOT) -> float | None:
     """Return the goal error (see :data:`DEFINITIONS`), m; ``None`` without a state or a goal.
 
     Args:
-        last_q: (6,) rad, the last published joint positions, UR driver order.
+        last_q: (n,) rad, the last published joint positions, in the robot's joint order.
         goal: (3,) m in base_link, the last goal.
+        robot: the arm (a name or description).
     """
     if last_q is None or goal is None:
         return None
-    return float(np.linalg.norm(tool0_position(last_q) - np.asarray(goal, float)))
+    return float(np.linalg.norm(tool0_position(last_q, robot) - np.asarray(goal, float)))
 
 
 def min_clearance(clearance: Sequence[float]) -> float | None:

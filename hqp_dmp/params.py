@@ -13,10 +13,11 @@ raises ``ValueError`` inside rclpy's service and ends the node) and a request fo
 name are refused with a reason and counted.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
+from hqp_controller.robot_description import DEFAULT_ROBOT, load, RobotDescription
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import ParameterNotDeclaredException
@@ -193,6 +194,41 @@ def declare(node: Node, specs: Sequence[Param],
     if on_refused is not None:
         node.add_pre_set_parameters_callback(count_refusals)
     return values
+
+
+#: The arm, declared first by every node: other parameters' defaults come from its description.
+ROBOT_PARAMETERS = (
+    Param('robot', DEFAULT_ROBOT, 'The arm: ur10, ur5, ur3, panda (example-robot-data), or a '
+          'URDF path (then tool_frame is needed); joint names, limits and link capsules come '
+          'from it (hqp_controller.robot_description).', read_only=True),
+    Param('tool_frame', '', "The controlled frame, a URDF link; '' for the robot's default "
+          '(tool0 on the URs, panda_hand_tcp on the Panda).', read_only=True),
+)
+
+
+def declare_robot(node: Node) -> RobotDescription:
+    """Declare ``ROBOT_PARAMETERS`` on ``node`` and return the arm they name.
+
+    Raises:
+        ValueError: an unknown robot or a URDF path without a tool frame, naming the node.
+    """
+    chosen = declare(node, ROBOT_PARAMETERS)
+    try:
+        return load(str(chosen['robot']), str(chosen['tool_frame']) or None)
+    except ValueError as error:
+        raise ValueError(f'{node.get_name()}: {error}') from None
+
+
+def with_defaults(specs: Sequence[Param], defaults: Mapping[str, object]) -> tuple[Param, ...]:
+    """Return ``specs`` with some defaults replaced (lists also fix the length), e.g. per robot."""
+    result = []
+    for spec in specs:
+        if spec.name in defaults:
+            value = defaults[spec.name]
+            length = len(value) if isinstance(value, list) else spec.length
+            spec = replace(spec, default=value, length=length)
+        result.append(spec)
+    return tuple(result)
 
 
 class GuardedParameterService(ParameterService):

@@ -46,7 +46,7 @@ import os
 import sys
 from typing import Any
 
-from hqp_controller.robot import CB3_VELOCITY_LIMITS
+from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load
 from hqp_dmp import mcap_reader
 from hqp_dmp import metrics as shared
 from hqp_dmp.conversions import ObstacleTracker
@@ -54,10 +54,10 @@ from hqp_dmp.recorder import import_message
 import numpy as np
 from rclpy.serialization import deserialize_message
 
-UR10_JOINTS = ('shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
-               'wrist_2_joint', 'wrist_3_joint')
-VELOCITY_LIMITS = CB3_VELOCITY_LIMITS
-ACCELERATION_LIMIT = 5.0
+#: The default arm's joints and limits (hqp_controller.robot_description).
+UR10_JOINTS = load().joint_names
+VELOCITY_LIMITS = load().qd_max
+ACCELERATION_LIMIT = DEFAULT_ACCELERATION_LIMIT
 #: The stacks' collision-avoidance safety distance (config/stacks/*.yaml), m.
 SAFETY_DISTANCE = 0.02
 SOLVE_TIME_KEYS = {'solve_time_us': 1.0, 'solve_time_ms': 1e3, 'solve_time_s': 1e6}

@@ -423,7 +423,7 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'command_rate_hz': _rate([t for t, _ in monitor.commands]),
         'end_effector': [float(v) for v in position],
         'goal': None if goal is None else [float(v) for v in goal],
-        'goal_error_m': metrics.goal_error(monitor.last_q, goal),
+        'goal_error_m': metrics.goal_error(monitor.last_q, goal, sim.sim.description),
         'min_clearance_m': monitor.clearance,
         'contact_steps': monitor.contact_steps,
         'max_contacts': monitor.max_contacts,

@@ -6,7 +6,8 @@ A scenario is a YAML mapping (see ``config/scenarios/avoid_vortex.yaml``)::
     description: free text
     frame: how the thesis's coordinates map to base_link (free text)
     duration: 20.0                    # s of sim time
-    initial_q: [6 floats]             # rad, UR driver order -> sim_bridge initial_q
+    robot: ur10                       # ur10 | ur5 | ur3 | panda | URDF path -> every node
+    initial_q: [n floats]             # rad, the robot's joint order -> sim_bridge initial_q
     stack: table_4_4                  # controller stack preset -> controller stack
     mode: tracking                    # tracking (/dmp/target) | attractor (/goal) -> controller
     dmp: {demo: ..., formulation: ..., tau: ...}       # -> dmp_generator parameters
@@ -34,13 +35,14 @@ import os
 from typing import Any
 
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot_description import DEFAULT_ROBOT, load
 import numpy as np
 import yaml
 
 OBSTACLE_NS = 'scenario'
 NODE_NAMES = ('controller', 'dmp_generator', 'sim_bridge')
-_TOP_KEYS = {'name', 'description', 'frame', 'duration', 'initial_q', 'stack', 'mode', 'dmp',
-             'sim', 'parameters', 'goals', 'obstacles', 'expect'}
+_TOP_KEYS = {'name', 'description', 'frame', 'duration', 'robot', 'initial_q', 'stack', 'mode',
+             'dmp', 'sim', 'parameters', 'goals', 'obstacles', 'expect'}
 _OBSTACLE_KEYS = {'name', 'appear', 'vanish', 'center', 'radius', 'semi_axes', 'orientation',
                   'velocity', 'moves'}
 MODES = ('tracking', 'attractor')
@@ -223,9 +225,20 @@ class Scenario:
                       for node in NODE_NAMES}
         parameters['dmp_generator'].update(_mapping(data.get('dmp'), 'dmp'))
         parameters['sim_bridge'].update(_mapping(data.get('sim'), 'sim'))
+        robot = data.get('robot', DEFAULT_ROBOT)
+        try:
+            tool_frame = parameters['controller'].get('tool_frame') or None
+            dof = load(robot, tool_frame).dof if isinstance(robot, str) else None
+        except ValueError as error:
+            raise ScenarioError(f'robot: {error}') from None
+        if dof is None:
+            raise ScenarioError(f'robot: expected a robot name or URDF path, got {robot!r}')
+        if 'robot' in data:
+            for node in NODE_NAMES:
+                parameters[node]['robot'] = robot
         if 'initial_q' in data:
             parameters['sim_bridge']['initial_q'] = [
-                float(v) for v in _vector(data['initial_q'], 6, 'initial_q')]
+                float(v) for v in _vector(data['initial_q'], dof, 'initial_q')]
         if 'stack' in data:
             if not isinstance(data['stack'], str) or not data['stack']:
                 raise ScenarioError(f'stack: expected a preset name, got {data["stack"]!r}')
@@ -256,6 +269,11 @@ class Scenario:
                    obstacles=obstacles, parameters=parameters, description=text['description'],
                    frame=text['frame'], expect=_mapping(data.get('expect'), 'expect'),
                    source=source)
+
+    @property
+    def robot(self) -> str:
+        """The arm the scenario runs (a robot name or URDF path)."""
+        return str(self.parameters.get('controller', {}).get('robot', DEFAULT_ROBOT))
 
     def obstacles_at(self, t: float) -> list[Ellipsoid]:
         """Return the obstacles present at ``t`` (s), as the sim and controller should see them."""

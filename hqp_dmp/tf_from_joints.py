@@ -11,24 +11,22 @@ tf2_msgs has no Python package here, so the CDR bytes are written in this module
 XCDR1 plain alignment relative to the end of the 4-byte encapsulation header).
 """
 
-import os
 import struct
 from typing import Sequence
 
-import example_robot_data
+from hqp_controller.robot_description import load
 import numpy as np
 import pinocchio as pin
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-UR10_URDF = 'ur_description/urdf/ur10_robot.urdf'
 # (parent frame, child frame, translation (3,) m, quaternion x, y, z, w (4,)).
 Transform = tuple[str, str, np.ndarray, np.ndarray]
 
 
 def ur10_urdf_path() -> str:
-    """Return the path of example-robot-data's UR10 URDF."""
-    return os.path.join(example_robot_data.getModelPath(UR10_URDF), UR10_URDF)
+    """Return the path of the default arm's (the UR10's) URDF."""
+    return load().urdf_path
 
 
 def _pad(buffer: bytearray, alignment: int) -> None:

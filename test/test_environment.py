@@ -297,12 +297,16 @@ def test_the_bridge_publishes_the_count_and_the_names() -> None:
 
 
 def test_every_pair_of_non_adjacent_links_is_checked_but_the_shoulder_one() -> None:
-    from ur10_sim_bridge.model import build_detector_model, ROBOT_BODIES, SELF_CONTACT_EXCLUDED
+    from hqp_controller.robot_description import load
+    from ur10_sim_bridge.model import build_detector_model, robot_bodies
+    bodies = robot_bodies()
+    excluded = load().self_contact_excluded
+    assert excluded == (('base_link', 'upper_arm_link'),)
     model = build_detector_model()
-    assert model.nexclude == len(SELF_CONTACT_EXCLUDED)
-    checked = {(ROBOT_BODIES[i], ROBOT_BODIES[j])
-               for i, j in itertools.combinations(range(len(ROBOT_BODIES)), 2) if j - i >= 2}
-    assert set(SELF_CONTACT_EXCLUDED) < checked
+    assert model.nexclude == len(excluded)
+    checked = {(bodies[i], bodies[j])
+               for i, j in itertools.combinations(range(len(bodies)), 2) if j - i >= 2}
+    assert set(excluded) < checked
 
 
 def test_the_run_summary_counts_contacts_by_pair_and_kind() -> None:

@@ -11,7 +11,7 @@ from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PointStamped
 from geometry_msgs.msg import PoseStamped
 from geometry_msgs.msg import Transform
-from hqp_controller.robot import urdf_path
+from hqp_controller.robot_description import load
 from hqp_dmp import report
 from hqp_dmp.mcap_writer import RosMcapWriter
 from hqp_dmp.recorder import GRAPH_TOPICS
@@ -139,7 +139,7 @@ def test_metrics_have_their_known_values(synthetic):
     # The last end-effector sample (t = 2.005 s) lies past the last target (t = 2 s).
     assert metrics['tracking_samples'] == int(DURATION / 0.01)
     # The goal error's tool0 is the last joint state's (t = 2 s: q = OFFSETS), not the feedback.
-    model = pin.buildModelFromUrdf(urdf_path())
+    model = pin.buildModelFromUrdf(load().urdf_path)
     data = model.createData()
     pin.framesForwardKinematics(model, data, OFFSETS)
     final_tool0 = data.oMf[model.getFrameId('tool0')].translation

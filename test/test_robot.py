@@ -1,9 +1,10 @@
-"""UR10 kinematics: joint order, limits, Jacobians against finite differences, link girths."""
+"""UR10 kinematics: joint order, limits, Jacobians against finite differences.
 
-import os
-import struct
+The link girths are checked against the meshes for every robot in test_robot_description.py.
+"""
 
-from hqp_controller.robot import LINK_SEGMENTS, segment_closest_point, UR10Model, urdf_path
+from hqp_controller.robot import segment_closest_point, UR10Model
+from hqp_controller.robot_description import UR10_SEGMENTS as LINK_SEGMENTS
 import numpy as np
 import pytest
 
@@ -132,33 +133,6 @@ def test_closest_point_cases_of_algorithm_2():
     after = segment_closest_point(p1, p2, j1, j2, np.array([1.5, 1.0, 0.0]))
     assert after.case == 'after'
     np.testing.assert_array_equal(after.jacobian, j2)
-
-
-def _stl_vertices(path: str) -> np.ndarray:
-    data = open(path, 'rb').read()
-    count = struct.unpack('<I', data[80:84])[0]
-    if 84 + 50 * count == len(data):
-        record = np.dtype([('normal', '<3f4'), ('vertices', '<9f4'), ('attribute', '<u2')])
-        return np.frombuffer(data[84:], dtype=record)['vertices'].reshape(-1, 3).astype(float)
-    lines = data.decode().splitlines()
-    return np.array([[float(v) for v in line.split()[1:]] for line in lines
-                     if line.strip().startswith('vertex')])
-
-
-@pytest.mark.parametrize('segment', LINK_SEGMENTS, ids=lambda s: s.name)
-def test_link_radius_bounds_the_collision_mesh(segment):
-    """Every collision-mesh vertex lies within the documented girth of its segment."""
-    mesh_names = {'upper_arm': 'upperarm', 'forearm': 'forearm', 'wrist_1': 'wrist1',
-                  'wrist_2': 'wrist2', 'wrist_3': 'wrist3'}
-    root = os.path.dirname(os.path.dirname(urdf_path()))
-    vertices = _stl_vertices(os.path.join(root, 'meshes', 'ur10', 'collision',
-                                          mesh_names[segment.name] + '.stl'))
-    start, end = np.array(segment.start), np.array(segment.end)
-    direction = end - start
-    t = np.clip((vertices - start) @ direction / (direction @ direction), 0.0, 1.0)
-    gaps = np.linalg.norm(vertices - (start + t[:, None] * direction), axis=1)
-    assert gaps.max() <= segment.radius
-    assert gaps.max() > segment.radius - 0.002
 
 
 def test_inverse_position_reaches_the_thesis_points(robot):

@@ -4,11 +4,14 @@ import math
 from typing import List, Tuple
 
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot_description import load
 import mujoco
 import numpy as np
 import pytest
-from ur10_sim_bridge.model import JOINT_NAMES, OBSTACLE_SLOTS
+from ur10_sim_bridge.model import OBSTACLE_SLOTS
 from ur10_sim_bridge.sim import UR10Sim
+
+JOINT_NAMES = load().joint_names
 
 DT = 0.002
 # A pose with the arm bent in front of the base, tool0 about 0.9 m away, clear of everything.

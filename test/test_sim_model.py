@@ -8,9 +8,11 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-from ur10_sim_bridge.model import (build_model, ENVIRONMENT_CONAFFINITY, JOINT_NAMES, ModelIndex,
-                                   OBSTACLE_SLOTS, PEDESTAL_HEIGHT, TIMESTEP, urdf_path,
-                                   urdf_text)
+from hqp_controller.robot_description import load
+from ur10_sim_bridge.model import (build_model, ENVIRONMENT_CONAFFINITY, ModelIndex,
+                                   OBSTACLE_SLOTS, PEDESTAL_HEIGHT, TIMESTEP, urdf_text)
+
+JOINT_NAMES = load().joint_names
 
 # The thesis's points in base_link (issue 8): start, goal, obstacle centre and radius.
 THESIS_START = (0.5, 0.5, -0.5)
@@ -59,7 +61,7 @@ def test_collision_meshes_are_the_stl_files(model: mujoco.MjModel) -> None:
 
 
 def test_tool0_and_link_frames_match_pinocchio(model: mujoco.MjModel) -> None:
-    robot = pin.buildModelFromUrdf(urdf_path())
+    robot = pin.buildModelFromUrdf(load().urdf_path)
     frames = robot.createData()
     data = mujoco.MjData(model)
     rng = np.random.default_rng(5)

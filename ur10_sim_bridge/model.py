@@ -12,9 +12,9 @@ The world is: a floor at world z = 0, a thin column of height ``PEDESTAL_HEIGHT`
 ``base_link``, and a fixed pool of ``OBSTACLE_SLOTS`` mocap bodies with one ellipsoid geom each.
 The floor and the column come from ``config/environment.yaml`` (``hqp_controller.environment``),
 the description the controller's ``environment_avoidance`` task reads too: one source of truth.
-The base frame (``base_link``) sits on top of the column, unrotated (world = base_link + (0, 0, PEDESTAL_HEIGHT)),
-so every point with z < 0 in base_link (down to ``-PEDESTAL_HEIGHT``) outside the column is free
-space, as the thesis's points need.
+The base frame (``base_link``) sits on top of the column, unrotated (world = base_link +
+(0, 0, PEDESTAL_HEIGHT)), so every point with z < 0 in base_link (down to
+``-PEDESTAL_HEIGHT``) outside the column is free space, as the thesis's points need.
 
 Collision filtering (contype/conaffinity bits): robot geoms collide with the floor and the column
 but not with each other (adjacent links' convex hulls overlap; the UR has no self-collision
@@ -68,6 +68,18 @@ _DETECT_ROBOT, _DETECT_OBSTACLE = (1, 3), (2, 0)
 
 def _description(description: Optional[RobotDescription]) -> RobotDescription:
     return description if description is not None else robot_description.load()
+
+
+def urdf_text(resolve_packages: bool = False,
+              description: Optional[RobotDescription] = None) -> str:
+    """Return the arm's URDF (the UR10's by default), e.g. for ``/robot_description``.
+
+    Args:
+        resolve_packages: replace ``package://`` mesh URIs by ``file://`` absolute paths, for
+            viewers that do not know the package.
+        description: the arm; default the UR10.
+    """
+    return _description(description).urdf_text(resolve_packages)
 
 
 def robot_bodies(description: Optional[RobotDescription] = None) -> Tuple[str, ...]:

@@ -35,9 +35,10 @@ import os
 from typing import Sequence
 
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load
 from hqp_dmp import conversions as cv
 from hqp_dmp.input_checks import CappedTracker
-from hqp_dmp.params import declare, Param
+from hqp_dmp.params import declare, declare_robot, Param, with_defaults
 from hqp_dmp.spin import spin_node
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -52,7 +53,8 @@ from visualization_msgs.msg import MarkerArray
 
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
 _STEP_NS = int(round(TIMESTEP * 1e9))
-HOME_Q = [0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0]
+#: The default arm's start posture, rad (its description's ``initial``).
+HOME_Q = list(load().initial)
 
 PARAMETERS = (
     Param('mode', 'servo', 'Simulation: servo (MuJoCo dynamics with velocity servos) or '
@@ -67,12 +69,14 @@ PARAMETERS = (
           read_only=True),
     Param('real_time_factor', 1.0, 'Free-running: sim seconds per wall second.', low=0.01,
           high=100.0, read_only=True),
-    Param('initial_q', HOME_Q, 'Initial joint positions, rad, UR driver order.', low=-2 * math.pi,
-          high=2 * math.pi, length=6, read_only=True),
+    Param('initial_q', HOME_Q, "Initial joint positions, rad, in the robot description's joint "
+          "order (the UR driver's); default the description's start posture.", low=-2 * math.pi,
+          high=2 * math.pi, length=len(HOME_Q), read_only=True),
     Param('command_timeout', 0.0, 'Seconds of sim time without a command after which the held '
           'command ramps to zero; 0 holds it forever, like the real UR driver.', low=0.0,
           high=10.0, read_only=True),
-    Param('timeout_deceleration', 5.0, 'Deceleration of that ramp, rad/s^2.', low=0.1,
+    Param('timeout_deceleration', DEFAULT_ACCELERATION_LIMIT, 'Deceleration of that ramp, '
+          "rad/s^2; default the robot's acceleration limit.", low=0.1,
           high=100.0, read_only=True),
     Param('publish_clock', True, 'Publish /clock (sim time) for nodes with use_sim_time.',
           read_only=True),
@@ -107,11 +111,15 @@ class SimBridgeNode(Node):
     def __init__(self, **kwargs: object) -> None:
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
         super().__init__('sim_bridge', **kwargs)
-        p = declare(self, PARAMETERS, _period_check)
+        description = declare_robot(self)
+        p = declare(self, with_defaults(PARAMETERS, {
+            'initial_q': list(description.initial),
+            'timeout_deceleration': description.acceleration_limit}), _period_check)
         timeout = float(p['command_timeout'])
         self._sim = UR10Sim(mode=str(p['mode']), q0=list(p['initial_q']),
                             command_timeout=timeout if timeout > 0.0 else None,
-                            timeout_deceleration=float(p['timeout_deceleration']))
+                            timeout_deceleration=float(p['timeout_deceleration']),
+                            robot=description)
         self._lockstep = bool(p['lockstep'])
         self._period_ns = int(round(float(p['control_period']) * 1e9))
         self._publish_ns = int(round(1e9 / float(p['publish_rate'])))

@@ -23,8 +23,8 @@ another of its own links) found at any physics step of the last ``step`` call, c
 second, detect-only model (``ur10_sim_bridge.model.build_detector_model``).
 
 Joint position limits are enforced in both modes: the arm stops at a limit, it does not pass it.
-All positions (tool0, obstacles) are in the arm's base frame (base_link); base_link sits on a pedestal
-``PEDESTAL_HEIGHT`` above the floor, so z < 0 in base_link is free space.
+All positions (tool0, obstacles) are in the arm's base frame (base_link); base_link sits on a
+pedestal ``PEDESTAL_HEIGHT`` above the floor, so z < 0 in base_link is free space.
 """
 
 import copy

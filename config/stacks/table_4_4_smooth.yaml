@@ -35,5 +35,5 @@ levels:
          attractor_radius: 0.3}
   - name: posture
     tasks:
-      - {type: posture, gain: 1.0, q_rest: [0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0],
-         tolerance: 3.1416}
+      # default: the robot description's rest posture (the UR10's [0, -1.5708, 0, -1.5708, 0, 0]).
+      - {type: posture, gain: 1.0, q_rest: default, tolerance: 3.1416}
