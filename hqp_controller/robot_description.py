@@ -235,6 +235,7 @@ def fit_capsule(vertices: np.ndarray) -> Tuple[np.ndarray, np.ndarray, float]:
         axial = (points - mean) @ axis
         planar = (points - mean) - np.outer(axial, axis)
         center = 0.5 * (planar.min(axis=0) + planar.max(axis=0))
+        center -= (center @ axis) * axis
         for k in range(1, 150):
             far = planar[np.argmax(np.linalg.norm(planar - center, axis=1))]
             center = center + (far - center) / (k + 1)

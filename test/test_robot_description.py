@@ -1,0 +1,199 @@
+"""Every shipped arm: facts from its URDF, capsules holding its meshes, kinematics, simulation."""
+
+import os
+
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import RobotModel
+from hqp_controller.robot_description import (capsule_gap, DEFAULT_ACCELERATION_LIMIT,
+                                              fit_capsule, from_urdf, link_vertices,
+                                              LinkSegment, load, read_stl, SHIPPED,
+                                              UR10_SEGMENTS)
+import numpy as np
+import pinocchio as pin
+import pytest
+from ur10_sim_bridge.model import robot_bodies
+from ur10_sim_bridge.sim import UR10Sim
+
+ROBOTS = sorted(SHIPPED)
+CAPSULES = [(name, index) for name in ROBOTS for index in range(len(load(name).segments))]
+
+
+def _configurations(model: RobotModel, count: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    low = np.maximum(model.q_min, -np.pi)
+    high = np.minimum(model.q_max, np.pi)
+    return rng.uniform(low, high, size=(count, model.dof))
+
+
+@pytest.fixture(scope='module', params=ROBOTS)
+def model(request: pytest.FixtureRequest) -> RobotModel:
+    return RobotModel(request.param)
+
+
+def test_shipped_robots_take_their_joints_and_limits_from_the_urdf() -> None:
+    panda = load('panda')
+    assert panda.dof == 7 and panda.joint_names[0] == 'panda_joint1'
+    assert panda.tool_frame == 'panda_hand_tcp' and panda.base_frame == 'panda_link0'
+    assert panda.q_min[3] == -3.0718 and panda.q_max[3] == -0.0698
+    assert panda.qd_max == (2.175,) * 4 + (2.61,) * 3
+    ur5 = load('ur5')
+    assert ur5.joint_names == load('ur10').joint_names and ur5.base_frame == 'base_link'
+    assert ur5.qd_max == (3.15, 3.15, 3.15, 3.2, 3.2, 3.2)
+    # The UR10 keeps the real CB3's speeds, not the URDF's.
+    assert load().qd_max == (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
+    assert load().segments == UR10_SEGMENTS
+    for name in ROBOTS:
+        description = load(name)
+        assert description.qdd_max == (DEFAULT_ACCELERATION_LIMIT,) * description.dof
+        assert np.all(np.array(description.q_min) <= description.initial)
+        assert np.all(np.array(description.initial) <= description.q_max)
+
+
+def test_overrides_and_bad_input_are_checked() -> None:
+    description = load('panda', qd_max=1.0, qdd_max=[2.0] * 7)
+    assert description.qd_max == (1.0,) * 7 and description.qdd_max == (2.0,) * 7
+    with pytest.raises(ValueError, match='7 finite numbers'):
+        load('panda', qd_max=[1.0] * 6)
+    with pytest.raises(ValueError, match='q_min must be below q_max'):
+        load('ur5', q_min=[1.0] * 6, q_max=[0.0] * 6)
+    with pytest.raises(ValueError, match='unknown robot'):
+        load('kuka')
+    with pytest.raises(ValueError, match='tool_frame'):
+        load(load('ur5').urdf_path)
+    with pytest.raises(ValueError, match='no link'):
+        load('ur5', tool_frame='no_such_link')
+    with pytest.raises(ValueError, match='7 finite joint positions'):
+        RobotModel('panda').forward(np.zeros(6))
+
+
+def test_a_urdf_path_gives_the_shipped_description() -> None:
+    shipped = load('ur5')
+    by_path = load(shipped.urdf_path, tool_frame='tool0')
+    assert by_path.joint_names == shipped.joint_names
+    assert by_path.segments == shipped.segments
+    assert by_path.q_min == shipped.q_min and by_path.qd_max == shipped.qd_max
+
+
+def test_another_tool_frame_is_controlled() -> None:
+    flange = RobotModel(load('panda', tool_frame='panda_link8'))
+    tcp = RobotModel('panda')
+    q = np.array(tcp.description.rest)
+    # The TCP is 0.1034 m beyond the flange, along the flange's z axis.
+    flange_kin, tcp_kin = flange.forward(q), tcp.forward(q)
+    offset = tcp_kin.tool_position - flange_kin.tool_position
+    np.testing.assert_allclose(offset, 0.1034 * flange_kin.tool_rotation[:, 2], atol=1e-9)
+
+
+@pytest.mark.parametrize('robot, index', CAPSULES)
+def test_every_collision_vertex_lies_inside_its_capsule(robot: str, index: int) -> None:
+    """Conservative capsules: all mesh vertices (and box corners) inside, the girth tight."""
+    description = load(robot)
+    segment = description.segments[index]
+    vertices = link_vertices(description.urdf_text(), description.urdf_path, segment.frame,
+                             robot_bodies(description))
+    gap = capsule_gap(vertices, segment)
+    assert gap <= segment.radius
+    assert gap > segment.radius - 0.002
+
+
+def test_the_ur10_capsules_hold_the_raw_collision_meshes() -> None:
+    """The check of the hand-made UR10 capsules on the STL files themselves (meshes/ur10)."""
+    root = os.path.dirname(os.path.dirname(load().urdf_path))
+    meshes = {'upper_arm': 'upperarm', 'forearm': 'forearm', 'wrist_1': 'wrist1',
+              'wrist_2': 'wrist2', 'wrist_3': 'wrist3'}
+    for segment in UR10_SEGMENTS:
+        vertices = read_stl(os.path.join(root, 'meshes', 'ur10', 'collision',
+                                         meshes[segment.name] + '.stl'))
+        assert segment.radius - 0.002 < capsule_gap(vertices, segment) <= segment.radius
+
+
+@pytest.mark.parametrize('seed', range(5))
+def test_fitted_capsules_hold_random_clouds_and_beat_the_bounding_sphere(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(400, 3)) * rng.uniform(0.02, 0.3, size=3) + rng.normal(size=3)
+    rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    points = points @ rotation.T
+    start, end, radius = fit_capsule(points)
+    segment = LinkSegment('cloud', 'link', tuple(start), tuple(end), radius)
+    assert capsule_gap(points, segment) <= radius + 1e-12
+    length = float(np.linalg.norm(end - start))
+    volume = np.pi * radius ** 2 * length + 4.0 / 3.0 * np.pi * radius ** 3
+    sphere = np.max(np.linalg.norm(points - 0.5 * (points.min(0) + points.max(0)), axis=1))
+    assert volume <= 4.0 / 3.0 * np.pi * sphere ** 3
+
+
+def test_kinematics_match_pinocchio(model: RobotModel) -> None:
+    """Tool and capsule end points and their linear Jacobians against Pinocchio's frames."""
+    frames = [model.model.getFrameId(segment.frame) for segment in model.segments]
+    tool = model.model.getFrameId(model.description.tool_frame)
+    for q in _configurations(model, 5, seed=11):
+        kin = model.forward(q)
+        pin.computeJointJacobians(model.model, model.data, q)
+        pin.updateFramePlacements(model.model, model.data)
+        world = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        np.testing.assert_allclose(kin.tool_position, model.data.oMf[tool].translation,
+                                   atol=1e-12)
+        np.testing.assert_allclose(kin.tool_rotation, model.data.oMf[tool].rotation, atol=1e-12)
+        jacobian = pin.getFrameJacobian(model.model, model.data, tool, world)
+        np.testing.assert_allclose(kin.tool_jacobian, jacobian[:3], atol=1e-12)
+        for index, (segment, frame) in enumerate(zip(model.segments, frames)):
+            placement = model.data.oMf[frame]
+            jacobian = pin.getFrameJacobian(model.model, model.data, frame, world)
+            for local, point, point_jacobian in (
+                    (segment.start, kin.segment_starts[index], kin.start_jacobians[index]),
+                    (segment.end, kin.segment_ends[index], kin.end_jacobians[index])):
+                expected = placement.act(np.array(local, dtype=float))
+                np.testing.assert_allclose(point, expected, atol=1e-12)
+                # v_p = v_frame + w x (p - o_frame)
+                lever = expected - placement.translation
+                skew = np.array([[0.0, -lever[2], lever[1]], [lever[2], 0.0, -lever[0]],
+                                 [-lever[1], lever[0], 0.0]])
+                np.testing.assert_allclose(point_jacobian, jacobian[:3] - skew @ jacobian[3:],
+                                           atol=1e-12)
+
+
+@pytest.mark.parametrize('robot', ROBOTS)
+def test_the_sim_of_each_robot_steps_and_reports_clearance(robot: str) -> None:
+    description = load(robot)
+    model = RobotModel(description)
+    sim = UR10Sim(mode='servo', q0=description.initial, robot=description)
+    assert sim.joint_names == description.joint_names
+    position, _ = sim.tool0_pose()
+    np.testing.assert_allclose(position, model.tool_position(description.initial), atol=1e-9)
+    # Beyond the tool, away from the base axis: clear of the arm.
+    outward = np.array([position[0], position[1], 0.0])
+    center = position + 0.35 * outward / np.linalg.norm(outward)
+    sim.set_obstacles([Ellipsoid(center, np.full(3, 0.1))])
+    command = np.full(description.dof, 0.2)
+    sim.set_command(command)
+    sim.step(0.2)
+    _, q, qdot = sim.state()
+    np.testing.assert_allclose(qdot, command, atol=1e-3)
+    assert np.all(q > np.asarray(description.initial))
+    position, _ = sim.tool0_pose()
+    np.testing.assert_allclose(position, model.tool_position(q), atol=1e-9)
+    # The ground truth: the nearest robot geom is no farther than the tool frame.
+    clearance = sim.clearance()
+    assert 0.0 < clearance <= np.linalg.norm(position - center) - 0.1 + 1e-9
+    assert sim.contact_pairs() == []
+
+
+@pytest.mark.parametrize('robot', ROBOTS)
+def test_no_self_contact_at_the_start_posture(robot: str) -> None:
+    """The detector reports no self contact where the sim starts by default."""
+    description = load(robot)
+    sim = UR10Sim(mode='kinematic', q0=description.initial, robot=description)
+    sim.step(sim.timestep)
+    assert sim.contact_pairs() == []
+
+
+def test_a_urdf_path_without_shipping_data_is_described(tmp_path: str) -> None:
+    """A URDF copied elsewhere keeps working: package:// meshes resolve into example-robot-data."""
+    shipped = load('ur3')
+    copy = os.path.join(str(tmp_path), 'ur3.urdf')
+    with open(copy, 'w', encoding='utf-8') as stream:
+        stream.write(shipped.urdf_text())
+    description = from_urdf(copy, 'tool0', name='copy')
+    assert description.segments[0].frame == 'upper_arm_link'
+    assert [s.frame for s in description.segments] == [s.frame for s in shipped.segments]
+    assert description.segments == shipped.segments
