@@ -150,7 +150,7 @@ class RunMonitor:
         environment_contact_steps: states with a contact with the pedestal, floor or table.
         self_contact_steps: states with a contact between two links of the robot.
         blocked_by: every obstacle ``/hqp/status`` reported the arm blocked by.
-        qd_ratio: (6,) max |q̇| / limit per joint over ``/joint_states``.
+        qd_ratio: (n,) max |q̇| / limit per joint over ``/joint_states``.
         solve_us: solver time per tick from ``/hqp/status``, µs.
         status: the last status key/values.
         status_message: the last status message.
@@ -186,6 +186,7 @@ class RunMonitor:
 
     def attach(self, node: Node, joint_names: list[str], qd_max: np.ndarray) -> None:
         """Subscribe ``node`` to the topics measured."""
+        self.qd_ratio = np.zeros(len(joint_names))
         def on_command(msg: Float64MultiArray) -> None:
             t = node.get_clock().now().nanoseconds * 1e-9
             self.commands.append((t, tuple(msg.data)))

@@ -197,3 +197,25 @@ def test_a_urdf_path_without_shipping_data_is_described(tmp_path: str) -> None:
     assert description.segments[0].frame == 'upper_arm_link'
     assert [s.frame for s in description.segments] == [s.frame for s in shipped.segments]
     assert description.segments == shipped.segments
+
+
+@pytest.mark.parametrize('robot', ['panda', 'ur5'])
+def test_closed_loop_in_direct_mode_reaches_the_goal(robot: str) -> None:
+    """``robot:`` in a scenario switches every node: the arm reaches a goal past an obstacle."""
+    from hqp_dmp.run import run
+    from hqp_dmp.scenario import Scenario
+    description = load(robot)
+    start = RobotModel(description).tool_position(description.initial)
+    goal = start + np.array([0.1, 0.15, -0.15])
+    scenario = Scenario.from_dict({
+        'robot': robot, 'duration': 4.0, 'mode': 'attractor', 'stack': 'table_4_4_smooth',
+        'goals': [{'t': 0.1, 'position': goal.tolist()}],
+        'obstacles': [{'name': 'aside', 'center': (start + [0.0, -0.35, 0.0]).tolist(),
+                       'radius': 0.05}]}, robot)
+    summary = run(scenario, record=False, direct=True)
+    assert not summary['stalled'] and summary['command_count'] == 398
+    assert all(len(command) == description.dof for _, command in summary['commands'])
+    assert len(summary['max_qd_ratio']) == description.dof
+    assert summary['goal_error_m'] < 0.01
+    assert summary['contact_steps'] == 0 and summary['safe_exits'] == 0
+    assert 0.05 < summary['min_clearance_m'] < 1.0
