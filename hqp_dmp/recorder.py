@@ -50,6 +50,7 @@ from hqp_dmp.mcap_writer import DEFAULT_CHUNK_SIZE
 from hqp_dmp.mcap_writer import RosMcapWriter
 from hqp_dmp.msgdefs import canonical_type_name
 from hqp_dmp.msgdefs import TF_MESSAGE
+from hqp_dmp.params import declare_robot
 from hqp_dmp.stop_signal import StopSignal
 from hqp_dmp.tf_from_joints import TfFromJoints
 from rcl_interfaces.msg import FloatingPointRange
@@ -208,7 +209,9 @@ class Recorder(Node):
                                      bag_folder=not is_single_file(target))
         self.output = self._writer.path
         self.bag_folder = self._writer.folder
-        self._tf = TfFromJoints() if write_tf and JOINT_STATES in self._wanted else None
+        robot = declare_robot(self)
+        self._tf = (TfFromJoints(robot.urdf_path) if write_tf and JOINT_STATES in self._wanted
+                    else None)
         self.counts: dict[str, int] = ({TF_TOPIC: 0, TF_STATIC_TOPIC: 0} if self._tf is not None
                                        else {})
         self._tf_channel: int | None = None

@@ -41,6 +41,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from dmp_generator.node import DmpNode
 from geometry_msgs.msg import PointStamped
 from hqp_controller.node import COMMAND_TOPIC, ControllerNode
+from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp import conversions as cv
 from hqp_dmp import metrics
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
@@ -241,13 +242,15 @@ def _says_blocked(message: str, values: dict[str, str]) -> bool:
     return 'blocked' in message.lower() or bool(values.get('blocked_by', '').strip())
 
 
-def _make_recorder(path: str, make: Callable[..., Node], described: str = '') -> Node | None:
+def _make_recorder(path: str, make: Callable[..., Node], described: str = '',
+                   robot: str = DEFAULT_ROBOT) -> Node | None:
     try:
         from hqp_dmp.recorder import Recorder
     except ImportError:
         return None
     return make(Recorder, parameter_overrides=list(_SIM_TIME) + [
-        Parameter('output', value=path), Parameter('run_metadata', value=described)])
+        Parameter('output', value=path), Parameter('run_metadata', value=described),
+        Parameter('robot', value=robot)])
 
 
 def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
@@ -327,14 +330,15 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         nodes.append(listener)
         if not direct:
             # A live /tf where tf2_msgs exists; the in-memory bus carries the run's own topics.
-            nodes += live_tf_nodes(context=context, parameter_overrides=list(_SIM_TIME))
+            nodes += live_tf_nodes(context=context, parameter_overrides=list(_SIM_TIME) + [
+                Parameter('robot', value=scenario.robot)])
         monitor = RunMonitor()
         robot = controller.controller.robot
         monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))
         if record and out_dir:
             os.makedirs(out_dir, exist_ok=True)
             recorder = _make_recorder(out_dir, make, json.dumps(describe_run(
-                scenario.name, scenario.source, params)))
+                scenario.name, scenario.source, params)), scenario.robot)
             if recorder is not None:
                 nodes.append(recorder)
         sim = make(SimBridgeNode, parameter_overrides=override_list(params['sim_bridge']))

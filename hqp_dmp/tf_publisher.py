@@ -11,6 +11,7 @@ missing (the recording still gets ``/tf`` and ``/tf_static``, derived by the rec
 import importlib
 from typing import Any
 
+from hqp_dmp.params import declare_robot
 from hqp_dmp.tf_from_joints import TfFromJoints
 import rclpy.logging
 from rclpy.node import Node
@@ -32,7 +33,7 @@ def tf2_message_class() -> type | None:
 
 
 class TfPublisher(Node):
-    """Publishes the UR10's transforms from its joint states.
+    """Publishes the arm's transforms (the ``robot`` parameter's) from its joint states.
 
     Args:
         message_class: ``tf2_msgs.msg.TFMessage``.
@@ -41,7 +42,7 @@ class TfPublisher(Node):
 
     def __init__(self, message_class: type, **kwargs: Any) -> None:
         super().__init__('tf_publisher', **kwargs)
-        self._tf = TfFromJoints()
+        self._tf = TfFromJoints(declare_robot(self).urdf_path)
         self._dynamic = self.create_publisher(message_class, '/tf', QoSProfile(depth=100))
         self._static = self.create_publisher(message_class, '/tf_static', QoSProfile(
             depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
