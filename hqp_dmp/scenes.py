@@ -26,10 +26,13 @@ from typing import Any, Sequence
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.reach import ur10_farthest
+from hqp_controller.robot import RobotModel
+from hqp_controller.robot_description import DEFAULT_ROBOT, link_vertices, load
 from hqp_controller.segment_distance import segment_distance
 import mujoco
 import numpy as np
-from ur10_sim_bridge.model import ModelIndex, PEDESTAL_HEIGHT
+from ur10_sim_bridge.model import ModelIndex, PEDESTAL_HEIGHT, robot_bodies
 from ur10_sim_bridge.sim import UR10Sim
 
 #: Semi-axes (sphere radii) of the obstacles, m.
@@ -82,6 +85,53 @@ GOAL_TIME = 0.2
 ATTRACTOR_SPEED = 0.25
 _ATTEMPTS = 200
 _JOINT_SPAN = 3.1
+
+
+@dataclass(frozen=True)
+class ArmGeometry:
+    """What drawing and classifying scenes needs to know of the arm (base_link, m).
+
+    Attributes:
+        robot: the robot's name.
+        shoulder: (3,) the first joint's origin: reaches are measured from it.
+        reach_range: tool distances from the shoulder of starts and goals.
+        column_top: (3,) top of the base column (base and first link), on the base axis.
+        column_radius: girth of the base column.
+        goal_tool_radius: radius about the goal that must be free (the last capsule's girth).
+        elbow: index of the joint whose straight position is singular (kept 0.25 rad away
+            from 0), or None.
+    """
+
+    robot: str
+    shoulder: np.ndarray
+    reach_range: tuple[float, float]
+    column_top: np.ndarray
+    column_radius: float
+    goal_tool_radius: float
+    elbow: int | None
+
+
+def arm_geometry(robot: str = DEFAULT_ROBOT) -> ArmGeometry:
+    """Return the UR10's constants above, or the same facts measured on another shipped arm."""
+    if robot == DEFAULT_ROBOT:
+        return ArmGeometry(robot, SHOULDER, REACH_RANGE, COLUMN_TOP, COLUMN_RADIUS,
+                           GOAL_TOOL_RADIUS, 2)
+    description = load(robot)
+    model = RobotModel(description)
+    shoulder = np.array(model.model.jointPlacements[1].translation, dtype=float)
+    farthest = ur10_farthest(robot)[1]
+    bodies = robot_bodies(description)
+    text = description.urdf_text()
+    base = link_vertices(text, description.urdf_path, bodies[0], bodies)
+    first = link_vertices(text, description.urdf_path, bodies[1], bodies)
+    # The first joint turns about the base axis: its link's height is that of any angle.
+    first_z = first[:, 2] + shoulder[2]
+    top = float(max(base[:, 2].max(), first_z.max()))
+    return ArmGeometry(robot, shoulder, (0.26 * farthest, 0.93 * farthest),
+                       np.array([0.0, 0.0, top]),
+                       float(np.linalg.norm(base[:, :2], axis=1).max()),
+                       float(description.segments[-1].radius),
+                       2 if description.joint_names[2] == 'elbow_joint' else None)
 
 
 @dataclass(frozen=True)
@@ -140,8 +190,8 @@ class Scene:
         index: scene number within the campaign.
         mode: ``tracking`` (the DMP's target) or ``attractor`` (the goal directly).
         duration: sim time of the run, s.
-        initial_q: (6,) start configuration, rad.
-        goal_q: (6,) a collision-free configuration at the goal, rad (for reference only: the
+        initial_q: (n,) start configuration, rad.
+        goal_q: (n,) a collision-free configuration at the goal, rad (for reference only: the
             controller picks its own).
         goal: (3,) goal of tool0, m, base_link.
         obstacles: the obstacles.
@@ -149,6 +199,7 @@ class Scene:
         demo: DMP demonstration (tracking mode).
         tau: DMP duration, s (tracking mode).
         stack: controller stack preset, or '' for config/controller.yaml's default.
+        robot: the arm (a shipped robot's name).
     """
 
     name: str
@@ -164,6 +215,7 @@ class Scene:
     demo: str = DEMOS[0]
     tau: float = 5.0
     stack: str = ''
+    robot: str = DEFAULT_ROBOT
 
     def to_scenario_dict(self) -> dict[str, Any]:
         """Return the scene as scenario data (``Scenario.from_dict``; YAML-ready plain types)."""
@@ -176,6 +228,8 @@ class Scene:
             'duration': self.duration,
             'initial_q': list(self.initial_q),
         }
+        if self.robot != DEFAULT_ROBOT:
+            data['robot'] = self.robot
         if self.stack:
             data['stack'] = self.stack
         data['mode'] = self.mode
@@ -233,11 +287,12 @@ class Workspace:
     obstacles, the pedestal and the floor: what ``/sim/clearance`` and the contacts measure.
     """
 
-    def __init__(self) -> None:
-        self.sim = UR10Sim(mode='kinematic')
+    def __init__(self, robot: str = DEFAULT_ROBOT) -> None:
+        self.geometry = arm_geometry(robot)
+        self.sim = UR10Sim(mode='kinematic', robot=robot)
         model = self.sim.model
         self._model, self._data = model, self.sim.data
-        robot = [int(g) for g in ModelIndex.of(model).robot_geoms]
+        robot = [int(g) for g in ModelIndex.of(model, self.sim.description).robot_geoms]
         self._robot = np.array(robot)
         depth = {g: self._depth(int(model.geom_bodyid[g])) for g in robot}
         environment = [model.geom('floor').id, model.geom('pedestal').id]
@@ -263,7 +318,7 @@ class Workspace:
         return best
 
     def set_q(self, q: Sequence[float]) -> np.ndarray:
-        """Put the arm at ``q`` (6,) rad; returns tool0's position (3,) m in base_link."""
+        """Put the arm at ``q`` (n,) rad; returns the tool's position (3,) m in base_link."""
         self.sim.reset(q)
         return self.sim.tool0_pose()[0]
 
@@ -307,14 +362,17 @@ def _unit(rng: np.random.Generator) -> np.ndarray:
 
 def _random_configuration(rng: np.random.Generator, workspace: Workspace) -> np.ndarray:
     """Draw a configuration clear of the environment and itself, tool0 within reach."""
+    geometry = workspace.geometry
+    low = np.maximum(workspace.q_min, -_JOINT_SPAN)
+    high = np.minimum(workspace.q_max, _JOINT_SPAN)
     for _ in range(_ATTEMPTS):
-        # Rounded as the scenario file keeps it; the elbow stays inside its +-pi limits.
-        q = np.round(rng.uniform(-_JOINT_SPAN, _JOINT_SPAN, size=6), 6)
-        if abs(q[2]) < 0.25:
+        # Rounded as the scenario file keeps it; the UR elbow stays inside its +-pi limits.
+        q = np.round(rng.uniform(low, high), 6)
+        if geometry.elbow is not None and abs(q[geometry.elbow]) < 0.25:
             continue
         tool = workspace.set_q(q)
-        reach = float(np.linalg.norm(tool - SHOULDER))
-        if not REACH_RANGE[0] <= reach <= REACH_RANGE[1]:
+        reach = float(np.linalg.norm(tool - geometry.shoulder))
+        if not geometry.reach_range[0] <= reach <= geometry.reach_range[1]:
             continue
         if workspace.environment_distance() < CLEARANCE:
             continue
@@ -343,11 +401,11 @@ def _centers(obstacle: SceneObstacle, times: np.ndarray) -> np.ndarray:
     return np.asarray(obstacle.center) + np.outer(times, obstacle.velocity)
 
 
-def goal_free(goal: Sequence[float], obstacles: Sequence[SceneObstacle],
-              duration: float) -> bool:
-    """Whether the goal's tool sphere is clear of every obstacle over the arrival window."""
+def goal_free(goal: Sequence[float], obstacles: Sequence[SceneObstacle], duration: float,
+              tool_radius: float = GOAL_TOOL_RADIUS) -> bool:
+    """Whether the goal's tool sphere (``tool_radius``, m) is clear over the arrival window."""
     goal = np.asarray(goal, dtype=float)
-    reach = GOAL_TOOL_RADIUS + CLEARANCE
+    reach = tool_radius + CLEARANCE
     for obstacle in obstacles:
         times = (_times(duration, ARRIVAL_FRACTION * duration) if obstacle.moving
                  else np.zeros(1))
@@ -358,24 +416,27 @@ def goal_free(goal: Sequence[float], obstacles: Sequence[SceneObstacle],
     return True
 
 
-def column_distance(obstacle: SceneObstacle, duration: float) -> float:
+def column_distance(obstacle: SceneObstacle, duration: float, top: np.ndarray = COLUMN_TOP,
+                    radius: float = COLUMN_RADIUS) -> float:
     """Least distance of ``obstacle`` from the base column's axis segment over the run, m.
 
-    Returns ``inf`` when its bounding sphere never comes within ``COLUMN_RADIUS`` of it.
+    Returns ``inf`` when its bounding sphere never comes within ``radius`` (m) of the axis up to
+    ``top`` (3,) m.
     """
     times = _times(duration) if obstacle.moving else np.zeros(1)
     centers = _centers(obstacle, times)
-    heights = np.clip(centers[:, 2], COLUMN_BOTTOM[2], COLUMN_TOP[2])
+    heights = np.clip(centers[:, 2], COLUMN_BOTTOM[2], top[2])
     axis = np.linalg.norm(centers - np.column_stack(
         [np.zeros_like(heights), np.zeros_like(heights), heights]), axis=1)
-    near = _near_times(obstacle, times, axis, COLUMN_RADIUS)
-    return min((segment_distance(COLUMN_BOTTOM, COLUMN_TOP, obstacle.at(t)).distance
+    near = _near_times(obstacle, times, axis, radius)
+    return min((segment_distance(COLUMN_BOTTOM, top, obstacle.at(t)).distance
                 for t in near), default=math.inf)
 
 
 def classify(scene: Scene, workspace: Workspace | None = None) -> Classification:
     """Classify ``scene``: avoidable or not, goal free or not (see the module docstring)."""
-    workspace = workspace or Workspace()
+    workspace = workspace or Workspace(scene.robot)
+    geometry = workspace.geometry
     reasons = []
     workspace.set_q(scene.initial_q)
     clearance = (workspace.obstacle_distance([o.at(0.0) for o in scene.obstacles])
@@ -383,10 +444,12 @@ def classify(scene: Scene, workspace: Workspace | None = None) -> Classification
     if clearance <= 0.0 or workspace.environment_distance() <= 0.0:
         reasons.append('start_in_contact')
     for i, obstacle in enumerate(scene.obstacles):
-        if column_distance(obstacle, scene.duration) < COLUMN_RADIUS:
+        if column_distance(obstacle, scene.duration, geometry.column_top,
+                           geometry.column_radius) < geometry.column_radius:
             reasons.append(f'sweeps_base_column:obstacle_{i}')
     return Classification(avoidable=not reasons, reasons=tuple(reasons),
-                          goal_free=goal_free(scene.goal, scene.obstacles, scene.duration),
+                          goal_free=goal_free(scene.goal, scene.obstacles, scene.duration,
+                                              geometry.goal_tool_radius),
                           start_clearance=float(clearance))
 
 
@@ -450,10 +513,11 @@ def _place_obstacles(rng: np.random.Generator, workspace: Workspace, count: int,
                      duration: float) -> list[SceneObstacle] | None:
     """Draw ``count`` obstacles clear of the start (and of the goal unless ``goal_inside``).
 
-    ``start`` and ``goal`` are (configuration (6,) rad, tool0 position (3,) m). Returns None
+    ``start`` and ``goal`` are (configuration (n,) rad, tool position (3,) m). Returns None
     when some obstacle cannot be placed (the caller draws another start and goal).
     """
     (q_start, p_start), (q_goal, p_goal) = start, goal
+    geometry = workspace.geometry
     window = _times(duration, ARRIVAL_FRACTION * duration)
     obstacles: list[SceneObstacle] = []
     while len(obstacles) < count:
@@ -464,13 +528,15 @@ def _place_obstacles(rng: np.random.Generator, workspace: Workspace, count: int,
                 obstacle = _random_obstacle(rng, p_start, p_goal, travel_time)
             if not _clear_at(workspace, q_start, obstacle, np.zeros(1)):
                 continue
-            if (column_distance(obstacle, duration) < COLUMN_RADIUS
+            if (column_distance(obstacle, duration, geometry.column_top,
+                                geometry.column_radius) < geometry.column_radius
                     and rng.random() >= COLUMN_SWEEP_KEEP):
                 continue
             if not goal_inside:
                 times = window if obstacle.moving else np.zeros(1)
                 if not (_clear_at(workspace, q_goal, obstacle, times)
-                        and goal_free(p_goal, [obstacle], duration)):
+                        and goal_free(p_goal, [obstacle], duration,
+                                      geometry.goal_tool_radius)):
                     continue
             obstacles.append(obstacle)
             break
@@ -488,7 +554,8 @@ def generate_scene(seed: int, index: int, duration: float = 12.0, stack: str = '
         index: scene number; its random stream is ``default_rng([seed, index])``.
         duration: sim time of the run, s (> 1).
         stack: controller stack preset, '' for the configured default.
-        workspace: collision geometry to reuse (one is made if None).
+        workspace: collision geometry to reuse (one of the UR10 is made if None); its arm is
+            the scene's.
 
     Returns:
         The scene.
@@ -524,12 +591,14 @@ def generate_scene(seed: int, index: int, duration: float = 12.0, stack: str = '
                  duration=float(duration), initial_q=tuple(float(v) for v in q_start),
                  goal_q=tuple(float(v) for v in q_goal), goal=tuple(float(v) for v in goal),
                  obstacles=tuple(obstacles),
-                 goal_inside=goal_inside, demo=demo, tau=tau, stack=stack)
+                 goal_inside=goal_inside, demo=demo, tau=tau, stack=stack,
+                 robot=workspace.geometry.robot)
 
 
-def generate(count: int, seed: int, duration: float = 12.0, stack: str = '') -> list[Scene]:
+def generate(count: int, seed: int, duration: float = 12.0, stack: str = '',
+             robot: str = DEFAULT_ROBOT) -> list[Scene]:
     """Draw scenes ``0 .. count - 1`` of the campaign ``seed`` (see :func:`generate_scene`)."""
     if count < 1:
         raise ValueError(f'count must be >= 1, got {count}')
-    workspace = Workspace()
+    workspace = Workspace(robot)
     return [generate_scene(seed, i, duration, stack, workspace) for i in range(count)]

@@ -30,6 +30,7 @@ import sys
 import time
 from typing import Any, Callable, Iterable, Iterator
 
+from hqp_controller.robot_description import DEFAULT_ROBOT, SHIPPED
 from hqp_dmp import scenes
 from hqp_dmp.run import run
 from hqp_dmp.scenario import package_path, Scenario
@@ -43,20 +44,21 @@ CLASSES = ('avoidable, goal free', 'avoidable, goal not free', 'unavoidable, goa
            'unavoidable, goal not free')
 #: Environment variables a scene's run needs, passed on to Ray workers.
 _RUN_ENVIRONMENT = ('AMENT_PREFIX_PATH', 'OPENBLAS_NUM_THREADS', 'ROS_DOMAIN_ID')
-_workspace: scenes.Workspace | None = None
+_workspaces: dict[str, scenes.Workspace] = {}
 
 
-def prepare_scene(seed: int, index: int, duration: float = 12.0, stack: str = '') -> dict:
+def prepare_scene(seed: int, index: int, duration: float = 12.0, stack: str = '',
+                  robot: str = DEFAULT_ROBOT) -> dict:
     """Draw and classify scene ``index`` of ``seed``; returns the job for :func:`run_scene`.
 
     Returns:
         ``{'scenario': scenario data, 'classification': {...}, 'scene': {...}}``, plain data.
     """
-    global _workspace
-    if _workspace is None:
-        _workspace = scenes.Workspace()
-    scene = scenes.generate_scene(seed, index, duration, stack, _workspace)
-    classification = scenes.classify(scene, _workspace)
+    if robot not in _workspaces:
+        _workspaces[robot] = scenes.Workspace(robot)
+    workspace = _workspaces[robot]
+    scene = scenes.generate_scene(seed, index, duration, stack, workspace)
+    classification = scenes.classify(scene, workspace)
     return {
         'scenario': scene.to_scenario_dict(),
         'classification': {'label': classification.label,
@@ -125,9 +127,10 @@ def run_scene(job: dict) -> dict:
             'summary': summary, 'scenario': job['scenario']}
 
 
-def sweep_one(seed: int, index: int, duration: float, stack: str) -> dict:
-    """Prepare and run scene ``index`` of ``seed``."""
-    return run_scene(prepare_scene(seed, index, duration, stack))
+def sweep_one(seed: int, index: int, duration: float, stack: str,
+              robot: str = DEFAULT_ROBOT) -> dict:
+    """Prepare and run scene ``index`` of ``seed`` on ``robot``."""
+    return run_scene(prepare_scene(seed, index, duration, stack, robot))
 
 
 def _sweep_star(arguments: tuple) -> dict:
@@ -270,7 +273,8 @@ def write_worst(rows: list[dict], out_dir: str) -> list[str]:
 
 def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
           ray_address: str | None = None, stack: str = '', duration: float = 12.0,
-          worst_count: int = 5, progress: Callable[[str], None] | None = None) -> dict:
+          worst_count: int = 5, progress: Callable[[str], None] | None = None,
+          robot: str = DEFAULT_ROBOT) -> dict:
     """Run a campaign of ``count`` scenes and write its table, results and worst scenes.
 
     Args:
@@ -283,6 +287,7 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
         duration: sim time of each scene, s.
         worst_count: how many worst scenes to write as scenario files.
         progress: called with a line per finished scene.
+        robot: the arm of every scene (a shipped robot's name).
 
     Returns:
         ``{'meta': ..., 'table': ..., 'results': [rows], 'worst': [paths], 'errors': [rows]}``;
@@ -294,7 +299,7 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
         raise ValueError(f'duration must be > 1 s, got {duration}')
     jobs = jobs or os.cpu_count() or 1
     os.makedirs(out_dir, exist_ok=True)
-    tasks = [(seed, index, float(duration), stack) for index in range(count)]
+    tasks = [(seed, index, float(duration), stack, robot) for index in range(count)]
     started = time.monotonic()
     if ray_address:
         stream = run_ray(tasks, ray_address)
@@ -325,6 +330,7 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
     worst_rows = worst(results, worst_count)
     worst_paths = write_worst(worst_rows, out_dir)
     meta = {'scenes': count, 'seed': seed, 'stack': stack or 'default', 'duration_s': duration,
+            'robot': robot,
             'runner': f'ray {ray_address}' if ray_address else f'{jobs} local process(es)',
             'wall_time_s': wall, 'wall_time_per_scene_s': wall / count, 'errors': errors}
     with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as stream:
@@ -341,7 +347,9 @@ def format_report(meta: dict, table: dict, worst_rows: list[dict],
     """Render the markdown report: command, table, worst scenes (rows and their files)."""
     command = (f'hqp-dmp sweep --scenes {meta["scenes"]} --seed {meta["seed"]} '
                f'--duration {meta["duration_s"]:g}'
-               + ('' if meta['stack'] == 'default' else f' --stack {meta["stack"]}'))
+               + ('' if meta['stack'] == 'default' else f' --stack {meta["stack"]}')
+               + ('' if meta.get('robot', DEFAULT_ROBOT) == DEFAULT_ROBOT
+                  else f' --robot {meta["robot"]}'))
     lines = [f'# hqp-dmp sweep: {meta["scenes"]} scenes, seed {meta["seed"]}', '',
              f'`{command}`: stack {meta["stack"]}, {meta["duration_s"]:g} s of sim time each, '
              f'{meta["runner"]}, {meta["wall_time_s"]:.0f} s wall '
@@ -379,6 +387,8 @@ def _parser() -> argparse.ArgumentParser:
                         help='controller stack preset (default: config/controller.yaml)')
     parser.add_argument('--duration', type=float, default=12.0, metavar='S',
                         help='sim seconds per scene (default 12)')
+    parser.add_argument('--robot', default=DEFAULT_ROBOT, choices=sorted(SHIPPED),
+                        help=f'the arm of every scene (default {DEFAULT_ROBOT})')
     parser.add_argument('--worst', type=int, default=5, metavar='K',
                         help='worst scenes to write as scenario files (default 5)')
     return parser
@@ -409,7 +419,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     outcome = sweep(options.scenes, options.seed, options.out, jobs=options.jobs,
                     ray_address=options.ray, stack=options.stack, duration=options.duration,
-                    worst_count=options.worst, progress=functools.partial(print, flush=True))
+                    worst_count=options.worst, progress=functools.partial(print, flush=True),
+                    robot=options.robot)
     print(format_table(outcome['table']))
     for row in outcome['errors']:
         print(f'{row["name"]} did not run: {row["error"]}', file=sys.stderr)

@@ -111,7 +111,8 @@ class UR10Sim:
 
     Args:
         mode: ``'servo'`` (dynamics with velocity servos) or ``'kinematic'`` (exact integration).
-        q0: (n,) initial joint positions, rad, the description's order; zeros if None.
+        q0: (n,) initial joint positions, rad, the description's order; zeros (clipped into
+            the limits) if None.
         command_timeout: s without a new command after which the held command ramps to zero;
             None (the default, like the real UR driver) holds the last command forever.
         timeout_deceleration: rate of that ramp, rad/s^2.
@@ -214,13 +215,16 @@ class UR10Sim:
         """Restart at time 0 at rest at ``q``, with a zero command; obstacles are kept.
 
         Args:
-            q: (n,) joint positions, rad; zeros if None.
+            q: (n,) joint positions, rad; zeros (clipped into the limits) if None.
 
         Raises:
             ValueError: ``q`` malformed or outside the joint limits.
         """
-        q = np.zeros(len(self._joint_names)) if q is None else _joint_vector(
-            q, 'q', self._joint_names)
+        if q is None:
+            # Zeros where the limits allow (the Panda's fourth joint cannot be straight).
+            q = np.clip(np.zeros(len(self._joint_names)), self._index.q_min, self._index.q_max)
+        else:
+            q = _joint_vector(q, 'q', self._joint_names)
         if np.any(q < self._index.q_min) or np.any(q > self._index.q_max):
             raise ValueError(f'q {q} outside the joint limits [{self._index.q_min}, '
                              f'{self._index.q_max}]')
