@@ -5,10 +5,10 @@ scaled path inside the arm's workspace (``dmp_generator.generator``).
 """
 
 from functools import lru_cache
-from typing import Tuple
+from typing import Tuple, Union
 
 from hqp_controller.robot import RobotModel
-from hqp_controller.robot_description import DEFAULT_ROBOT
+from hqp_controller.robot_description import DEFAULT_ROBOT, RobotDescription
 import numpy as np
 
 #: Added to the farthest tool0 distance found, m, so that only points no configuration reaches
@@ -17,8 +17,9 @@ REACH_TOLERANCE = 0.01
 
 
 @lru_cache(maxsize=None)
-def ur10_farthest(robot: str = DEFAULT_ROBOT) -> Tuple[np.ndarray, float]:
-    """Centre (3,) m and the largest distance of the tool from it, m, of ``robot`` (a name).
+def ur10_farthest(robot: Union[str, RobotDescription] = DEFAULT_ROBOT
+                  ) -> Tuple[np.ndarray, float]:
+    """Centre (3,) m and the largest distance of the tool from it, m, of ``robot``.
 
     The centre is the first joint's origin (on the base axis, whatever its angle). The
     distance is found by gradient ascent from a few fixed starts: 1.343 m for the UR10 (its
@@ -37,11 +38,11 @@ def ur10_farthest(robot: str = DEFAULT_ROBOT) -> Tuple[np.ndarray, float]:
     return center, farthest
 
 
-def ur10_reach(robot: str = DEFAULT_ROBOT) -> Tuple[np.ndarray, float]:
+def ur10_reach(robot: Union[str, RobotDescription] = DEFAULT_ROBOT) -> Tuple[np.ndarray, float]:
     """Centre (3,) m and radius, m, of a sphere in the base frame holding every reachable tool.
 
-    The radius is ``ur10_farthest`` plus ``REACH_TOLERANCE``; ``robot`` is a robot name (the
-    UR10 by default).
+    The radius is ``ur10_farthest`` plus ``REACH_TOLERANCE``; ``robot`` is a robot name or
+    description (the UR10 by default).
     """
     center, farthest = ur10_farthest(robot)
     return center.copy(), farthest + REACH_TOLERANCE

@@ -40,7 +40,7 @@ from typing import Any, Callable, Sequence
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import ur10_reach
 from hqp_controller.robot import UR10Model
-from hqp_controller.robot_description import DEFAULT_ROBOT
+from hqp_controller.robot_description import DEFAULT_ROBOT, RobotDescription
 from hqp_dmp import conversions as cv
 import numpy as np
 from rclpy.node import Node
@@ -82,17 +82,19 @@ COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts
             'unknown_parameters', 'callback_exceptions', 'tick_exceptions')
 
 
-def check_reachable(position: Sequence[float], what: str, robot: str = DEFAULT_ROBOT) -> None:
-    """Refuse a point (3,) m in base_link that no configuration of ``robot`` (a name) reaches.
+def check_reachable(position: Sequence[float], what: str,
+                    robot: str | RobotDescription = DEFAULT_ROBOT) -> None:
+    """Refuse a point (3,) m in base_link that no configuration of ``robot`` reaches.
 
     Raises:
         ValueError: naming ``what``, the distance and the reach.
     """
     center, radius = ur10_reach(robot)
+    name = robot.name if isinstance(robot, RobotDescription) else robot
     distance = float(np.linalg.norm(np.asarray(position, dtype=float) - center))
     if distance > radius:
         raise ValueError(f'{what} {np.round(position, 3).tolist()} is {distance:.3f} m from the '
-                         f'shoulder, beyond the {robot} reach of {radius:.3f} m')
+                         f'shoulder, beyond the {name.upper()} reach of {radius:.3f} m')
 
 
 class CappedTracker(cv.ObstacleTracker):
