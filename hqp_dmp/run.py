@@ -39,6 +39,7 @@ from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
+from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp import metrics
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
 from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
@@ -150,7 +151,7 @@ class RunMonitor:
         environment_contact_steps: states with a contact with the pedestal, floor or table.
         self_contact_steps: states with a contact between two links of the robot.
         blocked_by: every obstacle ``/hqp/status`` reported the arm blocked by.
-        qd_ratio: (6,) max |q̇| / limit per joint over ``/joint_states``.
+        qd_ratio: (n,) max |q̇| / limit per joint over ``/joint_states``.
         solve_us: solver time per tick from ``/hqp/status``, µs.
         status: the last status key/values.
         status_message: the last status message.
@@ -186,6 +187,7 @@ class RunMonitor:
 
     def attach(self, node: Node, joint_names: list[str], qd_max: np.ndarray) -> None:
         """Subscribe ``node`` to the topics measured."""
+        self.qd_ratio = np.zeros(len(joint_names))
         def on_command(msg: Float64MultiArray) -> None:
             t = node.get_clock().now().nanoseconds * 1e-9
             self.commands.append((t, tuple(msg.data)))
@@ -240,13 +242,15 @@ def _says_blocked(message: str, values: dict[str, str]) -> bool:
     return 'blocked' in message.lower() or bool(values.get('blocked_by', '').strip())
 
 
-def _make_recorder(path: str, make: Callable[..., Node], described: str = '') -> Node | None:
+def _make_recorder(path: str, make: Callable[..., Node], described: str = '',
+                   robot: str = DEFAULT_ROBOT) -> Node | None:
     try:
         from hqp_dmp_ros.recorder import Recorder
     except ImportError:
         return None
     return make(Recorder, parameter_overrides=list(_SIM_TIME) + [
-        Parameter('output', value=path), Parameter('run_metadata', value=described)])
+        Parameter('output', value=path), Parameter('run_metadata', value=described),
+        Parameter('robot', value=robot)])
 
 
 def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
@@ -326,14 +330,15 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         nodes.append(listener)
         if not direct:
             # A live /tf where tf2_msgs exists; the in-memory bus carries the run's own topics.
-            nodes += live_tf_nodes(context=context, parameter_overrides=list(_SIM_TIME))
+            nodes += live_tf_nodes(context=context, parameter_overrides=list(_SIM_TIME) + [
+                Parameter('robot', value=scenario.robot)])
         monitor = RunMonitor()
         robot = controller.controller.robot
         monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))
         if record and out_dir:
             os.makedirs(out_dir, exist_ok=True)
             recorder = _make_recorder(out_dir, make, json.dumps(describe_run(
-                scenario.name, scenario.source, params)))
+                scenario.name, scenario.source, params)), scenario.robot)
             if recorder is not None:
                 nodes.append(recorder)
         sim = make(SimBridgeNode, parameter_overrides=override_list(params['sim_bridge']))
@@ -423,7 +428,7 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'command_rate_hz': _rate([t for t, _ in monitor.commands]),
         'end_effector': [float(v) for v in position],
         'goal': None if goal is None else [float(v) for v in goal],
-        'goal_error_m': metrics.goal_error(monitor.last_q, goal),
+        'goal_error_m': metrics.goal_error(monitor.last_q, goal, sim.sim.description),
         'min_clearance_m': monitor.clearance,
         'contact_steps': monitor.contact_steps,
         'max_contacts': monitor.max_contacts,

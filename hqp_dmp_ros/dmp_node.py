@@ -19,6 +19,7 @@ scaled path leaves the UR10's reach and its targets are clipped to the reach sph
 (``reach_clip``); the first clipped target of a movement is logged once.
 """
 
+from dataclasses import replace
 import functools
 import traceback
 from typing import Any, Callable
@@ -30,9 +31,10 @@ from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfi
 from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_controller.reach import check_reachable
+from hqp_controller.robot_description import RobotDescription
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import CappedTracker
-from hqp_dmp_ros.params import declare, GuardedParameterService, Param
+from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService, Param
 from hqp_dmp_ros.qos import GOAL_QOS
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
@@ -111,10 +113,11 @@ class DmpNode(Node):
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
         kwargs.setdefault('start_parameter_services', False)
         super().__init__('dmp_generator', **kwargs)
+        self._robot = declare_robot(self)
         params = declare(self, PARAMETERS)
         self._parameter_service = GuardedParameterService(self)
         self._frame_id = str(params['frame_id'])
-        self._generator = _make_generator(params)
+        self._generator = _make_generator(params, self._robot)
         # Capped: thousands of markers in one message would stall this node's timers.
         self._tracker = CappedTracker(frame_id=self._frame_id)
         self._feedback: np.ndarray | None = None
@@ -170,7 +173,7 @@ class DmpNode(Node):
     def _on_goal(self, msg: PointStamped) -> None:
         try:
             goal = conversions.point_to_array(msg, self._frame_id)
-            check_reachable(goal, 'goal')
+            check_reachable(goal, 'goal', self._robot)
         except ValueError as error:
             self._reject('goals', error)
             return
@@ -253,10 +256,10 @@ class DmpNode(Node):
         self._status_pub.publish(array)
 
 
-def _make_generator(params: dict[str, Any]) -> Generator:
+def _make_generator(params: dict[str, Any], robot: RobotDescription) -> Generator:
     """Build the generator core from the node's parameters; it learns its demonstration."""
-    return Generator(GeneratorConfig.from_dict(
-        {name: value for name, value in params.items() if name not in _NODE_ONLY}))
+    return Generator(replace(GeneratorConfig.from_dict(
+        {name: value for name, value in params.items() if name not in _NODE_ONLY}), robot=robot))
 
 
 def main(args: list[str] | None = None) -> None:

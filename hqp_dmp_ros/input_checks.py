@@ -40,6 +40,7 @@ from typing import Any, Callable, Sequence
 from hqp_controller.nearest_obstacles import nearest_obstacles
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import check_reachable
+from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp_ros import conversions
 import numpy as np
 from rclpy.node import Node
@@ -265,13 +266,15 @@ class InputGuard:
         clock: monotonic seconds for the log throttle (wall time whatever the node clock).
         q_limits: (q_min (n,), q_max (n,)) joint limits, rad; None: positions not judged.
         qd_limit: (n,) velocity limits, rad/s; None: velocities not judged.
+        robot: the arm whose reach targets and goals are judged by (a name or description).
     """
 
     def __init__(self, joint_names: Sequence[str], logger: Any,
                  clock: Callable[[], float] = time.monotonic,
                  q_limits: tuple[np.ndarray, np.ndarray] | None = None,
-                 qd_limit: np.ndarray | None = None) -> None:
+                 qd_limit: np.ndarray | None = None, robot: Any = DEFAULT_ROBOT) -> None:
         self.joint_names = frozenset(joint_names)
+        self.robot = robot
         self.q_min, self.q_max = (None, None) if q_limits is None else (
             np.asarray(q_limits[0], dtype=float), np.asarray(q_limits[1], dtype=float))
         self.qd_limit = None if qd_limit is None else np.asarray(qd_limit, dtype=float)
@@ -402,7 +405,7 @@ class InputGuard:
             ValueError: unreachable, or farther than ``max_offset`` m from the end-effector.
         """
         try:
-            check_reachable(position, 'target')
+            check_reachable(position, 'target', self.robot)
         except ValueError:
             self.counters['unreachable_targets'] += 1
             raise
@@ -420,7 +423,7 @@ class InputGuard:
             ValueError: unreachable.
         """
         try:
-            check_reachable(position, 'goal')
+            check_reachable(position, 'goal', self.robot)
         except ValueError:
             self.counters['unreachable_goals'] += 1
             raise

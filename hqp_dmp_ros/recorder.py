@@ -50,7 +50,7 @@ from hqp_dmp_ros.mcap_writer import DEFAULT_CHUNK_SIZE
 from hqp_dmp_ros.mcap_writer import RosMcapWriter
 from hqp_dmp_ros.msgdefs import canonical_type_name
 from hqp_dmp_ros.msgdefs import TF_MESSAGE
-from hqp_dmp_ros.params import declare, Param
+from hqp_dmp_ros.params import declare, declare_robot, Param
 from hqp_dmp_ros.spin import spin_node
 from hqp_dmp_ros.tf_from_joints import TfFromJoints
 import rclpy
@@ -189,7 +189,9 @@ class Recorder(Node):
                                      bag_folder=not is_single_file(target))
         self.output = self._writer.path
         self.bag_folder = self._writer.folder
-        self._tf = TfFromJoints() if values['tf'] and JOINT_STATES in self._wanted else None
+        robot = declare_robot(self)
+        self._tf = (TfFromJoints(robot.urdf_path) if values['tf'] and JOINT_STATES in self._wanted
+                    else None)
         self.counts: dict[str, int] = ({TF_TOPIC: 0, TF_STATIC_TOPIC: 0} if self._tf is not None
                                        else {})
         self._tf_channel: int | None = None
