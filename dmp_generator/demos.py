@@ -1,15 +1,19 @@
 """Demonstrations to learn from: minimum jerk (Eq. 5.16), the ellipsoid arc (Eq. 5.17), CSV, MCAP.
 
-A demonstration is a sampled path: times (P,) in s from 0 and positions (P, D) in m. Velocities
+A demonstration is a sampled path: times (P,) in s from 0 and positions (P, D) in m, and
+optionally the tool's orientations (P, 4) (unit quaternions x, y, z, w, beyond the thesis: the
+quaternion DMP of ``dmp_generator.quaternion_dmp`` learns them). Velocities
 and accelerations for learning (Eq. 5.10, 5.15) are derived from them by second-order finite
 differences, as the thesis does ("derived from the given times and positions", §5.2).
 """
 
 import csv
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import math
 import os
+from typing import Optional
 
+from hqp_controller import rotations
 import numpy as np
 
 POINT_STAMPED = 'geometry_msgs/msg/PointStamped'
@@ -30,10 +34,13 @@ class Demonstration:
     Attributes:
         times: (P,) strictly increasing sample times, s, the first one 0.
         positions: (P, D) positions, m.
+        orientations: (P, 4) unit quaternions x, y, z, w of the tool, their signs made
+            continuous, or None.
     """
 
     times: np.ndarray
     positions: np.ndarray
+    orientations: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         times = np.asarray(self.times, dtype=float).reshape(-1)
@@ -51,6 +58,15 @@ class Demonstration:
             raise ValueError('demonstration times must be strictly increasing')
         object.__setattr__(self, 'times', times - times[0])
         object.__setattr__(self, 'positions', positions)
+        if self.orientations is not None:
+            q = np.asarray(self.orientations, dtype=float)
+            if q.shape != (times.size, 4) or not np.all(np.isfinite(q)):
+                raise ValueError(f'orientations must be finite (P, 4) with P = {times.size}, '
+                                 f'got shape {q.shape}')
+            norms = np.linalg.norm(q, axis=1)
+            if np.any(norms < 1e-9):
+                raise ValueError('orientations must be non-zero quaternions')
+            object.__setattr__(self, 'orientations', rotations.continuous(q / norms[:, None]))
 
     @property
     def duration(self) -> float:
@@ -85,6 +101,21 @@ class Demonstration:
     def velocity_at_start(self) -> np.ndarray:
         """(D,) the demonstrated initial velocity, m/s."""
         return self.derivatives()[0][0]
+
+
+def with_orientation(demo: Demonstration, start: object, goal: object) -> Demonstration:
+    """Add a minimum-jerk slerp from ``start`` to ``goal`` (quaternions x, y, z, w) to ``demo``.
+
+    The rotation angle follows the profile of Eq. 5.16 about the fixed axis of the shortest
+    rotation, so the orientation starts and ends at rest with the positions.
+    """
+    q0 = rotations.as_quaternion(start, 'start orientation')
+    q1 = rotations.as_quaternion(goal, 'goal orientation')
+    r = rotations.log(rotations.multiply(q1, rotations.conjugate(q0)))
+    s = demo.times / demo.duration
+    profile = 10.0 * s ** 3 - 15.0 * s ** 4 + 6.0 * s ** 5
+    q = np.array([rotations.multiply(rotations.exp(p * r), q0) for p in profile])
+    return replace(demo, orientations=q)
 
 
 def _sample_times(duration: float, n_samples: int) -> np.ndarray:
@@ -161,8 +192,10 @@ def ellipsoid_arc(semi_x: float = TABLE_5_2['semi_x'], semi_y: float = TABLE_5_2
 def load_csv(path: str) -> Demonstration:
     """Read a demonstration from a CSV file with columns ``t,x,y,z`` (a header row is optional).
 
+    With eight columns ``t,x,y,z,qx,qy,qz,qw`` the tool's orientation is read too.
+
     Args:
-        path: file path; t in s, x y z in m.
+        path: file path; t in s, x y z in m, the quaternion x, y, z, w.
 
     Returns:
         The demonstration, times shifted to start at 0.
@@ -183,12 +216,15 @@ def load_csv(path: str) -> Demonstration:
                 if number == 1 and not rows:
                     continue
                 raise ValueError(f'{path}:{number}: not numeric: {row}') from None
-            if len(values) != 4:
-                raise ValueError(f'{path}:{number}: expected 4 columns t,x,y,z, got {len(row)}')
+            if len(values) not in (4, 8) or (rows and len(values) != len(rows[0])):
+                raise ValueError(f'{path}:{number}: expected 4 columns t,x,y,z or 8 '
+                                 f't,x,y,z,qx,qy,qz,qw in every row, got {len(row)}')
             rows.append(values)
     if not rows:
         raise ValueError(f'{path}: no samples')
     table = np.asarray(rows)
+    if table.shape[1] == 8:
+        return Demonstration(table[:, 0], table[:, 1:4], table[:, 4:])
     return Demonstration(table[:, 0], table[:, 1:])
 
 
@@ -202,12 +238,20 @@ def _message_point(schema_name: str, message: object) -> tuple:
     return point.x, point.y, point.z
 
 
+def _message_orientation(schema_name: str, message: object) -> Optional[tuple]:
+    if schema_name != POSE_STAMPED:
+        return None
+    o = message.pose.orientation
+    return o.x, o.y, o.z, o.w
+
+
 def load_mcap(path: str, topic: str) -> Demonstration:
     """Read a demonstration from a PoseStamped or PointStamped topic of an MCAP recording.
 
     Messages are decoded with mcap-ros2-support. Each sample is timed by its header stamp, or
     by the log time when the stamps are all zero (publishers that leave them unset). Samples
-    are sorted by time and repeated timestamps keep their first sample.
+    are sorted by time and repeated timestamps keep their first sample. A PoseStamped topic
+    gives the orientations too (unless every one is zero, an unset field).
 
     Args:
         path: the .mcap file.
@@ -225,7 +269,7 @@ def load_mcap(path: str, topic: str) -> Demonstration:
 
     if not os.path.isfile(path):
         raise ValueError(f'no such MCAP file: {path}')
-    stamps, log_times, points = [], [], []
+    stamps, log_times, points, orientations = [], [], [], []
     with open(path, 'rb') as stream:
         reader = make_reader(stream, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
@@ -235,6 +279,7 @@ def load_mcap(path: str, topic: str) -> Demonstration:
                 raise ValueError(f'{path}: no topic {topic}; topics are {sorted(topics)}')
         for schema, _, record, message in reader.iter_decoded_messages(topics=[topic]):
             points.append(_message_point(schema.name if schema else '', message))
+            orientations.append(_message_orientation(schema.name if schema else '', message))
             stamps.append(message.header.stamp.sec + 1e-9 * message.header.stamp.nanosec)
             log_times.append(1e-9 * record.log_time)
     if not points:
@@ -243,4 +288,9 @@ def load_mcap(path: str, topic: str) -> Demonstration:
     order = np.argsort(times, kind='stable')
     times, positions = times[order], np.asarray(points)[order]
     keep = np.concatenate(([True], np.diff(times) > 0.0))
-    return Demonstration(times[keep], positions[keep])
+    quaternions = None
+    if all(o is not None for o in orientations):
+        quaternions = np.asarray(orientations, dtype=float)[order][keep]
+        if not np.all(np.linalg.norm(quaternions, axis=1) > 1e-9):
+            quaternions = None
+    return Demonstration(times[keep], positions[keep], quaternions)

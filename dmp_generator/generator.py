@@ -19,6 +19,10 @@ in the core, which also serves the thesis's abstract examples) a target beyond t
 (``hqp_controller.reach``, less ``reach_margin``) is projected onto it, its outward velocity and
 acceleration removed: the arm follows the sphere until the path comes back inside, and
 ``clipped`` says by how much the path left it.
+
+With ``orientation`` (beyond the thesis) a quaternion DMP (``dmp_generator.quaternion_dmp``)
+learned from the demonstration's orientations plans the tool orientation on the same phase, so
+both stop together under phase stopping (Eq. 5.8); ``orientation_target`` gives its output.
 """
 
 from dataclasses import dataclass, fields
@@ -26,9 +30,11 @@ import math
 
 from dmp_generator.avoidance import CouplingParameters, ObstacleCoupling
 from dmp_generator.demos import Demonstration, ellipsoid_arc, load_csv, load_mcap, \
-    minimum_jerk, TABLE_5_2, TABLE_6_1
+    minimum_jerk, TABLE_5_2, TABLE_6_1, with_orientation
 from dmp_generator.dmp import DmpParameters, Rollout
 from dmp_generator.learning import FITS, learn
+from dmp_generator.quaternion_dmp import OrientationGenerator, QuaternionDmp
+from hqp_controller import rotations
 from hqp_controller.reach import ur10_farthest
 import numpy as np
 
@@ -74,6 +80,16 @@ class GeneratorConfig:
             turns it on).
         reach_margin: how far inside the farthest reachable point the sphere is, m (a fully
             stretched arm is singular).
+        orientation: also plan the tool orientation (a quaternion DMP on the shared phase),
+            learned from the demonstration's orientations (csv with 8 columns, mcap
+            PoseStamped) or, for the synthetic ones, a minimum-jerk rotation from
+            ``demo_start_orientation`` to ``demo_goal_orientation``.
+        demo_start_orientation: (4,) quaternion x, y, z, w of the synthetic demonstrations.
+        demo_goal_orientation: (4,) their final orientation.
+        goal_angular_velocity_limit: rate at which the goal orientation may move to a new one
+            mid-motion, rad/s.
+        goal_orientation_tolerance: angle to the goal orientation under which a motion past
+            tau is finished, rad.
     """
 
     demo: str = 'ellipsoid_arc'
@@ -105,6 +121,11 @@ class GeneratorConfig:
     max_dt: float = 0.1
     reach_clip: bool = False
     reach_margin: float = 0.05
+    orientation: bool = False
+    demo_start_orientation: tuple = (0.0, 0.0, 0.0, 1.0)
+    demo_goal_orientation: tuple = (0.0, 0.0, 0.0, 1.0)
+    goal_angular_velocity_limit: float = 1.0
+    goal_orientation_tolerance: float = 0.005
 
     def __post_init__(self) -> None:
         if self.demo not in DEMOS:
@@ -121,7 +142,14 @@ class GeneratorConfig:
             if len(value) != 3 or not all(math.isfinite(v) for v in value):
                 raise ValueError(f'{name} must be 3 finite numbers, got {value}')
             object.__setattr__(self, name, value)
-        for name in ('tau', 'demo_duration', 'goal_velocity_limit', 'goal_tolerance', 'max_dt'):
+        for name in ('demo_start_orientation', 'demo_goal_orientation'):
+            value = tuple(float(v) for v in getattr(self, name))
+            if len(value) != 4 or not all(math.isfinite(v) for v in value) or \
+                    math.hypot(*value) < 1e-9:
+                raise ValueError(f'{name} must be a non-zero quaternion x, y, z, w, got {value}')
+            object.__setattr__(self, name, value)
+        for name in ('tau', 'demo_duration', 'goal_velocity_limit', 'goal_tolerance', 'max_dt',
+                     'goal_angular_velocity_limit', 'goal_orientation_tolerance'):
             value = getattr(self, name)
             if not value > 0.0:
                 raise ValueError(f'{name} must be > 0, got {value}')
@@ -206,6 +234,12 @@ def load_demonstration(config: GeneratorConfig) -> Demonstration:
         demo = load_mcap(config.demo_path, config.demo_topic)
     if demo.n_dims != 3:
         raise ValueError(f'the generator needs a 3-D demonstration, got {demo.n_dims}-D')
+    if config.orientation and demo.orientations is None:
+        if config.demo in ('csv', 'mcap'):
+            raise ValueError(f'orientation: the {config.demo} demonstration {config.demo_path} '
+                             f'has no orientations (csv: t,x,y,z,qx,qy,qz,qw; mcap: PoseStamped)')
+        demo = with_orientation(demo, config.demo_start_orientation,
+                                config.demo_goal_orientation)
     return demo
 
 
@@ -228,6 +262,14 @@ class Generator:
         self.config = config
         self.demonstration = load_demonstration(config)
         self.dmp = learn(self.demonstration, config.dmp_parameters(), fit=config.fit)
+        self.orientation: OrientationGenerator | None = None
+        if config.orientation:
+            demo = self.demonstration
+            parameters = DmpParameters(n_basis=config.n_basis, alpha_x=config.alpha_x,
+                                       alpha_c=config.alpha_c)
+            self.orientation = OrientationGenerator(
+                QuaternionDmp.learn(demo.times, demo.orientations, parameters),
+                demo.orientations[-1], config.goal_angular_velocity_limit)
         self._coupling = ObstacleCoupling(config.coupling_parameters())
         self._end_phase = math.exp(-config.alpha_x)
         self._tau = config.tau
@@ -267,7 +309,17 @@ class Generator:
         """The phase x of the running motion, or None before a goal."""
         return None if self._state is None else self._state.phase
 
-    def set_goal(self, goal: object, start: object | None = None) -> None:
+    @property
+    def orientation_target(self) -> tuple | None:
+        """(orientation (4,) x y z w, angular velocity (3,) rad/s, acceleration (3,) rad/s^2)
+        of the last step, or None without ``orientation`` or a motion."""
+        if self.orientation is None or self.orientation.state is None:
+            return None
+        return self.orientation.target
+
+    def set_goal(self, goal: object, start: object | None = None,
+                 orientation: object | None = None,
+                 start_orientation: object | None = None) -> None:
         """Plan towards ``goal``, or re-target the running motion.
 
         With no motion or a finished one, a new motion starts at ``start`` (the current
@@ -280,6 +332,10 @@ class Generator:
         Args:
             goal: (3,) m.
             start: (3,) m, or None.
+            orientation: (4,) goal orientation x, y, z, w (with ``orientation``); None keeps
+                the running goal, or for a new motion takes the demonstration's last one.
+            start_orientation: (4,) the current tool orientation, the start of a new motion;
+                None starts from the last orientation target, else the demonstration's first.
 
         Raises:
             ValueError: on vectors that are not finite 3-vectors, no start at all, or (Eq. 5.1 /
@@ -292,8 +348,12 @@ class Generator:
         if self._state is not None and not self._finished:
             self._check_shape_gain(goal, self._state.start)
             self._goal = goal
+            if self.orientation is not None:
+                self.orientation.retarget(orientation)
             return
-        if self._finished and math.dist(goal, self._goal) <= self.config.goal_tolerance:
+        if self._finished and math.dist(goal, self._goal) <= self.config.goal_tolerance and \
+                (self.orientation is None or orientation is None or
+                 self._orientation_reached(orientation)):
             return
         if start is None:
             if self._state is None:
@@ -303,9 +363,21 @@ class Generator:
         velocity = None if self._state is None else self._state.velocity
         self._state = self.dmp.start(start, goal, self._tau, velocity)
         self.dmp.step(self._state, 0.0)
+        if self.orientation is not None:
+            plan = self.orientation
+            if start_orientation is None:
+                start_orientation = (self.demonstration.orientations[0] if plan.state is None
+                                     else plan.state.orientation)
+            plan.start(start_orientation, orientation, self._tau)
+            plan.step(0.0, 1.0, 1.0)
         self._goal = goal
         self._finished = False
         self.clip_steps = 0
+
+    def _orientation_reached(self, orientation: object) -> bool:
+        goal = rotations.as_quaternion(orientation, 'goal orientation')
+        return rotations.angle_between(goal, self.orientation.goal) <= \
+            self.config.goal_orientation_tolerance
 
     def _check_shape_gain(self, goal: list, start: object) -> None:
         """Refuse goals that Eq. 5.1 / 5.5 would turn into a blown-up shape (§5.1).
@@ -352,6 +424,8 @@ class Generator:
         self._tau = float(tau)
         if self._state is not None:
             self._state.retime(float(tau))
+        if self.orientation is not None and self.orientation.state is not None:
+            self.orientation.state.retime(float(tau))
 
     def nominal_path(self, dt: float = 0.01, duration: float | None = None) -> Rollout:
         """Roll out the current motion without obstacles and without feedback (for plots).
@@ -370,7 +444,8 @@ class Generator:
             raise ValueError('no motion planned yet')
         return self.dmp.rollout(self._state.start, self._goal, self._state.tau, dt, duration)
 
-    def step(self, feedback_position: object | None, t: float) -> tuple:
+    def step(self, feedback_position: object | None, t: float,
+             feedback_orientation: object | None = None) -> tuple:
         """Advance to time ``t`` and return the target.
 
         The step is t minus the previous call's t: 0 on the first call after construction,
@@ -380,6 +455,8 @@ class Generator:
         Args:
             feedback_position: (3,) measured end-effector position, m, or None.
             t: time, s.
+            feedback_orientation: (4,) measured tool orientation, or None; closed loop, the
+                orientation DMP restarts from it as the position DMP does from the position.
 
         Returns:
             (position, velocity, acceleration), each (3,), m, m/s, m/s^2; clipped to the reach
@@ -407,10 +484,15 @@ class Generator:
                     state.position = list(feedback)
             self._move_goal(dt)
             h = dt / self.config.substeps
+            restart = feedback_orientation if self.config.closed_loop else None
             for _ in range(self.config.substeps):
                 coupling = self._coupling(state.position, state.scaled_velocity, state.tau) \
                     if self._coupling.active else None
+                phase = state.phase
                 self.dmp.step(state, h, coupling, error_sq)
+                if self.orientation is not None:
+                    self.orientation.step(h, phase, state.phase, restart)
+                    restart = None
             self._update_finished()
         return self._clip(np.array(state.position), np.array(state.velocity),
                           np.array(state.acceleration))
@@ -448,4 +530,6 @@ class Generator:
             self._finished = False
             return
         distance = math.sqrt(sum((y - g) ** 2 for y, g in zip(state.position, self._goal)))
-        self._finished = distance <= self.config.goal_tolerance
+        self._finished = distance <= self.config.goal_tolerance and (
+            self.orientation is None
+            or self.orientation.error_to_goal() <= self.config.goal_orientation_tolerance)

@@ -8,6 +8,12 @@ acceleration) at ``rate`` on the node clock, closed on the measured end-effector
 A new goal mid-motion re-targets the running movement. ``/obstacles`` markers feed the coupling
 terms. All behaviour is in ``dmp_generator.generator.Generator``.
 
+With ``orientation`` the tool orientation is planned too (a quaternion DMP on the same phase):
+``/dmp/target`` then carries the rotation, angular velocity and acceleration, and
+``/goal_pose`` (geometry_msgs/PoseStamped, transient local like ``/goal``) gives a goal
+position and orientation; ``/goal`` keeps the running goal orientation (or, for a new movement,
+the demonstration's last one).
+
 ``/goal`` is transient local, keep last 1 (``hqp_dmp.qos``): a DMP node started or restarted
 after the goal was given plans to it as soon as it has feedback. An exception in a callback is
 logged once per kind and counted in ``rejected['faults']``; the node keeps running (the
@@ -99,6 +105,21 @@ PARAMETERS = (
           low=0.001, high=60.0),
     Param('frame_id', 'base_link', 'Frame of goals, targets, feedback and obstacles.',
           read_only=True),
+    Param('orientation', _CORE.orientation, 'Also plan the tool orientation (quaternion DMP '
+          'on the same phase): /dmp/target carries rotations and /goal_pose is accepted.',
+          read_only=True),
+    Param('demo_start_orientation', list(_CORE.demo_start_orientation), 'Synthetic '
+          'demonstrations: start orientation, quaternion x, y, z, w.', low=-1.0, high=1.0,
+          length=4, read_only=True),
+    Param('demo_goal_orientation', list(_CORE.demo_goal_orientation), 'Synthetic '
+          'demonstrations: final orientation, quaternion x, y, z, w.', low=-1.0, high=1.0,
+          length=4, read_only=True),
+    Param('goal_angular_velocity_limit', _CORE.goal_angular_velocity_limit, 'Rate at which '
+          'the goal orientation moves to a new one given mid-motion, rad/s.', low=1e-3,
+          high=100.0, read_only=True),
+    Param('goal_orientation_tolerance', _CORE.goal_orientation_tolerance, 'Angle to the goal '
+          'orientation under which a movement past tau is finished, rad.', low=1e-6, high=1.0,
+          read_only=True),
 )
 _NODE_ONLY = ('rate', 'feedback_timeout', 'frame_id')
 
@@ -117,6 +138,8 @@ class DmpNode(Node):
         # Capped: thousands of markers in one message would stall this node's timers.
         self._tracker = CappedTracker(frame_id=self._frame_id)
         self._feedback: np.ndarray | None = None
+        self._feedback_orientation: np.ndarray | None = None
+        self._pending_orientation: np.ndarray | None = None
         self._feedback_time: float | None = None
         self._pending_goal: np.ndarray | None = None
         self._active = False
@@ -128,6 +151,9 @@ class DmpNode(Node):
         self._target_pub = self.create_publisher(MultiDOFJointTrajectory, '/dmp/target', 10)
         self._status_pub = self.create_publisher(DiagnosticArray, '/dmp/status', 10)
         self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS)
+        if self._generator.orientation is not None:
+            self.create_subscription(PoseStamped, '/goal_pose', self._guarded(self._on_goal_pose),
+                                     GOAL_QOS)
         self.create_subscription(PoseStamped, '/hqp/end_effector',
                                  self._guarded(self._on_feedback), 10)
         self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles), 10)
@@ -173,11 +199,24 @@ class DmpNode(Node):
             self._reject('goals', error)
             return
         self._pending_goal = goal
+        self._pending_orientation = None
+        self._start_pending()
+
+    def _on_goal_pose(self, msg: PoseStamped) -> None:
+        try:
+            goal, rotation = cv.pose_to_arrays(msg, self._frame_id)
+            check_reachable(goal, 'goal')
+        except ValueError as error:
+            self._reject('goals', error)
+            return
+        self._pending_goal = goal
+        self._pending_orientation = _quaternion(rotation)
         self._start_pending()
 
     def _on_feedback(self, msg: PoseStamped) -> None:
         try:
-            self._feedback, _ = cv.pose_to_arrays(msg, self._frame_id)
+            self._feedback, rotation = cv.pose_to_arrays(msg, self._frame_id)
+            self._feedback_orientation = _quaternion(rotation)
         except ValueError as error:
             self._reject('feedback', error)
             return
@@ -196,13 +235,14 @@ class DmpNode(Node):
                                    once=True)
             return
         goal, self._pending_goal = self._pending_goal, None
+        orientation, self._pending_orientation = self._pending_orientation, None
         if self._active and not self._generator.finished:
             self.get_logger().info(f're-targeting the running movement to '
                                    f'{np.round(goal, 3).tolist()}')
         else:
             self.get_logger().info(f'planning from {np.round(self._feedback, 3).tolist()} to '
                                    f'{np.round(goal, 3).tolist()}')
-        self._generator.set_goal(goal, self._feedback)
+        self._generator.set_goal(goal, self._feedback, orientation, self._feedback_orientation)
         self._active = True
         self._finished_logged = False
         self._clip_logged = False
@@ -214,11 +254,14 @@ class DmpNode(Node):
         fresh = (self._feedback_time is not None
                  and now - self._feedback_time <= self.get_parameter('feedback_timeout').value)
         feedback = self._feedback if fresh else None
+        feedback_orientation = self._feedback_orientation if fresh else None
         self._generator.set_obstacles(self._tracker.obstacles(now))
-        position, velocity, acceleration = self._generator.step(feedback, now)
+        position, velocity, acceleration = self._generator.step(feedback, now,
+                                                                feedback_orientation)
         stamp = self.get_clock().now().to_msg()
+        rotation = self._generator.orientation_target or (None, None, None)
         self._target_pub.publish(cv.target_to_msg(position, velocity, acceleration, stamp,
-                                                  self._frame_id))
+                                                  self._frame_id, *rotation))
         self._publish_status(stamp, position)
         if self._generator.finished and not self._finished_logged:
             self._finished_logged = True
@@ -249,6 +292,12 @@ class DmpNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = stamp
         self._status_pub.publish(array)
+
+
+def _quaternion(rotation: np.ndarray) -> np.ndarray:
+    """(4,) x, y, z, w of a (3, 3) rotation."""
+    q = cv.matrix_to_quaternion(rotation)
+    return np.array([q.x, q.y, q.z, q.w])
 
 
 def _make_generator(p: dict[str, Any]) -> Generator:

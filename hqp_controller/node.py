@@ -27,6 +27,10 @@ messages and time and runs the watchdog:
   difference of the positions (``docs/safety.md``: what a driver must provide).
 * no fresh target for ``target_timeout`` (tracking) or no goal yet (attractor): the end-effector
   holds the position it had when the reference went missing, with the whole stack still active.
+* ``/hqp/twist_cmd`` (geometry_msgs/TwistStamped in base_link or tool0) jogs the tool at the
+  tracking level, above ``/dmp/target``; stale by stamp (> ``twist_timeout``) it ramps to zero
+  over ``twist_ramp`` (``hqp_controller.twist_jog``). With an orientation task in the stack the
+  rotation of ``/dmp/target`` is tracked too (``hqp_controller.orientation``).
 * a core output that is not finite or exceeds the velocity bounds is never sent (the core
   guarantees it; this is the last line of defence): the watchdog ramp is sent instead and counted.
 * an exception in a callback or a tick is caught, counted (``callback_exceptions``,
@@ -48,10 +52,12 @@ import traceback
 from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PointStamped, PoseStamped
+from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
 from hqp_controller.controller import Controller, ControllerConfig
+from hqp_controller.orientation import uses_orientation
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
+from hqp_controller.twist_jog import command_from_message, JogConfig, TwistJog
 from hqp_dmp import conversions as cv
 from hqp_dmp.cycle_schedule import CycleSchedule
 from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard, marker_array_head
@@ -120,6 +126,10 @@ PARAMETERS = (
           read_only=True),
     Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
           '(m) are refused as jumps.', low=0.01, high=10.0),
+    Param('twist_timeout', JogConfig.timeout, 'A /hqp/twist_cmd older than this by its stamp '
+          '(s) is stale and ramps to zero.', low=0.001, high=10.0, read_only=True),
+    Param('twist_ramp', JogConfig.ramp, 'Time over which a stale twist ramps to zero, s.',
+          low=0.001, high=10.0, read_only=True),
 )
 
 
@@ -177,7 +187,8 @@ class ControllerNode(Node):
                           'rejected_joint_states': 0, 'rejected_targets': 0,
                           'rejected_goals': 0, 'rejected_obstacles': 0,
                           'joint_states_received': 0, 'obstacle_messages_received': 0,
-                          'targets_received': 0, 'goals_received': 0}
+                          'targets_received': 0, 'goals_received': 0, 'twists_received': 0,
+                          'rejected_twists': 0}
         self._diagnostics: dict[str, Any] = {}
         self._faults_logged: set[tuple[str, str]] = set()
         self._window: dict[str, list[float]] = {k: [] for k in WINDOW_KEYS}
@@ -210,6 +221,11 @@ class ControllerNode(Node):
         self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS)
         self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles),
                                  10, raw=True, event_callbacks=quiet_sub)
+        self._jog = TwistJog(JogConfig(timeout=float(p['twist_timeout']),
+                                       ramp=float(p['twist_ramp'])))
+        self._track_orientation = uses_orientation(self._controller.stack)
+        self.create_subscription(TwistStamped, '/hqp/twist_cmd', self._guarded(self._on_twist),
+                                 10, event_callbacks=quiet_sub)
         self._schedule: CycleSchedule | None = None
         self._reported_stalls = 0
         self._halt = threading.Event()
@@ -356,8 +372,18 @@ class ControllerNode(Node):
             except ValueError as error:
                 self._reject('rejected_targets', error)
                 return
-            self._target = Target(position, velocity)
+            orientation, omega = (cv.msg_to_target_orientation(msg) if self._track_orientation
+                                  else (None, np.zeros(3)))
+            self._target = Target(position, velocity, orientation, omega)
             self._target_time = self._now()
+
+    def _on_twist(self, msg: TwistStamped) -> None:
+        with self._lock:
+            self._counters['twists_received'] += 1
+            try:
+                command_from_message(self._jog, msg, self._now(), self._frame_id)
+            except ValueError as error:
+                self._reject('rejected_twists', error)
 
     def _on_goal(self, msg: PointStamped) -> None:
         with self._lock:
@@ -519,6 +545,11 @@ class ControllerNode(Node):
         if self._end_effector is None:
             self._end_effector = np.asarray(self._controller.robot.tool_position(self._q))
         reference = self._reference_for(now)
+        jog = None if self._orientation is None else self._jog.reference(
+            now, self._dt, self._end_effector, self._orientation)
+        if jog is not None:
+            # Held afterwards is where the jog left the tool, not where it started.
+            reference, self._hold = jog, None
         # The movement's goal lets fields configured with ``goal: movement`` see past the target.
         goal = None if self._goal is None else self._goal.position
         self._guard.tick()

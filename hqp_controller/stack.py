@@ -17,7 +17,8 @@ usually loaded from ``config/stacks/<preset>.yaml``::
 Task types: ``safety_bounds``, ``workspace``, ``collision_avoidance``, ``environment_avoidance``
 (the pedestal and floor of ``config/environment.yaml``), ``field`` (``kind``:
 ``repulsive``, ``vortex``, ``dynamic``, ``log_barrier``, ``stream``), ``reference`` (tracking or
-attractor) and ``posture``. The solver returns the least-norm solution among the optima, so no
+attractor) and ``posture``; ``orientation``, ``pose`` and ``orientation_cone`` are in
+:mod:`hqp_controller.orientation`. The solver returns the least-norm solution among the optima, so no
 damping level is needed for a unique command.
 
 Each task type is a small builder: it validates its parameters once, then turns a ``TickState``
@@ -449,6 +450,12 @@ TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,
                                              ReferenceTask, PostureTask, FieldTask)}
 
 
+def task_types() -> Dict[str, type]:
+    """Every task type by name: this module's and the orientation tasks built on ``Task``."""
+    from hqp_controller import orientation  # imported here: it imports this module
+    return {**TASK_TYPES, **{cls.type_name: cls for cls in orientation.TASKS}}
+
+
 @dataclass
 class LevelSpec:
     """One level of a stack: a name, its tasks and (derived) those of them that are fields."""
@@ -493,7 +500,8 @@ class Stack:
             ValueError: on an unknown task type, parameter or malformed description.
         """
         overrides = overrides or {}
-        known = set(TASK_TYPES) | set(FIELD_FUNCTIONS) | {'stream'}
+        types = task_types()
+        known = set(types) | set(FIELD_FUNCTIONS) | {'stream'}
         unknown = sorted(set(overrides) - known)
         if unknown:
             raise ValueError(f'overrides for unknown task types or field kinds {unknown}; '
@@ -508,13 +516,13 @@ class Stack:
             for spec in level['tasks']:
                 spec = dict(spec)
                 type_name = spec.pop('type', None)
-                if type_name not in TASK_TYPES:
+                if type_name not in types:
                     raise ValueError(f'unknown task type {type_name!r} in level {index}; '
-                                     f'known: {sorted(TASK_TYPES)}')
+                                     f'known: {sorted(types)}')
                 spec.update(overrides.get(type_name, {}))
                 if 'kind' in spec:
                     spec.update(overrides.get(spec['kind'], {}))
-                built.append(TASK_TYPES[type_name](**spec))
+                built.append(types[type_name](**spec))
             levels.append(LevelSpec(str(level.get('name', f'level_{index}')), built))
         return cls(levels, str(config.get('name', '')))
 

@@ -1,6 +1,7 @@
 """References the controller follows: a moving target (tracking) or a still goal (attractor)."""
 
 from dataclasses import dataclass, field
+from typing import Optional
 
 import numpy as np
 
@@ -19,14 +20,28 @@ class Target:
     Attributes:
         position: (3,) target position p_t in base_link, m.
         velocity: (3,) target velocity p_t', m/s.
+        orientation: (4,) target orientation of tool0, a unit quaternion x, y, z, w, or None
+            (position only); followed by the orientation tasks (``hqp_controller.orientation``).
+        angular_velocity: (3,) target angular velocity in base_link, rad/s.
     """
 
     position: np.ndarray
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    orientation: Optional[np.ndarray] = None
+    angular_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'position', _vector3(self.position, 'target position'))
         object.__setattr__(self, 'velocity', _vector3(self.velocity, 'target velocity'))
+        object.__setattr__(self, 'angular_velocity',
+                           _vector3(self.angular_velocity, 'target angular velocity'))
+        if self.orientation is not None:
+            q = np.asarray(self.orientation, dtype=float).reshape(-1)
+            norm = float(np.linalg.norm(q)) if q.shape == (4,) else 0.0
+            if not (np.isfinite(norm) and norm > 1e-9):
+                raise ValueError(f'target orientation must be a non-zero quaternion x, y, z, w, '
+                                 f'got {self.orientation!r}')
+            object.__setattr__(self, 'orientation', q / norm)
 
 
 @dataclass(frozen=True)

@@ -159,7 +159,10 @@ def arrays_to_joint_state(joint_names: Sequence[str], q: np.ndarray, qdot: np.nd
 # --- /dmp/target ---------------------------------------------------------------------------------
 
 def target_to_msg(position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-                  stamp: Time, frame_id: str = 'base_link') -> MultiDOFJointTrajectory:
+                  stamp: Time, frame_id: str = 'base_link',
+                  orientation: np.ndarray | None = None,
+                  angular_velocity: np.ndarray | None = None,
+                  angular_acceleration: np.ndarray | None = None) -> MultiDOFJointTrajectory:
     """One-point MultiDOFJointTrajectory of an end-effector target.
 
     Args:
@@ -168,6 +171,9 @@ def target_to_msg(position: np.ndarray, velocity: np.ndarray, acceleration: np.n
         acceleration: (3,) m/s².
         stamp: header stamp (the time the target is for).
         frame_id: frame of the vectors.
+        orientation: (4,) tool orientation x, y, z, w; None publishes the identity.
+        angular_velocity: (3,) rad/s in ``frame_id`` (None: zero).
+        angular_acceleration: (3,) rad/s² (None: zero).
 
     Returns:
         The message: joint ``tool0``, one point with a translation, a linear velocity and a
@@ -180,11 +186,20 @@ def target_to_msg(position: np.ndarray, velocity: np.ndarray, acceleration: np.n
     transform = Transform()
     transform.translation.x, transform.translation.y, transform.translation.z = (
         float(v) for v in position)
-    transform.rotation.w = 1.0
+    if orientation is None:
+        transform.rotation.w = 1.0
+    else:
+        r = transform.rotation
+        r.x, r.y, r.z, r.w = (float(v) for v in orientation)
     twist = Twist()
     twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in velocity)
+    if angular_velocity is not None:
+        twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in angular_velocity)
     accel = Twist()
     accel.linear.x, accel.linear.y, accel.linear.z = (float(v) for v in acceleration)
+    if angular_acceleration is not None:
+        accel.angular.x, accel.angular.y, accel.angular.z = (
+            float(v) for v in angular_acceleration)
     point.transforms = [transform]
     point.velocities = [twist]
     point.accelerations = [accel]
@@ -224,6 +239,32 @@ def msg_to_target(msg: MultiDOFJointTrajectory, frame_id: str = 'base_link'
         a = point.accelerations[0].linear
         acceleration = _finite3((a.x, a.y, a.z), 'target acceleration')
     return position, velocity, acceleration
+
+
+def msg_to_target_orientation(msg: MultiDOFJointTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Orientation and angular velocity of the first point of a target message.
+
+    Call after ``msg_to_target`` (which checks the frame and the point). A zero rotation (an
+    unset field) reads as the identity, as ``quaternion_to_matrix`` does.
+
+    Returns:
+        ``(quaternion (4,) x, y, z, w normalised, angular velocity (3,) rad/s)``.
+
+    Raises:
+        ValueError: non-finite values.
+    """
+    point = msg.points[0]
+    r = point.transforms[0].rotation
+    q = np.array([r.x, r.y, r.z, r.w], dtype=float)
+    norm = float(np.linalg.norm(q))
+    if not np.isfinite(norm):
+        raise ValueError(f'target rotation is not finite: {q}')
+    q = np.array([0.0, 0.0, 0.0, 1.0]) if norm < 1e-9 else q / norm
+    omega = np.zeros(3)
+    if point.velocities:
+        w = point.velocities[0].angular
+        omega = _finite3((w.x, w.y, w.z), 'target angular velocity')
+    return q, omega
 
 
 # --- /goal, /hqp/end_effector --------------------------------------------------------------------
