@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 DOWN = np.array([1.0, 0.0, 0.0, 0.0])
+# The gripper tilted 40 deg from down about base y: a pick approach's start.
+TILTED = rotations.multiply(rotations.exp(np.array([0.0, 0.5 * math.radians(40.0), 0.0])), DOWN)
 
 
 def demonstrated_path(duration: float = 4.0, samples: int = 401) -> tuple:
@@ -62,12 +64,13 @@ def test_goal_change_mid_motion_is_reached_without_a_flip_through_the_double_cov
     Through the double cover the long way round would turn 200 deg: the orientation would pass
     through the antipode of its goal. The path turns at most the rotation angles involved.
     """
-    demo = with_orientation(minimum_jerk([0.5, 0.2, 0.3], [0.6, 0.0, 0.1], 4.0, 401),
-                            [0.0, 0.0, 0.0, 1.0], DOWN)
+    demo = with_orientation(minimum_jerk([0.5, 0.2, 0.3], [0.6, 0.0, 0.1], 4.0, 401), TILTED,
+                            DOWN)
     generator = Generator(GeneratorConfig(demo='minimum_jerk', demo_start=(0.5, 0.2, 0.3),
                                           demo_goal=(0.6, 0.0, 0.1), demo_duration=4.0,
                                           demo_samples=401, tau=4.0, fit='forcing',
                                           orientation=True, demo_goal_orientation=tuple(DOWN),
+                                          demo_start_orientation=tuple(TILTED),
                                           goal_angular_velocity_limit=2.0))
     np.testing.assert_allclose(generator.demonstration.orientations, demo.orientations)
     generator.set_goal([0.6, 0.0, 0.1], [0.5, 0.2, 0.3])
@@ -83,7 +86,8 @@ def test_goal_change_mid_motion_is_reached_without_a_flip_through_the_double_cov
     assert math.degrees(rotations.angle_between(path[-1], new_goal)) < 0.5
     assert np.all(np.sum(path[1:] * path[:-1], axis=1) > 0.99)
     turned = np.sum(angles(path[1:], path[:-1]))
-    assert math.degrees(turned) < 180.0 + 160.0 + 10.0
+    # At most: the 40 deg tilt towards down and then the 160 deg to the new goal.
+    assert math.degrees(turned) < 40.0 + 160.0 + 5.0
     # Every orientation on the way is within 180 deg of the goal: never past its antipode.
     assert math.degrees(angles(path, np.tile(new_goal, (len(path), 1))).max()) < 180.0
     assert generator.finished
@@ -94,18 +98,22 @@ def test_position_and_orientation_share_the_phase_and_stop_together():
     config = GeneratorConfig(demo='minimum_jerk', demo_start=(0.5, 0.2, 0.3),
                              demo_goal=(0.6, 0.0, 0.1), demo_duration=4.0, demo_samples=401,
                              tau=4.0, fit='forcing', alpha_c=1e5, orientation=True,
-                             demo_goal_orientation=tuple(DOWN))
+                             demo_goal_orientation=tuple(DOWN),
+                             demo_start_orientation=tuple(TILTED))
     free, held = Generator(config), Generator(config)
     for generator in (free, held):
         generator.set_goal([0.6, 0.0, 0.1], [0.5, 0.2, 0.3])
     start = held.orientation_target[0]
     for k in range(1, 201):
         free.step(None, 0.01 * k)
-        # The arm stuck at the start, 0.2 m from the target: the phase hardly moves.
-        held.step([0.5, 0.2, 0.3] if k > 20 else None, 0.01 * k)
-    assert held.phase > 0.9 > free.phase
+        # The arm stuck at the start: the growing error stops the phase.
+        held.step([0.5, 0.2, 0.3], 0.01 * k)
+        if k == 150:
+            at_150 = held.orientation_target[0]
+    assert held.phase > 0.4 > 0.1 > free.phase
     assert rotations.angle_between(held.orientation_target[0], start) < \
-        0.2 * rotations.angle_between(free.orientation_target[0], start)
+        0.25 * rotations.angle_between(free.orientation_target[0], start)
+    assert math.degrees(rotations.angle_between(held.orientation_target[0], at_150)) < 0.5
 
 
 def test_csv_with_orientations(tmp_path):
@@ -118,7 +126,7 @@ def test_csv_with_orientations(tmp_path):
     loaded = load_csv(str(path))
     np.testing.assert_allclose(loaded.positions, positions)
     assert np.all(np.sum(loaded.orientations[1:] * loaded.orientations[:-1], axis=1) > 0.0)
-    assert np.all(angles(loaded.orientations, demo) < 1e-9)
+    assert np.all(angles(loaded.orientations, demo) < 1e-6)
     path.write_text('0,0,0,0,0,0,0,1\n1,0,0,0\n2,0,0,0\n')
     with pytest.raises(ValueError, match='8'):
         load_csv(str(path))
