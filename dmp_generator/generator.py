@@ -311,8 +311,11 @@ class Generator:
 
     @property
     def orientation_target(self) -> tuple | None:
-        """(orientation (4,) x y z w, angular velocity (3,) rad/s, acceleration (3,) rad/s^2)
-        of the last step, or None without ``orientation`` or a motion."""
+        """The orientation target of the last step, or None without ``orientation`` or a motion.
+
+        A tuple (orientation (4,) x y z w, angular velocity (3,) rad/s, angular acceleration
+        (3,) rad/s^2).
+        """
         if self.orientation is None or self.orientation.state is None:
             return None
         return self.orientation.target

@@ -38,7 +38,7 @@ def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def conjugate(q: np.ndarray) -> np.ndarray:
-    """Return the conjugate (the inverse of a unit quaternion), (4,)."""
+    """Return the (4,) conjugate of q: the inverse of a unit quaternion."""
     return np.array([-q[0], -q[1], -q[2], q[3]])
 
 

@@ -18,8 +18,8 @@ Task types: ``safety_bounds``, ``workspace``, ``collision_avoidance``, ``environ
 (the pedestal and floor of ``config/environment.yaml``), ``field`` (``kind``:
 ``repulsive``, ``vortex``, ``dynamic``, ``log_barrier``, ``stream``), ``reference`` (tracking or
 attractor) and ``posture``; ``orientation``, ``pose`` and ``orientation_cone`` are in
-:mod:`hqp_controller.orientation`. The solver returns the least-norm solution among the optima, so no
-damping level is needed for a unique command.
+:mod:`hqp_controller.orientation`. The solver returns the least-norm solution among the optima,
+so no damping level is needed for a unique command.
 
 Each task type is a small builder: it validates its parameters once, then turns a ``TickState``
 into ``Rows`` every tick; the rows of one level are concatenated into one solver ``Level``.

@@ -16,7 +16,7 @@ TILTED = rotations.multiply(rotations.exp(np.array([0.0, 0.5 * math.radians(40.0
 
 
 def demonstrated_path(duration: float = 4.0, samples: int = 401) -> tuple:
-    """A curved orientation path: the rotation vector sweeps a loop while it grows (rad)."""
+    """Return a curved orientation path: its rotation vector sweeps a loop while it grows."""
     times = np.linspace(0.0, duration, samples)
     s = times / duration
     smooth = 10.0 * s ** 3 - 15.0 * s ** 4 + 6.0 * s ** 5
