@@ -18,3 +18,5 @@ controller:
     frame_id: base_link
     joint_prefix: ''
     status_rate: 10.0           # Hz of /hqp/status (p50/p99 of the ticks in between); 0: every tick
+    twist_timeout: 0.1          # s by stamp: an older /hqp/twist_cmd is stale and ramps to zero
+    twist_ramp: 0.2             # s over which a stale twist ramps to zero

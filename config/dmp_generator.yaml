@@ -23,3 +23,8 @@ dmp_generator:
     reach_margin: 0.05          # m inside the farthest reachable point
     feedback_timeout: 0.2       # s
     frame_id: base_link
+    orientation: false          # also plan the tool orientation (quaternion DMP, /goal_pose)
+    demo_start_orientation: [0.0, 0.0, 0.0, 1.0]   # synthetic demos: quaternion x, y, z, w
+    demo_goal_orientation: [0.0, 0.0, 0.0, 1.0]
+    goal_angular_velocity_limit: 1.0   # rad/s, goal orientation travel when re-targeted
+    goal_orientation_tolerance: 0.005  # rad
