@@ -222,6 +222,11 @@ class Scenario:
         parameters = {node: _mapping(raw_parameters.get(node), f'parameters.{node}')
                       for node in NODE_NAMES}
         parameters['dmp_generator'].update(_mapping(data.get('dmp'), 'dmp'))
+        demo_path = parameters['dmp_generator'].get('demo_path')
+        if isinstance(demo_path, str) and demo_path and not os.path.isabs(demo_path) \
+                and not os.path.exists(demo_path):
+            # A demonstration shipped with the package (config/demos/...), from any directory.
+            parameters['dmp_generator']['demo_path'] = package_path(demo_path)
         parameters['sim_bridge'].update(_mapping(data.get('sim'), 'sim'))
         if 'initial_q' in data:
             parameters['sim_bridge']['initial_q'] = [

@@ -163,8 +163,8 @@ def test_presets_build(robot):
     for preset, levels in (('pose_tracking', ['safety_bounds', 'collision_avoidance',
                                               'obstacle_avoidance', 'tracking', 'posture']),
                            ('pick_down', ['safety_bounds', 'collision_avoidance',
-                                          'orientation_limit', 'orientation',
-                                          'obstacle_avoidance', 'tracking', 'posture'])):
+                                          'orientation_limit', 'orientation', 'tracking',
+                                          'posture'])):
         stack = Stack.load(preset)
         assert [level.name for level in stack.levels] == levels
         state = tick(robot, Q, Target(robot.forward(Q).tool_position, orientation=DOWN))

@@ -4,16 +4,17 @@
 #   / orientation cone: tool0's z axis (the flange normal, the gripper's approach axis) within
 #     10 deg of straight down, an inequality damped as Eq. 3.11 (hqp_controller/orientation.py)
 #   / orientation tracking of /dmp/target's rotation (or the orientation held)
-#   / the adaptive stream towards the movement's goal (as table_4_4_smooth)
 #   / position tracking (Eq. 3.4)
 #   / posture (joint wind-up).
-# Protected: everything table_4_4_smooth protects, and the gripper's direction: the cone is a
-# hard bound below collision avoidance only, so a target outside it is followed up to its edge.
-# The orientation ranks above the position: near an obstacle the position gives way (the
-# stream and the avoidance rows bend the path) and the orientation is kept; with the six joints
-# of a UR10, orientation (3) + stream (3) use every degree of freedom while the stream acts.
-# Unprotected: a position target the arm cannot reach with the gripper down is tracked only as
-# closely as the remaining degrees of freedom allow.
+# Protected: tool0 and every link segment against every obstacle, the pedestal and the floor,
+# the joint limits, and the gripper's direction: the cone is a hard bound below collision
+# avoidance only, so a target outside it is followed up to its edge. The orientation ranks above
+# the position: where an avoidance row binds, the position gives way and the orientation is
+# kept. No field level: steer around obstacles in the DMP (coupling, Eq. 5.18), as
+# config/scenarios/pick_approach.yaml does; the avoidance rows alone stop the tool at an
+# obstacle in front of its target (Fig. 3.13). Unprotected: a position target the arm cannot
+# reach with the gripper down is tracked only as closely as the remaining degrees of freedom
+# allow.
 name: pick_down
 levels:
   - name: safety_bounds
@@ -32,10 +33,6 @@ levels:
   - name: orientation
     tasks:
       - {type: orientation, gain: 10.0}
-  - name: obstacle_avoidance
-    tasks:
-      - {type: field, kind: stream, gain: 0.1, danger_distance: 0.3, max_speed: 0.5,
-         goal: movement, onset: 0.5}
   - name: tracking
     tasks:
       - {type: reference, tracking_gain: 10.0}

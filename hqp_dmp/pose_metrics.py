@@ -1,0 +1,82 @@
+"""Orientation metrics of a recorded run: tool orientation error and cone angle (issue 18).
+
+From the MCAP recording alone: each ``/joint_states`` sample gives tool0's orientation by the
+forward kinematics of the controller's model, and the last ``/dmp/target`` logged before it
+the orientation asked for; the error is the angle between the two. The cone angle is that of
+tool0's z axis to a direction (straight down by default), checked against a cone limit.
+"""
+
+from dataclasses import dataclass
+import math
+
+from hqp_controller import rotations
+from hqp_controller.robot import JOINT_NAMES, UR10Model
+from hqp_dmp import mcap_reader
+import numpy as np
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+
+@dataclass(frozen=True)
+class PoseSeries:
+    """Per joint state sample once a target was received (times s from the first sample).
+
+    Attributes:
+        t: (S,) log times, s.
+        position: (S, 3) tool0 position, m.
+        target_position: (S, 3) the position of the last target, m.
+        orientation: (S, 4) tool0's orientation, x, y, z, w.
+        orientation_error: (S,) angle between tool0 and the last target's orientation, rad.
+        cone_angle: (S,) angle between tool0's z axis and ``direction``, rad.
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    target_position: np.ndarray
+    orientation: np.ndarray
+    orientation_error: np.ndarray
+    cone_angle: np.ndarray
+
+
+def pose_series(path: str, direction: tuple = (0.0, 0.0, -1.0),
+                axis: tuple = (0.0, 0.0, 1.0)) -> PoseSeries:
+    """Read a recording's tool orientation against its targets.
+
+    Args:
+        path: the MCAP file or bag folder.
+        direction: (3,) the cone's axis in base_link.
+        axis: (3,) the tool axis in the tool frame.
+
+    Raises:
+        ValueError: no joint state after the first target.
+    """
+    robot = UR10Model()
+    direction_v = np.asarray(direction, dtype=float)
+    axis_v = np.asarray(axis, dtype=float)
+    target = None
+    rows = []
+    start = None
+    for message in mcap_reader.iter_messages(mcap_reader.resolve(path),
+                                             ['/joint_states', '/dmp/target']):
+        start = message.log_time if start is None else start
+        if message.topic == '/dmp/target':
+            msg = deserialize_message(message.data, MultiDOFJointTrajectory)
+            transform = msg.points[0].transforms[0]
+            r, p = transform.rotation, transform.translation
+            target = (np.array([p.x, p.y, p.z]), rotations.as_quaternion([r.x, r.y, r.z, r.w]))
+            continue
+        if target is None:
+            continue
+        msg = deserialize_message(message.data, JointState)
+        by_name = dict(zip(msg.name, msg.position))
+        kinematics = robot.forward([by_name[name] for name in JOINT_NAMES])
+        u = kinematics.tool_rotation @ axis_v
+        cone = math.atan2(float(np.linalg.norm(np.cross(u, direction_v))), float(u @ direction_v))
+        error = rotations.angle_between(kinematics.tool_quaternion, target[1])
+        rows.append(((message.log_time - start) * 1e-9, kinematics.tool_position, target[0],
+                     kinematics.tool_quaternion, error, cone))
+    if not rows:
+        raise ValueError(f'{path}: no /joint_states after a /dmp/target')
+    columns = [np.array([row[i] for row in rows]) for i in range(6)]
+    return PoseSeries(*columns)
