@@ -4,10 +4,14 @@ From the MCAP recording alone: each ``/joint_states`` sample gives tool0's orien
 forward kinematics of the controller's model, and the last ``/dmp/target`` logged before it
 the orientation asked for; the error is the angle between the two. The cone angle is that of
 tool0's z axis to a direction (straight down by default), checked against a cone limit.
+
+    python -m hqp_dmp.pose_metrics runs/pick_approach --plot docs/pick_approach_orientation.png
 """
 
 from dataclasses import dataclass
 import math
+import os
+import sys
 
 from hqp_controller import rotations
 from hqp_controller.robot import JOINT_NAMES, UR10Model
@@ -80,3 +84,53 @@ def pose_series(path: str, direction: tuple = (0.0, 0.0, -1.0),
         raise ValueError(f'{path}: no /joint_states after a /dmp/target')
     columns = [np.array([row[i] for row in rows]) for i in range(6)]
     return PoseSeries(*columns)
+
+
+def plot(series: PoseSeries, path: str, title: str = '', cone: float | None = None) -> None:
+    """Draw the orientation error and the cone angle over time into ``path`` (PNG).
+
+    Args:
+        series: the run's series.
+        path: the image file.
+        title: the figure's title.
+        cone: the cone's half angle, deg, drawn as a line; None for none.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7.0, 3.2))
+    axis.plot(series.t, np.degrees(series.orientation_error), label='orientation error')
+    axis.plot(series.t, np.degrees(series.cone_angle), label="tool z to down")
+    if cone is not None:
+        axis.axhline(cone, color='k', linestyle='--', linewidth=1.0, label='cone limit')
+    axis.set_xlabel('t (s)')
+    axis.set_ylabel('deg')
+    axis.set_title(title)
+    axis.legend(loc='upper right')
+    axis.grid(True, alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Print the orientation metrics of a recording and optionally plot them."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description='orientation error and cone angle of a run')
+    parser.add_argument('run', help='MCAP file or bag folder')
+    parser.add_argument('--plot', default='', help='PNG to draw')
+    parser.add_argument('--cone', type=float, default=10.0, help='cone half angle, deg')
+    args = parser.parse_args(argv)
+    series = pose_series(args.run)
+    print(f'orientation error max {math.degrees(series.orientation_error.max()):.3f} deg, '
+          f'cone angle max {math.degrees(series.cone_angle.max()):.3f} deg '
+          f'(limit {args.cone:g} deg), {len(series.t)} joint states')
+    if args.plot:
+        plot(series, args.plot, os.path.basename(args.run.rstrip('/')), args.cone)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
