@@ -3,7 +3,7 @@
 Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/pose_tick.py [--ticks 3000] [--warmup 200]
-                                                               [--output bench/results/pose_tick.md]
+        [--output bench/results/pose_tick.md]
 
 Scene (issue 18): bench/tick.py's UR10, its two overlapping spheres and its 100 Hz target
 sweeping through them, now with an orientation: tool0 pointing down (its start orientation)
@@ -128,7 +128,7 @@ def report(result: Dict[str, object], command: str) -> str:
         '',
         machine_line(),
         '',
-        'Scene: bench/tick.py\'s UR10, two spheres and target sweep, with an orientation '
+        "Scene: bench/tick.py's UR10, two spheres and target sweep, with an orientation "
         f'target (tool0 down, turned about the vertical by {YAW} sin(2 pi t / 8 s) rad). Ours: '
         'the pose_tracking stack (bounds / avoidance of tool0, links, pedestal, floor / stream '
         '/ 6-D pose / posture). Baseline at the same q and target, timed right after each '
@@ -152,7 +152,7 @@ def report(result: Dict[str, object], command: str) -> str:
         f"(p99: {ours['p99'] / theirs['p99']:.2f}); pose / position-only tick: "
         f"{ours['median'] / twin['median']:.2f}.",
         '',
-        'Our closed loop\'s tracking, tool0 against the target of the same tick (the target '
+        "Our closed loop's tracking, tool0 against the target of the same tick (the target "
         'moves on while the command acts, and the stream bends the path at the spheres): '
         f"position {position['median']:.1f} mm median, {position['p99']:.1f} mm p99; "
         f"orientation {orientation['median']:.2f} deg median, {orientation['p99']:.2f} deg p99.",

@@ -101,7 +101,7 @@ def plot(series: PoseSeries, path: str, title: str = '', cone: float | None = No
 
     figure, axis = plt.subplots(figsize=(7.0, 3.2))
     axis.plot(series.t, np.degrees(series.orientation_error), label='orientation error')
-    axis.plot(series.t, np.degrees(series.cone_angle), label="tool z to down")
+    axis.plot(series.t, np.degrees(series.cone_angle), label='tool z to down')
     if cone is not None:
         axis.axhline(cone, color='k', linestyle='--', linewidth=1.0, label='cone limit')
     axis.set_xlabel('t (s)')
