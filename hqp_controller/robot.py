@@ -252,7 +252,7 @@ class RobotModel:
         self.segments = tuple(segments)
         self.segment_names = tuple(s.name for s in self.segments)
         self.segment_radii = np.array([s.radius for s in self.segments])
-        self._tool_frame = self.model.getFrameId(description.tool_frame)
+        self.tool_frame_id = self.model.getFrameId(description.tool_frame)
         rotations, translations, axes = [], [], []
         for joint in range(1, self.model.njoints):
             kind = self.model.joints[joint].shortname()
@@ -275,7 +275,7 @@ class RobotModel:
             joints.append(frame.parentJoint)
             starts.append(frame.placement.act(np.array(segment.start, dtype=float)))
             ends.append(frame.placement.act(np.array(segment.end, dtype=float)))
-        tool = self.model.frames[self._tool_frame]
+        tool = self.model.frames[self.tool_frame_id]
         self._tool_rotation = np.ascontiguousarray(tool.placement.rotation, dtype=float)
         tool_point = np.array(tool.placement.translation)
         # The capsules' p1 (tool0, then the segments' p1) and then their p2 (tool0 again, then
@@ -319,12 +319,12 @@ class RobotModel:
         """Return the tool frame position (3,) m in the base frame at ``q`` (n,) rad."""
         q = self._check_q(q)
         pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self._tool_frame].translation.copy()
+        return self.data.oMf[self.tool_frame_id].translation.copy()
 
     def tool_jacobian(self, q: Sequence[float]) -> np.ndarray:
         """Return the (3, n) linear Jacobian of the tool frame, m/rad, at ``q`` (n,) rad."""
         q = self._check_q(q)
-        jacobian = pin.computeFrameJacobian(self.model, self.data, q, self._tool_frame,
+        jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.tool_frame_id,
                                             pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         return jacobian[:3].copy()
 

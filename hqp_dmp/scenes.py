@@ -29,7 +29,7 @@ from hqp_controller.obstacles import Ellipsoid, equal_semi_axes
 from hqp_controller.reach import ur10_farthest
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import DEFAULT_ROBOT, link_vertices, load
-from hqp_controller.rotation import quaternion_matrix
+from hqp_controller.rotations import quaternion_matrix
 from hqp_controller.segment_distance import segment_distance
 import mujoco
 import numpy as np

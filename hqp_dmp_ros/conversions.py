@@ -14,7 +14,7 @@ from typing import Sequence
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, PointStamped, PoseStamped, Quaternion, Transform, Twist
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.rotation import quaternion_matrix
+from hqp_controller.rotations import quaternion_matrix
 from hqp_controller.vector3 import as_point
 import numpy as np
 from sensor_msgs.msg import JointState
@@ -42,7 +42,7 @@ def nanoseconds_to_stamp(nanoseconds: int) -> Time:
 
 
 def quaternion_to_matrix(quaternion: Quaternion) -> np.ndarray:
-    """Rotation matrix (3, 3) of a quaternion message (``hqp_controller.rotation``)."""
+    """Rotation matrix (3, 3) of a quaternion message (``hqp_controller.rotations``)."""
     return quaternion_matrix((quaternion.x, quaternion.y, quaternion.z, quaternion.w))
 
 
@@ -139,7 +139,10 @@ def arrays_to_joint_state(joint_names: Sequence[str], q: np.ndarray, qdot: np.nd
 # --- /dmp/target ---------------------------------------------------------------------------------
 
 def target_to_msg(position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-                  stamp: Time, frame_id: str = 'base_link') -> MultiDOFJointTrajectory:
+                  stamp: Time, frame_id: str = 'base_link',
+                  orientation: np.ndarray | None = None,
+                  angular_velocity: np.ndarray | None = None,
+                  angular_acceleration: np.ndarray | None = None) -> MultiDOFJointTrajectory:
     """One-point MultiDOFJointTrajectory of an end-effector target.
 
     Args:
@@ -148,6 +151,9 @@ def target_to_msg(position: np.ndarray, velocity: np.ndarray, acceleration: np.n
         acceleration: (3,) m/s².
         stamp: header stamp (the time the target is for).
         frame_id: frame of the vectors.
+        orientation: (4,) tool orientation x, y, z, w; None publishes the identity.
+        angular_velocity: (3,) rad/s in ``frame_id`` (None: zero).
+        angular_acceleration: (3,) rad/s² (None: zero).
 
     Returns:
         The message: joint ``tool0``, one point with a translation, a linear velocity and a
@@ -160,11 +166,20 @@ def target_to_msg(position: np.ndarray, velocity: np.ndarray, acceleration: np.n
     transform = Transform()
     transform.translation.x, transform.translation.y, transform.translation.z = (
         float(v) for v in position)
-    transform.rotation.w = 1.0
+    if orientation is None:
+        transform.rotation.w = 1.0
+    else:
+        r = transform.rotation
+        r.x, r.y, r.z, r.w = (float(v) for v in orientation)
     twist = Twist()
     twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in velocity)
+    if angular_velocity is not None:
+        twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in angular_velocity)
     accel = Twist()
     accel.linear.x, accel.linear.y, accel.linear.z = (float(v) for v in acceleration)
+    if angular_acceleration is not None:
+        accel.angular.x, accel.angular.y, accel.angular.z = (
+            float(v) for v in angular_acceleration)
     point.transforms = [transform]
     point.velocities = [twist]
     point.accelerations = [accel]
@@ -204,6 +219,32 @@ def msg_to_target(msg: MultiDOFJointTrajectory, frame_id: str = 'base_link'
         a = point.accelerations[0].linear
         acceleration = as_point((a.x, a.y, a.z), 'target acceleration')
     return position, velocity, acceleration
+
+
+def msg_to_target_orientation(msg: MultiDOFJointTrajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Orientation and angular velocity of the first point of a target message.
+
+    Call after ``msg_to_target`` (which checks the frame and the point). A zero rotation (an
+    unset field) reads as the identity, as ``quaternion_to_matrix`` does.
+
+    Returns:
+        ``(quaternion (4,) x, y, z, w normalised, angular velocity (3,) rad/s)``.
+
+    Raises:
+        ValueError: non-finite values.
+    """
+    point = msg.points[0]
+    r = point.transforms[0].rotation
+    q = np.array([r.x, r.y, r.z, r.w], dtype=float)
+    norm = float(np.linalg.norm(q))
+    if not np.isfinite(norm):
+        raise ValueError(f'target rotation is not finite: {q}')
+    q = np.array([0.0, 0.0, 0.0, 1.0]) if norm < 1e-9 else q / norm
+    omega = np.zeros(3)
+    if point.velocities:
+        w = point.velocities[0].angular
+        omega = as_point((w.x, w.y, w.z), 'target angular velocity')
+    return q, omega
 
 
 # --- /goal, /hqp/end_effector --------------------------------------------------------------------
