@@ -109,6 +109,9 @@ class Task:
 
     type_name = ''
     defaults: Dict[str, Any] = {}
+    #: Per row of the last ``rows`` call, what it keeps the arm from; None for tasks whose rows
+    #: avoid nothing (read every tick: a class default is cheaper than a failed lookup).
+    sources: Optional[List[str]] = None
 
     def __init__(self, **params: Any) -> None:
         unknown = sorted(set(params) - set(self.defaults))
@@ -421,8 +424,8 @@ class FieldTask(Task):
         elif not self.active:
             velocity = None
         if velocity is None:
-            infinite = np.full(3, np.inf)
-            return tasks.Rows(kin.tool_jacobian.copy(), -infinite, infinite, self.name)
+            return tasks.Rows(kin.tool_jacobian.copy(), _NO_LOWER.copy(), _NO_UPPER.copy(),
+                              self.name)
         return tasks.field_task(kin.tool_jacobian, velocity, self.name)
 
     def _blend(self, state: TickState, velocity: Optional[np.ndarray]) -> Optional[np.ndarray]:
@@ -450,6 +453,10 @@ class FieldTask(Task):
             reference = kin.tool_jacobian @ state.qd_previous
         return self._weight * self._last + (1.0 - self._weight) * reference
 
+
+# The bounds of an inactive field's three rows (copied: Rows are the caller's to keep).
+_NO_LOWER = np.full(3, -np.inf)
+_NO_UPPER = np.full(3, np.inf)
 
 TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,
                                              CollisionAvoidanceTask, EnvironmentAvoidanceTask,
