@@ -113,6 +113,9 @@ class DmpNode(Node):
         p = declare(self, PARAMETERS)
         self._parameter_service = GuardedParameterService(self)
         self._frame_id = str(p['frame_id'])
+        # Read on every tick: kept up to date by a callback rather than asked of rclpy.
+        self._feedback_timeout = float(p['feedback_timeout'])
+        self.add_post_set_parameters_callback(self._parameters_set)
         self._generator = _make_generator(p)
         # Capped: thousands of markers in one message would stall this node's timers.
         self._tracker = CappedTracker(frame_id=self._frame_id)
@@ -127,6 +130,9 @@ class DmpNode(Node):
 
         self._target_pub = self.create_publisher(MultiDOFJointTrajectory, '/dmp/target', 10)
         self._status_pub = self.create_publisher(DiagnosticArray, '/dmp/status', 10)
+        self._status_msg = DiagnosticArray(status=[DiagnosticStatus(
+            name='dmp_generator', hardware_id='ur10', values=[
+                KeyValue(key=key) for key in ('clipped_m', 'clip_steps', 'finished')])])
         self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS)
         self.create_subscription(PoseStamped, '/hqp/end_effector',
                                  self._guarded(self._on_feedback), 10)
@@ -144,6 +150,11 @@ class DmpNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def _parameters_set(self, parameters: list) -> None:
+        for parameter in parameters:
+            if parameter.name == 'feedback_timeout':
+                self._feedback_timeout = float(parameter.value)
 
     def _reject(self, what: str, error: Exception) -> None:
         self.rejected[what] += 1
@@ -212,7 +223,7 @@ class DmpNode(Node):
             return
         now = self._now()
         fresh = (self._feedback_time is not None
-                 and now - self._feedback_time <= self.get_parameter('feedback_timeout').value)
+                 and now - self._feedback_time <= self._feedback_timeout)
         feedback = self._feedback if fresh else None
         self._generator.set_obstacles(self._tracker.obstacles(now))
         position, velocity, acceleration = self._generator.step(feedback, now)
@@ -235,7 +246,9 @@ class DmpNode(Node):
                 f'the DMP path leaves the UR10 reach by {clipped:.3f} m: targets are clipped to '
                 f'the reach sphere ({radius:.3f} m from the shoulder) from '
                 f'{np.round(position, 3).tolist()} on')
-        status = DiagnosticStatus(name='dmp_generator', hardware_id='ur10')
+        # Built once, updated in place (as the controller's status).
+        array = self._status_msg
+        status = array.status[0]
         if clipped > 0.0:
             status.level = DiagnosticStatus.WARN
             status.message = (f'target clipped to the reach: the DMP path leaves it by '
@@ -243,10 +256,10 @@ class DmpNode(Node):
         else:
             status.level = DiagnosticStatus.OK
             status.message = 'finished' if generator.finished else 'moving'
-        status.values = [KeyValue(key='clipped_m', value=repr(float(clipped))),
-                         KeyValue(key='clip_steps', value=str(generator.clip_steps)),
-                         KeyValue(key='finished', value=str(generator.finished))]
-        array = DiagnosticArray(status=[status])
+        clipped_m, clip_steps, finished = status.values
+        clipped_m.value = repr(float(clipped))
+        clip_steps.value = str(generator.clip_steps)
+        finished.value = str(generator.finished)
         array.header.stamp = stamp
         self._status_pub.publish(array)
 

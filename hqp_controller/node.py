@@ -65,7 +65,7 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
@@ -188,6 +188,8 @@ class ControllerNode(Node):
                                else 0.0)
         self._last_status: float | None = None
         self._pose_msg = cv.arrays_to_pose(np.zeros(3), None, cv.Time(), self._frame_id)
+        self._command_layout = MultiArrayLayout(dim=[MultiArrayDimension(
+            label='joints', size=len(self._joint_names), stride=1)])
         # Run-time parameters, read once per change rather than through rclpy every tick.
         self._live = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
         self.add_post_set_parameters_callback(self._parameters_set)
@@ -573,9 +575,9 @@ class ControllerNode(Node):
     def _publish_command(self, command: np.ndarray) -> None:
         self._command = command
         self._commanded = True
-        msg = Float64MultiArray(data=[float(v) for v in command])
-        msg.layout.dim = [MultiArrayDimension(label='joints', size=len(command), stride=1)]
-        self._command_pub.publish(msg)
+        # The layout is never changed after it is built: every command shares it.
+        self._command_pub.publish(Float64MultiArray(layout=self._command_layout,
+                                                    data=command.tolist()))
 
     def _send(self, command: np.ndarray, now: float) -> None:
         self._publish_command(command)
@@ -583,10 +585,10 @@ class ControllerNode(Node):
             pose = self._pose_msg
             pose.header.stamp = self.get_clock().now().to_msg()
             p = pose.pose.position
-            p.x, p.y, p.z = (float(v) for v in self._end_effector)
+            p.x, p.y, p.z = self._end_effector.tolist()
             if self._orientation is not None:
                 o = pose.pose.orientation
-                o.x, o.y, o.z, o.w = (float(v) for v in self._orientation)
+                o.x, o.y, o.z, o.w = self._orientation.tolist()
             self._end_effector_pub.publish(pose)
         self._maybe_status(now)
 
@@ -647,6 +649,7 @@ class ControllerNode(Node):
                            'loop_worst_lateness_ms': stats.worst_lateness * 1e3})
         values['window_ticks'] = len(self._window['node_tick_cpu_us'])
         for key, samples in self._window.items():
+            samples.sort()
             values[f'{key}_p50'] = _percentile(samples, 50.0)
             values[f'{key}_p99'] = _percentile(samples, 99.0)
             samples.clear()
@@ -704,8 +707,21 @@ LIVE_PARAMETERS = ('mode', 'state_timeout', 'target_timeout', 'max_target_offset
 WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'step_cpu_us', 'solve_time_us')
 
 
-def _percentile(samples: list[float], q: float) -> float:
-    return float(np.percentile(samples, q)) if samples else math.nan
+def _percentile(ordered: list[float], q: float) -> float:
+    """``numpy.percentile(ordered, q)`` (linear, to the bit) of sorted samples; nan if none.
+
+    A status carries eight of these: numpy's call overhead would cost more than the sort.
+    """
+    if not ordered:
+        return math.nan
+    virtual = (len(ordered) - 1) * (q / 100.0)
+    below = math.floor(virtual)
+    low, high = ordered[below], ordered[min(below + 1, len(ordered) - 1)]
+    gamma = virtual - below
+    # numpy's lerp: from the nearer end, so that the result is monotonic in q.
+    if gamma >= 0.5:
+        return high - (high - low) * (1.0 - gamma)
+    return low + (high - low) * gamma
 
 
 def _flatten(into: dict[str, Any], key: str, value: Any) -> None:

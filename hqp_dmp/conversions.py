@@ -8,6 +8,7 @@ radians and rad/s in the UR driver's joint order unless a function says otherwis
 import bisect
 import copy
 from dataclasses import dataclass, field
+import functools
 import math
 from typing import Sequence
 
@@ -85,7 +86,7 @@ def matrix_to_quaternion(rotation: np.ndarray) -> Quaternion:
 
 def _finite3(values: Sequence[float], what: str) -> np.ndarray:
     array = np.array(values, dtype=float)
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f'{what} is not finite: {array}')
     return array
 
@@ -121,39 +122,48 @@ def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]
         ValueError: a wanted joint missing or repeated, lengths that disagree with ``name``, or
             non-finite values.
     """
-    names = list(msg.name)
+    names = msg.name
     if len(msg.position) != len(names):
         raise ValueError(f'joint state has {len(names)} names but {len(msg.position)} positions')
     has_velocity = len(msg.velocity) > 0
     if has_velocity and len(msg.velocity) != len(names):
         raise ValueError(f'joint state has {len(names)} names but {len(msg.velocity)} velocities')
-    if len(set(names)) != len(names):
-        raise ValueError(f'joint state repeats joint names: {names}')
-    index = {name: i for i, name in enumerate(names)}
-    missing = [name for name in joint_names if name not in index]
-    if missing:
-        raise ValueError(f'joint state lacks joints {missing}')
-    order = [index[name] for name in joint_names]
+    order = _joint_order(tuple(names), tuple(joint_names))
     q = np.asarray(msg.position, dtype=float)[order]
-    if not np.all(np.isfinite(q)):
+    if not np.isfinite(q).all():
         raise ValueError(f'joint state positions are not finite: {q}')
     if not has_velocity:
         return q, None
     qdot = np.asarray(msg.velocity, dtype=float)[order]
-    if not np.all(np.isfinite(qdot)):
+    if not np.isfinite(qdot).all():
         raise ValueError(f'joint state velocities are not finite: {qdot}')
     return q, qdot
+
+
+@functools.lru_cache(maxsize=64)
+def _joint_order(names: tuple[str, ...], wanted: tuple[str, ...]) -> np.ndarray:
+    """Indices (n,) of the ``wanted`` joints in ``names``; cached, as a publisher's order is fixed.
+
+    Raises:
+        ValueError: a wanted joint missing or a name repeated (not cached: raised every time).
+    """
+    if len(set(names)) != len(names):
+        raise ValueError(f'joint state repeats joint names: {list(names)}')
+    index = {name: i for i, name in enumerate(names)}
+    missing = [name for name in wanted if name not in index]
+    if missing:
+        raise ValueError(f'joint state lacks joints {missing}')
+    order = np.array([index[name] for name in wanted], dtype=np.intp)
+    order.flags.writeable = False
+    return order
 
 
 def arrays_to_joint_state(joint_names: Sequence[str], q: np.ndarray, qdot: np.ndarray,
                           stamp: Time) -> JointState:
     """Build a JointState of positions q (n,) rad and velocities qdot (n,) rad/s at ``stamp``."""
-    msg = JointState()
-    msg.header.stamp = stamp
-    msg.name = list(joint_names)
-    msg.position = [float(v) for v in q]
-    msg.velocity = [float(v) for v in qdot]
-    return msg
+    return JointState(header=Header(stamp=stamp), name=list(joint_names),
+                      position=np.asarray(q, dtype=float).tolist(),
+                      velocity=np.asarray(qdot, dtype=float).tolist())
 
 
 # --- /dmp/target ---------------------------------------------------------------------------------

@@ -116,11 +116,16 @@ def _takes_info(callback: Callable) -> bool:
 
 def _matches(offered: QoSProfile, requested: QoSProfile) -> bool:
     """Whether DDS would match a publisher offering ``offered`` with a reader ``requested``."""
-    if (requested.reliability == ReliabilityPolicy.RELIABLE
-            and offered.reliability == ReliabilityPolicy.BEST_EFFORT):
+    return _policies_match((offered.reliability, offered.durability),
+                           (requested.reliability, requested.durability))
+
+
+def _policies_match(offered: tuple, requested: tuple) -> bool:
+    """:func:`_matches` on (reliability, durability) pairs."""
+    if requested[0] == ReliabilityPolicy.RELIABLE and offered[0] == ReliabilityPolicy.BEST_EFFORT:
         return False
-    return not (requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                and offered.durability != DurabilityPolicy.TRANSIENT_LOCAL)
+    return not (requested[1] == DurabilityPolicy.TRANSIENT_LOCAL
+                and offered[1] != DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class Bus:
@@ -128,7 +133,7 @@ class Bus:
 
     def __init__(self) -> None:
         """Make a bus with no topics."""
-        self._inboxes: dict[str, list[tuple[Inbox, QoSProfile]]] = {}
+        self._inboxes: dict[str, list[tuple[Inbox, tuple]]] = {}
         self._latched: dict[str, list[tuple[Publisher, deque]]] = {}
         self._by_node: dict[int, list[Inbox]] = {}
         self.published = 0
@@ -146,10 +151,13 @@ class Bus:
             history = deque(maxlen=max(1, qos.depth))
             self._latched.setdefault(topic, []).append((publisher, history))
         routes = self._inboxes.setdefault(topic, [])
+        # QoS policies are rclpy properties: read once here, not on every publication.
+        offered = (qos.reliability, qos.durability)
+        msg_type = publisher.msg_type
 
         def publish(msg: Any) -> None:
-            if not isinstance(msg, (publisher.msg_type, bytes)):
-                raise TypeError(f'Expected {publisher.msg_type}, got {type(msg)}')
+            if not isinstance(msg, (msg_type, bytes)):
+                raise TypeError(f'Expected {msg_type}, got {type(msg)}')
             now = time.time_ns()
             info = {'source_timestamp': now, 'received_timestamp': now,
                     'publication_sequence_number': self.published,
@@ -159,7 +167,7 @@ class Bus:
                 history.append((msg, info))
             data = None
             for inbox, requested in routes:
-                if not _matches(qos, requested):
+                if not _policies_match(offered, requested):
                     continue
                 if inbox.raw and not isinstance(msg, bytes):
                     # Serialized once, at publish time, as DDS does.
@@ -175,7 +183,8 @@ class Bus:
         topic = subscription.topic_name
         inbox = Inbox(subscription)
         requested = subscription.qos_profile
-        self._inboxes.setdefault(topic, []).append((inbox, requested))
+        self._inboxes.setdefault(topic, []).append(
+            (inbox, (requested.reliability, requested.durability)))
         self._by_node.setdefault(id(node), []).append(inbox)
         if requested.durability == DurabilityPolicy.TRANSIENT_LOCAL:
             for publisher, history in self._latched.get(topic, []):

@@ -97,6 +97,7 @@ class ScenarioUser(Node):
         self._goals_sent = 0
         self._published: dict[int, float] = {}
         self._deleted: set[int] = set()
+        self._moving = [o.moving for o in scenario.obstacles]
         self.create_timer(period, self._on_tick)
 
     def _on_tick(self) -> None:
@@ -110,15 +111,20 @@ class ScenarioUser(Node):
             self.get_logger().info(f'{t:.2f} s: goal {goal.position.tolist()}')
             self._goals_sent += 1
         markers = MarkerArray()
-        for obstacle in self._scenario.obstacles:
+        # Each obstacle is evaluated at most once per tick (an Ellipsoid validates itself).
+        evaluated: dict[int, Any] = {}
+        present = []
+        for obstacle, moving in zip(self._scenario.obstacles, self._moving):
             i = obstacle.marker_id
             if obstacle.present(t + 1e-9):
+                present.append(obstacle)
                 last = self._published.get(i)
-                if last is None or obstacle.moving or t - last >= STATIC_REPUBLISH - 1e-9:
+                if last is None or moving or t - last >= STATIC_REPUBLISH - 1e-9:
                     if last is None:
                         self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} appears')
+                    evaluated[i] = obstacle.at(t)
                     markers.markers.append(cv.ellipsoid_to_marker(
-                        obstacle.at(t), i, stamp, ns='scenario'))
+                        evaluated[i], i, stamp, ns='scenario'))
                     self._published[i] = t
             elif i in self._published and i not in self._deleted:
                 self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} vanishes')
@@ -127,11 +133,20 @@ class ScenarioUser(Node):
         if markers.markers:
             self._obstacle_pub.publish(markers)
         if self._ground_truth is not None:
-            present = [o for o in self._scenario.obstacles if o.present(t + 1e-9)]
-            truth = tuple((o.marker_id, tuple(o.at(t).velocity)) for o in present)
+            truth = tuple((o.marker_id, self._velocity(o, t, evaluated)) for o in present)
             if truth != self._truth:
                 self._ground_truth(present)
                 self._truth = truth
+
+    @staticmethod
+    def _velocity(obstacle: ScenarioObstacle, t: float, evaluated: dict[int, Any]
+                  ) -> tuple[float, ...]:
+        """The velocity (m/s) of a present obstacle at ``t``, as ``obstacle.at(t).velocity``."""
+        if len(obstacle.keyframes) == 1:
+            # As ScenarioObstacle.at, with no Ellipsoid to build.
+            return tuple(obstacle.velocity.tolist()) if t >= obstacle.appear else (0.0,) * 3
+        done = evaluated.get(obstacle.marker_id)
+        return tuple((obstacle.at(t) if done is None else done).velocity.tolist())
 
 
 @dataclass
