@@ -7,11 +7,13 @@ Run from the repository root:
 The headline case is issue 17's target (<= 3x bare ``mj_step``): servo mode, two obstacles
 (the thesis's sphere and a moving one), contacts checked at every 2 ms physics step (inside
 ``step``) and read after it, the ground-truth clearance read at 100 Hz (every fifth step, the
-rate the bridge publishes it), the arm sweeping past the obstacles; compared on the mean wall
-time per 2 ms step, since the clearance reads make the steps unequal. The baseline, measured in
-the same run, is bare ``mj_step`` on the same model (no servo law, no clearance), i.e. the
-floor any Python wrapper can reach. The other rows keep issue 2's cases (clearance read after
-every step).
+rate the bridge publishes it), the arm sweeping past the obstacles; compared on the median
+over 10 ms blocks (five steps and one clearance read) of the wall time per 2 ms step, since the
+clearance reads make the steps unequal (the mean is shown too: on a shared machine it mostly
+counts the times the process was preempted). The baseline, measured in the same run and
+interleaved with the cases in chunks of ``CHUNK`` simulated s, is bare ``mj_step`` on the same
+model (no servo law, no clearance), i.e. the floor any Python wrapper can reach. The other rows
+keep issue 2's cases (clearance read after every step).
 """
 
 import argparse
@@ -21,7 +23,7 @@ import os
 import platform
 import sys
 import time
-from typing import Callable, Dict, List
+from typing import Dict, List
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
@@ -38,6 +40,10 @@ OBSTACLES = [Ellipsoid.sphere((0.0, 1.0, -0.1), 0.3, name='thesis'),
              Ellipsoid.sphere((0.6, 0.2, -0.3), 0.15, velocity=(0.0, 0.05, 0.0), name='moving')]
 
 
+#: Simulated s per case between switches to the next case.
+CHUNK = 0.4
+#: The bridge's publish period in lockstep (one clearance read), s.
+PERIOD = 0.01
 TARGET = ('**servo, 2 obstacles, contacts every 2 ms step, clearance at 100 Hz** (target)')
 
 
@@ -47,67 +53,72 @@ def _command(t: float) -> np.ndarray:
     return 0.6 * np.sin(2.0 * math.pi * 0.25 * t + phases)
 
 
-def _sweep(mode: str, obstacles: List[Ellipsoid], dt: float, monitor: bool,
-           seconds: float, clearance_every: int = 1) -> Dict[str, float]:
-    """Time one run of ``set_command``, ``step`` and (if ``monitor``) clearance and contacts.
+class _Case:
+    """One case of the benchmark, run in chunks so that the cases interleave.
 
     Args:
-        mode: the sim's mode.
+        mode: the sim's mode; None: bare ``mj_step`` (the baseline) on the servo model.
         obstacles: the obstacles.
         dt: duration of each ``step`` call, s.
         monitor: read ``contacts()`` after every call and ``clearance()`` after every
             ``clearance_every``-th.
-        seconds: simulated time, s.
         clearance_every: calls between clearance reads.
-
-    Returns:
-        Wall time per step (median, p99, mean, µs), simulated / wall time over the run, minimum
-        clearance (m) and the number of contacts summed over the steps.
     """
-    sim = UR10Sim(mode=mode, q0=Q0)
-    sim.set_obstacles(obstacles)
-    steps = round(seconds / dt)
-    commands = [_command(number * dt) for number in range(steps)]
-    samples = np.empty(steps)
-    clearances = np.full(steps, np.inf)
-    contacts = 0
-    start = time.perf_counter()
-    for number in range(steps):
-        tick = time.perf_counter_ns()
-        sim.set_command(commands[number])
-        sim.step(dt)
-        if monitor:
-            if number % clearance_every == 0:
-                clearances[number] = sim.clearance()
-            contacts += sim.contacts()
-        samples[number] = time.perf_counter_ns() - tick
-    wall = time.perf_counter() - start
-    return {'median_us': float(np.median(samples)) * 1e-3,
-            'p99_us': float(np.percentile(samples, 99)) * 1e-3,
-            'mean_us': float(np.mean(samples)) * 1e-3,
-            'realtime': seconds / wall, 'dt': dt,
-            'min_clearance': float(np.min(clearances)) if monitor and obstacles else math.nan,
-            'contacts': contacts}
 
+    def __init__(self, mode: str | None, obstacles: List[Ellipsoid], dt: float,
+                 monitor: bool = False, clearance_every: int = 1) -> None:
+        self.sim = UR10Sim(mode=mode or 'servo', q0=Q0)
+        self.sim.set_obstacles(obstacles)
+        self.bare = mode is None
+        if self.bare:
+            self.sim.data.ctrl[:] = self.sim.data.qfrc_bias
+        self.dt, self.monitor, self.every = dt, monitor, clearance_every
+        self.obstacles = obstacles
+        self.samples: List[int] = []
+        self.clearance = math.inf
+        self.contacts = 0
+        self.wall = 0.0
+        self.calls = 0
 
-def _bare_mj_step(seconds: float) -> Dict[str, float]:
-    """Time bare mj_step on the same model with constant controls."""
-    sim = UR10Sim(mode='servo', q0=Q0)
-    model, data = sim.model, sim.data
-    data.ctrl[:] = data.qfrc_bias
-    steps = round(seconds / TIMESTEP)
-    samples = np.empty(steps)
-    start = time.perf_counter()
-    for number in range(steps):
-        tick = time.perf_counter_ns()
-        mujoco.mj_step(model, data)
-        samples[number] = time.perf_counter_ns() - tick
-    wall = time.perf_counter() - start
-    return {'median_us': float(np.median(samples)) * 1e-3,
-            'p99_us': float(np.percentile(samples, 99)) * 1e-3,
-            'mean_us': float(np.mean(samples)) * 1e-3,
-            'realtime': seconds / wall, 'dt': TIMESTEP, 'min_clearance': math.nan,
-            'contacts': 0}
+    def run(self, seconds: float) -> None:
+        """Time ``seconds`` more of simulated time."""
+        steps = round(seconds / self.dt)
+        sim, samples = self.sim, self.samples
+        start = time.perf_counter()
+        if self.bare:
+            model, data = sim.model, sim.data
+            for _ in range(steps):
+                tick = time.perf_counter_ns()
+                mujoco.mj_step(model, data)
+                samples.append(time.perf_counter_ns() - tick)
+        else:
+            commands = [_command((self.calls + number) * self.dt) for number in range(steps)]
+            for number in range(steps):
+                tick = time.perf_counter_ns()
+                sim.set_command(commands[number])
+                sim.step(self.dt)
+                if self.monitor:
+                    if (self.calls + number) % self.every == 0:
+                        self.clearance = min(self.clearance, sim.clearance())
+                    self.contacts += sim.contacts()
+                samples.append(time.perf_counter_ns() - tick)
+        self.calls += steps
+        self.wall += time.perf_counter() - start
+
+    def result(self) -> Dict[str, float]:
+        """Wall time per step (median, p99, mean, µs), sim / wall time, clearance, contacts."""
+        samples = np.asarray(self.samples, dtype=float) * 1e-3
+        shown = self.monitor and self.obstacles and not self.bare
+        # Per publish period (10 ms, one clearance read) rather than per call, so that the
+        # median counts the clearance reads too.
+        block = max(1, round(PERIOD / self.dt))
+        blocks = samples[:len(samples) // block * block].reshape(-1, block).sum(axis=1) / block
+        return {'median_us': float(np.median(blocks)),
+                'p99_us': float(np.percentile(samples, 99)),
+                'mean_us': float(np.mean(samples)),
+                'realtime': self.calls * self.dt / self.wall, 'dt': self.dt,
+                'min_clearance': self.clearance if shown else math.nan,
+                'contacts': self.contacts}
 
 
 def main() -> None:
@@ -117,18 +128,23 @@ def main() -> None:
     parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'sim.md'))
     arguments = parser.parse_args()
     seconds = arguments.seconds
-    cases: Dict[str, Callable[[], Dict[str, float]]] = {
-        'bare mj_step (baseline)': lambda: _bare_mj_step(seconds),
-        'servo, no obstacles, 2 ms steps': lambda: _sweep('servo', [], TIMESTEP, False, seconds),
-        TARGET: lambda: _sweep('servo', OBSTACLES, TIMESTEP, True, seconds, 5),
+    cases = {
+        'bare mj_step (baseline)': _Case(None, [], TIMESTEP),
+        'servo, no obstacles, 2 ms steps': _Case('servo', [], TIMESTEP),
+        TARGET: _Case('servo', OBSTACLES, TIMESTEP, True, 5),
         'servo, 2 obstacles, clearance + contacts every 2 ms step':
-            lambda: _sweep('servo', OBSTACLES, TIMESTEP, True, seconds),
+            _Case('servo', OBSTACLES, TIMESTEP, True),
         'servo, 2 obstacles, 8 ms steps (125 Hz), clearance + contacts each':
-            lambda: _sweep('servo', OBSTACLES, 4 * TIMESTEP, True, seconds),
+            _Case('servo', OBSTACLES, 4 * TIMESTEP, True),
         'kinematic, 2 obstacles, clearance + contacts every 2 ms step':
-            lambda: _sweep('kinematic', OBSTACLES, TIMESTEP, True, seconds),
+            _Case('kinematic', OBSTACLES, TIMESTEP, True),
     }
-    results = {name: case() for name, case in cases.items()}
+    # Interleaved in chunks, so that a change in the machine's load reaches every case alike.
+    chunks = max(1, round(seconds / CHUNK))
+    for _ in range(chunks):
+        for case in cases.values():
+            case.run(seconds / chunks)
+    results = {name: case.result() for name, case in cases.items()}
     baseline = results['bare mj_step (baseline)']['median_us']
     baseline_mean = results['bare mj_step (baseline)']['mean_us']
     lines = [
@@ -142,9 +158,10 @@ def main() -> None:
         '',
         f'{seconds:g} simulated s per case; the arm sweeps past the thesis sphere (0, 1, -0.1) '
         'r = 0.3 and a moving sphere. Wall time per `step()` call (with `set_command` and, where '
-        'stated, `clearance()` + `contacts()`). "x real time (median)" = step duration / median '
-        'wall time per step; "x real time (run)" = simulated s / wall s over the whole run, which '
-        'also counts the times the process was preempted on this shared machine (see p99); '
+        'stated, `clearance()` + `contacts()`); median and p99 over 10 ms blocks (the mean of '
+        'the steps of a block; one clearance read per block in the target case). "x real time '
+        '(median)" = step duration / median wall time per step; "x real time (run)" = '
+        'simulated s / wall s over the whole run, which also counts the times the process was preempted on this shared machine (see p99); '
         '"x bare" = median (and mean) wall time per 2 ms simulated over the bare `mj_step` '
         'median (mean), same run, same model. Contacts are checked inside `step()` at every '
         'physics step in every case with obstacles; "contacts" sums the `contacts()` reads.',
@@ -163,11 +180,12 @@ def main() -> None:
                      f'{mean_timestep / baseline_mean:.2f} | '
                      f"{result['min_clearance']:.3f} | {result['contacts']} |")
     target = results[TARGET]
-    ratio = target['mean_us'] / baseline_mean
+    ratio = target['median_us'] / baseline
     verdict = 'met' if ratio <= 3.0 else 'NOT met'
     lines += ['', 'Target <= 3x bare mj_step (servo, two obstacles, contacts every 2 ms step, '
-              f'clearance at 100 Hz): {ratio:.2f}x on the mean step '
-              f"({target['median_us'] / baseline:.2f}x on the median): {verdict}.", '']
+              f'clearance at 100 Hz): {ratio:.2f}x on the median step '
+              f"({target['mean_us'] / baseline_mean:.2f}x on the mean, which also counts the "
+              f'times this process was preempted on the shared machine): {verdict}.', '']
     text = '\n'.join(lines)
     publish(text, arguments.output)
 

@@ -98,7 +98,7 @@ def _joint_vector(value: object, what: str) -> np.ndarray:
     if array.shape != (len(JOINT_NAMES),):
         raise ValueError(f'{what} must have shape (6,) in the order {JOINT_NAMES}, '
                          f'got shape {array.shape}')
-    if not np.all(np.isfinite(array)):
+    if not np.isfinite(array).all():
         raise ValueError(f'{what} must be finite, got {array}')
     return array
 
@@ -138,6 +138,8 @@ class UR10Sim:
         self._index = ModelIndex.of(self._model)
         self._obstacles: List[Ellipsoid] = []
         self._obstacle_time = 0.0
+        self._mocap_pos = self._data.mocap_pos
+        self._active_mocap = np.zeros(0, dtype=np.int64)
         self._centers = np.zeros((0, 3))
         self._velocities = np.zeros((0, 3))
         self._moving = False
@@ -156,6 +158,10 @@ class UR10Sim:
         self._pair_bounds = np.empty(0)
         self._detector = copy.deepcopy(_compiled_detector())
         self._detector_data = mujoco.MjData(self._detector)
+        # Views of the detector's buffers; its obstacles follow the physics' when these move.
+        self._detector_qpos = self._detector_data.qpos
+        self._detector_mocap = self._detector_data.mocap_pos
+        self._detector_stale = True
         self._contact_found: set = set()
         self._geom_labels = self._label_geoms()
         self._viewer = None
@@ -359,8 +365,11 @@ class UR10Sim:
         self._pair_bounds = np.empty(count)
         self._obstacle_time = float(data.time)
         count = len(obstacles)
-        self._centers = np.array([o.center for o in obstacles]).reshape(count, 3) + _BASE_IN_WORLD
-        self._velocities = np.array([o.velocity for o in obstacles]).reshape(count, 3)
+        self._centers = np.ascontiguousarray(
+            np.array([o.center for o in obstacles]).reshape(count, 3) + _BASE_IN_WORLD)
+        self._velocities = np.ascontiguousarray(
+            np.array([o.velocity for o in obstacles], dtype=float).reshape(count, 3))
+        self._active_mocap = np.ascontiguousarray(index.obstacle_mocap[:count], dtype=np.int64)
         self._moving = bool(np.any(self._velocities != 0.0))
         quaternion = np.zeros(4)
         for slot, geom in enumerate(index.obstacle_geoms):
@@ -477,6 +486,7 @@ class UR10Sim:
     def _refresh(self) -> None:
         """Recompute everything derived from the state after a reset or new obstacles."""
         self._move_obstacles()
+        self._detector_stale = True
         if self._mode == 'servo':
             mujoco.mj_step1(self._model, self._data)
         else:
@@ -491,11 +501,10 @@ class UR10Sim:
 
     def _move_obstacles(self) -> None:
         """Put the mocap bodies of the obstacles where they are at the current time."""
-        count = len(self._obstacles)
-        if count:
-            elapsed = self._data.time - self._obstacle_time
-            self._data.mocap_pos[self._index.obstacle_mocap[:count]] = (
-                self._centers + self._velocities * elapsed)
+        if self._obstacles:
+            # One compiled call: numpy's fancy indexing cost more than a physics step's share.
+            _place_obstacles(self._mocap_pos, self._active_mocap, self._centers, self._velocities,
+                             self._data.time - self._obstacle_time)
 
     def _count_contacts(self) -> None:
         """Count the (robot geom, obstacle) pairs in contact at the current physics state.
@@ -576,8 +585,10 @@ class UR10Sim:
                         one, other = other, one
                     found.add(Contact(one[1], other[1], 'environment'))
         detector, data = self._detector, self._detector_data
-        data.qpos[:] = self._qpos
-        data.mocap_pos[:] = physics.mocap_pos
+        self._detector_qpos[:] = self._qpos
+        if self._moving or self._detector_stale:
+            self._detector_mocap[:] = self._mocap_pos
+            self._detector_stale = False
         mujoco.mj_kinematics(detector, data)
         mujoco.mj_collision(detector, data)
         if not data.ncon:
@@ -606,6 +617,24 @@ def _servo_velocity(qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray,
         offset = qpos[i] * -_LIMIT_GAIN
         velocity = min(max(command[i], lower[i] + offset), upper[i] + offset)
         out[i] = (velocity - qvel[i]) * _SERVO_GAIN
+
+
+@compiled('MIMMf')
+def _place_obstacles(mocap_pos: np.ndarray, slots: np.ndarray, centers: np.ndarray,
+                     velocities: np.ndarray, elapsed: float) -> None:
+    """Set the rows ``slots`` (O,) of ``mocap_pos`` (nmocap, 3) m to centre + velocity elapsed.
+
+    Args:
+        mocap_pos: (nmocap, 3) MjData.mocap_pos, world frame, m (written).
+        slots: (O,) the mocap ids of the obstacles.
+        centers: (O, 3) centres at the obstacles' start time, world frame, m.
+        velocities: (O, 3) m/s.
+        elapsed: s since that start time.
+    """
+    for k in range(slots.size):
+        row = slots[k]
+        for axis in range(3):
+            mocap_pos[row, axis] = centers[k, axis] + velocities[k, axis] * elapsed
 
 
 @compiled('MVIIfJV')
