@@ -21,8 +21,10 @@ $(STAMP): requirements.txt requirements-test.txt requirements-ray.txt setup.py
 	$(PY) -m pip install --quiet -r requirements-test.txt -r requirements-ray.txt
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	$(PY) -m pip check
-	# Compile the numba kernels once, into the cache every later process loads them from.
-	$(PY) -c 'import hqp_controller.controller, ur10_sim_bridge.sim'
+	# Compile the numba kernels once, into the cache a process loads them from when the sources
+	# changed since the ahead-of-time build; then the AOT module every other process uses.
+	HQP_DMP_NO_AOT=1 $(PY) -c 'import hqp_controller.controller, ur10_sim_bridge.sim'
+	$(PY) -m hqp_controller.jit
 	touch $(STAMP)
 
 run: $(STAMP)

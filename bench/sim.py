@@ -161,7 +161,8 @@ def main() -> None:
         'stated, `clearance()` + `contacts()`); median and p99 over 10 ms blocks (the mean of '
         'the steps of a block; one clearance read per block in the target case). "x real time '
         '(median)" = step duration / median wall time per step; "x real time (run)" = '
-        'simulated s / wall s over the whole run, which also counts the times the process was preempted on this shared machine (see p99); '
+        'simulated s / wall s over the whole run, which also counts the times the process was '
+        'preempted on this shared machine (see p99); '
         '"x bare" = median (and mean) wall time per 2 ms simulated over the bare `mj_step` '
         'median (mean), same run, same model. Contacts are checked inside `step()` at every '
         'physics step in every case with obstacles; "contacts" sums the `contacts()` reads.',

@@ -5,15 +5,18 @@ Run from the repository root:
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/startup.py [--repeats 3]
                                                              [--output bench/results/startup.md]
 
-Each sample is a fresh ``python -c`` process that imports the controller (which compiles or
-loads every numba kernel of the core at import: ``hqp_controller/jit.py``), builds a
-``Controller('table_4_4')`` and computes its first command with two spheres; the time is
-measured from just before the process is started to the command, so it includes the
-interpreter's start and every import. "cold": an empty ``NUMBA_CACHE_DIR`` (every kernel is
-compiled, as on the first run after an install or a change of the sources); "warm": the same
-directory again (every kernel loaded from the cache). A bare ``python -c pass`` and
-``import numpy, pinocchio`` in the same run are the floor. The node adds rclpy's own start-up
-(its import and a context, measured here too) to these.
+Each sample is a fresh ``python -c`` process that imports the controller (which takes every
+kernel of the core from the ahead-of-time module, or compiles or loads it with numba:
+``hqp_controller/jit.py``), builds a ``Controller('table_4_4')`` and computes its first command
+with two spheres; the time is measured from just before the process is started to the command,
+so it includes the interpreter's start and every import. "AOT": the kernels of the module
+``make setup`` builds (``python -m hqp_controller.jit``), numba not imported; "warm": numba
+(``HQP_DMP_NO_AOT=1``) loading every kernel from its cache; "cold": numba with an empty
+``NUMBA_CACHE_DIR`` (every kernel compiled, as on the first run after a change of the sources
+without a rebuild). A bare ``python -c pass`` and ``import numpy, pinocchio`` in the same run are
+the floor. The node adds rclpy's own start-up (its import and a context, measured here too) to
+these. The cases are interleaved, ``--repeats`` times (the cold case ``--cold-repeats`` times, as
+each takes minutes).
 """
 
 import argparse
@@ -28,6 +31,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
+from hqp_controller.jit import NO_AOT  # noqa: E402
 import numpy as np  # noqa: E402
 from results_file import machine_line, publish  # noqa: E402
 
@@ -49,10 +53,13 @@ rclpy.shutdown()
 FLOOR = {'python -c pass': 'pass', 'import numpy, pinocchio': 'import numpy, pinocchio'}
 
 
-def _seconds(code: str, cache_dir: str) -> float:
+def _seconds(code: str, cache_dir: str, aot: bool = True) -> float:
     """Wall time of a fresh interpreter running ``code`` with ``cache_dir`` as numba's cache."""
-    env = {key: value for key, value in os.environ.items() if not key.startswith('NUMBA_')}
+    env = {key: value for key, value in os.environ.items()
+           if not key.startswith('NUMBA_') and key != NO_AOT}
     env['NUMBA_CACHE_DIR'] = cache_dir
+    if not aot:
+        env[NO_AOT] = '1'
     env['PYTHONPATH'] = ROOT
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -62,14 +69,19 @@ def _seconds(code: str, cache_dir: str) -> float:
     return time.perf_counter() - started
 
 
-def run(repeats: int) -> Dict[str, List[float]]:
+def run(repeats: int, cold_repeats: int) -> Dict[str, List[float]]:
     """Time every case ``repeats`` times, each cold case with its own empty cache."""
-    times: Dict[str, List[float]] = {'cold': [], 'warm': [], 'rclpy init': []}
+    times: Dict[str, List[float]] = {'aot': [], 'warm': [], 'cold': [], 'rclpy init': []}
     times.update({name: [] for name in FLOOR})
-    for _ in range(repeats):
+    for repeat in range(repeats):
         with tempfile.TemporaryDirectory() as cache_dir:
-            times['cold'].append(_seconds(FIRST_COMMAND, cache_dir))
-            times['warm'].append(_seconds(FIRST_COMMAND, cache_dir))
+            if repeat < cold_repeats:
+                times['cold'].append(_seconds(FIRST_COMMAND, cache_dir, aot=False))
+            else:
+                # Fill this empty cache for the warm case, untimed.
+                _seconds(FIRST_COMMAND, cache_dir, aot=False)
+            times['warm'].append(_seconds(FIRST_COMMAND, cache_dir, aot=False))
+            times['aot'].append(_seconds(FIRST_COMMAND, cache_dir))
             times['rclpy init'].append(_seconds(RCLPY, cache_dir))
             for name, code in FLOOR.items():
                 times[name].append(_seconds(code, cache_dir))
@@ -78,12 +90,14 @@ def run(repeats: int) -> Dict[str, List[float]]:
 
 def report(times: Dict[str, List[float]], command: str) -> str:
     """Format the timings as the markdown of ``bench/results/startup.md``."""
-    labels = {'cold': 'first command, cold numba cache (compiles every kernel)',
-              'warm': 'first command, warm numba cache (target)',
+    labels = {'aot': 'first command, AOT kernels (make setup; target)',
+              'warm': 'first command, numba, warm cache',
+              'cold': 'first command, numba, cold cache (compiles every kernel)',
               'rclpy init': 'import rclpy + init + shutdown (what a node adds)',
               'python -c pass': 'python -c pass (floor)',
               'import numpy, pinocchio': 'import numpy, pinocchio (floor)'}
-    warm = float(np.median(times['warm']))
+    warm = float(np.median(times['aot']))
+    numba_warm = float(np.median(times['warm']))
     lines = [
         '# Start-up: process start to the first controller command',
         '',
@@ -93,13 +107,17 @@ def report(times: Dict[str, List[float]], command: str) -> str:
         '',
         'Each sample is a fresh interpreter: import the controller, build '
         "`Controller('table_4_4')`, compute one command with two spheres; timed from before "
-        'the process starts. Cold: an empty `NUMBA_CACHE_DIR`; warm: the same directory again. '
-        f"{len(times['warm'])} samples per case; median (min-max) s.",
+        'the process starts. AOT: the kernels `make setup` compiles ahead of time, numba not '
+        'imported; numba warm: `HQP_DMP_NO_AOT=1`, every kernel loaded from the numba cache; '
+        'cold: the same with an empty `NUMBA_CACHE_DIR`. '
+        f"{len(times['aot'])} samples per case ({len(times['cold'])} cold); median (min-max) s.",
         '',
         '| case | median s | min s | max s |',
         '|---|---|---|---|',
     ]
     for name, values in times.items():
+        if not values:
+            continue
         lines.append(f'| {labels[name]} | {np.median(values):.2f} | {np.min(values):.2f} | '
                      f'{np.max(values):.2f} |')
     with_node = warm + float(np.median(times['rclpy init']))
@@ -107,13 +125,16 @@ def report(times: Dict[str, List[float]], command: str) -> str:
         '',
         '| target | met |',
         '|---|---|',
-        f'| first command <= 3 s with a warm cache ({warm:.2f} s; {with_node:.2f} s with '
-        f"rclpy's start-up added) | {'yes' if with_node <= 3.0 else 'no'} |",
+        f'| first command <= 3 s with a warm cache ({warm:.2f} s with the AOT kernels; '
+        f"{with_node:.2f} s with rclpy's start-up added; numba's warm cache {numba_warm:.2f} s) "
+        f"| {'yes' if with_node <= 3.0 else 'no'} |",
         '',
-        'The kernels are compiled eagerly at import with `cache=True`: numba writes the machine '
-        'code next to the sources (`__pycache__`) or, for a read-only install, to its per-user '
-        'cache, so only the first process after an install or a change of the sources pays the '
-        'cold time; `make setup` runs one such import to fill it.',
+        '`make setup` compiles every kernel ahead of time into `hqp_controller/_aot_kernels*.so` '
+        '(`python -m hqp_controller.jit`) with a digest of the sources: a process whose sources '
+        'match it never imports numba. When a source changed since (or `HQP_DMP_NO_AOT` is set) '
+        'every kernel is compiled eagerly at import with `cache=True` instead, and numba writes '
+        'the machine code next to the sources (`__pycache__`) or, for a read-only install, to its '
+        'per-user cache, so only the first process after a change pays the cold time.',
     ]
     return '\n'.join(lines) + '\n'
 
@@ -122,6 +143,8 @@ def main() -> None:
     """Parse arguments, run, print and write the report."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--cold-repeats', type=int, default=1,
+                        help='how many of the repeats also time a cold numba cache')
     parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results',
                                                          'startup.md'))
     args = parser.parse_args()
@@ -129,7 +152,7 @@ def main() -> None:
         raise ValueError('--repeats must be >= 1')
     command = ('OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/startup.py '
                + ' '.join(sys.argv[1:])).strip()
-    publish(report(run(args.repeats), command), args.output)
+    publish(report(run(args.repeats, args.cold_repeats), command), args.output)
 
 
 if __name__ == '__main__':

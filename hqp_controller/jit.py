@@ -1,17 +1,44 @@
-"""numba compilation of the core's scalar kernels: eager signatures, machine code cached."""
+"""numba compilation of the core's scalar kernels: ahead of time, or eager and cached on disk.
 
-from typing import Callable
+Two ways a kernel gets its machine code:
 
-import numba
+* ahead of time (AOT): ``python -m hqp_controller.jit`` (run by ``make setup``) compiles every
+  kernel into one extension module, ``hqp_controller/_aot_kernels*.so``, beside a digest of the
+  sources it was built from (``_aot_kernels.json``). A process whose sources match that digest
+  takes the kernels from there and never imports numba, whose import and cache loads were most
+  of a node's start-up (``bench/results/startup.md``).
+* otherwise (no AOT module, sources changed since it was built, or ``HQP_DMP_NO_AOT`` set):
+  numba compiles each kernel eagerly at import with ``cache=True``, as before, so a changed
+  kernel is never run from stale machine code.
+
+It is all or nothing: one changed source file sends every kernel to numba, since kernels call
+each other and an AOT function cannot be called from numba-compiled code.
+"""
+
+import functools
+import hashlib
+import importlib
+import json
+import os
+import sys
+from typing import Any, Callable
 
 # Argument type codes of :func:`compiled` (``::1``: C-contiguous).
 _TYPES = {'T': 'float64[:, :, ::1]', 'M': 'float64[:, ::1]', 'V': 'float64[::1]',
           'I': 'int64[::1]', 'J': 'int64[:, ::1]', 'S': 'int8[::1]', 'i': 'int64',
           'f': 'float64'}
+#: The extension module of the AOT kernels and the digest file beside it.
+AOT_MODULE = 'hqp_controller._aot_kernels'
+_HERE = os.path.dirname(os.path.abspath(__file__))
+_DIGEST_FILE = os.path.join(_HERE, '_aot_kernels.json')
+#: Set (to anything) to ignore the AOT module and compile with numba.
+NO_AOT = 'HQP_DMP_NO_AOT'
+#: (module name, function name, numba dispatcher) of every kernel compiled with numba.
+_COMPILED: list[tuple[str, str, Any]] = []
 
 
 def compiled(arguments: str) -> Callable[[Callable], Callable]:
-    """Compile a function with numba for the given argument types at import, cached on disk.
+    """Compile a function with numba for the given argument types at import (or take its AOT).
 
     Compiling eagerly keeps the compilation (or the cache load) out of the first solve or
     distance query, i.e. out of a controller's first tick, and makes a call with other array
@@ -19,7 +46,8 @@ def compiled(arguments: str) -> Callable[[Callable], Callable]:
     in ``__pycache__`` next to the source or, when that is read-only (an installed package), in
     its per-user cache, so a fresh process loads it in a fraction of a second instead of
     compiling for some seconds. With neither writable numba refuses ``cache=True``: the
-    function is then compiled in memory by each process.
+    function is then compiled in memory by each process. With a current AOT module (module
+    docstring) its compiled function is returned instead and numba is not imported.
 
     Args:
         arguments: one code per argument: ``T`` (k, m, n) float64 array, ``M`` (m, n) float64
@@ -30,8 +58,118 @@ def compiled(arguments: str) -> Callable[[Callable], Callable]:
     signature = '(' + ', '.join(_TYPES[code] for code in arguments) + ',)'
 
     def decorate(function: Callable) -> Callable:
+        module = _aot_module()
+        if module is not None and function.__module__ in _aot_modules():
+            return getattr(module, _exported_name(function.__module__, function.__name__))
+        # Not AOT, or a kernel of another module than the built ones (a user's own).
+        import numba
         try:
-            return numba.njit(signature, cache=True)(function)
+            dispatcher = numba.njit(signature, cache=True)(function)
         except RuntimeError:
-            return numba.njit(signature)(function)
+            dispatcher = numba.njit(signature)(function)
+        _COMPILED.append((function.__module__, function.__name__, dispatcher))
+        return dispatcher
     return decorate
+
+
+def _exported_name(module: str, name: str) -> str:
+    return f'{module.replace(".", "__")}___{name}'
+
+
+def _digest(files: list[str]) -> str:
+    """SHA-256 over the contents of ``files`` (paths relative to the repository root)."""
+    root = os.path.dirname(_HERE)
+    digest = hashlib.sha256()
+    for path in files:
+        with open(os.path.join(root, path), 'rb') as stream:
+            digest.update(path.encode() + b'\0' + stream.read() + b'\0')
+    return digest.hexdigest()
+
+
+@functools.cache
+def _built() -> dict:
+    """Return what the AOT module was built from (``_aot_kernels.json``); empty when there is none."""
+    try:
+        with open(_DIGEST_FILE, encoding='utf-8') as stream:
+            return dict(json.load(stream))
+    except (OSError, ValueError):
+        return {}
+
+
+def _aot_modules() -> set[str]:
+    """Return the modules whose kernels the AOT module holds."""
+    return set(_built().get('modules', ()))
+
+
+@functools.cache
+def _aot_module() -> Any:
+    """Return the AOT module if it exists and matches the current sources, else None."""
+    built = _built()
+    if os.environ.get(NO_AOT) or not built:
+        return None
+    try:
+        if built['digest'] != _digest(built['files']):
+            return None
+        module = importlib.import_module(AOT_MODULE)
+    except (OSError, KeyError, ImportError):
+        return None
+    if not all(hasattr(module, name) for name in built['names']):
+        return None
+    return module
+
+
+#: The modules that define kernels: importing them registers every kernel.
+KERNEL_MODULES = ('hqp_controller.controller', 'ur10_sim_bridge.sim')
+
+
+def build(output_dir: str = _HERE) -> list[str]:
+    """Compile every kernel ahead of time into ``AOT_MODULE`` and write its digest.
+
+    Must run in a process where no kernel module was imported yet, with ``HQP_DMP_NO_AOT`` set
+    (``main`` does both), so that the kernels are numba dispatchers with their signatures.
+
+    Returns:
+        The exported names.
+    """
+    from numba.pycc import CC
+    for name in KERNEL_MODULES:
+        importlib.import_module(name)
+    compiler = CC(AOT_MODULE.rsplit('.', 1)[1])
+    compiler.output_dir = output_dir
+    # The machine this is built on, as numba's JIT does (same instructions, same results).
+    compiler.target_cpu = 'host'
+    compiler.verbose = False
+    names = []
+    root = os.path.dirname(_HERE)
+    packages = set()
+    for module, name, dispatcher in _COMPILED:
+        exported = _exported_name(module, name)
+        compiler.export(exported, dispatcher.nopython_signatures[0])(dispatcher.py_func)
+        names.append(exported)
+        packages.add(os.path.dirname(sys.modules[module].__file__))
+    compiler.compile()
+    # Every source of the kernels' packages: a kernel also freezes the constants it imports.
+    ordered = sorted(os.path.relpath(os.path.join(package, file), root)
+                     for package in packages | {_HERE} for file in os.listdir(package)
+                     if file.endswith('.py'))
+    with open(_DIGEST_FILE, 'w', encoding='utf-8') as stream:
+        json.dump({'digest': _digest(ordered), 'files': ordered, 'names': names,
+                   'modules': sorted({module for module, _, _ in _COMPILED})}, stream, indent=1)
+    return names
+
+
+def main() -> int:
+    """Build the AOT kernels (``python -m hqp_controller.jit``) in a fresh interpreter."""
+    if not os.environ.get(NO_AOT):
+        os.environ[NO_AOT] = '1'
+        # A fresh process: the kernels must be imported with the variable already set.
+        import subprocess
+        return subprocess.call([sys.executable, '-m', 'hqp_controller.jit'])
+    # Run as __main__: the kernels register in the module they import, hqp_controller.jit.
+    names = importlib.import_module('hqp_controller.jit').build()
+    print(f'compiled {len(names)} kernels into {AOT_MODULE}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -142,7 +142,7 @@ def joint_state_to_arrays(msg: JointState, joint_names: Sequence[str]
 
 @functools.lru_cache(maxsize=64)
 def _joint_order(names: tuple[str, ...], wanted: tuple[str, ...]) -> np.ndarray:
-    """Indices (n,) of the ``wanted`` joints in ``names``; cached, as a publisher's order is fixed.
+    """Return the indices (n,) of the ``wanted`` joints in ``names`` (cached: orders are fixed).
 
     Raises:
         ValueError: a wanted joint missing or a name repeated (not cached: raised every time).
