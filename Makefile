@@ -11,7 +11,7 @@ export PYTHONDONTWRITEBYTECODE := 1
 # The controller's matrices are tiny: a threaded OpenBLAS spends milliseconds waking its pool.
 export OPENBLAS_NUM_THREADS := 1
 
-.PHONY: setup run test bench experiments lint clean
+.PHONY: setup aot run test bench experiments lint clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,11 @@ $(STAMP): requirements.txt requirements-test.txt requirements-ray.txt setup.py
 	HQP_DMP_NO_AOT=1 $(PY) -c 'import hqp_controller.controller, ur10_sim_bridge.sim'
 	$(PY) -m hqp_controller.jit
 	touch $(STAMP)
+
+# Rebuild the ahead-of-time kernels after a change of hqp_controller/ or ur10_sim_bridge/ (until
+# then every process compiles or loads them with numba instead: correct, slower to start).
+aot: $(STAMP)
+	$(PY) -m hqp_controller.jit
 
 run: $(STAMP)
 	$(VENV)/bin/hqp-dmp run $(SCENARIO)
@@ -49,4 +54,4 @@ experiments: $(STAMP)
 	$(VENV)/bin/hqp-dmp experiments
 
 clean:
-	rm -rf $(VENV) build *.egg-info .pytest_cache
+	rm -rf $(VENV) build *.egg-info .pytest_cache hqp_controller/_aot_kernels*.so hqp_controller/_aot_kernels.json

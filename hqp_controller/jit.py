@@ -88,7 +88,7 @@ def _digest(files: list[str]) -> str:
 
 @functools.cache
 def _built() -> dict:
-    """Return what the AOT module was built from (``_aot_kernels.json``); empty when there is none."""
+    """Return what the AOT module was built from (``_aot_kernels.json``), or {} if nothing."""
     try:
         with open(_DIGEST_FILE, encoding='utf-8') as stream:
             return dict(json.load(stream))

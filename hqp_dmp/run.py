@@ -141,7 +141,7 @@ class ScenarioUser(Node):
     @staticmethod
     def _velocity(obstacle: ScenarioObstacle, t: float, evaluated: dict[int, Any]
                   ) -> tuple[float, ...]:
-        """Return the velocity (m/s) of a present obstacle at ``t``: ``obstacle.at(t).velocity``."""
+        """Return the velocity (m/s) of a present obstacle at ``t`` (``obstacle.at(t)``'s)."""
         if len(obstacle.keyframes) == 1:
             # As ScenarioObstacle.at, with no Ellipsoid to build.
             return tuple(obstacle.velocity.tolist()) if t >= obstacle.appear else (0.0,) * 3
