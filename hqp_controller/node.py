@@ -544,12 +544,14 @@ class ControllerNode(Node):
         self._set_watchdog('ok')
         if self._end_effector is None:
             self._end_effector = np.asarray(self._controller.robot.tool_position(self._q))
-        reference = self._reference_for(now)
         jog = None if self._orientation is None else self._jog.reference(
             now, self._dt, self._end_effector, self._orientation)
-        if jog is not None:
+        if jog is None:
+            reference = self._reference_for(now)
+        else:
             # Held afterwards is where the jog left the tool, not where it started.
             reference, self._hold = jog, None
+            self._set_reference('jogging /hqp/twist_cmd')
         # The movement's goal lets fields configured with ``goal: movement`` see past the target.
         goal = None if self._goal is None else self._goal.position
         self._guard.tick()

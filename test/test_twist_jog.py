@@ -3,6 +3,7 @@
 import math
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped
 from hqp_controller import rotations
 from hqp_controller.twist_jog import JogConfig, TwistJog
@@ -65,6 +66,9 @@ class Jogger(Node):
         self.publisher = self.create_publisher(TwistStamped, '/hqp/twist_cmd', 10)
         self.frame, self.linear, self.until = frame, linear, until
         self.sent = 0
+        self.status = []
+        self.create_subscription(DiagnosticArray, '/hqp/status',
+                                 lambda m: self.status.extend(m.status), 100)
         self.create_timer(0.01, self._tick)
 
     def _tick(self) -> None:
@@ -114,6 +118,9 @@ def test_twist_jog_in_the_graph_moves_then_ramps_to_a_stop_when_stale(graph: Ros
     assert np.linalg.norm(speeds[1.45]) < 1e-3
     assert moved[1] - START[1] == pytest.approx(0.1 * 0.5 + 0.1 * 0.2 / 2, abs=0.01)
     np.testing.assert_allclose(_tool_at(graph, sim, 2.5), moved, atol=1e-3)
+    messages = [status.message for status in jogger.status]
+    assert 'jogging /hqp/twist_cmd' in messages
+    assert messages[-1] == 'holding position (no target yet)'
     assert controller.counters['rejected_twists'] == 0
     assert controller.counters['twists_received'] == jogger.sent
 
