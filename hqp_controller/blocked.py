@@ -1,18 +1,28 @@
-"""Is the arm blocked? Stopped short of its goal while an avoidance row binds.
+"""Is the arm blocked? Stopped short of its goal, or no longer getting closer to it.
 
 A stack with hard avoidance rows stops the arm safely in front of an obstacle it cannot get
 around (or short of a goal inside one), and the reference task's slack then just stays. This
-monitor turns that into a statement. Over the last ``window`` ticks:
+monitor turns that, and every other way of not arriving, into a statement. Over the last
+``window`` ticks:
 
 * the goal is still farther than ``tolerance`` and came less than ``min_progress`` closer;
 * tool0 moved less than ``min_progress`` (an arm going around an obstacle, or following a moving
-  target at its tracking lag, is not blocked);
-* avoidance rows were active (held at their bound, Alg. 1's active set) in at least half of the
-  ticks.
+  target at its tracking lag, is not blocked).
 
-The obstacle named is the one whose rows were active in the most ticks of the window. Once
-blocked, the arm stays blocked until it moves or gets ``min_progress`` closer to the goal, reaches
-it, or gets a new goal: the report does not flicker with the active set.
+Then the arm is blocked by the obstacle (``ns/id``, ``environment/<shape>``) whose avoidance rows
+were active (held at their bound, Alg. 1's active set) in the most ticks, when some were active
+in at least half of them; else by the most frequent other limit the controller reports (e.g.
+``joint_limits``: a joint held at its position bound; ``field/<name>``: a force field acting),
+when one acted in at least half of them; else by ``no_progress`` (a local minimum of the lower
+levels: the reference task's error stays and nothing above it says why).
+
+An arm that keeps moving without coming closer (circling an obstacle, or pushed to and fro
+between two) is blocked too, by ``no_progress``, once ``patience`` windows have passed without
+the goal distance improving on its best by ``min_progress``.
+
+Once blocked, the arm stays blocked until it moves or gets ``min_progress`` closer to the goal
+(for ``no_progress`` after circling: closer than its best), reaches it, or gets a new goal: the
+report does not flicker with the active set.
 """
 
 from collections import Counter, deque
@@ -28,6 +38,23 @@ DEFAULT_WINDOW = 100
 DEFAULT_MIN_PROGRESS = 0.01
 #: Distance to the goal within which the arm has arrived and is never blocked, m.
 DEFAULT_TOLERANCE = 0.01
+#: Windows without a new best goal distance after which a moving arm is blocked too.
+DEFAULT_PATIENCE = 4
+#: Source of a block that neither an avoidance row nor another reported limit explains.
+NO_PROGRESS = 'no_progress'
+#: Source of a block by a joint held at its position bound.
+JOINT_LIMITS = 'joint_limits'
+
+
+def describe(source: str) -> str:
+    """Words for a ``blocked_by`` source, as the status and the log say it."""
+    if source == NO_PROGRESS:
+        return 'no progress towards the goal (a local minimum, no limit binding)'
+    if source == JOINT_LIMITS:
+        return 'joint limits'
+    if source.startswith('field/'):
+        return f'force field {source[len("field/"):]}'
+    return f'obstacle {source}'
 
 
 class BlockedMonitor:
@@ -37,22 +64,30 @@ class BlockedMonitor:
         window: ticks looked back over, >= 2.
         min_progress: m over the window.
         tolerance: m.
+        patience: windows, >= 1, a moving arm may go without a new best distance.
     """
 
     def __init__(self, window: int = DEFAULT_WINDOW, min_progress: float = DEFAULT_MIN_PROGRESS,
-                 tolerance: float = DEFAULT_TOLERANCE) -> None:
+                 tolerance: float = DEFAULT_TOLERANCE, patience: int = DEFAULT_PATIENCE
+                 ) -> None:
         if int(window) < 2:
             raise ValueError(f'blocked window must be >= 2 ticks, got {window}')
         if not (min_progress > 0.0 and tolerance >= 0.0):
             raise ValueError(f'blocked min_progress must be > 0 and tolerance >= 0 m, got '
                              f'{min_progress}, {tolerance}')
+        if int(patience) < 1:
+            raise ValueError(f'blocked patience must be >= 1 window, got {patience}')
         self.window = int(window)
         self.min_progress = float(min_progress)
         self.tolerance = float(tolerance)
-        self._history: Deque[Tuple[float, np.ndarray, Tuple[str, ...]]] = deque(
-            maxlen=self.window)
+        self.patience = int(patience) * self.window
+        self._history: Deque[Tuple[float, np.ndarray, Tuple[str, ...], Tuple[str, ...]]] = \
+            deque(maxlen=self.window)
         self._goal: Optional[np.ndarray] = None
         self._since: Optional[Tuple[float, np.ndarray]] = None
+        self._best = math.inf
+        self._best_tick = 0
+        self._ticks = 0
         self.blocked_by = ''
         self.distance = math.nan
 
@@ -61,11 +96,13 @@ class BlockedMonitor:
         self._history.clear()
         self._goal = None
         self._since = None
+        self._best = math.inf
+        self._best_tick = self._ticks = 0
         self.blocked_by = ''
         self.distance = math.nan
 
     def update(self, tool: np.ndarray, goal: Optional[np.ndarray],
-               active_sources: Sequence[str]) -> str:
+               active_sources: Sequence[str], limits: Sequence[str] = ()) -> str:
         """Record one tick and return what blocks the arm ('' when nothing does).
 
         Args:
@@ -74,6 +111,7 @@ class BlockedMonitor:
                 None without one (never blocked). A goal that moves starts the window over.
             active_sources: the sources (obstacle ``ns/id``, ``environment/<shape>``) of this
                 tick's active avoidance rows, one entry per active row.
+            limits: other limits acting this tick (``joint_limits``, ``field/<name>``).
         """
         if goal is None:
             self.reset()
@@ -84,25 +122,45 @@ class BlockedMonitor:
             self._goal = goal
         tool = np.array(tool, dtype=float)
         self.distance = distance = float(np.linalg.norm(goal - tool))
-        self._history.append((distance, tool, tuple(active_sources)))
+        self._ticks += 1
+        if distance <= self._best - self.min_progress or distance <= self.tolerance:
+            self._best, self._best_tick = distance, self._ticks
+        self._history.append((distance, tool, tuple(active_sources), tuple(limits)))
         if self._since is not None:
             if not self._progressed(distance, tool, *self._since):
                 return self.blocked_by
             self._since = None
             self.blocked_by = ''
         history = self._history
-        if len(history) < self.window or self._progressed(distance, tool, *history[0][:2]):
+        if len(history) < self.window or distance <= self.tolerance:
             return ''
-        binding = [sources for _, _, sources in history if sources]
-        if 2 * len(binding) < len(history):
+        if self._ticks - self._best_tick >= self.patience:
+            self.blocked_by = NO_PROGRESS
+            # Released by a new best distance, not by motion: the arm was moving all along.
+            self._since = (self._best, np.full(3, np.nan))
+            return self.blocked_by
+        if self._progressed(distance, tool, *history[0][:2]):
             return ''
-        counts = Counter(source for sources in binding for source in set(sources))
-        self.blocked_by = counts.most_common(1)[0][0]
+        self.blocked_by = (self._most_frequent([entry[2] for entry in history])
+                           or self._most_frequent([entry[3] for entry in history])
+                           or NO_PROGRESS)
         self._since = (distance, tool)
         return self.blocked_by
 
+    @staticmethod
+    def _most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:
+        """Return the source named in the most ticks, if some were named in at least half of them."""
+        named = [sources for sources in ticks if sources]
+        if 2 * len(named) < len(ticks):
+            return ''
+        counts = Counter(source for sources in named for source in set(sources))
+        return counts.most_common(1)[0][0]
+
     def _progressed(self, distance: float, tool: np.ndarray, then_distance: float,
                     then_tool: np.ndarray) -> bool:
-        """Whether the arm arrived, came closer or moved since ``then`` (distance m, tool (3,))."""
+        """Whether the arm arrived, came closer or moved since ``then`` (distance m, tool (3,)).
+
+        A ``then_tool`` of NaNs counts no motion (``no_progress`` of a moving arm).
+        """
         return (distance <= self.tolerance or then_distance - distance >= self.min_progress
                 or float(np.linalg.norm(tool - then_tool)) >= self.min_progress)

@@ -11,7 +11,7 @@ import math
 import time
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
-from hqp_controller.blocked import BlockedMonitor
+from hqp_controller.blocked import BlockedMonitor, JOINT_LIMITS
 from hqp_controller.hqp import HQPSolver
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import UR10Model
@@ -214,7 +214,8 @@ class Controller:
             used, '' if none; ``zero`` after ``safe_exit_ticks`` consecutive ones),
             ``safe_exit_streak``, ``clamped`` and ``scale`` (the last-resort scaling),
             ``blocked_by`` (the obstacle ``ns/id`` or ``environment/<shape>`` whose avoidance
-            rows hold the arm short of its goal, '' if none: ``hqp_controller.blocked``),
+            rows hold the arm short of its goal, else ``joint_limits``, ``field/<name>`` or
+            ``no_progress``; '' if none: ``hqp_controller.blocked``),
             ``goal_distance`` (tool0 to the goal, else to the reference, m; NaN without
             either) and running counts.
 
@@ -234,7 +235,7 @@ class Controller:
                           self.dt, self.config.kappa, goal)
         diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
         solution, converged, iterations, solve_time = None, False, 0, 0.0
-        binding = []
+        binding, limits = [], []
         try:
             outputs = self.stack.build(state)
             kept = [output for output in outputs if output.level is not None]
@@ -254,7 +255,11 @@ class Controller:
                 diagnostics[names[2]] = math.sqrt(slack @ slack)
             fields_on = [name for output in outputs for name in output.active_fields]
             diagnostics['active_fields'] = ','.join(fields_on)
+            limits.extend(f'field/{name}' for name in fields_on)
             for output, active in zip(kept, result.active):
+                if output.name == 'safety_bounds' and np.any(active):
+                    # A stopped arm binds these only at a joint's position limit (Eq. 3.5).
+                    limits.append(JOINT_LIMITS)
                 if any(output.sources):
                     binding.extend(output.sources[i] for i in np.flatnonzero(active)
                                    if output.sources[i])
@@ -287,7 +292,8 @@ class Controller:
             'tick_cpu_us': (time.thread_time() - cpu_started) * 1e6,
         })
         aim = goal if goal is not None else (None if target is None else target.position)
-        diagnostics['blocked_by'] = self._blocked.update(kinematics.tool_position, aim, binding)
+        diagnostics['blocked_by'] = self._blocked.update(kinematics.tool_position, aim, binding,
+                                                         limits)
         diagnostics['goal_distance'] = self._blocked.distance
         end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
         return ControlOutput(command.copy(), diagnostics, end_effector)

@@ -12,13 +12,18 @@ J = J1 + t (J2 - J1) that point's Jacobian,
 i.e. d' >= -kappa / dt (d - d_0): the gap may close at most geometrically, never below d_0. As
 for moving obstacles, a row beyond ``activation`` is kept with a -inf bound so that the level
 keeps its size (and the solver its warm start).
+
+With ``braking`` (the default, as for ``collision_avoidance``) the closing speed is also bounded
+by ``tasks.Braking``'s curve and a row turns on early enough for the acceleration bounds to stop
+the link in time. Without it, kappa / dt = 20 /s lets a link close on the pedestal at 3 m/s from
+0.15 m, faster than Eq. 3.7 can stop it: the forearm then hit the pedestal (issue 13's sweep).
 """
 
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
 from hqp_controller.robot import Kinematics, LINK_SEGMENTS
-from hqp_controller.tasks import Rows
+from hqp_controller.tasks import avoidance_lower, Braking, closing_speed_bound, LATENCY, Rows
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
@@ -33,7 +38,7 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
                           tool_radius: float = 0.0,
                           exclude: Optional[Mapping[str, Sequence[str]]] = None,
                           capsule_names: Sequence[str] = CAPSULE_NAMES,
-                          ) -> Tuple[Rows, List[str]]:
+                          braking: Optional[Braking] = None) -> Tuple[Rows, List[str]]:
     """All rows keeping the arm's capsules ``safety_distance`` clear of the environment.
 
     Args:
@@ -49,6 +54,9 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
         exclude: per shape name, capsule names (``tool0``, ``upper_arm``, ...) without a row
             for it: their rows are kept unbounded.
         capsule_names: names of tool0 and the segments, in the order of ``kinematics``.
+        braking: also bound the closing speed so that the acceleration bounds can meet the
+            rows, and turn them on early enough (``tasks.Braking``, the shapes being static);
+            None: the rows above alone.
 
     Returns:
         The rows, shape by shape and capsule by capsule (tool0 first), and per row its source,
@@ -67,8 +75,13 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
     count, shape_count = len(starts), len(environment.shapes)
     sources = [SOURCE_PREFIX + shape.name for shape in environment.shapes for _ in names]
-    t, distance, normal = shapes.closest_points(environment, starts, ends, margins + activation)
-    far = distance - margins > activation
+    start_j = kin.capsule_start_jacobians[first:last]
+    end_j = kin.capsule_end_jacobians[first:last]
+    # Beyond this clearance no row can be on this tick (``Braking.reach``, a static shape).
+    reach = activation if braking is None else braking.reach(
+        activation, closing_speed_bound(np.zeros((1, 3)), start_j, end_j, braking))
+    t, distance, normal = shapes.closest_points(environment, starts, ends, margins + reach)
+    far = distance - margins > reach
     for index, shape in enumerate(environment.shapes):
         skipped = set((exclude or {}).get(shape.name, ()))
         if skipped:
@@ -78,13 +91,12 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
         # No row can bind: their directions do not matter, only their -inf bounds.
         return (Rows(np.zeros((size, n)), np.full(size, -np.inf), np.full(size, np.inf),
                      'environment_avoidance'), sources)
-    start_j = kin.capsule_start_jacobians[first:last]
-    end_j = kin.capsule_end_jacobians[first:last]
     jacobians = start_j + t[..., None, None] * (end_j - start_j)
     rows = np.einsum('ksi,ksij->ksj', normal, jacobians).reshape(size, n)
-    lower = kappa / dt * (margins - distance)
-    lower[far] = -np.inf
-    return (Rows(rows, lower.reshape(size), np.full(size, np.inf), 'environment_avoidance'),
+    x = (distance - margins).reshape(size)
+    lower = avoidance_lower(x, rows, np.zeros(size), kappa / dt, activation, braking)
+    lower[far.reshape(size)] = -np.inf
+    return (Rows(rows, lower, np.full(size, np.inf), 'environment_avoidance'),
             sources)
 
 
@@ -93,13 +105,16 @@ class EnvironmentAvoidanceTask:
 
     Parameters: ``environment`` (a YAML path; the package's ``config/environment.yaml`` when
     empty), ``safety_distance``, ``activation``, ``segments``, ``tool``, ``tool_radius``,
-    ``exclude`` and ``kappa`` (the controller's when None), as for ``environment_avoidance``.
+    ``exclude`` and ``kappa`` (the controller's when None), as for ``environment_avoidance``;
+    ``braking`` (default true) and ``latency`` (s, ``tasks.LATENCY``) as for
+    ``collision_avoidance``.
     """
 
     type_name = 'environment_avoidance'
     defaults: Dict[str, Any] = {'name': None, 'environment': '', 'safety_distance': 0.02,
                                 'activation': 0.1, 'segments': True, 'tool': True,
-                                'tool_radius': 0.0, 'exclude': None, 'kappa': None}
+                                'tool_radius': 0.0, 'exclude': None, 'kappa': None,
+                                'braking': True, 'latency': LATENCY}
 
     def __init__(self, **params: Any) -> None:
         unknown = sorted(set(params) - set(self.defaults))
@@ -120,6 +135,10 @@ class EnvironmentAvoidanceTask:
             value = float(self.params[what])
             if not value >= 0.0:
                 raise ValueError(f'environment_avoidance {what} must be >= 0 m, got {value}')
+        latency = self.params['latency']
+        if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
+            raise ValueError(f'environment_avoidance latency must be a number of s in [0, 1), '
+                             f'got {latency!r}')
         self.exclude = {str(k): tuple(str(v) for v in values) for k, values in exclude.items()}
         #: Per row of the last ``rows`` call, the shape it keeps the arm from.
         self.sources: List[str] = []
@@ -128,12 +147,17 @@ class EnvironmentAvoidanceTask:
         """Return one row per (shape, capsule) pair for this tick (a ``stack.TickState``)."""
         p = self.params
         kappa = state.kappa if p['kappa'] is None else float(p['kappa'])
+        safety = float(p['safety_distance'])
+        braking = None
+        if p['braking']:
+            braking = Braking(state.qd_previous, state.robot.qdd_max, state.dt,
+                              float(p['latency']), safety)
         rows, self.sources = environment_avoidance(
             state.kinematics, self.environment, kappa, state.dt,
-            safety_distance=float(p['safety_distance']), activation=float(p['activation']),
+            safety_distance=safety, activation=float(p['activation']),
             segments=bool(p['segments']), tool=bool(p['tool']),
             tool_radius=float(p['tool_radius']), exclude=self.exclude,
-            capsule_names=('tool0',) + tuple(state.robot.segment_names))
+            capsule_names=('tool0',) + tuple(state.robot.segment_names), braking=braking)
         return rows
 
     def reset(self) -> None:

@@ -49,6 +49,7 @@ from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PointStamped, PoseStamped
+from hqp_controller.blocked import describe as describe_blocked
 from hqp_controller.controller import Controller, ControllerConfig
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
@@ -563,11 +564,11 @@ class ControllerNode(Node):
             return
         if blocked:
             self.get_logger().warning(
-                f'blocked by obstacle {blocked}: the goal, '
+                f'blocked by {describe_blocked(blocked)}: the goal, '
                 f'{self._diagnostics.get("goal_distance", math.nan):.3f} m away, is not '
-                f'approached while its avoidance rows bind')
+                f'approached')
         else:
-            self.get_logger().info(f'no longer blocked by obstacle {self._blocked}')
+            self.get_logger().info(f'no longer blocked by {describe_blocked(self._blocked)}')
         self._blocked = blocked
 
     def _publish_command(self, command: np.ndarray) -> None:
@@ -666,7 +667,8 @@ class ControllerNode(Node):
             level, message = DiagnosticStatus.ERROR, 'fault: bringing the arm to rest'
         elif self._diagnostics.get('blocked_by'):
             level = DiagnosticStatus.WARN
-            message = f'blocked by obstacle {self._diagnostics["blocked_by"]}; {self._reference}'
+            message = (f'blocked by {describe_blocked(self._diagnostics["blocked_by"])}; '
+                       f'{self._reference}')
         elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
                 self._diagnostics.get('error'):
             level = DiagnosticStatus.WARN

@@ -50,10 +50,8 @@ PRESET_DIRECTORIES = (
 )
 
 
-#: Default latency of the avoidance rows, s: the oldest joint state the controller node acts on
-#: (``state_timeout``, 50 ms) plus one control period until the command reaches the joints
-#: (docs/latency_budget.md).
-LATENCY = 0.06
+#: Default latency of the avoidance rows, s (``tasks.LATENCY``, docs/latency_budget.md).
+LATENCY = tasks.LATENCY
 
 
 @dataclass

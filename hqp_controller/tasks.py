@@ -273,6 +273,10 @@ def goal_attractor(position: np.ndarray, jacobian: np.ndarray, goal: np.ndarray,
     return Rows.equality(jacobian, force, 'attractor')
 
 
+#: Default latency of the avoidance rows, s: the oldest joint state the controller node acts on
+#: (``state_timeout``, 50 ms) plus one control period until the command reaches the joints
+#: (docs/latency_budget.md).
+LATENCY = 0.06
 #: Share of a row's best-case deceleration (all joints at their acceleration bound, Eq. 3.7)
 #: that the braking bound plans with: half of it is the peak the linear part of the bound may
 #: ask, and half of that is left to the other rows binding at the same time.
@@ -325,8 +329,8 @@ class Braking:
         return max(activation, stopping) + self.safety_distance
 
 
-def _avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray,
-                     gain: float, activation: float, braking: Optional[Braking]) -> np.ndarray:
+def avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray,
+                    gain: float, activation: float, braking: Optional[Braking]) -> np.ndarray:
     """Lower bounds (m,) of avoidance rows n^T J qd >= ... (Eqs. 3.11-3.12, ``Braking``).
 
     Args:
@@ -365,8 +369,8 @@ def _avoidance_row(normal: np.ndarray, point_jacobian: np.ndarray, distance: flo
     """
     row = (normal @ point_jacobian)[None, :]
     x = np.array([distance - margin - obstacle.margin])
-    lower = _avoidance_lower(x, row, np.array([float(normal @ obstacle.velocity)]), gain,
-                             activation, braking)
+    lower = avoidance_lower(x, row, np.array([float(normal @ obstacle.velocity)]), gain,
+                            activation, braking)
     return Rows(row, lower, np.array([np.inf]), name)
 
 
@@ -470,7 +474,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     margins = np.concatenate(([tool_radius], kin.segment_radii))[first:last] + safety_distance
     # Beyond this clearance no row can be on this tick (``Braking.reach``).
     reach = activation if braking is None else braking.reach(
-        activation, _closing_speed_bound(obstacles.velocities, start_j, end_j, braking))
+        activation, closing_speed_bound(obstacles.velocities, start_j, end_j, braking))
     if obstacles.all_spheres:
         return _sphere_rows(starts, ends, start_j, end_j, margins, obstacles.centers,
                             obstacles.padded_radii, obstacles.velocities, gain, activation,
@@ -521,8 +525,8 @@ def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarra
     return t, offsets, np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
 
 
-def _closing_speed_bound(obstacle_velocities: np.ndarray, start_j: np.ndarray,
-                         end_j: np.ndarray, braking: Braking) -> float:
+def closing_speed_bound(obstacle_velocities: np.ndarray, start_j: np.ndarray,
+                        end_j: np.ndarray, braking: Braking) -> float:
     """Upper bound, m/s, of any capsule point's closing speed on any obstacle next tick.
 
     Args:
@@ -547,7 +551,7 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
     """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows.
 
     The compiled kernels give the clearances, the rows and n^T v; the bounds are those of
-    :func:`_avoidance_lower`, as for every other avoidance row.
+    :func:`avoidance_lower`, as for every other avoidance row.
 
     Args:
         starts: (S, 3) segment end points p1, m (all arrays C-contiguous).
@@ -572,8 +576,8 @@ def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_
         normal_velocity = np.empty(count)
         _sphere_jacobians(starts, ends, start_j, end_j, margins, centers, radii, velocities,
                           float(reach), A, normal_velocity)
-        lower = _avoidance_lower(clearances, A, normal_velocity, float(gain), activation,
-                                 braking)
+        lower = avoidance_lower(clearances, A, normal_velocity, float(gain), activation,
+                                braking)
         return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
     # No pair binds: the rows' directions do not matter, only their -inf bounds. Read-only
     # views repeating one value stand for the (O S, n) zeros and the +inf upper bounds, so far
