@@ -149,7 +149,7 @@ class BlockedMonitor:
 
     @staticmethod
     def _most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:
-        """Return the source named in the most ticks, if some were named in at least half of them."""
+        """Return the source named in the most ticks, if named in at least half of them."""
         named = [sources for sources in ticks if sources]
         if 2 * len(named) < len(ticks):
             return ''
