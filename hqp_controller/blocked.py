@@ -18,7 +18,8 @@ levels: the reference task's error stays and nothing above it says why).
 
 An arm that keeps moving without coming closer (circling an obstacle, or pushed to and fro
 between two) is blocked too, by ``no_progress``, once ``patience`` windows have passed without
-the goal distance improving on its best by ``min_progress``.
+the goal distance improving on its best by ``min_progress`` (or by a quarter of what was left
+to the tolerance, see ``_progressed``).
 
 Once blocked, the arm stays blocked until it moves or gets ``min_progress`` closer to the goal
 (for ``no_progress`` after circling: closer than its best), reaches it, or gets a new goal: the
@@ -123,7 +124,7 @@ class BlockedMonitor:
         tool = np.array(tool, dtype=float)
         self.distance = distance = float(np.linalg.norm(goal - tool))
         self._ticks += 1
-        if distance <= self._best - self.min_progress or distance <= self.tolerance:
+        if distance <= self._best - self._needed(self._best) or distance <= self.tolerance:
             self._best, self._best_tick = distance, self._ticks
         self._history.append((distance, tool, tuple(active_sources), tuple(limits)))
         if self._since is not None:
@@ -160,7 +161,15 @@ class BlockedMonitor:
                     then_tool: np.ndarray) -> bool:
         """Whether the arm arrived, came closer or moved since ``then`` (distance m, tool (3,)).
 
-        A ``then_tool`` of NaNs counts no motion (``no_progress`` of a moving arm).
+        Closer means by ``min_progress``, or by a quarter of what was left to the tolerance:
+        an arm converging on the goal at 1 /s (the attractor's paraboloidal field) covers less
+        than ``min_progress`` a window once within 1.6 cm, and is arriving, not blocked. A
+        ``then_tool`` of NaNs counts no motion (``no_progress`` of a moving arm).
         """
-        return (distance <= self.tolerance or then_distance - distance >= self.min_progress
+        return (distance <= self.tolerance
+                or then_distance - distance >= self._needed(then_distance)
                 or float(np.linalg.norm(tool - then_tool)) >= self.min_progress)
+
+    def _needed(self, then_distance: float) -> float:
+        """Least approach, m, from ``then_distance`` (m) that counts as progress."""
+        return min(self.min_progress, 0.25 * (then_distance - self.tolerance))

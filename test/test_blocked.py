@@ -10,7 +10,7 @@ from typing import List
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PointStamped
-from hqp_controller.blocked import BlockedMonitor
+from hqp_controller.blocked import BlockedMonitor, JOINT_LIMITS, NO_PROGRESS
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal
@@ -70,15 +70,19 @@ def test_an_obstacle_passed_on_the_way_is_not_a_block() -> None:
     assert not any(d['blocked_by'] for d in diagnostics)
 
 
-def test_monitor_needs_binding_rows_no_progress_and_no_motion() -> None:
+def test_monitor_needs_no_progress_and_no_motion_and_names_the_cause() -> None:
     monitor = BlockedMonitor(window=10, min_progress=0.01, tolerance=0.01)
     goal = np.array([1.0, 0.0, 0.0])
     still = np.zeros(3)
-    # Stopped, far from the goal, but no row binds: not blocked.
-    assert not any(monitor.update(still, goal, []) for _ in range(30))
-    # Rows bind in fewer than half of the ticks: not blocked.
-    assert not any(monitor.update(still, goal, ['a/1'] if k % 3 == 0 else [])
-                   for k in range(30))
+    # Stopped far from the goal with no row binding and no limit: a silent local minimum is
+    # reported too, after a full window and not before.
+    results = [monitor.update(still, goal, []) for _ in range(30)]
+    assert not any(results[:9]) and set(results[9:]) == {NO_PROGRESS}
+    # Rows bind in fewer than half of the ticks, a joint limit in most: the limit is named.
+    monitor.reset()
+    results = [monitor.update(still, goal, ['a/1'] if k % 3 == 0 else [],
+                              [JOINT_LIMITS] if k % 3 else []) for k in range(30)]
+    assert results[-1] == JOINT_LIMITS
     # Rows bind most of the time: blocked by the most frequent source.
     monitor.reset()
     results = [monitor.update(still, goal, ['a/1', 'a/1', 'b/2'] if k % 4 else ['b/2'])
@@ -86,14 +90,23 @@ def test_monitor_needs_binding_rows_no_progress_and_no_motion() -> None:
     assert results[-1] == 'b/2'
     # Moving (going around the obstacle) releases it, without getting closer.
     assert monitor.update(still + [0.0, 0.02, 0.0], goal, ['b/2']) == ''
-    # A moving arm that binds rows is not blocked either.
+    # A moving arm that binds rows is not blocked either, for ``patience`` windows; moving
+    # on without ever coming closer it is (circling), until it beats its best distance.
     monitor.reset()
-    assert not any(monitor.update([0.0, 0.002 * k, 0.0], goal, ['a/1']) for k in range(30))
+    results = [monitor.update([0.0, 0.002 * k, 0.0], goal, ['a/1']) for k in range(60)]
+    assert not any(results[:40]) and set(results[40:]) == {NO_PROGRESS}
+    assert monitor.update([0.5, 0.0, 0.0], goal, ['a/1']) == ''
+    # An arm converging at 1 / window is arriving, however little it covers near the goal.
+    monitor.reset()
+    assert not any(monitor.update(goal - [0.05 * math.exp(-0.1 * k), 0.0, 0.0], goal, [])
+                   for k in range(400))
     # Within the tolerance of the goal nothing blocks.
     monitor.reset()
     assert not any(monitor.update(goal - [0.005, 0.0, 0.0], goal, ['a/1']) for _ in range(30))
     with pytest.raises(ValueError, match='window'):
         BlockedMonitor(window=1)
+    with pytest.raises(ValueError, match='patience'):
+        BlockedMonitor(patience=0)
 
 
 def test_a_new_goal_starts_the_window_over() -> None:
