@@ -15,22 +15,9 @@ meshes ``/sim/clearance`` measures):
 * a fraction ``GOAL_INSIDE_FRACTION`` of the scenes deliberately puts the goal inside a static
   obstacle (class "goal not free").
 
-:func:`classify` tells avoidable from unavoidable scenes:
-
-* an obstacle that sweeps the base column (the pedestal, the base and the shoulder, which no
-  joint moves out of the way: any point of the obstacle within ``COLUMN_RADIUS`` of the column's
-  axis segment);
-* a moving obstacle that sweeps the shoulder ring: the shoulder housing and the upper arm's root,
-  within ``SHOULDER_RADIUS`` (the upper arm capsule's girth) of the segment from the base axis to
-  the upper arm's capsule axis at the shoulder-lift height (``SHOULDER_RING``, 0.171 m out),
-  in the obstacle's own azimuth. Only the pan joint moves that part of the arm, and only
-  sideways: the avoidance rows of the upper arm there have n^T J of a few cm/rad (sweep_1_0002:
-  0.07 m/rad against a sphere arriving at 0.22 m/s, 11 cm of capsule overlap). The rule is
-  conservative for slow obstacles, which turning the whole arm about the base by up to half a
-  turn could dodge: a local controller does not plan that, and the table names the reason of
-  every unavoidable scene so that these stay visible. Static obstacles do not count: the start
-  is clear of them and the arm can stay clear;
-* a start in contact.
+:func:`classify` tells avoidable from unavoidable scenes: an obstacle that sweeps the base
+column (the pedestal, the base and the shoulder, which no joint moves out of the way: any point
+of the obstacle within ``COLUMN_RADIUS`` of the column's axis segment) or a start in contact.
 """
 
 from dataclasses import dataclass
@@ -81,12 +68,6 @@ MIN_TRAVEL = 0.25
 COLUMN_BOTTOM = np.array([0.0, 0.0, -PEDESTAL_HEIGHT])
 COLUMN_TOP = np.array([0.0, 0.0, 0.2154])
 COLUMN_RADIUS = 0.095
-#: The shoulder ring: the upper arm capsule's axis crosses the shoulder-lift axis 0.171 m from
-#: the base axis at the shoulder's height (``hqp_controller.robot.LINK_SEGMENTS``' upper_arm
-#: start, whatever the joints), and the capsule's girth, m.
-SHOULDER_RING = 0.171
-SHOULDER_HEIGHT = 0.1273
-SHOULDER_RADIUS = 0.113
 #: Radius about the goal that must be free for the goal to count as free (wrist_3's girth,
 #: hqp_controller.robot.LINK_SEGMENTS), plus ``CLEARANCE``, m.
 GOAL_TOOL_RADIUS = 0.047
@@ -216,10 +197,8 @@ class Classification:
     """What kind of scene it is.
 
     Attributes:
-        avoidable: no obstacle sweeps the base column or (moving) the shoulder ring, and the
-            start is not in contact.
-        reasons: why not avoidable (``start_in_contact``, ``sweeps_base_column:<obstacle>``,
-            ``sweeps_shoulder:<obstacle>``).
+        avoidable: no obstacle sweeps the base column and the start is not in contact.
+        reasons: why not avoidable (``start_in_contact``, ``sweeps_base_column:<obstacle>``).
         goal_free: the goal's tool sphere is ``CLEARANCE`` clear of every obstacle from
             ``ARRIVAL_FRACTION`` of the duration on.
         start_clearance: ground-truth clearance of the arm at the start from the obstacles, m.
@@ -394,29 +373,6 @@ def column_distance(obstacle: SceneObstacle, duration: float) -> float:
                 for t in near), default=math.inf)
 
 
-def shoulder_distance(obstacle: SceneObstacle, duration: float) -> float:
-    """Least distance of a moving ``obstacle`` from the shoulder ring over the run, m.
-
-    At each time the ring's point is the one in the azimuth of the obstacle's centre: the
-    distance is that of the segment from the base axis to it (exact for a sphere, whose closest
-    ring point lies in that azimuth). Returns ``inf`` for a static obstacle, and when the
-    bounding sphere never comes within ``SHOULDER_RADIUS`` of the ring's disk.
-    """
-    if not obstacle.moving:
-        return math.inf
-    times = _times(duration)
-    centers = _centers(obstacle, times)
-    radial = np.hypot(centers[:, 0], centers[:, 1])
-    gap = np.hypot(np.maximum(radial - SHOULDER_RING, 0.0), centers[:, 2] - SHOULDER_HEIGHT)
-    best = math.inf
-    for k in np.flatnonzero(gap - max(obstacle.semi_axes) < SHOULDER_RADIUS):
-        azimuth = centers[k, :2] / radial[k] if radial[k] > 1e-9 else np.array([1.0, 0.0])
-        inner = np.array([0.0, 0.0, SHOULDER_HEIGHT])
-        outer = np.array([*(SHOULDER_RING * azimuth), SHOULDER_HEIGHT])
-        best = min(best, segment_distance(inner, outer, obstacle.at(float(times[k]))).distance)
-    return best
-
-
 def classify(scene: Scene, workspace: Workspace | None = None) -> Classification:
     """Classify ``scene``: avoidable or not, goal free or not (see the module docstring)."""
     workspace = workspace or Workspace()
@@ -429,8 +385,6 @@ def classify(scene: Scene, workspace: Workspace | None = None) -> Classification
     for i, obstacle in enumerate(scene.obstacles):
         if column_distance(obstacle, scene.duration) < COLUMN_RADIUS:
             reasons.append(f'sweeps_base_column:obstacle_{i}')
-        elif shoulder_distance(obstacle, scene.duration) < SHOULDER_RADIUS:
-            reasons.append(f'sweeps_shoulder:obstacle_{i}')
     return Classification(avoidable=not reasons, reasons=tuple(reasons),
                           goal_free=goal_free(scene.goal, scene.obstacles, scene.duration),
                           start_clearance=float(clearance))

@@ -144,25 +144,6 @@ def test_sphere_sweeping_the_base_column_is_unavoidable(workspace) -> None:
     assert late.avoidable
 
 
-def test_moving_sphere_sweeping_the_shoulder_ring_is_unavoidable(workspace) -> None:
-    # sweep_1_0002's case: a sphere drifting into the upper arm's root, beside the column.
-    def passing(offset: float, height: float, speed: float = 0.3) -> scenes.Classification:
-        sphere = scenes.SceneObstacle(center=(1.5, offset, height), semi_axes=(0.1,) * 3,
-                                      velocity=(-speed, 0.0, 0.0))
-        return scenes.classify(_scene((sphere,)), workspace)
-    ring = scenes.SHOULDER_RING + scenes.SHOULDER_RADIUS + 0.1
-    through = passing(0.25, scenes.SHOULDER_HEIGHT)
-    assert through.reasons == ('sweeps_shoulder:obstacle_0',)
-    assert not through.avoidable
-    assert not passing(ring - 0.005, scenes.SHOULDER_HEIGHT).avoidable
-    assert passing(ring + 0.005, scenes.SHOULDER_HEIGHT).avoidable
-    assert passing(0.25, scenes.SHOULDER_HEIGHT + scenes.SHOULDER_RADIUS + 0.105).avoidable
-    # A static obstacle there does not count: the arm, clear of it at the start, can stay so.
-    static = scenes.SceneObstacle(center=(0.0, -0.3, scenes.SHOULDER_HEIGHT),
-                                  semi_axes=(0.1,) * 3)
-    assert scenes.shoulder_distance(static, 10.0) == math.inf
-
-
 def test_start_in_contact_and_goal_inside_are_told_apart(workspace) -> None:
     on_tool = scenes.SceneObstacle(center=(0.53, 0.57, -0.47), semi_axes=(0.1, 0.1, 0.1))
     contact = scenes.classify(_scene((on_tool,)), workspace)
