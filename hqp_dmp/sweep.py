@@ -41,6 +41,11 @@ SUCCESS_DISTANCE = 0.01
 #: Order of the table's rows.
 CLASSES = ('avoidable, goal free', 'avoidable, goal not free', 'unavoidable, goal free',
            'unavoidable, goal not free')
+#: Wall seconds a scene may take per sim second before its run counts as stalled. A direct run
+#: has no real-time duty: on a loaded machine (2 cores, 8 campaigns) a 12 s scene took up to
+#: 260 s, ``hqp_dmp.run``'s default limit, and such timeouts counted as failures of the
+#: controller.
+WALL_PER_SIM_SECOND = 100.0
 #: Environment variables a scene's run needs, passed on to Ray workers.
 _RUN_ENVIRONMENT = ('AMENT_PREFIX_PATH', 'OPENBLAS_NUM_THREADS', 'ROS_DOMAIN_ID')
 _workspace: scenes.Workspace | None = None
@@ -109,7 +114,8 @@ def run_scene(job: dict) -> dict:
     """
     scenario = Scenario.from_dict(job['scenario'])
     with isolated_ros():
-        summary = run(scenario, out_dir=None, record=False, direct=True)
+        summary = run(scenario, out_dir=None, record=False, direct=True,
+                      wall_timeout=20.0 + WALL_PER_SIM_SECOND * scenario.duration)
     summary.pop('commands', None)
     error = summary['goal_error_m']
     success = error is not None and error <= SUCCESS_DISTANCE and not summary['stalled']
