@@ -18,6 +18,7 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import PRESET_DIRECTORIES, Stack
 from hqp_controller.targets import Goal
+from hqp_controller.tasks import Braking, LATENCY
 from hqp_dmp.run import format_summary, run
 from hqp_dmp.scenario import Scenario
 import mujoco
@@ -150,6 +151,27 @@ def test_rows_bound_the_rate_of_the_capsule_distance(robot: UR10Model) -> None:
     far, _ = environment_avoidance(robot.forward(HOME), environment, 0.2, 0.01,
                                    exclude={'pedestal': ['upper_arm']})
     assert np.all(far.lower == -np.inf)
+
+
+def test_braking_bounds_a_fast_approach_and_turns_rows_on_early(robot: UR10Model) -> None:
+    """Pedestal rows carry tasks.Braking: kappa / dt alone would let tool0 close at 3 m/s."""
+    environment = env.load()
+    kinematics = robot.forward(robot.inverse_position([0.2, 0.15, -0.5], HOME))
+    plain, _ = environment_avoidance(kinematics, environment, 0.2, 0.01, activation=10.0)
+    row = plain.A[0]
+    # The last command closes tool0 on the pedestal at 2 m/s.
+    closing = -2.0 * row / float(row @ row)
+    braking = Braking(closing, robot.qdd_max, 0.01, LATENCY, 0.02)
+    braked, _ = environment_avoidance(kinematics, environment, 0.2, 0.01, activation=10.0,
+                                      braking=braking)
+    clearance = 0.02 - plain.lower[0] / 20.0
+    assert 0.05 < clearance < 0.3
+    assert braked.lower[0] > plain.lower[0] + 0.5
+    # With no activation distance of its own the row is still on: the stopping distance is.
+    early, _ = environment_avoidance(kinematics, environment, 0.2, 0.01, activation=0.0,
+                                     braking=braking)
+    late, _ = environment_avoidance(kinematics, environment, 0.2, 0.01, activation=0.0)
+    assert math.isfinite(early.lower[0]) and late.lower[0] == -np.inf
 
 
 def test_the_upper_arm_never_reaches_the_pedestal() -> None:
