@@ -215,6 +215,23 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
         assert f'| {label} | {table[label]["scenes"]} | {table[label]["success"]} |' in markdown
 
 
+@pytest.mark.xfail(strict=True, reason='issue 13 acceptance not met yet: in sweep_7_0010 the '
+                   'upper arm touches a moving sphere near the shoulder, where its rows (n^T J of '
+                   'a few cm/rad) turn on and brake too late (tasks.MIN_DECELERATION floor)')
+def test_campaign_avoidable_scenes_touch_no_obstacle_and_no_environment(campaign) -> None:
+    # Self contacts (forearm and wrist) are not avoided by any task yet: counted, not asserted.
+    _, outcome = campaign
+    avoidable = [row for row in outcome['results'] if row['avoidable']]
+    assert len(avoidable) >= CAMPAIGN_SCENES // 2
+    for row in avoidable:
+        touched = [pair for pair in row['summary']['contacts_by_pair']
+                   if pair.split('|')[1].startswith('scenario/')
+                   or pair.split('|')[1] in ('pedestal', 'floor')]
+        assert not touched, (row['name'], touched)
+        assert row['summary']['environment_contact_steps'] == 0, row['name']
+        assert row['min_clearance_m'] is None or row['min_clearance_m'] >= 0.0, row['name']
+
+
 def test_worst_scene_file_reruns_to_the_same_summary(campaign) -> None:
     out, outcome = campaign
     rows = outcome['results']
