@@ -497,6 +497,9 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
               self_contact_excluded: Sequence[Tuple[str, str]] = ()) -> RobotDescription:
     """Describe the arm of a URDF: the revolute joints from its root to ``tool_frame``.
 
+    The base frame is the parent of the first joint (after a fixed ``world`` joint, its child);
+    it must coincide with the URDF's root, the frame the kinematics are computed in.
+
     Args:
         urdf_path: the URDF file.
         tool_frame: the controlled link.
@@ -523,15 +526,15 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
     chain = _chain(parse_joints(text), tool_frame)
     controlled = []
     for joint in chain:
-        if joint.kind in ('revolute', 'continuous'):
+        if joint.kind == 'revolute':
             controlled.append(joint)
         elif joint.kind != 'fixed':
             raise ValueError(f'joint {joint.name}: a {joint.kind} joint on the way to '
-                             f'{tool_frame} is not supported')
+                             f'{tool_frame} is not supported (revolute and fixed only)')
     if not controlled:
         raise ValueError(f'{urdf_path}: no revolute joint between the root and {tool_frame}')
-    lower = [j.lower if j.kind == 'revolute' else -2.0 * math.pi for j in controlled]
-    upper = [j.upper if j.kind == 'revolute' else 2.0 * math.pi for j in controlled]
+    lower = [j.lower for j in controlled]
+    upper = [j.upper for j in controlled]
     moving = [j.child for j in controlled]
     if capsule_links is None:
         with_geometry = {link.get('name') for link in root.findall('link')

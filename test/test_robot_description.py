@@ -219,3 +219,45 @@ def test_closed_loop_in_direct_mode_reaches_the_goal(robot: str) -> None:
     assert summary['goal_error_m'] < 0.01
     assert summary['contact_steps'] == 0 and summary['safe_exits'] == 0
     assert 0.05 < summary['min_clearance_m'] < 1.0
+
+
+def test_sweep_scenes_are_drawn_for_another_arm() -> None:
+    """``hqp-dmp sweep --robot panda``: 7-joint starts within the limits, the robot in the file."""
+    from hqp_dmp import scenes
+    from hqp_dmp.scenario import Scenario
+    workspace = scenes.Workspace('panda')
+    geometry = workspace.geometry
+    assert geometry.elbow is None and geometry.shoulder[2] == pytest.approx(0.333)
+    assert geometry.goal_tool_radius == load('panda').segments[-1].radius
+    scene = scenes.generate_scene(3, 0, workspace=workspace)
+    assert scene == scenes.generate(1, 3, robot='panda')[0]
+    assert len(scene.initial_q) == 7 and scene.robot == 'panda'
+    panda = load('panda')
+    assert np.all(np.array(panda.q_min) <= scene.initial_q)
+    assert np.all(np.array(scene.initial_q) <= panda.q_max)
+    tool = RobotModel(panda).tool_position(scene.goal_q)
+    np.testing.assert_allclose(tool, scene.goal, atol=1e-4)
+    reach = np.linalg.norm(tool - geometry.shoulder)
+    assert geometry.reach_range[0] <= reach <= geometry.reach_range[1]
+    scenario = Scenario.from_dict(scene.to_scenario_dict())
+    assert scenario.robot == 'panda'
+    assert scenario.parameters['sim_bridge']['initial_q'] == list(scene.initial_q)
+    assert scenes.classify(scene, workspace).start_clearance >= scenes.CLEARANCE
+    # The UR10's scenes are those drawn before: its geometry is the module's constants.
+    ur10 = scenes.arm_geometry()
+    assert (ur10.reach_range, ur10.column_radius) == (scenes.REACH_RANGE, scenes.COLUMN_RADIUS)
+    assert 'robot' not in scenes.generate(1, 3)[0].to_scenario_dict()
+
+
+def test_a_scenario_robot_key_reaches_every_node_and_sizes_initial_q() -> None:
+    from hqp_dmp.scenario import Scenario, ScenarioError
+    scenario = Scenario.from_dict({'robot': 'panda', 'duration': 1.0,
+                                   'initial_q': list(load('panda').initial)})
+    assert scenario.robot == 'panda'
+    assert all(scenario.parameters[node]['robot'] == 'panda'
+               for node in ('controller', 'dmp_generator', 'sim_bridge'))
+    with pytest.raises(ScenarioError, match='initial_q'):
+        Scenario.from_dict({'robot': 'panda', 'duration': 1.0, 'initial_q': [0.0] * 6})
+    with pytest.raises(ScenarioError, match='robot'):
+        Scenario.from_dict({'robot': 'kuka', 'duration': 1.0})
+    assert Scenario.from_dict({'duration': 1.0}).robot == 'ur10'
