@@ -46,7 +46,8 @@ import os
 import sys
 from typing import Any
 
-from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load
+from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAULT_ROBOT, load,
+                                              SHIPPED)
 from hqp_dmp import mcap_reader
 from hqp_dmp import metrics as shared
 from hqp_dmp.conversions import ObstacleTracker
@@ -75,6 +76,8 @@ class Run:
     """The series of a recording that the metrics and plots use (times in s from the start)."""
 
     path: str
+    robot: str = DEFAULT_ROBOT
+    joint_names: tuple[str, ...] = UR10_JOINTS
     counts: dict[str, int] = field(default_factory=dict)
     start: int = 0
     joint_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -103,14 +106,19 @@ def _stamp_seconds(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
-def load_run(path: str) -> Run:
+def load_run(path: str, robot: str = DEFAULT_ROBOT) -> Run:
     """Read the series of a recording (also a cut-off one); a file or a bag folder.
+
+    Args:
+        path: the recording.
+        robot: the arm recorded (a shipped robot's name): its joints are read.
 
     Raises:
         FileNotFoundError: No such file.
     """
     path = mcap_reader.resolve(path)
-    run = Run(path=path, coverage=mcap_reader.coverage(path))
+    names = load(robot).joint_names
+    run = Run(path=path, robot=robot, joint_names=names, coverage=mcap_reader.coverage(path))
     types = {c.topic: c.type_name for c in mcap_reader.channels(path)}
     classes = {}
     for topic in READ_TOPICS & set(types):
@@ -134,11 +142,11 @@ def load_run(path: str) -> Run:
         msg = deserialize_message(message.data, classes[message.topic])
         if message.topic == '/joint_states':
             by_name = dict(zip(msg.name, msg.position))
-            if not all(name in by_name for name in UR10_JOINTS):
+            if not all(name in by_name for name in names):
                 continue
             velocity = dict(zip(msg.name, msg.velocity))
-            joints.append(([by_name[n] for n in UR10_JOINTS],
-                           [velocity.get(n, math.nan) for n in UR10_JOINTS], t))
+            joints.append(([by_name[n] for n in names],
+                           [velocity.get(n, math.nan) for n in names], t))
             stamps.append(_stamp_seconds(msg.header.stamp))
         elif message.topic == '/hqp/end_effector':
             ee.append(_xyz(msg.pose.position))
@@ -264,7 +272,7 @@ def _status_metrics(status: list[dict[str, str]]) -> dict[str, Any]:
 def _joint_metrics(run: Run, accel_limit: float,
                    velocity_limits: tuple[float, ...]) -> dict[str, Any]:
     qd = joint_velocities(run)
-    result: dict[str, Any] = {'joint_names': list(UR10_JOINTS), 'joint_samples': len(run.q)}
+    result: dict[str, Any] = {'joint_names': list(run.joint_names), 'joint_samples': len(run.q)}
     limits = np.asarray(velocity_limits, float)
     if len(qd) == 0:
         return result | {'max_velocity_ratio': None, 'max_acceleration_ratio': None,
@@ -287,20 +295,24 @@ def _tracking(run: Run) -> tuple[float | None, int]:
 
 
 def compute_metrics(path: str | Run, accel_limit: float = ACCELERATION_LIMIT,
-                    velocity_limits: tuple[float, ...] = VELOCITY_LIMITS) -> dict[str, Any]:
+                    velocity_limits: tuple[float, ...] | None = None) -> dict[str, Any]:
     """Compute the run's metrics (see the module docstring); JSON-serializable.
 
     Args:
-        path: An MCAP recording, or a :class:`Run` already loaded.
+        path: An MCAP recording (of the UR10), or a :class:`Run` already loaded.
         accel_limit: Joint acceleration limit, rad/s².
-        velocity_limits: Joint velocity limits, rad/s, UR driver order.
+        velocity_limits: Joint velocity limits, rad/s, in the robot's joint order; None: the
+            robot description's.
 
     Returns:
         Metric name to value; ``None`` where the recording lacks the data.
     """
-    if not accel_limit > 0.0 or len(velocity_limits) != 6 or min(velocity_limits) <= 0.0:
-        raise ValueError('limits must be positive (six velocity limits)')
     run = path if isinstance(path, Run) else load_run(path)
+    if velocity_limits is None:
+        velocity_limits = load(run.robot).qd_max
+    if (not accel_limit > 0.0 or len(velocity_limits) != len(run.joint_names)
+            or min(velocity_limits) <= 0.0):
+        raise ValueError(f'limits must be positive ({len(run.joint_names)} velocity limits)')
     tracking, tracking_samples = _tracking(run)
     metrics: dict[str, Any] = {
         'file': os.path.abspath(run.path),
@@ -315,7 +327,8 @@ def compute_metrics(path: str | Run, accel_limit: float = ACCELERATION_LIMIT,
                                  if len(run.clearance) else None),
         'contacts_max': int(np.max(run.contacts)) if len(run.contacts) else None,
         'contact_samples': int(np.sum(run.contacts > 0)) if len(run.contacts) else None,
-        'goal_error_m': shared.goal_error(run.q[-1] if len(run.q) else None, run.goal),
+        'goal_error_m': shared.goal_error(run.q[-1] if len(run.q) else None, run.goal,
+                                          run.robot),
         'tracking_rms_m': tracking,
         'tracking_samples': tracking_samples,
         'obstacles': len(run.obstacles),
@@ -376,7 +389,7 @@ def tracking_errors(run: Run) -> tuple[np.ndarray, np.ndarray]:
 
 def _velocity_figure(plt: Any, run: Run, qd: np.ndarray, limits: tuple[float, ...],
                      title: str) -> Any:
-    figure, axes = plt.subplots(6, 1, sharex=True, figsize=(12, 11))
+    figure, axes = plt.subplots(len(run.joint_names), 1, sharex=True, figsize=(12, 11))
     for i, axis in enumerate(axes):
         axis.plot(run.joint_t, qd[:, i], lw=1.0, color='tab:blue', label='q̇ (/joint_states)')
         peak = float(np.max(np.abs(qd[:, i]))) if len(qd) else 0.0
@@ -394,7 +407,7 @@ def _velocity_figure(plt: Any, run: Run, qd: np.ndarray, limits: tuple[float, ..
                          label=f'{label} (off scale: peak {peak / limit:.0%} of it)')
             axis.axhline(-span, color='r', ls=':', lw=1.2)
         axis.set_ylabel(f'q̇{i + 1} [rad/s]')
-        axis.set_title(UR10_JOINTS[i], fontsize=8, loc='left')
+        axis.set_title(run.joint_names[i], fontsize=8, loc='left')
         axis.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.0, 1.0))
         axis.grid(alpha=0.3)
     axes[-1].set_xlabel('t [s]')
@@ -486,7 +499,7 @@ def make_plots(path: str | Run, out_dir: str,
     Args:
         path: A recording (file or bag folder), or a :class:`Run` already loaded.
         out_dir: Where the PNGs go (created).
-        velocity_limits: (6,) rad/s, drawn as the ±limit lines.
+        velocity_limits: (n,) rad/s, drawn as the ±limit lines.
         safety_distance: m, shaded on the clearance plot.
 
     Returns:
@@ -541,11 +554,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--accel-limit', type=float, default=ACCELERATION_LIMIT,
                         help='joint acceleration limit, rad/s² (default 5)')
     parser.add_argument('--no-plots', action='store_true', help='metrics only')
+    parser.add_argument('--robot', default=DEFAULT_ROBOT, choices=sorted(SHIPPED),
+                        help=f'the arm recorded (default {DEFAULT_ROBOT})')
     parser.add_argument('--safety-distance', type=float, default=SAFETY_DISTANCE, metavar='M',
                         help='shaded on the clearance plot (default 0.02 m, as in the stacks)')
     options = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
     try:
-        run = load_run(options.file)
+        run = load_run(options.file, options.robot)
         metrics = compute_metrics(run, accel_limit=options.accel_limit)
     except (FileNotFoundError, ValueError) as error:
         print(f'hqp-dmp report: {error}', file=sys.stderr)
@@ -555,7 +570,8 @@ def main(argv: list[str] | None = None) -> int:
               file=sys.stderr)
     if not options.no_plots:
         out = options.out or os.path.splitext(options.file.rstrip(os.sep))[0] + '_report'
-        metrics['plots'] = make_plots(run, out, safety_distance=options.safety_distance)
+        metrics['plots'] = make_plots(run, out, load(run.robot).qd_max,
+                                      safety_distance=options.safety_distance)
     print(json.dumps(metrics, indent=2) if options.json else _format(metrics))
     return 0
 

@@ -188,6 +188,7 @@ class RunMonitor:
     def attach(self, node: Node, joint_names: list[str], qd_max: np.ndarray) -> None:
         """Subscribe ``node`` to the topics measured."""
         self.qd_ratio = np.zeros(len(joint_names))
+
         def on_command(msg: Float64MultiArray) -> None:
             t = node.get_clock().now().nanoseconds * 1e-9
             self.commands.append((t, tuple(msg.data)))

@@ -261,3 +261,25 @@ def test_a_scenario_robot_key_reaches_every_node_and_sizes_initial_q() -> None:
     with pytest.raises(ScenarioError, match='robot'):
         Scenario.from_dict({'robot': 'kuka', 'duration': 1.0})
     assert Scenario.from_dict({'duration': 1.0}).robot == 'ur10'
+
+
+def test_a_panda_recording_is_reported_with_its_seven_joints(tmp_path: str) -> None:
+    """``hqp-dmp report --robot panda``: the Panda's joints, limits and goal error."""
+    from hqp_dmp.report import compute_metrics, load_run
+    from hqp_dmp.run import run
+    from hqp_dmp.scenario import Scenario
+    description = load('panda')
+    start = RobotModel(description).tool_position(description.initial)
+    scenario = Scenario.from_dict({
+        'robot': 'panda', 'duration': 1.0, 'mode': 'attractor',
+        'goals': [{'t': 0.1, 'position': (start + [0.1, 0.0, -0.1]).tolist()}]}, 'panda_report')
+    out = os.path.join(str(tmp_path), 'run')
+    summary = run(scenario, out_dir=out, record=True, direct=True)
+    recorded = load_run(out, 'panda')
+    metrics = compute_metrics(recorded)
+    assert metrics['joint_names'] == list(description.joint_names)
+    assert metrics['joint_samples'] > 50 and len(metrics['max_velocity_ratio']) == 7
+    assert max(metrics['max_velocity_ratio']) > 0.01
+    assert metrics['goal_error_m'] == pytest.approx(summary['goal_error_m'], abs=1e-9)
+    # Read as a UR10's, no joint state of the recording has its joints.
+    assert len(load_run(out).q) == 0

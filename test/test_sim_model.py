@@ -4,11 +4,11 @@ import itertools
 import os
 import xml.etree.ElementTree as ElementTree
 
+from hqp_controller.robot_description import load
 import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
-from hqp_controller.robot_description import load
 from ur10_sim_bridge.model import (build_model, ENVIRONMENT_CONAFFINITY, ModelIndex,
                                    OBSTACLE_SLOTS, PEDESTAL_HEIGHT, TIMESTEP, urdf_text)
 
