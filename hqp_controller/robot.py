@@ -9,9 +9,9 @@ description's (the UR driver's for the URs).
 from dataclasses import dataclass
 from typing import Optional, Sequence, Union
 
+from hqp_controller.capsules import LinkSegment
 from hqp_controller.jit import compiled
-from hqp_controller.robot_description import (DEFAULT_ROBOT, LinkSegment, load,
-                                              RobotDescription)
+from hqp_controller.robot_description import DEFAULT_ROBOT, load, RobotDescription
 import numpy as np
 import pinocchio as pin
 

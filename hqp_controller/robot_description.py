@@ -21,11 +21,12 @@ from dataclasses import dataclass, replace
 import functools
 import math
 import os
-import struct
 from typing import Dict, List, Optional, Sequence, Tuple
 import xml.etree.ElementTree as ElementTree
 
 import example_robot_data
+from hqp_controller.capsules import fitted_segments, LinkSegment
+from hqp_controller.urdf import ERD_PREFIX, erd_robots_dir, parse_joints, resolve_uri, UrdfJoint
 import numpy as np
 
 #: Joint acceleration limit, rad/s^2, of every arm unless overridden: no arm here publishes
@@ -33,26 +34,6 @@ import numpy as np
 DEFAULT_ACCELERATION_LIMIT = 5.0
 #: The robot the nodes, scenarios and sim use unless told otherwise.
 DEFAULT_ROBOT = 'ur10'
-_ERD_PREFIX = 'package://example-robot-data/robots/'
-
-
-@dataclass(frozen=True)
-class LinkSegment:
-    """A capsule rigidly attached to a link: the segment p1-p2 inflated by ``radius``.
-
-    Attributes:
-        name: what part of the arm it covers.
-        frame: the URDF link the end points are fixed in.
-        start: (3,) end point p1 in the link frame, m.
-        end: (3,) end point p2 in the link frame, m.
-        radius: girth of the link about the segment, m (the link's part of d_0 in Eq. 3.12).
-    """
-
-    name: str
-    frame: str
-    start: tuple
-    end: tuple
-    radius: float
 
 
 # The UR10's capsules, fitted by hand before the automatic fit existed and kept so that the
@@ -129,149 +110,6 @@ SHIPPED: Dict[str, Shipped] = {
 
 
 @dataclass(frozen=True)
-class UrdfJoint:
-    """One joint of a URDF.
-
-    Attributes:
-        name: joint name.
-        kind: URDF type, e.g. ``revolute`` or ``fixed``.
-        parent: parent link.
-        child: child link.
-        origin: (4, 4) pose of the child frame in the parent frame, m.
-        axis: (3,) joint axis in the child frame.
-        lower: lower position limit, rad.
-        upper: upper position limit, rad.
-        effort: torque limit, N m.
-        velocity: speed limit, rad/s.
-    """
-
-    name: str
-    kind: str
-    parent: str
-    child: str
-    origin: np.ndarray
-    axis: np.ndarray
-    lower: float
-    upper: float
-    effort: float
-    velocity: float
-
-
-def rpy_matrix(rpy: Sequence[float]) -> np.ndarray:
-    """Return the (3, 3) rotation of URDF roll-pitch-yaw angles (rad): Rz(y) Ry(p) Rx(r)."""
-    r, p, y = (float(v) for v in rpy)
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), \
-        math.cos(y), math.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
-
-
-def _origin(element: Optional[ElementTree.Element]) -> np.ndarray:
-    """Return the (4, 4) transform of a URDF ``<origin>`` (identity if absent)."""
-    pose = np.eye(4)
-    if element is not None:
-        pose[:3, :3] = rpy_matrix(element.get('rpy', '0 0 0').split())
-        pose[:3, 3] = [float(v) for v in element.get('xyz', '0 0 0').split()]
-    return pose
-
-
-def parse_joints(text: str) -> List[UrdfJoint]:
-    """Return the joints of a URDF (XML text) in document order."""
-    joints = []
-    for element in ElementTree.fromstring(text).findall('joint'):
-        limit = element.find('limit')
-        limits = limit.attrib if limit is not None else {}
-        axis = element.find('axis')
-        joints.append(UrdfJoint(
-            name=element.get('name'), kind=element.get('type'),
-            parent=element.find('parent').get('link'), child=element.find('child').get('link'),
-            origin=_origin(element.find('origin')),
-            axis=np.array([float(v) for v in (axis.get('xyz') if axis is not None
-                                              else '1 0 0').split()]),
-            lower=float(limits.get('lower', 0.0)), upper=float(limits.get('upper', 0.0)),
-            effort=float(limits.get('effort', 0.0)),
-            velocity=float(limits.get('velocity', 0.0))))
-    return joints
-
-
-def read_stl(path: str) -> np.ndarray:
-    """Return the (3 T, 3) vertices of the T triangles of a binary or ASCII STL file, m."""
-    with open(path, 'rb') as stream:
-        data = stream.read()
-    count = struct.unpack('<I', data[80:84])[0] if len(data) >= 84 else -1
-    if 84 + 50 * count == len(data):
-        record = np.dtype([('normal', '<3f4'), ('vertices', '<9f4'), ('attribute', '<u2')])
-        return np.frombuffer(data[84:], dtype=record)['vertices'].reshape(-1, 3).astype(float)
-    lines = data.decode(errors='replace').splitlines()
-    vertices = [[float(v) for v in line.split()[1:4]] for line in lines
-                if line.strip().startswith('vertex')]
-    if not vertices:
-        raise ValueError(f'{path}: no vertices (not an STL file?)')
-    return np.array(vertices)
-
-
-def fit_capsule(vertices: np.ndarray) -> Tuple[np.ndarray, np.ndarray, float]:
-    """Fit a small capsule that holds every vertex.
-
-    The axis is one of the principal axes of the points; about it, the centre line goes through
-    the centre of the smallest circle around the points' projections (Badoiu-Clarkson
-    iterations), which fixes the least radius r0. For a radius r >= r0, a point at axial
-    coordinate s and distance d from the line lies inside when the segment reaches to within
-    h = sqrt(r^2 - d^2) of s, so the shortest segment runs from min(s + h) to max(s - h). The
-    capsule volume pi r^2 L + 4/3 pi r^3 is minimised over r and the three axes.
-
-    Args:
-        vertices: (V, 3) points in the link frame, m.
-
-    Returns:
-        (start (3,) m, end (3,) m, radius m), every vertex within the radius of the segment.
-    """
-    points = np.unique(np.asarray(vertices, dtype=float), axis=0)
-    mean = points.mean(axis=0)
-    _, _, axes = np.linalg.svd(points - mean, full_matrices=False)
-    best = None
-    for axis in axes:
-        axial = (points - mean) @ axis
-        planar = (points - mean) - np.outer(axial, axis)
-        center = 0.5 * (planar.min(axis=0) + planar.max(axis=0))
-        center -= (center @ axis) * axis
-        for k in range(1, 150):
-            far = planar[np.argmax(np.linalg.norm(planar - center, axis=1))]
-            center = center + (far - center) / (k + 1)
-        distance = np.linalg.norm(planar - center, axis=1)
-        least = float(distance.max())
-        for radius in least * np.linspace(1.0, 2.0, 41):
-            reach = np.sqrt(np.maximum(radius * radius - distance * distance, 0.0))
-            low, high = float(np.min(axial + reach)), float(np.max(axial - reach))
-            if low > high:
-                low = high = 0.5 * (low + high)
-                radius = float(np.max(np.hypot(axial - low, distance)))
-            volume = math.pi * radius * radius * (high - low) + 4.0 / 3.0 * math.pi * radius ** 3
-            if best is None or volume < best[0]:
-                line = mean + center
-                best = (volume, line + low * axis, line + high * axis, radius)
-    _, start, end, radius = best
-    return start, end, radius
-
-
-def capsule_gap(vertices: np.ndarray, segment: LinkSegment) -> float:
-    """Return the largest distance of the (V, 3) ``vertices`` (m) from ``segment``'s line, m."""
-    start, end = np.array(segment.start, dtype=float), np.array(segment.end, dtype=float)
-    direction = end - start
-    length2 = float(direction @ direction)
-    t = np.zeros(len(vertices)) if length2 <= 0.0 else np.clip(
-        (vertices - start) @ direction / length2, 0.0, 1.0)
-    return float(np.max(np.linalg.norm(vertices - (start + t[:, None] * direction), axis=1)))
-
-
-def _box_corners(size: Sequence[float]) -> np.ndarray:
-    half = 0.5 * np.asarray(size, dtype=float)
-    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
-    return signs * half
-
-
-@dataclass(frozen=True)
 class RobotDescription:
     """Every fact about one arm that the controller, the sim, the nodes and the report use.
 
@@ -326,8 +164,8 @@ class RobotDescription:
         """
         with open(self.urdf_path, encoding='utf-8') as stream:
             text = stream.read()
-        if resolve_packages and _ERD_PREFIX in text:
-            text = text.replace(_ERD_PREFIX, 'file://' + _erd_robots_dir() + '/')
+        if resolve_packages and ERD_PREFIX in text:
+            text = text.replace(ERD_PREFIX, 'file://' + erd_robots_dir() + '/')
         return text
 
     def mesh_file(self, uri: str) -> str:
@@ -375,43 +213,6 @@ def _vector(value: object, size: int, what: str) -> Tuple[float, ...]:
     return tuple(float(v) for v in array)
 
 
-def _erd_robots_dir() -> str:
-    return example_robot_data.getModelPath(SHIPPED[DEFAULT_ROBOT].urdf)
-
-
-def resolve_uri(uri: str, urdf_path: str) -> str:
-    """Resolve a mesh URI of the URDF at ``urdf_path`` to a file path.
-
-    ``package://example-robot-data/robots/...`` resolves into example-robot-data; another
-    ``package://NAME/rest`` to the nearest folder NAME above the URDF; ``file://`` and absolute
-    paths as they are; a relative path from the URDF's folder.
-
-    Raises:
-        ValueError: when the file does not exist.
-    """
-    if uri.startswith(_ERD_PREFIX):
-        path = os.path.join(_erd_robots_dir(), uri[len(_ERD_PREFIX):])
-    elif uri.startswith('package://'):
-        package, _, rest = uri[len('package://'):].partition('/')
-        folder = os.path.dirname(os.path.abspath(urdf_path))
-        path = ''
-        while True:
-            if os.path.basename(folder) == package:
-                path = os.path.join(folder, rest)
-                break
-            parent = os.path.dirname(folder)
-            if parent == folder:
-                break
-            folder = parent
-    elif uri.startswith('file://'):
-        path = uri[len('file://'):]
-    else:
-        path = os.path.join(os.path.dirname(os.path.abspath(urdf_path)), uri)
-    if not path or not os.path.isfile(path):
-        raise ValueError(f'mesh {uri!r} of {urdf_path} not found')
-    return path
-
-
 def _chain(joints: List[UrdfJoint], tool_frame: str) -> List[UrdfJoint]:
     """Return the joints from the URDF's root to ``tool_frame``, root first."""
     by_child = {joint.child: joint for joint in joints}
@@ -420,73 +221,6 @@ def _chain(joints: List[UrdfJoint], tool_frame: str) -> List[UrdfJoint]:
         chain.append(by_child[link])
         link = by_child[link].parent
     return chain[::-1]
-
-
-def link_vertices(text: str, urdf_path: str, link_name: str,
-                  moving: Sequence[str]) -> np.ndarray:
-    """Collision vertices of a link and of the links carried by it, in the link's frame.
-
-    Args:
-        text: URDF XML.
-        urdf_path: the URDF file, to resolve mesh URIs.
-        link_name: the link.
-        moving: links that are their own bodies (their geometry is not merged into a parent).
-
-    Returns:
-        (V, 3) vertices, m: mesh vertices and box corners.
-    """
-    root = ElementTree.fromstring(text)
-    links = {link.get('name'): link for link in root.findall('link')}
-    by_parent: Dict[str, List[UrdfJoint]] = {}
-    for joint in parse_joints(text):
-        by_parent.setdefault(joint.parent, []).append(joint)
-    pending = [(link_name, np.eye(4))]
-    found = []
-    while pending:
-        name, pose = pending.pop()
-        for collision in links[name].findall('collision'):
-            geom_pose = pose @ _origin(collision.find('origin'))
-            geometry = collision.find('geometry')
-            mesh, box = geometry.find('mesh'), geometry.find('box')
-            if mesh is not None:
-                local = read_stl(resolve_uri(mesh.get('filename'), urdf_path))
-                scale = np.array([float(v) for v in mesh.get('scale', '1 1 1').split()])
-                local = local * scale
-            elif box is not None:
-                local = _box_corners([float(v) for v in box.get('size').split()])
-            else:
-                raise ValueError(f'link {name}: only mesh and box collisions can be fitted')
-            found.append(local @ geom_pose[:3, :3].T + geom_pose[:3, 3])
-        for joint in by_parent.get(name, []):
-            if joint.child not in moving:
-                pending.append((joint.child, pose @ joint.origin))
-    if not found:
-        raise ValueError(f'link {link_name} has no collision geometry to fit a capsule to')
-    return np.concatenate(found)
-
-
-def fitted_segments(text: str, urdf_path: str, capsule_links: Sequence[str],
-                    moving: Sequence[str]) -> Tuple[LinkSegment, ...]:
-    """Fit one capsule per link of ``capsule_links`` (see ``fit_capsule``), radii to the mm up.
-
-    Args:
-        text: URDF XML.
-        urdf_path: the URDF file.
-        capsule_links: the links, base to tip.
-        moving: every link that is a body of its own (child of a controlled joint).
-
-    Returns:
-        The capsules, named after their links (``_link`` and a ``panda_`` prefix dropped).
-    """
-    segments = []
-    for link in capsule_links:
-        vertices = link_vertices(text, urdf_path, link, moving)
-        start, end, radius = fit_capsule(vertices)
-        name = link.removesuffix('_link').removeprefix('panda_')
-        segments.append(LinkSegment(name, link, tuple(float(v) for v in start),
-                                    tuple(float(v) for v in end),
-                                    math.ceil(radius * 1000.0 + 1e-9) / 1000.0))
-    return tuple(segments)
 
 
 def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[str]] = None,

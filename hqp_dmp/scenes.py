@@ -28,8 +28,9 @@ from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import ur10_farthest
 from hqp_controller.robot import RobotModel
-from hqp_controller.robot_description import DEFAULT_ROBOT, link_vertices, load
+from hqp_controller.robot_description import DEFAULT_ROBOT, load
 from hqp_controller.segment_distance import segment_distance
+from hqp_controller.urdf import link_vertices
 import mujoco
 import numpy as np
 from ur10_sim_bridge.model import ModelIndex, PEDESTAL_HEIGHT, robot_bodies

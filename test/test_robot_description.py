@@ -2,12 +2,12 @@
 
 import os
 
+from hqp_controller.capsules import capsule_gap, fit_capsule, LinkSegment
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
-from hqp_controller.robot_description import (capsule_gap, DEFAULT_ACCELERATION_LIMIT,
-                                              fit_capsule, from_urdf, link_vertices,
-                                              LinkSegment, load, read_stl, SHIPPED,
-                                              UR10_SEGMENTS)
+from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, from_urdf, load,
+                                              SHIPPED, UR10_SEGMENTS)
+from hqp_controller.urdf import link_vertices, read_stl
 import numpy as np
 import pinocchio as pin
 import pytest

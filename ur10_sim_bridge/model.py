@@ -41,8 +41,9 @@ from typing import Dict, List, Optional, Tuple
 import xml.etree.ElementTree as ElementTree
 
 from hqp_controller import environment as environment_shapes
-from hqp_controller import robot_description
-from hqp_controller.robot_description import RobotDescription, UrdfJoint
+from hqp_controller import robot_description, urdf
+from hqp_controller.robot_description import RobotDescription
+from hqp_controller.urdf import UrdfJoint
 import mujoco
 import numpy as np
 
@@ -136,7 +137,7 @@ def parse_joints(text: str) -> List[UrdfJoint]:
         The joints in document order.
     """
     return [replace(joint, origin=_origin(element.find('origin')))
-            for joint, element in zip(robot_description.parse_joints(text),
+            for joint, element in zip(urdf.parse_joints(text),
                                       ElementTree.fromstring(text).findall('joint'))]
 
 
