@@ -5,7 +5,7 @@ scenario user's velocity key are each compared with what they replace.
 """
 
 from hqp_controller.node import _percentile
-from hqp_dmp import conversions as cv
+from hqp_dmp_ros import conversions
 from hqp_dmp.run import ScenarioUser
 from hqp_dmp.scenario import resolve, Scenario
 import numpy as np
@@ -33,7 +33,7 @@ def test_joint_order_is_cached_per_name_list_and_errors_are_raised_every_time() 
     msg = JointState(name=[NAMES[i] for i in order], position=[float(i) for i in order],
                      velocity=[-float(i) for i in order])
     for _ in range(2):
-        q, qdot = cv.joint_state_to_arrays(msg, NAMES)
+        q, qdot = conversions.joint_state_to_arrays(msg, NAMES)
         np.testing.assert_array_equal(q, np.arange(6.0))
         np.testing.assert_array_equal(qdot, -np.arange(6.0))
         # Callers own what they get: changing it leaves the next read as it was.
@@ -42,12 +42,12 @@ def test_joint_order_is_cached_per_name_list_and_errors_are_raised_every_time() 
     missing = JointState(name=NAMES[:5], position=[0.0] * 5)
     for _ in range(2):
         with pytest.raises(ValueError, match='repeats'):
-            cv.joint_state_to_arrays(repeated, NAMES)
+            conversions.joint_state_to_arrays(repeated, NAMES)
         with pytest.raises(ValueError, match='lacks'):
-            cv.joint_state_to_arrays(missing, NAMES)
+            conversions.joint_state_to_arrays(missing, NAMES)
     msg.position[2] = float('nan')
     with pytest.raises(ValueError, match='not finite'):
-        cv.joint_state_to_arrays(msg, NAMES)
+        conversions.joint_state_to_arrays(msg, NAMES)
 
 
 def test_scenario_user_velocity_key_is_that_of_the_evaluated_obstacle() -> None:

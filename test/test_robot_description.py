@@ -2,12 +2,12 @@
 
 import os
 
+from hqp_controller.capsules import capsule_gap, fit_capsule, LinkSegment
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
-from hqp_controller.robot_description import (capsule_gap, DEFAULT_ACCELERATION_LIMIT,
-                                              fit_capsule, from_urdf, link_vertices,
-                                              LinkSegment, load, read_stl, SHIPPED,
-                                              UR10_SEGMENTS)
+from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, from_urdf, load,
+                                              SHIPPED, UR10_SEGMENTS)
+from hqp_controller.urdf import link_vertices, read_stl
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -219,3 +219,67 @@ def test_closed_loop_in_direct_mode_reaches_the_goal(robot: str) -> None:
     assert summary['goal_error_m'] < 0.01
     assert summary['contact_steps'] == 0 and summary['safe_exits'] == 0
     assert 0.05 < summary['min_clearance_m'] < 1.0
+
+
+def test_sweep_scenes_are_drawn_for_another_arm() -> None:
+    """``hqp-dmp sweep --robot panda``: 7-joint starts within the limits, the robot in the file."""
+    from hqp_dmp import scenes
+    from hqp_dmp.scenario import Scenario
+    workspace = scenes.Workspace('panda')
+    geometry = workspace.geometry
+    assert geometry.elbow is None and geometry.shoulder[2] == pytest.approx(0.333)
+    assert geometry.goal_tool_radius == load('panda').segments[-1].radius
+    scene = scenes.generate_scene(3, 0, workspace=workspace)
+    assert scene == scenes.generate(1, 3, robot='panda')[0]
+    assert len(scene.initial_q) == 7 and scene.robot == 'panda'
+    panda = load('panda')
+    assert np.all(np.array(panda.q_min) <= scene.initial_q)
+    assert np.all(np.array(scene.initial_q) <= panda.q_max)
+    tool = RobotModel(panda).tool_position(scene.goal_q)
+    np.testing.assert_allclose(tool, scene.goal, atol=1e-4)
+    reach = np.linalg.norm(tool - geometry.shoulder)
+    assert geometry.reach_range[0] <= reach <= geometry.reach_range[1]
+    scenario = Scenario.from_dict(scene.to_scenario_dict())
+    assert scenario.robot == 'panda'
+    assert scenario.parameters['sim_bridge']['initial_q'] == list(scene.initial_q)
+    assert scenes.classify(scene, workspace).start_clearance >= scenes.CLEARANCE
+    # The UR10's scenes are those drawn before: its geometry is the module's constants.
+    ur10 = scenes.arm_geometry()
+    assert (ur10.reach_range, ur10.column_radius) == (scenes.REACH_RANGE, scenes.COLUMN_RADIUS)
+    assert 'robot' not in scenes.generate(1, 3)[0].to_scenario_dict()
+
+
+def test_a_scenario_robot_key_reaches_every_node_and_sizes_initial_q() -> None:
+    from hqp_dmp.scenario import Scenario, ScenarioError
+    scenario = Scenario.from_dict({'robot': 'panda', 'duration': 1.0,
+                                   'initial_q': list(load('panda').initial)})
+    assert scenario.robot == 'panda'
+    assert all(scenario.parameters[node]['robot'] == 'panda'
+               for node in ('controller', 'dmp_generator', 'sim_bridge'))
+    with pytest.raises(ScenarioError, match='initial_q'):
+        Scenario.from_dict({'robot': 'panda', 'duration': 1.0, 'initial_q': [0.0] * 6})
+    with pytest.raises(ScenarioError, match='robot'):
+        Scenario.from_dict({'robot': 'kuka', 'duration': 1.0})
+    assert Scenario.from_dict({'duration': 1.0}).robot == 'ur10'
+
+
+def test_a_panda_recording_is_reported_with_its_seven_joints(tmp_path: str) -> None:
+    """``hqp-dmp report --robot panda``: the Panda's joints, limits and goal error."""
+    from hqp_dmp.report import compute_metrics, load_run
+    from hqp_dmp.run import run
+    from hqp_dmp.scenario import Scenario
+    description = load('panda')
+    start = RobotModel(description).tool_position(description.initial)
+    scenario = Scenario.from_dict({
+        'robot': 'panda', 'duration': 1.0, 'mode': 'attractor',
+        'goals': [{'t': 0.1, 'position': (start + [0.1, 0.0, -0.1]).tolist()}]}, 'panda_report')
+    out = os.path.join(str(tmp_path), 'run')
+    summary = run(scenario, out_dir=out, record=True, direct=True)
+    recorded = load_run(out, 'panda')
+    metrics = compute_metrics(recorded)
+    assert metrics['joint_names'] == list(description.joint_names)
+    assert metrics['joint_samples'] > 50 and len(metrics['max_velocity_ratio']) == 7
+    assert max(metrics['max_velocity_ratio']) > 0.01
+    assert metrics['goal_error_m'] == pytest.approx(summary['goal_error_m'], abs=1e-9)
+    # Read as a UR10's, no joint state of the recording has its joints.
+    assert len(load_run(out).q) == 0
