@@ -4,10 +4,10 @@ The status percentiles without numpy, the cached joint order of ``/joint_states`
 scenario user's velocity key are each compared with what they replace.
 """
 
-from hqp_controller.node import _percentile
-from hqp_dmp_ros import conversions
 from hqp_dmp.run import ScenarioUser
 from hqp_dmp.scenario import resolve, Scenario
+from hqp_dmp_ros import conversions
+from hqp_dmp_ros.controller_node import _percentile
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
