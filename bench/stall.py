@@ -14,7 +14,9 @@ Scenarios (each ``--seconds`` long, in one run, so their numbers compare):
   watchdog's stop ramp (``c_k = c_{k-1} - clip(c_{k-1}, +-a dt)``) must have been published
   (DDS source time) by ``t0 + state_timeout + 1 / rate``.
 * ``steady`` (the baseline), ``1000 markers at 10 Hz``, ``5 kHz joint-state bursts`` (40 states
-  back to back every 8 ms): the commands published per second of wall time against the rate
+  back to back every 8 ms) and, as its control, the same bursts with all but the first state of
+  each period on a topic nobody reads (what the load costs the machine, not the controller):
+  the commands published per second of wall time against the rate
   (kept %), gaps between commands (median, p99, max), and the controller's CPU per tick
   (``node_tick_cpu_us``, ``time.thread_time`` in its loop thread, and the part of it spent in
   ``Controller.step``, ``step_cpu_us``) from ``/hqp/status``; medians of the windowed p50s.
@@ -23,6 +25,7 @@ Run: ``.venv/bin/python bench/stall.py [--seconds 20]``; writes ``bench/results/
 """
 
 import argparse
+import math
 import os
 import subprocess
 import sys
@@ -41,7 +44,7 @@ from hqp_dmp import conversions as cv  # noqa: E402
 from hqp_dmp.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from results_file import machine_line, publish  # noqa: E402
@@ -54,7 +57,22 @@ Q0 = [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]
 START = np.array([0.53, 0.57, -0.47])
 GOALS = [START + np.array([-0.3, 0.2, 0.2]), START + np.array([0.1, -0.2, 0.15])]
 RATE, STATE_TIMEOUT, ACCELERATION = 100.0, 0.05, 5.0
+#: s at the start of each block left out of the rates (the previous block's load ending).
+SETTLE = 0.5
 DRIVER_PERIOD, SILENCE = 0.008, 0.150
+
+
+#: (key, name, driver silences, marker map, map rate Hz, states per driver period, topic the
+#: states beyond the first of a period go to).
+SCENARIOS = (
+    ('steady', 'steady (baseline)', False, None, 1.0, 1, '/joint_states'),
+    ('silences', 'silences', True, None, 1.0, 1, '/joint_states'),
+    ('map', 'silences + 100-marker map at 40 Hz', True, 'small', 40.0, 1, '/joint_states'),
+    ('markers', '1000 markers at 10 Hz', False, 'big', 10.0, 1, '/joint_states'),
+    ('bursts', '5 kHz joint-state bursts', False, None, 1.0, 40, '/joint_states'),
+    ('unread', '5 kHz bursts on a topic nobody reads', False, None, 1.0, 40,
+     '/bench/unread_joint_states'),
+)
 
 
 def _markers(count: int, seed: int) -> bytes:
@@ -72,6 +90,8 @@ class Driver(Node):
     def __init__(self) -> None:
         super().__init__('bench_driver')
         self.joints = self.create_publisher(JointState, '/joint_states', 10)
+        self.unread = self.create_publisher(JointState, '/bench/unread_joint_states', 10)
+        self.burst_topic = '/joint_states'
         self.goals = self.create_publisher(cv.PointStamped, '/goal', GOAL_QOS)
         self.markers = self.create_publisher(cv.MarkerArray, '/obstacles', 10)
         self.commands: list[tuple[float, np.ndarray]] = []
@@ -115,11 +135,17 @@ class Driver(Node):
                     self._silent = True
                 continue
             self._silent = False
-            for _ in range(self.burst):
+            msg = cv.arrays_to_joint_state(NAMES, self.q, held, cv.Time())
+            extra = self.joints if self.burst_topic == '/joint_states' else self.unread
+            for k in range(self.burst):
+                # One message per period, restamped: the load is the controller's to take, not
+                # this process's to build (a driver sends what it measured once).
                 stamp = time.time()
-                self.joints.publish(cv.arrays_to_joint_state(NAMES, self.q, held,
-                                                             cv.seconds_to_stamp(stamp)))
-            self.fresh = stamp
+                msg.header.stamp = cv.seconds_to_stamp(stamp)
+                publisher = self.joints if k == 0 else extra
+                publisher.publish(msg)
+                if publisher is self.joints:
+                    self.fresh = stamp
 
     def silence(self) -> None:
         self.silent_until = time.monotonic() + SILENCE
@@ -155,12 +181,9 @@ def _judge_silences(commands: list[tuple[float, np.ndarray]], fresh: list[float]
     return passed, judged, lateness
 
 
-def _rates(commands: list[tuple[float, np.ndarray]], start: float, end: float
-           ) -> dict[str, float]:
-    times = np.array([t for t, _ in commands])
-    times = times[(times >= start) & (times < end)]
-    gaps = np.diff(times) * 1e3 if len(times) > 1 else np.array([np.nan])
-    return {'kept': 100.0 * len(times) / ((end - start) * RATE),
+def _rates(times: np.ndarray, gaps: np.ndarray, seconds: float) -> dict[str, float]:
+    gaps = gaps * 1e3 if len(gaps) else np.array([np.nan])
+    return {'kept': 100.0 * len(times) / (seconds * RATE),
             'gap_p50': float(np.median(gaps)), 'gap_p99': float(np.percentile(gaps, 99)),
             'gap_max': float(np.max(gaps))}
 
@@ -171,9 +194,18 @@ def _median_of(status: list[dict[str, str]], key: str) -> float:
     return float(np.median(values)) if values else float('nan')
 
 
-def _scenario(driver: Driver, name: str, seconds: float, silences: bool,
-              markers: bytes | None, marker_rate: float, burst: int) -> dict[str, Any]:
-    driver.burst = burst
+def _cpu_seconds(pid: int) -> float:
+    """CPU time (user + system, all threads) of process ``pid`` so far, s."""
+    with open(f'/proc/{pid}/stat') as stat:
+        fields = stat.read().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _block(driver: Driver, pid: int, seconds: float, silences: bool, markers: bytes | None,
+           marker_rate: float, burst: int, topic: str) -> dict[str, Any]:
+    """Run one block of a scenario; return its command times, gaps, status and silences."""
+    driver.burst, driver.burst_topic = burst, topic
+    cpu = (_cpu_seconds(pid), _cpu_seconds(os.getpid()))
     first_command, first_status, first_silence = (len(driver.commands), len(driver.status),
                                                   len(driver.last_fresh))
     start = time.time()
@@ -194,16 +226,49 @@ def _scenario(driver: Driver, name: str, seconds: float, silences: bool,
             driver.silence()
             next_silence = now + 0.5 + SILENCE
         time.sleep(0.002)
-    commands = driver.commands[first_command:]
-    result = {'name': name, **_rates(commands, start + 0.5, end)}
-    status = driver.status[first_status:]
+    driver.burst = 1
+    cpu = (_cpu_seconds(pid) - cpu[0], _cpu_seconds(os.getpid()) - cpu[1])
+    if markers is not None:
+        # The next block starts without the map (the baseline must not carry its obstacles).
+        driver.markers.publish(cv.MarkerArray(markers=[cv.Marker(action=cv.Marker.DELETEALL)]))
+    times = np.array([t for t, _ in driver.commands[first_command:]])
+    times = times[(times >= start + SETTLE) & (times < end)]
+    skipped = [float(s['loop_skipped']) for s in driver.status[first_status:]
+               if 'loop_skipped' in s]
+    return {'times': times, 'gaps': np.diff(times), 'seconds': end - start - SETTLE,
+            'cpu': (cpu[0] / seconds, cpu[1] / seconds),
+            'skipped': max(skipped) - min(skipped) if skipped else math.nan,
+            'status': driver.status[first_status:],
+            'silences': (_judge_silences(driver.commands, driver.last_fresh[first_silence:])
+                         if silences else None)}
+
+
+def _combine(name: str, blocks: list[dict[str, Any]]) -> dict[str, Any]:
+    """Pool the blocks of one scenario into its row of the report."""
+    result = {'name': name, **_rates(np.concatenate([b['times'] for b in blocks]),
+                                     np.concatenate([b['gaps'] for b in blocks]),
+                                     sum(b['seconds'] for b in blocks))}
+    result['block_kept'] = [100.0 * len(b['times']) / (b['seconds'] * RATE) for b in blocks]
+    result['controller_cpu'] = 100.0 * np.mean([b['cpu'][0] for b in blocks])
+    result['bench_cpu'] = 100.0 * np.mean([b['cpu'][1] for b in blocks])
+    result['skipped'] = 100.0 * sum(b['skipped'] for b in blocks) / (
+        sum(b['seconds'] + SETTLE for b in blocks) * RATE)
+    status = [s for b in blocks for s in b['status']]
     result['cpu_p50'] = _median_of(status, 'node_tick_cpu_us_p50')
     result['step_p50'] = _median_of(status, 'step_cpu_us_p50')
     result['tick_p99'] = _median_of(status, 'node_tick_time_us_p99')
-    if silences:
-        result['silences'] = _judge_silences(driver.commands,
-                                             driver.last_fresh[first_silence:])
+    if blocks[0]['silences'] is not None:
+        result['silences'] = (sum(b['silences'][0] for b in blocks),
+                              sum(b['silences'][1] for b in blocks),
+                              [x for b in blocks for x in b['silences'][2]])
     return result
+
+
+def _spin(executor: SingleThreadedExecutor) -> None:
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass  # rclpy shut down at the end of the run
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -213,6 +278,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--nice', type=int, default=0,
                         help='run the controller under nice -n NICE (a robot PC gives the '
                         'control process priority; negative values need root)')
+    parser.add_argument('--repeats', type=int, default=5,
+                        help='blocks per scenario, run round robin (seconds are split)')
+    parser.add_argument('--only', default='',
+                        help='comma-separated scenario keys to run (steady always runs): '
+                        + ', '.join(k for k, *_ in SCENARIOS[1:]))
     parser.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'stall.md'))
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -228,11 +298,10 @@ def main(argv: list[str] | None = None) -> int:
     driver = Driver()
     executor = SingleThreadedExecutor()
     executor.add_node(driver)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
+    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
     spinner.start()
     feeder = threading.Thread(target=driver.run, daemon=True)
     feeder.start()
-    results = []
     try:
         deadline = time.monotonic() + 120.0
         while len(driver.commands) < 50 and time.monotonic() < deadline:
@@ -241,14 +310,16 @@ def main(argv: list[str] | None = None) -> int:
             print('the controller sent no commands', file=sys.stderr)
             return 1
         small_map, big_map = _markers(100, 1), _markers(1000, 2)
-        for name, silences, markers, rate, burst in (
-                ('steady (baseline)', False, None, 1.0, 1),
-                ('silences', True, None, 1.0, 1),
-                ('silences + 100-marker map at 40 Hz', True, small_map, 40.0, 1),
-                ('1000 markers at 10 Hz', False, big_map, 10.0, 1),
-                ('5 kHz joint-state bursts', False, None, 1.0, 40)):
-            results.append(_scenario(driver, name, args.seconds, silences, markers, rate,
-                                     burst))
+        maps = {None: None, 'small': small_map, 'big': big_map}
+        only = set(filter(None, args.only.split(',')))
+        chosen = [s for s in SCENARIOS if s[0] == 'steady' or not only or s[0] in only]
+        blocks: dict[str, list[dict[str, Any]]] = {s[0]: [] for s in chosen}
+        # Round robin: a change of the machine's load hits every scenario alike.
+        for _ in range(args.repeats):
+            for key, _, silences, markers, rate, burst, topic in chosen:
+                blocks[key].append(_block(driver, controller.pid, args.seconds / args.repeats, silences,
+                                          maps[markers], rate, burst, topic))
+        results = [_combine(name, blocks[key]) for key, name, *_ in chosen]
     finally:
         driver.running = False
         feeder.join(timeout=5.0)
@@ -262,17 +333,23 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
+    baseline = results[0]['kept']
+    options = (f' --repeats {args.repeats}' + (f' --only {args.only}' if args.only else '')
+               + (f' --nice {args.nice}' if args.nice else ''))
     lines = ['# Driver silences and input floods against the controller executable', '',
              machine_line() + ' Load average at the end (1, 5, 15 min): '
              + ', '.join(f'{v:.1f}' for v in args.load) + '.', '',
-             f'Command: `.venv/bin/python bench/stall.py --seconds {args.seconds:g}'
-             + (f' --nice {args.nice}' if args.nice else '') + '` '
-             f'({args.seconds:g} s per scenario, one run; controller {RATE:g} Hz, '
-             f'state_timeout {STATE_TIMEOUT * 1e3:g} ms, wall time, its own process).', '',
-             '| scenario | commands kept | gap p50 / p99 / max (ms) | CPU per tick p50 (us) '
+             f'Command: `.venv/bin/python bench/stall.py --seconds {args.seconds:g}{options}` '
+             f'({args.seconds:g} s per scenario in {args.repeats} blocks, run round robin with '
+             f'the other scenarios, the first {SETTLE:g} s of each block left out; controller '
+             f'{RATE:g} Hz, state_timeout {STATE_TIMEOUT * 1e3:g} ms, wall time, its own '
+             f'process).', '',
+             '| scenario | commands kept | of the baseline | blocks kept, min / max '
+             '| cycles skipped by the loop | CPU of the controller / of this process '
+             '| gap p50 / p99 / max (ms) | CPU per tick p50 (us) '
              '| of which Controller.step (us) | tick time p99 (us) | silences within timeout + '
              'period | last fresh command after the last state, median / max (ms) |',
-             '|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in results:
         silence, late = '', ''
         if 'silences' in r:
@@ -280,14 +357,19 @@ def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
             silence = f'{passed} / {judged}'
             late = (f'{np.median(lateness):.0f} / {np.max(lateness):.0f}' if lateness
                     else 'n/a')
-        lines.append(f'| {r["name"]} | {r["kept"]:.1f} % | {r["gap_p50"]:.1f} / '
+        lines.append(f'| {r["name"]} | {r["kept"]:.1f} % | {100.0 * r["kept"] / baseline:.1f} % '
+                     f'| {min(r["block_kept"]):.1f} / {max(r["block_kept"]):.1f} % '
+                     f'| {r["skipped"]:.1f} % '
+                     f'| {r["controller_cpu"]:.0f} / {r["bench_cpu"]:.0f} % '
+                     f'| {r["gap_p50"]:.1f} / '
                      f'{r["gap_p99"]:.1f} / {r["gap_max"]:.1f} | {r["cpu_p50"]:.0f} | '
                      f'{r["step_p50"]:.0f} | {r["tick_p99"]:.0f} | {silence} | {late} |')
     lines += ['', f'A silence passes when the last command that is not a watchdog ramp step '
               f'was published at most state_timeout + one period '
               f'({(STATE_TIMEOUT + 1.0 / RATE) * 1e3:g} ms) after the stamp of the last state '
               f'before the silence (DDS source times, same machine clock). Silences that '
-              f'start with the arm at rest are not judged.', '']
+              f'start with the arm at rest are not judged. "Of the baseline": commands kept '
+              f'over those of the steady scenario in the same run.', '']
     return '\n'.join(lines)
 
 

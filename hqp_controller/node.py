@@ -3,9 +3,12 @@
 With ``use_sim_time`` the loop is an rclpy timer on the node clock: one cycle per period of
 ``/clock``, in the executor that spins the node (the lockstep runner's, so a run is
 reproducible). On wall time the loop is a thread of its own that sleeps until the deadlines of
-``hqp_dmp.cycle_schedule``: the executor thread that takes the inputs (thousands of joint states
-a second, obstacle maps) cannot delay it, and after a late wake-up the missed cycles (at most
+``hqp_dmp.cycle_schedule``: the executor thread that takes the other inputs (obstacle maps,
+targets, parameters) cannot delay it, and after a late wake-up the missed cycles (at most
 ``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
+The loop thread takes the newest joint state itself before each cycle (no executor runs that
+subscription, :class:`TakenByTheLoop`): thousands of states a second then cost one take per
+cycle, not an executor wake-up each, all of them holding the GIL the loop needs.
 
 Subscribes ``/joint_states`` (read by joint name, keep last 1), ``/dmp/target`` (tracking mode),
 ``/goal`` (attractor mode; transient local, keep last 1) and ``/obstacles`` (SPHERE markers =
@@ -60,7 +63,9 @@ from hqp_dmp.params import declare, GuardedParameterService, Param
 from hqp_dmp.qos import GOAL_QOS, JOINT_STATE_QOS
 from hqp_dmp.spin import spin_node
 import numpy as np
+from rclpy.callback_groups import CallbackGroup
 from rclpy.duration import Duration
+from rclpy.exceptions import InvalidHandle
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
@@ -121,6 +126,25 @@ PARAMETERS = (
     Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
           '(m) are refused as jumps.', low=0.01, high=10.0),
 )
+
+
+class TakenByTheLoop(CallbackGroup):
+    """A callback group that no executor runs: its subscriptions are taken by their owner.
+
+    The executor leaves an entity whose group cannot execute out of its wait set, so a sample on
+    such a subscription neither wakes the executor nor runs Python in it.
+    """
+
+    def can_execute(self, entity: Any) -> bool:
+        """Never: the owner takes the samples."""
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        """Never: the owner takes the samples."""
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        """Nothing to release."""
 
 
 class ControllerNode(Node):
@@ -201,8 +225,13 @@ class ControllerNode(Node):
                                                        event_callbacks=quiet_pub)
         self._status_pub = self.create_publisher(DiagnosticArray, '/hqp/status', 10,
                                                  event_callbacks=quiet_pub)
-        self.create_subscription(JointState, '/joint_states', self._guarded(
-            self._on_joint_state), JOINT_STATE_QOS, event_callbacks=quiet_sub)
+        # On wall time no executor runs the joint-state callback: the loop thread takes the
+        # newest state itself before each tick, so a flood of states (5 kHz bursts) costs one
+        # take per tick instead of an executor wake-up per state, all holding the GIL.
+        self._joint_state_sub = self.create_subscription(
+            JointState, "/joint_states", self._guarded(self._on_joint_state), JOINT_STATE_QOS,
+            event_callbacks=quiet_sub,
+            callback_group=None if self._sim_time else TakenByTheLoop())
         self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._guarded(
             self._on_target), 10, event_callbacks=quiet_sub)
         # rclpy's default QoS event handler stays here: it warns of a volatile /goal publisher,
@@ -320,6 +349,18 @@ class ControllerNode(Node):
                 self._learn_velocities(q, qdot, state_time)
             self._q = q
             self._state_time = state_time
+
+    def _take_joint_state(self) -> None:
+        """Wall time: run the joint-state callback on the newest state queued (keep last 1)."""
+        subscription = self._joint_state_sub
+        try:
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type,
+                                                         subscription.raw)
+        except InvalidHandle:
+            return  # the node is being destroyed
+        if taken is not None:
+            subscription.callback(*taken)
 
     def _learn_velocities(self, q: np.ndarray, qdot: np.ndarray | None, t: float) -> None:
         """Start controlling once a state's velocities agree with the positions' motion."""
@@ -448,6 +489,7 @@ class ControllerNode(Node):
         while not self._halt.is_set():
             due = schedule.due(time.monotonic())
             for _ in range(due):
+                self._take_joint_state()
                 self._tick()
             stats = schedule.stats
             if stats.stalls > self._reported_stalls:
