@@ -12,7 +12,7 @@ cycle, not an executor wake-up each, all of them holding the GIL the loop needs.
 
 Subscribes ``/joint_states`` (read by joint name, keep last 1), ``/dmp/target`` (tracking mode),
 ``/goal`` (attractor mode; transient local, keep last 1) and ``/obstacles`` (SPHERE markers =
-ellipsoids; read serialized and cut to the first markers before deserialising); publishes
+ellipsoids; read serialized, only the first markers' fields straight from the CDR); publishes
 ``/forward_velocity_controller/commands`` (UR driver joint order), ``/hqp/end_effector`` and
 ``/hqp/status`` (at ``status_rate``, with p50/p99 of the tick times of the window). Every
 behaviour of the stack is in ``hqp_controller.controller.Controller``; this node converts
@@ -57,7 +57,7 @@ from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import conversions as cv
 from hqp_dmp.cycle_schedule import CycleSchedule
-from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard, marker_array_head
+from hqp_dmp.input_checks import arm_points, CappedTracker, InputGuard, read_marker_array
 from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
 from hqp_dmp.params import declare, GuardedParameterService, Param
 from hqp_dmp.qos import GOAL_QOS, JOINT_STATE_QOS
@@ -68,7 +68,6 @@ from rclpy.duration import Duration
 from rclpy.exceptions import InvalidHandle
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -359,6 +358,9 @@ class ControllerNode(Node):
                                                          subscription.raw)
         except InvalidHandle:
             return  # the node is being destroyed
+        except Exception as error:  # noqa: B902 - the loop thread must survive whatever it is
+            self._fault('callback_exceptions', 'taking a joint state', error)
+            return
         if taken is not None:
             subscription.callback(*taken)
 
@@ -416,17 +418,16 @@ class ControllerNode(Node):
         with self._lock:
             self._counters['obstacle_messages_received'] += 1
         try:
-            head, total = marker_array_head(data, MAX_MARKERS_PER_MESSAGE)
+            markers, total = read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
         except ValueError as error:
             with self._lock:
                 self._reject('rejected_obstacles', error)
             return
-        msg = deserialize_message(head, MarkerArray)
         with self._tracker_lock:
-            problems = self._tracker.apply(msg, self._now())
+            problems = self._tracker.apply_records(markers, self._now())
         with self._lock:
-            if total > len(msg.markers):
-                self._guard.oversize_array(total, len(msg.markers))
+            if total > len(markers):
+                self._guard.oversize_array(total, len(markers))
             for problem in problems:
                 self._reject('rejected_obstacles', ValueError(problem))
             self._guard.markers_capped(self._tracker)

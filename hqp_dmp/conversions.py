@@ -9,7 +9,7 @@ import bisect
 import copy
 from dataclasses import dataclass, field
 import math
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import Point, PointStamped, PoseStamped, Quaternion, Transform, Twist
@@ -45,7 +45,12 @@ def quaternion_to_matrix(quaternion: Quaternion) -> np.ndarray:
     A zero quaternion (an unset ``Pose.orientation``, as RViz users often leave it) is read as
     the identity, which is what RViz does too.
     """
-    q = np.array([quaternion.w, quaternion.x, quaternion.y, quaternion.z], dtype=float)
+    return _quaternion_matrix(quaternion.w, quaternion.x, quaternion.y, quaternion.z)
+
+
+def _quaternion_matrix(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """Rotation matrix (3, 3) of the quaternion (w, x, y, z): see ``quaternion_to_matrix``."""
+    q = np.array([w, x, y, z], dtype=float)
     norm = np.linalg.norm(q)
     if not np.isfinite(norm):
         raise ValueError(f'quaternion is not finite: {q}')
@@ -299,6 +304,47 @@ def delete_marker(ns: str, marker_id: int, stamp: Time, frame_id: str = 'base_li
     return marker
 
 
+class MarkerRecord(NamedTuple):
+    """The fields of a Marker that ``ObstacleTracker`` reads, as plain Python values.
+
+    Read from a message (:func:`marker_records`) or straight from its serialized bytes
+    (``hqp_dmp.input_checks.read_marker_array``): building the rclpy message objects costs more
+    than everything the tracker does with them.
+
+    Attributes:
+        ns: the marker's namespace.
+        id: its id; ``ns/id`` is the obstacle's key.
+        frame_id: ``header.frame_id``.
+        stamp: ``header.stamp``, s.
+        type: ``Marker.type``.
+        action: ``Marker.action``.
+        geometry: ``pose.position`` x, y, z (m), ``pose.orientation`` w, x, y, z, ``scale`` x,
+            y, z (m): 10 floats, compared as a whole to tell an unchanged obstacle.
+        lifetime: ``lifetime``, s.
+    """
+
+    ns: str
+    id: int
+    frame_id: str
+    stamp: float
+    type: int
+    action: int
+    geometry: tuple[float, ...]
+    lifetime: float
+
+
+def marker_records(msg: MarkerArray) -> list[MarkerRecord]:
+    """The markers of ``msg`` as ``MarkerRecord`` values, in order."""
+    records = []
+    for m in msg.markers:
+        p, o, s = m.pose.position, m.pose.orientation, m.scale
+        records.append(MarkerRecord(m.ns, m.id, m.header.frame_id,
+                                    stamp_to_seconds(m.header.stamp), m.type, m.action,
+                                    (p.x, p.y, p.z, o.w, o.x, o.y, o.z, s.x, s.y, s.z),
+                                    stamp_to_seconds(m.lifetime)))
+    return records
+
+
 #: Fewest stamped poses, and shortest stamp span, s, over which a velocity is estimated.
 MIN_SAMPLES = 3
 MIN_SPAN = 0.1
@@ -332,6 +378,11 @@ class _Tracked:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     untrusted_until: float = -math.inf
     static: Ellipsoid | None = None
+    #: The ``MarkerRecord.geometry`` that ``obstacle`` was built from.
+    geometry: tuple[float, ...] = ()
+    #: No velocity, and every centre in the window is the last one: a further pose of that same
+    #: centre changes nothing but the window (the fit of equal centres is zero).
+    still: bool = True
 
     @property
     def stamp(self) -> float:
@@ -393,6 +444,9 @@ class ObstacleTracker:
     deadband: float = 0.02
     rejected: dict[str, int] = field(default_factory=dict)
     _tracked: dict[str, _Tracked] = field(default_factory=dict)
+    #: Bumped by every message applied; ``obstacles`` reuses its last list while it holds.
+    _version: int = 0
+    _cache: tuple[int, float, float, list[Ellipsoid]] | None = None
 
     def __post_init__(self) -> None:
         for name in ('velocity_window', 'max_obstacle_speed', 'max_acceleration', 'deadband'):
@@ -415,8 +469,21 @@ class ObstacleTracker:
         Returns:
             One reason per refused marker (empty when all were applied).
         """
+        return self.apply_records(marker_records(msg), now)
+
+    def apply_records(self, records: Sequence[MarkerRecord], now: float) -> list[str]:
+        """Update the obstacle set from the markers of one message, as ``apply`` does.
+
+        Args:
+            records: the markers (:func:`marker_records`), applied in order.
+            now: receive time, s (see ``apply``).
+
+        Returns:
+            One reason per refused marker (empty when all were applied).
+        """
+        self._version += 1
         problems: list[str] = []
-        for marker in msg.markers:
+        for marker in records:
             key = f'{marker.ns}/{marker.id}'
             if marker.action == Marker.DELETEALL:
                 self._tracked = {k: v for k, v in self._tracked.items()
@@ -433,26 +500,29 @@ class ObstacleTracker:
                     f'marker {key}: type {marker.type} is not SPHERE ({Marker.SPHERE})'))
                 continue
             try:
-                check_frame(marker.header.frame_id, self.frame_id, f'marker {key}')
-                obstacle = self._ellipsoid(marker, key)
-                stamp = stamp_to_seconds(marker.header.stamp) or now
-                self._update(key, obstacle, stamp, now, stamp_to_seconds(marker.lifetime))
+                check_frame(marker.frame_id, self.frame_id, f'marker {key}')
+                entry = self._tracked.get(key)
+                # An unchanged pose and scale is the obstacle already built (and checked).
+                obstacle = (entry.obstacle if entry is not None
+                            and entry.geometry == marker.geometry
+                            else self._ellipsoid(marker.geometry, key))
+                self._update(key, obstacle, marker.stamp or now, now, marker.lifetime,
+                             marker.geometry)
             except ValueError as error:
                 problems.append(self._reject(str(error)))
         return problems
 
     @staticmethod
-    def _ellipsoid(marker: Marker, key: str) -> Ellipsoid:
-        p = marker.pose.position
-        center = _finite3((p.x, p.y, p.z), f'marker {key} position')
-        scale = _finite3((marker.scale.x, marker.scale.y, marker.scale.z), f'marker {key} scale')
+    def _ellipsoid(geometry: tuple[float, ...], key: str) -> Ellipsoid:
+        center = _finite3(geometry[0:3], f'marker {key} position')
+        scale = _finite3(geometry[7:10], f'marker {key} scale')
         if np.any(scale <= 0.0):
             raise ValueError(f'marker {key}: scale must be > 0, got {scale}')
-        rotation = quaternion_to_matrix(marker.pose.orientation)
+        rotation = _quaternion_matrix(*geometry[3:7])
         return Ellipsoid(center=center, semi_axes=scale / 2.0, rotation=rotation, name=key)
 
     def _update(self, key: str, obstacle: Ellipsoid, stamp: float, now: float,
-                lifetime: float) -> None:
+                lifetime: float, geometry: tuple[float, ...] = ()) -> None:
         """Add the pose of ``key`` stamped ``stamp`` (s) and re-estimate its velocity."""
         expires = now + lifetime if lifetime > 0.0 else None
         entry = self._tracked.get(key)
@@ -461,10 +531,23 @@ class ObstacleTracker:
                              f'{entry.stamp:.6f} s (out of order)')
         if entry is None or stamp - entry.stamp > self.velocity_window:
             # New, or back after a gap: nothing is known of how it moved meanwhile.
-            self._tracked[key] = _Tracked(obstacle, now, expires, [stamp], [obstacle.center])
+            self._tracked[key] = _Tracked(obstacle, now, expires, [stamp], [obstacle.center],
+                                          geometry=geometry)
             return
+        same = obstacle is entry.obstacle
         entry.obstacle, entry.received, entry.expires = obstacle, now, expires
+        entry.geometry = geometry
+        if same and entry.still and self.estimate_velocity:
+            # The same centre again, at rest: the fit below would give zero once more; only the
+            # window moves on (and the window's mean, ``static``, stays what it is).
+            if stamp != entry.stamp:
+                entry.times.append(stamp)
+                entry.centers.append(obstacle.center)
+                start = bisect.bisect_left(entry.times, stamp - self.velocity_window)
+                del entry.times[:start], entry.centers[:start]
+            return
         entry.static = None
+        entry.still = False
         if stamp == entry.stamp:
             entry.centers[-1] = obstacle.center
             return
@@ -479,6 +562,7 @@ class ObstacleTracker:
             entry.times, entry.centers = [stamp], [obstacle.center]
             entry.velocity = np.zeros(3)
             entry.untrusted_until = stamp + self.velocity_window
+            entry.still = True
             return
         entry.times.append(stamp)
         entry.centers.append(obstacle.center)
@@ -488,11 +572,15 @@ class ObstacleTracker:
         if float(np.linalg.norm(fitted)) > self.max_obstacle_speed:
             entry.velocity = np.zeros(3)
             entry.untrusted_until = stamp + self.velocity_window
-            return
-        change = fitted - entry.velocity
-        limit = self.max_acceleration * step
-        norm = float(np.linalg.norm(change))
-        entry.velocity = entry.velocity + (change if norm <= limit else change * (limit / norm))
+        else:
+            change = fitted - entry.velocity
+            limit = self.max_acceleration * step
+            norm = float(np.linalg.norm(change))
+            entry.velocity = entry.velocity + (change if norm <= limit
+                                               else change * (limit / norm))
+        last = entry.centers[-1]
+        entry.still = not entry.velocity.any() and all(
+            c is last or np.array_equal(c, last) for c in entry.centers)
 
     def _fit(self, times: list[float], centers: list[np.ndarray]) -> np.ndarray:
         """Least-squares velocity (3,) m/s of stamped centres, zero within the deadband."""
@@ -511,13 +599,23 @@ class ObstacleTracker:
         """Return the obstacles in effect at ``now`` (expired lifetimes dropped), by name.
 
         Each is at its last pose, with its velocity estimate and the margin its age calls for
-        (see the class).
+        (see the class). While no message is applied and nothing in the set depends on ``now``
+        (no velocity, margin or lifetime running out), the same list is returned again, so that
+        the caller can tell an unchanged set by identity: do not modify it.
         """
+        cache = self._cache
+        if cache is not None and cache[0] == self._version and cache[1] <= now < cache[2]:
+            return cache[3]
         self._tracked = {k: v for k, v in self._tracked.items()
                          if v.expires is None or v.expires >= now}
         result = []
+        # Until when the result stays what it is: the next lifetime to run out, or now when an
+        # obstacle's velocity or margin depends on the time.
+        valid_until = math.inf
         for key in sorted(self._tracked):
             entry = self._tracked[key]
+            if entry.expires is not None:
+                valid_until = min(valid_until, entry.expires)
             if not self.estimate_velocity:
                 result.append(entry.obstacle)
                 continue
@@ -526,18 +624,22 @@ class ObstacleTracker:
             if now <= entry.untrusted_until:
                 velocity = np.zeros(3)
                 margin = self.deadband + self.max_obstacle_speed * min(age, UNTRUSTED_AGE)
+                valid_until = now
             elif not entry.velocity.any():
                 # Static: the window's mean pose, so that detector noise averages out; the same
                 # object until the next pose, as the obstacle does not change in between.
                 if entry.static is None:
-                    entry.static = entry.obstacle if len(entry.centers) == 1 else _derived(
-                        entry.obstacle, center=np.mean(entry.centers, axis=0))
+                    entry.static = (entry.obstacle if len(entry.centers) == 1 or entry.still
+                                    else _derived(entry.obstacle,
+                                                  center=np.mean(entry.centers, axis=0)))
                 result.append(entry.static)
                 continue
             else:
                 velocity = np.zeros(3) if stopped else entry.velocity
                 margin = float(np.linalg.norm(entry.velocity)) * age
+                valid_until = now
             result.append(_derived(entry.obstacle, velocity=velocity, margin=margin))
+        self._cache = (self._version, now, valid_until, result)
         return result
 
     def __len__(self) -> int:

@@ -25,8 +25,8 @@ input neither floods the log nor hides another kind:
 * obstacle markers beyond ``MAX_MARKERS_PER_MESSAGE`` in one message or ``MAX_TRACKED`` in all:
   reading a marker costs 0.1-1 ms, so 1000 of them would stall the 100 Hz loop for 0.1-1 s.
   The controller subscribes to the serialized message and reads only the first
-  ``MAX_MARKERS_PER_MESSAGE`` (:func:`marker_array_head`), so the cost is capped before
-  deserialisation, not after;
+  ``MAX_MARKERS_PER_MESSAGE`` (:func:`read_marker_array`, straight from the CDR), so the cost
+  is capped before anything is built, not after;
 * more obstacles than ``MAX_CONTROLLER_OBSTACLES``: the controller gets the nearest ones;
 * another publisher on the command topic (two controllers driving one arm);
 * parameter changes refused by ``hqp_dmp.params``.
@@ -114,32 +114,30 @@ class CappedTracker(cv.ObstacleTracker):
         self.capped = 0
         self.implausible = 0
 
-    def apply(self, msg: MarkerArray, now: float) -> list[str]:
-        """Apply ``msg`` like ``ObstacleTracker.apply``, within the caps; see the class.
+    def apply_records(self, records: Sequence[cv.MarkerRecord], now: float) -> list[str]:
+        """Apply markers like ``ObstacleTracker.apply_records``, within the caps; see the class.
 
         ADD markers outside the workspace bound are refused first (counted in
         ``implausible``), so no later arithmetic sees a centre of 1e300 m.
         """
         problems: list[str] = []
         markers = []
-        for marker in msg.markers:
+        for marker in records:
             reason = implausible_marker(marker)
             if reason is None:
                 markers.append(marker)
             else:
                 self.implausible += 1
                 problems.append(reason)
-        if len(markers) != len(msg.markers):
-            msg = MarkerArray(markers=markers)
-        return problems + self._apply_capped(msg, now)
+        return problems + self._apply_capped(markers, now)
 
-    def _apply_capped(self, msg: MarkerArray, now: float) -> list[str]:
-        if len(msg.markers) <= self.per_message and len(self) + len(msg.markers) <= self.total:
-            return super().apply(msg, now)
+    def _apply_capped(self, records: list[cv.MarkerRecord], now: float) -> list[str]:
+        if len(records) <= self.per_message and len(self) + len(records) <= self.total:
+            return super().apply_records(records, now)
         held = set(self._tracked)
-        kept: list[Marker] = []
+        kept: list[cv.MarkerRecord] = []
         added = dropped = 0
-        for marker in msg.markers:
+        for marker in records:
             key = f'{marker.ns}/{marker.id}'
             if marker.action == Marker.DELETEALL:
                 held = {k for k in held if marker.ns and not k.startswith(marker.ns + '/')}
@@ -152,16 +150,16 @@ class CappedTracker(cv.ObstacleTracker):
                 added += 1
                 held.add(key)
             kept.append(marker)
-        problems = super().apply(MarkerArray(markers=kept), now)
+        problems = super().apply_records(kept, now)
         if dropped:
             self.capped += dropped
-            problems.append(f'{dropped} of {len(msg.markers)} markers dropped: at most '
+            problems.append(f'{dropped} of {len(records)} markers dropped: at most '
                             f'{self.per_message} read per message and {self.total} obstacles '
                             f'held')
         return problems
 
 
-def implausible_marker(marker: Marker) -> str | None:
+def implausible_marker(marker: cv.MarkerRecord) -> str | None:
     """Explain why an ADD marker cannot be a real obstacle near a UR10, or return ``None``.
 
     Only finite values are judged here (``conversions`` refuses NaN and Inf with its own
@@ -170,15 +168,23 @@ def implausible_marker(marker: Marker) -> str | None:
     """
     if marker.action != Marker.ADD:
         return None
-    p, s = marker.pose.position, marker.scale
-    center = (p.x, p.y, p.z)
+    geometry = marker.geometry
+    center, scale = geometry[0:3], geometry[7:10]
     if any(math.isfinite(v) and abs(v) > WORKSPACE_BOUND for v in center):
         return (f'marker {marker.ns}/{marker.id}: centre {center} is beyond the workspace bound '
                 f'of {WORKSPACE_BOUND:g} m')
-    if any(math.isfinite(v) and v > MAX_OBSTACLE_DIAMETER for v in (s.x, s.y, s.z)):
-        return (f'marker {marker.ns}/{marker.id}: scale {(s.x, s.y, s.z)} exceeds '
+    if any(math.isfinite(v) and v > MAX_OBSTACLE_DIAMETER for v in scale):
+        return (f'marker {marker.ns}/{marker.id}: scale {scale} exceeds '
                 f'{MAX_OBSTACLE_DIAMETER:g} m')
     return None
+
+
+_UINT32 = {True: struct.Struct('<I'), False: struct.Struct('>I')}
+#: id, type, action (int32); pose (7 float64) and scale (3 float64); a time (int32 sec, uint32
+#: nanosec).
+_MARKER_FIELDS = {little: (struct.Struct(e + 'iii'), struct.Struct(e + '10d'),
+                           struct.Struct(e + 'iI'))
+                  for little, e in ((True, '<'), (False, '>'))}
 
 
 class _Cdr:
@@ -189,18 +195,22 @@ class _Cdr:
             raise ValueError('not a classic CDR buffer')
         self.data = data
         self.little = data[1] == 1
+        self.uint32 = _UINT32[self.little]
         self.pos = 4
 
     def align(self, size: int) -> None:
         self.pos += (-(self.pos - 4)) % size
 
-    def count(self) -> int:
-        self.align(4)
-        if self.pos + 4 > len(self.data):
+    def unpack(self, layout: struct.Struct, align: int) -> tuple:
+        self.align(align)
+        if self.pos + layout.size > len(self.data):
             raise ValueError('CDR buffer ends inside a marker')
-        (value,) = struct.unpack_from('<I' if self.little else '>I', self.data, self.pos)
-        self.pos += 4
-        return value
+        values = layout.unpack_from(self.data, self.pos)
+        self.pos += layout.size
+        return values
+
+    def count(self) -> int:
+        return self.unpack(self.uint32, 4)[0]
 
     def skip(self, size: int, align: int = 1) -> None:
         self.align(align)
@@ -211,21 +221,31 @@ class _Cdr:
     def string(self) -> None:
         self.skip(self.count())
 
+    def text(self) -> str:
+        size = self.count()
+        start = self.pos
+        self.skip(size)
+        try:
+            return self.data[start:start + max(0, size - 1)].decode()
+        except UnicodeDecodeError as error:
+            raise ValueError(f'a marker string is not UTF-8: {error}') from None
+
     def sequence(self, element: int, align: int) -> None:
         n = self.count()
         if n:
             self.skip(n * element, align)
 
 
-def _skip_marker(cdr: _Cdr) -> None:
-    """Move ``cdr`` past one visualization_msgs/Marker (Jazzy's field list)."""
-    cdr.skip(8, 4)  # header.stamp
-    cdr.string()  # header.frame_id
-    cdr.string()  # ns
-    cdr.skip(12, 4)  # id, type, action
-    cdr.skip(80, 8)  # pose (7 float64), scale (3 float64)
+def _read_marker(cdr: _Cdr) -> cv.MarkerRecord:
+    """Read one visualization_msgs/Marker (Jazzy's field list) at ``cdr``, moving past it."""
+    ids, pose, time_ = _MARKER_FIELDS[cdr.little]
+    sec, nanosec = cdr.unpack(time_, 4)  # header.stamp
+    frame_id = cdr.text()
+    ns = cdr.text()
+    marker_id, marker_type, action = cdr.unpack(ids, 4)
+    geometry = cdr.unpack(pose, 8)
     cdr.skip(16, 4)  # color
-    cdr.skip(8, 4)  # lifetime
+    life_sec, life_nanosec = cdr.unpack(time_, 4)  # lifetime
     cdr.skip(1)  # frame_locked
     cdr.sequence(24, 8)  # points
     cdr.sequence(16, 4)  # colors
@@ -240,33 +260,32 @@ def _skip_marker(cdr: _Cdr) -> None:
     cdr.string()  # mesh_file.filename
     cdr.sequence(1, 1)  # mesh_file.data
     cdr.skip(1)  # mesh_use_embedded_materials
+    return cv.MarkerRecord(ns, marker_id, frame_id, sec + nanosec * 1e-9, marker_type, action,
+                           geometry, life_sec + life_nanosec * 1e-9)
 
 
-def marker_array_head(data: bytes, keep: int) -> tuple[bytes, int]:
-    """Cut a serialized MarkerArray to its first ``keep`` markers without deserialising it.
+def read_marker_array(data: bytes, keep: int) -> tuple[list[cv.MarkerRecord], int]:
+    """Read the first ``keep`` markers of a serialized MarkerArray, without deserialising it.
 
-    Deserialising costs 0.1-1 ms per marker in rclpy, all of it holding the GIL, so a 1000-marker
-    message would stall every thread of the process; walking the CDR to the end of marker
-    ``keep`` costs a few microseconds per marker.
+    rclpy's deserialisation builds some twenty Python objects per marker, all holding the GIL
+    that the control loop needs, and the tracker reads ten of their fields: reading those
+    fields straight from the CDR costs a tenth of it, and the markers beyond ``keep`` are never
+    read at all.
 
     Args:
         data: the serialized message (classic CDR, as Fast DDS sends ROS types).
-        keep: most markers to keep.
+        keep: most markers to read.
 
     Returns:
-        ``(serialized MarkerArray of at most keep markers, markers in data)``.
+        ``(the first markers, at most keep, as conversions.MarkerRecord, markers in data)``.
 
     Raises:
-        ValueError: not classic CDR, or the buffer ends inside a marker.
+        ValueError: not classic CDR, the buffer ends inside a marker, or a string of a marker
+            read is not UTF-8.
     """
     cdr = _Cdr(data)
     total = cdr.count()
-    if total <= keep:
-        return data, total
-    for _ in range(keep):
-        _skip_marker(cdr)
-    count = struct.pack('<I' if cdr.little else '>I', keep)
-    return data[:4] + count + data[8:cdr.pos], total
+    return [_read_marker(cdr) for _ in range(min(total, keep))], total
 
 
 def arm_points(robot: UR10Model, q: np.ndarray) -> np.ndarray:
@@ -276,8 +295,8 @@ def arm_points(robot: UR10Model, q: np.ndarray) -> np.ndarray:
                       kinematics.tool_position[None, :]])
 
 
-def nearest_obstacles(obstacles: Sequence[Ellipsoid], points: np.ndarray, count: int
-                      ) -> list[Ellipsoid]:
+def nearest_obstacles(obstacles: Sequence[Ellipsoid], points: np.ndarray, count: int,
+                      arrays: tuple[np.ndarray, np.ndarray] | None = None) -> list[Ellipsoid]:
     """Return the ``count`` obstacles nearest to the robot, in their given order.
 
     Args:
@@ -286,14 +305,20 @@ def nearest_obstacles(obstacles: Sequence[Ellipsoid], points: np.ndarray, count:
             is that of its centre to the nearest point less its largest semi-axis, a cheap and
             conservative order of which obstacles can touch the arm first.
         count: how many to keep.
+        arrays: ``obstacle_arrays(obstacles)``, when already known.
     """
     if len(obstacles) <= count:
         return list(obstacles)
-    centers = np.array([o.center for o in obstacles])
-    sizes = np.array([float(np.max(o.semi_axes)) for o in obstacles])
+    centers, sizes = arrays if arrays is not None else obstacle_arrays(obstacles)
     gaps = np.min(np.linalg.norm(centers[:, None, :] - points[None, :, :], axis=2), axis=1)
     keep = np.sort(np.argsort(gaps - sizes, kind='stable')[:count])
     return [obstacles[i] for i in keep]
+
+
+def obstacle_arrays(obstacles: Sequence[Ellipsoid]) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (n, 3) m and largest semi-axes (n,) m of ``obstacles``."""
+    return (np.array([o.center for o in obstacles]).reshape(-1, 3),
+            np.array([o.bounding_radius for o in obstacles], dtype=float))
 
 
 class InputGuard:
@@ -326,6 +351,7 @@ class InputGuard:
         self._window: tuple[int, float] | None = None
         self._goal: np.ndarray | None = None
         self._unread_markers = 0
+        self._arrays: tuple[Sequence[Ellipsoid], tuple[np.ndarray, np.ndarray]] | None = None
 
     def log(self, counter: str, text: str, level: str = 'warning', count: int | None = None
             ) -> None:
@@ -480,7 +506,10 @@ class InputGuard:
         self._count('obstacles_not_controlled', f'{len(obstacles)} obstacles: the '
                     f'{MAX_CONTROLLER_OBSTACLES} nearest to the arm are avoided, {left_out} '
                     f'are not', by=left_out)
-        return nearest_obstacles(obstacles, points(), MAX_CONTROLLER_OBSTACLES)
+        if self._arrays is None or self._arrays[0] is not obstacles:
+            # The tracker returns the same list while its set is unchanged: built once for it.
+            self._arrays = (obstacles, obstacle_arrays(obstacles))
+        return nearest_obstacles(obstacles, points(), MAX_CONTROLLER_OBSTACLES, self._arrays[1])
 
     def markers_capped(self, tracker: CappedTracker) -> None:
         """Copy the tracker's counts of dropped markers (it logs through the rejections)."""

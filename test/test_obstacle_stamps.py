@@ -220,3 +220,76 @@ def test_sim_bridge_ground_truth_holds_marker_poses_and_scripts_exact_motion() -
         np.testing.assert_allclose(exact.center, CENTER + [0.0, 0.2 * elapsed, 0.0], atol=1e-9)
     finally:
         graph.close()
+
+
+class _GeneralPath(cv.ObstacleTracker):
+    """The tracker with its shortcuts defeated: every pose refitted, every list rebuilt."""
+
+    def _update(self, key: str, obstacle: Ellipsoid, *args: object) -> None:
+        entry = self._tracked.get(key)
+        if entry is not None:
+            entry.still = False
+        super()._update(key, obstacle, *args)
+
+    def obstacles(self, now: float) -> list[Ellipsoid]:
+        self._cache = None
+        return super().obstacles(now)
+
+
+def _random_map(rng: np.random.Generator, held: dict[int, cv.Marker], t: float
+                ) -> list[cv.Marker]:
+    """One message of a stream that mostly repeats its markers, as a static map does."""
+    markers = []
+    for marker_id in range(5):
+        event = rng.random()
+        if marker_id not in held or event < 0.05:
+            center = rng.uniform(-1.0, 1.0, size=3)
+            marker = cv.ellipsoid_to_marker(Ellipsoid(center, rng.uniform(0.05, 0.3, size=3)),
+                                            marker_id, cv.Time())
+            marker.lifetime = cv.Duration(sec=int(rng.integers(2)),
+                                          nanosec=int(rng.integers(10**9)))
+            held[marker_id] = marker
+        elif event < 0.15:
+            # A slow motion, so that velocities are fitted and margins grow.
+            held[marker_id].pose.position.x += float(rng.normal(scale=0.01))
+        elif event < 0.18:
+            markers.append(cv.delete_marker('obstacles', marker_id, cv.Time()))
+            del held[marker_id]
+            continue
+        marker = held[marker_id]
+        if rng.random() < 0.5:
+            marker.header.stamp = cv.seconds_to_stamp(t - float(rng.uniform(0.0, 0.05)))
+        else:
+            marker.header.stamp = cv.Time()  # zero: "now"
+        markers.append(marker)
+    return markers
+
+
+def test_shortcuts_for_repeated_markers_give_exactly_what_refitting_gives() -> None:
+    # Unchanged markers reuse the obstacle built for them, a still obstacle skips the refit,
+    # and an unchanged set returns the same list: none of it may change a single obstacle.
+    rng = np.random.default_rng(20261217)
+    fast, general = cv.ObstacleTracker(), _GeneralPath()
+    held: dict[int, cv.Marker] = {}
+    t = 1.0
+    reused = moving = 0
+    for _ in range(200):
+        t += float(rng.choice([0.01, 0.05, 0.1, 0.7]))
+        msg = MarkerArray(markers=_random_map(rng, held, t))
+        assert fast.apply(msg, t) == general.apply(msg, t)
+        for now in (t, t + 0.005, t + 0.3):
+            first = fast.obstacles(now)
+            again = fast.obstacles(now)
+            reused += first is again
+            expected = general.obstacles(now)
+            moving += any(o.velocity.any() or o.margin > 0.0 for o in expected)
+            assert [o.name for o in first] == [o.name for o in expected] == [
+                o.name for o in again]
+            for a, b in zip(first, expected):
+                for field in ('center', 'semi_axes', 'rotation', 'velocity'):
+                    np.testing.assert_allclose(getattr(a, field), getattr(b, field),
+                                               rtol=0.0, atol=1e-12)
+                assert a.margin == pytest.approx(b.margin, abs=1e-12)
+    assert reused > 100, 'the unchanged set was rebuilt every time'
+    assert moving > 50, 'the stream hardly ever gave a velocity or a margin'
+    print(f'{reused} lists reused, {moving} of 600 sets with a velocity or a margin')

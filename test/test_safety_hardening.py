@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.hqp import HQPSolver
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp import conversions as cv
-from hqp_dmp.input_checks import marker_array_head, MAX_MARKERS_PER_MESSAGE
+from hqp_dmp.input_checks import MAX_MARKERS_PER_MESSAGE, read_marker_array
 from hqp_dmp.params import override_list
 from hqp_dmp.qos import GOAL_QOS
 from hqp_dmp.scenario import config_parameters
@@ -27,7 +27,7 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from ros_graph import Q0, START
 from safety_graph import check_commands, ClockDriver, Graph
 from sensor_msgs.msg import JointState
@@ -321,12 +321,20 @@ def test_an_oversize_marker_array_is_cut_before_it_is_deserialised(graph: Graph)
     assert len(controller._tracker) == MAX_MARKERS_PER_MESSAGE
 
 
-def test_marker_array_head_keeps_exactly_the_first_markers() -> None:
+def test_read_marker_array_reads_exactly_the_fields_of_the_first_markers() -> None:
     rng = np.random.default_rng(4)
     markers = []
     for k in range(40):
         marker = cv.ellipsoid_to_marker(Ellipsoid.sphere(rng.normal(size=3), 0.1), k,
-                                        cv.Time(sec=k), ns='n' * int(rng.integers(0, 6)))
+                                        cv.Time(sec=k, nanosec=int(rng.integers(10**9))),
+                                        ns='n' * int(rng.integers(0, 6)),
+                                        frame_id=('base_link', '', 'wörld')[k % 3])
+        marker.id = int(rng.integers(-2**31, 2**31))
+        marker.type = int(rng.choice([cv.Marker.SPHERE, cv.Marker.CUBE]))
+        marker.action = int(rng.choice([cv.Marker.ADD, cv.Marker.DELETE, cv.Marker.DELETEALL, 7]))
+        marker.pose.orientation.x = float(rng.normal())
+        marker.scale.y = float(rng.choice([0.3, -1.0, math.nan, 1e300]))
+        marker.lifetime = cv.Duration(sec=int(rng.integers(3)), nanosec=int(rng.integers(10**9)))
         marker.points = [cv.Point(x=float(i)) for i in range(int(rng.integers(0, 3)))]
         marker.text = 't' * int(rng.integers(0, 9))
         marker.texture.data = bytes(int(rng.integers(0, 5)))
@@ -334,14 +342,16 @@ def test_marker_array_head_keeps_exactly_the_first_markers() -> None:
         marker.frame_locked = bool(rng.integers(2))
         markers.append(marker)
     data = serialize_message(cv.MarkerArray(markers=markers))
+    everything = cv.marker_records(cv.MarkerArray(markers=markers))
     for keep in (0, 1, 13, 39, 40, 100):
-        head, total = marker_array_head(data, keep)
+        records, total = read_marker_array(data, keep)
         assert total == 40
-        # Compared serialized: the colours are float32 on the wire.
-        assert serialize_message(deserialize_message(head, cv.MarkerArray)) == serialize_message(
-            cv.MarkerArray(markers=markers[:keep]))
+        # NaN != NaN: compared by their text.
+        assert repr(records) == repr(everything[:keep])
     with pytest.raises(ValueError):
-        marker_array_head(data[:200], 5)
+        read_marker_array(data[:200], 5)
+    with pytest.raises(ValueError):
+        read_marker_array(b'\x01\x00\x00\x00' + data[4:], 5)
 
 
 def test_a_restarted_dmp_node_resumes_the_current_goal(graph: Graph) -> None:
