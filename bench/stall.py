@@ -317,8 +317,8 @@ def main(argv: list[str] | None = None) -> int:
         # Round robin: a change of the machine's load hits every scenario alike.
         for _ in range(args.repeats):
             for key, _, silences, markers, rate, burst, topic in chosen:
-                blocks[key].append(_block(driver, controller.pid, args.seconds / args.repeats, silences,
-                                          maps[markers], rate, burst, topic))
+                blocks[key].append(_block(driver, controller.pid, args.seconds / args.repeats,
+                                          silences, maps[markers], rate, burst, topic))
         results = [_combine(name, blocks[key]) for key, name, *_ in chosen]
     finally:
         driver.running = False

@@ -65,8 +65,8 @@ from hqp_dmp.spin import spin_node
 import numpy as np
 from rclpy.callback_groups import CallbackGroup
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidHandle
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -228,7 +228,7 @@ class ControllerNode(Node):
         # newest state itself before each tick, so a flood of states (5 kHz bursts) costs one
         # take per tick instead of an executor wake-up per state, all holding the GIL.
         self._joint_state_sub = self.create_subscription(
-            JointState, "/joint_states", self._guarded(self._on_joint_state), JOINT_STATE_QOS,
+            JointState, '/joint_states', self._guarded(self._on_joint_state), JOINT_STATE_QOS,
             event_callbacks=quiet_sub,
             callback_group=None if self._sim_time else TakenByTheLoop())
         self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._guarded(

@@ -313,35 +313,36 @@ class MarkerRecord(NamedTuple):
 
     Attributes:
         ns: the marker's namespace.
-        id: its id; ``ns/id`` is the obstacle's key.
+        marker_id: its id; ``ns/id`` is the obstacle's key.
         frame_id: ``header.frame_id``.
         stamp: ``header.stamp``, s.
-        type: ``Marker.type``.
+        marker_type: ``Marker.type``.
         action: ``Marker.action``.
-        geometry: ``pose.position`` x, y, z (m), ``pose.orientation`` w, x, y, z, ``scale`` x,
-            y, z (m): 10 floats, compared as a whole to tell an unchanged obstacle.
+        geometry: ``pose.position`` x, y, z (m), ``pose.orientation`` x, y, z, w, ``scale`` x,
+            y, z (m), in the order they are serialized: 10 floats, compared as a whole to tell
+            an unchanged obstacle.
         lifetime: ``lifetime``, s.
     """
 
     ns: str
-    id: int
+    marker_id: int
     frame_id: str
     stamp: float
-    type: int
+    marker_type: int
     action: int
     geometry: tuple[float, ...]
     lifetime: float
 
 
 def marker_records(msg: MarkerArray) -> list[MarkerRecord]:
-    """The markers of ``msg`` as ``MarkerRecord`` values, in order."""
+    """Return the markers of ``msg`` as ``MarkerRecord`` values, in order."""
     records = []
     for m in msg.markers:
         p, o, s = m.pose.position, m.pose.orientation, m.scale
+        geometry = tuple(float(v) for v in (p.x, p.y, p.z, o.x, o.y, o.z, o.w, s.x, s.y, s.z))
         records.append(MarkerRecord(m.ns, m.id, m.header.frame_id,
                                     stamp_to_seconds(m.header.stamp), m.type, m.action,
-                                    (p.x, p.y, p.z, o.w, o.x, o.y, o.z, s.x, s.y, s.z),
-                                    stamp_to_seconds(m.lifetime)))
+                                    geometry, stamp_to_seconds(m.lifetime)))
     return records
 
 
@@ -484,7 +485,7 @@ class ObstacleTracker:
         self._version += 1
         problems: list[str] = []
         for marker in records:
-            key = f'{marker.ns}/{marker.id}'
+            key = f'{marker.ns}/{marker.marker_id}'
             if marker.action == Marker.DELETEALL:
                 self._tracked = {k: v for k, v in self._tracked.items()
                                  if marker.ns and not k.startswith(marker.ns + '/')}
@@ -495,9 +496,9 @@ class ObstacleTracker:
             if marker.action != Marker.ADD:
                 problems.append(self._reject(f'marker {key}: unknown action {marker.action}'))
                 continue
-            if marker.type != Marker.SPHERE:
+            if marker.marker_type != Marker.SPHERE:
                 problems.append(self._reject(
-                    f'marker {key}: type {marker.type} is not SPHERE ({Marker.SPHERE})'))
+                    f'marker {key}: type {marker.marker_type} is not SPHERE ({Marker.SPHERE})'))
                 continue
             try:
                 check_frame(marker.frame_id, self.frame_id, f'marker {key}')
@@ -518,7 +519,8 @@ class ObstacleTracker:
         scale = _finite3(geometry[7:10], f'marker {key} scale')
         if np.any(scale <= 0.0):
             raise ValueError(f'marker {key}: scale must be > 0, got {scale}')
-        rotation = _quaternion_matrix(*geometry[3:7])
+        x, y, z, w = geometry[3:7]
+        rotation = _quaternion_matrix(w, x, y, z)
         return Ellipsoid(center=center, semi_axes=scale / 2.0, rotation=rotation, name=key)
 
     def _update(self, key: str, obstacle: Ellipsoid, stamp: float, now: float,

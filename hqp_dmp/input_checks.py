@@ -44,7 +44,7 @@ from hqp_dmp import conversions as cv
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import Marker
 
 # The UR e-series publishes joint states at 500 Hz; anything much faster is a fault upstream.
 JOINT_STATE_RATE_LIMIT = 600.0
@@ -138,7 +138,7 @@ class CappedTracker(cv.ObstacleTracker):
         kept: list[cv.MarkerRecord] = []
         added = dropped = 0
         for marker in records:
-            key = f'{marker.ns}/{marker.id}'
+            key = f'{marker.ns}/{marker.marker_id}'
             if marker.action == Marker.DELETEALL:
                 held = {k for k in held if marker.ns and not k.startswith(marker.ns + '/')}
             elif marker.action == Marker.DELETE:
@@ -171,10 +171,10 @@ def implausible_marker(marker: cv.MarkerRecord) -> str | None:
     geometry = marker.geometry
     center, scale = geometry[0:3], geometry[7:10]
     if any(math.isfinite(v) and abs(v) > WORKSPACE_BOUND for v in center):
-        return (f'marker {marker.ns}/{marker.id}: centre {center} is beyond the workspace bound '
-                f'of {WORKSPACE_BOUND:g} m')
+        return (f'marker {marker.ns}/{marker.marker_id}: centre {center} is beyond the '
+                f'workspace bound of {WORKSPACE_BOUND:g} m')
     if any(math.isfinite(v) and v > MAX_OBSTACLE_DIAMETER for v in scale):
-        return (f'marker {marker.ns}/{marker.id}: scale {scale} exceeds '
+        return (f'marker {marker.ns}/{marker.marker_id}: scale {scale} exceeds '
                 f'{MAX_OBSTACLE_DIAMETER:g} m')
     return None
 

@@ -3,8 +3,10 @@
 from builtin_interfaces.msg import Duration
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp import conversions as cv
+from hqp_dmp.input_checks import read_marker_array
 import numpy as np
 import pytest
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -135,6 +137,13 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
     np.testing.assert_allclose(got.semi_axes, obstacle.semi_axes)
     np.testing.assert_allclose(got.rotation, rotation, atol=1e-12)
     assert not got.velocity.any()
+    # The same from the serialized message, as the controller reads it.
+    records, _ = read_marker_array(serialize_message(_markers(marker)), 1)
+    serialized = cv.ObstacleTracker()
+    assert serialized.apply_records(records, now=0.0) == []
+    (same,) = serialized.obstacles(0.0)
+    for field in ('center', 'semi_axes', 'rotation'):
+        assert np.array_equal(getattr(same, field), getattr(got, field)), field
 
 
 def test_marker_velocity_from_successive_poses() -> None:

@@ -184,7 +184,7 @@ def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
     controller = driver.controller
 
     class RaisingTracker(type(controller._tracker)):
-        def apply(self, msg: Any, now: float) -> list[str]:
+        def apply_records(self, markers: Any, now: float) -> list[str]:
             raise KeyError('injected fault')
 
     controller._tracker.__class__ = RaisingTracker
