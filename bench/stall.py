@@ -6,7 +6,10 @@ the UR driver is: a thread publishes ``/joint_states`` at 125 Hz (stamped, the v
 the command it holds), integrates the commands it receives, and alternates between two goals so
 the arm keeps moving.
 
-Scenarios (each ``--seconds`` long, in one run, so their numbers compare):
+Scenarios (each ``--seconds`` long, in one run, so their numbers compare). Each runs in
+``--repeats`` blocks, round robin with the others, so that a change of this shared machine's
+load hits every scenario alike; the first ``SETTLE`` s of a block are left out, and a block
+with a map ends by deleting it (the next block must not carry its obstacles).
 
 * ``silences``: every second the driver goes silent for 150 ms; ``silences + map``: the same
   with a 100-marker obstacle map (far from the arm) at 40 Hz. For each silence, with ``t0``
@@ -14,14 +17,21 @@ Scenarios (each ``--seconds`` long, in one run, so their numbers compare):
   watchdog's stop ramp (``c_k = c_{k-1} - clip(c_{k-1}, +-a dt)``) must have been published
   (DDS source time) by ``t0 + state_timeout + 1 / rate``.
 * ``steady`` (the baseline), ``1000 markers at 10 Hz``, ``5 kHz joint-state bursts`` (40 states
-  back to back every 8 ms) and, as its control, the same bursts with all but the first state of
-  each period on a topic nobody reads (what the load costs the machine, not the controller):
-  the commands published per second of wall time against the rate
-  (kept %), gaps between commands (median, p99, max), and the controller's CPU per tick
+  back to back every 8 ms, one message restamped) and, as its control, the same bursts with all
+  but the first state of each period on a topic nobody reads (what the load costs the machine,
+  not the controller): the commands published per second of wall time against the rate
+  (kept %, and over the baseline's), gaps between commands (median, p99, max), the cycles the
+  loop skipped (``loop_skipped``: stalls beyond ``max_catch_up``), the CPU of the controller
+  process and of this one (all threads, ``/proc``), and the controller's CPU per tick
   (``node_tick_cpu_us``, ``time.thread_time`` in its loop thread, and the part of it spent in
   ``Controller.step``, ``step_cpu_us``) from ``/hqp/status``; medians of the windowed p50s.
 
-Run: ``.venv/bin/python bench/stall.py [--seconds 20]``; writes ``bench/results/stall.md``.
+``--nice -10`` (root) starts the controller with the priority a robot PC gives its control
+process: the other jobs of this machine then stall it less, and what is left is what the load
+under test costs.
+
+Run: ``.venv/bin/python bench/stall.py [--seconds 20] [--repeats 5] [--only markers,bursts]
+[--nice -10]``; writes ``bench/results/stall.md``.
 """
 
 import argparse

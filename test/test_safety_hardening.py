@@ -308,7 +308,7 @@ def test_at_rest_after_start_the_controller_commands_zero(graph: Graph) -> None:
     assert controller._velocities_known
 
 
-def test_an_oversize_marker_array_is_cut_before_it_is_deserialised(graph: Graph) -> None:
+def test_an_oversize_marker_array_is_cut_before_it_is_read(graph: Graph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
     stamp = cv.seconds_to_stamp(driver.t)
@@ -319,6 +319,36 @@ def test_an_oversize_marker_array_is_cut_before_it_is_deserialised(graph: Graph)
     assert counters['oversize_marker_arrays'] == 1
     assert counters['obstacle_markers_capped'] == 1000 - MAX_MARKERS_PER_MESSAGE
     assert len(controller._tracker) == MAX_MARKERS_PER_MESSAGE
+
+
+def test_on_wall_time_the_loop_thread_takes_the_joint_states_no_executor_runs_them(
+        graph: Graph) -> None:
+    # A flood of states must not wake the executor (each wake-up is Python holding the GIL the
+    # loop needs): the subscription is left out of every executor's wait set, and the loop
+    # thread takes the newest state itself, so the controller works with no executor at all.
+    controller = graph.controller(sim_time=False, mode='attractor')
+    user = graph.user(sim_time=False)
+    graph.executor.remove_node(controller)
+    assert not graph.executor.can_execute(controller._joint_state_sub)
+    names = list(controller.controller.robot.joint_names)
+    published = [0]
+
+    def fed() -> bool:
+        for _ in range(20):
+            user.joint_pub.publish(cv.arrays_to_joint_state(names, np.array(Q0), np.zeros(6),
+                                                            user.stamp()))
+            published[0] += 1
+        return len(user.commands) > 20 and controller.counters['joint_states_received'] > 5
+
+    assert graph.spin_until(fed, 60.0), 'no states taken or no commands without an executor'
+    assert controller._velocities_known and controller.counters['rejected_joint_states'] == 0
+    robot = controller.controller.robot
+    check_commands(np.array([c for _, c in user.commands]), robot.qd_max,
+                   robot.qdd_max[0] * controller.controller.dt, np.zeros(6))
+    # Fewer taken than sent (one per tick): the rest were superseded, and counted so.
+    counters = controller.counters
+    assert counters['joint_states_received'] < published[0]
+    assert counters['superseded_joint_states'] > 0
 
 
 def test_read_marker_array_reads_exactly_the_fields_of_the_first_markers() -> None:

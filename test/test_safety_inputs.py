@@ -446,18 +446,18 @@ def test_a_second_publisher_on_the_command_topic_is_detected_and_reported(
     names = list(controller.controller.robot.joint_names)
     user.create_timer(0.008, lambda: user.joint_pub.publish(cv.arrays_to_joint_state(
         names, np.array(Q0), np.zeros(6), user.stamp())))
-    assert graph.spin_until(lambda: len(user.commands) > 150, 20.0)
-    assert user.status[-1].level == DiagnosticStatus.OK
+    # On wall time a stall of this shared machine can trip the state watchdog (also ERROR, and
+    # its message comes first) for a few ticks: every status is waited for, not sampled.
+    assert graph.spin_until(lambda: len(user.commands) > 150 and user.status
+                            and user.status[-1].level == DiagnosticStatus.OK, 20.0)
     assert user.count('other_command_publishers') == 0
     rogue = graph.add(Node('second_controller', context=graph.context))
     rogue.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
-    assert graph.spin_until(lambda: user.count('other_command_publishers') == 1, 10.0)
-    assert user.status[-1].level == DiagnosticStatus.ERROR
-    assert COMMAND_TOPIC in user.status[-1].message
+    assert graph.spin_until(lambda: user.count('other_command_publishers') == 1
+                            and user.status[-1].level == DiagnosticStatus.ERROR
+                            and COMMAND_TOPIC in user.status[-1].message, 10.0)
     assert controller.counters['other_publisher_detections'] == 1
     graph.remove(rogue)
-    # On wall time a stall of this shared machine can trip the state watchdog (also ERROR) for a
-    # few ticks: wait for a status that is clear of both.
     assert graph.spin_until(lambda: user.count('other_command_publishers') == 0
                             and user.status[-1].level == DiagnosticStatus.OK, 10.0)
     assert controller.counters['other_publisher_detections'] == 1
