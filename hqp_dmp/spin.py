@@ -5,8 +5,13 @@ rclpy's own SIGINT handler shuts the context down at once: a node can then publi
 command. Here the signals only ask to stop: spinning ends, the node's ``stop()`` runs while the
 context is still valid (the controller ramps the arm to zero at its acceleration bound and waits
 until the zero is acknowledged), and only then is the node destroyed and rclpy shut down.
+
+Once the node is built, the objects that exist are frozen out of the garbage collector
+(``gc.freeze``): full collections then look at what the node allocates while it runs, not at
+the models it loaded.
 """
 
+import gc
 import signal
 import threading
 from typing import Callable
@@ -31,6 +36,11 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None) -> N
     node = None
     try:
         node = make_node()
+        # What is built by now (models, compiled kernels, rclpy's types) lives as long as the
+        # node: frozen out of the collector's way, a full collection no longer walks it, which
+        # took 120-330 ms with the GIL held (the control loop stopped) on this machine.
+        gc.collect()
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop.is_set() and rclpy.ok():
