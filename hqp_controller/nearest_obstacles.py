@@ -18,8 +18,8 @@ def arm_points(robot: UR10Model, q: np.ndarray) -> np.ndarray:
                       kinematics.tool_position[None, :]])
 
 
-def nearest_obstacles(obstacles: Sequence[Ellipsoid], points: np.ndarray, count: int
-                      ) -> list[Ellipsoid]:
+def nearest_obstacles(obstacles: Sequence[Ellipsoid], points: np.ndarray, count: int,
+                      arrays: tuple[np.ndarray, np.ndarray] | None = None) -> list[Ellipsoid]:
     """Return the ``count`` obstacles nearest to the robot, in their given order.
 
     Args:
@@ -28,11 +28,17 @@ def nearest_obstacles(obstacles: Sequence[Ellipsoid], points: np.ndarray, count:
             is that of its centre to the nearest point less its largest semi-axis, a cheap and
             conservative order of which obstacles can touch the arm first.
         count: how many to keep.
+        arrays: ``obstacle_arrays(obstacles)``, when already known.
     """
     if len(obstacles) <= count:
         return list(obstacles)
-    centers = np.array([o.center for o in obstacles])
-    sizes = np.array([float(np.max(o.semi_axes)) for o in obstacles])
+    centers, sizes = arrays if arrays is not None else obstacle_arrays(obstacles)
     gaps = np.min(np.linalg.norm(centers[:, None, :] - points[None, :, :], axis=2), axis=1)
     keep = np.sort(np.argsort(gaps - sizes, kind='stable')[:count])
     return [obstacles[i] for i in keep]
+
+
+def obstacle_arrays(obstacles: Sequence[Ellipsoid]) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (n, 3) m and largest semi-axes (n,) m of ``obstacles``."""
+    return (np.array([o.center for o in obstacles]).reshape(-1, 3),
+            np.array([o.bounding_radius for o in obstacles], dtype=float))

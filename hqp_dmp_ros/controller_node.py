@@ -3,13 +3,16 @@
 With ``use_sim_time`` the loop is an rclpy timer on the node clock: one cycle per period of
 ``/clock``, in the executor that spins the node (the lockstep runner's, so a run is
 reproducible). On wall time the loop is a thread of its own that sleeps until the deadlines of
-``hqp_controller.cycle_schedule``: the executor thread that takes the inputs (thousands of joint
-states a second, obstacle maps) cannot delay it, and after a late wake-up the missed cycles (at
-most ``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
+``hqp_controller.cycle_schedule``: the executor thread that takes the other inputs (obstacle maps,
+targets, parameters) cannot delay it, and after a late wake-up the missed cycles (at most
+``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
+The loop thread takes the newest joint state itself before each cycle (no executor runs that
+subscription, :class:`TakenByTheLoop`): thousands of states a second then cost one take per
+cycle, not an executor wake-up each, all of them holding the GIL the loop needs.
 
 Subscribes ``/joint_states`` (read by joint name, keep last 1), ``/dmp/target`` (tracking mode),
 ``/goal`` (attractor mode; transient local, keep last 1) and ``/obstacles`` (SPHERE markers =
-ellipsoids; read serialized and cut to the first markers before deserialising); publishes
+ellipsoids; read serialized, only the first markers' fields straight from the CDR); publishes
 ``/forward_velocity_controller/commands`` (UR driver joint order), ``/hqp/end_effector`` and
 ``/hqp/status`` (at ``status_rate``, with p50/p99 of the tick times of the window). Every
 behaviour of the stack is in ``hqp_controller.controller.Controller``; this node converts
@@ -62,7 +65,7 @@ from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load, R
 from hqp_controller.targets import Goal, Target
 from hqp_controller.twist_jog import command_from_message, JogConfig, TwistJog
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.input_checks import CappedTracker, InputGuard, marker_array_head
+from hqp_dmp_ros.input_checks import CappedTracker, InputGuard, read_marker_array
 from hqp_dmp_ros.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
 from hqp_dmp_ros.package_files import stack_file
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService, Param
@@ -70,10 +73,11 @@ from hqp_dmp_ros.params import with_defaults
 from hqp_dmp_ros.qos import GOAL_QOS, JOINT_STATE_QOS
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
+from rclpy.callback_groups import CallbackGroup
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
 from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -137,6 +141,25 @@ PARAMETERS = (
     Param('twist_ramp', JogConfig.ramp, 'Time over which a stale twist ramps to zero, s.',
           low=0.001, high=10.0, read_only=True),
 )
+
+
+class TakenByTheLoop(CallbackGroup):
+    """A callback group that no executor runs: its subscriptions are taken by their owner.
+
+    The executor leaves an entity whose group cannot execute out of its wait set, so a sample on
+    such a subscription neither wakes the executor nor runs Python in it.
+    """
+
+    def can_execute(self, entity: Any) -> bool:
+        """Never: the owner takes the samples."""
+        return False
+
+    def beginning_execution(self, entity: Any) -> bool:
+        """Never: the owner takes the samples."""
+        return False
+
+    def ending_execution(self, entity: Any) -> None:
+        """Nothing to release."""
 
 
 class ControllerNode(Node):
@@ -223,8 +246,13 @@ class ControllerNode(Node):
                                                        event_callbacks=quiet_pub)
         self._status_pub = self.create_publisher(DiagnosticArray, '/hqp/status', 10,
                                                  event_callbacks=quiet_pub)
-        self.create_subscription(JointState, '/joint_states', self._guarded(
-            self._on_joint_state), JOINT_STATE_QOS, event_callbacks=quiet_sub)
+        # On wall time no executor runs the joint-state callback: the loop thread takes the
+        # newest state itself before each tick, so a flood of states (5 kHz bursts) costs one
+        # take per tick instead of an executor wake-up per state, all holding the GIL.
+        self._joint_state_sub = self.create_subscription(
+            JointState, '/joint_states', self._guarded(self._on_joint_state), JOINT_STATE_QOS,
+            event_callbacks=quiet_sub,
+            callback_group=None if self._sim_time else TakenByTheLoop())
         self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._guarded(
             self._on_target), 10, event_callbacks=quiet_sub)
         # rclpy's default QoS event handler stays here: it warns of a volatile /goal publisher,
@@ -349,6 +377,21 @@ class ControllerNode(Node):
             self._q = q
             self._state_time = state_time
 
+    def _take_joint_state(self) -> None:
+        """Wall time: run the joint-state callback on the newest state queued (keep last 1)."""
+        subscription = self._joint_state_sub
+        try:
+            with subscription.handle:
+                taken = subscription.handle.take_message(subscription.msg_type,
+                                                         subscription.raw)
+        except InvalidHandle:
+            return  # the node is being destroyed
+        except Exception as error:  # noqa: B902 - the loop thread must survive whatever it is
+            self._fault('callback_exceptions', 'taking a joint state', error)
+            return
+        if taken is not None:
+            subscription.callback(*taken)
+
     def _learn_velocities(self, q: np.ndarray, qdot: np.ndarray | None, t: float) -> None:
         """Start controlling once a state's velocities agree with the positions' motion."""
         self._at_rest = qdot is not None and bool(np.all(np.abs(qdot) <= self._step))
@@ -413,17 +456,16 @@ class ControllerNode(Node):
         with self._lock:
             self._counters['obstacle_messages_received'] += 1
         try:
-            head, total = marker_array_head(data, MAX_MARKERS_PER_MESSAGE)
+            markers, total = read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
         except ValueError as error:
             with self._lock:
                 self._reject('rejected_obstacles', error)
             return
-        msg = deserialize_message(head, MarkerArray)
         with self._tracker_lock:
-            problems = self._tracker.apply(msg, self._now())
+            problems = self._tracker.apply_records(markers, self._now())
         with self._lock:
-            if total > len(msg.markers):
-                self._guard.oversize_array(total, len(msg.markers))
+            if total > len(markers):
+                self._guard.oversize_array(total, len(markers))
             for problem in problems:
                 self._reject('rejected_obstacles', ValueError(problem))
             self._guard.markers_capped(self._tracker)
@@ -486,6 +528,7 @@ class ControllerNode(Node):
         while not self._halt.is_set():
             due = schedule.due(time.monotonic())
             for _ in range(due):
+                self._take_joint_state()
                 self._tick()
             stats = schedule.stats
             if stats.stalls > self._reported_stalls:

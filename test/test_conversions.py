@@ -3,8 +3,10 @@
 from builtin_interfaces.msg import Duration
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp_ros import conversions
+from hqp_dmp_ros.input_checks import read_marker_array
 import numpy as np
 import pytest
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -99,8 +101,8 @@ def test_rotation_quaternion_round_trip() -> None:
         quaternion = conversions.matrix_to_quaternion(rotation)
         np.testing.assert_allclose(conversions.quaternion_to_matrix(quaternion), rotation,
                                    atol=1e-12)
-    unset = conversions.Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)
-    assert np.array_equal(conversions.quaternion_to_matrix(unset), np.eye(3))
+    zero = conversions.Quaternion(x=0.0, y=0.0, z=0.0, w=0.0)
+    assert np.array_equal(conversions.quaternion_to_matrix(zero), np.eye(3))
 
 
 def test_pose_and_point_round_trip() -> None:
@@ -137,6 +139,13 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
     np.testing.assert_allclose(got.semi_axes, obstacle.semi_axes)
     np.testing.assert_allclose(got.rotation, rotation, atol=1e-12)
     assert not got.velocity.any()
+    # The same from the serialized message, as the controller reads it.
+    records, _ = read_marker_array(serialize_message(_markers(marker)), 1)
+    serialized = conversions.ObstacleTracker()
+    assert serialized.apply_records(records, now=0.0) == []
+    (same,) = serialized.obstacles(0.0)
+    for field in ('center', 'semi_axes', 'rotation'):
+        assert np.array_equal(getattr(same, field), getattr(got, field)), field
 
 
 def test_marker_velocity_from_successive_poses() -> None:

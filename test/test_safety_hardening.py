@@ -19,7 +19,7 @@ from hqp_controller.hqp import HQPSolver
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp.scenario import config_parameters
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.input_checks import marker_array_head, MAX_MARKERS_PER_MESSAGE
+from hqp_dmp_ros.input_checks import MAX_MARKERS_PER_MESSAGE, read_marker_array
 from hqp_dmp_ros.params import override_list
 from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
@@ -27,7 +27,7 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 from ros_graph import Q0, START
 from safety_graph import check_commands, ClockDriver, Graph
 from sensor_msgs.msg import JointState
@@ -49,8 +49,8 @@ def _moving_driver(graph: Graph, ticks: int = 40, **params: Any) -> ClockDriver:
     """Start a controller on the driver's clock, attracted to GOAL, moving after ``ticks``."""
     controller = graph.controller(mode='attractor', **params)
     driver = graph.add(ClockDriver(graph, controller, Q0))
-    driver.send(driver.goals, conversions.array_to_point(GOAL,
-                                                         conversions.seconds_to_stamp(driver.t)),
+    driver.send(driver.goals,
+                conversions.array_to_point(GOAL, conversions.seconds_to_stamp(driver.t)),
                 'goals_received')
     for _ in range(ticks):
         driver.send(driver.joints, driver.state(), 'joint_states_received')
@@ -186,7 +186,7 @@ def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
     controller = driver.controller
 
     class RaisingTracker(type(controller._tracker)):
-        def apply(self, msg: Any, now: float) -> list[str]:
+        def apply_records(self, markers: Any, now: float) -> list[str]:
             raise KeyError('injected fault')
 
     controller._tracker.__class__ = RaisingTracker
@@ -311,7 +311,7 @@ def test_at_rest_after_start_the_controller_commands_zero(graph: Graph) -> None:
     assert controller._velocities_known
 
 
-def test_an_oversize_marker_array_is_cut_before_it_is_deserialised(graph: Graph) -> None:
+def test_an_oversize_marker_array_is_cut_before_it_is_read(graph: Graph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
     stamp = conversions.seconds_to_stamp(driver.t)
@@ -324,13 +324,52 @@ def test_an_oversize_marker_array_is_cut_before_it_is_deserialised(graph: Graph)
     assert len(controller._tracker) == MAX_MARKERS_PER_MESSAGE
 
 
-def test_marker_array_head_keeps_exactly_the_first_markers() -> None:
+def test_on_wall_time_the_loop_thread_takes_the_joint_states_no_executor_runs_them(
+        graph: Graph) -> None:
+    # A flood of states must not wake the executor (each wake-up is Python holding the GIL the
+    # loop needs): the subscription is left out of every executor's wait set, and the loop
+    # thread takes the newest state itself, so the controller works with no executor at all.
+    controller = graph.controller(sim_time=False, mode='attractor')
+    user = graph.user(sim_time=False)
+    graph.executor.remove_node(controller)
+    assert not graph.executor.can_execute(controller._joint_state_sub)
+    names = list(controller.controller.robot.joint_names)
+    published = [0]
+
+    def fed() -> bool:
+        for _ in range(20):
+            user.joint_pub.publish(conversions.arrays_to_joint_state(
+                names, np.array(Q0), np.zeros(6), user.stamp()))
+            published[0] += 1
+        return len(user.commands) > 20 and controller.counters['joint_states_received'] > 5
+
+    assert graph.spin_until(fed, 60.0), 'no states taken or no commands without an executor'
+    assert controller._velocities_known and controller.counters['rejected_joint_states'] == 0
+    robot = controller.controller.robot
+    check_commands(np.array([c for _, c in user.commands]), robot.qd_max,
+                   robot.qdd_max[0] * controller.controller.dt, np.zeros(6))
+    # Fewer taken than sent (one per tick): the rest were superseded, and counted so.
+    counters = controller.counters
+    assert counters['joint_states_received'] < published[0]
+    assert counters['superseded_joint_states'] > 0
+
+
+def test_read_marker_array_reads_exactly_the_fields_of_the_first_markers() -> None:
     rng = np.random.default_rng(4)
     markers = []
     for k in range(40):
-        marker = conversions.ellipsoid_to_marker(
-            Ellipsoid.sphere(rng.normal(size=3), 0.1), k, conversions.Time(sec=k),
-            ns='n' * int(rng.integers(0, 6)))
+        stamp = conversions.Time(sec=k, nanosec=int(rng.integers(10**9)))
+        marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere(rng.normal(size=3), 0.1), k,
+                                                 stamp, ns='n' * int(rng.integers(0, 6)),
+                                                 frame_id=('base_link', '', 'wörld')[k % 3])
+        marker.id = int(rng.integers(-2**31, 2**31))
+        marker.type = int(rng.choice([conversions.Marker.SPHERE, conversions.Marker.CUBE]))
+        marker.action = int(rng.choice([conversions.Marker.ADD, conversions.Marker.DELETE,
+                                        conversions.Marker.DELETEALL, 7]))
+        marker.pose.orientation.x = float(rng.normal())
+        marker.scale.y = float(rng.choice([0.3, -1.0, math.nan, 1e300]))
+        marker.lifetime = conversions.Duration(sec=int(rng.integers(3)),
+                                               nanosec=int(rng.integers(10**9)))
         marker.points = [conversions.Point(x=float(i)) for i in range(int(rng.integers(0, 3)))]
         marker.text = 't' * int(rng.integers(0, 9))
         marker.texture.data = bytes(int(rng.integers(0, 5)))
@@ -338,15 +377,16 @@ def test_marker_array_head_keeps_exactly_the_first_markers() -> None:
         marker.frame_locked = bool(rng.integers(2))
         markers.append(marker)
     data = serialize_message(conversions.MarkerArray(markers=markers))
+    everything = conversions.marker_records(conversions.MarkerArray(markers=markers))
     for keep in (0, 1, 13, 39, 40, 100):
-        head, total = marker_array_head(data, keep)
+        records, total = read_marker_array(data, keep)
         assert total == 40
-        # Compared serialized: the colours are float32 on the wire.
-        got = deserialize_message(head, conversions.MarkerArray)
-        assert serialize_message(got) == serialize_message(
-            conversions.MarkerArray(markers=markers[:keep]))
+        # NaN != NaN: compared by their text.
+        assert repr(records) == repr(everything[:keep])
     with pytest.raises(ValueError):
-        marker_array_head(data[:200], 5)
+        read_marker_array(data[:200], 5)
+    with pytest.raises(ValueError):
+        read_marker_array(b'\x01\x00\x00\x00' + data[4:], 5)
 
 
 def test_a_restarted_dmp_node_resumes_the_current_goal(graph: Graph) -> None:
@@ -359,7 +399,7 @@ def test_a_restarted_dmp_node_resumes_the_current_goal(graph: Graph) -> None:
                              lambda m: targets.append(conversions.msg_to_target(m)[0]), 100)
     # The goal is given before the DMP node exists (or while it restarts).
     user.send_goal(GOAL)
-    from hqp_dmp_ros.dmp_node import DmpNode
+    from dmp_generator.node import DmpNode
     dmp = graph.add(DmpNode(context=graph.context, parameter_overrides=override_list(params)))
 
     def fed() -> bool:
@@ -395,9 +435,8 @@ def _driver_process_run(signal_number: int) -> Run:
                 state['held'] = user.commands[-1][1]
             state['q'] = state['q'] + state['held'] * (now - state['t'])
             state['t'] = now
-            user.joint_pub.publish(conversions.arrays_to_joint_state(names, state['q'],
-                                                                     state['held'],
-                                                                     user.stamp()))
+            user.joint_pub.publish(conversions.arrays_to_joint_state(
+                names, state['q'], state['held'], user.stamp()))
 
         user.create_timer(0.008, drive)
         assert graph.spin_until(lambda: len(user.commands) > 3, 90.0), 'the controller is mute'
