@@ -17,9 +17,10 @@ from hqp_controller.jit import compiled, VECTOR
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import DEFAULT_ROBOT, load, RobotDescription
-from hqp_controller.stack import Stack, TickState
+from hqp_controller.stack import Stack
 from hqp_controller.stack_presets import load_stack
 from hqp_controller.targets import Goal, Target
+from hqp_controller.tasks.base import TickState
 import numpy as np
 
 SAFE_EXITS = ('zero', 'predict', 'hold')

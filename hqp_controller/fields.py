@@ -24,6 +24,8 @@ import numpy as np
 
 DEFAULT_MAX_SPEED = 0.5
 """Default saturation of every field, m/s."""
+#: The shapes of :func:`attractive_field`.
+ATTRACTOR_SHAPES = ('paraboloidal', 'conical', 'combined')
 
 _TINY = 1e-12
 
@@ -38,6 +40,36 @@ class FieldOutput(NamedTuple):
 
     velocity: np.ndarray
     active: bool
+
+
+def attractive_field(error: np.ndarray, gain: float, shape: str = 'combined',
+                     radius: float = 1.0) -> np.ndarray:
+    """Attractive force field towards a goal, m/s (Eqs. 4.2-4.5).
+
+    ``paraboloidal``: f = k_a e (4.4); ``conical``: f = k_a e / |e| (4.5); ``combined``:
+    paraboloidal within ``radius`` of the goal and conical beyond it, scaled by ``radius`` so the
+    two meet continuously at |e| = radius (the thesis's switch at |e| = 1, in metres here).
+
+    Args:
+        error: (3,) e = p_goal - p_e, m.
+        gain: k_a, 1/s (paraboloidal) or m/s (conical).
+        shape: one of ``ATTRACTOR_SHAPES``.
+        radius: switching distance of the combined field, m.
+
+    Returns:
+        (3,) the force f, used as a desired end-effector velocity, m/s.
+    """
+    gain = positive(gain, 'attractor gain')
+    error = np.asarray(error, dtype=float)
+    norm = float(np.linalg.norm(error))
+    if shape == 'paraboloidal':
+        return gain * error
+    if shape == 'conical':
+        return gain * error / norm if norm > 1e-12 else np.zeros(3)
+    if shape == 'combined':
+        radius = positive(radius, 'attractor radius')
+        return gain * error if norm <= radius else gain * radius * error / norm
+    raise ValueError(f'attractor shape must be one of {ATTRACTOR_SHAPES}, got {shape!r}')
 
 
 def _obstacle_list(obstacles: Sequence[Ellipsoid]) -> Sequence[Ellipsoid]:

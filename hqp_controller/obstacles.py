@@ -100,8 +100,9 @@ class ObstacleSet(Sequence[Ellipsoid]):
         padded_radii: (O,) ``radii`` plus ``margins``, m.
         padded_bounding_radii: (O,) ``bounding_radii`` plus ``margins``, m.
         names: (O,) each obstacle's ``name``, '' if unnamed.
-        row_names: the names in the order of the avoidance rows (``tasks.collision_avoidance``:
-            the spheres first, then the other ellipsoids), 'unnamed' for ''.
+        row_names: the names in the order of the avoidance rows (``collision_avoidance`` of
+            ``hqp_controller.tasks.collision_avoidance``: the spheres first, then the other
+            ellipsoids), 'unnamed' for ''.
 
     Raises:
         ValueError: an entry is not an ``Ellipsoid``.

@@ -1,7 +1,7 @@
 """Unit quaternions (x, y, z, w, the ROS order) and rotation matrices: products, log and exp maps.
 
-Shared by the orientation tasks of the stack (``hqp_controller.orientation``) and the quaternion
-DMP (``dmp_generator.quaternion_dmp``). The log map of a unit quaternion q = (v, w) is
+Shared by the orientation tasks of the stack (``hqp_controller.tasks.orientation``) and the
+quaternion DMP (``dmp_generator.quaternion_dmp``). The log map of a unit quaternion q = (v, w) is
 log q = atan2(|v|, w) v / |v| (half the rotation vector); exp is its inverse, so that
 2 log(q1 * conj(q2)) is the rotation vector taking q2 to q1 (Ude et al. 2014, Eq. 16-19).
 """

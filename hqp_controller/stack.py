@@ -14,62 +14,27 @@ usually loaded from ``config/stacks/<preset>.yaml`` (``hqp_controller.stack_pres
       - name: tracking
         tasks: [{type: reference}]
 
-Task types: ``safety_bounds``, ``workspace``, ``collision_avoidance``, ``environment_avoidance``
-(the pedestal and floor of ``config/environment.yaml``), ``field`` (``kind``:
-``repulsive``, ``vortex``, ``dynamic``, ``log_barrier``, ``stream``), ``reference`` (tracking or
-attractor) and ``posture``; ``orientation``, ``pose`` and ``orientation_cone`` are in
-:mod:`hqp_controller.orientation`. The solver returns the least-norm solution among the optima,
-so no damping level is needed for a unique command.
+Task types (``hqp_controller.tasks.TASK_TYPES``, one module per family): ``safety_bounds``,
+``workspace``, ``collision_avoidance``, ``environment_avoidance`` (the pedestal and floor of
+``config/environment.yaml``), ``field`` (``kind``: ``repulsive``, ``vortex``, ``dynamic``,
+``log_barrier``, ``stream``), ``reference`` (tracking or attractor), ``posture``,
+``orientation``, ``pose`` and ``orientation_cone``. The solver returns the least-norm solution
+among the optima, so no damping level is needed for a unique command.
 
-Each task type is a small builder: it validates its parameters once, then turns a ``TickState``
-into ``Rows`` every tick; the rows of one level are concatenated into one solver ``Level``.
+Each task validates its parameters once, then turns a ``TickState`` into ``Rows`` every tick;
+this module only assembles them: the rows of one level are concatenated into one solver
+``Level``.
 """
 
-from dataclasses import dataclass, field, fields as dataclass_fields
-import inspect
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+from dataclasses import dataclass, field
+from typing import Any, List, Mapping, Optional, Sequence
 
-from hqp_controller import fields, stream, tasks
-from hqp_controller.environment_avoidance import EnvironmentAvoidanceTask
 from hqp_controller.hqp import Level, unconstrained
 from hqp_controller.jit import entry_point
-from hqp_controller.obstacles import Ellipsoid, ObstacleSet
-from hqp_controller.robot import Kinematics, UR10Model
-from hqp_controller.targets import Goal, Target
+from hqp_controller.tasks import TASK_TYPES
+from hqp_controller.tasks.base import Rows, Task, TickState
+from hqp_controller.tasks.field import FIELD_KINDS, FieldTask
 import numpy as np
-
-#: Default latency of the avoidance rows, s: the oldest joint state the controller node acts on
-#: (``state_timeout``, 50 ms) plus one control period until the command reaches the joints
-#: (docs/latency_budget.md).
-LATENCY = 0.06
-
-
-@dataclass
-class TickState:
-    """What the tasks see of one tick.
-
-    Attributes:
-        robot: the model (limits).
-        kinematics: positions and Jacobians at the measured q.
-        qd_previous: (n,) previous command, rad/s.
-        target: the reference (tracking target or goal), or None.
-        obstacles: ellipsoids in base_link.
-        t: time, s.
-        dt: control period, s.
-        kappa: default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11), in (0, 1].
-        goal: (3,) the movement's goal (``/goal``) while tracking a trajectory towards it, m,
-            or None; fields with ``goal: movement`` steer around obstacles towards it.
-    """
-
-    robot: UR10Model
-    kinematics: Kinematics
-    qd_previous: np.ndarray
-    target: Optional[Union[Target, Goal]]
-    obstacles: Sequence[Ellipsoid]
-    t: float
-    dt: float
-    kappa: float
-    goal: Optional[np.ndarray] = None
 
 
 @dataclass
@@ -91,386 +56,13 @@ class LevelOutput:
     sources: List[str] = field(default_factory=list)
 
 
-class Task:
-    """Base of the task builders: validated parameters in, ``Rows`` per tick out."""
-
-    type_name = ''
-    defaults: Dict[str, Any] = {}
-
-    def __init__(self, **params: Any) -> None:
-        unknown = sorted(set(params) - set(self.defaults))
-        if unknown:
-            raise ValueError(f'task {self.type_name!r}: unknown parameter(s) {unknown}; '
-                             f'known: {sorted(self.defaults)}')
-        self.params = {**self.defaults, **params}
-        self.name = str(self.params.get('name') or self.type_name)
-
-    def rows(self, state: TickState) -> tasks.Rows:
-        """Return this tick's rows."""
-        raise NotImplementedError
-
-    def reset(self) -> None:
-        """Forget any state kept between ticks."""
-
-    def _kappa(self, state: TickState) -> float:
-        kappa = self.params.get('kappa')
-        return state.kappa if kappa is None else float(kappa)
-
-
-class SafetyBoundsTask(Task):
-    """Joint acceleration, velocity and position bounds intersected (Eqs. 3.5-3.7)."""
-
-    type_name = 'safety_bounds'
-    defaults = {'name': None, 'position': True, 'velocity': True, 'acceleration': True,
-                'kappa': None}
-
-    def rows(self, state: TickState) -> tasks.Rows:
-        """Intersect the enabled bounds, the acceleration ones hardest."""
-        robot, params = state.robot, self.params
-        rows = tasks.joint_bounds(state.kinematics.q, state.qd_previous, robot.q_min,
-                                  robot.q_max, robot.qd_max, robot.qdd_max, self._kappa(state),
-                                  state.dt, bool(params['position']), bool(params['velocity']),
-                                  bool(params['acceleration']))
-        rows.name = self.name
-        return rows
-
-
-class WorkspaceTask(Task):
-    """Keep tool0 in a box (Eq. 3.9)."""
-
-    type_name = 'workspace'
-    defaults = {'name': None, 'p_min': None, 'p_max': None, 'kappa': None}
-
-    def __init__(self, **params: Any) -> None:
-        super().__init__(**params)
-        if self.params['p_min'] is None or self.params['p_max'] is None:
-            raise ValueError('workspace: p_min and p_max (3 numbers each, m) are required')
-        self.p_min = np.asarray(self.params['p_min'], dtype=float)
-        self.p_max = np.asarray(self.params['p_max'], dtype=float)
-
-    def rows(self, state: TickState) -> tasks.Rows:
-        """Return the box rows of tool0."""
-        kin = state.kinematics
-        return tasks.workspace_box(kin.tool_position, kin.tool_jacobian, self.p_min, self.p_max,
-                                   self._kappa(state), state.dt)
-
-
-class CollisionAvoidanceTask(Task):
-    """Tool0 (Eq. 3.11) and link-segment (Eq. 3.12, Algorithm 2) avoidance rows.
-
-    With ``braking`` (the default) the margins are derived rather than tuned
-    (``tasks.Braking``): a row also bounds the closing speed to what the acceleration bounds of
-    the level above can stop within the clearance after ``latency`` s, and it turns on at
-    max(``activation``, v^2 / (2 a) + v ``latency``) + ``safety_distance`` for the closing speed
-    v, so a link never reaches an obstacle because braking started too late. Each obstacle's
-    ``margin`` (the distance it may have moved since it was seen, from the obstacle tracker) is
-    added to its clearance. ``braking: false`` gives the thesis's rows alone.
-    """
-
-    type_name = 'collision_avoidance'
-    defaults = {'name': None, 'segments': True, 'tool': True, 'tool_radius': 0.0,
-                'safety_distance': 0.02, 'activation': 0.1, 'kappa': None, 'braking': True,
-                'latency': LATENCY}
-
-    def __init__(self, **params: Any) -> None:
-        super().__init__(**params)
-        latency = self.params['latency']
-        if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
-            raise ValueError(f'collision_avoidance: latency must be a number of s in [0, 1), '
-                             f'got {latency!r}')
-        self.sources: List[str] = []
-        self._sources_key: Optional[tuple] = None
-
-    def rows(self, state: TickState) -> tasks.Rows:
-        """Return one row per (control point or segment, obstacle) pair."""
-        params = self.params
-        safety = float(params['safety_distance'])
-        braking = None
-        if params['braking']:
-            braking = tasks.Braking(state.qd_previous, state.robot.qdd_max, state.dt,
-                                    float(params['latency']), safety)
-        capsules = (int(bool(params['tool']))
-                    + (len(state.robot.segments) if params['segments'] else 0))
-        obstacles = ObstacleSet.of(state.obstacles)
-        # tasks.collision_avoidance's order: obstacle by obstacle, the spheres first. Rebuilt
-        # only when the obstacles' names or the capsules change (a new /obstacles message).
-        key = (obstacles.row_names, capsules)
-        if key != self._sources_key:
-            self.sources = [name for name in obstacles.row_names for _ in range(capsules)]
-            self._sources_key = key
-        return tasks.collision_avoidance(
-            state.kinematics, obstacles, self._kappa(state), state.dt,
-            safety_distance=safety, activation=float(params['activation']),
-            segments=bool(params['segments']), tool=bool(params['tool']),
-            tool_radius=float(params['tool_radius']), braking=braking)
-
-
-class ReferenceTask(Task):
-    """The last task: tracking of a ``Target`` (Eq. 3.4) or attraction to a ``Goal`` (4.2-4.5).
-
-    ``mode`` ``auto`` follows the reference's type; ``tracking`` or ``attractor`` force one law
-    (a ``Goal`` is tracked as a still target; a ``Target`` attracts to its position).
-    """
-
-    type_name = 'reference'
-    defaults = {'name': None, 'mode': 'auto', 'tracking_gain': 10.0, 'attractor_gain': 1.0,
-                'attractor_shape': 'combined', 'attractor_radius': 0.3}
-
-    def __init__(self, **params: Any) -> None:
-        super().__init__(**params)
-        if self.params['mode'] not in ('auto', 'tracking', 'attractor'):
-            mode = self.params['mode']
-            raise ValueError(f'reference mode must be auto, tracking or attractor, got {mode!r}')
-        if self.params['attractor_shape'] not in tasks.ATTRACTOR_SHAPES:
-            raise ValueError(f'attractor_shape must be one of {tasks.ATTRACTOR_SHAPES}')
-
-    def rows(self, state: TickState) -> tasks.Rows:
-        """Return the three tool0 rows, or none without a reference."""
-        kin, params, target = state.kinematics, self.params, state.target
-        if target is None:
-            return tasks.Rows.empty(kin.q.size, self.name)
-        mode = params['mode']
-        attract = mode == 'attractor' or (mode == 'auto' and isinstance(target, Goal))
-        if attract:
-            rows = tasks.goal_attractor(kin.tool_position, kin.tool_jacobian, target.position,
-                                        float(params['attractor_gain']), params['attractor_shape'],
-                                        float(params['attractor_radius']))
-        else:
-            velocity = getattr(target, 'velocity', np.zeros(3))
-            rows = tasks.trajectory_tracking(kin.tool_position, kin.tool_jacobian,
-                                             target.position, velocity,
-                                             float(params['tracking_gain']))
-        rows.name = self.name
-        return rows
-
-
-class PostureTask(Task):
-    """Last-level regularisation towards a rest posture (gain 0: plain damping).
-
-    qd = gain (q_rest - q) over all joints, ``q_rest`` one value per joint or ``default``, the
-    robot description's rest posture; with a ``tolerance`` (rad, a number or one per joint)
-    a joint within it of ``q_rest`` is only damped (qd = 0, the least-norm solution the level
-    would give anyway) and one beyond it is pulled back to its edge: the arm is left alone in
-    mid-range and kept from winding up towards its +-2 pi limits, where a pinned joint blocks
-    tracking.
-    """
-
-    type_name = 'posture'
-    defaults = {'name': None, 'gain': 0.0, 'q_rest': None, 'tolerance': 0.0}
-
-    def __init__(self, **params: Any) -> None:
-        super().__init__(**params)
-        tolerance = np.asarray(self.params['tolerance'], dtype=float)
-        if tolerance.ndim > 1 or not np.all(tolerance >= 0.0) or \
-                not np.all(np.isfinite(tolerance)):
-            raise ValueError(f'posture: tolerance must be a number of rad >= 0 or one per joint, '
-                             f'got {self.params["tolerance"]!r}')
-        self.tolerance = tolerance
-
-    def rows(self, state: TickState) -> tasks.Rows:
-        """Return qd = gain (q_rest - q) over all joints, beyond the tolerance only."""
-        q = state.kinematics.q
-        rest = self.params['q_rest']
-        if rest is None:
-            return tasks.posture(q, q, float(self.params['gain']))
-        if isinstance(rest, str):
-            if rest != 'default':
-                raise ValueError(f"posture: q_rest must be joint positions or 'default', got "
-                                 f'{rest!r}')
-            rest = state.robot.description.rest
-        rest = np.asarray(rest, dtype=float)
-        if rest.shape != q.shape or self.tolerance.size not in (1, q.size):
-            raise ValueError(f'posture: q_rest and tolerance need one value per joint '
-                             f'({q.size}), got {self.params["q_rest"]!r} and '
-                             f'{self.params["tolerance"]!r}')
-        error = rest - q
-        excess = np.sign(error) * np.maximum(np.abs(error) - self.tolerance, 0.0)
-        return tasks.posture(q, q + excess, float(self.params['gain']))
-
-
-# Each field as f(p, v, goal, obstacles, **parameters): tool0's position p and velocity v (m,
-# m/s), the reference position, the obstacles.
-FIELD_FUNCTIONS: Dict[str, Callable[..., fields.FieldOutput]] = {
-    'repulsive': lambda p, v, g, obstacles, **kw: fields.repulsive_field(p, obstacles, **kw),
-    'vortex': lambda p, v, g, obstacles, **kw: fields.vortex_field(p, g, obstacles, **kw),
-    'dynamic': lambda p, v, g, obstacles, **kw: fields.dynamic_potential_field(
-        p, v, obstacles, **kw),
-    'log_barrier': lambda p, v, g, obstacles, **kw: fields.log_barrier_field(
-        p, g, obstacles, **kw),
-}
-_FIELD_SIGNATURES = {
-    'repulsive': fields.repulsive_field, 'vortex': fields.vortex_field,
-    'dynamic': fields.dynamic_potential_field, 'log_barrier': fields.log_barrier_field,
-}
-
-
-class FieldTask(Task):
-    """A force field of chapter 4 on tool0 as an equality task J_v qd = f (Eq. 4.1).
-
-    While the field is inactive its rows are kept with infinite bounds so they constrain nothing
-    (an equality J_v qd = 0 would freeze the end-effector) and the level keeps its size.
-    ``kind`` is ``repulsive`` (4.7-4.8), ``vortex`` (4.9-4.11), ``dynamic`` (4.13-4.15),
-    ``log_barrier`` (4.17-4.18) or ``stream`` (4.21-4.24); the other parameters are passed to the
-    field function of :mod:`hqp_controller.fields` (or to ``stream.StreamConfig``). For the
-    vortex, ``attraction_gain`` (1/s) and ``attraction_radius`` (m) add the combined attractive
-    field towards the reference as the f_a that Eq. 4.11 blends with the vortices.
-
-    Two options (both off by default) make a field usable under a tracked DMP trajectory:
-    ``goal: movement`` takes the movement's goal (``TickState.goal``) as the field's goal instead
-    of the reference, which while tracking is a point just ahead of the end-effector, so the
-    stream's angle test (Fig. 4.18) never fires; ``onset`` (s) blends the field's velocity in
-    and out over that time with the reference task's law (Eq. 3.4 for a target, the current
-    velocity for a goal), so that switching the equality on or off is no velocity step (the
-    jerk the acceleration bounds of Fig. 4.26 only cap).
-    """
-
-    type_name = 'field'
-
-    def __init__(self, kind: str = '', name: Optional[str] = None,
-                 attraction_gain: Optional[float] = None, attraction_radius: float = 0.3,
-                 goal: str = 'reference', onset: float = 0.0, tracking_gain: float = 10.0,
-                 **params: Any) -> None:
-        if goal not in ('reference', 'movement'):
-            raise ValueError(f'field goal must be reference or movement, got {goal!r}')
-        if not (onset >= 0.0 and np.isfinite(onset)):
-            raise ValueError(f'field onset must be a finite number of s >= 0, got {onset!r}')
-        self.goal_source = goal
-        self.onset = float(onset)
-        self.tracking_gain = float(tracking_gain)
-        self._weight = 0.0
-        self._last: Optional[np.ndarray] = None
-        self.kind = kind
-        self.params = dict(params)
-        self.name = str(name or kind)
-        self.active = False
-        self._stream = None
-        self._attraction = None
-        if kind == 'stream':
-            if attraction_gain is not None:
-                raise ValueError('attraction_gain applies to the vortex field only')
-            accepted = {f.name for f in dataclass_fields(stream.StreamConfig)}
-            unknown = sorted(set(params) - accepted)
-            if unknown:
-                raise ValueError(f'field stream: unknown parameter(s) {unknown}; '
-                                 f'known: {sorted(accepted)}')
-            self._stream = stream.AdaptiveStream(stream.StreamConfig(**params))
-            return
-        if kind not in FIELD_FUNCTIONS:
-            raise ValueError(f"field kind must be one of {sorted(FIELD_FUNCTIONS) + ['stream']}, "
-                             f'got {kind!r}')
-        signature = inspect.signature(_FIELD_SIGNATURES[kind])
-        accepted = set(signature.parameters) - {'p', 'goal', 'obstacles', 'velocity',
-                                                'attraction'}
-        unknown = sorted(set(params) - accepted)
-        if unknown:
-            raise ValueError(f'field {kind!r}: unknown parameter(s) {unknown}; '
-                             f'known: {sorted(accepted)}')
-        if attraction_gain is not None:
-            if kind != 'vortex':
-                raise ValueError('attraction_gain applies to the vortex field only')
-            self._attraction = (float(attraction_gain), float(attraction_radius))
-
-    def reset(self) -> None:
-        """Forget the stream's state and any blending in progress."""
-        self._weight = 0.0
-        self._last = None
-        if self._stream is not None:
-            self._stream.reset()
-
-    @staticmethod
-    def _beyond(point: np.ndarray, obstacles: Sequence[Ellipsoid], distance: float) -> bool:
-        """Whether ``point`` is farther than ``distance`` (m) from every obstacle surface.
-
-        |p - c| minus the bounding radius is a lower bound of the distance to the surface
-        (``ObstacleSet.beyond``: compiled, safe for huge coordinates).
-        """
-        return ObstacleSet.of(obstacles).beyond(point, distance)
-
-    def rows(self, state: TickState) -> tasks.Rows:
-        """Return the three field rows, unbounded while the field is inactive."""
-        kin = state.kinematics
-        goal = None if state.target is None else state.target.position
-        if goal is not None and self.goal_source == 'movement' and state.goal is not None:
-            goal = np.asarray(state.goal, dtype=float)
-        velocity = None
-        if goal is None or not state.obstacles:
-            self.active = False
-        elif self._stream is not None:
-            # An inactive stream activates within danger_distance only; an active one is
-            # released beyond release_distance (StreamConfig): outside, skip the geometry.
-            config = self._stream.config
-            reach = config.effective_release_distance if self.active else config.danger_distance
-            if self._beyond(kin.tool_position, state.obstacles, reach):
-                if self.active:
-                    self._stream.reset()
-                self.active = False
-            else:
-                output = self._stream.update(kin.tool_position, goal, state.obstacles)
-                self.active, velocity = bool(output.active), output.velocity
-        else:
-            params = self.params
-            if self._attraction is not None:
-                gain, radius = self._attraction
-                attraction = tasks.attractive_field(goal - kin.tool_position, gain, 'combined',
-                                                    radius)
-                params = {**params, 'attraction': attraction}
-            velocity_now = kin.tool_jacobian @ state.qd_previous
-            output = FIELD_FUNCTIONS[self.kind](kin.tool_position, velocity_now, goal,
-                                                state.obstacles, **params)
-            self.active, velocity = bool(output.active), output.velocity
-        if self.onset > 0.0:
-            velocity = self._blend(state, velocity if self.active else None)
-        elif not self.active:
-            velocity = None
-        if velocity is None:
-            infinite = np.full(3, np.inf)
-            return tasks.Rows(kin.tool_jacobian.copy(), -infinite, infinite, self.name)
-        return tasks.field_task(kin.tool_jacobian, velocity, self.name)
-
-    def _blend(self, state: TickState, velocity: Optional[np.ndarray]) -> Optional[np.ndarray]:
-        """Move the field's weight towards 1 (active) or 0 over ``onset``; the blended velocity.
-
-        While released and fading out, the last active field velocity is blended out.
-        """
-        step = state.dt / self.onset
-        if velocity is not None:
-            self._last = np.asarray(velocity, dtype=float)
-            self._weight = min(1.0, self._weight + step)
-        else:
-            # Round-off of repeated steps must not leave a sliver of weight: snap it to zero.
-            self._weight = max(0.0, self._weight - step)
-            if self._weight < 1e-9:
-                self._weight = 0.0
-        if self._weight <= 0.0 or self._last is None:
-            return None
-        kin, target = state.kinematics, state.target
-        if isinstance(target, Target):
-            reference = tasks.trajectory_tracking(kin.tool_position, kin.tool_jacobian,
-                                                  target.position, target.velocity,
-                                                  self.tracking_gain).lower
-        else:
-            reference = kin.tool_jacobian @ state.qd_previous
-        return self._weight * self._last + (1.0 - self._weight) * reference
-
-
-TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,
-                                             CollisionAvoidanceTask, EnvironmentAvoidanceTask,
-                                             ReferenceTask, PostureTask, FieldTask)}
-
-
-def task_types() -> Dict[str, type]:
-    """Every task type by name: this module's and the orientation tasks built on ``Task``."""
-    from hqp_controller import orientation  # imported here: it imports this module
-    return {**TASK_TYPES, **{cls.type_name: cls for cls in orientation.TASKS}}
-
-
 @dataclass
 class LevelSpec:
     """One level of a stack: a name, its tasks and (derived) those of them that are fields."""
 
     name: str
     tasks: List[Task]
-    field_tasks: List['FieldTask'] = field(init=False)
+    field_tasks: List[FieldTask] = field(init=False)
 
     def __post_init__(self) -> None:
         self.field_tasks = [task for task in self.tasks if isinstance(task, FieldTask)]
@@ -508,8 +100,8 @@ class Stack:
             ValueError: on an unknown task type, parameter or malformed description.
         """
         overrides = overrides or {}
-        types = task_types()
-        known = set(types) | set(FIELD_FUNCTIONS) | {'stream'}
+        types = TASK_TYPES
+        known = set(types) | set(FIELD_KINDS)
         unknown = sorted(set(overrides) - known)
         if unknown:
             raise ValueError(f'overrides for unknown task types or field kinds {unknown}; '
@@ -563,14 +155,14 @@ class Stack:
             if skip_unconstrained and all(_unconstrained(part) for part in parts):
                 outputs.append(LevelOutput(level.name, None, active, sources))
                 continue
-            rows = parts[0] if len(parts) == 1 else tasks.Rows.concatenate(
+            rows = parts[0] if len(parts) == 1 else Rows.concatenate(
                 parts, level.name, state.kinematics.q.size)
             outputs.append(LevelOutput(level.name, Level(rows.A, rows.lower, rows.upper,
                                                          level.name), active, sources))
         return outputs
 
 
-def _unconstrained(rows: Optional[tasks.Rows]) -> bool:
+def _unconstrained(rows: Optional[Rows]) -> bool:
     """Whether ``rows`` (None or empty allowed) constrain nothing: every bound is infinite."""
     if rows is None:
         return True
@@ -585,9 +177,9 @@ def _unconstrained(rows: Optional[tasks.Rows]) -> bool:
 _UNCONSTRAINED = entry_point(unconstrained)
 
 
-def _sources(task: Any, rows: tasks.Rows) -> Sequence[str]:
+def _sources(task: Task, rows: Rows) -> Sequence[str]:
     """Per row of ``rows``, what the task's row avoids ('' for tasks that avoid nothing)."""
-    sources = getattr(task, 'sources', None)
-    if sources is not None and len(sources) == rows.size:
+    sources = task.sources
+    if len(sources) == rows.size:
         return sources  # copied by the caller's list +=
     return [''] * rows.size

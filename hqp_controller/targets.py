@@ -15,7 +15,8 @@ class Target:
         position: (3,) target position p_t in base_link, m.
         velocity: (3,) target velocity p_t', m/s.
         orientation: (4,) target orientation of tool0, a unit quaternion x, y, z, w, or None
-            (position only); followed by the orientation tasks (``hqp_controller.orientation``).
+            (position only); followed by the orientation tasks
+            (``hqp_controller.tasks.orientation``).
         angular_velocity: (3,) target angular velocity in base_link, rad/s.
     """
 

@@ -30,7 +30,7 @@ messages and time and runs the watchdog:
 * ``/hqp/twist_cmd`` (geometry_msgs/TwistStamped in base_link or tool0) jogs the tool at the
   tracking level, above ``/dmp/target``; stale by stamp (> ``twist_timeout``) it ramps to zero
   over ``twist_ramp`` (``hqp_controller.twist_jog``). With an orientation task in the stack the
-  rotation of ``/dmp/target`` is tracked too (``hqp_controller.orientation``).
+  rotation of ``/dmp/target`` is tracked too (``hqp_controller.tasks.orientation``).
 * a core output that is not finite or exceeds the velocity bounds is never sent (the core
   guarantees it; this is the last line of defence): the watchdog ramp is sent instead and counted.
 * an exception in a callback or a tick is caught, counted (``callback_exceptions``,
@@ -56,9 +56,9 @@ from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
 from hqp_controller.controller import Controller, ControllerConfig
 from hqp_controller.cycle_schedule import CycleSchedule
 from hqp_controller.nearest_obstacles import arm_points
-from hqp_controller.orientation import uses_orientation
 from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load, RobotDescription
 from hqp_controller.targets import Goal, Target
+from hqp_controller.tasks.orientation import uses_orientation
 from hqp_controller.twist_jog import command_from_message, JogConfig, TwistJog
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import CappedTracker, InputGuard, marker_array_head

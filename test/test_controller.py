@@ -312,7 +312,7 @@ def test_last_resort_scaling_keeps_the_direction_and_is_counted():
 
 
 def _state(controller: Controller, q: np.ndarray):
-    from hqp_controller.stack import TickState
+    from hqp_controller.tasks.base import TickState
 
     return TickState(controller.robot, controller.robot.forward(q), np.zeros(6),
                      Target((0.0, 0.8, 0.6)), [], 0.0, DT, controller.config.kappa)

@@ -13,8 +13,8 @@ from closed_loop import dmp, run_loop
 from dmp_generator.generator import Generator, GeneratorConfig
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.stack import PostureTask
 from hqp_controller.stack_presets import load_stack, presets
+from hqp_controller.tasks.posture import PostureTask
 from hqp_dmp.scenario import config_parameters, resolve, Scenario
 from hqp_dmp_ros.controller_node import PARAMETERS
 import numpy as np

@@ -13,12 +13,12 @@ from typing import List, Set
 
 from hqp_controller import environment as env
 from hqp_controller.controller import Controller
-from hqp_controller.environment_avoidance import environment_avoidance
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import Stack
 from hqp_controller.stack_presets import load_stack, PRESET_DIRECTORY
 from hqp_controller.targets import Goal
+from hqp_controller.tasks.environment_avoidance import environment_avoidance
 from hqp_dmp.run import format_summary, run
 from hqp_dmp.scenario import Scenario
 import mujoco

@@ -1,10 +1,11 @@
 """Field task options for tracking a DMP: ``goal: movement`` and the blended ``onset``."""
 
-from hqp_controller import tasks
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
-from hqp_controller.stack import FieldTask, TickState
 from hqp_controller.targets import Target
+from hqp_controller.tasks.base import TickState
+from hqp_controller.tasks.field import FieldTask
+from hqp_controller.tasks.reference import trajectory_tracking
 import numpy as np
 import pytest
 
@@ -53,8 +54,8 @@ def test_the_tracked_target_never_opens_the_angle_but_the_movement_goal_does(rob
 def test_onset_blends_the_field_in_and_out_with_the_tracking_law(robot):
     sphere, target, goal = scene(robot)
     kin = robot.forward(Q)
-    law = tasks.trajectory_tracking(kin.tool_position, kin.tool_jacobian, target.position,
-                                    target.velocity, 10.0).lower
+    law = trajectory_tracking(kin.tool_position, kin.tool_jacobian, target.position,
+                              target.velocity, 10.0).lower
     sudden, blended = stream(goal='movement'), stream(goal='movement', onset=0.05)
     state = tick(robot, target, [sphere], goal)
     full = sudden.rows(state).lower

@@ -56,14 +56,19 @@ def layer_violations(package: str, imports: set[str]) -> list[str]:
 
 
 def _modules() -> dict[str, str]:
-    """Return dotted module name -> file of every module of the ranked packages."""
+    """Return dotted module name -> file of every module of the ranked packages and subpackages."""
     modules = {}
     for package in RANKS:
-        directory = os.path.join(ROOT, package)
-        for name in sorted(os.listdir(directory)):
-            if name.endswith('.py'):
-                dotted = package if name == '__init__.py' else f'{package}.{name[:-3]}'
-                modules[dotted] = os.path.join(directory, name)
+        top = os.path.join(ROOT, package)
+        for directory, folders, names in os.walk(top):
+            folders[:] = sorted(f for f in folders
+                                if os.path.isfile(os.path.join(directory, f, '__init__.py')))
+            dotted_package = os.path.relpath(directory, ROOT).replace(os.sep, '.')
+            for name in sorted(names):
+                if name.endswith('.py'):
+                    dotted = (dotted_package if name == '__init__.py'
+                              else f'{dotted_package}.{name[:-3]}')
+                    modules[dotted] = os.path.join(directory, name)
     return modules
 
 

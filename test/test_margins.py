@@ -1,6 +1,6 @@
 """Margins derived, not tuned (issue 13, item 2): braking bound, activation, closed loop.
 
-The avoidance rows (Eqs. 3.11-3.12) with ``tasks.Braking`` bound the closing speed to what the
+The avoidance rows (Eqs. 3.11-3.12) with ``Braking`` bound the closing speed to what the
 acceleration bounds can stop within the clearance after the latency, and turn on at
 max(activation, v^2 / (2 a) + v L) + safety distance. Checked on a point mass with the HQP's
 priorities written out (acceleration box over the row over the tracking wish), then in closed loop
@@ -8,13 +8,14 @@ with the real controller and the MuJoCo UR10, obstacles arriving as stamped mark
 """
 
 from closed_loop import run_loop, still
-from hqp_controller import tasks
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Target
+from hqp_controller.tasks.base import Braking, BRAKING_SHARE
 import numpy as np
 import pytest
 from ros_graph import Q0, START
+import task_oracles as oracles
 from ur10_sim_bridge.sim import UR10Sim
 
 DT = 0.01
@@ -39,9 +40,9 @@ def _point_mass(speed: float, latency: float, braking: bool, start: float = 1.0)
     least = np.inf
     for _ in range(int(2.0 * start / max(speed, 0.05) / DT) + 200):
         seen = history[0]
-        rule = tasks.Braking(command, qdd_max, DT, latency, 0.0) if braking else None
-        row = tasks.point_avoidance(seen, np.eye(3), sphere, MARGIN, 0.2, DT, 0.1,
-                                    braking=rule)
+        rule = Braking(command, qdd_max, DT, latency, 0.0) if braking else None
+        row = oracles.point_avoidance(seen, np.eye(3), sphere, MARGIN, 0.2, DT, 0.1,
+                                      braking=rule)
         wish = max(-speed, float(row.lower[0])) if np.isfinite(row.lower[0]) else -speed
         command = np.array([np.clip(wish, command[0] - ACCELERATION * DT,
                                     command[0] + ACCELERATION * DT), 0.0, 0.0])
@@ -67,14 +68,14 @@ def test_activation_covers_the_stopping_distance() -> None:
     sphere = Ellipsoid.sphere([0.0, 0.0, 0.0], RADIUS)
     qdd_max = np.full(3, ACCELERATION)
     speed, latency, safety = 0.8, 0.06, 0.02
-    rule = tasks.Braking(np.array([-speed, 0.0, 0.0]), qdd_max, DT, latency, safety)
-    deceleration = tasks.BRAKING_SHARE * ACCELERATION
+    rule = Braking(np.array([-speed, 0.0, 0.0]), qdd_max, DT, latency, safety)
+    deceleration = BRAKING_SHARE * ACCELERATION
     stopping = speed * rule.reaction_time + speed ** 2 / (2.0 * deceleration) + safety
 
     def lower(clearance: float) -> float:
         point = np.array([RADIUS + MARGIN + clearance, 0.0, 0.0])
-        return float(tasks.point_avoidance(point, np.eye(3), sphere, MARGIN, 0.2, DT, 0.1,
-                                           braking=rule).lower[0])
+        return float(oracles.point_avoidance(point, np.eye(3), sphere, MARGIN, 0.2, DT, 0.1,
+                                             braking=rule).lower[0])
 
     assert stopping > 0.1 + safety, 'the case must need more than the configured activation'
     assert np.isfinite(lower(0.999 * stopping))
@@ -86,9 +87,9 @@ def test_activation_covers_the_stopping_distance() -> None:
 def test_obstacle_margin_adds_to_the_clearance() -> None:
     sphere = Ellipsoid.sphere([0.0, 0.0, 0.0], RADIUS)
     point = np.array([RADIUS + 0.05, 0.0, 0.0])
-    plain = tasks.point_avoidance(point, np.eye(3), sphere, MARGIN, 0.2, DT, 0.1)
+    plain = oracles.point_avoidance(point, np.eye(3), sphere, MARGIN, 0.2, DT, 0.1)
     seen_late = Ellipsoid(center=sphere.center, semi_axes=sphere.semi_axes, margin=0.04)
-    uncertain = tasks.point_avoidance(point, np.eye(3), seen_late, MARGIN, 0.2, DT, 0.1)
+    uncertain = oracles.point_avoidance(point, np.eye(3), seen_late, MARGIN, 0.2, DT, 0.1)
     assert uncertain.lower[0] == pytest.approx(plain.lower[0] + 20.0 * 0.04)
 
 

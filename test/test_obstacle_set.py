@@ -2,12 +2,13 @@
 
 import dataclasses
 
-from hqp_controller import tasks
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import UR10Model
-from hqp_controller.stack import FieldTask
 from hqp_controller.targets import Target
+from hqp_controller.tasks.base import Braking
+from hqp_controller.tasks.collision_avoidance import collision_avoidance, segment_avoidance
+from hqp_controller.tasks.field import FieldTask
 import numpy as np
 import pytest
 
@@ -40,7 +41,7 @@ def _pairwise_rows(kinematics, obstacles, kappa, dt, margins, activation, brakin
     rows = []
     for obstacle in ordered:
         for i in range(len(kinematics.capsule_starts)):
-            rows.append(tasks.segment_avoidance(
+            rows.append(segment_avoidance(
                 kinematics.capsule_starts[i], kinematics.capsule_ends[i],
                 kinematics.capsule_start_jacobians[i], kinematics.capsule_end_jacobians[i],
                 obstacle, margins[i], kappa, dt, activation, braking=braking))
@@ -89,8 +90,8 @@ def test_broad_phase_rows_equal_the_pairwise_rows(seed):
     kinematics = ROBOT.forward(q)
     obstacles = _random_scene(rng, int(rng.integers(1, 40)), kinematics.tool_position)
     margins = np.concatenate(([0.0], kinematics.segment_radii)) + 0.02
-    got = tasks.collision_avoidance(kinematics, ObstacleSet(obstacles), 0.2, 0.01)
-    from_list = tasks.collision_avoidance(kinematics, obstacles, 0.2, 0.01)
+    got = collision_avoidance(kinematics, ObstacleSet(obstacles), 0.2, 0.01)
+    from_list = collision_avoidance(kinematics, obstacles, 0.2, 0.01)
     reference = _pairwise_rows(kinematics, obstacles, 0.2, 0.01, margins, 0.1)
     lower = np.array([r.lower[0] for r in reference])
     A = np.vstack([r.A for r in reference])
@@ -111,10 +112,10 @@ def test_braking_rows_with_obstacle_margins_equal_the_pairwise_rows(seed):
     obstacles = [dataclasses.replace(o, margin=float(rng.choice([0.0, 0.03, 0.2])))
                  for o in _random_scene(rng, int(rng.integers(1, 40)), kinematics.tool_position)]
     qd_previous = rng.normal(size=6) * 0.8
-    braking = tasks.Braking(qd_previous, ROBOT.qdd_max, 0.01, 0.06, 0.02)
+    braking = Braking(qd_previous, ROBOT.qdd_max, 0.01, 0.06, 0.02)
     margins = np.concatenate(([0.0], kinematics.segment_radii)) + 0.02
-    got = tasks.collision_avoidance(kinematics, ObstacleSet(obstacles), 0.2, 0.01,
-                                    braking=braking)
+    got = collision_avoidance(kinematics, ObstacleSet(obstacles), 0.2, 0.01,
+                              braking=braking)
     reference = _pairwise_rows(kinematics, obstacles, 0.2, 0.01, margins, 0.1, braking)
     lower = np.array([r.lower[0] for r in reference])
     A = np.vstack([r.A for r in reference])
@@ -125,7 +126,7 @@ def test_braking_rows_with_obstacle_margins_equal_the_pairwise_rows(seed):
     assert np.all(got.upper == np.inf)
     # The margins count: without them some bounded row is lower, or fewer rows are bounded.
     if binding.any() and any(o.margin for o in obstacles):
-        bare = tasks.collision_avoidance(
+        bare = collision_avoidance(
             kinematics, ObstacleSet([dataclasses.replace(o, margin=0.0) for o in obstacles]),
             0.2, 0.01, braking=braking)
         assert np.isfinite(bare.lower).sum() < binding.sum() or np.any(
@@ -169,7 +170,7 @@ def test_huge_coordinates_are_far_without_overflow():
         assert ObstacleSet(huge[:1]).beyond(np.array([1e300, 0.0, 0.0]), 0.0) is False
         assert FieldTask._beyond(np.array([1e300, 1e300, 1e300]),
                                  [Ellipsoid.sphere((0.0, 0.0, 0.0), 1.0)], 0.3)
-        rows = tasks.collision_avoidance(kinematics, huge[:1], 0.2, 0.01)
+        rows = collision_avoidance(kinematics, huge[:1], 0.2, 0.01)
     assert rows.size == 6 and np.all(rows.lower == -np.inf)
     controller = Controller('table_4_4')
     target = Target(ROBOT.tool_position(np.zeros(6)), np.zeros(3))

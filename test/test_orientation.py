@@ -4,11 +4,12 @@ import math
 
 from hqp_controller import rotations
 from hqp_controller.controller import Controller
-from hqp_controller.orientation import angular_jacobian, cone_angle, cone_limit, \
-    OrientationConeTask, OrientationTask, PoseTask
 from hqp_controller.robot import UR10Model
-from hqp_controller.stack import Stack, TickState
+from hqp_controller.stack import Stack
 from hqp_controller.targets import Target
+from hqp_controller.tasks.base import TickState
+from hqp_controller.tasks.orientation import angular_jacobian, cone_angle, cone_limit, \
+    OrientationConeTask, OrientationTask, PoseTask
 import numpy as np
 import pytest
 

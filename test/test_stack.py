@@ -2,10 +2,11 @@
 
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
-from hqp_controller.stack import Stack, TickState
+from hqp_controller.stack import Stack
 from hqp_controller.stack_presets import load_stack, presets
 from hqp_controller.stream import AdaptiveStream, StreamConfig
 from hqp_controller.targets import Goal, Target
+from hqp_controller.tasks.base import TickState
 import numpy as np
 import pytest
 

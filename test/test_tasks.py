@@ -1,12 +1,20 @@
 """Task rows (thesis ch. 3) on hand-computed cases and against finite differences on the UR10."""
 
-from hqp_controller import tasks
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
+from hqp_controller.fields import attractive_field
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import segment_closest_point, UR10Model
 from hqp_controller.segment_distance import segment_distance
+from hqp_controller.tasks.base import Rows
+from hqp_controller.tasks.collision_avoidance import collision_avoidance, segment_avoidance
+from hqp_controller.tasks.field import field_task
+from hqp_controller.tasks.joint_bounds import joint_bounds
+from hqp_controller.tasks.posture import posture
+from hqp_controller.tasks.reference import trajectory_tracking
+from hqp_controller.tasks.workspace import workspace_box
 import numpy as np
 import pytest
+import task_oracles as oracles
 
 J_XYZ = np.eye(3, 6)  # a point moving with the first three joint velocities
 
@@ -17,39 +25,39 @@ def robot() -> UR10Model:
 
 
 def test_joint_position_bounds_eq_3_5():
-    rows = tasks.joint_position_bounds(np.zeros(6), -np.ones(6), 2.0 * np.ones(6), 0.5, 0.01)
+    rows = oracles.joint_position_bounds(np.zeros(6), -np.ones(6), 2.0 * np.ones(6), 0.5, 0.01)
     np.testing.assert_array_equal(rows.A, np.eye(6))
     np.testing.assert_allclose(rows.lower, -50.0)
     np.testing.assert_allclose(rows.upper, 100.0)
 
 
 def test_velocity_and_acceleration_bounds_eq_3_6_3_7():
-    velocity = tasks.joint_velocity_bounds(np.full(6, 2.0))
+    velocity = oracles.joint_velocity_bounds(np.full(6, 2.0))
     np.testing.assert_allclose(velocity.lower, -2.0)
     np.testing.assert_allclose(velocity.upper, 2.0)
-    acceleration = tasks.joint_acceleration_bounds(np.ones(6), np.full(6, 5.0), 0.01)
+    acceleration = oracles.joint_acceleration_bounds(np.ones(6), np.full(6, 5.0), 0.01)
     np.testing.assert_allclose(acceleration.lower, 0.95)
     np.testing.assert_allclose(acceleration.upper, 1.05)
 
 
 def test_safety_bounds_intersect_and_never_empty():
     dt, q_max = 0.01, np.ones(6)
-    acceleration = tasks.joint_acceleration_bounds(np.zeros(6), np.full(6, 5.0), dt)
-    velocity = tasks.joint_velocity_bounds(np.full(6, 2.0))
+    acceleration = oracles.joint_acceleration_bounds(np.zeros(6), np.full(6, 5.0), dt)
+    velocity = oracles.joint_velocity_bounds(np.full(6, 2.0))
     # Inside the limits: the acceleration window is the tightest.
-    inside = tasks.joint_position_bounds(np.zeros(6), -q_max, q_max, 0.5, dt)
-    rows = tasks.safety_bounds([acceleration, velocity, inside])
+    inside = oracles.joint_position_bounds(np.zeros(6), -q_max, q_max, 0.5, dt)
+    rows = oracles.safety_bounds([acceleration, velocity, inside])
     np.testing.assert_allclose(rows.lower, -0.05)
     np.testing.assert_allclose(rows.upper, 0.05)
     # 0.1 rad beyond q_max: Eq. 3.5 asks for qd <= -5 rad/s, the acceleration allows -0.05.
-    outside = tasks.joint_position_bounds(q_max + 0.1, -q_max, q_max, 0.5, dt)
-    rows = tasks.safety_bounds([acceleration, velocity, outside])
+    outside = oracles.joint_position_bounds(q_max + 0.1, -q_max, q_max, 0.5, dt)
+    rows = oracles.safety_bounds([acceleration, velocity, outside])
     np.testing.assert_allclose(rows.lower, -0.05)
     np.testing.assert_allclose(rows.upper, -0.05)
     assert np.all(rows.lower <= rows.upper)
     # Near q_max the position bound is the tightest one above.
-    near = tasks.joint_position_bounds(q_max - 1e-4, -q_max, q_max, 0.5, dt)
-    rows = tasks.safety_bounds([acceleration, velocity, near])
+    near = oracles.joint_position_bounds(q_max - 1e-4, -q_max, q_max, 0.5, dt)
+    rows = oracles.safety_bounds([acceleration, velocity, near])
     np.testing.assert_allclose(rows.upper, 0.005)
 
 
@@ -63,69 +71,69 @@ def test_joint_bounds_is_safety_bounds_in_one_pass():
         for flags in [(True, True, True), (True, False, True), (False, True, False)]:
             parts = []
             if flags[2]:
-                parts.append(tasks.joint_acceleration_bounds(previous, qdd_max, dt))
+                parts.append(oracles.joint_acceleration_bounds(previous, qdd_max, dt))
             if flags[1]:
-                parts.append(tasks.joint_velocity_bounds(qd_max))
+                parts.append(oracles.joint_velocity_bounds(qd_max))
             if flags[0]:
-                parts.append(tasks.joint_position_bounds(q, q_min, q_max, 0.3, dt))
-            expected = tasks.safety_bounds(parts)
-            fast = tasks.joint_bounds(q, previous, q_min, q_max, qd_max, qdd_max, 0.3, dt,
-                                      *flags)
+                parts.append(oracles.joint_position_bounds(q, q_min, q_max, 0.3, dt))
+            expected = oracles.safety_bounds(parts)
+            fast = joint_bounds(q, previous, q_min, q_max, qd_max, qdd_max, 0.3, dt,
+                                *flags)
             np.testing.assert_allclose(fast.lower, expected.lower)
             np.testing.assert_allclose(fast.upper, expected.upper)
             assert np.all(fast.lower <= fast.upper)
     with pytest.raises(ValueError):
-        tasks.joint_bounds(q, previous, q_min, q_max, qd_max, qdd_max, 0.3, dt, False, False,
-                           False)
+        joint_bounds(q, previous, q_min, q_max, qd_max, qdd_max, 0.3, dt, False, False,
+                     False)
 
 
 def test_workspace_box_eq_3_9():
-    rows = tasks.workspace_box(np.array([0.1, 0.0, 0.0]), J_XYZ, -np.ones(3), np.ones(3), 0.1,
-                               0.01)
+    rows = workspace_box(np.array([0.1, 0.0, 0.0]), J_XYZ, -np.ones(3), np.ones(3), 0.1,
+                         0.01)
     np.testing.assert_allclose(rows.lower, [-11.0, -10.0, -10.0])
     np.testing.assert_allclose(rows.upper, [9.0, 10.0, 10.0])
     with pytest.raises(ValueError):
-        tasks.workspace_box(np.zeros(3), J_XYZ, np.ones(3), -np.ones(3), 0.1, 0.01)
+        workspace_box(np.zeros(3), J_XYZ, np.ones(3), -np.ones(3), 0.1, 0.01)
 
 
 def test_trajectory_tracking_eq_3_4():
-    rows = tasks.trajectory_tracking(np.zeros(3), J_XYZ, np.array([1.0, 0.0, -2.0]),
-                                     np.array([0.0, 0.5, 0.0]), 4.0)
+    rows = trajectory_tracking(np.zeros(3), J_XYZ, np.array([1.0, 0.0, -2.0]),
+                               np.array([0.0, 0.5, 0.0]), 4.0)
     np.testing.assert_allclose(rows.lower, [2.0, 0.5, -4.0])
     np.testing.assert_array_equal(rows.lower, rows.upper)
     with pytest.raises(ValueError):
-        tasks.trajectory_tracking(np.zeros(3), J_XYZ, np.zeros(3), np.zeros(3), -1.0)
+        trajectory_tracking(np.zeros(3), J_XYZ, np.zeros(3), np.zeros(3), -1.0)
 
 
 def test_attractive_fields_eq_4_4_4_5():
     error = np.array([3.0, 4.0, 0.0])
-    np.testing.assert_allclose(tasks.attractive_field(error, 2.0, 'paraboloidal'), 2.0 * error)
-    np.testing.assert_allclose(tasks.attractive_field(error, 2.0, 'conical'), 2.0 * error / 5.0)
+    np.testing.assert_allclose(attractive_field(error, 2.0, 'paraboloidal'), 2.0 * error)
+    np.testing.assert_allclose(attractive_field(error, 2.0, 'conical'), 2.0 * error / 5.0)
     # Combined: conical beyond the radius, scaled to meet the paraboloid continuously.
-    np.testing.assert_allclose(tasks.attractive_field(error, 2.0, 'combined', radius=1.0),
+    np.testing.assert_allclose(attractive_field(error, 2.0, 'combined', radius=1.0),
                                2.0 * error / 5.0)
     small = np.array([0.0, 0.3, 0.0])
-    np.testing.assert_allclose(tasks.attractive_field(small, 2.0, 'combined', radius=0.5),
+    np.testing.assert_allclose(attractive_field(small, 2.0, 'combined', radius=0.5),
                                2.0 * small)
     radius = 0.5
-    on_either_side = [tasks.attractive_field(np.array([radius + s, 0.0, 0.0]), 2.0, 'combined',
-                                             radius) for s in (-1e-9, 1e-9)]
+    on_either_side = [attractive_field(np.array([radius + s, 0.0, 0.0]), 2.0, 'combined',
+                                       radius) for s in (-1e-9, 1e-9)]
     np.testing.assert_allclose(on_either_side[0], on_either_side[1], atol=1e-8)
-    np.testing.assert_array_equal(tasks.attractive_field(np.zeros(3), 1.0, 'conical'),
+    np.testing.assert_array_equal(attractive_field(np.zeros(3), 1.0, 'conical'),
                                   np.zeros(3))
     with pytest.raises(ValueError):
-        tasks.attractive_field(error, 1.0, 'hyperbolic')
+        attractive_field(error, 1.0, 'hyperbolic')
 
 
 def test_point_avoidance_eq_3_11_with_moving_obstacle():
     sphere = Ellipsoid.sphere((0.0, 0.0, 0.0), 0.5, velocity=(0.2, 0.0, 0.0))
-    rows = tasks.point_avoidance(np.array([1.0, 0.0, 0.0]), J_XYZ, sphere, margin=0.1,
-                                 kappa=0.1, dt=0.01, activation=1.0)
+    rows = oracles.point_avoidance(np.array([1.0, 0.0, 0.0]), J_XYZ, sphere, margin=0.1,
+                                   kappa=0.1, dt=0.01, activation=1.0)
     np.testing.assert_allclose(rows.A, [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
     # kappa/dt (d0 - d) + n^T v_o with d = |p - c| = 1, d0 = R + margin = 0.6.
     assert rows.lower[0] == pytest.approx(10.0 * (0.6 - 1.0) + 0.2)
     assert rows.upper[0] == np.inf
-    far = tasks.point_avoidance(np.array([3.0, 0.0, 0.0]), J_XYZ, sphere, 0.1, 0.1, 0.01, 1.0)
+    far = oracles.point_avoidance(np.array([3.0, 0.0, 0.0]), J_XYZ, sphere, 0.1, 0.1, 0.01, 1.0)
     assert far.lower[0] == -np.inf and far.size == 1
 
 
@@ -134,19 +142,19 @@ def test_segment_avoidance_three_cases_of_algorithm_2():
     j1, j2 = np.eye(3, 6), np.eye(3, 6, k=3)
     gain = 0.1 / 0.01
     # The perpendicular from the centre meets the segment at its middle: Eq. 3.12.
-    middle = tasks.segment_avoidance(np.array([-1.0, 1.0, 0.0]), np.array([1.0, 1.0, 0.0]), j1,
-                                     j2, sphere, 0.1, 0.1, 0.01, 1.0)
+    middle = segment_avoidance(np.array([-1.0, 1.0, 0.0]), np.array([1.0, 1.0, 0.0]), j1,
+                               j2, sphere, 0.1, 0.1, 0.01, 1.0)
     np.testing.assert_allclose(middle.A, [[0.0, 0.5, 0.0, 0.0, 0.5, 0.0]])
     assert middle.lower[0] == pytest.approx(gain * (0.1 - 0.5))
     # Beyond p2 (t > 1): Eq. 3.11 on p2, which moves with J2 only.
-    after = tasks.segment_avoidance(np.array([-2.0, 1.0, 0.0]), np.array([-1.0, 1.0, 0.0]), j1,
-                                    j2, sphere, 0.1, 0.1, 0.01, 1.0)
+    after = segment_avoidance(np.array([-2.0, 1.0, 0.0]), np.array([-1.0, 1.0, 0.0]), j1,
+                              j2, sphere, 0.1, 0.1, 0.01, 1.0)
     normal = np.array([-1.0, 1.0, 0.0]) / np.sqrt(2.0)
     np.testing.assert_allclose(after.A[0], normal @ j2)
     assert after.lower[0] == pytest.approx(gain * (0.1 - (np.sqrt(2.0) - 0.5)))
     # Before p1 (t < 0): Eq. 3.11 on p1.
-    before = tasks.segment_avoidance(np.array([1.0, 1.0, 0.0]), np.array([2.0, 1.0, 0.0]), j1,
-                                     j2, sphere, 0.1, 0.1, 0.01, 1.0)
+    before = segment_avoidance(np.array([1.0, 1.0, 0.0]), np.array([2.0, 1.0, 0.0]), j1,
+                               j2, sphere, 0.1, 0.1, 0.01, 1.0)
     np.testing.assert_allclose(before.A[0], np.array([1.0, 1.0, 0.0]) / np.sqrt(2.0) @ j1)
 
 
@@ -178,11 +186,11 @@ def test_avoidance_rows_are_the_distance_gradient(robot, seed):
             return ellipsoid_distance(robot.tool_position(x), shape).distance
 
         kin = robot.forward(q)
-        segment_row = tasks.segment_avoidance(
+        segment_row = segment_avoidance(
             kin.segment_starts[index], kin.segment_ends[index], kin.start_jacobians[index],
             kin.end_jacobians[index], shape, 0.0, 0.1, 0.01, np.inf).A[0]
-        tool_row = tasks.point_avoidance(kin.tool_position, kin.tool_jacobian, shape, 0.0, 0.1,
-                                         0.01, np.inf).A[0]
+        tool_row = oracles.point_avoidance(kin.tool_position, kin.tool_jacobian, shape, 0.0, 0.1,
+                                           0.01, np.inf).A[0]
         for row, clearance in ((segment_row, segment_clearance), (tool_row, tool_clearance)):
             numeric = np.array([(clearance(q + h) - clearance(q - h)) / 2e-6
                                 for h in 1e-6 * np.eye(6)])
@@ -203,8 +211,8 @@ def test_segment_row_is_the_normal_times_the_eq_3_13_jacobian(robot, seed):
     closest = segment_closest_point(p1, p2, kin.start_jacobians[index],
                                     kin.end_jacobians[index], center)
     assert closest.case == 'inside'
-    rows = tasks.segment_avoidance(p1, p2, kin.start_jacobians[index], kin.end_jacobians[index],
-                                   sphere, 0.05, 0.2, 0.01, np.inf)
+    rows = segment_avoidance(p1, p2, kin.start_jacobians[index], kin.end_jacobians[index],
+                             sphere, 0.05, 0.2, 0.01, np.inf)
     normal = (closest.point - center) / np.linalg.norm(closest.point - center)
     np.testing.assert_allclose(rows.A[0], normal @ closest.jacobian, atol=1e-9)
     # Eq. 3.12's obstacle term: n^T (I - d12 d12^T / |d12|^2) p_o' = n^T p_o' here.
@@ -233,21 +241,21 @@ def test_collision_avoidance_batch_equals_pairwise_rows(robot):
     spheres = [Ellipsoid.sphere(kin.segment_starts[i] + rng.normal(scale=0.2, size=3),
                                 rng.uniform(0.05, 0.2), velocity=rng.normal(size=3))
                for i in (0, 3)]
-    batch = tasks.collision_avoidance(kin, spheres, 0.2, 0.01, safety_distance=0.02,
-                                      activation=0.5, tool_radius=0.01)
+    batch = collision_avoidance(kin, spheres, 0.2, 0.01, safety_distance=0.02,
+                                activation=0.5, tool_radius=0.01)
     expected = []
     for sphere in spheres:
-        expected.append(tasks.point_avoidance(kin.tool_position, kin.tool_jacobian, sphere,
-                                              0.03, 0.2, 0.01, 0.5))
+        expected.append(oracles.point_avoidance(kin.tool_position, kin.tool_jacobian, sphere,
+                                                0.03, 0.2, 0.01, 0.5))
         for i, radius in enumerate(kin.segment_radii):
-            expected.append(tasks.segment_avoidance(
+            expected.append(segment_avoidance(
                 kin.segment_starts[i], kin.segment_ends[i], kin.start_jacobians[i],
                 kin.end_jacobians[i], sphere, radius + 0.02, 0.2, 0.01, 0.5))
-    pairwise = tasks.Rows.concatenate(expected)
+    pairwise = Rows.concatenate(expected)
     assert batch.size == 2 * (1 + len(kin.segment_radii))
     np.testing.assert_allclose(batch.A, pairwise.A, atol=1e-12)
     np.testing.assert_allclose(batch.lower, pairwise.lower, atol=1e-12)
-    far = tasks.collision_avoidance(kin, [Ellipsoid.sphere((5.0, 5.0, 5.0), 0.1)], 0.2, 0.01)
+    far = collision_avoidance(kin, [Ellipsoid.sphere((5.0, 5.0, 5.0), 0.1)], 0.2, 0.01)
     assert far.size == 6 and np.all(far.lower == -np.inf)
 
 
@@ -259,14 +267,14 @@ def test_collision_avoidance_with_ellipsoids_equals_pairwise_rows(robot):
     rotation *= np.sign(np.linalg.det(rotation))
     near = Ellipsoid(kin.segment_ends[1] + [0.0, 0.0, 0.25], (0.3, 0.1, 0.15), rotation)
     far = Ellipsoid(kin.tool_position + [1.0, 1.0, 1.0], (0.3, 0.1, 0.15))
-    batch = tasks.collision_avoidance(kin, [near, far], 0.2, 0.01, activation=0.1)
+    batch = collision_avoidance(kin, [near, far], 0.2, 0.01, activation=0.1)
     pairwise = []
     for obstacle in (near, far):
         for i, margin in enumerate(np.concatenate(([0.0], kin.segment_radii)) + 0.02):
-            pairwise.append(tasks.segment_avoidance(
+            pairwise.append(segment_avoidance(
                 kin.capsule_starts[i], kin.capsule_ends[i], kin.capsule_start_jacobians[i],
                 kin.capsule_end_jacobians[i], obstacle, margin, 0.2, 0.01, 0.1))
-    expected = tasks.Rows.concatenate(pairwise)
+    expected = Rows.concatenate(pairwise)
     np.testing.assert_array_equal(batch.lower, expected.lower)
     bound = np.isfinite(expected.lower)
     assert 0 < bound.sum() < bound.size
@@ -274,14 +282,14 @@ def test_collision_avoidance_with_ellipsoids_equals_pairwise_rows(robot):
 
 
 def test_posture_and_field_task():
-    rows = tasks.posture(np.zeros(6), np.ones(6), 2.0)
+    rows = posture(np.zeros(6), np.ones(6), 2.0)
     np.testing.assert_allclose(rows.lower, 2.0)
     np.testing.assert_array_equal(rows.lower, rows.upper)
-    field = tasks.field_task(J_XYZ, [0.1, 0.0, 0.0], 'vortex')
+    field = field_task(J_XYZ, [0.1, 0.0, 0.0], 'vortex')
     np.testing.assert_allclose(field.upper, [0.1, 0.0, 0.0])
     with pytest.raises(ValueError):
-        tasks.field_task(J_XYZ, [np.nan, 0.0, 0.0], 'vortex')
+        field_task(J_XYZ, [np.nan, 0.0, 0.0], 'vortex')
     with pytest.raises(ValueError):
-        tasks.posture(np.zeros(6), np.ones(6), -1.0)
+        posture(np.zeros(6), np.ones(6), -1.0)
     with pytest.raises(ValueError):
-        tasks.joint_position_bounds(np.zeros(6), -np.ones(6), np.ones(6), 0.5, 0.0)
+        oracles.joint_position_bounds(np.zeros(6), -np.ones(6), np.ones(6), 0.5, 0.0)

@@ -2,7 +2,8 @@
 #   safety bounds (Eqs. 3.5-3.7)
 #   / collision avoidance of tool0 and the links, pedestal and floor (Eqs. 3.11-3.12, braking)
 #   / orientation cone: tool0's z axis (the flange normal, the gripper's approach axis) within
-#     10 deg of straight down, an inequality damped as Eq. 3.11 (hqp_controller/orientation.py)
+#     10 deg of straight down, an inequality damped as Eq. 3.11
+#     (hqp_controller/tasks/orientation.py)
 #   / orientation tracking of /dmp/target's rotation (or the orientation held)
 #   / position tracking (Eq. 3.4)
 #   / posture (joint wind-up).

@@ -1,8 +1,8 @@
 # Full tool pose (beyond the thesis, issue 18): table_4_4_smooth with the tracking level made a
 # 6-D pose task, tool0's position (Eq. 3.4) and its orientation (J_w qd = w_t + K/2 log(R_t R^T),
-# hqp_controller/orientation.py) in one equality level. The orientation comes from /dmp/target's
-# rotation (a DMP with an orientation DMP), else the orientation the tool had when its reference
-# lost one is held.
+# hqp_controller/tasks/orientation.py) in one equality level. The orientation comes from
+# /dmp/target's rotation (a DMP with an orientation DMP), else the orientation the tool had when
+# its reference lost one is held.
 #
 # Protected: tool0 and every link segment against every obstacle (Eqs. 3.11-3.12, braking
 # bound), the pedestal and floor, the joint limits (Eqs. 3.5-3.7); the wrists no longer swing

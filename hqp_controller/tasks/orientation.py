@@ -16,7 +16,7 @@ the frame Jacobian in base_link axes):
   unbounded (-inf) while theta is farther than ``activation`` from the limit. With ``braking``
   (the default) the closing rate is also bounded by what the acceleration bounds can stop
   within the margin after the latency, and the row turns on early enough for that: the braking
-  bound of the avoidance rows (``tasks.Braking``) with the angle margin for the clearance.
+  bound of the avoidance rows (``base.Braking``) with the angle margin for the clearance.
 
 The reference orientation is the tracked target's (``Target.orientation``, from
 ``/dmp/target``), or a fixed quaternion of the task's parameters. Without either (a position
@@ -28,8 +28,8 @@ import math
 from typing import Any, Optional
 
 from hqp_controller import rotations
-from hqp_controller.stack import LATENCY, ReferenceTask, Task, TickState
-from hqp_controller.tasks import _avoidance_lower, Braking, Rows
+from hqp_controller.tasks.base import avoidance_lower, Braking, LATENCY, Rows, Task, TickState
+from hqp_controller.tasks.reference import ReferenceTask
 import numpy as np
 import pinocchio as pin
 
@@ -96,8 +96,8 @@ def cone_limit(rotation: np.ndarray, jacobian: np.ndarray, axis: np.ndarray,
     lower = np.array([-np.inf])
     if sine > 1e-9:
         row[0] = (cross / sine) @ jacobian
-        lower = _avoidance_lower(np.array([half_angle - theta]), row, np.zeros(1), kappa / dt,
-                                 activation, braking)
+        lower = avoidance_lower(np.array([half_angle - theta]), row, np.zeros(1), kappa / dt,
+                                activation, braking)
     return Rows(row, lower, np.array([np.inf]), 'orientation_cone')
 
 
@@ -247,9 +247,6 @@ class OrientationConeTask(Task):
                           self.activation, braking)
         rows.name = self.name
         return rows
-
-
-TASKS = (OrientationTask, PoseTask, OrientationConeTask)
 
 
 def uses_orientation(stack: Any) -> bool:

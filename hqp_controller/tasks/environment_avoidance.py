@@ -20,7 +20,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 from hqp_controller import environment as shapes
 from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
-from hqp_controller.tasks import capsule_margins, Rows
+from hqp_controller.tasks.base import capsule_margins, Rows, Task, TickState
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
@@ -112,8 +112,8 @@ def _sources_and_skipped(shape_names: Tuple[str, ...], names: Tuple[str, ...],
     return sources, mask
 
 
-class EnvironmentAvoidanceTask:
-    """Stack task ``environment_avoidance`` (registered in ``hqp_controller.stack``).
+class EnvironmentAvoidanceTask(Task):
+    """Stack task ``environment_avoidance``.
 
     Parameters: ``environment`` (a YAML path; the package's ``config/environment.yaml`` when
     empty), ``safety_distance``, ``activation``, ``segments``, ``tool``, ``tool_radius``,
@@ -126,12 +126,7 @@ class EnvironmentAvoidanceTask:
                                 'tool_radius': 0.0, 'exclude': None, 'kappa': None}
 
     def __init__(self, **params: Any) -> None:
-        unknown = sorted(set(params) - set(self.defaults))
-        if unknown:
-            raise ValueError(f'task {self.type_name!r}: unknown parameter(s) {unknown}; '
-                             f'known: {sorted(self.defaults)}')
-        self.params = {**self.defaults, **params}
-        self.name = str(self.params['name'] or self.type_name)
+        super().__init__(**params)
         path = str(self.params['environment'] or '')
         self.environment = shapes.load(path or None)
         exclude = self.params['exclude'] or {}
@@ -148,18 +143,14 @@ class EnvironmentAvoidanceTask:
         #: Per row of the last ``rows`` call, the shape it keeps the arm from.
         self.sources: List[str] = []
 
-    def rows(self, state: Any) -> Rows:
-        """Return one row per (shape, capsule) pair for this tick (a ``stack.TickState``)."""
+    def rows(self, state: TickState) -> Rows:
+        """Return one row per (shape, capsule) pair for this tick."""
         params = self.params
-        kappa = state.kappa if params['kappa'] is None else float(params['kappa'])
         rows, self.sources = environment_avoidance(
-            state.kinematics, self.environment, kappa, state.dt,
+            state.kinematics, self.environment, self._kappa(state), state.dt,
             safety_distance=float(params['safety_distance']),
             activation=float(params['activation']),
             segments=bool(params['segments']), tool=bool(params['tool']),
             tool_radius=float(params['tool_radius']), exclude=self.exclude,
             capsule_names=('tool0',) + tuple(state.robot.segment_names))
         return rows
-
-    def reset(self) -> None:
-        """Nothing is kept between ticks."""

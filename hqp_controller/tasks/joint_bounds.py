@@ -1,0 +1,90 @@
+"""The ``safety_bounds`` task: joint acceleration, velocity and position bounds (Eqs. 3.5-3.7).
+
+Intersected in one level, the acceleration bounds hardest: where a softer bound does not meet
+the interval the harder ones leave (q outside its limits asks for a return faster than Eq. 3.7
+allows), it is clipped into it, so the level is never empty.
+"""
+
+from hqp_controller.jit import compiled
+from hqp_controller.tasks.base import identity, Rows, Task, TickState
+from hqp_controller.validation import positive
+import numpy as np
+
+
+def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
+                 qd_max: np.ndarray, qdd_max: np.ndarray, kappa: float, dt: float,
+                 position: bool = True, velocity: bool = True,
+                 acceleration: bool = True) -> Rows:
+    """Build the safety bounds level of Eqs. 3.5-3.7 in one pass (as ``safety_bounds`` does).
+
+    Acceleration bounds are the hardest, then velocity, then position, as in
+    ``safety_bounds([acceleration, velocity, position])``; this is its per-tick fast path.
+
+    Args:
+        q: (n,) joint positions, rad.
+        qd_previous: (n,) previous command, rad/s.
+        q_min: (n,) lower position limits, rad.
+        q_max: (n,) upper position limits, rad.
+        qd_max: (n,) speed limits, rad/s.
+        qdd_max: (n,) acceleration limits, rad/s^2.
+        kappa: gain of Eq. 3.5 in (0, 1].
+        dt: control period, s.
+        position: include Eq. 3.5.
+        velocity: include Eq. 3.6.
+        acceleration: include Eq. 3.7.
+    """
+    if not (position or velocity or acceleration):
+        raise ValueError('joint_bounds: enable position, velocity or acceleration')
+    dt = positive(dt, 'dt')
+    gain = positive(kappa, 'kappa') / dt if position else 0.0
+    n = len(q)
+    bounds = np.empty((2, n))
+    vectors = [np.ascontiguousarray(v, dtype=float) for v in (q, qd_previous, q_min, q_max,
+                                                              qd_max, qdd_max)]
+    _joint_bounds(*vectors, gain, dt, int(position) + 2 * int(velocity) + 4 * int(acceleration),
+                  bounds)
+    return Rows(identity(n), bounds[0], bounds[1], 'safety_bounds')
+
+
+@compiled('VVVVVVffiM')
+def _joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
+                  qd_max: np.ndarray, qdd_max: np.ndarray, gain: float, dt: float, parts: int,
+                  bounds: np.ndarray) -> None:
+    """Fill ``bounds`` (2, n) with the lower and upper rows of :func:`joint_bounds`.
+
+    ``parts``: 1 position (Eq. 3.5, ``gain`` = kappa / dt), 2 velocity (3.6), 4 acceleration
+    (3.7), summed; each enabled part is clipped into the interval left by the harder ones.
+    """
+    for i in range(q.size):
+        if parts & 4:
+            step = qdd_max[i] * dt
+            lower = qd_previous[i] - step
+            upper = qd_previous[i] + step
+        else:
+            lower = -np.inf
+            upper = np.inf
+        if parts & 2:
+            lower, upper = min(max(-qd_max[i], lower), upper), min(max(qd_max[i], lower), upper)
+        if parts & 1:
+            lower, upper = (min(max(gain * (q_min[i] - q[i]), lower), upper),
+                            min(max(gain * (q_max[i] - q[i]), lower), upper))
+        bounds[0, i] = lower
+        bounds[1, i] = upper
+
+
+class SafetyBoundsTask(Task):
+    """Joint acceleration, velocity and position bounds intersected (Eqs. 3.5-3.7)."""
+
+    type_name = 'safety_bounds'
+    defaults = {'name': None, 'position': True, 'velocity': True, 'acceleration': True,
+                'kappa': None}
+
+    def rows(self, state: TickState) -> Rows:
+        """Intersect the enabled bounds, the acceleration ones hardest."""
+        robot, params = state.robot, self.params
+        rows = joint_bounds(state.kinematics.q, state.qd_previous, robot.q_min,
+                            robot.q_max, robot.qd_max, robot.qdd_max, self._kappa(state),
+                            state.dt, bool(params['position']), bool(params['velocity']),
+                            bool(params['acceleration']))
+        rows.name = self.name
+        return rows
