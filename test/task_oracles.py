@@ -9,7 +9,8 @@ from typing import Optional, Sequence
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.tasks.base import avoidance_lower, Braking, Rows
+from hqp_controller.tasks.base import Rows
+from hqp_controller.tasks.collision_avoidance import avoidance_lower, Braking
 from hqp_controller.validation import positive
 import numpy as np
 

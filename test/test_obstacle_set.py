@@ -6,8 +6,8 @@ from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import UR10Model
 from hqp_controller.targets import Target
-from hqp_controller.tasks.base import Braking
-from hqp_controller.tasks.collision_avoidance import collision_avoidance, segment_avoidance
+from hqp_controller.tasks.collision_avoidance import Braking, collision_avoidance, \
+    segment_avoidance
 from hqp_controller.tasks.field import FieldTask
 import numpy as np
 import pytest

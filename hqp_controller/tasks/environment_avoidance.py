@@ -20,7 +20,8 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 from hqp_controller import environment as shapes
 from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
-from hqp_controller.tasks.base import capsule_margins, Rows, Task, TickState
+from hqp_controller.tasks.base import Rows, Task, TickState
+from hqp_controller.tasks.collision_avoidance import capsule_margins
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.

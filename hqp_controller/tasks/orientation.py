@@ -16,7 +16,8 @@ the frame Jacobian in base_link axes):
   unbounded (-inf) while theta is farther than ``activation`` from the limit. With ``braking``
   (the default) the closing rate is also bounded by what the acceleration bounds can stop
   within the margin after the latency, and the row turns on early enough for that: the braking
-  bound of the avoidance rows (``base.Braking``) with the angle margin for the clearance.
+  bound of the avoidance rows (``collision_avoidance.Braking``) with the angle margin for the
+  clearance.
 
 The reference orientation is the tracked target's (``Target.orientation``, from
 ``/dmp/target``), or a fixed quaternion of the task's parameters. Without either (a position
@@ -28,7 +29,8 @@ import math
 from typing import Any, Optional
 
 from hqp_controller import rotations
-from hqp_controller.tasks.base import avoidance_lower, Braking, LATENCY, Rows, Task, TickState
+from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
+from hqp_controller.tasks.collision_avoidance import avoidance_lower, Braking
 from hqp_controller.tasks.reference import ReferenceTask
 import numpy as np
 import pinocchio as pin
