@@ -6,6 +6,7 @@ from hqp_controller import rotations
 from hqp_controller.controller import Controller
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import Stack
+from hqp_controller.stack_presets import load_stack
 from hqp_controller.targets import Target
 from hqp_controller.tasks.base import TickState
 from hqp_controller.tasks.orientation import angular_jacobian, cone_angle, cone_limit, \
@@ -166,7 +167,7 @@ def test_presets_build(robot):
                            ('pick_down', ['safety_bounds', 'collision_avoidance',
                                           'orientation_limit', 'orientation', 'tracking',
                                           'posture'])):
-        stack = Stack.load(preset)
+        stack = load_stack(preset)
         assert [level.name for level in stack.levels] == levels
         state = tick(robot, Q, Target(robot.forward(Q).tool_position, orientation=DOWN))
         sizes = {out.name: out.level.m for out in stack.build(state, skip_unconstrained=False)}
