@@ -5,7 +5,6 @@ import math
 from hqp_controller import rotations
 from hqp_controller.controller import Controller
 from hqp_controller.robot import UR10Model
-from hqp_controller.stack import Stack
 from hqp_controller.stack_presets import load_stack
 from hqp_controller.targets import Target
 from hqp_controller.tasks.base import TickState
