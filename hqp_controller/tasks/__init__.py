@@ -3,7 +3,9 @@
 ``base`` holds what every family shares (``Rows``, ``Task``, ``TickState``, the braking bound of
 the avoidance rows); each family module defines one or more ``Task`` subclasses and the maths
 of their rows. ``TASK_TYPES`` is the registry the stack builds its levels from: a new family
-is a new module here and one import below.
+(e.g. ``self_avoidance.py``, its ``SelfAvoidanceTask``) is a new module here, one import below
+and one entry in ``TASK_TYPES``; its shared avoidance helpers (``Braking``, ``avoidance_lower``,
+``capsule_margins``) come from ``collision_avoidance``.
 """
 
 from hqp_controller.tasks.collision_avoidance import CollisionAvoidanceTask
