@@ -13,13 +13,14 @@ from typing import List, Set
 
 from hqp_controller import environment as env
 from hqp_controller.controller import Controller
-from hqp_controller.environment_avoidance import environment_avoidance
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
 from hqp_controller.stack import Stack
 from hqp_controller.stack_presets import load_stack, PRESET_DIRECTORY
 from hqp_controller.targets import Goal
-from hqp_controller.tasks import Braking, LATENCY
+from hqp_controller.tasks.base import LATENCY
+from hqp_controller.tasks.collision_avoidance import Braking
+from hqp_controller.tasks.environment_avoidance import environment_avoidance
 from hqp_dmp.run import format_summary, run
 from hqp_dmp.scenario import Scenario
 import mujoco
@@ -155,7 +156,7 @@ def test_rows_bound_the_rate_of_the_capsule_distance(robot: UR10Model) -> None:
 
 
 def test_braking_bounds_a_fast_approach_and_turns_rows_on_early(robot: UR10Model) -> None:
-    """Pedestal rows carry tasks.Braking: kappa / dt alone would let tool0 close at 3 m/s."""
+    """Pedestal rows carry the braking bound: kappa / dt alone would let tool0 close at 3 m/s."""
     environment = env.load()
     kinematics = robot.forward(robot.inverse_position([0.2, 0.15, -0.5], HOME))
     plain, _ = environment_avoidance(kinematics, environment, 0.2, 0.01, activation=10.0)

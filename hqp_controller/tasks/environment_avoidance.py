@@ -14,7 +14,7 @@ for moving obstacles, a row beyond ``activation`` is kept with a -inf bound so t
 keeps its size (and the solver its warm start).
 
 With ``braking`` (the default, as for ``collision_avoidance``) the closing speed is also bounded
-by ``tasks.Braking``'s curve and a row turns on early enough for the acceleration bounds to stop
+by ``collision_avoidance.Braking``'s curve and a row turns on early enough for the acceleration bounds to stop
 the link in time. Without it, kappa / dt = 20 /s lets a link close on the pedestal at 3 m/s from
 0.15 m, faster than Eq. 3.7 can stop it: the forearm then hit the pedestal (issue 13's sweep).
 """
@@ -25,8 +25,9 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 from hqp_controller import environment as shapes
 from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
-from hqp_controller.tasks import (avoidance_lower, Braking, capsule_margins, closing_speed_bound,
-                                  LATENCY, Rows)
+from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
+from hqp_controller.tasks.collision_avoidance import (avoidance_lower, Braking, capsule_margins,
+                                                      closing_speed_bound)
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
@@ -59,7 +60,7 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
             for it: their rows are kept unbounded.
         capsule_names: names of tool0 and the segments, in the order of ``kinematics``.
         braking: also bound the closing speed so that the acceleration bounds can meet the
-            rows, and turn them on early enough (``tasks.Braking``, the shapes being static);
+            rows, and turn them on early enough (``collision_avoidance.Braking``, the shapes being static);
             None: the rows above alone.
 
     Returns:
@@ -125,13 +126,13 @@ def _sources_and_skipped(shape_names: Tuple[str, ...], names: Tuple[str, ...],
     return sources, mask
 
 
-class EnvironmentAvoidanceTask:
-    """Stack task ``environment_avoidance`` (registered in ``hqp_controller.stack``).
+class EnvironmentAvoidanceTask(Task):
+    """Stack task ``environment_avoidance``.
 
     Parameters: ``environment`` (a YAML path; the package's ``config/environment.yaml`` when
     empty), ``safety_distance``, ``activation``, ``segments``, ``tool``, ``tool_radius``,
     ``exclude`` and ``kappa`` (the controller's when None), as for ``environment_avoidance``;
-    ``braking`` (default true) and ``latency`` (s, ``tasks.LATENCY``) as for
+    ``braking`` (default true) and ``latency`` (s, ``tasks.base.LATENCY``) as for
     ``collision_avoidance``.
     """
 
@@ -142,12 +143,7 @@ class EnvironmentAvoidanceTask:
                                 'braking': True, 'latency': LATENCY}
 
     def __init__(self, **params: Any) -> None:
-        unknown = sorted(set(params) - set(self.defaults))
-        if unknown:
-            raise ValueError(f'task {self.type_name!r}: unknown parameter(s) {unknown}; '
-                             f'known: {sorted(self.defaults)}')
-        self.params = {**self.defaults, **params}
-        self.name = str(self.params['name'] or self.type_name)
+        super().__init__(**params)
         path = str(self.params['environment'] or '')
         self.environment = shapes.load(path or None)
         exclude = self.params['exclude'] or {}
@@ -168,22 +164,18 @@ class EnvironmentAvoidanceTask:
         #: Per row of the last ``rows`` call, the shape it keeps the arm from.
         self.sources: List[str] = []
 
-    def rows(self, state: Any) -> Rows:
-        """Return one row per (shape, capsule) pair for this tick (a ``stack.TickState``)."""
+    def rows(self, state: TickState) -> Rows:
+        """Return one row per (shape, capsule) pair for this tick."""
         params = self.params
-        kappa = state.kappa if params['kappa'] is None else float(params['kappa'])
         safety = float(params['safety_distance'])
         braking = None
         if params['braking']:
             braking = Braking(state.qd_previous, state.robot.qdd_max, state.dt,
                               float(params['latency']), safety)
         rows, self.sources = environment_avoidance(
-            state.kinematics, self.environment, kappa, state.dt,
+            state.kinematics, self.environment, self._kappa(state), state.dt,
             safety_distance=safety, activation=float(params['activation']),
             segments=bool(params['segments']), tool=bool(params['tool']),
             tool_radius=float(params['tool_radius']), exclude=self.exclude,
             capsule_names=('tool0',) + tuple(state.robot.segment_names), braking=braking)
         return rows
-
-    def reset(self) -> None:
-        """Nothing is kept between ticks."""

@@ -1,287 +1,75 @@
-"""Task functions of thesis chapter 3: each returns the rows lower <= A qd <= upper of a level.
+"""The ``collision_avoidance`` task: tool0 (Eq. 3.11) and link segments (Eq. 3.12) kept clear.
 
-A task is plain data (``Rows``): the stack concatenates the rows of the tasks of one level and
-hands them to the solver. The decision variable is the joint velocity qd (6,) rad/s; rows with
-lower == upper are equalities (J qd = e', Eq. 3.1).
+One row per (control capsule, obstacle) pair: n^T J qd >= kappa / dt (d_0 - d) + n^T v_o, with d
+the distance from the capsule's axis to the obstacle's surface, n its gradient and J the
+Jacobian of the closest point (Algorithm 2, Eq. 3.13), bounded further by the braking bound
+(``Braking``, also used by the orientation cone; ``capsule_margins`` serves the environment).
+Spheres are handled for all pairs at once by compiled kernels, other ellipsoids pair by pair.
 """
 
 from dataclasses import dataclass
 import math
-from typing import Dict, Iterable, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
 from hqp_controller.segment_distance import segment_distance
+from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.validation import positive
 import numpy as np
 
-ATTRACTOR_SHAPES = ('paraboloidal', 'conical', 'combined')
 
+class CollisionAvoidanceTask(Task):
+    """Tool0 (Eq. 3.11) and link-segment (Eq. 3.12, Algorithm 2) avoidance rows.
 
-@dataclass
-class Rows:
-    """Rows lower <= A qd <= upper of one task.
-
-    Attributes:
-        A: (m, n) task Jacobian.
-        lower: (m,) lower bounds (-inf for none), in the units of A qd (m/s or rad/s).
-        upper: (m,) upper bounds (+inf for none).
-        name: task name, used in diagnostics.
+    With ``braking`` (the default) the margins are derived rather than tuned
+    (``Braking``): a row also bounds the closing speed to what the acceleration bounds of
+    the level above can stop within the clearance after ``latency`` s, and it turns on at
+    max(``activation``, v^2 / (2 a) + v ``latency``) + ``safety_distance`` for the closing speed
+    v, so a link never reaches an obstacle because braking started too late. Each obstacle's
+    ``margin`` (the distance it may have moved since it was seen, from the obstacle tracker) is
+    added to its clearance. ``braking: false`` gives the thesis's rows alone.
     """
 
-    A: np.ndarray
-    lower: np.ndarray
-    upper: np.ndarray
-    name: str = ''
+    type_name = 'collision_avoidance'
+    defaults = {'name': None, 'segments': True, 'tool': True, 'tool_radius': 0.0,
+                'safety_distance': 0.02, 'activation': 0.1, 'kappa': None, 'braking': True,
+                'latency': LATENCY}
 
-    @property
-    def size(self) -> int:
-        """Number of rows."""
-        return int(self.A.shape[0])
+    def __init__(self, **params: Any) -> None:
+        super().__init__(**params)
+        latency = self.params['latency']
+        if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
+            raise ValueError(f'collision_avoidance: latency must be a number of s in [0, 1), '
+                             f'got {latency!r}')
+        self.sources: List[str] = []
+        self._sources_key: Optional[tuple] = None
 
-    @classmethod
-    def equality(cls, A: np.ndarray, b: np.ndarray, name: str = '') -> 'Rows':
-        """Rows A qd = b."""
-        b = np.asarray(b, dtype=float)
-        return cls(np.asarray(A, dtype=float), b.copy(), b.copy(), name)
-
-    @classmethod
-    def empty(cls, n: int = 6, name: str = '') -> 'Rows':
-        """No rows (a task that is not active this tick)."""
-        return cls(np.zeros((0, n)), np.zeros(0), np.zeros(0), name)
-
-    @classmethod
-    def concatenate(cls, parts: Iterable['Rows'], name: str = '', n: int = 6) -> 'Rows':
-        """Stack the rows of ``parts`` into one block."""
-        parts = [p for p in parts if p is not None and p.size > 0]
-        if not parts:
-            return cls.empty(n, name)
-        if len(parts) == 1:
-            return cls(parts[0].A, parts[0].lower, parts[0].upper, name)
-        return cls(np.vstack([p.A for p in parts]), np.concatenate([p.lower for p in parts]),
-                   np.concatenate([p.upper for p in parts]), name)
-
-
-def _identity(n: int) -> np.ndarray:
-    """Return a fresh (n, n) identity matrix: a copy of a kept one (a fraction of np.eye)."""
-    eye = _IDENTITIES.get(n)
-    if eye is None:
-        eye = _IDENTITIES[n] = np.eye(n)
-    return eye.copy()
+    def rows(self, state: TickState) -> Rows:
+        """Return one row per (control point or segment, obstacle) pair."""
+        params = self.params
+        safety = float(params['safety_distance'])
+        braking = None
+        if params['braking']:
+            braking = Braking(state.qd_previous, state.robot.qdd_max, state.dt,
+                              float(params['latency']), safety)
+        capsules = (int(bool(params['tool']))
+                    + (len(state.robot.segments) if params['segments'] else 0))
+        obstacles = ObstacleSet.of(state.obstacles)
+        # collision_avoidance's order: obstacle by obstacle, the spheres first. Rebuilt
+        # only when the obstacles' names or the capsules change (a new /obstacles message).
+        key = (obstacles.row_names, capsules)
+        if key != self._sources_key:
+            self.sources = [name for name in obstacles.row_names for _ in range(capsules)]
+            self._sources_key = key
+        return collision_avoidance(
+            state.kinematics, obstacles, self._kappa(state), state.dt,
+            safety_distance=safety, activation=float(params['activation']),
+            segments=bool(params['segments']), tool=bool(params['tool']),
+            tool_radius=float(params['tool_radius']), braking=braking)
 
 
-_IDENTITIES: Dict[int, np.ndarray] = {}
-
-
-def joint_position_bounds(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, kappa: float,
-                          dt: float) -> Rows:
-    """Joint position bounds at the velocity level (Eq. 3.5).
-
-    kappa / dt (q_min - q) <= qd <= kappa / dt (q_max - q), from q_t = q_{t-1} + qd dt; kappa in
-    (0, 1] is the fraction of the remaining range allowed per tick.
-
-    Args:
-        q: (n,) joint positions, rad.
-        q_min: (n,) lower limits, rad.
-        q_max: (n,) upper limits, rad.
-        kappa: gain in (0, 1].
-        dt: control period, s.
-    """
-    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
-    n = len(q)
-    return Rows(np.eye(n), gain * (q_min - q), gain * (q_max - q), 'joint_position')
-
-
-def joint_velocity_bounds(qd_max: np.ndarray, qd_min: Optional[np.ndarray] = None) -> Rows:
-    """Joint velocity bounds qd_min <= qd <= qd_max (Eq. 3.6), rad/s; qd_min = -qd_max."""
-    qd_max = np.asarray(qd_max, dtype=float)
-    qd_min = -qd_max if qd_min is None else np.asarray(qd_min, dtype=float)
-    return Rows(np.eye(len(qd_max)), qd_min.copy(), qd_max.copy(), 'joint_velocity')
-
-
-def joint_acceleration_bounds(qd_previous: np.ndarray, qdd_max: np.ndarray, dt: float) -> Rows:
-    """Joint acceleration bounds by backward difference (Eq. 3.7).
-
-    -qdd_max dt + qd_{t-1} <= qd_t <= qdd_max dt + qd_{t-1}.
-
-    Args:
-        qd_previous: (n,) previous command qd_{t-1}, rad/s.
-        qdd_max: (n,) acceleration limits, rad/s^2.
-        dt: control period, s.
-    """
-    step = np.asarray(qdd_max, dtype=float) * positive(dt, 'dt')
-    n = len(qd_previous)
-    return Rows(np.eye(n), qd_previous - step, qd_previous + step, 'joint_acceleration')
-
-
-def safety_bounds(parts: Sequence[Rows]) -> Rows:
-    """Intersect identity-row bounds (Eqs. 3.5-3.7) into one "safety bounds" level.
-
-    ``parts`` are ordered hardest first: typically acceleration, velocity, position. Each part
-    narrows the interval left by the previous ones; where a softer part does not meet it (e.g. q
-    outside its limits asks for a return faster than the acceleration bound allows) the softer
-    interval is clipped into it, i.e. the hardest bounds win and the softer one is approached as
-    quickly as they allow. The result is never empty.
-
-    Args:
-        parts: identity-row ``Rows`` of the same size.
-    """
-    if not parts:
-        raise ValueError('safety_bounds needs at least one part')
-    lower = np.array(parts[0].lower, dtype=float)
-    upper = np.array(parts[0].upper, dtype=float)
-    if np.any(lower > upper):
-        raise ValueError(f'{parts[0].name} bounds are empty: {lower} > {upper}')
-    for part in parts[1:]:
-        new_lower = np.clip(part.lower, lower, upper)
-        new_upper = np.clip(part.upper, lower, upper)
-        lower, upper = new_lower, new_upper
-    return Rows(np.eye(len(lower)), lower, upper, 'safety_bounds')
-
-
-def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
-                 qd_max: np.ndarray, qdd_max: np.ndarray, kappa: float, dt: float,
-                 position: bool = True, velocity: bool = True,
-                 acceleration: bool = True) -> Rows:
-    """Build the safety bounds level of Eqs. 3.5-3.7 in one pass (as ``safety_bounds`` does).
-
-    Acceleration bounds are the hardest, then velocity, then position, as in
-    ``safety_bounds([acceleration, velocity, position])``; this is its per-tick fast path.
-
-    Args:
-        q: (n,) joint positions, rad.
-        qd_previous: (n,) previous command, rad/s.
-        q_min: (n,) lower position limits, rad.
-        q_max: (n,) upper position limits, rad.
-        qd_max: (n,) speed limits, rad/s.
-        qdd_max: (n,) acceleration limits, rad/s^2.
-        kappa: gain of Eq. 3.5 in (0, 1].
-        dt: control period, s.
-        position: include Eq. 3.5.
-        velocity: include Eq. 3.6.
-        acceleration: include Eq. 3.7.
-    """
-    if not (position or velocity or acceleration):
-        raise ValueError('joint_bounds: enable position, velocity or acceleration')
-    dt = positive(dt, 'dt')
-    gain = positive(kappa, 'kappa') / dt if position else 0.0
-    n = len(q)
-    bounds = np.empty((2, n))
-    vectors = [np.ascontiguousarray(v, dtype=float) for v in (q, qd_previous, q_min, q_max,
-                                                              qd_max, qdd_max)]
-    _joint_bounds(*vectors, gain, dt, int(position) + 2 * int(velocity) + 4 * int(acceleration),
-                  bounds)
-    return Rows(_identity(n), bounds[0], bounds[1], 'safety_bounds')
-
-
-@compiled('VVVVVVffiM')
-def _joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
-                  qd_max: np.ndarray, qdd_max: np.ndarray, gain: float, dt: float, parts: int,
-                  bounds: np.ndarray) -> None:
-    """Fill ``bounds`` (2, n) with the lower and upper rows of :func:`joint_bounds`.
-
-    ``parts``: 1 position (Eq. 3.5, ``gain`` = kappa / dt), 2 velocity (3.6), 4 acceleration
-    (3.7), summed; each enabled part is clipped into the interval left by the harder ones.
-    """
-    for i in range(q.size):
-        if parts & 4:
-            step = qdd_max[i] * dt
-            lower = qd_previous[i] - step
-            upper = qd_previous[i] + step
-        else:
-            lower = -np.inf
-            upper = np.inf
-        if parts & 2:
-            lower, upper = min(max(-qd_max[i], lower), upper), min(max(qd_max[i], lower), upper)
-        if parts & 1:
-            lower, upper = (min(max(gain * (q_min[i] - q[i]), lower), upper),
-                            min(max(gain * (q_max[i] - q[i]), lower), upper))
-        bounds[0, i] = lower
-        bounds[1, i] = upper
-
-
-def workspace_box(position: np.ndarray, jacobian: np.ndarray, p_min: np.ndarray,
-                  p_max: np.ndarray, kappa: float, dt: float) -> Rows:
-    """Keep the controlled point in a box (Eq. 3.9).
-
-    kappa / dt (p_min - p_e) <= J_v qd <= kappa / dt (p_max - p_e).
-
-    Args:
-        position: (3,) controlled point p_e, m.
-        jacobian: (3, n) its linear Jacobian J_v, m/rad.
-        p_min: (3,) lower corner of the box, m.
-        p_max: (3,) upper corner of the box, m.
-        kappa: gain in (0, 1].
-        dt: control period, s.
-    """
-    p_min, p_max = np.asarray(p_min, dtype=float), np.asarray(p_max, dtype=float)
-    if p_min.shape != (3,) or p_max.shape != (3,) or np.any(p_min >= p_max):
-        raise ValueError(f'workspace box needs p_min < p_max (3,), got {p_min}, {p_max}')
-    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
-    return Rows(jacobian.copy(), gain * (p_min - position), gain * (p_max - position), 'workspace')
-
-
-def trajectory_tracking(position: np.ndarray, jacobian: np.ndarray, target: np.ndarray,
-                        target_velocity: np.ndarray, gain: float) -> Rows:
-    """Track a moving target (Eq. 3.4): J_v qd = p_t' + K_t / 2 (p_t - p_e).
-
-    The 1/2 comes from differentiating the squared error of Eq. 3.3 as the thesis does.
-
-    Args:
-        position: (3,) controlled point p_e, m.
-        jacobian: (3, n) its linear Jacobian J_v, m/rad.
-        target: (3,) target position p_t, m.
-        target_velocity: (3,) target velocity p_t', m/s.
-        gain: K_t, 1/s.
-    """
-    gain = positive(gain, 'tracking gain')
-    desired = np.asarray(target_velocity, dtype=float) + 0.5 * gain * (target - position)
-    return Rows.equality(jacobian, desired, 'tracking')
-
-
-def attractive_field(error: np.ndarray, gain: float, shape: str = 'combined',
-                     radius: float = 1.0) -> np.ndarray:
-    """Attractive force field towards a goal, m/s (Eqs. 4.2-4.5).
-
-    ``paraboloidal``: f = k_a e (4.4); ``conical``: f = k_a e / |e| (4.5); ``combined``:
-    paraboloidal within ``radius`` of the goal and conical beyond it, scaled by ``radius`` so the
-    two meet continuously at |e| = radius (the thesis's switch at |e| = 1, in metres here).
-
-    Args:
-        error: (3,) e = p_goal - p_e, m.
-        gain: k_a, 1/s (paraboloidal) or m/s (conical).
-        shape: one of ``ATTRACTOR_SHAPES``.
-        radius: switching distance of the combined field, m.
-
-    Returns:
-        (3,) the force f, used as a desired end-effector velocity, m/s.
-    """
-    gain = positive(gain, 'attractor gain')
-    error = np.asarray(error, dtype=float)
-    norm = float(np.linalg.norm(error))
-    if shape == 'paraboloidal':
-        return gain * error
-    if shape == 'conical':
-        return gain * error / norm if norm > 1e-12 else np.zeros(3)
-    if shape == 'combined':
-        radius = positive(radius, 'attractor radius')
-        return gain * error if norm <= radius else gain * radius * error / norm
-    raise ValueError(f'attractor shape must be one of {ATTRACTOR_SHAPES}, got {shape!r}')
-
-
-def goal_attractor(position: np.ndarray, jacobian: np.ndarray, goal: np.ndarray, gain: float,
-                   shape: str = 'combined', radius: float = 1.0) -> Rows:
-    """Goal attraction as an equality task J_v qd = f_a (Eqs. 4.1, 4.4, 4.5)."""
-    force = attractive_field(np.asarray(goal, dtype=float) - position, gain, shape, radius)
-    return Rows.equality(jacobian, force, 'attractor')
-
-
-#: Default latency of the avoidance rows, s: the oldest joint state the controller node acts on
-#: (``state_timeout``, 50 ms) plus one control period until the command reaches the joints
-#: (docs/latency_budget.md).
-LATENCY = 0.06
 #: Share of a row's best-case deceleration (all joints at their acceleration bound, Eq. 3.7)
 #: that the braking bound plans with: half of it is the peak the linear part of the bound may
 #: ask, and half of that is left to the other rows binding at the same time.
@@ -379,35 +167,6 @@ def _avoidance_row(normal: np.ndarray, point_jacobian: np.ndarray, distance: flo
     return Rows(row, lower, np.array([np.inf]), name)
 
 
-def point_avoidance(position: np.ndarray, jacobian: np.ndarray, obstacle: Ellipsoid,
-                    margin: float, kappa: float, dt: float, activation: float,
-                    name: str = 'point_avoidance', braking: Optional[Braking] = None) -> Rows:
-    """Keep a control point ``margin`` away from an obstacle surface (Eqs. 3.10-3.11).
-
-    kappa / dt (d_0 - d) + n^T v_o <= n^T J_v qd, with d the signed distance to the ellipsoid
-    surface and n its gradient (for a sphere, d = |p_e - p_o| - R and n = (p_e - p_o) / |..|,
-    which is Eq. 3.11 with d_0 = R + margin). The n^T v_o term is Eq. 3.12's moving obstacle.
-
-    Args:
-        position: (3,) control point, m.
-        jacobian: (3, n) its linear Jacobian, m/rad.
-        obstacle: the ellipsoid, with its velocity (m/s).
-        margin: clearance kept from the surface, m (the link girth plus a safety distance).
-        kappa: gain in (0, 1].
-        dt: control period, s.
-        activation: the row is unbounded (-inf) when the clearance d - margin exceeds this, m.
-            The row engages before the gap can close: crossing it in one tick takes a speed
-            of activation / dt (10 m/s for 0.1 m at 100 Hz).
-        name: task name.
-        braking: also bound the closing speed so that the acceleration bounds can meet the
-            row, and turn it on early enough (``Braking``); None: the thesis's row.
-    """
-    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
-    result = ellipsoid_distance(position, obstacle)
-    return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
-                          activation, name, braking)
-
-
 def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.ndarray,
                       end_jacobian: np.ndarray, obstacle: Ellipsoid, margin: float,
                       kappa: float, dt: float, activation: float,
@@ -432,7 +191,8 @@ def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.nda
         dt: control period, s.
         activation: the row is unbounded (-inf) when the clearance d - margin exceeds this, m.
         name: task name.
-        braking: see ``point_avoidance``.
+        braking: also bound the closing speed so that the acceleration bounds can meet the
+            row, and turn it on early enough (``Braking``); None: the thesis's row.
     """
     gain = positive(kappa, 'kappa') / positive(dt, 'dt')
     result = segment_distance(start, end, obstacle)
@@ -449,9 +209,10 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
 
     One row per (capsule, obstacle) pair, obstacle by obstacle (the spheres first, in their
     order, then the other ellipsoids), tool0 first among the capsules. Spheres are handled for
-    all pairs at once by compiled kernels (the rows equal those of ``point_avoidance`` and
-    ``segment_avoidance``); other ellipsoids pair by pair, with the exact distance only where
-    their bounding sphere is within reach (``activation``, or ``Braking.reach`` with braking).
+    all pairs at once by compiled kernels (the rows equal those of ``segment_avoidance``, tool0
+    being a segment of length zero); other ellipsoids pair by pair, with the exact distance
+    only where their bounding sphere is within reach (``activation``, or ``Braking.reach`` with
+    braking).
 
     Args:
         kinematics: the robot's kinematics this tick.
@@ -463,7 +224,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
         segments: include the link segments (n_links n_obstacles rows at most).
         tool: include tool0 as a control point.
         tool_radius: girth around tool0 (e.g. a tool), m.
-        braking: see ``point_avoidance``; each obstacle's own ``margin`` adds to the margins.
+        braking: see ``segment_avoidance``; each obstacle's own ``margin`` adds to the margins.
     """
     gain = positive(kappa, 'kappa') / positive(dt, 'dt')
     kin = kinematics
@@ -758,34 +519,3 @@ def _sphere_jacobians(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
                 A[row, j] = x * j0 + y * j1 + z * j2
             normal_velocity[row] = (x * velocities[o, 0] + y * velocities[o, 1]
                                     + z * velocities[o, 2])
-
-
-def posture(q: np.ndarray, q_reference: np.ndarray, gain: float) -> Rows:
-    """Last-level regularisation: qd = gain (q_ref - q) (gain 0: damping, qd = 0).
-
-    A full-rank identity level makes the solution unique and well conditioned whatever the
-    rank of the levels above.
-
-    Args:
-        q: (n,) joint positions, rad.
-        q_reference: (n,) preferred posture, rad.
-        gain: 1/s, >= 0.
-    """
-    gain = float(gain)
-    if not gain >= 0.0 or not math.isfinite(gain):
-        raise ValueError(f'posture gain must be >= 0, got {gain}')
-    return Rows.equality(_identity(len(q)), gain * (np.asarray(q_reference) - q), 'posture')
-
-
-def field_task(jacobian: np.ndarray, force: np.ndarray, name: str) -> Rows:
-    """Use a force field as an equality task J_v qd = f (Eq. 4.1).
-
-    Args:
-        jacobian: (3, n) linear Jacobian of the point the field acts on, m/rad.
-        force: (3,) field value, used as the desired velocity of that point, m/s.
-        name: the field's name.
-    """
-    force = np.asarray(force, dtype=float).reshape(-1)
-    if force.shape != (3,) or not np.all(np.isfinite(force)):
-        raise ValueError(f'field {name!r} must be 3 finite numbers, got {force}')
-    return Rows.equality(jacobian, force, name)
