@@ -224,7 +224,7 @@ def test_sim_bridge_ground_truth_holds_marker_poses_and_scripts_exact_motion() -
         graph.close()
 
 
-class _GeneralPath(cv.ObstacleTracker):
+class _GeneralPath(conversions.ObstacleTracker):
     """The tracker with its shortcuts defeated: every pose refitted, every list rebuilt."""
 
     def _update(self, key: str, obstacle: Ellipsoid, *args: object) -> None:
@@ -238,31 +238,31 @@ class _GeneralPath(cv.ObstacleTracker):
         return super().obstacles(now)
 
 
-def _random_map(rng: np.random.Generator, held: dict[int, cv.Marker], t: float
-                ) -> list[cv.Marker]:
+def _random_map(rng: np.random.Generator, held: dict[int, conversions.Marker], t: float
+                ) -> list[conversions.Marker]:
     """One message of a stream that mostly repeats its markers, as a static map does."""
     markers = []
     for marker_id in range(5):
         event = rng.random()
         if marker_id not in held or event < 0.05:
             center = rng.uniform(-1.0, 1.0, size=3)
-            marker = cv.ellipsoid_to_marker(Ellipsoid(center, rng.uniform(0.05, 0.3, size=3)),
-                                            marker_id, cv.Time())
-            marker.lifetime = cv.Duration(sec=int(rng.integers(2)),
-                                          nanosec=int(rng.integers(10**9)))
+            obstacle = Ellipsoid(center, rng.uniform(0.05, 0.3, size=3))
+            marker = conversions.ellipsoid_to_marker(obstacle, marker_id, conversions.Time())
+            marker.lifetime = conversions.Duration(sec=int(rng.integers(2)),
+                                                   nanosec=int(rng.integers(10**9)))
             held[marker_id] = marker
         elif event < 0.15:
             # A slow motion, so that velocities are fitted and margins grow.
             held[marker_id].pose.position.x += float(rng.normal(scale=0.01))
         elif event < 0.18:
-            markers.append(cv.delete_marker('obstacles', marker_id, cv.Time()))
+            markers.append(conversions.delete_marker('obstacles', marker_id, conversions.Time()))
             del held[marker_id]
             continue
         marker = held[marker_id]
         if rng.random() < 0.5:
-            marker.header.stamp = cv.seconds_to_stamp(t - float(rng.uniform(0.0, 0.05)))
+            marker.header.stamp = conversions.seconds_to_stamp(t - float(rng.uniform(0.0, 0.05)))
         else:
-            marker.header.stamp = cv.Time()  # zero: "now"
+            marker.header.stamp = conversions.Time()  # zero: "now"
         markers.append(marker)
     return markers
 
@@ -271,8 +271,8 @@ def test_shortcuts_for_repeated_markers_give_exactly_what_refitting_gives() -> N
     # Unchanged markers reuse the obstacle built for them, a still obstacle skips the refit,
     # and an unchanged set returns the same list: none of it may change a single obstacle.
     rng = np.random.default_rng(20261217)
-    fast, general = cv.ObstacleTracker(), _GeneralPath()
-    held: dict[int, cv.Marker] = {}
+    fast, general = conversions.ObstacleTracker(), _GeneralPath()
+    held: dict[int, conversions.Marker] = {}
     t = 1.0
     reused = moving = 0
     for _ in range(200):
