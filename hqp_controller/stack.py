@@ -15,7 +15,8 @@ usually loaded from ``config/stacks/<preset>.yaml``::
         tasks: [{type: reference}]
 
 Task types: ``safety_bounds``, ``workspace``, ``collision_avoidance``, ``environment_avoidance``
-(the pedestal and floor of ``config/environment.yaml``), ``field`` (``kind``:
+(the pedestal and floor of ``config/environment.yaml``), ``self_avoidance`` (non-adjacent
+links apart), ``field`` (``kind``:
 ``repulsive``, ``vortex``, ``dynamic``, ``log_barrier``, ``stream``), ``reference`` (tracking or
 attractor) and ``posture``. The solver returns the least-norm solution among the optima, so no
 damping level is needed for a unique command.
@@ -35,6 +36,7 @@ from hqp_controller.environment_avoidance import EnvironmentAvoidanceTask
 from hqp_controller.hqp import Level, unconstrained
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics, UR10Model
+from hqp_controller.self_avoidance import SelfAvoidanceTask
 from hqp_controller.targets import Goal, Target
 import numpy as np
 import yaml
@@ -446,7 +448,8 @@ class FieldTask(Task):
 
 TASK_TYPES = {cls.type_name: cls for cls in (SafetyBoundsTask, WorkspaceTask,
                                              CollisionAvoidanceTask, EnvironmentAvoidanceTask,
-                                             ReferenceTask, PostureTask, FieldTask)}
+                                             SelfAvoidanceTask, ReferenceTask, PostureTask,
+                                             FieldTask)}
 
 
 @dataclass

@@ -18,6 +18,9 @@ levels:
       # its capsule (0.113 m girth, for the shoulder housing) would: it has no pedestal row.
       - {type: environment_avoidance, safety_distance: 0.02, activation: 0.1,
          exclude: {pedestal: [upper_arm]}}
+      # Non-adjacent links kept 1 cm apart on their collision hulls (hqp_controller/
+      # self_avoidance.py): the forearm and the wrists otherwise fold into each other.
+      - {type: self_avoidance, safety_distance: 0.01, activation: 0.1}
   - name: tracking
     tasks:
       - {type: reference, mode: auto, tracking_gain: 10.0, attractor_gain: 1.0,

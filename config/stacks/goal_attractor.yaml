@@ -12,6 +12,9 @@ levels:
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
          activation: 0.1}
+      # Non-adjacent links kept 1 cm apart on their collision hulls (hqp_controller/
+      # self_avoidance.py): the forearm and the wrists otherwise fold into each other.
+      - {type: self_avoidance, safety_distance: 0.01, activation: 0.1}
   - name: attractor
     tasks:
       - {type: reference, mode: attractor, attractor_gain: 1.0, attractor_shape: combined,

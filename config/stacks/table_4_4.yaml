@@ -2,9 +2,10 @@
 # tool0 and the link segments (Eqs. 3.11-3.12) / the adaptive stream (Eqs. 4.21-4.24) as an
 # equality task / trajectory tracking or goal attraction.
 # Protected: tool0 and every link segment, with the thesis's rows as printed (braking: false).
-# Unprotected: fast closing speeds (the rows may ask for more deceleration than Eq. 3.7 allows,
-# and they ignore the latency: docs/latency_budget.md), joint wind-up (no posture level); under a
-# tracked DMP its stream never switches on (its goal is the tracked target, just ahead of tool0).
+# Unprotected: self-collision (no self_avoidance task); fast closing speeds (the rows may ask for
+# more deceleration than Eq. 3.7 allows, and they ignore the latency: docs/latency_budget.md),
+# joint wind-up (no posture level); under a tracked DMP its stream never switches on (its goal is
+# the tracked target, just ahead of tool0).
 # Thesis-only: the default is table_4_4_smooth. (With the braking bound, the planar concave trap
 # of test_controller.py stops with two links at their margins instead of escaping as Fig. 4.27.)
 name: table_4_4

@@ -8,7 +8,8 @@
 #
 # Protected: tool0 and every link segment against every obstacle (Eqs. 3.11-3.12), with the
 # braking bound and the latency of docs/latency_budget.md, so a link never reaches an obstacle
-# because braking started too late; the joint limits (Eqs. 3.5-3.7). Beyond the thesis, a last
+# because braking started too late; the joint limits (Eqs. 3.5-3.7); non-adjacent links against
+# each other (self_avoidance, on the collision hulls the sim checks). Beyond the thesis, a last
 # posture level keeps the joints from winding up: a joint more than pi from the rest posture is
 # pulled back at 1 /s (inside it the level only damps, as the least-norm solution would).
 name: table_4_4_smooth
@@ -25,6 +26,9 @@ levels:
       # its capsule (0.113 m girth, for the shoulder housing) would: it has no pedestal row.
       - {type: environment_avoidance, safety_distance: 0.02, activation: 0.15,
          exclude: {pedestal: [upper_arm]}}
+      # Non-adjacent links kept 1 cm apart on their collision hulls (hqp_controller/
+      # self_avoidance.py): the forearm and the wrists otherwise fold into each other.
+      - {type: self_avoidance, safety_distance: 0.01, activation: 0.15}
   - name: obstacle_avoidance
     tasks:
       - {type: field, kind: stream, gain: 0.1, danger_distance: 0.3, max_speed: 0.5,

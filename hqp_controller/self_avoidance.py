@@ -1,0 +1,283 @@
+"""The ``self_avoidance`` task: non-adjacent links of the arm kept apart (Eqs. 3.11-3.12).
+
+Geometry: the convex hulls of the URDF's collision meshes (``collision/*.stl`` of
+example-robot-data), compiled by MuJoCo exactly as the simulation's contact check compiles them
+(``ur10_sim_bridge.model.build_spec``), and their signed distance from ``mj_geomDistance``. So
+a pair this task keeps apart is a pair the sim reports no self contact for, and nothing is
+avoided that does not touch.
+
+Capsules were tried first and do not work for the pairs that touch most: across the wrist 1
+joint, the forearm's wrist housing and the wrist 2 housing face each other with flat faces
+9-19 mm apart in every posture, and any capsule covering the forearm hull's wrist end (0.077 m
+girth about its axis, 0.098 m across it) already overlaps the wrist 2 hull at the rest posture.
+
+Rows: for each pair of collision geoms (a, b) on non-adjacent bodies, d the signed hull distance,
+p_a and p_b the closest points and n = (p_b - p_a) / |p_b - p_a| (reversed when they
+penetrate), the distance changes at d' = n^T (J_b(p_b) - J_a(p_a)) qd (the closest points'
+own motion along the surfaces does not change d to first order), so the row
+
+    n^T (J_b - J_a) qd >= -kappa / dt (d - d_0),    d_0 = ``safety_distance``,
+
+is Eq. 3.12 with the relative Jacobian in place of J_cl and no obstacle velocity. With braking
+(the default) a look-ahead row per pair makes sure the motion can stop before the pair comes
+within d_0 (``self_avoidance``). Pairs whose bounding spheres are beyond the rows' reach get a
+-inf row, so the level keeps its size.
+
+Excluded pairs: MuJoCo's parent-child filter (adjacent links, whose hulls overlap at their
+joint) and ``ur10_sim_bridge.model.SELF_CONTACT_EXCLUDED`` (base and upper arm), as in the sim.
+"""
+
+import functools
+import math
+from typing import Any, Dict, List, Optional, Tuple
+
+from hqp_controller import tasks
+import mujoco
+import numpy as np
+
+#: Prefix of the row sources (``self/forearm_link-wrist_2_link``) in the diagnostics.
+SOURCE_PREFIX = 'self/'
+#: Robot bodies in chain order: body k moves with joints 0 .. k - 1.
+ROBOT_BODIES = ('base_link', 'shoulder_link', 'upper_arm_link', 'forearm_link', 'wrist_1_link',
+                'wrist_2_link', 'wrist_3_link')
+# Beyond this (m) mj_geomDistance is not asked: it returns distmax instead.
+_FAR = 1.0
+
+
+@functools.lru_cache(maxsize=1)
+def _robot_model() -> mujoco.MjModel:
+    """Compile the arm's collision geometry alone (no environment, no obstacle slots)."""
+    from ur10_sim_bridge.model import build_spec
+    spec = build_spec()
+    for body in list(spec.bodies):
+        if body.name.startswith('obstacle_'):
+            spec.delete(body)
+    for geom in list(spec.worldbody.geoms):
+        spec.delete(geom)
+    return spec.compile()
+
+
+def protected_pairs() -> List[Tuple[str, str]]:
+    """Return the body pairs kept apart, in chain order: all but neighbours and the excluded."""
+    from ur10_sim_bridge.model import SELF_CONTACT_EXCLUDED
+    excluded = {frozenset(pair) for pair in SELF_CONTACT_EXCLUDED}
+    return [(a, b) for i, a in enumerate(ROBOT_BODIES) for b in ROBOT_BODIES[i + 2:]
+            if frozenset((a, b)) not in excluded]
+
+
+class SelfCollisionModel:
+    """The arm's collision hulls at a configuration: pair distances, closest points, Jacobians.
+
+    One instance per task (it owns its ``MjData``); not thread-safe.
+    """
+
+    def __init__(self) -> None:
+        self.model = _robot_model()
+        self.data = mujoco.MjData(self.model)
+        model = self.model
+        if model.njnt != 6:
+            raise ValueError(f'the collision model has {model.njnt} joints, expected 6')
+        self._chain = {name: ROBOT_BODIES.index(name) for name in ROBOT_BODIES}
+        geoms: Dict[str, List[int]] = {name: [] for name in ROBOT_BODIES}
+        for geom in range(model.ngeom):
+            name = model.body(model.geom_bodyid[geom]).name
+            if name in geoms:
+                geoms[name].append(geom)
+        pairs, names = [], []
+        for a, b in protected_pairs():
+            for ga in geoms[a]:
+                for gb in geoms[b]:
+                    pairs.append((ga, gb, self._chain[a], self._chain[b]))
+                    names.append(f'{a}-{b}')
+        #: (P, 4) per geom pair: geom a, geom b, and the number of joints moving each.
+        self.pairs = np.array(pairs, dtype=np.int64)
+        #: Per geom pair, ``<body a>-<body b>``.
+        self.pair_names = tuple(names)
+        self._radii = model.geom_rbound[self.pairs[:, :2]]
+        self._fromto = np.zeros(6)
+
+    def update(self, q: np.ndarray) -> None:
+        """Place the hulls at ``q`` (6,) rad."""
+        self.data.qpos[:] = q
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def sphere_gaps(self) -> np.ndarray:
+        """Return (P,) lower bounds of the pair distances (bounding-sphere gaps), m."""
+        centres = self.data.geom_xpos[self.pairs[:, :2]]
+        return (np.linalg.norm(centres[:, 0] - centres[:, 1], axis=1)
+                - self._radii[:, 0] - self._radii[:, 1])
+
+    def distance(self, pair: int, distmax: float = _FAR
+                 ) -> Tuple[float, np.ndarray, np.ndarray]:
+        """Signed hull distance of geom pair ``pair`` and its closest points (world, m).
+
+        Returns:
+            (d, p_a, p_b): d in m (negative: penetration depth), the points (3,) m.
+        """
+        ga, gb = int(self.pairs[pair, 0]), int(self.pairs[pair, 1])
+        fromto = self._fromto
+        fromto[:] = 0.0
+        d = mujoco.mj_geomDistance(self.model, self.data, ga, gb, distmax, fromto)
+        return float(d), fromto[:3].copy(), fromto[3:].copy()
+
+    def point_jacobian(self, point: np.ndarray, joints: int) -> np.ndarray:
+        """(3, 6) linear Jacobian, m/rad, of a world ``point`` fixed to the body moved by joints
+        0 .. ``joints`` - 1 (columns a_j x (p - o_j), Eq. 3.4's J_v)."""
+        jacobian = np.zeros((3, 6))
+        if joints:
+            axes = self.data.xaxis[:joints]
+            anchors = self.data.xanchor[:joints]
+            jacobian[:, :joints] = np.cross(axes, point - anchors).T
+        return jacobian
+
+    def rows(self, q: np.ndarray, reach: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Distances and relative Jacobian rows of every pair at ``q`` (6,) rad.
+
+        Pairs whose bounding spheres are farther apart than ``reach`` (m) are not evaluated:
+        their distance is the (lower) bound, their row zeros.
+
+        Returns:
+            (d (P,) m, rows (P, 6) m/rad): rows n^T (J_b - J_a) with d' = row qd.
+        """
+        self.update(q)
+        gaps = self.sphere_gaps()
+        distances = gaps.copy()
+        rows = np.zeros((len(self.pairs), 6))
+        for pair in np.flatnonzero(gaps <= reach):
+            d, p_a, p_b = self.distance(int(pair), max(reach, 1e-6) + 1e-3)
+            distances[pair] = d
+            if d > reach:
+                continue
+            offset = p_b - p_a
+            norm = float(np.linalg.norm(offset))
+            if norm < 1e-9:
+                # Touching: the closest points coincide; the centres give the separating side.
+                offset = self.data.geom_xpos[self.pairs[pair, 1]] - self.data.geom_xpos[
+                    self.pairs[pair, 0]]
+                norm = float(np.linalg.norm(offset))
+            normal = offset / norm if d >= 0.0 else -offset / norm
+            joints_a, joints_b = int(self.pairs[pair, 2]), int(self.pairs[pair, 3])
+            rows[pair] = normal @ (self.point_jacobian(p_b, joints_b)
+                                   - self.point_jacobian(p_a, joints_a))
+        return distances, rows
+
+
+def self_avoidance(model: SelfCollisionModel, q: np.ndarray, kappa: float, dt: float,
+                   safety_distance: float = 0.01, activation: float = 0.1,
+                   braking: Optional[tasks.Braking] = None) -> tasks.Rows:
+    """Rows keeping every protected pair ``safety_distance`` apart (see the module docstring).
+
+    With ``braking``, each pair also gets a look-ahead row (the second half of the rows): the
+    hull distance of polytopes is only piecewise smooth, and a pair whose closest features are
+    flat faces parallel to the motion (the forearm and wrist 2 housings while wrist 1 turns)
+    shows d' = 0 until another pair of features takes over and closes fast. So the distance is
+    also evaluated where the current motion leads within its stopping time, q_h = q + qd_prev h,
+    h = ``Braking.reaction_time`` + T / 2, T = max_j |qd_prev_j| / (``LOOKAHEAD_SHARE``
+    qdd_max_j) (a proportional stop), and linearised there:
+
+        d(q + qd h) ~ d(q_h) + g_h (qd - qd_prev) h >= d_0
+        <=> g_h qd >= g_h qd_prev + (d_0 - d(q_h)) / h,
+
+    g_h the row of the pair at q_h. It binds only for pairs the motion brings within d_0.
+
+    Args:
+        model: the collision model (its pairs fix the row order).
+        q: (6,) joint positions, rad.
+        kappa: gain in (0, 1].
+        dt: control period, s.
+        safety_distance: clearance kept between the hulls, m.
+        activation: a row binds only when the clearance beyond ``safety_distance`` is below
+            this, m (with ``braking``, or the braking curve's turn-on clearance if larger).
+        braking: the braking bound (``tasks.Braking``), or None for Eq. 3.12's rows alone.
+
+    Returns:
+        One row per geom pair of ``model.pairs``, then with ``braking`` one look-ahead row per
+        pair.
+    """
+    if not 0.0 < kappa <= 1.0 or not dt > 0.0:
+        raise ValueError(f'self_avoidance needs kappa in (0, 1] and dt > 0, got {kappa}, {dt}')
+    q = np.asarray(q, dtype=float)
+    reach = activation + safety_distance
+    distances, rows = model.rows(q, reach)
+    x = distances - safety_distance
+    lower = tasks._avoidance_lower(x, rows, np.zeros(len(x)), kappa / dt, activation, None)
+    lower[distances > reach] = -np.inf
+    if braking is None:
+        return tasks.Rows(rows, lower, np.full(len(x), np.inf), 'self_avoidance')
+    ahead_rows, ahead_lower = _lookahead(model, q, safety_distance, braking)
+    all_lower = np.concatenate((lower, ahead_lower))
+    return tasks.Rows(np.vstack((rows, ahead_rows)), all_lower, np.full(len(all_lower), np.inf),
+                      'self_avoidance')
+
+
+#: Share of the joint acceleration bounds the look-ahead's stop assumes (the rest is left to
+#: the other rows binding at the same time).
+LOOKAHEAD_SHARE = 0.5
+
+
+def _lookahead(model: SelfCollisionModel, q: np.ndarray, safety_distance: float,
+               braking: tasks.Braking) -> Tuple[np.ndarray, np.ndarray]:
+    """Look-ahead rows (P, 6) m/rad and their lower bounds (P,) m/s (see ``self_avoidance``)."""
+    qd = np.asarray(braking.qd_previous, dtype=float)
+    stop = float(np.max(np.abs(qd) / (LOOKAHEAD_SHARE * np.asarray(braking.qdd_max))))
+    horizon = braking.reaction_time + 0.5 * stop
+    count = len(model.pairs)
+    if stop <= 0.0:
+        # At rest the look-ahead is the present: the rows above cover it.
+        return np.zeros((count, 6)), np.full(count, -np.inf)
+    distances, rows = model.rows(q + qd * horizon, safety_distance)
+    lower = rows @ qd + (safety_distance - distances) / horizon
+    lower[distances >= safety_distance] = -np.inf
+    return rows, lower
+
+
+class SelfAvoidanceTask:
+    """Stack task ``self_avoidance`` (registered in ``hqp_controller.stack``).
+
+    Parameters: ``safety_distance`` (m, >= 0), ``activation`` (m, >= 0), ``braking`` (bool),
+    ``latency`` (s, as for ``collision_avoidance``) and ``kappa`` (the controller's when None).
+    """
+
+    type_name = 'self_avoidance'
+    defaults: Dict[str, Any] = {'name': None, 'safety_distance': 0.01, 'activation': 0.1,
+                                'braking': True, 'latency': None, 'kappa': None}
+
+    def __init__(self, **params: Any) -> None:
+        unknown = sorted(set(params) - set(self.defaults))
+        if unknown:
+            raise ValueError(f'task {self.type_name!r}: unknown parameter(s) {unknown}; '
+                             f'known: {sorted(self.defaults)}')
+        self.params = {**self.defaults, **params}
+        self.name = str(self.params['name'] or self.type_name)
+        for what in ('safety_distance', 'activation'):
+            value = float(self.params[what])
+            if not (value >= 0.0 and math.isfinite(value)):
+                raise ValueError(f'self_avoidance {what} must be a finite number >= 0 m, '
+                                 f'got {value}')
+        latency = self.params['latency']
+        if latency is not None and not (float(latency) >= 0.0 and math.isfinite(latency)):
+            raise ValueError(f'self_avoidance latency must be >= 0 s, got {latency}')
+        self.model = SelfCollisionModel()
+        #: Per row, the pair it keeps apart (``self/<body a>-<body b>``).
+        self.sources: List[str] = [SOURCE_PREFIX + name for name in self.model.pair_names]
+        if self.params['braking']:
+            self.sources = self.sources * 2
+
+    def rows(self, state: Any) -> tasks.Rows:
+        """Return one row per protected geom pair for this tick (a ``stack.TickState``)."""
+        p = self.params
+        kappa = state.kappa if p['kappa'] is None else float(p['kappa'])
+        safety = float(p['safety_distance'])
+        braking = None
+        if p['braking']:
+            from hqp_controller.stack import LATENCY
+            latency = LATENCY if p['latency'] is None else float(p['latency'])
+            braking = tasks.Braking(state.qd_previous, state.robot.qdd_max, state.dt, latency,
+                                    safety)
+        rows = self_avoidance(self.model, state.kinematics.q, kappa, state.dt, safety,
+                              float(p['activation']), braking)
+        rows.name = self.name
+        return rows
+
+    def reset(self) -> None:
+        """Nothing is kept between ticks."""

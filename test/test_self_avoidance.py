@@ -1,0 +1,212 @@
+"""The self_avoidance task: hull distances, their Jacobians, the rows, and a closed loop in MuJoCo."""
+
+from hqp_controller.controller import Controller
+from hqp_controller.self_avoidance import (protected_pairs, self_avoidance, SelfAvoidanceTask,
+                                           SelfCollisionModel)
+from hqp_controller.stack import Stack
+from hqp_controller.tasks import Braking
+import mujoco
+import numpy as np
+import pytest
+from ur10_sim_bridge.model import build_detector_model, ROBOT_BODIES
+from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
+
+DT = 0.01
+REST = np.array([0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0])
+# Wrist 1 turned +pi/2 from the rest posture's -pi/2 folds the wrist 2 housing into the forearm.
+FOLDED = np.array([0.0, -1.5708, 1.0, 1.5708, 0.3, 0.0])
+
+
+@pytest.fixture(scope='module')
+def model() -> SelfCollisionModel:
+    return SelfCollisionModel()
+
+
+def _detector_self_contacts(detector: mujoco.MjModel, data: mujoco.MjData,
+                            q: np.ndarray) -> set:
+    """Body pairs the sim's contact check reports as self contacts at ``q``."""
+    data.qpos[:] = q
+    mujoco.mj_kinematics(detector, data)
+    mujoco.mj_collision(detector, data)
+    found = set()
+    for first, second in data.contact.geom[:data.ncon].tolist():
+        a = detector.body(detector.geom_bodyid[first]).name
+        b = detector.body(detector.geom_bodyid[second]).name
+        if a in ROBOT_BODIES and b in ROBOT_BODIES:
+            found.add(tuple(sorted((a, b), key=ROBOT_BODIES.index)))
+    return found
+
+
+def test_pairs_are_the_sims_self_contact_pairs(model):
+    # Every non-adjacent pair except base/upper arm (excluded in the sim too), and the forearm
+    # and wrist pairs that touch most in the sweep among them.
+    pairs = protected_pairs()
+    assert ('forearm_link', 'wrist_2_link') in pairs
+    assert ('forearm_link', 'wrist_3_link') in pairs
+    assert ('base_link', 'upper_arm_link') not in pairs
+    assert all(abs(ROBOT_BODIES.index(a) - ROBOT_BODIES.index(b)) >= 2 for a, b in pairs)
+    assert len(pairs) == 14
+    assert {name for name in model.pair_names} == {f'{a}-{b}' for a, b in pairs}
+
+
+def test_distance_sign_matches_the_sims_contacts(model):
+    """On random configurations: a pair with positive hull distance is no sim contact, and
+    every sim self contact is a pair with distance <= 0 (seeded)."""
+    detector = build_detector_model()
+    data = mujoco.MjData(detector)
+    rng = np.random.default_rng(0)
+    contacts = 0
+    for _ in range(200):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        distances, _ = model.rows(q, 10.0)
+        touching = {tuple(name.split('-')) for name, d in zip(model.pair_names, distances)
+                    if d <= 0.0}
+        reported = _detector_self_contacts(detector, data, q)
+        assert reported == touching, q
+        contacts += bool(reported)
+    # The check could fail: random postures do fold the arm into itself.
+    assert contacts > 30
+
+
+def test_no_pair_touches_at_the_rest_posture(model):
+    distances, _ = model.rows(REST, 10.0)
+    # Across the wrist 1 joint the hulls are close in every posture, but not touching.
+    assert distances.min() > 0.015
+    distances, _ = model.rows(FOLDED, 10.0)
+    assert distances.min() < 0.0
+
+
+def test_rows_are_the_distance_derivative(model):
+    """n^T (J_b - J_a) qd against central differences of the hull distance (seeded)."""
+    rng = np.random.default_rng(1)
+    checked = 0
+    for _ in range(100):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        direction = rng.normal(size=6)
+        direction /= np.linalg.norm(direction)
+        distances, rows = model.rows(q, 10.0)
+        step = 1e-6
+        ahead, _ = model.rows(q + step * direction, 10.0)
+        behind, _ = model.rows(q - step * direction, 10.0)
+        numeric = (ahead - behind) / (2.0 * step)
+        near = np.abs(distances) < 0.3
+        np.testing.assert_allclose(rows[near] @ direction, numeric[near], atol=1e-4)
+        checked += int(near.sum())
+    assert checked > 300
+
+
+def test_satisfied_rows_keep_pairs_apart(model):
+    """From random clear configurations, a step that satisfies every row never brings a pair
+    into contact: the distance after the step is at least what the row allows (seeded)."""
+    rng = np.random.default_rng(2)
+    kappa, checked = 0.5, 0
+    for _ in range(300):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        distances, _ = model.rows(q, 10.0)
+        if distances.min() <= 0.012:
+            continue
+        rows = self_avoidance(model, q, kappa, DT, safety_distance=0.01, activation=0.1)
+        qd = rng.normal(scale=1.0, size=6)
+        # Project qd onto the rows' feasible set by scaling it down until every row holds.
+        for _ in range(60):
+            if np.all(rows.A @ qd >= rows.lower - 1e-12):
+                break
+            qd *= 0.8
+        else:
+            continue
+        after, _ = model.rows(q + qd * DT, 10.0)
+        assert after.min() > 0.0
+        checked += 1
+    assert checked > 100
+
+
+def test_far_pairs_are_unbounded_and_near_ones_bind(model):
+    rows = self_avoidance(model, REST, 0.5, DT, safety_distance=0.01, activation=0.05)
+    assert rows.size == len(model.pairs)
+    assert np.all(np.isinf(rows.upper))
+    finite = np.isfinite(rows.lower)
+    # The wrist pairs are within activation, the base and the far wrist pairs are not.
+    names = np.array(model.pair_names)
+    assert 'forearm_link-wrist_2_link' in set(names[finite])
+    assert 'base_link-wrist_3_link' not in set(names[finite])
+
+
+def test_lookahead_sees_the_wrist_fold_coming(model):
+    """Wrist 1 turning towards the fold: the forearm and wrist 2 housings stay 19 mm apart (flat
+    faces, d' ~ 0) until the fold closes them, so only the look-ahead row can brake in time."""
+    q = REST.copy()
+    q[3] = -0.6
+    pair = model.pair_names.index('forearm_link-wrist_2_link')
+    distances, rows = model.rows(q, 10.0)
+    assert distances[pair] > 0.015
+    assert abs(rows[pair, 3]) < 0.01
+    bounds = np.full(6, 5.0)
+    folding = np.zeros(6)
+    folding[3] = 2.0
+    count = len(model.pairs)
+    still = self_avoidance(model, q, 0.5, DT, 0.01, 0.0, Braking(np.zeros(6), bounds, DT, 0.06,
+                                                                 0.01))
+    moving = self_avoidance(model, q, 0.5, DT, 0.01, 0.0, Braking(folding, bounds, DT, 0.06,
+                                                                  0.01))
+    assert still.size == moving.size == 2 * count
+    assert np.all(np.isinf(still.lower))
+    assert np.isinf(moving.lower[pair])
+    assert np.isfinite(moving.lower[count + pair])
+    # It asks wrist 1 to slow down: the folding command itself violates it.
+    assert moving.A[count + pair] @ folding < moving.lower[count + pair]
+    unfolding = self_avoidance(model, q, 0.5, DT, 0.01, 0.0, Braking(-folding, bounds, DT, 0.06,
+                                                                     0.01))
+    assert np.isinf(unfolding.lower[count + pair])
+
+
+def test_task_parameters_are_checked():
+    with pytest.raises(ValueError, match='unknown'):
+        SelfAvoidanceTask(margin=0.1)
+    with pytest.raises(ValueError, match='safety_distance'):
+        SelfAvoidanceTask(safety_distance=-0.01)
+    with pytest.raises(ValueError, match='kappa'):
+        self_avoidance(SelfCollisionModel(), REST, 0.0, DT)
+
+
+def test_default_stack_has_self_avoidance():
+    stack = Stack.load('table_4_4_smooth')
+    level = next(level for level in stack.levels if level.name == 'collision_avoidance')
+    assert any(isinstance(task, SelfAvoidanceTask) for task in level.tasks)
+
+
+def _fold(stack_levels: list) -> tuple:
+    """Drive a posture task towards FOLDED from the rest posture in servo MuJoCo for 3 s.
+
+    Returns:
+        (self-contact steps, final q (6,) rad).
+    """
+    stack = {'name': 'fold', 'levels': stack_levels + [
+        {'name': 'posture', 'tasks': [{'type': 'posture', 'gain': 2.0,
+                                       'q_rest': FOLDED.tolist()}]}]}
+    controller = Controller({'stack': stack, 'rate': 1.0 / DT})
+    sim = UR10Sim(mode='servo', q0=REST)
+    controller.reset(REST)
+    steps = 0
+    substeps = int(round(DT / TIMESTEP))
+    for tick in range(300):
+        _, q, _ = sim.state()
+        output = controller.step(q, None, [], tick * DT)
+        sim.set_command(output.command)
+        for _ in range(substeps):
+            sim.step(TIMESTEP)
+            steps += any(contact.kind == 'self' for contact in sim.contact_pairs())
+    return steps, sim.state()[1]
+
+
+def test_closed_loop_fold_is_stopped_without_self_contact():
+    """A motion that folds wrist 2 into the forearm: it touches without the task and is stopped
+    short of contact with it (real MuJoCo, servo mode, contacts at every physics step)."""
+    bounds = {'name': 'safety_bounds', 'tasks': [{'type': 'safety_bounds'}]}
+    unprotected, q = _fold([bounds])
+    assert unprotected > 0
+    assert abs(q[3] - FOLDED[3]) < 0.05
+    protected, q = _fold([bounds, {'name': 'self', 'tasks': [
+        {'type': 'self_avoidance', 'safety_distance': 0.01, 'activation': 0.1}]}])
+    assert protected == 0
+    # It stopped on the way, not by leaving wrist 1 where it was.
+    assert REST[3] + 0.5 < q[3] < FOLDED[3] - 0.3
