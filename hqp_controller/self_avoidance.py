@@ -121,8 +121,11 @@ class SelfCollisionModel:
         return float(d), fromto[:3].copy(), fromto[3:].copy()
 
     def point_jacobian(self, point: np.ndarray, joints: int) -> np.ndarray:
-        """(3, 6) linear Jacobian, m/rad, of a world ``point`` fixed to the body moved by joints
-        0 .. ``joints`` - 1 (columns a_j x (p - o_j), Eq. 3.4's J_v)."""
+        """Return the (3, 6) linear Jacobian, m/rad, of a world ``point`` on a link.
+
+        The link is the one moved by joints 0 .. ``joints`` - 1: columns a_j x (p - o_j),
+        Eq. 3.4's J_v.
+        """
         jacobian = np.zeros((3, 6))
         if joints:
             axes = self.data.xaxis[:joints]

@@ -1,4 +1,4 @@
-"""The self_avoidance task: hull distances, their Jacobians, the rows, and a closed loop in MuJoCo."""
+"""The self_avoidance task: hull distances, Jacobians, rows and a closed loop in MuJoCo."""
 
 from hqp_controller.controller import Controller
 from hqp_controller.self_avoidance import (protected_pairs, self_avoidance, SelfAvoidanceTask,
@@ -46,12 +46,14 @@ def test_pairs_are_the_sims_self_contact_pairs(model):
     assert ('base_link', 'upper_arm_link') not in pairs
     assert all(abs(ROBOT_BODIES.index(a) - ROBOT_BODIES.index(b)) >= 2 for a, b in pairs)
     assert len(pairs) == 14
-    assert {name for name in model.pair_names} == {f'{a}-{b}' for a, b in pairs}
+    assert set(model.pair_names) == {f'{a}-{b}' for a, b in pairs}
 
 
 def test_distance_sign_matches_the_sims_contacts(model):
-    """On random configurations: a pair with positive hull distance is no sim contact, and
-    every sim self contact is a pair with distance <= 0 (seeded)."""
+    """A pair is a sim self contact exactly when its hull distance is <= 0 (seeded).
+
+    On random configurations, against the sim's own detector model.
+    """
     detector = build_detector_model()
     data = mujoco.MjData(detector)
     rng = np.random.default_rng(0)
@@ -77,7 +79,7 @@ def test_no_pair_touches_at_the_rest_posture(model):
 
 
 def test_rows_are_the_distance_derivative(model):
-    """n^T (J_b - J_a) qd against central differences of the hull distance (seeded)."""
+    """Check n^T (J_b - J_a) qd against central differences of the hull distance (seeded)."""
     rng = np.random.default_rng(1)
     checked = 0
     for _ in range(100):
@@ -96,8 +98,10 @@ def test_rows_are_the_distance_derivative(model):
 
 
 def test_satisfied_rows_keep_pairs_apart(model):
-    """From random clear configurations, a step that satisfies every row never brings a pair
-    into contact: the distance after the step is at least what the row allows (seeded)."""
+    """A step that satisfies every row never brings a pair into contact (seeded).
+
+    From random clear configurations, random commands scaled down until the rows hold.
+    """
     rng = np.random.default_rng(2)
     kappa, checked = 0.5, 0
     for _ in range(300):
@@ -132,8 +136,11 @@ def test_far_pairs_are_unbounded_and_near_ones_bind(model):
 
 
 def test_lookahead_sees_the_wrist_fold_coming(model):
-    """Wrist 1 turning towards the fold: the forearm and wrist 2 housings stay 19 mm apart (flat
-    faces, d' ~ 0) until the fold closes them, so only the look-ahead row can brake in time."""
+    """Wrist 1 turning towards the fold: only the look-ahead row can brake in time.
+
+    The forearm and wrist 2 housings stay 19 mm apart (flat faces, d' ~ 0) until the fold
+    closes them.
+    """
     q = REST.copy()
     q[3] = -0.6
     pair = model.pair_names.index('forearm_link-wrist_2_link')
@@ -199,8 +206,10 @@ def _fold(stack_levels: list) -> tuple:
 
 
 def test_closed_loop_fold_is_stopped_without_self_contact():
-    """A motion that folds wrist 2 into the forearm: it touches without the task and is stopped
-    short of contact with it (real MuJoCo, servo mode, contacts at every physics step)."""
+    """A motion folding wrist 2 into the forearm is stopped short of contact.
+
+    Without the task it touches (real MuJoCo, servo mode, contacts at every physics step).
+    """
     bounds = {'name': 'safety_bounds', 'tasks': [{'type': 'safety_bounds'}]}
     unprotected, q = _fold([bounds])
     assert unprotected > 0
