@@ -32,6 +32,7 @@ import math
 from typing import Any, Dict, List, Optional, Tuple
 
 from hqp_controller import tasks
+from hqp_controller.jit import compiled
 import mujoco
 import numpy as np
 
@@ -93,8 +94,10 @@ class SelfCollisionModel:
         self.pairs = np.array(pairs, dtype=np.int64)
         #: Per geom pair, ``<body a>-<body b>``.
         self.pair_names = tuple(names)
-        self._radii = model.geom_rbound[self.pairs[:, :2]]
-        self._fromto = np.zeros(6)
+        self._pair_list = [(int(a), int(b)) for a, b in self.pairs[:, :2]]
+        self._geoms = np.ascontiguousarray(self.pairs[:, :2])
+        self._joints = np.ascontiguousarray(self.pairs[:, 2:].reshape(-1))
+        self._fromto_all = np.zeros((len(self.pairs), 6))
 
     def update(self, q: np.ndarray) -> None:
         """Place the hulls at ``q`` (6,) rad."""
@@ -103,66 +106,94 @@ class SelfCollisionModel:
 
     def sphere_gaps(self) -> np.ndarray:
         """Return (P,) lower bounds of the pair distances (bounding-sphere gaps), m."""
-        centres = self.data.geom_xpos[self.pairs[:, :2]]
-        return (np.linalg.norm(centres[:, 0] - centres[:, 1], axis=1)
-                - self._radii[:, 0] - self._radii[:, 1])
-
-    def distance(self, pair: int, distmax: float = _FAR
-                 ) -> Tuple[float, np.ndarray, np.ndarray]:
-        """Signed hull distance of geom pair ``pair`` and its closest points (world, m).
-
-        Returns:
-            (d, p_a, p_b): d in m (negative: penetration depth), the points (3,) m.
-        """
-        ga, gb = int(self.pairs[pair, 0]), int(self.pairs[pair, 1])
-        fromto = self._fromto
-        fromto[:] = 0.0
-        d = mujoco.mj_geomDistance(self.model, self.data, ga, gb, distmax, fromto)
-        return float(d), fromto[:3].copy(), fromto[3:].copy()
-
-    def point_jacobian(self, point: np.ndarray, joints: int) -> np.ndarray:
-        """Return the (3, 6) linear Jacobian, m/rad, of a world ``point`` on a link.
-
-        The link is the one moved by joints 0 .. ``joints`` - 1: columns a_j x (p - o_j),
-        Eq. 3.4's J_v.
-        """
-        jacobian = np.zeros((3, 6))
-        if joints:
-            axes = self.data.xaxis[:joints]
-            anchors = self.data.xanchor[:joints]
-            jacobian[:, :joints] = np.cross(axes, point - anchors).T
-        return jacobian
+        gaps = np.empty(len(self._pair_list))
+        _sphere_gaps(self.data.geom_xpos, self.model.geom_rbound, self._geoms, gaps)
+        return gaps
 
     def rows(self, q: np.ndarray, reach: float) -> Tuple[np.ndarray, np.ndarray]:
         """Distances and relative Jacobian rows of every pair at ``q`` (6,) rad.
 
         Pairs whose bounding spheres are farther apart than ``reach`` (m) are not evaluated:
-        their distance is the (lower) bound, their row zeros.
+        their distance is that (lower) bound, their row zeros; so are the rows of pairs found
+        beyond ``reach``.
 
         Returns:
             (d (P,) m, rows (P, 6) m/rad): rows n^T (J_b - J_a) with d' = row qd.
         """
         self.update(q)
         gaps = self.sphere_gaps()
-        distances = gaps.copy()
-        rows = np.zeros((len(self.pairs), 6))
-        for pair in np.flatnonzero(gaps <= reach):
-            d, p_a, p_b = self.distance(int(pair), max(reach, 1e-6) + 1e-3)
-            distances[pair] = d
-            if d > reach:
-                continue
-            offset = p_b - p_a
-            norm = float(np.linalg.norm(offset))
-            if norm < 1e-9:
-                # Touching: the closest points coincide; the centres give the separating side.
-                offset = self.data.geom_xpos[self.pairs[pair, 1]] - self.data.geom_xpos[
-                    self.pairs[pair, 0]]
-                norm = float(np.linalg.norm(offset))
-            normal = offset / norm if d >= 0.0 else -offset / norm
-            joints_a, joints_b = int(self.pairs[pair, 2]), int(self.pairs[pair, 3])
-            rows[pair] = normal @ (self.point_jacobian(p_b, joints_b)
-                                   - self.point_jacobian(p_a, joints_a))
+        distances = gaps
+        fromto = self._fromto_all
+        model, data, pairs = self.model, self.data, self._pair_list
+        distmax = max(reach, 1e-6) + 1e-3
+        for pair in np.flatnonzero(gaps <= reach).tolist():
+            ga, gb = pairs[pair]
+            distances[pair] = mujoco.mj_geomDistance(model, data, ga, gb, distmax, fromto[pair])
+        rows = np.empty((len(gaps), 6))
+        _relative_rows(fromto, distances, float(reach), self._geoms, self._joints,
+                       data.xaxis, data.xanchor, data.geom_xpos, rows)
         return distances, rows
+
+
+@compiled('MVJV')
+def _sphere_gaps(centres: np.ndarray, radii: np.ndarray, geoms: np.ndarray,
+                 gaps: np.ndarray) -> None:
+    """Fill ``gaps`` (P,) m with the bounding-sphere gaps of the geom pairs ``geoms`` (P, 2)."""
+    for p in range(geoms.shape[0]):
+        a, b = geoms[p, 0], geoms[p, 1]
+        dx = centres[a, 0] - centres[b, 0]
+        dy = centres[a, 1] - centres[b, 1]
+        dz = centres[a, 2] - centres[b, 2]
+        gaps[p] = np.sqrt(dx * dx + dy * dy + dz * dz) - radii[a] - radii[b]
+
+
+@compiled('MVfJIMMMM')
+def _relative_rows(fromto: np.ndarray, distances: np.ndarray, reach: float, geoms: np.ndarray,
+                   joints: np.ndarray, axes: np.ndarray, anchors: np.ndarray,
+                   centres: np.ndarray, rows: np.ndarray) -> None:
+    """Fill ``rows`` (P, 6) with n^T (J_b(p_b) - J_a(p_a)), zeros for pairs beyond ``reach``.
+
+    Args:
+        fromto: (P, 6) closest points p_a, p_b of each pair (world, m).
+        distances: (P,) signed distances, m.
+        reach: m.
+        geoms: (P, 2) geom ids a, b.
+        joints: (2 P,) per pair the number of joints moving a, then b (body k: 0 .. k - 1).
+        axes: (6, 3) joint axes in the world.
+        anchors: (6, 3) joint anchors in the world, m.
+        centres: (ngeom, 3) geom centres in the world, m.
+        rows: (P, 6) filled, m/rad.
+    """
+    normal = np.empty(3)
+    for p in range(distances.size):
+        for j in range(6):
+            rows[p, j] = 0.0
+        if distances[p] > reach:
+            continue
+        norm = 0.0
+        for k in range(3):
+            normal[k] = fromto[p, 3 + k] - fromto[p, k]
+            norm += normal[k] * normal[k]
+        if norm < 1e-18:
+            # Touching: the closest points coincide; the centres give the separating side.
+            norm = 0.0
+            for k in range(3):
+                normal[k] = centres[geoms[p, 1], k] - centres[geoms[p, 0], k]
+                norm += normal[k] * normal[k]
+        # Penetrating, p_b lies inside a: the way out is from p_b to p_a.
+        scale = (1.0 if distances[p] >= 0.0 else -1.0) / max(np.sqrt(norm), 1e-12)
+        for k in range(3):
+            normal[k] *= scale
+        for side in range(2):
+            sign = 1.0 if side == 1 else -1.0
+            for j in range(joints[2 * p + side]):
+                dx = fromto[p, 3 * side] - anchors[j, 0]
+                dy = fromto[p, 3 * side + 1] - anchors[j, 1]
+                dz = fromto[p, 3 * side + 2] - anchors[j, 2]
+                # n . (a_j x (p - o_j)), column j of the point's Jacobian (Eq. 3.4's J_v).
+                rows[p, j] += sign * (normal[0] * (axes[j, 1] * dz - axes[j, 2] * dy)
+                                      + normal[1] * (axes[j, 2] * dx - axes[j, 0] * dz)
+                                      + normal[2] * (axes[j, 0] * dy - axes[j, 1] * dx))
 
 
 def self_avoidance(model: SelfCollisionModel, q: np.ndarray, kappa: float, dt: float,
