@@ -80,6 +80,7 @@ def main() -> None:
     q = controller.robot.inverse_position(START, SEED)
     dt = controller.dt
     samples = {name: ([], []) for name in NAMES}
+    qd = np.zeros(6)
     gc.disable()
     try:
         for k in range(args.warmup + args.ticks):
@@ -89,7 +90,6 @@ def main() -> None:
                      lambda: reference.step(q, target, SPHERES, t),
                      lambda: task.rows(TickState(controller.robot, controller.robot.forward(q),
                                                  qd, target, SPHERES, t, dt, 0.2)))
-            qd = np.zeros(6) if k == 0 else qd
             for name, call in zip(NAMES, calls):
                 wall, cpu = time.perf_counter_ns(), time.thread_time_ns()
                 result = call()
@@ -119,9 +119,9 @@ def main() -> None:
         lines.append(f'| {name} | {np.median(cpu):.0f} | {np.percentile(cpu, 99):.0f} | '
                      f'{np.median(wall):.0f} | {np.percentile(wall, 99):.0f} |')
     ratio = np.median(samples[NAMES[0]][1]) / np.median(samples[NAMES[1]][1])
-    lines += ['', f'Ratio of the CPU medians (with / without): {ratio:.2f}. CPU: the thread\'s '
-              'own time (``time.thread_time_ns``), which the other jobs on the machine do not '
-              'inflate as they do the wall time.', '']
+    lines += ['', f'Ratio of the CPU medians (with / without): {ratio:.2f}. CPU: the '
+              'thread time of the process (``time.thread_time_ns``), which the other jobs on '
+              'the machine do not inflate as they do the wall time.', '']
     publish('\n'.join(lines), args.output)
 
 

@@ -24,7 +24,8 @@ within d_0 (``self_avoidance``). Pairs whose bounding spheres are beyond the row
 -inf row, so the level keeps its size.
 
 Excluded pairs: MuJoCo's parent-child filter (adjacent links, whose hulls overlap at their
-joint) and ``ur10_sim_bridge.model.SELF_CONTACT_EXCLUDED`` (base and upper arm), as in the sim.
+joint) and ``ur10_sim_bridge.model.SELF_CONTACT_EXCLUDED`` (base and upper arm), as in the sim;
+and ``NEVER_TOUCHING``, pairs that no configuration brings together.
 """
 
 import functools
@@ -58,10 +59,20 @@ def _robot_model() -> mujoco.MjModel:
     return spec.compile()
 
 
+#: Non-adjacent body pairs that cannot touch, so have no rows: their relative pose depends on
+#: wrist 2 and wrist 3 only, and over every angle of those the hulls stay 18 mm apart
+#: (test_self_avoidance.py checks it on a grid).
+NEVER_TOUCHING = (('wrist_1_link', 'wrist_3_link'),)
+
+
 def protected_pairs() -> List[Tuple[str, str]]:
-    """Return the body pairs kept apart, in chain order: all but neighbours and the excluded."""
+    """Return the body pairs kept apart, in chain order.
+
+    All pairs but neighbours, the pairs the sim does not check either
+    (``ur10_sim_bridge.model.SELF_CONTACT_EXCLUDED``) and ``NEVER_TOUCHING``.
+    """
     from ur10_sim_bridge.model import SELF_CONTACT_EXCLUDED
-    excluded = {frozenset(pair) for pair in SELF_CONTACT_EXCLUDED}
+    excluded = {frozenset(pair) for pair in SELF_CONTACT_EXCLUDED + NEVER_TOUCHING}
     return [(a, b) for i, a in enumerate(ROBOT_BODIES) for b in ROBOT_BODIES[i + 2:]
             if frozenset((a, b)) not in excluded]
 
@@ -82,7 +93,9 @@ class SelfCollisionModel:
         geoms: Dict[str, List[int]] = {name: [] for name in ROBOT_BODIES}
         for geom in range(model.ngeom):
             name = model.body(model.geom_bodyid[geom]).name
-            if name in geoms:
+            # The other geoms (ee_link's 5 mm box) lie inside their link's mesh hull: whatever
+            # touches them touches the hull first.
+            if name in geoms and model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
                 geoms[name].append(geom)
         pairs, names = [], []
         for a, b in protected_pairs():
@@ -98,16 +111,20 @@ class SelfCollisionModel:
         self._geoms = np.ascontiguousarray(self.pairs[:, :2])
         self._joints = np.ascontiguousarray(self.pairs[:, 2:].reshape(-1))
         self._fromto_all = np.zeros((len(self.pairs), 6))
+        # Views of the MjModel / MjData buffers (each attribute access builds a new one).
+        data = self.data
+        self._qpos, self._xaxis, self._xanchor = data.qpos, data.xaxis, data.xanchor
+        self._geom_xpos, self._rbound = data.geom_xpos, model.geom_rbound
 
     def update(self, q: np.ndarray) -> None:
         """Place the hulls at ``q`` (6,) rad."""
-        self.data.qpos[:] = q
+        self._qpos[:] = q
         mujoco.mj_kinematics(self.model, self.data)
 
     def sphere_gaps(self) -> np.ndarray:
         """Return (P,) lower bounds of the pair distances (bounding-sphere gaps), m."""
         gaps = np.empty(len(self._pair_list))
-        _sphere_gaps(self.data.geom_xpos, self.model.geom_rbound, self._geoms, gaps)
+        _sphere_gaps(self._geom_xpos, self._rbound, self._geoms, gaps)
         return gaps
 
     def rows(self, q: np.ndarray, reach: float) -> Tuple[np.ndarray, np.ndarray]:
@@ -126,12 +143,14 @@ class SelfCollisionModel:
         fromto = self._fromto_all
         model, data, pairs = self.model, self.data, self._pair_list
         distmax = max(reach, 1e-6) + 1e-3
-        for pair in np.flatnonzero(gaps <= reach).tolist():
-            ga, gb = pairs[pair]
-            distances[pair] = mujoco.mj_geomDistance(model, data, ga, gb, distmax, fromto[pair])
+        for pair, gap in enumerate(gaps.tolist()):
+            if gap <= reach:
+                ga, gb = pairs[pair]
+                distances[pair] = mujoco.mj_geomDistance(model, data, ga, gb, distmax,
+                                                         fromto[pair])
         rows = np.empty((len(gaps), 6))
-        _relative_rows(fromto, distances, float(reach), self._geoms, self._joints,
-                       data.xaxis, data.xanchor, data.geom_xpos, rows)
+        _relative_rows(fromto, distances, float(reach), self._geoms, self._joints, self._xaxis,
+                       self._xanchor, self._geom_xpos, rows)
         return distances, rows
 
 

@@ -8,6 +8,7 @@ from hqp_controller.tasks import Braking
 import mujoco
 import numpy as np
 import pytest
+from scipy.spatial import ConvexHull
 from ur10_sim_bridge.model import build_detector_model, ROBOT_BODIES
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
 
@@ -45,8 +46,55 @@ def test_pairs_are_the_sims_self_contact_pairs(model):
     assert ('forearm_link', 'wrist_3_link') in pairs
     assert ('base_link', 'upper_arm_link') not in pairs
     assert all(abs(ROBOT_BODIES.index(a) - ROBOT_BODIES.index(b)) >= 2 for a, b in pairs)
-    assert len(pairs) == 14
+    assert ('wrist_1_link', 'wrist_3_link') not in pairs
+    assert len(pairs) == 13
     assert set(model.pair_names) == {f'{a}-{b}' for a, b in pairs}
+
+
+def test_never_touching_pairs_cannot_touch():
+    """Wrist 1 and wrist 3 (mesh and ee_link box) stay > 15 mm apart.
+
+    They depend on q4 and q5 only: on a 2 deg x 20 deg grid, more than a grid step can hide
+    (< 2 mm: 0.2 m of lever times 0.6 deg).
+    """
+    detector = build_detector_model()
+    data = mujoco.MjData(detector)
+    first = detector.geom('wrist_1_link_collision_0').id
+    second = detector.geom('wrist_3_link_collision_0').id
+    box = detector.geom('ee_link_collision_0').id
+    least = np.inf
+    for q4 in np.linspace(-np.pi, np.pi, 181):
+        for q5 in np.linspace(-np.pi, np.pi, 19):
+            data.qpos[:] = [0.0, 0.0, 0.0, 0.0, q4, q5]
+            mujoco.mj_kinematics(detector, data)
+            least = min(least, mujoco.mj_geomDistance(detector, data, first, second, 1.0, None),
+                        mujoco.mj_geomDistance(detector, data, first, box, 1.0, None))
+    assert least > 0.015
+
+
+def test_ee_box_is_inside_the_wrist_3_hull():
+    """The ee_link box has no rows: it lies inside wrist 3's mesh hull."""
+    detector = build_detector_model()
+    data = mujoco.MjData(detector)
+    mujoco.mj_kinematics(detector, data)
+    box = detector.geom('ee_link_collision_0').id
+    mesh = detector.geom('wrist_3_link_collision_0').id
+    vertices = _hull_vertices(detector, data, mesh)
+    hull = ConvexHull(vertices)
+    half = detector.geom_size[box]
+    rotation = data.geom_xmat[box].reshape(3, 3)
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * half
+    corners = data.geom_xpos[box] + corners @ rotation.T
+    # Inside: below every facet plane (normal . x + offset <= 0).
+    assert np.all(corners @ hull.equations[:, :3].T + hull.equations[:, 3] < 0.0)
+
+
+def _hull_vertices(model: mujoco.MjModel, data: mujoco.MjData, geom: int) -> np.ndarray:
+    """(V, 3) world positions of the vertices of a mesh geom, m."""
+    mesh = model.geom_dataid[geom]
+    start, count = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+    local = model.mesh_vert[start:start + count]
+    return data.geom_xpos[geom] + local @ data.geom_xmat[geom].reshape(3, 3).T
 
 
 def test_distance_sign_matches_the_sims_contacts(model):
