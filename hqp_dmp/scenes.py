@@ -17,7 +17,9 @@ meshes ``/sim/clearance`` measures):
 
 :func:`classify` tells avoidable from unavoidable scenes: an obstacle that sweeps the base
 column (the pedestal, the base and the shoulder, which no joint moves out of the way: any point
-of the obstacle within ``COLUMN_RADIUS`` of the column's axis segment) or a start in contact.
+of the obstacle within ``COLUMN_RADIUS`` of the column's axis segment) or a start in contact
+(with an obstacle, the environment, or itself: non-adjacent links touching, which drawn starts
+never are, see above).
 """
 
 from dataclasses import dataclass
@@ -198,7 +200,8 @@ class Classification:
 
     Attributes:
         avoidable: no obstacle sweeps the base column and the start is not in contact.
-        reasons: why not avoidable (``start_in_contact``, ``sweeps_base_column:<obstacle>``).
+        reasons: why not avoidable (``start_in_contact``, ``start_in_self_contact``,
+            ``sweeps_base_column:<obstacle>``).
         goal_free: the goal's tool sphere is ``CLEARANCE`` clear of every obstacle from
             ``ARRIVAL_FRACTION`` of the duration on.
         start_clearance: ground-truth clearance of the arm at the start from the obstacles, m.
@@ -382,6 +385,10 @@ def classify(scene: Scene, workspace: Workspace | None = None) -> Classification
                  if scene.obstacles else math.inf)
     if clearance <= 0.0 or workspace.environment_distance() <= 0.0:
         reasons.append('start_in_contact')
+    # Drawn starts are SELF_CLEARANCE clear of themselves; a scene file's may not be. The sim's
+    # own report at the start decides, with its pairs (no neighbours, no base / upper arm).
+    if any(contact.kind == 'self' for contact in workspace.sim.contact_pairs()):
+        reasons.append('start_in_self_contact')
     for i, obstacle in enumerate(scene.obstacles):
         if column_distance(obstacle, scene.duration) < COLUMN_RADIUS:
             reasons.append(f'sweeps_base_column:obstacle_{i}')

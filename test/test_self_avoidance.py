@@ -5,6 +5,7 @@ from hqp_controller.self_avoidance import (protected_pairs, self_avoidance, Self
                                            SelfCollisionModel)
 from hqp_controller.stack import Stack
 from hqp_controller.tasks import Braking
+from hqp_dmp import scenes
 import mujoco
 import numpy as np
 import pytest
@@ -267,3 +268,23 @@ def test_closed_loop_fold_is_stopped_without_self_contact():
     assert protected == 0
     # It stopped on the way, not by leaving wrist 1 where it was.
     assert REST[3] + 0.5 < q[3] < FOLDED[3] - 0.3
+
+
+def test_sweep_scene_starting_in_self_contact_is_unavoidable():
+    workspace = scenes.Workspace()
+
+    def classified(q: np.ndarray) -> scenes.Classification:
+        scene = scenes.Scene(name='hand_made', seed=0, index=0, mode='attractor', duration=5.0,
+                             initial_q=tuple(q), goal_q=tuple(REST), goal=(0.5, 0.5, 0.5),
+                             obstacles=())
+        return scenes.classify(scene, workspace)
+    folded = classified(FOLDED)
+    assert not folded.avoidable and folded.reasons == ('start_in_self_contact',)
+    assert classified(REST).avoidable
+    # Drawn scenes never start in self contact (nor end: the goal configuration is drawn so).
+    for index in range(3):
+        scene = scenes.generate_scene(0, index, workspace=workspace)
+        for q in (scene.initial_q, scene.goal_q):
+            workspace.set_q(q)
+            assert workspace.self_distance() >= scenes.SELF_CLEARANCE
+            assert not any(c.kind == 'self' for c in workspace.sim.contact_pairs())
