@@ -231,7 +231,8 @@ def self_avoidance(model: SelfCollisionModel, q: np.ndarray, kappa: float, dt: f
         d(q + qd h) ~ d(q_h) + g_h (qd - qd_prev) h >= d_0
         <=> g_h qd >= g_h qd_prev + (d_0 - d(q_h)) / h,
 
-    g_h the row of the pair at q_h. It binds only for pairs the motion brings within d_0.
+    g_h the row of the pair at q_h, the change asked capped at what the acceleration bounds
+    allow in one tick, |g_h| qdd_max dt. It binds only for pairs the motion brings within d_0.
 
     Args:
         model: the collision model (its pairs fix the row order).
@@ -279,7 +280,10 @@ def _lookahead(model: SelfCollisionModel, q: np.ndarray, safety_distance: float,
         # At rest the look-ahead is the present: the rows above cover it.
         return np.zeros((count, 6)), np.full(count, -np.inf)
     distances, rows = model.rows(q + qd * horizon, safety_distance)
-    lower = rows @ qd + (safety_distance - distances) / horizon
+    # No more change of g_h qd than the acceleration bounds allow in one tick: a row the level
+    # above can meet, which does not outweigh the obstacle rows of its own level.
+    step = np.abs(rows) @ np.asarray(braking.qdd_max) * braking.dt
+    lower = rows @ qd + np.minimum((safety_distance - distances) / horizon, step)
     lower[distances >= safety_distance] = -np.inf
     return rows, lower
 
