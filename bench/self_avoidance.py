@@ -12,7 +12,8 @@ integration) with the default stack ``table_4_4_smooth``; at every tick a second
 with the same stack minus its ``self_avoidance`` task (the baseline) is stepped at the same q
 and target, and the task's own ``rows`` call is timed alone. Reported: median and p99 of each, CPU
 (the thread's time) and wall, and the ratio of the CPU medians of the full tick to the
-baseline's.
+baseline's. On a loaded machine the wall times are the scheduler's: the first call of each tick
+(the full tick) absorbs most of the waits for a core, so only the CPU times compare.
 """
 
 import argparse
