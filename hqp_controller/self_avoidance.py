@@ -39,11 +39,10 @@ import numpy as np
 
 #: Prefix of the row sources (``self/forearm_link-wrist_2_link``) in the diagnostics.
 SOURCE_PREFIX = 'self/'
-#: Robot bodies in chain order: body k moves with joints 0 .. k - 1.
+#: Robot bodies in chain order (``ur10_sim_bridge.model.ROBOT_BODIES``): body k moves with
+#: joints 0 .. k - 1.
 ROBOT_BODIES = ('base_link', 'shoulder_link', 'upper_arm_link', 'forearm_link', 'wrist_1_link',
                 'wrist_2_link', 'wrist_3_link')
-# Beyond this (m) mj_geomDistance is not asked: it returns distmax instead.
-_FAR = 1.0
 
 
 @functools.lru_cache(maxsize=1)
@@ -89,7 +88,6 @@ class SelfCollisionModel:
         model = self.model
         if model.njnt != 6:
             raise ValueError(f'the collision model has {model.njnt} joints, expected 6')
-        self._chain = {name: ROBOT_BODIES.index(name) for name in ROBOT_BODIES}
         geoms: Dict[str, List[int]] = {name: [] for name in ROBOT_BODIES}
         for geom in range(model.ngeom):
             name = model.body(model.geom_bodyid[geom]).name
@@ -101,7 +99,7 @@ class SelfCollisionModel:
         for a, b in protected_pairs():
             for ga in geoms[a]:
                 for gb in geoms[b]:
-                    pairs.append((ga, gb, self._chain[a], self._chain[b]))
+                    pairs.append((ga, gb, ROBOT_BODIES.index(a), ROBOT_BODIES.index(b)))
                     names.append(f'{a}-{b}')
         #: (P, 4) per geom pair: geom a, geom b, and the number of joints moving each.
         self.pairs = np.array(pairs, dtype=np.int64)

@@ -1,5 +1,6 @@
 """The self_avoidance task: hull distances, Jacobians, rows and a closed loop in MuJoCo."""
 
+from hqp_controller import self_avoidance as self_avoidance_module
 from hqp_controller.controller import Controller
 from hqp_controller.self_avoidance import (protected_pairs, self_avoidance, SelfAvoidanceTask,
                                            SelfCollisionModel)
@@ -49,6 +50,7 @@ def test_pairs_are_the_sims_self_contact_pairs(model):
     assert all(abs(ROBOT_BODIES.index(a) - ROBOT_BODIES.index(b)) >= 2 for a, b in pairs)
     assert ('wrist_1_link', 'wrist_3_link') not in pairs
     assert len(pairs) == 13
+    assert self_avoidance_module.ROBOT_BODIES == ROBOT_BODIES
     assert set(model.pair_names) == {f'{a}-{b}' for a, b in pairs}
 
 
