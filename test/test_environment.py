@@ -321,9 +321,10 @@ def test_the_bridge_publishes_the_count_and_the_names() -> None:
 
 
 def test_every_pair_of_non_adjacent_links_is_checked_but_the_shoulder_one() -> None:
+    from hqp_controller.arm_spec import robot_bodies
     from hqp_controller.robot_description import load
-    from ur10_sim_bridge.model import build_detector_model, robot_bodies
-    bodies = robot_bodies()
+    from ur10_sim_bridge.model import build_detector_model
+    bodies = robot_bodies(load())
     excluded = load().self_contact_excluded
     assert excluded == (('base_link', 'upper_arm_link'),)
     model = build_detector_model()

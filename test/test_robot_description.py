@@ -2,6 +2,7 @@
 
 import os
 
+from hqp_controller.arm_spec import robot_bodies
 from hqp_controller.capsules import capsule_gap, fit_capsule, LinkSegment
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
@@ -11,7 +12,6 @@ from hqp_controller.urdf import link_vertices, read_stl
 import numpy as np
 import pinocchio as pin
 import pytest
-from ur10_sim_bridge.model import robot_bodies
 from ur10_sim_bridge.sim import UR10Sim
 
 ROBOTS = sorted(SHIPPED)

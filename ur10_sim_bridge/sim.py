@@ -32,6 +32,7 @@ import functools
 import math
 from typing import List, NamedTuple, Optional, Sequence, Tuple, Union
 
+from hqp_controller.arm_spec import robot_bodies
 from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAULT_ROBOT, load,
@@ -39,8 +40,7 @@ from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAUL
 import mujoco
 import numpy as np
 from ur10_sim_bridge.model import (build_detector_model, build_model, ENVIRONMENT, ModelIndex,
-                                   OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT,
-                                   robot_bodies, TIMESTEP)
+                                   OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT, TIMESTEP)
 
 #: Time constant of the velocity servo's first-order lag, s (2 % settling in ~ 4 of them).
 SERVO_TIME_CONSTANT = 0.008
