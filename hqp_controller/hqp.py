@@ -334,9 +334,9 @@ class HQPSolver:
 
 
 @compiled('VVVVVVISVVV')
-def _block(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray, ub: np.ndarray,
-           lb: np.ndarray, level: np.ndarray, status: np.ndarray, target: np.ndarray,
-           x: np.ndarray, x_star: np.ndarray) -> bool:
+def _step_to_blocker(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray,
+                     ub: np.ndarray, lb: np.ndarray, level: np.ndarray, status: np.ndarray,
+                     target: np.ndarray, x: np.ndarray, x_star: np.ndarray) -> bool:
     """Inner loop: step towards ``x_star`` up to the first blocking row (Eq. 2.38-2.39).
 
     ``x``, ``Ax``, ``status``, ``target``, ``ub`` and ``lb`` are updated in place: the row that
@@ -528,7 +528,8 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
             # Nothing held: the optimum is x = 0 unless that violates a row.
             for i in range(total):
                 Ax_star[i] = 0.0
-            if _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, np.zeros(n)):
+            start = np.zeros(n)
+            if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, start):
                 continue
             return np.zeros(n), _slack(Ax_star, lo, up), iteration, True
         W, b, order, V, beta, first, rank = decompose(A, target, active, counts, tol)
@@ -538,7 +539,7 @@ def _search(block: np.ndarray, ends: np.ndarray, status: np.ndarray, max_iterati
             for j in range(n):
                 s += A[i, j] * x_star[j]
             Ax_star[i] = s
-        if _block(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
+        if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
             continue
         for j in range(n):
             x[j] = x_star[j]
