@@ -20,8 +20,8 @@ computed there and mapped back as a vector (R A p~), the potential's gradient as
 surface distance |y - c| - a. Velocities are the scaled v = tau y' of Eq. 5.7 (as Hoffmann
 uses), relative to the obstacle's own velocity, so avoidance scales with tau like the DMP.
 
-Written in scalar arithmetic on 3-vectors: for three components numpy's per-call overhead
-(about 1 us per operation) costs several times the arithmetic itself.
+Written in scalar arithmetic on 3-vectors: for three components numpy's per-call overhead costs
+several times the arithmetic itself (docs/measurements.md).
 """
 
 from dataclasses import dataclass

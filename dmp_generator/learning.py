@@ -77,8 +77,7 @@ def _least_squares(regressor: np.ndarray, target: np.ndarray) -> np.ndarray:
     A ridge of 1e-10 of each diagonal entry keeps (X^T X) invertible where a basis function
     hardly reaches any sample, at no visible cost in accuracy; being relative, it does not
     penalise the large weights the last basis functions need where the gain x is small. The
-    (N, N) system is cheap where an SVD of the (P, N) regressor is not (10 ms single-threaded,
-    far more when a threaded BLAS competes for shared cores).
+    (N, N) system is cheap where an SVD of the (P, N) regressor is not (docs/measurements.md).
     """
     gram = regressor.T @ regressor
     diagonal = np.diag_indices_from(gram)

@@ -1,8 +1,8 @@
 """Small, fast operations on 3-vectors for the per-tick field computations.
 
-``numpy.cross`` and ``numpy.linalg.norm`` cost several microseconds each on a 3-vector (axis
-handling and dispatch), element indexing about 0.2 µs per element; unpacking ``tolist()`` into
-Python floats is the cheapest route. The arguments must be numpy (3,) arrays. A field is
+On a 3-vector, ``numpy.cross`` and ``numpy.linalg.norm`` cost more in axis handling and dispatch
+than in arithmetic, and so does element indexing; unpacking ``tolist()`` into Python floats is the
+cheapest route (figures: docs/measurements.md). The arguments must be numpy (3,) arrays. A field is
 evaluated for every obstacle and control point at 100 Hz, so these plain versions keep a stream
 update in the tens of microseconds.
 """

@@ -158,7 +158,7 @@ def write_results(outcomes: list[Any], claims: list[Any], path: str,
     """Write the Markdown results file: table, acceptance, comparison, plots."""
     by_name = {o.entry.name: o for o in outcomes}
     lines = [
-        "# The thesis's experiments in simulation (issue 8)",
+        "# The thesis's experiments in simulation",
         '',
         f'Produced by `{COMMAND}`' + ('' if complete else ' (a subset of the scenarios)') + ':',
         "every scenario of `config/scenarios/` runs through `hqp-dmp run`'s code path (MuJoCo "
@@ -181,7 +181,7 @@ def write_results(outcomes: list[Any], claims: list[Any], path: str,
         'jerk RMS over all joints by finite differences; rebounds = times the collision-'
         "avoidance level's active set became non-empty / times an avoidance field (the "
         "stream) switched on, from `/hqp/status` (§6.3.1); safe exits = Algorithm 3's, from "
-        '`/hqp/status`; solver times are wall-clock on a shared 2-core machine, so p99 '
+        '`/hqp/status`; solver times are wall-clock on the machine that ran them, so p99 '
         'includes scheduling noise.',
         '',
         '## Acceptance',

@@ -4,7 +4,7 @@ Every scenario of :data:`SCENARIOS` (``config/scenarios/<name>.yaml``) runs, one
 other, through :func:`hqp_dmp.run.run`, the code path of ``hqp-dmp run`` (lockstep sim,
 recorded to ``<runs>/<name>/<name>.mcap``). Its recording is measured with
 :func:`hqp_dmp.report.compute_metrics` and :mod:`hqp_dmp.experiment_metrics`, checked against
-the scenario's ``expect`` block and the issue's acceptance rules, then written to one Markdown
+the scenario's ``expect`` block and the acceptance rules below, then written to one Markdown
 table (``bench/results/experiments.md``) with plots under ``docs/``. The exit code is 1 when any
 check fails, so ``make experiments`` fails too.
 
@@ -39,13 +39,13 @@ import numpy as np
 #: speeds may exceed them by the servo's tracking error.
 COMMAND_TOLERANCE = 1.0 + 1e-6
 VELOCITY_TOLERANCE = 1.05
-#: Time-to-goal tolerance, m (the issue's "reached within 1 cm").
+#: Time-to-goal tolerance, m ("reached within 1 cm").
 GOAL_TOLERANCE = 0.01
 
 
 @dataclass(frozen=True)
 class Entry:
-    """One experiment: scenario name, its number in the issue, what the thesis did."""
+    """One experiment: scenario name, its number in the table, what the thesis did."""
 
     name: str
     number: str
@@ -201,7 +201,7 @@ def _check_box(run: Run, expect: dict[str, Any]) -> list[str]:
 
 @dataclass(frozen=True)
 class Claim:
-    """A comparison across scenarios that the issue asks for."""
+    """A comparison across scenarios that the acceptance asks for."""
 
     text: str
     holds: bool

@@ -23,7 +23,7 @@ _MODEL: list[UR10Model] = []
 
 
 def _model() -> UR10Model:
-    # Loading the URDF costs ~10 ms: once per process.
+    # Loading the URDF is slow next to a metric (docs/measurements.md): once per process.
     if not _MODEL:
         _MODEL.append(UR10Model())
     return _MODEL[0]

@@ -23,7 +23,8 @@ bad input neither floods the log nor hides another kind:
 * obstacle markers whose centre lies beyond ``WORKSPACE_BOUND`` or whose size exceeds
   ``MAX_OBSTACLE_DIAMETER`` (a SPHERE at x = 1e300 overflows the distance arithmetic);
 * obstacle markers beyond ``MAX_MARKERS_PER_MESSAGE`` in one message or ``MAX_TRACKED`` in all:
-  reading a marker costs 0.1-1 ms, so 1000 of them would stall the 100 Hz loop for 0.1-1 s.
+  reading markers costs enough that a thousand of them would stall the 100 Hz loop for a large
+  part of a second (docs/measurements.md).
   The controller subscribes to the serialized message and reads only the first
   ``MAX_MARKERS_PER_MESSAGE`` (:func:`marker_array_head`), so the cost is capped before
   deserialisation, not after;
