@@ -2,8 +2,9 @@
 
 The controller node runs on wall time from an rclpy timer on the steady clock. When that timer
 fires late, rcl moves its next call past now and the periods in between are gone: on a machine that
-stalls for tens of milliseconds (docs/measurements.md), that lowers the command rate and stretches every acceleration-bounded ramp of
-the controller (braking included) over more wall time than designed. ``CycleSchedule`` keeps the
+stalls for tens of milliseconds (docs/measurements.md), that lowers the command rate and stretches
+every acceleration-bounded ramp of the controller (braking included) over more wall time than
+designed. ``CycleSchedule`` keeps the
 deadlines ``t0 + k * period`` and says how many cycles are due at a timer call, so the node runs
 the missed ones at once and its ramps keep wall time, as ``ros2_control_node``'s update loop does
 by sleeping until absolute deadlines. Each cycle still moves every joint speed by at most
