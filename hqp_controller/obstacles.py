@@ -27,7 +27,7 @@ class Ellipsoid:
         name: identifier, e.g. ``ns/id`` of the marker it came from.
         margin: extra clearance, m, that the collision avoidance keeps from this obstacle's
             surface: how far it may have moved since it was observed
-            (``hqp_dmp_ros.conversions.ObstacleTracker``); 0 for an exactly known obstacle.
+            (``hqp_dmp_ros.obstacle_tracker.ObstacleTracker``); 0 for an exactly known obstacle.
     """
 
     center: np.ndarray

@@ -28,8 +28,9 @@ What is read, and how:
 - ``real_time_factor``: span of log times over span of publish times (the publishers' wall
   clock) of the graph's topics (``/robot_description`` and ``/tf`` left out): the sim seconds
   run per wall second; 1 when recorded without sim time.
-- ``/obstacles`` (MarkerArray, kept with :class:`hqp_dmp_ros.conversions.ObstacleTracker`): the
-  obstacles in effect at the end, drawn in the path plot.
+- ``/obstacles`` (MarkerArray, kept with
+  :class:`hqp_dmp_ros.obstacle_tracker.ObstacleTracker`): the obstacles in effect at the end,
+  drawn in the path plot.
 
 A metric without its data is ``None``. Plots (matplotlib, Agg), titled with the scenario and
 the file: ``joint_velocities.png`` (axes scaled to the motion, ±limits drawn),
@@ -49,7 +50,7 @@ from typing import Any
 from dmp_generator import mcap_reader
 from hqp_controller.robot import CB3_VELOCITY_LIMITS
 from hqp_dmp import metrics as shared
-from hqp_dmp_ros.conversions import ObstacleTracker
+from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
 from hqp_dmp_ros.recorder import import_message
 import numpy as np
 from rclpy.serialization import deserialize_message

@@ -118,7 +118,7 @@ PARAMETERS = (
           low=0, high=100, read_only=True),
     Param('max_obstacle_speed', 1.0, 'Fastest obstacle believed, m/s: a faster velocity '
           'estimate from /obstacles stamps is untrusted, and the obstacle is held static with a '
-          'larger margin (hqp_dmp_ros.conversions.ObstacleTracker).', low=0.01, high=10.0,
+          'larger margin (hqp_dmp_ros.obstacle_tracker.ObstacleTracker).', low=0.01, high=10.0,
           read_only=True),
     Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
           '(m) are refused as jumps.', low=0.01, high=10.0),

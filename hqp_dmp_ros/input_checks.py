@@ -42,6 +42,7 @@ from hqp_controller.nearest_obstacles import nearest_obstacles
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import check_reachable
 from hqp_dmp_ros import conversions
+from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -82,7 +83,7 @@ COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts
             'unknown_parameters', 'callback_exceptions', 'tick_exceptions')
 
 
-class CappedTracker(conversions.ObstacleTracker):
+class CappedTracker(ObstacleTracker):
     """An ``ObstacleTracker`` that reads at most so many markers per message and holds so many.
 
     Deletions are always applied; additions beyond either cap are dropped and counted in

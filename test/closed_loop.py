@@ -2,9 +2,9 @@
 
 No ROS graph: the obstacles reach the controller the way ``/obstacles`` does, as stamped
 MarkerArray messages sampled at ``marker_rate``, held, delayed by ``latency`` and read by a
-real ``hqp_dmp_ros.conversions.ObstacleTracker``; the simulation is given the true obstacles every
-tick and moves them at their velocities, and its clearance and contacts are read every physics
-step: ground truth.
+real ``hqp_dmp_ros.obstacle_tracker.ObstacleTracker``; the simulation is given the true obstacles
+every tick and moves them at their velocities, and its clearance and contacts are read every
+physics step: ground truth.
 """
 
 from dataclasses import dataclass, field
@@ -15,6 +15,7 @@ from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Target
 from hqp_dmp_ros import conversions
+from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
 import numpy as np
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
 from visualization_msgs.msg import MarkerArray
@@ -91,7 +92,7 @@ def run_loop(controller: Controller, q0: Sequence[float], reference: Reference, 
     rng = np.random.default_rng(seed)
     sim = UR10Sim(mode=mode, q0=q0)
     controller.reset(q0)
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     in_flight: list[tuple[float, MarkerArray]] = []
     result = LoopResult()
     commands, tools, clearances = [], [], []

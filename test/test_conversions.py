@@ -3,6 +3,7 @@
 from builtin_interfaces.msg import Duration
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp_ros import conversions
+from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
@@ -126,7 +127,7 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
     rng = np.random.default_rng(4)
     rotation = _random_rotation(rng)
     obstacle = Ellipsoid(center=[0.1, 0.9, -0.1], semi_axes=[0.3, 0.2, 0.1], rotation=rotation)
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     marker = conversions.ellipsoid_to_marker(obstacle, 3, conversions.seconds_to_stamp(0.0),
                                              ns='user')
     assert (marker.scale.x, marker.scale.y, marker.scale.z) == pytest.approx((0.6, 0.4, 0.2))
@@ -140,7 +141,7 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
 
 
 def test_marker_velocity_from_successive_poses() -> None:
-    tracker = conversions.ObstacleTracker(velocity_window=0.5)
+    tracker = ObstacleTracker(velocity_window=0.5)
     stamp = conversions.seconds_to_stamp(0.0)
     for k in range(5):
         sphere = Ellipsoid.sphere([0.3 * 0.1 * k, 1.0, 0.0], 0.2)
@@ -157,7 +158,7 @@ def test_marker_velocity_from_successive_poses() -> None:
 
 
 def test_delete_deleteall_and_namespaces() -> None:
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     stamp = conversions.seconds_to_stamp(0.0)
     sphere = Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2)
     markers = [conversions.ellipsoid_to_marker(sphere, i, stamp, ns=ns)
@@ -173,7 +174,7 @@ def test_delete_deleteall_and_namespaces() -> None:
 
 
 def test_lifetime_expires_unrefreshed_markers() -> None:
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 0,
                                              conversions.seconds_to_stamp(0.0))
     marker.lifetime = Duration(sec=0, nanosec=500_000_000)
@@ -183,7 +184,7 @@ def test_lifetime_expires_unrefreshed_markers() -> None:
 
 
 def test_bad_markers_are_refused_and_counted() -> None:
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     stamp = conversions.seconds_to_stamp(0.0)
     good = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 0, stamp)
     cube = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 1, stamp)

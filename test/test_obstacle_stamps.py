@@ -11,6 +11,7 @@ from closed_loop import run_loop, still
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp_ros import conversions
+from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -21,21 +22,21 @@ from visualization_msgs.msg import MarkerArray
 CENTER = np.array([0.2, 1.0, 0.3])
 
 
-def _send(tracker: conversions.ObstacleTracker, center: np.ndarray, stamp: float, now: float,
+def _send(tracker: ObstacleTracker, center: np.ndarray, stamp: float, now: float,
           marker_id: int = 0) -> list[str]:
     marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere(center, 0.12), marker_id,
                                              conversions.seconds_to_stamp(stamp))
     return tracker.apply(MarkerArray(markers=[marker]), now)
 
 
-def _static_history(tracker: conversions.ObstacleTracker, until: float,
+def _static_history(tracker: ObstacleTracker, until: float,
                     rate: float = 10.0) -> None:
     for k in range(int(until * rate)):
         _send(tracker, CENTER, 1.0 + k / rate, 1.0 + k / rate + 0.03)
 
 
 def test_static_sphere_nudged_by_two_close_markers_does_not_become_fast() -> None:
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     _static_history(tracker, 1.0)
     nudged = CENTER + [0.01, 0.0, 0.0]
     # Two markers 10 ms apart, received 1 ms apart: the arrival times would say 10 m/s.
@@ -49,7 +50,7 @@ def test_static_sphere_nudged_by_two_close_markers_does_not_become_fast() -> Non
 
 def test_arrival_times_do_not_change_the_estimate() -> None:
     rng = np.random.default_rng(3)
-    prompt, late = conversions.ObstacleTracker(), conversions.ObstacleTracker()
+    prompt, late = ObstacleTracker(), ObstacleTracker()
     velocity = np.array([0.0, -0.3, 0.1])
     arrival = 1.0
     for k in range(30):
@@ -66,7 +67,7 @@ def test_arrival_times_do_not_change_the_estimate() -> None:
 
 def test_detector_noise_on_a_static_sphere_gives_zero_velocity() -> None:
     rng = np.random.default_rng(0)
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     speeds, margins = [], []
     for k in range(300):
         stamp = 1.0 + k / 30.0
@@ -82,7 +83,7 @@ def test_detector_noise_on_a_static_sphere_gives_zero_velocity() -> None:
 
 def test_sphere_moving_at_0_3_m_s_stamped_at_20_hz_is_estimated() -> None:
     rng = np.random.default_rng(1)
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     velocity = np.array([0.3, 0.0, 0.0])
     errors = []
     for k in range(60):
@@ -100,7 +101,7 @@ def test_sphere_moving_at_0_3_m_s_stamped_at_20_hz_is_estimated() -> None:
 
 
 def test_zero_stamp_is_now_and_out_of_order_markers_are_refused() -> None:
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     assert _send(tracker, CENTER, 0.0, 5.0) == []
     (obstacle,) = tracker.obstacles(5.0)
     assert obstacle.margin == 0.0
@@ -112,7 +113,7 @@ def test_zero_stamp_is_now_and_out_of_order_markers_are_refused() -> None:
 
 
 def test_a_jump_is_untrusted_static_with_a_larger_margin() -> None:
-    tracker = conversions.ObstacleTracker(max_obstacle_speed=1.0)
+    tracker = ObstacleTracker(max_obstacle_speed=1.0)
     _static_history(tracker, 1.0, rate=20.0)
     far = CENTER + [0.3, 0.0, 0.0]
     _send(tracker, far, 2.0, 2.0)
@@ -128,7 +129,7 @@ def test_a_jump_is_untrusted_static_with_a_larger_margin() -> None:
 
 
 def test_faster_than_max_obstacle_speed_is_untrusted() -> None:
-    tracker = conversions.ObstacleTracker(max_obstacle_speed=0.5)
+    tracker = ObstacleTracker(max_obstacle_speed=0.5)
     velocity = np.array([0.0, 0.0, 0.8])
     for k in range(20):
         stamp = 1.0 + k / 20.0
@@ -139,7 +140,7 @@ def test_faster_than_max_obstacle_speed_is_untrusted() -> None:
 
 
 def test_unrefreshed_moving_obstacle_stops_with_the_margin_it_grew() -> None:
-    tracker = conversions.ObstacleTracker(velocity_window=0.5)
+    tracker = ObstacleTracker(velocity_window=0.5)
     velocity = np.array([0.2, 0.0, 0.0])
     for k in range(20):
         stamp = 1.0 + k / 20.0
@@ -150,7 +151,7 @@ def test_unrefreshed_moving_obstacle_stops_with_the_margin_it_grew() -> None:
 
 
 def test_pose_only_tracker_never_invents_motion() -> None:
-    tracker = conversions.ObstacleTracker(estimate_velocity=False)
+    tracker = ObstacleTracker(estimate_velocity=False)
     for k in range(10):
         _send(tracker, CENTER + [0.03 * k, 0.0, 0.0], 1.0 + 0.05 * k, 1.0 + 0.05 * k)
     (obstacle,) = tracker.obstacles(3.0)

@@ -1,0 +1,263 @@
+"""The obstacle set of ``/obstacles``: markers by ``ns/id``, stamped poses, velocity estimates.
+
+One tracker is kept by the controller, the DMP node and the sim bridge; the report replays a
+recording through one. Stamps, windows and margins: docs/latency_budget.md.
+"""
+
+import bisect
+import copy
+from dataclasses import dataclass, field
+import math
+
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.vector3 import as_point
+from hqp_dmp_ros import conversions
+import numpy as np
+from visualization_msgs.msg import Marker, MarkerArray
+
+
+#: Fewest stamped poses, and shortest stamp span, s, over which a velocity is estimated.
+MIN_SAMPLES = 3
+MIN_SPAN = 0.1
+#: Longest age, s, an untrusted obstacle's margin covers at ``max_obstacle_speed``: a 20 Hz
+#: stream with 50 ms of latency. Older, it is taken to have stopped, as any unrefreshed obstacle.
+UNTRUSTED_AGE = 0.1
+
+
+def _derived(obstacle: Ellipsoid, **values: object) -> Ellipsoid:
+    """Return ``obstacle`` with some of centre (3,) m, velocity (3,) m/s, margin m replaced.
+
+    The values come from poses ``Ellipsoid`` has already validated, so its checks (which cost
+    more than the rest of a tick's obstacle handling) are not run again.
+    """
+    derived = copy.copy(obstacle)
+    for name, value in values.items():
+        object.__setattr__(derived, name, np.ascontiguousarray(value, dtype=float)
+                           if name != 'margin' else float(value))
+    return derived
+
+
+@dataclass
+class _Tracked:
+    """One marker's state: its shape, its stamped centres and the velocity estimate."""
+
+    obstacle: Ellipsoid
+    received: float
+    expires: float | None
+    times: list[float] = field(default_factory=list)
+    centers: list[np.ndarray] = field(default_factory=list)
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    untrusted_until: float = -math.inf
+    static: Ellipsoid | None = None
+
+    @property
+    def stamp(self) -> float:
+        """Stamp of the newest pose, s."""
+        return self.times[-1]
+
+
+@dataclass
+class ObstacleTracker:
+    """The current set of ellipsoid obstacles, kept from a stream of MarkerArray messages.
+
+    Markers are keyed by ``ns/id`` as RViz keys them: ADD (= MODIFY) inserts or replaces, DELETE
+    removes one, DELETEALL removes every marker (only those of its ``ns`` when one is given; an
+    empty ns clears all). Only SPHERE markers describe obstacles (centre = pose, scale = diameters,
+    so semi-axes = scale / 2, orientation = the ellipsoid's axes). A marker with a non-zero
+    ``lifetime`` vanishes when it has not been received again within it (counted from receipt,
+    as RViz does, so that a publisher on another clock does not make obstacles vanish).
+
+    Time comes from the marker's ``header.stamp``, not from when it arrived: transport and
+    executor delays say nothing about how the obstacle moves. **A zero stamp means "now"** (the
+    ``now`` of ``apply``), for publishers that do not stamp. A marker stamped before the newest
+    pose of its key is refused (out of order).
+
+    The model is static: an obstacle is held where it was seen, at the mean of the poses in its
+    window (detector noise averages out; a displacement too small to be a motion enters over the
+    window, and a jump restarts the window at once). A velocity is estimated only from
+    a window of stamped poses (``velocity_window`` s, at least ``MIN_SAMPLES`` poses over
+    ``MIN_SPAN`` s) by a least-squares line, with noise rejected twice: a fitted displacement over
+    the window below ``deadband`` is no motion, and the estimate changes by at most
+    ``max_acceleration`` per second of stamps. The velocity is used in Eq. 3.12's obstacle term,
+    and the pose of a moving obstacle is its last one, never extrapolated: instead it carries a
+    ``margin`` of its speed times its age (``now`` less its stamp), the distance it may have
+    travelled since it was seen. An estimate that cannot be trusted (faster than
+    ``max_obstacle_speed``, or a pose that jumps farther from the prediction than ``deadband``
+    plus ``max_obstacle_speed`` times the stamp step) falls back to static, for
+    ``velocity_window`` after it, with a margin of ``deadband`` plus ``max_obstacle_speed`` times
+    its age (at most ``UNTRUSTED_AGE``). An obstacle not refreshed within ``velocity_window`` is
+    taken to have stopped (publishers of static obstacles often publish only on change): its
+    velocity is dropped and its margin stays at what it had grown to.
+
+    With ``estimate_velocity`` off (the simulation's ground truth) obstacles are exactly where
+    the markers put them, held between updates, with no velocity and no margin.
+
+    Attributes:
+        frame_id: the frame obstacles must be given in (an empty frame means this one).
+        velocity_window: span of stamps, s, over which a velocity is estimated.
+        estimate_velocity: estimate velocities and margins (off: poses only).
+        max_obstacle_speed: fastest obstacle believed, m/s.
+        max_acceleration: largest change of the velocity estimate, m/s^2.
+        deadband: displacement over the window, m, below which an obstacle is static.
+        rejected: counts of refused markers by reason (shown in ``/hqp/status``).
+    """
+
+    frame_id: str = 'base_link'
+    velocity_window: float = 0.5
+    estimate_velocity: bool = True
+    max_obstacle_speed: float = 1.0
+    max_acceleration: float = 3.0
+    deadband: float = 0.02
+    rejected: dict[str, int] = field(default_factory=dict)
+    _tracked: dict[str, _Tracked] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ('velocity_window', 'max_obstacle_speed', 'max_acceleration', 'deadband'):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ValueError(f'{name} must be a finite number > 0, got {value!r}')
+
+    def _reject(self, reason: str) -> str:
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+        return reason
+
+    def apply(self, msg: MarkerArray, now: float) -> list[str]:
+        """Update the obstacle set from one MarkerArray received at ``now``.
+
+        Args:
+            msg: the markers, applied in order.
+            now: receive time, s, on the caller's clock: the time of zero-stamped markers, and
+                the start of lifetimes.
+
+        Returns:
+            One reason per refused marker (empty when all were applied).
+        """
+        problems: list[str] = []
+        for marker in msg.markers:
+            key = f'{marker.ns}/{marker.id}'
+            if marker.action == Marker.DELETEALL:
+                self._tracked = {k: v for k, v in self._tracked.items()
+                                 if marker.ns and not k.startswith(marker.ns + '/')}
+                continue
+            if marker.action == Marker.DELETE:
+                self._tracked.pop(key, None)
+                continue
+            if marker.action != Marker.ADD:
+                problems.append(self._reject(f'marker {key}: unknown action {marker.action}'))
+                continue
+            if marker.type != Marker.SPHERE:
+                problems.append(self._reject(
+                    f'marker {key}: type {marker.type} is not SPHERE ({Marker.SPHERE})'))
+                continue
+            try:
+                conversions.check_frame(marker.header.frame_id, self.frame_id, f'marker {key}')
+                obstacle = self._ellipsoid(marker, key)
+                stamp = conversions.stamp_to_seconds(marker.header.stamp) or now
+                lifetime = conversions.stamp_to_seconds(marker.lifetime)
+                self._update(key, obstacle, stamp, now, lifetime)
+            except ValueError as error:
+                problems.append(self._reject(str(error)))
+        return problems
+
+    @staticmethod
+    def _ellipsoid(marker: Marker, key: str) -> Ellipsoid:
+        p = marker.pose.position
+        center = as_point((p.x, p.y, p.z), f'marker {key} position')
+        scale = as_point((marker.scale.x, marker.scale.y, marker.scale.z), f'marker {key} scale')
+        if np.any(scale <= 0.0):
+            raise ValueError(f'marker {key}: scale must be > 0, got {scale}')
+        rotation = conversions.quaternion_to_matrix(marker.pose.orientation)
+        return Ellipsoid(center=center, semi_axes=scale / 2.0, rotation=rotation, name=key)
+
+    def _update(self, key: str, obstacle: Ellipsoid, stamp: float, now: float,
+                lifetime: float) -> None:
+        """Add the pose of ``key`` stamped ``stamp`` (s) and re-estimate its velocity."""
+        expires = now + lifetime if lifetime > 0.0 else None
+        entry = self._tracked.get(key)
+        if entry is not None and stamp < entry.stamp:
+            raise ValueError(f'marker {key}: stamped {stamp:.6f} s, before its last pose at '
+                             f'{entry.stamp:.6f} s (out of order)')
+        if entry is None or stamp - entry.stamp > self.velocity_window:
+            # New, or back after a gap: nothing is known of how it moved meanwhile.
+            self._tracked[key] = _Tracked(obstacle, now, expires, [stamp], [obstacle.center])
+            return
+        entry.obstacle, entry.received, entry.expires = obstacle, now, expires
+        entry.static = None
+        if stamp == entry.stamp:
+            entry.centers[-1] = obstacle.center
+            return
+        if not self.estimate_velocity:
+            entry.times, entry.centers = [stamp], [obstacle.center]
+            return
+        step = stamp - entry.stamp
+        predicted = entry.centers[-1] + entry.velocity * step
+        if np.linalg.norm(obstacle.center - predicted) > (self.deadband
+                                                          + self.max_obstacle_speed * step):
+            # Faster than any obstacle believed: a re-detection elsewhere, not a velocity.
+            entry.times, entry.centers = [stamp], [obstacle.center]
+            entry.velocity = np.zeros(3)
+            entry.untrusted_until = stamp + self.velocity_window
+            return
+        entry.times.append(stamp)
+        entry.centers.append(obstacle.center)
+        start = bisect.bisect_left(entry.times, stamp - self.velocity_window)
+        del entry.times[:start], entry.centers[:start]
+        fitted = self._fit(entry.times, entry.centers)
+        if float(np.linalg.norm(fitted)) > self.max_obstacle_speed:
+            entry.velocity = np.zeros(3)
+            entry.untrusted_until = stamp + self.velocity_window
+            return
+        change = fitted - entry.velocity
+        limit = self.max_acceleration * step
+        norm = float(np.linalg.norm(change))
+        entry.velocity = entry.velocity + (change if norm <= limit else change * (limit / norm))
+
+    def _fit(self, times: list[float], centers: list[np.ndarray]) -> np.ndarray:
+        """Least-squares velocity (3,) m/s of stamped centres, zero within the deadband."""
+        span = times[-1] - times[0]
+        if len(times) < MIN_SAMPLES or span < MIN_SPAN:
+            return np.zeros(3)
+        t = np.asarray(times) - times[0]
+        t -= t.mean()
+        c = np.asarray(centers)
+        velocity = (t @ (c - c.mean(axis=0))) / float(t @ t)
+        if float(np.linalg.norm(velocity)) * span < self.deadband:
+            return np.zeros(3)
+        return velocity
+
+    def obstacles(self, now: float) -> list[Ellipsoid]:
+        """Return the obstacles in effect at ``now`` (expired lifetimes dropped), by name.
+
+        Each is at its last pose, with its velocity estimate and the margin its age calls for
+        (see the class).
+        """
+        self._tracked = {k: v for k, v in self._tracked.items()
+                         if v.expires is None or v.expires >= now}
+        result = []
+        for key in sorted(self._tracked):
+            entry = self._tracked[key]
+            if not self.estimate_velocity:
+                result.append(entry.obstacle)
+                continue
+            age = min(max(now - entry.stamp, 0.0), self.velocity_window)
+            stopped = now - entry.stamp > self.velocity_window
+            if now <= entry.untrusted_until:
+                velocity = np.zeros(3)
+                margin = self.deadband + self.max_obstacle_speed * min(age, UNTRUSTED_AGE)
+            elif not entry.velocity.any():
+                # Static: the window's mean pose, so that detector noise averages out; the same
+                # object until the next pose, as the obstacle does not change in between.
+                if entry.static is None:
+                    entry.static = entry.obstacle if len(entry.centers) == 1 else _derived(
+                        entry.obstacle, center=np.mean(entry.centers, axis=0))
+                result.append(entry.static)
+                continue
+            else:
+                velocity = np.zeros(3) if stopped else entry.velocity
+                margin = float(np.linalg.norm(entry.velocity)) * age
+            result.append(_derived(entry.obstacle, velocity=velocity, margin=margin))
+        return result
+
+    def __len__(self) -> int:
+        """Count the obstacles held (including ones whose lifetime may have run out)."""
+        return len(self._tracked)
