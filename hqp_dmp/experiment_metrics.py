@@ -14,7 +14,7 @@ from dataclasses import fields
 from dmp_generator.generator import Generator, GeneratorConfig
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp.report import Run
+from hqp_dmp.recorded_run import Run
 import numpy as np
 
 CONSTRAINT_KEY = 'active_collision_avoidance'

@@ -1,7 +1,7 @@
 """The experiments' results table (Markdown) and plots, from measured outcomes.
 
 Plots per scenario under ``docs/``: ``<name>_joint_velocities.png``, ``<name>_clearance.png``
-and ``<name>_tracking_error.png`` (from :func:`hqp_dmp.report.make_plots`) and
+and ``<name>_tracking_error.png`` (from :func:`hqp_dmp.run_plots.make_plots`) and
 ``<name>_path.png``: tool0's path in 3-D with the DMP's targets, the DMP's path without
 obstacles (Fig. 6.14's green curve; for an attractor the straight line to the goal), the goals
 and the obstacles.
@@ -13,7 +13,8 @@ import tempfile
 from typing import Any, Iterable
 
 from hqp_dmp import experiment_metrics as em
-from hqp_dmp.report import make_plots, VELOCITY_LIMITS
+from hqp_dmp.run_metrics import VELOCITY_LIMITS
+from hqp_dmp.run_plots import make_plots
 from hqp_dmp.scenario import node_parameters
 import numpy as np
 
@@ -163,7 +164,7 @@ def write_results(outcomes: list[Any], claims: list[Any], path: str,
         f'Produced by `{COMMAND}`' + ('' if complete else ' (a subset of the scenarios)') + ':',
         "every scenario of `config/scenarios/` runs through `hqp-dmp run`'s code path (MuJoCo "
         'UR10 in lockstep at 100 Hz, servo mode, recorded to MCAP), then is measured from its '
-        'recording by `hqp_dmp.report.compute_metrics` and `hqp_dmp.experiment_metrics`. '
+        'recording by `hqp_dmp.run_metrics.compute_metrics` and `hqp_dmp.experiment_metrics`. '
         'Thesis points are base_link coordinates unchanged (the UR10 stands on a 1.2 m '
         'pedestal, so z < 0 is free space).',
         '',

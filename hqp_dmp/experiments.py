@@ -3,7 +3,7 @@
 Every scenario of :data:`SCENARIOS` (``config/scenarios/<name>.yaml``) runs, one after the
 other, through :func:`hqp_dmp.run.run`, the code path of ``hqp-dmp run`` (lockstep sim,
 recorded to ``<runs>/<name>/<name>.mcap``). Its recording is measured with
-:func:`hqp_dmp.report.compute_metrics` and :mod:`hqp_dmp.experiment_metrics`, checked against
+:func:`hqp_dmp.run_metrics.compute_metrics` and :mod:`hqp_dmp.experiment_metrics`, checked against
 the scenario's ``expect`` block and the acceptance rules below, then written to one Markdown
 table (``bench/results/experiments.md``) with plots under ``docs/``. The exit code is 1 when any
 check fails, so ``make experiments`` fails too.
@@ -31,7 +31,8 @@ import sys
 from typing import Any
 
 from hqp_dmp import experiment_metrics as em
-from hqp_dmp.report import ACCELERATION_LIMIT, compute_metrics, load_run, Run, VELOCITY_LIMITS
+from hqp_dmp.recorded_run import load_run, Run
+from hqp_dmp.run_metrics import ACCELERATION_LIMIT, compute_metrics, VELOCITY_LIMITS
 from hqp_dmp.scenario import node_parameters, resolve, Scenario
 import numpy as np
 

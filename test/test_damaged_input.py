@@ -11,7 +11,7 @@ import sys
 from dmp_generator import mcap_reader
 from graph_samples import SpinningContext
 from graph_samples import wait_for
-from hqp_dmp import report
+from hqp_dmp import run_metrics
 from mcap.reader import make_reader
 import pytest
 from rclpy.qos import QoSProfile
@@ -67,7 +67,7 @@ def test_report_of_a_cut_file_warns_and_says_incomplete(cut):
 
 def test_report_of_a_complete_file_does_not_warn(cut, tmp_path):
     whole = os.path.join(os.path.dirname(cut[0]), 'whole.mcap')
-    metrics = report.compute_metrics(whole)
+    metrics = run_metrics.compute_metrics(whole)
     assert metrics['complete'] is True
     assert metrics['covered_log_time_ns'][0] == int(round((SIM_START - 5.0) * 1e9))
     result = _cli('report', whole, '--no-plots')

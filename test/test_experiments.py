@@ -14,7 +14,7 @@ import os
 
 from hqp_dmp import experiment_metrics as em
 from hqp_dmp import experiments as ex
-from hqp_dmp.report import Run
+from hqp_dmp.recorded_run import Run
 from hqp_dmp.scenario import node_parameters, resolve, Scenario
 import numpy as np
 import pytest

@@ -5,7 +5,7 @@ import os
 
 from dmp_generator import mcap_reader
 from hqp_dmp import metrics
-from hqp_dmp import report
+from hqp_dmp import recorded_run, report, run_metrics, run_plots
 from hqp_dmp.run import format_summary
 from hqp_dmp.run import main as run_main
 import pytest
@@ -22,7 +22,7 @@ def short_run(tmp_path_factory):
 
 def test_goal_error_is_one_number(short_run, capsys):
     out, summary = short_run
-    measured = report.compute_metrics(out)
+    measured = run_metrics.compute_metrics(out)
     # After 1.5 s the arm is far from the goal and moving fast: any difference in the state or
     # the kinematics used would show.
     assert summary['goal_error_m'] > 0.05
@@ -59,4 +59,4 @@ def test_the_bag_describes_its_run(short_run):
     assert parameters['sim_bridge']['lockstep'] is True and 'controller' in parameters
     assert mcap_reader.metadata(out + '/avoid_vortex_0.mcap')['hqp_dmp']['scenario'] == (
         'avoid_vortex')
-    assert report.plot_title(report.load_run(out)).startswith('avoid_vortex \u2014 ')
+    assert run_plots.plot_title(recorded_run.load_run(out)).startswith('avoid_vortex \u2014 ')

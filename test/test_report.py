@@ -12,7 +12,7 @@ from geometry_msgs.msg import PointStamped
 from geometry_msgs.msg import PoseStamped
 from geometry_msgs.msg import Transform
 from hqp_controller.robot import urdf_path
-from hqp_dmp import report
+from hqp_dmp import recorded_run, report, run_metrics, run_plots
 from hqp_dmp_ros.mcap_writer import RosMcapWriter
 from hqp_dmp_ros.recorder import GRAPH_TOPICS
 from matplotlib.image import imread
@@ -50,7 +50,7 @@ def _target(t: float) -> np.ndarray:
 
 
 def _joint_state(t: float, with_velocity: bool) -> JointState:
-    msg = JointState(name=list(reversed(report.UR10_JOINTS)))  # read by name, not index
+    msg = JointState(name=list(reversed(recorded_run.UR10_JOINTS)))  # read by name, not index
     msg.header.stamp = _time(t)
     msg.position = list(reversed(AMPLITUDES * np.sin(OMEGA * t) + OFFSETS))
     if with_velocity:
@@ -127,11 +127,11 @@ def synthetic(tmp_path_factory):
 
 
 def test_metrics_have_their_known_values(synthetic):
-    metrics = report.compute_metrics(synthetic)
-    limits = np.array(report.VELOCITY_LIMITS)
+    metrics = run_metrics.compute_metrics(synthetic)
+    limits = np.array(run_metrics.VELOCITY_LIMITS)
     assert metrics['max_velocity_ratio'] == pytest.approx(AMPLITUDES * OMEGA / limits, rel=1e-9)
     assert metrics['max_acceleration_ratio'] == pytest.approx(
-        AMPLITUDES * OMEGA ** 2 / report.ACCELERATION_LIMIT, rel=1e-3)
+        AMPLITUDES * OMEGA ** 2 / run_metrics.ACCELERATION_LIMIT, rel=1e-3)
     assert metrics['jerk_rms'] == pytest.approx(AMPLITUDES * OMEGA ** 3 / math.sqrt(2), rel=1e-2)
     assert metrics['jerk_rms_overall'] == pytest.approx(
         math.sqrt(np.mean((AMPLITUDES * OMEGA ** 3) ** 2) / 2), rel=1e-2)
@@ -162,8 +162,8 @@ def test_metrics_have_their_known_values(synthetic):
 def test_positions_only_and_safe_exit_flags(tmp_path):
     path = _write(str(tmp_path / 'no_velocity.mcap'),
                   _synthetic_messages(with_velocity=False, with_total=False))
-    metrics = report.compute_metrics(path, accel_limit=10.0)
-    limits = np.array(report.VELOCITY_LIMITS)
+    metrics = run_metrics.compute_metrics(path, accel_limit=10.0)
+    limits = np.array(run_metrics.VELOCITY_LIMITS)
     assert metrics['max_velocity_ratio'] == pytest.approx(AMPLITUDES * OMEGA / limits, rel=1e-4)
     assert metrics['max_acceleration_ratio'] == pytest.approx(
         AMPLITUDES * OMEGA ** 2 / 10.0, rel=1e-3)
@@ -173,15 +173,15 @@ def test_positions_only_and_safe_exit_flags(tmp_path):
 def test_missing_topics_give_none_and_no_plots(tmp_path):
     path = _write(str(tmp_path / 'clearance_only.mcap'),
                   [(0.01 * k, '/sim/clearance', Float64(data=1.0 + k)) for k in range(5)])
-    metrics = report.compute_metrics(path)
+    metrics = run_metrics.compute_metrics(path)
     assert metrics['min_clearance_m'] == 1.0
     for key in ('goal_error_m', 'tracking_rms_m', 'max_velocity_ratio', 'solve_time_us_p50',
                 'safe_exits', 'contacts_max'):
         assert metrics[key] is None, key
-    written = report.make_plots(path, str(tmp_path / 'plots'))
+    written = run_plots.make_plots(path, str(tmp_path / 'plots'))
     assert [os.path.basename(p) for p in written] == ['clearance.png']
     with pytest.raises(ValueError):
-        report.compute_metrics(path, accel_limit=0.0)
+        run_metrics.compute_metrics(path, accel_limit=0.0)
 
 
 def test_plots_and_cli(synthetic, tmp_path, capsys):
@@ -190,7 +190,7 @@ def test_plots_and_cli(synthetic, tmp_path, capsys):
     printed = json.loads(capsys.readouterr().out)
     assert sorted(os.path.basename(p) for p in printed.pop('plots')) == [
         'clearance.png', 'end_effector_path.png', 'joint_velocities.png', 'tracking_error.png']
-    assert printed == json.loads(json.dumps(report.compute_metrics(synthetic)))
+    assert printed == json.loads(json.dumps(run_metrics.compute_metrics(synthetic)))
     for name in os.listdir(out):
         image = imread(os.path.join(out, name))
         assert image.shape[0] > 200 and image.shape[1] > 200
@@ -206,13 +206,13 @@ def test_plots_and_cli(synthetic, tmp_path, capsys):
 
 
 def test_status_keys_as_the_controller_publishes_them():
-    run = report.Run(path='status_only.mcap', status=[
+    run = recorded_run.Run(path='status_only.mcap', status=[
         {'solve_time_us': '12.5', 'safe_exit': '', 'safe_exit_count': '0', 'iterations': '4'},
         {'solve_time_us': 'nan', 'safe_exit': 'predict', 'safe_exit_count': '1'},
         {'solve_time_ms': '0.02', 'safe_exit': 'zero', 'safe_exit_count': '3',
          'iterations': 'many'},
     ])
-    metrics = report.compute_metrics(run)
+    metrics = run_metrics.compute_metrics(run)
     assert metrics['safe_exits'] == 3
     assert metrics['solve_time_us_p50'] == pytest.approx(16.25)
     assert metrics['solve_time_us_max'] == pytest.approx(20.0)
@@ -220,22 +220,22 @@ def test_status_keys_as_the_controller_publishes_them():
     assert metrics['status_keys'] == ['iterations', 'safe_exit', 'safe_exit_count',
                                       'solve_time_ms', 'solve_time_us']
     values = ('', 'False', 'predict', '1', 'none', 'True')
-    flags = report.Run(path='flags.mcap', status=[{'safe_exit': v} for v in values])
-    assert report.compute_metrics(flags)['safe_exits'] == 3
+    flags = recorded_run.Run(path='flags.mcap', status=[{'safe_exit': v} for v in values])
+    assert run_metrics.compute_metrics(flags)['safe_exits'] == 3
 
 
 def test_repeated_joint_time_stamps_are_dropped():
-    run = report.Run(path='', joint_t=np.array([0.0, 0.01, 0.01, 0.02, 0.015, 0.03]),
-                     q=np.arange(36.0).reshape(6, 6), qd=np.ones((6, 6)))
-    assert report.drop_repeated_joint_samples(run) == 2
+    run = recorded_run.Run(path='', joint_t=np.array([0.0, 0.01, 0.01, 0.02, 0.015, 0.03]),
+                           q=np.arange(36.0).reshape(6, 6), qd=np.ones((6, 6)))
+    assert recorded_run.drop_repeated_joint_samples(run) == 2
     np.testing.assert_array_equal(run.joint_t, [0.0, 0.01, 0.02, 0.03])
     np.testing.assert_array_equal(run.q[:, 0], [0.0, 6.0, 18.0, 30.0])
     assert run.qd.shape == (4, 6)
 
 
 def test_plot_title_and_tracking_error_series(synthetic):
-    run = report.load_run(synthetic)
-    assert report.plot_title(run) == 'synthetic \u2014 synthetic.mcap'
-    t, errors = report.tracking_errors(run)
-    assert len(t) == report.compute_metrics(run)['tracking_samples']
+    run = recorded_run.load_run(synthetic)
+    assert run_plots.plot_title(run) == 'synthetic \u2014 synthetic.mcap'
+    t, errors = run_metrics.tracking_errors(run)
+    assert len(t) == run_metrics.compute_metrics(run)['tracking_samples']
     assert np.sqrt(np.mean(errors ** 2)) == pytest.approx(np.linalg.norm(EE_OFFSET), rel=1e-9)
