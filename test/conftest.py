@@ -3,6 +3,8 @@
 import os
 import sys
 
+import pytest
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
@@ -23,3 +25,11 @@ LINTED_PATHS = [
                  'launch', 'test', 'bench', 'setup.py')
     if os.path.exists(os.path.join(ROOT, name))
 ]
+
+
+@pytest.fixture
+def graph(request: pytest.FixtureRequest) -> object:
+    """Build the requesting module's ROS test graph (its ``Graph``), close it after the test."""
+    built = request.module.Graph()
+    yield built
+    built.close()

@@ -109,13 +109,6 @@ class ShufflingDriver(Node):
         self._clock.publish(ClockMsg(clock=msg.header.stamp))
 
 
-@pytest.fixture
-def graph() -> Graph:
-    built = Graph()
-    yield built
-    built.close()
-
-
 def _tool(sim: SimBridgeNode) -> np.ndarray:
     return sim.sim.tool0_pose()[0]
 

@@ -34,13 +34,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FAR_GOAL = START + np.array([-0.6, 0.3, 0.4])
 
 
-@pytest.fixture
-def graph() -> Graph:
-    built = Graph()
-    yield built
-    built.close()
-
-
 def _moving(user: object, qd_max: np.ndarray, fraction: float = 0.1) -> bool:
     return bool(user.commands) and np.max(np.abs(user.commands[-1][1]) / qd_max) > fraction
 

@@ -38,13 +38,6 @@ GOAL = START + np.array([-0.3, 0.2, 0.2])
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-@pytest.fixture
-def graph() -> Graph:
-    built = Graph()
-    yield built
-    built.close()
-
-
 def _moving_driver(graph: Graph, ticks: int = 40, **params: Any) -> ClockDriver:
     """Start a controller on the driver's clock, attracted to GOAL, moving after ``ticks``."""
     controller = graph.controller(mode='attractor', **params)

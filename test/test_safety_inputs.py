@@ -46,13 +46,6 @@ SIM = {'initial_q': Q0, 'mode': 'kinematic', 'lockstep': True, 'publish_clock': 
        'lockstep_kick': 60.0}
 
 
-@pytest.fixture
-def graph() -> Graph:
-    built = Graph()
-    yield built
-    built.close()
-
-
 def _bad_joint_states(good: JointState, k: int) -> list[tuple[str, JointState]]:
     """Return malformed copies of ``good`` whose q would move the arm if accepted, by counter."""
     q = [p + 0.5 for p in good.position]

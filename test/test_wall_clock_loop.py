@@ -24,13 +24,6 @@ STALLS = 20
 STALL_S = 0.045
 
 
-@pytest.fixture
-def graph() -> Graph:
-    built = Graph()
-    yield built
-    built.close()
-
-
 def _run_with_stalls(graph: Graph, max_catch_up: int) -> tuple[object, object]:
     controller = graph.controller(sim_time=False, mode='attractor', state_timeout=0.5,
                                   max_catch_up=max_catch_up)
