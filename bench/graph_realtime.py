@@ -48,6 +48,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from results_file import publish  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
 Q0 = [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]
@@ -67,7 +68,7 @@ class Listener(Node):
         self.ticks_cpu_us: List[float] = []
         self.loop: Dict[str, str] = {}
         self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(conversions.MarkerArray, '/obstacles', 10)
+        self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
         self.create_subscription(DiagnosticArray, '/hqp/status', self._on_status, 1000)
 
@@ -88,7 +89,7 @@ class Listener(Node):
         stamp = self.get_clock().now().to_msg()
         self.goal_pub.publish(conversions.array_to_point(goal, stamp))
         sphere = Ellipsoid.sphere(START + [-0.15, 0.25, 0.05], 0.08)
-        self.obstacle_pub.publish(conversions.MarkerArray(markers=[conversions.ellipsoid_to_marker(
+        self.obstacle_pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
             sphere, 0, stamp, ns='bench')]))
 
 

@@ -47,6 +47,7 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from results_file import machine_line, publish  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 NAMES = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
          'wrist_2_joint', 'wrist_3_joint']
@@ -61,7 +62,7 @@ def _markers(count: int, seed: int) -> bytes:
     rng = np.random.default_rng(seed)
     centres = rng.uniform(-1.0, 1.0, size=(count, 3))
     centres = 3.0 * centres / np.linalg.norm(centres, axis=1, keepdims=True)
-    return serialize_message(conversions.MarkerArray(markers=[
+    return serialize_message(MarkerArray(markers=[
         conversions.ellipsoid_to_marker(Ellipsoid.sphere(c, 0.05), k, conversions.Time(), ns='map')
         for k, c in enumerate(centres)]))
 
@@ -73,7 +74,7 @@ class Driver(Node):
         super().__init__('bench_driver')
         self.joints = self.create_publisher(JointState, '/joint_states', 10)
         self.goals = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
-        self.markers = self.create_publisher(conversions.MarkerArray, '/obstacles', 10)
+        self.markers = self.create_publisher(MarkerArray, '/obstacles', 10)
         self.commands: list[tuple[float, np.ndarray]] = []
         self.status: list[dict[str, str]] = []
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)

@@ -29,7 +29,7 @@ LINTED_PATHS = [
 
 @pytest.fixture
 def graph(request: pytest.FixtureRequest) -> object:
-    """Build the requesting module's ROS test graph (its ``Graph``), close it after the test."""
+    """Yield a ROS test graph of the requesting module's own ``Graph`` class, then close it."""
     built = request.module.Graph()
     yield built
     built.close()

@@ -16,6 +16,7 @@ from ros_graph import RosGraph, SIM_TIME
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, UInt32
+from visualization_msgs.msg import MarkerArray
 
 
 class Graph(RosGraph):
@@ -32,7 +33,7 @@ class User(Node):
         super().__init__(name, context=context,
                          parameter_overrides=SIM_TIME if sim_time else [])
         self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(conversions.MarkerArray, '/obstacles', 10)
+        self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
         self.target_pub = self.create_publisher(conversions.MultiDOFJointTrajectory,
                                                 '/dmp/target', 10)
         self._joint_pub = None
@@ -131,7 +132,7 @@ class ClockDriver(Node):
         self.goals = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
         self.targets = self.create_publisher(conversions.MultiDOFJointTrajectory, '/dmp/target',
                                              100)
-        self.markers = self.create_publisher(conversions.MarkerArray, '/obstacles', 100)
+        self.markers = self.create_publisher(MarkerArray, '/obstacles', 100)
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC,
                                  lambda m: self.commands.append(np.array(m.data)), 1000)
         assert graph.spin_until(lambda: all(p.get_subscription_count() > 0 for p in (

@@ -27,6 +27,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from ros_graph import Q0, START
 from safety_graph import check_commands, ClockDriver, Graph
+from visualization_msgs.msg import MarkerArray
 
 CORE_TICKS = 12_000
 NODE_INPUTS = 20_000
@@ -133,7 +134,7 @@ class NodeFuzzer:
         self.robot = driver.controller.controller.robot
         self.expected: dict[str, int] = {}
         self.inputs = 0
-        self._crowd: conversions.MarkerArray | None = None
+        self._crowd: MarkerArray | None = None
 
     def _expect(self, counter: str, by: int = 1) -> None:
         self.expected[counter] = self.expected.get(counter, 0) + by
@@ -203,7 +204,7 @@ class NodeFuzzer:
                     Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k, conversions.Time(),
                     ns='crowd')
                     for k in range(MAX_MARKERS_PER_MESSAGE + 48)]
-                self._crowd = conversions.MarkerArray(markers=[clear] + far)
+                self._crowd = MarkerArray(markers=[clear] + far)
             self._expect('oversize_marker_arrays')
             self._expect('obstacle_markers_capped',
                          len(self._crowd.markers) - MAX_MARKERS_PER_MESSAGE)
@@ -218,7 +219,7 @@ class NodeFuzzer:
                 if self.MARKER_DEFECTS[defect] != 'rejected_obstacles':
                     self._expect(self.MARKER_DEFECTS[defect])
             markers.append(self._marker(k, defect))
-        d.send(d.markers, conversions.MarkerArray(markers=markers), 'obstacle_messages_received')
+        d.send(d.markers, MarkerArray(markers=markers), 'obstacle_messages_received')
 
     def goal(self) -> None:
         d, rng = self.driver, self.rng

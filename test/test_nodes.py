@@ -30,6 +30,7 @@ from ros_graph import Q0, RosGraph, SIM_TIME, START
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String, UInt32
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
 
@@ -48,7 +49,7 @@ class User(Node):
         super().__init__('test_user', context=context,
                          parameter_overrides=SIM_TIME if sim_time else [])
         self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(conversions.MarkerArray, '/obstacles', 10)
+        self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
         self.commands: list[tuple[float, np.ndarray]] = []
         self.joint_times: list[float] = []
         self.clearance: list[float] = []
@@ -81,7 +82,7 @@ class User(Node):
                                                          self.get_clock().now().to_msg()))
 
     def send_obstacle(self, obstacle: Ellipsoid, marker_id: int = 0) -> None:
-        self.obstacle_pub.publish(conversions.MarkerArray(markers=[conversions.ellipsoid_to_marker(
+        self.obstacle_pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
             obstacle, marker_id, self.get_clock().now().to_msg(), ns='test')]))
 
 
@@ -218,7 +219,7 @@ def test_status_explains_silence_and_counts_rejected_inputs(graph: Graph) -> Non
     cube = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 1,
                                            user.get_clock().now().to_msg())
     cube.type = conversions.Marker.CUBE
-    user.obstacle_pub.publish(conversions.MarkerArray(markers=[cube]))
+    user.obstacle_pub.publish(MarkerArray(markers=[cube]))
     user.send_goal([math.nan, 0.0, 0.0])
     joints = user.create_publisher(JointState, '/joint_states', 10)
     joints.publish(JointState(name=['shoulder_pan_joint'], position=[0.0]))
@@ -422,7 +423,7 @@ def test_sim_bridge_ground_truth_sees_an_obstacle_at_the_tool(graph: Graph) -> N
     user.send_obstacle(Ellipsoid.sphere(_tool(sim) + np.array([0.0, 0.0, 0.0]), 0.05))
     assert graph.spin_until(lambda: user.contacts and user.contacts[-1] > 0, 10.0)
     assert user.clearance[-1] <= 0.0
-    user.obstacle_pub.publish(conversions.MarkerArray(markers=[
+    user.obstacle_pub.publish(MarkerArray(markers=[
         conversions.delete_marker('test', 0, user.get_clock().now().to_msg())]))
     assert graph.spin_until(lambda: math.isinf(user.clearance[-1]), 10.0)
 

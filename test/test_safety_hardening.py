@@ -31,6 +31,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from ros_graph import Q0, START
 from safety_graph import check_commands, ClockDriver, Graph
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
 
@@ -124,7 +125,7 @@ def test_a_marker_at_1e300_is_refused_and_the_node_keeps_controlling(graph: Grap
         marker.pose.position.x = x
         marker.scale.x = marker.scale.y = marker.scale.z = diameter
         markers.append(marker)
-    driver.send(driver.markers, conversions.MarkerArray(markers=markers),
+    driver.send(driver.markers, MarkerArray(markers=markers),
                 'obstacle_messages_received')
     for _ in range(20):
         driver.send(driver.joints, driver.state(), 'joint_states_received')
@@ -185,7 +186,7 @@ def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
     controller._tracker.__class__ = RaisingTracker
     marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START + 0.5, 0.1), 0,
                                              conversions.seconds_to_stamp(driver.t))
-    driver.send(driver.markers, conversions.MarkerArray(markers=[marker]),
+    driver.send(driver.markers, MarkerArray(markers=[marker]),
                 'obstacle_messages_received')
     for _ in range(80):
         driver.send(driver.joints, driver.state(), 'joint_states_received')
@@ -310,7 +311,7 @@ def test_an_oversize_marker_array_is_cut_before_it_is_deserialised(graph: Graph)
     stamp = conversions.seconds_to_stamp(driver.t)
     far = [conversions.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k, stamp,
                                            ns='crowd') for k in range(1000)]
-    driver.send(driver.markers, conversions.MarkerArray(markers=far), 'obstacle_messages_received')
+    driver.send(driver.markers, MarkerArray(markers=far), 'obstacle_messages_received')
     counters = controller.counters
     assert counters['oversize_marker_arrays'] == 1
     assert counters['obstacle_markers_capped'] == 1000 - MAX_MARKERS_PER_MESSAGE
@@ -330,14 +331,14 @@ def test_marker_array_head_keeps_exactly_the_first_markers() -> None:
         marker.mesh_file.data = bytes(int(rng.integers(0, 7)))
         marker.frame_locked = bool(rng.integers(2))
         markers.append(marker)
-    data = serialize_message(conversions.MarkerArray(markers=markers))
+    data = serialize_message(MarkerArray(markers=markers))
     for keep in (0, 1, 13, 39, 40, 100):
         head, total = marker_array_head(data, keep)
         assert total == 40
         # Compared serialized: the colours are float32 on the wire.
-        got = deserialize_message(head, conversions.MarkerArray)
+        got = deserialize_message(head, MarkerArray)
         assert serialize_message(got) == serialize_message(
-            conversions.MarkerArray(markers=markers[:keep]))
+            MarkerArray(markers=markers[:keep]))
     with pytest.raises(ValueError):
         marker_array_head(data[:200], 5)
 

@@ -33,6 +33,7 @@ from safety_graph import check_commands, Graph
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from ur10_sim_bridge.sim import UR10Sim
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
 
@@ -106,11 +107,11 @@ def _bad_markers(stamp: Any) -> list[conversions.Marker]:
     return markers + [cube, arrow, world]
 
 
-def _far_markers(stamp: Any, count: int) -> conversions.MarkerArray:
+def _far_markers(stamp: Any, count: int) -> MarkerArray:
     rng = np.random.default_rng(3)
     centers = rng.uniform(-1.0, 1.0, size=(count, 3))
     centers = 8.0 * centers / np.linalg.norm(centers, axis=1, keepdims=True)
-    return conversions.MarkerArray(markers=[
+    return MarkerArray(markers=[
         conversions.ellipsoid_to_marker(Ellipsoid.sphere(c, 0.05), k, stamp, ns='crowd')
         for k, c in enumerate(centers)])
 
@@ -137,7 +138,7 @@ class Relay:
         self._joints = node.create_publisher(JointState, '/joint_states', 100)
         self._clock = node.create_publisher(ClockMsg, '/clock', 10)
         self._goals = node.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
-        self._markers = node.create_publisher(conversions.MarkerArray, '/obstacles', 10)
+        self._markers = node.create_publisher(MarkerArray, '/obstacles', 10)
         self._targets = node.create_publisher(conversions.MultiDOFJointTrajectory, '/dmp/target',
                                               100)
         node.create_subscription(JointState, '/sim/raw_joint_states', self._on_joints, 10)
@@ -177,7 +178,7 @@ class Relay:
             self._count(counter)
         if counting and self.k % 25 == 7 and self.bad:
             markers = _bad_markers(stamp)
-            self._markers.publish(conversions.MarkerArray(markers=markers))
+            self._markers.publish(MarkerArray(markers=markers))
             # After the crowd filled the tracker they are dropped by the cap, one problem each.
             crowded = self.k > CROWD
             self._count('capped_messages' if crowded else 'bad_messages')
@@ -391,7 +392,7 @@ def test_robot_inside_an_obstacle_on_the_graph_moves_out(graph: Graph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='tracking')
     user = graph.user()
-    user.obstacle_pub.publish(conversions.MarkerArray(markers=[conversions.ellipsoid_to_marker(
+    user.obstacle_pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
         Ellipsoid.sphere(START, 0.12), 0, user.stamp(), ns='inside')]))
     assert graph.spin_until(lambda: sim.sim.obstacles() and len(controller._tracker) == 1, 20.0)
     assert sim.sim.contacts() > 0

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from ros_graph import Q0, START
 from safety_graph import check_commands, Graph
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
 
@@ -33,7 +34,7 @@ def _run_with_stalls(graph: Graph, max_catch_up: int) -> tuple[object, object]:
         names, np.array(Q0), np.zeros(6), user.stamp())))
     assert graph.spin_until(lambda: len(user.commands) > 5, 20.0)
     user.send_goal(START + np.array([-0.2, 0.1, 0.2]))
-    user.obstacle_pub.publish(conversions.MarkerArray(markers=[conversions.ellipsoid_to_marker(
+    user.obstacle_pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
         Ellipsoid.sphere(START + np.array([-0.1, 0.15, 0.05]), 0.06), 0, user.stamp())]))
     assert graph.spin_until(lambda: np.max(np.abs(user.commands[-1][1])) > 0.01, 20.0)
     for _ in range(STALLS):
