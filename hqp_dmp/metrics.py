@@ -24,7 +24,8 @@ DEFINITIONS = {
 
 @lru_cache(maxsize=None)
 def _model(robot: str | RobotDescription) -> RobotModel:
-    # Loading the URDF costs ~10 ms: once per process and robot.
+    # Loading the URDF is slow next to a metric (docs/measurements.md): once per process and
+    # robot.
     return RobotModel(robot)
 
 

@@ -23,7 +23,8 @@ bad input neither floods the log nor hides another kind:
 * obstacle markers whose centre lies beyond ``WORKSPACE_BOUND`` or whose size exceeds
   ``MAX_OBSTACLE_DIAMETER`` (a SPHERE at x = 1e300 overflows the distance arithmetic);
 * obstacle markers beyond ``MAX_MARKERS_PER_MESSAGE`` in one message or ``MAX_TRACKED`` in all:
-  reading a marker costs 0.1-1 ms, so 1000 of them would stall the 100 Hz loop for 0.1-1 s.
+  reading markers costs enough that a thousand of them would stall the 100 Hz loop for a large
+  part of a second (docs/measurements.md).
   The controller subscribes to the serialized message and reads only the first
   ``MAX_MARKERS_PER_MESSAGE`` (:func:`read_marker_array`, straight from the CDR), so the cost
   is capped before anything is built, not after;
@@ -42,6 +43,7 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import check_reachable
 from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp_ros import conversions
+from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -82,7 +84,7 @@ COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts
             'unknown_parameters', 'callback_exceptions', 'tick_exceptions')
 
 
-class CappedTracker(conversions.ObstacleTracker):
+class CappedTracker(ObstacleTracker):
     """An ``ObstacleTracker`` that reads at most so many markers per message and holds so many.
 
     Deletions are always applied; additions beyond either cap are dropped and counted in
@@ -248,8 +250,8 @@ def _read_marker(cdr: _Cdr) -> conversions.MarkerRecord:
     cdr.string()  # mesh_file.filename
     cdr.sequence(1, 1)  # mesh_file.data
     cdr.skip(1)  # mesh_use_embedded_materials
-    return conversions.MarkerRecord(ns, marker_id, frame_id, sec + nanosec * 1e-9, marker_type, action,
-                           geometry, life_sec + life_nanosec * 1e-9)
+    return conversions.MarkerRecord(ns, marker_id, frame_id, sec + nanosec * 1e-9, marker_type,
+                                    action, geometry, life_sec + life_nanosec * 1e-9)
 
 
 def read_marker_array(data: bytes, keep: int) -> tuple[list[conversions.MarkerRecord], int]:

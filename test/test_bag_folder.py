@@ -13,7 +13,7 @@ from graph_samples import SpinningContext
 from graph_samples import wait_for
 from hqp_dmp.replay import Player
 from hqp_dmp.replay import PlayOptions
-from hqp_dmp.report import compute_metrics
+from hqp_dmp.run_metrics import compute_metrics
 from hqp_dmp_ros.mcap_writer import DEFAULT_CHUNK_SIZE
 from hqp_dmp_ros.recorder import Recorder
 from mcap.reader import make_reader

@@ -4,6 +4,7 @@ from builtin_interfaces.msg import Duration
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import read_marker_array
+from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
@@ -128,7 +129,7 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
     rng = np.random.default_rng(4)
     rotation = _random_rotation(rng)
     obstacle = Ellipsoid(center=[0.1, 0.9, -0.1], semi_axes=[0.3, 0.2, 0.1], rotation=rotation)
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     marker = conversions.ellipsoid_to_marker(obstacle, 3, conversions.seconds_to_stamp(0.0),
                                              ns='user')
     assert (marker.scale.x, marker.scale.y, marker.scale.z) == pytest.approx((0.6, 0.4, 0.2))
@@ -141,7 +142,7 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
     assert not got.velocity.any()
     # The same from the serialized message, as the controller reads it.
     records, _ = read_marker_array(serialize_message(_markers(marker)), 1)
-    serialized = conversions.ObstacleTracker()
+    serialized = ObstacleTracker()
     assert serialized.apply_records(records, now=0.0) == []
     (same,) = serialized.obstacles(0.0)
     for field in ('center', 'semi_axes', 'rotation'):
@@ -149,7 +150,7 @@ def test_marker_becomes_the_ellipsoid_it_draws() -> None:
 
 
 def test_marker_velocity_from_successive_poses() -> None:
-    tracker = conversions.ObstacleTracker(velocity_window=0.5)
+    tracker = ObstacleTracker(velocity_window=0.5)
     stamp = conversions.seconds_to_stamp(0.0)
     for k in range(5):
         sphere = Ellipsoid.sphere([0.3 * 0.1 * k, 1.0, 0.0], 0.2)
@@ -166,7 +167,7 @@ def test_marker_velocity_from_successive_poses() -> None:
 
 
 def test_delete_deleteall_and_namespaces() -> None:
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     stamp = conversions.seconds_to_stamp(0.0)
     sphere = Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2)
     markers = [conversions.ellipsoid_to_marker(sphere, i, stamp, ns=ns)
@@ -182,7 +183,7 @@ def test_delete_deleteall_and_namespaces() -> None:
 
 
 def test_lifetime_expires_unrefreshed_markers() -> None:
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 0,
                                              conversions.seconds_to_stamp(0.0))
     marker.lifetime = Duration(sec=0, nanosec=500_000_000)
@@ -192,7 +193,7 @@ def test_lifetime_expires_unrefreshed_markers() -> None:
 
 
 def test_bad_markers_are_refused_and_counted() -> None:
-    tracker = conversions.ObstacleTracker()
+    tracker = ObstacleTracker()
     stamp = conversions.seconds_to_stamp(0.0)
     good = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 0, stamp)
     cube = conversions.ellipsoid_to_marker(Ellipsoid.sphere([0.0, 1.0, 0.0], 0.2), 1, stamp)

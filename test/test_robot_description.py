@@ -265,7 +265,8 @@ def test_a_scenario_robot_key_reaches_every_node_and_sizes_initial_q() -> None:
 
 def test_a_panda_recording_is_reported_with_its_seven_joints(tmp_path: str) -> None:
     """``hqp-dmp report --robot panda``: the Panda's joints, limits and goal error."""
-    from hqp_dmp.report import compute_metrics, load_run
+    from hqp_dmp.recorded_run import load_run
+    from hqp_dmp.run_metrics import compute_metrics
     from hqp_dmp.run import run
     from hqp_dmp.scenario import Scenario
     description = load('panda')

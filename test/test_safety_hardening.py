@@ -31,18 +31,12 @@ from rclpy.serialization import serialize_message
 from ros_graph import Q0, START
 from safety_graph import check_commands, ClockDriver, Graph
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
 
 GOAL = START + np.array([-0.3, 0.2, 0.2])
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-@pytest.fixture
-def graph() -> Graph:
-    built = Graph()
-    yield built
-    built.close()
 
 
 def _moving_driver(graph: Graph, ticks: int = 40, **params: Any) -> ClockDriver:
@@ -131,7 +125,7 @@ def test_a_marker_at_1e300_is_refused_and_the_node_keeps_controlling(graph: Grap
         marker.pose.position.x = x
         marker.scale.x = marker.scale.y = marker.scale.z = diameter
         markers.append(marker)
-    driver.send(driver.markers, conversions.MarkerArray(markers=markers),
+    driver.send(driver.markers, MarkerArray(markers=markers),
                 'obstacle_messages_received')
     for _ in range(20):
         driver.send(driver.joints, driver.state(), 'joint_states_received')
@@ -192,7 +186,7 @@ def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
     controller._tracker.__class__ = RaisingTracker
     marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START + 0.5, 0.1), 0,
                                              conversions.seconds_to_stamp(driver.t))
-    driver.send(driver.markers, conversions.MarkerArray(markers=[marker]),
+    driver.send(driver.markers, MarkerArray(markers=[marker]),
                 'obstacle_messages_received')
     for _ in range(80):
         driver.send(driver.joints, driver.state(), 'joint_states_received')
@@ -317,7 +311,7 @@ def test_an_oversize_marker_array_is_cut_before_it_is_read(graph: Graph) -> None
     stamp = conversions.seconds_to_stamp(driver.t)
     far = [conversions.ellipsoid_to_marker(Ellipsoid.sphere([5.0, 0.01 * k, 3.0], 0.05), k, stamp,
                                            ns='crowd') for k in range(1000)]
-    driver.send(driver.markers, conversions.MarkerArray(markers=far), 'obstacle_messages_received')
+    driver.send(driver.markers, MarkerArray(markers=far), 'obstacle_messages_received')
     counters = controller.counters
     assert counters['oversize_marker_arrays'] == 1
     assert counters['obstacle_markers_capped'] == 1000 - MAX_MARKERS_PER_MESSAGE
@@ -376,8 +370,8 @@ def test_read_marker_array_reads_exactly_the_fields_of_the_first_markers() -> No
         marker.mesh_file.data = bytes(int(rng.integers(0, 7)))
         marker.frame_locked = bool(rng.integers(2))
         markers.append(marker)
-    data = serialize_message(conversions.MarkerArray(markers=markers))
-    everything = conversions.marker_records(conversions.MarkerArray(markers=markers))
+    data = serialize_message(MarkerArray(markers=markers))
+    everything = conversions.marker_records(MarkerArray(markers=markers))
     for keep in (0, 1, 13, 39, 40, 100):
         records, total = read_marker_array(data, keep)
         assert total == 40
