@@ -20,7 +20,10 @@ levels:
       # The pedestal and the floor of config/environment.yaml. The upper arm turns in a plane
       # 0.17 m off the pedestal axis and its mesh never comes within 8 mm of the pedestal, but
       # its capsule (0.113 m girth, for the shoulder housing) would: it has no pedestal row.
-      - {type: environment_avoidance, safety_distance: 0.02, activation: 0.1,
+      # As printed like the obstacle rows above (braking: false): the pedestal's braking rows
+      # beside the thesis's obstacle rows make the level infeasible near an obstacle on the goal,
+      # and its least-squares violation then lets tool0 into the sphere (test_controller.py).
+      - {type: environment_avoidance, safety_distance: 0.02, activation: 0.1, braking: false,
          exclude: {pedestal: [upper_arm]}}
   - name: obstacle_avoidance
     tasks:
