@@ -224,11 +224,16 @@ def add_arm(spec: mujoco.MjSpec, base: mujoco.MjsBody, description: RobotDescrip
         body.explicitinertial = True
 
 
-def arm_spec(description: RobotDescription) -> mujoco.MjSpec:
-    """Return a spec holding only the arm, its base frame at the world origin."""
+def arm_spec(description: RobotDescription,
+             base_position: Tuple[float, float, float] = (0.0, 0.0, 0.0)) -> mujoco.MjSpec:
+    """Return a spec holding only the arm, its base frame at ``base_position`` (3,) m in world.
+
+    Placed where the simulation places it (on its pedestal), the compiled hulls are the sim's
+    to the last digit: distances do not depend on the placement, their round-off does.
+    """
     spec = mujoco.MjSpec()
     spec.modelname = description.name
     spec.compiler.degree = False
-    base = spec.worldbody.add_body(name=description.base_frame)
+    base = spec.worldbody.add_body(name=description.base_frame, pos=list(base_position))
     add_arm(spec, base, description, 1, 1)
     return spec

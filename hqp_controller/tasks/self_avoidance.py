@@ -31,6 +31,7 @@ the sim; and ``NEVER_TOUCHING``, pairs that no configuration brings together.
 import math
 from typing import Any, Dict, List, Optional, Tuple
 
+from hqp_controller import environment
 from hqp_controller.arm_spec import arm_spec, robot_bodies
 from hqp_controller.jit import compiled
 from hqp_controller.robot_description import load, RobotDescription
@@ -45,10 +46,14 @@ _MODELS: Dict[Tuple[str, str], mujoco.MjModel] = {}
 
 
 def _robot_model(description: RobotDescription) -> mujoco.MjModel:
-    """Compile the arm's collision geometry alone (no environment, no obstacle slots), once."""
+    """Compile the arm's collision geometry alone (no environment, no obstacle slots), once.
+
+    The base sits on the pedestal of ``config/environment.yaml``, as in the sim.
+    """
     key = (description.name, description.urdf_path)
     if key not in _MODELS:
-        _MODELS[key] = arm_spec(description).compile()
+        height = -environment.load().floor_height()
+        _MODELS[key] = arm_spec(description, (0.0, 0.0, height)).compile()
     return _MODELS[key]
 
 
@@ -114,7 +119,7 @@ class SelfCollisionModel:
         self._geom_xpos, self._rbound = data.geom_xpos, model.geom_rbound
 
     def update(self, q: np.ndarray) -> None:
-        """Place the hulls at ``q`` (6,) rad."""
+        """Place the hulls at ``q`` (n,) rad."""
         self._qpos[:] = q
         mujoco.mj_kinematics(self.model, self.data)
 
@@ -125,14 +130,14 @@ class SelfCollisionModel:
         return gaps
 
     def rows(self, q: np.ndarray, reach: float) -> Tuple[np.ndarray, np.ndarray]:
-        """Distances and relative Jacobian rows of every pair at ``q`` (6,) rad.
+        """Distances and relative Jacobian rows of every pair at ``q`` (n,) rad.
 
         Pairs whose bounding spheres are farther apart than ``reach`` (m) are not evaluated:
         their distance is that (lower) bound, their row zeros; so are the rows of pairs found
         beyond ``reach``.
 
         Returns:
-            (d (P,) m, rows (P, 6) m/rad): rows n^T (J_b - J_a) with d' = row qd.
+            (d (P,) m, rows (P, n) m/rad): rows n^T (J_b - J_a) with d' = row qd.
         """
         self.update(q)
         gaps = self.sphere_gaps()
@@ -145,7 +150,7 @@ class SelfCollisionModel:
                 ga, gb = pairs[pair]
                 distances[pair] = mujoco.mj_geomDistance(model, data, ga, gb, distmax,
                                                          fromto[pair])
-        rows = np.empty((len(gaps), 6))
+        rows = np.empty((len(gaps), self.model.nv))
         _relative_rows(fromto, distances, float(reach), self._geoms, self._joints, self._xaxis,
                        self._xanchor, self._geom_xpos, rows)
         return distances, rows
@@ -167,7 +172,7 @@ def _sphere_gaps(centres: np.ndarray, radii: np.ndarray, geoms: np.ndarray,
 def _relative_rows(fromto: np.ndarray, distances: np.ndarray, reach: float, geoms: np.ndarray,
                    joints: np.ndarray, axes: np.ndarray, anchors: np.ndarray,
                    centres: np.ndarray, rows: np.ndarray) -> None:
-    """Fill ``rows`` (P, 6) with n^T (J_b(p_b) - J_a(p_a)), zeros for pairs beyond ``reach``.
+    """Fill ``rows`` (P, n) with n^T (J_b(p_b) - J_a(p_a)), zeros for pairs beyond ``reach``.
 
     Args:
         fromto: (P, 6) closest points p_a, p_b of each pair (world, m).
@@ -175,14 +180,14 @@ def _relative_rows(fromto: np.ndarray, distances: np.ndarray, reach: float, geom
         reach: m.
         geoms: (P, 2) geom ids a, b.
         joints: (2 P,) per pair the number of joints moving a, then b (body k: 0 .. k - 1).
-        axes: (6, 3) joint axes in the world.
-        anchors: (6, 3) joint anchors in the world, m.
+        axes: (n, 3) joint axes in the world.
+        anchors: (n, 3) joint anchors in the world, m.
         centres: (ngeom, 3) geom centres in the world, m.
-        rows: (P, 6) filled, m/rad.
+        rows: (P, n) filled, m/rad.
     """
     normal = np.empty(3)
     for p in range(distances.size):
-        for j in range(6):
+        for j in range(rows.shape[1]):
             rows[p, j] = 0.0
         if distances[p] > reach:
             continue
@@ -233,7 +238,7 @@ def self_avoidance(model: SelfCollisionModel, q: np.ndarray, kappa: float, dt: f
 
     Args:
         model: the collision model (its pairs fix the row order).
-        q: (6,) joint positions, rad.
+        q: (n,) joint positions, rad.
         kappa: gain in (0, 1].
         dt: control period, s.
         safety_distance: clearance kept between the hulls, m.
@@ -268,14 +273,14 @@ LOOKAHEAD_SHARE = 0.5
 
 def _lookahead(model: SelfCollisionModel, q: np.ndarray, safety_distance: float,
                braking: Braking) -> Tuple[np.ndarray, np.ndarray]:
-    """Look-ahead rows (P, 6) m/rad and their lower bounds (P,) m/s (see ``self_avoidance``)."""
+    """Look-ahead rows (P, n) m/rad and their lower bounds (P,) m/s (see ``self_avoidance``)."""
     qd = np.asarray(braking.qd_previous, dtype=float)
     stop = float(np.max(np.abs(qd) / (LOOKAHEAD_SHARE * np.asarray(braking.qdd_max))))
     horizon = braking.reaction_time + 0.5 * stop
     count = len(model.pairs)
     if stop <= 0.0:
         # At rest the look-ahead is the present: the rows above cover it.
-        return np.zeros((count, 6)), np.full(count, -np.inf)
+        return np.zeros((count, model.model.nv)), np.full(count, -np.inf)
     distances, rows = model.rows(q + qd * horizon, safety_distance)
     # No more change of g_h qd than the acceleration bounds allow in one tick: a row the level
     # above can meet, which does not outweigh the obstacle rows of its own level.
