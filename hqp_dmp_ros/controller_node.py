@@ -753,16 +753,17 @@ class ControllerNode(Node):
                        f'on {COMMAND_TOPIC}')
         elif self._faulted:
             level, message = DiagnosticStatus.ERROR, 'fault: bringing the arm to rest'
-        elif self._diagnostics.get('blocked_by'):
-            level = DiagnosticStatus.WARN
-            message = (f'blocked by {describe_blocked(self._diagnostics["blocked_by"])}; '
-                       f'{self._reference}')
         elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
                 self._diagnostics.get('error'):
+            # Before "blocked": a solver that fails is the cause of an arm that does not arrive.
             level = DiagnosticStatus.WARN
             message = (f'{self._reference}; safe exit {self._diagnostics.get("safe_exit")!r}, '
                        f'clamped {self._diagnostics.get("clamped")}, '
                        f'error {self._diagnostics.get("error")!r}')
+        elif self._diagnostics.get('blocked_by'):
+            level = DiagnosticStatus.WARN
+            message = (f'blocked by {describe_blocked(self._diagnostics["blocked_by"])}; '
+                       f'{self._reference}')
         elif self._guard.counters['other_joint_state_publishers']:
             level = DiagnosticStatus.WARN
             message = (f'{self._guard.counters["other_joint_state_publishers"] + 1} publishers '

@@ -393,7 +393,7 @@ def test_a_restarted_dmp_node_resumes_the_current_goal(graph: Graph) -> None:
                              lambda m: targets.append(conversions.msg_to_target(m)[0]), 100)
     # The goal is given before the DMP node exists (or while it restarts).
     user.send_goal(GOAL)
-    from dmp_generator.node import DmpNode
+    from hqp_dmp_ros.dmp_node import DmpNode
     dmp = graph.add(DmpNode(context=graph.context, parameter_overrides=override_list(params)))
 
     def fed() -> bool:

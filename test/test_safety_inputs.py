@@ -493,7 +493,9 @@ def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
     # The subscription keeps the last 10: a flood this fast loses some on the way, not all.
     assert graph.spin_until(lambda: controller.counters['unreachable_goals'] >= 6, 10.0)
     graph.spin_until(lambda: False, 0.5)
-    assert controller.counters['rejected_joint_states'] >= 100
+    # On wall time the loop takes the newest state before each tick (hqp_dmp_ros/controller_node
+    # ``TakenByTheLoop``): the flood is judged one taken state a tick, the rest superseded.
+    assert controller.counters['rejected_joint_states'] >= 1
     seconds = time.monotonic() - started
     lines = capfd.readouterr().err.splitlines()
     state_lines = [line for line in lines if 'rejected joint state' in line]

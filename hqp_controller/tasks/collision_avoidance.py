@@ -50,10 +50,7 @@ class CollisionAvoidanceTask(Task):
         """Return one row per (control point or segment, obstacle) pair."""
         params = self.params
         safety = float(params['safety_distance'])
-        braking = None
-        if params['braking']:
-            braking = Braking(state.qd_previous, state.robot.qdd_max, state.dt,
-                              float(params['latency']), safety)
+        braking = braking_of(state, params, safety)
         capsules = (int(bool(params['tool']))
                     + (len(state.robot.segments) if params['segments'] else 0))
         obstacles = ObstacleSet.of(state.obstacles)
@@ -120,6 +117,20 @@ class Braking:
         """Largest clearance, m, at which a row closing at most at ``speed`` m/s can turn on."""
         stopping = speed * self.reaction_time + speed * speed / (2.0 * MIN_DECELERATION)
         return max(activation, stopping) + self.safety_distance
+
+
+def braking_of(state: TickState, params: Dict[str, Any], safety: float) -> Optional[Braking]:
+    """Return the braking bound of an avoidance task this tick, or None when ``braking`` is off.
+
+    Args:
+        state: the tick (previous command, acceleration limits, period).
+        params: the task's parameters, with ``braking`` (bool) and ``latency`` (s).
+        safety: its safety distance, m.
+    """
+    if not params['braking']:
+        return None
+    return Braking(state.qd_previous, state.robot.qdd_max, state.dt, float(params['latency']),
+                   safety)
 
 
 def avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray,

@@ -14,9 +14,10 @@ for moving obstacles, a row beyond ``activation`` is kept with a -inf bound so t
 keeps its size (and the solver its warm start).
 
 With ``braking`` (the default, as for ``collision_avoidance``) the closing speed is also bounded
-by ``collision_avoidance.Braking``'s curve and a row turns on early enough for the acceleration bounds to stop
-the link in time. Without it, kappa / dt = 20 /s lets a link close on the pedestal at 3 m/s from
-0.15 m, faster than Eq. 3.7 can stop it: the forearm then hit the pedestal (issue 13's sweep).
+by ``collision_avoidance.Braking``'s curve and a row turns on early enough for the acceleration
+bounds to stop the link in time. Without it, kappa / dt = 20 /s lets a link close on the
+pedestal at 3 m/s from 0.15 m, faster than Eq. 3.7 can stop it: the forearm then hit the pedestal
+in the random-scene sweep.
 """
 
 import functools
@@ -26,8 +27,8 @@ from hqp_controller import environment as shapes
 from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.collision_avoidance import (avoidance_lower, Braking, capsule_margins,
-                                                      closing_speed_bound)
+from hqp_controller.tasks.collision_avoidance import (avoidance_lower, Braking, braking_of,
+                                                      capsule_margins, closing_speed_bound)
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
@@ -60,7 +61,8 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
             for it: their rows are kept unbounded.
         capsule_names: names of tool0 and the segments, in the order of ``kinematics``.
         braking: also bound the closing speed so that the acceleration bounds can meet the
-            rows, and turn them on early enough (``collision_avoidance.Braking``, the shapes being static);
+            rows, and turn them on early enough (``collision_avoidance.Braking``, the shapes
+            being static);
             None: the rows above alone.
 
     Returns:
@@ -168,10 +170,7 @@ class EnvironmentAvoidanceTask(Task):
         """Return one row per (shape, capsule) pair for this tick."""
         params = self.params
         safety = float(params['safety_distance'])
-        braking = None
-        if params['braking']:
-            braking = Braking(state.qd_previous, state.robot.qdd_max, state.dt,
-                              float(params['latency']), safety)
+        braking = braking_of(state, params, safety)
         rows, self.sources = environment_avoidance(
             state.kinematics, self.environment, self._kappa(state), state.dt,
             safety_distance=safety, activation=float(params['activation']),
