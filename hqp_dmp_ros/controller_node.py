@@ -294,6 +294,11 @@ class ControllerNode(Node):
         return self._controller
 
     @property
+    def obstacles_held(self) -> int:
+        """How many obstacles of ``/obstacles`` the node holds (``ns/id`` keys)."""
+        return len(self._tracker)
+
+    @property
     def counters(self) -> dict[str, int]:
         """Counts of rejected inputs, watchdog stops, faults and unsafe outputs (/hqp/status)."""
         return {**self._counters, **self._guard.counters}

@@ -159,7 +159,7 @@ def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> N
         controller.get_logger().warning = spy
         assert graph.spin_until(lambda: bool(user.status), 30.0)
         user.send()
-        assert graph.spin_until(lambda: len(controller._tracker) == 1 and sim.sim_time > 0.0,
+        assert graph.spin_until(lambda: controller.obstacles_held == 1 and sim.sim_time > 0.0,
                                 30.0)
         user.send()
 

@@ -260,7 +260,7 @@ def test_viewer_without_a_display_is_skipped(graph: Graph, monkeypatch: Any) -> 
     monkeypatch.delenv('DISPLAY', raising=False)
     monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
     sim = graph.sim(viewer=True, lockstep=True)
-    assert sim.sim._viewer is None
+    assert sim.sim.viewer is None
 
 
 def test_bad_start_parameters_are_refused_with_the_reason() -> None:

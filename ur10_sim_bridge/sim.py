@@ -484,6 +484,11 @@ class UR10Sim:
         """
         return self._description.urdf_text(resolve_packages)
 
+    @property
+    def viewer(self) -> object:
+        """The passive viewer ``launch_viewer`` opened, or None."""
+        return self._viewer
+
     def launch_viewer(self) -> object:
         """Open MuJoCo's passive viewer on this simulation; ``step`` then keeps it in sync.
 
