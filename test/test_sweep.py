@@ -217,7 +217,8 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
 
 @pytest.mark.xfail(strict=True, reason='issue 13 acceptance not met yet: in sweep_7_0010 the '
                    'upper arm touches a moving sphere near the shoulder, where its rows (n^T J of '
-                   'a few cm/rad) turn on and brake too late (collision_avoidance.MIN_DECELERATION floor)')
+                   'a few cm/rad) turn on and brake too late (the MIN_DECELERATION floor of '
+                   'tasks/collision_avoidance.py)')
 def test_campaign_avoidable_scenes_touch_no_obstacle_and_no_environment(campaign) -> None:
     # Self contacts (forearm and wrist) are not avoided by any task yet: counted, not asserted.
     _, outcome = campaign
