@@ -39,10 +39,7 @@ class CollisionAvoidanceTask(Task):
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
-        latency = self.params['latency']
-        if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
-            raise ValueError(f'collision_avoidance: latency must be a number of s in [0, 1), '
-                             f'got {latency!r}')
+        check_latency(self.type_name, self.params['latency'])
         self.sources: List[str] = []
         self._sources_key: Optional[tuple] = None
 
@@ -117,6 +114,16 @@ class Braking:
         """Largest clearance, m, at which a row closing at most at ``speed`` m/s can turn on."""
         stopping = speed * self.reaction_time + speed * speed / (2.0 * MIN_DECELERATION)
         return max(activation, stopping) + self.safety_distance
+
+
+def check_latency(task: str, latency: Any) -> None:
+    """Refuse a ``latency`` parameter (s) of a braking task that is not a number in [0, 1).
+
+    Raises:
+        ValueError: naming ``task`` and the value.
+    """
+    if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
+        raise ValueError(f'{task}: latency must be a number of s in [0, 1), got {latency!r}')
 
 
 def braking_of(state: TickState, params: Dict[str, Any], safety: float) -> Optional[Braking]:

@@ -28,7 +28,8 @@ from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.collision_avoidance import (avoidance_lower, Braking, braking_of,
-                                                      capsule_margins, closing_speed_bound)
+                                                      capsule_margins, check_latency,
+                                                      closing_speed_bound)
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
@@ -158,10 +159,7 @@ class EnvironmentAvoidanceTask(Task):
             value = float(self.params[what])
             if not value >= 0.0:
                 raise ValueError(f'environment_avoidance {what} must be >= 0 m, got {value}')
-        latency = self.params['latency']
-        if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
-            raise ValueError(f'environment_avoidance latency must be a number of s in [0, 1), '
-                             f'got {latency!r}')
+        check_latency(self.type_name, self.params['latency'])
         self.exclude = {str(k): tuple(str(v) for v in values) for k, values in exclude.items()}
         #: Per row of the last ``rows`` call, the shape it keeps the arm from.
         self.sources: List[str] = []

@@ -30,7 +30,8 @@ from typing import Any, Optional
 
 from hqp_controller import rotations
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.collision_avoidance import avoidance_lower, Braking
+from hqp_controller.tasks.collision_avoidance import (avoidance_lower, Braking, braking_of,
+                                                      check_latency)
 from hqp_controller.tasks.reference import ReferenceTask
 import numpy as np
 import pinocchio as pin
@@ -183,10 +184,10 @@ class PoseTask(Task):
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
-        p = self.params
-        self.position = ReferenceTask(**{k: p[k] for k in ReferenceTask.defaults})
-        self.orientation = OrientationTask(gain=p['orientation_gain'],
-                                           orientation=p['orientation'])
+        params = self.params
+        self.position = ReferenceTask(**{k: params[k] for k in ReferenceTask.defaults})
+        self.orientation = OrientationTask(gain=params['orientation_gain'],
+                                           orientation=params['orientation'])
 
     def reset(self) -> None:
         """Forget the orientation held."""
@@ -216,20 +217,17 @@ class OrientationConeTask(Task):
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
-        p = self.params
-        self.axis = _unit(p['axis'], 'orientation_cone: axis')
-        self.direction = _unit(p['direction'], 'orientation_cone: direction')
+        params = self.params
+        self.axis = _unit(params['axis'], 'orientation_cone: axis')
+        self.direction = _unit(params['direction'], 'orientation_cone: direction')
         for key, high in (('half_angle', 180.0), ('activation', 180.0)):
-            value = p[key]
+            value = params[key]
             if not (isinstance(value, (int, float)) and 0.0 < value < high):
                 raise ValueError(f'orientation_cone: {key} must be a number of degrees in '
                                  f'(0, {high:g}), got {value!r}')
-        latency = p['latency']
-        if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
-            raise ValueError(f'orientation_cone: latency must be a number of s in [0, 1), '
-                             f'got {latency!r}')
-        self.half_angle = math.radians(float(p['half_angle']))
-        self.activation = math.radians(float(p['activation']))
+        check_latency(self.type_name, params['latency'])
+        self.half_angle = math.radians(float(params['half_angle']))
+        self.activation = math.radians(float(params['activation']))
         #: The tool axis's angle to the cone axis at the last tick, rad.
         self.angle = math.nan
 
@@ -237,11 +235,8 @@ class OrientationConeTask(Task):
         """Return the cone row (unbounded while the axis is far inside the cone)."""
         kin = state.kinematics
         self.angle = cone_angle(kin.tool_rotation, self.axis, self.direction)
-        braking = None
-        if self.params['braking']:
-            braking = Braking(state.qd_previous, state.robot.qdd_max, state.dt,
-                              float(self.params['latency']), 0.0)
-        elif self.angle <= self.half_angle - self.activation:
+        braking = braking_of(state, self.params, 0.0)
+        if braking is None and self.angle <= self.half_angle - self.activation:
             return Rows(np.zeros((1, kin.q.size)), np.array([-np.inf]), np.array([np.inf]),
                         self.name)
         rows = cone_limit(kin.tool_rotation, angular_jacobian(state.robot, kin.q), self.axis,
