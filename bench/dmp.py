@@ -48,7 +48,7 @@ from dmp_generator.learning import learn  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 import movement_primitives  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import publish  # noqa: E402
+from results_file import command_line, publish  # noqa: E402
 
 TAU = 10.0
 DT = 0.01
@@ -282,8 +282,7 @@ def main(argv: list | None = None) -> int:
     parser.add_argument('--steps', type=int, default=3000, help='timed steps per case')
     parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'dmp.md'))
     args = parser.parse_args(argv)
-    command = '.venv/bin/python bench/dmp.py' + ''.join(
-        f' {arg}' for arg in (argv if argv is not None else sys.argv[1:]))
+    command = command_line(__file__, argv, environment='')
     learning = bench_learning(args.repeats)
     steps = bench_steps(args.steps)
     rows = quality()

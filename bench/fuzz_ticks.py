@@ -30,7 +30,7 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
 
 from hqp_controller.controller import Controller  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import machine_line, publish  # noqa: E402
+from results_file import command_line, machine_line, publish  # noqa: E402
 from test_fuzz import _random_obstacle, _random_reference, random_events  # noqa: E402
 
 CONFIGURATIONS = [('table_4_4', 'predict'), ('table_4_4', 'zero'), ('table_4_3', 'hold'),
@@ -116,8 +116,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.ticks < 1:
         raise ValueError('--ticks must be >= 1')
-    command = ('OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/fuzz_ticks.py '
-               + ' '.join(sys.argv[1:])).strip()
+    command = command_line(__file__)
     text = report(run(args.ticks), command)
     publish(text, args.output)
 

@@ -46,7 +46,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from results_file import publish  # noqa: E402
+from results_file import command_line, publish  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
@@ -322,7 +322,7 @@ def main() -> None:
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    command = '.venv/bin/python bench/graph_realtime.py ' + ' '.join(sys.argv[1:])
+    command = command_line(__file__, environment='')
     with tempfile.TemporaryDirectory() as workdir:
         result = run(args.seconds, args.baseline_seconds, workdir, args.nice,
                      args.max_catch_up)

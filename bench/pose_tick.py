@@ -39,7 +39,7 @@ from hqp_controller.controller import Controller  # noqa: E402
 from hqp_controller.targets import Target  # noqa: E402
 import mink  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import machine_line, publish  # noqa: E402
+from results_file import command_line, machine_line, publish  # noqa: E402
 from tick import _stats, MinkStep, PERIOD, SEED, SPHERES, START, target_at  # noqa: E402
 from ur10_sim_bridge.model import PEDESTAL_HEIGHT  # noqa: E402
 
@@ -170,8 +170,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.ticks < 1 or args.warmup < 0:
         raise ValueError('--ticks must be >= 1 and --warmup >= 0')
-    command = 'OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/pose_tick.py ' + \
-        ' '.join(sys.argv[1:])
+    command = command_line(__file__)
     publish(report(run(args.ticks, args.warmup), command), args.output)
 
 

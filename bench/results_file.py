@@ -3,6 +3,8 @@
 import datetime
 import os
 import platform
+import sys
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -21,3 +23,15 @@ def publish(text: str, path: str) -> None:
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, 'w', encoding='utf-8') as stream:
         stream.write(text)
+
+
+def command_line(script: str, arguments: Optional[Sequence[str]] = None,
+                 environment: str = 'OPENBLAS_NUM_THREADS=1') -> str:
+    """Return the command that ran a benchmark, for its report.
+
+    It is ``environment``, ``.venv/bin/python bench/<script>`` and ``arguments`` (default:
+    this process's), empty parts left out.
+    """
+    arguments = sys.argv[1:] if arguments is None else list(arguments)
+    parts = [environment, '.venv/bin/python', f'bench/{os.path.basename(script)}', *arguments]
+    return ' '.join(part for part in parts if part)

@@ -49,7 +49,7 @@ import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
 from reference_cascade import (compare_to_reference, kanoun_cascade,  # noqa: E402
                                plain_cascade, ReferenceFailed)
-from results_file import publish  # noqa: E402
+from results_file import command_line, publish  # noqa: E402
 import scipy  # noqa: E402
 
 DESCRIPTIONS = {
@@ -339,8 +339,8 @@ def main() -> None:
                              'measuring them again (some minutes on a loaded machine)')
     args = parser.parse_args()
     threads = os.environ.get('OPENBLAS_NUM_THREADS')
-    command = (f'OPENBLAS_NUM_THREADS={threads} ' if threads else '') + (
-        '.venv/bin/python bench/solver.py') + ''.join(f' {arg}' for arg in sys.argv[1:])
+    command = command_line(__file__,
+                           environment=f'OPENBLAS_NUM_THREADS={threads}' if threads else '')
     if args.first_call:
         first_call = {'compile': args.first_call[0], 'cached': args.first_call[1],
                       'reused': True}

@@ -33,7 +33,7 @@ if ROOT not in sys.path:
 
 from hqp_controller.jit import NO_AOT  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import machine_line, publish  # noqa: E402
+from results_file import command_line, machine_line, publish  # noqa: E402
 
 FIRST_COMMAND = """
 from hqp_controller.controller import Controller
@@ -150,8 +150,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.repeats < 1:
         raise ValueError('--repeats must be >= 1')
-    command = ('OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/startup.py '
-               + ' '.join(sys.argv[1:])).strip()
+    command = command_line(__file__)
     publish(report(run(args.repeats, args.cold_repeats), command), args.output)
 
 
