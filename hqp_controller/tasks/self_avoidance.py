@@ -324,9 +324,8 @@ class SelfAvoidanceTask(Task):
     def rows(self, state: TickState) -> Rows:
         """Return one row per protected geom pair for this tick."""
         params = self.params
-        description = getattr(state.robot, 'description', None)
-        if description is not None and description.name != self.model.description.name:
-            self._use(SelfCollisionModel(description))
+        if state.robot.description.name != self.model.description.name:
+            self._use(SelfCollisionModel(state.robot.description))
         safety = float(params['safety_distance'])
         braking = None
         if params['braking']:
