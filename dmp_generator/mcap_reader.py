@@ -158,12 +158,23 @@ def check_mcap(path: str) -> None:
 
 
 def has_summary(path: str) -> bool:
-    """Return whether the file ends with a valid footer that points at a summary."""
+    """Return whether the file ends with a valid footer that points at a summary.
+
+    A file cut at an arbitrary byte can end in bytes that parse as a footer whose summary
+    offset is garbage, so the closing magic must be there too and a bad offset is refused.
+    """
     check_mcap(path)
     with open(path, 'rb') as stream:
+        size = stream.seek(0, os.SEEK_END)
+        if size < 2 * len(MAGIC):
+            return False
+        stream.seek(size - len(MAGIC))
+        if stream.read(len(MAGIC)) != MAGIC:
+            return False
+        stream.seek(0)
         try:
             summary = make_reader(stream).get_summary()
-        except _TRUNCATION:
+        except _TRUNCATION + (OSError,):
             return False
     return summary is not None
 

@@ -50,6 +50,31 @@ def cut(tmp_path_factory):
     return path, start, end, summary.statistics.message_end_time
 
 
+def test_every_cut_of_a_complete_file_reads_without_error(tmp_path):
+    """Cut at any byte, a file is an incomplete recording: its tail may parse as a footer."""
+    whole = _write(str(tmp_path / 'whole.mcap'), _synthetic_messages()[:60])
+    with open(whole, 'rb') as stream:
+        data = stream.read()
+    summary = make_reader(io.BytesIO(data)).get_summary()
+    ends = sorted(c.chunk_start_offset + c.chunk_length for c in summary.chunk_indexes)
+    path = str(tmp_path / 'cut.mcap')
+    # Reading back is quadratic in the cuts: every byte for the footer, a sample for the rest.
+    sampled = set(range(0, len(data), 13)) | {e + d for e in ends for d in (-1, 0)}
+    readable = {}
+    for size in range(len(data)):
+        with open(path, 'wb') as stream:
+            stream.write(data[:size])
+        assert not mcap_reader.has_summary(path), size
+        if size in sampled:
+            readable[size] = sum(1 for _ in mcap_reader.iter_messages(path,
+                                                                      log_time_order=False))
+    counts = [readable[size] for size in sorted(readable)]
+    assert counts == sorted(counts)
+    assert counts[-1] == summary.statistics.message_count
+    assert readable[ends[0] - 1] == 0 < readable[ends[0]]
+    assert mcap_reader.has_summary(whole)
+
+
 def test_report_of_a_cut_file_warns_and_says_incomplete(cut):
     path, start, end, full_end = cut
     result = _cli('report', path, '--json', '--no-plots')
