@@ -157,9 +157,9 @@ class Controller:
                                 q_max=config.q_max, qd_max=config.qd_max,
                                 qdd_max=config.qdd_max)
         if isinstance(config.stack, str):
-            self.stack = load_stack(config.stack, config.task_parameters)
+            self.stack = load_stack(config.stack, config.task_parameters, robot=description)
         else:
-            self.stack = Stack.from_config(config.stack, config.task_parameters)
+            self.stack = Stack.from_config(config.stack, config.task_parameters, description)
         self.solver = HQPSolver(self.robot.dof, max_iterations=int(config.max_iterations))
         self._diagnostic_keys = {level.name: (f'rows_{level.name}', f'active_{level.name}',
                                               f'slack_{level.name}')

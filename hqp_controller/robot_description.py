@@ -88,21 +88,28 @@ class Shipped:
 SHIPPED: Dict[str, Shipped] = {
     # The real UR10 CB3's joint speed limits (ur_description), rad/s: shoulders 2.094, elbow and
     # wrists 3.1416; example-robot-data's URDF says 2.16 / 3.15 / 3.2, faster than the arm.
-    # The upper arm's convex hull covers its shoulder housing, which turns right above the base:
-    # the two hulls overlap (by up to 7 mm) in 14 % of random postures.
+    # Excluded pairs (test_self_contact_pairs.py checks the rule on the triangle meshes): a pair
+    # whose meshes touch in every posture (they meet at a joint), or whose convex hulls overlap
+    # while the meshes never collide. The UR10's upper arm hull covers its shoulder housing,
+    # which turns right above the base: the hulls overlap (by up to 7 mm) in 14 % of random
+    # postures, the meshes in none.
     'ur10': Shipped('ur_description/urdf/ur10_robot.urdf', 'tool0', _UR_LINKS, _UR_REST,
                     _UR_INITIAL,
                     qd_max=(2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416),
                     segments=UR10_SEGMENTS,
                     self_contact_excluded=(('base_link', 'upper_arm_link'),)),
-    'ur5': Shipped('ur_description/urdf/ur5_robot.urdf', 'tool0', _UR_LINKS, _UR_REST, _UR_INITIAL,
-                   self_contact_excluded=(('base_link', 'upper_arm_link'),)),
-    # The UR3's shoulder hull reaches into its base's; MuJoCo filters no parent-child pair whose
-    # parent is welded to the world, so the pair is named.
+    # The UR5's and UR3's upper arms, pointing down (shoulder lift > 0.5 rad), do reach their
+    # bases' meshes beside the pedestal: that pair is checked and kept apart.
+    'ur5': Shipped('ur_description/urdf/ur5_robot.urdf', 'tool0', _UR_LINKS, _UR_REST,
+                   _UR_INITIAL),
+    # The UR3's shoulder mesh sits on its base's in every posture; MuJoCo filters no
+    # parent-child pair whose parent is welded to the world, so the pair is named.
     'ur3': Shipped('ur_description/urdf/ur3_robot.urdf', 'tool0', _UR_LINKS, _UR_REST, _UR_INITIAL,
-                   self_contact_excluded=(('base_link', 'shoulder_link'),
-                                          ('base_link', 'upper_arm_link'))),
-    # The fingers are not controlled (held closed).
+                   self_contact_excluded=(('base_link', 'shoulder_link'),)),
+    # The fingers are not controlled (held closed). The hand, link 8 and the fingers are welded
+    # to link 7's body, so there is no hand/link 7 pair; no pair of the Panda touches in every
+    # posture or overlaps as hulls only (link 5 and link 7 at the zero pose do collide: joint
+    # 6 below 0.68 rad folds the hand into link 5), so none is excluded.
     'panda': Shipped('panda_description/urdf/panda.urdf', 'panda_hand_tcp',
                      ('panda_link2', 'panda_link3', 'panda_link4', 'panda_link5', 'panda_link6',
                       'panda_link7', 'panda_hand'), _PANDA_READY, _PANDA_READY),

@@ -31,6 +31,7 @@ from typing import Any, List, Mapping, Optional, Sequence
 
 from hqp_controller.hqp import Level, unconstrained
 from hqp_controller.jit import entry_point
+from hqp_controller.robot_description import RobotDescription
 from hqp_controller.tasks import TASK_TYPES
 from hqp_controller.tasks.base import Rows, Task, TickState
 from hqp_controller.tasks.field import FIELD_KINDS, FieldTask
@@ -87,7 +88,8 @@ class Stack:
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any],
-                    overrides: Optional[Mapping[str, Mapping[str, Any]]] = None) -> 'Stack':
+                    overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
+                    robot: Optional[RobotDescription] = None) -> 'Stack':
         """Build a stack from a mapping ``{name, levels: [{name, tasks: [{type, ...}]}]}``.
 
         Args:
@@ -95,6 +97,8 @@ class Stack:
             overrides: per task type and per field kind (applied in that order), parameters
                 that replace the preset's, e.g. ``{'stream': {'danger_distance': 0.2}}``; types
                 or kinds absent from this stack are ignored.
+            robot: the arm the stack controls, given to the tasks built for one arm
+                (``Task.takes_robot``, e.g. ``self_avoidance``'s hulls); None: the UR10.
 
         Raises:
             ValueError: on an unknown task type, parameter or malformed description.
@@ -122,6 +126,8 @@ class Stack:
                 spec.update(overrides.get(type_name, {}))
                 if 'kind' in spec:
                     spec.update(overrides.get(spec['kind'], {}))
+                if getattr(types[type_name], 'takes_robot', False):
+                    spec['robot'] = robot
                 built.append(types[type_name](**spec))
             levels.append(LevelSpec(str(level.get('name', f'level_{index}')), built))
         return cls(levels, str(config.get('name', '')))

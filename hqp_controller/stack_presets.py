@@ -8,6 +8,7 @@ directories its caller names; an installed package's share directory is the ROS 
 import os
 from typing import Any, List, Mapping, Optional, Sequence
 
+from hqp_controller.robot_description import RobotDescription
 from hqp_controller.stack import Stack
 import yaml
 
@@ -30,13 +31,15 @@ def preset_path(preset: str, directories: Sequence[str] = (PRESET_DIRECTORY,)) -
 
 
 def load_stack(preset: str, overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
-               directories: Sequence[str] = (PRESET_DIRECTORY,)) -> Stack:
+               directories: Sequence[str] = (PRESET_DIRECTORY,),
+               robot: Optional[RobotDescription] = None) -> Stack:
     """Load a preset name (``config/stacks/<name>.yaml``) or a YAML file path.
 
     Args:
         preset: the name or path.
         overrides: per task type and field kind, see ``Stack.from_config``.
         directories: where to look for names.
+        robot: the arm the stack controls (see ``Stack.from_config``).
 
     Raises:
         ValueError: no such preset or file, or a malformed one.
@@ -45,7 +48,7 @@ def load_stack(preset: str, overrides: Optional[Mapping[str, Mapping[str, Any]]]
     if path is None:
         raise ValueError(f'no stack preset or file {preset!r}; presets: {presets(directories)}')
     with open(path) as stream:
-        return Stack.from_config(yaml.safe_load(stream), overrides)
+        return Stack.from_config(yaml.safe_load(stream), overrides, robot)
 
 
 def presets(directories: Sequence[str] = (PRESET_DIRECTORY,)) -> List[str]:

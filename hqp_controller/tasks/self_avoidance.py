@@ -295,14 +295,20 @@ class SelfAvoidanceTask(Task):
 
     Parameters: ``safety_distance`` (m, >= 0), ``activation`` (m, >= 0), ``braking`` (bool),
     ``latency`` (s, as for ``collision_avoidance``) and ``kappa`` (the controller's when None).
-    The hulls are those of the stack's robot (the UR10's until the first tick says otherwise).
+
+    Args:
+        robot: the stack's robot, whose hulls are compiled here (``Stack.from_config`` passes
+            it); None: the UR10. A tick of another robot recompiles them for that one.
+        **params: the parameters above.
     """
 
     type_name = 'self_avoidance'
+    #: ``Stack.from_config`` passes the stack's robot description as ``robot``.
+    takes_robot = True
     defaults: Dict[str, Any] = {'name': None, 'safety_distance': 0.01, 'activation': 0.1,
                                 'braking': True, 'latency': None, 'kappa': None}
 
-    def __init__(self, **params: Any) -> None:
+    def __init__(self, robot: Optional[RobotDescription] = None, **params: Any) -> None:
         super().__init__(**params)
         for what in ('safety_distance', 'activation'):
             value = float(self.params[what])
@@ -312,7 +318,7 @@ class SelfAvoidanceTask(Task):
         latency = self.params['latency']
         if latency is not None and not (float(latency) >= 0.0 and math.isfinite(latency)):
             raise ValueError(f'self_avoidance latency must be >= 0 s, got {latency}')
-        self._use(SelfCollisionModel())
+        self._use(SelfCollisionModel(robot))
 
     def _use(self, model: SelfCollisionModel) -> None:
         self.model = model
