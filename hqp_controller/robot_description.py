@@ -230,6 +230,38 @@ def _chain(joints: List[UrdfJoint], tool_frame: str) -> List[UrdfJoint]:
     return chain[::-1]
 
 
+def _read_urdf(urdf_path: str, tool_frame: str) -> Tuple[str, ElementTree.Element]:
+    """Return the URDF's text and root element; raise ValueError without ``tool_frame``."""
+    if not os.path.isfile(urdf_path):
+        raise ValueError(f'no URDF at {urdf_path!r}')
+    with open(urdf_path, encoding='utf-8') as stream:
+        text = stream.read()
+    root = ElementTree.fromstring(text)
+    if tool_frame not in {link.get('name') for link in root.findall('link')}:
+        raise ValueError(f'{urdf_path}: no link {tool_frame!r} for the tool frame')
+    return text, root
+
+
+def _controlled_chain(text: str, urdf_path: str,
+                      tool_frame: str) -> Tuple[List[UrdfJoint], List[UrdfJoint]]:
+    """Return the joints from the root to ``tool_frame`` and the revolute ones among them.
+
+    Raises:
+        ValueError: a joint of the chain neither revolute nor fixed, or no revolute joint.
+    """
+    chain = _chain(parse_joints(text), tool_frame)
+    controlled = []
+    for joint in chain:
+        if joint.kind == 'revolute':
+            controlled.append(joint)
+        elif joint.kind != 'fixed':
+            raise ValueError(f'joint {joint.name}: a {joint.kind} joint on the way to '
+                             f'{tool_frame} is not supported (revolute and fixed only)')
+    if not controlled:
+        raise ValueError(f'{urdf_path}: no revolute joint between the root and {tool_frame}')
+    return chain, controlled
+
+
 def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[str]] = None,
               rest: Optional[Sequence[float]] = None, initial: Optional[Sequence[float]] = None,
               name: Optional[str] = None,
@@ -257,23 +289,8 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
         ValueError: no such file or frame, or a joint of the chain that is neither revolute nor
             fixed.
     """
-    if not os.path.isfile(urdf_path):
-        raise ValueError(f'no URDF at {urdf_path!r}')
-    with open(urdf_path, encoding='utf-8') as stream:
-        text = stream.read()
-    root = ElementTree.fromstring(text)
-    if tool_frame not in {link.get('name') for link in root.findall('link')}:
-        raise ValueError(f'{urdf_path}: no link {tool_frame!r} for the tool frame')
-    chain = _chain(parse_joints(text), tool_frame)
-    controlled = []
-    for joint in chain:
-        if joint.kind == 'revolute':
-            controlled.append(joint)
-        elif joint.kind != 'fixed':
-            raise ValueError(f'joint {joint.name}: a {joint.kind} joint on the way to '
-                             f'{tool_frame} is not supported (revolute and fixed only)')
-    if not controlled:
-        raise ValueError(f'{urdf_path}: no revolute joint between the root and {tool_frame}')
+    text, root = _read_urdf(urdf_path, tool_frame)
+    chain, controlled = _controlled_chain(text, urdf_path, tool_frame)
     lower = [j.lower for j in controlled]
     upper = [j.upper for j in controlled]
     moving = [j.child for j in controlled]

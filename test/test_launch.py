@@ -112,11 +112,72 @@ def test_robot_state_publisher_gets_the_bridge_urdf_only_where_it_exists() -> No
     remapped = ast.literal_eval(node['remappings'])
     assert remapped == [('robot_description', '~/robot_description')], \
         'the sim bridge must stay the one publisher of /robot_description'
+    # Added when the launch runs (OpaqueFunction), so that it reads the robot argument.
     body = next(n for n in tree.body
                 if isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description')
-    starred = [n.value.func.id for n in ast.walk(body)
-               if isinstance(n, ast.Starred) and isinstance(n.value, ast.Call)]
-    assert starred == ['robot_state_publisher']
+    deferred = [k.value.id for n in ast.walk(body)
+                if isinstance(n, ast.Call) and getattr(n.func, 'id', None) == 'OpaqueFunction'
+                for k in n.keywords if k.arg == 'function']
+    assert deferred == ['robot_state_publisher']
+    assert [n.arg for n in function.args.args][0] == 'context'
+    performed = [c for c in ast.walk(function) if isinstance(c, ast.Call)
+                 and getattr(c.func, 'attr', None) == 'perform'
+                 and _is_launch_configuration(c.func.value, 'robot')]
+    assert performed, "robot_state_publisher must read the 'robot' argument"
+    urdf_call = next(c for c in ast.walk(function) if isinstance(c, ast.Call)
+                     and getattr(c.func, 'id', None) == 'urdf_text')
+    assert 'description' in [k.arg for k in urdf_call.keywords], \
+        "the published URDF must be the chosen robot's, not the default's"
+
+
+def _is_launch_configuration(node: ast.AST, name: str) -> bool:
+    """Whether ``node`` is ``LaunchConfiguration('<name>')``."""
+    return (isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'LaunchConfiguration'
+            and len(node.args) == 1 and isinstance(node.args[0], ast.Constant)
+            and node.args[0].value == name)
+
+
+def _bound_to_launch_configuration(body: ast.FunctionDef, name: str) -> set:
+    """Local names assigned ``ParameterValue(LaunchConfiguration('<name>'), ...)`` in ``body``."""
+    names = set()
+    for node in ast.walk(body):
+        if (isinstance(node, ast.Assign) and isinstance(node.value, ast.Call)
+                and getattr(node.value.func, 'id', None) == 'ParameterValue'
+                and node.value.args and _is_launch_configuration(node.value.args[0], name)):
+            names.update(t.id for t in node.targets if isinstance(t, ast.Name))
+    return names
+
+
+def test_the_robot_argument_is_declared_and_reaches_every_node() -> None:
+    """``robot:=panda``: declared with the UR10 default, and a parameter of each hqp_dmp node.
+
+    Checked on the syntax tree: the argument's ``DeclareLaunchArgument``, then in each node's
+    ``parameters`` a dictionary whose ``'robot'`` is that argument's value (the name bound to
+    ``ParameterValue(LaunchConfiguration('robot'))``, or the configuration itself).
+    """
+    tree = ast.parse(open(LAUNCH, encoding='utf-8').read())
+    body = next(n for n in tree.body
+                if isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description')
+    declared = {ast.literal_eval(n.args[0]): {k.arg: k.value for k in n.keywords}
+                for n in ast.walk(body) if isinstance(n, ast.Call)
+                and getattr(n.func, 'id', None) == 'DeclareLaunchArgument'}
+    assert 'robot' in declared
+    assert ast.literal_eval(declared['robot']['default_value']) == 'ur10'
+    assert 'panda' in ast.literal_eval(declared['robot']['description'])
+    bound = _bound_to_launch_configuration(body, 'robot')
+    assert bound
+    given = {}
+    for node in _launched_nodes():
+        if ast.literal_eval(node['package']) != 'hqp_dmp':
+            continue
+        values = [value for d in ast.walk(node['parameters']) if isinstance(d, ast.Dict)
+                  for key, value in zip(d.keys, d.values)
+                  if isinstance(key, ast.Constant) and key.value == 'robot']
+        given[ast.literal_eval(node['name'])] = [
+            (isinstance(v, ast.Name) and v.id in bound) or _is_launch_configuration(v, 'robot')
+            for v in values]
+    for name in ('sim_bridge', 'controller', 'dmp_generator', 'recorder'):
+        assert given.get(name) == [True], f'{name}: robot parameter {given.get(name)}'
 
 
 def test_the_bridge_config_selects_a_known_description_uri_style() -> None:
@@ -156,7 +217,7 @@ def _described_nodes(arguments: dict[str, str]) -> dict[str, dict[str, object]]:
         node's files and dictionaries in order (as the node would see them).
     """
     launch, launch_ros = _launch_modules()
-    from launch.actions import DeclareLaunchArgument
+    from launch.actions import DeclareLaunchArgument, OpaqueFunction
     from launch.utilities import normalize_to_list_of_substitutions
     from launch.utilities import perform_substitutions
 
@@ -171,9 +232,14 @@ def _described_nodes(arguments: dict[str, str]) -> dict[str, dict[str, object]]:
         return perform_substitutions(context, normalize_to_list_of_substitutions(value))
 
     nodes = {}
-    for entity in description.entities:
+    entities = list(description.entities)
+    while entities:
+        entity = entities.pop(0)
         if isinstance(entity, DeclareLaunchArgument):
             entity.execute(context)
+            continue
+        if isinstance(entity, OpaqueFunction):
+            entities[:0] = entity.execute(context) or []
             continue
         if not isinstance(entity, launch_ros.actions.Node):
             continue
@@ -232,3 +298,13 @@ def test_description_arguments_reach_the_nodes() -> None:
     assert nodes['sim_bridge']['parameters']['lockstep'] is True
     controller = nodes['controller']['parameters']
     assert (controller['stack'], controller['mode']) == ('table_4_3', 'attractor')
+
+
+def test_robot_panda_switches_every_node() -> None:
+    """``robot:=panda`` reaches each node's parameters and robot_state_publisher's URDF."""
+    nodes = _described_nodes({'robot': 'panda', 'record': 'true'})
+    for name in ('sim_bridge', 'controller', 'dmp_generator', 'recorder'):
+        assert nodes[name]['parameters']['robot'] == 'panda', name
+    if 'robot_state_publisher' in nodes:
+        assert 'panda_link7' in nodes['robot_state_publisher']['parameters']['robot_description']
+    assert _described_nodes({})['controller']['parameters']['robot'] == 'ur10'
