@@ -39,5 +39,4 @@ levels:
       - {type: reference, tracking_gain: 10.0}
   - name: posture
     tasks:
-      - {type: posture, gain: 1.0, q_rest: [0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0],
-         tolerance: 3.1416}
+      - {type: posture, gain: 1.0, q_rest: default, tolerance: 3.1416}
