@@ -17,8 +17,9 @@ target, one mink step is timed right after ours: ``FrameTask`` on tool0 with pos
 orientation costs 1, ``PostureTask``, ``ConfigurationLimit``, ``VelocityLimit`` and
 ``CollisionAvoidanceLimit`` between the robot's meshes and the spheres, DAQP (bench/tick.py's
 ``MinkStep`` for any arm, with the orientation cost on). mink has no strict priorities and no
-acceleration bound. A third step at the same q, ``table_4_4_smooth`` (the same stack with the position task
-alone) given the target's position, measures what the orientation rows add. The garbage
+acceleration bound. A third step at the same q, ``table_4_4_smooth`` (the same stack with the
+position task alone) given the target's position, measures what the orientation rows add. The
+garbage
 collector is paused while timing.
 """
 
