@@ -19,8 +19,7 @@ orientation costs 1, ``PostureTask``, ``ConfigurationLimit``, ``VelocityLimit`` 
 ``MinkStep`` for any arm, with the orientation cost on). mink has no strict priorities and no
 acceleration bound. A third step at the same q, ``table_4_4_smooth`` (the same stack with the
 position task alone) given the target's position, measures what the orientation rows add. The
-garbage
-collector is paused while timing.
+garbage collector is paused while timing.
 """
 
 import argparse
