@@ -139,23 +139,29 @@ def run(ticks: int, warmup: int, robot: str = 'ur10') -> Dict[str, object]:
     if not np.allclose(site_rotation, kinematics.tool_rotation, atol=1e-6):
         raise RuntimeError('the MuJoCo tool site and the Pinocchio tool frame disagree')
     ours, theirs, solver, position_only = [], [], [], []
+    # Thread CPU time beside the wall time: on a shared machine whose CPU quota throttles the
+    # process, a throttled wait lands in whichever step is running (mostly the longer one).
+    cpu: Dict[str, List[float]] = {'ours': [], 'mink': [], 'position_only': []}
     position_error, orientation_error, safe_exits = [], [], 0
     gc.disable()
     try:
         for k in range(warmup + ticks):
             t = k * dt
             target = pose_target(t, start, scene)
-            started = time.perf_counter_ns()
+            started, started_cpu = time.perf_counter_ns(), time.thread_time_ns()
             output = controller.step(q, target, scene.spheres, t)
-            middle = time.perf_counter_ns()
+            middle, middle_cpu = time.perf_counter_ns(), time.thread_time_ns()
             mink_pose_step(baseline, q, target, dt)
-            ended = time.perf_counter_ns()
+            ended, ended_cpu = time.perf_counter_ns(), time.thread_time_ns()
             twin.step(q, Target(target.position, target.velocity), scene.spheres, t)
-            last = time.perf_counter_ns()
+            last, last_cpu = time.perf_counter_ns(), time.thread_time_ns()
             if k >= warmup:
                 ours.append((middle - started) / 1e3)
                 theirs.append((ended - middle) / 1e3)
                 position_only.append((last - ended) / 1e3)
+                cpu['ours'].append((middle_cpu - started_cpu) / 1e3)
+                cpu['mink'].append((ended_cpu - middle_cpu) / 1e3)
+                cpu['position_only'].append((last_cpu - ended_cpu) / 1e3)
                 solver.append(output.diagnostics['solve_time_us'])
                 safe_exits += int(bool(output.diagnostics['safe_exit']))
                 position_error.append(float(np.linalg.norm(output.end_effector.position
@@ -168,6 +174,7 @@ def run(ticks: int, warmup: int, robot: str = 'ur10') -> Dict[str, object]:
     return {'robot': robot, 'ours': _stats(ours), 'mink': _stats(theirs),
             'solver': _stats(solver),
             'position_only': _stats(position_only),
+            'cpu': {name: _stats(values) for name, values in cpu.items()},
             'ticks': ticks, 'safe_exits': safe_exits,
             'position_error_mm': _stats([1e3 * e for e in position_error]),
             'orientation_error_deg': _stats([math.degrees(e) for e in orientation_error])}
@@ -176,7 +183,7 @@ def run(ticks: int, warmup: int, robot: str = 'ur10') -> Dict[str, object]:
 def section(result: Dict[str, object]) -> List[str]:
     """Format one robot's result: its table, ratios and tracking."""
     ours, theirs, solver = result['ours'], result['mink'], result['solver']
-    twin = result['position_only']
+    twin, cpu = result['position_only'], result['cpu']
     position, orientation = result['position_error_mm'], result['orientation_error_deg']
     return [
         f"## {result['robot']}",
@@ -194,9 +201,20 @@ def section(result: Dict[str, object]) -> List[str]:
         f"| Controller.step, table_4_4_smooth, position only | {twin['median']:.0f} | "
         f"{twin['p99']:.0f} | {twin['mean']:.0f} |",
         '',
-        f"Ratio ours / mink: median {ours['median'] / theirs['median']:.2f}, "
+        f"Ratio ours / mink (wall): median {ours['median'] / theirs['median']:.2f}, "
         f"p99 {ours['p99'] / theirs['p99']:.2f}; pose / position-only tick: "
         f"{ours['median'] / twin['median']:.2f}.",
+        '',
+        '| thread CPU time | median (us) | p99 (us) | mean (us) |',
+        '|---|---|---|---|',
+        *[f"| {label} | {cpu[key]['median']:.0f} | {cpu[key]['p99']:.0f} | "
+          f"{cpu[key]['mean']:.0f} |"
+          for key, label in (('ours', 'Controller.step, pose_tracking (ours)'),
+                             ('mink', 'mink pose step (baseline)'),
+                             ('position_only', 'Controller.step, table_4_4_smooth'))],
+        '',
+        f"Ratio ours / mink (CPU): median {cpu['ours']['median'] / cpu['mink']['median']:.2f}, "
+        f"p99 {cpu['ours']['p99'] / cpu['mink']['p99']:.2f}.",
         '',
         "Our closed loop's tracking, the tool frame against the target of the same tick (the "
         'target moves on while the command acts, and the stream bends the path at the spheres): '
