@@ -12,38 +12,27 @@ floor and pedestal from it), so the controller avoids exactly what the simulated
       - {name: table, type: box, lower: [0.3, -0.5, -0.8], upper: [1.1, 0.5, -0.75]}
 
 Shapes: ``cylinder`` (vertical, solid, flat ends), ``box`` (axis-aligned, solid) and
-``half_space`` (the solid side is n . p < offset: a floor keeps n = +z). All are convex, so the
-signed distance of a point of a segment p1 + t (p2 - p1) is a convex function of t and its
-minimum over [0, 1] is found by golden-section search; its gradient at the minimiser is the
-normal of the avoidance row (Eqs. 3.11-3.13 with a static obstacle).
+``half_space`` (the solid side is n . p < offset: a floor keeps n = +z). All are convex; their
+distance kernels are in ``hqp_controller.shape_distance``.
+
+Files are read only when ``load`` is called, from the path its caller gives; without one, from
+the source tree's ``config/environment.yaml`` (editable installs, tests). An installed package's
+copy is the ROS layer's to find (``hqp_dmp_ros.package_files.environment_file``), so the core
+knows no install layout.
 """
 
 from dataclasses import dataclass
-import math
 import os
-import sys
 from typing import Any, Mapping, Optional, Tuple, Union
 
-from hqp_controller.jit import compiled
+from hqp_controller import shape_distance
 import numpy as np
 import yaml
 
-# An install prefix of its own (colcon's install/hqp_dmp): <prefix>/lib/pythonX.Y/site-packages.
-_INSTALL_PREFIX = os.path.abspath(os.path.join(os.path.dirname(__file__), *[os.pardir] * 4))
-#: The source tree's file (editable installs, tests), then the installed share directory's (the
-#: package's own prefix, then the interpreter's).
-ENVIRONMENT_FILES = (
-    os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config',
-                 'environment.yaml'),
-    os.path.join(_INSTALL_PREFIX, 'share', 'hqp_dmp', 'config', 'environment.yaml'),
-    os.path.join(sys.prefix, 'share', 'hqp_dmp', 'config', 'environment.yaml'),
-)
+#: The source tree's environment file.
+SOURCE_FILE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config',
+                           'environment.yaml')
 SHAPE_TYPES = ('cylinder', 'box', 'half_space')
-
-_CYLINDER, _BOX, _HALF_SPACE = 0, 1, 2
-# Golden-section iterations: the bracket shrinks by 0.618 each, 45 leave < 1e-9 of [0, 1].
-_GOLDEN_ITERATIONS = 45
-_INVERSE_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 @dataclass(frozen=True)
@@ -109,7 +98,8 @@ class HalfSpace:
 
 
 Shape = Union[Cylinder, Box, HalfSpace]
-_KINDS = {Cylinder: _CYLINDER, Box: _BOX, HalfSpace: _HALF_SPACE}
+_KINDS = {Cylinder: shape_distance.CYLINDER, Box: shape_distance.BOX,
+          HalfSpace: shape_distance.HALF_SPACE}
 
 
 @dataclass(frozen=True)
@@ -229,155 +219,24 @@ def from_config(config: Mapping[str, Any]) -> Environment:
 
 
 def default_path() -> str:
-    """Return the path of the package's ``config/environment.yaml``.
+    """Return the source tree's ``config/environment.yaml``.
 
     Raises:
-        ValueError: the file is in neither the source tree nor the install.
+        ValueError: there is none (an installed package: its callers pass the path).
     """
-    for path in ENVIRONMENT_FILES:
-        if os.path.isfile(path):
-            return path
-    raise ValueError(f'no environment file in {list(ENVIRONMENT_FILES)}')
+    if not os.path.isfile(SOURCE_FILE):
+        raise ValueError(f'no environment file {SOURCE_FILE!r} in the source tree; an '
+                         f'installed package passes the one of its share directory to load()')
+    return SOURCE_FILE
 
 
 def load(path: Optional[str] = None) -> Environment:
-    """Load an environment file (the package's ``config/environment.yaml`` when None)."""
+    """Load an environment file (the source tree's ``config/environment.yaml`` when None)."""
     path = default_path() if path is None else path
     if not os.path.isfile(path):
         raise ValueError(f'no environment file {path!r}')
     with open(path, encoding='utf-8') as stream:
         return from_config(yaml.safe_load(stream) or {})
-
-
-@compiled('VVi')
-def _signed_distance(point: np.ndarray, params: np.ndarray,
-                     kind: int) -> Tuple[float, float, float, float]:
-    """Signed distance (m) of ``point`` (3,) to a shape and its gradient (the outward normal)."""
-    if kind == _HALF_SPACE:
-        return (point[0] * params[0] + point[1] * params[1] + point[2] * params[2] - params[3],
-                params[0], params[1], params[2])
-    if kind == _CYLINDER:
-        dx, dy = point[0] - params[0], point[1] - params[1]
-        rho = math.sqrt(dx * dx + dy * dy)
-        radial = rho - params[2]
-        below, above = params[3] - point[2], point[2] - params[4]
-        axial = max(below, above)
-        sign = -1.0 if below > above else 1.0
-        if rho > 1e-12:
-            ux, uy = dx / rho, dy / rho
-        else:
-            ux, uy = 1.0, 0.0
-        if radial > 0.0 and axial > 0.0:
-            distance = math.sqrt(radial * radial + axial * axial)
-            return distance, ux * radial / distance, uy * radial / distance, \
-                sign * axial / distance
-        if radial > axial:
-            return radial, ux, uy, 0.0
-        return axial, 0.0, 0.0, sign
-    q = np.empty(3)
-    for i in range(3):
-        q[i] = abs(point[i] - params[i]) - params[3 + i]
-    outside = 0.0
-    for i in range(3):
-        if q[i] > 0.0:
-            outside += q[i] * q[i]
-    if outside > 0.0:
-        distance = math.sqrt(outside)
-        normal = np.zeros(3)
-        for i in range(3):
-            if q[i] > 0.0:
-                normal[i] = math.copysign(q[i] / distance, point[i] - params[i])
-        return distance, normal[0], normal[1], normal[2]
-    axis = 0
-    for i in range(1, 3):
-        if q[i] > q[axis]:
-            axis = i
-    normal = np.zeros(3)
-    normal[axis] = math.copysign(1.0, point[axis] - params[axis])
-    return q[axis], normal[0], normal[1], normal[2]
-
-
-@compiled('VVViV')
-def _closest_along(p1: np.ndarray, p2: np.ndarray, shape: np.ndarray, kind: int,
-                   point: np.ndarray) -> float:
-    """Return the t in [0, 1] minimising the signed distance of p1 + t (p2 - p1).
-
-    ``point`` (3,) is scratch space.
-
-    The distance is convex in t: linear for a half-space (an end is closest), else found by
-    golden-section search, the ends compared too (the search never evaluates them exactly).
-    """
-    if kind == _HALF_SPACE:
-        first = p1[0] * shape[0] + p1[1] * shape[1] + p1[2] * shape[2]
-        last = p2[0] * shape[0] + p2[1] * shape[1] + p2[2] * shape[2]
-        return 0.0 if first <= last else 1.0
-    low, high = 0.0, 1.0
-    a = high - _INVERSE_PHI * (high - low)
-    b = low + _INVERSE_PHI * (high - low)
-    for i in range(3):
-        point[i] = p1[i] + a * (p2[i] - p1[i])
-    fa = _signed_distance(point, shape, kind)[0]
-    for i in range(3):
-        point[i] = p1[i] + b * (p2[i] - p1[i])
-    fb = _signed_distance(point, shape, kind)[0]
-    for _ in range(_GOLDEN_ITERATIONS):
-        if fa <= fb:
-            high, b, fb = b, a, fa
-            a = high - _INVERSE_PHI * (high - low)
-            for i in range(3):
-                point[i] = p1[i] + a * (p2[i] - p1[i])
-            fa = _signed_distance(point, shape, kind)[0]
-        else:
-            low, a, fa = a, b, fb
-            b = low + _INVERSE_PHI * (high - low)
-            for i in range(3):
-                point[i] = p1[i] + b * (p2[i] - p1[i])
-            fb = _signed_distance(point, shape, kind)[0]
-    best = 0.5 * (low + high)
-    for i in range(3):
-        point[i] = p1[i] + best * (p2[i] - p1[i])
-    value = _signed_distance(point, shape, kind)[0]
-    for end in (0.0, 1.0):
-        for i in range(3):
-            point[i] = p1[i] + end * (p2[i] - p1[i])
-        candidate = _signed_distance(point, shape, kind)[0]
-        if candidate < value:
-            best, value = end, candidate
-    return best
-
-
-@compiled('MMIMV')
-def _closest_kernel(starts: np.ndarray, ends: np.ndarray, kinds: np.ndarray,
-                    params: np.ndarray, cutoffs: np.ndarray) -> np.ndarray:
-    """Rows [t, distance, nx, ny, nz] (K S, 5) of each segment's closest point to each shape.
-
-    A segment whose midpoint is farther from the shape than ``cutoff`` plus half its length
-    (the signed distance is 1-Lipschitz) is not searched: its row holds t = 0.5 and that lower
-    bound of the distance, above its cutoff.
-    """
-    count = starts.shape[0]
-    out = np.empty((kinds.shape[0] * count, 5))
-    point = np.empty(3)
-    for k in range(kinds.shape[0]):
-        kind, shape = kinds[k], params[k]
-        for s in range(count):
-            row = k * count + s
-            length = 0.0
-            for i in range(3):
-                point[i] = 0.5 * (starts[s, i] + ends[s, i])
-                length += (ends[s, i] - starts[s, i]) ** 2
-            bound = _signed_distance(point, shape, kind)[0] - 0.5 * math.sqrt(length)
-            if bound > cutoffs[s]:
-                out[row, 0], out[row, 1] = 0.5, bound
-                out[row, 2], out[row, 3], out[row, 4] = 0.0, 0.0, 1.0
-                continue
-            t = _closest_along(starts[s], ends[s], shape, kind, point)
-            for i in range(3):
-                point[i] = starts[s, i] + t * (ends[s, i] - starts[s, i])
-            distance, nx, ny, nz = _signed_distance(point, shape, kind)
-            out[row, 0], out[row, 1], out[row, 2], out[row, 3], out[row, 4] = \
-                t, distance, nx, ny, nz
-    return out
 
 
 def _padded(shape: Shape) -> np.ndarray:
@@ -404,9 +263,9 @@ def closest_points(environment: 'Environment', starts: np.ndarray, ends: np.ndar
         m and the outward unit normal there (K, S, 3).
     """
     kinds, params = environment.kernel_arrays()
-    out = _closest_kernel(np.ascontiguousarray(starts, dtype=float),
-                          np.ascontiguousarray(ends, dtype=float), kinds, params,
-                          np.ascontiguousarray(cutoffs, dtype=float))
+    out = shape_distance.closest_rows(np.ascontiguousarray(starts, dtype=float),
+                                      np.ascontiguousarray(ends, dtype=float), kinds, params,
+                                      np.ascontiguousarray(cutoffs, dtype=float))
     count = len(starts)
     out = out.reshape(len(kinds), count, 5)
     return out[:, :, 0], out[:, :, 1], out[:, :, 2:]
@@ -418,7 +277,8 @@ def signed_distance(shape: Shape, point: np.ndarray) -> Tuple[float, np.ndarray]
     Negative inside the shape; the normal is the distance's gradient wherever it exists.
     """
     point = np.ascontiguousarray(point, dtype=float).reshape(3)
-    distance, nx, ny, nz = _signed_distance(point, shape.parameters(), _KINDS[type(shape)])
+    distance, nx, ny, nz = shape_distance.point_distance(point, shape.parameters(),
+                                                         _KINDS[type(shape)])
     return float(distance), np.array([nx, ny, nz])
 
 

@@ -67,7 +67,7 @@ from hqp_controller.twist_jog import command_from_message, JogConfig, TwistJog
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import CappedTracker, InputGuard, read_marker_array
 from hqp_dmp_ros.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
-from hqp_dmp_ros.package_files import stack_file
+from hqp_dmp_ros.package_files import environment_parameters, stack_file
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService, Param
 from hqp_dmp_ros.params import with_defaults
 from hqp_dmp_ros.qos import GOAL_QOS, JOINT_STATE_QOS
@@ -847,7 +847,8 @@ def _make_controller(params: dict[str, Any], description: RobotDescription) -> C
         kappa=float(params['kappa']),
         safe_exit=str(params['safe_exit']), max_iterations=int(params['max_iterations']),
         robot=description,
-        qd_max=limits, qdd_max=[float(params['acceleration_limit'])] * len(limits))
+        qd_max=limits, qdd_max=[float(params['acceleration_limit'])] * len(limits),
+        task_parameters=environment_parameters())
     return Controller(config)
 
 

@@ -6,6 +6,7 @@ known here only.
 """
 
 import os
+from typing import Dict
 
 from hqp_controller.stack_presets import preset_path
 
@@ -28,6 +29,22 @@ def package_path(*parts: str) -> str:
     except (ImportError, LookupError, KeyError, ValueError):
         return candidate
     return os.path.join(share, *parts)
+
+
+def environment_file() -> str:
+    """Return the package's ``config/environment.yaml`` (source tree or install)."""
+    return package_path('config', 'environment.yaml')
+
+
+def environment_parameters() -> Dict[str, Dict[str, str]]:
+    """Task parameters giving the stack tasks that read the environment the package's file.
+
+    The controller node passes them as ``ControllerConfig.task_parameters``, so its avoidance
+    and the simulation (``sim_bridge_node``) read one file, in the source tree or an install.
+    """
+    path = environment_file()
+    return {'environment_avoidance': {'environment': path},
+            'self_avoidance': {'environment': path}}
 
 
 def stack_file(preset: str) -> str:

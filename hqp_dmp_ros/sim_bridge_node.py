@@ -34,10 +34,12 @@ import math
 import os
 from typing import Sequence
 
+from hqp_controller import environment
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import CappedTracker
+from hqp_dmp_ros.package_files import environment_file
 from hqp_dmp_ros.params import declare, declare_robot, Param, with_defaults
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
@@ -119,7 +121,8 @@ class SimBridgeNode(Node):
         self._sim = UR10Sim(mode=str(params['mode']), q0=list(params['initial_q']),
                             command_timeout=timeout if timeout > 0.0 else None,
                             timeout_deceleration=float(params['timeout_deceleration']),
-                            robot=description)
+                            robot=description,
+                            environment=environment.load(environment_file()))
         self._lockstep = bool(params['lockstep'])
         self._period_ns = int(round(float(params['control_period']) * 1e9))
         self._publish_ns = int(round(1e9 / float(params['publish_rate'])))

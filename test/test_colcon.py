@@ -161,8 +161,8 @@ def test_installed_entry_points_load_from_the_install_space(workspace: dict[str,
         '    assert callable(getattr(loaded, function)), target\n'
         '    found[name] = loaded.__file__\n'
         'found["share"] = get_package_share_directory("hqp_dmp")\n'
-        'found["environment"] = importlib.import_module("hqp_controller.environment")'
-        '.default_path()\n'
+        'found["environment"] = importlib.import_module("hqp_dmp_ros.package_files")'
+        '.environment_file()\n'
         'print(json.dumps(found))\n')
     scripts = {name: console_scripts()[name] for name in NODE_EXECUTABLES}
     env = _install_env(workspace)

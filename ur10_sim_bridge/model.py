@@ -6,8 +6,10 @@ uses, turned into MuJoCo bodies by ``hqp_controller.arm_spec`` (the builder the 
 
 The world is: a floor at world z = 0, a thin column of height ``PEDESTAL_HEIGHT`` under
 ``base_link``, and a fixed pool of ``OBSTACLE_SLOTS`` mocap bodies with one ellipsoid geom each.
-The floor and the column come from ``config/environment.yaml`` (``hqp_controller.environment``),
-the description the controller's ``environment_avoidance`` task reads too: one source of truth.
+The floor and the column come from an ``hqp_controller.environment.Environment`` its caller
+passes (the ROS layer loads the package's ``config/environment.yaml``; the source tree's when
+None), the description the controller's ``environment_avoidance`` task reads too: one source of
+truth.
 The base frame (``base_link``) sits on top of the column, unrotated (world = base_link +
 (0, 0, PEDESTAL_HEIGHT)), so every point with z < 0 in base_link (down to
 ``-PEDESTAL_HEIGHT``) outside the column is free space, as the thesis's points need.
@@ -38,16 +40,14 @@ from typing import Optional
 from hqp_controller import arm_spec
 from hqp_controller import environment as environment_shapes
 from hqp_controller import robot_description
+from hqp_controller.environment import Environment
 from hqp_controller.robot_description import RobotDescription
 import mujoco
 import numpy as np
 
-#: The static environment (config/environment.yaml) in base_link.
-ENVIRONMENT = environment_shapes.load()
-#: Height of base_link above the floor, m: base_link is at world (0, 0, PEDESTAL_HEIGHT).
-PEDESTAL_HEIGHT = -ENVIRONMENT.floor_height()
-#: Radius of the pedestal column, m; the UR10 base is ~0.075 m in radius, the Panda's ~0.11 m.
-PEDESTAL_RADIUS = ENVIRONMENT.shape('pedestal').radius
+#: Height of base_link above the floor, m: base_link is at world (0, 0, PEDESTAL_HEIGHT). The
+#: environment's floor must be PEDESTAL_HEIGHT below base_link (``environment_of`` checks it).
+PEDESTAL_HEIGHT = 1.2
 #: Physics timestep, s.
 TIMESTEP = 0.002
 #: Number of obstacle mocap slots compiled into the model.
@@ -64,6 +64,20 @@ _DETECT_ROBOT, _DETECT_OBSTACLE = (1, 3), (2, 0)
 
 def _description(description: Optional[RobotDescription]) -> RobotDescription:
     return description if description is not None else robot_description.load()
+
+
+def environment_of(environment: Optional[Environment] = None) -> Environment:
+    """Return ``environment``, or the source tree's ``config/environment.yaml`` when None.
+
+    Raises:
+        ValueError: its floor is not ``PEDESTAL_HEIGHT`` below base_link, where the world puts
+            base_link.
+    """
+    environment = environment if environment is not None else environment_shapes.load()
+    if environment.floor_height() != -PEDESTAL_HEIGHT:
+        raise ValueError(f'the floor of the environment is at {environment.floor_height()} m '
+                         f'in base_link; the simulated world needs it at {-PEDESTAL_HEIGHT} m')
+    return environment
 
 
 def urdf_text(resolve_packages: bool = False,
@@ -100,11 +114,11 @@ def _add_shape(world: mujoco.MjsBody, shape: environment_shapes.Shape) -> None:
                        pos=base + normal * shape.offset, quat=quaternion, **common)
 
 
-def _add_environment(spec: mujoco.MjSpec) -> None:
+def _add_environment(spec: mujoco.MjSpec, environment: Environment) -> None:
     """Add the environment shapes, lights and the obstacle slots to the world."""
     world = spec.worldbody
     world.add_light(name='sun', pos=[0.0, 0.0, 4.0], dir=[0.0, 0.0, -1.0])
-    for shape in ENVIRONMENT.shapes:
+    for shape in environment.shapes:
         _add_shape(world, shape)
     for slot in range(OBSTACLE_SLOTS):
         body = world.add_body(name=f'obstacle_{slot}', mocap=True, pos=PARKED_POSITION)
@@ -114,11 +128,13 @@ def _add_environment(spec: mujoco.MjSpec) -> None:
                       density=0.0)
 
 
-def build_spec(description: Optional[RobotDescription] = None) -> mujoco.MjSpec:
+def build_spec(description: Optional[RobotDescription] = None,
+               environment: Optional[Environment] = None) -> mujoco.MjSpec:
     """Build the MjSpec of the arm on its pedestal with floor, servos and obstacle slots.
 
     Args:
         description: the arm; default the UR10.
+        environment: the static shapes (``environment_of``); default the source tree's.
 
     Returns:
         An uncompiled spec; ``build_spec().compile()`` gives the model.
@@ -129,31 +145,34 @@ def build_spec(description: Optional[RobotDescription] = None) -> mujoco.MjSpec:
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.compiler.degree = False
-    _add_environment(spec)
+    _add_environment(spec, environment_of(environment))
     base = spec.worldbody.add_body(name=description.base_frame, pos=[0.0, 0.0, PEDESTAL_HEIGHT])
 
     arm_spec.add_arm(spec, base, description, ROBOT_CONTYPE, ROBOT_CONAFFINITY)
     return spec
 
 
-def build_model(description: Optional[RobotDescription] = None) -> mujoco.MjModel:
+def build_model(description: Optional[RobotDescription] = None,
+                environment: Optional[Environment] = None) -> mujoco.MjModel:
     """Compile the model of ``build_spec``.
 
     Args:
         description: the arm; default the UR10.
+        environment: the static shapes (``environment_of``); default the source tree's.
 
     Returns:
         The compiled model: joints, actuators, qpos and qvel in the description's joint order.
     """
     description = _description(description)
-    model = build_spec(description).compile()
+    model = build_spec(description, environment).compile()
     names = tuple(model.joint(index).name for index in range(model.njnt))
     if names != description.joint_names:
         raise ValueError(f'unexpected joint order {names}')
     return model
 
 
-def build_detector_model(description: Optional[RobotDescription] = None) -> mujoco.MjModel:
+def build_detector_model(description: Optional[RobotDescription] = None,
+                         environment: Optional[Environment] = None) -> mujoco.MjModel:
     """Compile the world for contact reports: the robot's obstacle and self contacts.
 
     The same bodies, geoms and joint order as ``build_model``; robot geoms collide with each
@@ -164,9 +183,10 @@ def build_detector_model(description: Optional[RobotDescription] = None) -> mujo
 
     Args:
         description: the arm; default the UR10.
+        environment: the static shapes (``environment_of``); default the source tree's.
     """
     description = _description(description)
-    spec = build_spec(description)
+    spec = build_spec(description, environment)
     base_geoms = []
     for geom in spec.geoms:
         if geom.name.startswith('obstacle_'):

@@ -33,13 +33,14 @@ import math
 from typing import List, NamedTuple, Optional, Sequence, Tuple, Union
 
 from hqp_controller.arm_spec import robot_bodies
+from hqp_controller.environment import Environment
 from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAULT_ROBOT, load,
                                               RobotDescription)
 import mujoco
 import numpy as np
-from ur10_sim_bridge.model import (build_detector_model, build_model, ENVIRONMENT, ModelIndex,
+from ur10_sim_bridge.model import (build_detector_model, build_model, environment_of, ModelIndex,
                                    OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT, TIMESTEP)
 
 #: Time constant of the velocity servo's first-order lag, s (2 % settling in ~ 4 of them).
@@ -81,15 +82,16 @@ class Contact(NamedTuple):
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled_model(description: RobotDescription) -> mujoco.MjModel:
-    """Compile the model once per process and arm; every simulation works on its own copy."""
-    return build_model(description)
+def _compiled_model(description: RobotDescription, environment: Environment) -> mujoco.MjModel:
+    """Compile the model once per process, arm and world; every simulation works on a copy."""
+    return build_model(description, environment)
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled_detector(description: RobotDescription) -> mujoco.MjModel:
-    """Compile the detect-only model once per process and arm; each simulation copies it."""
-    return build_detector_model(description)
+def _compiled_detector(description: RobotDescription,
+                       environment: Environment) -> mujoco.MjModel:
+    """Compile the detect-only model once per process, arm and world; each simulation copies it."""
+    return build_detector_model(description, environment)
 
 
 def _joint_vector(value: object, what: str, names: Tuple[str, ...]) -> np.ndarray:
@@ -117,6 +119,8 @@ class UR10Sim:
             None (the default, like the real UR driver) holds the last command forever.
         timeout_deceleration: rate of that ramp, rad/s^2.
         robot: the arm, or a name or URDF path for ``robot_description.load``; default the UR10.
+        environment: the static shapes (``ur10_sim_bridge.model.environment_of``); default the
+            source tree's ``config/environment.yaml``.
 
     Raises:
         ValueError: unknown mode, q0 malformed or outside the joint limits, non-positive timeout
@@ -126,7 +130,8 @@ class UR10Sim:
     def __init__(self, mode: str = 'servo', q0: Optional[Sequence[float]] = None,
                  command_timeout: Optional[float] = None,
                  timeout_deceleration: float = DEFAULT_TIMEOUT_DECELERATION,
-                 robot: Union[RobotDescription, str, None] = None) -> None:
+                 robot: Union[RobotDescription, str, None] = None,
+                 environment: Optional[Environment] = None) -> None:
         if mode not in _MODES:
             raise ValueError(f'mode must be one of {_MODES}, got {mode!r}')
         if command_timeout is not None and not command_timeout > 0.0:
@@ -140,7 +145,8 @@ class UR10Sim:
             robot or DEFAULT_ROBOT)
         self._joint_names = self._description.joint_names
         self._bodies = robot_bodies(self._description)
-        self._model = copy.deepcopy(_compiled_model(self._description))
+        self._environment = environment_of(environment)
+        self._model = copy.deepcopy(_compiled_model(self._description, self._environment))
         self._data = mujoco.MjData(self._model)
         # Views into the MjData buffers, which live as long as the MjData.
         self._qpos, self._qvel = self._data.qpos, self._data.qvel
@@ -166,7 +172,7 @@ class UR10Sim:
         self._active_geoms = np.zeros(0, dtype=np.int64)
         self._candidates = np.empty((0, 2), dtype=np.int64)
         self._pair_bounds = np.empty(0)
-        self._detector = copy.deepcopy(_compiled_detector(self._description))
+        self._detector = copy.deepcopy(_compiled_detector(self._description, self._environment))
         self._detector_data = mujoco.MjData(self._detector)
         # Views of the detector's buffers; its obstacles follow the physics' when these move.
         self._detector_qpos = self._detector_data.qpos
@@ -580,7 +586,7 @@ class UR10Sim:
         model, index = self._detector, self._index
         robot = set(index.robot_geoms.tolist())
         slots = {int(g): slot for slot, g in enumerate(index.obstacle_geoms)}
-        environment = {shape.name for shape in ENVIRONMENT.shapes}
+        environment = {shape.name for shape in self._environment.shapes}
         labels: List[Optional[Tuple[str, str]]] = []
         for geom in range(model.ngeom):
             if geom in robot:

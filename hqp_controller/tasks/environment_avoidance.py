@@ -132,8 +132,8 @@ def _sources_and_skipped(shape_names: Tuple[str, ...], names: Tuple[str, ...],
 class EnvironmentAvoidanceTask(Task):
     """Stack task ``environment_avoidance``.
 
-    Parameters: ``environment`` (a YAML path; the package's ``config/environment.yaml`` when
-    empty), ``safety_distance``, ``activation``, ``segments``, ``tool``, ``tool_radius``,
+    Parameters: ``environment`` (a YAML path; the source tree's ``config/environment.yaml``
+    when empty), ``safety_distance``, ``activation``, ``segments``, ``tool``, ``tool_radius``,
     ``exclude`` and ``kappa`` (the controller's when None), as for ``environment_avoidance``;
     ``braking`` (default true) and ``latency`` (s, ``tasks.base.LATENCY``) as for
     ``collision_avoidance``.

@@ -45,14 +45,15 @@ SOURCE_PREFIX = 'self/'
 _MODELS: Dict[Tuple[str, str], mujoco.MjModel] = {}
 
 
-def _robot_model(description: RobotDescription) -> mujoco.MjModel:
+def _robot_model(description: RobotDescription, environment_file: str = '') -> mujoco.MjModel:
     """Compile the arm's collision geometry alone (no environment, no obstacle slots), once.
 
-    The base sits on the pedestal of ``config/environment.yaml``, as in the sim.
+    The base sits on the pedestal of ``environment_file`` (the source tree's
+    ``config/environment.yaml`` when empty), as in the sim.
     """
-    key = (description.name, description.urdf_path)
+    key = (description.name, description.urdf_path, environment_file)
     if key not in _MODELS:
-        height = -environment.load().floor_height()
+        height = -environment.load(environment_file or None).floor_height()
         _MODELS[key] = arm_spec(description, (0.0, 0.0, height)).compile()
     return _MODELS[key]
 
@@ -83,9 +84,10 @@ class SelfCollisionModel:
     One instance per task (it owns its ``MjData``); not thread-safe.
     """
 
-    def __init__(self, description: Optional[RobotDescription] = None) -> None:
+    def __init__(self, description: Optional[RobotDescription] = None,
+                 environment_file: str = '') -> None:
         self.description = description = description or load()
-        self.model = _robot_model(description)
+        self.model = _robot_model(description, environment_file)
         self.data = mujoco.MjData(self.model)
         model = self.model
         if model.njnt != description.dof:
@@ -294,13 +296,16 @@ class SelfAvoidanceTask(Task):
     """Stack task ``self_avoidance``.
 
     Parameters: ``safety_distance`` (m, >= 0), ``activation`` (m, >= 0), ``braking`` (bool),
-    ``latency`` (s, as for ``collision_avoidance``) and ``kappa`` (the controller's when None).
+    ``latency`` (s, as for ``collision_avoidance``), ``kappa`` (the controller's when None) and
+    ``environment`` (the YAML path whose floor the base stands on; the source tree's
+    ``config/environment.yaml`` when empty).
     The hulls are those of the stack's robot (the UR10's until the first tick says otherwise).
     """
 
     type_name = 'self_avoidance'
     defaults: Dict[str, Any] = {'name': None, 'safety_distance': 0.01, 'activation': 0.1,
-                                'braking': True, 'latency': None, 'kappa': None}
+                                'braking': True, 'latency': None, 'kappa': None,
+                                'environment': ''}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -312,7 +317,7 @@ class SelfAvoidanceTask(Task):
         latency = self.params['latency']
         if latency is not None and not (float(latency) >= 0.0 and math.isfinite(latency)):
             raise ValueError(f'self_avoidance latency must be >= 0 s, got {latency}')
-        self._use(SelfCollisionModel())
+        self._use(SelfCollisionModel(environment_file=str(self.params['environment'] or '')))
 
     def _use(self, model: SelfCollisionModel) -> None:
         self.model = model
@@ -325,7 +330,8 @@ class SelfAvoidanceTask(Task):
         """Return one row per protected geom pair for this tick."""
         params = self.params
         if state.robot.description.name != self.model.description.name:
-            self._use(SelfCollisionModel(state.robot.description))
+            self._use(SelfCollisionModel(state.robot.description,
+                                         str(params['environment'] or '')))
         safety = float(params['safety_distance'])
         braking = None
         if params['braking']:
