@@ -28,8 +28,9 @@ LINTED_PATHS = [
 
 
 @pytest.fixture
-def graph(request: pytest.FixtureRequest) -> object:
-    """Yield a ROS test graph of the requesting module's own ``Graph`` class, then close it."""
-    built = request.module.Graph()
+def graph() -> object:
+    """Yield a ``ros_graph.RosGraph`` (nodes in a context of their own), then close it."""
+    from ros_graph import RosGraph
+    built = RosGraph()
     yield built
     built.close()

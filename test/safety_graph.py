@@ -5,86 +5,16 @@ The test process has its own ROS domain (conftest.py). Every node is a real one 
 
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC
 from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
-from rclpy.context import Context
 from rclpy.node import Node
-from ros_graph import RosGraph, SIM_TIME
+from ros_graph import RosGraph
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, UInt32
+from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
-
-
-class Graph(RosGraph):
-    """A test graph whose user is this module's :class:`User`."""
-
-    def user(self, sim_time: bool = True, name: str = 'safety_user') -> 'User':
-        return self.add(User(self.context, sim_time, name))
-
-
-class User(Node):
-    """A separate node, as a user's: publishes inputs, listens to commands, status, sim truth."""
-
-    def __init__(self, context: Context, sim_time: bool, name: str) -> None:
-        super().__init__(name, context=context,
-                         parameter_overrides=SIM_TIME if sim_time else [])
-        self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
-        self.target_pub = self.create_publisher(conversions.MultiDOFJointTrajectory,
-                                                '/dmp/target', 10)
-        self._joint_pub = None
-        self.commands: list[tuple[float, np.ndarray]] = []
-        self.joint_states: list[tuple[float, JointState]] = []
-        self.clearance: list[float] = []
-        self.contacts: list[int] = []
-        self.status: list[DiagnosticStatus] = []
-        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
-        self.create_subscription(JointState, '/joint_states',
-                                 lambda m: self.joint_states.append((self.now(), m)), 1000)
-        self.create_subscription(Float64, '/sim/clearance',
-                                 lambda m: self.clearance.append(m.data), 1000)
-        self.create_subscription(UInt32, '/sim/contacts',
-                                 lambda m: self.contacts.append(m.data), 1000)
-        self.create_subscription(DiagnosticArray, '/hqp/status',
-                                 lambda m: self.status.extend(m.status), 1000)
-
-    @property
-    def joint_pub(self) -> Any:
-        """A /joint_states publisher, made on first use (a second one there is warned of)."""
-        if self._joint_pub is None:
-            self._joint_pub = self.create_publisher(JointState, '/joint_states', 10)
-        return self._joint_pub
-
-    def now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def stamp(self) -> Any:
-        return self.get_clock().now().to_msg()
-
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        self.commands.append((self.now(), np.array(msg.data)))
-
-    def values(self) -> dict[str, str]:
-        """Return the key-values of the last status."""
-        return {kv.key: kv.value for kv in self.status[-1].values} if self.status else {}
-
-    def count(self, key: str) -> int:
-        """Return the last status's counter ``key`` (0 before any status)."""
-        return int(self.values().get(key, '0'))
-
-    def send_goal(self, position: Any, frame_id: str = 'base_link') -> None:
-        msg = conversions.array_to_point(np.asarray(position, dtype=float), self.stamp(), frame_id)
-        self.goal_pub.publish(msg)
-
-    def send_target(self, position: Any, velocity: Any = (0.0, 0.0, 0.0),
-                    frame_id: str = 'base_link') -> None:
-        self.target_pub.publish(conversions.target_to_msg(
-            np.asarray(position, dtype=float), np.asarray(velocity, dtype=float), np.zeros(3),
-            self.stamp(), frame_id))
 
 
 def check_commands(commands: np.ndarray, qd_max: np.ndarray, step: float,
@@ -117,7 +47,7 @@ class ClockDriver(Node):
     one period on and waits for the period's command: nothing depends on wall time.
     """
 
-    def __init__(self, graph: 'Graph', controller: Any, q0: Any, start: float = 1.0) -> None:
+    def __init__(self, graph: RosGraph, controller: Any, q0: Any, start: float = 1.0) -> None:
         super().__init__('clock_driver', context=graph.context)
         self.graph = graph
         self.controller = controller

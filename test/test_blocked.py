@@ -8,19 +8,14 @@ the arm; the controller node turns it into a WARN ``blocked by obstacle <ns/id>`
 import math
 from typing import List
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PointStamped
+from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.blocked import BlockedMonitor, JOINT_LIMITS, NO_PROGRESS
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal
-from hqp_dmp_ros import conversions
-from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
 import pytest
-from rclpy.node import Node
-from ros_graph import RosGraph
-from std_msgs.msg import UInt32
+from ros_graph import RosGraph, User
 from ur10_sim_bridge.sim import UR10Sim
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -118,29 +113,15 @@ def test_a_new_goal_starts_the_window_over() -> None:
     assert not any(monitor.update(np.zeros(3), [0.0, 1.0, 0.0], ['a/1']) for _ in range(8))
 
 
-class _User(Node):
-    """Publishes the goal and the sphere; keeps /hqp/status."""
-
-    def __init__(self, context) -> None:
-        super().__init__('blocked_user', context=context)
-        self.goal_pub = self.create_publisher(PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
-        self.status: List[DiagnosticStatus] = []
-        self.contacts: List[int] = []
-        self.create_subscription(DiagnosticArray, '/hqp/status',
-                                 lambda m: self.status.extend(m.status), 100)
-        self.create_subscription(UInt32, '/sim/contacts',
-                                 lambda m: self.contacts.append(m.data), 100)
-
-    def send(self) -> None:
-        marker = Marker(action=Marker.ADD, type=Marker.SPHERE, ns='scenario', id=3)
-        marker.header.frame_id = 'base_link'
-        marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = GOAL.tolist()
-        marker.pose.orientation.w = 1.0
-        marker.scale.x = marker.scale.y = marker.scale.z = 0.3
-        self.obstacle_pub.publish(MarkerArray(markers=[marker]))
-        self.goal_pub.publish(conversions.array_to_point(GOAL, self.get_clock().now().to_msg(),
-                                                         'base_link'))
+def _send(user: User) -> None:
+    """Publish the sphere (unstamped) and the goal on it."""
+    marker = Marker(action=Marker.ADD, type=Marker.SPHERE, ns='scenario', id=3)
+    marker.header.frame_id = 'base_link'
+    marker.pose.position.x, marker.pose.position.y, marker.pose.position.z = GOAL.tolist()
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = marker.scale.y = marker.scale.z = 0.3
+    user.obstacle_pub.publish(MarkerArray(markers=[marker]))
+    user.send_goal(GOAL)
 
 
 def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> None:
@@ -148,7 +129,7 @@ def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> N
     try:
         sim = graph.sim(initial_q=Q_START, lockstep=True)
         controller = graph.controller(mode='attractor', stack='goal_attractor')
-        user = graph.add(_User(graph.context))
+        user = graph.user(sim_time=False, name='blocked_user')
         logged: List[str] = []
         warning = controller.get_logger().warning
 
@@ -158,10 +139,10 @@ def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> N
 
         controller.get_logger().warning = spy
         assert graph.spin_until(lambda: bool(user.status), 30.0)
-        user.send()
+        _send(user)
         assert graph.spin_until(lambda: controller.obstacles_held == 1 and sim.sim_time > 0.0,
                                 30.0)
-        user.send()
+        _send(user)
 
         def blocked() -> bool:
             return bool(user.status) and user.status[-1].message.startswith(

@@ -1,9 +1,13 @@
-"""Invariants under random input (issue 9), seeded: every command finite, bounded, smooth, on time.
+"""Invariants under random input, seeded: every command bounded and on time, the arm approaching.
 
 * ``Controller.step``: 12 000 ticks of states that jump and leave the joint limits, references
   that jump, run away or vanish, and up to a dozen obstacles of any shape and speed, some
   swallowing the arm; several stacks and safe exits.
-* The running controller node over real rclpy (issue 14): 20 000 inputs of every family the
+* ``Controller.step`` on 10 000 ticks of short random episodes (a state anywhere near the
+  limits, moving, a random goal or target, a few obstacles): bounded, and more episodes end
+  nearer their reference than not; from rest, every reachable goal of an obstacle-free scene is
+  approached at speed (a controller that never moves fails both).
+* The running controller node over real rclpy: 20 000 inputs of every family the
   node refuses or contains, with the good ones between them, on a /clock this test drives
   (``safety_graph.ClockDriver``). Each input is waited for until the controller has taken it,
   and each period must give exactly one command: no node death, every command finite, within
@@ -25,11 +29,13 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
-from ros_graph import Q0, START
-from safety_graph import check_commands, ClockDriver, Graph
+from ros_graph import Q0, RosGraph, START
+from safety_graph import check_commands, ClockDriver
 from visualization_msgs.msg import MarkerArray
 
 CORE_TICKS = 12_000
+EPISODE_TICKS = 10_000
+DT = 0.01
 NODE_INPUTS = 20_000
 INPUTS_PER_TICK = 20
 RADII = [0.1, 0.0, -0.1, math.nan, 0.3]  # marker radii, m: valid, zero, negative, NaN
@@ -106,6 +112,82 @@ def test_controller_step_invariants_over_random_inputs() -> None:
             ticks += 1
     # Tick durations on such scenes are measured by bench/tick.py --load, not asserted here.
     print(f'{ticks} random ticks through Controller.step: all finite and within the bounds')
+
+
+def _episode_obstacles(rng: np.random.Generator, tool: np.ndarray) -> list[Ellipsoid]:
+    """Up to 3 obstacles near ``tool``: moving spheres or still rotated ellipsoids."""
+    obstacles = []
+    for _ in range(rng.integers(0, 4)):
+        center = tool + rng.normal(scale=0.25, size=3)
+        if rng.random() < 0.5:
+            obstacles.append(Ellipsoid.sphere(center, rng.uniform(0.05, 0.3),
+                                              velocity=rng.normal(scale=0.2, size=3)))
+        else:
+            rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            obstacles.append(Ellipsoid(center, rng.uniform(0.05, 0.3, 3),
+                                       rotation * np.sign(np.linalg.det(rotation))))
+    return obstacles
+
+
+def test_random_episodes_stay_bounded_and_mostly_approach_their_reference() -> None:
+    """10^4 ticks of 50-tick episodes of random states, references, obstacles and stacks."""
+    rng = np.random.default_rng(2026)
+    stacks = ['table_4_4', 'table_4_3', 'collision_avoidance', 'goal_attractor']
+    controllers = {(name, policy, iterations): Controller(name, safe_exit=policy,
+                                                          max_iterations=iterations)
+                   for name in stacks for policy in ('zero', 'predict', 'hold')
+                   for iterations in (1, 100)}
+    keys = list(controllers)
+    ticks, episodes, nearer = 0, 0, 0
+    while ticks < EPISODE_TICKS:
+        controller = controllers[keys[rng.integers(len(keys))]]
+        robot = controller.robot
+        q = rng.uniform(robot.q_min - 0.3, robot.q_max + 0.3)
+        tool = robot.tool_position(q)
+        controller.reset(q, rng.uniform(-robot.qd_max, robot.qd_max))
+        obstacles = _episode_obstacles(rng, tool)
+        goal = tool + rng.normal(scale=0.5, size=3)
+        reference = (Goal(goal) if rng.random() < 0.5
+                     else Target(goal, rng.normal(scale=0.3, size=3)))
+        previous = controller.previous_command
+        for k in range(50):
+            output = controller.step(q, reference, obstacles, k * DT)
+            check_commands(output.command[None, :], robot.qd_max, robot.qdd_max * DT, previous)
+            previous = output.command
+            q = q + output.command * DT
+            ticks += 1
+        episodes += 1
+        nearer += int(np.linalg.norm(robot.tool_position(q) - goal)
+                      < np.linalg.norm(tool - goal))
+    # Half a second from a random moving state, often outside the limits, an obstacle in the
+    # way or the reference out of reach: not every episode can get nearer, but most do.
+    assert nearer > episodes / 2, f'only {nearer} of {episodes} episodes ended nearer'
+
+
+def test_reachable_goals_are_approached_from_rest() -> None:
+    """24 obstacle-free scenes: start and goal at random configurations within half the limits.
+
+    Every stack brings tool0 at least 0.2 m (or half the way) nearer in 2 s, each command
+    within the bounds.
+    """
+    rng = np.random.default_rng(7)
+    stacks = ['table_4_4', 'table_4_3', 'collision_avoidance', 'goal_attractor']
+    controllers = {name: Controller(name) for name in stacks}
+    for episode in range(24):
+        controller = controllers[stacks[episode % len(stacks)]]
+        robot = controller.robot
+        q = rng.uniform(robot.q_min * 0.5, robot.q_max * 0.5)
+        goal = robot.tool_position(rng.uniform(robot.q_min * 0.5, robot.q_max * 0.5))
+        controller.reset(q, np.zeros(6))
+        start = float(np.linalg.norm(robot.tool_position(q) - goal))
+        previous = controller.previous_command
+        for k in range(200):
+            output = controller.step(q, Goal(goal), [], k * DT)
+            check_commands(output.command[None, :], robot.qd_max, robot.qdd_max * DT, previous)
+            previous = output.command
+            q = q + output.command * DT
+        remaining = float(np.linalg.norm(robot.tool_position(q) - goal))
+        assert remaining <= start - min(0.2, 0.5 * start), (episode, start, remaining)
 
 
 class NodeFuzzer:
@@ -292,7 +374,7 @@ class NodeFuzzer:
 
 @pytest.mark.ros
 def test_controller_node_invariants_over_20000_random_inputs() -> None:
-    graph = Graph()
+    graph = RosGraph()
     try:
         controller = graph.controller(mode='attractor', state_timeout=0.05)
         driver = graph.add(ClockDriver(graph, controller, Q0))

@@ -10,14 +10,13 @@ import os
 import time
 from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import config_parameters, Scenario
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC
 from hqp_dmp_ros.params import override_list
-from hqp_dmp_ros.qos import GOAL_QOS
 from hqp_dmp_ros.sim_bridge_node import SimBridgeNode
 import numpy as np
 import pytest
@@ -25,65 +24,12 @@ import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
-from ros_graph import Q0, RosGraph, SIM_TIME, START
+from ros_graph import Q0, RosGraph, START, User
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, String, UInt32
 from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
-
-
-class Graph(RosGraph):
-    """A test graph whose user is this module's :class:`User`."""
-
-    def user(self, sim_time: bool = True) -> 'User':
-        return self.add(User(self.context, sim_time))
-
-
-class User(Node):
-    """A separate node, as a user's: publishes goals and obstacles, listens to the graph."""
-
-    def __init__(self, context: Context, sim_time: bool) -> None:
-        super().__init__('test_user', context=context,
-                         parameter_overrides=SIM_TIME if sim_time else [])
-        self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
-        self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
-        self.commands: list[tuple[float, np.ndarray]] = []
-        self.joint_times: list[float] = []
-        self.clearance: list[float] = []
-        self.contacts: list[int] = []
-        self.status: list[DiagnosticStatus] = []
-        self.description: list[str] = []
-        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 100)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, 100)
-        self.create_subscription(Float64, '/sim/clearance',
-                                 lambda m: self.clearance.append(m.data), 100)
-        self.create_subscription(UInt32, '/sim/contacts',
-                                 lambda m: self.contacts.append(m.data), 100)
-        self.create_subscription(DiagnosticArray, '/hqp/status',
-                                 lambda m: self.status.extend(m.status), 100)
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(String, '/robot_description',
-                                 lambda m: self.description.append(m.data), latched)
-
-    def now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        self.commands.append((self.now(), np.array(msg.data)))
-
-    def _on_joints(self, msg: JointState) -> None:
-        self.joint_times.append(self.now())
-
-    def send_goal(self, position: Any) -> None:
-        self.goal_pub.publish(conversions.array_to_point(np.asarray(position, dtype=float),
-                                                         self.get_clock().now().to_msg()))
-
-    def send_obstacle(self, obstacle: Ellipsoid, marker_id: int = 0) -> None:
-        self.obstacle_pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
-            obstacle, marker_id, self.get_clock().now().to_msg(), ns='test')]))
 
 
 class ShufflingDriver(Node):
@@ -114,7 +60,7 @@ def _tool(sim: SimBridgeNode) -> np.ndarray:
     return sim.sim.tool0_pose()[0]
 
 
-def _run_attractor_to(graph: Graph, sim: SimBridgeNode, user: User, goal: np.ndarray,
+def _run_attractor_to(graph: RosGraph, sim: SimBridgeNode, user: User, goal: np.ndarray,
                       sim_seconds: float, obstacle: Ellipsoid | None = None) -> None:
     assert graph.spin_until(lambda: sim.sim_time >= 0.1, 20.0), 'lockstep did not start'
     if obstacle is not None:
@@ -124,7 +70,7 @@ def _run_attractor_to(graph: Graph, sim: SimBridgeNode, user: User, goal: np.nda
     assert graph.spin_until(lambda: sim.sim_time >= sim_seconds, 30.0 + 10.0 * sim_seconds)
 
 
-def test_goal_reached_in_sim_time_with_commands_on_every_period(graph: Graph) -> None:
+def test_goal_reached_in_sim_time_with_commands_on_every_period(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='attractor')
     user = graph.user()
@@ -143,7 +89,7 @@ def test_goal_reached_in_sim_time_with_commands_on_every_period(graph: Graph) ->
     assert np.max(moved) > 0.1, 'the arm did not move: the test would prove nothing'
 
 
-def test_dmp_graph_reaches_a_user_goal_in_sim_time(graph: Graph) -> None:
+def test_dmp_graph_reaches_a_user_goal_in_sim_time(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=True)
     graph.controller(mode='tracking')
     dmp = graph.dmp(demo='minimum_jerk', demo_duration=2.0, tau=2.0)
@@ -162,7 +108,7 @@ def test_dmp_graph_reaches_a_user_goal_in_sim_time(graph: Graph) -> None:
     assert steps.max() < 0.01 and np.linalg.norm(targets[0] - START) < 0.01
 
 
-def test_new_goal_mid_motion_retargets_without_a_jump(graph: Graph) -> None:
+def test_new_goal_mid_motion_retargets_without_a_jump(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=True)
     graph.controller(mode='tracking')
     graph.dmp(demo='minimum_jerk', demo_duration=2.0, tau=2.0)
@@ -180,7 +126,7 @@ def test_new_goal_mid_motion_retargets_without_a_jump(graph: Graph) -> None:
     assert steps.max() < 0.01, 'the target jumped when the goal changed'
 
 
-def test_no_target_or_stale_target_holds_position(graph: Graph) -> None:
+def test_no_target_or_stale_target_holds_position(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='tracking', target_timeout=0.1)
     user = graph.user()
@@ -210,7 +156,7 @@ def test_no_target_or_stale_target_holds_position(graph: Graph) -> None:
     assert controller.counters['rejected_targets'] == 0
 
 
-def test_status_explains_silence_and_counts_rejected_inputs(graph: Graph) -> None:
+def test_status_explains_silence_and_counts_rejected_inputs(graph: RosGraph) -> None:
     graph.controller(sim_time=False)
     user = graph.user(sim_time=False)
     assert graph.spin_until(lambda: len(user.status) >= 3, 20.0)
@@ -234,7 +180,7 @@ def test_status_explains_silence_and_counts_rejected_inputs(graph: Graph) -> Non
     assert not user.commands
 
 
-def test_first_command_continues_the_measured_joint_velocity(graph: Graph) -> None:
+def test_first_command_continues_the_measured_joint_velocity(graph: RosGraph) -> None:
     controller = graph.controller(sim_time=False, mode='attractor')
     user = graph.user(sim_time=False)
     joints = user.create_publisher(JointState, '/joint_states', 10)
@@ -256,7 +202,7 @@ def test_first_command_continues_the_measured_joint_velocity(graph: Graph) -> No
     assert np.all(np.abs(first - velocity) <= step + 1e-9), first
 
 
-def test_viewer_without_a_display_is_skipped(graph: Graph, monkeypatch: Any) -> None:
+def test_viewer_without_a_display_is_skipped(graph: RosGraph, monkeypatch: Any) -> None:
     monkeypatch.delenv('DISPLAY', raising=False)
     monkeypatch.delenv('WAYLAND_DISPLAY', raising=False)
     sim = graph.sim(viewer=True, lockstep=True)
@@ -277,7 +223,7 @@ def test_bad_start_parameters_are_refused_with_the_reason() -> None:
         rclpy.try_shutdown(context=context)
 
 
-def test_free_running_rates_in_sim_time(graph: Graph) -> None:
+def test_free_running_rates_in_sim_time(graph: RosGraph) -> None:
     # One thread spins the whole graph on a shared machine: when a tick is slow, a sim served
     # first in the executor would publish the next /clock before the controller took the
     # previous one, and the controller's timer would see one jump of two periods and skip one,
@@ -297,7 +243,7 @@ def test_free_running_rates_in_sim_time(graph: Graph) -> None:
     assert abs(count / 2.0 - 125.0) <= 2.5, f'{count / 2.0} Hz of joint states'
 
 
-def test_obstacle_on_the_path_no_contact_and_positive_clearance(graph: Graph) -> None:
+def test_obstacle_on_the_path_no_contact_and_positive_clearance(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=True)
     graph.controller(mode='attractor', stack='table_4_4')
     user = graph.user()
@@ -314,9 +260,9 @@ def test_obstacle_on_the_path_no_contact_and_positive_clearance(graph: Graph) ->
     assert np.linalg.norm(_tool(sim) - goal) < 0.05, 'the arm did not get past the sphere'
 
 
-def test_shuffled_joint_states_give_the_same_commands(graph: Graph) -> None:
+def test_shuffled_joint_states_give_the_same_commands(graph: RosGraph) -> None:
     def run(shuffle: bool) -> list[np.ndarray]:
-        run_graph = Graph()
+        run_graph = RosGraph()
         try:
             remap = ['--ros-args', '-r', '/joint_states:=/sim/raw_joint_states']
             sim = SimBridgeNode(context=run_graph.context, cli_args=remap if shuffle else None,
@@ -343,7 +289,8 @@ def test_shuffled_joint_states_give_the_same_commands(graph: Graph) -> None:
     np.testing.assert_array_equal(np.array(shuffled[:n]), np.array(direct[:n]))
 
 
-def test_sim_bridge_silent_controller_decelerates_within_bound_and_reports(graph: Graph) -> None:
+def test_sim_bridge_silent_controller_decelerates_within_bound_and_reports(
+        graph: RosGraph) -> None:
     sim = graph.sim(lockstep=False, publish_clock=False)
     controller = graph.controller(sim_time=False, mode='attractor', state_timeout=0.05)
     user = graph.user(sim_time=False)
@@ -385,7 +332,7 @@ def test_sim_bridge_silent_controller_decelerates_within_bound_and_reports(graph
     assert values['watchdog'].startswith('joint states') and int(values['watchdog_stops']) >= 1
 
 
-def test_parameters_refuse_bad_values_and_keep_the_old_one(graph: Graph) -> None:
+def test_parameters_refuse_bad_values_and_keep_the_old_one(graph: RosGraph) -> None:
     controller = graph.controller()
     sim = graph.sim()
     for node, name, bad in ((controller, 'state_timeout', -1.0),
@@ -404,7 +351,7 @@ def test_parameters_refuse_bad_values_and_keep_the_old_one(graph: Graph) -> None
     assert result.successful
 
 
-def test_every_config_parameter_is_declared_with_a_description(graph: Graph) -> None:
+def test_every_config_parameter_is_declared_with_a_description(graph: RosGraph) -> None:
     for name, node in (('controller', graph.controller()), ('sim_bridge', graph.sim())):
         config = config_parameters(name)
         for key, value in config.items():
@@ -415,7 +362,7 @@ def test_every_config_parameter_is_declared_with_a_description(graph: Graph) -> 
             assert descriptor.description
 
 
-def test_sim_bridge_ground_truth_sees_an_obstacle_at_the_tool(graph: Graph) -> None:
+def test_sim_bridge_ground_truth_sees_an_obstacle_at_the_tool(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=False)
     user = graph.user(sim_time=False)
     assert graph.spin_until(lambda: len(user.clearance) > 3, 20.0)
@@ -453,7 +400,7 @@ def test_two_lockstep_runs_of_a_scenario_send_identical_commands() -> None:
     assert first['contact_steps'] == 0 and first['min_clearance_m'] > 0.0
 
 
-def test_scenario_user_publishes_obstacles_that_appear_move_and_vanish(graph: Graph) -> None:
+def test_scenario_user_publishes_obstacles_that_appear_move_and_vanish(graph: RosGraph) -> None:
     scenario = Scenario.from_dict({'duration': 1.0, 'obstacles': [
         {'center': [0.0, 1.0, 0.5], 'radius': 0.1, 'appear': 0.2, 'vanish': 0.6,
          'velocity': [0.5, 0.0, 0.0]}], 'goals': [{'t': 0.3, 'position': START.tolist()}]})

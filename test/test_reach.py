@@ -8,19 +8,16 @@ stopped about 1 m short of the goal; clipped to the reach sphere, it gets there.
 import math
 from typing import List, Tuple
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 from dmp_generator.generator import Generator, GeneratorConfig
-from geometry_msgs.msg import PointStamped
 from hqp_controller.controller import Controller
 from hqp_controller.reach import check_reachable, ur10_farthest, ur10_reach
 from hqp_controller.robot import UR10Model
 from hqp_controller.targets import Target
 from hqp_dmp.scenario import config_parameters
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.qos import GOAL_QOS
 import numpy as np
 import pytest
-from rclpy.node import Node
 from ros_graph import RosGraph
 from ur10_sim_bridge.sim import UR10Sim
 
@@ -129,15 +126,6 @@ def test_clipped_the_goal_is_reached() -> None:
     assert error < 0.01 and refused == 0
 
 
-class _User(Node):
-    def __init__(self, context) -> None:
-        super().__init__('reach_user', context=context)
-        self.goal_pub = self.create_publisher(PointStamped, '/goal', GOAL_QOS)
-        self.status: List[DiagnosticStatus] = []
-        self.create_subscription(DiagnosticArray, '/dmp/status',
-                                 lambda m: self.status.extend(m.status), 100)
-
-
 def test_the_dmp_node_warns_in_its_status_and_logs_the_clip_once() -> None:
     robot = UR10Model()
     graph = RosGraph()
@@ -145,7 +133,7 @@ def test_the_dmp_node_warns_in_its_status_and_logs_the_clip_once() -> None:
         graph.sim(initial_q=robot.inverse_position(START, HOME).tolist(), lockstep=True)
         graph.controller()
         dmp = graph.dmp(closed_loop=False)
-        user = graph.add(_User(graph.context))
+        user = graph.user(sim_time=False, name='reach_user')
         logged: List[str] = []
         warning = dmp.get_logger().warning
 
@@ -163,14 +151,14 @@ def test_the_dmp_node_warns_in_its_status_and_logs_the_clip_once() -> None:
 
         assert graph.spin_until(send, 60.0)
         assert graph.spin_until(lambda: any(s.level == DiagnosticStatus.WARN
-                                            for s in user.status), 240.0)
-        warn = next(s for s in user.status if s.level == DiagnosticStatus.WARN)
+                                            for s in user.dmp_status), 240.0)
+        warn = next(s for s in user.dmp_status if s.level == DiagnosticStatus.WARN)
         assert warn.message.startswith('target clipped to the reach')
         values = {kv.key: kv.value for kv in warn.values}
         assert float(values['clipped_m']) > 0.0
-        assert graph.spin_until(lambda: user.status[-1].level == DiagnosticStatus.OK
+        assert graph.spin_until(lambda: user.dmp_status[-1].level == DiagnosticStatus.OK
                                 and dmp.generator.clip_steps > 50, 240.0)
         assert sum('leaves the UR10 reach' in m for m in logged) == 1
-        assert user.status[0].level == DiagnosticStatus.OK
+        assert user.dmp_status[0].level == DiagnosticStatus.OK
     finally:
         graph.close()

@@ -24,8 +24,8 @@ from mcap.stream_reader import breakup_chunk, StreamReader
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message
-from ros_graph import Q0, START
-from safety_graph import check_commands, Graph
+from ros_graph import Q0, RosGraph, START
+from safety_graph import check_commands
 from std_msgs.msg import Float64
 
 pytestmark = pytest.mark.ros
@@ -38,7 +38,7 @@ def _moving(user: object, qd_max: np.ndarray, fraction: float = 0.1) -> bool:
     return bool(user.commands) and np.max(np.abs(user.commands[-1][1]) / qd_max) > fraction
 
 
-def test_states_stop_then_a_restarted_driver_resumes_cleanly(graph: Graph) -> None:
+def test_states_stop_then_a_restarted_driver_resumes_cleanly(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=False, publish_clock=False)
     controller = graph.controller(sim_time=False, mode='attractor', state_timeout=0.05)
     user = graph.user(sim_time=False)
@@ -74,7 +74,7 @@ def test_states_stop_then_a_restarted_driver_resumes_cleanly(graph: Graph) -> No
 
 @pytest.mark.parametrize('timeout', [0.1, 0.0])
 def test_controller_dies_and_the_bridge_command_timeout_brings_the_arm_to_rest(
-        graph: Graph, timeout: float) -> None:
+        graph: RosGraph, timeout: float) -> None:
     deceleration = 5.0
     sim = graph.sim(lockstep=False, publish_clock=False, command_timeout=timeout,
                     timeout_deceleration=deceleration)
@@ -155,7 +155,7 @@ def test_iteration_cap_every_tick_for_5_s_keeps_commands_bounded_and_smooth(
     assert np.all(q >= robot.q_min) and np.all(q <= robot.q_max)
 
 
-def test_iteration_cap_on_the_running_controller_node_is_reported(graph: Graph) -> None:
+def test_iteration_cap_on_the_running_controller_node_is_reported(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='attractor')
     user = graph.user()

@@ -28,8 +28,8 @@ from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
-from ros_graph import Q0, START
-from safety_graph import check_commands, ClockDriver, Graph
+from ros_graph import Q0, RosGraph, START
+from safety_graph import check_commands, ClockDriver
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
@@ -39,7 +39,7 @@ GOAL = START + np.array([-0.3, 0.2, 0.2])
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def _moving_driver(graph: Graph, ticks: int = 40, **params: Any) -> ClockDriver:
+def _moving_driver(graph: RosGraph, ticks: int = 40, **params: Any) -> ClockDriver:
     """Start a controller on the driver's clock, attracted to GOAL, moving after ``ticks``."""
     controller = graph.controller(mode='attractor', **params)
     driver = graph.add(ClockDriver(graph, controller, Q0))
@@ -59,7 +59,7 @@ def _step(driver: ClockDriver) -> float:
 
 
 def test_implausible_joint_states_are_refused_counted_and_do_not_poison_later_ones(
-        graph: Graph) -> None:
+        graph: RosGraph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
     robot = controller.controller.robot
@@ -94,7 +94,7 @@ def test_implausible_joint_states_are_refused_counted_and_do_not_poison_later_on
     assert np.max(np.abs(driver.held)) > 0.1
 
 
-def test_a_state_is_aged_by_its_stamp_not_by_when_it_arrives(graph: Graph) -> None:
+def test_a_state_is_aged_by_its_stamp_not_by_when_it_arrives(graph: RosGraph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
     moving = driver.held.copy()
@@ -114,7 +114,7 @@ def test_a_state_is_aged_by_its_stamp_not_by_when_it_arrives(graph: Graph) -> No
     np.testing.assert_allclose(ramp, np.array(expected), atol=1e-12)
 
 
-def test_a_marker_at_1e300_is_refused_and_the_node_keeps_controlling(graph: Graph) -> None:
+def test_a_marker_at_1e300_is_refused_and_the_node_keeps_controlling(graph: RosGraph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
     markers = []
@@ -151,7 +151,7 @@ class RaisingSolver(HQPSolver):
 
 
 def test_an_exception_in_a_tick_is_counted_the_arm_ramps_to_rest_and_control_resumes(
-        graph: Graph) -> None:
+        graph: RosGraph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
     solver = RaisingSolver(6, max_iterations=100)
@@ -175,7 +175,7 @@ def test_an_exception_in_a_tick_is_counted_the_arm_ramps_to_rest_and_control_res
 
 
 def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
-        graph: Graph) -> None:
+        graph: RosGraph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
 
@@ -206,7 +206,7 @@ def _parameter_msg(name: str, type_id: int) -> ParameterMsg:
 
 
 def test_malformed_unknown_and_fixed_parameter_requests_are_refused_and_counted(
-        graph: Graph) -> None:
+        graph: RosGraph) -> None:
     controller = graph.controller(sim_time=False)
     user = graph.user(sim_time=False)
     client = user.create_client(SetParameters, '/controller/set_parameters')
@@ -240,7 +240,7 @@ def test_malformed_unknown_and_fixed_parameter_requests_are_refused_and_counted(
     assert graph.spin_until(lambda: user.count('malformed_parameter_requests') == 2, 10.0)
 
 
-def test_a_second_joint_state_publisher_is_warned(graph: Graph) -> None:
+def test_a_second_joint_state_publisher_is_warned(graph: RosGraph) -> None:
     driver = _moving_driver(graph, ticks=5)
     controller = driver.controller
     user = graph.user()
@@ -258,7 +258,7 @@ def test_a_second_joint_state_publisher_is_warned(graph: Graph) -> None:
 
 
 @pytest.mark.parametrize('report', ['no velocities', 'true velocities'])
-def test_after_start_the_first_command_continues_what_the_arm_does(graph: Graph,
+def test_after_start_the_first_command_continues_what_the_arm_does(graph: RosGraph,
                                                                    report: str) -> None:
     controller = graph.controller(mode='attractor')
     driver = graph.add(ClockDriver(graph, controller, Q0))
@@ -280,7 +280,7 @@ def test_after_start_the_first_command_continues_what_the_arm_does(graph: Graph,
     assert controller.counters['inconsistent_joint_velocities'] == 0
 
 
-def test_spoofed_velocities_are_refused_or_never_controlled_from(graph: Graph) -> None:
+def test_spoofed_velocities_are_refused_or_never_controlled_from(graph: RosGraph) -> None:
     controller = graph.controller(mode='attractor')
     driver = graph.add(ClockDriver(graph, controller, Q0))
     driver.held = np.array([0.4, -0.3, 0.2, 0.0, 0.1, -0.4])
@@ -295,7 +295,7 @@ def test_spoofed_velocities_are_refused_or_never_controlled_from(graph: Graph) -
     assert not driver.commands and not controller._velocities_known
 
 
-def test_at_rest_after_start_the_controller_commands_zero(graph: Graph) -> None:
+def test_at_rest_after_start_the_controller_commands_zero(graph: RosGraph) -> None:
     controller = graph.controller(mode='attractor')
     driver = graph.add(ClockDriver(graph, controller, Q0))
     driver.send(driver.joints, driver.state(), 'joint_states_received')
@@ -305,7 +305,7 @@ def test_at_rest_after_start_the_controller_commands_zero(graph: Graph) -> None:
     assert controller._velocities_known
 
 
-def test_an_oversize_marker_array_is_cut_before_it_is_read(graph: Graph) -> None:
+def test_an_oversize_marker_array_is_cut_before_it_is_read(graph: RosGraph) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
     stamp = conversions.seconds_to_stamp(driver.t)
@@ -319,7 +319,7 @@ def test_an_oversize_marker_array_is_cut_before_it_is_read(graph: Graph) -> None
 
 
 def test_on_wall_time_the_loop_thread_takes_the_joint_states_no_executor_runs_them(
-        graph: Graph) -> None:
+        graph: RosGraph) -> None:
     # A flood of states must not wake the executor (each wake-up is Python holding the GIL the
     # loop needs): the subscription is left out of every executor's wait set, and the loop
     # thread takes the newest state itself, so the controller works with no executor at all.
@@ -383,7 +383,7 @@ def test_read_marker_array_reads_exactly_the_fields_of_the_first_markers() -> No
         read_marker_array(b'\x01\x00\x00\x00' + data[4:], 5)
 
 
-def test_a_restarted_dmp_node_resumes_the_current_goal(graph: Graph) -> None:
+def test_a_restarted_dmp_node_resumes_the_current_goal(graph: RosGraph) -> None:
     user = graph.user(sim_time=False)
     params = config_parameters('dmp_generator')
     params.update({'demo': 'minimum_jerk', 'demo_duration': 1.0, 'tau': 1.0})
@@ -410,7 +410,7 @@ Run = tuple[list[tuple[float, np.ndarray]], float, str, int]
 
 def _driver_process_run(signal_number: int) -> Run:
     """Run the controller executable against a driver here; signal it once the arm moves."""
-    graph = Graph()
+    graph = RosGraph()
     config = os.path.join(ROOT, 'config', 'controller.yaml')
     script = os.path.join(os.path.dirname(sys.executable), 'controller')
     process = subprocess.Popen(

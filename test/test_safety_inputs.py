@@ -27,9 +27,9 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from ros_graph import Q0, START
+from ros_graph import Q0, RosGraph, START
 from rosgraph_msgs.msg import Clock as ClockMsg
-from safety_graph import check_commands, Graph
+from safety_graph import check_commands
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from ur10_sim_bridge.sim import UR10Sim
@@ -124,7 +124,7 @@ class Relay:
     and markers follow the relayed state. Then /clock makes the controller tick.
     """
 
-    def __init__(self, graph: Graph, bad: bool, targets: bool = False) -> None:
+    def __init__(self, graph: RosGraph, bad: bool, targets: bool = False) -> None:
         self.node = graph.add(Node('relay', context=graph.context))
         self.bad = bad
         self.targets = targets
@@ -228,7 +228,7 @@ def _bad_targets(position: np.ndarray) -> list[tuple[str, Any, Any, str]]:
 
 
 def _relayed_run(bad: bool, targets: bool = False) -> dict[str, Any]:
-    graph = Graph()
+    graph = RosGraph()
     try:
         remap = ['--ros-args', '-r', '/joint_states:=/sim/raw_joint_states']
         sim = graph.add(SimBridgeNode(context=graph.context, cli_args=remap,
@@ -297,7 +297,7 @@ def test_bad_targets_are_refused_and_change_nothing() -> None:
     assert np.linalg.norm(dirty['tool'] - (START + TARGET_SPEED * 1.5)) < 0.02
 
 
-def test_a_far_goal_jump_is_counted_and_followed_within_the_bounds(graph: Graph) -> None:
+def test_a_far_goal_jump_is_counted_and_followed_within_the_bounds(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='attractor')
     user = graph.user()
@@ -317,7 +317,7 @@ def test_a_far_goal_jump_is_counted_and_followed_within_the_bounds(graph: Graph)
     assert np.linalg.norm(sim.sim.tool0_pose()[0] - jumped) < 0.1 * away
 
 
-def test_joint_state_bursts_are_counted_and_commands_stay_bounded(graph: Graph) -> None:
+def test_joint_state_bursts_are_counted_and_commands_stay_bounded(graph: RosGraph) -> None:
     # Rates and latencies under bursts are measured by bench/stall.py; here only what must hold
     # whatever the load: bursts are seen (on the sender's sequence numbers and timestamps),
     # the states never used are counted, none is refused, and every command is bounded.
@@ -388,7 +388,7 @@ def test_robot_started_inside_an_obstacle_moves_out_without_freezing(part: str) 
     assert np.max(np.abs(commands[0])) > 0.0, 'froze inside the obstacle'
 
 
-def test_robot_inside_an_obstacle_on_the_graph_moves_out(graph: Graph) -> None:
+def test_robot_inside_an_obstacle_on_the_graph_moves_out(graph: RosGraph) -> None:
     sim = graph.sim(lockstep=True)
     controller = graph.controller(mode='tracking')
     user = graph.user()
@@ -406,7 +406,7 @@ def test_robot_inside_an_obstacle_on_the_graph_moves_out(graph: Graph) -> None:
 
 
 def test_run_time_parameters_out_of_range_or_of_the_wrong_type_are_refused_and_counted(
-        graph: Graph) -> None:
+        graph: RosGraph) -> None:
     controller = graph.controller(sim_time=False)
     user = graph.user(sim_time=False)
     bad = [('state_timeout', -1.0), ('state_timeout', 'soon'), ('state_timeout', math.nan),
@@ -438,7 +438,7 @@ def test_run_time_parameters_out_of_range_or_of_the_wrong_type_are_refused_and_c
 
 
 def test_a_second_publisher_on_the_command_topic_is_detected_and_reported(
-        graph: Graph) -> None:
+        graph: RosGraph) -> None:
     controller = graph.controller(sim_time=False, mode='attractor')
     user = graph.user(sim_time=False)
     names = list(controller.controller.robot.joint_names)
@@ -475,7 +475,7 @@ def test_reach_bounds_every_configuration() -> None:
 
 
 def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
-        graph: Graph, capfd: Any) -> None:
+        graph: RosGraph, capfd: Any) -> None:
     controller = graph.controller(sim_time=False, mode='attractor')
     user = graph.user(sim_time=False)
     names = list(controller.controller.robot.joint_names)
@@ -506,7 +506,7 @@ def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
     assert len(goal_lines) <= math.ceil(seconds) + 1
 
 
-def test_the_dmp_node_refuses_an_unreachable_goal(graph: Graph) -> None:
+def test_the_dmp_node_refuses_an_unreachable_goal(graph: RosGraph) -> None:
     from hqp_dmp_ros.dmp_node import DmpNode
     from hqp_dmp.scenario import config_parameters
     params = config_parameters('dmp_generator')

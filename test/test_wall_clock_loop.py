@@ -15,8 +15,8 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp_ros import conversions
 import numpy as np
 import pytest
-from ros_graph import Q0, START
-from safety_graph import check_commands, Graph
+from ros_graph import Q0, RosGraph, START
+from safety_graph import check_commands
 from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
@@ -25,7 +25,7 @@ STALLS = 20
 STALL_S = 0.045
 
 
-def _run_with_stalls(graph: Graph, max_catch_up: int) -> tuple[object, object]:
+def _run_with_stalls(graph: RosGraph, max_catch_up: int) -> tuple[object, object]:
     controller = graph.controller(sim_time=False, mode='attractor', state_timeout=0.5,
                                   max_catch_up=max_catch_up)
     user = graph.user(sim_time=False)
@@ -47,7 +47,7 @@ def _run_with_stalls(graph: Graph, max_catch_up: int) -> tuple[object, object]:
     return controller, user
 
 
-def test_stalls_are_caught_up_and_every_command_is_bounded(graph: Graph) -> None:
+def test_stalls_are_caught_up_and_every_command_is_bounded(graph: RosGraph) -> None:
     controller, user = _run_with_stalls(graph, max_catch_up=30)
     dt = controller.controller.dt
     robot = controller.controller.robot
@@ -60,7 +60,7 @@ def test_stalls_are_caught_up_and_every_command_is_bounded(graph: Graph) -> None
     assert float(user.values()['loop_worst_lateness_ms']) >= 20.0
 
 
-def test_without_catch_up_the_stalled_periods_are_lost(graph: Graph) -> None:
+def test_without_catch_up_the_stalled_periods_are_lost(graph: RosGraph) -> None:
     controller, user = _run_with_stalls(graph, max_catch_up=0)
     assert user.count('loop_skipped') >= 2 * STALLS
     assert user.count('loop_caught_up') == 0
