@@ -20,7 +20,8 @@ import math
 
 from dmp_generator.basis import GaussianBasis
 from dmp_generator.demos import Demonstration
-from dmp_generator.dmp import Dmp, DmpParameters, input_terms, shape_scale, \
+from dmp_generator.dmp import Dmp
+from dmp_generator.transformation import DmpParameters, input_terms, shape_scale, \
     spring_damper_transition
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve

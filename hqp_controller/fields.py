@@ -383,24 +383,31 @@ def log_barrier_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellip
             total += (max_speed if math.isfinite(max_speed) else 1.0) * away
             active = True
             continue
-        sigma = d - d_m
-        if repel_only and sigma >= 0.0:
+        if repel_only and d >= d_m:
             continue
-        # An elongated ellipsoid can reach further along this ray than the goal's distance;
-        # a tiny positive bound keeps T defined (σ > 0 > -d_min then).
-        d_min = max(d_m - d / f_value, 1e-9)
-        sigma = min(sigma, d_max * (1.0 - 1e-9))
-        t_value = math.log((1.0 + sigma / d_min) / (1.0 - sigma / d_max))
-        dt_dsigma = 1.0 / (d_min + sigma) + 1.0 / (d_max - sigma)
-        normal = implicit_gradient(p, obstacle)
-        normal_hat = normal / norm(normal)
-        radial = offset / d
-        cos_phi = dot(radial, normal_hat)
-        xi = (1.0 - f_value) * radial + f_value / cos_phi * normal_hat
-        contribution = -gain * dt_dsigma * t_value * xi
+        contribution = _barrier_term(p, obstacle, d_m, f_value, gain, d_max)
         total += saturate(contribution, _huge(max_speed))
         active = active or bool(np.any(contribution != 0.0))
     return FieldOutput(saturate(total, max_speed), active)
+
+
+def _barrier_term(p: np.ndarray, obstacle: Ellipsoid, d_m: float, f_value: float, gain: float,
+                  d_max: float) -> np.ndarray:
+    """One obstacle's u_h (3,) m/s at ``p`` outside it (f > 1), before saturation (Eq. 4.18)."""
+    offset = p - obstacle.center
+    d = norm(offset)
+    # An elongated ellipsoid can reach further along this ray than the goal's distance;
+    # a tiny positive bound keeps T defined (σ > 0 > -d_min then).
+    d_min = max(d_m - d / f_value, 1e-9)
+    sigma = min(d - d_m, d_max * (1.0 - 1e-9))
+    t_value = math.log((1.0 + sigma / d_min) / (1.0 - sigma / d_max))
+    dt_dsigma = 1.0 / (d_min + sigma) + 1.0 / (d_max - sigma)
+    normal = implicit_gradient(p, obstacle)
+    normal_hat = normal / norm(normal)
+    radial = offset / d
+    cos_phi = dot(radial, normal_hat)
+    xi = (1.0 - f_value) * radial + f_value / cos_phi * normal_hat
+    return -gain * dt_dsigma * t_value * xi
 
 
 def _unit_or_default(vector: np.ndarray) -> np.ndarray:

@@ -4,9 +4,10 @@ import math
 
 from dmp_generator.basis import GaussianBasis
 from dmp_generator.demos import ellipsoid_arc, minimum_jerk
-from dmp_generator.dmp import DEFAULT_ALPHA_X, Dmp, DmpParameters, FORMULATIONS, \
-    shape_scale, spring_damper_transition
+from dmp_generator.dmp import Dmp
 from dmp_generator.learning import _trajectory_problem, learn
+from dmp_generator.transformation import DEFAULT_ALPHA_X, DmpParameters, FORMULATIONS, \
+    shape_scale, spring_damper_transition
 from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest

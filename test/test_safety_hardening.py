@@ -133,7 +133,7 @@ def test_a_marker_at_1e300_is_refused_and_the_node_keeps_controlling(graph: RosG
     counters = controller.counters
     assert counters['implausible_obstacles'] == 5 and counters['rejected_obstacles'] == 5
     assert counters['tick_exceptions'] == 0 and counters['callback_exceptions'] == 0
-    assert len(controller._tracker) == 0
+    assert controller.obstacles_held == 0
     robot = controller.controller.robot
     check_commands(np.array(driver.commands), robot.qd_max, _step(driver), np.zeros(6))
 
@@ -315,7 +315,7 @@ def test_an_oversize_marker_array_is_cut_before_it_is_read(graph: RosGraph) -> N
     counters = controller.counters
     assert counters['oversize_marker_arrays'] == 1
     assert counters['obstacle_markers_capped'] == 1000 - MAX_MARKERS_PER_MESSAGE
-    assert len(controller._tracker) == MAX_MARKERS_PER_MESSAGE
+    assert controller.obstacles_held == MAX_MARKERS_PER_MESSAGE
 
 
 def test_on_wall_time_the_loop_thread_takes_the_joint_states_no_executor_runs_them(

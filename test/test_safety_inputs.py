@@ -394,7 +394,7 @@ def test_robot_inside_an_obstacle_on_the_graph_moves_out(graph: RosGraph) -> Non
     user = graph.user()
     user.obstacle_pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
         Ellipsoid.sphere(START, 0.12), 0, user.stamp(), ns='inside')]))
-    assert graph.spin_until(lambda: sim.sim.obstacles() and len(controller._tracker) == 1, 20.0)
+    assert graph.spin_until(lambda: sim.sim.obstacles() and controller.obstacles_held == 1, 20.0)
     assert sim.sim.contacts() > 0
     assert graph.spin_until(lambda: sim.sim_time >= 2.0, 60.0)
     clearance = np.array(user.clearance)
