@@ -296,6 +296,82 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     """
     duration = scenario.duration if duration is None else float(duration)
     wall_timeout = 20.0 + 20.0 * duration if wall_timeout is None else wall_timeout
+    params, period = _run_parameters(scenario)
+    rclpy_executor = _uses_rclpy_executor(executor, direct, record and bool(out_dir))
+    context = Context()
+    rclpy.init(args=[], context=context)
+    bus = Bus() if direct else None
+    make = _node_factory(context, bus, rclpy_executor)
+    graph = _RunGraph()
+    try:
+        _build_graph(graph, scenario, params, period, make, context,
+                     out_dir if record else None, live_tf=not direct)
+        end_ns = int(round(duration * 1e9))
+        sim = graph.sim
+
+        def finished() -> bool:
+            return sim.sim_time * 1e9 >= end_ns - 1 or (stop is not None and stop.is_set())
+
+        serving = EXECUTORS[executor] if rclpy_executor else None
+        stalled, wall_s, cpu_s, node_time = _serve(graph.nodes, serving, bus, context, finished,
+                                                   wall_timeout)
+        summary = _summary(scenario, sim, graph.monitor, wall_s, stalled, period)
+        summary['cpu_time_s'] = cpu_s
+        summary['stopped'] = stop is not None and stop.is_set()
+        if node_time is not None:
+            summary['node_time_s'] = node_time
+        if graph.recorder is not None:
+            summary['recording'] = graph.recorder.close()
+    finally:
+        for node in graph.nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    if out_dir:
+        _write_summary(out_dir, summary)
+    return summary
+
+
+def _node_factory(context: Context, bus: Bus | None,
+                  parameter_services: bool) -> Callable[..., Node]:
+    """Return ``make(cls, *args, **kwargs)``: a node in ``context``, on ``bus`` when given."""
+    def make(cls: type, *args: Any, **kwargs: Any) -> Node:
+        # Nobody sets parameters of this in-process graph from outside: without the six
+        # parameter services per node, each wait has 36 fewer entities.
+        kwargs.update(context=context, start_parameter_services=parameter_services)
+        if bus is None:
+            return cls(*args, **kwargs)
+        return direct_class(cls)(*args, bus=bus, **kwargs)
+    return make
+
+
+def _serve(nodes: list[Node], executor: type[Executor] | None, bus: Bus | None,
+           context: Context, finished: Callable[[], bool],
+           wall_timeout: float) -> tuple[bool, float, float, dict[str, float] | None]:
+    """Serve ``nodes`` until ``finished()``: with ``executor`` (an rclpy class) if given.
+
+    Otherwise on the direct bus if given, else with the ``LockstepExecutor``.
+
+    Returns:
+        (stalled: the wall timeout passed first, wall s, process CPU s, per node CPU s on the
+        direct bus or None).
+    """
+    wall = Clock(clock_type=ClockType.STEADY_TIME)
+    started = wall.now()
+    cpu_started = time.process_time()
+    node_time = None
+    if executor is not None:
+        stalled = _spin_rclpy(executor(context=context), nodes, finished, wall_timeout)
+    else:
+        loop = _loop(nodes, bus, context)
+        stalled = loop.spin_until(finished, wall_timeout)
+        if bus is not None:
+            node_time = dict(loop.node_time)
+    wall_s = (wall.now() - started).nanoseconds * 1e-9
+    return stalled, wall_s, time.process_time() - cpu_started, node_time
+
+
+def _run_parameters(scenario: Scenario) -> tuple[dict[str, dict[str, Any]], float]:
+    """Return the three nodes' parameters for a lockstep run of ``scenario`` and its period, s."""
     params = {name: node_parameters(scenario, name)
               for name in ('controller', 'dmp_generator', 'sim_bridge')}
     params['sim_bridge']['lockstep'] = True
@@ -308,97 +384,100 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     params['sim_bridge']['lockstep_kick'] = LOCKSTEP_KICK
     period = 1.0 / float(params['controller'].get('rate', 100.0))
     params['sim_bridge']['control_period'] = period
+    return params, period
+
+
+def _uses_rclpy_executor(executor: str, direct: bool, recording: bool) -> bool:
+    """Whether an rclpy executor serves the graph (not lockstep, not direct).
+
+    Raises:
+        ValueError: an unknown executor, or ``events`` with a recording.
+    """
     if executor not in EXECUTORS:
         raise ValueError(f'executor must be one of {sorted(EXECUTORS)}, got {executor!r}')
     rclpy_executor = executor != 'lockstep' and not direct
-    if rclpy_executor and executor == 'events' and record and out_dir:
+    if rclpy_executor and executor == 'events' and recording:
         raise ValueError("executor 'events' cannot record: rclpy 7.1.6's EventsExecutor fails "
                          'with SystemError on the recorder')
-    context = Context()
-    rclpy.init(args=[], context=context)
-    bus = Bus() if direct else None
+    return rclpy_executor
 
-    def make(cls: type, *args: Any, **kwargs: Any) -> Node:
-        # Nobody sets parameters of this in-process graph from outside: without the six
-        # parameter services per node, each wait has 36 fewer entities.
-        kwargs.update(context=context, start_parameter_services=rclpy_executor)
-        if bus is None:
-            return cls(*args, **kwargs)
-        return direct_class(cls)(*args, bus=bus, **kwargs)
 
-    nodes: list[Node] = []
-    recorder = None
-    try:
-        controller = make(ControllerNode, parameter_overrides=override_list(
-            params['controller']) + _SIM_TIME)
-        nodes.append(controller)
-        dmp = make(DmpNode, parameter_overrides=override_list(
-            params['dmp_generator']) + _SIM_TIME)
-        nodes.append(dmp)
-        simulated: list[SimBridgeNode] = []
+@dataclass
+class _RunGraph:
+    """The nodes of one run, in the order they are served (the sim first), and its parts."""
 
-        def ground_truth(present: list[ScenarioObstacle]) -> None:
-            sim_node = simulated[0]
-            sim_node.set_scripted_obstacles([o.at(sim_node.sim_time) for o in present])
+    nodes: list[Node] = field(default_factory=list)
+    sim: SimBridgeNode | None = None
+    monitor: RunMonitor | None = None
+    recorder: Node | None = None
 
-        nodes.append(make(ScenarioUser, scenario, period, ground_truth))
-        listener = make(Node, 'run_monitor', parameter_overrides=list(_SIM_TIME))
-        nodes.append(listener)
-        if not direct:
-            # A live /tf where tf2_msgs exists; the in-memory bus carries the run's own topics.
-            nodes += live_tf_nodes(context=context, parameter_overrides=list(_SIM_TIME) + [
-                Parameter('robot', value=scenario.robot)])
-        monitor = RunMonitor()
-        robot = controller.controller.robot
-        monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))
-        if record and out_dir:
-            os.makedirs(out_dir, exist_ok=True)
-            recorder = _make_recorder(out_dir, make, json.dumps(describe_run(
-                scenario.name, scenario.source, params)), scenario.robot)
-            if recorder is not None:
-                nodes.append(recorder)
-        sim = make(SimBridgeNode, parameter_overrides=override_list(params['sim_bridge']))
-        simulated.append(sim)
-        nodes.insert(0, sim)
-        if recorder is not None:
-            _wait_for_recorder(recorder)
-        end_ns = int(round(duration * 1e9))
-        wall = Clock(clock_type=ClockType.STEADY_TIME)
-        started = wall.now()
-        cpu_started = time.process_time()
 
-        def finished() -> bool:
-            return sim.sim_time * 1e9 >= end_ns - 1 or (stop is not None and stop.is_set())
+def _build_graph(graph: _RunGraph, scenario: Scenario, params: dict[str, dict[str, Any]],
+                 period: float, make: Callable[..., Node], context: Context,
+                 record_dir: str | None, live_tf: bool) -> None:
+    """Create the run's nodes into ``graph`` (filled as they are made, so all get destroyed).
 
-        if rclpy_executor:
-            stalled = _spin_rclpy(EXECUTORS[executor](context=context), nodes, finished,
-                                  wall_timeout)
-        else:
-            loop = DirectLoop(bus, nodes) if bus is not None else LockstepExecutor(
-                context=context)
-            if bus is None:
-                for node in nodes:
-                    loop.add_node(node)
-            loop.drain()
-            stalled = loop.spin_until(finished, wall_timeout)
-        wall_s = (wall.now() - started).nanoseconds * 1e-9
-        summary = _summary(scenario, sim, monitor, wall_s, stalled, period)
-        summary['cpu_time_s'] = time.process_time() - cpu_started
-        summary['stopped'] = stop is not None and stop.is_set()
-        if bus is not None:
-            summary['node_time_s'] = dict(loop.node_time)
-        if recorder is not None:
-            summary['recording'] = recorder.close()
-    finally:
+    Args:
+        graph: where the nodes go.
+        scenario: what runs.
+        params: per node, its parameters (``_run_parameters``).
+        period: the control period, s.
+        make: builds a node of a class in the run's context (over DDS or the direct bus).
+        context: the run's rclpy context.
+        record_dir: the bag folder to record to, None for no recording.
+        live_tf: add the /tf publishers (not on the direct bus, which carries the run's topics).
+    """
+    nodes = graph.nodes
+    controller = make(ControllerNode, parameter_overrides=override_list(
+        params['controller']) + _SIM_TIME)
+    nodes.append(controller)
+    nodes.append(make(DmpNode, parameter_overrides=override_list(
+        params['dmp_generator']) + _SIM_TIME))
+
+    def ground_truth(present: list[ScenarioObstacle]) -> None:
+        graph.sim.set_scripted_obstacles([o.at(graph.sim.sim_time) for o in present])
+
+    nodes.append(make(ScenarioUser, scenario, period, ground_truth))
+    listener = make(Node, 'run_monitor', parameter_overrides=list(_SIM_TIME))
+    nodes.append(listener)
+    if live_tf:
+        # A live /tf where tf2_msgs exists.
+        nodes += live_tf_nodes(context=context, parameter_overrides=list(_SIM_TIME) + [
+            Parameter('robot', value=scenario.robot)])
+    graph.monitor = RunMonitor()
+    robot = controller.controller.robot
+    graph.monitor.attach(listener, list(robot.joint_names), np.asarray(robot.qd_max))
+    if record_dir:
+        os.makedirs(record_dir, exist_ok=True)
+        graph.recorder = _make_recorder(record_dir, make, json.dumps(describe_run(
+            scenario.name, scenario.source, params)), scenario.robot)
+        if graph.recorder is not None:
+            nodes.append(graph.recorder)
+    graph.sim = make(SimBridgeNode, parameter_overrides=override_list(params['sim_bridge']))
+    nodes.insert(0, graph.sim)
+    if graph.recorder is not None:
+        _wait_for_recorder(graph.recorder)
+
+
+def _write_summary(out_dir: str, summary: dict[str, Any]) -> None:
+    """Write ``summary.json`` (all but the commands) into ``out_dir``."""
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, 'summary.json'), 'w', encoding='utf-8') as stream:
+        json.dump({k: _json_value(v) for k, v in summary.items() if k != 'commands'},
+                  stream, indent=2)
+
+
+def _loop(nodes: list[Node], bus: Bus | None,
+          context: Context) -> DirectLoop | LockstepExecutor:
+    """Return the drained loop serving ``nodes``: the direct bus's, or a lockstep executor."""
+    if bus is not None:
+        loop = DirectLoop(bus, nodes)
+    else:
+        loop = LockstepExecutor(context=context)
         for node in nodes:
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
-    if out_dir:
-        os.makedirs(out_dir, exist_ok=True)
-        with open(os.path.join(out_dir, 'summary.json'), 'w', encoding='utf-8') as stream:
-            json.dump({k: _json_value(v) for k, v in summary.items() if k != 'commands'},
-                      stream, indent=2)
-    return summary
+            loop.add_node(node)
+    loop.drain()
+    return loop
 
 
 def _spin_rclpy(executor: Executor, nodes: list[Node], finished: Callable[[], bool],
