@@ -56,6 +56,71 @@ def _stamp_seconds(stamp: Any) -> float:
     return stamp.sec + stamp.nanosec * 1e-9
 
 
+@dataclass
+class _Series:
+    """What ``load_run`` gathers message by message before it becomes a ``Run``'s arrays."""
+
+    names: tuple[str, ...]
+    joints: list[tuple[list[float], list[float], float]] = field(default_factory=list)
+    stamps: list[float] = field(default_factory=list)
+    ee: list[list[float]] = field(default_factory=list)
+    ee_t: list[float] = field(default_factory=list)
+    target: list[list[float]] = field(default_factory=list)
+    target_t: list[float] = field(default_factory=list)
+    clearance: list[float] = field(default_factory=list)
+    clearance_t: list[float] = field(default_factory=list)
+    contacts: list[int] = field(default_factory=list)
+    tracker: ObstacleTracker = field(default_factory=ObstacleTracker)
+
+    def add(self, run: Run, topic: str, msg: Any, t: float) -> None:
+        """Take one message of ``topic`` at ``t`` s; goals and statuses go to ``run``."""
+        if topic == '/joint_states':
+            by_name = dict(zip(msg.name, msg.position))
+            if not all(name in by_name for name in self.names):
+                return
+            velocity = dict(zip(msg.name, msg.velocity))
+            self.joints.append(([by_name[n] for n in self.names],
+                                [velocity.get(n, math.nan) for n in self.names], t))
+            self.stamps.append(_stamp_seconds(msg.header.stamp))
+        elif topic == '/hqp/end_effector':
+            self.ee.append(_xyz(msg.pose.position))
+            self.ee_t.append(t)
+        elif topic == '/dmp/target':
+            if msg.points and msg.points[0].transforms:
+                self.target.append(_xyz(msg.points[0].transforms[0].translation))
+                self.target_t.append(t)
+        elif topic == '/goal':
+            run.goal = np.array(_xyz(msg.point))
+        elif topic == '/obstacles':
+            self.tracker.apply(msg, t)
+        elif topic == '/hqp/status':
+            for status in msg.status:
+                run.status.append({kv.key: kv.value for kv in status.values})
+        elif topic == '/sim/clearance':
+            self.clearance.append(msg.data)
+            self.clearance_t.append(t)
+        elif topic == '/sim/contacts':
+            self.contacts.append(msg.data)
+
+    def fill(self, run: Run, end: float) -> None:
+        """Put the series into ``run``; ``end``: s of the last message, for the obstacles."""
+        if self.joints:
+            stamps = self.stamps
+            run.q = np.array([j[0] for j in self.joints])
+            qd = np.array([j[1] for j in self.joints])
+            log_t = np.array([j[2] for j in self.joints])
+            stamp_t = np.array(stamps) - stamps[0]
+            run.joint_t = stamp_t if np.all(np.diff(stamp_t) > 0) and stamps[0] > 0 else log_t
+            run.qd = None if np.isnan(qd).any() else qd
+            drop_repeated_joint_samples(run)
+        run.ee, run.ee_t = np.array(self.ee).reshape(-1, 3), np.array(self.ee_t)
+        run.target = np.array(self.target).reshape(-1, 3)
+        run.target_t = np.array(self.target_t)
+        run.clearance, run.clearance_t = np.array(self.clearance), np.array(self.clearance_t)
+        run.contacts = np.array(self.contacts)
+        run.obstacles = self.tracker.obstacles(end)
+
+
 def load_run(path: str, robot: str = DEFAULT_ROBOT) -> Run:
     """Read the series of a recording (also a cut-off one); a file or a bag folder.
 
@@ -76,9 +141,7 @@ def load_run(path: str, robot: str = DEFAULT_ROBOT) -> Run:
             classes[topic] = import_message(types[topic])
         except (ImportError, ValueError):
             continue
-    joints, stamps, ee, ee_t, target, target_t = [], [], [], [], [], []
-    clearance, clearance_t, contacts = [], [], []
-    tracker = ObstacleTracker()
+    series = _Series(names)
     log_times, publish_times = [], []
     for message in mcap_reader.iter_messages(path):
         run.counts[message.topic] = run.counts.get(message.topic, 0) + 1
@@ -86,51 +149,11 @@ def load_run(path: str, robot: str = DEFAULT_ROBOT) -> Run:
             run.start = run.start or message.log_time
             log_times.append(message.log_time)
             publish_times.append(message.publish_time)
-        if message.topic not in classes:
-            continue
-        t = (message.log_time - run.start) * 1e-9
-        msg = deserialize_message(message.data, classes[message.topic])
-        if message.topic == '/joint_states':
-            by_name = dict(zip(msg.name, msg.position))
-            if not all(name in by_name for name in names):
-                continue
-            velocity = dict(zip(msg.name, msg.velocity))
-            joints.append(([by_name[n] for n in names],
-                           [velocity.get(n, math.nan) for n in names], t))
-            stamps.append(_stamp_seconds(msg.header.stamp))
-        elif message.topic == '/hqp/end_effector':
-            ee.append(_xyz(msg.pose.position))
-            ee_t.append(t)
-        elif message.topic == '/dmp/target':
-            if msg.points and msg.points[0].transforms:
-                target.append(_xyz(msg.points[0].transforms[0].translation))
-                target_t.append(t)
-        elif message.topic == '/goal':
-            run.goal = np.array(_xyz(msg.point))
-        elif message.topic == '/obstacles':
-            tracker.apply(msg, t)
-        elif message.topic == '/hqp/status':
-            for status in msg.status:
-                run.status.append({kv.key: kv.value for kv in status.values})
-        elif message.topic == '/sim/clearance':
-            clearance.append(msg.data)
-            clearance_t.append(t)
-        elif message.topic == '/sim/contacts':
-            contacts.append(msg.data)
-    if joints:
-        run.q = np.array([j[0] for j in joints])
-        qd = np.array([j[1] for j in joints])
-        log_t = np.array([j[2] for j in joints])
-        stamp_t = np.array(stamps) - stamps[0]
-        run.joint_t = stamp_t if np.all(np.diff(stamp_t) > 0) and stamps[0] > 0 else log_t
-        run.qd = None if np.isnan(qd).any() else qd
-        drop_repeated_joint_samples(run)
-    run.ee, run.ee_t = np.array(ee).reshape(-1, 3), np.array(ee_t)
-    run.target, run.target_t = np.array(target).reshape(-1, 3), np.array(target_t)
-    run.clearance, run.clearance_t = np.array(clearance), np.array(clearance_t)
-    run.contacts = np.array(contacts)
-    end = (log_times[-1] - run.start) * 1e-9 if log_times else 0.0
-    run.obstacles = tracker.obstacles(end)
+        if message.topic in classes:
+            series.add(run, message.topic,
+                       deserialize_message(message.data, classes[message.topic]),
+                       (message.log_time - run.start) * 1e-9)
+    series.fill(run, (log_times[-1] - run.start) * 1e-9 if log_times else 0.0)
     if log_times:
         run.log_span = (min(log_times), max(log_times))
         run.publish_span = (min(publish_times), max(publish_times))

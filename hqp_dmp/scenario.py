@@ -155,6 +155,53 @@ class ScenarioObstacle:
                          velocity=velocity, name=f'{OBSTACLE_NS}/{self.marker_id}')
 
 
+def _node_parameters(data: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Return the parameters per node of a scenario's plain data, its shorthands folded in.
+
+    ``dmp``, ``sim``, ``robot``, ``initial_q``, ``stack`` and ``mode`` go to the node they are
+    for; a relative ``demo_path`` that is not a file here is one shipped with the package.
+
+    Raises:
+        ScenarioError: naming the offending key.
+    """
+    raw_parameters = _mapping(data.get('parameters'), 'parameters')
+    bad_nodes = sorted(set(raw_parameters) - set(NODE_NAMES))
+    if bad_nodes:
+        raise ScenarioError(f'parameters: unknown nodes {bad_nodes}; allowed: {NODE_NAMES}')
+    parameters = {node: _mapping(raw_parameters.get(node), f'parameters.{node}')
+                  for node in NODE_NAMES}
+    parameters['dmp_generator'].update(_mapping(data.get('dmp'), 'dmp'))
+    demo_path = parameters['dmp_generator'].get('demo_path')
+    if isinstance(demo_path, str) and demo_path and not os.path.isabs(demo_path) \
+            and not os.path.exists(demo_path):
+        # A demonstration shipped with the package (config/demos/...), from any directory.
+        parameters['dmp_generator']['demo_path'] = package_path(demo_path)
+    parameters['sim_bridge'].update(_mapping(data.get('sim'), 'sim'))
+    robot = data.get('robot', DEFAULT_ROBOT)
+    try:
+        tool_frame = parameters['controller'].get('tool_frame') or None
+        dof = load(robot, tool_frame).dof if isinstance(robot, str) else None
+    except ValueError as error:
+        raise ScenarioError(f'robot: {error}') from None
+    if dof is None:
+        raise ScenarioError(f'robot: expected a robot name or URDF path, got {robot!r}')
+    if 'robot' in data:
+        for node in NODE_NAMES:
+            parameters[node]['robot'] = robot
+    if 'initial_q' in data:
+        parameters['sim_bridge']['initial_q'] = [
+            float(v) for v in _vector(data['initial_q'], dof, 'initial_q')]
+    if 'stack' in data:
+        if not isinstance(data['stack'], str) or not data['stack']:
+            raise ScenarioError(f'stack: expected a preset name, got {data["stack"]!r}')
+        parameters['controller']['stack'] = data['stack']
+    if 'mode' in data:
+        if data['mode'] not in MODES:
+            raise ScenarioError(f'mode: expected one of {MODES}, got {data["mode"]!r}')
+        parameters['controller']['mode'] = data['mode']
+    return parameters
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A validated scenario; build it with :meth:`load` or :meth:`from_dict`.
@@ -218,42 +265,7 @@ class Scenario:
         if duration <= 0.0:
             raise ScenarioError('duration: must be > 0')
 
-        raw_parameters = _mapping(data.get('parameters'), 'parameters')
-        bad_nodes = sorted(set(raw_parameters) - set(NODE_NAMES))
-        if bad_nodes:
-            raise ScenarioError(f'parameters: unknown nodes {bad_nodes}; allowed: {NODE_NAMES}')
-        parameters = {node: _mapping(raw_parameters.get(node), f'parameters.{node}')
-                      for node in NODE_NAMES}
-        parameters['dmp_generator'].update(_mapping(data.get('dmp'), 'dmp'))
-        demo_path = parameters['dmp_generator'].get('demo_path')
-        if isinstance(demo_path, str) and demo_path and not os.path.isabs(demo_path) \
-                and not os.path.exists(demo_path):
-            # A demonstration shipped with the package (config/demos/...), from any directory.
-            parameters['dmp_generator']['demo_path'] = package_path(demo_path)
-        parameters['sim_bridge'].update(_mapping(data.get('sim'), 'sim'))
-        robot = data.get('robot', DEFAULT_ROBOT)
-        try:
-            tool_frame = parameters['controller'].get('tool_frame') or None
-            dof = load(robot, tool_frame).dof if isinstance(robot, str) else None
-        except ValueError as error:
-            raise ScenarioError(f'robot: {error}') from None
-        if dof is None:
-            raise ScenarioError(f'robot: expected a robot name or URDF path, got {robot!r}')
-        if 'robot' in data:
-            for node in NODE_NAMES:
-                parameters[node]['robot'] = robot
-        if 'initial_q' in data:
-            parameters['sim_bridge']['initial_q'] = [
-                float(v) for v in _vector(data['initial_q'], dof, 'initial_q')]
-        if 'stack' in data:
-            if not isinstance(data['stack'], str) or not data['stack']:
-                raise ScenarioError(f'stack: expected a preset name, got {data["stack"]!r}')
-            parameters['controller']['stack'] = data['stack']
-        if 'mode' in data:
-            if data['mode'] not in MODES:
-                raise ScenarioError(f'mode: expected one of {MODES}, got {data["mode"]!r}')
-            parameters['controller']['mode'] = data['mode']
-
+        parameters = _node_parameters(data)
         goals = []
         for i, goal in enumerate(data.get('goals') or []):
             where = f'goals[{i}]'
