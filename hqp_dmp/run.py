@@ -17,8 +17,9 @@ messages are handed over in memory and one loop serves the callbacks (``hqp_dmp.
 gives the same commands, several times faster, for campaigns. The recording then goes through the
 same recorder node and MCAP writer, fed in memory.
 
-The summary is measured on the topics, with the sim's ground truth where there is one: goal error
-(tool0 of the simulation against the last goal), minimum clearance and contacts
+The summary (``hqp_dmp.run_summary``) is measured on the topics, with the sim's ground truth
+where there is one: goal error (tool0 of the simulation against the last goal), minimum
+clearance and contacts
 (``/sim/clearance``, ``/sim/contacts``), max |q̇|/limit per joint (``/joint_states`` against
 the controller's velocity bounds: ``velocity_limits`` times ``velocity_scale``), safe exits and
 solver time percentiles (``/hqp/status``), the real-time factor (sim seconds per wall second),
@@ -30,26 +31,22 @@ each node's callbacks (``node_time_s``).
 import argparse
 from dataclasses import dataclass, field
 import json
-import math
 import os
 import sys
 from threading import Event
 import time
 from typing import Any, Callable
 
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped
 from hqp_controller.robot_description import DEFAULT_ROBOT
-from hqp_dmp import metrics
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
 from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
 from hqp_dmp.run_metadata import describe_run
+from hqp_dmp.run_summary import format_summary, json_value, RunMonitor, summarise
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError, ScenarioObstacle
-from hqp_dmp_ros import conversions
+from hqp_dmp.scenario_user import ScenarioUser
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC, ControllerNode
 from hqp_dmp_ros.dmp_node import DmpNode
 from hqp_dmp_ros.params import override_list
-from hqp_dmp_ros.qos import GOAL_QOS
 from hqp_dmp_ros.sim_bridge_node import SimBridgeNode
 from hqp_dmp_ros.stop_signal import StopSignal
 from hqp_dmp_ros.tf_publisher import live_tf_nodes
@@ -61,201 +58,12 @@ from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, String, UInt32
-from visualization_msgs.msg import MarkerArray
 
-#: A static obstacle is published again this often (s of sim time), as a perception system
-#: would, so that a node started late still learns of it.
-STATIC_REPUBLISH = 1.0
 _SIM_TIME = [Parameter('use_sim_time', value=True)]
 #: The sim bridge's ``lockstep_kick`` in a run (s): its maximum (see ``run``).
 LOCKSTEP_KICK = 60.0
 #: The executors ``run`` can serve the DDS graph with (``lockstep`` is not an rclpy one).
 EXECUTORS = {'lockstep': LockstepExecutor, 'rclpy': OrderedExecutor, 'events': EventsExecutor}
-
-
-class ScenarioUser(Node):
-    """Publishes a scenario's goals and obstacles at their sim times, on the user's topics.
-
-    Moving obstacles are published every control period (their velocity is what the receivers
-    estimate from successive stamped poses); static ones when they appear and every
-    ``STATIC_REPUBLISH`` s; a vanishing one gets a DELETE. ``ground_truth``, when given, is
-    called with the obstacles present whenever that set or one of their velocities changes, so
-    that the simulation moves them exactly instead of following the markers.
-    """
-
-    def __init__(self, scenario: Scenario, period: float,
-                 ground_truth: Callable[[list[ScenarioObstacle]], None] | None = None,
-                 **kwargs: Any) -> None:
-        """Create the node; ``period`` is the publishing period (s of sim time)."""
-        super().__init__('scenario_user', parameter_overrides=list(_SIM_TIME), **kwargs)
-        self._scenario = scenario
-        self._ground_truth = ground_truth
-        self._truth: tuple | None = None
-        self._goal_pub = self.create_publisher(PointStamped, '/goal', GOAL_QOS)
-        self._obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
-        self._goals_sent = 0
-        self._published: dict[int, float] = {}
-        self._deleted: set[int] = set()
-        self._moving = [o.moving for o in scenario.obstacles]
-        self.create_timer(period, self._on_tick)
-
-    def _on_tick(self) -> None:
-        now = self.get_clock().now()
-        t = now.nanoseconds * 1e-9
-        stamp = now.to_msg()
-        goals = self._scenario.goals
-        while self._goals_sent < len(goals) and goals[self._goals_sent].t <= t + 1e-9:
-            goal = goals[self._goals_sent]
-            self._goal_pub.publish(conversions.array_to_point(goal.position, stamp))
-            self.get_logger().info(f'{t:.2f} s: goal {goal.position.tolist()}')
-            self._goals_sent += 1
-        markers = MarkerArray()
-        # Each obstacle is evaluated at most once per tick (an Ellipsoid validates itself).
-        evaluated: dict[int, Any] = {}
-        present = []
-        for obstacle, moving in zip(self._scenario.obstacles, self._moving):
-            i = obstacle.marker_id
-            if obstacle.present(t + 1e-9):
-                present.append(obstacle)
-                last = self._published.get(i)
-                if last is None or moving or t - last >= STATIC_REPUBLISH - 1e-9:
-                    if last is None:
-                        self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} appears')
-                    evaluated[i] = obstacle.at(t)
-                    markers.markers.append(conversions.ellipsoid_to_marker(
-                        evaluated[i], i, stamp, ns='scenario'))
-                    self._published[i] = t
-            elif i in self._published and i not in self._deleted:
-                self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} vanishes')
-                markers.markers.append(conversions.delete_marker('scenario', i, stamp))
-                self._deleted.add(i)
-        if markers.markers:
-            self._obstacle_pub.publish(markers)
-        if self._ground_truth is not None:
-            truth = tuple((o.marker_id, self._velocity(o, t, evaluated)) for o in present)
-            if truth != self._truth:
-                self._ground_truth(present)
-                self._truth = truth
-
-    @staticmethod
-    def _velocity(obstacle: ScenarioObstacle, t: float, evaluated: dict[int, Any]
-                  ) -> tuple[float, ...]:
-        """Return the velocity (m/s) of a present obstacle at ``t`` (``obstacle.at(t)``'s)."""
-        if len(obstacle.keyframes) == 1:
-            # As ScenarioObstacle.at, with no Ellipsoid to build.
-            return tuple(obstacle.velocity.tolist()) if t >= obstacle.appear else (0.0,) * 3
-        done = evaluated.get(obstacle.marker_id)
-        return tuple((obstacle.at(t) if done is None else done).velocity.tolist())
-
-
-@dataclass
-class RunMonitor:
-    """What the summary needs, gathered from the topics by a listening node.
-
-    Attributes:
-        commands: (sim time s, command (6,) rad/s) per received command.
-        command_wall: steady-clock time (s, ``time.perf_counter``) of each received command.
-        clearance: min ground-truth clearance seen, m.
-        contact_steps: published states with at least one robot contact (``/sim/contacts``:
-            obstacles, environment and self contacts).
-        max_contacts: most contacts (pairs of bodies) at once.
-        contacts_by_pair: ``robot|other`` -> states in which that pair touched
-            (``/sim/contact_pairs``).
-        environment_contact_steps: states with a contact with the pedestal, floor or table.
-        self_contact_steps: states with a contact between two links of the robot.
-        blocked_by: every obstacle ``/hqp/status`` reported the arm blocked by.
-        qd_ratio: (n,) max |q̇| / limit per joint over ``/joint_states``.
-        solve_us: solver time per tick from ``/hqp/status``, µs.
-        status: the last status key/values.
-        status_message: the last status message.
-        status_level: the last status level (DiagnosticStatus OK 0, WARN 1, ERROR 2).
-        blocked_ticks: status messages that said the arm is blocked (``blocked`` in the message
-            or a non-empty ``blocked_by`` value).
-        watchdog_events: status messages whose watchdog was not ok.
-        last_q: (6,) rad, the last ``/joint_states`` positions (the goal error's tool0).
-    """
-
-    commands: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
-    command_wall: list[float] = field(default_factory=list)
-    clearance: float = math.inf
-    contact_steps: int = 0
-    max_contacts: int = 0
-    contacts_by_pair: dict[str, int] = field(default_factory=dict)
-    environment_contact_steps: int = 0
-    self_contact_steps: int = 0
-    blocked_by: list[str] = field(default_factory=list)
-    qd_ratio: np.ndarray = field(default_factory=lambda: np.zeros(6))
-    solve_us: list[float] = field(default_factory=list)
-    status: dict[str, str] = field(default_factory=dict)
-    status_message: str = ''
-    status_level: int = 0
-    blocked_ticks: int = 0
-    watchdog_events: int = 0
-    last_q: np.ndarray | None = None
-
-    @property
-    def blocked(self) -> bool:
-        """Whether the last status said the arm is blocked."""
-        return _says_blocked(self.status_message, self.status)
-
-    def attach(self, node: Node, joint_names: list[str], qd_max: np.ndarray) -> None:
-        """Subscribe ``node`` to the topics measured."""
-        self.qd_ratio = np.zeros(len(joint_names))
-
-        def on_command(msg: Float64MultiArray) -> None:
-            t = node.get_clock().now().nanoseconds * 1e-9
-            self.commands.append((t, tuple(msg.data)))
-            self.command_wall.append(time.perf_counter())
-
-        def on_clearance(msg: Float64) -> None:
-            self.clearance = min(self.clearance, msg.data)
-
-        def on_contacts(msg: UInt32) -> None:
-            self.contact_steps += msg.data > 0
-            self.max_contacts = max(self.max_contacts, msg.data)
-
-        def on_pairs(msg: String) -> None:
-            pairs = json.loads(msg.data)
-            for pair in pairs:
-                key = f'{pair["robot"]}|{pair["other"]}'
-                self.contacts_by_pair[key] = self.contacts_by_pair.get(key, 0) + 1
-            kinds = {pair['kind'] for pair in pairs}
-            self.environment_contact_steps += 'environment' in kinds
-            self.self_contact_steps += 'self' in kinds
-
-        def on_joints(msg: JointState) -> None:
-            self.last_q, qdot = conversions.joint_state_to_arrays(msg, joint_names)
-            if qdot is not None:
-                self.qd_ratio = np.maximum(self.qd_ratio, np.abs(qdot) / qd_max)
-
-        def on_status(msg: DiagnosticArray) -> None:
-            for status in msg.status:
-                values = {kv.key: kv.value for kv in status.values}
-                self.status = values
-                self.status_message = status.message
-                self.status_level = ord(status.level)  # a byte field
-                self.blocked_ticks += _says_blocked(status.message, values)
-                if 'solve_time_us' in values and values.get('watchdog') == 'ok':
-                    self.solve_us.append(float(values['solve_time_us']))
-                if values.get('watchdog', 'ok') != 'ok':
-                    self.watchdog_events += 1
-                blocked = values.get('blocked_by', '')
-                if blocked and blocked not in self.blocked_by:
-                    self.blocked_by.append(blocked)
-
-        node.create_subscription(Float64MultiArray, COMMAND_TOPIC, on_command, 100)
-        node.create_subscription(Float64, '/sim/clearance', on_clearance, 100)
-        node.create_subscription(UInt32, '/sim/contacts', on_contacts, 100)
-        node.create_subscription(String, '/sim/contact_pairs', on_pairs, 100)
-        node.create_subscription(JointState, '/joint_states', on_joints, 100)
-        node.create_subscription(DiagnosticArray, '/hqp/status', on_status, 100)
-
-
-def _says_blocked(message: str, values: dict[str, str]) -> bool:
-    """Whether a controller status reports the arm blocked by an obstacle."""
-    return 'blocked' in message.lower() or bool(values.get('blocked_by', '').strip())
 
 
 def _make_recorder(path: str, make: Callable[..., Node], described: str = '',
@@ -315,7 +123,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         serving = EXECUTORS[executor] if rclpy_executor else None
         stalled, wall_s, cpu_s, node_time = _serve(graph.nodes, serving, bus, context, finished,
                                                    wall_timeout)
-        summary = _summary(scenario, sim, graph.monitor, wall_s, stalled, period)
+        summary = summarise(scenario, sim, graph.monitor, wall_s, stalled, period)
         summary['cpu_time_s'] = cpu_s
         summary['stopped'] = stop is not None and stop.is_set()
         if node_time is not None:
@@ -463,7 +271,7 @@ def _write_summary(out_dir: str, summary: dict[str, Any]) -> None:
     """Write ``summary.json`` (all but the commands) into ``out_dir``."""
     os.makedirs(out_dir, exist_ok=True)
     with open(os.path.join(out_dir, 'summary.json'), 'w', encoding='utf-8') as stream:
-        json.dump({k: _json_value(v) for k, v in summary.items() if k != 'commands'},
+        json.dump({k: json_value(v) for k, v in summary.items() if k != 'commands'},
                   stream, indent=2)
 
 
@@ -502,97 +310,6 @@ def _wait_for_recorder(recorder: Node, timeout: float = 3.0) -> None:
     while time.monotonic() < deadline and not wanted <= set(recorder.subscribed_topics):
         recorder.discover()
         time.sleep(0.02)
-
-
-def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s: float,
-             stalled: bool, period: float) -> dict[str, Any]:
-    position, _ = sim.sim.tool0_pose()
-    goal = scenario.goals[-1].position if scenario.goals else None
-    solve = np.asarray(monitor.solve_us) if monitor.solve_us else np.full(1, math.nan)
-    cycles = np.diff(monitor.command_wall) * 1e3 if len(monitor.command_wall) > 1 else \
-        np.full(1, math.nan)
-    sim_s = sim.sim_time
-    return {
-        'scenario': scenario.name,
-        'sim_time_s': sim_s,
-        'wall_time_s': wall_s,
-        'real_time_factor': sim_s / wall_s if wall_s > 0 else math.inf,
-        'stalled': stalled,
-        'commands': monitor.commands,
-        'command_count': len(monitor.commands),
-        'command_rate_hz': _rate([t for t, _ in monitor.commands]),
-        'end_effector': [float(v) for v in position],
-        'goal': None if goal is None else [float(v) for v in goal],
-        'goal_error_m': metrics.goal_error(monitor.last_q, goal, sim.sim.description),
-        'min_clearance_m': monitor.clearance,
-        'contact_steps': monitor.contact_steps,
-        'max_contacts': monitor.max_contacts,
-        'contacts_by_pair': dict(monitor.contacts_by_pair),
-        'environment_contact_steps': monitor.environment_contact_steps,
-        'self_contact_steps': monitor.self_contact_steps,
-        'blocked_by': list(monitor.blocked_by),
-        'max_qd_ratio': [float(v) for v in monitor.qd_ratio],
-        'safe_exits': int(monitor.status.get('safe_exit_count', '0')),
-        'clamped_ticks': int(monitor.status.get('clamp_count', '0')),
-        'watchdog_events': monitor.watchdog_events,
-        'status_message': monitor.status_message,
-        'status_level': monitor.status_level,
-        'blocked': monitor.blocked,
-        'blocked_ticks': monitor.blocked_ticks,
-        'solve_us_p50': float(np.percentile(solve, 50)),
-        'solve_us_p99': float(np.percentile(solve, 99)),
-        'cycle_wall_ms_p50': float(np.percentile(cycles, 50)),
-        'cycle_wall_ms_p99': float(np.percentile(cycles, 99)),
-        'control_period_s': period,
-    }
-
-
-def _json_value(value: Any) -> Any:
-    """Replace non-finite floats (no obstacle: infinite clearance) by null, as JSON has none."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, list):
-        return [_json_value(v) for v in value]
-    return value
-
-
-def _rate(times: list[float]) -> float:
-    """Messages per second over the span of their receive times (s), 0 for fewer than two."""
-    if len(times) < 2 or times[-1] <= times[0]:
-        return 0.0
-    return (len(times) - 1) / (times[-1] - times[0])
-
-
-def format_summary(summary: dict[str, Any]) -> str:
-    """Render a summary for the terminal."""
-    def number(value: Any, unit: str = '', digits: int = 4) -> str:
-        return 'n/a' if value is None else f'{value:.{digits}g}{unit}'
-
-    lines = [
-        f'scenario {summary["scenario"]}: {summary["sim_time_s"]:.2f} s of sim time in '
-        f'{summary["wall_time_s"]:.2f} s (real-time factor {summary["real_time_factor"]:.2f})'
-        + ('  STALLED' if summary['stalled'] else '')
-        + ('  STOPPED by a signal' if summary.get('stopped') else ''),
-        f'  commands          {summary["command_count"]} '
-        f'({summary["command_rate_hz"]:.2f} Hz of sim time)',
-        f'  goal error        {number(summary["goal_error_m"], " m")} '
-        f'({metrics.DEFINITIONS["goal_error_m"]})',
-        f'  min clearance     {number(summary["min_clearance_m"], " m")} (sim ground truth)',
-        f'  contacts          {summary["contact_steps"]} steps, at most '
-        f'{summary["max_contacts"]} at once (environment '
-        f'{summary.get("environment_contact_steps", 0)}, self '
-        f'{summary.get("self_contact_steps", 0)} steps)'
-        + ''.join(f'\n    {pair}: {steps} steps'
-                  for pair, steps in sorted(summary.get('contacts_by_pair', {}).items())),
-        '  max |qd|/limit    ' + ' '.join(f'{r:.2f}' for r in summary['max_qd_ratio']),
-        f'  safe exits        {summary["safe_exits"]}  (clamped ticks '
-        f'{summary["clamped_ticks"]}, watchdog events {summary["watchdog_events"]})',
-        f'  solver time       p50 {number(summary["solve_us_p50"], " us")}, '
-        f'p99 {number(summary["solve_us_p99"], " us")}',
-    ]
-    if summary.get('recording'):
-        lines.append(f'  recording         {summary["recording"]}')
-    return '\n'.join(lines)
 
 
 def _parser() -> argparse.ArgumentParser:

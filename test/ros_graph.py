@@ -33,6 +33,19 @@ START = np.array([0.53, 0.57, -0.47])
 SIM_TIME = [Parameter('use_sim_time', value=True)]
 
 
+def logged_warnings(node: Node) -> list[str]:
+    """Return the list that, from now on, receives every warning ``node`` logs (still logged)."""
+    logged: list[str] = []
+    warning = node.get_logger().warning
+
+    def spy(message: str, **kwargs: object) -> None:
+        logged.append(message)
+        warning(message, **kwargs)
+
+    node.get_logger().warning = spy
+    return logged
+
+
 class User(Node):
     """A separate node, as a user's: publishes inputs, listens to the graph's outputs.
 

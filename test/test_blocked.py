@@ -15,7 +15,7 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Goal
 import numpy as np
 import pytest
-from ros_graph import RosGraph, User
+from ros_graph import logged_warnings, RosGraph, User
 from ur10_sim_bridge.sim import UR10Sim
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -130,14 +130,7 @@ def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> N
         sim = graph.sim(initial_q=Q_START, lockstep=True)
         controller = graph.controller(mode='attractor', stack='goal_attractor')
         user = graph.user(sim_time=False, name='blocked_user')
-        logged: List[str] = []
-        warning = controller.get_logger().warning
-
-        def spy(message: str, **kwargs: object) -> None:
-            logged.append(message)
-            warning(message, **kwargs)
-
-        controller.get_logger().warning = spy
+        logged = logged_warnings(controller)
         assert graph.spin_until(lambda: bool(user.status), 30.0)
         _send(user)
         assert graph.spin_until(lambda: controller.obstacles_held == 1 and sim.sim_time > 0.0,

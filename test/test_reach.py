@@ -6,7 +6,7 @@ stopped about 1 m short of the goal; clipped to the reach sphere, it gets there.
 """
 
 import math
-from typing import List, Tuple
+from typing import Tuple
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from dmp_generator.generator import Generator, GeneratorConfig
@@ -18,7 +18,7 @@ from hqp_dmp.scenario import config_parameters
 from hqp_dmp_ros import conversions
 import numpy as np
 import pytest
-from ros_graph import RosGraph
+from ros_graph import logged_warnings, RosGraph
 from ur10_sim_bridge.sim import UR10Sim
 
 HOME = np.array([0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0])
@@ -134,14 +134,7 @@ def test_the_dmp_node_warns_in_its_status_and_logs_the_clip_once() -> None:
         graph.controller()
         dmp = graph.dmp(closed_loop=False)
         user = graph.user(sim_time=False, name='reach_user')
-        logged: List[str] = []
-        warning = dmp.get_logger().warning
-
-        def spy(message: str, **kwargs: object) -> None:
-            logged.append(message)
-            warning(message, **kwargs)
-
-        dmp.get_logger().warning = spy
+        logged = logged_warnings(dmp)
         assert graph.spin_until(lambda: user.goal_pub.get_subscription_count() >= 2, 30.0)
 
         def send() -> bool:

@@ -154,11 +154,7 @@ def build_spec(description: Optional[RobotDescription] = None,
 
 def build_model(description: Optional[RobotDescription] = None,
                 environment: Optional[Environment] = None) -> mujoco.MjModel:
-    """Compile the model of ``build_spec``.
-
-    Args:
-        description: the arm; default the UR10.
-        environment: the static shapes (``environment_of``); default the source tree's.
+    """Compile the model of ``build_spec(description, environment)``.
 
     Returns:
         The compiled model: joints, actuators, qpos and qvel in the description's joint order.
