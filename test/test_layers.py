@@ -5,7 +5,10 @@ functions), so an import that runs only on some path counts too.
 """
 
 import ast
+import json
 import os
+import subprocess
+import sys
 
 from conftest import ROOT
 import pytest
@@ -118,3 +121,29 @@ def test_no_modules_import_each_other_in_a_circle() -> None:
     for module in sorted(MODULES):
         if module not in state:
             visit(module, [module])
+
+
+#: Importing every core module while recording the data files opened (numba's cache is not one).
+_IMPORT_CORES = """
+import builtins, importlib, io, json, pkgutil
+opened, real = [], builtins.open
+def spy(file, *args, **kwargs):
+    if str(file).endswith(('.yaml', '.urdf', '.csv', '.mcap', '.xml')):
+        opened.append(str(file))
+    return real(file, *args, **kwargs)
+builtins.open = io.open = spy
+for package in %r:
+    importlib.import_module(package)
+    for info in pkgutil.walk_packages(importlib.import_module(package).__path__, package + '.'):
+        if not info.name.endswith('_aot_kernels'):
+            importlib.import_module(info.name)
+print(json.dumps(opened))
+"""
+
+
+def test_the_cores_read_no_file_when_imported() -> None:
+    """Configuration (the environment, stacks, robots) is read when a caller asks, by path."""
+    result = subprocess.run([sys.executable, '-c', _IMPORT_CORES % (CORES,)], cwd=ROOT,
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout.strip().splitlines()[-1]) == []
