@@ -3,6 +3,7 @@
 The test process has its own ROS domain (conftest.py); every node is a real one over Fast DDS.
 """
 
+import json
 import threading
 import time
 from typing import Any, Callable
@@ -51,7 +52,8 @@ class User(Node):
 
     Inputs: ``/goal``, ``/obstacles``, ``/dmp/target`` and (made on first use) ``/joint_states``.
     Kept, in arrival order: commands with their receive time, joint states, sim clearance and
-    contacts, the controller's and the DMP node's statuses, the latched robot description.
+    contacts (counts and named pairs), the controller's and the DMP node's statuses, the latched
+    robot description.
     """
 
     def __init__(self, context: Context, sim_time: bool = True, name: str = 'test_user') -> None:
@@ -66,6 +68,7 @@ class User(Node):
         self.joint_states: list[tuple[float, JointState]] = []
         self.clearance: list[float] = []
         self.contacts: list[int] = []
+        self.contact_pairs: list[list[dict[str, str]]] = []
         self.status: list[DiagnosticStatus] = []
         self.dmp_status: list[DiagnosticStatus] = []
         self.description: list[str] = []
@@ -76,6 +79,8 @@ class User(Node):
                                  lambda m: self.clearance.append(m.data), 1000)
         self.create_subscription(UInt32, '/sim/contacts',
                                  lambda m: self.contacts.append(m.data), 1000)
+        self.create_subscription(String, '/sim/contact_pairs',
+                                 lambda m: self.contact_pairs.append(json.loads(m.data)), 1000)
         self.create_subscription(DiagnosticArray, '/hqp/status',
                                  lambda m: self.status.extend(m.status), 1000)
         self.create_subscription(DiagnosticArray, '/dmp/status',

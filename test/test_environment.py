@@ -6,10 +6,9 @@ task) and by the simulation model; the sim names every robot contact, environmen
 
 import copy
 import itertools
-import json
 import math
 import os
-from typing import List, Set
+from typing import Set
 
 from hqp_controller import environment as env
 from hqp_controller.controller import Controller
@@ -26,9 +25,7 @@ from hqp_dmp.scenario import Scenario
 import mujoco
 import numpy as np
 import pytest
-from rclpy.node import Node
 from ros_graph import RosGraph
-from std_msgs.msg import String, UInt32
 from ur10_sim_bridge.model import PEDESTAL_HEIGHT
 from ur10_sim_bridge.sim import Contact, UR10Sim
 import yaml
@@ -293,28 +290,17 @@ def test_contacts_during_a_step_are_seen_even_if_gone_at_its_end() -> None:
     assert sim.contact_pairs() == []
 
 
-class _Listener(Node):
-    def __init__(self, context) -> None:
-        super().__init__('contact_listener', context=context)
-        self.counts: List[int] = []
-        self.pairs: List[list] = []
-        self.create_subscription(UInt32, '/sim/contacts', lambda m: self.counts.append(m.data),
-                                 100)
-        self.create_subscription(String, '/sim/contact_pairs',
-                                 lambda m: self.pairs.append(json.loads(m.data)), 100)
-
-
 def test_the_bridge_publishes_the_count_and_the_names() -> None:
     graph = RosGraph()
     try:
         # Hanging down along the column: in contact from the first state on.
         bridge = graph.sim(initial_q=[0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0])
-        listener = graph.add(_Listener(graph.context))
-        assert graph.spin_until(lambda: listener.pairs and listener.counts and
-                                listener.counts[-1] > 0, 30.0)
-        pairs = listener.pairs[-1]
+        listener = graph.user(sim_time=False, name='contact_listener')
+        assert graph.spin_until(lambda: listener.contact_pairs and listener.contacts and
+                                listener.contacts[-1] > 0, 30.0)
+        pairs = listener.contact_pairs[-1]
         assert {'robot': 'forearm_link', 'other': 'pedestal', 'kind': 'environment'} in pairs
-        assert listener.counts[-1] == len(pairs)
+        assert listener.contacts[-1] == len(pairs)
         assert bridge.sim.contact_pairs()
     finally:
         graph.close()

@@ -15,13 +15,6 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def graph() -> RosGraph:
-    built = RosGraph()
-    yield built
-    built.close()
-
-
 def test_goal_pose_is_planned_and_tracked_in_position_and_orientation(graph: RosGraph):
     sim = graph.sim(lockstep=True)
     graph.controller(mode='tracking', stack='pose_tracking')

@@ -83,13 +83,6 @@ class Jogger(Node):
             self.sent += 1
 
 
-@pytest.fixture
-def graph() -> RosGraph:
-    built = RosGraph()
-    yield built
-    built.close()
-
-
 def _tool_at(graph: RosGraph, sim: Any, t: float) -> np.ndarray:
     assert graph.spin_until(lambda: sim.sim_time >= t - 1e-9, 30.0), f'sim time {t} not reached'
     return sim.sim.tool0_pose()[0].copy()
