@@ -1,4 +1,4 @@
-"""Orientation metrics of a recorded run: tool orientation error and cone angle (issue 18).
+"""Orientation metrics of a recorded run: tool orientation error and cone angle (beyond ch. 6).
 
 From the MCAP recording alone: each ``/joint_states`` sample gives tool0's orientation by the
 forward kinematics of the controller's model, and the last ``/dmp/target`` logged before it
