@@ -54,29 +54,30 @@ import time
 import traceback
 from typing import Any, Callable
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
 from hqp_controller.blocked import describe as describe_blocked
-from hqp_controller.controller import Controller, ControllerConfig
+from hqp_controller.controller import Controller
 from hqp_controller.cycle_schedule import CycleSchedule
 from hqp_controller.nearest_obstacles import arm_points
-from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load, RobotDescription
 from hqp_controller.targets import Goal, Target
 from hqp_controller.tasks.orientation import uses_orientation
 from hqp_controller.twist_jog import command_from_message, JogConfig, TwistJog
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.input_checks import CappedTracker, InputGuard, read_marker_array
-from hqp_dmp_ros.input_checks import MAX_MARKERS_PER_MESSAGE, VELOCITY_AGREEMENT
-from hqp_dmp_ros.package_files import stack_file
-from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService, Param
-from hqp_dmp_ros.params import with_defaults
+from hqp_dmp_ros.controller_params import LIVE_PARAMETERS, make_controller, parameters
+from hqp_dmp_ros.controller_params import PARAMETERS  # noqa: F401 - imported from here
+from hqp_dmp_ros.controller_status import _percentile  # noqa: F401 - imported from here
+from hqp_dmp_ros.controller_status import status_level, StatusReport
+from hqp_dmp_ros.input_checks import InputGuard
+from hqp_dmp_ros.joint_state_gate import sent, StartGate, take_newest, TakenByTheLoop
+from hqp_dmp_ros.marker_cdr import read_marker_array
+from hqp_dmp_ros.obstacle_input import CappedTracker, MAX_MARKERS_PER_MESSAGE
+from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService
 from hqp_dmp_ros.qos import GOAL_QOS, JOINT_STATE_QOS
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
-from rclpy.callback_groups import CallbackGroup
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
-from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
@@ -84,82 +85,8 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
-#: s: two states farther apart than this give no finite-difference velocity.
-MAX_DIFFERENCE_GAP = 0.1
 #: s: the interpreter's thread switch interval once the wall-time loop thread runs.
 SWITCH_INTERVAL = 0.0005
-
-PARAMETERS = (
-    Param('rate', 100.0, 'Control rate, Hz: on the steady clock, or on sim time with '
-          'use_sim_time.',
-          low=1.0, high=1000.0, read_only=True),
-    Param('mode', 'tracking', 'Reference: tracking follows /dmp/target (Eq. 3.4); attractor '
-          'goes to /goal with the attractive field (Eqs. 4.2-4.5).',
-          choices=('tracking', 'attractor')),
-    Param('stack', 'table_4_4_smooth', 'Stack preset (config/stacks/<name>.yaml) or YAML path; '
-          'the default protects tool0 and every link (docs/latency_budget.md).',
-          read_only=True),
-    Param('safe_exit', 'predict', 'Command when the active search hits its iteration cap '
-          '(Alg. 3): zero, predict or hold.', choices=('zero', 'predict', 'hold'),
-          read_only=True),
-    Param('max_iterations', 100, 'Active-search iteration cap of the HQP solver.', low=1,
-          high=10000, read_only=True),
-    Param('kappa', 0.2, 'Default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11).',
-          low=0.001, high=1.0, read_only=True),
-    Param('acceleration_limit', DEFAULT_ACCELERATION_LIMIT, 'Joint acceleration bound (Eq. 3.7), '
-          "rad/s^2; also the watchdog deceleration; default the robot description's.", low=0.1,
-          high=100.0, read_only=True),
-    Param('velocity_limits', list(load().qd_max), 'Joint speed limits, rad/s, in the joint '
-          "order of the robot description; default its own (the UR10's: the CB3's of "
-          "ur_description, as example-robot-data's URDF allows 2.16-3.2 rad/s, more than the "
-          'real arm).', low=0.01, high=10.0, length=load().dof,
-          read_only=True),
-    Param('velocity_scale', 1.0, 'Fraction of velocity_limits used as the bounds (Eq. 3.6).',
-          low=0.01, high=1.0, read_only=True),
-    Param('state_timeout', 0.05, 'Joint states older than this (s, node clock) stop the arm.',
-          low=0.001, high=10.0),
-    Param('target_timeout', 0.1, 'Tracking: with no /dmp/target for this long (s) the '
-          'end-effector holds its position.', low=0.001, high=60.0),
-    Param('frame_id', 'base_link', 'Frame of targets, goals, obstacles and the end-effector.',
-          read_only=True),
-    Param('joint_prefix', '', "Prefix of the joint names (the UR driver's tf_prefix).",
-          read_only=True),
-    Param('status_rate', 10.0, 'Rate of /hqp/status on the node clock, Hz, with p50/p99 of the '
-          'tick times since the last one; 0 publishes it every tick.', low=0.0, high=1000.0),
-    Param('max_catch_up', 5, 'Wall time: after a late wake-up, at most this many missed cycles '
-          'run at once (so the rate and the acceleration ramps keep wall time); more are '
-          'skipped and counted. 0 drops them all, like a plain timer. Unused with use_sim_time.',
-          low=0, high=100, read_only=True),
-    Param('max_obstacle_speed', 1.0, 'Fastest obstacle believed, m/s: a faster velocity '
-          'estimate from /obstacles stamps is untrusted, and the obstacle is held static with a '
-          'larger margin (hqp_dmp_ros.obstacle_tracker.ObstacleTracker).', low=0.01, high=10.0,
-          read_only=True),
-    Param('max_target_offset', 0.5, 'Targets farther than this from the measured end-effector '
-          '(m) are refused as jumps.', low=0.01, high=10.0),
-    Param('twist_timeout', JogConfig.timeout, 'A /hqp/twist_cmd older than this by its stamp '
-          '(s) is stale and ramps to zero.', low=0.001, high=10.0, read_only=True),
-    Param('twist_ramp', JogConfig.ramp, 'Time over which a stale twist ramps to zero, s.',
-          low=0.001, high=10.0, read_only=True),
-)
-
-
-class TakenByTheLoop(CallbackGroup):
-    """A callback group that no executor runs: its subscriptions are taken by their owner.
-
-    The executor leaves an entity whose group cannot execute out of its wait set, so a sample on
-    such a subscription neither wakes the executor nor runs Python in it.
-    """
-
-    def can_execute(self, entity: Any) -> bool:
-        """Never: the owner takes the samples."""
-        return False
-
-    def beginning_execution(self, entity: Any) -> bool:
-        """Never: the owner takes the samples."""
-        return False
-
-    def ending_execution(self, entity: Any) -> None:
-        """Nothing to release."""
 
 
 class ControllerNode(Node):
@@ -179,7 +106,7 @@ class ControllerNode(Node):
         self._parameter_service = GuardedParameterService(self, self._parameter_request_refused)
         self._dt = 1.0 / float(params['rate'])
         self._frame_id = str(params['frame_id'])
-        self._controller = _make_controller(params, description)
+        self._controller = make_controller(params, description)
         robot = self._controller.robot
         self._joint_names = [str(params['joint_prefix']) + n for n in robot.joint_names]
         self._qd_max = np.asarray(robot.qd_max, dtype=float)
@@ -191,13 +118,21 @@ class ControllerNode(Node):
                                  qd_limit=np.asarray(params['velocity_limits'], dtype=float),
                                  robot=description)
         self._guard.counters['refused_parameters'] += self._refused_early
+        self._gate = StartGate(self._step, self._guard)
+        self._init_state(params)
+        # Run-time parameters, read once per change rather than through rclpy every tick.
+        self._live = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
+        self.add_post_set_parameters_callback(self._parameters_set)
+        self._create_interfaces()
+        self._jog = TwistJog(JogConfig(timeout=float(params['twist_timeout']),
+                                       ramp=float(params['twist_ramp'])))
+        self._track_orientation = uses_orientation(self._controller.stack)
+        self._start_loop(params)
 
+    def _init_state(self, params: dict[str, Any]) -> None:
+        """Create the state the inputs and the tick share, and the messages built once."""
         self._q: np.ndarray | None = None
         self._state_time: float | None = None
-        self._previous_state: tuple[np.ndarray, float] | None = None
-        self._previous_difference: np.ndarray | None = None
-        self._at_rest = False
-        self._velocities_known = False
         self._commanded = False
         self._faulted = False
         self._stopping = False
@@ -211,6 +146,7 @@ class ControllerNode(Node):
         self._command = np.zeros(len(self._joint_names))
         self._watchdog = 'waiting for /joint_states'
         self._reference = 'none'
+        self._blocked = ''
         self._tracker = CappedTracker(frame_id=self._frame_id,
                                       max_obstacle_speed=float(params['max_obstacle_speed']))
         self._ticks = 0
@@ -222,22 +158,16 @@ class ControllerNode(Node):
                           'rejected_twists': 0}
         self._diagnostics: dict[str, Any] = {}
         self._faults_logged: set[tuple[str, str]] = set()
-        self._window: dict[str, list[float]] = {k: [] for k in WINDOW_KEYS}
-        self._status_msg = DiagnosticArray(status=[DiagnosticStatus(name='hqp_controller',
-                                                                    hardware_id='ur10')])
-        self._status_values: dict[str, KeyValue] = {}
-        self._status_period = (1.0 / float(params['status_rate']) if params['status_rate'] > 0.0
-                               else 0.0)
-        self._last_status: float | None = None
+        self._report = StatusReport(1.0 / float(params['status_rate'])
+                                    if params['status_rate'] > 0.0 else 0.0)
+        self._window = self._report.window
         self._pose_msg = conversions.arrays_to_pose(np.zeros(3), None, conversions.Time(),
                                                     self._frame_id)
         self._command_layout = MultiArrayLayout(dim=[MultiArrayDimension(
             label='joints', size=len(self._joint_names), stride=1)])
-        # Run-time parameters, read once per change rather than through rclpy every tick.
-        self._live = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
-        self.add_post_set_parameters_callback(self._parameters_set)
-        self._blocked = ''
 
+    def _create_interfaces(self) -> None:
+        """Create the publishers and subscriptions (callbacks guarded against exceptions)."""
         quiet_pub = PublisherEventCallbacks(use_default_callbacks=False)
         quiet_sub = SubscriptionEventCallbacks(use_default_callbacks=False)
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10,
@@ -260,11 +190,11 @@ class ControllerNode(Node):
         self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS)
         self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles),
                                  10, raw=True, event_callbacks=quiet_sub)
-        self._jog = TwistJog(JogConfig(timeout=float(params['twist_timeout']),
-                                       ramp=float(params['twist_ramp'])))
-        self._track_orientation = uses_orientation(self._controller.stack)
         self.create_subscription(TwistStamped, '/hqp/twist_cmd', self._guarded(self._on_twist),
                                  10, event_callbacks=quiet_sub)
+
+    def _start_loop(self, params: dict[str, Any]) -> None:
+        """Start the loop: a timer on sim time, on wall time a thread of its own."""
         self._schedule: CycleSchedule | None = None
         self._reported_stalls = 0
         self._halt = threading.Event()
@@ -292,6 +222,11 @@ class ControllerNode(Node):
     def controller(self) -> Controller:
         """The controller core."""
         return self._controller
+
+    @property
+    def velocities_known(self) -> bool:
+        """Whether the measured velocities have agreed with the positions (control started)."""
+        return self._gate.velocities_known
 
     @property
     def obstacles_held(self) -> int:
@@ -373,54 +308,26 @@ class ControllerNode(Node):
             try:
                 # On sim time the sender's wall-clock send times say nothing of the state rate
                 # (a lockstep graph runs faster than real time): the node clock times it.
-                sent = None if self._sim_time else _sent(info)
-                state_time = self._guard.joint_state(msg, q, qdot, self._now(), arrival, sent)
+                sent_at = None if self._sim_time else sent(info)
+                state_time = self._guard.joint_state(msg, q, qdot, self._now(), arrival, sent_at)
             except ValueError:
                 return
-            if not self._velocities_known:
-                self._learn_velocities(q, qdot, state_time)
+            if not self._gate.velocities_known:
+                self._start_from(q, qdot, state_time)
             self._q = q
             self._state_time = state_time
 
-    def _take_joint_state(self) -> None:
-        """Wall time: run the joint-state callback on the newest state queued (keep last 1)."""
-        subscription = self._joint_state_sub
-        try:
-            with subscription.handle:
-                taken = subscription.handle.take_message(subscription.msg_type,
-                                                         subscription.raw)
-        except InvalidHandle:
-            return  # the node is being destroyed
-        except Exception as error:  # noqa: B902 - the loop thread must survive whatever it is
-            self._fault('callback_exceptions', 'taking a joint state', error)
-            return
-        if taken is not None:
-            subscription.callback(*taken)
+    def _take_failed(self, error: Exception) -> None:
+        self._fault('callback_exceptions', 'taking a joint state', error)
 
-    def _learn_velocities(self, q: np.ndarray, qdot: np.ndarray | None, t: float) -> None:
+    def _start_from(self, q: np.ndarray, qdot: np.ndarray | None, t: float) -> None:
         """Start controlling once a state's velocities agree with the positions' motion."""
-        self._at_rest = qdot is not None and bool(np.all(np.abs(qdot) <= self._step))
-        previous, self._previous_state = self._previous_state, (q, t)
-        if previous is None or not 0.0 < t - previous[1] <= MAX_DIFFERENCE_GAP:
-            self._previous_difference = None
-            return
-        difference = (q - previous[0]) / (t - previous[1])
-        reference = qdot if qdot is not None else self._previous_difference
-        self._previous_difference = difference
-        if reference is None:
-            return
-        absolute, relative = VELOCITY_AGREEMENT
-        if np.any(np.abs(reference - difference) > absolute + relative * np.abs(difference)):
-            self._guard.counters['inconsistent_joint_velocities'] += 1
-            self._guard.log('inconsistent_joint_velocities', f'joint velocities '
-                            f'{np.round(reference, 3).tolist()} disagree with the motion of the '
-                            f'positions {np.round(difference, 3).tolist()}: not controlling yet')
-            return
-        self._velocities_known = True
-        # What the driver holds: the zeros sent so far, or the velocity measured.
-        baseline = self._command if self._commanded else reference
-        self._controller.reset(q, baseline)
-        self._command = self._controller.previous_command
+        reference = self._gate.learn(q, qdot, t)
+        if reference is not None:
+            # What the driver holds: the zeros sent so far, or the velocity measured.
+            baseline = self._command if self._commanded else reference
+            self._controller.reset(q, baseline)
+            self._command = self._controller.previous_command
 
     def _on_target(self, msg: MultiDOFJointTrajectory) -> None:
         with self._lock:
@@ -533,7 +440,7 @@ class ControllerNode(Node):
         while not self._halt.is_set():
             due = schedule.due(time.monotonic())
             for _ in range(due):
-                self._take_joint_state()
+                take_newest(self._joint_state_sub, self._take_failed)
                 self._tick()
             stats = schedule.stats
             if stats.stalls > self._reported_stalls:
@@ -585,7 +492,7 @@ class ControllerNode(Node):
                     self._faulted = False
                     self._controller.reset(None, self._command)
             return
-        if self._q is None or (not self._velocities_known and not self._at_rest):
+        if self._q is None or (not self._gate.velocities_known and not self._gate.at_rest):
             # Nothing to command from (or no knowing what the driver holds): say so.
             if self._q is not None:
                 self._set_watchdog('waiting for joint velocities that agree with the positions')
@@ -596,7 +503,7 @@ class ControllerNode(Node):
         if age > timeout:
             self._stop_stale(age, timeout, now)
             return
-        if not self._velocities_known:
+        if not self._gate.velocities_known:
             # At rest but not yet confirmed by a second state: zero is what the arm does.
             self._set_watchdog('waiting for a second joint state to confirm the arm is at rest')
             self._send(self._controller.stop_command(), now)
@@ -684,11 +591,8 @@ class ControllerNode(Node):
         self._maybe_status(now)
 
     def _maybe_status(self, now: float) -> None:
-        last = self._last_status
-        if last is not None and last <= now < last + self._status_period - 1e-9:
-            return
-        self._last_status = now
-        self._status_pub.publish(self._status(self.get_clock().now().to_msg(), now))
+        if self._report.due(now):
+            self._status_pub.publish(self._status(self.get_clock().now().to_msg(), now))
 
     def stop(self, timeout: float | None = None) -> bool:
         """Ramp the arm to zero at the acceleration bound, then stop ticking (before exiting).
@@ -738,117 +642,12 @@ class ControllerNode(Node):
             values.update({'loop_stalls': stats.stalls, 'loop_caught_up': stats.caught_up,
                            'loop_skipped': stats.skipped,
                            'loop_worst_lateness_ms': stats.worst_lateness * 1e3})
-        values['window_ticks'] = len(self._window['node_tick_cpu_us'])
-        for key, samples in self._window.items():
-            samples.sort()
-            values[f'{key}_p50'] = _percentile(samples, 50.0)
-            values[f'{key}_p99'] = _percentile(samples, 99.0)
-            samples.clear()
-        for key, value in self._diagnostics.items():
-            _flatten(values, key, value)
-        level = DiagnosticStatus.OK
-        message = self._reference
-        if self._q is None or not self._velocities_known:
-            level, message = DiagnosticStatus.WARN, self._watchdog
-        elif self._watchdog != 'ok':
-            level, message = DiagnosticStatus.ERROR, self._watchdog
-        elif self._guard.counters['other_command_publishers']:
-            level = DiagnosticStatus.ERROR
-            message = (f'{self._guard.counters["other_command_publishers"]} other publisher(s) '
-                       f'on {COMMAND_TOPIC}')
-        elif self._faulted:
-            level, message = DiagnosticStatus.ERROR, 'fault: bringing the arm to rest'
-        elif self._diagnostics.get('safe_exit') or self._diagnostics.get('clamped') or \
-                self._diagnostics.get('error'):
-            # Before "blocked": a solver that fails is the cause of an arm that does not arrive.
-            level = DiagnosticStatus.WARN
-            message = (f'{self._reference}; safe exit {self._diagnostics.get("safe_exit")!r}, '
-                       f'clamped {self._diagnostics.get("clamped")}, '
-                       f'error {self._diagnostics.get("error")!r}')
-        elif self._diagnostics.get('blocked_by'):
-            level = DiagnosticStatus.WARN
-            message = (f'blocked by {describe_blocked(self._diagnostics["blocked_by"])}; '
-                       f'{self._reference}')
-        elif self._guard.counters['other_joint_state_publishers']:
-            level = DiagnosticStatus.WARN
-            message = (f'{self._guard.counters["other_joint_state_publishers"] + 1} publishers '
-                       f'on /joint_states')
-        array = self._status_msg
-        status = array.status[0]
-        status.level, status.message = level, message
-        # Built once, updated in place: new keys (a level's rows appearing) are appended.
-        kept = self._status_values
-        for key, value in values.items():
-            entry = kept.get(key)
-            if entry is None:
-                entry = kept[key] = KeyValue(key=key)
-                status.values.append(entry)
-            entry.value = _text(value)
-        array.header.stamp = stamp
-        return array
-
-
-def _sent(info: dict | None) -> tuple[int, float] | None:
-    """(publication sequence number, source time s) of a sample, when the middleware gives them."""
-    if not info or not info.get('publication_sequence_number') or not info.get(
-            'source_timestamp'):
-        return None
-    return int(info['publication_sequence_number']), info['source_timestamp'] * 1e-9
-
-
-LIVE_PARAMETERS = ('mode', 'state_timeout', 'target_timeout', 'max_target_offset')
-WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'step_cpu_us', 'solve_time_us')
-
-
-def _percentile(ordered: list[float], q: float) -> float:
-    """``numpy.percentile(ordered, q)`` (linear, to the bit) of sorted samples; nan if none.
-
-    A status carries eight of these: numpy's call overhead would cost more than the sort.
-    """
-    if not ordered:
-        return math.nan
-    virtual = (len(ordered) - 1) * (q / 100.0)
-    below = math.floor(virtual)
-    low, high = ordered[below], ordered[min(below + 1, len(ordered) - 1)]
-    gamma = virtual - below
-    # numpy's lerp: from the nearer end, so that the result is monotonic in q.
-    if gamma >= 0.5:
-        return high - (high - low) * (1.0 - gamma)
-    return low + (high - low) * gamma
-
-
-def _flatten(into: dict[str, Any], key: str, value: Any) -> None:
-    if isinstance(value, dict):
-        for sub, item in value.items():
-            _flatten(into, f'{key}.{sub}', item)
-    else:
-        into[key] = value
-
-
-def _text(value: Any) -> str:
-    if isinstance(value, (float, np.floating)):
-        return repr(float(value))
-    if isinstance(value, np.ndarray):
-        return str(value.tolist())
-    return str(value)
-
-
-def parameters(description: RobotDescription) -> tuple[Param, ...]:
-    """Return ``PARAMETERS`` with the defaults of ``description``'s arm (limits, joint count)."""
-    return with_defaults(PARAMETERS, {'acceleration_limit': description.acceleration_limit,
-                                      'velocity_limits': list(description.qd_max)})
-
-
-def _make_controller(params: dict[str, Any], description: RobotDescription) -> Controller:
-    """Build the controller core from the node's parameters."""
-    limits = [float(v) * float(params['velocity_scale']) for v in params['velocity_limits']]
-    config = ControllerConfig(
-        stack=stack_file(str(params['stack'])), rate=float(params['rate']),
-        kappa=float(params['kappa']),
-        safe_exit=str(params['safe_exit']), max_iterations=int(params['max_iterations']),
-        robot=description,
-        qd_max=limits, qdd_max=[float(params['acceleration_limit'])] * len(limits))
-    return Controller(config)
+        level, message = status_level(
+            controlling=self._q is not None and self._gate.velocities_known,
+            watchdog=self._watchdog, reference=self._reference, faulted=self._faulted,
+            diagnostics=self._diagnostics, counters=self._guard.counters,
+            command_topic=COMMAND_TOPIC)
+        return self._report.build(stamp, values, self._diagnostics, level, message)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -39,7 +39,7 @@ from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_controller.reach import check_reachable
 from hqp_controller.robot_description import RobotDescription
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.input_checks import CappedTracker
+from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService, Param
 from hqp_dmp_ros.qos import GOAL_QOS
 from hqp_dmp_ros.spin import spin_node

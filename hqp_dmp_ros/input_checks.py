@@ -20,43 +20,35 @@ bad input neither floods the log nor hides another kind:
   positions beyond the joint limits plus ``POSITION_MARGIN``; velocities beyond
   ``VELOCITY_FACTOR`` times the velocity limits; an effort list whose length is neither 0 nor
   that of the names;
-* obstacle markers whose centre lies beyond ``WORKSPACE_BOUND`` or whose size exceeds
-  ``MAX_OBSTACLE_DIAMETER`` (a SPHERE at x = 1e300 overflows the distance arithmetic);
-* obstacle markers beyond ``MAX_MARKERS_PER_MESSAGE`` in one message or ``MAX_TRACKED`` in all:
-  reading markers costs enough that a thousand of them would stall the 100 Hz loop for a large
-  part of a second (docs/measurements.md).
-  The controller subscribes to the serialized message and reads only the first
-  ``MAX_MARKERS_PER_MESSAGE`` (:func:`read_marker_array`, straight from the CDR), so the cost
-  is capped before anything is built, not after;
-* more obstacles than ``MAX_CONTROLLER_OBSTACLES``: the controller gets the nearest ones;
+* obstacle markers beyond the workspace, or beyond the caps of one message or of the set
+  (``hqp_dmp_ros.obstacle_input.CappedTracker``; the controller reads only the first markers,
+  straight from the CDR: ``hqp_dmp_ros.marker_cdr``);
+* more obstacles than ``MAX_CONTROLLER_OBSTACLES``: the controller gets the nearest ones
+  (``hqp_dmp_ros.obstacle_input.NearestSelection``);
 * another publisher on the command topic (two controllers driving one arm);
 * parameter changes refused by ``hqp_dmp_ros.params``.
 """
 
 import math
-import struct
 import time
 from typing import Any, Callable, Sequence
 
-from hqp_controller.nearest_obstacles import nearest_obstacles, obstacle_arrays
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.reach import check_reachable
 from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
+from hqp_dmp_ros.marker_cdr import read_marker_array  # noqa: F401 - imported from here
+from hqp_dmp_ros.obstacle_input import CappedTracker, MAX_CONTROLLER_OBSTACLES, NearestSelection
+from hqp_dmp_ros.obstacle_input import MAX_MARKERS_PER_MESSAGE  # noqa: F401 - imported from here
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from visualization_msgs.msg import Marker
 
 # The UR e-series publishes joint states at 500 Hz; anything much faster is a fault upstream.
 JOINT_STATE_RATE_LIMIT = 600.0
 #: Joint states per rate measurement (or one second, whichever comes first).
 RATE_WINDOW = 100
 GOAL_JUMP = 0.5
-MAX_MARKERS_PER_MESSAGE = 100
-MAX_TRACKED = 100
-MAX_CONTROLLER_OBSTACLES = 20
 LOG_PERIOD = 1.0
 #: rad beyond the joint limits that a measured position may lie (encoder noise, a limit overrun).
 POSITION_MARGIN = 0.2
@@ -67,9 +59,6 @@ STAMP_TOLERANCE = 0.1
 #: s a stamp may lie behind its arrival and still age the state; older ones are from another
 #: clock (a sim's time on a wall-clock controller) and the arrival time ages the state instead.
 STAMP_TRUST = 1.0
-#: m: obstacle centres beyond this in any coordinate, and diameters above it, are refused.
-WORKSPACE_BOUND = 20.0
-MAX_OBSTACLE_DIAMETER = 20.0
 #: Reported and finite-difference velocities agree within this many rad/s plus this fraction.
 VELOCITY_AGREEMENT = (0.1, 0.5)
 
@@ -82,200 +71,6 @@ COUNTERS = ('backwards_joint_states', 'unknown_joint_names', 'joint_state_bursts
             'oversize_marker_arrays', 'other_joint_state_publishers',
             'other_joint_state_publisher_detections', 'malformed_parameter_requests',
             'unknown_parameters', 'callback_exceptions', 'tick_exceptions')
-
-
-class CappedTracker(ObstacleTracker):
-    """An ``ObstacleTracker`` that reads at most so many markers per message and holds so many.
-
-    Deletions are always applied; additions beyond either cap are dropped and counted in
-    ``capped`` (markers already held may still be updated when the set is full).
-
-    Args:
-        per_message: most ADD markers read from one message.
-        total: most obstacles held.
-        **kwargs: ``ObstacleTracker`` fields.
-    """
-
-    def __init__(self, per_message: int = MAX_MARKERS_PER_MESSAGE, total: int = MAX_TRACKED,
-                 **kwargs: Any) -> None:
-        super().__init__(**kwargs)
-        self.per_message = int(per_message)
-        self.total = int(total)
-        self.capped = 0
-        self.implausible = 0
-
-    def apply_records(self, records: Sequence[conversions.MarkerRecord], now: float) -> list[str]:
-        """Apply markers like ``ObstacleTracker.apply_records``, within the caps; see the class.
-
-        ADD markers outside the workspace bound are refused first (counted in
-        ``implausible``), so no later arithmetic sees a centre of 1e300 m.
-        """
-        problems: list[str] = []
-        markers = []
-        for marker in records:
-            reason = implausible_marker(marker)
-            if reason is None:
-                markers.append(marker)
-            else:
-                self.implausible += 1
-                problems.append(reason)
-        return problems + self._apply_capped(markers, now)
-
-    def _apply_capped(self, records: list[conversions.MarkerRecord], now: float) -> list[str]:
-        if len(records) <= self.per_message and len(self) + len(records) <= self.total:
-            return super().apply_records(records, now)
-        held = set(self._tracked)
-        kept: list[conversions.MarkerRecord] = []
-        added = dropped = 0
-        for marker in records:
-            key = f'{marker.ns}/{marker.marker_id}'
-            if marker.action == Marker.DELETEALL:
-                held = {k for k in held if marker.ns and not k.startswith(marker.ns + '/')}
-            elif marker.action == Marker.DELETE:
-                held.discard(key)
-            elif added >= self.per_message or (key not in held and len(held) >= self.total):
-                dropped += 1
-                continue
-            else:
-                added += 1
-                held.add(key)
-            kept.append(marker)
-        problems = super().apply_records(kept, now)
-        if dropped:
-            self.capped += dropped
-            problems.append(f'{dropped} of {len(records)} markers dropped: at most '
-                            f'{self.per_message} read per message and {self.total} obstacles '
-                            f'held')
-        return problems
-
-
-def implausible_marker(marker: conversions.MarkerRecord) -> str | None:
-    """Explain why an ADD marker cannot be a real obstacle near a UR10, or return ``None``.
-
-    Only finite values are judged here (``conversions`` refuses NaN and Inf with its own
-    reason): a centre beyond ``WORKSPACE_BOUND`` m in any coordinate, or a diameter above
-    ``MAX_OBSTACLE_DIAMETER`` m.
-    """
-    if marker.action != Marker.ADD:
-        return None
-    geometry = marker.geometry
-    center, scale = geometry[0:3], geometry[7:10]
-    if any(math.isfinite(v) and abs(v) > WORKSPACE_BOUND for v in center):
-        return (f'marker {marker.ns}/{marker.marker_id}: centre {center} is beyond the '
-                f'workspace bound of {WORKSPACE_BOUND:g} m')
-    if any(math.isfinite(v) and v > MAX_OBSTACLE_DIAMETER for v in scale):
-        return (f'marker {marker.ns}/{marker.marker_id}: scale {scale} exceeds '
-                f'{MAX_OBSTACLE_DIAMETER:g} m')
-    return None
-
-
-_UINT32 = {True: struct.Struct('<I'), False: struct.Struct('>I')}
-#: id, type, action (int32); pose (7 float64) and scale (3 float64); a time (int32 sec, uint32
-#: nanosec).
-_MARKER_FIELDS = {little: (struct.Struct(e + 'iii'), struct.Struct(e + '10d'),
-                           struct.Struct(e + 'iI'))
-                  for little, e in ((True, '<'), (False, '>'))}
-
-
-class _Cdr:
-    """A read cursor over a classic-CDR buffer (alignment relative to the 4-byte header)."""
-
-    def __init__(self, data: bytes) -> None:
-        if len(data) < 8 or data[0] != 0 or data[1] not in (0, 1):
-            raise ValueError('not a classic CDR buffer')
-        self.data = data
-        self.little = data[1] == 1
-        self.uint32 = _UINT32[self.little]
-        self.pos = 4
-
-    def align(self, size: int) -> None:
-        self.pos += (-(self.pos - 4)) % size
-
-    def unpack(self, layout: struct.Struct, align: int) -> tuple:
-        self.align(align)
-        if self.pos + layout.size > len(self.data):
-            raise ValueError('CDR buffer ends inside a marker')
-        values = layout.unpack_from(self.data, self.pos)
-        self.pos += layout.size
-        return values
-
-    def count(self) -> int:
-        return self.unpack(self.uint32, 4)[0]
-
-    def skip(self, size: int, align: int = 1) -> None:
-        self.align(align)
-        self.pos += size
-        if self.pos > len(self.data):
-            raise ValueError('CDR buffer ends inside a marker')
-
-    def string(self) -> None:
-        self.skip(self.count())
-
-    def text(self) -> str:
-        size = self.count()
-        start = self.pos
-        self.skip(size)
-        try:
-            return self.data[start:start + max(0, size - 1)].decode()
-        except UnicodeDecodeError as error:
-            raise ValueError(f'a marker string is not UTF-8: {error}') from None
-
-    def sequence(self, element: int, align: int) -> None:
-        n = self.count()
-        if n:
-            self.skip(n * element, align)
-
-
-def _read_marker(cdr: _Cdr) -> conversions.MarkerRecord:
-    """Read one visualization_msgs/Marker (Jazzy's field list) at ``cdr``, moving past it."""
-    ids, pose, time_ = _MARKER_FIELDS[cdr.little]
-    sec, nanosec = cdr.unpack(time_, 4)  # header.stamp
-    frame_id = cdr.text()
-    ns = cdr.text()
-    marker_id, marker_type, action = cdr.unpack(ids, 4)
-    geometry = cdr.unpack(pose, 8)
-    cdr.skip(16, 4)  # color
-    life_sec, life_nanosec = cdr.unpack(time_, 4)  # lifetime
-    cdr.skip(1)  # frame_locked
-    cdr.sequence(24, 8)  # points
-    cdr.sequence(16, 4)  # colors
-    cdr.string()  # texture_resource
-    cdr.skip(8, 4)  # texture.header.stamp
-    cdr.string()  # texture.header.frame_id
-    cdr.string()  # texture.format
-    cdr.sequence(1, 1)  # texture.data
-    cdr.sequence(8, 4)  # uv_coordinates
-    cdr.string()  # text
-    cdr.string()  # mesh_resource
-    cdr.string()  # mesh_file.filename
-    cdr.sequence(1, 1)  # mesh_file.data
-    cdr.skip(1)  # mesh_use_embedded_materials
-    return conversions.MarkerRecord(ns, marker_id, frame_id, sec + nanosec * 1e-9, marker_type,
-                                    action, geometry, life_sec + life_nanosec * 1e-9)
-
-
-def read_marker_array(data: bytes, keep: int) -> tuple[list[conversions.MarkerRecord], int]:
-    """Read the first ``keep`` markers of a serialized MarkerArray, without deserialising it.
-
-    rclpy's deserialisation builds some twenty Python objects per marker, all holding the GIL
-    that the control loop needs, and the tracker reads ten of their fields: reading those
-    fields straight from the CDR costs a tenth of it, and the markers beyond ``keep`` are never
-    read at all.
-
-    Args:
-        data: the serialized message (classic CDR, as Fast DDS sends ROS types).
-        keep: most markers to read.
-
-    Returns:
-        ``(the first markers, at most keep, as conversions.MarkerRecord, markers in data)``.
-
-    Raises:
-        ValueError: not classic CDR, the buffer ends inside a marker, or a string of a marker
-            read is not UTF-8.
-    """
-    cdr = _Cdr(data)
-    total = cdr.count()
-    return [_read_marker(cdr) for _ in range(min(total, keep))], total
 
 
 class InputGuard:
@@ -310,7 +105,7 @@ class InputGuard:
         self._window: tuple[int, float] | None = None
         self._goal: np.ndarray | None = None
         self._unread_markers = 0
-        self._arrays: tuple[Sequence[Ellipsoid], tuple[np.ndarray, np.ndarray]] | None = None
+        self._nearest = NearestSelection(MAX_CONTROLLER_OBSTACLES)
 
     def log(self, counter: str, text: str, level: str = 'warning', count: int | None = None
             ) -> None:
@@ -361,6 +156,19 @@ class InputGuard:
             ValueError: implausible (see the module), or stamped in the future or earlier than
                 the last accepted one.
         """
+        self._check_plausible(msg, q, qdot)
+        stamp = self._check_stamp(msg, now)
+        trusted = 0.0 < stamp and arrival - stamp <= STAMP_TRUST
+        unknown = [name for name in msg.name if name not in self.joint_names]
+        if unknown:
+            self._count('unknown_joint_names', f'joint state carries joints {unknown} the '
+                        f'controller does not know: ignored, the known ones are used', 'info')
+        self._note_rate(sent if sent is not None else (self._received + 1, now))
+        return stamp if trusted else arrival
+
+    def _check_plausible(self, msg: JointState, q: np.ndarray, qdot: np.ndarray | None
+                         ) -> None:
+        """Refuse efforts of the wrong length, positions or velocities beyond the limits."""
         if len(msg.effort) not in (0, len(msg.name)):
             self._refuse('joint_effort_mismatches', f'joint state has {len(msg.name)} names '
                          f'but {len(msg.effort)} efforts')
@@ -374,6 +182,9 @@ class InputGuard:
             if np.any(np.abs(qdot) > VELOCITY_FACTOR * self.qd_limit):
                 self._refuse('implausible_joint_velocities', f'joint velocities {qdot.tolist()} '
                              f'exceed {VELOCITY_FACTOR:g} x the velocity limits')
+
+    def _check_stamp(self, msg: JointState, now: float) -> float:
+        """Refuse a stamp in the future or before the last one; return it, s (0: none)."""
         stamp = conversions.stamp_to_seconds(msg.header.stamp)
         if stamp > now + STAMP_TOLERANCE:
             self._refuse('future_joint_states', f'refused a joint state stamped {stamp:.6f} s, '
@@ -383,12 +194,11 @@ class InputGuard:
                 self._refuse('backwards_joint_states', f'refused a joint state stamped '
                              f'{stamp:.6f} s, before the last one at {self._last_stamp:.6f} s')
             self._last_stamp = stamp
-        trusted = 0.0 < stamp and arrival - stamp <= STAMP_TRUST
-        unknown = [name for name in msg.name if name not in self.joint_names]
-        if unknown:
-            self._count('unknown_joint_names', f'joint state carries joints {unknown} the '
-                        f'controller does not know: ignored, the known ones are used', 'info')
-        number, sent_at = sent if sent is not None else (self._received + 1, now)
+        return stamp
+
+    def _note_rate(self, sent: tuple[int, float]) -> None:
+        """Count states superseded in the queue, and the windows sent faster than the limit."""
+        number, sent_at = sent
         self._received += 1
         last = self._last_number
         # Keep-last-1: states overwritten in the queue are seen as gaps in the sequence numbers.
@@ -403,7 +213,6 @@ class InputGuard:
                 self._count('joint_state_bursts', f'joint states sent at {rate:.0f} Hz (> '
                             f'{JOINT_STATE_RATE_LIMIT:g} Hz): only the newest is used per tick')
             self._window = (number, sent_at)
-        return stamp if trusted else arrival
 
     def _refuse(self, counter: str, text: str) -> None:
         self._count(counter, text)
@@ -465,10 +274,7 @@ class InputGuard:
         self._count('obstacles_not_controlled', f'{len(obstacles)} obstacles: the '
                     f'{MAX_CONTROLLER_OBSTACLES} nearest to the arm are avoided, {left_out} '
                     f'are not', by=left_out)
-        if self._arrays is None or self._arrays[0] is not obstacles:
-            # The tracker returns the same list while its set is unchanged: built once for it.
-            self._arrays = (obstacles, obstacle_arrays(obstacles))
-        return nearest_obstacles(obstacles, points(), MAX_CONTROLLER_OBSTACLES, self._arrays[1])
+        return self._nearest.select(obstacles, points())
 
     def markers_capped(self, tracker: CappedTracker) -> None:
         """Copy the tracker's counts of dropped markers (it logs through the rejections)."""

@@ -155,49 +155,64 @@ def declare(node: Node, specs: Sequence[Param],
         if reason:
             raise ValueError(f'{node.get_name()}: {reason}')
 
-    def refuse(reason: str) -> SetParametersResult:
-        node.get_logger().warning(f'refused parameter change: {reason}')
+    checks = _ChangeChecks(node, by_name, extra_check, on_refused)
+    node.add_on_set_parameters_callback(checks.on_set)
+    if on_refused is not None:
+        node.add_pre_set_parameters_callback(checks.count_refusals)
+    return values
+
+
+class _ChangeChecks:
+    """The callbacks of :func:`declare` that refuse and count inadmissible changes at run time."""
+
+    def __init__(self, node: Node, by_name: dict[str, Param],
+                 extra_check: Callable[[dict[str, object]], str | None] | None,
+                 on_refused: Callable[[str], None] | None) -> None:
+        self.node = node
+        self.by_name = by_name
+        self.extra_check = extra_check
+        self.on_refused = on_refused
+
+    def _refuse(self, reason: str) -> SetParametersResult:
+        self.node.get_logger().warning(f'refused parameter change: {reason}')
         return SetParametersResult(successful=False, reason=reason)
 
-    def count_refusals(parameters: list[Parameter]) -> list[Parameter]:
+    def count_refusals(self, parameters: list[Parameter]) -> list[Parameter]:
+        """Count every change that will be refused, rclpy's own refusals included."""
         for parameter in parameters:
             if parameter.name in FIXED_AT_START:
-                on_refused(f'{parameter.name} is read-only after start')
+                self.on_refused(f'{parameter.name} is read-only after start')
                 continue
-            spec = by_name.get(parameter.name)
+            spec = self.by_name.get(parameter.name)
             if spec is None:
                 continue
             reason = f'{spec.name} is read-only' if spec.read_only else spec.check(
                 parameter.value)
             if reason:
-                on_refused(reason)
+                self.on_refused(reason)
         return parameters
 
-    def on_set(parameters: list[Parameter]) -> SetParametersResult:
-        proposed = {name: node.get_parameter(name).value for name in by_name}
+    def on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        """Refuse a change that a parameter's spec or the cross-parameter check refuses."""
+        proposed = {name: self.node.get_parameter(name).value for name in self.by_name}
         for parameter in parameters:
             if parameter.name in FIXED_AT_START:
-                return refuse(f'{parameter.name} is read-only after start')
-            spec = by_name.get(parameter.name)
+                return self._refuse(f'{parameter.name} is read-only after start')
+            spec = self.by_name.get(parameter.name)
             if spec is None:
                 continue
             reason = spec.check(parameter.value)
             if reason is None:
                 proposed[parameter.name] = parameter.value
                 continue
-            return refuse(reason)
-        if extra_check is not None:
-            reason = extra_check(proposed)
+            return self._refuse(reason)
+        if self.extra_check is not None:
+            reason = self.extra_check(proposed)
             if reason:
-                if on_refused is not None:
-                    on_refused(reason)
-                return refuse(reason)
+                if self.on_refused is not None:
+                    self.on_refused(reason)
+                return self._refuse(reason)
         return SetParametersResult(successful=True)
-
-    node.add_on_set_parameters_callback(on_set)
-    if on_refused is not None:
-        node.add_pre_set_parameters_callback(count_refusals)
-    return values
 
 
 #: The arm, declared first by every node: other parameters' defaults come from its description.

@@ -37,7 +37,7 @@ from typing import Sequence
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.input_checks import CappedTracker
+from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.params import declare, declare_robot, Param, with_defaults
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
@@ -134,6 +134,20 @@ class SimBridgeNode(Node):
         self.commands_rejected = 0
         self._last_command_wall = None
 
+        self._create_interfaces(params)
+        how = self._start_timers(params)
+        if params['viewer']:
+            if os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY'):
+                self._sim.launch_viewer()
+            else:
+                self.get_logger().warning('viewer requested but no display is present: '
+                                          'running without it')
+        self._publish_state()
+        self.get_logger().info(f'UR10 simulation ({params["mode"]}) started {how}, q0 = '
+                               f'{np.round(self._sim.state()[1], 3).tolist()}')
+
+    def _create_interfaces(self, params: dict[str, object]) -> None:
+        """Create the publishers (the robot description latched) and the subscriptions."""
         self._joint_pub = self.create_publisher(JointState, '/joint_states', 10)
         self._clock_pub = (self.create_publisher(ClockMsg, '/clock', 10)
                            if params['publish_clock'] else None)
@@ -150,6 +164,8 @@ class SimBridgeNode(Node):
         self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 10)
         self.create_subscription(MarkerArray, '/obstacles', self._on_obstacles, 10)
 
+    def _start_timers(self, params: dict[str, object]) -> str:
+        """Start the lockstep watch or the free-running timer; return how the sim runs."""
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self._lockstep:
             self._started = False
@@ -160,15 +176,7 @@ class SimBridgeNode(Node):
             self.create_timer(period, self._on_free_run, clock=self._wall)
             how = (f'free-running at {1e9 / self._publish_ns:g} Hz, real-time factor '
                    f'{params["real_time_factor"]:g}')
-        if params['viewer']:
-            if os.environ.get('DISPLAY') or os.environ.get('WAYLAND_DISPLAY'):
-                self._sim.launch_viewer()
-            else:
-                self.get_logger().warning('viewer requested but no display is present: '
-                                          'running without it')
-        self._publish_state()
-        self.get_logger().info(f'UR10 simulation ({params["mode"]}) started {how}, q0 = '
-                               f'{np.round(self._sim.state()[1], 3).tolist()}')
+        return how
 
     @property
     def sim(self) -> UR10Sim:

@@ -266,7 +266,7 @@ def test_after_start_the_first_command_continues_what_the_arm_does(graph: Graph,
     driver.held = np.array([0.4, -0.3, 0.2, 0.0, 0.1, -0.4])
     velocity = [] if report == 'no velocities' else None
     waited = 0
-    while not controller._velocities_known:
+    while not controller.velocities_known:
         assert waited < 5, 'never controlled'
         msg = driver.state(velocity)
         driver.send(driver.joints, msg, 'joint_states_received')
@@ -292,7 +292,7 @@ def test_spoofed_velocities_are_refused_or_never_controlled_from(graph: Graph) -
     counters = controller.counters
     assert counters['implausible_joint_velocities'] == 5
     assert counters['inconsistent_joint_velocities'] >= 3
-    assert not driver.commands and not controller._velocities_known
+    assert not driver.commands and not controller.velocities_known
 
 
 def test_at_rest_after_start_the_controller_commands_zero(graph: Graph) -> None:
@@ -302,7 +302,7 @@ def test_at_rest_after_start_the_controller_commands_zero(graph: Graph) -> None:
     assert np.all(driver.cycle() == 0.0)
     driver.send(driver.joints, driver.state(), 'joint_states_received')
     driver.cycle()
-    assert controller._velocities_known
+    assert controller.velocities_known
 
 
 def test_an_oversize_marker_array_is_cut_before_it_is_read(graph: Graph) -> None:
@@ -338,7 +338,7 @@ def test_on_wall_time_the_loop_thread_takes_the_joint_states_no_executor_runs_th
         return len(user.commands) > 20 and controller.counters['joint_states_received'] > 5
 
     assert graph.spin_until(fed, 60.0), 'no states taken or no commands without an executor'
-    assert controller._velocities_known and controller.counters['rejected_joint_states'] == 0
+    assert controller.velocities_known and controller.counters['rejected_joint_states'] == 0
     robot = controller.controller.robot
     check_commands(np.array([c for _, c in user.commands]), robot.qd_max,
                    robot.qdd_max[0] * controller.controller.dt, np.zeros(6))

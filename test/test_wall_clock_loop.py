@@ -2,8 +2,9 @@
 
 The control loop is a thread of its own, so a busy executor thread does not stall it; what still
 can is anything that holds the state it needs (the node's lock) or the CPU. The test holds the
-lock for 45 ms every 150 ms: a stall of 4.5 periods, as this shared VM produces on its own a few
-times a second. With catch-up the missed cycles are run at once, each command within the
+lock for 45 ms, 20 times, each once the loop has run on time again and only after the loop has
+seen the one before: a stall of 4.5 periods, as this shared VM produces on its own a few times a
+second. With catch-up the missed cycles are run at once, each command within the
 acceleration bound of the one before; a plain timer (``max_catch_up: 0``) skips them. What is
 asserted are the loop's own counts; the command rate on a loaded machine is measured in
 ``bench/graph_realtime.py`` and ``bench/stall.py``.
@@ -37,13 +38,19 @@ def _run_with_stalls(graph: Graph, max_catch_up: int) -> tuple[object, object]:
     user.obstacle_pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
         Ellipsoid.sphere(START + np.array([-0.1, 0.15, 0.05]), 0.06), 0, user.stamp())]))
     assert graph.spin_until(lambda: np.max(np.abs(user.commands[-1][1])) > 0.01, 20.0)
+    stats = controller._schedule.stats
     for _ in range(STALLS):
-        graph.spin_until(lambda: False, 0.15)
+        # One stall at a time: the loop runs on time again, then the lock is held, then the
+        # loop has seen the stall. (A machine that stalls the loop thread itself for longer than
+        # the gap between two holds would otherwise merge them into one late wake-up.)
+        cycles = stats.cycles
+        assert graph.spin_until(lambda: stats.cycles >= cycles + 3, 30.0)
+        stalls = stats.stalls
         with controller._lock:
             time.sleep(STALL_S)
-    graph.spin_until(lambda: False, 0.15)
-    stalls = controller._schedule.stats.stalls
-    assert graph.spin_until(lambda: user.count('loop_stalls') >= stalls, 10.0)
+        assert graph.spin_until(lambda: stats.stalls > stalls, 30.0), 'the loop saw no stall'
+    stalls = stats.stalls
+    assert graph.spin_until(lambda: user.count('loop_stalls') >= stalls, 30.0)
     return controller, user
 
 
