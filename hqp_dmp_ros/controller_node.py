@@ -7,33 +7,27 @@ reproducible). On wall time the loop is a thread of its own that sleeps until th
 targets, parameters) cannot delay it, and after a late wake-up the missed cycles (at most
 ``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
 The loop thread takes the newest joint state itself before each cycle (no executor runs that
-subscription, :class:`TakenByTheLoop`): thousands of states a second then cost one take per
+subscription, ``hqp_dmp_ros.joint_state_gate``): thousands of states a second then cost one take per
 cycle, not an executor wake-up each, all of them holding the GIL the loop needs.
 
-Subscribes ``/joint_states`` (read by joint name, keep last 1), ``/dmp/target`` (tracking mode),
-``/goal`` (attractor mode; transient local, keep last 1) and ``/obstacles`` (SPHERE markers =
-ellipsoids; read serialized, only the first markers' fields straight from the CDR); publishes
+Subscribes ``/joint_states``, ``/dmp/target``, ``/goal``, ``/hqp/twist_cmd`` and ``/obstacles``
+(their checks, faults and the reference: ``hqp_dmp_ros.controller_inputs``); publishes
 ``/forward_velocity_controller/commands`` (UR driver joint order), ``/hqp/end_effector`` and
-``/hqp/status`` (at ``status_rate``, with p50/p99 of the tick times of the window). Every
-behaviour of the stack is in ``hqp_controller.controller.Controller``; this node converts
-messages and time and runs the watchdog:
+``/hqp/status`` (``hqp_dmp_ros.controller_status``). Every behaviour of the stack is in
+``hqp_controller.controller.Controller``; this node converts messages and time and runs the
+watchdog:
 
-* each joint state is aged from its stamp (or, when the stamp is zero or from another clock, from
-  its DDS arrival time), never from when its callback ran. Older than ``state_timeout``: the
-  command ramps to zero at the acceleration bound, then zeros are sent until states come back;
-  the reason is logged and shown in ``/hqp/status``. A command computed from a state that old
-  would act on where the arm was, not where it is. The age is checked again just before a
-  command is published.
+* a joint state older than ``state_timeout`` (by its stamp or arrival): the command ramps to
+  zero at the acceleration bound, then zeros are sent until states come back; the reason is
+  logged and shown in ``/hqp/status``. A command computed from a state that old would act on
+  where the arm was, not where it is. The age is checked again just before a command is
+  published.
 * after start the controller does not know what the driver holds. It sends zeros while the
   measured joints are at rest, nothing while they move, and controls (the first command bounded
   relative to the measured velocity) only once a state's velocities agree with the finite
   difference of the positions (``docs/safety.md``: what a driver must provide).
-* no fresh target for ``target_timeout`` (tracking) or no goal yet (attractor): the end-effector
-  holds the position it had when the reference went missing, with the whole stack still active.
-* ``/hqp/twist_cmd`` (geometry_msgs/TwistStamped in base_link or tool0) jogs the tool at the
-  tracking level, above ``/dmp/target``; stale by stamp (> ``twist_timeout``) it ramps to zero
-  over ``twist_ramp`` (``hqp_controller.twist_jog``). With an orientation task in the stack the
-  rotation of ``/dmp/target`` is tracked too (``hqp_controller.tasks.orientation``).
+* ``/hqp/twist_cmd`` jogs the tool at the tracking level, above ``/dmp/target``; stale by stamp
+  (> ``twist_timeout``) it ramps to zero over ``twist_ramp`` (``hqp_controller.twist_jog``).
 * a core output that is not finite or exceeds the velocity bounds is never sent (the core
   guarantees it; this is the last line of defence): the watchdog ramp is sent instead and counted.
 * an exception in a callback or a tick is caught, counted (``callback_exceptions``,
@@ -46,50 +40,44 @@ The ramp is ``Controller.stop_command``, so the core's acceleration baseline sta
 actually sent and the first command after recovery is bounded relative to it.
 """
 
-import functools
 import math
 import sys
 import threading
 import time
-import traceback
-from typing import Any, Callable
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PointStamped, PoseStamped, TwistStamped
+from geometry_msgs.msg import PoseStamped
 from hqp_controller.blocked import describe as describe_blocked
 from hqp_controller.controller import Controller
 from hqp_controller.cycle_schedule import CycleSchedule
 from hqp_controller.nearest_obstacles import arm_points
 from hqp_controller.targets import Goal, Target
 from hqp_controller.tasks.orientation import uses_orientation
-from hqp_controller.twist_jog import command_from_message, JogConfig, TwistJog
+from hqp_controller.twist_jog import JogConfig, TwistJog
 from hqp_dmp_ros import conversions
+from hqp_dmp_ros.controller_inputs import ControllerInputs
 from hqp_dmp_ros.controller_params import LIVE_PARAMETERS, make_controller, parameters
 from hqp_dmp_ros.controller_params import PARAMETERS  # noqa: F401 - imported from here
 from hqp_dmp_ros.controller_status import _percentile  # noqa: F401 - imported from here
 from hqp_dmp_ros.controller_status import status_level, StatusReport
 from hqp_dmp_ros.input_checks import InputGuard
-from hqp_dmp_ros.joint_state_gate import sent, StartGate, take_newest, TakenByTheLoop
-from hqp_dmp_ros.marker_cdr import read_marker_array
-from hqp_dmp_ros.obstacle_input import CappedTracker, MAX_MARKERS_PER_MESSAGE
+from hqp_dmp_ros.joint_state_gate import StartGate, take_newest
+from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService
-from hqp_dmp_ros.qos import GOAL_QOS, JOINT_STATE_QOS
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
 from rclpy.duration import Duration
-from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
-from trajectory_msgs.msg import MultiDOFJointTrajectory
-from visualization_msgs.msg import MarkerArray
 
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
 #: s: the interpreter's thread switch interval once the wall-time loop thread runs.
 SWITCH_INTERVAL = 0.0005
 
 
-class ControllerNode(Node):
+class ControllerNode(ControllerInputs, Node):
     """The HQP controller behind the UR driver's velocity interface (see module docstring)."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -167,31 +155,15 @@ class ControllerNode(Node):
             label='joints', size=len(self._joint_names), stride=1)])
 
     def _create_interfaces(self) -> None:
-        """Create the publishers and subscriptions (callbacks guarded against exceptions)."""
+        """Create the publishers, then the subscriptions (``ControllerInputs``)."""
         quiet_pub = PublisherEventCallbacks(use_default_callbacks=False)
-        quiet_sub = SubscriptionEventCallbacks(use_default_callbacks=False)
         self._command_pub = self.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10,
                                                   event_callbacks=quiet_pub)
         self._end_effector_pub = self.create_publisher(PoseStamped, '/hqp/end_effector', 10,
                                                        event_callbacks=quiet_pub)
         self._status_pub = self.create_publisher(DiagnosticArray, '/hqp/status', 10,
                                                  event_callbacks=quiet_pub)
-        # On wall time no executor runs the joint-state callback: the loop thread takes the
-        # newest state itself before each tick, so a flood of states (5 kHz bursts) costs one
-        # take per tick instead of an executor wake-up per state, all holding the GIL.
-        self._joint_state_sub = self.create_subscription(
-            JointState, '/joint_states', self._guarded(self._on_joint_state), JOINT_STATE_QOS,
-            event_callbacks=quiet_sub,
-            callback_group=None if self._sim_time else TakenByTheLoop())
-        self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._guarded(
-            self._on_target), 10, event_callbacks=quiet_sub)
-        # rclpy's default QoS event handler stays here: it warns of a volatile /goal publisher,
-        # which a transient-local subscription does not match.
-        self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS)
-        self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles),
-                                 10, raw=True, event_callbacks=quiet_sub)
-        self.create_subscription(TwistStamped, '/hqp/twist_cmd', self._guarded(self._on_twist),
-                                 10, event_callbacks=quiet_sub)
+        self._subscribe()
 
     def _start_loop(self, params: dict[str, Any]) -> None:
         """Start the loop: a timer on sim time, on wall time a thread of its own."""
@@ -240,182 +212,6 @@ class ControllerNode(Node):
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
-
-    def _parameters_set(self, parameters: list) -> None:
-        with self._lock:
-            for parameter in parameters:
-                if parameter.name in self._live:
-                    self._live[parameter.name] = parameter.value
-
-    def _parameter_refused(self, reason: str) -> None:
-        if self._guard is None:
-            self._refused_early += 1
-        else:
-            self._guard.parameter_refused(reason)
-
-    def _parameter_request_refused(self, counter: str, reason: str) -> None:
-        with self._lock:
-            self._guard.counters[counter] += 1
-            self._guard.counters['refused_parameters'] += 1
-
-    def _reject(self, counter: str, error: Exception) -> None:
-        self._counters[counter] += 1
-        # Throttled per kind, so that a flood of one kind does not hide another.
-        self._guard.log(counter, f'{counter.replace("_", " ")[:-1]}: {error}',
-                        count=self._counters[counter])
-
-    def _guarded(self, callback: Callable[..., None]) -> Callable[..., None]:
-        """Wrap an input callback so that an exception is a counted fault, never a crash."""
-        @functools.wraps(callback)
-        def guarded(*args: Any) -> None:
-            try:
-                callback(*args)
-            except Exception as error:  # noqa: B902 - whatever it is, the node keeps running
-                self._fault('callback_exceptions', callback.__name__, error)
-        return guarded
-
-    def _fault(self, counter: str, where: str, error: Exception) -> None:
-        with self._lock:
-            self._guard.counters[counter] += 1
-            self._faulted = True
-            kind = (where, type(error).__name__)
-            if kind not in self._faults_logged:
-                self._faults_logged.add(kind)
-                self.get_logger().error(
-                    f'{where} raised {type(error).__name__}: {error}; bringing the arm to rest '
-                    f'({counter.replace("_", " ")}: {self._guard.counters[counter]})\n'
-                    + ''.join(traceback.format_exception(error)))
-            else:
-                self._guard.log(counter, f'{where} raised {type(error).__name__}: {error}',
-                                level='error')
-
-    def _arrival(self, info: dict | None) -> float:
-        if not self._sim_time and info:
-            received = info.get('received_timestamp') or 0
-            if received > 0:
-                return received * 1e-9
-        return self._now()
-
-    def _on_joint_state(self, msg: JointState, info: dict | None) -> None:
-        arrival = self._arrival(info)
-        with self._lock:
-            self._counters['joint_states_received'] += 1
-            try:
-                q, qdot = conversions.joint_state_to_arrays(msg, self._joint_names)
-            except ValueError as error:
-                self._reject('rejected_joint_states', error)
-                return
-            try:
-                # On sim time the sender's wall-clock send times say nothing of the state rate
-                # (a lockstep graph runs faster than real time): the node clock times it.
-                sent_at = None if self._sim_time else sent(info)
-                state_time = self._guard.joint_state(msg, q, qdot, self._now(), arrival, sent_at)
-            except ValueError:
-                return
-            if not self._gate.velocities_known:
-                self._start_from(q, qdot, state_time)
-            self._q = q
-            self._state_time = state_time
-
-    def _take_failed(self, error: Exception) -> None:
-        self._fault('callback_exceptions', 'taking a joint state', error)
-
-    def _start_from(self, q: np.ndarray, qdot: np.ndarray | None, t: float) -> None:
-        """Start controlling once a state's velocities agree with the positions' motion."""
-        reference = self._gate.learn(q, qdot, t)
-        if reference is not None:
-            # What the driver holds: the zeros sent so far, or the velocity measured.
-            baseline = self._command if self._commanded else reference
-            self._controller.reset(q, baseline)
-            self._command = self._controller.previous_command
-
-    def _on_target(self, msg: MultiDOFJointTrajectory) -> None:
-        with self._lock:
-            self._counters['targets_received'] += 1
-            try:
-                position, velocity, _ = conversions.msg_to_target(msg, self._frame_id)
-                self._guard.target(position, self._end_effector,
-                                   self._live['max_target_offset'])
-            except ValueError as error:
-                self._reject('rejected_targets', error)
-                return
-            orientation, omega = (conversions.msg_to_target_orientation(msg)
-                                  if self._track_orientation else (None, np.zeros(3)))
-            self._target = Target(position, velocity, orientation, omega)
-            self._target_time = self._now()
-
-    def _on_twist(self, msg: TwistStamped) -> None:
-        with self._lock:
-            self._counters['twists_received'] += 1
-            try:
-                command_from_message(self._jog, msg, self._now(), self._frame_id)
-            except ValueError as error:
-                self._reject('rejected_twists', error)
-
-    def _on_goal(self, msg: PointStamped) -> None:
-        with self._lock:
-            self._counters['goals_received'] += 1
-            try:
-                position = conversions.point_to_array(msg, self._frame_id)
-                self._guard.goal(position)
-                self._goal = Goal(position)
-            except ValueError as error:
-                self._reject('rejected_goals', error)
-                return
-        self.get_logger().info(f'goal {np.round(position, 3).tolist()}')
-
-    def _on_obstacles(self, data: bytes) -> None:
-        with self._lock:
-            self._counters['obstacle_messages_received'] += 1
-        try:
-            markers, total = read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
-        except ValueError as error:
-            with self._lock:
-                self._reject('rejected_obstacles', error)
-            return
-        with self._tracker_lock:
-            problems = self._tracker.apply_records(markers, self._now())
-        with self._lock:
-            if total > len(markers):
-                self._guard.oversize_array(total, len(markers))
-            for problem in problems:
-                self._reject('rejected_obstacles', ValueError(problem))
-            self._guard.markers_capped(self._tracker)
-
-    def _current_obstacles(self, now: float) -> list:
-        # Never wait for a message being applied: the obstacles of the last tick are as recent.
-        if self._tracker_lock.acquire(blocking=False):
-            try:
-                self._obstacles = self._tracker.obstacles(now)
-            finally:
-                self._tracker_lock.release()
-        return self._obstacles
-
-    def _reference_for(self, now: float) -> Target | Goal:
-        mode = self._live['mode']
-        if mode == 'tracking':
-            fresh = (self._target_time is not None
-                     and now - self._target_time <= self._live['target_timeout'])
-            if fresh:
-                self._set_reference('tracking /dmp/target')
-                self._hold = None
-                return self._target
-            why = 'no target yet' if self._target is None else 'target stale'
-        else:
-            if self._goal is not None:
-                self._set_reference('attracting to /goal')
-                self._hold = None
-                return self._goal
-            why = 'no goal yet'
-        if self._hold is None:
-            self._hold = self._end_effector
-        self._set_reference(f'holding position ({why})')
-        return Target(self._hold, np.zeros(3))
-
-    def _set_reference(self, what: str) -> None:
-        if what != self._reference:
-            self.get_logger().info(f'reference: {what}')
-            self._reference = what
 
     def _set_watchdog(self, what: str) -> None:
         if what.startswith('joint states') and self._watchdog.startswith('joint states'):
@@ -509,6 +305,10 @@ class ControllerNode(Node):
             self._send(self._controller.stop_command(), now)
             return
         self._set_watchdog('ok')
+        self._control(now, timeout)
+
+    def _control(self, now: float, timeout: float) -> None:
+        """Step the core on the newest state and send its command, checked once more."""
         if self._end_effector is None:
             self._end_effector = np.asarray(self._controller.robot.tool_position(self._q))
         jog = None if self._orientation is None else self._jog.reference(
@@ -524,14 +324,7 @@ class ControllerNode(Node):
         self._guard.tick()
         obstacles = self._guard.obstacles(self._current_obstacles(now),
                                           lambda: arm_points(self._controller.robot, self._q))
-        output = self._controller.step(self._q, reference, obstacles, now, goal=goal)
-        command = np.asarray(output.command, dtype=float)
-        self._diagnostics = dict(output.diagnostics)
-        self._window['solve_time_us'].append(float(self._diagnostics.get('solve_time_us', 0.0)))
-        self._window['step_cpu_us'].append(float(self._diagnostics.get('tick_cpu_us', 0.0)))
-        self._log_blocked(str(self._diagnostics.get('blocked_by', '')))
-        self._end_effector = np.asarray(output.end_effector.position, dtype=float)
-        self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
+        command = self._step_core(reference, obstacles, now, goal)
         bound = self._step * (1.0 + 1e-9) + 1e-12
         safe = (command.shape == self._command.shape and np.all(np.isfinite(command))
                 and np.all(np.abs(command) <= self._qd_max * (1.0 + 1e-9))
@@ -548,6 +341,18 @@ class ControllerNode(Node):
             self._stop_stale(self._now() - self._state_time, timeout, now)
             return
         self._send(command, now)
+
+    def _step_core(self, reference: Target | Goal, obstacles: list, now: float,
+                   goal: np.ndarray | None) -> np.ndarray:
+        """Return the core's command (n,) rad/s; keep its diagnostics and end-effector."""
+        output = self._controller.step(self._q, reference, obstacles, now, goal=goal)
+        self._diagnostics = dict(output.diagnostics)
+        self._window['solve_time_us'].append(float(self._diagnostics.get('solve_time_us', 0.0)))
+        self._window['step_cpu_us'].append(float(self._diagnostics.get('tick_cpu_us', 0.0)))
+        self._log_blocked(str(self._diagnostics.get('blocked_by', '')))
+        self._end_effector = np.asarray(output.end_effector.position, dtype=float)
+        self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
+        return np.asarray(output.command, dtype=float)
 
     def _stop_stale(self, age: float, timeout: float, now: float) -> None:
         if self._watchdog == 'ok':

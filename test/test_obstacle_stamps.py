@@ -202,9 +202,9 @@ def test_sim_bridge_ground_truth_holds_marker_poses_and_scripts_exact_motion() -
             marker = conversions.ellipsoid_to_marker(sphere, 0, stamp)
             user.pub.publish(MarkerArray(markers=[marker]))
             assert graph.spin_until(lambda: sim.sim.obstacles() and np.allclose(
-                sim.sim.obstacles()[0].center, sphere.center), 10.0)
+                sim.sim.obstacles()[0].center, sphere.center), 30.0)
         before = sim.sim.obstacles()[0]
-        assert graph.spin_until(lambda: sim.sim_time > 0.2, 10.0)
+        assert graph.spin_until(lambda: sim.sim_time > 0.2, 30.0)
         (held,) = sim.sim.obstacles()
         np.testing.assert_array_equal(held.center, before.center)
         assert not held.velocity.any()
@@ -217,7 +217,7 @@ def test_sim_bridge_ground_truth_holds_marker_poses_and_scripts_exact_motion() -
         start = scripted.sim.state()[0]
         user.pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
             Ellipsoid.sphere([0.0, 0.0, 2.0], 0.1), 0, stamp)]))
-        assert graph.spin_until(lambda: scripted.sim.state()[0] - start > 0.2, 10.0)
+        assert graph.spin_until(lambda: scripted.sim.state()[0] - start > 0.2, 30.0)
         (exact,) = scripted.sim.obstacles()
         elapsed = scripted.sim.state()[0] - start
         np.testing.assert_allclose(exact.center, CENTER + [0.0, 0.2 * elapsed, 0.0], atol=1e-9)

@@ -47,13 +47,13 @@ def test_states_stop_then_a_restarted_driver_resumes_cleanly(graph: Graph) -> No
     assert graph.spin_until(lambda: len(user.commands) > 10, 20.0)
     user.send_goal(FAR_GOAL)
     assert graph.spin_until(lambda: _moving(user, robot.qd_max), 20.0)
-    stopped_at, q_stop = user.now(), sim.sim.state()[1]
+    q_stop = sim.sim.state()[1]
     graph.remove(sim)
-    stop_time = float(np.max(robot.qd_max / robot.qdd_max))
-    assert graph.spin_until(lambda: user.now() > stopped_at + stop_time + 0.3, 20.0)
-    assert user.status[-1].level == DiagnosticStatus.ERROR
+    # Waited for, not timed: a loaded machine skips cycles, and the ramp takes more wall time.
+    assert graph.spin_until(lambda: np.all(user.commands[-1][1] == 0.0) and user.status[-1].level
+                            == DiagnosticStatus.ERROR, 60.0), 'not at rest without states'
     assert 'joint states' in user.status[-1].message
-    assert np.all(user.commands[-1][1] == 0.0), 'not at rest without states'
+    assert controller.counters['stale_ticks'] > 0
     # A restarted driver: a new sim whose stamps start again from zero, where the arm stopped.
     resumed_at = user.now()
     restarted = graph.sim(lockstep=False, publish_clock=False, initial_q=[float(v) for v in

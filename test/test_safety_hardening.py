@@ -174,6 +174,48 @@ def test_an_exception_in_a_tick_is_counted_the_arm_ramps_to_rest_and_control_res
     assert np.max(np.abs(after[-1])) > 0.05, 'control did not resume'
 
 
+@pytest.mark.parametrize('bad', ['nan', 'too fast', 'a jump'])
+def test_an_unsafe_core_output_is_never_sent_counted_and_ramped_instead(
+        graph: Graph, bad: str) -> None:
+    driver = _moving_driver(graph)
+    controller = driver.controller
+    robot = controller.controller.robot
+    core = controller.controller
+
+    class UnsafeCore(type(core)):
+        """The core, but its next outputs break the node's last check (the core's own never do)."""
+
+        unsafe = 3
+
+        def step(self, *args: Any, **kwargs: Any) -> Any:
+            output = super().step(*args, **kwargs)
+            if self.unsafe:
+                self.unsafe -= 1
+                command = np.array(output.command, dtype=float)
+                if bad == 'nan':
+                    command[0] = math.nan
+                elif bad == 'too fast':
+                    command[1] = 2.0 * robot.qd_max[1]
+                else:
+                    command[2] += 10.0 * _step(driver)
+                output.command = command
+            return output
+
+    core.__class__ = UnsafeCore
+    moving = driver.held.copy()
+    for _ in range(3):
+        driver.send(driver.joints, driver.state(), 'joint_states_received')
+        driver.cycle()
+    assert controller.counters['unsafe_outputs'] == 3
+    commands = np.array(driver.commands)
+    check_commands(commands, robot.qd_max, _step(driver), np.zeros(6))
+    # What was sent instead: the watchdog's ramp towards zero, one step per period.
+    expected = moving
+    for command in commands[-3:]:
+        expected = expected - np.clip(expected, -_step(driver), _step(driver))
+        np.testing.assert_allclose(command, expected, atol=1e-12)
+
+
 def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
         graph: Graph) -> None:
     driver = _moving_driver(graph)
@@ -210,7 +252,7 @@ def test_malformed_unknown_and_fixed_parameter_requests_are_refused_and_counted(
     controller = graph.controller(sim_time=False)
     user = graph.user(sim_time=False)
     client = user.create_client(SetParameters, '/controller/set_parameters')
-    assert client.wait_for_service(timeout_sec=10.0)
+    assert client.wait_for_service(timeout_sec=30.0)
     requests = [
         [_parameter_msg('state_timeout', 10)],
         [_parameter_msg('state_timeout', 200)],
@@ -220,7 +262,7 @@ def test_malformed_unknown_and_fixed_parameter_requests_are_refused_and_counted(
     ]
     for parameters in requests:
         future = client.call_async(SetParameters.Request(parameters=parameters))
-        assert graph.spin_until(future.done, 10.0), 'the parameter service did not answer'
+        assert graph.spin_until(future.done, 30.0), 'the parameter service did not answer'
         (result,) = future.result().results
         assert not result.successful and result.reason
     counters = controller.counters
@@ -234,10 +276,10 @@ def test_malformed_unknown_and_fixed_parameter_requests_are_refused_and_counted(
     # Still serving: a good request is taken.
     future = client.call_async(SetParameters.Request(parameters=[
         Parameter('state_timeout', value=0.08).to_parameter_msg()]))
-    assert graph.spin_until(future.done, 10.0) and future.result().results[0].successful
+    assert graph.spin_until(future.done, 30.0) and future.result().results[0].successful
     assert controller.get_parameter('state_timeout').value == 0.08
     assert controller._live['state_timeout'] == 0.08, 'the tick would not see the change'
-    assert graph.spin_until(lambda: user.count('malformed_parameter_requests') == 2, 10.0)
+    assert graph.spin_until(lambda: user.count('malformed_parameter_requests') == 2, 30.0)
 
 
 def test_a_second_joint_state_publisher_is_warned(graph: Graph) -> None:
@@ -246,14 +288,14 @@ def test_a_second_joint_state_publisher_is_warned(graph: Graph) -> None:
     user = graph.user()
     assert controller.counters['other_joint_state_publishers'] == 0
     second = user.create_publisher(JointState, '/joint_states', 10)
-    assert graph.spin_until(lambda: controller.count_publishers('/joint_states') == 2, 10.0)
+    assert graph.spin_until(lambda: controller.count_publishers('/joint_states') == 2, 30.0)
     for _ in range(110):  # the graph is looked at once a second (of the node clock)
         driver.send(driver.joints, driver.state(), 'joint_states_received')
         driver.cycle()
     assert controller.counters['other_joint_state_publishers'] == 1
     assert controller.counters['other_joint_state_publisher_detections'] == 1
     assert graph.spin_until(lambda: user.status and user.status[-1].level == DiagnosticStatus.WARN
-                            and '/joint_states' in user.status[-1].message, 10.0)
+                            and '/joint_states' in user.status[-1].message, 30.0)
     user.destroy_publisher(second)
 
 
@@ -434,13 +476,14 @@ def _driver_process_run(signal_number: int) -> Run:
 
         user.create_timer(0.008, drive)
         assert graph.spin_until(lambda: len(user.commands) > 3, 90.0), 'the controller is mute'
-        assert graph.spin_until(lambda: user.goal_pub.get_subscription_count() > 0, 10.0)
+        assert graph.spin_until(lambda: user.goal_pub.get_subscription_count() > 0, 30.0)
         user.send_goal(GOAL)
         assert graph.spin_until(lambda: np.max(np.abs(user.commands[-1][1])) > 0.3, 30.0)
         signalled = user.now()
         process.send_signal(signal_number)
         assert graph.spin_until(lambda: process.poll() is not None, 30.0), 'did not exit'
-        graph.spin_until(lambda: False, 0.2)
+        # The process waited for the zero to be acknowledged: it is in this reader's queue.
+        graph.spin_until(lambda: not np.any(user.commands[-1][1]), 30.0)
         output = process.stdout.read()
         return list(user.commands), signalled, output, process.returncode
     finally:

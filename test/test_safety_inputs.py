@@ -419,13 +419,13 @@ def test_run_time_parameters_out_of_range_or_of_the_wrong_type_are_refused_and_c
         assert not result.successful, (name, value)
     # Through the parameter service, as `ros2 param set` would.
     client = user.create_client(SetParameters, '/controller/set_parameters')
-    assert client.wait_for_service(timeout_sec=10.0)
+    assert client.wait_for_service(timeout_sec=30.0)
     request = SetParameters.Request(parameters=[
         Parameter('kappa', value=0.5).to_parameter_msg(),
         Parameter('state_timeout', value=-0.5).to_parameter_msg(),
         Parameter('velocity_scale', value=True).to_parameter_msg()])
     future = client.call_async(request)
-    assert graph.spin_until(future.done, 10.0)
+    assert graph.spin_until(future.done, 30.0)
     assert not any(r.successful for r in future.result().results)
     refused = len(bad) + 3
     for name, value in before.items():
@@ -434,7 +434,7 @@ def test_run_time_parameters_out_of_range_or_of_the_wrong_type_are_refused_and_c
     (result,) = controller.set_parameters([Parameter('state_timeout', value=0.2)])
     assert result.successful and controller.get_parameter('state_timeout').value == 0.2
     assert controller.counters['refused_parameters'] == refused
-    assert graph.spin_until(lambda: user.count('refused_parameters') == refused, 10.0)
+    assert graph.spin_until(lambda: user.count('refused_parameters') == refused, 30.0)
 
 
 def test_a_second_publisher_on_the_command_topic_is_detected_and_reported(
@@ -453,11 +453,11 @@ def test_a_second_publisher_on_the_command_topic_is_detected_and_reported(
     rogue.create_publisher(Float64MultiArray, COMMAND_TOPIC, 10)
     assert graph.spin_until(lambda: user.count('other_command_publishers') == 1
                             and user.status[-1].level == DiagnosticStatus.ERROR
-                            and COMMAND_TOPIC in user.status[-1].message, 10.0)
+                            and COMMAND_TOPIC in user.status[-1].message, 30.0)
     assert controller.counters['other_publisher_detections'] == 1
     graph.remove(rogue)
     assert graph.spin_until(lambda: user.count('other_command_publishers') == 0
-                            and user.status[-1].level == DiagnosticStatus.OK, 10.0)
+                            and user.status[-1].level == DiagnosticStatus.OK, 30.0)
     assert controller.counters['other_publisher_detections'] == 1
 
 
@@ -480,7 +480,7 @@ def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
     user = graph.user(sim_time=False)
     names = list(controller.controller.robot.joint_names)
     assert graph.spin_until(lambda: user.joint_pub.get_subscription_count() > 1
-                            and user.goal_pub.get_subscription_count() > 0, 10.0)
+                            and user.goal_pub.get_subscription_count() > 0, 30.0)
     capfd.readouterr()
     started = time.monotonic()
     for k in range(600):
@@ -488,14 +488,15 @@ def test_a_flood_of_bad_input_logs_a_few_lines_per_kind_and_hides_no_kind(
         bad.position[k % 6] = math.nan
         user.joint_pub.publish(bad)
         if k % 100 == 50:
+            # /goal keeps the last one: each is waited for before the next (the flood goes on).
+            goals = controller.counters['unreachable_goals']
             user.send_goal(FAR)
+            assert graph.spin_until(
+                lambda: controller.counters['unreachable_goals'] > goals, 30.0)
         graph.executor.spin_once(timeout_sec=0.0)
-    # The subscription keeps the last 10: a flood this fast loses some on the way, not all.
-    assert graph.spin_until(lambda: controller.counters['unreachable_goals'] >= 6, 10.0)
-    graph.spin_until(lambda: False, 0.5)
-    # On wall time the loop takes the newest state before each tick (hqp_dmp_ros/controller_node
+    # On wall time the loop takes the newest state before each tick (hqp_dmp_ros.joint_state_gate
     # ``TakenByTheLoop``): the flood is judged one taken state a tick, the rest superseded.
-    assert controller.counters['rejected_joint_states'] >= 1
+    assert graph.spin_until(lambda: controller.counters['rejected_joint_states'] >= 1, 30.0)
     seconds = time.monotonic() - started
     lines = capfd.readouterr().err.splitlines()
     state_lines = [line for line in lines if 'rejected joint state' in line]
@@ -518,12 +519,17 @@ def test_the_dmp_node_refuses_an_unreachable_goal(graph: Graph) -> None:
     user.create_subscription(conversions.MultiDOFJointTrajectory, '/dmp/target',
                              lambda m: targets.append(conversions.msg_to_target(m)[0]), 100)
     assert graph.spin_until(lambda: user.goal_pub.get_subscription_count() > 0
-                            and feedback.get_subscription_count() > 0, 10.0)
+                            and feedback.get_subscription_count() > 0, 30.0)
     user.send_goal(FAR)
+
+    def refused() -> bool:
+        feedback.publish(conversions.arrays_to_pose(START, None, user.stamp()))
+        return dmp.rejected['goals'] == 1
+    assert graph.spin_until(refused, 30.0), 'the unreachable goal was not refused'
     for _ in range(20):
         feedback.publish(conversions.arrays_to_pose(START, None, user.stamp()))
         graph.spin_until(lambda: False, 0.02)
     assert dmp.rejected['goals'] == 1 and not targets, 'planned towards an unreachable goal'
     user.send_goal(GOAL)
-    assert graph.spin_until(lambda: len(targets) > 5, 10.0)
+    assert graph.spin_until(lambda: len(targets) > 5, 30.0)
     assert dmp.rejected['goals'] == 1

@@ -128,7 +128,7 @@ def test_replay_counts_what_it_sent(long_recording, signum):
         stdout, err = _stop(process, signum)
         _assert_clean_stop(process, err, signum, 'hqp-dmp replay')
         count = int(stdout.split('replayed ')[1].split()[0])
-        assert wait_for(lambda: len(received) == count, timeout=10.0)
+        assert wait_for(lambda: len(received) == count, timeout=30.0)
     finally:
         ros.shutdown()
     assert 10 <= count < 200

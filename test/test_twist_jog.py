@@ -126,6 +126,24 @@ def test_twist_jog_in_the_graph_moves_then_ramps_to_a_stop_when_stale(graph: Ros
 
 
 @pytest.mark.ros
+@pytest.mark.parametrize('frame, linear', [('world', [0.0, 0.1, 0.0]),
+                                           ('base_link', [math.nan, 0.1, 0.0])])
+def test_bad_twists_in_the_graph_are_refused_counted_and_move_nothing(
+        graph: RosGraph, frame: str, linear: list) -> None:
+    sim = graph.sim(lockstep=True)
+    controller = graph.controller(mode='tracking')
+    jogger = graph.add(Jogger(graph.context, frame, linear, until=1.0))
+    held = _tool_at(graph, sim, 0.45)
+    after = _tool_at(graph, sim, 1.2)
+    assert jogger.sent >= 45
+    assert graph.spin_until(
+        lambda: controller.counters['twists_received'] == jogger.sent, 30.0), 'twists lost'
+    assert controller.counters['rejected_twists'] == jogger.sent
+    np.testing.assert_allclose(after, held, atol=1e-3)
+    assert 'jogging /hqp/twist_cmd' not in [status.message for status in jogger.status]
+
+
+@pytest.mark.ros
 def test_tool_frame_jog_with_the_pose_stack_keeps_the_orientation(graph: RosGraph):
     sim = graph.sim(lockstep=True)
     graph.controller(mode='tracking', stack='pose_tracking')
