@@ -7,8 +7,8 @@ reproducible). On wall time the loop is a thread of its own that sleeps until th
 targets, parameters) cannot delay it, and after a late wake-up the missed cycles (at most
 ``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
 The loop thread takes the newest joint state itself before each cycle (no executor runs that
-subscription, ``hqp_dmp_ros.joint_state_gate``): thousands of states a second then cost one take per
-cycle, not an executor wake-up each, all of them holding the GIL the loop needs.
+subscription, ``hqp_dmp_ros.joint_state_gate``): thousands of states a second then cost one take
+per cycle, not an executor wake-up each, all of them holding the GIL the loop needs.
 
 Subscribes ``/joint_states``, ``/dmp/target``, ``/goal``, ``/hqp/twist_cmd`` and ``/obstacles``
 (their checks, faults and the reference: ``hqp_dmp_ros.controller_inputs``); publishes
