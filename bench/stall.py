@@ -20,9 +20,11 @@ with a map ends by deleting it (the next block must not carry its obstacles).
   back to back every 8 ms, one message restamped) and, as its control, the same bursts with all
   but the first state of each period on a topic nobody reads (what the load costs the machine,
   not the controller): the commands published per second of wall time against the rate
-  (kept %, and over the baseline's), gaps between commands (median, p99, max), the cycles the
-  loop skipped (``loop_skipped``: stalls beyond ``max_catch_up``), the CPU of the controller
-  process and of this one (all threads, ``/proc``), and the controller's CPU per tick
+  (kept %, and over the baseline's), gaps between commands (median, p99, max), the ticks the
+  controller ran (its ``node_ticks`` over the status stamps: fewer commands than ticks were lost
+  on the way, fewer ticks than periods in the controller), the cycles the loop skipped
+  (``loop_skipped``: stalls beyond ``max_catch_up``), the CPU of the controller process and of
+  this one (all threads, ``/proc``), and the controller's CPU per tick
   (``node_tick_cpu_us``, ``time.thread_time`` in its loop thread, and the part of it spent in
   ``Controller.step``, ``step_cpu_us``) from ``/hqp/status``; medians of the windowed p50s.
 
@@ -126,8 +128,10 @@ class Driver(Node):
             self.commands.append((info['source_timestamp'] * 1e-9, command))
 
     def _on_status(self, msg: DiagnosticArray) -> None:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         for status in msg.status:
-            self.status.append({kv.key: kv.value for kv in status.values})
+            values = {kv.key: kv.value for kv in status.values}
+            self.status.append({'stamp': repr(stamp), **values})
 
     def run(self) -> None:
         last = time.monotonic()
@@ -247,7 +251,13 @@ def _block(driver: Driver, pid: int, seconds: float, silences: bool, markers: by
     times = times[(times >= start + SETTLE) & (times < end)]
     skipped = [float(s['loop_skipped']) for s in driver.status[first_status:]
                if 'loop_skipped' in s]
+    # The ticks the controller ran (its own count, from the statuses of the measured window):
+    # fewer commands than ticks were lost on the way, fewer ticks than periods in the loop.
+    ticks = [(float(s['stamp']), float(s['node_ticks'])) for s in driver.status[first_status:]
+             if 'node_ticks' in s and start + SETTLE <= float(s['stamp']) < end]
     return {'times': times, 'gaps': np.diff(times), 'seconds': end - start - SETTLE,
+            'ticks': (ticks[-1][1] - ticks[0][1], ticks[-1][0] - ticks[0][0]) if len(ticks) > 1
+            else (math.nan, math.nan),
             'cpu': (cpu[0] / seconds, cpu[1] / seconds),
             'skipped': max(skipped) - min(skipped) if skipped else math.nan,
             'status': driver.status[first_status:],
@@ -263,6 +273,8 @@ def _combine(name: str, blocks: list[dict[str, Any]]) -> dict[str, Any]:
     result['block_kept'] = [100.0 * len(b['times']) / (b['seconds'] * RATE) for b in blocks]
     result['controller_cpu'] = 100.0 * np.mean([b['cpu'][0] for b in blocks])
     result['bench_cpu'] = 100.0 * np.mean([b['cpu'][1] for b in blocks])
+    result['ticks'] = 100.0 * sum(b['ticks'][0] for b in blocks) / (
+        sum(b['ticks'][1] for b in blocks) * RATE)
     result['skipped'] = 100.0 * sum(b['skipped'] for b in blocks) / (
         sum(b['seconds'] + SETTLE for b in blocks) * RATE)
     status = [s for b in blocks for s in b['status']]
@@ -357,11 +369,12 @@ def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
              f'{RATE:g} Hz, state_timeout {STATE_TIMEOUT * 1e3:g} ms, wall time, its own '
              f'process).', '',
              '| scenario | commands kept | of the baseline | blocks kept, min / max '
-             '| cycles skipped by the loop | CPU of the controller / of this process '
+             '| ticks run by the controller | cycles skipped by the loop '
+             '| CPU of the controller / of this process '
              '| gap p50 / p99 / max (ms) | CPU per tick p50 (us) '
              '| of which Controller.step (us) | tick time p99 (us) | silences within timeout + '
              'period | last fresh command after the last state, median / max (ms) |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|']
+             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in results:
         silence, late = '', ''
         if 'silences' in r:
@@ -371,7 +384,7 @@ def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
                     else 'n/a')
         lines.append(f'| {r["name"]} | {r["kept"]:.1f} % | {100.0 * r["kept"] / baseline:.1f} % '
                      f'| {min(r["block_kept"]):.1f} / {max(r["block_kept"]):.1f} % '
-                     f'| {r["skipped"]:.1f} % '
+                     f'| {r["ticks"]:.1f} % | {r["skipped"]:.1f} % '
                      f'| {r["controller_cpu"]:.0f} / {r["bench_cpu"]:.0f} % '
                      f'| {r["gap_p50"]:.1f} / '
                      f'{r["gap_p99"]:.1f} / {r["gap_max"]:.1f} | {r["cpu_p50"]:.0f} | '
