@@ -356,13 +356,25 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _commit() -> str:
+    """Return the commit checked out (``+changes`` when the tree differs), or unknown."""
+    try:
+        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, text=True,
+                                capture_output=True, check=True).stdout.strip()
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
+                               cwd=ROOT, text=True, capture_output=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return 'unknown'
+    return commit + (' +changes' if dirty.strip() else '')
+
+
 def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
     baseline = results[0]['kept']
     options = (f' --repeats {args.repeats}' + (f' --only {args.only}' if args.only else '')
                + (f' --nice {args.nice}' if args.nice else ''))
     lines = ['# Driver silences and input floods against the controller executable', '',
              machine_line() + ' Load average at the end (1, 5, 15 min): '
-             + ', '.join(f'{v:.1f}' for v in args.load) + '.', '',
+             + ', '.join(f'{v:.1f}' for v in args.load) + f'. Commit: {_commit()}.', '',
              f'Command: `.venv/bin/python bench/stall.py --seconds {args.seconds:g}{options}` '
              f'({args.seconds:g} s per scenario in {args.repeats} blocks, run round robin with '
              f'the other scenarios, the first {SETTLE:g} s of each block left out; controller '
