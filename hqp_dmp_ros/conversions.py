@@ -333,7 +333,7 @@ class MarkerRecord(NamedTuple):
     """The fields of a Marker that ``ObstacleTracker`` reads, as plain Python values.
 
     Read from a message (:func:`marker_records`) or straight from its serialized bytes
-    (``hqp_dmp.input_checks.read_marker_array``): building the rclpy message objects costs more
+    (``hqp_dmp_ros.marker_cdr.read_marker_array``): building the rclpy message objects costs more
     than everything the tracker does with them.
 
     Attributes:
