@@ -241,7 +241,12 @@ def report(results: Sequence[Dict[str, object]], command: str) -> str:
         'posture). Baseline at the same q and target, timed right after each tick: mink '
         'FrameTask (position and orientation costs 1) + PostureTask + Configuration/Velocity '
         'limits + CollisionAvoidanceLimit, DAQP. The robots run one after the other in the '
-        'same process; each ratio compares steps timed at the same ticks.',
+        'same process; each ratio compares steps timed at the same ticks. Wall times include '
+        'the waits of a process the shared machine throttles (they land mostly in the longer '
+        'step); thread CPU times do not, so their ratios are the comparison. The position-only '
+        'stack (table_4_4_smooth) also has the self_avoidance level.',
+        '',
+        f'Load average (1 min) at the end: {os.getloadavg()[0]:.1f}.',
         '',
     ]
     for result in results:
