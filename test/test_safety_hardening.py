@@ -176,7 +176,7 @@ def test_an_exception_in_a_tick_is_counted_the_arm_ramps_to_rest_and_control_res
 
 @pytest.mark.parametrize('bad', ['nan', 'too fast', 'a jump'])
 def test_an_unsafe_core_output_is_never_sent_counted_and_ramped_instead(
-        graph: Graph, bad: str) -> None:
+        graph: RosGraph, bad: str) -> None:
     driver = _moving_driver(graph)
     controller = driver.controller
     robot = controller.controller.robot
