@@ -15,6 +15,21 @@ def equal_semi_axes(semi_axes: Sequence[float]) -> bool:
     return a == b == c
 
 
+#: ``np.allclose(R @ R.T, I, atol=1e-6)``'s bound on each element of R R^T - I (its default
+#: rtol of 1e-5 times |I|).
+_ORTHONORMAL_TOLERANCE = 1e-6 + 1e-5 * np.eye(3)
+_EYE = np.eye(3)
+
+
+def _orthonormal(rotation: np.ndarray) -> bool:
+    """Whether the (3, 3) ``rotation`` is orthonormal, as ``np.allclose`` decides it.
+
+    Obstacles are built for every marker of every message: ``np.allclose`` costs a dozen numpy
+    calls in its own checks, this three.
+    """
+    return bool((np.abs(rotation @ rotation.T - _EYE) <= _ORTHONORMAL_TOLERANCE).all())
+
+
 @dataclass(frozen=True)
 class Ellipsoid:
     """An obstacle {p : ||R^T (p - c) / a|| <= 1} (Eq. 4.6 with m = 1).
@@ -42,20 +57,19 @@ class Ellipsoid:
         object.__setattr__(self, 'semi_axes', as_point(self.semi_axes, 'semi_axes'))
         object.__setattr__(self, 'velocity', as_point(self.velocity, 'velocity'))
         rotation = np.asarray(self.rotation, dtype=float)
-        orthonormal = (rotation.shape == (3, 3)
-                       and np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6))
-        if not orthonormal:
+        if not (rotation.shape == (3, 3) and _orthonormal(rotation)):
             raise ValueError(f'rotation must be a 3x3 rotation matrix, got {rotation}')
         object.__setattr__(self, 'rotation', np.ascontiguousarray(rotation))
-        if np.any(self.semi_axes <= 0.0):
+        semi_axes = self.semi_axes.tolist()
+        if min(semi_axes) <= 0.0:
             raise ValueError(f'semi_axes must be > 0, got {self.semi_axes}')
         margin = float(self.margin)
         if not (margin >= 0.0 and np.isfinite(margin)):
             raise ValueError(f'margin must be a finite number of m >= 0, got {self.margin!r}')
         object.__setattr__(self, 'margin', margin)
         # Read on every tick by the distance and stream code: computed once here.
-        object.__setattr__(self, '_is_sphere', equal_semi_axes(self.semi_axes))
-        object.__setattr__(self, '_bounding_radius', float(max(self.semi_axes.tolist())))
+        object.__setattr__(self, '_is_sphere', equal_semi_axes(semi_axes))
+        object.__setattr__(self, '_bounding_radius', float(max(semi_axes)))
 
     @classmethod
     def sphere(cls, center: object, radius: float, velocity: object = (0.0, 0.0, 0.0),

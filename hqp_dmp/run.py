@@ -39,6 +39,7 @@ from typing import Any, Callable
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PointStamped
+from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp import metrics
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
@@ -63,7 +64,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String, UInt32
-from visualization_msgs.msg import MarkerArray
+from visualization_msgs.msg import Marker, MarkerArray
 
 #: A static obstacle is published again this often (s of sim time), as a perception system
 #: would, so that a node started late still learns of it.
@@ -98,6 +99,7 @@ class ScenarioUser(Node):
         self._goals_sent = 0
         self._published: dict[int, float] = {}
         self._deleted: set[int] = set()
+        self._markers: dict[int, Marker] = {}
         self._moving = [o.moving for o in scenario.obstacles]
         self.create_timer(period, self._on_tick)
 
@@ -124,8 +126,7 @@ class ScenarioUser(Node):
                     if last is None:
                         self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} appears')
                     evaluated[i] = obstacle.at(t)
-                    markers.markers.append(conversions.ellipsoid_to_marker(
-                        evaluated[i], i, stamp, ns='scenario'))
+                    markers.markers.append(self._marker(evaluated[i], i, stamp))
                     self._published[i] = t
             elif i in self._published and i not in self._deleted:
                 self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} vanishes')
@@ -138,6 +139,24 @@ class ScenarioUser(Node):
             if truth != self._truth:
                 self._ground_truth(present)
                 self._truth = truth
+
+    def _marker(self, pose: Ellipsoid, marker_id: int, stamp: Any) -> Marker:
+        """Return the marker of obstacle ``marker_id`` at ``pose``, stamped ``stamp``.
+
+        Building a ``Marker`` costs more than the rest of a tick here: each obstacle's is built
+        once and its stamp and position (all that changes: its shape and orientation are the
+        scenario's) are updated in place. That is safe because every message of the lockstep
+        graph is taken within its control cycle (``hqp_dmp.direct``), before the next tick.
+        """
+        marker = self._markers.get(marker_id)
+        if marker is None:
+            marker = conversions.ellipsoid_to_marker(pose, marker_id, stamp, ns='scenario')
+            self._markers[marker_id] = marker
+            return marker
+        marker.header.stamp = stamp
+        position = marker.pose.position
+        position.x, position.y, position.z = pose.center.tolist()
+        return marker
 
     @staticmethod
     def _velocity(obstacle: ScenarioObstacle, t: float, evaluated: dict[int, Any]

@@ -129,6 +129,7 @@ class SimBridgeNode(Node):
         # of markers in one message would stall this node's timers.
         self._tracker = CappedTracker(frame_id=self._frame_id, estimate_velocity=False)
         self._scripted = params['obstacle_source'] == 'scripted'
+        self._told_scripted = False
         self._applied: tuple = ()
         self.commands_received = 0
         self.commands_rejected = 0
@@ -216,8 +217,11 @@ class SimBridgeNode(Node):
 
     def _on_obstacles(self, msg: MarkerArray) -> None:
         if self._scripted:
-            self.get_logger().info('obstacle_source is scripted: /obstacles markers do not move '
-                                   'the simulated obstacles', once=True)
+            # rclpy's once=True still inspects the caller's frame on every call (~1 ms).
+            if not self._told_scripted:
+                self.get_logger().info('obstacle_source is scripted: /obstacles markers do not '
+                                       'move the simulated obstacles')
+                self._told_scripted = True
             return
         for problem in self._tracker.apply(msg, self.sim_time):
             self.get_logger().warning(f'ignored obstacle marker: {problem}',

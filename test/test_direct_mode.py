@@ -13,6 +13,7 @@ from dmp_generator.mcap_reader import iter_messages
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
 from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import resolve, Scenario
+from hqp_dmp.sweep import prepare_scene
 from hqp_dmp_ros.recorder import GRAPH_TOPICS, import_message, TF_TOPIC
 import numpy as np
 import pytest
@@ -57,6 +58,19 @@ def test_direct_mode_sends_the_commands_of_the_dds_lockstep(scenario: Scenario) 
     # Ticks at 0.01 ... 1.99 s; the run ends as the last command reaches the sim bridge, so
     # the monitor (served after it) has not taken that one.
     assert dds['command_count'] == direct['command_count'] == 198
+    _assert_same_run(dds, direct)
+
+
+def test_direct_mode_with_moving_obstacles_sends_the_dds_commands() -> None:
+    # A sweep scene with four moving obstacles near the arm: the scenario user republishes each
+    # one's marker every tick (updated in place), the receivers track their velocities.
+    job = prepare_scene(0, 1, 2.0)
+    assert job['scene']['moving'] >= 2
+    moving = Scenario.from_dict(job['scenario'])
+    dds = run(moving, record=False, duration=1.5)
+    direct = run(moving, record=False, duration=1.5, direct=True)
+    assert dds['command_count'] == direct['command_count'] == 148
+    assert dds['min_clearance_m'] < 0.3, 'the obstacles must come near enough to matter'
     _assert_same_run(dds, direct)
 
 
