@@ -175,10 +175,15 @@ class ObstacleTracker:
             try:
                 conversions.check_frame(marker.frame_id, self.frame_id, f'marker {key}')
                 entry = self._tracked.get(key)
-                # An unchanged pose and scale is the obstacle already built (and checked).
-                obstacle = (entry.obstacle if entry is not None
-                            and entry.geometry == marker.geometry
-                            else self._ellipsoid(marker.geometry, key))
+                # An unchanged pose and scale is the obstacle already built (and checked); a
+                # new position alone (a moving obstacle) needs only the position checked.
+                if entry is None or entry.geometry[3:] != marker.geometry[3:]:
+                    obstacle = self._ellipsoid(marker.geometry, key)
+                elif entry.geometry == marker.geometry:
+                    obstacle = entry.obstacle
+                else:
+                    obstacle = _derived(entry.obstacle, center=as_point(
+                        marker.geometry[0:3], f'marker {key} position'))
                 self._update(key, obstacle, marker.stamp or now, now, marker.lifetime,
                              marker.geometry)
             except ValueError as error:
