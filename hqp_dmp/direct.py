@@ -86,7 +86,7 @@ class Inbox:
         qos = subscription.qos_profile
         keep_all = qos.history == HistoryPolicy.KEEP_ALL or qos.depth <= 0
         self.queue: deque = deque(maxlen=None if keep_all else qos.depth)
-        self.with_info = _takes_info(subscription.callback)
+        self.with_info = takes_info(subscription.callback)
         self.raw = bool(subscription.raw)
         self.callback = subscription.callback
         self.msg_type = subscription.msg_type
@@ -105,7 +105,7 @@ class Inbox:
             self.callback(message)
 
 
-def _takes_info(callback: Callable) -> bool:
+def takes_info(callback: Callable) -> bool:
     """Whether ``callback`` wants the message info too (rclpy's rule: one argument or two)."""
     try:
         inspect.signature(callback).bind(object())

@@ -29,6 +29,7 @@ each node's callbacks (``node_time_s``).
 
 import argparse
 from dataclasses import dataclass, field
+import functools
 import json
 import math
 import os
@@ -42,7 +43,7 @@ from geometry_msgs.msg import PointStamped
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp import metrics
-from hqp_dmp.direct import Bus, direct_class, DirectLoop
+from hqp_dmp.direct import Bus, direct_class, DirectLoop, takes_info
 from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
 from hqp_dmp.run_metadata import describe_run
 from hqp_dmp.scenario import node_parameters, resolve, Scenario, ScenarioError, ScenarioObstacle
@@ -389,6 +390,8 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         def finished() -> bool:
             return sim.sim_time * 1e9 >= end_ns - 1 or (stop is not None and stop.is_set())
 
+        if executor == 'events' and not direct:
+            _message_only(nodes)
         if rclpy_executor:
             stalled = _spin_rclpy(EXECUTORS[executor](context=context), nodes, finished,
                                   wall_timeout)
@@ -418,6 +421,23 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
             json.dump({k: _json_value(v) for k, v in summary.items() if k != 'commands'},
                       stream, indent=2)
     return summary
+
+
+def _message_only(nodes: list[Node]) -> None:
+    """Give the callbacks that take the message info None for it, on every subscription.
+
+    rclpy 7.1.6's EventsExecutor calls every subscription callback with the message alone, so
+    the controller's joint-state callback, which takes the message info too, raised and no
+    command was sent. On sim time the nodes do not read the info (it holds wall-clock stamps).
+    """
+    for node in nodes:
+        for subscription in node.subscriptions:
+            if takes_info(subscription.callback):
+                subscription.callback = functools.partial(_without_info, subscription.callback)
+
+
+def _without_info(callback: Callable[[Any, Any], None], message: Any) -> None:
+    callback(message, None)
 
 
 def _spin_rclpy(executor: Executor, nodes: list[Node], finished: Callable[[], bool],

@@ -80,6 +80,18 @@ def test_lockstep_executor_sends_the_commands_of_rclpys_executor(scenario: Scena
     _assert_same_run(reference, lean)
 
 
+def test_events_executor_sends_the_commands_of_the_lockstep(scenario: Scenario) -> None:
+    # rclpy's EventsExecutor calls callbacks with the message alone; the controller's joint-state
+    # callback takes the message info too, and no command was sent before run() adapted it.
+    reference = run(scenario, record=False, duration=1.0)
+    events = run(scenario, record=False, duration=1.0, executor='events')
+    assert not events['stalled']
+    # It serves the monitor, which counts the commands, in arrival order: it may see one more.
+    assert events['command_count'] in (reference['command_count'],
+                                       reference['command_count'] + 1)
+    assert events['commands'][:reference['command_count']] == reference['commands']
+
+
 def test_a_machine_stall_does_not_change_the_run(scenario: Scenario, monkeypatch: Any) -> None:
     reference = run(scenario, record=False, duration=1.0, direct=True)
     on_tick = ScenarioUser._on_tick
