@@ -30,66 +30,34 @@ pedestal ``PEDESTAL_HEIGHT`` above the floor, so z < 0 in base_link is free spac
 import copy
 import functools
 import math
-from typing import List, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import List, Optional, Sequence, Tuple, Union
 
 from hqp_controller.arm_spec import robot_bodies
-from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAULT_ROBOT, load,
                                               RobotDescription)
 import mujoco
 import numpy as np
-from ur10_sim_bridge.model import (build_detector_model, build_model, ENVIRONMENT, ModelIndex,
-                                   OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT, TIMESTEP)
+from ur10_sim_bridge.contacts import Contact, CONTACT_KINDS, ContactDetector, ObstacleGaps
+from ur10_sim_bridge.kernels import (LIMIT_APPROACH_TIME, LIMIT_GAIN, place_obstacles,
+                                     SERVO_TIME_CONSTANT, servo_velocity)
+from ur10_sim_bridge.model import (build_model, ModelIndex, OBSTACLE_SLOTS, PARKED_POSITION,
+                                   PEDESTAL_HEIGHT, TIMESTEP)
 
-#: Time constant of the velocity servo's first-order lag, s (2 % settling in ~ 4 of them).
-SERVO_TIME_CONSTANT = 0.008
-#: In servo mode a joint near a limit is commanded at most (distance to the limit) / this, s:
-#: it brakes onto the limit instead of running into it. Four servo time constants make the
-#: braking critically damped, so the joint does not overshoot the limit.
-LIMIT_APPROACH_TIME = 4.0 * SERVO_TIME_CONSTANT
+__all__ = ['CONTACT_KINDS', 'Contact', 'DEFAULT_TIMEOUT_DECELERATION', 'LIMIT_APPROACH_TIME',
+           'SERVO_TIME_CONSTANT', 'TIMESTEP', 'UR10Sim']
+
 #: Default deceleration after a command timeout, rad/s^2: the arms' default acceleration limit.
 DEFAULT_TIMEOUT_DECELERATION = DEFAULT_ACCELERATION_LIMIT
 
 _BASE_IN_WORLD = np.array([0.0, 0.0, PEDESTAL_HEIGHT])
-_SERVO_GAIN = 1.0 / SERVO_TIME_CONSTANT
-_LIMIT_GAIN = 1.0 / LIMIT_APPROACH_TIME
 _MODES = ('servo', 'kinematic')
-# mj_geomDistance reports at most distmax: far enough for any clearance in a UR10's workspace, m.
-_FAR = 100.0
-# Below this distance (m) every pair is evaluated exactly, so that no contact is missed.
-_CONTACT_DISTANCE = 1e-6
-
-
-CONTACT_KINDS = ('environment', 'obstacle', 'self')
-
-
-class Contact(NamedTuple):
-    """A robot body touching something.
-
-    Attributes:
-        robot: the robot body, e.g. ``forearm_link`` (for a self contact, the one nearer the
-            base).
-        other: an environment shape (``pedestal``, ``floor``), an obstacle's name (``ns/id``,
-            or ``obstacle_<slot>`` when unnamed), or the other robot body.
-        kind: one of ``CONTACT_KINDS``.
-    """
-
-    robot: str
-    other: str
-    kind: str
 
 
 @functools.lru_cache(maxsize=None)
 def _compiled_model(description: RobotDescription) -> mujoco.MjModel:
     """Compile the model once per process and arm; every simulation works on its own copy."""
     return build_model(description)
-
-
-@functools.lru_cache(maxsize=None)
-def _compiled_detector(description: RobotDescription) -> mujoco.MjModel:
-    """Compile the detect-only model once per process and arm; each simulation copies it."""
-    return build_detector_model(description)
 
 
 def _joint_vector(value: object, what: str, names: Tuple[str, ...]) -> np.ndarray:
@@ -154,26 +122,15 @@ class UR10Sim:
         self._velocities = np.zeros((0, 3))
         self._moving = False
         self._velocity = np.zeros(len(self._joint_names))
-        self._lower = self._index.q_min * _LIMIT_GAIN
-        self._upper = self._index.q_max * _LIMIT_GAIN
+        self._lower = self._index.q_min * LIMIT_GAIN
+        self._upper = self._index.q_max * LIMIT_GAIN
         self._clearance: Optional[float] = None
         self._contacts = 0
         self._contact_steps = 0
-        # Bounding spheres of the geoms (views of MjModel / MjData, valid as long as they are):
-        # the broad phase of the contact check and of the clearance.
-        self._geom_xpos, self._geom_rbound = self._data.geom_xpos, self._model.geom_rbound
-        self._robot_geoms = np.ascontiguousarray(self._index.robot_geoms, dtype=np.int64)
-        self._active_geoms = np.zeros(0, dtype=np.int64)
-        self._candidates = np.empty((0, 2), dtype=np.int64)
-        self._pair_bounds = np.empty(0)
-        self._detector = copy.deepcopy(_compiled_detector(self._description))
-        self._detector_data = mujoco.MjData(self._detector)
-        # Views of the detector's buffers; its obstacles follow the physics' when these move.
-        self._detector_qpos = self._detector_data.qpos
-        self._detector_mocap = self._detector_data.mocap_pos
-        self._detector_stale = True
+        self._gaps = ObstacleGaps(self._model, self._data, self._index.robot_geoms)
+        self._detector = ContactDetector(self._description, self._index, self._bodies,
+                                         self._data)
         self._contact_found: set = set()
-        self._geom_labels = self._label_geoms()
         self._viewer = None
         self.reset(q0)
 
@@ -313,8 +270,8 @@ class UR10Sim:
         """
         model, data, velocity = self._model, self._data, self._velocity
         # One compiled call on cached views of MjData: numpy call overhead dominates here.
-        _servo_velocity(self._qpos, self._qvel, self._effective, self._lower, self._upper,
-                        velocity)
+        servo_velocity(self._qpos, self._qvel, self._effective, self._lower, self._upper,
+                       velocity)
         mujoco.mj_mulM(model, data, self._ctrl, velocity)
         # MuJoCo clips ctrl to the actuators' ctrlrange, the URDF efforts.
         np.add(self._ctrl, self._bias, out=self._ctrl)
@@ -377,11 +334,7 @@ class UR10Sim:
                 raise ValueError(f'obstacles must be Ellipsoid, got {type(obstacle).__name__}')
         model, data, index = self._model, self._data, self._index
         self._obstacles = obstacles
-        self._active_geoms = np.ascontiguousarray(index.obstacle_geoms[:len(obstacles)],
-                                                  dtype=np.int64)
-        count = len(self._robot_geoms) * len(obstacles)
-        self._candidates = np.empty((count, 2), dtype=np.int64)
-        self._pair_bounds = np.empty(count)
+        self._gaps.set_obstacles(index.obstacle_geoms[:len(obstacles)])
         self._obstacle_time = float(data.time)
         count = len(obstacles)
         self._centers = np.ascontiguousarray(
@@ -394,12 +347,12 @@ class UR10Sim:
         for slot, geom in enumerate(index.obstacle_geoms):
             mocap = index.obstacle_mocap[slot]
             if slot < count:
-                for sizes in (model, self._detector):
+                for sizes in (model, self._detector.model):
                     sizes.geom_size[geom] = obstacles[slot].semi_axes
                     sizes.geom_rbound[geom] = obstacles[slot].bounding_radius
                 mujoco.mju_mat2Quat(quaternion, obstacles[slot].rotation.reshape(-1))
                 data.mocap_quat[mocap] = quaternion
-                self._detector_data.mocap_quat[mocap] = quaternion
+                self._detector.data.mocap_quat[mocap] = quaternion
             else:
                 data.mocap_pos[mocap] = PARKED_POSITION
         self._refresh()
@@ -423,7 +376,7 @@ class UR10Sim:
             Signed distance, m; ``inf`` without obstacles.
         """
         if self._clearance is None:
-            self._clearance = self._evaluate_clearance()
+            self._clearance = self._gaps.clearance()
         return self._clearance
 
     def contacts(self) -> int:
@@ -510,7 +463,7 @@ class UR10Sim:
     def _refresh(self) -> None:
         """Recompute everything derived from the state after a reset or new obstacles."""
         self._move_obstacles()
-        self._detector_stale = True
+        self._detector.mark_stale()
         if self._mode == 'servo':
             mujoco.mj_step1(self._model, self._data)
         else:
@@ -527,168 +480,14 @@ class UR10Sim:
         """Put the mocap bodies of the obstacles where they are at the current time."""
         if self._obstacles:
             # One compiled call: numpy's fancy indexing cost more than a physics step's share.
-            _place_obstacles(self._mocap_pos, self._active_mocap, self._centers, self._velocities,
-                             self._data.time - self._obstacle_time)
+            place_obstacles(self._mocap_pos, self._active_mocap, self._centers, self._velocities,
+                            self._data.time - self._obstacle_time)
 
     def _count_contacts(self) -> None:
-        """Count the (robot geom, obstacle) pairs in contact at the current physics state.
-
-        Broad phase: only pairs whose bounding spheres touch are asked ``mj_geomDistance``
-        (whether they are closer than ``_CONTACT_DISTANCE``, which returns early otherwise).
-        """
-        count = _sphere_gaps(self._geom_xpos, self._geom_rbound, self._robot_geoms,
-                             self._active_geoms, _CONTACT_DISTANCE, self._candidates,
-                             self._pair_bounds)
-        contacts = 0
-        if count:
-            model, data = self._model, self._data
-            for robot, obstacle in self._candidates[:count].tolist():
-                if mujoco.mj_geomDistance(model, data, robot, obstacle, _CONTACT_DISTANCE,
-                                          None) <= 0.0:
-                    contacts += 1
-            self._contact_steps += contacts > 0
-        self._contacts = contacts
-
-    def _evaluate_clearance(self) -> float:
-        """Return the smallest ``mj_geomDistance`` over every (robot geom, obstacle) pair.
-
-        Broad phase: the pairs in the order of the gap between their bounding spheres (a lower
-        bound of their distance); each is asked only whether it is closer than the best so far
-        (``distmax``), and the search stops at the first pair whose bound is no closer.
-        """
-        count = _sphere_gaps(self._geom_xpos, self._geom_rbound, self._robot_geoms,
-                             self._active_geoms, math.inf, self._candidates, self._pair_bounds)
-        if count == 0:
-            return math.inf
-        model, data = self._model, self._data
-        order = np.argsort(self._pair_bounds[:count], kind='stable').tolist()
-        bounds = self._pair_bounds[:count].tolist()
-        pairs = self._candidates[:count].tolist()
-        best = _FAR
-        for number in order:
-            if bounds[number] >= best:
-                break
-            robot, obstacle = pairs[number]
-            distance = mujoco.mj_geomDistance(
-                model, data, robot, obstacle,
-                best if best > _CONTACT_DISTANCE else _CONTACT_DISTANCE, None)
-            best = min(best, distance)
-        return best
-
-    def _label_geoms(self) -> List[Optional[Tuple[str, str]]]:
-        """Return, per geom of the detector, (kind, name): robot body, environment or slot."""
-        model, index = self._detector, self._index
-        robot = set(index.robot_geoms.tolist())
-        slots = {int(g): slot for slot, g in enumerate(index.obstacle_geoms)}
-        environment = {shape.name for shape in ENVIRONMENT.shapes}
-        labels: List[Optional[Tuple[str, str]]] = []
-        for geom in range(model.ngeom):
-            if geom in robot:
-                labels.append(('robot', model.body(model.geom_bodyid[geom]).name))
-            elif geom in slots:
-                labels.append(('obstacle', str(slots[geom])))
-            elif model.geom(geom).name in environment:
-                labels.append(('environment', model.geom(geom).name))
-            else:
-                labels.append(None)
-        return labels
+        """Count the (robot geom, obstacle) pairs in contact at the current physics state."""
+        self._contacts = self._gaps.contacts()
+        self._contact_steps += self._contacts > 0
 
     def _check_contacts(self) -> None:
-        """Add the robot's contacts at the current state to those of this ``step`` call.
-
-        Expects the physics model's collisions to be current (``mj_step1`` or ``mj_collision``):
-        its contacts are the environment's; the detector model adds obstacles and self contacts.
-        """
-        labels, found = self._geom_labels, self._contact_found
-        physics = self._data
-        if physics.ncon:
-            for first, second in physics.contact.geom[:physics.ncon].tolist():
-                one, other = labels[first], labels[second]
-                if one is not None and other is not None:
-                    if one[0] != 'robot':
-                        one, other = other, one
-                    found.add(Contact(one[1], other[1], 'environment'))
-        detector, data = self._detector, self._detector_data
-        self._detector_qpos[:] = self._qpos
-        if self._moving or self._detector_stale:
-            self._detector_mocap[:] = self._mocap_pos
-            self._detector_stale = False
-        mujoco.mj_kinematics(detector, data)
-        mujoco.mj_collision(detector, data)
-        if not data.ncon:
-            return
-        for first, second in data.contact.geom[:data.ncon].tolist():
-            one, other = labels[first], labels[second]
-            if one[0] != 'robot':
-                one, other = other, one
-            if other[0] == 'robot':
-                bodies = sorted((one[1], other[1]), key=self._bodies.index)
-                found.add(Contact(bodies[0], bodies[1], 'self'))
-            else:
-                obstacle = self._obstacles[int(other[1])]
-                found.add(Contact(one[1], obstacle.name or f'obstacle_{other[1]}', 'obstacle'))
-
-
-@compiled('VVVVVV')
-def _servo_velocity(qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray,
-                    lower: np.ndarray, upper: np.ndarray, out: np.ndarray) -> None:
-    """Fill ``out`` (n,) 1/s^2 with the servo's (clip(u, limits) - qdot) / time constant.
-
-    Near a limit u is clipped to (limit - q) / LIMIT_APPROACH_TIME (``lower`` and ``upper``
-    are the limits over that time), so that the joint brakes onto it.
-    """
-    for i in range(qpos.size):
-        offset = qpos[i] * -_LIMIT_GAIN
-        velocity = min(max(command[i], lower[i] + offset), upper[i] + offset)
-        out[i] = (velocity - qvel[i]) * _SERVO_GAIN
-
-
-@compiled('MIMMf')
-def _place_obstacles(mocap_pos: np.ndarray, slots: np.ndarray, centers: np.ndarray,
-                     velocities: np.ndarray, elapsed: float) -> None:
-    """Set the rows ``slots`` (O,) of ``mocap_pos`` (nmocap, 3) m to centre + velocity elapsed.
-
-    Args:
-        mocap_pos: (nmocap, 3) MjData.mocap_pos, world frame, m (written).
-        slots: (O,) the mocap ids of the obstacles.
-        centers: (O, 3) centres at the obstacles' start time, world frame, m.
-        velocities: (O, 3) m/s.
-        elapsed: s since that start time.
-    """
-    for k in range(slots.size):
-        row = slots[k]
-        for axis in range(3):
-            mocap_pos[row, axis] = centers[k, axis] + velocities[k, axis] * elapsed
-
-
-@compiled('MVIIfJV')
-def _sphere_gaps(positions: np.ndarray, radii: np.ndarray, robot: np.ndarray,
-                 obstacles: np.ndarray, reach: float, pairs: np.ndarray,
-                 gaps: np.ndarray) -> int:
-    """List the (robot geom, obstacle geom) pairs whose bounding spheres are within ``reach``.
-
-    Args:
-        positions: (ngeom, 3) geom centres, m.
-        radii: (ngeom,) bounding-sphere radii, m.
-        robot: (R,) robot geom ids.
-        obstacles: (O,) obstacle geom ids.
-        reach: largest gap to keep, m (``inf``: all pairs).
-        pairs: (R O, 2) filled with the kept pairs, obstacle by obstacle.
-        gaps: (R O,) filled with their gaps (centre distance minus both radii), m.
-
-    Returns:
-        The number of pairs kept.
-    """
-    count = 0
-    for o in obstacles:
-        for r in robot:
-            dx = positions[o, 0] - positions[r, 0]
-            dy = positions[o, 1] - positions[r, 1]
-            dz = positions[o, 2] - positions[r, 2]
-            gap = np.sqrt(dx * dx + dy * dy + dz * dz) - radii[o] - radii[r]
-            if gap <= reach:
-                pairs[count, 0] = r
-                pairs[count, 1] = o
-                gaps[count] = gap
-                count += 1
-    return count
+        """Add the robot's contacts at the current state to those of this ``step`` call."""
+        self._detector.check(self._moving, self._obstacles, self._contact_found)
