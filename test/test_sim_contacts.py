@@ -49,3 +49,29 @@ def test_servo_contacts_per_step_match_the_reads() -> None:
     assert batched.contact_steps == touching > 0
     for a, b in zip(batched.state(), stepwise.state()):
         np.testing.assert_array_equal(a, b)
+
+
+def test_a_contact_lasting_one_physics_step_is_counted() -> None:
+    """A bead crossing a link at 100 m/s touches it at one 2 ms step only: it is counted."""
+    for mode in ('kinematic', 'servo'):
+        sim = UR10Sim(mode=mode, q0=Q_WORK)
+        model, data = sim.model, sim.data
+        link = model.body('wrist_3_link').id
+        geom = next(g for g in range(model.ngeom)
+                    if model.geom_bodyid[g] == link and model.geom_contype[g])
+        # World to base_link: the pedestal height, from tool0's two poses.
+        offset = data.site_xpos[model.site('tool0').id] - sim.tool0_pose()[0]
+        speed, steps = 100.0, 50
+        centre = data.geom_xpos[geom] - offset
+        # Along y, clear of the other links.
+        start = centre - np.array([0.0, speed * steps * TIMESTEP, 0.0])
+        sim.set_obstacles([Ellipsoid.sphere(start, 0.01, velocity=(0.0, speed, 0.0),
+                                            name='bead')])
+        sim.step(0.2)
+        # 20 cm per step: the steps before and after are far outside the link's hull; no
+        # read happens at the step of the contact.
+        assert sim.contact_steps == 1, mode
+        assert sim.contacts() == 0 and sim.clearance() > 0.05, mode
+        # The named pairs are checked at every step in servo mode, at the end in kinematic mode.
+        named = ('wrist_3_link', 'bead', 'obstacle') in sim.contact_pairs()
+        assert named == (mode == 'servo'), (mode, sim.contact_pairs())
