@@ -8,9 +8,10 @@ Run from the repository root, with the tree to compare against checked out elsew
 One worker process per tree (its modules first on ``sys.path``, both on this ``.venv``) runs
 ``hqp_dmp.sweep.prepare_scene`` + ``run_scene`` (the campaign's direct-mode run of one scene,
 what ``hqp-dmp sweep --jobs 1`` does per scene); the scenes alternate between the two workers
-so that both see the same load. Per scene: the CPU time of the worker (``time.process_time``)
-and its wall time; the outcome (goal error, clearance, contact steps) must be the same in both
-trees, since the change measured is meant not to alter behaviour.
+so that both see the same load (with ``HQP_DMP_NO_AOT=1`` both take their kernels from
+numba, whatever AOT module either tree has). Per scene: the CPU time of the worker
+(``time.process_time``) and its wall time; the outcome (goal error, clearance, contact steps)
+must be the same in both trees, since the change measured is meant not to alter behaviour.
 """
 
 import argparse
@@ -70,6 +71,12 @@ def _ask(process: subprocess.Popen, seed: int, index: int, duration: float) -> d
             return json.loads(line)
 
 
+def _environment() -> str:
+    """The variables of the command line: both trees' kernels from numba when AOT is off."""
+    names = ('HQP_DMP_NO_AOT', 'OPENBLAS_NUM_THREADS')
+    return ' '.join(f'{name}={os.environ[name]}' for name in names if name in os.environ)
+
+
 def _row(name: str, values: list[float]) -> str:
     array = np.asarray(values)
     return (f'| {name} | {np.median(array):.2f} | {np.percentile(array, 99):.2f} | '
@@ -102,7 +109,7 @@ def main() -> None:
     cpu = {name: [r['cpu'] for r in rows] for name, rows in results.items()}
     lines = [
         '# Sweep scenes in direct mode: CPU per scene, this tree against a baseline tree', '',
-        f'Command: `{command_line(__file__)}`', '',
+        f'Command: `{command_line(__file__, environment=_environment())}`', '',
         machine_line().replace('GC paused.', 'GC on.'),
         f' Load average {load_before:.2f} before, {os.getloadavg()[0]:.2f} after.', '',
         f'Scenes 0-{args.scenes - 1} of seed {args.seed}, {args.duration:g} s of sim time each, '

@@ -39,10 +39,10 @@ from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAUL
 import mujoco
 import numpy as np
 from ur10_sim_bridge.contacts import Contact, CONTACT_KINDS, ContactDetector, ObstacleGaps
-from ur10_sim_bridge.kernels import (LIMIT_APPROACH_TIME, LIMIT_GAIN, place_obstacles,
-                                     SERVO_TIME_CONSTANT, servo_velocity)
-from ur10_sim_bridge.model import (build_model, ModelIndex, OBSTACLE_SLOTS, PARKED_POSITION,
-                                   PEDESTAL_HEIGHT, TIMESTEP)
+from ur10_sim_bridge.kernels import (LIMIT_APPROACH_TIME, LIMIT_GAIN, SERVO_TIME_CONSTANT,
+                                     servo_velocity)
+from ur10_sim_bridge.model import build_model, ModelIndex, PEDESTAL_HEIGHT, TIMESTEP
+from ur10_sim_bridge.obstacle_slots import checked_obstacles, ObstacleSlots
 
 __all__ = ['CONTACT_KINDS', 'Contact', 'DEFAULT_TIMEOUT_DECELERATION', 'LIMIT_APPROACH_TIME',
            'SERVO_TIME_CONSTANT', 'TIMESTEP', 'UR10Sim']
@@ -114,13 +114,6 @@ class UR10Sim:
         self._qpos, self._qvel = self._data.qpos, self._data.qvel
         self._ctrl, self._bias = self._data.ctrl, self._data.qfrc_bias
         self._index = ModelIndex.of(self._model, self._description)
-        self._obstacles: List[Ellipsoid] = []
-        self._obstacle_time = 0.0
-        self._mocap_pos = self._data.mocap_pos
-        self._active_mocap = np.zeros(0, dtype=np.int64)
-        self._centers = np.zeros((0, 3))
-        self._velocities = np.zeros((0, 3))
-        self._moving = False
         self._velocity = np.zeros(len(self._joint_names))
         self._lower = self._index.q_min * LIMIT_GAIN
         self._upper = self._index.q_max * LIMIT_GAIN
@@ -130,6 +123,8 @@ class UR10Sim:
         self._gaps = ObstacleGaps(self._model, self._data, self._index.robot_geoms)
         self._detector = ContactDetector(self._description, self._index, self._bodies,
                                          self._data)
+        self._slots = ObstacleSlots(self._index, (self._model, self._data),
+                                    (self._detector.model, self._detector.data))
         self._contact_found: set = set()
         self._viewer = None
         self.reset(q0)
@@ -195,7 +190,7 @@ class UR10Sim:
         self._data.qpos[:] = q
         self._effective = np.zeros(len(self._joint_names))
         self._command_time = 0.0
-        self._obstacle_time = 0.0
+        self._slots.restart(0.0)
         self._refresh()
 
     def set_command(self, qdot: Sequence[float]) -> None:
@@ -235,7 +230,7 @@ class UR10Sim:
         self._contact_found = set()
         # Obstacle contacts are counted at every physics step; in kinematic mode that needs
         # the positions of every step, which are otherwise computed once at the end.
-        watch = len(self._obstacles) > 0
+        watch = len(self._slots.obstacles) > 0
         for _ in range(steps):
             if self._timeout is not None and data.time - self._command_time >= self._timeout:
                 self._effective = np.sign(self._effective) * np.maximum(
@@ -276,7 +271,7 @@ class UR10Sim:
         # MuJoCo clips ctrl to the actuators' ctrlrange, the URDF efforts.
         np.add(self._ctrl, self._bias, out=self._ctrl)
         mujoco.mj_step2(model, data)
-        if self._moving:
+        if self._slots.moving:
             self._move_obstacles()
         mujoco.mj_step1(model, data)
 
@@ -321,48 +316,14 @@ class UR10Sim:
             ValueError: more obstacles than slots, or an entry that is not an Ellipsoid; the
                 previous obstacles are kept.
         """
-        try:
-            obstacles = list(obstacles)
-        except TypeError as error:
-            raise ValueError(
-                f'obstacles must be a list of Ellipsoid, got {obstacles!r}') from error
-        if len(obstacles) > OBSTACLE_SLOTS:
-            raise ValueError(f'at most {OBSTACLE_SLOTS} obstacles are supported, '
-                             f'got {len(obstacles)}')
-        for obstacle in obstacles:
-            if not isinstance(obstacle, Ellipsoid):
-                raise ValueError(f'obstacles must be Ellipsoid, got {type(obstacle).__name__}')
-        model, data, index = self._model, self._data, self._index
-        self._obstacles = obstacles
-        self._gaps.set_obstacles(index.obstacle_geoms[:len(obstacles)])
-        self._obstacle_time = float(data.time)
-        count = len(obstacles)
-        self._centers = np.ascontiguousarray(
-            np.array([o.center for o in obstacles]).reshape(count, 3) + _BASE_IN_WORLD)
-        self._velocities = np.ascontiguousarray(
-            np.array([o.velocity for o in obstacles], dtype=float).reshape(count, 3))
-        self._active_mocap = np.ascontiguousarray(index.obstacle_mocap[:count], dtype=np.int64)
-        self._moving = bool(np.any(self._velocities != 0.0))
-        quaternion = np.zeros(4)
-        for slot, geom in enumerate(index.obstacle_geoms):
-            mocap = index.obstacle_mocap[slot]
-            if slot < count:
-                for sizes in (model, self._detector.model):
-                    sizes.geom_size[geom] = obstacles[slot].semi_axes
-                    sizes.geom_rbound[geom] = obstacles[slot].bounding_radius
-                mujoco.mju_mat2Quat(quaternion, obstacles[slot].rotation.reshape(-1))
-                data.mocap_quat[mocap] = quaternion
-                self._detector.data.mocap_quat[mocap] = quaternion
-            else:
-                data.mocap_pos[mocap] = PARKED_POSITION
+        obstacles = checked_obstacles(obstacles)
+        self._gaps.set_obstacles(self._index.obstacle_geoms[:len(obstacles)])
+        self._slots.set(obstacles, float(self._data.time))
         self._refresh()
 
     def obstacles(self) -> List[Ellipsoid]:
         """Return the obstacles with their centres at the current time, in base_link."""
-        elapsed = float(self._data.time) - self._obstacle_time
-        return [Ellipsoid(center=o.center + o.velocity * elapsed, semi_axes=o.semi_axes,
-                          rotation=o.rotation, velocity=o.velocity, name=o.name)
-                for o in self._obstacles]
+        return self._slots.at(float(self._data.time))
 
     def clearance(self) -> float:
         """Return the ground-truth clearance between the robot and the obstacles.
@@ -478,10 +439,7 @@ class UR10Sim:
 
     def _move_obstacles(self) -> None:
         """Put the mocap bodies of the obstacles where they are at the current time."""
-        if self._obstacles:
-            # One compiled call: numpy's fancy indexing cost more than a physics step's share.
-            place_obstacles(self._mocap_pos, self._active_mocap, self._centers, self._velocities,
-                            self._data.time - self._obstacle_time)
+        self._slots.place(self._data.time)
 
     def _count_contacts(self) -> None:
         """Count the (robot geom, obstacle) pairs in contact at the current physics state."""
@@ -490,4 +448,5 @@ class UR10Sim:
 
     def _check_contacts(self) -> None:
         """Add the robot's contacts at the current state to those of this ``step`` call."""
-        self._detector.check(self._moving, self._obstacles, self._contact_found)
+        slots = self._slots
+        self._detector.check(slots.moving, slots.obstacles, self._contact_found)
