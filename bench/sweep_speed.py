@@ -72,7 +72,7 @@ def _ask(process: subprocess.Popen, seed: int, index: int, duration: float) -> d
 
 
 def _environment() -> str:
-    """The variables of the command line: both trees' kernels from numba when AOT is off."""
+    """Return the variables of the command line (HQP_DMP_NO_AOT: both trees on numba)."""
     names = ('HQP_DMP_NO_AOT', 'OPENBLAS_NUM_THREADS')
     return ' '.join(f'{name}={os.environ[name]}' for name in names if name in os.environ)
 

@@ -112,7 +112,7 @@ def _quaternion(m: np.ndarray, quaternion: np.ndarray) -> None:
 
 @compiled(VECTOR, MATRIX, MATRIX, MATRIX, VECTOR)
 def chain(q: np.ndarray, joints: np.ndarray, points: np.ndarray, tool_rotation: np.ndarray,
-           out: np.ndarray) -> bool:
+          out: np.ndarray) -> bool:
     """Positions and linear Jacobians of points fixed to a serial chain of revolute joints.
 
     Joint i sits at its placement (R, t) in the frame of joint i - 1 (the base for i = 0) and

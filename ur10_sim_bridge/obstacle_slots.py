@@ -56,7 +56,7 @@ class ObstacleSlots:
         """Count the obstacles' motion from ``time`` (s) on (after a reset of the clock)."""
         self._time = time
 
-    def set(self, obstacles: List[Ellipsoid], time: float) -> None:
+    def fill(self, obstacles: List[Ellipsoid], time: float) -> None:
         """Put ``obstacles`` (checked, base_link) in the first slots at ``time`` s; park the rest.
 
         Their shapes and orientations go to both models; their positions to the physics' (call

@@ -318,7 +318,7 @@ class UR10Sim:
         """
         obstacles = checked_obstacles(obstacles)
         self._gaps.set_obstacles(self._index.obstacle_geoms[:len(obstacles)])
-        self._slots.set(obstacles, float(self._data.time))
+        self._slots.fill(obstacles, float(self._data.time))
         self._refresh()
 
     def obstacles(self) -> List[Ellipsoid]:
