@@ -30,6 +30,7 @@ each node's callbacks (``node_time_s``).
 
 import argparse
 from dataclasses import dataclass, field
+import functools
 import json
 import os
 import sys
@@ -38,7 +39,7 @@ import time
 from typing import Any, Callable
 
 from hqp_controller.robot_description import DEFAULT_ROBOT
-from hqp_dmp.direct import Bus, direct_class, DirectLoop
+from hqp_dmp.direct import Bus, direct_class, DirectLoop, takes_info
 from hqp_dmp.executor import LockstepExecutor, OrderedExecutor
 from hqp_dmp.run_metadata import describe_run
 from hqp_dmp.run_summary import format_summary, json_value, RunMonitor, summarise
@@ -168,6 +169,8 @@ def _serve(nodes: list[Node], executor: type[Executor] | None, bus: Bus | None,
     cpu_started = time.process_time()
     node_time = None
     if executor is not None:
+        if executor is EventsExecutor:
+            _message_only(nodes)
         stalled = _spin_rclpy(executor(context=context), nodes, finished, wall_timeout)
     else:
         loop = _loop(nodes, bus, context)
@@ -286,6 +289,23 @@ def _loop(nodes: list[Node], bus: Bus | None,
             loop.add_node(node)
     loop.drain()
     return loop
+
+
+def _message_only(nodes: list[Node]) -> None:
+    """Give the callbacks that take the message info None for it, on every subscription.
+
+    rclpy 7.1.6's EventsExecutor calls every subscription callback with the message alone, so
+    the controller's joint-state callback, which takes the message info too, raised and no
+    command was sent. On sim time the nodes do not read the info (it holds wall-clock stamps).
+    """
+    for node in nodes:
+        for subscription in node.subscriptions:
+            if takes_info(subscription.callback):
+                subscription.callback = functools.partial(_without_info, subscription.callback)
+
+
+def _without_info(callback: Callable[[Any, Any], None], message: Any) -> None:
+    callback(message, None)
 
 
 def _spin_rclpy(executor: Executor, nodes: list[Node], finished: Callable[[], bool],

@@ -13,6 +13,7 @@ from dmp_generator.mcap_reader import iter_messages
 from hqp_dmp.direct import Bus, direct_class, DirectLoop
 from hqp_dmp.run import main as run_main, run, ScenarioUser
 from hqp_dmp.scenario import resolve, Scenario
+from hqp_dmp.sweep import prepare_scene
 from hqp_dmp_ros.recorder import GRAPH_TOPICS, import_message, TF_TOPIC
 import numpy as np
 import pytest
@@ -60,10 +61,35 @@ def test_direct_mode_sends_the_commands_of_the_dds_lockstep(scenario: Scenario) 
     _assert_same_run(dds, direct)
 
 
+def test_direct_mode_with_moving_obstacles_sends_the_dds_commands() -> None:
+    # A sweep scene with four moving obstacles near the arm: the scenario user republishes each
+    # one's marker every tick (updated in place), the receivers track their velocities.
+    job = prepare_scene(0, 1, 2.0)
+    assert job['scene']['moving'] >= 2
+    moving = Scenario.from_dict(job['scenario'])
+    dds = run(moving, record=False, duration=1.5)
+    direct = run(moving, record=False, duration=1.5, direct=True)
+    assert dds['command_count'] == direct['command_count'] == 148
+    assert dds['min_clearance_m'] < 0.3, 'the obstacles must come near enough to matter'
+    _assert_same_run(dds, direct)
+
+
 def test_lockstep_executor_sends_the_commands_of_rclpys_executor(scenario: Scenario) -> None:
     reference = run(scenario, record=False, duration=1.5, executor='rclpy')
     lean = run(scenario, record=False, duration=1.5)
     _assert_same_run(reference, lean)
+
+
+def test_events_executor_sends_the_commands_of_the_lockstep(scenario: Scenario) -> None:
+    # rclpy's EventsExecutor calls callbacks with the message alone; the controller's joint-state
+    # callback takes the message info too, and no command was sent before run() adapted it.
+    reference = run(scenario, record=False, duration=1.0)
+    events = run(scenario, record=False, duration=1.0, executor='events')
+    assert not events['stalled']
+    # It serves the monitor, which counts the commands, in arrival order: it may see one more.
+    assert events['command_count'] in (reference['command_count'],
+                                       reference['command_count'] + 1)
+    assert events['commands'][:reference['command_count']] == reference['commands']
 
 
 def test_a_machine_stall_does_not_change_the_run(scenario: Scenario, monkeypatch: Any) -> None:
