@@ -42,7 +42,8 @@ import numpy as np
 from ur10_sim_bridge.contacts import Contact, CONTACT_KINDS, ContactDetector, ObstacleGaps
 from ur10_sim_bridge.kernels import (LIMIT_APPROACH_TIME, LIMIT_GAIN, SERVO_TIME_CONSTANT,
                                      servo_velocity)
-from ur10_sim_bridge.model import build_model, environment_of, ModelIndex, PEDESTAL_HEIGHT, TIMESTEP
+from ur10_sim_bridge.model import (build_model, environment_of, ModelIndex, PEDESTAL_HEIGHT,
+                                   TIMESTEP)
 from ur10_sim_bridge.obstacle_slots import checked_obstacles, ObstacleSlots
 
 __all__ = ['CONTACT_KINDS', 'Contact', 'DEFAULT_TIMEOUT_DECELERATION', 'LIMIT_APPROACH_TIME',
