@@ -11,8 +11,8 @@ Mixed into :class:`hqp_dmp_ros.controller_node.ControllerNode`, whose state (``_
 * ``/dmp/target`` (tracking mode), ``/goal`` (attractor mode; transient local, keep last 1),
   ``/hqp/twist_cmd`` (jogging): refused when implausible, each kind counted.
 * ``/obstacles``: read serialized, the first markers' fields straight from the CDR
-  (``marker_cdr``), applied to the capped tracker under a lock of its own; the tick never waits
-  for it (``_current_obstacles``).
+  (``marker_cdr``), applied to the capped tracker under a lock of its own (``_tracker_lock``,
+  never the node's ``_lock``); the tick never waits for it (``_current_obstacles``).
 * an exception in a callback is caught, counted (``callback_exceptions``) and logged with its
   traceback once per kind (``_fault``); the tick then ramps the arm to rest.
 * the reference: the fresh target, the goal, or the end-effector held where it was when the
@@ -185,17 +185,17 @@ class ControllerInputs:
         self.get_logger().info(f'goal {np.round(position, 3).tolist()}')
 
     def _on_obstacles(self, data: bytes) -> None:
-        with self._lock:
-            self._counters['obstacle_messages_received'] += 1
-        try:
-            markers, total = read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
-        except ValueError as error:
-            with self._lock:
-                self._reject('rejected_obstacles', error)
-            return
+        # Never under ``_lock``: an executor thread descheduled while holding it would stall the
+        # tick. The counters written here have this callback as their only writer, and the tick
+        # only tries ``_tracker_lock``, so the loop never waits for an obstacle message.
         with self._tracker_lock:
+            self._counters['obstacle_messages_received'] += 1
+            try:
+                markers, total = read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
+            except ValueError as error:
+                self._reject('rejected_obstacles', error)
+                return
             problems = self._tracker.apply_records(markers, self._now())
-        with self._lock:
             if total > len(markers):
                 self._guard.oversize_array(total, len(markers))
             for problem in problems:
