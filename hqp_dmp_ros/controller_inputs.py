@@ -195,7 +195,11 @@ class ControllerInputs:
             except ValueError as error:
                 self._reject('rejected_obstacles', error)
                 return
-            problems = self._tracker.apply_records(markers, self._now())
+            now = self._now()
+            problems = self._tracker.apply_records(markers, now)
+            # Built here, off the tick's path: while nothing in the set depends on the time the
+            # tick gets this same list back (``ObstacleTracker.obstacles``).
+            self._tracker.obstacles(now)
             if total > len(markers):
                 self._guard.oversize_array(total, len(markers))
             for problem in problems:

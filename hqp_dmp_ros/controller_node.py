@@ -3,38 +3,30 @@
 With ``use_sim_time`` the loop is an rclpy timer on the node clock: one cycle per period of
 ``/clock``, in the executor that spins the node (the lockstep runner's, so a run is
 reproducible). On wall time the loop is a thread of its own that sleeps until the deadlines of
-``hqp_controller.cycle_schedule``: the executor thread that takes the other inputs (obstacle maps,
-targets, parameters) cannot delay it, and after a late wake-up the missed cycles (at most
-``max_catch_up``) run at once, so the command rate and the acceleration ramps keep wall time.
-The loop thread takes the newest joint state itself before each cycle (no executor runs that
-subscription, ``hqp_dmp_ros.joint_state_gate``): thousands of states a second then cost one take
-per cycle, not an executor wake-up each, all of them holding the GIL the loop needs.
+``hqp_controller.cycle_schedule``: the executor thread that takes the other inputs cannot delay
+it, and after a late wake-up the missed cycles (at most ``max_catch_up``) run at once, so the
+command rate and the acceleration ramps keep wall time. The loop thread takes the newest joint
+state itself before each cycle (``hqp_dmp_ros.joint_state_gate``): a flood of states costs one
+take per cycle, not an executor wake-up each.
 
-Subscribes ``/joint_states``, ``/dmp/target``, ``/goal``, ``/hqp/twist_cmd`` and ``/obstacles``
-(their checks, faults and the reference: ``hqp_dmp_ros.controller_inputs``); publishes
-``/forward_velocity_controller/commands`` (UR driver joint order), ``/hqp/end_effector`` and
-``/hqp/status`` (``hqp_dmp_ros.controller_status``). Every behaviour of the stack is in
-``hqp_controller.controller.Controller``; this node converts messages and time and runs the
-watchdog:
+The inputs, their checks and the reference are ``hqp_dmp_ros.controller_inputs``; ``/hqp/status``
+is ``hqp_dmp_ros.controller_status``; every behaviour of the stack is the core's
+(``hqp_controller.controller.Controller``). This node runs the tick and the watchdog
+(``docs/safety.md``):
 
-* a joint state older than ``state_timeout`` (by its stamp or arrival): the command ramps to
-  zero at the acceleration bound, then zeros are sent until states come back; the reason is
-  logged and shown in ``/hqp/status``. A command computed from a state that old would act on
-  where the arm was, not where it is. The age is checked again just before a command is
-  published.
-* after start the controller does not know what the driver holds. It sends zeros while the
-  measured joints are at rest, nothing while they move, and controls (the first command bounded
-  relative to the measured velocity) only once a state's velocities agree with the finite
-  difference of the positions (``docs/safety.md``: what a driver must provide).
+* a joint state older than ``state_timeout`` (by its stamp or arrival; checked again just before
+  a command is published): the command ramps to zero at the acceleration bound, then zeros are
+  sent until states come back. A command from a state that old would act on where the arm was.
+* after start: zeros while the measured joints are at rest, nothing while they move, control
+  only once a state's velocities agree with the positions' motion (the first command bounded
+  relative to the measured velocity).
 * ``/hqp/twist_cmd`` jogs the tool at the tracking level, above ``/dmp/target``; stale by stamp
-  (> ``twist_timeout``) it ramps to zero over ``twist_ramp`` (``hqp_controller.twist_jog``).
-* a core output that is not finite or exceeds the velocity bounds is never sent (the core
-  guarantees it; this is the last line of defence): the watchdog ramp is sent instead and counted.
-* an exception in a callback or a tick is caught, counted (``callback_exceptions``,
-  ``tick_exceptions``) and logged with its traceback once per kind; the arm ramps to rest, then
-  control resumes.
-* :meth:`ControllerNode.stop` (SIGINT, SIGTERM through ``hqp_dmp_ros.spin``) ramps the arm to zero
-  at the acceleration bound before the node is destroyed.
+  it ramps to zero over ``twist_ramp`` (``hqp_controller.twist_jog``).
+* a core output that is not finite or exceeds the velocity or acceleration bounds is never
+  sent (the last line of defence): the watchdog ramp is sent instead and counted.
+* an exception in a callback or a tick is caught, counted and logged once per kind; the arm
+  ramps to rest, then control resumes. :meth:`ControllerNode.stop` (SIGINT, SIGTERM through
+  ``hqp_dmp_ros.spin``) ramps the arm to zero before the node is destroyed.
 
 The ramp is ``Controller.stop_command``, so the core's acceleration baseline stays the command
 actually sent and the first command after recovery is bounded relative to it.
@@ -48,7 +40,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from hqp_controller.blocked import describe as describe_blocked
 from hqp_controller.controller import Controller
 from hqp_controller.cycle_schedule import CycleSchedule
 from hqp_controller.nearest_obstacles import arm_points
@@ -61,13 +52,13 @@ from hqp_dmp_ros.controller_params import LIVE_PARAMETERS, make_controller, para
 from hqp_dmp_ros.controller_params import PARAMETERS  # noqa: F401 - imported from here
 from hqp_dmp_ros.controller_status import _percentile  # noqa: F401 - imported from here
 from hqp_dmp_ros.controller_status import status_level, StatusReport
+from hqp_dmp_ros.controller_stops import ControllerStops
 from hqp_dmp_ros.input_checks import InputGuard
 from hqp_dmp_ros.joint_state_gate import StartGate, take_newest
 from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
-from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, MultiArrayLayout
@@ -77,7 +68,7 @@ COMMAND_TOPIC = '/forward_velocity_controller/commands'
 SWITCH_INTERVAL = 0.0005
 
 
-class ControllerNode(ControllerInputs, Node):
+class ControllerNode(ControllerInputs, ControllerStops, Node):
     """The HQP controller behind the UR driver's velocity interface (see module docstring)."""
 
     def __init__(self, **kwargs: Any) -> None:
@@ -213,23 +204,6 @@ class ControllerNode(ControllerInputs, Node):
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def _set_watchdog(self, what: str) -> None:
-        if what.startswith('joint states') and self._watchdog.startswith('joint states'):
-            self._watchdog = what  # the age in the text grows every tick: logged once
-            return
-        if what != self._watchdog:
-            if what.startswith('waiting'):
-                self.get_logger().info(f'watchdog: {what}')
-            elif what != 'ok':
-                self.get_logger().warning(f'watchdog: {what}')
-            elif self._counters['watchdog_stops']:
-                self.get_logger().info(f'watchdog: joint states are back after '
-                                       f'{self._watchdog!r}; resuming')
-            else:
-                self.get_logger().info('joint states with consistent velocities received; '
-                                       'controlling')
-            self._watchdog = what
-
     def _loop(self) -> None:
         """Wall time: run the cycles due by the steady-clock deadlines until halted."""
         schedule = self._schedule
@@ -261,16 +235,6 @@ class ControllerNode(ControllerInputs, Node):
             window = self._window
             window['node_tick_cpu_us'].append((time.thread_time() - cpu) * 1e6)
             window['node_tick_time_us'].append((time.perf_counter() - wall) * 1e6)
-
-    def _ramp_after_fault(self) -> None:
-        with self._lock:
-            if not self._commanded:
-                return
-            command = self._command - np.clip(self._command, -self._step, self._step)
-            try:
-                self._controller.reset(None, command)
-            finally:
-                self._publish_command(command)
 
     def _tick_locked(self) -> None:
         now = self._now()
@@ -354,27 +318,6 @@ class ControllerNode(ControllerInputs, Node):
         self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
         return np.asarray(output.command, dtype=float)
 
-    def _stop_stale(self, age: float, timeout: float, now: float) -> None:
-        if self._watchdog == 'ok':
-            self._counters['watchdog_stops'] += 1
-            self._guard.states_lost()
-        self._set_watchdog(f'joint states {age:.3f} s old (> {timeout:g} s): decelerating '
-                           f'to zero at {self._acceleration:g} rad/s^2')
-        self._counters['stale_ticks'] += 1
-        self._send(self._controller.stop_command(), now)
-
-    def _log_blocked(self, blocked: str) -> None:
-        if blocked == self._blocked:
-            return
-        if blocked:
-            self.get_logger().warning(
-                f'blocked by {describe_blocked(blocked)}: the goal, '
-                f'{self._diagnostics.get("goal_distance", math.nan):.3f} m away, is not '
-                f'approached')
-        else:
-            self.get_logger().info(f'no longer blocked by {describe_blocked(self._blocked)}')
-        self._blocked = blocked
-
     def _publish_command(self, command: np.ndarray) -> None:
         self._command = command
         self._commanded = True
@@ -398,36 +341,6 @@ class ControllerNode(ControllerInputs, Node):
     def _maybe_status(self, now: float) -> None:
         if self._report.due(now):
             self._status_pub.publish(self._status(self.get_clock().now().to_msg(), now))
-
-    def stop(self, timeout: float | None = None) -> bool:
-        """Ramp the arm to zero at the acceleration bound, then stop ticking (before exiting).
-
-        Args:
-            timeout: wall seconds to wait for the ramp; default the longest ramp plus 1 s.
-
-        Returns:
-            Whether a zero command was sent (and acknowledged by the subscribers) in time.
-        """
-        if timeout is None:
-            timeout = float(np.max(self._qd_max)) / self._acceleration + 1.0
-        with self._lock:
-            self._stopping = True
-            self.get_logger().info('stopping: ramping the arm to zero before exiting')
-        if self._thread is not None and self._thread.is_alive():
-            done = self._stopped.wait(timeout)
-        else:
-            deadline = time.monotonic() + timeout
-            while not self._stopped.is_set() and time.monotonic() < deadline:
-                with self._lock:
-                    self._tick_locked()
-                    if not self._commanded:
-                        self._stopped.set()
-                time.sleep(self._dt)
-            done = self._stopped.is_set()
-        self._halt.set()
-        if self._commanded:
-            done = self._command_pub.wait_for_all_acked(Duration(seconds=1.0)) and done
-        return done
 
     def destroy_node(self) -> None:
         """Stop the loop thread, then destroy the node."""
