@@ -59,8 +59,9 @@ class Scene(NamedTuple):
     spheres: List[Ellipsoid]
 
 
-#: The UR10's is bench/tick.py's scene; the Panda's is scaled to its 0.86 m reach, the target
-#: passing 3 cm inside the spheres' tops as it does on the UR10.
+#: The UR10's is bench/tick.py's scene; the Panda's is scaled to its reach (0.95 m from the
+#: shoulder, the UR10's 1.34 m), the target passing 3 cm inside the spheres' tops as it does on
+#: the UR10.
 SCENES = {
     'ur10': Scene(START, 0.4, SEED, SPHERES),
     'panda': Scene(np.array([0.45, -0.2, 0.45]), 0.3, np.array(load('panda').rest),
