@@ -34,6 +34,7 @@ from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import DEFAULT_ROBOT, load
 from hqp_controller.rotations import quaternion_matrix
 from hqp_controller.segment_distance import segment_distance
+from hqp_controller.tasks.self_avoidance import NEVER_TOUCHING
 from hqp_controller.urdf import link_vertices
 import mujoco
 import numpy as np
@@ -294,9 +295,13 @@ class Workspace:
         environment = [model.geom('floor').id, model.geom('pedestal').id]
         # The base and the shoulder sit on the pedestal whatever the joints do.
         self._environment_pairs = [(g, e) for g in robot if depth[g] >= 2 for e in environment]
+        # Non-adjacent links but the pairs no posture brings together (the UR's wrist 1 and
+        # wrist 3); the Panda's link 5 and link 7, three joints from the tip, do touch.
+        never = {frozenset(pair) for pair in NEVER_TOUCHING}
+        body = {g: model.body(int(model.geom_bodyid[g])).name for g in robot}
         self._self_pairs = [(a, b) for a in robot for b in robot
                             if a < b and abs(depth[a] - depth[b]) >= 2
-                            and min(depth[a], depth[b]) <= 3]
+                            and frozenset((body[a], body[b])) not in never]
         self.q_min, self.q_max = self.sim.q_min, self.sim.q_max
 
     def _depth(self, body: int) -> int:

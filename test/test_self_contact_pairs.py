@@ -247,3 +247,16 @@ def test_the_stacks_self_avoidance_keeps_that_arms_bodies_apart(robot: str) -> N
         pairs = {tuple(name.split('-')) for name in task.model.pair_names}
         assert pairs == set(protected_pairs(description))
         assert all(a in bodies and b in bodies for a, b in pairs)
+
+
+def test_sweep_starts_of_the_panda_are_clear_of_themselves() -> None:
+    """Drawn starts keep every pair the sim checks apart: the Panda's link 5 / link 7 too.
+
+    Scenes 11, 15 and 16 of seed 0 started in that self contact when the drawing skipped the
+    pairs three joints from the tip (right for the UR's wrist 1 / wrist 3 only).
+    """
+    from hqp_dmp import scenes
+    workspace = scenes.Workspace('panda')
+    for index in (11, 15, 16):
+        scene = scenes.generate_scene(0, index, workspace=workspace)
+        assert 'start_in_self_contact' not in scenes.classify(scene, workspace).reasons
