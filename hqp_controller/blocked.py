@@ -21,6 +21,12 @@ between two) is blocked too, by ``no_progress``, once ``patience`` windows have 
 the goal distance improving on its best by ``min_progress`` (or by a quarter of what was left
 to the tolerance, see ``_progressed``).
 
+A goal that no tool0 can reach (inside an obstacle, or nearer its surface than the avoidance rows
+let tool0 come, less the tolerance: :func:`occupying`) blocks the arm at once, by that obstacle,
+for as long as the obstacle stays there: going on towards it cannot arrive, and an arm sliding
+along the obstacle's surface towards the point nearest the goal keeps moving and creeping closer,
+which the tests above would count as progress.
+
 Once blocked, the arm stays blocked until it moves or gets ``min_progress`` closer to the goal
 (for ``no_progress`` after circling: closer than its best), reaches it, or gets a new goal: the
 report does not flicker with the active set.
@@ -30,6 +36,10 @@ from collections import Counter, deque
 import math
 from typing import Deque, Optional, Sequence, Tuple
 
+from hqp_controller.ellipsoid_distance import ellipsoid_distance
+from hqp_controller.obstacles import ObstacleSet
+from hqp_controller.robot import RobotModel
+from hqp_controller.stack import Stack
 import numpy as np
 
 #: Ticks looked back over (1 s at 100 Hz).
@@ -56,6 +66,65 @@ def describe(source: str) -> str:
     if source.startswith('field/'):
         return f'force field {source[len("field/"):]}'
     return f'obstacle {source}'
+
+
+def goal_clearance(stack: Stack, robot: RobotModel) -> float:
+    """Least clearance, m, of tool0 from an obstacle surface that the stack's avoidance keeps.
+
+    Each ``collision_avoidance`` task keeps tool0 ``tool_radius`` plus ``safety_distance`` from
+    every obstacle and, with ``segments``, every link capsule ``safety_distance`` beyond its
+    girth; a capsule reaching past tool0 (the UR's wrist_3 ends at tool0, 4.7 cm thick) holds
+    tool0 back by its girth less its axis's distance from tool0. Rigid links: the rest posture
+    gives the same distances as any other. 0 without such a task.
+    """
+    kinematics = robot.forward(np.asarray(robot.description.rest, dtype=float))
+    tool = kinematics.tool_position
+    reach_past_tool = [radius - _point_segment_distance(tool, start, end) for radius, start, end
+                       in zip(kinematics.segment_radii, kinematics.segment_starts,
+                              kinematics.segment_ends)]
+    clearance = 0.0
+    for level in stack.levels:
+        for task in level.tasks:
+            if task.type_name != 'collision_avoidance':
+                continue
+            params = task.params
+            girth = float(params['tool_radius']) if params['tool'] else 0.0
+            if params['segments'] and reach_past_tool:
+                girth = max(girth, max(reach_past_tool))
+            clearance = max(clearance, girth + float(params['safety_distance']))
+    return clearance
+
+
+def _point_segment_distance(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
+    """Distance, m, of ``point`` (3,) from the segment ``start``-``end`` ((3,) each, m)."""
+    axis = end - start
+    length = float(axis @ axis)
+    t = 0.0 if length <= 0.0 else min(1.0, max(0.0, float((point - start) @ axis) / length))
+    return float(np.linalg.norm(point - (start + t * axis)))
+
+
+def occupying(goal: np.ndarray, obstacles: ObstacleSet, clearance: float) -> str:
+    """Name of the obstacle that keeps tool0 from the goal, '' when none does.
+
+    Args:
+        goal: (3,) where tool0 is to go, m.
+        obstacles: the tick's obstacles (each ``margin`` is kept clear too).
+        clearance: least distance, m, from an obstacle's surface (plus its margin) at which
+            tool0 may still arrive; 0 or less: none is checked.
+
+    Returns:
+        The ``name`` (``ns/id``; 'unnamed' without one) of the obstacle nearest the goal among
+        those closer to it than ``clearance``.
+    """
+    if clearance <= 0.0 or not len(obstacles) or obstacles.beyond(
+            goal, clearance + float(obstacles.margins.max())):
+        return ''
+    nearest, name = math.inf, ''
+    for obstacle in obstacles:
+        gap = ellipsoid_distance(goal, obstacle).distance - obstacle.margin
+        if gap < clearance and gap < nearest:
+            nearest, name = gap, obstacle.name or 'unnamed'
+    return name
 
 
 class BlockedMonitor:
@@ -89,6 +158,7 @@ class BlockedMonitor:
         self._best = math.inf
         self._best_tick = 0
         self._ticks = 0
+        self._occupied = False
         self.blocked_by = ''
         self.distance = math.nan
 
@@ -99,11 +169,13 @@ class BlockedMonitor:
         self._since = None
         self._best = math.inf
         self._best_tick = self._ticks = 0
+        self._occupied = False
         self.blocked_by = ''
         self.distance = math.nan
 
     def update(self, tool: np.ndarray, goal: Optional[np.ndarray],
-               active_sources: Sequence[str], limits: Sequence[str] = ()) -> str:
+               active_sources: Sequence[str], limits: Sequence[str] = (),
+               occupied: str = '') -> str:
         """Record one tick and return what blocks the arm ('' when nothing does).
 
         Args:
@@ -113,6 +185,8 @@ class BlockedMonitor:
             active_sources: the sources (obstacle ``ns/id``, ``environment/<shape>``) of this
                 tick's active avoidance rows, one entry per active row.
             limits: other limits acting this tick (``joint_limits``, ``field/<name>``).
+            occupied: the obstacle that keeps tool0 from the goal this tick (:func:`occupying`),
+                '' if none: it blocks the arm at once, until it leaves the goal.
         """
         if goal is None:
             self.reset()
@@ -127,6 +201,15 @@ class BlockedMonitor:
         if distance <= self._best - self._needed(self._best) or distance <= self.tolerance:
             self._best, self._best_tick = distance, self._ticks
         self._history.append((distance, tool, tuple(active_sources), tuple(limits)))
+        if occupied and distance > self.tolerance:
+            self.blocked_by, self._occupied = occupied, True
+            self._since = (distance, tool)
+            return occupied
+        if self._occupied:
+            # The obstacle left the goal: judge the arm afresh, from now on.
+            self._occupied, self._since, self.blocked_by = False, None, ''
+            self._history.clear()
+            self._history.append((distance, tool, tuple(active_sources), tuple(limits)))
         if self._since is not None:
             if not self._progressed(distance, tool, *self._since):
                 return self.blocked_by

@@ -6,124 +6,25 @@ finite, within the velocity bounds (Eq. 3.6) and within the acceleration bounds 
 previous command, whatever happened before it.
 """
 
-from dataclasses import dataclass, field, fields as dataclass_fields
+from dataclasses import fields as dataclass_fields
 import math
 import time
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
-from hqp_controller.blocked import BlockedMonitor, JOINT_LIMITS
+from hqp_controller.blocked import BlockedMonitor, goal_clearance, JOINT_LIMITS, occupying
+from hqp_controller.controller_types import ControlOutput, ControllerConfig, EndEffector, Solve
 from hqp_controller.hqp import HQPSolver
 from hqp_controller.jit import compiled, VECTOR
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import RobotModel
-from hqp_controller.robot_description import DEFAULT_ROBOT, load, RobotDescription
+from hqp_controller.robot_description import load, RobotDescription
 from hqp_controller.stack import Stack
 from hqp_controller.stack_presets import load_stack
 from hqp_controller.targets import Goal, Target
 from hqp_controller.tasks.base import TickState
 import numpy as np
 
-SAFE_EXITS = ('zero', 'predict', 'hold')
-
-
-@dataclass
-class ControllerConfig:
-    """Parameters of the controller.
-
-    Attributes:
-        stack: a preset name of ``config/stacks`` (``table_4_3``, ``table_4_4``,
-            ``collision_avoidance``, ``goal_attractor``), a YAML path or a stack mapping.
-        rate: control rate, Hz (dt = 1 / rate).
-        kappa: default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11), in (0, 1].
-        safe_exit: policy when the solver does not converge: ``zero`` (Alg. 3's first variant;
-            the guard turns the jump to zero into the fastest deceleration Eq. 3.7 allows),
-            ``predict`` (qd_{t-1} + (qd_{t-1} - qd_{t-2}) bounded by Eq. 3.7) or ``hold``
-            (qd_{t-1}).
-        max_iterations: active-search iterations before the safe exit.
-        safe_exit_ticks: consecutive safe exits after which the ``zero`` exit is used whatever
-            ``safe_exit`` says, until the solver converges again. Alg. 3's ``predict`` and
-            ``hold`` bridge a tick or two; repeated for seconds they would keep the arm moving
-            blind, with the bounds of the stack (joint limits, obstacles) no longer enforced.
-        robot: the arm: a shipped robot's name (``ur10``, ``ur5``, ``ur3``, ``panda``), a
-            URDF path (with ``tool_frame``) or a description; see
-            ``hqp_controller.robot_description``.
-        tool_frame: the controlled frame; None: the robot's default (``tool0`` on the URs).
-        q_min: (n,) joint position limits override, rad (None: the URDF's).
-        q_max: (n,) joint position limits override, rad.
-        qd_max: (n,) joint speed limits override, rad/s (None: the description's).
-        qdd_max: (n,) joint acceleration limits override, rad/s^2 (None: the description's,
-            ``DEFAULT_ACCELERATION_LIMIT``).
-        task_parameters: per task type or field kind, parameters replacing the preset's, e.g.
-            ``{'stream': {'danger_distance': 0.2}, 'reference': {'tracking_gain': 5.0}}``.
-    """
-
-    stack: Union[str, Mapping[str, Any]] = 'table_4_4'
-    rate: float = 100.0
-    kappa: float = 0.2
-    safe_exit: str = 'predict'
-    max_iterations: int = 100
-    safe_exit_ticks: int = 10
-    robot: Union[str, RobotDescription] = DEFAULT_ROBOT
-    tool_frame: Optional[str] = None
-    q_min: Optional[Sequence[float]] = None
-    q_max: Optional[Sequence[float]] = None
-    qd_max: Optional[Sequence[float]] = None
-    qdd_max: Optional[Sequence[float]] = None
-    task_parameters: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.rate) and self.rate > 0.0):
-            raise ValueError(f'rate must be > 0 Hz, got {self.rate}')
-        if not 0.0 < self.kappa <= 1.0:
-            raise ValueError(f'kappa must be in (0, 1], got {self.kappa}')
-        if self.safe_exit not in SAFE_EXITS:
-            raise ValueError(f'safe_exit must be one of {SAFE_EXITS}, got {self.safe_exit!r}')
-        if int(self.max_iterations) < 1:
-            raise ValueError(f'max_iterations must be >= 1, got {self.max_iterations}')
-        if int(self.safe_exit_ticks) < 1:
-            raise ValueError(f'safe_exit_ticks must be >= 1, got {self.safe_exit_ticks}')
-
-    @property
-    def dt(self) -> float:
-        """Control period, s."""
-        return 1.0 / self.rate
-
-    @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> 'ControllerConfig':
-        """Build from a plain mapping (e.g. node parameters), rejecting unknown keys."""
-        known = {f.name for f in dataclass_fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f'unknown controller parameter(s) {unknown}; known: {sorted(known)}')
-        return cls(**dict(values))
-
-
-@dataclass(frozen=True)
-class EndEffector:
-    """tool0 pose at the measured q.
-
-    Attributes:
-        position: (3,) in base_link, m.
-        orientation: (4,) unit quaternion x, y, z, w.
-    """
-
-    position: np.ndarray
-    orientation: np.ndarray
-
-
-@dataclass
-class ControlOutput:
-    """One tick's result.
-
-    Attributes:
-        command: (n,) joint velocities, rad/s, UR driver order.
-        diagnostics: plain dict of numbers and strings (see ``Controller.step``).
-        end_effector: tool0 pose at the measured q.
-    """
-
-    command: np.ndarray
-    diagnostics: Dict[str, Any]
-    end_effector: EndEffector
+__all__ = ['Controller', 'ControllerConfig', 'ControlOutput', 'EndEffector']
 
 
 class Controller:
@@ -173,6 +74,10 @@ class Controller:
         self.clamp_count = 0
         self.ticks = 0
         self._blocked = BlockedMonitor(window=max(2, round(config.rate)))
+        # A goal nearer an obstacle than this is out of tool0's reach by more than the
+        # monitor's tolerance: blocked by that obstacle at once.
+        self.goal_clearance = (goal_clearance(self.stack, self.robot)
+                               - self._blocked.tolerance)
         self._obstacles = ObstacleSet()
         self.reset()
 
@@ -229,9 +134,10 @@ class Controller:
             level's violation), ``active_fields`` (comma-separated), ``safe_exit`` (the policy
             used, '' if none; ``zero`` after ``safe_exit_ticks`` consecutive ones),
             ``safe_exit_streak``, ``clamped`` and ``scale`` (the last-resort scaling),
-            ``blocked_by`` (the obstacle ``ns/id`` or ``environment/<shape>`` whose avoidance
-            rows hold the arm short of its goal, else ``joint_limits``, ``field/<name>`` or
-            ``no_progress``; '' if none: ``hqp_controller.blocked``),
+            ``blocked_by`` (the obstacle ``ns/id`` occupying the goal, or the obstacle or
+            ``environment/<shape>`` whose avoidance rows hold the arm short of its goal, else
+            ``joint_limits``, ``field/<name>`` or ``no_progress``; '' if none:
+            ``hqp_controller.blocked``),
             ``goal_distance`` (tool0 to the goal, else to the reference, m; NaN without
             either) and running counts.
 
@@ -239,6 +145,37 @@ class Controller:
             ValueError: q not n finite numbers, or a target or obstacle of the wrong type.
         """
         started, cpu_started = time.perf_counter(), time.thread_time()
+        obstacles, goal = self._checked_inputs(target, obstacles, goal)
+        kinematics = self.robot.forward(q)  # raises ValueError unless q is n finite numbers
+        state = TickState(self.robot, kinematics, self._qd_previous, target, obstacles, float(t),
+                          self.dt, self.config.kappa, goal)
+        diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
+        solve = self._solve(state, diagnostics)
+        command, safe_exit, scale = self._command(solve.solution, solve.converged)
+        clamped = scale < 1.0
+        self.clamp_count += int(clamped)
+        self.ticks += 1
+        self._qd_before = self._qd_previous
+        self._qd_previous = command
+        diagnostics.update({
+            'solve_time_us': solve.time * 1e6, 'iterations': int(solve.iterations),
+            'converged': bool(solve.converged), 'safe_exit': safe_exit,
+            'clamped': bool(clamped), 'scale': float(scale),
+            'safe_exit_count': self.safe_exit_count, 'safe_exit_streak': self.safe_exit_streak,
+            'clamp_count': self.clamp_count, 'ticks': self.ticks,
+            'tick_time_us': (time.perf_counter() - started) * 1e6,
+            'tick_cpu_us': (time.thread_time() - cpu_started) * 1e6,
+        })
+        diagnostics['blocked_by'] = self._blocked_by(kinematics.tool_position, target, goal,
+                                                     obstacles, solve)
+        diagnostics['goal_distance'] = self._blocked.distance
+        end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
+        return ControlOutput(command.copy(), diagnostics, end_effector)
+
+    def _checked_inputs(self, target: Optional[Union[Target, Goal]],
+                        obstacles: Union[ObstacleSet, Sequence[Ellipsoid]],
+                        goal: Optional[Sequence[float]]) -> tuple:
+        """Return the obstacles as a set and the goal as (3,) m or None; refuse bad types."""
         if target is not None and not isinstance(target, (Target, Goal)):
             raise ValueError(f'target must be a Target, a Goal or None, got {target!r}')
         obstacles = self._obstacle_set(obstacles)
@@ -246,42 +183,61 @@ class Controller:
             goal = np.asarray(goal, dtype=float).reshape(-1)
             if goal.shape != (3,) or not np.all(np.isfinite(goal)):
                 raise ValueError(f'goal must be 3 finite numbers, got {goal!r}')
-        kinematics = self.robot.forward(q)  # raises ValueError unless q is n finite numbers
-        state = TickState(self.robot, kinematics, self._qd_previous, target, obstacles, float(t),
-                          self.dt, self.config.kappa, goal)
-        diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
-        solution, converged, iterations, solve_time = None, False, 0, 0.0
-        binding, limits = [], []
+        return obstacles, goal
+
+    def _solve(self, state: TickState, diagnostics: Dict[str, Any]) -> Solve:
+        """Build the stack's rows and solve them; fill the levels' diagnostics.
+
+        A degenerate tick (a ValueError, LinAlgError or FloatingPointError of the rows or the
+        solver) is recorded in ``diagnostics['error']`` and gives no solution: the safe exit
+        takes over, since it must not stop a moving robot abruptly.
+        """
+        solve = Solve()
         try:
             outputs = self.stack.build(state)
             kept = [output for output in outputs if output.level is not None]
             levels = [output.level for output in kept]
             solve_started = time.perf_counter()
             result = self.solver.solve(levels)
-            solve_time = time.perf_counter() - solve_started
-            solution, converged, iterations = result.x, result.converged, result.iterations
-            keys = self._diagnostic_keys
-            # Every level of the stack has an output, in order: the same zeros every tick.
-            diagnostics.update(self._level_zeros)
-            for level, active, slack in zip(levels, result.active, result.slack):
-                names = keys[level.name]
-                diagnostics[names[0]] = level.m
-                diagnostics[names[1]] = int(np.count_nonzero(active))
-                diagnostics[names[2]] = math.sqrt(slack @ slack)
-            fields_on = [name for output in outputs for name in output.active_fields]
-            diagnostics['active_fields'] = ','.join(fields_on)
-            limits.extend(f'field/{name}' for name in fields_on)
-            for output, active in zip(kept, result.active):
-                if output.name == 'safety_bounds' and np.any(active):
-                    # A stopped arm binds these only at a joint's position limit (Eq. 3.5).
-                    limits.append(JOINT_LIMITS)
-                if any(output.sources):
-                    binding.extend(output.sources[i] for i in np.flatnonzero(active)
-                                   if output.sources[i])
+            solve.time = time.perf_counter() - solve_started
+            solve.solution, solve.converged = result.x, result.converged
+            solve.iterations = result.iterations
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as error:
-            # A degenerate tick must not stop a moving robot abruptly: fall back to the safe exit.
             diagnostics['error'] = f'{type(error).__name__}: {error}'
             diagnostics['active_fields'] = ''
+            return solve
+        self._level_diagnostics(diagnostics, levels, result)
+        fields_on = [name for output in outputs for name in output.active_fields]
+        diagnostics['active_fields'] = ','.join(fields_on)
+        solve.limits.extend(f'field/{name}' for name in fields_on)
+        for output, active in zip(kept, result.active):
+            if output.name == 'safety_bounds' and np.any(active):
+                # A stopped arm binds these only at a joint's position limit (Eq. 3.5).
+                solve.limits.append(JOINT_LIMITS)
+            if any(output.sources):
+                solve.binding.extend(output.sources[i] for i in np.flatnonzero(active)
+                                     if output.sources[i])
+        return solve
+
+    def _level_diagnostics(self, diagnostics: Dict[str, Any], levels: Sequence[Any],
+                           result: Any) -> None:
+        """``rows_<level>``, ``active_<level>`` and ``slack_<level>`` of every level."""
+        keys = self._diagnostic_keys
+        # Every level of the stack has an output, in order: the same zeros every tick.
+        diagnostics.update(self._level_zeros)
+        for level, active, slack in zip(levels, result.active, result.slack):
+            names = keys[level.name]
+            diagnostics[names[0]] = level.m
+            diagnostics[names[1]] = int(np.count_nonzero(active))
+            diagnostics[names[2]] = math.sqrt(slack @ slack)
+
+    def _command(self, solution: Optional[np.ndarray], converged: bool) -> tuple:
+        """Return the command within the bounds: the solution, else the safe exit (Alg. 3).
+
+        Returns:
+            The command (n,) rad/s, the safe exit used ('' if none) and the last-resort scale
+            of ``_enforce_bounds`` (1.0 when none was needed).
+        """
         safe_exit = ''
         command = _EMPTY if solution is None else self._clip_command(solution)
         if command is _EMPTY or not converged or command is _NOT_FINITE:
@@ -297,26 +253,21 @@ class Controller:
             command, scale = self._enforce_bounds(solution)
         else:
             scale = 1.0
-        clamped = scale < 1.0
-        self.clamp_count += int(clamped)
-        self.ticks += 1
-        self._qd_before = self._qd_previous
-        self._qd_previous = command
-        diagnostics.update({
-            'solve_time_us': solve_time * 1e6, 'iterations': int(iterations),
-            'converged': bool(converged), 'safe_exit': safe_exit, 'clamped': bool(clamped),
-            'scale': float(scale), 'safe_exit_count': self.safe_exit_count,
-            'safe_exit_streak': self.safe_exit_streak,
-            'clamp_count': self.clamp_count, 'ticks': self.ticks,
-            'tick_time_us': (time.perf_counter() - started) * 1e6,
-            'tick_cpu_us': (time.thread_time() - cpu_started) * 1e6,
-        })
+        return command, safe_exit, scale
+
+    def _blocked_by(self, tool: np.ndarray, target: Optional[Union[Target, Goal]],
+                    goal: Optional[np.ndarray], obstacles: ObstacleSet, solve: Solve) -> str:
+        """Update the blocked monitor with this tick; what blocks the arm, '' if nothing.
+
+        The goal is the movement's, else the reference. Only a goal that stays put (a movement
+        goal, an attractor's) is checked for an obstacle occupying it: a tracked target passing
+        through an obstacle's margin on its way is not the end of the movement.
+        """
+        if goal is None and isinstance(target, Goal):
+            goal = target.position
         aim = goal if goal is not None else (None if target is None else target.position)
-        diagnostics['blocked_by'] = self._blocked.update(kinematics.tool_position, aim, binding,
-                                                         limits)
-        diagnostics['goal_distance'] = self._blocked.distance
-        end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
-        return ControlOutput(command.copy(), diagnostics, end_effector)
+        occupied = '' if goal is None else occupying(goal, obstacles, self.goal_clearance)
+        return self._blocked.update(tool, aim, solve.binding, solve.limits, occupied)
 
     def _obstacle_set(self, obstacles: Union[ObstacleSet, Sequence[Ellipsoid]]) -> ObstacleSet:
         """Return ``obstacles`` as a set, rebuilding its arrays only when the obstacles change.

@@ -6,6 +6,7 @@ The fields themselves are in :mod:`hqp_controller.fields` and the adaptive strea
 
 from dataclasses import fields as dataclass_fields
 import inspect
+import math
 from typing import Any, Callable, Dict, Optional, Sequence
 
 from hqp_controller import fields, stream
@@ -66,6 +67,17 @@ class FieldTask(Task):
     and out over that time with the reference task's law (Eq. 3.4 for a target, the current
     velocity for a goal), so that switching the equality on or off is no velocity step (the
     jerk the acceleration bounds of Fig. 4.26 only cap).
+
+    ``stall_time`` (s, 0: off) gives up a field that does not bring tool0 closer to its goal:
+    once it has acted that long without tool0 getting ``STALL_PROGRESS`` nearer the goal than
+    its best since the field switched on, it stays off until tool0, moved by the levels below,
+    gets that much nearer than that best (or the goal changes). A stream going round an obstacle
+    on the goal's side brings tool0 closer almost all the way round (the distance to a goal
+    behind the obstacle falls monotonically along the circle); one that keeps it circling a
+    cluster of obstacles, or pinned by the avoidance rows above, would hold the reference task
+    off for ever, and a silent circle becomes either an arrival or an arm held short by the
+    avoidance rows, which the blocked monitor names. Only for stacks whose avoidance rows keep
+    the links clear on their own: a field that is the only avoidance must never give up.
     """
 
     type_name = 'field'
@@ -73,11 +85,16 @@ class FieldTask(Task):
     def __init__(self, kind: str = '', name: Optional[str] = None,
                  attraction_gain: Optional[float] = None, attraction_radius: float = 0.3,
                  goal: str = 'reference', onset: float = 0.0, tracking_gain: float = 10.0,
-                 **params: Any) -> None:
+                 stall_time: float = 0.0, **params: Any) -> None:
         if goal not in ('reference', 'movement'):
             raise ValueError(f'field goal must be reference or movement, got {goal!r}')
         if not (onset >= 0.0 and np.isfinite(onset)):
             raise ValueError(f'field onset must be a finite number of s >= 0, got {onset!r}')
+        if not (stall_time >= 0.0 and np.isfinite(stall_time)):
+            raise ValueError(f'field stall_time must be a finite number of s >= 0, got '
+                             f'{stall_time!r}')
+        self.stall_time = float(stall_time)
+        self._stall = _Stall()
         self.goal_source = goal
         self.onset = float(onset)
         self.tracking_gain = float(tracking_gain)
@@ -118,6 +135,7 @@ class FieldTask(Task):
         """Forget the stream's state and any blending in progress."""
         self._weight = 0.0
         self._last = None
+        self._stall = _Stall()
         if self._stream is not None:
             self._stream.reset()
 
@@ -137,7 +155,9 @@ class FieldTask(Task):
         if goal is not None and self.goal_source == 'movement' and state.goal is not None:
             goal = np.asarray(state.goal, dtype=float)
         velocity = None
-        if goal is None or not state.obstacles:
+        if goal is None or not state.obstacles or self._given_up(kin.tool_position, goal):
+            if self.active and self._stream is not None:
+                self._stream.reset()
             self.active = False
         elif self._stream is not None:
             # An inactive stream activates within danger_distance only; an active one is
@@ -162,6 +182,8 @@ class FieldTask(Task):
             output = FIELD_FUNCTIONS[self.kind](kin.tool_position, velocity_now, goal,
                                                 state.obstacles, **params)
             self.active, velocity = bool(output.active), output.velocity
+        if self.stall_time > 0.0 and goal is not None:
+            self._stall.tick(self.active, kin.tool_position, goal, state.t, self.stall_time)
         if self.onset > 0.0:
             velocity = self._blend(state, velocity if self.active else None)
         elif not self.active:
@@ -169,6 +191,10 @@ class FieldTask(Task):
         if velocity is None:
             return Rows(kin.tool_jacobian.copy(), _NO_LOWER.copy(), _NO_UPPER.copy(), self.name)
         return field_task(kin.tool_jacobian, velocity, self.name)
+
+    def _given_up(self, tool: np.ndarray, goal: np.ndarray) -> bool:
+        """Whether the field is given up (``stall_time``) at tool0 ``tool`` (3,) m."""
+        return self.stall_time > 0.0 and self._stall.given_up(tool, goal)
 
     def _blend(self, state: TickState, velocity: Optional[np.ndarray]) -> Optional[np.ndarray]:
         """Move the field's weight towards 1 (active) or 0 over ``onset``; the blended velocity.
@@ -194,6 +220,52 @@ class FieldTask(Task):
         else:
             reference = kin.tool_jacobian @ state.qd_previous
         return self._weight * self._last + (1.0 - self._weight) * reference
+
+
+#: Approach to the goal, m, that counts as progress for ``stall_time``.
+STALL_PROGRESS = 0.01
+
+
+class _Stall:
+    """A field's record for ``stall_time``: its best goal distance while it acts.
+
+    ``given_up_at`` is NaN while the field may act, else the best distance (m) tool0 must beat
+    by ``STALL_PROGRESS`` for it to act again.
+    """
+
+    def __init__(self) -> None:
+        self.goal: Optional[np.ndarray] = None
+        self.best = math.inf
+        self.since: Optional[float] = None
+        self.given_up_at = math.nan
+
+    def given_up(self, tool: np.ndarray, goal: np.ndarray) -> bool:
+        """Whether the field stays off: given up, and tool0 no nearer the same goal since."""
+        if math.isnan(self.given_up_at):
+            return False
+        if (self.goal is None or np.abs(goal - self.goal).max() > 1e-3
+                or _distance(tool, goal) < self.given_up_at - STALL_PROGRESS):
+            self.__init__()
+            return False
+        return True
+
+    def tick(self, active: bool, tool: np.ndarray, goal: np.ndarray, t: float,
+             stall_time: float) -> None:
+        """Record one tick at time ``t`` (s); give up after ``stall_time`` s without progress."""
+        if not active:
+            if math.isnan(self.given_up_at):
+                self.since, self.best = None, math.inf
+            return
+        distance = _distance(tool, goal)
+        if self.since is None or distance < self.best - STALL_PROGRESS:
+            self.goal, self.best, self.since = np.array(goal, dtype=float), distance, t
+        elif t - self.since >= stall_time:
+            self.given_up_at = self.best
+
+
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    offset = a - b
+    return math.sqrt(offset @ offset)
 
 
 # The bounds of an inactive field's three rows (copied: Rows are the caller's to keep).

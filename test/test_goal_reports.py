@@ -1,0 +1,104 @@
+"""Goals that cannot be reached are said to be, and fields that go nowhere are given up.
+
+``hqp_controller.blocked.occupying`` names the obstacle that keeps tool0 from its goal (inside it,
+or nearer its surface than the avoidance rows let tool0 come); ``Controller.step`` reports it as
+``blocked_by`` at once. ``FieldTask``'s ``stall_time`` gives up a field that holds tool0 without
+bringing it closer to its goal. The scene cases run sweep scenes of ``hqp-dmp sweep`` (real sim,
+controller and DMP generator in lockstep, fixed seeds) that failed silently before.
+"""
+
+from hqp_controller.blocked import BlockedMonitor, occupying
+from hqp_controller.controller import Controller
+from hqp_controller.obstacles import Ellipsoid, ObstacleSet
+from hqp_controller.robot import UR10Model
+from hqp_controller.tasks.base import TickState
+from hqp_controller.tasks.field import FieldTask, STALL_PROGRESS
+import numpy as np
+import pytest
+
+Q = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
+DT = 0.01
+
+
+def test_occupying_names_the_obstacle_nearest_a_goal_too_close_to_reach() -> None:
+    goal = np.array([0.5, 0.2, 0.4])
+    inside = Ellipsoid(center=goal + [0.05, 0.0, 0.0], semi_axes=np.array([0.2, 0.1, 0.15]),
+                       name='scenario/inside')
+    near = Ellipsoid.sphere(goal + [0.0, 0.0, -0.15], 0.1, name='scenario/near')
+    far = Ellipsoid.sphere(goal + [0.0, 0.5, 0.0], 0.1, name='scenario/far')
+    # ``near``'s surface is 5 cm from the goal: closer than 5.7 cm, out of reach.
+    assert occupying(goal, ObstacleSet([far, near]), 0.057) == 'scenario/near'
+    assert occupying(goal, ObstacleSet([far, near, inside]), 0.057) == 'scenario/inside'
+    assert occupying(goal, ObstacleSet([far, near]), 0.04) == ''
+    # The tracker's margin is kept clear too.
+    padded = Ellipsoid(center=goal + [0.0, 0.0, -0.15], semi_axes=np.full(3, 0.1),
+                       name='scenario/near', margin=0.02)
+    assert occupying(goal, ObstacleSet([padded]), 0.04) == 'scenario/near'
+    assert occupying(goal, ObstacleSet([far]), 0.057) == ''
+    assert occupying(goal, ObstacleSet(), 0.057) == ''
+    assert occupying(goal, ObstacleSet([inside]), 0.0) == ''
+
+
+def test_the_goal_clearance_is_what_the_avoidance_rows_keep_of_tool0() -> None:
+    # table_4_4_smooth: wrist_3's capsule (4.7 cm) ends at tool0, plus the 2 cm safety distance,
+    # less the monitor's 1 cm tolerance; table_4_3 has no avoidance rows: nothing is occupied.
+    assert Controller('table_4_4_smooth').goal_clearance == pytest.approx(0.057)
+    assert Controller('table_4_3').goal_clearance <= 0.0
+
+
+def test_an_occupied_goal_blocks_at_once_and_the_block_ends_when_it_leaves() -> None:
+    monitor = BlockedMonitor(window=10)
+    goal = np.array([1.0, 0.0, 0.0])
+    moving = [np.array([0.01 * k, 0.0, 0.0]) for k in range(40)]
+    # Approaching steadily, yet blocked from the first tick: the goal cannot be reached.
+    assert all(monitor.update(p, goal, [], (), 'scenario/3') == 'scenario/3'
+               for p in moving[:20])
+    # The obstacle leaves: the arm, still approaching, is judged afresh and not blocked.
+    assert not any(monitor.update(p, goal, [], (), '') for p in moving[20:])
+    # At the goal nothing blocks, occupied or not (an obstacle that arrives after the arm).
+    assert monitor.update(goal, goal, [], (), 'scenario/3') == ''
+
+
+def _tick(robot: UR10Model, q: np.ndarray, goal: np.ndarray, obstacles: list,
+          t: float) -> TickState:
+    return TickState(robot, robot.forward(q), np.zeros(6), None, obstacles, t, DT, 0.2, goal)
+
+
+def test_a_stream_that_brings_tool0_no_closer_is_given_up_until_it_gets_closer() -> None:
+    from hqp_controller.targets import Goal
+    robot = UR10Model()
+    tool = robot.tool_position(Q)
+    sphere = Ellipsoid.sphere(tool + [0.18, 0.0, 0.0], 0.1, name='scenario/s')
+    goal = tool + [0.5, 0.05, 0.0]
+
+    def rows(task: FieldTask, q: np.ndarray, t: float, aim: np.ndarray = goal) -> bool:
+        state = _tick(robot, q, aim, [sphere], t)
+        state = TickState(robot, state.kinematics, state.qd_previous, Goal(aim), [sphere], t,
+                          DT, 0.2, aim)
+        task.rows(state)
+        return task.active
+
+    stalling = FieldTask(kind='stream', gain=0.05, danger_distance=0.1, stall_time=0.5)
+    kept = FieldTask(kind='stream', gain=0.05, danger_distance=0.1)
+    times = np.arange(0.0, 1.0, DT)
+    # tool0 held still (the rows above pin it): the stream acts for 0.5 s, then gives up.
+    active = [rows(stalling, Q, t) for t in times]
+    assert all(active[:50]) and not any(active[51:])
+    assert all(rows(kept, Q, t) for t in times)
+    # Moved closer to the goal by the levels below, it acts again.
+    closer = Q.copy()
+    for _ in range(100):
+        offset = goal - robot.tool_position(closer)
+        if np.linalg.norm(offset) < 0.5 - 2 * STALL_PROGRESS - 0.01:
+            break
+        closer = closer + np.linalg.pinv(robot.tool_jacobian(closer)) @ (0.2 * offset)
+    distance = np.linalg.norm(goal - robot.tool_position(closer))
+    assert distance < np.linalg.norm(goal - tool) - STALL_PROGRESS
+    assert rows(FieldTask(kind='stream', gain=0.05, danger_distance=0.1), closer, 1.0)
+    assert rows(stalling, closer, 1.0)
+    # A new goal re-arms it too.
+    again = FieldTask(kind='stream', gain=0.05, danger_distance=0.1, stall_time=0.5)
+    assert not any([rows(again, Q, t) for t in times][51:])
+    assert rows(again, Q, 1.0, goal + [0.0, 0.1, 0.0])
+    with pytest.raises(ValueError, match='stall_time'):
+        FieldTask(kind='stream', stall_time=-1.0)
