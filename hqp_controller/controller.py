@@ -12,7 +12,7 @@ import time
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
 from hqp_controller.blocked import BlockedMonitor, goal_clearance, JOINT_LIMITS, occupying
-from hqp_controller.controller_types import ControlOutput, ControllerConfig, EndEffector, Solve
+from hqp_controller.controller_types import ControllerConfig, ControlOutput, EndEffector, Solve
 from hqp_controller.hqp import HQPSolver
 from hqp_controller.jit import compiled, VECTOR
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet

@@ -23,7 +23,6 @@ import argparse
 import contextlib
 import functools
 import json
-import math
 import multiprocessing
 import os
 import sys
@@ -34,14 +33,15 @@ from hqp_controller.robot_description import DEFAULT_ROBOT, SHIPPED
 from hqp_dmp import scenes
 from hqp_dmp.run import run
 from hqp_dmp.scenario import package_path, Scenario
-import numpy as np
-import yaml
+from hqp_dmp.sweep_table import (CLASSES, cm, format_report, format_table, json_value, tabulate,
+                                 worst, write_worst)
+
+__all__ = ['CLASSES', 'contact_steps', 'format_report', 'format_table', 'isolated_ros', 'main',
+           'prepare_scene', 'run_local', 'run_ray', 'run_scene', 'SUCCESS_DISTANCE', 'sweep',
+           'sweep_one', 'tabulate', 'worst', 'write_worst']
 
 #: Goal error of a success, m.
 SUCCESS_DISTANCE = 0.01
-#: Order of the table's rows.
-CLASSES = ('avoidable, goal free', 'avoidable, goal not free', 'unavoidable, goal free',
-           'unavoidable, goal not free')
 #: Wall seconds a scene may take per sim second before its run counts as stalled. A direct run
 #: has no real-time duty: on a loaded machine (2 cores, 8 campaigns) a 12 s scene took up to
 #: 260 s, ``hqp_dmp.run``'s default limit, and such timeouts counted as failures of the
@@ -190,93 +190,6 @@ def run_ray(tasks: list[tuple], address: str) -> Iterator[dict]:
         ray.shutdown()
 
 
-def _percentile(values: list[float], q: float) -> float | None:
-    return float(np.percentile(values, q)) if values else None
-
-
-def tabulate(results: Iterable[dict]) -> dict[str, dict[str, Any]]:
-    """Count outcomes per class (``CLASSES``) and over all scenes.
-
-    Returns:
-        Row name -> ``scenes``, ``success``, ``contacts`` (scenes with any contact), ``stuck``,
-        ``blocked_reported``, ``stalled``, and the min clearance's ``min``, ``p5`` and
-        ``median`` over the row's scenes (m, None without scenes).
-    """
-    results = list(results)
-    table = {}
-    for label in CLASSES + ('all',):
-        rows = [r for r in results if label in ('all', r['label'])]
-        clearances = [r['min_clearance_m'] for r in rows
-                      if r['min_clearance_m'] is not None and math.isfinite(r['min_clearance_m'])]
-        table[label] = {
-            'scenes': len(rows),
-            'success': sum(r['success'] for r in rows),
-            'contacts': sum(r['contact'] for r in rows),
-            'stuck': sum(r['stuck'] for r in rows),
-            'blocked_reported': sum(r['blocked_reported'] for r in rows),
-            'stalled': sum(r['stalled'] for r in rows),
-            'clearance_min': min(clearances) if clearances else None,
-            'clearance_p5': _percentile(clearances, 5),
-            'clearance_median': _percentile(clearances, 50),
-        }
-    return table
-
-
-def worst(results: Iterable[dict], count: int) -> list[dict]:
-    """Return the ``count`` scenes of least clearance (deepest contact first), then error."""
-    def key(row: dict) -> tuple:
-        clearance = row['min_clearance_m']
-        return (math.inf if clearance is None else clearance, -(row['goal_error_m'] or 0.0))
-    return sorted(results, key=key)[:count]
-
-
-def _cm(value: float | None) -> str:
-    return 'n/a' if value is None else f'{100.0 * value:.1f}'
-
-
-def format_table(table: dict[str, dict[str, Any]]) -> str:
-    """Render the table as markdown (clearances in cm)."""
-    lines = ['| class | scenes | success (goal < 1 cm) | contacts | stuck | blocked & reported '
-             '| clearance min / p5 / median (cm) |',
-             '|---|---:|---:|---:|---:|---:|---|']
-    for label, row in table.items():
-        lines.append(f'| {label} | {row["scenes"]} | {row["success"]} | {row["contacts"]} | '
-                     f'{row["stuck"]} | {row["blocked_reported"]} | '
-                     f'{_cm(row["clearance_min"])} / {_cm(row["clearance_p5"])} / '
-                     f'{_cm(row["clearance_median"])} |')
-    return '\n'.join(lines)
-
-
-def _json_value(value: Any) -> Any:
-    """Plain JSON: non-finite floats become null, numpy scalars plain numbers."""
-    if isinstance(value, dict):
-        return {k: _json_value(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_value(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
-
-
-def write_worst(rows: list[dict], out_dir: str) -> list[str]:
-    """Write each row's scenario as ``worst_<k>.yaml`` (k from 1, worst first); their paths."""
-    paths = []
-    for k, row in enumerate(rows, start=1):
-        path = os.path.join(out_dir, f'worst_{k}.yaml')
-        header = (f'# hqp-dmp sweep: worst scene {k} ({row["name"]}, {row["label"]}): '
-                  f'min clearance {_cm(row["min_clearance_m"])} cm, goal error '
-                  f'{_cm(row["goal_error_m"])} cm, {row["contact_steps"]} contact steps.\n'
-                  f'# Rerun: hqp-dmp run {path}\n')
-        with open(path, 'w', encoding='utf-8') as stream:
-            stream.write(header)
-            yaml.safe_dump(_json_value(row['scenario']), stream, sort_keys=False,
-                           default_flow_style=None)
-        paths.append(path)
-    return paths
-
-
 def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
           ray_address: str | None = None, stack: str = '', duration: float = 12.0,
           worst_count: int = 5, progress: Callable[[str], None] | None = None,
@@ -307,31 +220,8 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
     os.makedirs(out_dir, exist_ok=True)
     tasks = [(seed, index, float(duration), stack, robot) for index in range(count)]
     started = time.monotonic()
-    if ray_address:
-        stream = run_ray(tasks, ray_address)
-    elif jobs == 1:
-        stream = map(_sweep_star, tasks)
-    else:
-        stream = run_local(tasks, jobs, os.path.join(out_dir, 'logs'))
-    results, errors = [], []
-    for row in stream:
-        if 'error' in row:
-            errors.append(row)
-            if progress:
-                progress(f'[{len(results) + len(errors)}/{count}] {row["name"]}: ERROR '
-                         f'{row["error"]}')
-            continue
-        results.append(row)
-        if progress:
-            progress(f'[{len(results) + len(errors)}/{count}] {row["name"]} {row["label"]}, '
-                     f'{row["mode"]}: '
-                     f'{"success" if row["success"] else "FAIL"}, clearance '
-                     f'{_cm(row["min_clearance_m"])} cm, error {_cm(row["goal_error_m"])} cm'
-                     + (', CONTACT' if row['contact'] else '')
-                     + (', blocked' if row['blocked_reported'] else ''))
+    results, errors = _collect(_rows(tasks, jobs, ray_address, out_dir), count, progress)
     wall = time.monotonic() - started
-    results.sort(key=lambda row: row['index'])
-    errors.sort(key=lambda row: row['index'])
     table = tabulate(results)
     worst_rows = worst(results, worst_count)
     worst_paths = write_worst(worst_rows, out_dir)
@@ -339,42 +229,56 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
             'robot': robot,
             'runner': f'ray {ray_address}' if ray_address else f'{jobs} local process(es)',
             'wall_time_s': wall, 'wall_time_per_scene_s': wall / count, 'errors': errors}
-    with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as stream:
-        json.dump(_json_value({'meta': meta, 'table': table, 'worst': worst_paths,
-                               'results': results}), stream, indent=1)
-    with open(os.path.join(out_dir, 'table.md'), 'w', encoding='utf-8') as stream:
-        stream.write(format_report(meta, table, worst_rows, worst_paths) + '\n')
+    _write_outputs(out_dir, meta, table, results, worst_rows, worst_paths)
     return {'meta': meta, 'table': table, 'results': results, 'worst': worst_paths,
             'errors': errors}
 
 
-def format_report(meta: dict, table: dict, worst_rows: list[dict],
-                  worst_paths: list[str]) -> str:
-    """Render the markdown report: command, table, worst scenes (rows and their files)."""
-    command = (f'hqp-dmp sweep --scenes {meta["scenes"]} --seed {meta["seed"]} '
-               f'--duration {meta["duration_s"]:g}'
-               + ('' if meta['stack'] == 'default' else f' --stack {meta["stack"]}')
-               + ('' if meta.get('robot', DEFAULT_ROBOT) == DEFAULT_ROBOT
-                  else f' --robot {meta["robot"]}'))
-    lines = [f'# hqp-dmp sweep: {meta["scenes"]} scenes, seed {meta["seed"]}', '',
-             f'`{command}`: stack {meta["stack"]}, {meta["duration_s"]:g} s of sim time each, '
-             f'{meta["runner"]}, {meta["wall_time_s"]:.0f} s wall '
-             f'({meta["wall_time_per_scene_s"]:.1f} s per scene).', '',
-             'Success: tool0 within 1 cm of the goal at the end. Contacts: scenes with any sim '
-             'ground-truth contact. Blocked & reported: failed, and the last /hqp/status says '
-             'blocked. Stuck: failed without saying so.', '',
-             format_table(table), '']
-    if meta['errors']:
-        lines += [f'{len(meta["errors"])} scene(s) did not run (not in the table):', '']
-        lines += [f'- {row["name"]}: {row["error"]}' for row in meta['errors']]
-        lines.append('')
-    lines += ['## Worst scenes (least clearance)', '']
-    for path, row in zip(worst_paths, worst_rows):
-        lines.append(f'- `{os.path.basename(path)}` ({row["name"]}, {row["label"]}, '
-                     f'{row["mode"]}, {row["obstacles"]} obstacles, {row["moving"]} moving): '
-                     f'clearance {_cm(row["min_clearance_m"])} cm, goal error '
-                     f'{_cm(row["goal_error_m"])} cm, last status "{row["status_message"]}"')
-    return '\n'.join(lines)
+def _rows(tasks: list[tuple], jobs: int, ray_address: str | None,
+          out_dir: str) -> Iterable[dict]:
+    """Scene rows of ``tasks`` as they finish: on Ray, in this process (1 job) or a pool."""
+    if ray_address:
+        return run_ray(tasks, ray_address)
+    if jobs == 1:
+        return map(_sweep_star, tasks)
+    return run_local(tasks, jobs, os.path.join(out_dir, 'logs'))
+
+
+def _collect(rows: Iterable[dict], count: int,
+             progress: Callable[[str], None] | None) -> tuple[list[dict], list[dict]]:
+    """Split finished ``rows`` into results and error rows, each in scene order.
+
+    ``progress`` gets a line per row (of ``count``) as it finishes.
+    """
+    results, errors = [], []
+    for row in rows:
+        (errors if 'error' in row else results).append(row)
+        if progress:
+            progress(f'[{len(results) + len(errors)}/{count}] {_progress_line(row)}')
+    results.sort(key=lambda row: row['index'])
+    errors.sort(key=lambda row: row['index'])
+    return results, errors
+
+
+def _progress_line(row: dict) -> str:
+    """One finished scene in words: its class, mode and outcome (or its error)."""
+    if 'error' in row:
+        return f'{row["name"]}: ERROR {row["error"]}'
+    return (f'{row["name"]} {row["label"]}, {row["mode"]}: '
+            f'{"success" if row["success"] else "FAIL"}, clearance '
+            f'{cm(row["min_clearance_m"])} cm, error {cm(row["goal_error_m"])} cm'
+            + (', CONTACT' if row['contact'] else '')
+            + (', blocked' if row['blocked_reported'] else ''))
+
+
+def _write_outputs(out_dir: str, meta: dict, table: dict, results: list[dict],
+                   worst_rows: list[dict], worst_paths: list[str]) -> None:
+    """Write ``results.json`` (meta, table, worst files, every row) and ``table.md``."""
+    with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as stream:
+        json.dump(json_value({'meta': meta, 'table': table, 'worst': worst_paths,
+                              'results': results}), stream, indent=1)
+    with open(os.path.join(out_dir, 'table.md'), 'w', encoding='utf-8') as stream:
+        stream.write(format_report(meta, table, worst_rows, worst_paths) + '\n')
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -32,7 +32,7 @@ levels:
   - name: obstacle_avoidance
     tasks:
       - {type: field, kind: stream, gain: 0.1, danger_distance: 0.3, max_speed: 0.5,
-         goal: movement, onset: 0.5}
+         goal: movement, onset: 0.5, stall_time: 1.0}
   - name: tracking
     tasks:
       - {type: reference, tracking_gain: 10.0, attractor_gain: 1.0, attractor_shape: combined,
