@@ -21,6 +21,12 @@ between two) is blocked too, by ``no_progress``, once ``patience`` windows have 
 the goal distance improving on its best by ``min_progress`` (or by a quarter of what was left
 to the tolerance, see ``_progressed``).
 
+An arm that keeps getting closer, ever more slowly, while avoidance rows (or another limit) hold
+it in at least half of the window, is blocked by them too once its approach extrapolates to a
+stop short of the goal (``_converging_short_of``): sliding along an obstacle's surface towards
+the point nearest the goal, it converges to that point, a local minimum, and would be "progressing"
+for ever.
+
 A goal that no tool0 can reach (inside an obstacle, or nearer its surface than the avoidance rows
 let tool0 come, less the tolerance: :func:`occupying`) blocks the arm at once, by that obstacle,
 for as long as the obstacle stays there: going on towards it cannot arrive, and an arm sliding
@@ -153,6 +159,7 @@ class BlockedMonitor:
         self.patience = int(patience) * self.window
         self._history: Deque[Tuple[float, np.ndarray, Tuple[str, ...], Tuple[str, ...]]] = \
             deque(maxlen=self.window)
+        self._distances: Deque[float] = deque(maxlen=2 * self.window + 1)
         self._goal: Optional[np.ndarray] = None
         self._since: Optional[Tuple[float, np.ndarray]] = None
         self._best = math.inf
@@ -165,6 +172,7 @@ class BlockedMonitor:
     def reset(self) -> None:
         """Forget the history (a new goal, a restart)."""
         self._history.clear()
+        self._distances.clear()
         self._goal = None
         self._since = None
         self._best = math.inf
@@ -191,6 +199,31 @@ class BlockedMonitor:
         if goal is None:
             self.reset()
             return ''
+        distance, tool = self._record(tool, goal, active_sources, limits)
+        if occupied and distance > self.tolerance:
+            self.blocked_by, self._occupied = occupied, True
+            self._since = (distance, tool)
+            return occupied
+        if self._occupied:
+            # The obstacle left the goal: judge the arm afresh, from now on.
+            self._occupied, self._since, self.blocked_by = False, None, ''
+            entry = self._history[-1]
+            self._history.clear()
+            self._distances.clear()
+            self._history.append(entry)
+            self._distances.append(distance)
+        if self._since is not None:
+            if not self._progressed(distance, tool, *self._since):
+                return self.blocked_by
+            self._since = None
+            self.blocked_by = ''
+        if len(self._history) < self.window or distance <= self.tolerance:
+            return ''
+        return self._judge(distance, tool)
+
+    def _record(self, tool: np.ndarray, goal: np.ndarray, active_sources: Sequence[str],
+                limits: Sequence[str]) -> Tuple[float, np.ndarray]:
+        """Add one tick to the history (a new goal starts it over); its distance m and tool."""
         goal = np.array(goal, dtype=float)
         if self._goal is None or np.abs(goal - self._goal).max() > 1e-3:
             self.reset()
@@ -201,35 +234,55 @@ class BlockedMonitor:
         if distance <= self._best - self._needed(self._best) or distance <= self.tolerance:
             self._best, self._best_tick = distance, self._ticks
         self._history.append((distance, tool, tuple(active_sources), tuple(limits)))
-        if occupied and distance > self.tolerance:
-            self.blocked_by, self._occupied = occupied, True
-            self._since = (distance, tool)
-            return occupied
-        if self._occupied:
-            # The obstacle left the goal: judge the arm afresh, from now on.
-            self._occupied, self._since, self.blocked_by = False, None, ''
-            self._history.clear()
-            self._history.append((distance, tool, tuple(active_sources), tuple(limits)))
-        if self._since is not None:
-            if not self._progressed(distance, tool, *self._since):
-                return self.blocked_by
-            self._since = None
-            self.blocked_by = ''
+        self._distances.append(distance)
+        return distance, tool
+
+    def _judge(self, distance: float, tool: np.ndarray) -> str:
+        """Decide on a full window of an arm not yet blocked (see the module docstring)."""
         history = self._history
-        if len(history) < self.window or distance <= self.tolerance:
-            return ''
         if self._ticks - self._best_tick >= self.patience:
             self.blocked_by = NO_PROGRESS
             # Released by a new best distance, not by motion: the arm was moving all along.
-            self._since = (self._best, np.full(3, np.nan))
+            self._since = (self._best, _NO_MOTION)
             return self.blocked_by
+        limit = self._converging_short_of(distance)
+        held = (self._most_frequent([entry[2] for entry in history])
+                or self._most_frequent([entry[3] for entry in history]))
+        if limit is not None and held:
+            # Creeping along the obstacle (or a limit) towards a point short of the goal:
+            # released once the arm gets nearer than that point.
+            self.blocked_by = held
+            self._since = (limit, _NO_MOTION)
+            return held
         if self._progressed(distance, tool, *history[0][:2]):
             return ''
-        self.blocked_by = (self._most_frequent([entry[2] for entry in history])
-                           or self._most_frequent([entry[3] for entry in history])
-                           or NO_PROGRESS)
+        self.blocked_by = held or NO_PROGRESS
         self._since = (distance, tool)
         return self.blocked_by
+
+    def _converging_short_of(self, distance: float) -> Optional[float]:
+        """The goal distance (m) the approach converges to, when it is short of the goal.
+
+        With p0 and p1 the approach over the last two windows, a slowing approach (0 < p1 <
+        p0) that goes on slowing at the rate r = p1 / p0 covers p1 r / (1 - r) more (the
+        geometric series; Aitken's extrapolation of the distances, exact for an exponential
+        convergence to any limit). A convergence to the goal itself (the attractor's
+        paraboloidal field) extrapolates to about 0; a convergence to the point of an
+        obstacle's surface nearest the goal, to that point's distance. None unless that limit
+        is beyond the tolerance by ``min_progress`` twice over (a safety factor of 2 on the
+        extrapolated approach: a decay slower than exponential, as a minimum-jerk tail, stops
+        later than the series says).
+        """
+        distances, w = self._distances, self.window
+        if len(distances) < 2 * w + 1:
+            return None
+        p0 = distances[-2 * w - 1] - distances[-w - 1]
+        p1 = distances[-w - 1] - distance
+        if not 0.0 < p1 < p0:
+            return None
+        ratio = p1 / p0
+        limit = distance - 2.0 * p1 * ratio / (1.0 - ratio)
+        return limit if limit > self.tolerance + 2.0 * self.min_progress else None
 
     @staticmethod
     def _most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:
@@ -256,6 +309,10 @@ class BlockedMonitor:
     def _needed(self, then_distance: float) -> float:
         """Least approach, m, from ``then_distance`` (m) that counts as progress."""
         return min(self.min_progress, 0.25 * (then_distance - self.tolerance))
+
+
+#: A ``then_tool`` of :meth:`BlockedMonitor._progressed` that counts no motion.
+_NO_MOTION = np.full(3, np.nan)
 
 
 def _norm(vector: np.ndarray) -> float:

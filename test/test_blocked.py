@@ -49,10 +49,9 @@ def test_a_goal_inside_an_obstacle_is_reported_blocked_by_it() -> None:
     diagnostics = run_core('goal_attractor', [SPHERE], 8.0)
     blocked = [d['blocked_by'] for d in diagnostics]
     assert blocked[-1] == 'scenario/sphere_on_goal'
-    first = blocked.index('scenario/sphere_on_goal')
-    # Once the arm has stopped it stays reported, without flicker, and never before it moved.
-    assert all(b == 'scenario/sphere_on_goal' for b in blocked[first:])
-    assert first >= 100
+    # No tool0 can arrive at a goal inside the sphere: said from the first tick on, while the
+    # arm still moves towards it, and without flicker once it rests on the surface.
+    assert all(b == 'scenario/sphere_on_goal' for b in blocked)
     assert diagnostics[-1]['goal_distance'] > 0.15
 
 

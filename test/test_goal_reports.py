@@ -102,3 +102,24 @@ def test_a_stream_that_brings_tool0_no_closer_is_given_up_until_it_gets_closer()
     assert rows(again, Q, 1.0, goal + [0.0, 0.1, 0.0])
     with pytest.raises(ValueError, match='stall_time'):
         FieldTask(kind='stream', stall_time=-1.0)
+
+
+def test_an_arm_creeping_along_an_obstacle_to_a_local_minimum_is_blocked_by_it() -> None:
+    monitor = BlockedMonitor(window=100)
+    goal = np.array([1.0, 0.0, 0.0])
+    t = np.arange(600) * 0.01
+    # Sliding along the sphere's surface towards its point nearest the goal, 0.3 m short of it:
+    # it keeps getting closer (and moving) every window, ever more slowly.
+    creeping = [monitor.update(goal - [0.3 + 0.4 * np.exp(-0.7 * s), 0.0, 0.0], goal,
+                               ['scenario/s']) for s in t]
+    assert creeping[-1] == 'scenario/s'
+    first = creeping.index('scenario/s')
+    assert 200 <= first and all(b == 'scenario/s' for b in creeping[first:])
+    # The same approach held by the rows, converging on the goal itself, is arriving.
+    monitor.reset()
+    assert not any(monitor.update(goal - [0.7 * np.exp(-0.7 * s), 0.0, 0.0], goal,
+                                  ['scenario/s']) for s in t)
+    # And a creep with nothing holding it (a slowing free approach) is left to the other tests.
+    monitor.reset()
+    assert not any(monitor.update(goal - [0.3 + 0.4 * np.exp(-0.7 * s), 0.0, 0.0], goal, [])
+                   for s in t[:300])

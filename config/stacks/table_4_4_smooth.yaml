@@ -31,6 +31,8 @@ levels:
       - {type: self_avoidance, safety_distance: 0.01, activation: 0.15}
   - name: obstacle_avoidance
     tasks:
+      # stall_time: a stream that brings tool0 no closer to the goal for 1 s (circling a cluster
+      # of obstacles) is given up until tool0 gets closer on its own (FieldTask).
       - {type: field, kind: stream, gain: 0.1, danger_distance: 0.3, max_speed: 0.5,
          goal: movement, onset: 0.5, stall_time: 1.0}
   - name: tracking
