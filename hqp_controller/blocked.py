@@ -261,7 +261,7 @@ class BlockedMonitor:
         return self.blocked_by
 
     def _converging_short_of(self, distance: float) -> Optional[float]:
-        """The goal distance (m) the approach converges to, when it is short of the goal.
+        """Return the goal distance (m) the approach converges to, if short of the goal.
 
         With p0 and p1 the approach over the last two windows, a slowing approach (0 < p1 <
         p0) that goes on slowing at the rate r = p1 / p0 covers p1 r / (1 - r) more (the
