@@ -175,6 +175,7 @@ class RunMonitor:
             or a non-empty ``blocked_by`` value).
         watchdog_events: status messages whose watchdog was not ok.
         last_q: (6,) rad, the last ``/joint_states`` positions (the goal error's tool0).
+        goal_distances: (sim time s, ``goal_distance`` m) of each status that has one.
     """
 
     commands: list[tuple[float, tuple[float, ...]]] = field(default_factory=list)
@@ -194,6 +195,19 @@ class RunMonitor:
     blocked_ticks: int = 0
     watchdog_events: int = 0
     last_q: np.ndarray | None = None
+    goal_distances: list[tuple[float, float]] = field(default_factory=list)
+
+    def approach(self, seconds: float = 1.0) -> float | None:
+        """How much closer to the goal (m) the last ``seconds`` of statuses got; None if unknown.
+
+        Positive for an arm still approaching when the run ended.
+        """
+        samples = [(t, d) for t, d in self.goal_distances if math.isfinite(d)]
+        if not samples or samples[-1][0] - samples[0][0] < seconds:
+            return None
+        end, last = samples[-1]
+        before = next(d for t, d in reversed(samples) if t <= end - seconds)
+        return before - last
 
     @property
     def blocked(self) -> bool:
@@ -241,6 +255,10 @@ class RunMonitor:
                     self.solve_us.append(float(values['solve_time_us']))
                 if values.get('watchdog', 'ok') != 'ok':
                     self.watchdog_events += 1
+                distance = _number(values.get('goal_distance', ''))
+                if distance is not None:
+                    t = node.get_clock().now().nanoseconds * 1e-9
+                    self.goal_distances.append((t, distance))
                 blocked = values.get('blocked_by', '')
                 if blocked and blocked not in self.blocked_by:
                     self.blocked_by.append(blocked)
@@ -251,6 +269,14 @@ class RunMonitor:
         node.create_subscription(String, '/sim/contact_pairs', on_pairs, 100)
         node.create_subscription(JointState, '/joint_states', on_joints, 100)
         node.create_subscription(DiagnosticArray, '/hqp/status', on_status, 100)
+
+
+def _number(text: str) -> float | None:
+    """``text`` as a float, None when it is not a number."""
+    try:
+        return float(text)
+    except ValueError:
+        return None
 
 
 def _says_blocked(message: str, values: dict[str, str]) -> bool:
@@ -460,6 +486,7 @@ def _summary(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_s
         'status_level': monitor.status_level,
         'blocked': monitor.blocked,
         'blocked_ticks': monitor.blocked_ticks,
+        'approach_last_second_m': monitor.approach(),
         'solve_us_p50': float(np.percentile(solve, 50)),
         'solve_us_p99': float(np.percentile(solve, 99)),
         'cycle_wall_ms_p50': float(np.percentile(cycles, 50)),

@@ -9,7 +9,10 @@ goal free or not), run in lockstep by :func:`run_scene` (the one place that call
   obstacles, and environment or self-contacts where the sim bridge reports them);
 * blocked and reported: not a success, and the controller's last ``/hqp/status`` says the arm
   is blocked (the message or a ``blocked_by`` value);
-* stuck: neither a success nor reported blocked (a silent failure).
+* approaching: neither, and tool0 still got ``SUCCESS_DISTANCE`` closer to the goal over the
+  last second of statuses (``approach_last_second_m``): a failure within the run's duration,
+  which neither the status nor this table calls a block;
+* stuck: none of these (a silent failure).
 
 Scenes run on a local process pool (``--jobs``, default: the cores) or on a Ray cluster
 (``--ray ADDRESS``; ``pip install -r requirements-ray.txt``). Every run gets its own DDS
@@ -123,11 +126,15 @@ def run_scene(job: dict) -> dict:
     success = error is not None and error <= SUCCESS_DISTANCE and not summary['stalled']
     contacts = contact_steps(summary)
     reported = not success and bool(summary.get('blocked', False))
+    approaching = (not success and not reported
+                   and (summary.get('approach_last_second_m') or 0.0) >= SUCCESS_DISTANCE)
     return {**job['scene'], **job['classification'],
             'success': success, 'goal_error_m': error,
             'min_clearance_m': summary['min_clearance_m'], 'contact_steps': contacts,
             'contact': contacts > 0, 'blocked_reported': reported,
-            'stuck': not success and not reported, 'stalled': summary['stalled'],
+            'approaching': approaching,
+            'stuck': not success and not reported and not approaching,
+            'stalled': summary['stalled'],
             'status_message': summary.get('status_message', ''),
             'wall_time_s': summary['wall_time_s'], 'sim_time_s': summary['sim_time_s'],
             'summary': summary, 'scenario': job['scenario']}
@@ -268,7 +275,8 @@ def _progress_line(row: dict) -> str:
             f'{"success" if row["success"] else "FAIL"}, clearance '
             f'{cm(row["min_clearance_m"])} cm, error {cm(row["goal_error_m"])} cm'
             + (', CONTACT' if row['contact'] else '')
-            + (', blocked' if row['blocked_reported'] else ''))
+            + (', blocked' if row['blocked_reported'] else '')
+            + (', approaching' if row.get('approaching') else ''))
 
 
 def _write_outputs(out_dir: str, meta: dict, table: dict, results: list[dict],

@@ -22,8 +22,8 @@ def tabulate(results: Iterable[dict]) -> dict[str, dict[str, Any]]:
 
     Returns:
         Row name -> ``scenes``, ``success``, ``contacts`` (scenes with any contact), ``stuck``,
-        ``blocked_reported``, ``stalled``, and the min clearance's ``min``, ``p5`` and
-        ``median`` over the row's scenes (m, None without scenes).
+        ``blocked_reported``, ``approaching``, ``stalled``, and the min clearance's ``min``,
+        ``p5`` and ``median`` over the row's scenes (m, None without scenes).
     """
     results = list(results)
     table = {}
@@ -37,6 +37,7 @@ def tabulate(results: Iterable[dict]) -> dict[str, dict[str, Any]]:
             'contacts': sum(r['contact'] for r in rows),
             'stuck': sum(r['stuck'] for r in rows),
             'blocked_reported': sum(r['blocked_reported'] for r in rows),
+            'approaching': sum(r.get('approaching', False) for r in rows),
             'stalled': sum(r['stalled'] for r in rows),
             'clearance_min': min(clearances) if clearances else None,
             'clearance_p5': _percentile(clearances, 5),
@@ -61,11 +62,12 @@ def cm(value: float | None) -> str:
 def format_table(table: dict[str, dict[str, Any]]) -> str:
     """Render the table as markdown (clearances in cm)."""
     lines = ['| class | scenes | success (goal < 1 cm) | contacts | stuck | blocked & reported '
-             '| clearance min / p5 / median (cm) |',
-             '|---|---:|---:|---:|---:|---:|---|']
+             '| approaching at the end | clearance min / p5 / median (cm) |',
+             '|---|---:|---:|---:|---:|---:|---:|---|']
     for label, row in table.items():
         lines.append(f'| {label} | {row["scenes"]} | {row["success"]} | {row["contacts"]} | '
                      f'{row["stuck"]} | {row["blocked_reported"]} | '
+                     f'{row.get("approaching", 0)} | '
                      f'{cm(row["clearance_min"])} / {cm(row["clearance_p5"])} / '
                      f'{cm(row["clearance_median"])} |')
     return '\n'.join(lines)
@@ -115,7 +117,8 @@ def format_report(meta: dict, table: dict, worst_rows: list[dict],
              f'({meta["wall_time_per_scene_s"]:.1f} s per scene).', '',
              'Success: tool0 within 1 cm of the goal at the end. Contacts: scenes with any sim '
              'ground-truth contact. Blocked & reported: failed, and the last /hqp/status says '
-             'blocked. Stuck: failed without saying so.', '',
+             'blocked. Approaching at the end: failed, not blocked, and tool0 still got 1 cm '
+             'closer to the goal over the last second. Stuck: failed without any of these.', '',
              format_table(table), '']
     if meta['errors']:
         lines += [f'{len(meta["errors"])} scene(s) did not run (not in the table):', '']

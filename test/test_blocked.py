@@ -175,8 +175,12 @@ def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> N
         # It was said once in the log, not every tick.
         assert sum(m.startswith('blocked by obstacle scenario/3') for m in logged) == 1
         assert sum(user.contacts) == 0
-        # Earlier, while the arm was on its way, the status was not a block.
-        assert any(s.level == DiagnosticStatus.OK for s in user.status)
+        # The goal is inside the sphere: from the goal on, no status said the arm was simply
+        # on its way to it (each one attracting to the goal said blocked, as a WARN).
+        on_the_way = [s for s in user.status if 'attracting' in s.message]
+        assert on_the_way and all(s.level == DiagnosticStatus.WARN
+                                  and s.message.startswith('blocked by obstacle scenario/3')
+                                  for s in on_the_way)
         assert not math.isnan(float(values['goal_distance']))
     finally:
         graph.close()

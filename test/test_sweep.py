@@ -191,7 +191,10 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
     for row in rows:
         assert row['success'] == (row['goal_error_m'] <= SUCCESS_DISTANCE and not row['stalled'])
         assert row['contact'] == (row['contact_steps'] > 0)
-        assert row['success'] + row['stuck'] + row['blocked_reported'] == 1
+        assert row['success'] + row['stuck'] + row['blocked_reported'] + row['approaching'] == 1
+        # Approaching at the end: not blocked, and still 1 cm closer over the last second.
+        assert row['approaching'] == (not row['success'] and not row['blocked_reported'] and (
+            row['summary']['approach_last_second_m'] or 0.0) >= SUCCESS_DISTANCE)
         if not row['stalled']:
             assert row['sim_time_s'] == pytest.approx(CAMPAIGN_DURATION, abs=0.011)
     table = written['table']
@@ -202,12 +205,12 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
         assert table[label]['success'] == sum(
             row['goal_error_m'] <= SUCCESS_DISTANCE and not row['stalled'] for row in mine)
         assert (table[label]['success'] + table[label]['stuck']
-                + table[label]['blocked_reported']) == len(mine)
+                + table[label]['blocked_reported'] + table[label]['approaching']) == len(mine)
         if mine:
             clearances = sorted(row['min_clearance_m'] for row in mine)
             assert table[label]['clearance_min'] == clearances[0]
             assert table[label]['clearance_median'] == pytest.approx(np.median(clearances))
-    for key in ('scenes', 'success', 'contacts', 'stuck', 'blocked_reported'):
+    for key in ('scenes', 'success', 'contacts', 'stuck', 'blocked_reported', 'approaching'):
         assert table['all'][key] == sum(table[label][key] for label in CLASSES)
     with open(os.path.join(out, 'table.md'), encoding='utf-8') as stream:
         markdown = stream.read()
