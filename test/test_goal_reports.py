@@ -123,3 +123,31 @@ def test_an_arm_creeping_along_an_obstacle_to_a_local_minimum_is_blocked_by_it()
     monitor.reset()
     assert not any(monitor.update(goal - [0.3 + 0.4 * np.exp(-0.7 * s), 0.0, 0.0], goal, [])
                    for s in t[:300])
+
+
+@pytest.fixture(scope='module')
+def sweep_rows() -> dict:
+    """Two scenes of ``hqp-dmp sweep --seed 0`` (12 s), run in lockstep on the default stack."""
+    from hqp_dmp import sweep
+    return {index: sweep.sweep_one(0, index, 12.0, '') for index in (0, 5)}
+
+
+def test_sweep_scene_with_the_goal_inside_an_ellipsoid_says_blocked_by_it(sweep_rows) -> None:
+    # sweep_0_0000: the goal inside obstacle_0 (an ellipsoid, published as scenario/0); the arm
+    # slid along its surface, creeping closer, and the status said "attracting" to the end.
+    row = sweep_rows[0]
+    assert row['goal_inside'] and not row['goal_free']
+    assert not row['success'] and row['blocked_reported'] and not row['stuck']
+    assert row['status_message'].startswith('blocked by obstacle scenario/0')
+    assert row['summary']['blocked_by'] == ['scenario/0']
+    assert row['contact_steps'] == 0
+
+
+def test_sweep_scene_whose_stream_circled_an_obstacle_cluster_reaches_its_goal(sweep_rows):
+    # sweep_0_0005 (tracking, 4 ellipsoids, 2 moving): the stream kept tool0 circling between
+    # 0.7 and 1.1 m from the goal for the whole run; given up after 1 s without progress
+    # (stall_time), the tracking level takes tool0 to the goal.
+    row = sweep_rows[5]
+    assert row['label'] == 'avoidable, goal free'
+    assert row['success'] and row['goal_error_m'] < 0.01
+    assert row['contact_steps'] == 0 and row['min_clearance_m'] > 0.0
