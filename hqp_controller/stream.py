@@ -1,10 +1,11 @@
 """The adaptive stream of thesis §4.3: a free vortex in a plane that follows the controlled point.
 
-The stream frame (Eqs. 4.21-4.22) has its origin at the obstacle p_ob, x_str pointing from the
-controlled point p_e to p_ob and z_str normal to the plane through p_e, p_ob and the goal p_g. In
-that frame the stream force of Eq. 4.23 is rotated by a quarter turn (Eq. 4.24), which for
-p_e|str = (-d, 0, 0) gives f = (K_s / d) y_str: a free vortex (ψ = -K_s ln r, Eq. 4.20) whose
-velocity is tangent to the circle about p_ob and turns towards the goal's side.
+The stream frame (Eqs. 4.21-4.22; the geometry is in :mod:`hqp_controller.stream_geometry`) has
+its origin at the obstacle p_ob, x_str pointing from the controlled point p_e to p_ob and z_str
+normal to the plane through p_e, p_ob and the goal p_g. In that frame the stream force of Eq. 4.23
+is rotated by a quarter turn (Eq. 4.24), which for p_e|str = (-d, 0, 0) gives f = (K_s / d) y_str:
+a free vortex (ψ = -K_s ln r, Eq. 4.20) whose velocity is tangent to the circle about p_ob and
+turns towards the goal's side.
 
 :class:`AdaptiveStream` adds what the thesis describes in words:
 
@@ -37,195 +38,17 @@ from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, EllipsoidDistance
 from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.stream_geometry import (alignment_sine, angle_at_obstacle, any_perpendicular,
+                                            frame_from_normal, plane_normal, stream_frame,
+                                            stream_velocity, TINY)
 from hqp_controller.vector3 import as_point, cross, dot, norm, saturate
 import numpy as np
 
-_TINY = 1e-12
+__all__ = ['AdaptiveStream', 'alignment_sine', 'ANCHORS', 'angle_at_obstacle',
+           'any_perpendicular', 'frame_from_normal', 'obstacle_key', 'overlap_clusters',
+           'plane_normal', 'stream_frame', 'stream_velocity', 'StreamConfig', 'StreamOutput']
+
 ANCHORS = ('center', 'surface')
-
-
-def _unit(vector: np.ndarray) -> Optional[np.ndarray]:
-    length = norm(vector)
-    return vector / length if length > _TINY else None
-
-
-def any_perpendicular(x: np.ndarray) -> np.ndarray:
-    """Return a unit vector orthogonal to unit ``x``, from the world axis least aligned with it.
-
-    Args:
-        x: (3,) unit vector.
-
-    Returns:
-        (3,) unit vector orthogonal to ``x``.
-    """
-    x = np.asarray(x, dtype=float)
-    axis = np.zeros(3)
-    axis[int(np.argmin(np.abs(x)))] = 1.0
-    z = axis - dot(axis, x) * x
-    return z / norm(z)
-
-
-def frame_from_normal(p_e: np.ndarray, p_ob: np.ndarray, normal: np.ndarray,
-                      fallback_x: Optional[np.ndarray] = None) -> np.ndarray:
-    """Stream frame R_0^str = [x_str y_str z_str] (Eq. 4.22) for a given plane normal.
-
-    x_str = (p_ob - p_e) / ||p_ob - p_e||; z_str is ``normal`` made orthogonal to x_str (so the
-    plane always contains p_ob - p_e); y_str = z_str × x_str (Eq. 4.21).
-
-    Args:
-        p_e: (3,) controlled point, m.
-        p_ob: (3,) stream centre (obstacle centre or surface point), m.
-        normal: (3,) desired plane normal (need not be unit or orthogonal to x_str).
-        fallback_x: (3,) unit x_str used when p_e == p_ob; the world x axis if None.
-
-    Returns:
-        (3, 3) rotation matrix whose columns are x_str, y_str, z_str.
-    """
-    p_e = np.asarray(p_e, dtype=float)
-    p_ob = np.asarray(p_ob, dtype=float)
-    normal = np.asarray(normal, dtype=float)
-    x = _unit(p_ob - p_e)
-    if x is None:
-        x = _unit(np.asarray(fallback_x, dtype=float)) if fallback_x is not None else None
-        x = np.array([1.0, 0.0, 0.0]) if x is None else x
-    z = _unit(normal - dot(normal, x) * x)
-    if z is None:
-        z = any_perpendicular(x)
-    frame = np.empty((3, 3))
-    frame[:, 0] = x
-    frame[:, 1] = cross(z, x)
-    frame[:, 2] = z
-    return frame
-
-
-def plane_normal(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
-                 singular_sine: float = 1e-3) -> Optional[np.ndarray]:
-    """z_str = x_str × p_og / ||x_str × p_og|| of Eq. 4.21, or None near the singularity.
-
-    Args:
-        p_e: (3,) controlled point, m.
-        p_ob: (3,) stream centre, m.
-        p_g: (3,) goal, m.
-        singular_sine: the points count as aligned when the sine of the angle between
-            p_ob - p_e and p_g - p_ob is below this.
-
-    Returns:
-        (3,) unit normal of the plane through the three points, or None when they are aligned
-        (or coincide) and the plane is not defined.
-    """
-    p_e = np.asarray(p_e, dtype=float)
-    p_ob = np.asarray(p_ob, dtype=float)
-    p_g = np.asarray(p_g, dtype=float)
-    x = _unit(p_ob - p_e)
-    p_og = p_g - p_ob
-    og_norm = norm(p_og)
-    if x is None or og_norm <= _TINY:
-        return None
-    z = cross(x, p_og)
-    z_norm = norm(z)
-    if z_norm < singular_sine * og_norm:
-        return None
-    return z / z_norm
-
-
-def alignment_sine(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> float:
-    """Return sin of the angle between p_ob - p_e and p_g - p_ob: 0 when the points are aligned.
-
-    Args:
-        p_e: (3,) controlled point, m.
-        p_ob: (3,) stream centre, m.
-        p_g: (3,) goal, m.
-
-    Returns:
-        The sine in [0, 1]; 0 when two of the points coincide.
-    """
-    p_e = np.asarray(p_e, dtype=float)
-    p_ob = np.asarray(p_ob, dtype=float)
-    p_g = np.asarray(p_g, dtype=float)
-    x = _unit(p_ob - p_e)
-    g = _unit(p_g - p_ob)
-    if x is None or g is None:
-        return 0.0
-    return min(1.0, norm(cross(x, g)))
-
-
-def stream_frame(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
-                 previous_normal: Optional[np.ndarray] = None,
-                 singular_sine: float = 1e-3) -> np.ndarray:
-    """Stream frame of Eqs. 4.21-4.22, with the aligned-points singularity resolved.
-
-    Args:
-        p_e: (3,) controlled point, m.
-        p_ob: (3,) stream centre, m.
-        p_g: (3,) goal, m.
-        previous_normal: (3,) plane normal of the previous tick, used when the points are
-            aligned (any plane containing p_ob - p_e is then valid; keeping the previous one
-            keeps the plane continuous). Without it a fixed perpendicular is chosen.
-        singular_sine: see :func:`plane_normal`.
-
-    Returns:
-        (3, 3) rotation matrix [x_str y_str z_str], orthonormal, det = +1, never NaN.
-    """
-    p_e = as_point(p_e, 'p_e')
-    p_ob = as_point(p_ob, 'p_ob')
-    p_g = as_point(p_g, 'p_g')
-    normal = plane_normal(p_e, p_ob, p_g, singular_sine)
-    if normal is None and previous_normal is not None:
-        normal = as_point(previous_normal, 'previous_normal')
-    if normal is None:
-        normal = np.zeros(3)
-    return frame_from_normal(p_e, p_ob, normal, fallback_x=p_g - p_ob)
-
-
-def stream_velocity(p_e: np.ndarray, p_ob: np.ndarray, frame: np.ndarray,
-                    gain: float) -> np.ndarray:
-    """Stream force of Eqs. 4.23-4.24 in the base frame.
-
-    p_e|str = R^T (p_e - p_ob) (inverse of Eq. 4.22); f_str = K_s p_e|str / ||p_e|str||² in the
-    stream plane (Eq. 4.23); f = R [f_y, -f_x, 0] (Eq. 4.24). Its norm is K_s / ||p_e - p_ob||
-    and it is orthogonal to p_e - p_ob.
-
-    Args:
-        p_e: (3,) controlled point, m.
-        p_ob: (3,) stream centre, m.
-        frame: (3, 3) stream frame from :func:`stream_frame`.
-        gain: K_s, m²/s.
-
-    Returns:
-        (3,) velocity, m/s; zero when p_e == p_ob (the vortex centre, where it is undefined).
-    """
-    p_e = np.asarray(p_e, dtype=float)
-    p_ob = np.asarray(p_ob, dtype=float)
-    frame = np.asarray(frame, dtype=float)
-    local = frame.T @ (p_e - p_ob)
-    planar = float(local[0] ** 2 + local[1] ** 2)
-    if planar <= _TINY ** 2:
-        return np.zeros(3)
-    f_x = gain * local[0] / planar
-    f_y = gain * local[1] / planar
-    return frame @ np.array([f_y, -f_x, 0.0])
-
-
-def angle_at_obstacle(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> float:
-    """Return the angle p_e p_ob p_g (vertex p_ob) that decides the release (Figs. 4.18-4.19).
-
-    Args:
-        p_e: (3,) controlled point, m.
-        p_ob: (3,) stream centre, m.
-        p_g: (3,) goal, m.
-
-    Returns:
-        The angle in [0, π], rad; π when p_e or p_g coincides with p_ob (undefined, treated as
-        blocked so that the stream is not released there).
-    """
-    p_e = np.asarray(p_e, dtype=float)
-    p_ob = np.asarray(p_ob, dtype=float)
-    p_g = np.asarray(p_g, dtype=float)
-    a = p_e - p_ob
-    b = p_g - p_ob
-    if norm(a) <= _TINY or norm(b) <= _TINY:
-        return math.pi
-    return math.atan2(norm(cross(a, b)), dot(a, b))
 
 
 @dataclass(frozen=True)
@@ -457,7 +280,7 @@ class AdaptiveStream:
         """
         offset = p_ob - p_e
         d = norm(offset)
-        if d > _TINY:
+        if d > TINY:
             x = offset / d
             y = cross(normal, x)
             y_norm = norm(y)
