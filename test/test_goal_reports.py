@@ -11,6 +11,7 @@ from hqp_controller.blocked import BlockedMonitor, occupying
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import UR10Model
+from hqp_controller.targets import Goal
 from hqp_controller.tasks.base import TickState
 from hqp_controller.tasks.field import FieldTask, STALL_PROGRESS
 import numpy as np
@@ -59,23 +60,16 @@ def test_an_occupied_goal_blocks_at_once_and_the_block_ends_when_it_leaves() -> 
     assert monitor.update(goal, goal, [], (), 'scenario/3') == ''
 
 
-def _tick(robot: UR10Model, q: np.ndarray, goal: np.ndarray, obstacles: list,
-          t: float) -> TickState:
-    return TickState(robot, robot.forward(q), np.zeros(6), None, obstacles, t, DT, 0.2, goal)
-
-
 def test_a_stream_that_brings_tool0_no_closer_is_given_up_until_it_gets_closer() -> None:
-    from hqp_controller.targets import Goal
     robot = UR10Model()
     tool = robot.tool_position(Q)
     sphere = Ellipsoid.sphere(tool + [0.18, 0.0, 0.0], 0.1, name='scenario/s')
     goal = tool + [0.5, 0.05, 0.0]
 
     def rows(task: FieldTask, q: np.ndarray, t: float, aim: np.ndarray = goal) -> bool:
-        state = _tick(robot, q, aim, [sphere], t)
-        state = TickState(robot, state.kinematics, state.qd_previous, Goal(aim), [sphere], t,
-                          DT, 0.2, aim)
-        task.rows(state)
+        """Whether ``task`` acts at ``q`` and time ``t``, attracted to ``aim``."""
+        task.rows(TickState(robot, robot.forward(q), np.zeros(6), Goal(aim), [sphere], t, DT,
+                            0.2, aim))
         return task.active
 
     stalling = FieldTask(kind='stream', gain=0.05, danger_distance=0.1, stall_time=0.5)
