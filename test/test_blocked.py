@@ -44,10 +44,9 @@ def test_a_goal_inside_an_obstacle_is_reported_blocked_by_it() -> None:
     diagnostics = run_core('goal_attractor', [SPHERE], 8.0)
     blocked = [d['blocked_by'] for d in diagnostics]
     assert blocked[-1] == 'scenario/sphere_on_goal'
-    first = blocked.index('scenario/sphere_on_goal')
-    # Once the arm has stopped it stays reported, without flicker, and never before it moved.
-    assert all(b == 'scenario/sphere_on_goal' for b in blocked[first:])
-    assert first >= 100
+    # No tool0 can arrive at a goal inside the sphere: said from the first tick on, while the
+    # arm still moves towards it, and without flicker once it rests on the surface.
+    assert all(b == 'scenario/sphere_on_goal' for b in blocked)
     assert diagnostics[-1]['goal_distance'] > 0.15
 
 
@@ -150,8 +149,12 @@ def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> N
         # It was said once in the log, not every tick.
         assert sum(m.startswith('blocked by obstacle scenario/3') for m in logged) == 1
         assert sum(user.contacts) == 0
-        # Earlier, while the arm was on its way, the status was not a block.
-        assert any(s.level == DiagnosticStatus.OK for s in user.status)
+        # The goal is inside the sphere: from the goal on, no status said the arm was simply
+        # on its way to it (each one attracting to the goal said blocked, as a WARN).
+        on_the_way = [s for s in user.status if 'attracting' in s.message]
+        assert on_the_way and all(s.level == DiagnosticStatus.WARN
+                                  and s.message.startswith('blocked by obstacle scenario/3')
+                                  for s in on_the_way)
         assert not math.isnan(float(values['goal_distance']))
     finally:
         graph.close()
