@@ -84,8 +84,8 @@ class ObstacleTracker:
     window, and a jump restarts the window at once). A velocity is estimated only from
     a window of stamped poses (``velocity_window`` s, at least ``MIN_SAMPLES`` poses over
     ``MIN_SPAN`` s) by a least-squares line, with noise rejected twice: a fitted displacement over
-    the window below ``deadband`` is no motion, and the estimate changes by at most
-    ``max_acceleration`` per second of stamps. The velocity is used in Eq. 3.12's obstacle term,
+    the window below ``deadband`` is no motion, and a moving estimate changes by at most
+    ``max_acceleration`` per second of stamps (the first fit past the deadband is taken whole). The velocity is used in Eq. 3.12's obstacle term,
     and the pose of a moving obstacle is its last one, never extrapolated: instead it carries a
     ``margin`` of its speed times its age (``now`` less its stamp), the distance it may have
     travelled since it was seen. An estimate that cannot be trusted (faster than
@@ -245,12 +245,17 @@ class ObstacleTracker:
         if float(np.linalg.norm(fitted)) > self.max_obstacle_speed:
             entry.velocity = np.zeros(3)
             entry.untrusted_until = stamp + self.velocity_window
-        else:
+        elif entry.velocity.any():
             change = fitted - entry.velocity
             limit = self.max_acceleration * step
             norm = float(np.linalg.norm(change))
             entry.velocity = entry.velocity + (change if norm <= limit
                                                else change * (limit / norm))
+        else:
+            # The first motion seen: the fit over the window (past the deadband) is the
+            # estimate. Ramped up from zero at max_acceleration, a 0.5 m/s obstacle would be
+            # taken for slower for 0.17 s, 8 cm of travel the arm does not brake for.
+            entry.velocity = fitted
         last = entry.centers[-1]
         entry.still = not entry.velocity.any() and all(
             c is last or np.array_equal(c, last) for c in entry.centers)
