@@ -11,7 +11,7 @@ from closed_loop import run_loop, still
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Target
-from hqp_controller.tasks.collision_avoidance import Braking, BRAKING_SHARE
+from hqp_controller.tasks.braking import Braking, BRAKING_SHARE
 import numpy as np
 import pytest
 from ros_graph import Q0, START

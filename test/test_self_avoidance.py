@@ -209,8 +209,12 @@ def test_lookahead_sees_the_wrist_fold_coming(model):
     moving = self_avoidance(model, q, 0.5, DT, 0.01, 0.0, Braking(folding, bounds, DT, 0.06,
                                                                   0.01))
     assert still.size == moving.size == 2 * count
-    assert np.all(np.isinf(still.lower))
-    assert np.isinf(moving.lower[pair])
+    # At rest nothing asks for motion: no look-ahead row, and no present row beyond 0 m/s
+    # (the braking rows of pairs near d_0 are on, but still is within them).
+    assert np.all(np.isinf(still.lower[count:]))
+    assert np.all(still.lower[:count] <= 0.0)
+    # The present row does not see the fold coming: the folding command meets it.
+    assert moving.A[pair] @ folding >= moving.lower[pair]
     assert np.isfinite(moving.lower[count + pair])
     # It asks wrist 1 to slow down: the folding command itself violates it.
     assert moving.A[count + pair] @ folding < moving.lower[count + pair]

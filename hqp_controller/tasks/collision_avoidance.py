@@ -3,11 +3,11 @@
 One row per (control capsule, obstacle) pair: n^T J qd >= kappa / dt (d_0 - d) + n^T v_o, with d
 the distance from the capsule's axis to the obstacle's surface, n its gradient and J the
 Jacobian of the closest point (Algorithm 2, Eq. 3.13), bounded further by the braking bound
-(``Braking``, also used by the orientation cone; ``capsule_margins`` serves the environment).
+(``braking.Braking``, shared with the other avoidance families; ``capsule_margins`` serves the
+environment).
 Spheres are handled for all pairs at once by compiled kernels, other ellipsoids pair by pair.
 """
 
-from dataclasses import dataclass
 import math
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
@@ -16,6 +16,7 @@ from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
 from hqp_controller.segment_distance import segment_distance
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
+from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of, check_latency
 from hqp_controller.validation import positive
 import numpy as np
 
@@ -62,112 +63,6 @@ class CollisionAvoidanceTask(Task):
             safety_distance=safety, activation=float(params['activation']),
             segments=bool(params['segments']), tool=bool(params['tool']),
             tool_radius=float(params['tool_radius']), braking=braking)
-
-
-#: Share of a row's best-case deceleration (all joints at their acceleration bound, Eq. 3.7)
-#: that the braking bound plans with: half of it is the peak the linear part of the bound may
-#: ask, and half of that is left to the other rows binding at the same time.
-BRAKING_SHARE = 0.25
-#: Floor of the planned deceleration, m/s^2, for rows that barely move their point.
-MIN_DECELERATION = 0.5
-
-
-@dataclass(frozen=True)
-class Braking:
-    """What keeps avoidance rows meetable under the acceleration bounds of the top level.
-
-    The thesis's row (Eqs. 3.11-3.12) lets the clearance x = d - d_0 close at kappa / dt x, a
-    speed that can need more deceleration than Eq. 3.7 allows, and it acts on a state that is
-    ``latency`` old. With braking, the closing speed allowed is also at most the speed v from
-    which a deceleration a stops within x after a reaction time L: v L + v^2 / (2 a) <= x, i.e.
-    v = sqrt((a L)^2 + 2 a x) - a L, with a = ``BRAKING_SHARE`` times the row's best-case
-    deceleration sum_i |(n^T J)_i| qdd_max_i and L = ``reaction_time``. A row turns on (finite
-    bound) once x <= max(activation, v_r L + v_r^2 / (2 a)) + safety_distance, v_r being the
-    fastest closing speed reachable next tick, so that braking never starts too late.
-
-    Attributes:
-        qd_previous: (n,) previous command, rad/s (this tick's closing speeds).
-        qdd_max: (n,) joint acceleration bounds, rad/s^2.
-        dt: control period, s.
-        latency: worst age of the joint state the command is computed from plus the command's
-            delay to the joints, s.
-        safety_distance: clearance kept between surfaces, m.
-    """
-
-    qd_previous: np.ndarray
-    qdd_max: np.ndarray
-    dt: float
-    latency: float
-    safety_distance: float
-
-    @property
-    def reaction_time(self) -> float:
-        """The L of the braking curve, s: e (latency + dt).
-
-        The curve's slope at contact is 1 / L; a loop delayed by latency + dt (the state's age
-        and the tick the command is held) settles onto the margin without overshoot only when
-        that gain times the delay is at most 1 / e.
-        """
-        return math.e * (self.latency + self.dt)
-
-    def reach(self, activation: float, speed: float) -> float:
-        """Largest clearance, m, at which a row closing at most at ``speed`` m/s can turn on."""
-        stopping = speed * self.reaction_time + speed * speed / (2.0 * MIN_DECELERATION)
-        return max(activation, stopping) + self.safety_distance
-
-
-def check_latency(task: str, latency: Any) -> None:
-    """Refuse a ``latency`` parameter (s) of a braking task that is not a number in [0, 1).
-
-    Raises:
-        ValueError: naming ``task`` and the value.
-    """
-    if not (isinstance(latency, (int, float)) and 0.0 <= latency < 1.0):
-        raise ValueError(f'{task}: latency must be a number of s in [0, 1), got {latency!r}')
-
-
-def braking_of(state: TickState, params: Dict[str, Any], safety: float) -> Optional[Braking]:
-    """Return the braking bound of an avoidance task this tick, or None when ``braking`` is off.
-
-    Args:
-        state: the tick (previous command, acceleration limits, period).
-        params: the task's parameters, with ``braking`` (bool) and ``latency`` (s).
-        safety: its safety distance, m.
-    """
-    if not params['braking']:
-        return None
-    return Braking(state.qd_previous, state.robot.qdd_max, state.dt, float(params['latency']),
-                   safety)
-
-
-def avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray,
-                    gain: float, activation: float, braking: Optional[Braking]) -> np.ndarray:
-    """Lower bounds (m,) of avoidance rows n^T J qd >= ... (Eqs. 3.11-3.12, ``Braking``).
-
-    Args:
-        x: (m,) clearances beyond the margins, d - d_0, m.
-        rows: (m, n) the rows n^T J, m/rad.
-        normal_velocity: (m,) n^T v_o, m/s.
-        gain: kappa / dt, 1/s.
-        activation: clearance, m, beyond which a row of the thesis is unbounded.
-        braking: the braking bound, or None for the thesis's row alone.
-    """
-    if braking is None:
-        lower = normal_velocity - gain * x
-        lower[x > activation] = -np.inf
-        return lower
-    capability = np.abs(rows) @ braking.qdd_max
-    deceleration = np.maximum(BRAKING_SHARE * capability, MIN_DECELERATION)
-    closing = np.maximum(normal_velocity - rows @ braking.qd_previous, 0.0)
-    closing += capability * braking.dt
-    reaction = braking.reaction_time
-    # Turn-on clearance v_r (L + v_r / (2 a)), then the braking curve's speed at x.
-    on = closing * (reaction + closing / (2.0 * deceleration))
-    lag = deceleration * reaction
-    stopping = np.sqrt(lag * lag + 2.0 * deceleration * np.maximum(x, 0.0)) - lag
-    lower = normal_velocity - np.minimum(gain * x, stopping)
-    lower[x > np.maximum(on, activation) + braking.safety_distance] = -np.inf
-    return lower
 
 
 def _avoidance_row(normal: np.ndarray, point_jacobian: np.ndarray, distance: float,
@@ -256,25 +151,26 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     start_j = kin.capsule_start_jacobians[first:last]
     end_j = kin.capsule_end_jacobians[first:last]
     margins = capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last)
-    # Beyond this clearance no row can be on this tick (``Braking.reach``).
-    reach = activation if braking is None else braking.reach(
-        activation, closing_speed_bound(obstacles.velocities, start_j, end_j, braking))
+    # Per obstacle, the clearance beyond which no row can be on this tick (``Braking.reach``).
+    reach = (np.full(len(obstacles), activation) if braking is None
+             else _reaches(obstacles.velocities, start_j, end_j, activation, braking))
     if obstacles.all_spheres:
         return _sphere_rows(starts, ends, start_j, end_j, margins, obstacles.centers,
                             obstacles.padded_radii, obstacles.velocities, gain, activation,
-                            reach, braking)
+                            float(np.max(reach)), braking)
     spheres = obstacles.spheres
     blocks = []
     if spheres.any():
         blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins,
                                    obstacles.centers[spheres], obstacles.padded_radii[spheres],
-                                   obstacles.velocities[spheres], gain, activation, reach,
-                                   braking))
+                                   obstacles.velocities[spheres], gain, activation,
+                                   float(np.max(reach[spheres])), braking))
     others = ~spheres
     # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules it
     # brings within reach need the exact (iterative) segment distance.
     _, _, norms = _closest_to_centers(starts, ends, obstacles.centers[others])
-    near_all = norms - obstacles.padded_bounding_radii[others][:, None] - margins <= reach
+    near_all = (norms - obstacles.padded_bounding_radii[others][:, None] - margins
+                <= reach[others][:, None])
     for obstacle, near in zip(obstacles.subset(others), near_all):
         for i in range(len(starts)):
             if near[i]:
@@ -328,6 +224,19 @@ def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarra
     t = np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
     offsets = starts + t[..., None] * d12 - centers[:, None, :]
     return t, offsets, np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
+
+
+def _reaches(velocities: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
+             activation: float, braking: Braking) -> np.ndarray:
+    """Per obstacle (O,), the clearance, m, beyond which none of its rows can be on.
+
+    ``Braking.reach`` for the closing speed bound of the arm's points plus the obstacle's speed
+    (``velocities`` (O, 3) m/s): a moving obstacle reaches farther than a static one, as its
+    weakest rows must turn on while their point can still get up to speed.
+    """
+    speeds = np.sqrt(np.einsum('ok,ok->o', velocities, velocities))
+    arm = closing_speed_bound(np.zeros((1, 3)), start_j, end_j, braking)
+    return np.asarray(braking.reach(activation, arm + speeds, speeds), dtype=float)
 
 
 def closing_speed_bound(obstacle_velocities: np.ndarray, start_j: np.ndarray,

@@ -27,9 +27,8 @@ from hqp_controller import environment as shapes
 from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.collision_avoidance import (avoidance_lower, Braking, braking_of,
-                                                      capsule_margins, check_latency,
-                                                      closing_speed_bound)
+from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of, check_latency
+from hqp_controller.tasks.collision_avoidance import capsule_margins, closing_speed_bound
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.

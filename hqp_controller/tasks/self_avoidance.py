@@ -36,7 +36,7 @@ from hqp_controller.arm_spec import arm_spec, robot_bodies
 from hqp_controller.jit import compiled
 from hqp_controller.robot_description import load, RobotDescription
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.collision_avoidance import avoidance_lower, Braking
+from hqp_controller.tasks.braking import avoidance_lower, Braking
 import mujoco
 import numpy as np
 
@@ -222,7 +222,10 @@ def self_avoidance(model: SelfCollisionModel, q: np.ndarray, kappa: float, dt: f
                    braking: Optional[Braking] = None) -> Rows:
     """Rows keeping every protected pair ``safety_distance`` apart (see the module docstring).
 
-    With ``braking``, each pair also gets a look-ahead row (the second half of the rows): the
+    With ``braking``, the rows of Eq. 3.12 are bounded by the braking curve as the obstacle
+    rows are (``braking.Braking``, the relative Jacobian's capability), so a pair closing fast
+    is slowed before d_0, not at it; and each pair also gets a look-ahead row (the second half
+    of the rows): the
     hull distance of polytopes is only piecewise smooth, and a pair whose closest features are
     flat faces parallel to the motion (the forearm and wrist 2 housings while wrist 1 turns)
     shows d' = 0 until another pair of features takes over and closes fast. So the distance is
@@ -253,10 +256,12 @@ def self_avoidance(model: SelfCollisionModel, q: np.ndarray, kappa: float, dt: f
     if not 0.0 < kappa <= 1.0 or not dt > 0.0:
         raise ValueError(f'self_avoidance needs kappa in (0, 1] and dt > 0, got {kappa}, {dt}')
     q = np.asarray(q, dtype=float)
-    reach = activation + safety_distance
+    # With braking every pair is evaluated (13 hull distances for the UR10, some 0.1 ms): its
+    # turn-on clearance grows with its closing speed, which is known only from its row.
+    reach = activation + safety_distance if braking is None else EVERY_PAIR
     distances, rows = model.rows(q, reach)
     x = distances - safety_distance
-    lower = avoidance_lower(x, rows, np.zeros(len(x)), kappa / dt, activation, None)
+    lower = avoidance_lower(x, rows, np.zeros(len(x)), kappa / dt, activation, braking)
     lower[distances > reach] = -np.inf
     if braking is None:
         return Rows(rows, lower, np.full(len(x), np.inf), 'self_avoidance')
@@ -266,6 +271,8 @@ def self_avoidance(model: SelfCollisionModel, q: np.ndarray, kappa: float, dt: f
                 'self_avoidance')
 
 
+#: Reach, m, that evaluates every pair of hulls (farther apart than any two points of an arm).
+EVERY_PAIR = 10.0
 #: Share of the joint acceleration bounds the look-ahead's stop assumes (the rest is left to
 #: the other rows binding at the same time).
 LOOKAHEAD_SHARE = 0.5
@@ -331,7 +338,7 @@ class SelfAvoidanceTask(Task):
         if params['braking']:
             latency = LATENCY if params['latency'] is None else float(params['latency'])
             braking = Braking(state.qd_previous, state.robot.qdd_max, state.dt, latency,
-                              safety)
+                              safety, state.robot.qd_max)
         rows = self_avoidance(self.model, state.kinematics.q, self._kappa(state), state.dt,
                               safety, float(params['activation']), braking)
         rows.name = self.name
