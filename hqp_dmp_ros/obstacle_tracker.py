@@ -85,8 +85,9 @@ class ObstacleTracker:
     a window of stamped poses (``velocity_window`` s, at least ``MIN_SAMPLES`` poses over
     ``MIN_SPAN`` s) by a least-squares line, with noise rejected twice: a fitted displacement over
     the window below ``deadband`` is no motion, and a moving estimate changes by at most
-    ``max_acceleration`` per second of stamps (the first fit past the deadband is taken whole). The velocity is used in Eq. 3.12's obstacle term,
-    and the pose of a moving obstacle is its last one, never extrapolated: instead it carries a
+    ``max_acceleration`` per second of stamps (the first fit past the deadband is taken
+    whole). The velocity is used in Eq. 3.12's obstacle term, and the pose of a moving obstacle
+    is its last one, never extrapolated: instead it carries a
     ``margin`` of its speed times its age (``now`` less its stamp), the distance it may have
     travelled since it was seen. An estimate that cannot be trusted (faster than
     ``max_obstacle_speed``, or a pose that jumps farther from the prediction than ``deadband``
