@@ -136,19 +136,29 @@ def test_rows_bound_the_rate_of_the_capsule_distance(robot: UR10Model) -> None:
     rows, sources = environment_avoidance(kinematics, environment, 0.2, 0.01,
                                           activation=10.0)
     capsules = len(robot.segments) + 1
-    assert rows.size == 2 * capsules
-    assert sources == ['environment/pedestal'] * capsules + ['environment/floor'] * capsules
+    # Per shape: tool0 and the segments, then each segment's start and end as points.
+    per_shape = capsules + 2 * len(robot.segments)
+    assert rows.size == 2 * per_shape
+    assert sources == ['environment/pedestal'] * per_shape + ['environment/floor'] * per_shape
     rng = np.random.default_rng(3)
     qd = rng.normal(size=6) * 0.1
     dt = 1e-6
     later = robot.forward(q + qd * dt)
+
+    def segments(kin):
+        links = slice(1, None)
+        return (np.concatenate((kin.capsule_starts, kin.capsule_starts[links],
+                                kin.capsule_ends[links])),
+                np.concatenate((kin.capsule_ends, kin.capsule_starts[links],
+                                kin.capsule_ends[links])))
+
+    radii = np.concatenate(([0.0], robot.segment_radii))
+    margins = np.concatenate((radii, radii[1:], radii[1:])) + 0.02
     for index, shape in enumerate(environment.shapes):
-        _, now, _ = env.segment_distances(shape, kinematics.capsule_starts,
-                                          kinematics.capsule_ends)
-        _, then, _ = env.segment_distances(shape, later.capsule_starts, later.capsule_ends)
-        block = slice(index * capsules, (index + 1) * capsules)
+        _, now, _ = env.segment_distances(shape, *segments(kinematics))
+        _, then, _ = env.segment_distances(shape, *segments(later))
+        block = slice(index * per_shape, (index + 1) * per_shape)
         np.testing.assert_allclose(rows.A[block] @ qd, (then - now) / dt, atol=1e-4)
-        margins = np.concatenate(([0.0], robot.segment_radii)) + 0.02
         np.testing.assert_allclose(rows.lower[block], 20.0 * (margins - now))
     far, _ = environment_avoidance(robot.forward(HOME), environment, 0.2, 0.01,
                                    exclude={'pedestal': ['upper_arm']})

@@ -66,7 +66,8 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
             None: the rows above alone.
 
     Returns:
-        The rows, shape by shape and capsule by capsule (tool0 first), and per row its source,
+        The rows, shape by shape: capsule by capsule (tool0 first), then the start and then
+        the end of each link segment (``_control_segments``); and per row its source,
         ``environment/<shape>``.
     """
     if not 0.0 < kappa <= 1.0 or not dt > 0.0:
@@ -77,17 +78,15 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     first, last = (0 if tool else 1), (len(kin.capsule_starts) if segments else 1)
     if first >= last or not environment.shapes:
         return Rows.empty(n, 'environment_avoidance'), []
-    names = tuple(capsule_names)[first:last]
-    starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
-    margins = capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last)
+    starts, ends, start_j, end_j, names, margins = _control_segments(
+        kin, tuple(capsule_names), first, last,
+        capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last))
     count, shape_count = len(starts), len(environment.shapes)
     shape_names = tuple([shape.name for shape in environment.shapes])
     excluded = tuple([(shape, tuple(exclude[shape])) for shape in shape_names
                       if exclude and exclude.get(shape)])
     sources, skipped = _sources_and_skipped(shape_names, names, excluded)
     sources = list(sources)
-    start_j = kin.capsule_start_jacobians[first:last]
-    end_j = kin.capsule_end_jacobians[first:last]
     # Beyond this clearance no row can be on this tick (``Braking.reach``, a static shape).
     reach = activation if braking is None else braking.reach(
         activation, closing_speed_bound(np.zeros((1, 3)), start_j, end_j, braking))
@@ -107,6 +106,36 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     lower[far.reshape(size)] = -np.inf
     return (Rows(rows, lower, np.full(size, np.inf), 'environment_avoidance'),
             sources)
+
+
+def _control_segments(kin: Kinematics, capsule_names: Tuple[str, ...], first: int, last: int,
+                      margins: np.ndarray) -> Tuple[np.ndarray, ...]:
+    """The segments with rows: the capsules ``first:last``, then each link segment's two ends.
+
+    A segment's distance to a shape is convex along it, and its closest point jumps from one
+    end to the other when the segment turns through parallel to a face (the forearm beside the
+    pedestal): the end that becomes closest may already be closing fast, which the row of the
+    closest point could not see. Each end is a segment of length zero with a row of its own, so
+    its approach is braked for all along.
+
+    Returns:
+        starts, ends (C, 3) m, their Jacobians (C, 3, n) m/rad, names (C,) and margins (C,) m.
+    """
+    links = slice(max(first, 1), last)
+    starts = np.concatenate((kin.capsule_starts[first:last], kin.capsule_starts[links],
+                             kin.capsule_ends[links]))
+    ends = np.concatenate((kin.capsule_ends[first:last], kin.capsule_starts[links],
+                           kin.capsule_ends[links]))
+    start_j = np.concatenate((kin.capsule_start_jacobians[first:last],
+                              kin.capsule_start_jacobians[links],
+                              kin.capsule_end_jacobians[links]))
+    end_j = np.concatenate((kin.capsule_end_jacobians[first:last],
+                            kin.capsule_start_jacobians[links], kin.capsule_end_jacobians[links]))
+    link_names = capsule_names[links]
+    names = capsule_names[first:last] + link_names + link_names
+    link_margins = margins[max(first, 1) - first:]
+    return (starts, ends, start_j, end_j, names,
+            np.concatenate((margins, link_margins, link_margins)))
 
 
 @functools.lru_cache(maxsize=64)
