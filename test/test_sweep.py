@@ -1,8 +1,8 @@
 """hqp-dmp sweep: seeded scene generation, classification, a 20-scene campaign, Ray on loopback.
 
-The campaign test does not assert zero contacts (that is the safety work's acceptance); it
-asserts that the table counts what the scenes' own results say, and that a written worst scene
-reruns to the same summary through ``hqp-dmp run``'s code path.
+The campaign tests assert that the table counts what the scenes' own results say, that a
+written worst scene reruns to the same summary through ``hqp-dmp run``'s code path, and (a strict
+xfail until issue 13's acceptance is met) that its avoidable scenes touch nothing.
 """
 
 import importlib.util
@@ -215,21 +215,21 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
         assert f'| {label} | {table[label]["scenes"]} | {table[label]["success"]} |' in markdown
 
 
-@pytest.mark.xfail(strict=True, reason='issue 13 acceptance not met yet: in sweep_7_0010 the '
-                   'upper arm touches a moving sphere near the shoulder, where its rows (n^T J of '
-                   'a few cm/rad) turn on and brake too late (the MIN_DECELERATION floor of '
-                   'tasks/collision_avoidance.py)')
-def test_campaign_avoidable_scenes_touch_no_obstacle_and_no_environment(campaign) -> None:
-    # Self contacts (forearm and wrist) are not avoided by any task yet: counted, not asserted.
+@pytest.mark.xfail(strict=True, reason='issue 13 acceptance not met yet: in sweep_7_0012 two '
+                   'ellipsoids close on the upper arm from opposite sides at 0.25 m/s each; their '
+                   'rows cannot both be met and the arm is pinched (-6 cm); the scene classifier '
+                   'does not call such a pincer unavoidable')
+def test_campaign_avoidable_scenes_touch_nothing(campaign) -> None:
+    # Every kind of sim ground-truth contact: obstacles, environment (pedestal, floor), self.
     _, outcome = campaign
     avoidable = [row for row in outcome['results'] if row['avoidable']]
     assert len(avoidable) >= CAMPAIGN_SCENES // 2
+    touched = {row['name']: row['summary']['contacts_by_pair'] for row in avoidable
+               if row['contact_steps'] > 0 or row['summary']['contacts_by_pair']}
+    assert not touched
     for row in avoidable:
-        touched = [pair for pair in row['summary']['contacts_by_pair']
-                   if pair.split('|')[1].startswith('scenario/')
-                   or pair.split('|')[1] in ('pedestal', 'floor')]
-        assert not touched, (row['name'], touched)
         assert row['summary']['environment_contact_steps'] == 0, row['name']
+        assert row['summary']['self_contact_steps'] == 0, row['name']
         assert row['min_clearance_m'] is None or row['min_clearance_m'] >= 0.0, row['name']
 
 
