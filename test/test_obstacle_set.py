@@ -150,11 +150,12 @@ def test_controller_commands_from_a_set_equal_those_from_a_list(seed):
         a = by_set.step(q, target, obstacle_set, tick * 0.01)
         b = by_list.step(q, target, list(obstacles), tick * 0.01)
         np.testing.assert_array_equal(a.command, b.command)
-        # The level also holds the environment's rows (pedestal and floor), 12 of them.
+        # The level also holds the environment's rows (pedestal and floor), 32 of them: per
+        # shape tool0 and the 5 segments, and the 2 ends of each segment.
         environment = [task for level in by_set.stack.levels for task in level.tasks
                        if task.type_name == 'environment_avoidance'][0]
-        assert len(environment.sources) == 12
-        assert a.diagnostics['rows_collision_avoidance'] == len(obstacles) * 6 + 12 or \
+        assert len(environment.sources) == 32
+        assert a.diagnostics['rows_collision_avoidance'] == len(obstacles) * 6 + 32 or \
             a.diagnostics['rows_collision_avoidance'] == 0
         q = q + a.command * 0.01
 
