@@ -110,7 +110,7 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
 
 def _control_segments(kin: Kinematics, capsule_names: Tuple[str, ...], first: int, last: int,
                       margins: np.ndarray) -> Tuple[np.ndarray, ...]:
-    """The segments with rows: the capsules ``first:last``, then each link segment's two ends.
+    """Return the segments with rows: the capsules ``first:last``, then each segment's ends.
 
     A segment's distance to a shape is convex along it, and its closest point jumps from one
     end to the other when the segment turns through parallel to a face (the forearm beside the
