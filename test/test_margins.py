@@ -11,7 +11,7 @@ from closed_loop import run_loop, still
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.targets import Target
-from hqp_controller.tasks.braking import Braking, BRAKING_SHARE
+from hqp_controller.tasks.braking import avoidance_lower, Braking, BRAKING_SHARE
 import numpy as np
 import pytest
 from ros_graph import Q0, START
@@ -82,6 +82,32 @@ def test_activation_covers_the_stopping_distance() -> None:
     assert lower(2.0 * stopping) == -np.inf
     # Far within the stopping distance the bound asks to close no faster than the braking curve.
     assert lower(0.05) > -speed
+
+
+def test_a_weak_row_turns_on_as_early_as_its_own_deceleration_needs() -> None:
+    # The upper arm at the shoulder: 0.09 m/rad of shoulder pan, an obstacle closing at 0.43 m/s
+    # (sweep_7_0010). It plans with a quarter of 0.09 x 5 m/s^2 and its top speed 0.19 m/s.
+    row = np.array([[0.09, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    qd_max = np.full(6, 2.094)
+    rule = Braking(np.zeros(6), np.full(6, ACCELERATION), DT, 0.06, MARGIN, qd_max)
+    deceleration = BRAKING_SHARE * 0.09 * ACCELERATION
+    closing = 0.43 + 0.09 * ACCELERATION * DT
+    top = 0.09 * 2.094
+    on = closing * rule.reaction_time + top * (2.0 * closing - top) / (2.0 * deceleration)
+
+    def lower(x: float) -> float:
+        return float(avoidance_lower(np.array([x]), row, np.array([0.43]), 20.0, 0.15,
+                                     rule)[0])
+
+    # A 0.5 m/s^2 floor would have turned it on only at 0.29 m.
+    assert on > 0.5
+    assert np.isfinite(lower(0.99 * on + MARGIN))
+    assert lower(on + MARGIN + 0.01) == -np.inf
+    # Within reach of the broad phase of every task.
+    assert rule.reach(0.15, closing, 0.43) >= on + MARGIN
+    # A row that moves nothing is left unbounded: nothing can be done about it.
+    assert float(avoidance_lower(np.array([0.01]), np.zeros((1, 6)), np.array([0.43]), 20.0,
+                                 0.15, rule)[0]) == -np.inf
 
 
 def test_obstacle_margin_adds_to_the_clearance() -> None:
