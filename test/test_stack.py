@@ -34,7 +34,8 @@ def test_presets_exist_and_load():
 def test_table_4_4_levels_have_the_table_dimensions(robot):
     """Table 4.4: n_dof bounds, n_links n_obstacles avoidance rows, 3 stream rows, 3 tracking.
 
-    The avoidance level also has n_links rows per environment shape (the pedestal, the floor).
+    The avoidance level also has n_links rows per environment shape (the pedestal, the floor),
+    and one per end of each link segment.
     """
     stack = load_stack('table_4_4')
     tool = robot.tool_position(Q)
@@ -44,10 +45,12 @@ def test_table_4_4_levels_have_the_table_dimensions(robot):
     levels = [out.level for out in stack.build(state, skip_unconstrained=False)]
     segments = len(robot.segments) + 1  # the link segments and tool0
     shapes = 2
-    assert [level.m for level in levels] == [6, segments * (len(obstacles) + shapes), 3, 3]
+    per_shape = segments + 2 * len(robot.segments)
+    assert [level.m for level in levels] == [6, segments * len(obstacles) + shapes * per_shape,
+                                             3, 3]
     sources = stack.build(state, skip_unconstrained=False)[1].sources
     assert sources == (['unnamed'] * segments * len(obstacles)
-                       + ['environment/pedestal'] * segments + ['environment/floor'] * segments)
+                       + ['environment/pedestal'] * per_shape + ['environment/floor'] * per_shape)
     skipped = [out.name for out in stack.build(state) if out.level is None]
     assert skipped == ['collision_avoidance', 'obstacle_avoidance']
     bounds = levels[0]
