@@ -2,8 +2,9 @@
 # velocity plateaus and the acceleration slopes of the safety level show in the joint velocities.
 name: safety_bounds
 description: >
-  Attract tool0 from (0.5, 0.5, -0.5) m to (-0.5, 0.5, 0.5) m with the Table 4.4 stack in
-  attractor mode (Fig. 4.30) around a sphere of radius 0.15 m at (0.0, 0.55, 0.0), between start
+  Attract tool0 from (0.5, 0.5, -0.5) m to (-0.5, 0.5, 0.5) m with the package's default stack
+  (Table 4.4 with link and self-collision avoidance, table_4_4_smooth) in attractor mode
+  (Fig. 4.30) around a sphere of radius 0.15 m at (0.0, 0.55, 0.0), between start
   and goal. The joint velocity bounds are cut to 15 % of the UR10's (0.31 rad/s shoulders,
   0.47 rad/s elbow and wrists) and the acceleration bound to 1 rad/s^2: the solver saturates
   them, and the plot shows the plateaus and slopes.
@@ -14,7 +15,10 @@ frame: >
 duration: 14.0
 # tool0 at the thesis start (0.5, 0.5, -0.5) m (UR10Model.inverse_position from the arc start).
 initial_q: [0.5539, -0.1407, 1.5553, -2.0419, -1.589, 0.0]
-stack: table_4_4
+# The safety level under test is the same in every stack. Table 4.4 as printed (table_4_4) has no
+# self-collision level: under these reduced bounds its forearm swings into wrist 2 (732 contact
+# samples), so the experiment runs on the default stack, which keeps them apart.
+stack: table_4_4_smooth
 mode: attractor
 parameters:
   controller:
