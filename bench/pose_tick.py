@@ -44,7 +44,7 @@ from hqp_controller.targets import Target  # noqa: E402
 import mink  # noqa: E402
 import numpy as np  # noqa: E402
 from results_file import command_line, machine_line, publish  # noqa: E402
-from tick import _stats, PERIOD, SEED, SPHERES, START  # noqa: E402
+from tick import _stats, mink_scene, PERIOD, SEED, SPHERES, START  # noqa: E402
 from ur10_sim_bridge.model import build_model, ModelIndex, PEDESTAL_HEIGHT  # noqa: E402
 
 YAW = 0.4
@@ -76,22 +76,11 @@ class MinkPoseStep:
     def __init__(self, description: RobotDescription, qd_max: np.ndarray,
                  spheres: Sequence[Ellipsoid]) -> None:
         self.model = build_model(description)
-        index = ModelIndex.of(self.model, description)
-        self.configuration = mink.Configuration(self.model)
-        for geom, mocap, sphere in zip(index.obstacle_geoms, index.obstacle_mocap, spheres):
-            self.model.geom_size[geom] = sphere.semi_axes
-            self.configuration.data.mocap_pos[mocap] = sphere.center + [0.0, 0.0, PEDESTAL_HEIGHT]
+        self.configuration, self.limits = mink_scene(
+            self.model, ModelIndex.of(self.model, description), spheres, qd_max)
         self.frame = description.tool_frame
         self.task = mink.FrameTask(self.frame, 'site', position_cost=1.0, orientation_cost=1.0)
         self.posture = mink.PostureTask(self.model, cost=1e-3)
-        names = [self.model.joint(j).name for j in range(self.model.njnt)]
-        pairs = [(index.robot_geoms.tolist(), index.obstacle_geoms[:len(spheres)].tolist())]
-        self.limits = [
-            mink.ConfigurationLimit(self.model),
-            mink.VelocityLimit(self.model, dict(zip(names, qd_max))),
-            mink.CollisionAvoidanceLimit(self.model, pairs, minimum_distance_from_collisions=0.02,
-                                         collision_detection_distance=0.15),
-        ]
 
     def set_posture(self, q: np.ndarray) -> None:
         """Use ``q`` (n,) rad as the posture task's target."""

@@ -43,7 +43,7 @@ import gc
 import os
 import sys
 import time
-from typing import Callable, Dict, Iterator, List, Tuple
+from typing import Callable, Dict, Iterator, List, Sequence, Tuple
 
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
@@ -55,6 +55,7 @@ from hqp_controller.controller import Controller  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet  # noqa: E402
 from hqp_controller.targets import Target  # noqa: E402
 import mink  # noqa: E402
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from results_file import machine_line, publish  # noqa: E402
 from ur10_sim_bridge.model import build_model, ModelIndex, PEDESTAL_HEIGHT  # noqa: E402
@@ -75,26 +76,37 @@ def target_at(t: float) -> Target:
     return Target(position, velocity)
 
 
+def mink_scene(model: mujoco.MjModel, index: ModelIndex, spheres: Sequence[Ellipsoid],
+               qd_max: np.ndarray) -> Tuple[mink.Configuration, list]:
+    """Place ``spheres`` in the sim ``model``; return mink's configuration and its limits.
+
+    The limits are the joint range, ``qd_max`` (n,) rad/s and 2 cm between every robot geom and
+    every sphere (detected from 15 cm), as the stack's avoidance keeps.
+    """
+    configuration = mink.Configuration(model)
+    for geom, mocap, sphere in zip(index.obstacle_geoms, index.obstacle_mocap, spheres):
+        model.geom_size[geom] = sphere.semi_axes
+        configuration.data.mocap_pos[mocap] = sphere.center + [0.0, 0.0, PEDESTAL_HEIGHT]
+    names = [model.joint(j).name for j in range(model.njnt)]
+    pairs = [(index.robot_geoms.tolist(), index.obstacle_geoms[:len(spheres)].tolist())]
+    limits = [
+        mink.ConfigurationLimit(model),
+        mink.VelocityLimit(model, dict(zip(names, qd_max))),
+        mink.CollisionAvoidanceLimit(model, pairs, minimum_distance_from_collisions=0.02,
+                                     collision_detection_distance=0.15),
+    ]
+    return configuration, limits
+
+
 class MinkStep:
     """One weighted differential-IK step of mink on the same robot and spheres."""
 
     def __init__(self, qd_max: np.ndarray) -> None:
         self.model = build_model()
-        index = ModelIndex.of(self.model)
-        self.configuration = mink.Configuration(self.model)
-        for geom, mocap, sphere in zip(index.obstacle_geoms, index.obstacle_mocap, SPHERES):
-            self.model.geom_size[geom] = sphere.semi_axes
-            self.configuration.data.mocap_pos[mocap] = sphere.center + [0.0, 0.0, PEDESTAL_HEIGHT]
+        self.configuration, self.limits = mink_scene(self.model, ModelIndex.of(self.model),
+                                                     SPHERES, qd_max)
         self.task = mink.FrameTask('tool0', 'site', position_cost=1.0, orientation_cost=0.0)
         self.posture = mink.PostureTask(self.model, cost=1e-3)
-        names = [self.model.joint(j).name for j in range(self.model.njnt)]
-        pairs = [(index.robot_geoms.tolist(), index.obstacle_geoms[:len(SPHERES)].tolist())]
-        self.limits = [
-            mink.ConfigurationLimit(self.model),
-            mink.VelocityLimit(self.model, dict(zip(names, qd_max))),
-            mink.CollisionAvoidanceLimit(self.model, pairs, minimum_distance_from_collisions=0.02,
-                                         collision_detection_distance=0.15),
-        ]
 
     def set_posture(self, q: np.ndarray) -> None:
         """Use ``q`` (6,) rad as the posture task's target."""
