@@ -21,7 +21,7 @@ controller holds its position when targets stop). Parameter requests rclpy canno
 refused (``hqp_dmp_ros.params.GuardedParameterService``).
 
 ``/dmp/status`` (diagnostic_msgs/DiagnosticArray, every tick of a movement) is WARN while the
-scaled path leaves the UR10's reach and its targets are clipped to the reach sphere
+scaled path leaves the arm's reach and its targets are clipped to the reach sphere
 (``reach_clip``); the first clipped target of a movement is logged once.
 """
 
@@ -100,7 +100,7 @@ PARAMETERS = (
           'past tau is finished, m.', low=1e-5, high=1.0, read_only=True),
     Param('substeps', _CORE.substeps, 'Integration sub-steps per tick.', low=1, high=1000,
           read_only=True),
-    Param('reach_clip', True, "Project targets beyond the UR10's reach onto its "
+    Param('reach_clip', True, "Project targets beyond the arm's reach onto its "
           'reach sphere (less reach_margin), with a WARN in /dmp/status.', read_only=True),
     Param('reach_margin', _CORE.reach_margin, 'How far inside the farthest reachable point '
           'the clipping sphere is, m.', low=0.0, high=0.5, read_only=True),
@@ -291,8 +291,8 @@ class DmpNode(Node):
             self._clip_logged = True
             _, radius = generator.reach
             self.get_logger().warning(
-                f'the DMP path leaves the UR10 reach by {clipped:.3f} m: targets are clipped to '
-                f'the reach sphere ({radius:.3f} m from the shoulder) from '
+                f'the DMP path leaves the {self._robot.name.upper()} reach by {clipped:.3f} m: '
+                f'targets are clipped to the reach sphere ({radius:.3f} m from the shoulder) from '
                 f'{np.round(position, 3).tolist()} on')
         # Built once, updated in place (as the controller's status).
         array = self._status_msg
