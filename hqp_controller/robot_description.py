@@ -72,6 +72,9 @@ class Shipped:
         qd_max: (n,) speed limits replacing the URDF's, rad/s, or None.
         segments: capsules replacing the fitted ones, or None.
         self_contact_excluded: non-adjacent link pairs whose hulls overlap by construction.
+        environment_excluded: (environment shape, capsule) pairs the link's mesh never comes
+            near although its capsule would: ``environment_avoidance`` with ``exclude: robot``
+            gives them no row.
     """
 
     urdf: str
@@ -82,6 +85,7 @@ class Shipped:
     qd_max: Optional[Tuple[float, ...]] = None
     segments: Optional[Tuple[LinkSegment, ...]] = None
     self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
+    environment_excluded: Tuple[Tuple[str, str], ...] = ()
 
 
 #: The robots selectable by name (``robot:=panda``).
@@ -97,15 +101,23 @@ SHIPPED: Dict[str, Shipped] = {
                     _UR_INITIAL,
                     qd_max=(2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416),
                     segments=UR10_SEGMENTS,
-                    self_contact_excluded=(('base_link', 'upper_arm_link'),)),
+                    self_contact_excluded=(('base_link', 'upper_arm_link'),),
+                    # Its upper arm turns in a plane 0.17 m off the pedestal axis and its mesh
+                    # never comes within 8 mm of the pedestal, but its capsule (0.113 m girth,
+                    # for the shoulder housing) would.
+                    environment_excluded=(('pedestal', 'upper_arm'),)),
     # The UR5's and UR3's upper arms, pointing down (shoulder lift > 0.5 rad), do reach their
-    # bases' meshes beside the pedestal: that pair is checked and kept apart.
+    # bases' meshes beside the pedestal: that pair is checked and kept apart. Their meshes also
+    # reach the pedestal (shoulder lift 1.3-1.9 rad), but their fitted capsules, which cover the
+    # shoulder housing, already dip into it at the start posture: a row would hold the arm
+    # still, so that pair is left unprotected (a known gap, docs/environment.md).
     'ur5': Shipped('ur_description/urdf/ur5_robot.urdf', 'tool0', _UR_LINKS, _UR_REST,
-                   _UR_INITIAL),
+                   _UR_INITIAL, environment_excluded=(('pedestal', 'upper_arm'),)),
     # The UR3's shoulder mesh sits on its base's in every posture; MuJoCo filters no
     # parent-child pair whose parent is welded to the world, so the pair is named.
     'ur3': Shipped('ur_description/urdf/ur3_robot.urdf', 'tool0', _UR_LINKS, _UR_REST, _UR_INITIAL,
-                   self_contact_excluded=(('base_link', 'shoulder_link'),)),
+                   self_contact_excluded=(('base_link', 'shoulder_link'),),
+                   environment_excluded=(('pedestal', 'upper_arm'),)),
     # The fingers are not controlled (held closed). The hand, link 8 and the fingers are welded
     # to link 7's body, so there is no hand/link 7 pair; no pair of the Panda touches in every
     # posture or overlaps as hulls only (link 5 and link 7 at the zero pose do collide: joint
@@ -135,6 +147,8 @@ class RobotDescription:
         rest: (n,) a posture away from limits, rad (the posture task's ``q_rest: default``).
         initial: (n,) the simulation's default start, rad.
         self_contact_excluded: non-adjacent link pairs the sim's self-contact check skips.
+        environment_excluded: (environment shape, capsule) pairs without an environment row
+            (``Shipped.environment_excluded``).
     """
 
     name: str
@@ -151,6 +165,7 @@ class RobotDescription:
     rest: Tuple[float, ...]
     initial: Tuple[float, ...]
     self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
+    environment_excluded: Tuple[Tuple[str, str], ...] = ()
 
     @property
     def dof(self) -> int:
@@ -323,8 +338,9 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
 def _shipped(name: str) -> RobotDescription:
     spec = SHIPPED[name]
     path = os.path.join(example_robot_data.getModelPath(spec.urdf), spec.urdf)
-    return from_urdf(path, spec.tool_frame, spec.capsule_links, spec.rest, spec.initial, name,
-                     spec.segments, spec.qd_max, spec.self_contact_excluded)
+    return replace(from_urdf(path, spec.tool_frame, spec.capsule_links, spec.rest, spec.initial,
+                             name, spec.segments, spec.qd_max, spec.self_contact_excluded),
+                   environment_excluded=spec.environment_excluded)
 
 
 def load(robot: str = DEFAULT_ROBOT, tool_frame: Optional[str] = None,
@@ -345,9 +361,11 @@ def load(robot: str = DEFAULT_ROBOT, tool_frame: Optional[str] = None,
         description = _shipped(robot)
         if tool_frame is not None and tool_frame != description.tool_frame:
             spec = SHIPPED[robot]
-            description = from_urdf(description.urdf_path, tool_frame, spec.capsule_links,
-                                    spec.rest, spec.initial, robot, spec.segments, spec.qd_max,
-                                    spec.self_contact_excluded)
+            description = replace(
+                from_urdf(description.urdf_path, tool_frame, spec.capsule_links, spec.rest,
+                          spec.initial, robot, spec.segments, spec.qd_max,
+                          spec.self_contact_excluded),
+                environment_excluded=spec.environment_excluded)
     elif robot.endswith('.urdf'):
         if tool_frame is None:
             raise ValueError(f'robot {robot!r}: a URDF path needs a tool_frame')

@@ -13,13 +13,15 @@ from typing import Set
 from hqp_controller import environment as env
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.robot import UR10Model
+from hqp_controller.robot import RobotModel, UR10Model
+from hqp_controller.robot_description import load
 from hqp_controller.stack import Stack
 from hqp_controller.stack_presets import load_stack, PRESET_DIRECTORY
 from hqp_controller.targets import Goal
-from hqp_controller.tasks.base import LATENCY
+from hqp_controller.tasks.base import LATENCY, TickState
 from hqp_controller.tasks.collision_avoidance import Braking
 from hqp_controller.tasks.environment_avoidance import environment_avoidance
+from hqp_controller.tasks.environment_avoidance import EnvironmentAvoidanceTask
 from hqp_dmp.run import format_summary, run
 from hqp_dmp.scenario import Scenario
 import mujoco
@@ -183,6 +185,29 @@ def test_braking_bounds_a_fast_approach_and_turns_rows_on_early(robot: UR10Model
     assert math.isfinite(early.lower[0]) and late.lower[0] == -np.inf
 
 
+@pytest.mark.parametrize('robot', ['ur10', 'ur5', 'ur3', 'panda'])
+def test_exclude_robot_skips_exactly_the_descriptions_pairs(robot: str) -> None:
+    """``exclude: robot`` (every preset) drops the rows of the arm's own excluded pairs only.
+
+    The URs' upper arms have no pedestal row (the UR5's and UR3's a known gap: their capsules
+    dip into the pedestal at the start); every Panda link keeps its rows.
+    """
+    model = RobotModel(load(robot))
+    q = np.array(model.description.rest)
+    state = TickState(model, model.forward(q), np.zeros(model.dof), None, [], 0.0, 0.01, 0.2)
+    rows = {}
+    for exclude in ('robot', None):
+        task = EnvironmentAvoidanceTask(activation=10.0, braking=False, exclude=exclude)
+        rows[exclude] = task.rows(state)
+    off = {key: np.isinf(value.lower) for key, value in rows.items()}
+    assert not off[None].any()
+    expected = model.description.environment_excluded
+    assert expected == ((('pedestal', 'upper_arm'),) if robot != 'panda' else ())
+    # Each excluded (shape, capsule) pair loses its closest-point row and its two end rows.
+    assert np.count_nonzero(off['robot']) == 3 * len(expected)
+    np.testing.assert_array_equal(rows['robot'].A, rows[None].A)
+
+
 def test_the_upper_arm_never_reaches_the_pedestal() -> None:
     """Why the presets give the upper arm no pedestal row (its capsule would dip into it)."""
     sim = UR10Sim(mode='kinematic')
@@ -204,6 +229,10 @@ def test_the_task_is_in_the_collision_level_of_the_protective_presets() -> None:
         levels = {level.name: [task.type_name for task in level.tasks]
                   for level in load_stack(preset).levels}
         assert 'environment_avoidance' in levels['collision_avoidance'], preset
+        # The arm's own exclusions, never a list written for the UR10 that other arms would get.
+        excludes = [task.params['exclude'] for level in load_stack(preset).levels
+                    for task in level.tasks if task.type_name == 'environment_avoidance']
+        assert excludes == ['robot'], preset
     with pytest.raises(ValueError, match='no environment shape'):
         Stack.from_config({'levels': [{'tasks': [
             {'type': 'environment_avoidance', 'exclude': {'table': ['tool0']}}]}]})

@@ -13,11 +13,11 @@ levels:
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
          activation: 0.1}
-      # The pedestal and the floor of config/environment.yaml. The upper arm turns in a plane
-      # 0.17 m off the pedestal axis and its mesh never comes within 8 mm of the pedestal, but
-      # its capsule (0.113 m girth, for the shoulder housing) would: it has no pedestal row.
+      # The pedestal and the floor of config/environment.yaml. Links whose mesh never comes near a
+      # shape though their capsule would (the UR10's upper arm and the pedestal) have no row
+      # for it: the robot description's environment_excluded (exclude: robot).
       - {type: environment_avoidance, safety_distance: 0.02, activation: 0.1,
-         exclude: {pedestal: [upper_arm]}}
+         exclude: robot}
       # Non-adjacent links kept 1 cm apart on their collision hulls (hqp_controller/
       # self_avoidance.py): the forearm and the wrists otherwise fold into each other.
       - {type: self_avoidance, safety_distance: 0.01, activation: 0.1}

@@ -26,7 +26,7 @@ levels:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
          activation: 0.15}
       - {type: environment_avoidance, safety_distance: 0.02, activation: 0.15,
-         exclude: {pedestal: [upper_arm]}}
+         exclude: robot}
   - name: orientation_limit
     tasks:
       - {type: orientation_cone, axis: [0.0, 0.0, 1.0], direction: [0.0, 0.0, -1.0],

@@ -20,7 +20,7 @@ levels:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
          activation: 0.15}
       - {type: environment_avoidance, safety_distance: 0.02, activation: 0.15,
-         exclude: {pedestal: [upper_arm]}}
+         exclude: robot}
   - name: obstacle_avoidance
     tasks:
       - {type: field, kind: stream, gain: 0.1, danger_distance: 0.3, max_speed: 0.5,

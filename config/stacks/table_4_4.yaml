@@ -17,14 +17,14 @@ levels:
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
          activation: 0.1, braking: false}
-      # The pedestal and the floor of config/environment.yaml. The upper arm turns in a plane
-      # 0.17 m off the pedestal axis and its mesh never comes within 8 mm of the pedestal, but
-      # its capsule (0.113 m girth, for the shoulder housing) would: it has no pedestal row.
+      # The pedestal and the floor of config/environment.yaml. Links whose mesh never comes near a
+      # shape though their capsule would (the UR10's upper arm and the pedestal) have no row
+      # for it: the robot description's environment_excluded (exclude: robot).
       # As printed like the obstacle rows above (braking: false): the pedestal's braking rows
       # beside the thesis's obstacle rows make the level infeasible near an obstacle on the goal,
       # and its least-squares violation then lets tool0 into the sphere (test_controller.py).
       - {type: environment_avoidance, safety_distance: 0.02, activation: 0.1, braking: false,
-         exclude: {pedestal: [upper_arm]}}
+         exclude: robot}
   - name: obstacle_avoidance
     tasks:
       - {type: field, kind: stream, gain: 0.05, danger_distance: 0.1, max_speed: 0.5}

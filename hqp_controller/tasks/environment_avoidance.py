@@ -33,6 +33,8 @@ import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
 SOURCE_PREFIX = 'environment/'
+#: ``exclude``'s value that takes the excluded pairs from the robot description.
+ROBOT_EXCLUSIONS = 'robot'
 #: tool0, then the UR10's link segments: the control capsules in the order of ``Kinematics``
 #: (the stack task passes its robot's).
 CAPSULE_NAMES = ('tool0',) + tuple(segment.name for segment in UR10_SEGMENTS)
@@ -162,7 +164,9 @@ class EnvironmentAvoidanceTask(Task):
 
     Parameters: ``environment`` (a YAML path; the source tree's ``config/environment.yaml``
     when empty), ``safety_distance``, ``activation``, ``segments``, ``tool``, ``tool_radius``,
-    ``exclude`` and ``kappa`` (the controller's when None), as for ``environment_avoidance``;
+    ``exclude`` (a mapping as for ``environment_avoidance``, or ``robot``: the tick's robot
+    description's ``environment_excluded`` pairs) and ``kappa`` (the controller's when None), as
+    for ``environment_avoidance``;
     ``braking`` (default true) and ``latency`` (s, ``tasks.base.LATENCY``) as for
     ``collision_avoidance``.
     """
@@ -178,9 +182,13 @@ class EnvironmentAvoidanceTask(Task):
         path = str(self.params['environment'] or '')
         self.environment = shapes.load(path or None)
         exclude = self.params['exclude'] or {}
+        #: ``exclude: robot``: the robot description's ``environment_excluded`` pairs.
+        self.from_robot = exclude == ROBOT_EXCLUSIONS
+        if self.from_robot:
+            exclude = {}
         if not isinstance(exclude, Mapping):
             raise ValueError(f'environment_avoidance exclude must map shape names to capsule '
-                             f'names, got {exclude!r}')
+                             f'names or be {ROBOT_EXCLUSIONS!r}, got {exclude!r}')
         for shape in exclude:
             self.environment.shape(shape)
         for what in ('safety_distance', 'activation', 'tool_radius'):
@@ -201,6 +209,17 @@ class EnvironmentAvoidanceTask(Task):
             state.kinematics, self.environment, self._kappa(state), state.dt,
             safety_distance=safety, activation=float(params['activation']),
             segments=bool(params['segments']), tool=bool(params['tool']),
-            tool_radius=float(params['tool_radius']), exclude=self.exclude,
+            tool_radius=float(params['tool_radius']), exclude=self._exclusions(state),
             capsule_names=('tool0',) + tuple(state.robot.segment_names), braking=braking)
         return rows
+
+    def _exclusions(self, state: TickState) -> Mapping[str, Tuple[str, ...]]:
+        """Return the excluded capsules per shape: the stack's, or the tick's robot's."""
+        if not self.from_robot:
+            return self.exclude
+        names = {shape.name for shape in self.environment.shapes}
+        exclude: Dict[str, Tuple[str, ...]] = {}
+        for shape, capsule in state.robot.description.environment_excluded:
+            if shape in names:
+                exclude[shape] = exclude.get(shape, ()) + (capsule,)
+        return exclude
