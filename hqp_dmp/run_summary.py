@@ -198,11 +198,19 @@ def summarise(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_
 
 
 def json_value(value: Any) -> Any:
-    """Replace non-finite floats (no obstacle: infinite clearance) by null, as JSON has none."""
+    """Return ``value`` as plain JSON, through lists, tuples and dicts.
+
+    Non-finite floats (no obstacle: infinite clearance) become null, as JSON has none; numpy
+    scalars become plain numbers.
+    """
+    if isinstance(value, dict):
+        return {k: json_value(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_value(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         return None
-    if isinstance(value, list):
-        return [json_value(v) for v in value]
     return value
 
 

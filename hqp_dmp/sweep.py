@@ -35,9 +35,10 @@ from typing import Any, Callable, Iterable, Iterator
 from hqp_controller.robot_description import DEFAULT_ROBOT, SHIPPED
 from hqp_dmp import scenes
 from hqp_dmp.run import run
+from hqp_dmp.run_summary import json_value
 from hqp_dmp.scenario import package_path, Scenario
-from hqp_dmp.sweep_table import (CLASSES, cm, format_report, format_table, json_value, tabulate,
-                                 worst, write_worst)
+from hqp_dmp.sweep_table import (CLASSES, cm, format_report, format_table, tabulate, worst,
+                                 write_worst)
 
 __all__ = ['CLASSES', 'contact_steps', 'format_report', 'format_table', 'isolated_ros', 'main',
            'prepare_scene', 'run_local', 'run_ray', 'run_scene', 'SUCCESS_DISTANCE', 'sweep',

@@ -5,6 +5,7 @@ import os
 from typing import Any, Iterable
 
 from hqp_controller.robot_description import DEFAULT_ROBOT
+from hqp_dmp.run_summary import json_value
 import numpy as np
 import yaml
 
@@ -71,19 +72,6 @@ def format_table(table: dict[str, dict[str, Any]]) -> str:
                      f'{cm(row["clearance_min"])} / {cm(row["clearance_p5"])} / '
                      f'{cm(row["clearance_median"])} |')
     return '\n'.join(lines)
-
-
-def json_value(value: Any) -> Any:
-    """Plain JSON: non-finite floats become null, numpy scalars plain numbers."""
-    if isinstance(value, dict):
-        return {k: json_value(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_value(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def write_worst(rows: list[dict], out_dir: str) -> list[str]:
