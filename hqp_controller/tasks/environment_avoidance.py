@@ -217,9 +217,19 @@ class EnvironmentAvoidanceTask(Task):
         """Return the excluded capsules per shape: the stack's, or the tick's robot's."""
         if not self.from_robot:
             return self.exclude
-        names = {shape.name for shape in self.environment.shapes}
-        exclude: Dict[str, Tuple[str, ...]] = {}
-        for shape, capsule in state.robot.description.environment_excluded:
-            if shape in names:
-                exclude[shape] = exclude.get(shape, ()) + (capsule,)
-        return exclude
+        return _robot_exclusions(tuple(shape.name for shape in self.environment.shapes),
+                                 state.robot.description.environment_excluded)
+
+
+@functools.lru_cache(maxsize=16)
+def _robot_exclusions(shape_names: Tuple[str, ...], pairs: Tuple[Tuple[str, str], ...]
+                      ) -> Mapping[str, Tuple[str, ...]]:
+    """Return a description's excluded (shape, capsule) pairs per shape, for the shapes present.
+
+    The same every tick of a stack: computed once per environment and robot (read-only use).
+    """
+    exclude: Dict[str, Tuple[str, ...]] = {}
+    for shape, capsule in pairs:
+        if shape in shape_names:
+            exclude[shape] = exclude.get(shape, ()) + (capsule,)
+    return exclude
