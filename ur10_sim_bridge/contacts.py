@@ -1,16 +1,17 @@
-"""What the simulated robot touches: its contact report, and its distances to the obstacles.
+"""What the simulated robot touches: its contact report, and its contacts with the obstacles.
 
 * :class:`ContactDetector` names every robot contact of a physics state: with the environment
   (the physics model's own contacts), with an obstacle or between two of its links (a second,
   detect-only model, ``ur10_sim_bridge.model.build_detector_model``, that follows the physics).
-* :class:`ObstacleGaps` measures the robot's geoms against the obstacles' with
-  ``mj_geomDistance`` behind a bounding-sphere broad phase: the pairs in contact (counted at
-  every physics step) and the ground-truth clearance (when it is read).
+* :class:`ObstacleGaps` counts the (robot geom, obstacle) pairs in contact with
+  ``mj_geomDistance`` behind a bounding-sphere broad phase.
+
+Both are the full checks; ``ur10_sim_bridge.contact_monitor`` runs them only at the states
+where ``ur10_sim_bridge.pair_bounds`` cannot prove every pair apart.
 """
 
 import copy
 import functools
-import math
 from typing import List, NamedTuple, Optional, Sequence, Set, Tuple
 
 from hqp_controller.environment import Environment
@@ -23,8 +24,6 @@ from ur10_sim_bridge.model import build_detector_model, ModelIndex
 
 #: The kinds of ``Contact``.
 CONTACT_KINDS = ('environment', 'obstacle', 'self')
-# mj_geomDistance reports at most distmax: far enough for any clearance in a UR10's workspace, m.
-_FAR = 100.0
 # Below this distance (m) every pair is evaluated exactly, so that no contact is missed.
 CONTACT_DISTANCE = 1e-6
 
@@ -46,7 +45,7 @@ class Contact(NamedTuple):
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled_detector(description: RobotDescription,
+def compiled_detector(description: RobotDescription,
                        environment: Environment) -> mujoco.MjModel:
     """Compile the detect-only model once per process, arm and world; each simulation copies it."""
     return build_detector_model(description, environment)
@@ -66,7 +65,7 @@ class ContactDetector:
     def __init__(self, description: RobotDescription, environment: Environment,
                  index: ModelIndex, bodies: Sequence[str], physics: mujoco.MjData) -> None:
         self._environment = environment
-        self.model = copy.deepcopy(_compiled_detector(description, environment))
+        self.model = copy.deepcopy(compiled_detector(description, environment))
         self.data = mujoco.MjData(self.model)
         self._physics = physics
         # Views of the buffers (valid as long as the MjData): the detector's obstacles follow
@@ -81,16 +80,11 @@ class ContactDetector:
         """Copy the obstacles' positions at the next check (after a reset or new obstacles)."""
         self._stale = True
 
-    def check(self, moving: bool, obstacles: Sequence[Ellipsoid], found: Set[Contact]) -> None:
-        """Add the robot's contacts at the current physics state to ``found``.
+    def environment(self, found: Set[Contact]) -> None:
+        """Add the robot's contacts with the environment at the current state to ``found``.
 
         Expects the physics model's collisions to be current (``mj_step1`` or ``mj_collision``):
-        its contacts are the environment's; the detector adds obstacle and self contacts.
-
-        Args:
-            moving: whether an obstacle moves (its position is copied at every check).
-            obstacles: the obstacles by slot (for their names).
-            found: the contacts so far, added to.
+        its contacts are the environment's.
         """
         labels, physics = self._labels, self._physics
         if physics.ncon:
@@ -100,7 +94,16 @@ class ContactDetector:
                     if one[0] != 'robot':
                         one, other = other, one
                     found.add(Contact(one[1], other[1], 'environment'))
-        detector, data = self.model, self.data
+
+    def check(self, moving: bool, obstacles: Sequence[Ellipsoid], found: Set[Contact]) -> None:
+        """Add the robot's obstacle and self contacts at the current physics state to ``found``.
+
+        Args:
+            moving: whether an obstacle moves (its position is copied at every check).
+            obstacles: the obstacles by slot (for their names).
+            found: the contacts so far, added to.
+        """
+        detector, data, labels = self.model, self.data, self._labels
         self._qpos[:] = self._physics_qpos
         if moving or self._stale:
             self._mocap[:] = self._physics_mocap
@@ -140,7 +143,7 @@ class ContactDetector:
 
 
 class ObstacleGaps:
-    """Signed distances between the robot's geoms and the active obstacles' geoms.
+    """The (robot geom, obstacle) pairs in contact, by signed distance.
 
     Args:
         model: the physics model.
@@ -161,7 +164,7 @@ class ObstacleGaps:
         self._active_geoms = np.ascontiguousarray(obstacle_geoms, dtype=np.int64)
         count = len(self._robot_geoms) * len(obstacle_geoms)
         self._candidates = np.empty((count, 2), dtype=np.int64)
-        self._pair_bounds = np.empty(count)
+        self._gaps = np.empty(count)
 
     def contacts(self) -> int:
         """Return the number of (robot geom, obstacle) pairs in contact at the current state.
@@ -170,8 +173,7 @@ class ObstacleGaps:
         (whether they are closer than ``CONTACT_DISTANCE``, which returns early otherwise).
         """
         count = sphere_gaps(self._geom_xpos, self._geom_rbound, self._robot_geoms,
-                            self._active_geoms, CONTACT_DISTANCE, self._candidates,
-                            self._pair_bounds)
+                            self._active_geoms, CONTACT_DISTANCE, self._candidates, self._gaps)
         contacts = 0
         if count:
             model, data = self._model, self._data
@@ -180,30 +182,3 @@ class ObstacleGaps:
                                           None) <= 0.0:
                     contacts += 1
         return contacts
-
-    def clearance(self) -> float:
-        """Return the smallest ``mj_geomDistance`` over every (robot geom, obstacle) pair, m.
-
-        Broad phase: the pairs in the order of the gap between their bounding spheres (a lower
-        bound of their distance); each is asked only whether it is closer than the best so far
-        (``distmax``), and the search stops at the first pair whose bound is no closer.
-        ``inf`` without obstacles.
-        """
-        count = sphere_gaps(self._geom_xpos, self._geom_rbound, self._robot_geoms,
-                            self._active_geoms, math.inf, self._candidates, self._pair_bounds)
-        if count == 0:
-            return math.inf
-        model, data = self._model, self._data
-        order = np.argsort(self._pair_bounds[:count], kind='stable').tolist()
-        bounds = self._pair_bounds[:count].tolist()
-        pairs = self._candidates[:count].tolist()
-        best = _FAR
-        for number in order:
-            if bounds[number] >= best:
-                break
-            robot, obstacle = pairs[number]
-            distance = mujoco.mj_geomDistance(
-                model, data, robot, obstacle,
-                best if best > CONTACT_DISTANCE else CONTACT_DISTANCE, None)
-            best = min(best, distance)
-        return best

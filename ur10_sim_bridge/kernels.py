@@ -82,3 +82,67 @@ def sphere_gaps(positions: np.ndarray, radii: np.ndarray, robot: np.ndarray,
                 gaps[count] = gap
                 count += 1
     return count
+
+
+@compiled('MMVJMMVfVI')
+def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
+                pairs: np.ndarray, reference: np.ndarray, current: np.ndarray,
+                distances: np.ndarray, threshold: float, bounds: np.ndarray,
+                doubtful: np.ndarray) -> int:
+    """Bound every pair's distance from below by its last measurement and its motion since.
+
+    For a pair (a, b), b's pose relative to a is (r, R) = (Ra^T (xb - xa), Ra^T Rb). Measured at
+    distance d0 at the relative pose (r0, R0), no point of b has since moved by more than
+    |r - r0| + rbound_b ||R - R0||_F relative to a (each point is r + R p with |p| <= rbound_b),
+    so the pair is at least d0 minus that apart: a conservative bound, at any pose.
+
+    Args:
+        positions: (ngeom, 3) MjData.geom_xpos, m.
+        rotations: (ngeom, 9) MjData.geom_xmat, row-major.
+        radii: (ngeom,) MjModel.geom_rbound (bounding spheres about geom_xpos), m.
+        pairs: (P, 2) geom ids (a, b).
+        reference: (P, 12) each pair's (r0, R0 row-major) at its last measurement.
+        current: (P, 12) filled with each pair's (r, R) now.
+        distances: (P,) each pair's distance at its last measurement, m (-inf: never).
+        threshold: bounds at or below this (or NaN) are doubtful, m.
+        bounds: (P,) filled with the lower bounds, m.
+        doubtful: (P,) filled with the indices of the doubtful pairs.
+
+    Returns:
+        The number of doubtful pairs.
+    """
+    count = 0
+    for k in range(pairs.shape[0]):
+        a = pairs[k, 0]
+        b = pairs[k, 1]
+        shift = 0.0
+        for i in range(3):
+            value = 0.0
+            for j in range(3):
+                value += rotations[a, 3 * j + i] * (positions[b, j] - positions[a, j])
+            current[k, i] = value
+            shift += (value - reference[k, i]) ** 2
+        turn = 0.0
+        for i in range(3):
+            for j in range(3):
+                value = 0.0
+                for m in range(3):
+                    value += rotations[a, 3 * m + i] * rotations[b, 3 * m + j]
+                current[k, 3 + 3 * i + j] = value
+                turn += (value - reference[k, 3 + 3 * i + j]) ** 2
+        bound = distances[k] - np.sqrt(shift) - radii[b] * np.sqrt(turn)
+        bounds[k] = bound
+        # Written so that a NaN bound (a diverged state) is doubtful too.
+        if not bound > threshold:
+            doubtful[count] = k
+            count += 1
+    return count
+
+
+@compiled('V')
+def all_finite(values: np.ndarray) -> bool:
+    """Return whether every entry of ``values`` (n,) is finite."""
+    for value in values:
+        if not np.isfinite(value):
+            return False
+    return True

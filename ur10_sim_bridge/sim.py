@@ -20,7 +20,8 @@ Two modes:
 
 Contacts: ``contact_pairs`` names every robot contact (with the environment, an obstacle or
 another of its own links) found at any physics step of the last ``step`` call, checked on a
-second, detect-only model (``ur10_sim_bridge.model.build_detector_model``).
+second, detect-only model (``ur10_sim_bridge.model.build_detector_model``) at the steps where
+the pairs' distance bounds do not prove the robot clear (``ur10_sim_bridge.contact_monitor``).
 
 Joint position limits are enforced in both modes: the arm stops at a limit, it does not pass it.
 All positions (tool0, obstacles) are in the arm's base frame (base_link); base_link sits on a
@@ -29,17 +30,19 @@ pedestal ``PEDESTAL_HEIGHT`` above the floor, so z < 0 in base_link is free spac
 
 import copy
 import functools
-import math
 from typing import List, Optional, Sequence, Tuple, Union
 
 from hqp_controller.arm_spec import robot_bodies
 from hqp_controller.environment import Environment
+from hqp_controller.jit import entry_point
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAULT_ROBOT, load,
                                               RobotDescription)
 import mujoco
 import numpy as np
-from ur10_sim_bridge.contacts import Contact, CONTACT_KINDS, ContactDetector, ObstacleGaps
+from ur10_sim_bridge.contact_monitor import ContactMonitor
+from ur10_sim_bridge.contacts import Contact, CONTACT_KINDS
+from ur10_sim_bridge.held_command import HeldCommand, joint_vector, physics_steps
 from ur10_sim_bridge.kernels import (LIMIT_APPROACH_TIME, LIMIT_GAIN, SERVO_TIME_CONSTANT,
                                      servo_velocity)
 from ur10_sim_bridge.model import (build_model, environment_of, ModelIndex, PEDESTAL_HEIGHT,
@@ -54,26 +57,15 @@ DEFAULT_TIMEOUT_DECELERATION = DEFAULT_ACCELERATION_LIMIT
 
 _BASE_IN_WORLD = np.array([0.0, 0.0, PEDESTAL_HEIGHT])
 _MODES = ('servo', 'kinematic')
+# The servo kernel's machine code, without numba's type dispatch: its arguments are the
+# C-contiguous float64 (n,) views and arrays of the simulation.
+_SERVO_VELOCITY = entry_point(servo_velocity)
 
 
 @functools.lru_cache(maxsize=None)
 def _compiled_model(description: RobotDescription, environment: Environment) -> mujoco.MjModel:
     """Compile the model once per process, arm and world; every simulation works on a copy."""
     return build_model(description, environment)
-
-
-def _joint_vector(value: object, what: str, names: Tuple[str, ...]) -> np.ndarray:
-    """Return ``value`` as a finite (n,) float array, n = len(names), or raise ValueError."""
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f'{what} must be {len(names)} numbers, got {value!r}') from error
-    if array.shape != (len(names),):
-        raise ValueError(f'{what} must have shape ({len(names)},) in the order {names}, '
-                         f'got shape {array.shape}')
-    if not np.isfinite(array).all():
-        raise ValueError(f'{what} must be finite, got {array}')
-    return array
 
 
 class UR10Sim:
@@ -102,16 +94,11 @@ class UR10Sim:
                  environment: Optional[Environment] = None) -> None:
         if mode not in _MODES:
             raise ValueError(f'mode must be one of {_MODES}, got {mode!r}')
-        if command_timeout is not None and not command_timeout > 0.0:
-            raise ValueError(f'command_timeout must be > 0 s or None, got {command_timeout}')
-        if not timeout_deceleration > 0.0:
-            raise ValueError(f'timeout_deceleration must be > 0, got {timeout_deceleration}')
         self._mode = mode
-        self._timeout = None if command_timeout is None else float(command_timeout)
-        self._deceleration = float(timeout_deceleration)
         self._description = robot if isinstance(robot, RobotDescription) else load(
             robot or DEFAULT_ROBOT)
         self._joint_names = self._description.joint_names
+        self._command = HeldCommand(self._joint_names, command_timeout, timeout_deceleration)
         self._bodies = robot_bodies(self._description)
         self._environment = environment_of(environment)
         self._model = copy.deepcopy(_compiled_model(self._description, self._environment))
@@ -124,14 +111,11 @@ class UR10Sim:
         self._lower = self._index.q_min * LIMIT_GAIN
         self._upper = self._index.q_max * LIMIT_GAIN
         self._clearance: Optional[float] = None
-        self._contacts = 0
-        self._contact_steps = 0
-        self._gaps = ObstacleGaps(self._model, self._data, self._index.robot_geoms)
-        self._detector = ContactDetector(self._description, self._environment, self._index,
-                                         self._bodies, self._data)
+        self._monitor = ContactMonitor(self._description, self._environment, self._index,
+                                       self._bodies, (self._model, self._data))
+        detector = self._monitor.detector
         self._slots = ObstacleSlots(self._index, (self._model, self._data),
-                                    (self._detector.model, self._detector.data))
-        self._contact_found: set = set()
+                                    (detector.model, detector.data))
         self._viewer = None
         self.reset(q0)
 
@@ -188,14 +172,13 @@ class UR10Sim:
             # Zeros where the limits allow (the Panda's fourth joint cannot be straight).
             q = np.clip(np.zeros(len(self._joint_names)), self._index.q_min, self._index.q_max)
         else:
-            q = _joint_vector(q, 'q', self._joint_names)
+            q = joint_vector(q, 'q', self._joint_names)
         if np.any(q < self._index.q_min) or np.any(q > self._index.q_max):
             raise ValueError(f'q {q} outside the joint limits [{self._index.q_min}, '
                              f'{self._index.q_max}]')
         mujoco.mj_resetData(self._model, self._data)
         self._data.qpos[:] = q
-        self._effective = np.zeros(len(self._joint_names))
-        self._command_time = 0.0
+        self._command.reset()
         self._slots.restart(0.0)
         self._refresh()
 
@@ -211,13 +194,12 @@ class UR10Sim:
         Raises:
             ValueError: wrong length or a non-finite entry; the previous command stays in force.
         """
-        self._effective = _joint_vector(qdot, 'command', self._joint_names)
-        self._command_time = float(self._data.time)
+        self._command.set(qdot, self._data.time)
 
     @property
     def command(self) -> np.ndarray:
         """(n,) command in force, rad/s, after any timeout ramp."""
-        return self._effective.copy()
+        return self._command.value.copy()
 
     def step(self, dt: float = TIMESTEP) -> None:
         """Advance the simulation by ``dt``.
@@ -228,34 +210,30 @@ class UR10Sim:
         Raises:
             ValueError: ``dt`` is not a positive multiple of the timestep.
         """
-        ratio = dt / TIMESTEP if math.isfinite(dt) else math.nan
-        steps = round(ratio) if math.isfinite(ratio) else 0
-        if steps < 1 or abs(ratio - steps) > 1e-6:
-            raise ValueError(f'dt must be a positive multiple of {TIMESTEP} s, got {dt}')
-        data = self._data
-        self._contact_found = set()
+        steps = physics_steps(dt)
+        data, monitor, slots, command = self._data, self._monitor, self._slots, self._command
+        monitor.restart()
         # Obstacle contacts are counted at every physics step; in kinematic mode that needs
         # the positions of every step, which are otherwise computed once at the end.
-        watch = len(self._slots.obstacles) > 0
+        watch = bool(slots.obstacles)
+        servo = self._mode == 'servo'
         for _ in range(steps):
-            if self._timeout is not None and data.time - self._command_time >= self._timeout:
-                self._effective = np.sign(self._effective) * np.maximum(
-                    np.abs(self._effective) - self._deceleration * TIMESTEP, 0.0)
-            if self._mode == 'servo':
+            if command.timeout is not None:
+                command.ramp(data.time)
+            if servo:
                 self._servo_step()
-                self._check_contacts()
+                monitor.observe(slots.moving, slots.obstacles, True, watch)
             else:
                 self._kinematic_step()
                 if watch:
                     self._move_obstacles()
                     mujoco.mj_kinematics(self._model, data)
-            if watch:
-                self._count_contacts()
-        if self._mode == 'kinematic':
+                    monitor.observe(slots.moving, slots.obstacles, False, True)
+        if not servo:
             if not watch:
                 mujoco.mj_kinematics(self._model, data)
             mujoco.mj_collision(self._model, data)
-            self._check_contacts()
+            monitor.observe(slots.moving, slots.obstacles, True, False)
         self._clearance = None
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
@@ -271,21 +249,21 @@ class UR10Sim:
         """
         model, data, velocity = self._model, self._data, self._velocity
         # One compiled call on cached views of MjData: numpy call overhead dominates here.
-        servo_velocity(self._qpos, self._qvel, self._effective, self._lower, self._upper,
-                       velocity)
+        _SERVO_VELOCITY(self._qpos, self._qvel, self._command.value, self._lower, self._upper,
+                        velocity)
         mujoco.mj_mulM(model, data, self._ctrl, velocity)
         # MuJoCo clips ctrl to the actuators' ctrlrange, the URDF efforts.
         np.add(self._ctrl, self._bias, out=self._ctrl)
         mujoco.mj_step2(model, data)
         if self._slots.moving:
-            self._move_obstacles()
+            self._slots.place(data.time)
         mujoco.mj_step1(model, data)
 
     def _kinematic_step(self) -> None:
         """One step of exact integration, stopping at the joint limits."""
         data, index = self._data, self._index
         q = data.qpos.copy()
-        data.qpos[:] = np.minimum(np.maximum(q + self._effective * TIMESTEP, index.q_min),
+        data.qpos[:] = np.minimum(np.maximum(q + self._command.value * TIMESTEP, index.q_min),
                                   index.q_max)
         data.qvel[:] = (data.qpos - q) / TIMESTEP
         data.time += TIMESTEP
@@ -323,7 +301,7 @@ class UR10Sim:
                 previous obstacles are kept.
         """
         obstacles = checked_obstacles(obstacles)
-        self._gaps.set_obstacles(self._index.obstacle_geoms[:len(obstacles)])
+        self._monitor.set_obstacles(len(obstacles))
         self._slots.fill(obstacles, float(self._data.time))
         self._refresh()
 
@@ -337,13 +315,15 @@ class UR10Sim:
         The minimum over every robot collision geom (mesh convex hulls, base included) and every
         obstacle of ``mj_geomDistance``; negative when they penetrate. Evaluated at the current
         state, i.e. after the last physics step of the last ``step`` call, once per state and
-        only when asked: at the rate it is published, not at every physics step.
+        only when asked: at the rate it is published, not at every physics step; the pairs'
+        distance bounds (``ur10_sim_bridge.pair_bounds``) spare the pairs that cannot be the
+        nearest.
 
         Returns:
             Signed distance, m; ``inf`` without obstacles.
         """
         if self._clearance is None:
-            self._clearance = self._gaps.clearance()
+            self._clearance = self._monitor.clearance()
         return self._clearance
 
     def contacts(self) -> int:
@@ -355,7 +335,7 @@ class UR10Sim:
         Returns:
             Number of pairs with signed distance <= 0.
         """
-        return self._contacts
+        return self._monitor.contacts
 
     @property
     def contact_steps(self) -> int:
@@ -364,7 +344,7 @@ class UR10Sim:
         Counted at every 2 ms step, so that a contact between two reads of ``contacts`` (a
         publisher's rate) is not missed.
         """
-        return self._contact_steps
+        return self._monitor.contact_steps
 
     def environment_contacts(self) -> int:
         """Return the number of contacts of the robot with the floor or its pedestal.
@@ -391,7 +371,7 @@ class UR10Sim:
         Returns:
             The contacts, sorted.
         """
-        return sorted(self._contact_found)
+        return self._monitor.contact_pairs()
 
     def robot_description(self, resolve_packages: bool = False) -> str:
         """Return the URDF, for ``/robot_description``.
@@ -430,29 +410,18 @@ class UR10Sim:
     def _refresh(self) -> None:
         """Recompute everything derived from the state after a reset or new obstacles."""
         self._move_obstacles()
-        self._detector.mark_stale()
+        monitor, slots = self._monitor, self._slots
+        monitor.detector.mark_stale()
         if self._mode == 'servo':
             mujoco.mj_step1(self._model, self._data)
         else:
             mujoco.mj_kinematics(self._model, self._data)
             mujoco.mj_collision(self._model, self._data)
         self._clearance = None
-        self._contact_found = set()
-        self._check_contacts()
-        self._contact_steps = 0
-        self._count_contacts()
-        self._contact_steps = 0
+        monitor.restart()
+        monitor.observe(slots.moving, slots.obstacles, True, True)
+        monitor.contact_steps = 0
 
     def _move_obstacles(self) -> None:
         """Put the mocap bodies of the obstacles where they are at the current time."""
         self._slots.place(self._data.time)
-
-    def _count_contacts(self) -> None:
-        """Count the (robot geom, obstacle) pairs in contact at the current physics state."""
-        self._contacts = self._gaps.contacts()
-        self._contact_steps += self._contacts > 0
-
-    def _check_contacts(self) -> None:
-        """Add the robot's contacts at the current state to those of this ``step`` call."""
-        slots = self._slots
-        self._detector.check(slots.moving, slots.obstacles, self._contact_found)
