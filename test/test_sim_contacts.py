@@ -3,10 +3,14 @@
 import math
 
 from hqp_controller.obstacles import Ellipsoid
+import mujoco
 import numpy as np
+import pytest
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
 
 Q_WORK = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
+# A posture where the forearm's hull touches the wrist_2 link's.
+SELF_CONTACT = np.array([0.68, -2.35, -0.8, -4.29, 0.0, 2.06])
 
 
 def _crossing_sim(mode: str) -> UR10Sim:
@@ -75,3 +79,46 @@ def test_a_contact_lasting_one_physics_step_is_counted() -> None:
         # The named pairs are checked at every step in servo mode, at the end in kinematic mode.
         named = ('wrist_3_link', 'bead', 'obstacle') in sim.contact_pairs()
         assert named == (mode == 'servo'), (mode, sim.contact_pairs())
+
+
+@pytest.mark.parametrize('mode', ['servo', 'kinematic'])
+def test_bounded_contacts_equal_the_full_check_at_every_step(mode: str) -> None:
+    """Seeded motion through obstacles: the same contacts, counts and clearance at every step.
+
+    The reference runs the detector and the gap count at every physics step (the computation
+    before the distance bounds); its clearance is the minimum over every pair.
+    """
+    rng = np.random.default_rng(3)
+    obstacles = [Ellipsoid.sphere((0.6, 0.6, 0.0), 0.2, name='still'),
+                 Ellipsoid(center=(0.0, 0.9, 0.3), semi_axes=(0.1, 0.3, 0.15),
+                           velocity=(0.2, -0.3, 0.0), name='moving'),
+                 Ellipsoid.sphere((0.8, -0.2, 0.4), 0.12, velocity=(-0.4, 0.2, -0.1))]
+    sims = [UR10Sim(mode=mode, q0=Q_WORK, bounded_contacts=bounded) for bounded in (True, False)]
+    for sim in sims:
+        sim.set_obstacles(obstacles)
+    model, data = sims[0].model, sims[0].data
+    robot = [g for g in range(model.ngeom) if model.geom_contype[g] == 1]
+    slots = [model.geom(f'obstacle_{slot}').id for slot in range(len(obstacles))]
+    kinds = set()
+    target = Q_WORK
+    for number in range(600):
+        if number % 200 == 0:
+            # The middle target folds the forearm onto the wrist (a self contact).
+            target = SELF_CONTACT if number == 200 else Q_WORK + rng.uniform(-1.5, 1.5, 6)
+        command = np.clip(10.0 * (target - sims[1].state()[1]), -4.0, 4.0)
+        for sim in sims:
+            sim.set_command(command)
+            sim.step(TIMESTEP * (1 + number % 3))
+        bounded, full = sims
+        assert bounded.contact_pairs() == full.contact_pairs()
+        assert bounded.contacts() == full.contacts()
+        assert bounded.contact_steps == full.contact_steps
+        expected = min(mujoco.mj_geomDistance(model, data, r, o, 100.0, None)
+                       for r in robot for o in slots)
+        assert bounded.clearance() == pytest.approx(expected, abs=1e-12)
+        kinds |= {contact.kind for contact in full.contact_pairs()}
+    for a, b in zip(sims[0].state(), sims[1].state()):
+        np.testing.assert_array_equal(a, b)
+    # Not vacuous: the run touched obstacles and the arm itself.
+    assert {'obstacle', 'self'} <= kinds, kinds
+    assert sims[1].contact_steps > 0

@@ -36,12 +36,15 @@ class ContactMonitor:
         index: the ids of the physics model.
         bodies: the robot's bodies from the base outwards.
         physics: the physics model and data (geom poses current when asked).
+        bounded: skip the full checks where the bounds prove every pair apart; False runs them
+            at every state (the reference the bounds are tested against: the same reports).
     """
 
     def __init__(self, description: RobotDescription, environment: Environment,
                  index: ModelIndex, bodies: Sequence[str],
-                 physics: Tuple[mujoco.MjModel, mujoco.MjData]) -> None:
+                 physics: Tuple[mujoco.MjModel, mujoco.MjData], bounded: bool = True) -> None:
         model, data = physics
+        self._bounded = bounded
         self._index = index
         self.detector = ContactDetector(description, environment, index, bodies, data)
         self._gaps = ObstacleGaps(model, data, index.robot_geoms)
@@ -74,7 +77,7 @@ class ContactMonitor:
                 collisions to be current, ``mj_step1`` or ``mj_collision``).
             count: count the obstacle contacts into ``contacts`` and ``contact_steps``.
         """
-        self_apart, obstacles_apart = self._bounds.check()
+        self_apart, obstacles_apart = self._bounds.check() if self._bounded else (False, False)
         if name:
             self.detector.environment(self.found)
             if not (self_apart and obstacles_apart):

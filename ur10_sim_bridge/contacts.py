@@ -46,7 +46,7 @@ class Contact(NamedTuple):
 
 @functools.lru_cache(maxsize=None)
 def compiled_detector(description: RobotDescription,
-                       environment: Environment) -> mujoco.MjModel:
+                      environment: Environment) -> mujoco.MjModel:
     """Compile the detect-only model once per process, arm and world; each simulation copies it."""
     return build_detector_model(description, environment)
 

@@ -62,7 +62,7 @@ class HeldCommand:
         self.value = np.zeros(len(self._names))
         self._time = 0.0
 
-    def set(self, qdot: Sequence[float], time: float) -> None:
+    def hold(self, qdot: Sequence[float], time: float) -> None:
         """Hold ``qdot`` (n,) rad/s from ``time`` s on; a bad one raises ValueError, kept out."""
         self.value = joint_vector(qdot, 'command', self._names)
         self._time = time

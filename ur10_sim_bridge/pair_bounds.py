@@ -110,8 +110,9 @@ def candidate_pairs(detector: mujoco.MjModel, robot_geoms: np.ndarray,
     the model is collided once with a margin larger than the world, which reports every pair
     that passes them. Left out: a link and its parent welded to the world (which MuJoCo
     tests), when their hulls are apart at every angle of the hinge between them
-    (``_apart_at_every_angle``; the UR10's base and shoulder are 0.3 mm apart). A slot's pairs are its obstacle with every robot geom (``ObstacleGaps``
-    counts those), and any other pair of it the detector tests.
+    (``_apart_at_every_angle``; the UR10's base and shoulder are 0.3 mm apart). A slot's pairs
+    are its obstacle with every robot geom (``ObstacleGaps`` counts those), and any other pair
+    of it the detector tests.
 
     Args:
         detector: the detect-only model (``build_detector_model``).

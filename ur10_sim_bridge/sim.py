@@ -81,6 +81,9 @@ class UR10Sim:
         robot: the arm, or a name or URDF path for ``robot_description.load``; default the UR10.
         environment: the static shapes (``ur10_sim_bridge.model.environment_of``); default the
             source tree's ``config/environment.yaml``.
+        bounded_contacts: skip the full contact checks at the physics steps where the pairs'
+            distance bounds prove the robot clear; False runs them at every step (the same
+            reports, slower: the reference the bounds are tested against).
 
     Raises:
         ValueError: unknown mode, q0 malformed or outside the joint limits, non-positive timeout
@@ -91,7 +94,8 @@ class UR10Sim:
                  command_timeout: Optional[float] = None,
                  timeout_deceleration: float = DEFAULT_TIMEOUT_DECELERATION,
                  robot: Union[RobotDescription, str, None] = None,
-                 environment: Optional[Environment] = None) -> None:
+                 environment: Optional[Environment] = None,
+                 bounded_contacts: bool = True) -> None:
         if mode not in _MODES:
             raise ValueError(f'mode must be one of {_MODES}, got {mode!r}')
         self._mode = mode
@@ -112,7 +116,8 @@ class UR10Sim:
         self._upper = self._index.q_max * LIMIT_GAIN
         self._clearance: Optional[float] = None
         self._monitor = ContactMonitor(self._description, self._environment, self._index,
-                                       self._bodies, (self._model, self._data))
+                                       self._bodies, (self._model, self._data),
+                                       bounded_contacts)
         detector = self._monitor.detector
         self._slots = ObstacleSlots(self._index, (self._model, self._data),
                                     (detector.model, detector.data))
@@ -194,7 +199,7 @@ class UR10Sim:
         Raises:
             ValueError: wrong length or a non-finite entry; the previous command stays in force.
         """
-        self._command.set(qdot, self._data.time)
+        self._command.hold(qdot, self._data.time)
 
     @property
     def command(self) -> np.ndarray:
