@@ -8,7 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 from ur10_sim_bridge.contacts import compiled_detector
-from ur10_sim_bridge.kernels import pair_bounds
+from ur10_sim_bridge.kernels import (BOUND, CURRENT_START, DISTANCE, pair_bounds, PAIR_STATE,
+                                     REFERENCE_START)
 from ur10_sim_bridge.model import environment_of, ModelIndex, OBSTACLE_SLOTS, PEDESTAL_HEIGHT
 from ur10_sim_bridge.pair_bounds import candidate_pairs, FAR
 from ur10_sim_bridge.sim import UR10Sim
@@ -43,21 +44,21 @@ def test_pair_bounds_never_exceed_the_distance_after_any_motion() -> None:
                      + [(int(a), int(b)) for a in index.robot_geoms for b in index.robot_geoms
                         if a < b], dtype=np.int64)
     count = len(pairs)
-    reference, current = np.zeros((count, 12)), np.zeros((count, 12))
-    bounds, doubtful = np.empty(count), np.empty(count, dtype=np.int64)
+    state, doubtful = np.zeros((count, PAIR_STATE)), np.empty(count, dtype=np.int64)
     tight = 0
     for _ in range(60):
         sim.reset(rng.uniform(-math.pi, math.pi, 6))
-        distances = np.array([mujoco.mj_geomDistance(model, data, a, b, FAR, None)
-                              for a, b in pairs])
-        pair_bounds(data.geom_xpos, data.geom_xmat, model.geom_rbound, pairs, reference,
-                    current, distances, 0.0, bounds, doubtful)
-        reference[:] = current
+        state[:, DISTANCE] = [mujoco.mj_geomDistance(model, data, a, b, FAR, None)
+                              for a, b in pairs]
+        pair_bounds(data.geom_xpos, data.geom_xmat, model.geom_rbound, pairs, state, 0.0,
+                    doubtful)
+        state[:, REFERENCE_START:REFERENCE_START + 12] = state[:, CURRENT_START:CURRENT_START + 12]
         # Small and large motions alike.
         q = sim.state()[1] + rng.normal(0.0, rng.choice([0.002, 0.05, 1.0]), 6)
         sim.reset(np.clip(q, sim.q_min, sim.q_max))
-        pair_bounds(data.geom_xpos, data.geom_xmat, model.geom_rbound, pairs, reference,
-                    current, distances, 0.0, bounds, doubtful)
+        pair_bounds(data.geom_xpos, data.geom_xmat, model.geom_rbound, pairs, state, 0.0,
+                    doubtful)
+        bounds = state[:, BOUND]
         after = np.array([mujoco.mj_geomDistance(model, data, a, b, FAR, None)
                           for a, b in pairs])
         assert np.all(bounds <= after + 1e-9)

@@ -45,6 +45,7 @@ class ContactMonitor:
                  physics: Tuple[mujoco.MjModel, mujoco.MjData], bounded: bool = True) -> None:
         model, data = physics
         self._bounded = bounded
+        self._physics = data
         self._index = index
         self.detector = ContactDetector(description, environment, index, bodies, data)
         self._gaps = ObstacleGaps(model, data, index.robot_geoms)
@@ -79,7 +80,8 @@ class ContactMonitor:
         """
         self_apart, obstacles_apart = self._bounds.check() if self._bounded else (False, False)
         if name:
-            self.detector.environment(self.found)
+            if self._physics.ncon:
+                self.detector.environment(self.found)
             if not (self_apart and obstacles_apart):
                 self.detector.check(moving, obstacles, self.found)
         if count:

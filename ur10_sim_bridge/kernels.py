@@ -33,6 +33,13 @@ def servo_velocity(qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray,
         out[i] = (velocity - qvel[i]) * _SERVO_GAIN
 
 
+@compiled('VV')
+def add_to(target: np.ndarray, values: np.ndarray) -> None:
+    """Add ``values`` (n,) to ``target`` (n,) in place (what ``np.add(..., out=)`` does, cheaper)."""
+    for i in range(target.size):
+        target[i] += values[i]
+
+
 @compiled('MIMMf')
 def place_obstacles(mocap_pos: np.ndarray, slots: np.ndarray, centers: np.ndarray,
                     velocities: np.ndarray, elapsed: float) -> None:
@@ -84,10 +91,16 @@ def sphere_gaps(positions: np.ndarray, radii: np.ndarray, robot: np.ndarray,
     return count
 
 
-@compiled('MMVJMMVfVI')
+#: Columns of ``pair_bounds``'s state: the reference pose (r0, R0), the current pose (r, R),
+#: each 12 wide from its start, the distance measured at the reference, the bound now.
+REFERENCE_START, CURRENT_START, DISTANCE, BOUND = 0, 12, 24, 25
+#: Width of that state.
+PAIR_STATE = 26
+
+
+@compiled('MMVJMfI')
 def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
-                pairs: np.ndarray, reference: np.ndarray, current: np.ndarray,
-                distances: np.ndarray, threshold: float, bounds: np.ndarray,
+                pairs: np.ndarray, state: np.ndarray, threshold: float,
                 doubtful: np.ndarray) -> int:
     """Bound every pair's distance from below by its last measurement and its motion since.
 
@@ -101,11 +114,10 @@ def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
         rotations: (ngeom, 9) MjData.geom_xmat, row-major.
         radii: (ngeom,) MjModel.geom_rbound (bounding spheres about geom_xpos), m.
         pairs: (P, 2) geom ids (a, b).
-        reference: (P, 12) each pair's (r0, R0 row-major) at its last measurement.
-        current: (P, 12) filled with each pair's (r, R) now.
-        distances: (P,) each pair's distance at its last measurement, m (-inf: never).
+        state: (P, PAIR_STATE) per pair: the relative pose (r0, R0 row-major) and distance (m,
+            -inf: never measured) of its last measurement (read), the pose and bound now
+            (written), in the columns REFERENCE_START, CURRENT_START, DISTANCE, BOUND.
         threshold: bounds at or below this (or NaN) are doubtful, m.
-        bounds: (P,) filled with the lower bounds, m.
         doubtful: (P,) filled with the indices of the doubtful pairs.
 
     Returns:
@@ -120,18 +132,18 @@ def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
             value = 0.0
             for j in range(3):
                 value += rotations[a, 3 * j + i] * (positions[b, j] - positions[a, j])
-            current[k, i] = value
-            shift += (value - reference[k, i]) ** 2
+            state[k, CURRENT_START + i] = value
+            shift += (value - state[k, REFERENCE_START + i]) ** 2
         turn = 0.0
         for i in range(3):
             for j in range(3):
                 value = 0.0
                 for m in range(3):
                     value += rotations[a, 3 * m + i] * rotations[b, 3 * m + j]
-                current[k, 3 + 3 * i + j] = value
-                turn += (value - reference[k, 3 + 3 * i + j]) ** 2
-        bound = distances[k] - np.sqrt(shift) - radii[b] * np.sqrt(turn)
-        bounds[k] = bound
+                state[k, CURRENT_START + 3 + 3 * i + j] = value
+                turn += (value - state[k, REFERENCE_START + 3 + 3 * i + j]) ** 2
+        bound = state[k, DISTANCE] - np.sqrt(shift) - radii[b] * np.sqrt(turn)
+        state[k, BOUND] = bound
         # Written so that a NaN bound (a diverged state) is doubtful too.
         if not bound > threshold:
             doubtful[count] = k

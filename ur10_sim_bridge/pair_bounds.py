@@ -18,7 +18,8 @@ from typing import Dict, List, Optional, Tuple
 from hqp_controller.jit import entry_point
 import mujoco
 import numpy as np
-from ur10_sim_bridge.kernels import pair_bounds
+from ur10_sim_bridge.kernels import (BOUND, CURRENT_START, DISTANCE, pair_bounds, PAIR_STATE,
+                                     REFERENCE_START)
 from ur10_sim_bridge.model import PEDESTAL_HEIGHT
 
 #: Pairs whose distance bound is at most this are checked in full (m): well above the
@@ -31,6 +32,9 @@ FAR = 100.0
 # A margin beyond any distance between the geoms of an arm and its obstacles gathered at its
 # base (m): with it, collision reports every pair it tests.
 _HUGE_MARGIN = 10.0
+# The columns of a relative pose (r, R row-major) in the kernel's state.
+_REFERENCE = slice(REFERENCE_START, REFERENCE_START + 12)
+_CURRENT = slice(CURRENT_START, CURRENT_START + 12)
 # Midpoints evaluated at most to prove a hinge pair apart at every angle (each a few µs).
 _ANGLE_EVALUATIONS = 20000
 # The kernel's machine code, called without numba's type dispatch: the arguments are exactly
@@ -166,11 +170,11 @@ class PairBounds:
             pairs += self._slot_pairs[slot]
         self._pairs = np.array(pairs, dtype=np.int64).reshape(len(pairs), 2)
         self._pair_list = [tuple(pair) for pair in pairs]
-        self._reference = np.zeros((len(pairs), 12))
-        self._current = np.zeros((len(pairs), 12))
-        self._distances = np.full(len(pairs), -math.inf)
-        self._bounds = np.empty(len(pairs))
+        self._state = np.zeros((len(pairs), PAIR_STATE))
+        self._state[:, DISTANCE] = -math.inf
         self._doubtful = np.empty(len(pairs), dtype=np.int64)
+        self._arguments = (self._positions, self._rotations, self._radii, self._pairs,
+                           self._state, CONTACT_MARGIN, self._doubtful)
 
     def check(self) -> Tuple[bool, bool]:
         """Prove the pairs apart at the current state, measuring those whose bound is in doubt.
@@ -179,9 +183,7 @@ class PairBounds:
             (self pairs apart, obstacle pairs apart): False where some pair is within
             ``CONTACT_MARGIN``, which a full check must then decide.
         """
-        count = _PAIR_BOUNDS(self._positions, self._rotations, self._radii, self._pairs,
-                             self._reference, self._current, self._distances, CONTACT_MARGIN,
-                             self._bounds, self._doubtful)
+        count = _PAIR_BOUNDS(*self._arguments)
         if count == 0:
             return True, True
         self_apart = obstacles_apart = True
@@ -207,10 +209,8 @@ class PairBounds:
         start = self.obstacle_start
         if start == len(self._pair_list):
             return math.inf
-        _PAIR_BOUNDS(self._positions, self._rotations, self._radii, self._pairs,
-                     self._reference, self._current, self._distances, CONTACT_MARGIN,
-                     self._bounds, self._doubtful)
-        bounds = self._bounds[start:]
+        _PAIR_BOUNDS(*self._arguments)
+        bounds = self._state[start:, BOUND]
         model, data, pairs = self._model, self._data, self._pair_list
         best = FAR
         for offset in np.argsort(bounds, kind='stable').tolist():
@@ -224,5 +224,6 @@ class PairBounds:
 
     def _remember(self, number: int, distance: float) -> None:
         """Take ``distance`` (a lower bound of the pair's distance now) as its new reference."""
-        self._distances[number] = distance
-        self._reference[number] = self._current[number]
+        state = self._state[number]
+        state[DISTANCE] = distance
+        state[_REFERENCE] = state[_CURRENT]

@@ -43,8 +43,8 @@ import numpy as np
 from ur10_sim_bridge.contact_monitor import ContactMonitor
 from ur10_sim_bridge.contacts import Contact, CONTACT_KINDS
 from ur10_sim_bridge.held_command import HeldCommand, joint_vector, physics_steps
-from ur10_sim_bridge.kernels import (LIMIT_APPROACH_TIME, LIMIT_GAIN, SERVO_TIME_CONSTANT,
-                                     servo_velocity)
+from ur10_sim_bridge.kernels import (add_to, LIMIT_APPROACH_TIME, LIMIT_GAIN,
+                                     SERVO_TIME_CONSTANT, servo_velocity)
 from ur10_sim_bridge.model import (build_model, environment_of, ModelIndex, PEDESTAL_HEIGHT,
                                    TIMESTEP)
 from ur10_sim_bridge.obstacle_slots import checked_obstacles, ObstacleSlots
@@ -57,9 +57,10 @@ DEFAULT_TIMEOUT_DECELERATION = DEFAULT_ACCELERATION_LIMIT
 
 _BASE_IN_WORLD = np.array([0.0, 0.0, PEDESTAL_HEIGHT])
 _MODES = ('servo', 'kinematic')
-# The servo kernel's machine code, without numba's type dispatch: its arguments are the
+# The servo's kernels' machine code, without numba's type dispatch: their arguments are the
 # C-contiguous float64 (n,) views and arrays of the simulation.
 _SERVO_VELOCITY = entry_point(servo_velocity)
+_ADD_TO = entry_point(add_to)
 
 
 @functools.lru_cache(maxsize=None)
@@ -258,7 +259,7 @@ class UR10Sim:
                         velocity)
         mujoco.mj_mulM(model, data, self._ctrl, velocity)
         # MuJoCo clips ctrl to the actuators' ctrlrange, the URDF efforts.
-        np.add(self._ctrl, self._bias, out=self._ctrl)
+        _ADD_TO(self._ctrl, self._bias)
         mujoco.mj_step2(model, data)
         if self._slots.moving:
             self._slots.place(data.time)
