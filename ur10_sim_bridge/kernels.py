@@ -117,7 +117,7 @@ def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
         state: (P, PAIR_STATE) per pair: the relative pose (r0, R0 row-major) and distance (m,
             -inf: never measured) of its last measurement (read), the pose and bound now
             (written), in the columns REFERENCE_START, CURRENT_START, DISTANCE, BOUND.
-        threshold: bounds at or below this (or NaN) are doubtful, m.
+        threshold: bounds at or below this are doubtful, m (a NaN bound is -inf).
         doubtful: (P,) filled with the indices of the doubtful pairs.
 
     Returns:
@@ -143,9 +143,11 @@ def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
                 state[k, CURRENT_START + 3 + 3 * i + j] = value
                 turn += (value - state[k, REFERENCE_START + 3 + 3 * i + j]) ** 2
         bound = state[k, DISTANCE] - np.sqrt(shift) - radii[b] * np.sqrt(turn)
+        if np.isnan(bound):
+            # A diverged state: no bound at all.
+            bound = -np.inf
         state[k, BOUND] = bound
-        # Written so that a NaN bound (a diverged state) is doubtful too.
-        if not bound > threshold:
+        if bound <= threshold:
             doubtful[count] = k
             count += 1
     return count

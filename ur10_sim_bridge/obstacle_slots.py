@@ -10,10 +10,14 @@ from typing import List, Sequence
 from hqp_controller.obstacles import Ellipsoid
 import mujoco
 import numpy as np
+from hqp_controller.jit import entry_point
 from ur10_sim_bridge.kernels import place_obstacles
 from ur10_sim_bridge.model import ModelIndex, OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT
 
 _BASE_IN_WORLD = np.array([0.0, 0.0, PEDESTAL_HEIGHT])
+# The kernel's machine code, without numba's type dispatch: its arguments are the C-contiguous
+# float64 and int64 arrays of the slots and a float.
+_PLACE_OBSTACLES = entry_point(place_obstacles)
 
 
 def checked_obstacles(obstacles: Sequence[Ellipsoid]) -> List[Ellipsoid]:
@@ -89,8 +93,8 @@ class ObstacleSlots:
         """Put the physics' mocap bodies of the obstacles where they are at ``time`` s."""
         if self.obstacles:
             # One compiled call: numpy's fancy indexing cost more than a physics step's share.
-            place_obstacles(self._mocap_pos, self._active_mocap, self._centers, self._velocities,
-                            time - self._time)
+            _PLACE_OBSTACLES(self._mocap_pos, self._active_mocap, self._centers,
+                             self._velocities, time - self._time)
 
     def at(self, time: float) -> List[Ellipsoid]:
         """Return the obstacles with their centres at ``time`` s, in base_link."""

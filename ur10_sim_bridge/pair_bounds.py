@@ -210,17 +210,19 @@ class PairBounds:
         if start == len(self._pair_list):
             return math.inf
         _PAIR_BOUNDS(*self._arguments)
-        bounds = self._state[start:, BOUND]
+        bounds = self._state[start:, BOUND].copy()
         model, data, pairs = self._model, self._data, self._pair_list
         best = FAR
-        for offset in np.argsort(bounds, kind='stable').tolist():
-            if bounds[offset] >= best:
-                break
+        # Nearest bound first; usually one or two pairs are measured, so no full sort.
+        while True:
+            offset = int(bounds.argmin())
+            if not bounds[offset] < best:
+                return best
+            bounds[offset] = math.inf
             number = start + offset
             distance = mujoco.mj_geomDistance(model, data, *pairs[number], FAR, None)
             self._remember(number, distance)
             best = min(best, distance)
-        return best
 
     def _remember(self, number: int, distance: float) -> None:
         """Take ``distance`` (a lower bound of the pair's distance now) as its new reference."""
