@@ -35,7 +35,7 @@ def servo_velocity(qpos: np.ndarray, qvel: np.ndarray, command: np.ndarray,
 
 @compiled('VV')
 def add_to(target: np.ndarray, values: np.ndarray) -> None:
-    """Add ``values`` (n,) to ``target`` (n,) in place (what ``np.add(..., out=)`` does, cheaper)."""
+    """Add ``values`` (n,) to ``target`` (n,) in place: ``np.add(..., out=)``, called cheaper."""
     for i in range(target.size):
         target[i] += values[i]
 
@@ -106,7 +106,7 @@ def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
 
     For a pair (a, b), b's pose relative to a is (r, R) = (Ra^T (xb - xa), Ra^T Rb). Measured at
     distance d0 at the relative pose (r0, R0), no point of b has since moved by more than
-    |r - r0| + rbound_b ||R - R0||_F relative to a (each point is r + R p with |p| <= rbound_b),
+    |r - r0| + rbound_b ||R - R0||_2 relative to a (each point is r + R p with |p| <= rbound_b),
     so the pair is at least d0 minus that apart: a conservative bound, at any pose.
 
     Args:
@@ -142,7 +142,9 @@ def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
                     value += rotations[a, 3 * m + i] * rotations[b, 3 * m + j]
                 state[k, CURRENT_START + 3 + 3 * i + j] = value
                 turn += (value - state[k, REFERENCE_START + 3 + 3 * i + j]) ** 2
-        bound = state[k, DISTANCE] - np.sqrt(shift) - radii[b] * np.sqrt(turn)
+        # ||R - R0||_2 = ||R0^T R - I||_2 = 2 sin(angle / 2) = ||R - R0||_F / sqrt(2) for
+        # rotations (R0^T R - I is normal, its singular values 0 and twice 2 sin(angle / 2)).
+        bound = state[k, DISTANCE] - np.sqrt(shift) - radii[b] * np.sqrt(0.5 * turn)
         if np.isnan(bound):
             # A diverged state: no bound at all.
             bound = -np.inf
@@ -151,6 +153,14 @@ def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
             doubtful[count] = k
             count += 1
     return count
+
+
+@compiled('Mif')
+def remember(state: np.ndarray, pair: int, distance: float) -> None:
+    """Make ``distance`` (m) and the pose now ``pair``'s reference in ``pair_bounds``'s state."""
+    state[pair, DISTANCE] = distance
+    for i in range(12):
+        state[pair, REFERENCE_START + i] = state[pair, CURRENT_START + i]
 
 
 @compiled('V')

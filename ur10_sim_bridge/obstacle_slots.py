@@ -7,10 +7,10 @@ moves at its own constant velocity from the time it was set.
 
 from typing import List, Sequence
 
+from hqp_controller.jit import entry_point
 from hqp_controller.obstacles import Ellipsoid
 import mujoco
 import numpy as np
-from hqp_controller.jit import entry_point
 from ur10_sim_bridge.kernels import place_obstacles
 from ur10_sim_bridge.model import ModelIndex, OBSTACLE_SLOTS, PARKED_POSITION, PEDESTAL_HEIGHT
 

@@ -18,8 +18,7 @@ from typing import Dict, List, Optional, Tuple
 from hqp_controller.jit import entry_point
 import mujoco
 import numpy as np
-from ur10_sim_bridge.kernels import (BOUND, CURRENT_START, DISTANCE, pair_bounds, PAIR_STATE,
-                                     REFERENCE_START)
+from ur10_sim_bridge.kernels import BOUND, DISTANCE, pair_bounds, PAIR_STATE, remember
 from ur10_sim_bridge.model import PEDESTAL_HEIGHT
 
 #: Pairs whose distance bound is at most this are checked in full (m): well above the
@@ -32,14 +31,12 @@ FAR = 100.0
 # A margin beyond any distance between the geoms of an arm and its obstacles gathered at its
 # base (m): with it, collision reports every pair it tests.
 _HUGE_MARGIN = 10.0
-# The columns of a relative pose (r, R row-major) in the kernel's state.
-_REFERENCE = slice(REFERENCE_START, REFERENCE_START + 12)
-_CURRENT = slice(CURRENT_START, CURRENT_START + 12)
 # Midpoints evaluated at most to prove a hinge pair apart at every angle (each a few µs).
 _ANGLE_EVALUATIONS = 20000
-# The kernel's machine code, called without numba's type dispatch: the arguments are exactly
-# the declared types (C-contiguous float64 and int64 arrays, a float).
+# The kernels' machine code, called without numba's type dispatch: the arguments are exactly
+# the declared types (C-contiguous float64 and int64 arrays, ints, floats).
 _PAIR_BOUNDS = entry_point(pair_bounds)
+_REMEMBER = entry_point(remember)
 
 
 def _tested_pairs(detector: mujoco.MjModel) -> List[Tuple[int, int]]:
@@ -226,6 +223,4 @@ class PairBounds:
 
     def _remember(self, number: int, distance: float) -> None:
         """Take ``distance`` (a lower bound of the pair's distance now) as its new reference."""
-        state = self._state[number]
-        state[DISTANCE] = distance
-        state[_REFERENCE] = state[_CURRENT]
+        _REMEMBER(self._state, number, distance)
