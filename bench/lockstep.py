@@ -107,12 +107,9 @@ def _same(reference: list, runs: list[list]) -> str:
     return 'NO'
 
 
-def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
-            leaks: dict[str, Any], loads: tuple[tuple, tuple]) -> str:
-    base_label = MODES[0][0]
-    base = results[base_label]
-    reference = base[0]['commands']
-    lines = [
+def _header(args: argparse.Namespace, loads: tuple[tuple, tuple]) -> list[str]:
+    """Return the title, command, machine line and the explanation of the ways' table."""
+    return [
         "# Lockstep runner: direct mode, DDS lockstep and rclpy's executor", '',
         f'Command: `.venv/bin/python bench/lockstep.py --duration {args.duration:g} '
         f'--repeats {args.repeats} --leak-runs {args.leak_runs}`', '',
@@ -129,10 +126,16 @@ def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
         f'With a load average near {loads[0][0]:.0f} on {os.cpu_count()} cores this process '
         'gets a small share of the machine, so the absolute factors are low and vary; the '
         'ratios to the baseline of the same repeat are what compares the ways.', '',
-        '| way | real-time factor | per CPU second | ratio to baseline | cycle median (ms) '
-        '| cycle p99 (ms) | same commands as baseline |',
-        '|---|---|---|---|---|---|---|',
     ]
+
+
+def _ways(results: dict[str, list[dict[str, Any]]]) -> tuple[list[str], dict[str, float]]:
+    """Return the table of the ways and each way's median real-time factor."""
+    base_label = MODES[0][0]
+    reference = results[base_label][0]['commands']
+    lines = ['| way | real-time factor | per CPU second | ratio to baseline | cycle median (ms) '
+             '| cycle p99 (ms) | same commands as baseline |',
+             '|---|---|---|---|---|---|---|']
     medians = {}
     for label, _, recorded in MODES:
         runs = results[label]
@@ -146,31 +149,49 @@ def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
         p99 = float(np.median([r['cycle_wall_ms_p99'] for r in runs]))
         lines.append(f'| {label} | {rtf:.2f} | {cpu:.2f} | {ratio:.2f} | {p50:.2f} | {p99:.2f} '
                      f'| {_same(reference, [r["commands"] for r in runs])} |')
+    return lines, medians
+
+
+def _direct_split(results: dict[str, list[dict[str, Any]]], rtf: float) -> list[str]:
+    """Return direct mode's wall time per cycle by node, and what the loop itself costs."""
     direct = results['direct, no recording']
     total = float(np.median([r['wall_time_s'] for r in direct]))
     cycles = float(np.median([r['command_count'] for r in direct]))
     split = {name: float(np.median([r['node_time_s'][name] for r in direct]))
              for name in direct[0]['node_time_s']}
-    lines += ['', 'Direct mode without recording, wall time per cycle by node (callbacks with '
-              'their publishing; the rest is the loop itself):', '',
-              '| part | us per cycle | share (%) |', '|---|---|---|']
+    lines = ['', 'Direct mode without recording, wall time per cycle by node (callbacks with '
+             'their publishing; the rest is the loop itself):', '',
+             '| part | us per cycle | share (%) |', '|---|---|---|']
     loop = total - sum(split.values())
     for name, seconds in [*split.items(), ('loop (snapshot, dispatch)', loop)]:
         lines.append(f'| {name} | {seconds / cycles * 1e6:.0f} | {100 * seconds / total:.1f} |')
     lines += ['', f'The loop itself takes {100 * loop / total:.0f} % of a direct run; the rest is '
               "the nodes' own code (the controller's tick, the simulation step, the DMP step, "
               'building and converting their messages), which bounds what any runner can reach: '
-              f'with no loop at all, this run would reach '
-              f'{medians["direct, no recording"] * total / (total - loop):.2f}x real time.']
+              f'with no loop at all, this run would reach {rtf * total / (total - loop):.2f}x '
+              'real time.']
+    return lines
+
+
+def _leak_lines(leaks: dict[str, Any]) -> list[str]:
+    """Return the wall time of the first and last direct runs and the resources around them."""
     walls = leaks['walls']
     (rss0, threads0, fds0), (rss1, threads1, fds1) = leaks['before'], leaks['after']
-    lines += ['', f'{len(walls)} direct runs of 1 s of sim time in a row, in one process:', '',
-              '| | first 5 | last 5 |', '|---|---|---|',
-              f'| wall per run, median (s) | {np.median(walls[:5]):.3f} | '
-              f'{np.median(walls[-5:]):.3f} |', '',
-              f'Resident memory {rss0:.0f} MB before, {rss1:.0f} MB after; threads {threads0} '
-              f'before, {threads1} after; open files {fds0} before, {fds1} after.', '',
-              '| target | measured | met |', '|---|---|---|']
+    return ['', f'{len(walls)} direct runs of 1 s of sim time in a row, in one process:', '',
+            '| | first 5 | last 5 |', '|---|---|---|',
+            f'| wall per run, median (s) | {np.median(walls[:5]):.3f} | '
+            f'{np.median(walls[-5:]):.3f} |', '',
+            f'Resident memory {rss0:.0f} MB before, {rss1:.0f} MB after; threads {threads0} '
+            f'before, {threads1} after; open files {fds0} before, {fds1} after.']
+
+
+def _report(args: argparse.Namespace, results: dict[str, list[dict[str, Any]]],
+            leaks: dict[str, Any], loads: tuple[tuple, tuple]) -> str:
+    """Return the Markdown report: the ways, direct mode's split, the leak runs, the targets."""
+    ways, medians = _ways(results)
+    lines = _header(args, loads) + ways
+    lines += _direct_split(results, medians['direct, no recording']) + _leak_lines(leaks)
+    lines += ['', '| target | measured | met |', '|---|---|---|']
     for label, target in TARGETS.items():
         met = 'yes' if medians[label] >= target else 'no'
         lines.append(f'| {label} >= {target:g}x real time | {medians[label]:.2f}x | {met} |')

@@ -21,6 +21,7 @@ import datetime
 import math
 import os
 import platform
+import subprocess
 import sys
 import time
 from typing import Dict, List
@@ -45,6 +46,9 @@ CHUNK = 0.4
 #: The bridge's publish period in lockstep (one clearance read), s.
 PERIOD = 0.01
 TARGET = ('**servo, 2 obstacles, contacts every 2 ms step, clearance at 100 Hz** (target)')
+BASELINE = 'bare mj_step (baseline)'
+#: Earlier results, appended below a new report (the before of issue 17's changes).
+HISTORY = os.path.join(ROOT, 'bench', 'results', 'sim_history.md')
 
 
 def _command(t: float) -> np.ndarray:
@@ -114,6 +118,7 @@ class _Case:
         block = max(1, round(PERIOD / self.dt))
         blocks = samples[:len(samples) // block * block].reshape(-1, block).sum(axis=1) / block
         return {'median_us': float(np.median(blocks)),
+                'p99_block_us': float(np.percentile(blocks, 99)),
                 'p99_us': float(np.percentile(samples, 99)),
                 'mean_us': float(np.mean(samples)),
                 'realtime': self.calls * self.dt / self.wall, 'dt': self.dt,
@@ -121,15 +126,10 @@ class _Case:
                 'contacts': self.contacts}
 
 
-def main() -> None:
-    """Run the cases and write the Markdown table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--seconds', type=float, default=10.0, help='simulated s per case')
-    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'sim.md'))
-    arguments = parser.parse_args()
-    seconds = arguments.seconds
-    cases = {
-        'bare mj_step (baseline)': _Case(None, [], TIMESTEP),
+def _cases() -> Dict[str, _Case]:
+    """Return the cases by label, the baseline first."""
+    return {
+        BASELINE: _Case(None, [], TIMESTEP),
         'servo, no obstacles, 2 ms steps': _Case('servo', [], TIMESTEP),
         TARGET: _Case('servo', OBSTACLES, TIMESTEP, True, 5),
         'servo, 2 obstacles, clearance + contacts every 2 ms step':
@@ -139,30 +139,57 @@ def main() -> None:
         'kinematic, 2 obstacles, clearance + contacts every 2 ms step':
             _Case('kinematic', OBSTACLES, TIMESTEP, True),
     }
-    # Interleaved in chunks, so that a change in the machine's load reaches every case alike.
-    chunks = max(1, round(seconds / CHUNK))
-    for _ in range(chunks):
-        for case in cases.values():
-            case.run(seconds / chunks)
-    results = {name: case.result() for name, case in cases.items()}
-    baseline = results['bare mj_step (baseline)']['median_us']
-    baseline_mean = results['bare mj_step (baseline)']['mean_us']
-    lines = [
+
+
+def _commit() -> str:
+    """Return the checked-out commit (with ``+`` if the tree has changes), or ``unknown``."""
+    try:
+        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, check=True,
+                                capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
+                               cwd=ROOT, check=True, capture_output=True, text=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return 'unknown'
+    return commit + ('+' if dirty.strip() else '')
+
+
+def _summary(results: Dict[str, Dict[str, float]], seconds: float, load: float) -> List[str]:
+    """Return the report's top section: command, commit, load, the target's ratios."""
+    baseline, target = results[BASELINE], results[TARGET]
+    ratio = target['median_us'] / baseline['median_us']
+    verdict = 'met' if ratio <= 3.0 else 'NOT met'
+    return [
         '# UR10Sim benchmark',
         '',
-        f'Command: `.venv/bin/python bench/sim.py --seconds {seconds:g}` '
+        f'Command: `OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/sim.py --seconds {seconds:g}` '
+        f'at commit {_commit()} '
         f'({datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, '
         f'{platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average '
-        f'{os.getloadavg()[0]:.2f} at the end, Python {platform.python_version()}, '
-        f'MuJoCo {mujoco.__version__}).',
+        f'{load:.2f} before and {os.getloadavg()[0]:.2f} after, Python '
+        f'{platform.python_version()}, MuJoCo {mujoco.__version__}).',
         '',
+        f'Target <= 3x bare mj_step (servo, two obstacles, contacts every 2 ms step, clearance '
+        f'at 100 Hz), against the bare `mj_step` measured in the same run: **{ratio:.2f}x** on '
+        f"the median 10 ms block, {target['p99_block_us'] / baseline['p99_block_us']:.2f}x on "
+        f"the p99 block ({target['median_us']:.1f} and {target['p99_block_us']:.1f} µs per "
+        f"step against {baseline['median_us']:.1f} and {baseline['p99_block_us']:.1f}) "
+        f"({target['mean_us'] / baseline['mean_us']:.2f}x on the mean, which also counts the "
+        f'times this process was preempted on the shared machine): {verdict}.',
+    ]
+
+
+def _table(results: Dict[str, Dict[str, float]], seconds: float) -> List[str]:
+    """Return the explanation and the table of every case."""
+    baseline = results[BASELINE]['median_us']
+    baseline_mean = results[BASELINE]['mean_us']
+    lines = [
         f'{seconds:g} simulated s per case; the arm sweeps past the thesis sphere (0, 1, -0.1) '
         'r = 0.3 and a moving sphere. Wall time per `step()` call (with `set_command` and, where '
-        'stated, `clearance()` + `contacts()`); median and p99 over 10 ms blocks (the mean of '
-        'the steps of a block; one clearance read per block in the target case). "x real time '
-        '(median)" = step duration / median wall time per step; "x real time (run)" = '
-        'simulated s / wall s over the whole run, which also counts the times the process was '
-        'preempted on this shared machine (see p99); '
+        'stated, `clearance()` + `contacts()`); median over 10 ms blocks (the mean of the steps '
+        'of a block; one clearance read per block in the target case), p99 over the calls. '
+        '"x real time (median)" = step duration / median wall time per step; "x real time '
+        '(run)" = simulated s / wall s over the whole run, which also counts the times the '
+        'process was preempted on this shared machine (see p99); '
         '"x bare" = median (and mean) wall time per 2 ms simulated over the bare `mj_step` '
         'median (mean), same run, same model. Contacts are checked inside `step()` at every '
         'physics step in every case with obstacles; "contacts" sums the `contacts()` reads.',
@@ -180,15 +207,30 @@ def main() -> None:
                      f"{result['realtime']:.0f} | {per_timestep / baseline:.2f} | "
                      f'{mean_timestep / baseline_mean:.2f} | '
                      f"{result['min_clearance']:.3f} | {result['contacts']} |")
-    target = results[TARGET]
-    ratio = target['median_us'] / baseline
-    verdict = 'met' if ratio <= 3.0 else 'NOT met'
-    lines += ['', 'Target <= 3x bare mj_step (servo, two obstacles, contacts every 2 ms step, '
-              f'clearance at 100 Hz): {ratio:.2f}x on the median step '
-              f"({target['mean_us'] / baseline_mean:.2f}x on the mean, which also counts the "
-              f'times this process was preempted on the shared machine): {verdict}.', '']
-    text = '\n'.join(lines)
-    publish(text, arguments.output)
+    return lines
+
+
+def main() -> None:
+    """Run the cases interleaved and write the Markdown report."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--seconds', type=float, default=10.0, help='simulated s per case')
+    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'sim.md'))
+    parser.add_argument('--history', default=HISTORY,
+                        help='Markdown kept below the new results (earlier runs); "" for none')
+    arguments = parser.parse_args()
+    seconds, load = arguments.seconds, os.getloadavg()[0]
+    cases = _cases()
+    # Interleaved in chunks, so that a change in the machine's load reaches every case alike.
+    chunks = max(1, round(seconds / CHUNK))
+    for _ in range(chunks):
+        for case in cases.values():
+            case.run(seconds / chunks)
+    results = {name: case.result() for name, case in cases.items()}
+    lines = _summary(results, seconds, load) + [''] + _table(results, seconds) + ['']
+    if arguments.history and os.path.exists(arguments.history):
+        with open(arguments.history, encoding='utf-8') as stream:
+            lines += ['', stream.read().rstrip(), '']
+    publish('\n'.join(lines), arguments.output)
 
 
 if __name__ == '__main__':

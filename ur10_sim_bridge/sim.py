@@ -1,20 +1,15 @@
 """The simulated arm behind a joint-velocity interface, with ground-truth clearance and contacts.
 
 ``UR10Sim`` (a UR10 unless given another ``RobotDescription``) mimics the UR driver's forward
-velocity controller (``/forward_velocity_controller/commands``): a command is one velocity per
-joint (six on the URs) in the description's joint order (the UR driver's), the last command
-is held until a new one arrives, and a malformed command is refused
-(``ValueError``) with the previous command kept. The real controller has no command timeout; here
-``command_timeout`` is off by default too, and when set the held command ramps to zero at
-``timeout_deceleration`` once no command has arrived for that long.
+velocity controller (``/forward_velocity_controller/commands``): one velocity per joint in the
+description's joint order, held until the next (``ur10_sim_bridge.held_command``).
 
 Two modes:
 
-* ``servo``: MuJoCo dynamics (2 ms steps, gravity on). A model-based velocity servo, torque
-  tau = M(q) (u - qdot) / SERVO_TIME_CONSTANT + gravity and Coriolis terms, clipped to the URDF
-  efforts, makes every joint follow its command as a first-order lag of SERVO_TIME_CONSTANT
-  (8 ms: settled to 2 % in < 30 ms) as long as no torque saturates; the robot collides with the
-  floor and its pedestal.
+* ``servo``: MuJoCo dynamics (2 ms steps, gravity on). A model-based velocity servo
+  (``ur10_sim_bridge.physics_step``) makes every joint follow its command as a first-order lag
+  of SERVO_TIME_CONSTANT (8 ms: settled to 2 % in < 30 ms) as long as no torque saturates; the
+  robot collides with the floor and its pedestal.
 * ``kinematic``: exact integration q(t + dt) = q(t) + u dt and qdot = u; no dynamics, no contact
   forces, for fast tests.
 
@@ -34,7 +29,6 @@ from typing import List, Optional, Sequence, Tuple, Union
 
 from hqp_controller.arm_spec import robot_bodies
 from hqp_controller.environment import Environment
-from hqp_controller.jit import entry_point
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, DEFAULT_ROBOT, load,
                                               RobotDescription)
@@ -43,11 +37,11 @@ import numpy as np
 from ur10_sim_bridge.contact_monitor import ContactMonitor
 from ur10_sim_bridge.contacts import Contact, CONTACT_KINDS
 from ur10_sim_bridge.held_command import HeldCommand, joint_vector, physics_steps
-from ur10_sim_bridge.kernels import (add_to, LIMIT_APPROACH_TIME, LIMIT_GAIN,
-                                     SERVO_TIME_CONSTANT, servo_velocity)
+from ur10_sim_bridge.kernels import LIMIT_APPROACH_TIME, SERVO_TIME_CONSTANT
 from ur10_sim_bridge.model import (build_model, environment_of, ModelIndex, PEDESTAL_HEIGHT,
                                    TIMESTEP)
 from ur10_sim_bridge.obstacle_slots import checked_obstacles, ObstacleSlots
+from ur10_sim_bridge.physics_step import kinematic_step, ServoStep
 
 __all__ = ['CONTACT_KINDS', 'Contact', 'DEFAULT_TIMEOUT_DECELERATION', 'LIMIT_APPROACH_TIME',
            'SERVO_TIME_CONSTANT', 'TIMESTEP', 'UR10Sim']
@@ -57,10 +51,6 @@ DEFAULT_TIMEOUT_DECELERATION = DEFAULT_ACCELERATION_LIMIT
 
 _BASE_IN_WORLD = np.array([0.0, 0.0, PEDESTAL_HEIGHT])
 _MODES = ('servo', 'kinematic')
-# The servo's kernels' machine code, without numba's type dispatch: their arguments are the
-# C-contiguous float64 (n,) views and arrays of the simulation.
-_SERVO_VELOCITY = entry_point(servo_velocity)
-_ADD_TO = entry_point(add_to)
 
 
 @functools.lru_cache(maxsize=None)
@@ -108,13 +98,8 @@ class UR10Sim:
         self._environment = environment_of(environment)
         self._model = copy.deepcopy(_compiled_model(self._description, self._environment))
         self._data = mujoco.MjData(self._model)
-        # Views into the MjData buffers, which live as long as the MjData.
-        self._qpos, self._qvel = self._data.qpos, self._data.qvel
-        self._ctrl, self._bias = self._data.ctrl, self._data.qfrc_bias
         self._index = ModelIndex.of(self._model, self._description)
-        self._velocity = np.zeros(len(self._joint_names))
-        self._lower = self._index.q_min * LIMIT_GAIN
-        self._upper = self._index.q_max * LIMIT_GAIN
+        self._servo_step = ServoStep(self._model, self._data, self._index)
         self._clearance: Optional[float] = None
         self._monitor = ContactMonitor(self._description, self._environment, self._index,
                                        self._bodies, (self._model, self._data),
@@ -227,10 +212,10 @@ class UR10Sim:
             if command.timeout is not None:
                 command.ramp(data.time)
             if servo:
-                self._servo_step()
+                self._servo_step(command.value, slots)
                 monitor.observe(slots.moving, slots.obstacles, True, watch)
             else:
-                self._kinematic_step()
+                kinematic_step(data, self._index, command.value)
                 if watch:
                     self._move_obstacles()
                     mujoco.mj_kinematics(self._model, data)
@@ -243,36 +228,6 @@ class UR10Sim:
         self._clearance = None
         if self._viewer is not None and self._viewer.is_running():
             self._viewer.sync()
-
-    def _servo_step(self) -> None:
-        """One physics step of the velocity servo.
-
-        The servo is a model-based law, tau = M(q) (u - qdot) / SERVO_TIME_CONSTANT + bias(q, qdot)
-        (gravity, Coriolis), clipped to the URDF efforts: without saturation or contact each joint
-        follows u as a first-order lag of time constant SERVO_TIME_CONSTANT, decoupled from the
-        others and from the configuration. Near a limit, u is reduced so that the joint brakes
-        onto it. Expects ``mj_step1`` to be current, and leaves it current for the new state.
-        """
-        model, data, velocity = self._model, self._data, self._velocity
-        # One compiled call on cached views of MjData: numpy call overhead dominates here.
-        _SERVO_VELOCITY(self._qpos, self._qvel, self._command.value, self._lower, self._upper,
-                        velocity)
-        mujoco.mj_mulM(model, data, self._ctrl, velocity)
-        # MuJoCo clips ctrl to the actuators' ctrlrange, the URDF efforts.
-        _ADD_TO(self._ctrl, self._bias)
-        mujoco.mj_step2(model, data)
-        if self._slots.moving:
-            self._slots.place(data.time)
-        mujoco.mj_step1(model, data)
-
-    def _kinematic_step(self) -> None:
-        """One step of exact integration, stopping at the joint limits."""
-        data, index = self._data, self._index
-        q = data.qpos.copy()
-        data.qpos[:] = np.minimum(np.maximum(q + self._command.value * TIMESTEP, index.q_min),
-                                  index.q_max)
-        data.qvel[:] = (data.qpos - q) / TIMESTEP
-        data.time += TIMESTEP
 
     def state(self) -> Tuple[float, np.ndarray, np.ndarray]:
         """Return the current state.
