@@ -127,21 +127,35 @@ def pair_bounds(positions: np.ndarray, rotations: np.ndarray, radii: np.ndarray,
     for k in range(pairs.shape[0]):
         a = pairs[k, 0]
         b = pairs[k, 1]
+        # Both rotations in locals first: the stores into state below could alias them
+        # otherwise, and every product would reload them.
+        a0, a1, a2, a3, a4, a5, a6, a7, a8 = rotations[a, 0], rotations[a, 1], \
+            rotations[a, 2], rotations[a, 3], rotations[a, 4], rotations[a, 5], \
+            rotations[a, 6], rotations[a, 7], rotations[a, 8]
+        b0, b1, b2, b3, b4, b5, b6, b7, b8 = rotations[b, 0], rotations[b, 1], \
+            rotations[b, 2], rotations[b, 3], rotations[b, 4], rotations[b, 5], \
+            rotations[b, 6], rotations[b, 7], rotations[b, 8]
+        dx = positions[b, 0] - positions[a, 0]
+        dy = positions[b, 1] - positions[a, 1]
+        dz = positions[b, 2] - positions[a, 2]
+        # r = Ra^T (xb - xa), R = Ra^T Rb (row-major, R[i, j] at 3 i + j).
+        pose = (a0 * dx + a3 * dy + a6 * dz, a1 * dx + a4 * dy + a7 * dz,
+                a2 * dx + a5 * dy + a8 * dz,
+                a0 * b0 + a3 * b3 + a6 * b6, a0 * b1 + a3 * b4 + a6 * b7,
+                a0 * b2 + a3 * b5 + a6 * b8,
+                a1 * b0 + a4 * b3 + a7 * b6, a1 * b1 + a4 * b4 + a7 * b7,
+                a1 * b2 + a4 * b5 + a7 * b8,
+                a2 * b0 + a5 * b3 + a8 * b6, a2 * b1 + a5 * b4 + a8 * b7,
+                a2 * b2 + a5 * b5 + a8 * b8)
         shift = 0.0
-        for i in range(3):
-            value = 0.0
-            for j in range(3):
-                value += rotations[a, 3 * j + i] * (positions[b, j] - positions[a, j])
-            state[k, CURRENT_START + i] = value
-            shift += (value - state[k, REFERENCE_START + i]) ** 2
         turn = 0.0
-        for i in range(3):
-            for j in range(3):
-                value = 0.0
-                for m in range(3):
-                    value += rotations[a, 3 * m + i] * rotations[b, 3 * m + j]
-                state[k, CURRENT_START + 3 + 3 * i + j] = value
-                turn += (value - state[k, REFERENCE_START + 3 + 3 * i + j]) ** 2
+        for i in range(12):
+            value = pose[i]
+            state[k, CURRENT_START + i] = value
+            if i < 3:
+                shift += (value - state[k, REFERENCE_START + i]) ** 2
+            else:
+                turn += (value - state[k, REFERENCE_START + i]) ** 2
         # ||R - R0||_2 = ||R0^T R - I||_2 = 2 sin(angle / 2) = ||R - R0||_F / sqrt(2) for
         # rotations (R0^T R - I is normal, its singular values 0 and twice 2 sin(angle / 2)).
         bound = state[k, DISTANCE] - np.sqrt(shift) - radii[b] * np.sqrt(0.5 * turn)

@@ -172,6 +172,11 @@ class PairBounds:
         self._doubtful = np.empty(len(pairs), dtype=np.int64)
         self._arguments = (self._positions, self._rotations, self._radii, self._pairs,
                            self._state, CONTACT_MARGIN, self._doubtful)
+        # The obstacle pairs alone, for the clearance (rows of C-contiguous arrays: views).
+        start = self.obstacle_start
+        self._obstacle_arguments = (self._positions, self._rotations, self._radii,
+                                    self._pairs[start:], self._state[start:], CONTACT_MARGIN,
+                                    self._doubtful[start:])
 
     def check(self) -> Tuple[bool, bool]:
         """Prove the pairs apart at the current state, measuring those whose bound is in doubt.
@@ -206,7 +211,7 @@ class PairBounds:
         start = self.obstacle_start
         if start == len(self._pair_list):
             return math.inf
-        _PAIR_BOUNDS(*self._arguments)
+        _PAIR_BOUNDS(*self._obstacle_arguments)
         bounds = self._state[start:, BOUND].copy()
         model, data, pairs = self._model, self._data, self._pair_list
         best = FAR
