@@ -16,7 +16,9 @@ from hqp_controller.robot_description import RobotDescription
 import mujoco
 from ur10_sim_bridge.contacts import compiled_detector, Contact, ContactDetector, ObstacleGaps
 from ur10_sim_bridge.model import ModelIndex
-from ur10_sim_bridge.pair_bounds import candidate_pairs, PairBounds
+from ur10_sim_bridge.pair_bounds import APART, candidate_pairs, PairBounds
+
+_IN_DOUBT = (False, False)
 
 
 @functools.lru_cache(maxsize=None)
@@ -78,7 +80,15 @@ class ContactMonitor:
                 collisions to be current, ``mj_step1`` or ``mj_collision``).
             count: count the obstacle contacts into ``contacts`` and ``contact_steps``.
         """
-        self_apart, obstacles_apart = self._bounds.check() if self._bounded else (False, False)
+        apart = self._bounds.check() if self._bounded else _IN_DOUBT
+        if apart is APART:
+            # The common case: no contact but the environment's.
+            if name and self._physics.ncon:
+                self.detector.environment(self.found)
+            if count:
+                self.contacts = 0
+            return
+        self_apart, obstacles_apart = apart
         if name:
             if self._physics.ncon:
                 self.detector.environment(self.found)

@@ -20,16 +20,25 @@ _ALL_FINITE = entry_point(all_finite)
 
 def joint_vector(value: object, what: str, names: Tuple[str, ...]) -> np.ndarray:
     """Return ``value`` as a finite (n,) float array, n = len(names), or raise ValueError."""
-    try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as error:
-        raise ValueError(f'{what} must be {len(names)} numbers, got {value!r}') from error
+    if type(value) is np.ndarray and value.dtype == np.float64:
+        # The common case (a controller's command): no conversion.
+        array = value.copy()
+    else:
+        array = _converted(value, what, names)
     if array.shape != (len(names),):
         raise ValueError(f'{what} must have shape ({len(names)},) in the order {names}, '
                          f'got shape {array.shape}')
     if not _ALL_FINITE(array):
         raise ValueError(f'{what} must be finite, got {array}')
     return array
+
+
+def _converted(value: object, what: str, names: Tuple[str, ...]) -> np.ndarray:
+    """Return ``value`` as a float array, or raise ValueError."""
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f'{what} must be {len(names)} numbers, got {value!r}') from error
 
 
 class HeldCommand:

@@ -31,6 +31,8 @@ FAR = 100.0
 # A margin beyond any distance between the geoms of an arm and its obstacles gathered at its
 # base (m): with it, collision reports every pair it tests.
 _HUGE_MARGIN = 10.0
+#: ``PairBounds.check``'s answer when every pair is proved apart (this very tuple).
+APART = (True, True)
 # Midpoints evaluated at most to prove a hinge pair apart at every angle (each a few µs).
 _ANGLE_EVALUATIONS = 20000
 # The kernels' machine code, called without numba's type dispatch: the arguments are exactly
@@ -187,7 +189,7 @@ class PairBounds:
         """
         count = _PAIR_BOUNDS(*self._arguments)
         if count == 0:
-            return True, True
+            return APART
         self_apart = obstacles_apart = True
         model, data, pairs = self._model, self._data, self._pair_list
         for number in self._doubtful[:count].tolist():
