@@ -33,7 +33,7 @@ FAR = 100.0
 _HUGE_MARGIN = 10.0
 #: ``PairBounds.check``'s answer when every pair is proved apart (this very tuple).
 APART = (True, True)
-# Midpoints evaluated at most to prove a hinge pair apart at every angle (each a few µs).
+# Angles evaluated at most to prove a hinge pair apart at every angle (each a few µs).
 _ANGLE_EVALUATIONS = 20000
 # The kernels' machine code, called without numba's type dispatch: the arguments are exactly
 # the declared types (C-contiguous float64 and int64 arrays, ints, floats).
@@ -70,10 +70,10 @@ def _apart_at_every_angle(model: mujoco.MjModel, pair: Tuple[int, int]) -> bool:
     """Return whether a parent-child pair across one hinge is apart at every angle, provably.
 
     Its distance d(theta) depends on the hinge's angle alone, and changes by at most
-    ``reach`` |dtheta| (no point of the child's geom is farther than ``reach`` from the axis):
-    an interval of angles whose midpoint is farther than ``CONTACT_MARGIN`` plus ``reach``
-    times its half-width holds no contact, else it is halved. The whole circle is covered,
-    whatever the limits; False if an angle is found within the margin or the search grows long.
+    ``reach`` |dtheta| (no point of the child's geom is farther than ``reach`` from the axis): a
+    sample d at theta proves every angle up to theta + (d - CONTACT_MARGIN) / reach at least
+    ``CONTACT_MARGIN`` apart, where the next sample is taken. The whole circle is swept,
+    whatever the limits; False if an angle is found within the margin or the sweep grows long.
     """
     hinge = _hinge(model, int(model.geom_bodyid[pair[0]]), int(model.geom_bodyid[pair[1]]))
     if hinge is None:
@@ -83,23 +83,20 @@ def _apart_at_every_angle(model: mujoco.MjModel, pair: Tuple[int, int]) -> bool:
     address = model.jnt_qposadr[joint]
     mujoco.mj_kinematics(model, data)
     moving = pair[0] if model.geom_bodyid[pair[0]] == child else pair[1]
-    # The anchor is on the axis: a point's distance to it bounds its distance to the axis.
-    reach = (np.linalg.norm(data.geom_xpos[moving] - data.xanchor[joint])
-             + model.geom_rbound[moving])
-    intervals = [(-math.pi, math.pi)]
+    # A point of the geom is at most its bounding radius farther from the axis than its centre.
+    offset = data.geom_xpos[moving] - data.xanchor[joint]
+    axis = data.xaxis[joint]
+    reach = np.linalg.norm(offset - offset.dot(axis) * axis) + model.geom_rbound[moving]
+    angle = -math.pi
     for _ in range(_ANGLE_EVALUATIONS):
-        if not intervals:
+        if angle >= math.pi:
             return True
-        low, high = intervals.pop()
-        middle = 0.5 * (low + high)
-        data.qpos[address] = middle
+        data.qpos[address] = angle
         mujoco.mj_kinematics(model, data)
         distance = mujoco.mj_geomDistance(model, data, *pair, FAR, None)
-        if distance - reach * 0.5 * (high - low) > CONTACT_MARGIN:
-            continue
         if not distance > CONTACT_MARGIN:
             return False
-        intervals += [(low, middle), (middle, high)]
+        angle += (distance - CONTACT_MARGIN) / reach
     return False
 
 
