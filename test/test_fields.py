@@ -265,3 +265,58 @@ def test_fields_at_the_obstacle_centre_are_finite():
 def test_bad_input_raises(call):
     with pytest.raises(ValueError):
         call()
+
+
+def test_cylindrical_error_goes_around_the_base_axis_not_through_it():
+    # Opposite sides of the arm at the same radius and height: the Cartesian error runs through
+    # the base axis; the cylindrical one is tangential, about the half circle long.
+    p, goal = np.array([0.5, 0.0, 0.4]), np.array([-0.5, 0.0, 0.4])
+    error, turn = fields.cylindrical_error(p, goal)
+    assert abs(error[0]) < 1e-12 and abs(error[2]) < 1e-12
+    assert math.isclose(abs(error[1]), 0.5 * math.pi, rel_tol=1e-9)
+    assert turn == math.copysign(1.0, error[1])
+
+
+def test_cylindrical_error_near_the_goal_is_the_cartesian_one():
+    p = np.array([0.6, 0.3, 0.2])
+    for offset in ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0), (0.003, -0.004, 0.005)):
+        goal = p + np.array(offset)
+        error, _ = fields.cylindrical_error(p, goal)
+        assert np.linalg.norm(error - (goal - p)) < 0.05 * np.linalg.norm(goal - p)
+
+
+def test_cylindrical_error_near_the_axis_is_cartesian():
+    p, goal = np.array([0.05, 0.0, 0.9]), np.array([-0.6, 0.2, 0.3])
+    error, turn = fields.cylindrical_error(p, goal)
+    np.testing.assert_allclose(error, goal - p)
+    assert turn == 0.0
+
+
+def test_cylindrical_error_keeps_its_way_round_opposite_the_goal():
+    goal = np.array([-0.5, 0.0, 0.4])
+    # Just past the half turn the shorter way is clockwise; having turned anticlockwise, keep on.
+    p = 0.5 * np.array([math.cos(-0.1), math.sin(-0.1), 0.0]) + np.array([0.0, 0.0, 0.4])
+    free, _ = fields.cylindrical_error(p, goal)
+    kept, turn = fields.cylindrical_error(p, goal, turn=1.0)
+    tangential = np.array([-p[1], p[0], 0.0]) / 0.5
+    assert free @ tangential < 0.0 < kept @ tangential
+    assert turn == 1.0
+
+
+def test_cylindrical_attraction_reaches_the_goal_around_the_axis():
+    # Euler steps of the combined attractor along the cylindrical error: tool0 keeps clear of
+    # the axis (the straight line passes 3 cm from it) and arrives.
+    p, goal = np.array([0.55, 0.1, -0.2]), np.array([-0.5, -0.15, 0.6])
+    turn, closest = 0.0, math.inf
+    for _ in range(3000):
+        error, turn = fields.cylindrical_error(p, goal, turn)
+        p = p + 0.01 * fields.attractive_field(error, 3.0, 'combined', 0.1)
+        closest = min(closest, math.hypot(p[0], p[1]))
+    assert np.linalg.norm(goal - p) < 1e-3
+    assert closest > fields.attraction.CHORD_CLEARANCE[0]
+
+
+def test_cylindrical_error_leaves_a_straight_line_clear_of_the_axis_alone():
+    p, goal = np.array([0.8, -0.3, 0.2]), np.array([0.7, 0.4, 0.5])
+    error, _ = fields.cylindrical_error(p, goal)
+    np.testing.assert_allclose(error, goal - p)

@@ -17,16 +17,16 @@ their intent while keeping the command finite.
 
 from hqp_controller.fields.attraction import (attractive_field, ATTRACTOR_SHAPES,
                                               combined_attraction, conical_attraction,
-                                              paraboloidal_attraction)
-from hqp_controller.fields.base import DEFAULT_MAX_SPEED, FieldOutput
+                                              cylindrical_error, paraboloidal_attraction)
+from hqp_controller.fields.base import DEFAULT_MAX_SPEED, FieldOutput, smooth_step
 from hqp_controller.fields.dynamic import dynamic_potential_field
 from hqp_controller.fields.log_barrier import log_barrier_field
 from hqp_controller.fields.repulsion import repulsive_field
-from hqp_controller.fields.vortex import dipole_field, smooth_step, vortex_field
+from hqp_controller.fields.vortex import dipole_field, vortex_field
 # The saturation every field applies (and what this module gave before its split).
 from hqp_controller.vector3 import saturate
 
 __all__ = ['ATTRACTOR_SHAPES', 'attractive_field', 'combined_attraction', 'conical_attraction',
-           'DEFAULT_MAX_SPEED', 'dipole_field', 'dynamic_potential_field', 'FieldOutput',
-           'log_barrier_field', 'paraboloidal_attraction', 'repulsive_field', 'saturate',
-           'smooth_step', 'vortex_field']
+           'cylindrical_error', 'DEFAULT_MAX_SPEED', 'dipole_field', 'dynamic_potential_field',
+           'FieldOutput', 'log_barrier_field', 'paraboloidal_attraction', 'repulsive_field',
+           'saturate', 'smooth_step', 'vortex_field']

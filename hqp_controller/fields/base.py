@@ -51,3 +51,22 @@ def huge(max_speed: float) -> float:
     The sum of capped contributions stays finite before its saturation.
     """
     return 1e3 * max_speed if math.isfinite(max_speed) else 1e12
+
+
+def smooth_step(value: float, start: float, end: float) -> float:
+    """C¹ step: 0 for value <= start, 1 for value >= end, 3t² - 2t³ in between.
+
+    Args:
+        value: the argument (e.g. a distance, m).
+        start: where the step begins.
+        end: where it ends, > start.
+
+    Returns:
+        The step value in [0, 1].
+    """
+    if value <= start:
+        return 0.0
+    if value >= end:
+        return 1.0
+    t = (value - start) / (end - start)
+    return t * t * (3.0 - 2.0 * t)

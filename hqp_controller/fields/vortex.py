@@ -3,7 +3,8 @@
 from typing import Optional, Sequence
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
-from hqp_controller.fields.base import DEFAULT_MAX_SPEED, FieldOutput, obstacle_list, TINY
+from hqp_controller.fields.base import (DEFAULT_MAX_SPEED, FieldOutput, obstacle_list,
+                                        smooth_step, TINY)
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.validation import positive
 from hqp_controller.vector3 import as_point, dot, norm, saturate
@@ -27,25 +28,6 @@ def dipole_field(r: np.ndarray, direction: np.ndarray, lam: float) -> np.ndarray
     r = as_point(r, 'r')
     direction = as_point(direction, 'direction')
     return lam * dot(direction, r) * r - direction * dot(r, r)
-
-
-def smooth_step(value: float, start: float, end: float) -> float:
-    """C¹ step: 0 for value <= start, 1 for value >= end, 3t² - 2t³ in between.
-
-    Args:
-        value: the argument (e.g. a distance, m).
-        start: where the step begins.
-        end: where it ends, > start.
-
-    Returns:
-        The step value in [0, 1].
-    """
-    if value <= start:
-        return 0.0
-    if value >= end:
-        return 1.0
-    t = (value - start) / (end - start)
-    return t * t * (3.0 - 2.0 * t)
 
 
 def vortex_field(p: np.ndarray, goal: np.ndarray, obstacles: Sequence[Ellipsoid],

@@ -3,13 +3,16 @@
 The last task of a stack: tool0's three position rows as an equality.
 """
 
-from typing import Any
+from typing import Any, Optional
 
-from hqp_controller.fields import attractive_field, ATTRACTOR_SHAPES
+from hqp_controller.fields import attractive_field, ATTRACTOR_SHAPES, cylindrical_error
 from hqp_controller.targets import Goal
 from hqp_controller.tasks.base import Rows, Task, TickState
 from hqp_controller.validation import positive
 import numpy as np
+
+#: The ``attractor_frame`` values of the reference task.
+ATTRACTOR_FRAMES = ('cartesian', 'cylindrical')
 
 
 def trajectory_tracking(position: np.ndarray, jacobian: np.ndarray, target: np.ndarray,
@@ -31,9 +34,15 @@ def trajectory_tracking(position: np.ndarray, jacobian: np.ndarray, target: np.n
 
 
 def goal_attractor(position: np.ndarray, jacobian: np.ndarray, goal: np.ndarray, gain: float,
-                   shape: str = 'combined', radius: float = 1.0) -> Rows:
-    """Goal attraction as an equality task J_v qd = f_a (Eqs. 4.1, 4.4, 4.5)."""
-    force = attractive_field(np.asarray(goal, dtype=float) - position, gain, shape, radius)
+                   shape: str = 'combined', radius: float = 1.0,
+                   error: Optional[np.ndarray] = None) -> Rows:
+    """Goal attraction as an equality task J_v qd = f_a (Eqs. 4.1, 4.4, 4.5).
+
+    ``error`` (3,) m replaces e = p_goal - p_e (e.g. ``fields.cylindrical_error``).
+    """
+    if error is None:
+        error = np.asarray(goal, dtype=float) - position
+    force = attractive_field(error, gain, shape, radius)
     return Rows.equality(jacobian, force, 'attractor')
 
 
@@ -42,11 +51,17 @@ class ReferenceTask(Task):
 
     ``mode`` ``auto`` follows the reference's type; ``tracking`` or ``attractor`` force one law
     (a ``Goal`` is tracked as a still target; a ``Target`` attracts to its position).
+
+    ``attractor_frame`` ``cylindrical`` (beyond the thesis; default ``cartesian``, Eq. 4.2)
+    attracts along ``fields.cylindrical_error``: around the base column, not through it, to a
+    goal on the other side of the arm; the way round, once chosen, is kept for that goal (``reset``
+    forgets it).
     """
 
     type_name = 'reference'
     defaults = {'name': None, 'mode': 'auto', 'tracking_gain': 10.0, 'attractor_gain': 1.0,
-                'attractor_shape': 'combined', 'attractor_radius': 0.3}
+                'attractor_shape': 'combined', 'attractor_radius': 0.3,
+                'attractor_frame': 'cartesian'}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -55,6 +70,16 @@ class ReferenceTask(Task):
             raise ValueError(f'reference mode must be auto, tracking or attractor, got {mode!r}')
         if self.params['attractor_shape'] not in ATTRACTOR_SHAPES:
             raise ValueError(f'attractor_shape must be one of {ATTRACTOR_SHAPES}')
+        if self.params['attractor_frame'] not in ATTRACTOR_FRAMES:
+            frame = self.params['attractor_frame']
+            raise ValueError(f'attractor_frame must be one of {ATTRACTOR_FRAMES}, got {frame!r}')
+        self._turn = 0.0
+        self._goal: Optional[np.ndarray] = None
+
+    def reset(self) -> None:
+        """Forget the way round of the cylindrical attractor."""
+        self._turn = 0.0
+        self._goal = None
 
     def rows(self, state: TickState) -> Rows:
         """Return the three tool0 rows, or none without a reference."""
@@ -64,9 +89,15 @@ class ReferenceTask(Task):
         mode = params['mode']
         attract = mode == 'attractor' or (mode == 'auto' and isinstance(target, Goal))
         if attract:
+            error = None
+            if params['attractor_frame'] == 'cylindrical':
+                if self._goal is None or np.abs(target.position - self._goal).max() > 1e-3:
+                    self._goal, self._turn = target.position.copy(), 0.0
+                error, self._turn = cylindrical_error(kin.tool_position, target.position,
+                                                      self._turn)
             rows = goal_attractor(kin.tool_position, kin.tool_jacobian, target.position,
                                   float(params['attractor_gain']), params['attractor_shape'],
-                                  float(params['attractor_radius']))
+                                  float(params['attractor_radius']), error)
         else:
             velocity = getattr(target, 'velocity', np.zeros(3))
             rows = trajectory_tracking(kin.tool_position, kin.tool_jacobian,
