@@ -27,6 +27,13 @@ stop short of the goal (``_converging_short_of``): sliding along an obstacle's s
 the point nearest the goal, it converges to that point, a local minimum, and would be "progressing"
 for ever.
 
+An arm that gets farther from the goal over the window (by ``min_progress``, and is at its
+farthest of the window now) while avoidance rows
+are active in at least half of the window is being pushed away (a moving obstacle driving it
+back): blocked by the obstacle of those rows, until it comes back ``min_progress`` closer
+than the farthest it was pushed. Without that it is moving, so never "stopped short", and a run
+that ends while an obstacle pushes the arm back ended without a report.
+
 A goal that no tool0 can reach (inside an obstacle, or nearer its surface than the avoidance rows
 let tool0 come, less the tolerance: :func:`occupying`) blocks the arm at once, by that obstacle,
 for as long as the obstacle stays there: going on towards it cannot arrive, and an arm sliding
@@ -166,6 +173,7 @@ class BlockedMonitor:
         self._best_tick = 0
         self._ticks = 0
         self._occupied = False
+        self._pushed = False
         self.blocked_by = ''
         self.distance = math.nan
 
@@ -178,6 +186,7 @@ class BlockedMonitor:
         self._best = math.inf
         self._best_tick = self._ticks = 0
         self._occupied = False
+        self._pushed = False
         self.blocked_by = ''
         self.distance = math.nan
 
@@ -213,9 +222,12 @@ class BlockedMonitor:
             self._history.append(entry)
             self._distances.append(distance)
         if self._since is not None:
+            if self._pushed and distance > self._since[0]:
+                # Still pushed back: released on the way back, from the farthest point.
+                self._since = (distance, _NO_MOTION)
             if not self._progressed(distance, tool, *self._since):
                 return self.blocked_by
-            self._since = None
+            self._since, self._pushed = None, False
             self.blocked_by = ''
         if len(self._history) < self.window or distance <= self.tolerance:
             return ''
@@ -254,6 +266,12 @@ class BlockedMonitor:
             self.blocked_by = held
             self._since = (limit, _NO_MOTION)
             return held
+        pusher = self._most_frequent([entry[2] for entry in history])
+        if (pusher and distance - history[0][0] >= self.min_progress
+                and distance >= max(entry[0] for entry in history)):
+            self.blocked_by, self._pushed = pusher, True
+            self._since = (distance, _NO_MOTION)
+            return pusher
         if self._progressed(distance, tool, *history[0][:2]):
             return ''
         self.blocked_by = held or NO_PROGRESS

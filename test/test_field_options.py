@@ -1,11 +1,12 @@
-"""Field task options for tracking a DMP: ``goal: movement`` and the blended ``onset``."""
+"""Field task options for tracking a DMP (``goal: movement``, ``onset``); the attractor's frame."""
 
+from hqp_controller import fields
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
-from hqp_controller.targets import Target
+from hqp_controller.targets import Goal, Target
 from hqp_controller.tasks.base import TickState
 from hqp_controller.tasks.field import FieldTask
-from hqp_controller.tasks.reference import trajectory_tracking
+from hqp_controller.tasks.reference import ReferenceTask, trajectory_tracking
 import numpy as np
 import pytest
 
@@ -92,3 +93,26 @@ def test_options_off_leave_the_printed_field_unchanged(robot):
 def test_bad_options_raise(options):
     with pytest.raises(ValueError):
         stream(**options)
+
+
+def test_the_cylindrical_attractor_goes_round_the_base_and_keeps_its_way(robot):
+    kin = robot.forward(Q)
+    tool = kin.tool_position
+    # The goal mirrored through the base axis: the straight line runs through the column.
+    goal = Goal(np.array([-tool[0], -tool[1], tool[2]]))
+    state = tick(robot, goal, [], None)
+    cartesian = ReferenceTask(attractor_gain=3.0, attractor_radius=0.1).rows(state)
+    around = ReferenceTask(attractor_gain=3.0, attractor_radius=0.1,
+                           attractor_frame='cylindrical')
+    rows = around.rows(state)
+    np.testing.assert_allclose(cartesian.lower,
+                               fields.attractive_field(goal.position - tool, 3.0, 'combined', 0.1))
+    error, turn = fields.cylindrical_error(tool, goal.position)
+    np.testing.assert_allclose(rows.lower, fields.attractive_field(error, 3.0, 'combined', 0.1))
+    np.testing.assert_array_equal(rows.lower, rows.upper)
+    radial = np.array([tool[0], tool[1], 0.0]) / np.hypot(tool[0], tool[1])
+    assert abs(rows.lower @ radial) < 1e-9 < abs(cartesian.lower @ radial)
+    # The way round is kept for the next ticks towards this goal.
+    assert around._turn == turn != 0.0
+    with pytest.raises(ValueError, match='attractor_frame'):
+        ReferenceTask(attractor_frame='polar')

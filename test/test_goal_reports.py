@@ -145,3 +145,22 @@ def test_sweep_scene_whose_stream_circled_an_obstacle_cluster_reaches_its_goal(s
     assert row['label'] == 'avoidable, goal free'
     assert row['success'] and row['goal_error_m'] < 0.01
     assert row['contact_steps'] == 0 and row['min_clearance_m'] > 0.0
+
+
+def test_an_arm_pushed_away_from_its_goal_by_an_obstacle_is_blocked_by_it() -> None:
+    # A moving obstacle drives tool0 back from 0.2 m to 0.5 m at 0.1 m/s (its rows active), then
+    # leaves: the arm is moving all along, yet blocked while pushed, and released on the way
+    # back once 1 cm closer than the farthest it was pushed.
+    monitor = BlockedMonitor(window=100)
+    goal = np.array([1.0, 0.0, 0.0])
+    out = [monitor.update(goal - [0.2 + 0.1 * s, 0.0, 0.0], goal, ['scenario/3'])
+           for s in np.arange(300) * 0.01]
+    # Blocked from the first full window (1 s, 10 cm farther) on.
+    assert not any(out[:99]) and all(b == 'scenario/3' for b in out[99:])
+    back = [monitor.update(goal - [0.5 - 0.1 * s, 0.0, 0.0], goal, [])
+            for s in np.arange(1, 40) * 0.01]
+    assert back[:5] == ['scenario/3'] * 5 and back.index('') <= 11 and not any(back[11:])
+    # Pushed back with no rows active (the arm's own detour) is left to the other tests.
+    monitor.reset()
+    assert not any(monitor.update(goal - [0.2 + 0.1 * s, 0.0, 0.0], goal, [])
+                   for s in np.arange(300) * 0.01)
