@@ -320,3 +320,9 @@ def test_cylindrical_error_leaves_a_straight_line_clear_of_the_axis_alone():
     p, goal = np.array([0.8, -0.3, 0.2]), np.array([0.7, 0.4, 0.5])
     error, _ = fields.cylindrical_error(p, goal)
     np.testing.assert_allclose(error, goal - p)
+
+
+def test_cylindrical_error_swings_out_to_the_detour_radius_while_far_round():
+    p, goal = np.array([0.3, 0.0, 0.3]), np.array([-0.3, 0.05, 0.5])
+    error, _ = fields.cylindrical_error(p, goal)
+    assert math.isclose(error[0], fields.attraction.DETOUR_RADIUS - 0.3, rel_tol=1e-9)

@@ -113,6 +113,13 @@ CYLINDER_INNER_RADIUS = 0.15
 #: :func:`cylindrical_error` blends from going around (nearer) to the Cartesian error (farther):
 #: a straight line that keeps clear of the base column and the shoulder is left alone.
 CHORD_CLEARANCE = (0.25, 0.4)
+#: Least radius, m, about the base axis that a detour of :func:`cylindrical_error` aims at while
+#: the goal's azimuth is far (``DETOUR_AZIMUTH``): tool0 circling the shoulder closer than this
+#: folds the forearm and the wrists onto the upper arm and the shoulder.
+DETOUR_RADIUS = 0.5
+#: Azimuths, rad, left to turn over which the detour's aim blends from ``DETOUR_RADIUS`` (beyond)
+#: to the goal's own radius (within).
+DETOUR_AZIMUTH = (0.5, 1.0)
 #: Azimuth, rad, short of a half turn beyond which :func:`cylindrical_error` keeps turning the way
 #: it turned before (``turn``) rather than taking the shorter way: opposite the goal, the shorter
 #: way flips side with every millimetre, and the attractor would dither between the two.
@@ -128,7 +135,9 @@ def cylindrical_error(position: np.ndarray, goal: np.ndarray, turn: float = 0.0
     avoidance rows never let tool0 cross: the attractor then holds the arm against the column,
     a local minimum. Here the error is the tangent at p of the path that interpolates the
     cylindrical coordinates (ρ, φ, z) about the base's z axis, the shoulder pan's:
-    e = Δρ ê_ρ + ρ Δφ ê_φ + Δz ê_z. Its length is about the length of that path, which goes
+    e = Δρ ê_ρ + ρ Δφ ê_φ + Δz ê_z, with Δρ towards at least ``DETOUR_RADIUS`` while much of
+    the turn is left (``DETOUR_AZIMUTH``), so that tool0 does not circle the shoulder folded
+    onto the arm. Its length is about the length of that path, which goes
     around the column, and near the goal it is the Cartesian error to first order (so the
     attractor converges as Eq. 4.4 does). It blends into the Cartesian error with C¹ steps
     where that one keeps clear of the axis (the straight line from p to the goal farther than
@@ -158,9 +167,11 @@ def cylindrical_error(position: np.ndarray, goal: np.ndarray, turn: float = 0.0
     dphi = math.remainder(math.atan2(gy, gx) - math.atan2(py, px), 2.0 * math.pi)
     if turn and dphi * turn < 0.0 and abs(dphi) > math.pi - TURN_HYSTERESIS:
         dphi += 2.0 * math.pi * turn
+    aim = rho_g + (smooth_step(abs(dphi), *DETOUR_AZIMUTH)
+                   * max(0.0, DETOUR_RADIUS - rho_g))
     radial = np.array([px / rho_p, py / rho_p, 0.0])
     tangential = np.array([-py / rho_p, px / rho_p, 0.0])
-    around = ((rho_g - rho_p) * radial + rho_p * dphi * tangential
+    around = ((aim - rho_p) * radial + rho_p * dphi * tangential
               + np.array([0.0, 0.0, gz - pz]))
     return weight * around + (1.0 - weight) * cartesian, math.copysign(1.0, dphi)
 
