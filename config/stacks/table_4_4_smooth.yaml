@@ -37,11 +37,12 @@ levels:
          goal: movement, onset: 0.5, stall_time: 1.0}
   - name: tracking
     tasks:
-      # Attractor mode: around the base column, not through it (attractor_frame, ReferenceTask),
-      # at 0.3 m/s as before, converging at 3 /s within 0.1 m of the goal (1 /s within 0.3 m took
-      # 3.4 s from 0.3 m to 1 cm).
+      # Attractor mode: at 0.3 m/s as before, converging at 3 /s within 0.1 m of the goal (1 /s
+      # within 0.3 m took 3.4 s from 0.3 m to 1 cm: runs ended still approaching). The option
+      # attractor_frame: cylindrical (around the base column) is off: on seed 11 it reached no
+      # goal the straight attractor missed and folded sweep_11_0002 onto itself (self contacts).
       - {type: reference, tracking_gain: 10.0, attractor_gain: 3.0, attractor_shape: combined,
-         attractor_radius: 0.1, attractor_frame: cylindrical}
+         attractor_radius: 0.1}
   - name: posture
     tasks:
       # default: the robot description's rest posture (the UR10's [0, -1.5708, 0, -1.5708, 0, 0]).
