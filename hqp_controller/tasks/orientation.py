@@ -180,7 +180,7 @@ class PoseTask(Task):
     type_name = 'pose'
     defaults = {'name': None, 'mode': 'auto', 'tracking_gain': 10.0, 'attractor_gain': 1.0,
                 'attractor_shape': 'combined', 'attractor_radius': 0.3,
-                'orientation_gain': 10.0, 'orientation': None}
+                'attractor_frame': 'cartesian', 'orientation_gain': 10.0, 'orientation': None}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -190,7 +190,8 @@ class PoseTask(Task):
                                            orientation=params['orientation'])
 
     def reset(self) -> None:
-        """Forget the orientation held."""
+        """Forget the orientation held (and the position task's way round)."""
+        self.position.reset()
         self.orientation.reset()
 
     def rows(self, state: TickState) -> Rows:
