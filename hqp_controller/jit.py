@@ -37,13 +37,17 @@ INDICES = 'I'
 INDEX_MATRIX = 'J'
 #: (m,) int8 vector (the solver's active-set status).
 STATUS = 'S'
+#: (k, m) int8 matrix (active sets seen).
+STATUS_MATRIX = 'K'
+#: (m,) bool vector.
+FLAGS = 'B'
 #: int64 scalar.
 INT = 'i'
 #: float64 scalar.
 FLOAT = 'f'
 _TYPES = {TENSOR: 'float64[:, :, ::1]', MATRIX: 'float64[:, ::1]', VECTOR: 'float64[::1]',
           INDICES: 'int64[::1]', INDEX_MATRIX: 'int64[:, ::1]', STATUS: 'int8[::1]',
-          INT: 'int64', FLOAT: 'float64'}
+          STATUS_MATRIX: 'int8[:, ::1]', FLAGS: 'boolean[::1]', INT: 'int64', FLOAT: 'float64'}
 
 
 #: The extension module of the AOT kernels and the digest file beside it.
@@ -70,8 +74,8 @@ def compiled(*arguments: str) -> Callable[[Callable], Callable]:
 
     Args:
         arguments: the argument types, one of the constants above per argument (``TENSOR``,
-            ``MATRIX``, ``VECTOR``, ``INDICES``, ``INDEX_MATRIX``, ``STATUS``, ``INT``,
-            ``FLOAT``), or strings of their codes (``'MVf'``); all arrays C-contiguous. The
+            ``MATRIX``, ``VECTOR``, ``INDICES``, ``INDEX_MATRIX``, ``STATUS``,
+            ``STATUS_MATRIX``, ``FLAGS``, ``INT``, ``FLOAT``), or strings of their codes (``'MVf'``); all arrays C-contiguous. The
             return type is inferred.
     """
     signature = '(' + ', '.join(_TYPES[code] for code in ''.join(arguments)) + ',)'
