@@ -13,8 +13,8 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
 from hqp_controller.blocked import BlockedMonitor, goal_clearance, JOINT_LIMITS, occupying
 from hqp_controller.controller_types import ControllerConfig, ControlOutput, EndEffector, Solve
-from hqp_controller.hqp import HQPSolver
-from hqp_controller.jit import compiled, VECTOR
+from hqp_controller.hqp import HQPSolver, LevelViews
+from hqp_controller.jit import compiled, entry_point, FLAGS, INDICES, MATRIX, VECTOR
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import load, RobotDescription
@@ -206,30 +206,46 @@ class Controller:
             diagnostics['error'] = f'{type(error).__name__}: {error}'
             diagnostics['active_fields'] = ''
             return solve
-        self._level_diagnostics(diagnostics, levels, result)
+        counts = self._level_diagnostics(diagnostics, levels, result)
         fields_on = [name for output in outputs for name in output.active_fields]
         diagnostics['active_fields'] = ','.join(fields_on)
         solve.limits.extend(f'field/{name}' for name in fields_on)
-        for output, active in zip(kept, result.active):
-            if output.name == 'safety_bounds' and np.any(active):
+        for index, (output, count) in enumerate(zip(kept, counts)):
+            if not count:
+                continue
+            if output.name == 'safety_bounds':
                 # A stopped arm binds these only at a joint's position limit (Eq. 3.5).
                 solve.limits.append(JOINT_LIMITS)
-            if any(output.sources):
-                solve.binding.extend(output.sources[i] for i in np.flatnonzero(active)
-                                     if output.sources[i])
+            sources = output.sources
+            if any(sources):
+                solve.binding.extend(sources[i] for i in np.flatnonzero(result.active[index])
+                                     if sources[i])
         return solve
 
     def _level_diagnostics(self, diagnostics: Dict[str, Any], levels: Sequence[Any],
-                           result: Any) -> None:
-        """``rows_<level>``, ``active_<level>`` and ``slack_<level>`` of every level."""
+                           result: Any) -> np.ndarray:
+        """``rows_<level>``, ``active_<level>`` and ``slack_<level>`` of every level.
+
+        Returns:
+            (p,) the number of active rows of each solved level.
+        """
         keys = self._diagnostic_keys
         # Every level of the stack has an output, in order: the same zeros every tick.
         diagnostics.update(self._level_zeros)
-        for level, active, slack in zip(levels, result.active, result.slack):
+        active, slack = result.active, result.slack
+        if type(active) is LevelViews and type(slack) is LevelViews and active.flat.size:
+            summary = np.empty((2, len(levels)))
+            _SUMMARY(active.flat, slack.flat, active.ends, summary)
+            counts, norms = summary[0].tolist(), summary[1].tolist()
+        else:
+            counts = [np.count_nonzero(rows) for rows in active]
+            norms = [math.sqrt(w @ w) for w in slack]
+        for level, count, norm in zip(levels, counts, norms):
             names = keys[level.name]
             diagnostics[names[0]] = level.m
-            diagnostics[names[1]] = int(np.count_nonzero(active))
-            diagnostics[names[2]] = math.sqrt(slack @ slack)
+            diagnostics[names[1]] = int(count)
+            diagnostics[names[2]] = norm
+        return counts
 
     def _command(self, solution: Optional[np.ndarray], converged: bool) -> tuple:
         """Return the command within the bounds: the solution, else the safe exit (Alg. 3).
@@ -355,6 +371,25 @@ class Controller:
         return command.copy()
 
 
+@compiled(FLAGS, VECTOR, INDICES, MATRIX)
+def _level_summary(active: np.ndarray, slack: np.ndarray, ends: np.ndarray,
+                   summary: np.ndarray) -> None:
+    """Per level, the active rows and the slack norm ``||w_k||``, into ``summary`` (2, p).
+
+    ``active`` (M,) and ``slack`` (M,) are over the stacked rows, level k's ending at ``ends[k]``.
+    """
+    start = 0
+    for k in range(ends.size):
+        count = 0
+        total = 0.0
+        for i in range(start, ends[k]):
+            count += active[i]
+            total += slack[i] * slack[i]
+        summary[0, k] = count
+        summary[1, k] = np.sqrt(total)
+        start = ends[k]
+
+
 @compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR)
 def _clip(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray, step_limit: np.ndarray,
           clipped: np.ndarray) -> int:
@@ -392,3 +427,4 @@ def _clip(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray, step_li
 _NOT_FINITE = np.full(6, np.nan)
 _OUTSIDE = np.full(6, np.nan)
 _EMPTY = np.zeros(0)
+_SUMMARY = entry_point(_level_summary)

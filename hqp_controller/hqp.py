@@ -39,10 +39,10 @@ from operator import attrgetter
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
 from hqp_controller.active_search import DEFAULT_CAP, MAX_BLOCKS, search
-from hqp_controller.jit import compiled, entry_point, MATRIX, VECTOR
+from hqp_controller.jit import compiled, entry_point, INT, MATRIX, VECTOR
 import numpy as np
 
-__all__ = ['DEFAULT_CAP', 'HQPResult', 'HQPSolver', 'Level', 'unconstrained']
+__all__ = ['DEFAULT_CAP', 'HQPResult', 'HQPSolver', 'Level', 'pack_rows', 'unconstrained']
 
 
 class Level:
@@ -105,8 +105,29 @@ class Level:
         contiguous = np.ascontiguousarray
         if _PACK(A if A.flags.c_contiguous else contiguous(A),
                  lower if lower.flags.c_contiguous else contiguous(lower),
-                 upper if upper.flags.c_contiguous else contiguous(upper), block) >= 0:
+                 upper if upper.flags.c_contiguous else contiguous(upper), block, 0)[0] >= 0:
             self._raise_invalid(np.isfinite(self.A))
+
+    @classmethod
+    def from_block(cls, block: np.ndarray, name: str = 'level') -> 'Level':
+        """Wrap ``block`` (m, n + 2) ``[A, lower, upper]``, already packed by :func:`pack_rows`.
+
+        No copy; a block with bad rows (``pack_rows`` found one) raises the ValueError of the
+        constructor.
+        """
+        level = cls.__new__(cls)
+        level.name = name if type(name) is str else str(name)
+        n = block.shape[1] - 2
+        level.rows_and_bounds = block
+        level.A = block[:, :n]
+        level.lower = block[:, n]
+        level.upper = block[:, n + 1]
+        level.signature = (level.name, block.shape)
+        return level
+
+    def check(self) -> None:
+        """Raise the ValueError naming the first bad row, if any (see the constructor)."""
+        self._raise_invalid(np.isfinite(self.A))
 
     def _raise_invalid(self, finite: np.ndarray) -> None:
         """Raise the ValueError naming the first bad row of this level."""
@@ -156,28 +177,36 @@ class Level:
         return f"Level('{self.name}', m={self.m}, n={self.n})"
 
 
-@compiled(MATRIX, VECTOR, VECTOR, MATRIX)
-def _pack(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, block: np.ndarray) -> int:
-    """Copy ``[A, lower, upper]`` into ``block`` (m, n + 2); the first row Level rejects, or -1.
+@compiled(MATRIX, VECTOR, VECTOR, MATRIX, INT)
+def pack_rows(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, block: np.ndarray,
+              offset: int) -> Tuple[int, bool]:
+    """Copy ``[A, lower, upper]`` (m rows) into rows ``offset:offset + m`` of ``block``.
 
-    A row is bad when A has a NaN or an infinite entry, or unless ``lower <= upper``,
-    ``lower < +inf`` and ``upper > -inf`` (false for NaN bounds).
+    Returns:
+        ``(bad, free)``: the first row (of A) a Level rejects, or -1, and whether every bound is
+        infinite (the rows constrain nothing). A row is bad when A has a NaN or an infinite
+        entry, or unless ``lower <= upper``, ``lower < +inf`` and ``upper > -inf`` (false for
+        NaN bounds).
     """
     n = A.shape[1]
     bad = -1
+    free = True
     for i in range(A.shape[0]):
+        row = offset + i
         for j in range(n):
             value = A[i, j]
-            block[i, j] = value
+            block[row, j] = value
             if bad < 0 and not np.isfinite(value):
                 bad = i
         low = lower[i]
         up = upper[i]
-        block[i, n] = low
-        block[i, n + 1] = up
+        block[row, n] = low
+        block[row, n + 1] = up
         if bad < 0 and not (low <= up and low < np.inf and up > -np.inf):
             bad = i
-    return bad
+        if low != -np.inf or up != np.inf:
+            free = False
+    return bad, free
 
 
 @compiled(VECTOR, VECTOR)
@@ -202,14 +231,16 @@ class LevelViews(abc.Sequence):
     Attributes:
         flat: (M,) the array over all rows, level after level.
         slices: per level, its rows of ``flat``.
+        ends: (p,) int64, the cumulative row counts (each slice's stop).
     """
 
-    __slots__ = ('flat', 'slices')
+    __slots__ = ('flat', 'slices', 'ends')
 
-    def __init__(self, flat: np.ndarray, slices: Tuple[slice, ...]) -> None:
-        """Wrap ``flat`` (M,) cut into ``slices``."""
+    def __init__(self, flat: np.ndarray, slices: Tuple[slice, ...], ends: np.ndarray) -> None:
+        """Wrap ``flat`` (M,) cut into ``slices`` ending at ``ends``."""
         self.flat = flat
         self.slices = slices
+        self.ends = ends
 
     def __len__(self) -> int:
         """Number of levels."""
@@ -379,16 +410,16 @@ class HQPSolver:
         iterations = _SEARCH(*blocks, count, self._last_ends, self._last_status,
                              -1 if cap is None else cap, self.rank_tol, self.feasibility_tol,
                              self.dual_tol, x, w, active)
-        slices = self._last_slices
-        return HQPResult(x, LevelViews(w, slices), LevelViews(active, slices), abs(iterations),
-                         iterations > 0, self._last_names.copy())
+        slices, ends = self._last_slices, self._last_ends
+        return HQPResult(x, LevelViews(w, slices, ends), LevelViews(active, slices, ends),
+                         abs(iterations), iterations > 0, self._last_names.copy())
 
 
 _ARRAY = np.ndarray
 _FLOAT64 = np.dtype(np.float64)
 # The hot paths call the kernels' machine code directly (jit.entry_point): their arguments
 # are built here with exactly the compiled types.
-_PACK = entry_point(_pack)
+_PACK = entry_point(pack_rows)
 _SEARCH = entry_point(search)
 _SIGNATURE = attrgetter('signature')
 _BLOCK = attrgetter('rows_and_bounds')

@@ -29,7 +29,7 @@ this module only assembles them: the rows of one level are concatenated into one
 from dataclasses import dataclass, field
 from typing import Any, List, Mapping, Optional, Sequence
 
-from hqp_controller.hqp import Level, unconstrained
+from hqp_controller.hqp import Level, pack_rows, unconstrained
 from hqp_controller.jit import entry_point
 from hqp_controller.robot_description import RobotDescription
 from hqp_controller.tasks import TASK_TYPES
@@ -149,6 +149,7 @@ class Stack:
                 level's active set restarts cold only when it had none.
         """
         outputs = []
+        n = state.kinematics.q.size
         for level in self.levels:
             parts = [task.rows(state) for task in level.tasks]
             sources: List[str] = []
@@ -156,31 +157,66 @@ class Stack:
                 sources += _sources(task, part)
             active = ([task.name for task in level.field_tasks if task.active]
                       if level.field_tasks else [])
-            # A level is unconstrained when each of its parts is: then its rows need no
-            # concatenation (avoidance with every obstacle far, most ticks).
-            if skip_unconstrained and all(_unconstrained(part) for part in parts):
-                outputs.append(LevelOutput(level.name, None, active, sources))
-                continue
-            rows = parts[0] if len(parts) == 1 else Rows.concatenate(
-                parts, level.name, state.kinematics.q.size)
-            outputs.append(LevelOutput(level.name, Level(rows.A, rows.lower, rows.upper,
-                                                         level.name), active, sources))
+            outputs.append(LevelOutput(level.name, _level(parts, level.name, n,
+                                                          skip_unconstrained), active, sources))
         return outputs
+
+
+def _level(parts: Sequence[Optional[Rows]], name: str, n: int,
+           skip_unconstrained: bool) -> Optional[Level]:
+    """One solver level from the rows of a level's tasks, or None when it is skipped.
+
+    The rows are packed straight into the level's block, with the validation and the test for
+    infinite bounds in the same compiled pass; rows not already C-contiguous float64 of ``n``
+    columns take :func:`_level_of_rows`, which gives the same level (or error).
+    """
+    kept = [part for part in parts if part is not None]
+    m = 0
+    for part in kept:
+        A, lower, upper = part.A, part.lower, part.upper
+        if not (type(A) is _ARRAY and type(lower) is _ARRAY and type(upper) is _ARRAY
+                and A.dtype is _FLOAT64 and lower.dtype is _FLOAT64 and upper.dtype is _FLOAT64
+                and A.ndim == 2 and A.shape[1] == n and lower.shape == upper.shape == A.shape[:1]
+                and A.flags.c_contiguous and lower.flags.c_contiguous
+                and upper.flags.c_contiguous):
+            return _level_of_rows(parts, name, n, skip_unconstrained)
+        m += A.shape[0]
+    block = np.empty((m, n + 2))
+    offset, bad, free = 0, False, True
+    for part in kept:
+        part_bad, part_free = _PACK(part.A, part.lower, part.upper, block, offset)
+        bad = bad or part_bad >= 0
+        free = free and part_free
+        offset += part.A.shape[0]
+    if skip_unconstrained and free:
+        return None
+    level = Level.from_block(block, name)
+    if bad:
+        level.check()
+    return level
+
+
+def _level_of_rows(parts: Sequence[Optional[Rows]], name: str, n: int,
+                   skip_unconstrained: bool) -> Optional[Level]:
+    """:func:`_level` for rows of other types or layouts: concatenated, then copied."""
+    # A level is unconstrained when each of its parts is: then its rows need no concatenation.
+    if skip_unconstrained and all(_unconstrained(part) for part in parts):
+        return None
+    rows = parts[0] if len(parts) == 1 else Rows.concatenate(parts, name, n)
+    return Level(rows.A, rows.lower, rows.upper, name)
 
 
 def _unconstrained(rows: Optional[Rows]) -> bool:
     """Whether ``rows`` (None or empty allowed) constrain nothing: every bound is infinite."""
     if rows is None:
         return True
-    lower, upper = rows.lower, rows.upper
-    if type(lower) is np.ndarray and type(upper) is np.ndarray and lower.dtype == np.float64 \
-            and upper.dtype == np.float64 and lower.ndim == 1 and upper.ndim == 1 \
-            and lower.flags.c_contiguous and upper.flags.c_contiguous:
-        return _UNCONSTRAINED(lower, upper)  # the kernel's types: no dispatch needed
-    return unconstrained(np.ascontiguousarray(lower), np.ascontiguousarray(upper))
+    return unconstrained(np.ascontiguousarray(rows.lower, dtype=float),
+                         np.ascontiguousarray(rows.upper, dtype=float))
 
 
-_UNCONSTRAINED = entry_point(unconstrained)
+_PACK = entry_point(pack_rows)
+_ARRAY = np.ndarray
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _sources(task: Task, rows: Rows) -> Sequence[str]:
