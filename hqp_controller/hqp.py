@@ -50,12 +50,10 @@ class Level:
 
     ``lower[i] == upper[i]`` marks an equality row; ``-inf`` / ``+inf`` bounds are allowed and a
     row with both bounds infinite constrains nothing. The arrays are copied and validated once;
-    treat a Level as immutable (build a new one per control tick).
+    treat a Level as immutable (build a new one per control tick). ``A``, ``lower`` and
+    ``upper`` are views of ``rows_and_bounds``.
 
     Attributes:
-        A: (m, n) row matrix.
-        lower: (m,) lower bounds.
-        upper: (m,) upper bounds.
         name: identifier used in error messages and as the warm-start key.
         rows_and_bounds: (m, n + 2) ``[A, lower, upper]``.
         signature: ``(name, rows_and_bounds.shape)``, what a solver compares with its last
@@ -98,9 +96,6 @@ class Level:
         block = np.empty((m, n + 2))
         self.rows_and_bounds = block
         self.signature = (self.name, (m, n + 2))
-        self.A = block[:, :n]
-        self.lower = block[:, n]
-        self.upper = block[:, n + 1]
         # The entry point skips numba's dispatch: the arguments are C-contiguous float64.
         contiguous = np.ascontiguousarray
         if _PACK(A if A.flags.c_contiguous else contiguous(A),
@@ -117,13 +112,25 @@ class Level:
         """
         level = cls.__new__(cls)
         level.name = name if type(name) is str else str(name)
-        n = block.shape[1] - 2
         level.rows_and_bounds = block
-        level.A = block[:, :n]
-        level.lower = block[:, n]
-        level.upper = block[:, n + 1]
         level.signature = (level.name, block.shape)
         return level
+
+    # A, lower and upper are views of the block made when read: a solve reads only the block.
+    @property
+    def A(self) -> np.ndarray:
+        """(m, n) row matrix (a view of ``rows_and_bounds``)."""
+        return self.rows_and_bounds[:, :-2]
+
+    @property
+    def lower(self) -> np.ndarray:
+        """(m,) lower bounds (a view of ``rows_and_bounds``)."""
+        return self.rows_and_bounds[:, -2]
+
+    @property
+    def upper(self) -> np.ndarray:
+        """(m,) upper bounds (a view of ``rows_and_bounds``)."""
+        return self.rows_and_bounds[:, -1]
 
     def check(self) -> None:
         """Raise the ValueError naming the first bad row, if any (see the constructor)."""
@@ -165,12 +172,12 @@ class Level:
     @property
     def m(self) -> int:
         """Number of rows."""
-        return self.A.shape[0]
+        return self.rows_and_bounds.shape[0]
 
     @property
     def n(self) -> int:
         """Number of variables."""
-        return self.A.shape[1]
+        return self.rows_and_bounds.shape[1] - 2
 
     def __repr__(self) -> str:
         """Short description: name and shape."""

@@ -5,7 +5,7 @@ the interval the harder ones leave (q outside its limits asks for a return faste
 allows), it is clipped into it, so the level is never empty.
 """
 
-from hqp_controller.jit import compiled
+from hqp_controller.jit import compiled, entry_point
 from hqp_controller.tasks.base import identity, Rows, Task, TickState
 from hqp_controller.validation import positive
 import numpy as np
@@ -39,11 +39,22 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
     gain = positive(kappa, 'kappa') / dt if position else 0.0
     n = len(q)
     bounds = np.empty((2, n))
-    vectors = [np.ascontiguousarray(v, dtype=float) for v in (q, qd_previous, q_min, q_max,
-                                                              qd_max, qdd_max)]
-    _joint_bounds(*vectors, gain, dt, int(position) + 2 * int(velocity) + 4 * int(acceleration),
-                  bounds)
+    vectors = [_vector(v) for v in (q, qd_previous, q_min, q_max, qd_max, qdd_max)]
+    if any(v.shape != (n,) for v in vectors):
+        raise ValueError(f'joint_bounds: every vector must have {n} entries, got '
+                         f'{[v.shape for v in vectors]}')
+    # The vectors are C-contiguous float64 of n entries: the kernel's machine code directly.
+    _JOINT_BOUNDS(*vectors, gain, dt,
+                  int(position) + 2 * int(velocity) + 4 * int(acceleration), bounds)
     return Rows(identity(n), bounds[0], bounds[1], 'safety_bounds')
+
+
+def _vector(value: np.ndarray) -> np.ndarray:
+    """``value`` as a C-contiguous float64 1-D array (itself when it is one already)."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT64 and value.ndim == 1 \
+            and value.flags.c_contiguous:
+        return value
+    return np.ascontiguousarray(value, dtype=float).reshape(-1)
 
 
 @compiled('VVVVVVffiM')
@@ -88,3 +99,7 @@ class SafetyBoundsTask(Task):
                             bool(params['acceleration']))
         rows.name = self.name
         return rows
+
+
+_JOINT_BOUNDS = entry_point(_joint_bounds)
+_FLOAT64 = np.dtype(np.float64)
