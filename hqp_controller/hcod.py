@@ -56,6 +56,80 @@ def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int)
             x[i] -= s * V[t, i]
 
 
+@compiled(MATRIX, VECTOR, INDICES)
+def _active_rows(A: np.ndarray, target: np.ndarray,
+                 rows: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Copy the active ``rows`` of ``A`` (M, n) and their targets: ``(W, b, order)``."""
+    n = A.shape[1]
+    ma = rows.size
+    W = np.empty((ma, n))
+    b = np.empty(ma)
+    order = np.empty(ma, dtype=np.int64)
+    for j in range(ma):
+        b[j] = target[rows[j]]
+        order[j] = j
+        for i in range(n):
+            W[j, i] = A[rows[j], i]
+    return W, b, order
+
+
+@compiled(MATRIX, VECTOR, INDICES, MATRIX, VECTOR, INT, INT, INT, FLOAT)
+def _reflect_level(W: np.ndarray, b: np.ndarray, order: np.ndarray, V: np.ndarray,
+                   beta: np.ndarray, c: int, m: int, used: int, tol: float) -> int:
+    """Rank-revealing Householder QR of one level's rows ``c:c+m`` of W in ``Z_{k-1}``.
+
+    Pivots on the largest remaining norm inside the level (Eq. 2.40-2.42) until it drops to
+    ``tol`` or the ``n`` directions are used up; W, b, order (rows swapped), V and beta
+    (reflectors ``used`` on) are updated in place.
+
+    Returns:
+        The level's rank (the reflectors added).
+    """
+    n = W.shape[1]
+    i = 0
+    while i < m and used < n:
+        best = -1.0
+        pivot = c + i
+        for j in range(c + i, c + m):
+            s = 0.0
+            for t in range(used, n):
+                s += W[j, t] * W[j, t]
+            if s > best:
+                best = s
+                pivot = j
+        norm = np.sqrt(best)
+        if norm <= tol:
+            break
+        row = c + i
+        if pivot != row:
+            for t in range(n):
+                W[row, t], W[pivot, t] = W[pivot, t], W[row, t]
+            b[row], b[pivot] = b[pivot], b[row]
+            order[row], order[pivot] = order[pivot], order[row]
+        alpha = -norm if W[row, used] >= 0.0 else norm
+        for t in range(used, n):
+            V[used, t] = W[row, t]
+        V[used, used] -= alpha
+        vv = 0.0
+        for t in range(used, n):
+            vv += V[used, t] * V[used, t]
+        bt = 2.0 / vv
+        beta[used] = bt
+        W[row, used] = alpha
+        for t in range(used + 1, n):
+            W[row, t] = 0.0
+        for j in range(row + 1, c + m):
+            s = 0.0
+            for t in range(used, n):
+                s += V[used, t] * W[j, t]
+            s *= bt
+            for t in range(used, n):
+                W[j, t] -= s * V[used, t]
+        used += 1
+        i += 1
+    return i
+
+
 @compiled(MATRIX, VECTOR, INDICES, INDICES, FLOAT)
 def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.ndarray,
               tol: float) -> Tuple[np.ndarray, ...]:
@@ -79,16 +153,8 @@ def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.nd
         first (p,) the index of the first direction of each level and rank (p,) its rank.
     """
     n = A.shape[1]
-    ma = rows.size
     p = counts.size
-    W = np.empty((ma, n))
-    b = np.empty(ma)
-    order = np.empty(ma, dtype=np.int64)
-    for j in range(ma):
-        b[j] = target[rows[j]]
-        order[j] = j
-        for i in range(n):
-            W[j, i] = A[rows[j], i]
+    W, b, order = _active_rows(A, target, rows)
     V = np.zeros((n, n))
     beta = np.zeros(n)
     first = np.zeros(p, dtype=np.int64)
@@ -103,48 +169,8 @@ def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.nd
             # A_k Z_{k-1} (Eq. 2.41). Levels after the space is used up are left as they are.
             for j in range(c, c + m):
                 apply_reflectors(V, beta, W[j], used)
-        i = 0
-        while i < m and used < n:
-            # Column pivoting inside the level: the largest remaining norm in Z_{k-1}.
-            best = -1.0
-            pivot = c + i
-            for j in range(c + i, c + m):
-                s = 0.0
-                for t in range(used, n):
-                    s += W[j, t] * W[j, t]
-                if s > best:
-                    best = s
-                    pivot = j
-            norm = np.sqrt(best)
-            if norm <= tol:
-                break
-            row = c + i
-            if pivot != row:
-                for t in range(n):
-                    W[row, t], W[pivot, t] = W[pivot, t], W[row, t]
-                b[row], b[pivot] = b[pivot], b[row]
-                order[row], order[pivot] = order[pivot], order[row]
-            alpha = -norm if W[row, used] >= 0.0 else norm
-            for t in range(used, n):
-                V[used, t] = W[row, t]
-            V[used, used] -= alpha
-            vv = 0.0
-            for t in range(used, n):
-                vv += V[used, t] * V[used, t]
-            bt = 2.0 / vv
-            beta[used] = bt
-            W[row, used] = alpha
-            for t in range(used + 1, n):
-                W[row, t] = 0.0
-            for j in range(row + 1, c + m):
-                s = 0.0
-                for t in range(used, n):
-                    s += V[used, t] * W[j, t]
-                s *= bt
-                for t in range(used, n):
-                    W[j, t] -= s * V[used, t]
-            used += 1
-            i += 1
+        i = _reflect_level(W, b, order, V, beta, c, m, used, tol)
+        used += i
         rank[k] = i
         # The dependent rows' parts left in Z_k are below the threshold: dropped (Eq. 2.27).
         for j in range(c + i, c + m):
@@ -206,15 +232,63 @@ def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray,
     return T, U, tau
 
 
+@compiled(MATRIX, MATRIX, MATRIX, VECTOR, VECTOR, VECTOR, INT, INT, INT, INT)
+def _level_optimum(W: np.ndarray, T: np.ndarray, U: np.ndarray, tau: np.ndarray,
+                   e: np.ndarray, y: np.ndarray, c: int, m: int, q: int, r: int) -> None:
+    """Meet one level's residual target ``e[c:c+m]`` with ``y[r:r+q]`` (Eq. 2.29-2.33).
+
+    By a forward substitution with ``L_k`` (full row rank, ``q == m``) or in least squares
+    through ``L_k = U_k T_k``; ``e`` is overwritten in the second case.
+    """
+    if q == m:
+        # L_k = W[c:c+q, r:r+q] is lower triangular.
+        for a in range(q):
+            s = e[c + a]
+            for t in range(a):
+                s -= W[c + a, r + t] * y[r + t]
+            y[r + a] = s / W[c + a, r + a]
+        return
+    for t in range(q):
+        s = 0.0
+        for a in range(t, m):
+            s += U[c + a, t] * e[c + a]
+        s *= tau[c + t]
+        for a in range(t, m):
+            e[c + a] -= s * U[c + a, t]
+    for a in range(q - 1, -1, -1):
+        s = e[c + a]
+        for t in range(a + 1, q):
+            s -= T[c + a, t] * y[r + t]
+        y[r + a] = s / T[c + a, a]
+
+
+@compiled(MATRIX, VECTOR, VECTOR)
+def _from_q(V: np.ndarray, beta: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``x = Q y`` (n,): the reflectors of ``V`` (n, n), ``beta`` (n,) applied last to first."""
+    n = y.size
+    x = np.empty(n)
+    for i in range(n):
+        x[i] = y[i]
+    for t in range(n - 1, -1, -1):
+        if beta[t] == 0.0:
+            continue
+        s = 0.0
+        for i in range(t, n):
+            s += V[t, i] * x[i]
+        s *= beta[t]
+        for i in range(t, n):
+            x[i] -= s * V[t, i]
+    return x
+
+
 @compiled(MATRIX, VECTOR, MATRIX, VECTOR, INDICES, INDICES, INDICES)
 def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts: np.ndarray,
            first: np.ndarray, rank: np.ndarray) -> Tuple[np.ndarray, ...]:
     """Lexicographic least-squares optimum of the active rows (Eq. 2.29-2.33).
 
     Level by level in Q coordinates ``y = Q^T x``: the level's residual target
-    ``e_k = b_k - (rows above) y`` is met by a forward substitution with ``L_k`` (full row rank)
-    or in least squares through ``L_k = U_k T_k``; ``y`` is zero beyond the last direction
-    (``z_{p+1} = 0`` in Eq. 2.29: the least-norm optimum).
+    ``e_k = b_k - (rows above) y`` is met by :func:`_level_optimum`; ``y`` is zero beyond the
+    last direction (``z_{p+1} = 0`` in Eq. 2.29: the least-norm optimum).
 
     Args:
         W, b, V, beta, first, rank: from :func:`decompose`.
@@ -233,49 +307,82 @@ def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts
         m = counts[k]
         q = rank[k]
         r = first[k]
-        if q == 0:
-            # No direction: pure slack (and its rows may not be in Q coordinates).
-            c += m
-            continue
-        for j in range(c, c + m):
-            s = b[j]
-            for t in range(r):
-                s -= W[j, t] * y[t]
-            e[j] = s
-        if q == m:
-            # L_k = W[c:c+q, r:r+q] is lower triangular.
-            for a in range(q):
-                s = e[c + a]
-                for t in range(a):
-                    s -= W[c + a, r + t] * y[r + t]
-                y[r + a] = s / W[c + a, r + a]
-        else:
-            for t in range(q):
-                s = 0.0
-                for a in range(t, m):
-                    s += U[c + a, t] * e[c + a]
-                s *= tau[c + t]
-                for a in range(t, m):
-                    e[c + a] -= s * U[c + a, t]
-            for a in range(q - 1, -1, -1):
-                s = e[c + a]
-                for t in range(a + 1, q):
-                    s -= T[c + a, t] * y[r + t]
-                y[r + a] = s / T[c + a, a]
+        if q > 0:
+            # Without a direction the level is pure slack (its rows may not be in Q
+            # coordinates).
+            for j in range(c, c + m):
+                s = b[j]
+                for t in range(r):
+                    s -= W[j, t] * y[t]
+                e[j] = s
+            _level_optimum(W, T, U, tau, e, y, c, m, q, r)
         c += m
-    x = np.empty(n)
-    for i in range(n):
-        x[i] = y[i]
-    for t in range(n - 1, -1, -1):
-        if beta[t] == 0.0:
-            continue
-        s = 0.0
-        for i in range(t, n):
-            s += V[t, i] * x[i]
-        s *= beta[t]
-        for i in range(t, n):
-            x[i] -= s * V[t, i]
-    return x, y, T, U, tau
+    return _from_q(V, beta, y), y, T, U, tau
+
+
+@compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX)
+def _own_gradients(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
+                   counts: np.ndarray, first: np.ndarray, rank: np.ndarray,
+                   residual: np.ndarray, lam: np.ndarray, G: np.ndarray) -> None:
+    """Problem k's multipliers of level k's rows, ``w_k`` (Eq. 2.23), and its gradient.
+
+    Fills ``lam[k]`` at level k's rows and ``G[k] = W_k^T w_k`` (n,) in Q coordinates, for
+    every level k (rows kept in x coordinates are transformed, see :func:`decompose`).
+    """
+    n = W.shape[1]
+    c = 0
+    for k in range(counts.size):
+        height = first[k] + rank[k]
+        for j in range(c, c + counts[k]):
+            w = residual[order[j]]
+            lam[k, j] = w
+            for t in range(height):
+                G[k, t] += W[j, t] * w
+        if first[k] == n:
+            apply_reflectors(V, beta, G[k], n)
+        c += counts[k]
+
+
+@compiled(MATRIX, MATRIX, MATRIX, VECTOR, MATRIX, MATRIX, VECTOR, VECTOR, INT, INT, INT, INT,
+          INT)
+def _explain(W: np.ndarray, T: np.ndarray, U: np.ndarray, tau: np.ndarray, lam: np.ndarray,
+             G: np.ndarray, z: np.ndarray, u: np.ndarray, col: int, c: int, m: int, q: int,
+             r: int) -> None:
+    """Level j's least-norm multipliers in problem ``col`` (Eq. 2.36-2.37), passed upwards.
+
+    ``(A_j Y_j)^T lambda = -rho`` for the part ``rho`` of ``G[col]`` along the level's
+    directions ``r:r+q``; then ``W_j^T lambda`` is added to ``G[col]`` for the levels above.
+    ``z`` (n,) and ``u`` (Ma,) are scratch space.
+    """
+    if q == m:
+        # (A_j Y_j)^T = W[c:c+q, r:r+q]^T is upper triangular.
+        for a in range(q - 1, -1, -1):
+            s = -G[col, r + a]
+            for t in range(a + 1, q):
+                s -= W[c + t, r + a] * lam[col, c + t]
+            lam[col, c + a] = s / W[c + a, r + a]
+    else:
+        # (A_j Y_j)^T = T^T U^T: lambda = U [T^-T (-rho); 0].
+        for a in range(q):
+            s = -G[col, r + a]
+            for t in range(a):
+                s -= T[c + t, a] * z[t]
+            z[a] = s / T[c + a, a]
+        for a in range(m):
+            u[a] = z[a] if a < q else 0.0
+        for t in range(q - 1, -1, -1):
+            s = 0.0
+            for a in range(t, m):
+                s += U[c + a, t] * u[a]
+            s *= tau[c + t]
+            for a in range(t, m):
+                u[a] -= s * U[c + a, t]
+        for a in range(m):
+            lam[col, c + a] = u[a]
+    for jj in range(c, c + m):
+        s = lam[col, jj]
+        for t in range(r + q):
+            G[col, t] += W[jj, t] * s
 
 
 @compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
@@ -289,9 +396,9 @@ def multipliers(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarra
     Problem k (0-based) minimises level k's residual with the levels above held at their
     optimum; problem p is the least-norm tie-break ``min ||x||``. Its gradient, in Q
     coordinates ``W_k^T w_k`` (Eq. 2.23: ``lambda_k = w_k``), or ``y`` for problem p, is
-    explained level by level upwards (Eq. 2.36-2.37): level j takes the least-norm ``lambda``
-    with ``(A_j Y_j)^T lambda = -rho`` for the part ``rho`` along its own directions and
-    passes ``W_j^T lambda`` on to the levels above. All problems are processed together.
+    explained level by level upwards (:func:`_explain`): level j takes the least-norm
+    ``lambda`` with ``(A_j Y_j)^T lambda = -rho`` for the part ``rho`` along its own directions
+    and passes ``W_j^T lambda`` on to the levels above. All problems are processed together.
 
     Args:
         W, order, V, beta, first, rank: from :func:`decompose`.
@@ -311,57 +418,16 @@ def multipliers(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarra
     G = np.zeros((p + 1, n))
     z = np.empty(n)
     u = np.empty(ma)
-    c = 0
-    for k in range(p):
-        height = first[k] + rank[k]
-        for j in range(c, c + counts[k]):
-            w = residual[order[j]]
-            lam[k, j] = w
-            for t in range(height):
-                G[k, t] += W[j, t] * w
-        if first[k] == n:
-            # Rows kept in x coordinates (see decompose): G[k] = Q^T A_k^T w_k.
-            apply_reflectors(V, beta, G[k], n)
-        c += counts[k]
+    _own_gradients(W, order, V, beta, counts, first, rank, residual, lam, G)
     for t in range(n):
         G[p, t] = y[t]
+    c = ma
     for j in range(p - 1, -1, -1):
-        m = counts[j]
-        q = rank[j]
-        r = first[j]
-        c -= m
-        if q == 0:
+        c -= counts[j]
+        if rank[j] == 0:
             continue
         for col in range(j + 1, p + 1):
-            if q == m:
-                # (A_j Y_j)^T = W[c:c+q, r:r+q]^T is upper triangular.
-                for a in range(q - 1, -1, -1):
-                    s = -G[col, r + a]
-                    for t in range(a + 1, q):
-                        s -= W[c + t, r + a] * lam[col, c + t]
-                    lam[col, c + a] = s / W[c + a, r + a]
-            else:
-                # (A_j Y_j)^T = T^T U^T: lambda = U [T^-T (-rho); 0].
-                for a in range(q):
-                    s = -G[col, r + a]
-                    for t in range(a):
-                        s -= T[c + t, a] * z[t]
-                    z[a] = s / T[c + a, a]
-                for a in range(m):
-                    u[a] = z[a] if a < q else 0.0
-                for t in range(q - 1, -1, -1):
-                    s = 0.0
-                    for a in range(t, m):
-                        s += U[c + a, t] * u[a]
-                    s *= tau[c + t]
-                    for a in range(t, m):
-                        u[a] -= s * U[c + a, t]
-                for a in range(m):
-                    lam[col, c + a] = u[a]
-            for jj in range(c, c + m):
-                s = lam[col, jj]
-                for t in range(r + q):
-                    G[col, t] += W[jj, t] * s
+            _explain(W, T, U, tau, lam, G, z, u, col, c, counts[j], rank[j], first[j])
     out = np.empty((ma, p + 1))
     for j in range(ma):
         for k in range(p + 1):
