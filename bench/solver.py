@@ -35,7 +35,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from typing import Dict, List
+from typing import Dict, List, Tuple
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 for path in (ROOT, os.path.join(ROOT, 'test')):
@@ -43,9 +43,10 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
         sys.path.insert(0, path)
 
 import daqp  # noqa: E402, F401
-from hqp_controller.hqp import _SEARCH, HQPSolver, Level  # noqa: E402
+from hqp_controller.hqp import _PADDING, _SEARCH, HQPSolver, Level  # noqa: E402
 import numba  # noqa: E402
 import numpy as np  # noqa: E402
+from provenance import provenance  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
 from reference_cascade import (compare_to_reference, kanoun_cascade,  # noqa: E402
                                plain_cascade, ReferenceFailed)
@@ -95,15 +96,107 @@ def first_call_seconds(cache_dir: str) -> float:
 
 def _kernel_ns(levels: List[Level], status: np.ndarray, solver: HQPSolver) -> int:
     """Time the compiled active search alone on ``levels`` from the active set ``status``."""
-    block = np.concatenate([lv.rows_and_bounds for lv in levels])
+    blocks = [lv.rows_and_bounds for lv in levels] + list(_PADDING[len(levels):])
     ends = np.cumsum([lv.m for lv in levels]).astype(np.int64)
+    total = int(ends[-1])
+    x, w, active = np.empty(solver.n), np.empty(total), np.empty(total, dtype=bool)
     t0 = time.perf_counter_ns()
-    _SEARCH(block, ends, status, -1, solver.rank_tol, solver.feasibility_tol, solver.dual_tol)
+    _SEARCH(*blocks, len(levels), ends, status, -1, solver.rank_tol, solver.feasibility_tol,
+            solver.dual_tol, x, w, active)
     return time.perf_counter_ns() - t0
+
+
+def _fresh(levels: List[Level]) -> List[Level]:
+    """New ``Level`` objects with the rows of ``levels``, as a controller builds every tick."""
+    return [Level(lv.A, lv.lower, lv.upper, lv.name) for lv in levels]
+
+
+def _warm_pass(problems: List[List[Level]], n: int) -> Dict[str, list]:
+    """One warm-started solver along a trajectory: call times, kernel times, iterations."""
+    warm = HQPSolver(n)
+    out: Dict[str, list] = {'ns': [], 'kernel_ns': [], 'its': [], 'active_rows': [], 'x': [],
+                            'not_converged': []}
+    for step, levels in enumerate(problems):
+        fresh = _fresh(levels)
+        keys, sizes = warm._keys(fresh)
+        start = warm._remembered(keys, sizes).copy()
+        t0 = time.perf_counter_ns()
+        result = warm.solve(fresh)
+        t1 = time.perf_counter_ns()
+        if step:
+            out['kernel_ns'].append(_kernel_ns(fresh, start, warm))
+            out['ns'].append(t1 - t0)
+            out['its'].append(result.iterations)
+            out['active_rows'].append(sum(int(np.count_nonzero(a & (lv.lower != lv.upper)))
+                                          for a, lv in zip(result.active, levels)))
+        out['not_converged'].append(not result.converged)
+        out['x'].append(result.x)
+    return out
+
+
+def _rebuild_pass(problems: List[List[Level]], n: int) -> List[int]:
+    """Warm again, building the Level objects (validation) inside the timing."""
+    solver = HQPSolver(n)
+    times = []
+    for step, levels in enumerate(problems):
+        t0 = time.perf_counter_ns()
+        solver.solve(_fresh(levels))
+        if step:
+            times.append(time.perf_counter_ns() - t0)
+    return times
+
+
+def _cold_pass(problems: List[List[Level]], cold: HQPSolver,
+               warm_x: List[np.ndarray]) -> Dict[str, object]:
+    """``reset()`` before every solve: call times, iterations, largest x difference to warm."""
+    out: Dict[str, object] = {'ns': [], 'its': [], 'not_converged': 0, 'dev': 0.0}
+    for step, levels in enumerate(problems):
+        cold.reset()
+        t0 = time.perf_counter_ns()
+        result = cold.solve(levels)
+        out['ns'].append(time.perf_counter_ns() - t0)
+        out['its'].append(result.iterations)
+        out['not_converged'] += not result.converged
+        out['dev'] = max(out['dev'], float(np.max(np.abs(warm_x[step] - result.x))))
+    return out
+
+
+def _baseline_pass(tuples: List[list], n: int, warm_x: List[np.ndarray]) -> Dict[str, object]:
+    """The DAQP cascade on the same problems: times, failures, largest x difference to warm."""
+    out: Dict[str, object] = {'ns': [], 'failed': 0, 'dev': 0.0}
+    for step, rows in enumerate(tuples):
+        t0 = time.perf_counter_ns()
+        try:
+            x_base = plain_cascade(rows, n)
+        except ReferenceFailed:
+            x_base = None
+        out['ns'].append(time.perf_counter_ns() - t0)
+        if x_base is None:
+            out['failed'] += 1
+        else:
+            out['dev'] = max(out['dev'], float(np.max(np.abs(warm_x[step] - x_base))))
+    return out
+
+
+def _reference_checks(problems: List[List[Level]], tuples: List[list], n: int,
+                      warm_x: List[np.ndarray]) -> Tuple[int, int]:
+    """Every ``REFERENCE_EVERY`` th step against the refined reference: (checked, disagreeing)."""
+    checked = disagreements = 0
+    for step in range(0, len(problems), REFERENCE_EVERY):
+        try:
+            x_ref, _, _ = kanoun_cascade(tuples[step], n)
+        except ReferenceFailed:
+            continue
+        checked += 1
+        disagreements += bool(compare_to_reference(problems[step], warm_x[step], x_ref))
+    return checked, disagreements
 
 
 def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
     """Time warm, cold and baseline solves over the trajectories of one shape.
+
+    Per trajectory, each pass runs as its own control loop would; the garbage collector is
+    paused while timing.
 
     Returns:
         Timings (µs), iteration counts, convergence failures and the largest deviation of the
@@ -111,90 +204,43 @@ def run_shape(shape: str, trajectories: int, steps: int) -> Dict[str, object]:
     """
     spec = dict(BENCH_SHAPES[shape])
     n = spec.pop('n')
-    warm_ns: List[int] = []
-    build_ns: List[int] = []
-    cold_ns: List[int] = []
-    base_ns: List[int] = []
-    warm_its: List[int] = []
-    cold_its: List[int] = []
-    active_rows: List[int] = []
-    kernel_ns: List[int] = []
-    not_converged = 0
-    base_failed = 0
-    dev_cold = 0.0
-    dev_base = 0.0
-    checked = 0
-    disagreements = 0
+    totals: Dict[str, list] = {key: [] for key in ('warm', 'kernel', 'build', 'cold', 'base',
+                                                   'warm_its', 'cold_its', 'active_rows')}
+    not_converged = base_failed = checked = disagreements = 0
+    dev_cold = dev_base = 0.0
     cold = HQPSolver(n)
     for trajectory in range(trajectories):
         stack = SlowlyVaryingStack(np.random.default_rng([trajectory, 2026]), n, **spec)
         problems = [stack.at(step) for step in range(steps)]
         tuples = [[(lv.A, lv.lower, lv.upper) for lv in levels] for levels in problems]
-        warm = HQPSolver(n)
-        warm_x = []
         gc.collect()
         gc.disable()
-        # Each solver runs its own pass over the trajectory, as it would in its control loop.
-        for step, levels in enumerate(problems):
-            fresh = [Level(lv.A, lv.lower, lv.upper, lv.name) for lv in levels]
-            keys, sizes = warm._keys(fresh)
-            start = warm._remembered(keys, sizes).copy()
-            t0 = time.perf_counter_ns()
-            w = warm.solve(fresh)
-            t1 = time.perf_counter_ns()
-            if step:
-                kernel_ns.append(_kernel_ns(fresh, start, warm))
-            if step:
-                warm_ns.append(t1 - t0)
-                warm_its.append(w.iterations)
-                active_rows.append(sum(int(np.count_nonzero(a & (lv.lower != lv.upper)))
-                                       for a, lv in zip(w.active, levels)))
-            not_converged += not w.converged
-            warm_x.append(w.x)
-        rebuild = HQPSolver(n)
-        for step, levels in enumerate(problems):
-            # Warm again, this time building the Level objects (validation) inside the timing.
-            t0 = time.perf_counter_ns()
-            rebuilt = [Level(lv.A, lv.lower, lv.upper, lv.name) for lv in levels]
-            rebuild.solve(rebuilt)
-            if step:
-                build_ns.append(time.perf_counter_ns() - t0)
-        for step, levels in enumerate(problems):
-            cold.reset()
-            t0 = time.perf_counter_ns()
-            c = cold.solve(levels)
-            t1 = time.perf_counter_ns()
-            cold_ns.append(t1 - t0)
-            cold_its.append(c.iterations)
-            not_converged += not c.converged
-            dev_cold = max(dev_cold, float(np.max(np.abs(warm_x[step] - c.x))))
-        for step, rows in enumerate(tuples):
-            t0 = time.perf_counter_ns()
-            try:
-                x_base = plain_cascade(rows, n)
-            except ReferenceFailed:
-                x_base = None
-            base_ns.append(time.perf_counter_ns() - t0)
-            if x_base is None:
-                base_failed += 1
-            else:
-                dev_base = max(dev_base, float(np.max(np.abs(warm_x[step] - x_base))))
+        warm = _warm_pass(problems, n)
+        totals['build'] += _rebuild_pass(problems, n)
+        colds = _cold_pass(problems, cold, warm['x'])
+        base = _baseline_pass(tuples, n, warm['x'])
         gc.enable()
-        for step in range(0, steps, REFERENCE_EVERY):
-            try:
-                x_ref, _, _ = kanoun_cascade(tuples[step], n)
-            except ReferenceFailed:
-                continue
-            checked += 1
-            disagreements += bool(compare_to_reference(problems[step], warm_x[step], x_ref))
+        more_checked, more_disagreements = _reference_checks(problems, tuples, n, warm['x'])
+        totals['warm'] += warm['ns']
+        totals['kernel'] += warm['kernel_ns']
+        totals['warm_its'] += warm['its']
+        totals['active_rows'] += warm['active_rows']
+        totals['cold'] += colds['ns']
+        totals['cold_its'] += colds['its']
+        totals['base'] += base['ns']
+        not_converged += sum(warm['not_converged']) + colds['not_converged']
+        base_failed += base['failed']
+        dev_cold, dev_base = max(dev_cold, colds['dev']), max(dev_base, base['dev'])
+        checked += more_checked
+        disagreements += more_disagreements
     return {
-        'warm': _us(warm_ns), 'build': _us(build_ns), 'cold': _us(cold_ns),
-        'base': _us(base_ns),
-        'warm_its': (float(np.mean(warm_its)), int(np.max(warm_its))),
-        'warm_its_all': warm_its, 'active_rows': active_rows, 'kernel': _us(kernel_ns),
-        'cold_its': (float(np.mean(cold_its)), int(np.max(cold_its))),
+        'warm': _us(totals['warm']), 'build': _us(totals['build']), 'cold': _us(totals['cold']),
+        'base': _us(totals['base']), 'kernel': _us(totals['kernel']),
+        'warm_its': (float(np.mean(totals['warm_its'])), int(np.max(totals['warm_its']))),
+        'warm_its_all': totals['warm_its'], 'active_rows': totals['active_rows'],
+        'cold_its': (float(np.mean(totals['cold_its'])), int(np.max(totals['cold_its']))),
         'not_converged': not_converged, 'dev_cold': dev_cold, 'dev_base': dev_base,
-        'solves': len(cold_ns), 'base_failed': base_failed,
+        'solves': len(totals['cold']), 'base_failed': base_failed,
         'checked': checked, 'disagreements': disagreements,
     }
 
@@ -215,17 +261,18 @@ def cold_large(trajectories: int = 10) -> List[tuple]:
     return rows
 
 
-def report(results: Dict[str, Dict[str, object]], command: str, trajectories: int,
-           steps: int, first_call: Dict[str, float], cold_large: List[tuple]) -> str:
-    """Render the results as the markdown of ``bench/results/solver.md``."""
+def _header(command: str, trajectories: int, steps: int,
+            first_call: Dict[str, float]) -> List[str]:
+    """The report's title, command, machine, commit, load and the first-call paragraph."""
     now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
-    load = os.getloadavg()[0]
-    lines = [
+    return [
         '# HQP solver benchmark',
         '',
-        f'Command: `{command}` ({now}, {platform.machine()}, {os.cpu_count()} cores, load '
-        f'average {load:.2f} at the end, Python {platform.python_version()}, numpy '
-        f'{np.__version__}, scipy {scipy.__version__}, numba {numba.__version__}).',
+        f'Command: `{command}` ({now}, {platform.machine()}, {os.cpu_count()} cores, Python '
+        f'{platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, numba '
+        f'{numba.__version__}).',
+        '',
+        'At the end of the run: ' + provenance(),
         '',
         *([f'`OPENBLAS_NUM_THREADS={os.environ["OPENBLAS_NUM_THREADS"]}`: the solver calls no '
            'BLAS; it keeps the numpy / scipy calls of the baseline and of the reference check '
@@ -246,29 +293,43 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         'controller does every tick; "cold": `reset()` before every solve; '
         'baseline: the Kanoun et al. 2011 cascade, one DAQP QP per level, measured in the same '
         'run on the same problems. Iterations = eHQP solves per call. "x speed-up" = baseline '
-        'median / HQP median.',
+        'median / HQP median; "x DAQP" = HQP median / baseline median.',
         '',
-        '| shape | HQP warm median / p99 µs | warm incl. building the Levels median / p99 µs | '
-        'warm iterations mean / max | '
-        'HQP cold median / p99 µs | cold iterations mean / max | DAQP cascade median / p99 µs '
-        '| x speed-up warm | x speed-up cold | HQP not converged | cascade failed | max abs x '
-        'diff vs cold / vs cascade | disagreements with the refined reference |',
-        '|---|---|---|---|---|---|---|---|---|---|---|---|---|',
     ]
-    verdicts = []
+
+
+def _main_table(results: Dict[str, Dict[str, object]]) -> List[str]:
+    """One row per shape: warm, building, cold and baseline times, convergence, agreement."""
+    lines = [
+        '| shape | HQP warm median / p99 µs | x DAQP median / p99 | warm incl. building the '
+        'Levels median / p99 µs | warm iterations mean / max | HQP cold median / p99 µs | '
+        'cold iterations mean / max | DAQP cascade median / p99 µs | x speed-up warm | '
+        'x speed-up cold | HQP not converged | cascade failed | max abs x diff vs cold / vs '
+        'cascade | disagreements with the refined reference |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|',
+    ]
     for shape, r in results.items():
         w, c, b = r['warm'], r['cold'], r['base']
-        speed_warm = b['median'] / w['median']
-        speed_cold = b['median'] / c['median']
         lines.append(
             f"| ({shape}) {DESCRIPTIONS[shape]} | {w['median']:.1f} / {w['p99']:.1f} | "
+            f"{w['median'] / b['median']:.3f} / {w['p99'] / b['p99']:.3f} | "
             f"{r['build']['median']:.1f} / {r['build']['p99']:.1f} | "
             f"{r['warm_its'][0]:.3f} / {r['warm_its'][1]} | {c['median']:.1f} / "
             f"{c['p99']:.1f} | {r['cold_its'][0]:.2f} / {r['cold_its'][1]} | "
-            f"{b['median']:.1f} / {b['p99']:.1f} | {speed_warm:.1f} | {speed_cold:.1f} | "
+            f"{b['median']:.1f} / {b['p99']:.1f} | {b['median'] / w['median']:.1f} | "
+            f"{b['median'] / c['median']:.1f} | "
             f"{r['not_converged']} of {2 * r['solves']} | {r['base_failed']} of {r['solves']} | "
-            f"{r['dev_cold']:.1e} / "
-            f"{r['dev_base']:.1e} | {r['disagreements']} of {r['checked']} |")
+            f"{r['dev_cold']:.1e} / {r['dev_base']:.1e} | {r['disagreements']} of "
+            f"{r['checked']} |")
+    return lines
+
+
+def _verdicts(results: Dict[str, Dict[str, object]]) -> List[str]:
+    """The targets of issues 2 and 17, met or not, per shape."""
+    verdicts = ['', 'Targets (issues 2 and 17):', '']
+    for shape, r in results.items():
+        w = r['warm']
+        speed_warm = r['base']['median'] / w['median']
         checks = []
         if shape in TARGETS_US:
             met = w['median'] <= TARGETS_US[shape]
@@ -282,10 +343,16 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         checks.append(f'>= {SPEEDUP_TARGET:.0f}x faster than the DAQP cascade (warm): '
                       f"{speed_warm:.1f}x, {'met' if met else 'NOT met'}")
         verdicts.append(f'- ({shape}) ' + '; '.join(checks))
-    lines += ['', 'What the problems look like (warm calls): iterations per call and inequality '
-              'rows held active at the solution.', '',
-              '| shape | 1 iteration | 2 | 3-5 | > 5 | active inequality rows median / max |',
-              '|---|---|---|---|---|---|']
+    return verdicts
+
+
+def _shape_tables(results: Dict[str, Dict[str, object]],
+                  cold_rows: List[tuple]) -> List[str]:
+    """Iterations and active rows of the warm calls; the cold first solves at n = 45, 60."""
+    lines = ['', 'What the problems look like (warm calls): iterations per call and inequality '
+             'rows held active at the solution.', '',
+             '| shape | 1 iteration | 2 | 3-5 | > 5 | active inequality rows median / max |',
+             '|---|---|---|---|---|---|']
     for shape, r in results.items():
         its = np.asarray(r['warm_its_all'])
         shares = [np.mean(its == 1), np.mean(its == 2), np.mean((its >= 3) & (its <= 5)),
@@ -295,10 +362,19 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
     lines += ['', 'Cold first solves of larger stacks (the shape (c) scaled; default cap, which '
               'grows with the bounded inequality rows):', '',
               '| n | rows | cold iterations median / max | not converged |', '|---|---|---|---|']
-    for n, rows, its, failed in cold_large:
+    for n, rows, its, failed in cold_rows:
         lines.append(f'| {n} | {rows} | {np.median(its):.0f} / {max(its)} | {failed} of '
                      f'{len(its)} |')
-    lines += ['', 'Targets (issues 2 and 17):', ''] + verdicts + [
+    return lines
+
+
+def _notes(results: Dict[str, Dict[str, object]]) -> List[str]:
+    """What the columns compare, and where the time of a warm call goes."""
+    kernel = ', '.join(f"{r['kernel']['median']:.1f} µs on ({shape})"
+                       for shape, r in results.items())
+    python = ', '.join(f"{r['warm']['median'] - r['kernel']['median']:.1f} µs on ({shape})"
+                       for shape, r in results.items())
+    return [
         '',
         'The "vs cascade" column is the largest difference between the solver and the '
         'baseline cascade over all steps; the baseline is regularised (1e-6 ||x||^2 per level) '
@@ -309,22 +385,25 @@ def report(results: Dict[str, Dict[str, object]], command: str, trajectories: in
         'infeasible (timed all the same).',
         '',
         'Where the time goes, measured here on the same warm calls: the compiled active '
-        'search alone (HCOD, eHQP, multipliers, step and release decisions, one numba call) '
-        'takes a median of ' + ', '.join(f"{r['kernel']['median']:.1f} µs on ({shape})"
-                                         for shape, r in results.items())
-        + ' (called through its machine-code entry point, as `solve` calls it); the rest of a '
-        "call is Python: comparing the levels' names and shapes with the last call's (when "
-        'they match, its keys, level boundaries and active set are reused as they are), one '
-        'concatenation of the levels and the split of the result into per-level views '
-        '(medians of the Python part: ' + ', '.join(
-            f"{r['warm']['median'] - r['kernel']['median']:.1f} µs on ({shape})"
-            for shape, r in results.items()) + '). '
-        'Before the search was compiled it was some 60 numpy / LAPACK calls of 0.3-2.5 µs each '
-        'per iteration (67.7 / 69.7 / 106 µs warm medians for (a) / (b) / (c), 2026-12-12 '
-        '08:07 UTC). On (c) the '
-        'Householder QR of the active rows dominates.',
+        'search alone (HCOD, eHQP, multipliers, step and release decisions, one numba call, '
+        f'`hqp_controller/active_search.py`) takes a median of {kernel} (called through its '
+        'machine-code entry point, as `solve` calls it); the rest of a call is Python '
+        f'(medians: {python}): comparing the levels\' names and shapes with the last call\'s '
+        '(when they match, its keys, level boundaries and active set are reused as they are), '
+        'allocating x, the slacks and the active flags (the search writes them), and the '
+        'result. The levels\' blocks are passed to the search as separate arguments (up to 8; '
+        'a longer stack is concatenated first) and the per-level slack and active views of '
+        'the result are sliced when read (`LevelViews`); a caller reading all of them pays '
+        'some 0.2 µs per view more.',
         '',
     ]
+
+
+def report(results: Dict[str, Dict[str, object]], command: str, trajectories: int,
+           steps: int, first_call: Dict[str, float], cold_rows: List[tuple]) -> str:
+    """Render the results as the markdown of ``bench/results/solver.md``."""
+    lines = (_header(command, trajectories, steps, first_call) + _main_table(results)
+             + _shape_tables(results, cold_rows) + _verdicts(results) + _notes(results))
     return '\n'.join(lines)
 
 

@@ -55,10 +55,11 @@ from hqp_controller.targets import Target  # noqa: E402
 import mink  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+from provenance import provenance  # noqa: E402
 from results_file import machine_line, publish  # noqa: E402
 from tick_load import report_load, run_load  # noqa: E402
 from tick_many import report_many, run_many  # noqa: E402
-from tick_scene import (paired_ticks, PERIOD, provenance, SEED, SPHERES, START,  # noqa: E402
+from tick_scene import (paired_ticks, PERIOD, SEED, SPHERES, START,  # noqa: E402
                         stats, target_at)
 from ur10_sim_bridge.model import build_model, ModelIndex, PEDESTAL_HEIGHT  # noqa: E402
 

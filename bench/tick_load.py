@@ -10,8 +10,9 @@ from typing import Dict, List
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 import numpy as np
+from provenance import provenance
 from results_file import machine_line
-from tick_scene import paired_ticks, provenance, SEED, SPHERES, START, stats
+from tick_scene import paired_ticks, SEED, SPHERES, START, stats
 
 
 def load_obstacles(controller: Controller, q: np.ndarray, ellipsoids: bool = False

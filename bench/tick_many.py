@@ -14,8 +14,9 @@ from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.targets import Target
 import numpy as np
+from provenance import provenance
 from results_file import machine_line
-from tick_scene import paired_ticks, PERIOD, provenance, SEED, SPHERES, START, stats, target_at
+from tick_scene import paired_ticks, PERIOD, SEED, SPHERES, START, stats, target_at
 
 
 def sweep_capsules(controller: Controller, ticks: int) -> Tuple[np.ndarray, np.ndarray]:

@@ -7,7 +7,6 @@ kinematically (q += qd dt). The garbage collector is paused while timing.
 
 import gc
 import os
-import subprocess
 import sys
 import time
 from typing import Callable, Dict, Iterator, List, Tuple
@@ -45,8 +44,8 @@ def stats(samples: List[float]) -> Dict[str, float]:
 
 
 def paired_ticks(controller: Controller, obstacles: List[Ellipsoid],
-                  baseline: Callable[[np.ndarray, object, float], object], ticks: int,
-                  warmup: int) -> Iterator[Tuple[object, float, float]]:
+                 baseline: Callable[[np.ndarray, object, float], object], ticks: int,
+                 warmup: int) -> Iterator[Tuple[object, float, float]]:
     """Run the closed loop, timing ``controller`` and then ``baseline`` at the same state.
 
     Yields, for each tick after ``warmup``: the controller's output and both times, µs.
@@ -68,17 +67,3 @@ def paired_ticks(controller: Controller, obstacles: List[Ellipsoid],
             q = q + output.command * dt
     finally:
         gc.enable()
-
-
-def provenance() -> str:
-    """The commit of the tree being timed and the load average now (1, 5, 15 min)."""
-    try:
-        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, check=True,
-                                capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
-                               cwd=ROOT, check=True, capture_output=True, text=True).stdout
-        commit += ' (with uncommitted changes)' if dirty.strip() else ''
-    except (OSError, subprocess.CalledProcessError):
-        commit = 'unknown (not a git checkout)'
-    load = ', '.join(f'{value:.1f}' for value in os.getloadavg())
-    return f'Commit: {commit}; load average (1, 5, 15 min): {load}.'
