@@ -309,8 +309,9 @@ def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: n
     Ax_star = np.zeros(total)
     counts = np.zeros(ends.size, dtype=np.int64)
     rows = np.empty(total, dtype=np.int64)
-    # The active sets after each release, to detect a cycle.
-    seen = np.empty((max_iterations, total), dtype=np.int8)
+    # The active sets after each release, to detect a cycle (allocated at the first release:
+    # most warm calls release nothing).
+    seen = np.empty((0, total), dtype=np.int8)
     n_seen = 0
     bland = False
     for iteration in range(1, max_iterations + 1):
@@ -344,6 +345,8 @@ def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: n
         status[row] = _INACTIVE
         ub[row] = up[row] + feasibility_tol
         lb[row] = lo[row] - feasibility_tol
+        if n_seen == 0:
+            seen = np.empty((max_iterations, total), dtype=np.int8)
         bland = _repeated(seen, n_seen, status) or bland
         n_seen += 1
     _finish(Ax, lo, up, status, w, active)

@@ -367,7 +367,7 @@ class HQPSolver:
                  for part, m in zip(parts, sizes)]
         return np.concatenate(parts) if parts else zeros(0, dtype=np.int8)
 
-    def _new_stack(self, levels: Tuple[Level, ...]) -> None:
+    def _new_stack(self, levels: Sequence[Level]) -> None:
         """Validate a stack whose names or shapes differ from the last call's; take its layout.
 
         Its keys, level boundaries and remembered active set are kept for the calls that
@@ -395,7 +395,8 @@ class HQPSolver:
         Raises:
             ValueError: a level is not a :class:`Level` or has the wrong number of columns.
         """
-        levels = tuple(levels)
+        if type(levels) is not list and type(levels) is not tuple:
+            levels = tuple(levels)
         try:
             signature = tuple(map(_SIGNATURE, levels))
         except AttributeError:
