@@ -244,6 +244,18 @@ def _times(A: np.ndarray, x: np.ndarray, Ax: np.ndarray) -> None:
         Ax[i] = s
 
 
+@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES)
+def _move_to(x_star: np.ndarray, Ax_star: np.ndarray, x: np.ndarray, Ax: np.ndarray,
+             target: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Take the full step (``x = x_star``, ``Ax = Ax_star``); the held ``rows``' residuals."""
+    x[:] = x_star
+    Ax[:] = Ax_star
+    residual = np.empty(rows.size)
+    for a in range(rows.size):
+        residual[a] = Ax[rows[a]] - target[rows[a]]
+    return residual
+
+
 @compiled(STATUS_MATRIX, INT, STATUS)
 def _repeated(seen: np.ndarray, n_seen: int, status: np.ndarray) -> bool:
     """Whether ``status`` equals one of the first ``n_seen`` rows of ``seen``; record it."""
@@ -299,8 +311,7 @@ def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: n
     A, lo, up, level, magnitude = _gather(b0, b1, b2, b3, b4, b5, b6, b7, count, ends, n)
     total = lo.size
     tol = rank_tol * magnitude
-    if max_iterations < 0:
-        max_iterations = _default_cap(lo, up)
+    max_iterations = _default_cap(lo, up) if max_iterations < 0 else max_iterations
     target, ub, lb = _start(lo, up, status, feasibility_tol)
     # x^(0) = 0 (Sec. 2.3): rows the start violates block at once, the others only when the
     # step reaches them, which activates far fewer rows than starting at the first eHQP optimum.
@@ -331,11 +342,7 @@ def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: n
         _times(A, x_star, Ax_star)
         if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
             continue
-        x[:] = x_star
-        Ax[:] = Ax_star
-        residual = np.empty(held)
-        for a in range(held):
-            residual[a] = Ax[held_rows[a]] - target[held_rows[a]]
+        residual = _move_to(x_star, Ax_star, x, Ax, target, held_rows)
         lowest, best = _release(W, order, V, beta, counts, first, rank, y, T, U, tau, residual,
                                 held_rows, status, dual_tol)
         row = lowest if bland else best

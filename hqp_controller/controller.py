@@ -14,7 +14,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 from hqp_controller.blocked import BlockedMonitor, goal_clearance, JOINT_LIMITS, occupying
 from hqp_controller.controller_types import ControllerConfig, ControlOutput, EndEffector, Solve
 from hqp_controller.hqp import HQPSolver, LevelViews
-from hqp_controller.jit import compiled, entry_point, FLAGS, INDICES, MATRIX, VECTOR
+from hqp_controller.controller_kernels import clip_command, level_summary
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import load, RobotDescription
@@ -235,7 +235,7 @@ class Controller:
         active, slack = result.active, result.slack
         if type(active) is LevelViews and type(slack) is LevelViews and active.flat.size:
             summary = np.empty((2, len(levels)))
-            _SUMMARY(active.flat, slack.flat, active.ends, summary)
+            level_summary(active.flat, slack.flat, active.ends, summary)
             counts, norms = summary[0].tolist(), summary[1].tolist()
         else:
             counts = [np.count_nonzero(rows) for rows in active]
@@ -328,7 +328,7 @@ class Controller:
             # Not what the solver returns: the general path decides (or raises).
             return _OUTSIDE if np.isfinite(command).all() else _NOT_FINITE
         clipped = np.empty(6)
-        state = _clip(np.ascontiguousarray(command), self._qd_previous, self.robot.qd_max,
+        state = clip_command(np.ascontiguousarray(command), self._qd_previous, self.robot.qd_max,
                       self._step_limit, clipped)
         return clipped if state == 0 else (_NOT_FINITE if state < 0 else _OUTSIDE)
 
@@ -371,60 +371,7 @@ class Controller:
         return command.copy()
 
 
-@compiled(FLAGS, VECTOR, INDICES, MATRIX)
-def _level_summary(active: np.ndarray, slack: np.ndarray, ends: np.ndarray,
-                   summary: np.ndarray) -> None:
-    """Per level, the active rows and the slack norm ``||w_k||``, into ``summary`` (2, p).
-
-    ``active`` (M,) and ``slack`` (M,) are over the stacked rows, level k's ending at ``ends[k]``.
-    """
-    start = 0
-    for k in range(ends.size):
-        count = 0
-        total = 0.0
-        for i in range(start, ends[k]):
-            count += active[i]
-            total += slack[i] * slack[i]
-        summary[0, k] = count
-        summary[1, k] = np.sqrt(total)
-        start = ends[k]
-
-
-@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR)
-def _clip(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray, step_limit: np.ndarray,
-          clipped: np.ndarray) -> int:
-    """``command`` (6,) rad/s clipped into Eq. 3.6 and Eq. 3.7 about ``previous``, in ``clipped``.
-
-    The arithmetic of ``Controller._bounds`` and the first test of ``_enforce_bounds`` (numpy's
-    maximum and minimum keep the first operand on ties), in one call instead of some ten numpy
-    calls.
-
-    Returns:
-        -1 when ``command`` has a NaN or infinite entry, 1 when clipping moved some entry by
-        more than 1e-9 rad/s (the change is to be scaled), else 0.
-    """
-    for i in range(command.size):
-        if not np.isfinite(command[i]):
-            return -1
-    state = 0
-    for i in range(command.size):
-        low = -qd_max[i]
-        other = previous[i] - step_limit[i]
-        low = low if low >= other else other
-        up = qd_max[i]
-        other = previous[i] + step_limit[i]
-        up = up if up <= other else other
-        value = command[i]
-        value = value if value >= low else low
-        value = value if value <= up else up
-        clipped[i] = value
-        if abs(value - command[i]) > 1e-9:
-            state = 1
-    return state
-
-
 # What Controller._clip_command returns instead of a command (compared by identity).
 _NOT_FINITE = np.full(6, np.nan)
 _OUTSIDE = np.full(6, np.nan)
 _EMPTY = np.zeros(0)
-_SUMMARY = entry_point(_level_summary)

@@ -1,0 +1,62 @@
+"""The controller's per-tick arithmetic compiled: the command clip and the level summary.
+
+One compiled call each instead of some ten numpy calls on vectors of six entries or a few
+dozen rows (:class:`hqp_controller.controller.Controller` calls their machine code directly).
+"""
+
+from hqp_controller.jit import compiled, FLAGS, INDICES, MATRIX, VECTOR
+import numpy as np
+
+__all__ = ['clip_command', 'level_summary']
+
+
+@compiled(FLAGS, VECTOR, INDICES, MATRIX)
+def level_summary(active: np.ndarray, slack: np.ndarray, ends: np.ndarray,
+                   summary: np.ndarray) -> None:
+    """Per level, the active rows and the slack norm ``||w_k||``, into ``summary`` (2, p).
+
+    ``active`` (M,) and ``slack`` (M,) are over the stacked rows, level k's ending at ``ends[k]``.
+    """
+    start = 0
+    for k in range(ends.size):
+        count = 0
+        total = 0.0
+        for i in range(start, ends[k]):
+            count += active[i]
+            total += slack[i] * slack[i]
+        summary[0, k] = count
+        summary[1, k] = np.sqrt(total)
+        start = ends[k]
+
+
+@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR)
+def clip_command(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray, step_limit: np.ndarray,
+          clipped: np.ndarray) -> int:
+    """``command`` (6,) rad/s clipped into Eq. 3.6 and Eq. 3.7 about ``previous``, in ``clipped``.
+
+    The arithmetic of ``Controller._bounds`` and the first test of ``_enforce_bounds`` (numpy's
+    maximum and minimum keep the first operand on ties), in one call instead of some ten numpy
+    calls.
+
+    Returns:
+        -1 when ``command`` has a NaN or infinite entry, 1 when clipping moved some entry by
+        more than 1e-9 rad/s (the change is to be scaled), else 0.
+    """
+    for i in range(command.size):
+        if not np.isfinite(command[i]):
+            return -1
+    state = 0
+    for i in range(command.size):
+        low = -qd_max[i]
+        other = previous[i] - step_limit[i]
+        low = low if low >= other else other
+        up = qd_max[i]
+        other = previous[i] + step_limit[i]
+        up = up if up <= other else other
+        value = command[i]
+        value = value if value >= low else low
+        value = value if value <= up else up
+        clipped[i] = value
+        if abs(value - command[i]) > 1e-9:
+            state = 1
+    return state
