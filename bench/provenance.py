@@ -7,7 +7,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def provenance() -> str:
-    """The commit of the tree being timed and the load average now (1, 5, 15 min)."""
+    """Return the commit of the tree being timed and the load average now (1, 5, 15 min)."""
     try:
         commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, check=True,
                                 capture_output=True, text=True).stdout.strip()

@@ -92,7 +92,7 @@ def _kernel_ns(levels: List[Level], status: np.ndarray, solver: HQPSolver) -> in
 
 
 def _fresh(levels: List[Level]) -> List[Level]:
-    """New ``Level`` objects with the rows of ``levels``, as a controller builds every tick."""
+    """Build new ``Level`` objects with the rows of ``levels``, as a controller does per tick."""
     return [Level(lv.A, lv.lower, lv.upper, lv.name) for lv in levels]
 
 
@@ -147,7 +147,7 @@ def _cold_pass(problems: List[List[Level]], cold: HQPSolver,
 
 
 def _baseline_pass(tuples: List[list], n: int, warm_x: List[np.ndarray]) -> Dict[str, object]:
-    """The DAQP cascade on the same problems: times, failures, largest x difference to warm."""
+    """Run the DAQP cascade on the same problems: times, failures, largest x diff to warm."""
     out: Dict[str, object] = {'ns': [], 'failed': 0, 'dev': 0.0}
     for step, rows in enumerate(tuples):
         t0 = time.perf_counter_ns()

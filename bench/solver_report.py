@@ -25,7 +25,7 @@ REFERENCE_EVERY = 10
 
 def _header(command: str, trajectories: int, steps: int,
             first_call: Dict[str, float]) -> List[str]:
-    """The report's title, command, machine, commit, load and the first-call paragraph."""
+    """Return the title, command, machine, commit, load and the first-call paragraph."""
     now = datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
     return [
         '# HQP solver benchmark',
@@ -87,7 +87,7 @@ def _main_table(results: Dict[str, Dict[str, object]]) -> List[str]:
 
 
 def _verdicts(results: Dict[str, Dict[str, object]]) -> List[str]:
-    """The targets of issues 2 and 17, met or not, per shape."""
+    """Return the targets of issues 2 and 17, met or not, per shape."""
     verdicts = ['', 'Targets (issues 2 and 17):', '']
     for shape, r in results.items():
         w = r['warm']
@@ -110,7 +110,7 @@ def _verdicts(results: Dict[str, Dict[str, object]]) -> List[str]:
 
 def _shape_tables(results: Dict[str, Dict[str, object]],
                   cold_rows: List[tuple]) -> List[str]:
-    """Iterations and active rows of the warm calls; the cold first solves at n = 45, 60."""
+    """Return the warm calls' iterations and active rows; the cold first solves at n = 45, 60."""
     lines = ['', 'What the problems look like (warm calls): iterations per call and inequality '
              'rows held active at the solution.', '',
              '| shape | 1 iteration | 2 | 3-5 | > 5 | active inequality rows median / max |',
@@ -131,7 +131,7 @@ def _shape_tables(results: Dict[str, Dict[str, object]],
 
 
 def _notes(results: Dict[str, Dict[str, object]]) -> List[str]:
-    """What the columns compare, and where the time of a warm call goes."""
+    """Return what the columns compare, and where the time of a warm call goes."""
     kernel = ', '.join(f"{r['kernel']['median']:.1f} µs on ({shape})"
                        for shape, r in results.items())
     python = ', '.join(f"{r['warm']['median'] - r['kernel']['median']:.1f} µs on ({shape})"
@@ -150,10 +150,10 @@ def _notes(results: Dict[str, Dict[str, object]]) -> List[str]:
         'search alone (HCOD, eHQP, multipliers, step and release decisions, one numba call, '
         f'`hqp_controller/active_search.py`) takes a median of {kernel} (called through its '
         'machine-code entry point, as `solve` calls it); the rest of a call is Python '
-        f'(medians: {python}): comparing the levels\' names and shapes with the last call\'s '
+        f"(medians: {python}): comparing the levels' names and shapes with the last call's "
         '(when they match, its keys, level boundaries and active set are reused as they are), '
         'allocating x, the slacks and the active flags (the search writes them), and the '
-        'result. The levels\' blocks are passed to the search as separate arguments (up to 8; '
+        "result. The levels' blocks are passed to the search as separate arguments (up to 8; "
         'a longer stack is concatenated first) and the per-level slack and active views of '
         'the result are sliced when read (`LevelViews`); a caller reading all of them pays '
         'some 0.2 µs per view more.',

@@ -80,8 +80,10 @@ def _gather(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: 
 
 @compiled(VECTOR, VECTOR)
 def _default_cap(lo: np.ndarray, up: np.ndarray) -> int:
-    """``DEFAULT_CAP`` plus two per inequality row with a finite bound (it may activate each
-    such row and release it again)."""
+    """Return ``DEFAULT_CAP`` plus two per inequality row with a finite bound.
+
+    A cold search may activate each such row and release it again.
+    """
     bounded = 0
     for i in range(lo.size):
         if lo[i] != up[i] and (lo[i] > -np.inf or up[i] < np.inf):

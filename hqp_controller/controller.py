@@ -12,9 +12,9 @@ import time
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
 from hqp_controller.blocked import BlockedMonitor, goal_clearance, JOINT_LIMITS, occupying
+from hqp_controller.controller_kernels import clip_command, level_summary
 from hqp_controller.controller_types import ControllerConfig, ControlOutput, EndEffector, Solve
 from hqp_controller.hqp import HQPSolver, LevelViews
-from hqp_controller.controller_kernels import clip_command, level_summary
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import load, RobotDescription
@@ -328,8 +328,8 @@ class Controller:
             # Not what the solver returns: the general path decides (or raises).
             return _OUTSIDE if np.isfinite(command).all() else _NOT_FINITE
         clipped = np.empty(6)
-        state = clip_command(np.ascontiguousarray(command), self._qd_previous, self.robot.qd_max,
-                      self._step_limit, clipped)
+        state = clip_command(np.ascontiguousarray(command), self._qd_previous,
+                             self.robot.qd_max, self._step_limit, clipped)
         return clipped if state == 0 else (_NOT_FINITE if state < 0 else _OUTSIDE)
 
     def _enforce_bounds(self, command: np.ndarray) -> tuple:

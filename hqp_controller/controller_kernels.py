@@ -12,7 +12,7 @@ __all__ = ['clip_command', 'level_summary']
 
 @compiled(FLAGS, VECTOR, INDICES, MATRIX)
 def level_summary(active: np.ndarray, slack: np.ndarray, ends: np.ndarray,
-                   summary: np.ndarray) -> None:
+                  summary: np.ndarray) -> None:
     """Per level, the active rows and the slack norm ``||w_k||``, into ``summary`` (2, p).
 
     ``active`` (M,) and ``slack`` (M,) are over the stacked rows, level k's ending at ``ends[k]``.
@@ -30,8 +30,8 @@ def level_summary(active: np.ndarray, slack: np.ndarray, ends: np.ndarray,
 
 
 @compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR)
-def clip_command(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray, step_limit: np.ndarray,
-          clipped: np.ndarray) -> int:
+def clip_command(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray,
+                 step_limit: np.ndarray, clipped: np.ndarray) -> int:
     """``command`` (6,) rad/s clipped into Eq. 3.6 and Eq. 3.7 about ``previous``, in ``clipped``.
 
     The arithmetic of ``Controller._bounds`` and the first test of ``_enforce_bounds`` (numpy's

@@ -69,17 +69,17 @@ class LevelViews(abc.Sequence):
         self.ends = ends
 
     def __len__(self) -> int:
-        """Number of levels."""
+        """Return the number of levels."""
         return len(self.slices)
 
     def __getitem__(self, index: Union[int, slice]) -> Union[np.ndarray, List[np.ndarray]]:
-        """The view of level ``index`` (or a list of views for a slice of levels)."""
+        """Return the view of level ``index`` (a list of views for a slice of levels)."""
         if isinstance(index, slice):
             return [self.flat[part] for part in self.slices[index]]
         return self.flat[self.slices[index]]
 
     def __repr__(self) -> str:
-        """The views, as a list would show them."""
+        """Show the views as a list would."""
         return repr(list(self))
 
 

@@ -75,8 +75,8 @@ def compiled(*arguments: str) -> Callable[[Callable], Callable]:
     Args:
         arguments: the argument types, one of the constants above per argument (``TENSOR``,
             ``MATRIX``, ``VECTOR``, ``INDICES``, ``INDEX_MATRIX``, ``STATUS``,
-            ``STATUS_MATRIX``, ``FLAGS``, ``INT``, ``FLOAT``), or strings of their codes (``'MVf'``); all arrays C-contiguous. The
-            return type is inferred.
+            ``STATUS_MATRIX``, ``FLAGS``, ``INT``, ``FLOAT``), or strings of their codes
+            (``'MVf'``); all arrays C-contiguous. The return type is inferred.
     """
     signature = '(' + ', '.join(_TYPES[code] for code in ''.join(arguments)) + ',)'
 

@@ -10,9 +10,6 @@ import os
 import sys
 from typing import Dict, Tuple
 
-import numpy as np
-import pytest
-
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
@@ -20,6 +17,8 @@ if ROOT not in sys.path:
 from hqp_controller.controller import Controller  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 from hqp_controller.targets import Target  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 RECORDING = os.path.join(ROOT, 'test', 'data', 'controller_outputs.npz')
 START = np.array([0.8, -0.3, 0.3])
@@ -30,7 +29,7 @@ SCENES = ('table_4_4', 'table_4_4_smooth')
 
 
 def _target(t: float) -> Target:
-    """A target sweeping y in [-0.3, 0.5] m through the obstacles (8 s period)."""
+    """Return a target sweeping y in [-0.3, 0.5] m through the obstacles (8 s period)."""
     phase = 2.0 * np.pi * t / 8.0
     position = START + np.array([0.0, 0.4 * (1.0 - np.cos(phase)), 0.0])
     velocity = np.array([0.0, 0.4 * np.sin(phase) * 2.0 * np.pi / 8.0, 0.0])
