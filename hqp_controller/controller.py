@@ -12,9 +12,9 @@ import time
 from typing import Any, Dict, Mapping, Optional, Sequence, Union
 
 from hqp_controller.blocked import BlockedMonitor, goal_clearance, JOINT_LIMITS, occupying
+from hqp_controller.controller_kernels import clip_command, level_summary
 from hqp_controller.controller_types import ControllerConfig, ControlOutput, EndEffector, Solve
-from hqp_controller.hqp import HQPSolver
-from hqp_controller.jit import compiled, VECTOR
+from hqp_controller.hqp import HQPSolver, LevelViews
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import load, RobotDescription
@@ -206,30 +206,46 @@ class Controller:
             diagnostics['error'] = f'{type(error).__name__}: {error}'
             diagnostics['active_fields'] = ''
             return solve
-        self._level_diagnostics(diagnostics, levels, result)
+        counts = self._level_diagnostics(diagnostics, levels, result)
         fields_on = [name for output in outputs for name in output.active_fields]
         diagnostics['active_fields'] = ','.join(fields_on)
         solve.limits.extend(f'field/{name}' for name in fields_on)
-        for output, active in zip(kept, result.active):
-            if output.name == 'safety_bounds' and np.any(active):
+        for index, (output, count) in enumerate(zip(kept, counts)):
+            if not count:
+                continue
+            if output.name == 'safety_bounds':
                 # A stopped arm binds these only at a joint's position limit (Eq. 3.5).
                 solve.limits.append(JOINT_LIMITS)
-            if any(output.sources):
-                solve.binding.extend(output.sources[i] for i in np.flatnonzero(active)
-                                     if output.sources[i])
+            sources = output.sources
+            if any(sources):
+                solve.binding.extend(sources[i] for i in np.flatnonzero(result.active[index])
+                                     if sources[i])
         return solve
 
     def _level_diagnostics(self, diagnostics: Dict[str, Any], levels: Sequence[Any],
-                           result: Any) -> None:
-        """``rows_<level>``, ``active_<level>`` and ``slack_<level>`` of every level."""
+                           result: Any) -> np.ndarray:
+        """``rows_<level>``, ``active_<level>`` and ``slack_<level>`` of every level.
+
+        Returns:
+            (p,) the number of active rows of each solved level.
+        """
         keys = self._diagnostic_keys
         # Every level of the stack has an output, in order: the same zeros every tick.
         diagnostics.update(self._level_zeros)
-        for level, active, slack in zip(levels, result.active, result.slack):
+        active, slack = result.active, result.slack
+        if type(active) is LevelViews and type(slack) is LevelViews and active.flat.size:
+            summary = np.empty((2, len(levels)))
+            level_summary(active.flat, slack.flat, active.ends, summary)
+            counts, norms = summary[0].tolist(), summary[1].tolist()
+        else:
+            counts = [np.count_nonzero(rows) for rows in active]
+            norms = [math.sqrt(w @ w) for w in slack]
+        for level, count, norm in zip(levels, counts, norms):
             names = keys[level.name]
             diagnostics[names[0]] = level.m
-            diagnostics[names[1]] = int(np.count_nonzero(active))
-            diagnostics[names[2]] = math.sqrt(slack @ slack)
+            diagnostics[names[1]] = int(count)
+            diagnostics[names[2]] = norm
+        return counts
 
     def _command(self, solution: Optional[np.ndarray], converged: bool) -> tuple:
         """Return the command within the bounds: the solution, else the safe exit (Alg. 3).
@@ -312,8 +328,8 @@ class Controller:
             # Not what the solver returns: the general path decides (or raises).
             return _OUTSIDE if np.isfinite(command).all() else _NOT_FINITE
         clipped = np.empty(6)
-        state = _clip(np.ascontiguousarray(command), self._qd_previous, self.robot.qd_max,
-                      self._step_limit, clipped)
+        state = clip_command(np.ascontiguousarray(command), self._qd_previous,
+                             self.robot.qd_max, self._step_limit, clipped)
         return clipped if state == 0 else (_NOT_FINITE if state < 0 else _OUTSIDE)
 
     def _enforce_bounds(self, command: np.ndarray) -> tuple:
@@ -353,39 +369,6 @@ class Controller:
         self._qd_before = self._qd_previous
         self._qd_previous = command
         return command.copy()
-
-
-@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR)
-def _clip(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray, step_limit: np.ndarray,
-          clipped: np.ndarray) -> int:
-    """``command`` (6,) rad/s clipped into Eq. 3.6 and Eq. 3.7 about ``previous``, in ``clipped``.
-
-    The arithmetic of ``Controller._bounds`` and the first test of ``_enforce_bounds`` (numpy's
-    maximum and minimum keep the first operand on ties), in one call instead of some ten numpy
-    calls.
-
-    Returns:
-        -1 when ``command`` has a NaN or infinite entry, 1 when clipping moved some entry by
-        more than 1e-9 rad/s (the change is to be scaled), else 0.
-    """
-    for i in range(command.size):
-        if not np.isfinite(command[i]):
-            return -1
-    state = 0
-    for i in range(command.size):
-        low = -qd_max[i]
-        other = previous[i] - step_limit[i]
-        low = low if low >= other else other
-        up = qd_max[i]
-        other = previous[i] + step_limit[i]
-        up = up if up <= other else other
-        value = command[i]
-        value = value if value >= low else low
-        value = value if value <= up else up
-        clipped[i] = value
-        if abs(value - command[i]) > 1e-9:
-            state = 1
-    return state
 
 
 # What Controller._clip_command returns instead of a command (compared by identity).
