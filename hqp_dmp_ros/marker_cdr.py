@@ -25,28 +25,45 @@ _LAYOUTS = {little: (struct.Struct(e + 'I').unpack_from, struct.Struct(e + 'iii'
 #: texture.data, uv_coordinates, text, mesh_resource, mesh_file.filename, mesh_file.data.
 _TAIL = ((24, 8), (16, 4), (1, 1), (8, 0), (1, 1), (1, 1), (1, 1), (8, 4), (1, 1), (1, 1),
          (1, 1), (1, 1))
+#: Which of ``_TAIL``'s fields are strings: empty, they hold one byte (their NUL); the byte
+#: sequences texture.data and mesh_file.data hold none.
+_STRINGS = (False, False, True, False, True, True, False, False, True, True, True, False)
 
 
-def _empty_tail(offset: int, little: bool) -> bytes:
-    """Return the bytes of a tail: every sequence and string empty, a zero texture stamp.
+def _empty_tail(offset: int, little: bool) -> tuple[Callable[[bytes, int], tuple], tuple, int]:
+    """Return how to recognise a tail with every sequence and string empty.
+
+    The padding is skipped, not compared: Fast DDS leaves it uninitialised.
 
     Args:
         offset: position of ``frame_locked``'s end modulo 4, relative to the CDR header.
         little: byte order.
+
+    Returns:
+        ``(unpack_from of the tail's counts and stamp, the values of an empty tail, its length
+        in bytes)``.
     """
-    out = bytearray()
-    for element, align in _TAIL:
-        out += bytes((-(offset + len(out))) % 4)
+    layout, expected, pos = '', [], offset
+    for (element, align), string in zip(_TAIL, _STRINGS):
+        pad = (-pos) % 4
+        layout += f'{pad}x' if pad else ''
+        pos += pad
         if align == 0:
-            out += bytes(element)
+            layout += 'iI'
+            expected += [0, 0]
+            pos += 8
         else:
-            empty = 1 if element == 1 else 0  # a string holds its NUL
-            out += empty.to_bytes(4, 'little' if little else 'big') + bytes(empty)
-    return bytes(out + b'\x00')  # mesh_use_embedded_materials
+            layout += 'I' + ('x' if string else '')
+            expected.append(1 if string else 0)
+            pos += 4 + string
+    layout += 'x'  # mesh_use_embedded_materials
+    pos += 1
+    return (struct.Struct(('<' if little else '>') + layout).unpack_from, tuple(expected),
+            pos - offset)
 
 
 #: Per byte order and offset modulo 4 at the start of the tail: what almost every marker ends
-#: with, matched in one comparison instead of read field by field.
+#: with, matched by one unpack instead of read field by field.
 _EMPTY_TAILS = {little: [_empty_tail(offset, little) for offset in range(4)]
                 for little in (True, False)}
 
@@ -102,8 +119,11 @@ def _read(data: bytes, keep: int) -> tuple[list[MarkerRecord], int]:
         # color (16 bytes), then lifetime, both 4-aligned after the 8-aligned floats.
         life_sec, life_nanosec = time_(data, pos + 96)
         pos += 105  # past frame_locked
-        tail = tails[pos % 4]
-        pos = pos + len(tail) if data.startswith(tail, pos) else _skip_tail(data, pos, count)
+        unpack_tail, empty, length = tails[pos % 4]
+        if len(data) >= pos + length and unpack_tail(data, pos) == empty:
+            pos += length
+        else:
+            pos = _skip_tail(data, pos, count)
         if pos > len(data):
             raise ValueError('CDR buffer ends inside a marker')
         records.append(MarkerRecord(ns, marker_id, frame_id, sec + nanosec * 1e-9, marker_type,

@@ -16,9 +16,8 @@ from typing import Any, Sequence
 from hqp_controller.nearest_obstacles import obstacle_arrays
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
+from hqp_dmp_ros.obstacle_tracker import ADD, DELETE, DELETEALL, ObstacleTracker
 import numpy as np
-from visualization_msgs.msg import Marker
 
 MAX_MARKERS_PER_MESSAGE = 100
 MAX_TRACKED = 100
@@ -73,9 +72,9 @@ class CappedTracker(ObstacleTracker):
         added = dropped = 0
         for marker in records:
             key = f'{marker.ns}/{marker.marker_id}'
-            if marker.action == Marker.DELETEALL:
+            if marker.action == DELETEALL:
                 held = {k for k in held if marker.ns and not k.startswith(marker.ns + '/')}
-            elif marker.action == Marker.DELETE:
+            elif marker.action == DELETE:
                 held.discard(key)
             elif added >= self.per_message or (key not in held and len(held) >= self.total):
                 dropped += 1
@@ -100,9 +99,15 @@ def implausible_marker(marker: conversions.MarkerRecord) -> str | None:
     reason): a centre beyond ``WORKSPACE_BOUND`` m in any coordinate, or a diameter above
     ``MAX_OBSTACLE_DIAMETER`` m.
     """
-    if marker.action != Marker.ADD:
+    if marker.action != ADD:
         return None
     geometry = marker.geometry
+    x, y, z = geometry[0:3]
+    sx, sy, sz = geometry[7:10]
+    bound, largest = WORKSPACE_BOUND, MAX_OBSTACLE_DIAMETER
+    if (-bound <= x <= bound and -bound <= y <= bound and -bound <= z <= bound
+            and sx <= largest and sy <= largest and sz <= largest):
+        return None  # the common case, without the generators below (NaN goes on to them)
     center, scale = geometry[0:3], geometry[7:10]
     if any(math.isfinite(v) and abs(v) > WORKSPACE_BOUND for v in center):
         return (f'marker {marker.ns}/{marker.marker_id}: centre {center} is beyond the '

@@ -18,6 +18,9 @@ import numpy as np
 from visualization_msgs.msg import Marker, MarkerArray
 
 
+#: The marker actions and the one type read, as ints: a message class constant costs a property
+#: call on every read.
+ADD, DELETE, DELETEALL, SPHERE = Marker.ADD, Marker.DELETE, Marker.DELETEALL, Marker.SPHERE
 #: Fewest stamped poses, and shortest stamp span, s, over which a velocity is estimated.
 MIN_SAMPLES = 3
 MIN_SPAN = 0.1
@@ -159,29 +162,30 @@ class ObstacleTracker:
         problems: list[str] = []
         for marker in records:
             key = f'{marker.ns}/{marker.marker_id}'
-            if marker.action == Marker.DELETEALL:
+            if marker.action == DELETEALL:
                 self._tracked = {k: v for k, v in self._tracked.items()
                                  if marker.ns and not k.startswith(marker.ns + '/')}
                 continue
-            if marker.action == Marker.DELETE:
+            if marker.action == DELETE:
                 self._tracked.pop(key, None)
                 continue
-            if marker.action != Marker.ADD:
+            if marker.action != ADD:
                 problems.append(self._reject(f'marker {key}: unknown action {marker.action}'))
                 continue
-            if marker.marker_type != Marker.SPHERE:
+            if marker.marker_type != SPHERE:
                 problems.append(self._reject(
-                    f'marker {key}: type {marker.marker_type} is not SPHERE ({Marker.SPHERE})'))
+                    f'marker {key}: type {marker.marker_type} is not SPHERE ({SPHERE})'))
                 continue
             try:
-                conversions.check_frame(marker.frame_id, self.frame_id, f'marker {key}')
+                if marker.frame_id and marker.frame_id != self.frame_id:
+                    conversions.check_frame(marker.frame_id, self.frame_id, f'marker {key}')
                 entry = self._tracked.get(key)
                 # An unchanged pose and scale is the obstacle already built (and checked); a
                 # new position alone (a moving obstacle) needs only the position checked.
-                if entry is None or entry.geometry[3:] != marker.geometry[3:]:
-                    obstacle = self._ellipsoid(marker.geometry, key)
-                elif entry.geometry == marker.geometry:
+                if entry is not None and entry.geometry == marker.geometry:
                     obstacle = entry.obstacle
+                elif entry is None or entry.geometry[3:] != marker.geometry[3:]:
+                    obstacle = self._ellipsoid(marker.geometry, key)
                 else:
                     obstacle = _derived(entry.obstacle, center=as_point(
                         marker.geometry[0:3], f'marker {key} position'))
@@ -217,54 +221,60 @@ class ObstacleTracker:
         entry.obstacle, entry.received, entry.expires = obstacle, now, expires
         entry.geometry = geometry
         if same and entry.still and self.estimate_velocity:
-            # The same centre again, at rest: the fit below would give zero once more; only the
+            # The same centre again, at rest: the fit would give zero once more; only the
             # window moves on (and the window's mean, ``static``, stays what it is).
             if stamp != entry.stamp:
-                entry.times.append(stamp)
-                entry.centers.append(obstacle.center)
-                start = bisect.bisect_left(entry.times, stamp - self.velocity_window)
-                del entry.times[:start], entry.centers[:start]
+                self._slide(entry, stamp, obstacle.center)
             return
         entry.static = None
         entry.still = False
         if stamp == entry.stamp:
             entry.centers[-1] = obstacle.center
-            return
-        if not self.estimate_velocity:
+        elif not self.estimate_velocity:
             entry.times, entry.centers = [stamp], [obstacle.center]
-            return
+        else:
+            self._estimate(entry, stamp, obstacle.center)
+
+    def _slide(self, entry: _Tracked, stamp: float, center: np.ndarray) -> None:
+        """Append a pose newer than the window's last; drop those older than the window."""
+        entry.times.append(stamp)
+        entry.centers.append(center)
+        start = bisect.bisect_left(entry.times, stamp - self.velocity_window)
+        del entry.times[:start], entry.centers[:start]
+
+    def _estimate(self, entry: _Tracked, stamp: float, center: np.ndarray) -> None:
+        """Take a new centre (3,) m stamped after the window's last into the velocity estimate."""
         step = stamp - entry.stamp
         predicted = entry.centers[-1] + entry.velocity * step
-        if np.linalg.norm(obstacle.center - predicted) > (self.deadband
-                                                          + self.max_obstacle_speed * step):
+        if np.linalg.norm(center - predicted) > self.deadband + self.max_obstacle_speed * step:
             # Faster than any obstacle believed: a re-detection elsewhere, not a velocity.
-            entry.times, entry.centers = [stamp], [obstacle.center]
+            entry.times, entry.centers = [stamp], [center]
             entry.velocity = np.zeros(3)
             entry.untrusted_until = stamp + self.velocity_window
             entry.still = True
             return
-        entry.times.append(stamp)
-        entry.centers.append(obstacle.center)
-        start = bisect.bisect_left(entry.times, stamp - self.velocity_window)
-        del entry.times[:start], entry.centers[:start]
-        fitted = self._fit(entry.times, entry.centers)
-        if float(np.linalg.norm(fitted)) > self.max_obstacle_speed:
-            entry.velocity = np.zeros(3)
-            entry.untrusted_until = stamp + self.velocity_window
-        elif entry.velocity.any():
-            change = fitted - entry.velocity
-            limit = self.max_acceleration * step
-            norm = float(np.linalg.norm(change))
-            entry.velocity = entry.velocity + (change if norm <= limit
-                                               else change * (limit / norm))
-        else:
-            # The first motion seen: the fit over the window (past the deadband) is the
-            # estimate. Ramped up from zero at max_acceleration, a 0.5 m/s obstacle would be
-            # taken for slower for 0.17 s, 8 cm of travel the arm does not brake for.
-            entry.velocity = fitted
+        self._slide(entry, stamp, center)
+        entry.velocity = self._next_velocity(entry, self._fit(entry.times, entry.centers),
+                                             stamp, step)
         last = entry.centers[-1]
         entry.still = not entry.velocity.any() and all(
             c is last or np.array_equal(c, last) for c in entry.centers)
+
+    def _next_velocity(self, entry: _Tracked, fitted: np.ndarray, stamp: float,
+                       step: float) -> np.ndarray:
+        """Return the estimate (3,) m/s after a fit of ``fitted`` m/s, ``step`` s on."""
+        if float(np.linalg.norm(fitted)) > self.max_obstacle_speed:
+            entry.untrusted_until = stamp + self.velocity_window
+            return np.zeros(3)
+        if entry.velocity.any():
+            change = fitted - entry.velocity
+            limit = self.max_acceleration * step
+            norm = float(np.linalg.norm(change))
+            return entry.velocity + (change if norm <= limit else change * (limit / norm))
+        # The first motion seen: the fit over the window (past the deadband) is the estimate.
+        # Ramped up from zero at max_acceleration, a 0.5 m/s obstacle would be taken for
+        # slower for 0.17 s, 8 cm of travel the arm does not brake for.
+        return fitted
 
     def _fit(self, times: list[float], centers: list[np.ndarray]) -> np.ndarray:
         """Least-squares velocity (3,) m/s of stamped centres, zero within the deadband."""
@@ -302,6 +312,10 @@ class ObstacleTracker:
                 valid_until = min(valid_until, entry.expires)
             if not self.estimate_velocity:
                 result.append(entry.obstacle)
+                continue
+            if entry.static is not None and now > entry.untrusted_until:
+                # Set below, and dropped by any pose that could give a velocity.
+                result.append(entry.static)
                 continue
             age = min(max(now - entry.stamp, 0.0), self.velocity_window)
             stopped = now - entry.stamp > self.velocity_window

@@ -4,6 +4,7 @@ from hqp_controller.nearest_obstacles import arm_points, nearest_obstacles
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
 from hqp_dmp_ros import conversions
+from hqp_dmp_ros import marker_cdr
 from hqp_dmp_ros.marker_cdr import read_marker_array
 from hqp_dmp_ros.obstacle_input import NearestSelection
 import numpy as np
@@ -80,3 +81,19 @@ def test_markers_with_and_without_a_plain_tail_read_as_deserialised_and_cuts_are
         cut = int(rng.integers(8, len(data)))
         with pytest.raises(ValueError):
             read_marker_array(data[:cut], 100)
+
+
+def test_plain_tails_are_matched_at_once_whatever_the_padding_holds(monkeypatch) -> None:
+    # Fast DDS leaves CDR padding uninitialised: a plain tail must still match without being
+    # read field by field (it never did while the padding was compared).
+    rng = np.random.default_rng(11)
+    markers = [_marker(rng, k, plain=True) for k in range(40)]
+    data = bytearray(serialize_message(MarkerArray(markers=markers)))
+    expected = repr(conversions.marker_records(MarkerArray(markers=markers)))
+    assert repr(read_marker_array(bytes(data), 100)[0]) == expected
+
+    def field_by_field(*args: object) -> int:
+        raise AssertionError('a plain tail was read field by field')
+
+    monkeypatch.setattr(marker_cdr, '_skip_tail', field_by_field)
+    assert repr(read_marker_array(bytes(data), 100)[0]) == expected
