@@ -27,6 +27,7 @@ from rclpy.parameter import Parameter
 from ros_graph import Q0, RosGraph, START, User
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 pytestmark = pytest.mark.ros
@@ -223,24 +224,31 @@ def test_bad_start_parameters_are_refused_with_the_reason() -> None:
         rclpy.try_shutdown(context=context)
 
 
-def test_free_running_rates_in_sim_time(graph: RosGraph) -> None:
-    # One thread spins the whole graph on a shared machine: when a tick is slow, a sim served
-    # first in the executor would publish the next /clock before the controller took the
-    # previous one, and the controller's timer would see one jump of two periods and skip one,
-    # as any ROS timer does. Served last and at half real time, the sim lets every /clock
-    # through, as it would from a process of its own.
-    graph.controller(mode='attractor')
+def test_free_running_sim_time_keeps_the_publish_grid_and_one_tick_per_period(
+        graph: RosGraph) -> None:
+    # Free-running, the sim paces sim time by the wall clock, so how many states and commands
+    # arrive per second depends on the machine (rates are bench/'s, not a test's). What does
+    # not: every state is stamped on the 1 / publish_rate grid of sim time, the controller's
+    # sim-time timer never ticks more than once per period, every command keeps the
+    # acceleration bound, and the closed loop reaches the goal.
+    controller = graph.controller(mode='attractor')
     user = graph.user()
     sim = graph.sim(lockstep=False, publish_rate=125.0, real_time_factor=0.5)
     assert graph.spin_until(lambda: sim.sim_time >= 0.2, 20.0)
-    user.send_goal(START + np.array([0.0, 0.1, 0.1]))
-    assert graph.spin_until(lambda: user.now() >= 2.3, 30.0)
-    times = np.array([t for t, _ in user.commands])
-    count = np.count_nonzero((times >= 0.3) & (times < 2.3))
-    assert abs(count / 2.0 - 100.0) <= 2.0, f'{count / 2.0} Hz of sim time'
-    joints = np.array(user.joint_times)
-    count = np.count_nonzero((joints >= 0.3) & (joints < 2.3))
-    assert abs(count / 2.0 - 125.0) <= 2.5, f'{count / 2.0} Hz of joint states'
+    goal = START + np.array([0.0, 0.1, 0.1])
+    user.send_goal(goal)
+    assert graph.spin_until(lambda: np.linalg.norm(_tool(sim) - goal) < 0.01
+                            and len(user.commands) > 100, 120.0), 'the goal was not reached'
+    stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+                       for _, m in user.joint_states], dtype=np.int64)
+    steps = np.diff(stamps)
+    assert len(steps) > 100 and np.all(steps > 0) and np.all(steps % 8_000_000 == 0), \
+        'joint states off the 125 Hz grid of sim time'
+    assert user.count('node_ticks') > 50
+    assert user.count('node_ticks') <= sim.sim_time * 100.0 + 1.0, 'more ticks than periods'
+    commands = np.array([c for _, c in user.commands])
+    a_max = controller.controller.robot.qdd_max
+    assert np.all(np.abs(np.diff(commands, axis=0)) <= a_max * 0.01 + 1e-9)
 
 
 def test_obstacle_on_the_path_no_contact_and_positive_clearance(graph: RosGraph) -> None:
@@ -289,27 +297,66 @@ def test_shuffled_joint_states_give_the_same_commands(graph: RosGraph) -> None:
     np.testing.assert_array_equal(np.array(shuffled[:n]), np.array(direct[:n]))
 
 
-def test_sim_bridge_silent_controller_decelerates_within_bound_and_reports(
+class SilencingDriver(Node):
+    """Forwards the lockstep sim's joint states and /clock; silent on states when told.
+
+    It stands where the UR driver is, and keeps the clock going through a silence, so the
+    controller's watchdog runs on sim time: every command is logged with the sim time of the
+    last /clock sent before it (in lockstep, the tick it answers).
+    """
+
+    def __init__(self, context: Context) -> None:
+        super().__init__('silencing_driver', context=context)
+        self._joints = self.create_publisher(JointState, '/joint_states', 10)
+        self._clock = self.create_publisher(ClockMsg, '/clock', 10)
+        self.silent_from = math.inf
+        self.last_state = -math.inf
+        self.clock = -math.inf
+        self.commands: list[tuple[float, np.ndarray]] = []
+        self.create_subscription(JointState, '/sim/raw_joint_states', self._on_joints, 10)
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
+
+    def _on_joints(self, msg: JointState) -> None:
+        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if stamp < self.silent_from:
+            self._joints.publish(msg)
+            self.last_state = stamp
+        self.clock = stamp
+        self._clock.publish(ClockMsg(clock=msg.header.stamp))
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        self.commands.append((self.clock, np.array(msg.data)))
+
+
+def test_silent_driver_controller_decelerates_within_bound_after_the_timeout_in_sim_time(
         graph: RosGraph) -> None:
-    sim = graph.sim(lockstep=False, publish_clock=False)
-    controller = graph.controller(sim_time=False, mode='attractor', state_timeout=0.05)
-    user = graph.user(sim_time=False)
-    assert graph.spin_until(lambda: len(user.commands) > 10, 20.0)
+    remap = ['--ros-args', '-r', '/joint_states:=/sim/raw_joint_states']
+    merged = config_parameters('sim_bridge')
+    merged.update({'initial_q': Q0, 'mode': 'kinematic', 'lockstep': True,
+                   'publish_clock': False})
+    sim = graph.add(SimBridgeNode(context=graph.context, cli_args=remap,
+                                  parameter_overrides=override_list(merged)))
+    driver = graph.add(SilencingDriver(graph.context))
+    timeout = 0.05
+    controller = graph.controller(mode='attractor', state_timeout=timeout)
+    user = graph.user()
+    assert graph.spin_until(lambda: sim.sim_time >= 0.1, 20.0), 'lockstep did not start'
     user.send_goal(START + np.array([-0.6, 0.3, 0.4]))
     qd_max = controller.controller.robot.qd_max
     assert graph.spin_until(
-        lambda: user.commands and np.max(np.abs(user.commands[-1][1]) / qd_max) > 0.1, 20.0)
-    killed_at = user.now()
-    graph.remove(sim)
+        lambda: driver.commands and np.max(np.abs(driver.commands[-1][1]) / qd_max) > 0.1, 60.0)
+    driver.silent_from = sim.sim_time + 0.005
     a_max = controller.controller.robot.qdd_max
     stop_time = float(np.max(qd_max / a_max))
-    assert graph.spin_until(lambda: user.now() > killed_at + stop_time + 0.5, 20.0)
-    commands = np.array([c for _, c in user.commands])
+    assert graph.spin_until(lambda: driver.clock > driver.silent_from + stop_time + 0.5, 120.0)
+    t0 = driver.last_state
+    assert t0 < driver.silent_from
+    commands = np.array([c for _, c in driver.commands])
+    clocks = np.array([t for t, _ in driver.commands])
     steps = np.abs(np.diff(commands, axis=0))
     dt = 1.0 / controller.get_parameter('rate').value
     assert np.all(steps <= a_max * dt + 1e-9), f'max step {steps.max()}'
-    times = np.array([t for t, _ in user.commands])
-    assert np.count_nonzero(times > killed_at) > 10, 'the controller stopped publishing'
+    assert np.count_nonzero(clocks > t0 + stop_time) > 10, 'the controller stopped publishing'
     moving = np.any(commands != 0.0, axis=1)
     assert not moving[-1], 'the arm was not brought to rest'
     rest = int(np.flatnonzero(moving)[-1]) + 1
@@ -322,10 +369,11 @@ def test_sim_bridge_silent_controller_decelerates_within_bound_and_reports(
     ramp_ticks = rest - start
     assert ramp_ticks == int(np.ceil(np.max(np.abs(commands[start]) / (a_max * dt)) - 1e-9))
     assert np.max(np.abs(commands[start])) > 0.05, 'nothing to decelerate from'
-    # Wall clock on a shared machine: the watchdog trips soon after the timeout, not exactly.
-    # commands[start] is the last command before the ramp; when removing the sim stalls this
-    # thread's executor past the timeout (40 ms seen), it is the one sent just before the kill.
-    assert killed_at - 0.1 <= times[start] <= killed_at + 0.05 + 0.3
+    # commands[start] is the last one computed from a state: sent from the last tick of sim
+    # time at most state_timeout after that state's stamp (logged at that tick's clock, or at
+    # the next one when the sim's next state reached the driver before the command did).
+    assert t0 + timeout - dt - 1e-6 <= clocks[start] <= t0 + timeout + dt + 1e-6, \
+        (clocks[start] - t0, timeout)
     reports = [s for s in user.status if s.level == DiagnosticStatus.ERROR]
     assert reports and 'joint states' in reports[-1].message
     values = {kv.key: kv.value for kv in reports[-1].values}

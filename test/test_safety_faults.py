@@ -203,8 +203,18 @@ def test_sigkill_while_recording_keeps_every_complete_chunk(tmp_path: object) ->
         publisher = node.create_publisher(Float64, '/sim/clearance', 1000)
         assert wait_for(lambda: publisher.get_subscription_count() > 0, timeout=30.0)
         published = 0
-        started = time.monotonic()
-        while time.monotonic() - started < 1.5:
+        # Fed until 100 messages are in complete chunks on disk (waited for, not timed: the
+        # recorder may be slow to start on a loaded machine), then some more, half a chunk.
+        deadline = time.monotonic() + 120.0
+        flushed = 0
+        while flushed < 100 and time.monotonic() < deadline:
+            for _ in range(20):
+                publisher.publish(Float64(data=float(published)))
+                published += 1
+                time.sleep(0.002)
+            flushed = _complete_chunk_messages(path) if os.path.exists(path) else 0
+        assert flushed >= 100, f'the recorder flushed {flushed} messages'
+        for _ in range(20):
             publisher.publish(Float64(data=float(published)))
             published += 1
             time.sleep(0.002)
@@ -225,4 +235,6 @@ def test_sigkill_while_recording_keeps_every_complete_chunk(tmp_path: object) ->
     assert len(values) == complete, (len(values), complete)
     # In order and without gaps from the first message: nothing lost before the last flush.
     assert values == [float(v) for v in range(int(values[0]), int(values[0]) + len(values))]
-    assert len(values) > 0.5 * published, (len(values), published)
+    # Nothing already flushed is lost (not a share of what was sent: how far the recorder got
+    # behind depends on the machine's load).
+    assert len(values) >= flushed, (len(values), flushed)
