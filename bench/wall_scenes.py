@@ -1,0 +1,495 @@
+"""Scenes on wall time with the three processes, obstacles from a marker stream (issue 13).
+
+Each scene starts the ``sim_bridge``, ``controller`` and ``dmp_generator`` executables, each in a
+process of its own, on wall time (no ``/clock``, no lockstep), with ``config/*.yaml`` and the
+scene's parameters (start, mode, stack, DMP demo and tau). This process stands where the user
+and the perception system are:
+
+* ``/obstacles``: the scene's obstacles as SPHERE markers at ``--marker-rate`` Hz (20), each
+  stamped with the wall time it was measured at, its centre with Gaussian noise of ``--noise``
+  m (3 mm) per axis; a vanished obstacle gets a DELETE. The controller and the DMP node read
+  these, and nothing else tells them where the obstacles are.
+* the simulation's ground truth: the same obstacles without noise at 100 Hz on a topic of the
+  sim bridge's own (``/obstacles`` remapped to ``/sim/true_obstacles``; the sim holds each pose
+  until the next, so a 0.3 m/s sphere lags its true centre by at most 3 mm);
+* ``/goal`` (transient local) at ``GOAL_TIME`` s after the start.
+
+The start (t = 0) is when the controller's commands and the sim's states flow and every reader
+of the two obstacle topics is matched. Scenes:
+
+* ``head_on_<axis>``: the tool held still (attractor, goal = where it is), a sphere of r = 0.1 m
+  flying at it at 0.3 m/s from 0.7 m away, removed after 3 s, from four directions (the scene of
+  ``test/test_margins.py``, here on wall time with every latency real);
+* ``static_jitter_<side>``: the tool held still, a static sphere of r = 0.1 m whose mesh
+  clearance from the arm is 5 cm, below and beside the tool, with the noise on its markers:
+  it must cause no motion (the commanded joint speed's RMS and the tool's largest displacement
+  are reported);
+* the rest: the avoidable scenes of ``hqp-dmp sweep --seed SEED`` (``hqp_dmp.scenes``), first
+  indices first, with the same marker stream (and its noise).
+
+Reported per scene, from the sim's ground truth (``/sim/contacts``, ``/sim/contact_pairs``,
+``/sim/clearance``): contact states and the body pairs, the minimum clearance, the tool's final
+distance to the goal (``/hqp/end_effector``), the commanded-motion RMS, the commands received
+over the commands of 100 Hz, and the controller's last status.
+
+Run: ``.venv/bin/python bench/wall_scenes.py [--scenes 20] [--seed 3] [--noise 0.003]
+[--marker-rate 20] [--nice -10] [--out bench/results/wall_scenes.md]``.
+"""
+
+import argparse
+from dataclasses import dataclass, field
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from typing import Any
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from hqp_controller.obstacles import Ellipsoid  # noqa: E402
+from hqp_dmp import scenes  # noqa: E402
+from hqp_dmp.scenario import node_parameters, Scenario  # noqa: E402
+from hqp_dmp_ros import conversions  # noqa: E402
+from hqp_dmp_ros.controller_node import COMMAND_TOPIC  # noqa: E402
+from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
+import numpy as np  # noqa: E402
+import rclpy  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from results_file import machine_line, publish  # noqa: E402
+from std_msgs.msg import Float64, Float64MultiArray, String, UInt32  # noqa: E402
+from ur10_sim_bridge.sim import UR10Sim  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+import yaml  # noqa: E402
+
+Q0 = (0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0)
+TRUTH_TOPIC = '/sim/true_obstacles'
+TRUTH_RATE = 100.0
+#: Hz: the sim bridge's state rate (config/sim_bridge.yaml's publish_rate).
+SIM_RATE = 125.0
+RATE = 100.0
+GOAL_TIME = scenes.GOAL_TIME
+HEAD_ON = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, -1.0),
+           'xy': (1.0, 1.0, 0.0)}
+HEAD_ON_SPEED, HEAD_ON_RADIUS, HEAD_ON_DISTANCE, HEAD_ON_VANISH = 0.3, 0.1, 0.6, 3.0
+STATIC_SIDES = {'below': (0.0, 0.0, -1.0), 'beside': (1.0, -1.0, 0.0)}
+STATIC_RADIUS, STATIC_CLEARANCE = 0.1, 0.05
+#: s of wall time each kind of scene runs after its start.
+SECONDS = {'head_on': 5.0, 'static_jitter': 6.0, 'sweep': 12.0}
+#: s: the motion of a static-jitter scene is measured from here on (start-up transients out).
+STILL_FROM = 1.0
+
+
+@dataclass
+class WallScene:
+    """One scene: where the arm starts, what it is told, and the obstacles' true motion.
+
+    Attributes:
+        name: row name.
+        kind: ``head_on``, ``static_jitter`` or ``sweep``.
+        scenario: the scenario data (``Scenario.from_dict``) the nodes' parameters come from.
+        goal: (3,) m, base_link.
+        obstacles: the true obstacles (``scenes.SceneObstacle``, moving from t = 0).
+        vanish: s after which the obstacles are removed (inf: never).
+        label: the scene's class (``scenes.classify``'s label for sweep scenes).
+    """
+
+    name: str
+    kind: str
+    scenario: dict
+    goal: np.ndarray
+    obstacles: list
+    vanish: float = math.inf
+    label: str = 'avoidable, goal free'
+
+
+def _still_scenario(name: str, seconds: float) -> dict:
+    return {'name': name, 'duration': seconds, 'initial_q': list(Q0), 'mode': 'attractor',
+            'sim': {'mode': 'servo'}}
+
+
+def _sphere(center: np.ndarray, radius: float, velocity: np.ndarray | None = None
+            ) -> scenes.SceneObstacle:
+    return scenes.SceneObstacle(center=tuple(float(v) for v in center),
+                                semi_axes=(radius,) * 3,
+                                velocity=tuple(float(v) for v in (
+                                    np.zeros(3) if velocity is None else velocity)))
+
+
+def _at_clearance(sim: UR10Sim, tool: np.ndarray, direction: np.ndarray, radius: float,
+                  clearance: float) -> np.ndarray:
+    """Return the centre (3,) m on ``direction`` from the tool at that mesh clearance."""
+    unit = direction / np.linalg.norm(direction)
+    low, high = radius, radius + 1.0
+    for _ in range(40):
+        middle = 0.5 * (low + high)
+        sim.set_obstacles([Ellipsoid.sphere(tool + unit * middle, radius)])
+        low, high = (middle, high) if sim.clearance() < clearance else (low, middle)
+    sim.set_obstacles([])
+    return tool + unit * high
+
+
+def make_scenes(count: int, seed: int) -> list[WallScene]:
+    """Return ``count`` scenes: the four head-on, the two static-jitter, then sweep scenes."""
+    sim = UR10Sim(mode='servo', q0=list(Q0))
+    tool = np.asarray(sim.tool0_pose()[0], dtype=float)
+    chosen: list[WallScene] = []
+    for axis, direction in HEAD_ON.items():
+        unit = np.asarray(direction) / np.linalg.norm(direction)
+        center = tool + unit * (HEAD_ON_DISTANCE + HEAD_ON_RADIUS)
+        chosen.append(WallScene(
+            f'head_on_{axis}', 'head_on', _still_scenario(f'head_on_{axis}', SECONDS['head_on']),
+            tool, [_sphere(center, HEAD_ON_RADIUS, -HEAD_ON_SPEED * unit)], HEAD_ON_VANISH))
+    for side, direction in STATIC_SIDES.items():
+        center = _at_clearance(sim, tool, np.asarray(direction), STATIC_RADIUS, STATIC_CLEARANCE)
+        chosen.append(WallScene(
+            f'static_jitter_{side}', 'static_jitter',
+            _still_scenario(f'static_jitter_{side}', SECONDS['static_jitter']), tool,
+            [_sphere(center, STATIC_RADIUS)]))
+    sim.close()
+    workspace = scenes.Workspace()
+    index = 0
+    while len(chosen) < count:
+        scene = scenes.generate_scene(seed, index, SECONDS['sweep'], '', workspace)
+        index += 1
+        classification = scenes.classify(scene, workspace)
+        if not classification.avoidable:
+            continue
+        chosen.append(WallScene(scene.name, 'sweep', scene.to_scenario_dict(),
+                                np.array(scene.goal), list(scene.obstacles),
+                                label=classification.label))
+    return chosen[:count]
+
+
+@dataclass
+class Observed:
+    """What this process takes in during a scene (arrival order, wall times)."""
+
+    commands: list = field(default_factory=list)
+    contacts: list = field(default_factory=list)
+    pairs: set = field(default_factory=set)
+    clearance: list = field(default_factory=list)
+    tool: list = field(default_factory=list)
+    status: dict = field(default_factory=dict)
+    recording: bool = False
+
+
+class User(Node):
+    """The user and the perception system: goal, noisy markers, ground truth; takes in results."""
+
+    def __init__(self) -> None:
+        super().__init__('wall_scenes_user')
+        self.markers = self.create_publisher(MarkerArray, '/obstacles', 10)
+        self.truth = self.create_publisher(MarkerArray, TRUTH_TOPIC, 10)
+        self.goals = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
+        self.seen = Observed()
+        self.lock = threading.Lock()
+        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
+        self.create_subscription(UInt32, '/sim/contacts', self._on_contacts, 1000)
+        self.create_subscription(String, '/sim/contact_pairs', self._on_pairs, 100)
+        self.create_subscription(Float64, '/sim/clearance', self._on_clearance, 1000)
+        self.create_subscription(PoseStamped, '/hqp/end_effector', self._on_tool, 1000)
+        self.create_subscription(DiagnosticArray, '/hqp/status', self._on_status, 100)
+
+    def _keep(self, name: str, value: Any) -> None:
+        with self.lock:
+            getattr(self.seen, name).append((time.monotonic(), value))
+
+    def _on_command(self, msg: Float64MultiArray) -> None:
+        self._keep('commands', np.array(msg.data))
+
+    def _on_contacts(self, msg: UInt32) -> None:
+        self._keep('contacts', int(msg.data))
+
+    def _on_pairs(self, msg: String) -> None:
+        with self.lock:
+            if self.seen.recording:
+                self.seen.pairs.update((p['robot'], p['other'], p['kind'])
+                                       for p in json.loads(msg.data))
+
+    def _on_clearance(self, msg: Float64) -> None:
+        self._keep('clearance', float(msg.data))
+
+    def _on_tool(self, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        self._keep('tool', np.array([p.x, p.y, p.z]))
+
+    def _on_status(self, msg: DiagnosticArray) -> None:
+        with self.lock:
+            for status in msg.status:
+                self.seen.status = {'message': status.message,
+                                    **{kv.key: kv.value for kv in status.values}}
+
+    def reset(self) -> None:
+        with self.lock:
+            self.seen = Observed()
+
+
+def _markers(obstacles: list[Ellipsoid], stamp: Any, deleted: bool) -> MarkerArray:
+    if deleted:
+        return MarkerArray(markers=[Marker(ns='scene', id=k, action=Marker.DELETE)
+                                    for k in range(len(obstacles))])
+    return MarkerArray(markers=[conversions.ellipsoid_to_marker(o, k, stamp, ns='scene')
+                                for k, o in enumerate(obstacles)])
+
+
+def _noisy(obstacle: Ellipsoid, rng: np.random.Generator, noise: float) -> Ellipsoid:
+    return Ellipsoid(center=obstacle.center + rng.normal(0.0, noise, 3),
+                     semi_axes=obstacle.semi_axes, rotation=obstacle.rotation)
+
+
+def _parameters_file(scene: WallScene, directory: str) -> str:
+    scenario = Scenario.from_dict(scene.scenario)
+    data = {}
+    for node in ('controller', 'dmp_generator', 'sim_bridge'):
+        values = node_parameters(scenario, node)
+        values['use_sim_time'] = False
+        data[node] = {'ros__parameters': values}
+    data['sim_bridge']['ros__parameters'].update(
+        {'lockstep': False, 'publish_clock': False, 'obstacle_source': 'markers'})
+    path = os.path.join(directory, f'{scene.name}.yaml')
+    with open(path, 'w', encoding='utf-8') as stream:
+        yaml.safe_dump(data, stream)
+    return path
+
+
+def _start(scene: WallScene, directory: str, nice: int) -> list[subprocess.Popen]:
+    params = _parameters_file(scene, directory)
+    bin_dir = os.path.dirname(sys.executable)
+    first = ['nice', '-n', str(nice)] if nice else []
+    processes = []
+    for executable, extra in (('sim_bridge', ['-r', f'/obstacles:={TRUTH_TOPIC}']),
+                              ('controller', []), ('dmp_generator', [])):
+        log = open(os.path.join(directory, f'{scene.name}_{executable}.log'), 'w')
+        processes.append(subprocess.Popen(
+            first + [os.path.join(bin_dir, executable), '--ros-args', '--params-file', params]
+            + extra, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ)))
+    return processes
+
+
+def _stop(processes: list[subprocess.Popen]) -> None:
+    for process in processes:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    for process in processes:
+        try:
+            process.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def _wait(condition: Any, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return bool(condition())
+
+
+def _ready(user: User) -> bool:
+    seen = user.seen
+    return (len(seen.commands) > 20 and len(seen.clearance) > 20 and len(seen.tool) > 0
+            and user.markers.get_subscription_count() >= 2
+            and user.truth.get_subscription_count() >= 1
+            and user.goals.get_subscription_count() >= 2)
+
+
+def _feed(user: User, scene: WallScene, seconds: float, noise: float, marker_rate: float,
+          rng: np.random.Generator) -> float:
+    """Publish the goal, the noisy markers and the ground truth for ``seconds``; return t0."""
+    t0 = time.monotonic()
+    with user.lock:
+        user.seen.recording = True
+    goal_sent = vanished = False
+    next_marker = 0.0
+    tick = 0
+    while True:
+        tick += 1
+        t = time.monotonic() - t0
+        if t >= seconds:
+            return t0
+        if not goal_sent and t >= GOAL_TIME:
+            user.goals.publish(conversions.array_to_point(
+                scene.goal, conversions.seconds_to_stamp(time.time())))
+            goal_sent = True
+        gone = t >= scene.vanish
+        truth = [o.at(t) for o in scene.obstacles]
+        if not (gone and vanished):
+            user.truth.publish(_markers(truth, conversions.Time(), gone))
+            if t >= next_marker or gone:
+                # Stamped with the time the detector saw it, not the time it is sent.
+                stamp = conversions.seconds_to_stamp(time.time())
+                user.markers.publish(_markers([_noisy(o, rng, noise) for o in truth], stamp,
+                                              gone))
+                next_marker += 1.0 / marker_rate
+            vanished = gone
+        time.sleep(max(0.0, t0 + tick / TRUTH_RATE - time.monotonic()))
+
+
+def _window(samples: list, t0: float, start: float, end: float) -> list:
+    return [v for t, v in samples if t0 + start <= t < t0 + end]
+
+
+def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Namespace,
+              index: int) -> dict[str, Any]:
+    """Run one scene with its three processes; return its row."""
+    seconds = SECONDS[scene.kind]
+    user.reset()
+    processes = _start(scene, directory, args.nice)
+    try:
+        if not _wait(lambda: _ready(user), 180.0):
+            return {'name': scene.name, 'kind': scene.kind, 'error': 'the graph did not start'}
+        t0 = _feed(user, scene, seconds, args.noise, args.marker_rate,
+                   np.random.default_rng([args.seed, index]))
+    finally:
+        _stop(processes)
+    with user.lock:
+        seen = user.seen
+    contacts = _window(seen.contacts, t0, 0.0, seconds)
+    clearance = [c for c in _window(seen.clearance, t0, 0.0, seconds) if math.isfinite(c)]
+    commands = np.array(_window(seen.commands, t0, 0.0, seconds))
+    still = np.array(_window(seen.commands, t0, STILL_FROM, seconds))
+    tools = np.array(_window(seen.tool, t0, 0.0, seconds))
+    return {
+        'name': scene.name, 'kind': scene.kind, 'label': scene.label,
+        'mode': scene.scenario.get('mode', ''), 'obstacles': len(scene.obstacles),
+        'moving': sum(o.moving for o in scene.obstacles),
+        'contact_states': int(sum(c > 0 for c in contacts)), 'states': len(contacts),
+        'pairs': sorted(seen.pairs),
+        'min_clearance': min(clearance) if clearance else math.inf,
+        'goal_error': float(np.linalg.norm(tools[-1] - scene.goal)) if len(tools) else math.nan,
+        'tool_travel': float(np.max(np.linalg.norm(tools - scene.goal, axis=1)))
+        if len(tools) else math.nan,
+        'command_rms': float(np.sqrt(np.mean(still ** 2))) if len(still) else math.nan,
+        'kept': 100.0 * len(commands) / (seconds * RATE),
+        'sim_kept': 100.0 * len(contacts) / (seconds * SIM_RATE),
+        'status': seen.status.get('message', ''),
+        'rejected_obstacles': seen.status.get('rejected_obstacles', ''),
+    }
+
+
+def _spin(executor: SingleThreadedExecutor) -> None:
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass  # rclpy shut down at the end of the run
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the scenes and write the report."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--scenes', type=int, default=20, help='scenes (the first six are the '
+                        'head-on and static-jitter ones)')
+    parser.add_argument('--seed', type=int, default=3, help='sweep seed of the other scenes')
+    parser.add_argument('--noise', type=float, default=0.003,
+                        help='marker centre noise, m (standard deviation per axis)')
+    parser.add_argument('--marker-rate', type=float, default=20.0, help='/obstacles rate, Hz')
+    parser.add_argument('--nice', type=int, default=0,
+                        help='run the three processes under nice -n NICE (root for < 0)')
+    parser.add_argument('--only', default='', help='comma-separated scene names to run')
+    parser.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results',
+                                                      'wall_scenes.md'))
+    args = parser.parse_args(argv)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    chosen = make_scenes(args.scenes, args.seed)
+    if args.only:
+        names = set(args.only.split(','))
+        chosen = [s for s in chosen if s.name in names]
+    rclpy.init()
+    user = User()
+    executor = SingleThreadedExecutor()
+    executor.add_node(user)
+    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
+    spinner.start()
+    rows = []
+    started = time.monotonic()
+    try:
+        with tempfile.TemporaryDirectory(prefix='wall_scenes_') as directory:
+            for index, scene in enumerate(chosen):
+                row = run_scene(user, scene, directory, args, index)
+                rows.append(row)
+                print(json.dumps(row, default=str), flush=True)
+    finally:
+        rclpy.try_shutdown()
+        spinner.join(timeout=5.0)
+    args.wall = time.monotonic() - started
+    args.load = os.getloadavg()
+    publish(report(rows, args), args.out)
+    return 0
+
+
+def _commit() -> str:
+    try:
+        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, text=True,
+                                capture_output=True, check=True).stdout.strip()
+        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
+                               cwd=ROOT, text=True, capture_output=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return 'unknown'
+    return commit + (' +changes' if dirty.strip() else '')
+
+
+def _contact_text(row: dict[str, Any]) -> str:
+    if not row.get('contact_states'):
+        return '0'
+    pairs = ', '.join(f'{robot}-{other} ({kind})' for robot, other, kind in row['pairs'])
+    return f'{row["contact_states"]}: {pairs}'
+
+
+def report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
+    """Format the rows as ``bench/results/wall_scenes.md``."""
+    options = (f' --scenes {args.scenes} --seed {args.seed} --noise {args.noise:g} '
+               f'--marker-rate {args.marker_rate:g}' + (f' --nice {args.nice}' if args.nice
+                                                        else '')
+               + (f' --only {args.only}' if args.only else ''))
+    done = [r for r in rows if 'error' not in r]
+    touching = [r for r in done if r['contact_states']]
+    static = [r for r in done if r['kind'] == 'static_jitter']
+    lines = ['# Scenes on wall time with the three processes', '',
+             machine_line() + ' Load average at the end (1, 5, 15 min): '
+             + ', '.join(f'{v:.1f}' for v in args.load) + f'. Commit: {_commit()}. '
+             f'Wall time of the run: {args.wall / 60.0:.1f} min.', '',
+             f'Command: `.venv/bin/python bench/wall_scenes.py{options}`', '',
+             f'Scenes run: {len(done)} of {len(rows)}; with a contact (sim ground truth, '
+             f'obstacles, environment and self): {len(touching)}; min clearance over all: '
+             + (f'{min(r["min_clearance"] for r in done) * 100.0:.1f} cm' if done else 'n/a')
+             + '; static-jitter scenes, commanded RMS from '
+             f'{STILL_FROM:g} s: '
+             + (', '.join(f'{r["command_rms"]:.2g} rad/s' for r in static) or 'n/a') + '.', '',
+             '| scene | class | mode | obstacles (moving) | contact states: pairs | '
+             'min clearance (cm) | goal error (cm) | tool from goal, max (cm) | '
+             'command RMS (rad/s) | commands of 100 Hz | sim states of 125 Hz | last status |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        if 'error' in r:
+            lines.append(f'| {r["name"]} | {r["error"]} ||||||||||')
+            continue
+        travel = f'{r["tool_travel"] * 100.0:.1f}' if r['kind'] != 'sweep' else ''
+        lines.append(
+            f'| {r["name"]} | {r["label"]} | {r["mode"]} | {r["obstacles"]} ({r["moving"]}) '
+            f'| {_contact_text(r)} | {r["min_clearance"] * 100.0:.1f} '
+            f'| {r["goal_error"] * 100.0:.1f} | {travel} '
+            f'| {r["command_rms"]:.3g} | {r["kept"]:.0f} % | {r["sim_kept"]:.0f} % '
+            f'| {r["status"]} |')
+    lines += ['', 'Contact states: `/sim/contacts` messages (one per sim state, 125 Hz) with a '
+              'contact, from the start of the scene. Goal error: the tool (`/hqp/end_effector`) '
+              "at the end. Command RMS: of every joint's commanded speed from "
+              f'{STILL_FROM:g} s on. Head-on and static-jitter scenes hold the tool where it '
+              'starts (attractor, goal = the start).', '']
+    return '\n'.join(lines)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
