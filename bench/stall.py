@@ -33,7 +33,8 @@ process: the other jobs of this machine then stall it less, and what is left is 
 under test costs.
 
 Run: ``.venv/bin/python bench/stall.py [--seconds 20] [--repeats 5] [--only markers,bursts]
-[--nice -10]``; writes ``bench/results/stall.md``.
+[--nice -10] [--priority 50]``; writes ``bench/results/stall.md``. ``--priority`` is the
+controller's ``loop_priority``: its control loop thread under SCHED_FIFO (root).
 """
 
 import argparse
@@ -302,6 +303,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--nice', type=int, default=0,
                         help='run the controller under nice -n NICE (a robot PC gives the '
                         'control process priority; negative values need root)')
+    parser.add_argument('--priority', type=int, default=0,
+                        help="the controller's loop_priority (SCHED_FIFO of its control loop "
+                        'thread; root)')
     parser.add_argument('--repeats', type=int, default=5,
                         help='blocks per scenario, run round robin (seconds are split)')
     parser.add_argument('--only', default='',
@@ -315,7 +319,8 @@ def main(argv: list[str] | None = None) -> int:
     first = ['nice', '-n', str(args.nice)] if args.nice else []
     command = [os.path.join(os.path.dirname(sys.executable), 'controller'), '--ros-args',
                '--params-file', os.path.join(ROOT, 'config', 'controller.yaml'),
-               '-p', 'mode:=attractor', '-p', f'state_timeout:={STATE_TIMEOUT}']
+               '-p', 'mode:=attractor', '-p', f'state_timeout:={STATE_TIMEOUT}',
+               '-p', f'loop_priority:={args.priority}']
     controller = subprocess.Popen(first + command, stdout=subprocess.DEVNULL,
                                   stderr=subprocess.DEVNULL, env=dict(os.environ))
     rclpy.init()
@@ -371,7 +376,8 @@ def _commit() -> str:
 def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
     baseline = results[0]['kept']
     options = (f' --repeats {args.repeats}' + (f' --only {args.only}' if args.only else '')
-               + (f' --nice {args.nice}' if args.nice else ''))
+               + (f' --nice {args.nice}' if args.nice else '')
+               + (f' --priority {args.priority}' if args.priority else ''))
     lines = ['# Driver silences and input floods against the controller executable', '',
              machine_line() + ' Load average at the end (1, 5, 15 min): '
              + ', '.join(f'{v:.1f}' for v in args.load) + f'. Commit: {_commit()}.', '',

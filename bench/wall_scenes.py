@@ -33,7 +33,8 @@ distance to the goal (``/hqp/end_effector``), the commanded-motion RMS, the comm
 over the commands of 100 Hz, and the controller's last status.
 
 Run: ``.venv/bin/python bench/wall_scenes.py [--scenes 20] [--seed 3] [--noise 0.003]
-[--marker-rate 20] [--nice -10] [--out bench/results/wall_scenes.md]``.
+[--marker-rate 20] [--nice -10] [--priority 50] [--out bench/results/wall_scenes.md]``;
+``--priority`` is the controller's ``loop_priority`` (SCHED_FIFO of its loop thread, root).
 """
 
 import argparse
@@ -262,13 +263,15 @@ def _parameters_file(scene: WallScene, directory: str) -> str:
     return path
 
 
-def _start(scene: WallScene, directory: str, nice: int) -> list[subprocess.Popen]:
+def _start(scene: WallScene, directory: str, nice: int, priority: int
+           ) -> list[subprocess.Popen]:
     params = _parameters_file(scene, directory)
     bin_dir = os.path.dirname(sys.executable)
     first = ['nice', '-n', str(nice)] if nice else []
     processes = []
     for executable, extra in (('sim_bridge', ['-r', f'/obstacles:={TRUTH_TOPIC}']),
-                              ('controller', []), ('dmp_generator', [])):
+                              ('controller', ['-p', f'loop_priority:={priority}']),
+                              ('dmp_generator', [])):
         log = open(os.path.join(directory, f'{scene.name}_{executable}.log'), 'w')
         processes.append(subprocess.Popen(
             first + [os.path.join(bin_dir, executable), '--ros-args', '--params-file', params]
@@ -346,7 +349,7 @@ def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Names
     """Run one scene with its three processes; return its row."""
     seconds = SECONDS[scene.kind]
     user.reset()
-    processes = _start(scene, directory, args.nice)
+    processes = _start(scene, directory, args.nice, args.priority)
     try:
         if not _wait(lambda: _ready(user), 180.0):
             return {'name': scene.name, 'kind': scene.kind, 'error': 'the graph did not start'}
@@ -397,6 +400,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--marker-rate', type=float, default=20.0, help='/obstacles rate, Hz')
     parser.add_argument('--nice', type=int, default=0,
                         help='run the three processes under nice -n NICE (root for < 0)')
+    parser.add_argument('--priority', type=int, default=0,
+                        help="the controller's loop_priority (SCHED_FIFO of its control loop "
+                        'thread; root)')
     parser.add_argument('--only', default='', help='comma-separated scene names to run')
     parser.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results',
                                                       'wall_scenes.md'))
@@ -453,6 +459,7 @@ def report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
     options = (f' --scenes {args.scenes} --seed {args.seed} --noise {args.noise:g} '
                f'--marker-rate {args.marker_rate:g}' + (f' --nice {args.nice}' if args.nice
                                                         else '')
+               + (f' --priority {args.priority}' if args.priority else '')
                + (f' --only {args.only}' if args.only else ''))
     done = [r for r in rows if 'error' not in r]
     touching = [r for r in done if r['contact_states']]

@@ -33,6 +33,7 @@ actually sent and the first command after recovery is bounded relative to it.
 """
 
 import math
+import os
 import sys
 import threading
 import time
@@ -206,6 +207,7 @@ class ControllerNode(ControllerInputs, ControllerStops, Node):
 
     def _loop(self) -> None:
         """Wall time: run the cycles due by the steady-clock deadlines until halted."""
+        self._raise_priority()
         schedule = self._schedule
         while not self._halt.is_set():
             due = schedule.due(time.monotonic())
@@ -222,6 +224,24 @@ class ControllerNode(ControllerInputs, ControllerStops, Node):
             if self._stopped.is_set():
                 return
             self._halt.wait(max(0.0, schedule.next_deadline - time.monotonic()))
+
+    def _raise_priority(self) -> None:
+        """Give the calling (loop) thread ``loop_priority`` under SCHED_FIFO, when asked and let.
+
+        Other processes of the machine then cannot delay a deadline; the thread still waits for
+        the interpreter lock, which the executor thread holds only between its C calls.
+        """
+        priority = int(self.get_parameter('loop_priority').value)
+        if priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(threading.get_native_id(), os.SCHED_FIFO,
+                                  os.sched_param(priority))
+        except (OSError, AttributeError) as error:
+            self.get_logger().warning(f'loop_priority {priority}: SCHED_FIFO refused ({error}); '
+                                      'the control loop runs with normal scheduling')
+            return
+        self.get_logger().info(f'control loop thread at SCHED_FIFO priority {priority}')
 
     def _tick(self) -> None:
         cpu, wall = time.thread_time(), time.perf_counter()

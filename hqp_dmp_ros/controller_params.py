@@ -53,6 +53,10 @@ PARAMETERS = (
           'run at once (so the rate and the acceleration ramps keep wall time); more are '
           'skipped and counted. 0 drops them all, like a plain timer. Unused with use_sim_time.',
           low=0, high=100, read_only=True),
+    Param('loop_priority', 0, 'Wall time: SCHED_FIFO priority of the control loop thread '
+          '(1-99, as ros2_control_node gives its update loop; needs CAP_SYS_NICE, else a '
+          'warning and normal scheduling); 0 keeps normal scheduling. Unused with use_sim_time.',
+          low=0, high=99, read_only=True),
     Param('max_obstacle_speed', 1.0, 'Fastest obstacle believed, m/s: a faster velocity '
           'estimate from /obstacles stamps is untrusted, and the obstacle is held static with a '
           'larger margin (hqp_dmp_ros.obstacle_tracker.ObstacleTracker).', low=0.01, high=10.0,

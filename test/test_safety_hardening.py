@@ -508,3 +508,32 @@ def test_sigterm_and_sigint_ramp_the_arm_to_zero_before_the_controller_exits(
     assert np.max(np.abs(after[0])) > 0.2, 'nothing was moving when the signal came'
     assert 'ramping the arm to zero' in output
     assert math.isfinite(float(np.max(np.abs(after))))
+
+
+def _fifo_threads() -> list[tuple[int, int]]:
+    """(thread id, priority) of this process's threads under SCHED_FIFO."""
+    found = []
+    for task in os.listdir('/proc/self/task'):
+        try:
+            if os.sched_getscheduler(int(task)) == os.SCHED_FIFO:
+                found.append((int(task), os.sched_getparam(int(task)).sched_priority))
+        except OSError:
+            pass  # the thread ended meanwhile
+    return found
+
+
+def test_loop_priority_puts_the_control_loop_thread_alone_under_sched_fifo(
+        graph: RosGraph) -> None:
+    if os.geteuid() != 0:
+        pytest.skip('SCHED_FIFO needs CAP_SYS_NICE')
+    assert _fifo_threads() == []
+    controller = graph.controller(sim_time=False, mode='attractor', loop_priority=3)
+    user = graph.user(sim_time=False)
+    names = list(controller.controller.robot.joint_names)
+    user.create_timer(0.008, lambda: user.joint_pub.publish(conversions.arrays_to_joint_state(
+        names, np.array(Q0), np.zeros(6), user.stamp())))
+    assert graph.spin_until(lambda: len(_fifo_threads()) == 1 and len(user.commands) > 20, 60.0)
+    ((_, priority),) = _fifo_threads()
+    assert priority == 3 and len(os.listdir('/proc/self/task')) > 1
+    graph.remove(controller)
+    assert _fifo_threads() == [], 'the loop thread outlived its node'
