@@ -177,11 +177,10 @@ class Observed:
 
     commands: list = field(default_factory=list)
     contacts: list = field(default_factory=list)
-    pairs: set = field(default_factory=set)
+    pairs: list = field(default_factory=list)
     clearance: list = field(default_factory=list)
     tool: list = field(default_factory=list)
     status: dict = field(default_factory=dict)
-    recording: bool = False
 
 
 class User(Node):
@@ -201,28 +200,28 @@ class User(Node):
         self.create_subscription(PoseStamped, '/hqp/end_effector', self._on_tool, 1000)
         self.create_subscription(DiagnosticArray, '/hqp/status', self._on_status, 100)
 
-    def _keep(self, name: str, value: Any) -> None:
+    def _keep(self, name: str, value: Any, info: dict) -> None:
+        # Timed by the publisher (DDS source time, this machine's clock), so that what this
+        # process takes in late still counts where it happened.
         with self.lock:
-            getattr(self.seen, name).append((time.monotonic(), value))
+            getattr(self.seen, name).append((info['source_timestamp'] * 1e-9, value))
 
-    def _on_command(self, msg: Float64MultiArray) -> None:
-        self._keep('commands', np.array(msg.data))
+    def _on_command(self, msg: Float64MultiArray, info: dict) -> None:
+        self._keep('commands', np.array(msg.data), info)
 
-    def _on_contacts(self, msg: UInt32) -> None:
-        self._keep('contacts', int(msg.data))
+    def _on_contacts(self, msg: UInt32, info: dict) -> None:
+        self._keep('contacts', int(msg.data), info)
 
-    def _on_pairs(self, msg: String) -> None:
-        with self.lock:
-            if self.seen.recording:
-                self.seen.pairs.update((p['robot'], p['other'], p['kind'])
-                                       for p in json.loads(msg.data))
+    def _on_pairs(self, msg: String, info: dict) -> None:
+        pairs = [(p['robot'], p['other'], p['kind']) for p in json.loads(msg.data)]
+        self._keep('pairs', pairs, info)
 
-    def _on_clearance(self, msg: Float64) -> None:
-        self._keep('clearance', float(msg.data))
+    def _on_clearance(self, msg: Float64, info: dict) -> None:
+        self._keep('clearance', float(msg.data), info)
 
-    def _on_tool(self, msg: PoseStamped) -> None:
+    def _on_tool(self, msg: PoseStamped, info: dict) -> None:
         p = msg.pose.position
-        self._keep('tool', np.array([p.x, p.y, p.z]))
+        self._keep('tool', np.array([p.x, p.y, p.z]), info)
 
     def _on_status(self, msg: DiagnosticArray) -> None:
         with self.lock:
@@ -310,10 +309,12 @@ def _ready(user: User) -> bool:
 
 def _feed(user: User, scene: WallScene, seconds: float, noise: float, marker_rate: float,
           rng: np.random.Generator) -> float:
-    """Publish the goal, the noisy markers and the ground truth for ``seconds``; return t0."""
-    t0 = time.monotonic()
-    with user.lock:
-        user.seen.recording = True
+    """Publish the goal, the noisy markers and the ground truth for ``seconds``.
+
+    Returns:
+        The start, s of wall time (``time.time``: the clock of DDS source times).
+    """
+    t0, wall = time.monotonic(), time.time()
     goal_sent = vanished = False
     next_marker = 0.0
     tick = 0
@@ -321,7 +322,7 @@ def _feed(user: User, scene: WallScene, seconds: float, noise: float, marker_rat
         tick += 1
         t = time.monotonic() - t0
         if t >= seconds:
-            return t0
+            return wall
         if not goal_sent and t >= GOAL_TIME:
             user.goals.publish(conversions.array_to_point(
                 scene.goal, conversions.seconds_to_stamp(time.time())))
@@ -344,6 +345,18 @@ def _window(samples: list, t0: float, start: float, end: float) -> list:
     return [v for t, v in samples if t0 + start <= t < t0 + end]
 
 
+def _drain(user: User) -> None:
+    """Wait until the last messages of the stopped processes have come in (1 s of quiet)."""
+    deadline = time.monotonic() + 30.0
+    count, quiet = -1, time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - quiet < 1.0:
+        with user.lock:
+            now = len(user.seen.contacts) + len(user.seen.commands)
+        if now != count:
+            count, quiet = now, time.monotonic()
+        time.sleep(0.05)
+
+
 def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Namespace,
               index: int) -> dict[str, Any]:
     """Run one scene with its three processes; return its row."""
@@ -357,6 +370,7 @@ def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Names
                    np.random.default_rng([args.seed, index]))
     finally:
         _stop(processes)
+    _drain(user)
     with user.lock:
         seen = user.seen
     contacts = _window(seen.contacts, t0, 0.0, seconds)
@@ -369,7 +383,7 @@ def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Names
         'mode': scene.scenario.get('mode', ''), 'obstacles': len(scene.obstacles),
         'moving': sum(o.moving for o in scene.obstacles),
         'contact_states': int(sum(c > 0 for c in contacts)), 'states': len(contacts),
-        'pairs': sorted(seen.pairs),
+        'pairs': sorted({p for pairs in _window(seen.pairs, t0, 0.0, seconds) for p in pairs}),
         'min_clearance': min(clearance) if clearance else math.inf,
         'goal_error': float(np.linalg.norm(tools[-1] - scene.goal)) if len(tools) else math.nan,
         'tool_travel': float(np.max(np.linalg.norm(tools - scene.goal, axis=1)))
@@ -409,6 +423,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    if args.nice:
+        os.nice(args.nice)  # this process times the scene and feeds the markers: same priority
     chosen = make_scenes(args.scenes, args.seed)
     if args.only:
         names = set(args.only.split(','))
@@ -491,8 +507,10 @@ def report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
             f'| {r["command_rms"]:.3g} | {r["kept"]:.0f} % | {r["sim_kept"]:.0f} % '
             f'| {r["status"]} |')
     lines += ['', 'Contact states: `/sim/contacts` messages (one per sim state, 125 Hz) with a '
-              'contact, from the start of the scene. Goal error: the tool (`/hqp/end_effector`) '
-              "at the end. Command RMS: of every joint's commanded speed from "
+              'contact, from the start of the scene; every sample is timed by its DDS source '
+              'time, so what this process takes in late still counts where it happened. '
+              'Goal error: the tool (`/hqp/end_effector`) at the end.'
+              " Command RMS: of every joint's commanded speed from "
               f'{STILL_FROM:g} s on. Head-on and static-jitter scenes hold the tool where it '
               'starts (attractor, goal = the start).', '']
     return '\n'.join(lines)
