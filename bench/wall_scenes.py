@@ -33,8 +33,11 @@ distance to the goal (``/hqp/end_effector``), the commanded-motion RMS, the comm
 over the commands of 100 Hz, and the controller's last status.
 
 Run: ``.venv/bin/python bench/wall_scenes.py [--scenes 20] [--seed 3] [--noise 0.003]
-[--marker-rate 20] [--nice -10] [--priority 50] [--out bench/results/wall_scenes.md]``;
-``--priority`` is the controller's ``loop_priority`` (SCHED_FIFO of its loop thread, root).
+[--marker-rate 20] [--nice -10] [--priority 50] [--sim-priority 45]
+[--out bench/results/wall_scenes.md]``; ``--priority`` is the controller's ``loop_priority``
+(SCHED_FIFO of its loop thread, root), ``--sim-priority`` runs the sim bridge under
+``chrt -f`` (root): the simulated arm then keeps real time as the real one does, and the
+"sim states of 125 Hz" column says whether it did.
 """
 
 import argparse
@@ -262,18 +265,22 @@ def _parameters_file(scene: WallScene, directory: str) -> str:
     return path
 
 
-def _start(scene: WallScene, directory: str, nice: int, priority: int
+def _start(scene: WallScene, directory: str, args: argparse.Namespace
            ) -> list[subprocess.Popen]:
     params = _parameters_file(scene, directory)
     bin_dir = os.path.dirname(sys.executable)
-    first = ['nice', '-n', str(nice)] if nice else []
+    first = ['nice', '-n', str(args.nice)] if args.nice else []
+    # The sim stands for the arm, which keeps real time whatever the PC does: when its
+    # free-running timer is late, sim time falls behind the wall time the obstacles move in.
+    sim_first = ['chrt', '-f', str(args.sim_priority)] if args.sim_priority else first
     processes = []
     for executable, extra in (('sim_bridge', ['-r', f'/obstacles:={TRUTH_TOPIC}']),
-                              ('controller', ['-p', f'loop_priority:={priority}']),
+                              ('controller', ['-p', f'loop_priority:={args.priority}']),
                               ('dmp_generator', [])):
         log = open(os.path.join(directory, f'{scene.name}_{executable}.log'), 'w')
         processes.append(subprocess.Popen(
-            first + [os.path.join(bin_dir, executable), '--ros-args', '--params-file', params]
+            (sim_first if executable == 'sim_bridge' else first)
+            + [os.path.join(bin_dir, executable), '--ros-args', '--params-file', params]
             + extra, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ)))
     return processes
 
@@ -362,7 +369,7 @@ def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Names
     """Run one scene with its three processes; return its row."""
     seconds = SECONDS[scene.kind]
     user.reset()
-    processes = _start(scene, directory, args.nice, args.priority)
+    processes = _start(scene, directory, args)
     try:
         if not _wait(lambda: _ready(user), 180.0):
             return {'name': scene.name, 'kind': scene.kind, 'error': 'the graph did not start'}
@@ -417,6 +424,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--priority', type=int, default=0,
                         help="the controller's loop_priority (SCHED_FIFO of its control loop "
                         'thread; root)')
+    parser.add_argument('--sim-priority', type=int, default=0,
+                        help='run the sim bridge under chrt -f N (root): the simulated arm '
+                        'keeps real time as the real one does')
     parser.add_argument('--only', default='', help='comma-separated scene names to run')
     parser.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results',
                                                       'wall_scenes.md'))
@@ -476,6 +486,7 @@ def report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
                f'--marker-rate {args.marker_rate:g}' + (f' --nice {args.nice}' if args.nice
                                                         else '')
                + (f' --priority {args.priority}' if args.priority else '')
+               + (f' --sim-priority {args.sim_priority}' if args.sim_priority else '')
                + (f' --only {args.only}' if args.only else ''))
     done = [r for r in rows if 'error' not in r]
     touching = [r for r in done if r['contact_states']]
