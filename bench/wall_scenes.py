@@ -273,15 +273,18 @@ def _start(scene: WallScene, directory: str, args: argparse.Namespace
     # The sim stands for the arm, which keeps real time whatever the PC does: when its
     # free-running timer is late, sim time falls behind the wall time the obstacles move in.
     sim_first = ['chrt', '-f', str(args.sim_priority)] if args.sim_priority else first
+    # Every thread of the controller (its DDS and executor threads too, not only the loop).
+    controller_first = (['chrt', '-f', str(args.controller_chrt)] if args.controller_chrt
+                        else first)
+    starts = {'sim_bridge': sim_first, 'controller': controller_first, 'dmp_generator': first}
     processes = []
     for executable, extra in (('sim_bridge', ['-r', f'/obstacles:={TRUTH_TOPIC}']),
                               ('controller', ['-p', f'loop_priority:={args.priority}']),
                               ('dmp_generator', [])):
         log = open(os.path.join(directory, f'{scene.name}_{executable}.log'), 'w')
         processes.append(subprocess.Popen(
-            (sim_first if executable == 'sim_bridge' else first)
-            + [os.path.join(bin_dir, executable), '--ros-args', '--params-file', params]
-            + extra, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ)))
+            starts[executable] + [os.path.join(bin_dir, executable), '--ros-args',
+                                  '--params-file', params] + extra, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ)))
     return processes
 
 
@@ -427,6 +430,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--sim-priority', type=int, default=0,
                         help='run the sim bridge under chrt -f N (root): the simulated arm '
                         'keeps real time as the real one does')
+    parser.add_argument('--controller-chrt', type=int, default=0,
+                        help='run the whole controller process under chrt -f N (root)')
     parser.add_argument('--only', default='', help='comma-separated scene names to run')
     parser.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results',
                                                       'wall_scenes.md'))
@@ -487,6 +492,8 @@ def report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
                                                         else '')
                + (f' --priority {args.priority}' if args.priority else '')
                + (f' --sim-priority {args.sim_priority}' if args.sim_priority else '')
+               + (f' --controller-chrt {args.controller_chrt}' if args.controller_chrt
+                  else '')
                + (f' --only {args.only}' if args.only else ''))
     done = [r for r in rows if 'error' not in r]
     touching = [r for r in done if r['contact_states']]
