@@ -284,7 +284,8 @@ def _start(scene: WallScene, directory: str, args: argparse.Namespace
         log = open(os.path.join(directory, f'{scene.name}_{executable}.log'), 'w')
         processes.append(subprocess.Popen(
             starts[executable] + [os.path.join(bin_dir, executable), '--ros-args',
-                                  '--params-file', params] + extra, stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ)))
+                                  '--params-file', params] + extra,
+            stdout=log, stderr=subprocess.STDOUT, env=dict(os.environ)))
     return processes
 
 
