@@ -69,7 +69,8 @@ def test_states_stop_then_a_restarted_driver_resumes_cleanly(graph: RosGraph) ->
     counters = controller.counters
     # On a shared machine a slow spin may trip the watchdog again: each trip is a clean stop.
     assert counters['watchdog_stops'] >= 1 and counters['backwards_joint_states'] == 0
-    assert user.status[-1].level != DiagnosticStatus.ERROR
+    # Waited for: a trip in the last period may be the latest status; it must clear again.
+    assert graph.spin_until(lambda: user.status[-1].level != DiagnosticStatus.ERROR, 30.0)
 
 
 @pytest.mark.parametrize('timeout', [0.1, 0.0])
