@@ -32,6 +32,8 @@ with a map ends by deleting it (the next block must not carry its obstacles).
 process: the other jobs of this machine then stall it less, and what is left is what the load
 under test costs.
 
+The driver is in ``stall_driver.py``, the analysis and the report in ``stall_report.py``.
+
 Run: ``.venv/bin/python bench/stall.py [--seconds 20] [--repeats 5] [--only markers,bursts]
 [--nice -10]``; writes ``bench/results/stall.md``.
 """
@@ -49,30 +51,13 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 from hqp_dmp_ros import conversions  # noqa: E402
-from hqp_dmp_ros.controller_node import COMMAND_TOPIC  # noqa: E402
-from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
-from results_file import machine_line, publish  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Float64MultiArray  # noqa: E402
-from visualization_msgs.msg import MarkerArray  # noqa: E402
-
-NAMES = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
-         'wrist_2_joint', 'wrist_3_joint']
-Q0 = [0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0]
-START = np.array([0.53, 0.57, -0.47])
-GOALS = [START + np.array([-0.3, 0.2, 0.2]), START + np.array([0.1, -0.2, 0.15])]
-RATE, STATE_TIMEOUT, ACCELERATION = 100.0, 0.05, 5.0
-#: s at the start of each block left out of the rates (the previous block's load ending).
-SETTLE = 0.5
-DRIVER_PERIOD, SILENCE = 0.008, 0.150
+from results_file import publish  # noqa: E402
+from stall_driver import Driver, GOALS, marker_map, SILENCE, STATE_TIMEOUT  # noqa: E402
+from stall_report import combine, judge_silences, report, SETTLE  # noqa: E402
 
 
 #: (key, name, driver silences, marker map, map rate Hz, states per driver period, topic the
@@ -86,127 +71,6 @@ SCENARIOS = (
     ('unread', '5 kHz bursts on a topic nobody reads', False, None, 1.0, 40,
      '/bench/unread_joint_states'),
 )
-
-
-def _markers(count: int, seed: int) -> bytes:
-    rng = np.random.default_rng(seed)
-    centres = rng.uniform(-1.0, 1.0, size=(count, 3))
-    centres = 3.0 * centres / np.linalg.norm(centres, axis=1, keepdims=True)
-    return serialize_message(MarkerArray(markers=[
-        conversions.ellipsoid_to_marker(Ellipsoid.sphere(c, 0.05), k, conversions.Time(), ns='map')
-        for k, c in enumerate(centres)]))
-
-
-class Driver(Node):
-    """The UR driver's side: states from a thread of its own, commands and status taken in."""
-
-    def __init__(self) -> None:
-        super().__init__('bench_driver')
-        self.joints = self.create_publisher(JointState, '/joint_states', 10)
-        self.unread = self.create_publisher(JointState, '/bench/unread_joint_states', 10)
-        self.burst_topic = '/joint_states'
-        self.goals = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
-        self.markers = self.create_publisher(MarkerArray, '/obstacles', 10)
-        self.commands: list[tuple[float, np.ndarray]] = []
-        self.status: list[dict[str, str]] = []
-        self.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command, 1000)
-        self.create_subscription(DiagnosticArray, '/hqp/status', self._on_status, 100)
-        self.q = np.array(Q0)
-        self.held = np.zeros(6)
-        self.lock = threading.Lock()
-        self.silent_until = 0.0
-        self.last_fresh: list[float] = []  # stamp of the last state before each silence
-        self.burst = 1
-        self.running = True
-        self.fresh = 0.0
-        self._silent = False
-
-    def _on_command(self, msg: Float64MultiArray, info: dict) -> None:
-        command = np.array(msg.data)
-        with self.lock:
-            self.held = command
-            self.commands.append((info['source_timestamp'] * 1e-9, command))
-
-    def _on_status(self, msg: DiagnosticArray) -> None:
-        stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            self.status.append({'stamp': repr(stamp), **values})
-
-    def run(self) -> None:
-        last = time.monotonic()
-        deadline = last
-        while self.running:
-            deadline += DRIVER_PERIOD
-            time.sleep(max(0.0, deadline - time.monotonic()))
-            now = time.monotonic()
-            with self.lock:
-                self.q = self.q + self.held * (now - last)
-                held = self.held.copy()
-            last = now
-            if now < self.silent_until:
-                if not self._silent:
-                    self.last_fresh.append(self.fresh)
-                    self._silent = True
-                continue
-            self._silent = False
-            msg = conversions.arrays_to_joint_state(NAMES, self.q, held, conversions.Time())
-            extra = self.joints if self.burst_topic == '/joint_states' else self.unread
-            for k in range(self.burst):
-                # One message per period, restamped: the load is the controller's to take, not
-                # this process's to build (a driver sends what it measured once).
-                stamp = time.time()
-                msg.header.stamp = conversions.seconds_to_stamp(stamp)
-                publisher = self.joints if k == 0 else extra
-                publisher.publish(msg)
-                if publisher is self.joints:
-                    self.fresh = stamp
-
-    def silence(self) -> None:
-        self.silent_until = time.monotonic() + SILENCE
-
-
-def _is_ramp(previous: np.ndarray, command: np.ndarray) -> bool:
-    step = ACCELERATION / RATE
-    return bool(np.allclose(command, previous - np.clip(previous, -step, step), atol=1e-9))
-
-
-def _judge_silences(commands: list[tuple[float, np.ndarray]], fresh: list[float]
-                    ) -> tuple[int, int, list[float]]:
-    """Return (passed, judged, lateness of the last non-ramp command per silence, ms)."""
-    times = np.array([t for t, _ in commands])
-    passed = judged = 0
-    lateness = []
-    for t0 in fresh:
-        window = np.flatnonzero((times > t0) & (times < t0 + SILENCE))
-        if len(window) == 0 or window[0] == 0:
-            continue
-        before = commands[window[0] - 1][1]
-        if np.max(np.abs(before)) <= ACCELERATION / RATE:
-            continue  # at rest: a ramp is indistinguishable from holding still
-        judged += 1
-        last = t0
-        for i in window:
-            if not _is_ramp(commands[i - 1][1], commands[i][1]):
-                last = times[i]
-            else:
-                break
-        lateness.append((last - t0) * 1e3)
-        passed += last - t0 <= STATE_TIMEOUT + 1.0 / RATE
-    return passed, judged, lateness
-
-
-def _rates(times: np.ndarray, gaps: np.ndarray, seconds: float) -> dict[str, float]:
-    gaps = gaps * 1e3 if len(gaps) else np.array([np.nan])
-    return {'kept': 100.0 * len(times) / (seconds * RATE),
-            'gap_p50': float(np.median(gaps)), 'gap_p99': float(np.percentile(gaps, 99)),
-            'gap_max': float(np.max(gaps))}
-
-
-def _median_of(status: list[dict[str, str]], key: str) -> float:
-    values = [float(s[key]) for s in status
-              if s.get('watchdog') == 'ok' and s.get(key, 'nan') != 'nan']
-    return float(np.median(values)) if values else float('nan')
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -261,31 +125,8 @@ def _block(driver: Driver, pid: int, seconds: float, silences: bool, markers: by
             'cpu': (cpu[0] / seconds, cpu[1] / seconds),
             'skipped': max(skipped) - min(skipped) if skipped else math.nan,
             'status': driver.status[first_status:],
-            'silences': (_judge_silences(driver.commands, driver.last_fresh[first_silence:])
+            'silences': (judge_silences(driver.commands, driver.last_fresh[first_silence:])
                          if silences else None)}
-
-
-def _combine(name: str, blocks: list[dict[str, Any]]) -> dict[str, Any]:
-    """Pool the blocks of one scenario into its row of the report."""
-    result = {'name': name, **_rates(np.concatenate([b['times'] for b in blocks]),
-                                     np.concatenate([b['gaps'] for b in blocks]),
-                                     sum(b['seconds'] for b in blocks))}
-    result['block_kept'] = [100.0 * len(b['times']) / (b['seconds'] * RATE) for b in blocks]
-    result['controller_cpu'] = 100.0 * np.mean([b['cpu'][0] for b in blocks])
-    result['bench_cpu'] = 100.0 * np.mean([b['cpu'][1] for b in blocks])
-    result['ticks'] = 100.0 * sum(b['ticks'][0] for b in blocks) / (
-        sum(b['ticks'][1] for b in blocks) * RATE)
-    result['skipped'] = 100.0 * sum(b['skipped'] for b in blocks) / (
-        sum(b['seconds'] + SETTLE for b in blocks) * RATE)
-    status = [s for b in blocks for s in b['status']]
-    result['cpu_p50'] = _median_of(status, 'node_tick_cpu_us_p50')
-    result['step_p50'] = _median_of(status, 'step_cpu_us_p50')
-    result['tick_p99'] = _median_of(status, 'node_tick_time_us_p99')
-    if blocks[0]['silences'] is not None:
-        result['silences'] = (sum(b['silences'][0] for b in blocks),
-                              sum(b['silences'][1] for b in blocks),
-                              [x for b in blocks for x in b['silences'][2]])
-    return result
 
 
 def _spin(executor: SingleThreadedExecutor) -> None:
@@ -333,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         if len(driver.commands) < 50:
             print('the controller sent no commands', file=sys.stderr)
             return 1
-        small_map, big_map = _markers(100, 1), _markers(1000, 2)
+        small_map, big_map = marker_map(100, 1), marker_map(1000, 2)
         maps = {None: None, 'small': small_map, 'big': big_map}
         only = set(filter(None, args.only.split(',')))
         chosen = [s for s in SCENARIOS if s[0] == 'steady' or not only or s[0] in only]
@@ -343,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
             for key, _, silences, markers, rate, burst, topic in chosen:
                 blocks[key].append(_block(driver, controller.pid, args.seconds / args.repeats,
                                           silences, maps[markers], rate, burst, topic))
-        results = [_combine(name, blocks[key]) for key, name, *_ in chosen]
+        results = [combine(name, blocks[key]) for key, name, *_ in chosen]
     finally:
         driver.running = False
         feeder.join(timeout=5.0)
@@ -352,62 +193,8 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.try_shutdown()
         spinner.join(timeout=5.0)
     args.load = os.getloadavg()
-    publish(_report(results, args), args.out)
+    publish(report(results, args), args.out)
     return 0
-
-
-def _commit() -> str:
-    """Return the commit checked out (``+changes`` when the tree differs), or unknown."""
-    try:
-        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, text=True,
-                                capture_output=True, check=True).stdout.strip()
-        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
-                               cwd=ROOT, text=True, capture_output=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return 'unknown'
-    return commit + (' +changes' if dirty.strip() else '')
-
-
-def _report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
-    baseline = results[0]['kept']
-    options = (f' --repeats {args.repeats}' + (f' --only {args.only}' if args.only else '')
-               + (f' --nice {args.nice}' if args.nice else ''))
-    lines = ['# Driver silences and input floods against the controller executable', '',
-             machine_line() + ' Load average at the end (1, 5, 15 min): '
-             + ', '.join(f'{v:.1f}' for v in args.load) + f'. Commit: {_commit()}.', '',
-             f'Command: `.venv/bin/python bench/stall.py --seconds {args.seconds:g}{options}` '
-             f'({args.seconds:g} s per scenario in {args.repeats} blocks, run round robin with '
-             f'the other scenarios, the first {SETTLE:g} s of each block left out; controller '
-             f'{RATE:g} Hz, state_timeout {STATE_TIMEOUT * 1e3:g} ms, wall time, its own '
-             f'process).', '',
-             '| scenario | commands kept | of the baseline | blocks kept, min / max '
-             '| ticks run by the controller | cycles skipped by the loop '
-             '| CPU of the controller / of this process '
-             '| gap p50 / p99 / max (ms) | CPU per tick p50 (us) '
-             '| of which Controller.step (us) | tick time p99 (us) | silences within timeout + '
-             'period | last fresh command after the last state, median / max (ms) |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
-    for r in results:
-        silence, late = '', ''
-        if 'silences' in r:
-            passed, judged, lateness = r['silences']
-            silence = f'{passed} / {judged}'
-            late = (f'{np.median(lateness):.0f} / {np.max(lateness):.0f}' if lateness
-                    else 'n/a')
-        lines.append(f'| {r["name"]} | {r["kept"]:.1f} % | {100.0 * r["kept"] / baseline:.1f} % '
-                     f'| {min(r["block_kept"]):.1f} / {max(r["block_kept"]):.1f} % '
-                     f'| {r["ticks"]:.1f} % | {r["skipped"]:.1f} % '
-                     f'| {r["controller_cpu"]:.0f} / {r["bench_cpu"]:.0f} % '
-                     f'| {r["gap_p50"]:.1f} / '
-                     f'{r["gap_p99"]:.1f} / {r["gap_max"]:.1f} | {r["cpu_p50"]:.0f} | '
-                     f'{r["step_p50"]:.0f} | {r["tick_p99"]:.0f} | {silence} | {late} |')
-    lines += ['', f'A silence passes when the last command that is not a watchdog ramp step '
-              f'was published at most state_timeout + one period '
-              f'({(STATE_TIMEOUT + 1.0 / RATE) * 1e3:g} ms) after the stamp of the last state '
-              f'before the silence (DDS source times, same machine clock). Silences that '
-              f'start with the arm at rest are not judged. "Of the baseline": commands kept '
-              f'over those of the steady scenario in the same run.', '']
-    return '\n'.join(lines)
 
 
 if __name__ == '__main__':
