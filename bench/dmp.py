@@ -24,7 +24,6 @@ the cores makes the (1000, 100) least squares ten to a hundred times slower and 
 libraries alike.
 """
 
-import argparse
 import datetime
 import gc
 import importlib
@@ -48,7 +47,7 @@ from dmp_generator.learning import learn  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 import movement_primitives  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import command_line, publish  # noqa: E402
+from results_file import command_line, publish, report_parser  # noqa: E402
 
 TAU = 10.0
 DT = 0.01
@@ -56,6 +55,8 @@ STEP_TARGET_US = 20.0
 LEARN_TARGET_MS = 20.0
 OBSTACLES = ((0.2, 0.95, -0.2), (-0.6, 0.4, 0.2))
 RADIUS = 0.15
+#: Timed steps between two (untimed) restarts of a DMP, so that none settles at its goal.
+RESTART_EVERY = 1000
 
 
 def _import_movement_primitives() -> tuple:
@@ -101,11 +102,17 @@ def _stats(samples_ns: list) -> dict:
     return {'median': float(np.median(values)), 'p99': float(np.percentile(values, 99))}
 
 
-def _time_calls(call, repeats: int) -> dict:
+def _time_calls(call, repeats: int, restart=None) -> dict:
+    """Time ``repeats`` calls of ``call`` with the GC paused; return the median and p99 in us.
+
+    ``restart`` (untimed), when given, runs before the first call and every ``RESTART_EVERY``.
+    """
     samples = []
     gc.disable()
     try:
-        for _ in range(repeats):
+        for k in range(repeats):
+            if restart is not None and k % RESTART_EVERY == 0:
+                restart()
             start = time.perf_counter_ns()
             call()
             samples.append(time.perf_counter_ns() - start)
@@ -138,59 +145,43 @@ def _time_generator(steps: int, obstacles: list) -> dict:
     generator = Generator(GeneratorConfig(arc_table='5.2', demo_samples=1000,
                                           coupling='steering'))
     generator.set_obstacles(obstacles)
-    samples = []
-    clock = 0.0
-    gc.disable()
-    try:
-        for k in range(steps):
-            if k % 1000 == 0:
-                generator.reset()
-                generator.set_goal(demo.end, demo.start)
-                generator.step(None, clock)
-            clock += DT
-            start = time.perf_counter_ns()
-            generator.step(None, clock)
-            samples.append(time.perf_counter_ns() - start)
-    finally:
-        gc.enable()
-    return _stats(samples)
+    clock = [0.0]
+
+    def restart() -> None:
+        generator.reset()
+        generator.set_goal(demo.end, demo.start)
+        generator.step(None, clock[0])
+
+    def step() -> None:
+        clock[0] += DT
+        generator.step(None, clock[0])
+    return _time_calls(step, steps, restart)
 
 
 def _time_core(steps: int) -> dict:
     demo = _demo()
     dmp = learn(demo, DmpParameters(n_basis=100), fit='trajectory')
-    samples = []
-    gc.disable()
-    try:
-        for k in range(steps):
-            if k % 1000 == 0:
-                state = dmp.start(demo.start, demo.end, TAU)
-            start = time.perf_counter_ns()
-            dmp.step(state, DT)
-            samples.append(time.perf_counter_ns() - start)
-    finally:
-        gc.enable()
-    return _stats(samples)
+    state = [None]
+
+    def restart() -> None:
+        state[0] = dmp.start(demo.start, demo.end, TAU)
+    return _time_calls(lambda: dmp.step(state[0], DT), steps, restart)
 
 
 def _time_theirs(steps: int, coupling) -> dict:
     demo = _demo()
     dmp = DMP(n_dims=3, execution_time=TAU, dt=DT, n_weights_per_dim=100)
     dmp.imitate(demo.times, demo.positions)
-    samples = []
-    gc.disable()
-    try:
-        for k in range(steps):
-            if k % 1000 == 0:
-                dmp.configure(start_y=demo.start, goal_y=demo.end)
-                dmp.reset()
-                y, yd = demo.start.copy(), np.zeros(3)
-            start = time.perf_counter_ns()
-            y, yd = dmp.step(y, yd, coupling_term=coupling)
-            samples.append(time.perf_counter_ns() - start)
-    finally:
-        gc.enable()
-    return _stats(samples)
+    state = [demo.start.copy(), np.zeros(3)]
+
+    def restart() -> None:
+        dmp.configure(start_y=demo.start, goal_y=demo.end)
+        dmp.reset()
+        state[:] = [demo.start.copy(), np.zeros(3)]
+
+    def step() -> None:
+        state[:] = dmp.step(state[0], state[1], coupling_term=coupling)
+    return _time_calls(step, steps, restart)
 
 
 def bench_steps(steps: int) -> dict:
@@ -277,10 +268,9 @@ def _report(learning: dict, steps: dict, rows: dict, command: str) -> str:
 
 def main(argv: list | None = None) -> int:
     """Run the benchmark, print the report and write it to ``--output``."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = report_parser(__doc__, 'dmp.md')
     parser.add_argument('--repeats', type=int, default=200, help='learning repetitions')
     parser.add_argument('--steps', type=int, default=3000, help='timed steps per case')
-    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', 'dmp.md'))
     args = parser.parse_args(argv)
     command = command_line(__file__, argv, environment='')
     learning = bench_learning(args.repeats)

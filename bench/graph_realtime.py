@@ -22,7 +22,6 @@ intervals over 1.5 periods, the controller's own tick time and loop counters fro
 and the recorder's message count.
 """
 
-import argparse
 import datetime
 import os
 import platform
@@ -46,7 +45,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from results_file import command_line, publish  # noqa: E402
+from results_file import command_line, publish, report_parser  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
@@ -237,27 +236,25 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
         rclpy.try_shutdown()
 
 
-def report(result: Dict[str, Any], command: str) -> str:
-    """Format ``result`` as the markdown of ``bench/results/graph_realtime.md``."""
-    base, rec, timer = result['baseline'], result['recorded'], result['timer']
+def _row(name: str, r: Dict[str, Any]) -> str:
+    """Return the table row of one phase's statistics ``r``."""
+    loop = (f"{r['loop_stalls']} / {r['loop_caught_up']} / {r['loop_skipped']}"
+            if 'loop_caught_up' in r else '-')
+    return (f"| {name} | {r['seconds']:.1f} | {r['commands']} / {r['expected']} | "
+            f"{r['commands'] / r['seconds']:.2f} | "
+            f"{r['gap_median'] * 1e3:.2f} | {r['gap_p99'] * 1e3:.2f} | "
+            f"{r['gap_max'] * 1e3:.1f} | {100.0 * r['missed']:.2f} | {loop} | "
+            f"{r['tick_median_us']:.0f} | {r['tick_p99_us']:.0f} | "
+            f"{r.get('tick_cpu_p99_us', float('nan')):.0f} |")
 
-    def row(name: str, r: Dict[str, Any]) -> str:
-        loop = (f"{r['loop_stalls']} / {r['loop_caught_up']} / {r['loop_skipped']}"
-                if 'loop_caught_up' in r else '-')
-        return (f"| {name} | {r['seconds']:.1f} | {r['commands']} / {r['expected']} | "
-                f"{r['commands'] / r['seconds']:.2f} | "
-                f"{r['gap_median'] * 1e3:.2f} | {r['gap_p99'] * 1e3:.2f} | "
-                f"{r['gap_max'] * 1e3:.1f} | {100.0 * r['missed']:.2f} | {loop} | "
-                f"{r['tick_median_us']:.0f} | {r['tick_p99_us']:.0f} | "
-                f"{r.get('tick_cpu_p99_us', float('nan')):.0f} |")
 
-    rate = rec['commands'] / rec['seconds']
-    ok = abs(rate - 100.0) <= 2.0
+def _introduction(result: Dict[str, Any], command: str) -> List[str]:
+    """Return the report's heading, command, machine line and the description of the phases."""
     try:
         load = ', '.join(f'{v:.2f}' for v in os.getloadavg())
     except OSError:
         load = 'n/a'
-    lines = [
+    return [
         '# The graph in real time with the recorder on',
         '',
         f'Command: `{command}`',
@@ -275,15 +272,24 @@ def report(result: Dict[str, Any], command: str) -> str:
         f"{result['max_catch_up']} missed cycles after a stall; the last phase restarts it "
         'with `max_catch_up:=0` (a plain timer: missed periods dropped) for comparison. '
         f"Controller and sim bridge niceness {result['nice']}.",
+    ]
+
+
+def report(result: Dict[str, Any], command: str) -> str:
+    """Format ``result`` as the markdown of ``bench/results/graph_realtime.md``."""
+    rec, timer = result['recorded'], result['timer']
+    rate = rec['commands'] / rec['seconds']
+    ok = abs(rate - 100.0) <= 2.0
+    lines = _introduction(result, command) + [
         '',
         '| phase | s | commands / expected | Hz | interval median (ms) | p99 (ms) | max (ms) | '
         'intervals > 15 ms (%) | stalls / caught up / skipped | tick median (us) | '
         'tick p99 (us) | tick CPU p99 (us) |',
         '|---|---|---|---|---|---|---|---|---|---|---|---|',
-        row('bare 100 Hz sleep loop (this machine)', result['machine']),
-        row('controller, no recorder', base),
-        row('controller, recorder on', rec),
-        row('controller without catch-up, recorder on', timer),
+        _row('bare 100 Hz sleep loop (this machine)', result['machine']),
+        _row('controller, no recorder', result['baseline']),
+        _row('controller, recorder on', rec),
+        _row('controller without catch-up, recorder on', timer),
         '',
         'Stalls: times the controller woke up a period or more late. Caught up: missed '
         'cycles it ran at once afterwards (a plain timer drops them). Skipped: cycles given '
@@ -307,15 +313,13 @@ def report(result: Dict[str, Any], command: str) -> str:
 
 def main() -> None:
     """Parse arguments, run, print and write the report."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser = report_parser(__doc__, 'graph_realtime.md')
     parser.add_argument('--seconds', type=float, default=60.0)
     parser.add_argument('--baseline-seconds', type=float, default=30.0)
     parser.add_argument('--nice', type=int, default=0,
                         help='niceness of the controller and sim bridge (negative: priority)')
     parser.add_argument('--max-catch-up', type=int, default=5,
                         help='max_catch_up of the controller in the measured phases')
-    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results',
-                                                         'graph_realtime.md'))
     args = parser.parse_args()
     if args.seconds <= 0.0 or args.baseline_seconds <= 0.0:
         raise ValueError('--seconds and --baseline-seconds must be > 0')

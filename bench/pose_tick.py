@@ -22,7 +22,6 @@ position task alone) given the target's position, measures what the orientation 
 garbage collector is paused while timing.
 """
 
-import argparse
 import gc
 import math
 import os
@@ -43,7 +42,7 @@ from hqp_controller.robot_description import load, RobotDescription  # noqa: E40
 from hqp_controller.targets import Target  # noqa: E402
 import mink  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import command_line, machine_line, publish  # noqa: E402
+from results_file import command_line, machine_line, publish, report_parser  # noqa: E402
 from tick import _stats, mink_scene, PERIOD, SEED, SPHERES, START  # noqa: E402
 from ur10_sim_bridge.model import build_model, ModelIndex, PEDESTAL_HEIGHT  # noqa: E402
 
@@ -246,12 +245,10 @@ def report(results: Sequence[Dict[str, object]], command: str) -> str:
 
 def main() -> None:
     """Parse arguments, run, print and write the report."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser = report_parser(__doc__, 'pose_tick.md')
     parser.add_argument('--ticks', type=int, default=3000)
     parser.add_argument('--warmup', type=int, default=200)
     parser.add_argument('--robots', nargs='+', default=['ur10', 'panda'], choices=sorted(SCENES))
-    parser.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results',
-                                                         'pose_tick.md'))
     args = parser.parse_args()
     if args.ticks < 1 or args.warmup < 0:
         raise ValueError('--ticks must be >= 1 and --warmup >= 0')

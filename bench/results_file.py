@@ -1,5 +1,6 @@
 """What every benchmark script does with its Markdown report: the machine line, print, write."""
 
+import argparse
 import datetime
 import os
 import platform
@@ -7,6 +8,9 @@ import sys
 from typing import Optional, Sequence
 
 import numpy as np
+
+#: The repository's root (this file is in ``bench/``).
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def machine_line() -> str:
@@ -35,3 +39,14 @@ def command_line(script: str, arguments: Optional[Sequence[str]] = None,
     arguments = sys.argv[1:] if arguments is None else list(arguments)
     parts = [environment, '.venv/bin/python', f'bench/{os.path.basename(script)}', *arguments]
     return ' '.join(part for part in parts if part)
+
+
+def report_parser(doc: str, report: str) -> argparse.ArgumentParser:
+    """Return a benchmark's argument parser: described by ``doc``'s first line, with ``--output``.
+
+    ``--output`` is where the report goes, ``bench/results/<report>`` by default.
+    """
+    arguments = argparse.ArgumentParser(description=doc.split('\n', 1)[0])
+    arguments.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', report),
+                           help='where to write the Markdown report')
+    return arguments

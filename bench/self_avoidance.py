@@ -16,7 +16,6 @@ baseline's. On a loaded machine the wall times are the scheduler's: the first ca
 (the full tick) absorbs most of the waits for a core, so only the CPU times compare.
 """
 
-import argparse
 import copy
 import gc
 import os
@@ -35,7 +34,7 @@ from hqp_controller.targets import Target  # noqa: E402
 from hqp_controller.tasks.base import TickState  # noqa: E402
 from hqp_controller.tasks.self_avoidance import SelfAvoidanceTask  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import machine_line, publish  # noqa: E402
+from results_file import machine_line, publish, report_parser  # noqa: E402
 import yaml  # noqa: E402
 
 
@@ -68,10 +67,9 @@ def _stacks() -> tuple:
 
 def main() -> None:
     """Run the loop and print (or write) the table."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser = report_parser(__doc__, 'self_avoidance.md')
     parser.add_argument('--ticks', type=int, default=2000)
     parser.add_argument('--warmup', type=int, default=200)
-    parser.add_argument('--output', default='bench/results/self_avoidance.md')
     args = parser.parse_args()
     full, baseline = _stacks()
     controller = Controller({'stack': full})

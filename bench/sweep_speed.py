@@ -14,7 +14,6 @@ numba, whatever AOT module either tree has). Per scene: the CPU time of the work
 must be the same in both trees, since the change measured is meant not to alter behaviour.
 """
 
-import argparse
 import json
 import os
 import subprocess
@@ -25,7 +24,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results_file import command_line, machine_line, publish  # noqa: E402
+from results_file import command_line, machine_line, publish, report_parser  # noqa: E402
 
 #: What must match between the trees, per scene.
 OUTCOME = ('success', 'goal_error_m', 'min_clearance_m', 'contact_steps')
@@ -85,12 +84,11 @@ def _row(name: str, values: list[float]) -> str:
 
 def main() -> None:
     """Alternate the scenes between the two trees' workers; write the report."""
-    parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
+    parser = report_parser(__doc__, 'sweep_speed.md')
     parser.add_argument('--baseline', required=True, help='root of the tree to compare with')
     parser.add_argument('--scenes', type=int, default=8)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--duration', type=float, default=12.0, help='sim s per scene')
-    parser.add_argument('--output', default=os.path.join(ROOT, 'bench/results/sweep_speed.md'))
     args = parser.parse_args()
     load_before = os.getloadavg()[0]
     trees = {'baseline': os.path.abspath(args.baseline), 'this tree': ROOT}
