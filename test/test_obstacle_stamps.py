@@ -29,6 +29,17 @@ def _send(tracker: ObstacleTracker, center: np.ndarray, stamp: float, now: float
     return tracker.apply(MarkerArray(markers=[marker]), now)
 
 
+def _send_moving(tracker: ObstacleTracker, velocity: np.ndarray) -> float:
+    """Send a sphere moving at ``velocity`` (m/s) from CENTER, 1 s at 20 Hz; return the last stamp.
+
+    Each marker is stamped when it arrives (no transport delay).
+    """
+    for k in range(20):
+        stamp = 1.0 + k / 20.0
+        _send(tracker, CENTER + velocity * (stamp - 1.0), stamp, stamp)
+    return stamp
+
+
 def _static_history(tracker: ObstacleTracker, until: float,
                     rate: float = 10.0) -> None:
     for k in range(int(until * rate)):
@@ -130,10 +141,7 @@ def test_a_jump_is_untrusted_static_with_a_larger_margin() -> None:
 
 def test_faster_than_max_obstacle_speed_is_untrusted() -> None:
     tracker = ObstacleTracker(max_obstacle_speed=0.5)
-    velocity = np.array([0.0, 0.0, 0.8])
-    for k in range(20):
-        stamp = 1.0 + k / 20.0
-        _send(tracker, CENTER + velocity * (stamp - 1.0), stamp, stamp)
+    stamp = _send_moving(tracker, np.array([0.0, 0.0, 0.8]))
     (obstacle,) = tracker.obstacles(stamp + 0.04)
     assert not obstacle.velocity.any()
     assert obstacle.margin == pytest.approx(tracker.deadband + 0.5 * 0.04)
@@ -141,10 +149,7 @@ def test_faster_than_max_obstacle_speed_is_untrusted() -> None:
 
 def test_unrefreshed_moving_obstacle_stops_with_the_margin_it_grew() -> None:
     tracker = ObstacleTracker(velocity_window=0.5)
-    velocity = np.array([0.2, 0.0, 0.0])
-    for k in range(20):
-        stamp = 1.0 + k / 20.0
-        _send(tracker, CENTER + velocity * (stamp - 1.0), stamp, stamp)
+    stamp = _send_moving(tracker, np.array([0.2, 0.0, 0.0]))
     (stopped,) = tracker.obstacles(stamp + 2.0)
     assert not stopped.velocity.any()
     assert stopped.margin == pytest.approx(0.2 * 0.5)
