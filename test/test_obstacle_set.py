@@ -8,7 +8,6 @@ from hqp_controller.robot import UR10Model
 from hqp_controller.targets import Target
 from hqp_controller.tasks.collision_avoidance import Braking, collision_avoidance, \
     segment_avoidance
-from hqp_controller.tasks.field import FieldTask
 import numpy as np
 import pytest
 
@@ -167,10 +166,12 @@ def test_huge_coordinates_are_far_without_overflow():
             Ellipsoid((1e300, -1e300, 0.0), (1.0, 2.0, 3.0), name='ellipsoid')]
     kinematics = ROBOT.forward(np.zeros(6))
     with np.errstate(all='raise'):
-        assert FieldTask._beyond(np.zeros(3), huge[:1], 0.3)
+        # The field task's pre-check (ObstacleSet.of(obstacles).beyond), and through it the
+        # Table 4.4 stack's step below.
+        assert ObstacleSet.of(huge[:1]).beyond(np.zeros(3), 0.3)
         assert ObstacleSet(huge[:1]).beyond(np.array([1e300, 0.0, 0.0]), 0.0) is False
-        assert FieldTask._beyond(np.array([1e300, 1e300, 1e300]),
-                                 [Ellipsoid.sphere((0.0, 0.0, 0.0), 1.0)], 0.3)
+        assert ObstacleSet.of([Ellipsoid.sphere((0.0, 0.0, 0.0), 1.0)]).beyond(
+            np.array([1e300, 1e300, 1e300]), 0.3)
         rows = collision_avoidance(kinematics, huge[:1], 0.2, 0.01)
     assert rows.size == 6 and np.all(rows.lower == -np.inf)
     controller = Controller('table_4_4')
