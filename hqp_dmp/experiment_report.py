@@ -7,12 +7,14 @@ obstacles (Fig. 6.14's green curve; for an attractor the straight line to the go
 and the obstacles.
 """
 
+import datetime
 import os
 import shutil
 import tempfile
 from typing import Any, Iterable
 
 from hqp_dmp import experiment_metrics as em
+from hqp_dmp.run_metadata import git_commit
 from hqp_dmp.run_metrics import VELOCITY_LIMITS
 from hqp_dmp.run_plots import make_plots
 from hqp_dmp.scenario import node_parameters
@@ -154,6 +156,14 @@ def _tool_clearance(outcome: Any) -> float | None:
     return min(em.ellipsoid_clearance(run.ee, o.at(0.0)) for o in outcome.scenario.obstacles)
 
 
+def _run_line() -> str:
+    """Return when, at which commit and under which load the table was made."""
+    now = datetime.datetime.now(datetime.timezone.utc)
+    return (f'Run: {now:%Y-%m-%d %H:%M} UTC, commit `{git_commit() or "unknown"}`, load '
+            f'average {os.getloadavg()[0]:.1f} at the end on {os.cpu_count()} cores (solver '
+            'times are wall clock, so they depend on it).')
+
+
 def write_results(outcomes: list[Any], claims: list[Any], path: str,
                   plots: dict[str, list[str]], complete: bool) -> None:
     """Write the Markdown results file: table, acceptance, comparison, plots."""
@@ -168,12 +178,15 @@ def write_results(outcomes: list[Any], claims: list[Any], path: str,
         'Thesis points are base_link coordinates unchanged (the UR10 stands on a 1.2 m '
         'pedestal, so z < 0 is free space).',
         '',
+        _run_line(),
+        '',
         HEADER,
     ]
     lines += [table_row(o) for o in outcomes]
     lines += [
         '',
-        'Columns: contacts = `/sim/contacts` samples with a robot-obstacle contact; clearance = '
+        'Columns: contacts = `/sim/contacts` samples with a robot contact (with an obstacle, '
+        'the environment or itself); clearance = '
         'min of `/sim/clearance` (MuJoCo ground truth, every robot geom vs every obstacle); goal '
         'error = sim tool0 to the last goal at the end; time to goal = from the first goal to '
         'the time after which tool0 stays within 1 cm of the last goal; tracking RMS = tool0 vs '
