@@ -1,15 +1,13 @@
 """The analysis and the Markdown report of ``bench/stall.py``: silences judged, blocks pooled."""
 
 import argparse
-import os
-import subprocess
 from typing import Any
 
+from hqp_dmp.run_metadata import git_commit
 import numpy as np
 from results_file import machine_line
 from stall_driver import ACCELERATION, RATE, SILENCE, STATE_TIMEOUT
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: s at the start of each block left out of the rates (the previous block's load ending).
 SETTLE = 0.5
 
@@ -80,26 +78,15 @@ def combine(name: str, blocks: list[dict[str, Any]]) -> dict[str, Any]:
     return result
 
 
-def commit() -> str:
-    """Return the commit checked out (``+changes`` when the tree differs), or unknown."""
-    try:
-        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, text=True,
-                                capture_output=True, check=True).stdout.strip()
-        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
-                               cwd=ROOT, text=True, capture_output=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return 'unknown'
-    return commit + (' +changes' if dirty.strip() else '')
-
-
 def report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
     """Return the Markdown report of the pooled ``results`` of a run with ``args``."""
     baseline = results[0]['kept']
     options = (f' --repeats {args.repeats}' + (f' --only {args.only}' if args.only else '')
                + (f' --nice {args.nice}' if args.nice else ''))
+    load = ', '.join(f'{v:.1f}' for v in args.load)
     lines = ['# Driver silences and input floods against the controller executable', '',
-             machine_line() + ' Load average at the end (1, 5, 15 min): '
-             + ', '.join(f'{v:.1f}' for v in args.load) + f'. Commit: {commit()}.', '',
+             machine_line() + f' Load average at the end (1, 5, 15 min): {load}. '
+             f'Commit: {git_commit() or "unknown"}.', '',
              f'Command: `.venv/bin/python bench/stall.py --seconds {args.seconds:g}{options}` '
              f'({args.seconds:g} s per scenario in {args.repeats} blocks, run round robin with '
              f'the other scenarios, the first {SETTLE:g} s of each block left out; controller '
