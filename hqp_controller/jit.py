@@ -49,6 +49,7 @@ _TYPES = {TENSOR: 'float64[:, :, ::1]', MATRIX: 'float64[:, ::1]', VECTOR: 'floa
 #: The extension module of the AOT kernels and the digest file beside it.
 AOT_MODULE = 'hqp_controller._aot_kernels'
 _HERE = os.path.dirname(os.path.abspath(__file__))
+_ROOT = os.path.dirname(_HERE)
 _DIGEST_FILE = os.path.join(_HERE, '_aot_kernels.json')
 #: Set (to anything) to ignore the AOT module and compile with numba.
 NO_AOT = 'HQP_DMP_NO_AOT'
@@ -110,9 +111,11 @@ def _exported_name(module: str, name: str) -> str:
     return f'{module.replace(".", "__")}___{name}'
 
 
-def _digest(files: list[str]) -> str:
-    """SHA-256 over the contents of ``files`` (paths relative to the repository root)."""
-    root = os.path.dirname(_HERE)
+def source_digest(files: list[str], root: str = _ROOT) -> str:
+    """Return the SHA-256 over the names and contents of ``files`` (paths relative to ``root``).
+
+    The AOT module is used only while the digest of the sources it was built from is unchanged.
+    """
     digest = hashlib.sha256()
     for path in files:
         with open(os.path.join(root, path), 'rb') as stream:
@@ -142,7 +145,7 @@ def _aot_module() -> Any:
     if os.environ.get(NO_AOT) or not built:
         return None
     try:
-        if built['digest'] != _digest(built['files']):
+        if built['digest'] != source_digest(built['files']):
             return None
         module = importlib.import_module(AOT_MODULE)
     except (OSError, KeyError, ImportError):
@@ -150,6 +153,11 @@ def _aot_module() -> Any:
     if not all(hasattr(module, name) for name in built['names']):
         return None
     return module
+
+
+def aot_in_use() -> bool:
+    """Whether the kernels run from the AOT module (built, and from the current sources)."""
+    return _aot_module() is not None
 
 
 #: The modules that define kernels: importing them registers every kernel.
@@ -174,7 +182,6 @@ def build(output_dir: str = _HERE) -> list[str]:
     compiler.target_cpu = 'host'
     compiler.verbose = False
     names = []
-    root = os.path.dirname(_HERE)
     packages = set()
     for module, name, dispatcher in _COMPILED:
         exported = _exported_name(module, name)
@@ -183,11 +190,11 @@ def build(output_dir: str = _HERE) -> list[str]:
         packages.add(os.path.dirname(sys.modules[module].__file__))
     compiler.compile()
     # Every source of the kernels' packages: a kernel also freezes the constants it imports.
-    ordered = sorted(os.path.relpath(os.path.join(package, file), root)
+    ordered = sorted(os.path.relpath(os.path.join(package, file), _ROOT)
                      for package in packages | {_HERE} for file in os.listdir(package)
                      if file.endswith('.py'))
     with open(_DIGEST_FILE, 'w', encoding='utf-8') as stream:
-        json.dump({'digest': _digest(ordered), 'files': ordered, 'names': names,
+        json.dump({'digest': source_digest(ordered), 'files': ordered, 'names': names,
                    'modules': sorted({module for module, _, _ in _COMPILED})}, stream, indent=1)
     return names
 

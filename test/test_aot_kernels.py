@@ -44,7 +44,7 @@ def _run(aot: bool) -> list[str]:
     return done.stdout.splitlines()
 
 
-@pytest.mark.skipif(jit._aot_module() is None, reason='no AOT module built from these sources '
+@pytest.mark.skipif(not jit.aot_in_use(), reason='no AOT module built from these sources '
                     '(python -m hqp_controller.jit)')
 def test_aot_kernels_give_the_numba_kernels_results_bit_for_bit() -> None:
     aot, numba = _run(True), _run(False)
@@ -60,12 +60,7 @@ def test_a_changed_source_sends_every_kernel_to_numba(tmp_path: object) -> None:
     path = os.path.join(root, 'pkg', 'kernels.py')
     with open(path, 'w', encoding='utf-8') as stream:
         stream.write('x = 1\n')
-    jit_here = jit._HERE
-    try:
-        jit._HERE = os.path.join(root, 'hqp_controller')
-        before = jit._digest(['pkg/kernels.py'])
-        with open(path, 'a', encoding='utf-8') as stream:
-            stream.write('y = 2\n')
-        assert jit._digest(['pkg/kernels.py']) != before
-    finally:
-        jit._HERE = jit_here
+    before = jit.source_digest(['pkg/kernels.py'], root)
+    with open(path, 'a', encoding='utf-8') as stream:
+        stream.write('y = 2\n')
+    assert jit.source_digest(['pkg/kernels.py'], root) != before
