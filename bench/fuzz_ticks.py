@@ -29,7 +29,7 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
 
 from hqp_controller.controller import Controller  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import command_line, machine_line, publish, report_parser  # noqa: E402
+from results_file import command_line, machine_line, positive, publish, report_parser  # noqa: E402
 from test_fuzz import _random_obstacle, _random_reference, random_events  # noqa: E402
 
 CONFIGURATIONS = [('table_4_4', 'predict'), ('table_4_4', 'zero'), ('table_4_3', 'hold'),
@@ -109,10 +109,8 @@ def report(result: Dict[str, List[float]], command: str) -> str:
 def main() -> None:
     """Parse arguments, run, print and write the report."""
     parser = report_parser(__doc__, 'fuzz_ticks.md')
-    parser.add_argument('--ticks', type=int, default=6000)
+    parser.add_argument('--ticks', type=positive(), default=6000)
     args = parser.parse_args()
-    if args.ticks < 1:
-        raise ValueError('--ticks must be >= 1')
     command = command_line(__file__)
     text = report(run(args.ticks), command)
     publish(text, args.output)

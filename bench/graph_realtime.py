@@ -45,7 +45,7 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from results_file import command_line, publish, report_parser  # noqa: E402
+from results_file import command_line, positive, publish, report_parser  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
@@ -314,15 +314,13 @@ def report(result: Dict[str, Any], command: str) -> str:
 def main() -> None:
     """Parse arguments, run, print and write the report."""
     parser = report_parser(__doc__, 'graph_realtime.md')
-    parser.add_argument('--seconds', type=float, default=60.0)
-    parser.add_argument('--baseline-seconds', type=float, default=30.0)
+    parser.add_argument('--seconds', type=positive(float), default=60.0)
+    parser.add_argument('--baseline-seconds', type=positive(float), default=30.0)
     parser.add_argument('--nice', type=int, default=0,
                         help='niceness of the controller and sim bridge (negative: priority)')
     parser.add_argument('--max-catch-up', type=int, default=5,
                         help='max_catch_up of the controller in the measured phases')
     args = parser.parse_args()
-    if args.seconds <= 0.0 or args.baseline_seconds <= 0.0:
-        raise ValueError('--seconds and --baseline-seconds must be > 0')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)

@@ -42,7 +42,7 @@ from hqp_controller.robot_description import load, RobotDescription  # noqa: E40
 from hqp_controller.targets import Target  # noqa: E402
 import mink  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import command_line, machine_line, publish, report_parser  # noqa: E402
+from results_file import command_line, machine_line, positive, publish, report_parser  # noqa: E402
 from tick import _stats, mink_scene, PERIOD, SEED, SPHERES, START  # noqa: E402
 from ur10_sim_bridge.model import build_model, ModelIndex, PEDESTAL_HEIGHT  # noqa: E402
 
@@ -246,12 +246,10 @@ def report(results: Sequence[Dict[str, object]], command: str) -> str:
 def main() -> None:
     """Parse arguments, run, print and write the report."""
     parser = report_parser(__doc__, 'pose_tick.md')
-    parser.add_argument('--ticks', type=int, default=3000)
-    parser.add_argument('--warmup', type=int, default=200)
+    parser.add_argument('--ticks', type=positive(), default=3000)
+    parser.add_argument('--warmup', type=positive(allow_zero=True), default=200)
     parser.add_argument('--robots', nargs='+', default=['ur10', 'panda'], choices=sorted(SCENES))
     args = parser.parse_args()
-    if args.ticks < 1 or args.warmup < 0:
-        raise ValueError('--ticks must be >= 1 and --warmup >= 0')
     command = command_line(__file__)
     results = [run(args.ticks, args.warmup, robot) for robot in args.robots]
     publish(report(results, command), args.output)

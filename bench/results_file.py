@@ -5,7 +5,7 @@ import datetime
 import os
 import platform
 import sys
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -50,3 +50,14 @@ def report_parser(doc: str, report: str) -> argparse.ArgumentParser:
     arguments.add_argument('--output', default=os.path.join(ROOT, 'bench', 'results', report),
                            help='where to write the Markdown report')
     return arguments
+
+
+def positive(kind: type = int, allow_zero: bool = False) -> Callable[[str], float]:
+    """Return an argparse ``type``: the text as ``kind``, refused unless > 0 (>= 0 with zero)."""
+    def parse(text: str) -> float:
+        value = kind(text)
+        if not (value >= 0 if allow_zero else value > 0):
+            raise argparse.ArgumentTypeError(
+                f'must be {">=" if allow_zero else ">"} 0, got {text}')
+        return value
+    return parse

@@ -32,7 +32,7 @@ if ROOT not in sys.path:
 
 from hqp_controller.jit import NO_AOT  # noqa: E402
 import numpy as np  # noqa: E402
-from results_file import command_line, machine_line, publish, report_parser  # noqa: E402
+from results_file import command_line, machine_line, positive, publish, report_parser  # noqa: E402
 
 FIRST_COMMAND = """
 from hqp_controller.controller import Controller
@@ -141,12 +141,10 @@ def report(times: Dict[str, List[float]], command: str) -> str:
 def main() -> None:
     """Parse arguments, run, print and write the report."""
     parser = report_parser(__doc__, 'startup.md')
-    parser.add_argument('--repeats', type=int, default=3)
+    parser.add_argument('--repeats', type=positive(), default=3)
     parser.add_argument('--cold-repeats', type=int, default=1,
                         help='how many of the repeats also time a cold numba cache')
     args = parser.parse_args()
-    if args.repeats < 1:
-        raise ValueError('--repeats must be >= 1')
     command = command_line(__file__)
     publish(report(run(args.repeats, args.cold_repeats), command), args.output)
 
