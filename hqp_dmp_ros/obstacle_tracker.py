@@ -27,6 +27,10 @@ MIN_SPAN = 0.1
 #: Longest age, s, an untrusted obstacle's margin covers at ``max_obstacle_speed``: a 20 Hz
 #: stream with 50 ms of latency. Older, it is taken to have stopped, as any unrefreshed obstacle.
 UNTRUSTED_AGE = 0.1
+#: Share of ``deadband`` by which the window's mean of a noisy obstacle at rest may wander before
+#: its held pose follows, so that detector noise moves nothing. No margin covers it: a drift below
+#: the deadband already lags the mean as much, and is taken as no motion.
+HOLD_FRACTION = 0.25
 
 
 def _derived(obstacle: Ellipsoid, **values: object) -> Ellipsoid:
@@ -54,6 +58,8 @@ class _Tracked:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     untrusted_until: float = -math.inf
     static: Ellipsoid | None = None
+    #: The pose at rest last handed out for a noisy obstacle (``static`` is rebuilt per pose).
+    held: Ellipsoid | None = None
     #: The ``conversions.MarkerRecord.geometry`` that ``obstacle`` was built from.
     geometry: tuple[float, ...] = ()
     #: No velocity, and every centre in the window is the last one: a further pose of that same
@@ -84,7 +90,9 @@ class ObstacleTracker:
 
     The model is static: an obstacle is held where it was seen, at the mean of the poses in its
     window (detector noise averages out; a displacement too small to be a motion enters over the
-    window, and a jump restarts the window at once). A velocity is estimated only from
+    window, and a jump restarts the window at once). A noisy obstacle at rest keeps the pose it
+    was handed out at until that mean wanders ``HOLD_FRACTION * deadband`` from it: noise alone
+    then moves nothing. A velocity is estimated only from
     a window of stamped poses (``velocity_window`` s, at least ``MIN_SAMPLES`` poses over
     ``MIN_SPAN`` s) by a least-squares line, with noise rejected twice: a fitted displacement over
     the window below ``deadband`` is no motion, and a moving estimate changes by at most
@@ -320,6 +328,7 @@ class ObstacleTracker:
             age = min(max(now - entry.stamp, 0.0), self.velocity_window)
             stopped = now - entry.stamp > self.velocity_window
             if now <= entry.untrusted_until:
+                entry.held = None
                 velocity = np.zeros(3)
                 margin = self.deadband + self.max_obstacle_speed * min(age, UNTRUSTED_AGE)
                 valid_until = now
@@ -327,18 +336,40 @@ class ObstacleTracker:
                 # Static: the window's mean pose, so that detector noise averages out; the same
                 # object until the next pose, as the obstacle does not change in between.
                 if entry.static is None:
-                    entry.static = (entry.obstacle if len(entry.centers) == 1 or entry.still
-                                    else _derived(entry.obstacle,
-                                                  center=np.mean(entry.centers, axis=0)))
+                    entry.static = self._at_rest(entry)
                 result.append(entry.static)
                 continue
             else:
+                entry.held = None
                 velocity = np.zeros(3) if stopped else entry.velocity
                 margin = float(np.linalg.norm(entry.velocity)) * age
                 valid_until = now
             result.append(_derived(entry.obstacle, velocity=velocity, margin=margin))
         self._cache = (self._version, now, valid_until, result)
         return result
+
+    def _at_rest(self, entry: _Tracked) -> Ellipsoid:
+        """Return the pose of an obstacle without velocity: its own, or its window's mean.
+
+        A noisy one is held where it was handed out until the mean wanders more than
+        ``HOLD_FRACTION * deadband`` from it, so that detector noise on a static obstacle moves
+        nothing.
+        """
+        if len(entry.centers) == 1 or entry.still:
+            entry.held = None
+            return entry.obstacle
+        mean = np.mean(entry.centers, axis=0)
+        hold = HOLD_FRACTION * self.deadband
+        held = entry.held
+        if entry.times[-1] - entry.times[0] < 0.5 * self.velocity_window:
+            # Too few poses for a mean that stays within the hold of later ones.
+            entry.held = None
+            return _derived(entry.obstacle, center=mean)
+        if (held is None or float(np.linalg.norm(mean - held.center)) > hold
+                or not np.array_equal(held.semi_axes, entry.obstacle.semi_axes)
+                or not np.array_equal(held.rotation, entry.obstacle.rotation)):
+            entry.held = _derived(entry.obstacle, center=mean)
+        return entry.held
 
     def __len__(self) -> int:
         """Count the obstacles held (including ones whose lifetime may have run out)."""

@@ -11,7 +11,7 @@ from closed_loop import run_loop, still
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.obstacle_tracker import ObstacleTracker
+from hqp_dmp_ros.obstacle_tracker import HOLD_FRACTION, ObstacleTracker
 import numpy as np
 import pytest
 from rclpy.node import Node
@@ -88,8 +88,25 @@ def test_detector_noise_on_a_static_sphere_gives_zero_velocity() -> None:
         margins.append(obstacle.margin)
     assert max(speeds) < 0.01
     assert max(margins) < 0.001
-    # The held pose is the window's mean: the noise averages out.
+    # The held pose is a window's mean: the noise averages out.
     assert np.linalg.norm(obstacle.center - CENTER) < 0.003
+
+
+@pytest.mark.parametrize('rate', [20.0, 30.0])
+@pytest.mark.parametrize('seed', range(10))
+def test_detector_noise_on_a_static_sphere_moves_nothing(rate: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    tracker = ObstacleTracker()
+    held = set()
+    for k in range(int(10 * rate)):
+        stamp = 1.0 + k / rate
+        _send(tracker, CENTER + rng.normal(0.0, 0.003, 3), stamp, stamp + 0.02)
+        (obstacle,) = tracker.obstacles(stamp + 0.03)
+        if k > 2 * rate:
+            held.add(tuple(obstacle.center))
+    # 8 s of 3 mm noise move the held pose at most once (a new mean per pose: ~200 poses).
+    assert len(held) <= 2
+    assert np.linalg.norm(obstacle.center - CENTER) < HOLD_FRACTION * tracker.deadband
 
 
 def test_sphere_moving_at_0_3_m_s_stamped_at_20_hz_is_estimated() -> None:
@@ -191,6 +208,9 @@ def test_static_sphere_with_detector_noise_causes_no_motion_in_closed_loop(
     # their safety distance: the arm moves away once, noise or not. At 5 cm it stays still.
     assert exact < (0.05 if clearance < 0.04 else 1e-9)
     assert noisy < exact + 1e-3
+    # Once settled the noise moves nothing (the mean pose's jitter drove 0.03 rad/s at 3.6 cm).
+    settled = runs[1].commands[len(runs[1].commands) // 2:]
+    assert np.max(np.abs(settled)) < 1e-3
     assert runs[1].min_clearance >= runs[0].min_clearance - 1e-3
     assert runs[1].min_clearance >= clearance - 1e-3 and runs[1].contact_steps == 0
 
