@@ -50,6 +50,31 @@ UR10_SEGMENTS = (
     LinkSegment('wrist_3', 'wrist_3_link', (0.0, 0.0, 0.0), (0.0, 0.0922, 0.0), 0.047),
 )
 
+# The UR5's and UR3's upper arms, fitted by ``capsules.fit_housing`` (test_robot_description.py
+# fits them again and checks these): a capsule on the shoulder-lift axis around the shoulder
+# housing, one on the elbow axis around the elbow housing and one around the tube between them.
+# One capsule around the whole link (0.085 m girth on the UR5, 0.083 m on the UR3) covers the
+# housings' corners and reaches 2.5 cm further round the shoulder axis than the housing itself,
+# into the pedestal's margin in every posture; the housing capsule lies on the axis, so its
+# clearance from the pedestal (coaxial with the shoulder pan) never changes: 2.2 mm beyond its
+# margin on the UR5, 8.1 cm on the UR3. Fitting takes seconds, so the result is written here.
+UR5_UPPER_ARM = (
+    LinkSegment('upper_arm_housing', 'upper_arm_link', (0.0, -0.0288, 0.0), (0.0, 0.0318, 0.0),
+                0.071),
+    LinkSegment('upper_arm_housing_2', 'upper_arm_link', (0.0, -0.0476, 0.425),
+                (0.0, 0.039, 0.425), 0.066),
+    LinkSegment('upper_arm', 'upper_arm_link', (-0.0024, 0.0007, 0.4065),
+                (0.0013, -0.0005, 0.0373), 0.061),
+)
+UR3_UPPER_ARM = (
+    LinkSegment('upper_arm_housing', 'upper_arm_link', (0.0, -0.0441, 0.0), (0.0, 0.0404, 0.0),
+                0.051),
+    LinkSegment('upper_arm_housing_2', 'upper_arm_link', (0.0, -0.0382, 0.24365),
+                (0.0, 0.0369, 0.24365), 0.041),
+    LinkSegment('upper_arm', 'upper_arm_link', (-0.0001, -0.0002, 0.0191),
+                (0.0003, 0.0004, 0.2078), 0.046),
+)
+
 _UR_LINKS = ('upper_arm_link', 'forearm_link', 'wrist_1_link', 'wrist_2_link', 'wrist_3_link')
 # The URs' posture-task rest (elbow straight, wrist up) and their start, elbow bent over the
 # table: the postures the UR10's stacks and scenarios were tuned with.
@@ -71,6 +96,8 @@ class Shipped:
         initial: (n,) where the simulation starts by default, rad.
         qd_max: (n,) speed limits replacing the URDF's, rad/s, or None.
         segments: capsules replacing the fitted ones, or None.
+        link_segments: capsules replacing the fitted one of their frame's link (several for one
+            link: ``capsules.fit_housing``'s), base to tip.
         self_contact_excluded: non-adjacent link pairs whose hulls overlap by construction.
         environment_excluded: (environment shape, capsule) pairs the link's mesh never comes
             near although its capsule would: ``environment_avoidance`` with ``exclude: robot``
@@ -84,6 +111,7 @@ class Shipped:
     initial: Tuple[float, ...]
     qd_max: Optional[Tuple[float, ...]] = None
     segments: Optional[Tuple[LinkSegment, ...]] = None
+    link_segments: Tuple[LinkSegment, ...] = ()
     self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
     environment_excluded: Tuple[Tuple[str, str], ...] = ()
 
@@ -108,16 +136,15 @@ SHIPPED: Dict[str, Shipped] = {
                     environment_excluded=(('pedestal', 'upper_arm'),)),
     # The UR5's and UR3's upper arms, pointing down (shoulder lift > 0.5 rad), do reach their
     # bases' meshes beside the pedestal: that pair is checked and kept apart. Their meshes also
-    # reach the pedestal (shoulder lift 1.3-1.9 rad), but their fitted capsules, which cover the
-    # shoulder housing, already dip into it at the start posture: a row would hold the arm
-    # still, so that pair is left unprotected (a known gap, docs/environment.md).
+    # reach the pedestal (shoulder lift 1.3-1.9 rad), and their upper arms' three capsules
+    # (UR5_UPPER_ARM) clear its margin at the start, so every pair has its row.
     'ur5': Shipped('ur_description/urdf/ur5_robot.urdf', 'tool0', _UR_LINKS, _UR_REST,
-                   _UR_INITIAL, environment_excluded=(('pedestal', 'upper_arm'),)),
+                   _UR_INITIAL, link_segments=UR5_UPPER_ARM),
     # The UR3's shoulder mesh sits on its base's in every posture; MuJoCo filters no
     # parent-child pair whose parent is welded to the world, so the pair is named.
     'ur3': Shipped('ur_description/urdf/ur3_robot.urdf', 'tool0', _UR_LINKS, _UR_REST, _UR_INITIAL,
-                   self_contact_excluded=(('base_link', 'shoulder_link'),),
-                   environment_excluded=(('pedestal', 'upper_arm'),)),
+                   link_segments=UR3_UPPER_ARM,
+                   self_contact_excluded=(('base_link', 'shoulder_link'),)),
     # The fingers are not controlled (held closed). The hand, link 8 and the fingers are welded
     # to link 7's body, so there is no hand/link 7 pair; no pair of the Panda touches in every
     # posture or overlaps as hulls only (link 5 and link 7 at the zero pose do collide: joint
@@ -334,13 +361,26 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
     return description
 
 
+def _from_spec(spec: Shipped, path: str, name: str, tool_frame: str) -> RobotDescription:
+    """Describe a shipped robot: ``from_urdf`` with the spec's capsules and exclusions."""
+    description = from_urdf(path, tool_frame, spec.capsule_links, spec.rest, spec.initial, name,
+                            spec.segments, spec.qd_max, spec.self_contact_excluded)
+    replaced = {segment.frame for segment in spec.link_segments}
+    segments = []
+    for segment in description.segments:
+        if segment.frame not in replaced:
+            segments.append(segment)
+        elif all(s.frame != segment.frame for s in segments):
+            segments.extend(s for s in spec.link_segments if s.frame == segment.frame)
+    return replace(description, segments=tuple(segments),
+                   environment_excluded=spec.environment_excluded)
+
+
 @functools.lru_cache(maxsize=None)
 def _shipped(name: str) -> RobotDescription:
     spec = SHIPPED[name]
     path = os.path.join(example_robot_data.getModelPath(spec.urdf), spec.urdf)
-    return replace(from_urdf(path, spec.tool_frame, spec.capsule_links, spec.rest, spec.initial,
-                             name, spec.segments, spec.qd_max, spec.self_contact_excluded),
-                   environment_excluded=spec.environment_excluded)
+    return _from_spec(spec, path, name, spec.tool_frame)
 
 
 def load(robot: str = DEFAULT_ROBOT, tool_frame: Optional[str] = None,
@@ -360,12 +400,7 @@ def load(robot: str = DEFAULT_ROBOT, tool_frame: Optional[str] = None,
     if robot in SHIPPED:
         description = _shipped(robot)
         if tool_frame is not None and tool_frame != description.tool_frame:
-            spec = SHIPPED[robot]
-            description = replace(
-                from_urdf(description.urdf_path, tool_frame, spec.capsule_links, spec.rest,
-                          spec.initial, robot, spec.segments, spec.qd_max,
-                          spec.self_contact_excluded),
-                environment_excluded=spec.environment_excluded)
+            description = _from_spec(SHIPPED[robot], description.urdf_path, robot, tool_frame)
     elif robot.endswith('.urdf'):
         if tool_frame is None:
             raise ValueError(f'robot {robot!r}: a URDF path needs a tool_frame')

@@ -147,9 +147,14 @@ def _box_corners(size: Sequence[float]) -> np.ndarray:
     return signs * half
 
 
-def link_vertices(text: str, urdf_path: str, link_name: str,
-                  moving: Sequence[str]) -> np.ndarray:
-    """Collision vertices of a link and of the links carried by it, in the link's frame.
+# The 12 triangles of a box's faces, as indices into ``_box_corners`` (bit 2: x, 1: y, 0: z).
+_BOX_TRIANGLES = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                           [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+
+
+def link_triangles(text: str, urdf_path: str, link_name: str,
+                   moving: Sequence[str]) -> np.ndarray:
+    """Collision triangles of a link and of the links carried by it, in the link's frame.
 
     Args:
         text: URDF XML.
@@ -158,7 +163,7 @@ def link_vertices(text: str, urdf_path: str, link_name: str,
         moving: links that are their own bodies (their geometry is not merged into a parent).
 
     Returns:
-        (V, 3) vertices, m: mesh vertices and box corners.
+        (T, 3, 3) triangles, m: the mesh triangles and the faces of boxes.
     """
     root = ElementTree.fromstring(text)
     links = {link.get('name'): link for link in root.findall('link')}
@@ -178,7 +183,8 @@ def link_vertices(text: str, urdf_path: str, link_name: str,
                 scale = np.array([float(v) for v in mesh.get('scale', '1 1 1').split()])
                 local = local * scale
             elif box is not None:
-                local = _box_corners([float(v) for v in box.get('size').split()])
+                corners = _box_corners([float(v) for v in box.get('size').split()])
+                local = corners[_BOX_TRIANGLES].reshape(-1, 3)
             else:
                 raise ValueError(f'link {name}: only mesh and box collisions can be fitted')
             found.append(local @ geom_pose[:3, :3].T + geom_pose[:3, 3])
@@ -187,4 +193,20 @@ def link_vertices(text: str, urdf_path: str, link_name: str,
                 pending.append((joint.child, pose @ joint.origin))
     if not found:
         raise ValueError(f'link {link_name} has no collision geometry to fit a capsule to')
-    return np.concatenate(found)
+    return np.concatenate(found).reshape(-1, 3, 3)
+
+
+def link_vertices(text: str, urdf_path: str, link_name: str,
+                  moving: Sequence[str]) -> np.ndarray:
+    """Collision vertices of a link and of the links carried by it, in the link's frame.
+
+    Args:
+        text: URDF XML.
+        urdf_path: the URDF file, to resolve mesh URIs.
+        link_name: the link.
+        moving: links that are their own bodies (their geometry is not merged into a parent).
+
+    Returns:
+        (V, 3) vertices, m: mesh vertices and box corners (each once per triangle).
+    """
+    return link_triangles(text, urdf_path, link_name, moving).reshape(-1, 3)
