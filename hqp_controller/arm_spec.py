@@ -9,7 +9,10 @@ ranges, efforts and inertias are read with ElementTree; collision meshes are the
 (``ee_link``, ``tool0``, ``base``), and joints the description does not control (the Panda's
 fingers, held closed), become sites and geoms of their parent body, their masses merged into
 its inertia, so the tool site is exactly Pinocchio's tool frame. MuJoCo is used here as a
-geometry library: nothing in this module steps a simulation.
+geometry library: nothing in this module steps a simulation. A link with several capsules (the
+UR5's and UR3's upper arms) collides as the convex pieces they hold (``capsules.capsule_pieces``)
+instead of the hull of its whole mesh, which would stick out of them: every hull MuJoCo collides
+lies inside a control capsule.
 """
 
 from dataclasses import replace
@@ -17,6 +20,7 @@ from typing import Dict, List, Optional, Tuple
 import xml.etree.ElementTree as ElementTree
 
 from hqp_controller import urdf
+from hqp_controller.capsules import capsule_pieces
 from hqp_controller.robot_description import RobotDescription
 from hqp_controller.urdf import UrdfJoint
 import mujoco
@@ -96,9 +100,23 @@ def _merged_inertia(parts: List[Inertia]) -> Inertia:
     return mass, center, inertia
 
 
+def _add_pieces(spec: mujoco.MjSpec, body: mujoco.MjsBody, description: RobotDescription,
+                moving: List[str], bits: Tuple[int, int]) -> None:
+    """Add the collision pieces of ``body``'s link (its own frame), one per capsule."""
+    name = body.name
+    triangles = urdf.link_triangles(description.urdf_text(), description.urdf_path, name, moving)
+    segments = [segment for segment in description.segments if segment.frame == name]
+    for index, corners in enumerate(capsule_pieces(triangles, segments)):
+        mesh_name = f'{name}_piece_{index}'
+        spec.add_mesh(name=mesh_name, uservert=corners.reshape(-1).tolist())
+        body.add_geom(name=f'{name}_collision_{index}', type=mujoco.mjtGeom.mjGEOM_MESH,
+                      meshname=mesh_name, contype=bits[0], conaffinity=bits[1], group=2,
+                      rgba=[0.7, 0.7, 0.75, 1.0], density=0.0)
+
+
 def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Element,
               pose: np.ndarray, description: RobotDescription,
-              bits: Tuple[int, int]) -> Optional[Inertia]:
+              bits: Tuple[int, int], collisions: bool = True) -> Optional[Inertia]:
     """Add a link's inertia (if it has mass), collision geoms and a site to ``body``.
 
     Args:
@@ -108,6 +126,7 @@ def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Eleme
         pose: (4, 4) pose of the link frame in ``body``'s frame, m.
         description: the robot, to resolve mesh files.
         bits: contype and conaffinity of the collision geoms.
+        collisions: add the URDF's collision geoms (not for a body collided as pieces).
 
     Returns:
         The link's inertia in ``body``'s frame when it has mass and is not the body's own
@@ -136,7 +155,7 @@ def _add_link(spec: mujoco.MjSpec, body: mujoco.MjsBody, link: ElementTree.Eleme
             rotation = in_body[:3, :3]
             carried = (float(inertial.find('mass').get('value')), in_body[:3, 3],
                        rotation @ local @ rotation.T)
-    for index, collision in enumerate(link.findall('collision')):
+    for index, collision in enumerate(link.findall('collision') if collisions else ()):
         geom_pose = pose @ _origin(collision.find('origin'))
         geometry = collision.find('geometry')
         geom = body.add_geom(name=f'{name}_collision_{index}', pos=geom_pose[:3, 3],
@@ -192,10 +211,18 @@ def add_arm(spec: mujoco.MjSpec, base: mujoco.MjsBody, description: RobotDescrip
     pending: List[Tuple[mujoco.MjsBody, np.ndarray, str]] = [
         (base, np.eye(4), description.base_frame)]
     carried: Dict[str, Tuple[mujoco.MjsBody, List[Inertia]]] = {}
+    counts: Dict[str, int] = {}
+    for segment in description.segments:
+        counts[segment.frame] = counts.get(segment.frame, 0) + 1
+    in_pieces = {frame for frame, count in counts.items() if count > 1}
+    moving = [joint.child for joint in joints if joint.name in description.joint_names]
     while pending:
         body, pose, link_name = pending.pop(0)
+        whole = body.name not in in_pieces
         inertia = _add_link(spec, body, links[link_name], pose, description,
-                            (contype, conaffinity))
+                            (contype, conaffinity), collisions=whole)
+        if not whole and link_name == body.name:
+            _add_pieces(spec, body, description, moving, (contype, conaffinity))
         if inertia is not None:
             carried.setdefault(body.name, (body, []))[1].append(inertia)
         for joint in by_parent.get(link_name, []):

@@ -217,6 +217,41 @@ def fit_housing(triangles: np.ndarray, axes: Sequence[Tuple[np.ndarray, np.ndarr
     return best[1]
 
 
+def capsule_pieces(triangles: np.ndarray, segments: Sequence[LinkSegment],
+                   spacing: float = HOUSING_SPACING) -> List[np.ndarray]:
+    """Split a link's surface into convex pieces, each inside one of its capsules.
+
+    The triangles are refined to cells of at most ``spacing`` (as ``fit_housing`` does); a cell
+    goes to the first capsule holding its three corners. The convex hull of a piece's corners
+    lies in that capsule, so a simulation colliding the pieces' hulls collides nothing outside
+    the capsules, where the hull of the whole link would stick out of them (the UR5's upper arm
+    hull spans both housings' width along the tube: 2.4 cm beyond its tube capsule).
+
+    Args:
+        triangles: (T, 3, 3) the link's collision triangles in the link frame, m.
+        segments: the link's capsules (in that frame).
+        spacing: the largest cell edge, m.
+
+    Returns:
+        Per capsule holding any cell, the (V, 3) corners of its cells, m.
+
+    Raises:
+        ValueError: a cell that no capsule holds.
+    """
+    cells = refined_triangles(triangles, spacing)
+    corners = cells.reshape(-1, 3)
+    owner = np.full(len(cells), -1)
+    for index, segment in enumerate(segments):
+        held = segment_distances(corners, np.array(segment.start, dtype=float),
+                                 np.array(segment.end, dtype=float)) <= segment.radius
+        owner[(owner < 0) & held.reshape(-1, 3).all(axis=1)] = index
+    if np.any(owner < 0):
+        raise ValueError(f'{np.count_nonzero(owner < 0)} cells of {segments[0].frame} lie in '
+                         'none of its capsules')
+    return [np.unique(cells[owner == index].reshape(-1, 3), axis=0)
+            for index in range(len(segments)) if np.any(owner == index)]
+
+
 def _rounded(name: str, frame: str, fit: Tuple[np.ndarray, np.ndarray, float]) -> LinkSegment:
     start, end, radius = fit
     return LinkSegment(name, frame, tuple(float(v) for v in start), tuple(float(v) for v in end),
