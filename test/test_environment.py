@@ -189,8 +189,8 @@ def test_braking_bounds_a_fast_approach_and_turns_rows_on_early(robot: UR10Model
 def test_exclude_robot_skips_exactly_the_descriptions_pairs(robot: str) -> None:
     """``exclude: robot`` (every preset) drops the rows of the arm's own excluded pairs only.
 
-    The URs' upper arms have no pedestal row (the UR5's and UR3's a known gap: their capsules
-    dip into the pedestal at the start); every Panda link keeps its rows.
+    Only the UR10's upper arm has no pedestal row (its mesh never comes near the pedestal); the
+    UR5's and UR3's upper arms (three capsules each) and every Panda link keep their rows.
     """
     model = RobotModel(load(robot))
     q = np.array(model.description.rest)
@@ -202,14 +202,54 @@ def test_exclude_robot_skips_exactly_the_descriptions_pairs(robot: str) -> None:
     off = {key: np.isinf(value.lower) for key, value in rows.items()}
     assert not off[None].any()
     expected = model.description.environment_excluded
-    assert expected == ((('pedestal', 'upper_arm'),) if robot != 'panda' else ())
+    assert expected == ((('pedestal', 'upper_arm'),) if robot == 'ur10' else ())
     # Each excluded (shape, capsule) pair loses its closest-point row and its two end rows.
     assert np.count_nonzero(off['robot']) == 3 * len(expected)
     np.testing.assert_array_equal(rows['robot'].A, rows[None].A)
 
 
+@pytest.mark.parametrize('robot', ['ur10', 'ur5', 'ur3', 'panda'])
+def test_no_environment_row_is_violated_at_the_start_or_rest(robot: str) -> None:
+    """Every capsule with a row starts clear of its margin (girth + safety distance).
+
+    A row violated where the arm starts would demand a motion away at once; for a capsule whose
+    clearance no joint changes (a shoulder housing on its axis, see below) it could never be met.
+    """
+    model = RobotModel(load(robot))
+    task = EnvironmentAvoidanceTask(activation=10.0, braking=False, exclude='robot')
+    for q in (model.description.initial, model.description.rest):
+        state = TickState(model, model.forward(np.array(q)), np.zeros(model.dof), None, [], 0.0,
+                          0.01, 0.2)
+        lower = task.rows(state).lower
+        # kappa / dt (d_0 - d) < 0: each capsule is farther than d_0 from each shape.
+        assert np.all(lower[np.isfinite(lower)] < 0.0)
+
+
+@pytest.mark.parametrize('robot', ['ur5', 'ur3'])
+def test_the_shoulder_housing_keeps_one_clearance_from_the_pedestal(robot: str) -> None:
+    """The UR5's and UR3's shoulder housing capsules lie on the shoulder-lift axis.
+
+    The pan turns about the pedestal's axis and the lift about the housing's own: its distance
+    from the pedestal is the same in every posture, and beyond its margin (the one capsule that
+    covered the whole upper arm was inside it in every posture).
+    """
+    model = RobotModel(load(robot))
+    pedestal = env.load().shape('pedestal')
+    index = model.segment_names.index('upper_arm_housing') + 1
+    rng = np.random.default_rng(11)
+    distances = []
+    for q in rng.uniform(model.q_min, model.q_max, size=(200, model.dof)):
+        kinematics = model.forward(q)
+        _, distance, _ = env.segment_distances(pedestal, kinematics.capsule_starts[index:index + 1],
+                                               kinematics.capsule_ends[index:index + 1])
+        distances.append(float(distance[0]))
+    margin = model.segment_radii[index - 1] + 0.02
+    assert max(distances) - min(distances) < 1e-6
+    assert min(distances) > margin
+
+
 def test_the_upper_arm_never_reaches_the_pedestal() -> None:
-    """Why the presets give the upper arm no pedestal row (its capsule would dip into it)."""
+    """Why the UR10's upper arm has no pedestal row (its capsule would dip into it)."""
     sim = UR10Sim(mode='kinematic')
     model, data = sim.model, sim.data
     pedestal = model.geom('pedestal').id

@@ -3,19 +3,28 @@
 import os
 
 from hqp_controller.arm_spec import robot_bodies
-from hqp_controller.capsules import capsule_gap, fit_capsule, LinkSegment
+from hqp_controller.capsules import (capsule_gap, fit_capsule, fitted_segments, HOUSING_SPACING,
+                                     LinkSegment, refined_triangles, segment_distances)
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, from_urdf, load,
                                               SHIPPED, UR10_SEGMENTS)
-from hqp_controller.urdf import link_vertices, read_stl
+from hqp_controller.urdf import link_triangles, link_vertices, read_stl
+import mujoco
 import numpy as np
 import pinocchio as pin
 import pytest
 from ur10_sim_bridge.sim import UR10Sim
 
 ROBOTS = sorted(SHIPPED)
-CAPSULES = [(name, index) for name in ROBOTS for index in range(len(load(name).segments))]
+LINKS = [(name, link) for name in ROBOTS
+         for link in dict.fromkeys(segment.frame for segment in load(name).segments)]
+
+
+def _held(points: np.ndarray, segment: LinkSegment) -> np.ndarray:
+    """(P,) whether each of the (P, 3) points (m) lies inside the capsule."""
+    return segment_distances(points, np.array(segment.start), np.array(segment.end)) \
+        <= segment.radius
 
 
 def _configurations(model: RobotModel, count: int, seed: int) -> np.ndarray:
@@ -84,16 +93,91 @@ def test_another_tool_frame_is_controlled() -> None:
     np.testing.assert_allclose(offset, 0.1034 * flange_kin.tool_rotation[:, 2], atol=1e-9)
 
 
-@pytest.mark.parametrize('robot, index', CAPSULES)
-def test_every_collision_vertex_lies_inside_its_capsule(robot: str, index: int) -> None:
-    """Conservative capsules: all mesh vertices (and box corners) inside, the girth tight."""
+@pytest.mark.parametrize('robot, link', LINKS)
+def test_every_collision_vertex_lies_inside_its_capsule(robot: str, link: str) -> None:
+    """Conservative capsules: the whole collision surface inside, a link's one capsule tight.
+
+    The surface is cut into cells of at most 2 cm (each convex): every cell has its three
+    corners inside one capsule of its link, so it lies wholly inside it. A link with several
+    capsules (the UR5's and UR3's upper arms) needs each of them.
+    """
     description = load(robot)
-    segment = description.segments[index]
-    vertices = link_vertices(description.urdf_text(), description.urdf_path, segment.frame,
-                             robot_bodies(description))
-    gap = capsule_gap(vertices, segment)
-    assert gap <= segment.radius
-    assert gap > segment.radius - 0.002
+    segments = [segment for segment in description.segments if segment.frame == link]
+    triangles = link_triangles(description.urdf_text(), description.urdf_path, link,
+                               robot_bodies(description))
+    cells = refined_triangles(triangles, HOUSING_SPACING)
+    held = np.array([_held(cells.reshape(-1, 3), s).reshape(-1, 3).all(axis=1)
+                     for s in segments])
+    assert held.any(axis=0).all()
+    for index in range(len(segments)):
+        assert not np.delete(held, index, axis=0).any(axis=0).all(), segments[index].name
+    if len(segments) == 1:
+        gap = capsule_gap(triangles.reshape(-1, 3), segments[0])
+        assert segments[0].radius - 0.002 < gap <= segments[0].radius
+
+
+@pytest.mark.parametrize('robot', ['ur5', 'ur3'])
+def test_the_ur5_and_ur3_upper_arms_are_fitted_to_their_housings(robot: str) -> None:
+    """The written capsules are what ``fit_housing`` gives, and tighter than one capsule.
+
+    Three: on the shoulder-lift axis round its housing, on the elbow axis round the other, and
+    one round the tube, each thinner than the one capsule round the whole link.
+    """
+    description = load(robot)
+    text, path, bodies = description.urdf_text(), description.urdf_path, \
+        robot_bodies(description)
+    fitted = fitted_segments(text, path, ['upper_arm_link'], bodies, housings=['upper_arm_link'])
+    shipped = [s for s in description.segments if s.frame == 'upper_arm_link']
+    assert [s.name for s in shipped] == ['upper_arm_housing', 'upper_arm_housing_2', 'upper_arm']
+    assert [s.name for s in fitted] == [s.name for s in shipped]
+    for mine, theirs in zip(shipped, fitted):
+        assert mine.radius == theirs.radius
+        np.testing.assert_allclose(mine.start, theirs.start, atol=1e-4)
+        np.testing.assert_allclose(mine.end, theirs.end, atol=1e-4)
+    single = fitted_segments(text, path, ['upper_arm_link'], bodies)[0]
+    assert max(s.radius for s in shipped) < single.radius - 0.01
+    # The housings lie on the joint axes (y of the link frame) through the joint origins.
+    for housing in shipped[:2]:
+        assert housing.start[0] == housing.end[0] == 0.0
+        assert housing.start[2] == housing.end[2]
+
+
+@pytest.mark.parametrize('robot', ROBOTS)
+def test_every_body_the_sim_collides_lies_inside_one_capsule(robot: str) -> None:
+    """Each collision geom of a capsule-covered body, as MuJoCo compiles it, is in one capsule.
+
+    MuJoCo collides a mesh's convex hull: with every compiled vertex inside one (convex)
+    capsule, the hull is too. A link with several capsules collides as the pieces they hold.
+    """
+    description = load(robot)
+    model = UR10Sim(mode='kinematic', robot=description).model
+    # A link welded into another's body (the Panda's hand) is a site of that body.
+    by_body: dict = {}
+    for segment in description.segments:
+        site = model.site(segment.frame)
+        rotation = np.zeros(9)
+        mujoco.mju_quat2Mat(rotation, model.site_quat[site.id])
+        rotation, offset = rotation.reshape(3, 3), model.site_pos[site.id]
+        by_body.setdefault(int(model.site_bodyid[site.id]), []).append(LinkSegment(
+            segment.name, segment.frame, tuple(rotation @ segment.start + offset),
+            tuple(rotation @ segment.end + offset), segment.radius))
+    for body, segments in by_body.items():
+        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body]
+        frames = {segment.frame for segment in segments}
+        assert len(geoms) >= max(len([s for s in segments if s.frame == f]) for f in frames)
+        for geom in geoms:
+            if model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
+                mesh = model.geom_dataid[geom]
+                start = model.mesh_vertadr[mesh]
+                local = model.mesh_vert[start:start + model.mesh_vertnum[mesh]]
+            else:
+                size = model.geom_size[geom]
+                local = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1)
+                                  for z in (-1, 1)]) * size
+            rotation = np.zeros(9)
+            mujoco.mju_quat2Mat(rotation, model.geom_quat[geom])
+            points = local @ rotation.reshape(3, 3).T + model.geom_pos[geom]
+            assert any(_held(points, s).all() for s in segments), model.geom(geom).name
 
 
 def test_the_ur10_capsules_hold_the_raw_collision_meshes() -> None:
@@ -195,8 +279,11 @@ def test_a_urdf_path_without_shipping_data_is_described(tmp_path: str) -> None:
         stream.write(shipped.urdf_text())
     description = from_urdf(copy, 'tool0', name='copy')
     assert description.segments[0].frame == 'upper_arm_link'
-    assert [s.frame for s in description.segments] == [s.frame for s in shipped.segments]
-    assert description.segments == shipped.segments
+    # Fitted alone, the upper arm gets one capsule; the shipped UR3 three (its housings).
+    assert [s.frame for s in description.segments] == list(dict.fromkeys(
+        s.frame for s in shipped.segments))
+    assert description.segments[1:] == shipped.segments[3:]
+    assert description.segments[0].radius > max(s.radius for s in shipped.segments[:3])
 
 
 @pytest.mark.parametrize('robot', ['panda', 'ur5'])
