@@ -240,8 +240,9 @@ def test_the_shoulder_housing_keeps_one_clearance_from_the_pedestal(robot: str) 
     distances = []
     for q in rng.uniform(model.q_min, model.q_max, size=(200, model.dof)):
         kinematics = model.forward(q)
-        _, distance, _ = env.segment_distances(pedestal, kinematics.capsule_starts[index:index + 1],
-                                               kinematics.capsule_ends[index:index + 1])
+        piece = slice(index, index + 1)
+        _, distance, _ = env.segment_distances(pedestal, kinematics.capsule_starts[piece],
+                                               kinematics.capsule_ends[piece])
         distances.append(float(distance[0]))
     margin = model.segment_radii[index - 1] + 0.02
     assert max(distances) - min(distances) < 1e-6

@@ -9,7 +9,7 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, from_urdf, load,
                                               SHIPPED, UR10_SEGMENTS)
-from hqp_controller.urdf import link_triangles, link_vertices, read_stl
+from hqp_controller.urdf import link_triangles, read_stl
 import mujoco
 import numpy as np
 import pinocchio as pin
