@@ -79,7 +79,9 @@ def test_a_urdf_path_gives_the_shipped_description() -> None:
     shipped = load('ur5')
     by_path = load(shipped.urdf_path, tool_frame='tool0')
     assert by_path.joint_names == shipped.joint_names
-    assert by_path.segments == shipped.segments
+    # A path gets one fitted capsule per link; the shipped UR5's upper arm has three.
+    assert by_path.segments[1:] == shipped.segments[3:]
+    assert by_path.segments[0].frame == 'upper_arm_link'
     assert by_path.q_min == shipped.q_min and by_path.qd_max == shipped.qd_max
 
 
