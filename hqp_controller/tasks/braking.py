@@ -117,15 +117,45 @@ def braking_of(state: TickState, params: Dict[str, Any], safety: float) -> Optio
                    safety, state.robot.qd_max)
 
 
+def prediction_gain(x: np.ndarray, times: np.ndarray, gain: float,
+                    braking: Optional[Braking]) -> Union[float, np.ndarray]:
+    """Gains (m,) 1/s of avoidance rows against obstacles' swept volumes (a moving obstacle).
+
+    A row whose clearance x is taken to where the obstacle will be tau* s from now (the closest
+    approach over the prediction horizon) and is negative has tau* s to clear the gap -x, not
+    one tick: it asks for the escape speed -x / (tau* - L) (L = ``Braking.reaction_time``, the
+    time the command takes to act; 0 without braking), at most the thesis's ``gain`` (kappa /
+    dt). A row with x >= 0 keeps ``gain``: it approaches the swept volume as Eq. 3.11 does an
+    obstacle. So a link in a moving obstacle's path moves out of it sideways (the closest
+    approach's normal is orthogonal to the obstacle's velocity), early and gently, instead of
+    being pushed ahead of it once it is close (two obstacles closing from opposite sides then
+    push the same way, not against each other).
+
+    Args:
+        x: (m,) clearances to the swept volumes, m.
+        times: (m,) times tau* of the closest approaches, s (0: where the obstacle is now).
+        gain: kappa / dt, 1/s.
+        braking: the braking bound (for L), or None.
+    """
+    late = (x < 0.0) & (times > 0.0)
+    if not late.any():
+        return gain
+    reaction = 0.0 if braking is None else braking.reaction_time
+    gains = np.full(len(x), float(gain))
+    gains[late] = 1.0 / np.maximum(times[late] - reaction, 1.0 / gain)
+    return gains
+
+
 def avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray,
-                    gain: float, activation: float, braking: Optional[Braking]) -> np.ndarray:
+                    gain: Union[float, np.ndarray], activation: float,
+                    braking: Optional[Braking]) -> np.ndarray:
     """Lower bounds (m,) of avoidance rows n^T J qd >= ... (Eqs. 3.11-3.12, ``Braking``).
 
     Args:
         x: (m,) clearances beyond the margins, d - d_0, m.
         rows: (m, n) the rows n^T J, m/rad.
         normal_velocity: (m,) n^T v_o, m/s.
-        gain: kappa / dt, 1/s.
+        gain: kappa / dt, 1/s, or (m,) per row (``prediction_gain``).
         activation: clearance, m, beyond which a row of the thesis is unbounded.
         braking: the braking bound, or None for the thesis's row alone.
     """

@@ -9,16 +9,21 @@ Spheres are handled for all pairs at once by compiled kernels, other ellipsoids 
 """
 
 import math
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
-from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
-from hqp_controller.segment_distance import segment_distance
+from hqp_controller.segment_distance import segment_distance, SegmentDistance
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of, check_latency
+from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, check_latency,
+                                          prediction_gain)
+from hqp_controller.tasks.sphere_rows import sphere_rows
 from hqp_controller.validation import positive
 import numpy as np
+
+#: Default prediction horizon of moving obstacles, s (``CollisionAvoidanceTask``): see
+#: docs/latency_budget.md, "Moving obstacles: where they will be".
+HORIZON = 1.0
 
 
 class CollisionAvoidanceTask(Task):
@@ -30,17 +35,24 @@ class CollisionAvoidanceTask(Task):
     max(``activation``, v^2 / (2 a) + v ``latency``) + ``safety_distance`` for the closing speed
     v, so a link never reaches an obstacle because braking started too late. Each obstacle's
     ``margin`` (the distance it may have moved since it was seen, from the obstacle tracker) is
-    added to its clearance. ``braking: false`` gives the thesis's rows alone.
+    added to its clearance. A moving obstacle is avoided where it will be over the next
+    ``horizon`` s (its swept volume, ``prediction_gain``), so a link in its path gets out of
+    the way sideways before it arrives. ``braking: false, horizon: 0`` gives the thesis's
+    rows alone.
     """
 
     type_name = 'collision_avoidance'
     defaults = {'name': None, 'segments': True, 'tool': True, 'tool_radius': 0.0,
                 'safety_distance': 0.02, 'activation': 0.1, 'kappa': None, 'braking': True,
-                'latency': LATENCY}
+                'latency': LATENCY, 'horizon': HORIZON}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
         check_latency(self.type_name, self.params['latency'])
+        horizon = self.params['horizon']
+        if not (isinstance(horizon, (int, float)) and 0.0 <= horizon <= 10.0):
+            raise ValueError(f'collision_avoidance: horizon must be a number of s in [0, 10], '
+                             f'got {horizon!r}')
         self.sources: List[str] = []
         self._sources_key: Optional[tuple] = None
 
@@ -62,36 +74,85 @@ class CollisionAvoidanceTask(Task):
             state.kinematics, obstacles, self._kappa(state), state.dt,
             safety_distance=safety, activation=float(params['activation']),
             segments=bool(params['segments']), tool=bool(params['tool']),
-            tool_radius=float(params['tool_radius']), braking=braking)
+            tool_radius=float(params['tool_radius']), braking=braking,
+            horizon=float(params['horizon']))
 
 
-def _avoidance_row(normal: np.ndarray, point_jacobian: np.ndarray, distance: float,
+def _avoidance_row(result: SegmentDistance, tau: float, point_jacobian: np.ndarray,
                    margin: float, obstacle: Ellipsoid, gain: float, activation: float,
                    name: str, braking: Optional[Braking] = None) -> Rows:
     """One row n^T J qd >= gain (d_0 - d) + n^T v_o (Eqs. 3.11-3.12), with ``braking``.
 
-    Beyond activation the row is kept with a -inf bound: it constrains nothing, and the
-    level keeps its size from tick to tick, which keeps the solver's warm start.
+    ``result`` is the segment's closest approach to the obstacle, ``tau`` s from now
+    (``prediction_gain``). Beyond activation the row is kept with a -inf bound: it constrains
+    nothing, and the level keeps its size from tick to tick, which keeps the solver's warm start.
     """
-    row = (normal @ point_jacobian)[None, :]
-    x = np.array([distance - margin - obstacle.margin])
-    lower = avoidance_lower(x, row, np.array([float(normal @ obstacle.velocity)]), gain,
+    row = (result.normal @ point_jacobian)[None, :]
+    x = np.array([result.distance - margin - obstacle.margin])
+    gains = prediction_gain(x, np.array([tau]), gain, braking)
+    lower = avoidance_lower(x, row, np.array([float(result.normal @ obstacle.velocity)]), gains,
                             activation, braking)
     return Rows(row, lower, np.array([np.inf]), name)
+
+
+def swept_segment_distance(start: np.ndarray, end: np.ndarray, obstacle: Ellipsoid,
+                           horizon: float) -> Tuple[SegmentDistance, float]:
+    """Closest approach of a segment to a moving ellipsoid over the next ``horizon`` s.
+
+    The distance to the ellipsoid at c + tau v is a convex function of tau (the distance of a
+    point moving on a line from the convex set segment - ellipsoid), with slope -n^T v: so tau*
+    is 0 when the obstacle recedes (or stands still), ``horizon`` when it still approaches then,
+    else found by bisection on the slope's sign, to ``horizon`` / 2^9 (the distance to within
+    |v| ``horizon`` / 2^10, 0.5 mm at 0.5 m/s and 1 s). The segment is moved by -tau v instead
+    of the obstacle by tau v: the same distance, normal and t.
+
+    Args:
+        start: (3,) segment end point p1, m.
+        end: (3,) segment end point p2, m.
+        obstacle: the ellipsoid, with its velocity (m/s).
+        horizon: prediction horizon, s (0: the obstacle where it is).
+
+    Returns:
+        The segment distance at the closest approach, and tau*, s.
+    """
+    velocity = obstacle.velocity
+    result = segment_distance(start, end, obstacle)
+    if horizon <= 0.0 or float(result.normal @ velocity) <= 0.0:
+        return result, 0.0
+
+    def at(tau: float) -> SegmentDistance:
+        return segment_distance(start - tau * velocity, end - tau * velocity, obstacle)
+    result = at(horizon)
+    if float(result.normal @ velocity) >= 0.0:
+        return result, horizon
+    low, high = 0.0, horizon
+    for _ in range(_ELLIPSOID_BISECTIONS):
+        tau = 0.5 * (low + high)
+        if float(at(tau).normal @ velocity) > 0.0:
+            low = tau
+        else:
+            high = tau
+    tau = 0.5 * (low + high)
+    return at(tau), tau
+
+
+#: Bisection steps of ``swept_segment_distance`` (each an iterative ellipsoid distance).
+_ELLIPSOID_BISECTIONS = 8
 
 
 def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.ndarray,
                       end_jacobian: np.ndarray, obstacle: Ellipsoid, margin: float,
                       kappa: float, dt: float, activation: float,
-                      name: str = 'segment_avoidance', braking: Optional[Braking] = None
-                      ) -> Rows:
+                      name: str = 'segment_avoidance', braking: Optional[Braking] = None,
+                      horizon: float = 0.0) -> Rows:
     """Keep a link segment ``margin`` away from an obstacle (Algorithm 2, Eqs. 3.11-3.13).
 
     The closest point p_cl = p1 + t (p2 - p1) gives one row. For t in (0, 1), Eq. 3.12 with
     J_cl of Eq. 3.13: because p_cl - p_o is orthogonal to the segment there, the dt terms of
     J_cl and the d12 d12^T p_o' term of Eq. 3.12 vanish from the row, which leaves
     n^T (J1 + t (J2 - J1)) qd >= kappa / dt (d_0 - d) + n^T p_o'. For t = 0 or 1, Eq. 3.11 with
-    p_e = p1 or p2.
+    p_e = p1 or p2. A moving obstacle is taken at its closest approach over ``horizon``
+    (``swept_segment_distance``, ``prediction_gain``).
 
     Args:
         start: (3,) segment end point p1, m.
@@ -106,18 +167,30 @@ def segment_avoidance(start: np.ndarray, end: np.ndarray, start_jacobian: np.nda
         name: task name.
         braking: also bound the closing speed so that the acceleration bounds can meet the
             row, and turn it on early enough (``Braking``); None: the thesis's row.
+        horizon: prediction horizon of a moving obstacle, s (0: where it is).
     """
     gain = positive(kappa, 'kappa') / positive(dt, 'dt')
-    result = segment_distance(start, end, obstacle)
+    result, tau = swept_segment_distance(start, end, obstacle, horizon)
     jacobian = start_jacobian + result.t * (end_jacobian - start_jacobian)
-    return _avoidance_row(result.normal, jacobian, result.distance, margin, obstacle, gain,
-                          activation, name, braking)
+    return _avoidance_row(result, tau, jacobian, margin, obstacle, gain, activation, name,
+                          braking)
+
+
+class _Capsules(NamedTuple):
+    """The control capsules of one tick: S segments (tool0 one of length zero) and margins."""
+
+    starts: np.ndarray  # (S, 3) m
+    ends: np.ndarray  # (S, 3) m
+    start_j: np.ndarray  # (S, 3, n) m/rad
+    end_j: np.ndarray  # (S, 3, n) m/rad
+    margins: np.ndarray  # (S,) girth plus safety distance, m
 
 
 def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], kappa: float,
                         dt: float, safety_distance: float = 0.02, activation: float = 0.1,
                         segments: bool = True, tool: bool = True,
-                        tool_radius: float = 0.0, braking: Optional[Braking] = None) -> Rows:
+                        tool_radius: float = 0.0, braking: Optional[Braking] = None,
+                        horizon: float = 0.0) -> Rows:
     """All avoidance rows of the arm: tool0 (Eq. 3.11) and every link segment (Eq. 3.12).
 
     One row per (capsule, obstacle) pair, obstacle by obstacle (the spheres first, in their
@@ -138,6 +211,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
         tool: include tool0 as a control point.
         tool_radius: girth around tool0 (e.g. a tool), m.
         braking: see ``segment_avoidance``; each obstacle's own ``margin`` adds to the margins.
+        horizon: prediction horizon of moving obstacles, s (``segment_avoidance``).
     """
     gain = positive(kappa, 'kappa') / positive(dt, 'dt')
     kin = kinematics
@@ -147,39 +221,58 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     if first >= last or not len(obstacles):
         return Rows.empty(n, 'collision_avoidance')
     obstacles = ObstacleSet.of(obstacles)
-    starts, ends = kin.capsule_starts[first:last], kin.capsule_ends[first:last]
-    start_j = kin.capsule_start_jacobians[first:last]
-    end_j = kin.capsule_end_jacobians[first:last]
-    margins = capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last)
+    capsules = _Capsules(kin.capsule_starts[first:last], kin.capsule_ends[first:last],
+                         kin.capsule_start_jacobians[first:last],
+                         kin.capsule_end_jacobians[first:last],
+                         capsule_margins(tool_radius, kin.segment_radii, safety_distance,
+                                         first, last))
     # Per obstacle, the clearance beyond which no row can be on this tick (``Braking.reach``).
     reach = (np.full(len(obstacles), activation) if braking is None
-             else _reaches(obstacles.velocities, start_j, end_j, activation, braking))
-    if obstacles.all_spheres:
-        return _sphere_rows(starts, ends, start_j, end_j, margins, obstacles.centers,
-                            obstacles.padded_radii, obstacles.velocities, gain, activation,
-                            float(np.max(reach)), braking)
+             else _reaches(obstacles.velocities, capsules.start_j, capsules.end_j, activation,
+                           braking))
     spheres = obstacles.spheres
     blocks = []
     if spheres.any():
-        blocks.append(_sphere_rows(starts, ends, start_j, end_j, margins,
-                                   obstacles.centers[spheres], obstacles.padded_radii[spheres],
-                                   obstacles.velocities[spheres], gain, activation,
-                                   float(np.max(reach[spheres])), braking))
-    others = ~spheres
-    # The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules it
-    # brings within reach need the exact (iterative) segment distance.
-    _, _, norms = _closest_to_centers(starts, ends, obstacles.centers[others])
-    near_all = (norms - obstacles.padded_bounding_radii[others][:, None] - margins
-                <= reach[others][:, None])
+        mask = slice(None) if obstacles.all_spheres else spheres
+        blocks.append(sphere_rows(*capsules, (obstacles.centers[mask],
+                                              obstacles.padded_radii[mask],
+                                              obstacles.velocities[mask]),
+                                  gain, activation, float(np.max(reach[mask])), braking,
+                                  horizon))
+    if not obstacles.all_spheres:
+        blocks.extend(_ellipsoid_rows(capsules, obstacles, reach, kappa, dt, activation,
+                                      braking, horizon))
+    return Rows.concatenate(blocks, 'collision_avoidance', n)
+
+
+def _ellipsoid_rows(capsules: _Capsules, obstacles: ObstacleSet, reach: np.ndarray,
+                    kappa: float, dt: float, activation: float, braking: Optional[Braking],
+                    horizon: float) -> List[Rows]:
+    """Rows of the capsules against the obstacles that are not spheres, pair by pair.
+
+    The bounding sphere's distance is a lower bound of the ellipsoid's: only the capsules it
+    brings within reach need the exact (iterative) segment distance. A moving obstacle's
+    bounding sphere covers its swept volume: about the middle of its path over ``horizon``.
+    """
+    starts, ends, start_j, end_j, margins = capsules
+    n = start_j.shape[2]
+    others = ~obstacles.spheres
+    velocities = obstacles.velocities[others]
+    speeds = np.sqrt(np.einsum('ok,ok->o', velocities, velocities))
+    _, _, norms = _closest_to_centers(starts, ends,
+                                      obstacles.centers[others] + 0.5 * horizon * velocities)
+    near_all = (norms - (obstacles.padded_bounding_radii[others] + 0.5 * horizon * speeds)[:, None]
+                - margins <= reach[others][:, None])
+    blocks = []
     for obstacle, near in zip(obstacles.subset(others), near_all):
         for i in range(len(starts)):
             if near[i]:
                 blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i],
                                                 obstacle, margins[i], kappa, dt, activation,
-                                                braking=braking))
+                                                braking=braking, horizon=horizon))
             else:
                 blocks.append(Rows(np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])))
-    return Rows.concatenate(blocks, 'collision_avoidance', n)
+    return blocks
 
 
 def capsule_margins(tool_radius: float, segment_radii: np.ndarray, safety_distance: float,
@@ -256,193 +349,3 @@ def closing_speed_bound(obstacle_velocities: np.ndarray, start_j: np.ndarray,
     step = float(np.max(columns @ braking.qdd_max)) * braking.dt
     obstacle = obstacle_velocities
     return speed + step + math.sqrt(float(np.max(np.einsum('ok,ok->o', obstacle, obstacle))))
-
-
-def _sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
-                 margins: np.ndarray, centers: np.ndarray, radii: np.ndarray,
-                 velocities: np.ndarray, gain: float, activation: float, reach: float,
-                 braking: Optional[Braking]) -> Rows:
-    """Rows of Eqs. 3.11-3.12 for S segments (S, 3) against O spheres, (O S) rows.
-
-    The compiled kernels give the clearances, the rows and n^T v; the bounds are those of
-    :func:`avoidance_lower`, as for every other avoidance row.
-
-    Args:
-        starts: (S, 3) segment end points p1, m (all arrays C-contiguous).
-        ends: (S, 3) segment end points p2, m.
-        start_j: (S, 3, n) linear Jacobians of the p1, m/rad.
-        end_j: (S, 3, n) linear Jacobians of the p2, m/rad.
-        margins: (S,) link girth plus safety distance, m.
-        centers: (O, 3) sphere centres, m.
-        radii: (O,) sphere radii plus the obstacles' margins, m.
-        velocities: (O, 3) sphere velocities, m/s.
-        gain: kappa / dt, 1/s.
-        activation: clearance, m, beyond which a row of the thesis is unbounded.
-        reach: clearance, m, beyond which no row can be on (``activation`` without braking).
-        braking: the braking bound, or None for the thesis's rows alone.
-    """
-    count = len(centers) * len(starts)
-    n = start_j.shape[2]
-    clearances = np.empty(count)
-    # The kinematics' and the obstacle set's arrays are C-contiguous already.
-    if _sphere_clearances(starts, ends, margins, centers, radii, float(reach), clearances):
-        A = np.empty((count, n))
-        normal_velocity = np.empty(count)
-        _sphere_jacobians(starts, ends, start_j, end_j, margins, centers, radii, velocities,
-                          float(reach), A, normal_velocity)
-        lower = avoidance_lower(clearances, A, normal_velocity, float(gain), activation,
-                                braking)
-        return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
-    # No pair binds: the rows' directions do not matter, only their -inf bounds. Read-only
-    # views repeating one value stand for the (O S, n) zeros and the +inf upper bounds, so far
-    # obstacles cost one distance each and no memory.
-    lower = clearances
-    lower.fill(-np.inf)
-    return Rows(_repeated(0.0, count, n), lower, _repeated(np.inf, count), 'collision_avoidance')
-
-
-def _repeated(value: float, *shape: int) -> np.ndarray:
-    """Return a read-only array of ``shape`` with every entry ``value``, not allocating it.
-
-    A strided view on one element, kept per value and shape: being read-only, the same view
-    serves every tick (``np.broadcast_to`` would build one at some 30 times the cost).
-    """
-    key = (value, shape)
-    view = _REPEATED.get(key)
-    if view is None:
-        if len(_REPEATED) >= 64:
-            _REPEATED.clear()
-        view = _REPEATED[key] = np.ndarray(shape, dtype=float, buffer=_ONE_VALUE[value],
-                                           strides=(0,) * len(shape))
-    return view
-
-
-_REPEATED: Dict[Tuple[float, Tuple[int, ...]], np.ndarray] = {}
-# One float64 per value, as immutable bytes (so the views on them are read-only).
-_ONE_VALUE = {0.0: np.zeros(1).tobytes(), np.inf: np.full(1, np.inf).tobytes()}
-
-
-@compiled('MMVf')
-def _arm_bound(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
-               activation: float) -> Tuple[np.ndarray, float]:
-    """Broad phase of the arm: a centre (3,) m and a reach, m, beyond which nothing binds.
-
-    Every segment lies in the sphere about the mean of the end points through the farthest of
-    them, so an obstacle whose bounding sphere is farther than ``activation`` (the reach of the
-    rows, m) beyond that sphere and the largest margin binds no segment.
-    """
-    count = starts.shape[0]
-    middle = np.zeros(3)
-    for s in range(count):
-        for k in range(3):
-            middle[k] += (starts[s, k] + ends[s, k]) / (2.0 * count)
-    reach = 0.0
-    widest = 0.0
-    for s in range(count):
-        widest = max(widest, margins[s])
-        for point in (starts[s], ends[s]):
-            dx = point[0] - middle[0]
-            dy = point[1] - middle[1]
-            dz = point[2] - middle[2]
-            reach = max(reach, np.sqrt(dx * dx + dy * dy + dz * dz))
-    return middle, reach + widest + activation
-
-
-@compiled('VfVf')
-def _beyond_arm(middle: np.ndarray, reach: float, center: np.ndarray, radius: float) -> bool:
-    """Whether a sphere (centre (3,) m, radius m) is beyond ``reach`` of ``middle`` (3,) m.
-
-    A box test first, so that huge coordinates cannot overflow.
-    """
-    bound = reach + radius
-    dx = abs(center[0] - middle[0])
-    dy = abs(center[1] - middle[1])
-    dz = abs(center[2] - middle[2])
-    return dx > bound or dy > bound or dz > bound or dx * dx + dy * dy + dz * dz > bound * bound
-
-
-@compiled('MMiV')
-def _closest(starts: np.ndarray, ends: np.ndarray, s: int,
-             center: np.ndarray) -> Tuple[float, float, float, float, float]:
-    """Closest point of segment s to ``center`` (Algorithm 2's t_line clamped to [0, 1]).
-
-    Returns:
-        ``(t, x, y, z, norm)``: t (0 on a zero-length segment), the offset from the centre to
-        the closest point, m, and its norm, m.
-    """
-    d0 = ends[s, 0] - starts[s, 0]
-    d1 = ends[s, 1] - starts[s, 1]
-    d2 = ends[s, 2] - starts[s, 2]
-    length2 = d0 * d0 + d1 * d1 + d2 * d2
-    inverse = 1.0 / length2 if length2 > 1e-18 else 0.0
-    start_dot = starts[s, 0] * d0 + starts[s, 1] * d1 + starts[s, 2] * d2
-    t = ((center[0] * d0 + center[1] * d1 + center[2] * d2) - start_dot) * inverse
-    t = min(max(t, 0.0), 1.0)
-    x = starts[s, 0] + t * d0 - center[0]
-    y = starts[s, 1] + t * d1 - center[1]
-    z = starts[s, 2] + t * d2 - center[2]
-    return t, x, y, z, np.sqrt(x * x + y * y + z * z)
-
-
-@compiled('MMVMVfV')
-def _sphere_clearances(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
-                       centers: np.ndarray, radii: np.ndarray, reach: float,
-                       clearances: np.ndarray) -> int:
-    """Fill the clearances ``clearances`` (O S,) m of :func:`_sphere_rows`; the number in reach.
-
-    Row o S + s pairs segment s with sphere o: its clearance is x = |offset| - r - margin.
-    Obstacles beyond :func:`_arm_bound` cost one distance and get x = inf.
-    """
-    count_s = starts.shape[0]
-    middle, arm = _arm_bound(starts, ends, margins, reach)
-    near = 0
-    for o in range(centers.shape[0]):
-        if _beyond_arm(middle, arm, centers[o], radii[o]):
-            for s in range(count_s):
-                clearances[o * count_s + s] = np.inf
-            continue
-        for s in range(count_s):
-            x = _closest(starts, ends, s, centers[o])[4] - radii[o] - margins[s]
-            clearances[o * count_s + s] = x
-            if x <= reach:
-                near += 1
-    return near
-
-
-@compiled('MMTTVMVMfMV')
-def _sphere_jacobians(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
-                      end_j: np.ndarray, margins: np.ndarray, centers: np.ndarray,
-                      radii: np.ndarray, velocities: np.ndarray, reach: float,
-                      A: np.ndarray, normal_velocity: np.ndarray) -> None:
-    """Fill the rows ``A`` (O S, n) of :func:`_sphere_rows` and their n^T v (O S,) m/s.
-
-    Row o S + s is n^T (J1 + t (J2 - J1)), n the unit offset from centre o to the closest
-    point of segment s (+z at the centre). Obstacles beyond :func:`_arm_bound` get zero rows.
-    """
-    count_s = starts.shape[0]
-    n = start_j.shape[2]
-    middle, arm = _arm_bound(starts, ends, margins, reach)
-    for o in range(centers.shape[0]):
-        if _beyond_arm(middle, arm, centers[o], radii[o]):
-            for row in range(o * count_s, (o + 1) * count_s):
-                normal_velocity[row] = 0.0
-                for j in range(n):
-                    A[row, j] = 0.0
-            continue
-        for s in range(count_s):
-            row = o * count_s + s
-            t, x, y, z, norm = _closest(starts, ends, s, centers[o])
-            if norm < 1e-12:
-                # At a sphere's centre every direction is a shortest way out; +z is as good.
-                x, y, z = 0.0, 0.0, 1e-12
-                norm = 1e-12
-            x /= norm
-            y /= norm
-            z /= norm
-            for j in range(n):
-                j0 = start_j[s, 0, j] + t * (end_j[s, 0, j] - start_j[s, 0, j])
-                j1 = start_j[s, 1, j] + t * (end_j[s, 1, j] - start_j[s, 1, j])
-                j2 = start_j[s, 2, j] + t * (end_j[s, 2, j] - start_j[s, 2, j])
-                A[row, j] = x * j0 + y * j1 + z * j2
-            normal_velocity[row] = (x * velocities[o, 0] + y * velocities[o, 1]
-                                    + z * velocities[o, 2])
