@@ -17,7 +17,7 @@ from hqp_controller.segment_distance import segment_distance, SegmentDistance
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, check_latency,
                                           prediction_gain)
-from hqp_controller.tasks.sphere_rows import sphere_rows
+from hqp_controller.tasks.sphere_rows import SPHERE_BISECTIONS, sphere_rows
 from hqp_controller.validation import positive
 import numpy as np
 
@@ -102,8 +102,9 @@ def swept_segment_distance(start: np.ndarray, end: np.ndarray, obstacle: Ellipso
     The distance to the ellipsoid at c + tau v is a convex function of tau (the distance of a
     point moving on a line from the convex set segment - ellipsoid), with slope -n^T v: so tau*
     is 0 when the obstacle recedes (or stands still), ``horizon`` when it still approaches then,
-    else found by bisection on the slope's sign, to ``horizon`` / 2^9 (the distance to within
-    |v| ``horizon`` / 2^10, 0.5 mm at 0.5 m/s and 1 s). The segment is moved by -tau v instead
+    else found by bisection on the slope's sign: for an ellipsoid to ``horizon`` / 2^9 (the
+    distance to within |v| ``horizon`` / 2^10, 0.5 mm at 0.5 m/s and 1 s; each step is an
+    iterative distance), for a sphere as the compiled kernels do (``sphere_rows``). The segment is moved by -tau v instead
     of the obstacle by tau v: the same distance, normal and t.
 
     Args:
@@ -126,7 +127,7 @@ def swept_segment_distance(start: np.ndarray, end: np.ndarray, obstacle: Ellipso
     if float(result.normal @ velocity) >= 0.0:
         return result, horizon
     low, high = 0.0, horizon
-    for _ in range(_ELLIPSOID_BISECTIONS):
+    for _ in range(SPHERE_BISECTIONS if obstacle.is_sphere else _ELLIPSOID_BISECTIONS):
         tau = 0.5 * (low + high)
         if float(at(tau).normal @ velocity) > 0.0:
             low = tau

@@ -15,7 +15,7 @@ import numpy as np
 
 #: Bisection steps of the swept closest point: the time tau* is found to H / 2^20, so the
 #: clearance to within |v| H / 2^21 (0.3 um at 0.5 m/s and 1 s).
-_BISECTIONS = 20
+SPHERE_BISECTIONS = 20
 
 
 def sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
@@ -175,7 +175,7 @@ def _swept_closest(starts: np.ndarray, ends: np.ndarray, s: int, center: np.ndar
     if x * vx + y * vy + z * vz >= 0.0:
         return t, x, y, z, norm, horizon
     low, high = 0.0, horizon
-    for _ in range(_BISECTIONS):
+    for _ in range(SPHERE_BISECTIONS):
         tau = 0.5 * (low + high)
         t, x, y, z, norm = _closest(starts, ends, s, center[0] + tau * vx,
                                     center[1] + tau * vy, center[2] + tau * vz)

@@ -1,0 +1,170 @@
+"""Moving obstacles avoided where they will be: swept volumes over the horizon (issue 13).
+
+The closest approach over the horizon (compiled sphere kernels, the ellipsoids' bisection)
+against dense sampling, the kernels against the pairwise rows, static obstacles unchanged, the
+escape gain, and the pincer (two spheres closing on a link from opposite sides) in closed loop.
+"""
+
+from closed_loop import run_loop, still
+from hqp_controller.controller import Controller
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import UR10Model
+from hqp_controller.segment_distance import segment_distance
+from hqp_controller.tasks.braking import Braking, prediction_gain
+from hqp_controller.tasks.collision_avoidance import (capsule_margins, collision_avoidance,
+                                                      HORIZON, segment_avoidance,
+                                                      swept_segment_distance)
+import numpy as np
+import pytest
+from ros_graph import Q0, START
+
+ROBOT = UR10Model()
+DT = 0.01
+KAPPA = 0.2
+
+
+def _braking() -> Braking:
+    return Braking(np.zeros(6), ROBOT.qdd_max, DT, 0.06, 0.02, ROBOT.qd_max)
+
+
+def _random_obstacles(rng: np.random.Generator, count: int, near: np.ndarray) -> list:
+    """Spheres and ellipsoids around ``near`` (3,) m, most of them moving at up to 0.5 m/s."""
+    obstacles = []
+    for k in range(count):
+        center = near + rng.normal(size=3) * 0.3
+        velocity = rng.normal(size=3) * 0.3 * (rng.random() < 0.8)
+        if rng.random() < 0.5:
+            obstacles.append(Ellipsoid.sphere(center, rng.uniform(0.05, 0.3), velocity,
+                                              name=f's{k}'))
+        else:
+            rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            rotation *= np.sign(np.linalg.det(rotation))
+            obstacles.append(Ellipsoid(center, rng.uniform(0.05, 0.3, 3), rotation, velocity,
+                                       name=f'e{k}'))
+    return obstacles
+
+
+def test_closest_approach_is_the_minimum_over_the_horizon() -> None:
+    rng = np.random.default_rng(4)
+    for obstacle in _random_obstacles(rng, 40, np.zeros(3)):
+        start, end = rng.normal(size=3) * 0.3, rng.normal(size=3) * 0.3
+        result, tau = swept_segment_distance(start, end, obstacle, 1.0)
+        taus = np.linspace(0.0, 1.0, 401)
+        sampled = [segment_distance(start - s * obstacle.velocity, end - s * obstacle.velocity,
+                                    obstacle).distance for s in taus]
+        speed = float(np.linalg.norm(obstacle.velocity))
+        # Below every sample (to the bisection's precision), and at most a sample step above.
+        assert result.distance <= min(sampled) + 1e-3 * speed + 1e-9
+        assert result.distance >= min(sampled) - speed * (taus[1] - taus[0]) - 1e-9
+        assert 0.0 <= tau <= 1.0
+        if not speed:
+            assert tau == 0.0
+
+
+def test_sphere_kernels_give_the_pairwise_rows_with_a_horizon() -> None:
+    rng = np.random.default_rng(9)
+    braking = _braking()
+    for trial in range(12):
+        q = rng.uniform(-2.5, 2.5, 6)
+        kinematics = ROBOT.forward(q)
+        tool = kinematics.capsule_ends[-1]
+        spheres = [o for o in _random_obstacles(rng, 6, tool) if o.is_sphere]
+        rows = collision_avoidance(kinematics, spheres, KAPPA, DT, activation=0.15,
+                                   braking=braking, horizon=HORIZON)
+        margins = capsule_margins(0.0, kinematics.segment_radii, 0.02, 0,
+                                  len(kinematics.capsule_starts))
+        k = 0
+        for sphere in spheres:
+            for i in range(len(margins)):
+                pair = segment_avoidance(kinematics.capsule_starts[i], kinematics.capsule_ends[i],
+                                         kinematics.capsule_start_jacobians[i],
+                                         kinematics.capsule_end_jacobians[i], sphere,
+                                         margins[i], KAPPA, DT, 0.15, braking=braking,
+                                         horizon=HORIZON)
+                if np.isfinite(pair.lower[0]):
+                    np.testing.assert_allclose(rows.A[k], pair.A[0], atol=1e-6)
+                    assert rows.lower[k] == pytest.approx(pair.lower[0], abs=1e-4), trial
+                else:
+                    assert rows.lower[k] == -np.inf
+                k += 1
+        assert k == rows.size
+
+
+def test_static_obstacles_give_the_same_rows_whatever_the_horizon() -> None:
+    rng = np.random.default_rng(5)
+    braking = _braking()
+    for _ in range(10):
+        kinematics = ROBOT.forward(rng.uniform(-2.5, 2.5, 6))
+        obstacles = [Ellipsoid(o.center, o.semi_axes, o.rotation, name=o.name)
+                     for o in _random_obstacles(rng, 5, kinematics.capsule_ends[-1])]
+        now = collision_avoidance(kinematics, obstacles, KAPPA, DT, braking=braking)
+        ahead = collision_avoidance(kinematics, obstacles, KAPPA, DT, braking=braking,
+                                    horizon=HORIZON)
+        np.testing.assert_array_equal(now.A, ahead.A)
+        np.testing.assert_array_equal(now.lower, ahead.lower)
+
+
+def test_a_point_in_the_path_is_asked_to_step_aside_in_time() -> None:
+    # A sphere r = 0.1 at 0.5 m/s along -x, 0.5 m from the point, whose path passes 5 cm from it.
+    sphere = Ellipsoid.sphere((0.5, 0.05, 0.0), 0.1, velocity=(-0.5, 0.0, 0.0))
+    point = np.zeros(3)
+    result, tau = swept_segment_distance(point, point, sphere, 1.0)
+    assert tau == pytest.approx(1.0, abs=1e-3)
+    assert result.distance == pytest.approx(-0.05, abs=1e-3)
+    # The way out is sideways (-y), not ahead of the sphere (-x).
+    np.testing.assert_allclose(result.normal, [0.0, -1.0, 0.0], atol=1e-3)
+    # A point moved by three joints of its own (J = I): 5 m/s^2 and 2 m/s along each axis.
+    braking = Braking(np.zeros(3), np.full(3, 5.0), DT, 0.06, 0.02, np.full(3, 2.0))
+    gains = prediction_gain(np.array([-0.05, 0.02, -0.05]), np.array([tau, tau, 0.0]),
+                            KAPPA / DT, braking)
+    assert gains[0] == pytest.approx(1.0 / (tau - braking.reaction_time))
+    assert gains[1] == gains[2] == KAPPA / DT
+    # The pairwise row asks for that escape speed along -y.
+    rows = segment_avoidance(point, point, np.eye(3), np.eye(3), sphere, 0.0, KAPPA, DT, 0.1,
+                             braking=braking, horizon=1.0)
+    np.testing.assert_allclose(rows.A[0], [0.0, -1.0, 0.0], atol=1e-3)
+    assert rows.lower[0] == pytest.approx(0.05 * gains[0], rel=0.02)
+
+
+def _pincer(segment: int, speed: float = 0.3, radius: float = 0.1, start: float = 0.6):
+    """Two spheres closing on the middle of link ``segment`` at Q0 from opposite sides.
+
+    Their common path runs 3 cm off the link's axis, square to it and level; they pass each
+    other at the link about 1.7 s in and are gone at 3.5 s.
+    """
+    kinematics = ROBOT.forward(np.array(Q0))
+    a, b = kinematics.capsule_starts[segment + 1], kinematics.capsule_ends[segment + 1]
+    axis = (b - a) / np.linalg.norm(b - a)
+    side = np.cross(axis, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    middle = 0.5 * (a + b) + 0.03 * np.cross(side, axis)
+
+    def scene(t: float) -> list[Ellipsoid]:
+        if t > 3.5:
+            return []
+        gap = start - speed * t
+        return [Ellipsoid.sphere(middle + gap * side, radius, -speed * side, name='left'),
+                Ellipsoid.sphere(middle - gap * side, radius, speed * side, name='right')]
+    return scene
+
+
+@pytest.mark.parametrize('segment', [0, 1, 2])
+def test_a_pincer_on_a_link_is_escaped(segment: int) -> None:
+    # Upper arm, forearm, wrist 1; the tool is held still meanwhile.
+    result = run_loop(Controller(), Q0, still(START), _pincer(segment), 4.0, marker_rate=20.0,
+                      latency=0.05, noise=0.003, seed=1)
+    assert result.contact_steps == 0
+    assert result.min_clearance > 0.0
+    assert np.linalg.norm(result.tool[-1] - START) < 0.01
+
+
+def test_without_the_horizon_the_pincer_touches() -> None:
+    controller = Controller(task_parameters={'collision_avoidance': {'horizon': 0.0}})
+    result = run_loop(controller, Q0, still(START), _pincer(1), 4.0, marker_rate=20.0,
+                      latency=0.05, noise=0.003, seed=1)
+    assert result.contact_steps > 0
+
+
+def test_a_bad_horizon_is_refused() -> None:
+    with pytest.raises(ValueError, match='horizon'):
+        Controller(task_parameters={'collision_avoidance': {'horizon': -1.0}})
