@@ -74,13 +74,14 @@ def test_sphere_kernels_give_the_pairwise_rows_with_a_horizon() -> None:
         margins = capsule_margins(0.0, kinematics.segment_radii, 0.02, 0,
                                   len(kinematics.capsule_starts))
         k = 0
-        for sphere in spheres:
+        moving = [o for o in spheres if np.any(o.velocity)]
+        for sphere, horizon in [(o, 0.0) for o in spheres] + [(o, HORIZON) for o in moving]:
             for i in range(len(margins)):
                 pair = segment_avoidance(kinematics.capsule_starts[i], kinematics.capsule_ends[i],
                                          kinematics.capsule_start_jacobians[i],
                                          kinematics.capsule_end_jacobians[i], sphere,
                                          margins[i], KAPPA, DT, 0.15, braking=braking,
-                                         horizon=HORIZON)
+                                         horizon=horizon)
                 if np.isfinite(pair.lower[0]):
                     np.testing.assert_allclose(rows.A[k], pair.A[0], atol=1e-6)
                     assert rows.lower[k] == pytest.approx(pair.lower[0], abs=1e-4), trial

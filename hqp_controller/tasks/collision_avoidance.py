@@ -4,8 +4,10 @@ One row per (control capsule, obstacle) pair: n^T J qd >= kappa / dt (d_0 - d) +
 the distance from the capsule's axis to the obstacle's surface, n its gradient and J the
 Jacobian of the closest point (Algorithm 2, Eq. 3.13), bounded further by the braking bound
 (``braking.Braking``, shared with the other avoidance families; ``capsule_margins`` serves the
-environment).
-Spheres are handled for all pairs at once by compiled kernels, other ellipsoids pair by pair.
+environment). A moving obstacle gets a second row per capsule, against its swept volume over the
+prediction horizon (``swept_segment_distance``, ``braking.prediction_gain``,
+docs/latency_budget.md). Spheres are handled for all pairs at once by compiled kernels
+(``sphere_rows``), other ellipsoids pair by pair.
 """
 
 import math
@@ -66,9 +68,12 @@ class CollisionAvoidanceTask(Task):
         obstacles = ObstacleSet.of(state.obstacles)
         # collision_avoidance's order: obstacle by obstacle, the spheres first. Rebuilt
         # only when the obstacles' names or the capsules change (a new /obstacles message).
-        key = (obstacles.row_names, capsules)
+        names = obstacles.row_names
+        if params['horizon'] > 0.0:
+            names = names + moving_subset(obstacles).row_names
+        key = (names, capsules)
         if key != self._sources_key:
-            self.sources = [name for name in obstacles.row_names for _ in range(capsules)]
+            self.sources = [name for name in names for _ in range(capsules)]
             self._sources_key = key
         return collision_avoidance(
             state.kinematics, obstacles, self._kappa(state), state.dt,
@@ -104,8 +109,8 @@ def swept_segment_distance(start: np.ndarray, end: np.ndarray, obstacle: Ellipso
     is 0 when the obstacle recedes (or stands still), ``horizon`` when it still approaches then,
     else found by bisection on the slope's sign: for an ellipsoid to ``horizon`` / 2^9 (the
     distance to within |v| ``horizon`` / 2^10, 0.5 mm at 0.5 m/s and 1 s; each step is an
-    iterative distance), for a sphere as the compiled kernels do (``sphere_rows``). The segment is moved by -tau v instead
-    of the obstacle by tau v: the same distance, normal and t.
+    iterative distance), for a sphere as the compiled kernels do (``sphere_rows``). The segment
+    is moved by -tau v instead of the obstacle by tau v: the same distance, normal and t.
 
     Args:
         start: (3,) segment end point p1, m.
@@ -195,7 +200,10 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     """All avoidance rows of the arm: tool0 (Eq. 3.11) and every link segment (Eq. 3.12).
 
     One row per (capsule, obstacle) pair, obstacle by obstacle (the spheres first, in their
-    order, then the other ellipsoids), tool0 first among the capsules. Spheres are handled for
+    order, then the other ellipsoids), tool0 first among the capsules; with a ``horizon``, then
+    as many rows again in that order for the moving obstacles' swept volumes
+    (``moving_subset``): the rows of where an obstacle is keep braking against it, those of
+    where it will be move a link out of its way early. Spheres are handled for
     all pairs at once by compiled kernels (the rows equal those of ``segment_avoidance``, tool0
     being a segment of length zero); other ellipsoids pair by pair, with the exact distance
     only where their bounding sphere is within reach (``activation``, or ``Braking.reach`` with
@@ -214,7 +222,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
         braking: see ``segment_avoidance``; each obstacle's own ``margin`` adds to the margins.
         horizon: prediction horizon of moving obstacles, s (``segment_avoidance``).
     """
-    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
+    positive(kappa, 'kappa'), positive(dt, 'dt')
     kin = kinematics
     n = kin.tool_jacobian.shape[1]
     # Capsule 0 is tool0, a segment of length zero (p1 = p2, J1 = J2); then the link segments.
@@ -227,6 +235,34 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
                          kin.capsule_end_jacobians[first:last],
                          capsule_margins(tool_radius, kin.segment_radii, safety_distance,
                                          first, last))
+    blocks = _obstacle_rows(capsules, obstacles, kappa, dt, activation, braking, 0.0)
+    if horizon > 0.0:
+        moving = moving_subset(obstacles)
+        if len(moving):
+            blocks += _obstacle_rows(capsules, moving, kappa, dt, activation, braking, horizon)
+    return Rows.concatenate(blocks, 'collision_avoidance', n)
+
+
+def moving_subset(obstacles: ObstacleSet) -> ObstacleSet:
+    """Return the obstacles of ``obstacles`` that move, as a set (kept for the last set asked).
+
+    Their swept volumes get rows of their own after the rows of every obstacle where it is.
+    """
+    cached = _MOVING.get('set')
+    if cached is None or cached[0] is not obstacles:
+        moving = ObstacleSet(o for o in obstacles if bool(np.any(o.velocity)))
+        # The set itself is kept as the key: an id could be reused once it is gone.
+        cached = _MOVING['set'] = (obstacles, moving)
+    return cached[1]
+
+
+_MOVING: Dict[str, Tuple[ObstacleSet, ObstacleSet]] = {}
+
+
+def _obstacle_rows(capsules: _Capsules, obstacles: ObstacleSet, kappa: float, dt: float,
+                   activation: float, braking: Optional[Braking], horizon: float) -> List[Rows]:
+    """Rows of the capsules against ``obstacles``: the spheres first, then the ellipsoids."""
+    gain = kappa / dt
     # Per obstacle, the clearance beyond which no row can be on this tick (``Braking.reach``).
     reach = (np.full(len(obstacles), activation) if braking is None
              else _reaches(obstacles.velocities, capsules.start_j, capsules.end_j, activation,
@@ -243,7 +279,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
     if not obstacles.all_spheres:
         blocks.extend(_ellipsoid_rows(capsules, obstacles, reach, kappa, dt, activation,
                                       braking, horizon))
-    return Rows.concatenate(blocks, 'collision_avoidance', n)
+    return blocks
 
 
 def _ellipsoid_rows(capsules: _Capsules, obstacles: ObstacleSet, reach: np.ndarray,

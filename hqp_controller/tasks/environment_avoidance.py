@@ -83,12 +83,31 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     starts, ends, start_j, end_j, names, margins = _control_segments(
         kin, tuple(capsule_names), first, last,
         capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last))
-    count, shape_count = len(starts), len(environment.shapes)
     shape_names = tuple([shape.name for shape in environment.shapes])
     excluded = tuple([(shape, tuple(exclude[shape])) for shape in shape_names
                       if exclude and exclude.get(shape)])
     sources, skipped = _sources_and_skipped(shape_names, names, excluded)
-    sources = list(sources)
+    return (_shape_rows(environment, (starts, ends, start_j, end_j), margins, skipped,
+                        kappa / dt, activation, braking), list(sources))
+
+
+def _shape_rows(environment: shapes.Environment, segments: Tuple[np.ndarray, ...],
+                margins: np.ndarray, skipped: Optional[np.ndarray], gain: float,
+                activation: float, braking: Optional[Braking]) -> Rows:
+    """Return the rows of ``environment_avoidance``, shape by shape, segment by segment.
+
+    Args:
+        environment: the static shapes, in base_link.
+        segments: starts (S, 3) m, ends (S, 3) m, their Jacobians (S, 3, n) m/rad each.
+        margins: (S,) girth plus safety distance, m.
+        skipped: (K, S) bool, pairs without a row (kept unbounded), or None.
+        gain: kappa / dt, 1/s.
+        activation: a row binds only when the clearance beyond d_0 is below this, m.
+        braking: the braking bound, or None.
+    """
+    starts, ends, start_j, end_j = segments
+    n = start_j.shape[2]
+    size = len(environment.shapes) * len(starts)
     # Beyond this clearance no row can be on this tick (``Braking.reach``, a static shape).
     reach = activation if braking is None else braking.reach(
         activation, closing_speed_bound(np.zeros((1, 3)), start_j, end_j, braking))
@@ -96,18 +115,16 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     far = distance - margins > reach
     if skipped is not None:
         far |= skipped
-    size = shape_count * count
     if far.all():
         # No row can bind: their directions do not matter, only their -inf bounds.
-        return (Rows(np.zeros((size, n)), np.full(size, -np.inf), np.full(size, np.inf),
-                     'environment_avoidance'), sources)
+        return Rows(np.zeros((size, n)), np.full(size, -np.inf), np.full(size, np.inf),
+                    'environment_avoidance')
     jacobians = start_j + t[..., None, None] * (end_j - start_j)
     rows = np.einsum('ksi,ksij->ksj', normal, jacobians).reshape(size, n)
     x = (distance - margins).reshape(size)
-    lower = avoidance_lower(x, rows, np.zeros(size), kappa / dt, activation, braking)
+    lower = avoidance_lower(x, rows, np.zeros(size), gain, activation, braking)
     lower[far.reshape(size)] = -np.inf
-    return (Rows(rows, lower, np.full(size, np.inf), 'environment_avoidance'),
-            sources)
+    return Rows(rows, lower, np.full(size, np.inf), 'environment_avoidance')
 
 
 def _control_segments(kin: Kinematics, capsule_names: Tuple[str, ...], first: int, last: int,
