@@ -160,7 +160,10 @@ def test_a_pincer_on_a_link_is_escaped(segment: int) -> None:
 
 
 def test_without_the_horizon_the_pincer_touches() -> None:
-    controller = Controller(task_parameters={'collision_avoidance': {'horizon': 0.0}})
+    # Both collision_avoidance tasks of the default stack then give the rows of where the
+    # obstacles are: no prediction level.
+    controller = Controller(task_parameters={'collision_avoidance': {'horizon': 0.0,
+                                                                     'present': True}})
     result = run_loop(controller, Q0, still(START), _pincer(1), 4.0, marker_rate=20.0,
                       latency=0.05, noise=0.003, seed=1)
     assert result.contact_steps > 0
@@ -169,3 +172,20 @@ def test_without_the_horizon_the_pincer_touches() -> None:
 def test_a_bad_horizon_is_refused() -> None:
     with pytest.raises(ValueError, match='horizon'):
         Controller(task_parameters={'collision_avoidance': {'horizon': -1.0}})
+
+
+def test_the_swept_rows_alone_are_the_second_block() -> None:
+    rng = np.random.default_rng(2)
+    braking = _braking()
+    kinematics = ROBOT.forward(rng.uniform(-2.5, 2.5, 6))
+    obstacles = _random_obstacles(rng, 5, kinematics.capsule_ends[-1])
+    both = collision_avoidance(kinematics, obstacles, KAPPA, DT, braking=braking,
+                               horizon=HORIZON)
+    swept = collision_avoidance(kinematics, obstacles, KAPPA, DT, braking=braking,
+                                horizon=HORIZON, present=False)
+    moving = sum(bool(np.any(o.velocity)) for o in obstacles)
+    assert moving and swept.size == moving * len(kinematics.capsule_starts)
+    np.testing.assert_array_equal(both.A[-swept.size:], swept.A)
+    np.testing.assert_array_equal(both.lower[-swept.size:], swept.lower)
+    with pytest.raises(ValueError, match='present'):
+        Controller(task_parameters={'collision_avoidance': {'horizon': 0.0, 'present': False}})

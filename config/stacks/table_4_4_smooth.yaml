@@ -29,6 +29,14 @@ levels:
       # Non-adjacent links kept 1 cm apart on their collision hulls (hqp_controller/
       # self_avoidance.py): the forearm and the wrists otherwise fold into each other.
       - {type: self_avoidance, safety_distance: 0.01, activation: 0.15}
+  # Moving obstacles where they will be over the next second (swept volumes,
+  # docs/latency_budget.md): a link in an obstacle's path steps aside early, so two obstacles
+  # closing from opposite sides no longer pinch it. A level of its own below the rows above, so
+  # that this early escape never costs them anything.
+  - name: prediction
+    tasks:
+      - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
+         activation: 0.15, horizon: 1.0, present: false}
   - name: obstacle_avoidance
     tasks:
       # stall_time: a stream that brings tool0 no closer to the goal for 1 s (circling a cluster

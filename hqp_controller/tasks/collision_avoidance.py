@@ -23,7 +23,8 @@ from hqp_controller.tasks.sphere_rows import SPHERE_BISECTIONS, sphere_rows
 from hqp_controller.validation import positive
 import numpy as np
 
-#: Default prediction horizon of moving obstacles, s (``CollisionAvoidanceTask``): see
+#: Prediction horizon of moving obstacles in the default stack's ``prediction`` level, s
+#: (``CollisionAvoidanceTask``'s own default is 0: the thesis's rows); see
 #: docs/latency_budget.md, "Moving obstacles: where they will be".
 HORIZON = 1.0
 
@@ -37,16 +38,17 @@ class CollisionAvoidanceTask(Task):
     max(``activation``, v^2 / (2 a) + v ``latency``) + ``safety_distance`` for the closing speed
     v, so a link never reaches an obstacle because braking started too late. Each obstacle's
     ``margin`` (the distance it may have moved since it was seen, from the obstacle tracker) is
-    added to its clearance. A moving obstacle is avoided where it will be over the next
-    ``horizon`` s (its swept volume, ``prediction_gain``), so a link in its path gets out of
-    the way sideways before it arrives. ``braking: false, horizon: 0`` gives the thesis's
-    rows alone.
+    added to its clearance. With ``horizon`` > 0 a moving obstacle is also avoided where it will
+    be over the next ``horizon`` s (its swept volume, ``prediction_gain``), so a link in its path
+    gets out of the way sideways before it arrives; ``present: false`` keeps only those rows,
+    for a level of their own (the default stack's ``prediction``). ``braking: false`` (and the
+    default ``horizon: 0``) gives the thesis's rows alone.
     """
 
     type_name = 'collision_avoidance'
     defaults = {'name': None, 'segments': True, 'tool': True, 'tool_radius': 0.0,
                 'safety_distance': 0.02, 'activation': 0.1, 'kappa': None, 'braking': True,
-                'latency': LATENCY, 'horizon': HORIZON}
+                'latency': LATENCY, 'horizon': 0.0, 'present': True}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -55,6 +57,9 @@ class CollisionAvoidanceTask(Task):
         if not (isinstance(horizon, (int, float)) and 0.0 <= horizon <= 10.0):
             raise ValueError(f'collision_avoidance: horizon must be a number of s in [0, 10], '
                              f'got {horizon!r}')
+        if not self.params['present'] and not horizon > 0.0:
+            raise ValueError('collision_avoidance: present: false (the swept-volume rows alone) '
+                             'needs a horizon > 0')
         self.sources: List[str] = []
         self._sources_key: Optional[tuple] = None
 
@@ -68,7 +73,8 @@ class CollisionAvoidanceTask(Task):
         obstacles = ObstacleSet.of(state.obstacles)
         # collision_avoidance's order: obstacle by obstacle, the spheres first. Rebuilt
         # only when the obstacles' names or the capsules change (a new /obstacles message).
-        names = obstacles.row_names
+        present = bool(params['present'])
+        names = obstacles.row_names if present else ()
         if params['horizon'] > 0.0:
             names = names + moving_subset(obstacles).row_names
         key = (names, capsules)
@@ -80,7 +86,7 @@ class CollisionAvoidanceTask(Task):
             safety_distance=safety, activation=float(params['activation']),
             segments=bool(params['segments']), tool=bool(params['tool']),
             tool_radius=float(params['tool_radius']), braking=braking,
-            horizon=float(params['horizon']))
+            horizon=float(params['horizon']), present=present)
 
 
 def _avoidance_row(result: SegmentDistance, tau: float, point_jacobian: np.ndarray,
@@ -196,7 +202,7 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
                         dt: float, safety_distance: float = 0.02, activation: float = 0.1,
                         segments: bool = True, tool: bool = True,
                         tool_radius: float = 0.0, braking: Optional[Braking] = None,
-                        horizon: float = 0.0) -> Rows:
+                        horizon: float = 0.0, present: bool = True) -> Rows:
     """All avoidance rows of the arm: tool0 (Eq. 3.11) and every link segment (Eq. 3.12).
 
     One row per (capsule, obstacle) pair, obstacle by obstacle (the spheres first, in their
@@ -221,6 +227,9 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
         tool_radius: girth around tool0 (e.g. a tool), m.
         braking: see ``segment_avoidance``; each obstacle's own ``margin`` adds to the margins.
         horizon: prediction horizon of moving obstacles, s (``segment_avoidance``).
+        present: include the rows of where the obstacles are; without them only the swept
+            volumes' rows (a level of their own below the hard avoidance level, so that the
+            early escape never costs the rows of where the obstacles are).
     """
     positive(kappa, 'kappa'), positive(dt, 'dt')
     kin = kinematics
@@ -235,7 +244,8 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
                          kin.capsule_end_jacobians[first:last],
                          capsule_margins(tool_radius, kin.segment_radii, safety_distance,
                                          first, last))
-    blocks = _obstacle_rows(capsules, obstacles, kappa, dt, activation, braking, 0.0)
+    blocks = (_obstacle_rows(capsules, obstacles, kappa, dt, activation, braking, 0.0)
+              if present else [])
     if horizon > 0.0:
         moving = moving_subset(obstacles)
         if len(moving):
