@@ -5,11 +5,14 @@ against dense sampling, the kernels against the pairwise rows, static obstacles 
 escape gain, and the pincer (two spheres closing on a link from opposite sides) in closed loop.
 """
 
+import copy
+
 from closed_loop import run_loop, still
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
 from hqp_controller.segment_distance import segment_distance
+from hqp_controller.stack_presets import preset_path
 from hqp_controller.tasks.braking import Braking, prediction_gain
 from hqp_controller.tasks.collision_avoidance import (capsule_margins, collision_avoidance,
                                                       HORIZON, segment_avoidance,
@@ -17,8 +20,11 @@ from hqp_controller.tasks.collision_avoidance import (capsule_margins, collision
 import numpy as np
 import pytest
 from ros_graph import Q0, START
+import yaml
 
 ROBOT = UR10Model()
+#: The nodes' default stack (config/controller.yaml), with its prediction level.
+DEFAULT_STACK = 'table_4_4_smooth'
 DT = 0.01
 KAPPA = 0.2
 
@@ -152,26 +158,36 @@ def _pincer(segment: int, speed: float = 0.3, radius: float = 0.1, start: float 
 @pytest.mark.parametrize('segment', [0, 1, 2])
 def test_a_pincer_on_a_link_is_escaped(segment: int) -> None:
     # Upper arm, forearm, wrist 1; the tool is held still meanwhile.
-    result = run_loop(Controller(), Q0, still(START), _pincer(segment), 4.0, marker_rate=20.0,
-                      latency=0.05, noise=0.003, seed=1)
+    result = run_loop(Controller(DEFAULT_STACK), Q0, still(START), _pincer(segment), 4.0,
+                      marker_rate=20.0, latency=0.05, noise=0.003, seed=1)
     assert result.contact_steps == 0
     assert result.min_clearance > 0.0
     assert np.linalg.norm(result.tool[-1] - START) < 0.01
 
 
-def test_without_the_horizon_the_pincer_touches() -> None:
-    # Both collision_avoidance tasks of the default stack then give the rows of where the
-    # obstacles are: no prediction level.
-    controller = Controller(task_parameters={'collision_avoidance': {'horizon': 0.0,
-                                                                     'present': True}})
-    result = run_loop(controller, Q0, still(START), _pincer(1), 4.0, marker_rate=20.0,
-                      latency=0.05, noise=0.003, seed=1)
-    assert result.contact_steps > 0
+def test_the_prediction_level_is_what_escapes_the_pincer() -> None:
+    # Table 4.4 (the thesis's rows of where the obstacles are): the forearm is pinched. The
+    # same stack with the default stack's prediction level under its avoidance level: clear.
+    with open(preset_path('table_4_4'), encoding='utf-8') as stream:
+        thesis = yaml.safe_load(stream)
+    predicting = copy.deepcopy(thesis)
+    names = [level['name'] for level in thesis['levels']]
+    level = names.index('collision_avoidance')
+    (avoidance,) = [task for task in thesis['levels'][level]['tasks']
+                    if task['type'] == 'collision_avoidance']
+    predicting['levels'].insert(level + 1, {'name': 'prediction', 'tasks': [
+        dict(avoidance, horizon=HORIZON, present=False)]})
+    touched = run_loop(Controller(stack=thesis), Q0, still(START), _pincer(1), 4.0,
+                       marker_rate=20.0, latency=0.05, noise=0.003, seed=1)
+    assert touched.contact_steps > 0
+    escaped = run_loop(Controller(stack=predicting), Q0, still(START), _pincer(1), 4.0,
+                       marker_rate=20.0, latency=0.05, noise=0.003, seed=1)
+    assert escaped.contact_steps == 0 and escaped.min_clearance > 0.0
 
 
 def test_a_bad_horizon_is_refused() -> None:
     with pytest.raises(ValueError, match='horizon'):
-        Controller(task_parameters={'collision_avoidance': {'horizon': -1.0}})
+        Controller(DEFAULT_STACK, task_parameters={'collision_avoidance': {'horizon': -1.0}})
 
 
 def test_the_swept_rows_alone_are_the_second_block() -> None:
@@ -188,4 +204,5 @@ def test_the_swept_rows_alone_are_the_second_block() -> None:
     np.testing.assert_array_equal(both.A[-swept.size:], swept.A)
     np.testing.assert_array_equal(both.lower[-swept.size:], swept.lower)
     with pytest.raises(ValueError, match='present'):
-        Controller(task_parameters={'collision_avoidance': {'horizon': 0.0, 'present': False}})
+        Controller(DEFAULT_STACK, task_parameters={'collision_avoidance': {'horizon': 0.0,
+                                                                          'present': False}})
