@@ -204,5 +204,5 @@ def test_the_swept_rows_alone_are_the_second_block() -> None:
     np.testing.assert_array_equal(both.A[-swept.size:], swept.A)
     np.testing.assert_array_equal(both.lower[-swept.size:], swept.lower)
     with pytest.raises(ValueError, match='present'):
-        Controller(DEFAULT_STACK, task_parameters={'collision_avoidance': {'horizon': 0.0,
-                                                                          'present': False}})
+        Controller(DEFAULT_STACK, task_parameters={
+            'collision_avoidance': {'horizon': 0.0, 'present': False}})
