@@ -219,9 +219,10 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
 
 
 @pytest.mark.xfail(strict=True, reason='issue 13 acceptance not met yet: in sweep_7_0012 two '
-                   'ellipsoids close on the upper arm from opposite sides at 0.25 m/s each; their '
-                   'rows cannot both be met and the arm is pinched (-6 cm); the scene classifier '
-                   'does not call such a pincer unavoidable')
+                   'ellipsoids close on the upper arm from opposite sides at 0.25 m/s each and '
+                   'pinch it (-6 cm), the default stack\'s prediction level (swept volumes) '
+                   'notwithstanding (bench/results/sweep_contacts.md); the scene classifier does '
+                   'not call such a pincer unavoidable')
 def test_campaign_avoidable_scenes_touch_nothing(campaign) -> None:
     # Every kind of sim ground-truth contact: obstacles, environment (pedestal, floor), self.
     _, outcome = campaign
