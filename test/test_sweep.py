@@ -220,7 +220,7 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
 
 @pytest.mark.xfail(strict=True, reason='issue 13 acceptance not met yet: in sweep_7_0012 two '
                    'ellipsoids close on the upper arm from opposite sides at 0.25 m/s each and '
-                   'pinch it (-6 cm), the default stack\'s prediction level (swept volumes) '
+                   'pinch it (-6 cm), the default stack prediction level (swept volumes) '
                    'notwithstanding (bench/results/sweep_contacts.md); the scene classifier does '
                    'not call such a pincer unavoidable')
 def test_campaign_avoidable_scenes_touch_nothing(campaign) -> None:
