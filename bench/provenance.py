@@ -1,20 +1,17 @@
 """What a benchmark report says about the tree and the machine load it was timed on."""
 
 import os
-import subprocess
+import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:
+    sys.path.insert(0, ROOT)
+
+from hqp_dmp.run_metadata import git_commit  # noqa: E402
 
 
 def provenance() -> str:
     """Return the commit of the tree being timed and the load average now (1, 5, 15 min)."""
-    try:
-        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, check=True,
-                                capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
-                               cwd=ROOT, check=True, capture_output=True, text=True).stdout
-        commit += ' (with uncommitted changes)' if dirty.strip() else ''
-    except (OSError, subprocess.CalledProcessError):
-        commit = 'unknown (not a git checkout)'
+    commit = git_commit(ROOT) or 'unknown (not a git checkout)'
     load = ', '.join(f'{value:.1f}' for value in os.getloadavg())
     return f'Commit: {commit}; load average (1, 5, 15 min): {load}.'

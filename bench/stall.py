@@ -137,8 +137,7 @@ def _spin(executor: SingleThreadedExecutor) -> None:
         pass  # rclpy shut down at the end of the run
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the scenarios against the controller executable and write the report."""
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=20.0)
     parser.add_argument('--nice', type=int, default=0,
@@ -153,7 +152,12 @@ def main(argv: list[str] | None = None) -> int:
                         help='comma-separated scenario keys to run (steady always runs): '
                         + ', '.join(k for k, *_ in SCENARIOS[1:]))
     parser.add_argument('--out', default=os.path.join(ROOT, 'bench', 'results', 'stall.md'))
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the scenarios against the controller executable and write the report."""
+    args = _parser().parse_args(argv)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', '13')
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)

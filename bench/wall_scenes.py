@@ -69,109 +69,19 @@ import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from results_file import machine_line, publish  # noqa: E402
+from results_file import publish  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, String, UInt32  # noqa: E402
-from ur10_sim_bridge.sim import UR10Sim  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+from wall_scene_report import report  # noqa: E402
+from wall_scene_specs import make_scenes, SECONDS, STILL_FROM, WallScene  # noqa: E402
 import yaml  # noqa: E402
 
-Q0 = (0.6106, -0.1697, 1.4811, -2.0587, -1.5797, 0.0)
 TRUTH_TOPIC = '/sim/true_obstacles'
 TRUTH_RATE = 100.0
 #: Hz: the sim bridge's state rate (config/sim_bridge.yaml's publish_rate).
 SIM_RATE = 125.0
 RATE = 100.0
 GOAL_TIME = scenes.GOAL_TIME
-HEAD_ON = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, -1.0),
-           'xy': (1.0, 1.0, 0.0)}
-HEAD_ON_SPEED, HEAD_ON_RADIUS, HEAD_ON_DISTANCE, HEAD_ON_VANISH = 0.3, 0.1, 0.6, 3.0
-STATIC_SIDES = {'below': (0.0, 0.0, -1.0), 'beside': (1.0, -1.0, 0.0)}
-STATIC_RADIUS, STATIC_CLEARANCE = 0.1, 0.05
-#: s of wall time each kind of scene runs after its start.
-SECONDS = {'head_on': 5.0, 'static_jitter': 6.0, 'sweep': 12.0}
-#: s: the motion of a static-jitter scene is measured from here on (start-up transients out).
-STILL_FROM = 1.0
-
-
-@dataclass
-class WallScene:
-    """One scene: where the arm starts, what it is told, and the obstacles' true motion.
-
-    Attributes:
-        name: row name.
-        kind: ``head_on``, ``static_jitter`` or ``sweep``.
-        scenario: the scenario data (``Scenario.from_dict``) the nodes' parameters come from.
-        goal: (3,) m, base_link.
-        obstacles: the true obstacles (``scenes.SceneObstacle``, moving from t = 0).
-        vanish: s after which the obstacles are removed (inf: never).
-        label: the scene's class (``scenes.classify``'s label for sweep scenes).
-    """
-
-    name: str
-    kind: str
-    scenario: dict
-    goal: np.ndarray
-    obstacles: list
-    vanish: float = math.inf
-    label: str = 'avoidable, goal free'
-
-
-def _still_scenario(name: str, seconds: float) -> dict:
-    return {'name': name, 'duration': seconds, 'initial_q': list(Q0), 'mode': 'attractor',
-            'sim': {'mode': 'servo'}}
-
-
-def _sphere(center: np.ndarray, radius: float, velocity: np.ndarray | None = None
-            ) -> scenes.SceneObstacle:
-    return scenes.SceneObstacle(center=tuple(float(v) for v in center),
-                                semi_axes=(radius,) * 3,
-                                velocity=tuple(float(v) for v in (
-                                    np.zeros(3) if velocity is None else velocity)))
-
-
-def _at_clearance(sim: UR10Sim, tool: np.ndarray, direction: np.ndarray, radius: float,
-                  clearance: float) -> np.ndarray:
-    """Return the centre (3,) m on ``direction`` from the tool at that mesh clearance."""
-    unit = direction / np.linalg.norm(direction)
-    low, high = radius, radius + 1.0
-    for _ in range(40):
-        middle = 0.5 * (low + high)
-        sim.set_obstacles([Ellipsoid.sphere(tool + unit * middle, radius)])
-        low, high = (middle, high) if sim.clearance() < clearance else (low, middle)
-    sim.set_obstacles([])
-    return tool + unit * high
-
-
-def make_scenes(count: int, seed: int) -> list[WallScene]:
-    """Return ``count`` scenes: the four head-on, the two static-jitter, then sweep scenes."""
-    sim = UR10Sim(mode='servo', q0=list(Q0))
-    tool = np.asarray(sim.tool0_pose()[0], dtype=float)
-    chosen: list[WallScene] = []
-    for axis, direction in HEAD_ON.items():
-        unit = np.asarray(direction) / np.linalg.norm(direction)
-        center = tool + unit * (HEAD_ON_DISTANCE + HEAD_ON_RADIUS)
-        chosen.append(WallScene(
-            f'head_on_{axis}', 'head_on', _still_scenario(f'head_on_{axis}', SECONDS['head_on']),
-            tool, [_sphere(center, HEAD_ON_RADIUS, -HEAD_ON_SPEED * unit)], HEAD_ON_VANISH))
-    for side, direction in STATIC_SIDES.items():
-        center = _at_clearance(sim, tool, np.asarray(direction), STATIC_RADIUS, STATIC_CLEARANCE)
-        chosen.append(WallScene(
-            f'static_jitter_{side}', 'static_jitter',
-            _still_scenario(f'static_jitter_{side}', SECONDS['static_jitter']), tool,
-            [_sphere(center, STATIC_RADIUS)]))
-    sim.close()
-    workspace = scenes.Workspace()
-    index = 0
-    while len(chosen) < count:
-        scene = scenes.generate_scene(seed, index, SECONDS['sweep'], '', workspace)
-        index += 1
-        classification = scenes.classify(scene, workspace)
-        if not classification.avoidable:
-            continue
-        chosen.append(WallScene(scene.name, 'sweep', scene.to_scenario_dict(),
-                                np.array(scene.goal), list(scene.obstacles),
-                                label=classification.label))
-    return chosen[:count]
 
 
 @dataclass
@@ -466,73 +376,6 @@ def main(argv: list[str] | None = None) -> int:
     args.load = os.getloadavg()
     publish(report(rows, args), args.out)
     return 0
-
-
-def _commit() -> str:
-    try:
-        commit = subprocess.run(['git', 'rev-parse', '--short', 'HEAD'], cwd=ROOT, text=True,
-                                capture_output=True, check=True).stdout.strip()
-        dirty = subprocess.run(['git', 'status', '--porcelain', '--untracked-files=no'],
-                               cwd=ROOT, text=True, capture_output=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return 'unknown'
-    return commit + (' +changes' if dirty.strip() else '')
-
-
-def _contact_text(row: dict[str, Any]) -> str:
-    if not row.get('contact_states'):
-        return '0'
-    pairs = ', '.join(f'{robot}-{other} ({kind})' for robot, other, kind in row['pairs'])
-    return f'{row["contact_states"]}: {pairs}'
-
-
-def report(rows: list[dict[str, Any]], args: argparse.Namespace) -> str:
-    """Format the rows as ``bench/results/wall_scenes.md``."""
-    options = (f' --scenes {args.scenes} --seed {args.seed} --noise {args.noise:g} '
-               f'--marker-rate {args.marker_rate:g}' + (f' --nice {args.nice}' if args.nice
-                                                        else '')
-               + (f' --priority {args.priority}' if args.priority else '')
-               + (f' --sim-priority {args.sim_priority}' if args.sim_priority else '')
-               + (f' --controller-chrt {args.controller_chrt}' if args.controller_chrt
-                  else '')
-               + (f' --only {args.only}' if args.only else ''))
-    done = [r for r in rows if 'error' not in r]
-    touching = [r for r in done if r['contact_states']]
-    static = [r for r in done if r['kind'] == 'static_jitter']
-    lines = ['# Scenes on wall time with the three processes', '',
-             machine_line() + ' Load average at the end (1, 5, 15 min): '
-             + ', '.join(f'{v:.1f}' for v in args.load) + f'. Commit: {_commit()}. '
-             f'Wall time of the run: {args.wall / 60.0:.1f} min.', '',
-             f'Command: `.venv/bin/python bench/wall_scenes.py{options}`', '',
-             f'Scenes run: {len(done)} of {len(rows)}; with a contact (sim ground truth, '
-             f'obstacles, environment and self): {len(touching)}; min clearance over all: '
-             + (f'{min(r["min_clearance"] for r in done) * 100.0:.1f} cm' if done else 'n/a')
-             + '; static-jitter scenes, commanded RMS from '
-             f'{STILL_FROM:g} s: '
-             + (', '.join(f'{r["command_rms"]:.2g} rad/s' for r in static) or 'n/a') + '.', '',
-             '| scene | class | mode | obstacles (moving) | contact states: pairs | '
-             'min clearance (cm) | goal error (cm) | tool from goal, max (cm) | '
-             'command RMS (rad/s) | commands of 100 Hz | sim states of 125 Hz | last status |',
-             '|---|---|---|---|---|---|---|---|---|---|---|---|']
-    for r in rows:
-        if 'error' in r:
-            lines.append(f'| {r["name"]} | {r["error"]} ||||||||||')
-            continue
-        travel = f'{r["tool_travel"] * 100.0:.1f}' if r['kind'] != 'sweep' else ''
-        lines.append(
-            f'| {r["name"]} | {r["label"]} | {r["mode"]} | {r["obstacles"]} ({r["moving"]}) '
-            f'| {_contact_text(r)} | {r["min_clearance"] * 100.0:.1f} '
-            f'| {r["goal_error"] * 100.0:.1f} | {travel} '
-            f'| {r["command_rms"]:.3g} | {r["kept"]:.0f} % | {r["sim_kept"]:.0f} % '
-            f'| {r["status"]} |')
-    lines += ['', 'Contact states: `/sim/contacts` messages (one per sim state, 125 Hz) with a '
-              'contact, from the start of the scene; every sample is timed by its DDS source '
-              'time, so what this process takes in late still counts where it happened. '
-              'Goal error: the tool (`/hqp/end_effector`) at the end.'
-              " Command RMS: of every joint's commanded speed from "
-              f'{STILL_FROM:g} s on. Head-on and static-jitter scenes hold the tool where it '
-              'starts (attractor, goal = the start).', '']
-    return '\n'.join(lines)
 
 
 if __name__ == '__main__':
