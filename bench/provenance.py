@@ -8,6 +8,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from hqp_dmp.run_metadata import git_commit  # noqa: E402
+from results_file import machine_line  # noqa: E402
 
 
 def provenance() -> str:
@@ -15,3 +16,8 @@ def provenance() -> str:
     commit = git_commit(ROOT) or 'unknown (not a git checkout)'
     load = ', '.join(f'{value:.1f}' for value in os.getloadavg())
     return f'Commit: {commit}; load average (1, 5, 15 min): {load}.'
+
+
+def report_head(title: str, command: str) -> list[str]:
+    """Return a report's first lines: its title, the command, the machine and the provenance."""
+    return [f'# {title}', '', f'Command: `{command}`', '', machine_line(), '', provenance(), '']

@@ -55,8 +55,8 @@ from hqp_controller.targets import Target  # noqa: E402
 import mink  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
-from provenance import provenance  # noqa: E402
-from results_file import machine_line, publish  # noqa: E402
+from provenance import report_head  # noqa: E402
+from results_file import publish  # noqa: E402
 from tick_load import report_load, run_load  # noqa: E402
 from tick_many import report_many, run_many  # noqa: E402
 from tick_scene import (paired_ticks, PERIOD, SEED, SPHERES, START,  # noqa: E402
@@ -155,15 +155,7 @@ def report(result: Dict[str, object], command: str) -> str:
         ('median <= 2.5x mink step', ratio <= TARGETS['ratio']),
         ('median <= 1.0x mink step (issue 17)', ratio <= TARGETS['issue_17_ratio']),
     ]
-    lines = [
-        '# Controller tick vs weighted differential IK (mink)',
-        '',
-        f'Command: `{command}`',
-        '',
-        machine_line(),
-        '',
-        provenance(),
-        '',
+    lines = report_head('Controller tick vs weighted differential IK (mink)', command) + [
         'Scene: UR10, Table 4.4 stack (safety bounds / collision avoidance of tool0 and 5 link '
         'segments / adaptive stream / tracking), two overlapping spheres r = 0.15 m at '
         '(0.9, 0.1, 0.2) and (0.7, 0.1, 0.2), a 100 Hz target sweeping y in [-0.3, 0.5] m at '

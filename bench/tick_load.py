@@ -10,8 +10,7 @@ from typing import Dict, List
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 import numpy as np
-from provenance import provenance
-from results_file import machine_line
+from provenance import report_head
 from tick_scene import paired_ticks, SEED, SPHERES, START, stats
 
 
@@ -79,15 +78,8 @@ def report_load(result: Dict[str, object], command: str) -> str:
     kind = 'ellipsoids' if result['ellipsoids'] else 'spheres'
     shape = ('ellipsoids with the centres of these spheres, semi-axes 1.6, 1 and 0.6 times the '
              'radius, seeded random orientations: ' if result['ellipsoids'] else '')
-    lines = [
-        '# Controller tick under load: 10 obstacles x all link segments at 100 Hz',
-        '',
-        f'Command: `{command}`',
-        '',
-        machine_line(),
-        '',
-        provenance(),
-        '',
+    title = 'Controller tick under load: 10 obstacles x all link segments at 100 Hz'
+    lines = report_head(title, command) + [
         'Scene: the loop of `bench/tick.py` (UR10, Table 4.4 stack, 100 Hz target sweeping y in '
         f'[-0.3, 0.5] m at x = 0.8, z = 0.3, kinematic closed loop) with ten {kind}: {shape}five '
         'of r = 0.05 m 0.17 m off the midpoints of the five link segments at the start, five of '

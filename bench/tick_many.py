@@ -14,8 +14,7 @@ from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.targets import Target
 import numpy as np
-from provenance import provenance
-from results_file import machine_line
+from provenance import report_head
 from tick_scene import paired_ticks, PERIOD, SEED, SPHERES, START, stats, target_at
 
 
@@ -93,15 +92,7 @@ def report_many(result: Dict[str, object], command: str) -> str:
               'far_list': '200 spheres > 1 m from the arm (list)',
               'near': '200 spheres 0.15-0.6 m from the arm (ObstacleSet)',
               'near_list': '200 spheres 0.15-0.6 m from the arm (list)'}
-    lines = [
-        '# Controller tick with 200 obstacles, near and far',
-        '',
-        f'Command: `{command}`',
-        '',
-        machine_line(),
-        '',
-        provenance(),
-        '',
+    lines = report_head('Controller tick with 200 obstacles, near and far', command) + [
         'Scene: the loop of `bench/tick.py` (UR10, Table 4.4 stack, target sweeping y in '
         '[-0.3, 0.5] m, two spheres) drives q. At every tick, at the same q and target, three '
         'more controllers are stepped in turn: no obstacles; 200 spheres r = 0.05 m 2.5-4 m from '
