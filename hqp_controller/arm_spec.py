@@ -188,6 +188,26 @@ def _own_inertia(body: mujoco.MjsBody) -> List[Inertia]:
     return [(float(body.mass), np.array(body.ipos, dtype=float), rotation @ local @ rotation.T)]
 
 
+def _add_hinge(spec: mujoco.MjSpec, body: mujoco.MjsBody, joint: UrdfJoint,
+               pose: np.ndarray) -> mujoco.MjsBody:
+    """Add ``joint``'s child body at ``pose`` (4, 4) in ``body``, its hinge and its motor.
+
+    Raises:
+        ValueError: the joint is not revolute.
+    """
+    if joint.kind != 'revolute':
+        raise ValueError(f'joint {joint.name}: unsupported type {joint.kind}')
+    child = body.add_body(name=joint.child, pos=pose[:3, 3], quat=_matrix_quaternion(pose))
+    child.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=joint.axis,
+                    range=[joint.lower, joint.upper], limited=mujoco.mjtLimited.mjLIMITED_TRUE)
+    actuator = spec.add_actuator(name=joint.name, target=joint.name,
+                                 trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                                 ctrlrange=[-joint.effort, joint.effort],
+                                 ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
+    actuator.set_to_motor()
+    return child
+
+
 def add_arm(spec: mujoco.MjSpec, base: mujoco.MjsBody, description: RobotDescription,
             contype: int, conaffinity: int) -> None:
     """Add the arm's links below ``base`` (the description's base frame, already in ``spec``).
@@ -230,18 +250,7 @@ def add_arm(spec: mujoco.MjSpec, base: mujoco.MjsBody, description: RobotDescrip
             if joint.kind == 'fixed' or joint.name not in description.joint_names:
                 pending.append((body, child_pose, joint.child))
                 continue
-            if joint.kind != 'revolute':
-                raise ValueError(f'joint {joint.name}: unsupported type {joint.kind}')
-            child = body.add_body(name=joint.child, pos=child_pose[:3, 3],
-                                  quat=_matrix_quaternion(child_pose))
-            child.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=joint.axis,
-                            range=[joint.lower, joint.upper],
-                            limited=mujoco.mjtLimited.mjLIMITED_TRUE)
-            actuator = spec.add_actuator(name=joint.name, target=joint.name,
-                                         trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                                         ctrlrange=[-joint.effort, joint.effort],
-                                         ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE)
-            actuator.set_to_motor()
+            child = _add_hinge(spec, body, joint, child_pose)
             pending.insert(0, (child, np.eye(4), joint.child))
     for body, parts in carried.values():
         mass, center, inertia = _merged_inertia(_own_inertia(body) + parts)

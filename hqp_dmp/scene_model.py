@@ -55,7 +55,7 @@ COLUMN_BOTTOM = np.array([0.0, 0.0, -PEDESTAL_HEIGHT])
 COLUMN_TOP = np.array([0.0, 0.0, 0.2154])
 COLUMN_RADIUS = 0.095
 #: Radius about the goal that must be free for the goal to count as free (wrist_3's girth,
-#: hqp_controller.robot_description.UR10_SEGMENTS), plus ``CLEARANCE``, m.
+#: hqp_controller.shipped_robots.UR10_SEGMENTS), plus ``CLEARANCE``, m.
 GOAL_TOOL_RADIUS = 0.047
 #: The goal must be free from this fraction of the duration to the end, s/s: by then the arm
 #: should have arrived (tracking: the DMP's tau is half the duration).

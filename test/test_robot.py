@@ -4,7 +4,7 @@ The link girths are checked against the meshes for every robot in test_robot_des
 """
 
 from hqp_controller.robot import segment_closest_point, UR10Model
-from hqp_controller.robot_description import UR10_SEGMENTS as LINK_SEGMENTS
+from hqp_controller.shipped_robots import UR10_SEGMENTS as LINK_SEGMENTS
 import numpy as np
 import pytest
 

@@ -7,8 +7,8 @@ from hqp_controller.capsules import (capsule_gap, fit_capsule, fitted_segments, 
                                      LinkSegment, refined_triangles, segment_distances)
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
-from hqp_controller.robot_description import (DEFAULT_ACCELERATION_LIMIT, from_urdf, load,
-                                              SHIPPED, UR10_SEGMENTS)
+from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, from_urdf, load
+from hqp_controller.shipped_robots import SHIPPED, UR10_SEGMENTS
 from hqp_controller.urdf import link_triangles, read_stl
 import mujoco
 import numpy as np

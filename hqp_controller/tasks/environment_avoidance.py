@@ -25,7 +25,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
 from hqp_controller.robot import Kinematics
-from hqp_controller.robot_description import UR10_SEGMENTS
+from hqp_controller.shipped_robots import UR10_SEGMENTS
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of, check_latency
 from hqp_controller.tasks.collision_avoidance import capsule_margins, closing_speed_bound
