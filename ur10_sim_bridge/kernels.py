@@ -100,7 +100,7 @@ PAIR_STATE = 26
 
 @compiled(MATRIX, MATRIX, INT, INT, MATRIX, INT, inline=True)
 def _store_relative_pose(positions: np.ndarray, rotations: np.ndarray, a: int, b: int,
-                        state: np.ndarray, k: int) -> None:
+                         state: np.ndarray, k: int) -> None:
     """Write geom b's pose relative to geom a into row ``k`` of the state, from CURRENT_START.
 
     The pose is (r, R) = (Ra^T (xb - xa), Ra^T Rb), R row-major (R[i, j] at 3 i + j).
