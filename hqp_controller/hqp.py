@@ -153,6 +153,11 @@ class HQPSolver:
         self._last_names: List[str] = []
         self._last_signature: Optional[Tuple] = None
 
+    @property
+    def warm_start_keys(self) -> Tuple:
+        """The last stack's warm-start keys, one (position, name, rows) per level."""
+        return self._last_keys
+
     def _keys(self, levels: Sequence[Level]) -> Tuple[Tuple[Tuple, ...], Tuple[int, ...]]:
         """Validate the levels; return their warm-start keys and row counts.
 

@@ -42,9 +42,10 @@ class ScenarioUser(Node):
         self._deleted: set[int] = set()
         self._markers: dict[int, Marker] = {}
         self._moving = [o.moving for o in scenario.obstacles]
-        self.create_timer(period, self._on_tick)
+        self.create_timer(period, self.on_tick)
 
-    def _on_tick(self) -> None:
+    def on_tick(self) -> None:
+        """Publish the goals and obstacles due at the clock's time now (the timer's callback)."""
         now = self.get_clock().now()
         t = now.nanoseconds * 1e-9
         stamp = now.to_msg()
@@ -76,7 +77,7 @@ class ScenarioUser(Node):
         if markers.markers:
             self._obstacle_pub.publish(markers)
         if self._ground_truth is not None:
-            truth = tuple((o.marker_id, self._velocity(o, t, evaluated)) for o in present)
+            truth = tuple((o.marker_id, self.obstacle_velocity(o, t, evaluated)) for o in present)
             if truth != self._truth:
                 self._ground_truth(present)
                 self._truth = truth
@@ -100,8 +101,8 @@ class ScenarioUser(Node):
         return marker
 
     @staticmethod
-    def _velocity(obstacle: ScenarioObstacle, t: float, evaluated: dict[int, Any]
-                  ) -> tuple[float, ...]:
+    def obstacle_velocity(obstacle: ScenarioObstacle, t: float, evaluated: dict[int, Any]
+                          ) -> tuple[float, ...]:
         """Return the velocity (m/s) of a present obstacle at ``t`` (``obstacle.at(t)``'s)."""
         if len(obstacle.keyframes) == 1:
             # As ScenarioObstacle.at, with no Ellipsoid to build.

@@ -51,9 +51,9 @@ from hqp_dmp_ros import conversions
 from hqp_dmp_ros.controller_inputs import ControllerInputs
 from hqp_dmp_ros.controller_params import LIVE_PARAMETERS, make_controller, parameters
 from hqp_dmp_ros.controller_params import PARAMETERS  # noqa: F401 - imported from here
-from hqp_dmp_ros.controller_status import _percentile  # noqa: F401 - imported from here
 from hqp_dmp_ros.controller_status import status_level, StatusReport
 from hqp_dmp_ros.controller_stops import ControllerStops
+from hqp_dmp_ros.controller_view import ControllerView
 from hqp_dmp_ros.input_checks import InputGuard
 from hqp_dmp_ros.joint_state_gate import StartGate, take_newest
 from hqp_dmp_ros.obstacle_input import CappedTracker
@@ -69,7 +69,7 @@ COMMAND_TOPIC = '/forward_velocity_controller/commands'
 SWITCH_INTERVAL = 0.0005
 
 
-class ControllerNode(ControllerInputs, ControllerStops, Node):
+class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
     """The HQP controller behind the UR driver's velocity interface (see module docstring)."""
 
     def __init__(self, **kwargs: Any) -> None:

@@ -48,8 +48,8 @@ class StatusReport:
         values['window_ticks'] = len(self.window['node_tick_cpu_us'])
         for key, samples in self.window.items():
             samples.sort()
-            values[f'{key}_p50'] = _percentile(samples, 50.0)
-            values[f'{key}_p99'] = _percentile(samples, 99.0)
+            values[f'{key}_p50'] = percentile(samples, 50.0)
+            values[f'{key}_p99'] = percentile(samples, 99.0)
             samples.clear()
         for key, value in diagnostics.items():
             _flatten(values, key, value)
@@ -104,8 +104,8 @@ def status_level(controlling: bool, watchdog: str, reference: str, faulted: bool
     return DiagnosticStatus.OK, reference
 
 
-def _percentile(ordered: list[float], q: float) -> float:
-    """``numpy.percentile(ordered, q)`` (linear, to the bit) of sorted samples; nan if none.
+def percentile(ordered: list[float], q: float) -> float:
+    """Return numpy's linear percentile ``q`` of sorted samples, to the bit; nan if none.
 
     A status carries eight of these: numpy's call overhead would cost more than the sort.
     """

@@ -118,6 +118,9 @@ class ObstacleTracker:
         max_obstacle_speed: fastest obstacle believed, m/s.
         max_acceleration: largest change of the velocity estimate, m/s^2.
         deadband: displacement over the window, m, below which an obstacle is static.
+        shortcuts: skip the refit of a still obstacle's repeated pose and return the last list
+            while it holds (off: every pose refitted, every list rebuilt; the reference the
+            shortcuts are tested against).
         rejected: counts of refused markers by reason (shown in ``/hqp/status``).
     """
 
@@ -127,6 +130,7 @@ class ObstacleTracker:
     max_obstacle_speed: float = 1.0
     max_acceleration: float = 3.0
     deadband: float = 0.02
+    shortcuts: bool = True
     rejected: dict[str, int] = field(default_factory=dict)
     _tracked: dict[str, _Tracked] = field(default_factory=dict)
     #: Bumped by every message applied; ``obstacles`` reuses its last list while it holds.
@@ -228,7 +232,7 @@ class ObstacleTracker:
         same = obstacle is entry.obstacle
         entry.obstacle, entry.received, entry.expires = obstacle, now, expires
         entry.geometry = geometry
-        if same and entry.still and self.estimate_velocity:
+        if same and entry.still and self.estimate_velocity and self.shortcuts:
             # The same centre again, at rest: the fit would give zero once more; only the
             # window moves on (and the window's mean, ``static``, stays what it is).
             if stamp != entry.stamp:
@@ -306,7 +310,8 @@ class ObstacleTracker:
         the caller can tell an unchanged set by identity: do not modify it.
         """
         cache = self._cache
-        if cache is not None and cache[0] == self._version and cache[1] <= now < cache[2]:
+        if (self.shortcuts and cache is not None and cache[0] == self._version
+                and cache[1] <= now < cache[2]):
             return cache[3]
         self._tracked = {k: v for k, v in self._tracked.items()
                          if v.expires is None or v.expires >= now}

@@ -86,11 +86,11 @@ class ClockDriver(Node):
 
     def cycle(self, expect_command: bool = True) -> np.ndarray | None:
         """Advance /clock one period; return the period's command (the driver then holds it)."""
-        count, ticks = len(self.commands), self.controller._ticks
+        count, ticks = len(self.commands), self.controller.ticks
         self.t += self.dt
         self.clock.publish(ClockMsg(clock=conversions.seconds_to_stamp(self.t)))
         if not expect_command:
-            assert self.graph.spin_until(lambda: self.controller._ticks > ticks, 10.0)
+            assert self.graph.spin_until(lambda: self.controller.ticks > ticks, 10.0)
             assert len(self.commands) == count, 'a command while none was expected'
             return None
         assert self.graph.spin_until(lambda: len(self.commands) > count, 10.0), 'no command'

@@ -94,7 +94,7 @@ def test_events_executor_sends_the_commands_of_the_lockstep(scenario: Scenario) 
 
 def test_a_machine_stall_does_not_change_the_run(scenario: Scenario, monkeypatch: Any) -> None:
     reference = run(scenario, record=False, duration=1.0, direct=True)
-    on_tick = ScenarioUser._on_tick
+    on_tick = ScenarioUser.on_tick
     stalls = []
 
     def stalling(self: Any) -> None:
@@ -107,7 +107,7 @@ def test_a_machine_stall_does_not_change_the_run(scenario: Scenario, monkeypatch
             time.sleep(0.7)
 
     modes = (True, False)
-    monkeypatch.setattr(ScenarioUser, '_on_tick', stalling)
+    monkeypatch.setattr(ScenarioUser, 'on_tick', stalling)
     for direct in modes:
         _assert_same_run(reference, run(scenario, record=False, duration=1.0, direct=direct))
     assert len(stalls) == len(modes)

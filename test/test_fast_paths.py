@@ -7,7 +7,7 @@ scenario user's velocity key are each compared with what they replace.
 from hqp_dmp.run import ScenarioUser
 from hqp_dmp.scenario import resolve, Scenario
 from hqp_dmp_ros import conversions
-from hqp_dmp_ros.controller_node import _percentile
+from hqp_dmp_ros.controller_status import percentile
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
@@ -24,8 +24,8 @@ def test_status_percentiles_are_numpys_to_the_bit() -> None:
                    else rng.uniform(0.0, 2000.0, size))
         ordered = sorted(samples.tolist())
         for q in (50.0, 99.0, 0.0, 100.0, 12.5):
-            assert _percentile(ordered, q) == float(np.percentile(samples, q))
-    assert np.isnan(_percentile([], 50.0))
+            assert percentile(ordered, q) == float(np.percentile(samples, q))
+    assert np.isnan(percentile([], 50.0))
 
 
 def test_joint_order_is_cached_per_name_list_and_errors_are_raised_every_time() -> None:
@@ -64,6 +64,6 @@ def test_scenario_user_velocity_key_is_that_of_the_evaluated_obstacle() -> None:
         for t in np.arange(0.0, 2.0, 0.01):
             if candidate.present(t + 1e-9):
                 expected = tuple(candidate.at(t).velocity.tolist())
-                assert ScenarioUser._velocity(candidate, float(t), {}) == expected
+                assert ScenarioUser.obstacle_velocity(candidate, float(t), {}) == expected
                 evaluated = {candidate.marker_id: candidate.at(t)}
-                assert ScenarioUser._velocity(candidate, float(t), evaluated) == expected
+                assert ScenarioUser.obstacle_velocity(candidate, float(t), evaluated) == expected

@@ -113,6 +113,6 @@ def test_the_cylindrical_attractor_goes_round_the_base_and_keeps_its_way(robot):
     radial = np.array([tool[0], tool[1], 0.0]) / np.hypot(tool[0], tool[1])
     assert abs(rows.lower @ radial) < 1e-9 < abs(cartesian.lower @ radial)
     # The way round is kept for the next ticks towards this goal.
-    assert around._turn == turn != 0.0
+    assert around.turn == turn != 0.0
     with pytest.raises(ValueError, match='attractor_frame'):
         ReferenceTask(attractor_frame='polar')

@@ -59,4 +59,4 @@ def test_levels_with_the_default_name_keep_separate_warm_starts() -> None:
         np.testing.assert_allclose(warm.x, [0.5 + drift, 0.4 + drift, 0.0], atol=1e-12)
         if step:
             assert warm.iterations == 1
-    assert len(set(solver._last_keys)) == 3
+    assert len(set(solver.warm_start_keys)) == 3

@@ -250,20 +250,6 @@ def test_sim_bridge_ground_truth_holds_marker_poses_and_scripts_exact_motion() -
         graph.close()
 
 
-class _GeneralPath(ObstacleTracker):
-    """The tracker with its shortcuts defeated: every pose refitted, every list rebuilt."""
-
-    def _update(self, key: str, obstacle: Ellipsoid, *args: object) -> None:
-        entry = self._tracked.get(key)
-        if entry is not None:
-            entry.still = False
-        super()._update(key, obstacle, *args)
-
-    def obstacles(self, now: float) -> list[Ellipsoid]:
-        self._cache = None
-        return super().obstacles(now)
-
-
 def _random_map(rng: np.random.Generator, held: dict[int, conversions.Marker], t: float
                 ) -> list[conversions.Marker]:
     """One message of a stream that mostly repeats its markers, as a static map does."""
@@ -297,7 +283,7 @@ def test_shortcuts_for_repeated_markers_give_exactly_what_refitting_gives() -> N
     # Unchanged markers reuse the obstacle built for them, a still obstacle skips the refit,
     # and an unchanged set returns the same list: none of it may change a single obstacle.
     rng = np.random.default_rng(20261217)
-    fast, general = ObstacleTracker(), _GeneralPath()
+    fast, general = ObstacleTracker(), ObstacleTracker(shortcuts=False)
     held: dict[int, conversions.Marker] = {}
     t = 1.0
     reused = moving = 0

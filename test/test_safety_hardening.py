@@ -102,7 +102,7 @@ def test_a_state_is_aged_by_its_stamp_not_by_when_it_arrives(graph: RosGraph) ->
     for _ in range(5):
         old = driver.state()
         old.header.stamp = conversions.seconds_to_stamp(driver.t - 0.2)
-        controller._guard.states_lost()  # not refused as backwards: only their age matters
+        controller.input_guard.states_lost()  # not refused as backwards: only their age matters
         driver.send(driver.joints, old, 'joint_states_received')
         driver.cycle()
     assert controller.counters['watchdog_stops'] == 1
@@ -221,11 +221,11 @@ def test_an_exception_in_a_callback_is_counted_and_the_node_keeps_running(
     driver = _moving_driver(graph)
     controller = driver.controller
 
-    class RaisingTracker(type(controller._tracker)):
+    class RaisingTracker(type(controller.obstacle_tracker)):
         def apply_records(self, markers: Any, now: float) -> list[str]:
             raise KeyError('injected fault')
 
-    controller._tracker.__class__ = RaisingTracker
+    controller.obstacle_tracker.__class__ = RaisingTracker
     marker = conversions.ellipsoid_to_marker(Ellipsoid.sphere(START + 0.5, 0.1), 0,
                                              conversions.seconds_to_stamp(driver.t))
     driver.send(driver.markers, MarkerArray(markers=[marker]),
@@ -278,7 +278,7 @@ def test_malformed_unknown_and_fixed_parameter_requests_are_refused_and_counted(
         Parameter('state_timeout', value=0.08).to_parameter_msg()]))
     assert graph.spin_until(future.done, 30.0) and future.result().results[0].successful
     assert controller.get_parameter('state_timeout').value == 0.08
-    assert controller._live['state_timeout'] == 0.08, 'the tick would not see the change'
+    assert controller.live_parameters['state_timeout'] == 0.08, 'the tick would not see the change'
     assert graph.spin_until(lambda: user.count('malformed_parameter_requests') == 2, 30.0)
 
 
@@ -368,7 +368,8 @@ def test_on_wall_time_the_loop_thread_takes_the_joint_states_no_executor_runs_th
     controller = graph.controller(sim_time=False, mode='attractor')
     user = graph.user(sim_time=False)
     graph.executor.remove_node(controller)
-    assert not graph.executor.can_execute(controller._joint_state_sub)
+    (states,) = [s for s in controller.subscriptions if s.topic_name == '/joint_states']
+    assert not graph.executor.can_execute(states)
     names = list(controller.controller.robot.joint_names)
     published = [0]
 

@@ -38,7 +38,7 @@ def _run_with_stalls(graph: RosGraph, max_catch_up: int) -> tuple[object, object
     user.obstacle_pub.publish(MarkerArray(markers=[conversions.ellipsoid_to_marker(
         Ellipsoid.sphere(START + np.array([-0.1, 0.15, 0.05]), 0.06), 0, user.stamp())]))
     assert graph.spin_until(lambda: np.max(np.abs(user.commands[-1][1])) > 0.01, 20.0)
-    stats = controller._schedule.stats
+    stats = controller.loop_stats
     for _ in range(STALLS):
         # One stall at a time: the loop runs on time again, then the lock is held, then the
         # loop has seen the stall. (A machine that stalls the loop thread itself for longer than
@@ -46,7 +46,7 @@ def _run_with_stalls(graph: RosGraph, max_catch_up: int) -> tuple[object, object
         cycles = stats.cycles
         assert graph.spin_until(lambda: stats.cycles >= cycles + 3, 30.0)
         stalls = stats.stalls
-        with controller._lock:
+        with controller.state_lock:
             time.sleep(STALL_S)
         assert graph.spin_until(lambda: stats.stalls > stalls, 30.0), 'the loop saw no stall'
     stalls = stats.stalls

@@ -76,6 +76,11 @@ class ReferenceTask(Task):
         self._turn = 0.0
         self._goal: Optional[np.ndarray] = None
 
+    @property
+    def turn(self) -> float:
+        """The way round the base axis kept for the goal: the sign of its last turn, 0 if none."""
+        return self._turn
+
     def reset(self) -> None:
         """Forget the way round of the cylindrical attractor."""
         self._turn = 0.0
