@@ -62,7 +62,7 @@ def learn(demo: Demonstration, parameters: DmpParameters = DmpParameters(),
     if fit == 'forcing':
         regressor, target = _forcing_problem(demo, parameters)
     else:
-        regressor, target = _trajectory_problem(demo, parameters, settle)
+        regressor, target = trajectory_problem(demo, parameters, settle)
         rest = slice(demo.times.size - 1, None)
         regressor[rest] *= settle_weight
         target[rest] *= settle_weight
@@ -100,8 +100,8 @@ def _forcing_problem(demo: Demonstration, parameters: DmpParameters) -> tuple:
     return features * gains[:, None], target
 
 
-def _trajectory_problem(demo: Demonstration, parameters: DmpParameters,
-                        settle: float) -> tuple:
+def trajectory_problem(demo: Demonstration, parameters: DmpParameters,
+                       settle: float) -> tuple:
     """Sensitivities (M, N) of the rollout positions to w and targets (M, D) minus the free part.
 
     The rollout obeys [y, v]_{j+1} = Phi_j [y, v]_j + Gamma_j (a_j + gain_j c Phi_hat_j w):

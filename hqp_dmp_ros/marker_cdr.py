@@ -68,7 +68,7 @@ _EMPTY_TAILS = {little: [_empty_tail(offset, little) for offset in range(4)]
                 for little in (True, False)}
 
 
-def _skip_tail(data: bytes, pos: int, count: Callable[[bytes, int], tuple[int]]) -> int:
+def skip_tail(data: bytes, pos: int, count: Callable[[bytes, int], tuple[int]]) -> int:
     """Return the position after the tail that starts at ``pos`` (after ``frame_locked``)."""
     for element, align in _TAIL:
         pos += (4 - pos) % 4
@@ -123,7 +123,7 @@ def _read(data: bytes, keep: int) -> tuple[list[MarkerRecord], int]:
         if len(data) >= pos + length and unpack_tail(data, pos) == empty:
             pos += length
         else:
-            pos = _skip_tail(data, pos, count)
+            pos = skip_tail(data, pos, count)
         if pos > len(data):
             raise ValueError('CDR buffer ends inside a marker')
         records.append(MarkerRecord(ns, marker_id, frame_id, sec + nanosec * 1e-9, marker_type,

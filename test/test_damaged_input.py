@@ -16,9 +16,9 @@ from mcap.reader import make_reader
 import pytest
 from rclpy.qos import QoSProfile
 from std_msgs.msg import Float64
-from test_report import _synthetic_messages
-from test_report import _write
 from test_report import SIM_START
+from test_report import synthetic_messages
+from test_report import write_bag
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 WARNING = re.compile(r'recording ends at t = (\d+\.\d{3}) s \(no footer: killed\?\); '
@@ -34,7 +34,7 @@ def _cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
 def cut(tmp_path_factory):
     """Write a synthetic run and a copy cut at 60 % of its bytes; return the expected span."""
     folder = tmp_path_factory.mktemp('damaged')
-    whole = _write(str(folder / 'whole.mcap'), _synthetic_messages())
+    whole = write_bag(str(folder / 'whole.mcap'), synthetic_messages())
     with open(whole, 'rb') as stream:
         data = stream.read()
     size = int(0.6 * len(data))
@@ -52,7 +52,7 @@ def cut(tmp_path_factory):
 
 def test_every_cut_of_a_complete_file_reads_without_error(tmp_path):
     """Cut at any byte, a file is an incomplete recording: its tail may parse as a footer."""
-    whole = _write(str(tmp_path / 'whole.mcap'), _synthetic_messages()[:60])
+    whole = write_bag(str(tmp_path / 'whole.mcap'), synthetic_messages()[:60])
     with open(whole, 'rb') as stream:
         data = stream.read()
     summary = make_reader(io.BytesIO(data)).get_summary()

@@ -5,7 +5,7 @@ import math
 from dmp_generator.basis import GaussianBasis
 from dmp_generator.demos import ellipsoid_arc, minimum_jerk
 from dmp_generator.dmp import Dmp
-from dmp_generator.learning import _trajectory_problem, learn
+from dmp_generator.learning import learn, trajectory_problem
 from dmp_generator.transformation import DEFAULT_ALPHA_X, DmpParameters, FORMULATIONS, \
     shape_scale, spring_damper_transition
 from hypothesis import given, settings, strategies as st
@@ -163,7 +163,7 @@ def test_trajectory_fit_models_the_integrated_rollout(name):
     rng = np.random.default_rng(4)
     parameters = DmpParameters(formulation=name, n_basis=20)
     demo = ellipsoid_arc(duration=TAU, n_samples=501)
-    sensitivity, residual = _trajectory_problem(demo, parameters, settle=0.5)
+    sensitivity, residual = trajectory_problem(demo, parameters, settle=0.5)
     weights = rng.normal(0.0, 0.5, (20, 3))
     scale = shape_scale(parameters, demo.end, demo.start)
     targets = np.vstack((demo.positions[1:], np.tile(demo.end, (250, 1))))

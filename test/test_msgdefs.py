@@ -7,7 +7,8 @@ import sys
 from hqp_dmp_ros import bag_qos
 from hqp_dmp_ros import msgdefs
 from hqp_dmp_ros.recorder import GRAPH_TOPICS
-from mcap_ros2._dynamic import generate_dynamic
+from mcap.records import Schema
+from mcap_ros2.decoder import DecoderFactory
 import pytest
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy
@@ -112,7 +113,8 @@ def test_recorded_type_matches_rosbag2_layout(type_name):
         assert body == _installed_text(msgdefs.canonical_type_name(name))
     # Independent parsers accept it and find the fields of the installed Python message.
     types = get_types_from_msg(text, type_name)
-    generate_dynamic(type_name, text)
+    schema = Schema(id=1, name=type_name, encoding='ros2msg', data=text.encode())
+    assert DecoderFactory().decoder_for('cdr', schema) is not None
     if type_name != msgdefs.TF_MESSAGE:
         package, namespace, name = type_name.split('/')
         module = __import__(f'{package}.{namespace}', fromlist=[name])

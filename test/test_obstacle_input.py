@@ -95,5 +95,5 @@ def test_plain_tails_are_matched_at_once_whatever_the_padding_holds(monkeypatch)
     def field_by_field(*args: object) -> int:
         raise AssertionError('a plain tail was read field by field')
 
-    monkeypatch.setattr(marker_cdr, '_skip_tail', field_by_field)
+    monkeypatch.setattr(marker_cdr, 'skip_tail', field_by_field)
     assert repr(read_marker_array(bytes(data), 100)[0]) == expected

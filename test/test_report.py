@@ -77,7 +77,7 @@ def _marker(marker_id: int, x: float, action: int = Marker.ADD) -> MarkerArray:
     return MarkerArray(markers=[marker])
 
 
-def _synthetic_messages(with_velocity: bool = True, with_total: bool = True) -> list:
+def synthetic_messages(with_velocity: bool = True, with_total: bool = True) -> list:
     """Return ``(t, topic, message)`` of a 2 s run."""
     messages = [(-5.0, '/robot_description', String(data='<robot name="ur10"/>'))]
     for k in range(int(DURATION / 0.002) + 1):
@@ -106,7 +106,7 @@ def _synthetic_messages(with_velocity: bool = True, with_total: bool = True) -> 
     return messages
 
 
-def _write(path: str, messages: list) -> str:
+def write_bag(path: str, messages: list) -> str:
     writer = RosMcapWriter(path, chunk_size=4096)
     channels = {}
     for t, topic, msg in sorted(messages, key=lambda m: m[0]):
@@ -122,8 +122,8 @@ def _write(path: str, messages: list) -> str:
 
 @pytest.fixture(scope='module')
 def synthetic(tmp_path_factory):
-    return _write(str(tmp_path_factory.mktemp('report') / 'synthetic.mcap'),
-                  _synthetic_messages())
+    return write_bag(str(tmp_path_factory.mktemp('report') / 'synthetic.mcap'),
+                     synthetic_messages())
 
 
 def test_metrics_have_their_known_values(synthetic):
@@ -160,8 +160,8 @@ def test_metrics_have_their_known_values(synthetic):
 
 
 def test_positions_only_and_safe_exit_flags(tmp_path):
-    path = _write(str(tmp_path / 'no_velocity.mcap'),
-                  _synthetic_messages(with_velocity=False, with_total=False))
+    path = write_bag(str(tmp_path / 'no_velocity.mcap'),
+                     synthetic_messages(with_velocity=False, with_total=False))
     metrics = run_metrics.compute_metrics(path, accel_limit=10.0)
     limits = np.array(run_metrics.VELOCITY_LIMITS)
     assert metrics['max_velocity_ratio'] == pytest.approx(AMPLITUDES * OMEGA / limits, rel=1e-4)
@@ -171,8 +171,8 @@ def test_positions_only_and_safe_exit_flags(tmp_path):
 
 
 def test_missing_topics_give_none_and_no_plots(tmp_path):
-    path = _write(str(tmp_path / 'clearance_only.mcap'),
-                  [(0.01 * k, '/sim/clearance', Float64(data=1.0 + k)) for k in range(5)])
+    path = write_bag(str(tmp_path / 'clearance_only.mcap'),
+                     [(0.01 * k, '/sim/clearance', Float64(data=1.0 + k)) for k in range(5)])
     metrics = run_metrics.compute_metrics(path)
     assert metrics['min_clearance_m'] == 1.0
     for key in ('goal_error_m', 'tracking_rms_m', 'max_velocity_ratio', 'solve_time_us_p50',
