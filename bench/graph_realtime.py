@@ -25,7 +25,6 @@ and the recorder's message count.
 import datetime
 import os
 import platform
-import signal
 import subprocess
 import sys
 import tempfile
@@ -42,6 +41,7 @@ from hqp_controller.obstacles import Ellipsoid  # noqa: E402
 from hqp_dmp_ros import conversions  # noqa: E402
 from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
+from processes import stop  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
@@ -122,18 +122,6 @@ def _nodes(logs: str, nice: int) -> List[subprocess.Popen]:
             _start(dmp, os.path.join(logs, 'dmp_generator.log'))]
 
 
-def _stop(processes: List[subprocess.Popen]) -> None:
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    for process in processes:
-        try:
-            process.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
 def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
            ) -> Dict[str, Any]:
     """Spin ``seconds`` after the first command, a new goal every 4 s; return the statistics."""
@@ -212,7 +200,7 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
                           os.path.join(workdir, 'recorder.log'))
         time.sleep(3.0)  # discovery and first subscriptions, outside the measured window
         measured = _phase(listener, executor, seconds)
-        _stop([controller])
+        stop([controller], 20.0)
         # Take in the stopped controller's last messages: they must not count as the new one's.
         drain = time.monotonic() + 1.0
         while time.monotonic() < drain:
@@ -221,7 +209,7 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
         listener.loop.clear()
         controller = _controller(workdir, nice, 0)
         timer = _phase(listener, executor, baseline_seconds)
-        _stop([recorder])
+        stop([recorder], 20.0)
         recorded = sum(1 for _ in mcap_reader.iter_messages(recording))
         return {'machine': machine, 'baseline': baseline, 'recorded': measured,
                 'timer': timer, 'messages': recorded,
@@ -229,8 +217,8 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
                 'max_catch_up': max_catch_up}
     finally:
         if recorder is not None:
-            _stop([recorder])
-        _stop(processes + [controller])
+            stop([recorder], 20.0)
+        stop(processes + [controller], 20.0)
         executor.shutdown()
         listener.destroy_node()
         rclpy.try_shutdown()

@@ -54,8 +54,8 @@ if ROOT not in sys.path:
 
 from hqp_dmp_ros import conversions  # noqa: E402
 import numpy as np  # noqa: E402
+from processes import add_scheduling_arguments, spin_in_background  # noqa: E402
 import rclpy  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from results_file import publish  # noqa: E402
 from stall_driver import Driver, GOALS, marker_map, SILENCE, STATE_TIMEOUT  # noqa: E402
 from stall_report import combine, judge_silences, report, SETTLE  # noqa: E402
@@ -130,22 +130,11 @@ def _block(driver: Driver, pid: int, seconds: float, silences: bool, markers: by
                          if silences else None)}
 
 
-def _spin(executor: SingleThreadedExecutor) -> None:
-    try:
-        executor.spin()
-    except ExternalShutdownException:
-        pass  # rclpy shut down at the end of the run
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--seconds', type=float, default=20.0)
-    parser.add_argument('--nice', type=int, default=0,
-                        help='run the controller under nice -n NICE (a robot PC gives the '
-                        'control process priority; negative values need root)')
-    parser.add_argument('--priority', type=int, default=0,
-                        help="the controller's loop_priority (SCHED_FIFO of its control loop "
-                        'thread; root)')
+    add_scheduling_arguments(parser, 'run the controller under nice -n NICE (a robot PC gives '
+                             'the control process priority; negative values need root)')
     parser.add_argument('--repeats', type=int, default=5,
                         help='blocks per scenario, run round robin (seconds are split)')
     parser.add_argument('--only', default='',
@@ -170,10 +159,7 @@ def main(argv: list[str] | None = None) -> int:
                                   stderr=subprocess.DEVNULL, env=dict(os.environ))
     rclpy.init()
     driver = Driver()
-    executor = SingleThreadedExecutor()
-    executor.add_node(driver)
-    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
-    spinner.start()
+    spinner = spin_in_background(driver)
     feeder = threading.Thread(target=driver.run, daemon=True)
     feeder.start()
     try:

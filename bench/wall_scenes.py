@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 import json
 import math
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -66,8 +65,8 @@ from hqp_dmp_ros import conversions  # noqa: E402
 from hqp_dmp_ros.controller_node import COMMAND_TOPIC  # noqa: E402
 from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
+from processes import add_scheduling_arguments, spin_in_background, stop  # noqa: E402
 import rclpy  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from results_file import publish  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, String, UInt32  # noqa: E402
@@ -199,18 +198,6 @@ def _start(scene: WallScene, directory: str, args: argparse.Namespace
     return processes
 
 
-def _stop(processes: list[subprocess.Popen]) -> None:
-    for process in processes:
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    for process in processes:
-        try:
-            process.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
 def _wait(condition: Any, timeout: float) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -290,7 +277,7 @@ def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Names
         t0 = _feed(user, scene, seconds, args.noise, args.marker_rate,
                    np.random.default_rng([args.seed, index]))
     finally:
-        _stop(processes)
+        stop(processes)
     _drain(user)
     with user.lock:
         seen = user.seen
@@ -317,13 +304,6 @@ def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Names
     }
 
 
-def _spin(executor: SingleThreadedExecutor) -> None:
-    try:
-        executor.spin()
-    except ExternalShutdownException:
-        pass  # rclpy shut down at the end of the run
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the scenes and write the report."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -333,11 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--noise', type=float, default=0.003,
                         help='marker centre noise, m (standard deviation per axis)')
     parser.add_argument('--marker-rate', type=float, default=20.0, help='/obstacles rate, Hz')
-    parser.add_argument('--nice', type=int, default=0,
-                        help='run the three processes under nice -n NICE (root for < 0)')
-    parser.add_argument('--priority', type=int, default=0,
-                        help="the controller's loop_priority (SCHED_FIFO of its control loop "
-                        'thread; root)')
+    add_scheduling_arguments(parser, 'run the three processes under nice -n NICE (root for < 0)')
     parser.add_argument('--sim-priority', type=int, default=0,
                         help='run the sim bridge under chrt -f N (root): the simulated arm '
                         'keeps real time as the real one does')
@@ -357,10 +333,7 @@ def main(argv: list[str] | None = None) -> int:
         chosen = [s for s in chosen if s.name in names]
     rclpy.init()
     user = User()
-    executor = SingleThreadedExecutor()
-    executor.add_node(user)
-    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
-    spinner.start()
+    spinner = spin_in_background(user)
     rows = []
     started = time.monotonic()
     try:

@@ -20,6 +20,13 @@ def _unit(vector: np.ndarray) -> Optional[np.ndarray]:
     return vector / length if length > TINY else None
 
 
+def _points(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the (3,) controlled point, stream centre and goal as float arrays, m."""
+    as_array = np.asarray
+    return as_array(p_e, dtype=float), as_array(p_ob, dtype=float), as_array(p_g, dtype=float)
+
+
 def any_perpendicular(x: np.ndarray) -> np.ndarray:
     """Return a unit vector orthogonal to unit ``x``, from the world axis least aligned with it.
 
@@ -84,9 +91,7 @@ def plane_normal(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray,
         (3,) unit normal of the plane through the three points, or None when they are aligned
         (or coincide) and the plane is not defined.
     """
-    p_e = np.asarray(p_e, dtype=float)
-    p_ob = np.asarray(p_ob, dtype=float)
-    p_g = np.asarray(p_g, dtype=float)
+    p_e, p_ob, p_g = _points(p_e, p_ob, p_g)
     x = _unit(p_ob - p_e)
     p_og = p_g - p_ob
     og_norm = norm(p_og)
@@ -110,9 +115,7 @@ def alignment_sine(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> float:
     Returns:
         The sine in [0, 1]; 0 when two of the points coincide.
     """
-    p_e = np.asarray(p_e, dtype=float)
-    p_ob = np.asarray(p_ob, dtype=float)
-    p_g = np.asarray(p_g, dtype=float)
+    p_e, p_ob, p_g = _points(p_e, p_ob, p_g)
     x = _unit(p_ob - p_e)
     g = _unit(p_g - p_ob)
     if x is None or g is None:
@@ -180,18 +183,10 @@ def stream_velocity(p_e: np.ndarray, p_ob: np.ndarray, frame: np.ndarray,
 def angle_at_obstacle(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> float:
     """Return the angle p_e p_ob p_g (vertex p_ob) that decides the release (Figs. 4.18-4.19).
 
-    Args:
-        p_e: (3,) controlled point, m.
-        p_ob: (3,) stream centre, m.
-        p_g: (3,) goal, m.
-
-    Returns:
-        The angle in [0, π], rad; π when p_e or p_g coincides with p_ob (undefined, treated as
-        blocked so that the stream is not released there).
+    The points are ``alignment_sine``'s. The angle is in [0, π], rad; π when p_e or p_g
+    coincides with p_ob (undefined, treated as blocked so that the stream is not released there).
     """
-    p_e = np.asarray(p_e, dtype=float)
-    p_ob = np.asarray(p_ob, dtype=float)
-    p_g = np.asarray(p_g, dtype=float)
+    p_e, p_ob, p_g = _points(p_e, p_ob, p_g)
     a = p_e - p_ob
     b = p_g - p_ob
     if norm(a) <= TINY or norm(b) <= TINY:

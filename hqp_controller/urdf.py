@@ -198,15 +198,5 @@ def link_triangles(text: str, urdf_path: str, link_name: str,
 
 def link_vertices(text: str, urdf_path: str, link_name: str,
                   moving: Sequence[str]) -> np.ndarray:
-    """Collision vertices of a link and of the links carried by it, in the link's frame.
-
-    Args:
-        text: URDF XML.
-        urdf_path: the URDF file, to resolve mesh URIs.
-        link_name: the link.
-        moving: links that are their own bodies (their geometry is not merged into a parent).
-
-    Returns:
-        (V, 3) vertices, m: mesh vertices and box corners (each once per triangle).
-    """
+    """Return the (V, 3) vertices, m, of ``link_triangles`` (its arguments), once per triangle."""
     return link_triangles(text, urdf_path, link_name, moving).reshape(-1, 3)
