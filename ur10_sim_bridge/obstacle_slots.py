@@ -83,6 +83,10 @@ class ObstacleSlots:
                 for model in self._models:
                     model.geom_size[geom] = obstacles[slot].semi_axes
                     model.geom_rbound[geom] = obstacles[slot].bounding_radius
+                    # The collision's broad phase bounds a geom by its compiled box (in its
+                    # own frame): left at the slot's compiled size, mj_collision would miss
+                    # the contacts of a larger obstacle that mj_geomDistance measures.
+                    model.geom_aabb[geom, 3:] = obstacles[slot].semi_axes
                 mujoco.mju_mat2Quat(quaternion, obstacles[slot].rotation.reshape(-1))
                 for data in self._datas:
                     data.mocap_quat[mocap] = quaternion
