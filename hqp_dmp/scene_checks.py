@@ -13,6 +13,7 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_controller.segment_distance import segment_distance
 from hqp_controller.tasks.self_avoidance import NEVER_TOUCHING
+from hqp_dmp.escape_bound import arm_points, certain_contacts
 from hqp_dmp.scene_model import (arm_geometry, ARRIVAL_FRACTION, CHECK_STEP, Classification,
                                  CLEARANCE, COLUMN_BOTTOM, COLUMN_RADIUS, COLUMN_TOP,
                                  GOAL_TOOL_RADIUS, Scene, SceneObstacle)
@@ -67,6 +68,19 @@ class Workspace:
         """Put the arm at ``q`` (n,) rad; returns the tool's position (3,) m in base_link."""
         self.sim.reset(q)
         return self.sim.tool0_pose()[0]
+
+    def inescapable(self, obstacles: Sequence[SceneObstacle], duration: float) -> list[int]:
+        """Obstacles no controller keeps off the arm at rest at the current q (``escape_bound``).
+
+        Within the description's joint speed and acceleration bounds (the controller's
+        defaults); returns their indices in ``obstacles``.
+        """
+        description = self.sim.description
+        points, levers = arm_points(self._model, self._data, self._robot,
+                                    len(description.joint_names))
+        return certain_contacts(points, levers, obstacles, duration,
+                                np.array(description.qd_max), np.array(description.qdd_max),
+                                np.array([0.0, 0.0, PEDESTAL_HEIGHT]))
 
     def environment_distance(self) -> float:
         """Distance of the moving links from the pedestal and the floor at the current q, m."""
@@ -171,6 +185,12 @@ def classify(scene: Scene, workspace: Workspace | None = None) -> Classification
         if column_distance(obstacle, scene.duration, geometry.column_top,
                            geometry.column_radius) < geometry.column_radius:
             reasons.append(f'sweeps_base_column:obstacle_{i}')
+    moving = [o for o in scene.obstacles if o.moving]
+    if moving and 'start_in_contact' not in reasons:
+        workspace.set_q(scene.initial_q)
+        indices = [i for i, o in enumerate(scene.obstacles) if o.moving]
+        reasons += [f'outruns_the_arm:obstacle_{indices[k]}'
+                    for k in workspace.inescapable(moving, scene.duration)]
     return Classification(avoidable=not reasons, reasons=tuple(reasons),
                           goal_free=goal_free(scene.goal, scene.obstacles, scene.duration,
                                               geometry.goal_tool_radius),
