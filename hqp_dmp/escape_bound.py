@@ -30,9 +30,9 @@ import mujoco
 import numpy as np
 
 #: Time step of the escape test, s.
-ESCAPE_STEP = 0.005
+ESCAPE_STEP = 0.01
 #: Vertices per collision mesh used at most (evenly subsampled: a subset can only miss).
-VERTICES_PER_MESH = 400
+VERTICES_PER_MESH = 200
 
 
 def joint_travel(t: np.ndarray, qd_max: np.ndarray, qdd_max: np.ndarray) -> np.ndarray:
@@ -52,7 +52,9 @@ def joint_travel(t: np.ndarray, qd_max: np.ndarray, qdd_max: np.ndarray) -> np.n
 
 def _depth_lower_bound(points: np.ndarray, center: np.ndarray, rotation: np.ndarray,
                        semi_axes: np.ndarray) -> np.ndarray:
-    """Lower bounds (P,) m of the points' depths inside an ellipsoid (<= 0 outside).
+    """Lower bounds (P,) m of the points' (P, 3) depths inside an ellipsoid (<= 0 outside).
+
+    ``center`` is (3,) or one per point (P, 3), m.
 
     A point on the scaled surface s E (s < 1, centre fixed) has the ball of radius
     (1 - s) a_min about it inside E, since E = s E + (1 - s) E and (1 - s) E contains that
@@ -119,7 +121,8 @@ def certain_contacts(points: np.ndarray, levers: np.ndarray, obstacles: Sequence
     Args:
         points: (P, 3) points of the arm at the start, m, world frame.
         levers: (P, n) their levers rho_i, m.
-        obstacles: scene obstacles (``at(t)`` gives an Ellipsoid in base_link).
+        obstacles: scene obstacles (``center``, ``semi_axes``, ``velocity`` in base_link,
+            ``at(0).rotation``), each moving at its constant velocity.
         duration: the scene's duration, s.
         qd_max: (n,) joint speed bounds, rad/s.
         qdd_max: (n,) joint acceleration bounds, rad/s^2.
@@ -127,16 +130,20 @@ def certain_contacts(points: np.ndarray, levers: np.ndarray, obstacles: Sequence
     """
     times = np.arange(0.0, duration + 1e-9, ESCAPE_STEP)
     reach = levers @ joint_travel(times, qd_max, qdd_max).T
-    # Past the time every point can move farther than the largest semi-axis, no ball fits.
+    squared = np.sum(points * points, axis=1)[:, None]
     found = []
     for index, obstacle in enumerate(obstacles):
-        largest = max(obstacle.semi_axes)
-        live = np.nonzero(reach.min(axis=0) < largest)[0]
-        for k in live:
-            shape = obstacle.at(float(times[k]))
-            depth = _depth_lower_bound(points, np.asarray(shape.center) + offset,
-                                       np.asarray(shape.rotation), np.asarray(shape.semi_axes))
-            if np.any(depth > reach[:, k]):
+        semi_axes = np.asarray(obstacle.semi_axes, dtype=float)
+        rotation = np.asarray(obstacle.at(0.0).rotation)
+        centers = (np.asarray(obstacle.center, dtype=float) + offset
+                   + np.outer(times, np.asarray(obstacle.velocity, dtype=float)))
+        # A point deeper than its reach is nearer the centre than the largest semi-axis less
+        # that reach: only those pairs (point, time) are measured.
+        distance = np.sqrt(np.maximum(squared + np.sum(centers * centers, axis=1)[None]
+                                      - 2.0 * points @ centers.T, 0.0))
+        near, at = np.nonzero(distance < semi_axes.max() - reach)
+        if len(near):
+            depth = _depth_lower_bound(points[near], centers[at], rotation, semi_axes)
+            if np.any(depth > reach[near, at]):
                 found.append(index)
-                break
     return found

@@ -232,9 +232,11 @@ class Classification:
     """What kind of scene it is.
 
     Attributes:
-        avoidable: no obstacle sweeps the base column and the start is not in contact.
+        avoidable: no obstacle sweeps the base column or outruns the arm, and the start is
+            not in contact.
         reasons: why not avoidable (``start_in_contact``, ``start_in_self_contact``,
-            ``sweeps_base_column:<obstacle>``).
+            ``sweeps_base_column:<obstacle>``, ``outruns_the_arm:<obstacle>``:
+            ``hqp_dmp.escape_bound``).
         goal_free: the goal's tool sphere is ``CLEARANCE`` clear of every obstacle from
             ``ARRIVAL_FRACTION`` of the duration on.
         start_clearance: ground-truth clearance of the arm at the start from the obstacles, m.

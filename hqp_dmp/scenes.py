@@ -17,7 +17,9 @@ meshes ``/sim/clearance`` measures):
 
 :func:`classify` tells avoidable from unavoidable scenes: an obstacle that sweeps the base
 column (the pedestal, the base and the shoulder, which no joint moves out of the way: any point
-of the obstacle within ``COLUMN_RADIUS`` of the column's axis segment) or a start in contact
+of the obstacle within ``COLUMN_RADIUS`` of the column's axis segment), a moving obstacle no
+controller within the joint bounds can keep off the arm from its start at rest
+(:mod:`hqp_dmp.escape_bound`) or a start in contact
 (with an obstacle, the environment, or itself: non-adjacent links touching, which drawn starts
 never are, see above).
 
