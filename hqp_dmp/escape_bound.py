@@ -116,7 +116,7 @@ def arm_points(model: mujoco.MjModel, data: mujoco.MjData, robot_geoms: Sequence
 def certain_contacts(points: np.ndarray, levers: np.ndarray, obstacles: Sequence,
                      duration: float, qd_max: np.ndarray, qdd_max: np.ndarray,
                      offset: np.ndarray) -> list[int]:
-    """Indices of the obstacles some arm point cannot escape from rest (module docstring).
+    """Return the obstacles (indices) some arm point cannot escape from rest (module docstring).
 
     Args:
         points: (P, 3) points of the arm at the start, m, world frame.

@@ -59,8 +59,8 @@ def test_no_admissible_motion_moves_a_point_farther_than_its_reach(workspace) ->
             mujoco.mj_kinematics(model, data)
             now, _ = arm_points(model, data, workspace._robot, 6)
             moved = np.linalg.norm(now - start, axis=1)
-            assert np.all(moved <= reach[:, k] + 1e-9), (trial, k, float(np.max(moved
-                                                                              - reach[:, k])))
+            excess = float(np.max(moved - reach[:, k]))
+            assert excess <= 1e-9, (trial, k, excess)
 
 
 def test_depth_bound_is_below_the_exact_depth() -> None:
@@ -90,7 +90,7 @@ def _scene(obstacle: SceneObstacle) -> Scene:
 
 def _towards(workspace: Workspace, target: np.ndarray, radius: float, speed: float,
              gap: float) -> SceneObstacle:
-    """A sphere ``gap`` m clear of the arm at t = 0, moving at ``speed`` through ``target``."""
+    """Return a sphere ``gap`` m clear of the arm at t = 0, moving at ``speed`` to ``target``."""
     workspace.set_q(Q_START)
     direction = np.array([1.0, 0.0, 0.0])
     center = np.asarray(target, dtype=float) - direction * (radius + 0.5)
