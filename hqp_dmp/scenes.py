@@ -12,6 +12,9 @@ meshes ``/sim/clearance`` measures):
   reach of the shoulder;
 * the arm at the start is at least ``CLEARANCE`` clear of every obstacle at t = 0; in a scene
   whose goal is free, the arm at the goal configuration is too, over the last part of the run;
+* the goal configuration keeps the margins the controller keeps (:mod:`hqp_dmp.goal_margins`:
+  its link capsules the stack's ``safety_distance`` clear of the environment and, in a scene whose
+  goal is free, of the obstacles), so that a goal called free is free for the controller too;
 * a fraction ``GOAL_INSIDE_FRACTION`` of the scenes deliberately puts the goal inside a static
   obstacle (class "goal not free").
 
@@ -22,13 +25,19 @@ of the obstacle within ``COLUMN_RADIUS`` of the column's axis segment) or a star
 never are, see above).
 
 The records (scene, obstacle, class) and the constants are in :mod:`hqp_dmp.scene_model`, the
-collision checks and :func:`classify` in :mod:`hqp_dmp.scene_checks`; this module draws scenes
-and gives every name of the three.
+collision checks in :mod:`hqp_dmp.scene_checks`, the controller's margins in
+:mod:`hqp_dmp.goal_margins`; this module draws scenes, gives :func:`classify` (the checks' class,
+a goal free only with a witness of the margins) and every name of the others.
 """
+
+from dataclasses import replace
 
 from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_controller.rotations import quaternion_matrix
-from hqp_dmp.scene_checks import check_times, classify, column_distance, goal_free, Workspace
+from hqp_dmp import scene_checks
+from hqp_dmp.goal_margins import (environment_witness, Margins, obstacle_witness, stack_margins,
+                                  witness_free)
+from hqp_dmp.scene_checks import check_times, column_distance, goal_free, Workspace
 from hqp_dmp.scene_model import (arm_geometry, ArmGeometry, ARRIVAL_FRACTION, ATTRACTOR_SPEED,
                                  CHECK_STEP, Classification, CLEARANCE, COLUMN_BOTTOM,
                                  COLUMN_RADIUS, COLUMN_SWEEP_KEEP, COLUMN_TOP, COUNT_RANGE, DEMOS,
@@ -46,7 +55,7 @@ __all__ = ['ARRIVAL_FRACTION', 'ArmGeometry', 'arm_geometry', 'ATTRACTOR_SPEED',
            'GOAL_INSIDE_FRACTION', 'GOAL_TIME', 'GOAL_TOOL_RADIUS', 'MAX_SPEED', 'MIN_TRAVEL',
            'MOVING_FRACTION', 'quaternion_matrix', 'RADIUS_RANGE', 'REACH_RANGE', 'Scene',
            'SceneObstacle', 'SELF_CLEARANCE', 'SHOULDER', 'SPEED_RANGE', 'TRACKING_FRACTION',
-           'Workspace']
+           'witness_free', 'Workspace']
 _ATTEMPTS = 200
 _JOINT_SPAN = 3.1
 
@@ -134,12 +143,13 @@ def _clear_at(workspace: Workspace, q: np.ndarray, obstacle: SceneObstacle,
 
 def _place_obstacles(rng: np.random.Generator, workspace: Workspace, count: int,
                      start: tuple[np.ndarray, np.ndarray], goal: tuple[np.ndarray, np.ndarray],
-                     goal_inside: bool, travel_time: float,
-                     duration: float) -> list[SceneObstacle] | None:
+                     goal_inside: bool, travel_time: float, duration: float,
+                     margins: Margins) -> list[SceneObstacle] | None:
     """Draw ``count`` obstacles clear of the start (and of the goal unless ``goal_inside``).
 
-    ``start`` and ``goal`` are (configuration (n,) rad, tool position (3,) m). Returns None
-    when some obstacle cannot be placed (the caller draws another start and goal).
+    ``start`` and ``goal`` are (configuration (n,) rad, tool position (3,) m); ``margins``
+    those of the controller the goal configuration must keep. Returns None when some obstacle
+    cannot be placed (the caller draws another start and goal).
     """
     (q_start, p_start), (q_goal, p_goal) = start, goal
     geometry = workspace.geometry
@@ -161,7 +171,9 @@ def _place_obstacles(rng: np.random.Generator, workspace: Workspace, count: int,
                 times = window if obstacle.moving else np.zeros(1)
                 if not (_clear_at(workspace, q_goal, obstacle, times)
                         and goal_free(p_goal, [obstacle], duration,
-                                      geometry.goal_tool_radius)):
+                                      geometry.goal_tool_radius)
+                        and obstacle_witness(q_goal, [obstacle], duration, margins,
+                                             geometry.robot)):
                     continue
             obstacles.append(obstacle)
             break
@@ -197,6 +209,7 @@ def generate_scene(seed: int, index: int, duration: float = 12.0, stack: str = '
     tau = round(0.5 * duration, 3)
     goal_inside = bool(rng.random() < GOAL_INSIDE_FRACTION)
     count = int(rng.integers(COUNT_RANGE[0], COUNT_RANGE[1] + 1))
+    margins = stack_margins(stack, workspace.geometry.robot)
     for _ in range(_ATTEMPTS):
         q_start = _random_configuration(rng, workspace)
         q_goal = _random_configuration(rng, workspace)
@@ -205,9 +218,11 @@ def generate_scene(seed: int, index: int, duration: float = 12.0, stack: str = '
         distance = float(np.linalg.norm(goal - start))
         if distance < MIN_TRAVEL:
             continue
+        if not environment_witness(q_goal, margins, workspace.geometry.robot):
+            continue
         travel_time = tau if mode == 'tracking' else distance / ATTRACTOR_SPEED
         obstacles = _place_obstacles(rng, workspace, count, (q_start, start), (q_goal, goal),
-                                     goal_inside, travel_time, duration)
+                                     goal_inside, travel_time, duration, margins)
         if obstacles is not None:
             break
     else:
@@ -218,6 +233,19 @@ def generate_scene(seed: int, index: int, duration: float = 12.0, stack: str = '
                  obstacles=tuple(obstacles),
                  goal_inside=goal_inside, demo=demo, tau=tau, stack=stack,
                  robot=workspace.geometry.robot)
+
+
+def classify(scene: Scene, workspace: Workspace | None = None) -> Classification:
+    """Classify ``scene`` (``scene_checks.classify``), its goal free only with a witness.
+
+    The goal is free when the checks say so and the scene's goal configuration keeps the margins
+    of the scene's stack (:func:`hqp_dmp.goal_margins.witness_free`).
+    """
+    found = scene_checks.classify(scene, workspace)
+    if not found.goal_free or witness_free(scene.goal_q, scene.obstacles, scene.duration,
+                                           scene.stack, scene.robot):
+        return found
+    return replace(found, goal_free=False)
 
 
 def generate(count: int, seed: int, duration: float = 12.0, stack: str = '',
