@@ -236,7 +236,8 @@ class Classification:
         reasons: why not avoidable (``start_in_contact``, ``start_in_self_contact``,
             ``sweeps_base_column:<obstacle>``).
         goal_free: the goal's tool sphere is ``CLEARANCE`` clear of every obstacle from
-            ``ARRIVAL_FRACTION`` of the duration on.
+            ``ARRIVAL_FRACTION`` of the duration on, and the goal configuration keeps the
+            controller's link margins (``hqp_dmp.goal_margins``; ``hqp_dmp.scenes.classify``).
         start_clearance: ground-truth clearance of the arm at the start from the obstacles, m.
     """
 
