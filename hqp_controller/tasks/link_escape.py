@@ -12,6 +12,10 @@ way tool0 is attracted, so the link slides round the obstacle towards the goal's
 stream turns tool0. It acts for at most ``escape_time`` s or until tool0 gets ``STALL_PROGRESS``
 closer than its best; an escape that ends without progress reverses the sense of the next one
 (the other way round the obstacle). Outside an escape its rows are unbounded.
+
+Off in every stack preset: as a level between the stream and the reference of the default stack
+it reached 1 of 10 goals of arms held this way (seeds 29 and 33, bench/results/sweep_goals.md);
+the other nine went from resting at the obstacle to moving without progress, some farther away.
 """
 
 import math
