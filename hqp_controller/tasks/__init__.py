@@ -12,7 +12,6 @@ from hqp_controller.tasks.collision_avoidance import CollisionAvoidanceTask
 from hqp_controller.tasks.environment_avoidance import EnvironmentAvoidanceTask
 from hqp_controller.tasks.field import FieldTask
 from hqp_controller.tasks.joint_bounds import SafetyBoundsTask
-from hqp_controller.tasks.link_escape import LinkEscapeTask
 from hqp_controller.tasks.orientation import OrientationConeTask, OrientationTask, PoseTask
 from hqp_controller.tasks.posture import PostureTask
 from hqp_controller.tasks.reference import ReferenceTask
@@ -23,4 +22,4 @@ from hqp_controller.tasks.workspace import WorkspaceTask
 TASK_TYPES = {cls.type_name: cls for cls in (
     SafetyBoundsTask, WorkspaceTask, CollisionAvoidanceTask, EnvironmentAvoidanceTask,
     SelfAvoidanceTask, ReferenceTask, PostureTask, FieldTask, OrientationTask, PoseTask,
-    OrientationConeTask, LinkEscapeTask)}
+    OrientationConeTask)}
