@@ -238,7 +238,8 @@ class Classification:
             ``sweeps_base_column:<obstacle>``, ``outruns_the_arm:<obstacle>``:
             ``hqp_dmp.escape_bound``).
         goal_free: the goal's tool sphere is ``CLEARANCE`` clear of every obstacle from
-            ``ARRIVAL_FRACTION`` of the duration on.
+            ``ARRIVAL_FRACTION`` of the duration on, and the goal configuration keeps the
+            controller's link margins (``hqp_dmp.goal_margins``; ``hqp_dmp.scenes.classify``).
         start_clearance: ground-truth clearance of the arm at the start from the obstacles, m.
     """
 
