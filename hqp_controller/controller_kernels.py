@@ -1,13 +1,13 @@
-"""The controller's per-tick arithmetic compiled: the command clip and the level summary.
+"""The controller's per-tick arithmetic compiled: the command clip, the level summary, speeds.
 
 One compiled call each instead of some ten numpy calls on vectors of six entries or a few
 dozen rows (:class:`hqp_controller.controller.Controller` calls their machine code directly).
 """
 
-from hqp_controller.jit import compiled, FLAGS, INDICES, MATRIX, VECTOR
+from hqp_controller.jit import compiled, FLAGS, FLOAT, INDICES, MATRIX, TENSOR, VECTOR
 import numpy as np
 
-__all__ = ['clip_command', 'level_summary']
+__all__ = ['arm_closing_speed', 'clip_command', 'level_summary']
 
 
 @compiled(FLAGS, VECTOR, INDICES, MATRIX)
@@ -60,3 +60,33 @@ def clip_command(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray,
         if abs(value - command[i]) > 1e-9:
             state = 1
     return state
+
+
+@compiled(TENSOR, TENSOR, VECTOR, VECTOR, FLOAT)
+def arm_closing_speed(start_j: np.ndarray, end_j: np.ndarray, qd_previous: np.ndarray,
+                      qdd_max: np.ndarray, dt: float) -> float:
+    """``collision_avoidance.closing_speed_bound`` against static shapes, in one call, m/s.
+
+    The largest speed |J qd_previous| of a capsule end plus the largest
+    sum_j |J[:, j]| qdd_max_j dt (one tick of acceleration), over the (S, 3, n) Jacobians
+    ``start_j`` and ``end_j`` (m/rad) of the capsule ends; about ten numpy calls otherwise.
+    """
+    speed2 = 0.0
+    step = 0.0
+    for jacobians in (start_j, end_j):
+        for s in range(jacobians.shape[0]):
+            squares = 0.0
+            for k in range(jacobians.shape[1]):
+                velocity = 0.0
+                for j in range(jacobians.shape[2]):
+                    velocity += jacobians[s, k, j] * qd_previous[j]
+                squares += velocity * velocity
+            speed2 = max(speed2, squares)
+            reach = 0.0
+            for j in range(jacobians.shape[2]):
+                column = 0.0
+                for k in range(jacobians.shape[1]):
+                    column += jacobians[s, k, j] * jacobians[s, k, j]
+                reach += np.sqrt(column) * qdd_max[j]
+            step = max(step, reach)
+    return np.sqrt(speed2) + step * dt

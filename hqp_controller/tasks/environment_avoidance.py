@@ -24,11 +24,13 @@ import functools
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
+from hqp_controller.controller_kernels import arm_closing_speed
 from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of, check_latency
-from hqp_controller.tasks.collision_avoidance import capsule_margins, closing_speed_bound
+from hqp_controller.tasks.braking import avoidance_lower, Braking, BRAKING_SHARE, braking_of
+from hqp_controller.tasks.braking import check_latency
+from hqp_controller.tasks.collision_avoidance import capsule_margins
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
@@ -80,37 +82,41 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     first, last = (0 if tool else 1), (len(kin.capsule_starts) if segments else 1)
     if first >= last or not environment.shapes:
         return Rows.empty(n, 'environment_avoidance'), []
-    starts, ends, start_j, end_j, names, margins = _control_segments(
+    span = (first, last)
+    starts, ends, names, margins = _control_segments(
         kin, tuple(capsule_names), first, last,
         capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last))
     shape_names = tuple([shape.name for shape in environment.shapes])
     excluded = tuple([(shape, tuple(exclude[shape])) for shape in shape_names
                       if exclude and exclude.get(shape)])
     sources, skipped = _sources_and_skipped(shape_names, names, excluded)
-    return (_shape_rows(environment, (starts, ends, start_j, end_j), margins, skipped,
+    return (_shape_rows(environment, kin, span, (starts, ends), margins, skipped,
                         kappa / dt, activation, braking), list(sources))
 
 
-def _shape_rows(environment: shapes.Environment, segments: Tuple[np.ndarray, ...],
-                margins: np.ndarray, skipped: Optional[np.ndarray], gain: float,
-                activation: float, braking: Optional[Braking]) -> Rows:
+def _shape_rows(environment: shapes.Environment, kin: Kinematics, span: Tuple[int, int],
+                segments: Tuple[np.ndarray, np.ndarray], margins: np.ndarray,
+                skipped: Optional[np.ndarray], gain: float, activation: float,
+                braking: Optional[Braking]) -> Rows:
     """Return the rows of ``environment_avoidance``, shape by shape, segment by segment.
 
     Args:
         environment: the static shapes, in base_link.
-        segments: starts (S, 3) m, ends (S, 3) m, their Jacobians (S, 3, n) m/rad each.
+        kin: the tick's kinematics (the Jacobians are taken only when some row can bind).
+        span: (first, last), the capsules with rows (``_control_segments``).
+        segments: starts (S, 3) m and ends (S, 3) m of ``_control_segments``.
         margins: (S,) girth plus safety distance, m.
         skipped: (K, S) bool, pairs without a row (kept unbounded), or None.
         gain: kappa / dt, 1/s.
         activation: a row binds only when the clearance beyond d_0 is below this, m.
         braking: the braking bound, or None.
     """
-    starts, ends, start_j, end_j = segments
-    n = start_j.shape[2]
+    starts, ends = segments
+    first, last = span
+    n = kin.tool_jacobian.shape[1]
     size = len(environment.shapes) * len(starts)
     # Beyond this clearance no row can be on this tick (``Braking.reach``, a static shape).
-    reach = activation if braking is None else braking.reach(
-        activation, closing_speed_bound(np.zeros((1, 3)), start_j, end_j, braking))
+    reach = activation if braking is None else _static_reach(braking, activation, kin, span)
     t, distance, normal = shapes.closest_points(environment, starts, ends, margins + reach)
     far = distance - margins > reach
     if skipped is not None:
@@ -119,6 +125,7 @@ def _shape_rows(environment: shapes.Environment, segments: Tuple[np.ndarray, ...
         # No row can bind: their directions do not matter, only their -inf bounds.
         return Rows(np.zeros((size, n)), np.full(size, -np.inf), np.full(size, np.inf),
                     'environment_avoidance')
+    start_j, end_j = _control_jacobians(kin, first, last)
     jacobians = start_j + t[..., None, None] * (end_j - start_j)
     rows = np.einsum('ksi,ksij->ksj', normal, jacobians).reshape(size, n)
     x = (distance - margins).reshape(size)
@@ -127,8 +134,29 @@ def _shape_rows(environment: shapes.Environment, segments: Tuple[np.ndarray, ...
     return Rows(rows, lower, np.full(size, np.inf), 'environment_avoidance')
 
 
+def _static_reach(braking: Braking, activation: float, kin: Kinematics,
+                  span: Tuple[int, int]) -> float:
+    """``Braking.reach`` of the capsules ``span`` against a static shape, m, in plain floats.
+
+    The closing speed bound is ``closing_speed_bound`` with no obstacle speed: the largest over
+    the capsules' ends, which are also the ends of ``_control_segments``' zero-length segments.
+    With no obstacle speed the horizon is half the arm's braking time (``Braking.reach``).
+    """
+    first, last = span
+    qdd = braking.qdd_max
+    speed = arm_closing_speed(kin.capsule_start_jacobians[first:last],
+                              kin.capsule_end_jacobians[first:last],
+                              np.ascontiguousarray(braking.qd_previous, dtype=float),
+                              np.ascontiguousarray(qdd, dtype=float), float(braking.dt))
+    slowest = max([abs(v) / a for v, a in zip(np.asarray(braking.qd_previous).tolist(),
+                                               np.asarray(qdd, dtype=float).tolist())])
+    arm = (slowest + braking.dt) / BRAKING_SHARE
+    return max(activation, speed * (braking.reaction_time + 0.5 * arm)) + \
+        braking.safety_distance
+
+
 def _control_segments(kin: Kinematics, capsule_names: Tuple[str, ...], first: int, last: int,
-                      margins: np.ndarray) -> Tuple[np.ndarray, ...]:
+                      margins: np.ndarray) -> Tuple[Any, ...]:
     """Return the segments with rows: the capsules ``first:last``, then each segment's ends.
 
     A segment's distance to a shape is convex along it, and its closest point jumps from one
@@ -138,23 +166,29 @@ def _control_segments(kin: Kinematics, capsule_names: Tuple[str, ...], first: in
     its approach is braked for all along.
 
     Returns:
-        starts, ends (C, 3) m, their Jacobians (C, 3, n) m/rad, names (C,) and margins (C,) m.
+        starts, ends (C, 3) m, names (C,) and margins (C,) m; ``_control_jacobians`` gives
+        their Jacobians.
     """
     links = slice(max(first, 1), last)
     starts = np.concatenate((kin.capsule_starts[first:last], kin.capsule_starts[links],
                              kin.capsule_ends[links]))
     ends = np.concatenate((kin.capsule_ends[first:last], kin.capsule_starts[links],
                            kin.capsule_ends[links]))
+    link_names = capsule_names[links]
+    names = capsule_names[first:last] + link_names + link_names
+    link_margins = margins[max(first, 1) - first:]
+    return starts, ends, names, np.concatenate((margins, link_margins, link_margins))
+
+
+def _control_jacobians(kin: Kinematics, first: int, last: int) -> Tuple[np.ndarray, np.ndarray]:
+    """Return the (C, 3, n) Jacobians, m/rad, of the starts and ends of ``_control_segments``."""
+    links = slice(max(first, 1), last)
     start_j = np.concatenate((kin.capsule_start_jacobians[first:last],
                               kin.capsule_start_jacobians[links],
                               kin.capsule_end_jacobians[links]))
     end_j = np.concatenate((kin.capsule_end_jacobians[first:last],
                             kin.capsule_start_jacobians[links], kin.capsule_end_jacobians[links]))
-    link_names = capsule_names[links]
-    names = capsule_names[first:last] + link_names + link_names
-    link_margins = margins[max(first, 1) - first:]
-    return (starts, ends, start_j, end_j, names,
-            np.concatenate((margins, link_margins, link_margins)))
+    return start_j, end_j
 
 
 @functools.lru_cache(maxsize=64)
