@@ -41,6 +41,8 @@ _INACTIVE = 0
 _UPPER = 1
 _LOWER = -1
 _EQUALITY = 2
+#: What :func:`_ehqp_step` returns when a row blocked the step.
+_BLOCKED = -2
 
 
 @compiled(MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, INT, INDICES, INT)
@@ -284,6 +286,51 @@ def _finish(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray, status: np.ndarray,
         active[i] = status[i] != _INACTIVE
 
 
+@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, STATUS, VECTOR, VECTOR)
+def _origin_blocked(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray,
+                    ub: np.ndarray, lb: np.ndarray, level: np.ndarray, status: np.ndarray,
+                    target: np.ndarray, x: np.ndarray) -> bool:
+    """Nothing held: the optimum is x = 0 (``Ax_star`` zeroed) unless that violates a row.
+
+    Returns:
+        Whether a row blocked the step to it (:func:`_step_to_blocker`); otherwise x = 0.
+    """
+    Ax_star[:] = 0.0
+    if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x,
+                        np.zeros(x.size)):
+        return True
+    x[:] = 0.0
+    return False
+
+
+@compiled(MATRIX, VECTOR, INDICES, INDICES, FLOAT, FLOAT, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR,
+          VECTOR, INDICES, STATUS, VECTOR)
+def _ehqp_step(A: np.ndarray, target: np.ndarray, held_rows: np.ndarray, counts: np.ndarray,
+               tol: float, dual_tol: float, Ax: np.ndarray, Ax_star: np.ndarray,
+               lo: np.ndarray, up: np.ndarray, ub: np.ndarray, lb: np.ndarray,
+               level: np.ndarray, status: np.ndarray, x: np.ndarray) -> Tuple[int, int]:
+    """One iteration with rows held: the eHQP optimum, the step to it, the rows to release.
+
+    Args:
+        A, target: the stacked rows and their targets; ``held_rows`` (h,) the held ones,
+            ``counts`` (p,) per level.
+        tol, dual_tol: the rank tolerance (scaled) and the dual tolerance.
+        Ax, Ax_star, lo, up, ub, lb, level, status, x: as for :func:`_step_to_blocker`.
+
+    Returns:
+        ``(_BLOCKED, _BLOCKED)`` when a row blocked the step (and is now held); otherwise the
+        candidates of :func:`_release` (lowest-indexed, most wrong; -1: the optimum is reached).
+    """
+    W, b, order, V, beta, first, rank = decompose(A, target, held_rows, counts, tol)
+    x_star, y, T, U, tau = primal(W, b, V, beta, counts, first, rank)
+    _times(A, x_star, Ax_star)
+    if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
+        return _BLOCKED, _BLOCKED
+    residual = _move_to(x_star, Ax_star, x, Ax, target, held_rows)
+    return _release(W, order, V, beta, counts, first, rank, y, T, U, tau, residual, held_rows,
+                    status, dual_tol)
+
+
 @compiled(MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, INT, INDICES, STATUS,
           INT, FLOAT, FLOAT, FLOAT, VECTOR, VECTOR, FLAGS)
 def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: np.ndarray,
@@ -309,51 +356,36 @@ def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: n
     Returns:
         The iterations (eHQP solves) used, negated when the cap stopped the search.
     """
-    n = x.size
-    A, lo, up, level, magnitude = _gather(b0, b1, b2, b3, b4, b5, b6, b7, count, ends, n)
+    A, lo, up, level, magnitude = _gather(b0, b1, b2, b3, b4, b5, b6, b7, count, ends, x.size)
     total = lo.size
-    tol = rank_tol * magnitude
     max_iterations = _default_cap(lo, up) if max_iterations < 0 else max_iterations
     target, ub, lb = _start(lo, up, status, feasibility_tol)
     # x^(0) = 0 (Sec. 2.3): rows the start violates block at once, the others only when the
     # step reaches them, which activates far fewer rows than starting at the first eHQP optimum.
     x[:] = 0.0
-    Ax = np.zeros(total)
-    Ax_star = np.zeros(total)
-    counts = np.zeros(ends.size, dtype=np.int64)
-    rows = np.empty(total, dtype=np.int64)
+    Ax, Ax_star = np.zeros(total), np.zeros(total)
+    counts, rows = np.zeros(ends.size, dtype=np.int64), np.empty(total, dtype=np.int64)
     # The active sets after each release, to detect a cycle (allocated at the first release:
     # most warm calls release nothing).
     seen = np.empty((0, total), dtype=np.int8)
-    n_seen = 0
-    bland = False
+    n_seen, bland = 0, False
     for iteration in range(1, max_iterations + 1):
         held = _held(status, level, rows, counts)
         if held == 0:
-            # Nothing held: the optimum is x = 0 unless that violates a row.
-            Ax_star[:] = 0.0
-            if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x,
-                                np.zeros(n)):
+            if _origin_blocked(Ax, Ax_star, lo, up, ub, lb, level, status, target, x):
                 continue
-            x[:] = 0.0
             _finish(Ax_star, lo, up, status, w, active)
             return iteration
-        held_rows = rows[:held].copy()
-        W, b, order, V, beta, first, rank = decompose(A, target, held_rows, counts, tol)
-        x_star, y, T, U, tau = primal(W, b, V, beta, counts, first, rank)
-        _times(A, x_star, Ax_star)
-        if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
+        lowest, best = _ehqp_step(A, target, rows[:held].copy(), counts, rank_tol * magnitude,
+                                  dual_tol, Ax, Ax_star, lo, up, ub, lb, level, status, x)
+        if lowest == _BLOCKED:
             continue
-        residual = _move_to(x_star, Ax_star, x, Ax, target, held_rows)
-        lowest, best = _release(W, order, V, beta, counts, first, rank, y, T, U, tau, residual,
-                                held_rows, status, dual_tol)
         row = lowest if bland else best
         if row < 0:
             _finish(Ax, lo, up, status, w, active)
             return iteration
         status[row] = _INACTIVE
-        ub[row] = up[row] + feasibility_tol
-        lb[row] = lo[row] - feasibility_tol
+        ub[row], lb[row] = up[row] + feasibility_tol, lo[row] - feasibility_tol
         if n_seen == 0:
             seen = np.empty((max_iterations, total), dtype=np.int8)
         bland = _repeated(seen, n_seen, status) or bland

@@ -36,6 +36,18 @@ from hqp_controller.jit import compiled, FLOAT, INDICES, INT, MATRIX, VECTOR
 import numpy as np
 
 
+@compiled(MATRIX, FLOAT, VECTOR, INT)
+def _reflect(V: np.ndarray, beta_t: float, x: np.ndarray, t: int) -> None:
+    """Apply the reflection H_t = I - beta_t v_t v_t^T (v_t: row t of ``V``) to ``x``, in place."""
+    n = x.shape[0]
+    s = 0.0
+    for i in range(t, n):
+        s += V[t, i] * x[i]
+    s *= beta_t
+    for i in range(t, n):
+        x[i] -= s * V[t, i]
+
+
 @compiled(MATRIX, VECTOR, VECTOR, INT)
 def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int) -> None:
     """Apply the first ``count`` Householder reflections of Q^T to ``x``, in place.
@@ -46,14 +58,8 @@ def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int)
         x: (n,) the vector, e.g. a row of A_k, in x coordinates on entry.
         count: reflections to apply, in order t = 0 .. count - 1.
     """
-    n = x.shape[0]
     for t in range(count):
-        s = 0.0
-        for i in range(t, n):
-            s += V[t, i] * x[i]
-        s *= beta[t]
-        for i in range(t, n):
-            x[i] -= s * V[t, i]
+        _reflect(V, beta[t], x, t)
 
 
 @compiled(MATRIX, VECTOR, INDICES)
@@ -270,14 +276,8 @@ def _from_q(V: np.ndarray, beta: np.ndarray, y: np.ndarray) -> np.ndarray:
     for i in range(n):
         x[i] = y[i]
     for t in range(n - 1, -1, -1):
-        if beta[t] == 0.0:
-            continue
-        s = 0.0
-        for i in range(t, n):
-            s += V[t, i] * x[i]
-        s *= beta[t]
-        for i in range(t, n):
-            x[i] -= s * V[t, i]
+        if beta[t] != 0.0:
+            _reflect(V, beta[t], x, t)
     return x
 
 

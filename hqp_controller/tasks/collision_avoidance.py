@@ -13,6 +13,7 @@ docs/latency_budget.md). Spheres are handled for all pairs at once by compiled k
 import math
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
+from hqp_controller.controller_kernels import arm_closing_speed
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
 from hqp_controller.segment_distance import segment_distance, SegmentDistance
@@ -375,7 +376,11 @@ def _reaches(velocities: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
     weakest rows must turn on while their point can still get up to speed.
     """
     speeds = np.sqrt(np.einsum('ok,ok->o', velocities, velocities))
-    arm = closing_speed_bound(np.zeros((1, 3)), start_j, end_j, braking)
+    # closing_speed_bound with no obstacle speed, in one compiled call.
+    arm = arm_closing_speed(start_j, end_j,
+                            np.ascontiguousarray(braking.qd_previous, dtype=float),
+                            np.ascontiguousarray(braking.qdd_max, dtype=float),
+                            float(braking.dt))
     return np.asarray(braking.reach(activation, arm + speeds, speeds), dtype=float)
 
 

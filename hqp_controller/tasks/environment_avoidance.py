@@ -28,7 +28,7 @@ from hqp_controller.controller_kernels import arm_closing_speed
 from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.braking import avoidance_lower, Braking, BRAKING_SHARE, braking_of
+from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of, BRAKING_SHARE
 from hqp_controller.tasks.braking import check_latency
 from hqp_controller.tasks.collision_avoidance import capsule_margins
 import numpy as np
@@ -143,13 +143,12 @@ def _static_reach(braking: Braking, activation: float, kin: Kinematics,
     With no obstacle speed the horizon is half the arm's braking time (``Braking.reach``).
     """
     first, last = span
-    qdd = braking.qdd_max
+    qd = np.ascontiguousarray(braking.qd_previous, dtype=float)
+    qdd = np.ascontiguousarray(braking.qdd_max, dtype=float)
     speed = arm_closing_speed(kin.capsule_start_jacobians[first:last],
-                              kin.capsule_end_jacobians[first:last],
-                              np.ascontiguousarray(braking.qd_previous, dtype=float),
-                              np.ascontiguousarray(qdd, dtype=float), float(braking.dt))
-    slowest = max([abs(v) / a for v, a in zip(np.asarray(braking.qd_previous).tolist(),
-                                               np.asarray(qdd, dtype=float).tolist())])
+                              kin.capsule_end_jacobians[first:last], qd, qdd,
+                              float(braking.dt))
+    slowest = max([abs(v) / a for v, a in zip(qd.tolist(), qdd.tolist())])
     arm = (slowest + braking.dt) / BRAKING_SHARE
     return max(activation, speed * (braking.reaction_time + 0.5 * arm)) + \
         braking.safety_distance
