@@ -3,15 +3,18 @@
 Run from the root of the tree to measure (its modules come first on ``sys.path``), alternating
 the trees in the same session so that both see the same load:
 
-    .venv/bin/python bench/direct_ab.py [--duration 3] [SCENARIO]
+    .venv/bin/python bench/direct_ab.py [--duration 3] [--record] [SCENARIO]
 
-Prints the wall real-time factor, the sim seconds per CPU second of this process and the number
-of commands. A short run first compiles or loads the kernels and is not measured.
+(run this file from the other tree's root to measure that tree with the same script). Prints the
+wall real-time factor, the sim seconds per CPU second of this process and the number of
+commands; ``--record`` records the run to MCAP in a temporary directory. A short run first
+compiles or loads the kernels and is not measured.
 """
 
 import argparse
 import os
 import sys
+import tempfile
 
 sys.path.insert(0, os.getcwd())
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -27,10 +30,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n', 1)[0])
     parser.add_argument('scenario', nargs='?', default='avoid_vortex')
     parser.add_argument('--duration', type=float, default=3.0, help='sim seconds')
+    parser.add_argument('--record', action='store_true', help='record the run to MCAP')
     args = parser.parse_args()
     scenario = Scenario.load(resolve(args.scenario))
     run(scenario, record=False, duration=0.3, direct=True)
-    summary = run(scenario, record=False, duration=args.duration, direct=True)
+    with tempfile.TemporaryDirectory() as out:
+        summary = run(scenario, out_dir=os.path.join(out, 'run') if args.record else None,
+                      record=args.record, duration=args.duration, direct=True)
     print(f'real-time factor {summary["real_time_factor"]:.3f}, sim s per CPU s '
           f'{summary["sim_time_s"] / summary["cpu_time_s"]:.3f}, '
           f'{summary["command_count"]} commands')
