@@ -286,7 +286,8 @@ def _finish(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray, status: np.ndarray,
         active[i] = status[i] != _INACTIVE
 
 
-@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, STATUS, VECTOR, VECTOR)
+@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, STATUS, VECTOR, VECTOR,
+          inline=True)
 def _origin_blocked(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray,
                     ub: np.ndarray, lb: np.ndarray, level: np.ndarray, status: np.ndarray,
                     target: np.ndarray, x: np.ndarray) -> bool:
@@ -304,7 +305,7 @@ def _origin_blocked(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.
 
 
 @compiled(MATRIX, VECTOR, INDICES, INDICES, FLOAT, FLOAT, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR,
-          VECTOR, INDICES, STATUS, VECTOR)
+          VECTOR, INDICES, STATUS, VECTOR, inline=True)
 def _ehqp_step(A: np.ndarray, target: np.ndarray, held_rows: np.ndarray, counts: np.ndarray,
                tol: float, dual_tol: float, Ax: np.ndarray, Ax_star: np.ndarray,
                lo: np.ndarray, up: np.ndarray, ub: np.ndarray, lb: np.ndarray,

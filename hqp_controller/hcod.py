@@ -36,16 +36,24 @@ from hqp_controller.jit import compiled, FLOAT, INDICES, INT, MATRIX, VECTOR
 import numpy as np
 
 
-@compiled(MATRIX, FLOAT, VECTOR, INT)
-def _reflect(V: np.ndarray, beta_t: float, x: np.ndarray, t: int) -> None:
-    """Apply the reflection H_t = I - beta_t v_t v_t^T (v_t: row t of ``V``) to ``x``, in place."""
+@compiled(MATRIX, VECTOR, VECTOR, INT, INT, INT, inline=True)
+def _reflections(V: np.ndarray, beta: np.ndarray, x: np.ndarray, start: int, stop: int,
+                 step: int) -> None:
+    """Apply the reflections H_t = I - beta_t v_t v_t^T for t in ``range(start, stop, step)``.
+
+    ``v_t`` is row t of ``V`` (nonzero from column t on); ``x`` is changed in place. A
+    reflection with beta_t = 0 is the identity and is skipped.
+    """
     n = x.shape[0]
-    s = 0.0
-    for i in range(t, n):
-        s += V[t, i] * x[i]
-    s *= beta_t
-    for i in range(t, n):
-        x[i] -= s * V[t, i]
+    for t in range(start, stop, step):
+        if beta[t] == 0.0:
+            continue
+        s = 0.0
+        for i in range(t, n):
+            s += V[t, i] * x[i]
+        s *= beta[t]
+        for i in range(t, n):
+            x[i] -= s * V[t, i]
 
 
 @compiled(MATRIX, VECTOR, VECTOR, INT)
@@ -58,8 +66,7 @@ def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int)
         x: (n,) the vector, e.g. a row of A_k, in x coordinates on entry.
         count: reflections to apply, in order t = 0 .. count - 1.
     """
-    for t in range(count):
-        _reflect(V, beta[t], x, t)
+    _reflections(V, beta, x, 0, count, 1)
 
 
 @compiled(MATRIX, VECTOR, INDICES)
@@ -275,9 +282,7 @@ def _from_q(V: np.ndarray, beta: np.ndarray, y: np.ndarray) -> np.ndarray:
     x = np.empty(n)
     for i in range(n):
         x[i] = y[i]
-    for t in range(n - 1, -1, -1):
-        if beta[t] != 0.0:
-            _reflect(V, beta[t], x, t)
+    _reflections(V, beta, x, n - 1, -1, -1)
     return x
 
 

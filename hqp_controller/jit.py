@@ -61,7 +61,7 @@ NO_AOT = 'HQP_DMP_NO_AOT'
 _COMPILED: list[tuple[str, str, Any]] = []
 
 
-def compiled(*arguments: str) -> Callable[[Callable], Callable]:
+def compiled(*arguments: str, inline: bool = False) -> Callable[[Callable], Callable]:
     """Compile a function with numba for the given argument types at import (or take its AOT).
 
     Compiling eagerly keeps the compilation (or the cache load) out of the first solve or
@@ -78,8 +78,11 @@ def compiled(*arguments: str) -> Callable[[Callable], Callable]:
             ``MATRIX``, ``VECTOR``, ``INDICES``, ``INDEX_MATRIX``, ``STATUS``,
             ``STATUS_MATRIX``, ``FLAGS``, ``INT``, ``FLOAT``), or strings of their codes
             (``'MVf'``); all arrays C-contiguous. The return type is inferred.
+        inline: have numba inline the function into the kernels that call it (a helper split
+            out of a hot kernel, whose calls would otherwise pass each array's reference count).
     """
     signature = '(' + ', '.join(_TYPES[code] for code in ''.join(arguments)) + ',)'
+    mode = 'always' if inline else 'never'
 
     def decorate(function: Callable) -> Callable:
         module = _aot_module()
@@ -88,9 +91,9 @@ def compiled(*arguments: str) -> Callable[[Callable], Callable]:
         # Not AOT, or a kernel of another module than the built ones (a user's own).
         import numba
         try:
-            dispatcher = numba.njit(signature, cache=True)(function)
+            dispatcher = numba.njit(signature, cache=True, inline=mode)(function)
         except RuntimeError:
-            dispatcher = numba.njit(signature)(function)
+            dispatcher = numba.njit(signature, inline=mode)(function)
         _COMPILED.append((function.__module__, function.__name__, dispatcher))
         return dispatcher
     return decorate
