@@ -64,7 +64,7 @@ def measure(ticks: int, repeats: int) -> Dict[str, List[Dict[str, float]]]:
 def report(results: Dict[str, List[Dict[str, float]]], command: str, ticks: int) -> str:
     """Return the markdown report."""
     lines = report_head("Controller.step's CPU clock in wall time", command) + [
-        f'{ticks} timed steps per repeat of `bench/tick_scene.py`\'s loop, the two ways '
+        f"{ticks} timed steps per repeat of `bench/tick_scene.py`'s loop, the two ways "
         'alternating in one process (module docstring of `bench/tick_clock.py`).',
         '',
         '| repeat | way | median (us) | p99 (us) | mean (us) |',

@@ -7,7 +7,7 @@ dozen rows (:class:`hqp_controller.controller.Controller` calls their machine co
 from hqp_controller.jit import compiled, FLAGS, FLOAT, INDICES, MATRIX, TENSOR, VECTOR
 import numpy as np
 
-__all__ = ['arm_closing_speed', 'clip_command', 'level_summary']
+__all__ = ['arm_closing_speed', 'clip_command', 'level_summary', 'near_pairs']
 
 
 @compiled(FLAGS, VECTOR, INDICES, MATRIX)
@@ -90,3 +90,22 @@ def arm_closing_speed(start_j: np.ndarray, end_j: np.ndarray, qd_previous: np.nd
                 reach += np.sqrt(column) * qdd_max[j]
             step = max(step, reach)
     return np.sqrt(speed2) + step * dt
+
+
+@compiled(MATRIX, VECTOR, FLOAT, FLAGS)
+def near_pairs(rows: np.ndarray, margins: np.ndarray, reach: float, skipped: np.ndarray) -> int:
+    """How many (shape, segment) pairs may have a row on: ``distance - margin <= reach``.
+
+    ``rows`` (K S, 5) are ``shape_distance.closest_rows``' ``[t, distance, normal]`` (m),
+    shape by shape; ``margins`` (S,) m; ``skipped`` (K S,) pairs without a row, or empty for
+    none. The test of ``environment_avoidance._shape_rows`` (a NaN distance counts as near),
+    in one call instead of five numpy calls.
+    """
+    count = margins.size
+    near = 0
+    for row in range(rows.shape[0]):
+        if skipped.size and skipped[row]:
+            continue
+        if not rows[row, 1] - margins[row % count] > reach:
+            near += 1
+    return near

@@ -24,9 +24,10 @@ import functools
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
-from hqp_controller.controller_kernels import arm_closing_speed
+from hqp_controller.controller_kernels import arm_closing_speed, near_pairs
 from hqp_controller.robot import Kinematics
 from hqp_controller.robot_description import UR10_SEGMENTS
+from hqp_controller.shape_distance import closest_rows
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of, BRAKING_SHARE
 from hqp_controller.tasks.braking import check_latency
@@ -40,6 +41,8 @@ ROBOT_EXCLUSIONS = 'robot'
 #: tool0, then the UR10's link segments: the control capsules in the order of ``Kinematics``
 #: (the stack task passes its robot's).
 CAPSULE_NAMES = ('tool0',) + tuple(segment.name for segment in UR10_SEGMENTS)
+#: ``near_pairs``' argument for no excluded pairs.
+_NO_SKIP = np.zeros(0, dtype=bool)
 
 
 def environment_avoidance(kinematics: Kinematics, environment: shapes.Environment,
@@ -89,15 +92,16 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
     shape_names = tuple([shape.name for shape in environment.shapes])
     excluded = tuple([(shape, tuple(exclude[shape])) for shape in shape_names
                       if exclude and exclude.get(shape)])
-    sources, skipped = _sources_and_skipped(shape_names, names, excluded)
-    return (_shape_rows(environment, kin, span, (starts, ends), margins, skipped,
-                        kappa / dt, activation, braking), list(sources))
+    sources, skipped, skipped_flat = _sources_and_skipped(shape_names, names, excluded)
+    return (_shape_rows(environment, kin, span, (starts, ends), margins,
+                        (skipped, skipped_flat), kappa / dt, activation, braking),
+            list(sources))
 
 
 def _shape_rows(environment: shapes.Environment, kin: Kinematics, span: Tuple[int, int],
                 segments: Tuple[np.ndarray, np.ndarray], margins: np.ndarray,
-                skipped: Optional[np.ndarray], gain: float, activation: float,
-                braking: Optional[Braking]) -> Rows:
+                excluded: Tuple[Optional[np.ndarray], np.ndarray], gain: float,
+                activation: float, braking: Optional[Braking]) -> Rows:
     """Return the rows of ``environment_avoidance``, shape by shape, segment by segment.
 
     Args:
@@ -106,25 +110,30 @@ def _shape_rows(environment: shapes.Environment, kin: Kinematics, span: Tuple[in
         span: (first, last), the capsules with rows (``_control_segments``).
         segments: starts (S, 3) m and ends (S, 3) m of ``_control_segments``.
         margins: (S,) girth plus safety distance, m.
-        skipped: (K, S) bool, pairs without a row (kept unbounded), or None.
+        excluded: (K, S) bool, pairs without a row (kept unbounded), or None; and the same
+            flattened (K S,), empty for None (``_sources_and_skipped``).
         gain: kappa / dt, 1/s.
         activation: a row binds only when the clearance beyond d_0 is below this, m.
         braking: the braking bound, or None.
     """
     starts, ends = segments
+    skipped, skipped_flat = excluded
     first, last = span
     n = kin.tool_jacobian.shape[1]
     size = len(environment.shapes) * len(starts)
     # Beyond this clearance no row can be on this tick (``Braking.reach``, a static shape).
     reach = activation if braking is None else _static_reach(braking, activation, kin, span)
-    t, distance, normal = shapes.closest_points(environment, starts, ends, margins + reach)
-    far = distance - margins > reach
-    if skipped is not None:
-        far |= skipped
-    if far.all():
+    kinds, params = environment.kernel_arrays()
+    out = closest_rows(starts, ends, kinds, params, margins + reach)
+    if not near_pairs(out, margins, float(reach), skipped_flat):
         # No row can bind: their directions do not matter, only their -inf bounds.
         return Rows(np.zeros((size, n)), np.full(size, -np.inf), np.full(size, np.inf),
                     'environment_avoidance')
+    out = out.reshape(len(kinds), len(starts), 5)
+    t, distance, normal = out[:, :, 0], out[:, :, 1], out[:, :, 2:]
+    far = distance - margins > reach
+    if skipped is not None:
+        far |= skipped
     start_j, end_j = _control_jacobians(kin, first, last)
     jacobians = start_j + t[..., None, None] * (end_j - start_j)
     rows = np.einsum('ksi,ksij->ksj', normal, jacobians).reshape(size, n)
@@ -193,20 +202,23 @@ def _control_jacobians(kin: Kinematics, first: int, last: int) -> Tuple[np.ndarr
 @functools.lru_cache(maxsize=64)
 def _sources_and_skipped(shape_names: Tuple[str, ...], names: Tuple[str, ...],
                          excluded: Tuple[Tuple[str, Tuple[str, ...]], ...]
-                         ) -> Tuple[Tuple[str, ...], Optional[np.ndarray]]:
-    """Return the rows' sources and the (K, S) mask of excluded (shape, capsule) pairs or None.
+                         ) -> Tuple[Tuple[str, ...], Optional[np.ndarray], np.ndarray]:
+    """Return the rows' sources, the (K, S) mask of excluded (shape, capsule) pairs or None.
 
-    The same for every tick of a stack: computed once per shape names, capsule names and
-    exclusions. The mask is read-only (it is shared between calls).
+    And that mask flattened (K S,), empty for None, for ``near_pairs`` (which takes no
+    read-only array). The same for every tick of a stack: computed once per shape names,
+    capsule names and exclusions. The mask is read-only and the flat copy is not to be
+    changed either (both are shared between calls).
     """
     sources = tuple(SOURCE_PREFIX + shape for shape in shape_names for _ in names)
     skip = dict(excluded)
     if not any(skip.get(shape) for shape in shape_names):
-        return sources, None
+        return sources, None, _NO_SKIP
     mask = np.array([[name in set(skip.get(shape, ())) for name in names]
                      for shape in shape_names], dtype=bool).reshape(len(shape_names), len(names))
+    flat = mask.reshape(-1).copy()
     mask.flags.writeable = False
-    return sources, mask
+    return sources, mask, flat
 
 
 class EnvironmentAvoidanceTask(Task):
