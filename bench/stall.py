@@ -34,8 +34,11 @@ under test costs.
 
 The driver is in ``stall_driver.py``, the analysis and the report in ``stall_report.py``.
 
+``--busy N`` starts N CPU-bound ``while True: pass`` processes for the whole run (issue 14's
+load for ``make test``: two), so that a run states the load it stood beside.
+
 Run: ``.venv/bin/python bench/stall.py [--seconds 20] [--repeats 5] [--only markers,bursts]
-[--nice -10] [--priority 50]``; writes ``bench/results/stall.md``. ``--priority`` is the
+[--busy 2] [--nice -10] [--priority 50]``; writes ``bench/results/stall.md``. ``--priority`` is the
 controller's ``loop_priority``: its control loop thread under SCHED_FIFO (root).
 """
 
@@ -146,6 +149,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--priority', type=int, default=0,
                         help="the controller's loop_priority (SCHED_FIFO of its control loop "
                         'thread; root)')
+    parser.add_argument('--busy', type=int, default=0,
+                        help="start BUSY CPU-bound 'while True: pass' processes beside it for "
+                        'the whole run (the load of make test in issue 14: 2)')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME:=VALUE',
+                        help="a controller parameter (repeatable), e.g. own_session:=false")
     parser.add_argument('--repeats', type=int, default=5,
                         help='blocks per scenario, run round robin (seconds are split)')
     parser.add_argument('--only', default='',
@@ -166,6 +174,11 @@ def main(argv: list[str] | None = None) -> int:
                '--params-file', os.path.join(ROOT, 'config', 'controller.yaml'),
                '-p', 'mode:=attractor', '-p', f'state_timeout:={STATE_TIMEOUT}',
                '-p', f'loop_priority:={args.priority}']
+    for setting in args.set:
+        command += ['-p', setting]
+    # Started first, so that the controller starts beside the load it will run beside.
+    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
+            for _ in range(args.busy)]
     controller = subprocess.Popen(first + command, stdout=subprocess.DEVNULL,
                                   stderr=subprocess.DEVNULL, env=dict(os.environ))
     rclpy.init()
@@ -201,6 +214,9 @@ def main(argv: list[str] | None = None) -> int:
         controller.wait(timeout=30)
         rclpy.try_shutdown()
         spinner.join(timeout=5.0)
+        for process in busy:
+            process.kill()
+            process.wait()
     args.load = os.getloadavg()
     publish(report(results, args), args.out)
     return 0

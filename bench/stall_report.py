@@ -83,7 +83,9 @@ def report(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
     baseline = results[0]['kept']
     options = (f' --repeats {args.repeats}' + (f' --only {args.only}' if args.only else '')
                + (f' --nice {args.nice}' if args.nice else '')
-               + (f' --priority {args.priority}' if args.priority else ''))
+               + (f' --priority {args.priority}' if args.priority else '')
+               + (f' --busy {args.busy}' if args.busy else '')
+               + ''.join(f' --set {setting}' for setting in args.set))
     load = ', '.join(f'{v:.1f}' for v in args.load)
     lines = ['# Driver silences and input floods against the controller executable', '',
              machine_line() + f' Load average at the end (1, 5, 15 min): {load}. '

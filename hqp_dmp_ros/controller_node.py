@@ -58,6 +58,7 @@ from hqp_dmp_ros.input_checks import InputGuard
 from hqp_dmp_ros.joint_state_gate import StartGate, take_newest
 from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService
+from hqp_dmp_ros.scheduling_group import own_session
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
@@ -388,6 +389,14 @@ class ControllerNode(ControllerInputs, ControllerStops, Node):
         return self._report.build(stamp, values, self._diagnostics, level, message)
 
 
+def _executable_node() -> ControllerNode:
+    """The node of the ``controller`` executable: on wall time in a session of its own."""
+    node = ControllerNode()
+    if not node._sim_time and node.get_parameter('own_session').value:
+        node.get_logger().info(f'own_session: {own_session()}')
+    return node
+
+
 def main(args: list[str] | None = None) -> None:
-    """Run the controller until SIGINT (``ros2 run hqp_dmp controller``)."""
-    spin_node(ControllerNode, args)
+    """Run the controller until SIGINT or SIGTERM (``ros2 run hqp_dmp controller``)."""
+    spin_node(_executable_node, args)

@@ -57,6 +57,11 @@ PARAMETERS = (
           '(1-99, as ros2_control_node gives its update loop; needs CAP_SYS_NICE, else a '
           'warning and normal scheduling); 0 keeps normal scheduling. Unused with use_sim_time.',
           low=0, high=99, read_only=True),
+    Param('own_session', True, 'Wall time, the controller executable: start a session of its '
+          'own, so that the kernel\'s autogroup scheduler shares the CPU with the session that '
+          'started it as one group (hqp_dmp_ros.scheduling_group; unprivileged). SIGTERM then '
+          'comes when the parent exits; the terminal\'s Ctrl-C only through the launcher.',
+          read_only=True),
     Param('max_obstacle_speed', 1.0, 'Fastest obstacle believed, m/s: a faster velocity '
           'estimate from /obstacles stamps is untrusted, and the obstacle is held static with a '
           'larger margin (hqp_dmp_ros.obstacle_tracker.ObstacleTracker).', low=0.01, high=10.0,
