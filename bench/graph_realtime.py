@@ -1,27 +1,32 @@
-"""Measure whether the graph keeps 100 Hz in real time for 60 s with the recorder on.
+"""The three-process graph on wall time: command rate, the node's tick cost, a bare loop beside.
 
 Run from the repository root:
 
     .venv/bin/python bench/graph_realtime.py [--seconds 60] [--baseline-seconds 30] [--nice N]
-        [--output bench/results/graph_realtime.md]
+        [--busy N] [--bare-work-us 1000] [--output bench/results/graph_realtime.md]
 
 Each node runs in a process of its own, as on a robot PC: ``sim_bridge`` (servo mode,
 free-running at 125 Hz on the wall clock), ``controller`` (100 Hz on the steady clock, Table
-4.4 stack, tracking, missed cycles caught up by ``hqp_controller.cycle_schedule``),
-``dmp_generator`` (ellipsoid arc of Table 6.1) and the recorder
-(``python -m hqp_dmp_ros.recorder``, every graph topic) from the second phase on. This process
-is the user: it sends a new goal every 4 s (so the arm keeps moving), keeps one sphere obstacle
-near the path, and timestamps every command on arrival.
+4.4 stack, tracking, missed cycles caught up by ``hqp_controller.cycle_schedule``, its status at
+1 Hz so that each status's p50 / p99 are of 100 ticks), ``dmp_generator`` (ellipsoid arc of
+Table 6.1) and the recorder (``python -m hqp_dmp_ros.recorder``, every graph topic) from the
+second phase on. This process is the user: it sends a new goal every 4 s (so the arm keeps
+moving), keeps one sphere obstacle near the path, and timestamps every command on arrival.
 
-Phases, in one invocation: a bare 100 Hz sleep loop with nothing else running (how often this
-machine itself stalls); the graph without the recorder; the graph with the recorder (the
-measured phase); then, recorder still on, the controller restarted with ``max_catch_up:=0``
-(a plain timer, which drops the periods it wakes up late for) for comparison. Reported:
-command count against the expected one, inter-arrival median, p99 and max, the share of
-intervals over 1.5 periods, the controller's own tick time and loop counters from /hqp/status,
-and the recorder's message count.
+Beside the graph, for the whole run, a bare loop in a process of its own (``--bare-loop``)
+wakes every 10 ms on the same steady-clock deadlines and spends ``--bare-work-us`` of CPU
+(``time.thread_time``): its wake-up lateness and its work's wall time, in windows of 100
+periods like the controller's, are what this machine at this load does to any 100 Hz loop. The
+controller's ``node_tick_cpu_us`` (``time.thread_time`` in its loop thread) and
+``node_tick_time_us`` (wall) come from ``/hqp/status``.
+
+Phases, in one invocation: the graph without the recorder (the node's figures); the graph with
+the recorder; then, recorder still on, the controller restarted with ``max_catch_up:=0`` (a
+plain timer, which drops the periods it wakes up late for) for comparison. ``--busy N`` starts N
+CPU-bound ``while True: pass`` processes for the whole run.
 """
 
+import argparse
 import datetime
 import os
 import platform
@@ -39,6 +44,7 @@ if ROOT not in sys.path:
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from dmp_generator import mcap_reader  # noqa: E402
 from hqp_controller.obstacles import Ellipsoid  # noqa: E402
+from hqp_dmp.run_metadata import git_commit  # noqa: E402
 from hqp_dmp_ros import conversions  # noqa: E402
 from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
@@ -55,6 +61,12 @@ START = np.array([0.53, 0.57, -0.47])
 OFFSETS = ([-0.3, 0.1, 0.25], [0.0, -0.2, 0.15], [-0.15, 0.25, 0.3], [0.05, 0.05, 0.0])
 GOALS = [START + np.array(offset) for offset in OFFSETS]
 PERIOD = 0.01
+#: The controller's status rate here, Hz: each status's percentiles are of 100 ticks.
+STATUS_RATE = 1.0
+#: Periods per window of the bare loop, as many as the controller's ticks per status.
+WINDOW = int(round(1.0 / (STATUS_RATE * PERIOD)))
+WINDOW_KEYS = ('node_tick_cpu_us_p50', 'node_tick_time_us_p50', 'node_tick_time_us_p99',
+               'step_cpu_us_p50')
 
 
 class Listener(Node):
@@ -63,8 +75,8 @@ class Listener(Node):
     def __init__(self) -> None:
         super().__init__('bench_user')
         self.arrivals: List[float] = []
-        self.ticks_us: List[float] = []
-        self.ticks_cpu_us: List[float] = []
+        #: Per status (a window of 100 ticks): the p50 / p99 of ``WINDOW_KEYS``.
+        self.windows: Dict[str, List[float]] = {key: [] for key in WINDOW_KEYS}
         self.loop: Dict[str, str] = {}
         self.goal_pub = self.create_publisher(conversions.PointStamped, '/goal', GOAL_QOS)
         self.obstacle_pub = self.create_publisher(MarkerArray, '/obstacles', 10)
@@ -77,10 +89,8 @@ class Listener(Node):
     def _on_status(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
             for kv in status.values:
-                if kv.key == 'tick_time_us':
-                    self.ticks_us.append(float(kv.value))
-                elif kv.key == 'tick_cpu_us':
-                    self.ticks_cpu_us.append(float(kv.value))
+                if kv.key in WINDOW_KEYS:
+                    self.windows[kv.key].append(float(kv.value))
                 elif kv.key.startswith('loop_'):
                     self.loop[kv.key] = kv.value
 
@@ -104,7 +114,7 @@ def _controller(logs: str, nice: int, max_catch_up: int) -> subprocess.Popen:
     first = ['nice', '-n', str(nice)] if nice else []
     command = [os.path.join(os.path.dirname(sys.executable), 'controller'), '--ros-args',
                '--params-file', os.path.join(ROOT, 'config', 'controller.yaml'),
-               '-p', f'max_catch_up:={max_catch_up}']
+               '-p', f'max_catch_up:={max_catch_up}', '-p', f'status_rate:={STATUS_RATE}']
     return _start(first + command, os.path.join(logs, f'controller_{max_catch_up}.log'))
 
 
@@ -146,8 +156,8 @@ def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
     settle = time.monotonic() + 2.0
     while time.monotonic() < settle:
         executor.spin_once(timeout_sec=0.05)
-    first_arrival, first_tick = len(listener.arrivals), len(listener.ticks_us)
-    first_cpu = len(listener.ticks_cpu_us)
+    first_arrival = len(listener.arrivals)
+    first_window = {key: len(values) for key, values in listener.windows.items()}
     loop_before = dict(listener.loop)
     started = time.monotonic()
     goal = 0
@@ -161,43 +171,77 @@ def _phase(listener: Listener, executor: SingleThreadedExecutor, seconds: float
             next_goal += 4.0
     ended = time.monotonic()
     arrivals = np.array([t for t in listener.arrivals[first_arrival:] if t <= ended])
-    result = _statistics(arrivals, started, ended, np.array(listener.ticks_us[first_tick:]))
-    cpu = np.array(listener.ticks_cpu_us[first_cpu:])
-    result['tick_cpu_p99_us'] = float(np.percentile(cpu, 99)) if len(cpu) else float('nan')
+    result = _statistics(arrivals, started, ended)
+    result['span'] = (started, ended)
+    for key, values in listener.windows.items():
+        result[key] = _median(values[first_window[key]:])
     for key in ('loop_caught_up', 'loop_skipped', 'loop_stalls'):
         if key in listener.loop:
             result[key] = int(listener.loop[key]) - int(loop_before.get(key, 0))
     return result
 
 
-def _statistics(arrivals: np.ndarray, started: float, ended: float, ticks: np.ndarray
-                ) -> Dict[str, Any]:
+def _median(values: List[float]) -> float:
+    return float(np.median(values)) if values else float('nan')
+
+
+def _statistics(arrivals: np.ndarray, started: float, ended: float) -> Dict[str, Any]:
     gaps = np.diff(arrivals)
     return {
         'seconds': ended - started, 'commands': len(arrivals),
         'expected': int(round((ended - started) / PERIOD)),
         'gap_median': float(np.median(gaps)), 'gap_p99': float(np.percentile(gaps, 99)),
         'gap_max': float(np.max(gaps)), 'missed': float(np.mean(gaps > 1.5 * PERIOD)),
-        'tick_median_us': float(np.median(ticks)) if len(ticks) else float('nan'),
-        'tick_p99_us': float(np.percentile(ticks, 99)) if len(ticks) else float('nan'),
     }
 
 
-def _bare_loop(seconds: float) -> Dict[str, Any]:
-    """Wake every period with nothing else to do: how well this machine keeps 100 Hz at all."""
-    started = time.monotonic()
-    wake, arrivals = started, []
-    while wake < started + seconds:
-        wake += PERIOD
-        time.sleep(max(0.0, wake - time.monotonic()))
-        arrivals.append(time.monotonic())
-    return _statistics(np.array(arrivals), started, arrivals[-1], np.zeros(0))
+def bare_loop(work_us: float, out: str) -> None:
+    """Wake every period, spend ``work_us`` of CPU; on SIGINT save (wake, lateness, wall) s.
+
+    Args:
+        work_us: CPU time per period, us (``time.thread_time``).
+        out: ``.npy`` file of the (k, 3) samples: steady-clock wake-up, lateness after the
+            deadline, wall time of the work.
+    """
+    samples = []
+    wake = time.monotonic()
+    try:
+        while True:
+            wake += PERIOD
+            time.sleep(max(0.0, wake - time.monotonic()))
+            woke = time.monotonic()
+            cpu = time.thread_time()
+            while time.thread_time() - cpu < work_us * 1e-6:
+                pass
+            samples.append((woke, woke - wake, time.monotonic() - woke))
+            if woke - wake > PERIOD:
+                wake = woke  # like the controller's skipped cycles: no burst of late wake-ups
+    except KeyboardInterrupt:
+        np.save(out, np.array(samples))
+
+
+def _bare_statistics(samples: np.ndarray, span: tuple[float, float]) -> Dict[str, float]:
+    """Return the bare loop's windowed p50 / p99 (us) within ``span``, medians of windows."""
+    inside = samples[(samples[:, 0] >= span[0]) & (samples[:, 0] < span[1])]
+    windows = [inside[k:k + WINDOW] for k in range(0, len(inside) - WINDOW + 1, WINDOW)]
+    if not windows:
+        return {}
+    wall = [np.percentile(w[:, 2], (50, 99)) for w in windows]
+    late = [np.percentile(w[:, 1], 99) for w in windows]
+    return {'bare_time_p50': float(np.median([w[0] for w in wall])) * 1e6,
+            'bare_time_p99': float(np.median([w[1] for w in wall])) * 1e6,
+            'bare_late_p99': float(np.median(late)) * 1e6,
+            'bare_late_max': float(np.max(inside[:, 1])) * 1e6,
+            'bare_kept': 100.0 * len(inside) / ((span[1] - span[0]) / PERIOD)}
 
 
 def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
-        max_catch_up: int = 5) -> Dict[str, Any]:
-    """Bring the graph up; measure without the recorder, with it, then without catch-up."""
-    machine = _bare_loop(baseline_seconds)
+        max_catch_up: int = 5, busy: int = 0, bare_work_us: float = 1000.0) -> Dict[str, Any]:
+    """Bring the graph up beside the bare loop; measure without the recorder, with it, timer."""
+    loads = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(busy)]
+    samples = os.path.join(workdir, 'bare_loop.npy')
+    bare = subprocess.Popen([sys.executable, os.path.abspath(__file__), '--bare-loop', samples,
+                             '--bare-work-us', repr(bare_work_us)], cwd=ROOT)
     processes = _nodes(workdir, nice)
     controller = _controller(workdir, nice, max_catch_up)
     rclpy.init()
@@ -222,15 +266,23 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
         controller = _controller(workdir, nice, 0)
         timer = _phase(listener, executor, baseline_seconds)
         _stop([recorder])
+        _stop([bare])
+        loop = np.load(samples)
+        for phase in (baseline, measured, timer):
+            phase.update(_bare_statistics(loop, phase['span']))
         recorded = sum(1 for _ in mcap_reader.iter_messages(recording))
-        return {'machine': machine, 'baseline': baseline, 'recorded': measured,
+        return {'baseline': baseline, 'recorded': measured,
                 'timer': timer, 'messages': recorded,
-                'recorder_exit': recorder.returncode, 'nice': nice,
-                'max_catch_up': max_catch_up}
+                'recorder_exit': recorder.returncode, 'nice': nice, 'busy': busy,
+                'bare_work_us': bare_work_us, 'max_catch_up': max_catch_up,
+                'load': os.getloadavg()}
     finally:
         if recorder is not None:
             _stop([recorder])
-        _stop(processes + [controller])
+        _stop(processes + [controller, bare])
+        for process in loads:
+            process.kill()
+            process.wait()
         executor.shutdown()
         listener.destroy_node()
         rclpy.try_shutdown()
@@ -240,35 +292,40 @@ def _row(name: str, r: Dict[str, Any]) -> str:
     """Return the table row of one phase's statistics ``r``."""
     loop = (f"{r['loop_stalls']} / {r['loop_caught_up']} / {r['loop_skipped']}"
             if 'loop_caught_up' in r else '-')
+    nan = float('nan')
     return (f"| {name} | {r['seconds']:.1f} | {r['commands']} / {r['expected']} | "
             f"{r['commands'] / r['seconds']:.2f} | "
-            f"{r['gap_median'] * 1e3:.2f} | {r['gap_p99'] * 1e3:.2f} | "
+            f"{r['gap_median'] * 1e3:.2f} / {r['gap_p99'] * 1e3:.1f} / "
             f"{r['gap_max'] * 1e3:.1f} | {100.0 * r['missed']:.2f} | {loop} | "
-            f"{r['tick_median_us']:.0f} | {r['tick_p99_us']:.0f} | "
-            f"{r.get('tick_cpu_p99_us', float('nan')):.0f} |")
+            f"{r['node_tick_cpu_us_p50']:.0f} | {r['step_cpu_us_p50']:.0f} | "
+            f"{r['node_tick_time_us_p50']:.0f} / {r['node_tick_time_us_p99']:.0f} | "
+            f"{r.get('bare_time_p50', nan):.0f} / {r.get('bare_time_p99', nan):.0f} | "
+            f"{r.get('bare_late_p99', nan) * 1e-3:.1f} / {r.get('bare_late_max', nan) * 1e-3:.1f}"
+            f" | {r.get('bare_kept', nan):.1f} % |")
 
 
 def _introduction(result: Dict[str, Any], command: str) -> List[str]:
     """Return the report's heading, command, machine line and the description of the phases."""
-    try:
-        load = ', '.join(f'{v:.2f}' for v in os.getloadavg())
-    except OSError:
-        load = 'n/a'
+    load = ', '.join(f'{v:.2f}' for v in result['load'])
     return [
-        '# The graph in real time with the recorder on',
+        '# The three-process graph on wall time: rate, tick cost, a bare loop beside',
         '',
         f'Command: `{command}`',
         '',
         f'Date (UTC): {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M}; '
         f'Python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cores '
-        f'shared with other jobs (load average at the end {load}).',
+        f'shared with other jobs (load average at the end {load}); commit '
+        f'{git_commit() or "unknown"}; {result["busy"]} CPU-bound busy loop(s) beside it.',
         '',
         'One process per node: sim bridge (servo, 125 Hz on the wall clock), controller '
-        '(100 Hz, Table 4.4 stack, tracking), DMP generator, and the recorder of every graph '
-        'topic from the second graph phase on. A user process sends a new goal every 4 s, keeps '
-        'one sphere near the path and timestamps each command on arrival. All phases are in '
-        'the same run: first a bare 100 Hz sleep loop with nothing else running, which shows '
-        'how often this machine itself stalls. The controller catches up at most '
+        '(100 Hz, Table 4.4 stack, tracking, status at 1 Hz: the p50 / p99 of each status are of '
+        '100 ticks), DMP generator, and the recorder of every graph topic from the second phase '
+        'on. A user process sends a new goal every 4 s, keeps one sphere near the path and '
+        'timestamps each command on arrival. Beside them for the whole run, a bare 100 Hz loop '
+        f"in a process of its own spends {result['bare_work_us']:g} us of CPU per period: its "
+        'wall time per period and its wake-up lateness (windows of 100 periods, medians of the '
+        'p50 / p99 of the windows, as for the controller) are what this machine at this load does '
+        'to any such loop, in the same seconds. The controller catches up at most '
         f"{result['max_catch_up']} missed cycles after a stall; the last phase restarts it "
         'with `max_catch_up:=0` (a plain timer: missed periods dropped) for comparison. '
         f"Controller and sim bridge niceness {result['nice']}.",
@@ -277,42 +334,46 @@ def _introduction(result: Dict[str, Any], command: str) -> List[str]:
 
 def report(result: Dict[str, Any], command: str) -> str:
     """Format ``result`` as the markdown of ``bench/results/graph_realtime.md``."""
-    rec, timer = result['recorded'], result['timer']
+    graph, rec, timer = result['baseline'], result['recorded'], result['timer']
     rate = rec['commands'] / rec['seconds']
-    ok = abs(rate - 100.0) <= 2.0
+    cpu, tick_p99 = graph['node_tick_cpu_us_p50'], graph['node_tick_time_us_p99']
     lines = _introduction(result, command) + [
         '',
-        '| phase | s | commands / expected | Hz | interval median (ms) | p99 (ms) | max (ms) | '
-        'intervals > 15 ms (%) | stalls / caught up / skipped | tick median (us) | '
-        'tick p99 (us) | tick CPU p99 (us) |',
-        '|---|---|---|---|---|---|---|---|---|---|---|---|',
-        _row('bare 100 Hz sleep loop (this machine)', result['machine']),
-        _row('controller, no recorder', result['baseline']),
-        _row('controller, recorder on', rec),
-        _row('controller without catch-up, recorder on', timer),
+        '| phase | s | commands / expected | Hz | command interval median / p99 / max (ms) '
+        '| intervals > 15 ms (%) | stalls / caught up / skipped | CPU per tick p50 (us) '
+        '| of which Controller.step (us) | tick time p50 / p99 (us) '
+        '| bare loop: wall per period p50 / p99 (us) | bare loop: lateness p99 / max (ms) '
+        '| bare loop: periods run |',
+        '|---|---|---|---|---|---|---|---|---|---|---|---|---|',
+        _row('graph, no recorder', graph),
+        _row('graph, recorder on', rec),
+        _row('graph without catch-up, recorder on', timer),
         '',
         'Stalls: times the controller woke up a period or more late. Caught up: missed '
         'cycles it ran at once afterwards (a plain timer drops them). Skipped: cycles given '
-        'up after stalls over `max_catch_up` periods. Intervals over 15 ms come from stalls '
-        'of the whole machine, which also show in the bare loop. No loop can publish while the '
-        'machine is stopped, so the interval p99 is reported here but not used as a target. '
-        'Tick times are wall time; tick CPU time leaves out preemption by the other processes '
-        '(a machine stop still counts in both, since the guest cannot see it).',
+        'up after stalls over `max_catch_up` periods. CPU per tick is `time.thread_time` of '
+        'the loop thread of the controller over one tick (`node_tick_cpu_us`), tick time its wall '
+        'time (`node_tick_time_us`): preemption by the other processes shows in the second, '
+        'as it does in the wall per period of the bare loop.',
         '',
         f'Rate with the recorder: {rate:.2f} Hz; without catch-up '
         f"{timer['commands'] / timer['seconds']:.2f} Hz. The recorder wrote "
         f"{result['messages']} messages and exited with {result['recorder_exit']}.",
         '',
-        '| target | met |',
-        '|---|---|',
-        f"| 100 Hz ± 2 % with the recorder for {rec['seconds']:.0f} s | "
-        f"{'yes' if ok else 'no'} |",
+        '| target (issue 17, graph without the recorder) | measured | met |',
+        '|---|---|---|',
+        f'| CPU per tick <= 1.5 ms median | {cpu:.0f} us | {"yes" if cpu <= 1500 else "no"} |',
+        f'| tick time p99 <= 1 ms | {tick_p99:.0f} us (bare loop beside it: '
+        f'{graph.get("bare_time_p99", float("nan")):.0f} us for '
+        f'{result["bare_work_us"]:g} us of CPU) | {"yes" if tick_p99 <= 1000 else "no"} |',
+        f"| 100 Hz +- 2 % with the recorder for {rec['seconds']:.0f} s | {rate:.2f} Hz | "
+        f"{'yes' if abs(rate - 100.0) <= 2.0 else 'no'} |",
     ]
     return '\n'.join(lines) + '\n'
 
 
 def main() -> None:
-    """Parse arguments, run, print and write the report."""
+    """Parse arguments, run, print and write the report (or be the bare loop)."""
     parser = report_parser(__doc__, 'graph_realtime.md')
     parser.add_argument('--seconds', type=positive(float), default=60.0)
     parser.add_argument('--baseline-seconds', type=positive(float), default=30.0)
@@ -320,14 +381,22 @@ def main() -> None:
                         help='niceness of the controller and sim bridge (negative: priority)')
     parser.add_argument('--max-catch-up', type=int, default=5,
                         help='max_catch_up of the controller in the measured phases')
+    parser.add_argument('--busy', type=positive(int, allow_zero=True), default=0,
+                        help='CPU-bound "while True: pass" processes beside the run')
+    parser.add_argument('--bare-work-us', type=positive(float), default=1000.0,
+                        help='CPU per period of the bare loop beside the graph, us')
+    parser.add_argument('--bare-loop', metavar='NPY', help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.bare_loop:
+        bare_loop(args.bare_work_us, args.bare_loop)
+        return
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 100))
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     command = command_line(__file__, environment='')
     with tempfile.TemporaryDirectory() as workdir:
         result = run(args.seconds, args.baseline_seconds, workdir, args.nice,
-                     args.max_catch_up)
+                     args.max_catch_up, args.busy, args.bare_work_us)
     text = report(result, command.strip())
     publish(text, args.output)
 

@@ -153,7 +153,7 @@ def _parser() -> argparse.ArgumentParser:
                         help="start BUSY CPU-bound 'while True: pass' processes beside it for "
                         'the whole run (the load of make test in issue 14: 2)')
     parser.add_argument('--set', action='append', default=[], metavar='NAME:=VALUE',
-                        help="a controller parameter (repeatable), e.g. own_session:=false")
+                        help='a controller parameter (repeatable), e.g. own_session:=false')
     parser.add_argument('--repeats', type=int, default=5,
                         help='blocks per scenario, run round robin (seconds are split)')
     parser.add_argument('--only', default='',

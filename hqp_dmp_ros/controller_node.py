@@ -58,7 +58,7 @@ from hqp_dmp_ros.input_checks import InputGuard
 from hqp_dmp_ros.joint_state_gate import StartGate, take_newest
 from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService
-from hqp_dmp_ros.scheduling_group import own_session
+from hqp_dmp_ros.scheduling_group import own_session, request_slice
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
@@ -209,6 +209,9 @@ class ControllerNode(ControllerInputs, ControllerStops, Node):
     def _loop(self) -> None:
         """Wall time: run the cycles due by the steady-clock deadlines until halted."""
         self._raise_priority()
+        slice_ = float(self.get_parameter('loop_slice').value)
+        if slice_ > 0.0:
+            self.get_logger().info(f'control loop thread: {request_slice(slice_)}')
         schedule = self._schedule
         while not self._halt.is_set():
             due = schedule.due(time.monotonic())
@@ -390,7 +393,7 @@ class ControllerNode(ControllerInputs, ControllerStops, Node):
 
 
 def _executable_node() -> ControllerNode:
-    """The node of the ``controller`` executable: on wall time in a session of its own."""
+    """Build the node of the ``controller`` executable: on wall time, in a session of its own."""
     node = ControllerNode()
     if not node._sim_time and node.get_parameter('own_session').value:
         node.get_logger().info(f'own_session: {own_session()}')

@@ -57,10 +57,14 @@ PARAMETERS = (
           '(1-99, as ros2_control_node gives its update loop; needs CAP_SYS_NICE, else a '
           'warning and normal scheduling); 0 keeps normal scheduling. Unused with use_sim_time.',
           low=0, high=99, read_only=True),
+    Param('loop_slice', 0.0, 'Wall time: EEVDF time slice asked for the control loop thread, s '
+          '(Linux >= 6.12, unprivileged, normal scheduling kept): a slice shorter than those '
+          'of the other threads lets a woken tick preempt them at once. 0: the kernel default.',
+          low=0.0, high=0.1, read_only=True),
     Param('own_session', True, 'Wall time, the controller executable: start a session of its '
-          'own, so that the kernel\'s autogroup scheduler shares the CPU with the session that '
-          'started it as one group (hqp_dmp_ros.scheduling_group; unprivileged). SIGTERM then '
-          'comes when the parent exits; the terminal\'s Ctrl-C only through the launcher.',
+          'own, so that the autogroup scheduler of the kernel shares the CPU with the session '
+          'that started it as one group (hqp_dmp_ros.scheduling_group; unprivileged). SIGTERM '
+          'then comes when the parent exits; Ctrl-C in a terminal only through the launcher.',
           read_only=True),
     Param('max_obstacle_speed', 1.0, 'Fastest obstacle believed, m/s: a faster velocity '
           'estimate from /obstacles stamps is untrusted, and the obstacle is held static with a '

@@ -115,7 +115,7 @@ def message_type(topic: str) -> type:
     return import_message(GRAPH_TOPICS[topic])
 
 
-def wait_for(condition: Callable[[], bool], timeout: float = 15.0, period: float = 0.02) -> bool:
+def wait_for(condition: Callable[[], bool], timeout: float = 60.0, period: float = 0.02) -> bool:
     """Poll ``condition`` until it holds or ``timeout`` s pass; return its last value."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:

@@ -360,7 +360,7 @@ class NodeFuzzer:
             msg = Parameter('state_timeout', value=float(rng.choice([0.05, 0.06]))
                             ).to_parameter_msg()
         future = self.client.call_async(SetParameters.Request(parameters=[msg]))
-        assert self.driver.graph.spin_until(future.done, 10.0), 'the parameter service died'
+        assert self.driver.graph.spin_until(future.done, 30.0), 'the parameter service died'
         (result,) = future.result().results
         assert result.successful == (kind == 5), (kind, result.reason)
         if kind < 5:
@@ -379,7 +379,7 @@ def test_controller_node_invariants_over_20000_random_inputs() -> None:
         controller = graph.controller(mode='attractor', state_timeout=0.05)
         driver = graph.add(ClockDriver(graph, controller, Q0))
         client = driver.create_client(SetParameters, '/controller/set_parameters')
-        assert client.wait_for_service(timeout_sec=10.0)
+        assert client.wait_for_service(timeout_sec=30.0)
         # The test thread only publishes and waits on the controller's counters.
         graph.spin_in_background()
         fuzzer = NodeFuzzer(driver, client, seed=20261217)

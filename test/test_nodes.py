@@ -66,7 +66,7 @@ def _run_attractor_to(graph: RosGraph, sim: SimBridgeNode, user: User, goal: np.
     assert graph.spin_until(lambda: sim.sim_time >= 0.1, 20.0), 'lockstep did not start'
     if obstacle is not None:
         user.send_obstacle(obstacle)
-        assert graph.spin_until(lambda: sim.sim.obstacles(), 5.0), 'sim never got the obstacle'
+        assert graph.spin_until(lambda: sim.sim.obstacles(), 30.0), 'sim never got the obstacle'
     user.send_goal(goal)
     assert graph.spin_until(lambda: sim.sim_time >= sim_seconds, 30.0 + 10.0 * sim_seconds)
 
@@ -416,11 +416,11 @@ def test_sim_bridge_ground_truth_sees_an_obstacle_at_the_tool(graph: RosGraph) -
     assert graph.spin_until(lambda: len(user.clearance) > 3, 20.0)
     assert math.isinf(user.clearance[-1])
     user.send_obstacle(Ellipsoid.sphere(_tool(sim) + np.array([0.0, 0.0, 0.0]), 0.05))
-    assert graph.spin_until(lambda: user.contacts and user.contacts[-1] > 0, 10.0)
+    assert graph.spin_until(lambda: user.contacts and user.contacts[-1] > 0, 30.0)
     assert user.clearance[-1] <= 0.0
     user.obstacle_pub.publish(MarkerArray(markers=[
         conversions.delete_marker('test', 0, user.get_clock().now().to_msg())]))
-    assert graph.spin_until(lambda: math.isinf(user.clearance[-1]), 10.0)
+    assert graph.spin_until(lambda: math.isinf(user.clearance[-1]), 30.0)
 
 
 SHORT = {

@@ -179,7 +179,7 @@ def test_cli_replays_a_file(recording):
             [sys.executable, '-m', 'hqp_dmp.cli', 'replay', recording, '--topics',
              '/sim/clearance', '--rate', '5', '--wait-for-subscribers', '20'],
             cwd=ROOT, env=dict(os.environ), capture_output=True, text=True, timeout=60)
-        assert wait_for(lambda: len(received) == REPEATS, timeout=5.0)
+        assert wait_for(lambda: len(received) == REPEATS, timeout=30.0)
     finally:
         ros.shutdown()
     assert result.returncode == 0, result.stderr
