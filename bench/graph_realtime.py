@@ -196,28 +196,29 @@ def _statistics(arrivals: np.ndarray, started: float, ended: float) -> Dict[str,
 
 
 def bare_loop(work_us: float, out: str) -> None:
-    """Wake every period, spend ``work_us`` of CPU; on SIGINT save (wake, lateness, wall) s.
+    """Wake every period, spend ``work_us`` of CPU; on SIGINT or SIGTERM save the samples.
 
     Args:
         work_us: CPU time per period, us (``time.thread_time``).
         out: ``.npy`` file of the (k, 3) samples: steady-clock wake-up, lateness after the
             deadline, wall time of the work.
     """
+    stop = []
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda *_: stop.append(True))
     samples = []
     wake = time.monotonic()
-    try:
-        while True:
-            wake += PERIOD
-            time.sleep(max(0.0, wake - time.monotonic()))
-            woke = time.monotonic()
-            cpu = time.thread_time()
-            while time.thread_time() - cpu < work_us * 1e-6:
-                pass
-            samples.append((woke, woke - wake, time.monotonic() - woke))
-            if woke - wake > PERIOD:
-                wake = woke  # like the controller's skipped cycles: no burst of late wake-ups
-    except KeyboardInterrupt:
-        np.save(out, np.array(samples))
+    while not stop:
+        wake += PERIOD
+        time.sleep(max(0.0, wake - time.monotonic()))
+        woke = time.monotonic()
+        cpu = time.thread_time()
+        while time.thread_time() - cpu < work_us * 1e-6:
+            pass
+        samples.append((woke, woke - wake, time.monotonic() - woke))
+        if woke - wake > PERIOD:
+            wake = woke  # like the controller's skipped cycles: no burst of late wake-ups
+    np.save(out, np.array(samples))
 
 
 def _bare_statistics(samples: np.ndarray, span: tuple[float, float]) -> Dict[str, float]:
