@@ -8,8 +8,9 @@ Mixed into :class:`hqp_dmp_ros.controller_node.ControllerNode`, whose state (``_
   stamp, or from its DDS arrival time when the stamp is zero or from another clock, never from
   when its callback ran; until its velocities agree with the positions' motion the controller
   does not control (``joint_state_gate.StartGate``).
-* ``/dmp/target`` (tracking mode), ``/goal`` (attractor mode; transient local, keep last 1),
-  ``/hqp/twist_cmd`` (jogging): refused when implausible, each kind counted.
+* ``/dmp/target`` (tracking mode; on wall time keep last 1, taken by the loop thread like the
+  joint states, aged from its DDS arrival), ``/goal`` (attractor mode; transient local, keep
+  last 1), ``/hqp/twist_cmd`` (jogging): refused when implausible, each kind counted.
 * ``/obstacles``: read serialized, the first markers' fields straight from the CDR
   (``marker_cdr``), applied to the capped tracker under a lock of its own (``_tracker_lock``,
   never the node's ``_lock``); the tick never waits for it (``_current_obstacles``).
@@ -30,7 +31,7 @@ from hqp_dmp_ros import conversions
 from hqp_dmp_ros.joint_state_gate import sent, TakenByTheLoop
 from hqp_dmp_ros.marker_cdr import read_marker_array
 from hqp_dmp_ros.obstacle_input import MAX_MARKERS_PER_MESSAGE
-from hqp_dmp_ros.qos import GOAL_QOS, JOINT_STATE_QOS
+from hqp_dmp_ros.qos import GOAL_QOS, JOINT_STATE_QOS, TARGET_QOS
 import numpy as np
 from rclpy.event_handler import SubscriptionEventCallbacks
 from sensor_msgs.msg import JointState
@@ -51,8 +52,13 @@ class ControllerInputs:
             JointState, '/joint_states', self._guarded(self._on_joint_state), JOINT_STATE_QOS,
             event_callbacks=quiet_sub,
             callback_group=None if self._sim_time else TakenByTheLoop())
-        self.create_subscription(MultiDOFJointTrajectory, '/dmp/target', self._guarded(
-            self._on_target), 10, event_callbacks=quiet_sub)
+        # Likewise the targets (100 Hz from the DMP node): an executor wake-up each held the GIL
+        # the tick then waited for, stretching a tick of 1.4 ms CPU to 4.3 ms of wall time
+        # (bench/results/graph_realtime.md).
+        self._target_sub = self.create_subscription(
+            MultiDOFJointTrajectory, '/dmp/target', self._guarded(self._on_target),
+            10 if self._sim_time else TARGET_QOS, event_callbacks=quiet_sub,
+            callback_group=None if self._sim_time else TakenByTheLoop())
         # rclpy's default QoS event handler stays here: it warns of a volatile /goal publisher,
         # which a transient-local subscription does not match.
         self.create_subscription(PointStamped, '/goal', self._guarded(self._on_goal), GOAL_QOS)
@@ -138,7 +144,7 @@ class ControllerInputs:
             self._state_time = state_time
 
     def _take_failed(self, error: Exception) -> None:
-        self._fault('callback_exceptions', 'taking a joint state', error)
+        self._fault('callback_exceptions', 'taking a joint state or a target', error)
 
     def _start_from(self, q: np.ndarray, qdot: np.ndarray | None, t: float) -> None:
         """Start controlling once a state's velocities agree with the positions' motion."""
@@ -149,7 +155,8 @@ class ControllerInputs:
             self._controller.reset(q, baseline)
             self._command = self._controller.previous_command
 
-    def _on_target(self, msg: MultiDOFJointTrajectory) -> None:
+    def _on_target(self, msg: MultiDOFJointTrajectory, info: dict | None = None) -> None:
+        arrival = self._arrival(info)
         with self._lock:
             self._counters['targets_received'] += 1
             try:
@@ -162,7 +169,7 @@ class ControllerInputs:
             orientation, omega = (conversions.msg_to_target_orientation(msg)
                                   if self._track_orientation else (None, np.zeros(3)))
             self._target = Target(position, velocity, orientation, omega)
-            self._target_time = self._now()
+            self._target_time = arrival
 
     def _on_twist(self, msg: TwistStamped) -> None:
         with self._lock:

@@ -217,6 +217,7 @@ class ControllerNode(ControllerInputs, ControllerStops, Node):
             due = schedule.due(time.monotonic())
             for _ in range(due):
                 take_newest(self._joint_state_sub, self._take_failed)
+                take_newest(self._target_sub, self._take_failed)
                 self._tick()
             stats = schedule.stats
             if stats.stalls > self._reported_stalls:

@@ -61,7 +61,7 @@ PARAMETERS = (
           '(Linux >= 6.12, unprivileged, normal scheduling kept): a slice shorter than those '
           'of the other threads lets a woken tick preempt them at once. 0: the kernel default.',
           low=0.0, high=0.1, read_only=True),
-    Param('own_session', True, 'Wall time, the controller executable: start a session of its '
+    Param('own_session', False, 'Wall time, the controller executable: start a session of its '
           'own, so that the autogroup scheduler of the kernel shares the CPU with the session '
           'that started it as one group (hqp_dmp_ros.scheduling_group; unprivileged). SIGTERM '
           'then comes when the parent exits; Ctrl-C in a terminal only through the launcher.',

@@ -6,6 +6,8 @@
 * ``/joint_states`` (the controller's subscription): keep last 1. States waiting in a deeper
   queue are older than they look; only the newest matters, and its age is taken from its stamp
   or its DDS arrival time, not from when the callback runs.
+* ``/dmp/target`` (the controller's subscription on wall time, taken by its loop thread before
+  each tick): keep last 1, for the same reason; its age is its DDS arrival time.
 """
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -15,3 +17,4 @@ GOAL_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE)
 JOINT_STATE_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                              reliability=ReliabilityPolicy.RELIABLE)
+TARGET_QOS = JOINT_STATE_QOS
