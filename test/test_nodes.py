@@ -530,3 +530,32 @@ def test_console_scripts_start_with_their_config_and_exit_cleanly_on_sigint() ->
             if process.poll() is None:
                 process.kill()
                 process.wait()
+
+
+def test_on_wall_time_targets_taken_by_the_loop_are_tracked_then_held_when_stale(
+        graph: RosGraph) -> None:
+    # On wall time the loop thread takes /dmp/target itself (keep last 1, aged from arrival).
+    sim = graph.sim(lockstep=False, publish_clock=False)
+    graph.controller(sim_time=False, mode='tracking', target_timeout=0.1)
+    user = graph.user(sim_time=False)
+    target_pub = user.create_publisher(conversions.MultiDOFJointTrajectory, '/dmp/target', 10)
+    speed = np.array([0.0, 0.1, 0.0])
+    streaming = {'from': None, 'sent': 0}
+
+    def stream_targets() -> None:
+        if streaming['from'] is None or streaming['sent'] >= 60:
+            return
+        t = 0.01 * streaming['sent']
+        target_pub.publish(conversions.target_to_msg(streaming['from'] + speed * t, speed,
+                                                     np.zeros(3),
+                                                     user.get_clock().now().to_msg()))
+        streaming['sent'] += 1
+
+    user.create_timer(0.01, stream_targets)
+    assert graph.spin_until(lambda: user.status and user.status[-1].message
+                            == 'holding position (no target yet)', 60.0)
+    start = _tool(sim).copy()
+    streaming['from'] = start
+    assert graph.spin_until(lambda: _tool(sim)[1] - start[1] > 0.01, 60.0), 'not tracked'
+    assert graph.spin_until(lambda: streaming['sent'] >= 60 and user.status[-1].message
+                            == 'holding position (target stale)', 60.0)
