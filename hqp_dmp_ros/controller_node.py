@@ -6,8 +6,8 @@ reproducible). On wall time the loop is a thread of its own that sleeps until th
 ``hqp_controller.cycle_schedule``: the executor thread that takes the other inputs cannot delay
 it, and after a late wake-up the missed cycles (at most ``max_catch_up``) run at once, so the
 command rate and the acceleration ramps keep wall time. The loop thread takes the newest joint
-state itself before each cycle (``hqp_dmp_ros.joint_state_gate``): a flood of states costs one
-take per cycle, not an executor wake-up each.
+state and the newest ``/dmp/target`` itself before each cycle (``hqp_dmp_ros.joint_state_gate``):
+a flood of states costs one take per cycle, not an executor wake-up each.
 
 The inputs, their checks and the reference are ``hqp_dmp_ros.controller_inputs``; ``/hqp/status``
 is ``hqp_dmp_ros.controller_status``; every behaviour of the stack is the core's
