@@ -6,8 +6,8 @@ reproducible). On wall time the loop is a thread of its own that sleeps until th
 ``hqp_controller.cycle_schedule``: the executor thread that takes the other inputs cannot delay
 it, and after a late wake-up the missed cycles (at most ``max_catch_up``) run at once, so the
 command rate and the acceleration ramps keep wall time. The loop thread takes the newest joint
-state itself before each cycle (``hqp_dmp_ros.joint_state_gate``): a flood of states costs one
-take per cycle, not an executor wake-up each.
+state and the newest ``/dmp/target`` itself before each cycle (``hqp_dmp_ros.joint_state_gate``):
+a flood of states costs one take per cycle, not an executor wake-up each.
 
 The inputs, their checks and the reference are ``hqp_dmp_ros.controller_inputs``; ``/hqp/status``
 is ``hqp_dmp_ros.controller_status``; every behaviour of the stack is the core's
@@ -58,6 +58,7 @@ from hqp_dmp_ros.input_checks import InputGuard
 from hqp_dmp_ros.joint_state_gate import StartGate, take_newest
 from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService
+from hqp_dmp_ros.scheduling_group import own_session, request_slice
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
 from rclpy.event_handler import PublisherEventCallbacks
@@ -208,11 +209,15 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
     def _loop(self) -> None:
         """Wall time: run the cycles due by the steady-clock deadlines until halted."""
         self._raise_priority()
+        slice_ = float(self.get_parameter('loop_slice').value)
+        if slice_ > 0.0:
+            self.get_logger().info(f'control loop thread: {request_slice(slice_)}')
         schedule = self._schedule
         while not self._halt.is_set():
             due = schedule.due(time.monotonic())
             for _ in range(due):
                 take_newest(self._joint_state_sub, self._take_failed)
+                take_newest(self._target_sub, self._take_failed)
                 self._tick()
             stats = schedule.stats
             if stats.stalls > self._reported_stalls:
@@ -388,6 +393,14 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         return self._report.build(stamp, values, self._diagnostics, level, message)
 
 
+def _executable_node() -> ControllerNode:
+    """Build the node of the ``controller`` executable: on wall time, in a session of its own."""
+    node = ControllerNode()
+    if not node._sim_time and node.get_parameter('own_session').value:
+        node.get_logger().info(f'own_session: {own_session()}')
+    return node
+
+
 def main(args: list[str] | None = None) -> None:
-    """Run the controller until SIGINT (``ros2 run hqp_dmp controller``)."""
-    spin_node(ControllerNode, args)
+    """Run the controller until SIGINT or SIGTERM (``ros2 run hqp_dmp controller``)."""
+    spin_node(_executable_node, args)
