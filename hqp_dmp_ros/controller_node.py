@@ -41,7 +41,6 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from hqp_controller.controller import Controller
 from hqp_controller.cycle_schedule import CycleSchedule
 from hqp_controller.nearest_obstacles import arm_points
 from hqp_controller.targets import Goal, Target
@@ -182,26 +181,6 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
             # for up to 5 ms whenever the loop thread wants it back (after each C call).
             sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL))
             self._thread.start()
-
-    @property
-    def controller(self) -> Controller:
-        """The controller core."""
-        return self._controller
-
-    @property
-    def velocities_known(self) -> bool:
-        """Whether the measured velocities have agreed with the positions (control started)."""
-        return self._gate.velocities_known
-
-    @property
-    def obstacles_held(self) -> int:
-        """How many obstacles of ``/obstacles`` the node holds (``ns/id`` keys)."""
-        return len(self._tracker)
-
-    @property
-    def counters(self) -> dict[str, int]:
-        """Counts of rejected inputs, watchdog stops, faults and unsafe outputs (/hqp/status)."""
-        return {**self._counters, **self._guard.counters}
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -9,6 +9,7 @@ and the tick share). Nothing here changes the node.
 import threading
 from typing import Any
 
+from hqp_controller.controller import Controller
 from hqp_controller.cycle_schedule import ScheduleStats
 from hqp_dmp_ros.input_checks import InputGuard
 from hqp_dmp_ros.obstacle_input import CappedTracker
@@ -16,6 +17,26 @@ from hqp_dmp_ros.obstacle_input import CappedTracker
 
 class ControllerView:
     """The node's state, read-only (see the module docstring)."""
+
+    @property
+    def controller(self) -> Controller:
+        """The controller core."""
+        return self._controller
+
+    @property
+    def velocities_known(self) -> bool:
+        """Whether the measured velocities have agreed with the positions (control started)."""
+        return self._gate.velocities_known
+
+    @property
+    def obstacles_held(self) -> int:
+        """How many obstacles of ``/obstacles`` the node holds (``ns/id`` keys)."""
+        return len(self._tracker)
+
+    @property
+    def counters(self) -> dict[str, int]:
+        """Counts of rejected inputs, watchdog stops, faults and unsafe outputs (/hqp/status)."""
+        return {**self._counters, **self._guard.counters}
 
     @property
     def ticks(self) -> int:
