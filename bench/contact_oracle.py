@@ -25,7 +25,8 @@ import time
 from typing import Any
 
 from contact_scenes import parse_indices
-from dmp_generator.generator import Generator, GeneratorConfig
+from dmp_generator.generator import Generator
+from hqp_controller.controller import Controller
 from hqp_controller.robot_description import load
 from hqp_controller.targets import Goal, Target
 from hqp_dmp import scenes
@@ -72,23 +73,24 @@ class OracleResult:
     wall_time: float
 
     def line(self) -> str:
-        """The outcome in a line."""
+        """Return the outcome in a line."""
         first = '' if self.first_contact is None else f' first {self.first_contact:.2f} s'
-        hard = '' if self.infeasible_from is None else f' infeasible from {self.infeasible_from:.2f}'
+        hard = ('' if self.infeasible_from is None
+                else f' infeasible from {self.infeasible_from:.2f}')
         return (f'{self.name} {self.mode:9s} {"avoidable" if self.avoidable else "unavoid.":9s} '
                 f'min {100 * self.min_clearance:6.1f} cm steps {self.contact_steps:5d}{first}'
                 f'{hard} | goal error {100 * self.goal_error:.1f} cm | {self.wall_time:.0f} s')
 
 
 def _generator(scenario: Scenario) -> Generator:
-    """The DMP node's generator core for the scenario (its demo, tau, the config's rest)."""
+    """Return the DMP node's generator core for the scenario (its demo, tau, the config's rest)."""
     params = node_parameters(scenario, 'dmp_generator')
     return _make_generator(params, load(scenario.robot))
 
 
 def controller_for(scenario: Scenario, stack: str = '',
-                   task_parameters: dict[str, Any] | None = None):
-    """The controller node's core for the scenario, optionally with another stack or tasks."""
+                   task_parameters: dict[str, Any] | None = None) -> Controller:
+    """Return the controller node's core for the scenario (another stack or tasks if given)."""
     description = load(scenario.robot)
     params = {p.name: p.default for p in parameters(description)}
     params.update(node_parameters(scenario, 'controller'))
@@ -100,7 +102,7 @@ def controller_for(scenario: Scenario, stack: str = '',
         merged = {**config.task_parameters}
         for task, values in task_parameters.items():
             merged[task] = {**merged.get(task, {}), **values}
-        controller = type(controller)(config, task_parameters=merged)
+        controller = Controller(config, task_parameters=merged)
     return controller
 
 
@@ -160,13 +162,14 @@ _workspaces: list = []
 
 
 def _workspace() -> scenes.Workspace:
+    """Return the collision geometry, made once per process."""
     if not _workspaces:
         _workspaces.append(scenes.Workspace())
     return _workspaces[0]
 
 
 def summary(results: list[OracleResult]) -> str:
-    """Contacts, least clearance and goals reached (< 1 cm) over the avoidable scenes."""
+    """Return contacts, least clearance and goals reached (< 1 cm) of the avoidable scenes."""
     avoidable = [r for r in results if r.avoidable]
     touched = [r.name for r in avoidable if r.contact_steps > 0]
     free = [r for r in avoidable if r.goal_free]
