@@ -18,14 +18,14 @@ Usage::
 """
 
 import argparse
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 import json
 import sys
 import time
 from typing import Any
 
 from contact_scenes import parse_indices
-from dmp_generator.generator import Generator
+from dmp_generator.generator import Generator, GeneratorConfig
 from hqp_controller.controller import Controller
 from hqp_controller.robot_description import load
 from hqp_controller.targets import Goal, Target
@@ -33,7 +33,6 @@ from hqp_dmp import scenes
 from hqp_dmp.scenario import node_parameters, Scenario
 from hqp_dmp.scene_model import GOAL_TIME
 from hqp_dmp_ros.controller_params import make_controller, parameters
-from hqp_dmp_ros.dmp_node import _make_generator
 import numpy as np
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
 
@@ -83,9 +82,13 @@ class OracleResult:
 
 
 def _generator(scenario: Scenario) -> Generator:
-    """Return the DMP node's generator core for the scenario (its demo, tau, the config's rest)."""
-    params = node_parameters(scenario, 'dmp_generator')
-    return _make_generator(params, load(scenario.robot))
+    """Return the DMP node's generator core for the scenario (its demo, tau, the config's rest).
+
+    The node's own parameters (rate, timeouts, frame) are not the generator's and are left out.
+    """
+    known = {f.name for f in fields(GeneratorConfig)}
+    params = {k: v for k, v in node_parameters(scenario, 'dmp_generator').items() if k in known}
+    return Generator(replace(GeneratorConfig.from_dict(params), robot=load(scenario.robot)))
 
 
 def controller_for(scenario: Scenario, stack: str = '',
