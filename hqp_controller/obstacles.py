@@ -2,9 +2,9 @@
 
 from dataclasses import dataclass, field
 from operator import is_
-from typing import Iterable, Iterator, overload, Sequence, Tuple, Union
+from typing import Dict, Iterable, Iterator, Optional, overload, Sequence, Tuple, Union
 
-from hqp_controller.jit import compiled
+from hqp_controller.jit import compiled, entry_point
 from hqp_controller.vector3 import as_point
 import numpy as np
 
@@ -144,6 +144,10 @@ class ObstacleSet(Sequence[Ellipsoid]):
         self.names = tuple(o.name for o in items)
         ordered = ([o for o in items if o.is_sphere] + [o for o in items if not o.is_sphere])
         self.row_names = tuple(o.name or 'unnamed' for o in ordered)
+        self.speeds = np.sqrt(np.einsum('ok,ok->o', self.velocities, self.velocities))
+        self.max_speed = float(self.speeds.max()) if count else 0.0
+        self._swept: Dict[float, Tuple[np.ndarray, np.ndarray]] = {}
+        self._moving: Optional['ObstacleSet'] = None
 
     @classmethod
     def of(cls, obstacles: Union['ObstacleSet', Iterable[Ellipsoid]]) -> 'ObstacleSet':
@@ -166,8 +170,60 @@ class ObstacleSet(Sequence[Ellipsoid]):
         broad phase that rules out most obstacles with a box test per axis, so that no square
         of a huge coordinate is ever taken (a marker at x = 1e300 is simply far).
         """
-        return _beyond(np.ascontiguousarray(point, dtype=float), self.centers,
+        return _BEYOND(np.ascontiguousarray(point, dtype=float), self.centers,
                        self.bounding_radii, float(distance))
+
+    @property
+    def moving(self) -> 'ObstacleSet':
+        """The obstacles that move (a velocity not zero), as a set built at the first call."""
+        if self._moving is None:
+            self._moving = ObstacleSet(o for o in self._items if bool(np.any(o.velocity)))
+        return self._moving
+
+    def swept_bounds(self, horizon: float) -> Tuple[np.ndarray, np.ndarray]:
+        """Spheres holding each obstacle's swept volume over ``horizon`` s, kept per horizon.
+
+        The volume c + tau v, tau in [0, H], lies in the sphere about c + H v / 2 of radius
+        the padded bounding radius plus H |v| / 2.
+
+        Returns:
+            Centres (O, 3) m (C-contiguous) and radii (O,) m.
+        """
+        horizon = float(horizon)
+        bounds = self._swept.get(horizon)
+        if bounds is None:
+            if len(self._swept) >= 8:
+                self._swept.clear()
+            half = 0.5 * horizon
+            bounds = self._swept[horizon] = (
+                np.ascontiguousarray(self.centers + half * self.velocities),
+                self.padded_bounding_radii + half * self.speeds)
+        return bounds
+
+    def beyond_arm(self, starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
+                   reach: float, horizon: float = 0.0) -> bool:
+        """Whether no obstacle can come within ``reach`` of any capsule over ``horizon`` s.
+
+        The broad phase of the avoidance, in one compiled pass over the cached bounds
+        (:meth:`swept_bounds`): every capsule lies in the sphere about the mean of its end
+        points through the farthest of them, so an obstacle whose swept bounding sphere is
+        farther than that sphere's radius, the widest margin and ``reach`` (plus 1 um for
+        round-off) from its centre is beyond every pair's reach: all its rows are unbounded.
+
+        Args:
+            starts: (S, 3) capsule axis starts, m.
+            ends: (S, 3) capsule axis ends, m.
+            margins: (S,) capsule girth plus safety distance, m.
+            reach: clearance, m, beyond which no avoidance row can be on this tick.
+            horizon: prediction horizon of moving obstacles, s (0: where they are).
+        """
+        if not self._items:
+            return True
+        centers, radii = self.swept_bounds(horizon)
+        return _BEYOND_ARM(np.ascontiguousarray(starts, dtype=float),
+                           np.ascontiguousarray(ends, dtype=float),
+                           np.ascontiguousarray(margins, dtype=float), float(reach) + 1e-6,
+                           centers, radii)
 
     def subset(self, mask: np.ndarray) -> Tuple[Ellipsoid, ...]:
         """Return the ellipsoids where ``mask`` (O,) bool is true, in order."""
@@ -209,3 +265,44 @@ def _beyond(point: np.ndarray, centers: np.ndarray, radii: np.ndarray, distance:
         if dx * dx + dy * dy + dz * dz <= reach * reach:
             return False
     return True
+
+
+@compiled('MMVfMV')
+def _beyond_arm(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray, reach: float,
+                centers: np.ndarray, radii: np.ndarray) -> bool:
+    """Whether every sphere (``centers`` (O, 3), ``radii`` (O,)) is beyond the arm's reach.
+
+    The arm's sphere: about the mean of the capsules' end points (S, 3), through the farthest,
+    grown by the widest of ``margins`` (S,) and ``reach``; a box test first, so that huge
+    coordinates cannot overflow.
+    """
+    count = starts.shape[0]
+    mx, my, mz = 0.0, 0.0, 0.0
+    for s in range(count):
+        mx += (starts[s, 0] + ends[s, 0]) / (2.0 * count)
+        my += (starts[s, 1] + ends[s, 1]) / (2.0 * count)
+        mz += (starts[s, 2] + ends[s, 2]) / (2.0 * count)
+    arm = 0.0
+    widest = 0.0
+    for s in range(count):
+        widest = max(widest, margins[s])
+        for point in (starts[s], ends[s]):
+            dx = point[0] - mx
+            dy = point[1] - my
+            dz = point[2] - mz
+            arm = max(arm, np.sqrt(dx * dx + dy * dy + dz * dz))
+    arm += widest + reach
+    for o in range(centers.shape[0]):
+        bound = arm + radii[o]
+        dx = abs(centers[o, 0] - mx)
+        dy = abs(centers[o, 1] - my)
+        dz = abs(centers[o, 2] - mz)
+        if dx > bound or dy > bound or dz > bound:
+            continue
+        if not dx * dx + dy * dy + dz * dz > bound * bound:
+            return False
+    return True
+
+
+_BEYOND = entry_point(_beyond)
+_BEYOND_ARM = entry_point(_beyond_arm)

@@ -152,13 +152,15 @@ class Stack:
         n = state.kinematics.q.size
         for level in self.levels:
             parts = [task.rows(state) for task in level.tasks]
+            solver_level = _level(parts, level.name, n, skip_unconstrained)
             sources: List[str] = []
-            for task, part in zip(level.tasks, parts):
-                sources += _sources(task, part)
+            if solver_level is not None:
+                # A skipped level has no rows: far obstacles cost no copy of their names.
+                for task, part in zip(level.tasks, parts):
+                    sources += _sources(task, part)
             active = ([task.name for task in level.field_tasks if task.active]
                       if level.field_tasks else [])
-            outputs.append(LevelOutput(level.name, _level(parts, level.name, n,
-                                                          skip_unconstrained), active, sources))
+            outputs.append(LevelOutput(level.name, solver_level, active, sources))
         return outputs
 
 

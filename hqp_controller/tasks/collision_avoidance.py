@@ -20,7 +20,7 @@ from hqp_controller.segment_distance import segment_distance, SegmentDistance
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, check_latency,
                                           prediction_gain)
-from hqp_controller.tasks.sphere_rows import SPHERE_BISECTIONS, sphere_rows
+from hqp_controller.tasks.sphere_rows import _repeated, SPHERE_BISECTIONS, sphere_rows
 from hqp_controller.validation import positive
 import numpy as np
 
@@ -255,24 +255,26 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
 
 
 def moving_subset(obstacles: ObstacleSet) -> ObstacleSet:
-    """Return the obstacles of ``obstacles`` that move, as a set (kept for the last set asked).
+    """Return the obstacles of ``obstacles`` that move, as a set (kept on ``obstacles``).
 
     Their swept volumes get rows of their own after the rows of every obstacle where it is.
     """
-    cached = _MOVING.get('set')
-    if cached is None or cached[0] is not obstacles:
-        moving = ObstacleSet(o for o in obstacles if bool(np.any(o.velocity)))
-        # The set itself is kept as the key: an id could be reused once it is gone.
-        cached = _MOVING['set'] = (obstacles, moving)
-    return cached[1]
-
-
-_MOVING: Dict[str, Tuple[ObstacleSet, ObstacleSet]] = {}
+    return obstacles.moving
 
 
 def _obstacle_rows(capsules: _Capsules, obstacles: ObstacleSet, kappa: float, dt: float,
                    activation: float, braking: Optional[Braking], horizon: float) -> List[Rows]:
-    """Rows of the capsules against ``obstacles``: the spheres first, then the ellipsoids."""
+    """Rows of the capsules against ``obstacles``: the spheres first, then the ellipsoids.
+
+    When every obstacle is beyond the arm's reach (``ObstacleSet.beyond_arm``, the largest
+    reach of any of them), the rows are the unbounded ones the kernels would give, at once.
+    """
+    n = capsules.start_j.shape[2]
+    if obstacles.beyond_arm(capsules.starts, capsules.ends, capsules.margins,
+                            _largest_reach(obstacles, capsules, activation, braking), horizon):
+        count = len(obstacles) * len(capsules.starts)
+        return [Rows(_repeated(0.0, count, n), _unbounded(count), _repeated(np.inf, count),
+                     'collision_avoidance')]
     gain = kappa / dt
     # Per obstacle, the clearance beyond which no row can be on this tick (``Braking.reach``).
     reach = (np.full(len(obstacles), activation) if braking is None
@@ -365,6 +367,32 @@ def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarra
     t = np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
     offsets = starts + t[..., None] * d12 - centers[:, None, :]
     return t, offsets, np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
+
+
+def _unbounded(count: int) -> np.ndarray:
+    """Return a fresh (count,) array of -inf (a copy of a kept one: ``np.full`` is slower)."""
+    template = _UNBOUNDED.get(count)
+    if template is None:
+        if len(_UNBOUNDED) >= 64:
+            _UNBOUNDED.clear()
+        template = _UNBOUNDED[count] = np.full(count, -np.inf)
+    return template.copy()
+
+
+_UNBOUNDED: Dict[int, np.ndarray] = {}
+
+
+def _largest_reach(obstacles: ObstacleSet, capsules: _Capsules, activation: float,
+                   braking: Optional[Braking]) -> float:
+    """Return the largest of :func:`_reaches`, m (``Braking.reach`` grows with the speed)."""
+    if braking is None:
+        return activation
+    arm = arm_closing_speed(capsules.start_j, capsules.end_j,
+                            np.ascontiguousarray(braking.qd_previous, dtype=float),
+                            np.ascontiguousarray(braking.qdd_max, dtype=float),
+                            float(braking.dt))
+    speed = obstacles.max_speed
+    return float(braking.reach(activation, arm + speed, speed))
 
 
 def _reaches(velocities: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
