@@ -7,7 +7,7 @@ dozen rows (:class:`hqp_controller.controller.Controller` calls their machine co
 from hqp_controller.jit import compiled, FLAGS, FLOAT, INDICES, MATRIX, TENSOR, VECTOR
 import numpy as np
 
-__all__ = ['arm_closing_speed', 'clip_command', 'level_summary', 'near_pairs']
+__all__ = ['arm_closing_speed', 'braking_reach', 'clip_command', 'level_summary', 'near_pairs']
 
 
 @compiled(FLAGS, VECTOR, INDICES, MATRIX)
@@ -90,6 +90,34 @@ def arm_closing_speed(start_j: np.ndarray, end_j: np.ndarray, qd_previous: np.nd
                 reach += np.sqrt(column) * qdd_max[j]
             step = max(step, reach)
     return np.sqrt(speed2) + step * dt
+
+
+@compiled(VECTOR, VECTOR, VECTOR, FLOAT, FLOAT, FLOAT, FLOAT, FLOAT, FLOAT, FLOAT)
+def braking_reach(qd_previous: np.ndarray, qdd_max: np.ndarray, qd_max: np.ndarray, dt: float,
+                  share: float, reaction_time: float, activation: float, safety_distance: float,
+                  speed: float, obstacle_speed: float) -> float:
+    """``Braking.reach`` for one closing speed ``speed`` (m/s), in one call instead of twelve.
+
+    The same arithmetic in the same order (``test_broad_far_obstacles`` compares the two):
+    ``qd_previous`` (n,) rad/s, ``qdd_max`` (n,) rad/s^2, ``qd_max`` (n,) rad/s or empty for
+    no top speed, ``share`` the braking share, ``obstacle_speed`` m/s (> 0: a moving obstacle).
+
+    Returns:
+        The largest clearance, m, at which a row closing at ``speed`` can turn on.
+    """
+    slowest = -np.inf
+    for i in range(qd_previous.size):
+        slowest = max(slowest, abs(qd_previous[i]) / qdd_max[i])
+    arm = (slowest + dt) / share
+    top = np.inf
+    if qd_max.size:
+        top = -np.inf
+        for i in range(qd_max.size):
+            top = max(top, qd_max[i] / qdd_max[i])
+        top = top / share
+    horizon = max(arm, top) if obstacle_speed > 0.0 else 0.5 * arm
+    on = speed * (reaction_time + horizon)
+    return max(activation, on) + safety_distance
 
 
 @compiled(MATRIX, VECTOR, FLOAT, FLAGS)

@@ -6,8 +6,10 @@ The collision avoidance skips a set whose every bounding sphere is beyond the ar
 """
 
 from hqp_controller.controller import Controller
+from hqp_controller.controller_kernels import braking_reach
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.targets import Target
+from hqp_controller.tasks.braking import Braking, BRAKING_SHARE
 from hqp_controller.tasks.collision_avoidance import collision_avoidance
 from hqp_controller.tasks.sphere_rows import sphere_rows
 import numpy as np
@@ -127,3 +129,22 @@ def test_a_near_obstacle_among_far_ones_still_binds() -> None:
                                                   kinematics.capsule_ends,
                                                   np.full(len(kinematics.capsule_starts), 0.02),
                                                   0.1, 0.0)
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_braking_reach_kernel_is_braking_reach_to_the_bit(seed: int) -> None:
+    """The broad phase's reach is ``Braking.reach``'s, so the shortcut is never too eager."""
+    rng = np.random.default_rng(seed)
+    for _ in range(200):
+        qdd_max = rng.uniform(0.5, 10.0, 6)
+        qd_max = None if rng.uniform() < 0.3 else rng.uniform(0.5, 3.0, 6)
+        braking = Braking(rng.uniform(-3.0, 3.0, 6), qdd_max, 0.01,
+                          float(rng.uniform(0.0, 0.1)), float(rng.uniform(0.0, 0.05)), qd_max)
+        activation, speed = float(rng.uniform(0.0, 0.3)), float(rng.uniform(0.0, 3.0))
+        obstacle_speed = 0.0 if rng.uniform() < 0.5 else float(rng.uniform(0.0, 1.0))
+        expected = braking.reach(activation, speed, obstacle_speed)
+        got = braking_reach(braking.qd_previous, qdd_max,
+                            np.zeros(0) if qd_max is None else qd_max, braking.dt,
+                            BRAKING_SHARE, braking.reaction_time, activation,
+                            braking.safety_distance, speed, obstacle_speed)
+        assert got == expected

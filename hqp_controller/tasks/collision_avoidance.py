@@ -13,13 +13,13 @@ docs/latency_budget.md). Spheres are handled for all pairs at once by compiled k
 import math
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
-from hqp_controller.controller_kernels import arm_closing_speed
+from hqp_controller.controller_kernels import arm_closing_speed, braking_reach
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
 from hqp_controller.segment_distance import segment_distance, SegmentDistance
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, check_latency,
-                                          prediction_gain)
+from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, BRAKING_SHARE,
+                                          check_latency, prediction_gain)
 from hqp_controller.tasks.sphere_rows import _repeated, SPHERE_BISECTIONS, sphere_rows
 from hqp_controller.validation import positive
 import numpy as np
@@ -387,12 +387,18 @@ def _largest_reach(obstacles: ObstacleSet, capsules: _Capsules, activation: floa
     """Return the largest of :func:`_reaches`, m (``Braking.reach`` grows with the speed)."""
     if braking is None:
         return activation
-    arm = arm_closing_speed(capsules.start_j, capsules.end_j,
-                            np.ascontiguousarray(braking.qd_previous, dtype=float),
-                            np.ascontiguousarray(braking.qdd_max, dtype=float),
+    qd_previous = np.ascontiguousarray(braking.qd_previous, dtype=float)
+    qdd_max = np.ascontiguousarray(braking.qdd_max, dtype=float)
+    arm = arm_closing_speed(capsules.start_j, capsules.end_j, qd_previous, qdd_max,
                             float(braking.dt))
     speed = obstacles.max_speed
-    return float(braking.reach(activation, arm + speed, speed))
+    top = _NO_TOP if braking.qd_max is None else np.ascontiguousarray(braking.qd_max, dtype=float)
+    return braking_reach(qd_previous, qdd_max, top, float(braking.dt), BRAKING_SHARE,
+                         braking.reaction_time, float(activation),
+                         float(braking.safety_distance), arm + speed, speed)
+
+
+_NO_TOP = np.zeros(0)
 
 
 def _reaches(velocities: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
