@@ -7,6 +7,8 @@ with 200 small spheres near it, each obstacle list passed as the same objects ev
 1.1x the empty tick (medians).
 """
 
+import argparse
+import sys
 import time
 from typing import Dict, List, Tuple
 
@@ -15,6 +17,7 @@ from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.targets import Target
 import numpy as np
 from provenance import report_head
+from results_file import publish
 from tick_scene import paired_ticks, PERIOD, SEED, SPHERES, START, stats, target_at
 
 
@@ -51,15 +54,18 @@ def many_spheres(controller: Controller, seed: int = 17) -> Dict[str, List[Ellip
     return {'far': far, 'near': near}
 
 
-def run_many(ticks: int, warmup: int) -> Dict[str, object]:
-    """Time the empty, 200-far and 200-near controllers at the states of the two-sphere loop."""
+def run_many(ticks: int, warmup: int, stack: str = 'table_4_4') -> Dict[str, object]:
+    """Time the empty, 200-far and 200-near controllers at the states of the two-sphere loop.
+
+    The loop is driven by the Table 4.4 stack; the timed controllers run ``stack``.
+    """
     driver = Controller('table_4_4')
     scenes = many_spheres(driver)
-    cases = {'empty': (Controller('table_4_4'), []),
-             'far': (Controller('table_4_4'), ObstacleSet(scenes['far'])),
-             'far_list': (Controller('table_4_4'), scenes['far']),
-             'near': (Controller('table_4_4'), ObstacleSet(scenes['near'])),
-             'near_list': (Controller('table_4_4'), scenes['near'])}
+    cases = {'empty': (Controller(stack), []),
+             'far': (Controller(stack), ObstacleSet(scenes['far'])),
+             'far_list': (Controller(stack), scenes['far']),
+             'near': (Controller(stack), ObstacleSet(scenes['near'])),
+             'near_list': (Controller(stack), scenes['near'])}
     times: Dict[str, List[float]] = {name: [] for name in cases}
     rows: Dict[str, List[int]] = {name: [] for name in cases}
     active: Dict[str, List[int]] = {name: [] for name in cases}
@@ -78,9 +84,11 @@ def run_many(ticks: int, warmup: int) -> Dict[str, object]:
 
     for _ in paired_ticks(driver, SPHERES, others, ticks, warmup):
         pass
-    return {name: {'time': stats(times[name]), 'rows': float(np.mean(rows[name])),
-                   'active': float(np.mean(active[name])), 'active_max': int(max(active[name])),
-                   'safe_exits': safe_exits[name]} for name in cases} | {'ticks': ticks}
+    result: Dict[str, object] = {
+        name: {'time': stats(times[name]), 'rows': float(np.mean(rows[name])),
+               'active': float(np.mean(active[name])), 'active_max': int(max(active[name])),
+               'safe_exits': safe_exits[name]} for name in cases}
+    return result | {'ticks': ticks, 'stack': stack}
 
 
 def report_many(result: Dict[str, object], command: str) -> str:
@@ -102,7 +110,8 @@ def report_many(result: Dict[str, object], command: str) -> str:
         'ellipsoids, every tick: from a list the controller rebuilds the set only when its '
         'ellipsoid objects change, after comparing their identities (the list rows).',
         '',
-        f"{result['ticks']} timed ticks.",
+        f"{result['ticks']} timed ticks; the timed controllers' stack: "
+        f"`{result.get('stack', 'table_4_4')}`.",
         '',
         '| case | median (us) | p99 (us) | mean (us) | avoidance rows | active rows mean / max '
         '| safe exits |',
@@ -127,3 +136,26 @@ def report_many(result: Dict[str, object], command: str) -> str:
         f"{'yes' if far_ratio <= 1.1 else 'no'} |",
     ]
     return '\n'.join(lines) + '\n'
+
+
+def main() -> None:
+    """Run ``--many`` on another stack (``bench/tick.py --many`` is the Table 4.4 one)."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--stack', default='table_4_4', help='stack preset of the timed ticks')
+    parser.add_argument('--ticks', type=int, default=3000)
+    parser.add_argument('--warmup', type=int, default=200)
+    parser.add_argument('--output', default=None, help='default: print only')
+    args = parser.parse_args()
+    if args.ticks < 1 or args.warmup < 0:
+        raise ValueError('--ticks must be >= 1 and --warmup >= 0')
+    command = ('OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/tick_many.py '
+               + ' '.join(sys.argv[1:])).strip()
+    text = report_many(run_many(args.ticks, args.warmup, args.stack), command)
+    if args.output is None:
+        print(text)
+    else:
+        publish(text, args.output)
+
+
+if __name__ == '__main__':
+    main()

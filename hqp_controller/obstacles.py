@@ -2,7 +2,8 @@
 
 from dataclasses import dataclass, field
 from operator import is_
-from typing import Dict, Iterable, Iterator, Optional, overload, Sequence, Tuple, Union
+from typing import (Any, Callable, Dict, Hashable, Iterable, Iterator, Optional, overload,
+                    Sequence, Tuple, Union)
 
 from hqp_controller.jit import compiled, entry_point
 from hqp_controller.vector3 import as_point
@@ -148,6 +149,7 @@ class ObstacleSet(Sequence[Ellipsoid]):
         self.max_speed = float(self.speeds.max()) if count else 0.0
         self._swept: Dict[float, Tuple[np.ndarray, np.ndarray]] = {}
         self._moving: Optional['ObstacleSet'] = None
+        self._derived: Dict[Hashable, Any] = {}
 
     @classmethod
     def of(cls, obstacles: Union['ObstacleSet', Iterable[Ellipsoid]]) -> 'ObstacleSet':
@@ -172,6 +174,19 @@ class ObstacleSet(Sequence[Ellipsoid]):
         """
         return _BEYOND(np.ascontiguousarray(point, dtype=float), self.centers,
                        self.bounding_radii, float(distance))
+
+    def derived(self, key: Hashable, build: Callable[[], Any]) -> Any:
+        """Return ``build()`` for this set, computed at the first call with ``key`` and kept.
+
+        For what depends on the obstacles alone (the stream's clusters of overlapping
+        obstacles): the set is immutable, so it is computed once per ``/obstacles`` message
+        instead of every tick. The caller must not change what it gets.
+        """
+        try:
+            return self._derived[key]
+        except KeyError:
+            value = self._derived[key] = build()
+            return value
 
     @property
     def moving(self) -> 'ObstacleSet':

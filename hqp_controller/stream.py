@@ -37,7 +37,7 @@ import math
 from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, EllipsoidDistance
-from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.stream_geometry import (alignment_sine, angle_at_obstacle, any_perpendicular,
                                             frame_from_normal, plane_normal, stream_frame,
                                             stream_velocity, TINY)
@@ -222,7 +222,7 @@ class AdaptiveStream:
         """
         p_e = as_point(p_e, 'p_e')
         p_g = as_point(p_g, 'p_g')
-        obstacles = list(obstacles)
+        given, obstacles = obstacles, list(obstacles)
         for obstacle in obstacles:
             if not isinstance(obstacle, Ellipsoid):
                 raise ValueError(f'obstacles must be Ellipsoid instances, got {obstacle!r}')
@@ -234,7 +234,12 @@ class AdaptiveStream:
         names: List[str] = []
         frames: List[np.ndarray] = []
         seen = set()
-        for members in overlap_clusters(obstacles, self.config.merge_gap):
+        gap = self.config.merge_gap
+        # The clusters depend on the obstacles alone (O^2 / 2 pair tests): once per set.
+        clusters = (given.derived(('overlap_clusters', gap),
+                                  lambda: tuple(map(tuple, overlap_clusters(obstacles, gap))))
+                    if isinstance(given, ObstacleSet) else overlap_clusters(obstacles, gap))
+        for members in clusters:
             member_keys = [keys[i] for i in members]
             seen.update(member_keys)
             goal_inside = any(_contains(obstacles[i], p_g) for i in members)
