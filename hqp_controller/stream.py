@@ -154,6 +154,28 @@ def _contains(obstacle: Ellipsoid, point: np.ndarray) -> bool:
     return norm(local / obstacle.semi_axes) <= 1.0
 
 
+def _overlapping_pairs(obstacles: Sequence[Ellipsoid], gap: float) -> List[Tuple[int, int]]:
+    """Return the pairs i < j that ``_overlap``, in order, testing the sphere pairs at once.
+
+    The same arithmetic as ``_overlap`` on (O, O) arrays (so the same pairs, to the bit); only
+    pairs with an ellipsoid whose bounding spheres meet take the exact test.
+    """
+    if len(obstacles) < 2:
+        return []
+    centers = np.array([o.center for o in obstacles])
+    spheres = np.array([o.is_sphere for o in obstacles])
+    radii = np.array([o.semi_axes[0] for o in obstacles])
+    bounding = np.array([o.bounding_radius for o in obstacles])
+    d = centers[:, None, :] - centers[None, :, :]
+    spacing = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
+    both = spheres[:, None] & spheres[None, :]
+    near = np.where(both, spacing <= (radii[:, None] + radii[None, :]) + gap,
+                    spacing <= bounding[:, None] + bounding[None, :] + gap)
+    rows, columns = np.nonzero(np.triu(near, 1))
+    return [(i, j) for i, j in zip(rows.tolist(), columns.tolist())
+            if both[i, j] or _overlap(obstacles[i], obstacles[j], gap)]
+
+
 def overlap_clusters(obstacles: Sequence[Ellipsoid], gap: float = 0.0) -> List[List[int]]:
     """Group obstacles into clusters of (transitively) overlapping ones.
 
@@ -172,10 +194,8 @@ def overlap_clusters(obstacles: Sequence[Ellipsoid], gap: float = 0.0) -> List[L
             i = parent[i]
         return i
 
-    for i in range(len(obstacles)):
-        for j in range(i + 1, len(obstacles)):
-            if _overlap(obstacles[i], obstacles[j], gap):
-                parent[root(j)] = root(i)
+    for i, j in _overlapping_pairs(obstacles, gap):
+        parent[root(j)] = root(i)
     groups: Dict[int, List[int]] = {}
     for i in range(len(obstacles)):
         groups.setdefault(root(i), []).append(i)

@@ -1,8 +1,9 @@
 """The stream's clusters of overlapping obstacles, kept per ``ObstacleSet``, change nothing."""
 
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
-from hqp_controller.stream import AdaptiveStream, overlap_clusters, StreamConfig
+from hqp_controller.stream import _overlap, AdaptiveStream, overlap_clusters, StreamConfig
 import numpy as np
+import pytest
 
 
 def test_stream_of_a_set_is_the_stream_of_its_list_and_clusters_are_kept() -> None:
@@ -36,3 +37,38 @@ def test_derived_is_built_once_per_key() -> None:
         assert given.derived('k', lambda: calls.append(1) or 'value') == 'value'
     assert calls == [1]
     assert ObstacleSet(list(given)).derived('k', lambda: 'other') == 'other'
+
+
+def _clusters_pair_by_pair(obstacles, gap):
+    """Return the clusters by testing every pair with ``_overlap`` (the former code)."""
+    parent = list(range(len(obstacles)))
+
+    def root(i):
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(len(obstacles)):
+        for j in range(i + 1, len(obstacles)):
+            if _overlap(obstacles[i], obstacles[j], gap):
+                parent[root(j)] = root(i)
+    groups = {}
+    for i in range(len(obstacles)):
+        groups.setdefault(root(i), []).append(i)
+    return sorted(groups.values(), key=lambda members: members[0])
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_clusters_at_once_are_those_pair_by_pair(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    obstacles = []
+    for k in range(int(rng.integers(0, 60))):
+        center = rng.uniform(-0.5, 0.5, 3)
+        if rng.uniform() < 0.2:
+            obstacles.append(Ellipsoid(center, rng.uniform(0.02, 0.12, 3)))
+        else:
+            obstacles.append(Ellipsoid.sphere(center, float(rng.uniform(0.02, 0.12))))
+    # Two spheres exactly touching (spacing equal to the sum of radii plus the gap).
+    obstacles += [Ellipsoid.sphere((2.0, 0.0, 0.0), 0.25), Ellipsoid.sphere((2.5, 0.0, 0.0), 0.25)]
+    for gap in (0.0, 0.05):
+        assert overlap_clusters(obstacles, gap) == _clusters_pair_by_pair(obstacles, gap)
