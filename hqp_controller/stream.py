@@ -37,7 +37,7 @@ import math
 from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, EllipsoidDistance
-from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.stream_geometry import (alignment_sine, angle_at_obstacle, any_perpendicular,
                                             frame_from_normal, plane_normal, stream_frame,
                                             stream_velocity, TINY)
@@ -154,6 +154,28 @@ def _contains(obstacle: Ellipsoid, point: np.ndarray) -> bool:
     return norm(local / obstacle.semi_axes) <= 1.0
 
 
+def _overlapping_pairs(obstacles: Sequence[Ellipsoid], gap: float) -> List[Tuple[int, int]]:
+    """Return the pairs i < j that ``_overlap``, in order, testing the sphere pairs at once.
+
+    The same arithmetic as ``_overlap`` on (O, O) arrays (so the same pairs, to the bit); only
+    pairs with an ellipsoid whose bounding spheres meet take the exact test.
+    """
+    if len(obstacles) < 2:
+        return []
+    centers = np.array([o.center for o in obstacles])
+    spheres = np.array([o.is_sphere for o in obstacles])
+    radii = np.array([o.semi_axes[0] for o in obstacles])
+    bounding = np.array([o.bounding_radius for o in obstacles])
+    d = centers[:, None, :] - centers[None, :, :]
+    spacing = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1] + d[..., 2] * d[..., 2])
+    both = spheres[:, None] & spheres[None, :]
+    near = np.where(both, spacing <= (radii[:, None] + radii[None, :]) + gap,
+                    spacing <= bounding[:, None] + bounding[None, :] + gap)
+    rows, columns = np.nonzero(np.triu(near, 1))
+    return [(i, j) for i, j in zip(rows.tolist(), columns.tolist())
+            if both[i, j] or _overlap(obstacles[i], obstacles[j], gap)]
+
+
 def overlap_clusters(obstacles: Sequence[Ellipsoid], gap: float = 0.0) -> List[List[int]]:
     """Group obstacles into clusters of (transitively) overlapping ones.
 
@@ -172,10 +194,8 @@ def overlap_clusters(obstacles: Sequence[Ellipsoid], gap: float = 0.0) -> List[L
             i = parent[i]
         return i
 
-    for i in range(len(obstacles)):
-        for j in range(i + 1, len(obstacles)):
-            if _overlap(obstacles[i], obstacles[j], gap):
-                parent[root(j)] = root(i)
+    for i, j in _overlapping_pairs(obstacles, gap):
+        parent[root(j)] = root(i)
     groups: Dict[int, List[int]] = {}
     for i in range(len(obstacles)):
         groups.setdefault(root(i), []).append(i)
@@ -222,7 +242,7 @@ class AdaptiveStream:
         """
         p_e = as_point(p_e, 'p_e')
         p_g = as_point(p_g, 'p_g')
-        obstacles = list(obstacles)
+        given, obstacles = obstacles, list(obstacles)
         for obstacle in obstacles:
             if not isinstance(obstacle, Ellipsoid):
                 raise ValueError(f'obstacles must be Ellipsoid instances, got {obstacle!r}')
@@ -234,7 +254,12 @@ class AdaptiveStream:
         names: List[str] = []
         frames: List[np.ndarray] = []
         seen = set()
-        for members in overlap_clusters(obstacles, self.config.merge_gap):
+        gap = self.config.merge_gap
+        # The clusters depend on the obstacles alone (O^2 / 2 pair tests): once per set.
+        clusters = (given.derived(('overlap_clusters', gap),
+                                  lambda: tuple(map(tuple, overlap_clusters(obstacles, gap))))
+                    if isinstance(given, ObstacleSet) else overlap_clusters(obstacles, gap))
+        for members in clusters:
             member_keys = [keys[i] for i in members]
             seen.update(member_keys)
             goal_inside = any(_contains(obstacles[i], p_g) for i in members)
