@@ -8,7 +8,7 @@ Run from the repository root:
 At seeded random UR10 configurations and previous commands, the clearance beyond which no row of
 ``environment_avoidance`` can be on (``Braking.reach`` of a static shape) is computed both ways,
 interleaved, each timed on its own: before, ``Braking.reach`` on
-``collision_avoidance.closing_speed_bound`` over the concatenated Jacobians of the control
+``obstacle_reach.closing_speed_bound`` over the concatenated Jacobians of the control
 segments (what ``_shape_rows`` did every tick, about twelve numpy calls); after,
 ``environment_avoidance._static_reach`` (one compiled call, ``controller_kernels.
 arm_closing_speed``, and plain floats, on the capsules' own Jacobians, with no concatenation).
@@ -30,7 +30,7 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 from hqp_controller.robot import RobotModel  # noqa: E402
 from hqp_controller.tasks import environment_avoidance as task  # noqa: E402
 from hqp_controller.tasks.braking import Braking  # noqa: E402
-from hqp_controller.tasks.collision_avoidance import closing_speed_bound  # noqa: E402
+from hqp_controller.tasks.obstacle_reach import closing_speed_bound  # noqa: E402
 import numpy as np  # noqa: E402
 from provenance import report_head  # noqa: E402
 from results_file import command_line, publish, report_parser  # noqa: E402

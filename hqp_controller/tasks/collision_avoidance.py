@@ -10,16 +10,15 @@ docs/latency_budget.md). Spheres are handled for all pairs at once by compiled k
 (``sphere_rows``), other ellipsoids pair by pair.
 """
 
-import math
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
-from hqp_controller.controller_kernels import arm_closing_speed, braking_reach
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
 from hqp_controller.segment_distance import segment_distance, SegmentDistance
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, BRAKING_SHARE,
-                                          check_latency, prediction_gain)
+from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, check_latency,
+                                          prediction_gain)
+from hqp_controller.tasks.obstacle_reach import largest_reach, obstacle_reaches, unbounded
 from hqp_controller.tasks.sphere_rows import _repeated, SPHERE_BISECTIONS, sphere_rows
 from hqp_controller.validation import positive
 import numpy as np
@@ -271,15 +270,16 @@ def _obstacle_rows(capsules: _Capsules, obstacles: ObstacleSet, kappa: float, dt
     """
     n = capsules.start_j.shape[2]
     if obstacles.beyond_arm(capsules.starts, capsules.ends, capsules.margins,
-                            _largest_reach(obstacles, capsules, activation, braking), horizon):
+                            largest_reach(obstacles.max_speed, capsules.start_j,
+                                          capsules.end_j, activation, braking), horizon):
         count = len(obstacles) * len(capsules.starts)
-        return [Rows(_repeated(0.0, count, n), _unbounded(count), _repeated(np.inf, count),
+        return [Rows(_repeated(0.0, count, n), unbounded(count), _repeated(np.inf, count),
                      'collision_avoidance')]
     gain = kappa / dt
     # Per obstacle, the clearance beyond which no row can be on this tick (``Braking.reach``).
     reach = (np.full(len(obstacles), activation) if braking is None
-             else _reaches(obstacles.velocities, capsules.start_j, capsules.end_j, activation,
-                           braking))
+             else obstacle_reaches(obstacles.velocities, capsules.start_j, capsules.end_j,
+                                   activation, braking))
     spheres = obstacles.spheres
     blocks = []
     if spheres.any():
@@ -367,71 +367,3 @@ def _closest_to_centers(starts: np.ndarray, ends: np.ndarray, centers: np.ndarra
     t = np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)
     offsets = starts + t[..., None] * d12 - centers[:, None, :]
     return t, offsets, np.sqrt(np.einsum('osk,osk->os', offsets, offsets))
-
-
-def _unbounded(count: int) -> np.ndarray:
-    """Return a fresh (count,) array of -inf (a copy of a kept one: ``np.full`` is slower)."""
-    template = _UNBOUNDED.get(count)
-    if template is None:
-        if len(_UNBOUNDED) >= 64:
-            _UNBOUNDED.clear()
-        template = _UNBOUNDED[count] = np.full(count, -np.inf)
-    return template.copy()
-
-
-_UNBOUNDED: Dict[int, np.ndarray] = {}
-
-
-def _largest_reach(obstacles: ObstacleSet, capsules: _Capsules, activation: float,
-                   braking: Optional[Braking]) -> float:
-    """Return the largest of :func:`_reaches`, m (``Braking.reach`` grows with the speed)."""
-    if braking is None:
-        return activation
-    qd_previous = np.ascontiguousarray(braking.qd_previous, dtype=float)
-    qdd_max = np.ascontiguousarray(braking.qdd_max, dtype=float)
-    arm = arm_closing_speed(capsules.start_j, capsules.end_j, qd_previous, qdd_max,
-                            float(braking.dt))
-    speed = obstacles.max_speed
-    top = _NO_TOP if braking.qd_max is None else np.ascontiguousarray(braking.qd_max, dtype=float)
-    return braking_reach(qd_previous, qdd_max, top, float(braking.dt), BRAKING_SHARE,
-                         braking.reaction_time, float(activation),
-                         float(braking.safety_distance), arm + speed, speed)
-
-
-_NO_TOP = np.zeros(0)
-
-
-def _reaches(velocities: np.ndarray, start_j: np.ndarray, end_j: np.ndarray,
-             activation: float, braking: Braking) -> np.ndarray:
-    """Per obstacle (O,), the clearance, m, beyond which none of its rows can be on.
-
-    ``Braking.reach`` for the closing speed bound of the arm's points plus the obstacle's speed
-    (``velocities`` (O, 3) m/s): a moving obstacle reaches farther than a static one, as its
-    weakest rows must turn on while their point can still get up to speed.
-    """
-    speeds = np.sqrt(np.einsum('ok,ok->o', velocities, velocities))
-    # closing_speed_bound with no obstacle speed, in one compiled call.
-    arm = arm_closing_speed(start_j, end_j,
-                            np.ascontiguousarray(braking.qd_previous, dtype=float),
-                            np.ascontiguousarray(braking.qdd_max, dtype=float),
-                            float(braking.dt))
-    return np.asarray(braking.reach(activation, arm + speeds, speeds), dtype=float)
-
-
-def closing_speed_bound(obstacle_velocities: np.ndarray, start_j: np.ndarray,
-                        end_j: np.ndarray, braking: Braking) -> float:
-    """Upper bound, m/s, of any capsule point's closing speed on any obstacle next tick.
-
-    Args:
-        obstacle_velocities: (O, 3) obstacle velocities, m/s, O >= 1.
-        start_j: (S, 3, n) linear Jacobians of the capsule starts, m/rad.
-        end_j: (S, 3, n) linear Jacobians of the capsule ends, m/rad.
-        braking: the braking bound (previous command and acceleration bounds).
-    """
-    jacobians = np.concatenate((start_j, end_j))
-    velocities = jacobians @ braking.qd_previous
-    speed = math.sqrt(float(np.max(np.einsum('sk,sk->s', velocities, velocities))))
-    columns = np.sqrt(np.einsum('skj,skj->sj', jacobians, jacobians))
-    step = float(np.max(columns @ braking.qdd_max)) * braking.dt
-    obstacle = obstacle_velocities
-    return speed + step + math.sqrt(float(np.max(np.einsum('ok,ok->o', obstacle, obstacle))))
