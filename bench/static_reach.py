@@ -8,7 +8,7 @@ Run from the repository root:
 At seeded random UR10 configurations and previous commands, the clearance beyond which no row of
 ``environment_avoidance`` can be on (``Braking.reach`` of a static shape) is computed both ways,
 interleaved, each timed on its own: before, ``Braking.reach`` on
-``obstacle_reach.closing_speed_bound`` over the concatenated Jacobians of the control
+``closing_speed_bound`` (below) over the concatenated Jacobians of the control
 segments (what ``_shape_rows`` did every tick, about twelve numpy calls); after,
 ``environment_avoidance._static_reach`` (one compiled call, ``controller_kernels.
 arm_closing_speed``, and plain floats, on the capsules' own Jacobians, with no concatenation).
@@ -17,6 +17,7 @@ results. The garbage collector is paused while timing.
 """
 
 import gc
+import math
 import os
 import sys
 import time
@@ -30,12 +31,30 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 from hqp_controller.robot import RobotModel  # noqa: E402
 from hqp_controller.tasks import environment_avoidance as task  # noqa: E402
 from hqp_controller.tasks.braking import Braking  # noqa: E402
-from hqp_controller.tasks.obstacle_reach import closing_speed_bound  # noqa: E402
 import numpy as np  # noqa: E402
 from provenance import report_head  # noqa: E402
 from results_file import command_line, publish, report_parser  # noqa: E402
 
 ACTIVATION = 0.15
+
+
+def closing_speed_bound(obstacle_velocities: np.ndarray, start_j: np.ndarray,
+                        end_j: np.ndarray, braking: Braking) -> float:
+    """Bound any capsule point's closing speed next tick, m/s, with numpy (the old path).
+
+    Args:
+        obstacle_velocities: (O, 3) obstacle velocities, m/s, O >= 1.
+        start_j: (S, 3, n) linear Jacobians of the capsule starts, m/rad.
+        end_j: (S, 3, n) linear Jacobians of the capsule ends, m/rad.
+        braking: the braking bound (previous command and acceleration bounds).
+    """
+    jacobians = np.concatenate((start_j, end_j))
+    velocities = jacobians @ braking.qd_previous
+    speed = math.sqrt(float(np.max(np.einsum('sk,sk->s', velocities, velocities))))
+    columns = np.sqrt(np.einsum('skj,skj->sj', jacobians, jacobians))
+    step = float(np.max(columns @ braking.qdd_max)) * braking.dt
+    obstacle = obstacle_velocities
+    return speed + step + math.sqrt(float(np.max(np.einsum('ok,ok->o', obstacle, obstacle))))
 
 
 def _stats(samples: List[float]) -> Dict[str, float]:

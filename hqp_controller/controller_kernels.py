@@ -65,7 +65,7 @@ def clip_command(command: np.ndarray, previous: np.ndarray, qd_max: np.ndarray,
 @compiled(TENSOR, TENSOR, VECTOR, VECTOR, FLOAT)
 def arm_closing_speed(start_j: np.ndarray, end_j: np.ndarray, qd_previous: np.ndarray,
                       qdd_max: np.ndarray, dt: float) -> float:
-    """``obstacle_reach.closing_speed_bound`` against static shapes, in one call, m/s.
+    """Bound the capsule points' closing speed on static shapes, m/s, in one call.
 
     The largest speed |J qd_previous| of a capsule end plus the largest
     sum_j |J[:, j]| qdd_max_j dt (one tick of acceleration), over the (S, 3, n) Jacobians

@@ -18,7 +18,8 @@ from hqp_controller.segment_distance import segment_distance, SegmentDistance
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, check_latency,
                                           prediction_gain)
-from hqp_controller.tasks.obstacle_reach import largest_reach, obstacle_reaches, unbounded
+from hqp_controller.tasks.obstacle_reach import (arm_speed, largest_reach, obstacle_reaches,
+                                                 unbounded)
 from hqp_controller.tasks.sphere_rows import _repeated, SPHERE_BISECTIONS, sphere_rows
 from hqp_controller.validation import positive
 import numpy as np
@@ -269,17 +270,17 @@ def _obstacle_rows(capsules: _Capsules, obstacles: ObstacleSet, kappa: float, dt
     reach of any of them), the rows are the unbounded ones the kernels would give, at once.
     """
     n = capsules.start_j.shape[2]
+    arm = 0.0 if braking is None else arm_speed(capsules.start_j, capsules.end_j, braking)
     if obstacles.beyond_arm(capsules.starts, capsules.ends, capsules.margins,
-                            largest_reach(obstacles.max_speed, capsules.start_j,
-                                          capsules.end_j, activation, braking), horizon):
+                            largest_reach(obstacles.max_speed, arm, activation, braking),
+                            horizon):
         count = len(obstacles) * len(capsules.starts)
         return [Rows(_repeated(0.0, count, n), unbounded(count), _repeated(np.inf, count),
                      'collision_avoidance')]
     gain = kappa / dt
     # Per obstacle, the clearance beyond which no row can be on this tick (``Braking.reach``).
     reach = (np.full(len(obstacles), activation) if braking is None
-             else obstacle_reaches(obstacles.velocities, capsules.start_j, capsules.end_j,
-                                   activation, braking))
+             else obstacle_reaches(obstacles.velocities, arm, activation, braking))
     spheres = obstacles.spheres
     blocks = []
     if spheres.any():

@@ -24,14 +24,15 @@ import functools
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
-from hqp_controller.controller_kernels import arm_closing_speed, near_pairs
+from hqp_controller.controller_kernels import near_pairs
 from hqp_controller.robot import Kinematics
 from hqp_controller.shape_distance import closest_rows
 from hqp_controller.shipped_robots import UR10_SEGMENTS
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
-from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of, BRAKING_SHARE
+from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of
 from hqp_controller.tasks.braking import check_latency
 from hqp_controller.tasks.collision_avoidance import capsule_margins
+from hqp_controller.tasks.obstacle_reach import arm_speed, largest_reach
 import numpy as np
 
 #: Prefix of the row sources (``environment/pedestal``) in the controller's diagnostics.
@@ -145,22 +146,16 @@ def _shape_rows(environment: shapes.Environment, kin: Kinematics, span: Tuple[in
 
 def _static_reach(braking: Braking, activation: float, kin: Kinematics,
                   span: Tuple[int, int]) -> float:
-    """``Braking.reach`` of the capsules ``span`` against a static shape, m, in plain floats.
+    """``Braking.reach`` of the capsules ``span`` against a static shape, m, in one call.
 
-    The closing speed bound is ``closing_speed_bound`` with no obstacle speed: the largest over
-    the capsules' ends, which are also the ends of ``_control_segments``' zero-length segments.
-    With no obstacle speed the horizon is half the arm's braking time (``Braking.reach``).
+    The closing speed bound is ``obstacle_reach.arm_speed``: the largest over the capsules'
+    ends, which are also the ends of ``_control_segments``' zero-length segments. With no
+    obstacle speed the horizon is half the arm's braking time (``Braking.reach``).
     """
     first, last = span
-    qd = np.ascontiguousarray(braking.qd_previous, dtype=float)
-    qdd = np.ascontiguousarray(braking.qdd_max, dtype=float)
-    speed = arm_closing_speed(kin.capsule_start_jacobians[first:last],
-                              kin.capsule_end_jacobians[first:last], qd, qdd,
-                              float(braking.dt))
-    slowest = max([abs(v) / a for v, a in zip(qd.tolist(), qdd.tolist())])
-    arm = (slowest + braking.dt) / BRAKING_SHARE
-    return max(activation, speed * (braking.reaction_time + 0.5 * arm)) + \
-        braking.safety_distance
+    speed = arm_speed(kin.capsule_start_jacobians[first:last],
+                      kin.capsule_end_jacobians[first:last], braking)
+    return largest_reach(0.0, speed, activation, braking)
 
 
 def _control_segments(kin: Kinematics, capsule_names: Tuple[str, ...], first: int, last: int,
