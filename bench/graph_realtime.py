@@ -48,7 +48,7 @@ from hqp_dmp.run_metadata import git_commit  # noqa: E402
 from hqp_dmp_ros import conversions  # noqa: E402
 from hqp_dmp_ros.qos import GOAL_QOS  # noqa: E402
 import numpy as np  # noqa: E402
-from processes import stop  # noqa: E402
+from processes import kill, start_busy, stop  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
@@ -228,7 +228,7 @@ def _bare_statistics(samples: np.ndarray, span: tuple[float, float]) -> Dict[str
 def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
         max_catch_up: int = 5, busy: int = 0, bare_work_us: float = 1000.0) -> Dict[str, Any]:
     """Bring the graph up beside the bare loop; measure without the recorder, with it, timer."""
-    loads = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(busy)]
+    loads = start_busy(busy)
     samples = os.path.join(workdir, 'bare_loop.npy')
     bare = subprocess.Popen([sys.executable, os.path.abspath(__file__), '--bare-loop', samples,
                              '--bare-work-us', repr(bare_work_us)], cwd=ROOT)
@@ -270,9 +270,7 @@ def run(seconds: float, baseline_seconds: float, workdir: str, nice: int = 0,
         if recorder is not None:
             stop([recorder], 20.0)
         stop(processes + [controller, bare], 20.0)
-        for process in loads:
-            process.kill()
-            process.wait()
+        kill(loads)
         executor.shutdown()
         listener.destroy_node()
         rclpy.try_shutdown()

@@ -7,6 +7,7 @@ node, spun in a background thread.
 import argparse
 import signal
 import subprocess
+import sys
 import threading
 from typing import List
 
@@ -33,6 +34,18 @@ def stop(processes: List[subprocess.Popen], timeout: float = 30.0) -> None:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def start_busy(count: int) -> List[subprocess.Popen]:
+    """Start ``count`` CPU-bound ``while True: pass`` processes (the load beside a bench)."""
+    return [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(count)]
+
+
+def kill(processes: List[subprocess.Popen]) -> None:
+    """Kill the processes (busy loops: they have nothing to stop cleanly) and reap them."""
+    for process in processes:
+        process.kill()
+        process.wait()
 
 
 def spin_in_background(node: Node) -> threading.Thread:

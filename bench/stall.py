@@ -57,7 +57,8 @@ if ROOT not in sys.path:
 
 from hqp_dmp_ros import conversions  # noqa: E402
 import numpy as np  # noqa: E402
-from processes import add_scheduling_arguments, spin_in_background  # noqa: E402
+from processes import add_scheduling_arguments, kill, spin_in_background  # noqa: E402
+from processes import start_busy  # noqa: E402
 import rclpy  # noqa: E402
 from results_file import publish  # noqa: E402
 from stall_driver import Driver, GOALS, marker_map, SILENCE, STATE_TIMEOUT  # noqa: E402
@@ -166,8 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     for setting in args.set:
         command += ['-p', setting]
     # Started first, so that the controller starts beside the load it will run beside.
-    busy = [subprocess.Popen([sys.executable, '-c', 'while True: pass'])
-            for _ in range(args.busy)]
+    busy = start_busy(args.busy)
     controller = subprocess.Popen(first + command, stdout=subprocess.DEVNULL,
                                   stderr=subprocess.DEVNULL, env=dict(os.environ))
     rclpy.init()
@@ -200,9 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         controller.wait(timeout=30)
         rclpy.try_shutdown()
         spinner.join(timeout=5.0)
-        for process in busy:
-            process.kill()
-            process.wait()
+        kill(busy)
     args.load = os.getloadavg()
     publish(report(results, args), args.out)
     return 0
