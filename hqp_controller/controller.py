@@ -4,6 +4,9 @@
 the safe exit when the active search does not converge, and a last guard that keeps the command
 finite, within the velocity bounds (Eq. 3.6) and within the acceleration bounds (Eq. 3.7) of the
 previous command, whatever happened before it.
+
+A stack with a ``detour`` section (beyond the thesis) plans a joint-space path when the arm is
+blocked in a local minimum and follows it under every level (``hqp_controller.detour``).
 """
 
 from dataclasses import fields as dataclass_fields
@@ -14,6 +17,7 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Union
 from hqp_controller.blocked import BlockedMonitor, goal_clearance, JOINT_LIMITS, occupying
 from hqp_controller.controller_kernels import clip_command, level_summary
 from hqp_controller.controller_types import ControllerConfig, ControlOutput, EndEffector, Solve
+from hqp_controller.detour import Detour, DetourConfig, FOLLOWING
 from hqp_controller.hqp import HQPSolver, LevelViews
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import RobotModel
@@ -79,6 +83,12 @@ class Controller:
         self.goal_clearance = (goal_clearance(self.stack, self.robot)
                                - self._blocked.tolerance)
         self._obstacles = ObstacleSet()
+        self.detour: Optional[Detour] = None
+        if self.stack.detour is not None:
+            environment_task = self.stack.task('environment_avoidance')
+            self.detour = Detour(DetourConfig.from_mapping(self.stack.detour), self.robot,
+                                 getattr(environment_task, 'environment', None))
+        self._unoccupied_block = ''
         self.reset()
 
     @property
@@ -104,6 +114,9 @@ class Controller:
         self.solver.reset()
         self.stack.reset()
         self._blocked.reset()
+        self._unoccupied_block = ''
+        if self.detour is not None:
+            self.detour.reset()
 
     def _check_vector(self, value: Sequence[float], what: str) -> np.ndarray:
         array = np.asarray(value, dtype=float).reshape(-1)
@@ -139,7 +152,8 @@ class Controller:
             ``joint_limits``, ``field/<name>`` or ``no_progress``; '' if none:
             ``hqp_controller.blocked``),
             ``goal_distance`` (tool0 to the goal, else to the reference, m; NaN without
-            either) and running counts.
+            either), with a detour stack ``detour`` ('', ``planning`` or ``following``),
+            ``detours_planned`` and ``detours_failed``, and running counts.
 
         Raises:
             ValueError: q not n finite numbers, or a target or obstacle of the wrong type.
@@ -147,8 +161,15 @@ class Controller:
         started, cpu_started = time.perf_counter(), time.thread_time()
         obstacles, goal = self._checked_inputs(target, obstacles, goal)
         kinematics = self.robot.forward(q)  # raises ValueError unless q is n finite numbers
-        state = TickState(self.robot, kinematics, self._qd_previous, target, obstacles, float(t),
-                          self.dt, self.config.kappa, goal)
+        reference = target
+        if self.detour is not None:
+            aim = target.position if goal is None and isinstance(target, Goal) else goal
+            joint_target = self.detour.reference(kinematics.q, aim, obstacles,
+                                                 self._unoccupied_block, float(t), self.dt)
+            if joint_target is not None:
+                reference = joint_target
+        state = TickState(self.robot, kinematics, self._qd_previous, reference, obstacles,
+                          float(t), self.dt, self.config.kappa, goal)
         diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
         solve = self._solve(state, diagnostics)
         command, safe_exit, scale = self._command(solve.solution, solve.converged)
@@ -169,6 +190,8 @@ class Controller:
         diagnostics['blocked_by'] = self._blocked_by(kinematics.tool_position, target, goal,
                                                      obstacles, solve)
         diagnostics['goal_distance'] = self._blocked.distance
+        if self.detour is not None:
+            self._detour_diagnostics(diagnostics)
         end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
         return ControlOutput(command.copy(), diagnostics, end_effector)
 
@@ -283,7 +306,21 @@ class Controller:
             goal = target.position
         aim = goal if goal is not None else (None if target is None else target.position)
         occupied = '' if goal is None else occupying(goal, obstacles, self.goal_clearance)
-        return self._blocked.update(tool, aim, solve.binding, solve.limits, occupied)
+        blocked = self._blocked.update(tool, aim, solve.binding, solve.limits, occupied)
+        self._unoccupied_block = '' if occupied else blocked
+        return blocked
+
+    def _detour_diagnostics(self, diagnostics: Dict[str, Any]) -> None:
+        """The detour's state; an arm on its way round is not blocked."""
+        detour = self.detour
+        diagnostics['detour'] = detour.status
+        diagnostics['detours_planned'] = detour.planned
+        diagnostics['detours_failed'] = detour.failed
+        if detour.status == FOLLOWING:
+            # The monitor starts afresh at the detour's end: its windows would otherwise hold
+            # the way round (away from the goal, at times) against the arm.
+            self._blocked.reset()
+            diagnostics['blocked_by'] = ''
 
     def _obstacle_set(self, obstacles: Union[ObstacleSet, Sequence[Ellipsoid]]) -> ObstacleSet:
         """Return ``obstacles`` as a set, rebuilding its arrays only when the obstacles change.

@@ -24,6 +24,9 @@ among the optima, so no damping level is needed for a unique command.
 Each task validates its parameters once, then turns a ``TickState`` into ``Rows`` every tick;
 this module only assembles them: the rows of one level are concatenated into one solver
 ``Level``.
+
+A stack may also carry a ``detour`` mapping (beyond the thesis: ``hqp_controller.detour``), the
+parameters of a joint-space path planned when the arm is blocked in a local minimum.
 """
 
 from dataclasses import dataclass, field
@@ -75,9 +78,12 @@ class Stack:
     Args:
         levels: the levels.
         name: the stack's name (e.g. the preset).
+        detour: the ``detour`` section (``hqp_controller.detour.DetourConfig``'s fields), or
+            None: the controller plans no detours.
     """
 
-    def __init__(self, levels: Sequence[LevelSpec], name: str = '') -> None:
+    def __init__(self, levels: Sequence[LevelSpec], name: str = '',
+                 detour: Optional[Mapping[str, Any]] = None) -> None:
         if not levels:
             raise ValueError('a stack needs at least one level')
         names = [level.name for level in levels]
@@ -85,12 +91,15 @@ class Stack:
             raise ValueError(f'level names must be unique, got {names}')
         self.levels = list(levels)
         self.name = name
+        if detour is not None and not isinstance(detour, Mapping):
+            raise ValueError(f'a stack\'s detour must be a mapping, got {detour!r}')
+        self.detour = None if detour is None else dict(detour)
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any],
                     overrides: Optional[Mapping[str, Mapping[str, Any]]] = None,
                     robot: Optional[RobotDescription] = None) -> 'Stack':
-        """Build a stack from a mapping ``{name, levels: [{name, tasks: [{type, ...}]}]}``.
+        """Build a stack from a mapping ``{name, levels: [{name, tasks: [{type, ...}]}], detour}``.
 
         Args:
             config: the stack description.
@@ -130,7 +139,15 @@ class Stack:
                     spec['robot'] = robot
                 built.append(types[type_name](**spec))
             levels.append(LevelSpec(str(level.get('name', f'level_{index}')), built))
-        return cls(levels, str(config.get('name', '')))
+        return cls(levels, str(config.get('name', '')), config.get('detour'))
+
+    def task(self, type_name: str) -> Optional[Task]:
+        """The first task of type ``type_name``, or None."""
+        for level in self.levels:
+            for task in level.tasks:
+                if task.type_name == type_name:
+                    return task
+        return None
 
     def reset(self) -> None:
         """Reset every task's state."""

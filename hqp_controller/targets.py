@@ -51,3 +51,28 @@ class Goal:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, 'position', as_point(self.position, 'goal position'))
+
+
+@dataclass(frozen=True)
+class JointTarget:
+    """A joint-space reference (beyond the thesis): the point of a detour to follow.
+
+    The reference task tracks it with ``qd = qd_t + K_q (q_t - q)`` (``joint_tracking``); the
+    Cartesian fields and the orientation tasks have no reference while it is followed.
+
+    Attributes:
+        q: (n,) joint positions q_t, rad.
+        qd: (n,) their velocity qd_t, rad/s.
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+
+    def __post_init__(self) -> None:
+        q = np.array(self.q, dtype=float).reshape(-1)
+        qd = np.array(self.qd, dtype=float).reshape(-1)
+        if q.shape != qd.shape or not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            raise ValueError(f'a joint target needs finite q and qd of one length, got '
+                             f'{self.q!r} and {self.qd!r}')
+        object.__setattr__(self, 'q', q)
+        object.__setattr__(self, 'qd', qd)

@@ -127,6 +127,8 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         self._watchdog = 'waiting for /joint_states'
         self._reference = 'none'
         self._blocked = ''
+        self._detour = ''
+        self._detours_failed = 0
         self._tracker = CappedTracker(frame_id=self._frame_id,
                                       max_obstacle_speed=float(params['max_obstacle_speed']))
         self._ticks = 0
@@ -318,9 +320,22 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         self._window['solve_time_us'].append(float(self._diagnostics.get('solve_time_us', 0.0)))
         self._window['step_cpu_us'].append(float(self._diagnostics.get('tick_cpu_us', 0.0)))
         self._log_blocked(str(self._diagnostics.get('blocked_by', '')))
+        self._log_detour(str(self._diagnostics.get('detour', '')))
         self._end_effector = np.asarray(output.end_effector.position, dtype=float)
         self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
         return np.asarray(output.command, dtype=float)
+
+    def _log_detour(self, detour: str) -> None:
+        """Say once when a detour is planned, followed, or ends."""
+        if detour == self._detour:
+            return
+        failed = self._diagnostics.get('detours_failed', 0)
+        if detour:
+            self.get_logger().info(f'detour: {detour} a joint-space path round the block')
+        elif self._detour == 'following' or failed > self._detours_failed:
+            outcome = 'given up' if failed > self._detours_failed else 'path followed'
+            self.get_logger().info(f'detour ended: {outcome}')
+        self._detour, self._detours_failed = detour, failed
 
     def _publish_command(self, command: np.ndarray) -> None:
         self._command = command

@@ -96,8 +96,12 @@ def status_level(controlling: bool, watchdog: str, reference: str, faulted: bool
                                        f'clamped {diagnostics.get("clamped")}, '
                                        f'error {diagnostics.get("error")!r}')
     if diagnostics.get('blocked_by'):
+        planning = '; planning a detour' if diagnostics.get('detour') == 'planning' else ''
         return DiagnosticStatus.WARN, (f'blocked by {describe_blocked(diagnostics["blocked_by"])}'
-                                       f'; {reference}')
+                                       f'{planning}; {reference}')
+    if diagnostics.get('detour') == 'following':
+        return DiagnosticStatus.OK, f'following a detour round a block; {reference}'
+
     if counters['other_joint_state_publishers']:
         return DiagnosticStatus.WARN, (f'{counters["other_joint_state_publishers"] + 1} '
                                        f'publishers on /joint_states')

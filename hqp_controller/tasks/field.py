@@ -11,7 +11,7 @@ from typing import Any, Callable, Dict, Optional, Sequence
 
 from hqp_controller import fields, stream
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
-from hqp_controller.targets import Target
+from hqp_controller.targets import Goal, Target
 from hqp_controller.tasks.base import Rows, Task, TickState
 from hqp_controller.tasks.reference import trajectory_tracking
 import numpy as np
@@ -151,7 +151,8 @@ class FieldTask(Task):
     def rows(self, state: TickState) -> Rows:
         """Return the three field rows, unbounded while the field is inactive."""
         kin = state.kinematics
-        goal = None if state.target is None else state.target.position
+        # A joint target (a detour) has no Cartesian goal: the fields rest while it is followed.
+        goal = state.target.position if isinstance(state.target, (Target, Goal)) else None
         if goal is not None and self.goal_source == 'movement' and state.goal is not None:
             goal = np.asarray(state.goal, dtype=float)
         velocity = None

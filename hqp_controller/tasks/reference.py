@@ -1,12 +1,13 @@
 """The ``reference`` task: tracking of a target (Eq. 3.4) or attraction to a goal (Eqs. 4.2-4.5).
 
-The last task of a stack: tool0's three position rows as an equality.
+The last task of a stack: tool0's three position rows as an equality; while the controller
+follows a detour (a ``JointTarget``), one row per joint instead.
 """
 
 from typing import Any, Optional
 
 from hqp_controller.fields import attractive_field, ATTRACTOR_SHAPES, cylindrical_error
-from hqp_controller.targets import Goal
+from hqp_controller.targets import Goal, JointTarget
 from hqp_controller.tasks.base import Rows, Task, TickState
 from hqp_controller.validation import positive
 import numpy as np
@@ -46,6 +47,24 @@ def goal_attractor(position: np.ndarray, jacobian: np.ndarray, goal: np.ndarray,
     return Rows.equality(jacobian, force, 'attractor')
 
 
+def joint_tracking(q: np.ndarray, target: JointTarget, gain: float) -> Rows:
+    """Track a joint-space reference (beyond the thesis): qd = qd_t + K_q (q_t - q).
+
+    Eq. 3.4's law in joint space, for the detour's path (``hqp_controller.detour``); the
+    identity rows leave no freedom below them, so a detour is followed as planned wherever the
+    levels above allow it.
+
+    Args:
+        q: (n,) measured joint positions, rad.
+        target: the reference q_t (n,) rad and qd_t (n,) rad/s.
+        gain: K_q, 1/s.
+    """
+    gain = positive(gain, 'joint tracking gain')
+    if target.q.shape != q.shape:
+        raise ValueError(f'a joint target of {target.q.size} joints for a {q.size}-joint arm')
+    return Rows.equality(np.eye(q.size), target.qd + gain * (target.q - q), 'joint_tracking')
+
+
 class ReferenceTask(Task):
     """The last task: tracking of a ``Target`` (Eq. 3.4) or attraction to a ``Goal`` (4.2-4.5).
 
@@ -56,12 +75,14 @@ class ReferenceTask(Task):
     attracts along ``fields.cylindrical_error``: around the base column, not through it, to a
     goal on the other side of the arm; the way round, once chosen, is kept for that goal (``reset``
     forgets it).
+
+    A ``JointTarget`` (a detour) is tracked in joint space at ``joint_gain`` (1/s).
     """
 
     type_name = 'reference'
     defaults = {'name': None, 'mode': 'auto', 'tracking_gain': 10.0, 'attractor_gain': 1.0,
                 'attractor_shape': 'combined', 'attractor_radius': 0.3,
-                'attractor_frame': 'cartesian'}
+                'attractor_frame': 'cartesian', 'joint_gain': 2.0}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
@@ -91,6 +112,10 @@ class ReferenceTask(Task):
         kin, params, target = state.kinematics, self.params, state.target
         if target is None:
             return Rows.empty(kin.q.size, self.name)
+        if isinstance(target, JointTarget):
+            rows = joint_tracking(kin.q, target, float(params['joint_gain']))
+            rows.name = self.name
+            return rows
         mode = params['mode']
         attract = mode == 'attractor' or (mode == 'auto' and isinstance(target, Goal))
         if attract:

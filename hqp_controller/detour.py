@@ -1,0 +1,268 @@
+"""Detours (beyond the thesis): a joint-space way out of a local minimum, planned when blocked.
+
+The stacks of Chapters 3 and 4 are reactive: their hard avoidance rows (Eqs. 3.11-3.12) stop
+the arm safely in front of what it cannot get round, and the fields of Section 4.3 steer tool0
+only. An arm whose upper arm or forearm is held by an obstacle while tool0 is pulled straight
+at the goal, or folded against the pedestal with the goal on the base's other side, comes to
+rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
+(``hqp_controller.blocked``) says so. A stack with a ``detour`` section then plans:
+
+1. once the arm has been reported blocked for ``after`` seconds (and the goal is not occupied:
+   no configuration can reach that), a :class:`~hqp_controller.detour_planner.DetourPlanner`
+   looks for a free configuration at the goal and a joint-space path to it, in
+   ``checks_per_tick`` collision checks a tick (the obstacles as they were when it started,
+   moving ones as their swept volume over ``horizon``; the margins above the stack's own safety
+   distances, so following the path does not make the avoidance rows bind);
+2. the path is followed as a ``JointTarget`` of the reference task, every level above it still
+   in force: the reference moves along the path at up to ``speed`` of each joint's speed limit,
+   speeding up and slowing down within ``ramp`` of the acceleration limits, and waits (slows)
+   while the arm lags it by more than ``lag``;
+3. at the path's end the reference task tracks tool0 again; a path not progressing for
+   ``stall_time`` (an avoidance row holding the arm: a moving obstacle came) is given up.
+
+At most ``attempts`` plans are made per goal (a new goal, 1 cm away or more, starts over).
+"""
+
+from dataclasses import dataclass, fields
+import math
+from typing import Any, Mapping, Optional, Sequence
+
+from hqp_controller.detour_planner import DetourPlanner
+from hqp_controller.environment import Environment
+from hqp_controller.free_space import FreeSpace
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import RobotModel
+from hqp_controller.targets import JointTarget
+from hqp_controller.tasks.self_avoidance import SelfCollisionModel
+from hqp_controller.validation import positive
+import numpy as np
+
+#: ``Detour.status`` while a path is planned.
+PLANNING = 'planning'
+#: ``Detour.status`` while a path is followed.
+FOLLOWING = 'following'
+#: Goal displacement, m, that makes a new goal (its attempts start over).
+NEW_GOAL = 0.01
+#: Distance, rad (largest joint), from the path's end at which a detour has arrived.
+ARRIVED = 0.02
+
+
+@dataclass(frozen=True)
+class DetourConfig:
+    """A stack's ``detour`` section.
+
+    Attributes:
+        after: time, s, the arm is reported blocked before a detour is planned.
+        checks_per_tick: collision checks of planning per control tick.
+        max_checks: checks after which a plan is given up.
+        speed: the path's speed, a fraction in (0, 1] of each joint's speed limit.
+        ramp: the path's acceleration, a fraction in (0, 1] of each joint's acceleration limit.
+        lag: rad, the largest joint lag behind the path's reference before it slows down.
+        stall_time: s without progress along the path before the detour is given up.
+        attempts: plans per goal.
+        obstacle_margin: m, capsule to obstacle clearance of the path (above the stack's).
+        environment_margin: m, capsule to pedestal and floor clearance of the path.
+        self_margin: m, hull to hull clearance of the path.
+        horizon: s, moving obstacles are avoided as their swept volume over this time.
+        seed: the planner's random seed (plans are deterministic).
+    """
+
+    after: float = 1.0
+    checks_per_tick: int = 30
+    max_checks: int = 20000
+    speed: float = 0.5
+    ramp: float = 0.5
+    lag: float = 0.1
+    stall_time: float = 1.0
+    attempts: int = 2
+    obstacle_margin: float = 0.05
+    environment_margin: float = 0.04
+    self_margin: float = 0.015
+    horizon: float = 1.0
+    seed: int = 0
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> 'DetourConfig':
+        """Build and check a configuration from a stack's ``detour`` mapping.
+
+        Raises:
+            ValueError: an unknown key, or a value out of its range.
+        """
+        if not isinstance(mapping, Mapping):
+            raise ValueError(f'a stack\'s detour must be a mapping, got {mapping!r}')
+        names = {f.name: f.type for f in fields(cls)}
+        unknown = sorted(set(mapping) - set(names))
+        if unknown:
+            raise ValueError(f'unknown detour parameters {unknown}; known: {sorted(names)}')
+        values = {}
+        for name, value in mapping.items():
+            kind = int if names[name] in (int, 'int') else float
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or (
+                    kind is int and value != int(value)):
+                raise ValueError(f'detour {name} must be a number, got {value!r}')
+            values[name] = kind(value)
+        config = cls(**values)
+        for name in ('after', 'stall_time', 'lag', 'horizon'):
+            positive(getattr(config, name), f'detour {name}')
+        for name in ('speed', 'ramp'):
+            if not 0.0 < getattr(config, name) <= 1.0:
+                raise ValueError(f'detour {name} must be in (0, 1], got {getattr(config, name)}')
+        for name in ('checks_per_tick', 'max_checks', 'attempts'):
+            if getattr(config, name) < 1:
+                raise ValueError(f'detour {name} must be >= 1, got {getattr(config, name)}')
+        for name in ('obstacle_margin', 'environment_margin', 'self_margin'):
+            if not getattr(config, name) >= 0.0:
+                raise ValueError(f'detour {name} must be >= 0 m, got {getattr(config, name)}')
+        return config
+
+
+class Detour:
+    """Plans and follows detours for one controller (not thread-safe).
+
+    Args:
+        config: the stack's ``detour`` section.
+        robot: the controller's arm (limits, kinematics).
+        environment: the pedestal and floor the stack avoids; None: the default environment.
+    """
+
+    def __init__(self, config: DetourConfig, robot: RobotModel,
+                 environment: Optional[Environment] = None) -> None:
+        self.config = config
+        self.robot = robot
+        self.environment = environment
+        self._self_model = SelfCollisionModel(robot.description)
+        speeds = config.speed * robot.qd_max
+        #: (n,) joint speeds along the path at full path speed, rad/s.
+        self._speeds = speeds
+        # The path time's acceleration, 1/s^2, that keeps every joint within ``ramp`` of its
+        # acceleration limit at full path speed.
+        self._path_acceleration = float(np.min(config.ramp * robot.qdd_max / speeds))
+        #: Plans made and given up (counts over the controller's life).
+        self.planned = 0
+        self.failed = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the goal, its attempts and any detour under way."""
+        self.status = ''
+        self._goal: Optional[np.ndarray] = None
+        self._attempts = 0
+        self._blocked_since: Optional[float] = None
+        self._planner: Optional[DetourPlanner] = None
+        self._path: Optional[np.ndarray] = None
+
+    def reference(self, q: np.ndarray, goal: Optional[np.ndarray],
+                  obstacles: Sequence[Ellipsoid], blocked: str, t: float,
+                  dt: float) -> Optional[JointTarget]:
+        """This tick's joint-space reference, or None when no detour is followed.
+
+        Args:
+            q: (n,) measured joint positions, rad.
+            goal: (3,) the movement's goal, m, or None (no detour without one).
+            obstacles: the obstacles now, base_link.
+            blocked: what the blocked monitor reported last tick ('' if nothing), less a goal
+                occupied by an obstacle.
+            t: time, s.
+            dt: control period, s.
+        """
+        if goal is None:
+            if self._goal is not None:
+                self.reset()
+            return None
+        if self._goal is None or float(np.max(np.abs(goal - self._goal))) >= NEW_GOAL:
+            self.reset()
+            self._goal = np.array(goal, dtype=float)
+        if self.status == FOLLOWING:
+            return self._follow(q, t, dt)
+        if self.status == PLANNING:
+            return self._plan(q, t, dt)
+        if not blocked:
+            self._blocked_since = None
+            return None
+        if self._blocked_since is None:
+            self._blocked_since = t
+        if t - self._blocked_since + 1e-9 < self.config.after or \
+                self._attempts >= self.config.attempts:
+            return None
+        config = self.config
+        space = FreeSpace(self.robot, list(obstacles), environment=self.environment,
+                          obstacle_margin=config.obstacle_margin,
+                          environment_margin=config.environment_margin,
+                          self_margin=config.self_margin, horizon=config.horizon,
+                          self_model=self._self_model)
+        self._planner = DetourPlanner(space, q.copy(), self._goal,
+                                      seed=config.seed + self._attempts,
+                                      max_checks=config.max_checks)
+        self._attempts += 1
+        self.planned += 1
+        self.status = PLANNING
+        return self._plan(q, t, dt)
+
+    def _plan(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
+        """Advance the planner by a tick's checks; start following once it has a path."""
+        planner = self._planner
+        planner.advance(self.config.checks_per_tick)
+        if planner.plan is not None:
+            self._start(planner.plan.path, t)
+            return self._follow(q, t, dt)
+        if planner.failed:
+            self._give_up()
+        return None
+
+    def _start(self, path: np.ndarray, t: float) -> None:
+        """Follow ``path`` (K, n) rad: each segment's duration at full path speed, s."""
+        self._path = np.asarray(path, dtype=float)
+        steps = np.abs(np.diff(self._path, axis=0)) / self._speeds
+        self._durations = steps.max(axis=1) if len(steps) else np.zeros(0)
+        self._ends = np.cumsum(self._durations)
+        self._tau = 0.0
+        self._rate = 0.0
+        self._progress_time = t
+        self._planner = None
+        self.status = FOLLOWING
+
+    def _point(self, tau: float) -> np.ndarray:
+        """The path's configuration (n,) rad at path time ``tau``, s."""
+        path, ends = self._path, self._ends
+        if not len(ends) or tau >= ends[-1]:
+            return path[-1].copy()
+        index = int(np.searchsorted(ends, tau, side='right'))
+        start = ends[index - 1] if index else 0.0
+        duration = self._durations[index]
+        share = 0.0 if duration <= 0.0 else (tau - start) / duration
+        return path[index] + share * (path[index + 1] - path[index])
+
+    def _follow(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
+        """The path's reference this tick; None once arrived, or given up when stalled."""
+        total = float(self._ends[-1]) if len(self._ends) else 0.0
+        here = self._point(self._tau)
+        if self._tau >= total and float(np.max(np.abs(q - here))) <= ARRIVED:
+            self.status = ''
+            self._path = None
+            self._blocked_since = None
+            return None
+        accel = self._path_acceleration
+        lagging = float(np.max(np.abs(q - here))) > self.config.lag
+        if lagging:
+            rate = max(0.0, self._rate - accel * dt)
+        else:
+            rate = min(1.0, self._rate + accel * dt)
+        # Slow down in time to stop at the path's end.
+        rate = min(rate, math.sqrt(2.0 * accel * max(total - self._tau, 0.0)))
+        tau = min(total, self._tau + rate * dt)
+        if tau > self._tau + 1e-12:
+            self._progress_time = t
+        elif t - self._progress_time >= self.config.stall_time:
+            self._give_up()
+            return None
+        following = self._point(tau)
+        self._tau, self._rate = tau, rate
+        return JointTarget(following, (following - here) / dt)
+
+    def _give_up(self) -> None:
+        """Stop planning or following; another attempt needs the arm blocked again."""
+        self.status = ''
+        self.failed += 1
+        self._planner = None
+        self._path = None
+        self._blocked_since = None
