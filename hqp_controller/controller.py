@@ -164,8 +164,9 @@ class Controller:
         reference = target
         if self.detour is not None:
             aim = target.position if goal is None and isinstance(target, Goal) else goal
-            joint_target = self.detour.reference(kinematics.q, aim, obstacles,
-                                                 self._unoccupied_block, float(t), self.dt)
+            joint_target = self.detour.reference(kinematics.q, kinematics.tool_position, aim,
+                                                 obstacles, self._unoccupied_block, float(t),
+                                                 self.dt)
             if joint_target is not None:
                 reference = joint_target
         state = TickState(self.robot, kinematics, self._qd_previous, reference, obstacles,

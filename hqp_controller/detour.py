@@ -7,8 +7,9 @@ at the goal, or folded against the pedestal with the goal on the base's other si
 rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
 (``hqp_controller.blocked``) says so. A stack with a ``detour`` section then plans:
 
-1. once the arm has been reported blocked for ``after`` seconds (and the goal is not occupied:
-   no configuration can reach that), a :class:`~hqp_controller.detour_planner.DetourPlanner`
+1. once the arm has been reported blocked for ``after`` seconds at rest (no joint moving by
+   more than ``still``, tool0 coming no 1 cm closer to the goal; the goal not occupied: no
+   configuration can reach that), a :class:`~hqp_controller.detour_planner.DetourPlanner`
    looks for a free configuration at the goal and a joint-space path to it, in
    ``checks_per_tick`` collision checks a tick (the obstacles as they were when it started,
    moving ones as their swept volume over ``horizon``; the margins above the stack's own safety
@@ -43,6 +44,8 @@ PLANNING = 'planning'
 FOLLOWING = 'following'
 #: Goal displacement, m, that makes a new goal (its attempts start over).
 NEW_GOAL = 0.01
+#: Approach to the goal, m, after which a blocked arm counts as progressing (not planned for).
+PROGRESS = 0.01
 #: Distance, rad (largest joint), from the path's end at which a detour has arrived.
 ARRIVED = 0.02
 
@@ -58,6 +61,8 @@ class DetourConfig:
         speed: the path's speed, a fraction in (0, 1] of each joint's speed limit.
         ramp: the path's acceleration, a fraction in (0, 1] of each joint's acceleration limit.
         lag: rad, the largest joint lag behind the path's reference before it slows down.
+        still: rad, the largest joint displacement of an arm blocked "at rest" (a blocked arm
+            pushed to and fro between rows moves a little).
         stall_time: s without progress along the path before the detour is given up.
         attempts: plans per goal.
         obstacle_margin: m, capsule to obstacle clearance of the path (above the stack's).
@@ -73,6 +78,7 @@ class DetourConfig:
     speed: float = 0.5
     ramp: float = 0.5
     lag: float = 0.1
+    still: float = 0.3
     stall_time: float = 1.0
     attempts: int = 2
     obstacle_margin: float = 0.05
@@ -102,7 +108,7 @@ class DetourConfig:
                 raise ValueError(f'detour {name} must be a number, got {value!r}')
             values[name] = kind(value)
         config = cls(**values)
-        for name in ('after', 'stall_time', 'lag', 'horizon'):
+        for name in ('after', 'stall_time', 'lag', 'still', 'horizon'):
             positive(getattr(config, name), f'detour {name}')
         for name in ('speed', 'ramp'):
             if not 0.0 < getattr(config, name) <= 1.0:
@@ -148,16 +154,19 @@ class Detour:
         self._goal: Optional[np.ndarray] = None
         self._attempts = 0
         self._blocked_since: Optional[float] = None
+        self._blocked_at = np.zeros(self.robot.dof)
+        self._blocked_distance = math.inf
         self._planner: Optional[DetourPlanner] = None
         self._path: Optional[np.ndarray] = None
 
-    def reference(self, q: np.ndarray, goal: Optional[np.ndarray],
+    def reference(self, q: np.ndarray, tool: np.ndarray, goal: Optional[np.ndarray],
                   obstacles: Sequence[Ellipsoid], blocked: str, t: float,
                   dt: float) -> Optional[JointTarget]:
         """This tick's joint-space reference, or None when no detour is followed.
 
         Args:
             q: (n,) measured joint positions, rad.
+            tool: (3,) tool0's position, m.
             goal: (3,) the movement's goal, m, or None (no detour without one).
             obstacles: the obstacles now, base_link.
             blocked: what the blocked monitor reported last tick ('' if nothing), less a goal
@@ -179,8 +188,16 @@ class Detour:
         if not blocked:
             self._blocked_since = None
             return None
-        if self._blocked_since is None:
-            self._blocked_since = t
+        distance = float(np.linalg.norm(tool - self._goal))
+        if self._blocked_since is None or \
+                float(np.max(np.abs(q - self._blocked_at))) > self.config.still or \
+                distance < self._blocked_distance - PROGRESS:
+            # Only an arm at rest and making no progress is planned for: one pushed about by a
+            # moving obstacle would have left the plan's start before it is followed, and one
+            # still creeping closer (reported blocked, converging short of the goal) may yet
+            # arrive on its own.
+            self._blocked_since, self._blocked_at = t, q.copy()
+            self._blocked_distance = distance
         if t - self._blocked_since + 1e-9 < self.config.after or \
                 self._attempts >= self.config.attempts:
             return None
@@ -190,6 +207,7 @@ class Detour:
                           environment_margin=config.environment_margin,
                           self_margin=config.self_margin, horizon=config.horizon,
                           self_model=self._self_model)
+        self._blocked_at = q.copy()
         self._planner = DetourPlanner(space, q.copy(), self._goal,
                                       seed=config.seed + self._attempts,
                                       max_checks=config.max_checks)
@@ -199,11 +217,24 @@ class Detour:
         return self._plan(q, t, dt)
 
     def _plan(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
-        """Advance the planner by a tick's checks; start following once it has a path."""
+        """Advance the planner by a tick's checks; start following once it has a path.
+
+        An arm that moves away from the plan's start meanwhile ends the planning, and the
+        attempt is not counted: it is planned for again once at rest for ``after``.
+        """
         planner = self._planner
+        if float(np.max(np.abs(q - self._blocked_at))) > self.config.still:
+            self._attempts -= 1
+            self.planned -= 1
+            self.status, self._planner, self._blocked_since = '', None, None
+            return None
         planner.advance(self.config.checks_per_tick)
         if planner.plan is not None:
-            self._start(planner.plan.path, t)
+            path = planner.plan.path
+            if float(np.max(np.abs(q - path[0]))) > 1e-9:
+                # The arm has moved about within ``still`` of the plan's start meanwhile.
+                path = np.vstack((q, path))
+            self._start(path, t)
             return self._follow(q, t, dt)
         if planner.failed:
             self._give_up()

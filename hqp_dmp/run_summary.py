@@ -183,6 +183,8 @@ def summarise(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_
         'max_qd_ratio': [float(v) for v in monitor.qd_ratio],
         'safe_exits': int(monitor.status.get('safe_exit_count', '0')),
         'clamped_ticks': int(monitor.status.get('clamp_count', '0')),
+        'detours_planned': int(monitor.status.get('detours_planned', '0')),
+        'detours_failed': int(monitor.status.get('detours_failed', '0')),
         'watchdog_events': monitor.watchdog_events,
         'status_message': monitor.status_message,
         'status_level': monitor.status_level,

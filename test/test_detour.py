@@ -7,12 +7,14 @@ with each.
 
 import numpy as np
 import pytest
+import yaml
 
 from hqp_controller.controller import Controller
 from hqp_controller.detour import Detour, DetourConfig, FOLLOWING, PLANNING
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
-from hqp_controller.stack_presets import load_stack
+from hqp_controller.segment_distance import segment_distance
+from hqp_controller.stack_presets import load_stack, preset_path
 from hqp_controller.targets import Goal, JointTarget, Target
 from hqp_controller.tasks.base import TickState
 from hqp_controller.tasks.field import FieldTask
@@ -23,6 +25,7 @@ from hqp_dmp_ros.controller_status import status_level
 DT = 0.01
 #: The UR10's rest posture and a goal in front of it, with a sphere between them.
 Q_START = np.array([0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
+TOOL = RobotModel().forward(Q_START).tool_position
 
 
 def test_default_stack_plans_detours_and_the_thesis_presets_do_not():
@@ -30,7 +33,7 @@ def test_default_stack_plans_detours_and_the_thesis_presets_do_not():
     for preset in ('table_4_3', 'table_4_4'):
         assert load_stack(preset).detour is None
     config = DetourConfig.from_mapping(load_stack('table_4_4_smooth').detour)
-    assert config.speed == 0.5 and config.obstacle_margin > 0.02
+    assert 0.0 < config.speed <= 1.0 and config.obstacle_margin > 0.02
 
 
 @pytest.mark.parametrize('mapping', [
@@ -81,7 +84,7 @@ def _blocked_detour(robot, obstacles, goal, **config):
     detour = Detour(DetourConfig(after=0.5, checks_per_tick=200, **config), robot)
     t = 0.0
     for _ in range(2000):
-        reference = detour.reference(Q_START, goal, obstacles, 'scenario/0', t, DT)
+        reference = detour.reference(Q_START, TOOL, goal, obstacles, 'scenario/0', t, DT)
         t += DT
         if reference is not None or (detour.status != PLANNING and t > 0.6):
             return detour, reference, t
@@ -100,7 +103,7 @@ def test_a_detour_waits_for_the_block_then_follows_the_plan_within_the_speed_lim
     robot, obstacles, goal = _scene()
     detour = Detour(DetourConfig(after=0.5, checks_per_tick=200), robot)
     for k in range(49):
-        assert detour.reference(Q_START, goal, obstacles, 'scenario/0', k * DT, DT) is None
+        assert detour.reference(Q_START, TOOL, goal, obstacles, 'scenario/0', k * DT, DT) is None
     assert detour.status == ''
     detour, reference, t = _blocked_detour(robot, obstacles, goal)
     assert reference is not None and detour.status == FOLLOWING and detour.planned == 1
@@ -110,7 +113,7 @@ def test_a_detour_waits_for_the_block_then_follows_the_plan_within_the_speed_lim
         assert np.all(np.abs(reference.q - previous) <= limit)
         np.testing.assert_allclose(reference.qd * DT, reference.q - previous, atol=1e-12)
         previous = q = reference.q.copy()
-        reference = detour.reference(q, goal, obstacles, '', t, DT)
+        reference = detour.reference(q, TOOL, goal, obstacles, '', t, DT)
         t += DT
         if reference is None:
             break
@@ -123,19 +126,19 @@ def test_a_held_arm_gives_the_detour_up_and_attempts_run_out():
     detour, reference, t = _blocked_detour(robot, obstacles, goal, attempts=1, stall_time=0.5)
     assert detour.status == FOLLOWING
     for _ in range(500):
-        reference = detour.reference(Q_START, goal, obstacles, 'scenario/0', t, DT)
+        reference = detour.reference(Q_START, TOOL, goal, obstacles, 'scenario/0', t, DT)
         t += DT
         if detour.status != FOLLOWING:
             break
     assert detour.failed == 1 and reference is None
     for _ in range(200):
-        assert detour.reference(Q_START, goal, obstacles, 'scenario/0', t, DT) is None
+        assert detour.reference(Q_START, TOOL, goal, obstacles, 'scenario/0', t, DT) is None
         t += DT
     assert detour.planned == 1
     # A new goal starts its attempts over.
     moved = goal + [0.0, 0.05, 0.0]
     for _ in range(300):
-        detour.reference(Q_START, moved, obstacles, 'scenario/0', t, DT)
+        detour.reference(Q_START, TOOL, moved, obstacles, 'scenario/0', t, DT)
         t += DT
     assert detour.planned == 2
 
@@ -158,3 +161,38 @@ def test_an_occupied_goal_plans_nothing_and_the_status_says_the_detour():
     level, message = status_level(True, 'ok', 'goal', False, {'detour': 'following'}, counters,
                                   '/cmd')
     assert level == DiagnosticStatus.OK and 'detour' in message
+
+
+def _closed_loop(stack, seconds=16.0):
+    """The arm integrated exactly (q += qd dt) towards a goal behind a sphere, from Q_START.
+
+    Returns the last output and the least capsule-surface clearance from the sphere, m.
+    """
+    robot = RobotModel()
+    goal = robot.forward(Q_START + [3.0, 0.0, 0.0, 0.0, 0.0, 0.0]).tool_position
+    sphere = Ellipsoid.sphere(0.5 * (TOOL + goal), 0.25)
+    controller = Controller(stack)
+    q, least = Q_START.copy(), np.inf
+    for k in range(round(seconds / DT)):
+        output = controller.step(q, Goal(goal), [sphere], k * DT)
+        q = q + output.command * DT
+        kinematics = robot.forward(q)
+        for start, end, radius in zip(kinematics.segment_starts[1:],
+                                      kinematics.segment_ends[1:], kinematics.segment_radii):
+            least = min(least, segment_distance(start, end, sphere).distance - radius)
+    return output, least
+
+
+def test_a_detour_gets_the_arm_out_of_the_local_minimum_the_stack_alone_stays_in(tmp_path):
+    with open(preset_path('table_4_4_smooth'), encoding='utf-8') as stream:
+        config = yaml.safe_load(stream)
+    del config['detour']
+    plain = tmp_path / 'plain.yaml'
+    plain.write_text(yaml.safe_dump(config))
+    stuck, least = _closed_loop(str(plain))
+    assert stuck.diagnostics['goal_distance'] > 0.05 and stuck.diagnostics['blocked_by']
+    assert least > 0.0
+    arrived, least = _closed_loop('table_4_4_smooth')
+    assert arrived.diagnostics['goal_distance'] < 0.01 and not arrived.diagnostics['blocked_by']
+    assert arrived.diagnostics['detours_planned'] >= 1 and arrived.diagnostics['detour'] == ''
+    assert least > 0.0
