@@ -230,19 +230,18 @@ class DetourPlanner:
     def _segment(self, qa: np.ndarray, qb: np.ndarray,
                  level: np.ndarray) -> Generator[float, None, Optional[np.ndarray]]:
         """The (3,) level of qb reached from qa at ``level`` (m), None if not allowed."""
-        checks = self.space.segment_checks(qa, qb, RESOLUTION, level)
-        last = np.full(3, -np.inf)
+        checks = self.space.segment_checks(qa, qb, RESOLUTION, level, start_known=True)
         while True:
             try:
-                last = next(checks)
+                next(checks)
             except StopIteration as stop:
-                allowed = bool(stop.value)
+                end = stop.value
                 break
             self._checks += 1
             yield 1.0
-        if not allowed:
+        if end is None:
             return None
-        reached = np.minimum(last, 0.0)
+        reached = np.minimum(end, 0.0)
         if not reached.any():
             return _FREE
         return reached if reached.sum() >= level.sum() + ESCAPE_RISE else None

@@ -263,16 +263,28 @@ class FreeSpace:
             try:
                 next(checks)
             except StopIteration as stop:
-                return bool(stop.value)
+                return stop.value is not None
 
     def segment_checks(self, qa: np.ndarray, qb: np.ndarray, resolution: float = 0.05,
-                       threshold: Union[float, Sequence[float]] = 0.0
-                       ) -> Generator[np.ndarray, None, bool]:
+                       threshold: Union[float, Sequence[float]] = 0.0, *,
+                       start_known: bool = False
+                       ) -> Generator[np.ndarray, None, Optional[np.ndarray]]:
         """Check a segment as :meth:`segment_free` does, one evaluation at a time.
 
-        A generator for budgeted callers (``ok = yield from space.segment_checks(...)``): it
+        A generator for budgeted callers (``end = yield from space.segment_checks(...)``): it
         yields each sample's (3,) least clearances by kind (obstacles, environment, self
-        collision; m) and returns whether the segment keeps ``threshold``.
+        collision; m). The end qb is evaluated first (a blocked segment is most often blocked
+        there), then the samples from qa on.
+
+        Args:
+            qa: (n,) start, rad.
+            qb: (n,) end, rad.
+            resolution: as for :meth:`segment_free`, rad.
+            threshold: as for :meth:`segment_free`, m.
+            start_known: qa is known to keep ``threshold`` (a planner's node): not evaluated.
+
+        Returns:
+            qb's (3,) least clearances by kind if the segment keeps ``threshold``, else None.
         """
         if not resolution > 0.0:
             raise ValueError(f'segment resolution must be > 0 rad, got {resolution}')
@@ -282,24 +294,37 @@ class FreeSpace:
         grid = max(1, int(np.ceil(float(np.abs(delta).max()) / resolution - 1e-9)))
         capsule_rates = self._capsule_rates @ np.abs(delta)
         self_rates = self._self_rates @ np.abs(delta)
-        count = len(capsule_rates)
-        k = 0
-        while True:
-            world, pairs = self._evaluate(qa + (k / grid) * delta)
-            obstacles = _least(world[0], 0, count)
-            environment = _least(world[1], 0, count)
-            least = np.array([obstacles.min(), environment.min(), pairs.min(initial=np.inf)])
-            yield least
-            if np.any(least < limits):
-                return False
-            if k == grid:
-                return True
+        end = yield from self._sample(qb, limits)
+        if end is None:
+            return None
+        k = 1 if start_known else 0
+        while k < grid:
+            sample = yield from self._sample(qa + (k / grid) * delta, limits)
+            if sample is None:
+                return None
+            obstacles, environment, pairs = self._last
             certified = min(_certified(np.minimum(obstacles - limits[0],
                                                   environment - limits[1]), capsule_rates),
                             _certified(pairs - limits[2], self_rates))
-            # The next grid point, or the last one the certificate covers: the samples are
-            # on the grid s = k / grid whichever end the segment is checked from.
-            k = min(grid, k + max(1, int(np.floor(min(certified, 2.0) * grid))))
+            # The grid points the certificate covers are skipped: the samples are on the grid
+            # s = k / grid whichever end the segment is checked from.
+            k += 1 + int(np.floor(min(certified, 2.0) * grid))
+        return end
+
+    def _sample(self, q: np.ndarray,
+                limits: np.ndarray) -> Generator[np.ndarray, None, Optional[np.ndarray]]:
+        """Evaluate ``q``, yield its (3,) least clearances by kind, return them or None.
+
+        None when one is below its limit in ``limits`` (3,) m; the per-capsule obstacle and
+        environment clearances (S + 1,) and the self pairs' (P,) are left in ``_last``.
+        """
+        world, pairs = self._evaluate(q)
+        count = len(self._capsule_radii)
+        obstacles, environment = _least(world[0], 0, count), _least(world[1], 0, count)
+        self._last = (obstacles, environment, pairs)
+        least = np.array([obstacles.min(), environment.min(), pairs.min(initial=np.inf)])
+        yield least
+        return None if np.any(least < limits) else least
 
     def _evaluate(self, q: np.ndarray) -> Tuple[Tuple[np.ndarray, np.ndarray], np.ndarray]:
         """Clearances of ``q``: (obstacle (O, S + 1), environment (K, S + 1)), self (P,), m.
