@@ -247,24 +247,37 @@ class DetourPlanner:
         return reached if reached.sum() >= level.sum() + ESCAPE_RISE else None
 
     def _inverse(self, seed: np.ndarray) -> Generator[float, None, Optional[np.ndarray]]:
-        """Damped least squares on tool0's position from ``seed`` (n,); None if not reached."""
+        """Damped least squares on tool0's position from ``seed`` (n,); None if not reached.
+
+        Levenberg-Marquardt damping: halved after a step that brings tool0 closer, quadrupled
+        (and the step undone) after one that does not.
+        """
         robot = self.space.robot
         q = np.clip(seed, self._lower, self._upper)
+        kinematics = robot.forward(q)
+        error = self.goal_position - kinematics.tool_position
+        distance = float(np.linalg.norm(error))
+        damping = IK_DAMPING
         for _ in range(IK_ITERATIONS):
-            kinematics = robot.forward(q)
-            yield IK_WORK
-            error = self.goal_position - kinematics.tool_position
-            if float(np.linalg.norm(error)) < 0.2 * self.goal_tolerance:
+            if distance < 0.2 * self.goal_tolerance:
                 return q
             jacobian = kinematics.tool_jacobian
-            step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + IK_DAMPING * np.eye(3),
+            step = jacobian.T @ np.linalg.solve(jacobian @ jacobian.T + damping * np.eye(3),
                                                 error)
             norm = float(np.linalg.norm(step))
             if norm > IK_STEP:
                 step *= IK_STEP / norm
-            q = np.clip(q + step, self._lower, self._upper)
-        error = self.goal_position - robot.forward(q).tool_position
-        return q if float(np.linalg.norm(error)) < self.goal_tolerance else None
+            trial = np.clip(q + step, self._lower, self._upper)
+            trial_kinematics = robot.forward(trial)
+            yield IK_WORK
+            trial_error = self.goal_position - trial_kinematics.tool_position
+            trial_distance = float(np.linalg.norm(trial_error))
+            if trial_distance < distance:
+                q, kinematics, error, distance = trial, trial_kinematics, trial_error, trial_distance
+                damping = max(0.5 * damping, 1e-6)
+            else:
+                damping *= 4.0
+        return q if distance < self.goal_tolerance else None
 
     def _goal_configurations(self) -> Generator[float, None, List[np.ndarray]]:
         """Free IK solutions at the goal: from the start, then from random seeds."""
