@@ -229,7 +229,7 @@ class DetourPlanner:
 
     def _segment(self, qa: np.ndarray, qb: np.ndarray,
                  level: np.ndarray) -> Generator[float, None, Optional[np.ndarray]]:
-        """The (3,) level of qb reached from qa at ``level`` (m), None if not allowed."""
+        """Return the (3,) level of qb reached from qa at ``level`` (m), None if not allowed."""
         checks = self.space.segment_checks(qa, qb, RESOLUTION, level, start_known=True)
         while True:
             try:
@@ -273,7 +273,8 @@ class DetourPlanner:
             trial_error = self.goal_position - trial_kinematics.tool_position
             trial_distance = float(np.linalg.norm(trial_error))
             if trial_distance < distance:
-                q, kinematics, error, distance = trial, trial_kinematics, trial_error, trial_distance
+                q, kinematics, error = trial, trial_kinematics, trial_error
+                distance = trial_distance
                 damping = max(0.5 * damping, 1e-6)
             else:
                 damping *= 4.0
@@ -338,7 +339,7 @@ class DetourPlanner:
         return None if level is None else tree.add(q, near, level)
 
     def _reach(self, tree: _Tree, target: np.ndarray) -> Generator[float, None, Optional[int]]:
-        """Steps of ``tree`` towards ``target`` until there (its index) or blocked (None)."""
+        """Step ``tree`` towards ``target`` until there (its index) or blocked (None)."""
         while True:
             index = yield from self._extend(tree, target)
             if index is None:

@@ -171,7 +171,7 @@ class FreeSpace:
                         for o, m, c, r in zip(obstacles, moving.tolist(), centers, self._radii)]
 
     def _build_environment(self) -> None:
-        """The (shape, capsule) pairs with a row: all but the description's exclusions."""
+        """Keep the (shape, capsule) pairs with a row: all but the description's exclusions."""
         names = ('tool0',) + tuple(self.robot.segment_names)
         excluded = set(self.robot.description.environment_excluded)
         mask = np.array([[(shape.name, name) not in excluded for name in names]

@@ -1,4 +1,4 @@
-"""FreeSpace: clearances with margins, the environment and its exclusions, swept obstacles, segments.
+"""FreeSpace: clearances with margins, the environment, exclusions, swept obstacles, segments.
 
 Real Pinocchio kinematics and MuJoCo hulls; the hand computations use the UR10's home posture,
 where the forearm capsule lies along x at a height of 0.7393 m.

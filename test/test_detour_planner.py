@@ -1,0 +1,158 @@
+"""DetourPlanner: seeded scenes where the straight joint path collides, budgets, the Panda, a miss.
+
+Every plan is checked with a fresh FreeSpace (no state shared with the planner): it starts at the
+start, ends at tool0 within the tolerance of the goal, and each segment keeps its level.
+"""
+
+from typing import Tuple
+
+from hqp_controller.detour_planner import DetourPlanner, plan_all
+from hqp_controller.free_space import FreeSpace
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import RobotModel
+from hqp_dmp import scenes
+import numpy as np
+import pytest
+
+HOME = np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0])
+
+
+@pytest.fixture(scope='module')
+def ur10() -> RobotModel:
+    return RobotModel()
+
+
+def blocked_scene(robot: RobotModel, rng: np.random.Generator,
+                  centre: np.ndarray) -> Tuple[np.ndarray, np.ndarray, list]:
+    """Draw a start, a goal and a sphere (r 0.1-0.25 m) that the straight joint path hits."""
+    while True:
+        q_start = centre + rng.uniform(-1.2, 1.2, robot.dof)
+        q_goal = centre + rng.uniform(-1.2, 1.2, robot.dof)
+        goal = robot.forward(q_goal).tool_position
+        middle = robot.forward(0.5 * (q_start + q_goal))
+        # On the middle configuration's forearm-ish capsule (or tool0): the path passes there.
+        segment = int(rng.integers(len(middle.capsule_starts)))
+        point = 0.5 * (middle.capsule_starts[segment] + middle.capsule_ends[segment])
+        sphere = [Ellipsoid.sphere(point, rng.uniform(0.1, 0.25))]
+        space = FreeSpace(robot, sphere)
+        if (space.free(q_start) and space.free(q_goal)
+                and not space.segment_free(q_start, q_goal)):
+            return q_start, goal, sphere
+
+
+def assert_valid(plan, robot: RobotModel, obstacles: list, q_start: np.ndarray,
+                 goal: np.ndarray, tolerance: float = 0.005) -> None:
+    """Check the plan's path with a fresh free space."""
+    assert plan is not None
+    path = plan.path
+    np.testing.assert_array_equal(path[0], q_start)
+    np.testing.assert_array_equal(path[-1], plan.goal_q)
+    assert np.linalg.norm(robot.forward(plan.goal_q).tool_position - goal) <= tolerance
+    assert plan.levels.shape == (len(path), 3)
+    np.testing.assert_array_equal(plan.levels[-1], 0.0)
+    assert np.all(np.diff(plan.levels, axis=0) >= 0.0)
+    fresh = FreeSpace(robot, obstacles)
+    assert fresh.free(plan.goal_q)
+    for k in range(len(path) - 1):
+        assert fresh.segment_free(path[k], path[k + 1], threshold=plan.levels[k])
+    assert np.all(np.abs(path - q_start) <= np.pi + 1e-9)
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_plans_round_a_sphere_on_the_straight_path(ur10, seed):
+    q_start, goal, obstacles = blocked_scene(ur10, np.random.default_rng(seed), HOME)
+    planner = DetourPlanner(FreeSpace(ur10, obstacles), q_start, goal, seed=seed)
+    plan, checks = plan_all(planner)
+    assert_valid(plan, ur10, obstacles, q_start, goal)
+    assert not planner.failed and planner.done
+    np.testing.assert_array_equal(plan.levels, 0.0)
+    assert plan.checks == checks <= 20000
+    assert len(plan.path) >= 3
+    again, _ = plan_all(DetourPlanner(FreeSpace(ur10, obstacles), q_start, goal, seed=seed))
+    np.testing.assert_array_equal(again.path, plan.path)
+
+
+def test_budgeted_advances_reach_the_same_plan(ur10):
+    q_start, goal, obstacles = blocked_scene(ur10, np.random.default_rng(4), HOME)
+    whole, _ = plan_all(DetourPlanner(FreeSpace(ur10, obstacles), q_start, goal, seed=7),
+                        chunk=100000)
+    chunked = DetourPlanner(FreeSpace(ur10, obstacles), q_start, goal, seed=7)
+    calls = 0
+    while not chunked.done:
+        before = chunked.checks
+        chunked.advance(30)
+        calls += 1
+        # An IK step is a tenth of a check: the budget is overrun by less than one check.
+        assert chunked.checks - before <= 31
+    assert calls > 1
+    np.testing.assert_array_equal(chunked.plan.path, whole.path)
+    assert chunked.plan.checks == whole.checks
+
+
+def test_a_goal_inside_an_obstacle_fails(ur10):
+    goal = ur10.forward(HOME + 0.3).tool_position
+    obstacles = [Ellipsoid.sphere(goal, 0.12)]
+    planner = DetourPlanner(FreeSpace(ur10, obstacles), HOME, goal, seed=0)
+    plan, checks = plan_all(planner)
+    assert plan is None and planner.failed and planner.done
+    assert 'goal' in planner.reason
+    assert checks < 100
+
+
+def test_the_budget_ends_the_search(ur10):
+    q_start, goal, obstacles = blocked_scene(ur10, np.random.default_rng(2), HOME)
+    planner = DetourPlanner(FreeSpace(ur10, obstacles), q_start, goal, seed=2, max_checks=40)
+    plan, checks = plan_all(planner)
+    assert plan is None and planner.failed
+    assert 'checks' in planner.reason
+    assert checks == 40
+
+
+def test_works_on_the_panda():
+    panda = RobotModel('panda')
+    rest = np.array(panda.description.rest)
+    q_start, goal, obstacles = blocked_scene(panda, np.random.default_rng(11), rest)
+    planner = DetourPlanner(FreeSpace(panda, obstacles), q_start, goal, seed=0)
+    plan, _ = plan_all(planner)
+    assert_valid(plan, panda, obstacles, q_start, goal)
+    assert plan.path.shape[1] == 7
+
+
+def test_bad_input_is_refused(ur10):
+    space = FreeSpace(ur10, [])
+    with pytest.raises(ValueError):
+        DetourPlanner(space, HOME[:5], [0.5, 0.0, 0.5])
+    with pytest.raises(ValueError):
+        DetourPlanner(space, HOME, [0.5, 0.0])
+    with pytest.raises(ValueError):
+        DetourPlanner(space, HOME, [0.5, 0.0, 0.5], max_checks=0)
+
+
+#: The configuration sweep_29_0006 (a class-A miss of bench/results/sweep_goals.md) ends in at
+#: 12 s, the upper arm held 2 cm from a static sphere: the last q of
+#: ``bench/goals_misses.py --seed 29 --out DIR 6`` (commit a29691d's controller).
+BLOCKED = {
+    6: [-4.4388712463905655, -1.1936029120154508, 1.102719848551569, 0.3796201935623071,
+        -3.0397453643865666, -0.3610757393042751],
+    232: [-3.830261580314112, -1.5020955218844896, 0.9714990393294376, -0.5885524075798698,
+          6.031134181483349, 1.04423],
+}
+
+
+@pytest.mark.parametrize('index', sorted(BLOCKED))
+def test_plans_out_of_a_sweep_miss(ur10, index):
+    """From inside the margins: the way out never goes deeper into them than the start."""
+    scene = scenes.generate_scene(29, index)
+    end = 12.0
+    obstacles = [Ellipsoid(center=o.at(end).center, semi_axes=o.at(end).semi_axes,
+                           rotation=o.at(end).rotation, velocity=o.velocity)
+                 for o in scene.obstacles]
+    q_start = np.array(BLOCKED[index])
+    space = FreeSpace(ur10, obstacles)
+    start = space.clearances(q_start)
+    assert start.obstacles < 0.0
+    planner = DetourPlanner(space, q_start, np.array(scene.goal), seed=0)
+    plan, _ = plan_all(planner)
+    assert_valid(plan, ur10, obstacles, q_start, np.array(scene.goal))
+    np.testing.assert_allclose(plan.levels[0], np.minimum(
+        [start.obstacles, start.environment, start.self_collision], 0.0))
