@@ -6,24 +6,27 @@ a link held by an obstacle's avoidance rows (Eq. 3.12) while tool0 is pulled at 
 space, in :class:`hqp_controller.free_space.FreeSpace` (the controller's capsules and hulls with
 margins above its safety distances), in four phases:
 
-1. start: the blocked arm's own configuration, whatever its clearance c0 (it is where the arm
-   is; a blocked arm is usually inside the margins, ~2 cm from an obstacle against a 5 cm
-   margin). Each node of the start tree has a level L = min(c, 0) per kind of pair (obstacles,
-   environment, self collision; c its least clearance of that kind), the start's from c0: a
-   segment from a node keeps each kind's clearance >= its L at every sample and ends free
-   (L = 0) or with the sum of the levels at least ``ESCAPE_RISE`` higher. So the way out never
-   goes deeper into any margin than the arm already is (an obstacle the arm is held by does not
-   license a deeper self contact), climbs out in steps, and is free from the first free node
-   on;
+1. start: the blocked arm's own configuration, whatever its clearance (it is where the arm is;
+   a blocked arm is usually inside the margins, ~2 cm from an obstacle against a 5 cm margin);
 2. goal configurations: damped-least-squares IK of tool0's position (the Jacobian of
    ``RobotModel.forward``), seeded first with the start, then with random configurations
    within pi of the start (so no joint winds up) and the joint limits; up to
-   ``goal_configurations`` free ones, ``DISTINCT`` rad apart;
+   ``goal_configurations`` of them ``DISTINCT`` rad apart, each free or inside the margins by
+   no more than ``goal_slack`` (a goal the controller's own margins allow may lie inside the
+   planner's wider ones);
 3. RRT-Connect (Kuffner and LaValle 2000) between the start and the goal configurations (one
    tree rooted at all of them), steps of ``STEP`` rad, ``GOAL_BIAS`` of the samples a root of
    the other tree, edges checked with ``FreeSpace.segment_checks``;
 4. shortcut smoothing: ``SHORTCUTS`` random pairs of waypoints joined where the straight
-   segment is free.
+   segment keeps the levels of the part it replaces.
+
+Levels: every node has a (3,) level L = min(c, 0) per kind of pair (obstacles, environment,
+self collision; c its least clearance of that kind); a root (the start, a goal configuration)
+its own. An edge from a node keeps each kind's clearance >= the node's L at every sample and
+ends at a free node (L = 0) or one whose levels sum at least ``ESCAPE_RISE`` higher. So a
+path never goes deeper into any margin than its ends are (an obstacle the arm is held by does
+not license a deeper self contact), climbs out of the start's margins in steps, is free in the
+middle and descends into a goal's only at the end. Roots that are free make a free path.
 
 The work is a generator advanced a budget of clearance evaluations at a time (an IK iteration,
 one forward kinematics, counts ``IK_WORK`` of one), so the controller can spread it over ticks;
@@ -31,7 +34,7 @@ the result depends on the seed only, not on how the work was split.
 """
 
 from dataclasses import dataclass
-from typing import Generator, List, Optional, Tuple
+from typing import Generator, List, Optional, Sequence, Tuple, Union
 
 from hqp_controller.free_space import FreeSpace
 import numpy as np
@@ -52,14 +55,21 @@ IK_STEP = 0.5
 IK_WORK = 0.1
 #: Goal configurations closer than this to one found already are not kept, rad (Euclidean).
 DISTINCT = 0.5
+#: Null-space steps of the goal configuration repair, and their size (rad, per joint).
+REPAIRS = 60
+REPAIR_STEP = 0.15
 #: Shortcut attempts of the smoothing.
 SHORTCUTS = 40
 #: How much higher the sum of its levels a node inside the margins must be than its parent's, m.
 ESCAPE_RISE = 0.005
+#: How deep into the (obstacle, environment, self) margins a goal configuration may lie, m: with
+#: FreeSpace's default margins, 2.5 cm from obstacles and the environment, 1 cm between hulls,
+#: each above the default stack's safety distances.
+GOAL_SLACK = (0.025, 0.015, 0.0)
 _FREE = np.zeros(3)
 Work = Generator[float, None, None]
-#: Waypoints and their (3,) levels (m).
-Path = List[Tuple[np.ndarray, np.ndarray]]
+#: A goal configuration (n,) rad and its (3,) level, m.
+Goal = Tuple[np.ndarray, np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -70,11 +80,10 @@ class DetourPlan:
         path: (K, n) waypoints, rad: path[0] the start, path[-1] ``goal_q``.
         goal_q: (n,) rad, tool0 within the planner's ``goal_tolerance`` of the goal.
         checks: clearance evaluations spent.
-        levels: (K, 3) m, the least clearances by kind (obstacles, environment, self
-            collision) the segment from each waypoint keeps
-            (``FreeSpace.segment_free(path[k], path[k + 1], threshold=levels[k])``): zeros
-            (free) but for a start inside the margins (the module docstring); nondecreasing;
-            the last row zeros.
+        levels: (K - 1, 3) m, the least clearances by kind (obstacles, environment, self
+            collision) each segment keeps:
+            ``FreeSpace.segment_free(path[k], path[k + 1], threshold=levels[k])``. Zeros (free)
+            but next to a start or goal inside the margins (the module docstring).
     """
 
     path: np.ndarray
@@ -104,13 +113,18 @@ class _Tree:
         offsets = self.nodes[:len(self.parents)] - q
         return int(np.argmin(np.einsum('ij,ij->i', offsets, offsets)))
 
-    def branch(self, index: int) -> List[Tuple[np.ndarray, np.ndarray]]:
-        """Return the nodes and levels from ``index`` up to its root."""
-        out = []
+    def branch(self, index: int) -> Tuple[List[np.ndarray], List[np.ndarray]]:
+        """Return the nodes from ``index`` up to its root and the levels of their edges.
+
+        Edge k joins node k and node k + 1 of the list; its level is that of the parent.
+        """
+        nodes, levels = [], []
         while index >= 0:
-            out.append((self.nodes[index].copy(), self.levels[index]))
+            nodes.append(self.nodes[index].copy())
             index = self.parents[index]
-        return out
+            if index >= 0:
+                levels.append(self.levels[index])
+        return nodes, levels
 
 
 class DetourPlanner:
@@ -124,6 +138,8 @@ class DetourPlanner:
         goal_tolerance: how close the goal configurations put tool0 to the goal, m (> 0).
         max_checks: clearance evaluations after which the planner fails (> 0).
         goal_configurations: goal configurations to plan to at most (>= 1).
+        goal_slack: how deep into the margins a goal configuration may lie, m, for all kinds
+            or (3,) per kind (obstacles, environment, self collision); ``GOAL_SLACK`` if None.
 
     Attributes:
         reason: why the planner failed ('' otherwise).
@@ -134,7 +150,8 @@ class DetourPlanner:
 
     def __init__(self, space: FreeSpace, q_start: np.ndarray, goal_position: np.ndarray, *,
                  seed: int = 0, goal_tolerance: float = 0.005, max_checks: int = 20000,
-                 goal_configurations: int = 3) -> None:
+                 goal_configurations: int = 3,
+                 goal_slack: Union[float, Sequence[float], None] = None) -> None:
         robot = space.robot
         self.space = space
         self.q_start = np.array(q_start, dtype=float).reshape(-1)
@@ -149,16 +166,21 @@ class DetourPlanner:
         self.goal_tolerance = float(goal_tolerance)
         self.max_checks = int(max_checks)
         self.goal_configurations = int(goal_configurations)
+        slack = GOAL_SLACK if goal_slack is None else goal_slack
+        self.goal_slack = np.array(np.broadcast_to(np.asarray(slack, dtype=float), (3,)))
+        if not np.all(self.goal_slack >= 0.0):
+            raise ValueError(f'goal_slack must be >= 0 m, got {slack!r}')
         self.reason = ''
         self._rng = np.random.default_rng(seed)
-        self._lower = np.maximum(robot.q_min + LIMIT_MARGIN, self.q_start - np.pi)
-        self._upper = np.minimum(robot.q_max - LIMIT_MARGIN, self.q_start + np.pi)
+        #: The joint limits, and the box within pi of the start the search keeps to first.
+        self._limits = (robot.q_min + LIMIT_MARGIN, robot.q_max - LIMIT_MARGIN)
+        self._lower = np.maximum(self._limits[0], self.q_start - np.pi)
+        self._upper = np.minimum(self._limits[1], self.q_start + np.pi)
         self._checks = 0
         self._plan: Optional[DetourPlan] = None
         self._failed = False
-        #: The path found, while it is being smoothed.
-        self._path: Optional[Path] = None
-        self._start_level = _FREE
+        #: The path found and its segments' levels, while it is being smoothed.
+        self._path: Optional[Tuple[List[np.ndarray], List[np.ndarray]]] = None
         self._work = self._run()
 
     @property
@@ -187,7 +209,7 @@ class DetourPlanner:
         while budget > 0.0 and not self.done:
             if self._checks >= self.max_checks:
                 if self._path is not None:
-                    self._finish(self._path)
+                    self._finish(*self._path)
                 else:
                     self._fail(f'no path within {self.max_checks} clearance checks')
                 return
@@ -200,36 +222,34 @@ class DetourPlanner:
         self._failed = True
         self.reason = reason
 
-    def _finish(self, path: Path) -> None:
-        array = np.array([q for q, _ in path])
+    def _finish(self, path: List[np.ndarray], levels: List[np.ndarray]) -> None:
+        array = np.array(path)
         self._plan = DetourPlan(array, array[-1].copy(), self._checks,
-                                np.array([level for _, level in path]))
+                                np.array(levels).reshape(len(levels), 3))
 
     def _run(self) -> Work:
         """All the phases, yielding the work of each step."""
-        clearances = self.space.clearances(self.q_start)
-        self._checks += 1
-        yield 1.0
-        self._start_level = np.minimum([clearances.obstacles, clearances.environment,
-                                        clearances.self_collision], 0.0)
+        start_level = yield from self._level(self.q_start)
         goals = yield from self._goal_configurations()
         if not goals:
             self._fail('no free configuration at the goal')
             return
-        path = yield from self._connect(goals)
-        self._path = path
-        yield from self._smooth(path)
-        self._finish(self._path)
+        path, levels = yield from self._connect(start_level, goals)
+        self._path = path, levels
+        yield from self._smooth(path, levels)
+        self._finish(*self._path)
 
-    def _clearance(self, q: np.ndarray) -> Generator[float, None, float]:
-        value = self.space.clearance(q)
+    def _level(self, q: np.ndarray) -> Generator[float, None, np.ndarray]:
+        """Return the (3,) level of ``q``: its least clearances by kind, at most 0 (m)."""
+        clearances = self.space.clearances(q)
         self._checks += 1
         yield 1.0
-        return value
+        return np.minimum([clearances.obstacles, clearances.environment,
+                           clearances.self_collision], 0.0)
 
     def _segment(self, qa: np.ndarray, qb: np.ndarray,
                  level: np.ndarray) -> Generator[float, None, Optional[np.ndarray]]:
-        """Return the (3,) level of qb reached from qa at ``level`` (m), None if not allowed."""
+        """Return qb's (3,) level if qa-qb keeps ``level`` (m; qa does), else None."""
         checks = self.space.segment_checks(qa, qb, RESOLUTION, level, start_known=True)
         while True:
             try:
@@ -239,11 +259,14 @@ class DetourPlanner:
                 break
             self._checks += 1
             yield 1.0
-        if end is None:
-            return None
-        reached = np.minimum(end, 0.0)
-        if not reached.any():
-            return _FREE
+        return None if end is None else np.minimum(end, 0.0)
+
+    def _edge(self, qa: np.ndarray, qb: np.ndarray,
+              level: np.ndarray) -> Generator[float, None, Optional[np.ndarray]]:
+        """Return the level of a new node qb from a node at ``level``, None if not allowed."""
+        reached = yield from self._segment(qa, qb, level)
+        if reached is None or not reached.any():
+            return reached
         return reached if reached.sum() >= level.sum() + ESCAPE_RISE else None
 
     def _inverse(self, seed: np.ndarray) -> Generator[float, None, Optional[np.ndarray]]:
@@ -280,35 +303,80 @@ class DetourPlanner:
                 damping *= 4.0
         return q if distance < self.goal_tolerance else None
 
-    def _goal_configurations(self) -> Generator[float, None, List[np.ndarray]]:
-        """Free IK solutions at the goal: from the start, then from random seeds."""
-        goals: List[np.ndarray] = []
+    def _goal_configurations(self) -> Generator[float, None, List[Goal]]:
+        """IK solutions at the goal within the slack, with their levels (free ones first).
+
+        When the attempts within pi of the start find none, as many more are made within the
+        joint limits (the search box then grows to hold the goals). When that leaves fewer than
+        wanted, the IK solution nearest to the slack is moved in the null space of tool0's
+        position (``REPAIRS`` random steps, each projected back onto the goal, kept when it
+        gets nearer) until it is within it.
+        """
+        goals: List[Goal] = []
+        best: Optional[Tuple[float, np.ndarray]] = None
+        near = (self._lower, self._upper)
         attempts = 10 * self.goal_configurations + 10
-        for attempt in range(attempts):
+        for attempt in range(2 * attempts):
             if len(goals) >= self.goal_configurations:
                 break
+            if attempt == attempts:
+                if goals:
+                    break
+                self._lower, self._upper = self._limits
             seed = self.q_start if attempt == 0 else self._sample()
             q = yield from self._inverse(seed)
-            if q is None or any(np.linalg.norm(q - g) < DISTINCT for g in goals):
+            if q is None or any(np.linalg.norm(q - g) < DISTINCT for g, _ in goals):
                 continue
-            clearance = yield from self._clearance(q)
-            if clearance >= 0.0:
-                goals.append(q)
-        return goals
+            level = yield from self._level(q)
+            score = float(np.min(level + self.goal_slack))
+            if score >= 0.0:
+                goals.append((q, level))
+            elif best is None or score > best[0]:
+                best = (score, q)
+        if len(goals) < self.goal_configurations and best is not None:
+            repaired = yield from self._repair(*best)
+            if repaired is not None and all(np.linalg.norm(repaired[0] - g) >= DISTINCT
+                                            for g, _ in goals):
+                goals.append(repaired)
+        self._lower, self._upper = near
+        for goal, _ in goals:
+            self._lower = np.maximum(self._limits[0], np.minimum(self._lower, goal - DISTINCT))
+            self._upper = np.minimum(self._limits[1], np.maximum(self._upper, goal + DISTINCT))
+        return sorted(goals, key=lambda goal: -float(goal[1].sum()))
+
+    def _repair(self, score: float, q: np.ndarray) -> Generator[float, None, Optional[Goal]]:
+        """Climb from the goal configuration ``q`` (``score`` m short of the slack) into it."""
+        robot = self.space.robot
+        size = REPAIR_STEP
+        for _ in range(REPAIRS):
+            jacobian = robot.forward(q).tool_jacobian
+            null = np.eye(len(q)) - np.linalg.pinv(jacobian) @ jacobian
+            trial = yield from self._inverse(q + null @ self._rng.normal(0.0, size, len(q)))
+            level = None if trial is None else (yield from self._level(trial))
+            if level is not None and float(np.min(level + self.goal_slack)) > score:
+                score, q = float(np.min(level + self.goal_slack)), trial
+                if score >= 0.0:
+                    return q, level
+                size = min(2.0 * REPAIR_STEP, 1.5 * size)
+            else:
+                size = max(0.1 * REPAIR_STEP, 0.7 * size)
+        return None
 
     def _sample(self) -> np.ndarray:
         return self._rng.uniform(self._lower, self._upper)
 
-    def _connect(self, goals: List[np.ndarray]) -> Generator[float, None, Path]:
-        """RRT-Connect from the start to any of ``goals``; the path, start first."""
+    def _connect(self, start_level: np.ndarray, goals: List[Goal]
+                 ) -> Generator[float, None, Tuple[List[np.ndarray], List[np.ndarray]]]:
+        """RRT-Connect from the start to any of ``goals``: the path, start first, and levels."""
         start_tree, goal_tree = _Tree(len(self.q_start)), _Tree(len(self.q_start))
-        start_tree.add(self.q_start, -1, self._start_level)
-        for goal in goals:
-            goal_tree.add(goal, -1, _FREE)
-        for goal in goals:
-            direct = yield from self._segment(self.q_start, goal, self._start_level)
+        start_tree.add(self.q_start, -1, start_level)
+        for goal, level in goals:
+            goal_tree.add(goal, -1, level)
+        for goal, level in goals:
+            lowest = np.minimum(start_level, level)
+            direct = yield from self._segment(self.q_start, goal, lowest)
             if direct is not None:
-                return [(self.q_start.copy(), self._start_level), (goal.copy(), _FREE)]
+                return [self.q_start.copy(), goal.copy()], [lowest]
         trees = (start_tree, goal_tree)
         while True:
             grow, other = trees
@@ -322,8 +390,11 @@ class DetourPlanner:
                 reached = yield from self._reach(other, grow.nodes[added].copy())
                 if reached is not None:
                     first, last = (added, reached) if grow is start_tree else (reached, added)
-                    # Both trees hold the node they met at: the start tree's has its level.
-                    return start_tree.branch(first)[::-1] + goal_tree.branch(last)[1:]
+                    # Both trees hold the node they met at: once in the path.
+                    start_nodes, start_levels = start_tree.branch(first)
+                    goal_nodes, goal_levels = goal_tree.branch(last)
+                    return (start_nodes[::-1] + goal_nodes[1:],
+                            start_levels[::-1] + goal_levels)
             trees = (other, grow)
 
     def _extend(self, tree: _Tree, target: np.ndarray) -> Generator[float, None, Optional[int]]:
@@ -335,7 +406,7 @@ class DetourPlanner:
         if distance < 1e-9:
             return None
         q = target if distance <= STEP else origin + offset * (STEP / distance)
-        level = yield from self._segment(origin, q, tree.levels[near])
+        level = yield from self._edge(origin, q, tree.levels[near])
         return None if level is None else tree.add(q, near, level)
 
     def _reach(self, tree: _Tree, target: np.ndarray) -> Generator[float, None, Optional[int]]:
@@ -347,11 +418,11 @@ class DetourPlanner:
             if float(np.linalg.norm(tree.nodes[index] - target)) < 1e-9:
                 return index
 
-    def _smooth(self, path: Path) -> Work:
-        """Shortcut random pairs of waypoints of ``path`` (``_path`` holds the current one).
+    def _smooth(self, path: List[np.ndarray], levels: List[np.ndarray]) -> Work:
+        """Shortcut random pairs of waypoints (``_path`` holds the current path and levels).
 
-        A shortcut from a waypoint keeps its level; the level of the waypoint it leads to,
-        at least as high (levels rise along the path), stays as it was.
+        A shortcut keeps the lowest levels of the segments it replaces, so it goes no deeper
+        into a margin than the path did there.
         """
         for _ in range(SHORTCUTS):
             if len(path) <= 2:
@@ -359,10 +430,12 @@ class DetourPlanner:
             i, j = sorted(int(k) for k in self._rng.choice(len(path), 2, replace=False))
             if j - i < 2:
                 continue
-            level = yield from self._segment(path[i][0], path[j][0], path[i][1])
-            if level is not None:
+            lowest = np.min(levels[i:j], axis=0)
+            reached = yield from self._segment(path[i], path[j], lowest)
+            if reached is not None:
                 path = path[:i + 1] + path[j:]
-                self._path = path
+                levels = levels[:i] + [lowest] + levels[j:]
+                self._path = path, levels
 
 
 def plan_all(planner: DetourPlanner, chunk: int = 1000) -> Tuple[Optional[DetourPlan], int]:

@@ -6,7 +6,7 @@ start, ends at tool0 within the tolerance of the goal, and each segment keeps it
 
 from typing import Tuple
 
-from hqp_controller.detour_planner import DetourPlanner, plan_all
+from hqp_controller.detour_planner import DetourPlanner, GOAL_SLACK, plan_all
 from hqp_controller.free_space import FreeSpace
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
@@ -48,13 +48,15 @@ def assert_valid(plan, robot: RobotModel, obstacles: list, q_start: np.ndarray,
     np.testing.assert_array_equal(path[0], q_start)
     np.testing.assert_array_equal(path[-1], plan.goal_q)
     assert np.linalg.norm(robot.forward(plan.goal_q).tool_position - goal) <= tolerance
-    assert plan.levels.shape == (len(path), 3)
-    np.testing.assert_array_equal(plan.levels[-1], 0.0)
-    assert np.all(np.diff(plan.levels, axis=0) >= 0.0)
+    assert plan.levels.shape == (len(path) - 1, 3)
+    assert np.all(plan.levels <= 0.0)
     fresh = FreeSpace(robot, obstacles)
-    assert fresh.free(plan.goal_q)
     for k in range(len(path) - 1):
         assert fresh.segment_free(path[k], path[k + 1], threshold=plan.levels[k])
+    goal_clearances = fresh.clearances(plan.goal_q)
+    assert goal_clearances.obstacles >= -GOAL_SLACK[0]
+    assert goal_clearances.environment >= -GOAL_SLACK[1]
+    assert goal_clearances.self_collision >= -GOAL_SLACK[2]
     assert np.all(np.abs(path - q_start) <= np.pi + 1e-9)
 
 
@@ -65,7 +67,9 @@ def test_plans_round_a_sphere_on_the_straight_path(ur10, seed):
     plan, checks = plan_all(planner)
     assert_valid(plan, ur10, obstacles, q_start, goal)
     assert not planner.failed and planner.done
-    np.testing.assert_array_equal(plan.levels, 0.0)
+    # A free start and free goal configurations (those are tried first): a free path.
+    if FreeSpace(ur10, obstacles).free(plan.goal_q):
+        np.testing.assert_array_equal(plan.levels, 0.0)
     assert plan.checks == checks <= 20000
     assert len(plan.path) >= 3
     again, _ = plan_all(DetourPlanner(FreeSpace(ur10, obstacles), q_start, goal, seed=seed))
@@ -96,7 +100,8 @@ def test_a_goal_inside_an_obstacle_fails(ur10):
     plan, checks = plan_all(planner)
     assert plan is None and planner.failed and planner.done
     assert 'goal' in planner.reason
-    assert checks < 100
+    # The IK attempts within pi of the start, the same within the limits, and the repair.
+    assert checks < 200
 
 
 def test_the_budget_ends_the_search(ur10):
@@ -154,5 +159,8 @@ def test_plans_out_of_a_sweep_miss(ur10, index):
     planner = DetourPlanner(space, q_start, np.array(scene.goal), seed=0)
     plan, _ = plan_all(planner)
     assert_valid(plan, ur10, obstacles, q_start, np.array(scene.goal))
-    np.testing.assert_allclose(plan.levels[0], np.minimum(
-        [start.obstacles, start.environment, start.self_collision], 0.0))
+    start_level = np.minimum([start.obstacles, start.environment, start.self_collision], 0.0)
+    # Never deeper into a margin than the start (or the goal configuration) is.
+    goal = space.clearances(plan.goal_q)
+    goal_level = np.minimum([goal.obstacles, goal.environment, goal.self_collision], 0.0)
+    assert np.all(plan.levels >= np.minimum(start_level, goal_level) - 1e-12)
