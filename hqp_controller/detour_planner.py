@@ -15,7 +15,7 @@ margins above its safety distances), in four phases:
    no more than ``goal_slack`` (a goal the controller's own margins allow may lie inside the
    planner's wider ones);
 3. RRT-Connect (Kuffner and LaValle 2000) between the start and the goal configurations (one
-   tree rooted at all of them), steps of ``STEP`` rad, ``GOAL_BIAS`` of the samples a root of
+   tree rooted at all of them and at their turns by 2 pi at one joint), steps of ``STEP`` rad, ``GOAL_BIAS`` of the samples a root of
    the other tree, edges checked with ``FreeSpace.segment_checks``;
 4. shortcut smoothing: ``SHORTCUTS`` random pairs of waypoints joined where the straight
    segment keeps the levels of the part it replaces.
@@ -339,10 +339,27 @@ class DetourPlanner:
                                             for g, _ in goals):
                 goals.append(repaired)
         self._lower, self._upper = near
-        for goal, _ in goals:
+        return sorted(goals, key=lambda goal: -float(goal[1].sum()))
+
+    def _turns(self, goals: List[Goal]) -> List[Goal]:
+        """Return the goals turned by 2 pi at one joint the other way round from the start.
+
+        The same placement of every link, so the same clearances: roots for free. They let
+        the search go round a joint's forbidden band (the UR10's wrist 1 folds wrist 2 into
+        the forearm over a third of its turn) when the short way is blocked. The search box
+        grows to hold every root.
+        """
+        turned = []
+        for goal, level in goals:
+            for joint in range(len(goal)):
+                variant = goal.copy()
+                variant[joint] -= np.copysign(2.0 * np.pi, goal[joint] - self.q_start[joint])
+                if self._limits[0][joint] <= variant[joint] <= self._limits[1][joint]:
+                    turned.append((variant, level))
+        for goal, _ in goals + turned:
             self._lower = np.maximum(self._limits[0], np.minimum(self._lower, goal - DISTINCT))
             self._upper = np.minimum(self._limits[1], np.maximum(self._upper, goal + DISTINCT))
-        return sorted(goals, key=lambda goal: -float(goal[1].sum()))
+        return turned
 
     def _repair(self, score: float, q: np.ndarray) -> Generator[float, None, Optional[Goal]]:
         """Climb from the goal configuration ``q`` (``score`` m short of the slack) into it."""
@@ -370,7 +387,7 @@ class DetourPlanner:
         """RRT-Connect from the start to any of ``goals``: the path, start first, and levels."""
         start_tree, goal_tree = _Tree(len(self.q_start)), _Tree(len(self.q_start))
         start_tree.add(self.q_start, -1, start_level)
-        for goal, level in goals:
+        for goal, level in goals + self._turns(goals):
             goal_tree.add(goal, -1, level)
         for goal, level in goals:
             lowest = np.minimum(start_level, level)
