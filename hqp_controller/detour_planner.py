@@ -15,8 +15,9 @@ margins above its safety distances), in four phases:
    no more than ``goal_slack`` (a goal the controller's own margins allow may lie inside the
    planner's wider ones);
 3. RRT-Connect (Kuffner and LaValle 2000) between the start and the goal configurations (one
-   tree rooted at all of them and at their turns by 2 pi at one joint), steps of ``STEP`` rad, ``GOAL_BIAS`` of the samples a root of
-   the other tree, edges checked with ``FreeSpace.segment_checks``;
+   tree rooted at all of them, and after ``TURN_AFTER`` checks also at their turns by 2 pi at
+   one joint), steps of ``STEP`` rad, ``GOAL_BIAS`` of the samples a root of the other
+   tree, edges checked with ``FreeSpace.segment_checks``;
 4. shortcut smoothing: ``SHORTCUTS`` random pairs of waypoints joined where the straight
    segment keeps the levels of the part it replaces.
 
@@ -58,6 +59,9 @@ DISTINCT = 0.5
 #: Null-space steps of the goal configuration repair, and their size (rad, per joint).
 REPAIRS = 60
 REPAIR_STEP = 0.15
+#: Checks of RRT-Connect after which the goal configurations turned by 2 pi at one joint become
+#: roots too (the long way round a joint, tried when the short way has not been found).
+TURN_AFTER = 2000
 #: Shortcut attempts of the smoothing.
 SHORTCUTS = 40
 #: How much higher the sum of its levels a node inside the margins must be than its parent's, m.
@@ -387,8 +391,9 @@ class DetourPlanner:
         """RRT-Connect from the start to any of ``goals``: the path, start first, and levels."""
         start_tree, goal_tree = _Tree(len(self.q_start)), _Tree(len(self.q_start))
         start_tree.add(self.q_start, -1, start_level)
-        for goal, level in goals + self._turns(goals):
+        for goal, level in goals:
             goal_tree.add(goal, -1, level)
+        turn_at = self._checks + TURN_AFTER
         for goal, level in goals:
             lowest = np.minimum(start_level, level)
             direct = yield from self._segment(self.q_start, goal, lowest)
@@ -396,6 +401,10 @@ class DetourPlanner:
                 return [self.q_start.copy(), goal.copy()], [lowest]
         trees = (start_tree, goal_tree)
         while True:
+            if turn_at is not None and self._checks >= turn_at:
+                for goal, level in self._turns(goals):
+                    goal_tree.add(goal, -1, level)
+                turn_at = None
             grow, other = trees
             if self._rng.random() < GOAL_BIAS:
                 roots = [i for i, p in enumerate(other.parents) if p < 0]

@@ -57,7 +57,7 @@ def assert_valid(plan, robot: RobotModel, obstacles: list, q_start: np.ndarray,
     assert goal_clearances.obstacles >= -GOAL_SLACK[0]
     assert goal_clearances.environment >= -GOAL_SLACK[1]
     assert goal_clearances.self_collision >= -GOAL_SLACK[2]
-    assert np.all(np.abs(path - q_start) <= np.pi + 1e-9)
+    assert np.all(path >= robot.q_min) and np.all(path <= robot.q_max)
 
 
 @pytest.mark.parametrize('seed', [1, 2, 3])
@@ -72,6 +72,8 @@ def test_plans_round_a_sphere_on_the_straight_path(ur10, seed):
         np.testing.assert_array_equal(plan.levels, 0.0)
     assert plan.checks == checks <= 20000
     assert len(plan.path) >= 3
+    # Found the short way: no joint turned more than pi from the start.
+    assert np.all(np.abs(plan.path - q_start) <= np.pi + 1e-9)
     again, _ = plan_all(DetourPlanner(FreeSpace(ur10, obstacles), q_start, goal, seed=seed))
     np.testing.assert_array_equal(again.path, plan.path)
 
