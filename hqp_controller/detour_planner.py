@@ -17,7 +17,8 @@ margins above its safety distances), in four phases:
 3. RRT-Connect (Kuffner and LaValle 2000) between the start and the goal configurations (one
    tree rooted at all of them, and after ``TURN_AFTER`` checks also at their turns by 2 pi at
    one joint), steps of ``STEP`` rad, ``GOAL_BIAS`` of the samples a root of the other
-   tree, edges checked with ``FreeSpace.segment_checks``;
+   tree, edges checked with ``FreeSpace.segment_checks``; started again from new trees every
+   ``RESTART`` checks;
 4. shortcut smoothing: ``SHORTCUTS`` random pairs of waypoints joined where the straight
    segment keeps the levels of the part it replaces.
 
@@ -62,6 +63,9 @@ REPAIR_STEP = 0.15
 #: Checks of RRT-Connect after which the goal configurations turned by 2 pi at one joint become
 #: roots too (the long way round a joint, tried when the short way has not been found).
 TURN_AFTER = 2000
+#: Checks after which a search that has not met starts again from new trees (searches that
+#: succeed mostly do so within a few thousand checks; the rest run long: restarts cut the tail).
+RESTART = 6000
 #: Shortcut attempts of the smoothing.
 SHORTCUTS = 40
 #: How much higher the sum of its levels a node inside the margins must be than its parent's, m.
@@ -388,19 +392,34 @@ class DetourPlanner:
 
     def _connect(self, start_level: np.ndarray, goals: List[Goal]
                  ) -> Generator[float, None, Tuple[List[np.ndarray], List[np.ndarray]]]:
-        """RRT-Connect from the start to any of ``goals``: the path, start first, and levels."""
-        start_tree, goal_tree = _Tree(len(self.q_start)), _Tree(len(self.q_start))
-        start_tree.add(self.q_start, -1, start_level)
-        for goal, level in goals:
-            goal_tree.add(goal, -1, level)
-        turn_at = self._checks + TURN_AFTER
+        """Try the straight segments to ``goals``, then RRT-Connect searches until one meets.
+
+        Returns:
+            The path (start first) and the levels of its segments.
+        """
         for goal, level in goals:
             lowest = np.minimum(start_level, level)
             direct = yield from self._segment(self.q_start, goal, lowest)
             if direct is not None:
                 return [self.q_start.copy(), goal.copy()], [lowest]
-        trees = (start_tree, goal_tree)
+        near = self._lower, self._upper
         while True:
+            self._lower, self._upper = near
+            found = yield from self._search(start_level, goals, self._checks + RESTART)
+            if found is not None:
+                return found
+
+    def _search(self, start_level: np.ndarray, goals: List[Goal], deadline: int
+                ) -> Generator[float, None, Optional[Tuple[List[np.ndarray],
+                                                           List[np.ndarray]]]]:
+        """One RRT-Connect search from new trees, given up at ``deadline`` checks (None)."""
+        start_tree, goal_tree = _Tree(len(self.q_start)), _Tree(len(self.q_start))
+        start_tree.add(self.q_start, -1, start_level)
+        for goal, level in goals:
+            goal_tree.add(goal, -1, level)
+        turn_at: Optional[int] = self._checks + TURN_AFTER
+        trees = (start_tree, goal_tree)
+        while self._checks < deadline:
             if turn_at is not None and self._checks >= turn_at:
                 for goal, level in self._turns(goals):
                     goal_tree.add(goal, -1, level)
@@ -422,6 +441,7 @@ class DetourPlanner:
                     return (start_nodes[::-1] + goal_nodes[1:],
                             start_levels[::-1] + goal_levels)
             trees = (other, grow)
+        return None
 
     def _extend(self, tree: _Tree, target: np.ndarray) -> Generator[float, None, Optional[int]]:
         """One step of ``tree`` towards ``target``; the new node's index, None if blocked."""
