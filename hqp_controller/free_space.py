@@ -26,6 +26,7 @@ reaches c; where it does not, samples are ``resolution`` rad apart (max over the
 """
 
 from dataclasses import dataclass
+import functools
 from typing import Generator, Optional, Sequence, Tuple, Union
 
 from hqp_controller import environment as environment_model
@@ -90,6 +91,12 @@ def _chain_bounds(origins: np.ndarray, point_joints: np.ndarray,
     return bounds
 
 
+@functools.lru_cache(maxsize=1)
+def _default_environment() -> Environment:
+    """Return the source tree's environment, read once (its YAML costs ~17 ms a read)."""
+    return environment_model.load()
+
+
 def _least(values: np.ndarray, axis: int, count: int) -> np.ndarray:
     """Return the minimum of ``values`` along ``axis`` ((count,) of inf when it is empty)."""
     return values.min(axis=axis) if values.size else np.full(count, np.inf)
@@ -119,7 +126,9 @@ class FreeSpace:
         environment_margin: clearance kept from the environment, m (>= 0).
         self_margin: clearance kept between the hull pairs, m (>= 0).
         horizon: how long a moving obstacle's swept volume lasts, s (>= 0).
-        self_model: the hull model to use (one is built for the robot if None).
+        self_model: the hull model to use (one is built for the robot if None: ~15 ms; with
+            one passed, a FreeSpace takes ~1 ms to build). It may be the controller's own
+            (every use places the hulls first), but not used by two threads at once.
 
     Attributes:
         checks: number of clearance evaluations so far.
@@ -140,7 +149,7 @@ class FreeSpace:
                 raise ValueError(f'FreeSpace {name} must be a finite number >= 0, got {value!r}')
         self.robot = robot
         self.obstacles = ObstacleSet.of(obstacles)
-        self.environment = environment_model.load() if environment is None else environment
+        self.environment = _default_environment() if environment is None else environment
         self.obstacle_margin = float(obstacle_margin)
         self.environment_margin = float(environment_margin)
         self.self_margin = float(self_margin)
