@@ -10,7 +10,8 @@ For each traced scene, the planner (``hqp_controller.detour_planner``) runs from
 configuration (the trace's last q) to the scene's goal, among the obstacles where they are at the
 end of the trace (moving ones as their swept volume over the next second), once per planner
 seed; and from the scene's start q with the obstacles at t = 0. It prints a markdown table:
-success, clearance evaluations, waypoints, wall time per plan, and the median and p99 time of one
+success, clearance evaluations, waypoints, travel (the sum over the segments of the largest
+joint motion), wall time per plan, and the median and p99 time of one
 clearance evaluation (``FreeSpace.clearance``) against one forward kinematics
 (``RobotModel.forward``) measured in the same run.
 """
@@ -79,8 +80,10 @@ def main() -> int:
                 planner = DetourPlanner(space, q_start, np.array(scene.goal), seed=seed,
                                         max_checks=options.max_checks)
                 plan, checks = plan_all(planner)
+                travel = 0.0 if plan is None else float(
+                    np.abs(np.diff(plan.path, axis=0)).max(axis=1).sum())
                 rows.append((scene.name, label, seed, 100 * start.least, plan is not None,
-                             checks, 0 if plan is None else len(plan.path),
+                             checks, 0 if plan is None else len(plan.path), travel,
                              time.perf_counter() - began, planner.reason))
                 print(' | '.join(str(v) for v in rows[-1]), file=sys.stderr, flush=True)
             rng = np.random.default_rng(index)
@@ -88,11 +91,11 @@ def main() -> int:
             check_times.append(timed(space.clearance, samples))
             forward_times.append(timed(robot.forward, samples))
     print('| scene | from | planner seed | start clearance (cm) | plan | checks | waypoints '
-          '| wall time (s) | why not |')
-    print('|---|---|---:|---:|---|---:|---:|---:|---|')
-    for name, label, seed, clearance, found, checks, waypoints, wall, reason in rows:
+          '| travel (rad) | wall time (s) | why not |')
+    print('|---|---|---:|---:|---|---:|---:|---:|---:|---|')
+    for name, label, seed, clearance, found, checks, waypoints, travel, wall, reason in rows:
         print(f'| {name} | {label} | {seed} | {clearance:.1f} | {"yes" if found else "no"} '
-              f'| {checks} | {waypoints} | {wall:.2f} | {reason} |')
+              f'| {checks} | {waypoints} | {travel:.2f} | {wall:.2f} | {reason} |')
     for label in ('blocked', 'start'):
         chosen = [r for r in rows if r[1] == label]
         found = [r[5] for r in chosen if r[4]]
