@@ -53,7 +53,9 @@ class Clearances:
     """The clearances of one configuration, m (distance less margin; >= 0 is free).
 
     Attributes:
-        obstacles: least over the obstacle pairs (inf without obstacles).
+        obstacles: least over the obstacle pairs (inf without obstacles); a static
+            ellipsoid's pairs are refined from their bounding sphere only while they could be
+            the least of all three, so where another kind is lower this may be a lower bound.
         environment: least over the environment pairs (inf without shapes).
         self_collision: least over the self pairs (beyond ``SELF_REACH``: a lower bound).
     """
@@ -235,8 +237,8 @@ class FreeSpace:
     def clearance(self, q: np.ndarray) -> float:
         """Return min over all pairs of (distance - margin) at ``q`` (n,) rad, m; >= 0 is free.
 
-        Obstacle and environment pairs are exact; self pairs farther apart than
-        ``self_margin`` + ``SELF_REACH`` count as their bounding-sphere gap (a lower bound).
+        Exact below ``SELF_REACH``: self pairs farther apart than ``self_margin`` +
+        ``SELF_REACH`` count as their bounding-sphere gap (a lower bound).
         """
         world, pairs = self._evaluate(q)
         least = np.inf
