@@ -10,7 +10,7 @@ from hqp_controller.detour_planner import DetourPlanner, GOAL_SLACK, plan_all
 from hqp_controller.free_space import FreeSpace
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
-from hqp_dmp import scenes
+from hqp_dmp.scene_model import SceneObstacle
 import numpy as np
 import pytest
 
@@ -135,34 +135,55 @@ def test_bad_input_is_refused(ur10):
         DetourPlanner(space, HOME, [0.5, 0.0, 0.5], max_checks=0)
 
 
-#: The configuration sweep_29_0006 (a class-A miss of bench/results/sweep_goals.md) ends in at
-#: 12 s, the upper arm held 2 cm from a static sphere: the last q of
-#: ``bench/goals_misses.py --seed 29 --out DIR 6`` (commit a29691d's controller).
-BLOCKED = {
-    6: [-4.4388712463905655, -1.1936029120154508, 1.102719848551569, 0.3796201935623071,
-        -3.0397453643865666, -0.3610757393042751],
-    232: [-3.830261580314112, -1.5020955218844896, 0.9714990393294376, -0.5885524075798698,
-          6.031134181483349, 1.04423],
+#: Two class-A misses of bench/results/sweep_goals.md, as ``scenes.generate_scene(29, i)`` draws
+#: them (commit a29691d; copied so that a change of the generator leaves the test as it
+#: is): the goal, the obstacles, and the configuration the arm ends in at 12 s, a link held
+#: 2 cm from a static obstacle (the last q of ``bench/goals_misses.py --seed 29 --out DIR i``).
+MISSES = {
+    6: (
+        (0.01479, 0.74228, 0.64452),
+        (SceneObstacle((-0.3962, 0.2355, -0.0637), (0.112, 0.2675, 0.28),
+                       (0.588118, -0.530664, -0.603766, 0.089328)),
+         SceneObstacle((1.1195, -1.1781, 0.9507), (0.1204, 0.1204, 0.1204),
+                       velocity=(-0.2991, 0.3455, -0.1176))),
+        [-4.4388712463905655, -1.1936029120154508, 1.102719848551569, 0.3796201935623071,
+         -3.0397453643865666, -0.3610757393042751]),
+    232: (
+        (-0.77615, 0.20348, 0.89974),
+        (SceneObstacle((-0.6004, 0.0116, 0.0836), (0.1562, 0.1562, 0.1562),
+                       velocity=(0.06, -0.0587, 0.1364)),
+         SceneObstacle((-0.4273, -0.0749, 0.628), (0.0682, 0.2814, 0.0579),
+                       (-0.030249, -0.30531, 0.926307, 0.218693)),
+         SceneObstacle((0.0147, -0.7682, 0.2479), (0.0532, 0.2649, 0.0656),
+                       (0.224155, -0.316113, -0.55147, 0.738721)),
+         SceneObstacle((-0.2748, 0.2201, 0.1717), (0.0848, 0.0708, 0.1116),
+                       (-0.241947, -0.427378, -0.363419, 0.791667),
+                       velocity=(-0.0108, -0.1181, 0.1085)),
+         SceneObstacle((-0.2748, -0.2956, 0.1474), (0.1091, 0.1091, 0.1091),
+                       velocity=(0.0937, -0.0157, 0.1346))),
+        [-3.830261580314112, -1.5020955218844896, 0.9714990393294376, -0.5885524075798698,
+         6.031134181483349, 1.04423]),
 }
 
 
-@pytest.mark.parametrize('index', sorted(BLOCKED))
+@pytest.mark.parametrize('index', sorted(MISSES))
 def test_plans_out_of_a_sweep_miss(ur10, index):
     """From inside the margins: the way out never goes deeper into them than the start."""
-    scene = scenes.generate_scene(29, index)
+    goal, scene_obstacles, blocked = MISSES[index]
     end = 12.0
     obstacles = [Ellipsoid(center=o.at(end).center, semi_axes=o.at(end).semi_axes,
                            rotation=o.at(end).rotation, velocity=o.velocity)
-                 for o in scene.obstacles]
-    q_start = np.array(BLOCKED[index])
+                 for o in scene_obstacles]
+    q_start = np.array(blocked)
     space = FreeSpace(ur10, obstacles)
     start = space.clearances(q_start)
-    assert start.obstacles < 0.0
-    planner = DetourPlanner(space, q_start, np.array(scene.goal), seed=0)
+    assert -0.031 < start.obstacles < 0.0
+    planner = DetourPlanner(space, q_start, np.array(goal), seed=0)
     plan, _ = plan_all(planner)
-    assert_valid(plan, ur10, obstacles, q_start, np.array(scene.goal))
+    assert_valid(plan, ur10, obstacles, q_start, np.array(goal))
     start_level = np.minimum([start.obstacles, start.environment, start.self_collision], 0.0)
     # Never deeper into a margin than the start (or the goal configuration) is.
-    goal = space.clearances(plan.goal_q)
-    goal_level = np.minimum([goal.obstacles, goal.environment, goal.self_collision], 0.0)
+    goal_clearances = space.clearances(plan.goal_q)
+    goal_level = np.minimum([goal_clearances.obstacles, goal_clearances.environment,
+                             goal_clearances.self_collision], 0.0)
     assert np.all(plan.levels >= np.minimum(start_level, goal_level) - 1e-12)
