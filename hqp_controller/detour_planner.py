@@ -286,6 +286,12 @@ class DetourPlanner:
         robot = self.space.robot
         q = np.clip(seed, self._lower, self._upper)
         kinematics = robot.forward(q)
+        # A joint whose axis runs through tool0 (the UR10's wrist 3, the Panda's joint 7) does
+        # not move it: it stays where the start has it rather than at a random seed's angle.
+        still = np.linalg.norm(kinematics.tool_jacobian, axis=0) < 1e-9
+        if still.any():
+            q[still] = np.clip(self.q_start, self._lower, self._upper)[still]
+            kinematics = robot.forward(q)
         error = self.goal_position - kinematics.tool_position
         distance = float(np.linalg.norm(error))
         damping = IK_DAMPING
