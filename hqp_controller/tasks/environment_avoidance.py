@@ -21,10 +21,11 @@ in the random-scene sweep.
 """
 
 import functools
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 from hqp_controller import environment as shapes
 from hqp_controller.controller_kernels import near_pairs
+from hqp_controller.jit import compiled, entry_point, FLAGS, FLOAT, INDICES, INT, MATRIX, VECTOR
 from hqp_controller.robot import Kinematics
 from hqp_controller.shape_distance import closest_rows
 from hqp_controller.shipped_robots import UR10_SEGMENTS
@@ -78,63 +79,94 @@ def environment_avoidance(kinematics: Kinematics, environment: shapes.Environmen
         the end of each link segment (``_control_segments``); and per row its source,
         ``environment/<shape>``.
     """
+    _check_gain(kappa, dt)
+    plan = _plan(kinematics, environment, safety_distance, segments, tool, tool_radius, exclude,
+                 capsule_names)
+    if plan is None:
+        return Rows.empty(kinematics.tool_jacobian.shape[1], 'environment_avoidance'), []
+    return (_shape_rows(environment, kinematics, plan, kappa / dt, activation, braking),
+            list(plan.sources))
+
+
+def _check_gain(kappa: float, dt: float) -> None:
     if not 0.0 < kappa <= 1.0 or not dt > 0.0:
         raise ValueError(f'environment_avoidance needs kappa in (0, 1] and dt > 0, got {kappa}, '
                          f'{dt}')
-    kin = kinematics
-    n = kin.tool_jacobian.shape[1]
+
+
+class _Plan(NamedTuple):
+    """What ``environment_avoidance`` finds the same at every tick of one stack and robot.
+
+    Attributes:
+        span: (first, last), the capsules with rows (``_control_segments``).
+        margins: (C,) girth plus safety distance of the segments of ``_control_segments``, m
+            (shared between ticks: not to be changed).
+        sources: per row, its source ``environment/<shape>``.
+        skipped: (K, C) read-only mask of the pairs without a row, or None.
+        skipped_flat: the same flattened (K C,), empty for None (``_sources_and_skipped``).
+    """
+
+    span: Tuple[int, int]
+    margins: np.ndarray
+    sources: Tuple[str, ...]
+    skipped: Optional[np.ndarray]
+    skipped_flat: np.ndarray
+
+
+def _plan(kin: Kinematics, environment: shapes.Environment, safety_distance: float,
+          segments: bool, tool: bool, tool_radius: float,
+          exclude: Optional[Mapping[str, Sequence[str]]],
+          capsule_names: Sequence[str]) -> Optional[_Plan]:
+    """Return the rows' layout for ``environment_avoidance``'s arguments, None for no rows."""
     first, last = (0 if tool else 1), (len(kin.capsule_starts) if segments else 1)
     if first >= last or not environment.shapes:
-        return Rows.empty(n, 'environment_avoidance'), []
-    span = (first, last)
-    starts, ends, names, margins = _control_segments(
-        kin, tuple(capsule_names), first, last,
+        return None
+    names, margins = _control_segments(
+        tuple(capsule_names), first, last,
         capsule_margins(tool_radius, kin.segment_radii, safety_distance, first, last))
     shape_names = tuple([shape.name for shape in environment.shapes])
     excluded = tuple([(shape, tuple(exclude[shape])) for shape in shape_names
                       if exclude and exclude.get(shape)])
     sources, skipped, skipped_flat = _sources_and_skipped(shape_names, names, excluded)
-    return (_shape_rows(environment, kin, span, (starts, ends), margins,
-                        (skipped, skipped_flat), kappa / dt, activation, braking),
-            list(sources))
+    return _Plan((first, last), margins, sources, skipped, skipped_flat)
 
 
-def _shape_rows(environment: shapes.Environment, kin: Kinematics, span: Tuple[int, int],
-                segments: Tuple[np.ndarray, np.ndarray], margins: np.ndarray,
-                excluded: Tuple[Optional[np.ndarray], np.ndarray], gain: float,
+def _shape_rows(environment: shapes.Environment, kin: Kinematics, plan: _Plan, gain: float,
                 activation: float, braking: Optional[Braking]) -> Rows:
     """Return the rows of ``environment_avoidance``, shape by shape, segment by segment.
 
     Args:
         environment: the static shapes, in base_link.
         kin: the tick's kinematics (the Jacobians are taken only when some row can bind).
-        span: (first, last), the capsules with rows (``_control_segments``).
-        segments: starts (S, 3) m and ends (S, 3) m of ``_control_segments``.
-        margins: (S,) girth plus safety distance, m.
-        excluded: (K, S) bool, pairs without a row (kept unbounded), or None; and the same
-            flattened (K S,), empty for None (``_sources_and_skipped``).
+        plan: the rows' layout (``_plan``).
         gain: kappa / dt, 1/s.
         activation: a row binds only when the clearance beyond d_0 is below this, m.
         braking: the braking bound, or None.
     """
-    starts, ends = segments
-    skipped, skipped_flat = excluded
-    first, last = span
+    first, last = plan.span
+    margins = plan.margins
     n = kin.tool_jacobian.shape[1]
-    size = len(environment.shapes) * len(starts)
-    # Beyond this clearance no row can be on this tick (``Braking.reach``, a static shape).
-    reach = activation if braking is None else _static_reach(braking, activation, kin, span)
     kinds, params = environment.kernel_arrays()
-    out = closest_rows(starts, ends, kinds, params, margins + reach)
-    if not near_pairs(out, margins, float(reach), skipped_flat):
+    size = len(kinds) * len(margins)
+    # Beyond this clearance no row can be on this tick (``Braking.reach``, a static shape).
+    reach = activation if braking is None else _static_reach(braking, activation, kin,
+                                                             plan.span)
+    out, near = _CLOSEST_CONTROL_ROWS(
+        np.ascontiguousarray(kin.capsule_starts, dtype=float),
+        np.ascontiguousarray(kin.capsule_ends, dtype=float), first, last, kinds, params,
+        margins, float(reach), plan.skipped_flat)
+    if not near:
         # No row can bind: their directions do not matter, only their -inf bounds.
-        return Rows(np.zeros((size, n)), np.full(size, -np.inf), np.full(size, np.inf),
-                    'environment_avoidance')
-    out = out.reshape(len(kinds), len(starts), 5)
+        lower = np.empty(size)
+        lower.fill(-np.inf)
+        upper = np.empty(size)
+        upper.fill(np.inf)
+        return Rows(np.zeros((size, n)), lower, upper, 'environment_avoidance')
+    out = out.reshape(len(kinds), len(margins), 5)
     t, distance, normal = out[:, :, 0], out[:, :, 1], out[:, :, 2:]
     far = distance - margins > reach
-    if skipped is not None:
-        far |= skipped
+    if plan.skipped is not None:
+        far |= plan.skipped
     start_j, end_j = _control_jacobians(kin, first, last)
     jacobians = start_j + t[..., None, None] * (end_j - start_j)
     rows = np.einsum('ksi,ksij->ksj', normal, jacobians).reshape(size, n)
@@ -158,29 +190,64 @@ def _static_reach(braking: Braking, activation: float, kin: Kinematics,
     return largest_reach(0.0, speed, activation, braking)
 
 
-def _control_segments(kin: Kinematics, capsule_names: Tuple[str, ...], first: int, last: int,
-                      margins: np.ndarray) -> Tuple[Any, ...]:
-    """Return the segments with rows: the capsules ``first:last``, then each segment's ends.
+def _control_segments(capsule_names: Tuple[str, ...], first: int, last: int,
+                      margins: np.ndarray) -> Tuple[Tuple[str, ...], np.ndarray]:
+    """Return the names (C,) and margins (C,) m of the segments with rows.
 
+    They are the capsules ``first:last``, then each link segment's start and then its end
+    (``_closest_control_rows`` builds them, ``_control_jacobians`` gives their Jacobians).
     A segment's distance to a shape is convex along it, and its closest point jumps from one
     end to the other when the segment turns through parallel to a face (the forearm beside the
     pedestal): the end that becomes closest may already be closing fast, which the row of the
     closest point could not see. Each end is a segment of length zero with a row of its own, so
     its approach is braked for all along.
-
-    Returns:
-        starts, ends (C, 3) m, names (C,) and margins (C,) m; ``_control_jacobians`` gives
-        their Jacobians.
     """
     links = slice(max(first, 1), last)
-    starts = np.concatenate((kin.capsule_starts[first:last], kin.capsule_starts[links],
-                             kin.capsule_ends[links]))
-    ends = np.concatenate((kin.capsule_ends[first:last], kin.capsule_starts[links],
-                           kin.capsule_ends[links]))
     link_names = capsule_names[links]
     names = capsule_names[first:last] + link_names + link_names
     link_margins = margins[max(first, 1) - first:]
-    return starts, ends, names, np.concatenate((margins, link_margins, link_margins))
+    return names, np.concatenate((margins, link_margins, link_margins))
+
+
+@compiled(MATRIX, MATRIX, INT, INT, INDICES, MATRIX, VECTOR, FLOAT, FLAGS)
+def _closest_control_rows(capsule_starts: np.ndarray, capsule_ends: np.ndarray, first: int,
+                          last: int, kinds: np.ndarray, params: np.ndarray,
+                          margins: np.ndarray, reach: float,
+                          skipped: np.ndarray) -> Tuple[np.ndarray, int]:
+    """``closest_rows`` of the segments of ``_control_segments`` and ``near_pairs`` of them.
+
+    Args:
+        capsule_starts: (S + 1, 3) the capsules' p1, m (``Kinematics``).
+        capsule_ends: (S + 1, 3) their p2, m.
+        first: the first capsule with rows.
+        last: one past the last.
+        kinds: (K,) the shapes' kinds (``Environment.kernel_arrays``).
+        params: (K, 6) their parameters.
+        margins: (C,) the segments' margins, m.
+        reach: the clearance beyond the margin within which a row may be on, m.
+        skipped: (K C,) the pairs without a row, or empty for none.
+
+    Returns:
+        The rows [t, distance, normal] (K C, 5) and how many pairs may have a row on.
+    """
+    links = max(first, 1)
+    count = (last - first) + 2 * (last - links)
+    starts = np.empty((count, 3))
+    ends = np.empty((count, 3))
+    for c in range(first, last):
+        starts[c - first], ends[c - first] = capsule_starts[c], capsule_ends[c]
+    offset = last - first
+    for c in range(links, last):
+        starts[offset], ends[offset] = capsule_starts[c], capsule_starts[c]
+        offset += 1
+    for c in range(links, last):
+        starts[offset], ends[offset] = capsule_ends[c], capsule_ends[c]
+        offset += 1
+    out = closest_rows(starts, ends, kinds, params, margins + reach)
+    return out, near_pairs(out, margins, reach, skipped)
+
+
+_CLOSEST_CONTROL_ROWS = entry_point(_closest_control_rows)
 
 
 def _control_jacobians(kin: Kinematics, first: int, last: int) -> Tuple[np.ndarray, np.ndarray]:
@@ -256,19 +323,40 @@ class EnvironmentAvoidanceTask(Task):
         self.exclude = {str(k): tuple(str(v) for v in values) for k, values in exclude.items()}
         #: Per row of the last ``rows`` call, the shape it keeps the arm from.
         self.sources: List[str] = []
+        self._plan: Optional[_Plan] = None
+        self._plan_key: Optional[tuple] = None
 
     def rows(self, state: TickState) -> Rows:
-        """Return one row per (shape, capsule) pair for this tick."""
+        """Return one row per (shape, capsule) pair for this tick.
+
+        The rows are ``environment_avoidance``'s; their layout (``_plan``) is kept from the
+        last tick while the robot and its capsules stay the same.
+        """
         params = self.params
         safety = float(params['safety_distance'])
         braking = braking_of(state, params, safety)
-        rows, self.sources = environment_avoidance(
-            state.kinematics, self.environment, self._kappa(state), state.dt,
-            safety_distance=safety, activation=float(params['activation']),
-            segments=bool(params['segments']), tool=bool(params['tool']),
-            tool_radius=float(params['tool_radius']), exclude=self._exclusions(state),
-            capsule_names=('tool0',) + tuple(state.robot.segment_names), braking=braking)
-        return rows
+        kappa = self._kappa(state)
+        _check_gain(kappa, state.dt)
+        kin = state.kinematics
+        plan = self._plan_of(state, kin, safety)
+        if plan is None:
+            self.sources = []
+            return Rows.empty(kin.tool_jacobian.shape[1], 'environment_avoidance')
+        self.sources = list(plan.sources)
+        return _shape_rows(self.environment, kin, plan, kappa / state.dt,
+                           float(params['activation']), braking)
+
+    def _plan_of(self, state: TickState, kin: Kinematics, safety: float) -> Optional[_Plan]:
+        """Return ``_plan`` for this tick: the last one if robot and capsules are the same."""
+        key = (state.robot, safety, len(kin.capsule_starts), kin.segment_radii.tobytes())
+        if self._plan_key != key:
+            params = self.params
+            self._plan = _plan(kin, self.environment, safety, bool(params['segments']),
+                               bool(params['tool']), float(params['tool_radius']),
+                               self._exclusions(state),
+                               ('tool0',) + tuple(state.robot.segment_names))
+            self._plan_key = key
+        return self._plan
 
     def _exclusions(self, state: TickState) -> Mapping[str, Tuple[str, ...]]:
         """Return the excluded capsules per shape: the stack's, or the tick's robot's."""
