@@ -228,15 +228,15 @@ class HQPSolver:
         if signature != self._last_signature or signature is None:
             self._new_stack(levels)
         count = len(levels)
-        blocks = list(map(_BLOCK, levels))
         if count > MAX_BLOCKS:
-            blocks = [np.concatenate(blocks)]
+            blocks = [np.concatenate(list(map(_BLOCK, levels))), *_PADDING[1:]]
             count = 1
-        blocks.extend(_PADDING[count:])
+        else:
+            blocks = [*map(_BLOCK, levels), *_PADDING[count:]]
         total = self._last_total
-        x = np.empty(self.n)
-        w = np.empty(total)
-        active = np.empty(total, dtype=np.bool_)
+        x = _EMPTY(self.n)
+        w = _EMPTY(total)
+        active = _EMPTY(total, _BOOL)
         cap = self.max_iterations
         # The remembered active set is updated in place: it is the next call's start.
         iterations = _SEARCH(*blocks, count, self._last_ends, self._last_status,
@@ -252,5 +252,7 @@ class HQPSolver:
 _SEARCH = entry_point(search)
 _SIGNATURE = attrgetter('signature')
 _BLOCK = attrgetter('rows_and_bounds')
+_EMPTY = np.empty
+_BOOL = np.dtype(np.bool_)
 # What fills the search's unused block arguments.
 _PADDING = (np.zeros((0, 2)),) * MAX_BLOCKS

@@ -39,14 +39,35 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
     gain = positive(kappa, 'kappa') / dt if position else 0.0
     n = len(q)
     bounds = np.empty((2, n))
-    vectors = [_vector(v) for v in (q, qd_previous, q_min, q_max, qd_max, qdd_max)]
-    if any(v.shape != (n,) for v in vectors):
-        raise ValueError(f'joint_bounds: every vector must have {n} entries, got '
-                         f'{[v.shape for v in vectors]}')
+    vectors = (_vector(q), _vector(qd_previous)) + _limits(q_min, q_max, qd_max, qdd_max)
+    shape = (n,)
+    for vector in vectors:
+        if vector.shape != shape:
+            raise ValueError(f'joint_bounds: every vector must have {n} entries, got '
+                             f'{[v.shape for v in vectors]}')
     # The vectors are C-contiguous float64 of n entries: the kernel's machine code directly.
     _JOINT_BOUNDS(*vectors, gain, dt,
                   int(position) + 2 * int(velocity) + 4 * int(acceleration), bounds)
     return Rows(identity(n), bounds[0], bounds[1], 'safety_bounds')
+
+
+def _limits(q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray,
+            qdd_max: np.ndarray) -> tuple:
+    """The four limit vectors as :func:`_vector` gives them, kept for the same objects.
+
+    A robot's limits are the same arrays tick after tick: their conversion is looked up by
+    identity (the inputs are held, so their ids are not reused).
+    """
+    last = _LAST_LIMITS
+    if (last and last[0] is q_min and last[1] is q_max and last[2] is qd_max
+            and last[3] is qdd_max):
+        return last[4]
+    given = (q_min, q_max, qd_max, qdd_max)
+    converted = tuple([_vector(v) for v in given])
+    if all(c is v for c, v in zip(converted, given)):
+        # Only vectors used as they are: a copy would miss later changes in place.
+        _LAST_LIMITS[:] = [*given, converted]
+    return converted
 
 
 def _vector(value: np.ndarray) -> np.ndarray:
@@ -102,4 +123,6 @@ class SafetyBoundsTask(Task):
 
 
 _JOINT_BOUNDS = entry_point(_joint_bounds)
+#: The last limit vectors given to :func:`_limits` and their conversion.
+_LAST_LIMITS: list = []
 _FLOAT64 = np.dtype(np.float64)
