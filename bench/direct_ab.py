@@ -8,21 +8,75 @@ the trees in the same session so that both see the same load:
 (run this file from the other tree's root to measure that tree with the same script). Prints the
 wall real-time factor, the sim seconds per CPU second of this process and the number of
 commands; ``--record`` records the run to MCAP in a temporary directory. A short run first
-compiles or loads the kernels and is not measured.
+compiles or loads the kernels and is not measured. ``--split`` also prints where a cycle goes:
+the wall time per cycle of each node's callbacks (the loop's ``node_time_s``) and, inside them,
+of ``Controller.step``, the simulation's calls (``UR10Sim.set_command``, ``step``, ``state``,
+``clearance``, ``contacts``) and ``Generator.step`` (the DMP), each timed by a wrapper.
 """
 
 import argparse
 import os
 import sys
 import tempfile
+import time
+from typing import Any, Callable, Dict, List, Tuple
 
 sys.path.insert(0, os.getcwd())
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
+from dmp_generator.generator import Generator  # noqa: E402
+from hqp_controller.controller import Controller  # noqa: E402
 from hqp_dmp.run import run  # noqa: E402
 from hqp_dmp.scenario import resolve, Scenario  # noqa: E402
+from ur10_sim_bridge.sim import UR10Sim  # noqa: E402
+
+#: (class, method, label) of the calls ``--split`` times inside the nodes' callbacks.
+TIMED: Tuple[Tuple[type, str, str], ...] = (
+    (Controller, 'step', 'Controller.step'),
+    (UR10Sim, 'set_command', 'simulation'), (UR10Sim, 'step', 'simulation'),
+    (UR10Sim, 'state', 'simulation'), (UR10Sim, 'clearance', 'simulation'),
+    (UR10Sim, 'contacts', 'simulation'),
+    (Generator, 'step', 'Generator.step'),
+)
+
+
+def _timed(seconds: Dict[str, float]) -> List[Tuple[type, str, Callable]]:
+    """Wrap the methods of ``TIMED`` to add their wall time to ``seconds``; return the originals.
+
+    A method called from inside another timed one (none of these do) would count twice.
+    """
+    originals = []
+    clock = time.perf_counter
+    for cls, name, label in TIMED:
+        method = getattr(cls, name)
+        originals.append((cls, name, method))
+        seconds.setdefault(label, 0.0)
+
+        def wrapper(*args: Any, _method: Callable = method, _label: str = label,
+                    **kwargs: Any) -> Any:
+            started = clock()
+            try:
+                return _method(*args, **kwargs)
+            finally:
+                seconds[_label] += clock() - started
+        setattr(cls, name, wrapper)
+    return originals
+
+
+def _split(summary: Dict[str, Any], seconds: Dict[str, float]) -> None:
+    """Print the wall time per cycle of the nodes and of the timed calls, us."""
+    cycles = summary['command_count']
+    wall = summary['wall_time_s']
+    nodes = summary.get('node_time_s', {})
+    print(f'{cycles} cycles, {wall / cycles * 1e6:.0f} us wall and '
+          f'{summary["cpu_time_s"] / cycles * 1e6:.0f} us CPU per cycle')
+    for name, value in nodes.items():
+        print(f'  node {name}: {value / cycles * 1e6:.0f} us per cycle')
+    print(f'  loop (snapshot, dispatch): {(wall - sum(nodes.values())) / cycles * 1e6:.0f} us')
+    for label, value in seconds.items():
+        print(f'  of which {label}: {value / cycles * 1e6:.0f} us per cycle')
 
 
 def main() -> None:
@@ -31,15 +85,23 @@ def main() -> None:
     parser.add_argument('scenario', nargs='?', default='avoid_vortex')
     parser.add_argument('--duration', type=float, default=3.0, help='sim seconds')
     parser.add_argument('--record', action='store_true', help='record the run to MCAP')
+    parser.add_argument('--split', action='store_true',
+                        help='also print the time per cycle by node and by timed call')
     args = parser.parse_args()
     scenario = Scenario.load(resolve(args.scenario))
     run(scenario, record=False, duration=0.3, direct=True)
+    seconds: Dict[str, float] = {}
+    originals = _timed(seconds) if args.split else []
     with tempfile.TemporaryDirectory() as out:
         summary = run(scenario, out_dir=os.path.join(out, 'run') if args.record else None,
                       record=args.record, duration=args.duration, direct=True)
     print(f'real-time factor {summary["real_time_factor"]:.3f}, sim s per CPU s '
           f'{summary["sim_time_s"] / summary["cpu_time_s"]:.3f}, '
           f'{summary["command_count"]} commands')
+    for cls, name, method in originals:
+        setattr(cls, name, method)
+    if args.split:
+        _split(summary, seconds)
 
 
 if __name__ == '__main__':

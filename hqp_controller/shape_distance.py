@@ -10,7 +10,7 @@ row (Eqs. 3.11-3.13 with a static obstacle).
 import math
 from typing import Tuple
 
-from hqp_controller.jit import compiled, INDICES, INT, MATRIX, VECTOR
+from hqp_controller.jit import compiled, FLOAT, INDICES, INT, MATRIX, VECTOR
 import numpy as np
 
 #: Kind codes of the shapes.
@@ -20,7 +20,7 @@ _GOLDEN_ITERATIONS = 45
 _INVERSE_PHI = (math.sqrt(5.0) - 1.0) / 2.0
 
 
-@compiled(VECTOR, VECTOR, INT)
+@compiled(VECTOR, VECTOR, INT, inline=True)
 def point_distance(point: np.ndarray, params: np.ndarray,
                    kind: int) -> Tuple[float, float, float, float]:
     """Signed distance (m) of ``point`` (3,) to a shape and its gradient (the outward normal)."""
@@ -117,6 +117,29 @@ def closest_along(p1: np.ndarray, p2: np.ndarray, shape: np.ndarray, kind: int,
     return best
 
 
+@compiled(MATRIX, MATRIX, INT, INT, VECTOR, FLOAT, MATRIX, INT, VECTOR, inline=True)
+def closest_row(starts: np.ndarray, ends: np.ndarray, s: int, kind: int, shape: np.ndarray,
+                cutoff: float, out: np.ndarray, row: int, point: np.ndarray) -> None:
+    """Fill ``out[row]`` with the row of ``closest_rows`` of segment ``s`` and one shape.
+
+    ``point`` (3,) is scratch space.
+    """
+    length = 0.0
+    for i in range(3):
+        point[i] = 0.5 * (starts[s, i] + ends[s, i])
+        length += (ends[s, i] - starts[s, i]) ** 2
+    bound = point_distance(point, shape, kind)[0] - 0.5 * math.sqrt(length)
+    if bound > cutoff:
+        out[row, 0], out[row, 1] = 0.5, bound
+        out[row, 2], out[row, 3], out[row, 4] = 0.0, 0.0, 1.0
+        return
+    t = closest_along(starts[s], ends[s], shape, kind, point)
+    for i in range(3):
+        point[i] = starts[s, i] + t * (ends[s, i] - starts[s, i])
+    distance, nx, ny, nz = point_distance(point, shape, kind)
+    out[row, 0], out[row, 1], out[row, 2], out[row, 3], out[row, 4] = t, distance, nx, ny, nz
+
+
 @compiled(MATRIX, MATRIX, INDICES, MATRIX, VECTOR)
 def closest_rows(starts: np.ndarray, ends: np.ndarray, kinds: np.ndarray,
                  params: np.ndarray, cutoffs: np.ndarray) -> np.ndarray:
@@ -132,20 +155,5 @@ def closest_rows(starts: np.ndarray, ends: np.ndarray, kinds: np.ndarray,
     for k in range(kinds.shape[0]):
         kind, shape = kinds[k], params[k]
         for s in range(count):
-            row = k * count + s
-            length = 0.0
-            for i in range(3):
-                point[i] = 0.5 * (starts[s, i] + ends[s, i])
-                length += (ends[s, i] - starts[s, i]) ** 2
-            bound = point_distance(point, shape, kind)[0] - 0.5 * math.sqrt(length)
-            if bound > cutoffs[s]:
-                out[row, 0], out[row, 1] = 0.5, bound
-                out[row, 2], out[row, 3], out[row, 4] = 0.0, 0.0, 1.0
-                continue
-            t = closest_along(starts[s], ends[s], shape, kind, point)
-            for i in range(3):
-                point[i] = starts[s, i] + t * (ends[s, i] - starts[s, i])
-            distance, nx, ny, nz = point_distance(point, shape, kind)
-            out[row, 0], out[row, 1], out[row, 2], out[row, 3], out[row, 4] = \
-                t, distance, nx, ny, nz
+            closest_row(starts, ends, s, kind, shape, cutoffs[s], out, k * count + s, point)
     return out

@@ -27,7 +27,7 @@ from hqp_controller import environment as shapes
 from hqp_controller.controller_kernels import near_pairs
 from hqp_controller.jit import compiled, entry_point, FLAGS, FLOAT, INDICES, INT, MATRIX, VECTOR
 from hqp_controller.robot import Kinematics
-from hqp_controller.shape_distance import closest_rows
+from hqp_controller.shape_distance import closest_row
 from hqp_controller.shipped_robots import UR10_SEGMENTS
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of
@@ -228,7 +228,10 @@ def _closest_control_rows(capsule_starts: np.ndarray, capsule_ends: np.ndarray, 
         skipped: (K C,) the pairs without a row, or empty for none.
 
     Returns:
-        The rows [t, distance, normal] (K C, 5) and how many pairs may have a row on.
+        The rows [t, distance, normal] (K C, 5) of ``closest_rows`` and how many pairs may have
+        a row on. The excluded pairs (``skipped``), which ``near_pairs`` does not count, are
+        searched only when some pair is near (their rows are left unset otherwise: the rows of
+        a level with no pair near are not read).
     """
     links = max(first, 1)
     count = (last - first) + 2 * (last - links)
@@ -243,8 +246,26 @@ def _closest_control_rows(capsule_starts: np.ndarray, capsule_ends: np.ndarray, 
     for c in range(links, last):
         starts[offset], ends[offset] = capsule_ends[c], capsule_ends[c]
         offset += 1
-    out = closest_rows(starts, ends, kinds, params, margins + reach)
-    return out, near_pairs(out, margins, reach, skipped)
+    cutoffs = margins + reach
+    out = np.empty((kinds.shape[0] * count, 5))
+    point = np.empty(3)
+    excluded = False
+    for k in range(kinds.shape[0]):
+        kind, shape = kinds[k], params[k]
+        for s in range(count):
+            if skipped.size and skipped[k * count + s]:
+                excluded = True
+                continue
+            closest_row(starts, ends, s, kind, shape, cutoffs[s], out, k * count + s, point)
+    near = near_pairs(out, margins, reach, skipped)
+    if near and excluded:
+        for k in range(kinds.shape[0]):
+            kind, shape = kinds[k], params[k]
+            for s in range(count):
+                if skipped[k * count + s]:
+                    closest_row(starts, ends, s, kind, shape, cutoffs[s], out, k * count + s,
+                                point)
+    return out, near
 
 
 _CLOSEST_CONTROL_ROWS = entry_point(_closest_control_rows)
