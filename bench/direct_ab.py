@@ -8,10 +8,13 @@ the trees in the same session so that both see the same load:
 (run this file from the other tree's root to measure that tree with the same script). Prints the
 wall real-time factor, the sim seconds per CPU second of this process and the number of
 commands; ``--record`` records the run to MCAP in a temporary directory. A short run first
-compiles or loads the kernels and is not measured. ``--split`` also prints where a cycle goes:
-the wall time per cycle of each node's callbacks (the loop's ``node_time_s``) and, inside them,
-of ``Controller.step``, the simulation's calls (``UR10Sim.set_command``, ``step``, ``state``,
-``clearance``, ``contacts``) and ``Generator.step`` (the DMP), each timed by a wrapper.
+compiles or loads the kernels and is not measured. ``--split`` also prints where a cycle goes,
+in CPU time of the loop's thread (``time.thread_time``, so that other processes' load does not
+count): per cycle, each node's callbacks (the loop's ``node_time_s``, measured with that clock)
+and, inside them, ``Controller.step``, the simulation's calls (``UR10Sim.set_command``,
+``step``, ``state``, ``clearance``, ``contacts``) and ``Generator.step`` (the DMP), each timed
+by a wrapper; the rest of the process's CPU time (``process_time``) is the loop's (snapshot,
+dispatch) and any other thread's.
 """
 
 import argparse
@@ -28,6 +31,7 @@ os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 from dmp_generator.generator import Generator  # noqa: E402
 from hqp_controller.controller import Controller  # noqa: E402
+from hqp_dmp.direct import DirectLoop  # noqa: E402
 from hqp_dmp.run import run  # noqa: E402
 from hqp_dmp.scenario import resolve, Scenario  # noqa: E402
 from ur10_sim_bridge.sim import UR10Sim  # noqa: E402
@@ -43,12 +47,12 @@ TIMED: Tuple[Tuple[type, str, str], ...] = (
 
 
 def _timed(seconds: Dict[str, float]) -> List[Tuple[type, str, Callable]]:
-    """Wrap the methods of ``TIMED`` to add their wall time to ``seconds``; return the originals.
+    """Wrap the methods of ``TIMED`` to add their CPU time to ``seconds``; return the originals.
 
     A method called from inside another timed one (none of these do) would count twice.
     """
     originals = []
-    clock = time.perf_counter
+    clock = time.thread_time
     for cls, name, label in TIMED:
         method = getattr(cls, name)
         originals.append((cls, name, method))
@@ -66,15 +70,15 @@ def _timed(seconds: Dict[str, float]) -> List[Tuple[type, str, Callable]]:
 
 
 def _split(summary: Dict[str, Any], seconds: Dict[str, float]) -> None:
-    """Print the wall time per cycle of the nodes and of the timed calls, us."""
+    """Print the CPU time per cycle of the nodes and of the timed calls, us."""
     cycles = summary['command_count']
-    wall = summary['wall_time_s']
+    cpu = summary['cpu_time_s']
     nodes = summary.get('node_time_s', {})
-    print(f'{cycles} cycles, {wall / cycles * 1e6:.0f} us wall and '
-          f'{summary["cpu_time_s"] / cycles * 1e6:.0f} us CPU per cycle')
+    print(f'{cycles} cycles, {summary["wall_time_s"] / cycles * 1e6:.0f} us wall and '
+          f'{cpu / cycles * 1e6:.0f} us CPU per cycle')
     for name, value in nodes.items():
         print(f'  node {name}: {value / cycles * 1e6:.0f} us per cycle')
-    print(f'  loop (snapshot, dispatch): {(wall - sum(nodes.values())) / cycles * 1e6:.0f} us')
+    print(f'  rest (loop, other threads): {(cpu - sum(nodes.values())) / cycles * 1e6:.0f} us')
     for label, value in seconds.items():
         print(f'  of which {label}: {value / cycles * 1e6:.0f} us per cycle')
 
@@ -92,6 +96,8 @@ def main() -> None:
     run(scenario, record=False, duration=0.3, direct=True)
     seconds: Dict[str, float] = {}
     originals = _timed(seconds) if args.split else []
+    if args.split:
+        DirectLoop.clock = staticmethod(time.thread_time)
     with tempfile.TemporaryDirectory() as out:
         summary = run(scenario, out_dir=os.path.join(out, 'run') if args.record else None,
                       record=args.record, duration=args.duration, direct=True)

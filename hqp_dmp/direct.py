@@ -240,7 +240,14 @@ def direct_class(cls: type) -> type:
 
 
 class DirectLoop:
-    """Serves the callbacks of nodes on one :class:`Bus` in a fixed node order (module doc)."""
+    """Serves the callbacks of nodes on one :class:`Bus` in a fixed node order (module doc).
+
+    Attributes:
+        clock: what ``node_time`` is measured with (wall time, ``time.perf_counter``, unless a
+            benchmark sets ``time.thread_time`` on the class to split the CPU time).
+    """
+
+    clock: Callable[[], float] = staticmethod(time.perf_counter)
 
     def __init__(self, bus: Bus, nodes: list[Node]) -> None:
         """Serve ``nodes`` (in this order) whose entities are on ``bus``.
@@ -258,7 +265,8 @@ class DirectLoop:
         self.passes = 0
         self.callbacks = 0
         self._names = [node.get_name() for node in nodes]
-        #: Wall seconds spent in each node's callbacks (its code and its publishing), by name.
+        #: Seconds of ``clock`` spent in each node's callbacks (its code and its publishing), by
+        #: name.
         self.node_time = dict.fromkeys(self._names, 0.0)
 
     def spin_until(self, done: Callable[[], bool], wall_timeout: float) -> bool:
@@ -308,7 +316,7 @@ class DirectLoop:
         if not snapshot:
             return False
         self.passes += 1
-        clock = time.perf_counter
+        clock = self.clock
         node_time = self.node_time
         for name, timers, inboxes in snapshot:
             for timer in timers:
