@@ -53,7 +53,7 @@ def joint_bounds(q: np.ndarray, qd_previous: np.ndarray, q_min: np.ndarray, q_ma
 
 def _limits(q_min: np.ndarray, q_max: np.ndarray, qd_max: np.ndarray,
             qdd_max: np.ndarray) -> tuple:
-    """The four limit vectors as :func:`_vector` gives them, kept for the same objects.
+    """Return the four limit vectors as :func:`_vector` gives them, kept for the same objects.
 
     A robot's limits are the same arrays tick after tick: their conversion is looked up by
     identity (the inputs are held, so their ids are not reused).
