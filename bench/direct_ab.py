@@ -12,9 +12,10 @@ compiles or loads the kernels and is not measured. ``--split`` also prints where
 in CPU time of the loop's thread (``time.thread_time``, so that other processes' load does not
 count): per cycle, each node's callbacks (the loop's ``node_time_s``, measured with that clock)
 and, inside them, ``Controller.step``, the simulation's calls (``UR10Sim.set_command``,
-``step``, ``state``, ``clearance``, ``contacts``) and ``Generator.step`` (the DMP), each timed
-by a wrapper; the rest of the process's CPU time (``process_time``) is the loop's (snapshot,
-dispatch) and any other thread's.
+``step``, ``state``, ``clearance``, ``contacts``) and ``Generator.step`` (the DMP), and
+inside ``Controller.step`` the kinematics, each task type's rows, the solver and the blocked
+monitor, each timed by a wrapper; the rest of the process's CPU time (``process_time``) is the
+loop's (snapshot, dispatch) and any other thread's.
 """
 
 import argparse
@@ -30,7 +31,11 @@ os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 
 from dmp_generator.generator import Generator  # noqa: E402
+from hqp_controller.blocked import BlockedMonitor  # noqa: E402
 from hqp_controller.controller import Controller  # noqa: E402
+from hqp_controller.hqp import HQPSolver  # noqa: E402
+from hqp_controller.robot import RobotModel  # noqa: E402
+from hqp_controller.tasks import TASK_TYPES  # noqa: E402
 from hqp_dmp.direct import DirectLoop  # noqa: E402
 from hqp_dmp.run import run  # noqa: E402
 from hqp_dmp.scenario import resolve, Scenario  # noqa: E402
@@ -43,6 +48,11 @@ TIMED: Tuple[Tuple[type, str, str], ...] = (
     (UR10Sim, 'state', 'simulation'), (UR10Sim, 'clearance', 'simulation'),
     (UR10Sim, 'contacts', 'simulation'),
     (Generator, 'step', 'Generator.step'),
+    # Inside Controller.step: the kinematics, each task type's rows, the solver, the monitor.
+    (RobotModel, 'forward', '  RobotModel.forward'),
+    *((task, 'rows', f'  rows of {name}') for name, task in sorted(TASK_TYPES.items())),
+    (HQPSolver, 'solve', '  HQPSolver.solve'),
+    (BlockedMonitor, 'update', '  BlockedMonitor.update'),
 )
 
 
@@ -80,7 +90,10 @@ def _split(summary: Dict[str, Any], seconds: Dict[str, float]) -> None:
         print(f'  node {name}: {value / cycles * 1e6:.0f} us per cycle')
     print(f'  rest (loop, other threads): {(cpu - sum(nodes.values())) / cycles * 1e6:.0f} us')
     for label, value in seconds.items():
-        print(f'  of which {label}: {value / cycles * 1e6:.0f} us per cycle')
+        if value:
+            # Labels of the calls inside Controller.step start with two spaces.
+            indent = '    ' if label.startswith('  ') else '  '
+            print(f'{indent}of which {label.strip()}: {value / cycles * 1e6:.0f} us per cycle')
 
 
 def main() -> None:
