@@ -368,8 +368,9 @@ class EnvironmentAvoidanceTask(Task):
                            float(params['activation']), braking)
 
     def _plan_of(self, state: TickState, kin: Kinematics, safety: float) -> Optional[_Plan]:
-        """Return ``_plan`` for this tick: the last one if robot and capsules are the same."""
-        key = (state.robot, safety, len(kin.capsule_starts), kin.segment_radii.tobytes())
+        """Return ``_plan`` for this tick: the last one if robot, capsules and shapes are."""
+        key = (state.robot, self.environment, safety, len(kin.capsule_starts),
+               kin.segment_radii.tobytes())
         if self._plan_key != key:
             params = self.params
             self._plan = _plan(kin, self.environment, safety, bool(params['segments']),
