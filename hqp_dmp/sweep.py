@@ -14,6 +14,12 @@ goal free or not), run in lockstep by :func:`run_scene` (the one place that call
   which neither the status nor this table calls a block;
 * stuck: none of these (a silent failure).
 
+Each scene runs for its ``duration`` (what the scene is drawn for: the DMP's tau is half of it,
+moving obstacles cross the path within it) and then ``settle`` seconds more (default half the
+duration), during which the moving obstacles keep going and every contact counts: an arm that
+was blocked in a local minimum gets the time to plan a detour and follow it
+(``hqp_controller.detour``) before it is judged.
+
 Scenes run on a local process pool (``--jobs``, default: the cores) or on a Ray cluster
 (``--ray ADDRESS``; ``pip install -r requirements-ray.txt``). Every run gets its own DDS
 participant with discovery off (``ROS_AUTOMATIC_DISCOVERY_RANGE=OFF``): the nodes of one run
@@ -46,6 +52,8 @@ __all__ = ['CLASSES', 'contact_steps', 'format_report', 'format_table', 'isolate
 
 #: Goal error of a success, m.
 SUCCESS_DISTANCE = 0.01
+#: The default ``settle`` time after a scene's duration, as a share of the duration.
+SETTLE_FRACTION = 0.5
 #: Wall seconds a scene may take per sim second before its run counts as stalled. A direct run
 #: has no real-time duty: on a loaded machine (2 cores, 8 campaigns) a 12 s scene took up to
 #: 260 s, ``hqp_dmp.run``'s default limit, and such timeouts counted as failures of the
@@ -57,8 +65,11 @@ _workspaces: dict[str, scenes.Workspace] = {}
 
 
 def prepare_scene(seed: int, index: int, duration: float = 12.0, stack: str = '',
-                  robot: str = DEFAULT_ROBOT) -> dict:
+                  robot: str = DEFAULT_ROBOT, settle: float | None = None) -> dict:
     """Draw and classify scene ``index`` of ``seed``; returns the job for :func:`run_scene`.
+
+    The scene is drawn for ``duration`` s and run for ``settle`` s more (default
+    ``SETTLE_FRACTION`` of the duration).
 
     Returns:
         ``{'scenario': scenario data, 'classification': {...}, 'scene': {...}}``, plain data.
@@ -68,8 +79,10 @@ def prepare_scene(seed: int, index: int, duration: float = 12.0, stack: str = ''
     workspace = _workspaces[robot]
     scene = scenes.generate_scene(seed, index, duration, stack, workspace)
     classification = scenes.classify(scene, workspace)
+    scenario = scene.to_scenario_dict()
+    scenario['duration'] = scene.duration + settle_time(duration, settle)
     return {
-        'scenario': scene.to_scenario_dict(),
+        'scenario': scenario,
         'classification': {'label': classification.label,
                            'avoidable': classification.avoidable,
                            'reasons': list(classification.reasons),
@@ -141,10 +154,23 @@ def run_scene(job: dict) -> dict:
             'summary': summary, 'scenario': job['scenario']}
 
 
+def settle_time(duration: float, settle: float | None) -> float:
+    """The time, s, a scene drawn for ``duration`` s runs on after it (``settle`` if given).
+
+    Raises:
+        ValueError: a negative or non-finite ``settle``.
+    """
+    if settle is None:
+        return SETTLE_FRACTION * float(duration)
+    if not 0.0 <= settle < float('inf'):
+        raise ValueError(f'settle must be >= 0 s, got {settle}')
+    return float(settle)
+
+
 def sweep_one(seed: int, index: int, duration: float, stack: str,
-              robot: str = DEFAULT_ROBOT) -> dict:
+              robot: str = DEFAULT_ROBOT, settle: float | None = None) -> dict:
     """Prepare and run scene ``index`` of ``seed`` on ``robot``."""
-    return run_scene(prepare_scene(seed, index, duration, stack, robot))
+    return run_scene(prepare_scene(seed, index, duration, stack, robot, settle))
 
 
 def _sweep_star(arguments: tuple) -> dict:
@@ -201,7 +227,7 @@ def run_ray(tasks: list[tuple], address: str) -> Iterator[dict]:
 def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
           ray_address: str | None = None, stack: str = '', duration: float = 12.0,
           worst_count: int = 5, progress: Callable[[str], None] | None = None,
-          robot: str = DEFAULT_ROBOT) -> dict:
+          robot: str = DEFAULT_ROBOT, settle: float | None = None) -> dict:
     """Run a campaign of ``count`` scenes and write its table, results and worst scenes.
 
     Args:
@@ -211,10 +237,12 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
         jobs: local worker processes (default: the cores); 1 runs in this process.
         ray_address: run on this Ray cluster instead.
         stack: controller stack preset for every scene ('' for the configured default).
-        duration: sim time of each scene, s.
+        duration: sim time each scene is drawn for, s.
         worst_count: how many worst scenes to write as scenario files.
         progress: called with a line per finished scene.
         robot: the arm of every scene (a shipped robot's name).
+        settle: sim time each scene runs on after ``duration``, s (default
+            ``SETTLE_FRACTION`` of it).
 
     Returns:
         ``{'meta': ..., 'table': ..., 'results': [rows], 'worst': [paths], 'errors': [rows]}``;
@@ -224,9 +252,10 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
         raise ValueError(f'count must be >= 1, got {count}')
     if not duration > 1.0:
         raise ValueError(f'duration must be > 1 s, got {duration}')
+    settle = settle_time(duration, settle)
     jobs = jobs or os.cpu_count() or 1
     os.makedirs(out_dir, exist_ok=True)
-    tasks = [(seed, index, float(duration), stack, robot) for index in range(count)]
+    tasks = [(seed, index, float(duration), stack, robot, settle) for index in range(count)]
     started = time.monotonic()
     results, errors = _collect(_rows(tasks, jobs, ray_address, out_dir), count, progress)
     wall = time.monotonic() - started
@@ -234,6 +263,7 @@ def sweep(count: int, seed: int, out_dir: str, jobs: int | None = None,
     worst_rows = worst(results, worst_count)
     worst_paths = write_worst(worst_rows, out_dir)
     meta = {'scenes': count, 'seed': seed, 'stack': stack or 'default', 'duration_s': duration,
+            'settle_s': settle,
             'robot': robot,
             'runner': f'ray {ray_address}' if ray_address else f'{jobs} local process(es)',
             'wall_time_s': wall, 'wall_time_per_scene_s': wall / count, 'errors': errors}
@@ -305,7 +335,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--stack', metavar='NAME', default='',
                         help='controller stack preset (default: config/controller.yaml)')
     parser.add_argument('--duration', type=float, default=12.0, metavar='S',
-                        help='sim seconds per scene (default 12)')
+                        help='sim seconds each scene is drawn for (default 12)')
+    parser.add_argument('--settle', type=float, metavar='S',
+                        help='sim seconds each scene runs on after its duration (default '
+                        f'{SETTLE_FRACTION:g} of the duration)')
     parser.add_argument('--robot', default=DEFAULT_ROBOT, choices=sorted(SHIPPED),
                         help=f'the arm of every scene (default {DEFAULT_ROBOT})')
     parser.add_argument('--worst', type=int, default=5, metavar='K',
@@ -320,6 +353,7 @@ def main(argv: list[str] | None = None) -> int:
         (options.scenes < 1, '--scenes must be >= 1'),
         (options.jobs is not None and options.jobs < 1, '--jobs must be >= 1'),
         (not options.duration > 1.0, '--duration must be > 1 s'),
+        (options.settle is not None and not options.settle >= 0.0, '--settle must be >= 0 s'),
         (options.worst < 0, '--worst must be >= 0')) if bad]
     if problems:
         print(f'hqp-dmp sweep: {problems[0]}', file=sys.stderr)
@@ -339,7 +373,7 @@ def main(argv: list[str] | None = None) -> int:
     outcome = sweep(options.scenes, options.seed, options.out, jobs=options.jobs,
                     ray_address=options.ray, stack=options.stack, duration=options.duration,
                     worst_count=options.worst, progress=functools.partial(print, flush=True),
-                    robot=options.robot)
+                    robot=options.robot, settle=options.settle)
     print(format_table(outcome['table']))
     for row in outcome['errors']:
         print(f'{row["name"]} did not run: {row["error"]}', file=sys.stderr)

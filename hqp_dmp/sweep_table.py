@@ -96,6 +96,7 @@ def format_report(meta: dict, table: dict, worst_rows: list[dict],
     """Render the markdown report: command, table, worst scenes (rows and their files)."""
     command = (f'hqp-dmp sweep --scenes {meta["scenes"]} --seed {meta["seed"]} '
                f'--duration {meta["duration_s"]:g}'
+               + (f' --settle {meta["settle_s"]:g}' if 'settle_s' in meta else '')
                + ('' if meta['stack'] == 'default' else f' --stack {meta["stack"]}')
                + ('' if meta.get('robot', DEFAULT_ROBOT) == DEFAULT_ROBOT
                   else f' --robot {meta["robot"]}'))

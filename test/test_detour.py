@@ -5,6 +5,9 @@ integrated exactly (q follows the reference) or held still, to check what the fo
 with each.
 """
 
+import json
+import os
+
 import numpy as np
 import pytest
 import yaml
@@ -13,15 +16,16 @@ from hqp_controller.controller import Controller
 from hqp_controller.detour import Detour, DetourConfig, FOLLOWING, PLANNING
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
-from hqp_controller.segment_distance import segment_distance
 from hqp_controller.stack_presets import load_stack, preset_path
 from hqp_controller.targets import Goal, JointTarget, Target
 from hqp_controller.tasks.base import TickState
 from hqp_controller.tasks.field import FieldTask
 from hqp_controller.tasks.reference import joint_tracking, ReferenceTask
 from diagnostic_msgs.msg import DiagnosticStatus
+from hqp_dmp.sweep import run_scene
 from hqp_dmp_ros.controller_status import status_level
 
+DATA = os.path.join(os.path.dirname(__file__), 'data')
 DT = 0.01
 #: The UR10's rest posture and a goal in front of it, with a sphere between them.
 Q_START = np.array([0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
@@ -163,24 +167,18 @@ def test_an_occupied_goal_plans_nothing_and_the_status_says_the_detour():
     assert level == DiagnosticStatus.OK and 'detour' in message
 
 
-def _closed_loop(stack, seconds=16.0):
-    """The arm integrated exactly (q += qd dt) towards a goal behind a sphere, from Q_START.
+def _run_frozen_scene(stack: str) -> dict:
+    """Run the sweep scene sweep_29_0006 in lockstep (MuJoCo, the three nodes) with ``stack``.
 
-    Returns the last output and the least capsule-surface clearance from the sphere, m.
+    The scene (a class-A miss of bench/results/sweep_goals.md: the arm comes to rest with a
+    link held by a static obstacle while tool0 is free) is frozen in test/data, so a change of
+    the scene generator does not change it.
     """
-    robot = RobotModel()
-    goal = robot.forward(Q_START + [3.0, 0.0, 0.0, 0.0, 0.0, 0.0]).tool_position
-    sphere = Ellipsoid.sphere(0.5 * (TOOL + goal), 0.25)
-    controller = Controller(stack)
-    q, least = Q_START.copy(), np.inf
-    for k in range(round(seconds / DT)):
-        output = controller.step(q, Goal(goal), [sphere], k * DT)
-        q = q + output.command * DT
-        kinematics = robot.forward(q)
-        for start, end, radius in zip(kinematics.segment_starts[1:],
-                                      kinematics.segment_ends[1:], kinematics.segment_radii):
-            least = min(least, segment_distance(start, end, sphere).distance - radius)
-    return output, least
+    with open(os.path.join(DATA, 'detour_scene_29_0006.json'), encoding='utf-8') as stream:
+        job = json.load(stream)
+    job['scenario']['stack'] = stack
+    job['scenario']['duration'] = 16.0
+    return run_scene(job)
 
 
 def test_a_detour_gets_the_arm_out_of_the_local_minimum_the_stack_alone_stays_in(tmp_path):
@@ -189,10 +187,9 @@ def test_a_detour_gets_the_arm_out_of_the_local_minimum_the_stack_alone_stays_in
     del config['detour']
     plain = tmp_path / 'plain.yaml'
     plain.write_text(yaml.safe_dump(config))
-    stuck, least = _closed_loop(str(plain))
-    assert stuck.diagnostics['goal_distance'] > 0.05 and stuck.diagnostics['blocked_by']
-    assert least > 0.0
-    arrived, least = _closed_loop('table_4_4_smooth')
-    assert arrived.diagnostics['goal_distance'] < 0.01 and not arrived.diagnostics['blocked_by']
-    assert arrived.diagnostics['detours_planned'] >= 1 and arrived.diagnostics['detour'] == ''
-    assert least > 0.0
+    stuck = _run_frozen_scene(str(plain))
+    assert not stuck['success'] and stuck['goal_error_m'] > 0.1 and stuck['blocked_reported']
+    assert stuck['summary']['detours_planned'] == 0
+    arrived = _run_frozen_scene('table_4_4_smooth')
+    assert arrived['success'] and arrived['summary']['detours_planned'] >= 1
+    assert arrived['contact_steps'] == 0 and arrived['min_clearance_m'] > 0.0

@@ -14,13 +14,14 @@
 # pulled back at 1 /s (inside it the level only damps, as the least-norm solution would).
 #
 # Beyond the thesis, a detour (hqp_controller/detour.py): once the arm has been reported blocked
-# for 1 s at rest short of a goal no obstacle occupies (a link held by an obstacle while tool0 is pulled
-# at the goal, the arm folded against the pedestal), a joint-space path to a free configuration
-# at the goal is planned (30 collision checks a tick, 5 cm from obstacles, 4 cm from the pedestal
-# and the floor, 1.5 cm between links) and followed at half the joint speed limits, every level
-# above the tracking level still in force.
+# for 0.5 s at rest (joints within 0.3 rad, tool0 no 1 cm closer) short of a goal no obstacle
+# occupies (a link held by an obstacle while tool0 is pulled at the goal, the arm folded against
+# the pedestal), a joint-space path to a free configuration at the goal is planned (50 collision
+# checks a tick, 5 cm from obstacles, 4 cm from the pedestal and the floor, 1.5 cm between links;
+# hqp_controller/detour_planner.py) and followed at up to the joint speed limits, within half
+# the acceleration limits, every level above the tracking level still in force.
 name: table_4_4_smooth
-detour: {after: 1.0, checks_per_tick: 30, max_checks: 20000, speed: 0.8, ramp: 0.5,
+detour: {after: 0.5, checks_per_tick: 50, max_checks: 20000, speed: 1.0, ramp: 0.5,
          obstacle_margin: 0.05, environment_margin: 0.04, self_margin: 0.015, horizon: 1.0,
          attempts: 2}
 levels:
