@@ -12,6 +12,10 @@ meshes ``/sim/clearance`` measures):
   reach of the shoulder;
 * the arm at the start is at least ``CLEARANCE`` clear of every obstacle at t = 0; in a scene
   whose goal is free, the arm at the goal configuration is too, over the last part of the run;
+* a moving obstacle is seen coming (:mod:`hqp_dmp.seen_coming`): with the arm at rest at the
+  start, none of the controller's hard avoidance rows against it is inside its braking envelope
+  (docs/latency_budget.md) from t = 0 until a tracker can first know its velocity, so the scene
+  could have begun earlier with the obstacle farther back on its line;
 * the goal configuration keeps the margins the controller keeps (:mod:`hqp_dmp.goal_margins`:
   its link capsules the stack's ``safety_distance`` clear of the environment and, in a scene whose
   goal is free, of the obstacles), so that a goal called free is free for the controller too;
@@ -47,6 +51,7 @@ from hqp_dmp.scene_model import (arm_geometry, ArmGeometry, ARRIVAL_FRACTION, AT
                                  GOAL_TOOL_RADIUS, MAX_SPEED, MIN_TRAVEL, MOVING_FRACTION,
                                  RADIUS_RANGE, REACH_RANGE, Scene, SceneObstacle, SELF_CLEARANCE,
                                  SHOULDER, SPEED_RANGE, TRACKING_FRACTION)
+from hqp_dmp.seen_coming import seen_coming
 import numpy as np
 
 #: The names this module gives (its own and those of the modules it is made of).
@@ -164,6 +169,8 @@ def _place_obstacles(rng: np.random.Generator, workspace: Workspace, count: int,
             else:
                 obstacle = _random_obstacle(rng, p_start, p_goal, travel_time)
             if not _clear_at(workspace, q_start, obstacle, np.zeros(1)):
+                continue
+            if not seen_coming(q_start, obstacle, margins.stack, geometry.robot):
                 continue
             if (column_distance(obstacle, duration, geometry.column_top,
                                 geometry.column_radius) < geometry.column_radius
