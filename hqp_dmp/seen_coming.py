@@ -102,7 +102,7 @@ def inside_envelope(q: Sequence[float], obstacles: Sequence[Ellipsoid], stack: s
 
 def seen_coming(q: Sequence[float], obstacle: SceneObstacle, stack: str = '',
                 robot: str = 'ur10') -> bool:
-    """Whether a moving ``obstacle`` stays outside the braking envelope of the arm at rest at ``q``.
+    """Whether a moving ``obstacle`` stays out of the braking envelope of the arm at rest at ``q``.
 
     Checked every ``CHECK_STEP`` s from t = 0 to :func:`seen_time` (module docstring); a static
     obstacle always passes.
@@ -120,4 +120,3 @@ def seen_coming(q: Sequence[float], obstacle: SceneObstacle, stack: str = '',
         if inside_envelope(q, [shape], stack, robot).any():
             return False
     return True
-
