@@ -29,7 +29,7 @@ def workspace() -> scenes.Workspace:
 
 
 def _flying_at_tool(q: np.ndarray, gap: float, speed: float) -> SceneObstacle:
-    """Return a 0.1 m sphere ``gap`` m beyond tool0 (away from the base), flying at it at ``speed``."""
+    """Return a 0.1 m sphere ``gap`` m beyond tool0 (away from the base) flying at it."""
     tool = capsule_arm().model.forward(q).capsule_starts[0]
     away = tool / np.linalg.norm(tool)
     center = tool + away * (0.1 + gap)
