@@ -1,8 +1,10 @@
 """hqp-dmp sweep: seeded scene generation, classification, a 20-scene campaign, Ray on loopback.
 
 The campaign tests assert that the table counts what the scenes' own results say, that a
-written worst scene reruns to the same summary through ``hqp-dmp run``'s code path, and (a strict
-xfail until issue 13's acceptance is met) that its avoidable scenes touch nothing.
+written worst scene reruns to the same summary through ``hqp-dmp run``'s code path, and that its
+avoidable scenes touch nothing (since moving obstacles are drawn seen coming,
+``hqp_dmp.seen_coming``: before, sweep_7_0012 of 4 s started with all four of its moving
+obstacles inside the braking envelope of the arm at rest, and two of them pinched the upper arm).
 """
 
 import importlib.util
@@ -218,11 +220,6 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
         assert f'| {label} | {table[label]["scenes"]} | {table[label]["success"]} |' in markdown
 
 
-@pytest.mark.xfail(strict=True, reason='issue 13 acceptance not met yet: in sweep_7_0012 two '
-                   'ellipsoids close on the upper arm from opposite sides at 0.25 m/s each and '
-                   'pinch it (-6 cm), the default stack prediction level (swept volumes) '
-                   'notwithstanding (bench/results/sweep_contacts.md); the scene classifier does '
-                   'not call such a pincer unavoidable')
 def test_campaign_avoidable_scenes_touch_nothing(campaign) -> None:
     # Every kind of sim ground-truth contact: obstacles, environment (pedestal, floor), self.
     _, outcome = campaign
