@@ -15,9 +15,9 @@ The rule (:func:`seen_coming`): a moving obstacle is drawn only if, with the arm
 start, **no hard avoidance row against it is inside its braking envelope from t = 0 until the
 tracker can first know its velocity** (t_seen = max(``MIN_SPAN``, deadband / speed), at most the
 velocity window): the controller's own rows (``collision_avoidance`` with the stack's hard-level
-parameters, its latency, the robot's qd_max and qdd_max, the arm at rest, 100 Hz), evaluated
-with the static ``activation`` set to 0, are all unbounded at the obstacle's positions over
-[0, t_seen]. So the scene could have begun earlier, with the obstacle farther back on its line,
+parameters, its latency, the robot's qd_max and qdd_max, the arm at rest, the node's control
+rate), evaluated with the static ``activation`` set to 0, are all unbounded at the obstacle's
+positions over [0, t_seen]. So the scene could have begun earlier, with the obstacle farther back on its line,
 and the controller would have seen it and had its velocity before it came within braking
 distance. Static obstacles keep the ``CLEARANCE`` rule (the arm at rest meets their rows).
 
@@ -36,12 +36,19 @@ from hqp_controller.tasks.collision_avoidance import collision_avoidance, Collis
 from hqp_dmp.goal_margins import capsule_arm, default_stack
 from hqp_dmp.scene_model import CHECK_STEP, SceneObstacle
 from hqp_dmp_ros.obstacle_tracker import MIN_SPAN, ObstacleTracker
+from hqp_dmp_ros.package_files import package_path
 import numpy as np
+import yaml
 
-#: Control period the envelope is computed for, s (config/controller.yaml's 100 Hz).
-DT = 0.01
-#: Inequality gain of the rows (config/controller.yaml's ``kappa``; it does not change which rows
-#: are on).
+
+@functools.lru_cache(maxsize=None)
+def control_period() -> float:
+    """Return the controller node's default control period, s (config/controller.yaml's rate)."""
+    with open(package_path('config', 'controller.yaml'), encoding='utf-8') as stream:
+        return 1.0 / float(yaml.safe_load(stream)['controller']['ros__parameters']['rate'])
+
+
+#: Inequality gain of the rows (it does not change which rows are on, only their bounds).
 KAPPA = 0.2
 
 
@@ -91,10 +98,11 @@ def inside_envelope(q: Sequence[float], obstacles: Sequence[Ellipsoid], stack: s
     safety = float(params['safety_distance'])
     latency = float(params.get('latency', LATENCY))
     n = len(description.joint_names)
-    braking = Braking(np.zeros(n), np.asarray(description.qdd_max, dtype=float), DT, latency,
+    dt = control_period()
+    braking = Braking(np.zeros(n), np.asarray(description.qdd_max, dtype=float), dt, latency,
                       safety, np.asarray(description.qd_max, dtype=float))
     rows = collision_avoidance(arm.model.forward(np.asarray(q, dtype=float)), list(obstacles),
-                               KAPPA, DT, safety_distance=safety, activation=0.0,
+                               KAPPA, dt, safety_distance=safety, activation=0.0,
                                segments=bool(params['segments']), tool=bool(params['tool']),
                                tool_radius=float(params['tool_radius']), braking=braking)
     return np.isfinite(rows.lower)
