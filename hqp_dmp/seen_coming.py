@@ -17,9 +17,10 @@ tracker can first know its velocity** (t_seen = max(``MIN_SPAN``, deadband / spe
 velocity window): the controller's own rows (``collision_avoidance`` with the stack's hard-level
 parameters, its latency, the robot's qd_max and qdd_max, the arm at rest, the node's control
 rate), evaluated with the static ``activation`` set to 0, are all unbounded at the obstacle's
-positions over [0, t_seen]. So the scene could have begun earlier, with the obstacle farther back on its line,
-and the controller would have seen it and had its velocity before it came within braking
-distance. Static obstacles keep the ``CLEARANCE`` rule (the arm at rest meets their rows).
+positions over [0, t_seen]. So the scene could have begun earlier, with the obstacle farther
+back on its line, and the controller would have seen it and had its velocity before it came
+within braking distance. Static obstacles keep the ``CLEARANCE`` rule (the arm at rest meets
+their rows).
 
 This is a rule of how scenes are drawn, not a class of outcomes: a scene file is classified as
 before (``hqp_dmp.scenes.classify``).
