@@ -47,8 +47,8 @@ from hqp_dmp.sweep_table import (CLASSES, cm, format_report, format_table, tabul
                                  write_worst)
 
 __all__ = ['CLASSES', 'contact_steps', 'format_report', 'format_table', 'isolated_ros', 'main',
-           'prepare_scene', 'run_local', 'run_ray', 'run_scene', 'SUCCESS_DISTANCE', 'sweep',
-           'sweep_one', 'tabulate', 'worst', 'write_worst']
+           'prepare_scene', 'run_local', 'run_ray', 'run_scene', 'settle_time', 'SUCCESS_DISTANCE',
+           'sweep', 'sweep_one', 'tabulate', 'worst', 'write_worst']
 
 #: Goal error of a success, m.
 SUCCESS_DISTANCE = 0.01

@@ -23,7 +23,8 @@ import time
 from hqp_dmp import scenes
 from hqp_dmp.run import run
 from hqp_dmp.scenario import Scenario
-from hqp_dmp.sweep import CLASSES, isolated_ros, main, SUCCESS_DISTANCE, sweep, tabulate
+from hqp_dmp.sweep import (CLASSES, isolated_ros, main, prepare_scene, settle_time,
+                            SUCCESS_DISTANCE, sweep, tabulate)
 import numpy as np
 import pytest
 
@@ -172,7 +173,13 @@ def test_bad_arguments_are_refused(tmp_path) -> None:
         scenes.generate(0, 0)
     assert main(['--scenes', '0', '--out', str(tmp_path)]) == 2
     assert main(['--stack', 'no_such_stack', '--out', str(tmp_path)]) == 2
+    assert main(['--settle', '-1', '--out', str(tmp_path)]) == 2
     assert not os.listdir(tmp_path)
+    with pytest.raises(ValueError, match='settle'):
+        settle_time(12.0, float('nan'))
+    assert settle_time(12.0, None) == 6.0 and settle_time(12.0, 0.0) == 0.0
+    job = prepare_scene(SEED, 0, 4.0, settle=1.5)
+    assert job['scenario']['duration'] == 5.5
 
 
 @pytest.fixture(scope='module')
@@ -198,7 +205,9 @@ def test_campaign_table_counts_the_scene_results(campaign) -> None:
         assert row['approaching'] == (not row['success'] and not row['blocked_reported'] and (
             row['summary']['approach_last_second_m'] or 0.0) >= SUCCESS_DISTANCE)
         if not row['stalled']:
-            assert row['sim_time_s'] == pytest.approx(CAMPAIGN_DURATION, abs=0.011)
+            # Drawn for the duration, run for half of it more (the default settle time).
+            assert outcome['meta']['settle_s'] == 0.5 * CAMPAIGN_DURATION
+            assert row['sim_time_s'] == pytest.approx(1.5 * CAMPAIGN_DURATION, abs=0.011)
     table = written['table']
     for label in CLASSES:
         mine = [row for row in rows if row['label'] == label]
