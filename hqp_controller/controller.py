@@ -312,7 +312,7 @@ class Controller:
         return blocked
 
     def _detour_diagnostics(self, diagnostics: Dict[str, Any]) -> None:
-        """The detour's state; an arm on its way round is not blocked."""
+        """Add the detour's state to the diagnostics; an arm on its way round is not blocked."""
         detour = self.detour
         diagnostics['detour'] = detour.status
         diagnostics['detours_planned'] = detour.planned

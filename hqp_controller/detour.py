@@ -95,7 +95,7 @@ class DetourConfig:
             ValueError: an unknown key, or a value out of its range.
         """
         if not isinstance(mapping, Mapping):
-            raise ValueError(f'a stack\'s detour must be a mapping, got {mapping!r}')
+            raise ValueError(f"a stack's detour must be a mapping, got {mapping!r}")
         names = {f.name: f.type for f in fields(cls)}
         unknown = sorted(set(mapping) - set(names))
         if unknown:
@@ -162,7 +162,7 @@ class Detour:
     def reference(self, q: np.ndarray, tool: np.ndarray, goal: Optional[np.ndarray],
                   obstacles: Sequence[Ellipsoid], blocked: str, t: float,
                   dt: float) -> Optional[JointTarget]:
-        """This tick's joint-space reference, or None when no detour is followed.
+        """Return this tick's joint-space reference, or None when no detour is followed.
 
         Args:
             q: (n,) measured joint positions, rad.
@@ -253,7 +253,7 @@ class Detour:
         self.status = FOLLOWING
 
     def _point(self, tau: float) -> np.ndarray:
-        """The path's configuration (n,) rad at path time ``tau``, s."""
+        """Return the path's configuration (n,) rad at path time ``tau``, s."""
         path, ends = self._path, self._ends
         if not len(ends) or tau >= ends[-1]:
             return path[-1].copy()
@@ -264,7 +264,7 @@ class Detour:
         return path[index] + share * (path[index + 1] - path[index])
 
     def _follow(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
-        """The path's reference this tick; None once arrived, or given up when stalled."""
+        """Return the path's reference this tick; None once arrived, or given up when stalled."""
         total = float(self._ends[-1]) if len(self._ends) else 0.0
         here = self._point(self._tau)
         if self._tau >= total and float(np.max(np.abs(q - here))) <= ARRIVED:

@@ -92,7 +92,7 @@ class Stack:
         self.levels = list(levels)
         self.name = name
         if detour is not None and not isinstance(detour, Mapping):
-            raise ValueError(f'a stack\'s detour must be a mapping, got {detour!r}')
+            raise ValueError(f"a stack's detour must be a mapping, got {detour!r}")
         self.detour = None if detour is None else dict(detour)
 
     @classmethod
@@ -142,7 +142,7 @@ class Stack:
         return cls(levels, str(config.get('name', '')), config.get('detour'))
 
     def task(self, type_name: str) -> Optional[Task]:
-        """The first task of type ``type_name``, or None."""
+        """Return the first task of type ``type_name``, or None."""
         for level in self.levels:
             for task in level.tasks:
                 if task.type_name == type_name:

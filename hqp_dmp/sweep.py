@@ -155,7 +155,7 @@ def run_scene(job: dict) -> dict:
 
 
 def settle_time(duration: float, settle: float | None) -> float:
-    """The time, s, a scene drawn for ``duration`` s runs on after it (``settle`` if given).
+    """Return the time, s, a scene drawn for ``duration`` s runs on after it (``settle`` if given).
 
     Raises:
         ValueError: a negative or non-finite ``settle``.

@@ -8,10 +8,7 @@ with each.
 import json
 import os
 
-import numpy as np
-import pytest
-import yaml
-
+from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.controller import Controller
 from hqp_controller.detour import Detour, DetourConfig, FOLLOWING, PLANNING
 from hqp_controller.obstacles import Ellipsoid
@@ -21,9 +18,11 @@ from hqp_controller.targets import Goal, JointTarget, Target
 from hqp_controller.tasks.base import TickState
 from hqp_controller.tasks.field import FieldTask
 from hqp_controller.tasks.reference import joint_tracking, ReferenceTask
-from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_dmp.sweep import run_scene
 from hqp_dmp_ros.controller_status import status_level
+import numpy as np
+import pytest
+import yaml
 
 DATA = os.path.join(os.path.dirname(__file__), 'data')
 DT = 0.01
@@ -84,7 +83,7 @@ def test_a_joint_target_replaces_the_tool_rows_and_rests_the_fields():
 
 
 def _blocked_detour(robot, obstacles, goal, **config):
-    """A detour fed 'blocked' until it plans; returns it and the first reference."""
+    """Return a detour fed 'blocked' until it plans, its first reference and the time."""
     detour = Detour(DetourConfig(after=0.5, checks_per_tick=200, **config), robot)
     t = 0.0
     for _ in range(2000):

@@ -24,7 +24,7 @@ from hqp_dmp import scenes
 from hqp_dmp.run import run
 from hqp_dmp.scenario import Scenario
 from hqp_dmp.sweep import (CLASSES, isolated_ros, main, prepare_scene, settle_time,
-                            SUCCESS_DISTANCE, sweep, tabulate)
+                           SUCCESS_DISTANCE, sweep, tabulate)
 import numpy as np
 import pytest
 
