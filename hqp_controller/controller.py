@@ -85,9 +85,11 @@ class Controller:
         self._obstacles = ObstacleSet()
         self.detour: Optional[Detour] = None
         if self.stack.detour is not None:
-            environment_task = self.stack.task('environment_avoidance')
+            # The environment file the stack's tasks read (an installed package passes its own).
+            given = config.task_parameters.get('environment_avoidance') or {}
+            environment_file = str(given.get('environment') or '')
             self.detour = Detour(DetourConfig.from_mapping(self.stack.detour), self.robot,
-                                 getattr(environment_task, 'environment', None))
+                                 environment_file)
         self._unoccupied_block = ''
         self.reset()
 

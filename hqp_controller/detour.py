@@ -29,7 +29,7 @@ import math
 from typing import Any, Mapping, Optional, Sequence
 
 from hqp_controller.detour_planner import DetourPlanner
-from hqp_controller.environment import Environment
+from hqp_controller.environment import load as load_environment
 from hqp_controller.free_space import FreeSpace
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
@@ -128,15 +128,16 @@ class Detour:
     Args:
         config: the stack's ``detour`` section.
         robot: the controller's arm (limits, kinematics).
-        environment: the pedestal and floor the stack avoids; None: the default environment.
+        environment_file: the environment YAML the stack avoids (its pedestal also places the
+            arm's collision hulls); '' for the source tree's ``config/environment.yaml``.
     """
 
     def __init__(self, config: DetourConfig, robot: RobotModel,
-                 environment: Optional[Environment] = None) -> None:
+                 environment_file: str = '') -> None:
         self.config = config
         self.robot = robot
-        self.environment = environment
-        self._self_model = SelfCollisionModel(robot.description)
+        self.environment = load_environment(environment_file or None)
+        self._self_model = SelfCollisionModel(robot.description, environment_file)
         speeds = config.speed * robot.qd_max
         #: (n,) joint speeds along the path at full path speed, rad/s.
         self._speeds = speeds

@@ -180,7 +180,8 @@ class PoseTask(Task):
     type_name = 'pose'
     defaults = {'name': None, 'mode': 'auto', 'tracking_gain': 10.0, 'attractor_gain': 1.0,
                 'attractor_shape': 'combined', 'attractor_radius': 0.3,
-                'attractor_frame': 'cartesian', 'orientation_gain': 10.0, 'orientation': None}
+                'attractor_frame': 'cartesian', 'joint_gain': 2.0, 'orientation_gain': 10.0,
+                'orientation': None}
 
     def __init__(self, **params: Any) -> None:
         super().__init__(**params)
