@@ -165,8 +165,8 @@ class Controller:
         kinematics = self.robot.forward(q)  # raises ValueError unless q is n finite numbers
         reference = target
         if self.detour is not None:
-            aim = target.position if goal is None and isinstance(target, Goal) else goal
-            joint_target = self.detour.reference(kinematics.q, kinematics.tool_position, aim,
+            joint_target = self.detour.reference(kinematics.q, kinematics.tool_position,
+                                                 _movement_goal(target, goal),
                                                  obstacles, self._unoccupied_block, float(t),
                                                  self.dt)
             if joint_target is not None:
@@ -305,8 +305,7 @@ class Controller:
         goal, an attractor's) is checked for an obstacle occupying it: a tracked target passing
         through an obstacle's margin on its way is not the end of the movement.
         """
-        if goal is None and isinstance(target, Goal):
-            goal = target.position
+        goal = _movement_goal(target, goal)
         aim = goal if goal is not None else (None if target is None else target.position)
         occupied = '' if goal is None else occupying(goal, obstacles, self.goal_clearance)
         blocked = self._blocked.update(tool, aim, solve.binding, solve.limits, occupied)
@@ -409,6 +408,14 @@ class Controller:
         self._qd_before = self._qd_previous
         self._qd_previous = command
         return command.copy()
+
+
+def _movement_goal(target: Optional[Union[Target, Goal]],
+                   goal: Optional[np.ndarray]) -> Optional[np.ndarray]:
+    """Return the movement's goal (3,) m: ``goal``, else an attractor's, else None."""
+    if goal is None and isinstance(target, Goal):
+        return target.position
+    return goal
 
 
 # What Controller._clip_command returns instead of a command (compared by identity).

@@ -227,7 +227,7 @@ class Detour:
         if float(np.max(np.abs(q - self._blocked_at))) > self.config.still:
             self._attempts -= 1
             self.planned -= 1
-            self.status, self._planner, self._blocked_since = '', None, None
+            self._end()
             return None
         planner.advance(self.config.checks_per_tick)
         if planner.plan is not None:
@@ -268,14 +268,12 @@ class Detour:
         """Return the path's reference this tick; None once arrived, or given up when stalled."""
         total = float(self._ends[-1]) if len(self._ends) else 0.0
         here = self._point(self._tau)
-        if self._tau >= total and float(np.max(np.abs(q - here))) <= ARRIVED:
-            self.status = ''
-            self._path = None
-            self._blocked_since = None
+        lag = float(np.max(np.abs(q - here)))
+        if self._tau >= total and lag <= ARRIVED:
+            self._end()
             return None
         accel = self._path_acceleration
-        lagging = float(np.max(np.abs(q - here))) > self.config.lag
-        if lagging:
+        if lag > self.config.lag:
             rate = max(0.0, self._rate - accel * dt)
         else:
             rate = min(1.0, self._rate + accel * dt)
@@ -292,9 +290,13 @@ class Detour:
         return JointTarget(following, (following - here) / dt)
 
     def _give_up(self) -> None:
+        """Stop planning or following, counted as failed."""
+        self.failed += 1
+        self._end()
+
+    def _end(self) -> None:
         """Stop planning or following; another attempt needs the arm blocked again."""
         self.status = ''
-        self.failed += 1
         self._planner = None
         self._path = None
         self._blocked_since = None

@@ -141,14 +141,6 @@ class Stack:
             levels.append(LevelSpec(str(level.get('name', f'level_{index}')), built))
         return cls(levels, str(config.get('name', '')), config.get('detour'))
 
-    def task(self, type_name: str) -> Optional[Task]:
-        """Return the first task of type ``type_name``, or None."""
-        for level in self.levels:
-            for task in level.tasks:
-                if task.type_name == type_name:
-                    return task
-        return None
-
     def reset(self) -> None:
         """Reset every task's state."""
         for level in self.levels:

@@ -42,6 +42,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from hqp_controller.cycle_schedule import CycleSchedule
+from hqp_controller.detour import FOLLOWING
 from hqp_controller.nearest_obstacles import arm_points
 from hqp_controller.targets import Goal, Target
 from hqp_controller.tasks.orientation import uses_orientation
@@ -332,7 +333,7 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         failed = self._diagnostics.get('detours_failed', 0)
         if detour:
             self.get_logger().info(f'detour: {detour} a joint-space path round the block')
-        elif self._detour == 'following' or failed > self._detours_failed:
+        elif self._detour == FOLLOWING or failed > self._detours_failed:
             outcome = 'given up' if failed > self._detours_failed else 'path followed'
             self.get_logger().info(f'detour ended: {outcome}')
         self._detour, self._detours_failed = detour, failed

@@ -10,6 +10,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hqp_controller.blocked import describe as describe_blocked
+from hqp_controller.detour import FOLLOWING, PLANNING
 import numpy as np
 
 WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'step_cpu_us', 'solve_time_us')
@@ -96,10 +97,10 @@ def status_level(controlling: bool, watchdog: str, reference: str, faulted: bool
                                        f'clamped {diagnostics.get("clamped")}, '
                                        f'error {diagnostics.get("error")!r}')
     if diagnostics.get('blocked_by'):
-        planning = '; planning a detour' if diagnostics.get('detour') == 'planning' else ''
+        planning = '; planning a detour' if diagnostics.get('detour') == PLANNING else ''
         return DiagnosticStatus.WARN, (f'blocked by {describe_blocked(diagnostics["blocked_by"])}'
                                        f'{planning}; {reference}')
-    if diagnostics.get('detour') == 'following':
+    if diagnostics.get('detour') == FOLLOWING:
         return DiagnosticStatus.OK, f'following a detour round a block; {reference}'
 
     if counters['other_joint_state_publishers']:
