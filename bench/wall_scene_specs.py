@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import math
 
 from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp import scenes
+from hqp_dmp import scenes, sweep
 import numpy as np
 from ur10_sim_bridge.sim import UR10Sim
 
@@ -18,7 +18,7 @@ HEAD_ON = {'x': (1.0, 0.0, 0.0), 'y': (0.0, 1.0, 0.0), 'z': (0.0, 0.0, -1.0),
 HEAD_ON_SPEED, HEAD_ON_RADIUS, HEAD_ON_DISTANCE, HEAD_ON_VANISH = 0.3, 0.1, 0.6, 3.0
 STATIC_SIDES = {'below': (0.0, 0.0, -1.0), 'beside': (1.0, -1.0, 0.0)}
 STATIC_RADIUS, STATIC_CLEARANCE = 0.1, 0.05
-#: s of wall time each kind of scene runs after its start.
+#: s of wall time each kind of scene is drawn for (sweep scenes then settle as the sweep's do).
 SECONDS = {'head_on': 5.0, 'static_jitter': 6.0, 'sweep': 12.0}
 #: s: the motion of a static-jitter scene is measured from here on (start-up transients out).
 STILL_FROM = 1.0
@@ -36,6 +36,7 @@ class WallScene:
         obstacles: the true obstacles (``scenes.SceneObstacle``, moving from t = 0).
         vanish: s after which the obstacles are removed (inf: never).
         label: the scene's class (``scenes.classify``'s label for sweep scenes).
+        seconds: s of wall time it runs after its start.
     """
 
     name: str
@@ -45,6 +46,7 @@ class WallScene:
     obstacles: list
     vanish: float = math.inf
     label: str = 'avoidable, goal free'
+    seconds: float = 0.0
 
 
 def _still_scenario(name: str, seconds: float) -> dict:
@@ -83,13 +85,14 @@ def make_scenes(count: int, seed: int) -> list[WallScene]:
         center = tool + unit * (HEAD_ON_DISTANCE + HEAD_ON_RADIUS)
         chosen.append(WallScene(
             f'head_on_{axis}', 'head_on', _still_scenario(f'head_on_{axis}', SECONDS['head_on']),
-            tool, [_sphere(center, HEAD_ON_RADIUS, -HEAD_ON_SPEED * unit)], HEAD_ON_VANISH))
+            tool, [_sphere(center, HEAD_ON_RADIUS, -HEAD_ON_SPEED * unit)], HEAD_ON_VANISH,
+            seconds=SECONDS['head_on']))
     for side, direction in STATIC_SIDES.items():
         center = _at_clearance(sim, tool, np.asarray(direction), STATIC_RADIUS, STATIC_CLEARANCE)
         chosen.append(WallScene(
             f'static_jitter_{side}', 'static_jitter',
             _still_scenario(f'static_jitter_{side}', SECONDS['static_jitter']), tool,
-            [_sphere(center, STATIC_RADIUS)]))
+            [_sphere(center, STATIC_RADIUS)], seconds=SECONDS['static_jitter']))
     sim.close()
     workspace = scenes.Workspace()
     index = 0
@@ -99,7 +102,10 @@ def make_scenes(count: int, seed: int) -> list[WallScene]:
         classification = scenes.classify(scene, workspace)
         if not classification.avoidable:
             continue
-        chosen.append(WallScene(scene.name, 'sweep', scene.to_scenario_dict(),
-                                np.array(scene.goal), list(scene.obstacles),
-                                label=classification.label))
+        # Run on as `hqp-dmp sweep` runs its scenes, so that a detour has time to finish.
+        seconds = scene.duration + sweep.settle_time(scene.duration, None)
+        scenario = {**scene.to_scenario_dict(), 'duration': seconds}
+        chosen.append(WallScene(scene.name, 'sweep', scenario, np.array(scene.goal),
+                                list(scene.obstacles), label=classification.label,
+                                seconds=seconds))
     return chosen[:count]

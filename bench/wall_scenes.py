@@ -72,7 +72,7 @@ from results_file import publish  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, String, UInt32  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from wall_scene_report import report  # noqa: E402
-from wall_scene_specs import make_scenes, SECONDS, STILL_FROM, WallScene  # noqa: E402
+from wall_scene_specs import make_scenes, STILL_FROM, WallScene  # noqa: E402
 import yaml  # noqa: E402
 
 TRUTH_TOPIC = '/sim/true_obstacles'
@@ -268,7 +268,7 @@ def _drain(user: User) -> None:
 def run_scene(user: User, scene: WallScene, directory: str, args: argparse.Namespace,
               index: int) -> dict[str, Any]:
     """Run one scene with its three processes; return its row."""
-    seconds = SECONDS[scene.kind]
+    seconds = scene.seconds
     user.reset()
     processes = _start(scene, directory, args)
     try:
