@@ -28,7 +28,7 @@ more than the search of a warm call itself.
 
 from typing import Tuple
 
-from hqp_controller.hcod import decompose, multipliers, primal
+from hqp_controller.hcod import decompose_into, multipliers_into, primal_into
 from hqp_controller.jit import (compiled, FLAGS, FLOAT, INDICES, INT, MATRIX, STATUS,
                                 STATUS_MATRIX, VECTOR)
 import numpy as np
@@ -45,23 +45,22 @@ _EQUALITY = 2
 _BLOCKED = -2
 
 
-@compiled(MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, INT, INDICES, INT)
+@compiled(MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, INT, INDICES, MATRIX,
+          VECTOR, VECTOR, INDICES)
 def _gather(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: np.ndarray,
             b5: np.ndarray, b6: np.ndarray, b7: np.ndarray, count: int, ends: np.ndarray,
-            n: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+            A: np.ndarray, lo: np.ndarray, up: np.ndarray, level: np.ndarray) -> float:
     """Stack the first ``count`` blocks (m_k, n + 2) ``[A_k, lower_k, upper_k]``.
 
+    Writes A (M, n), the bounds ``lo``, ``up`` (M,) and the level of each row ``level`` (M,)
+    from the cumulative row counts ``ends`` (p,); the width of ``A`` is the number of
+    variables (the unused blocks may have any width).
+
     Returns:
-        ``(A, lo, up, level, magnitude)``: A (M, n), the bounds (M,), the level of each row
-        (M,) int64 from the cumulative row counts ``ends`` (p,), and ``max(1, max |A|)``.
-        ``n`` is the number of variables: the unused blocks may have any width.
+        ``max(1, max |A|)``.
     """
     blocks = (b0, b1, b2, b3, b4, b5, b6, b7)
-    total = ends[-1] if ends.size else 0
-    A = np.empty((total, n))
-    lo = np.empty(total)
-    up = np.empty(total)
-    level = np.empty(total, dtype=np.int64)
+    n = A.shape[1]
     magnitude = 1.0
     i = 0
     k = 0
@@ -77,7 +76,7 @@ def _gather(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: 
                 A[i, j] = block[r, j]
                 magnitude = max(magnitude, abs(block[r, j]))
             i += 1
-    return A, lo, up, level, magnitude
+    return magnitude
 
 
 @compiled(VECTOR, VECTOR)
@@ -93,20 +92,16 @@ def _default_cap(lo: np.ndarray, up: np.ndarray) -> int:
     return DEFAULT_CAP + 2 * bounded
 
 
-@compiled(VECTOR, VECTOR, STATUS, FLOAT)
-def _start(lo: np.ndarray, up: np.ndarray, status: np.ndarray,
-           feasibility_tol: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+@compiled(VECTOR, VECTOR, STATUS, FLOAT, VECTOR, VECTOR, VECTOR)
+def _start(lo: np.ndarray, up: np.ndarray, status: np.ndarray, feasibility_tol: float,
+           target: np.ndarray, ub: np.ndarray, lb: np.ndarray) -> None:
     """Mark the equalities and drop remembered bounds that became infinite (``status``, in place).
 
-    Equalities come from the current bounds, not from memory. Returns ``(target, ub, lb)``
+    Equalities come from the current bounds, not from memory. Writes ``target``, ``ub``, ``lb``
     (M,): the value each row is held at when active, and the bounds beyond which an inactive row
     counts as violated (infinite for active rows, which never block).
     """
-    total = lo.size
-    target = np.empty(total)
-    ub = np.empty(total)
-    lb = np.empty(total)
-    for i in range(total):
+    for i in range(lo.size):
         if lo[i] == up[i]:
             status[i] = _EQUALITY
         elif status[i] == _EQUALITY:
@@ -116,7 +111,6 @@ def _start(lo: np.ndarray, up: np.ndarray, status: np.ndarray,
             status[i] = _INACTIVE
         ub[i] = up[i] + feasibility_tol if status[i] == _INACTIVE else np.inf
         lb[i] = lo[i] - feasibility_tol if status[i] == _INACTIVE else -np.inf
-    return target, ub, lb
 
 
 @compiled(STATUS, INDICES, INDICES, INDICES)
@@ -134,10 +128,11 @@ def _held(status: np.ndarray, level: np.ndarray, rows: np.ndarray, counts: np.nd
 
 
 @compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, STATUS, VECTOR, VECTOR,
-          VECTOR)
+          VECTOR, VECTOR)
 def _step_to_blocker(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray,
                      ub: np.ndarray, lb: np.ndarray, level: np.ndarray, status: np.ndarray,
-                     target: np.ndarray, x: np.ndarray, x_star: np.ndarray) -> bool:
+                     target: np.ndarray, x: np.ndarray, x_star: np.ndarray,
+                     taus: np.ndarray) -> bool:
     """Inner loop: step towards ``x_star`` up to the first blocking row (Eq. 2.38-2.39).
 
     ``x``, ``Ax``, ``status``, ``target``, ``ub`` and ``lb`` are updated in place: the row that
@@ -145,12 +140,13 @@ def _step_to_blocker(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np
     current point blocks at once (step 0, as in Escande's slack form); all such rows of the
     deciding level are activated together, which saves one iteration each. Ties go to the
     highest-priority level, then the row the optimum violates most, then the lowest index.
+    ``taus`` (M,) is scratch space.
 
     Returns:
         True when a row blocked (``x_star`` violates an inactive row), False otherwise.
     """
     total = Ax.size
-    taus = np.full(total, np.inf)
+    taus[:] = np.inf
     pick = -1
     best_tau = 0.0
     best_level = 0
@@ -191,15 +187,18 @@ def _step_to_blocker(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np
 
 
 @compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
-          VECTOR, VECTOR, INDICES, STATUS, FLOAT)
+          VECTOR, VECTOR, INDICES, STATUS, FLOAT, MATRIX, MATRIX, VECTOR, VECTOR, MATRIX)
 def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
              counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
              T: np.ndarray, U: np.ndarray, tau: np.ndarray, residual: np.ndarray,
-             rows: np.ndarray, status: np.ndarray, dual_tol: float) -> Tuple[int, int]:
+             rows: np.ndarray, status: np.ndarray, dual_tol: float, scratch: np.ndarray,
+             G: np.ndarray, z: np.ndarray, u: np.ndarray, lam: np.ndarray) -> Tuple[int, int]:
     """Outer loop: the active inequality rows whose deciding multiplier has the wrong sign.
 
     The first problem of the cascade in which a row's multiplier is non-zero decides (a
-    strictly violated row's own multiplier is its slack, Eq. 2.23).
+    strictly violated row's own multiplier is its slack, Eq. 2.23). ``scratch`` (p + 1, Ma),
+    ``G``, ``z``, ``u`` are the scratch space of :func:`hcod.multipliers_into`; ``lam``
+    (Ma, p + 1) receives the multipliers.
 
     Returns:
         ``(lowest, best)``: indices into the stacked rows of the lowest-indexed wrong row (the
@@ -211,7 +210,8 @@ def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
         inequalities += status[rows[a]] * status[rows[a]] == 1
     if inequalities == 0:
         return -1, -1
-    lam = multipliers(W, order, V, beta, counts, first, rank, y, T, U, tau, residual)
+    multipliers_into(W, order, V, beta, counts, first, rank, y, T, U, tau, residual, scratch, G,
+                     z, u, lam)
     lowest = -1
     best = -1
     best_first = 0
@@ -248,16 +248,14 @@ def _times(A: np.ndarray, x: np.ndarray, Ax: np.ndarray) -> None:
         Ax[i] = s
 
 
-@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES)
+@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, VECTOR)
 def _move_to(x_star: np.ndarray, Ax_star: np.ndarray, x: np.ndarray, Ax: np.ndarray,
-             target: np.ndarray, rows: np.ndarray) -> np.ndarray:
+             target: np.ndarray, rows: np.ndarray, residual: np.ndarray) -> None:
     """Take the full step (``x = x_star``, ``Ax = Ax_star``); the held ``rows``' residuals."""
     x[:] = x_star
     Ax[:] = Ax_star
-    residual = np.empty(rows.size)
     for a in range(rows.size):
         residual[a] = Ax[rows[a]] - target[rows[a]]
-    return residual
 
 
 @compiled(STATUS_MATRIX, INT, STATUS)
@@ -287,29 +285,39 @@ def _finish(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray, status: np.ndarray,
 
 
 @compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, STATUS, VECTOR, VECTOR,
-          inline=True)
+          VECTOR, VECTOR, inline=True)
 def _origin_blocked(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray,
                     ub: np.ndarray, lb: np.ndarray, level: np.ndarray, status: np.ndarray,
-                    target: np.ndarray, x: np.ndarray) -> bool:
+                    target: np.ndarray, x: np.ndarray, origin: np.ndarray,
+                    taus: np.ndarray) -> bool:
     """Nothing held: the optimum is x = 0 (``Ax_star`` zeroed) unless that violates a row.
+
+    ``origin`` (n,) and ``taus`` (M,) are scratch space.
 
     Returns:
         Whether a row blocked the step to it (:func:`_step_to_blocker`); otherwise x = 0.
     """
     Ax_star[:] = 0.0
-    if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x,
-                        np.zeros(x.size)):
+    origin[:] = 0.0
+    if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, origin, taus):
         return True
     x[:] = 0.0
     return False
 
 
+@compiled(INT, INT, INT)
+def _iteration_floats(total: int, n: int, p: int) -> int:
+    """Floats of the workspace of one eHQP iteration with up to ``total`` rows held."""
+    return 3 * total * n + 6 * total + 2 * (p + 1) * total + n * n + (p + 5) * n
+
+
 @compiled(MATRIX, VECTOR, INDICES, INDICES, FLOAT, FLOAT, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR,
-          VECTOR, INDICES, STATUS, VECTOR, inline=True)
+          VECTOR, INDICES, STATUS, VECTOR, VECTOR, INDICES, inline=True)
 def _ehqp_step(A: np.ndarray, target: np.ndarray, held_rows: np.ndarray, counts: np.ndarray,
                tol: float, dual_tol: float, Ax: np.ndarray, Ax_star: np.ndarray,
                lo: np.ndarray, up: np.ndarray, ub: np.ndarray, lb: np.ndarray,
-               level: np.ndarray, status: np.ndarray, x: np.ndarray) -> Tuple[int, int]:
+               level: np.ndarray, status: np.ndarray, x: np.ndarray, floats: np.ndarray,
+               ints: np.ndarray) -> Tuple[int, int]:
     """One iteration with rows held: the eHQP optimum, the step to it, the rows to release.
 
     Args:
@@ -317,19 +325,49 @@ def _ehqp_step(A: np.ndarray, target: np.ndarray, held_rows: np.ndarray, counts:
             ``counts`` (p,) per level.
         tol, dual_tol: the rank tolerance (scaled) and the dual tolerance.
         Ax, Ax_star, lo, up, ub, lb, level, status, x: as for :func:`_step_to_blocker`.
+        floats, ints: workspace of at least ``_iteration_floats(M, n, p)`` floats and
+            ``M + 2 p`` ints, overwritten: the iteration's arrays are views of it.
 
     Returns:
         ``(_BLOCKED, _BLOCKED)`` when a row blocked the step (and is now held); otherwise the
         candidates of :func:`_release` (lowest-indexed, most wrong; -1: the optimum is reached).
     """
-    W, b, order, V, beta, first, rank = decompose(A, target, held_rows, counts, tol)
-    x_star, y, T, U, tau = primal(W, b, V, beta, counts, first, rank)
+    n = A.shape[1]
+    ma = held_rows.size
+    p = counts.size
+    total = Ax.size
+    at = 0
+    W = floats[at:at + ma * n].reshape((ma, n))
+    at += ma * n
+    T = floats[at:at + ma * n].reshape((ma, n))
+    at += ma * n
+    U = floats[at:at + ma * n].reshape((ma, n))
+    at += ma * n
+    V = floats[at:at + n * n].reshape((n, n))
+    at += n * n
+    lam = floats[at:at + (p + 1) * ma].reshape((p + 1, ma))
+    at += (p + 1) * ma
+    out = floats[at:at + (p + 1) * ma].reshape((ma, p + 1))
+    at += (p + 1) * ma
+    G = floats[at:at + (p + 1) * n].reshape((p + 1, n))
+    at += (p + 1) * n
+    b, tau, e, residual, u = (floats[at:at + ma], floats[at + ma:at + 2 * ma],
+                              floats[at + 2 * ma:at + 3 * ma], floats[at + 3 * ma:at + 4 * ma],
+                              floats[at + 4 * ma:at + 5 * ma])
+    at += 5 * ma
+    beta, y, x_star, z = (floats[at:at + n], floats[at + n:at + 2 * n],
+                          floats[at + 2 * n:at + 3 * n], floats[at + 3 * n:at + 4 * n])
+    at += 4 * n
+    taus = floats[at:at + total]
+    order, first, rank = ints[:ma], ints[ma:ma + p], ints[ma + p:ma + 2 * p]
+    decompose_into(A, target, held_rows, counts, tol, W, b, order, V, beta, first, rank)
+    primal_into(W, b, V, beta, counts, first, rank, T, U, tau, y, e, x_star)
     _times(A, x_star, Ax_star)
-    if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star):
+    if _step_to_blocker(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, x_star, taus):
         return _BLOCKED, _BLOCKED
-    residual = _move_to(x_star, Ax_star, x, Ax, target, held_rows)
+    _move_to(x_star, Ax_star, x, Ax, target, held_rows, residual)
     return _release(W, order, V, beta, counts, first, rank, y, T, U, tau, residual, held_rows,
-                    status, dual_tol)
+                    status, dual_tol, lam, G, z, u, out)
 
 
 @compiled(MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, INT, INDICES, STATUS,
@@ -357,15 +395,33 @@ def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: n
     Returns:
         The iterations (eHQP solves) used, negated when the cap stopped the search.
     """
-    A, lo, up, level, magnitude = _gather(b0, b1, b2, b3, b4, b5, b6, b7, count, ends, x.size)
-    total = lo.size
+    n = x.size
+    p = ends.size
+    total = status.size
+    # Two allocations for the call: every array of the search is a view of them.
+    floats = np.empty(total * n + 7 * total + n + _iteration_floats(total, n, p))
+    ints = np.empty(3 * total + 3 * p, dtype=np.int64)
+    A = floats[:total * n].reshape((total, n))
+    at = total * n
+    lo, up, target = floats[at:at + total], floats[at + total:at + 2 * total], floats[
+        at + 2 * total:at + 3 * total]
+    at += 3 * total
+    ub, lb = floats[at:at + total], floats[at + total:at + 2 * total]
+    at += 2 * total
+    Ax, Ax_star = floats[at:at + total], floats[at + total:at + 2 * total]
+    at += 2 * total
+    origin = floats[at:at + n]
+    work = floats[at + n:]
+    level, rows, counts = ints[:total], ints[total:2 * total], ints[2 * total:2 * total + p]
+    iteration_ints = ints[2 * total + p:]
+    magnitude = _gather(b0, b1, b2, b3, b4, b5, b6, b7, count, ends, A, lo, up, level)
     max_iterations = _default_cap(lo, up) if max_iterations < 0 else max_iterations
-    target, ub, lb = _start(lo, up, status, feasibility_tol)
+    _start(lo, up, status, feasibility_tol, target, ub, lb)
     # x^(0) = 0 (Sec. 2.3): rows the start violates block at once, the others only when the
     # step reaches them, which activates far fewer rows than starting at the first eHQP optimum.
     x[:] = 0.0
-    Ax, Ax_star = np.zeros(total), np.zeros(total)
-    counts, rows = np.zeros(ends.size, dtype=np.int64), np.empty(total, dtype=np.int64)
+    Ax[:] = 0.0
+    Ax_star[:] = 0.0
     # The active sets after each release, to detect a cycle (allocated at the first release:
     # most warm calls release nothing).
     seen = np.empty((0, total), dtype=np.int8)
@@ -373,12 +429,14 @@ def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: n
     for iteration in range(1, max_iterations + 1):
         held = _held(status, level, rows, counts)
         if held == 0:
-            if _origin_blocked(Ax, Ax_star, lo, up, ub, lb, level, status, target, x):
+            if _origin_blocked(Ax, Ax_star, lo, up, ub, lb, level, status, target, x, origin,
+                               work[:total]):
                 continue
             _finish(Ax_star, lo, up, status, w, active)
             return iteration
-        lowest, best = _ehqp_step(A, target, rows[:held].copy(), counts, rank_tol * magnitude,
-                                  dual_tol, Ax, Ax_star, lo, up, ub, lb, level, status, x)
+        lowest, best = _ehqp_step(A, target, rows[:held], counts, rank_tol * magnitude,
+                                  dual_tol, Ax, Ax_star, lo, up, ub, lb, level, status, x, work,
+                                  iteration_ints)
         if lowest == _BLOCKED:
             continue
         row = lowest if bland else best

@@ -69,21 +69,16 @@ def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int)
     _reflections(V, beta, x, 0, count, 1)
 
 
-@compiled(MATRIX, VECTOR, INDICES)
-def _active_rows(A: np.ndarray, target: np.ndarray,
-                 rows: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Copy the active ``rows`` of ``A`` (M, n) and their targets: ``(W, b, order)``."""
+@compiled(MATRIX, VECTOR, INDICES, MATRIX, VECTOR, INDICES, inline=True)
+def _active_rows(A: np.ndarray, target: np.ndarray, rows: np.ndarray, W: np.ndarray,
+                 b: np.ndarray, order: np.ndarray) -> None:
+    """Copy the active ``rows`` of ``A`` (M, n) and their targets into ``W``, ``b``, ``order``."""
     n = A.shape[1]
-    ma = rows.size
-    W = np.empty((ma, n))
-    b = np.empty(ma)
-    order = np.empty(ma, dtype=np.int64)
-    for j in range(ma):
+    for j in range(rows.size):
         b[j] = target[rows[j]]
         order[j] = j
         for i in range(n):
             W[j, i] = A[rows[j], i]
-    return W, b, order
 
 
 @compiled(MATRIX, VECTOR, INDICES, MATRIX, VECTOR, INT, INT, INT, FLOAT)
@@ -143,10 +138,49 @@ def _reflect_level(W: np.ndarray, b: np.ndarray, order: np.ndarray, V: np.ndarra
     return i
 
 
+@compiled(MATRIX, VECTOR, INDICES, INDICES, FLOAT, MATRIX, VECTOR, INDICES, MATRIX, VECTOR,
+          INDICES, INDICES)
+def decompose_into(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.ndarray,
+                   tol: float, W: np.ndarray, b: np.ndarray, order: np.ndarray, V: np.ndarray,
+                   beta: np.ndarray, first: np.ndarray, rank: np.ndarray) -> None:
+    """:func:`decompose` into the caller's arrays, of the shapes it returns (overwritten).
+
+    The search calls it with views of one workspace: a warm call allocates nothing per
+    iteration (some 30 small arrays otherwise, each about as dear as a reflection).
+    """
+    n = A.shape[1]
+    p = counts.size
+    _active_rows(A, target, rows, W, b, order)
+    V[:, :] = 0.0
+    beta[:] = 0.0
+    first[:] = 0
+    rank[:] = 0
+    used = 0
+    c = 0
+    for k in range(p):
+        m = counts[k]
+        first[k] = used
+        if used < n:
+            # Bring the level's rows into Q coordinates: their entries from ``used`` on are
+            # A_k Z_{k-1} (Eq. 2.41). Levels after the space is used up are left as they are.
+            for j in range(c, c + m):
+                apply_reflectors(V, beta, W[j], used)
+        i = _reflect_level(W, b, order, V, beta, c, m, used, tol)
+        used += i
+        rank[k] = i
+        # The dependent rows' parts left in Z_k are below the threshold: dropped (Eq. 2.27).
+        for j in range(c + i, c + m):
+            for t in range(used, n):
+                W[j, t] = 0.0
+        c += m
+
+
 @compiled(MATRIX, VECTOR, INDICES, INDICES, FLOAT)
 def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.ndarray,
               tol: float) -> Tuple[np.ndarray, ...]:
     """Factor the active rows level by level (Eq. 2.25-2.28, 2.40-2.42).
+
+    Allocates its results and calls :func:`decompose_into`.
 
     Args:
         A: (M, n) all rows of the stack, level after level.
@@ -166,48 +200,30 @@ def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.nd
         first (p,) the index of the first direction of each level and rank (p,) its rank.
     """
     n = A.shape[1]
-    p = counts.size
-    W, b, order = _active_rows(A, target, rows)
-    V = np.zeros((n, n))
-    beta = np.zeros(n)
-    first = np.zeros(p, dtype=np.int64)
-    rank = np.zeros(p, dtype=np.int64)
-    used = 0
-    c = 0
-    for k in range(p):
-        m = counts[k]
-        first[k] = used
-        if used < n:
-            # Bring the level's rows into Q coordinates: their entries from ``used`` on are
-            # A_k Z_{k-1} (Eq. 2.41). Levels after the space is used up are left as they are.
-            for j in range(c, c + m):
-                apply_reflectors(V, beta, W[j], used)
-        i = _reflect_level(W, b, order, V, beta, c, m, used, tol)
-        used += i
-        rank[k] = i
-        # The dependent rows' parts left in Z_k are below the threshold: dropped (Eq. 2.27).
-        for j in range(c + i, c + m):
-            for t in range(used, n):
-                W[j, t] = 0.0
-        c += m
+    ma = rows.size
+    W = np.empty((ma, n))
+    b = np.empty(ma)
+    order = np.empty(ma, dtype=np.int64)
+    V = np.empty((n, n))
+    beta = np.empty(n)
+    first = np.empty(counts.size, dtype=np.int64)
+    rank = np.empty(counts.size, dtype=np.int64)
+    decompose_into(A, target, rows, counts, tol, W, b, order, V, beta, first, rank)
     return W, b, order, V, beta, first, rank
 
 
-@compiled(MATRIX, INDICES, INDICES, INDICES)
-def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray,
-              rank: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+@compiled(MATRIX, INDICES, INDICES, INDICES, MATRIX, MATRIX, VECTOR)
+def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray, rank: np.ndarray,
+              T: np.ndarray, U: np.ndarray, tau: np.ndarray) -> None:
     """QR ``L_k = U_k T_k`` of every level with more rows than rank (Eq. 2.26-2.27).
 
-    Returns:
-        ``(T, U, tau)``: for the level whose rows of W start at c, ``T[c:c+r_k, :r_k]`` is
-        upper triangular, ``U[c:c+m_k, t]`` the Householder vector t (zero before row c + t)
-        and ``tau[c + t]`` its factor; the other levels leave zeros.
+    Writes ``T``, ``U`` (Ma, n) and ``tau`` (Ma,): for the level whose rows of W start at c,
+    ``T[c:c+r_k, :r_k]`` is upper triangular, ``U[c:c+m_k, t]`` the Householder vector t (zero
+    before row c + t) and ``tau[c + t]`` its factor; the other levels leave zeros.
     """
-    ma = W.shape[0]
-    n = W.shape[1]
-    T = np.zeros((ma, n))
-    U = np.zeros((ma, n))
-    tau = np.zeros(ma)
+    T[:, :] = 0.0
+    U[:, :] = 0.0
+    tau[:] = 0.0
     c = 0
     for k in range(counts.size):
         m = counts[k]
@@ -242,7 +258,6 @@ def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray,
                     for a in range(t, m):
                         T[c + a, j] -= s * U[c + a, t]
         c += m
-    return T, U, tau
 
 
 @compiled(MATRIX, MATRIX, MATRIX, VECTOR, VECTOR, VECTOR, INT, INT, INT, INT)
@@ -275,15 +290,43 @@ def _level_optimum(W: np.ndarray, T: np.ndarray, U: np.ndarray, tau: np.ndarray,
         y[r + a] = s / T[c + a, a]
 
 
-@compiled(MATRIX, VECTOR, VECTOR)
-def _from_q(V: np.ndarray, beta: np.ndarray, y: np.ndarray) -> np.ndarray:
+@compiled(MATRIX, VECTOR, VECTOR, VECTOR, inline=True)
+def _from_q(V: np.ndarray, beta: np.ndarray, y: np.ndarray, x: np.ndarray) -> None:
     """``x = Q y`` (n,): the reflectors of ``V`` (n, n), ``beta`` (n,) applied last to first."""
     n = y.size
-    x = np.empty(n)
     for i in range(n):
         x[i] = y[i]
     _reflections(V, beta, x, n - 1, -1, -1)
-    return x
+
+
+@compiled(MATRIX, VECTOR, MATRIX, VECTOR, INDICES, INDICES, INDICES, MATRIX, MATRIX, VECTOR,
+          VECTOR, VECTOR, VECTOR)
+def primal_into(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray,
+                counts: np.ndarray, first: np.ndarray, rank: np.ndarray, T: np.ndarray,
+                U: np.ndarray, tau: np.ndarray, y: np.ndarray, e: np.ndarray,
+                x: np.ndarray) -> None:
+    """:func:`primal` into the caller's ``T``, ``U`` (Ma, n), ``tau`` (Ma,), ``y``, ``x`` (n,).
+
+    ``e`` (Ma,) is scratch space.
+    """
+    _level_qr(W, counts, first, rank, T, U, tau)
+    y[:] = 0.0
+    c = 0
+    for k in range(counts.size):
+        m = counts[k]
+        q = rank[k]
+        r = first[k]
+        if q > 0:
+            # Without a direction the level is pure slack (its rows may not be in Q
+            # coordinates).
+            for j in range(c, c + m):
+                s = b[j]
+                for t in range(r):
+                    s -= W[j, t] * y[t]
+                e[j] = s
+            _level_optimum(W, T, U, tau, e, y, c, m, q, r)
+        c += m
+    _from_q(V, beta, y, x)
 
 
 @compiled(MATRIX, VECTOR, MATRIX, VECTOR, INDICES, INDICES, INDICES)
@@ -303,26 +346,14 @@ def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts
         ``(x, y, T, U, tau)``: x (n,) the optimum, y (n,) its Q coordinates, and the level QRs
         of :func:`_level_qr` for :func:`multipliers`.
     """
-    n = W.shape[1]
-    T, U, tau = _level_qr(W, counts, first, rank)
-    y = np.zeros(n)
-    e = np.empty(W.shape[0])
-    c = 0
-    for k in range(counts.size):
-        m = counts[k]
-        q = rank[k]
-        r = first[k]
-        if q > 0:
-            # Without a direction the level is pure slack (its rows may not be in Q
-            # coordinates).
-            for j in range(c, c + m):
-                s = b[j]
-                for t in range(r):
-                    s -= W[j, t] * y[t]
-                e[j] = s
-            _level_optimum(W, T, U, tau, e, y, c, m, q, r)
-        c += m
-    return _from_q(V, beta, y), y, T, U, tau
+    ma, n = W.shape
+    T = np.empty((ma, n))
+    U = np.empty((ma, n))
+    tau = np.empty(ma)
+    y = np.empty(n)
+    x = np.empty(n)
+    primal_into(W, b, V, beta, counts, first, rank, T, U, tau, y, np.empty(ma), x)
+    return x, y, T, U, tau
 
 
 @compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX)
@@ -391,6 +422,37 @@ def _explain(W: np.ndarray, T: np.ndarray, U: np.ndarray, tau: np.ndarray, lam: 
 
 
 @compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
+          VECTOR, VECTOR, MATRIX, MATRIX, VECTOR, VECTOR, MATRIX)
+def multipliers_into(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
+                     counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
+                     T: np.ndarray, U: np.ndarray, tau: np.ndarray, residual: np.ndarray,
+                     lam: np.ndarray, G: np.ndarray, z: np.ndarray, u: np.ndarray,
+                     out: np.ndarray) -> None:
+    """:func:`multipliers` into the caller's ``out`` (Ma, p + 1).
+
+    ``lam`` (p + 1, Ma), ``G`` (p + 1, n), ``z`` (n,) and ``u`` (Ma,) are scratch space.
+    """
+    ma, n = W.shape
+    p = counts.size
+    # Problem-major: lam[k] and G[k] are the multipliers and gradient of problem k.
+    lam[:, :] = 0.0
+    G[:, :] = 0.0
+    _own_gradients(W, order, V, beta, counts, first, rank, residual, lam, G)
+    for t in range(n):
+        G[p, t] = y[t]
+    c = ma
+    for j in range(p - 1, -1, -1):
+        c -= counts[j]
+        if rank[j] == 0:
+            continue
+        for col in range(j + 1, p + 1):
+            _explain(W, T, U, tau, lam, G, z, u, col, c, counts[j], rank[j], first[j])
+    for j in range(ma):
+        for k in range(p + 1):
+            out[order[j], k] = lam[k, j]
+
+
+@compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
           VECTOR, VECTOR)
 def multipliers(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
                 counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
@@ -415,26 +477,10 @@ def multipliers(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarra
         (Ma, p + 1) in ``rows`` order: column k holds the multipliers in problem k (column k of
         level k's rows is ``w_k``; columns before a row's level are zero).
     """
-    ma = W.shape[0]
-    n = W.shape[1]
+    ma, n = W.shape
     p = counts.size
-    # Problem-major: lam[k] and G[k] are the multipliers and gradient of problem k.
-    lam = np.zeros((p + 1, ma))
-    G = np.zeros((p + 1, n))
-    z = np.empty(n)
-    u = np.empty(ma)
-    _own_gradients(W, order, V, beta, counts, first, rank, residual, lam, G)
-    for t in range(n):
-        G[p, t] = y[t]
-    c = ma
-    for j in range(p - 1, -1, -1):
-        c -= counts[j]
-        if rank[j] == 0:
-            continue
-        for col in range(j + 1, p + 1):
-            _explain(W, T, U, tau, lam, G, z, u, col, c, counts[j], rank[j], first[j])
     out = np.empty((ma, p + 1))
-    for j in range(ma):
-        for k in range(p + 1):
-            out[order[j], k] = lam[k, j]
+    multipliers_into(W, order, V, beta, counts, first, rank, y, T, U, tau, residual,
+                     np.empty((p + 1, ma)), np.empty((p + 1, n)), np.empty(n), np.empty(ma),
+                     out)
     return out
