@@ -41,7 +41,8 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
         sys.path.insert(0, path)
 
 import daqp  # noqa: E402, F401
-from hqp_controller.hqp import _PADDING, _SEARCH, HQPSolver, Level  # noqa: E402
+from hqp_controller.hqp import (_PADDING, _SEARCH, _SEARCH_FEW, FEW_BLOCKS,  # noqa: E402
+                                 HQPSolver, Level)
 import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
 from reference_cascade import (compare_to_reference, kanoun_cascade,  # noqa: E402
@@ -81,13 +82,16 @@ def first_call_seconds(cache_dir: str) -> float:
 
 def _kernel_ns(levels: List[Level], status: np.ndarray, solver: HQPSolver) -> int:
     """Time the compiled active search alone on ``levels`` from the active set ``status``."""
-    blocks = [lv.rows_and_bounds for lv in levels] + list(_PADDING[len(levels):])
+    few = len(levels) <= FEW_BLOCKS
+    kernel = _SEARCH_FEW if few else _SEARCH
+    blocks = [lv.rows_and_bounds for lv in levels] + list(
+        _PADDING[len(levels):FEW_BLOCKS if few else None])
     ends = np.cumsum([lv.m for lv in levels]).astype(np.int64)
     total = int(ends[-1])
     x, w, active = np.empty(solver.n), np.empty(total), np.empty(total, dtype=bool)
     t0 = time.perf_counter_ns()
-    _SEARCH(*blocks, len(levels), ends, status, -1, solver.rank_tol, solver.feasibility_tol,
-            solver.dual_tol, x, w, active)
+    kernel(*blocks, len(levels), ends, status, -1, solver.rank_tol, solver.feasibility_tol,
+           solver.dual_tol, x, w, active)
     return time.perf_counter_ns() - t0
 
 

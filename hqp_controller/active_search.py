@@ -37,6 +37,8 @@ import numpy as np
 DEFAULT_CAP = 100
 #: Level blocks :func:`search` takes as separate arguments.
 MAX_BLOCKS = 8
+#: Level blocks :func:`search_few` takes: a stack of up to this many levels calls it.
+FEW_BLOCKS = 4
 _INACTIVE = 0
 _UPPER = 1
 _LOWER = -1
@@ -451,3 +453,20 @@ def search(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: n
         n_seen += 1
     _finish(Ax, lo, up, status, w, active)
     return -max_iterations
+
+
+@compiled(MATRIX, MATRIX, MATRIX, MATRIX, INT, INDICES, STATUS, INT, FLOAT, FLOAT, FLOAT, VECTOR,
+          VECTOR, FLAGS)
+def search_few(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, count: int,
+               ends: np.ndarray, status: np.ndarray, max_iterations: int, rank_tol: float,
+               feasibility_tol: float, dual_tol: float, x: np.ndarray, w: np.ndarray,
+               active: np.ndarray) -> int:
+    """:func:`search` with up to ``FEW_BLOCKS`` blocks (the arguments are those of ``search``).
+
+    Each array argument of a call from Python costs some 60 ns to unbox: a stack of four
+    levels or fewer (most controller stacks, after their unconstrained levels are skipped)
+    saves the four unused blocks.
+    """
+    unused = np.empty((0, 2))
+    return search(b0, b1, b2, b3, unused, unused, unused, unused, count, ends, status,
+                  max_iterations, rank_tol, feasibility_tol, dual_tol, x, w, active)

@@ -38,7 +38,7 @@ from itertools import accumulate
 from operator import attrgetter
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
-from hqp_controller.active_search import DEFAULT_CAP, MAX_BLOCKS, search
+from hqp_controller.active_search import DEFAULT_CAP, FEW_BLOCKS, MAX_BLOCKS, search, search_few
 from hqp_controller.hqp_level import Level, pack_rows, unconstrained
 from hqp_controller.jit import entry_point
 import numpy as np
@@ -228,20 +228,25 @@ class HQPSolver:
         if signature != self._last_signature or signature is None:
             self._new_stack(levels)
         count = len(levels)
-        if count > MAX_BLOCKS:
-            blocks = [np.concatenate(list(map(_BLOCK, levels))), *_PADDING[1:]]
-            count = 1
-        else:
+        if count <= FEW_BLOCKS:
+            kernel = _SEARCH_FEW
+            blocks = [*map(_BLOCK, levels), *_PADDING[count:FEW_BLOCKS]]
+        elif count <= MAX_BLOCKS:
+            kernel = _SEARCH
             blocks = [*map(_BLOCK, levels), *_PADDING[count:]]
+        else:
+            kernel = _SEARCH_FEW
+            blocks = [np.concatenate(list(map(_BLOCK, levels))), *_PADDING[1:FEW_BLOCKS]]
+            count = 1
         total = self._last_total
         x = _EMPTY(self.n)
         w = _EMPTY(total)
         active = _EMPTY(total, _BOOL)
         cap = self.max_iterations
         # The remembered active set is updated in place: it is the next call's start.
-        iterations = _SEARCH(*blocks, count, self._last_ends, self._last_status,
-                             -1 if cap is None else cap, self.rank_tol, self.feasibility_tol,
-                             self.dual_tol, x, w, active)
+        iterations = kernel(*blocks, count, self._last_ends, self._last_status,
+                            -1 if cap is None else cap, self.rank_tol, self.feasibility_tol,
+                            self.dual_tol, x, w, active)
         slices, ends = self._last_slices, self._last_ends
         return HQPResult(x, LevelViews(w, slices, ends), LevelViews(active, slices, ends),
                          abs(iterations), iterations > 0, self._last_names.copy())
@@ -250,6 +255,7 @@ class HQPSolver:
 # The hot paths call the kernels' machine code directly (jit.entry_point): their arguments
 # are built here with exactly the compiled types.
 _SEARCH = entry_point(search)
+_SEARCH_FEW = entry_point(search_few)
 _SIGNATURE = attrgetter('signature')
 _BLOCK = attrgetter('rows_and_bounds')
 _EMPTY = np.empty
