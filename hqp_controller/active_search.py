@@ -48,7 +48,7 @@ _BLOCKED = -2
 
 
 @compiled(MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, MATRIX, INT, INDICES, MATRIX,
-          VECTOR, VECTOR, INDICES)
+          VECTOR, VECTOR, INDICES, inline=True)
 def _gather(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: np.ndarray,
             b5: np.ndarray, b6: np.ndarray, b7: np.ndarray, count: int, ends: np.ndarray,
             A: np.ndarray, lo: np.ndarray, up: np.ndarray, level: np.ndarray) -> float:
@@ -81,7 +81,7 @@ def _gather(b0: np.ndarray, b1: np.ndarray, b2: np.ndarray, b3: np.ndarray, b4: 
     return magnitude
 
 
-@compiled(VECTOR, VECTOR)
+@compiled(VECTOR, VECTOR, inline=True)
 def _default_cap(lo: np.ndarray, up: np.ndarray) -> int:
     """Return ``DEFAULT_CAP`` plus two per inequality row with a finite bound.
 
@@ -94,7 +94,7 @@ def _default_cap(lo: np.ndarray, up: np.ndarray) -> int:
     return DEFAULT_CAP + 2 * bounded
 
 
-@compiled(VECTOR, VECTOR, STATUS, FLOAT, VECTOR, VECTOR, VECTOR)
+@compiled(VECTOR, VECTOR, STATUS, FLOAT, VECTOR, VECTOR, VECTOR, inline=True)
 def _start(lo: np.ndarray, up: np.ndarray, status: np.ndarray, feasibility_tol: float,
            target: np.ndarray, ub: np.ndarray, lb: np.ndarray) -> None:
     """Mark the equalities and drop remembered bounds that became infinite (``status``, in place).
@@ -115,7 +115,7 @@ def _start(lo: np.ndarray, up: np.ndarray, status: np.ndarray, feasibility_tol: 
         lb[i] = lo[i] - feasibility_tol if status[i] == _INACTIVE else -np.inf
 
 
-@compiled(STATUS, INDICES, INDICES, INDICES)
+@compiled(STATUS, INDICES, INDICES, INDICES, inline=True)
 def _held(status: np.ndarray, level: np.ndarray, rows: np.ndarray, counts: np.ndarray) -> int:
     """Write the held rows into ``rows`` and their number per level into ``counts``."""
     held = 0
@@ -240,7 +240,7 @@ def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
     return lowest, best
 
 
-@compiled(MATRIX, VECTOR, VECTOR)
+@compiled(MATRIX, VECTOR, VECTOR, inline=True)
 def _times(A: np.ndarray, x: np.ndarray, Ax: np.ndarray) -> None:
     """``Ax = A x`` (M,), in place."""
     for i in range(A.shape[0]):
@@ -250,7 +250,7 @@ def _times(A: np.ndarray, x: np.ndarray, Ax: np.ndarray) -> None:
         Ax[i] = s
 
 
-@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, VECTOR)
+@compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, VECTOR, inline=True)
 def _move_to(x_star: np.ndarray, Ax_star: np.ndarray, x: np.ndarray, Ax: np.ndarray,
              target: np.ndarray, rows: np.ndarray, residual: np.ndarray) -> None:
     """Take the full step (``x = x_star``, ``Ax = Ax_star``); the held ``rows``' residuals."""
@@ -277,7 +277,7 @@ def _repeated(seen: np.ndarray, n_seen: int, status: np.ndarray) -> bool:
     return same
 
 
-@compiled(VECTOR, VECTOR, VECTOR, STATUS, VECTOR, FLAGS)
+@compiled(VECTOR, VECTOR, VECTOR, STATUS, VECTOR, FLAGS, inline=True)
 def _finish(Ax: np.ndarray, lo: np.ndarray, up: np.ndarray, status: np.ndarray,
             w: np.ndarray, active: np.ndarray) -> None:
     """Write the slacks ``w = A x - clip(A x, lo, up)`` (M,) and the held rows ``active``."""

@@ -56,7 +56,7 @@ def _reflections(V: np.ndarray, beta: np.ndarray, x: np.ndarray, start: int, sto
             x[i] -= s * V[t, i]
 
 
-@compiled(MATRIX, VECTOR, VECTOR, INT)
+@compiled(MATRIX, VECTOR, VECTOR, INT, inline=True)
 def apply_reflectors(V: np.ndarray, beta: np.ndarray, x: np.ndarray, count: int) -> None:
     """Apply the first ``count`` Householder reflections of Q^T to ``x``, in place.
 
@@ -81,7 +81,7 @@ def _active_rows(A: np.ndarray, target: np.ndarray, rows: np.ndarray, W: np.ndar
             W[j, i] = A[rows[j], i]
 
 
-@compiled(MATRIX, VECTOR, INDICES, MATRIX, VECTOR, INT, INT, INT, FLOAT)
+@compiled(MATRIX, VECTOR, INDICES, MATRIX, VECTOR, INT, INT, INT, FLOAT, inline=True)
 def _reflect_level(W: np.ndarray, b: np.ndarray, order: np.ndarray, V: np.ndarray,
                    beta: np.ndarray, c: int, m: int, used: int, tol: float) -> int:
     """Rank-revealing Householder QR of one level's rows ``c:c+m`` of W in ``Z_{k-1}``.
@@ -212,7 +212,7 @@ def decompose(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.nd
     return W, b, order, V, beta, first, rank
 
 
-@compiled(MATRIX, INDICES, INDICES, INDICES, MATRIX, MATRIX, VECTOR)
+@compiled(MATRIX, INDICES, INDICES, INDICES, MATRIX, MATRIX, VECTOR, inline=True)
 def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray, rank: np.ndarray,
               T: np.ndarray, U: np.ndarray, tau: np.ndarray) -> None:
     """QR ``L_k = U_k T_k`` of every level with more rows than rank (Eq. 2.26-2.27).
@@ -260,7 +260,7 @@ def _level_qr(W: np.ndarray, counts: np.ndarray, first: np.ndarray, rank: np.nda
         c += m
 
 
-@compiled(MATRIX, MATRIX, MATRIX, VECTOR, VECTOR, VECTOR, INT, INT, INT, INT)
+@compiled(MATRIX, MATRIX, MATRIX, VECTOR, VECTOR, VECTOR, INT, INT, INT, INT, inline=True)
 def _level_optimum(W: np.ndarray, T: np.ndarray, U: np.ndarray, tau: np.ndarray,
                    e: np.ndarray, y: np.ndarray, c: int, m: int, q: int, r: int) -> None:
     """Meet one level's residual target ``e[c:c+m]`` with ``y[r:r+q]`` (Eq. 2.29-2.33).
@@ -356,7 +356,8 @@ def primal(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray, counts
     return x, y, T, U, tau
 
 
-@compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX)
+@compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
+          inline=True)
 def _own_gradients(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
                    counts: np.ndarray, first: np.ndarray, rank: np.ndarray,
                    residual: np.ndarray, lam: np.ndarray, G: np.ndarray) -> None:
@@ -380,7 +381,7 @@ def _own_gradients(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.nda
 
 
 @compiled(MATRIX, MATRIX, MATRIX, VECTOR, MATRIX, MATRIX, VECTOR, VECTOR, INT, INT, INT, INT,
-          INT)
+          INT, inline=True)
 def _explain(W: np.ndarray, T: np.ndarray, U: np.ndarray, tau: np.ndarray, lam: np.ndarray,
              G: np.ndarray, z: np.ndarray, u: np.ndarray, col: int, c: int, m: int, q: int,
              r: int) -> None:
