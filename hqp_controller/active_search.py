@@ -130,7 +130,7 @@ def _held(status: np.ndarray, level: np.ndarray, rows: np.ndarray, counts: np.nd
 
 
 @compiled(VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, VECTOR, INDICES, STATUS, VECTOR, VECTOR,
-          VECTOR, VECTOR)
+          VECTOR, VECTOR, inline=True)
 def _step_to_blocker(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np.ndarray,
                      ub: np.ndarray, lb: np.ndarray, level: np.ndarray, status: np.ndarray,
                      target: np.ndarray, x: np.ndarray, x_star: np.ndarray,
@@ -189,7 +189,8 @@ def _step_to_blocker(Ax: np.ndarray, Ax_star: np.ndarray, lo: np.ndarray, up: np
 
 
 @compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
-          VECTOR, VECTOR, INDICES, STATUS, FLOAT, MATRIX, MATRIX, VECTOR, VECTOR, MATRIX)
+          VECTOR, VECTOR, INDICES, STATUS, FLOAT, MATRIX, MATRIX, VECTOR, VECTOR, MATRIX,
+          inline=True)
 def _release(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
              counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
              T: np.ndarray, U: np.ndarray, tau: np.ndarray, residual: np.ndarray,

@@ -139,7 +139,7 @@ def _reflect_level(W: np.ndarray, b: np.ndarray, order: np.ndarray, V: np.ndarra
 
 
 @compiled(MATRIX, VECTOR, INDICES, INDICES, FLOAT, MATRIX, VECTOR, INDICES, MATRIX, VECTOR,
-          INDICES, INDICES)
+          INDICES, INDICES, inline=True)
 def decompose_into(A: np.ndarray, target: np.ndarray, rows: np.ndarray, counts: np.ndarray,
                    tol: float, W: np.ndarray, b: np.ndarray, order: np.ndarray, V: np.ndarray,
                    beta: np.ndarray, first: np.ndarray, rank: np.ndarray) -> None:
@@ -300,7 +300,7 @@ def _from_q(V: np.ndarray, beta: np.ndarray, y: np.ndarray, x: np.ndarray) -> No
 
 
 @compiled(MATRIX, VECTOR, MATRIX, VECTOR, INDICES, INDICES, INDICES, MATRIX, MATRIX, VECTOR,
-          VECTOR, VECTOR, VECTOR)
+          VECTOR, VECTOR, VECTOR, inline=True)
 def primal_into(W: np.ndarray, b: np.ndarray, V: np.ndarray, beta: np.ndarray,
                 counts: np.ndarray, first: np.ndarray, rank: np.ndarray, T: np.ndarray,
                 U: np.ndarray, tau: np.ndarray, y: np.ndarray, e: np.ndarray,
@@ -423,7 +423,7 @@ def _explain(W: np.ndarray, T: np.ndarray, U: np.ndarray, tau: np.ndarray, lam: 
 
 
 @compiled(MATRIX, INDICES, MATRIX, VECTOR, INDICES, INDICES, INDICES, VECTOR, MATRIX, MATRIX,
-          VECTOR, VECTOR, MATRIX, MATRIX, VECTOR, VECTOR, MATRIX)
+          VECTOR, VECTOR, MATRIX, MATRIX, VECTOR, VECTOR, MATRIX, inline=True)
 def multipliers_into(W: np.ndarray, order: np.ndarray, V: np.ndarray, beta: np.ndarray,
                      counts: np.ndarray, first: np.ndarray, rank: np.ndarray, y: np.ndarray,
                      T: np.ndarray, U: np.ndarray, tau: np.ndarray, residual: np.ndarray,

@@ -83,7 +83,7 @@ class LevelViews(abc.Sequence):
         return repr(list(self))
 
 
-@dataclass
+@dataclass(slots=True)
 class HQPResult:
     """Outcome of :meth:`HQPSolver.solve`.
 
