@@ -153,8 +153,10 @@ def _notes(results: Dict[str, Dict[str, object]]) -> List[str]:
         f"(medians: {python}): comparing the levels' names and shapes with the last call's "
         '(when they match, its keys, level boundaries and active set are reused as they are), '
         'allocating x, the slacks and the active flags (the search writes them), and the '
-        "result. The levels' blocks are passed to the search as separate arguments (up to 8; "
-        'a longer stack is concatenated first) and the per-level slack and active views of '
+        "result. The levels' blocks are passed to the search as separate arguments (up to 4 "
+        'to `search_few`, up to 8 to `search`; a longer stack is concatenated first), the '
+        "search's helpers are inlined into it and its arrays are views of two allocations per "
+        'call, and the per-level slack and active views of '
         'the result are sliced when read (`LevelViews`); a caller reading all of them pays '
         'some 0.2 µs per view more.',
         '',
