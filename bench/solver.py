@@ -41,8 +41,8 @@ for path in (ROOT, os.path.join(ROOT, 'test')):
         sys.path.insert(0, path)
 
 import daqp  # noqa: E402, F401
-from hqp_controller.hqp import (_PADDING, _SEARCH, _SEARCH_FEW, FEW_BLOCKS,  # noqa: E402
-                                 HQPSolver, Level)
+from hqp_controller.hqp import _PADDING, _SEARCH, _SEARCH_FEW, FEW_BLOCKS  # noqa: E402
+from hqp_controller.hqp import HQPSolver, Level  # noqa: E402
 import numpy as np  # noqa: E402
 from random_stacks import BENCH_SHAPES, SlowlyVaryingStack  # noqa: E402
 from reference_cascade import (compare_to_reference, kanoun_cascade,  # noqa: E402
