@@ -21,9 +21,12 @@ call, the outer loop switches to releasing the lowest-indexed candidate instead 
 wrong one. The iteration cap is a last resort reported as not converged.
 
 The call takes the levels' ``[A, lower, upper]`` blocks as up to ``MAX_BLOCKS`` separate
-arguments (a stack of more levels is concatenated first) and writes its results into arrays
-the caller allocated: concatenating a few small blocks and boxing the returned arrays cost
-more than the search of a warm call itself.
+arguments (:func:`search_few`: up to ``FEW_BLOCKS``; a stack of more levels is concatenated
+first) and writes its results into arrays the caller allocated: concatenating a few small blocks
+and boxing the returned arrays cost more than the search of a warm call itself. Inside, every
+array is a view of two allocations per call and the helpers are inlined (numba's
+``inline='always'``): calls between numba functions are not inlined by LLVM and pass every
+array as its fields, and a warm iteration made some 40 of them.
 """
 
 from typing import Tuple
