@@ -32,6 +32,7 @@ import argparse
 import contextlib
 import functools
 import json
+import math
 import multiprocessing
 import os
 import sys
@@ -163,7 +164,7 @@ def settle_time(duration: float, settle: float | None) -> float:
     if settle is None:
         return SETTLE_FRACTION * float(duration)
     if not 0.0 <= settle < float('inf'):
-        raise ValueError(f'settle must be >= 0 s, got {settle}')
+        raise ValueError(f'settle must be a finite number >= 0 s, got {settle}')
     return float(settle)
 
 
@@ -352,8 +353,9 @@ def main(argv: list[str] | None = None) -> int:
     problems = [text for bad, text in (
         (options.scenes < 1, '--scenes must be >= 1'),
         (options.jobs is not None and options.jobs < 1, '--jobs must be >= 1'),
-        (not options.duration > 1.0, '--duration must be > 1 s'),
-        (options.settle is not None and not options.settle >= 0.0, '--settle must be >= 0 s'),
+        (not 1.0 < options.duration < math.inf, '--duration must be a finite number > 1 s'),
+        (options.settle is not None and not 0.0 <= options.settle < math.inf,
+         '--settle must be a finite number >= 0 s'),
         (options.worst < 0, '--worst must be >= 0')) if bad]
     if problems:
         print(f'hqp-dmp sweep: {problems[0]}', file=sys.stderr)

@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 
-from hqp_dmp import scenes
+from hqp_dmp import cli, scenes
 from hqp_dmp.run import run
 from hqp_dmp.scenario import Scenario
 from hqp_dmp.sweep import (CLASSES, isolated_ros, main, prepare_scene, settle_time,
@@ -175,8 +175,24 @@ def test_bad_arguments_are_refused(tmp_path) -> None:
     assert main(['--stack', 'no_such_stack', '--out', str(tmp_path)]) == 2
     assert main(['--settle', '-1', '--out', str(tmp_path)]) == 2
     assert not os.listdir(tmp_path)
-    with pytest.raises(ValueError, match='settle'):
-        settle_time(12.0, float('nan'))
+
+
+@pytest.mark.parametrize('option, value', [('--settle', 'inf'), ('--settle', 'nan'),
+                                           ('--duration', 'inf'),
+                                           ('--duration', 'nan')])
+def test_non_finite_times_are_refused_before_any_scene(tmp_path, capsys, option, value) -> None:
+    # Through the ``hqp-dmp`` entry point, as a user types it: a clear error, exit 2, no
+    # traceback and nothing run or written.
+    assert cli.main(['sweep', option, value, '--out', str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert f'{option} must be a finite number' in error and 'Traceback' not in error
+    assert not os.listdir(tmp_path)
+
+
+def test_settle_time_refuses_non_finite_values() -> None:
+    for settle in (float('nan'), float('inf'), -1.0):
+        with pytest.raises(ValueError, match='settle'):
+            settle_time(12.0, settle)
     assert settle_time(12.0, None) == 6.0 and settle_time(12.0, 0.0) == 0.0
     job = prepare_scene(SEED, 0, 4.0, settle=1.5)
     assert job['scenario']['duration'] == 5.5
