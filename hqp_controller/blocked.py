@@ -27,6 +27,17 @@ stop short of the goal (``_converging_short_of``): sliding along an obstacle's s
 the point nearest the goal, it converges to that point, a local minimum, and would be "progressing"
 for ever.
 
+An arm that keeps getting closer, but so slowly that at the approach of the last window it
+would need more than ``arrival`` windows to reach the tolerance, while avoidance rows (or another
+limit) hold it in at least half of the window, is blocked by them too (``_creeping``): it slides
+along an obstacle's surface, or is held off the goal by a binding row, at a rate that does not
+arrive in useful time, and the two tests above (it moves; it comes ``min_progress`` closer now
+and then) would call that progress for ever. Linear extrapolation is the conservative estimate
+for an approach that is slowing down (an exponential convergence with time constant T has
+distance / approach rate = T, so the test flags convergence slower than T = ``arrival`` windows,
+not the attractor's 1/3 s or a DMP's movement time). It is released once the approach of a
+window would arrive within ``arrival`` windows again, or the goal is reached.
+
 An arm that gets farther from the goal over the window (by ``min_progress``, and is at its
 farthest of the window now) while avoidance rows
 are active in at least half of the window is being pushed away (a moving obstacle driving it
@@ -64,6 +75,11 @@ DEFAULT_MIN_PROGRESS = 0.01
 DEFAULT_TOLERANCE = 0.01
 #: Windows without a new best goal distance after which a moving arm is blocked too.
 DEFAULT_PATIENCE = 4
+#: Windows within which an arm, at the approach of its last window, must be able to reach the
+#: goal when rows hold it: longer than any movement the default stacks make (a DMP of tau 6 s
+#: covers 3.5 % of its path in its first second, 27 s at that rate; the attractor converges at
+#: 0.3 m/s and 3 /s), so only a real creep (< 1/30 of the rest a second) is flagged.
+DEFAULT_ARRIVAL = 30
 #: Source of a block that neither an avoidance row nor another reported limit explains.
 NO_PROGRESS = 'no_progress'
 #: Source of a block by a joint held at its position bound.
@@ -148,11 +164,13 @@ class BlockedMonitor:
         min_progress: m over the window.
         tolerance: m.
         patience: windows, >= 1, a moving arm may go without a new best distance.
+        arrival: windows, > 1, within which a held arm must be able to arrive at the approach
+            rate of its last window (``_creeping``); ``math.inf`` turns the test off.
     """
 
     def __init__(self, window: int = DEFAULT_WINDOW, min_progress: float = DEFAULT_MIN_PROGRESS,
-                 tolerance: float = DEFAULT_TOLERANCE, patience: int = DEFAULT_PATIENCE
-                 ) -> None:
+                 tolerance: float = DEFAULT_TOLERANCE, patience: int = DEFAULT_PATIENCE,
+                 arrival: float = DEFAULT_ARRIVAL) -> None:
         if int(window) < 2:
             raise ValueError(f'blocked window must be >= 2 ticks, got {window}')
         if not (min_progress > 0.0 and tolerance >= 0.0):
@@ -160,6 +178,9 @@ class BlockedMonitor:
                              f'{min_progress}, {tolerance}')
         if int(patience) < 1:
             raise ValueError(f'blocked patience must be >= 1 window, got {patience}')
+        if not float(arrival) > 1.0:
+            raise ValueError(f'blocked arrival must be > 1 window, got {arrival}')
+        self.arrival = float(arrival)
         self.window = int(window)
         self.min_progress = float(min_progress)
         self.tolerance = float(tolerance)
@@ -174,6 +195,7 @@ class BlockedMonitor:
         self._ticks = 0
         self._occupied = False
         self._pushed = False
+        self._slow = False
         self.blocked_by = ''
         self.distance = math.nan
 
@@ -187,6 +209,7 @@ class BlockedMonitor:
         self._best_tick = self._ticks = 0
         self._occupied = False
         self._pushed = False
+        self._slow = False
         self.blocked_by = ''
         self.distance = math.nan
 
@@ -216,11 +239,16 @@ class BlockedMonitor:
         if self._occupied:
             # The obstacle left the goal: judge the arm afresh, from now on.
             self._occupied, self._since, self.blocked_by = False, None, ''
+            self._slow = self._pushed = False
             entry = self._history[-1]
             self._history.clear()
             self._distances.clear()
             self._history.append(entry)
             self._distances.append(distance)
+        if self._since is not None and self._slow:
+            if distance > self.tolerance and self._creeping(distance):
+                return self.blocked_by
+            self._since, self._slow, self.blocked_by = None, False, ''
         if self._since is not None:
             if self._pushed and distance > self._since[0]:
                 # Still pushed back: released on the way back, from the farthest point.
@@ -266,6 +294,11 @@ class BlockedMonitor:
             self.blocked_by = held
             self._since = (limit, _NO_MOTION)
             return held
+        if held and distance < history[0][0] and self._creeping(distance):
+            # Closing in too slowly to arrive: released once the approach picks up.
+            self.blocked_by, self._slow = held, True
+            self._since = (distance, _NO_MOTION)
+            return held
         pusher = self._most_frequent([entry[2] for entry in history])
         if (pusher and distance - history[0][0] >= self.min_progress
                 and distance >= max(entry[0] for entry in history)):
@@ -301,6 +334,15 @@ class BlockedMonitor:
         ratio = p1 / p0
         limit = distance - 2.0 * p1 * ratio / (1.0 - ratio)
         return limit if limit > self.tolerance + 2.0 * self.min_progress else None
+
+    def _creeping(self, distance: float) -> bool:
+        """Whether the last window's approach (m) would take over ``arrival`` windows to arrive.
+
+        ``distance`` is this tick's goal distance, m; the approach is measured from the window's
+        first tick, and one that is none (or negative) never arrives.
+        """
+        approach = self._history[0][0] - distance
+        return approach * self.arrival < distance - self.tolerance
 
     @staticmethod
     def _most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:

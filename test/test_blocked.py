@@ -103,6 +103,30 @@ def test_monitor_needs_no_progress_and_no_motion_and_names_the_cause() -> None:
         BlockedMonitor(patience=0)
 
 
+def test_an_arm_creeping_too_slowly_to_arrive_while_held_is_blocked() -> None:
+    monitor = BlockedMonitor(window=10, min_progress=0.01, tolerance=0.01, arrival=30)
+    goal = np.array([1.0, 0.0, 0.0])
+    # 1.8 cm closer a window (more than ``min_progress``: it progresses and moves), 1 m away,
+    # a row holding it: 55 windows to go at that rate, more than 30.
+    creep = [monitor.update([0.002 * k, 0.0, 0.0], goal, ['a/1']) for k in range(40)]
+    assert not any(creep[:9]) and set(creep[9:]) == {'a/1'}
+    # Picking up speed (5.4 cm a window: 17 windows to go) releases it once a window shows it,
+    # and it stays released.
+    fast = [monitor.update([0.08 + 0.006 * k, 0.0, 0.0], goal, ['a/1']) for k in range(1, 40)]
+    assert fast[0] == 'a/1' and not any(fast[10:])
+    # The same creep with no row or limit holding it is not blocked: nothing says it is held.
+    monitor.reset()
+    assert not any(monitor.update([0.002 * k, 0.0, 0.0], goal, []) for k in range(60))
+    # Fast enough to arrive within ``arrival`` windows: not blocked, rows or not.
+    monitor.reset()
+    assert not any(monitor.update([0.006 * k, 0.0, 0.0], goal, ['a/1']) for k in range(60))
+    # ``arrival`` = inf turns the test off.
+    monitor = BlockedMonitor(window=10, arrival=math.inf)
+    assert not any(monitor.update([0.002 * k, 0.0, 0.0], goal, ['a/1']) for k in range(60))
+    with pytest.raises(ValueError, match='arrival'):
+        BlockedMonitor(arrival=1.0)
+
+
 def test_a_new_goal_starts_the_window_over() -> None:
     monitor = BlockedMonitor(window=10)
     for _ in range(20):

@@ -28,6 +28,15 @@ levels:
   - name: safety_bounds
     tasks:
       - {type: safety_bounds}
+  # Non-adjacent links kept 1 cm apart on their collision hulls (hqp_controller/tasks/
+  # self_avoidance.py): the forearm and the wrists otherwise fold into each other. A level of its
+  # own above the obstacles: only the arm moves in these rows, so stopping the relative motion
+  # always meets them, while moving obstacles can ask the level below for more than the
+  # acceleration bounds give. Sharing that level, the self rows took their part of its least-
+  # squares violation (seed 47's self contacts, bench/results/sweep_goals.md).
+  - name: self_avoidance
+    tasks:
+      - {type: self_avoidance, safety_distance: 0.01, activation: 0.15}
   - name: collision_avoidance
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
@@ -37,9 +46,6 @@ levels:
       # for it: the robot description's environment_excluded (exclude: robot).
       - {type: environment_avoidance, safety_distance: 0.02, activation: 0.15,
          exclude: robot}
-      # Non-adjacent links kept 1 cm apart on their collision hulls (hqp_controller/
-      # self_avoidance.py): the forearm and the wrists otherwise fold into each other.
-      - {type: self_avoidance, safety_distance: 0.01, activation: 0.15}
   # Moving obstacles where they will be over the next second (swept volumes,
   # docs/latency_budget.md): a link in an obstacle's path steps aside early, so two obstacles
   # closing from opposite sides no longer pinch it. A level of its own below the rows above, so
