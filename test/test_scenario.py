@@ -34,10 +34,11 @@ def test_avoid_vortex_is_the_thesis_case() -> None:
     assert scenario.parameters['controller']['stack'] == 'table_4_4_smooth'
     with open(os.path.join(ROOT, 'config', 'stacks', 'table_4_4_smooth.yaml')) as stream:
         levels = [level['name'] for level in yaml.safe_load(stream)['levels']]
-    # Table 4.4's levels, with the default stack's prediction level (moving obstacles where
-    # they will be) after the avoidance and its posture level against joint wind-up.
-    assert levels == ['safety_bounds', 'collision_avoidance', 'prediction', 'obstacle_avoidance',
-                      'tracking', 'posture']
+    # Table 4.4's levels, with the default stack's self-avoidance level above the obstacles',
+    # its prediction level (moving obstacles where they will be) after the avoidance and its
+    # posture level against joint wind-up.
+    assert levels == ['safety_bounds', 'self_avoidance', 'collision_avoidance', 'prediction',
+                      'obstacle_avoidance', 'tracking', 'posture']
     assert scenario.parameters['dmp_generator']['formulation'] == 'modified'
     assert 'base_link' in scenario.frame
     (sphere,) = scenario.obstacles_at(1.0)

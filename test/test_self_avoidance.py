@@ -232,10 +232,18 @@ def test_task_parameters_are_checked():
         self_avoidance(SelfCollisionModel(), REST, 0.0, DT)
 
 
-def test_default_stack_has_self_avoidance():
-    stack = load_stack('table_4_4_smooth')
-    level = next(level for level in stack.levels if level.name == 'collision_avoidance')
-    assert any(isinstance(task, SelfAvoidanceTask) for task in level.tasks)
+def test_default_stack_ranks_self_avoidance_above_the_obstacles():
+    # A level of its own right below the joint bounds: a moving obstacle's rows that the
+    # acceleration bounds cannot meet are violated in their own level, never traded against
+    # a self contact (a shared level's least squares did: seed 47's self contacts).
+    names = [level.name for level in load_stack('table_4_4_smooth').levels]
+    levels = {level.name: level for level in load_stack('table_4_4_smooth').levels}
+    assert names.index('self_avoidance') == names.index('safety_bounds') + 1
+    assert names.index('self_avoidance') < names.index('collision_avoidance')
+    assert [type(task) for task in levels['self_avoidance'].tasks] == [SelfAvoidanceTask]
+    assert not any(isinstance(task, SelfAvoidanceTask)
+                   for name, level in levels.items() if name != 'self_avoidance'
+                   for task in level.tasks)
 
 
 def _fold(stack_levels: list) -> tuple:
