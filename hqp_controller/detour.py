@@ -223,8 +223,9 @@ class Detour:
     def _plan(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
         """Advance the planner by a tick's checks; start following once it has a path.
 
-        Meanwhile the arm is held at the plan's start. An arm that moves away from the plan's start meanwhile ends the planning, and the
-        attempt is not counted: it is planned for again once at rest for ``after``.
+        Meanwhile the arm is held at the plan's start. An arm that moves away from it all the
+        same (pushed) ends the planning, and the attempt is not counted: it is planned for
+        again once at rest for ``after``.
         """
         planner = self._planner
         if float(np.max(np.abs(q - self._blocked_at))) > self.config.still:
