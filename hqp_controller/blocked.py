@@ -35,8 +35,10 @@ arrive in useful time, and the two tests above (it moves; it comes ``min_progres
 and then) would call that progress for ever. Linear extrapolation is the conservative estimate
 for an approach that is slowing down (an exponential convergence with time constant T has
 distance / approach rate = T, so the test flags convergence slower than T = ``arrival`` windows,
-not the attractor's 1/3 s or a DMP's movement time). It is released once the approach of a
-window would arrive within ``arrival`` windows again, or the goal is reached.
+not the attractor's 1/3 s or a DMP's movement time). An approach speeding up (the last window
+covered over ``SPEEDING_UP`` times the one before: the start of a minimum-jerk movement, whose
+first second of a 10 s DMP covers 0.9 % of the path) is not creeping. It is released once the
+approach of a window would arrive within ``arrival`` windows again, or the goal is reached.
 
 An arm that gets farther from the goal over the window (by ``min_progress``, and is at its
 farthest of the window now) while avoidance rows
@@ -80,6 +82,9 @@ DEFAULT_PATIENCE = 4
 #: covers 3.5 % of its path in its first second, 27 s at that rate; the attractor converges at
 #: 0.3 m/s and 3 /s), so only a real creep (< 1/30 of the rest a second) is flagged.
 DEFAULT_ARRIVAL = 30
+#: Ratio of the last window's approach to the one before above which an approach counts as
+#: speeding up, never creeping (a linear creep has 1, a DMP's first two seconds 7 or more).
+SPEEDING_UP = 1.5
 #: Source of a block that neither an avoidance row nor another reported limit explains.
 NO_PROGRESS = 'no_progress'
 #: Source of a block by a joint held at its position bound.
@@ -294,7 +299,8 @@ class BlockedMonitor:
             self.blocked_by = held
             self._since = (limit, _NO_MOTION)
             return held
-        if held and distance < history[0][0] and self._creeping(distance):
+        if held and distance < history[0][0] and self._creeping(distance) \
+                and not self._speeding_up(distance):
             # Closing in too slowly to arrive: released once the approach picks up.
             self.blocked_by, self._slow = held, True
             self._since = (distance, _NO_MOTION)
@@ -343,6 +349,18 @@ class BlockedMonitor:
         """
         approach = self._history[0][0] - distance
         return approach * self.arrival < distance - self.tolerance
+
+    def _speeding_up(self, distance: float) -> bool:
+        """Whether the last window approached ``SPEEDING_UP`` times more than the one before.
+
+        ``distance`` is this tick's goal distance, m. Before two windows are recorded the
+        approach counts as speeding up (a movement's start).
+        """
+        distances, w = self._distances, self.window
+        if len(distances) < 2 * w + 1:
+            return True
+        before = distances[-2 * w - 1] - distances[-w - 1]
+        return distance < distances[-w - 1] - SPEEDING_UP * max(before, 0.0)
 
     @staticmethod
     def _most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:

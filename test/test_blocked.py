@@ -108,8 +108,9 @@ def test_an_arm_creeping_too_slowly_to_arrive_while_held_is_blocked() -> None:
     goal = np.array([1.0, 0.0, 0.0])
     # 1.8 cm closer a window (more than ``min_progress``: it progresses and moves), 1 m away,
     # a row holding it: 55 windows to go at that rate, more than 30.
+    # Judged on two windows (a steady creep is not speeding up), so from the 21st tick on.
     creep = [monitor.update([0.002 * k, 0.0, 0.0], goal, ['a/1']) for k in range(40)]
-    assert not any(creep[:9]) and set(creep[9:]) == {'a/1'}
+    assert not any(creep[:20]) and set(creep[20:]) == {'a/1'}
     # Picking up speed (5.4 cm a window: 17 windows to go) releases it once a window shows it,
     # and it stays released.
     fast = [monitor.update([0.08 + 0.006 * k, 0.0, 0.0], goal, ['a/1']) for k in range(1, 40)]
@@ -120,6 +121,13 @@ def test_an_arm_creeping_too_slowly_to_arrive_while_held_is_blocked() -> None:
     # Fast enough to arrive within ``arrival`` windows: not blocked, rows or not.
     monitor.reset()
     assert not any(monitor.update([0.006 * k, 0.0, 0.0], goal, ['a/1']) for k in range(60))
+    # A minimum-jerk movement of 10 windows to a goal 2 m away covers 0.9 % of its path (1.7
+    # cm) in its first window, 55 windows to go at that rate, held by rows all along: speeding
+    # up, then fast, so never creeping.
+    monitor.reset()
+    tau = np.arange(101) / 100.0
+    path = 2.0 * (10.0 * tau ** 3 - 15.0 * tau ** 4 + 6.0 * tau ** 5)
+    assert not any(monitor.update([s, 0.0, 0.0], 2.0 * goal, ['a/1']) for s in path)
     # ``arrival`` = inf turns the test off.
     monitor = BlockedMonitor(window=10, arrival=math.inf)
     assert not any(monitor.update([0.002 * k, 0.0, 0.0], goal, ['a/1']) for k in range(60))
