@@ -13,10 +13,7 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
    looks for a free configuration at the goal and a joint-space path to it, in
    ``checks_per_tick`` collision checks a tick (the obstacles as they were when it started,
    moving ones as their swept volume over ``horizon``; the margins above the stack's own safety
-   distances, so following the path does not make the avoidance rows bind), while the arm is
-   held where the plan starts (a ``JointTarget`` at rest): an arm left to creep on, blocked,
-   moved more than ``still`` from that start and restarted the planning (seed 47's scene 623
-   restarted it 8 times in 5 s and ran out of time);
+   distances, so following the path does not make the avoidance rows bind);
 2. the path is followed as a ``JointTarget`` of the reference task, every level above it still
    in force: the reference moves along the path at up to ``speed`` of each joint's speed limit,
    speeding up and slowing down within ``ramp`` of the acceleration limits, and waits (slows)
@@ -223,9 +220,8 @@ class Detour:
     def _plan(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
         """Advance the planner by a tick's checks; start following once it has a path.
 
-        Meanwhile the arm is held at the plan's start. An arm that moves away from it all the
-        same (pushed) ends the planning, and the attempt is not counted: it is planned for
-        again once at rest for ``after``.
+        An arm that moves away from the plan's start meanwhile ends the planning, and the
+        attempt is not counted: it is planned for again once at rest for ``after``.
         """
         planner = self._planner
         if float(np.max(np.abs(q - self._blocked_at))) > self.config.still:
@@ -243,8 +239,7 @@ class Detour:
             return self._follow(q, t, dt)
         if planner.failed:
             self._give_up()
-            return None
-        return JointTarget(self._blocked_at, np.zeros_like(self._blocked_at))
+        return None
 
     def _start(self, path: np.ndarray, t: float) -> None:
         """Follow ``path`` (K, n) rad: each segment's duration at full path speed, s."""

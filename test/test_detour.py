@@ -89,11 +89,7 @@ def _blocked_detour(robot, obstacles, goal, **config):
     for _ in range(2000):
         reference = detour.reference(Q_START, TOOL, goal, obstacles, 'scenario/0', t, DT)
         t += DT
-        if detour.status == PLANNING:
-            # While it plans, the arm is held at rest where the plan starts.
-            np.testing.assert_array_equal(reference.q, Q_START)
-            assert not np.any(reference.qd)
-        elif reference is not None or t > 0.6:
+        if reference is not None or (detour.status != PLANNING and t > 0.6):
             return detour, reference, t
     raise AssertionError('the detour neither planned nor gave up')
 
