@@ -58,6 +58,7 @@ class OracleResult:
         infeasible_from: time of the first tick whose hard avoidance level is infeasible, s.
         goal_error: tool0's distance from the goal at the end, m.
         wall_time: s.
+        escapes: pinch escapes taken (``hqp_controller.pinch_escape``; 0 without one).
     """
 
     name: str
@@ -70,6 +71,7 @@ class OracleResult:
     infeasible_from: float | None
     goal_error: float
     wall_time: float
+    escapes: int = 0
 
     def line(self) -> str:
         """Return the outcome in a line."""
@@ -78,7 +80,8 @@ class OracleResult:
                 else f' infeasible from {self.infeasible_from:.2f}')
         return (f'{self.name} {self.mode:9s} {"avoidable" if self.avoidable else "unavoid.":9s} '
                 f'min {100 * self.min_clearance:6.1f} cm steps {self.contact_steps:5d}{first}'
-                f'{hard} | goal error {100 * self.goal_error:.1f} cm | {self.wall_time:.0f} s')
+                f'{hard} | goal error {100 * self.goal_error:.1f} cm | escapes {self.escapes} | '
+                f'{self.wall_time:.0f} s')
 
 
 def _generator(scenario: Scenario) -> Generator:
@@ -111,8 +114,12 @@ def controller_for(scenario: Scenario, stack: str = '',
 
 def run_oracle(seed: int, index: int, stack: str = '',
                task_parameters: dict[str, Any] | None = None,
-               duration: float = 12.0) -> OracleResult:
-    """Run scene ``index`` of ``seed`` with perfect perception (module docstring)."""
+               duration: float = 12.0, settle: float = 0.0) -> OracleResult:
+    """Run scene ``index`` of ``seed`` with perfect perception (module docstring).
+
+    The scene is drawn for ``duration`` s and run for ``duration + settle`` s (the sweep's
+    ``settle_time``: 6 s after a 12 s scene).
+    """
     started = time.monotonic()
     workspace = _workspace()
     scene = scenes.generate_scene(seed, index, duration, '', workspace)
@@ -128,7 +135,7 @@ def run_oracle(seed: int, index: int, stack: str = '',
     least, steps = np.inf, 0
     first_contact = infeasible_from = None
     goal_set = False
-    for tick in range(int(round(duration / DT))):
+    for tick in range(int(round((duration + settle) / DT))):
         now = tick * DT
         truth = scenario.obstacles_at(now)
         _, q, _ = sim.state()
@@ -156,9 +163,10 @@ def run_oracle(seed: int, index: int, stack: str = '',
                 if first_contact is None:
                     first_contact = now + (k + 1) * TIMESTEP
     error = float(np.linalg.norm(sim.tool0_pose()[0] - goal))
+    escapes = 0 if controller.escape is None else controller.escape.escapes
     return OracleResult(scene.name, scene.mode, classification.avoidable,
                         classification.goal_free, float(least), steps, first_contact,
-                        infeasible_from, error, time.monotonic() - started)
+                        infeasible_from, error, time.monotonic() - started, escapes)
 
 
 _workspaces: list = []
@@ -189,6 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seed', type=int, required=True)
     parser.add_argument('--indices', required=True, help='e.g. 0-39,254')
     parser.add_argument('--duration', type=float, default=12.0)
+    parser.add_argument('--settle', type=float, default=0.0,
+                        help='s run after the scene (hqp-dmp sweep: 0.5 x duration)')
     parser.add_argument('--stack', default='')
     parser.add_argument('--task-parameters', default='',
                         help='JSON: task name -> parameters merged over the stack file')
@@ -197,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     extra = json.loads(options.task_parameters) if options.task_parameters else None
     results = []
     for index in parse_indices(options.indices):
-        result = run_oracle(options.seed, index, options.stack, extra, options.duration)
+        result = run_oracle(options.seed, index, options.stack, extra, options.duration,
+                            options.settle)
         results.append(result)
         print(result.line(), flush=True)
     print(summary(results), flush=True)

@@ -6,7 +6,9 @@ finite, within the velocity bounds (Eq. 3.6) and within the acceleration bounds 
 previous command, whatever happened before it.
 
 A stack with a ``detour`` section (beyond the thesis) plans a joint-space path when the arm is
-blocked in a local minimum and follows it under every level (``hqp_controller.detour``).
+blocked in a local minimum and follows it under every level (``hqp_controller.detour``); one
+with a ``pinch_escape`` section holds an escape from obstacles closing on a link from opposite
+sides right below the hard avoidance level (``hqp_controller.pinch_escape``).
 """
 
 from dataclasses import fields as dataclass_fields
@@ -18,11 +20,12 @@ from hqp_controller.blocked import BlockedMonitor, goal_clearance, JOINT_LIMITS,
 from hqp_controller.controller_kernels import clip_command, level_summary
 from hqp_controller.controller_types import ControllerConfig, ControlOutput, EndEffector, Solve
 from hqp_controller.detour import Detour, DetourConfig, FOLLOWING
-from hqp_controller.hqp import HQPSolver, LevelViews
+from hqp_controller.hqp import HQPSolver, Level, LevelViews
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
+from hqp_controller.pinch_escape import PinchEscape, PinchEscapeConfig
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import load, RobotDescription
-from hqp_controller.stack import Stack
+from hqp_controller.stack import LevelOutput, Stack
 from hqp_controller.stack_presets import load_stack
 from hqp_controller.targets import Goal, Target
 from hqp_controller.tasks.base import TickState
@@ -84,14 +87,33 @@ class Controller:
                                - self._blocked.tolerance)
         self._obstacles = ObstacleSet()
         self.detour: Optional[Detour] = None
+        # The environment file the stack's tasks read (an installed package passes its own).
+        given = config.task_parameters.get('environment_avoidance') or {}
+        environment_file = str(given.get('environment') or '')
         if self.stack.detour is not None:
-            # The environment file the stack's tasks read (an installed package passes its own).
-            given = config.task_parameters.get('environment_avoidance') or {}
-            environment_file = str(given.get('environment') or '')
             self.detour = Detour(DetourConfig.from_mapping(self.stack.detour), self.robot,
                                  environment_file)
+        self.escape: Optional[PinchEscape] = None
+        self._escape_at = 0
+        if self.stack.pinch_escape is not None:
+            self.escape = PinchEscape(PinchEscapeConfig.from_mapping(self.stack.pinch_escape),
+                                      self.robot, environment_file)
+            self._escape_at = self._escape_index(self.escape.config.after_level)
+            self._diagnostic_keys['pinch_escape'] = ('rows_pinch_escape', 'active_pinch_escape',
+                                                     'slack_pinch_escape')
+            self._level_zeros.update({'rows_pinch_escape': 0, 'active_pinch_escape': 0,
+                                      'slack_pinch_escape': 0.0})
+        self._slacks: Dict[str, float] = {}
         self._unoccupied_block = ''
         self.reset()
+
+    def _escape_index(self, after: str) -> int:
+        """Return the stack position the escape level is inserted at (after level ``after``)."""
+        names = [level.name for level in self.stack.levels]
+        if after not in names or 'pinch_escape' in names:
+            raise ValueError(f'pinch_escape after_level {after!r} must name a level of the '
+                             f'stack {names}, and no level may be called pinch_escape')
+        return names.index(after) + 1
 
     @property
     def previous_command(self) -> np.ndarray:
@@ -117,8 +139,11 @@ class Controller:
         self.stack.reset()
         self._blocked.reset()
         self._unoccupied_block = ''
+        self._slacks = {}
         if self.detour is not None:
             self.detour.reset()
+        if self.escape is not None:
+            self.escape.reset()
 
     def _check_vector(self, value: Sequence[float], what: str) -> np.ndarray:
         array = np.asarray(value, dtype=float).reshape(-1)
@@ -155,7 +180,10 @@ class Controller:
             ``hqp_controller.blocked``),
             ``goal_distance`` (tool0 to the goal, else to the reference, m; NaN without
             either), with a detour stack ``detour`` ('', ``planning`` or ``following``),
-            ``detours_planned`` and ``detours_failed``, and running counts.
+            ``detours_planned`` and ``detours_failed``, with a pinch escape ``pinch_escape``
+            ('' or ``escaping``), ``pinch_escapes`` (escapes taken) and
+            ``pinch_escape_clearance`` (the escape's predicted least clearance, m), and
+            running counts.
 
         Raises:
             ValueError: q not n finite numbers, or a target or obstacle of the wrong type.
@@ -174,7 +202,15 @@ class Controller:
         state = TickState(self.robot, kinematics, self._qd_previous, reference, obstacles,
                           float(t), self.dt, self.config.kappa, goal)
         diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}
-        solve = self._solve(state, diagnostics)
+        escape = None if self.escape is None else self.escape.level(
+            kinematics.q, self._qd_previous, obstacles, self._slacks, float(t), self.dt)
+        solve = self._solve(state, diagnostics, escape)
+        if self.escape is not None:
+            self._slacks = {name: diagnostics.get(f'slack_{name}', 0.0)
+                            for name in self.escape.config.watch}
+            diagnostics['pinch_escape'] = self.escape.status
+            diagnostics['pinch_escapes'] = self.escape.escapes
+            diagnostics['pinch_escape_clearance'] = self.escape.clearance
         command, safe_exit, scale = self._command(solve.solution, solve.converged)
         clamped = scale < 1.0
         self.clamp_count += int(clamped)
@@ -211,8 +247,11 @@ class Controller:
                 raise ValueError(f'goal must be 3 finite numbers, got {goal!r}')
         return obstacles, goal
 
-    def _solve(self, state: TickState, diagnostics: Dict[str, Any]) -> Solve:
+    def _solve(self, state: TickState, diagnostics: Dict[str, Any],
+               escape: Optional[Level] = None) -> Solve:
         """Build the stack's rows and solve them; fill the levels' diagnostics.
+
+        ``escape``, a pinch escape's level, is solved right below its ``after_level``.
 
         A degenerate tick (a ValueError, LinAlgError or FloatingPointError of the rows or the
         solver) is recorded in ``diagnostics['error']`` and gives no solution: the safe exit
@@ -221,6 +260,8 @@ class Controller:
         solve = Solve()
         try:
             outputs = self.stack.build(state)
+            if escape is not None:
+                outputs.insert(self._escape_at, LevelOutput('pinch_escape', escape))
             kept = [output for output in outputs if output.level is not None]
             levels = [output.level for output in kept]
             solve_started = time.perf_counter()

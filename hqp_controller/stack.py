@@ -26,7 +26,9 @@ this module only assembles them: the rows of one level are concatenated into one
 ``Level``.
 
 A stack may also carry a ``detour`` mapping (beyond the thesis: ``hqp_controller.detour``), the
-parameters of a joint-space path planned when the arm is blocked in a local minimum.
+parameters of a joint-space path planned when the arm is blocked in a local minimum, and a
+``pinch_escape`` mapping (``hqp_controller.pinch_escape``): a link's way out of two obstacles
+closing on it.
 """
 
 from dataclasses import dataclass, field
@@ -80,10 +82,12 @@ class Stack:
         name: the stack's name (e.g. the preset).
         detour: the ``detour`` section (``hqp_controller.detour.DetourConfig``'s fields), or
             None: the controller plans no detours.
+        pinch_escape: the ``pinch_escape`` section (``hqp_controller.pinch_escape``), or None.
     """
 
     def __init__(self, levels: Sequence[LevelSpec], name: str = '',
-                 detour: Optional[Mapping[str, Any]] = None) -> None:
+                 detour: Optional[Mapping[str, Any]] = None,
+                 pinch_escape: Optional[Mapping[str, Any]] = None) -> None:
         if not levels:
             raise ValueError('a stack needs at least one level')
         names = [level.name for level in levels]
@@ -94,6 +98,9 @@ class Stack:
         if detour is not None and not isinstance(detour, Mapping):
             raise ValueError(f"a stack's detour must be a mapping, got {detour!r}")
         self.detour = None if detour is None else dict(detour)
+        if pinch_escape is not None and not isinstance(pinch_escape, Mapping):
+            raise ValueError(f"a stack's pinch_escape must be a mapping, got {pinch_escape!r}")
+        self.pinch_escape = None if pinch_escape is None else dict(pinch_escape)
 
     @classmethod
     def from_config(cls, config: Mapping[str, Any],
@@ -139,7 +146,8 @@ class Stack:
                     spec['robot'] = robot
                 built.append(types[type_name](**spec))
             levels.append(LevelSpec(str(level.get('name', f'level_{index}')), built))
-        return cls(levels, str(config.get('name', '')), config.get('detour'))
+        return cls(levels, str(config.get('name', '')), config.get('detour'),
+                   config.get('pinch_escape'))
 
     def reset(self) -> None:
         """Reset every task's state."""

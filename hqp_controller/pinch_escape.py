@@ -1,0 +1,340 @@
+"""Pinch escapes (beyond the thesis): leave two obstacles' closing gap sideways, decided ahead.
+
+The hard avoidance rows of Eqs. 3.11-3.12 (with the braking bound of docs/latency_budget.md)
+and the prediction level's swept volumes act per row and per tick. When two or three
+obstacles converge on a link from opposite sides (a pincer), their rows' normals lie along
+the pinch axis: each row asks the link to move away from its own obstacle, towards the
+other, the level becomes infeasible, and the least squares of the violated rows (Eqs.
+2.13-2.16) changes direction from tick to tick, while the way out (sideways: the shoulder
+pan for the upper arm) is asked for by no row.
+
+A stack with a ``pinch_escape`` section sees the pinch as one thing. When the prediction level
+or the hard avoidance level was infeasible on the last tick, a small set of joint-space
+motions is evaluated against the obstacles' predicted motion (their centres moving at their
+estimated velocities, as the prediction level assumes):
+
+* each candidate moves some of ``joints`` (shoulder pan, shoulder lift, elbow by default) at
+  ``speed`` of their speed limits in the directions {-1, 0, +1}, the other joints braking to
+  rest, every joint's velocity changing at ``ramp`` of its acceleration limit (Eq. 3.7's
+  bound, so the motion is one the arm can follow); after ``hold`` s it brakes to rest again;
+* its clearance is the least, over samples every ``step`` s until it has stopped and
+  ``settle`` s beyond, of the link capsules' clearance to the obstacles where they will be,
+  to the environment and between the links (``hqp_controller.free_space.FreeSpace``, the
+  distance code of the avoidance rows, with the stack's safety distances as margins);
+* the candidate of greatest clearance is taken if it beats braking to rest (the candidate
+  with no joint moving, what the hard level falls back on) by at least ``gain`` m, and only
+  while braking would come within ``clear`` m of something.
+
+The escape taken is then held as a level right below the hard avoidance level (every level
+above it still in force), the joint velocities equal to the candidate's profile, until the
+profile has come to rest: no flip from tick to tick. A pinch still there at its end is
+evaluated afresh, the escape under way continued as a candidate of its own and preferred
+unless another beats it by ``switch_margin`` m (hysteresis).
+"""
+
+from dataclasses import dataclass, fields
+import itertools
+import math
+from typing import Any, List, Mapping, Optional, Sequence, Tuple
+
+from hqp_controller.environment import load as load_environment
+from hqp_controller.free_space import FreeSpace
+from hqp_controller.hqp import Level
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import RobotModel
+from hqp_controller.tasks.self_avoidance import SelfCollisionModel
+import numpy as np
+
+#: ``PinchEscape.status`` while an escape is held.
+ESCAPING = 'escaping'
+#: Slack norm, m/s, above which a level counts as infeasible (the oracle's threshold).
+INFEASIBLE = 1e-4
+#: Distance, rad, a candidate keeps from the joint position limits.
+LIMIT_MARGIN = 0.05
+
+
+@dataclass(frozen=True)
+class PinchEscapeConfig:
+    """A stack's ``pinch_escape`` section.
+
+    Attributes:
+        after_level: the level the escape is ranked right below (the hard avoidance level).
+        watch: levels whose infeasibility on the last tick triggers an evaluation.
+        joints: indices of the joints the candidates move (3 joints: 27 candidates).
+        speed: the candidates' joint speed, a fraction in (0, 1] of each speed limit.
+        ramp: their acceleration, a fraction in (0, 1] of each acceleration limit.
+        hold: s at full speed before braking to rest.
+        step: s between the evaluated samples.
+        settle: s the arm at rest is evaluated on after a candidate has stopped.
+        gain: m of least clearance the best candidate must add to braking to rest.
+        clear: m; no escape while braking to rest keeps at least this clearance.
+        switch_margin: m a new candidate must beat the escape under way by.
+        obstacle_margin: m kept from the obstacles' surfaces in the evaluation.
+        environment_margin: m kept from the pedestal and the floor.
+        self_margin: m kept between the links' hulls.
+    """
+
+    after_level: str = 'collision_avoidance'
+    watch: Tuple[str, ...] = ('collision_avoidance', 'prediction')
+    joints: Tuple[int, ...] = (0, 1, 2)
+    speed: float = 0.5
+    ramp: float = 0.5
+    hold: float = 0.6
+    step: float = 0.1
+    settle: float = 0.5
+    gain: float = 0.02
+    clear: float = 0.05
+    switch_margin: float = 0.02
+    obstacle_margin: float = 0.02
+    environment_margin: float = 0.02
+    self_margin: float = 0.01
+
+    @classmethod
+    def from_mapping(cls, mapping: Mapping[str, Any]) -> 'PinchEscapeConfig':
+        """Build and check a configuration from a stack's ``pinch_escape`` mapping.
+
+        Raises:
+            ValueError: an unknown key, or a value of the wrong type or out of its range.
+        """
+        if not isinstance(mapping, Mapping):
+            raise ValueError(f"a stack's pinch_escape must be a mapping, got {mapping!r}")
+        names = [f.name for f in fields(cls)]
+        unknown = sorted(set(mapping) - set(names))
+        if unknown:
+            raise ValueError(f'unknown pinch_escape parameters {unknown}; known: {names}')
+        values: dict = {}
+        for name, value in mapping.items():
+            if name == 'after_level':
+                if not isinstance(value, str) or not value:
+                    raise ValueError(f'pinch_escape after_level must be a level name, '
+                                     f'got {value!r}')
+                values[name] = value
+            elif name in ('watch', 'joints'):
+                if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or \
+                        not value:
+                    raise ValueError(f'pinch_escape {name} must be a non-empty list, '
+                                     f'got {value!r}')
+                if name == 'joints':
+                    if any(isinstance(j, bool) or not isinstance(j, int) or j < 0
+                           for j in value) or len(set(value)) != len(value):
+                        raise ValueError(f'pinch_escape joints must be distinct joint indices, '
+                                         f'got {value!r}')
+                values[name] = tuple(value)
+            else:
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or \
+                        not math.isfinite(value):
+                    raise ValueError(f'pinch_escape {name} must be a number, got {value!r}')
+                values[name] = float(value)
+        config = cls(**values)
+        for name in ('speed', 'ramp'):
+            if not 0.0 < getattr(config, name) <= 1.0:
+                raise ValueError(f'pinch_escape {name} must be in (0, 1], '
+                                 f'got {getattr(config, name)}')
+        for name in ('hold', 'step'):
+            if not getattr(config, name) > 0.0:
+                raise ValueError(f'pinch_escape {name} must be > 0 s, got {getattr(config, name)}')
+        for name in ('settle', 'gain', 'clear', 'switch_margin', 'obstacle_margin',
+                     'environment_margin', 'self_margin'):
+            if not getattr(config, name) >= 0.0:
+                raise ValueError(f'pinch_escape {name} must be >= 0, got {getattr(config, name)}')
+        return config
+
+
+def profile(qd0: np.ndarray, target: np.ndarray, rate: np.ndarray, hold: float,
+            times: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Joint velocities and displacements of a candidate at ``times``.
+
+    Each joint's velocity goes from ``qd0`` to ``target`` at ``rate``, stays there until
+    ``hold``, then goes to zero at ``rate`` (velocities piecewise linear in time, so their
+    integral is exact at any sample).
+
+    Args:
+        qd0: (n,) velocities at t = 0, rad/s.
+        target: (n,) velocities held until ``hold``, rad/s.
+        rate: (n,) acceleration, rad/s^2 (> 0).
+        hold: s at which braking starts.
+        times: (K,) sample times, s, >= 0.
+
+    Returns:
+        (K, n) velocities, rad/s, and (K, n) displacements from t = 0, rad.
+    """
+    times = np.asarray(times, dtype=float)[:, None]
+    rise = np.abs(target - qd0) / rate
+    direction = np.sign(target - qd0)
+    # Phase 1: ramp to target (possibly cut short by ``hold``).
+    t1 = np.minimum(rise, hold)
+    v1 = qd0 + direction * rate * t1
+    velocities = np.where(times < t1, qd0 + direction * rate * times, v1)
+    shift1 = qd0 * np.minimum(times, t1) + 0.5 * direction * rate * np.minimum(times, t1) ** 2
+    cruise = np.clip(times - t1, 0.0, hold - t1)
+    shift = shift1 + v1 * cruise
+    # Phase 3: brake from v1 at ``hold``.
+    stop = np.abs(v1) / rate
+    braking = np.clip(times - hold, 0.0, stop)
+    velocities = np.where(times > hold, v1 - np.sign(v1) * rate * braking, velocities)
+    shift = shift + v1 * braking - 0.5 * np.sign(v1) * rate * braking ** 2
+    return velocities, shift
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One evaluated escape.
+
+    Attributes:
+        directions: (J,) -1, 0 or +1 per escape joint (all 0: brake to rest).
+        target: (n,) velocities held until ``hold``, rad/s.
+        clearance: least clearance over the evaluated samples, m (-inf: leaves the limits).
+        mean: mean clearance over the samples, m (tie-break).
+    """
+
+    directions: Tuple[int, ...]
+    target: np.ndarray
+    clearance: float
+    mean: float
+
+
+def best_candidate(candidates: Sequence[Candidate]) -> Candidate:
+    """Return the candidate of greatest least clearance (ties: greatest mean clearance)."""
+    return max(candidates, key=lambda c: (round(c.clearance, 3), c.mean))
+
+
+class PinchEscape:
+    """Decides and holds pinch escapes for one controller (not thread-safe).
+
+    Args:
+        config: the stack's ``pinch_escape`` section.
+        robot: the controller's arm (limits, kinematics).
+        environment_file: the environment YAML the stack avoids; '' for the source tree's.
+    """
+
+    def __init__(self, config: PinchEscapeConfig, robot: RobotModel,
+                 environment_file: str = '') -> None:
+        if max(config.joints) >= robot.dof:
+            raise ValueError(f'pinch_escape joints {config.joints} beyond the arm\'s '
+                             f'{robot.dof} joints')
+        self.config = config
+        self.robot = robot
+        self.environment = load_environment(environment_file or None)
+        self._self_model = SelfCollisionModel(robot.description, environment_file)
+        self._rate = config.ramp * robot.qdd_max
+        self._speed = config.speed * robot.qd_max
+        self._directions = list(itertools.product((-1, 0, 1), repeat=len(config.joints)))
+        # Longest a candidate moves: reaching full speed from the fastest start, the hold,
+        # braking; then ``settle`` at rest.
+        stop = float(np.max(robot.qd_max / self._rate))
+        span = config.hold + stop + config.settle
+        self._times = np.arange(1, int(math.ceil(span / config.step)) + 1) * config.step
+        #: Escapes taken and evaluations made (counts over the controller's life).
+        self.escapes = 0
+        self.evaluations = 0
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget any escape under way."""
+        self.status = ''
+        self.clearance = math.nan
+        self._start = 0.0
+        self._q0 = np.zeros(self.robot.dof)
+        self._qd0 = np.zeros(self.robot.dof)
+        self._chosen: Optional[Candidate] = None
+
+    def level(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
+              slacks: Mapping[str, float], t: float, dt: float) -> Optional[Level]:
+        """Return this tick's escape level, or None when no escape is held.
+
+        Args:
+            q: (n,) measured joint positions, rad.
+            qd: (n,) the previous command, rad/s (where the candidates start from).
+            obstacles: the obstacles now, base_link, with their estimated velocities.
+            slacks: the last tick's ``slack_<level>`` norms by level name, m/s.
+            t: time, s.
+            dt: control period, s (the level asks for the profile's velocity a period on).
+        """
+        previous: Tuple[int, ...] = ()
+        if self._chosen is not None:
+            elapsed = t - self._start + dt
+            velocities, _ = profile(self._qd0, self._chosen.target, self._rate,
+                                    self.config.hold, np.array([elapsed]))
+            if elapsed < self._times[-1] - self.config.settle and \
+                    np.any(np.abs(velocities[0]) > 1e-6):
+                return self._rows(velocities[0])
+            previous = self._chosen.directions
+            self.reset()
+        if not obstacles or not any(slacks.get(name, 0.0) > INFEASIBLE
+                                    for name in self.config.watch):
+            return None
+        chosen = self.decide(q, qd, obstacles, previous)
+        if chosen is None:
+            return None
+        self.escapes += 1
+        self.status = ESCAPING
+        self.clearance = chosen.clearance
+        self._start, self._q0, self._qd0 = t, q.copy(), qd.copy()
+        self._chosen = chosen
+        velocities, _ = profile(qd, chosen.target, self._rate, self.config.hold,
+                                np.array([dt]))
+        return self._rows(velocities[0])
+
+    def decide(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
+               previous: Tuple[int, ...] = ()) -> Optional[Candidate]:
+        """Evaluate the candidates from (q, qd); return the escape to take, None if none.
+
+        Args:
+            q: (n,) joint positions, rad.
+            qd: (n,) joint velocities, rad/s.
+            obstacles: the obstacles, base_link, with their velocities.
+            previous: the directions of the escape just ended, () if none: kept unless
+                another candidate beats it by ``switch_margin``.
+        """
+        self.evaluations += 1
+        candidates = self.candidates(q, qd, obstacles)
+        brake = next(c for c in candidates if not any(c.directions))
+        if brake.clearance >= self.config.clear:
+            return None
+        best = best_candidate(candidates)
+        if best.clearance < brake.clearance + self.config.gain:
+            return None
+        kept = [c for c in candidates if previous and c.directions == previous]
+        if kept and kept[0].clearance + self.config.switch_margin >= best.clearance and \
+                kept[0].clearance >= brake.clearance + self.config.gain:
+            return kept[0]
+        return best
+
+    def candidates(self, q: np.ndarray, qd: np.ndarray,
+                   obstacles: Sequence[Ellipsoid]) -> List[Candidate]:
+        """Every candidate from (q (n,) rad, qd (n,) rad/s), evaluated against ``obstacles``."""
+        config = self.config
+        spaces = [self._space(obstacles, float(time)) for time in self._times]
+        low = self.robot.q_min + LIMIT_MARGIN
+        high = self.robot.q_max - LIMIT_MARGIN
+        result = []
+        for directions in self._directions:
+            target = np.zeros(self.robot.dof)
+            for joint, sign in zip(config.joints, directions):
+                target[joint] = sign * self._speed[joint]
+            _, shift = profile(qd, target, self._rate, config.hold, self._times)
+            path = q + shift
+            if np.any((path < low) & (shift < 0.0)) or np.any((path > high) & (shift > 0.0)):
+                result.append(Candidate(directions, target, -math.inf, -math.inf))
+                continue
+            values = np.array([space.clearances(point).least
+                               for space, point in zip(spaces, path)])
+            result.append(Candidate(directions, target, float(values.min()),
+                                    float(values.mean())))
+        return result
+
+    def _space(self, obstacles: Sequence[Ellipsoid], time: float) -> FreeSpace:
+        """The free space with every obstacle where its velocity takes it in ``time`` s."""
+        moved = [Ellipsoid(o.center + o.velocity * time, o.semi_axes, o.rotation,
+                           name=o.name, margin=o.margin) for o in obstacles]
+        config = self.config
+        return FreeSpace(self.robot, moved, environment=self.environment,
+                         obstacle_margin=config.obstacle_margin,
+                         environment_margin=config.environment_margin,
+                         self_margin=config.self_margin, horizon=0.0,
+                         self_model=self._self_model)
+
+    def _rows(self, velocities: np.ndarray) -> Level:
+        """The escape as a level: every joint's velocity equal to the profile's, rad/s."""
+        n = self.robot.dof
+        return Level(np.eye(n), velocities.copy(), velocities.copy(), 'pinch_escape')
