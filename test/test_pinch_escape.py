@@ -1,0 +1,250 @@
+"""Pinch escapes: the candidates' profiles, the choice, and the controller holding one.
+
+Real parts: the UR10 description through Pinocchio, the clearances of ``FreeSpace``, the HQP
+controller of the default stack, and ``UR10Sim`` (MuJoCo) measuring the clearance.
+"""
+
+import copy
+from dataclasses import fields, replace
+import os
+
+from dmp_generator.generator import Generator, GeneratorConfig
+from hqp_controller.controller import Controller
+from hqp_controller.hqp import Level
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.pinch_escape import (best_candidate, Candidate, ESCAPING, PinchEscape,
+                                         PinchEscapeConfig, profile)
+from hqp_controller.robot_description import load
+from hqp_controller.targets import Target
+from hqp_dmp.scenario import node_parameters, Scenario
+from hqp_dmp.scene_model import GOAL_TIME
+from hqp_dmp_ros.controller_params import make_controller, parameters
+import numpy as np
+import pytest
+from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
+import yaml
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+STACK = os.path.join(ROOT, 'config', 'stacks', 'table_4_4_smooth.yaml')
+SCENE = os.path.join(ROOT, 'test', 'data', 'pincer_sweep_47_0057.yaml')
+Q0 = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
+DT = 0.01
+#: Two spheres closing on the upper arm from above and below at 0.4 m/s for 1.05 s, then
+#: standing 8 cm either side of its capsule's middle.
+SPEED, GAP, STOP = 0.4, 0.5, 1.05
+
+
+def _stack(escape: bool) -> dict:
+    with open(STACK, encoding='utf-8') as stream:
+        config = yaml.safe_load(stream)
+    config = copy.deepcopy(config)
+    if not escape:
+        config.pop('pinch_escape')
+    return config
+
+
+def _pincer(middle: np.ndarray, t: float) -> list:
+    """The two spheres at ``t`` s: moving until STOP, then at rest."""
+    moving = t < STOP
+    travel = SPEED * min(t, STOP)
+    speed = SPEED if moving else 0.0
+    return [Ellipsoid.sphere(middle + [0.0, 0.0, GAP - travel], 0.12, (0.0, 0.0, -speed),
+                             'pincer/0'),
+            Ellipsoid.sphere(middle + [0.0, 0.0, -GAP + travel], 0.12, (0.0, 0.0, speed),
+                             'pincer/1')]
+
+
+@pytest.fixture(scope='module')
+def controller() -> Controller:
+    return Controller(dict(stack=_stack(True)))
+
+
+@pytest.fixture(scope='module')
+def middle(controller: Controller) -> np.ndarray:
+    kinematics = controller.robot.forward(Q0)
+    return 0.5 * (kinematics.capsule_starts[0] + kinematics.capsule_ends[0])
+
+
+def test_profile_ramps_holds_and_brakes_within_the_rate() -> None:
+    qd0 = np.array([0.5, -1.0, 0.0])
+    target = np.array([2.0, 1.0, 0.0])
+    rate = np.array([5.0, 5.0, 5.0])
+    times = np.arange(0.0, 1.6, 0.001)
+    velocities, shift = profile(qd0, target, rate, 0.6, times)
+    assert np.allclose(velocities[0], qd0)
+    assert np.all(np.abs(np.diff(velocities, axis=0)) <= rate * 0.001 + 1e-9)
+    assert np.allclose(velocities[times.searchsorted(0.55)], target)
+    assert np.allclose(velocities[-1], 0.0)
+    # The displacements are the velocities' integral.
+    integral = np.concatenate(([np.zeros(3)], np.cumsum(
+        0.5 * (velocities[1:] + velocities[:-1]) * 0.001, axis=0)))
+    assert np.allclose(shift, integral, atol=1e-6)
+
+
+def test_profile_cut_short_by_the_hold() -> None:
+    velocities, _ = profile(np.zeros(1), np.array([3.0]), np.array([5.0]), 0.2,
+                            np.array([0.2, 0.3, 0.4, 1.0]))
+    assert velocities[:, 0] == pytest.approx([1.0, 0.5, 0.0, 0.0])
+
+
+@pytest.mark.parametrize('mapping', [
+    {'speed': 0.0}, {'ramp': 1.5}, {'hold': 0.0}, {'gain': -0.1}, {'joints': []},
+    {'joints': [0, 0]}, {'joints': 'abc'}, {'after_level': ''}, {'hold': True}, {'bogus': 1},
+    {'step': float('nan')}])
+def test_config_refuses_bad_values(mapping: dict) -> None:
+    with pytest.raises(ValueError):
+        PinchEscapeConfig.from_mapping(mapping)
+
+
+def test_config_from_the_default_stack() -> None:
+    config = PinchEscapeConfig.from_mapping(_stack(True)['pinch_escape'])
+    assert config.joints == (0, 1, 2)
+    assert config.watch == ('collision_avoidance', 'prediction')
+
+
+def test_controller_refuses_an_unknown_level() -> None:
+    stack = _stack(True)
+    stack['pinch_escape'] = {'after_level': 'nowhere'}
+    with pytest.raises(ValueError, match='after_level'):
+        Controller(dict(stack=stack))
+
+
+def test_best_candidate_is_the_greatest_least_clearance() -> None:
+    candidates = [Candidate((0,), np.zeros(6), 0.01, 0.2),
+                  Candidate((1,), np.zeros(6), 0.05, 0.1),
+                  Candidate((-1,), np.zeros(6), 0.0501, 0.3)]
+    # Within a millimetre the mean decides.
+    assert best_candidate(candidates).directions == (-1,)
+
+
+def test_a_pincer_is_escaped_sideways_and_braking_is_not(controller: Controller,
+                                                         middle: np.ndarray) -> None:
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    obstacles = _pincer(middle, 0.0)
+    candidates = {c.directions: c for c in escape.candidates(Q0, np.zeros(6), obstacles)}
+    assert len(candidates) == 27
+    brake = candidates[(0, 0, 0)]
+    assert brake.clearance < 0.0  # at rest, the closing spheres reach the upper arm
+    chosen = escape.decide(Q0, np.zeros(6), obstacles)
+    assert chosen is not None and chosen.clearance >= brake.clearance + 0.02
+    assert chosen.clearance > 0.0
+    assert chosen is best_candidate(list(candidates.values())) or \
+        chosen.clearance == candidates[chosen.directions].clearance
+
+
+def test_no_escape_without_a_threat(controller: Controller) -> None:
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    far = [Ellipsoid.sphere((-1.0, -1.0, 1.5), 0.1, (0.1, 0.0, 0.0))]
+    assert escape.decide(Q0, np.zeros(6), far) is None
+    # Nothing infeasible on the last tick: not even evaluated.
+    assert escape.level(Q0, np.zeros(6), far, {'prediction': 0.0}, 0.0, DT) is None
+    assert escape.evaluations == 1
+
+
+def test_an_escape_is_held_until_it_stops(controller: Controller, middle: np.ndarray) -> None:
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    slacks = {'prediction': 1.0}
+    first = escape.level(Q0, np.zeros(6), _pincer(middle, 0.0), slacks, 0.0, DT)
+    assert isinstance(first, Level) and escape.status == ESCAPING and escape.escapes == 1
+    velocities = [first.lower.copy()]
+    t = DT
+    while escape.status == ESCAPING and t < 5.0:
+        # Held whatever the slacks say: the obstacles are not looked at while it is.
+        level = escape.level(Q0, velocities[-1], [], {}, t, DT)
+        if level is not None:
+            velocities.append(level.lower.copy())
+        t += DT
+    assert escape.status == '' and escape.escapes == 1 and escape.evaluations == 1
+    velocities = np.array(velocities)
+    assert np.all(np.abs(np.diff(velocities, axis=0)) <= controller.robot.qdd_max * DT + 1e-9)
+    assert np.abs(velocities).max() > 1.0
+    moving = np.flatnonzero(np.abs(velocities).max(axis=0) > 0.0)
+    assert set(moving.tolist()) <= {0, 1, 2}
+
+
+def _run(stack: dict, middle: np.ndarray, seconds: float = 2.5) -> tuple:
+    """Hold the arm at Q0 (no target) in the pincer; least sim clearance, m, and escapes."""
+    controller = Controller(dict(stack=stack))
+    sim = UR10Sim(mode='servo', q0=Q0)
+    controller.reset(Q0)
+    least = np.inf
+    for tick in range(int(round(seconds / DT))):
+        t = tick * DT
+        obstacles = _pincer(middle, t)
+        _, q, _ = sim.state()
+        output = controller.step(q, None, obstacles, t)
+        sim.set_command(output.command)
+        sim.set_obstacles(obstacles)
+        for _ in range(int(round(DT / TIMESTEP))):
+            sim.step(TIMESTEP)
+            least = min(least, sim.clearance())
+    escapes = 0 if controller.escape is None else controller.escape.escapes
+    return least, escapes, output.diagnostics
+
+
+def test_the_controller_leaves_the_pincer_with_more_room(middle: np.ndarray) -> None:
+    without, none, _ = _run(_stack(False), middle)
+    with_escape, escapes, diagnostics = _run(_stack(True), middle)
+    assert none == 0 and escapes >= 1
+    assert diagnostics['pinch_escapes'] == escapes
+    assert with_escape > 0.0
+    assert with_escape > without + 0.05
+
+
+def _run_frozen_scene(stack: str, seconds: float = 3.6) -> tuple:
+    """Run the frozen sweep scene as ``bench/contact_oracle.py`` does (perfect perception).
+
+    The node's controller core on the node's and the scenario's parameters, ``UR10Sim`` in
+    servo mode, the true obstacles with their true velocities every tick, the scene's DMP
+    tracked from GOAL_TIME on. Returns the least sim clearance, m, the physics steps with an
+    obstacle contact and the escapes taken.
+    """
+    with open(SCENE, encoding='utf-8') as stream:
+        data = yaml.safe_load(stream)
+    scenario = Scenario.from_dict(data)
+    description = load(scenario.robot)
+    params = {p.name: p.default for p in parameters(description)}
+    params.update(node_parameters(scenario, 'controller'))
+    params['stack'] = stack
+    controller = make_controller(params, description)
+    known = {f.name for f in fields(GeneratorConfig)}
+    generator_params = {k: v for k, v in node_parameters(scenario, 'dmp_generator').items()
+                        if k in known}
+    generator = Generator(replace(GeneratorConfig.from_dict(generator_params),
+                                  robot=description))
+    q0 = np.asarray(data['initial_q'], dtype=float)
+    goal = np.asarray(scenario.goals[0].position, dtype=float)
+    sim = UR10Sim(mode='servo', q0=q0)
+    controller.reset(q0)
+    least, steps, goal_set = np.inf, 0, False
+    for tick in range(int(round(seconds / DT))):
+        now = tick * DT
+        truth = scenario.obstacles_at(now)
+        _, q, _ = sim.state()
+        target = None
+        if now >= GOAL_TIME - 1e-9:
+            tool = sim.tool0_pose()[0]
+            if not goal_set:
+                generator.set_goal(goal, tool)
+                goal_set = True
+            position, velocity, _ = generator.step(tool, now)
+            target = Target(position, velocity)
+        output = controller.step(q, target, truth, now, goal=goal)
+        sim.set_command(output.command)
+        sim.set_obstacles(truth)
+        for _ in range(int(round(DT / TIMESTEP))):
+            sim.step(TIMESTEP)
+            least = min(least, sim.clearance())
+            steps += int(sim.contacts() > 0)
+    escapes = 0 if controller.escape is None else controller.escape.escapes
+    return least, steps, escapes
+
+
+def test_a_frozen_sweep_pincer_touches_without_the_escape_and_stays_clear_with_it(tmp_path):
+    plain = tmp_path / 'plain.yaml'
+    plain.write_text(yaml.safe_dump(_stack(False)))
+    least, steps, escapes = _run_frozen_scene(str(plain))
+    assert steps > 0 and least < -0.05 and escapes == 0
+    least, steps, escapes = _run_frozen_scene('table_4_4_smooth')
+    assert escapes >= 1
+    assert steps == 0 and least > 0.0
