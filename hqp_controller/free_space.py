@@ -247,6 +247,16 @@ class FreeSpace:
                 least = min(least, float(values.min()))
         return least
 
+    def obstacle_clearances(self, q: np.ndarray) -> np.ndarray:
+        """Return every obstacle's clearance (O, S + 1) to tool0 and each capsule at ``q``, m.
+
+        Exact for every pair (no bounds), for callers that tell the obstacles apart.
+        """
+        self.checks += 1
+        kinematics = self.robot.forward(np.asarray(q, dtype=float))
+        return self._obstacle_clearances(kinematics.capsule_starts, kinematics.capsule_ends,
+                                         np.inf)
+
     def free(self, q: np.ndarray) -> bool:
         """Return whether ``q`` (n,) rad keeps every margin."""
         return self.clearance(q) >= 0.0

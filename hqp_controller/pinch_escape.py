@@ -21,9 +21,13 @@ estimated velocities, as the prediction level assumes):
   ``settle`` s beyond, of the link capsules' clearance to the obstacles where they will be,
   to the environment and between the links (``hqp_controller.free_space.FreeSpace``, the
   distance code of the avoidance rows, with the stack's safety distances as margins);
-* the candidate of greatest clearance is taken if it beats braking to rest (the candidate
-  with no joint moving, what the hard level falls back on) by at least ``gain`` m, and only
-  while braking would come within ``clear`` m of something.
+* only a pinch is escaped: braking to rest (the candidate with no joint moving, what the hard
+  level falls back on) must bring two obstacles within ``clear`` m of the same link or of
+  neighbouring ones, from opposite sides (their centres' directions from the links' nearest
+  points more than 90 degrees apart), closing the gap at ``closing`` m/s at least. A single obstacle is the avoidance rows' (their braking
+  bound guarantees it, docs/latency_budget.md);
+* the candidate of greatest clearance is taken if it beats braking to rest by at least
+  ``gain`` m.
 
 The escape taken is then held as a level right below the hard avoidance level (every level
 above it still in force), the joint velocities equal to the candidate's profile, until the
@@ -67,7 +71,9 @@ class PinchEscapeConfig:
         step: s between the evaluated samples.
         settle: s the arm at rest is evaluated on after a candidate has stopped.
         gain: m of least clearance the best candidate must add to braking to rest.
-        clear: m; no escape while braking to rest keeps at least this clearance.
+        clear: m; a pinch is two obstacles within this clearance of a link as the arm brakes.
+        closing: m/s at which a pinch's two obstacles close the gap between them at least
+            (their velocities towards the link).
         switch_margin: m a new candidate must beat the escape under way by.
         obstacle_margin: m kept from the obstacles' surfaces in the evaluation.
         environment_margin: m kept from the pedestal and the floor.
@@ -84,6 +90,7 @@ class PinchEscapeConfig:
     settle: float = 0.5
     gain: float = 0.02
     clear: float = 0.05
+    closing: float = 0.05
     switch_margin: float = 0.02
     obstacle_margin: float = 0.02
     environment_margin: float = 0.02
@@ -133,7 +140,7 @@ class PinchEscapeConfig:
         for name in ('hold', 'step'):
             if not getattr(config, name) > 0.0:
                 raise ValueError(f'pinch_escape {name} must be > 0 s, got {getattr(config, name)}')
-        for name in ('settle', 'gain', 'clear', 'switch_margin', 'obstacle_margin',
+        for name in ('settle', 'gain', 'clear', 'closing', 'switch_margin', 'obstacle_margin',
                      'environment_margin', 'self_margin'):
             if not getattr(config, name) >= 0.0:
                 raise ValueError(f'pinch_escape {name} must be >= 0, got {getattr(config, name)}')
@@ -287,10 +294,10 @@ class PinchEscape:
                 another candidate beats it by ``switch_margin``.
         """
         self.evaluations += 1
+        if not self.pinched(q, qd, obstacles):
+            return None
         candidates = self.candidates(q, qd, obstacles)
         brake = next(c for c in candidates if not any(c.directions))
-        if brake.clearance >= self.config.clear:
-            return None
         best = best_candidate(candidates)
         if best.clearance < brake.clearance + self.config.gain:
             return None
@@ -299,6 +306,37 @@ class PinchEscape:
                 kept[0].clearance >= brake.clearance + self.config.gain:
             return kept[0]
         return best
+
+    def pinched(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid]) -> bool:
+        """Whether braking to rest from (q, qd) lets two obstacles close on a link (docstring).
+
+        Args:
+            q: (n,) joint positions, rad.
+            qd: (n,) joint velocities, rad/s.
+            obstacles: the obstacles, base_link, with their velocities.
+        """
+        if len(obstacles) < 2:
+            return False
+        _, shift = profile(qd, np.zeros(self.robot.dof), self._rate, 0.0, self._times)
+        clear = self.config.clear
+        for time, point in zip(self._times, q + shift):
+            clearances = self._space(obstacles, float(time)).obstacle_clearances(point)[:, 1:]
+            near = clearances < clear
+            if np.count_nonzero(near.any(axis=1)) < 2:
+                continue
+            kinematics = self.robot.forward(point)
+            centers = np.array([o.center + o.velocity * time for o in obstacles])
+            directions = _directions(kinematics.capsule_starts[1:], kinematics.capsule_ends[1:],
+                                     centers)
+            velocities = np.array([o.velocity for o in obstacles])
+            pairs = [(o, s) for o, s in zip(*np.nonzero(near))]
+            for (o1, s1), (o2, s2) in itertools.combinations(pairs, 2):
+                d1, d2 = directions[o1, s1], directions[o2, s2]
+                closing = -float(velocities[o1] @ d1 + velocities[o2] @ d2)
+                if o1 != o2 and abs(s1 - s2) <= 1 and float(d1 @ d2) < 0.0 and \
+                        closing >= self.config.closing:
+                    return True
+        return False
 
     def candidates(self, q: np.ndarray, qd: np.ndarray,
                    obstacles: Sequence[Ellipsoid]) -> List[Candidate]:
@@ -338,3 +376,21 @@ class PinchEscape:
         """The escape as a level: every joint's velocity equal to the profile's, rad/s."""
         n = self.robot.dof
         return Level(np.eye(n), velocities.copy(), velocities.copy(), 'pinch_escape')
+
+
+def _directions(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray) -> np.ndarray:
+    """Unit directions (O, S, 3) from each segment's point nearest each centre to the centre.
+
+    Args:
+        starts: (S, 3) segment starts, m.
+        ends: (S, 3) segment ends, m.
+        centers: (O, 3) obstacle centres, m.
+    """
+    axis = ends - starts
+    length2 = np.maximum(np.einsum('ij,ij->i', axis, axis), 1e-12)
+    share = np.clip(np.einsum('osk,sk->os', centers[:, None] - starts[None], axis) / length2,
+                    0.0, 1.0)
+    nearest = starts[None] + share[..., None] * axis[None]
+    offsets = centers[:, None] - nearest
+    norms = np.maximum(np.linalg.norm(offsets, axis=2, keepdims=True), 1e-12)
+    return offsets / norms

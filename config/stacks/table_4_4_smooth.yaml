@@ -27,19 +27,22 @@
 # joint-space motions of the shoulder pan, shoulder lift and elbow ({-1, 0, +1} each at `speed`
 # of the speed limits, within `ramp` of the acceleration limits, `hold` s, then braking) are
 # checked against the obstacles' predicted motion every `step` s until `settle` s after they
-# stop (capsules, pedestal, floor, hulls: hqp_controller/free_space.py). The one of greatest
-# least clearance, if it beats braking to rest by `gain` m while braking comes within `clear`
-# m, is held as a level right below collision_avoidance until it has stopped. Ranges: speed,
-# ramp in (0, 1]; hold, step > 0 s; settle >= 0 s; gain, clear, switch_margin and the margins
-# >= 0 m; joints: distinct joint indices (3^J candidates); after_level and watch: level names.
+# stop (capsules, pedestal, floor, hulls: hqp_controller/free_space.py). Only a pinch is
+# escaped: braking to rest brings two obstacles within `clear` m of one link (or neighbouring
+# ones) from opposite sides, closing at `closing` m/s at least. The motion of greatest least
+# clearance, if it beats braking by `gain` m, is held as a level right below
+# collision_avoidance until it has stopped (`switch_margin`: hysteresis at its end). Ranges:
+# speed, ramp in (0, 1]; hold, step > 0 s; settle >= 0 s; gain, clear, closing (m/s),
+# switch_margin and the margins >= 0 m; joints: distinct joint indices (3^J candidates);
+# after_level and watch: level names.
 name: table_4_4_smooth
 detour: {after: 0.5, checks_per_tick: 50, max_checks: 20000, speed: 1.0, ramp: 0.5,
          obstacle_margin: 0.05, environment_margin: 0.04, self_margin: 0.015, horizon: 1.0,
          attempts: 2}
 pinch_escape: {after_level: collision_avoidance, watch: [collision_avoidance, prediction],
                joints: [0, 1, 2], speed: 1.0, ramp: 1.0, hold: 0.6, step: 0.1, settle: 0.5,
-               gain: 0.02, clear: 0.05, switch_margin: 0.02, obstacle_margin: 0.02,
-               environment_margin: 0.02, self_margin: 0.01}
+               gain: 0.02, clear: 0.05, closing: 0.05, switch_margin: 0.02,
+               obstacle_margin: 0.02, environment_margin: 0.02, self_margin: 0.01}
 levels:
   - name: safety_bounds
     tasks:
