@@ -25,7 +25,7 @@ estimated velocities, as the prediction level assumes):
   level falls back on) must bring two obstacles within ``clear`` m of the same link or of
   neighbouring ones, from opposite sides (their centres' directions from the links' nearest
   points more than 90 degrees apart), closing the gap at ``closing`` m/s at least. A single obstacle is the avoidance rows' (their braking
-  bound guarantees it, docs/latency_budget.md);
+  bound guarantees it, docs/latency_budget.md); looked for over ``pinch_horizon`` s;
 * the candidate of greatest clearance is taken if it beats braking to rest by at least
   ``gain`` m.
 
@@ -72,6 +72,7 @@ class PinchEscapeConfig:
         settle: s the arm at rest is evaluated on after a candidate has stopped.
         gain: m of least clearance the best candidate must add to braking to rest.
         clear: m; a pinch is two obstacles within this clearance of a link as the arm brakes.
+        pinch_horizon: s of braking looked at for a pinch (the prediction level's horizon).
         closing: m/s at which a pinch's two obstacles close the gap between them at least
             (their velocities towards the link).
         switch_margin: m a new candidate must beat the escape under way by.
@@ -91,6 +92,7 @@ class PinchEscapeConfig:
     gain: float = 0.02
     clear: float = 0.05
     closing: float = 0.05
+    pinch_horizon: float = 1.0
     switch_margin: float = 0.02
     obstacle_margin: float = 0.02
     environment_margin: float = 0.02
@@ -137,7 +139,7 @@ class PinchEscapeConfig:
             if not 0.0 < getattr(config, name) <= 1.0:
                 raise ValueError(f'pinch_escape {name} must be in (0, 1], '
                                  f'got {getattr(config, name)}')
-        for name in ('hold', 'step'):
+        for name in ('hold', 'step', 'pinch_horizon'):
             if not getattr(config, name) > 0.0:
                 raise ValueError(f'pinch_escape {name} must be > 0 s, got {getattr(config, name)}')
         for name in ('settle', 'gain', 'clear', 'closing', 'switch_margin', 'obstacle_margin',
@@ -320,6 +322,8 @@ class PinchEscape:
         _, shift = profile(qd, np.zeros(self.robot.dof), self._rate, 0.0, self._times)
         clear = self.config.clear
         for time, point in zip(self._times, q + shift):
+            if time > self.config.pinch_horizon + 1e-9:
+                break
             clearances = self._space(obstacles, float(time)).obstacle_clearances(point)[:, 1:]
             near = clearances < clear
             if np.count_nonzero(near.any(axis=1)) < 2:

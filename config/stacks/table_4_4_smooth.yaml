@@ -41,7 +41,8 @@ detour: {after: 0.5, checks_per_tick: 50, max_checks: 20000, speed: 1.0, ramp: 0
          attempts: 2}
 pinch_escape: {after_level: collision_avoidance, watch: [collision_avoidance, prediction],
                joints: [0, 1, 2], speed: 1.0, ramp: 1.0, hold: 0.6, step: 0.1, settle: 0.5,
-               gain: 0.02, clear: 0.05, closing: 0.05, switch_margin: 0.02,
+               gain: 0.02, clear: 0.05, closing: 0.05, pinch_horizon: 3.0,
+               switch_margin: 0.02,
                obstacle_margin: 0.02, environment_margin: 0.02, self_margin: 0.01}
 levels:
   - name: safety_bounds
