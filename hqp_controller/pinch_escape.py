@@ -23,9 +23,10 @@ estimated velocities, as the prediction level assumes):
   distance code of the avoidance rows, with the stack's safety distances as margins);
 * only a pinch is escaped: braking to rest (the candidate with no joint moving, what the hard
   level falls back on) must bring two obstacles within ``clear`` m of the same link or of
-  neighbouring ones, from opposite sides (their centres' directions from the links' nearest
-  points more than 90 degrees apart), closing the gap at ``closing`` m/s at least. A single obstacle is the avoidance rows' (their braking
-  bound guarantees it, docs/latency_budget.md); looked for over ``pinch_horizon`` s;
+  neighbouring ones within ``pinch_horizon`` s, from opposite sides (their centres'
+  directions from the links' nearest points more than 90 degrees apart), closing the gap at
+  ``closing`` m/s at least. A single obstacle is the avoidance rows' (their braking bound
+  guarantees it, docs/latency_budget.md);
 * the candidate of greatest clearance is taken if it beats braking to rest by at least
   ``gain`` m.
 
