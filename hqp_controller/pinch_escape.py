@@ -367,7 +367,7 @@ class PinchEscape:
         return result
 
     def _space(self, obstacles: Sequence[Ellipsoid], time: float) -> FreeSpace:
-        """The free space with every obstacle where its velocity takes it in ``time`` s."""
+        """Return the free space with every obstacle where its velocity takes it in ``time`` s."""
         moved = [Ellipsoid(o.center + o.velocity * time, o.semi_axes, o.rotation,
                            name=o.name, margin=o.margin) for o in obstacles]
         config = self.config
@@ -378,13 +378,13 @@ class PinchEscape:
                          self_model=self._self_model)
 
     def _rows(self, velocities: np.ndarray) -> Level:
-        """The escape as a level: every joint's velocity equal to the profile's, rad/s."""
+        """Return the escape as a level: every joint's velocity equal to the profile's, rad/s."""
         n = self.robot.dof
         return Level(np.eye(n), velocities.copy(), velocities.copy(), 'pinch_escape')
 
 
 def _directions(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray) -> np.ndarray:
-    """Unit directions (O, S, 3) from each segment's point nearest each centre to the centre.
+    """Return unit directions (O, S, 3) from each segment's point nearest each centre to the centre.
 
     Args:
         starts: (S, 3) segment starts, m.

@@ -44,7 +44,7 @@ def _stack(escape: bool) -> dict:
 
 
 def _pincer(middle: np.ndarray, t: float) -> list:
-    """The two spheres at ``t`` s: moving until STOP, then at rest."""
+    """Return the two spheres at ``t`` s: moving until STOP, then at rest."""
     moving = t < STOP
     travel = SPEED * min(t, STOP)
     speed = SPEED if moving else 0.0
