@@ -384,7 +384,7 @@ class PinchEscape:
 
 
 def _directions(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray) -> np.ndarray:
-    """Return unit directions (O, S, 3) from each segment's point nearest each centre to the centre.
+    """Return unit directions (O, S, 3) from each segment's point nearest each centre to it.
 
     Args:
         starts: (S, 3) segment starts, m.
