@@ -220,7 +220,7 @@ class PinchEscape:
     def __init__(self, config: PinchEscapeConfig, robot: RobotModel,
                  environment_file: str = '') -> None:
         if max(config.joints) >= robot.dof:
-            raise ValueError(f'pinch_escape joints {config.joints} beyond the arm\'s '
+            raise ValueError(f'pinch_escape joints {config.joints} beyond the arm of '
                              f'{robot.dof} joints')
         self.config = config
         self.robot = robot

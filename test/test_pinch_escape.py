@@ -56,7 +56,7 @@ def _pincer(middle: np.ndarray, t: float) -> list:
 
 @pytest.fixture(scope='module')
 def controller() -> Controller:
-    return Controller(dict(stack=_stack(True)))
+    return Controller({'stack': _stack(True)})
 
 
 @pytest.fixture(scope='module')
@@ -106,7 +106,7 @@ def test_controller_refuses_an_unknown_level() -> None:
     stack = _stack(True)
     stack['pinch_escape'] = {'after_level': 'nowhere'}
     with pytest.raises(ValueError, match='after_level'):
-        Controller(dict(stack=stack))
+        Controller({'stack': stack})
 
 
 def test_best_candidate_is_the_greatest_least_clearance() -> None:
@@ -164,7 +164,7 @@ def test_an_escape_is_held_until_it_stops(controller: Controller, middle: np.nda
 
 def _run(stack: dict, middle: np.ndarray, seconds: float = 2.5) -> tuple:
     """Hold the arm at Q0 (no target) in the pincer; least sim clearance, m, and escapes."""
-    controller = Controller(dict(stack=stack))
+    controller = Controller({'stack': stack})
     sim = UR10Sim(mode='servo', q0=Q0)
     controller.reset(Q0)
     least = np.inf
