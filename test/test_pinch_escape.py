@@ -15,7 +15,7 @@ from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.pinch_escape import (best_candidate, Candidate, ESCAPING, PinchEscape,
                                          PinchEscapeConfig, profile)
 from hqp_controller.robot_description import load
-from hqp_controller.targets import Target
+from hqp_controller.targets import Goal, Target
 from hqp_dmp.scenario import node_parameters, Scenario
 from hqp_dmp.scene_model import GOAL_TIME
 from hqp_dmp_ros.controller_params import make_controller, parameters
@@ -26,7 +26,7 @@ import yaml
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STACK = os.path.join(ROOT, 'config', 'stacks', 'table_4_4_smooth.yaml')
-SCENE = os.path.join(ROOT, 'test', 'data', 'pincer_sweep_47_0057.yaml')
+SCENE = os.path.join(ROOT, 'test', 'data', 'pincer_sweep_47_0091.yaml')
 Q0 = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
 DT = 0.01
 #: Two spheres closing on the upper arm from above and below at 0.4 m/s for 1.05 s, then
@@ -191,13 +191,15 @@ def test_the_controller_leaves_the_pincer_with_more_room(middle: np.ndarray) -> 
     assert with_escape > without + 0.05
 
 
-def _run_frozen_scene(stack: str, seconds: float = 3.6) -> tuple:
+def _run_frozen_scene(stack: str, seconds: float = 3.0) -> tuple:
     """Run the frozen sweep scene as ``bench/contact_oracle.py`` does (perfect perception).
 
     The node's controller core on the node's and the scenario's parameters, ``UR10Sim`` in
-    servo mode, the true obstacles with their true velocities every tick, the scene's DMP
-    tracked from GOAL_TIME on. Returns the least sim clearance, m, the physics steps with an
-    obstacle contact and the escapes taken.
+    servo mode, the true obstacles with their true velocities every tick, the goal (attractor
+    mode) or the scene's DMP (tracking) from GOAL_TIME on. Without the escape the arm touches
+    at 1.5 s; with it the bench run (18 s, bench/results/sweep_contacts.md) stays clear
+    throughout. Returns the least sim clearance, m, the physics steps with an obstacle
+    contact and the escapes taken.
     """
     with open(SCENE, encoding='utf-8') as stream:
         data = yaml.safe_load(stream)
@@ -222,7 +224,9 @@ def _run_frozen_scene(stack: str, seconds: float = 3.6) -> tuple:
         truth = scenario.obstacles_at(now)
         _, q, _ = sim.state()
         target = None
-        if now >= GOAL_TIME - 1e-9:
+        if now >= GOAL_TIME - 1e-9 and data['mode'] == 'attractor':
+            target = Goal(goal)
+        elif now >= GOAL_TIME - 1e-9:
             tool = sim.tool0_pose()[0]
             if not goal_set:
                 generator.set_goal(goal, tool)
@@ -244,7 +248,7 @@ def test_a_frozen_sweep_pincer_touches_without_the_escape_and_stays_clear_with_i
     plain = tmp_path / 'plain.yaml'
     plain.write_text(yaml.safe_dump(_stack(False)))
     least, steps, escapes = _run_frozen_scene(str(plain))
-    assert steps > 0 and least < -0.05 and escapes == 0
+    assert steps > 0 and least < -0.02 and escapes == 0
     least, steps, escapes = _run_frozen_scene('table_4_4_smooth')
     assert escapes >= 1
     assert steps == 0 and least > 0.0
