@@ -11,6 +11,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from hqp_controller.blocked import describe as describe_blocked
 from hqp_controller.detour import FOLLOWING, PLANNING
+from hqp_controller.pinch_escape import ESCAPING
 import numpy as np
 
 WINDOW_KEYS = ('node_tick_cpu_us', 'node_tick_time_us', 'step_cpu_us', 'solve_time_us')
@@ -96,6 +97,9 @@ def status_level(controlling: bool, watchdog: str, reference: str, faulted: bool
         return DiagnosticStatus.WARN, (f'{reference}; safe exit {diagnostics.get("safe_exit")!r}, '
                                        f'clamped {diagnostics.get("clamped")}, '
                                        f'error {diagnostics.get("error")!r}')
+    if diagnostics.get('pinch_escape') == ESCAPING:
+        # Obstacles closing on a link from opposite sides: the arm leaves their gap sideways.
+        return DiagnosticStatus.WARN, f'escaping a pinch between obstacles; {reference}'
     if diagnostics.get('blocked_by'):
         planning = '; planning a detour' if diagnostics.get('detour') == PLANNING else ''
         return DiagnosticStatus.WARN, (f'blocked by {describe_blocked(diagnostics["blocked_by"])}'

@@ -8,6 +8,7 @@ import copy
 from dataclasses import fields, replace
 import os
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from dmp_generator.generator import Generator, GeneratorConfig
 from hqp_controller.controller import Controller
 from hqp_controller.hqp import Level
@@ -19,6 +20,7 @@ from hqp_controller.targets import Goal, Target
 from hqp_dmp.scenario import node_parameters, Scenario
 from hqp_dmp.scene_model import GOAL_TIME
 from hqp_dmp_ros.controller_params import make_controller, parameters
+from hqp_dmp_ros.controller_status import status_level
 import numpy as np
 import pytest
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
@@ -252,3 +254,14 @@ def test_a_frozen_sweep_pincer_touches_without_the_escape_and_stays_clear_with_i
     least, steps, escapes = _run_frozen_scene('table_4_4_smooth')
     assert escapes >= 1
     assert steps == 0 and least > 0.0
+
+
+def test_the_status_says_the_escape() -> None:
+    counters = {'other_command_publishers': 0, 'other_joint_state_publishers': 0}
+    level, message = status_level(True, 'ok', 'goal', False,
+                                  {'pinch_escape': ESCAPING, 'blocked_by': 'scenario/0'},
+                                  counters, '/cmd')
+    assert level == DiagnosticStatus.WARN and 'escaping a pinch' in message
+    level, message = status_level(True, 'ok', 'goal', False, {'pinch_escape': ''}, counters,
+                                  '/cmd')
+    assert 'pinch' not in message
