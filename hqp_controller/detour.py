@@ -138,6 +138,9 @@ class Detour:
         self.robot = robot
         self.environment = load_environment(environment_file or None)
         self._self_model = SelfCollisionModel(robot.description, environment_file)
+        cap = robot.description.detour_self_margin
+        #: The hull to hull margin of the paths, m: the stack's, at most the arm's own cap.
+        self.self_margin = config.self_margin if cap is None else min(config.self_margin, cap)
         speeds = config.speed * robot.qd_max
         #: (n,) joint speeds along the path at full path speed, rad/s.
         self._speeds = speeds
@@ -206,7 +209,7 @@ class Detour:
         space = FreeSpace(self.robot, list(obstacles), environment=self.environment,
                           obstacle_margin=config.obstacle_margin,
                           environment_margin=config.environment_margin,
-                          self_margin=config.self_margin, horizon=config.horizon,
+                          self_margin=self.self_margin, horizon=config.horizon,
                           self_model=self._self_model)
         self._blocked_at = q.copy()
         self._planner = DetourPlanner(space, q.copy(), self._goal,

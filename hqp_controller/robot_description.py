@@ -57,6 +57,8 @@ class RobotDescription:
         self_contact_excluded: non-adjacent link pairs the sim's self-contact check skips.
         environment_excluded: (environment shape, capsule) pairs without an environment row
             (``Shipped.environment_excluded``).
+        detour_self_margin: the largest hull to hull margin, m, a detour path keeps on this arm
+            (``hqp_controller.detour``), or None for the stack's own (``Shipped``).
     """
 
     name: str
@@ -74,6 +76,7 @@ class RobotDescription:
     initial: Tuple[float, ...]
     self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
     environment_excluded: Tuple[Tuple[str, str], ...] = ()
+    detour_self_margin: Optional[float] = None
 
     @property
     def dof(self) -> int:
@@ -132,6 +135,9 @@ class RobotDescription:
         for what in ('qd_max', 'qdd_max', 'effort', 'rest', 'initial'):
             if len(getattr(self, what)) != self.dof:
                 raise ValueError(f'{self.name}: {what} needs {self.dof} values')
+        margin = self.detour_self_margin
+        if margin is not None and not (isinstance(margin, (int, float)) and 0.0 <= margin < 1.0):
+            raise ValueError(f'{self.name}: detour_self_margin must be in [0, 1) m, got {margin!r}')
 
 
 def _vector(value: object, size: int, what: str) -> Tuple[float, ...]:
@@ -254,7 +260,8 @@ def _from_spec(spec: Shipped, path: str, name: str, tool_frame: str) -> RobotDes
         elif all(s.frame != segment.frame for s in segments):
             segments.extend(s for s in spec.link_segments if s.frame == segment.frame)
     return replace(description, segments=tuple(segments),
-                   environment_excluded=spec.environment_excluded)
+                   environment_excluded=spec.environment_excluded,
+                   detour_self_margin=spec.detour_self_margin)
 
 
 @functools.lru_cache(maxsize=None)

@@ -58,6 +58,8 @@ _UR_LINKS = ('upper_arm_link', 'forearm_link', 'wrist_1_link', 'wrist_2_link', '
 # table: the postures the UR10's stacks and scenarios were tuned with.
 _UR_REST = (0.0, -1.5708, 0.0, -1.5708, 0.0, 0.0)
 _UR_INITIAL = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
+# The hull to hull margin of a UR5's or UR3's detour path, m (see SHIPPED).
+_UR_SMALL_DETOUR_SELF_MARGIN = 0.013
 # Franka's "ready" posture.
 _PANDA_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
 
@@ -78,8 +80,10 @@ class Shipped:
             link: ``capsules.fit_housing``'s), base to tip.
         self_contact_excluded: non-adjacent link pairs whose hulls overlap by construction.
         environment_excluded: (environment shape, capsule) pairs the link's mesh never comes
-            near although its capsule would: ``environment_avoidance`` with ``exclude: robot``
-            gives them no row.
+            near although its capsule would, or whose distance no joint changes:
+            ``environment_avoidance`` with ``exclude: robot`` gives them no row.
+        detour_self_margin: the largest hull to hull margin, m, of a detour path on this arm
+            (None: the stack's ``detour`` ``self_margin``).
     """
 
     urdf: str
@@ -92,6 +96,7 @@ class Shipped:
     link_segments: Tuple[LinkSegment, ...] = ()
     self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
     environment_excluded: Tuple[Tuple[str, str], ...] = ()
+    detour_self_margin: Optional[float] = None
 
 
 #: The robots selectable by name (``robot:=panda``).
@@ -115,14 +120,29 @@ SHIPPED: Dict[str, Shipped] = {
     # The UR5's and UR3's upper arms, pointing down (shoulder lift > 0.5 rad), do reach their
     # bases' meshes beside the pedestal: that pair is checked and kept apart. Their meshes also
     # reach the pedestal (shoulder lift 1.3-1.9 rad), and their upper arms' three capsules
-    # (UR5_UPPER_ARM) clear its margin at the start, so every pair has its row.
+    # (UR5_UPPER_ARM) clear its margin at the start. The shoulder housing capsule and the
+    # pedestal have no row: the capsule lies on the shoulder-lift axis and the pedestal is
+    # coaxial with the pan, so no joint changes their distance (2.2 cm on the UR5, 10.1 cm on
+    # the UR3, test_environment.py). The row could never bind; the detour planner's wider
+    # environment margin (4 cm) would hold every UR5 posture inside it, so it planned nothing.
+    # The UR5's real speed limit is 3.1416 rad/s at every joint (CB3); the URDF says 3.15 / 3.2.
+    # Detours keep 1.3 cm between hulls, not the default stack's 1.5 cm: the forearm and wrist 2
+    # hulls are never more than 1.55 cm apart on the UR5 (1.63 cm on the UR3, 1.99 cm on the
+    # UR10), so 1.5 cm held 5 % of the postures (the UR10 60 %) and no plan was found; 1.3 cm
+    # holds 54 % (the UR3 57 %). The controller keeps 1 cm.
     'ur5': Shipped('ur_description/urdf/ur5_robot.urdf', 'tool0', _UR_LINKS, _UR_REST,
-                   _UR_INITIAL, link_segments=UR5_UPPER_ARM),
+                   _UR_INITIAL, qd_max=(3.1416,) * 6, link_segments=UR5_UPPER_ARM,
+                   environment_excluded=(('pedestal', 'upper_arm_housing'),),
+                   detour_self_margin=_UR_SMALL_DETOUR_SELF_MARGIN),
     # The UR3's shoulder mesh sits on its base's in every posture; MuJoCo filters no
-    # parent-child pair whose parent is welded to the world, so the pair is named.
+    # parent-child pair whose parent is welded to the world, so the pair is named. Its URDF's
+    # speed limits (2.16 / 3.15 / 3.2 rad/s) are below the real UR3's (3.1416 and, wrists,
+    # 6.2832): kept, the slower ones are safe.
     'ur3': Shipped('ur_description/urdf/ur3_robot.urdf', 'tool0', _UR_LINKS, _UR_REST, _UR_INITIAL,
                    link_segments=UR3_UPPER_ARM,
-                   self_contact_excluded=(('base_link', 'shoulder_link'),)),
+                   self_contact_excluded=(('base_link', 'shoulder_link'),),
+                   environment_excluded=(('pedestal', 'upper_arm_housing'),),
+                   detour_self_margin=_UR_SMALL_DETOUR_SELF_MARGIN),
     # The fingers are not controlled (held closed). The hand, link 8 and the fingers are welded
     # to link 7's body, so there is no hand/link 7 pair; no pair of the Panda touches in every
     # posture or overlaps as hulls only (link 5 and link 7 at the zero pose do collide: joint

@@ -189,8 +189,9 @@ def test_braking_bounds_a_fast_approach_and_turns_rows_on_early(robot: UR10Model
 def test_exclude_robot_skips_exactly_the_descriptions_pairs(robot: str) -> None:
     """``exclude: robot`` (every preset) drops the rows of the arm's own excluded pairs only.
 
-    Only the UR10's upper arm has no pedestal row (its mesh never comes near the pedestal); the
-    UR5's and UR3's upper arms (three capsules each) and every Panda link keep their rows.
+    The UR10's upper arm has no pedestal row (its mesh never comes near the pedestal), nor have
+    the UR5's and UR3's shoulder housings (their distance from it is fixed: see below); their
+    other upper arm capsules and every Panda link keep their rows.
     """
     model = RobotModel(load(robot))
     q = np.array(model.description.rest)
@@ -202,7 +203,8 @@ def test_exclude_robot_skips_exactly_the_descriptions_pairs(robot: str) -> None:
     off = {key: np.isinf(value.lower) for key, value in rows.items()}
     assert not off[None].any()
     expected = model.description.environment_excluded
-    assert expected == ((('pedestal', 'upper_arm'),) if robot == 'ur10' else ())
+    assert expected == {'ur10': (('pedestal', 'upper_arm'),), 'panda': ()}.get(
+        robot, (('pedestal', 'upper_arm_housing'),))
     # Each excluded (shape, capsule) pair loses its closest-point row and its two end rows.
     assert np.count_nonzero(off['robot']) == 3 * len(expected)
     np.testing.assert_array_equal(rows['robot'].A, rows[None].A)

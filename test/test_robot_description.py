@@ -47,8 +47,8 @@ def test_shipped_robots_take_their_joints_and_limits_from_the_urdf() -> None:
     assert panda.qd_max == (2.175,) * 4 + (2.61,) * 3
     ur5 = load('ur5')
     assert ur5.joint_names == load('ur10').joint_names and ur5.base_frame == 'base_link'
-    assert ur5.qd_max == (3.15, 3.15, 3.15, 3.2, 3.2, 3.2)
-    # The UR10 keeps the real CB3's speeds, not the URDF's.
+    # The UR10 and the UR5 keep the real CB3's speeds, not the URDF's (3.15 / 3.2 on the UR5).
+    assert ur5.qd_max == (3.1416,) * 6
     assert load().qd_max == (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
     assert load().segments == UR10_SEGMENTS
     for name in ROBOTS:
@@ -82,7 +82,8 @@ def test_a_urdf_path_gives_the_shipped_description() -> None:
     # A path gets one fitted capsule per link; the shipped UR5's upper arm has three.
     assert by_path.segments[1:] == shipped.segments[3:]
     assert by_path.segments[0].frame == 'upper_arm_link'
-    assert by_path.q_min == shipped.q_min and by_path.qd_max == shipped.qd_max
+    assert by_path.q_min == shipped.q_min
+    assert by_path.qd_max == (3.15, 3.15, 3.15, 3.2, 3.2, 3.2)
 
 
 def test_another_tool_frame_is_controlled() -> None:
