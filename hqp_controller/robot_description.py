@@ -137,7 +137,8 @@ class RobotDescription:
                 raise ValueError(f'{self.name}: {what} needs {self.dof} values')
         margin = self.detour_self_margin
         if margin is not None and not (isinstance(margin, (int, float)) and 0.0 <= margin < 1.0):
-            raise ValueError(f'{self.name}: detour_self_margin must be in [0, 1) m, got {margin!r}')
+            raise ValueError(f'{self.name}: detour_self_margin must be in [0, 1) m, '
+                             f'got {margin!r}')
 
 
 def _vector(value: object, size: int, what: str) -> Tuple[float, ...]:
