@@ -89,7 +89,7 @@ def test_the_free_space_holds_every_capsule_of_the_arm(robot: RobotModel) -> Non
 
 
 def _blocked_scene(robot: RobotModel, seed: int) -> tuple:
-    """A start and a goal near the rest posture, both free, a sphere across the straight path."""
+    """Draw a free start and goal near the rest posture, a sphere across the straight path."""
     rng = np.random.default_rng(seed)
     rest = np.array(robot.description.rest)
     for _ in range(500):
