@@ -185,6 +185,7 @@ def summarise(scenario: Scenario, sim: SimBridgeNode, monitor: RunMonitor, wall_
         'clamped_ticks': int(monitor.status.get('clamp_count', '0')),
         'detours_planned': int(monitor.status.get('detours_planned', '0')),
         'detours_failed': int(monitor.status.get('detours_failed', '0')),
+        'pinch_escapes': int(monitor.status.get('pinch_escapes', '0')),
         'watchdog_events': monitor.watchdog_events,
         'status_message': monitor.status_message,
         'status_level': monitor.status_level,

@@ -130,6 +130,7 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         self._blocked = ''
         self._detour = ''
         self._detours_failed = 0
+        self._escape = ''
         self._tracker = CappedTracker(frame_id=self._frame_id,
                                       max_obstacle_speed=float(params['max_obstacle_speed']))
         self._ticks = 0
@@ -322,6 +323,7 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         self._window['step_cpu_us'].append(float(self._diagnostics.get('tick_cpu_us', 0.0)))
         self._log_blocked(str(self._diagnostics.get('blocked_by', '')))
         self._log_detour(str(self._diagnostics.get('detour', '')))
+        self._log_escape(str(self._diagnostics.get('pinch_escape', '')))
         self._end_effector = np.asarray(output.end_effector.position, dtype=float)
         self._orientation = np.asarray(output.end_effector.orientation, dtype=float)
         return np.asarray(output.command, dtype=float)
@@ -337,6 +339,19 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
             outcome = 'given up' if failed > self._detours_failed else 'path followed'
             self.get_logger().info(f'detour ended: {outcome}')
         self._detour, self._detours_failed = detour, failed
+
+    def _log_escape(self, escape: str) -> None:
+        """Say once when a pinch escape is taken and when it has ended."""
+        if escape == self._escape:
+            return
+        if escape:
+            clearance = float(self._diagnostics.get('pinch_escape_clearance', float('nan')))
+            self.get_logger().warn(
+                f'pinch escape: two obstacles close on a link from opposite sides; leaving '
+                f'sideways (least predicted clearance {clearance:.3f} m)')
+        else:
+            self.get_logger().info('pinch escape ended')
+        self._escape = escape
 
     def _publish_command(self, command: np.ndarray) -> None:
         self._command = command

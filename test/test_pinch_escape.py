@@ -19,6 +19,7 @@ from hqp_controller.robot_description import load
 from hqp_controller.targets import Goal, Target
 from hqp_dmp.scenario import node_parameters, Scenario
 from hqp_dmp.scene_model import GOAL_TIME
+from hqp_dmp.sweep import run_scene
 from hqp_dmp_ros.controller_params import make_controller, parameters
 from hqp_dmp_ros.controller_status import status_level
 import numpy as np
@@ -265,3 +266,12 @@ def test_the_status_says_the_escape() -> None:
     level, message = status_level(True, 'ok', 'goal', False, {'pinch_escape': ''}, counters,
                                   '/cmd')
     assert 'pinch' not in message
+
+
+def test_the_run_summary_counts_the_escapes_of_the_frozen_pincer() -> None:
+    """The node's diagnostics carry the escapes into the run summary (lockstep, markers)."""
+    with open(SCENE, encoding='utf-8') as stream:
+        scenario = yaml.safe_load(stream)
+    scenario['duration'] = 3.0
+    row = run_scene({'scenario': scenario, 'classification': {}, 'scene': {}})
+    assert row['summary']['pinch_escapes'] >= 1
