@@ -166,29 +166,39 @@ def test_an_occupied_goal_plans_nothing_and_the_status_says_the_detour():
     assert level == DiagnosticStatus.OK and 'detour' in message
 
 
-def _run_frozen_scene(stack: str) -> dict:
-    """Run the sweep scene sweep_29_0006 in lockstep (MuJoCo, the three nodes) with ``stack``.
+#: Frozen lockstep scenes (test/data) the default stack alone leaves blocked: the file and the
+#: sim seconds it runs. sweep_29_0006 (UR10, a class-A miss of bench/results/sweep_goals.md: the
+#: arm rests with a link held by a static obstacle while tool0 is free); the Panda's
+#: sweep_53_0012 (``prepare_scene(53, 12, robot='panda')``, 18 s: tracking round three moving
+#: obstacles, it rests 0.37 m short without detours).
+FROZEN_SCENES = {'ur10_29_0006': ('detour_scene_29_0006.json', 16.0),
+                 'panda_53_0012': ('detour_scene_panda_53_0012.json', None)}
 
-    The scene (a class-A miss of bench/results/sweep_goals.md: the arm comes to rest with a
-    link held by a static obstacle while tool0 is free) is frozen in test/data, so a change of
-    the scene generator does not change it.
+
+def _run_frozen_scene(scene: str, stack: str) -> dict:
+    """Run the frozen ``scene`` in lockstep (MuJoCo, the three nodes) with ``stack``.
+
+    Frozen in test/data, so a change of the scene generator does not change it.
     """
-    with open(os.path.join(DATA, 'detour_scene_29_0006.json'), encoding='utf-8') as stream:
+    name, seconds = FROZEN_SCENES[scene]
+    with open(os.path.join(DATA, name), encoding='utf-8') as stream:
         job = json.load(stream)
     job['scenario']['stack'] = stack
-    job['scenario']['duration'] = 16.0
+    if seconds is not None:
+        job['scenario']['duration'] = seconds
     return run_scene(job)
 
 
-def test_a_detour_gets_the_arm_out_of_the_local_minimum_the_stack_alone_stays_in(tmp_path):
+@pytest.mark.parametrize('scene', sorted(FROZEN_SCENES))
+def test_a_detour_gets_the_arm_out_of_the_local_minimum_the_stack_alone_stays_in(scene, tmp_path):
     with open(preset_path('table_4_4_smooth'), encoding='utf-8') as stream:
         config = yaml.safe_load(stream)
     del config['detour']
     plain = tmp_path / 'plain.yaml'
     plain.write_text(yaml.safe_dump(config))
-    stuck = _run_frozen_scene(str(plain))
+    stuck = _run_frozen_scene(scene, str(plain))
     assert not stuck['success'] and stuck['goal_error_m'] > 0.1 and stuck['blocked_reported']
     assert stuck['summary']['detours_planned'] == 0
-    arrived = _run_frozen_scene('table_4_4_smooth')
+    arrived = _run_frozen_scene(scene, 'table_4_4_smooth')
     assert arrived['success'] and arrived['summary']['detours_planned'] >= 1
     assert arrived['contact_steps'] == 0 and arrived['min_clearance_m'] > 0.0

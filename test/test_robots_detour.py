@@ -5,29 +5,23 @@ controller's own default stack: every shipped arm gets its ``detour`` section; t
 the planner searches holds every capsule of the arm (the UR5's and UR3's upper arms in three);
 a detour waits for the block, then follows its path within the arm's own speed limits and the
 planner's margins to the goal (the arm integrated exactly); and sweep scenes drawn for each arm
-have every moving obstacle seen coming by that arm's braking rows. A Panda sweep scene (seed 53,
-frozen) run in lockstep: blocked without the detour, reached with it.
+have every moving obstacle seen coming by that arm's braking rows. (A frozen Panda sweep scene
+run in lockstep, blocked without the detour and reached with it, is in test_detour.py.)
 """
-
-import json
-import os
 
 from hqp_controller.controller import Controller
 from hqp_controller.detour import Detour, DetourConfig, FOLLOWING, PLANNING
 from hqp_controller.free_space import FreeSpace
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
-from hqp_controller.stack_presets import load_stack, preset_path
+from hqp_controller.stack_presets import load_stack
 from hqp_dmp import scenes
 from hqp_dmp.goal_margins import capsule_arm
 from hqp_dmp.scene_model import SceneObstacle
 from hqp_dmp.seen_coming import seen_coming
-from hqp_dmp.sweep import run_scene
 import numpy as np
 import pytest
-import yaml
 
-DATA = os.path.join(os.path.dirname(__file__), 'data')
 DT = 0.01
 ARMS = ('ur5', 'ur3', 'panda')
 
@@ -179,29 +173,3 @@ def test_scenes_drawn_for_an_arm_have_its_moving_obstacles_seen_coming(name: str
     moving = [(scene, o) for scene in drawn for o in scene.obstacles if o.moving]
     assert len(moving) >= 2
     assert all(seen_coming(scene.initial_q, o, '', name) for scene, o in moving)
-
-
-def _run_frozen_scene(stack: str) -> dict:
-    """Run the Panda's sweep scene sweep_53_0012 in lockstep (MuJoCo, the three nodes).
-
-    Frozen in test/data (``hqp_dmp.sweep.prepare_scene(53, 12, robot='panda')``, 18 s): tracking
-    round three moving obstacles, the arm comes to rest 0.37 m short of the goal without detours.
-    """
-    with open(os.path.join(DATA, 'detour_scene_panda_53_0012.json'), encoding='utf-8') as stream:
-        job = json.load(stream)
-    job['scenario']['stack'] = stack
-    return run_scene(job)
-
-
-def test_a_detour_gets_the_panda_out_of_the_local_minimum_the_stack_alone_stays_in(tmp_path):
-    with open(preset_path('table_4_4_smooth'), encoding='utf-8') as stream:
-        config = yaml.safe_load(stream)
-    del config['detour']
-    plain = tmp_path / 'plain.yaml'
-    plain.write_text(yaml.safe_dump(config))
-    stuck = _run_frozen_scene(str(plain))
-    assert not stuck['success'] and stuck['goal_error_m'] > 0.1 and stuck['blocked_reported']
-    assert stuck['summary']['detours_planned'] == 0
-    arrived = _run_frozen_scene('table_4_4_smooth')
-    assert arrived['success'] and arrived['summary']['detours_planned'] >= 1
-    assert arrived['contact_steps'] == 0 and arrived['min_clearance_m'] > 0.0
