@@ -94,11 +94,13 @@ class Controller:
             self.detour = Detour(DetourConfig.from_mapping(self.stack.detour), self.robot,
                                  environment_file)
         self.escape: Optional[PinchEscape] = None
-        self._escape_at = 0
+        self._escape_at = self._verified_at = 0
         if self.stack.pinch_escape is not None:
             self.escape = PinchEscape(PinchEscapeConfig.from_mapping(self.stack.pinch_escape),
                                       self.robot, environment_file)
             self._escape_at = self._escape_index(self.escape.config.after_level)
+            verified = self.escape.config.verified_after
+            self._verified_at = self._escape_index(verified) if verified else self._escape_at
             self._diagnostic_keys['pinch_escape'] = ('rows_pinch_escape', 'active_pinch_escape',
                                                      'slack_pinch_escape')
             self._level_zeros.update({'rows_pinch_escape': 0, 'active_pinch_escape': 0,
@@ -182,7 +184,8 @@ class Controller:
             either), with a detour stack ``detour`` ('', ``planning`` or ``following``),
             ``detours_planned`` and ``detours_failed``, with a pinch escape ``pinch_escape``
             ('' or ``escaping``), ``pinch_escapes`` (escapes taken) and
-            ``pinch_escape_clearance`` (the escape's predicted least clearance, m), and
+            ``pinch_escape_clearance`` (the escape's predicted least clearance, m),
+            ``pinch_escape_verified`` (whether it is certified clear), and
             running counts.
 
         Raises:
@@ -211,6 +214,7 @@ class Controller:
             diagnostics['pinch_escape'] = self.escape.status
             diagnostics['pinch_escapes'] = self.escape.escapes
             diagnostics['pinch_escape_clearance'] = self.escape.clearance
+            diagnostics['pinch_escape_verified'] = self.escape.verified
         command, safe_exit, scale = self._command(solve.solution, solve.converged)
         clamped = scale < 1.0
         self.clamp_count += int(clamped)
@@ -251,7 +255,8 @@ class Controller:
                escape: Optional[Level] = None) -> Solve:
         """Build the stack's rows and solve them; fill the levels' diagnostics.
 
-        ``escape``, a pinch escape's level, is solved right below its ``after_level``.
+        ``escape``, a pinch escape's level, is solved right below its ``after_level`` (its
+        ``verified_after`` while it is certified clear).
 
         A degenerate tick (a ValueError, LinAlgError or FloatingPointError of the rows or the
         solver) is recorded in ``diagnostics['error']`` and gives no solution: the safe exit
@@ -261,7 +266,8 @@ class Controller:
         try:
             outputs = self.stack.build(state)
             if escape is not None:
-                outputs.insert(self._escape_at, LevelOutput('pinch_escape', escape))
+                at = self._verified_at if self.escape.verified else self._escape_at
+                outputs.insert(at, LevelOutput('pinch_escape', escape))
             kept = [output for output in outputs if output.level is not None]
             levels = [output.level for output in kept]
             solve_started = time.perf_counter()

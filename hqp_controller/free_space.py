@@ -25,6 +25,7 @@ triangle inequality). So a sample with clearance c certifies the segment on unti
 reaches c; where it does not, samples are ``resolution`` rad apart (max over the joints).
 """
 
+import copy
 from dataclasses import dataclass
 import functools
 from typing import Generator, Optional, Sequence, Tuple, Union
@@ -246,6 +247,43 @@ class FreeSpace:
             if values.size:
                 least = min(least, float(values.min()))
         return least
+
+    def with_obstacles(self, obstacles: Sequence[Ellipsoid]) -> 'FreeSpace':
+        """Return this free space with other obstacles (margins, environment, hulls kept).
+
+        Builds the obstacles alone (the bounds and the environment pairs are shared), so a
+        caller evaluating many obstacle placements pays little per placement; the copy shares
+        ``self_model`` (not for two threads at once).
+        """
+        space = copy.copy(self)
+        space.obstacles = ObstacleSet.of(obstacles)
+        space.checks = 0
+        space._build_obstacles()
+        return space
+
+    def capsule_clearances(self, q: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the clearances of ``q`` (n,) rad per capsule and per self pair, m.
+
+        Returns:
+            (S + 1,) each capsule's (tool0 first) least over the obstacles, (S + 1,) over the
+            environment (inf without a pair), and (P,) the self pairs' (as :meth:`clearance`:
+            beyond ``SELF_REACH`` a lower bound). With ``capsule_rates`` and ``self_rates``
+            they bound the clearances between two configurations (``hqp_controller.
+            pinch_escape``'s certificate).
+        """
+        world, pairs = self._evaluate(q)
+        count = len(self._capsule_radii)
+        return _least(world[0], 0, count), _least(world[1], 0, count), pairs
+
+    @property
+    def capsule_rates(self) -> np.ndarray:
+        """(S + 1, n) bound of each capsule's motion per rad of each joint, m/rad."""
+        return self._capsule_rates
+
+    @property
+    def self_rates(self) -> np.ndarray:
+        """(P, n) bound of each self pair's relative motion per rad of each joint, m/rad."""
+        return self._self_rates
 
     def obstacle_clearances(self, q: np.ndarray) -> np.ndarray:
         """Return every obstacle's clearance (O, S + 1) to tool0 and each capsule at ``q``, m.

@@ -56,6 +56,8 @@ ESCAPING = 'escaping'
 INFEASIBLE = 1e-4
 #: Distance, rad, a candidate keeps from the joint position limits.
 LIMIT_MARGIN = 0.05
+#: Clearance, m, standing for "no pair" (inf) in the certificate's arithmetic.
+BIG = 1e3
 
 
 @dataclass(frozen=True)
@@ -80,6 +82,11 @@ class PinchEscapeConfig:
         obstacle_margin: m kept from the obstacles' surfaces in the evaluation.
         environment_margin: m kept from the pedestal and the floor.
         self_margin: m kept between the links' hulls.
+        verified_after: the level a *verified* escape is ranked right below instead ('' for
+            none: every escape below ``after_level``); see the module docstring.
+        verify_step: s between the samples of the certificate of a verified escape.
+        recheck: s between the re-certifications of a verified escape under way against
+            the obstacles as they are then.
     """
 
     after_level: str = 'collision_avoidance'
@@ -98,6 +105,9 @@ class PinchEscapeConfig:
     obstacle_margin: float = 0.02
     environment_margin: float = 0.02
     self_margin: float = 0.01
+    verified_after: str = ''
+    verify_step: float = 0.005
+    recheck: float = 0.1
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> 'PinchEscapeConfig':
@@ -114,7 +124,12 @@ class PinchEscapeConfig:
             raise ValueError(f'unknown pinch_escape parameters {unknown}; known: {names}')
         values: dict = {}
         for name, value in mapping.items():
-            if name == 'after_level':
+            if name == 'verified_after':
+                if not isinstance(value, str):
+                    raise ValueError(f'pinch_escape verified_after must be a level name or '
+                                     f"'', got {value!r}")
+                values[name] = value
+            elif name == 'after_level':
                 if not isinstance(value, str) or not value:
                     raise ValueError(f'pinch_escape after_level must be a level name, '
                                      f'got {value!r}')
@@ -140,7 +155,7 @@ class PinchEscapeConfig:
             if not 0.0 < getattr(config, name) <= 1.0:
                 raise ValueError(f'pinch_escape {name} must be in (0, 1], '
                                  f'got {getattr(config, name)}')
-        for name in ('hold', 'step', 'pinch_horizon'):
+        for name in ('hold', 'step', 'pinch_horizon', 'verify_step', 'recheck'):
             if not getattr(config, name) > 0.0:
                 raise ValueError(f'pinch_escape {name} must be > 0 s, got {getattr(config, name)}')
         for name in ('settle', 'gain', 'clear', 'closing', 'switch_margin', 'obstacle_margin',
@@ -226,6 +241,11 @@ class PinchEscape:
         self.robot = robot
         self.environment = load_environment(environment_file or None)
         self._self_model = SelfCollisionModel(robot.description, environment_file)
+        self._free = FreeSpace(robot, [], environment=self.environment,
+                               obstacle_margin=config.obstacle_margin,
+                               environment_margin=config.environment_margin,
+                               self_margin=config.self_margin, horizon=0.0,
+                               self_model=self._self_model)
         self._rate = config.ramp * robot.qdd_max
         self._speed = config.speed * robot.qd_max
         self._directions = list(itertools.product((-1, 0, 1), repeat=len(config.joints)))
@@ -243,6 +263,9 @@ class PinchEscape:
         """Forget any escape under way."""
         self.status = ''
         self.clearance = math.nan
+        #: Whether the escape under way is certified clear (ranked below ``verified_after``).
+        self.verified = False
+        self._checked = 0.0
         self._start = 0.0
         self._q0 = np.zeros(self.robot.dof)
         self._qd0 = np.zeros(self.robot.dof)
@@ -267,6 +290,12 @@ class PinchEscape:
                                     self.config.hold, np.array([elapsed]))
             if elapsed < self._times[-1] - self.config.settle and \
                     np.any(np.abs(velocities[0]) > 1e-6):
+                if self.verified and t - self._checked >= self.config.recheck - 1e-9:
+                    # Against the obstacles as now estimated: a prediction that no longer
+                    # holds gives the hard level its rank back for the rest of the escape.
+                    self._checked = t
+                    self.verified = self.certify(self._q0, self._qd0, self._chosen.target,
+                                                 obstacles, t - self._start) >= 0.0
                 return self._rows(velocities[0])
             previous = self._chosen.directions
             self.reset()
@@ -281,6 +310,9 @@ class PinchEscape:
         self.clearance = chosen.clearance
         self._start, self._q0, self._qd0 = t, q.copy(), qd.copy()
         self._chosen = chosen
+        self._checked = t
+        self.verified = bool(self.config.verified_after) and chosen.clearance >= 0.0 and \
+            self.certify(q, qd, chosen.target, obstacles) >= 0.0
         velocities, _ = profile(qd, chosen.target, self._rate, self.config.hold,
                                 np.array([dt]))
         return self._rows(velocities[0])
@@ -366,16 +398,77 @@ class PinchEscape:
                                     float(values.mean())))
         return result
 
+    def certify(self, q0: np.ndarray, qd0: np.ndarray, target: np.ndarray,
+                obstacles: Sequence[Ellipsoid], since: float = 0.0) -> float:
+        """Return a lower bound of a candidate's clearance at every instant from ``since`` on.
+
+        The candidate's profile from (``q0``, ``qd0``) towards ``target`` is sampled every
+        ``step`` s from ``since`` until ``settle`` s after it has stopped, the obstacles moved
+        from where they are now by their velocities. Between two samples a Lipschitz bound
+        covers the motion: a capsule point moves at most ``FreeSpace.capsule_rates`` @ |qd|
+        (|qd| at most max(|qd0|, |target|) per joint, the profile being piecewise linear
+        between them and 0), an obstacle at most its speed, so a clearance c(t) with samples
+        c_a, c_b at the ends of an interval over which it changes by at most D is at least
+        min(c_a, c_b, (c_a + c_b - D) / 2) on it (the self pairs with ``self_rates``, the
+        environment without the obstacles' speed). An interval whose bound is negative while
+        its ends are clear is split in two, down to ``verify_step`` s.
+
+        Args:
+            q0: (n,) joint positions at the candidate's start, rad.
+            qd0: (n,) joint velocities there, rad/s.
+            target: (n,) the velocities it holds, rad/s.
+            obstacles: the obstacles at time ``since`` of the profile, with their velocities.
+            since: s into the profile from which to certify (an escape under way).
+
+        Returns:
+            The bound, m, with the margins of the evaluation (>= 0: clear).
+        """
+        config = self.config
+        end = float(self._times[-1])
+        speeds = np.maximum(np.abs(qd0), np.abs(target))
+        obstacle_speed = max((float(np.linalg.norm(o.velocity)) for o in obstacles),
+                             default=0.0)
+        rates = (self._free.capsule_rates @ speeds + obstacle_speed,
+                 self._free.capsule_rates @ speeds, self._free.self_rates @ speeds)
+
+        def sample(time: float) -> Tuple[np.ndarray, ...]:
+            _, shift = profile(qd0, target, self._rate, config.hold, np.array([time]))
+            values = self._space(obstacles, time - since).capsule_clearances(q0 + shift[0])
+            return tuple(np.minimum(v, BIG) for v in values)
+
+        def bound(ta: float, a: Tuple[np.ndarray, ...], tb: float,
+                  b: Tuple[np.ndarray, ...]) -> float:
+            return min((float(np.min(np.minimum(np.minimum(va, vb),
+                                                0.5 * (va + vb - (tb - ta) * rate)),
+                                     initial=math.inf))
+                        for va, vb, rate in zip(a, b, rates)), default=math.inf)
+
+        times = np.append(np.arange(since, end, config.step), end)
+        samples = [sample(float(time)) for time in times]
+        least = min(float(np.min(v, initial=math.inf)) for s in samples for v in s)
+        if least < 0.0:
+            return least
+        pending = [(float(ta), a, float(tb), b)
+                   for ta, a, tb, b in zip(times[:-1], samples[:-1], times[1:], samples[1:])]
+        while pending:
+            ta, a, tb, b = pending.pop()
+            value = bound(ta, a, tb, b)
+            if value >= 0.0:
+                continue
+            if tb - ta <= config.verify_step:
+                return value
+            middle = 0.5 * (ta + tb)
+            m = sample(middle)
+            if min(float(np.min(v, initial=math.inf)) for v in m) < 0.0:
+                return min(float(np.min(v, initial=math.inf)) for v in m)
+            pending.extend([(ta, a, middle, m), (middle, m, tb, b)])
+        return least
+
     def _space(self, obstacles: Sequence[Ellipsoid], time: float) -> FreeSpace:
         """Return the free space with every obstacle where its velocity takes it in ``time`` s."""
         moved = [Ellipsoid(o.center + o.velocity * time, o.semi_axes, o.rotation,
                            name=o.name, margin=o.margin) for o in obstacles]
-        config = self.config
-        return FreeSpace(self.robot, moved, environment=self.environment,
-                         obstacle_margin=config.obstacle_margin,
-                         environment_margin=config.environment_margin,
-                         self_margin=config.self_margin, horizon=0.0,
-                         self_model=self._self_model)
+        return self._free.with_obstacles(moved)
 
     def _rows(self, velocities: np.ndarray) -> Level:
         """Return the escape as a level: every joint's velocity equal to the profile's, rad/s."""

@@ -43,7 +43,8 @@ pinch_escape: {after_level: collision_avoidance, watch: [collision_avoidance, pr
                joints: [0, 1, 2], speed: 1.0, ramp: 1.0, hold: 0.6, step: 0.1, settle: 0.5,
                gain: 0.02, clear: 0.05, closing: 0.05, pinch_horizon: 3.0,
                switch_margin: 0.02,
-               obstacle_margin: 0.02, environment_margin: 0.02, self_margin: 0.01}
+               obstacle_margin: 0.02, environment_margin: 0.02, self_margin: 0.01,
+               verified_after: self_avoidance, verify_step: 0.005, recheck: 0.2}
 levels:
   - name: safety_bounds
     tasks:
