@@ -410,8 +410,11 @@ class PinchEscape:
         between them and 0), an obstacle at most its speed, so a clearance c(t) with samples
         c_a, c_b at the ends of an interval over which it changes by at most D is at least
         min(c_a, c_b, (c_a + c_b - D) / 2) on it (the self pairs with ``self_rates``, the
-        environment without the obstacles' speed). An interval whose bound is negative while
-        its ends are clear is split in two, down to ``verify_step`` s.
+        environment without the obstacles' speed). The bound is of the capsules' and hulls'
+        distances to the surfaces (the evaluation's margins, which the sampling is checked
+        with, added back; an obstacle's own tracker margin kept): the margins absorb the
+        motion between samples. An interval whose bound is negative while its ends are clear
+        is split in two, down to ``verify_step`` s.
 
         Args:
             q0: (n,) joint positions at the candidate's start, rad.
@@ -421,9 +424,11 @@ class PinchEscape:
             since: s into the profile from which to certify (an escape under way).
 
         Returns:
-            The bound, m, with the margins of the evaluation (>= 0: clear).
+            The bound, m (>= 0: no capsule or hull reaches a surface), or, when a sample is
+            within the evaluation's margins, that sample's clearance with them (< 0).
         """
         config = self.config
+        margins = (config.obstacle_margin, config.environment_margin, config.self_margin)
         end = float(self._times[-1])
         speeds = np.maximum(np.abs(qd0), np.abs(target))
         obstacle_speed = max((float(np.linalg.norm(o.velocity)) for o in obstacles),
@@ -440,8 +445,9 @@ class PinchEscape:
                   b: Tuple[np.ndarray, ...]) -> float:
             return min((float(np.min(np.minimum(np.minimum(va, vb),
                                                 0.5 * (va + vb - (tb - ta) * rate)),
-                                     initial=math.inf))
-                        for va, vb, rate in zip(a, b, rates)), default=math.inf)
+                                     initial=math.inf)) + margin
+                        for va, vb, rate, margin in zip(a, b, rates, margins)),
+                       default=math.inf)
 
         times = np.append(np.arange(since, end, config.step), end)
         samples = [sample(float(time)) for time in times]
@@ -450,10 +456,12 @@ class PinchEscape:
             return least
         pending = [(float(ta), a, float(tb), b)
                    for ta, a, tb, b in zip(times[:-1], samples[:-1], times[1:], samples[1:])]
+        certified = math.inf
         while pending:
             ta, a, tb, b = pending.pop()
             value = bound(ta, a, tb, b)
             if value >= 0.0:
+                certified = min(certified, value)
                 continue
             if tb - ta <= config.verify_step:
                 return value
@@ -462,7 +470,7 @@ class PinchEscape:
             if min(float(np.min(v, initial=math.inf)) for v in m) < 0.0:
                 return min(float(np.min(v, initial=math.inf)) for v in m)
             pending.extend([(ta, a, middle, m), (middle, m, tb, b)])
-        return least
+        return certified
 
     def _space(self, obstacles: Sequence[Ellipsoid], time: float) -> FreeSpace:
         """Return the free space with every obstacle where its velocity takes it in ``time`` s."""

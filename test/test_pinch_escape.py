@@ -30,6 +30,8 @@ import yaml
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STACK = os.path.join(ROOT, 'config', 'stacks', 'table_4_4_smooth.yaml')
 SCENE = os.path.join(ROOT, 'test', 'data', 'pincer_sweep_47_0091.yaml')
+#: Three moving ellipsoids converging on the upper arm; seed 59's campaign touched at 3.07 s.
+SCENE_59_0338 = os.path.join(ROOT, 'test', 'data', 'pincer_sweep_59_0338.yaml')
 Q0 = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
 DT = 0.01
 #: Two spheres closing on the upper arm from above and below at 0.4 m/s for 1.05 s, then
@@ -37,12 +39,14 @@ DT = 0.01
 SPEED, GAP, STOP = 0.4, 0.5, 1.05
 
 
-def _stack(escape: bool) -> dict:
+def _stack(escape: bool, verified: bool = True) -> dict:
     with open(STACK, encoding='utf-8') as stream:
         config = yaml.safe_load(stream)
     config = copy.deepcopy(config)
     if not escape:
         config.pop('pinch_escape')
+    elif not verified:
+        config['pinch_escape']['verified_after'] = ''
     return config
 
 
@@ -194,7 +198,7 @@ def test_the_controller_leaves_the_pincer_with_more_room(middle: np.ndarray) -> 
     assert with_escape > without + 0.05
 
 
-def _run_frozen_scene(stack: str, seconds: float = 3.0) -> tuple:
+def _run_frozen_scene(stack: str, seconds: float = 3.0, scene: str = SCENE) -> tuple:
     """Run the frozen sweep scene as ``bench/contact_oracle.py`` does (perfect perception).
 
     The node's controller core on the node's and the scenario's parameters, ``UR10Sim`` in
@@ -204,7 +208,7 @@ def _run_frozen_scene(stack: str, seconds: float = 3.0) -> tuple:
     throughout. Returns the least sim clearance, m, the physics steps with an obstacle
     contact and the escapes taken.
     """
-    with open(SCENE, encoding='utf-8') as stream:
+    with open(scene, encoding='utf-8') as stream:
         data = yaml.safe_load(stream)
     scenario = Scenario.from_dict(data)
     description = load(scenario.robot)
@@ -275,3 +279,65 @@ def test_the_run_summary_counts_the_escapes_of_the_frozen_pincer() -> None:
     scenario['duration'] = 3.0
     row = run_scene({'scenario': scenario, 'classification': {}, 'scene': {}})
     assert row['summary']['pinch_escapes'] >= 1
+
+
+def _dense_least(escape: PinchEscape, q0: np.ndarray, target: np.ndarray, obstacles: list,
+                 step: float = 0.002) -> float:
+    """A candidate's least clearance sampled every ``step`` s (what the certificate bounds)."""
+    times = np.arange(0.0, escape._times[-1] + 1e-9, step)
+    _, shift = profile(np.zeros(6), target, escape._rate, escape.config.hold, times)
+    return min(escape._space(obstacles, float(t)).clearance(q0 + s)
+               for t, s in zip(times, shift))
+
+
+def test_the_certificate_bounds_the_clearance_from_below(controller: Controller,
+                                                         middle: np.ndarray) -> None:
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    obstacles = _pincer(middle, 0.0)
+    chosen = escape.decide(Q0, np.zeros(6), obstacles)
+    assert chosen is not None
+    certified = escape.certify(Q0, np.zeros(6), chosen.target, obstacles)
+    assert 0.0 <= certified <= chosen.clearance + 1e-9
+    assert certified <= _dense_least(escape, Q0, chosen.target, obstacles) + 1e-9
+    # Braking to rest leaves the arm in the closing gap: not certified.
+    assert escape.certify(Q0, np.zeros(6), np.zeros(6), obstacles) < 0.0
+    # Far into the escape, from where the arm then is, the rest is still clear.
+    assert escape.certify(Q0, np.zeros(6), chosen.target, obstacles, 0.5) >= certified - 1e-9
+
+
+def test_a_certified_escape_outranks_the_hard_level(controller: Controller,
+                                                    middle: np.ndarray) -> None:
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    assert escape.config.verified_after == 'self_avoidance'
+    level = escape.level(Q0, np.zeros(6), _pincer(middle, 0.0), {'prediction': 1.0}, 0.0, DT)
+    assert level is not None and escape.verified
+    names = [lv.name for lv in controller.stack.levels]
+    assert controller._verified_at == names.index('self_avoidance') + 1
+    assert controller._escape_at == names.index('collision_avoidance') + 1
+    # Not configured: never verified, always below the hard level.
+    plain = PinchEscape(replace(escape.config, verified_after=''), controller.robot)
+    assert plain.level(Q0, np.zeros(6), _pincer(middle, 0.0), {'prediction': 1.0}, 0.0,
+                       DT) is not None
+    assert not plain.verified
+
+
+def test_config_refuses_a_bad_verified_after() -> None:
+    with pytest.raises(ValueError, match='verified_after'):
+        PinchEscapeConfig.from_mapping({'verified_after': 3})
+    with pytest.raises(ValueError, match='verify_step'):
+        PinchEscapeConfig.from_mapping({'verify_step': 0.0})
+    stack = _stack(True)
+    stack['pinch_escape']['verified_after'] = 'nowhere'
+    with pytest.raises(ValueError, match='nowhere'):
+        Controller({'stack': stack})
+
+
+def test_three_ellipsoids_on_the_upper_arm_stay_clear_with_a_certified_escape(tmp_path):
+    """Frozen seed-59 scene 338: below the hard level the escape touched at 3.07 s."""
+    below = tmp_path / 'below.yaml'
+    below.write_text(yaml.safe_dump(_stack(True, verified=False)))
+    least, steps, escapes = _run_frozen_scene(str(below), 3.6, SCENE_59_0338)
+    assert escapes >= 1 and steps > 0 and least < 0.0
+    least, steps, escapes = _run_frozen_scene('table_4_4_smooth', 3.6, SCENE_59_0338)
+    assert escapes >= 1
+    assert steps == 0 and least >= 0.0
