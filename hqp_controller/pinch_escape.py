@@ -35,6 +35,20 @@ above it still in force), the joint velocities equal to the candidate's profile,
 profile has come to rest: no flip from tick to tick. A pinch still there at its end is
 evaluated afresh, the escape under way continued as a candidate of its own and preferred
 unless another beats it by ``switch_margin`` m (hysteresis).
+
+Certified escapes (``verified_after``). Below the hard level, an escape is what the hard rows
+leave of it: in a pinch they are infeasible, their least squares takes the joints the escape
+needs, and the arm follows neither (seed 59's scene 338: escapes predicted clear, the arm
+touched at 3.07 s, bench/results/pincer_s7.md). So an escape whose whole motion is proven
+clear is ranked higher, right below ``verified_after`` (the self level in the default stack,
+so above the hard level), and followed exactly. The proof (``certify``) is over every instant,
+not only the samples: the clearances sampled every ``step`` s, the motion between two samples
+bounded by the capsules' joint-space Lipschitz rates and the obstacles' speeds, intervals
+whose bound is negative split down to ``verify_step`` s; it bounds the distance of the
+avoidance rows' capsules and the self level's hulls to the surfaces, under the obstacles'
+predicted motion. It is checked again every ``recheck`` s against the obstacles as then
+estimated; an escape that no longer passes drops back below the hard level for the rest of
+its course.
 """
 
 from dataclasses import dataclass, fields

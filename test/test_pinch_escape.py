@@ -283,7 +283,7 @@ def test_the_run_summary_counts_the_escapes_of_the_frozen_pincer() -> None:
 
 def _dense_least(escape: PinchEscape, q0: np.ndarray, target: np.ndarray, obstacles: list,
                  step: float = 0.002) -> float:
-    """A candidate's least clearance sampled every ``step`` s (what the certificate bounds)."""
+    """Return a candidate's least clearance sampled every ``step`` s (the certified bound)."""
     times = np.arange(0.0, escape._times[-1] + 1e-9, step)
     _, shift = profile(np.zeros(6), target, escape._rate, escape.config.hold, times)
     return min(escape._space(obstacles, float(t)).clearance(q0 + s)

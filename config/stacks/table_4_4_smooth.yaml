@@ -31,10 +31,15 @@
 # escaped: braking to rest brings two obstacles within `clear` m of one link (or neighbouring
 # ones) from opposite sides, closing at `closing` m/s at least. The motion of greatest least
 # clearance, if it beats braking by `gain` m, is held as a level right below
-# collision_avoidance until it has stopped (`switch_margin`: hysteresis at its end). Ranges:
+# collision_avoidance until it has stopped (`switch_margin`: hysteresis at its end); one whose
+# whole motion is certified clear of every surface (sampled every `step` s, the motion in
+# between bounded, split down to `verify_step` s; checked again every `recheck` s) is ranked
+# right below `verified_after` instead, above collision_avoidance, and followed exactly (below
+# it, the infeasible hard rows took the joints it needed: seed 59's scene 338). Ranges:
 # speed, ramp in (0, 1]; hold, step > 0 s; settle >= 0 s; gain, clear, closing (m/s),
 # switch_margin and the margins >= 0 m; joints: distinct joint indices (3^J candidates);
-# after_level and watch: level names.
+# after_level and watch: level names; verified_after: a level name or '' (never above
+# after_level); verify_step, recheck > 0 s.
 name: table_4_4_smooth
 detour: {after: 0.5, checks_per_tick: 50, max_checks: 20000, speed: 1.0, ramp: 0.5,
          obstacle_margin: 0.05, environment_margin: 0.04, self_margin: 0.015, horizon: 1.0,
