@@ -325,7 +325,7 @@ class PinchEscape:
         self._start, self._q0, self._qd0 = t, q.copy(), qd.copy()
         self._chosen = chosen
         self._checked = t
-        self.verified = bool(self.config.verified_after) and chosen.clearance >= 0.0 and \
+        self.verified = bool(self.config.verified_after) and \
             self.certify(q, qd, chosen.target, obstacles) >= 0.0
         velocities, _ = profile(qd, chosen.target, self._rate, self.config.hold,
                                 np.array([dt]))
@@ -418,17 +418,16 @@ class PinchEscape:
 
         The candidate's profile from (``q0``, ``qd0``) towards ``target`` is sampled every
         ``step`` s from ``since`` until ``settle`` s after it has stopped, the obstacles moved
-        from where they are now by their velocities. Between two samples a Lipschitz bound
-        covers the motion: a capsule point moves at most ``FreeSpace.capsule_rates`` @ |qd|
-        (|qd| at most max(|qd0|, |target|) per joint, the profile being piecewise linear
-        between them and 0), an obstacle at most its speed, so a clearance c(t) with samples
-        c_a, c_b at the ends of an interval over which it changes by at most D is at least
-        min(c_a, c_b, (c_a + c_b - D) / 2) on it (the self pairs with ``self_rates``, the
-        environment without the obstacles' speed). The bound is of the capsules' and hulls'
-        distances to the surfaces (the evaluation's margins, which the sampling is checked
-        with, added back; an obstacle's own tracker margin kept): the margins absorb the
-        motion between samples. An interval whose bound is negative while its ends are clear
-        is split in two, down to ``verify_step`` s.
+        from where they are now by their velocities; the clearances are the capsules' and
+        hulls' distances to the surfaces (the evaluation's margins added back, an obstacle's own
+        tracker margin kept). Between two samples a Lipschitz bound covers the motion: a
+        capsule point moves at most ``FreeSpace.capsule_rates`` @ |qd| (|qd| on an interval at
+        most (|qd_a| + |qd_b| + ramp span) / 2 per joint, from its ends at the profile's rate,
+        and at most max(|qd0|, |target|)), an obstacle at most its speed; so a clearance with
+        samples c_a, c_b at the ends of an interval over which it changes by at most D is at
+        least min(c_a, c_b, (c_a + c_b - D) / 2) on it (the self pairs with ``self_rates``, the
+        environment without the obstacles' speed). An interval whose bound is negative while
+        its ends are clear is split in two, down to ``verify_step`` s.
 
         Args:
             q0: (n,) joint positions at the candidate's start, rad.
@@ -438,39 +437,43 @@ class PinchEscape:
             since: s into the profile from which to certify (an escape under way).
 
         Returns:
-            The bound, m (>= 0: no capsule or hull reaches a surface), or, when a sample is
-            within the evaluation's margins, that sample's clearance with them (< 0).
+            The bound, m (>= 0: no capsule or hull reaches a surface), or, when that fails,
+            the negative bound or sample found.
         """
         config = self.config
         margins = (config.obstacle_margin, config.environment_margin, config.self_margin)
         end = float(self._times[-1])
-        speeds = np.maximum(np.abs(qd0), np.abs(target))
+        top = np.maximum(np.abs(qd0), np.abs(target))
         obstacle_speed = max((float(np.linalg.norm(o.velocity)) for o in obstacles),
                              default=0.0)
-        rates = (self._free.capsule_rates @ speeds + obstacle_speed,
-                 self._free.capsule_rates @ speeds, self._free.self_rates @ speeds)
 
-        def sample(time: float) -> Tuple[np.ndarray, ...]:
-            _, shift = profile(qd0, target, self._rate, config.hold, np.array([time]))
+        def sample(time: float) -> Tuple[np.ndarray, Tuple[np.ndarray, ...]]:
+            velocity, shift = profile(qd0, target, self._rate, config.hold, np.array([time]))
             values = self._space(obstacles, time - since).capsule_clearances(q0 + shift[0])
-            return tuple(np.minimum(v, BIG) for v in values)
+            return np.abs(velocity[0]), tuple(np.minimum(v, BIG) + margin
+                                              for v, margin in zip(values, margins))
 
-        def bound(ta: float, a: Tuple[np.ndarray, ...], tb: float,
-                  b: Tuple[np.ndarray, ...]) -> float:
-            return min((float(np.min(np.minimum(np.minimum(va, vb),
-                                                0.5 * (va + vb - (tb - ta) * rate)),
-                                     initial=math.inf)) + margin
-                        for va, vb, rate, margin in zip(a, b, rates, margins)),
-                       default=math.inf)
+        def least(values: Tuple[np.ndarray, ...]) -> float:
+            return min(float(np.min(v, initial=math.inf)) for v in values)
+
+        def bound(ta: float, a: tuple, tb: float, b: tuple) -> float:
+            span = tb - ta
+            # |qd| changes at most at the ramp rate: its peak over the interval.
+            speeds = np.minimum(0.5 * (a[0] + b[0] + self._rate * span), top)
+            arm = self._free.capsule_rates @ speeds
+            rates = (arm + obstacle_speed, arm, self._free.self_rates @ speeds)
+            return min(float(np.min(np.minimum(np.minimum(va, vb), 0.5 * (va + vb - span * rate)),
+                                    initial=math.inf))
+                       for va, vb, rate in zip(a[1], b[1], rates))
 
         times = np.append(np.arange(since, end, config.step), end)
         samples = [sample(float(time)) for time in times]
-        least = min(float(np.min(v, initial=math.inf)) for s in samples for v in s)
-        if least < 0.0:
-            return least
+        lowest = min(least(values) for _, values in samples)
+        if lowest < 0.0:
+            return lowest
         pending = [(float(ta), a, float(tb), b)
                    for ta, a, tb, b in zip(times[:-1], samples[:-1], times[1:], samples[1:])]
-        certified = math.inf
+        certified = lowest
         while pending:
             ta, a, tb, b = pending.pop()
             value = bound(ta, a, tb, b)
@@ -481,8 +484,8 @@ class PinchEscape:
                 return value
             middle = 0.5 * (ta + tb)
             m = sample(middle)
-            if min(float(np.min(v, initial=math.inf)) for v in m) < 0.0:
-                return min(float(np.min(v, initial=math.inf)) for v in m)
+            if least(m[1]) < 0.0:
+                return least(m[1])
             pending.extend([(ta, a, middle, m), (middle, m, tb, b)])
         return certified
 
