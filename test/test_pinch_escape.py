@@ -11,6 +11,7 @@ import os
 from diagnostic_msgs.msg import DiagnosticStatus
 from dmp_generator.generator import Generator, GeneratorConfig
 from hqp_controller.controller import Controller
+from hqp_controller.free_space import FreeSpace
 from hqp_controller.hqp import Level
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.pinch_escape import (best_candidate, Candidate, ESCAPING, PinchEscape,
@@ -341,3 +342,19 @@ def test_three_ellipsoids_on_the_upper_arm_stay_clear_with_a_certified_escape(tm
     least, steps, escapes = _run_frozen_scene('table_4_4_smooth', 3.6, SCENE_59_0338)
     assert escapes >= 1
     assert steps == 0 and least >= 0.0
+
+
+def test_a_free_space_with_other_obstacles_measures_as_a_new_one(controller: Controller,
+                                                                  middle: np.ndarray) -> None:
+    """``FreeSpace.with_obstacles`` (the certificate's per-sample placements) changes nothing."""
+    robot = controller.robot
+    obstacles = _pincer(middle, 0.3) + [Ellipsoid((0.6, 0.2, 0.5), (0.3, 0.1, 0.15),
+                                                  np.eye(3), name='still')]
+    fresh = FreeSpace(robot, obstacles, obstacle_margin=0.02, horizon=0.0)
+    moved = FreeSpace(robot, [], obstacle_margin=0.02, horizon=0.0).with_obstacles(obstacles)
+    for q in (Q0, Q0 + 0.3, Q0 - 0.2):
+        assert moved.clearances(q) == fresh.clearances(q)
+        for a, b in zip(moved.capsule_clearances(q), fresh.capsule_clearances(q)):
+            assert np.array_equal(a, b)
+        assert moved.capsule_clearances(q)[0].min() == pytest.approx(fresh.clearances(q).obstacles)
+    assert moved.capsule_rates.shape == (len(robot.segments) + 1, robot.dof)
