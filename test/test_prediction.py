@@ -157,8 +157,10 @@ def _pincer(segment: int, speed: float = 0.3, radius: float = 0.1, start: float 
 
 @pytest.mark.parametrize('segment', [0, 1, 2])
 def test_a_pincer_on_a_link_is_escaped(segment: int) -> None:
-    # Upper arm, forearm, wrist 1; the tool is held still meanwhile.
-    result = run_loop(Controller(DEFAULT_STACK), Q0, still(START), _pincer(segment), 4.0,
+    # Upper arm, forearm, wrist 1; the tool is held still meanwhile. 1.5 s after the spheres
+    # have gone the tool is back (a certified pinch escape, followed exactly, takes the upper
+    # arm farther out than the one the hard rows bent: 2.1 cm short at 4 s, 0.1 mm at 5 s).
+    result = run_loop(Controller(DEFAULT_STACK), Q0, still(START), _pincer(segment), 5.0,
                       marker_rate=20.0, latency=0.05, noise=0.003, seed=1)
     assert result.contact_steps == 0
     assert result.min_clearance > 0.0
