@@ -364,12 +364,7 @@ class BlockedMonitor:
 
     @staticmethod
     def _most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:
-        """Return the source named in the most ticks, if named in at least half of them."""
-        named = [sources for sources in ticks if sources]
-        if 2 * len(named) < len(ticks):
-            return ''
-        counts = Counter(source for sources in named for source in set(sources))
-        return counts.most_common(1)[0][0]
+        return most_frequent(ticks)
 
     def _progressed(self, distance: float, tool: np.ndarray, then_distance: float,
                     then_tool: np.ndarray) -> bool:
@@ -387,6 +382,15 @@ class BlockedMonitor:
     def _needed(self, then_distance: float) -> float:
         """Least approach, m, from ``then_distance`` (m) that counts as progress."""
         return min(self.min_progress, 0.25 * (then_distance - self.tolerance))
+
+
+def most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:
+    """Return the source named in the most ticks, if named in at least half of them."""
+    named = [sources for sources in ticks if sources]
+    if not named or 2 * len(named) < len(ticks):
+        return ''
+    counts = Counter(source for sources in named for source in set(sources))
+    return counts.most_common(1)[0][0]
 
 
 #: A ``then_tool`` of :meth:`BlockedMonitor._progressed` that counts no motion.

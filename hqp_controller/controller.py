@@ -230,7 +230,7 @@ class Controller:
                                                      obstacles, solve)
         diagnostics['goal_distance'] = self._blocked.distance
         if self.detour is not None:
-            self._detour_diagnostics(diagnostics)
+            self._detour_diagnostics(diagnostics, solve)
         end_effector = EndEffector(kinematics.tool_position, kinematics.tool_quaternion)
         return ControlOutput(command.copy(), diagnostics, end_effector)
 
@@ -353,8 +353,12 @@ class Controller:
         self._unoccupied_block = '' if occupied else blocked
         return blocked
 
-    def _detour_diagnostics(self, diagnostics: Dict[str, Any]) -> None:
-        """Add the detour's state to the diagnostics; an arm on its way round is not blocked."""
+    def _detour_diagnostics(self, diagnostics: Dict[str, Any], solve: Solve) -> None:
+        """Add the detour's state to the diagnostics.
+
+        An arm on its way round is not blocked, unless its path has not been getting on (what
+        held it: ``Detour.note``).
+        """
         detour = self.detour
         diagnostics['detour'] = detour.status
         diagnostics['detours_planned'] = detour.planned
@@ -363,7 +367,7 @@ class Controller:
             # The monitor starts afresh at the detour's end: its windows would otherwise hold
             # the way round (away from the goal, at times) against the arm.
             self._blocked.reset()
-            diagnostics['blocked_by'] = ''
+            diagnostics['blocked_by'] = detour.note(solve.binding, solve.limits)
 
     def _obstacle_set(self, obstacles: Union[ObstacleSet, Sequence[Ellipsoid]]) -> ObstacleSet:
         """Return ``obstacles`` as a set, rebuilding its arrays only when the obstacles change.

@@ -16,8 +16,10 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
    distances, so following the path does not make the avoidance rows bind);
 2. the path is followed as a ``JointTarget`` of the reference task, every level above it still
    in force: the reference moves along the path at up to ``speed`` of each joint's speed limit,
-   speeding up and slowing down within ``ramp`` of the acceleration limits, and waits (slows)
-   while the arm lags it by more than ``lag``;
+   speeding up and slowing down within ``ramp`` of the acceleration limits, taking each corner
+   at the rate whose velocity step the arm's acceleration absorbs within half of ``lag``
+   (``hqp_controller.detour_path``), and waits (slows) while the arm lags it by more than
+   ``lag``;
 3. at the path's end the reference task tracks tool0 again; a path not progressing for
    ``stall_time`` (an avoidance row holding the arm: a moving obstacle came) is given up.
 
@@ -28,7 +30,9 @@ from dataclasses import dataclass, fields
 import math
 from typing import Any, Mapping, Optional, Sequence
 
+from hqp_controller.detour_path import TimedPath
 from hqp_controller.detour_planner import DetourPlanner
+from hqp_controller.detour_progress import DetourProgress
 from hqp_controller.environment import load as load_environment
 from hqp_controller.free_space import FreeSpace
 from hqp_controller.obstacles import Ellipsoid
@@ -48,6 +52,8 @@ NEW_GOAL = 0.01
 PROGRESS = 0.01
 #: Distance, rad (largest joint), from the path's end at which a detour has arrived.
 ARRIVED = 0.02
+#: Share of ``lag`` a corner of the path may leave behind (the rest is the tracking's own).
+CORNER_LAG = 0.5
 
 
 @dataclass(frozen=True)
@@ -161,7 +167,8 @@ class Detour:
         self._blocked_at = np.zeros(self.robot.dof)
         self._blocked_distance = math.inf
         self._planner: Optional[DetourPlanner] = None
-        self._path: Optional[np.ndarray] = None
+        self._path: Optional[TimedPath] = None
+        self._progress: Optional[DetourProgress] = None
 
     def reference(self, q: np.ndarray, tool: np.ndarray, goal: Optional[np.ndarray],
                   obstacles: Sequence[Ellipsoid], blocked: str, t: float,
@@ -188,7 +195,7 @@ class Detour:
         if self.status == FOLLOWING:
             return self._follow(q, t, dt)
         if self.status == PLANNING:
-            return self._plan(q, t, dt)
+            return self._plan(q, t, dt, blocked)
         if not blocked:
             self._blocked_since = None
             return None
@@ -218,59 +225,79 @@ class Detour:
         self._attempts += 1
         self.planned += 1
         self.status = PLANNING
-        return self._plan(q, t, dt)
+        return self._plan(q, t, dt, blocked)
 
-    def _plan(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
+    def _plan(self, q: np.ndarray, t: float, dt: float, blocked: str) -> Optional[JointTarget]:
         """Advance the planner by a tick's checks; start following once it has a path.
 
-        An arm that moves away from the plan's start meanwhile ends the planning, and the
-        attempt is not counted: it is planned for again once at rest for ``after``.
+        An arm that gets going on its own meanwhile (no longer reported blocked, and moved
+        away from the plan's start) ends the planning, and the attempt is not counted: it is
+        planned for again once blocked at rest for ``after``. One still blocked that is pushed
+        about (by a moving obstacle, or creeping along one) keeps the planning's work: its path
+        starts from where the arm is when the plan is found, if the joint-space segment there
+        keeps the plan's margins (:meth:`_joined`), else it is planned for again.
         """
         planner = self._planner
-        if float(np.max(np.abs(q - self._blocked_at))) > self.config.still:
-            self._attempts -= 1
-            self.planned -= 1
-            self._end()
+        moved = float(np.max(np.abs(q - self._blocked_at))) > self.config.still
+        if moved and not blocked:
+            self._drop_plan()
             return None
         planner.advance(self.config.checks_per_tick)
         if planner.plan is not None:
-            path = planner.plan.path
-            if float(np.max(np.abs(q - path[0]))) > 1e-9:
-                # The arm has moved about within ``still`` of the plan's start meanwhile.
-                path = np.vstack((q, path))
-            self._start(path, t)
+            path = self._joined(q, planner)
+            if path is None:
+                self._drop_plan()
+                return None
+            self._start(path, t, dt)
             return self._follow(q, t, dt)
         if planner.failed:
             self._give_up()
         return None
 
-    def _start(self, path: np.ndarray, t: float) -> None:
-        """Follow ``path`` (K, n) rad: each segment's duration at full path speed, s."""
-        self._path = np.asarray(path, dtype=float)
-        steps = np.abs(np.diff(self._path, axis=0)) / self._speeds
-        self._durations = steps.max(axis=1) if len(steps) else np.zeros(0)
-        self._ends = np.cumsum(self._durations)
+    def _joined(self, q: np.ndarray, planner: DetourPlanner) -> Optional[np.ndarray]:
+        """Return the plan's path (K, n) rad from ``q``, None if ``q`` cannot join its start.
+
+        The segment from ``q`` to the plan's start keeps the shallower of their levels (as the
+        planner's own edges do: no deeper into a margin than its ends); checked at once, as a
+        drift of ``still`` rad is a few samples.
+        """
+        path = planner.plan.path
+        if float(np.max(np.abs(q - path[0]))) <= 1e-9:
+            return path
+        if float(np.max(np.abs(q - path[0]))) > self.config.still:
+            clearances = planner.space.clearances(q)
+            level = np.minimum([clearances.obstacles, clearances.environment,
+                                clearances.self_collision], 0.0)
+            if not planner.space.segment_free(q, path[0],
+                                              threshold=np.minimum(level, planner.plan.levels[0])):
+                return None
+        return np.vstack((q, path))
+
+    def _drop_plan(self) -> None:
+        """End the planning without counting the attempt."""
+        self._attempts -= 1
+        self.planned -= 1
+        self._end()
+
+    def _start(self, path: np.ndarray, t: float, dt: float) -> None:
+        """Follow ``path`` (K, n) rad, timed at the path speed (``hqp_controller.detour_path``).
+
+        Its progress is judged over windows of 1 s (``hqp_controller.detour_progress``).
+        """
+        self._path = TimedPath(path, self._speeds, self.robot.qdd_max,
+                               CORNER_LAG * self.config.lag)
+        self._progress = DetourProgress(max(2, round(1.0 / dt)), dt)
         self._tau = 0.0
         self._rate = 0.0
         self._progress_time = t
         self._planner = None
         self.status = FOLLOWING
 
-    def _point(self, tau: float) -> np.ndarray:
-        """Return the path's configuration (n,) rad at path time ``tau``, s."""
-        path, ends = self._path, self._ends
-        if not len(ends) or tau >= ends[-1]:
-            return path[-1].copy()
-        index = int(np.searchsorted(ends, tau, side='right'))
-        start = ends[index - 1] if index else 0.0
-        duration = self._durations[index]
-        share = 0.0 if duration <= 0.0 else (tau - start) / duration
-        return path[index] + share * (path[index + 1] - path[index])
-
     def _follow(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
         """Return the path's reference this tick; None once arrived, or given up when stalled."""
-        total = float(self._ends[-1]) if len(self._ends) else 0.0
-        here = self._point(self._tau)
+        path = self._path
+        total = path.total
+        here = path.point(self._tau)
         lag = float(np.max(np.abs(q - here)))
         if self._tau >= total and lag <= ARRIVED:
             self._end()
@@ -280,17 +307,32 @@ class Detour:
             rate = max(0.0, self._rate - accel * dt)
         else:
             rate = min(1.0, self._rate + accel * dt)
-        # Slow down in time to stop at the path's end.
-        rate = min(rate, math.sqrt(2.0 * accel * max(total - self._tau, 0.0)))
+        # Slow down in time to take each corner at its rate and to stop at the path's end.
+        rate = min(rate, path.rate_limit(self._tau, accel))
         tau = min(total, self._tau + rate * dt)
         if tau > self._tau + 1e-12:
             self._progress_time = t
         elif t - self._progress_time >= self.config.stall_time:
             self._give_up()
             return None
-        following = self._point(tau)
+        following = path.point(tau)
         self._tau, self._rate = tau, rate
         return JointTarget(following, (following - here) / dt)
+
+    def note(self, binding: Sequence[str], limits: Sequence[str]) -> str:
+        """Record what held this tick's solve; what blocks the detour followed ('' if none).
+
+        Args:
+            binding: sources of the tick's active avoidance rows, one per row.
+            limits: other limits acting this tick.
+
+        Returns:
+            '' unless a path is followed and has not been getting on
+            (``hqp_controller.detour_progress``): then what held it.
+        """
+        if self.status != FOLLOWING or self._progress is None:
+            return ''
+        return self._progress.update(self._tau, binding, limits)
 
     def _give_up(self) -> None:
         """Stop planning or following, counted as failed."""
@@ -302,4 +344,5 @@ class Detour:
         self.status = ''
         self._planner = None
         self._path = None
+        self._progress = None
         self._blocked_since = None

@@ -19,8 +19,9 @@ margins above its safety distances), in four phases:
    one joint), steps of ``STEP`` rad, ``GOAL_BIAS`` of the samples a root of the other
    tree, edges checked with ``FreeSpace.segment_checks``; started again from new trees every
    ``RESTART`` checks;
-4. shortcut smoothing: ``SHORTCUTS`` random pairs of waypoints joined where the straight
-   segment keeps the levels of the part it replaces.
+4. shortcut smoothing (``hqp_controller.detour_smoothing``): random pairs of waypoints, then
+   of points on segments, joined where the straight segment keeps the levels of the part it
+   replaces.
 
 Levels: every node has a (3,) level L = min(c, 0) per kind of pair (obstacles, environment,
 self collision; c its least clearance of that kind); a root (the start, a goal configuration)
@@ -38,6 +39,7 @@ the result depends on the seed only, not on how the work was split.
 from dataclasses import dataclass
 from typing import Generator, List, Optional, Sequence, Tuple, Union
 
+from hqp_controller.detour_smoothing import smooth
 from hqp_controller.free_space import FreeSpace
 import numpy as np
 
@@ -66,8 +68,6 @@ TURN_AFTER = 2000
 #: Checks after which a search that has not met starts again from new trees (searches that
 #: succeed mostly do so within a few thousand checks; the rest run long: restarts cut the tail).
 RESTART = 6000
-#: Shortcut attempts of the smoothing.
-SHORTCUTS = 40
 #: How much higher the sum of its levels a node inside the margins must be than its parent's, m.
 ESCAPE_RISE = 0.005
 #: How deep into the (obstacle, environment, self) margins a goal configuration may lie, m: with
@@ -244,7 +244,7 @@ class DetourPlanner:
             return
         path, levels = yield from self._connect(start_level, goals)
         self._path = path, levels
-        yield from self._smooth(path, levels)
+        yield from smooth(path, levels, self._rng, self._segment, self._keep)
         self._finish(*self._path)
 
     def _level(self, q: np.ndarray) -> Generator[float, None, np.ndarray]:
@@ -470,24 +470,8 @@ class DetourPlanner:
             if float(np.linalg.norm(tree.nodes[index] - target)) < 1e-9:
                 return index
 
-    def _smooth(self, path: List[np.ndarray], levels: List[np.ndarray]) -> Work:
-        """Shortcut random pairs of waypoints (``_path`` holds the current path and levels).
-
-        A shortcut keeps the lowest levels of the segments it replaces, so it goes no deeper
-        into a margin than the path did there.
-        """
-        for _ in range(SHORTCUTS):
-            if len(path) <= 2:
-                return
-            i, j = sorted(int(k) for k in self._rng.choice(len(path), 2, replace=False))
-            if j - i < 2:
-                continue
-            lowest = np.min(levels[i:j], axis=0)
-            reached = yield from self._segment(path[i], path[j], lowest)
-            if reached is not None:
-                path = path[:i + 1] + path[j:]
-                levels = levels[:i] + [lowest] + levels[j:]
-                self._path = path, levels
+    def _keep(self, path: List[np.ndarray], levels: List[np.ndarray]) -> None:
+        self._path = path, levels
 
 
 def plan_all(planner: DetourPlanner, chunk: int = 1000) -> Tuple[Optional[DetourPlan], int]:

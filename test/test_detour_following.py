@@ -1,0 +1,151 @@
+"""Following a detour in time: corners, an arm pushed about while planning, a held path.
+
+The classes of seed 59's misses (bench/results/goals_s7.md): a zig-zag path followed at a
+fifth of its speed (the arm lagging at every corner), planning started over whenever a blocked
+arm was pushed about, and a detour held by an obstacle that the status called "following".
+Real Pinocchio kinematics and the real planner; the arm follows the reference exactly, or is
+held still.
+"""
+
+from hqp_controller.blocked import NO_PROGRESS
+from hqp_controller.detour import Detour, DetourConfig, FOLLOWING, PLANNING
+from hqp_controller.detour_path import TimedPath
+from hqp_controller.detour_progress import DetourProgress
+from hqp_controller.obstacles import Ellipsoid
+from hqp_controller.robot import RobotModel
+import numpy as np
+import pytest
+
+DT = 0.01
+Q_START = np.array([0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
+
+
+def _follow(path: TimedPath, deceleration: float) -> np.ndarray:
+    """Run the follower's rate law on ``path``; the reference (T, n) rad at each tick."""
+    tau = rate = 0.0
+    points = [path.point(0.0)]
+    for _ in range(100000):
+        if tau >= path.total:
+            return np.array(points)
+        rate = min(1.0, rate + deceleration * DT, path.rate_limit(tau, deceleration))
+        tau = min(path.total, tau + rate * DT)
+        points.append(path.point(tau))
+    raise AssertionError('the path was not followed to its end')
+
+
+def test_corners_are_taken_at_a_velocity_step_the_arm_follows_within_the_lag():
+    robot = RobotModel()
+    # A zig-zag of reversals at the shoulder and elbow, as RRT steps make them.
+    path = np.array([Q_START + [0.3 * (k % 2), -0.3 * (k % 2), 0.2 * k, 0, 0, 0]
+                     for k in range(8)])
+    lag = 0.05
+    timed = TimedPath(path, robot.qd_max, robot.qdd_max, lag)
+    assert len(timed.corner_rates) == 6 and np.all(timed.corner_rates < 1.0)
+    reference = _follow(timed, 0.8)
+    velocity = np.diff(reference, axis=0) / DT
+    steps = np.abs(np.diff(velocity, axis=0))
+    # Within a tick's ramp, each step is one the acceleration bound absorbs within the lag.
+    allowed = np.sqrt(2.0 * robot.qdd_max * lag) + 0.8 * robot.qd_max * DT + 1e-9
+    assert np.all(steps <= allowed)
+    assert np.all(np.abs(velocity) <= robot.qd_max + 1e-9)
+    np.testing.assert_allclose(reference[-1], path[-1])
+    # Without the corner rates, the same path at full rate steps by up to 2 qd_max at once.
+    straight = TimedPath(path[[0, -1]], robot.qd_max, robot.qdd_max, lag)
+    assert straight.corner_rates.size == 0 and straight.rate_limit(0.0, 0.8) > 0.0
+
+
+def test_a_repeated_waypoint_is_no_stop():
+    robot = RobotModel()
+    path = np.array([Q_START, Q_START, Q_START + 0.5, Q_START + 0.5, Q_START + 1.0])
+    timed = TimedPath(path, robot.qd_max, robot.qdd_max, 0.05)
+    assert len(timed.path) == 3
+    # Two collinear segments: a corner without a velocity step, taken at full rate.
+    np.testing.assert_allclose(timed.corner_rates, [1.0])
+
+
+def test_a_path_that_does_not_get_on_is_blocked_by_what_held_it():
+    progress = DetourProgress(100, DT)
+    tau = 0.0
+    for _ in range(200):
+        tau += 0.9 * DT
+        assert progress.update(tau, ('scenario/1',), ()) == ''
+    blocked = ''
+    for _ in range(150):
+        tau += 0.05 * DT
+        blocked = progress.update(tau, ('scenario/1', 'scenario/1'), ('joint_limits',))
+    assert blocked == 'scenario/1'
+    # Held at 0.3 of the speed: still blocked (hysteresis), at 0.5 released.
+    for _ in range(150):
+        tau += 0.3 * DT
+        assert progress.update(tau, (), ()) == 'scenario/1'
+    for _ in range(150):
+        tau += 0.5 * DT
+        blocked = progress.update(tau, (), ())
+    assert blocked == ''
+    for _ in range(150):
+        blocked = progress.update(tau, (), ())
+    assert blocked == NO_PROGRESS
+    with pytest.raises(ValueError):
+        DetourProgress(1, DT)
+
+
+def _scene():
+    robot = RobotModel()
+    tool = robot.forward(Q_START).tool_position
+    goal = robot.forward(Q_START + [0.9, 0.3, -0.4, 0.0, 0.0, 0.0]).tool_position
+    middle = 0.5 * (tool + goal) + [0.0, 0.0, 0.05]
+    return robot, tool, [Ellipsoid.sphere(middle, 0.1)], goal
+
+
+def _planning(detour, robot, tool, obstacles, goal):
+    """Feed 'blocked' at rest until the detour plans; the time."""
+    t = 0.0
+    while detour.status != PLANNING:
+        assert detour.reference(Q_START, tool, goal, obstacles, 'scenario/0', t, DT) is None
+        t += DT
+        assert t < 2.0
+    return t
+
+
+def test_planning_goes_on_while_the_blocked_arm_is_pushed_about_and_starts_where_it_is():
+    robot, tool, obstacles, goal = _scene()
+    detour = Detour(DetourConfig(after=0.5, checks_per_tick=5), robot)
+    t = _planning(detour, robot, tool, obstacles, goal)
+    pushed = Q_START + [0.0, 0.0, 0.0, 0.4, 0.0, 0.0]
+    reference = None
+    for _ in range(5000):
+        reference = detour.reference(pushed, tool, goal, obstacles, 'scenario/0', t, DT)
+        t += DT
+        if detour.status != PLANNING:
+            break
+    assert detour.status == FOLLOWING and detour.planned == 1 and reference is not None
+    # The path starts from where the arm was pushed to.
+    assert np.max(np.abs(reference.q - pushed)) < 0.05
+
+
+def test_an_arm_that_gets_going_on_its_own_ends_the_planning_uncounted():
+    robot, tool, obstacles, goal = _scene()
+    detour = Detour(DetourConfig(after=0.5, checks_per_tick=5), robot)
+    t = _planning(detour, robot, tool, obstacles, goal)
+    moved = Q_START + [0.0, 0.0, 0.0, 0.4, 0.0, 0.0]
+    assert detour.reference(moved, tool, goal, obstacles, '', t, DT) is None
+    assert detour.status == '' and detour.planned == 0
+
+
+def test_a_held_detour_is_reported_blocked_by_the_obstacle_holding_it():
+    robot, tool, obstacles, goal = _scene()
+    detour = Detour(DetourConfig(after=0.5, checks_per_tick=200, stall_time=5.0), robot)
+    t = 0.0
+    while detour.status != FOLLOWING:
+        detour.reference(Q_START, tool, goal, obstacles, 'scenario/0', t, DT)
+        t += DT
+        assert t < 5.0
+    reports = []
+    for _ in range(300):
+        detour.reference(Q_START, tool, goal, obstacles, '', t, DT)
+        reports.append(detour.note(('scenario/0',), ()))
+        t += DT
+    assert detour.status == FOLLOWING and reports[0] == '' and reports[-1] == 'scenario/0'
+    # Not following: nothing to report.
+    detour.reset()
+    assert detour.note(('scenario/0',), ()) == ''
