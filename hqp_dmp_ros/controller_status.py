@@ -101,7 +101,9 @@ def status_level(controlling: bool, watchdog: str, reference: str, faulted: bool
         # Obstacles closing on a link from opposite sides: the arm leaves their gap sideways.
         return DiagnosticStatus.WARN, f'escaping a pinch between obstacles; {reference}'
     if diagnostics.get('blocked_by'):
-        planning = '; planning a detour' if diagnostics.get('detour') == PLANNING else ''
+        # A detour followed but held (hqp_controller.detour_progress) says so too.
+        planning = {PLANNING: '; planning a detour', FOLLOWING: '; on a detour held there'}.get(
+            diagnostics.get('detour', ''), '')
         return DiagnosticStatus.WARN, (f'blocked by {describe_blocked(diagnostics["blocked_by"])}'
                                        f'{planning}; {reference}')
     if diagnostics.get('detour') == FOLLOWING:

@@ -7,12 +7,14 @@ Real Pinocchio kinematics and the real planner; the arm follows the reference ex
 held still.
 """
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.blocked import NO_PROGRESS
 from hqp_controller.detour import Detour, DetourConfig, FOLLOWING, PLANNING
 from hqp_controller.detour_path import TimedPath
 from hqp_controller.detour_progress import DetourProgress
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
+from hqp_dmp_ros.controller_status import status_level
 import numpy as np
 import pytest
 
@@ -149,3 +151,12 @@ def test_a_held_detour_is_reported_blocked_by_the_obstacle_holding_it():
     # Not following: nothing to report.
     detour.reset()
     assert detour.note(('scenario/0',), ()) == ''
+
+
+def test_the_status_of_a_held_detour_is_a_warn_naming_the_obstacle():
+    counters = {'other_command_publishers': 0, 'other_joint_state_publishers': 0}
+    level, message = status_level(True, 'ok', 'attracting to /goal', False,
+                                  {'blocked_by': 'scenario/2', 'detour': FOLLOWING}, counters,
+                                  '/cmd')
+    assert level == DiagnosticStatus.WARN
+    assert message.startswith('blocked by obstacle scenario/2') and 'detour' in message
