@@ -21,7 +21,9 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
    (``hqp_controller.detour_path``), and waits (slows) while the arm lags it by more than
    ``lag``;
 3. at the path's end the reference task tracks tool0 again; a path not progressing for
-   ``stall_time`` (an avoidance row holding the arm: a moving obstacle came) is given up.
+   ``stall_time`` (an avoidance row holding the arm: a moving obstacle came) is given up, and
+   one that moves on at less than a fifth of its speed is reported blocked by what holds it
+   (``hqp_controller.detour_progress``, through :meth:`Detour.note`).
 
 At most ``attempts`` plans are made per goal (a new goal, 1 cm away or more, starts over).
 """

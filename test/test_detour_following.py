@@ -7,6 +7,9 @@ Real Pinocchio kinematics and the real planner; the arm follows the reference ex
 held still.
 """
 
+import json
+import os
+
 from diagnostic_msgs.msg import DiagnosticStatus
 from hqp_controller.blocked import NO_PROGRESS
 from hqp_controller.detour import Detour, DetourConfig, FOLLOWING, PLANNING
@@ -14,10 +17,12 @@ from hqp_controller.detour_path import TimedPath
 from hqp_controller.detour_progress import DetourProgress
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
+from hqp_dmp.sweep import run_scene
 from hqp_dmp_ros.controller_status import status_level
 import numpy as np
 import pytest
 
+DATA = os.path.join(os.path.dirname(__file__), 'data')
 DT = 0.01
 Q_START = np.array([0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0])
 
@@ -160,3 +165,18 @@ def test_the_status_of_a_held_detour_is_a_warn_naming_the_obstacle():
                                   '/cmd')
     assert level == DiagnosticStatus.WARN
     assert message.startswith('blocked by obstacle scenario/2') and 'detour' in message
+
+
+def test_a_zigzag_detour_of_a_frozen_sweep_scene_is_followed_in_time():
+    """Seed 59's scene 310 (frozen in test/data), lockstep with the default stack, 18 s.
+
+    Its detour (planned at 6.5 s, 36 segments of RRT steps) was followed at a fifth of the path
+    speed, the arm lagging at every corner, and was still under way at the end, 0.30 m short.
+    Taken at corner rates the arm follows, on a path with corners cut, it arrives.
+    """
+    with open(os.path.join(DATA, 'detour_scene_59_0310.json'), encoding='utf-8') as stream:
+        job = json.load(stream)
+    row = run_scene(job)
+    assert row['summary']['detours_planned'] >= 1
+    assert row['success'] and row['goal_error_m'] < 0.01
+    assert row['contact_steps'] == 0 and row['min_clearance_m'] > 0.0
