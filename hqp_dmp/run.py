@@ -55,6 +55,7 @@ import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -113,8 +114,12 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
     make = _node_factory(context, bus, rclpy_executor)
     graph = _RunGraph()
     try:
-        _build_graph(graph, scenario, params, period, make, context,
-                     out_dir if record else None, live_tf=not direct)
+        try:
+            _build_graph(graph, scenario, params, period, make, context,
+                         out_dir if record else None, live_tf=not direct)
+        except (ValueError, OSError, ParameterException) as error:
+            # A node refused its parameters or its files: the scenario cannot run.
+            raise ScenarioError(f'{scenario.source or scenario.name}: {error}') from None
         end_ns = int(round(duration * 1e9))
         sim = graph.sim
 
@@ -244,6 +249,8 @@ def _build_graph(graph: _RunGraph, scenario: Scenario, params: dict[str, dict[st
     nodes.append(controller)
     nodes.append(make(DmpNode, parameter_overrides=override_list(
         params['dmp_generator']) + _SIM_TIME))
+    _refuse_undeclared(controller, params['controller'])
+    _refuse_undeclared(nodes[-1], params['dmp_generator'])
 
     def ground_truth(present: list[ScenarioObstacle]) -> None:
         graph.sim.set_scripted_obstacles([o.at(graph.sim.sim_time) for o in present])
@@ -266,8 +273,21 @@ def _build_graph(graph: _RunGraph, scenario: Scenario, params: dict[str, dict[st
             nodes.append(graph.recorder)
     graph.sim = make(SimBridgeNode, parameter_overrides=override_list(params['sim_bridge']))
     nodes.insert(0, graph.sim)
+    _refuse_undeclared(graph.sim, params['sim_bridge'])
     if graph.recorder is not None:
         _wait_for_recorder(graph.recorder)
+
+
+def _refuse_undeclared(node: Node, overrides: dict[str, Any]) -> None:
+    """Refuse overrides ``node`` does not declare: rclpy ignores them, so a typo would be lost.
+
+    Raises:
+        ScenarioError: naming the node and the names.
+    """
+    unknown = sorted(name for name in overrides if not node.has_parameter(name))
+    if unknown:
+        raise ScenarioError(f'parameters.{node.get_name()}: {unknown} are not parameters of '
+                            f'the {node.get_name()} node')
 
 
 def _write_summary(out_dir: str, summary: dict[str, Any]) -> None:
@@ -361,8 +381,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out_dir = options.out or os.path.join('runs', scenario.name)
     with StopSignal('hqp-dmp run') as stop:
-        summary = run(scenario, out_dir=out_dir, record=not options.no_record,
-                      duration=options.duration, direct=options.direct, stop=stop.event)
+        try:
+            summary = run(scenario, out_dir=out_dir, record=not options.no_record,
+                          duration=options.duration, direct=options.direct, stop=stop.event)
+        except ScenarioError as error:
+            print(f'hqp-dmp run: {error}', file=sys.stderr)
+            return 2
     print(format_summary(summary))
     return 1 if summary['stalled'] else 0
 

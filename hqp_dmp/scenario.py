@@ -239,7 +239,7 @@ class Scenario:
         with open(path, encoding='utf-8') as stream:
             try:
                 data = yaml.safe_load(stream)
-            except yaml.YAMLError as error:
+            except (yaml.YAMLError, UnicodeDecodeError) as error:
                 raise ScenarioError(f'{path}: not valid YAML: {error}') from None
         name = os.path.splitext(os.path.basename(path))[0]
         try:

@@ -10,7 +10,7 @@ not-allowed values at run time, so the old value is kept, as in the ros2/demos n
 :class:`GuardedParameterService` replaces rclpy's parameter services (create the node with
 ``start_parameter_services=False``): a request rclpy cannot parse (a ``value.type`` of 10 or 200
 raises ``ValueError`` inside rclpy's service and ends the node) and a request for an undeclared
-name are refused with a reason and counted.
+name (the empty name included, which rclpy would declare) are refused with a reason and counted.
 """
 
 from dataclasses import dataclass, replace
@@ -279,6 +279,11 @@ class GuardedParameterService(ParameterService):
         except (ValueError, TypeError, AttributeError) as error:
             return self._refused('malformed_parameter_requests',
                                  f'unreadable parameter: {type(error).__name__}: {error}')
+        # rclpy's own check misses an empty name (it tests the names' truth) and would declare
+        # it; it also names no parameter in its message.
+        unknown = [p.name for p in parameters if not self._get_node().has_parameter(p.name)]
+        if unknown:
+            return self._refused('unknown_parameters', f'not declared: {unknown}')
         try:
             return self._get_node().set_parameters_atomically(parameters)
         except ParameterNotDeclaredException as error:

@@ -25,6 +25,8 @@ perception system reports and never invents motion from it. With ``scripted`` ma
 ignored and a scenario runner gives the exact obstacles, moving at their velocities, with
 ``set_scripted_obstacles``.
 
+Parameter requests rclpy cannot parse are refused (``hqp_dmp_ros.params.GuardedParameterService``).
+
 Sim time is kept as an integer count of nanoseconds, so control periods line up exactly with the
 controller's timer on the same clock.
 """
@@ -40,7 +42,8 @@ from hqp_controller.robot_description import DEFAULT_ACCELERATION_LIMIT, load
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.package_files import environment_file
-from hqp_dmp_ros.params import declare, declare_robot, Param, with_defaults
+from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService, Param
+from hqp_dmp_ros.params import with_defaults
 from hqp_dmp_ros.spin import spin_node
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -112,11 +115,15 @@ class SimBridgeNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         """Create the node; ``kwargs`` go to ``rclpy.node.Node`` (e.g. parameter_overrides)."""
-        super().__init__('sim_bridge', **kwargs)
+        # rclpy's parameter services end the node on a request they cannot parse: the guarded
+        # ones instead (none when the caller asks for none, as an in-process run does).
+        services = kwargs.pop('start_parameter_services', True)
+        super().__init__('sim_bridge', start_parameter_services=False, **kwargs)
         description = declare_robot(self)
         params = declare(self, with_defaults(PARAMETERS, {
             'initial_q': list(description.initial),
             'timeout_deceleration': description.acceleration_limit}), _period_check)
+        self._parameter_service = GuardedParameterService(self) if services else None
         timeout = float(params['command_timeout'])
         self._sim = UR10Sim(mode=str(params['mode']), q0=list(params['initial_q']),
                             command_timeout=timeout if timeout > 0.0 else None,

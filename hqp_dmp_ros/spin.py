@@ -6,6 +6,9 @@ command. Here the signals only ask to stop: spinning ends, the node's ``stop()``
 context is still valid (the controller ramps the arm to zero at its acceleration bound and waits
 until the zero is acknowledged), and only then is the node destroyed and rclpy shut down.
 
+A node that cannot start (a bad parameter override or file) exits with status 1 and one line
+naming the reason, not a traceback.
+
 Once the node is built, the objects that exist are frozen out of the garbage collector
 (``gc.freeze``): full collections then look at what the node allocates while it runs, not at
 the models it loaded.
@@ -13,15 +16,22 @@ the models it loaded.
 
 import contextlib
 import gc
+import os
 import signal
+import sys
 import threading
 from typing import Callable, Iterator
 
 from hqp_dmp_ros.stop_signal import StopSignal
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+#: What building a node raises on bad start-up input (parameters, files): reported in one line.
+STARTUP_ERRORS = (ValueError, OSError, ParameterException)
 
 
 @contextlib.contextmanager
@@ -39,7 +49,11 @@ def ros_session(args: list[str] | None = None, program: str | None = None
     Yields:
         The event a signal sets.
     """
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as error:
+        # A --ros-args error (a missing or unparsable params file): the reason, not a traceback.
+        raise SystemExit(f'{program or _executable()}: cannot start: {error}') from None
     try:
         if program is not None:
             with StopSignal(program) as stop:
@@ -57,6 +71,10 @@ def ros_session(args: list[str] | None = None, program: str | None = None
         rclpy.try_shutdown()
 
 
+def _executable() -> str:
+    return os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else 'node'
+
+
 def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
               program: str | None = None) -> Node:
     """Create the node after ``rclpy.init(args)``, spin it until a signal, then clean up.
@@ -72,7 +90,11 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     with ros_session(args, program) as stop:
         node = None
         try:
-            node = make_node()
+            try:
+                node = make_node()
+            except STARTUP_ERRORS as error:
+                # A bad parameter or file given at start: its reason, exit status 1.
+                raise SystemExit(f'{program or _executable()}: cannot start: {error}') from None
             # What is built by now (models, compiled kernels, rclpy's types) lives as long as
             # the node: frozen out of the collector's way, a full collection no longer walks it
             # (docs/safety.md: such collections held the GIL for 120-330 ms and stopped the
