@@ -11,7 +11,9 @@ reference that would jump away once the obstacle is gone.
 A twist older than ``timeout`` by its header stamp is stale: its speed ramps linearly to zero
 over ``ramp`` s (the acceleration bounds of the controller shape the stop within that), then
 the jog ends and the controller's own reference (``/dmp/target``, or holding still) is back.
-A twist stamped in the future by more than ``timeout`` is refused (a clock mismatch).
+A twist stamped in the future by more than ``timeout`` is refused (a clock mismatch), and so is
+one already stale when it arrives (an unstamped one included): it would only cut short the ramp
+of the twist before it.
 """
 
 from dataclasses import dataclass
@@ -99,7 +101,7 @@ class TwistJog:
 
         Raises:
             ValueError: another frame, non-finite values, or a stamp more than ``timeout`` in
-                the future.
+                the future or in the past.
         """
         if frame not in FRAMES:
             raise ValueError(f'twist frame must be one of {FRAMES}, got {frame!r}')
@@ -108,6 +110,11 @@ class TwistJog:
         if not math.isfinite(stamp) or stamp - now > self.config.timeout:
             raise ValueError(f'twist stamped {stamp:.3f} s, {stamp - now:.3f} s ahead of the '
                              f'controller clock')
+        if now - stamp > self.config.timeout:
+            # Followed, it would only cut short the ramp of the twist before it.
+            unstamped = ' (no stamp: a TwistStamped needs one)' if stamp == 0.0 else ''
+            raise ValueError(f'twist stamped {stamp:.3f} s is stale on arrival, {now - stamp:.3f} '
+                             f's old (> {self.config.timeout:g} s){unstamped}')
         speed = float(np.linalg.norm(linear))
         if speed > self.config.max_linear:
             linear = linear * (self.config.max_linear / speed)

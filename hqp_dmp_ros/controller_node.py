@@ -15,8 +15,9 @@ is ``hqp_dmp_ros.controller_status``; every behaviour of the stack is the core's
 (``docs/safety.md``):
 
 * a joint state older than ``state_timeout`` (by its stamp or arrival; checked again just before
-  a command is published): the command ramps to zero at the acceleration bound, then zeros are
-  sent until states come back. A command from a state that old would act on where the arm was.
+  a command is published), or stamped ahead of a node clock that went back (``clock_jumps_back``):
+  the command ramps to zero at the acceleration bound, then zeros are sent until states come
+  back. A command from a state that old would act on where the arm was.
 * after start: zeros while the measured joints are at rest, nothing while they move, control
   only once a state's velocities agree with the positions' motion (the first command bounded
   relative to the measured velocity).
@@ -54,7 +55,7 @@ from hqp_dmp_ros.controller_params import PARAMETERS  # noqa: F401 - imported fr
 from hqp_dmp_ros.controller_status import status_level, StatusReport
 from hqp_dmp_ros.controller_stops import ControllerStops
 from hqp_dmp_ros.controller_view import ControllerView
-from hqp_dmp_ros.input_checks import InputGuard
+from hqp_dmp_ros.input_checks import InputGuard, STAMP_TOLERANCE
 from hqp_dmp_ros.joint_state_gate import StartGate, take_newest
 from hqp_dmp_ros.obstacle_input import CappedTracker
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService
@@ -139,7 +140,7 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
                           'rejected_goals': 0, 'rejected_obstacles': 0,
                           'joint_states_received': 0, 'obstacle_messages_received': 0,
                           'targets_received': 0, 'goals_received': 0, 'twists_received': 0,
-                          'rejected_twists': 0}
+                          'rejected_twists': 0, 'clock_jumps_back': 0}
         self._diagnostics: dict[str, Any] = {}
         self._faults_logged: set[tuple[str, str]] = set()
         self._report = StatusReport(1.0 / float(params['status_rate'])
@@ -268,7 +269,9 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
             return
         age = now - self._state_time
         timeout = self._live['state_timeout']
-        if age > timeout:
+        if age > timeout or age < -STAMP_TOLERANCE:
+            # Too old, or stamped ahead of a node clock that went back (a restarted simulation):
+            # either way it says where the arm was, not where it is.
             self._stop_stale(age, timeout, now)
             return
         if not self._gate.velocities_known:

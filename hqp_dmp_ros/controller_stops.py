@@ -4,8 +4,9 @@ Mixed into :class:`hqp_dmp_ros.controller_node.ControllerNode`, whose state and 
 methods share. Every stop ramps the command at the acceleration bound (``acceleration_limit /
 rate`` per tick, Eq. 3.7), so the arm is never asked for a jump to zero:
 
-* the watchdog (``_stop_stale``): joint states older than ``state_timeout``; counted in
-  ``watchdog_stops`` (each time it takes over) and ``stale_ticks``;
+* the watchdog (``_stop_stale``): joint states older than ``state_timeout``, or stamped ahead of
+  a node clock that went back (``clock_jumps_back``); counted in ``watchdog_stops`` (each time it
+  takes over) and ``stale_ticks``;
 * a fault (``_ramp_after_fault``): an exception in a tick or a callback, after which control
   resumes from rest;
 * shutdown (:meth:`ControllerStops.stop`): SIGINT or SIGTERM through ``hqp_dmp_ros.spin``.
@@ -53,8 +54,14 @@ class ControllerStops:
         if self._watchdog == 'ok':
             self._counters['watchdog_stops'] += 1
             self._guard.states_lost()
-        self._set_watchdog(f'joint states {age:.3f} s old (> {timeout:g} s): decelerating '
-                           f'to zero at {self._acceleration:g} rad/s^2')
+        if age < 0.0:
+            if not self._watchdog.startswith('joint states'):
+                self._counters['clock_jumps_back'] += 1
+            what = f'stamped {-age:.3f} s ahead of the node clock, which went back'
+        else:
+            what = f'{age:.3f} s old (> {timeout:g} s)'
+        self._set_watchdog(f'joint states {what}: decelerating to zero at '
+                           f'{self._acceleration:g} rad/s^2')
         self._counters['stale_ticks'] += 1
         self._send(self._controller.stop_command(), now)
 

@@ -222,8 +222,12 @@ class ObstacleTracker:
         expires = now + lifetime if lifetime > 0.0 else None
         entry = self._tracked.get(key)
         if entry is not None and stamp < entry.stamp:
-            raise ValueError(f'marker {key}: stamped {stamp:.6f} s, before its last pose at '
-                             f'{entry.stamp:.6f} s (out of order)')
+            if now >= entry.received:
+                raise ValueError(f'marker {key}: stamped {stamp:.6f} s, before its last pose at '
+                                 f'{entry.stamp:.6f} s (out of order)')
+            # The receiving clock went back too (a restarted simulation): its stamps start again,
+            # and nothing is known of how the obstacle moved across the jump.
+            entry = None
         if entry is None or stamp - entry.stamp > self.velocity_window:
             # New, or back after a gap: nothing is known of how it moved meanwhile.
             self._tracked[key] = _Tracked(obstacle, now, expires, [stamp], [obstacle.center],
