@@ -1,0 +1,78 @@
+"""``hqp-dmp run`` on scenarios nobody should write: a clear line, exit status 2, no traceback.
+
+Each scenario is the shipped ``avoid_vortex`` with one thing wrong: a node parameter of the wrong
+type, out of range or unknown to the node (rclpy would drop it silently), a stack that does not
+exist, a demonstration file that is empty, has one row, NaN or times that go back, or a file
+that is not YAML text at all.
+"""
+
+import os
+from typing import Any
+
+from conftest import ROOT
+from hqp_dmp import run
+import pytest
+import yaml
+
+pytestmark = pytest.mark.ros
+
+BASE = os.path.join(ROOT, 'config', 'scenarios', 'avoid_vortex.yaml')
+CSV_HEAD = 't,x,y,z\n'
+
+
+def _scenario(tmp_path: Any, change: dict[str, Any], csv: str | None = None) -> str:
+    with open(BASE, encoding='utf-8') as stream:
+        data = yaml.safe_load(stream)
+    if csv is not None:
+        path = os.path.join(tmp_path, 'demo.csv')
+        with open(path, 'w', encoding='utf-8') as stream:
+            stream.write(csv)
+        data['dmp'].update({'demo': 'csv', 'demo_path': path})
+    for section, values in change.items():
+        if isinstance(values, dict):
+            data.setdefault(section, {})
+            for key, value in values.items():
+                if isinstance(value, dict):
+                    data[section].setdefault(key, {}).update(value)
+                else:
+                    data[section][key] = value
+        else:
+            data[section] = values
+    path = os.path.join(tmp_path, 'bad.yaml')
+    with open(path, 'w', encoding='utf-8') as stream:
+        yaml.safe_dump(data, stream)
+    return path
+
+
+@pytest.mark.parametrize('change, csv, reason', [
+    ({'stack': 'no_such_stack'}, None, 'no stack preset'),
+    ({'dmp': {'tau': -3.0}}, None, 'tau'),
+    ({'dmp': {'tau': 'ten'}}, None, 'tau'),
+    ({'sim': {'mode': 'teleport'}}, None, 'mode must be one of'),
+    ({'parameters': {'controller': {'state_timout': 0.1}}}, None,
+     "['state_timout'] are not parameters of the controller node"),
+    ({'parameters': {'controller': {'state_timeout': 5}}}, None, 'state_timeout'),
+    ({}, CSV_HEAD, 'no samples'),
+    ({}, CSV_HEAD + '0,0.5,0.5,-0.4\n', 'at least 3 samples'),
+    ({}, CSV_HEAD + '0,0.5,0.5,-0.4\n0.5,nan,0.5,-0.4\n1,0.6,0.5,-0.4\n', 'finite'),
+    ({}, CSV_HEAD + '0,0.5,0.5,-0.4\n1,0.55,0.5,-0.4\n0.5,0.6,0.5,-0.4\n2,0.6,0.5,-0.4\n',
+     'strictly increasing'),
+])
+def test_a_scenario_the_nodes_refuse_exits_2_with_the_reason(
+        tmp_path: Any, capsys: Any, change: dict, csv: str | None, reason: str) -> None:
+    path = _scenario(str(tmp_path), change, csv)
+    code = run.main([path, '--no-record', '--duration', '0.1'])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = [line for line in err.splitlines() if line.startswith('hqp-dmp run: ')]
+    assert len(lines) == 1 and path in lines[0] and reason in lines[0], err
+
+
+@pytest.mark.parametrize('content', [b'\x00\xff\xfe not text', b'name: x\nduration: [1\n'])
+def test_a_scenario_file_that_is_not_yaml_text_exits_2(tmp_path: Any, capsys: Any,
+                                                       content: bytes) -> None:
+    path = os.path.join(str(tmp_path), 'junk.yaml')
+    with open(path, 'wb') as stream:
+        stream.write(content)
+    assert run.main([path, '--no-record']) == 2
+    assert 'not valid YAML' in capsys.readouterr().err
