@@ -157,4 +157,3 @@ def test_a_bad_start_up_override_exits_non_zero_with_one_line_naming_it(
     lines = [line for line in done.stderr.splitlines() if 'cannot start' in line]
     assert len(lines) == 1 and lines[0].startswith(f'{executable}: '), output
     assert reason in lines[0], lines[0]
-
