@@ -1,12 +1,14 @@
 """An arm's reach: a sphere about the shoulder holding every reachable tool (pure kinematics).
 
 Used to refuse unreachable goals and targets (``hqp_dmp_ros.input_checks``) and to keep the DMP's
-scaled path inside the arm's workspace (``dmp_generator.generator``).
+scaled path inside the arm's workspace (``dmp_generator.generator``). ``check_outside`` refuses
+a goal inside the static environment (the pedestal, below the floor), where no tool can be.
 """
 
 from functools import lru_cache
 from typing import Sequence, Tuple, Union
 
+from hqp_controller.environment import Environment, signed_distance
 from hqp_controller.robot import RobotModel
 from hqp_controller.robot_description import DEFAULT_ROBOT, RobotDescription
 import numpy as np
@@ -57,7 +59,22 @@ def check_reachable(position: Sequence[float], what: str,
     """
     center, radius = ur10_reach(robot)
     name = robot.name if isinstance(robot, RobotDescription) else robot
-    distance = float(np.linalg.norm(np.asarray(position, dtype=float) - center))
+    with np.errstate(over='ignore'):  # a point at 1e300 m is merely far: no warning
+        distance = float(np.linalg.norm(np.asarray(position, dtype=float) - center))
     if distance > radius:
         raise ValueError(f'{what} {np.round(position, 3).tolist()} is {distance:.3f} m from the '
                          f'shoulder, beyond the {name.upper()} reach of {radius:.3f} m')
+
+
+def check_outside(position: Sequence[float], what: str, environment: Environment) -> None:
+    """Refuse a point (3,) m in base_link inside a shape of ``environment`` (no tool gets there).
+
+    Raises:
+        ValueError: naming ``what``, the shape and how deep inside the point is.
+    """
+    point = np.asarray(position, dtype=float)
+    for shape in environment.shapes:
+        distance, _ = signed_distance(shape, point)
+        if distance < 0.0:
+            raise ValueError(f'{what} {np.round(point, 3).tolist()} is inside the environment '
+                             f'shape {shape.name!r} ({-distance:.3f} m deep): no tool gets there')

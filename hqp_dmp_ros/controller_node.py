@@ -42,6 +42,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+from hqp_controller import environment
 from hqp_controller.cycle_schedule import CycleSchedule
 from hqp_controller.detour import FOLLOWING
 from hqp_controller.nearest_obstacles import arm_points
@@ -58,6 +59,7 @@ from hqp_dmp_ros.controller_view import ControllerView
 from hqp_dmp_ros.input_checks import InputGuard, STAMP_TOLERANCE
 from hqp_dmp_ros.joint_state_gate import StartGate, take_newest
 from hqp_dmp_ros.obstacle_input import CappedTracker
+from hqp_dmp_ros.package_files import environment_file
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService
 from hqp_dmp_ros.scheduling_group import own_session, request_slice
 from hqp_dmp_ros.spin import spin_node
@@ -98,7 +100,8 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         self._guard = InputGuard(self._joint_names, self.get_logger(),
                                  q_limits=(robot.q_min, robot.q_max),
                                  qd_limit=np.asarray(params['velocity_limits'], dtype=float),
-                                 robot=description)
+                                 robot=description,
+                                 environment=environment.load(environment_file()))
         self._guard.counters['refused_parameters'] += self._refused_early
         self._gate = StartGate(self._step, self._guard)
         self._init_state(params)

@@ -5,7 +5,8 @@ the basis count and the obstacle coupling). On ``/goal`` (geometry_msgs/PointSta
 from the current end-effector position (``/hqp/end_effector``) and streams
 ``/dmp/target`` (trajectory_msgs/MultiDOFJointTrajectory, one point: position, velocity,
 acceleration) at ``rate`` on the node clock, closed on the measured end-effector as §6.3.3 does.
-A new goal mid-motion re-targets the running movement. ``/obstacles`` markers feed the coupling
+A new goal mid-motion re-targets the running movement; a goal beyond the arm's reach or inside
+the static environment (the pedestal, below the floor) is refused and counted (``rejected``). ``/obstacles`` markers feed the coupling
 terms. All behaviour is in ``dmp_generator.generator.Generator``.
 
 With ``orientation`` the tool orientation is planned too (a quaternion DMP on the same phase):
@@ -27,6 +28,8 @@ scaled path leaves the arm's reach and its targets are clipped to the reach sphe
 
 from dataclasses import replace
 import functools
+import math
+import time
 import traceback
 from typing import Any, Callable
 
@@ -36,10 +39,12 @@ from dmp_generator.dmp import FORMULATIONS
 from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfig
 from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
-from hqp_controller.reach import check_reachable
+from hqp_controller import environment
+from hqp_controller.reach import check_outside, check_reachable
 from hqp_controller.robot_description import RobotDescription
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.obstacle_input import CappedTracker
+from hqp_dmp_ros.package_files import environment_file
 from hqp_dmp_ros.params import declare, declare_robot, GuardedParameterService, Param
 from hqp_dmp_ros.qos import GOAL_QOS
 from hqp_dmp_ros.spin import spin_node
@@ -125,6 +130,8 @@ PARAMETERS = (
           read_only=True),
 )
 _NODE_ONLY = ('rate', 'feedback_timeout', 'frame_id')
+#: What one refused input of each counter of ``DmpNode.rejected`` is called in the log.
+_SINGULAR = {'goals': 'goal', 'feedback': 'feedback', 'obstacles': 'obstacle marker'}
 
 
 class DmpNode(Node):
@@ -136,6 +143,7 @@ class DmpNode(Node):
         super().__init__('dmp_generator', **kwargs)
         self._robot = declare_robot(self)
         params = declare(self, PARAMETERS)
+        self._environment = environment.load(environment_file())
         self._parameter_service = GuardedParameterService(self)
         self._frame_id = str(params['frame_id'])
         # Read on every tick: kept up to date by a callback rather than asked of rclpy.
@@ -153,6 +161,7 @@ class DmpNode(Node):
         self._finished_logged = False
         self._clip_logged = False
         self.rejected = {'goals': 0, 'feedback': 0, 'obstacles': 0, 'faults': 0}
+        self._logged: dict[str, float] = {}
         self._faults_logged: set[tuple[str, str]] = set()
 
         self._target_pub = self.create_publisher(MultiDOFJointTrajectory, '/dmp/target', 10)
@@ -189,8 +198,13 @@ class DmpNode(Node):
 
     def _reject(self, what: str, error: Exception) -> None:
         self.rejected[what] += 1
-        self.get_logger().warning(f'ignored {what[:-1]}: {error} ({self.rejected[what]} so far)',
-                                  throttle_duration_sec=1.0)
+        # Throttled per kind (rclpy throttles per call site): bad feedback at 100 Hz must not
+        # hide the one bad goal.
+        now = time.monotonic()
+        if now - self._logged.get(what, -math.inf) >= 1.0:
+            self._logged[what] = now
+            self.get_logger().warning(f'ignored {_SINGULAR[what]}: {error} '
+                                      f'({self.rejected[what]} so far)')
 
     def _guarded(self, callback: Callable[..., None]) -> Callable[..., None]:
         """Wrap a callback so that an exception is counted and logged, never a crash."""
@@ -210,7 +224,7 @@ class DmpNode(Node):
     def _on_goal(self, msg: PointStamped) -> None:
         try:
             goal = conversions.point_to_array(msg, self._frame_id)
-            check_reachable(goal, 'goal', self._robot)
+            self._check_goal(goal)
         except ValueError as error:
             self._reject('goals', error)
             return
@@ -221,13 +235,18 @@ class DmpNode(Node):
     def _on_goal_pose(self, msg: PoseStamped) -> None:
         try:
             goal, rotation = conversions.pose_to_arrays(msg, self._frame_id)
-            check_reachable(goal, 'goal')
+            self._check_goal(goal)
         except ValueError as error:
             self._reject('goals', error)
             return
         self._pending_goal = goal
         self._pending_orientation = _quaternion(rotation)
         self._start_pending()
+
+    def _check_goal(self, goal: np.ndarray) -> None:
+        """Refuse a goal (3,) m beyond the arm's reach or inside the environment (ValueError)."""
+        check_reachable(goal, 'goal', self._robot)
+        check_outside(goal, 'goal', self._environment)
 
     def _on_feedback(self, msg: PoseStamped) -> None:
         try:

@@ -10,7 +10,8 @@ bad input neither floods the log nor hides another kind:
 * joint states carrying joints the controller does not know (logged, the known ones are used);
 * joint states sent faster than ``JOINT_STATE_RATE_LIMIT`` (measured on the sender's sequence
   numbers and source timestamps; the newest is used, the count of states never used is kept);
-* targets and goals beyond the UR10's reach, and targets farther than the controller's
+* targets and goals beyond the UR10's reach, goals inside the static environment (the
+  pedestal, below the floor), and targets farther than the controller's
   ``max_target_offset`` from the measured end-effector (a jump: tracking it would send the arm
   off at full speed);
 * goals that jump more than ``GOAL_JUMP`` at once (accepted: the attractive field saturates its
@@ -33,8 +34,9 @@ import math
 import time
 from typing import Any, Callable, Sequence
 
+from hqp_controller.environment import Environment
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.reach import check_reachable
+from hqp_controller.reach import check_outside, check_reachable
 from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.marker_cdr import read_marker_array  # noqa: F401 - imported from here
@@ -88,9 +90,11 @@ class InputGuard:
     def __init__(self, joint_names: Sequence[str], logger: Any,
                  clock: Callable[[], float] = time.monotonic,
                  q_limits: tuple[np.ndarray, np.ndarray] | None = None,
-                 qd_limit: np.ndarray | None = None, robot: Any = DEFAULT_ROBOT) -> None:
+                 qd_limit: np.ndarray | None = None, robot: Any = DEFAULT_ROBOT,
+                 environment: Environment | None = None) -> None:
         self.joint_names = frozenset(joint_names)
         self.robot = robot
+        self.environment = environment
         self.q_min, self.q_max = (None, None) if q_limits is None else (
             np.asarray(q_limits[0], dtype=float), np.asarray(q_limits[1], dtype=float))
         self.qd_limit = None if qd_limit is None else np.asarray(qd_limit, dtype=float)
@@ -248,13 +252,15 @@ class InputGuard:
                                  f'the end-effector (> {max_offset:g} m): a jump')
 
     def goal(self, position: np.ndarray) -> None:
-        """Check a goal, m: refused beyond the reach, counted when it jumps far.
+        """Check a goal, m: refused unreachable or inside the environment, counted far jumps.
 
         Raises:
-            ValueError: unreachable.
+            ValueError: unreachable (beyond the reach, or inside the environment).
         """
         try:
             check_reachable(position, 'goal', self.robot)
+            if self.environment is not None:
+                check_outside(position, 'goal', self.environment)
         except ValueError:
             self.counters['unreachable_goals'] += 1
             raise
