@@ -12,6 +12,7 @@ warning; a recorder in the graph recomputes ``/tf`` from the replayed joint stat
 
 import argparse
 from dataclasses import dataclass
+import math
 import sys
 import threading
 import time
@@ -69,8 +70,8 @@ class Player(Node):
         path = mcap_reader.resolve(path)
         if not self.options.rate > 0.0:
             raise ValueError(f'rate must be > 0, got {self.options.rate}')
-        if self.options.clock_hz < 0.0:
-            raise ValueError(f'clock rate must be >= 0, got {self.options.clock_hz}')
+        if not 0.0 <= self.options.clock_hz < math.inf:
+            raise ValueError(f'clock rate must be finite and >= 0, got {self.options.clock_hz}')
         channels = {c.topic: c for c in mcap_reader.channels(path)}
         wanted = list(channels) if self.options.topics is None else list(self.options.topics)
         unknown = sorted(set(wanted) - set(channels))
@@ -161,7 +162,10 @@ class Player(Node):
             if not self.wait_for_subscribers(self.options.wait_for_subscribers):
                 self.get_logger().warning('not every topic has a subscriber; playing anyway')
         total = self.play_once(stop)
-        while self.options.loop and self.context.ok() and not (stop and stop.is_set()):
+        if self.options.loop and total == 0:
+            # Looping over nothing would spin a core until stopped.
+            self.get_logger().warning('no message to replay: not looping')
+        while total and self.options.loop and self.context.ok() and not (stop and stop.is_set()):
             total += self.play_once(stop)
         self.wait_for_acknowledgements(1.0)
         return total

@@ -3,14 +3,18 @@
 Each scenario is the shipped ``avoid_vortex`` with one thing wrong: a node parameter of the wrong
 type, out of range or unknown to the node (rclpy would drop it silently), a stack that does not
 exist, a demonstration file that is empty, has one row, NaN or times that go back, or a file
-that is not YAML text at all.
+that is not YAML text at all. ``report`` and ``replay`` refuse limits and rates that are not
+finite, and ``replay --loop`` over nothing to play ends instead of spinning a core.
 """
 
+import math
 import os
+import subprocess
+import sys
 from typing import Any
 
 from conftest import ROOT
-from hqp_dmp import run
+from hqp_dmp import replay, report, run
 import pytest
 import yaml
 
@@ -76,3 +80,32 @@ def test_a_scenario_file_that_is_not_yaml_text_exits_2(tmp_path: Any, capsys: An
         stream.write(content)
     assert run.main([path, '--no-record']) == 2
     assert 'not valid YAML' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('option, value', [('--safety-distance', 'nan'),
+                                           ('--safety-distance', '-1'),
+                                           ('--accel-limit', 'inf'), ('--accel-limit', '0')])
+def test_report_refuses_a_limit_that_is_not_a_positive_number(capsys: Any, option: str,
+                                                              value: str) -> None:
+    assert report.main(['/no/such/run.mcap', option, value]) == 2
+    assert f'{option} must be a finite number' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('options', [['--loop'], ['--loop', '--clock', '50']])
+def test_replay_of_a_recording_with_nothing_to_play_does_not_loop_forever(
+        tmp_path: Any, options: list[str]) -> None:
+    path = os.path.join(str(tmp_path), 'empty.mcap')
+    open(path, 'wb').close()
+    done = subprocess.run([sys.executable, '-m', 'hqp_dmp.cli', 'replay', path, *options],
+                          capture_output=True, text=True, timeout=120.0, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert 'no message to replay: not looping' in done.stderr
+    assert 'Traceback' not in done.stderr
+
+
+@pytest.mark.parametrize('clock', [math.nan, math.inf, -1.0])
+def test_replay_refuses_a_clock_rate_that_is_not_finite(tmp_path: Any, clock: float) -> None:
+    path = os.path.join(str(tmp_path), 'empty.mcap')
+    open(path, 'wb').close()
+    with pytest.raises(ValueError, match='clock rate must be finite'):
+        replay.Player(path, replay.PlayOptions(clock_hz=clock))
