@@ -163,11 +163,12 @@ class ControllerInputs:
                 position, velocity, _ = conversions.msg_to_target(msg, self._frame_id)
                 self._guard.target(position, self._end_effector,
                                    self._live['max_target_offset'])
+                # A rotation that is not finite is a bad target too, not a fault of the node.
+                orientation, omega = (conversions.msg_to_target_orientation(msg)
+                                      if self._track_orientation else (None, np.zeros(3)))
             except ValueError as error:
                 self._reject('rejected_targets', error)
                 return
-            orientation, omega = (conversions.msg_to_target_orientation(msg)
-                                  if self._track_orientation else (None, np.zeros(3)))
             self._target = Target(position, velocity, orientation, omega)
             self._target_time = arrival
 
