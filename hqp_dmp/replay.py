@@ -24,6 +24,7 @@ from hqp_dmp_ros import bag_qos
 from hqp_dmp_ros.recorder import import_message
 from hqp_dmp_ros.spin import ros_session
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -196,7 +197,12 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Play a recording; returns the exit code."""
     args = sys.argv[1:] if argv is None else list(argv)
-    options = _parser().parse_args(rclpy.utilities.remove_ros_args(['replay'] + args)[1:])
+    try:
+        plain = rclpy.utilities.remove_ros_args(['replay'] + args)[1:]
+    except RCLError as error:
+        print(f'hqp-dmp replay: {error}', file=sys.stderr)
+        return 2
+    options = _parser().parse_args(plain)
     play = PlayOptions(rate=options.rate, topics=options.topics, loop=options.loop,
                        clock_hz=options.clock, wait_for_subscribers=options.wait_for_subscribers)
     with ros_session(['replay'] + args, 'hqp-dmp replay') as stop:

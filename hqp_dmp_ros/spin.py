@@ -6,8 +6,8 @@ command. Here the signals only ask to stop: spinning ends, the node's ``stop()``
 context is still valid (the controller ramps the arm to zero at its acceleration bound and waits
 until the zero is acknowledged), and only then is the node destroyed and rclpy shut down.
 
-A node that cannot start (a bad parameter override or file) exits with status 1 and one line
-naming the reason, not a traceback.
+A node that cannot start (a bad parameter override or file, or ``--ros-args`` rcl cannot parse)
+exits with status 1 and one line naming the reason, not a traceback.
 
 Once the node is built, the objects that exist are frozen out of the garbage collector
 (``gc.freeze``): full collections then look at what the node allocates while it runs, not at
@@ -82,7 +82,8 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
     Args:
         make_node: builds the node (its constructor), once rclpy is initialised.
         args: command-line arguments (``--ros-args ...``); None: ``sys.argv``.
-        program: see :func:`ros_session`.
+        program: see :func:`ros_session`; with one, what building the node raises is the
+            caller's to report.
 
     Returns:
         The node, destroyed (its counters can still be read).
@@ -93,8 +94,10 @@ def spin_node(make_node: Callable[[], Node], args: list[str] | None = None,
             try:
                 node = make_node()
             except STARTUP_ERRORS as error:
-                # A bad parameter or file given at start: its reason, exit status 1.
-                raise SystemExit(f'{program or _executable()}: cannot start: {error}') from None
+                if program is not None:
+                    raise  # a command reports its own errors
+                # A node given a bad parameter or file at start: its reason, exit status 1.
+                raise SystemExit(f'{_executable()}: cannot start: {error}') from None
             # What is built by now (models, compiled kernels, rclpy's types) lives as long as
             # the node: frozen out of the collector's way, a full collection no longer walks it
             # (docs/safety.md: such collections held the GIL for 120-330 ms and stopped the

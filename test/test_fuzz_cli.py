@@ -15,6 +15,7 @@ from typing import Any
 
 from conftest import ROOT
 from hqp_dmp import replay, report, run
+from hqp_dmp_ros import recorder
 import pytest
 import yaml
 
@@ -109,3 +110,18 @@ def test_replay_refuses_a_clock_rate_that_is_not_finite(tmp_path: Any, clock: fl
     open(path, 'wb').close()
     with pytest.raises(ValueError, match='clock rate must be finite'):
         replay.Player(path, replay.PlayOptions(clock_hz=clock))
+
+
+@pytest.mark.parametrize('command, argv, reason', [
+    ('record', ['--ros-args', '--params-file', '/no/such/params.yaml'], 'params file'),
+    ('replay', ['x.mcap', '--ros-args', '--params-file', '/no/such/params.yaml'], 'params file'),
+    ('record', ['--chunk-size', '-5'], 'chunk_size'),
+])
+def test_record_and_replay_refuse_bad_ros_arguments_and_parameters(
+        tmp_path: Any, capsys: Any, command: str, argv: list[str], reason: str) -> None:
+    module = recorder if command == 'record' else replay
+    if command == 'record':
+        argv = ['--output', os.path.join(str(tmp_path), 'bag')] + argv
+    assert module.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f'hqp-dmp {command}: ') and reason in err, err
