@@ -65,11 +65,20 @@ def _vector(value: object, length: int, where: str) -> np.ndarray:
 
 def _number(value: object, where: str, low: float = -math.inf) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f'{where}: expected a number, got {value!r}')
+        raise ScenarioError(f'{where}: expected a number, got {value!r}{_text_number(value)}')
     number = float(value)
     if not math.isfinite(number) or number < low:
         raise ScenarioError(f'{where}: expected a finite number >= {low}, got {value!r}')
     return number
+
+
+def _text_number(value: object) -> str:
+    """Say why a number reads as text: YAML 1.1 (PyYAML) needs a dot and a sign in ``1.0e+3``."""
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        return ''
+    return ' (YAML reads it as text: write the exponent with a dot and a sign, e.g. 1.0e+3)'
 
 
 def _mapping(value: object, where: str) -> dict:

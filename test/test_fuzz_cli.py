@@ -15,6 +15,7 @@ from typing import Any
 
 from conftest import ROOT
 from hqp_dmp import replay, report, run
+from hqp_dmp.scenario import Scenario, ScenarioError
 from hqp_dmp_ros import recorder
 import pytest
 import yaml
@@ -125,3 +126,11 @@ def test_record_and_replay_refuse_bad_ros_arguments_and_parameters(
     assert module.main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith(f'hqp-dmp {command}: ') and reason in err, err
+
+
+def test_a_number_yaml_reads_as_text_is_named_with_the_way_to_write_it(tmp_path: Any) -> None:
+    path = os.path.join(str(tmp_path), 'exponent.yaml')
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write('duration: 1e1\n')
+    with pytest.raises(ScenarioError, match=r"got '1e1' \(YAML reads it as text.*1\.0e\+3"):
+        Scenario.load(path)
