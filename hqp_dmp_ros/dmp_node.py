@@ -6,8 +6,9 @@ from the current end-effector position (``/hqp/end_effector``) and streams
 ``/dmp/target`` (trajectory_msgs/MultiDOFJointTrajectory, one point: position, velocity,
 acceleration) at ``rate`` on the node clock, closed on the measured end-effector as §6.3.3 does.
 A new goal mid-motion re-targets the running movement; a goal beyond the arm's reach or inside
-the static environment (the pedestal, below the floor) is refused and counted (``rejected``). ``/obstacles`` markers feed the coupling
-terms. All behaviour is in ``dmp_generator.generator.Generator``.
+the static environment (the pedestal, below the floor) is refused and counted (``rejected``).
+``/obstacles`` markers feed the coupling terms. All behaviour is in
+``dmp_generator.generator.Generator``.
 
 With ``orientation`` the tool orientation is planned too (a quaternion DMP on the same phase):
 ``/dmp/target`` then carries the rotation, angular velocity and acceleration, and
