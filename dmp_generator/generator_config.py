@@ -21,6 +21,8 @@ DEMOS = ('ellipsoid_arc', 'minimum_jerk', 'csv', 'mcap')
 ARC_TABLES = {'5.2': TABLE_5_2, '6.1': TABLE_6_1}
 # Largest factor by which Eq. 5.1 / 5.5 may scale the demonstrated shape along an axis.
 MAX_SHAPE_GAIN = 100.0
+#: Fewest demonstration samples per basis function learned from (see ``load_demonstration``).
+MIN_SAMPLES_PER_BASIS = 2
 
 
 @dataclass(frozen=True)
@@ -201,7 +203,8 @@ def load_demonstration(config: GeneratorConfig) -> Demonstration:
         The (P, 3) demonstration.
 
     Raises:
-        ValueError: when the demonstration is not 3-D or cannot be read.
+        ValueError: when the demonstration is not 3-D, cannot be read, or has fewer than
+            ``MIN_SAMPLES_PER_BASIS`` samples per basis function.
     """
     if config.demo == 'ellipsoid_arc':
         demo = ellipsoid_arc(**ARC_TABLES[config.arc_table], duration=config.demo_duration,
@@ -221,4 +224,11 @@ def load_demonstration(config: GeneratorConfig) -> Demonstration:
                              f'has no orientations (csv: t,x,y,z,qx,qy,qz,qw; mcap: PoseStamped)')
         demo = with_orientation(demo, config.demo_start_orientation,
                                 config.demo_goal_orientation)
+    samples = demo.times.size
+    if samples < MIN_SAMPLES_PER_BASIS * config.n_basis:
+        # Sparser, the fit's weights between the samples are free: 3 samples of a straight line
+        # learned with 100 basis functions gave targets at 1e14 m/s.
+        raise ValueError(f'the demonstration has {samples} samples, fewer than '
+                         f'{MIN_SAMPLES_PER_BASIS} per basis function ({config.n_basis}): record '
+                         f'or resample it denser, or lower n_basis')
     return demo

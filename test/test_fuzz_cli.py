@@ -24,6 +24,8 @@ pytestmark = pytest.mark.ros
 
 BASE = os.path.join(ROOT, 'config', 'scenarios', 'avoid_vortex.yaml')
 CSV_HEAD = 't,x,y,z\n'
+#: 150 samples of a line: fewer than two per basis function of the scenario's 100.
+SPARSE = CSV_HEAD + ''.join(f'{k / 150},{0.5 + k / 1000},0.5,-0.4\n' for k in range(150))
 
 
 def _scenario(tmp_path: Any, change: dict[str, Any], csv: str | None = None) -> str:
@@ -63,6 +65,7 @@ def _scenario(tmp_path: Any, change: dict[str, Any], csv: str | None = None) -> 
     ({}, CSV_HEAD + '0,0.5,0.5,-0.4\n0.5,nan,0.5,-0.4\n1,0.6,0.5,-0.4\n', 'finite'),
     ({}, CSV_HEAD + '0,0.5,0.5,-0.4\n1,0.55,0.5,-0.4\n0.5,0.6,0.5,-0.4\n2,0.6,0.5,-0.4\n',
      'strictly increasing'),
+    ({}, SPARSE, 'fewer than 2 per basis function'),
 ])
 def test_a_scenario_the_nodes_refuse_exits_2_with_the_reason(
         tmp_path: Any, capsys: Any, change: dict, csv: str | None, reason: str) -> None:
