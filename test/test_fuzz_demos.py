@@ -35,8 +35,7 @@ def test_a_demonstration_sparser_than_its_basis_is_refused_with_the_way_out(
                                              'n_basis': 100}))
 
 
-def test_at_the_needed_density_a_line_is_learned_into_targets_as_slow_as_it(tmp_path: Any
-                                                                             ) -> None:
+def test_at_the_needed_density_a_line_is_learned_into_slow_targets(tmp_path: Any) -> None:
     generator = Generator(GeneratorConfig.from_dict({
         'demo': 'csv', 'demo_path': _line(tmp_path, MIN_SAMPLES_PER_BASIS * 100), 'n_basis': 100,
         'tau': 2.0}))
