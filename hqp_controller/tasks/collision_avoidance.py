@@ -278,12 +278,18 @@ def _obstacle_rows(capsules: _Capsules, obstacles: ObstacleSet, kappa: float, dt
         return [Rows(_repeated(0.0, count, n), unbounded(count), _repeated(np.inf, count),
                      'collision_avoidance')]
     gain = kappa / dt
+    spheres = obstacles.spheres
+    blocks = []
+    if braking is None and obstacles.all_spheres:
+        # Every reach is ``activation``: no per-obstacle array needed.
+        blocks.append(sphere_rows(*capsules, (obstacles.centers, obstacles.padded_radii,
+                                              obstacles.velocities),
+                                  gain, activation, float(activation), braking, horizon))
+        return blocks
     # Per obstacle, the clearance beyond which no row can be on this tick (``Braking.reach``).
     reach = (np.full(len(obstacles), activation) if braking is None
              else obstacle_reaches(obstacles.velocities, arm, activation, braking))
-    spheres = obstacles.spheres
-    blocks = []
-    if spheres.any():
+    if obstacles.all_spheres or spheres.any():
         mask = slice(None) if obstacles.all_spheres else spheres
         blocks.append(sphere_rows(*capsules, (obstacles.centers[mask],
                                               obstacles.padded_radii[mask],

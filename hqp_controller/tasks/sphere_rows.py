@@ -45,20 +45,27 @@ def sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j
     centers, radii, velocities = spheres
     count = len(centers) * len(starts)
     n = start_j.shape[2]
+    horizon = float(horizon)
     clearances = np.empty(count)
-    times = np.zeros(count)
-    # The swept capsule lies in the sphere about its middle through its ends.
-    speeds = np.sqrt(np.einsum('ok,ok->o', velocities, velocities))
-    bound_centers = np.ascontiguousarray(centers + (0.5 * horizon) * velocities)
-    bound_radii = radii + (0.5 * horizon) * speeds
+    times = np.empty(count)  # every entry written by _sphere_clearances
+    if horizon > 0.0:
+        # The swept capsule lies in the sphere about its middle through its ends.
+        speeds = np.sqrt(np.einsum('ok,ok->o', velocities, velocities))
+        bound_centers = np.ascontiguousarray(centers + (0.5 * horizon) * velocities)
+        bound_radii = radii + (0.5 * horizon) * speeds
+    else:
+        # Without a horizon the swept spheres are the spheres (r + 0 |v| = r).
+        bound_centers, bound_radii = centers, radii
     geometry = (centers, radii, velocities, bound_centers, bound_radii)
-    if _sphere_clearances(starts, ends, margins, *geometry, float(horizon), float(reach),
+    if _sphere_clearances(starts, ends, margins, *geometry, horizon, float(reach),
                           clearances, times):
         A = np.empty((count, n))
         normal_velocity = np.empty(count)
-        _sphere_jacobians(starts, ends, start_j, end_j, margins, *geometry, float(horizon),
+        _sphere_jacobians(starts, ends, start_j, end_j, margins, *geometry, horizon,
                           float(reach), A, normal_velocity)
-        gains = prediction_gain(clearances, times, gain, braking)
+        # Without a horizon every tau* is 0: no row is late, every gain is ``gain``.
+        gains = (prediction_gain(clearances, times, gain, braking) if horizon > 0.0
+                 else gain)
         lower = avoidance_lower(clearances, A, normal_velocity, gains, activation, braking)
         return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
     # No pair binds: the rows' directions do not matter, only their -inf bounds. Read-only
