@@ -60,6 +60,7 @@ report does not flicker with the active set.
 
 from collections import Counter, deque
 import math
+from operator import sub
 from typing import Deque, Optional, Sequence, Tuple
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance
@@ -270,7 +271,7 @@ class BlockedMonitor:
                 limits: Sequence[str]) -> Tuple[float, np.ndarray]:
         """Add one tick to the history (a new goal starts it over); its distance m and tool."""
         goal = np.array(goal, dtype=float)
-        if self._goal is None or np.abs(goal - self._goal).max() > 1e-3:
+        if self._goal is None or _moved(goal, self._goal):
             self.reset()
             self._goal = goal
         tool = np.array(tool, dtype=float)
@@ -391,6 +392,15 @@ class BlockedMonitor:
 
 #: A ``then_tool`` of :meth:`BlockedMonitor._progressed` that counts no motion.
 _NO_MOTION = np.full(3, np.nan)
+
+
+def _moved(goal: np.ndarray, before: np.ndarray) -> bool:
+    """Whether finite goals (3,) m differ by more than 1 mm in some coordinate.
+
+    ``np.abs(goal - before).max() > 1e-3`` on Python floats: the same differences, a fraction
+    of the cost of three numpy calls.
+    """
+    return max(map(abs, map(sub, goal.tolist(), before.tolist()))) > 1e-3
 
 
 def _norm(vector: np.ndarray) -> float:
