@@ -148,7 +148,7 @@ def prediction_gain(x: np.ndarray, times: np.ndarray, gain: float,
 
 def avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray,
                     gain: Union[float, np.ndarray], activation: float,
-                    braking: Optional[Braking]) -> np.ndarray:
+                    braking: Optional[Braking], rowwise: bool = False) -> np.ndarray:
     """Lower bounds (m,) of avoidance rows n^T J qd >= ... (Eqs. 3.11-3.12, ``Braking``).
 
     Args:
@@ -158,18 +158,22 @@ def avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray
         gain: kappa / dt, 1/s, or (m,) per row (``prediction_gain``).
         activation: clearance, m, beyond which a row of the thesis is unbounded.
         braking: the braking bound, or None for the thesis's row alone.
+        rowwise: take each row's products with the limit vectors one row at a time, as for a
+            single row (a matrix product rounds differently): the bounds of m rows equal
+            those of m calls with one row each.
     """
     if braking is None:
         lower = normal_velocity - gain * x
         lower[x > activation] = -np.inf
         return lower
+    product = _rowwise_product if rowwise else np.matmul
     magnitudes = np.abs(rows)
-    capability = magnitudes @ braking.qdd_max
+    capability = product(magnitudes, braking.qdd_max)
     deceleration = BRAKING_SHARE * capability
-    closing = np.maximum(normal_velocity - rows @ braking.qd_previous, 0.0)
+    closing = np.maximum(normal_velocity - product(rows, braking.qd_previous), 0.0)
     closing += capability * braking.dt
     reachable = closing if braking.qd_max is None else np.minimum(
-        closing, magnitudes @ braking.qd_max)
+        closing, product(magnitudes, braking.qd_max))
     reaction = braking.reaction_time
     # Turn-on clearance v_r L + u (2 v_r - u) / (2 a); a row that cannot move (a = 0) has
     # u = 0 and nothing to brake with.
@@ -186,3 +190,8 @@ def avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray
     # A row that moves nothing (a point on every joint axis) cannot be helped: unbounded.
     lower[capability <= 0.0] = -np.inf
     return lower
+
+
+def _rowwise_product(rows: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """``rows @ vector`` for rows (m, n) and vector (n,), each row's product as a (1, n) one."""
+    return np.array([(rows[i:i + 1] @ vector)[0] for i in range(rows.shape[0])])

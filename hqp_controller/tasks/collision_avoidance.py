@@ -320,16 +320,30 @@ def _ellipsoid_rows(capsules: _Capsules, obstacles: ObstacleSet, reach: np.ndarr
                                       obstacles.centers[others] + 0.5 * horizon * velocities)
     near_all = (norms - (obstacles.padded_bounding_radii[others] + 0.5 * horizon * speeds)[:, None]
                 - margins <= reach[others][:, None])
-    blocks = []
-    for obstacle, near in zip(obstacles.subset(others), near_all):
-        for i in range(len(starts)):
-            if near[i]:
-                blocks.append(segment_avoidance(starts[i], ends[i], start_j[i], end_j[i],
-                                                obstacle, margins[i], kappa, dt, activation,
-                                                braking=braking, horizon=horizon))
-            else:
-                blocks.append(Rows(np.zeros((1, n)), np.array([-np.inf]), np.array([np.inf])))
-    return blocks
+    # One block of every pair's row, obstacle by obstacle: the rows of the pairs out of reach
+    # are zero with bounds (-inf, inf), those of the near pairs are filled in below.
+    count = len(near_all) * len(starts)
+    A = np.zeros((count, n))
+    lower = np.full(count, -np.inf)
+    near_rows, clearances, times, normal_velocities = [], [], [], []
+    gain = positive(kappa, 'kappa') / positive(dt, 'dt')
+    for o, (obstacle, near) in enumerate(zip(obstacles.subset(others), near_all)):
+        for i in np.flatnonzero(near).tolist():
+            result, tau = swept_segment_distance(starts[i], ends[i], obstacle, horizon)
+            row = o * len(starts) + i
+            A[row] = result.normal @ (start_j[i] + result.t * (end_j[i] - start_j[i]))
+            near_rows.append(row)
+            clearances.append(result.distance - margins[i] - obstacle.margin)
+            times.append(tau)
+            normal_velocities.append(float(result.normal @ obstacle.velocity))
+    if near_rows:
+        # The bounds of segment_avoidance's rows, for all near pairs in one pass: element by
+        # element the same operations, and the row products one row at a time as there.
+        x = np.array(clearances)
+        gains = prediction_gain(x, np.array(times), gain, braking)
+        lower[near_rows] = avoidance_lower(x, A[near_rows], np.array(normal_velocities), gains,
+                                           activation, braking, rowwise=True)
+    return [Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')]
 
 
 def capsule_margins(tool_radius: float, segment_radii: np.ndarray, safety_distance: float,
