@@ -15,16 +15,28 @@ so it includes the interpreter's start and every import. "AOT": the kernels of t
 ``NUMBA_CACHE_DIR`` (every kernel compiled, as on the first run after a change of the sources
 without a rebuild). A bare ``python -c pass`` and ``import numpy, pinocchio`` in the same run are
 the floor. The node adds rclpy's own start-up (its import and a context, measured here too) to
-these. The cases are interleaved, ``--repeats`` times (the cold case ``--cold-repeats`` times, as
-each takes minutes).
+these. "node": the ``controller`` executable itself (AOT kernels, wall time, default
+parameters), timed from just before its process is started to the first command this process
+receives on its command topic, while a node of this process publishes UR10 joint states at rest
+at 100 Hz (the node commands once it has two states that agree): issue 17's "controlling within
+3 s of start". The cases are interleaved, ``--repeats`` times (the cold case ``--cold-repeats``
+times, as each takes minutes).
+
+Robust under load: every sample waits for its process (or, for the node, for the first command:
+a condition wait, no fixed sleep) up to ``--timeout`` s (``--cold-timeout`` for a cold cache); a
+sample that runs over is reported as timed out rather than ending the run, and the medians are
+of the samples that finished.
 """
 
+import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
@@ -50,10 +62,14 @@ rclpy.init()
 rclpy.shutdown()
 """
 FLOOR = {'python -c pass': 'pass', 'import numpy, pinocchio': 'import numpy, pinocchio'}
+#: The UR10's joints, in the order of its joint states.
+JOINTS = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
+          'wrist_2_joint', 'wrist_3_joint']
+COMMAND_TOPIC = '/forward_velocity_controller/commands'
 
 
-def _seconds(code: str, cache_dir: str, aot: bool = True) -> float:
-    """Wall time of a fresh interpreter running ``code`` with ``cache_dir`` as numba's cache."""
+def _environment(cache_dir: str, aot: bool = True) -> Dict[str, str]:
+    """Return the environment of a sample: ``cache_dir`` as numba's cache, AOT or numba."""
     env = {key: value for key, value in os.environ.items()
            if not key.startswith('NUMBA_') and key != NO_AOT}
     env['NUMBA_CACHE_DIR'] = cache_dir
@@ -62,41 +78,157 @@ def _seconds(code: str, cache_dir: str, aot: bool = True) -> float:
     env['PYTHONPATH'] = ROOT
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    env.setdefault('OPENBLAS_NUM_THREADS', '1')
+    return env
+
+
+def _seconds(code: str, cache_dir: str, timeout: float, aot: bool = True) -> float:
+    """Wall time of a fresh interpreter running ``code``; inf when it runs over ``timeout`` s.
+
+    Raises:
+        RuntimeError: the process failed (its stderr's tail in the message).
+    """
     started = time.perf_counter()
-    subprocess.run([sys.executable, '-c', code], cwd=cache_dir, env=env, check=True,
-                   capture_output=True)
+    try:
+        done = subprocess.run([sys.executable, '-c', code], cwd=cache_dir,
+                              env=_environment(cache_dir, aot), capture_output=True,
+                              timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return math.inf
+    if done.returncode != 0:
+        raise RuntimeError(f'sample failed ({done.returncode}): {done.stderr[-2000:]!r}')
     return time.perf_counter() - started
 
 
-def run(repeats: int, cold_repeats: int) -> Dict[str, List[float]]:
+class CommandProbe:
+    """A node of this process: publishes joint states at rest, waits for the first command."""
+
+    def __init__(self) -> None:
+        """Start the node and its executor thread (joint states at 100 Hz of wall time)."""
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import qos_profile_sensor_data
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray
+        self._rclpy = rclpy
+        rclpy.init()
+        self._node = rclpy.create_node('startup_probe')
+        self._publisher = self._node.create_publisher(JointState, '/joint_states', 10)
+        self._state = JointState(name=JOINTS, position=[0.0, -1.2, 1.5, -1.87, -1.57, 0.0],
+                                 velocity=[0.0] * 6, effort=[])
+        # Best effort matches a command publisher of either reliability.
+        self._node.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
+                                       qos_profile_sensor_data)
+        self._node.create_timer(0.01, self._publish)
+        self._received = threading.Event()
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self._node)
+        self._thread = threading.Thread(target=self._executor.spin, daemon=True)
+        self._thread.start()
+
+    def _publish(self) -> None:
+        self._state.header.stamp = self._node.get_clock().now().to_msg()
+        self._publisher.publish(self._state)
+
+    def _on_command(self, _msg: object) -> None:
+        self._received.set()
+
+    def first_command(self, cache_dir: str, timeout: float) -> float:
+        """Seconds from starting the ``controller`` executable to its first command (inf: none).
+
+        The process is stopped (SIGINT, then killed if it lingers) before this returns, and
+        commands are awaited only from the process started here.
+        """
+        executable = os.path.join(os.path.dirname(sys.executable), 'controller')
+        self._received.clear()
+        started = time.perf_counter()
+        process = subprocess.Popen([executable], cwd=cache_dir, env=_environment(cache_dir),
+                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            received = self._received.wait(timeout)
+            elapsed = time.perf_counter() - started
+            if process.poll() is not None and not received:
+                raise RuntimeError(f'the controller exited ({process.returncode}) before a '
+                                   'command')
+        finally:
+            _stop(process)
+        # Nothing of this process must reach the next sample.
+        self._received.clear()
+        return elapsed if received else math.inf
+
+    def close(self) -> None:
+        """Stop the executor and the node."""
+        self._executor.shutdown()
+        self._node.destroy_node()
+        self._rclpy.try_shutdown()
+        self._thread.join(timeout=10.0)
+
+
+def _stop(process: subprocess.Popen) -> None:
+    """End ``process`` (SIGINT, as ``ros2 run`` is stopped; killed after 30 s)."""
+    if process.poll() is None:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def run(repeats: int, cold_repeats: int, timeout: float, cold_timeout: float,
+        node: bool = True) -> Dict[str, List[float]]:
     """Time every case ``repeats`` times, each cold case with its own empty cache."""
-    times: Dict[str, List[float]] = {'aot': [], 'warm': [], 'cold': [], 'rclpy init': []}
+    times: Dict[str, List[float]] = {'node': [], 'aot': [], 'warm': [], 'cold': [],
+                                     'rclpy init': []}
     times.update({name: [] for name in FLOOR})
-    for repeat in range(repeats):
+    probe: Optional[CommandProbe] = CommandProbe() if node else None
+    try:
         with tempfile.TemporaryDirectory() as cache_dir:
-            if repeat < cold_repeats:
-                times['cold'].append(_seconds(FIRST_COMMAND, cache_dir, aot=False))
-            else:
-                # Fill this empty cache for the warm case, untimed.
-                _seconds(FIRST_COMMAND, cache_dir, aot=False)
-            times['warm'].append(_seconds(FIRST_COMMAND, cache_dir, aot=False))
-            times['aot'].append(_seconds(FIRST_COMMAND, cache_dir))
-            times['rclpy init'].append(_seconds(RCLPY, cache_dir))
-            for name, code in FLOOR.items():
-                times[name].append(_seconds(code, cache_dir))
+            # The warm cache, filled once (by the first cold sample, or untimed).
+            if cold_repeats < 1:
+                _seconds(FIRST_COMMAND, cache_dir, cold_timeout, aot=False)
+            for repeat in range(repeats):
+                if repeat == 0 < cold_repeats:
+                    # The first cold sample fills the warm cache.
+                    times['cold'].append(_seconds(FIRST_COMMAND, cache_dir, cold_timeout,
+                                                  aot=False))
+                elif repeat < cold_repeats:
+                    with tempfile.TemporaryDirectory() as cold_dir:
+                        times['cold'].append(_seconds(FIRST_COMMAND, cold_dir, cold_timeout,
+                                                      aot=False))
+                times['warm'].append(_seconds(FIRST_COMMAND, cache_dir, timeout, aot=False))
+                times['aot'].append(_seconds(FIRST_COMMAND, cache_dir, timeout))
+                if probe is not None:
+                    times['node'].append(probe.first_command(cache_dir, timeout))
+                times['rclpy init'].append(_seconds(RCLPY, cache_dir, timeout))
+                for name, code in FLOOR.items():
+                    times[name].append(_seconds(code, cache_dir, timeout))
+    finally:
+        if probe is not None:
+            probe.close()
     return times
+
+
+def _summary(values: List[float]) -> tuple:
+    """Median, min and max of the finished samples, and how many timed out."""
+    finished = [value for value in values if math.isfinite(value)]
+    if not finished:
+        return math.nan, math.nan, math.nan, len(values)
+    return (float(np.median(finished)), float(np.min(finished)), float(np.max(finished)),
+            len(values) - len(finished))
 
 
 def report(times: Dict[str, List[float]], command: str) -> str:
     """Format the timings as the markdown of ``bench/results/startup.md``."""
-    labels = {'aot': 'first command, AOT kernels (make setup; target)',
+    labels = {'node': 'controller node: process start to its first command received (target)',
+              'aot': 'first command, AOT kernels (make setup)',
               'warm': 'first command, numba, warm cache',
               'cold': 'first command, numba, cold cache (compiles every kernel)',
               'rclpy init': 'import rclpy + init + shutdown (what a node adds)',
               'python -c pass': 'python -c pass (floor)',
               'import numpy, pinocchio': 'import numpy, pinocchio (floor)'}
-    warm = float(np.median(times['aot']))
-    numba_warm = float(np.median(times['warm']))
+    warm = _summary(times['aot'])[0]
+    numba_warm = _summary(times['warm'])[0]
     lines = [
         '# Start-up: process start to the first controller command',
         '',
@@ -111,22 +243,24 @@ def report(times: Dict[str, List[float]], command: str) -> str:
         'cold: the same with an empty `NUMBA_CACHE_DIR`. '
         f"{len(times['aot'])} samples per case ({len(times['cold'])} cold); median (min-max) s.",
         '',
-        '| case | median s | min s | max s |',
-        '|---|---|---|---|',
+        '| case | median s | min s | max s | timed out |',
+        '|---|---|---|---|---|',
     ]
     for name, values in times.items():
         if not values:
             continue
-        lines.append(f'| {labels[name]} | {np.median(values):.2f} | {np.min(values):.2f} | '
-                     f'{np.max(values):.2f} |')
-    with_node = warm + float(np.median(times['rclpy init']))
+        median, low, high, late = _summary(values)
+        lines.append(f'| {labels[name]} | {median:.2f} | {low:.2f} | {high:.2f} | {late} |')
+    with_rclpy = warm + _summary(times['rclpy init'])[0]
+    node = _summary(times['node'])[0] if times['node'] else math.nan
     lines += [
         '',
         '| target | met |',
         '|---|---|',
-        f'| first command <= 3 s with a warm cache ({warm:.2f} s with the AOT kernels; '
-        f"{with_node:.2f} s with rclpy's start-up added; numba's warm cache {numba_warm:.2f} s) "
-        f"| {'yes' if with_node <= 3.0 else 'no'} |",
+        f'| first command <= 3 s with a warm cache (the controller node {node:.2f} s; the core '
+        f"alone {warm:.2f} s with the AOT kernels, {with_rclpy:.2f} s with rclpy's start-up "
+        f"added; numba's warm cache {numba_warm:.2f} s) "
+        f"| {'yes' if node <= 3.0 else 'no'} |",
         '',
         '`make setup` compiles every kernel ahead of time into `hqp_controller/_aot_kernels*.so` '
         '(`python -m hqp_controller.jit`) with a digest of the sources: a process whose sources '
@@ -144,9 +278,16 @@ def main() -> None:
     parser.add_argument('--repeats', type=positive(), default=3)
     parser.add_argument('--cold-repeats', type=int, default=1,
                         help='how many of the repeats also time a cold numba cache')
+    parser.add_argument('--timeout', type=positive(float), default=300.0,
+                        help='longest wait for a sample with a warm cache, s')
+    parser.add_argument('--cold-timeout', type=positive(float), default=1800.0,
+                        help='longest wait for a sample compiling every kernel, s')
+    parser.add_argument('--no-node', action='store_true',
+                        help='leave out the controller node case (no rclpy in this process)')
     args = parser.parse_args()
     command = command_line(__file__)
-    publish(report(run(args.repeats, args.cold_repeats), command), args.output)
+    publish(report(run(args.repeats, args.cold_repeats, args.timeout, args.cold_timeout,
+                       not args.no_node), command), args.output)
 
 
 if __name__ == '__main__':
