@@ -42,7 +42,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from hqp_controller.jit import NO_AOT  # noqa: E402
+from hqp_controller.jit import aot_in_use, NO_AOT  # noqa: E402
 import numpy as np  # noqa: E402
 from results_file import command_line, machine_line, positive, publish, report_parser  # noqa: E402
 
@@ -285,6 +285,9 @@ def main() -> None:
     parser.add_argument('--no-node', action='store_true',
                         help='leave out the controller node case (no rclpy in this process)')
     args = parser.parse_args()
+    if not aot_in_use():
+        parser.error('the AOT kernels are missing or older than the sources: run make aot '
+                     'first (the AOT and node cases would time numba instead)')
     command = command_line(__file__)
     publish(report(run(args.repeats, args.cold_repeats, args.timeout, args.cold_timeout,
                        not args.no_node), command), args.output)
