@@ -132,6 +132,43 @@ def test_braking_rows_with_obstacle_margins_equal_the_pairwise_rows(seed):
             bare.lower[binding] < got.lower[binding] - 1e-12)
 
 
+@pytest.mark.parametrize('seed', range(8))
+def test_ellipsoid_rows_equal_the_pairs_rows_bit_for_bit(seed):
+    """The ellipsoids' rows, built in one block, equal ``segment_avoidance``'s exactly.
+
+    With the braking bound and a prediction horizon (late rows' gains) their bounds are taken in
+    one ``avoidance_lower`` pass: it must round as the one-row calls do.
+    """
+    rng = np.random.default_rng([seed, 23])
+    q = rng.uniform(-np.pi, np.pi, 6)
+    kinematics = ROBOT.forward(q)
+    obstacles = []
+    for k in range(int(rng.integers(1, 8))):
+        rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        rotation *= np.sign(np.linalg.det(rotation))
+        centre = kinematics.capsule_starts[rng.integers(6)] + rng.normal(size=3) * 0.2
+        obstacles.append(Ellipsoid(centre, rng.uniform(0.03, 0.2, 3), rotation,
+                                   rng.normal(size=3) * 0.4 * (rng.random() < 0.7),
+                                   name=f'e{k}', margin=float(rng.choice([0.0, 0.01]))))
+    braking = Braking(rng.normal(size=6) * 0.8, ROBOT.qdd_max, 0.01, 0.06, 0.02, ROBOT.qd_max)
+    margins = np.concatenate(([0.0], kinematics.segment_radii)) + 0.02
+    for horizon in (0.0, 1.0):
+        got = collision_avoidance(kinematics, ObstacleSet(obstacles), 0.5, 0.01,
+                                  braking=braking, horizon=horizon, present=horizon == 0.0)
+        reference = [segment_avoidance(
+            kinematics.capsule_starts[i], kinematics.capsule_ends[i],
+            kinematics.capsule_start_jacobians[i], kinematics.capsule_end_jacobians[i],
+            obstacle, margins[i], 0.5, 0.01, 0.1, braking=braking, horizon=horizon)
+            for obstacle in (obstacles if horizon == 0.0 else ObstacleSet(obstacles).moving)
+            for i in range(6)]
+        lower = np.array([r.lower[0] for r in reference])
+        binding = np.isfinite(lower)
+        np.testing.assert_array_equal(np.isfinite(got.lower), binding)
+        np.testing.assert_array_equal(got.lower[binding], lower[binding])
+        np.testing.assert_array_equal(got.A[binding], np.vstack([r.A for r in reference])[binding])
+        assert np.all(got.upper == np.inf)
+
+
 @pytest.mark.parametrize('seed', range(6))
 def test_controller_commands_from_a_set_equal_those_from_a_list(seed):
     """Stepping with an ObstacleSet or with the list of its ellipsoids gives the same commands."""
