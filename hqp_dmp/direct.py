@@ -18,7 +18,9 @@ transient-local publisher's last messages go to a transient-local subscription m
 same message object goes to every subscriber (no copy): subscribers must not change what they
 receive, and a publisher must not change a message it published before the next control cycle
 (every message of the lockstep graph is taken within its cycle). Raw subscriptions (the
-recorder's) get the CDR bytes, serialized once per message by ``rmw_serialize``, and the message
+recorder's) get the CDR bytes, serialized once per message by ``rmw_serialize`` (a raw callback
+with a true ``takes_message`` attribute, the controller's ``/obstacles`` reader, gets the message
+itself: the same markers without a serialization per message), and the message
 info with the publish time as source timestamp, so the recorder writes the messages of the DDS
 graph through the same MCAP writer (``rmw_serialize`` sizes its buffer by an estimate, which can
 leave up to a few bytes after the CDR data that a DDS take does not have; CDR readers ignore
@@ -78,7 +80,8 @@ class Inbox:
         msg_type: the message class.
     """
 
-    __slots__ = ('subscription', 'queue', 'with_info', 'raw', 'callback', 'msg_type')
+    __slots__ = ('subscription', 'queue', 'with_info', 'raw', 'callback', 'msg_type',
+                 'takes_message')
 
     def __init__(self, subscription: Subscription) -> None:
         """Make an empty queue for ``subscription``."""
@@ -90,11 +93,14 @@ class Inbox:
         self.raw = bool(subscription.raw)
         self.callback = subscription.callback
         self.msg_type = subscription.msg_type
+        #: A raw callback that also reads the message object (its ``takes_message`` attribute,
+        #: e.g. the controller's obstacle reader): handed the message, not serialized for it.
+        self.takes_message = self.raw and bool(getattr(self.callback, 'takes_message', False))
 
     def take(self) -> None:
         """Run the callback on the oldest queued message (there must be one)."""
         message, info = self.queue.popleft()
-        if self.raw:
+        if self.raw and not self.takes_message:
             if not isinstance(message, bytes):
                 message = serialize_message(message)
         elif isinstance(message, bytes):
@@ -169,7 +175,7 @@ class Bus:
             for inbox, requested in routes:
                 if not _policies_match(offered, requested):
                     continue
-                if inbox.raw and not isinstance(msg, bytes):
+                if inbox.raw and not inbox.takes_message and not isinstance(msg, bytes):
                     # Serialized once, at publish time, as DDS does.
                     data = serialize_message(msg) if data is None else data
                     inbox.queue.append((data, info))

@@ -191,14 +191,14 @@ class ControllerInputs:
                 return
         self.get_logger().info(f'goal {np.round(position, 3).tolist()}')
 
-    def _on_obstacles(self, data: bytes) -> None:
+    def _on_obstacles(self, data: bytes | MarkerArray) -> None:
         # Never under ``_lock``: an executor thread descheduled while holding it would stall the
         # tick. The counters written here have this callback as their only writer, and the tick
         # only tries ``_tracker_lock``, so the loop never waits for an obstacle message.
         with self._tracker_lock:
             self._counters['obstacle_messages_received'] += 1
             try:
-                markers, total = read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
+                markers, total = _markers_of(data)
             except ValueError as error:
                 self._reject('rejected_obstacles', error)
                 return
@@ -212,6 +212,10 @@ class ControllerInputs:
             for problem in problems:
                 self._reject('rejected_obstacles', ValueError(problem))
             self._guard.markers_capped(self._tracker)
+
+    # In direct mode (``hqp_dmp.direct``) the bus hands this raw subscription the published
+    # message itself instead of serializing it for the CDR reader: the same markers.
+    _on_obstacles.takes_message = True
 
     def _current_obstacles(self, now: float) -> list:
         # Never wait for a message being applied: the obstacles of the last tick are as recent.
@@ -247,3 +251,18 @@ class ControllerInputs:
         if what != self._reference:
             self.get_logger().info(f'reference: {what}')
             self._reference = what
+
+
+def _markers_of(data: bytes | MarkerArray) -> tuple[list, int]:
+    """The first ``MAX_MARKERS_PER_MESSAGE`` markers of an obstacle message, and its count.
+
+    ``data`` is the serialized message (a DDS take, read without deserializing it) or, handed
+    over in memory, the message (``conversions.marker_records``: the same records).
+
+    Raises:
+        ValueError: ``data`` is not a classic CDR MarkerArray (``read_marker_array``).
+    """
+    if isinstance(data, bytes):
+        return read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
+    markers = data.markers
+    return conversions.marker_records(data)[:MAX_MARKERS_PER_MESSAGE], len(markers)
