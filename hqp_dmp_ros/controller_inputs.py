@@ -254,7 +254,7 @@ class ControllerInputs:
 
 
 def _markers_of(data: bytes | MarkerArray) -> tuple[list, int]:
-    """The first ``MAX_MARKERS_PER_MESSAGE`` markers of an obstacle message, and its count.
+    """Return the first ``MAX_MARKERS_PER_MESSAGE`` markers of an obstacle message and its count.
 
     ``data`` is the serialized message (a DDS take, read without deserializing it) or, handed
     over in memory, the message (``conversions.marker_records``: the same records).
