@@ -344,8 +344,8 @@ def test_three_ellipsoids_on_the_upper_arm_stay_clear_with_a_certified_escape(tm
     assert steps == 0 and least >= 0.0
 
 
-def test_a_free_space_with_other_obstacles_measures_as_a_new_one(controller: Controller,
-                                                                  middle: np.ndarray) -> None:
+def test_a_free_space_with_other_obstacles_measures_as_a_new_one(
+        controller: Controller, middle: np.ndarray) -> None:
     """``FreeSpace.with_obstacles`` (the certificate's per-sample placements) changes nothing."""
     robot = controller.robot
     obstacles = _pincer(middle, 0.3) + [Ellipsoid((0.6, 0.2, 0.5), (0.3, 0.1, 0.15),
