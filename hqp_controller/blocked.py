@@ -386,11 +386,15 @@ class BlockedMonitor:
 
 
 def most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:
-    """Return the source named in the most ticks, if named in at least half of them."""
+    """Return the source named in the most ticks, if named in at least half of them.
+
+    Ties go to the source named first: each tick's names are made unique in their order, not
+    through a ``set``, whose order of strings changes from process to process.
+    """
     named = [sources for sources in ticks if sources]
     if not named or 2 * len(named) < len(ticks):
         return ''
-    counts = Counter(source for sources in named for source in set(sources))
+    counts = Counter(source for sources in named for source in dict.fromkeys(sources))
     return counts.most_common(1)[0][0]
 
 

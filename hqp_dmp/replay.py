@@ -22,9 +22,7 @@ from builtin_interfaces.msg import Time
 from dmp_generator import mcap_reader
 from hqp_dmp_ros import bag_qos
 from hqp_dmp_ros.recorder import import_message
-from hqp_dmp_ros.spin import ros_session
-import rclpy
-from rclpy._rclpy_pybind11 import RCLError
+from hqp_dmp_ros.spin import plain_arguments, ros_session
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -197,10 +195,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Play a recording; returns the exit code."""
     args = sys.argv[1:] if argv is None else list(argv)
-    try:
-        plain = rclpy.utilities.remove_ros_args(['replay'] + args)[1:]
-    except RCLError as error:
-        print(f'hqp-dmp replay: {error}', file=sys.stderr)
+    plain = plain_arguments('hqp-dmp replay', args)
+    if plain is None:
         return 2
     options = _parser().parse_args(plain)
     play = PlayOptions(rate=options.rate, topics=options.topics, loop=options.loop,

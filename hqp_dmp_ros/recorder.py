@@ -51,10 +51,8 @@ from hqp_dmp_ros.mcap_writer import RosMcapWriter
 from hqp_dmp_ros.msgdefs import canonical_type_name
 from hqp_dmp_ros.msgdefs import TF_MESSAGE
 from hqp_dmp_ros.params import declare, declare_robot, Param
-from hqp_dmp_ros.spin import spin_node, STARTUP_ERRORS
+from hqp_dmp_ros.spin import plain_arguments, spin_node, STARTUP_ERRORS
 from hqp_dmp_ros.tf_from_joints import TfFromJoints
-import rclpy
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -366,10 +364,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Record until SIGINT or SIGTERM, then finish the file; returns the exit code."""
     args = sys.argv[1:] if argv is None else list(argv)
-    try:
-        plain = rclpy.utilities.remove_ros_args(['record'] + args)[1:]
-    except RCLError as error:
-        print(f'hqp-dmp record: {error}', file=sys.stderr)
+    plain = plain_arguments('hqp-dmp record', args)
+    if plain is None:
         return 2
     options = _parser().parse_args(plain)
     overrides = []

@@ -34,6 +34,20 @@ from rclpy.signals import SignalHandlerOptions
 STARTUP_ERRORS = (ValueError, OSError, ParameterException)
 
 
+def plain_arguments(program: str, args: list[str]) -> list[str] | None:
+    """Return ``args`` without their ROS arguments, or None (told on stderr) if rcl refuses them.
+
+    Args:
+        program: the command's name for the message, e.g. ``'hqp-dmp replay'``.
+        args: the command line after the program name.
+    """
+    try:
+        return rclpy.utilities.remove_ros_args([program] + args)[1:]
+    except RCLError as error:
+        print(f'{program}: {error}', file=sys.stderr)
+        return None
+
+
 @contextlib.contextmanager
 def ros_session(args: list[str] | None = None, program: str | None = None
                 ) -> Iterator[threading.Event]:

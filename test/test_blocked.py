@@ -6,6 +6,9 @@ the arm; the controller node turns it into a WARN ``blocked by obstacle <ns/id>`
 """
 
 import math
+import os
+import subprocess
+import sys
 from typing import List
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -190,3 +193,16 @@ def test_the_node_says_blocked_by_obstacle_in_its_status_and_logs_it_once() -> N
         assert not math.isnan(float(values['goal_distance']))
     finally:
         graph.close()
+
+
+def test_a_tie_between_blockers_names_the_same_one_in_every_process() -> None:
+    """The blocker named (``/hqp/status``) does not depend on the process's string hashing."""
+    code = ('from hqp_controller.blocked import most_frequent; '
+            "print(most_frequent([('scenario/2', 'environment/pedestal', 'self/a-b'), "
+            "('self/a-b', 'environment/pedestal', 'scenario/2')]))")
+    named = set()
+    for seed in range(5):
+        environment = dict(os.environ, PYTHONHASHSEED=str(seed))
+        named.add(subprocess.run([sys.executable, '-c', code], env=environment, check=True,
+                                 capture_output=True, text=True).stdout.strip())
+    assert named == {'scenario/2'}
