@@ -292,8 +292,8 @@ class BlockedMonitor:
             self._since = (self._best, _NO_MOTION)
             return self.blocked_by
         limit = self._converging_short_of(distance)
-        held = (self._most_frequent([entry[2] for entry in history])
-                or self._most_frequent([entry[3] for entry in history]))
+        held = (most_frequent([entry[2] for entry in history])
+                or most_frequent([entry[3] for entry in history]))
         if limit is not None and held:
             # Creeping along the obstacle (or a limit) towards a point short of the goal:
             # released once the arm gets nearer than that point.
@@ -306,7 +306,7 @@ class BlockedMonitor:
             self.blocked_by, self._slow = held, True
             self._since = (distance, _NO_MOTION)
             return held
-        pusher = self._most_frequent([entry[2] for entry in history])
+        pusher = most_frequent([entry[2] for entry in history])
         if (pusher and distance - history[0][0] >= self.min_progress
                 and distance >= max(entry[0] for entry in history)):
             self.blocked_by, self._pushed = pusher, True
@@ -362,10 +362,6 @@ class BlockedMonitor:
             return True
         before = distances[-2 * w - 1] - distances[-w - 1]
         return distance < distances[-w - 1] - SPEEDING_UP * max(before, 0.0)
-
-    @staticmethod
-    def _most_frequent(ticks: Sequence[Tuple[str, ...]]) -> str:
-        return most_frequent(ticks)
 
     def _progressed(self, distance: float, tool: np.ndarray, then_distance: float,
                     then_tool: np.ndarray) -> bool:

@@ -264,9 +264,10 @@ class Detour:
         drift of ``still`` rad is a few samples.
         """
         path = planner.plan.path
-        if float(np.max(np.abs(q - path[0]))) <= 1e-9:
+        drift = float(np.max(np.abs(q - path[0])))
+        if drift <= 1e-9:
             return path
-        if float(np.max(np.abs(q - path[0]))) > self.config.still:
+        if drift > self.config.still:
             clearances = planner.space.clearances(q)
             level = np.minimum([clearances.obstacles, clearances.environment,
                                 clearances.self_collision], 0.0)

@@ -40,12 +40,6 @@ class DetourProgress:
         self._held: Deque[Tuple[Tuple[str, ...], Tuple[str, ...]]] = deque(maxlen=self.window)
         self.blocked_by = ''
 
-    def reset(self) -> None:
-        """Forget the path (a new one, or none followed)."""
-        self._taus.clear()
-        self._held.clear()
-        self.blocked_by = ''
-
     def update(self, tau: float, binding: Sequence[str], limits: Sequence[str]) -> str:
         """Record a tick of the path and return what blocks it ('' while it gets on).
 

@@ -1,12 +1,13 @@
 """An arm's reach: a sphere about the shoulder holding every reachable tool (pure kinematics).
 
 Used to refuse unreachable goals and targets (``hqp_dmp_ros.input_checks``) and to keep the DMP's
-scaled path inside the arm's workspace (``dmp_generator.generator``). ``check_outside`` refuses
-a goal inside the static environment (the pedestal, below the floor), where no tool can be.
+scaled path inside the arm's workspace (``dmp_generator.generator``); given the static
+environment, ``check_reachable`` also refuses a goal inside it (the pedestal, below the floor),
+where no tool can be.
 """
 
 from functools import lru_cache
-from typing import Sequence, Tuple, Union
+from typing import Optional, Sequence, Tuple, Union
 
 from hqp_controller.environment import Environment, signed_distance
 from hqp_controller.robot import RobotModel
@@ -51,11 +52,15 @@ def ur10_reach(robot: Union[str, RobotDescription] = DEFAULT_ROBOT) -> Tuple[np.
 
 
 def check_reachable(position: Sequence[float], what: str,
-                    robot: Union[str, RobotDescription] = DEFAULT_ROBOT) -> None:
+                    robot: Union[str, RobotDescription] = DEFAULT_ROBOT,
+                    environment: Optional[Environment] = None) -> None:
     """Refuse a point (3,) m in base_link that no configuration of ``robot`` reaches.
 
+    Beyond the reach sphere no tool gets; inside a shape of ``environment`` (if given) neither.
+
     Raises:
-        ValueError: naming ``what``, the distance and the reach.
+        ValueError: naming ``what``, and the distance and the reach, or the shape and how deep
+            inside the point is.
     """
     center, radius = ur10_reach(robot)
     name = robot.name if isinstance(robot, RobotDescription) else robot
@@ -64,14 +69,8 @@ def check_reachable(position: Sequence[float], what: str,
     if distance > radius:
         raise ValueError(f'{what} {np.round(position, 3).tolist()} is {distance:.3f} m from the '
                          f'shoulder, beyond the {name.upper()} reach of {radius:.3f} m')
-
-
-def check_outside(position: Sequence[float], what: str, environment: Environment) -> None:
-    """Refuse a point (3,) m in base_link inside a shape of ``environment`` (no tool gets there).
-
-    Raises:
-        ValueError: naming ``what``, the shape and how deep inside the point is.
-    """
+    if environment is None:
+        return
     point = np.asarray(position, dtype=float)
     for shape in environment.shapes:
         distance, _ = signed_distance(shape, point)

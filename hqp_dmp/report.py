@@ -80,11 +80,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--safety-distance', type=float, default=SAFETY_DISTANCE, metavar='M',
                         help='shaded on the clearance plot (default 0.02 m, as in the stacks)')
     options = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
-    for name, value in (('--accel-limit', options.accel_limit),
-                        ('--safety-distance', options.safety_distance)):
-        if not 0.0 <= value < math.inf or (name == '--accel-limit' and value == 0.0):
+    for name, value, zero_allowed in (('--accel-limit', options.accel_limit, False),
+                                      ('--safety-distance', options.safety_distance, True)):
+        if not (math.isfinite(value) and (value >= 0.0 if zero_allowed else value > 0.0)):
             print(f'hqp-dmp report: {name} must be a finite number '
-                  f'{"> 0" if name == "--accel-limit" else ">= 0"}, got {value}', file=sys.stderr)
+                  f'{">= 0" if zero_allowed else "> 0"}, got {value}', file=sys.stderr)
             return 2
     try:
         run = load_run(options.file, options.robot)

@@ -49,13 +49,13 @@ from hqp_dmp_ros.controller_node import COMMAND_TOPIC, ControllerNode
 from hqp_dmp_ros.dmp_node import DmpNode
 from hqp_dmp_ros.params import override_list
 from hqp_dmp_ros.sim_bridge_node import SimBridgeNode
+from hqp_dmp_ros.spin import STARTUP_ERRORS
 from hqp_dmp_ros.stop_signal import StopSignal
 from hqp_dmp_ros.tf_publisher import live_tf_nodes
 import numpy as np
 import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
-from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -117,7 +117,7 @@ def run(scenario: Scenario, out_dir: str | None = None, record: bool = True,
         try:
             _build_graph(graph, scenario, params, period, make, context,
                          out_dir if record else None, live_tf=not direct)
-        except (ValueError, OSError, ParameterException) as error:
+        except STARTUP_ERRORS as error:
             # A node refused its parameters or its files: the scenario cannot run.
             raise ScenarioError(f'{scenario.source or scenario.name}: {error}') from None
         end_ns = int(round(duration * 1e9))

@@ -265,5 +265,4 @@ def _markers_of(data: bytes | MarkerArray) -> tuple[list, int]:
     """
     if isinstance(data, bytes):
         return read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
-    markers = data.markers
-    return conversions.marker_records(data)[:MAX_MARKERS_PER_MESSAGE], len(markers)
+    return conversions.marker_records(data, MAX_MARKERS_PER_MESSAGE), len(data.markers)

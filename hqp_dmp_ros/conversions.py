@@ -359,10 +359,10 @@ class MarkerRecord(NamedTuple):
     lifetime: float
 
 
-def marker_records(msg: MarkerArray) -> list[MarkerRecord]:
-    """Return the markers of ``msg`` as ``MarkerRecord`` values, in order."""
+def marker_records(msg: MarkerArray, limit: int | None = None) -> list[MarkerRecord]:
+    """Return the markers of ``msg`` (the first ``limit``, if given) as ``MarkerRecord`` values."""
     records = []
-    for m in msg.markers:
+    for m in msg.markers[:limit]:
         p, o, s = m.pose.position, m.pose.orientation, m.scale
         geometry = tuple(float(v) for v in (p.x, p.y, p.z, o.x, o.y, o.z, o.w, s.x, s.y, s.z))
         records.append(MarkerRecord(m.ns, m.id, m.header.frame_id,

@@ -41,7 +41,7 @@ from dmp_generator.generator import ARC_TABLES, DEMOS, Generator, GeneratorConfi
 from dmp_generator.learning import FITS
 from geometry_msgs.msg import PointStamped, PoseStamped
 from hqp_controller import environment
-from hqp_controller.reach import check_outside, check_reachable
+from hqp_controller.reach import check_reachable
 from hqp_controller.robot_description import RobotDescription
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.obstacle_input import CappedTracker
@@ -246,8 +246,7 @@ class DmpNode(Node):
 
     def _check_goal(self, goal: np.ndarray) -> None:
         """Refuse a goal (3,) m beyond the arm's reach or inside the environment (ValueError)."""
-        check_reachable(goal, 'goal', self._robot)
-        check_outside(goal, 'goal', self._environment)
+        check_reachable(goal, 'goal', self._robot, self._environment)
 
     def _on_feedback(self, msg: PoseStamped) -> None:
         try:

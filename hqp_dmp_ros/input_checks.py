@@ -36,7 +36,7 @@ from typing import Any, Callable, Sequence
 
 from hqp_controller.environment import Environment
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.reach import check_outside, check_reachable
+from hqp_controller.reach import check_reachable
 from hqp_controller.robot_description import DEFAULT_ROBOT
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.marker_cdr import read_marker_array  # noqa: F401 - imported from here
@@ -258,9 +258,7 @@ class InputGuard:
             ValueError: unreachable (beyond the reach, or inside the environment).
         """
         try:
-            check_reachable(position, 'goal', self.robot)
-            if self.environment is not None:
-                check_outside(position, 'goal', self.environment)
+            check_reachable(position, 'goal', self.robot, self.environment)
         except ValueError:
             self.counters['unreachable_goals'] += 1
             raise
