@@ -13,7 +13,7 @@ so it goes no deeper into a margin than the path did there:
    the wrong side of an obstacle).
 """
 
-from typing import Callable, Generator, List, Optional, Tuple
+from typing import Callable, Generator, List, Optional
 
 import numpy as np
 
@@ -26,27 +26,26 @@ END_SHARE = 0.05
 #: A segment check: the level (3,) m its end keeps, or None if it does not keep ``level``.
 Segment = Callable[[np.ndarray, np.ndarray, np.ndarray],
                    Generator[float, None, Optional[np.ndarray]]]
-Path = Tuple[List[np.ndarray], List[np.ndarray]]
 
 
 def smooth(path: List[np.ndarray], levels: List[np.ndarray], rng: np.random.Generator,
            segment: Segment, keep: Callable[[List[np.ndarray], List[np.ndarray]], None]
-           ) -> Generator[float, None, Path]:
+           ) -> Generator[float, None, None]:
     """Shortcut ``path`` (waypoints (n,) rad) and the (3,) levels of its segments, m.
+
+    The result is what ``keep`` was last handed (``path`` itself if no shortcut kept its
+    levels): a planner cut short between two checks keeps the best path so far that way.
 
     Args:
         path: the waypoints, start first.
         levels: the least clearances by kind each segment keeps, one per segment.
         rng: the planner's random generator (the same seed, the same result).
         segment: checks a straight segment at a level (the planner's budgeted check).
-        keep: called with each shorter path and its levels (a planner cut short keeps it).
-
-    Returns:
-        The smoothed path and its levels.
+        keep: called with each shorter path and its levels.
     """
     for _ in range(WAYPOINT_SHORTCUTS):
         if len(path) <= 2:
-            return path, levels
+            return
         i, j = sorted(int(k) for k in rng.choice(len(path), 2, replace=False))
         if j - i < 2:
             continue
@@ -70,4 +69,3 @@ def smooth(path: List[np.ndarray], levels: List[np.ndarray], rng: np.random.Gene
             path = path[:i + 1] + [a, b] + path[j + 1:]
             levels = levels[:i] + [levels[i], lowest, levels[j]] + levels[j + 1:]
             keep(path, levels)
-    return path, levels
