@@ -49,6 +49,44 @@ avoidance rows' capsules and the self level's hulls to the surfaces, under the o
 predicted motion. It is checked again every ``recheck`` s against the obstacles as then
 estimated; an escape that no longer passes drops back below the hard level for the rest of
 its course.
+
+Obstacles that deviate from their estimate (``deviation``). Ranked above the hard level, a
+certified escape is the only thing between the arm and the obstacles, so its certificate must
+hold for every motion the obstacles can make while it is in force, not only for their
+estimate (seed 61's scene 249: an escape certified against the estimate, an obstacle whose
+estimate changed under way unguarded until the next recheck, the upper arm touched,
+bench/results/escape_s8.md). Certifying against every motion the tracker allows over the whole
+escape cannot be done usefully: an estimate may change at the tracker's ``max_acceleration``
+(3 m/s^2, ``hqp_dmp_ros.obstacle_tracker``), 1/2 a t^2 = 1.5 m over the escape's second, and
+the tracker may drop a velocity altogether (static, with its ``deadband`` plus
+``max_obstacle_speed`` times the age as margin). So the certificate is of an envelope and the
+envelope is watched every tick:
+
+* ``certify`` proves the clearance to every obstacle's predicted placement inflated by
+  ``deviation`` m (added to its margin): it holds for any motion of the obstacle whose every
+  point stays within ``deviation`` of its prediction;
+* every tick, before the level is ranked, each obstacle as now observed (its ellipsoid grown
+  by its tracker margin, the region the tracker says it is in) must lie inside its certified
+  envelope: ``|c - (c_0 + v_0 (t - t_0))| + m - m_0 <= deviation`` for the centre c and
+  margin m observed now and c_0, v_0, m_0 those certified at t_0, with the same shape. The
+  first tick on which one does not (an obstacle that turns, accelerates or brakes, an estimate
+  that changes, a margin that grows, a new obstacle) gives the hard level its rank back on
+  that very tick, for the rest of the escape; a recheck that passes makes the obstacles as
+  then observed the new envelope's centre.
+
+So no obstacle is ever unguarded outside what the certificate covers: while the escape
+outranks the hard rows, every observation lies inside a certified envelope. The hard rows, like
+the certificate, act on the observations; the motion between two observations is the
+tracker's margin (docs/latency_budget.md). The alternatives weighed: keeping the hard rows of
+the obstacles the escape does not escape above it guards those but not the pinching pair, whose
+estimate can be as wrong, and the escape is then no longer followed exactly, which voids the
+certificate; rechecking the whole certificate every tick costs 10-20 ms a tick, against a
+3.8 ms tick. The envelope costs a few vector norms a tick. The price of ``deviation``: the
+certificate needs that much more room (escapes certified less often), and a smaller envelope is
+left sooner (an obstacle deviating at 3 m/s^2 leaves a 1 cm envelope after 82 ms). With markers
+published between ticks (wall time, 20 Hz), an obstacle's held centre and growing margin take
+up to 2 |v| age of the envelope (4 cm at 0.4 m/s, 50 ms): there the escape drops back sooner
+(never later).
 """
 
 from dataclasses import dataclass, fields
@@ -101,6 +139,8 @@ class PinchEscapeConfig:
         verify_step: s between the samples of the certificate of a verified escape.
         recheck: s between the re-certifications of a verified escape under way against
             the obstacles as they are then.
+        deviation: m an obstacle may deviate from its certified prediction while a verified
+            escape holds (the certificate's inflation; module docstring).
     """
 
     after_level: str = 'collision_avoidance'
@@ -122,6 +162,7 @@ class PinchEscapeConfig:
     verified_after: str = ''
     verify_step: float = 0.005
     recheck: float = 0.1
+    deviation: float = 0.01
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> 'PinchEscapeConfig':
@@ -173,7 +214,7 @@ class PinchEscapeConfig:
             if not getattr(config, name) > 0.0:
                 raise ValueError(f'pinch_escape {name} must be > 0 s, got {getattr(config, name)}')
         for name in ('settle', 'gain', 'clear', 'closing', 'switch_margin', 'obstacle_margin',
-                     'environment_margin', 'self_margin'):
+                     'environment_margin', 'self_margin', 'deviation'):
             if not getattr(config, name) >= 0.0:
                 raise ValueError(f'pinch_escape {name} must be >= 0, got {getattr(config, name)}')
         return config
@@ -280,6 +321,8 @@ class PinchEscape:
         #: Whether the escape under way is certified clear (ranked below ``verified_after``).
         self.verified = False
         self._checked = 0.0
+        # The certified obstacles by name and the time they were observed at (the envelope).
+        self._envelope: Tuple[float, Mapping[str, Ellipsoid]] = (0.0, {})
         self._start = 0.0
         self._q0 = np.zeros(self.robot.dof)
         self._qd0 = np.zeros(self.robot.dof)
@@ -304,12 +347,15 @@ class PinchEscape:
                                     self.config.hold, np.array([elapsed]))
             if elapsed < self._times[-1] - self.config.settle and \
                     np.any(np.abs(velocities[0]) > 1e-6):
+                if self.verified and not self.within(obstacles, t):
+                    self.verified = False
                 if self.verified and t - self._checked >= self.config.recheck - 1e-9:
                     # Against the obstacles as now estimated: a prediction that no longer
                     # holds gives the hard level its rank back for the rest of the escape.
                     self._checked = t
                     self.verified = self.certify(self._q0, self._qd0, self._chosen.target,
                                                  obstacles, t - self._start) >= 0.0
+                    self._envelope = (t, _by_name(obstacles))
                 return self._rows(velocities[0])
             previous = self._chosen.directions
             self.reset()
@@ -327,6 +373,7 @@ class PinchEscape:
         self._checked = t
         self.verified = bool(self.config.verified_after) and \
             self.certify(q, qd, chosen.target, obstacles) >= 0.0
+        self._envelope = (t, _by_name(obstacles))
         velocities, _ = profile(qd, chosen.target, self._rate, self.config.hold,
                                 np.array([dt]))
         return self._rows(velocities[0])
@@ -389,6 +436,34 @@ class PinchEscape:
                     return True
         return False
 
+    def within(self, obstacles: Sequence[Ellipsoid], t: float) -> bool:
+        """Whether every obstacle observed at ``t`` s lies inside its certified envelope.
+
+        An obstacle's envelope is its certified ellipsoid moved at its certified velocity from
+        the time it was certified at, grown by its certified margin plus ``deviation``; the
+        obstacle now (its ellipsoid grown by its margin now) lies inside when it has the same
+        shape and ``|c - c_pred| + m - m_0 <= deviation`` (module docstring). An obstacle
+        not certified (new, or renamed) is outside; one no longer observed leaves nothing to
+        guard.
+
+        Args:
+            obstacles: the obstacles now, base_link, with their estimated velocities and
+                tracker margins.
+            t: time, s.
+        """
+        since, certified = self._envelope
+        for obstacle in obstacles:
+            base = certified.get(obstacle.name)
+            if base is None or not (np.array_equal(base.semi_axes, obstacle.semi_axes)
+                                    and np.array_equal(base.rotation, obstacle.rotation)):
+                return False
+            predicted = base.center + base.velocity * (t - since)
+            spread = float(np.linalg.norm(obstacle.center - predicted)) + obstacle.margin \
+                - base.margin
+            if spread > self.config.deviation + 1e-12:
+                return False
+        return True
+
     def candidates(self, q: np.ndarray, qd: np.ndarray,
                    obstacles: Sequence[Ellipsoid]) -> List[Candidate]:
         """Every candidate from (q (n,) rad, qd (n,) rad/s), evaluated against ``obstacles``."""
@@ -420,7 +495,8 @@ class PinchEscape:
         ``step`` s from ``since`` until ``settle`` s after it has stopped, the obstacles moved
         from where they are now by their velocities; the clearances are the capsules' and
         hulls' distances to the surfaces (the evaluation's margins added back, an obstacle's own
-        tracker margin kept). Between two samples a Lipschitz bound covers the motion: a
+        tracker margin kept, every obstacle grown by ``deviation``: its envelope, module
+        docstring). Between two samples a Lipschitz bound covers the motion: a
         capsule point moves at most ``FreeSpace.capsule_rates`` @ |qd| (|qd| on an interval at
         most (|qd_a| + |qd_b| + ramp span) / 2 per joint, from its ends at the profile's rate,
         and at most max(|qd0|, |target|)), an obstacle at most its speed; so a clearance with
@@ -442,6 +518,8 @@ class PinchEscape:
         """
         config = self.config
         margins = (config.obstacle_margin, config.environment_margin, config.self_margin)
+        obstacles = [Ellipsoid(o.center, o.semi_axes, o.rotation, o.velocity, o.name,
+                               o.margin + config.deviation) for o in obstacles]
         end = float(self._times[-1])
         top = np.maximum(np.abs(qd0), np.abs(target))
         obstacle_speed = max((float(np.linalg.norm(o.velocity)) for o in obstacles),
@@ -499,6 +577,11 @@ class PinchEscape:
         """Return the escape as a level: every joint's velocity equal to the profile's, rad/s."""
         n = self.robot.dof
         return Level(np.eye(n), velocities.copy(), velocities.copy(), 'pinch_escape')
+
+
+def _by_name(obstacles: Sequence[Ellipsoid]) -> Mapping[str, Ellipsoid]:
+    """Return the obstacles by name (an envelope's certified obstacles)."""
+    return {obstacle.name: obstacle for obstacle in obstacles}
 
 
 def _directions(starts: np.ndarray, ends: np.ndarray, centers: np.ndarray) -> np.ndarray:

@@ -358,3 +358,97 @@ def test_a_free_space_with_other_obstacles_measures_as_a_new_one(
             assert np.array_equal(a, b)
         assert moved.capsule_clearances(q)[0].min() == pytest.approx(fresh.clearances(q).obstacles)
     assert moved.capsule_rates.shape == (len(robot.segments) + 1, robot.dof)
+
+
+def _clearance_to_surfaces(robot, obstacles: list, q: np.ndarray) -> float:
+    """Return the capsules' least distance to the obstacles' surfaces at ``q``, m."""
+    space = FreeSpace(robot, obstacles, obstacle_margin=0.0, environment_margin=0.0,
+                      self_margin=0.0, horizon=0.0)
+    return space.clearances(q).obstacles
+
+
+def test_an_obstacle_leaving_its_estimate_gives_the_hard_level_its_rank_back(
+        controller: Controller, middle: np.ndarray) -> None:
+    """The class of seed 61's scene 249: an obstacle deviates from its estimate under way.
+
+    A third sphere (r = 5 cm) stands beside the certified escape's path, estimated static at
+    the decision; then it comes at the arm at 1 m/s (the tracker's ``max_obstacle_speed``; its
+    first fitted velocity is taken as it is, so the estimate may jump from rest to it), seen
+    exactly every tick. The arm, on the escape's profile, reaches it at 0.09 s, inside the
+    0.2 s recheck: while the certified escape outranks the hard level, no observation may
+    leave the envelope it was certified for, so the escape must lose its rank at the first
+    tick the sphere is more than ``deviation`` from its prediction, long before the contact.
+    """
+    robot = controller.robot
+    escape = PinchEscape(controller.escape.config, robot)
+    config = escape.config
+    chosen = escape.decide(Q0, np.zeros(6), _pincer(middle, 0.0))
+    assert chosen is not None
+    hit, speed, radius = 0.15, 1.0, 0.05
+    _, shift = profile(np.zeros(6), chosen.target, escape._rate, config.hold,
+                       np.array([hit, hit + DT]))
+    aim = robot.forward(Q0 + shift[0]).tool_position
+    motion = robot.forward(Q0 + shift[1]).tool_position - aim
+    side = -np.cross(motion, (0.0, 0.0, 1.0)) / np.linalg.norm(np.cross(motion, (0, 0, 1.0)))
+    start = radius + speed * hit - 0.02
+
+    def third(t: float) -> Ellipsoid:
+        velocity = -speed * side if t > 0.0 else np.zeros(3)
+        return Ellipsoid.sphere(aim + (start - speed * t) * side, radius, velocity, 'third')
+
+    ranked, touching = [], []
+    for tick in range(int(round(config.recheck / DT))):
+        t = tick * DT
+        velocity, shift = profile(np.zeros(6), chosen.target, escape._rate, config.hold,
+                                  np.array([t]))
+        observed = _pincer(middle, t) + [third(t)]
+        assert escape.level(Q0 + shift[0], velocity[0], observed, {'prediction': 1.0}, t,
+                            DT) is not None
+        assert escape.status == ESCAPING
+        ranked.append(escape.verified)
+        touching.append(_clearance_to_surfaces(robot, observed, Q0 + shift[0]) < 0.0)
+    # Certified at the decision (the sphere then static and clear), and the arm, if it went on,
+    # reaches the sphere within the recheck interval.
+    assert ranked[0] and any(touching)
+    # Never ranked above the hard level on a tick the arm would touch the sphere as seen, nor
+    # once the sphere has left its envelope.
+    assert not any(r and c for r, c in zip(ranked, touching))
+    left = next(tick for tick in range(len(ranked))
+                if speed * tick * DT > config.deviation + 1e-12)
+    assert not any(ranked[left:])
+
+
+def test_the_certificate_keeps_the_envelope_clear(controller: Controller,
+                                                  middle: np.ndarray) -> None:
+    """An obstacle anywhere within ``deviation`` of its prediction is covered by the bound."""
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    obstacles = _pincer(middle, 0.0)
+    chosen = escape.decide(Q0, np.zeros(6), obstacles)
+    certified = escape.certify(Q0, np.zeros(6), chosen.target, obstacles)
+    assert certified >= 0.0
+    # Both spheres ``deviation`` ahead of their prediction all along (towards the arm): an
+    # exact certificate of that motion holds too.
+    plain = PinchEscape(replace(escape.config, deviation=0.0), controller.robot)
+    ahead = [replace(o, center=o.center + np.sign(o.velocity) * escape.config.deviation)
+             for o in obstacles]
+    assert plain.certify(Q0, np.zeros(6), chosen.target, ahead) >= 0.0
+
+
+def test_an_envelope_holds_only_the_certified_obstacles(controller: Controller,
+                                                        middle: np.ndarray) -> None:
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    deviation = escape.config.deviation
+    assert escape.level(Q0, np.zeros(6), _pincer(middle, 0.0), {'prediction': 1.0}, 0.0,
+                        DT) is not None and escape.verified
+    assert escape.within(_pincer(middle, 0.05), 0.05)
+    drifted = [replace(o, center=o.center + (0.0, 0.5 * deviation, 0.0))
+               for o in _pincer(middle, 0.05)]
+    assert escape.within(drifted, 0.05)
+    assert not escape.within([replace(o, center=o.center + (0.0, 2 * deviation, 0.0))
+                              for o in _pincer(middle, 0.05)], 0.05)
+    # A margin grown by the tracker takes its share of the envelope.
+    assert not escape.within([replace(o, margin=2 * deviation) for o in _pincer(middle, 0.05)],
+                             0.05)
+    stranger = Ellipsoid.sphere(middle + 2.0, 0.1, (0.0, 0.0, 0.0), 'stranger')
+    assert not escape.within(_pincer(middle, 0.05) + [stranger], 0.05)
+    assert escape.within(_pincer(middle, 0.05)[:1], 0.05)

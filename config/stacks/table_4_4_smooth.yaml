@@ -35,11 +35,15 @@
 # whole motion is certified clear of every surface (sampled every `step` s, the motion in
 # between bounded, split down to `verify_step` s; checked again every `recheck` s) is ranked
 # right below `verified_after` instead, above collision_avoidance, and followed exactly (below
-# it, the infeasible hard rows took the joints it needed: seed 59's scene 338). Ranges:
+# it, the infeasible hard rows took the joints it needed: seed 59's scene 338). The certificate
+# holds for every obstacle motion within `deviation` m of the estimate, and every tick each
+# obstacle as observed must lie inside that envelope: the first tick one leaves it (turns,
+# accelerates, its estimate or margin changes; seed 61's scene 249) gives collision_avoidance
+# its rank back for the rest of the escape. Ranges:
 # speed, ramp in (0, 1]; hold, step > 0 s; settle >= 0 s; gain, clear, closing (m/s),
 # switch_margin and the margins >= 0 m; joints: distinct joint indices (3^J candidates);
 # after_level and watch: level names; verified_after: a level name or '' (never above
-# after_level); verify_step, recheck > 0 s.
+# after_level); verify_step, recheck > 0 s; deviation >= 0 m.
 name: table_4_4_smooth
 detour: {after: 0.5, checks_per_tick: 50, max_checks: 20000, speed: 1.0, ramp: 0.5,
          obstacle_margin: 0.05, environment_margin: 0.04, self_margin: 0.015, horizon: 1.0,
@@ -49,7 +53,8 @@ pinch_escape: {after_level: collision_avoidance, watch: [collision_avoidance, pr
                gain: 0.02, clear: 0.05, closing: 0.05, pinch_horizon: 3.0,
                switch_margin: 0.02,
                obstacle_margin: 0.02, environment_margin: 0.02, self_margin: 0.01,
-               verified_after: self_avoidance, verify_step: 0.005, recheck: 0.2}
+               verified_after: self_avoidance, verify_step: 0.005, recheck: 0.2,
+               deviation: 0.01}
 levels:
   - name: safety_bounds
     tasks:
