@@ -68,11 +68,15 @@ envelope is watched every tick:
 * every tick, before the level is ranked, each obstacle as now observed (its ellipsoid grown
   by its tracker margin, the region the tracker says it is in) must lie inside its certified
   envelope: ``|c - (c_0 + v_0 (t - t_0))| + m - m_0 <= deviation`` for the centre c and
-  margin m observed now and c_0, v_0, m_0 those certified at t_0, with the same shape. The
-  first tick on which one does not (an obstacle that turns, accelerates or brakes, an estimate
-  that changes, a margin that grows, a new obstacle) gives the hard level its rank back on
-  that very tick, for the rest of the escape; a recheck that passes makes the obstacles as
-  then observed the new envelope's centre.
+  margin m observed now and c_0, v_0, m_0 those certified at t_0, with the same shape. On
+  the first tick on which one does not (an obstacle that turns, accelerates or brakes, an
+  estimate that changes, a margin that grows, a new obstacle) the rest of the escape is
+  certified again, on that very tick, against the obstacles as now observed (the recheck,
+  brought forward): if that fails the hard level gets its rank back on that tick, for the
+  rest of the escape; a recheck that passes makes the obstacles as then observed the new
+  envelope's centre. (Dropping the escape without that recheck lost seed 61's scene 205: its
+  obstacle 0, moving at 0.15 m/s, was still estimated static at the decision; its velocity
+  known 30 ms later, the escape was still clear of it.)
 
 So no obstacle is ever unguarded outside what the certificate covers: while the escape
 outranks the hard rows, every observation lies inside a certified envelope. The hard rows, like
@@ -81,7 +85,8 @@ tracker's margin (docs/latency_budget.md). The alternatives weighed: keeping the
 the obstacles the escape does not escape above it guards those but not the pinching pair, whose
 estimate can be as wrong, and the escape is then no longer followed exactly, which voids the
 certificate; rechecking the whole certificate every tick costs 10-20 ms a tick, against a
-3.8 ms tick. The envelope costs a few vector norms a tick. The price of ``deviation``: the
+3.8 ms tick. The envelope costs a few vector norms a tick, the recheck runs only on the ticks
+an envelope is left and every ``recheck`` s. The price of ``deviation``: the
 certificate needs that much more room (escapes certified less often), and a smaller envelope is
 left sooner (an obstacle deviating at 3 m/s^2 leaves a 1 cm envelope after 82 ms). With markers
 published between ticks (wall time, 20 Hz), an obstacle's held centre and growing margin take
@@ -347,11 +352,11 @@ class PinchEscape:
                                     self.config.hold, np.array([elapsed]))
             if elapsed < self._times[-1] - self.config.settle and \
                     np.any(np.abs(velocities[0]) > 1e-6):
-                if self.verified and not self.within(obstacles, t):
-                    self.verified = False
-                if self.verified and t - self._checked >= self.config.recheck - 1e-9:
-                    # Against the obstacles as now estimated: a prediction that no longer
-                    # holds gives the hard level its rank back for the rest of the escape.
+                if self.verified and (t - self._checked >= self.config.recheck - 1e-9
+                                      or not self.within(obstacles, t)):
+                    # Against the obstacles as now estimated, at once when one has left its
+                    # envelope: a prediction that no longer holds gives the hard level its
+                    # rank back for the rest of the escape.
                     self._checked = t
                     self.verified = self.certify(self._q0, self._qd0, self._chosen.target,
                                                  obstacles, t - self._start) >= 0.0

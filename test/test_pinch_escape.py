@@ -376,8 +376,10 @@ def test_an_obstacle_leaving_its_estimate_gives_the_hard_level_its_rank_back(
     first fitted velocity is taken as it is, so the estimate may jump from rest to it), seen
     exactly every tick. The arm, on the escape's profile, reaches it at 0.09 s, inside the
     0.2 s recheck: while the certified escape outranks the hard level, no observation may
-    leave the envelope it was certified for, so the escape must lose its rank at the first
-    tick the sphere is more than ``deviation`` from its prediction, long before the contact.
+    leave the envelope it was certified for, so the tick the sphere is more than
+    ``deviation`` from its prediction the escape is certified again against it as now seen,
+    fails (the sphere is then seen coming at the arm's path) and loses its rank, long before
+    the contact.
     """
     robot = controller.robot
     escape = PinchEscape(controller.escape.config, robot)

@@ -37,9 +37,10 @@
 # right below `verified_after` instead, above collision_avoidance, and followed exactly (below
 # it, the infeasible hard rows took the joints it needed: seed 59's scene 338). The certificate
 # holds for every obstacle motion within `deviation` m of the estimate, and every tick each
-# obstacle as observed must lie inside that envelope: the first tick one leaves it (turns,
-# accelerates, its estimate or margin changes; seed 61's scene 249) gives collision_avoidance
-# its rank back for the rest of the escape. Ranges:
+# obstacle as observed must lie inside that envelope: on the first tick one leaves it (turns,
+# accelerates, its estimate or margin changes) the rest is certified again at once against the
+# obstacles as now seen, and if that fails collision_avoidance gets its rank back for the rest
+# of the escape. Ranges:
 # speed, ramp in (0, 1]; hold, step > 0 s; settle >= 0 s; gain, clear, closing (m/s),
 # switch_margin and the margins >= 0 m; joints: distinct joint indices (3^J candidates);
 # after_level and watch: level names; verified_after: a level name or '' (never above
