@@ -53,9 +53,9 @@ its course.
 Obstacles that deviate from their estimate (``deviation``). Ranked above the hard level, a
 certified escape is the only thing between the arm and the obstacles, so its certificate must
 hold for every motion the obstacles can make while it is in force, not only for their
-estimate (seed 61's scene 249: an escape certified against the estimate, an obstacle whose
-estimate changed under way unguarded until the next recheck, the upper arm touched,
-bench/results/escape_s8.md). Certifying against every motion the tracker allows over the whole
+estimate: an obstacle that turns or accelerates, or whose estimate is wrong (seed 61's scene
+205: an obstacle moving at 0.15 m/s still estimated static at the decision, its velocity fitted
+30 ms later), was unguarded until the next recheck (bench/results/escape_s8.md). Certifying against every motion the tracker allows over the whole
 escape cannot be done usefully: an estimate may change at the tracker's ``max_acceleration``
 (3 m/s^2, ``hqp_dmp_ros.obstacle_tracker``), 1/2 a t^2 = 1.5 m over the escape's second, and
 the tracker may drop a velocity altogether (static, with its ``deadband`` plus
@@ -90,8 +90,8 @@ an envelope is left and every ``recheck`` s. The price of ``deviation``: the
 certificate needs that much more room (escapes certified less often), and a smaller envelope is
 left sooner (an obstacle deviating at 3 m/s^2 leaves a 1 cm envelope after 82 ms). With markers
 published between ticks (wall time, 20 Hz), an obstacle's held centre and growing margin take
-up to 2 |v| age of the envelope (4 cm at 0.4 m/s, 50 ms): there the escape drops back sooner
-(never later).
+up to 2 |v| age of the envelope (4 cm at 0.4 m/s, 50 ms): there envelopes are left, and the
+escape rechecked, more often (never later).
 """
 
 from dataclasses import dataclass, fields
