@@ -369,7 +369,7 @@ def _clearance_to_surfaces(robot, obstacles: list, q: np.ndarray) -> float:
 
 def test_an_obstacle_leaving_its_estimate_gives_the_hard_level_its_rank_back(
         controller: Controller, middle: np.ndarray) -> None:
-    """The class of seed 61's scene 249: an obstacle deviates from its estimate under way.
+    """An obstacle deviates from its estimate under way (the class of seed 61's scene 205).
 
     A third sphere (r = 5 cm) stands beside the certified escape's path, estimated static at
     the decision; then it comes at the arm at 1 m/s (the tracker's ``max_obstacle_speed``; its
