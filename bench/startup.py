@@ -17,10 +17,11 @@ without a rebuild). A bare ``python -c pass`` and ``import numpy, pinocchio`` in
 the floor. The node adds rclpy's own start-up (its import and a context, measured here too) to
 these. "node": the ``controller`` executable itself (AOT kernels, wall time, default
 parameters), timed from just before its process is started to the first command this process
-receives on its command topic, while a node of this process publishes UR10 joint states at rest
-at 100 Hz (the node commands once it has two states that agree): issue 17's "controlling within
-3 s of start". The cases are interleaved, ``--repeats`` times (the cold case ``--cold-repeats``
-times, as each takes minutes).
+receives on its command topic, while a node of this process publishes the default robot's joint
+states (its description's joints, at rest at its initial posture) at 100 Hz (the node commands
+once it has two states that agree): issue 17's "controlling within 3 s of start". The cases
+are interleaved, ``--repeats`` times (the cold case ``--cold-repeats`` times, as each takes
+minutes).
 
 Robust under load: every sample waits for its process (or, for the node, for the first command:
 a condition wait, no fixed sleep) up to ``--timeout`` s (``--cold-timeout`` for a cold cache); a
@@ -43,6 +44,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from hqp_controller.jit import aot_in_use, NO_AOT  # noqa: E402
+from hqp_controller.robot_description import load  # noqa: E402
 import numpy as np  # noqa: E402
 from results_file import command_line, machine_line, positive, publish, report_parser  # noqa: E402
 
@@ -62,9 +64,6 @@ rclpy.init()
 rclpy.shutdown()
 """
 FLOOR = {'python -c pass': 'pass', 'import numpy, pinocchio': 'import numpy, pinocchio'}
-#: The UR10's joints, in the order of its joint states.
-JOINTS = ['shoulder_pan_joint', 'shoulder_lift_joint', 'elbow_joint', 'wrist_1_joint',
-          'wrist_2_joint', 'wrist_3_joint']
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
 
 
@@ -101,7 +100,11 @@ def _seconds(code: str, cache_dir: str, timeout: float, aot: bool = True) -> flo
 
 
 class CommandProbe:
-    """A node of this process: publishes joint states at rest, waits for the first command."""
+    """A node of this process: publishes joint states at rest, waits for the first command.
+
+    The joints and the rest posture are those of the node's default robot description
+    (``hqp_controller.robot_description.load()``), so the probe follows a change of it.
+    """
 
     def __init__(self) -> None:
         """Start the node and its executor thread (joint states at 100 Hz of wall time)."""
@@ -114,8 +117,11 @@ class CommandProbe:
         rclpy.init()
         self._node = rclpy.create_node('startup_probe')
         self._publisher = self._node.create_publisher(JointState, '/joint_states', 10)
-        self._state = JointState(name=JOINTS, position=[0.0, -1.2, 1.5, -1.87, -1.57, 0.0],
-                                 velocity=[0.0] * 6, effort=[])
+        # The node's default robot: its joints, at rest at the sim's start.
+        description = load()
+        self._state = JointState(name=list(description.joint_names),
+                                 position=[float(v) for v in description.initial],
+                                 velocity=[0.0] * description.dof, effort=[])
         # Best effort matches a command publisher of either reliability.
         self._node.create_subscription(Float64MultiArray, COMMAND_TOPIC, self._on_command,
                                        qos_profile_sensor_data)

@@ -13,7 +13,6 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 from hqp_controller.urdf import link_triangles, parse_joints, UrdfJoint
 import numpy as np
-from scipy.spatial import ConvexHull
 
 
 @dataclass(frozen=True)
@@ -129,6 +128,9 @@ def refined_triangles(triangles: np.ndarray, spacing: float) -> np.ndarray:
 
 def _hull_vertices(points: np.ndarray) -> np.ndarray:
     """Return the vertices of the points' convex hull (all points when too few or flat)."""
+    # Imported here: scipy.spatial costs about a second of start-up, and only a link fitted
+    # with housings (a robot description without shipped capsules) needs it.
+    from scipy.spatial import ConvexHull
     try:
         return points[ConvexHull(points).vertices]
     except Exception:  # qhull refuses flat or tiny sets: the points themselves then

@@ -26,8 +26,8 @@ import os
 from typing import Any, Mapping, Optional, Tuple, Union
 
 from hqp_controller import shape_distance
+from hqp_controller.yaml_files import safe_load
 import numpy as np
-import yaml
 
 #: The source tree's environment file.
 SOURCE_FILE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config',
@@ -236,7 +236,7 @@ def load(path: Optional[str] = None) -> Environment:
     if not os.path.isfile(path):
         raise ValueError(f'no environment file {path!r}')
     with open(path, encoding='utf-8') as stream:
-        return from_config(yaml.safe_load(stream) or {})
+        return from_config(safe_load(stream) or {})
 
 
 def _padded(shape: Shape) -> np.ndarray:

@@ -38,7 +38,6 @@ from hqp_controller.segment_distance import segment_distance
 from hqp_controller.tasks.self_avoidance import SelfCollisionModel
 # The clearances of collision_avoidance's rows, from its compiled kernel (no rows built).
 from hqp_controller.tasks.sphere_rows import _sphere_clearances
-import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -446,7 +445,5 @@ class FreeSpace:
         distances = model.sphere_gaps()
         fromto = np.zeros(6)
         for pair in np.nonzero(distances <= reach)[0].tolist():
-            ga, gb = int(model.pairs[pair, 0]), int(model.pairs[pair, 1])
-            distances[pair] = mujoco.mj_geomDistance(model.model, model.data, ga, gb,
-                                                     reach + 1e-3, fromto)
+            distances[pair] = model.pair_distance(pair, reach + 1e-3, fromto)
         return distances - self.self_margin

@@ -10,7 +10,7 @@ from typing import Any, List, Mapping, Optional, Sequence
 
 from hqp_controller.robot_description import RobotDescription
 from hqp_controller.stack import Stack
-import yaml
+from hqp_controller.yaml_files import safe_load
 
 #: The source tree's presets.
 PRESET_DIRECTORY = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
@@ -48,7 +48,7 @@ def load_stack(preset: str, overrides: Optional[Mapping[str, Mapping[str, Any]]]
     if path is None:
         raise ValueError(f'no stack preset or file {preset!r}; presets: {presets(directories)}')
     with open(path) as stream:
-        return Stack.from_config(yaml.safe_load(stream), overrides, robot)
+        return Stack.from_config(safe_load(stream), overrides, robot)
 
 
 def presets(directories: Sequence[str] = (PRESET_DIRECTORY,)) -> List[str]:

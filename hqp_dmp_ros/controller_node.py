@@ -419,4 +419,8 @@ def _executable_node() -> ControllerNode:
 
 def main(args: list[str] | None = None) -> None:
     """Run the controller until SIGINT or SIGTERM (``ros2 run hqp_dmp controller``)."""
+    # This process never renders: without an OpenGL backend, importing MuJoCo (for the hull
+    # rows) skips glfw, whose import runs a subprocess (0.1-0.4 s of start-up;
+    # bench/results/startup.md). A user's own MUJOCO_GL is kept.
+    os.environ.setdefault('MUJOCO_GL', 'disable')
     spin_node(_executable_node, args)

@@ -29,28 +29,32 @@ the sim; and ``NEVER_TOUCHING``, pairs that no configuration brings together.
 """
 
 import math
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple, TYPE_CHECKING
 
 from hqp_controller import environment
-from hqp_controller.arm_spec import arm_spec, robot_bodies
 from hqp_controller.jit import compiled
 from hqp_controller.robot_description import load, RobotDescription
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import avoidance_lower, Braking
-import mujoco
 import numpy as np
+
+if TYPE_CHECKING:
+    import mujoco
 
 #: Prefix of the row sources (``self/forearm_link-wrist_2_link``) in the diagnostics.
 SOURCE_PREFIX = 'self/'
-_MODELS: Dict[Tuple[str, str], mujoco.MjModel] = {}
+_MODELS: Dict[Tuple[str, str], 'mujoco.MjModel'] = {}
 
 
-def _robot_model(description: RobotDescription, environment_file: str = '') -> mujoco.MjModel:
+def _robot_model(description: RobotDescription, environment_file: str = '') -> 'mujoco.MjModel':
     """Compile the arm's collision geometry alone (no environment, no obstacle slots), once.
 
     The base sits on the pedestal of ``environment_file`` (the source tree's
     ``config/environment.yaml`` when empty), as in the sim.
     """
+    # MuJoCo (and the MjSpec builder) is imported by the first hull model, not by importing
+    # the tasks: a stack without hull rows never pays its import at start-up.
+    from hqp_controller.arm_spec import arm_spec
     key = (description.name, description.urdf_path, environment_file)
     if key not in _MODELS:
         height = -environment.load(environment_file or None).floor_height()
@@ -70,6 +74,7 @@ def protected_pairs(description: Optional[RobotDescription] = None) -> List[Tupl
     All pairs but neighbours, the pairs the sim does not check either (the description's
     ``self_contact_excluded``) and ``NEVER_TOUCHING``.
     """
+    from hqp_controller.arm_spec import robot_bodies
     description = description or load()
     bodies = robot_bodies(description)
     excluded = {frozenset(pair)
@@ -86,9 +91,13 @@ class SelfCollisionModel:
 
     def __init__(self, description: Optional[RobotDescription] = None,
                  environment_file: str = '') -> None:
+        import mujoco
+        from hqp_controller.arm_spec import robot_bodies
         self.description = description = description or load()
         self.model = _robot_model(description, environment_file)
         self.data = mujoco.MjData(self.model)
+        self._kinematics = mujoco.mj_kinematics
+        self._geom_distance = mujoco.mj_geomDistance
         model = self.model
         if model.njnt != description.dof:
             raise ValueError(f'the collision model has {model.njnt} joints, expected '
@@ -123,7 +132,16 @@ class SelfCollisionModel:
     def update(self, q: np.ndarray) -> None:
         """Place the hulls at ``q`` (n,) rad."""
         self._qpos[:] = q
-        mujoco.mj_kinematics(self.model, self.data)
+        self._kinematics(self.model, self.data)
+
+    def pair_distance(self, pair: int, distmax: float, fromto: np.ndarray) -> float:
+        """Return the signed hull distance of geom pair ``pair`` at the last ``update``, m.
+
+        ``mj_geomDistance``: distances beyond ``distmax`` (m) come back as ``distmax``; the
+        closest points are written to ``fromto`` (6,), world frame, m.
+        """
+        ga, gb = self._pair_list[pair]
+        return self._geom_distance(self.model, self.data, ga, gb, distmax, fromto)
 
     def sphere_gaps(self) -> np.ndarray:
         """Return (P,) lower bounds of the pair distances (bounding-sphere gaps), m."""
@@ -146,12 +164,12 @@ class SelfCollisionModel:
         distances = gaps
         fromto = self._fromto_all
         model, data, pairs = self.model, self.data, self._pair_list
+        geom_distance = self._geom_distance
         distmax = max(reach, 1e-6) + 1e-3
         for pair, gap in enumerate(gaps.tolist()):
             if gap <= reach:
                 ga, gb = pairs[pair]
-                distances[pair] = mujoco.mj_geomDistance(model, data, ga, gb, distmax,
-                                                         fromto[pair])
+                distances[pair] = geom_distance(model, data, ga, gb, distmax, fromto[pair])
         rows = np.empty((len(gaps), self.model.nv))
         _relative_rows(fromto, distances, float(reach), self._geoms, self._joints, self._xaxis,
                        self._xanchor, self._geom_xpos, rows)
