@@ -4,6 +4,7 @@ Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/startup.py [--repeats 3]
                                                              [--output bench/results/startup.md]
+                                                             [--baseline /tmp/base]
 
 Each sample is a fresh ``python -c`` process that imports the controller (which takes every
 kernel of the core from the ahead-of-time module, or compiles or loads it with numba:
@@ -21,7 +22,8 @@ receives on its command topic, while a node of this process publishes the defaul
 states (its description's joints, at rest at its initial posture) at 100 Hz (the node commands
 once it has two states that agree): issue 17's "controlling within 3 s of start". The cases
 are interleaved, ``--repeats`` times (the cold case ``--cold-repeats`` times, as each takes
-minutes).
+minutes). ``--baseline TREE`` times the node and AOT cases of another source tree (its own AOT
+module; this venv) right after this tree's, and reports the ratios of the two.
 
 Robust under load: every sample waits for its process (or, for the node, for the first command:
 a condition wait, no fixed sleep) up to ``--timeout`` s (``--cold-timeout`` for a cold cache); a
@@ -67,21 +69,25 @@ FLOOR = {'python -c pass': 'pass', 'import numpy, pinocchio': 'import numpy, pin
 COMMAND_TOPIC = '/forward_velocity_controller/commands'
 
 
-def _environment(cache_dir: str, aot: bool = True) -> Dict[str, str]:
-    """Return the environment of a sample: ``cache_dir`` as numba's cache, AOT or numba."""
+def _environment(cache_dir: str, aot: bool = True, root: str = ROOT) -> Dict[str, str]:
+    """Return the environment of a sample: ``cache_dir`` as numba's cache, AOT or numba.
+
+    ``root``: the source tree whose modules the sample imports (first on ``PYTHONPATH``).
+    """
     env = {key: value for key, value in os.environ.items()
            if not key.startswith('NUMBA_') and key != NO_AOT}
     env['NUMBA_CACHE_DIR'] = cache_dir
     if not aot:
         env[NO_AOT] = '1'
-    env['PYTHONPATH'] = ROOT
+    env['PYTHONPATH'] = root
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     env.setdefault('OPENBLAS_NUM_THREADS', '1')
     return env
 
 
-def _seconds(code: str, cache_dir: str, timeout: float, aot: bool = True) -> float:
+def _seconds(code: str, cache_dir: str, timeout: float, aot: bool = True,
+             root: str = ROOT) -> float:
     """Wall time of a fresh interpreter running ``code``; inf when it runs over ``timeout`` s.
 
     Raises:
@@ -90,7 +96,7 @@ def _seconds(code: str, cache_dir: str, timeout: float, aot: bool = True) -> flo
     started = time.perf_counter()
     try:
         done = subprocess.run([sys.executable, '-c', code], cwd=cache_dir,
-                              env=_environment(cache_dir, aot), capture_output=True,
+                              env=_environment(cache_dir, aot, root), capture_output=True,
                               timeout=timeout)
     except subprocess.TimeoutExpired:
         return math.inf
@@ -139,7 +145,7 @@ class CommandProbe:
     def _on_command(self, _msg: object) -> None:
         self._received.set()
 
-    def first_command(self, cache_dir: str, timeout: float) -> float:
+    def first_command(self, cache_dir: str, timeout: float, root: str = ROOT) -> float:
         """Seconds from starting the ``controller`` executable to its first command (inf: none).
 
         The process is stopped (SIGINT, then killed if it lingers) before this returns, and
@@ -148,7 +154,8 @@ class CommandProbe:
         executable = os.path.join(os.path.dirname(sys.executable), 'controller')
         self._received.clear()
         started = time.perf_counter()
-        process = subprocess.Popen([executable], cwd=cache_dir, env=_environment(cache_dir),
+        process = subprocess.Popen([executable], cwd=cache_dir,
+                                   env=_environment(cache_dir, root=root),
                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             received = self._received.wait(timeout)
@@ -182,10 +189,16 @@ def _stop(process: subprocess.Popen) -> None:
 
 
 def run(repeats: int, cold_repeats: int, timeout: float, cold_timeout: float,
-        node: bool = True) -> Dict[str, List[float]]:
-    """Time every case ``repeats`` times, each cold case with its own empty cache."""
+        node: bool = True, baseline: Optional[str] = None) -> Dict[str, List[float]]:
+    """Time every case ``repeats`` times, each cold case with its own empty cache.
+
+    With ``baseline`` (another source tree, with its own current AOT module) its node and AOT
+    cases are timed too, each right after this tree's, so that both see the same load.
+    """
     times: Dict[str, List[float]] = {'node': [], 'aot': [], 'warm': [], 'cold': [],
                                      'rclpy init': []}
+    if baseline is not None:
+        times.update({'node (baseline)': [], 'aot (baseline)': []})
     times.update({name: [] for name in FLOOR})
     probe: Optional[CommandProbe] = CommandProbe() if node else None
     try:
@@ -204,8 +217,14 @@ def run(repeats: int, cold_repeats: int, timeout: float, cold_timeout: float,
                                                       aot=False))
                 times['warm'].append(_seconds(FIRST_COMMAND, cache_dir, timeout, aot=False))
                 times['aot'].append(_seconds(FIRST_COMMAND, cache_dir, timeout))
+                if baseline is not None:
+                    times['aot (baseline)'].append(_seconds(FIRST_COMMAND, cache_dir, timeout,
+                                                            root=baseline))
                 if probe is not None:
                     times['node'].append(probe.first_command(cache_dir, timeout))
+                    if baseline is not None:
+                        times['node (baseline)'].append(probe.first_command(
+                            cache_dir, timeout, root=baseline))
                 times['rclpy init'].append(_seconds(RCLPY, cache_dir, timeout))
                 for name, code in FLOOR.items():
                     times[name].append(_seconds(code, cache_dir, timeout))
@@ -228,6 +247,8 @@ def report(times: Dict[str, List[float]], command: str) -> str:
     """Format the timings as the markdown of ``bench/results/startup.md``."""
     labels = {'node': 'controller node: process start to its first command received (target)',
               'aot': 'first command, AOT kernels (make setup)',
+              'node (baseline)': 'controller node, the baseline tree (--baseline)',
+              'aot (baseline)': 'first command, AOT kernels, the baseline tree (--baseline)',
               'warm': 'first command, numba, warm cache',
               'cold': 'first command, numba, cold cache (compiles every kernel)',
               'rclpy init': 'import rclpy + init + shutdown (what a node adds)',
@@ -268,6 +289,15 @@ def report(times: Dict[str, List[float]], command: str) -> str:
         f"added; numba's warm cache {numba_warm:.2f} s) "
         f"| {'yes' if node <= 3.0 else 'no'} |",
         '',
+    ]
+    if times.get('node (baseline)'):
+        lines += ['| this tree / the baseline tree (same run) | median | slowest sample |',
+                  '|---|---|---|']
+        for case in ('node', 'aot'):
+            mine, base = _summary(times[case]), _summary(times[f'{case} (baseline)'])
+            lines.append(f'| {labels[case]} | {mine[0] / base[0]:.2f} | {mine[2] / base[2]:.2f} |')
+        lines.append('')
+    lines += [
         '`make setup` compiles every kernel ahead of time into `hqp_controller/_aot_kernels*.so` '
         '(`python -m hqp_controller.jit`) with a digest of the sources: a process whose sources '
         'match it never imports numba. When a source changed since (or `HQP_DMP_NO_AOT` is set) '
@@ -290,13 +320,23 @@ def main() -> None:
                         help='longest wait for a sample compiling every kernel, s')
     parser.add_argument('--no-node', action='store_true',
                         help='leave out the controller node case (no rclpy in this process)')
+    parser.add_argument('--baseline', default=None,
+                        help='another source tree (e.g. a git worktree of main) whose node and '
+                             "AOT cases are timed beside this one's; it needs its own current "
+                             'AOT module (python -m hqp_controller.jit in it)')
     args = parser.parse_args()
     if not aot_in_use():
         parser.error('the AOT kernels are missing or older than the sources: run make aot '
                      'first (the AOT and node cases would time numba instead)')
+    baseline = os.path.abspath(args.baseline) if args.baseline else None
+    if baseline is not None and subprocess.run(
+            [sys.executable, '-c', 'import sys; from hqp_controller.jit import aot_in_use; '
+             'sys.exit(0 if aot_in_use() else 1)'], cwd=baseline,
+            env=_environment(baseline, root=baseline)).returncode != 0:
+        parser.error(f'the AOT kernels of {baseline} are missing or older than its sources')
     command = command_line(__file__)
     publish(report(run(args.repeats, args.cold_repeats, args.timeout, args.cold_timeout,
-                       not args.no_node), command), args.output)
+                       not args.no_node, baseline), command), args.output)
 
 
 if __name__ == '__main__':
