@@ -33,6 +33,15 @@ UNTRUSTED_AGE = 0.1
 HOLD_FRACTION = 0.25
 
 
+def _norm(vector: np.ndarray) -> float:
+    """Return the length of ``vector`` (3,) exactly as ``np.linalg.norm`` does, sqrt(v . v).
+
+    The same dot product and the same correctly rounded square root, without its Python checks,
+    which cost more than the arithmetic on every pose of every obstacle of two trackers.
+    """
+    return math.sqrt(float(vector.dot(vector)))
+
+
 def _derived(obstacle: Ellipsoid, **values: object) -> Ellipsoid:
     """Return ``obstacle`` with some of centre (3,) m, velocity (3,) m/s, margin m replaced.
 
@@ -262,7 +271,7 @@ class ObstacleTracker:
         """Take a new centre (3,) m stamped after the window's last into the velocity estimate."""
         step = stamp - entry.stamp
         predicted = entry.centers[-1] + entry.velocity * step
-        if np.linalg.norm(center - predicted) > self.deadband + self.max_obstacle_speed * step:
+        if _norm(center - predicted) > self.deadband + self.max_obstacle_speed * step:
             # Faster than any obstacle believed: a re-detection elsewhere, not a velocity.
             entry.times, entry.centers = [stamp], [center]
             entry.velocity = np.zeros(3)
@@ -279,13 +288,13 @@ class ObstacleTracker:
     def _next_velocity(self, entry: _Tracked, fitted: np.ndarray, stamp: float,
                        step: float) -> np.ndarray:
         """Return the estimate (3,) m/s after a fit of ``fitted`` m/s, ``step`` s on."""
-        if float(np.linalg.norm(fitted)) > self.max_obstacle_speed:
+        if _norm(fitted) > self.max_obstacle_speed:
             entry.untrusted_until = stamp + self.velocity_window
             return np.zeros(3)
         if entry.velocity.any():
             change = fitted - entry.velocity
             limit = self.max_acceleration * step
-            norm = float(np.linalg.norm(change))
+            norm = _norm(change)
             return entry.velocity + (change if norm <= limit else change * (limit / norm))
         # The first motion seen: the fit over the window (past the deadband) is the estimate.
         # Ramped up from zero at max_acceleration, a 0.5 m/s obstacle would be taken for
@@ -298,10 +307,12 @@ class ObstacleTracker:
         if len(times) < MIN_SAMPLES or span < MIN_SPAN:
             return np.zeros(3)
         t = np.asarray(times) - times[0]
-        t -= t.mean()
+        # The means as ndarray.mean computes them (the same sum, divided by the count), without
+        # its Python wrapper.
+        t -= np.add.reduce(t) / len(t)
         c = np.asarray(centers)
-        velocity = (t @ (c - c.mean(axis=0))) / float(t @ t)
-        if float(np.linalg.norm(velocity)) * span < self.deadband:
+        velocity = (t @ (c - np.add.reduce(c, axis=0) / len(c))) / float(t @ t)
+        if _norm(velocity) * span < self.deadband:
             return np.zeros(3)
         return velocity
 
@@ -310,12 +321,16 @@ class ObstacleTracker:
 
         Each is at its last pose, with its velocity estimate and the margin its age calls for
         (see the class). While no message is applied and nothing in the set depends on ``now``
-        (no velocity, margin or lifetime running out), the same list is returned again, so that
-        the caller can tell an unchanged set by identity: do not modify it.
+        (no velocity, margin or lifetime running out), or again at the same ``now``, the same
+        list is returned again, so that the caller can tell an unchanged set by identity: do
+        not modify it. (A second call at the same ``now`` with no message between would build
+        equal obstacles: the rest poses it keeps are the ones the first call kept, and the
+        margins and lifetimes are those of the same time. The controller node builds the list
+        when a message arrives and asks again at the tick, in lockstep at the same time.)
         """
         cache = self._cache
         if (self.shortcuts and cache is not None and cache[0] == self._version
-                and cache[1] <= now < cache[2]):
+                and (cache[1] <= now < cache[2] or now == cache[1])):
             return cache[3]
         self._tracked = {k: v for k, v in self._tracked.items()
                          if v.expires is None or v.expires >= now}
@@ -351,7 +366,7 @@ class ObstacleTracker:
             else:
                 entry.held = None
                 velocity = np.zeros(3) if stopped else entry.velocity
-                margin = float(np.linalg.norm(entry.velocity)) * age
+                margin = _norm(entry.velocity) * age
                 valid_until = now
             result.append(_derived(entry.obstacle, velocity=velocity, margin=margin))
         self._cache = (self._version, now, valid_until, result)

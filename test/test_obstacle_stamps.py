@@ -307,3 +307,23 @@ def test_shortcuts_for_repeated_markers_give_exactly_what_refitting_gives() -> N
     assert reused > 100, 'the unchanged set was rebuilt every time'
     assert moving > 50, 'the stream hardly ever gave a velocity or a margin'
     print(f'{reused} lists reused, {moving} of 600 sets with a velocity or a margin')
+
+
+def test_a_moving_set_asked_again_at_the_same_time_is_the_same_list() -> None:
+    # The controller node builds its list when a message arrives and asks again at its tick,
+    # in lockstep at the same time: the second ask returns that list (no rebuild), and it is
+    # exactly what a tracker without shortcuts gives at that time.
+    tracker, reference = ObstacleTracker(), ObstacleTracker(shortcuts=False)
+    velocity = np.array([0.3, -0.1, 0.0])
+    for k in range(20):
+        stamp = 1.0 + k / 20.0
+        for each in (tracker, reference):
+            _send(each, CENTER + velocity * (stamp - 1.0), stamp, stamp)
+        for now in (stamp, stamp + 0.005):
+            first = tracker.obstacles(now)
+            assert tracker.obstacles(now) is first
+            (expected,) = reference.obstacles(now)
+            for field in ('center', 'semi_axes', 'rotation', 'velocity'):
+                assert np.array_equal(getattr(first[0], field), getattr(expected, field))
+            assert first[0].margin == expected.margin
+    assert first[0].velocity.any() and first[0].margin > 0.0
