@@ -4,18 +4,21 @@ Run from the repository root (the environment of ``hqp-dmp sweep``: AMENT_PREFIX
 
     .venv/bin/python bench/sweep_rows.py --seed 47 --out rows.json 160,177,623
     .venv/bin/python bench/sweep_rows.py --seed 59 --jobs 2 --jsonl rows.jsonl 0-299
+    .venv/bin/python bench/sweep_rows.py --seed 62 --robot panda --jsonl panda.jsonl 0-29
 
-Each scene is ``hqp_dmp.sweep._sweep_star((seed, index, duration, stack, 'ur10', settle))``, as
-a ``hqp-dmp sweep`` worker runs it. Every row is saved as its scene ends, so a campaign cut short
-keeps every finished scene and another range of the same seed can run beside it: ``--out``
-rewrites the JSON list of rows (``results.json``'s), ``--jsonl`` appends one row a line. One line
-per scene goes to stdout (bench/results/sweep_goals.md, bench/results/sweep.md).
+Each scene is ``hqp_dmp.sweep._sweep_star((seed, index, duration, stack, robot, settle))``, as
+a ``hqp-dmp sweep --robot ROBOT`` worker runs it (the UR10 by default). Every row is saved as its
+scene ends, so a campaign cut short keeps every finished scene and another range of the same seed
+can run beside it: ``--out`` rewrites the JSON list of rows (``results.json``'s), ``--jsonl``
+appends one row a line. One line per scene goes to stdout (bench/results/sweep_goals.md,
+bench/results/sweep.md).
 """
 
 import argparse
 import json
 import multiprocessing
 
+from hqp_controller.robot_description import DEFAULT_ROBOT, SHIPPED
 from hqp_dmp import sweep
 
 
@@ -35,6 +38,8 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=12.0)
     parser.add_argument('--settle', type=float, default=6.0)
     parser.add_argument('--stack', default='', help="stack preset ('' for the default)")
+    parser.add_argument('--robot', default=DEFAULT_ROBOT, choices=sorted(SHIPPED),
+                        help=f'the arm of every scene (default {DEFAULT_ROBOT})')
     parser.add_argument('--jobs', type=int, default=1, help='worker processes')
     parser.add_argument('--out', help='JSON file for the rows, rewritten after each scene')
     parser.add_argument('--jsonl', help='JSONL file the rows are appended to')
@@ -42,7 +47,8 @@ def main() -> None:
     options = parser.parse_args()
     if not (options.out or options.jsonl):
         parser.error('give --out or --jsonl')
-    tasks = [(options.seed, index, options.duration, options.stack, 'ur10', options.settle)
+    tasks = [(options.seed, index, options.duration, options.stack, options.robot,
+              options.settle)
              for index in _indices(options.indices)]
     rows = []
     with multiprocessing.get_context('spawn').Pool(options.jobs, maxtasksperchild=20) as pool:

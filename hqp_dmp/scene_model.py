@@ -3,6 +3,17 @@
 The ranges and clearances scenes are drawn with, the arm's facts that drawing and classifying
 need (:class:`ArmGeometry`), and the plain records :class:`SceneObstacle`, :class:`Scene` and
 :class:`Classification`.
+
+The ranges are the UR10's. Another arm's scenes are the UR10's scaled to its size: every
+length and speed of what is drawn about the path (obstacle semi-axes ``RADIUS_RANGE``, their
+speeds ``SPEED_RANGE``, the placement offsets of :mod:`hqp_dmp.scenes` and ``MIN_TRAVEL``) is
+multiplied by :attr:`ArmGeometry.scale`, the arm's reach over the UR10's (both measured the
+same way from the robot description, ``hqp_controller.reach.ur10_farthest``). Times stay: a
+scaled scene is the UR10's scene seen through a lens, obstacles crossing the path in the same
+time. Without it the UR3 (reach 0.5 m against 1.34 m) met obstacles of up to 0.35 m, and 23 of
+40 scenes swept its base column (bench/results/sweep_robots.md, session 7). The margins the
+controller keeps (``CLEARANCE``, ``SELF_CLEARANCE``, the stack's) are not scaled: they are the
+same on every arm. The UR10's scale is exactly 1, so its scenes are the same bit for bit.
 """
 
 from dataclasses import dataclass
@@ -81,6 +92,8 @@ class ArmGeometry:
         goal_tool_radius: radius about the goal that must be free (the last capsule's girth).
         elbow: index of the joint whose straight position is singular (kept 0.25 rad away
             from 0), or None.
+        scale: the arm's reach over the UR10's, m/m: the factor of the scene's lengths and
+            speeds (module docstring; exactly 1 for the UR10).
     """
 
     robot: str
@@ -90,10 +103,18 @@ class ArmGeometry:
     column_radius: float
     goal_tool_radius: float
     elbow: int | None
+    scale: float = 1.0
+
+    def scaled(self, values: tuple[float, ...]) -> tuple[float, ...]:
+        """Return UR10 lengths or speeds ``values`` (m, m/s) scaled to this arm."""
+        return tuple(self.scale * value for value in values)
 
 
 def arm_geometry(robot: str = DEFAULT_ROBOT) -> ArmGeometry:
-    """Return the UR10's constants above, or the same facts measured on another shipped arm."""
+    """Return the UR10's constants above, or the same facts measured on another shipped arm.
+
+    The scale is the ratio of the two reaches (``ur10_farthest``); the UR10's own is 1.
+    """
     if robot == DEFAULT_ROBOT:
         return ArmGeometry(robot, SHOULDER, REACH_RANGE, COLUMN_TOP, COLUMN_RADIUS,
                            GOAL_TOOL_RADIUS, 2)
@@ -112,7 +133,8 @@ def arm_geometry(robot: str = DEFAULT_ROBOT) -> ArmGeometry:
                        np.array([0.0, 0.0, top]),
                        float(np.linalg.norm(base[:, :2], axis=1).max()),
                        float(description.segments[-1].radius),
-                       2 if description.joint_names[2] == 'elbow_joint' else None)
+                       2 if description.joint_names[2] == 'elbow_joint' else None,
+                       farthest / ur10_farthest(DEFAULT_ROBOT)[1])
 
 
 @dataclass(frozen=True)

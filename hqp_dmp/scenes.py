@@ -2,7 +2,8 @@
 
 A scene is one run: a start configuration, one goal, 1-6 obstacles (spheres and ellipsoids of
 semi-axes ``RADIUS_RANGE``, static or moving at up to ``MAX_SPEED`` across the path) and a
-controller mode. :func:`generate` draws scene ``i`` of seed ``s`` from its own random stream
+controller mode; on another arm than the UR10 every length and speed drawn about the path is
+scaled by the arm's reach over the UR10's (``ArmGeometry.scale``, :mod:`hqp_dmp.scene_model`). :func:`generate` draws scene ``i`` of seed ``s`` from its own random stream
 (``numpy.random.default_rng([s, i])``), so a scene does not depend on how many are drawn, and
 checks every start and goal against the simulation's own collision geometry (MuJoCo, the
 meshes ``/sim/clearance`` measures):
@@ -95,26 +96,32 @@ def _random_configuration(rng: np.random.Generator, workspace: Workspace) -> np.
 
 
 def _random_obstacle(rng: np.random.Generator, start: np.ndarray, goal: np.ndarray,
-                     travel_time: float) -> SceneObstacle:
-    """Draw an obstacle near the straight start-goal path; a moving one crosses it."""
+                     travel_time: float, geometry: ArmGeometry) -> SceneObstacle:
+    """Draw an obstacle near the straight start-goal path; a moving one crosses it.
+
+    Sizes, speeds and offsets are the UR10's scaled to ``geometry``'s arm.
+    """
+    radii = geometry.scaled(RADIUS_RANGE)
+    # The crossing point's scatter and the static obstacles' stand-off, m on the UR10.
+    scatter, stand_off = geometry.scaled((0.05, 0.1))
     if rng.random() < ELLIPSOID_FRACTION:
-        semi_axes = rng.uniform(*RADIUS_RANGE, size=3)
+        semi_axes = rng.uniform(*radii, size=3)
         orientation = _random_quaternion(rng)
     else:
-        semi_axes = np.full(3, rng.uniform(*RADIUS_RANGE))
+        semi_axes = np.full(3, rng.uniform(*radii))
         orientation = np.array([0.0, 0.0, 0.0, 1.0])
     path = goal - start
     if rng.random() < MOVING_FRACTION:
         s = rng.uniform(0.1, 0.9)
-        crossing = start + s * path + rng.normal(scale=0.05, size=3)
+        crossing = start + s * path + rng.normal(scale=scatter, size=3)
         direction = _unit(rng)
         direction -= (direction @ path) / (path @ path) * path
         direction /= np.linalg.norm(direction)
-        velocity = rng.uniform(*SPEED_RANGE) * direction
+        velocity = rng.uniform(*geometry.scaled(SPEED_RANGE)) * direction
         center = crossing - velocity * (GOAL_TIME + s * travel_time)
     else:
         s = rng.uniform(0.15, 0.85)
-        center = start + s * path + _unit(rng) * rng.uniform(0.0, semi_axes.max() + 0.1)
+        center = start + s * path + _unit(rng) * rng.uniform(0.0, semi_axes.max() + stand_off)
         velocity = np.zeros(3)
     return _obstacle(center, semi_axes, orientation, velocity)
 
@@ -133,9 +140,11 @@ def _random_quaternion(rng: np.random.Generator) -> np.ndarray:
     return quaternion / np.linalg.norm(quaternion)
 
 
-def _goal_obstacle(rng: np.random.Generator, goal: np.ndarray) -> SceneObstacle:
-    """Draw a static obstacle with the goal well inside it."""
-    semi_axes = rng.uniform(max(RADIUS_RANGE[0], 0.1), RADIUS_RANGE[1], size=3)
+def _goal_obstacle(rng: np.random.Generator, goal: np.ndarray,
+                   geometry: ArmGeometry) -> SceneObstacle:
+    """Draw a static obstacle with the goal well inside it (sizes scaled to the arm)."""
+    semi_axes = rng.uniform(*geometry.scaled((max(RADIUS_RANGE[0], 0.1), RADIUS_RANGE[1])),
+                            size=3)
     if rng.random() >= ELLIPSOID_FRACTION:
         semi_axes = np.full(3, semi_axes[0])
     center = goal + _unit(rng) * rng.uniform(0.0, 0.5) * semi_axes.min()
@@ -165,9 +174,9 @@ def _place_obstacles(rng: np.random.Generator, workspace: Workspace, count: int,
     while len(obstacles) < count:
         for _ in range(_ATTEMPTS):
             if goal_inside and not obstacles:
-                obstacle = _goal_obstacle(rng, p_goal)
+                obstacle = _goal_obstacle(rng, p_goal, geometry)
             else:
-                obstacle = _random_obstacle(rng, p_start, p_goal, travel_time)
+                obstacle = _random_obstacle(rng, p_start, p_goal, travel_time, geometry)
             if not _clear_at(workspace, q_start, obstacle, np.zeros(1)):
                 continue
             if not seen_coming(q_start, obstacle, margins.stack, geometry.robot):
@@ -219,13 +228,14 @@ def generate_scene(seed: int, index: int, duration: float = 12.0, stack: str = '
     goal_inside = bool(rng.random() < GOAL_INSIDE_FRACTION)
     count = int(rng.integers(COUNT_RANGE[0], COUNT_RANGE[1] + 1))
     margins = stack_margins(stack, workspace.geometry.robot)
+    (min_travel,) = workspace.geometry.scaled((MIN_TRAVEL,))
     for _ in range(_ATTEMPTS):
         q_start = _random_configuration(rng, workspace)
         q_goal = _random_configuration(rng, workspace)
         start = workspace.set_q(q_start)
         goal = np.round(workspace.set_q(q_goal), 5)
         distance = float(np.linalg.norm(goal - start))
-        if distance < MIN_TRAVEL:
+        if distance < min_travel:
             continue
         if not environment_witness(q_goal, margins, workspace.geometry.robot):
             continue
