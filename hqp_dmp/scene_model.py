@@ -8,12 +8,15 @@ The ranges are the UR10's. Another arm's scenes are the UR10's scaled to its siz
 length and speed of what is drawn about the path (obstacle semi-axes ``RADIUS_RANGE``, their
 speeds ``SPEED_RANGE``, the placement offsets of :mod:`hqp_dmp.scenes` and ``MIN_TRAVEL``) is
 multiplied by :attr:`ArmGeometry.scale`, the arm's reach over the UR10's (both measured the
-same way from the robot description, ``hqp_controller.reach.ur10_farthest``). Times stay: a
-scaled scene is the UR10's scene seen through a lens, obstacles crossing the path in the same
-time. Without it the UR3 (reach 0.5 m against 1.34 m) met obstacles of up to 0.35 m, and 23 of
-40 scenes swept its base column (bench/results/sweep_robots.md, session 7). The margins the
-controller keeps (``CLEARANCE``, ``SELF_CLEARANCE``, the stack's) are not scaled: they are the
-same on every arm. The UR10's scale is exactly 1, so its scenes are the same bit for bit.
+same way from the robot description, ``hqp_controller.reach.ur10_farthest``): 0.71 for the UR5
+and the Panda, 0.44 for the UR3. Times stay: a scaled scene is the UR10's scene seen through a
+lens, obstacles crossing the path in the same time. Without it the UR3 (tool0 at most 0.59 m
+from its shoulder, the UR10's 1.34 m) met obstacles of up to 0.35 m. What is not scaled: the
+margins the controller keeps (``CLEARANCE``, ``SELF_CLEARANCE``, the stack's), the same on
+every arm, and the arm's own base column and the 1.2 m pedestal, measured as they are; the
+UR3's column is 2.4 times as wide for its reach as the UR10's, so about half of its scenes
+still sweep it (bench/results/sweep_robots.md, session 8). The UR10's scale is exactly 1, so its
+scenes are the same bit for bit.
 """
 
 from dataclasses import dataclass

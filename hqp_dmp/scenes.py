@@ -3,7 +3,8 @@
 A scene is one run: a start configuration, one goal, 1-6 obstacles (spheres and ellipsoids of
 semi-axes ``RADIUS_RANGE``, static or moving at up to ``MAX_SPEED`` across the path) and a
 controller mode; on another arm than the UR10 every length and speed drawn about the path is
-scaled by the arm's reach over the UR10's (``ArmGeometry.scale``, :mod:`hqp_dmp.scene_model`). :func:`generate` draws scene ``i`` of seed ``s`` from its own random stream
+scaled by the arm's reach over the UR10's (``ArmGeometry.scale``, :mod:`hqp_dmp.scene_model`).
+:func:`generate` draws scene ``i`` of seed ``s`` from its own random stream
 (``numpy.random.default_rng([s, i])``), so a scene does not depend on how many are drawn, and
 checks every start and goal against the simulation's own collision geometry (MuJoCo, the
 meshes ``/sim/clearance`` measures):

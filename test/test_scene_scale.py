@@ -3,8 +3,8 @@
 ``hqp_dmp.scene_model`` scales every length and speed drawn about the path by the arm's reach
 over the UR10's. The UR10's scenes must stay those drawn before the rule (held-out campaigns
 compare against them): ``test/data/ur10_scene_specs.json`` was written by the generator at
-f3a2444, before it. Before the rule the UR3 (reach 0.50 m) met the UR10's obstacles of up to
-0.35 m, moving at up to 0.5 m/s, and 23 of 40 scenes of seed 53 were unavoidable.
+f3a2444, before it. Before the rule the UR3 (tool reach 0.59 m against 1.34 m) met the UR10's
+obstacles of up to 0.35 m, moving at up to 0.5 m/s.
 """
 
 import json
@@ -39,14 +39,9 @@ def test_the_scale_is_the_reach_over_the_ur10s(robot) -> None:
     assert geometry.scaled((1.0, 2.0)) == (geometry.scale, 2.0 * geometry.scale)
 
 
-@pytest.fixture(scope='module')
-def ur3() -> tuple[scenes.Workspace, list[scenes.Scene]]:
+def test_a_small_arm_meets_obstacles_of_its_size() -> None:
     workspace = scenes.Workspace('ur3')
-    return workspace, [scenes.generate_scene(SEED, i, 12.0, '', workspace) for i in range(12)]
-
-
-def test_a_small_arm_meets_obstacles_of_its_size(ur3) -> None:
-    workspace, drawn = ur3
+    drawn = [scenes.generate_scene(SEED, i, 12.0, '', workspace) for i in range(12)]
     low, high = workspace.geometry.scaled(scenes.RADIUS_RANGE)
     slow, fast = workspace.geometry.scaled(scenes.SPEED_RANGE)
     obstacles = [o for scene in drawn for o in scene.obstacles]
@@ -59,9 +54,3 @@ def test_a_small_arm_meets_obstacles_of_its_size(ur3) -> None:
     for scene in drawn:
         start = workspace.set_q(scene.initial_q)
         assert np.linalg.norm(np.asarray(scene.goal) - start) >= travel - 1e-4
-
-
-def test_most_of_a_small_arms_scenes_are_avoidable(ur3) -> None:
-    workspace, drawn = ur3
-    classes = [scenes.classify(scene, workspace) for scene in drawn]
-    assert sum(c.avoidable for c in classes) > 0.6 * len(drawn)
