@@ -55,10 +55,11 @@ certified escape is the only thing between the arm and the obstacles, so its cer
 hold for every motion the obstacles can make while it is in force, not only for their
 estimate: an obstacle that turns or accelerates, or whose estimate is wrong (seed 61's scene
 205: an obstacle moving at 0.15 m/s still estimated static at the decision, its velocity fitted
-30 ms later), was unguarded until the next recheck (bench/results/escape_s8.md). Certifying against every motion the tracker allows over the whole
-escape cannot be done usefully: an estimate may change at the tracker's ``max_acceleration``
-(3 m/s^2, ``hqp_dmp_ros.obstacle_tracker``), 1/2 a t^2 = 1.5 m over the escape's second, and
-the tracker may drop a velocity altogether (static, with its ``deadband`` plus
+30 ms later), was unguarded until the next recheck (bench/results/escape_s8.md). Certifying
+against every motion the tracker allows over the whole escape cannot be done usefully: an
+estimate may change at the tracker's ``max_acceleration`` (3 m/s^2,
+``hqp_dmp_ros.obstacle_tracker``), 1/2 a t^2 = 1.5 m over the escape's second, and the
+tracker may drop a velocity altogether (static, with its ``deadband`` plus
 ``max_obstacle_speed`` times the age as margin). So the certificate is of an envelope and the
 envelope is watched every tick:
 
