@@ -22,7 +22,7 @@ from dataclasses import dataclass, fields, replace
 import json
 import sys
 import time
-from typing import Any
+from typing import Any, Callable
 
 from contact_scenes import parse_indices
 from dmp_generator.generator import Generator, GeneratorConfig
@@ -114,11 +114,15 @@ def controller_for(scenario: Scenario, stack: str = '',
 
 def run_oracle(seed: int, index: int, stack: str = '',
                task_parameters: dict[str, Any] | None = None,
-               duration: float = 12.0, settle: float = 0.0) -> OracleResult:
+               duration: float = 12.0, settle: float = 0.0,
+               observe: Callable[[float, Controller, Any, bool], bool] | None = None
+               ) -> OracleResult:
     """Run scene ``index`` of ``seed`` with perfect perception (module docstring).
 
     The scene is drawn for ``duration`` s and run for ``duration + settle`` s (the sweep's
-    ``settle_time``: 6 s after a 12 s scene).
+    ``settle_time``: 6 s after a 12 s scene). ``observe(now, controller, output, contact)``, if
+    given, is called after every tick (``contact``: an obstacle contact in its physics steps);
+    returning True ends the run there.
     """
     started = time.monotonic()
     workspace = _workspace()
@@ -155,13 +159,17 @@ def run_oracle(seed: int, index: int, stack: str = '',
             infeasible_from = now
         sim.set_command(output.command)
         sim.set_obstacles(truth)
+        touched = False
         for k in range(substeps):
             sim.step(TIMESTEP)
             least = min(least, sim.clearance())
             if sim.contacts() > 0:
                 steps += 1
+                touched = True
                 if first_contact is None:
                     first_contact = now + (k + 1) * TIMESTEP
+        if observe is not None and observe(now, controller, output, touched):
+            break
     error = float(np.linalg.norm(sim.tool0_pose()[0] - goal))
     escapes = 0 if controller.escape is None else controller.escape.escapes
     return OracleResult(scene.name, scene.mode, classification.avoidable,
