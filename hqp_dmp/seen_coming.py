@@ -3,7 +3,8 @@
 A scene's obstacles appear at t = 0 already moving at full speed. A real cell does not do that:
 an obstacle comes from somewhere, and a detector sees it coming. The controller's guarantee
 (docs/latency_budget.md) is that an avoidance row turns on early enough for the arm to brake:
-at a clearance x <= v_r L + u (2 v_r - u) / (2 a) + safety_distance beyond its margin
+at its stopping distance x <= v_r L + v_r tau + safety_distance beyond its margin, tau =
+min(v_r / (2 a), the braking bound's planning time)
 (``hqp_controller.tasks.braking``), v_r the closing speed, a a quarter of the row's own
 best-case deceleration under the joint acceleration bounds, L the reaction time e (latency +
 dt). An obstacle that *starts* inside that envelope has skipped the part of its approach where

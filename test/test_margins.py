@@ -92,8 +92,9 @@ def test_a_weak_row_turns_on_as_early_as_its_own_deceleration_needs() -> None:
     rule = Braking(np.zeros(6), np.full(6, ACCELERATION), DT, 0.06, MARGIN, qd_max)
     deceleration = BRAKING_SHARE * 0.09 * ACCELERATION
     closing = 0.43 + 0.09 * ACCELERATION * DT
-    top = 0.09 * 2.094
-    on = closing * rule.reaction_time + top * (2.0 * closing - top) / (2.0 * deceleration)
+    # Its stopping distance, planned over at most the broad phase's horizon (2.094 / 5 / 0.25 s).
+    planning = min(closing / (2.0 * deceleration), rule.planning_time)
+    on = closing * (rule.reaction_time + planning)
 
     def lower(x: float) -> float:
         return float(avoidance_lower(np.array([x]), row, np.array([0.43]), 20.0, 0.15,
@@ -104,7 +105,7 @@ def test_a_weak_row_turns_on_as_early_as_its_own_deceleration_needs() -> None:
     assert np.isfinite(lower(0.99 * on + MARGIN))
     assert lower(on + MARGIN + 0.01) == -np.inf
     # Within reach of the broad phase of every task.
-    assert rule.reach(0.15, closing, 0.43) >= on + MARGIN
+    assert rule.reach(0.15, closing, 0.43) >= on + MARGIN - 1e-12
     # A row that moves nothing is left unbounded: nothing can be done about it.
     assert float(avoidance_lower(np.array([0.01]), np.zeros((1, 6)), np.array([0.43]), 20.0,
                                  0.15, rule)[0]) == -np.inf
@@ -190,3 +191,32 @@ def test_seeded_random_moving_sphere_scenes_have_no_contact() -> None:
                           latency=0.05, noise=0.003, seed=number)
         assert result.contact_steps == 0, f'scene {number}: {result.min_clearance:.4f} m'
         assert result.min_clearance > 0.0
+
+
+#: The UR10's joint speed bounds, rad/s.
+UR10_QD_MAX = np.array([2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416])
+
+
+@pytest.mark.parametrize('approach', [0.05, 0.1, 0.2, 0.3])
+def test_a_row_never_turns_on_asking_more_than_one_tick_of_acceleration(approach: float) -> None:
+    # Seed 61's scene 70: a point of the upper arm near the shoulder (0.057 m/rad of shoulder
+    # pan: top speed 0.12 m/s) and an obstacle approaching it at up to 0.3 m/s, faster than the
+    # point can ever move. At the largest clearance where its row is on, the row must ask no
+    # more than the command gives plus one tick of the acceleration bounds: a row that turns on
+    # already beyond that is infeasible the tick it appears, and stays so (the contact of that
+    # scene). The stopping distance of the closing speed gives exactly the command's value.
+    row = np.array([[0.057, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    qdd_max = np.full(6, ACCELERATION)
+    rule = Braking(np.zeros(6), qdd_max, DT, 0.06, MARGIN, UR10_QD_MAX)
+    capability = float(np.abs(row[0]) @ qdd_max)
+
+    def lower(x: float) -> float:
+        return float(avoidance_lower(np.array([x]), row, np.array([approach]), 20.0, 0.15,
+                                     rule)[0])
+
+    clearances = np.arange(0.0, 2.0, 0.0005)
+    on = clearances[np.isfinite([lower(x) for x in clearances])]
+    assert len(on)
+    assert lower(float(on.max())) <= capability * DT + 1e-9
+    # And within the broad phase of every task.
+    assert rule.reach(0.15, approach + capability * DT, approach) >= on.max()

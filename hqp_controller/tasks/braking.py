@@ -32,12 +32,17 @@ class Braking:
     that acceleration. The closing speed allowed at x is the speed v from which a stops within
     x after a reaction time L: v L + v^2 / (2 a) <= x, i.e. v = sqrt((a L)^2 + 2 a x) - a L,
     L = ``reaction_time``. A row closing at v_r next tick (the current closing speed, arm and
-    obstacle, plus one tick of acceleration) turns on at
-    x <= max(activation, v_r L + u (2 v_r - u) / (2 a)) + safety_distance, u = min(v_r, s):
-    the gap closed while the row's point accelerates to the obstacle's speed, or, when the
-    obstacle is faster than the point can ever move, while it reaches its top speed. No floor:
-    a row that barely moves its point (the upper arm at the shoulder, a few cm/rad) plans with
-    the little it can do and turns on that much earlier.
+    obstacle, plus one tick of acceleration) turns on at its stopping distance
+    x <= max(activation, v_r L + v_r tau) + safety_distance, tau = min(v_r / (2 a),
+    ``planning_time``): where the braking curve reaches v_r, so the row never turns on asking
+    more than the command already gives (issue 13's activation >= v^2 / (2 a) + v L + safety).
+    That holds for an obstacle faster than the row's point can ever move (v_r > s) too: such a
+    row once planned with its top speed s, u (2 v_r - u) / (2 a) with u = min(v_r, s), and
+    turned on already binding, above what one tick of acceleration could give (seed 61's scene
+    70, bench/results/contacts61.md). ``planning_time`` bounds tau so that every task's broad
+    phase (``reach``) holds every row that can be on. No floor: a row that barely moves its
+    point (the upper arm at the shoulder, a few cm/rad) plans with the little it can do and
+    turns on that much earlier.
 
     Attributes:
         qd_previous: (n,) previous command, rad/s (this tick's closing speeds).
@@ -46,7 +51,7 @@ class Braking:
         latency: worst age of the joint state the command is computed from plus the command's
             delay to the joints, s.
         safety_distance: clearance kept between surfaces, m.
-        qd_max: (n,) joint speed bounds, rad/s, or None (no top speed: u = v_r).
+        qd_max: (n,) joint speed bounds, rad/s, or None (no top speed: T_top = inf).
     """
 
     qd_previous: np.ndarray
@@ -66,14 +71,39 @@ class Braking:
         """
         return math.e * (self.latency + self.dt)
 
+    @property
+    def _arm_time(self) -> float:
+        """T_arm of ``reach``, s: (max_i |qd_i| / qdd_max_i + dt) / ``BRAKING_SHARE``."""
+        qdd = np.asarray(self.qdd_max, dtype=float)
+        return (float(np.max(np.abs(self.qd_previous) / qdd)) + self.dt) / BRAKING_SHARE
+
+    @property
+    def _top_time(self) -> float:
+        """T_top of ``reach``, s: max_i qd_max_i / qdd_max_i / ``BRAKING_SHARE`` (inf without)."""
+        if self.qd_max is None:
+            return math.inf
+        qdd = np.asarray(self.qdd_max, dtype=float)
+        return float(np.max(np.asarray(self.qd_max, dtype=float) / qdd)) / BRAKING_SHARE
+
+    @property
+    def planning_time(self) -> float:
+        """Longest planning time tau = v_r / (2 a) of a row's turn-on, s: max(T_arm, T_top).
+
+        ``reach`` bounds every turn-on clearance by v_r (L + max(T_arm, T_top)) against a moving
+        obstacle, so a row planned over at most this long is within every task's broad phase.
+        Against a static shape v_r / a <= T_arm already (the closing speed is the arm's own).
+        """
+        return max(self._arm_time, self._top_time)
+
     def reach(self, activation: float, speed: float,
               obstacle_speed: Union[float, np.ndarray] = 0.0) -> Union[float, np.ndarray]:
         """Largest clearance, m, at which any row closing at most at ``speed`` m/s can turn on.
 
-        For every row, u / a <= T_arm = (max_i |qd_i| / qdd_max_i + dt) / ``BRAKING_SHARE``
-        when the closing speed is the arm's own (u <= v_r <= the row's best case times that),
-        and u / a <= s / a <= T_top = max_i qd_max_i / qdd_max_i / ``BRAKING_SHARE`` always, so
-        the turn-on clearance is at most v_r (L + T_arm / 2) against static shapes and
+        For every row, v_r / a <= T_arm = (max_i |qd_i| / qdd_max_i + dt) / ``BRAKING_SHARE``
+        when the closing speed is the arm's own (v_r <= the row's best case times that), and
+        the planning time tau is at most ``planning_time`` = max(T_arm, T_top) always (T_top =
+        max_i qd_max_i / qdd_max_i / ``BRAKING_SHARE``), so the turn-on clearance
+        v_r (L + tau) is at most v_r (L + T_arm / 2) against static shapes and
         v_r (L + max(T_arm, T_top)) against moving ones.
 
         Args:
@@ -81,12 +111,7 @@ class Braking:
             speed: bound of the closing speed, arm and obstacle, m/s.
             obstacle_speed: the obstacles' speeds, m/s (scalar or (O,)): 0 for static shapes.
         """
-        qdd = np.asarray(self.qdd_max, dtype=float)
-        arm = (float(np.max(np.abs(self.qd_previous) / qdd)) + self.dt) / BRAKING_SHARE
-        if self.qd_max is None:
-            top = math.inf
-        else:
-            top = float(np.max(np.asarray(self.qd_max, dtype=float) / qdd)) / BRAKING_SHARE
+        arm, top = self._arm_time, self._top_time
         horizon = np.where(np.asarray(obstacle_speed) > 0.0, max(arm, top), 0.5 * arm)
         on = speed * (self.reaction_time + horizon)
         reach = np.maximum(activation, on) + self.safety_distance
@@ -172,14 +197,12 @@ def avoidance_lower(x: np.ndarray, rows: np.ndarray, normal_velocity: np.ndarray
     deceleration = BRAKING_SHARE * capability
     closing = np.maximum(normal_velocity - product(rows, braking.qd_previous), 0.0)
     closing += capability * braking.dt
-    reachable = closing if braking.qd_max is None else np.minimum(
-        closing, product(magnitudes, braking.qd_max))
     reaction = braking.reaction_time
-    # Turn-on clearance v_r L + u (2 v_r - u) / (2 a); a row that cannot move (a = 0) has
-    # u = 0 and nothing to brake with.
-    planned = np.divide(reachable * (2.0 * closing - reachable), 2.0 * deceleration,
-                        out=np.zeros_like(closing), where=deceleration > 0.0)
-    on = closing * reaction + planned
+    # Turn-on clearance v_r L + v_r tau, tau = min(v_r / (2 a), planning time); a row that
+    # cannot move (a = 0) has nothing to brake with (left unbounded below).
+    planning = np.divide(closing, 2.0 * deceleration, out=np.zeros_like(closing),
+                         where=deceleration > 0.0)
+    on = closing * (reaction + np.minimum(planning, braking.planning_time))
     lag = deceleration * reaction
     # (Rows far beyond reach have x = inf and may have a = 0: their product counts as 0.)
     room = np.multiply(deceleration, np.maximum(x, 0.0), out=np.zeros_like(closing),
