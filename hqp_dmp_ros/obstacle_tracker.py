@@ -69,6 +69,9 @@ class _Tracked:
     static: Ellipsoid | None = None
     #: The pose at rest last handed out for a noisy obstacle (``static`` is rebuilt per pose).
     held: Ellipsoid | None = None
+    #: The newest pose lies more than ``deadband`` from ``static``: a motion the velocity fit
+    #: has not taken yet (set with ``static``).
+    moved: bool = False
     #: The ``conversions.MarkerRecord.geometry`` that ``obstacle`` was built from.
     geometry: tuple[float, ...] = ()
     #: No velocity, and every centre in the window is the last one: a further pose of that same
@@ -113,7 +116,11 @@ class ObstacleTracker:
     ``max_obstacle_speed``, or a pose that jumps farther from the prediction than ``deadband``
     plus ``max_obstacle_speed`` times the stamp step) falls back to static, for
     ``velocity_window`` after it, with a margin of ``deadband`` plus ``max_obstacle_speed`` times
-    its age (at most ``UNTRUSTED_AGE``). An obstacle not refreshed within ``velocity_window`` is
+    its age (at most ``UNTRUSTED_AGE``). So does an obstacle without a velocity whose newest pose
+    lies more than ``deadband`` from its pose at rest: it has started to move and the fit, which
+    needs its displacement over the window past the deadband, lags (at 0.3 m/s the window's
+    mean was 3.6 cm behind with no margin when the first fit came). An obstacle not refreshed
+    within ``velocity_window`` is
     taken to have stopped (publishers of static obstacles often publish only on change): its
     velocity is dropped and its margin stays at what it had grown to.
 
@@ -345,24 +352,28 @@ class ObstacleTracker:
             if not self.estimate_velocity:
                 result.append(entry.obstacle)
                 continue
-            if entry.static is not None and now > entry.untrusted_until:
+            if entry.static is not None and now > entry.untrusted_until and not entry.moved:
                 # Set below, and dropped by any pose that could give a velocity.
                 result.append(entry.static)
                 continue
             age = min(max(now - entry.stamp, 0.0), self.velocity_window)
             stopped = now - entry.stamp > self.velocity_window
-            if now <= entry.untrusted_until:
-                entry.held = None
-                velocity = np.zeros(3)
-                margin = self.deadband + self.max_obstacle_speed * min(age, UNTRUSTED_AGE)
-                valid_until = now
-            elif not entry.velocity.any():
+            if now > entry.untrusted_until and not entry.velocity.any():
                 # Static: the window's mean pose, so that detector noise averages out; the same
                 # object until the next pose, as the obstacle does not change in between.
                 if entry.static is None:
                     entry.static = self._at_rest(entry)
-                result.append(entry.static)
-                continue
+                    entry.moved = _norm(entry.obstacle.center - entry.static.center) > self.deadband
+                if not entry.moved:
+                    result.append(entry.static)
+                    continue
+            if now <= entry.untrusted_until or not entry.velocity.any():
+                # Untrusted, or moving before the fit says so: the newest pose, and a margin of
+                # the fastest obstacle believed over the pose's age (never an extrapolation).
+                entry.held = None
+                velocity = np.zeros(3)
+                margin = self.deadband + self.max_obstacle_speed * min(age, UNTRUSTED_AGE)
+                valid_until = now
             else:
                 entry.held = None
                 velocity = np.zeros(3) if stopped else entry.velocity

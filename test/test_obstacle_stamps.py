@@ -128,6 +128,31 @@ def test_sphere_moving_at_0_3_m_s_stamped_at_20_hz_is_estimated() -> None:
     assert max(errors) < 0.03
 
 
+@pytest.mark.parametrize('rate, latency', [(100.0, 0.01), (30.0, 0.03), (20.0, 0.05)])
+@pytest.mark.parametrize('speed', [0.1, 0.3, 1.0])
+def test_a_start_of_motion_is_covered_before_the_fit_takes_it(
+        rate: float, latency: float, speed: float) -> None:
+    # At rest for 1 s, then off at ``speed``: the fit needs its displacement over the window
+    # past the deadband and lags; the pose handed out meanwhile is the window's mean. Every
+    # tick (100 Hz) the true centre lies within the handed-out sphere grown by its margin, up
+    # to the deadband (a drift below it is no motion) and the travel since the newest pose.
+    tracker = ObstacleTracker()
+    velocity = np.array([0.0, -speed, 0.0])
+    start = 2.0
+    uncovered = []
+    for k in range(int(3.0 * rate)):
+        stamp = 1.0 + k / rate
+        _send(tracker, CENTER + velocity * max(stamp - start, 0.0), stamp, stamp + latency)
+        for now in stamp + latency + np.arange(0.0, 1.0 / rate - 1e-9, 0.01):
+            (obstacle,) = tracker.obstacles(now)
+            truth = CENTER + velocity * max(now - start, 0.0)
+            travel = speed * max(now - max(stamp, start), 0.0)
+            uncovered.append(float(np.linalg.norm(truth - obstacle.center)) - obstacle.margin
+                             - travel)
+    # (Before: the mean lagged the newest pose by up to 3.4 cm at 0.3 m/s, with no margin.)
+    assert max(uncovered) <= tracker.deadband + 1e-9
+
+
 def test_zero_stamp_is_now_and_out_of_order_markers_are_refused() -> None:
     tracker = ObstacleTracker()
     assert _send(tracker, CENTER, 0.0, 5.0) == []
