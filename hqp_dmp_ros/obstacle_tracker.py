@@ -363,7 +363,8 @@ class ObstacleTracker:
                 # object until the next pose, as the obstacle does not change in between.
                 if entry.static is None:
                     entry.static = self._at_rest(entry)
-                    entry.moved = _norm(entry.obstacle.center - entry.static.center) > self.deadband
+                    gap = _norm(entry.obstacle.center - entry.static.center)
+                    entry.moved = gap > self.deadband
                 if not entry.moved:
                     result.append(entry.static)
                     continue
