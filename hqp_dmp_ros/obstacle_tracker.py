@@ -118,10 +118,10 @@ class ObstacleTracker:
     ``velocity_window`` after it, with a margin of ``deadband`` plus ``max_obstacle_speed`` times
     its age (at most ``UNTRUSTED_AGE``). So does an obstacle without a velocity whose newest pose
     lies more than ``deadband`` from its pose at rest: it has started to move and the fit, which
-    needs its displacement over the window past the deadband, lags (at 0.3 m/s the window's
-    mean was 3.6 cm behind with no margin when the first fit came). An obstacle not refreshed
-    within ``velocity_window`` is
-    taken to have stopped (publishers of static obstacles often publish only on change): its
+    needs its displacement over the window past the deadband, lags (at 0.3 m/s and 100 Hz the
+    window's mean, with no margin, was 3.3 cm behind the newest pose). An obstacle not
+    refreshed within ``velocity_window`` is taken to have stopped (publishers of static
+    obstacles often publish only on change): its
     velocity is dropped and its margin stays at what it had grown to.
 
     With ``estimate_velocity`` off (the simulation's ground truth) obstacles are exactly where

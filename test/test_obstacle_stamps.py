@@ -149,7 +149,7 @@ def test_a_start_of_motion_is_covered_before_the_fit_takes_it(
             travel = speed * max(now - max(stamp, start), 0.0)
             uncovered.append(float(np.linalg.norm(truth - obstacle.center)) - obstacle.margin
                              - travel)
-    # (Before: the mean lagged the newest pose by up to 3.4 cm at 0.3 m/s, with no margin.)
+    # (Before: up to 3.3 cm at 0.3 m/s and 5.0 cm at 1 m/s, 100 Hz: the mean, no margin.)
     assert max(uncovered) <= tracker.deadband + 1e-9
 
 
