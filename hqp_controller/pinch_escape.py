@@ -147,6 +147,12 @@ class PinchEscapeConfig:
             the obstacles as they are then.
         deviation: m an obstacle may deviate from its certified prediction while a verified
             escape holds (the certificate's inflation; module docstring).
+        sustained: s the hard level (``after_level``) must stay infeasible, no escape held,
+            before an escape is looked for without a pinch; only a certified one is taken
+            (module docstring).
+        sustained_every: s between two such evaluations while it stays infeasible (the CPU
+            bound); 0: never evaluated without a pinch.
+        tries: how many of those candidates, best first, are certified at most.
     """
 
     after_level: str = 'collision_avoidance'
@@ -169,6 +175,9 @@ class PinchEscapeConfig:
     verify_step: float = 0.005
     recheck: float = 0.1
     deviation: float = 0.01
+    sustained: float = 0.0
+    sustained_every: float = 0.0
+    tries: float = 3.0
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> 'PinchEscapeConfig':
@@ -220,9 +229,12 @@ class PinchEscapeConfig:
             if not getattr(config, name) > 0.0:
                 raise ValueError(f'pinch_escape {name} must be > 0 s, got {getattr(config, name)}')
         for name in ('settle', 'gain', 'clear', 'closing', 'switch_margin', 'obstacle_margin',
-                     'environment_margin', 'self_margin', 'deviation'):
+                     'environment_margin', 'self_margin', 'deviation', 'sustained',
+                     'sustained_every'):
             if not getattr(config, name) >= 0.0:
                 raise ValueError(f'pinch_escape {name} must be >= 0, got {getattr(config, name)}')
+        if config.tries < 1.0 or config.tries != int(config.tries):
+            raise ValueError(f'pinch_escape tries must be a whole number >= 1, got {config.tries}')
         return config
 
 
@@ -315,9 +327,12 @@ class PinchEscape:
         stop = float(np.max(robot.qd_max / self._rate))
         span = config.hold + stop + config.settle
         self._times = np.arange(1, int(math.ceil(span / config.step)) + 1) * config.step
-        #: Escapes taken and evaluations made (counts over the controller's life).
+        #: Escapes taken and evaluations made (counts over the controller's life); of them,
+        #: escapes taken without a pinch and evaluations made for a sustained infeasibility.
         self.escapes = 0
         self.evaluations = 0
+        self.sustained_escapes = 0
+        self.sustained_evaluations = 0
         self.reset()
 
     def reset(self) -> None:
@@ -333,6 +348,10 @@ class PinchEscape:
         self._q0 = np.zeros(self.robot.dof)
         self._qd0 = np.zeros(self.robot.dof)
         self._chosen: Optional[Candidate] = None
+        # Start of the hard level's current infeasible stretch with no escape held (None: it
+        # is feasible), and when it was last evaluated without a pinch.
+        self._infeasible_since: Optional[float] = None
+        self._sustained_at = -math.inf
 
     def level(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
               slacks: Mapping[str, float], t: float, dt: float) -> Optional[Level]:
@@ -347,6 +366,10 @@ class PinchEscape:
             dt: control period, s (the level asks for the profile's velocity a period on).
         """
         previous: Tuple[int, ...] = ()
+        if slacks.get(self.config.after_level, 0.0) <= INFEASIBLE or self._chosen is not None:
+            self._infeasible_since = None
+        elif self._infeasible_since is None:
+            self._infeasible_since = t
         if self._chosen is not None:
             elapsed = t - self._start + dt
             velocities, _ = profile(self._qd0, self._chosen.target, self._rate,
@@ -368,21 +391,41 @@ class PinchEscape:
         if not obstacles or not any(slacks.get(name, 0.0) > INFEASIBLE
                                     for name in self.config.watch):
             return None
+        sustained = self._sustained(t)
+        if sustained:
+            self._sustained_at = t
         chosen = self.decide(q, qd, obstacles, previous)
+        certified = False
+        if chosen is None and sustained:
+            chosen = self.unpinched(q, qd, obstacles)
+            certified = chosen is not None
         if chosen is None:
             return None
         self.escapes += 1
+        self.sustained_escapes += int(certified)
         self.status = ESCAPING
         self.clearance = chosen.clearance
         self._start, self._q0, self._qd0 = t, q.copy(), qd.copy()
         self._chosen = chosen
         self._checked = t
-        self.verified = bool(self.config.verified_after) and \
+        self.verified = certified or bool(self.config.verified_after) and \
             self.certify(q, qd, chosen.target, obstacles) >= 0.0
         self._envelope = (t, _by_name(obstacles))
         velocities, _ = profile(qd, chosen.target, self._rate, self.config.hold,
                                 np.array([dt]))
         return self._rows(velocities[0])
+
+    def _sustained(self, t: float) -> bool:
+        """Whether the hard level's infeasibility at ``t`` s asks for an escape without a pinch.
+
+        It must have lasted ``sustained`` s with no escape held, and the last such evaluation
+        be ``sustained_every`` s ago (the CPU bound: one evaluation per ``sustained_every`` s).
+        """
+        config = self.config
+        return config.sustained_every > 0.0 and bool(config.verified_after) and \
+            self._infeasible_since is not None and \
+            t - self._infeasible_since >= config.sustained - 1e-9 and \
+            t - self._sustained_at >= config.sustained_every - 1e-9
 
     def decide(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
                previous: Tuple[int, ...] = ()) -> Optional[Candidate]:
@@ -408,6 +451,29 @@ class PinchEscape:
                 kept[0].clearance >= brake.clearance + self.config.gain:
             return kept[0]
         return best
+
+    def unpinched(self, q: np.ndarray, qd: np.ndarray,
+                  obstacles: Sequence[Ellipsoid]) -> Optional[Candidate]:
+        """Return a certified escape from (q, qd) with no pinch required, None if none.
+
+        For a sustained infeasibility of the hard level (``_sustained``, module docstring):
+        the candidates that beat braking to rest by ``gain`` are certified, best first, at
+        most ``tries`` of them; the first certified clear is returned.
+
+        Args:
+            q: (n,) joint positions, rad.
+            qd: (n,) joint velocities, rad/s.
+            obstacles: the obstacles, base_link, with their velocities.
+        """
+        self.sustained_evaluations += 1
+        candidates = self.candidates(q, qd, obstacles)
+        brake = next(c for c in candidates if not any(c.directions))
+        better = sorted((c for c in candidates if c.clearance >= brake.clearance + self.config.gain),
+                        key=lambda c: (round(c.clearance, 3), c.mean), reverse=True)
+        for candidate in better[:int(self.config.tries)]:
+            if self.certify(q, qd, candidate.target, obstacles) >= 0.0:
+                return candidate
+        return None
 
     def pinched(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid]) -> bool:
         """Whether braking to rest from (q, qd) lets two obstacles close on a link (docstring).
