@@ -16,16 +16,12 @@ Usage::
 
 import argparse
 from dataclasses import replace
-import os
-import sys
 import time
 from typing import Any, Dict, List
 
+from contact_oracle import run_oracle
+from contact_scenes import parse_indices
 import numpy as np
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from contact_oracle import run_oracle  # noqa: E402
-from contact_scenes import parse_indices  # noqa: E402
 
 DT = 0.01
 KINDS = ('plain', 'decision', 'recheck', 'sustained')

@@ -33,6 +33,9 @@ STACK = os.path.join(ROOT, 'config', 'stacks', 'table_4_4_smooth.yaml')
 SCENE = os.path.join(ROOT, 'test', 'data', 'pincer_sweep_47_0091.yaml')
 #: Three moving ellipsoids converging on the upper arm; seed 59's campaign touched at 3.07 s.
 SCENE_59_0338 = os.path.join(ROOT, 'test', 'data', 'pincer_sweep_59_0338.yaml')
+#: Two moving spheres and a static one on the upper arm and the forearm, no pinch; seed 61's
+#: campaign touched at 4.4 s.
+SCENE_61_0086 = os.path.join(ROOT, 'test', 'data', 'infeasible_sweep_61_0086.yaml')
 Q0 = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
 DT = 0.01
 #: Two spheres closing on the upper arm from above and below at 0.4 m/s for 1.05 s, then
@@ -454,3 +457,70 @@ def test_an_envelope_holds_only_the_certified_obstacles(controller: Controller,
     stranger = Ellipsoid.sphere(middle + 2.0, 0.1, (0.0, 0.0, 0.0), 'stranger')
     assert not escape.within(_pincer(middle, 0.05) + [stranger], 0.05)
     assert escape.within(_pincer(middle, 0.05)[:1], 0.05)
+
+
+#: A hard level's slack well above ``INFEASIBLE`` (m/s), as the controller reports it.
+HARD_INFEASIBLE = {'collision_avoidance': 0.5}
+
+
+def test_a_hard_level_infeasible_without_a_pinch_is_left_by_a_certified_escape(
+        controller: Controller, middle: np.ndarray) -> None:
+    """One sphere coming down on the upper arm: no pinch, the hard level infeasible.
+
+    ``pinched`` needs two obstacles from opposite sides, so the escape used to leave this to
+    the hard rows' least squares (seed 61's scenes 86, 138 and 249:
+    bench/results/infeasible_s9.md); now a candidate certified clear of it is taken and
+    ranked above the hard level. With ``sustained_every`` 0 it is not.
+    """
+    lone = _pincer(middle, 0.0)[:1]
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    assert escape.config.sustained_every > 0.0
+    assert not escape.pinched(Q0, np.zeros(6), lone)
+    assert escape.certify(Q0, np.zeros(6), np.zeros(6), lone) < 0.0
+    level = escape.level(Q0, np.zeros(6), lone, HARD_INFEASIBLE, 0.0, DT)
+    assert level is not None and escape.status == ESCAPING
+    assert escape.verified and escape.sustained_escapes == 1
+    assert escape.certify(Q0, np.zeros(6), escape._chosen.target, lone) >= 0.0
+    off = PinchEscape(replace(escape.config, sustained_every=0.0), controller.robot)
+    assert off.level(Q0, np.zeros(6), lone, HARD_INFEASIBLE, 0.0, DT) is None
+    # Feasible hard rows (the prediction level alone infeasible) ask for no such search.
+    quiet = PinchEscape(controller.escape.config, controller.robot)
+    assert quiet.level(Q0, np.zeros(6), lone, {'prediction': 1.0}, 0.0, DT) is None
+    assert quiet.sustained_evaluations == 0
+
+
+def test_the_search_without_a_pinch_runs_once_every_sustained_every(
+        controller: Controller, middle: np.ndarray) -> None:
+    """Its CPU bound: a sphere too big and fast for any certificate, 1 s of hard infeasibility.
+
+    Nothing is certified, so the hard level stays infeasible with no escape held, and the
+    search (27 candidates and up to ``tries`` certificates, ~0.1 s of CPU:
+    bench/results/infeasible_s9.md) runs on the first tick and then once every
+    ``sustained_every`` s, not on every tick.
+    """
+    config = replace(controller.escape.config, sustained=0.0, sustained_every=0.2)
+    escape = PinchEscape(config, controller.robot)
+    searched = []
+    for tick in range(int(round(1.0 / DT))):
+        t = tick * DT
+        wall = [Ellipsoid.sphere(middle + (0.0, 0.0, 0.9 - 1.0 * t), 0.8, (0.0, 0.0, -1.0),
+                                 'wall')]
+        before = escape.sustained_evaluations
+        assert escape.level(Q0, np.zeros(6), wall, HARD_INFEASIBLE, t, DT) is None
+        if escape.sustained_evaluations != before:
+            searched.append(t)
+    assert searched[0] == 0.0 and len(searched) == 5
+    assert np.all(np.diff(searched) >= config.sustained_every - 1e-9)
+
+
+def test_a_frozen_scene_held_by_three_obstacles_without_a_pinch_stays_clear(tmp_path):
+    """Frozen seed-61 scene 86: main touched at 4.43 s (oracle), the hard level infeasible."""
+    off = _stack(True)
+    off['pinch_escape']['sustained_every'] = 0.0
+    plain = tmp_path / 'off.yaml'
+    plain.write_text(yaml.safe_dump(off))
+    least, steps, _ = _run_frozen_scene(str(plain), 4.6, SCENE_61_0086)
+    assert steps > 0 and least < 0.0
+    least, steps, escapes = _run_frozen_scene('table_4_4_smooth', 4.6, SCENE_61_0086)
+    assert escapes >= 1
+    assert steps == 0 and least > 0.0
