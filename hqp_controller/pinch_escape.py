@@ -97,8 +97,7 @@ escape rechecked, more often (never later).
 A hard level infeasible without a pinch (``sustained``, ``sustained_every``). The hard level
 also stays infeasible where no pinch is: a moving obstacle pressing a link against a static
 one, the pedestal, or the joints the self level holds, two rows asking one joint each way, a
-point an obstacle outruns (seed 61's scenes 86, 138, 249: bench/results/contacts61.md,
-escape_s8.md). Its least squares then spreads the violation over the rows, and the arm
+point an obstacle outruns (seed 61's scenes 86 and 138: bench/results/contacts61.md). Its least squares then spreads the violation over the rows, and the arm
 touches 0.7-2.5 s later; the braking bound covers one row at a time, not their conflict. So
 once the hard level (``after_level``) has been infeasible for ``sustained`` s with no escape
 held, the candidates are evaluated without the pinch test, and the best of them that beat

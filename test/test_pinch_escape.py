@@ -468,7 +468,7 @@ def test_a_hard_level_infeasible_without_a_pinch_is_left_by_a_certified_escape(
     """One sphere coming down on the upper arm: no pinch, the hard level infeasible.
 
     ``pinched`` needs two obstacles from opposite sides, so the escape used to leave this to
-    the hard rows' least squares (seed 61's scenes 86, 138 and 249:
+    the hard rows' least squares (seed 61's scenes 86 and 138:
     bench/results/infeasible_s9.md); now a candidate certified clear of it is taken and
     ranked above the hard level. With ``sustained_every`` 0 it is not.
     """
