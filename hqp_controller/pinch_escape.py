@@ -97,19 +97,20 @@ escape rechecked, more often (never later).
 A hard level infeasible without a pinch (``sustained``, ``sustained_every``). The hard level
 also stays infeasible where no pinch is: a moving obstacle pressing a link against a static
 one, the pedestal, or the joints the self level holds, two rows asking one joint each way, a
-point an obstacle outruns (seed 61's scenes 86 and 138: bench/results/contacts61.md). Its least squares then spreads the violation over the rows, and the arm
-touches 0.7-2.5 s later; the braking bound covers one row at a time, not their conflict. So
-once the hard level (``after_level``) has been infeasible for ``sustained`` s with no escape
-held, the candidates are evaluated without the pinch test, and the best of them that beat
-braking by ``gain`` are certified, best first, at most ``tries``: the first certified clear is
-taken and ranked as any certified escape (above the hard level, its envelope watched every
-tick, rechecked). One not certified is never taken: below the hard level it would only be
-what the infeasible rows leave of it. The search costs about as much as a pinch decision
-(27 candidates and the certificates, ~40-50 plain ticks of CPU), so it runs at most once
-every ``sustained_every`` s while the level stays infeasible (bench/results/infeasible_s9.md).
-``sustained`` is 0 in the default stack: the room to get out goes fast (scene 86, searched
-first 0.2 s into the infeasibility, finds every candidate 3-14 cm into an obstacle's predicted
-placement; searched on its first tick, it takes two certified escapes and touches nothing).
+point an obstacle outruns (seed 61's scenes 86 and 138: bench/results/contacts61.md). Its least
+squares then spreads the violation over the rows, and the arm touches 0.7-2.5 s later; the
+braking bound covers one row at a time, not their conflict. So once the hard level
+(``after_level``) has been infeasible for ``sustained`` s with no escape held, the candidates
+are evaluated without the pinch test, and the best of them that beat braking by ``gain`` are
+certified, best first, at most ``tries``: the first certified clear is taken and ranked as any
+certified escape (above the hard level, its envelope watched every tick, rechecked). One not
+certified is never taken: below the hard level it would only be what the infeasible rows leave
+of it. The search costs about as much as a pinch decision (27 candidates and the certificates,
+~40-50 plain ticks of CPU), so it runs at most once every ``sustained_every`` s while the level
+stays infeasible (bench/results/infeasible_s9.md). ``sustained`` is 0 in the default stack: the
+room to get out goes fast (scene 86, searched first 0.2 s into the infeasibility, finds every
+candidate 3-14 cm into an obstacle's predicted placement; searched on its first tick, it takes
+two certified escapes and touches nothing).
 """
 
 from dataclasses import dataclass, fields
