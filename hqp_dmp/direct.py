@@ -18,13 +18,16 @@ transient-local publisher's last messages go to a transient-local subscription m
 same message object goes to every subscriber (no copy): subscribers must not change what they
 receive, and a publisher must not change a message it published before the next control cycle
 (every message of the lockstep graph is taken within its cycle). Raw subscriptions (the
-recorder's) get the CDR bytes, serialized once per message by ``rmw_serialize`` (a raw callback
-with a true ``takes_message`` attribute, the controller's ``/obstacles`` reader, gets the message
-itself: the same markers without a serialization per message), and the message
+recorder's) get the CDR bytes, serialized once per message by ``rmw_serialize``, and the message
 info with the publish time as source timestamp, so the recorder writes the messages of the DDS
 graph through the same MCAP writer (``rmw_serialize`` sizes its buffer by an estimate, which can
 leave up to a few bytes after the CDR data that a DDS take does not have; CDR readers ignore
-them).
+them). A callback with a ``direct_convert`` attribute (a function of the message, the same
+function object for every callback that reads the same thing) gets what that function returns
+instead, computed once per publication for all such callbacks: the controller's and the DMP
+node's ``/obstacles`` readers both take ``conversions.marker_records`` of one MarkerArray,
+which their own paths (the CDR reader, the tracker's ``apply``) give them on DDS, without a
+serialization or a second conversion per message.
 
 The real entities stay discoverable: a direct run in another process on the same
 ``ROS_DOMAIN_ID`` shows up in this one's graph queries (the controller then reports other
@@ -78,10 +81,12 @@ class Inbox:
         raw: the callback takes CDR bytes (``create_subscription(..., raw=True)``).
         callback: the subscription's callback.
         msg_type: the message class.
+        convert: the callback's ``direct_convert`` (what it takes instead of the message), or
+            None.
     """
 
     __slots__ = ('subscription', 'queue', 'with_info', 'raw', 'callback', 'msg_type',
-                 'takes_message')
+                 'convert')
 
     def __init__(self, subscription: Subscription) -> None:
         """Make an empty queue for ``subscription``."""
@@ -93,14 +98,20 @@ class Inbox:
         self.raw = bool(subscription.raw)
         self.callback = subscription.callback
         self.msg_type = subscription.msg_type
-        #: A raw callback that also reads the message object (its ``takes_message`` attribute,
-        #: e.g. the controller's obstacle reader): handed the message, not serialized for it.
-        self.takes_message = self.raw and bool(getattr(self.callback, 'takes_message', False))
+        self.convert: Callable[[Any], Any] | None = getattr(self.callback, 'direct_convert',
+                                                            None)
 
     def take(self) -> None:
         """Run the callback on the oldest queued message (there must be one)."""
         message, info = self.queue.popleft()
-        if self.raw and not self.takes_message:
+        if self.convert is not None:
+            if isinstance(message, Publication):
+                message = message.converted(self.convert)
+            else:
+                if isinstance(message, bytes):
+                    message = deserialize_message(message, self.msg_type)
+                message = self.convert(message)
+        elif self.raw:
             if not isinstance(message, bytes):
                 message = serialize_message(message)
         elif isinstance(message, bytes):
@@ -109,6 +120,30 @@ class Inbox:
             self.callback(message, info)
         else:
             self.callback(message)
+
+
+class Publication:
+    """One published message queued for the callbacks with a ``direct_convert``.
+
+    Each conversion is computed at the first take that asks for it, and the later takes of the
+    same publication share it (the message itself is never changed, as every subscriber of the
+    bus gets the same object anyway).
+    """
+
+    __slots__ = ('message', '_converted')
+
+    def __init__(self, message: Any) -> None:
+        """Hold ``message``, nothing converted yet."""
+        self.message = message
+        self._converted: dict[Callable[[Any], Any], Any] = {}
+
+    def converted(self, convert: Callable[[Any], Any]) -> Any:
+        """Return ``convert(message)``, computed once."""
+        try:
+            return self._converted[convert]
+        except KeyError:
+            value = self._converted[convert] = convert(self.message)
+            return value
 
 
 def takes_info(callback: Callable) -> bool:
@@ -171,11 +206,14 @@ class Bus:
             self.published += 1
             if history is not None:
                 history.append((msg, info))
-            data = None
+            data = shared = None
             for inbox, requested in routes:
                 if not _policies_match(offered, requested):
                     continue
-                if inbox.raw and not inbox.takes_message and not isinstance(msg, bytes):
+                if inbox.convert is not None and not isinstance(msg, bytes):
+                    shared = Publication(msg) if shared is None else shared
+                    inbox.queue.append((shared, info))
+                elif inbox.raw and not isinstance(msg, bytes):
                     # Serialized once, at publish time, as DDS does.
                     data = serialize_message(msg) if data is None else data
                     inbox.queue.append((data, info))

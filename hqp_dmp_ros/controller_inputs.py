@@ -192,7 +192,7 @@ class ControllerInputs:
                 return
         self.get_logger().info(f'goal {np.round(position, 3).tolist()}')
 
-    def _on_obstacles(self, data: bytes | MarkerArray) -> None:
+    def _on_obstacles(self, data: bytes | MarkerArray | list) -> None:
         # Never under ``_lock``: an executor thread descheduled while holding it would stall the
         # tick. The counters written here have this callback as their only writer, and the tick
         # only tries ``_tracker_lock``, so the loop never waits for an obstacle message.
@@ -214,9 +214,10 @@ class ControllerInputs:
                 self._reject('rejected_obstacles', ValueError(problem))
             self._guard.markers_capped(self._tracker)
 
-    # In direct mode (``hqp_dmp.direct``) the bus hands this raw subscription the published
-    # message itself instead of serializing it for the CDR reader: the same markers.
-    _on_obstacles.takes_message = True
+    # In direct mode (``hqp_dmp.direct``) the bus hands this raw subscription the records of the
+    # published message instead of serializing it for the CDR reader (the same markers),
+    # converted once for this reader and the DMP node's.
+    _on_obstacles.direct_convert = conversions.marker_records
 
     def _current_obstacles(self, now: float) -> list:
         # Never wait for a message being applied: the obstacles of the last tick are as recent.
@@ -254,15 +255,18 @@ class ControllerInputs:
             self._reference = what
 
 
-def _markers_of(data: bytes | MarkerArray) -> tuple[list, int]:
+def _markers_of(data: bytes | MarkerArray | list) -> tuple[list, int]:
     """Return the first ``MAX_MARKERS_PER_MESSAGE`` markers of an obstacle message and its count.
 
-    ``data`` is the serialized message (a DDS take, read without deserializing it) or, handed
-    over in memory, the message (``conversions.marker_records``: the same records).
+    ``data`` is the serialized message (a DDS take, read without deserializing it), the message,
+    or, handed over in memory, the records of all its markers (``conversions.marker_records``:
+    the same records).
 
     Raises:
         ValueError: ``data`` is not a classic CDR MarkerArray (``read_marker_array``).
     """
     if isinstance(data, bytes):
         return read_marker_array(data, MAX_MARKERS_PER_MESSAGE)
+    if isinstance(data, list):
+        return data[:MAX_MARKERS_PER_MESSAGE], len(data)
     return conversions.marker_records(data, MAX_MARKERS_PER_MESSAGE), len(data.markers)

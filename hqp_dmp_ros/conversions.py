@@ -360,12 +360,19 @@ class MarkerRecord(NamedTuple):
 
 
 def marker_records(msg: MarkerArray, limit: int | None = None) -> list[MarkerRecord]:
-    """Return the markers of ``msg`` (the first ``limit``, if given) as ``MarkerRecord`` values."""
+    """Return the markers of ``msg`` (the first ``limit``, if given) as ``MarkerRecord`` values.
+
+    Every field of an rclpy message is a Python property: each is read once, and the stamps'
+    seconds are ``stamp_to_seconds``'s sum written out, since this runs for every marker of
+    every message in the controller and the DMP node.
+    """
     records = []
     for m in msg.markers[:limit]:
-        p, o, s = m.pose.position, m.pose.orientation, m.scale
-        geometry = tuple(float(v) for v in (p.x, p.y, p.z, o.x, o.y, o.z, o.w, s.x, s.y, s.z))
-        records.append(MarkerRecord(m.ns, m.id, m.header.frame_id,
-                                    stamp_to_seconds(m.header.stamp), m.type, m.action,
-                                    geometry, stamp_to_seconds(m.lifetime)))
+        header, pose, s = m.header, m.pose, m.scale
+        p, o, stamp, lifetime = pose.position, pose.orientation, header.stamp, m.lifetime
+        records.append(MarkerRecord(
+            m.ns, m.id, header.frame_id, stamp.sec + stamp.nanosec * 1e-9, m.type, m.action,
+            (float(p.x), float(p.y), float(p.z), float(o.x), float(o.y), float(o.z),
+             float(o.w), float(s.x), float(s.y), float(s.z)),
+            lifetime.sec + lifetime.nanosec * 1e-9))
     return records

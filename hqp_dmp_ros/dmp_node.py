@@ -7,7 +7,9 @@ from the current end-effector position (``/hqp/end_effector``) and streams
 acceleration) at ``rate`` on the node clock, closed on the measured end-effector as §6.3.3 does.
 A new goal mid-motion re-targets the running movement; a goal beyond the arm's reach or inside
 the static environment (the pedestal, below the floor) is refused and counted (``rejected``).
-``/obstacles`` markers feed the coupling terms. All behaviour is in
+``/obstacles`` markers feed the coupling terms; with ``coupling: none`` (read-only, the default)
+nothing reads them, so the node does not subscribe to ``/obstacles`` nor track them (in a
+campaign scene that tracking was a tenth of the run's CPU). All behaviour is in
 ``dmp_generator.generator.Generator``.
 
 With ``orientation`` the tool orientation is planned too (a quaternion DMP on the same phase):
@@ -151,8 +153,10 @@ class DmpNode(Node):
         self._feedback_timeout = float(params['feedback_timeout'])
         self.add_post_set_parameters_callback(self._parameters_set)
         self._generator = _make_generator(params, self._robot)
-        # Capped: thousands of markers in one message would stall this node's timers.
-        self._tracker = CappedTracker(frame_id=self._frame_id)
+        # Capped: thousands of markers in one message would stall this node's timers. None when
+        # the coupling term uses no obstacles (its kind is read-only).
+        self._tracker = (CappedTracker(frame_id=self._frame_id)
+                         if params['coupling'] != 'none' else None)
         self._feedback: np.ndarray | None = None
         self._feedback_orientation: np.ndarray | None = None
         self._pending_orientation: np.ndarray | None = None
@@ -176,7 +180,9 @@ class DmpNode(Node):
                                      GOAL_QOS)
         self.create_subscription(PoseStamped, '/hqp/end_effector',
                                  self._guarded(self._on_feedback), 10)
-        self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles), 10)
+        if self._tracker is not None:
+            self.create_subscription(MarkerArray, '/obstacles', self._guarded(self._on_obstacles),
+                                     10)
         self.create_timer(1.0 / float(params['rate']), self._guarded(self._on_tick))
         self.get_logger().info(
             f'DMP generator: demonstration {params["demo"]!r}, '
@@ -258,9 +264,14 @@ class DmpNode(Node):
         self._feedback_time = self._now()
         self._start_pending()
 
-    def _on_obstacles(self, msg: MarkerArray) -> None:
-        for problem in self._tracker.apply(msg, self._now()):
+    def _on_obstacles(self, msg: MarkerArray | list) -> None:
+        # In direct mode (``hqp_dmp.direct``) the bus hands over the message's records, converted
+        # once for this reader and the controller's: what ``apply`` reads of the message.
+        records = msg if isinstance(msg, list) else conversions.marker_records(msg)
+        for problem in self._tracker.apply_records(records, self._now()):
             self._reject('obstacles', ValueError(problem))
+
+    _on_obstacles.direct_convert = conversions.marker_records
 
     def _start_pending(self) -> None:
         if self._pending_goal is None:
@@ -290,7 +301,8 @@ class DmpNode(Node):
                  and now - self._feedback_time <= self._feedback_timeout)
         feedback = self._feedback if fresh else None
         feedback_orientation = self._feedback_orientation if fresh else None
-        self._generator.set_obstacles(self._tracker.obstacles(now))
+        if self._tracker is not None:
+            self._generator.set_obstacles(self._tracker.obstacles(now))
         position, velocity, acceleration = self._generator.step(feedback, now,
                                                                 feedback_orientation)
         stamp = self.get_clock().now().to_msg()

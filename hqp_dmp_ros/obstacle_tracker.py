@@ -5,7 +5,6 @@ recording through one. Stamps, windows and margins: docs/latency_budget.md.
 """
 
 import bisect
-import copy
 from dataclasses import dataclass, field
 import math
 from typing import Sequence
@@ -46,9 +45,13 @@ def _derived(obstacle: Ellipsoid, **values: object) -> Ellipsoid:
     """Return ``obstacle`` with some of centre (3,) m, velocity (3,) m/s, margin m replaced.
 
     The values come from poses ``Ellipsoid`` has already validated, so its checks (which cost
-    more than the rest of a tick's obstacle handling) are not run again.
+    more than the rest of a tick's obstacle handling) are not run again. The copy is what
+    ``copy.copy`` makes of a frozen dataclass (a new instance of the class, its ``__dict__``
+    copied), without ``copy``'s dispatch and ``__reduce_ex__`` round, which cost more than the
+    copy on every moving obstacle of every message and tick of two trackers.
     """
-    derived = copy.copy(obstacle)
+    derived = object.__new__(type(obstacle))
+    derived.__dict__.update(obstacle.__dict__)
     for name, value in values.items():
         object.__setattr__(derived, name, np.ascontiguousarray(value, dtype=float)
                            if name != 'margin' else float(value))

@@ -74,6 +74,55 @@ def test_direct_mode_with_moving_obstacles_sends_the_dds_commands() -> None:
     _assert_same_run(dds, direct)
 
 
+def test_direct_mode_with_a_dmp_coupling_sends_the_dds_commands() -> None:
+    # With an obstacle coupling the DMP node reads /obstacles too: the bus converts each
+    # MarkerArray once for it and the controller (``direct_convert``), which on DDS take the
+    # message each by their own path (the DMP node deserialized, the controller's CDR reader).
+    job = prepare_scene(0, 1, 2.0)
+    job['scenario']['dmp']['coupling'] = 'dynamic_potential'
+    coupled = Scenario.from_dict(job['scenario'])
+    dds = run(coupled, record=False, duration=1.0)
+    direct = run(coupled, record=False, duration=1.0, direct=True)
+    assert dds['command_count'] == direct['command_count'] == 98
+    _assert_same_run(dds, direct)
+
+
+def test_bus_converts_a_publication_once_for_the_callbacks_sharing_a_conversion(
+        context: Context) -> None:
+    bus = Bus()
+    node = direct_class(Node)('convert_test', bus=bus, context=context)
+    try:
+        converted: list[float] = []
+
+        def halve(message: Float64) -> list[float]:
+            converted.append(message.data)
+            return [message.data / 2.0]
+
+        got: dict[str, list] = {'typed': [], 'raw': [], 'plain': []}
+
+        def typed(values: list[float]) -> None:
+            got['typed'].append(values)
+
+        def raw(values: list[float]) -> None:
+            got['raw'].append(values)
+
+        typed.direct_convert = raw.direct_convert = halve
+        node.create_subscription(Float64, '/x', typed, 10)
+        node.create_subscription(Float64, '/x', raw, 10, raw=True)
+        node.create_subscription(Float64, '/x', lambda m: got['plain'].append(m), 10, raw=True)
+        publisher = node.create_publisher(Float64, '/x', 10)
+        publisher.publish(Float64(data=3.0))
+        publisher.publish(Float64(data=5.0))
+        assert DirectLoop(bus, [node]).drain() == 6
+        assert converted == [3.0, 5.0], 'one conversion per publication'
+        assert got['typed'] == got['raw'] == [[1.5], [2.5]]
+        assert got['typed'][0] is got['raw'][0], 'the converted value is shared'
+        # A raw reader without a conversion still gets the CDR bytes.
+        assert got['plain'] == [serialize_message(Float64(data=v)) for v in (3.0, 5.0)]
+    finally:
+        node.destroy_node()
+
+
 def test_lockstep_executor_sends_the_commands_of_rclpys_executor(scenario: Scenario) -> None:
     reference = run(scenario, record=False, duration=1.5, executor='rclpy')
     lean = run(scenario, record=False, duration=1.5)
