@@ -78,7 +78,8 @@ def test_direct_mode_with_a_dmp_coupling_sends_the_dds_commands() -> None:
     # With an obstacle coupling the DMP node reads /obstacles too: the bus converts each
     # MarkerArray once for it and the controller (``direct_convert``), which on DDS take the
     # message each by their own path (the DMP node deserialized, the controller's CDR reader).
-    job = prepare_scene(0, 1, 2.0)
+    job = prepare_scene(0, 2, 2.0)
+    assert job['scene']['mode'] == 'tracking' and job['scene']['moving'] >= 2
     job['scenario']['dmp']['coupling'] = 'dynamic_potential'
     coupled = Scenario.from_dict(job['scenario'])
     dds = run(coupled, record=False, duration=1.0)

@@ -15,7 +15,7 @@ from rclpy.context import Context
 
 @pytest.fixture
 def context() -> Iterator[Context]:
-    """A context of its own, shut down after the test."""
+    """Make an rclpy context of the test's own, shut down afterwards."""
     context = Context()
     rclpy.init(args=[], context=context)
     try:
