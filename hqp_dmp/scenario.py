@@ -32,7 +32,7 @@ Every key is checked on load; an error names the file and the key.
 from dataclasses import dataclass, field
 import math
 import os
-from typing import Any
+from typing import Any, NamedTuple
 
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import DEFAULT_ROBOT, load
@@ -109,6 +109,13 @@ class GoalEvent:
     position: np.ndarray
 
 
+class Motion(NamedTuple):
+    """Where a scenario obstacle is at one time: ``center`` (3,) m, ``velocity`` (3,) m/s."""
+
+    center: np.ndarray
+    velocity: np.ndarray
+
+
 @dataclass(frozen=True)
 class ScenarioObstacle:
     """An ellipsoid that appears, may move, and may vanish.
@@ -145,6 +152,16 @@ class ScenarioObstacle:
 
     def at(self, t: float) -> Ellipsoid:
         """Return the obstacle at time ``t`` (s): centre (3,) m and velocity (3,) m/s then."""
+        motion = self.motion(t)
+        return Ellipsoid(center=motion.center, semi_axes=self.semi_axes, rotation=self.rotation,
+                         velocity=motion.velocity, name=f'{OBSTACLE_NS}/{self.marker_id}')
+
+    def motion(self, t: float) -> 'Motion':
+        """Return the centre (3,) m and velocity (3,) m/s at time ``t`` (s), as ``at`` has them.
+
+        Without the ``Ellipsoid`` (whose checks cost more than the motion): for the scenario
+        user, which needs only the centre of every moving obstacle on every tick.
+        """
         times = [k[0] for k in self.keyframes]
         if len(times) == 1:
             dt = max(t - self.appear, 0.0)
@@ -160,8 +177,7 @@ class ScenarioObstacle:
                 (t0, c0), (t1, c1) = self.keyframes[i - 1], self.keyframes[i]
                 velocity = (c1 - c0) / (t1 - t0)
                 center = c0 + velocity * (t - t0)
-        return Ellipsoid(center=center, semi_axes=self.semi_axes, rotation=self.rotation,
-                         velocity=velocity, name=f'{OBSTACLE_NS}/{self.marker_id}')
+        return Motion(center, velocity)
 
 
 def _node_parameters(data: dict[str, Any]) -> dict[str, dict[str, Any]]:

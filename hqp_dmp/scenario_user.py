@@ -3,8 +3,7 @@
 from typing import Any, Callable
 
 from geometry_msgs.msg import PointStamped
-from hqp_controller.obstacles import Ellipsoid
-from hqp_dmp.scenario import Scenario, ScenarioObstacle
+from hqp_dmp.scenario import Motion, Scenario, ScenarioObstacle
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.qos import GOAL_QOS
 from rclpy.node import Node
@@ -56,7 +55,8 @@ class ScenarioUser(Node):
             self.get_logger().info(f'{t:.2f} s: goal {goal.position.tolist()}')
             self._goals_sent += 1
         markers = MarkerArray()
-        # Each obstacle is evaluated at most once per tick (an Ellipsoid validates itself).
+        # Each obstacle's motion is evaluated at most once per tick, without an Ellipsoid (which
+        # validates itself).
         evaluated: dict[int, Any] = {}
         present = []
         for obstacle, moving in zip(self._scenario.obstacles, self._moving):
@@ -67,8 +67,8 @@ class ScenarioUser(Node):
                 if last is None or moving or t - last >= STATIC_REPUBLISH - 1e-9:
                     if last is None:
                         self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} appears')
-                    evaluated[i] = obstacle.at(t)
-                    markers.markers.append(self._marker(evaluated[i], i, stamp))
+                    evaluated[i] = obstacle.motion(t)
+                    markers.markers.append(self._marker(obstacle, evaluated[i], t, stamp))
                     self._published[i] = t
             elif i in self._published and i not in self._deleted:
                 self.get_logger().info(f'{t:.2f} s: obstacle {obstacle.name!r} vanishes')
@@ -82,28 +82,36 @@ class ScenarioUser(Node):
                 self._ground_truth(present)
                 self._truth = truth
 
-    def _marker(self, pose: Ellipsoid, marker_id: int, stamp: Any) -> Marker:
-        """Return the marker of obstacle ``marker_id`` at ``pose``, stamped ``stamp``.
+    def _marker(self, obstacle: ScenarioObstacle, motion: Motion, t: float,
+                stamp: Any) -> Marker:
+        """Return the marker of ``obstacle`` with ``motion`` (at ``t`` s), stamped ``stamp``.
 
         Building a ``Marker`` costs more than the rest of a tick here: each obstacle's is built
-        once and its stamp and position (all that changes: its shape and orientation are the
-        scenario's) are updated in place. That is safe because every message of the lockstep
-        graph is taken within its control cycle (``hqp_dmp.direct``), before the next tick.
+        once (from ``obstacle.at(t)``) and its stamp and position (all that changes: its shape
+        and orientation are the scenario's) are updated in place. That is safe because every
+        message of the lockstep graph is taken within its control cycle (``hqp_dmp.direct``),
+        before the next tick.
         """
+        marker_id = obstacle.marker_id
         marker = self._markers.get(marker_id)
         if marker is None:
-            marker = conversions.ellipsoid_to_marker(pose, marker_id, stamp, ns='scenario')
+            marker = conversions.ellipsoid_to_marker(obstacle.at(t), marker_id, stamp,
+                                                     ns='scenario')
             self._markers[marker_id] = marker
             return marker
         marker.header.stamp = stamp
         position = marker.pose.position
-        position.x, position.y, position.z = pose.center.tolist()
+        position.x, position.y, position.z = motion.center.tolist()
         return marker
 
     @staticmethod
     def obstacle_velocity(obstacle: ScenarioObstacle, t: float, evaluated: dict[int, Any]
                           ) -> tuple[float, ...]:
-        """Return the velocity (m/s) of a present obstacle at ``t`` (``obstacle.at(t)``'s)."""
+        """Return the velocity (m/s) of a present obstacle at ``t`` (``obstacle.at(t)``'s).
+
+        ``evaluated`` holds what is known at ``t`` by marker id: ``obstacle.motion(t)`` or
+        ``obstacle.at(t)`` (both have the ``velocity``).
+        """
         if len(obstacle.keyframes) == 1:
             # As ScenarioObstacle.at, with no Ellipsoid to build.
             return tuple(obstacle.velocity.tolist()) if t >= obstacle.appear else (0.0,) * 3

@@ -67,3 +67,8 @@ def test_scenario_user_velocity_key_is_that_of_the_evaluated_obstacle() -> None:
                 assert ScenarioUser.obstacle_velocity(candidate, float(t), {}) == expected
                 evaluated = {candidate.marker_id: candidate.at(t)}
                 assert ScenarioUser.obstacle_velocity(candidate, float(t), evaluated) == expected
+                motion = candidate.motion(float(t))
+                # The scenario user's markers take the centre of the motion: at(t)'s, bit for bit.
+                assert motion.center.tolist() == candidate.at(t).center.tolist()
+                evaluated = {candidate.marker_id: motion}
+                assert ScenarioUser.obstacle_velocity(candidate, float(t), evaluated) == expected
