@@ -1,7 +1,7 @@
 """The obstacle set of ``/obstacles``: markers by ``ns/id``, stamped poses, velocity estimates.
 
-One tracker is kept by the controller, the DMP node and the sim bridge; the report replays a
-recording through one. Stamps, windows and margins: docs/latency_budget.md.
+One tracker is kept by the controller, the DMP node (with a coupling term) and the sim bridge;
+the report replays a recording through one. Stamps, windows and margins: docs/latency_budget.md.
 """
 
 import bisect
