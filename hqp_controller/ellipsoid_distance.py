@@ -189,11 +189,16 @@ def surface_kernel(point: np.ndarray, center: np.ndarray, rotation: np.ndarray,
 
 
 def _sphere_distance(point: np.ndarray, center: np.ndarray, radius: float) -> EllipsoidDistance:
-    offset = point - center
-    length = norm(offset)
+    # On Python floats, operation by operation as on the arrays: a numpy call per operation
+    # on a 3-vector costs more than its arithmetic.
+    (p0, p1, p2), (c0, c1, c2) = point.tolist(), center.tolist()
+    x, y, z = p0 - c0, p1 - c1, p2 - c2
+    length = math.sqrt(x * x + y * y + z * z)
     # At the centre every surface point is closest: any fixed direction is a valid answer.
-    normal = offset / length if length > 0.0 else np.array([0.0, 0.0, 1.0])
-    return EllipsoidDistance(length - radius, center + radius * normal, normal)
+    x, y, z = (x / length, y / length, z / length) if length > 0.0 else (0.0, 0.0, 1.0)
+    return EllipsoidDistance(length - radius,
+                             np.array([c0 + radius * x, c1 + radius * y, c2 + radius * z]),
+                             np.array([x, y, z]))
 
 
 def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDistance:

@@ -331,8 +331,8 @@ class AdaptiveStream:
         """
         config = self.config
         distances = [where[i].distance for i in members]
-        nearest = members[int(np.argmin(distances))]
         closest = min(distances)
+        nearest = members[distances.index(closest)]  # the first nearest, as np.argmin
         threatening = [i for i in members if where[i].distance < config.danger_distance]
         angle = max(angle_at_obstacle(p_e, anchors[i], p_g) for i in (threatening or [nearest]))
         was_active = any(self._active.get(key, False) for key in member_keys)

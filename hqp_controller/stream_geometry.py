@@ -186,9 +186,14 @@ def angle_at_obstacle(p_e: np.ndarray, p_ob: np.ndarray, p_g: np.ndarray) -> flo
     The points are ``alignment_sine``'s. The angle is in [0, π], rad; π when p_e or p_g
     coincides with p_ob (undefined, treated as blocked so that the stream is not released there).
     """
-    p_e, p_ob, p_g = _points(p_e, p_ob, p_g)
-    a = p_e - p_ob
-    b = p_g - p_ob
-    if norm(a) <= TINY or norm(b) <= TINY:
+    # On Python floats: ``norm``, ``cross`` and ``dot`` of the differences, operation by
+    # operation, without a numpy call per 3-vector.
+    (e0, e1, e2), (o0, o1, o2), (g0, g1, g2) = (
+        np.asarray(point, dtype=float).tolist() for point in (p_e, p_ob, p_g))
+    a0, a1, a2 = e0 - o0, e1 - o1, e2 - o2
+    b0, b1, b2 = g0 - o0, g1 - o1, g2 - o2
+    if (math.sqrt(a0 * a0 + a1 * a1 + a2 * a2) <= TINY
+            or math.sqrt(b0 * b0 + b1 * b1 + b2 * b2) <= TINY):
         return math.pi
-    return math.atan2(norm(cross(a, b)), dot(a, b))
+    c0, c1, c2 = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return math.atan2(math.sqrt(c0 * c0 + c1 * c1 + c2 * c2), a0 * b0 + a1 * b1 + a2 * b2)

@@ -71,6 +71,23 @@ def identity(n: int) -> np.ndarray:
 _IDENTITIES: Dict[int, np.ndarray] = {}
 
 
+def filled(value: float, *shape: int) -> np.ndarray:
+    """Return a fresh C-contiguous float64 array of ``shape`` with every entry ``value``.
+
+    A copy of a kept one: a fraction of ``np.full`` (or ``np.empty`` and ``fill``) per call.
+    """
+    key = (value, shape)
+    template = _FILLED.get(key)
+    if template is None:
+        if len(_FILLED) >= 64:
+            _FILLED.clear()
+        template = _FILLED[key] = np.full(shape, value, dtype=float)
+    return template.copy()
+
+
+_FILLED: Dict[tuple, np.ndarray] = {}
+
+
 #: Default latency of the avoidance rows, s: the oldest joint state the controller node acts on
 #: (``state_timeout``, 50 ms) plus one control period until the command reaches the joints
 #: (docs/latency_budget.md).

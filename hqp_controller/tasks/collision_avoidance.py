@@ -251,6 +251,8 @@ def collision_avoidance(kinematics: Kinematics, obstacles: Sequence[Ellipsoid], 
         moving = moving_subset(obstacles)
         if len(moving):
             blocks += _obstacle_rows(capsules, moving, kappa, dt, activation, braking, horizon)
+    if len(blocks) == 1:
+        return blocks[0]  # a block of (O S) > 0 rows named 'collision_avoidance' already
     return Rows.concatenate(blocks, 'collision_avoidance', n)
 
 
@@ -266,10 +268,19 @@ def _obstacle_rows(capsules: _Capsules, obstacles: ObstacleSet, kappa: float, dt
                    activation: float, braking: Optional[Braking], horizon: float) -> List[Rows]:
     """Rows of the capsules against ``obstacles``: the spheres first, then the ellipsoids.
 
-    When every obstacle is beyond the arm's reach (``ObstacleSet.beyond_arm``, the largest
-    reach of any of them), the rows are the unbounded ones the kernels would give, at once.
+    Spheres alone without braking (every reach ``activation``) go to the kernels at once, whose
+    broad phase leaves the obstacles beyond the arm at one distance each. Otherwise, when every
+    obstacle is beyond the arm's reach (``ObstacleSet.beyond_arm``, the largest reach of any of
+    them), the rows are the unbounded ones the kernels would give, at once.
     """
     n = capsules.start_j.shape[2]
+    gain = kappa / dt
+    if braking is None and obstacles.all_spheres:
+        # Every reach is ``activation``, and the kernels' own broad phase (``sphere_rows``)
+        # gives the unbounded rows of obstacles beyond the arm: no broad phase of the set first.
+        return [sphere_rows(*capsules, (obstacles.centers, obstacles.padded_radii,
+                                        obstacles.velocities),
+                            gain, activation, float(activation), braking, horizon)]
     arm = 0.0 if braking is None else arm_speed(capsules.start_j, capsules.end_j, braking)
     if obstacles.beyond_arm(capsules.starts, capsules.ends, capsules.margins,
                             largest_reach(obstacles.max_speed, arm, activation, braking),
@@ -277,15 +288,8 @@ def _obstacle_rows(capsules: _Capsules, obstacles: ObstacleSet, kappa: float, dt
         count = len(obstacles) * len(capsules.starts)
         return [Rows(_repeated(0.0, count, n), unbounded(count), _repeated(np.inf, count),
                      'collision_avoidance')]
-    gain = kappa / dt
     spheres = obstacles.spheres
     blocks = []
-    if braking is None and obstacles.all_spheres:
-        # Every reach is ``activation``: no per-obstacle array needed.
-        blocks.append(sphere_rows(*capsules, (obstacles.centers, obstacles.padded_radii,
-                                              obstacles.velocities),
-                                  gain, activation, float(activation), braking, horizon))
-        return blocks
     # Per obstacle, the clearance beyond which no row can be on this tick (``Braking.reach``).
     reach = (np.full(len(obstacles), activation) if braking is None
              else obstacle_reaches(obstacles.velocities, arm, activation, braking))

@@ -29,7 +29,7 @@ from hqp_controller.jit import compiled, entry_point, FLAGS, FLOAT, INDICES, INT
 from hqp_controller.robot import Kinematics
 from hqp_controller.shape_distance import closest_row
 from hqp_controller.shipped_robots import UR10_SEGMENTS
-from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
+from hqp_controller.tasks.base import filled, LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import avoidance_lower, Braking, braking_of
 from hqp_controller.tasks.braking import check_latency
 from hqp_controller.tasks.collision_avoidance import capsule_margins
@@ -157,11 +157,8 @@ def _shape_rows(environment: shapes.Environment, kin: Kinematics, plan: _Plan, g
         margins, float(reach), plan.skipped_flat)
     if not near:
         # No row can bind: their directions do not matter, only their -inf bounds.
-        lower = np.empty(size)
-        lower.fill(-np.inf)
-        upper = np.empty(size)
-        upper.fill(np.inf)
-        return Rows(np.zeros((size, n)), lower, upper, 'environment_avoidance')
+        return Rows(filled(0.0, size, n), filled(-np.inf, size), filled(np.inf, size),
+                    'environment_avoidance')
     out = out.reshape(len(kinds), len(margins), 5)
     t, distance, normal = out[:, :, 0], out[:, :, 1], out[:, :, 2:]
     far = distance - margins > reach

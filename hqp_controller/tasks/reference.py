@@ -29,9 +29,18 @@ def trajectory_tracking(position: np.ndarray, jacobian: np.ndarray, target: np.n
         target_velocity: (3,) target velocity p_t', m/s.
         gain: K_t, 1/s.
     """
-    gain = positive(gain, 'tracking gain')
-    desired = np.asarray(target_velocity, dtype=float) + 0.5 * gain * (target - position)
-    return Rows.equality(jacobian, desired, 'tracking')
+    half = 0.5 * positive(gain, 'tracking gain')
+    # On Python floats: the same operations in the same order as on the arrays, without the
+    # cost of a numpy call per operation on three entries.
+    desired = [v + half * (t - p) for v, t, p in zip(_point(target_velocity), _point(target),
+                                                     _point(position))]
+    return Rows(np.asarray(jacobian, dtype=float), np.array(desired), np.array(desired),
+                'tracking')
+
+
+def _point(value: np.ndarray) -> list:
+    """``value`` (3,) as three Python floats (raises unless it has three entries)."""
+    return np.asarray(value, dtype=float).reshape(3).tolist()
 
 
 def goal_attractor(position: np.ndarray, jacobian: np.ndarray, goal: np.ndarray, gain: float,

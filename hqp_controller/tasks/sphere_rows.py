@@ -67,7 +67,9 @@ def sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j
         gains = (prediction_gain(clearances, times, gain, braking) if horizon > 0.0
                  else gain)
         lower = avoidance_lower(clearances, A, normal_velocity, gains, activation, braking)
-        return Rows(A, lower, np.full(count, np.inf), 'collision_avoidance')
+        upper = times  # read above: its buffer serves for the +inf upper bounds
+        upper.fill(np.inf)
+        return Rows(A, lower, upper, 'collision_avoidance')
     # No pair binds: the rows' directions do not matter, only their -inf bounds. Read-only
     # views repeating one value stand for the (O S, n) zeros and the +inf upper bounds, so far
     # obstacles cost one distance each and no memory.
