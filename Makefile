@@ -10,6 +10,12 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 export PYTHONDONTWRITEBYTECODE := 1
 # The controller's matrices are tiny: a threaded OpenBLAS spends milliseconds waking its pool.
 export OPENBLAS_NUM_THREADS := 1
+# The package's own modules, byte-compiled by setup and aot: with PYTHONDONTWRITEBYTECODE (above)
+# no process writes their byte-code, and an editable install has none, so every process would
+# compile each module it imports from source (some 0.3 s of a node's start at load,
+# bench/results/startup.md). A module changed since is compiled from source until the next
+# `make aot` (Python checks each .pyc against its source), never run stale.
+PACKAGES := hqp_controller dmp_generator ur10_sim_bridge hqp_dmp_ros hqp_dmp
 
 .PHONY: setup aot run test bench experiments lint clean
 
@@ -25,12 +31,14 @@ $(STAMP): requirements.txt requirements-test.txt requirements-ray.txt setup.py
 	# changed since the ahead-of-time build; then the AOT module every other process uses.
 	HQP_DMP_NO_AOT=1 $(PY) -c 'import hqp_controller.controller, ur10_sim_bridge.sim'
 	$(PY) -m hqp_controller.jit
+	$(PY) -m compileall -q $(PACKAGES)
 	touch $(STAMP)
 
 # Rebuild the ahead-of-time kernels after a change of hqp_controller/ or ur10_sim_bridge/ (until
 # then every process compiles or loads them with numba instead: correct, slower to start).
 aot: $(STAMP)
 	$(PY) -m hqp_controller.jit
+	$(PY) -m compileall -q $(PACKAGES)
 
 run: $(STAMP)
 	$(VENV)/bin/hqp-dmp run $(SCENARIO)

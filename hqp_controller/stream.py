@@ -149,7 +149,10 @@ def _overlap(a: Ellipsoid, b: Ellipsoid, gap: float) -> bool:
 def _contains(obstacle: Ellipsoid, point: np.ndarray) -> bool:
     """Whether ``point`` is inside or on the surface of ``obstacle``."""
     if obstacle.is_sphere:
-        return norm(point - obstacle.center) <= float(obstacle.semi_axes[0])
+        # ``norm(point - center)`` on Python floats (the same operations).
+        (p0, p1, p2), (c0, c1, c2) = point.tolist(), obstacle.center.tolist()
+        x, y, z = p0 - c0, p1 - c1, p2 - c2
+        return math.sqrt(x * x + y * y + z * z) <= float(obstacle.semi_axes[0])
     local = obstacle.rotation.T @ (point - obstacle.center)
     return norm(local / obstacle.semi_axes) <= 1.0
 
