@@ -15,7 +15,7 @@ from typing import Tuple
 
 from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.vector3 import as_point, norm
+from hqp_controller.vector3 import as_point
 import numpy as np
 
 _NEWTON_ITERATIONS = 60
