@@ -149,7 +149,10 @@ def _overlap(a: Ellipsoid, b: Ellipsoid, gap: float) -> bool:
 def _contains(obstacle: Ellipsoid, point: np.ndarray) -> bool:
     """Whether ``point`` is inside or on the surface of ``obstacle``."""
     if obstacle.is_sphere:
-        return norm(point - obstacle.center) <= float(obstacle.semi_axes[0])
+        # ``norm(point - center)`` on Python floats (the same operations).
+        (p0, p1, p2), (c0, c1, c2) = point.tolist(), obstacle.center.tolist()
+        x, y, z = p0 - c0, p1 - c1, p2 - c2
+        return math.sqrt(x * x + y * y + z * z) <= float(obstacle.semi_axes[0])
     local = obstacle.rotation.T @ (point - obstacle.center)
     return norm(local / obstacle.semi_axes) <= 1.0
 
@@ -331,8 +334,8 @@ class AdaptiveStream:
         """
         config = self.config
         distances = [where[i].distance for i in members]
-        nearest = members[int(np.argmin(distances))]
         closest = min(distances)
+        nearest = members[distances.index(closest)]  # the first nearest, as np.argmin
         threatening = [i for i in members if where[i].distance < config.danger_distance]
         angle = max(angle_at_obstacle(p_e, anchors[i], p_g) for i in (threatening or [nearest]))
         was_active = any(self._active.get(key, False) for key in member_keys)
