@@ -11,6 +11,7 @@ from closed_loop import run_loop, still
 from hqp_controller.controller import Controller
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import UR10Model
+from hqp_controller.rotations import quaternion_matrix
 from hqp_controller.segment_distance import segment_distance
 from hqp_controller.stack_presets import preset_path
 from hqp_controller.tasks.braking import Braking, prediction_gain
@@ -208,3 +209,52 @@ def test_the_swept_rows_alone_are_the_second_block() -> None:
     with pytest.raises(ValueError, match='present'):
         Controller(DEFAULT_STACK, task_parameters={
             'collision_avoidance': {'horizon': 0.0, 'present': False}})
+
+
+#: Seed 67's scene 234 (bench/results/moving67.md): the upper arm raised, six obstacles at
+#: 0.22-0.49 m/s whose paths cross the base's axis 0.3-0.6 m above the shoulder 4-5 s in,
+#: from different sides: (centre, semi-axes or radius, quaternion x y z w or None, velocity).
+CROSSING_Q0 = [2.234107, -1.104031, 2.491664, -2.197678, 2.228681, 2.942319]
+CROSSING = [
+    ((-0.4618, -1.1808, 0.4706), (0.1271, 0.0669, 0.2268), (0.249642, 0.143672, -0.62726,
+                                                            -0.723589), (0.1019, 0.2868, 0.0528)),
+    ((1.3245, -0.3775, -0.5698), 0.0947, None, (-0.3555, 0.1337, 0.3111)),
+    ((-0.5375, 1.7106, 1.7406), 0.1675, None, (0.1282, -0.3886, -0.2608)),
+    ((0.4438, 1.2095, 0.2746), (0.2803, 0.2982, 0.1675), (0.622972, -0.259055, -0.737685,
+                                                          -0.024851), (-0.2763, -0.4108, 0.0172)),
+    ((0.1235, -1.0235, 0.4233), (0.0945, 0.1605, 0.2611), (-0.779726, -0.56019, -0.273442,
+                                                           0.058691), (0.0115, 0.2076, 0.0825)),
+    ((1.4438, -0.2971, -0.3721), 0.139, None, (-0.2849, 0.0708, 0.2335)),
+]
+
+
+def _crossing(t: float) -> list[Ellipsoid]:
+    """The obstacles of ``CROSSING`` at ``t`` s, moving on their lines."""
+    obstacles = []
+    for k, (center, size, quaternion, velocity) in enumerate(CROSSING):
+        at = np.asarray(center) + t * np.asarray(velocity)
+        if quaternion is None:
+            obstacles.append(Ellipsoid.sphere(at, size, velocity, name=f'o{k}'))
+        else:
+            rotation = quaternion_matrix(np.asarray(quaternion))
+            obstacles.append(Ellipsoid(at, np.asarray(size), rotation, velocity, name=f'o{k}'))
+    return obstacles
+
+
+def test_obstacles_crossing_above_the_shoulder_are_seen_in_time() -> None:
+    # The upper arm's points near the shoulder move at 0.06-0.25 m/s at most: the way out is to
+    # lower or turn the whole link, seconds before the obstacles cross the space above the
+    # shoulder. The default stack's prediction level looks that far ahead; with 1 s it sees
+    # them when the upper arm can no longer leave (-12.6 cm there, the tool held still).
+    with open(preset_path(DEFAULT_STACK), encoding='utf-8') as stream:
+        stack = yaml.safe_load(stream)
+    tool = ROBOT.forward(np.array(CROSSING_Q0)).capsule_ends[-1]
+    clear = run_loop(Controller(stack=stack), CROSSING_Q0, still(tool), _crossing, 4.5,
+                     marker_rate=20.0, latency=0.05)
+    assert clear.contact_steps == 0 and clear.min_clearance > 0.0
+    short = copy.deepcopy(stack)
+    (prediction,) = [level for level in short['levels'] if level['name'] == 'prediction']
+    prediction['tasks'][0]['horizon'] = 1.0
+    touched = run_loop(Controller(stack=short), CROSSING_Q0, still(tool), _crossing, 4.5,
+                       marker_rate=20.0, latency=0.05)
+    assert touched.contact_steps > 0

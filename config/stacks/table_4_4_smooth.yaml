@@ -78,14 +78,16 @@ levels:
       # for it: the robot description's environment_excluded (exclude: robot).
       - {type: environment_avoidance, safety_distance: 0.02, activation: 0.15,
          exclude: robot}
-  # Moving obstacles where they will be over the next second (swept volumes,
+  # Moving obstacles where they will be over the next 2.5 s (swept volumes,
   # docs/latency_budget.md): a link in an obstacle's path steps aside early, so two obstacles
-  # closing from opposite sides no longer pinch it. A level of its own below the rows above, so
+  # closing from opposite sides no longer pinch it. 2.5 s, not 1 s: the upper arm's points near
+  # the shoulder move at 0.06-0.25 m/s at most, and an obstacle crossing the space above the
+  # shoulder is left only by lowering or turning the whole link in time (seed 67's scene 234). A level of its own below the rows above, so
   # that this early escape never costs them anything.
   - name: prediction
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
-         activation: 0.15, horizon: 1.0, present: false}
+         activation: 0.15, horizon: 2.5, present: false}
   - name: obstacle_avoidance
     tasks:
       # stall_time: a stream that brings tool0 no closer to the goal for 1 s (circling a cluster

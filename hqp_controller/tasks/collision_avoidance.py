@@ -26,8 +26,9 @@ import numpy as np
 
 #: Prediction horizon of moving obstacles in the default stack's ``prediction`` level, s
 #: (``CollisionAvoidanceTask``'s own default is 0: the thesis's rows); see
-#: docs/latency_budget.md, "Moving obstacles: where they will be".
-HORIZON = 1.0
+#: docs/latency_budget.md, "Moving obstacles: where they will be" (2.5 s: as long as the upper
+#: arm's slow points near the shoulder need to leave an obstacle's path).
+HORIZON = 2.5
 
 
 class CollisionAvoidanceTask(Task):
