@@ -229,7 +229,7 @@ CROSSING = [
 
 
 def _crossing(t: float) -> list[Ellipsoid]:
-    """The obstacles of ``CROSSING`` at ``t`` s, moving on their lines."""
+    """Return the obstacles of ``CROSSING`` at ``t`` s, moving on their lines."""
     obstacles = []
     for k, (center, size, quaternion, velocity) in enumerate(CROSSING):
         at = np.asarray(center) + t * np.asarray(velocity)
