@@ -87,8 +87,8 @@ levels:
   # docs/latency_budget.md): a link in an obstacle's path steps aside early, so two obstacles
   # closing from opposite sides no longer pinch it. 2.5 s, not 1 s: the upper arm's points near
   # the shoulder move at 0.06-0.25 m/s at most, and an obstacle crossing the space above the
-  # shoulder is left only by lowering or turning the whole link in time (seed 67's scene 234). A level of its own below the rows above, so
-  # that this early escape never costs them anything.
+  # shoulder is left only by lowering or turning the whole link in time (seed 67's scene 234).
+  # A level of its own below the rows above, so that this early escape never costs them anything.
   - name: prediction
     tasks:
       - {type: collision_avoidance, tool: true, segments: true, safety_distance: 0.02,
