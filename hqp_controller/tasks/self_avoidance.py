@@ -32,6 +32,7 @@ import math
 from typing import Any, Dict, List, Optional, Tuple, TYPE_CHECKING
 
 from hqp_controller import environment
+from hqp_controller.hull_cover import covered_geoms
 from hqp_controller.jit import compiled
 from hqp_controller.robot_description import load, RobotDescription
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
@@ -104,11 +105,14 @@ class SelfCollisionModel:
                              f'{description.dof}')
         bodies = robot_bodies(description)
         geoms: Dict[str, List[int]] = {name: [] for name in bodies}
+        self._kinematics(model, self.data)
+        # Every geom the sim collides, but those inside a mesh hull of their own link (the UR
+        # arms' 5 mm ee_link box): whatever touches them touches the hull first. The Panda's
+        # finger boxes stick out of the hand's hull (hqp_controller.hull_cover).
+        covered = covered_geoms(model, self.data)
         for geom in range(model.ngeom):
             name = model.body(model.geom_bodyid[geom]).name
-            # The other geoms (ee_link's 5 mm box) lie inside their link's mesh hull: whatever
-            # touches them touches the hull first.
-            if name in geoms and model.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
+            if name in geoms and geom not in covered:
                 geoms[name].append(geom)
         pairs, names = [], []
         for a, b in protected_pairs(description):
