@@ -10,8 +10,9 @@ controller:
     max_iterations: 100         # active-search cap
     kappa: 0.2                  # inequality task gain (Eqs. 3.5, 3.9, 3.11)
     robot: ur10                 # ur10 | ur5 | ur3 | panda | a URDF path (with tool_frame)
-    # acceleration_limit (rad/s^2, Eq. 3.7) and velocity_limits (rad/s) default to the robot
-    # description's: 5 rad/s^2 (MoveIt's UR value) and, for the UR10, the CB3's
+    # acceleration_limits (rad/s^2 per joint, Eq. 3.7; each capped at acceleration_limit) and
+    # velocity_limits (rad/s) default to the robot description's: 5 rad/s^2 at every joint
+    # (MoveIt's UR value; Franka's published limits on the Panda) and, for the UR10, the CB3's
     # [2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416].
     velocity_scale: 1.0         # fraction of velocity_limits used as bounds (Eq. 3.6)
     state_timeout: 0.05         # s: older joint states stop the arm (CB3 publishes at 125 Hz)

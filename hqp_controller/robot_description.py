@@ -12,7 +12,8 @@ A :class:`RobotDescription` is built from a URDF path or the name of a shipped r
   convex hull that MuJoCo collides lies inside it too. A link's capsule covers the geometry of
   the links fixed to it (or to it through a joint that is not controlled, e.g. the Panda's
   fingers), as the simulation welds them to it.
-- No arm publishes acceleration limits: ``DEFAULT_ACCELERATION_LIMIT`` is the one default.
+- A URDF has no acceleration limits: a shipped arm that publishes them has them in its spec
+  (the Panda's, per joint), every other arm ``DEFAULT_ACCELERATION_LIMIT`` at every joint.
 
 Nothing here imports rclpy or MuJoCo.
 """
@@ -29,8 +30,8 @@ from hqp_controller.shipped_robots import SHIPPED, Shipped
 from hqp_controller.urdf import ERD_PREFIX, erd_robots_dir, parse_joints, resolve_uri, UrdfJoint
 import numpy as np
 
-#: Joint acceleration limit, rad/s^2, of every arm unless overridden: no arm here publishes
-#: one; MoveIt's UR configuration uses 5 rad/s^2.
+#: Joint acceleration limit, rad/s^2, of every arm that publishes none (a URDF has none);
+#: MoveIt's UR configuration uses 5 rad/s^2.
 DEFAULT_ACCELERATION_LIMIT = 5.0
 #: The robot the nodes, scenarios and sim use unless told otherwise.
 DEFAULT_ROBOT = 'ur10'
@@ -197,7 +198,8 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
               name: Optional[str] = None,
               segments: Optional[Sequence[LinkSegment]] = None,
               qd_max: Optional[Sequence[float]] = None,
-              self_contact_excluded: Sequence[Tuple[str, str]] = ()) -> RobotDescription:
+              self_contact_excluded: Sequence[Tuple[str, str]] = (),
+              qdd_max: Optional[Sequence[float]] = None) -> RobotDescription:
     """Describe the arm of a URDF: the revolute joints from its root to ``tool_frame``.
 
     The base frame is the parent of the first joint (after a fixed ``world`` joint, its child);
@@ -214,6 +216,8 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
         segments: capsules to use instead of fitted ones.
         qd_max: (n,) speed limits replacing the URDF's, rad/s.
         self_contact_excluded: link pairs the sim's self-contact check skips.
+        qdd_max: (n,) joint acceleration limits, rad/s^2; default
+            ``DEFAULT_ACCELERATION_LIMIT`` at every joint (a URDF has none).
 
     Raises:
         ValueError: no such file or frame, or a joint of the chain that is neither revolute nor
@@ -239,7 +243,8 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
         q_min=tuple(lower), q_max=tuple(upper),
         qd_max=_vector(qd_max if qd_max is not None else [j.velocity for j in controlled], dof,
                        'qd_max'),
-        qdd_max=(DEFAULT_ACCELERATION_LIMIT,) * dof,
+        qdd_max=(DEFAULT_ACCELERATION_LIMIT,) * dof if qdd_max is None else _vector(
+            qdd_max, dof, 'qdd_max'),
         effort=tuple(j.effort for j in controlled), segments=tuple(segments),
         rest=_vector(middle if rest is None else rest, dof, 'rest'),
         initial=_vector(middle if initial is None and rest is None else
@@ -252,7 +257,7 @@ def from_urdf(urdf_path: str, tool_frame: str, capsule_links: Optional[Sequence[
 def _from_spec(spec: Shipped, path: str, name: str, tool_frame: str) -> RobotDescription:
     """Describe a shipped robot: ``from_urdf`` with the spec's capsules and exclusions."""
     description = from_urdf(path, tool_frame, spec.capsule_links, spec.rest, spec.initial, name,
-                            spec.segments, spec.qd_max, spec.self_contact_excluded)
+                            spec.segments, spec.qd_max, spec.self_contact_excluded, spec.qdd_max)
     replaced = {segment.frame for segment in spec.link_segments}
     segments = []
     for segment in description.segments:

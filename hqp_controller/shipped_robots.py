@@ -62,6 +62,10 @@ _UR_INITIAL = (0.0, -math.pi / 2, math.pi / 2, -math.pi / 2, -math.pi / 2, 0.0)
 _UR_SMALL_DETOUR_SELF_MARGIN = 0.013
 # Franka's "ready" posture.
 _PANDA_READY = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+# Franka's joint acceleration limits, rad/s^2 (libfranka's ``kMaxJointAcceleration``; the
+# "Robot and interface specifications" of the FCI documentation): the only shipped arm that
+# publishes them. Its speed limits are the URDF's (2.175 / 2.61 rad/s, the same source).
+_PANDA_QDD_MAX = (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,8 @@ class Shipped:
         rest: (n,) a posture away from limits, rad (the posture task's ``q_rest: default``).
         initial: (n,) where the simulation starts by default, rad.
         qd_max: (n,) speed limits replacing the URDF's, rad/s, or None.
+        qdd_max: (n,) the arm's published joint acceleration limits, rad/s^2, or None (a URDF
+            has none: ``robot_description.DEFAULT_ACCELERATION_LIMIT`` at every joint).
         segments: capsules replacing the fitted ones, or None.
         link_segments: capsules replacing the fitted one of their frame's link (several for one
             link: ``capsules.fit_housing``'s), base to tip.
@@ -92,6 +98,7 @@ class Shipped:
     rest: Tuple[float, ...]
     initial: Tuple[float, ...]
     qd_max: Optional[Tuple[float, ...]] = None
+    qdd_max: Optional[Tuple[float, ...]] = None
     segments: Optional[Tuple[LinkSegment, ...]] = None
     link_segments: Tuple[LinkSegment, ...] = ()
     self_contact_excluded: Tuple[Tuple[str, str], ...] = ()
@@ -149,5 +156,6 @@ SHIPPED: Dict[str, Shipped] = {
     # 6 below 0.68 rad folds the hand into link 5), so none is excluded.
     'panda': Shipped('panda_description/urdf/panda.urdf', 'panda_hand_tcp',
                      ('panda_link2', 'panda_link3', 'panda_link4', 'panda_link5', 'panda_link6',
-                      'panda_link7', 'panda_hand'), _PANDA_READY, _PANDA_READY),
+                      'panda_link7', 'panda_hand'), _PANDA_READY, _PANDA_READY,
+                     qdd_max=_PANDA_QDD_MAX),
 }

@@ -94,7 +94,8 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         robot = self._controller.robot
         self._joint_names = [str(params['joint_prefix']) + n for n in robot.joint_names]
         self._qd_max = np.asarray(robot.qd_max, dtype=float)
-        self._acceleration = float(params['acceleration_limit'])
+        # Per joint, rad/s^2: the stops ramp each joint at its own bound, as the core does.
+        self._acceleration = np.asarray(robot.qdd_max, dtype=float)
         self._step = self._acceleration * self._dt
         self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._guard = InputGuard(self._joint_names, self.get_logger(),

@@ -29,9 +29,14 @@ PARAMETERS = (
           high=10000, read_only=True),
     Param('kappa', 0.2, 'Default gain of the inequality tasks (Eqs. 3.5, 3.9, 3.11).',
           low=0.001, high=1.0, read_only=True),
-    Param('acceleration_limit', DEFAULT_ACCELERATION_LIMIT, 'Joint acceleration bound (Eq. 3.7), '
-          "rad/s^2; also the watchdog deceleration; default the robot description's.", low=0.1,
-          high=100.0, read_only=True),
+    Param('acceleration_limit', DEFAULT_ACCELERATION_LIMIT, 'Cap of every joint acceleration '
+          "bound (Eq. 3.7), rad/s^2; default the largest of the robot description's, so no cap.",
+          low=0.1, high=100.0, read_only=True),
+    Param('acceleration_limits', list(load().qdd_max), 'Joint acceleration bounds (Eq. 3.7), '
+          'rad/s^2, in the joint order of the robot description, each capped at '
+          "acceleration_limit; also the watchdog's deceleration; default the description's own "
+          "(5 rad/s^2 at every joint of a UR, MoveIt's value; Franka's published limits on the "
+          'Panda).', low=0.1, high=100.0, length=load().dof, read_only=True),
     Param('velocity_limits', list(load().qd_max), 'Joint speed limits, rad/s, in the joint '
           "order of the robot description; default its own (the UR10's: the CB3's of "
           "ur_description, as example-robot-data's URDF allows 2.16-3.2 rad/s, more than the "
@@ -83,17 +88,20 @@ LIVE_PARAMETERS = ('mode', 'state_timeout', 'target_timeout', 'max_target_offset
 def parameters(description: RobotDescription) -> tuple[Param, ...]:
     """Return ``PARAMETERS`` with the defaults of ``description``'s arm (limits, joint count)."""
     return with_defaults(PARAMETERS, {'acceleration_limit': description.acceleration_limit,
+                                      'acceleration_limits': list(description.qdd_max),
                                       'velocity_limits': list(description.qd_max)})
 
 
 def make_controller(params: dict[str, Any], description: RobotDescription) -> Controller:
     """Build the controller core from the node's parameters."""
     limits = [float(v) * float(params['velocity_scale']) for v in params['velocity_limits']]
+    cap = float(params['acceleration_limit'])
+    accelerations = [min(float(v), cap) for v in params['acceleration_limits']]
     config = ControllerConfig(
         stack=stack_file(str(params['stack'])), rate=float(params['rate']),
         kappa=float(params['kappa']),
         safe_exit=str(params['safe_exit']), max_iterations=int(params['max_iterations']),
         robot=description,
-        qd_max=limits, qdd_max=[float(params['acceleration_limit'])] * len(limits),
+        qd_max=limits, qdd_max=accelerations,
         task_parameters=environment_parameters())
     return Controller(config)

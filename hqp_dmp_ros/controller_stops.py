@@ -1,8 +1,8 @@
 """The controller node's ways to bring the arm to rest, and the watchdog's state in words.
 
 Mixed into :class:`hqp_dmp_ros.controller_node.ControllerNode`, whose state and tick these
-methods share. Every stop ramps the command at the acceleration bound (``acceleration_limit /
-rate`` per tick, Eq. 3.7), so the arm is never asked for a jump to zero:
+methods share. Every stop ramps each joint's command at its acceleration bound (the core's
+``qdd_max / rate`` per tick, Eq. 3.7), so the arm is never asked for a jump to zero:
 
 * the watchdog (``_stop_stale``): joint states older than ``state_timeout``, or stamped ahead of
   a node clock that went back (``clock_jumps_back``); counted in ``watchdog_stops`` (each time it
@@ -18,6 +18,14 @@ import time
 from hqp_controller.blocked import describe as describe_blocked
 import numpy as np
 from rclpy.duration import Duration
+
+
+def rates(values: np.ndarray) -> str:
+    """Return per-joint bounds in words: one number when they are all equal, else all."""
+    values = np.asarray(values, dtype=float)
+    if np.all(values == values[0]):
+        return f'{values[0]:g}'
+    return '/'.join(f'{value:g}' for value in values)
 
 
 class ControllerStops:
@@ -61,7 +69,7 @@ class ControllerStops:
         else:
             what = f'{age:.3f} s old (> {timeout:g} s)'
         self._set_watchdog(f'joint states {what}: decelerating to zero at '
-                           f'{self._acceleration:g} rad/s^2')
+                           f'{rates(self._acceleration)} rad/s^2')
         self._counters['stale_ticks'] += 1
         self._send(self._controller.stop_command(), now)
 
@@ -87,7 +95,7 @@ class ControllerStops:
             Whether a zero command was sent (and acknowledged by the subscribers) in time.
         """
         if timeout is None:
-            timeout = float(np.max(self._qd_max)) / self._acceleration + 1.0
+            timeout = float(np.max(self._qd_max / self._acceleration)) + 1.0
         with self._lock:
             self._stopping = True
             self.get_logger().info('stopping: ramping the arm to zero before exiting')

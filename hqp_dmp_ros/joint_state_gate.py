@@ -73,12 +73,12 @@ class StartGate:
     """Whether the measured joint velocities can be controlled from, learnt from the states.
 
     Args:
-        step: rad/s, one acceleration step (``acceleration_limit / rate``): velocities all within
-            it are "at rest".
+        step: (n,) rad/s, one acceleration step per joint (``qdd_max / rate``), or one for
+            every joint: velocities all within it are "at rest".
         guard: counts and logs velocities that disagree with the positions.
     """
 
-    def __init__(self, step: float, guard: InputGuard) -> None:
+    def __init__(self, step: float | np.ndarray, guard: InputGuard) -> None:
         self.step = step
         self.guard = guard
         #: The last state's velocities are all within one step of zero.

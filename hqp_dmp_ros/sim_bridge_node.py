@@ -122,7 +122,8 @@ class SimBridgeNode(Node):
         description = declare_robot(self)
         params = declare(self, with_defaults(PARAMETERS, {
             'initial_q': list(description.initial),
-            'timeout_deceleration': description.acceleration_limit}), _period_check)
+            # One deceleration for every joint: the least joint bound, which each can give.
+            'timeout_deceleration': min(description.qdd_max)}), _period_check)
         self._parameter_service = GuardedParameterService(self) if services else None
         timeout = float(params['command_timeout'])
         self._sim = UR10Sim(mode=str(params['mode']), q0=list(params['initial_q']),

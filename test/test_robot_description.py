@@ -51,9 +51,12 @@ def test_shipped_robots_take_their_joints_and_limits_from_the_urdf() -> None:
     assert ur5.qd_max == (3.1416,) * 6
     assert load().qd_max == (2.094, 2.094, 3.1416, 3.1416, 3.1416, 3.1416)
     assert load().segments == UR10_SEGMENTS
+    # Only the Panda publishes acceleration limits (libfranka's kMaxJointAcceleration).
+    assert panda.qdd_max == (15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0)
     for name in ROBOTS:
         description = load(name)
-        assert description.qdd_max == (DEFAULT_ACCELERATION_LIMIT,) * description.dof
+        if name != 'panda':
+            assert description.qdd_max == (DEFAULT_ACCELERATION_LIMIT,) * description.dof
         assert np.all(np.array(description.q_min) <= description.initial)
         assert np.all(np.array(description.initial) <= description.q_max)
 
