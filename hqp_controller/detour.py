@@ -20,9 +20,15 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
    at the rate whose velocity step the arm's acceleration absorbs within half of ``lag``
    (``hqp_controller.detour_path``), and waits (slows) while the arm lags it by more than
    ``lag``;
-3. at the path's end the reference task tracks tool0 again; a path not progressing for
-   ``stall_time`` (an avoidance row holding the arm: a moving obstacle came) is given up, and
-   one that moves on at less than a fifth of its speed is reported blocked by what holds it
+3. at the path's end the reference task tracks tool0 again. Progress is the arm's place along
+   the path, in path time: the reference's path time less the arm's lag behind it, each
+   joint's lag over its path speed (the path's own time scale, ``detour_path``). A path whose
+   arm gets no ``STALL_ADVANCE`` further along it for ``stall_time`` (an avoidance row holding
+   the arm: a moving obstacle came), or no further than its best for ``BEST_PATIENCE`` times
+   that, is given up (:meth:`Detour._stalled`); an arm still closing in on a reference that
+   waits for it (it was moving when the path started, and its stop overshot the start by
+   more than ``lag``) is getting on, not stalled. One whose place moves on at less than a
+   fifth of the path speed is reported blocked by what holds it
    (``hqp_controller.detour_progress``, through :meth:`Detour.note`).
 
 At most ``attempts`` plans are made per goal (a new goal, 1 cm away or more, starts over).
@@ -56,6 +62,12 @@ PROGRESS = 0.01
 ARRIVED = 0.02
 #: Share of ``lag`` a corner of the path may leave behind (the rest is the tracking's own).
 CORNER_LAG = 0.5
+#: Advance, s of path time, of the arm's place along the path (:meth:`Detour._follow`) that
+#: counts as progress for ``stall_time``.
+STALL_ADVANCE = 0.01
+#: Multiple of ``stall_time`` within which that place must rise above its best
+#: (:meth:`Detour._stalled`).
+BEST_PATIENCE = 3.0
 
 
 @dataclass(frozen=True)
@@ -292,12 +304,16 @@ class Detour:
         self._progress = DetourProgress(max(2, round(1.0 / dt)), dt)
         self._tau = 0.0
         self._rate = 0.0
-        self._progress_time = t
+        self._position = self._low = self._best = 0.0
+        self._progress_time = self._best_time = t
         self._planner = None
         self.status = FOLLOWING
 
     def _follow(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
-        """Return the path's reference this tick; None once arrived, or given up when stalled."""
+        """Return the path's reference this tick; None once arrived, or given up when stalled.
+
+        The arm's place along the path (module docstring, item 3) is recorded for ``note``.
+        """
         path = self._path
         total = path.total
         here = path.point(self._tau)
@@ -313,14 +329,30 @@ class Detour:
         # Slow down in time to take each corner at its rate and to stop at the path's end.
         rate = min(rate, path.rate_limit(self._tau, accel))
         tau = min(total, self._tau + rate * dt)
-        if tau > self._tau + 1e-12:
-            self._progress_time = t
-        elif t - self._progress_time >= self.config.stall_time:
+        if self._stalled(self._tau - float(np.max(np.abs(q - here) / self._speeds)), t):
             self._give_up()
             return None
         following = path.point(tau)
         self._tau, self._rate = tau, rate
         return JointTarget(following, (following - here) / dt)
+
+    def _stalled(self, position: float, t: float) -> bool:
+        """Record the arm's place along the path (s of path time) at ``t`` (s); stalled?
+
+        Progress is a rise of ``STALL_ADVANCE`` above the lowest place since the last progress
+        (an arm closing in on the path after being carried past its start gets on), and none
+        for ``stall_time`` stalls the path. So that an arm pushed to and fro does not get on
+        for ever, the path stalls too once its place has not risen ``STALL_ADVANCE`` above its
+        best for ``BEST_PATIENCE`` times ``stall_time``.
+        """
+        self._position = position
+        if position >= self._low + STALL_ADVANCE:
+            self._low, self._progress_time = position, t
+        self._low = min(self._low, position)
+        if position >= self._best + STALL_ADVANCE:
+            self._best, self._best_time = position, t
+        stall = self.config.stall_time
+        return t - self._progress_time >= stall or t - self._best_time >= BEST_PATIENCE * stall
 
     def note(self, binding: Sequence[str], limits: Sequence[str]) -> str:
         """Record what held this tick's solve; what blocks the detour followed ('' if none).
@@ -335,7 +367,7 @@ class Detour:
         """
         if self.status != FOLLOWING or self._progress is None:
             return ''
-        return self._progress.update(self._tau, binding, limits)
+        return self._progress.update(self._position, binding, limits)
 
     def _give_up(self) -> None:
         """Stop planning or following, counted as failed."""

@@ -3,8 +3,11 @@
 A detour (``hqp_controller.detour``) is followed under every level above the reference task,
 so an obstacle that comes into its way holds the arm, and the path's reference waits for it.
 While the path moves on at a useful rate the arm is on its way round the block, not blocked,
-and the blocked monitor is at rest. A path that moved less than ``slow`` of its full speed over
-the last ``window`` ticks is not: the arm is blocked by whatever held it in at least half of
+and the blocked monitor is at rest. The path's progress is the arm's place along it, in path
+time (``hqp_controller.detour``: the reference's path time less the arm's lag behind it), so an
+arm closing in on a reference that waits for it gets on, and one pushed off it goes back. A
+path whose arm moved on less than ``slow`` of its full speed over the last ``window`` ticks is
+not getting on: the arm is blocked by whatever held it in at least half of
 those ticks (an obstacle's ``ns/id``, ``environment/<shape>``), else by another limit acting
 as often (``joint_limits``, ``field/<name>``), else by ``no_progress``, just as the blocked
 monitor says it (``hqp_controller.blocked``). The report holds until the path moves at twice
@@ -21,7 +24,7 @@ DEFAULT_SLOW = 0.2
 
 
 class DetourProgress:
-    """The path time of a followed detour over the last ``window`` ticks, and what held it.
+    """The arm's place along a followed detour over the last ``window`` ticks, and what held it.
 
     Args:
         window: ticks, >= 2.
@@ -44,7 +47,7 @@ class DetourProgress:
         """Record a tick of the path and return what blocks it ('' while it gets on).
 
         Args:
-            tau: the path time reached this tick, s.
+            tau: the arm's place along the path this tick, s of path time.
             binding: sources of this tick's active avoidance rows, one per row.
             limits: other limits acting this tick.
         """

@@ -11,7 +11,7 @@ from typing import Any, Callable, Dict, Optional, Sequence
 
 from hqp_controller import fields, stream
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
-from hqp_controller.targets import Goal, Target
+from hqp_controller.targets import Goal, JointTarget, Target
 from hqp_controller.tasks.base import Rows, Task, TickState
 from hqp_controller.tasks.reference import trajectory_tracking
 import numpy as np
@@ -66,7 +66,9 @@ class FieldTask(Task):
     stream's angle test (Fig. 4.18) never fires; ``onset`` (s) blends the field's velocity in
     and out over that time with the reference task's law (Eq. 3.4 for a target, the current
     velocity for a goal), so that switching the equality on or off is no velocity step (the
-    jerk the acceleration bounds of Fig. 4.26 only cap).
+    jerk the acceleration bounds of Fig. 4.26 only cap). A joint target (a detour) rests the
+    field at once: its path starts at the arm's configuration, and a field fading out above the
+    joint tracking would carry the arm off it before it starts (seed 67, scene 278).
 
     ``stall_time`` (s, 0: off) gives up a field that does not bring tool0 closer to its goal:
     once it has acted that long without tool0 getting ``STALL_PROGRESS`` nearer the goal than
@@ -185,7 +187,11 @@ class FieldTask(Task):
             self.active, velocity = bool(output.active), output.velocity
         if self.stall_time > 0.0 and goal is not None:
             self._stall.tick(self.active, kin.tool_position, goal, state.t, self.stall_time)
-        if self.onset > 0.0:
+        if isinstance(state.target, JointTarget):
+            # A detour starts where the arm is, at rest: a field fading out over ``onset``
+            # would drive tool0 on, above the joint tracking, and the arm away from the path.
+            self._weight, self._last = 0.0, None
+        elif self.onset > 0.0:
             velocity = self._blend(state, velocity if self.active else None)
         elif not self.active:
             velocity = None
