@@ -17,6 +17,9 @@ from hqp_controller.detour_path import TimedPath
 from hqp_controller.detour_progress import DetourProgress
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
+from hqp_controller.targets import Goal, JointTarget
+from hqp_controller.tasks.base import TickState
+from hqp_controller.tasks.field import FieldTask
 from hqp_dmp.sweep import run_scene
 from hqp_dmp_ros.controller_status import status_level
 import numpy as np
@@ -180,3 +183,65 @@ def test_a_zigzag_detour_of_a_frozen_sweep_scene_is_followed_in_time():
     assert row['summary']['detours_planned'] >= 1
     assert row['success'] and row['goal_error_m'] < 0.01
     assert row['contact_steps'] == 0 and row['min_clearance_m'] > 0.0
+
+
+def _arm_step(q, qd, reference, robot, gain=2.0):
+    """The arm under the joint tracking law (Eq. 3.4 in joint space) within its accelerations.
+
+    Returns the next (q, qd): qd moves towards qd_t + gain (q_t - q) by at most qdd_max dt.
+    """
+    wanted = reference.qd + gain * (reference.q - q)
+    qd = qd + np.clip(wanted - qd, -robot.qdd_max * DT, robot.qdd_max * DT)
+    return q + qd * DT, qd
+
+
+def test_an_arm_carried_past_the_start_of_its_path_closes_in_and_follows_it():
+    """Seed 67's scenes 163 and 278: the arm, "at rest" within ``still``, had a wrist at 1.7-1.8
+    rad/s when its path started; its stop overshot the start by 0.4 rad, the reference waited
+    (lag > ``lag``), and the path was given up after ``stall_time`` while the arm was closing
+    in on it, though nothing held it (here 2.5 rad/s: the recovery takes longer than
+    ``stall_time`` with margin). Its place along the path (path time less its lag) rises
+    as it closes in: getting on, not stalled, and the path is followed to its end.
+    """
+    robot, tool, obstacles, goal = _scene()
+    detour = Detour(DetourConfig(after=0.5, checks_per_tick=200), robot)
+    t = 0.0
+    reference = None
+    while detour.status != FOLLOWING:
+        reference = detour.reference(Q_START, tool, goal, obstacles, 'scenario/0', t, DT)
+        t += DT
+        assert t < 5.0
+    q, qd = Q_START.copy(), np.array([0.0, 0.0, 0.0, 2.5, 0.0, 0.0])
+    farthest, reports = 0.0, []
+    for _ in range(1000):
+        q, qd = _arm_step(q, qd, reference, robot)
+        t += DT
+        reference = detour.reference(q, robot.forward(q).tool_position, goal, obstacles, '',
+                                     t, DT)
+        reports.append(detour.note((), ()))
+        if reference is None:
+            break
+        farthest = max(farthest, float(np.max(np.abs(q - reference.q))))
+    assert farthest > detour.config.lag + 0.4
+    assert detour.failed == 0 and detour.status == ''
+    assert np.linalg.norm(robot.forward(q).tool_position - goal) < 0.01
+    # An arm held where it is still stalls the path (test_detour.py: attempts run out).
+
+
+def test_a_joint_target_rests_a_fading_field_at_once():
+    """Seed 67's scene 278: a stream field (``onset`` 0.5 s) active when a detour started faded
+    out over half a second above the joint tracking, carrying the arm 0.9 rad off its path."""
+    robot = RobotModel()
+    kinematics = robot.forward(Q_START)
+    tool = kinematics.tool_position
+    sphere = Ellipsoid.sphere(tool + [0.12, 0.0, 0.0], 0.1)
+    stream = FieldTask(kind='stream', danger_distance=0.3, onset=0.5)
+    goal = Goal(tool + [0.4, 0.0, 0.0])
+    for k in range(60):
+        rows = stream.rows(TickState(robot, kinematics, np.zeros(6), goal, [sphere], k * DT,
+                                     DT, 1.0, goal.position))
+    assert stream.active and np.all(np.isfinite(rows.lower))
+    joint = JointTarget(Q_START, np.zeros(6))
+    rows = stream.rows(TickState(robot, kinematics, np.zeros(6), joint, [sphere], 0.6, DT, 1.0,
+                                 goal.position))
+    assert not stream.active and np.all(np.isinf(rows.lower)) and np.all(np.isinf(rows.upper))
