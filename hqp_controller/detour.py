@@ -337,7 +337,7 @@ class Detour:
         return JointTarget(following, (following - here) / dt)
 
     def _stalled(self, position: float, t: float) -> bool:
-        """Record the arm's place along the path (s of path time) at ``t`` (s); stalled?
+        """Record the arm's place along the path (s of path time) at ``t`` (s): stalled yet.
 
         Progress is a rise of ``STALL_ADVANCE`` above the lowest place since the last progress
         (an arm closing in on the path after being carried past its start gets on), and none

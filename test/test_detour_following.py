@@ -186,7 +186,7 @@ def test_a_zigzag_detour_of_a_frozen_sweep_scene_is_followed_in_time():
 
 
 def _arm_step(q, qd, reference, robot, gain=2.0):
-    """The arm under the joint tracking law (Eq. 3.4 in joint space) within its accelerations.
+    """Step the arm under the joint tracking law (Eq. 3.4 in joint space) within qdd_max.
 
     Returns the next (q, qd): qd moves towards qd_t + gain (q_t - q) by at most qdd_max dt.
     """
@@ -196,11 +196,13 @@ def _arm_step(q, qd, reference, robot, gain=2.0):
 
 
 def test_an_arm_carried_past_the_start_of_its_path_closes_in_and_follows_it():
-    """Seed 67's scenes 163 and 278: the arm, "at rest" within ``still``, had a wrist at 1.7-1.8
-    rad/s when its path started; its stop overshot the start by 0.4 rad, the reference waited
-    (lag > ``lag``), and the path was given up after ``stall_time`` while the arm was closing
-    in on it, though nothing held it (here 2.5 rad/s: the recovery takes longer than
-    ``stall_time`` with margin). Its place along the path (path time less its lag) rises
+    """Seed 67's scenes 163 and 278: an arm moving as its path starts is not given up.
+
+    The arm, "at rest" within ``still``, had a wrist at 1.7-1.8 rad/s when its path started;
+    its stop overshot the start by 0.4 rad, the reference waited (lag > ``lag``), and the path
+    was given up after ``stall_time`` while the arm was closing in on it, though nothing held
+    it (here 2.5 rad/s: the recovery takes longer than ``stall_time`` with margin). Its place
+    along the path (path time less its lag) rises
     as it closes in: getting on, not stalled, and the path is followed to its end.
     """
     robot, tool, obstacles, goal = _scene()
@@ -229,8 +231,11 @@ def test_an_arm_carried_past_the_start_of_its_path_closes_in_and_follows_it():
 
 
 def test_a_joint_target_rests_a_fading_field_at_once():
-    """Seed 67's scene 278: a stream field (``onset`` 0.5 s) active when a detour started faded
-    out over half a second above the joint tracking, carrying the arm 0.9 rad off its path."""
+    """Seed 67's scene 278: a field fading out must not carry the arm off its detour.
+
+    A stream field (``onset`` 0.5 s) active when a detour started faded out over half a second
+    above the joint tracking, carrying the arm 0.9 rad off its path.
+    """
     robot = RobotModel()
     kinematics = robot.forward(Q_START)
     tool = kinematics.tool_position
