@@ -79,6 +79,14 @@ class Conflicts:
         self.report: list[str] = []
         self.feasible = True
 
+    def _first_tick(self, controller: Controller) -> bool:
+        """Wrap the controller's solve and build on the first tick (nothing captured yet)."""
+        if 'levels' in self.captured:
+            return False
+        self._wrap(controller)
+        self.captured['levels'] = None
+        return True
+
     def _wrap(self, controller: Controller) -> None:
         solve, build = controller.solver.solve, controller.stack.build
 
@@ -96,9 +104,7 @@ class Conflicts:
     def __call__(self, now: float, controller: Controller, output: Any,
                  contact: bool) -> bool:
         """Analyse this tick if it starts an infeasible stretch or touches; True ends the run."""
-        if 'levels' not in self.captured:
-            self._wrap(controller)
-            self.captured['levels'] = None
+        if self._first_tick(controller):
             return False
         infeasible = output.diagnostics.get(HARD_SLACK, 0.0) > INFEASIBLE
         if infeasible and self.feasible:

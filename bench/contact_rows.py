@@ -49,9 +49,7 @@ class RowTrace(Conflicts):
     def __call__(self, now: float, controller: Controller, output: Any,
                  contact: bool) -> bool:
         """Print this tick's watched rows that turn on, are due or touch; True ends the run."""
-        if 'levels' not in self.captured:
-            self._wrap(controller)
-            self.captured['levels'] = None
+        if self._first_tick(controller):
             return False
         levels = self.captured['levels']
         names = [level.name for level in levels]

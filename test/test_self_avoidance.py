@@ -12,6 +12,7 @@ import mujoco
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
+from self_contacts import sim_self_contacts
 from ur10_sim_bridge.model import build_detector_model
 from ur10_sim_bridge.sim import TIMESTEP, UR10Sim
 
@@ -26,21 +27,6 @@ FOLDED = np.array([0.0, -1.5708, 1.0, 1.5708, 0.3, 0.0])
 @pytest.fixture(scope='module')
 def model() -> SelfCollisionModel:
     return SelfCollisionModel()
-
-
-def _detector_self_contacts(detector: mujoco.MjModel, data: mujoco.MjData,
-                            q: np.ndarray) -> set:
-    """Body pairs the sim's contact check reports as self contacts at ``q``."""
-    data.qpos[:] = q
-    mujoco.mj_kinematics(detector, data)
-    mujoco.mj_collision(detector, data)
-    found = set()
-    for first, second in data.contact.geom[:data.ncon].tolist():
-        a = detector.body(detector.geom_bodyid[first]).name
-        b = detector.body(detector.geom_bodyid[second]).name
-        if a in ROBOT_BODIES and b in ROBOT_BODIES:
-            found.add(tuple(sorted((a, b), key=ROBOT_BODIES.index)))
-    return found
 
 
 def test_pairs_are_the_sims_self_contact_pairs(model):
@@ -116,7 +102,7 @@ def test_distance_sign_matches_the_sims_contacts(model):
         distances, _ = model.rows(q, 10.0)
         touching = {tuple(name.split('-')) for name, d in zip(model.pair_names, distances)
                     if d <= 0.0}
-        reported = _detector_self_contacts(detector, data, q)
+        reported = sim_self_contacts(detector, data, ROBOT_BODIES, q)
         assert reported == touching, q
         contacts += bool(reported)
     # The check could fail: random postures do fold the arm into itself.

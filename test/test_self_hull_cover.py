@@ -14,6 +14,7 @@ from hqp_controller.tasks.self_avoidance import SelfCollisionModel
 import mujoco
 import numpy as np
 import pytest
+from self_contacts import sim_self_contacts
 from ur10_sim_bridge.model import build_detector_model
 
 #: Seed 62's Panda scene 12, the sim's first self contact (panda_link1 / panda_link7, a finger
@@ -21,21 +22,6 @@ from ur10_sim_bridge.model import build_detector_model
 PANDA_FOLD = np.array([-2.6253984814332285, -0.019057520252583275, 1.1230194932535977,
                        -2.8315949767073985, -0.11609588047660746, 1.0219741870298646,
                        -1.3646595408428948])
-
-
-def _sim_self_contacts(detector: mujoco.MjModel, data: mujoco.MjData, bodies: list,
-                       q: np.ndarray) -> set:
-    """Body pairs the sim's contact check reports as self contacts at ``q``."""
-    data.qpos[:] = q
-    mujoco.mj_kinematics(detector, data)
-    mujoco.mj_collision(detector, data)
-    found = set()
-    for first, second in data.contact.geom[:data.ncon].tolist():
-        a = detector.body(detector.geom_bodyid[first]).name
-        b = detector.body(detector.geom_bodyid[second]).name
-        if a in bodies and b in bodies:
-            found.add(tuple(sorted((a, b), key=bodies.index)))
-    return found
 
 
 def _touching(model: SelfCollisionModel, q: np.ndarray) -> set:
@@ -56,7 +42,7 @@ def test_self_contacts_are_the_sims_on_every_arm(robot):
     contacts = 0
     for _ in range(150):
         q = rng.uniform(np.maximum(lower, -np.pi), np.minimum(upper, np.pi))
-        reported = _sim_self_contacts(detector, data, bodies, q)
+        reported = sim_self_contacts(detector, data, bodies, q)
         assert _touching(model, q) == reported, (robot, q.tolist())
         contacts += bool(reported)
     assert contacts > 10
@@ -68,7 +54,7 @@ def test_panda_finger_contact_is_seen():
     model = SelfCollisionModel(description)
     detector = build_detector_model(description)
     data = mujoco.MjData(detector)
-    reported = _sim_self_contacts(detector, data, robot_bodies(description), PANDA_FOLD)
+    reported = sim_self_contacts(detector, data, robot_bodies(description), PANDA_FOLD)
     assert ('panda_link1', 'panda_link7') in reported
     assert _touching(model, PANDA_FOLD) == reported
 
