@@ -43,7 +43,8 @@ DT = 0.01
 SPEED, GAP, STOP = 0.4, 0.5, 1.05
 
 
-def _stack(escape: bool, verified: bool = True) -> dict:
+def _stack(escape: bool, verified: bool = True, horizon: float | None = None) -> dict:
+    """The default stack, without its escape or its certificate, or with another ``horizon``, s."""
     with open(STACK, encoding='utf-8') as stream:
         config = yaml.safe_load(stream)
     config = copy.deepcopy(config)
@@ -51,6 +52,11 @@ def _stack(escape: bool, verified: bool = True) -> dict:
         config.pop('pinch_escape')
     elif not verified:
         config['pinch_escape']['verified_after'] = ''
+    if horizon is not None:
+        for level in config['levels']:
+            for task in level['tasks']:
+                if 'horizon' in task:
+                    task['horizon'] = horizon
     return config
 
 
@@ -194,12 +200,22 @@ def _run(stack: dict, middle: np.ndarray, seconds: float = 2.5) -> tuple:
 
 
 def test_the_controller_leaves_the_pincer_with_more_room(middle: np.ndarray) -> None:
-    without, none, _ = _run(_stack(False), middle)
-    with_escape, escapes, diagnostics = _run(_stack(True), middle)
+    # With the prediction level looking 1 s ahead the pincer is seen too late for it alone (the
+    # case of an obstacle seen late or closing fast); the escape is what gets the arm out.
+    without, none, _ = _run(_stack(False, horizon=1.0), middle)
+    with_escape, escapes, diagnostics = _run(_stack(True, horizon=1.0), middle)
     assert none == 0 and escapes >= 1
     assert diagnostics['pinch_escapes'] == escapes
     assert with_escape > 0.0
     assert with_escape > without + 0.05
+
+
+def test_the_default_stack_keeps_clear_of_the_pincer_with_or_without_the_escape(
+        middle: np.ndarray) -> None:
+    # Its 2.5 s horizon sees the pincer in time; the escape, when taken, keeps it clear too.
+    without, _, _ = _run(_stack(False), middle)
+    with_escape, _, _ = _run(_stack(True), middle)
+    assert without > 0.0 and with_escape > 0.0
 
 
 def _run_frozen_scene(stack: str, seconds: float = 3.0, scene: str = SCENE) -> tuple:
