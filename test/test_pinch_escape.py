@@ -44,7 +44,7 @@ SPEED, GAP, STOP = 0.4, 0.5, 1.05
 
 
 def _stack(escape: bool, verified: bool = True, horizon: float | None = None) -> dict:
-    """The default stack, without its escape or its certificate, or with another ``horizon``, s."""
+    """Return the default stack, without its escape or certificate, or with another horizon, s."""
     with open(STACK, encoding='utf-8') as stream:
         config = yaml.safe_load(stream)
     config = copy.deepcopy(config)
