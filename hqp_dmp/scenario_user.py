@@ -109,11 +109,7 @@ class ScenarioUser(Node):
                           ) -> tuple[float, ...]:
         """Return the velocity (m/s) of a present obstacle at ``t`` (``obstacle.at(t)``'s).
 
-        ``evaluated`` holds what is known at ``t`` by marker id: ``obstacle.motion(t)`` or
-        ``obstacle.at(t)`` (both have the ``velocity``).
+        ``evaluated`` holds the ``obstacle.motion(t)`` already computed at ``t``, by marker id.
         """
-        if len(obstacle.keyframes) == 1:
-            # As ScenarioObstacle.at, with no Ellipsoid to build.
-            return tuple(obstacle.velocity.tolist()) if t >= obstacle.appear else (0.0,) * 3
         done = evaluated.get(obstacle.marker_id)
-        return tuple((obstacle.at(t) if done is None else done).velocity.tolist())
+        return tuple((obstacle.motion(t) if done is None else done).velocity.tolist())
