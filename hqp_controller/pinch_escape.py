@@ -116,9 +116,10 @@ two certified escapes and touches nothing).
 from dataclasses import dataclass, fields
 import itertools
 import math
-from typing import Any, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller.environment import load as load_environment
+from hqp_controller.escape_samples import Configurations, Placements
 from hqp_controller.free_space import FreeSpace
 from hqp_controller.hqp import Level
 from hqp_controller.obstacles import Ellipsoid
@@ -337,6 +338,8 @@ class PinchEscape:
                                environment_margin=config.environment_margin,
                                self_margin=config.self_margin, horizon=0.0,
                                self_model=self._self_model)
+        # Kinematics, self and environment pairs per configuration: every placement shares them.
+        self._samples = Configurations(self._free)
         self._rate = config.ramp * robot.qdd_max
         self._speed = config.speed * robot.qd_max
         self._directions = list(itertools.product((-1, 0, 1), repeat=len(config.joints)))
@@ -459,7 +462,7 @@ class PinchEscape:
         self.evaluations += 1
         if not self.pinched(q, qd, obstacles):
             return None
-        candidates = self.candidates(q, qd, obstacles)
+        candidates = self._ranked(q, qd, obstacles, previous, 1)
         brake = next(c for c in candidates if not any(c.directions))
         best = best_candidate(candidates)
         if best.clearance < brake.clearance + self.config.gain:
@@ -484,7 +487,7 @@ class PinchEscape:
             obstacles: the obstacles, base_link, with their velocities.
         """
         self.sustained_evaluations += 1
-        candidates = self.candidates(q, qd, obstacles)
+        candidates = self._ranked(q, qd, obstacles, (), int(self.config.tries))
         brake = next(c for c in candidates if not any(c.directions))
         floor = brake.clearance + self.config.gain
         better = sorted((c for c in candidates if c.clearance >= floor),
@@ -506,17 +509,18 @@ class PinchEscape:
             return False
         _, shift = profile(qd, np.zeros(self.robot.dof), self._rate, 0.0, self._times)
         clear = self.config.clear
+        placements = Placements(self._free, obstacles)
         for time, point in zip(self._times, q + shift):
             if time > self.config.pinch_horizon + 1e-9:
                 break
-            clearances = self._space(obstacles, float(time)).obstacle_clearances(point)[:, 1:]
+            clearances = self._samples.obstacle_clearances(placements.at(float(time)),
+                                                           point)[:, 1:]
             near = clearances < clear
             if np.count_nonzero(near.any(axis=1)) < 2:
                 continue
-            kinematics = self.robot.forward(point)
+            starts, ends = self._samples.capsules(point)
             centers = np.array([o.center + o.velocity * time for o in obstacles])
-            directions = _directions(kinematics.capsule_starts[1:], kinematics.capsule_ends[1:],
-                                     centers)
+            directions = _directions(starts[1:], ends[1:], centers)
             velocities = np.array([o.velocity for o in obstacles])
             pairs = [(o, s) for o, s in zip(*np.nonzero(near))]
             for (o1, s1), (o2, s2) in itertools.combinations(pairs, 2):
@@ -558,11 +562,104 @@ class PinchEscape:
     def candidates(self, q: np.ndarray, qd: np.ndarray,
                    obstacles: Sequence[Ellipsoid]) -> List[Candidate]:
         """Every candidate from (q (n,) rad, qd (n,) rad/s), evaluated against ``obstacles``."""
+        spaces = self._spaces(obstacles)
+        result = []
+        for directions, target, path in self._paths(q, qd):
+            if path is None:
+                result.append(Candidate(directions, target, -math.inf, -math.inf))
+                continue
+            values = np.array([self._samples.clearances(space, point).least
+                               for space, point in zip(spaces, path)])
+            result.append(Candidate(directions, target, float(values.min()),
+                                    float(values.mean())))
+        return result
+
+    def _ranked(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
+                keep: Tuple[int, ...], rank: int) -> List[Candidate]:
+        """Return the candidates ``decide`` and ``unpinched`` can take, as ``candidates`` has them.
+
+        Each candidate is evaluated as :meth:`candidates` evaluates it, sample by sample, and
+        left out as soon as its least clearance so far (an upper bound of its clearance)
+        proves that neither method can take it: below braking's plus ``gain`` (both refuse
+        such a candidate), or, unless its directions are ``keep`` (the escape just ended,
+        whose clearance ``decide`` compares within ``switch_margin``), rounding to the mm of
+        :func:`best_candidate`'s key below the rounded clearance of ``rank`` candidates
+        evaluated in full (its key is below theirs whatever its mean: it is neither their
+        maximum nor among the first ``rank`` of their sort). Braking is evaluated first, every
+        candidate then once at braking's least sample, and the candidates in full from the
+        best of those on, their samples in the order of braking's clearances (its tightest
+        first): the order only decides how early one is left out.
+
+        Args:
+            q: (n,) joint positions, rad.
+            qd: (n,) joint velocities, rad/s.
+            obstacles: the obstacles, base_link, with their velocities.
+            keep: directions never left out for their rank, () for none.
+            rank: how many candidates a candidate left out for its rank ranks below (1 for
+                ``decide``'s maximum, ``tries`` for ``unpinched``'s first ``tries``).
+
+        Returns:
+            The candidates not left out, in :meth:`candidates`' order, each with the same
+            numbers as there: the maximum and the stable sort over them are those over all.
+        """
+        spaces = self._spaces(obstacles)
+        count = len(spaces)
+        samples = self._samples
+        result: Dict[int, Candidate] = {}
+        moving = []
+        for index, (directions, target, path) in enumerate(self._paths(q, qd)):
+            if path is None:
+                result[index] = Candidate(directions, target, -math.inf, -math.inf)
+            elif any(directions):
+                moving.append((index, directions, target, path))
+            else:
+                values = np.array([samples.clearances(space, point).least
+                                   for space, point in zip(spaces, path)])
+                result[index] = Candidate(directions, target, float(values.min()),
+                                          float(values.mean()))
+                order = np.argsort(values, kind='stable').tolist()
+        floor = next(c for c in result.values() if not any(c.directions)).clearance + \
+            self.config.gain
+        if any(math.isinf(c.clearance) for c in result.values() if not any(c.directions)):
+            order = list(range(count))
+        first = order[0]
+        probes = {index: samples.clearances(spaces[first], path[first]).least
+                  for index, _, _, path in moving}
+        moving.sort(key=lambda item: (item[1] != keep, -probes[item[0]], item[0]))
+        rounded: List[float] = sorted((round(c.clearance, 3) for c in result.values()),
+                                      reverse=True)
+        for index, directions, target, path in moving:
+            values = np.empty(count)
+            values[first] = upper = probes[index]
+            for k in order:
+                if k != first:
+                    values[k] = samples.clearances(spaces[k], path[k]).least
+                    upper = min(upper, float(values[k]))
+                if upper < floor or directions != keep and len(rounded) >= rank and \
+                        round(upper, 3) < rounded[rank - 1]:
+                    break
+            else:
+                result[index] = Candidate(directions, target, float(values.min()),
+                                          float(values.mean()))
+                rounded = sorted(rounded + [round(result[index].clearance, 3)], reverse=True)
+        return [result[index] for index in sorted(result)]
+
+    def _spaces(self, obstacles: Sequence[Ellipsoid]) -> List[FreeSpace]:
+        """Return the free space at every sample time, the obstacles moved at their velocities."""
+        placements = Placements(self._free, obstacles)
+        return [placements.at(float(time)) for time in self._times]
+
+    def _paths(self, q: np.ndarray, qd: np.ndarray
+               ) -> List[Tuple[Tuple[int, ...], np.ndarray, Optional[np.ndarray]]]:
+        """Return every candidate's directions, target (n,) rad/s and path (K, n) rad from q.
+
+        The path is None for a candidate that runs within ``LIMIT_MARGIN`` of a joint limit
+        while moving towards it (its clearance counts as -inf).
+        """
         config = self.config
-        spaces = [self._space(obstacles, float(time)) for time in self._times]
         low = self.robot.q_min + LIMIT_MARGIN
         high = self.robot.q_max - LIMIT_MARGIN
-        result = []
+        result: List[Tuple[Tuple[int, ...], np.ndarray, Optional[np.ndarray]]] = []
         for directions in self._directions:
             target = np.zeros(self.robot.dof)
             for joint, sign in zip(config.joints, directions):
@@ -570,12 +667,9 @@ class PinchEscape:
             _, shift = profile(qd, target, self._rate, config.hold, self._times)
             path = q + shift
             if np.any((path < low) & (shift < 0.0)) or np.any((path > high) & (shift > 0.0)):
-                result.append(Candidate(directions, target, -math.inf, -math.inf))
-                continue
-            values = np.array([space.clearances(point).least
-                               for space, point in zip(spaces, path)])
-            result.append(Candidate(directions, target, float(values.min()),
-                                    float(values.mean())))
+                result.append((directions, target, None))
+            else:
+                result.append((directions, target, path))
         return result
 
     def certify(self, q0: np.ndarray, qd0: np.ndarray, target: np.ndarray,
@@ -615,10 +709,12 @@ class PinchEscape:
         top = np.maximum(np.abs(qd0), np.abs(target))
         obstacle_speed = max((float(np.linalg.norm(o.velocity)) for o in obstacles),
                              default=0.0)
+        placements = Placements(self._free, obstacles)
 
         def sample(time: float) -> Tuple[np.ndarray, Tuple[np.ndarray, ...]]:
             velocity, shift = profile(qd0, target, self._rate, config.hold, np.array([time]))
-            values = self._space(obstacles, time - since).capsule_clearances(q0 + shift[0])
+            values = self._samples.capsule_clearances(placements.at(time - since),
+                                                      q0 + shift[0])
             return np.abs(velocity[0]), tuple(np.minimum(v, BIG) + margin
                                               for v, margin in zip(values, margins))
 
@@ -657,12 +753,6 @@ class PinchEscape:
                 return least(m[1])
             pending.extend([(ta, a, middle, m), (middle, m, tb, b)])
         return certified
-
-    def _space(self, obstacles: Sequence[Ellipsoid], time: float) -> FreeSpace:
-        """Return the free space with every obstacle where its velocity takes it in ``time`` s."""
-        moved = [Ellipsoid(o.center + o.velocity * time, o.semi_axes, o.rotation,
-                           name=o.name, margin=o.margin) for o in obstacles]
-        return self._free.with_obstacles(moved)
 
     def _rows(self, velocities: np.ndarray) -> Level:
         """Return the escape as a level: every joint's velocity equal to the profile's, rad/s."""
