@@ -267,7 +267,8 @@ def profile(qd0: np.ndarray, target: np.ndarray, rate: np.ndarray, hold: float,
 
     Args:
         qd0: (n,) velocities at t = 0, rad/s.
-        target: (n,) velocities held until ``hold``, rad/s.
+        target: (n,) velocities held until ``hold``, rad/s, or (C, 1, n) for C candidates at
+            once (the returns then (C, K, n)).
         rate: (n,) acceleration, rad/s^2 (> 0).
         hold: s at which braking starts.
         times: (K,) sample times, s, >= 0.
@@ -659,18 +660,16 @@ class PinchEscape:
         config = self.config
         low = self.robot.q_min + LIMIT_MARGIN
         high = self.robot.q_max - LIMIT_MARGIN
-        result: List[Tuple[Tuple[int, ...], np.ndarray, Optional[np.ndarray]]] = []
-        for directions in self._directions:
-            target = np.zeros(self.robot.dof)
-            for joint, sign in zip(config.joints, directions):
-                target[joint] = sign * self._speed[joint]
-            _, shift = profile(qd, target, self._rate, config.hold, self._times)
-            path = q + shift
-            if np.any((path < low) & (shift < 0.0)) or np.any((path > high) & (shift > 0.0)):
-                result.append((directions, target, None))
-            else:
-                result.append((directions, target, path))
-        return result
+        targets = np.zeros((len(self._directions), self.robot.dof))
+        targets[:, list(config.joints)] = np.array(self._directions) * \
+            self._speed[list(config.joints)]
+        # All candidates in one profile (C, K, n): element by element the same as one each.
+        _, shifts = profile(qd, targets[:, None, :], self._rate, config.hold, self._times)
+        paths = q + shifts
+        outside = np.any((paths < low) & (shifts < 0.0), axis=(1, 2)) | \
+            np.any((paths > high) & (shifts > 0.0), axis=(1, 2))
+        return [(directions, target, None if out else path) for directions, target, path, out
+                in zip(self._directions, targets, paths, outside.tolist())]
 
     def certify(self, q0: np.ndarray, qd0: np.ndarray, target: np.ndarray,
                 obstacles: Sequence[Ellipsoid], since: float = 0.0) -> float:
@@ -711,12 +710,15 @@ class PinchEscape:
                              default=0.0)
         placements = Placements(self._free, obstacles)
 
-        def sample(time: float) -> Tuple[np.ndarray, Tuple[np.ndarray, ...]]:
-            velocity, shift = profile(qd0, target, self._rate, config.hold, np.array([time]))
-            values = self._samples.capsule_clearances(placements.at(time - since),
-                                                      q0 + shift[0])
-            return np.abs(velocity[0]), tuple(np.minimum(v, BIG) + margin
-                                              for v, margin in zip(values, margins))
+        def sample(time: float, velocity: Optional[np.ndarray] = None,
+                   shift: Optional[np.ndarray] = None) -> Tuple[np.ndarray, Tuple[np.ndarray, ...]]:
+            if velocity is None or shift is None:
+                velocities, shifts = profile(qd0, target, self._rate, config.hold,
+                                             np.array([time]))
+                velocity, shift = velocities[0], shifts[0]
+            values = self._samples.capsule_clearances(placements.at(time - since), q0 + shift)
+            return np.abs(velocity), tuple(np.minimum(v, BIG) + margin
+                                           for v, margin in zip(values, margins))
 
         def least(values: Tuple[np.ndarray, ...]) -> float:
             return min(float(np.min(v, initial=math.inf)) for v in values)
@@ -732,7 +734,10 @@ class PinchEscape:
                        for va, vb, rate in zip(a[1], b[1], rates))
 
         times = np.append(np.arange(since, end, config.step), end)
-        samples = [sample(float(time)) for time in times]
+        # One profile for all the samples: element by element the same as one per sample.
+        velocities, shifts = profile(qd0, target, self._rate, config.hold, times)
+        samples = [sample(float(time), velocity, shift)
+                   for time, velocity, shift in zip(times, velocities, shifts)]
         lowest = min(least(values) for _, values in samples)
         if lowest < 0.0:
             return lowest
