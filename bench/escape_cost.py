@@ -120,6 +120,11 @@ def main() -> None:
         escapes = {'baseline': baseline.PinchEscape(baseline.PinchEscapeConfig(
             **{f: getattr(config, f) for f in config.__dataclass_fields__}), robot),
             'this tree': pinch_escape.PinchEscape(config, robot)}
+        if ticks:
+            # Kernels compiled at their first call are not measured: the first tick replayed
+            # once untimed on escapes of their own (the timed ones keep no state from it).
+            _replay(baseline.PinchEscape(escapes['baseline'].config, robot), ticks[0])
+            _replay(pinch_escape.PinchEscape(config, robot), ticks[0])
         scene = {k: {name: [] for name in escapes} for k in KINDS}
         for position, calls in enumerate(ticks):
             for _ in range(options.repeat):

@@ -21,7 +21,6 @@ Both read ``FreeSpace``'s private obstacle and environment fields: they are the 
 that class's own evaluation for one caller, and the test compares them with it.
 """
 
-import copy
 from typing import Dict, List, Sequence, Tuple
 
 from hqp_controller import environment as environment_model
@@ -63,6 +62,8 @@ class Placements:
         self._margins = margins + free.obstacle_margin
         self._padded = np.ascontiguousarray(self._radii + self._margins)
         self._still = np.zeros((count, 3))
+        # The swept bound's displacement of ellipsoids at rest: 0.0 * zero velocities.
+        self._rest = 0.0 * np.zeros((count, 3))
         self._exact_rows = np.nonzero(spheres)[0]
         self._inexact = np.nonzero(~spheres)[0]
 
@@ -74,9 +75,11 @@ class Placements:
         evaluations only).
         """
         centers = self._centers + self._velocities * time
-        space = copy.copy(self._free)
+        # copy.copy's shallow copy without its protocol's dispatch (~20 us a placement).
+        space = object.__new__(type(self._free))
+        space.__dict__.update(self._free.__dict__)
         space.checks = 0
-        space._centers = np.ascontiguousarray(centers + 0.0 * np.zeros_like(centers))
+        space._centers = np.ascontiguousarray(centers + self._rest)
         space._radii = self._radii
         space._margins = self._margins
         space._padded = self._padded
@@ -155,12 +158,12 @@ class Configurations:
 
     def evaluate(self, space: FreeSpace,
                  q: np.ndarray) -> Tuple[Tuple[np.ndarray, np.ndarray], np.ndarray]:
-        """Return ``space._evaluate(q)``: ((obstacles (O, S + 1), environment), self (P,))."""
+        """Return what ``space._evaluate`` returns for q: ((obstacles, environment), self), m."""
         pairs, starts, ends, environment, best = self.parts(q)
         return (space._obstacle_clearances(starts, ends, best), environment), pairs
 
     def clearances(self, space: FreeSpace, q: np.ndarray) -> Clearances:
-        """Return ``space.clearances(q)``."""
+        """Return the clearances by kind of q in ``space``, as ``FreeSpace.clearances``."""
         world, pairs = self.evaluate(space, q)
         obstacles = float(world[0].min()) if world[0].size else np.inf
         environment = float(world[1].min()) if world[1].size else np.inf
@@ -168,13 +171,13 @@ class Configurations:
 
     def capsule_clearances(self, space: FreeSpace,
                            q: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``space.capsule_clearances(q)``."""
+        """Return q's clearances per capsule and self pair in ``space``, as ``FreeSpace``'s."""
         world, pairs = self.evaluate(space, q)
         count = len(space._capsule_radii)
         return _least(world[0], count), _least(world[1], count), pairs
 
     def obstacle_clearances(self, space: FreeSpace, q: np.ndarray) -> np.ndarray:
-        """Return ``space.obstacle_clearances(q)``: (O, S + 1), every pair exact, m."""
+        """Return every obstacle's clearance (O, S + 1) at q in ``space``, every pair exact, m."""
         q = np.asarray(q, dtype=float)
         starts, ends = self._capsules(q, q.tobytes())
         return space._obstacle_clearances(starts, ends, np.inf)
