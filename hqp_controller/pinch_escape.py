@@ -608,6 +608,7 @@ class PinchEscape:
         samples = self._samples
         result: Dict[int, Candidate] = {}
         moving = []
+        order = list(range(count))
         for index, (directions, target, path) in enumerate(self._paths(q, qd)):
             if path is None:
                 result[index] = Candidate(directions, target, -math.inf, -math.inf)
@@ -621,8 +622,6 @@ class PinchEscape:
                 order = np.argsort(values, kind='stable').tolist()
         floor = next(c for c in result.values() if not any(c.directions)).clearance + \
             self.config.gain
-        if any(math.isinf(c.clearance) for c in result.values() if not any(c.directions)):
-            order = list(range(count))
         first = order[0]
         probes = {index: samples.clearances(spaces[first], path[first]).least
                   for index, _, _, path in moving}
