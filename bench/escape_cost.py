@@ -30,8 +30,10 @@ METHODS = ('decide', 'unpinched', 'certify')
 KINDS = ('sustained', 'decision', 'recheck')
 
 
-def record(seed: int, index: int, settle: float) -> Tuple[List[List[Tuple[str, tuple]]], Any,
-                                                         Any]:
+Calls = List[Tuple[str, tuple]]
+
+
+def record(seed: int, index: int, settle: float) -> Tuple[List[Calls], Any, Any]:
     """Run one scene; return its search ticks (the (method, arguments) of each tick's calls).
 
     Also the escape's configuration and robot, to build the escapes the ticks are replayed on.

@@ -191,4 +191,3 @@ class Configurations:
 def _least(values: np.ndarray, count: int) -> np.ndarray:
     """Return the minimum of ``values`` over axis 0 ((count,) of inf when it is empty)."""
     return values.min(axis=0) if values.size else np.full(count, np.inf)
-

@@ -105,9 +105,11 @@ are evaluated without the pinch test, and the best of them that beat braking by 
 certified, best first, at most ``tries``: the first certified clear is taken and ranked as any
 certified escape (above the hard level, its envelope watched every tick, rechecked). One not
 certified is never taken: below the hard level it would only be what the infeasible rows leave
-of it. The search costs about as much as a pinch decision (27 candidates and the certificates,
-~40-50 plain ticks of CPU), so it runs at most once every ``sustained_every`` s while the level
-stays infeasible (bench/results/infeasible_s9.md). ``sustained`` is 0 in the default stack: the
+of it. The search (27 candidates and the certificates) cost ~40-50 plain ticks of CPU
+(bench/results/infeasible_s9.md), about a tenth of that since placements and configurations
+are not rebuilt and candidates that cannot be taken are cut short (``_ranked``,
+``hqp_controller.escape_samples``, the same decisions: bench/results/escape_cost_s10.md); it
+still runs at most once every ``sustained_every`` s while the level stays infeasible. ``sustained`` is 0 in the default stack: the
 room to get out goes fast (scene 86, searched first 0.2 s into the infeasibility, finds every
 candidate 3-14 cm into an obstacle's predicted placement; searched on its first tick, it takes
 two certified escapes and touches nothing).
@@ -710,7 +712,8 @@ class PinchEscape:
         placements = Placements(self._free, obstacles)
 
         def sample(time: float, velocity: Optional[np.ndarray] = None,
-                   shift: Optional[np.ndarray] = None) -> Tuple[np.ndarray, Tuple[np.ndarray, ...]]:
+                   shift: Optional[np.ndarray] = None
+                   ) -> Tuple[np.ndarray, Tuple[np.ndarray, ...]]:
             if velocity is None or shift is None:
                 velocities, shifts = profile(qd0, target, self._rate, config.hold,
                                              np.array([time]))

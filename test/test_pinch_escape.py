@@ -306,10 +306,10 @@ def _dense_least(escape: PinchEscape, q0: np.ndarray, target: np.ndarray, obstac
     """Return a candidate's least clearance sampled every ``step`` s (the certified bound)."""
     times = np.arange(0.0, escape._times[-1] + 1e-9, step)
     _, shift = profile(np.zeros(6), target, escape._rate, escape.config.hold, times)
-    return min(escape._free.with_obstacles([
+    spaces = [escape._free.with_obstacles([
         Ellipsoid(o.center + o.velocity * float(t), o.semi_axes, o.rotation, name=o.name,
-                  margin=o.margin) for o in obstacles]).clearance(q0 + s)
-        for t, s in zip(times, shift))
+                  margin=o.margin) for o in obstacles]) for t in times]
+    return min(space.clearance(q0 + s) for space, s in zip(spaces, shift))
 
 
 def test_the_certificate_bounds_the_clearance_from_below(controller: Controller,
