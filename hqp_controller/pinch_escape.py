@@ -110,9 +110,9 @@ of it. The search (27 candidates and the certificates) cost ~40-50 plain ticks o
 are not rebuilt and candidates that cannot be taken are cut short (``_ranked``,
 ``hqp_controller.escape_samples``, the same decisions: bench/results/escape_cost_s10.md); it
 still runs at most once every ``sustained_every`` s while the level stays infeasible.
-``sustained`` is 0 in the default stack: the room to get out goes fast (scene 86, searched first 0.2 s into the infeasibility, finds every
-candidate 3-14 cm into an obstacle's predicted placement; searched on its first tick, it takes
-two certified escapes and touches nothing).
+``sustained`` is 0 in the default stack: the room to get out goes fast (scene 86, searched
+first 0.2 s into the infeasibility, finds every candidate 3-14 cm into an obstacle's predicted
+placement; searched on its first tick, it takes two certified escapes and touches nothing).
 """
 
 from dataclasses import dataclass, fields
