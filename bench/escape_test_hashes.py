@@ -45,7 +45,8 @@ def main() -> None:
     for name, run in runs:
         digest['sha'] = hashlib.sha256()
         result = run()
-        print(f'{name}: {digest["sha"].hexdigest()} {result[:3]}', flush=True)
+        shown = tuple(r for r in result if not isinstance(r, dict))
+        print(f'{name}: {digest["sha"].hexdigest()} {shown}', flush=True)
 
 
 if __name__ == '__main__':
