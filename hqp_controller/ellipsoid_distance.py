@@ -201,6 +201,14 @@ def _sphere_distance(point: np.ndarray, center: np.ndarray, radius: float) -> El
                              np.array([x, y, z]))
 
 
+def sphere_normal(point: np.ndarray, center: np.ndarray) -> np.ndarray:
+    """Return the (3,) outward normal of ``_sphere_distance(point, center, radius)``, bit for bit."""
+    (p0, p1, p2), (c0, c1, c2) = point.tolist(), center.tolist()
+    x, y, z = p0 - c0, p1 - c1, p2 - c2
+    length = math.sqrt(x * x + y * y + z * z)
+    return np.array([x / length, y / length, z / length] if length > 0.0 else [0.0, 0.0, 1.0])
+
+
 def ellipsoid_distance(point: np.ndarray, ellipsoid: Ellipsoid) -> EllipsoidDistance:
     """Signed distance, closest surface point and outward normal of ``ellipsoid`` from ``point``.
 

@@ -9,7 +9,7 @@ which Eq. 3.10's bounding sphere would overestimate by up to the difference of t
 
 from dataclasses import dataclass
 
-from hqp_controller.ellipsoid_distance import ellipsoid_distance, surface_kernel
+from hqp_controller.ellipsoid_distance import ellipsoid_distance, sphere_normal, surface_kernel
 from hqp_controller.jit import compiled
 from hqp_controller.obstacles import Ellipsoid
 import numpy as np
@@ -55,6 +55,29 @@ def segment_distance(p1: np.ndarray, p2: np.ndarray, ellipsoid: Ellipsoid) -> Se
     point = p1 + t * d12
     result = ellipsoid_distance(point, ellipsoid)
     return SegmentDistance(result.distance, t, case, point, result.normal, result.closest_point)
+
+
+def segment_normal(p1: np.ndarray, p2: np.ndarray, ellipsoid: Ellipsoid) -> np.ndarray:
+    """Return the (3,) outward normal of ``segment_distance(p1, p2, ellipsoid)``, bit for bit.
+
+    The same operations on the same arrays, without the result objects (``SegmentDistance``,
+    ``EllipsoidDistance``) and the point's validation: for a bisection's inner steps
+    (``collision_avoidance.swept_segment_distance``), whose end points are finite whenever
+    those of its first, validated, call are. ``p1`` and ``p2`` must be C-contiguous float
+    (3,) arrays.
+    """
+    d12 = p2 - p1
+    length2 = float(d12 @ d12)
+    if ellipsoid.is_sphere or length2 <= 1e-18:
+        t = 0.0 if length2 <= 1e-18 else float(d12 @ (ellipsoid.center - p1)) / length2
+        t = min(max(t, 0.0), 1.0)
+    else:
+        t = _minimise_along(p1, d12, ellipsoid.center, ellipsoid.rotation, ellipsoid.semi_axes)
+    point = p1 + t * d12
+    axes = ellipsoid.semi_axes
+    if axes[0] == axes[1] == axes[2]:
+        return sphere_normal(point, ellipsoid.center)
+    return surface_kernel(point, ellipsoid.center, ellipsoid.rotation, axes)[2]
 
 
 @compiled('VVVMV')

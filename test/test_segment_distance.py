@@ -2,7 +2,7 @@
 
 from hqp_controller.ellipsoid_distance import ellipsoid_distance, implicit_value
 from hqp_controller.obstacles import Ellipsoid
-from hqp_controller.segment_distance import segment_distance
+from hqp_controller.segment_distance import segment_distance, segment_normal
 import numpy as np
 import pytest
 
@@ -68,3 +68,26 @@ def test_any_array_like_point_is_accepted() -> None:
     strided = segment_distance(points[:, 0], points[:, 1], ellipsoid)
     copied = segment_distance(points[:, 0].copy(), points[:, 1].copy(), ellipsoid)
     assert strided.distance == copied.distance and strided.t == copied.t
+
+
+@pytest.mark.parametrize('shape', sorted(SHAPES) + ['sphere'])
+def test_segment_normal_is_segment_distances_normal_bit_for_bit(shape: str) -> None:
+    # segment_normal stands in for segment_distance in the swept rows' bisection: any other
+    # rounding would change the controller's commands.
+    rng = np.random.default_rng(300 + len(shape))
+    for _ in range(500):
+        if shape == 'sphere':
+            ellipsoid = Ellipsoid(center=rng.uniform(-1.0, 1.0, 3),
+                                  semi_axes=np.full(3, rng.uniform(0.05, 0.5)))
+        else:
+            ellipsoid = _random_ellipsoid(rng, shape)
+        p1 = rng.uniform(-1.5, 1.5, 3)
+        # Some segments of length zero (tool0) and some through the centre.
+        p2 = p1.copy() if rng.random() < 0.1 else rng.uniform(-1.5, 1.5, 3)
+        if rng.random() < 0.05:
+            p1, p2 = 2.0 * ellipsoid.center - p2, p2
+        expected = segment_distance(p1, p2, ellipsoid).normal
+        assert segment_normal(p1, p2, ellipsoid).tobytes() == expected.tobytes()
+    centre = Ellipsoid(center=np.zeros(3), semi_axes=np.full(3, 0.2))
+    assert segment_normal(np.zeros(3), np.zeros(3), centre).tobytes() == segment_distance(
+        np.zeros(3), np.zeros(3), centre).normal.tobytes()

@@ -14,7 +14,7 @@ from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 from hqp_controller.obstacles import Ellipsoid, ObstacleSet
 from hqp_controller.robot import Kinematics
-from hqp_controller.segment_distance import segment_distance, SegmentDistance
+from hqp_controller.segment_distance import segment_distance, segment_normal, SegmentDistance
 from hqp_controller.tasks.base import LATENCY, Rows, Task, TickState
 from hqp_controller.tasks.braking import (avoidance_lower, Braking, braking_of, check_latency,
                                           prediction_gain)
@@ -142,7 +142,9 @@ def swept_segment_distance(start: np.ndarray, end: np.ndarray, obstacle: Ellipso
     low, high = 0.0, horizon
     for _ in range(SPHERE_BISECTIONS if obstacle.is_sphere else _ELLIPSOID_BISECTIONS):
         tau = 0.5 * (low + high)
-        if float(at(tau).normal @ velocity) > 0.0:
+        # Only the normal's sign decides a step: segment_normal, the same normal as at(tau)'s.
+        if float(segment_normal(start - tau * velocity, end - tau * velocity, obstacle)
+                 @ velocity) > 0.0:
             low = tau
         else:
             high = tau
