@@ -36,6 +36,7 @@ from typing import Any, NamedTuple
 
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot_description import DEFAULT_ROBOT, load
+from hqp_controller.yaml_files import safe_load
 from hqp_dmp_ros.package_files import package_path
 import numpy as np
 import yaml
@@ -397,7 +398,9 @@ def config_parameters(node_name: str, path: str | None = None) -> dict[str, Any]
     if not os.path.exists(path):
         return {}
     with open(path, encoding='utf-8') as stream:
-        data = yaml.safe_load(stream) or {}
+        # libyaml's parser: the same data as yaml.safe_load (hqp_controller.yaml_files), read
+        # three times by every run's start.
+        data = safe_load(stream) or {}
     for key in (node_name, '/' + node_name, '/**'):
         section = data.get(key) if isinstance(data, dict) else None
         if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):

@@ -169,31 +169,52 @@ def target_to_msg(position: np.ndarray, velocity: np.ndarray, acceleration: np.n
         linear acceleration; time_from_start zero because the point is for ``stamp``.
     """
     msg = MultiDOFJointTrajectory()
-    msg.header = Header(stamp=stamp, frame_id=frame_id)
+    msg.header = Header(frame_id=frame_id)
     msg.joint_names = [END_EFFECTOR_JOINT]
     point = MultiDOFJointTrajectoryPoint()
-    transform = Transform()
-    transform.translation.x, transform.translation.y, transform.translation.z = (
-        float(v) for v in position)
-    if orientation is None:
-        transform.rotation.w = 1.0
-    else:
-        r = transform.rotation
-        r.x, r.y, r.z, r.w = (float(v) for v in orientation)
-    twist = Twist()
-    twist.linear.x, twist.linear.y, twist.linear.z = (float(v) for v in velocity)
-    if angular_velocity is not None:
-        twist.angular.x, twist.angular.y, twist.angular.z = (float(v) for v in angular_velocity)
-    accel = Twist()
-    accel.linear.x, accel.linear.y, accel.linear.z = (float(v) for v in acceleration)
-    if angular_acceleration is not None:
-        accel.angular.x, accel.angular.y, accel.angular.z = (
-            float(v) for v in angular_acceleration)
-    point.transforms = [transform]
-    point.velocities = [twist]
-    point.accelerations = [accel]
+    point.transforms = [Transform()]
+    point.velocities = [Twist()]
+    point.accelerations = [Twist()]
     point.time_from_start = Duration(sec=0, nanosec=0)
     msg.points = [point]
+    return fill_target_msg(msg, position, velocity, acceleration, stamp, frame_id, orientation,
+                           angular_velocity, angular_acceleration)
+
+
+def fill_target_msg(msg: MultiDOFJointTrajectory, position: np.ndarray, velocity: np.ndarray,
+                    acceleration: np.ndarray, stamp: Time, frame_id: str = 'base_link',
+                    orientation: np.ndarray | None = None,
+                    angular_velocity: np.ndarray | None = None,
+                    angular_acceleration: np.ndarray | None = None) -> MultiDOFJointTrajectory:
+    """Write a target into ``msg``, a message of ``target_to_msg``'s, and return it.
+
+    The message then equals what ``target_to_msg`` returns for the same arguments, whatever
+    target it held: a publisher that sends one target a tick keeps one message instead of
+    building seven (its subscribers read each message within the tick it is published in).
+
+    Args:
+        msg: a message ``target_to_msg`` returned (one point, one transform, twist and accel).
+        position, velocity, acceleration, stamp, frame_id, orientation, angular_velocity,
+            angular_acceleration: as for ``target_to_msg``.
+    """
+    header = msg.header
+    header.stamp = stamp
+    header.frame_id = frame_id
+    point = msg.points[0]
+    transform = point.transforms[0]
+    t = transform.translation
+    t.x, t.y, t.z = (float(v) for v in position)
+    r = transform.rotation
+    r.x, r.y, r.z, r.w = ((0.0, 0.0, 0.0, 1.0) if orientation is None
+                          else (float(v) for v in orientation))
+    for twist, linear, angular in ((point.velocities[0], velocity, angular_velocity),
+                                   (point.accelerations[0], acceleration,
+                                    angular_acceleration)):
+        lin = twist.linear
+        lin.x, lin.y, lin.z = (float(v) for v in linear)
+        ang = twist.angular
+        ang.x, ang.y, ang.z = ((0.0, 0.0, 0.0) if angular is None
+                               else (float(v) for v in angular))
     return msg
 
 

@@ -170,6 +170,7 @@ class DmpNode(Node):
         self._faults_logged: set[tuple[str, str]] = set()
 
         self._target_pub = self.create_publisher(MultiDOFJointTrajectory, '/dmp/target', 10)
+        self._target_msg: MultiDOFJointTrajectory | None = None
         self._status_pub = self.create_publisher(DiagnosticArray, '/dmp/status', 10)
         self._status_msg = DiagnosticArray(status=[DiagnosticStatus(
             name='dmp_generator', hardware_id='ur10', values=[
@@ -307,8 +308,14 @@ class DmpNode(Node):
                                                                 feedback_orientation)
         stamp = self.get_clock().now().to_msg()
         rotation = self._generator.orientation_target or (None, None, None)
-        self._target_pub.publish(conversions.target_to_msg(position, velocity, acceleration, stamp,
-                                                           self._frame_id, *rotation))
+        if self._target_msg is None:
+            self._target_msg = conversions.target_to_msg(position, velocity, acceleration, stamp,
+                                                         self._frame_id, *rotation)
+        else:
+            # One message for the run (conversions.fill_target_msg): seven fewer to build a tick.
+            conversions.fill_target_msg(self._target_msg, position, velocity, acceleration,
+                                        stamp, self._frame_id, *rotation)
+        self._target_pub.publish(self._target_msg)
         self._publish_status(stamp, position)
         if self._generator.finished and not self._finished_logged:
             self._finished_logged = True

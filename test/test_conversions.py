@@ -1,6 +1,6 @@
 """Message conversions: joint states by name, targets, poses, obstacle markers."""
 
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 from hqp_controller.obstacles import Ellipsoid
 from hqp_dmp_ros import conversions
 from hqp_dmp_ros.input_checks import read_marker_array
@@ -212,3 +212,21 @@ def test_bad_markers_are_refused_and_counted() -> None:
     assert any("'map'" in p for p in problems)
     assert sum(tracker.rejected.values()) == 4
     assert [o.name for o in tracker.obstacles(0.0)] == ['obstacles/0']
+
+
+def test_a_refilled_target_message_equals_a_fresh_one() -> None:
+    # The DMP node refills one message a tick: whatever target it held (an orientation and
+    # angular rates included), it must serialize as target_to_msg's message of the new target.
+    rng = np.random.default_rng(5)
+    reused = conversions.target_to_msg(np.zeros(3), np.zeros(3), np.zeros(3), Time(sec=3))
+    for k in range(40):
+        vectors = [rng.normal(size=3) for _ in range(3)]
+        rotation = ((rng.normal(size=4), rng.normal(size=3), rng.normal(size=3)) if k % 2
+                    else (None, None, None))
+        frame = 'base_link' if k % 3 else 'world'
+        when = Time(sec=k, nanosec=11 * k)
+        fresh = conversions.target_to_msg(*vectors, when, frame, *rotation)
+        refilled = conversions.fill_target_msg(reused, *vectors, when, frame, *rotation)
+        assert refilled is reused
+        assert serialize_message(refilled) == serialize_message(fresh)
+        assert refilled == fresh

@@ -6,6 +6,7 @@ import os
 from conftest import ROOT
 from hqp_dmp.scenario import config_parameters, node_parameters, resolve, Scenario
 from hqp_dmp.scenario import ScenarioError
+from hqp_dmp_ros.package_files import package_path
 import numpy as np
 import pytest
 import yaml
@@ -154,3 +155,15 @@ def test_name_defaults_to_the_file_name(tmp_path: object) -> None:
     with open(path, 'w', encoding='utf-8') as stream:
         stream.write('duration: 1.0\n')
     assert Scenario.load(path).name == 'my_case'
+
+
+@pytest.mark.parametrize('node', ['controller', 'dmp_generator', 'sim_bridge'])
+def test_config_parameters_read_what_pyyaml_reads(node: str) -> None:
+    # config_parameters parses with libyaml (hqp_controller.yaml_files): the same values and
+    # types as PyYAML's own parser of the package's parameter files.
+    path = package_path('config', node + '.yaml')
+    with open(path, encoding='utf-8') as stream:
+        expected = yaml.safe_load(stream)[node]['ros__parameters']
+    read = config_parameters(node)
+    assert read == expected
+    assert [type(v) for v in read.values()] == [type(v) for v in expected.values()]
