@@ -192,8 +192,34 @@ class ObstacleSet(Sequence[Ellipsoid]):
     def moving(self) -> 'ObstacleSet':
         """The obstacles that move (a velocity not zero), as a set built at the first call."""
         if self._moving is None:
-            self._moving = ObstacleSet(o for o in self._items if bool(np.any(o.velocity)))
+            moving = [bool(np.any(o.velocity)) for o in self._items]
+            self._moving = self if all(moving) else self._masked(np.array(moving, dtype=bool))
         return self._moving
+
+    def _masked(self, mask: np.ndarray) -> 'ObstacleSet':
+        """The set of the obstacles where ``mask`` (O,) bool is true, from this set's arrays.
+
+        Equal, array by array and bit for bit, to ``ObstacleSet`` of those obstacles: every
+        array is element by element (row by row for the speeds' sums of three squares), so
+        rows taken out of the whole set's arrays are those a set of the rows would compute,
+        without the ellipsoids' arrays gathered again (tested against a set built afresh).
+        """
+        subset = object.__new__(ObstacleSet)
+        subset._items = self.subset(mask)
+        for name in ('centers', 'semi_axes', 'rotations', 'velocities', 'spheres', 'radii',
+                     'bounding_radii', 'margins', 'padded_radii', 'padded_bounding_radii',
+                     'speeds'):
+            setattr(subset, name, getattr(self, name)[mask])
+        subset.all_spheres = bool(subset.spheres.all())
+        subset.names = tuple(o.name for o in subset._items)
+        subset.row_names = tuple(o.name or 'unnamed' for o in (
+            [o for o in subset._items if o.is_sphere]
+            + [o for o in subset._items if not o.is_sphere]))
+        subset.max_speed = float(subset.speeds.max()) if len(subset._items) else 0.0
+        subset._swept = {}
+        subset._moving = subset
+        subset._derived = {}
+        return subset
 
     def swept_bounds(self, horizon: float) -> Tuple[np.ndarray, np.ndarray]:
         """Spheres holding each obstacle's swept volume over ``horizon`` s, kept per horizon.

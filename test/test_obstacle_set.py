@@ -216,3 +216,36 @@ def test_huge_coordinates_are_far_without_overflow():
     output = controller.step(np.zeros(6), target, huge, 0.0)
     assert output.diagnostics['error'] == '' and not output.diagnostics['safe_exit']
     assert np.all(np.isfinite(output.command))
+
+
+ARRAYS = ('centers', 'semi_axes', 'rotations', 'velocities', 'spheres', 'radii',
+          'bounding_radii', 'margins', 'padded_radii', 'padded_bounding_radii', 'speeds')
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_the_moving_subset_equals_a_set_built_of_the_moving_obstacles(seed):
+    # ObstacleSet.moving takes its rows out of the whole set's arrays: they must be what a set
+    # of the moving ellipsoids computes itself, bit for bit, or the swept rows would change.
+    rng = np.random.default_rng(40 + seed)
+    for count in range(7):
+        obstacles = []
+        for k in range(count):
+            q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+            axes = np.full(3, rng.uniform(0.05, 0.3)) if rng.random() < 0.4 else \
+                rng.uniform(0.02, 0.4, 3)
+            velocity = np.zeros(3) if rng.random() < 0.4 else rng.normal(0.0, 0.3, 3)
+            obstacles.append(Ellipsoid(center=rng.uniform(-1.5, 1.5, 3), semi_axes=axes,
+                                       rotation=q * np.sign(np.linalg.det(q)),
+                                       velocity=velocity, margin=rng.uniform(0.0, 0.02),
+                                       name=f'o{k}' if k % 3 else ''))
+        moving = ObstacleSet(obstacles).moving
+        fresh = ObstacleSet([o for o in obstacles if np.any(o.velocity)])
+        assert all(a is b for a, b in zip(moving, fresh)) and len(moving) == len(fresh)
+        for name in ARRAYS:
+            got, expected = getattr(moving, name), getattr(fresh, name)
+            assert got.shape == expected.shape and got.dtype == expected.dtype, name
+            assert got.tobytes() == expected.tobytes(), name
+            assert got.flags.c_contiguous, name
+        assert (moving.all_spheres, moving.names, moving.row_names, moving.max_speed) == (
+            fresh.all_spheres, fresh.names, fresh.row_names, fresh.max_speed)
+        assert moving.moving is moving
