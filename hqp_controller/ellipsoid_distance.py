@@ -202,7 +202,7 @@ def _sphere_distance(point: np.ndarray, center: np.ndarray, radius: float) -> El
 
 
 def sphere_normal(point: np.ndarray, center: np.ndarray) -> np.ndarray:
-    """Return the (3,) outward normal of ``_sphere_distance(point, center, radius)``, bit for bit."""
+    """Return the (3,) outward normal of ``_sphere_distance(point, center, r)``, bit for bit."""
     (p0, p1, p2), (c0, c1, c2) = point.tolist(), center.tolist()
     x, y, z = p0 - c0, p1 - c1, p2 - c2
     length = math.sqrt(x * x + y * y + z * z)

@@ -197,7 +197,7 @@ class ObstacleSet(Sequence[Ellipsoid]):
         return self._moving
 
     def _masked(self, mask: np.ndarray) -> 'ObstacleSet':
-        """The set of the obstacles where ``mask`` (O,) bool is true, from this set's arrays.
+        """Return the set of the obstacles where ``mask`` (O,) bool is true, from these arrays.
 
         Equal, array by array and bit for bit, to ``ObstacleSet`` of those obstacles: every
         array is element by element (row by row for the speeds' sums of three squares), so

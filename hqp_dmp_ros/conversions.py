@@ -194,8 +194,17 @@ def fill_target_msg(msg: MultiDOFJointTrajectory, position: np.ndarray, velocity
 
     Args:
         msg: a message ``target_to_msg`` returned (one point, one transform, twist and accel).
-        position, velocity, acceleration, stamp, frame_id, orientation, angular_velocity,
-            angular_acceleration: as for ``target_to_msg``.
+        position: (3,) m in ``frame_id``.
+        velocity: (3,) m/s.
+        acceleration: (3,) m/s².
+        stamp: header stamp (the time the target is for).
+        frame_id: frame of the vectors.
+        orientation: (4,) tool orientation x, y, z, w; None writes the identity.
+        angular_velocity: (3,) rad/s in ``frame_id`` (None: zero).
+        angular_acceleration: (3,) rad/s² (None: zero).
+
+    Returns:
+        ``msg``.
     """
     header = msg.header
     header.stamp = stamp
