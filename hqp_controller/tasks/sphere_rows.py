@@ -56,13 +56,14 @@ def sphere_rows(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray, end_j
     else:
         # Without a horizon the swept spheres are the spheres (r + 0 |v| = r).
         bound_centers, bound_radii = centers, radii
-    geometry = (centers, radii, velocities, bound_centers, bound_radii)
-    if _sphere_clearances(starts, ends, margins, *geometry, horizon, float(reach),
-                          clearances, times):
+    # Per pair the closest approach (t, offset (3,), |offset|), kept for the rows: each pair's
+    # geometry is computed once a tick, not again for its Jacobian row.
+    closest = np.empty((count, 5))
+    if _sphere_closest(starts, ends, margins, centers, radii, velocities, bound_centers,
+                       bound_radii, horizon, float(reach), clearances, times, closest):
         A = np.empty((count, n))
         normal_velocity = np.empty(count)
-        _sphere_jacobians(starts, ends, start_j, end_j, margins, *geometry, horizon,
-                          float(reach), A, normal_velocity)
+        _closest_rows(start_j, end_j, closest, velocities, A, normal_velocity)
         # Without a horizon every tau* is 0: no row is late, every gain is ``gain``.
         gains = (prediction_gain(clearances, times, gain, braking) if horizon > 0.0
                  else gain)
@@ -125,7 +126,7 @@ def _arm_bound(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
     return middle, reach + widest + activation
 
 
-@compiled('VfVf')
+@compiled('VfVf', inline=True)
 def _beyond_arm(middle: np.ndarray, reach: float, center: np.ndarray, radius: float) -> bool:
     """Whether a sphere (centre (3,) m, radius m) is beyond ``reach`` of ``middle`` (3,) m.
 
@@ -138,7 +139,7 @@ def _beyond_arm(middle: np.ndarray, reach: float, center: np.ndarray, radius: fl
     return dx > bound or dy > bound or dz > bound or dx * dx + dy * dy + dz * dz > bound * bound
 
 
-@compiled('MMifff')
+@compiled('MMifff', inline=True)
 def _closest(starts: np.ndarray, ends: np.ndarray, s: int, cx: float, cy: float,
              cz: float) -> Tuple[float, float, float, float, float]:
     """Closest point of segment s to the point (cx, cy, cz) m (Algorithm 2's clamped t_line).
@@ -161,7 +162,7 @@ def _closest(starts: np.ndarray, ends: np.ndarray, s: int, cx: float, cy: float,
     return t, x, y, z, np.sqrt(x * x + y * y + z * z)
 
 
-@compiled('MMiVVf')
+@compiled('MMiVVf', inline=True)
 def _swept_closest(starts: np.ndarray, ends: np.ndarray, s: int, center: np.ndarray,
                    velocity: np.ndarray, horizon: float
                    ) -> Tuple[float, float, float, float, float, float]:
@@ -198,19 +199,24 @@ def _swept_closest(starts: np.ndarray, ends: np.ndarray, s: int, center: np.ndar
     return t, x, y, z, norm, tau
 
 
-@compiled('MMVMVMMVffVV')
-def _sphere_clearances(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
-                       centers: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
-                       bound_centers: np.ndarray, bound_radii: np.ndarray, horizon: float,
-                       reach: float, clearances: np.ndarray, times: np.ndarray) -> int:
+@compiled('MMVMVMMVffVVM')
+def _sphere_closest(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
+                    centers: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
+                    bound_centers: np.ndarray, bound_radii: np.ndarray, horizon: float,
+                    reach: float, clearances: np.ndarray, times: np.ndarray,
+                    closest: np.ndarray) -> int:
     """Fill the clearances (O S,) m and times tau* (O S,) s of :func:`sphere_rows`.
 
     Row o S + s pairs segment s with sphere o: its clearance is x = |offset| - r - margin at
     the closest approach over the horizon. Obstacles whose swept volume's bounding sphere
     (``bound_centers`` (O, 3) m, ``bound_radii`` (O,) m) is beyond :func:`_arm_bound` cost one
-    distance and get x = inf. Returns the number of pairs within ``reach``.
+    distance and get x = inf. ``closest`` (O S, 5), unless it has no rows: per pair the
+    segment's t, the offset (3,) m from the centre at tau* to the closest point and its norm, m
+    (-1 for an obstacle beyond the arm), for :func:`_closest_rows`. Returns the number of pairs
+    within ``reach``.
     """
     count_s = starts.shape[0]
+    keep = closest.shape[0] > 0
     middle, arm = _arm_bound(starts, ends, margins, reach)
     near = 0
     for o in range(centers.shape[0]):
@@ -218,54 +224,65 @@ def _sphere_clearances(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray
             for s in range(count_s):
                 clearances[o * count_s + s] = np.inf
                 times[o * count_s + s] = 0.0
+                if keep:
+                    closest[o * count_s + s, 4] = -1.0
             continue
         for s in range(count_s):
             result = _swept_closest(starts, ends, s, centers[o], velocities[o], horizon)
+            row = o * count_s + s
             x = result[4] - radii[o] - margins[s]
-            clearances[o * count_s + s] = x
-            times[o * count_s + s] = result[5]
+            clearances[row] = x
+            times[row] = result[5]
+            if keep:
+                for k in range(5):
+                    closest[row, k] = result[k]
             if x <= reach:
                 near += 1
     return near
 
 
-@compiled('MMTTVMVMMVffMV')
-def _sphere_jacobians(starts: np.ndarray, ends: np.ndarray, start_j: np.ndarray,
-                      end_j: np.ndarray, margins: np.ndarray, centers: np.ndarray,
-                      radii: np.ndarray, velocities: np.ndarray, bound_centers: np.ndarray,
-                      bound_radii: np.ndarray, horizon: float, reach: float,
-                      A: np.ndarray, normal_velocity: np.ndarray) -> None:
+@compiled('MMVMVMMVffVV')
+def _sphere_clearances(starts: np.ndarray, ends: np.ndarray, margins: np.ndarray,
+                       centers: np.ndarray, radii: np.ndarray, velocities: np.ndarray,
+                       bound_centers: np.ndarray, bound_radii: np.ndarray, horizon: float,
+                       reach: float, clearances: np.ndarray, times: np.ndarray) -> int:
+    """:func:`_sphere_closest` without keeping the closest points (free space's clearances)."""
+    return _sphere_closest(starts, ends, margins, centers, radii, velocities, bound_centers,
+                           bound_radii, horizon, reach, clearances, times, np.empty((0, 5)))
+
+
+@compiled('TTMMMV')
+def _closest_rows(start_j: np.ndarray, end_j: np.ndarray, closest: np.ndarray,
+                  velocities: np.ndarray, A: np.ndarray, normal_velocity: np.ndarray) -> None:
     """Fill the rows ``A`` (O S, n) of :func:`sphere_rows` and their n^T v (O S,) m/s.
 
-    Row o S + s is n^T (J1 + t (J2 - J1)), n the unit offset from centre o (at its closest
-    approach) to the closest point of segment s (+z at the centre). Obstacles beyond
-    :func:`_arm_bound` get zero rows.
+    Row o S + s is n^T (J1 + t (J2 - J1)) (Eq. 3.11's J_cl on the segment), n the unit offset
+    ``closest`` (O S, 5) holds from centre o (at its closest approach) to the closest point of
+    segment s (+z at the centre), J1, J2 = ``start_j``, ``end_j`` (S, 3, n) m/rad. Obstacles
+    beyond the arm (norm -1 in ``closest``) get zero rows.
     """
-    count_s = starts.shape[0]
+    count_s = start_j.shape[0]
     n = start_j.shape[2]
-    middle, arm = _arm_bound(starts, ends, margins, reach)
-    for o in range(centers.shape[0]):
-        if _beyond_arm(middle, arm, bound_centers[o], bound_radii[o]):
-            for row in range(o * count_s, (o + 1) * count_s):
-                normal_velocity[row] = 0.0
-                for j in range(n):
-                    A[row, j] = 0.0
-            continue
-        for s in range(count_s):
-            row = o * count_s + s
-            t, x, y, z, norm, _ = _swept_closest(starts, ends, s, centers[o], velocities[o],
-                                                 horizon)
-            if norm < 1e-12:
-                # At a sphere's centre every direction is a shortest way out; +z is as good.
-                x, y, z = 0.0, 0.0, 1e-12
-                norm = 1e-12
-            x /= norm
-            y /= norm
-            z /= norm
+    for row in range(closest.shape[0]):
+        o, s = row // count_s, row % count_s
+        norm = closest[row, 4]
+        if norm < 0.0:
+            normal_velocity[row] = 0.0
             for j in range(n):
-                j0 = start_j[s, 0, j] + t * (end_j[s, 0, j] - start_j[s, 0, j])
-                j1 = start_j[s, 1, j] + t * (end_j[s, 1, j] - start_j[s, 1, j])
-                j2 = start_j[s, 2, j] + t * (end_j[s, 2, j] - start_j[s, 2, j])
-                A[row, j] = x * j0 + y * j1 + z * j2
-            normal_velocity[row] = (x * velocities[o, 0] + y * velocities[o, 1]
-                                    + z * velocities[o, 2])
+                A[row, j] = 0.0
+            continue
+        t, x, y, z = closest[row, 0], closest[row, 1], closest[row, 2], closest[row, 3]
+        if norm < 1e-12:
+            # At a sphere's centre every direction is a shortest way out; +z is as good.
+            x, y, z = 0.0, 0.0, 1e-12
+            norm = 1e-12
+        x /= norm
+        y /= norm
+        z /= norm
+        for j in range(n):
+            j0 = start_j[s, 0, j] + t * (end_j[s, 0, j] - start_j[s, 0, j])
+            j1 = start_j[s, 1, j] + t * (end_j[s, 1, j] - start_j[s, 1, j])
+            j2 = start_j[s, 2, j] + t * (end_j[s, 2, j] - start_j[s, 2, j])
+            A[row, j] = x * j0 + y * j1 + z * j2
+        normal_velocity[row] = (x * velocities[o, 0] + y * velocities[o, 1]
+                                + z * velocities[o, 2])
