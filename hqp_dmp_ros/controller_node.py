@@ -90,6 +90,11 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         self._parameter_service = GuardedParameterService(self, self._parameter_request_refused)
         self._dt = 1.0 / float(params['rate'])
         self._frame_id = str(params['frame_id'])
+        self._sim_time = bool(self.get_parameter('use_sim_time').value)
+        # The topics before the controller: DDS matches them with the driver's (0.1-2 s under
+        # load, bench/results/startup.md) while the stack's models are built. Nothing is taken
+        # or called back before the loop starts.
+        self._create_interfaces()
         self._controller = make_controller(params, description)
         robot = self._controller.robot
         self._joint_names = [str(params['joint_prefix']) + n for n in robot.joint_names]
@@ -97,7 +102,6 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         # Per joint, rad/s^2: the stops ramp each joint at its own bound, as the core does.
         self._acceleration = np.asarray(robot.qdd_max, dtype=float)
         self._step = self._acceleration * self._dt
-        self._sim_time = bool(self.get_parameter('use_sim_time').value)
         self._guard = InputGuard(self._joint_names, self.get_logger(),
                                  q_limits=(robot.q_min, robot.q_max),
                                  qd_limit=np.asarray(params['velocity_limits'], dtype=float),
@@ -109,7 +113,6 @@ class ControllerNode(ControllerInputs, ControllerStops, ControllerView, Node):
         # Run-time parameters, read once per change rather than through rclpy every tick.
         self._live = {name: self.get_parameter(name).value for name in LIVE_PARAMETERS}
         self.add_post_set_parameters_callback(self._parameters_set)
-        self._create_interfaces()
         self._jog = TwistJog(JogConfig(timeout=float(params['twist_timeout']),
                                        ramp=float(params['twist_ramp'])))
         self._track_orientation = uses_orientation(self._controller.stack)
