@@ -4,7 +4,7 @@ Run from the repository root:
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python bench/startup.py [--repeats 3]
                                                              [--output bench/results/startup.md]
-                                                             [--baseline /tmp/base]
+                                                             [--baseline /tmp/base] [--no-numba]
 
 Each sample is a fresh ``python -c`` process that imports the controller (which takes every
 kernel of the core from the ahead-of-time module, or compiles or loads it with numba:
@@ -23,7 +23,8 @@ states (its description's joints, at rest at its initial posture) at 100 Hz (the
 once it has two states that agree): issue 17's "controlling within 3 s of start". The cases
 are interleaved, ``--repeats`` times (the cold case ``--cold-repeats`` times, as each takes
 minutes). ``--baseline TREE`` times the node and AOT cases of another source tree (its own AOT
-module; this venv) right after this tree's, and reports the ratios of the two.
+module; this venv) beside this tree's (which of the two goes first alternates between repeats),
+and reports the ratios of the two. ``--no-numba`` leaves the numba cases out.
 
 Robust under load: every sample waits for its process (or, for the node, for the first command:
 a condition wait, no fixed sleep) up to ``--timeout`` s (``--cold-timeout`` for a cold cache); a
@@ -189,11 +190,14 @@ def _stop(process: subprocess.Popen) -> None:
 
 
 def run(repeats: int, cold_repeats: int, timeout: float, cold_timeout: float,
-        node: bool = True, baseline: Optional[str] = None) -> Dict[str, List[float]]:
+        node: bool = True, baseline: Optional[str] = None,
+        numba: bool = True) -> Dict[str, List[float]]:
     """Time every case ``repeats`` times, each cold case with its own empty cache.
 
     With ``baseline`` (another source tree, with its own current AOT module) its node and AOT
-    cases are timed too, each right after this tree's, so that both see the same load.
+    cases are timed too, beside this tree's, in turn, so that both see the same load. Without
+    ``numba`` the numba cases (warm and cold) are left out, and so is the cold compile that
+    fills the warm cache (minutes on a loaded machine).
     """
     times: Dict[str, List[float]] = {'node': [], 'aot': [], 'warm': [], 'cold': [],
                                      'rclpy init': []}
@@ -204,27 +208,27 @@ def run(repeats: int, cold_repeats: int, timeout: float, cold_timeout: float,
     try:
         with tempfile.TemporaryDirectory() as cache_dir:
             # The warm cache, filled once (by the first cold sample, or untimed).
-            if cold_repeats < 1:
+            if numba and cold_repeats < 1:
                 _seconds(FIRST_COMMAND, cache_dir, cold_timeout, aot=False)
             for repeat in range(repeats):
-                if repeat == 0 < cold_repeats:
+                if numba and repeat == 0 < cold_repeats:
                     # The first cold sample fills the warm cache.
                     times['cold'].append(_seconds(FIRST_COMMAND, cache_dir, cold_timeout,
                                                   aot=False))
-                elif repeat < cold_repeats:
+                elif numba and repeat < cold_repeats:
                     with tempfile.TemporaryDirectory() as cold_dir:
                         times['cold'].append(_seconds(FIRST_COMMAND, cold_dir, cold_timeout,
                                                       aot=False))
-                times['warm'].append(_seconds(FIRST_COMMAND, cache_dir, timeout, aot=False))
-                times['aot'].append(_seconds(FIRST_COMMAND, cache_dir, timeout))
-                if baseline is not None:
-                    times['aot (baseline)'].append(_seconds(FIRST_COMMAND, cache_dir, timeout,
-                                                            root=baseline))
-                if probe is not None:
-                    times['node'].append(probe.first_command(cache_dir, timeout))
-                    if baseline is not None:
-                        times['node (baseline)'].append(probe.first_command(
-                            cache_dir, timeout, root=baseline))
+                if numba:
+                    times['warm'].append(_seconds(FIRST_COMMAND, cache_dir, timeout, aot=False))
+                # This tree's and the baseline's samples in turn, which first alternating.
+                trees = [('', ROOT)] + ([(' (baseline)', baseline)] if baseline else [])
+                for suffix, root in trees[::1 if repeat % 2 == 0 else -1]:
+                    times['aot' + suffix].append(_seconds(FIRST_COMMAND, cache_dir, timeout,
+                                                          root=root))
+                    if probe is not None:
+                        times['node' + suffix].append(probe.first_command(cache_dir, timeout,
+                                                                          root=root))
                 times['rclpy init'].append(_seconds(RCLPY, cache_dir, timeout))
                 for name, code in FLOOR.items():
                     times[name].append(_seconds(code, cache_dir, timeout))
@@ -255,7 +259,7 @@ def report(times: Dict[str, List[float]], command: str) -> str:
               'python -c pass': 'python -c pass (floor)',
               'import numpy, pinocchio': 'import numpy, pinocchio (floor)'}
     warm = _summary(times['aot'])[0]
-    numba_warm = _summary(times['warm'])[0]
+    numba_warm = _summary(times['warm'])[0] if times['warm'] else math.nan
     lines = [
         '# Start-up: process start to the first controller command',
         '',
@@ -320,6 +324,9 @@ def main() -> None:
                         help='longest wait for a sample compiling every kernel, s')
     parser.add_argument('--no-node', action='store_true',
                         help='leave out the controller node case (no rclpy in this process)')
+    parser.add_argument('--no-numba', action='store_true',
+                        help='leave out the numba cases (warm and cold cache) and the cold '
+                             'compile that fills the warm cache')
     parser.add_argument('--baseline', default=None,
                         help='another source tree (e.g. a git worktree of main) whose node and '
                              "AOT cases are timed beside this one's; it needs its own current "
@@ -336,7 +343,7 @@ def main() -> None:
         parser.error(f'the AOT kernels of {baseline} are missing or older than its sources')
     command = command_line(__file__)
     publish(report(run(args.repeats, args.cold_repeats, args.timeout, args.cold_timeout,
-                       not args.no_node, baseline), command), args.output)
+                       not args.no_node, baseline, not args.no_numba), command), args.output)
 
 
 if __name__ == '__main__':
