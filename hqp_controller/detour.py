@@ -181,6 +181,7 @@ class Detour:
         self._blocked_at = np.zeros(self.robot.dof)
         self._blocked_distance = math.inf
         self._planner: Optional[DetourPlanner] = None
+        self._found_at: Optional[float] = None
         self._path: Optional[TimedPath] = None
         self._progress: Optional[DetourProgress] = None
 
@@ -249,7 +250,11 @@ class Detour:
         planned for again once blocked at rest for ``after``. One still blocked that is pushed
         about (by a moving obstacle, or creeping along one) keeps the planning's work: its path
         starts from where the arm is when the plan is found, if the joint-space segment there
-        keeps the plan's margins (:meth:`_joined`), else it is planned for again.
+        keeps the plan's margins (:meth:`_joined`). If it does not, the plan is kept for
+        ``after`` more and joined on the first tick the arm can join it (a blocked arm pushed
+        to and fro between rows swings back through the plan's start, a wrist at 1-2 rad/s
+        over 0.3-0.5 rad, and a plan dropped at once is lost to the swing again and again);
+        after that it is planned for again.
         """
         planner = self._planner
         moved = float(np.max(np.abs(q - self._blocked_at))) > self.config.still
@@ -260,7 +265,10 @@ class Detour:
         if planner.plan is not None:
             path = self._joined(q, planner)
             if path is None:
-                self._drop_plan()
+                if self._found_at is None:
+                    self._found_at = t
+                if t - self._found_at + 1e-9 >= self.config.after:
+                    self._drop_plan()
                 return None
             self._start(path, t, dt)
             return self._follow(q, t, dt)
@@ -307,6 +315,7 @@ class Detour:
         self._position = self._low = self._best = 0.0
         self._progress_time = self._best_time = t
         self._planner = None
+        self._found_at = None
         self.status = FOLLOWING
 
     def _follow(self, q: np.ndarray, t: float, dt: float) -> Optional[JointTarget]:
@@ -378,6 +387,7 @@ class Detour:
         """Stop planning or following; another attempt needs the arm blocked again."""
         self.status = ''
         self._planner = None
+        self._found_at = None
         self._path = None
         self._progress = None
         self._blocked_since = None

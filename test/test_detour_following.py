@@ -133,6 +133,56 @@ def test_planning_goes_on_while_the_blocked_arm_is_pushed_about_and_starts_where
     assert np.max(np.abs(reference.q - pushed)) < 0.05
 
 
+def _ticks_to_plan(robot, tool, obstacles, goal):
+    """Ticks of planning the arm held at ``Q_START`` takes to follow (the planner is seeded)."""
+    detour = Detour(DetourConfig(after=0.5, checks_per_tick=50), robot)
+    t = _planning(detour, robot, tool, obstacles, goal)
+    for ticks in range(1, 5000):
+        detour.reference(Q_START, tool, goal, obstacles, 'scenario/0', t, DT)
+        t += DT
+        if detour.status != PLANNING:
+            assert detour.status == FOLLOWING
+            return ticks
+    raise AssertionError('no plan')
+
+
+def _swung_when_found(robot, tool, obstacles, goal, ticks, swung):
+    """A detour whose arm is at ``swung`` on the tick its plan is found; it and the time."""
+    detour = Detour(DetourConfig(after=0.5, checks_per_tick=50), robot)
+    t = _planning(detour, robot, tool, obstacles, goal)
+    for tick in range(1, ticks + 1):
+        q = swung if tick == ticks else Q_START
+        assert detour.reference(q, tool, goal, obstacles, 'scenario/0', t, DT) is None
+        t += DT
+    return detour, t
+
+
+def test_a_plan_the_swinging_arm_cannot_join_is_kept_until_it_swings_back():
+    # Seed 71 scene 431: a blocked arm's wrist swung to and fro by 0.3-0.5 rad; each plan
+    # found while it was far out of the start was dropped at once, seven in 8 s.
+    robot, tool, obstacles, goal = _scene()
+    swung = Q_START + [-0.6, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # Where tool0 passes on the way back from the swing: the straight way there is not free.
+    between = robot.forward(Q_START + [-0.3, 0.0, 0.0, 0.0, 0.0, 0.0]).tool_position
+    obstacles = obstacles + [Ellipsoid.sphere(between, 0.06)]
+    ticks = _ticks_to_plan(robot, tool, obstacles, goal)
+    detour, t = _swung_when_found(robot, tool, obstacles, goal, ticks, swung)
+    for _ in range(20):
+        assert detour.reference(swung, tool, goal, obstacles, 'scenario/0', t, DT) is None
+        t += DT
+    assert detour.status == PLANNING and detour.planned == 1
+    reference = detour.reference(Q_START, tool, goal, obstacles, 'scenario/0', t, DT)
+    assert detour.status == FOLLOWING and detour.planned == 1 and reference is not None
+    # Kept for ``after`` (0.5 s) only: an arm that stays out is planned for again, uncounted.
+    detour, t = _swung_when_found(robot, tool, obstacles, goal, ticks, swung)
+    for _ in range(49):
+        detour.reference(swung, tool, goal, obstacles, 'scenario/0', t, DT)
+        t += DT
+    assert detour.status == PLANNING
+    detour.reference(swung, tool, goal, obstacles, 'scenario/0', t, DT)
+    assert detour.status == '' and detour.planned == 0 and detour.failed == 0
+
+
 def test_an_arm_that_gets_going_on_its_own_ends_the_planning_uncounted():
     robot, tool, obstacles, goal = _scene()
     detour = Detour(DetourConfig(after=0.5, checks_per_tick=5), robot)
