@@ -27,18 +27,29 @@ from rerun_rows import job_of
 
 
 def _line(t: float, distance: float, approach: float, diagnostics: dict, command: np.ndarray,
-          detour: Any) -> str:
-    """One trace line (distances m, printed in cm)."""
+          detour: Any, aim: str) -> str:
+    """One trace line (distances m, printed in cm); ``aim`` describes the reference's velocity."""
     line = (f'{t:6.2f} s  goal {100 * distance:7.2f} cm  approach/s {100 * approach:6.2f} cm  '
             f"blocked '{diagnostics.get('blocked_by', '')}'  detour "
             f"'{diagnostics.get('detour', '')}' {diagnostics.get('detours_planned', 0)}-"
             f"{diagnostics.get('detours_failed', 0)}  fields "
             f"'{diagnostics.get('active_fields', '')}'  |qd| "
-            f'{np.round(np.abs(command), 2).tolist()}')
+            f'{np.round(np.abs(command), 2).tolist()}{aim}')
     if detour is not None and detour.status == detour_module.FOLLOWING:
         line += (f'  tau {detour._tau:.2f}/{detour._path.total:.2f} rate {detour._rate:.2f} '
                  f'place {detour._position:.2f}')
     return line
+
+
+def _aim(target: Any, goal: Any, output: Any) -> str:
+    """Return the tool target's speed (cm/s) and its cosine with the way to the goal."""
+    velocity = getattr(target, 'velocity', None)
+    if velocity is None or goal is None:
+        return ''
+    way = np.asarray(goal, dtype=float) - output.end_effector.position
+    speed, length = float(np.linalg.norm(velocity)), float(np.linalg.norm(way))
+    cosine = float(velocity @ way) / (speed * length) if speed * length > 0.0 else 0.0
+    return f'  target {100 * speed:.2f} cm/s, cos {cosine:+.2f}'
 
 
 def trace(row: dict, duration: float, every: float) -> List[str]:
@@ -56,7 +67,7 @@ def trace(row: dict, duration: float, every: float) -> List[str]:
                 int(now / every + 1e-9) != int(history[-2][0] / every + 1e-9):
             before = next(d for s, d in history if s >= now - 1.0)
             lines.append(_line(now, distance, before - distance, output.diagnostics,
-                               output.command, self.detour))
+                               output.command, self.detour, _aim(target, goal, output)))
         return output
 
     def traced_joined(self, q, planner):

@@ -147,7 +147,7 @@ def _ticks_to_plan(robot, tool, obstacles, goal):
 
 
 def _swung_when_found(robot, tool, obstacles, goal, ticks, swung):
-    """A detour whose arm is at ``swung`` on the tick its plan is found; it and the time."""
+    """Return a detour whose arm is at ``swung`` on the tick its plan is found, and the time."""
     detour = Detour(DetourConfig(after=0.5, checks_per_tick=50), robot)
     t = _planning(detour, robot, tool, obstacles, goal)
     for tick in range(1, ticks + 1):
