@@ -13,7 +13,9 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
    looks for a free configuration at the goal and a joint-space path to it, in
    ``checks_per_tick`` collision checks a tick (the obstacles as they were when it started,
    moving ones as their swept volume over ``horizon``; the margins above the stack's own safety
-   distances, so following the path does not make the avoidance rows bind);
+   distances, so following the path does not make the avoidance rows bind); a plan the arm,
+   pushed about meanwhile, cannot join when it is found waits up to ``after`` for it to
+   (:meth:`Detour._plan`);
 2. the path is followed as a ``JointTarget`` of the reference task, every level above it still
    in force: the reference moves along the path at up to ``speed`` of each joint's speed limit,
    speeding up and slowing down within ``ramp`` of the acceleration limits, taking each corner
