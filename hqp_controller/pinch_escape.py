@@ -171,6 +171,9 @@ class PinchEscapeConfig:
         sustained_every: s between two such evaluations while it stays infeasible (the CPU
             bound); 0: never evaluated without a pinch.
         tries: how many of those candidates, best first, are certified at most.
+        long_hold: s; when the escape an evaluation takes would not be certified (or a
+            sustained search finds none), the candidates held this long instead are certified,
+            best first, at most ``tries``; 0: never (module docstring).
     """
 
     after_level: str = 'collision_avoidance'
@@ -196,6 +199,7 @@ class PinchEscapeConfig:
     sustained: float = 0.0
     sustained_every: float = 0.0
     tries: float = 3.0
+    long_hold: float = 0.0
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> 'PinchEscapeConfig':
@@ -248,7 +252,7 @@ class PinchEscapeConfig:
                 raise ValueError(f'pinch_escape {name} must be > 0 s, got {getattr(config, name)}')
         for name in ('settle', 'gain', 'clear', 'closing', 'switch_margin', 'obstacle_margin',
                      'environment_margin', 'self_margin', 'deviation', 'sustained',
-                     'sustained_every'):
+                     'sustained_every', 'long_hold'):
             if not getattr(config, name) >= 0.0:
                 raise ValueError(f'pinch_escape {name} must be >= 0, got {getattr(config, name)}')
         if config.tries < 1.0 or config.tries != int(config.tries):
@@ -301,12 +305,14 @@ class Candidate:
         target: (n,) velocities held until ``hold``, rad/s.
         clearance: least clearance over the evaluated samples, m (-inf: leaves the limits).
         mean: mean clearance over the samples, m (tie-break).
+        hold: s at full speed before braking (the config's ``hold`` or ``long_hold``).
     """
 
     directions: Tuple[int, ...]
     target: np.ndarray
     clearance: float
     mean: float
+    hold: float
 
 
 def best_candidate(candidates: Sequence[Candidate]) -> Candidate:
@@ -343,14 +349,18 @@ class PinchEscape:
         # Longest a candidate moves: reaching full speed from the fastest start, the hold,
         # braking; then ``settle`` at rest.
         stop = float(np.max(robot.qd_max / self._rate))
-        span = config.hold + stop + config.settle
-        self._times = np.arange(1, int(math.ceil(span / config.step)) + 1) * config.step
+        self._spans = {hold: np.arange(1, int(math.ceil((hold + stop + config.settle)
+                                                        / config.step)) + 1) * config.step
+                       for hold in {config.hold, config.long_hold} if hold > 0.0}
+        self._times = self._spans[config.hold]
         #: Escapes taken and evaluations made (counts over the controller's life); of them,
         #: escapes taken without a pinch and evaluations made for a sustained infeasibility.
         self.escapes = 0
         self.evaluations = 0
         self.sustained_escapes = 0
         self.sustained_evaluations = 0
+        #: Searches of the ``long_hold`` family (``prolonged``).
+        self.prolonged_evaluations = 0
         self.reset()
 
     def reset(self) -> None:
@@ -390,9 +400,10 @@ class PinchEscape:
             self._infeasible_since = t
         if self._chosen is not None:
             elapsed = t - self._start + dt
-            velocities, _ = profile(self._qd0, self._chosen.target, self._rate,
-                                    self.config.hold, np.array([elapsed]))
-            if elapsed < self._times[-1] - self.config.settle and \
+            hold = self._chosen.hold
+            velocities, _ = profile(self._qd0, self._chosen.target, self._rate, hold,
+                                    np.array([elapsed]))
+            if elapsed < self._spans[hold][-1] - self.config.settle and \
                     np.any(np.abs(velocities[0]) > 1e-6):
                 if self.verified and (t - self._checked >= self.config.recheck - 1e-9
                                       or not self.within(obstacles, t)):
@@ -401,7 +412,7 @@ class PinchEscape:
                     # rank back for the rest of the escape.
                     self._checked = t
                     self.verified = self.certify(self._q0, self._qd0, self._chosen.target,
-                                                 obstacles, t - self._start) >= 0.0
+                                                 obstacles, t - self._start, hold) >= 0.0
                     self._envelope = (t, _by_name(obstacles))
                 return self._rows(velocities[0])
             previous = self._chosen.directions
@@ -413,24 +424,29 @@ class PinchEscape:
         if sustained:
             self._sustained_at = t
         chosen = self.decide(q, qd, obstacles, previous)
-        certified = False
+        pinch = chosen is not None
         if chosen is None and sustained:
             chosen = self.unpinched(q, qd, obstacles)
-            certified = chosen is not None
+        certified = chosen is not None and (not pinch or bool(self.config.verified_after) and
+                                            self.certify(q, qd, chosen.target, obstacles) >= 0.0)
+        if not certified and (pinch or sustained):
+            # The escape found would only be what the infeasible hard rows leave of it, or none
+            # was found: obstacles that take longer than ``hold`` to pass (module docstring).
+            prolonged = self.prolonged(q, qd, obstacles)
+            if prolonged is not None:
+                chosen, certified = prolonged, True
         if chosen is None:
             return None
         self.escapes += 1
-        self.sustained_escapes += int(certified)
+        self.sustained_escapes += int(not pinch)
         self.status = ESCAPING
         self.clearance = chosen.clearance
         self._start, self._q0, self._qd0 = t, q.copy(), qd.copy()
         self._chosen = chosen
         self._checked = t
-        self.verified = certified or bool(self.config.verified_after) and \
-            self.certify(q, qd, chosen.target, obstacles) >= 0.0
+        self.verified = certified
         self._envelope = (t, _by_name(obstacles))
-        velocities, _ = profile(qd, chosen.target, self._rate, self.config.hold,
-                                np.array([dt]))
+        velocities, _ = profile(qd, chosen.target, self._rate, chosen.hold, np.array([dt]))
         return self._rows(velocities[0])
 
     def _sustained(self, t: float) -> bool:
@@ -484,13 +500,39 @@ class PinchEscape:
             obstacles: the obstacles, base_link, with their velocities.
         """
         self.sustained_evaluations += 1
-        candidates = self.candidates(q, qd, obstacles)
+        return self._first_certified(q, qd, obstacles, self.config.hold)
+
+    def prolonged(self, q: np.ndarray, qd: np.ndarray,
+                  obstacles: Sequence[Ellipsoid]) -> Optional[Candidate]:
+        """Return a certified escape held ``long_hold`` s from (q, qd), None if none.
+
+        Looked for when the evaluation of the ``hold`` family found no certified escape
+        (module docstring): obstacles that take longer than ``hold`` to pass leave every
+        move-then-rest motion of that family in their way at its end.
+
+        Args:
+            q: (n,) joint positions, rad.
+            qd: (n,) joint velocities, rad/s.
+            obstacles: the obstacles, base_link, with their velocities.
+        """
+        if not self.config.long_hold > 0.0 or not self.config.verified_after:
+            return None
+        self.prolonged_evaluations += 1
+        return self._first_certified(q, qd, obstacles, self.config.long_hold)
+
+    def _first_certified(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
+                         hold: float) -> Optional[Candidate]:
+        """Return the first certified of the best ``tries`` candidates held ``hold`` s.
+
+        Only those that beat braking to rest by ``gain`` are certified; None if none passes.
+        """
+        candidates = self.candidates(q, qd, obstacles, hold)
         brake = next(c for c in candidates if not any(c.directions))
         floor = brake.clearance + self.config.gain
         better = sorted((c for c in candidates if c.clearance >= floor),
                         key=lambda c: (round(c.clearance, 3), c.mean), reverse=True)
         for candidate in better[:int(self.config.tries)]:
-            if self.certify(q, qd, candidate.target, obstacles) >= 0.0:
+            if self.certify(q, qd, candidate.target, obstacles, 0.0, hold) >= 0.0:
                 return candidate
         return None
 
@@ -555,11 +597,16 @@ class PinchEscape:
                 return False
         return True
 
-    def candidates(self, q: np.ndarray, qd: np.ndarray,
-                   obstacles: Sequence[Ellipsoid]) -> List[Candidate]:
-        """Every candidate from (q (n,) rad, qd (n,) rad/s), evaluated against ``obstacles``."""
+    def candidates(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
+                   hold: Optional[float] = None) -> List[Candidate]:
+        """Every candidate from (q (n,) rad, qd (n,) rad/s), evaluated against ``obstacles``.
+
+        ``hold``: s at full speed (None: the config's ``hold``; else ``hold`` or ``long_hold``).
+        """
         config = self.config
-        spaces = [self._space(obstacles, float(time)) for time in self._times]
+        hold = config.hold if hold is None else hold
+        times = self._spans[hold]
+        spaces = [self._space(obstacles, float(time)) for time in times]
         low = self.robot.q_min + LIMIT_MARGIN
         high = self.robot.q_max - LIMIT_MARGIN
         result = []
@@ -567,19 +614,20 @@ class PinchEscape:
             target = np.zeros(self.robot.dof)
             for joint, sign in zip(config.joints, directions):
                 target[joint] = sign * self._speed[joint]
-            _, shift = profile(qd, target, self._rate, config.hold, self._times)
+            _, shift = profile(qd, target, self._rate, hold, times)
             path = q + shift
             if np.any((path < low) & (shift < 0.0)) or np.any((path > high) & (shift > 0.0)):
-                result.append(Candidate(directions, target, -math.inf, -math.inf))
+                result.append(Candidate(directions, target, -math.inf, -math.inf, hold))
                 continue
             values = np.array([space.clearances(point).least
                                for space, point in zip(spaces, path)])
             result.append(Candidate(directions, target, float(values.min()),
-                                    float(values.mean())))
+                                    float(values.mean()), hold))
         return result
 
     def certify(self, q0: np.ndarray, qd0: np.ndarray, target: np.ndarray,
-                obstacles: Sequence[Ellipsoid], since: float = 0.0) -> float:
+                obstacles: Sequence[Ellipsoid], since: float = 0.0,
+                hold: Optional[float] = None) -> float:
         """Return a lower bound of a candidate's clearance at every instant from ``since`` on.
 
         The candidate's profile from (``q0``, ``qd0``) towards ``target`` is sampled every
@@ -602,6 +650,7 @@ class PinchEscape:
             target: (n,) the velocities it holds, rad/s.
             obstacles: the obstacles at time ``since`` of the profile, with their velocities.
             since: s into the profile from which to certify (an escape under way).
+            hold: s at full speed (None: the config's ``hold``).
 
         Returns:
             The bound, m (>= 0: no capsule or hull reaches a surface), or, when that fails,
@@ -611,13 +660,14 @@ class PinchEscape:
         margins = (config.obstacle_margin, config.environment_margin, config.self_margin)
         obstacles = [Ellipsoid(o.center, o.semi_axes, o.rotation, o.velocity, o.name,
                                o.margin + config.deviation) for o in obstacles]
-        end = float(self._times[-1])
+        hold = config.hold if hold is None else hold
+        end = float(self._spans[hold][-1])
         top = np.maximum(np.abs(qd0), np.abs(target))
         obstacle_speed = max((float(np.linalg.norm(o.velocity)) for o in obstacles),
                              default=0.0)
 
         def sample(time: float) -> Tuple[np.ndarray, Tuple[np.ndarray, ...]]:
-            velocity, shift = profile(qd0, target, self._rate, config.hold, np.array([time]))
+            velocity, shift = profile(qd0, target, self._rate, hold, np.array([time]))
             values = self._space(obstacles, time - since).capsule_clearances(q0 + shift[0])
             return np.abs(velocity[0]), tuple(np.minimum(v, BIG) + margin
                                               for v, margin in zip(values, margins))

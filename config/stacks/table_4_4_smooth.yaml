@@ -60,7 +60,7 @@ pinch_escape: {after_level: collision_avoidance, watch: [collision_avoidance, pr
                obstacle_margin: 0.02, environment_margin: 0.02, self_margin: 0.01,
                verified_after: self_avoidance, verify_step: 0.005, recheck: 0.2,
                deviation: 0.01, sustained: 0.0,
-               sustained_every: 0.2, tries: 3}
+               sustained_every: 0.2, tries: 3, long_hold: 2.0}
 levels:
   - name: safety_bounds
     tasks:
