@@ -9,7 +9,7 @@ turn-on redraws some scenes. This reruns the scenarios a campaign's rows hold (t
 Usage (from the repository root, the environment of ``hqp-dmp sweep``)::
 
     .venv/bin/python bench/rerun_rows.py --rows bench/results/campaign61/rows_7e9d15c.jsonl \
-        --jsonl OUT 70,171
+        --jsonl OUT 70,171 [--stack NAME_OR_YAML]
 """
 
 import argparse
@@ -24,9 +24,13 @@ SCENE = ('name', 'seed', 'index', 'mode', 'demo', 'obstacles', 'moving', 'ellips
          'goal_inside')
 
 
-def job_of(row: dict) -> dict:
-    """Return the :func:`hqp_dmp.sweep.run_scene` job of a result row (its own scenario)."""
-    return {'scenario': row['scenario'],
+def job_of(row: dict, stack: str = '') -> dict:
+    """Return the :func:`hqp_dmp.sweep.run_scene` job of a result row (its own scenario).
+
+    ``stack``: a preset name or YAML path the scenario's controller runs instead ('' for its own).
+    """
+    scenario = {**row['scenario'], 'stack': stack} if stack else row['scenario']
+    return {'scenario': scenario,
             'classification': {key: row[key] for key in CLASSIFICATION},
             'scene': {key: row[key] for key in SCENE}}
 
@@ -36,12 +40,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--rows', required=True, help='JSONL of sweep result rows')
     parser.add_argument('--jsonl', required=True, help='file the new rows are appended to')
+    parser.add_argument('--stack', default='', help='stack preset name or YAML path')
     parser.add_argument('indices', help='comma-separated scene indices')
     options = parser.parse_args()
     with open(options.rows, encoding='utf-8') as stream:
         rows = {row['index']: row for row in map(json.loads, stream)}
     for index in (int(i) for i in options.indices.split(',')):
-        result = sweep.run_scene(job_of(rows[index]))
+        result = sweep.run_scene(job_of(rows[index], options.stack))
         with open(options.jsonl, 'a', encoding='utf-8') as stream:
             stream.write(json.dumps(result) + '\n')
         print(f"{result['name']} {result['label']}: success {result['success']}, clearance "

@@ -36,6 +36,9 @@ SCENE_59_0338 = os.path.join(ROOT, 'test', 'data', 'pincer_sweep_59_0338.yaml')
 #: Two moving spheres and a static one on the upper arm and the forearm, no pinch; seed 61's
 #: campaign touched at 4.4 s.
 SCENE_61_0086 = os.path.join(ROOT, 'test', 'data', 'infeasible_sweep_61_0086.yaml')
+#: Six moving obstacles, the arm at rest where a certified escape ended, every candidate of the
+#: 0.6 s hold touching; seed 71's campaign touched 1.2 s later (bench/results/c276_s10.md).
+SCENE_71_0276 = os.path.join(ROOT, 'test', 'data', 'prolonged_sweep_71_0276.yaml')
 Q0 = np.array([0.0, -1.2, 1.5, -1.87, -1.57, 0.0])
 DT = 0.01
 #: Two spheres closing on the upper arm from above and below at 0.4 m/s for 1.05 s, then
@@ -107,7 +110,7 @@ def test_profile_cut_short_by_the_hold() -> None:
 @pytest.mark.parametrize('mapping', [
     {'speed': 0.0}, {'ramp': 1.5}, {'hold': 0.0}, {'gain': -0.1}, {'joints': []},
     {'joints': [0, 0]}, {'joints': 'abc'}, {'after_level': ''}, {'hold': True}, {'bogus': 1},
-    {'step': float('nan')}])
+    {'step': float('nan')}, {'long_hold': -0.5}])
 def test_config_refuses_bad_values(mapping: dict) -> None:
     with pytest.raises(ValueError):
         PinchEscapeConfig.from_mapping(mapping)
@@ -540,3 +543,43 @@ def test_a_frozen_scene_held_by_three_obstacles_without_a_pinch_stays_clear(tmp_
     least, steps, escapes = _run_frozen_scene('table_4_4_smooth', 4.6, SCENE_61_0086)
     assert escapes >= 1
     assert steps == 0 and least > 0.0
+
+
+def test_obstacles_slower_to_pass_than_the_hold_are_left_by_a_long_hold(
+        controller: Controller) -> None:
+    """Frozen seed-71 scene 276: no certified escape of the 0.6 s hold, one of ``long_hold``.
+
+    Every candidate that moves 0.6 s and then rests is in an obstacle's predicted way before
+    its certificate ends; held 2 s, the shoulder pan's candidate is certified clear, and it is
+    the escape taken (ranked above the hard level). With ``long_hold`` 0 none is certified.
+    """
+    with open(SCENE_71_0276, encoding='utf-8') as stream:
+        data = yaml.safe_load(stream)
+    obstacles = [replace(o, name=f'scenario/{i}')
+                 for i, o in enumerate(Scenario.from_dict(data).obstacles_at(0.0))]
+    q0, rest = np.asarray(data['initial_q'], dtype=float), np.zeros(6)
+    escape = PinchEscape(controller.escape.config, controller.robot)
+    assert escape.config.long_hold > escape.config.hold
+    assert max(c.clearance for c in escape.candidates(q0, rest, obstacles)) < 0.0
+    assert PinchEscape(escape.config, controller.robot).unpinched(q0, rest, obstacles) is None
+    level = escape.level(q0, rest, obstacles, HARD_INFEASIBLE, 0.0, DT)
+    assert level is not None and escape.verified and escape.prolonged_evaluations == 1
+    assert escape._chosen.hold == escape.config.long_hold
+    assert escape.certify(q0, rest, escape._chosen.target, obstacles, 0.0,
+                          escape.config.long_hold) >= 0.0
+    off = PinchEscape(replace(escape.config, long_hold=0.0), controller.robot)
+    off.level(q0, rest, obstacles, HARD_INFEASIBLE, 0.0, DT)
+    assert not off.verified and off.prolonged_evaluations == 0
+
+
+def test_a_frozen_scene_whose_obstacles_outlast_the_hold_stays_clear(tmp_path):
+    """Frozen seed-71 scene 276 in closed loop (perfect perception): main touched there."""
+    least, steps, escapes = _run_frozen_scene('table_4_4_smooth', 2.5, SCENE_71_0276)
+    assert escapes >= 1
+    assert steps == 0 and least > 0.0
+    off = _stack(True)
+    off['pinch_escape']['long_hold'] = 0.0
+    plain = tmp_path / 'off.yaml'
+    plain.write_text(yaml.safe_dump(off))
+    least, steps, _ = _run_frozen_scene(str(plain), 2.5, SCENE_71_0276)
+    assert steps > 0 and least < 0.0
