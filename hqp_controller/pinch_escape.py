@@ -111,6 +111,21 @@ stays infeasible (bench/results/infeasible_s9.md). ``sustained`` is 0 in the def
 room to get out goes fast (scene 86, searched first 0.2 s into the infeasibility, finds every
 candidate 3-14 cm into an obstacle's predicted placement; searched on its first tick, it takes
 two certified escapes and touches nothing).
+
+Obstacles that take longer than ``hold`` to pass (``long_hold``). A candidate moves for
+``hold`` s and then rests; its certificate ends ``settle`` s after it stops, and the obstacles
+keep coming. A certified escape can so end where every candidate of the family, started from
+rest, is in an obstacle's way before it can stop again (seed 71's scene 276: a certified
+escape ended at 2.49 s, the hard level infeasible, braking predicted 12 cm into scenario/5 and
+the best candidate 8 cm; the uncertified escape taken was ranked below the hard rows, the arm
+touched 1.2 s later, bench/results/c276_s10.md). Moving on for longer is the way out there
+(the shoulder pan held 2 s passes the obstacle's path before it arrives). So when an
+evaluation (a pinch decision, or a search without a pinch) finds no certified escape, the same
+27 directions held ``long_hold`` s are scored and the best ``tries`` that beat braking by
+``gain`` certified; the first certified is taken, ranked as any certified escape. Only when the
+``hold`` family has none, so every scene whose escapes were certified keeps them, and at most as
+often as those evaluations run (one per pinch decision, one per ``sustained_every`` without a
+pinch).
 """
 
 from dataclasses import dataclass, fields

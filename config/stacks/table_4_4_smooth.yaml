@@ -43,12 +43,14 @@
 # of the escape. With no pinch, a collision_avoidance infeasible for `sustained` s (no escape
 # held) has the candidates searched anyway, at most once every `sustained_every` s (the CPU
 # bound; 0: never), and the first of the best `tries` certified clear is taken (never one not
-# certified). Ranges:
+# certified). When an evaluation finds no certified escape, the same directions held `long_hold`
+# s are certified, best `tries` first, and the first certified is taken (obstacles that take
+# longer than `hold` to pass; 0: never). Ranges:
 # speed, ramp in (0, 1]; hold, step > 0 s; settle >= 0 s; gain, clear, closing (m/s),
 # switch_margin and the margins >= 0 m; joints: distinct joint indices (3^J candidates);
 # after_level and watch: level names; verified_after: a level name or '' (never above
 # after_level); verify_step, recheck > 0 s; deviation >= 0 m; sustained, sustained_every >= 0 s;
-# tries: a whole number >= 1.
+# tries: a whole number >= 1; long_hold >= 0 s.
 name: table_4_4_smooth
 detour: {after: 0.5, checks_per_tick: 50, max_checks: 20000, speed: 1.0, ramp: 0.5,
          obstacle_margin: 0.05, environment_margin: 0.04, self_margin: 0.015, horizon: 1.0,
