@@ -130,9 +130,9 @@ def test_controller_refuses_an_unknown_level() -> None:
 
 
 def test_best_candidate_is_the_greatest_least_clearance() -> None:
-    candidates = [Candidate((0,), np.zeros(6), 0.01, 0.2),
-                  Candidate((1,), np.zeros(6), 0.05, 0.1),
-                  Candidate((-1,), np.zeros(6), 0.0501, 0.3)]
+    candidates = [Candidate((0,), np.zeros(6), 0.01, 0.2, 0.6),
+                  Candidate((1,), np.zeros(6), 0.05, 0.1, 0.6),
+                  Candidate((-1,), np.zeros(6), 0.0501, 0.3, 0.6)]
     # Within a millimetre the mean decides.
     assert best_candidate(candidates).directions == (-1,)
 
