@@ -113,6 +113,21 @@ still runs at most once every ``sustained_every`` s while the level stays infeas
 ``sustained`` is 0 in the default stack: the room to get out goes fast (scene 86, searched
 first 0.2 s into the infeasibility, finds every candidate 3-14 cm into an obstacle's predicted
 placement; searched on its first tick, it takes two certified escapes and touches nothing).
+
+Obstacles that take longer than ``hold`` to pass (``long_hold``). A candidate moves for
+``hold`` s and then rests; its certificate ends ``settle`` s after it stops, and the obstacles
+keep coming. A certified escape can so end where every candidate of the family, started from
+rest, is in an obstacle's way before it can stop again (seed 71's scene 276: a certified
+escape ended at 2.49 s, the hard level infeasible, braking predicted 12 cm into scenario/5 and
+the best candidate 8 cm; the uncertified escape taken was ranked below the hard rows, the arm
+touched 1.2 s later, bench/results/c276_s10.md). Moving on for longer is the way out there
+(the shoulder pan held 2 s passes the obstacle's path before it arrives). So when an
+evaluation (a pinch decision, or a search without a pinch) finds no certified escape, the same
+27 directions held ``long_hold`` s are scored and the best ``tries`` that beat braking by
+``gain`` certified; the first certified is taken, ranked as any certified escape. Only when the
+``hold`` family has none, so every scene whose escapes were certified keeps them, and at most as
+often as those evaluations run (one per pinch decision, one per ``sustained_every`` without a
+pinch).
 """
 
 from dataclasses import dataclass, fields
@@ -174,6 +189,9 @@ class PinchEscapeConfig:
         sustained_every: s between two such evaluations while it stays infeasible (the CPU
             bound); 0: never evaluated without a pinch.
         tries: how many of those candidates, best first, are certified at most.
+        long_hold: s; when the escape an evaluation takes would not be certified (or a
+            sustained search finds none), the candidates held this long instead are certified,
+            best first, at most ``tries``; 0: never (module docstring).
     """
 
     after_level: str = 'collision_avoidance'
@@ -199,6 +217,7 @@ class PinchEscapeConfig:
     sustained: float = 0.0
     sustained_every: float = 0.0
     tries: float = 3.0
+    long_hold: float = 0.0
 
     @classmethod
     def from_mapping(cls, mapping: Mapping[str, Any]) -> 'PinchEscapeConfig':
@@ -251,7 +270,7 @@ class PinchEscapeConfig:
                 raise ValueError(f'pinch_escape {name} must be > 0 s, got {getattr(config, name)}')
         for name in ('settle', 'gain', 'clear', 'closing', 'switch_margin', 'obstacle_margin',
                      'environment_margin', 'self_margin', 'deviation', 'sustained',
-                     'sustained_every'):
+                     'sustained_every', 'long_hold'):
             if not getattr(config, name) >= 0.0:
                 raise ValueError(f'pinch_escape {name} must be >= 0, got {getattr(config, name)}')
         if config.tries < 1.0 or config.tries != int(config.tries):
@@ -305,12 +324,14 @@ class Candidate:
         target: (n,) velocities held until ``hold``, rad/s.
         clearance: least clearance over the evaluated samples, m (-inf: leaves the limits).
         mean: mean clearance over the samples, m (tie-break).
+        hold: s at full speed before braking (the config's ``hold`` or ``long_hold``).
     """
 
     directions: Tuple[int, ...]
     target: np.ndarray
     clearance: float
     mean: float
+    hold: float
 
 
 def best_candidate(candidates: Sequence[Candidate]) -> Candidate:
@@ -349,14 +370,18 @@ class PinchEscape:
         # Longest a candidate moves: reaching full speed from the fastest start, the hold,
         # braking; then ``settle`` at rest.
         stop = float(np.max(robot.qd_max / self._rate))
-        span = config.hold + stop + config.settle
-        self._times = np.arange(1, int(math.ceil(span / config.step)) + 1) * config.step
+        self._spans = {hold: np.arange(1, int(math.ceil((hold + stop + config.settle)
+                                                        / config.step)) + 1) * config.step
+                       for hold in {config.hold, config.long_hold} if hold > 0.0}
+        self._times = self._spans[config.hold]
         #: Escapes taken and evaluations made (counts over the controller's life); of them,
         #: escapes taken without a pinch and evaluations made for a sustained infeasibility.
         self.escapes = 0
         self.evaluations = 0
         self.sustained_escapes = 0
         self.sustained_evaluations = 0
+        #: Searches of the ``long_hold`` family (``prolonged``).
+        self.prolonged_evaluations = 0
         self.reset()
 
     def reset(self) -> None:
@@ -396,9 +421,10 @@ class PinchEscape:
             self._infeasible_since = t
         if self._chosen is not None:
             elapsed = t - self._start + dt
-            velocities, _ = profile(self._qd0, self._chosen.target, self._rate,
-                                    self.config.hold, np.array([elapsed]))
-            if elapsed < self._times[-1] - self.config.settle and \
+            hold = self._chosen.hold
+            velocities, _ = profile(self._qd0, self._chosen.target, self._rate, hold,
+                                    np.array([elapsed]))
+            if elapsed < self._spans[hold][-1] - self.config.settle and \
                     np.any(np.abs(velocities[0]) > 1e-6):
                 if self.verified and (t - self._checked >= self.config.recheck - 1e-9
                                       or not self.within(obstacles, t)):
@@ -407,7 +433,7 @@ class PinchEscape:
                     # rank back for the rest of the escape.
                     self._checked = t
                     self.verified = self.certify(self._q0, self._qd0, self._chosen.target,
-                                                 obstacles, t - self._start) >= 0.0
+                                                 obstacles, t - self._start, hold) >= 0.0
                     self._envelope = (t, _by_name(obstacles))
                 return self._rows(velocities[0])
             previous = self._chosen.directions
@@ -419,24 +445,29 @@ class PinchEscape:
         if sustained:
             self._sustained_at = t
         chosen = self.decide(q, qd, obstacles, previous)
-        certified = False
+        pinch = chosen is not None
         if chosen is None and sustained:
             chosen = self.unpinched(q, qd, obstacles)
-            certified = chosen is not None
+        certified = chosen is not None and (not pinch or bool(self.config.verified_after) and
+                                            self.certify(q, qd, chosen.target, obstacles) >= 0.0)
+        if not certified and (pinch or sustained):
+            # The escape found would only be what the infeasible hard rows leave of it, or none
+            # was found: obstacles that take longer than ``hold`` to pass (module docstring).
+            prolonged = self.prolonged(q, qd, obstacles)
+            if prolonged is not None:
+                chosen, certified = prolonged, True
         if chosen is None:
             return None
         self.escapes += 1
-        self.sustained_escapes += int(certified)
+        self.sustained_escapes += int(not pinch)
         self.status = ESCAPING
         self.clearance = chosen.clearance
         self._start, self._q0, self._qd0 = t, q.copy(), qd.copy()
         self._chosen = chosen
         self._checked = t
-        self.verified = certified or bool(self.config.verified_after) and \
-            self.certify(q, qd, chosen.target, obstacles) >= 0.0
+        self.verified = certified
         self._envelope = (t, _by_name(obstacles))
-        velocities, _ = profile(qd, chosen.target, self._rate, self.config.hold,
-                                np.array([dt]))
+        velocities, _ = profile(qd, chosen.target, self._rate, chosen.hold, np.array([dt]))
         return self._rows(velocities[0])
 
     def _sustained(self, t: float) -> bool:
@@ -490,13 +521,39 @@ class PinchEscape:
             obstacles: the obstacles, base_link, with their velocities.
         """
         self.sustained_evaluations += 1
-        candidates = self._ranked(q, qd, obstacles, (), int(self.config.tries))
+        return self._first_certified(q, qd, obstacles, self.config.hold)
+
+    def prolonged(self, q: np.ndarray, qd: np.ndarray,
+                  obstacles: Sequence[Ellipsoid]) -> Optional[Candidate]:
+        """Return a certified escape held ``long_hold`` s from (q, qd), None if none.
+
+        Looked for when the evaluation of the ``hold`` family found no certified escape
+        (module docstring): obstacles that take longer than ``hold`` to pass leave every
+        move-then-rest motion of that family in their way at its end.
+
+        Args:
+            q: (n,) joint positions, rad.
+            qd: (n,) joint velocities, rad/s.
+            obstacles: the obstacles, base_link, with their velocities.
+        """
+        if not self.config.long_hold > 0.0 or not self.config.verified_after:
+            return None
+        self.prolonged_evaluations += 1
+        return self._first_certified(q, qd, obstacles, self.config.long_hold)
+
+    def _first_certified(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
+                         hold: float) -> Optional[Candidate]:
+        """Return the first certified of the best ``tries`` candidates held ``hold`` s.
+
+        Only those that beat braking to rest by ``gain`` are certified; None if none passes.
+        """
+        candidates = self._ranked(q, qd, obstacles, (), int(self.config.tries), hold)
         brake = next(c for c in candidates if not any(c.directions))
         floor = brake.clearance + self.config.gain
         better = sorted((c for c in candidates if c.clearance >= floor),
                         key=lambda c: (round(c.clearance, 3), c.mean), reverse=True)
         for candidate in better[:int(self.config.tries)]:
-            if self.certify(q, qd, candidate.target, obstacles) >= 0.0:
+            if self.certify(q, qd, candidate.target, obstacles, 0.0, hold) >= 0.0:
                 return candidate
         return None
 
@@ -562,23 +619,28 @@ class PinchEscape:
                 return False
         return True
 
-    def candidates(self, q: np.ndarray, qd: np.ndarray,
-                   obstacles: Sequence[Ellipsoid]) -> List[Candidate]:
-        """Every candidate from (q (n,) rad, qd (n,) rad/s), evaluated against ``obstacles``."""
-        spaces = self._spaces(obstacles)
+    def candidates(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
+                   hold: Optional[float] = None) -> List[Candidate]:
+        """Every candidate from (q (n,) rad, qd (n,) rad/s), evaluated against ``obstacles``.
+
+        ``hold``: s at full speed (None: the config's ``hold``; else ``hold`` or ``long_hold``).
+        """
+        hold = self.config.hold if hold is None else hold
+        spaces = self._spaces(obstacles, hold)
         result = []
-        for directions, target, path in self._paths(q, qd):
+        for directions, target, path in self._paths(q, qd, hold):
             if path is None:
-                result.append(Candidate(directions, target, -math.inf, -math.inf))
+                result.append(Candidate(directions, target, -math.inf, -math.inf, hold))
                 continue
             values = np.array([self._samples.clearances(space, point).least
                                for space, point in zip(spaces, path)])
             result.append(Candidate(directions, target, float(values.min()),
-                                    float(values.mean())))
+                                    float(values.mean()), hold))
         return result
 
     def _ranked(self, q: np.ndarray, qd: np.ndarray, obstacles: Sequence[Ellipsoid],
-                keep: Tuple[int, ...], rank: int) -> List[Candidate]:
+                keep: Tuple[int, ...], rank: int, hold: Optional[float] = None
+                ) -> List[Candidate]:
         """Return the candidates ``decide`` and ``unpinched`` can take, as ``candidates`` has them.
 
         Each candidate is evaluated as :meth:`candidates` evaluates it, sample by sample, and
@@ -600,27 +662,29 @@ class PinchEscape:
             keep: directions never left out for their rank, () for none.
             rank: how many candidates a candidate left out for its rank ranks below (1 for
                 ``decide``'s maximum, ``tries`` for ``unpinched``'s first ``tries``).
+            hold: s at full speed (None: the config's ``hold``; else ``hold`` or ``long_hold``).
 
         Returns:
             The candidates not left out, in :meth:`candidates`' order, each with the same
             numbers as there: the maximum and the stable sort over them are those over all.
         """
-        spaces = self._spaces(obstacles)
+        hold = self.config.hold if hold is None else hold
+        spaces = self._spaces(obstacles, hold)
         count = len(spaces)
         samples = self._samples
         result: Dict[int, Candidate] = {}
         moving = []
         order = list(range(count))
-        for index, (directions, target, path) in enumerate(self._paths(q, qd)):
+        for index, (directions, target, path) in enumerate(self._paths(q, qd, hold)):
             if path is None:
-                result[index] = Candidate(directions, target, -math.inf, -math.inf)
+                result[index] = Candidate(directions, target, -math.inf, -math.inf, hold)
             elif any(directions):
                 moving.append((index, directions, target, path))
             else:
                 values = np.array([samples.clearances(space, point).least
                                    for space, point in zip(spaces, path)])
                 result[index] = Candidate(directions, target, float(values.min()),
-                                          float(values.mean()))
+                                          float(values.mean()), hold)
                 order = np.argsort(values, kind='stable').tolist()
         floor = next(c for c in result.values() if not any(c.directions)).clearance + \
             self.config.gain
@@ -642,18 +706,23 @@ class PinchEscape:
                     break
             else:
                 result[index] = Candidate(directions, target, float(values.min()),
-                                          float(values.mean()))
+                                          float(values.mean()), hold)
                 rounded = sorted(rounded + [round(result[index].clearance, 3)], reverse=True)
         return [result[index] for index in sorted(result)]
 
-    def _spaces(self, obstacles: Sequence[Ellipsoid]) -> List[FreeSpace]:
-        """Return the free space at every sample time, the obstacles moved at their velocities."""
-        placements = Placements(self._free, obstacles)
-        return [placements.at(float(time)) for time in self._times]
+    def _spaces(self, obstacles: Sequence[Ellipsoid], hold: float) -> List[FreeSpace]:
+        """Return the free space at every sample time of a ``hold`` s candidate.
 
-    def _paths(self, q: np.ndarray, qd: np.ndarray
+        The obstacles are moved at their velocities.
+        """
+        placements = Placements(self._free, obstacles)
+        return [placements.at(float(time)) for time in self._spans[hold]]
+
+    def _paths(self, q: np.ndarray, qd: np.ndarray, hold: float
                ) -> List[Tuple[Tuple[int, ...], np.ndarray, Optional[np.ndarray]]]:
         """Return every candidate's directions, target (n,) rad/s and path (K, n) rad from q.
+
+        Each holds its target ``hold`` s, then brakes.
 
         The path is None for a candidate that runs within ``LIMIT_MARGIN`` of a joint limit
         while moving towards it (its clearance counts as -inf).
@@ -665,7 +734,7 @@ class PinchEscape:
         targets[:, list(config.joints)] = np.array(self._directions) * \
             self._speed[list(config.joints)]
         # All candidates in one profile (C, K, n): element by element the same as one each.
-        _, shifts = profile(qd, targets[:, None, :], self._rate, config.hold, self._times)
+        _, shifts = profile(qd, targets[:, None, :], self._rate, hold, self._spans[hold])
         paths = q + shifts
         outside = np.any((paths < low) & (shifts < 0.0), axis=(1, 2)) | \
             np.any((paths > high) & (shifts > 0.0), axis=(1, 2))
@@ -673,7 +742,8 @@ class PinchEscape:
                 in zip(self._directions, targets, paths, outside.tolist())]
 
     def certify(self, q0: np.ndarray, qd0: np.ndarray, target: np.ndarray,
-                obstacles: Sequence[Ellipsoid], since: float = 0.0) -> float:
+                obstacles: Sequence[Ellipsoid], since: float = 0.0,
+                hold: Optional[float] = None) -> float:
         """Return a lower bound of a candidate's clearance at every instant from ``since`` on.
 
         The candidate's profile from (``q0``, ``qd0``) towards ``target`` is sampled every
@@ -696,6 +766,7 @@ class PinchEscape:
             target: (n,) the velocities it holds, rad/s.
             obstacles: the obstacles at time ``since`` of the profile, with their velocities.
             since: s into the profile from which to certify (an escape under way).
+            hold: s at full speed (None: the config's ``hold``).
 
         Returns:
             The bound, m (>= 0: no capsule or hull reaches a surface), or, when that fails,
@@ -705,7 +776,8 @@ class PinchEscape:
         margins = (config.obstacle_margin, config.environment_margin, config.self_margin)
         obstacles = [Ellipsoid(o.center, o.semi_axes, o.rotation, o.velocity, o.name,
                                o.margin + config.deviation) for o in obstacles]
-        end = float(self._times[-1])
+        hold = config.hold if hold is None else hold
+        end = float(self._spans[hold][-1])
         top = np.maximum(np.abs(qd0), np.abs(target))
         obstacle_speed = max((float(np.linalg.norm(o.velocity)) for o in obstacles),
                              default=0.0)
@@ -715,7 +787,7 @@ class PinchEscape:
                    shift: Optional[np.ndarray] = None
                    ) -> Tuple[np.ndarray, Tuple[np.ndarray, ...]]:
             if velocity is None or shift is None:
-                velocities, shifts = profile(qd0, target, self._rate, config.hold,
+                velocities, shifts = profile(qd0, target, self._rate, hold,
                                              np.array([time]))
                 velocity, shift = velocities[0], shifts[0]
             values = self._samples.capsule_clearances(placements.at(time - since), q0 + shift)
@@ -737,7 +809,7 @@ class PinchEscape:
 
         times = np.append(np.arange(since, end, config.step), end)
         # One profile for all the samples: element by element the same as one per sample.
-        velocities, shifts = profile(qd0, target, self._rate, config.hold, times)
+        velocities, shifts = profile(qd0, target, self._rate, hold, times)
         samples = [sample(float(time), velocity, shift)
                    for time, velocity, shift in zip(times, velocities, shifts)]
         lowest = min(least(values) for _, values in samples)

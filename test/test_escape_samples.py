@@ -93,11 +93,11 @@ def test_placements_and_configurations_give_the_free_space_numbers(escape) -> No
 
 
 def _reference_candidates(escape: PinchEscape, q: np.ndarray, qd: np.ndarray,
-                          obstacles: list) -> list:
+                          obstacles: list, hold: float) -> list:
     """Return every candidate's (directions, least, mean) through ``with_obstacles``."""
-    spaces = [_moved(escape, obstacles, float(time)) for time in escape._times]
+    spaces = [_moved(escape, obstacles, float(time)) for time in escape._spans[hold]]
     result = []
-    for directions, _, path in escape._paths(q, qd):
+    for directions, _, path in escape._paths(q, qd, hold):
         if path is None:
             result.append((directions, -math.inf, -math.inf))
             continue
@@ -108,11 +108,14 @@ def _reference_candidates(escape: PinchEscape, q: np.ndarray, qd: np.ndarray,
 
 def test_the_candidates_are_those_of_the_reference_evaluation(escape) -> None:
     rng = np.random.default_rng(SEED + 1)
+    # Both families: ``hold`` and ``long_hold``.
+    assert len(escape._spans) == 2
     for _ in range(4):
         q, qd, obstacles = _case(rng, escape)
-        fast = [(c.directions, c.clearance, c.mean)
-                for c in escape.candidates(q, qd, obstacles)]
-        assert fast == _reference_candidates(escape, q, qd, obstacles)
+        for hold in escape._spans:
+            fast = [(c.directions, c.clearance, c.mean)
+                    for c in escape.candidates(q, qd, obstacles, hold)]
+            assert fast == _reference_candidates(escape, q, qd, obstacles, hold)
 
 
 def _decided(candidates: list, previous: tuple, escape: PinchEscape):
@@ -157,8 +160,9 @@ def test_candidates_left_out_change_no_decision(escape) -> None:
                 _plain(_decided(every, previous, escape))
             decided += _decided(every, previous, escape) is not None
             cut += len(every) - len(ranked)
-        tries = escape._ranked(q, qd, obstacles, (), int(escape.config.tries))
-        assert [_plain(c) for c in _tried(tries, escape)] == \
-            [_plain(c) for c in _tried(every, escape)]
+        for hold in escape._spans:
+            tries = escape._ranked(q, qd, obstacles, (), int(escape.config.tries), hold)
+            assert [_plain(c) for c in _tried(tries, escape)] == \
+                [_plain(c) for c in _tried(escape.candidates(q, qd, obstacles, hold), escape)]
     # The cases are of both kinds, and candidates were left out.
     assert 0 < decided < 32 and cut > 0
