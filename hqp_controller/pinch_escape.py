@@ -398,17 +398,11 @@ class PinchEscape:
             elapsed = t - self._start + dt
             velocities, _ = profile(self._qd0, self._chosen.target, self._rate,
                                     self.config.hold, np.array([elapsed]))
-            if elapsed < self._times[-1] - self.config.settle and \
-                    np.any(np.abs(velocities[0]) > 1e-6):
-                if self.verified and (t - self._checked >= self.config.recheck - 1e-9
-                                      or not self.within(obstacles, t)):
-                    # Against the obstacles as now estimated, at once when one has left its
-                    # envelope: a prediction that no longer holds gives the hard level its
-                    # rank back for the rest of the escape.
-                    self._checked = t
-                    self.verified = self.certify(self._q0, self._qd0, self._chosen.target,
-                                                 obstacles, t - self._start) >= 0.0
-                    self._envelope = (t, _by_name(obstacles))
+            under_way = elapsed < self._times[-1] - self.config.settle and \
+                np.any(np.abs(velocities[0]) > 1e-6)
+            if under_way and not (self.verified and (
+                    t - self._checked >= self.config.recheck - 1e-9
+                    or not self.within(obstacles, t)) and not self._recertified(obstacles, t)):
                 return self._rows(velocities[0])
             previous = self._chosen.directions
             self.reset()
@@ -438,6 +432,30 @@ class PinchEscape:
         velocities, _ = profile(qd, chosen.target, self._rate, self.config.hold,
                                 np.array([dt]))
         return self._rows(velocities[0])
+
+    def _recertified(self, obstacles: Sequence[Ellipsoid], t: float) -> bool:
+        """Certify the rest of the escape under way against the obstacles as now estimated.
+
+        Run every ``recheck`` s and at once when an obstacle has left its envelope; the
+        obstacles now become the envelope's centre. One that fails ends the escape on this
+        tick and the candidates are evaluated afresh from the arm's state now (the escape
+        under way kept unless another beats it by ``switch_margin``): its profile was chosen
+        on estimates that no longer hold, and held below the hard level for the rest of its
+        course it was what the infeasible rows left of it (seed 71's scene 285, an escape
+        decided on the tracker's first velocity fits, bench/results/c285_s10.md).
+
+        Args:
+            obstacles: the obstacles now, base_link, with their estimated velocities.
+            t: time, s.
+
+        Returns:
+            Whether the rest of the escape is still certified clear.
+        """
+        self._checked = t
+        self.verified = self.certify(self._q0, self._qd0, self._chosen.target, obstacles,
+                                     t - self._start) >= 0.0
+        self._envelope = (t, _by_name(obstacles))
+        return self.verified
 
     def _sustained(self, t: float) -> bool:
         """Whether the hard level's infeasibility at ``t`` s asks for an escape without a pinch.
