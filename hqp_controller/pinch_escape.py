@@ -47,8 +47,10 @@ bounded by the capsules' joint-space Lipschitz rates and the obstacles' speeds, 
 whose bound is negative split down to ``verify_step`` s; it bounds the distance of the
 avoidance rows' capsules and the self level's hulls to the surfaces, under the obstacles'
 predicted motion. It is checked again every ``recheck`` s against the obstacles as then
-estimated; an escape that no longer passes drops back below the hard level for the rest of
-its course.
+estimated; an escape that no longer passes ends on that tick, and the candidates are
+evaluated afresh from the arm's state then (held below the hard level for the rest of its
+course, it was what the infeasible rows left of it: seed 71's scene 285,
+bench/results/c285_s10.md).
 
 Obstacles that deviate from their estimate (``deviation``). Ranked above the hard level, a
 certified escape is the only thing between the arm and the obstacles, so its certificate must
@@ -73,11 +75,11 @@ envelope is watched every tick:
   the first tick on which one does not (an obstacle that turns, accelerates or brakes, an
   estimate that changes, a margin that grows, a new obstacle) the rest of the escape is
   certified again, on that very tick, against the obstacles as now observed (the recheck,
-  brought forward): if that fails the hard level gets its rank back on that tick, for the
-  rest of the escape; a recheck that passes makes the obstacles as then observed the new
-  envelope's centre. (Dropping the escape without that recheck lost seed 61's scene 205: its
-  obstacle 0, moving at 0.15 m/s, was still estimated static at the decision; its velocity
-  known 30 ms later, the escape was still clear of it.)
+  brought forward): if that fails the escape ends on that tick (the hard level gets its rank
+  back) and a new one is decided as above; a recheck that passes makes the obstacles as then
+  observed the new envelope's centre. (Dropping the escape without that recheck lost seed
+  61's scene 205: its obstacle 0, moving at 0.15 m/s, was still estimated static at the
+  decision; its velocity known 30 ms later, the escape was still clear of it.)
 
 So no obstacle is ever unguarded outside what the certificate covers: while the escape
 outranks the hard rows, every observation lies inside a certified envelope. The hard rows, like

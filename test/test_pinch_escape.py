@@ -441,6 +441,42 @@ def test_an_obstacle_leaving_its_estimate_gives_the_hard_level_its_rank_back(
     assert not any(ranked[left:])
 
 
+def test_an_escape_whose_certificate_fails_is_decided_afresh(controller: Controller,
+                                                            middle: np.ndarray) -> None:
+    """A certified escape that fails its recheck is replaced at once (seed 71's scene 285).
+
+    The escape is decided on the pincer alone; a tick later a third sphere (r = 5 cm) is seen,
+    static, where the tool will be 0.5 s into that escape (an estimate that changes under way:
+    in scene 285 the tracker's first velocity fits, bench/results/c285_s10.md). The rest of the
+    escape is then certified against it and fails. Held below the hard level to the end of its
+    profile, it was what the infeasible rows left of it for over a second; instead the
+    candidates are evaluated afresh from the arm's state on that tick, and the escape taken is
+    another one, certified clear of all three spheres.
+    """
+    robot = controller.robot
+    escape = PinchEscape(controller.escape.config, robot)
+    config = escape.config
+    assert escape.level(Q0, np.zeros(6), _pincer(middle, 0.0), {'prediction': 1.0}, 0.0,
+                        DT) is not None
+    first = escape._chosen
+    assert escape.verified and escape.escapes == 1
+    _, shift = profile(np.zeros(6), first.target, escape._rate, config.hold,
+                       np.array([0.5]))
+    third = Ellipsoid.sphere(robot.forward(Q0 + shift[0]).tool_position, 0.05, (0.0, 0.0, 0.0),
+                             'third')
+    observed = _pincer(middle, DT) + [third]
+    # The escape under way no longer passes against the spheres as now seen.
+    assert escape.certify(Q0, np.zeros(6), first.target, observed, DT) < 0.0
+    velocity, shift = profile(np.zeros(6), first.target, escape._rate, config.hold,
+                              np.array([DT]))
+    q, qd = Q0 + shift[0], velocity[0]
+    assert escape.level(q, qd, observed, {'prediction': 1.0}, DT, DT) is not None
+    assert escape.status == ESCAPING and escape.escapes == 2
+    assert escape._chosen.directions != first.directions
+    assert escape.verified
+    assert escape.certify(q, qd, escape._chosen.target, observed) >= 0.0
+
+
 def test_the_certificate_keeps_the_envelope_clear(controller: Controller,
                                                   middle: np.ndarray) -> None:
     """An obstacle anywhere within ``deviation`` of its prediction is covered by the bound."""
