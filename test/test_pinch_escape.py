@@ -441,8 +441,8 @@ def test_an_obstacle_leaving_its_estimate_gives_the_hard_level_its_rank_back(
     assert not any(ranked[left:])
 
 
-def test_an_escape_whose_certificate_fails_is_decided_afresh(controller: Controller,
-                                                            middle: np.ndarray) -> None:
+def test_an_escape_whose_certificate_fails_is_decided_afresh(
+        controller: Controller, middle: np.ndarray) -> None:
     """A certified escape that fails its recheck is replaced at once (seed 71's scene 285).
 
     The escape is decided on the pincer alone; a tick later a third sphere (r = 5 cm) is seen,
