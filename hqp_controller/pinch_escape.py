@@ -47,8 +47,10 @@ bounded by the capsules' joint-space Lipschitz rates and the obstacles' speeds, 
 whose bound is negative split down to ``verify_step`` s; it bounds the distance of the
 avoidance rows' capsules and the self level's hulls to the surfaces, under the obstacles'
 predicted motion. It is checked again every ``recheck`` s against the obstacles as then
-estimated; an escape that no longer passes drops back below the hard level for the rest of
-its course.
+estimated; an escape that no longer passes ends on that tick, and the candidates are
+evaluated afresh from the arm's state then (held below the hard level for the rest of its
+course, it was what the infeasible rows left of it: seed 71's scene 285,
+bench/results/c285_s10.md).
 
 Obstacles that deviate from their estimate (``deviation``). Ranked above the hard level, a
 certified escape is the only thing between the arm and the obstacles, so its certificate must
@@ -73,11 +75,11 @@ envelope is watched every tick:
   the first tick on which one does not (an obstacle that turns, accelerates or brakes, an
   estimate that changes, a margin that grows, a new obstacle) the rest of the escape is
   certified again, on that very tick, against the obstacles as now observed (the recheck,
-  brought forward): if that fails the hard level gets its rank back on that tick, for the
-  rest of the escape; a recheck that passes makes the obstacles as then observed the new
-  envelope's centre. (Dropping the escape without that recheck lost seed 61's scene 205: its
-  obstacle 0, moving at 0.15 m/s, was still estimated static at the decision; its velocity
-  known 30 ms later, the escape was still clear of it.)
+  brought forward): if that fails the escape ends on that tick (the hard level gets its rank
+  back) and a new one is decided as above; a recheck that passes makes the obstacles as then
+  observed the new envelope's centre. (Dropping the escape without that recheck lost seed
+  61's scene 205: its obstacle 0, moving at 0.15 m/s, was still estimated static at the
+  decision; its velocity known 30 ms later, the escape was still clear of it.)
 
 So no obstacle is ever unguarded outside what the certificate covers: while the escape
 outranks the hard rows, every observation lies inside a certified envelope. The hard rows, like
@@ -424,17 +426,11 @@ class PinchEscape:
             hold = self._chosen.hold
             velocities, _ = profile(self._qd0, self._chosen.target, self._rate, hold,
                                     np.array([elapsed]))
-            if elapsed < self._spans[hold][-1] - self.config.settle and \
-                    np.any(np.abs(velocities[0]) > 1e-6):
-                if self.verified and (t - self._checked >= self.config.recheck - 1e-9
-                                      or not self.within(obstacles, t)):
-                    # Against the obstacles as now estimated, at once when one has left its
-                    # envelope: a prediction that no longer holds gives the hard level its
-                    # rank back for the rest of the escape.
-                    self._checked = t
-                    self.verified = self.certify(self._q0, self._qd0, self._chosen.target,
-                                                 obstacles, t - self._start, hold) >= 0.0
-                    self._envelope = (t, _by_name(obstacles))
+            under_way = elapsed < self._spans[hold][-1] - self.config.settle and \
+                np.any(np.abs(velocities[0]) > 1e-6)
+            if under_way and not (self.verified and (
+                    t - self._checked >= self.config.recheck - 1e-9
+                    or not self.within(obstacles, t)) and not self._recertified(obstacles, t)):
                 return self._rows(velocities[0])
             previous = self._chosen.directions
             self.reset()
@@ -469,6 +465,30 @@ class PinchEscape:
         self._envelope = (t, _by_name(obstacles))
         velocities, _ = profile(qd, chosen.target, self._rate, chosen.hold, np.array([dt]))
         return self._rows(velocities[0])
+
+    def _recertified(self, obstacles: Sequence[Ellipsoid], t: float) -> bool:
+        """Certify the rest of the escape under way against the obstacles as now estimated.
+
+        Run every ``recheck`` s and at once when an obstacle has left its envelope; the
+        obstacles now become the envelope's centre. One that fails ends the escape on this
+        tick and the candidates are evaluated afresh from the arm's state now (the escape
+        under way kept unless another beats it by ``switch_margin``): its profile was chosen
+        on estimates that no longer hold, and held below the hard level for the rest of its
+        course it was what the infeasible rows left of it (seed 71's scene 285, an escape
+        decided on the tracker's first velocity fits, bench/results/c285_s10.md).
+
+        Args:
+            obstacles: the obstacles now, base_link, with their estimated velocities.
+            t: time, s.
+
+        Returns:
+            Whether the rest of the escape is still certified clear.
+        """
+        self._checked = t
+        self.verified = self.certify(self._q0, self._qd0, self._chosen.target, obstacles,
+                                     t - self._start, self._chosen.hold) >= 0.0
+        self._envelope = (t, _by_name(obstacles))
+        return self.verified
 
     def _sustained(self, t: float) -> bool:
         """Whether the hard level's infeasibility at ``t`` s asks for an escape without a pinch.
