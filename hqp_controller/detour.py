@@ -7,9 +7,9 @@ at the goal, or folded against the pedestal with the goal on the base's other si
 rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
 (``hqp_controller.blocked``) says so. A stack with a ``detour`` section then plans:
 
-1. once the arm has been reported blocked for ``after`` seconds at rest (no joint moving by
-   more than ``still``, tool0 coming no 1 cm closer to the goal; the goal not occupied: no
-   configuration can reach that), a :class:`~hqp_controller.detour_planner.DetourPlanner`
+1. once the arm has been reported blocked for ``after`` seconds at rest (its posture averaged
+   over the last ``REST_WINDOW`` moving by no more than ``still`` at any joint, tool0 coming no
+   1 cm closer to the goal; the goal not occupied: no configuration can reach that), a :class:`~hqp_controller.detour_planner.DetourPlanner`
    looks for a free configuration at the goal and a joint-space path to it, in
    ``checks_per_tick`` collision checks a tick (the obstacles as they were when it started,
    moving ones as their swept volume over ``horizon``; the margins above the stack's own safety
@@ -34,9 +34,10 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
 At most ``attempts`` plans are made per goal (a new goal, 1 cm away or more, starts over).
 """
 
+from collections import deque
 from dataclasses import dataclass, fields
 import math
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Deque, Mapping, Optional, Sequence, Tuple
 
 from hqp_controller.detour_path import TimedPath
 from hqp_controller.detour_planner import DetourPlanner
@@ -68,6 +69,13 @@ STALL_ADVANCE = 0.01
 #: Multiple of ``stall_time`` within which that place must rise above its best
 #: (:meth:`Detour._stalled`).
 BEST_PATIENCE = 3.0
+#: Time, s, over which the posture of the rest test is averaged (:meth:`Detour._posture`): an
+#: arm held in a local minimum can swing to and fro in place at its acceleration bounds (the
+#: lower levels' solution flips sign across a posture, and the arm overshoots it by its
+#: braking distance: seed 62 Panda scene 4, the wrist at 2.6 rad/s and +-0.19 rad, period
+#: 0.5 s), which the instantaneous posture takes for motion; a steady drift moves the mean as
+#: fast, half a window late.
+REST_WINDOW = 1.0
 
 
 @dataclass(frozen=True)
@@ -81,8 +89,9 @@ class DetourConfig:
         speed: the path's speed, a fraction in (0, 1] of each joint's speed limit.
         ramp: the path's acceleration, a fraction in (0, 1] of each joint's acceleration limit.
         lag: rad, the largest joint lag behind the path's reference before it slows down.
-        still: rad, the largest joint displacement of an arm blocked "at rest" (a blocked arm
-            pushed to and fro between rows moves a little).
+        still: rad, the largest joint displacement of an arm blocked "at rest", of its posture
+            averaged over ``REST_WINDOW`` (a blocked arm pushed to and fro between rows, or
+            swinging in place, moves a little).
         stall_time: s without progress along the path before the detour is given up.
         attempts: plans per goal.
         obstacle_margin: m, capsule to obstacle clearance of the path (above the stack's).
@@ -180,6 +189,7 @@ class Detour:
         self._blocked_since: Optional[float] = None
         self._blocked_at = np.zeros(self.robot.dof)
         self._blocked_distance = math.inf
+        self._postures: Deque[Tuple[float, np.ndarray]] = deque()
         self._planner: Optional[DetourPlanner] = None
         self._path: Optional[TimedPath] = None
         self._progress: Optional[DetourProgress] = None
@@ -206,22 +216,23 @@ class Detour:
         if self._goal is None or float(np.max(np.abs(goal - self._goal))) >= NEW_GOAL:
             self.reset()
             self._goal = np.array(goal, dtype=float)
+        posture = self._posture(q, t, dt)
         if self.status == FOLLOWING:
             return self._follow(q, t, dt)
         if self.status == PLANNING:
-            return self._plan(q, t, dt, blocked)
+            return self._plan(q, posture, t, dt, blocked)
         if not blocked:
             self._blocked_since = None
             return None
         distance = float(np.linalg.norm(tool - self._goal))
         if self._blocked_since is None or \
-                float(np.max(np.abs(q - self._blocked_at))) > self.config.still or \
+                float(np.max(np.abs(posture - self._blocked_at))) > self.config.still or \
                 distance < self._blocked_distance - PROGRESS:
             # Only an arm at rest and making no progress is planned for: one pushed about by a
             # moving obstacle would have left the plan's start before it is followed, and one
             # still creeping closer (reported blocked, converging short of the goal) may yet
             # arrive on its own.
-            self._blocked_since, self._blocked_at = t, q.copy()
+            self._blocked_since, self._blocked_at = t, posture
             self._blocked_distance = distance
         if t - self._blocked_since + 1e-9 < self.config.after or \
                 self._attempts >= self.config.attempts:
@@ -232,16 +243,32 @@ class Detour:
                           environment_margin=config.environment_margin,
                           self_margin=self.self_margin, horizon=config.horizon,
                           self_model=self._self_model)
-        self._blocked_at = q.copy()
+        self._blocked_at = posture
         self._planner = DetourPlanner(space, q.copy(), self._goal,
                                       seed=config.seed + self._attempts,
                                       max_checks=config.max_checks)
         self._attempts += 1
         self.planned += 1
         self.status = PLANNING
-        return self._plan(q, t, dt, blocked)
+        return self._plan(q, posture, t, dt, blocked)
 
-    def _plan(self, q: np.ndarray, t: float, dt: float, blocked: str) -> Optional[JointTarget]:
+    def _posture(self, q: np.ndarray, t: float, dt: float) -> np.ndarray:
+        """Return the (n,) posture, rad, averaged over the ticks of the last ``REST_WINDOW``.
+
+        The rest test compares it, not ``q`` (``REST_WINDOW``). A new goal starts it over, and
+        until its ticks span the window it is ``q`` itself: the mean of a window still filling
+        moves at half the arm's speed, and would take a drifting arm for one at rest.
+        """
+        postures = self._postures
+        postures.append((t, np.array(q, dtype=float)))
+        while postures[0][0] <= t - REST_WINDOW + 1e-9:
+            postures.popleft()
+        if t - postures[0][0] < REST_WINDOW - dt - 1e-9:
+            return postures[-1][1]
+        return np.mean([p for _, p in postures], axis=0)
+
+    def _plan(self, q: np.ndarray, posture: np.ndarray, t: float, dt: float,
+              blocked: str) -> Optional[JointTarget]:
         """Advance the planner by a tick's checks; start following once it has a path.
 
         An arm that gets going on its own meanwhile (no longer reported blocked, and moved
@@ -252,7 +279,7 @@ class Detour:
         keeps the plan's margins (:meth:`_joined`), else it is planned for again.
         """
         planner = self._planner
-        moved = float(np.max(np.abs(q - self._blocked_at))) > self.config.still
+        moved = float(np.max(np.abs(posture - self._blocked_at))) > self.config.still
         if moved and not blocked:
             self._drop_plan()
             return None

@@ -124,6 +124,28 @@ def test_a_detour_waits_for_the_block_then_follows_the_plan_within_the_speed_lim
     assert np.linalg.norm(robot.forward(q).tool_position - goal) < 0.01
 
 
+def _swinging_detour(amplitude: float, period: float, drift: float) -> Detour:
+    """Return a detour fed 'blocked' for 3 s while wrist 3 swings (rad, s) and drifts (rad/s)."""
+    robot, obstacles, goal = _scene()
+    detour = Detour(DetourConfig(after=0.5, checks_per_tick=200), robot)
+    for k in range(300):
+        t = k * DT
+        q = Q_START.copy()
+        q[5] += amplitude * np.cos(2.0 * np.pi * t / period) + drift * t
+        detour.reference(q, TOOL, goal, obstacles, 'joint_limits', t, DT)
+        if detour.planned:
+            break
+    return detour
+
+
+def test_an_arm_swinging_in_place_is_at_rest_and_one_drifting_away_is_not():
+    # Seed 62 Panda scene 4: held by the joint limits 18 cm short of its goal, the wrist swung
+    # at its acceleration bounds (+-0.19 rad, 0.5 s period) for 12 s, never planned for.
+    assert _swinging_detour(0.25, 0.5, 0.0).planned == 1
+    assert _swinging_detour(0.0, 0.5, 1.0).planned == 0
+    assert _swinging_detour(0.25, 0.5, 1.0).planned == 0
+
+
 def test_a_held_arm_gives_the_detour_up_and_attempts_run_out():
     robot, obstacles, goal = _scene()
     detour, reference, t = _blocked_detour(robot, obstacles, goal, attempts=1, stall_time=0.5)
