@@ -8,8 +8,9 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
 (``hqp_controller.blocked``) says so. A stack with a ``detour`` section then plans:
 
 1. once the arm has been reported blocked for ``after`` seconds at rest (its posture averaged
-   over the last ``REST_WINDOW`` moving by no more than ``still`` at any joint, tool0 coming no
-   1 cm closer to the goal; the goal not occupied: no configuration can reach that), a :class:`~hqp_controller.detour_planner.DetourPlanner`
+   over the last ``REST_WINDOW`` moving by no more than ``still`` at any joint, tool0 coming
+   no 1 cm closer to the goal; the goal not occupied: no configuration can reach that), a
+   :class:`~hqp_controller.detour_planner.DetourPlanner`
    looks for a free configuration at the goal and a joint-space path to it, in
    ``checks_per_tick`` collision checks a tick (the obstacles as they were when it started,
    moving ones as their swept volume over ``horizon``; the margins above the stack's own safety
