@@ -43,14 +43,8 @@ def segment_distance(p1: np.ndarray, p2: np.ndarray, ellipsoid: Ellipsoid) -> Se
     [0, 1]). For an ellipsoid, the signed distance of a convex set is a convex function of t, so
     its minimum over [0, 1] is found by regula falsi on the slope n(t)^T (p2 - p1).
     """
-    d12 = p2 - p1
-    length2 = float(d12 @ d12)
-    if ellipsoid.is_sphere or length2 <= 1e-18:
-        t = 0.0 if length2 <= 1e-18 else float(d12 @ (ellipsoid.center - p1)) / length2
-        t = min(max(t, 0.0), 1.0)
-    else:
-        t = _minimise_along(np.ascontiguousarray(p1, dtype=float), np.ascontiguousarray(d12),
-                            ellipsoid.center, ellipsoid.rotation, ellipsoid.semi_axes)
+    d12 = np.ascontiguousarray(p2 - p1, dtype=float)
+    t = _closest_parameter(np.ascontiguousarray(p1, dtype=float), d12, ellipsoid)
     case = 'before' if t <= 0.0 else ('after' if t >= 1.0 else 'inside')
     point = p1 + t * d12
     result = ellipsoid_distance(point, ellipsoid)
@@ -67,17 +61,24 @@ def segment_normal(p1: np.ndarray, p2: np.ndarray, ellipsoid: Ellipsoid) -> np.n
     (3,) arrays.
     """
     d12 = p2 - p1
-    length2 = float(d12 @ d12)
-    if ellipsoid.is_sphere or length2 <= 1e-18:
-        t = 0.0 if length2 <= 1e-18 else float(d12 @ (ellipsoid.center - p1)) / length2
-        t = min(max(t, 0.0), 1.0)
-    else:
-        t = _minimise_along(p1, d12, ellipsoid.center, ellipsoid.rotation, ellipsoid.semi_axes)
-    point = p1 + t * d12
+    point = p1 + _closest_parameter(p1, d12, ellipsoid) * d12
     axes = ellipsoid.semi_axes
     if axes[0] == axes[1] == axes[2]:
         return sphere_normal(point, ellipsoid.center)
     return surface_kernel(point, ellipsoid.center, ellipsoid.rotation, axes)[2]
+
+
+def _closest_parameter(p1: np.ndarray, d12: np.ndarray, ellipsoid: Ellipsoid) -> float:
+    """Return the t in [0, 1] of the segment p1 + t d12's closest point to ``ellipsoid``.
+
+    For a sphere the clamped projection of the centre (Algorithm 2); for an ellipsoid
+    :func:`_minimise_along`. ``p1`` and ``d12``: C-contiguous float (3,) arrays, m.
+    """
+    length2 = float(d12 @ d12)
+    if ellipsoid.is_sphere or length2 <= 1e-18:
+        t = 0.0 if length2 <= 1e-18 else float(d12 @ (ellipsoid.center - p1)) / length2
+        return min(max(t, 0.0), 1.0)
+    return _minimise_along(p1, d12, ellipsoid.center, ellipsoid.rotation, ellipsoid.semi_axes)
 
 
 @compiled('VVVMV')
