@@ -203,6 +203,8 @@ class Controller:
                                                  self.dt)
             if joint_target is not None:
                 reference = joint_target
+            elif isinstance(target, Target):
+                reference = self.detour.hand_back(target, _movement_goal(target, goal))
         state = TickState(self.robot, kinematics, self._qd_previous, reference, obstacles,
                           float(t), self.dt, self.config.kappa, goal)
         diagnostics: Dict[str, Any] = {'stack': self.stack.name, 'error': ''}

@@ -23,7 +23,8 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
    at the rate whose velocity step the arm's acceleration absorbs within half of ``lag``
    (``hqp_controller.detour_path``), and waits (slows) while the arm lags it by more than
    ``lag``;
-3. at the path's end the reference task tracks tool0 again. Progress is the arm's place along
+3. at the path's end the reference task tracks tool0 again: the goal itself, at rest
+   (:meth:`Detour.hand_back`), until the goal changes or another plan starts. Progress is the arm's place along
    the path, in path time: the reference's path time less the arm's lag behind it, each
    joint's lag over its path speed (the path's own time scale, ``detour_path``). A path whose
    arm gets no ``STALL_ADVANCE`` further along it for ``stall_time`` (an avoidance row holding
@@ -35,6 +36,18 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
    (``hqp_controller.detour_progress``, through :meth:`Detour.note`).
 
 At most ``attempts`` plans are made per goal (a new goal, 1 cm away or more, starts over).
+
+Why the goal and not the tracked target after an arrival: the path ends at a configuration
+with tool0 at the goal, reached at up to ``speed`` of the joints' limits along a way the
+tracked target did not take. A closed-loop DMP target (``dmp_generator.generator``, §6.3.3)
+restarts its position from tool0 every step but keeps its own velocity state, which relaxes
+towards K (g - y) / D (Eq. 5.7, phase x near 0) with the time constant tau / D (0.24 s at the
+sweep's tau 6 s): while the detour carried the arm up to 1.9 m about, that state followed where
+tool0 had been, not where it is, and handed back at the goal it leads on past it (seed 71
+scenes 119 and 378 on db8aa5c: at the goal, 0.79 and 0.46 cm, when their detours ended,
+carried 1.4-2.0 cm off it at 10 cm/s, back within 1 cm 0.9-1.2 s later at the DMP's rate of
+about 1 /s). The goal at rest is what that target converges to (Eq. 5.7: y -> g), tracked by
+Eq. 3.4 (p_t = g, p_t' = 0) at the task's own gain; a new goal hands the arm back to it.
 """
 
 from collections import deque
@@ -49,7 +62,7 @@ from hqp_controller.environment import load as load_environment
 from hqp_controller.free_space import FreeSpace
 from hqp_controller.obstacles import Ellipsoid
 from hqp_controller.robot import RobotModel
-from hqp_controller.targets import JointTarget
+from hqp_controller.targets import JointTarget, Target
 from hqp_controller.tasks.self_avoidance import SelfCollisionModel
 from hqp_controller.validation import positive
 import numpy as np
@@ -197,6 +210,24 @@ class Detour:
         self._found_at: Optional[float] = None
         self._path: Optional[TimedPath] = None
         self._progress: Optional[DetourProgress] = None
+        #: Whether a path has arrived at this goal (no plan started since): see ``hand_back``.
+        self.arrived = False
+
+    def hand_back(self, target: Target, goal: Optional[np.ndarray]) -> Target:
+        """Return the Cartesian target the reference task tracks once no path is followed.
+
+        After a path has arrived at the goal (module docstring, item 3), the goal at rest
+        (Eq. 3.4 with p_t = goal, p_t' = 0; the target's orientation kept), so a tracked target
+        whose velocity was built up while the detour moved the arm does not carry it off the
+        goal it has reached; otherwise ``target`` itself.
+
+        Args:
+            target: this tick's tracked target (e.g. the DMP's).
+            goal: (3,) the movement's goal, m, or None.
+        """
+        if not self.arrived or goal is None or self.status:
+            return target
+        return Target(goal, np.zeros(3), target.orientation, target.angular_velocity)
 
     def reference(self, q: np.ndarray, tool: np.ndarray, goal: Optional[np.ndarray],
                   obstacles: Sequence[Ellipsoid], blocked: str, t: float,
@@ -251,6 +282,7 @@ class Detour:
         self._planner = DetourPlanner(space, q.copy(), self._goal,
                                       seed=config.seed + self._attempts,
                                       max_checks=config.max_checks)
+        self.arrived = False
         self._attempts += 1
         self.planned += 1
         self.status = PLANNING
@@ -359,6 +391,7 @@ class Detour:
         lag = float(np.max(np.abs(q - here)))
         if self._tau >= total and lag <= ARRIVED:
             self._end()
+            self.arrived = True
             return None
         accel = self._path_acceleration
         if lag > self.config.lag:
