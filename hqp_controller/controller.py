@@ -6,7 +6,8 @@ finite, within the velocity bounds (Eq. 3.6) and within the acceleration bounds 
 previous command, whatever happened before it.
 
 A stack with a ``detour`` section (beyond the thesis) plans a joint-space path when the arm is
-blocked in a local minimum and follows it under every level (``hqp_controller.detour``); one
+blocked in a local minimum and follows it under every level, and once it has arrived tracks
+the goal at rest instead of the target (``Detour.hand_back``, ``hqp_controller.detour``); one
 with a ``pinch_escape`` section holds an escape from obstacles closing on a link from opposite
 sides right below the hard avoidance level, or one certified clear right below its
 ``verified_after`` level (``hqp_controller.pinch_escape``).

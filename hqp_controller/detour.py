@@ -24,15 +24,15 @@ rest in a local minimum of the whole arm (Fig. 3.13), and the blocked monitor
    (``hqp_controller.detour_path``), and waits (slows) while the arm lags it by more than
    ``lag``;
 3. at the path's end the reference task tracks tool0 again: the goal itself, at rest
-   (:meth:`Detour.hand_back`), until the goal changes or another plan starts. Progress is the arm's place along
-   the path, in path time: the reference's path time less the arm's lag behind it, each
-   joint's lag over its path speed (the path's own time scale, ``detour_path``). A path whose
-   arm gets no ``STALL_ADVANCE`` further along it for ``stall_time`` (an avoidance row holding
-   the arm: a moving obstacle came), or no further than its best for ``BEST_PATIENCE`` times
-   that, is given up (:meth:`Detour._stalled`); an arm still closing in on a reference that
-   waits for it (it was moving when the path started, and its stop overshot the start by
-   more than ``lag``) is getting on, not stalled. One whose place moves on at less than a
-   fifth of the path speed is reported blocked by what holds it
+   (:meth:`Detour.hand_back`), until the goal changes or another plan starts. Progress is the
+   arm's place along the path, in path time: the reference's path time less the arm's lag
+   behind it, each joint's lag over its path speed (the path's own time scale,
+   ``detour_path``). A path whose arm gets no ``STALL_ADVANCE`` further along it for
+   ``stall_time`` (an avoidance row holding the arm: a moving obstacle came), or no further
+   than its best for ``BEST_PATIENCE`` times that, is given up (:meth:`Detour._stalled`); an
+   arm still closing in on a reference that waits for it (it was moving when the path started,
+   and its stop overshot the start by more than ``lag``) is getting on, not stalled. One whose
+   place moves on at less than a fifth of the path speed is reported blocked by what holds it
    (``hqp_controller.detour_progress``, through :meth:`Detour.note`).
 
 At most ``attempts`` plans are made per goal (a new goal, 1 cm away or more, starts over).
